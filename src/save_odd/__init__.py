@@ -1,0 +1,35 @@
+"""SAVE-ODD: situation-aware verification and control synthesis for ODD-resilient systems."""
+
+from __future__ import annotations
+
+from save_odd.errors import (
+    DependencyNotInstalled,
+    NotStochasticError,
+    OddSpecError,
+    PropertyParseError,
+    SaveOddError,
+    TraceError,
+    UnknownLabelError,
+    UnknownStateError,
+)
+from save_odd.odd import ODD, OutOfOdd, Situation
+from save_odd.scg import AugmentedSCG, load_any
+
+__version__ = "0.1.0"
+
+__all__ = [
+    "ODD",
+    "AugmentedSCG",
+    "DependencyNotInstalled",
+    "NotStochasticError",
+    "OddSpecError",
+    "OutOfOdd",
+    "PropertyParseError",
+    "SaveOddError",
+    "Situation",
+    "TraceError",
+    "UnknownLabelError",
+    "UnknownStateError",
+    "__version__",
+    "load_any",
+]

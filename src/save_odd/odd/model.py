@@ -1,0 +1,240 @@
+"""The ODD: its attributes, the Situation Coverage Grid, and classification of observations."""
+
+from __future__ import annotations
+
+import itertools
+import math
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from functools import cached_property
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import numpy.typing as npt
+
+from save_odd.errors import OddSpecError, UnknownStateError
+from save_odd.io.yaml_lines import load_located_yaml
+from save_odd.odd.situation import OutOfOdd, Situation
+from save_odd.odd.spec import AttributeSpec, OddSpec, parse_odd_spec, read_odd_spec
+
+__all__ = ["ODD", "ClassifiedColumns"]
+
+Observation = Mapping[str, object]
+
+
+@dataclass(frozen=True)
+class ClassifiedColumns:
+    """Vectorised classification: a situation index per row, -1 where out of the ODD."""
+
+    index: npt.NDArray[np.int64]
+    reason: npt.NDArray[np.object_] = field(repr=False)
+
+    @property
+    def in_odd(self) -> npt.NDArray[np.bool_]:
+        """Rows that are a situation of the grid."""
+        return self.index >= 0
+
+
+@dataclass(frozen=True, eq=False)
+class ODD:
+    """An Operational Design Domain and its Situation Coverage Grid.
+
+    >>> odd = ODD.from_dict({"name": "t", "attributes": [
+    ...     {"name": "d", "values": ["none", "low"]}, {"name": "ttc", "values": ["short", "long"]}],
+    ...     "exclude": [{"d": "none", "ttc": "short"}], "failures": {"f1": "crash"}})
+    >>> [s.id + ":" + s.name for s in odd.situations]
+    ['s1:d=none,ttc=long', 's2:d=low,ttc=short', 's3:d=low,ttc=long']
+    """
+
+    spec: OddSpec
+
+    # -- construction -------------------------------------------------------------------------
+    @classmethod
+    def from_yaml(cls, path: str | Path) -> ODD:
+        """Read an ODD from a YAML file (errors name file, line and field)."""
+        return cls(read_odd_spec(path))
+
+    @classmethod
+    def from_yaml_string(cls, text: str, *, source: str = "<string>") -> ODD:
+        """Read an ODD from YAML text."""
+        return cls(parse_odd_spec(load_located_yaml(text, source=source)))
+
+    @classmethod
+    def from_dict(cls, data: Mapping[str, Any]) -> ODD:
+        """Build an ODD from a plain mapping in the YAML layout."""
+        from save_odd.io.yaml_lines import LocatedYaml
+
+        return cls(parse_odd_spec(LocatedYaml(data=dict(data), source="<dict>")))
+
+    def __post_init__(self) -> None:
+        if not self.situations:
+            raise OddSpecError(f"ODD {self.spec.name!r}: every combination is excluded")
+
+    # -- the grid --------------------------------------------------------------------------------
+    @property
+    def name(self) -> str:
+        """The ODD's name."""
+        return self.spec.name
+
+    @property
+    def attributes(self) -> tuple[AttributeSpec, ...]:
+        """Attributes in declared order."""
+        return self.spec.attributes
+
+    @property
+    def attribute_names(self) -> tuple[str, ...]:
+        """Attribute names in declared order."""
+        return tuple(a.name for a in self.spec.attributes)
+
+    @property
+    def failures(self) -> tuple[str, ...]:
+        """Failure names in declared order."""
+        return tuple(self.spec.failures)
+
+    @cached_property
+    def _grid(self) -> tuple[tuple[Situation, ...], npt.NDArray[np.int64]]:
+        names = self.attribute_names
+        shape = tuple(len(a.values) for a in self.spec.attributes)
+        lookup = np.full(math.prod(shape), -1, dtype=np.int64)
+        situations: list[Situation] = []
+        for flat, combo in enumerate(itertools.product(*(a.values for a in self.attributes))):
+            assignment = dict(zip(names, combo, strict=True))
+            if any(all(assignment[k] == v for k, v in ex.items()) for ex in self.spec.exclude):
+                continue
+            lookup[flat] = len(situations)
+            situations.append(Situation(f"s{len(situations) + 1}", len(situations), names, combo))
+        return tuple(situations), lookup
+
+    @property
+    def situations(self) -> tuple[Situation, ...]:
+        """Every valid combination of values, ids ``s1..sN`` in row-major grid order."""
+        return self._grid[0]
+
+    @cached_property
+    def _by_key(self) -> dict[str, Situation]:
+        out: dict[str, Situation] = {}
+        for s in self.situations:
+            out[s.id] = s
+            out[s.name] = s
+        return out
+
+    def situation(self, key: str) -> Situation:
+        """A situation by id (``s3``) or name (``density_a=low,...``)."""
+        try:
+            return self._by_key[key]
+        except KeyError:
+            raise UnknownStateError(
+                f"{key!r} is not a situation of ODD {self.name!r} "
+                f"(ids s1..s{len(self.situations)}, or names like {self.situations[0].name!r})"
+            ) from None
+
+    def labels(self) -> dict[str, npt.NDArray[np.bool_]]:
+        """Attribute predicates ``"attr=value"`` as masks over the situations."""
+        out: dict[str, npt.NDArray[np.bool_]] = {}
+        for j, a in enumerate(self.attributes):
+            for v in a.values:
+                out[f"{a.name}={v}"] = np.array([s.values[j] == v for s in self.situations])
+        return out
+
+    # -- classification -------------------------------------------------------------------------
+    def classify(self, observation: Observation) -> Situation | OutOfOdd:
+        """Map one observation to its situation, or say which attribute fell outside the ODD.
+
+        An attribute is read from its own name (a value) or, if it has ``bins``, from the
+        observed quantity they name. ``out_of_odd`` ranges are checked for every quantity given.
+        """
+        for key, (lo, hi) in self.spec.out_of_odd.items():
+            if key in observation:
+                x = _as_float(observation[key])
+                if x is None or not lo <= x <= hi:
+                    return OutOfOdd(
+                        key,
+                        observation[key],
+                        f"{key} = {observation[key]!r} is outside the ODD range [{lo:g}, {hi:g}]",
+                    )
+        values: list[str] = []
+        for a in self.attributes:
+            if a.name in observation:
+                v = str(observation[a.name])
+                if v not in a.values:
+                    return OutOfOdd(
+                        a.name,
+                        observation[a.name],
+                        f"{a.name} = {v!r} is not one of {list(a.values)}",
+                    )
+                values.append(v)
+            elif a.bins is not None and a.bins.observe in observation:
+                raw = observation[a.bins.observe]
+                x = _as_float(raw)
+                if x is None or math.isnan(x):
+                    return OutOfOdd(
+                        a.bins.observe, raw, f"{a.bins.observe} = {raw!r} is not a number"
+                    )
+                values.append(a.values[int(np.searchsorted(a.bins.edges, x, side="right"))])
+            else:
+                source = f" or {a.bins.observe!r}" if a.bins else ""
+                raise OddSpecError(
+                    f"observation has no {a.name!r}{source}: got {sorted(observation)}"
+                )
+        flat = int(
+            np.ravel_multi_index(
+                [a.values.index(v) for a, v in zip(self.attributes, values, strict=True)],
+                [len(a.values) for a in self.attributes],
+            )
+        )
+        idx = int(self._grid[1][flat])
+        if idx < 0:
+            name = ",".join(f"{a.name}={v}" for a, v in zip(self.attributes, values, strict=True))
+            return OutOfOdd("*", name, f"combination {name} is excluded from the ODD")
+        return self.situations[idx]
+
+    def classify_columns(
+        self, columns: Mapping[str, Sequence[Any] | npt.NDArray[Any]]
+    ) -> ClassifiedColumns:
+        """Vectorised :meth:`classify` over equal-length columns (no Python loop per row)."""
+        n = len(next(iter(columns.values()))) if columns else 0
+        bad = np.zeros(n, dtype=bool)
+        reason = np.full(n, None, dtype=object)
+
+        def mark(mask: npt.NDArray[np.bool_], text: str) -> None:
+            new = mask & ~bad
+            reason[new] = text
+            bad[new] = True
+
+        for key, (lo, hi) in self.spec.out_of_odd.items():
+            if key in columns:
+                x = np.asarray(columns[key], dtype=float)
+                mark(~((x >= lo) & (x <= hi)), f"{key} outside [{lo:g}, {hi:g}]")
+        codes = []
+        for a in self.attributes:
+            if a.name in columns:
+                col = np.asarray(columns[a.name]).astype(str)
+                table = {v: i for i, v in enumerate(a.values)}
+                uniq, inv = np.unique(col, return_inverse=True)
+                mapped = np.array([table.get(u, -1) for u in uniq], dtype=np.int64)[inv]
+                mark(mapped < 0, f"{a.name} not one of {list(a.values)}")
+                codes.append(np.maximum(mapped, 0))
+            elif a.bins is not None and a.bins.observe in columns:
+                x = np.asarray(columns[a.bins.observe], dtype=float)
+                mark(np.isnan(x), f"{a.bins.observe} is not a number")
+                codes.append(np.searchsorted(np.asarray(a.bins.edges), x, side="right"))
+            else:
+                source = f" or {a.bins.observe!r}" if a.bins else ""
+                raise OddSpecError(f"no column {a.name!r}{source}: got {sorted(columns)}")
+        flat = np.ravel_multi_index(codes, [len(a.values) for a in self.attributes])
+        index = self._grid[1][flat]
+        mark(index < 0, "combination excluded from the ODD")
+        index = np.where(bad, -1, index).astype(np.int64)
+        return ClassifiedColumns(index=index, reason=reason)
+
+    def to_dict(self) -> dict[str, Any]:
+        """The specification as plain data (round-trips through :meth:`from_dict`)."""
+        return self.spec.model_dump(mode="json", exclude_none=True)
+
+
+def _as_float(value: object) -> float | None:
+    try:
+        return float(value)  # type: ignore[arg-type]
+    except (TypeError, ValueError):
+        return None

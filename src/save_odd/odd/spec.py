@@ -1,0 +1,167 @@
+"""The ODD specification as validated pydantic models, and its YAML reader."""
+
+from __future__ import annotations
+
+import itertools
+import math
+from pathlib import Path
+from typing import Any
+
+import yaml
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
+
+from save_odd.errors import OddSpecError
+from save_odd.io.yaml_lines import LocatedYaml, format_loc, load_located_yaml
+
+__all__ = ["AttributeSpec", "BinsSpec", "OddSpec", "parse_odd_spec", "read_odd_spec"]
+
+RESERVED_LABELS = frozenset({"true", "false", "out_of_odd", "sink", "failure", "situation"})
+
+
+class _Strict(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+
+class BinsSpec(_Strict):
+    """How a raw observation maps to an attribute's values: ``x < edges[0]`` is the first value."""
+
+    observe: str = Field(min_length=1)
+    edges: tuple[float, ...]
+
+    @field_validator("edges")
+    @classmethod
+    def _increasing(cls, edges: tuple[float, ...]) -> tuple[float, ...]:
+        if any(not math.isfinite(e) for e in edges):
+            raise ValueError("edges must be finite numbers")
+        if any(b <= a for a, b in itertools.pairwise(edges)):
+            raise ValueError(f"edges must increase strictly, got {list(edges)}")
+        return edges
+
+
+class AttributeSpec(_Strict):
+    """One ODD attribute: a name and its discrete values, optionally binned from an observation."""
+
+    name: str = Field(min_length=1, pattern=r"^[A-Za-z_][A-Za-z0-9_\-]*$")
+    values: tuple[str, ...] = Field(min_length=1)
+    bins: BinsSpec | None = None
+
+    @field_validator("values", mode="before")
+    @classmethod
+    def _as_words(cls, values: Any) -> Any:
+        if isinstance(values, list | tuple):
+            return tuple(str(v) if isinstance(v, int | float) else v for v in values)
+        return values
+
+    @model_validator(mode="after")
+    def _check(self) -> AttributeSpec:
+        seen: set[str] = set()
+        for v in self.values:
+            if not v or any(c in v for c in ',="'):
+                raise ValueError(f'value {v!r} must be non-empty and contain none of , = "')
+            if v in seen:
+                raise ValueError(f"value {v!r} is listed twice")
+            seen.add(v)
+        if self.bins is not None and len(self.bins.edges) != len(self.values) - 1:
+            raise ValueError(
+                f"bins.edges needs {len(self.values) - 1} edges for {len(self.values)} values, "
+                f"got {len(self.bins.edges)}"
+            )
+        return self
+
+
+class OddSpec(_Strict):
+    """A whole ODD: attributes, excluded partial assignments, failures and observation ranges."""
+
+    name: str = Field(min_length=1)
+    attributes: tuple[AttributeSpec, ...] = Field(min_length=1)
+    exclude: tuple[dict[str, str], ...] = ()
+    failures: dict[str, str] = Field(default_factory=dict)
+    out_of_odd: dict[str, tuple[float, float]] = Field(default_factory=dict)
+
+    @field_validator("exclude", mode="before")
+    @classmethod
+    def _exclude_words(cls, value: Any) -> Any:
+        if isinstance(value, list | tuple):
+            return tuple(
+                {str(k): str(v) for k, v in e.items()} if isinstance(e, dict) else e for e in value
+            )
+        return value
+
+    @field_validator("failures", mode="before")
+    @classmethod
+    def _failures_list(cls, value: Any) -> Any:
+        if isinstance(value, list | tuple):  # a bare list of names is accepted too
+            return {str(v): "" for v in value}
+        if isinstance(value, dict):
+            return {str(k): "" if v is None else str(v) for k, v in value.items()}
+        return value
+
+    @field_validator("out_of_odd")
+    @classmethod
+    def _ranges(cls, value: dict[str, tuple[float, float]]) -> dict[str, tuple[float, float]]:
+        for key, (lo, hi) in value.items():
+            if not lo <= hi:
+                raise ValueError(f"range for {key!r} must have low <= high, got [{lo}, {hi}]")
+        return value
+
+    @model_validator(mode="after")
+    def _cross_check(self) -> OddSpec:
+        by_name: dict[str, AttributeSpec] = {}
+        for a in self.attributes:
+            if a.name in by_name:
+                raise ValueError(f"attribute {a.name!r} is declared twice")
+            by_name[a.name] = a
+        for i, entry in enumerate(self.exclude):
+            if not entry:
+                raise ValueError(f"exclude[{i}] is empty (it would exclude every situation)")
+            for attr, val in entry.items():
+                if attr not in by_name:
+                    raise ValueError(
+                        f"exclude[{i}] names unknown attribute {attr!r}; known: {sorted(by_name)}"
+                    )
+                if val not in by_name[attr].values:
+                    raise ValueError(
+                        f"exclude[{i}].{attr} = {val!r} is not one of {list(by_name[attr].values)}"
+                    )
+        for f in self.failures:
+            if f in by_name or f in RESERVED_LABELS or _looks_like_situation_id(f):
+                raise ValueError(f"failure name {f!r} clashes with an attribute, label or id")
+        return self
+
+
+def _looks_like_situation_id(name: str) -> bool:
+    return len(name) > 1 and name[0] == "s" and name[1:].isdigit()
+
+
+def parse_odd_spec(located: LocatedYaml) -> OddSpec:
+    """Validate a located YAML document as an ODD, naming file, line and field on error."""
+    if not isinstance(located.data, dict):
+        raise OddSpecError(f"{located.source}: expected a mapping with name and attributes")
+    try:
+        return OddSpec.model_validate(located.data)
+    except ValidationError as exc:
+        err = exc.errors()[0]
+        loc = [p for p in err["loc"] if isinstance(p, str | int)]
+        # pydantic appends union/validator tags; keep only path parts present in the document
+        line = located.line_of(loc)
+        where = f"{located.source}, line {line}" if line else located.source
+        msg = err["msg"].removeprefix("Value error, ")
+        more = f" (and {exc.error_count() - 1} more)" if exc.error_count() > 1 else ""
+        raise OddSpecError(f"{where}, {format_loc(loc)}: {msg}{more}") from None
+
+
+def read_odd_spec(path: str | Path) -> OddSpec:
+    """Read and validate an ODD YAML file."""
+    p = Path(path)
+    try:
+        text = p.read_text(encoding="utf-8")
+    except OSError as exc:
+        raise OddSpecError(f"{p}: cannot read ODD file ({exc.strerror})") from None
+    try:
+        located = load_located_yaml(text, source=str(p))
+    except yaml.YAMLError as exc:
+        mark = getattr(exc, "problem_mark", None)
+        line = f", line {mark.line + 1}" if mark is not None else ""
+        problem = getattr(exc, "problem", None) or str(exc)
+        raise OddSpecError(f"{p}{line}: not valid YAML ({problem})") from None
+    return parse_odd_spec(located)
