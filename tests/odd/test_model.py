@@ -89,3 +89,12 @@ def test_grid_size_is_product_minus_exclusions(odd: ODD) -> None:
     assert len(odd.situations) == len(kept)
     assert [s.values for s in odd.situations] == kept  # row-major, last attribute fastest
     assert [s.id for s in odd.situations] == [f"s{i + 1}" for i in range(len(kept))]
+
+
+def test_vectorised_reasons(maritime_odd_path: Path) -> None:
+    odd = ODD.from_yaml(maritime_odd_path)
+    c = odd.classify_columns({"count_a": [0, 12, 0], "count_b": [1, 0, 0], "ttc_s": [5, 5, 5]})
+    assert c.index.tolist() == [1, -1, -1]
+    assert c.reason(0) is None
+    assert c.reason(1) == "count_a outside [0, 10]"
+    assert c.reason(2) == "combination excluded from the ODD"

@@ -25,10 +25,20 @@ Observation = Mapping[str, object]
 
 @dataclass(frozen=True)
 class ClassifiedColumns:
-    """Vectorised classification: a situation index per row, -1 where out of the ODD."""
+    """Vectorised classification: a situation index per row, -1 where out of the ODD.
+
+    ``reason_code[i]`` indexes ``reasons`` (-1 for rows inside the ODD), so that millions of
+    rows need no Python string each.
+    """
 
     index: npt.NDArray[np.int64]
-    reason: npt.NDArray[np.object_] = field(repr=False)
+    reason_code: npt.NDArray[np.int16] = field(repr=False)
+    reasons: tuple[str, ...] = ()
+
+    def reason(self, row: int) -> str | None:
+        """Why row ``row`` is outside the ODD (None when it is a situation)."""
+        code = int(self.reason_code[row])
+        return None if code < 0 else self.reasons[code]
 
     @property
     def in_odd(self) -> npt.NDArray[np.bool_]:
@@ -195,11 +205,15 @@ class ODD:
         """Vectorised :meth:`classify` over equal-length columns (no Python loop per row)."""
         n = len(next(iter(columns.values()))) if columns else 0
         bad = np.zeros(n, dtype=bool)
-        reason = np.full(n, None, dtype=object)
+        code = np.full(n, -1, dtype=np.int16)
+        reasons: list[str] = []
 
         def mark(mask: npt.NDArray[np.bool_], text: str) -> None:
+            if not mask.any():
+                return
             new = mask & ~bad
-            reason[new] = text
+            code[new] = len(reasons)
+            reasons.append(text)
             bad[new] = True
 
         for key, (lo, hi) in self.spec.out_of_odd.items():
@@ -226,7 +240,7 @@ class ODD:
         index = self._grid[1][flat]
         mark(index < 0, "combination excluded from the ODD")
         index = np.where(bad, -1, index).astype(np.int64)
-        return ClassifiedColumns(index=index, reason=reason)
+        return ClassifiedColumns(index=index, reason_code=code, reasons=tuple(reasons))
 
     def to_dict(self) -> dict[str, Any]:
         """The specification as plain data (round-trips through :meth:`from_dict`)."""

@@ -68,7 +68,7 @@ def _situation_index(
 ) -> tuple[npt.NDArray[np.int64], npt.NDArray[np.bool_]]:
     """Situation index per row (-1 = out of the ODD) and whether the row is usable at all."""
     if "situation" in table.columns:
-        codes, uniques = pd.factorize(table["situation"].astype(str), sort=False)
+        codes, uniques = pd.factorize(table["situation"], sort=False, use_na_sentinel=False)
         lookup = np.empty(len(uniques), dtype=np.int64)
         for u, key in enumerate(uniques):
             try:
@@ -99,8 +99,10 @@ def _situation_index(
 
 
 def _numeric(table: pd.DataFrame, column: str, source: str) -> npt.NDArray[np.float64]:
-    values = pd.to_numeric(table[column], errors="coerce").to_numpy(dtype=float)
     raw = table[column]
+    if pd.api.types.is_numeric_dtype(raw.dtype) and not pd.api.types.is_bool_dtype(raw.dtype):
+        return raw.to_numpy(dtype=float)
+    values = pd.to_numeric(raw, errors="coerce").to_numpy(dtype=float)
     bad = np.isnan(values) & raw.notna().to_numpy() & (raw.astype(str) != "nan").to_numpy()
     if bad.any():
         row = int(np.flatnonzero(bad)[0])
@@ -170,11 +172,10 @@ def count_transitions(
     # failure column: empty or a failure name
     fail_idx = np.full(n, -1, dtype=np.int64)
     if "failure" in table.columns:
-        raw = table["failure"]
-        filled = raw.where(raw.notna(), "").astype(str).str.strip()
-        codes, uniques = pd.factorize(filled, sort=False)
+        codes, uniques = pd.factorize(table["failure"], sort=False, use_na_sentinel=False)
         mapping = np.empty(len(uniques), dtype=np.int64)
-        for u, name in enumerate(uniques):
+        for u, value in enumerate(uniques):
+            name = "" if pd.isna(value) else str(value).strip()
             if name in ("", "nan", "None"):
                 mapping[u] = -1
             elif name in failures:
