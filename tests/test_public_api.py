@@ -1,6 +1,6 @@
 from __future__ import annotations
-
 import __future__
+
 import importlib
 import pkgutil
 
@@ -8,8 +8,11 @@ import save_odd
 
 
 def test_all_is_sorted_and_complete() -> None:
-    public = {n for n, v in vars(save_odd).items()
-              if not n.startswith("_") and not isinstance(v, type(save_odd) | __future__._Feature)}
+    public = {
+        n
+        for n, v in vars(save_odd).items()
+        if not n.startswith("_") and not isinstance(v, type(save_odd) | __future__._Feature)
+    }
     assert len(set(save_odd.__all__)) == len(save_odd.__all__)  # order: ruff RUF022
     assert set(save_odd.__all__) - {"__version__"} == public
 

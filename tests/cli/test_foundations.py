@@ -15,15 +15,36 @@ def test_situations_json(maritime_odd_path: Path, capsys: pytest.CaptureFixture[
     assert len(out["situations"]) == 17 and out["situations"][5]["id"] == "s6"
 
 
-def test_learn_and_show(tmp_path: Path, maritime_odd_path: Path,
-                        capsys: pytest.CaptureFixture[str]) -> None:
+def test_learn_and_show(
+    tmp_path: Path, maritime_odd_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
     traces = tmp_path / "t.csv"
-    pd.DataFrame({"episode": [0, 0, 0], "step": [0, 1, 2], "count_a": [0, 1, 1],
-                  "count_b": [1, 1, 1], "ttc_s": [500, 50, 20], "failure": ["", "", "f1"]}
-                 ).to_csv(traces, index=False)
+    pd.DataFrame(
+        {
+            "episode": [0, 0, 0],
+            "step": [0, 1, 2],
+            "count_a": [0, 1, 1],
+            "count_b": [1, 1, 1],
+            "ttc_s": [500, 50, 20],
+            "failure": ["", "", "f1"],
+        }
+    ).to_csv(traces, index=False)
     out = tmp_path / "scg.json"
-    assert run_app(["learn", str(maritime_odd_path), str(traces), "-o", str(out),
-                    "--estimator", "mle", "--json"]) == 0
+    assert (
+        run_app(
+            [
+                "learn",
+                str(maritime_odd_path),
+                str(traces),
+                "-o",
+                str(out),
+                "--estimator",
+                "mle",
+                "--json",
+            ]
+        )
+        == 0
+    )
     summary = json.loads(capsys.readouterr().out)
     assert summary["observed_transitions"] == 3 and summary["failures_observed"] == 1
     assert run_app(["show", str(out), "--json"]) == 0
@@ -34,13 +55,16 @@ def test_learn_and_show(tmp_path: Path, maritime_odd_path: Path,
 
 @pytest.mark.parametrize(
     "argv",
-    [["situations", "missing.yaml"],
-     ["learn", "examples/maritime/odd.yaml", "missing.csv", "-o", "x.json"],
-     ["learn", "examples/maritime/odd.yaml", "missing.csv", "-o", "x.json", "--estimator", "x"],
-     ["show", "missing.json"]],
+    [
+        ["situations", "missing.yaml"],
+        ["learn", "examples/maritime/odd.yaml", "missing.csv", "-o", "x.json"],
+        ["learn", "examples/maritime/odd.yaml", "missing.csv", "-o", "x.json", "--estimator", "x"],
+        ["show", "missing.json"],
+    ],
 )
-def test_bad_input_is_one_line_exit_2(argv: list[str], capsys: pytest.CaptureFixture[str],
-                                      monkeypatch: pytest.MonkeyPatch) -> None:
+def test_bad_input_is_one_line_exit_2(
+    argv: list[str], capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
+) -> None:
     monkeypatch.chdir(Path(__file__).resolve().parents[2])
     assert run_app(argv) == 2
     err = capsys.readouterr().err.strip()
@@ -48,8 +72,9 @@ def test_bad_input_is_one_line_exit_2(argv: list[str], capsys: pytest.CaptureFix
     assert len(err.splitlines()) == 1
 
 
-def test_bad_trace_row_from_cli(tmp_path: Path, maritime_odd_path: Path,
-                                capsys: pytest.CaptureFixture[str]) -> None:
+def test_bad_trace_row_from_cli(
+    tmp_path: Path, maritime_odd_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
     traces = tmp_path / "t.csv"
     traces.write_text("episode,step,situation,failure\n0,0,s1,\n0,1,s99,\n")
     assert run_app(["learn", str(maritime_odd_path), str(traces), "-o", str(tmp_path / "x")]) == 2

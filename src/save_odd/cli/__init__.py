@@ -4,7 +4,14 @@ from __future__ import annotations
 
 import sys
 
-from save_odd.cli import foundations as _foundations  # noqa: F401  (registers commands)
+# Importing a command module registers its commands on ``app``.
+from save_odd.cli import ais as _ais  # noqa: F401
+from save_odd.cli import analysis as _analysis  # noqa: F401
+from save_odd.cli import deploy as _deploy  # noqa: F401
+from save_odd.cli import engine as _engine  # noqa: F401
+from save_odd.cli import experiments as _experiments  # noqa: F401
+from save_odd.cli import foundations as _foundations  # noqa: F401
+from save_odd.cli import maritime as _maritime  # noqa: F401
 from save_odd.cli.app import app, run_app
 
 __all__ = ["app", "main"]

@@ -1,0 +1,59 @@
+# Deployment scenario of the maritime case study: the pre-deployment sea area (scenario.yaml),
+# then out-of-ODD perturbations part-way through every episode. The MASS travels between goals in
+# a 6 km x 6 km sea area among crewed vessels of type A (large, slow to turn) and B (small, fast).
+# Units: metres, seconds, m/s, degrees. Ranges [low, high] are drawn uniformly per vessel.
+name: deployment
+odd: odd.yaml                 # relative to this file
+seed: 1
+time_step_s: 1.0
+horizon_s: 900                # one episode = 15 simulated minutes
+world_m: 6000                 # side of the square sea area, centred on (0, 0)
+spawn_clearance_m: 600        # no vessel (re)appears closer than this to the MASS
+mass:
+  length_m: 30
+  max_speed_ms: 6.0
+  cruise_speed_ms: 5.0
+  turn_rate_dps: 5.0
+  accel_ms2: 0.15
+  max_decel_ms2: 0.4          # full astern (crash stop)
+  perception_m: 1500          # vessels counted in count_a / count_b
+  repulsion_range_m: 800      # potential field reach (beyond the hulls)
+  lookahead_s: 60             # repel from where a vessel will be within this time
+  goal_tolerance_m: 150
+vessels:
+  A:                          # large, slow to turn
+    count: 8
+    length_m: [120, 300]
+    max_speed_ms: [4.0, 7.0]
+    cruise_fraction: [0.6, 0.9]
+    turn_rate_dps: [0.5, 1.5]
+    perception_m: [2000, 3000]
+    accel_ms2: 0.05
+    give_way_turn_deg: 20     # alters a little to starboard...
+    give_way_slowdown: 0.6    # ...and slows
+    risk_dcpa_m: 400
+    risk_tcpa_s: 400
+    emergency_tcpa_s: 60
+  B:                          # small, fast
+    count: 10
+    length_m: [8, 30]
+    max_speed_ms: [6.0, 12.0]
+    cruise_fraction: [0.5, 0.9]
+    turn_rate_dps: [3.0, 8.0]
+    perception_m: [800, 1500]
+    accel_ms2: 0.3
+    give_way_turn_deg: 35     # alters boldly to starboard
+    give_way_slowdown: 1.0
+    risk_dcpa_m: 200
+    risk_tcpa_s: 200
+    emergency_tcpa_s: 30
+thresholds:
+  reaction_time_s: 30         # f1: time to collision below this
+  near_collision_m: 90        # f2: hull-to-hull separation below this
+  collision_margin_m: 50      # TTC counts the hulls touching plus this margin
+  crash_stop_ttc_s: 60        # a crash-stop design goes full astern below this TTC
+perturbations:                # from at_s seconds of simulated time on (and after every reset)
+  - {name: speedup, factor: 1.5, at_s: 300}     # crewed vessels 50 % faster
+  - {name: decelerate, factor: 0.2, at_s: 450}  # the vessel ahead of the MASS suddenly slows
+  - {name: oversize, factor: 1.5, at_s: 600}    # vessels larger than the ODD's size range
+# The CLI adds more with --perturb NAME:FACTOR@TIME, e.g. --perturb crowd:14@300

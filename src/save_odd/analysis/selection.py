@@ -1,0 +1,143 @@
+"""Controller selection (paper §3.2): among safe candidates, the one least likely to leave."""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from save_odd.engine import EngineName, PropertyLike, check, normalise_properties
+from save_odd.errors import SaveOddError
+from save_odd.pctl.ast import Next, Property
+from save_odd.scg import AugmentedSCG
+
+__all__ = ["Candidate", "Selection", "escape_property", "select"]
+
+TIE_TOLERANCE = 1e-12
+"""Escape probabilities closer than this are a tie, broken at random with the seed."""
+
+
+@dataclass(frozen=True)
+class Candidate:
+    """One candidate controller's figures.
+
+    Attributes:
+        name: the candidate's name (its key, or its position as text).
+        admissible: no (situation, property) pair is violated.
+        violations: number of violated (situation, property) pairs.
+        current_violations: properties violated from ``current``.
+        escape: probability of reaching an out-of-ODD or sunk situation from ``current``.
+        worst_criticality: highest criticality over the situations.
+    """
+
+    name: str
+    admissible: bool
+    violations: int
+    current_violations: int
+    escape: float
+    worst_criticality: float
+
+
+@dataclass(frozen=True)
+class Selection:
+    """The chosen controller and the figures that justify the choice.
+
+    Attributes:
+        choice: the chosen candidate's name, or None when no candidate is admissible.
+        candidates: every candidate's figures, in input order.
+        escape_property: the property whose value is minimised.
+        current: the situation the choice is made from.
+        seed: the seed of the random tie-break.
+        tied: candidates tied at the minimum (the choice is one of them).
+    """
+
+    choice: str | None
+    candidates: tuple[Candidate, ...]
+    escape_property: str
+    current: str
+    seed: int | None
+    tied: tuple[str, ...]
+
+    def to_dict(self) -> dict[str, Any]:
+        """Plain-data form."""
+        return {
+            "choice": self.choice,
+            "current": self.current,
+            "seed": self.seed,
+            "escape_property": self.escape_property,
+            "tied": list(self.tied),
+            "candidates": [c.__dict__ for c in self.candidates],
+        }
+
+
+def escape_property(properties: Sequence[Property]) -> str:
+    """``P=? [ F<=h ("out_of_odd" | "sink") ]`` with h the longest horizon among ``properties``.
+
+    Unbounded when no property has a step bound.
+    """
+    horizons = [1 if isinstance(p.path, Next) else p.path.bound for p in properties]
+    bounded = [h for h in horizons if h is not None]
+    step = f"<={max(bounded)}" if bounded and len(bounded) == len(horizons) else ""
+    return f'P=? [ F{step} ("out_of_odd" | "sink") ]'
+
+
+def select(
+    candidates: Mapping[str, AugmentedSCG] | Sequence[AugmentedSCG],
+    properties: PropertyLike | Sequence[PropertyLike],
+    *,
+    current: str,
+    seed: int | None = None,
+    engine: EngineName = "native",
+) -> Selection:
+    """Choose a controller: no violation, then least probability of escaping from ``current``.
+
+    Candidates are augmented SCGs of the same ODD, one per controller design. Those with no
+    violated (situation, property) pair are admissible; among them the one with the least
+    probability of reaching an out-of-ODD (or sunk) situation within the properties' horizon
+    from ``current`` is chosen, ties (within 1e-12) at random with ``seed``.
+
+    >>> a = AugmentedSCG.from_matrix([[0.9, 0.1, 0], [0.5, 0.4, 0.1], [0, 0, 1]],
+    ...     states=["s1", "s2", "f1"], failures=["f1"], labels={"out_of_odd": ["s2"]})
+    >>> b = AugmentedSCG.from_matrix([[0.99, 0.01, 0], [0.5, 0.4, 0.1], [0, 0, 1]],
+    ...     states=["s1", "s2", "f1"], failures=["f1"], labels={"out_of_odd": ["s2"]})
+    >>> select({"a": a, "b": b}, ['P<0.5 [ F<=5 "f1" ]'], current="s1", seed=0).choice
+    'b'
+    """
+    props = normalise_properties(properties)
+    named = (
+        list(candidates.items())
+        if isinstance(candidates, Mapping)
+        else [(str(i), c) for i, c in enumerate(candidates)]
+    )
+    if not named:
+        raise SaveOddError("select needs at least one candidate controller")
+    states = named[0][1].states
+    for name, scg in named[1:]:
+        if scg.states != states:
+            raise SaveOddError(f"candidate {name!r} has other states than {named[0][0]!r}")
+    escape = escape_property(props)
+    figures: list[Candidate] = []
+    for name, scg in named:
+        i = scg.index(current)
+        result = check(scg, props, engine=engine)
+        esc = check(scg, [escape], engine=engine).values[i, 0]
+        figures.append(
+            Candidate(
+                name=name,
+                admissible=not result.any_violated,
+                violations=int(result.violated.sum()),
+                current_violations=int(result.violated[i].sum()),
+                escape=float(esc),
+                worst_criticality=float(result.criticality.max()),
+            )
+        )
+    admissible = [c for c in figures if c.admissible]
+    if not admissible:
+        return Selection(None, tuple(figures), escape, current, seed, ())
+    best = min(c.escape for c in admissible)
+    tied = [c.name for c in admissible if c.escape <= best + TIE_TOLERANCE]
+    rng = np.random.default_rng(seed)
+    choice = tied[int(rng.integers(len(tied)))] if len(tied) > 1 else tied[0]
+    return Selection(choice, tuple(figures), escape, current, seed, tuple(tied))

@@ -1,0 +1,208 @@
+"""CLI commands for the paper's evaluation: ``experiment``, ``reproduce-authors``, ``report``."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Annotated
+
+import typer
+from rich.progress import Progress
+from rich.table import Table
+
+from save_odd.cli.app import app, choice, console, err_console, print_json
+from save_odd.experiments import (
+    authors_prism_rows,
+    default_paper_dir,
+    reproduce_authors,
+    run_rq1,
+    run_rq3,
+)
+from save_odd.report import build_report, png_bytes, rq1_figure, rq3_figure
+
+__all__ = ["experiment_app", "report_command", "reproduce_authors_command"]
+
+experiment_app = typer.Typer(
+    help="The paper's research questions, seeded and saved.", no_args_is_help=True
+)
+app.add_typer(experiment_app, name="experiment")
+
+JsonOpt = Annotated[bool, typer.Option("--json", help="Machine-readable output.")]
+OutOpt = Annotated[Path | None, typer.Option("--out", help="Folder for JSON and figures.")]
+
+
+def _save(out: Path | None, name: str, data: object, png: bytes | None) -> None:
+    if out is None:
+        return
+    out.mkdir(parents=True, exist_ok=True)
+    (out / f"{name}.json").write_text(json.dumps(data, indent=2) + "\n", encoding="utf-8")
+    if png is not None:
+        (out / f"{name}.png").write_bytes(png)
+
+
+@experiment_app.command("rq1")
+def rq1_command(
+    variants: Annotated[int, typer.Option(help="Deployment variants.")] = 20,
+    seed: Annotated[int, typer.Option(help="Seed of every random choice.")] = 0,
+    max_sinks: Annotated[int, typer.Option("--max-sinks", help="Most sinks (-1: none).")] = 4,
+    source: Annotated[str, typer.Option(help="random or authors (their count files).")] = "random",
+    extra_raises: Annotated[
+        int,
+        typer.Option(
+            "--extra-raises",
+            help="Raise failure mass this many more rounds after the first violation.",
+        ),
+    ] = 0,
+    paper_dir: Annotated[Path | None, typer.Option(help="The authors' artefacts.")] = None,
+    out: OutOpt = None,
+    json_out: JsonOpt = False,
+) -> None:
+    """RQ1: deployment variants made dangerous, and whether SAVE makes them safe again."""
+    table = run_rq1(
+        variants=variants,
+        seed=seed,
+        max_sinks=None if max_sinks < 0 else max_sinks,
+        source=choice(source, ("random", "authors"), "--source"),
+        paper_dir=paper_dir or default_paper_dir(),
+        extra_raises=extra_raises,
+    )
+    data = table.to_dict()
+    _save(out, "rq1", data, png_bytes(rq1_figure(data["rows"])) if out else None)
+    if json_out:
+        print_json(data)
+        return
+    tab = Table(title=f"RQ1: {variants} variants, seed {seed}, at most {max_sinks} sinks")
+    for col in ("ID", "violated", "worst criticality", "success", "avoided", "vacuous", "baseline"):
+        tab.add_column(col)
+    for r in table.rows:
+        tab.add_row(
+            str(r.id),
+            ",".join(r.violated),
+            f"{r.worst_criticality:.6g}",
+            "[green]yes[/]" if r.success else "[red]no[/]",
+            ", ".join(r.avoided) or "-",
+            "yes" if r.vacuous else "no",
+            f"{r.baseline_violations} violations",
+        )
+    console.print(tab)
+    s = data["summary"]
+    console.print(
+        f"SAVE: {s['success']}/{s['variants']} safe again ({s['vacuous']} vacuous); "
+        "baseline: 0 (no adaptation)"
+    )
+
+
+@experiment_app.command("rq3")
+def rq3_command(
+    max_situations: Annotated[int, typer.Option("--max-situations")] = 5000,
+    repeats: Annotated[int, typer.Option(help="Runs per median.")] = 5,
+    storm: Annotated[bool, typer.Option(help="Also time Storm.")] = True,
+    storm_max: Annotated[int, typer.Option("--storm-max", help="Largest model for Storm.")] = 2000,
+    seed: Annotated[int, typer.Option()] = 0,
+    paper_dir: Annotated[Path | None, typer.Option(help="The authors' artefacts.")] = None,
+    out: OutOpt = None,
+    json_out: JsonOpt = False,
+) -> None:
+    """RQ3: time to check every situation and to synthesise, against the number of situations."""
+    from save_odd.experiments.rq3 import DEFAULT_SIZES
+
+    sizes = [n for n in DEFAULT_SIZES if n <= max_situations]
+    with Progress(console=err_console, transient=True, disable=json_out) as progress:
+        task = progress.add_task("RQ3", total=2 * len(sizes))
+
+        def tick(label: str) -> None:
+            progress.update(task, advance=1, description=f"RQ3 {label}")
+
+        rows = [
+            r.to_dict()
+            for r in run_rq3(
+                sizes=sizes,
+                repeats=repeats,
+                seed=seed,
+                storm=storm,
+                storm_max=storm_max,
+                progress=tick,
+            )
+        ]
+    prism = (paper_dir or default_paper_dir()) / "rq3-prism-times.csv"
+    if prism.exists():
+        rows += [r.to_dict() for r in authors_prism_rows(prism)]
+    data = {"rows": rows, "seed": seed, "repeats": repeats}
+    _save(out, "rq3", data, png_bytes(rq3_figure(rows)) if out else None)
+    if json_out:
+        print_json(data)
+        return
+    tab = Table(
+        title="RQ3: median seconds (PRISM: the authors' machine; per-situation Storm: "
+        "timed on 20 situations and scaled)"
+    )
+    for col in ("N", "transitions", "engine", "task", "variant", "seconds"):
+        tab.add_column(col, justify="right", no_wrap=True)
+    for r in rows:
+        mark = "*" if r["extrapolated"] else ""
+        tab.add_row(
+            str(r["situations"]),
+            f"{r['transitions']:,}",
+            r["engine"],
+            r["task"],
+            r["variant"],
+            f"{r['seconds']:.4g}{mark}",
+        )
+    console.print(tab)
+
+
+@app.command("reproduce-authors")
+def reproduce_authors_command(
+    paper_dir: Annotated[Path | None, typer.Option(help="The authors' artefacts.")] = None,
+    json_out: JsonOpt = False,
+) -> None:
+    """Our engine on the authors' published inputs, their numbers beside ours."""
+    cmp = reproduce_authors(paper_dir or default_paper_dir())
+    if json_out:
+        print_json(cmp.to_dict())
+        return
+    v = cmp.variant20
+    tab = Table(title="RQ1 variant 20 (their published deployment model)")
+    for col in ("", "worst error", "sinks (no limit)", "success"):
+        tab.add_column(col)
+    t = v["theirs"]
+    tab.add_row(
+        "authors (PRISM, Turn module)", repr(t["worst"]), ", ".join(t["sinks"]), str(t["success"])
+    )
+    o = v["ours_one_step"]
+    tab.add_row(
+        "save-odd (one step per transition)",
+        repr(o["worst"]),
+        ", ".join(o["sinks"]),
+        f"{o['success']} (vacuous: {o['vacuous']})",
+    )
+    lz = v["ours_turn_semantics"]
+    tab.add_row("save-odd (their Turn semantics)", repr(lz["worst"]), ", ".join(lz["sinks"]), "")
+    console.print(tab)
+    console.print(
+        f"difference in worst error: {v['worst_difference']:.3g}; same sinks in the "
+        f"same order: {v['same_sinks']}; with at most 4 sinks: success "
+        f"{v['ours_max_4_sinks']['success']} (as published)"
+    )
+    g = cmp.coverage_grid
+    tab = Table(title="coverageGrid.csv: P=?[F<50 s=f1] (<0.99), P=?[F<50 s=f2] (<0.95)")
+    for col in ("situation", "f1", "f2"):
+        tab.add_column(col)
+    for s, vals in zip(g["situations"], g["values"], strict=True):
+        tab.add_row(s, f"{vals[0]:.6f}", f"{vals[1]:.6f}")
+    console.print(tab)
+    bad = sum(p["violations"] for p in cmp.pre_deployment)
+    console.print(
+        f"pre-deployment matrices: {len(cmp.pre_deployment)} checked, "
+        f"{bad} violations (the authors' pre-deployment models are compliant)"
+    )
+
+
+@app.command("report")
+def report_command(
+    run_dir: Annotated[Path, typer.Argument(help="A run folder (experiment, design, deploy).")],
+    output: Annotated[Path | None, typer.Option("-o", help="Where to write the HTML.")] = None,
+) -> None:
+    """Write a self-contained HTML report (figures embedded) for a run folder."""
+    path = build_report(run_dir, output=output)
+    console.print(f"report: {path}")

@@ -1,0 +1,193 @@
+"""CLI commands of the maritime case study: ``simulate`` and ``design``."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Annotated
+
+import typer
+from rich.progress import (
+    BarColumn,
+    MofNCompleteColumn,
+    Progress,
+    TextColumn,
+    TimeElapsedColumn,
+    TimeRemainingColumn,
+)
+from rich.table import Table
+
+from save_odd.cli.app import app, console, err_console, fail, print_json
+from save_odd.errors import ScenarioError
+from save_odd.maritime.controller import parse_controller
+from save_odd.maritime.perturbations import Perturbation, parse_perturbation
+from save_odd.maritime.scenario import Scenario, read_scenario
+
+__all__ = ["design", "simulate"]
+
+
+def _progress(disable: bool) -> Progress:
+    return Progress(
+        TextColumn("{task.description}"),
+        BarColumn(),
+        MofNCompleteColumn(),
+        TimeElapsedColumn(),
+        TimeRemainingColumn(),
+        console=err_console,
+        transient=True,
+        disable=disable,
+    )
+
+
+def _perturbations(scenario: Scenario, specs: list[str] | None) -> list[Perturbation]:
+    """The scenario's perturbations plus those given with ``--perturb``."""
+    return scenario.perturbation_list() + [parse_perturbation(s) for s in specs or []]
+
+
+@app.command("simulate")
+def simulate(
+    scenario_file: Annotated[Path, typer.Argument(help="Scenario (YAML).")],
+    controller: Annotated[
+        str,
+        typer.Option("--controller", help="MASS weights WA,WB,WG (append ,crash for crash stop)."),
+    ] = "1,1,1",
+    episodes: Annotated[int, typer.Option("--episodes", min=1, help="Simulated episodes.")] = 100,
+    seed: Annotated[
+        int | None, typer.Option("--seed", help="Seed (default: the scenario's).")
+    ] = None,
+    output: Annotated[
+        Path, typer.Option("-o", "--output", help="Traces file (.parquet, or .csv).")
+    ] = Path("traces.parquet"),
+    perturb: Annotated[
+        list[str] | None,
+        typer.Option(
+            "--perturb",
+            help="Perturbation NAME:FACTOR@TIME (repeatable); NAME is speedup, decelerate, "
+            "crowd or oversize, e.g. speedup:1.5@300.",
+        ),
+    ] = None,
+    batch: Annotated[int, typer.Option("--batch", min=1, help="Episodes run in parallel.")] = 256,
+    png: Annotated[Path | None, typer.Option("--png", help="Draw episode 0 (PNG).")] = None,
+    gif: Annotated[Path | None, typer.Option("--gif", help="Animate episode 0 (GIF).")] = None,
+    json_out: Annotated[bool, typer.Option("--json", help="Machine-readable summary.")] = False,
+) -> None:
+    """Simulate the MASS among crewed vessels and write traces for ``save-odd learn``."""
+    from save_odd.maritime.traces import simulate_traces, write_traces
+
+    sc = read_scenario(scenario_file)
+    design = parse_controller(controller)
+    perts = _perturbations(sc, perturb)
+    s = sc.seed if seed is None else seed
+    with _progress(json_out) as progress:
+        task = progress.add_task("simulating", total=episodes * sc.steps)
+        frame = simulate_traces(
+            sc,
+            design,
+            episodes=episodes,
+            seed=s,
+            perturbations=perts,
+            batch=batch,
+            progress=lambda done: progress.update(task, completed=done),
+        )
+    write_traces(frame, output)
+    pictures: dict[str, str] = {}
+    if png is not None or gif is not None:
+        from save_odd.maritime.pictures import animate_episode, plot_trajectories, record_episode
+
+        rec = record_episode(sc, design, seed=s, perturbations=perts)
+        if png is not None:
+            pictures["png"] = str(plot_trajectories(rec, png, title=f"{sc.name}: {design.label}"))
+        if gif is not None:
+            pictures["gif"] = str(animate_episode(rec, gif, perception_m=sc.mass.perception_m))
+    counts = frame["failure"].value_counts()
+    failures = {f: int(counts.get(f, 0)) for f in ("f1", "f2")}
+    summary: dict[str, object] = {
+        "scenario": sc.name,
+        "controller": design.label,
+        "seed": s,
+        "perturbations": [p.spec() for p in perts],
+        "simulated_episodes": episodes,
+        "trace_episodes": int(frame["episode"].nunique()),
+        "rows": len(frame),
+        "failures": failures,
+        "output": str(output),
+        **pictures,
+    }
+    if json_out:
+        print_json(summary)
+        return
+    console.print(
+        f"wrote {summary['rows']} rows ({summary['trace_episodes']} episodes) to {output}: "
+        f"f1 {failures['f1']}, f2 {failures['f2']}"
+    )
+    for kind, where in pictures.items():
+        console.print(f"{kind}: {where}")
+
+
+@app.command("design")
+def design(
+    scenario_file: Annotated[Path, typer.Argument(help="Pre-deployment scenario (YAML).")],
+    controllers: Annotated[
+        int, typer.Option("--controllers", min=1, help="Designs to sample (weights in [0, 3]).")
+    ] = 20,
+    seed: Annotated[int, typer.Option("--seed", help="Seed of sampling and simulation.")] = 0,
+    output: Annotated[Path, typer.Option("-o", "--output", help="Report folder.")] = Path(
+        "designs"
+    ),
+    episodes: Annotated[
+        int, typer.Option("--episodes", min=1, help="Simulated episodes per design.")
+    ] = 128,
+    crash_stop: Annotated[
+        str, typer.Option("--crash-stop", help="Crash stop in sampled designs: off, on or random.")
+    ] = "off",
+    prop: Annotated[
+        list[str] | None,
+        typer.Option("--property", help="PCTL property (repeatable; default: the paper's)."),
+    ] = None,
+    json_out: Annotated[bool, typer.Option("--json", help="Machine-readable report.")] = False,
+) -> None:
+    """Sample controller designs, simulate and learn each SCG, check it, write a report."""
+    from save_odd.maritime.designs import PAPER_PROPERTIES, run_designs
+
+    modes = {"off": False, "on": True, "random": None}
+    if crash_stop not in modes:
+        fail(f"--crash-stop must be one of off, on, random; got {crash_stop!r}")
+    sc = read_scenario(scenario_file)
+    if not sc.odd_path().exists():
+        raise ScenarioError(f"{scenario_file}: odd file {sc.odd_path()} does not exist")
+    per = episodes * sc.steps
+    with _progress(json_out) as progress:
+        task = progress.add_task("designs", total=controllers * per)
+        report = run_designs(
+            sc,
+            n_designs=controllers,
+            seed=seed,
+            episodes=episodes,
+            out_dir=output,
+            properties=tuple(prop) if prop else PAPER_PROPERTIES,
+            crash_stop=modes[crash_stop],
+            progress=lambda i, done: progress.update(
+                task, completed=i * per + done, description=f"design {i + 1}/{controllers}"
+            ),
+        )
+    if json_out:
+        print_json(report.to_dict())
+        return
+    table = Table(title=f"{report.scenario}: {len(report.outcomes)} designs")
+    for col in ("#", "w_a", "w_b", "w_goal", "crash", "safe", "f1", "f2", "most critical"):
+        table.add_column(col)
+    for o in report.outcomes:
+        top = list(o.ranking[:3]) or list(o.by_risk[:3])
+        table.add_row(
+            str(o.index),
+            f"{o.design.w_a:.2f}",
+            f"{o.design.w_b:.2f}",
+            f"{o.design.w_goal:.2f}",
+            "yes" if o.design.crash_stop else "no",
+            "[green]yes[/]" if o.safe else "[red]no[/]",
+            str(o.failures.get("f1", 0)),
+            str(o.failures.get("f2", 0)),
+            ", ".join(top),
+        )
+    console.print(table)
+    safe = ", ".join(map(str, report.safe_designs)) or "none"
+    console.print(f"safe designs: {safe}; report and SCGs in {output}/")

@@ -1,0 +1,296 @@
+"""``check``: every property for every situation as the initial state, in one pass."""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from typing import Any, Literal, Protocol, TypeAlias
+
+import numpy as np
+from numpy.typing import NDArray
+
+from save_odd.engine.degrees import Aggregation, aggregate, violation_degrees
+from save_odd.engine.native import bounded_until, next_step, prepared_matrix, unbounded_until
+from save_odd.errors import PropertyParseError
+from save_odd.pctl.ast import BoundOp, Eventually, Globally, Next, Not, Property, Until
+from save_odd.pctl.evaluate import state_mask
+from save_odd.pctl.parser import apply_bounds, parse_property
+
+__all__ = [
+    "CheckResult",
+    "CheckableModel",
+    "EngineName",
+    "PropertyLike",
+    "check",
+    "native_state_values",
+    "normalise_properties",
+]
+
+EngineName: TypeAlias = Literal["native", "storm"]
+PropertyLike: TypeAlias = str | Property
+
+
+class CheckableModel(Protocol):
+    """What :func:`check` needs from a model (satisfied by :class:`save_odd.scg.AugmentedSCG`)."""
+
+    @property
+    def situations(self) -> tuple[str, ...]:
+        """Situation ids; they are the first states."""
+        ...
+
+    @property
+    def n_states(self) -> int:
+        """Number of states."""
+        ...
+
+    @property
+    def matrix(self) -> Any:
+        """The row-stochastic transition matrix (ndarray or CSR)."""
+        ...
+
+    def label(self, name: str) -> NDArray[np.bool_]:
+        """A label's mask over the states."""
+        ...
+
+
+@dataclass(frozen=True, eq=False)
+class CheckResult:
+    """The values of m properties for each of n situations (and every state).
+
+    Attributes:
+        properties: The parsed properties, in the order given.
+        situations: The situation ids, in model order.
+        values: (n_situations, m) probabilities, float64.
+        violated: (n_situations, m) whether the property's bound is violated.
+        degrees: (n_situations, m) violation degrees (0 when satisfied).
+        criticality: (n_situations,) degrees aggregated over properties (``aggregation``).
+        state_values: (n_states, m) probabilities for every state, failures included.
+        engine: ``"native"`` or ``"storm"``.
+        seconds: Wall time of the computation.
+        aggregation: How ``criticality`` aggregates degrees: max, sum or normalised.
+        names: Human-readable situation names (the ids when the model has none).
+    """
+
+    properties: tuple[Property, ...]
+    situations: tuple[str, ...]
+    values: NDArray[np.float64] = field(repr=False)
+    violated: NDArray[np.bool_] = field(repr=False)
+    degrees: NDArray[np.float64] = field(repr=False)
+    criticality: NDArray[np.float64] = field(repr=False)
+    state_values: NDArray[np.float64] = field(repr=False)
+    engine: str = "native"
+    seconds: float = 0.0
+    aggregation: Aggregation = "max"
+    names: tuple[str, ...] = ()
+
+    def __post_init__(self) -> None:
+        for array in (
+            self.values,
+            self.violated,
+            self.degrees,
+            self.criticality,
+            self.state_values,
+        ):
+            array.setflags(write=False)
+        if not self.names:
+            object.__setattr__(self, "names", self.situations)
+
+    @property
+    def any_violated(self) -> bool:
+        """Whether some situation violates some property."""
+        return bool(self.violated.any())
+
+    def criticality_by(self, how: Aggregation) -> NDArray[np.float64]:
+        """Criticality under another aggregation (``max``, ``sum`` or ``normalised``)."""
+        return aggregate(
+            self.degrees,
+            how,
+            ops=[p.op for p in self.properties],
+            bounds=[p.bound for p in self.properties],
+        )
+
+    def ranking(self) -> list[str]:
+        """Critical situation ids by decreasing criticality (ties in model order).
+
+        Only situations with criticality above 0 or some violation are listed.
+        """
+        critical = (self.criticality > 0.0) | self.violated.any(axis=1)
+        index = np.flatnonzero(critical)
+        order = index[np.lexsort((index, -self.criticality[index]))]
+        return [self.situations[i] for i in order]
+
+    def value(self, situation: str, prop: int = 0) -> float:
+        """The value of property number ``prop`` from one situation."""
+        return float(self.values[self.situations.index(situation), prop])
+
+    def to_dict(self) -> dict[str, Any]:
+        """The JSON form ``{"properties", "situations": [{id, name, values, ...}], "ranking"}``."""
+        return {
+            "properties": [str(p) for p in self.properties],
+            "engine": self.engine,
+            "aggregation": self.aggregation,
+            "situations": [
+                {
+                    "id": sid,
+                    "name": self.names[i],
+                    "values": [float(v) for v in self.values[i]],
+                    "violated": [bool(v) for v in self.violated[i]],
+                    "criticality": float(self.criticality[i]),
+                }
+                for i, sid in enumerate(self.situations)
+            ],
+            "ranking": self.ranking(),
+        }
+
+
+def normalise_properties(
+    properties: PropertyLike | Sequence[PropertyLike],
+    bounds: Sequence[tuple[BoundOp, float]] | None = None,
+) -> tuple[Property, ...]:
+    """Parse strings, keep parsed properties, and apply a bounds list if given.
+
+    Args:
+        properties: One property or a sequence of them (text or parsed).
+        bounds: Optional bounds, one per property (the authors' ``prop_bounds.txt``).
+
+    Returns:
+        The parsed properties.
+
+    Raises:
+        PropertyParseError: A property does not parse, or the bounds do not match in number.
+    """
+    items = [properties] if isinstance(properties, str | Property) else list(properties)
+    parsed = [p if isinstance(p, Property) else parse_property(p) for p in items]
+    if not parsed:
+        raise PropertyParseError("no properties given")
+    if bounds is not None:
+        parsed = apply_bounds(parsed, bounds)
+    return tuple(parsed)
+
+
+def native_state_values(
+    model: CheckableModel, properties: Sequence[Property], layout: str = "auto"
+) -> NDArray[np.float64]:
+    """Compute every property from every state with the native kernels.
+
+    Bounded ``F``/``U``/``G`` properties with the same horizon share one multi-column product;
+    ``X`` properties share one product; unbounded ones share the graph precomputation code and
+    LU factorisations where their undecided sets coincide.
+
+    Args:
+        model: The model (its matrix and labels).
+        properties: The parsed properties.
+        layout: ``auto``, ``dense`` or ``sparse`` (see :func:`prepare_matrix`).
+
+    Returns:
+        (n_states, m) probabilities.
+
+    Raises:
+        UnknownLabelError: A property names a label the model lacks.
+    """
+    n = model.n_states
+    m = len(properties)
+    left = np.ones((n, m), dtype=bool)
+    right = np.zeros((n, m), dtype=bool)
+    complement = np.zeros(m, dtype=bool)
+    groups: dict[tuple[str, int], list[int]] = {}
+    for j, prop in enumerate(properties):
+        path = prop.path
+        if isinstance(path, Next):
+            right[:, j] = state_mask(path.arg, model)
+            key = ("next", 1)
+        elif isinstance(path, Eventually):
+            right[:, j] = state_mask(path.arg, model)
+            key = ("until", -1 if path.bound is None else path.bound)
+        elif isinstance(path, Globally):
+            right[:, j] = state_mask(Not(path.arg), model)
+            complement[j] = True
+            key = ("until", -1 if path.bound is None else path.bound)
+        elif isinstance(path, Until):
+            left[:, j] = state_mask(path.left, model)
+            right[:, j] = state_mask(path.right, model)
+            key = ("until", -1 if path.bound is None else path.bound)
+        else:  # pragma: no cover - the AST has no other path formulas
+            raise TypeError(f"unsupported path formula {path!r}")
+        groups.setdefault(key, []).append(j)
+    matrix, absorbing = prepared_matrix(model.matrix, layout)
+    out = np.empty((n, m), dtype=np.float64)
+    for (kind, horizon), columns in groups.items():
+        cols = np.asarray(columns)
+        if kind == "next":
+            out[:, cols] = next_step(matrix, right[:, cols])
+        elif horizon < 0:
+            out[:, cols] = unbounded_until(matrix, left[:, cols], right[:, cols])
+        else:
+            out[:, cols] = bounded_until(matrix, left[:, cols], right[:, cols], horizon, absorbing)
+    out[:, complement] = 1.0 - out[:, complement]
+    return out
+
+
+def check(
+    scg: CheckableModel,
+    properties: PropertyLike | Sequence[PropertyLike],
+    *,
+    engine: EngineName = "native",
+    bounds: Sequence[tuple[BoundOp, float]] | None = None,
+    aggregation: Aggregation = "max",
+    layout: str = "auto",
+) -> CheckResult:
+    """Check properties for every situation of an augmented SCG as the initial state.
+
+    Args:
+        scg: The augmented SCG.
+        properties: One property or several, as text (``'P<0.99 [ F<=50 "f1" ]'``) or parsed.
+        engine: ``"native"`` (numpy/scipy) or ``"storm"`` (stormpy, in memory).
+        bounds: Optional bounds applied to the properties in order (for ``P=?`` queries).
+        aggregation: How criticality aggregates degrees over properties.
+        layout: Native engine matrix layout: ``auto``, ``dense`` or ``sparse``.
+
+    Returns:
+        The :class:`CheckResult`.
+
+    Raises:
+        PropertyParseError: A property does not parse.
+        UnknownLabelError: A property names an unknown label.
+        DependencyNotInstalled: ``engine="storm"`` without stormpy.
+
+    Example:
+        >>> from save_odd.scg import AugmentedSCG
+        >>> P = [[0.9, 0.05, 0.05], [0, 1, 0], [0, 0, 1]]
+        >>> scg = AugmentedSCG.from_matrix(P, states=["s1", "f1", "f2"], failures=["f1", "f2"])
+        >>> r = check(scg, ['P<0.1 [ F<=2 "f1" ]'])
+        >>> round(float(r.values[0, 0]), 6), r.ranking()
+        (0.095, [])
+    """
+    props = normalise_properties(properties, bounds)
+    start = time.perf_counter()
+    if engine == "native":
+        state_values = native_state_values(scg, props, layout)
+    elif engine == "storm":
+        from save_odd.engine.storm import storm_state_values
+
+        state_values = storm_state_values(scg, props)
+    else:
+        raise ValueError(f"unknown engine {engine!r}; use native or storm")
+    seconds = time.perf_counter() - start
+    k = len(scg.situations)
+    values = np.ascontiguousarray(state_values[:k])
+    ops = [p.op for p in props]
+    levels = [p.bound for p in props]
+    degrees, violated = violation_degrees(values, ops, levels)
+    criticality = aggregate(degrees, aggregation, ops=ops, bounds=levels)
+    names = tuple(getattr(scg, "names", ()) or ())
+    return CheckResult(
+        properties=props,
+        situations=tuple(scg.situations),
+        values=values,
+        violated=violated,
+        degrees=degrees,
+        criticality=criticality,
+        state_values=state_values,
+        engine=engine,
+        seconds=seconds,
+        aggregation=aggregation,
+        names=names if len(names) == k else (),
+    )

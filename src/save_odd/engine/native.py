@@ -1,0 +1,356 @@
+"""Native kernels: k backward products for bounded operators, direct solves for unbounded ones."""
+
+from __future__ import annotations
+
+import weakref
+from collections import OrderedDict
+from typing import Any, TypeAlias
+
+import numpy as np
+import scipy.linalg as sla
+import scipy.sparse as sp
+import scipy.sparse.linalg as spla
+from numpy.typing import NDArray
+
+from save_odd.engine.graph import prob01, transition_graph
+
+__all__ = [
+    "DENSE_DENSITY",
+    "Matrix",
+    "absorbing_states",
+    "bounded_until",
+    "next_step",
+    "prepare_matrix",
+    "prepared_matrix",
+    "unbounded_until",
+]
+
+Matrix: TypeAlias = NDArray[np.float64] | sp.csr_array
+"""A transition matrix the kernels accept: a C-contiguous float64 ndarray or a CSR array."""
+
+DENSE_DENSITY = 0.2
+"""At or above this fraction of non-zeros a model is handled dense (numpy/BLAS)."""
+_SMALL = 256
+"""Models with at most this many states are always handled dense."""
+_GEMV_CACHE_BYTES = 16 * 2**20
+"""Dense matrices up to this size are multiplied one column at a time for up to 4 columns."""
+_BLOCK_BYTES = 2**20
+"""Row-block size for one-pass products on dense matrices larger than the cache."""
+_DENSE_SOLVE = 3000
+"""Unbounded systems with at most this many unknowns are solved by dense LU."""
+
+
+def prepare_matrix(matrix: Any, layout: str = "auto") -> Matrix:
+    """Return the matrix in the layout the kernels use, choosing dense or CSR automatically.
+
+    Args:
+        matrix: A square row-stochastic matrix (ndarray, any scipy.sparse array or matrix).
+        layout: ``"auto"`` (dense when small or at least :data:`DENSE_DENSITY` full),
+            ``"dense"`` or ``"sparse"``.
+
+    Returns:
+        A C-contiguous float64 ndarray or a ``scipy.sparse.csr_array`` with sorted indices.
+
+    Raises:
+        ValueError: The matrix is not square or the layout is unknown.
+    """
+    if layout not in ("auto", "dense", "sparse"):
+        raise ValueError(f"unknown layout {layout!r}; use auto, dense or sparse")
+    issparse = sp.issparse(matrix)
+    shape = matrix.shape if issparse else np.shape(matrix)
+    if len(shape) != 2 or shape[0] != shape[1]:
+        raise ValueError(f"transition matrix must be square, got shape {shape}")
+    n = int(shape[0])
+    if layout == "auto":
+        if n <= _SMALL:
+            layout = "dense"
+        else:
+            nnz = int(matrix.count_nonzero()) if issparse else int(np.count_nonzero(matrix))
+            layout = "dense" if nnz >= DENSE_DENSITY * n * n else "sparse"
+    if layout == "dense":
+        if issparse:
+            return np.ascontiguousarray(matrix.toarray(), dtype=np.float64)
+        return np.ascontiguousarray(matrix, dtype=np.float64)
+    csr = sp.csr_array(matrix, dtype=np.float64, copy=True)  # never tidy the caller's in place
+    csr.eliminate_zeros()
+    csr.sort_indices()
+    return csr
+
+
+_CACHE: OrderedDict[tuple[int, str], tuple[weakref.ref[Any], Matrix, NDArray[np.bool_]]] = (
+    OrderedDict()
+)
+_CACHE_SIZE = 8
+
+
+def prepared_matrix(matrix: Any, layout: str = "auto") -> tuple[Matrix, NDArray[np.bool_]]:
+    """:func:`prepare_matrix` and :func:`absorbing_states`, cached for read-only models.
+
+    A frozen model's matrix (a read-only ndarray, or a CSR array, which the models never change)
+    is converted once; the cache holds the last few, keyed by identity and dropped when the
+    source is garbage collected.
+
+    Args:
+        matrix: The model's transition matrix.
+        layout: ``auto``, ``dense`` or ``sparse``.
+
+    Returns:
+        The prepared matrix and its absorbing states.
+    """
+    cacheable = sp.issparse(matrix) or (
+        isinstance(matrix, np.ndarray) and not matrix.flags.writeable
+    )
+    key = (id(matrix), layout)
+    if cacheable and key in _CACHE:
+        ref, prepared, absorbing = _CACHE[key]
+        if ref() is matrix:
+            _CACHE.move_to_end(key)
+            return prepared, absorbing
+        del _CACHE[key]
+    prepared = prepare_matrix(matrix, layout)
+    absorbing = absorbing_states(prepared)
+    if cacheable:
+        _CACHE[key] = (weakref.ref(matrix), prepared, absorbing)
+        while len(_CACHE) > _CACHE_SIZE:
+            _CACHE.popitem(last=False)
+    return prepared, absorbing
+
+
+def absorbing_states(matrix: Matrix) -> NDArray[np.bool_]:
+    """States whose row is a self-loop with probability 1.
+
+    Args:
+        matrix: A row-stochastic matrix.
+
+    Returns:
+        The boolean vector.
+
+    Example:
+        >>> absorbing_states(np.array([[0.5, 0.5], [0.0, 1.0]])).tolist()
+        [False, True]
+    """
+    diagonal = matrix.diagonal() if sp.issparse(matrix) else np.diagonal(matrix)
+    return np.asarray(diagonal == 1.0, dtype=bool)
+
+
+def _as_columns(mask: NDArray[np.bool_], n: int) -> NDArray[np.bool_]:
+    mask = np.asarray(mask, dtype=bool)
+    if mask.ndim == 1:
+        mask = mask[:, None]
+    if mask.shape[0] != n:
+        raise ValueError(f"state masks must have {n} rows, got {mask.shape[0]}")
+    return mask
+
+
+def _strategy(matrix: Matrix, m: int) -> str:
+    """How to run the k products on ``m`` columns (chosen from measurements on OpenBLAS).
+
+    * ``stacked`` (CSR): one single-vector product with the block-diagonal ``diag(P, ..., P)``
+      on the stacked columns; scipy's single-vector kernel beats its multi-vector one.
+    * ``blocks`` (dense, larger than cache, up to 4 columns): one pass over the matrix per step,
+      row block by row block, each block multiplying every column while it is in cache.
+    * ``columns`` (dense, small): one gemv per column (OpenBLAS is slow on very thin gemm).
+    * ``gemm`` otherwise.
+    """
+    if sp.issparse(matrix):
+        return "stacked"
+    if m <= 4 and matrix.nbytes > _GEMV_CACHE_BYTES:
+        return "blocks"
+    if m <= 4:
+        return "columns"
+    return "gemm"
+
+
+def _use_columns(matrix: Matrix, m: int) -> bool:
+    """Whether the dense matrix is read once per column and step (for the benchmark's bound)."""
+    return _strategy(matrix, m) == "columns"
+
+
+def _stacked(matrix: sp.csr_array, m: int) -> sp.csr_array:
+    """The block-diagonal CSR matrix ``diag(P, ..., P)`` with ``m`` blocks."""
+    n, nnz = matrix.shape[0], matrix.nnz
+    if m == 1:
+        return matrix
+    indptr = np.concatenate(
+        [matrix.indptr[:-1] + j * nnz for j in range(m)] + [np.array([m * nnz])]
+    )
+    indices = np.concatenate([matrix.indices + j * n for j in range(m)])
+    data = np.tile(matrix.data, m)
+    return sp.csr_array((data, indices, indptr), shape=(m * n, m * n))
+
+
+def _products(
+    matrix: Matrix, start: NDArray[np.float64], reset: NDArray[np.bool_], steps: int
+) -> NDArray[np.float64]:
+    """``steps`` times: ``x <- P x``, then rows marked in ``reset`` back to ``start``."""
+    n, m = start.shape
+    strategy = _strategy(matrix, m)
+    if strategy == "stacked":
+        big = _stacked(sp.csr_array(matrix), m)
+        x = np.ascontiguousarray(start.T).ravel()
+        where = np.flatnonzero(reset.T)
+        values = x[where]
+        for _ in range(steps):
+            x = big @ x
+            x[where] = values
+        return np.ascontiguousarray(x.reshape(m, n).T)
+    if strategy == "gemm":
+        where = np.flatnonzero(reset)
+        values = start.ravel()[where]
+        x = np.asfortranarray(start)
+        for _ in range(steps):
+            x = np.ascontiguousarray(matrix @ x)
+            np.put(x, where, values)
+        return np.asarray(x, dtype=np.float64)
+    xs = [start[:, j].copy() for j in range(m)]
+    ys = [np.empty(n) for _ in range(m)]
+    wheres = [np.flatnonzero(reset[:, j]) for j in range(m)]
+    held = [start[w, j] for j, w in enumerate(wheres)]
+    if strategy == "blocks":
+        rows = max(8, _BLOCK_BYTES // (8 * n))
+        blocks = [(a, min(a + rows, n), matrix[a : a + rows]) for a in range(0, n, rows)]
+    for _ in range(steps):
+        if strategy == "blocks":
+            for a, b, block in blocks:
+                for x, y in zip(xs, ys, strict=True):
+                    np.matmul(block, x, out=y[a:b])
+        else:
+            for x, y in zip(xs, ys, strict=True):
+                np.matmul(matrix, x, out=y)
+        for y, w, v in zip(ys, wheres, held, strict=True):
+            y[w] = v
+        xs, ys = ys, xs
+    return np.stack(xs, axis=1)
+
+
+def next_step(matrix: Matrix, targets: NDArray[np.bool_]) -> NDArray[np.float64]:
+    """``P(X φ)`` from every state: one product ``P @ 1_φ``.
+
+    Args:
+        matrix: The (n, n) transition matrix.
+        targets: (n,) or (n, m) boolean masks of φ, one column per property.
+
+    Returns:
+        (n, m) probabilities.
+
+    Example:
+        >>> P = np.array([[0.5, 0.5], [0.0, 1.0]])
+        >>> next_step(P, np.array([False, True]))[:, 0].tolist()
+        [0.5, 1.0]
+    """
+    targets = _as_columns(targets, matrix.shape[0])
+    return np.asarray(matrix @ targets.astype(np.float64), dtype=np.float64).reshape(targets.shape)
+
+
+def bounded_until(
+    matrix: Matrix,
+    left: NDArray[np.bool_],
+    right: NDArray[np.bool_],
+    steps: int,
+    absorbing: NDArray[np.bool_] | None = None,
+) -> NDArray[np.float64]:
+    """``P(φ1 U<=k φ2)`` from every state by k backward products, all columns together.
+
+    ``x_0 = 1_φ2`` and ``x_{i+1} = P x_i`` on ``φ1 & !φ2`` states, with φ2 states held at 1 and
+    ``!φ1 & !φ2`` states at 0. Absorbing states keep their value under ``P`` by themselves, so
+    only non-absorbing held states are reset after each product (none, for failure targets).
+
+    Args:
+        matrix: The (n, n) transition matrix (see :func:`prepare_matrix`).
+        left: (n,) or (n, m) masks of φ1 (all true for ``F``).
+        right: (n,) or (n, m) masks of φ2.
+        steps: The horizon k >= 0 (the state at step 0 counts).
+        absorbing: The absorbing states, if already known.
+
+    Returns:
+        (n, m) probabilities, float64.
+
+    Example:
+        >>> P = np.array([[0.5, 0.5, 0.0], [0.0, 0.0, 1.0], [0.0, 0.0, 1.0]])
+        >>> bounded_until(P, np.ones(3, bool), np.array([False, False, True]), 2)[:, 0].tolist()
+        [0.5, 1.0, 1.0]
+    """
+    if steps < 0:
+        raise ValueError(f"step bound must be >= 0, got {steps}")
+    n = matrix.shape[0]
+    right = _as_columns(right, n)
+    left = np.broadcast_to(_as_columns(left, n), right.shape)
+    held = right | ~left
+    if absorbing is None:
+        absorbing = absorbing_states(matrix)
+    reset = held & ~absorbing[:, None]
+    start = right.astype(np.float64)
+    m = start.shape[1]
+    if steps == 0 or m == 0:
+        return start
+    return _products(matrix, start, reset, steps)
+
+
+def _solve(system: Matrix, rhs: NDArray[np.float64]) -> NDArray[np.float64]:
+    """Solve ``system @ x = rhs`` directly, with one step of iterative refinement."""
+    if sp.issparse(system):
+        lu = spla.splu(sp.csc_array(system))
+        x = np.asarray(lu.solve(rhs), dtype=np.float64)
+        x += lu.solve(rhs - system @ x)
+        return x
+    factor = sla.lu_factor(system, check_finite=False)
+    x = np.asarray(sla.lu_solve(factor, rhs, check_finite=False), dtype=np.float64)
+    x += sla.lu_solve(factor, rhs - system @ x, check_finite=False)
+    return x
+
+
+def unbounded_until(
+    matrix: Matrix, left: NDArray[np.bool_], right: NDArray[np.bool_]
+) -> NDArray[np.float64]:
+    """``P(φ1 U φ2)`` from every state: prob0/prob1 precomputation, then a direct solve.
+
+    The states left undecided by the graph analysis solve ``(I - A) x = b`` with ``A`` the
+    transitions among them and ``b`` their one-step probability into prob1; columns with the same
+    undecided set share one LU factorisation.
+
+    Args:
+        matrix: The (n, n) transition matrix.
+        left: (n,) or (n, m) masks of φ1 (all true for ``F``).
+        right: (n,) or (n, m) masks of φ2.
+
+    Returns:
+        (n, m) probabilities, float64 (residual about 1e-15).
+
+    Example:
+        >>> P = np.array([[0.5, 0.25, 0.25], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]])
+        >>> unbounded_until(P, np.ones(3, bool), np.array([False, True, False]))[:, 0].tolist()
+        [0.5, 1.0, 0.0]
+    """
+    n = matrix.shape[0]
+    right = _as_columns(right, n)
+    left = np.broadcast_to(_as_columns(left, n), right.shape)
+    m = right.shape[1]
+    result = np.zeros((n, m), dtype=np.float64)
+    graph = transition_graph(matrix)
+    groups: dict[bytes, list[int]] = {}
+    maybes: dict[bytes, NDArray[np.bool_]] = {}
+    ones: list[NDArray[np.bool_]] = []
+    for j in range(m):
+        zero, one = prob01(graph, left[:, j], right[:, j])
+        ones.append(one)
+        result[one, j] = 1.0
+        maybe = ~zero & ~one
+        if maybe.any():
+            key = np.packbits(maybe).tobytes()
+            groups.setdefault(key, []).append(j)
+            maybes[key] = maybe
+    for key, columns in groups.items():
+        maybe = maybes[key]
+        index = np.flatnonzero(maybe)
+        rows: Any = matrix[index]
+        rhs = np.stack([np.asarray(rows[:, ones[j]].sum(axis=1)).ravel() for j in columns], axis=1)
+        block: Any = rows[:, index]
+        system: Matrix
+        if sp.issparse(block) and index.size > _DENSE_SOLVE:
+            system = sp.csr_array(sp.eye_array(index.size, format="csr") - block)
+        else:
+            dense = block.toarray() if sp.issparse(block) else np.asarray(block)
+            system = np.eye(index.size) - dense
+        values = _solve(system, rhs)
+        result[np.ix_(index, np.asarray(columns))] = np.clip(values, 0.0, 1.0)
+    return result

@@ -1,0 +1,282 @@
+"""The ``storm`` backend: the augmented SCG as an in-memory stormpy DTMC, checked there."""
+
+from __future__ import annotations
+
+import importlib
+from collections.abc import Callable, Iterator, Mapping, Sequence
+from typing import Any
+
+import numpy as np
+import scipy.sparse as sp
+from numpy.typing import NDArray
+
+from save_odd.errors import DependencyNotInstalled
+from save_odd.pctl.ast import (
+    And,
+    BoolConst,
+    Eventually,
+    Globally,
+    Label,
+    Next,
+    Not,
+    PathFormula,
+    Property,
+    StateFormula,
+    Until,
+    labels_in,
+)
+from save_odd.pctl.evaluate import LabelledModel, state_mask
+
+__all__ = [
+    "StormModel",
+    "build_storm_model",
+    "check_per_situation",
+    "require_stormpy",
+    "storm_query",
+    "storm_state_values",
+]
+
+_CHUNK = 1 << 20
+"""Transitions handed to Storm's matrix builder per call (bounds Python list memory)."""
+
+
+def require_stormpy() -> Any:
+    """Import stormpy or raise :class:`DependencyNotInstalled` with the install hint.
+
+    Returns:
+        The ``stormpy`` module.
+    """
+    try:
+        return importlib.import_module("stormpy")
+    except ImportError:
+        raise DependencyNotInstalled(
+            "the storm engine needs stormpy >= 2.0: pip install 'save-odd[storm]'"
+        ) from None
+
+
+def _state_text(formula: StateFormula, names: Mapping[str, str]) -> str:
+    if isinstance(formula, BoolConst):
+        return "true" if formula.value else "false"
+    if isinstance(formula, Label):
+        return f'"{names[formula.name]}"'
+    if isinstance(formula, Not):
+        return f"!({_state_text(formula.arg, names)})"
+    op = "&" if isinstance(formula, And) else "|"
+    return f"({_state_text(formula.left, names)}) {op} ({_state_text(formula.right, names)})"
+
+
+def storm_query(path: PathFormula, names: Mapping[str, str]) -> tuple[str, bool]:
+    """Translate a path formula into a Storm ``P=?`` query over renamed labels.
+
+    Storm's parser has no ``G<=k``, so every ``G`` is checked as ``1 - P(F !φ)``.
+
+    Args:
+        path: The path formula.
+        names: Our label name → the identifier used in the Storm model.
+
+    Returns:
+        ``(query, complement)``: the text, and whether the result is to be taken as ``1 - v``.
+
+    Example:
+        >>> storm_query(Globally(Label("f1"), 5), {"f1": "L0"})
+        ('P=? [ true U<=5 !("L0") ]', True)
+    """
+
+    def bound(k: int | None) -> str:
+        return "" if k is None else f"<={k}"
+
+    if isinstance(path, Next):
+        return f"P=? [ X ({_state_text(path.arg, names)}) ]", False
+    if isinstance(path, Eventually):
+        return f"P=? [ true U{bound(path.bound)} {_state_text(path.arg, names)} ]", False
+    if isinstance(path, Globally):
+        target = _state_text(Not(path.arg), names)
+        return f"P=? [ true U{bound(path.bound)} {target} ]", True
+    if isinstance(path, Until):
+        left, right = _state_text(path.left, names), _state_text(path.right, names)
+        return f"P=? [ ({left}) U{bound(path.bound)} ({right}) ]", False
+    raise TypeError(f"unsupported path formula {path!r}")  # pragma: no cover
+
+
+def _entries(matrix: Any) -> Iterator[tuple[NDArray[np.intp], NDArray[np.intp], NDArray[Any]]]:
+    """Non-zero (row, col, value) triples in row-major order, in chunks."""
+    csr = sp.csr_array(matrix, dtype=np.float64)
+    csr.eliminate_zeros()
+    csr.sort_indices()
+    rows = np.repeat(np.arange(csr.shape[0]), np.diff(csr.indptr))
+    for start in range(0, csr.nnz, _CHUNK):
+        end = min(start + _CHUNK, csr.nnz)
+        yield rows[start:end], csr.indices[start:end], csr.data[start:end]
+
+
+class StormModel:
+    """An augmented SCG built once as a stormpy sparse DTMC, ready for repeated checks.
+
+    Attributes:
+        model: The stormpy ``SparseDtmc`` (float or exact rational values).
+        names: Our label name → the label identifier inside the Storm model.
+        exact: Whether the values are exact rationals (checked in Storm's exact environment).
+    """
+
+    def __init__(
+        self,
+        source: LabelledModel,
+        matrix: Any,
+        labels: Sequence[str],
+        *,
+        exact: bool = False,
+        initial: int | None = None,
+    ) -> None:
+        stormpy = require_stormpy()
+        self._stormpy = stormpy
+        self.exact = exact
+        value_type = stormpy.Rational if exact else float
+        n = int(matrix.shape[0])
+        self.n_states = n
+        builder = stormpy.datastructures.SparseMatrixBuilder[value_type](
+            rows=n, columns=n, entries=int(sp.csr_array(matrix).nnz)
+        )
+        convert: Callable[[list[float]], list[Any]] = (
+            (lambda vals: [stormpy.Rational(v) for v in vals]) if exact else (lambda vals: vals)
+        )
+        for rows, cols, vals in _entries(matrix):
+            builder.add_next_values(rows.tolist(), cols.tolist(), convert(vals.tolist()))
+        self._matrix = builder.build()
+        self.names = {name: f"L{i}" for i, name in enumerate(sorted(set(labels)))}
+        self._masks = {name: state_mask(Label(name), source) for name in self.names}
+        self._value_type = value_type
+        self.model = self._with_initial(initial)
+
+    def _with_initial(self, initial: int | None) -> Any:
+        models = self._stormpy.models
+        labeling = models.StateLabeling(self.n_states)
+        bitvector = self._stormpy.datastructures.BitVector
+        for name, ident in self.names.items():
+            labeling.add_label(ident)
+            members = np.flatnonzero(self._masks[name]).tolist()
+            labeling.set_states(ident, bitvector(self.n_states, members))
+        if initial is not None:
+            labeling.add_label("init")
+            labeling.set_states("init", bitvector(self.n_states, [initial]))
+        components = models.SparseModelComponents[self._value_type](
+            transition_matrix=self._matrix, state_labeling=labeling
+        )
+        return models.SparseDtmc[self._value_type](components)
+
+    def _environment(self) -> Any:
+        envs = self._stormpy.environments
+        return envs.exact() if self.exact else envs.sound()
+
+    def state_values(self, prop: Property) -> NDArray[np.float64]:
+        """Check one property for all states.
+
+        Args:
+            prop: The property.
+
+        Returns:
+            (n_states,) probabilities.
+        """
+        query, complement = storm_query(prop.path, self.names)
+        formula = self._stormpy.parse_property(query)
+        result = self._stormpy.model_checking(
+            self.model, formula, only_initial_states=False, environment=self._environment()
+        )
+        values = np.array([float(v) for v in result.get_value_vector()], dtype=np.float64)
+        return 1.0 - values if complement else values
+
+    def initial_value(self, prop: Property, initial: int) -> float:
+        """Check one property from one initial state only (the authors' per-situation scheme).
+
+        The model is re-assembled with that initial state (the matrix is reused) and Storm is
+        asked for the initial state's value only.
+
+        Args:
+            prop: The property.
+            initial: The initial state's index.
+
+        Returns:
+            The probability from that state.
+        """
+        model = self._with_initial(initial)
+        query, complement = storm_query(prop.path, self.names)
+        formula = self._stormpy.parse_property(query)
+        result = self._stormpy.model_checking(
+            model, formula, only_initial_states=True, environment=self._environment()
+        )
+        value = float(result.get_value(initial))
+        return 1.0 - value if complement else value
+
+
+def build_storm_model(
+    scg: Any, properties: Sequence[Property], *, exact: bool = False
+) -> StormModel:
+    """Build the SCG as a stormpy DTMC labelled with every label the properties use.
+
+    Args:
+        scg: The augmented SCG (``matrix``, ``n_states``, ``label``).
+        properties: The properties to be checked (their labels are added to the model).
+        exact: Use exact rational values (needed for Storm's exact environment).
+
+    Returns:
+        The :class:`StormModel`.
+
+    Raises:
+        DependencyNotInstalled: stormpy is not installed.
+        UnknownLabelError: A property names a label the model lacks.
+    """
+    labels: set[str] = set()
+    for prop in properties:
+        labels |= labels_in(prop)
+    for name in labels:  # fail on unknown labels before any building work
+        scg.label(name)
+    return StormModel(scg, scg.matrix, sorted(labels), exact=exact)
+
+
+def storm_state_values(scg: Any, properties: Sequence[Property]) -> NDArray[np.float64]:
+    """Check every property for every state with Storm.
+
+    Bounded and next properties use a float64 model in Storm's sound environment (they are
+    plain matrix-vector products); unbounded ones use an exact rational model in Storm's exact
+    environment.
+
+    Args:
+        scg: The augmented SCG.
+        properties: The parsed properties.
+
+    Returns:
+        (n_states, m) probabilities.
+
+    Raises:
+        DependencyNotInstalled: stormpy is not installed.
+    """
+    require_stormpy()
+    out = np.empty((scg.n_states, len(properties)), dtype=np.float64)
+    bounded = [j for j, p in enumerate(properties) if p.is_bounded_path]
+    unbounded = [j for j, p in enumerate(properties) if not p.is_bounded_path]
+    for columns, exact in ((bounded, False), (unbounded, True)):
+        if columns:
+            model = build_storm_model(scg, [properties[j] for j in columns], exact=exact)
+            for j in columns:
+                out[:, j] = model.state_values(properties[j])
+    return out
+
+
+def check_per_situation(scg: Any, properties: Sequence[Property], limit: int | None = None) -> Any:
+    """The authors' scheme: one Storm check per situation as the initial state.
+
+    Args:
+        scg: The augmented SCG.
+        properties: The parsed properties (bounded ones are checked with float values).
+        limit: Check only the first ``limit`` situations (for timing on big models).
+
+    Returns:
+        (n, m) values for the situations checked.
+    """
+    exact = any(not p.is_bounded_path for p in properties)
+    model = build_storm_model(scg, properties, exact=exact)
+    count = len(scg.situations) if limit is None else min(limit, len(scg.situations))
+    out = np.empty((count, len(properties)), dtype=np.float64)
+    for i in range(count):
+        for j, prop in enumerate(properties):
+            out[i, j] = model.initial_value(prop, i)
+    return out

@@ -1,0 +1,99 @@
+"""Random augmented SCGs with awkward features, for tests and benchmarks."""
+
+from __future__ import annotations
+
+import numpy as np
+import scipy.sparse as sp
+
+from save_odd.scg import AugmentedSCG
+
+__all__ = ["random_scg"]
+
+
+def random_scg(
+    seed: int,
+    n: int,
+    *,
+    failures: int = 2,
+    sparse: bool = False,
+    successors: int = 10,
+    density: float = 0.7,
+    failure_weight: float = 0.1,
+    failure_rates: tuple[float, ...] | None = None,
+    sinks: int = 0,
+    unreachable: int = 0,
+    self_loops: int = 0,
+    no_failure_rows: int = 0,
+    attributes: bool = True,
+) -> AugmentedSCG:
+    """A random augmented SCG with ``n`` situations ``s1..sn`` and failures ``f1..``.
+
+    Args:
+        seed: Random seed (the model is a pure function of the arguments).
+        n: Number of situations (>= 1).
+        failures: Number of failure states.
+        sparse: About ``successors`` non-zeros per row instead of a dense matrix.
+        successors: Successors per situation in the sparse variant.
+        density: Fraction of non-zero entries in the dense variant.
+        failure_weight: Scale of the (unnormalised) weights towards failures.
+        failure_rates: If given (one per failure), every situation moves to failure ``j`` with
+            probability ``failure_rates[j]`` times a uniform factor in [0.5, 1.5] (overrides
+            ``failure_weight``; situations share the rest).
+        sinks: Situations made sinks with ``with_sinks``.
+        unreachable: Situations no other situation moves to.
+        self_loops: Situations whose row is a self-loop with probability 1.
+        no_failure_rows: Situations with probability 0 towards every failure.
+        attributes: Add labels ``ttc=short`` (about 30 %) and ``out_of_odd`` (about 10 %).
+
+    Returns:
+        The model (dense or CSR storage as :meth:`AugmentedSCG.from_matrix` chooses).
+
+    Example:
+        >>> random_scg(0, 3).n_states
+        5
+    """
+    rng = np.random.default_rng(seed)
+    size = n + failures
+    if sparse:
+        k = min(size, successors)
+        rows = np.repeat(np.arange(n), k)
+        cols = np.concatenate([rng.choice(size, size=k, replace=False) for _ in range(n)])
+        vals = rng.random(rows.size) + 0.01
+        P = sp.coo_array((vals, (rows, cols)), shape=(size, size)).toarray()
+    else:
+        P = rng.random((size, size))
+        P[rng.random((size, size)) >= density] = 0.0
+    P[:, n:] *= failure_weight
+    picks = rng.permutation(n)
+    groups = np.split(picks, np.cumsum([unreachable, self_loops, no_failure_rows]))
+    P[:n, groups[0]] = 0.0
+    P[groups[1]] = 0.0
+    P[groups[1], groups[1]] = 1.0
+    P[groups[2], n:] = 0.0
+    empty = np.flatnonzero(P[:n].sum(axis=1) == 0.0)
+    P[empty, empty] = 1.0
+    P[:n] /= P[:n].sum(axis=1, keepdims=True)
+    if failure_rates is not None:
+        rates = np.asarray(failure_rates, dtype=np.float64)[None, :] * rng.uniform(
+            0.5, 1.5, size=(n, failures)
+        )
+        moving = np.ones(n, dtype=bool)
+        moving[groups[1]] = False  # absorbing situations stay absorbing
+        rest = P[:n, :n] / np.maximum(P[:n, :n].sum(axis=1, keepdims=True), 1e-300)
+        P[:n, :n] = np.where(
+            moving[:, None], rest * (1.0 - rates.sum(axis=1, keepdims=True)), P[:n, :n]
+        )
+        P[:n, n:] = np.where(moving[:, None], rates, 0.0)
+    states = [f"s{i + 1}" for i in range(n)] + [f"f{j + 1}" for j in range(failures)]
+    labels = None
+    if attributes:
+        labels = {
+            "ttc=short": [states[i] for i in np.flatnonzero(rng.random(n) < 0.3)],
+            "out_of_odd": [states[i] for i in np.flatnonzero(rng.random(n) < 0.1)],
+        }
+    matrix = sp.csr_array(P) if sparse else P
+    scg = AugmentedSCG.from_matrix(matrix, states=states, failures=states[n:], labels=labels)
+    if sinks:
+        chosen = rng.choice(n, size=min(sinks, n), replace=False)
+        scg = scg.with_sinks([states[i] for i in chosen])
+    return scg

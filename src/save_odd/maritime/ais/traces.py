@@ -1,0 +1,83 @@
+"""Own-ship observations to traces in the foundations format (episodes that a failure ends)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pandas as pd
+
+__all__ = ["TRACE_COLUMNS", "to_traces"]
+
+TRACE_COLUMNS: tuple[str, ...] = (
+    "episode",
+    "step",
+    "count_a",
+    "count_b",
+    "ttc_s",
+    "mmsi",
+    "track",
+    "time",
+    "lat",
+    "lon",
+    "sog",
+    "cog",
+    "own_class",
+    "count_unknown",
+    "dcpa_m",
+    "tcpa_s",
+    "urgent_mmsi",
+    "nearest_mmsi",
+    "range_m",
+    "encounter",
+    "role",
+    "encounters",
+    "failure",
+)
+"""Trace columns: ``episode``, ``step``, the ODD's observations ``count_a``, ``count_b``,
+``ttc_s``; extras (own MMSI, track, UTC time as ISO 8601 text, position, speed, course, class,
+unknown-type vessels in range, DCPA/TCPA of the most urgent target, nearest target and its
+COLREGs encounter, number of encounters); ``failure`` last."""
+
+
+def to_traces(observations: pd.DataFrame) -> pd.DataFrame:
+    """Cut own-ship tracks into episodes: a failure ends an episode.
+
+    Rows of a track that continue the same close-quarters event (a failure right after a
+    failure) are dropped, so each event is one failure; the track then continues as a new
+    episode from its first row clear of the event. Episode ids are 0, 1, ... in track order;
+    ``step`` counts from 0 within each episode.
+
+    Examples:
+        >>> import numpy as np, pandas as pd
+        >>> obs = pd.DataFrame({"track": [0, 0, 0, 0, 0, 1], "k": [1, 2, 3, 4, 5, 1],
+        ...     "failure": ["", "f1", "f1", "", "", ""]})
+        >>> t = to_traces(obs)
+        >>> t[["episode", "step", "failure"]].values.tolist()
+        [[0, 0, ''], [0, 1, 'f1'], [1, 0, ''], [1, 1, ''], [2, 0, '']]
+    """
+    obs = observations.sort_values(["track", "k"], kind="stable")
+    track = obs["track"].to_numpy(dtype=np.int64)
+    fail = obs["failure"].to_numpy(dtype=object) != ""
+    n = len(obs)
+    new_track = np.ones(n, dtype=bool)
+    new_track[1:] = track[1:] != track[:-1]
+    if "k" in obs:
+        k = obs["k"].to_numpy(dtype=np.int64)
+        new_track[1:] |= k[1:] != k[:-1] + 1
+    cont = np.zeros(n, dtype=bool)
+    cont[1:] = fail[1:] & fail[:-1] & ~new_track[1:]
+    obs = obs.loc[~cont]
+    track_kept = new_track[~cont]
+    fail_kept = fail[~cont]
+    start = track_kept.copy()
+    start[1:] |= fail_kept[:-1]
+    if len(start):
+        start[0] = True
+    episode = np.cumsum(start) - 1
+    first = np.flatnonzero(start)
+    step = np.arange(len(episode)) - first[episode] if len(first) else episode
+    out = obs.assign(episode=episode.astype(np.int64), step=step.astype(np.int64))
+    if "t_s" in out and "time" not in out:
+        times = pd.to_datetime(out["t_s"].to_numpy(), unit="s", utc=True)
+        out = out.assign(time=times.strftime("%Y-%m-%dT%H:%M:%SZ"))
+    cols = [c for c in TRACE_COLUMNS if c in out.columns]
+    return out[cols].reset_index(drop=True)

@@ -1,0 +1,325 @@
+"""One simulation state's geometry: what the MASS observes and the COLREGs duty of every vessel."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from save_odd.maritime.colregs import ROLE_GIVE_WAY, ROLE_STAND_ON, encounter_codes
+from save_odd.maritime.fleet import SlotTable
+from save_odd.maritime.scenario import MassSpec, ThresholdSpec
+
+__all__ = [
+    "FAILURE_NAMES",
+    "FAIL_F1",
+    "FAIL_F2",
+    "FAIL_NONE",
+    "MassView",
+    "PairIndex",
+    "StepResult",
+    "colregs_actions",
+    "mass_encounters",
+    "mass_view",
+]
+
+FAIL_NONE, FAIL_F1, FAIL_F2 = 0, 1, 2
+FAILURE_NAMES: tuple[str, ...] = ("", "f1", "f2")
+"""``FAILURE_NAMES[code]``: the trace label of a failure code."""
+
+FloatArray = NDArray[np.float64]
+BoolArray = NDArray[np.bool_]
+_PAIR_CHUNK = 131_072  # ship pairs per block: bounds the pairwise temporaries (float32)
+
+
+@dataclass(frozen=True)
+class StepResult:
+    """What the MASS observed in one step of every episode (before it acted).
+
+    Attributes:
+        step: The step index.
+        count_a: Type A vessels within the MASS's perception range.
+        count_b: Type B vessels within it.
+        ttc_s: Smallest time to collision with a perceived vessel (inf: none on a collision course).
+        min_gap_m: Smallest hull-to-hull separation to any vessel.
+        failure: 0 none, 1 ``f1`` (TTC below the reaction time), 2 ``f2`` (near collision).
+    """
+
+    step: int
+    count_a: NDArray[np.int64]
+    count_b: NDArray[np.int64]
+    ttc_s: FloatArray
+    min_gap_m: FloatArray
+    failure: NDArray[np.int8]
+
+
+@dataclass(frozen=True)
+class MassView:
+    """The MASS's observation and its potential-field command (desired heading and speed)."""
+
+    obs: StepResult
+    heading: FloatArray
+    speed: FloatArray
+
+
+def mass_view(
+    x: FloatArray,
+    y: FloatArray,
+    h: FloatArray,
+    s: FloatArray,
+    length: FloatArray,
+    active: BoolArray,
+    *,
+    is_a: BoolArray,
+    goal: FloatArray,
+    weights: FloatArray,
+    mass: MassSpec,
+    thresholds: ThresholdSpec,
+    step: int,
+) -> MassView:
+    """Observe from slot 0 (the MASS) and compute its potential-field command.
+
+    Arrays are (episodes, slots); headings in radians clockwise from north. TTC is the first
+    time the hulls plus ``collision_margin_m`` would touch on straight courses
+    (:func:`~save_odd.maritime.cpa.time_to_collision`). The field repels from where each
+    perceived vessel will be at ``min(TCPA, lookahead)``, with strength
+    ``w * ((reach - gap) / reach)²``, and attracts to the goal with strength ``w_goal``.
+
+    Args:
+        x: East positions, metres.
+        y: North positions, metres.
+        h: Headings.
+        s: Speeds, m/s.
+        length: Lengths, metres.
+        active: Slots in the scene.
+        is_a: Per slot, whether it is type A (else B; slot 0 ignored).
+        goal: Goal of each episode's MASS, (episodes, 2).
+        weights: ``(w_a, w_b, w_goal)`` per episode, (episodes, 3).
+        mass: The MASS's parameters.
+        thresholds: Failure thresholds.
+        step: Step index, copied into the observation.
+
+    Returns:
+        The observation and the command.
+    """
+    hx, hy = np.sin(h), np.cos(h)
+    vx, vy = s * hx, s * hy
+    dx, dy = x[:, 1:] - x[:, :1], y[:, 1:] - y[:, :1]
+    dvx, dvy = vx[:, 1:] - vx[:, :1], vy[:, 1:] - vy[:, :1]
+    d2 = dx * dx + dy * dy
+    rv = dx * dvx + dy * dvy
+    vv = dvx * dvx + dvy * dvy
+    dist = np.sqrt(d2)
+    half = 0.5 * (length[:, 1:] + length[:, :1])
+    act = active[:, 1:]
+    seen = act & (dist <= mass.perception_m)
+    count_a = (seen & is_a[1:]).sum(axis=1)
+    count_b = (seen & ~is_a[1:]).sum(axis=1)
+    coll = half + thresholds.collision_margin_m
+    c = d2 - coll * coll
+    disc = rv * rv - vv * c
+    appr = (vv > 0.0) & (disc > 0.0) & (rv < 0.0)
+    root = (-rv - np.sqrt(np.where(appr, disc, 0.0))) / np.where(appr, vv, 1.0)
+    ttc_j = np.where(c < 0.0, 0.0, np.where(appr, root, np.inf))
+    ttc = np.where(seen, ttc_j, np.inf).min(axis=1, initial=np.inf)
+    gap = np.where(act, dist - half, np.inf).min(axis=1, initial=np.inf)
+    near, react = thresholds.near_collision_m, thresholds.reaction_time_s
+    failure = np.where(gap < near, FAIL_F2, np.where(ttc < react, FAIL_F1, FAIL_NONE))
+    obs = StepResult(step, count_a, count_b, ttc, gap, failure.astype(np.int8))
+
+    tau = np.clip(-rv / np.maximum(vv, 1e-12), 0.0, mass.lookahead_s)
+    px, py = dx + dvx * tau, dy + dvy * tau
+    dp = np.maximum(np.hypot(px, py), 1e-9)
+    reach = mass.repulsion_range_m
+    w = np.where(is_a[1:], weights[:, :1], weights[:, 1:2])
+    mag = np.where(seen, w * np.square(np.clip((reach - (dp - half)) / reach, 0.0, 1.0)), 0.0)
+    gx, gy = goal[:, 0] - x[:, 0], goal[:, 1] - y[:, 0]
+    gd = np.maximum(np.hypot(gx, gy), 1e-9)
+    fx = weights[:, 2] * gx / gd - (mag * px / dp).sum(axis=1)
+    fy = weights[:, 2] * gy / gd - (mag * py / dp).sum(axis=1)
+    fmag = np.hypot(fx, fy)
+    heading = np.where(fmag > 1e-9, np.arctan2(fx, fy), h[:, 0])
+    speed = mass.cruise_speed_ms * np.clip(fmag / np.maximum(weights[:, 2], 0.1), 0.0, 1.0)
+    return MassView(obs=obs, heading=heading, speed=speed)
+
+
+@dataclass(frozen=True)
+class PairIndex:
+    """Index arrays over the ship pairs ``i < j`` of every episode (each pair seen once).
+
+    For the flat index ``k = episode * n_pairs + p`` of pair ``p = (iu[p], ju[p])``, ``fwd_*``
+    describe ``iu`` deciding about ``ju``, ``bwd_*`` the reverse; ``*_own`` and ``*_other`` are
+    flat (episode, slot) indices, ``*_slot`` the deciding ship's slot.
+    """
+
+    shape: tuple[int, int]
+    iu: NDArray[np.intp]
+    ju: NDArray[np.intp]
+    fwd_ok: NDArray[np.bool_]
+    fwd_own: NDArray[np.intp]
+    fwd_other: NDArray[np.intp]
+    fwd_slot: NDArray[np.intp]
+    bwd_own: NDArray[np.intp]
+    bwd_other: NDArray[np.intp]
+    bwd_slot: NDArray[np.intp]
+
+    @staticmethod
+    def build(episodes: int, slots: int) -> PairIndex:
+        """Index arrays for ``episodes`` x ``slots`` ships (slot 0, the MASS, never decides)."""
+        iu, ju = np.triu_indices(slots, 1)
+        base = (np.arange(episodes, dtype=np.intp) * slots)[:, None]
+        own, other = (base + iu).ravel(), (base + ju).ravel()
+        slot_i = np.broadcast_to(iu, (episodes, iu.size)).ravel()
+        slot_j = np.broadcast_to(ju, (episodes, ju.size)).ravel()
+        return PairIndex(
+            shape=(episodes, slots),
+            iu=iu,
+            ju=ju,
+            fwd_ok=iu != 0,
+            fwd_own=own,
+            fwd_other=other,
+            fwd_slot=slot_i,
+            bwd_own=other,
+            bwd_other=own,
+            bwd_slot=slot_j,
+        )
+
+
+def colregs_actions(
+    x: FloatArray,
+    y: FloatArray,
+    h: FloatArray,
+    s: FloatArray,
+    length: FloatArray,
+    active: BoolArray,
+    perception: FloatArray,
+    table: SlotTable,
+    *,
+    pairs: PairIndex | None = None,
+) -> tuple[BoolArray, BoolArray]:
+    """Which crewed vessels must give way, and which stand-on vessels must act (rule 17).
+
+    A pair is a risk for vessel ``i`` when the other ship is within ``i``'s perception range,
+    closing, with ``0 <= TCPA < risk_tcpa`` and DCPA below ``risk_dcpa`` plus half the two
+    lengths. For each risk pair :func:`~save_odd.maritime.colregs.encounter_codes` gives ``i``'s
+    role; a stand-on vessel acts itself once TCPA falls below ``emergency_tcpa``. The MASS
+    (slot 0) is a ship the others see, but has no duties here: its controller steers it.
+
+    Args:
+        x: East positions, (episodes, slots), metres.
+        y: North positions, metres.
+        h: Headings, radians clockwise from north.
+        s: Speeds, m/s.
+        length: Lengths, metres.
+        active: Slots in the scene.
+        perception: Perception range of each vessel, metres.
+        table: The slot table (per-type COLREGs parameters).
+        pairs: Precomputed pair indices for this shape (computed when None).
+
+    Returns:
+        ``(give_way, emergency)`` boolean arrays shaped like ``x``.
+    """
+    e, m = x.shape
+    hx, hy = np.sin(h), np.cos(h)
+    vx, vy = s * hx, s * hy
+    reach = table.risk_dcpa + 0.5 * length
+    half = 0.5 * length
+    # a cheap float32 pass over each pair once finds the closing pairs within perception
+    # range (d2 and r.v are symmetric); float64 work on those only
+    if pairs is None or pairs.shape != (e, m):
+        pairs = PairIndex.build(e, m)
+    iu, ju = pairs.iu, pairs.ju
+    x32, y32 = x.astype(np.float32), y.astype(np.float32)
+    vx32, vy32 = vx.astype(np.float32), vy.astype(np.float32)
+    p2 = (perception * perception).astype(np.float32)
+    give_way = np.zeros((e, m), dtype=bool)
+    emergency = np.zeros((e, m), dtype=bool)
+    n_pairs = iu.size
+    block = max(1, _PAIR_CHUNK // max(1, n_pairs))
+    fwd, bwd = [], []
+    for a in range(0, e, block):
+        sl = slice(a, min(e, a + block))
+        xs, ys, vxs, vys = x32[sl], y32[sl], vx32[sl], vy32[sl]
+        dx = xs[:, ju] - xs[:, iu]  # from ship iu to ship ju
+        dy = ys[:, ju] - ys[:, iu]
+        rv = (vxs[:, ju] - vxs[:, iu]) * dx
+        rv += (vys[:, ju] - vys[:, iu]) * dy
+        dx *= dx
+        dy *= dy
+        dx += dy
+        act, ps = active[sl], p2[sl]
+        both = (rv <= 0.0) & act[:, iu] & act[:, ju]
+        fwd.append(np.flatnonzero(both & (dx <= ps[:, iu]) & pairs.fwd_ok) + a * n_pairs)
+        bwd.append(np.flatnonzero(both & (dx <= ps[:, ju])) + a * n_pairs)
+    kf, kb = np.concatenate(fwd), np.concatenate(bwd)
+    if kf.size + kb.size == 0:
+        return give_way, emergency
+    own = np.concatenate([pairs.fwd_own.take(kf), pairs.bwd_own.take(kb)])
+    other = np.concatenate([pairs.fwd_other.take(kf), pairs.bwd_other.take(kb)])
+    i = np.concatenate([pairs.fwd_slot.take(kf), pairs.bwd_slot.take(kb)])
+    xf, yf, vxf, vyf = x.ravel(), y.ravel(), vx.ravel(), vy.ravel()
+    rx, ry = xf.take(other) - xf.take(own), yf.take(other) - yf.take(own)
+    dvx, dvy = vxf.take(other) - vxf.take(own), vyf.take(other) - vyf.take(own)
+    rv = rx * dvx + ry * dvy
+    vv = dvx * dvx + dvy * dvy
+    tcpa = -rv / np.maximum(vv, 1e-12)
+    d2 = rx * rx + ry * ry
+    r = reach.ravel().take(own) + half.ravel().take(other)
+    risky = (tcpa >= 0.0) & (tcpa < table.risk_tcpa.take(i)) & (d2 + rv * tcpa < r * r)
+    if not risky.any():
+        return give_way, emergency
+    sel = np.flatnonzero(risky)
+    own, other, i = own.take(sel), other.take(sel), i.take(sel)
+    rx, ry, tcpa = rx.take(sel), ry.take(sel), tcpa.take(sel)
+    dist = np.maximum(np.sqrt(d2.take(sel)), 1e-9)
+    hxf, hyf = hx.ravel(), hy.ravel()
+    hxi, hyi, hxj, hyj = hxf.take(own), hyf.take(own), hxf.take(other), hyf.take(other)
+    _, role = encounter_codes(
+        (rx * hxi + ry * hyi) / dist,
+        (rx * hyi - ry * hxi) / dist,
+        -(rx * hxj + ry * hyj) / dist,
+        hxi * hxj + hyi * hyj,
+        np.ones(own.size, dtype=bool),
+    )
+    give_way.ravel()[own[role == ROLE_GIVE_WAY]] = True
+    em = (role == ROLE_STAND_ON) & (tcpa < table.emergency_tcpa.take(i))
+    emergency.ravel()[own[em]] = True
+    return give_way, emergency
+
+
+def mass_encounters(
+    x: FloatArray,
+    y: FloatArray,
+    h: FloatArray,
+    s: FloatArray,
+    active: BoolArray,
+    perception_m: float,
+) -> NDArray[np.int8]:
+    """COLREGs encounter kind of each vessel as the MASS sees it (slot 0 itself: 0, none).
+
+    Args:
+        x: East positions, (episodes, slots), metres.
+        y: North positions, metres.
+        h: Headings, radians clockwise from north.
+        s: Speeds, m/s.
+        active: Slots in the scene.
+        perception_m: The MASS's perception range; farther vessels are ``none``.
+
+    Returns:
+        Encounter codes (:data:`~save_odd.maritime.colregs.KIND_NAMES`), shaped like ``x``.
+    """
+    hx, hy = np.sin(h), np.cos(h)
+    dx, dy = x - x[:, :1], y - y[:, :1]
+    dvx, dvy = s * hx - s[:, :1] * hx[:, :1], s * hy - s[:, :1] * hy[:, :1]
+    r = np.maximum(np.hypot(dx, dy), 1e-9)
+    closing = dx * dvx + dy * dvy < 0.0
+    kind, _ = encounter_codes(
+        (dx * hx[:, :1] + dy * hy[:, :1]) / r,
+        (dx * hy[:, :1] - dy * hx[:, :1]) / r,
+        -(dx * hx + dy * hy) / r,
+        hx[:, :1] * hx + hy[:, :1] * hy,
+        active & (r <= perception_m) & closing,
+    )
+    kind[:, 0] = 0
+    return kind

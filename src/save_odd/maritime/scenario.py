@@ -1,0 +1,214 @@
+"""The maritime scenario YAML: vessels per type, ranges, perception, thresholds, time step."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Annotated, Literal
+
+import yaml  # type: ignore[import-untyped, unused-ignore]
+from pydantic import (
+    BaseModel,
+    ConfigDict,
+    Field,
+    ValidationError,
+    ValidationInfo,
+    field_validator,
+    model_validator,
+)
+
+from save_odd.errors import ScenarioError
+from save_odd.io.yaml_lines import LocatedYaml, format_loc, load_located_yaml, read_located_yaml
+from save_odd.maritime.perturbations import Perturbation, PerturbationKind
+
+__all__ = [
+    "MassSpec",
+    "PerturbationSpec",
+    "Scenario",
+    "ThresholdSpec",
+    "VesselTypeSpec",
+    "load_scenario_string",
+    "read_scenario",
+]
+
+Positive = Annotated[float, Field(gt=0)]
+
+
+class _Model(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+
+def _check_range(v: tuple[float, float], name: str) -> tuple[float, float]:
+    lo, hi = v
+    if not 0 < lo <= hi:
+        raise ValueError(f"{name} must be [low, high] with 0 < low <= high, got [{lo}, {hi}]")
+    return v
+
+
+class VesselTypeSpec(_Model):
+    """One crewed vessel type: how many, and the ranges each vessel's parameters are drawn from."""
+
+    count: int = Field(ge=0, le=64)
+    length_m: tuple[float, float]
+    max_speed_ms: tuple[float, float]
+    cruise_fraction: tuple[float, float] = (0.6, 0.9)
+    turn_rate_dps: tuple[float, float]
+    perception_m: tuple[float, float]
+    accel_ms2: Positive = 0.1
+    give_way_turn_deg: Positive = 30.0
+    give_way_slowdown: Annotated[float, Field(gt=0, le=1)] = 1.0
+    risk_dcpa_m: Positive = 300.0
+    risk_tcpa_s: Positive = 300.0
+    emergency_tcpa_s: Positive = 60.0
+    avoid_hold_s: Annotated[float, Field(ge=0)] = 30.0
+
+    @field_validator("length_m", "max_speed_ms", "turn_rate_dps", "perception_m")
+    @classmethod
+    def _ranges(cls, v: tuple[float, float], info: ValidationInfo) -> tuple[float, float]:
+        return _check_range(v, str(info.field_name))
+
+    @field_validator("cruise_fraction")
+    @classmethod
+    def _fraction(cls, v: tuple[float, float]) -> tuple[float, float]:
+        _check_range(v, "cruise_fraction")
+        if v[1] > 1:
+            raise ValueError(f"cruise_fraction must lie in (0, 1], got {list(v)}")
+        return v
+
+
+class MassSpec(_Model):
+    """The autonomous surface ship (MASS)."""
+
+    length_m: Positive = 30.0
+    max_speed_ms: Positive = 6.0
+    cruise_speed_ms: Positive = 5.0
+    turn_rate_dps: Positive = 5.0
+    accel_ms2: Positive = 0.15
+    max_decel_ms2: Positive = 0.4
+    perception_m: Positive = 1500.0
+    repulsion_range_m: Positive = 800.0
+    lookahead_s: Annotated[float, Field(ge=0)] = 60.0
+    goal_tolerance_m: Positive = 150.0
+
+    @model_validator(mode="after")
+    def _speeds(self) -> MassSpec:
+        if self.cruise_speed_ms > self.max_speed_ms:
+            raise ValueError("cruise_speed_ms must not exceed max_speed_ms")
+        return self
+
+
+class ThresholdSpec(_Model):
+    """Failure thresholds."""
+
+    reaction_time_s: Positive = 20.0
+    near_collision_m: Positive = 100.0
+    collision_margin_m: Annotated[float, Field(ge=0)] = 20.0
+    crash_stop_ttc_s: Positive = 60.0
+
+
+class PerturbationSpec(_Model):
+    """A perturbation as written in the scenario file (``name``, ``factor``, ``at_s``)."""
+
+    name: PerturbationKind
+    factor: Positive
+    at_s: Annotated[float, Field(ge=0)] = 0.0
+
+    def to_perturbation(self) -> Perturbation:
+        """The runtime :class:`~save_odd.maritime.perturbations.Perturbation`."""
+        return Perturbation(name=self.name, factor=self.factor, at_s=self.at_s)
+
+
+class Scenario(_Model):
+    """A whole scenario: world, MASS, vessel types, thresholds, time step, horizon."""
+
+    name: str = "scenario"
+    odd: str = "odd.yaml"
+    seed: int = 0
+    time_step_s: Positive = 1.0
+    horizon_s: Positive = 600.0
+    world_m: Positive = 6000.0
+    spawn_clearance_m: Annotated[float, Field(ge=0)] = 600.0
+    mass: MassSpec = MassSpec()
+    vessels: dict[Literal["A", "B"], VesselTypeSpec]
+    thresholds: ThresholdSpec = ThresholdSpec()
+    perturbations: tuple[PerturbationSpec, ...] = ()
+    source: str = Field(default="<string>", exclude=True)
+
+    @model_validator(mode="after")
+    def _types(self) -> Scenario:
+        if set(self.vessels) != {"A", "B"}:
+            raise ValueError("vessels must define both types A and B")
+        if self.horizon_s < self.time_step_s:
+            raise ValueError("horizon_s must be at least one time step")
+        return self
+
+    @property
+    def steps(self) -> int:
+        """Steps per episode (``horizon_s / time_step_s``, rounded)."""
+        return max(1, round(self.horizon_s / self.time_step_s))
+
+    def odd_path(self) -> Path:
+        """The ODD file, relative to the scenario file's folder."""
+        p = Path(self.odd)
+        if p.is_absolute() or self.source.startswith("<"):
+            return p
+        return Path(self.source).parent / p
+
+    def perturbation_list(self) -> list[Perturbation]:
+        """The perturbations of the file, as runtime objects."""
+        return [p.to_perturbation() for p in self.perturbations]
+
+
+def _validate(located: LocatedYaml) -> Scenario:
+    if not isinstance(located.data, dict):
+        raise ScenarioError(f"{located.source}: expected a mapping with vessels, mass, thresholds")
+    try:
+        return Scenario.model_validate({**located.data, "source": located.source})
+    except ValidationError as exc:
+        err = exc.errors()[0]
+        loc = [p for p in err["loc"] if isinstance(p, str | int)]
+        line = located.line_of(loc)
+        where = f"{located.source}, line {line}" if line else located.source
+        msg = err["msg"].removeprefix("Value error, ")
+        more = f" (and {exc.error_count() - 1} more)" if exc.error_count() > 1 else ""
+        raise ScenarioError(f"{where}, {format_loc(loc)}: {msg}{more}") from None
+
+
+def load_scenario_string(text: str, *, source: str = "<string>") -> Scenario:
+    """Parse a scenario from YAML text (errors name source, line and field).
+
+    Raises:
+        ScenarioError: The text is not valid YAML or not a valid scenario.
+    """
+    try:
+        located = load_located_yaml(text, source=source)
+    except yaml.YAMLError as exc:
+        raise ScenarioError(f"{source}{_yaml_line(exc)}: not valid YAML ({exc})") from None
+    return _validate(located)
+
+
+def read_scenario(path: str | Path) -> Scenario:
+    """Read and validate a scenario YAML file.
+
+    Args:
+        path: The file.
+
+    Returns:
+        The scenario; its ``odd`` path is resolved relative to the file's folder.
+
+    Raises:
+        ScenarioError: The file cannot be read or is malformed (the message names file, line
+            and field).
+    """
+    p = Path(path)
+    try:
+        located = read_located_yaml(p)
+    except OSError as exc:
+        raise ScenarioError(f"{p}: cannot read scenario file ({exc.strerror})") from None
+    except yaml.YAMLError as exc:
+        raise ScenarioError(f"{p}{_yaml_line(exc)}: not valid YAML ({exc})") from None
+    return _validate(located)
+
+
+def _yaml_line(exc: yaml.YAMLError) -> str:
+    mark = getattr(exc, "problem_mark", None)
+    return f", line {mark.line + 1}" if mark is not None else ""

@@ -1,0 +1,508 @@
+"""Vectorised maritime traffic simulator: a MASS among COLREGs-following crewed vessels."""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from save_odd.errors import ScenarioError
+from save_odd.maritime.controller import ControllerDesign
+from save_odd.maritime.fleet import SlotTable, build_slots, draw_vessels
+from save_odd.maritime.geometry import (
+    FAIL_F1,
+    FAIL_F2,
+    FAIL_NONE,
+    FAILURE_NAMES,
+    MassView,
+    PairIndex,
+    StepResult,
+    colregs_actions,
+    mass_encounters,
+    mass_view,
+)
+from save_odd.maritime.perturbations import Perturbation
+from save_odd.maritime.scenario import Scenario
+
+__all__ = [
+    "FAILURE_NAMES",
+    "FAIL_F1",
+    "FAIL_F2",
+    "FAIL_NONE",
+    "MaritimeSim",
+    "Recording",
+    "SimResult",
+    "StepResult",
+]
+
+FloatArray = NDArray[np.float64]
+BoolArray = NDArray[np.bool_]
+_FAR = 1.0e7  # where inactive slots are parked (metres); they are masked out anyway
+_TWO_PI = 2.0 * np.pi
+
+
+def _wrap(a: FloatArray) -> FloatArray:
+    """Angles to [-pi, pi)."""
+    out: FloatArray = (a + np.pi) % _TWO_PI - np.pi
+    return out
+
+
+@dataclass(frozen=True)
+class Recording:
+    """Positions of a few recorded episodes, for pictures. Axes: step, episode, slot."""
+
+    episodes: tuple[int, ...]
+    kind: NDArray[np.int8]
+    x: FloatArray
+    y: FloatArray
+    heading: FloatArray
+    length: FloatArray
+    active: BoolArray
+    encounter: NDArray[np.int8]
+    goal: FloatArray
+    failure: NDArray[np.int8]
+
+
+@dataclass(frozen=True)
+class SimResult:
+    """Observations of a run: arrays of shape (steps, episodes)."""
+
+    dt: float
+    count_a: NDArray[np.int16]
+    count_b: NDArray[np.int16]
+    ttc_s: FloatArray
+    min_gap_m: FloatArray
+    failure: NDArray[np.int8]
+    vessel_steps: int
+    recording: Recording | None = None
+
+    @property
+    def n_steps(self) -> int:
+        """Steps simulated."""
+        return int(self.failure.shape[0])
+
+    @property
+    def n_episodes(self) -> int:
+        """Parallel episodes."""
+        return int(self.failure.shape[1])
+
+
+class MaritimeSim:
+    """Many episodes of one scenario simulated at once, Gymnasium-style (``reset``/``step``).
+
+    Slot 0 of every episode is the MASS, steered by a potential field (repulsion from type A
+    and type B vessels, attraction to its goal) and optionally a crash stop. The other slots are
+    crewed vessels that follow COLREGs rules 13-17. All randomness comes from one
+    ``numpy.random.Generator`` seeded by ``seed``, so the same seed gives the same run.
+
+    State arrays are (episodes, slots): ``x``, ``y`` (metres east/north), ``h`` (heading,
+    radians clockwise from north), ``s`` (speed, m/s), ``active`` (slot in the scene). Each
+    :meth:`step` first observes the current state (the :class:`StepResult` it returns), then
+    every ship acts and moves; an episode whose observation is a failure restarts its scene.
+    A runtime monitor reads :meth:`observe`, then passes ``mitigate`` to :meth:`step` or calls
+    :meth:`set_controller` for the episodes it wants to change. Speed, acceleration and turn
+    limits always hold, except that the ``decelerate`` perturbation drops a speed at once.
+
+    Examples:
+        >>> from save_odd.maritime.scenario import load_scenario_string
+        >>> sc = load_scenario_string('''
+        ... vessels:
+        ...   A: {count: 2, length_m: [100, 200], max_speed_ms: [4, 6],
+        ...       turn_rate_dps: [1, 2], perception_m: [2000, 3000]}
+        ...   B: {count: 3, length_m: [10, 20], max_speed_ms: [6, 10],
+        ...       turn_rate_dps: [3, 6], perception_m: [1000, 1500]}
+        ... ''')
+        >>> sim = MaritimeSim(sc, ControllerDesign(1.0, 1.0, 1.0), n_episodes=4, seed=1)
+        >>> sim.run(10).failure.shape
+        (10, 4)
+    """
+
+    def __init__(
+        self,
+        scenario: Scenario,
+        controller: ControllerDesign | Sequence[ControllerDesign],
+        n_episodes: int = 1,
+        seed: int | None = None,
+        *,
+        perturbations: Sequence[Perturbation] | None = None,
+    ) -> None:
+        if n_episodes < 1:
+            raise ScenarioError(f"n_episodes must be >= 1, got {n_episodes}")
+        self.scenario = scenario
+        self.n_episodes = n_episodes
+        self.dt = float(scenario.time_step_s)
+        perts = scenario.perturbation_list() if perturbations is None else list(perturbations)
+        self.perturbations: tuple[Perturbation, ...] = tuple(sorted(perts, key=lambda p: p.at_s))
+        crowd = max((int(p.factor) for p in perts if p.name == "crowd"), default=0)
+        self.table: SlotTable = build_slots(
+            scenario,
+            max(scenario.vessels["A"].count, crowd),
+            max(scenario.vessels["B"].count, crowd),
+        )
+        self.seed = scenario.seed if seed is None else int(seed)
+        self._w = np.zeros((n_episodes, 3))
+        self._crash_enabled = np.zeros(n_episodes, dtype=bool)
+        self.set_controller(controller)
+        self._pairs = PairIndex.build(n_episodes, self.table.n_slots)
+        self.reset()
+
+    @property
+    def weights(self) -> FloatArray:
+        """``(w_a, w_b, w_goal)`` of each episode's controller, (episodes, 3); a copy."""
+        return self._w.copy()
+
+    @property
+    def crash_enabled(self) -> BoolArray:
+        """Whether each episode's controller has the crash stop; a copy."""
+        return self._crash_enabled.copy()
+
+    @property
+    def speed_factor(self) -> float:
+        """The crewed vessels' speed multiplier (``speedup`` perturbations applied so far)."""
+        return self._speed_factor
+
+    # -- controller -----------------------------------------------------------------------------
+    def set_controller(
+        self,
+        controller: ControllerDesign | Sequence[ControllerDesign],
+        *,
+        episodes: ArrayLike | None = None,
+    ) -> None:
+        """Switch the MASS controller, for all episodes or the selected ones, effective next step.
+
+        Args:
+            controller: One design, or one design per episode (then ``episodes`` must be None).
+            episodes: Boolean mask or indices of the episodes to switch (None: all).
+        """
+        if isinstance(controller, ControllerDesign):
+            sel = np.arange(self.n_episodes) if episodes is None else np.asarray(episodes)
+            self._w[sel] = controller.weights()
+            self._crash_enabled[sel] = controller.crash_stop
+            return
+        designs = list(controller)
+        if episodes is not None or len(designs) != self.n_episodes:
+            raise ScenarioError(
+                f"give one design per episode ({self.n_episodes}), got {len(designs)}"
+            )
+        self._w[:] = [d.weights() for d in designs]
+        self._crash_enabled[:] = [d.crash_stop for d in designs]
+
+    # -- reset ------------------------------------------------------------------------------------
+    def reset(self, *, seed: int | None = None) -> StepResult:
+        """Start every episode afresh (re-seeded when ``seed`` is given); return the observation."""
+        if seed is not None:
+            self.seed = int(seed)
+        self.rng = np.random.default_rng(self.seed)
+        self.t = 0
+        self._applied = [False] * len(self.perturbations)
+        self._speed_factor = 1.0
+        self._size_factor = 1.0
+        self._crowd = 0
+        e, m = self.n_episodes, self.table.n_slots
+        self.x = np.full((e, m), _FAR)
+        self.y = np.full((e, m), _FAR)
+        self.h = np.zeros((e, m))
+        self.s = np.zeros((e, m))
+        self.base_length = np.ones((e, m))
+        self.vmax = np.ones((e, m))
+        self.cruise = np.zeros((e, m))
+        self.rate = np.ones((e, m))
+        self.perception = np.ones((e, m))
+        self.course = np.zeros((e, m))
+        self.slow = np.ones((e, m))
+        self.hold = np.zeros((e, m))
+        self.active = np.zeros((e, m), dtype=bool)
+        self.goal = np.zeros((e, 2))
+        self.crashing = np.zeros(e, dtype=bool)
+        self.want_encounters = False
+        self.last_encounter = np.zeros((e, m), dtype=np.int8)
+        self._reset_scene(np.ones(e, dtype=bool))
+        return self.observe()
+
+    def _reset_scene(self, mask: BoolArray) -> None:
+        idx = np.flatnonzero(mask)
+        if idx.size == 0:
+            return
+        k, m, half = idx.size, self.table.n_slots, 0.5 * self.scenario.world_m
+        rng, mass = self.rng, self.scenario.mass
+        start = rng.uniform(-0.6 * half, 0.6 * half, size=(k, 2))
+        slots = np.broadcast_to(np.arange(m), (k, m))
+        d = draw_vessels(self.table, slots, rng)
+        x = rng.uniform(-half, half, size=(k, m))
+        y = rng.uniform(-half, half, size=(k, m))
+        h = rng.uniform(0.0, _TWO_PI, size=(k, m))
+        rx, ry = x - start[:, :1], y - start[:, 1:]
+        dist = np.hypot(rx, ry)
+        clear = self.scenario.spawn_clearance_m
+        push = np.where(dist < clear, (clear + dist) / np.maximum(dist, 1e-9), 1.0)
+        x, y = start[:, :1] + rx * push, start[:, 1:] + ry * push
+        x[:, 0], y[:, 0] = start[:, 0], start[:, 1]
+        self.x[idx], self.y[idx], self.h[idx], self.course[idx] = x, y, h, h
+        self.base_length[idx], self.vmax[idx], self.rate[idx] = d.length, d.vmax, d.rate
+        self.cruise[idx], self.perception[idx] = d.cruise, d.perception
+        self.s[idx] = d.cruise
+        self.slow[idx], self.hold[idx] = 1.0, 0.0
+        self.active[idx] = self.table.base_count
+        self.cruise[idx, 0], self.vmax[idx, 0] = mass.cruise_speed_ms, mass.max_speed_ms
+        self.crashing[idx] = False
+        self._new_goal(idx)
+        gx, gy = self.goal[idx, 0] - self.x[idx, 0], self.goal[idx, 1] - self.y[idx, 0]
+        self.h[idx, 0] = np.arctan2(gx, gy)
+        self.s[idx, 0] = mass.cruise_speed_ms
+        self.x[~self.active], self.y[~self.active] = _FAR, _FAR
+        if self._crowd:
+            self._place_crowd(idx)
+
+    def _new_goal(self, idx: NDArray[np.intp]) -> None:
+        """Pick goals at least a third of the world away from the MASS."""
+        half = 0.5 * self.scenario.world_m
+        g = self.rng.uniform(-0.8 * half, 0.8 * half, size=(idx.size, 2))
+        px, py = self.x[idx, 0], self.y[idx, 0]
+        near = np.hypot(g[:, 0] - px, g[:, 1] - py) < 2.0 * half / 3.0
+        g[near] = -g[near]  # reflect through the centre: the MASS cannot be near both
+        self.goal[idx] = g
+
+    def _place_crowd(self, idx: NDArray[np.intp]) -> None:
+        """Put ``crowd`` vessels of each type inside the MASS's perception range."""
+        kind = self.table.kind
+        cols = np.concatenate(
+            [np.flatnonzero(kind == t)[: self._crowd] for t in (0, 1)]  # TYPE_A, TYPE_B
+        )
+        k, n, rng = idx.size, cols.size, self.rng
+        d = draw_vessels(self.table, np.broadcast_to(cols, (k, n)), rng)
+        r_max = 0.9 * self.scenario.mass.perception_m
+        r = rng.uniform(min(0.5 * self.scenario.spawn_clearance_m, 0.5 * r_max), r_max, (k, n))
+        a = rng.uniform(0.0, _TWO_PI, size=(k, n))
+        h = rng.uniform(0.0, _TWO_PI, size=(k, n))
+        ii = idx[:, None]
+        self.x[ii, cols] = self.x[idx, :1] + r * np.sin(a)
+        self.y[ii, cols] = self.y[idx, :1] + r * np.cos(a)
+        self.h[ii, cols], self.course[ii, cols] = h, h
+        self.base_length[ii, cols], self.vmax[ii, cols] = d.length, d.vmax
+        self.rate[ii, cols], self.perception[ii, cols] = d.rate, d.perception
+        self.cruise[ii, cols], self.s[ii, cols] = d.cruise, d.cruise
+        self.slow[ii, cols], self.hold[ii, cols] = 1.0, 0.0
+        self.active[ii, cols] = True
+
+    def _respawn(self, mask: BoolArray) -> None:
+        """Vessels that left the world re-enter at a random point of its edge, heading inward."""
+        ei, ci = np.nonzero(mask)
+        if ei.size == 0:
+            return
+        rng, half = self.rng, 0.5 * self.scenario.world_m
+        d = draw_vessels(self.table, ci, rng)
+        side = rng.integers(0, 4, size=ei.size)
+        u = rng.uniform(-half, half, size=ei.size)
+        target = rng.uniform(-0.5 * half, 0.5 * half, size=(ei.size, 2))
+        x = np.select([side == 0, side == 1], [np.full_like(u, -half), np.full_like(u, half)], u)
+        y = np.select([side == 2, side == 3], [np.full_like(u, -half), np.full_like(u, half)], u)
+        near = np.hypot(x - self.x[ei, 0], y - self.y[ei, 0]) < self.scenario.spawn_clearance_m
+        x, y = np.where(near, -x, x), np.where(near, -y, y)
+        h = np.arctan2(target[:, 0] - x, target[:, 1] - y)
+        self.x[ei, ci], self.y[ei, ci], self.h[ei, ci], self.course[ei, ci] = x, y, h, h
+        self.base_length[ei, ci], self.vmax[ei, ci], self.rate[ei, ci] = d.length, d.vmax, d.rate
+        self.cruise[ei, ci], self.s[ei, ci], self.perception[ei, ci] = (
+            d.cruise,
+            d.cruise,
+            d.perception,
+        )
+        self.slow[ei, ci], self.hold[ei, ci] = 1.0, 0.0
+
+    # -- perturbations ---------------------------------------------------------------------------
+    def _apply_perturbations(self) -> None:
+        now = self.t * self.dt
+        for i, p in enumerate(self.perturbations):
+            if self._applied[i] or now < p.at_s:
+                continue
+            self._applied[i] = True
+            if p.name == "speedup":
+                self._speed_factor *= p.factor
+            elif p.name == "oversize":
+                self._size_factor *= p.factor
+            elif p.name == "crowd":
+                self._crowd = int(p.factor)
+                self._place_crowd(np.arange(self.n_episodes))
+            else:
+                self._decelerate(p.factor)
+
+    def _decelerate(self, factor: float) -> None:
+        """The crewed vessel nearest ahead of the MASS (else the nearest) slows down at once."""
+        dx, dy = self.x[:, 1:] - self.x[:, :1], self.y[:, 1:] - self.y[:, :1]
+        dist = np.where(self.active[:, 1:], np.hypot(dx, dy), np.inf)
+        ahead = dx * np.sin(self.h[:, :1]) + dy * np.cos(self.h[:, :1]) > 0
+        in_range = dist <= self.scenario.mass.perception_m
+        pick = np.where(ahead & in_range, dist, np.inf)
+        j = np.where(np.isfinite(pick.min(axis=1)), pick.argmin(axis=1), dist.argmin(axis=1)) + 1
+        e = np.arange(self.n_episodes)
+        self.s[e, j] *= factor
+        self.slow[e, j] *= factor
+
+    # -- one step -------------------------------------------------------------------------------
+    @property
+    def length(self) -> FloatArray:
+        """Current vessel lengths (the ``oversize`` factor applied to crewed vessels)."""
+        out: FloatArray = self.base_length * self._size_factor
+        out[:, 0] = self.scenario.mass.length_m
+        return out
+
+    def observe(self) -> StepResult:
+        """The MASS's observation of the current state (counts, TTC, separation, failure)."""
+        return self._mass_view().obs
+
+    def _mass_view(self) -> MassView:
+        return mass_view(
+            self.x,
+            self.y,
+            self.h,
+            self.s,
+            self.length,
+            self.active,
+            is_a=self.table.is_a,
+            goal=self.goal,
+            weights=self._w,
+            mass=self.scenario.mass,
+            thresholds=self.scenario.thresholds,
+            step=self.t,
+        )
+
+    def step(self, mitigate: ArrayLike | None = None) -> StepResult:
+        """Observe, then act and advance one time step; failed episodes restart their scene.
+
+        Args:
+            mitigate: Per-episode booleans: where True the MASS crash-stops this step whatever
+                its controller (for a runtime monitor).
+
+        Returns:
+            The observation of the state the step started from (with its failure, if any).
+        """
+        self._apply_perturbations()
+        view = self._mass_view()
+        obs = view.obs
+        length = self.length
+        give_way, emergency = colregs_actions(
+            self.x,
+            self.y,
+            self.h,
+            self.s,
+            length,
+            self.active,
+            self.perception,
+            self.table,
+            pairs=self._pairs,
+        )
+        if self.want_encounters:
+            self.last_encounter = mass_encounters(
+                self.x, self.y, self.h, self.s, self.active, self.scenario.mass.perception_m
+            )
+        self._act(view, give_way, emergency, mitigate)
+        failed = obs.failure > 0
+        self._reset_scene(failed)
+        world = 0.5 * self.scenario.world_m
+        out = self.active & ((np.abs(self.x) > world) | (np.abs(self.y) > world))
+        out[:, 0] = False
+        self._respawn(out)
+        at_goal = np.hypot(self.goal[:, 0] - self.x[:, 0], self.goal[:, 1] - self.y[:, 0])
+        self._new_goal(np.flatnonzero(at_goal < self.scenario.mass.goal_tolerance_m))
+        self.t += 1
+        return obs
+
+    def _act(
+        self,
+        view: MassView,
+        give_way: BoolArray,
+        emergency: BoolArray,
+        mitigate: ArrayLike | None,
+    ) -> None:
+        tab, dt, mass = self.table, self.dt, self.scenario.mass
+        # crewed vessels: COLREGs give-way / stand-on behaviour
+        avoid = give_way | emergency
+        self.hold = np.where(avoid, tab.hold, np.maximum(self.hold - dt, 0.0))
+        holding = self.hold > 0.0
+        turn = tab.give_way_turn * (holding.astype(np.float64) + emergency)
+        h_des = self.course + turn
+        v_des = self.cruise * self._speed_factor * self.slow
+        v_des = v_des * np.where(holding, tab.slowdown, 1.0) * np.where(emergency, 0.5, 1.0)
+        vmax = self.vmax * self._speed_factor
+        # the MASS: potential field, or crash stop
+        h_des[:, 0], v_des[:, 0] = view.heading, view.speed
+        vmax[:, 0] = mass.max_speed_ms
+        crash = self._crash_enabled & (view.obs.ttc_s < self.scenario.thresholds.crash_stop_ttc_s)
+        if mitigate is not None:
+            crash = crash | np.broadcast_to(np.asarray(mitigate, dtype=bool), crash.shape)
+        self.crashing = crash
+        h_des[crash, 0] = self.h[crash, 0]
+        v_des[crash, 0] = 0.0
+        decel = np.broadcast_to(tab.accel * dt, self.s.shape).copy()
+        decel[crash, 0] = mass.max_decel_ms2 * dt
+        step_rate = self.rate * dt
+        step_rate[:, 0] = np.radians(mass.turn_rate_dps) * dt
+        self.h = (self.h + np.clip(_wrap(h_des - self.h), -step_rate, step_rate)) % _TWO_PI
+        self.s = np.clip(self.s + np.clip(v_des - self.s, -decel, tab.accel * dt), 0.0, vmax)
+        move = self.active
+        self.x = np.where(move, self.x + self.s * np.sin(self.h) * dt, self.x)
+        self.y = np.where(move, self.y + self.s * np.cos(self.h) * dt, self.y)
+
+    # -- many steps -----------------------------------------------------------------------------
+    def run(
+        self,
+        steps: int | None = None,
+        *,
+        record: Sequence[int] = (),
+        progress: Callable[[int], None] | None = None,
+    ) -> SimResult:
+        """Step ``steps`` times (default: the scenario's horizon) and collect the observations.
+
+        Args:
+            steps: Number of steps.
+            record: Episodes whose positions to keep for pictures.
+            progress: Called with the number of steps done after each step.
+
+        Returns:
+            The observations, shape (steps, episodes), and the recording if asked for.
+        """
+        n = self.scenario.steps if steps is None else int(steps)
+        e, m = self.n_episodes, self.table.n_slots
+        ca, cb = np.zeros((n, e), np.int16), np.zeros((n, e), np.int16)
+        ttc, gap = np.zeros((n, e)), np.zeros((n, e))
+        fail = np.zeros((n, e), np.int8)
+        rec = np.asarray(record, dtype=np.intp)
+        k = rec.size
+        rx, ry, rh, rl = (np.zeros((n, k, m)) for _ in range(4))
+        ra = np.zeros((n, k, m), bool)
+        renc = np.zeros((n, k, m), np.int8)
+        rgoal = np.zeros((n, k, 2))
+        self.want_encounters = k > 0
+        for t in range(n):
+            if k:
+                self._apply_perturbations()  # idempotent: record the state the step observes
+                rx[t], ry[t], rh[t] = self.x[rec], self.y[rec], self.h[rec]
+                rl[t], ra[t], rgoal[t] = self.length[rec], self.active[rec], self.goal[rec]
+            obs = self.step()
+            if k:
+                renc[t] = self.last_encounter[rec]
+            ca[t], cb[t], ttc[t], gap[t], fail[t] = (
+                obs.count_a,
+                obs.count_b,
+                obs.ttc_s,
+                obs.min_gap_m,
+                obs.failure,
+            )
+            if progress is not None:
+                progress(t + 1)
+        recording = None
+        if k:
+            recording = Recording(
+                episodes=tuple(int(i) for i in rec),
+                kind=self.table.kind,
+                x=rx,
+                y=ry,
+                heading=rh,
+                length=rl,
+                active=ra,
+                encounter=renc,
+                goal=rgoal,
+                failure=fail[:, rec],
+            )
+        return SimResult(self.dt, ca, cb, ttc, gap, fail, n * e * m, recording)

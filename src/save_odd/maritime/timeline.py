@@ -1,0 +1,149 @@
+"""The deployment timeline (like the paper's Table 2) as data and as a matplotlib figure."""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from save_odd.runtime import Decision
+
+__all__ = ["build_timeline", "plot_timeline"]
+
+
+def _first(decisions: Sequence[Decision], prop: str, what: str) -> float | None:
+    for d in decisions:
+        if (what == "violated" and prop in d.violated) or (what == "held" and prop in d.held_again):
+            return d.t
+    return None
+
+
+def build_timeline(
+    baseline_failures: NDArray[np.int8],
+    save_failures: NDArray[np.int8],
+    baseline_decisions: Sequence[Decision],
+    save_decisions: Sequence[Decision],
+    *,
+    dt: float,
+    properties: Sequence[str],
+    perturbations: Sequence[str],
+) -> dict[str, Any]:
+    """When each requirement was violated, adapted to and held again; failures per seed.
+
+    Args:
+        baseline_failures: ``(steps, seeds)`` failure codes of the baseline.
+        save_failures: The same for SAVE.
+        baseline_decisions: The baseline's (monitor-only) decisions.
+        save_decisions: SAVE's decisions.
+        dt: Seconds per step.
+        properties: The requirements.
+        perturbations: Perturbation specs, for the record.
+
+    Returns:
+        ``{"requirements": [...], "adaptations": [...], "seeds": [...], ...}``.
+    """
+    adapt_times = [d.t for d in save_decisions if d.kind == "adapt"]
+    adaptations = [
+        {
+            "t_s": d.t,
+            "seq": d.seq,
+            "situation": d.situation,
+            "controller": d.controller,
+            "blocked": list(d.blocked),
+            "violated": list(d.violated),
+        }
+        for d in save_decisions
+        if d.kind == "adapt"
+    ]
+    requirements = []
+    for j, prop in enumerate(properties):
+        code = j + 1  # property j guards failure f{j+1} in the case study
+        detected = _first(save_decisions, prop, "violated")
+        adapted = next(
+            (a for a in adapt_times if detected is not None and a >= detected),
+            None,
+        )
+        requirements.append(
+            {
+                "property": prop,
+                "detected_s": detected,
+                "adapted_s": adapted,
+                "held_again_s": _first(save_decisions, prop, "held"),
+                "baseline_detected_s": _first(baseline_decisions, prop, "violated"),
+                "baseline_failures": int((baseline_failures == code).sum()),
+                "save_failures": int((save_failures == code).sum()),
+            }
+        )
+    seeds = [
+        {
+            "seed": e,
+            "baseline_f1": int((baseline_failures[:, e] == 1).sum()),
+            "baseline_f2": int((baseline_failures[:, e] == 2).sum()),
+            "save_f1": int((save_failures[:, e] == 1).sum()),
+            "save_f2": int((save_failures[:, e] == 2).sum()),
+            "baseline_collision": bool((baseline_failures[:, e] == 2).any()),
+            "save_collision": bool((save_failures[:, e] == 2).any()),
+        }
+        for e in range(baseline_failures.shape[1])
+    ]
+    steps = baseline_failures.shape[0]
+    return {
+        "dt_s": dt,
+        "steps": steps,
+        "perturbations": list(perturbations),
+        "requirements": requirements,
+        "adaptations": adaptations,
+        "seeds": seeds,
+        "cumulative": {
+            arm: {f"f{c}": np.cumsum((fails == c).sum(axis=1)).tolist() for c in (1, 2)}
+            for arm, fails in (("baseline", baseline_failures), ("save", save_failures))
+        },
+    }
+
+
+def plot_timeline(timeline: Mapping[str, Any], path: str | Path) -> Path:
+    """Draw cumulative failures of both arms with detection, adaptation and recovery marks."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    out = Path(path)
+    dt = float(timeline["dt_s"])
+    t = np.arange(int(timeline["steps"])) * dt
+    fig, ax = plt.subplots(figsize=(9, 4.5), dpi=110)
+    styles = {"baseline": "--", "save": "-"}
+    colours = {"f1": "tab:orange", "f2": "tab:red"}
+    for arm, series in timeline["cumulative"].items():
+        for f, values in series.items():
+            ax.plot(t, values, styles[arm], color=colours[f], label=f"{arm} {f}")
+    for spec in timeline["perturbations"]:
+        at = float(spec.rsplit("@", 1)[1].rstrip("s"))
+        ax.axvline(at, color="grey", lw=0.8, ls=":")
+        ax.annotate(spec, (at, 0), rotation=90, fontsize=7, color="grey", va="bottom")
+    marks = {"detected_s": ("v", "violation detected"), "adapted_s": ("o", "adapted")}
+    marks["held_again_s"] = ("^", "holds again")
+    ymax = max([1, *(max(v[-1] for v in s.values()) for s in timeline["cumulative"].values())])
+    for k, req in enumerate(timeline["requirements"]):
+        y = ymax * (1.02 + 0.05 * k)
+        for key, (marker, text) in marks.items():
+            if req[key] is not None:
+                ax.plot(req[key], y, marker, color="tab:blue", ms=7)
+                ax.annotate(
+                    f"{text} ({req['property'][-5:-1].strip()})",
+                    (req[key], y),
+                    fontsize=7,
+                    xytext=(4, 2),
+                    textcoords="offset points",
+                )
+    ax.set_xlabel("simulated time (s)")
+    ax.set_ylabel("failures (cumulative, all seeds)")
+    ax.set_title("Deployment: baseline vs SAVE")
+    ax.legend(fontsize=8, loc="upper left")
+    fig.tight_layout()
+    fig.savefig(out)
+    plt.close(fig)
+    return out

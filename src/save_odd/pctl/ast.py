@@ -1,0 +1,221 @@
+"""The abstract syntax of the PCTL fragment SAVE-ODD checks: state formulas, path formulas, P."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, replace
+from typing import Literal, TypeAlias
+
+__all__ = [
+    "And",
+    "BoolConst",
+    "BoundOp",
+    "Eventually",
+    "Globally",
+    "Label",
+    "Next",
+    "Not",
+    "Or",
+    "PathFormula",
+    "Property",
+    "StateFormula",
+    "Until",
+    "format_state",
+    "labels_in",
+]
+
+BoundOp: TypeAlias = Literal["<", "<=", ">", ">="]
+"""A comparison of a probability bound; ``None`` on a :class:`Property` means ``P=?``."""
+
+
+@dataclass(frozen=True, slots=True)
+class BoolConst:
+    """The constant ``true`` or ``false``."""
+
+    value: bool
+
+
+@dataclass(frozen=True, slots=True)
+class Label:
+    """An atomic proposition: a label of the model (failure, situation id, attribute predicate)."""
+
+    name: str
+
+
+@dataclass(frozen=True, slots=True)
+class Not:
+    """Negation ``!φ``."""
+
+    arg: StateFormula
+
+
+@dataclass(frozen=True, slots=True)
+class And:
+    """Conjunction ``φ1 & φ2``."""
+
+    left: StateFormula
+    right: StateFormula
+
+
+@dataclass(frozen=True, slots=True)
+class Or:
+    """Disjunction ``φ1 | φ2``."""
+
+    left: StateFormula
+    right: StateFormula
+
+
+StateFormula: TypeAlias = BoolConst | Label | Not | And | Or
+
+
+@dataclass(frozen=True, slots=True)
+class Next:
+    """``X φ``: φ holds in the next state."""
+
+    arg: StateFormula
+
+
+@dataclass(frozen=True, slots=True)
+class Eventually:
+    """``F<=k φ`` (``bound`` = k steps, state at step 0 counts) or ``F φ`` (``bound`` None)."""
+
+    arg: StateFormula
+    bound: int | None = None
+
+
+@dataclass(frozen=True, slots=True)
+class Globally:
+    """``G<=k φ`` (φ holds at steps 0..k) or ``G φ`` (``bound`` None)."""
+
+    arg: StateFormula
+    bound: int | None = None
+
+
+@dataclass(frozen=True, slots=True)
+class Until:
+    """``φ1 U<=k φ2`` or ``φ1 U φ2`` (``bound`` None)."""
+
+    left: StateFormula
+    right: StateFormula
+    bound: int | None = None
+
+
+PathFormula: TypeAlias = Next | Eventually | Globally | Until
+
+
+def _format_bound(bound: int | None) -> str:
+    return "" if bound is None else f"<={bound}"
+
+
+def _precedence(formula: StateFormula) -> int:
+    if isinstance(formula, Or):
+        return 1
+    if isinstance(formula, And):
+        return 2
+    if isinstance(formula, Not):
+        return 3
+    return 4
+
+
+def format_state(formula: StateFormula) -> str:
+    """Write a state formula in PRISM syntax, with the fewest parentheses that keep its meaning.
+
+    Args:
+        formula: The formula.
+
+    Returns:
+        The text, e.g. ``!"f1" & ("f2" | "out_of_odd")``.
+    """
+
+    def sub(child: StateFormula, minimum: int) -> str:
+        text = format_state(child)
+        return f"({text})" if _precedence(child) < minimum else text
+
+    if isinstance(formula, BoolConst):
+        return "true" if formula.value else "false"
+    if isinstance(formula, Label):
+        return '"' + formula.name + '"'
+    if isinstance(formula, Not):
+        return "!" + sub(formula.arg, 3)
+    if isinstance(formula, And):
+        return f"{sub(formula.left, 2)} & {sub(formula.right, 3)}"
+    return f"{sub(formula.left, 1)} | {sub(formula.right, 2)}"
+
+
+def _format_path(path: PathFormula) -> str:
+    def operand(child: StateFormula) -> str:
+        text = format_state(child)
+        return f"({text})" if _precedence(child) < 3 else text
+
+    if isinstance(path, Next):
+        return f"X {operand(path.arg)}"
+    if isinstance(path, Eventually):
+        return f"F{_format_bound(path.bound)} {operand(path.arg)}"
+    if isinstance(path, Globally):
+        return f"G{_format_bound(path.bound)} {operand(path.arg)}"
+    return f"{operand(path.left)} U{_format_bound(path.bound)} {operand(path.right)}"
+
+
+def labels_in(formula: StateFormula | PathFormula | Property) -> frozenset[str]:
+    """Return the label names a formula mentions.
+
+    Args:
+        formula: A state formula, path formula or property.
+
+    Returns:
+        The set of label names.
+    """
+    if isinstance(formula, Property):
+        return labels_in(formula.path)
+    if isinstance(formula, Label):
+        return frozenset({formula.name})
+    if isinstance(formula, BoolConst):
+        return frozenset()
+    if isinstance(formula, Not | Next | Eventually | Globally):
+        return labels_in(formula.arg)
+    return labels_in(formula.left) | labels_in(formula.right)
+
+
+@dataclass(frozen=True, slots=True)
+class Property:
+    """A probability query ``P op b [ path ]``; ``op`` and ``bound`` are None for ``P=?``.
+
+    Attributes:
+        path: The path formula.
+        op: The comparison, or None for a query without a bound.
+        bound: The probability bound in [0, 1], or None.
+        text: The source text it was parsed from (empty when built in code).
+    """
+
+    path: PathFormula
+    op: BoundOp | None = None
+    bound: float | None = None
+    text: str = ""
+
+    def __post_init__(self) -> None:
+        if (self.op is None) != (self.bound is None):
+            raise ValueError("op and bound must be given together")
+        if self.bound is not None and not (0.0 <= self.bound <= 1.0 and math.isfinite(self.bound)):
+            raise ValueError(f"probability bound {self.bound} is not in [0, 1]")
+
+    @property
+    def is_upper(self) -> bool:
+        """Whether the bound is an upper bound (``<`` or ``<=``)."""
+        return self.op in ("<", "<=")
+
+    @property
+    def is_bounded_path(self) -> bool:
+        """Whether the path formula has a step bound (``X`` counts as bounded)."""
+        return isinstance(self.path, Next) or self.path.bound is not None
+
+    def with_bound(self, op: BoundOp | None, bound: float | None) -> Property:
+        """Return this property with another bound (None, None for ``P=?``)."""
+        return replace(self, op=op, bound=bound)
+
+    def query(self) -> str:
+        """Return the ``P=? [ ... ]`` form of this property (PRISM syntax)."""
+        return f"P=? [ {_format_path(self.path)} ]"
+
+    def __str__(self) -> str:
+        head = "P=?" if self.op is None else f"P{self.op}{self.bound!r}"
+        return f"{head} [ {_format_path(self.path)} ]"

@@ -1,0 +1,79 @@
+"""Evaluate PCTL state formulas to boolean masks over a model's states."""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from typing import Protocol, runtime_checkable
+
+import numpy as np
+from numpy.typing import NDArray
+
+from save_odd.errors import UnknownLabelError
+from save_odd.pctl.ast import And, BoolConst, Label, Not, Or, StateFormula
+
+__all__ = ["LabelledModel", "state_mask"]
+
+
+@runtime_checkable
+class LabelledModel(Protocol):
+    """Anything with ``n_states`` and ``label(name)`` (e.g. :class:`save_odd.scg.AugmentedSCG`)."""
+
+    @property
+    def n_states(self) -> int:
+        """The number of states."""
+        ...
+
+    def label(self, name: str) -> NDArray[np.bool_]:
+        """The states carrying label ``name``; raises :class:`UnknownLabelError` if unknown."""
+        ...
+
+
+def _lookup(model: LabelledModel | Mapping[str, NDArray[np.bool_]], name: str) -> NDArray[np.bool_]:
+    if isinstance(model, Mapping):
+        if name not in model:
+            known = ", ".join(sorted(model))
+            raise UnknownLabelError(f"unknown label {name!r}; known labels: {known}")
+        return np.asarray(model[name], dtype=bool)
+    return np.asarray(model.label(name), dtype=bool)
+
+
+def _size(model: LabelledModel | Mapping[str, NDArray[np.bool_]]) -> int:
+    if isinstance(model, Mapping):
+        for mask in model.values():
+            return int(np.asarray(mask).shape[0])
+        raise UnknownLabelError("the model has no labels")
+    return int(model.n_states)
+
+
+def state_mask(
+    formula: StateFormula, model: LabelledModel | Mapping[str, NDArray[np.bool_]]
+) -> NDArray[np.bool_]:
+    """Return the states satisfying a state formula.
+
+    Args:
+        formula: The state formula.
+        model: A labelled model, or a mapping from label name to boolean mask.
+
+    Returns:
+        A boolean vector over the model's states (a fresh array).
+
+    Raises:
+        UnknownLabelError: The formula names a label the model lacks (named, with the known ones).
+
+    Example:
+        >>> from save_odd.pctl.parser import parse_state_formula
+        >>> labels = {"f1": np.array([False, True]), "a": np.array([True, True])}
+        >>> state_mask(parse_state_formula('"a" & !"f1"'), labels).tolist()
+        [True, False]
+    """
+    if isinstance(formula, Label):
+        return _lookup(model, formula.name).copy()
+    if isinstance(formula, BoolConst):
+        return np.full(_size(model), formula.value, dtype=bool)
+    if isinstance(formula, Not):
+        return ~state_mask(formula.arg, model)
+    if isinstance(formula, And):
+        return state_mask(formula.left, model) & state_mask(formula.right, model)
+    if isinstance(formula, Or):
+        return state_mask(formula.left, model) | state_mask(formula.right, model)
+    raise TypeError(f"not a state formula: {formula!r}")  # pragma: no cover

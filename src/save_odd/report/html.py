@@ -1,0 +1,102 @@
+"""Self-contained HTML reports: sections of text, tables and PNG figures embedded as base64."""
+
+from __future__ import annotations
+
+import base64
+import html
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from datetime import UTC, datetime
+from pathlib import Path
+
+__all__ = ["Figure", "Section", "Table", "render_html", "write_html"]
+
+
+@dataclass(frozen=True)
+class Table:
+    """A table: a caption, column names and rows of cells (rendered as text)."""
+
+    caption: str
+    columns: tuple[str, ...]
+    rows: tuple[tuple[object, ...], ...]
+
+
+@dataclass(frozen=True)
+class Figure:
+    """A PNG figure with a caption."""
+
+    caption: str
+    png: bytes = field(repr=False)
+
+
+@dataclass(frozen=True)
+class Section:
+    """A report section."""
+
+    title: str
+    text: str = ""
+    tables: tuple[Table, ...] = ()
+    figures: tuple[Figure, ...] = ()
+
+
+_STYLE = """
+body{font-family:system-ui,sans-serif;margin:2em auto;max-width:1100px;color:#222}
+h1{border-bottom:2px solid #444}h2{margin-top:2em;border-bottom:1px solid #bbb}
+table{border-collapse:collapse;margin:1em 0;font-size:0.85em}
+th,td{border:1px solid #ccc;padding:3px 8px;text-align:left}th{background:#eee}
+caption{font-weight:bold;text-align:left;padding:4px 0}
+figure{margin:1em 0}figcaption{font-size:0.85em;color:#555}img{max-width:100%}
+p.meta{color:#666;font-size:0.85em}
+"""
+
+
+def _cell(value: object) -> str:
+    if isinstance(value, float):
+        return f"{value:.6g}"
+    if isinstance(value, list | tuple):
+        return ", ".join(str(v) for v in value) or "-"
+    return "-" if value is None else str(value)
+
+
+def render_html(title: str, sections: Sequence[Section], *, subtitle: str = "") -> str:
+    """The whole report as one HTML string, figures embedded (no external resources)."""
+    out = [
+        f"<!doctype html><html><head><meta charset='utf-8'><title>{html.escape(title)}"
+        f"</title><style>{_STYLE}</style></head><body><h1>{html.escape(title)}</h1>"
+    ]
+    stamp = datetime.now(UTC).strftime("%Y-%m-%d %H:%M UTC")
+    out.append(f"<p class='meta'>{html.escape(subtitle)} generated {stamp} by save-odd</p>")
+    for k, sec in enumerate(sections):
+        out.append(f"<section id='s{k}'><h2>{html.escape(sec.title)}</h2>")
+        for para in filter(None, sec.text.split("\n\n")):
+            out.append(f"<p>{html.escape(para)}</p>")
+        for tab in sec.tables:
+            head = "".join(f"<th>{html.escape(c)}</th>" for c in tab.columns)
+            body = "".join(
+                "<tr>" + "".join(f"<td>{html.escape(_cell(c))}</td>" for c in row) + "</tr>"
+                for row in tab.rows
+            )
+            out.append(
+                f"<table><caption>{html.escape(tab.caption)}</caption>"
+                f"<thead><tr>{head}</tr></thead><tbody>{body}</tbody></table>"
+            )
+        for fig in sec.figures:
+            data = base64.b64encode(fig.png).decode("ascii")
+            out.append(
+                f"<figure><img alt='{html.escape(fig.caption)}' "
+                f"src='data:image/png;base64,{data}'><figcaption>"
+                f"{html.escape(fig.caption)}</figcaption></figure>"
+            )
+        out.append("</section>")
+    out.append("</body></html>")
+    return "\n".join(out)
+
+
+def write_html(
+    path: str | Path, title: str, sections: Sequence[Section], *, subtitle: str = ""
+) -> Path:
+    """Write :func:`render_html` to ``path``."""
+    p = Path(path)
+    p.parent.mkdir(parents=True, exist_ok=True)
+    p.write_text(render_html(title, sections, subtitle=subtitle), encoding="utf-8")
+    return p

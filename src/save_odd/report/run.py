@@ -1,0 +1,236 @@
+"""A report from any run folder: the experiment, design and deploy files found in it."""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Callable, Sequence
+from pathlib import Path
+from typing import Any
+
+from save_odd.engine import check
+from save_odd.errors import SaveOddError
+from save_odd.report.figures import (
+    criticality_heatmap,
+    png_bytes,
+    rq1_figure,
+    rq3_figure,
+    scg_graph,
+)
+from save_odd.report.html import Figure, Section, Table, write_html
+from save_odd.scg import load_any
+
+__all__ = ["DEFAULT_PROPERTIES", "build_report", "collect_sections"]
+
+DEFAULT_PROPERTIES = ('P<0.99 [ F<50 "f1" ]', 'P<0.95 [ F<50 "f2" ]')
+"""The paper's requirements, used for SCG files when the run names none."""
+
+
+def _read(path: Path) -> Any:
+    try:
+        return json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, json.JSONDecodeError) as exc:
+        raise SaveOddError(f"{path}: cannot read JSON ({exc})") from None
+
+
+def _rq1(path: Path, data: Any) -> Section:
+    rows = data["rows"]
+    summary = data.get("summary", {})
+    table = Table(
+        f"RQ1: {len(rows)} deployment variants, at most {data.get('max_sinks')} sinks "
+        f"(seed {data.get('seed')}, source {data.get('source')})",
+        (
+            "ID",
+            "violated",
+            "worst criticality",
+            "success",
+            "avoided",
+            "vacuous",
+            "baseline violations",
+        ),
+        tuple(
+            (
+                r["id"],
+                r["violated"],
+                r["worst_criticality"],
+                r["success"],
+                r["avoided"],
+                r["vacuous"],
+                r.get("baseline", {}).get("violations"),
+            )
+            for r in rows
+        ),
+    )
+    text = (
+        f"SAVE made {summary.get('success', '?')} of {len(rows)} variants safe again "
+        f"({summary.get('vacuous', 0)} of them vacuously, every situation sunk); the baseline "
+        "without adaptation keeps every violation."
+    )
+    return Section(
+        f"RQ1 ({path.name})",
+        text,
+        (table,),
+        (Figure("worst criticality per variant", png_bytes(rq1_figure(rows))),),
+    )
+
+
+def _rq3(path: Path, data: Any) -> Section:
+    rows = data["rows"]
+    table = Table(
+        "RQ3 timings (median seconds)",
+        ("situations", "states", "transitions", "engine", "task", "variant", "seconds", "note"),
+        tuple(
+            (
+                r["situations"],
+                r["states"],
+                r["transitions"],
+                r["engine"],
+                r["task"],
+                r["variant"],
+                r["seconds"],
+                "their machine"
+                if not r.get("measured_here", True)
+                else ("extrapolated" if r.get("extrapolated") else ""),
+            )
+            for r in rows
+        ),
+    )
+    return Section(
+        f"RQ3 ({path.name})",
+        "Time to check every situation and to synthesise against the number of situations.",
+        (table,),
+        (Figure("seconds against situations (log-log)", png_bytes(rq3_figure(rows))),),
+    )
+
+
+def _designs(path: Path, data: Any) -> Section:
+    designs = data["designs"]
+    table = Table(
+        f"pre-deployment designs ({data.get('episodes_per_design')} episodes each, seed "
+        f"{data.get('seed')})",
+        ("#", "controller", "crash stop", "safe", "f1", "f2", "most critical"),
+        tuple(
+            (
+                d["index"],
+                d["controller"],
+                d["crash_stop"],
+                d["safe"],
+                d["failures"].get("f1", 0),
+                d["failures"].get("f2", 0),
+                d["ranking"][:3],
+            )
+            for d in designs
+        ),
+    )
+    safe = data.get("safe_designs", [])
+    return Section(
+        f"Pre-deployment analysis ({path.parent.name})",
+        f"Safe designs: {', '.join(map(str, safe)) or 'none'}. Properties: "
+        + "; ".join(data.get("properties", [])),
+        (table,),
+    )
+
+
+def _metrics(path: Path, data: Any) -> Section:
+    keys = sorted(
+        {
+            k
+            for side in ("baseline", "save")
+            for k in data.get(side, {})
+            if not isinstance(data[side][k], dict | list)
+        }
+    )
+    table = Table(
+        "deployment: baseline (no adaptation) vs SAVE, summed over seeds",
+        ("metric", "baseline", "SAVE"),
+        tuple((k, data.get("baseline", {}).get(k), data.get("save", {}).get(k)) for k in keys),
+    )
+    extra = {k: v for k, v in data.items() if k not in ("baseline", "save")}
+    text = "; ".join(f"{k}: {json.dumps(v)}" for k, v in extra.items() if len(json.dumps(v)) < 300)
+    return Section(f"Deployment ({path.parent.name})", text, (table,))
+
+
+def _scg(path: Path, properties: Sequence[str]) -> Section:
+    scg = load_any(path)
+    result = check(scg, list(properties))
+    figures = (
+        Figure(
+            "criticality over the ODD", png_bytes(criticality_heatmap(scg, result, title=path.name))
+        ),
+        Figure("augmented SCG", png_bytes(scg_graph(scg, result, title=path.name))),
+    )
+    ranking = result.ranking()
+    rows = tuple(
+        (
+            s,
+            scg.names[scg.index(s)],
+            float(result.criticality[scg.index(s)]),
+            [float(v) for v in result.values[scg.index(s)]],
+        )
+        for s in ranking[:5]
+    )
+    table = Table("most critical situations", ("situation", "name", "criticality", "values"), rows)
+    text = (
+        f"{scg.n_situations} situations, properties "
+        + "; ".join(properties)
+        + (f"; sinks {', '.join(scg.sinks)}" if scg.sinks else "")
+        + ("" if ranking else "; every situation satisfies every property.")
+    )
+    return Section(f"Augmented SCG {path.name}", text, (table,) if rows else (), figures)
+
+
+def collect_sections(
+    run_dir: Path, *, properties: Sequence[str] = DEFAULT_PROPERTIES, max_scgs: int = 4
+) -> list[Section]:
+    """Sections for every known file in ``run_dir`` (and one level of sub-folders)."""
+    files = sorted(run_dir.glob("*")) + sorted(run_dir.glob("*/*"))
+    sections: list[Section] = []
+    handlers: dict[str, Callable[[Path, Any], Section]] = {
+        "rq1.json": _rq1,
+        "rq1-simulator.json": _rq1,
+        "rq3.json": _rq3,
+        "metrics.json": _metrics,
+    }
+    scgs = 0
+    for f in files:
+        if f.name in handlers:
+            sections.append(handlers[f.name](f, _read(f)))
+        elif f.name == "report.json" and "designs" in _read(f):
+            sections.append(_designs(f, _read(f)))
+        elif (
+            f.suffix == ".json"
+            and scgs < max_scgs
+            and f.read_bytes()[:40].lstrip().startswith(b'{"format": "save-odd/augmented-scg"')
+        ):
+            sections.append(_scg(f, properties))
+            scgs += 1
+    shown = {f.with_suffix(".png") for f in files if f.name in handlers}
+    pictures = [f for f in files if f.suffix.lower() == ".png" and f not in shown]
+    if pictures:
+        sections.append(
+            Section(
+                "Figures from the run",
+                "",
+                (),
+                tuple(Figure(str(p.relative_to(run_dir)), p.read_bytes()) for p in pictures),
+            )
+        )
+    return sections
+
+
+def build_report(
+    run_dir: str | Path,
+    *,
+    output: str | Path | None = None,
+    title: str = "SAVE-ODD report",
+    properties: Sequence[str] = DEFAULT_PROPERTIES,
+) -> Path:
+    """Write ``report.html`` for a run folder (figures embedded); returns its path."""
+    folder = Path(run_dir)
+    if not folder.is_dir():
+        raise SaveOddError(f"{folder}: not a run folder")
+    sections = collect_sections(folder, properties=properties)
+    if not sections:
+        raise SaveOddError(f"{folder}: no experiment, design or deploy files to report on")
+    return write_html(
+        output or folder / "report.html", title, sections, subtitle=f"run folder {folder}"
+    )

@@ -1,0 +1,375 @@
+"""Knowledge: the loop's state in SQLite (WAL mode), one transaction per observation."""
+
+from __future__ import annotations
+
+import json
+import sqlite3
+from collections.abc import Callable, Iterator, Sequence
+from contextlib import contextmanager
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import numpy.typing as npt
+
+from save_odd.errors import SaveOddError
+from save_odd.runtime.config import RuntimeConfig
+from save_odd.runtime.events import MonitorEvent
+
+__all__ = ["FORMAT", "Knowledge", "LoopState", "Transition"]
+
+FORMAT = "save-odd-knowledge/1"
+"""Version tag stored in the knowledge base."""
+
+_SCHEMA = """
+CREATE TABLE IF NOT EXISTS meta (key TEXT PRIMARY KEY, value TEXT NOT NULL);
+CREATE TABLE IF NOT EXISTS streams (stream INTEGER PRIMARY KEY, prev TEXT);
+CREATE TABLE IF NOT EXISTS transitions (
+    seq INTEGER NOT NULL, k INTEGER NOT NULL, t REAL NOT NULL, stream INTEGER NOT NULL,
+    src TEXT NOT NULL, dst TEXT NOT NULL, PRIMARY KEY (seq, k));
+CREATE TABLE IF NOT EXISTS snapshots (
+    seq INTEGER PRIMARY KEY, transitions INTEGER NOT NULL, counts BLOB NOT NULL);
+CREATE TABLE IF NOT EXISTS events (
+    seq INTEGER NOT NULL, k INTEGER NOT NULL, t REAL, stream INTEGER NOT NULL,
+    kind TEXT NOT NULL, state TEXT, reason TEXT, PRIMARY KEY (seq, k));
+CREATE TABLE IF NOT EXISTS decisions (
+    seq INTEGER PRIMARY KEY, t REAL NOT NULL, stream INTEGER NOT NULL, kind TEXT NOT NULL,
+    controller TEXT, blocked TEXT NOT NULL, payload TEXT NOT NULL);
+"""
+
+
+@dataclass(frozen=True)
+class Transition:
+    """One counted transition ``src -> dst`` of a stream."""
+
+    seq: int
+    t: float
+    stream: int
+    src: str
+    dst: str
+
+
+@dataclass
+class LoopState:
+    """The loop's state besides the counts, as last committed.
+
+    Attributes:
+        last_seq: Highest observation sequence number processed (0: none).
+        last_t: Timestamp of the last accepted observation.
+        controller: The controller in force (None: the design-time one).
+        blocked: Situations the managed system must not enter.
+        violated: Properties detected violated that have not held again since.
+        tried: ``situation|prop,prop`` triggers planned for since ``blocked`` last changed.
+        prev: Last situation of each stream (None after a failure or an out-of-ODD reading).
+        transitions: Transitions counted so far.
+    """
+
+    last_seq: int = 0
+    last_t: float | None = None
+    controller: str | None = None
+    blocked: tuple[str, ...] = ()
+    violated: tuple[str, ...] = ()
+    tried: tuple[str, ...] = ()
+    prev: dict[int, str | None] = field(default_factory=dict)
+    transitions: int = 0
+
+    def meta(self) -> dict[str, str]:
+        """The ``meta`` rows (JSON values)."""
+        return {
+            "last_seq": json.dumps(self.last_seq),
+            "last_t": json.dumps(self.last_t),
+            "controller": json.dumps(self.controller),
+            "blocked": json.dumps(list(self.blocked)),
+            "violated": json.dumps(list(self.violated)),
+            "tried": json.dumps(list(self.tried)),
+            "transitions": json.dumps(self.transitions),
+        }
+
+
+class Knowledge:
+    """The knowledge base of one run: counts (snapshot plus log), controller, sinks, events.
+
+    Each observation is stored in one transaction (:meth:`commit`): its events, its counted
+    transitions, the decision taken and the new state. A process killed at any point leaves
+    either all of it or none, so a restarted loop skips exactly the observations already
+    stored (their sequence numbers) and loses none.
+
+    Use :meth:`open`; close with :meth:`close` (or as a context manager).
+    """
+
+    def __init__(
+        self,
+        conn: sqlite3.Connection,
+        path: Path,
+        config: RuntimeConfig,
+        states: tuple[str, ...],
+        n_situations: int,
+        state: LoopState,
+    ) -> None:
+        self._conn = conn
+        self.path = path
+        self.config = config
+        self.states = states
+        self.n_situations = n_situations
+        self.state = state
+        self._index = {s: i for i, s in enumerate(states)}
+
+    # -- opening ------------------------------------------------------------------------------
+    @classmethod
+    def open(
+        cls,
+        path: str | Path,
+        *,
+        config: RuntimeConfig,
+        states: Sequence[str],
+        n_situations: int,
+        base_counts: npt.ArrayLike,
+        controller: str | None = None,
+    ) -> Knowledge:
+        """Open (or create) the knowledge base at ``path``.
+
+        A new base stores ``base_counts`` (the pre-deployment counts) as its first snapshot and
+        ``controller`` as the one in force. An existing base must have the same states and
+        configuration; its stored state wins over the arguments.
+
+        Raises:
+            SaveOddError: The file is not a knowledge base of this model and configuration.
+        """
+        p = Path(path)
+        p.parent.mkdir(parents=True, exist_ok=True)
+        states_t = tuple(states)
+        try:
+            conn = sqlite3.connect(p, isolation_level=None, check_same_thread=False)
+            conn.execute("PRAGMA journal_mode=WAL")
+            conn.execute(f"PRAGMA synchronous={config.synchronous}")
+            conn.executescript(_SCHEMA)
+        except sqlite3.DatabaseError as exc:
+            raise SaveOddError(f"{p}: not a usable knowledge base ({exc})") from None
+        meta = dict(conn.execute("SELECT key, value FROM meta").fetchall())
+        if not meta:
+            counts = np.array(base_counts, dtype=np.float64)
+            if counts.shape != (len(states_t), len(states_t)):
+                conn.close()
+                raise SaveOddError(
+                    f"base counts have shape {counts.shape}, expected {(len(states_t),) * 2}"
+                )
+            state = LoopState(controller=controller)
+            rows = {
+                "format": json.dumps(FORMAT),
+                "config": config.to_json(),
+                "states": json.dumps(list(states_t)),
+                "n_situations": json.dumps(n_situations),
+                **state.meta(),
+            }
+            with _transaction(conn):
+                conn.executemany("INSERT INTO meta VALUES (?, ?)", rows.items())
+                conn.execute("INSERT INTO snapshots VALUES (0, 0, ?)", (_to_blob(counts),))
+            return cls(conn, p, config, states_t, n_situations, state)
+        try:
+            if json.loads(meta["format"]) != FORMAT:
+                raise SaveOddError(f"{p}: knowledge format {meta['format']}, expected {FORMAT}")
+            if tuple(json.loads(meta["states"])) != states_t:
+                raise SaveOddError(f"{p}: knowledge base of another model (states differ)")
+            stored = RuntimeConfig.from_json(meta["config"])
+            if stored != config:
+                raise SaveOddError(
+                    f"{p}: knowledge base was made with another configuration ({stored.to_json()})"
+                )
+            state = LoopState(
+                last_seq=int(json.loads(meta["last_seq"])),
+                last_t=json.loads(meta["last_t"]),
+                controller=json.loads(meta["controller"]),
+                blocked=tuple(json.loads(meta["blocked"])),
+                violated=tuple(json.loads(meta["violated"])),
+                tried=tuple(json.loads(meta["tried"])),
+                transitions=int(json.loads(meta["transitions"])),
+                prev=dict(conn.execute("SELECT stream, prev FROM streams").fetchall()),
+            )
+        except (KeyError, ValueError, TypeError) as exc:
+            conn.close()
+            raise SaveOddError(f"{p}: damaged knowledge base ({exc})") from None
+        except SaveOddError:
+            conn.close()
+            raise
+        return cls(conn, p, config, states_t, n_situations, state)
+
+    def close(self) -> None:
+        """Checkpoint the WAL and close the connection."""
+        try:
+            self._conn.execute("PRAGMA wal_checkpoint(TRUNCATE)")
+        finally:
+            self._conn.close()
+
+    def __enter__(self) -> Knowledge:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    # -- the counts ---------------------------------------------------------------------------
+    def counts(self) -> npt.NDArray[np.float64]:
+        """The counts now: the latest snapshot plus every transition logged after it."""
+        seq, blob = self._conn.execute(
+            "SELECT seq, counts FROM snapshots ORDER BY seq DESC LIMIT 1"
+        ).fetchone()
+        counts = _from_blob(blob, len(self.states))
+        lam = self.config.forgetting
+        rows = self._conn.execute(
+            "SELECT src, dst FROM transitions WHERE seq > ? ORDER BY seq, k", (seq,)
+        )
+        for src, dst in rows:
+            i, j = self._index[src], self._index[dst]
+            counts[i] *= lam  # the same operations, in the same order, as AugmentedSCG.observe
+            counts[i, j] += 1.0
+        return counts
+
+    # -- writing ------------------------------------------------------------------------------
+    def commit(
+        self,
+        new: LoopState,
+        *,
+        seq: int,
+        events: Sequence[MonitorEvent],
+        transitions: Sequence[Transition],
+        decision: dict[str, Any] | None,
+        counts: npt.NDArray[np.float64] | None = None,
+        apply: Callable[[], None] | None = None,
+    ) -> None:
+        """Store one observation's events, transitions, decision and the new state atomically.
+
+        Args:
+            new: The state after this observation (``last_seq`` must be ``seq``).
+            seq: The observation's sequence number.
+            events: Its Monitor events.
+            transitions: Its counted transitions.
+            decision: The decision to log (None: nothing decided).
+            counts: Counts to snapshot with it (None: no snapshot).
+            apply: Called inside the transaction, before it commits (Execute): if it raises,
+                nothing is stored.
+        """
+        conn = self._conn
+        with _transaction(conn):
+            conn.executemany(
+                "INSERT INTO events VALUES (?, ?, ?, ?, ?, ?, ?)",
+                [
+                    (e.seq, k, e.t, e.stream, e.kind, e.state, e.reason)
+                    for k, e in enumerate(events)
+                ],
+            )
+            conn.executemany(
+                "INSERT INTO transitions VALUES (?, ?, ?, ?, ?, ?)",
+                [(x.seq, k, x.t, x.stream, x.src, x.dst) for k, x in enumerate(transitions)],
+            )
+            changed = {s: p for s, p in new.prev.items() if self.state.prev.get(s, "?") != p}
+            conn.executemany("INSERT OR REPLACE INTO streams VALUES (?, ?)", list(changed.items()))
+            if decision is not None:
+                conn.execute(
+                    "INSERT INTO decisions VALUES (?, ?, ?, ?, ?, ?, ?)",
+                    (
+                        seq,
+                        decision["t"],
+                        decision["stream"],
+                        decision["kind"],
+                        decision["controller"],
+                        json.dumps(decision["blocked"]),
+                        json.dumps(decision, allow_nan=False),
+                    ),
+                )
+            if counts is not None:
+                conn.execute(
+                    "INSERT INTO snapshots VALUES (?, ?, ?)",
+                    (seq, new.transitions, _to_blob(counts)),
+                )
+            conn.executemany("UPDATE meta SET value = ? WHERE key = ?", _flip(new.meta()))
+            if apply is not None:
+                apply()
+        self.state = new
+
+    def reject(self, *, seq: int, t: float, stream: int, reason: str) -> None:
+        """Log a rejected observation: only its event and ``last_seq`` are stored."""
+        t_value = t if isinstance(t, int | float) and np.isfinite(t) else float("nan")
+        with _transaction(self._conn):
+            self._conn.execute(
+                "INSERT INTO events VALUES (?, 0, ?, ?, 'rejected', NULL, ?)",
+                (seq, None if np.isnan(t_value) else t_value, stream, reason),
+            )
+            self._conn.execute(
+                "UPDATE meta SET value = ? WHERE key = 'last_seq'", (json.dumps(seq),)
+            )
+        self.state.last_seq = seq
+
+    # -- reading ------------------------------------------------------------------------------
+    def decision(self, seq: int) -> dict[str, Any] | None:
+        """The decision logged for observation ``seq`` (None when none was)."""
+        row = self._conn.execute("SELECT payload FROM decisions WHERE seq = ?", (seq,)).fetchone()
+        return None if row is None else dict(json.loads(row[0]))
+
+    def rejection(self, seq: int) -> str | None:
+        """Why observation ``seq`` was rejected (None when it was not)."""
+        row = self._conn.execute(
+            "SELECT reason FROM events WHERE seq = ? AND kind = 'rejected'", (seq,)
+        ).fetchone()
+        return None if row is None else str(row[0])
+
+    def decisions(self) -> list[dict[str, Any]]:
+        """Every logged decision, in sequence order."""
+        rows = self._conn.execute("SELECT payload FROM decisions ORDER BY seq")
+        return [dict(json.loads(r[0])) for r in rows]
+
+    def events(self) -> list[MonitorEvent]:
+        """Every Monitor event, in sequence order."""
+        rows = self._conn.execute(
+            "SELECT seq, t, stream, kind, state, reason FROM events ORDER BY seq, k"
+        )
+        return [
+            MonitorEvent(int(s), float("nan") if t is None else float(t), int(st), k, state, r)
+            for s, t, st, k, state, r in rows
+        ]
+
+    def transitions(self) -> list[Transition]:
+        """Every counted transition, in order."""
+        rows = self._conn.execute(
+            "SELECT seq, t, stream, src, dst FROM transitions ORDER BY seq, k"
+        )
+        return [Transition(int(s), float(t), int(st), a, b) for s, t, st, a, b in rows]
+
+    def export_jsonl(self, path: str | Path) -> Path:
+        """Write every event and decision, in sequence order, one JSON object a line."""
+        out = Path(path)
+        decisions = {int(d["seq"]): d for d in self.decisions()}
+        with out.open("w", encoding="utf-8") as fh:
+            for e in self.events():
+                row: dict[str, Any] = {"type": "event", **e.to_dict()}
+                if row["t"] != row["t"]:
+                    row["t"] = None
+                fh.write(json.dumps(row) + "\n")
+                d = decisions.pop(e.seq, None)
+                if d is not None:
+                    fh.write(json.dumps({"type": "decision", **d}) + "\n")
+            for d in decisions.values():
+                fh.write(json.dumps({"type": "decision", **d}) + "\n")
+        return out
+
+
+@contextmanager
+def _transaction(conn: sqlite3.Connection) -> Iterator[None]:
+    conn.execute("BEGIN IMMEDIATE")
+    try:
+        yield
+    except BaseException:
+        conn.execute("ROLLBACK")
+        raise
+    conn.execute("COMMIT")
+
+
+def _flip(meta: dict[str, str]) -> list[tuple[str, str]]:
+    return [(v, k) for k, v in meta.items()]
+
+
+def _to_blob(counts: npt.NDArray[np.float64]) -> bytes:
+    return np.ascontiguousarray(counts, dtype="<f8").tobytes()
+
+
+def _from_blob(blob: bytes, n: int) -> npt.NDArray[np.float64]:
+    return np.frombuffer(blob, dtype="<f8").reshape(n, n).astype(np.float64)

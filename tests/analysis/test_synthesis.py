@@ -1,0 +1,100 @@
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from save_odd import AugmentedSCG, load_any
+from save_odd.analysis import synthesise
+from save_odd.engine import check, normalise_properties
+from save_odd.pctl.parser import parse_bound
+
+AUTHORS = ["P=?[F<50 s=f1]", "P=?[F<50 s=f2]"]
+
+
+def authors_properties() -> list[object]:
+    return list(normalise_properties(AUTHORS, [parse_bound("<0.99"), parse_bound("<0.95")]))
+
+
+def test_authors_variant_20_as_published(paper_dir: Path) -> None:
+    scg = load_any(paper_dir / "rq1-variant20-deployment.csv")
+    props = authors_properties()
+    free = synthesise(scg, props, max_sinks=None)  # type: ignore[arg-type]
+    assert free.sinks == ("s2", "s1", "s4", "s5", "s3")
+    assert free.success and free.vacuous
+    # their worst error 0.04999280470967707 comes from a model with a 1/2-per-tick Turn module
+    assert free.worst_criticality == pytest.approx(0.04999280470967707, abs=1e-8)
+    limited = synthesise(scg, props, max_sinks=4)  # type: ignore[arg-type]
+    assert not limited.success and limited.sinks == ("s2", "s1", "s4", "s5")
+    assert not limited.vacuous and len(limited.iterations) == 5
+
+
+def chain() -> AugmentedSCG:
+    P = [
+        [0.6, 0.3, 0.0, 0.1, 0.0],
+        [0.0, 0.5, 0.3, 0.0, 0.2],
+        [0.0, 0.0, 0.9, 0.0, 0.1],
+        [0, 0, 0, 1, 0],
+        [0, 0, 0, 0, 1],
+    ]
+    return AugmentedSCG.from_matrix(P, states=["s1", "s2", "s3", "f1", "f2"], failures=["f1", "f2"])
+
+
+def test_current_already_safe_changes_nothing() -> None:
+    scg = chain()
+    props = ['P<0.5 [ F<=10 "f2" ]']
+    r = check(scg, props)
+    safe = [s for i, s in enumerate(scg.situations) if not r.violated[i].any()]
+    assert safe, "the fixture needs a safe situation"
+    out = synthesise(scg, props, current=safe[0])
+    assert not out.changed and out.sinks == () and out.model is scg
+
+
+def test_sinks_most_critical_first_and_respects_limit() -> None:
+    scg = chain()
+    props = ['P<0.05 [ F<=10 "f2" ]', 'P<0.05 [ F<=10 "f1" ]']
+    first = check(scg, props)
+    out = synthesise(scg, props, max_sinks=1)
+    assert out.sinks == (first.ranking()[0],)
+    assert out.iterations[0].chosen == first.ranking()[0]
+    zero = synthesise(scg, props, max_sinks=0)
+    assert zero.sinks == () and not zero.success
+
+
+def test_ties_broken_by_situation_order() -> None:
+    P = np.zeros((3, 3))
+    P[0, 2] = P[1, 2] = 1.0
+    P[2, 2] = 1.0
+    scg = AugmentedSCG.from_matrix(P, states=["s1", "s2", "f1"], failures=["f1"])
+    out = synthesise(scg, ['P<0.5 [ X "f1" ]'], max_sinks=1)
+    assert out.sinks == ("s1",)
+
+
+def test_violation_on_a_strict_bound_is_sunk() -> None:
+    P = [[0.5, 0.5], [0.0, 1.0]]
+    scg = AugmentedSCG.from_matrix(P, states=["s1", "f1"], failures=["f1"])
+    out = synthesise(scg, ['P<0.5 [ X "f1" ]'])
+    assert out.iterations[0].worst == 0.0 and out.iterations[0].violations == 1
+    assert out.sinks == ("s1",) and out.success and out.vacuous
+
+
+@given(st.integers(2, 12), st.integers(0, 2**31), st.integers(0, 5))
+@settings(max_examples=40, deadline=None)
+def test_synthesis_invariants(n: int, seed: int, max_sinks: int) -> None:
+    rng = np.random.default_rng(seed)
+    P = rng.random((n + 2, n + 2)) * (rng.random((n + 2, n + 2)) < 0.6)
+    P[:, n] += 0.05
+    P /= P.sum(axis=1, keepdims=True)
+    states = [f"s{i + 1}" for i in range(n)] + ["f1", "f2"]
+    scg = AugmentedSCG.from_matrix(P, states=states, failures=["f1", "f2"])
+    props = ['P<0.3 [ F<=8 "f1" ]']
+    out = synthesise(scg, props, max_sinks=max_sinks)
+    assert len(out.sinks) <= max_sinks
+    assert out.success == (not check(out.model, props).any_violated)
+    assert out.vacuous == (len(out.model.sinks) == n)
+    assert list(out.sinks) == [it.chosen for it in out.iterations[:-1]]
+    worst = [it.worst for it in out.iterations]
+    assert worst[-1] <= worst[0] + 1e-12  # sinking never makes the worst situation worse

@@ -1,0 +1,195 @@
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import scipy.sparse as sp
+
+from save_odd.engine import (
+    absorbing_states,
+    bounded_until,
+    check,
+    native_state_values,
+    next_step,
+    prepare_matrix,
+    unbounded_until,
+)
+from save_odd.engine.check import normalise_properties
+from save_odd.engine.testing import random_scg
+from save_odd.scg import AugmentedSCG
+
+
+def brute_force_bounded(P: np.ndarray, left: np.ndarray, right: np.ndarray, k: int) -> np.ndarray:
+    """P(left U<=k right) by the textbook recursion, one state at a time."""
+    n = P.shape[0]
+    x = right.astype(float)
+    for _ in range(k):
+        y = np.zeros(n)
+        for s in range(n):
+            if right[s]:
+                y[s] = 1.0
+            elif left[s]:
+                y[s] = sum(P[s, t] * x[t] for t in range(n))
+        x = y
+    return x
+
+
+def test_small_chain_closed_form(small_scg: AugmentedSCG) -> None:
+    r = check(small_scg, ['P=? [ F<=1 "f1" ]', 'P=? [ F<=2 "f1" ]', 'P=? [ F "f1" ]'])
+    s1, s2, s3 = r.values
+    assert s1[0] == pytest.approx(0.1)
+    assert s1[1] == pytest.approx(0.1 + 0.5 * 0.1 + 0.4 * 0.3)
+    # unbounded from s2: 0.3 / 0.5 = 0.6; from s1: (0.1 + 0.4 * 0.6) / 0.5 = 0.68
+    assert s2[2] == pytest.approx(0.6, abs=1e-14)
+    assert s1[2] == pytest.approx(0.68, abs=1e-14)
+    assert s3.tolist() == [0.0, 0.0, 0.0]
+    assert r.state_values[3].tolist() == [1.0, 1.0, 1.0]  # f1 itself
+    assert r.state_values[4].tolist() == [0.0, 0.0, 0.0]
+
+
+def test_step_zero_counts_and_strict_bound(small_scg: AugmentedSCG) -> None:
+    r = check(small_scg, ['P=? [ F<=0 "s2" ]', 'P=? [ F<1 "s2" ]', 'P=? [ F<2 "f1" ]'])
+    assert r.values[:, 0].tolist() == [0.0, 1.0, 0.0]
+    assert np.array_equal(r.values[:, 0], r.values[:, 1])
+    assert r.values[0, 2] == pytest.approx(0.1)
+
+
+def test_globally_is_complement(small_scg: AugmentedSCG) -> None:
+    r = check(
+        small_scg,
+        ['P=? [ G<=7 !"f1" ]', 'P=? [ F<=7 "f1" ]', 'P=? [ G !"f1" ]', 'P=? [ F "f1" ]'],
+    )
+    np.testing.assert_allclose(r.state_values[:, 0], 1 - r.state_values[:, 1], atol=1e-15)
+    np.testing.assert_allclose(r.state_values[:, 2], 1 - r.state_values[:, 3], atol=1e-15)
+
+
+def test_next(small_scg: AugmentedSCG) -> None:
+    r = check(small_scg, ['P=? [ X "f1" ]', 'P=? [ X "ttc=short" ]'])
+    np.testing.assert_allclose(r.values[:, 0], [0.1, 0.3, 0.0])
+    np.testing.assert_allclose(r.values[:, 1], [0.4, 0.5, 0.0])
+
+
+@pytest.mark.parametrize("seed", range(6))
+@pytest.mark.parametrize("layout", ["dense", "sparse"])
+def test_bounded_until_matches_brute_force(seed: int, layout: str) -> None:
+    scg = random_scg(seed, 12, sinks=1, self_loops=1, unreachable=1)
+    P = scg.dense_matrix()
+    rng = np.random.default_rng(seed)
+    left = rng.random(scg.n_states) < 0.7
+    right = rng.random(scg.n_states) < 0.2
+    got = bounded_until(prepare_matrix(scg.matrix, layout), left, right, 6)[:, 0]
+    np.testing.assert_allclose(got, brute_force_bounded(P, left, right, 6), atol=1e-14)
+
+
+@pytest.mark.parametrize("layout", ["dense", "sparse"])
+def test_multi_column_equals_single_columns(layout: str) -> None:
+    scg = random_scg(3, 40, sinks=2)
+    props = normalise_properties(
+        [
+            'P=? [ F<=20 "f1" ]',
+            'P=? [ F<=20 "f2" ]',
+            'P=? [ "ttc=short" U<=20 "f1" ]',
+            'P=? [ G<=20 !"out_of_odd" ]',
+            'P=? [ !"s3" U<=20 "s4" ]',
+        ]
+    )
+    together = native_state_values(scg, props, layout)
+    for j, prop in enumerate(props):
+        alone = native_state_values(scg, [prop], layout)
+        np.testing.assert_allclose(together[:, j], alone[:, 0], atol=1e-15)
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_dense_and_sparse_layouts_agree(seed: int) -> None:
+    scg = random_scg(seed, 300, sparse=True, sinks=3, unreachable=5, self_loops=3)
+    props = normalise_properties(
+        ['P=? [ F<=50 "f1" ]', 'P=? [ F "f2" ]', 'P=? [ X "s2" ]', 'P=? [ "ttc=short" U "f1" ]']
+    )
+    dense = native_state_values(scg, props, "dense")
+    sparse = native_state_values(scg, props, "sparse")
+    np.testing.assert_allclose(dense, sparse, atol=1e-12)
+
+
+def test_unbounded_is_limit_of_bounded() -> None:
+    scg = random_scg(5, 30, self_loops=2)
+    r = check(scg, ['P=? [ F "f1" ]', 'P=? [ F<=20000 "f1" ]'])
+    np.testing.assert_allclose(r.state_values[:, 0], r.state_values[:, 1], atol=1e-10)
+
+
+def test_unbounded_residual_is_tiny() -> None:
+    scg = random_scg(7, 200)
+    P = scg.dense_matrix()
+    x = unbounded_until(P, np.ones(scg.n_states, bool), scg.label("f1"))[:, 0]
+    maybe = (x > 0) & (x < 1)
+    residual = (P @ x - x)[maybe]
+    assert np.abs(residual).max() < 1e-13
+
+
+def test_unbounded_prob1_states_exact() -> None:
+    P = np.array([[0.5, 0.5, 0.0], [0.0, 0.0, 1.0], [0.0, 0.0, 1.0]])
+    x = unbounded_until(P, np.ones(3, bool), np.array([False, False, True]))[:, 0]
+    assert x.tolist() == [1.0, 1.0, 1.0]
+
+
+def test_sinks_stop_mass() -> None:
+    scg = random_scg(2, 20)
+    sunk = scg.with_sinks(["s1"])
+    r = check(sunk, ['P=? [ F<=50 "f1" ]', 'P=? [ F "f1" ]', 'P=? [ G<=50 "s1" ]'])
+    assert r.value("s1", 0) == 0.0
+    assert r.value("s1", 1) == 0.0
+    assert r.value("s1", 2) == 1.0
+
+
+def test_prepare_matrix_choice_and_no_mutation() -> None:
+    assert isinstance(prepare_matrix(np.eye(3)), np.ndarray)
+    big = sp.random_array((1000, 1000), density=0.01, format="csr", rng=0) + sp.eye_array(1000)
+    assert sp.issparse(prepare_matrix(big))
+    assert isinstance(prepare_matrix(np.ones((400, 400)) / 400), np.ndarray)
+    with_zero = sp.csr_array(
+        (np.array([0.0, 1.0, 1.0]), np.array([1, 0, 1]), np.array([0, 2, 3])), shape=(2, 2)
+    )
+    out = prepare_matrix(with_zero, "sparse")
+    assert with_zero.nnz == 3 and out.nnz == 2
+    with pytest.raises(ValueError, match="square"):
+        prepare_matrix(np.ones((2, 3)))
+    with pytest.raises(ValueError, match="layout"):
+        prepare_matrix(np.eye(2), "blocked")
+
+
+def test_kernels_input_checks() -> None:
+    P = np.eye(2)
+    with pytest.raises(ValueError, match=">= 0"):
+        bounded_until(P, np.ones(2, bool), np.ones(2, bool), -1)
+    with pytest.raises(ValueError, match="2 rows"):
+        next_step(P, np.ones(3, bool))
+    assert absorbing_states(P).all()
+
+
+def test_wide_group_uses_gemm_and_agrees() -> None:
+    scg = random_scg(11, 60)
+    props = normalise_properties([f'P=? [ F<=15 "s{i}" | "f1" ]' for i in range(1, 9)])
+    together = native_state_values(scg, props, "dense")
+    for j, prop in enumerate(props):
+        np.testing.assert_allclose(
+            together[:, j], native_state_values(scg, [prop], "dense")[:, 0], atol=1e-15
+        )
+
+
+@pytest.mark.parametrize("m", [1, 2, 3, 4, 6])
+def test_every_product_strategy_agrees(monkeypatch: pytest.MonkeyPatch, m: int) -> None:
+    import save_odd.engine.native as native
+
+    scg = random_scg(12, 90, sinks=2, self_loops=2)
+    rng = np.random.default_rng(m)
+    left = rng.random((scg.n_states, m)) < 0.9
+    right = rng.random((scg.n_states, m)) < 0.05
+    dense = prepare_matrix(scg.matrix, "dense")
+    expected = np.stack(
+        [brute_force_bounded(dense, left[:, j], right[:, j], 7) for j in range(m)], axis=1
+    )
+    results = {"sparse": bounded_until(prepare_matrix(scg.matrix, "sparse"), left, right, 7)}
+    results["dense"] = bounded_until(dense, left, right, 7)
+    monkeypatch.setattr(native, "_GEMV_CACHE_BYTES", 0)  # force row blocks (m <= 4)
+    monkeypatch.setattr(native, "_BLOCK_BYTES", 8 * 8 * dense.shape[0])
+    results["blocks"] = bounded_until(dense, left, right, 7)
+    for name, got in results.items():
+        np.testing.assert_allclose(got, expected, atol=1e-14, err_msg=name)

@@ -1,0 +1,101 @@
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+from save_odd.engine import check, export_prism, label_identifiers, prism_model
+from save_odd.engine.check import normalise_properties
+from save_odd.engine.prism import prism_property
+from save_odd.engine.testing import random_scg
+from save_odd.errors import UnknownLabelError, UnknownStateError
+from save_odd.scg import AugmentedSCG
+
+PROPS = [
+    'P<0.99 [ F<=50 "f1" ]',
+    'P>=0.96 [ G<=50 !"f2" ]',
+    'P=? [ "ttc=short" U<=10 "f1" ]',
+    'P=? [ X "s2" ]',
+    'P=? [ F "f1" ]',
+    'P=? [ G<=5 !"out_of_odd" ]',
+]
+
+
+def test_model_text(small_scg: AugmentedSCG) -> None:
+    text = prism_model(small_scg)
+    assert text.count("module ") == 1 and "endmodule" in text
+    assert "const int init_situation = 0;" in text
+    assert "s : [0..4] init init_situation;" in text
+    assert "[] s=0 -> 0.5:(s'=0) + 0.4:(s'=1) + 0.1:(s'=3); // s1" in text
+    assert "[] s=3 -> 1.0:(s'=3); // f1" in text
+    assert 'label "ttc_short" = s=1; // ttc=short' in text
+    assert 'label "f1" = s=3;' in text
+    assert 'label "failure" = (s>=3 & s<=4);' in text
+    assert 'label "sink" = false;' in text
+    assert "Turn" not in text
+    assert "const int init_situation = 2;" in prism_model(small_scg, initial="s3")
+    with pytest.raises(UnknownStateError):
+        prism_model(small_scg, initial="f1")
+
+
+def test_label_identifiers_unique() -> None:
+    ids = label_identifiers(["a=b", "a_b", "init", "1x", "a-b"])
+    assert ids == {"a=b": "a_b", "a_b": "a_b_2", "init": "init_label", "1x": "l_1x", "a-b": "a_b_3"}
+
+
+def test_globally_rewritten_for_storm() -> None:
+    (p,) = normalise_properties(['P=? [ G<=4 "a" ]'])
+    line = prism_property(p, {"a": "a"}, "p1")
+    assert line.startswith('"p1_complement": P=? [ F<=4 !("a") ];')
+
+
+def test_export_writes_files(tmp_path: Path, small_scg: AugmentedSCG) -> None:
+    props = normalise_properties(PROPS[:2])
+    ids = export_prism(small_scg, tmp_path / "m.pm", props, tmp_path / "p.pctl")
+    assert ids["ttc=short"] == "ttc_short"
+    lines = (tmp_path / "p.pctl").read_text().splitlines()
+    assert lines[1] == '"p1": P<0.99 [ F<=50 "f1" ];'
+    assert lines[2].startswith('"p2": P<=0.04 [ F<=50 "f2" ];')
+    with pytest.raises(UnknownLabelError):
+        export_prism(small_scg, None, normalise_properties(['P=? [ F "zz" ]']), None)
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_storm_checks_exported_model_to_same_values(tmp_path: Path, seed: int) -> None:
+    stormpy = pytest.importorskip("stormpy")
+    scg = random_scg(seed, 12, sinks=1, self_loops=1, unreachable=2, no_failure_rows=1)
+    props = normalise_properties(PROPS)
+    native = check(scg, props)
+    queries = normalise_properties([p.query() for p in props])
+    for initial in scg.situations[:6]:
+        export_prism(scg, tmp_path / "m.pm", queries, tmp_path / "p.pctl", initial=initial)
+        program = stormpy.parse_prism_program(str(tmp_path / "m.pm"))
+        parsed = stormpy.parse_properties((tmp_path / "p.pctl").read_text(), program)
+        assert len(parsed) == len(props)
+        model = stormpy.build_model(program, parsed)
+        (init,) = list(model.initial_states)
+        for j, storm_prop in enumerate(parsed):
+            result = stormpy.model_checking(model, storm_prop, only_initial_states=True)
+            value = float(result.get_value(init))
+            if storm_prop.get_name().endswith("_complement"):
+                value = 1.0 - value
+            tolerance = 1e-6 if props[j].is_bounded_path is False else 1e-12
+            assert value == pytest.approx(native.value(initial, j), abs=tolerance)
+
+
+def test_exported_bounded_properties_parse_in_storm(
+    tmp_path: Path, small_scg: AugmentedSCG
+) -> None:
+    stormpy = pytest.importorskip("stormpy")
+    props = normalise_properties(PROPS)
+    export_prism(small_scg, tmp_path / "m.pm", props, tmp_path / "p.pctl")
+    program = stormpy.parse_prism_program(str(tmp_path / "m.pm"))
+    parsed = stormpy.parse_properties((tmp_path / "p.pctl").read_text(), program)
+    assert [p.get_name() for p in parsed] == ["p1", "p2", "p3", "p4", "p5", "p6_complement"]
+    model = stormpy.build_model(program, parsed)
+    native = check(small_scg, props)
+    (init,) = list(model.initial_states)
+    for j in (0, 1):  # bounded properties: Storm's verdict matches ours (p2 via the rewrite)
+        result = stormpy.model_checking(model, parsed[j], only_initial_states=True)
+        satisfied = bool(result.get_truth_values_vector()[init])
+        assert satisfied is not bool(native.violated[0, j])

@@ -1,0 +1,125 @@
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from save_odd.engine import check
+from save_odd.engine.check import normalise_properties
+from save_odd.engine.storm import (
+    build_storm_model,
+    check_per_situation,
+    require_stormpy,
+    storm_state_values,
+)
+from save_odd.engine.testing import random_scg
+from save_odd.errors import DependencyNotInstalled, UnknownLabelError
+from save_odd.scg import AugmentedSCG
+
+pytest.importorskip("stormpy")
+
+BOUNDED = [
+    'P<0.99 [ F<=50 "f1" ]',
+    'P<0.95 [ F<=50 "f2" ]',
+    'P>=0.5 [ G<=20 !"f1" ]',
+    'P=? [ "ttc=short" U<=10 "f1" | "f2" ]',
+    'P=? [ X "s1" ]',
+    'P=? [ F<=0 "f1" ]',
+    'P=? [ F<7 "out_of_odd" ]',
+]
+UNBOUNDED = [
+    'P=? [ F "f1" ]',
+    'P>=0.1 [ G !"f2" ]',
+    'P=? [ !"ttc=short" U "f2" ]',
+    'P=? [ F "s1" | "sink" ]',
+]
+AGREE = 1e-9
+
+models = st.fixed_dictionaries(
+    {
+        "seed": st.integers(0, 2**31),
+        "sparse": st.booleans(),
+        "failures": st.integers(1, 3),
+        "sinks": st.integers(0, 3),
+        "unreachable": st.integers(0, 3),
+        "self_loops": st.integers(0, 2),
+        "no_failure_rows": st.integers(0, 3),
+    }
+)
+
+
+def _scg(n: int, options: dict[str, int | bool]) -> AugmentedSCG:
+    cap = max(0, n // 4)
+    kw = {
+        k: min(int(v), cap) if k in ("sinks", "unreachable", "self_loops", "no_failure_rows") else v
+        for k, v in options.items()
+    }
+    return random_scg(n=n, **kw)  # type: ignore[arg-type]
+
+
+def _props(scg: AugmentedSCG, texts: list[str]) -> list[str]:
+    # f2/f3 only exist when there are enough failures
+    return [t.replace('"f2"', f'"f{len(scg.failures)}"') for t in texts]
+
+
+@settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(n=st.integers(1, 500), options=models)
+def test_bounded_agree_with_storm(n: int, options: dict[str, int | bool]) -> None:
+    scg = _scg(n, options)
+    props = _props(scg, BOUNDED)
+    native = check(scg, props)
+    layout = check(scg, props, layout="sparse")
+    storm = check(scg, props, engine="storm")
+    np.testing.assert_allclose(native.state_values, storm.state_values, atol=AGREE, rtol=0)
+    np.testing.assert_allclose(layout.state_values, storm.state_values, atol=AGREE, rtol=0)
+    assert storm.engine == "storm"
+
+
+@settings(max_examples=30, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(n=st.integers(1, 40), options=models)
+def test_unbounded_agree_with_storm_exact(n: int, options: dict[str, int | bool]) -> None:
+    scg = _scg(n, options)
+    props = _props(scg, UNBOUNDED)
+    native = check(scg, props)
+    storm = check(scg, props, engine="storm")
+    np.testing.assert_allclose(native.state_values, storm.state_values, atol=AGREE, rtol=0)
+    np.testing.assert_array_equal(native.violated, storm.violated)
+
+
+def test_large_sparse_unbounded_agree() -> None:
+    scg = random_scg(3, 150, sparse=True, successors=5, sinks=2, self_loops=2, unreachable=3)
+    props = normalise_properties(['P=? [ F "f1" ]', 'P=? [ "ttc=short" U "f2" ]'])
+    native = check(scg, props, layout="sparse").state_values
+    np.testing.assert_allclose(native, storm_state_values(scg, props), atol=AGREE, rtol=0)
+
+
+def test_per_situation_scheme_matches() -> None:
+    scg = random_scg(8, 30, sinks=2)
+    props = normalise_properties(['P<0.99 [ F<=50 "f1" ]', 'P>=0.9 [ G<=50 !"f2" ]'])
+    native = check(scg, props)
+    per = check_per_situation(scg, props, limit=6)
+    np.testing.assert_allclose(per, native.values[:6], atol=AGREE, rtol=0)
+
+
+def test_storm_model_rejects_unknown_label() -> None:
+    scg = random_scg(0, 5)
+    with pytest.raises(UnknownLabelError, match="'nope'"):
+        build_storm_model(scg, normalise_properties(['P=? [ F "nope" ]']))
+
+
+def test_missing_stormpy_is_reported(monkeypatch: pytest.MonkeyPatch) -> None:
+    import importlib
+
+    real = importlib.import_module
+
+    def fake(name: str, *args: object) -> object:
+        if name == "stormpy":
+            raise ImportError("no stormpy")
+        return real(name, *args)  # type: ignore[arg-type]
+
+    monkeypatch.setattr(importlib, "import_module", fake)
+    with pytest.raises(DependencyNotInstalled, match="stormpy"):
+        require_stormpy()
+    with pytest.raises(DependencyNotInstalled):
+        check(random_scg(0, 3), 'P=? [ F "f1" ]', engine="storm")

@@ -1,0 +1,79 @@
+from __future__ import annotations
+
+import json
+
+import pytest
+
+import save_odd.cli.deploy  # noqa: F401  (registers the command)
+from save_odd.errors import ScenarioError
+from save_odd.maritime.deploy import (
+    DEFAULT_PERTURBATION,
+    auto_designs,
+    deploy_perturbations,
+    load_portfolio,
+    run_deploy,
+)
+from save_odd.runtime import Knowledge, RuntimeConfig
+
+STRICT = RuntimeConfig(properties=('P<0.0001 [ F<50 "f1" ]',), max_sinks=2)
+
+
+@pytest.fixture(scope="module")
+def portfolio(tmp_path_factory, scenario):
+    quick = scenario.model_copy(update={"horizon_s": 60.0})
+    return auto_designs(quick, tmp_path_factory.mktemp("designs"), n_designs=2, episodes=2)
+
+
+def test_missing_designs_folder(tmp_path):
+    with pytest.raises(ScenarioError, match="does not exist"):
+        load_portfolio(tmp_path / "nope")
+
+
+def test_default_perturbation(scenario):
+    assert [p.spec() for p in deploy_perturbations(scenario)] == ["speedup:1.5@300"]
+    assert DEFAULT_PERTURBATION == "speedup:1.5@300"
+    assert len(deploy_perturbations(scenario, ["crowd:3@10"])) == 1
+
+
+def test_deploy_writes_run_folder_and_adapts(tmp_path, scenario, portfolio):
+    perts = deploy_perturbations(scenario, ["speedup:1.5@10"])
+    r = run_deploy(
+        scenario, portfolio, tmp_path, seeds=3, steps=40, perturbations=perts, config=STRICT
+    )
+    for name in ("events.jsonl", "knowledge.sqlite", "timeline.json", "timeline.png"):
+        assert (tmp_path / name).is_file()
+    metrics = json.loads((tmp_path / "metrics.json").read_text())
+    for arm in ("baseline", "save"):
+        assert {"f1", "f2", "violations"} <= set(metrics[arm])
+    assert metrics["latency_ms"]["iterations"] == 3 * 40
+    assert metrics["save"]["adaptations"] >= 1  # the strict property is violated at once
+    assert metrics["baseline"]["adaptations"] == 0
+    assert metrics["baseline"]["detections"] >= 1
+    timeline = json.loads((tmp_path / "timeline.json").read_text())
+    req = timeline["requirements"][0]
+    assert req["detected_s"] is not None and req["adapted_s"] is not None
+    assert len(timeline["seeds"]) == 3
+    lines = [json.loads(x) for x in (tmp_path / "events.jsonl").read_text().splitlines()]
+    assert sum(x["type"] == "event" for x in lines) >= 3 * 40
+    assert any(x["type"] == "decision" and x["kind"] == "adapt" for x in lines)
+    states = portfolio.scgs[portfolio.initial].states
+    with Knowledge.open(
+        tmp_path / "knowledge.sqlite",
+        config=STRICT,
+        states=states,
+        n_situations=17,
+        base_counts=[[0.0]],
+    ) as kb:
+        assert kb.state.last_seq == 3 * 40
+        assert kb.state.blocked == r.save.decisions[-1].blocked != ()
+
+
+def test_cli_missing_designs_is_one_line(tmp_path, capsys):
+    from save_odd.cli.app import run_app
+
+    from .conftest import SCENARIO
+
+    argv = ["deploy", str(SCENARIO), "--designs", str(tmp_path / "x"), "--out", str(tmp_path)]
+    assert run_app(argv) == 2
+    err = capsys.readouterr().err.strip()
+    assert "does not exist" in err and len(err.splitlines()) == 1

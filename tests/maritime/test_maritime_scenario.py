@@ -1,0 +1,107 @@
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from save_odd.errors import ScenarioError
+from save_odd.maritime.controller import ControllerDesign, parse_controller, sample_designs
+from save_odd.maritime.perturbations import Perturbation, parse_perturbation
+from save_odd.maritime.scenario import load_scenario_string, read_scenario
+
+EXAMPLES = Path(__file__).resolve().parents[2] / "examples" / "maritime"
+DEPLOYMENT = EXAMPLES / "deployment.yaml"
+SCENARIO = EXAMPLES / "scenario.yaml"
+
+
+MINIMAL = """\
+vessels:
+  A: {count: 2, length_m: [100, 200], max_speed_ms: [4, 6], turn_rate_dps: [1, 2],
+      perception_m: [2000, 3000]}
+  B: {count: 3, length_m: [10, 20], max_speed_ms: [6, 10], turn_rate_dps: [3, 6],
+      perception_m: [1000, 1500]}
+"""
+
+
+def test_examples_read() -> None:
+    pre, dep = read_scenario(SCENARIO), read_scenario(DEPLOYMENT)
+    assert pre.perturbations == () and pre.steps == 600
+    assert [p.name for p in dep.perturbation_list()] == ["speedup", "decelerate", "oversize"]
+    assert pre.odd_path() == SCENARIO.parent / "odd.yaml" and pre.odd_path().exists()
+    assert dep.vessels["A"] == pre.vessels["A"]
+
+
+def test_minimal_defaults() -> None:
+    sc = load_scenario_string(MINIMAL)
+    assert sc.time_step_s == 1.0 and sc.mass.perception_m == 1500.0
+    assert sc.vessels["B"].count == 3
+
+
+@pytest.mark.parametrize(
+    ("text", "line", "field", "message"),
+    [
+        (MINIMAL + "time_step_s: -1\n", 6, "time_step_s", "greater than 0"),
+        (MINIMAL.replace("[100, 200]", "[300, 200]"), 2, "vessels.A.length_m", "low <= high"),
+        (MINIMAL + "thresholds:\n  reaction_tme_s: 3\n", 7, "thresholds.reaction_tme_s", "Extra"),
+        (MINIMAL + "perturbations:\n  - {name: warp, factor: 2}\n", 7, "perturbations[0].name", ""),
+        (MINIMAL.replace("count: 3", "count: many"), 4, "vessels.B.count", "integer"),
+    ],
+)
+def test_errors_name_line_and_field(text: str, line: int, field: str, message: str) -> None:
+    with pytest.raises(ScenarioError) as err:
+        load_scenario_string(text, source="s.yaml")
+    assert f"s.yaml, line {line}, {field}" in str(err.value)
+    assert message in str(err.value)
+
+
+def test_missing_type_and_bad_yaml(tmp_path: Path) -> None:
+    only_a = MINIMAL.split("  B:")[0]
+    with pytest.raises(ScenarioError, match="both types A and B"):
+        load_scenario_string(only_a)
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("vessels: [\n", encoding="utf-8")
+    with pytest.raises(ScenarioError, match=r"bad\.yaml, line \d+: not valid YAML"):
+        read_scenario(bad)
+    with pytest.raises(ScenarioError, match="cannot read"):
+        read_scenario(tmp_path / "missing.yaml")
+
+
+def test_parse_perturbations() -> None:
+    assert parse_perturbation("speedup:1.5@300") == Perturbation("speedup", 1.5, 300.0)
+    assert parse_perturbation(" decelerate : 0.2 @ 300s ") == Perturbation("decelerate", 0.2, 300.0)
+    assert parse_perturbation("crowd:14@300").factor == 14
+    assert parse_perturbation("oversize:2@0").spec() == "oversize:2@0"
+
+
+@pytest.mark.parametrize(
+    ("text", "message"),
+    [
+        ("speedup", "NAME:FACTOR@TIME"),
+        ("speedup:1.5", "NAME:FACTOR@TIME"),
+        ("warp:2@3", "unknown name 'warp'"),
+        ("speedup:0@3", "factor must be > 0"),
+        ("crowd:2.5@3", "vessel count"),
+        ("decelerate:1.5@3", "must be < 1"),
+        ("speedup:1.e.5@3", "numbers"),
+    ],
+)
+def test_bad_perturbations(text: str, message: str) -> None:
+    with pytest.raises(ScenarioError, match=message):
+        parse_perturbation(text)
+
+
+def test_controller_parse_and_sample() -> None:
+    d = parse_controller("0.5, 1, 2.5")
+    assert d == ControllerDesign(0.5, 1.0, 2.5) and d.label == "0.5,1,2.5"
+    assert parse_controller(d.label + ",crash").crash_stop
+    for bad in ("1,2", "1,2,x", "1,2,3,4", "-1,1,1"):
+        with pytest.raises(ScenarioError):
+            parse_controller(bad)
+    a = sample_designs(20, rng=np.random.default_rng(0))
+    b = sample_designs(20, rng=np.random.default_rng(0))
+    assert a == b and len({x.w_a for x in a}) == 20
+    w = np.array([x.weights() for x in a])
+    assert (w >= 0).all() and (w <= 3).all()
+    mixed = sample_designs(40, rng=np.random.default_rng(1), crash_stop=None)
+    assert {x.crash_stop for x in mixed} == {True, False}

@@ -1,0 +1,54 @@
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from save_odd.errors import UnknownLabelError
+from save_odd.pctl import parse_state_formula, state_mask
+from save_odd.scg import AugmentedSCG
+
+
+@pytest.fixture
+def scg() -> AugmentedSCG:
+    P = np.eye(4)
+    return AugmentedSCG.from_matrix(
+        P, states=["s1", "s2", "f1", "f2"], failures=["f1", "f2"], labels={"ttc=short": ["s2"]}
+    )
+
+
+@pytest.mark.parametrize(
+    ("text", "expected"),
+    [
+        ('"f1"', [0, 0, 1, 0]),
+        ('"s1"', [1, 0, 0, 0]),
+        ('"ttc=short"', [0, 1, 0, 0]),
+        ('!"f1" & !"f2"', [1, 1, 0, 0]),
+        ('"f1" | "s2"', [0, 1, 1, 0]),
+        ("true", [1, 1, 1, 1]),
+        ("false", [0, 0, 0, 0]),
+        ('"out_of_odd"', [0, 0, 0, 0]),
+        ('!("s1" | "failure")', [0, 1, 0, 0]),
+    ],
+)
+def test_masks(scg: AugmentedSCG, text: str, expected: list[int]) -> None:
+    assert state_mask(parse_state_formula(text), scg).tolist() == [bool(x) for x in expected]
+
+
+def test_mask_is_a_copy(scg: AugmentedSCG) -> None:
+    mask = state_mask(parse_state_formula('"f1"'), scg)
+    mask[:] = True
+    assert scg.label("f1").sum() == 1
+
+
+def test_unknown_label_is_named_with_known_ones(scg: AugmentedSCG) -> None:
+    with pytest.raises(UnknownLabelError, match="'f3'") as info:
+        state_mask(parse_state_formula('"f3" | "f1"'), scg)
+    assert "f1" in str(info.value) and "ttc=short" in str(info.value)
+
+
+def test_mapping_source() -> None:
+    labels = {"a": np.array([True, False]), "b": np.array([False, False])}
+    assert state_mask(parse_state_formula('"a" | "b"'), labels).tolist() == [True, False]
+    assert state_mask(parse_state_formula("true"), labels).tolist() == [True, True]
+    with pytest.raises(UnknownLabelError, match="known labels: a, b"):
+        state_mask(parse_state_formula('"c"'), labels)
