@@ -80,3 +80,44 @@ def test_bad_trace_row_from_cli(
     assert run_app(["learn", str(maritime_odd_path), str(traces), "-o", str(tmp_path / "x")]) == 2
     err = capsys.readouterr().err
     assert "line 3: unknown situation 's99'" in err.replace("\n", "")
+
+
+def test_learn_with_prior(
+    tmp_path: Path, maritime_odd_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    traces = tmp_path / "t.csv"
+    pd.DataFrame(
+        {
+            "episode": [0, 0],
+            "step": [0, 1],
+            "count_a": [0, 0],
+            "count_b": [1, 1],
+            "ttc_s": [500, 500],
+            "failure": ["", "f1"],
+        }
+    ).to_csv(traces, index=False)
+    first, second = tmp_path / "a.json", tmp_path / "b.json"
+    assert run_app(["learn", str(maritime_odd_path), str(traces), "-o", str(first)]) == 0
+    assert (
+        run_app(
+            [
+                "learn",
+                str(maritime_odd_path),
+                str(traces),
+                "-o",
+                str(second),
+                "--prior",
+                str(first),
+                "--prior-weight",
+                "5",
+            ]
+        )
+        == 0
+    )
+    capsys.readouterr()
+    from save_odd import AugmentedSCG
+
+    a, b = AugmentedSCG.load(first), AugmentedSCG.load(second)
+    i, f1 = a.index("s3"), a.index("f1")  # s3: none, low, long
+    # posterior mean (c + 5 * prior) / (n + 5)
+    assert b.dense_matrix()[i, f1] == pytest.approx((1 + 5 * a.dense_matrix()[i, f1]) / (2 + 5))

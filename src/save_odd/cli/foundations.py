@@ -62,6 +62,12 @@ def learn(
     alpha: Annotated[float, typer.Option(help="Dirichlet concentration (bayes).")] = 1.0,
     count: Annotated[str, typer.Option(help="ticks (every row) or changes.")] = "ticks",
     unseen: Annotated[str, typer.Option(help="self-loop, uniform or error.")] = "self-loop",
+    prior: Annotated[
+        Path | None, typer.Option(help="Earlier SCG as an informative prior (bayes).")
+    ] = None,
+    prior_weight: Annotated[
+        float | None, typer.Option("--prior-weight", help="Weight c of the prior SCG.")
+    ] = None,
     json_out: Annotated[bool, typer.Option("--json", help="Machine-readable summary.")] = False,
 ) -> None:
     """Learn an augmented SCG from traces."""
@@ -88,6 +94,8 @@ def learn(
             estimator=est,
             alpha=alpha,
             unseen=policy,
+            prior=None if prior is None else load_any(prior),
+            prior_weight=prior_weight,
             names=[s.name for s in odd.situations],
             odd=odd,
             out_of_odd_rows=counted.out_of_odd_rows,
