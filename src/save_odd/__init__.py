@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from save_odd.analysis import SynthesisResult, criticality, select, synthesise
+from save_odd.engine import CheckResult, check
 from save_odd.errors import (
     DependencyNotInstalled,
     NotStochasticError,
@@ -20,6 +22,7 @@ __version__ = "0.1.0"
 __all__ = [
     "ODD",
     "AugmentedSCG",
+    "CheckResult",
     "DependencyNotInstalled",
     "NotStochasticError",
     "OddSpecError",
@@ -27,9 +30,14 @@ __all__ = [
     "PropertyParseError",
     "SaveOddError",
     "Situation",
+    "SynthesisResult",
     "TraceError",
     "UnknownLabelError",
     "UnknownStateError",
     "__version__",
+    "check",
+    "criticality",
     "load_any",
+    "select",
+    "synthesise",
 ]
