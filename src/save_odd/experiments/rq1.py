@@ -94,10 +94,9 @@ def make_variant(
     chosen = [str(f) for f in rng.choice(pre.failures, size=k)]
     cols = np.array([pre.index(f) for f in chosen])
     counts[rows, cols] = np.maximum(counts[rows, cols], 1.0)
-    pending = np.ones(k, dtype=bool)
-    for rounds in range(1, MAX_ROUNDS + 1):
-        counts[rows[pending], cols[pending]] *= RAISE_FACTOR
-        model = AugmentedSCG.from_counts(
+
+    def estimated() -> AugmentedSCG:
+        return AugmentedSCG.from_counts(
             counts,
             situations=pre.situations,
             failures=pre.failures,
@@ -105,22 +104,16 @@ def make_variant(
             names=pre.names,
             odd=pre.odd,
         )
+
+    pending = np.ones(k, dtype=bool)
+    for rounds in range(1, MAX_ROUNDS + 1):
+        counts[rows[pending], cols[pending]] *= RAISE_FACTOR
+        model = estimated()
         pending = np.asarray(~check(model, properties).violated[rows].any(axis=1), dtype=bool)
         if not pending.any():
-            for _ in range(extra_raises):
-                counts[rows, cols] *= RAISE_FACTOR
-            if extra_raises:
-                model = AugmentedSCG.from_counts(
-                    counts,
-                    situations=pre.situations,
-                    failures=pre.failures,
-                    estimator="mle",
-                    names=pre.names,
-                    odd=pre.odd,
-                )
-            return Variant(
-                model, tuple(pre.situations[i] for i in rows), tuple(chosen), rounds + extra_raises
-            )
+            counts[rows, cols] *= RAISE_FACTOR**extra_raises
+            dangerous = tuple(pre.situations[i] for i in rows)
+            return Variant(estimated(), dangerous, tuple(chosen), rounds + extra_raises)
     raise SaveOddError(f"dangerous situations still safe after {MAX_ROUNDS} raises")
 
 

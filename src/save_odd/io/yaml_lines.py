@@ -8,8 +8,9 @@ from pathlib import Path
 from typing import Any
 
 import yaml
+from pydantic import ValidationError
 
-__all__ = ["LocatedYaml", "format_loc", "load_located_yaml"]
+__all__ = ["LocatedYaml", "describe_validation_error", "format_loc", "load_located_yaml"]
 
 FieldPath = tuple[str | int, ...]
 
@@ -41,6 +42,17 @@ def format_loc(path: Sequence[str | int]) -> str:
         else:
             out += f".{part}" if out else str(part)
     return out or "<document>"
+
+
+def describe_validation_error(located: LocatedYaml, exc: ValidationError) -> str:
+    """One line for a pydantic error on a located document: ``file, line N, field: message``."""
+    err = exc.errors()[0]
+    loc = [p for p in err["loc"] if isinstance(p, str | int)]
+    line = located.line_of(loc)
+    where = f"{located.source}, line {line}" if line else located.source
+    msg = err["msg"].removeprefix("Value error, ")
+    more = f" (and {exc.error_count() - 1} more)" if exc.error_count() > 1 else ""
+    return f"{where}, {format_loc(loc)}: {msg}{more}"
 
 
 def _convert(node: yaml.Node, path: FieldPath, lines: dict[FieldPath, int]) -> Any:

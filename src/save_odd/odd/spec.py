@@ -11,7 +11,7 @@ import yaml
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
 
 from save_odd.errors import OddSpecError
-from save_odd.io.yaml_lines import LocatedYaml, format_loc, load_located_yaml
+from save_odd.io.yaml_lines import LocatedYaml, describe_validation_error, load_located_yaml
 
 __all__ = ["AttributeSpec", "BinsSpec", "OddSpec", "parse_odd_spec", "read_odd_spec"]
 
@@ -140,14 +140,7 @@ def parse_odd_spec(located: LocatedYaml) -> OddSpec:
     try:
         return OddSpec.model_validate(located.data)
     except ValidationError as exc:
-        err = exc.errors()[0]
-        loc = [p for p in err["loc"] if isinstance(p, str | int)]
-        # pydantic appends union/validator tags; keep only path parts present in the document
-        line = located.line_of(loc)
-        where = f"{located.source}, line {line}" if line else located.source
-        msg = err["msg"].removeprefix("Value error, ")
-        more = f" (and {exc.error_count() - 1} more)" if exc.error_count() > 1 else ""
-        raise OddSpecError(f"{where}, {format_loc(loc)}: {msg}{more}") from None
+        raise OddSpecError(describe_validation_error(located, exc)) from None
 
 
 def read_odd_spec(path: str | Path) -> OddSpec:
