@@ -2,8 +2,9 @@
 
 from __future__ import annotations
 
-from save_odd.analysis import SynthesisResult, criticality, select, synthesise
+from save_odd.analysis import SynthesisResult, criticality, explain, select, synthesise
 from save_odd.engine import CheckResult, check
+from save_odd.engine.robust import RobustResult, robust_check
 from save_odd.errors import (
     DependencyNotInstalled,
     NotStochasticError,
@@ -28,6 +29,7 @@ __all__ = [
     "OddSpecError",
     "OutOfOdd",
     "PropertyParseError",
+    "RobustResult",
     "SaveOddError",
     "Situation",
     "SynthesisResult",
@@ -37,7 +39,9 @@ __all__ = [
     "__version__",
     "check",
     "criticality",
+    "explain",
     "load_any",
+    "robust_check",
     "select",
     "synthesise",
 ]

@@ -98,3 +98,42 @@ def test_synthesis_invariants(n: int, seed: int, max_sinks: int) -> None:
     assert list(out.sinks) == [it.chosen for it in out.iterations[:-1]]
     worst = [it.worst for it in out.iterations]
     assert worst[-1] <= worst[0] + 1e-12  # sinking never makes the worst situation worse
+
+
+def test_robust_synthesis_needs_the_worst_case_to_hold() -> None:
+    counts = np.zeros((4, 4))
+    counts[0] = [30, 5, 0, 2]  # s1: P(f2) in one step about 0.05 on 37 observations
+    counts[1] = [5, 30, 0, 0]
+    scg = AugmentedSCG.from_counts(
+        counts, situations=["s1", "s2"], failures=["f1", "f2"], estimator="mle"
+    )
+    props = ['P<0.1 [ X "f2" ]']
+    point = synthesise(scg, props)
+    assert point.success and not point.changed
+    robust = synthesise(scg, props, robust=True, confidence=0.95)
+    assert robust.changed and robust.sinks[0] == "s1"
+    assert robust.success
+
+
+def test_robust_selection_rejects_thin_evidence() -> None:
+    from save_odd.analysis import select
+
+    thin = np.zeros((3, 3))
+    thin[0] = [18, 0, 1]
+    rich = np.zeros((3, 3))
+    rich[0] = [1800, 0, 100]
+    thin[1] = rich[1] = [0, 5000, 0]  # s2 well observed in both
+
+    def mk(c: np.ndarray) -> AugmentedSCG:
+        return AugmentedSCG.from_counts(
+            c, situations=["s1", "s2"], failures=["f1"], estimator="mle"
+        )
+
+    props = ['P<0.08 [ X "f1" ]']
+    assert select({"thin": mk(thin), "rich": mk(rich)}, props, current="s1", seed=0).tied == (
+        "thin",
+        "rich",
+    )
+    robust = select({"thin": mk(thin), "rich": mk(rich)}, props, current="s1", seed=0, robust=True)
+    assert robust.choice == "rich"
+    assert not next(c for c in robust.candidates if c.name == "thin").admissible

@@ -82,3 +82,21 @@ def test_report_figures_load_in_headless_chromium(tmp_path: Path, maritime_odd_p
     match = re.search(r"<title>loaded (\d+) of (\d+)</title>", out.stdout)
     assert match, out.stderr[-2000:]
     assert match.group(1) == match.group(2) == "3"
+
+
+def test_report_explains_and_shows_uncertainty(tmp_path: Path) -> None:
+    import numpy as np
+
+    counts = np.zeros((4, 4))
+    counts[0] = [20, 5, 4, 1]
+    counts[1] = [3, 30, 0, 2]
+    scg = AugmentedSCG.from_counts(
+        counts, situations=["s1", "s2"], failures=["f1", "f2"], estimator="mle"
+    )
+    run = tmp_path / "run"
+    run.mkdir()
+    scg.save(run / "learned.json")
+    path = build_report(run, properties=['P<0.5 [ F<50 "f1" ]'])  # s1: 0.568
+    text = path.read_text()
+    assert "most probable failure paths" in text and "s1 &gt; f1" in text
+    assert "guarantees under uncertainty" in text

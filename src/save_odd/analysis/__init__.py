@@ -1,4 +1,4 @@
-"""SAVE's analysis: criticality scores, synthesis by sinking situations, controller selection."""
+"""SAVE's analysis: criticality, synthesis by sinking, controller selection, explanations."""
 
 from __future__ import annotations
 
@@ -10,6 +10,8 @@ from save_odd.analysis.criticality import (
     most_critical,
     violation_degrees,
 )
+from save_odd.analysis.data_needed import DataNeeded, data_needed
+from save_odd.analysis.explain import Explanation, explain
 from save_odd.analysis.selection import Candidate, Selection, escape_property, select
 from save_odd.analysis.synthesis import Iteration, SynthesisResult, synthesise
 
@@ -17,12 +19,16 @@ __all__ = [
     "AGGREGATIONS",
     "Aggregation",
     "Candidate",
+    "DataNeeded",
+    "Explanation",
     "Iteration",
     "Selection",
     "SynthesisResult",
     "aggregate",
     "criticality",
+    "data_needed",
     "escape_property",
+    "explain",
     "most_critical",
     "select",
     "synthesise",

@@ -25,8 +25,12 @@ def criticality(
     properties: PropertyLike | Sequence[PropertyLike],
     *,
     aggregation: Aggregation = "max",
+    robust: bool = False,
+    confidence: float = 0.95,
 ) -> NDArray[np.float64]:
     """The criticality of every situation: violation degrees aggregated over properties.
+
+    With ``robust``, the degrees are those of the worst case over the data's intervals.
 
     >>> from save_odd.scg import AugmentedSCG
     >>> P = [[0.5, 0.5, 0.0], [0.0, 0.9, 0.1], [0, 0, 1]]
@@ -34,6 +38,12 @@ def criticality(
     >>> [round(float(c), 6) for c in criticality(scg, ['P<0.05 [ X "f1" ]'])]
     [0.0, 0.05]
     """
+    if robust:
+        from save_odd.engine.robust import checked
+
+        return checked(
+            scg, properties, robust=True, confidence=confidence, aggregation=aggregation
+        ).criticality
     return check(scg, properties, aggregation=aggregation).criticality
 
 

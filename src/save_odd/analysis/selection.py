@@ -8,7 +8,8 @@ from typing import Any
 
 import numpy as np
 
-from save_odd.engine import EngineName, PropertyLike, check, normalise_properties
+from save_odd.engine import EngineName, PropertyLike, normalise_properties
+from save_odd.engine.robust import checked
 from save_odd.errors import SaveOddError
 from save_odd.pctl.ast import Next, Property
 from save_odd.scg import AugmentedSCG
@@ -90,13 +91,16 @@ def select(
     current: str,
     seed: int | None = None,
     engine: EngineName = "native",
+    robust: bool = False,
+    confidence: float = 0.95,
 ) -> Selection:
     """Choose a controller: no violation, then least probability of escaping from ``current``.
 
     Candidates are augmented SCGs of the same ODD, one per controller design. Those with no
     violated (situation, property) pair are admissible; among them the one with the least
     probability of reaching an out-of-ODD (or sunk) situation within the properties' horizon
-    from ``current`` is chosen, ties (within 1e-12) at random with ``seed``.
+    from ``current`` is chosen, ties (within 1e-12) at random with ``seed``. With ``robust``,
+    admissibility and the escape probability are worst cases over the data's intervals.
 
     >>> a = AugmentedSCG.from_matrix([[0.9, 0.1, 0], [0.5, 0.4, 0.1], [0, 0, 1]],
     ...     states=["s1", "s2", "f1"], failures=["f1"], labels={"out_of_odd": ["s2"]})
@@ -121,8 +125,9 @@ def select(
     figures: list[Candidate] = []
     for name, scg in named:
         i = scg.index(current)
-        result = check(scg, props, engine=engine)
-        esc = check(scg, [escape], engine=engine).values[i, 0]
+        result = checked(scg, props, robust=robust, confidence=confidence, engine=engine)
+        escape_result = checked(scg, [escape], robust=robust, confidence=confidence, engine=engine)
+        esc = escape_result.values[i, 0]
         figures.append(
             Candidate(
                 name=name,

@@ -10,8 +10,9 @@ import numpy as np
 from numpy.typing import NDArray
 
 from save_odd.analysis.criticality import most_critical
-from save_odd.engine import CheckResult, EngineName, PropertyLike, check, normalise_properties
+from save_odd.engine import CheckResult, EngineName, PropertyLike, normalise_properties
 from save_odd.engine.degrees import Aggregation
+from save_odd.engine.robust import checked
 from save_odd.errors import SaveOddError
 from save_odd.scg import AugmentedSCG
 
@@ -100,6 +101,8 @@ def synthesise(
     current: str | None = None,
     aggregation: Aggregation = "max",
     engine: EngineName = "native",
+    robust: bool = False,
+    confidence: float = 0.95,
 ) -> SynthesisResult:
     """Make critical situations sinks until every property holds or ``max_sinks`` is reached.
 
@@ -107,7 +110,9 @@ def synthesise(
     changes. Otherwise, while some situation violates a property and fewer than ``max_sinks``
     situations are sinks (existing sinks count; None = no limit), the violating situation with
     the highest criticality is sunk (ties broken by situation order) and everything is checked
-    again.
+    again. With ``robust`` every check is on the worst case over the data's intervals at
+    ``confidence`` (:func:`save_odd.engine.robust.robust_check`), so success means the worst
+    case holds.
 
     >>> P = [[0.5, 0.4, 0.1], [0.0, 0.7, 0.3], [0, 0, 1]]
     >>> scg = AugmentedSCG.from_matrix(P, states=["s1", "s2", "f1"], failures=["f1"])
@@ -119,7 +124,9 @@ def synthesise(
     if max_sinks is not None and max_sinks < 0:
         raise SaveOddError(f"max_sinks must be >= 0 or None, got {max_sinks}")
     model = scg
-    result = check(model, props, engine=engine, aggregation=aggregation)
+    result = checked(
+        model, props, robust=robust, confidence=confidence, engine=engine, aggregation=aggregation
+    )
     iterations: list[Iteration] = []
     if current is not None:
         i = scg.index(current)
@@ -136,7 +143,14 @@ def synthesise(
         iterations.append(_record(model, result, chosen))
         sunk.append(chosen)
         model = model.with_sinks([chosen])
-        result = check(model, props, engine=engine, aggregation=aggregation)
+        result = checked(
+            model,
+            props,
+            robust=robust,
+            confidence=confidence,
+            engine=engine,
+            aggregation=aggregation,
+        )
     iterations.append(_record(model, result, None))
     return _finish(scg, model, result, iterations, changed=bool(sunk))
 

@@ -93,6 +93,10 @@ def check_command(
     engine: Annotated[str, typer.Option(help="native or storm.")] = "native",
     aggregation: Annotated[str, typer.Option(help="max, sum or normalised.")] = "max",
     top: Annotated[int, typer.Option(help="Critical situations listed.")] = 20,
+    robust: Annotated[
+        bool, typer.Option("--robust", help="Worst case over the data's intervals.")
+    ] = False,
+    confidence: Annotated[float, typer.Option(help="Confidence of --robust.")] = 0.95,
     json_out: Annotated[bool, typer.Option("--json", help="Machine-readable output.")] = False,
 ) -> None:
     """Check properties for every situation; exit 1 if any is violated."""
@@ -100,6 +104,19 @@ def check_command(
     how: Aggregation = choice(aggregation, get_args(Aggregation), "--aggregation")
     props = gather_properties(prop, props_file, bounds_file)
     scg = load_any(scg_file)
+    if robust:
+        from save_odd.cli.robust import robust_check_output  # cli.robust imports this module
+
+        violated = robust_check_output(
+            scg,
+            props,
+            scg_file,
+            confidence=confidence,
+            aggregation=how,
+            top=top,
+            json_out=json_out,
+        )
+        raise typer.Exit(code=1 if violated else 0)
     result = check(scg, props, engine=engine_name, aggregation=how)
     if json_out:
         print_json(result.to_dict())

@@ -7,7 +7,11 @@ from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
-from save_odd.engine import check
+import numpy as np
+
+from save_odd.analysis import data_needed, explain
+from save_odd.engine import CheckResult, check
+from save_odd.engine.robust import robust_check
 from save_odd.errors import SaveOddError
 from save_odd.report.figures import (
     criticality_heatmap,
@@ -17,7 +21,7 @@ from save_odd.report.figures import (
     scg_graph,
 )
 from save_odd.report.html import Figure, Section, Table, write_html
-from save_odd.scg import load_any
+from save_odd.scg import AugmentedSCG, load_any
 
 __all__ = ["DEFAULT_PROPERTIES", "build_report", "collect_sections"]
 
@@ -159,23 +163,83 @@ def _scg(path: Path, properties: Sequence[str]) -> Section:
         Figure("augmented SCG", png_bytes(scg_graph(scg, result, title=path.name))),
     )
     ranking = result.ranking()
-    rows = tuple(
-        (
-            s,
-            scg.names[scg.index(s)],
-            float(result.criticality[scg.index(s)]),
-            [float(v) for v in result.values[scg.index(s)]],
+    rows = []
+    for sid in ranking[:5]:
+        i = scg.index(sid)
+        j = int(np.argmax(result.degrees[i]))  # the property it violates most
+        e = explain(scg, result.properties[j], sid, paths=3)
+        paths = "; ".join(f"{' > '.join(p.states)} ({p.probability:.3g})" for p in e.paths)
+        helps = "; ".join(f"{t.change} {t.source} > {t.target}" for t in e.helpful(3))
+        rows.append(
+            (
+                sid,
+                scg.names[i],
+                float(result.criticality[i]),
+                str(result.properties[j]),
+                paths,
+                helps,
+            )
         )
-        for s in ranking[:5]
-    )
-    table = Table("most critical situations", ("situation", "name", "criticality", "values"), rows)
+    tables = []
+    if rows:
+        tables.append(
+            Table(
+                "most critical situations: their most probable failure paths and the transitions "
+                "whose change would help most",
+                ("situation", "name", "criticality", "property", "paths", "would help"),
+                tuple(rows),
+            )
+        )
+    if scg.counts is not None:
+        tables += _uncertainty(scg, properties, result)
     text = (
         f"{scg.n_situations} situations, properties "
         + "; ".join(properties)
         + (f"; sinks {', '.join(scg.sinks)}" if scg.sinks else "")
         + ("" if ranking else "; every situation satisfies every property.")
     )
-    return Section(f"Augmented SCG {path.name}", text, (table,) if rows else (), figures)
+    return Section(f"Augmented SCG {path.name}", text, tuple(tables), figures)
+
+
+def _uncertainty(scg: AugmentedSCG, properties: Sequence[str], point: CheckResult) -> list[Table]:
+    """Situations whose worst case over the data violates a property, and the data needed."""
+    robust = robust_check(scg, list(properties))
+    needed = data_needed(scg, list(properties), result=robust).per_situation()
+
+    def more(x: float) -> str:
+        if x == 0:
+            return "-"
+        return "never from this row alone" if np.isinf(x) else f"{x:,.0f}"
+
+    rows = tuple(
+        (
+            sid,
+            float(robust.point[i].max()),
+            float(robust.values[i].max()),
+            bool(robust.violated[i].any()),
+            bool(robust.undecided[i].any()),
+            more(needed[i]),
+        )
+        for i, sid in enumerate(scg.situations)
+        if robust.violated[i].any() or point.violated[i].any()
+    )
+    if not rows:
+        return []
+    return [
+        Table(
+            f"guarantees under uncertainty (worst case at confidence {robust.confidence}); "
+            "undecided: the best case holds, the worst does not",
+            (
+                "situation",
+                "point value (max)",
+                "worst case (max)",
+                "violated (worst)",
+                "undecided",
+                "more transitions needed",
+            ),
+            rows,
+        )
+    ]
 
 
 def collect_sections(

@@ -1,0 +1,765 @@
+"""Robust checking: worst and best case of every property over an interval DTMC from the data."""
+
+from __future__ import annotations
+
+import time
+import weakref
+from collections import OrderedDict
+from collections.abc import Sequence
+from dataclasses import dataclass, field, replace
+from typing import Any, Literal, TypeAlias
+
+import numpy as np
+from numpy.typing import NDArray
+
+from save_odd.engine.check import (
+    CheckableModel,
+    CheckResult,
+    EngineName,
+    PropertyLike,
+    check,
+    native_state_values,
+    normalise_properties,
+)
+from save_odd.engine.degrees import Aggregation, aggregate, violation_degrees
+from save_odd.engine.graph import backward_reachable, transition_graph
+from save_odd.engine.native import unbounded_until
+from save_odd.errors import SaveOddError
+from save_odd.pctl.ast import BoundOp, Eventually, Globally, Next, Not, Property, Until
+from save_odd.pctl.evaluate import state_mask
+from save_odd.scg.intervals import Simultaneity
+
+__all__ = [
+    "FEASIBILITY_TOLERANCE",
+    "Resolution",
+    "RobustResult",
+    "checked",
+    "interval_matrices",
+    "resolve",
+    "robust_check",
+    "robust_state_values",
+    "robust_step",
+    "robust_until",
+]
+
+Resolution: TypeAlias = Literal["max", "min"]
+"""How the uncertainty is resolved: the distribution maximising or minimising the value."""
+
+FEASIBILITY_TOLERANCE = 1e-9
+"""Rows must satisfy ``sum(lower) <= 1 + tol`` and ``sum(upper) >= 1 - tol``."""
+
+_VI_TOLERANCE = 1e-10
+_VI_MAX_ITERATIONS = 1_000_000
+_FIXED_POINT_TOLERANCE = 1e-12
+
+
+# -- the robust backward step ------------------------------------------------------------------
+def _order(values: NDArray[np.float64], how: Resolution) -> NDArray[np.intp]:
+    """States sorted by value: highest first to maximise, lowest first to minimise (stable)."""
+    key = -values if how == "max" else values
+    return np.argsort(key, kind="stable")
+
+
+def resolve(
+    lower: NDArray[np.float64],
+    upper: NDArray[np.float64],
+    values: NDArray[np.float64],
+    how: Resolution = "max",
+    order: NDArray[np.intp] | None = None,
+) -> NDArray[np.float64]:
+    """The extremal transition matrix inside the intervals for one value vector.
+
+    Per row the standard greedy: every successor at its lower bound, then the remaining mass
+    ``1 - sum(lower)`` to the successors in order of value (highest first to maximise, lowest
+    first to minimise), each up to its upper bound. The states are sorted once, shared by all
+    rows; the mass is assigned by cumulative sums of ``upper - lower`` in that order, so the
+    whole matrix costs O(n^2) with no loop over rows.
+
+    Args:
+        lower: (n, n) lower bounds.
+        upper: (n, n) upper bounds.
+        values: (n,) the successor values.
+        how: ``"max"`` or ``"min"``.
+        order: The order of preference of the successors, if not by ``values`` (ties).
+
+    Returns:
+        (n, n) a row-stochastic matrix with ``lower <= P <= upper`` that maximises (minimises)
+        ``P @ values`` in every row at once.
+
+    Example:
+        >>> lo = np.array([[0.3, 0.2, 0.1], [0, 1, 0], [0, 0, 1]])
+        >>> hi = np.array([[0.6, 0.5, 0.2], [0, 1, 0], [0, 0, 1]])
+        >>> resolve(lo, hi, np.array([0.0, 0.0, 1.0]), "max")[0].round(12).tolist()
+        [0.6, 0.2, 0.2]
+    """
+    if order is None:
+        order = _order(values, how)
+    width = (upper - lower)[:, order]
+    budget = 1.0 - lower.sum(axis=1)
+    before = np.cumsum(width, axis=1)
+    before -= width
+    np.subtract(budget[:, None], before, out=before)
+    assigned = np.clip(before, 0.0, width, out=before)
+    out = np.array(lower, dtype=np.float64, copy=True)
+    out[:, order] += assigned
+    return out
+
+
+def robust_step(
+    lower: NDArray[np.float64],
+    upper: NDArray[np.float64],
+    values: NDArray[np.float64],
+    how: Resolution = "max",
+) -> NDArray[np.float64]:
+    """One robust backward step: per row the max (min) of ``p @ values`` over the intervals.
+
+    Args:
+        lower: (n, n) lower bounds.
+        upper: (n, n) upper bounds.
+        values: (n,) or (n, m) successor values, one column per property.
+        how: ``"max"`` or ``"min"``.
+
+    Returns:
+        Shaped like ``values``.
+
+    Example:
+        >>> lo = np.array([[0.3, 0.2, 0.1], [0, 1, 0], [0, 0, 1]])
+        >>> hi = np.array([[0.6, 0.5, 0.2], [0, 1, 0], [0, 0, 1]])
+        >>> v = np.array([0.0, 0.0, 1.0])
+        >>> robust_step(lo, hi, v, "max").round(12).tolist()
+        [0.2, 0.0, 1.0]
+        >>> float(robust_step(lo, hi, v, "min")[0])
+        0.1
+    """
+    vals = np.asarray(values, dtype=np.float64)
+    columns = vals[:, None] if vals.ndim == 1 else vals
+    out = np.empty_like(columns)
+    for j in range(columns.shape[1]):
+        out[:, j] = resolve(lower, upper, columns[:, j], how) @ columns[:, j]
+    return out[:, 0] if vals.ndim == 1 else out
+
+
+def _accumulate(rows: NDArray[np.float64]) -> NDArray[np.float64]:
+    """Cumulative sums down the first axis, in place.
+
+    One vector addition over all columns per position: numpy's strided ``cumsum(axis=0)``
+    is about five times slower on C-ordered arrays.
+    """
+    for r in range(1, rows.shape[0]):
+        np.add(rows[r], rows[r - 1], out=rows[r])
+    return rows
+
+
+@dataclass(frozen=True, eq=False)
+class _Transposed:
+    """The interval matrices stored by successor (row j = column j), shared by the steppers."""
+
+    lower: NDArray[np.float64]
+    upper: NDArray[np.float64]
+    lower_t: NDArray[np.float64]
+    width_t: NDArray[np.float64]
+    budget: NDArray[np.float64]
+
+    @classmethod
+    def of(cls, lower: NDArray[np.float64], upper: NDArray[np.float64]) -> _Transposed:
+        return cls(
+            lower=lower,
+            upper=upper,
+            lower_t=np.ascontiguousarray(lower.T),
+            width_t=np.ascontiguousarray((upper - lower).T),
+            budget=1.0 - lower.sum(axis=1),
+        )
+
+
+class _Stepper:
+    """The robust step for one value column, updating the extremal matrix incrementally.
+
+    It keeps, in successor order, the cumulative widths ``cum[r]`` of the first r + 1
+    successors and the extremal matrix transposed. When the order of the values changes,
+    only the positions whose prefix set changed (and those whose successor changed) are
+    recomputed, O(n) each; a large change rebuilds everything in O(n^2). The step itself
+    is then one matrix-vector product, like the point check's.
+    """
+
+    _REBUILD = 0.25
+    """Rebuild from scratch when more than this fraction of positions change."""
+
+    def __init__(self, bounds: _Transposed, how: Resolution) -> None:
+        self.bounds = bounds
+        self.how: Resolution = how
+        self._order: NDArray[np.intp] | None = None
+        self._cum = np.empty(0)
+        self._matrix_t = np.empty(0)
+
+    @property
+    def lower(self) -> NDArray[np.float64]:
+        """The lower bounds."""
+        return self.bounds.lower
+
+    @property
+    def upper(self) -> NDArray[np.float64]:
+        """The upper bounds."""
+        return self.bounds.upper
+
+    def _rebuild(self, order: NDArray[np.intp]) -> None:
+        b = self.bounds
+        width = b.width_t[order]
+        self._cum = _accumulate(width.copy())
+        assigned = np.subtract(b.budget[None, :], self._cum - width, out=width)
+        np.clip(assigned, 0.0, b.width_t[order], out=assigned)
+        assigned += b.lower_t[order]
+        inverse = np.empty_like(order)
+        inverse[order] = np.arange(order.size)
+        self._matrix_t = assigned[inverse]
+
+    def _few_levels(self, values: NDArray[np.float64]) -> NDArray[np.float64] | None:
+        """The step by level sets when ``values`` take at most 8 distinct values, else None.
+
+        Mass goes to the best level up to its total width, then the next (one small product
+        ``width @ indicators``): cheap for the 0/1 start vector, whose order says little.
+        """
+        levels = np.unique(values)
+        if levels.size > 8:
+            return None
+        if self.how == "max":
+            levels = levels[::-1]
+        b = self.bounds
+        members = (values[:, None] == levels[None, :]).astype(np.float64)
+        capacity = members.T @ b.width_t  # (levels, rows): width into each level
+        before = np.cumsum(capacity, axis=0) - capacity
+        assigned = np.clip(b.budget[None, :] - before, 0.0, capacity)
+        return np.asarray(values @ b.lower_t + levels @ assigned, dtype=np.float64)
+
+    def _update(self, old: NDArray[np.intp], new: NDArray[np.intp]) -> bool:
+        """Patch the state from order ``old`` to ``new``; False when a rebuild is cheaper."""
+        n = new.size
+        position = np.empty(n, dtype=np.intp)
+        position[old] = np.arange(n)
+        same_prefix = np.maximum.accumulate(position[new]) == np.arange(n)
+        stale = ~same_prefix
+        touched = stale | (new != old)
+        count = int(touched.sum())
+        if count > self._REBUILD * n:
+            return False
+        b, cum = self.bounds, self._cum
+        index = np.flatnonzero(stale)
+        if index.size:
+            rows = b.width_t[new[index]]
+            partial = _accumulate(rows)
+            first = np.ones(index.size, dtype=bool)
+            first[1:] = index[1:] != index[:-1] + 1
+            starts = np.flatnonzero(first)
+            before = np.zeros((starts.size, n))
+            has_prefix = index[starts] > 0
+            before[has_prefix] = cum[index[starts][has_prefix] - 1]
+            before[1:] -= partial[starts[1:] - 1]
+            cum[index] = partial + before[np.cumsum(first) - 1]
+        where = np.flatnonzero(touched)
+        succ = new[where]
+        width = b.width_t[succ]
+        assigned = np.subtract(b.budget[None, :], cum[where] - width)
+        np.clip(assigned, 0.0, width, out=assigned)
+        self._matrix_t[succ] = b.lower_t[succ] + assigned
+        return True
+
+    def __call__(self, values: NDArray[np.float64]) -> NDArray[np.float64]:
+        if self._order is None:
+            few = self._few_levels(values)
+            if few is not None:
+                return few
+        order = _order(values, self.how)
+        old = self._order
+        if old is None or (not np.array_equal(order, old) and not self._update(old, order)):
+            self._rebuild(order)
+        self._order = order
+        return np.asarray(values @ self._matrix_t, dtype=np.float64)
+
+
+# -- intervals ---------------------------------------------------------------------------------
+def interval_matrices(
+    scg: Any,
+    confidence: float = 0.95,
+    lower: Any = None,
+    upper: Any = None,
+    *,
+    simultaneous: Simultaneity = "model",
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """The (lower, upper) matrices to check: given explicitly, or from the model's data.
+
+    Args:
+        scg: The model (its ``intervals`` method is used when ``lower``/``upper`` are None).
+        confidence: 1 - delta for the data's intervals.
+        lower: Explicit lower bounds (n, n), or None.
+        upper: Explicit upper bounds (n, n), or None.
+        simultaneous: Bonferroni split of delta: ``"model"`` (default), ``"row"`` or ``"none"``.
+
+    Returns:
+        Dense float64 ``(lower, upper)``, validated.
+
+    Raises:
+        SaveOddError: Bad shapes, ``lower > upper``, values outside [0, 1], or a row whose
+            intervals admit no distribution.
+    """
+    if not 0.0 < confidence < 1.0:
+        raise SaveOddError(f"confidence must be in (0, 1), got {confidence}")
+    n = int(scg.n_states)
+    if lower is None or upper is None:
+        if hasattr(scg, "intervals"):
+            data_lo, data_hi = _data_intervals(scg, confidence, simultaneous)
+        else:
+            dense = _dense(scg.matrix)
+            data_lo, data_hi = dense, dense
+        lower = data_lo if lower is None else lower
+        upper = data_hi if upper is None else upper
+    lo = np.array(_dense(lower), dtype=np.float64)
+    hi = np.array(_dense(upper), dtype=np.float64)
+    for name, arr in (("lower", lo), ("upper", hi)):
+        if arr.shape != (n, n):
+            raise SaveOddError(f"{name} bounds have shape {arr.shape}, expected {(n, n)}")
+        if not np.isfinite(arr).all() or (arr < 0).any() or (arr > 1).any():
+            raise SaveOddError(f"{name} bounds must be probabilities in [0, 1]")
+    if (lo > hi).any():
+        i, j = np.argwhere(lo > hi)[0]
+        raise SaveOddError(f"lower bound above upper bound at ({int(i)}, {int(j)})")
+    low_sum, high_sum = lo.sum(axis=1), hi.sum(axis=1)
+    bad = np.flatnonzero(
+        (low_sum > 1.0 + FEASIBILITY_TOLERANCE) | (high_sum < 1.0 - FEASIBILITY_TOLERANCE)
+    )
+    if bad.size:
+        i = int(bad[0])
+        raise SaveOddError(
+            f"row {i} admits no distribution: lower bounds sum to {low_sum[i]:.6g}, "
+            f"upper bounds to {high_sum[i]:.6g}"
+        )
+    return lo, hi
+
+
+_INTERVAL_CACHE: OrderedDict[
+    tuple[Any, ...], tuple[Any, NDArray[np.float64], NDArray[np.float64]]
+] = OrderedDict()
+_INTERVAL_CACHE_SIZE = 4
+
+
+def _data_intervals(
+    scg: Any, confidence: float, simultaneous: Simultaneity
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """``scg.intervals`` with the sink-free part cached per (read-only) count matrix.
+
+    Synthesis checks many models that share one count matrix and differ only in their sinks,
+    whose rows are exact; the quantiles (the costly part) are computed once.
+    """
+    counts = getattr(scg, "counts", None)
+    sinks = tuple(getattr(scg, "sinks", ()))
+    if not isinstance(counts, np.ndarray) or counts.flags.writeable:
+        lo, hi = scg.intervals(confidence, simultaneous=simultaneous)
+        return np.asarray(lo, dtype=np.float64), np.asarray(hi, dtype=np.float64)
+    key = (
+        id(counts),
+        id(getattr(scg, "prior", None)),
+        getattr(scg, "estimator", None),
+        int(scg.n_situations),
+        confidence,
+        simultaneous,
+    )
+    hit = _INTERVAL_CACHE.get(key)
+    if hit is not None and hit[0]() is counts:
+        _INTERVAL_CACHE.move_to_end(key)
+        base_lo, base_hi = hit[1], hit[2]
+    else:
+        base = replace(scg, sinks=()) if sinks else scg
+        base_lo, base_hi = base.intervals(confidence, simultaneous=simultaneous)
+        _INTERVAL_CACHE[key] = (weakref.ref(counts), base_lo, base_hi)
+        while len(_INTERVAL_CACHE) > _INTERVAL_CACHE_SIZE:
+            _INTERVAL_CACHE.popitem(last=False)
+    lo, hi = np.array(base_lo, dtype=np.float64), np.array(base_hi, dtype=np.float64)
+    if sinks:
+        exact = np.array([scg.index(x) for x in sinks], dtype=np.intp)
+        for arr in (lo, hi):
+            arr[exact] = 0.0
+            arr[exact, exact] = 1.0
+    return lo, hi
+
+
+def _dense(matrix: Any) -> NDArray[np.float64]:
+    if hasattr(matrix, "toarray"):
+        return np.asarray(matrix.toarray(), dtype=np.float64)
+    return np.asarray(matrix, dtype=np.float64)
+
+
+# -- robust until ------------------------------------------------------------------------------
+def _min_zero(
+    lower: NDArray[np.float64],
+    upper: NDArray[np.float64],
+    transient: NDArray[np.bool_],
+    zero: NDArray[np.bool_],
+) -> NDArray[np.bool_]:
+    """States from which some resolution avoids the target forever (the min prob0 set).
+
+    Greatest fixed point: a transient state stays when all its forced successors (lower > 0)
+    stay and the upper bounds into the set leave room for a whole distribution.
+    """
+    inside = zero | transient
+    while True:
+        outside = (~inside).astype(np.float64)
+        forced_out = (lower @ outside) > 0.0
+        room = upper @ inside.astype(np.float64) >= 1.0 - FEASIBILITY_TOLERANCE
+        keep = zero | (transient & ~forced_out & room)
+        if np.array_equal(keep, inside):
+            return inside
+        inside = keep
+
+
+def robust_until(
+    lower: NDArray[np.float64],
+    upper: NDArray[np.float64],
+    left: NDArray[np.bool_],
+    right: NDArray[np.bool_],
+    steps: int | None,
+    how: Resolution = "max",
+) -> NDArray[np.float64]:
+    """Max (min) of ``P(left U<=k right)`` over the interval DTMC, from every state.
+
+    Bounded: k robust backward steps. Unbounded: the graph precomputation (prob0 over the
+    possible edges ``upper > 0`` to maximise; the greatest set some resolution keeps away
+    from the target to minimise), robust value iteration from 0 until no value moves by more
+    than 1e-10, then one policy evaluation of the extremal matrix by a direct solve, kept when
+    it is a fixed point of the robust operator (to 1e-12), which makes it exact.
+
+    Args:
+        lower: (n, n) lower bounds.
+        upper: (n, n) upper bounds.
+        left: (n,) φ1 states.
+        right: (n,) φ2 states.
+        steps: The horizon k, or None for unbounded.
+        how: ``"max"`` or ``"min"``.
+
+    Returns:
+        (n,) probabilities.
+
+    Example:
+        >>> lo = np.array([[0.3, 0.2, 0.1], [0, 1, 0], [0, 0, 1]])
+        >>> hi = np.array([[0.6, 0.5, 0.2], [0, 1, 0], [0, 0, 1]])
+        >>> left, right = np.ones(3, bool), np.array([False, False, True])
+        >>> round(float(robust_until(lo, hi, left, right, None, "max")[0]), 9)
+        0.5
+        >>> round(float(robust_until(lo, hi, left, right, None, "min")[0]), 9)
+        0.166666667
+    """
+    left = np.asarray(left, dtype=bool)
+    right = np.asarray(right, dtype=bool)
+    transient = left & ~right
+    start = right.astype(np.float64)
+    step = _Stepper(_Transposed.of(lower, upper), how)
+    if steps is not None:
+        if steps < 0:
+            raise SaveOddError(f"step bound must be >= 0, got {steps}")
+        x = start
+        for _ in range(steps):
+            x = np.where(transient, step(x), start)
+        return x
+    possible = transition_graph(upper)
+    can_reach = backward_reachable(possible, right, left)
+    distance = _distance(possible, right, left)
+    zero = ~can_reach
+    if how == "min":
+        zero = _min_zero(lower, upper, transient & can_reach, ~transient & ~right) | zero
+    active = transient & ~zero
+    x = start.copy()
+    for _ in range(_VI_MAX_ITERATIONS):
+        new = np.where(active, step(x), start)
+        delta = float(np.max(np.abs(new - x))) if new.size else 0.0
+        x = new
+        if delta < _VI_TOLERANCE:
+            break
+    else:  # pragma: no cover - 1e6 sweeps only for pathological intervals
+        raise SaveOddError("robust value iteration did not converge")
+    return _polish(step, x, left, right, active, start, distance)
+
+
+def _distance(graph: Any, right: NDArray[np.bool_], left: NDArray[np.bool_]) -> NDArray[np.float64]:
+    """Steps from each state to ``right`` through ``left`` states over possible edges (inf)."""
+    n = graph.shape[0]
+    distance = np.full(n, np.inf)
+    frontier = np.asarray(right, dtype=bool).copy()
+    level = 0
+    while frontier.any():
+        distance[frontier] = level
+        level += 1
+        reach = np.asarray(graph @ frontier.astype(np.float64)).ravel() > 0.0
+        frontier = reach & left & np.isinf(distance)
+    return distance
+
+
+def _polish(
+    step: _Stepper,
+    x: NDArray[np.float64],
+    left: NDArray[np.bool_],
+    right: NDArray[np.bool_],
+    active: NDArray[np.bool_],
+    start: NDArray[np.float64],
+    distance: NDArray[np.float64],
+) -> NDArray[np.float64]:
+    """Evaluate an extremal matrix of ``x`` exactly; keep it if it is a robust fixed point.
+
+    Values equal to 1e-10 are ordered by distance to the target, nearest first, so that a
+    maximising matrix does not pick a trap (an end component) among equally valued states.
+    """
+    if not active.any():
+        return x
+    rounded = np.round(x, 10)
+    if step.how == "max":
+        order = np.lexsort((distance, -rounded))
+    else:
+        order = np.lexsort((-distance, rounded))
+    matrix = resolve(step.lower, step.upper, x, step.how, order=order)
+    exact = unbounded_until(matrix, left, right)[:, 0]
+    exact = np.where(active, exact, start)
+    residual = np.where(active, step(exact), start) - exact
+    if float(np.max(np.abs(residual))) <= _FIXED_POINT_TOLERANCE:
+        return exact
+    return x
+
+
+# -- properties --------------------------------------------------------------------------------
+def _until_masks(
+    prop: Property, model: CheckableModel
+) -> tuple[NDArray[np.bool_], NDArray[np.bool_], int | None, bool]:
+    """(left, right, steps, complement) of a property's path as an until."""
+    path = prop.path
+    n = model.n_states
+    if isinstance(path, Eventually):
+        return np.ones(n, dtype=bool), state_mask(path.arg, model), path.bound, False
+    if isinstance(path, Globally):
+        return np.ones(n, dtype=bool), state_mask(Not(path.arg), model), path.bound, True
+    if isinstance(path, Until):
+        return state_mask(path.left, model), state_mask(path.right, model), path.bound, False
+    raise TypeError(f"unsupported path formula {path!r}")  # pragma: no cover
+
+
+def robust_state_values(
+    model: CheckableModel,
+    properties: Sequence[Property],
+    lower: NDArray[np.float64],
+    upper: NDArray[np.float64],
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """Minimum and maximum of every property from every state over the interval DTMC.
+
+    ``G φ`` is ``1 - F !φ``: its maximum is one minus the minimum of ``F !φ`` and vice versa.
+
+    Args:
+        model: The model (for its labels).
+        properties: The parsed properties.
+        lower: (n, n) validated lower bounds.
+        upper: (n, n) validated upper bounds.
+
+    Returns:
+        ``(minimum, maximum)``, each (n_states, m).
+    """
+    n = model.n_states
+    low = np.empty((n, len(properties)))
+    high = np.empty((n, len(properties)))
+    for j, prop in enumerate(properties):
+        if isinstance(prop.path, Next):
+            target = state_mask(prop.path.arg, model).astype(np.float64)
+            low[:, j] = robust_step(lower, upper, target, "min")
+            high[:, j] = robust_step(lower, upper, target, "max")
+            continue
+        left, right, steps, complement = _until_masks(prop, model)
+        lo = robust_until(lower, upper, left, right, steps, "min")
+        hi = robust_until(lower, upper, left, right, steps, "max")
+        if complement:
+            lo, hi = 1.0 - hi, 1.0 - lo
+        low[:, j] = lo
+        high[:, j] = hi
+    return np.clip(low, 0.0, 1.0), np.clip(high, 0.0, 1.0)
+
+
+# -- the result --------------------------------------------------------------------------------
+@dataclass(frozen=True, eq=False, kw_only=True)
+class RobustResult(CheckResult):
+    """A :class:`CheckResult` whose ``values`` are the worst case over an interval DTMC.
+
+    The worst case is the maximum for upper-bounded properties (``<``, ``<=``) and the minimum
+    for lower-bounded ones (``>``, ``>=``); ``P=?`` queries report the maximum. ``violated``,
+    ``degrees``, ``criticality`` and ``ranking()`` are those of the worst case, so whatever
+    consumes a :class:`CheckResult` declares a situation safe only when its worst case is.
+
+    Attributes:
+        lower: (n_situations, m) minimum over the intervals.
+        upper: (n_situations, m) maximum over the intervals.
+        best: (n_situations, m) best case (the other end of ``[lower, upper]``).
+        point: (n_situations, m) values of the point estimate (the model's own matrix).
+        confidence: 1 - delta of the intervals (None when given explicitly).
+        simultaneous: The Bonferroni scope of the intervals (``none``, ``row`` or ``model``).
+        state_lower: (n_states, m) minimum for every state.
+        state_upper: (n_states, m) maximum for every state.
+    """
+
+    lower: NDArray[np.float64] = field(repr=False)
+    upper: NDArray[np.float64] = field(repr=False)
+    best: NDArray[np.float64] = field(repr=False)
+    point: NDArray[np.float64] = field(repr=False)
+    confidence: float | None = None
+    simultaneous: str = "model"
+    state_lower: NDArray[np.float64] = field(repr=False)
+    state_upper: NDArray[np.float64] = field(repr=False)
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        for array in (
+            self.lower,
+            self.upper,
+            self.best,
+            self.point,
+            self.state_lower,
+            self.state_upper,
+        ):
+            array.setflags(write=False)
+
+    @property
+    def worst(self) -> NDArray[np.float64]:
+        """The worst case (the same array as ``values``)."""
+        return self.values
+
+    @property
+    def undecided(self) -> NDArray[np.bool_]:
+        """(n_situations, m) the worst case violates the bound but the best case does not."""
+        ops = [p.op for p in self.properties]
+        levels = [p.bound for p in self.properties]
+        _, best_bad = violation_degrees(self.best, ops, levels)
+        return np.asarray(self.violated & ~best_bad, dtype=bool)
+
+    def to_dict(self) -> dict[str, Any]:
+        """:meth:`CheckResult.to_dict` plus per situation ``point``, ``lower``, ``upper``."""
+        out = super().to_dict()
+        out["confidence"] = self.confidence
+        out["simultaneous"] = self.simultaneous
+        undecided = self.undecided
+        for i, row in enumerate(out["situations"]):
+            row["point"] = [float(v) for v in self.point[i]]
+            row["lower"] = [float(v) for v in self.lower[i]]
+            row["upper"] = [float(v) for v in self.upper[i]]
+            row["undecided"] = [bool(v) for v in undecided[i]]
+        return out
+
+
+def robust_check(
+    scg: CheckableModel,
+    properties: PropertyLike | Sequence[PropertyLike],
+    confidence: float = 0.95,
+    lower: Any = None,
+    upper: Any = None,
+    *,
+    simultaneous: Simultaneity = "model",
+    bounds: Sequence[tuple[BoundOp, float]] | None = None,
+    aggregation: Aggregation = "max",
+) -> RobustResult:
+    """Check properties robustly: worst and best case over every matrix inside the intervals.
+
+    The intervals come from the data (``scg.intervals(confidence, simultaneous=...)``; by
+    default simultaneous over the whole model, so that with confidence ``confidence`` every
+    true transition probability lies in its interval at once and the worst case bounds the
+    true value), unless ``lower`` and/or ``upper`` are given. A model without counts gives
+    degenerate intervals and the point values.
+
+    Args:
+        scg: The augmented SCG.
+        properties: One property or several (text or parsed).
+        confidence: 1 - delta, in (0, 1).
+        lower: Explicit (n, n) lower bounds replacing the data's.
+        upper: Explicit (n, n) upper bounds replacing the data's.
+        simultaneous: ``"model"`` (default), ``"row"`` or ``"none"`` (see
+            :func:`save_odd.scg.intervals.per_entry_delta`).
+        bounds: Optional bounds applied to the properties in order.
+        aggregation: How criticality aggregates the worst-case degrees.
+
+    Returns:
+        The :class:`RobustResult`.
+
+    Raises:
+        SaveOddError: Bad intervals or confidence.
+        PropertyParseError: A property does not parse.
+        UnknownLabelError: A property names an unknown label.
+
+    Example:
+        >>> from save_odd.scg import AugmentedSCG
+        >>> scg = AugmentedSCG.from_counts([[30, 10], [0, 0]], situations=["s1"],
+        ...                                failures=["f1"], estimator="mle")
+        >>> r = robust_check(scg, ['P<0.4 [ X "f1" ]'])
+        >>> [round(float(a[0, 0]), 3) for a in (r.point, r.lower, r.upper)]
+        [0.25, 0.114, 0.434]
+        >>> bool(r.violated[0, 0]), r.ranking()
+        (True, ['s1'])
+    """
+    props = normalise_properties(properties, bounds)
+    start = time.perf_counter()
+    lo_m, hi_m = interval_matrices(scg, confidence, lower, upper, simultaneous=simultaneous)
+    state_lower, state_upper = robust_state_values(scg, props, lo_m, hi_m)
+    seconds = time.perf_counter() - start
+    k = len(scg.situations)
+    point = native_state_values(scg, props)[:k]
+    low, high = state_lower[:k], state_upper[:k]
+    lower_bounded = np.array([p.op in (">", ">=") for p in props], dtype=bool)
+    worst = np.ascontiguousarray(np.where(lower_bounded, low, high))
+    best = np.ascontiguousarray(np.where(lower_bounded, high, low))
+    ops = [p.op for p in props]
+    levels = [p.bound for p in props]
+    degrees, violated = violation_degrees(worst, ops, levels)
+    criticality = aggregate(degrees, aggregation, ops=ops, bounds=levels)
+    names = tuple(getattr(scg, "names", ()) or ())
+    explicit = lower is not None or upper is not None
+    return RobustResult(
+        properties=props,
+        situations=tuple(scg.situations),
+        values=worst,
+        violated=violated,
+        degrees=degrees,
+        criticality=criticality,
+        state_values=np.where(lower_bounded, state_lower, state_upper),
+        engine="robust",
+        seconds=seconds,
+        aggregation=aggregation,
+        names=names if len(names) == k else (),
+        lower=np.ascontiguousarray(low),
+        upper=np.ascontiguousarray(high),
+        best=best,
+        point=np.ascontiguousarray(point),
+        confidence=None if explicit else confidence,
+        simultaneous="explicit" if explicit else simultaneous,
+        state_lower=state_lower,
+        state_upper=state_upper,
+    )
+
+
+def checked(
+    scg: CheckableModel,
+    properties: PropertyLike | Sequence[PropertyLike],
+    *,
+    robust: bool = False,
+    confidence: float = 0.95,
+    engine: EngineName = "native",
+    aggregation: Aggregation = "max",
+) -> CheckResult:
+    """:func:`check`, or :func:`robust_check` when ``robust``: what the analysis calls.
+
+    Args:
+        scg: The model.
+        properties: The properties.
+        robust: Check the worst case over the data's intervals (``engine`` is then unused).
+        confidence: 1 - delta of the intervals (``robust`` only).
+        engine: ``native`` or ``storm`` for the point check.
+        aggregation: How criticality aggregates degrees.
+
+    Returns:
+        A :class:`CheckResult` (a :class:`RobustResult` when ``robust``).
+
+    Example:
+        >>> from save_odd.scg import AugmentedSCG
+        >>> scg = AugmentedSCG.from_counts([[30, 5, 5], [0, 0, 0], [0, 0, 0]],
+        ...     situations=["s1"], failures=["f1", "f2"], estimator="mle")
+        >>> [checked(scg, ['P<0.2 [ X "f1" ]'], robust=r).any_violated for r in (False, True)]
+        [False, True]
+    """
+    if robust:
+        return robust_check(scg, properties, confidence, aggregation=aggregation)
+    return check(scg, properties, engine=engine, aggregation=aggregation)

@@ -1,0 +1,215 @@
+from __future__ import annotations
+
+import itertools
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from save_odd.analysis.explain import best_paths, explain, sensitivity
+from save_odd.engine import check
+from save_odd.engine.graph import prob01, transition_graph
+from save_odd.engine.native import bounded_until
+from save_odd.engine.testing import random_scg
+from save_odd.errors import SaveOddError, UnknownStateError
+from save_odd.scg import AugmentedSCG
+
+SETTINGS = settings(max_examples=10, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+
+
+def bounded_reference(P: np.ndarray, left: np.ndarray, right: np.ndarray, k: int, s: int) -> float:
+    # No state treated as absorbing: correct for freely perturbed (non-stochastic) rows too.
+    none = np.zeros(P.shape[0], dtype=bool)
+    return float(bounded_until(P, left, right, k, none)[s, 0])
+
+
+def unbounded_reference(P: np.ndarray, maybe: np.ndarray, one: np.ndarray, s: int) -> float:
+    index = np.flatnonzero(maybe)
+    A = P[np.ix_(index, index)]
+    b = P[np.ix_(index, np.flatnonzero(one))].sum(axis=1)
+    x = np.linalg.solve(np.eye(index.size) - A, b)
+    return float(x[int(np.searchsorted(index, s))]) if maybe[s] else float(one[s])
+
+
+def finite_differences(value_of, P: np.ndarray, h: float = 1e-6) -> np.ndarray:  # type: ignore[no-untyped-def]
+    n = P.shape[0]
+    out = np.zeros((n, n))
+    for i in range(n):
+        for j in range(n):
+            up, down = P.copy(), P.copy()
+            up[i, j] += h
+            down[i, j] -= h
+            out[i, j] = (value_of(up) - value_of(down)) / (2 * h)
+    return out
+
+
+@SETTINGS
+@given(st.integers(0, 2**31), st.integers(1, 5), st.integers(0, 6), st.booleans())
+def test_bounded_gradient_matches_finite_differences(
+    seed: int, n: int, k: int, until: bool
+) -> None:
+    scg = random_scg(seed, n, self_loops=seed % 2)
+    P = np.array(scg.dense_matrix())
+    left = scg.label("ttc=short") | scg.label("s1") if until else np.ones(scg.n_states, bool)
+    right = scg.label("f1")
+    s = int(seed % n)
+    value, grad = sensitivity(P, left, right, k, s)
+    assert value == pytest.approx(bounded_reference(P, left, right, k, s), abs=1e-12)
+    fd = finite_differences(lambda M: bounded_reference(M, left, right, k, s), P)
+    np.testing.assert_allclose(grad, fd, atol=1e-6)
+
+
+@SETTINGS
+@given(st.integers(0, 2**31), st.integers(1, 5))
+def test_unbounded_gradient_matches_finite_differences(seed: int, n: int) -> None:
+    scg = random_scg(seed, n, self_loops=seed % 2, no_failure_rows=seed % 3)
+    P = np.array(scg.dense_matrix())
+    left = np.ones(scg.n_states, bool)
+    right = scg.label("f2")
+    zero, one = prob01(transition_graph(P), left, right)
+    maybe = ~zero & ~one
+    s = int(seed % n)
+    value, grad = sensitivity(P, left, right, None, s)
+    assert value == pytest.approx(unbounded_reference(P, maybe, one, s), abs=1e-10)
+    fd = finite_differences(lambda M: unbounded_reference(M, maybe, one, s), P)
+    np.testing.assert_allclose(grad, fd, atol=1e-5)
+
+
+def all_paths(P: np.ndarray, right: np.ndarray, k: int, s: int) -> list[float]:
+    out: list[float] = []
+
+    def walk(state: int, prob: float, length: int) -> None:
+        if right[state]:
+            out.append(prob)
+            return
+        if length == k:
+            return
+        for nxt in np.flatnonzero(P[state] > 0):
+            walk(int(nxt), prob * P[state, nxt], length + 1)
+
+    walk(s, 1.0, 0)
+    return sorted(out, reverse=True)
+
+
+@SETTINGS
+@given(st.integers(0, 2**31), st.integers(1, 4), st.integers(0, 4), st.integers(1, 8))
+def test_best_paths_are_the_most_probable(seed: int, n: int, k: int, count: int) -> None:
+    scg = random_scg(seed, n, self_loops=seed % 2)
+    P = np.array(scg.dense_matrix())
+    right = scg.label("failure")
+    s = int(seed % n)
+    found = best_paths(P, np.ones(scg.n_states, bool), right, k, s, count)
+    expected = all_paths(P, right, k, s)
+    np.testing.assert_allclose([p for _, p in found], expected[:count], atol=1e-14)
+    for path, prob in found:
+        assert path[0] == s and right[path[-1]] and len(path) - 1 <= k
+        assert not right[list(path[:-1])].any()
+        assert prob == pytest.approx(np.prod([P[a, b] for a, b in itertools.pairwise(path)]))
+    # The paths to the target within k steps add up to the value.
+    value = check(scg, [f'P=? [ F<={k} "failure" ]']).values[s, 0]
+    assert sum(expected) == pytest.approx(value, abs=1e-12)
+
+
+def chain() -> AugmentedSCG:
+    P = [
+        [0.6, 0.3, 0.0, 0.1, 0.0],
+        [0.2, 0.5, 0.1, 0.1, 0.1],
+        [0.0, 0.0, 1.0, 0.0, 0.0],
+        [0.0, 0.0, 0.0, 1.0, 0.0],
+        [0.0, 0.0, 0.0, 0.0, 1.0],
+    ]
+    return AugmentedSCG.from_matrix(P, states=["s1", "s2", "s3", "f1", "f2"], failures=["f1", "f2"])
+
+
+def test_explain_bounded_reachability() -> None:
+    scg = chain()
+    e = explain(scg, 'P<0.2 [ F<=3 "f1" ]', "s1", paths=3)
+    assert e.value == pytest.approx(check(scg, ['P=? [ F<=3 "f1" ]']).values[0, 0])
+    assert [p.states for p in e.paths] == [
+        ("s1", "f1"),
+        ("s1", "s1", "f1"),
+        ("s1", "s1", "s1", "f1"),
+    ]
+    assert e.paths[0].share == pytest.approx(0.1 / e.value)
+    assert sum(p.share for p in e.paths) <= 1.0 + 1e-12
+    top = e.helpful(2)
+    assert top[0].source == "s1" and top[0].change == "decrease" and top[0].derivative > 0
+    assert abs(top[0].shift) >= abs(top[1].shift)
+    data = e.to_dict(3)
+    assert data["situation"] == "s1" and len(data["helpful"]) == 3 and len(data["paths"]) == 3
+
+
+def test_explain_globally_is_one_minus_reaching_the_violation() -> None:
+    scg = chain()
+    g = explain(scg, 'P>=0.9 [ G<=3 !"f2" ]', "s2")
+    f = explain(scg, 'P=? [ F<=3 "f2" ]', "s2")
+    assert g.value == pytest.approx(1 - f.value) and g.event == pytest.approx(f.value)
+    np.testing.assert_allclose(g.sensitivity, -f.sensitivity)
+    assert [p.states for p in g.paths] == [p.states for p in f.paths]
+    # Lower bound: the helpful change raises G, i.e. lowers the mass towards f2.
+    assert g.helpful(1)[0].change == "decrease" and g.helpful(1)[0].target == "f2"
+
+
+def test_explain_next_and_unbounded() -> None:
+    scg = chain()
+    e = explain(scg, 'P=? [ X "f1" | "f2" ]', "s2", paths=5)
+    assert e.value == pytest.approx(0.2)
+    assert sorted(p.states for p in e.paths) == [("s2", "f1"), ("s2", "f2")]
+    assert e.sensitivity[1].tolist() == [0, 0, 0, 1, 1] and not e.sensitivity[0].any()
+    u = explain(scg, 'P=? [ F "f1" ]', "s1", paths=2)
+    assert u.value == pytest.approx(check(scg, ['P=? [ F "f1" ]']).values[0, 0])
+    assert u.paths[0].states == ("s1", "f1")
+    # s3 is a trap: no path goes through it, its row does not matter.
+    assert not u.sensitivity[2].any()
+
+
+def test_explain_from_a_target_and_errors() -> None:
+    scg = chain().with_sinks(["s2"])
+    e = explain(scg, 'P=? [ F<=3 "sink" ]', "s2")
+    assert e.value == 1.0 and e.paths[0].states == ("s2",) and not e.sensitivity.any()
+    with pytest.raises(SaveOddError, match="failure"):
+        explain(scg, 'P=? [ F<=3 "f1" ]', "f1")
+    with pytest.raises(UnknownStateError):
+        explain(scg, 'P=? [ F<=3 "f1" ]', "s9")
+    with pytest.raises(SaveOddError, match="one property"):
+        explain(scg, ['P=? [ F<=3 "f1" ]', 'P=? [ F<=3 "f2" ]'], "s1")  # type: ignore[arg-type]
+    with pytest.raises(SaveOddError, match="paths"):
+        explain(scg, 'P=? [ F<=3 "f1" ]', "s1", paths=-1)
+    assert explain(scg, 'P=? [ F<=3 "f1" ]', "s1", paths=0).paths == ()
+
+
+def test_explain_command(tmp_path: object, capsys: pytest.CaptureFixture[str]) -> None:
+    import json
+    from pathlib import Path
+
+    import save_odd.cli.robust  # noqa: F401  (registers the command)
+    from save_odd.cli.app import run_app
+
+    path = Path(str(tmp_path)) / "m.json"
+    chain().save(path)
+    code = run_app(["explain", str(path), "-p", 'P<0.2 [ F<=3 "f1" ]', "--situation", "s1"])
+    out = capsys.readouterr().out
+    assert code == 0 and "s1 -> f1" in out and "decrease" in out
+    args = ["explain", str(path), "-p", 'P<0.2 [ F<=3 "f1" ]', "--situation", "s2"]
+    assert run_app([*args, "--json", "--paths", "2"]) == 0
+    data = json.loads(capsys.readouterr().out)
+    assert data["situation"] == "s2" and len(data["paths"]) == 2
+    assert run_app([*args, "-p", 'P=? [ X "f1" ]']) == 2
+    assert "one property" in capsys.readouterr().err
+
+
+def test_shift_matches_finite_difference_of_a_mass_move() -> None:
+    scg = chain()
+    prop = 'P<0.2 [ F<=3 "f1" ]'
+    e = explain(scg, prop, "s1")
+    P = scg.dense_matrix()
+    eps = 1e-6
+    for t in e.helpful(4):
+        i, j = scg.index(t.source), scg.index(t.target)
+        Q = P.copy()
+        Q[i] = (1 - eps) * P[i]
+        Q[i, j] += eps
+        moved = type(scg).from_matrix(Q, states=scg.states, failures=scg.failures)
+        fd = (check(moved, [prop]).values[0, 0] - e.value) / eps
+        assert t.shift == pytest.approx(fd, rel=1e-4, abs=1e-7)

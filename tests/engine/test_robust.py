@@ -1,0 +1,317 @@
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+from scipy.optimize import linprog
+
+from save_odd.engine import CheckResult, check
+from save_odd.engine.check import normalise_properties
+from save_odd.engine.robust import (
+    Resolution,
+    RobustResult,
+    interval_matrices,
+    resolve,
+    robust_check,
+    robust_state_values,
+    robust_step,
+    robust_until,
+)
+from save_odd.engine.testing import random_scg
+from save_odd.errors import SaveOddError
+from save_odd.scg import AugmentedSCG
+
+PROPS = [
+    'P<0.3 [ F<=10 "f1" ]',
+    'P>=0.6 [ G<=8 !"f2" ]',
+    'P=? [ "ttc=short" U<=5 "f1" | "f2" ]',
+    'P<0.5 [ X "f1" ]',
+    'P=? [ F<=0 "f1" ]',
+]
+UNBOUNDED = ['P<0.9 [ F "f1" ]', 'P>=0.1 [ G !"f2" ]', 'P=? [ !"ttc=short" U "f2" ]']
+SETTINGS = settings(max_examples=12, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+
+
+def counted(seed: int, n: int, estimator: str = "bayes", scale: int = 40) -> AugmentedSCG:
+    """A model learnt from counts proportional to a random SCG's rows."""
+    base = random_scg(seed, n, self_loops=seed % 2, no_failure_rows=seed % 3, unreachable=1)
+    rng = np.random.default_rng(seed)
+    totals = rng.integers(3, scale, size=(base.n_states, 1))
+    counts = np.round(base.dense_matrix() * totals)
+    counts[base.n_situations :] = 0.0
+    labels = {k: [base.states[i] for i in np.flatnonzero(base.label(k))] for k in ["ttc=short"]}
+    return AugmentedSCG.from_counts(
+        counts,
+        situations=base.situations,
+        failures=base.failures,
+        estimator=estimator,  # type: ignore[arg-type]
+        labels=labels,
+    )
+
+
+seeds = st.integers(0, 2**31)
+
+
+# -- the greedy step ---------------------------------------------------------------------------
+@SETTINGS
+@given(seeds, st.integers(2, 7), st.sampled_from(["max", "min"]))
+def test_resolve_is_the_lp_optimum(seed: int, n: int, how: Resolution) -> None:
+    rng = np.random.default_rng(seed)
+    point = rng.dirichlet(np.ones(n), size=n) * (rng.random((n, n)) < 0.8)
+    point[np.arange(n), np.arange(n)] += 1e-3
+    point /= point.sum(axis=1, keepdims=True)
+    lo = np.clip(point - rng.random((n, n)) * 0.2, 0, 1) * (point > 0)
+    hi = np.clip(point + rng.random((n, n)) * 0.2, 0, 1) * (point > 0)
+    values = rng.random(n)
+    values[rng.random(n) < 0.3] = values[0]  # ties
+    P = resolve(lo, hi, values, how)
+    assert np.all(lo - 1e-15 <= P) and np.all(hi + 1e-15 >= P)
+    np.testing.assert_allclose(P.sum(axis=1), 1.0, atol=1e-12)
+    step = robust_step(lo, hi, values, how)
+    np.testing.assert_allclose(step, P @ values, atol=1e-14)
+    sign = -1.0 if how == "max" else 1.0
+    for i in range(n):
+        lp = linprog(
+            sign * values,
+            A_eq=np.ones((1, n)),
+            b_eq=[1.0],
+            bounds=list(zip(lo[i], hi[i], strict=True)),
+        )
+        assert lp.status == 0
+        assert step[i] == pytest.approx(sign * lp.fun, abs=1e-9)
+
+
+def test_robust_step_columns_match_single_columns() -> None:
+    scg = counted(3, 6)
+    lo, hi = interval_matrices(scg, 0.9)
+    values = np.random.default_rng(0).random((scg.n_states, 3))
+    both = robust_step(lo, hi, values, "max")
+    for j in range(3):
+        np.testing.assert_allclose(both[:, j], robust_step(lo, hi, values[:, j], "max"))
+
+
+# -- robust values -----------------------------------------------------------------------------
+@SETTINGS
+@given(seeds, st.integers(1, 8), st.booleans())
+def test_degenerate_intervals_give_the_point_check(seed: int, n: int, sparse: bool) -> None:
+    scg = random_scg(seed, n, sparse=sparse, sinks=seed % 3, self_loops=seed % 2)
+    props = PROPS + UNBOUNDED
+    P = scg.dense_matrix()
+    robust = robust_check(scg, props, lower=P, upper=P)
+    point = check(scg, props)
+    np.testing.assert_allclose(robust.lower, point.values, atol=1e-9)
+    np.testing.assert_allclose(robust.upper, point.values, atol=1e-9)
+    np.testing.assert_array_equal(robust.violated, point.violated)
+
+
+def test_model_without_counts_gives_the_point_values(small_scg: AugmentedSCG) -> None:
+    r = robust_check(small_scg, PROPS + UNBOUNDED)
+    np.testing.assert_allclose(r.values, check(small_scg, PROPS + UNBOUNDED).values, atol=1e-12)
+
+
+@SETTINGS
+@given(seeds, st.integers(2, 6), st.sampled_from(["bayes", "mle"]))
+def test_sampled_matrices_lie_inside_and_the_bounds_are_attained(
+    seed: int, n: int, estimator: str
+) -> None:
+    scg = counted(seed, n, estimator)
+    props = normalise_properties(PROPS + UNBOUNDED)
+    lo, hi = interval_matrices(scg, 0.8)
+    low, high = robust_state_values(scg, props, lo, hi)
+    rng = np.random.default_rng(seed)
+    for _ in range(4):
+        # A random matrix inside the intervals: a random point between two greedy vertices.
+        a = resolve(lo, hi, rng.random(scg.n_states), "max")
+        b = resolve(lo, hi, rng.random(scg.n_states), "min")
+        t = rng.random((scg.n_states, 1))
+        inner = AugmentedSCG.from_matrix(
+            t * a + (1 - t) * b,
+            states=scg.states,
+            failures=scg.failures,
+            labels={"ttc=short": [s for s in scg.states if scg.label("ttc=short")[scg.index(s)]]},
+        )
+        values = check(inner, props).state_values
+        assert np.all(values >= low - 1e-9) and np.all(values <= high + 1e-9)
+    # Unbounded reachability: the minimum is attained by the greedy matrix of its values (the
+    # maximum only bounds it, a greedy matrix may pick a trap among equal values).
+    target = scg.label("f1")
+    cases: list[tuple[Resolution, np.ndarray]] = [("max", high), ("min", low)]
+    for how, ref in cases:
+        x = robust_until(lo, hi, np.ones(scg.n_states, bool), target, None, how)
+        np.testing.assert_allclose(x, ref[:, 5], atol=1e-12)
+        extremal = AugmentedSCG.from_matrix(
+            resolve(lo, hi, x, how),
+            states=scg.states,
+            failures=scg.failures,
+        )
+        attained = check(extremal, ['P=? [ F "f1" ]']).state_values[:, 0]
+        if how == "min":
+            np.testing.assert_allclose(attained, x, atol=1e-9)
+        else:
+            assert np.all(attained <= x + 1e-9)
+        nxt = robust_step(lo, hi, target.astype(float), how)
+        np.testing.assert_allclose(nxt, ref[:, 3], atol=1e-12)
+
+
+def test_wider_intervals_give_wider_values() -> None:
+    scg = counted(11, 6)
+    props = PROPS + UNBOUNDED
+    narrow = robust_check(scg, props, confidence=0.5)
+    wide = robust_check(scg, props, confidence=0.99)
+    assert np.all(wide.lower <= narrow.lower + 1e-12)
+    assert np.all(wide.upper >= narrow.upper - 1e-12)
+    assert np.all(narrow.lower <= narrow.point + 1e-12)
+    assert np.all(narrow.point <= narrow.upper + 1e-12)
+    assert (wide.upper - wide.lower).max() > (narrow.upper - narrow.lower).max()
+
+
+def test_model_simultaneity_is_the_default_and_widest() -> None:
+    scg = counted(5, 5)
+    default = robust_check(scg, PROPS[:1])
+    model = robust_check(scg, PROPS[:1], simultaneous="model")
+    per_entry = robust_check(scg, PROPS[:1], simultaneous="none")
+    np.testing.assert_array_equal(default.upper, model.upper)
+    assert default.simultaneous == "model"
+    assert np.all(model.upper >= per_entry.upper - 1e-12)
+    assert (model.upper - per_entry.upper).max() > 0
+
+
+# -- worst case and the result -----------------------------------------------------------------
+def test_worst_case_is_max_for_upper_and_min_for_lower_bounds() -> None:
+    scg = counted(2, 6)
+    r = robust_check(scg, ['P<0.3 [ F<=10 "f1" ]', 'P>=0.6 [ G<=8 !"f2" ]', 'P=? [ F "f1" ]'])
+    np.testing.assert_array_equal(r.values[:, 0], r.upper[:, 0])
+    np.testing.assert_array_equal(r.values[:, 1], r.lower[:, 1])
+    np.testing.assert_array_equal(r.values[:, 2], r.upper[:, 2])
+    np.testing.assert_array_equal(r.best[:, 0], r.lower[:, 0])
+    np.testing.assert_array_equal(r.best[:, 1], r.upper[:, 1])
+    assert not r.violated[:, 2].any()
+
+
+def test_robust_verdict_is_stricter_than_the_point_verdict() -> None:
+    counts = np.array([[30.0, 5.0, 5.0], [0, 0, 0], [0, 0, 0]])
+    scg = AugmentedSCG.from_counts(
+        counts, situations=["s1"], failures=["f1", "f2"], estimator="mle"
+    )
+    props = ['P<0.2 [ F<=1 "f1" ]']
+    assert not check(scg, props).any_violated  # point 0.125
+    r = robust_check(scg, props, confidence=0.95)
+    assert isinstance(r, CheckResult) and isinstance(r, RobustResult)
+    assert r.any_violated and r.ranking() == ["s1"]
+    assert r.undecided.tolist() == [[True]]
+    assert r.criticality[0] == pytest.approx(r.upper[0, 0] - 0.2)
+    more = AugmentedSCG.from_counts(
+        counts * 40, situations=["s1"], failures=["f1", "f2"], estimator="mle"
+    )
+    assert not robust_check(more, props).any_violated
+
+
+def test_failures_and_sinks_are_exact() -> None:
+    scg = counted(4, 5).with_sinks(["s2"])
+    r = robust_check(scg, ['P=? [ F<=5 "f1" ]', 'P=? [ F "sink" ]'])
+    i = scg.index("s2")
+    assert r.lower[i, 0] == r.upper[i, 0] == 0.0
+    assert r.lower[i, 1] == r.upper[i, 1] == 1.0
+    f1 = scg.index("f1")
+    assert r.state_lower[f1, 0] == r.state_upper[f1, 0] == 1.0
+
+
+def test_to_dict_and_read_only() -> None:
+    scg = counted(6, 4)
+    r = robust_check(scg, PROPS[:2], confidence=0.9)
+    data = r.to_dict()
+    assert data["engine"] == "robust" and data["confidence"] == 0.9
+    row = data["situations"][0]
+    assert set(row) >= {"values", "lower", "upper", "point", "undecided", "violated"}
+    assert row["lower"][0] <= row["point"][0] <= row["upper"][0]
+    with pytest.raises(ValueError):
+        r.lower[0, 0] = 1.0
+    assert r.worst is r.values
+
+
+def test_explicit_bounds_replace_the_data() -> None:
+    scg = counted(8, 4)
+    _lo, hi = interval_matrices(scg, 0.9)
+    P = scg.dense_matrix()
+    only_upper = robust_check(scg, PROPS[:1], upper=hi, lower=P)
+    assert only_upper.confidence is None and only_upper.simultaneous == "explicit"
+    full = robust_check(scg, PROPS[:1], confidence=0.9)
+    assert np.all(only_upper.upper <= full.upper + 1e-12)
+
+
+@pytest.mark.parametrize(
+    ("change", "message"),
+    [
+        (lambda lo, hi: (lo[:2], hi), "shape"),
+        (lambda lo, hi: (hi + 0.1, hi), "in \\[0, 1\\]|above"),
+        (lambda lo, hi: (lo * 0.0, np.eye(len(hi)) * 0.5), "admits no distribution"),
+        (lambda lo, hi: (lo, np.where(hi > 0, np.nan, 0.0)), "in \\[0, 1\\]"),
+    ],
+)
+def test_bad_intervals_are_rejected(change: object, message: str) -> None:
+    scg = counted(1, 3)
+    lo, hi = interval_matrices(scg, 0.9)
+    bad_lo, bad_hi = change(lo, hi)  # type: ignore[operator]
+    with pytest.raises(SaveOddError, match=message):
+        robust_check(scg, PROPS[:1], lower=bad_lo, upper=bad_hi)
+
+
+@pytest.mark.parametrize("confidence", [0.0, 1.0, 1.5])
+def test_bad_confidence(confidence: float) -> None:
+    with pytest.raises(SaveOddError, match="confidence"):
+        robust_check(counted(1, 3), PROPS[:1], confidence=confidence)
+
+
+def test_check_robust_output(tmp_path: object, capsys: pytest.CaptureFixture[str]) -> None:
+    import json
+    from pathlib import Path
+
+    from save_odd.cli.robust import robust_check_output
+    from save_odd.pctl.parser import parse_property
+
+    counts = np.array([[30.0, 5.0, 5.0], [0, 0, 0], [0, 0, 0]])
+    scg = AugmentedSCG.from_counts(
+        counts, situations=["s1"], failures=["f1", "f2"], estimator="mle"
+    )
+    props = [parse_property('P<0.2 [ F<=1 "f1" ]')]
+    path = Path(str(tmp_path)) / "m.json"
+    assert robust_check_output(scg, props, path, confidence=0.95) is True
+    out = capsys.readouterr().out
+    assert "data needed" in out and "undecided" in out and "0.125" not in out.split("\n")[0]
+    assert robust_check_output(scg, props, path, json_out=True) is True
+    row = json.loads(capsys.readouterr().out)["situations"][0]
+    assert row["lower"][0] < row["point"][0] == 0.125 < 0.2 < row["upper"][0]
+    assert row["data_needed"][0] > 0 and row["data_needed_total"] == row["data_needed"][0]
+
+
+@SETTINGS
+@given(seeds, st.integers(2, 40), st.sampled_from(["max", "min"]))
+def test_incremental_steps_match_fresh_greedy_steps(seed: int, n: int, how: Resolution) -> None:
+    from save_odd.engine.robust import _Stepper, _Transposed
+
+    scg = counted(seed % 1000, n)
+    lo, hi = interval_matrices(scg, 0.9)
+    stepper = _Stepper(_Transposed.of(lo, hi), how)
+    rng = np.random.default_rng(seed)
+    values = (rng.random(scg.n_states) < 0.3).astype(float)  # few levels first
+    for _ in range(12):
+        np.testing.assert_allclose(
+            stepper(values),
+            robust_step(lo, hi, values, how),
+            atol=1e-14,
+        )
+        # Small moves (few swaps), big moves (rebuilds) and exact ties.
+        scale = rng.choice([1e-3, 1e-1, 1.0])
+        values = np.clip(values + scale * rng.standard_normal(values.size), 0, 1)
+        values[rng.random(values.size) < 0.1] = values[0]
+
+
+def test_cached_intervals_equal_the_models_own() -> None:
+    base = counted(9, 6)
+    for scg in (base, base.with_sinks(["s2"]), base.with_sinks(["s2", "s4"]), base):
+        for simultaneous in ("model", "row"):
+            lo, hi = interval_matrices(scg, 0.9, simultaneous=simultaneous)
+            ref_lo, ref_hi = scg.intervals(0.9, simultaneous=simultaneous)
+            np.testing.assert_array_equal(lo, ref_lo)
+            np.testing.assert_array_equal(hi, ref_hi)
