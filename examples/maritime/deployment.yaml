@@ -6,7 +6,7 @@ name: deployment
 odd: odd.yaml                 # relative to this file
 seed: 1
 time_step_s: 1.0
-horizon_s: 900                # one episode = 15 simulated minutes
+horizon_s: 600                # one episode = 10 simulated minutes
 world_m: 6000                 # side of the square sea area, centred on (0, 0)
 spawn_clearance_m: 600        # no vessel (re)appears closer than this to the MASS
 mass:
@@ -53,7 +53,17 @@ thresholds:
   collision_margin_m: 50      # TTC counts the hulls touching plus this margin
   crash_stop_ttc_s: 60        # a crash-stop design goes full astern below this TTC
 perturbations:                # from at_s seconds of simulated time on (and after every reset)
-  - {name: speedup, factor: 1.5, at_s: 300}     # crewed vessels 50 % faster
-  - {name: decelerate, factor: 0.2, at_s: 450}  # the vessel ahead of the MASS suddenly slows
-  - {name: oversize, factor: 1.5, at_s: 600}    # vessels larger than the ODD's size range
-# The CLI adds more with --perturb NAME:FACTOR@TIME, e.g. --perturb crowd:14@300
+  # Out of the ODD: the design-time models assumed COLREGs-compliant traffic at its usual speed.
+  - {name: reckless, factor: 1.0, at_s: 150}    # every crewed vessel ignores COLREGs
+  - {name: speedup, factor: 2.0, at_s: 150}     # crewed vessels twice as fast
+  - {name: crowd, factor: 6, at_s: 150}         # 6 more vessels of each type, around the MASS
+# The CLI adds more with --perturb NAME:FACTOR@TIME, e.g. --perturb oversize:1.5@300
+properties:                   # the case study's requirements (save-odd design / deploy check them)
+  # One step is one second here and the trace learner counts ticks, so "F<=120" is "within two
+  # minutes". The authors' P<0.99 [ F<50 "f1" ] / P<0.95 [ F<50 "f2" ] were made for models
+  # where one step is one situation change; here no situation of any design comes near them
+  # (max P(f1 within 50 s) ~ 0.3). Bounds from the measured values of 12 designs (weights
+  # uniform in [0, 3], 32 episodes each, docs/maritime.md): max over situations of
+  # P(F<=120 "f1") 0.08-0.29 (median 0.14), of P(F<=120 "f2") 0.08-0.13 (median 0.10).
+  - P<=0.15 [ F<=120 "f1" ]   # f1: TTC below the reaction time within two minutes
+  - P<=0.1 [ F<=120 "f2" ]    # f2: near collision within two minutes

@@ -52,3 +52,12 @@ thresholds:
   collision_margin_m: 50      # TTC counts the hulls touching plus this margin
   crash_stop_ttc_s: 60        # a crash-stop design goes full astern below this TTC
 perturbations: []             # none before deployment; see deployment.yaml
+properties:                   # the case study's requirements (save-odd design / deploy check them)
+  # One step is one second here and the trace learner counts ticks, so "F<=120" is "within two
+  # minutes". The authors' P<0.99 [ F<50 "f1" ] / P<0.95 [ F<50 "f2" ] were made for models
+  # where one step is one situation change; here no situation of any design comes near them
+  # (max P(f1 within 50 s) ~ 0.3). Bounds from the measured values of 12 designs (weights
+  # uniform in [0, 3], 32 episodes each, docs/maritime.md): max over situations of
+  # P(F<=120 "f1") 0.08-0.29 (median 0.14), of P(F<=120 "f2") 0.08-0.13 (median 0.10).
+  - P<=0.15 [ F<=120 "f1" ]   # f1: TTC below the reaction time within two minutes
+  - P<=0.1 [ F<=120 "f2" ]    # f2: near collision within two minutes

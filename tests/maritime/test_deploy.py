@@ -1,19 +1,26 @@
 from __future__ import annotations
 
+import dataclasses
 import json
 
+import numpy as np
 import pytest
 
 import save_odd.cli.deploy  # noqa: F401  (registers the command)
 from save_odd.errors import ScenarioError
+from save_odd.maritime.controller import ControllerDesign
 from save_odd.maritime.deploy import (
-    DEFAULT_PERTURBATION,
+    DEFAULT_PERTURBATIONS,
+    FleetSystem,
     auto_designs,
     deploy_perturbations,
     load_portfolio,
     run_deploy,
 )
+from save_odd.maritime.scenario import read_scenario
 from save_odd.runtime import Knowledge, RuntimeConfig
+
+from .conftest import DEPLOYMENT
 
 STRICT = RuntimeConfig(properties=('P<0.0001 [ F<50 "f1" ]',), max_sinks=2)
 
@@ -30,16 +37,66 @@ def test_missing_designs_folder(tmp_path):
 
 
 def test_default_perturbation(scenario):
-    assert [p.spec() for p in deploy_perturbations(scenario)] == ["speedup:1.5@300"]
-    assert DEFAULT_PERTURBATION == "speedup:1.5@300"
+    specs = ["reckless:1@150", "speedup:2@150", "crowd:6@150"]
+    assert [p.spec() for p in deploy_perturbations(scenario)] == specs
+    assert list(DEFAULT_PERTURBATIONS) == specs
     assert len(deploy_perturbations(scenario, ["crowd:3@10"])) == 1
+    dep = read_scenario(DEPLOYMENT)
+    assert [p.spec() for p in deploy_perturbations(dep)] == specs  # the same, from the file
 
 
-def test_deploy_writes_run_folder_and_adapts(tmp_path, scenario, portfolio):
+def test_default_perturbation_raises_learned_f2(scenario):
+    """The deployment perturbations raise the learned P(f2) of a cautious design-time design."""
+    from save_odd.engine import check
+    from save_odd.maritime.traces import simulate_traces
+    from save_odd.odd import ODD
+    from save_odd.scg import AugmentedSCG
+
+    odd = ODD.from_yaml(scenario.odd_path())
+    design = ControllerDesign(1.911, 0.8094, 0.1229)  # design_00 of the auto study: safe
+    prop = ['P<=1 [ F<=120 "f2" ]']
+    at_once = [dataclasses.replace(p, at_s=0.0) for p in deploy_perturbations(scenario)]
+    mean_f2, seen_f2 = [], []
+    for perturbations in ([], at_once):
+        traces = simulate_traces(
+            scenario, design, episodes=24, seed=11, steps=300, perturbations=perturbations
+        )
+        scg = AugmentedSCG.from_traces(odd, traces, alpha=0.1)
+        values = np.array(check(scg, prop).values)[:, 0]
+        visits = np.asarray(scg.counts)[: scg.n_situations].sum(axis=1)
+        mean_f2.append(float((values * visits).sum() / visits.sum()))  # visit-weighted
+        seen_f2.append(int((traces["failure"] == "f2").sum()))
+    assert mean_f2[1] > 2 * mean_f2[0]
+    assert seen_f2[1] > seen_f2[0]
+
+
+def test_unknown_mitigation(tmp_path, scenario, portfolio):
+    from save_odd.maritime.simulator import MaritimeSim
+
+    sim = MaritimeSim(scenario, ControllerDesign(1, 1, 1), 2, 0)
+    with pytest.raises(ScenarioError, match="unknown mitigation"):
+        FleetSystem(sim, portfolio.designs, "anchor")
+    with pytest.raises(ScenarioError, match="unknown mitigation"):
+        run_deploy(scenario, portfolio, tmp_path, seeds=1, steps=2, mitigation="anchor")
+
+
+@pytest.mark.parametrize("mitigation", ["crash-stop", "starboard", "slow-down", "controller"])
+def test_deploy_writes_run_folder_and_adapts(tmp_path, scenario, portfolio, mitigation):
     perts = deploy_perturbations(scenario, ["speedup:1.5@10"])
     r = run_deploy(
-        scenario, portfolio, tmp_path, seeds=3, steps=40, perturbations=perts, config=STRICT
+        scenario,
+        portfolio,
+        tmp_path,
+        seeds=3,
+        steps=40,
+        perturbations=perts,
+        config=STRICT,
+        mitigation=mitigation,
     )
+    assert r.metrics["mitigation"] == mitigation
+    assert r.metrics["save"]["first_adaptation_s"] is not None
+    if mitigation == "controller":
+        assert r.save.mitigations == 0
     for name in ("events.jsonl", "knowledge.sqlite", "timeline.json", "timeline.png"):
         assert (tmp_path / name).is_file()
     metrics = json.loads((tmp_path / "metrics.json").read_text())

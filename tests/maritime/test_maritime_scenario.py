@@ -27,7 +27,9 @@ vessels:
 def test_examples_read() -> None:
     pre, dep = read_scenario(SCENARIO), read_scenario(DEPLOYMENT)
     assert pre.perturbations == () and pre.steps == 600
-    assert [p.name for p in dep.perturbation_list()] == ["speedup", "decelerate", "oversize"]
+    assert [p.name for p in dep.perturbation_list()] == ["reckless", "speedup", "crowd"]
+    assert pre.properties == dep.properties
+    assert pre.properties == ('P<=0.15 [ F<=120 "f1" ]', 'P<=0.1 [ F<=120 "f2" ]')
     assert pre.odd_path() == SCENARIO.parent / "odd.yaml" and pre.odd_path().exists()
     assert dep.vessels["A"] == pre.vessels["A"]
 
@@ -46,6 +48,13 @@ def test_minimal_defaults() -> None:
         (MINIMAL + "thresholds:\n  reaction_tme_s: 3\n", 7, "thresholds.reaction_tme_s", "Extra"),
         (MINIMAL + "perturbations:\n  - {name: warp, factor: 2}\n", 7, "perturbations[0].name", ""),
         (MINIMAL.replace("count: 3", "count: many"), 4, "vessels.B.count", "integer"),
+        (
+            MINIMAL + 'properties:\n  - P<=0.2 [ F<=120 "f1" ]\n  - P<=0.2 [ F<=12O "f2" ]\n',
+            8,
+            "properties[1]",
+            "not a PCTL property",
+        ),
+        (MINIMAL + "properties: P<=0.2\n", 6, "properties", "valid tuple"),
     ],
 )
 def test_errors_name_line_and_field(text: str, line: int, field: str, message: str) -> None:
@@ -65,6 +74,18 @@ def test_missing_type_and_bad_yaml(tmp_path: Path) -> None:
         read_scenario(bad)
     with pytest.raises(ScenarioError, match="cannot read"):
         read_scenario(tmp_path / "missing.yaml")
+
+
+def test_properties_default_empty() -> None:
+    assert load_scenario_string(MINIMAL).properties == ()
+    sc = load_scenario_string(MINIMAL + 'properties: ["P<=0.2 [ F<=120 \\"f1\\" ]"]\n')
+    assert sc.properties == ('P<=0.2 [ F<=120 "f1" ]',)
+
+
+def test_reckless_perturbation() -> None:
+    assert parse_perturbation("reckless:0.5@150") == Perturbation("reckless", 0.5, 150.0)
+    with pytest.raises(ScenarioError, match="fraction"):
+        parse_perturbation("reckless:2@0")
 
 
 def test_parse_perturbations() -> None:

@@ -163,3 +163,54 @@ def test_oversize_and_decelerate(short_scenario: Scenario) -> None:
 def test_rejects_bad_arguments(short_scenario: Scenario) -> None:
     with pytest.raises(ScenarioError, match="n_episodes"):
         MaritimeSim(short_scenario, W, n_episodes=0)
+
+
+def test_reckless_vessels_never_give_way(short_scenario: Scenario) -> None:
+    sim = MaritimeSim(
+        short_scenario, W, n_episodes=8, seed=2, perturbations=[parse_perturbation("reckless:1@5")]
+    )
+    for _ in range(5):
+        sim.step()
+    assert not sim.reckless.any()
+    sim.step()
+    assert sim.reckless[1:].all() and not sim.reckless[0]
+    before = sim.hold.copy()
+    assert before.max() > 0  # some were giving way before the perturbation
+    for _ in range(40):
+        sim.step()
+        assert (sim.hold <= before).all()  # no new give-way manoeuvre starts
+        before = sim.hold.copy()
+    assert (sim.hold == 0).all()  # the old ones have run out (avoid_hold_s = 30 s)
+    half = MaritimeSim(
+        short_scenario, W, 2, 2, perturbations=[parse_perturbation("reckless:0.5@0")]
+    )
+    half.step()
+    assert 0 < half.reckless.sum() < half.table.n_slots - 1
+
+
+@pytest.mark.parametrize("action", ["crash-stop", "slow-down", "starboard"])
+def test_mitigation_actions(short_scenario: Scenario, action: str) -> None:
+    free = MaritimeSim(short_scenario, W, n_episodes=4, seed=5)
+    told = MaritimeSim(short_scenario, W, n_episodes=4, seed=5)
+    mask = np.array([True, False, True, False])
+    for _ in range(20):
+        free.step()
+        told.step(mask, action=action)  # type: ignore[arg-type]
+    assert (told.mitigating == mask).all()
+    if action == "crash-stop":
+        assert (told.s[mask, 0] < 0.5).all()
+    elif action == "slow-down":
+        assert (told.s[mask, 0] <= 0.5 * short_scenario.mass.cruise_speed_ms + 1e-9).all()
+    else:
+        assert not np.allclose(told.h[mask, 0], free.h[mask, 0])
+    with pytest.raises(ScenarioError, match="unknown mitigation"):
+        told.step(mask, action="anchor")  # type: ignore[arg-type]
+
+
+def test_crowd_respects_the_spawn_clearance(short_scenario: Scenario) -> None:
+    crowd = parse_perturbation("crowd:6@3")
+    sim = MaritimeSim(short_scenario, W, n_episodes=16, seed=4, perturbations=[crowd])
+    sim.run(3)
+    sim._apply_perturbations()
+    d = np.hypot(sim.x[:, 1:] - sim.x[:, :1], sim.y[:, 1:] - sim.y[:, :1])[sim.active[:, 1:]]
+    assert d.min() >= short_scenario.spawn_clearance_m - 3 * 20.0  # less 3 s of closing

@@ -8,7 +8,7 @@ from typing import Annotated
 import typer
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 
-from save_odd.cli.app import app, console, err_console, print_json
+from save_odd.cli.app import app, console, err_console, fail, print_json
 
 __all__ = ["deploy"]
 
@@ -23,7 +23,11 @@ def deploy(
     seeds: Annotated[int, typer.Option("--seeds", min=1, help="Parallel episodes.")] = 20,
     perturb: Annotated[
         list[str] | None,
-        typer.Option("--perturb", help="Perturbation NAME:FACTOR@TIME (default speedup:1.5@300)."),
+        typer.Option(
+            "--perturb",
+            help="Perturbation NAME:FACTOR@TIME (repeatable; default: the scenario's, else "
+            "reckless:1@150 and speedup:1.5@150).",
+        ),
     ] = None,
     out: Annotated[Path, typer.Option("--out", help="Run folder.")] = Path("runs/deploy"),
     seed: Annotated[
@@ -34,8 +38,20 @@ def deploy(
     ] = None,
     prop: Annotated[
         list[str] | None,
-        typer.Option("--property", help="PCTL property (repeatable; default: the authors')."),
+        typer.Option(
+            "--property",
+            help="PCTL property (repeatable; default: the scenario's, else the authors').",
+        ),
     ] = None,
+    mitigation: Annotated[
+        str,
+        typer.Option(
+            "--mitigation",
+            help="What a MASS heading into a blocked situation does: slow-down (at most half "
+            "cruise speed), starboard (alter course 30 deg to starboard), crash-stop (full "
+            "astern), or controller (the selected controller only).",
+        ),
+    ] = "slow-down",
     forgetting: Annotated[
         float | None, typer.Option("--forgetting", help="Forgetting factor in (0, 1].")
     ] = None,
@@ -46,6 +62,7 @@ def deploy(
 ) -> None:
     """Run the design-time controller (baseline) and SAVE on the same seeds and perturbations."""
     from save_odd.maritime.deploy import (
+        DEPLOY_MITIGATIONS,
         auto_designs,
         deploy_perturbations,
         load_portfolio,
@@ -54,10 +71,12 @@ def deploy(
     from save_odd.maritime.scenario import read_scenario
     from save_odd.runtime import RuntimeConfig
 
+    if mitigation not in DEPLOY_MITIGATIONS:
+        fail(f"--mitigation must be one of {', '.join(DEPLOY_MITIGATIONS)}; got {mitigation!r}")
     sc = read_scenario(scenario_file)
     updates: dict[str, object] = {}
-    if prop:
-        updates["properties"] = tuple(prop)
+    if prop or sc.properties:
+        updates["properties"] = tuple(prop or sc.properties)
     if forgetting is not None:
         updates["forgetting"] = forgetting
     if max_sinks is not None:
@@ -90,6 +109,7 @@ def deploy(
             steps=n,
             perturbations=perts,
             config=config,
+            mitigation=mitigation,
             progress=lambda arm, done, total: progress.update(tasks[arm], completed=done),
         )
     m = result.metrics
@@ -101,7 +121,12 @@ def deploy(
         f"{seeds} seeds, {', '.join(m['perturbations'])}: "
         f"baseline f1 {b['f1']} f2 {b['f2']} violations {b['violations']}; "
         f"SAVE f1 {s['f1']} f2 {s['f2']} violations {s['violations']} "
-        f"adaptations {s['adaptations']}"
+        f"adaptations {s['adaptations']} (mitigation {m['mitigation']})"
     )
+    for name, arm in (("baseline", b), ("SAVE", s)):
+        console.print(
+            f"{name}: first violation {arm['first_violation_s']} s, detected "
+            f"{arm['first_detection_s']} s, adapted {arm['first_adaptation_s']} s"
+        )
     lat = m["latency_ms"]
     console.print(f"MAPE latency p50 {lat['p50']:.2f} ms, p99 {lat['p99']:.2f} ms; run in {out}/")

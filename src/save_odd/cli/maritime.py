@@ -62,7 +62,7 @@ def simulate(
         typer.Option(
             "--perturb",
             help="Perturbation NAME:FACTOR@TIME (repeatable); NAME is speedup, decelerate, "
-            "crowd or oversize, e.g. speedup:1.5@300.",
+            "crowd, oversize or reckless, e.g. speedup:1.5@300.",
         ),
     ] = None,
     batch: Annotated[int, typer.Option("--batch", min=1, help="Episodes run in parallel.")] = 256,
@@ -141,7 +141,10 @@ def design(
     ] = "off",
     prop: Annotated[
         list[str] | None,
-        typer.Option("--property", help="PCTL property (repeatable; default: the paper's)."),
+        typer.Option(
+            "--property",
+            help="PCTL property (repeatable; default: the scenario's, else the paper's).",
+        ),
     ] = None,
     json_out: Annotated[bool, typer.Option("--json", help="Machine-readable report.")] = False,
 ) -> None:
@@ -163,7 +166,7 @@ def design(
             seed=seed,
             episodes=episodes,
             out_dir=output,
-            properties=tuple(prop) if prop else PAPER_PROPERTIES,
+            properties=tuple(prop or sc.properties or PAPER_PROPERTIES),
             crash_stop=modes[crash_stop],
             progress=lambda i, done: progress.update(
                 task, completed=i * per + done, description=f"design {i + 1}/{controllers}"

@@ -7,7 +7,7 @@ import time
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, cast
 
 import numpy as np
 from numpy.typing import NDArray
@@ -17,13 +17,15 @@ from save_odd.maritime.controller import ControllerDesign, parse_controller
 from save_odd.maritime.geometry import mass_view
 from save_odd.maritime.perturbations import Perturbation, parse_perturbation
 from save_odd.maritime.scenario import Scenario
-from save_odd.maritime.simulator import MaritimeSim
+from save_odd.maritime.simulator import MITIGATIONS, MaritimeSim, Mitigation
 from save_odd.odd import ODD
 from save_odd.runtime import Decision, MapeLoop, Observation, RecordingSystem, RuntimeConfig
 from save_odd.scg import AugmentedSCG
 
 __all__ = [
+    "DEFAULT_MITIGATION",
     "DEFAULT_PERTURBATION",
+    "DEPLOY_MITIGATIONS",
     "ArmResult",
     "DeployResult",
     "FleetSystem",
@@ -35,8 +37,25 @@ __all__ = [
     "run_deploy",
 ]
 
-DEFAULT_PERTURBATION = "speedup:1.5@300"
-"""The out-of-ODD perturbation used when neither the scenario nor the CLI gives one."""
+DEFAULT_PERTURBATIONS: tuple[str, ...] = ("reckless:1@150", "speedup:2@150", "crowd:6@150")
+"""The out-of-ODD perturbations used when neither the scenario nor the CLI gives one: from
+150 s on, the crewed vessels ignore COLREGs (they neither give way nor take avoiding action),
+go twice as fast, and 6 more vessels of each type join the MASS's surroundings (placed again
+after every reset); the design-time models assumed sparser, COLREGs-compliant traffic at its
+usual speed."""
+
+DEFAULT_PERTURBATION = DEFAULT_PERTURBATIONS[0]
+"""The first of :data:`DEFAULT_PERTURBATIONS` (kept for callers that want one spec)."""
+
+DEPLOY_MITIGATIONS: tuple[str, ...] = ("controller", *MITIGATIONS)
+"""What a MASS does when the situation predicted ahead is blocked: ``controller`` nothing more
+than the selected controller (it steers the ship), or one of the simulator's
+:data:`~save_odd.maritime.simulator.MITIGATIONS` (``crash-stop``, ``slow-down``,
+``starboard``)."""
+
+DEFAULT_MITIGATION = "slow-down"
+"""The default mitigation: the only one that reduced failures in every measured seed set
+(docs/maritime.md has what each one does to f1 and f2)."""
 
 
 @dataclass(frozen=True)
@@ -100,13 +119,16 @@ def auto_designs(
 ) -> Portfolio:
     """Run a small pre-deployment design study (the scenario without perturbations).
 
+    ``properties`` default to the scenario's own (``properties:`` in its YAML), else the
+    runtime defaults (the authors').
+
     Args:
         scenario: The deployment scenario (its perturbations are dropped for the study).
         out_dir: Folder for the designs.
         n_designs: Sampled designs.
         episodes: Simulated episodes per design.
         seed: Seed of the study.
-        properties: Properties checked (default: the runtime defaults).
+        properties: Properties checked (default: the scenario's, else the runtime defaults).
 
     Returns:
         The portfolio read back from ``out_dir``.
@@ -121,25 +143,36 @@ def auto_designs(
         seed=seed,
         episodes=episodes,
         out_dir=out_dir,
-        properties=tuple(properties) if properties else DEFAULT_PROPERTIES,
+        properties=tuple(properties or scenario.properties or DEFAULT_PROPERTIES),
     )
     return load_portfolio(out_dir)
 
 
 def deploy_perturbations(scenario: Scenario, specs: Sequence[str] = ()) -> list[Perturbation]:
-    """The scenario's perturbations plus ``specs``; :data:`DEFAULT_PERTURBATION` when none."""
+    """The scenario's perturbations plus ``specs``; :data:`DEFAULT_PERTURBATIONS` when none."""
     perts = scenario.perturbation_list() + [parse_perturbation(s) for s in specs]
-    return perts or [parse_perturbation(DEFAULT_PERTURBATION)]
+    return perts or [parse_perturbation(s) for s in DEFAULT_PERTURBATIONS]
 
 
 class FleetSystem:
     """The managed system: the MASS of every episode, told controller and blocked situations.
 
     A blocked situation must not be entered: :meth:`mitigation` says, per episode, whether
-    the situation predicted ``lookahead_s`` ahead is blocked, and the MASS then crash-stops.
+    the situation predicted ``lookahead_s`` ahead is blocked, and the MASS then carries out
+    ``action`` (:data:`DEPLOY_MITIGATIONS`; with ``controller`` the selected controller alone
+    steers it, and no episode is told to mitigate).
     """
 
-    def __init__(self, sim: MaritimeSim, designs: Mapping[str, ControllerDesign]) -> None:
+    def __init__(
+        self,
+        sim: MaritimeSim,
+        designs: Mapping[str, ControllerDesign],
+        action: str = DEFAULT_MITIGATION,
+    ) -> None:
+        if action not in DEPLOY_MITIGATIONS:
+            known = ", ".join(DEPLOY_MITIGATIONS)
+            raise ScenarioError(f"unknown mitigation {action!r} (known: {known})")
+        self.action = action
         self.sim = sim
         self.designs = dict(designs)
         self.controller: str | None = None
@@ -155,12 +188,18 @@ class FleetSystem:
         self.blocked = tuple(blocked_situations)
 
     def mitigation(self, odd: ODD, lookahead_s: float) -> NDArray[np.bool_]:
-        """Episodes whose predicted situation is blocked."""
-        if not self.blocked:
+        """Episodes whose predicted situation is blocked (none with the ``controller`` action)."""
+        if not self.blocked or self.action == "controller":
             return np.zeros(self.sim.n_episodes, dtype=bool)
         ids = np.array([s.id for s in odd.situations] + [""], dtype=object)
         predicted = ids[predicted_situations(self.sim, odd, lookahead_s)]
         return np.isin(predicted, list(self.blocked))
+
+    def step(self, mitigate: NDArray[np.bool_] | None) -> Any:
+        """Advance the simulation, the ``mitigate`` episodes carrying out the mitigation."""
+        if mitigate is None or self.action == "controller":
+            return self.sim.step(mitigate if mitigate is not None and mitigate.any() else None)
+        return self.sim.step(mitigate, action=cast(Mitigation, self.action))
 
 
 def predicted_situations(sim: MaritimeSim, odd: ODD, lookahead_s: float) -> NDArray[np.int64]:
@@ -195,9 +234,10 @@ class ArmResult:
         decisions: The loop's decisions other than ``keep``.
         violation_steps: Observations whose current situation's model violated a property.
         latencies_s: Wall time of every loop iteration.
-        mitigations: Steps (summed over episodes) the MASS crash-stopped to avoid a blocked
-            situation.
+        mitigations: Steps (summed over episodes) the MASS carried out the mitigation to avoid
+            a blocked situation.
         switches: Controller switches.
+        mitigation: The mitigation action (:data:`DEPLOY_MITIGATIONS`).
     """
 
     failures: NDArray[np.int8] = field(repr=False)
@@ -206,10 +246,14 @@ class ArmResult:
     latencies_s: NDArray[np.float64] = field(repr=False)
     mitigations: int
     switches: int
+    mitigation: str = DEFAULT_MITIGATION
+    first_violation_s: float | None = None
 
     def summary(self) -> dict[str, Any]:
-        """``{"f1", "f2", "violations", ...}`` summed over the seeds."""
+        """``{"f1", "f2", "violations", ...}`` summed over the seeds, and first times."""
         kinds = [d.kind for d in self.decisions]
+        detect = next((d.t for d in self.decisions if d.kind in ("adapt", "unresolved")), None)
+        adapt = next((d.t for d in self.decisions if d.kind == "adapt"), None)
         return {
             "f1": int((self.failures == 1).sum()),
             "f2": int((self.failures == 2).sum()),
@@ -219,6 +263,10 @@ class ArmResult:
             "recoveries": kinds.count("recovered"),
             "mitigation_steps": self.mitigations,
             "controller_switches": self.switches,
+            "first_violation_s": self.first_violation_s,
+            "first_detection_s": detect,
+            "first_adaptation_s": adapt,
+            "controllers": sorted({d.controller for d in self.decisions if d.controller}),
         }
 
 
@@ -255,10 +303,11 @@ def _run_arm(
     knowledge: Path,
     lookahead_s: float,
     progress: Callable[[int], None] | None,
+    mitigation: str = DEFAULT_MITIGATION,
 ) -> ArmResult:
     design = portfolio.designs[portfolio.initial]
     sim = MaritimeSim(scenario, design, seeds, seed, perturbations=perturbations)
-    fleet = FleetSystem(sim, portfolio.designs)
+    fleet = FleetSystem(sim, portfolio.designs, mitigation)
     fleet.controller = portfolio.initial
     cfg = config if adapt else config.model_copy(update={"max_sinks": 0})
     loop = MapeLoop.open(
@@ -275,13 +324,14 @@ def _run_arm(
     lat = np.zeros(steps * seeds)
     decisions: list[Decision] = []
     violated = mitigated = 0
+    first_violation: float | None = None
     dt = sim.dt
     try:
         for t in range(steps):
             mitigate = fleet.mitigation(odd, lookahead_s) if adapt else None
             if mitigate is not None:
                 mitigated += int(mitigate.sum())
-            obs = sim.step(mitigate)
+            obs = fleet.step(mitigate)
             fail[t] = obs.failure
             for e in range(seeds):
                 code = int(obs.failure[e])
@@ -300,13 +350,24 @@ def _run_arm(
                 )
                 lat[t * seeds + e] = d.latency_s
                 violated += bool(d.violated)
+                if d.violated and first_violation is None:
+                    first_violation = d.t
                 if d.kind != "keep":
                     decisions.append(d)
             if progress is not None:
                 progress(t + 1)
     finally:
         loop.close()
-    return ArmResult(fail, tuple(decisions), violated, lat, mitigated, fleet.switches)
+    return ArmResult(
+        fail,
+        tuple(decisions),
+        violated,
+        lat,
+        mitigated,
+        fleet.switches,
+        mitigation if adapt else "none",
+        first_violation,
+    )
 
 
 def run_deploy(
@@ -321,6 +382,7 @@ def run_deploy(
     config: RuntimeConfig | None = None,
     lookahead_s: float = 10.0,
     progress: Callable[[str, int, int], None] | None = None,
+    mitigation: str = DEFAULT_MITIGATION,
 ) -> DeployResult:
     """Run the baseline and SAVE on the same seeds and perturbations; write the run folder.
 
@@ -336,14 +398,18 @@ def run_deploy(
         seed: Simulation seed (default: the scenario's).
         steps: Steps (default: the scenario's horizon).
         perturbations: Perturbations (default: :func:`deploy_perturbations`).
-        config: Runtime configuration (default: :class:`RuntimeConfig()`).
+        config: Runtime configuration (default: :class:`RuntimeConfig` with the scenario's
+            properties, else the runtime defaults).
         lookahead_s: How far ahead the blocked-situation check predicts.
+        mitigation: What a MASS whose predicted situation is blocked does
+            (:data:`DEPLOY_MITIGATIONS`).
         progress: Called with ``(arm, steps done, steps)``.
 
     Returns:
         Both arms, the metrics and the timeline.
     """
     from save_odd.maritime.timeline import build_timeline, plot_timeline
+    from save_odd.runtime import DEFAULT_PROPERTIES
 
     if seeds < 1:
         raise ScenarioError(f"seeds must be >= 1, got {seeds}")
@@ -355,7 +421,10 @@ def run_deploy(
     for stale in ("knowledge.sqlite", "baseline.sqlite"):
         for suffix in ("", "-wal", "-shm"):
             (out / (stale + suffix)).unlink(missing_ok=True)
-    cfg = config or RuntimeConfig()
+    if mitigation not in DEPLOY_MITIGATIONS:
+        known = ", ".join(DEPLOY_MITIGATIONS)
+        raise ScenarioError(f"unknown mitigation {mitigation!r} (known: {known})")
+    cfg = config or RuntimeConfig(properties=scenario.properties or DEFAULT_PROPERTIES)
     odd = ODD.from_yaml(scenario.odd_path())
     perts = list(perturbations) if perturbations is not None else deploy_perturbations(scenario)
     n = scenario.steps if steps is None else int(steps)
@@ -384,6 +453,7 @@ def run_deploy(
             knowledge=out / db,
             lookahead_s=lookahead_s,
             progress=tick,
+            mitigation=mitigation,
         )
     wall = time.perf_counter() - started
     base, save = arms["baseline"], arms["save"]
@@ -395,6 +465,8 @@ def run_deploy(
         "steps": n,
         "perturbations": [p.spec() for p in perts],
         "initial_controller": portfolio.initial,
+        "mitigation": mitigation,
+        "lookahead_s": lookahead_s,
         "config": json.loads(cfg.to_json()),
         "baseline": base.summary(),
         "save": save.summary(),

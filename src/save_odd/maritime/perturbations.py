@@ -10,13 +10,15 @@ from save_odd.errors import ScenarioError
 
 __all__ = ["PERTURBATION_HELP", "Perturbation", "PerturbationKind", "parse_perturbation"]
 
-PerturbationKind = Literal["speedup", "decelerate", "crowd", "oversize"]
+PerturbationKind = Literal["speedup", "decelerate", "crowd", "oversize", "reckless"]
 
 PERTURBATION_HELP: dict[PerturbationKind, str] = {
     "speedup": "every crewed vessel's speed and maximum speed are multiplied by FACTOR",
     "decelerate": "the crewed vessel nearest ahead of the MASS drops at once to FACTOR x its speed",
     "crowd": "FACTOR vessels of each type are put inside the MASS's perception range",
     "oversize": "every crewed vessel's length is multiplied by FACTOR",
+    "reckless": "a FACTOR fraction (0 < FACTOR <= 1) of each type's crewed vessels ignores "
+    "COLREGs: they neither give way nor take avoiding action, and keep course and speed",
 }
 """What each perturbation does, from its time on (and after every scene reset)."""
 
@@ -28,9 +30,9 @@ class Perturbation:
     """One perturbation: what changes, by how much, and from which simulated time.
 
     Attributes:
-        name: One of ``speedup``, ``decelerate``, ``crowd``, ``oversize``.
-        factor: Speed or size multiplier (``speedup``, ``decelerate``, ``oversize``) or number of
-            vessels per type (``crowd``).
+        name: One of ``speedup``, ``decelerate``, ``crowd``, ``oversize``, ``reckless``.
+        factor: Speed or size multiplier (``speedup``, ``decelerate``, ``oversize``), number of
+            vessels per type (``crowd``) or fraction of vessels ignoring COLREGs (``reckless``).
         at_s: Simulated time from which it applies, seconds.
     """
 
@@ -46,6 +48,10 @@ class Perturbation:
             raise ScenarioError(f"perturbation {self.name}: factor must be > 0, got {self.factor}")
         if self.name == "crowd" and self.factor != int(self.factor):
             raise ScenarioError(f"perturbation crowd: factor is a vessel count, got {self.factor}")
+        if self.name == "reckless" and self.factor > 1.0:
+            raise ScenarioError(
+                f"perturbation reckless: factor is a fraction <= 1, got {self.factor}"
+            )
         if self.name == "decelerate" and self.factor >= 1.0:
             raise ScenarioError(f"perturbation decelerate: factor must be < 1, got {self.factor}")
         if not self.at_s >= 0:

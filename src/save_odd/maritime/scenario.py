@@ -7,6 +7,7 @@ from typing import Annotated, Literal
 
 import yaml  # type: ignore[import-untyped, unused-ignore]
 from pydantic import (
+    AfterValidator,
     BaseModel,
     ConfigDict,
     Field,
@@ -17,7 +18,12 @@ from pydantic import (
 )
 
 from save_odd.errors import ScenarioError
-from save_odd.io.yaml_lines import LocatedYaml, format_loc, load_located_yaml, read_located_yaml
+from save_odd.io.yaml_lines import (
+    LocatedYaml,
+    describe_validation_error,
+    load_located_yaml,
+    read_located_yaml,
+)
 from save_odd.maritime.perturbations import Perturbation, PerturbationKind
 
 __all__ = [
@@ -31,6 +37,21 @@ __all__ = [
 ]
 
 Positive = Annotated[float, Field(gt=0)]
+
+
+def _check_property(text: str) -> str:
+    from save_odd.errors import PropertyParseError
+    from save_odd.pctl.parser import parse_property
+
+    try:
+        parse_property(text)
+    except PropertyParseError as exc:
+        raise ValueError(f"not a PCTL property ({exc})") from None
+    return text
+
+
+PropertyText = Annotated[str, AfterValidator(_check_property)]
+"""A PCTL property, e.g. ``P<=0.2 [ F<=120 "f1" ]`` (checked when the scenario is read)."""
 
 
 class _Model(BaseModel):
@@ -118,7 +139,11 @@ class PerturbationSpec(_Model):
 
 
 class Scenario(_Model):
-    """A whole scenario: world, MASS, vessel types, thresholds, time step, horizon."""
+    """A whole scenario: world, MASS, vessel types, thresholds, time step, horizon, requirements.
+
+    ``properties`` are the case study's PCTL requirements (checked by ``save-odd design`` and
+    monitored by ``save-odd deploy`` unless ``--property`` overrides them); each must parse.
+    """
 
     name: str = "scenario"
     odd: str = "odd.yaml"
@@ -131,6 +156,7 @@ class Scenario(_Model):
     vessels: dict[Literal["A", "B"], VesselTypeSpec]
     thresholds: ThresholdSpec = ThresholdSpec()
     perturbations: tuple[PerturbationSpec, ...] = ()
+    properties: tuple[PropertyText, ...] = ()
     source: str = Field(default="<string>", exclude=True)
 
     @model_validator(mode="after")
@@ -164,13 +190,7 @@ def _validate(located: LocatedYaml) -> Scenario:
     try:
         return Scenario.model_validate({**located.data, "source": located.source})
     except ValidationError as exc:
-        err = exc.errors()[0]
-        loc = [p for p in err["loc"] if isinstance(p, str | int)]
-        line = located.line_of(loc)
-        where = f"{located.source}, line {line}" if line else located.source
-        msg = err["msg"].removeprefix("Value error, ")
-        more = f" (and {exc.error_count() - 1} more)" if exc.error_count() > 1 else ""
-        raise ScenarioError(f"{where}, {format_loc(loc)}: {msg}{more}") from None
+        raise ScenarioError(describe_validation_error(located, exc)) from None
 
 
 def load_scenario_string(text: str, *, source: str = "<string>") -> Scenario:

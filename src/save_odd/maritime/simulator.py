@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
+from typing import Literal, get_args
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -31,7 +32,9 @@ __all__ = [
     "FAIL_F1",
     "FAIL_F2",
     "FAIL_NONE",
+    "MITIGATIONS",
     "MaritimeSim",
+    "Mitigation",
     "Recording",
     "SimResult",
     "StepResult",
@@ -41,6 +44,18 @@ FloatArray = NDArray[np.float64]
 BoolArray = NDArray[np.bool_]
 _FAR = 1.0e7  # where inactive slots are parked (metres); they are masked out anyway
 _TWO_PI = 2.0 * np.pi
+
+Mitigation = Literal["crash-stop", "slow-down", "starboard"]
+"""What a MASS told to mitigate does in :meth:`MaritimeSim.step`."""
+
+MITIGATIONS: tuple[str, ...] = get_args(Mitigation)
+"""``crash-stop``: full astern to a stop, holding the heading; ``slow-down``: at most half the
+cruise speed at the ordinary deceleration, steering as its controller says; ``starboard``: alter
+course to starboard (the controller's heading plus :data:`STARBOARD_DEG`), at the controller's
+speed."""
+
+STARBOARD_DEG = 30.0
+"""The course alteration of the ``starboard`` mitigation (a substantial, readily seen one)."""
 
 
 def _wrap(a: FloatArray) -> FloatArray:
@@ -101,7 +116,8 @@ class MaritimeSim:
     radians clockwise from north), ``s`` (speed, m/s), ``active`` (slot in the scene). Each
     :meth:`step` first observes the current state (the :class:`StepResult` it returns), then
     every ship acts and moves; an episode whose observation is a failure restarts its scene.
-    A runtime monitor reads :meth:`observe`, then passes ``mitigate`` to :meth:`step` or calls
+    A runtime monitor reads :meth:`observe`, then passes ``mitigate`` (and an ``action``, one of
+    :data:`MITIGATIONS`) to :meth:`step` or calls
     :meth:`set_controller` for the episodes it wants to change. Speed, acceleration and turn
     limits always hold, except that the ``decelerate`` perturbation drops a speed at once.
 
@@ -200,6 +216,7 @@ class MaritimeSim:
         self._speed_factor = 1.0
         self._size_factor = 1.0
         self._crowd = 0
+        self._reckless = np.zeros(self.table.n_slots, dtype=bool)
         e, m = self.n_episodes, self.table.n_slots
         self.x = np.full((e, m), _FAR)
         self.y = np.full((e, m), _FAR)
@@ -216,6 +233,7 @@ class MaritimeSim:
         self.active = np.zeros((e, m), dtype=bool)
         self.goal = np.zeros((e, 2))
         self.crashing = np.zeros(e, dtype=bool)
+        self.mitigating = np.zeros(e, dtype=bool)
         self.want_encounters = False
         self.last_encounter = np.zeros((e, m), dtype=np.int8)
         self._reset_scene(np.ones(e, dtype=bool))
@@ -265,7 +283,7 @@ class MaritimeSim:
         self.goal[idx] = g
 
     def _place_crowd(self, idx: NDArray[np.intp]) -> None:
-        """Put ``crowd`` vessels of each type inside the MASS's perception range."""
+        """Put ``crowd`` vessels of each type inside the perception range, beyond the clearance."""
         kind = self.table.kind
         cols = np.concatenate(
             [np.flatnonzero(kind == t)[: self._crowd] for t in (0, 1)]  # TYPE_A, TYPE_B
@@ -273,7 +291,7 @@ class MaritimeSim:
         k, n, rng = idx.size, cols.size, self.rng
         d = draw_vessels(self.table, np.broadcast_to(cols, (k, n)), rng)
         r_max = 0.9 * self.scenario.mass.perception_m
-        r = rng.uniform(min(0.5 * self.scenario.spawn_clearance_m, 0.5 * r_max), r_max, (k, n))
+        r = rng.uniform(min(self.scenario.spawn_clearance_m, 0.9 * r_max), r_max, (k, n))
         a = rng.uniform(0.0, _TWO_PI, size=(k, n))
         h = rng.uniform(0.0, _TWO_PI, size=(k, n))
         ii = idx[:, None]
@@ -321,11 +339,27 @@ class MaritimeSim:
                 self._speed_factor *= p.factor
             elif p.name == "oversize":
                 self._size_factor *= p.factor
+            elif p.name == "reckless":
+                self._reckless = self._reckless | self._reckless_slots(p.factor)
             elif p.name == "crowd":
                 self._crowd = int(p.factor)
                 self._place_crowd(np.arange(self.n_episodes))
             else:
                 self._decelerate(p.factor)
+
+    def _reckless_slots(self, fraction: float) -> BoolArray:
+        """The first ``fraction`` of each type's slots (vessels are redrawn at every respawn)."""
+        kind = self.table.kind
+        out = np.zeros(kind.shape, dtype=bool)
+        for t in (0, 1):  # TYPE_A, TYPE_B
+            cols = np.flatnonzero(kind == t)
+            out[cols[: round(fraction * cols.size)]] = True
+        return out
+
+    @property
+    def reckless(self) -> BoolArray:
+        """Per slot, whether the vessel ignores COLREGs (the ``reckless`` perturbation); a copy."""
+        return self._reckless.copy()
 
     def _decelerate(self, factor: float) -> None:
         """The crewed vessel nearest ahead of the MASS (else the nearest) slows down at once."""
@@ -367,12 +401,15 @@ class MaritimeSim:
             step=self.t,
         )
 
-    def step(self, mitigate: ArrayLike | None = None) -> StepResult:
+    def step(
+        self, mitigate: ArrayLike | None = None, *, action: Mitigation = "crash-stop"
+    ) -> StepResult:
         """Observe, then act and advance one time step; failed episodes restart their scene.
 
         Args:
-            mitigate: Per-episode booleans: where True the MASS crash-stops this step whatever
-                its controller (for a runtime monitor).
+            mitigate: Per-episode booleans: where True the MASS carries out ``action`` this step
+                whatever its controller (for a runtime monitor).
+            action: The mitigation (:data:`MITIGATIONS`), ``crash-stop`` by default.
 
         Returns:
             The observation of the state the step started from (with its failure, if any).
@@ -396,7 +433,9 @@ class MaritimeSim:
             self.last_encounter = mass_encounters(
                 self.x, self.y, self.h, self.s, self.active, self.scenario.mass.perception_m
             )
-        self._act(view, give_way, emergency, mitigate)
+        if action not in MITIGATIONS:
+            raise ScenarioError(f"unknown mitigation {action!r} (known: {', '.join(MITIGATIONS)})")
+        self._act(view, give_way, emergency, mitigate, action)
         failed = obs.failure > 0
         self._reset_scene(failed)
         world = 0.5 * self.scenario.world_m
@@ -414,9 +453,11 @@ class MaritimeSim:
         give_way: BoolArray,
         emergency: BoolArray,
         mitigate: ArrayLike | None,
+        action: Mitigation = "crash-stop",
     ) -> None:
         tab, dt, mass = self.table, self.dt, self.scenario.mass
         # crewed vessels: COLREGs give-way / stand-on behaviour
+        give_way, emergency = give_way & ~self._reckless, emergency & ~self._reckless
         avoid = give_way | emergency
         self.hold = np.where(avoid, tab.hold, np.maximum(self.hold - dt, 0.0))
         holding = self.hold > 0.0
@@ -429,9 +470,19 @@ class MaritimeSim:
         h_des[:, 0], v_des[:, 0] = view.heading, view.speed
         vmax[:, 0] = mass.max_speed_ms
         crash = self._crash_enabled & (view.obs.ttc_s < self.scenario.thresholds.crash_stop_ttc_s)
+        mit = np.zeros_like(crash)
         if mitigate is not None:
-            crash = crash | np.broadcast_to(np.asarray(mitigate, dtype=bool), crash.shape)
+            mit = np.broadcast_to(np.asarray(mitigate, dtype=bool), crash.shape)
+            if action == "crash-stop":
+                crash = crash | mit
+            elif action == "slow-down":
+                slow = mit & ~crash
+                v_des[slow, 0] = np.minimum(v_des[slow, 0], 0.5 * mass.cruise_speed_ms)
+            else:  # starboard
+                turn_mask = mit & ~crash
+                h_des[turn_mask, 0] = view.heading[turn_mask] + np.radians(STARBOARD_DEG)
         self.crashing = crash
+        self.mitigating = mit.copy()
         h_des[crash, 0] = self.h[crash, 0]
         v_des[crash, 0] = 0.0
         decel = np.broadcast_to(tab.accel * dt, self.s.shape).copy()
