@@ -7,6 +7,7 @@ import sys
 # Importing a command module registers its commands on ``app``.
 from save_odd.cli import ais as _ais  # noqa: F401
 from save_odd.cli import analysis as _analysis  # noqa: F401
+from save_odd.cli import demo as _demo  # noqa: F401
 from save_odd.cli import deploy as _deploy  # noqa: F401
 from save_odd.cli import engine as _engine  # noqa: F401
 from save_odd.cli import experiments as _experiments  # noqa: F401

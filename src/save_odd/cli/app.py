@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import os
 import sys
 from typing import Any, NoReturn
 
@@ -46,6 +47,7 @@ def run_app(argv: list[str] | None = None) -> int:
     """Run the CLI; any :class:`SaveOddError` becomes one line on stderr and exit code 2.
 
     Usage errors are Typer's own (exit code 2); a file that cannot be opened is one line too.
+    Anything else is a bug: one line and exit code 3 (``SAVE_ODD_DEBUG=1`` shows the traceback).
     """
     try:
         result = app(args=argv, prog_name="save-odd")
@@ -60,4 +62,14 @@ def run_app(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         err_console.print("interrupted")
         return 130
+    except Exception as exc:  # a bug, not bad input: one line, the traceback on request
+        if os.environ.get("SAVE_ODD_DEBUG"):
+            raise
+        err_console.print(
+            f"[bold red]internal error:[/] {type(exc).__name__}: {exc} "
+            "(set SAVE_ODD_DEBUG=1 for the traceback, and please report it)",
+            highlight=False,
+            soft_wrap=True,
+        )
+        return 3
     return int(result) if isinstance(result, int) else 0

@@ -153,6 +153,62 @@ def _metrics(path: Path, data: Any) -> Section:
     return Section(f"Deployment ({path.parent.name})", text, (table,))
 
 
+def _timeline(path: Path, data: Any) -> Section:
+    def at(t: float | None) -> str:
+        return "-" if t is None else f"{t:.0f} s"
+
+    req = Table(
+        "requirements over time (like the paper's Table 2)",
+        (
+            "requirement",
+            "violation detected",
+            "controller adapted",
+            "held again",
+            "baseline detected",
+            "failures baseline",
+            "failures SAVE",
+        ),
+        tuple(
+            (
+                r["property"],
+                at(r["detected_s"]),
+                at(r["adapted_s"]),
+                at(r["held_again_s"]),
+                at(r["baseline_detected_s"]),
+                r["baseline_failures"],
+                r["save_failures"],
+            )
+            for r in data["requirements"]
+        ),
+    )
+    adapt = Table(
+        "adaptations",
+        ("time", "situation", "blocked", "controller", "violated"),
+        tuple(
+            (at(a["t_s"]), a["situation"], a["blocked"], a["controller"], a["violated"])
+            for a in data["adaptations"]
+        ),
+    )
+    seeds = data["seeds"]
+    text = (
+        f"Perturbations {', '.join(data['perturbations'])}. A near collision (f2) happened "
+        f"in {sum(s['baseline_collision'] for s in seeds)} of {len(seeds)} baseline episodes "
+        f"and {sum(s['save_collision'] for s in seeds)} of {len(seeds)} SAVE episodes."
+    )
+    png = path.with_suffix(".png")
+    figures = (
+        (
+            Figure(
+                "cumulative failures, baseline vs SAVE, with detection and adaptation",
+                png.read_bytes(),
+            ),
+        )
+        if png.is_file()
+        else ()
+    )
+    return Section(f"Deployment timeline ({path.parent.name})", text, (req, adapt), figures)
+
+
 def _scg(path: Path, properties: Sequence[str]) -> Section:
     scg = load_any(path)
     result = check(scg, list(properties))
@@ -225,10 +281,12 @@ def _uncertainty(scg: AugmentedSCG, properties: Sequence[str], point: CheckResul
     )
     if not rows:
         return []
+    shown = sorted(rows, key=lambda r: -r[2])[:8]
     return [
         Table(
-            f"guarantees under uncertainty (worst case at confidence {robust.confidence}); "
-            "undecided: the best case holds, the worst does not",
+            f"guarantees under uncertainty: {len(rows)} of {scg.n_situations} situations violate "
+            f"a requirement in the worst case over the data (confidence {robust.confidence}), "
+            f"the {len(shown)} worst shown; undecided: the best case holds, the worst does not",
             (
                 "situation",
                 "point value (max)",
@@ -237,7 +295,7 @@ def _uncertainty(scg: AugmentedSCG, properties: Sequence[str], point: CheckResul
                 "undecided",
                 "more transitions needed",
             ),
-            rows,
+            tuple(shown),
         )
     ]
 
@@ -245,40 +303,40 @@ def _uncertainty(scg: AugmentedSCG, properties: Sequence[str], point: CheckResul
 def collect_sections(
     run_dir: Path, *, properties: Sequence[str] = DEFAULT_PROPERTIES, max_scgs: int = 4
 ) -> list[Section]:
-    """Sections for every known file in ``run_dir`` (and one level of sub-folders)."""
+    """Sections for every known file in ``run_dir`` (and one level of sub-folders).
+
+    Deployment first (metrics, then its figures), then the pre-deployment designs and
+    SCGs, then the research questions.
+    """
     files = sorted(run_dir.glob("*")) + sorted(run_dir.glob("*/*"))
-    sections: list[Section] = []
-    handlers: dict[str, Callable[[Path, Any], Section]] = {
-        "rq1.json": _rq1,
-        "rq1-simulator.json": _rq1,
-        "rq3.json": _rq3,
-        "metrics.json": _metrics,
+    handlers: dict[str, tuple[int, Callable[[Path, Any], Section]]] = {
+        "metrics.json": (0, _metrics),
+        "timeline.json": (0, _timeline),
+        "rq1.json": (4, _rq1),
+        "rq1-simulator.json": (5, _rq1),
+        "rq3.json": (6, _rq3),
     }
+    ranked: list[tuple[int, int, Section]] = []
     scgs = 0
-    for f in files:
+    for k, f in enumerate(files):
         if f.name in handlers:
-            sections.append(handlers[f.name](f, _read(f)))
+            rank, handler = handlers[f.name]
+            ranked.append((rank, k, handler(f, _read(f))))
         elif f.name == "report.json" and "designs" in _read(f):
-            sections.append(_designs(f, _read(f)))
+            ranked.append((2, k, _designs(f, _read(f))))
         elif (
             f.suffix == ".json"
             and scgs < max_scgs
             and f.read_bytes()[:40].lstrip().startswith(b'{"format": "save-odd/augmented-scg"')
         ):
-            sections.append(_scg(f, properties))
+            ranked.append((3, k, _scg(f, properties)))
             scgs += 1
     shown = {f.with_suffix(".png") for f in files if f.name in handlers}
     pictures = [f for f in files if f.suffix.lower() == ".png" and f not in shown]
     if pictures:
-        sections.append(
-            Section(
-                "Figures from the run",
-                "",
-                (),
-                tuple(Figure(str(p.relative_to(run_dir)), p.read_bytes()) for p in pictures),
-            )
-        )
-    return sections
+        figures = tuple(Figure(str(p.relative_to(run_dir)), p.read_bytes()) for p in pictures)
+        ranked.append((1, len(files), Section("Figures from the run", "", (), figures)))
+    return [section for _, _, section in sorted(ranked, key=lambda r: (r[0], r[1]))]
 
 
 def build_report(

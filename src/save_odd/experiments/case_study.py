@@ -1,0 +1,163 @@
+"""The main job: the maritime case study end to end, from designs to a report."""
+
+from __future__ import annotations
+
+import json
+import time
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from save_odd.engine import normalise_properties
+from save_odd.errors import SaveOddError
+from save_odd.experiments.paths import default_paper_dir
+from save_odd.experiments.rq1 import run_rq1
+from save_odd.experiments.rq3 import authors_prism_rows, run_rq3
+from save_odd.maritime.deploy import DeployResult, load_portfolio, run_deploy
+from save_odd.maritime.designs import DesignReport, run_designs
+from save_odd.maritime.pictures import plot_trajectories, record_episode
+from save_odd.maritime.scenario import Scenario, read_scenario
+from save_odd.report import build_report
+from save_odd.scg import AugmentedSCG
+
+__all__ = ["CaseStudy", "Stage", "run_case_study"]
+
+Stage = Callable[[str, int, int], None]
+"""Progress callback: ``(stage description, done, total)``."""
+
+
+@dataclass(frozen=True)
+class CaseStudy:
+    """What the main job produced (all files under ``out``)."""
+
+    out: Path
+    report: Path
+    designs: DesignReport = field(repr=False)
+    deploy: DeployResult = field(repr=False)
+    seconds: dict[str, float]
+
+    def summary(self) -> dict[str, Any]:
+        """The figures the command prints."""
+        m = self.deploy.metrics
+        return {
+            "out": str(self.out),
+            "report": str(self.report),
+            "designs": len(self.designs.outcomes),
+            "safe_designs": list(self.designs.safe_designs),
+            "baseline": {k: m["baseline"].get(k) for k in ("f1", "f2", "violations")},
+            "save": {k: m["save"].get(k) for k in ("f1", "f2", "violations", "adaptations")},
+            "seconds": self.seconds,
+        }
+
+
+def _scenario(path: Path) -> Scenario:
+    if not path.is_file():
+        raise SaveOddError(
+            f"{path}: scenario not found (run from the repository root, or "
+            "give --scenario and --deployment)"
+        )
+    return read_scenario(path)
+
+
+def run_case_study(
+    *,
+    out: Path,
+    scenario_path: Path = Path("examples/maritime/scenario.yaml"),
+    deployment_path: Path = Path("examples/maritime/deployment.yaml"),
+    designs: int = 8,
+    episodes: int = 32,
+    seeds: int = 20,
+    seed: int = 0,
+    rq3_max: int = 500,
+    deploy_steps: int | None = None,
+    progress: Stage | None = None,
+) -> CaseStudy:
+    """Run the case study end to end, seeded, writing everything under ``out``.
+
+    Designs -> pre-deployment analysis -> deployment with an out-of-ODD perturbation ->
+    adaptation -> experiments (RQ1 on random and on simulator-learned SCGs, RQ3) -> report.
+    The requirements are the scenario's own (``properties:``), else the paper's.
+    """
+
+    def tick(stage: str, done: int, total: int) -> None:
+        if progress is not None:
+            progress(stage, done, total)
+
+    seconds: dict[str, float] = {}
+    pre, dep = _scenario(scenario_path), _scenario(deployment_path)
+    from save_odd.maritime.designs import PAPER_PROPERTIES
+
+    props = list(pre.properties) or list(PAPER_PROPERTIES)
+    out.mkdir(parents=True, exist_ok=True)
+
+    t0 = time.perf_counter()
+    steps = pre.steps * episodes
+    report = run_designs(
+        pre,
+        n_designs=designs,
+        seed=seed,
+        episodes=episodes,
+        out_dir=out / "designs",
+        properties=props,
+        progress=lambda i, done: tick(
+            f"designs: {i + 1}/{designs}", i * steps + done, designs * steps
+        ),
+    )
+    seconds["designs"] = time.perf_counter() - t0
+
+    t0 = time.perf_counter()
+    portfolio = load_portfolio(out / "designs")
+    deploy = run_deploy(
+        dep,
+        portfolio,
+        out / "deploy",
+        seeds=seeds,
+        steps=deploy_steps,
+        progress=lambda arm, done, total: tick(f"deploy: {arm}", done, total),
+    )
+    rec = record_episode(
+        dep,
+        portfolio.designs[portfolio.initial],
+        seed=seed,
+        perturbations=dep.perturbation_list() or None,
+    )
+    plot_trajectories(
+        rec,
+        out / "deploy" / "trajectories.png",
+        title=f"deployment episode (seed {seed}), design-time controller",
+    )
+    seconds["deploy"] = time.perf_counter() - t0
+
+    t0 = time.perf_counter()
+    tick("experiments: RQ1", 0, 3)
+    rq1 = run_rq1(variants=20, seed=seed, extra_raises=20)
+    (out / "rq1.json").write_text(json.dumps(rq1.to_dict(), indent=2) + "\n")
+    sim_rq1 = run_rq1(
+        variants=20,
+        seed=seed,
+        pre_models=_safe_models(report, portfolio.scgs),
+        properties=normalise_properties(props),
+    )
+    (out / "rq1-simulator.json").write_text(json.dumps(sim_rq1.to_dict(), indent=2) + "\n")
+    tick("experiments: RQ3", 1, 3)
+    sizes = [n for n in (5, 10, 50, 100, 200, 500, 1000, 2000, 5000) if n <= rq3_max]
+    rows = [r.to_dict() for r in run_rq3(sizes=sizes, repeats=3, seed=seed)]
+    prism = default_paper_dir() / "rq3-prism-times.csv"
+    if prism.exists():
+        rows += [r.to_dict() for r in authors_prism_rows(prism)]
+    (out / "rq3.json").write_text(json.dumps({"rows": rows, "seed": seed}, indent=2) + "\n")
+    seconds["experiments"] = time.perf_counter() - t0
+
+    t0 = time.perf_counter()
+    tick("report", 2, 3)
+    path = build_report(out, title="SAVE-ODD: maritime case study", properties=props)
+    seconds["report"] = time.perf_counter() - t0
+    tick("done", 3, 3)
+    return CaseStudy(out=out, report=path, designs=report, deploy=deploy, seconds=seconds)
+
+
+def _safe_models(report: DesignReport, scgs: Mapping[str, AugmentedSCG]) -> list[AugmentedSCG]:
+    """The SCGs of the designs that met every requirement before deployment (all if none)."""
+    safe = [scgs[f"design_{i:02d}"] for i in report.safe_designs if f"design_{i:02d}" in scgs]
+    return safe or list(scgs.values())
