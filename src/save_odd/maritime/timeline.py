@@ -120,25 +120,44 @@ def plot_timeline(timeline: Mapping[str, Any], path: str | Path) -> Path:
     for arm, series in timeline["cumulative"].items():
         for f, values in series.items():
             ax.plot(t, values, styles[arm], color=colours[f], label=f"{arm} {f}")
+    by_time: dict[float, list[str]] = {}
     for spec in timeline["perturbations"]:
-        at = float(spec.rsplit("@", 1)[1].rstrip("s"))
+        by_time.setdefault(float(spec.rsplit("@", 1)[1].rstrip("s")), []).append(spec)
+    for at, specs in by_time.items():  # one line and one label per perturbation time
         ax.axvline(at, color="grey", lw=0.8, ls=":")
-        ax.annotate(spec, (at, 0), rotation=90, fontsize=7, color="grey", va="bottom")
-    marks = {"detected_s": ("v", "violation detected"), "adapted_s": ("o", "adapted")}
-    marks["held_again_s"] = ("^", "holds again")
+        ax.annotate(
+            ", ".join(specs),
+            (at, 0),
+            rotation=90,
+            fontsize=7,
+            color="grey",
+            va="bottom",
+            xytext=(-9, 2),
+            textcoords="offset points",
+        )
+    marks = {
+        "detected_s": ("v", "detected"),
+        "adapted_s": ("o", "adapted"),
+        "held_again_s": ("^", "holds again"),
+    }
     ymax = max([1, *(max(v[-1] for v in s.values()) for s in timeline["cumulative"].values())])
     for k, req in enumerate(timeline["requirements"]):
-        y = ymax * (1.02 + 0.05 * k)
+        y = ymax * (1.04 + 0.08 * k)
+        name = req["property"].split("[", 1)[-1].split('"')[1] if '"' in req["property"] else ""
+        events: dict[float, list[str]] = {}
         for key, (marker, text) in marks.items():
             if req[key] is not None:
-                ax.plot(req[key], y, marker, color="tab:blue", ms=7)
-                ax.annotate(
-                    f"{text} ({req['property'][-5:-1].strip()})",
-                    (req[key], y),
-                    fontsize=7,
-                    xytext=(4, 2),
-                    textcoords="offset points",
-                )
+                ax.plot(req[key], y, marker, color="tab:blue", ms=6, alpha=0.8)
+                events.setdefault(float(req[key]), []).append(text)
+        for when, texts in events.items():  # events at the same time share one label
+            ax.annotate(
+                f"{name}: {' + '.join(texts)}",
+                (when, y),
+                fontsize=7,
+                xytext=(5, 3),
+                textcoords="offset points",
+            )
+    ax.set_ylim(top=ymax * (1.15 + 0.08 * len(timeline["requirements"])))
     ax.set_xlabel("simulated time (s)")
     ax.set_ylabel("failures (cumulative, all seeds)")
     ax.set_title("Deployment: baseline vs SAVE")

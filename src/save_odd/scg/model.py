@@ -341,6 +341,12 @@ class AugmentedSCG:
         """One label's mask; an unknown label is an error listing the known ones."""
         if name in ("true", "false"):
             return np.full(self.n_states, name == "true")
+        if "labels" not in self.__dict__:  # answer single states without building every mask
+            k = self._index.get(name)
+            if k is not None and name in self.states and name not in self.extra_labels:
+                single = np.zeros(self.n_states, dtype=bool)
+                single[k] = True
+                return single
         try:
             return self.labels[name]
         except KeyError:
