@@ -9,7 +9,8 @@ from hypothesis import strategies as st
 
 from save_odd.engine.check import normalise_properties
 from save_odd.engine.robust import interval_matrices, robust_state_values
-from save_odd.engine.storm_interval import require_stormpy, storm_interval_values
+from save_odd.engine.storm import require_stormpy
+from save_odd.engine.storm_interval import storm_interval_values
 from save_odd.engine.testing import random_scg
 from save_odd.errors import DependencyNotInstalled, SaveOddError
 from save_odd.scg import AugmentedSCG

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from pathlib import Path
 from typing import Annotated, get_args
 
@@ -17,7 +18,7 @@ from save_odd.pctl.ast import Property
 from save_odd.pctl.parser import apply_bounds, parse_bounds, parse_properties, parse_property
 from save_odd.scg import load_any
 
-__all__ = ["check_command", "export_command", "gather_properties"]
+__all__ = ["check_command", "export_command", "gather_properties", "print_ranking"]
 
 
 def gather_properties(
@@ -46,6 +47,31 @@ def gather_properties(
     return props
 
 
+def print_ranking(
+    result: CheckResult,
+    top: int,
+    *,
+    satisfied: str,
+    extra: Callable[[int], str] | None = None,
+) -> None:
+    """The ranked critical situations (``extra(i)`` appends to situation ``i``'s line)."""
+    ranking = result.ranking()
+    if not ranking:
+        console.print(f"[green]{satisfied}[/]")
+        return
+    console.print(f"critical situations ({len(ranking)}), most critical first:")
+    index = {s: i for i, s in enumerate(result.situations)}
+    for rank, sid in enumerate(ranking[:top], start=1):
+        i = index[sid]
+        more = "" if extra is None else f", {extra(i)}"
+        console.print(
+            f"  {rank}. {sid} ({result.names[i]}): {result.criticality[i]:.6g}{more}",
+            highlight=False,
+        )
+    if len(ranking) > top:
+        console.print(f"  ... {len(ranking) - top} more (use --top or --json)")
+
+
 def _print_result(result: CheckResult, scg_file: Path, top: int) -> None:
     table = Table(title=f"{scg_file.name}: {len(result.situations)} situations ({result.engine})")
     table.add_column("situation")
@@ -63,19 +89,7 @@ def _print_result(result: CheckResult, scg_file: Path, top: int) -> None:
     for j, prop in enumerate(result.properties):
         count = int(result.violated[:, j].sum())
         console.print(f"p{j + 1}: {prop}  violated in {count} situation(s)", highlight=False)
-    ranking = result.ranking()
-    if not ranking:
-        console.print("[green]all properties hold in every situation[/]")
-        return
-    console.print(f"critical situations ({len(ranking)}), most critical first:")
-    index = {s: i for i, s in enumerate(result.situations)}
-    for rank, sid in enumerate(ranking[:top], start=1):
-        i = index[sid]
-        console.print(
-            f"  {rank}. {sid} ({result.names[i]}): {result.criticality[i]:.6g}", highlight=False
-        )
-    if len(ranking) > top:
-        console.print(f"  ... {len(ranking) - top} more (use --top or --json)")
+    print_ranking(result, top, satisfied="all properties hold in every situation")
 
 
 @app.command("check")

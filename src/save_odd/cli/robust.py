@@ -12,7 +12,7 @@ from rich.table import Table
 from save_odd.analysis.data_needed import DataNeeded, data_needed
 from save_odd.analysis.explain import Explanation, explain
 from save_odd.cli.app import app, console, print_json
-from save_odd.cli.engine import gather_properties
+from save_odd.cli.engine import gather_properties, print_ranking
 from save_odd.engine.degrees import Aggregation
 from save_odd.engine.robust import RobustResult, robust_check
 from save_odd.errors import PropertyParseError
@@ -73,21 +73,13 @@ def print_robust(result: RobustResult, needed: DataNeeded, title: str, top: int)
             f"p{j + 1}: {prop}  violated in {bad} situation(s), {open_} undecided",
             highlight=False,
         )
-    ranking = result.ranking()
-    if not ranking:
-        console.print("[green]the worst case satisfies every property in every situation[/]")
-        return
-    console.print(f"critical situations ({len(ranking)}), most critical first:")
-    index = {s: i for i, s in enumerate(result.situations)}
-    for rank, sid in enumerate(ranking[:top], start=1):
-        i = index[sid]
-        console.print(
-            f"  {rank}. {sid} ({result.names[i]}): {result.criticality[i]:.6g}, "
-            f"data needed {_needed(float(needed.per_situation()[i]))}",
-            highlight=False,
-        )
-    if len(ranking) > top:
-        console.print(f"  ... {len(ranking) - top} more (use --top or --json)")
+    per_situation = needed.per_situation()
+    print_ranking(
+        result,
+        top,
+        satisfied="the worst case satisfies every property in every situation",
+        extra=lambda i: f"data needed {_needed(float(per_situation[i]))}",
+    )
 
 
 def robust_check_output(

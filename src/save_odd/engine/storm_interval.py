@@ -2,36 +2,21 @@
 
 from __future__ import annotations
 
-import importlib
 from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
-from save_odd.engine.storm import storm_query
-from save_odd.errors import DependencyNotInstalled, SaveOddError
+from save_odd.engine.storm import require_stormpy, storm_query
+from save_odd.errors import SaveOddError
 from save_odd.pctl.ast import Label, Next, Property, labels_in
 from save_odd.pctl.evaluate import state_mask
 
-__all__ = ["STORM_PRECISION", "StormIntervalModel", "require_stormpy", "storm_interval_values"]
+__all__ = ["STORM_PRECISION", "StormIntervalModel", "storm_interval_values"]
 
 STORM_PRECISION = "1e-13"
 """Absolute termination precision of Storm's robust value iteration (unbounded operators)."""
-
-
-def require_stormpy() -> Any:
-    """Import stormpy or raise :class:`DependencyNotInstalled` with the install hint.
-
-    Returns:
-        The ``stormpy`` module.
-    """
-    try:
-        return importlib.import_module("stormpy")
-    except ImportError:
-        raise DependencyNotInstalled(
-            "the storm interval check needs stormpy >= 2.0: pip install 'save-odd[storm]'"
-        ) from None
 
 
 class StormIntervalModel:
