@@ -1,8 +1,10 @@
 from __future__ import annotations
 
+import json
 from pathlib import Path
 
 import numpy as np
+import pytest
 
 from save_odd.engine import check
 from save_odd.experiments import authors_properties, make_variant, random_counts_scg, run_rq1
@@ -41,3 +43,23 @@ def test_rq1_severe_variants_can_fail_within_four_sinks() -> None:
 def test_rq1_on_authors_counts(paper_dir: Path) -> None:
     t = run_rq1(variants=3, seed=0, source="authors", paper_dir=paper_dir)
     assert [r.pre_deployment for r in t.rows] == ["model 0", "model 1", "model 2"]
+
+
+def test_rq1_cli_on_design_folder(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    from save_odd.cli.app import run_app
+    from save_odd.maritime.designs import run_designs
+    from save_odd.maritime.scenario import read_scenario
+
+    root = Path(__file__).resolve().parents[2]
+    sc = read_scenario(root / "examples/maritime/scenario.yaml")
+    run_designs(
+        sc, n_designs=2, seed=0, episodes=4, out_dir=tmp_path / "d", properties=list(sc.properties)
+    )
+    assert (
+        run_app(
+            ["experiment", "rq1", "--variants", "3", "--designs", str(tmp_path / "d"), "--json"]
+        )
+        == 0
+    )
+    rows = json.loads(capsys.readouterr().out)["rows"]
+    assert len(rows) == 3 and all(r["pre_deployment"].startswith("model") for r in rows)

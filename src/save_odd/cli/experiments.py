@@ -54,11 +54,24 @@ def rq1_command(
         ),
     ] = 0,
     paper_dir: Annotated[Path | None, typer.Option(help="The authors' artefacts.")] = None,
+    designs: Annotated[
+        Path | None,
+        typer.Option(help="A `save-odd design` folder: variants of its safe designs' SCGs."),
+    ] = None,
     out: OutOpt = None,
     json_out: JsonOpt = False,
 ) -> None:
     """RQ1: deployment variants made dangerous, and whether SAVE makes them safe again."""
+    pre_models, props = None, None
+    if designs is not None:
+        from save_odd.engine import normalise_properties
+        from save_odd.experiments.case_study import design_models
+
+        pre_models, texts = design_models(designs)
+        props = normalise_properties(texts)
     table = run_rq1(
+        pre_models=pre_models,
+        properties=props,
         variants=variants,
         seed=seed,
         max_sinks=None if max_sinks < 0 else max_sinks,

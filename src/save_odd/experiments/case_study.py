@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import json
 import time
-from collections.abc import Callable, Mapping
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -21,7 +21,7 @@ from save_odd.maritime.scenario import Scenario, read_scenario
 from save_odd.report import build_report
 from save_odd.scg import AugmentedSCG
 
-__all__ = ["CaseStudy", "Stage", "run_case_study"]
+__all__ = ["CaseStudy", "Stage", "design_models", "run_case_study"]
 
 Stage = Callable[[str, int, int], None]
 """Progress callback: ``(stage description, done, total)``."""
@@ -136,7 +136,7 @@ def run_case_study(
     sim_rq1 = run_rq1(
         variants=20,
         seed=seed,
-        pre_models=_safe_models(report, portfolio.scgs),
+        pre_models=design_models(out / "designs")[0],
         properties=normalise_properties(props),
     )
     (out / "rq1-simulator.json").write_text(json.dumps(sim_rq1.to_dict(), indent=2) + "\n")
@@ -157,7 +157,13 @@ def run_case_study(
     return CaseStudy(out=out, report=path, designs=report, deploy=deploy, seconds=seconds)
 
 
-def _safe_models(report: DesignReport, scgs: Mapping[str, AugmentedSCG]) -> list[AugmentedSCG]:
-    """The SCGs of the designs that met every requirement before deployment (all if none)."""
-    safe = [scgs[f"design_{i:02d}"] for i in report.safe_designs if f"design_{i:02d}" in scgs]
-    return safe or list(scgs.values())
+def design_models(folder: Path) -> tuple[list[AugmentedSCG], list[str]]:
+    """The safe designs' SCGs of a ``save-odd design`` folder (all if none), and its properties."""
+    portfolio = load_portfolio(folder)
+    data = json.loads((Path(folder) / "report.json").read_text(encoding="utf-8"))
+    safe = [
+        portfolio.scgs[f"design_{i:02d}"]
+        for i in data.get("safe_designs", [])
+        if f"design_{i:02d}" in portfolio.scgs
+    ]
+    return safe or list(portfolio.scgs.values()), list(data["properties"])
