@@ -10,8 +10,9 @@ import numpy as np
 from numpy.typing import NDArray
 
 from save_odd.analysis.criticality import most_critical
-from save_odd.engine import CheckResult, EngineName, PropertyLike, normalise_properties
+from save_odd.engine import CheckResult, EngineName, PropertyLike, check, normalise_properties
 from save_odd.engine.degrees import Aggregation
+from save_odd.engine.native import prepare_matrix
 from save_odd.engine.robust import checked
 from save_odd.errors import SaveOddError
 from save_odd.scg import AugmentedSCG
@@ -123,10 +124,16 @@ def synthesise(
     props = normalise_properties(properties)
     if max_sinks is not None and max_sinks < 0:
         raise SaveOddError(f"max_sinks must be >= 0 or None, got {max_sinks}")
+    # The layout (dense or CSR) is decided once: sinking only removes a few entries.
+    layout = "dense" if isinstance(prepare_matrix(scg.matrix), np.ndarray) else "sparse"
+
+    def evaluate(m: AugmentedSCG) -> CheckResult:
+        if robust:
+            return checked(m, props, robust=True, confidence=confidence, aggregation=aggregation)
+        return check(m, props, engine=engine, aggregation=aggregation, layout=layout)
+
     model = scg
-    result = checked(
-        model, props, robust=robust, confidence=confidence, engine=engine, aggregation=aggregation
-    )
+    result = evaluate(model)
     iterations: list[Iteration] = []
     if current is not None:
         i = scg.index(current)
@@ -143,14 +150,7 @@ def synthesise(
         iterations.append(_record(model, result, chosen))
         sunk.append(chosen)
         model = model.with_sinks([chosen])
-        result = checked(
-            model,
-            props,
-            robust=robust,
-            confidence=confidence,
-            engine=engine,
-            aggregation=aggregation,
-        )
+        result = evaluate(model)
     iterations.append(_record(model, result, None))
     return _finish(scg, model, result, iterations, changed=bool(sunk))
 
@@ -159,7 +159,7 @@ def _record(model: AugmentedSCG, result: CheckResult, chosen: str | None) -> Ite
     crit = result.criticality
     return Iteration(
         sinks=model.sinks,
-        criticality=tuple(float(c) for c in crit),
+        criticality=tuple(crit.tolist()),
         violations=int(result.violated.sum()),
         worst=float(crit.max()) if crit.size else 0.0,
         chosen=chosen,

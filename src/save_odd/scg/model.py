@@ -365,7 +365,10 @@ class AugmentedSCG:
                 raise SaveOddError(f"only situations can be sunk, {s!r} is a failure")
         idx = np.array([self.index(s) for s in new if s not in self.sinks], dtype=np.int64)
         matrix = _make_absorbing(self.matrix, idx)
-        return replace(self, matrix=matrix, sinks=new)
+        out = replace(self, matrix=matrix, sinks=new)
+        if "_index" in self.__dict__:  # the states do not change: share the lookup table
+            out.__dict__["_index"] = self.__dict__["_index"]
+        return out
 
     def observe(
         self, src: str, dst: str, n: float = 1.0, *, forgetting: float = 1.0
