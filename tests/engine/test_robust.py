@@ -315,3 +315,47 @@ def test_cached_intervals_equal_the_models_own() -> None:
             ref_lo, ref_hi = scg.intervals(0.9, simultaneous=simultaneous)
             np.testing.assert_array_equal(lo, ref_lo)
             np.testing.assert_array_equal(hi, ref_hi)
+
+
+@SETTINGS
+@given(seeds, st.integers(8, 120), st.sampled_from(["max", "min"]), st.booleans())
+def test_prefix_steps_match_fresh_greedy_steps(
+    seed: int, n: int, how: Resolution, unspent: bool
+) -> None:
+    """Budgets spent early (only a prefix of the order matters), point rows, and (``unspent``)
+    rows whose upper bounds sum just below one, so that some budget is never spent."""
+    from types import SimpleNamespace
+
+    from save_odd.engine.robust import _Stepper, _Transposed
+
+    rng = np.random.default_rng(seed)
+    point = rng.dirichlet(np.ones(n), size=n)
+    lo = point * rng.uniform(0.3, 0.9, size=(n, 1))
+    hi = np.minimum(1.0, lo + rng.random((n, n)) * 0.3 * (rng.random((n, n)) < 0.7))
+    short = hi.sum(axis=1) < 1.0
+    hi[short] = point[short]
+    if unspent:
+        rows = rng.random(n) < 0.2
+        budget = 1.0 - lo[rows].sum(axis=1, keepdims=True)
+        width = hi[rows] - lo[rows]
+        hi[rows] = lo[rows] + width * budget * (1 - 1e-11) / width.sum(axis=1, keepdims=True)
+    sinks = rng.random(n) < 0.1
+    lo[sinks] = hi[sinks] = np.eye(n)[sinks]
+    lo, hi = interval_matrices(SimpleNamespace(n_states=n), 0.9, lo, hi)
+    stepper = _Stepper(_Transposed.of(lo, hi), how)
+    values = rng.random(n)
+    for _ in range(25):
+        np.testing.assert_allclose(stepper(values), robust_step(lo, hi, values, how), atol=1e-14)
+        move = rng.integers(4)
+        ranked = np.argsort(-values if how == "max" else values, kind="stable")
+        if move == 0:  # swap two of the first few successors
+            i, j = ranked[rng.integers(0, max(1, n // 4), size=2)]
+            values[i], values[j] = values[j], values[i]
+        elif move == 1:  # bring a late successor to the front or send an early one back
+            i, j = ranked[rng.integers(0, max(1, n // 4))], ranked[rng.integers(n // 2, n)]
+            values[i], values[j] = values[j], values[i]
+        elif move == 2:
+            values = np.clip(values + 1e-3 * rng.standard_normal(n), 0, 1)
+        else:
+            values = rng.random(n)
+            values[rng.random(n) < 0.1] = values[0]

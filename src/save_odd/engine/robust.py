@@ -152,44 +152,61 @@ def _accumulate(rows: NDArray[np.float64]) -> NDArray[np.float64]:
 
 @dataclass(frozen=True, eq=False)
 class _Transposed:
-    """The interval matrices stored by successor (row j = column j), shared by the steppers."""
+    """The interval matrices stored by successor (row j = column j), shared by the steppers.
+
+    ``target`` is the budget of every row that has some width, and -inf for a row whose
+    intervals are points (its greedy assigns nothing, so it never needs a successor).
+    """
 
     lower: NDArray[np.float64]
     upper: NDArray[np.float64]
     lower_t: NDArray[np.float64]
     width_t: NDArray[np.float64]
     budget: NDArray[np.float64]
+    target: NDArray[np.float64]
 
     @classmethod
     def of(cls, lower: NDArray[np.float64], upper: NDArray[np.float64]) -> _Transposed:
+        width_t = np.ascontiguousarray((upper - lower).T)
+        budget = 1.0 - lower.sum(axis=1)
         return cls(
             lower=lower,
             upper=upper,
             lower_t=np.ascontiguousarray(lower.T),
-            width_t=np.ascontiguousarray((upper - lower).T),
-            budget=1.0 - lower.sum(axis=1),
+            width_t=width_t,
+            budget=budget,
+            target=np.where(width_t.max(axis=0, initial=0.0) > 0.0, budget, -np.inf),
         )
 
 
 class _Stepper:
     """The robust step for one value column, updating the extremal matrix incrementally.
 
-    It keeps, in successor order, the cumulative widths ``cum[r]`` of the first r + 1
-    successors and the extremal matrix transposed. When the order of the values changes,
-    only the positions whose prefix set changed (and those whose successor changed) are
-    recomputed, O(n) each; a large change rebuilds everything in O(n^2). The step itself
-    is then one matrix-vector product, like the point check's.
+    Per row the greedy gives the successors in order of value their whole width until the
+    budget is spent, and nothing after. So the extremal matrix depends on the order only
+    through its first ``k`` successors, ``k`` the position where the last row's budget runs
+    out (often a small fraction of n): a change of order behind position ``k`` leaves the
+    matrix as it is, and a change at position ``f < k`` recomputes positions ``f`` to the new
+    ``k`` only, from the kept cumulative widths ``cum[r]`` of the first r + 1 successors.
+    When some row never spends its budget (``k = n``), the positions whose prefix set changed
+    (and those whose successor changed) are patched instead, O(n) each; a large change
+    rebuilds everything in O(n^2). The step itself is one matrix-vector product with the
+    extremal matrix (kept transposed), like the point check's.
     """
 
     _REBUILD = 0.25
-    """Rebuild from scratch when more than this fraction of positions change."""
+    """Rebuild from scratch when more than this fraction of positions change (``k = n``)."""
+
+    _CHUNK = 64
+    """Positions accumulated at once when looking for the end of the budget (then doubled)."""
 
     def __init__(self, bounds: _Transposed, how: Resolution) -> None:
         self.bounds = bounds
         self.how: Resolution = how
         self._order: NDArray[np.intp] | None = None
-        self._cum = np.empty(0)
-        self._matrix_t = np.empty(0)
+        self._k = 0
+        self._cum = np.empty((0, 0))
+        self._matrix_t = np.empty((0, 0))
 
     @property
     def lower(self) -> NDArray[np.float64]:
@@ -202,15 +219,44 @@ class _Stepper:
         return self.bounds.upper
 
     def _rebuild(self, order: NDArray[np.intp]) -> None:
-        b = self.bounds
-        width = b.width_t[order]
-        self._cum = _accumulate(width.copy())
-        assigned = np.subtract(b.budget[None, :], self._cum - width, out=width)
-        np.clip(assigned, 0.0, b.width_t[order], out=assigned)
-        assigned += b.lower_t[order]
-        inverse = np.empty_like(order)
-        inverse[order] = np.arange(order.size)
-        self._matrix_t = assigned[inverse]
+        n = order.size
+        if self._cum.shape != (n, n):
+            self._cum = np.empty((n, n))
+        self._matrix_t = self.bounds.lower_t.copy()
+        self._fill(order, 0)
+
+    def _fill(self, order: NDArray[np.intp], start: int) -> None:
+        """Assign positions ``start`` onwards of ``order`` until every budget is spent.
+
+        ``cum[:start]`` must hold the cumulative widths of ``order[:start]``, and the matrix
+        rows of ``order[start:]`` their lower bounds. Sets ``k``.
+        """
+        b, cum, matrix_t = self.bounds, self._cum, self._matrix_t
+        n = order.size
+        chunk = max(self._CHUNK, self._k - start + self._CHUNK // 4)
+        a = start
+        while a < n:
+            end = min(n, a + chunk)
+            succ = order[a:end]
+            width = b.width_t[succ]
+            rows = cum[a:end]
+            rows[...] = width
+            if a:
+                rows[0] += cum[a - 1]
+            _accumulate(rows)
+            before = rows - width  # cum[p - 1], the mass given before position p
+            # Positions still receiving mass in some row form a prefix (cum only grows).
+            live = int((before < b.target[None, :]).sum(axis=0).max(initial=0))
+            assigned = np.subtract(b.budget[None, :], before[:live], out=before[:live])
+            np.clip(assigned, 0.0, width[:live], out=assigned)
+            assigned += b.lower_t[succ[:live]]
+            matrix_t[succ[:live]] = assigned
+            if live < end - a:
+                self._k = a + live
+                return
+            a = end
+            chunk *= 2
+        self._k = n
 
     def _few_levels(self, values: NDArray[np.float64]) -> NDArray[np.float64] | None:
         """The step by level sets when ``values`` take at most 8 distinct values, else None.
@@ -231,15 +277,25 @@ class _Stepper:
         return np.asarray(values @ b.lower_t + levels @ assigned, dtype=np.float64)
 
     def _update(self, old: NDArray[np.intp], new: NDArray[np.intp]) -> bool:
-        """Patch the state from order ``old`` to ``new``; False when a rebuild is cheaper."""
-        n = new.size
-        position = np.empty(n, dtype=np.intp)
-        position[old] = np.arange(n)
-        same_prefix = np.maximum.accumulate(position[new]) == np.arange(n)
-        stale = ~same_prefix
-        touched = stale | (new != old)
-        count = int(touched.sum())
-        if count > self._REBUILD * n:
+        """Patch the first ``k`` positions from order ``old`` to ``new``; False to redo them.
+
+        A position is recomputed when its successor changed or the set of successors up to
+        it did (then its cumulative width is stale); successors leaving the first ``k`` get
+        their lower bounds back, and the budgets that the first ``k`` no longer spend are
+        assigned further on. False when this would touch more than a quarter of the
+        positions (with ``k = n``) or more than recomputing from the first moved position.
+        """
+        n, k = new.size, self._k
+        position = np.full(n, n, dtype=np.intp)
+        position[old[:k]] = np.arange(k)
+        reach = np.maximum.accumulate(position[new[:k]])
+        stale = reach != np.arange(k)
+        touched = stale | (new[:k] != old[:k])
+        where = np.flatnonzero(touched)
+        if not where.size:
+            return True
+        limit = self._REBUILD * n if k == n else (k - int(where[0])) / 2
+        if where.size > limit:
             return False
         b, cum = self.bounds, self._cum
         index = np.flatnonzero(stale)
@@ -254,13 +310,39 @@ class _Stepper:
             before[has_prefix] = cum[index[starts][has_prefix] - 1]
             before[1:] -= partial[starts[1:] - 1]
             cum[index] = partial + before[np.cumsum(first) - 1]
-        where = np.flatnonzero(touched)
         succ = new[where]
         width = b.width_t[succ]
         assigned = np.subtract(b.budget[None, :], cum[where] - width)
         np.clip(assigned, 0.0, width, out=assigned)
         self._matrix_t[succ] = b.lower_t[succ] + assigned
+        if k < n and stale[-1]:  # another set of k successors
+            inside = np.zeros(n, dtype=bool)
+            inside[new[:k]] = True
+            gone = old[:k][~inside[old[:k]]]
+            self._matrix_t[gone] = b.lower_t[gone]
+            if (cum[k - 1] < b.target).any():
+                self._fill(new, k)
         return True
+
+    def _advance(self, old: NDArray[np.intp], new: NDArray[np.intp]) -> None:
+        """Bring the extremal matrix from order ``old`` to order ``new``."""
+        k = self._k
+        if k == new.size:
+            if not np.array_equal(new, old) and not self._update(old, new):
+                self._rebuild(new)
+            return
+        moved = np.flatnonzero(new[:k] != old[:k])
+        if not moved.size:
+            return  # the same first k successors: the same matrix
+        if self._update(old, new):
+            return
+        f = int(moved[0])
+        if f == 0:
+            self._rebuild(new)
+            return
+        gone = old[f:k]
+        self._matrix_t[gone] = self.bounds.lower_t[gone]
+        self._fill(new, f)
 
     def __call__(self, values: NDArray[np.float64]) -> NDArray[np.float64]:
         if self._order is None:
@@ -269,8 +351,10 @@ class _Stepper:
                 return few
         order = _order(values, self.how)
         old = self._order
-        if old is None or (not np.array_equal(order, old) and not self._update(old, order)):
+        if old is None:
             self._rebuild(order)
+        else:
+            self._advance(old, order)
         self._order = order
         return np.asarray(values @ self._matrix_t, dtype=np.float64)
 
@@ -303,20 +387,23 @@ def interval_matrices(
     if not 0.0 < confidence < 1.0:
         raise SaveOddError(f"confidence must be in (0, 1), got {confidence}")
     n = int(scg.n_states)
+    own_lo = own_hi = False  # already private float64 copies (the data's intervals)
     if lower is None or upper is None:
         if hasattr(scg, "intervals"):
             data_lo, data_hi = _data_intervals(scg, confidence, simultaneous)
+            own_lo, own_hi = lower is None, upper is None
         else:
             dense = _dense(scg.matrix)
             data_lo, data_hi = dense, dense
         lower = data_lo if lower is None else lower
         upper = data_hi if upper is None else upper
-    lo = np.array(_dense(lower), dtype=np.float64)
-    hi = np.array(_dense(upper), dtype=np.float64)
+    lo = lower if own_lo else np.array(_dense(lower), dtype=np.float64)
+    hi = upper if own_hi else np.array(_dense(upper), dtype=np.float64)
     for name, arr in (("lower", lo), ("upper", hi)):
         if arr.shape != (n, n):
             raise SaveOddError(f"{name} bounds have shape {arr.shape}, expected {(n, n)}")
-        if not np.isfinite(arr).all() or (arr < 0).any() or (arr > 1).any():
+        # NaN and +-inf fail both comparisons' conjunction, like values outside [0, 1].
+        if not np.logical_and(arr >= 0.0, arr <= 1.0).all():
             raise SaveOddError(f"{name} bounds must be probabilities in [0, 1]")
     if (lo > hi).any():
         i, j = np.argwhere(lo > hi)[0]
@@ -346,13 +433,14 @@ def _data_intervals(
     """``scg.intervals`` with the sink-free part cached per (read-only) count matrix.
 
     Synthesis checks many models that share one count matrix and differ only in their sinks,
-    whose rows are exact; the quantiles (the costly part) are computed once.
+    whose rows are exact; the quantiles (the costly part) are computed once. The arrays
+    returned are fresh float64 copies, owned by the caller.
     """
     counts = getattr(scg, "counts", None)
     sinks = tuple(getattr(scg, "sinks", ()))
     if not isinstance(counts, np.ndarray) or counts.flags.writeable:
         lo, hi = scg.intervals(confidence, simultaneous=simultaneous)
-        return np.asarray(lo, dtype=np.float64), np.asarray(hi, dtype=np.float64)
+        return np.array(lo, dtype=np.float64), np.array(hi, dtype=np.float64)
     key = (
         id(counts),
         id(getattr(scg, "prior", None)),
@@ -445,11 +533,23 @@ def robust_until(
         >>> round(float(robust_until(lo, hi, left, right, None, "min")[0]), 9)
         0.166666667
     """
+    return _robust_until(_Transposed.of(lower, upper), left, right, steps, how)
+
+
+def _robust_until(
+    bounds: _Transposed,
+    left: NDArray[np.bool_],
+    right: NDArray[np.bool_],
+    steps: int | None,
+    how: Resolution,
+) -> NDArray[np.float64]:
+    """:func:`robust_until` on intervals already stored by successor (shared by the calls)."""
+    lower, upper = bounds.lower, bounds.upper
     left = np.asarray(left, dtype=bool)
     right = np.asarray(right, dtype=bool)
     transient = left & ~right
     start = right.astype(np.float64)
-    step = _Stepper(_Transposed.of(lower, upper), how)
+    step = _Stepper(bounds, how)
     if steps is not None:
         if steps < 0:
             raise SaveOddError(f"step bound must be >= 0, got {steps}")
@@ -558,6 +658,7 @@ def robust_state_values(
     n = model.n_states
     low = np.empty((n, len(properties)))
     high = np.empty((n, len(properties)))
+    bounds: _Transposed | None = None
     for j, prop in enumerate(properties):
         if isinstance(prop.path, Next):
             target = state_mask(prop.path.arg, model).astype(np.float64)
@@ -565,8 +666,10 @@ def robust_state_values(
             high[:, j] = robust_step(lower, upper, target, "max")
             continue
         left, right, steps, complement = _until_masks(prop, model)
-        lo = robust_until(lower, upper, left, right, steps, "min")
-        hi = robust_until(lower, upper, left, right, steps, "max")
+        if bounds is None:
+            bounds = _Transposed.of(lower, upper)
+        lo = _robust_until(bounds, left, right, steps, "min")
+        hi = _robust_until(bounds, left, right, steps, "max")
         if complement:
             lo, hi = 1.0 - hi, 1.0 - lo
         low[:, j] = lo
