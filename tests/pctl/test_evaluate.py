@@ -52,3 +52,27 @@ def test_mapping_source() -> None:
     assert state_mask(parse_state_formula("true"), labels).tolist() == [True, True]
     with pytest.raises(UnknownLabelError, match="known labels: a, b"):
         state_mask(parse_state_formula('"c"'), labels)
+
+
+def test_until_masks_forms() -> None:
+    import numpy as np
+    import pytest
+
+    from save_odd.pctl.evaluate import until_masks
+    from save_odd.pctl.parser import parse_property
+
+    labels = {"a": np.array([True, False, True]), "b": np.array([False, True, False])}
+
+    class Model:
+        n_states = 3
+
+        def label(self, name: str) -> np.ndarray:
+            return labels[name]
+
+    left, right, steps, comp = until_masks(parse_property('P=? [ "a" U<=4 "b" ]'), Model())
+    assert left.tolist() == [True, False, True] and right.tolist() == [False, True, False]
+    assert (steps, comp) == (4, False)
+    left, right, steps, comp = until_masks(parse_property('P=? [ G "a" ]'), Model())
+    assert left.all() and right.tolist() == [False, True, False] and (steps, comp) == (None, True)
+    with pytest.raises(TypeError):
+        until_masks(parse_property('P=? [ X "a" ]'), Model())

@@ -15,8 +15,8 @@ from save_odd.engine.check import PropertyLike, normalise_properties
 from save_odd.engine.graph import backward_reachable, prob01, transition_graph
 from save_odd.engine.native import unbounded_until
 from save_odd.errors import SaveOddError
-from save_odd.pctl.ast import Eventually, Globally, Next, Not, Property, Until
-from save_odd.pctl.evaluate import state_mask
+from save_odd.pctl.ast import Next, Property
+from save_odd.pctl.evaluate import state_mask, until_masks
 from save_odd.scg import AugmentedSCG
 
 __all__ = [
@@ -290,18 +290,6 @@ def best_paths(
     return found
 
 
-def _event(prop: Property, scg: AugmentedSCG) -> tuple[Any, Any, int | None, bool]:
-    path = prop.path
-    n = scg.n_states
-    if isinstance(path, Eventually):
-        return np.ones(n, dtype=bool), state_mask(path.arg, scg), path.bound, False
-    if isinstance(path, Globally):
-        return np.ones(n, dtype=bool), state_mask(Not(path.arg), scg), path.bound, True
-    if isinstance(path, Until):
-        return state_mask(path.left, scg), state_mask(path.right, scg), path.bound, False
-    raise TypeError(f"unsupported path formula {path!r}")  # pragma: no cover
-
-
 def explain(
     scg: AugmentedSCG,
     property: PropertyLike,
@@ -358,7 +346,7 @@ def explain(
         )
         value, complement = event, False
     else:
-        left, right, steps, complement = _event(prop, scg)
+        left, right, steps, complement = until_masks(prop, scg)
         event, grad = sensitivity(matrix, left, right, steps, source)
         found = best_paths(matrix, left, right, steps, source, paths, max_expansions=max_expansions)
         value = 1.0 - event if complement else event

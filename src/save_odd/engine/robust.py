@@ -25,8 +25,8 @@ from save_odd.engine.degrees import Aggregation, aggregate, violation_degrees
 from save_odd.engine.graph import backward_reachable, transition_graph
 from save_odd.engine.native import unbounded_until
 from save_odd.errors import SaveOddError
-from save_odd.pctl.ast import BoundOp, Eventually, Globally, Next, Not, Property, Until
-from save_odd.pctl.evaluate import state_mask
+from save_odd.pctl.ast import BoundOp, Next, Property
+from save_odd.pctl.evaluate import state_mask, until_masks
 from save_odd.scg.intervals import Simultaneity
 
 __all__ = [
@@ -621,21 +621,6 @@ def _polish(
 
 
 # -- properties --------------------------------------------------------------------------------
-def _until_masks(
-    prop: Property, model: CheckableModel
-) -> tuple[NDArray[np.bool_], NDArray[np.bool_], int | None, bool]:
-    """(left, right, steps, complement) of a property's path as an until."""
-    path = prop.path
-    n = model.n_states
-    if isinstance(path, Eventually):
-        return np.ones(n, dtype=bool), state_mask(path.arg, model), path.bound, False
-    if isinstance(path, Globally):
-        return np.ones(n, dtype=bool), state_mask(Not(path.arg), model), path.bound, True
-    if isinstance(path, Until):
-        return state_mask(path.left, model), state_mask(path.right, model), path.bound, False
-    raise TypeError(f"unsupported path formula {path!r}")  # pragma: no cover
-
-
 def robust_state_values(
     model: CheckableModel,
     properties: Sequence[Property],
@@ -665,7 +650,7 @@ def robust_state_values(
             low[:, j] = robust_step(lower, upper, target, "min")
             high[:, j] = robust_step(lower, upper, target, "max")
             continue
-        left, right, steps, complement = _until_masks(prop, model)
+        left, right, steps, complement = until_masks(prop, model)
         if bounds is None:
             bounds = _Transposed.of(lower, upper)
         lo = _robust_until(bounds, left, right, steps, "min")

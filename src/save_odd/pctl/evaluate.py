@@ -9,9 +9,20 @@ import numpy as np
 from numpy.typing import NDArray
 
 from save_odd.errors import UnknownLabelError
-from save_odd.pctl.ast import And, BoolConst, Label, Not, Or, StateFormula
+from save_odd.pctl.ast import (
+    And,
+    BoolConst,
+    Eventually,
+    Globally,
+    Label,
+    Not,
+    Or,
+    Property,
+    StateFormula,
+    Until,
+)
 
-__all__ = ["LabelledModel", "state_mask"]
+__all__ = ["LabelledModel", "state_mask", "until_masks"]
 
 
 @runtime_checkable
@@ -77,3 +88,22 @@ def state_mask(
     if isinstance(formula, Or):
         return state_mask(formula.left, model) | state_mask(formula.right, model)
     raise TypeError(f"not a state formula: {formula!r}")  # pragma: no cover
+
+
+def until_masks(
+    prop: Property, model: LabelledModel
+) -> tuple[NDArray[np.bool_], NDArray[np.bool_], int | None, bool]:
+    """A property's path as ``left U<=steps right``: ``(left, right, steps, complement)``.
+
+    ``F φ`` is ``true U φ``; ``G φ`` is ``1 - P(true U !φ)`` (``complement`` True). ``X`` has
+    no until form and raises ``TypeError``.
+    """
+    path = prop.path
+    n = model.n_states
+    if isinstance(path, Eventually):
+        return np.ones(n, dtype=bool), state_mask(path.arg, model), path.bound, False
+    if isinstance(path, Globally):
+        return np.ones(n, dtype=bool), state_mask(Not(path.arg), model), path.bound, True
+    if isinstance(path, Until):
+        return state_mask(path.left, model), state_mask(path.right, model), path.bound, False
+    raise TypeError(f"{path!r} has no until form")
