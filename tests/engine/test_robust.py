@@ -288,7 +288,7 @@ def test_check_robust_output(tmp_path: object, capsys: pytest.CaptureFixture[str
 @SETTINGS
 @given(seeds, st.integers(2, 40), st.sampled_from(["max", "min"]))
 def test_incremental_steps_match_fresh_greedy_steps(seed: int, n: int, how: Resolution) -> None:
-    from save_odd.engine.robust import _Stepper, _Transposed
+    from save_odd.engine.interval_step import _Stepper, _Transposed
 
     scg = counted(seed % 1000, n)
     lo, hi = interval_matrices(scg, 0.9)
@@ -326,7 +326,7 @@ def test_prefix_steps_match_fresh_greedy_steps(
     rows whose upper bounds sum just below one, so that some budget is never spent."""
     from types import SimpleNamespace
 
-    from save_odd.engine.robust import _Stepper, _Transposed
+    from save_odd.engine.interval_step import _Stepper, _Transposed
 
     rng = np.random.default_rng(seed)
     point = rng.dirichlet(np.ones(n), size=n)
