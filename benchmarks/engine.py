@@ -10,7 +10,6 @@ import argparse
 import json
 import os
 import platform
-import statistics
 import sys
 import time
 from collections.abc import Callable
@@ -23,22 +22,15 @@ PROPS = ['P<0.99 [ F<=50 "f1" ]', 'P<0.95 [ F<=50 "f2" ]']
 DEFAULT_SIZES = "10,50,100,200,500,1000,2000,5000"
 
 
-def _median(fn: Callable[[], Any], repeats: int) -> float:
-    times = []
-    for _ in range(repeats):
-        start = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - start)
-    return statistics.median(times)
-
-
 def copy_bandwidth(megabytes: int = 256, repeats: int = 5) -> float:
     """Measured memory bandwidth in bytes/s of a large ``np.copyto`` (read + write counted)."""
     import numpy as np
 
+    from save_odd.experiments.timing import timed
+
     src = np.ones(megabytes * 2**20 // 8)
     dst = np.empty_like(src)
-    seconds = _median(lambda: np.copyto(dst, src), repeats)
+    seconds = timed(lambda: np.copyto(dst, src), repeats, warmup=False)
     return 2 * src.nbytes / seconds
 
 
@@ -82,6 +74,7 @@ def run_one(
     from save_odd.engine.check import normalise_properties
     from save_odd.engine.native import _use_columns, prepare_matrix
     from save_odd.engine.testing import random_scg
+    from save_odd.experiments.timing import timed
 
     props = normalise_properties([p.replace("<=50", f"<={args.k}") for p in PROPS])
     # f2 dominates (about 0.97 within 50 steps, violating P<0.95), so synthesis has work to do.
@@ -97,7 +90,7 @@ def run_one(
     dense = isinstance(matrix, np.ndarray)
     nnz = int(np.count_nonzero(matrix)) if dense else int(matrix.nnz)
     check(scg, props)  # warm up (labels are cached on the model)
-    native = _median(lambda: check(scg, props), args.repeats)
+    native = timed(lambda: check(scg, props), args.repeats, warmup=False)
     result = check(scg, props)
     # Memory-bandwidth bound: bytes of the matrix read per product, k products.
     matrix_bytes = matrix.nbytes if dense else matrix.data.nbytes + matrix.indices.nbytes
@@ -126,7 +119,9 @@ def run_one(
         row["storm_build_s"] = time.perf_counter() - start
         storm_values = np.stack([model.state_values(p) for p in props], axis=1)
         row["max_abs_diff_vs_storm"] = float(np.abs(storm_values - result.state_values).max())
-        row["storm_all_s"] = _median(lambda: [model.state_values(p) for p in props], args.repeats)
+        row["storm_all_s"] = timed(
+            lambda: [model.state_values(p) for p in props], args.repeats, warmup=False
+        )
         row["speedup_vs_storm_all"] = row["storm_all_s"] / native
         cap = min(n, args.per_situation_cap)
 
@@ -135,13 +130,15 @@ def run_one(
                 for p in props:
                     model.initial_value(p, i)
 
-        per = _median(per_situation, args.repeats) * n / cap
+        per = timed(per_situation, args.repeats, warmup=False) * n / cap
         row["storm_per_situation_s"] = per
         row["per_situation_extrapolated"] = cap < n
         row["per_situation_timed"] = cap
         row["speedup_vs_per_situation"] = per / native
     if synthesise is not None and not args.no_synthesis:
-        row["synthesis_s"] = _median(lambda: synthesise(scg, props, max_sinks=4), args.repeats)
+        row["synthesis_s"] = timed(
+            lambda: synthesise(scg, props, max_sinks=4), args.repeats, warmup=False
+        )
     return row
 
 

@@ -20,10 +20,8 @@ import argparse
 import json
 import os
 import platform
-import statistics
 import sys
 import time
-from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -31,15 +29,6 @@ __all__ = ["main"]
 
 PROPS = ['P<0.99 [ F<=50 "f1" ]', 'P<0.95 [ F<=50 "f2" ]']
 DEFAULT_SIZES = "10,100,500,1000"
-
-
-def _median(fn: Callable[[], Any], repeats: int) -> float:
-    times = []
-    for _ in range(repeats):
-        start = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - start)
-    return statistics.median(times)
 
 
 def _args(argv: list[str] | None) -> argparse.Namespace:
@@ -75,6 +64,7 @@ def _measure(n: int, args: argparse.Namespace, props: Any) -> dict[str, Any]:
 
     from save_odd.engine import check
     from save_odd.engine.robust import interval_matrices, robust_check, robust_state_values
+    from save_odd.experiments.timing import timed
 
     scg = _model(n, args.per_row)
     start = time.perf_counter()
@@ -82,9 +72,13 @@ def _measure(n: int, args: argparse.Namespace, props: Any) -> dict[str, Any]:
     intervals_s = time.perf_counter() - start
     check(scg, props)  # warm the prepared-matrix cache like a repeated check would
     row: dict[str, Any] = {"n": n, "states": scg.n_states, "intervals_s": intervals_s}
-    row["point_s"] = _median(lambda: check(scg, props), args.repeats)
-    row["robust_s"] = _median(lambda: robust_check(scg, props, args.confidence), args.repeats)
-    row["core_s"] = _median(lambda: robust_state_values(scg, props, lo, hi), args.repeats)
+    row["point_s"] = timed(lambda: check(scg, props), args.repeats, warmup=False)
+    row["robust_s"] = timed(
+        lambda: robust_check(scg, props, args.confidence), args.repeats, warmup=False
+    )
+    row["core_s"] = timed(
+        lambda: robust_state_values(scg, props, lo, hi), args.repeats, warmup=False
+    )
     row["robust_over_point"] = row["robust_s"] / row["point_s"]
     row["core_over_point"] = row["core_s"] / row["point_s"]
     if args.no_storm:
@@ -98,7 +92,7 @@ def _measure(n: int, args: argparse.Namespace, props: Any) -> dict[str, Any]:
     def storm() -> list[Any]:
         return [model.state_values(p, m) for p in props for m in (False, True)]
 
-    row["storm_s"] = _median(storm, args.repeats)
+    row["storm_s"] = timed(storm, args.repeats, warmup=False)
     low, high = robust_state_values(scg, props, lo, hi)
     theirs = storm()
     row["max_difference"] = float(

@@ -14,6 +14,7 @@ from save_odd.analysis import synthesise
 from save_odd.engine import check, normalise_properties
 from save_odd.engine.testing import random_scg
 from save_odd.errors import DependencyNotInstalled, SaveOddError
+from save_odd.experiments.timing import timed
 from save_odd.scg import AugmentedSCG
 
 __all__ = ["DEFAULT_SIZES", "Rq3Row", "authors_prism_rows", "run_rq3", "timed"]
@@ -42,17 +43,6 @@ class Rq3Row:
     def to_dict(self) -> dict[str, Any]:
         """Plain-data form (the ``rows`` of the JSON output)."""
         return dict(self.__dict__)
-
-
-def timed(fn: Callable[[], object], repeats: int) -> float:
-    """Median wall time of ``repeats`` calls (after one warm-up call)."""
-    fn()
-    times = []
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - t0)
-    return statistics.median(times)
 
 
 def run_rq3(
