@@ -23,6 +23,7 @@ __all__ = [
     "EngineName",
     "PropertyLike",
     "check",
+    "grade",
     "native_state_values",
     "normalise_properties",
 ]
@@ -228,6 +229,23 @@ def native_state_values(
     return out
 
 
+def grade(
+    values: NDArray[np.float64], properties: Sequence[Property], aggregation: Aggregation
+) -> tuple[NDArray[np.float64], NDArray[np.bool_], NDArray[np.float64]]:
+    """``(degrees, violated, criticality)`` of (situations, properties) values.
+
+    Example:
+        >>> d, v, c = grade(np.array([[0.3], [0.1]]), normalise_properties('P<0.2 [ X "f" ]'),
+        ...                 "max")
+        >>> v[:, 0].tolist(), np.round(c, 12).tolist()
+        ([True, False], [0.1, 0.0])
+    """
+    ops = [p.op for p in properties]
+    levels = [p.bound for p in properties]
+    degrees, violated = violation_degrees(values, ops, levels)
+    return degrees, violated, aggregate(degrees, aggregation, ops=ops, bounds=levels)
+
+
 def check(
     scg: CheckableModel,
     properties: PropertyLike | Sequence[PropertyLike],
@@ -276,10 +294,7 @@ def check(
     seconds = time.perf_counter() - start
     k = len(scg.situations)
     values = np.ascontiguousarray(state_values[:k])
-    ops = [p.op for p in props]
-    levels = [p.bound for p in props]
-    degrees, violated = violation_degrees(values, ops, levels)
-    criticality = aggregate(degrees, aggregation, ops=ops, bounds=levels)
+    degrees, violated, criticality = grade(values, props, aggregation)
     names = tuple(getattr(scg, "names", ()) or ())
     return CheckResult(
         properties=props,

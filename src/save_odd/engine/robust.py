@@ -18,10 +18,11 @@ from save_odd.engine.check import (
     EngineName,
     PropertyLike,
     check,
+    grade,
     native_state_values,
     normalise_properties,
 )
-from save_odd.engine.degrees import Aggregation, aggregate, violation_degrees
+from save_odd.engine.degrees import Aggregation, violation_degrees
 from save_odd.engine.interval_step import (
     FEASIBILITY_TOLERANCE,
     Resolution,
@@ -328,10 +329,7 @@ def robust_check(
     lower_bounded = np.array([p.op in (">", ">=") for p in props], dtype=bool)
     worst = np.ascontiguousarray(np.where(lower_bounded, low, high))
     best = np.ascontiguousarray(np.where(lower_bounded, high, low))
-    ops = [p.op for p in props]
-    levels = [p.bound for p in props]
-    degrees, violated = violation_degrees(worst, ops, levels)
-    criticality = aggregate(degrees, aggregation, ops=ops, bounds=levels)
+    degrees, violated, criticality = grade(worst, props, aggregation)
     names = tuple(getattr(scg, "names", ()) or ())
     explicit = lower is not None or upper is not None
     return RobustResult(
