@@ -4,10 +4,12 @@ import dataclasses
 
 import numpy as np
 import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
 
 from save_odd.engine import CheckResult, check
 from save_odd.engine.testing import random_scg
-from save_odd.errors import PropertyParseError, UnknownLabelError
+from save_odd.errors import PropertyParseError, UnknownLabelError, UnknownStateError
 from save_odd.pctl import parse_property
 from save_odd.scg import AugmentedSCG
 
@@ -107,3 +109,42 @@ def test_one_column_per_property_order_kept() -> None:
     r = check(scg, props)
     for j, prop in enumerate(props):
         np.testing.assert_array_equal(r.values[:, j], check(scg, prop).values[:, 0])
+
+
+SINK_PROPS = [
+    'P<0.5 [ F<=12 "f1" ]',
+    'P>=0.5 [ G<=8 !"f1" ]',
+    'P=? [ "ttc=short" U<=6 "f1" ]',
+    'P=? [ X "s1" | "f1" ]',
+    'P=? [ X "sink" ]',
+    'P=? [ F "f1" ]',
+    'P=? [ G !"f1" ]',
+    'P=? [ !"s2" U "f1" | "sink" ]',
+]
+
+
+@settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(
+    seed=st.integers(0, 2**31),
+    n=st.integers(2, 300),
+    sparse=st.booleans(),
+    before=st.integers(0, 2),
+    picks=st.lists(st.integers(0, 10**6), min_size=1, max_size=4),
+)
+def test_checking_with_sinks_equals_checking_the_sunk_model(
+    seed: int, n: int, sparse: bool, before: int, picks: list[int]
+) -> None:
+    scg = random_scg(seed, n, sparse=sparse, sinks=min(before, n - 1), self_loops=1)
+    sunk = list(dict.fromkeys(scg.situations[p % n] for p in picks))
+    held = check(scg, SINK_PROPS, sinks=sunk)
+    copied = check(scg.with_sinks(sunk), SINK_PROPS)
+    np.testing.assert_allclose(held.state_values, copied.state_values, rtol=0, atol=1e-12)
+    np.testing.assert_array_equal(held.violated, copied.violated)
+
+
+def test_sinks_must_be_situations() -> None:
+    scg = random_scg(0, 5)
+    with pytest.raises(UnknownStateError, match="f1"):
+        check(scg, 'P<0.5 [ F<=3 "f1" ]', sinks=["f1"])
+    with pytest.raises(UnknownStateError, match="s99"):
+        check(scg, 'P<0.5 [ F<=3 "f1" ]', sinks=["s99"])

@@ -12,7 +12,6 @@ from numpy.typing import NDArray
 from save_odd.analysis.criticality import most_critical
 from save_odd.engine import CheckResult, EngineName, PropertyLike, check, normalise_properties
 from save_odd.engine.degrees import Aggregation
-from save_odd.engine.native import prepare_matrix
 from save_odd.engine.robust import checked
 from save_odd.errors import SaveOddError
 from save_odd.scg import AugmentedSCG
@@ -124,41 +123,43 @@ def synthesise(
     props = normalise_properties(properties)
     if max_sinks is not None and max_sinks < 0:
         raise SaveOddError(f"max_sinks must be >= 0 or None, got {max_sinks}")
-    # The layout (dense or CSR) is decided once: sinking only removes a few entries.
-    layout = "dense" if isinstance(prepare_matrix(scg.matrix), np.ndarray) else "sparse"
-
-    def evaluate(m: AugmentedSCG) -> CheckResult:
+    def evaluate(sunk: Sequence[str]) -> CheckResult:
         if robust:
-            return checked(m, props, robust=True, confidence=confidence, aggregation=aggregation)
-        return check(m, props, engine=engine, aggregation=aggregation, layout=layout)
+            model = scg.with_sinks(sunk) if sunk else scg
+            return checked(
+                model, props, robust=True, confidence=confidence, aggregation=aggregation
+            )
+        # Every round checks the input's matrix with the new sinks held absorbing (``sinks=``):
+        # the same check as on the sunk model, without copying the matrix or preparing it again.
+        return check(scg, props, engine=engine, aggregation=aggregation, sinks=sunk)
 
-    model = scg
-    result = evaluate(model)
+    result = evaluate(())
     iterations: list[Iteration] = []
     if current is not None:
         i = scg.index(current)
         if i >= scg.n_situations:
             raise SaveOddError(f"current must be a situation, {current!r} is a failure")
         if not result.violated[i].any():
-            iterations.append(_record(model, result, None))
-            return _finish(scg, model, result, iterations, changed=False)
+            iterations.append(_record(scg.sinks, result, None))
+            return _finish(scg, scg, result, iterations, changed=False)
     sunk: list[str] = []
-    while result.any_violated and (max_sinks is None or len(model.sinks) < max_sinks):
-        chosen = most_critical(result, exclude=model.sinks)
+    while result.any_violated and (max_sinks is None or len(scg.sinks) + len(sunk) < max_sinks):
+        sinks = (*scg.sinks, *sunk)
+        chosen = most_critical(result, exclude=sinks)
         if chosen is None:  # only sinks violate (e.g. a label true in a sink itself)
             break
-        iterations.append(_record(model, result, chosen))
+        iterations.append(_record(sinks, result, chosen))
         sunk.append(chosen)
-        model = model.with_sinks([chosen])
-        result = evaluate(model)
-    iterations.append(_record(model, result, None))
+        result = evaluate(sunk)
+    model = scg.with_sinks(sunk) if sunk else scg
+    iterations.append(_record(model.sinks, result, None))
     return _finish(scg, model, result, iterations, changed=bool(sunk))
 
 
-def _record(model: AugmentedSCG, result: CheckResult, chosen: str | None) -> Iteration:
+def _record(sinks: tuple[str, ...], result: CheckResult, chosen: str | None) -> Iteration:
     crit = result.criticality
     return Iteration(
-        sinks=model.sinks,
+        sinks=sinks,
         criticality=tuple(crit.tolist()),
         violations=int(result.violated.sum()),
         worst=float(crit.max()) if crit.size else 0.0,

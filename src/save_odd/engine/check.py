@@ -12,9 +12,9 @@ from numpy.typing import NDArray
 
 from save_odd.engine.degrees import Aggregation, aggregate, violation_degrees
 from save_odd.engine.native import bounded_until, next_step, prepared_matrix, unbounded_until
-from save_odd.errors import PropertyParseError
+from save_odd.errors import PropertyParseError, UnknownLabelError, UnknownStateError
 from save_odd.pctl.ast import BoundOp, Eventually, Globally, Next, Not, Property, Until
-from save_odd.pctl.evaluate import state_mask
+from save_odd.pctl.evaluate import LabelledModel, state_mask
 from save_odd.pctl.parser import apply_bounds, parse_property
 
 __all__ = [
@@ -26,6 +26,7 @@ __all__ = [
     "grade",
     "native_state_values",
     "normalise_properties",
+    "sink_mask",
 ]
 
 EngineName: TypeAlias = Literal["native", "storm"]
@@ -145,6 +146,38 @@ class CheckResult:
         }
 
 
+@dataclass(frozen=True, eq=False)
+class _SinkLabels:
+    """A model's labels as they read once ``mask`` is sunk: ``sink`` then covers those too."""
+
+    base: LabelledModel
+    mask: NDArray[np.bool_]
+
+    @property
+    def n_states(self) -> int:
+        return self.base.n_states
+
+    def label(self, name: str) -> NDArray[np.bool_]:
+        if name != "sink":
+            return self.base.label(name)
+        try:
+            own = np.asarray(self.base.label("sink"), dtype=bool)
+        except UnknownLabelError:
+            own = np.zeros(self.base.n_states, dtype=bool)
+        return own | self.mask
+
+
+def sink_mask(model: CheckableModel, sinks: Sequence[str]) -> NDArray[np.bool_]:
+    """The (n_states,) mask of the situations ``sinks``; failures and unknown ids are errors."""
+    mask = np.zeros(model.n_states, dtype=bool)
+    index = {s: i for i, s in enumerate(model.situations)}
+    for sid in sinks:
+        if sid not in index:
+            raise UnknownStateError(f"only situations can be sunk, {sid!r} is not one")
+        mask[index[sid]] = True
+    return mask
+
+
 def normalise_properties(
     properties: PropertyLike | Sequence[PropertyLike],
     bounds: Sequence[tuple[BoundOp, float]] | None = None,
@@ -171,7 +204,10 @@ def normalise_properties(
 
 
 def native_state_values(
-    model: CheckableModel, properties: Sequence[Property], layout: str = "auto"
+    model: CheckableModel,
+    properties: Sequence[Property],
+    layout: str = "auto",
+    sinks: NDArray[np.bool_] | None = None,
 ) -> NDArray[np.float64]:
     """Compute every property from every state with the native kernels.
 
@@ -179,10 +215,15 @@ def native_state_values(
     ``X`` properties share one product; unbounded ones share the graph precomputation code and
     LU factorisations where their undecided sets coincide.
 
+    States in ``sinks`` are checked as if absorbing without touching the matrix: in an until
+    a sink can no longer move, so it is exactly a state outside φ1 (held at 1 when it satisfies
+    φ2, at 0 otherwise), and ``X φ`` from a sink is φ there.
+
     Args:
         model: The model (its matrix and labels).
         properties: The parsed properties.
         layout: ``auto``, ``dense`` or ``sparse`` (see :func:`prepare_matrix`).
+        sinks: (n_states,) states to treat as sinks, or None.
 
     Returns:
         (n_states, m) probabilities.
@@ -192,6 +233,7 @@ def native_state_values(
     """
     n = model.n_states
     m = len(properties)
+    labelled: LabelledModel = model if sinks is None else _SinkLabels(model, sinks)
     left = np.ones((n, m), dtype=bool)
     right = np.zeros((n, m), dtype=bool)
     complement = np.zeros(m, dtype=bool)
@@ -199,28 +241,32 @@ def native_state_values(
     for j, prop in enumerate(properties):
         path = prop.path
         if isinstance(path, Next):
-            right[:, j] = state_mask(path.arg, model)
+            right[:, j] = state_mask(path.arg, labelled)
             key = ("next", 1)
         elif isinstance(path, Eventually):
-            right[:, j] = state_mask(path.arg, model)
+            right[:, j] = state_mask(path.arg, labelled)
             key = ("until", -1 if path.bound is None else path.bound)
         elif isinstance(path, Globally):
-            right[:, j] = state_mask(Not(path.arg), model)
+            right[:, j] = state_mask(Not(path.arg), labelled)
             complement[j] = True
             key = ("until", -1 if path.bound is None else path.bound)
         elif isinstance(path, Until):
-            left[:, j] = state_mask(path.left, model)
-            right[:, j] = state_mask(path.right, model)
+            left[:, j] = state_mask(path.left, labelled)
+            right[:, j] = state_mask(path.right, labelled)
             key = ("until", -1 if path.bound is None else path.bound)
         else:  # pragma: no cover - the AST has no other path formulas
             raise TypeError(f"unsupported path formula {path!r}")
         groups.setdefault(key, []).append(j)
+    if sinks is not None:
+        left[sinks] = False
     matrix, absorbing = prepared_matrix(model.matrix, layout)
     out = np.empty((n, m), dtype=np.float64)
     for (kind, horizon), columns in groups.items():
         cols = np.asarray(columns)
         if kind == "next":
             out[:, cols] = next_step(matrix, right[:, cols])
+            if sinks is not None:
+                out[np.ix_(sinks, cols)] = right[np.ix_(sinks, cols)]
         elif horizon < 0:
             out[:, cols] = unbounded_until(matrix, left[:, cols], right[:, cols])
         else:
@@ -254,6 +300,7 @@ def check(
     bounds: Sequence[tuple[BoundOp, float]] | None = None,
     aggregation: Aggregation = "max",
     layout: str = "auto",
+    sinks: Sequence[str] = (),
 ) -> CheckResult:
     """Check properties for every situation of an augmented SCG as the initial state.
 
@@ -264,6 +311,9 @@ def check(
         bounds: Optional bounds applied to the properties in order (for ``P=?`` queries).
         aggregation: How criticality aggregates degrees over properties.
         layout: Native engine matrix layout: ``auto``, ``dense`` or ``sparse``.
+        sinks: Situations checked as sinks, exactly as ``check(scg.with_sinks(sinks), ...)``;
+            the native engine holds them absorbing on the same matrix instead of copying it
+            (synthesis re-checks this way every round).
 
     Returns:
         The :class:`CheckResult`.
@@ -282,9 +332,15 @@ def check(
         (0.095, [])
     """
     props = normalise_properties(properties, bounds)
+    held = sink_mask(scg, sinks) if sinks else None
+    if held is not None and engine == "storm":
+        with_sinks = getattr(scg, "with_sinks", None)
+        if with_sinks is None:
+            raise TypeError("engine='storm' with sinks needs a model with with_sinks()")
+        scg, held = with_sinks(sinks), None
     start = time.perf_counter()
     if engine == "native":
-        state_values = native_state_values(scg, props, layout)
+        state_values = native_state_values(scg, props, layout, held)
     elif engine == "storm":
         from save_odd.engine.storm import storm_state_values
 
