@@ -50,7 +50,9 @@ def _args(argv: list[str] | None) -> argparse.Namespace:
     parser.add_argument("--storm-max", type=int, default=10**9, help="skip Storm above this N")
     parser.add_argument("--no-storm", action="store_true", help="skip every Storm column")
     parser.add_argument("--no-synthesis", action="store_true", help="skip the synthesis column")
-    parser.add_argument("--threads", type=int, default=0, help="BLAS threads (0: library default)")
+    parser.add_argument(
+        "--threads", type=int, default=0, help="BLAS and sparse-kernel threads (0: defaults)"
+    )
     parser.add_argument(
         "--output", type=Path, default=Path(__file__).resolve().parent / "results" / "engine.json"
     )
@@ -174,7 +176,12 @@ def print_table(rows: list[dict[str, Any]]) -> None:
 def main(argv: list[str] | None = None) -> int:
     args = _args(argv)
     if args.threads:
-        for var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+        for var in (
+            "OPENBLAS_NUM_THREADS",
+            "OMP_NUM_THREADS",
+            "MKL_NUM_THREADS",
+            "SAVE_ODD_NUM_THREADS",
+        ):
             os.environ[var] = str(args.threads)
     sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "src"))
     import numpy as np
@@ -202,7 +209,7 @@ def main(argv: list[str] | None = None) -> int:
             "numpy": np.__version__,
             "load_average": os.getloadavg(),
             "copy_bandwidth_bytes_per_s": bandwidth,
-            "blas_threads": args.threads or "default",
+            "threads": args.threads or "default",
         },
         "rows": rows,
     }

@@ -137,3 +137,26 @@ def test_robust_selection_rejects_thin_evidence() -> None:
     robust = select({"thin": mk(thin), "rich": mk(rich)}, props, current="s1", seed=0, robust=True)
     assert robust.choice == "rich"
     assert not next(c for c in robust.candidates if c.name == "thin").admissible
+
+
+@settings(max_examples=10, deadline=None)
+@given(n=st.integers(2, 120), seed=st.integers(0, 2**31), sparse=st.booleans())
+def test_native_synthesis_agrees_with_storm(n: int, seed: int, sparse: bool) -> None:
+    """Incremental re-checks (engine.sinking) and Storm on each sunk model pick the same sinks."""
+    pytest.importorskip("stormpy")
+    from save_odd.engine.testing import random_scg
+
+    scg = random_scg(seed, n, sparse=sparse, failure_rates=(0.002, 0.05))
+    props = ['P<0.6 [ F<=20 "f1" ]', 'P<0.5 [ F<=20 "f2" ]', 'P>=0.4 [ G<=20 !"f2" ]']
+    native = synthesise(scg, props, max_sinks=3)
+    storm = synthesise(scg, props, max_sinks=3, engine="storm")
+    for a, b in zip(native.iterations, storm.iterations, strict=False):
+        np.testing.assert_allclose(a.criticality, b.criticality, rtol=0, atol=1e-9)
+        if a.chosen != b.chosen:  # only a near-tie in criticality may order them otherwise
+            assert a.chosen is not None and b.chosen is not None
+            crit = np.asarray(a.criticality)
+            assert abs(crit[scg.index(a.chosen)] - crit[scg.index(b.chosen)]) < 1e-9
+            break
+    else:
+        assert native.sinks == storm.sinks
+        np.testing.assert_allclose(native.values, storm.values, rtol=0, atol=1e-9)

@@ -186,8 +186,11 @@ def test_every_product_strategy_agrees(monkeypatch: pytest.MonkeyPatch, m: int) 
     expected = np.stack(
         [brute_force_bounded(dense, left[:, j], right[:, j], 7) for j in range(m)], axis=1
     )
-    results = {"sparse": bounded_until(prepare_matrix(scg.matrix, "sparse"), left, right, 7)}
+    csr = prepare_matrix(scg.matrix, "sparse")
+    results = {"sparse": bounded_until(csr, left, right, 7)}
     results["dense"] = bounded_until(dense, left, right, 7)
+    monkeypatch.setattr(native, "_THREAD_NNZ", 0)  # columns split over two threads
+    results["sparse threads"] = bounded_until(csr, left, right, 7)
     monkeypatch.setattr(native, "_GEMV_CACHE_BYTES", 0)  # force row blocks (m <= 4)
     monkeypatch.setattr(native, "_BLOCK_BYTES", 8 * 8 * dense.shape[0])
     results["blocks"] = bounded_until(dense, left, right, 7)

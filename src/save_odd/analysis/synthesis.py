@@ -13,6 +13,7 @@ from save_odd.analysis.criticality import most_critical
 from save_odd.engine import CheckResult, EngineName, PropertyLike, check, normalise_properties
 from save_odd.engine.degrees import Aggregation
 from save_odd.engine.robust import checked
+from save_odd.engine.sinking import SinkChecker
 from save_odd.errors import SaveOddError
 from save_odd.scg import AugmentedSCG
 
@@ -123,15 +124,21 @@ def synthesise(
     props = normalise_properties(properties)
     if max_sinks is not None and max_sinks < 0:
         raise SaveOddError(f"max_sinks must be >= 0 or None, got {max_sinks}")
+    native = engine == "native" and not robust
+
+    # The native engine re-checks each round from the last round's iterates (SinkChecker);
+    # the others check the sunk model itself.
+    checker = SinkChecker(scg, props, aggregation=aggregation) if native else None
+
     def evaluate(sunk: Sequence[str]) -> CheckResult:
+        if checker is not None:
+            return checker.sink(sunk[-1]) if sunk else checker.result
+        model = scg.with_sinks(sunk) if sunk else scg
         if robust:
-            model = scg.with_sinks(sunk) if sunk else scg
             return checked(
                 model, props, robust=True, confidence=confidence, aggregation=aggregation
             )
-        # Every round checks the input's matrix with the new sinks held absorbing (``sinks=``):
-        # the same check as on the sunk model, without copying the matrix or preparing it again.
-        return check(scg, props, engine=engine, aggregation=aggregation, sinks=sunk)
+        return check(model, props, engine=engine, aggregation=aggregation)
 
     result = evaluate(())
     iterations: list[Iteration] = []

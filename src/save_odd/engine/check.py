@@ -26,6 +26,8 @@ __all__ = [
     "grade",
     "native_state_values",
     "normalise_properties",
+    "path_masks",
+    "result_from_values",
     "sink_mask",
 ]
 
@@ -203,30 +205,20 @@ def normalise_properties(
     return tuple(parsed)
 
 
-def native_state_values(
-    model: CheckableModel,
-    properties: Sequence[Property],
-    layout: str = "auto",
-    sinks: NDArray[np.bool_] | None = None,
-) -> NDArray[np.float64]:
-    """Compute every property from every state with the native kernels.
+PathMasks: TypeAlias = tuple[
+    NDArray[np.bool_], NDArray[np.bool_], NDArray[np.bool_], dict[tuple[str, int], list[int]]
+]
 
-    Bounded ``F``/``U``/``G`` properties with the same horizon share one multi-column product;
-    ``X`` properties share one product; unbounded ones share the graph precomputation code and
-    LU factorisations where their undecided sets coincide.
 
-    States in ``sinks`` are checked as if absorbing without touching the matrix: in an until
-    a sink can no longer move, so it is exactly a state outside φ1 (held at 1 when it satisfies
-    φ2, at 0 otherwise), and ``X φ`` from a sink is φ there.
+def path_masks(
+    model: CheckableModel, properties: Sequence[Property], sinks: NDArray[np.bool_] | None = None
+) -> PathMasks:
+    """Each property as an until: ``(left, right, complement, groups)``.
 
-    Args:
-        model: The model (its matrix and labels).
-        properties: The parsed properties.
-        layout: ``auto``, ``dense`` or ``sparse`` (see :func:`prepare_matrix`).
-        sinks: (n_states,) states to treat as sinks, or None.
-
-    Returns:
-        (n_states, m) probabilities.
+    ``left``/``right`` are (n_states, m) masks of φ1/φ2 (``F φ`` is ``true U φ``, ``G φ`` is the
+    complement of ``F !φ``, marked in ``complement``); ``groups`` maps ``("next", 1)`` or
+    ``("until", horizon)`` (-1 when unbounded) to the property columns computed together.
+    ``sinks`` leave φ1, as :func:`native_state_values` explains.
 
     Raises:
         UnknownLabelError: A property names a label the model lacks.
@@ -259,8 +251,40 @@ def native_state_values(
         groups.setdefault(key, []).append(j)
     if sinks is not None:
         left[sinks] = False
+    return left, right, complement, groups
+
+
+def native_state_values(
+    model: CheckableModel,
+    properties: Sequence[Property],
+    layout: str = "auto",
+    sinks: NDArray[np.bool_] | None = None,
+) -> NDArray[np.float64]:
+    """Compute every property from every state with the native kernels.
+
+    Bounded ``F``/``U``/``G`` properties with the same horizon share one multi-column product;
+    ``X`` properties share one product; unbounded ones share the graph precomputation code and
+    LU factorisations where their undecided sets coincide.
+
+    States in ``sinks`` are checked as if absorbing without touching the matrix: in an until
+    a sink can no longer move, so it is exactly a state outside φ1 (held at 1 when it satisfies
+    φ2, at 0 otherwise), and ``X φ`` from a sink is φ there.
+
+    Args:
+        model: The model (its matrix and labels).
+        properties: The parsed properties.
+        layout: ``auto``, ``dense`` or ``sparse`` (see :func:`prepare_matrix`).
+        sinks: (n_states,) states to treat as sinks, or None.
+
+    Returns:
+        (n_states, m) probabilities.
+
+    Raises:
+        UnknownLabelError: A property names a label the model lacks.
+    """
+    left, right, complement, groups = path_masks(model, properties, sinks)
     matrix, absorbing = prepared_matrix(model.matrix, layout)
-    out = np.empty((n, m), dtype=np.float64)
+    out = np.empty(left.shape, dtype=np.float64)
     for (kind, horizon), columns in groups.items():
         cols = np.asarray(columns)
         if kind == "next":
@@ -348,12 +372,24 @@ def check(
     else:
         raise ValueError(f"unknown engine {engine!r}; use native or storm")
     seconds = time.perf_counter() - start
+    return result_from_values(scg, props, state_values, engine, seconds, aggregation)
+
+
+def result_from_values(
+    scg: CheckableModel,
+    properties: tuple[Property, ...],
+    state_values: NDArray[np.float64],
+    engine: str,
+    seconds: float,
+    aggregation: Aggregation,
+) -> CheckResult:
+    """The :class:`CheckResult` of every state's values: verdicts, degrees and criticality."""
     k = len(scg.situations)
     values = np.ascontiguousarray(state_values[:k])
-    degrees, violated, criticality = grade(values, props, aggregation)
+    degrees, violated, criticality = grade(values, properties, aggregation)
     names = tuple(getattr(scg, "names", ()) or ())
     return CheckResult(
-        properties=props,
+        properties=properties,
         situations=tuple(scg.situations),
         values=values,
         violated=violated,

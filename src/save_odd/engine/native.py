@@ -2,8 +2,11 @@
 
 from __future__ import annotations
 
+import os
 import weakref
 from collections import OrderedDict
+from concurrent.futures import ThreadPoolExecutor
+from functools import cache
 from typing import Any, TypeAlias
 
 import numpy as np
@@ -16,6 +19,7 @@ from save_odd.engine.graph import prob01, transition_graph
 
 __all__ = [
     "DENSE_DENSITY",
+    "THREADS_VARIABLE",
     "Matrix",
     "absorbing_states",
     "bounded_until",
@@ -38,6 +42,10 @@ _BLOCK_BYTES = 2**20
 """Row-block size for one-pass products on dense matrices larger than the cache."""
 _DENSE_SOLVE = 3000
 """Unbounded systems with at most this many unknowns are solved by dense LU."""
+_THREAD_NNZ = 50_000
+"""CSR matrices with at least this many non-zeros run their columns on two threads."""
+THREADS_VARIABLE = "SAVE_ODD_NUM_THREADS"
+"""Environment variable capping the sparse kernel's threads (``1`` keeps it on one thread)."""
 
 
 def prepare_matrix(matrix: Any, layout: str = "auto") -> Matrix:
@@ -146,7 +154,8 @@ def _strategy(matrix: Matrix, m: int) -> str:
     """How to run the k products on ``m`` columns (chosen from measurements on OpenBLAS).
 
     * ``stacked`` (CSR): one single-vector product with the block-diagonal ``diag(P, ..., P)``
-      on the stacked columns; scipy's single-vector kernel beats its multi-vector one.
+      on the stacked columns; scipy's single-vector kernel beats its multi-vector one. With
+      at least :data:`_THREAD_NNZ` non-zeros the columns are split over two threads.
     * ``blocks`` (dense, larger than cache, up to 4 columns): one pass over the matrix per step,
       row block by row block, each block multiplying every column while it is in cache.
     * ``columns`` (dense, small): one gemv per column (OpenBLAS is slow on very thin gemm).
@@ -179,28 +188,88 @@ def _stacked(matrix: sp.csr_array, m: int) -> sp.csr_array:
     return sp.csr_array((data, indices, indptr), shape=(m * n, m * n))
 
 
-def _products(
-    matrix: Matrix, start: NDArray[np.float64], reset: NDArray[np.bool_], steps: int
+def _workers(matrix: sp.csr_array, m: int) -> int:
+    """Threads for ``m`` columns on a CSR matrix: two for big ones, unless capped or one CPU.
+
+    Two threads measured 1.4-2x faster from 60,000 non-zeros up and slower below 40,000 on
+    two cores (``benchmarks/engine.py``, sparse variant).
+    """
+    if m < 2 or matrix.nnz < _THREAD_NNZ:
+        return 1
+    cpus = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count()
+    cap = os.environ.get(THREADS_VARIABLE, "").strip()
+    limit = int(cap) if cap.isdigit() and int(cap) > 0 else 2
+    return max(1, min(2, limit, cpus or 1))
+
+
+@cache
+def _pool() -> ThreadPoolExecutor:
+    """The two worker threads the sparse products share (made on first use)."""
+    return ThreadPoolExecutor(max_workers=2, thread_name_prefix="save-odd-spmv")
+
+
+def _stacked_products(
+    matrix: sp.csr_array,
+    start: NDArray[np.float64],
+    reset: NDArray[np.bool_],
+    steps: int,
+    record: NDArray[np.float64] | None,
 ) -> NDArray[np.float64]:
-    """``steps`` times: ``x <- P x``, then rows marked in ``reset`` back to ``start``."""
+    """:func:`_products` for CSR: one single-vector product per step on the stacked columns."""
     n, m = start.shape
+    big = _stacked(matrix, m)
+    x = np.ascontiguousarray(start.T).ravel()
+    where = np.flatnonzero(reset.T)
+    values = x[where]
+    for i in range(steps):
+        x = big @ x
+        x[where] = values
+        if record is not None:
+            record[i + 1] = x.reshape(m, n).T
+    return np.ascontiguousarray(x.reshape(m, n).T)
+
+
+def _products(
+    matrix: Matrix,
+    start: NDArray[np.float64],
+    reset: NDArray[np.bool_],
+    steps: int,
+    record: NDArray[np.float64] | None = None,
+) -> NDArray[np.float64]:
+    """``steps`` times: ``x <- P x``, then rows marked in ``reset`` back to ``start``.
+
+    With ``record`` (shape ``(steps + 1, n, m)``) every intermediate ``x_i`` is kept there.
+    """
+    n, m = start.shape
+    if record is not None:
+        record[0] = start
     strategy = _strategy(matrix, m)
     if strategy == "stacked":
-        big = _stacked(sp.csr_array(matrix), m)
-        x = np.ascontiguousarray(start.T).ravel()
-        where = np.flatnonzero(reset.T)
-        values = x[where]
-        for _ in range(steps):
-            x = big @ x
-            x[where] = values
-        return np.ascontiguousarray(x.reshape(m, n).T)
+        csr = sp.csr_array(matrix)
+        splits = [g for g in np.array_split(np.arange(m), _workers(csr, m)) if g.size]
+        groups = [slice(int(g[0]), int(g[-1]) + 1) for g in splits]
+        if len(groups) == 1:
+            return _stacked_products(csr, start, reset, steps, record)
+        # The columns are independent and scipy's kernel releases the GIL: one thread per group.
+        parts = _pool().map(
+            lambda g: _stacked_products(
+                csr, start[:, g], reset[:, g], steps, None if record is None else record[:, :, g]
+            ),
+            groups,
+        )
+        out = np.empty_like(start)
+        for g, part in zip(groups, parts, strict=True):
+            out[:, g] = part
+        return out
     if strategy == "gemm":
         where = np.flatnonzero(reset)
         values = start.ravel()[where]
         x = np.asfortranarray(start)
-        for _ in range(steps):
+        for i in range(steps):
             x = np.ascontiguousarray(matrix @ x)
             np.put(x, where, values)
+            if record is not None:
+                record[i + 1] = x
         return np.asarray(x, dtype=np.float64)
     xs = [start[:, j].copy() for j in range(m)]
     ys = [np.empty(n) for _ in range(m)]
@@ -209,7 +278,7 @@ def _products(
     if strategy == "blocks":
         rows = max(8, _BLOCK_BYTES // (8 * n))
         blocks = [(a, min(a + rows, n), matrix[a : a + rows]) for a in range(0, n, rows)]
-    for _ in range(steps):
+    for i in range(steps):
         if strategy == "blocks":
             for a, b, block in blocks:
                 for x, y in zip(xs, ys, strict=True):
@@ -220,6 +289,9 @@ def _products(
         for y, w, v in zip(ys, wheres, held, strict=True):
             y[w] = v
         xs, ys = ys, xs
+        if record is not None:
+            for j, x in enumerate(xs):
+                record[i + 1, :, j] = x
     return np.stack(xs, axis=1)
 
 

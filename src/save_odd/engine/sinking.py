@@ -1,0 +1,192 @@
+"""Re-checking as situations are sunk one at a time, from the previous check's trajectory.
+
+Synthesis sinks one situation per round and checks everything again. For a bounded until the
+change has a closed form: sinking ``s`` only changes row ``s`` of the step operator, so the new
+iterates are the old ones plus ``d_i = sum_{j<i} delta_j B^(i-1-j) e_s``, where
+``delta_j = x_0[s] - x_(j+1)[s]`` is read off the old iterates and ``B`` is the transition
+matrix with the held rows (and row ``s``) zeroed. One vector's products per held set then
+replace one per property. ``X`` and unbounded properties, and any that mention the ``sink``
+label, are simply computed again.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.linalg as sla
+import scipy.sparse as sp
+from numpy.typing import NDArray
+
+from save_odd.engine.check import (
+    CheckableModel,
+    CheckResult,
+    PropertyLike,
+    native_state_values,
+    normalise_properties,
+    path_masks,
+    result_from_values,
+    sink_mask,
+)
+from save_odd.engine.degrees import Aggregation
+from save_odd.engine.native import _products, _workers, prepared_matrix
+from save_odd.errors import SaveOddError
+from save_odd.pctl.ast import labels_in
+
+__all__ = ["SinkChecker"]
+
+_RECORD_BYTES = 256 * 2**20
+"""The most memory one group's stored iterates may take; larger groups are recomputed."""
+
+
+@dataclass
+class _Track:
+    """One bounded group kept incrementally: its columns, held rows and every iterate."""
+
+    columns: NDArray[np.int64]
+    horizon: int
+    reset: NDArray[np.bool_]  # (n, c) rows held at their start value after each product
+    iterates: NDArray[np.float64]  # (c, horizon + 1, n): x_0 .. x_horizon per column
+
+
+class SinkChecker:
+    """Check a model, then the same model with more and more situations sunk (native engine).
+
+    ``SinkChecker(scg, props).result`` is ``check(scg, props)``; after ``sink("s3")`` and
+    ``sink("s7")`` it is ``check(scg.with_sinks(["s3", "s7"]), props)`` to rounding (about
+    1e-15), without copying the matrix and with one vector's products per round for the bounded
+    properties that share their held states (all of them, for failure targets).
+
+    >>> from save_odd.scg import AugmentedSCG
+    >>> P = [[0.5, 0.4, 0.1], [0.0, 0.7, 0.3], [0, 0, 1]]
+    >>> scg = AugmentedSCG.from_matrix(P, states=["s1", "s2", "f1"], failures=["f1"])
+    >>> checker = SinkChecker(scg, ['P<0.2 [ F<=3 "f1" ]'])
+    >>> round(float(checker.result.value("s1")), 6)
+    0.439
+    >>> round(float(checker.sink("s2").value("s1")), 6)
+    0.175
+    """
+
+    def __init__(
+        self,
+        scg: CheckableModel,
+        properties: PropertyLike | Sequence[PropertyLike],
+        *,
+        aggregation: Aggregation = "max",
+    ) -> None:
+        start = time.perf_counter()
+        self._model = scg
+        self._props = normalise_properties(properties)
+        self._aggregation: Aggregation = aggregation
+        self._sunk: list[str] = []
+        self._mask = np.zeros(scg.n_states, dtype=bool)
+        self._index = {sid: i for i, sid in enumerate(scg.situations)}
+        self._matrix, self._absorbing = prepared_matrix(scg.matrix)
+        left, right, self._complement, groups = path_masks(scg, self._props)
+        n = scg.n_states
+        self._tracks: list[_Track] = []
+        other: list[int] = []
+        for (kind, horizon), columns in groups.items():
+            tracked = [
+                j
+                for j in columns
+                if kind == "until" and horizon > 0 and "sink" not in labels_in(self._props[j])
+            ]
+            other += [j for j in columns if j not in tracked]
+            if not tracked:
+                continue
+            cols = np.asarray(tracked, dtype=np.int64)
+            if not self._worth_tracking(cols.size, (horizon + 1) * n * cols.size * 8):
+                other += tracked
+                continue
+            held = right[:, cols] | ~left[:, cols]
+            reset = held & ~self._absorbing[:, None]
+            iterates = np.empty((cols.size, horizon + 1, n))
+            start_values = right[:, cols].astype(np.float64)
+            _products(self._matrix, start_values, reset, horizon, iterates.transpose(1, 2, 0))
+            self._tracks.append(_Track(cols, horizon, reset, iterates))
+        self._other = np.asarray(sorted(other), dtype=np.int64)
+        self.result = self._finish(start)
+
+    def _worth_tracking(self, columns: int, nbytes: int) -> bool:
+        """Whether a round's one-vector products beat recomputing ``columns`` columns.
+
+        Only when the columns take more than one vector's products per thread (one thread for
+        dense matrices, up to two for CSR) and their iterates fit in :data:`_RECORD_BYTES`.
+        """
+        if nbytes > _RECORD_BYTES:
+            return False
+        threads = _workers(self._matrix, columns) if sp.issparse(self._matrix) else 1
+        return -(-columns // threads) > 1
+
+    @property
+    def sinks(self) -> tuple[str, ...]:
+        """The situations sunk so far, in order."""
+        return tuple(self._sunk)
+
+    def sink(self, situation: str) -> CheckResult:
+        """Sink one more situation and return the check of the model with every sink so far.
+
+        Raises:
+            UnknownStateError: ``situation`` is not a situation of the model.
+            SaveOddError: It is already sunk.
+        """
+        start = time.perf_counter()
+        i = self._index.get(situation)
+        if i is None:
+            sink_mask(self._model, [situation])  # raises, naming the state
+            raise AssertionError("unreachable")  # pragma: no cover
+        if self._mask[i] or situation in getattr(self._model, "sinks", ()):
+            raise SaveOddError(f"{situation!r} is already a sink")
+        self._mask[i] = True
+        self._sunk.append(situation)
+        for track in self._tracks:
+            self._update(track, i)
+        self.result = self._finish(start)
+        return self.result
+
+    def _update(self, track: _Track, i: int) -> None:
+        """Add ``d_1 .. d_h`` of sinking state ``i`` to a group's iterates (module docstring)."""
+        h, x = track.horizon, track.iterates
+        deltas = x[:, 0, i][:, None] - x[:, 1:, i]  # (c, h); zero where i is already held
+        moved = np.flatnonzero(deltas.any(axis=1))
+        patterns: dict[bytes, list[int]] = {}
+        for column in moved.tolist():
+            key = np.packbits(track.reset[:, column]).tobytes()
+            patterns.setdefault(key, []).append(column)
+        n = x.shape[2]
+        for cols in patterns.values():
+            reset = track.reset[:, cols[0]].copy()
+            reset[i] = True
+            powers = np.zeros((h, n))  # B^t e_i for t = 0 .. h-1
+            powers[0, i] = 1.0
+            if h > 1:
+                if isinstance(self._matrix, np.ndarray):
+                    first = self._matrix[:, i].copy()
+                else:
+                    first = np.asarray(self._matrix @ powers[0], dtype=np.float64).ravel()
+                first[reset] = 0.0
+                record = powers[1:, :, None]
+                _products(self._matrix, first[:, None], reset[:, None], h - 2, record)
+            for c in cols:
+                weights = sla.toeplitz(deltas[c], np.zeros(h))  # weights[a, b] = delta[a - b]
+                x[c, 1:] += weights @ powers
+                track.reset[:, c] = reset
+
+    def _finish(self, start: float) -> CheckResult:
+        n, m = self._model.n_states, len(self._props)
+        values = np.empty((n, m))
+        for track in self._tracks:
+            values[:, track.columns] = track.iterates[:, track.horizon].T
+        if self._other.size:
+            sinks = self._mask if self._mask.any() else None
+            props = [self._props[j] for j in self._other]
+            values[:, self._other] = native_state_values(self._model, props, sinks=sinks)
+        complement = self._complement & np.isin(np.arange(m), self._other, invert=True)
+        values[:, complement] = 1.0 - values[:, complement]
+        seconds = time.perf_counter() - start
+        return result_from_values(
+            self._model, self._props, values, "native", seconds, self._aggregation
+        )

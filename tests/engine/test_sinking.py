@@ -1,0 +1,94 @@
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from save_odd.engine import check
+from save_odd.engine.sinking import SinkChecker
+from save_odd.engine.testing import random_scg
+from save_odd.errors import SaveOddError, UnknownStateError
+
+PROPS = [  # one tracked group of five held patterns, a tracked pair with h = 1, the rest recomputed
+    'P<0.5 [ F<=12 "f1" ]',
+    'P<0.5 [ F<=12 "f2" ]',
+    'P>=0.5 [ G<=12 !"f1" ]',
+    'P=? [ "ttc=short" U<=12 "f1" ]',
+    'P=? [ !"s2" U<=12 "f2" | "s3" ]',
+    'P=? [ F<=1 "f1" ]',
+    'P=? [ F<=1 "f2" ]',
+    'P=? [ G<=7 !"f2" ]',
+    'P=? [ F<=0 "f1" ]',
+    'P=? [ X "s1" | "f1" ]',
+    'P=? [ F<=5 "sink" | "f1" ]',
+    'P=? [ F "f1" ]',
+]
+
+
+@settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(
+    seed=st.integers(0, 2**31),
+    n=st.integers(3, 250),
+    sparse=st.booleans(),
+    before=st.integers(0, 2),
+    picks=st.lists(st.integers(0, 10**6), min_size=1, max_size=5),
+)
+def test_each_sink_equals_checking_the_sunk_model(
+    seed: int, n: int, sparse: bool, before: int, picks: list[int]
+) -> None:
+    scg = random_scg(seed, n, sparse=sparse, sinks=min(before, n - 1), self_loops=1)
+    checker = SinkChecker(scg, PROPS)
+    assert sorted(len(t.columns) for t in checker._tracks) == [2, 5]
+    np.testing.assert_allclose(
+        checker.result.state_values, check(scg, PROPS).state_values, rtol=0, atol=1e-13
+    )
+    order = [s for s in dict.fromkeys(scg.situations[p % n] for p in picks) if s not in scg.sinks]
+    for k, situation in enumerate(order, start=1):
+        got = checker.sink(situation)
+        expected = check(scg.with_sinks(order[:k]), PROPS)
+        np.testing.assert_allclose(got.state_values, expected.state_values, rtol=0, atol=1e-12)
+        np.testing.assert_array_equal(got.criticality > 0, expected.criticality > 0)
+    assert checker.sinks == tuple(order)
+
+
+def test_groups_too_big_to_store_are_recomputed(monkeypatch: pytest.MonkeyPatch) -> None:
+    import save_odd.engine.sinking as sinking
+
+    monkeypatch.setattr(sinking, "_RECORD_BYTES", 0)
+    scg = random_scg(3, 40)
+    checker = SinkChecker(scg, PROPS[:3])
+    got = checker.sink("s5")
+    expected = check(scg.with_sinks(["s5"]), PROPS[:3])
+    np.testing.assert_allclose(got.state_values, expected.state_values, rtol=0, atol=1e-13)
+
+
+@pytest.mark.parametrize("threads", [False, True])
+def test_csr_models(monkeypatch: pytest.MonkeyPatch, threads: bool) -> None:
+    import save_odd.engine.native as native
+    from save_odd.engine.native import prepared_matrix
+
+    if threads:  # two columns on two threads: recomputed instead of tracked
+        monkeypatch.setattr(native, "_THREAD_NNZ", 0)
+    scg = random_scg(5, 400, sparse=True, sinks=1)
+    assert not isinstance(prepared_matrix(scg.matrix)[0], np.ndarray)
+    checker = SinkChecker(scg, PROPS)
+    tracked = sorted(len(t.columns) for t in checker._tracks)
+    assert tracked == ([5] if threads else [2, 5])
+    order = ["s7", "s300", "s12"]
+    for k, situation in enumerate(order, start=1):
+        got = checker.sink(situation)
+        expected = check(scg.with_sinks(order[:k]), PROPS)
+        np.testing.assert_allclose(got.state_values, expected.state_values, rtol=0, atol=1e-12)
+
+
+def test_bad_sinks() -> None:
+    scg = random_scg(1, 6, sinks=1)
+    checker = SinkChecker(scg, PROPS[:1])
+    with pytest.raises(UnknownStateError):
+        checker.sink("f1")
+    with pytest.raises(SaveOddError, match="already a sink"):
+        checker.sink(scg.sinks[0])
+    checker.sink("s6" if scg.sinks[0] != "s6" else "s5")
+    with pytest.raises(SaveOddError, match="already a sink"):
+        checker.sink(checker.sinks[0])
