@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass, field
+from functools import cached_property
 from typing import Any
 
 import numpy as np
@@ -57,7 +58,7 @@ class SynthesisResult:
         success: every property holds in every situation of the final model.
         sinks: the situations sunk by this synthesis, in order.
         iterations: one record per check, the first on the input model.
-        model: the final augmented SCG (with its sinks).
+        source: the input augmented SCG.
         final: the final check.
         vacuous: every situation is a sink (success then means the system stops).
         changed: whether synthesis sank anything (False when ``current`` was already safe).
@@ -66,10 +67,15 @@ class SynthesisResult:
     success: bool
     sinks: tuple[str, ...]
     iterations: tuple[Iteration, ...]
-    model: AugmentedSCG = field(repr=False)
+    source: AugmentedSCG = field(repr=False)
     final: CheckResult = field(repr=False)
     vacuous: bool
     changed: bool
+
+    @cached_property
+    def model(self) -> AugmentedSCG:
+        """The final augmented SCG: the input with ``sinks`` sunk (built on first use)."""
+        return self.source.with_sinks(self.sinks) if self.sinks else self.source
 
     @property
     def values(self) -> NDArray[np.float64]:
@@ -148,7 +154,7 @@ def synthesise(
             raise SaveOddError(f"current must be a situation, {current!r} is a failure")
         if not result.violated[i].any():
             iterations.append(_record(scg.sinks, result, None))
-            return _finish(scg, scg, result, iterations, changed=False)
+            return _finish(scg, (), result, iterations)
     sunk: list[str] = []
     while result.any_violated and (max_sinks is None or len(scg.sinks) + len(sunk) < max_sinks):
         sinks = (*scg.sinks, *sunk)
@@ -158,9 +164,8 @@ def synthesise(
         iterations.append(_record(sinks, result, chosen))
         sunk.append(chosen)
         result = evaluate(sunk)
-    model = scg.with_sinks(sunk) if sunk else scg
-    iterations.append(_record(model.sinks, result, None))
-    return _finish(scg, model, result, iterations, changed=bool(sunk))
+    iterations.append(_record((*scg.sinks, *sunk), result, None))
+    return _finish(scg, tuple(sunk), result, iterations)
 
 
 def _record(sinks: tuple[str, ...], result: CheckResult, chosen: str | None) -> Iteration:
@@ -176,19 +181,16 @@ def _record(sinks: tuple[str, ...], result: CheckResult, chosen: str | None) -> 
 
 def _finish(
     original: AugmentedSCG,
-    model: AugmentedSCG,
+    sunk: tuple[str, ...],
     result: CheckResult,
     iterations: list[Iteration],
-    *,
-    changed: bool,
 ) -> SynthesisResult:
-    new_sinks = tuple(s for s in model.sinks if s not in original.sinks)
     return SynthesisResult(
         success=not result.any_violated,
-        sinks=new_sinks,
+        sinks=sunk,
         iterations=tuple(iterations),
-        model=model,
+        source=original,
         final=result,
-        vacuous=len(model.sinks) == model.n_situations,
-        changed=changed,
+        vacuous=len(original.sinks) + len(sunk) == original.n_situations,
+        changed=bool(sunk),
     )

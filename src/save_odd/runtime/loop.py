@@ -330,7 +330,7 @@ class MapeLoop:
                     engine=cfg.engine,
                 )
                 synthesis = synth.to_dict()
-                new_blocked = synth.model.sinks
+                new_blocked = (*model.sinks, *synth.sinks)
                 if self.candidates:
                     in_force = controller if controller is not None else self.initial_controller
                     models = {
