@@ -1,5 +1,8 @@
 from __future__ import annotations
 
+import os
+from typing import Any
+
 import numpy as np
 import pytest
 import scipy.sparse as sp
@@ -196,3 +199,33 @@ def test_every_product_strategy_agrees(monkeypatch: pytest.MonkeyPatch, m: int) 
     results["blocks"] = bounded_until(dense, left, right, 7)
     for name, got in results.items():
         np.testing.assert_allclose(got, expected, atol=1e-14, err_msg=name)
+
+
+def _threaded_products_in_child(queue: Any) -> None:
+    scg = random_scg(2, 80)
+    m = prepare_matrix(scg.matrix, "sparse")
+    right = np.zeros((scg.n_states, 2), dtype=bool)
+    right[-2:, :] = np.eye(2, dtype=bool)
+    queue.put(bounded_until(m, np.ones_like(right), right, 5))
+
+
+@pytest.mark.skipif(not hasattr(os, "fork"), reason="needs fork")
+def test_threaded_products_work_in_a_forked_child(monkeypatch: pytest.MonkeyPatch) -> None:
+    import multiprocessing
+
+    import save_odd.engine.native as native
+
+    # two threads wherever there are two columns: the parent's pool exists before the fork
+    monkeypatch.setattr(native, "_workers", lambda matrix, m: 2 if m > 1 else 1)
+    scg = random_scg(2, 80)
+    m = prepare_matrix(scg.matrix, "sparse")
+    right = np.zeros((scg.n_states, 2), dtype=bool)
+    right[-2:, :] = np.eye(2, dtype=bool)
+    expected = bounded_until(m, np.ones_like(right), right, 5)
+    context = multiprocessing.get_context("fork")
+    queue = context.Queue()
+    child = context.Process(target=_threaded_products_in_child, args=(queue,))
+    child.start()
+    got = queue.get(timeout=60)
+    child.join(timeout=60)
+    np.testing.assert_allclose(got, expected, atol=0)

@@ -203,9 +203,13 @@ def _workers(matrix: sp.csr_array, m: int) -> int:
 
 
 @cache
-def _pool() -> ThreadPoolExecutor:
-    """The two worker threads the sparse products share (made on first use)."""
-    return ThreadPoolExecutor(max_workers=2, thread_name_prefix="save-odd-spmv")
+def _pool(pid: int) -> ThreadPoolExecutor:
+    """The two worker threads the sparse products share, one pool per process (``pid``).
+
+    Keyed by process so that a forked child, which inherits the pool but not its threads,
+    makes its own.
+    """
+    return ThreadPoolExecutor(max_workers=2, thread_name_prefix=f"save-odd-spmv-{pid}")
 
 
 def _stacked_products(
@@ -251,7 +255,7 @@ def _products(
         if len(groups) == 1:
             return _stacked_products(csr, start, reset, steps, record)
         # The columns are independent and scipy's kernel releases the GIL: one thread per group.
-        parts = _pool().map(
+        parts = _pool(os.getpid()).map(
             lambda g: _stacked_products(
                 csr, start[:, g], reset[:, g], steps, None if record is None else record[:, :, g]
             ),
