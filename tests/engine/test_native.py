@@ -229,3 +229,29 @@ def test_threaded_products_work_in_a_forked_child(monkeypatch: pytest.MonkeyPatc
     got = queue.get(timeout=60)
     child.join(timeout=60)
     np.testing.assert_allclose(got, expected, atol=0)
+
+
+@pytest.mark.parametrize("eps", [1e-17, 1e-12, 1e-9])
+@pytest.mark.parametrize("layout", ["dense", "sparse"])
+def test_nearly_absorbing_rows_keep_their_digits(
+    monkeypatch: pytest.MonkeyPatch, eps: float, layout: str
+) -> None:
+    """s2 leaves only to s1, with probability eps: every s2 run comes back, so x2 = x1 = 0.5.
+
+    With the exit mass written as 1 - P[s2, s2] the answer was off by 0.5 at eps = 1e-17,
+    2.8e-5 at 1e-12 and 3.5e-8 at 1e-9; summed from the off-diagonal entries it is exact.
+    """
+    import save_odd.engine.native as native
+
+    monkeypatch.setattr(native, "_DENSE_SOLVE", 0)  # the sparse layout takes the sparse solve
+    P = np.array(
+        [
+            [0.5, 0.3, 0.1, 0.1],
+            [eps, 1.0 - eps, 0.0, 0.0],
+            [0.0, 0.0, 1.0, 0.0],
+            [0.0, 0.0, 0.0, 1.0],
+        ]
+    )
+    right = np.array([False, False, True, False])
+    got = unbounded_until(prepare_matrix(P, layout), np.ones(4, bool), right)[:, 0]
+    np.testing.assert_allclose(got, [0.5, 0.5, 1.0, 0.0], rtol=0, atol=1e-12)

@@ -375,6 +375,18 @@ def _solve(system: Matrix, rhs: NDArray[np.float64]) -> NDArray[np.float64]:
     return x
 
 
+def _exit_mass(rows: Any, index: NDArray[np.intp]) -> NDArray[np.float64]:
+    """For each row ``r`` (the state ``index[r]``), the sum of its entries off the diagonal."""
+    if sp.issparse(rows):
+        csr = sp.csr_array(rows)
+        owner = np.repeat(np.arange(csr.shape[0]), np.diff(csr.indptr))
+        weights = np.where(csr.indices == index[owner], 0.0, csr.data)
+        return np.bincount(owner, weights=weights, minlength=csr.shape[0]).astype(np.float64)
+    off = np.array(rows, dtype=np.float64)
+    off[np.arange(index.size), index] = 0.0
+    return np.asarray(off.sum(axis=1), dtype=np.float64)
+
+
 def unbounded_until(
     matrix: Matrix, left: NDArray[np.bool_], right: NDArray[np.bool_]
 ) -> NDArray[np.float64]:
@@ -421,12 +433,25 @@ def unbounded_until(
         rows: Any = matrix[index]
         rhs = np.stack([np.asarray(rows[:, ones[j]].sum(axis=1)).ravel() for j in columns], axis=1)
         block: Any = rows[:, index]
+        # Row s reads exit_s x_s - sum_{t != s} P[s, t] x_t = b_s, with exit_s the mass leaving s
+        # summed from its off-diagonal entries rather than 1 - P[s, s]: for a nearly absorbing
+        # row (self-loop 1 - 1e-12, say) 1 - P[s, s] keeps few correct digits, or none.
+        # Each row is divided by exit_s (> 0: a state that cannot leave is prob0 or prob1).
+        exits = _exit_mass(rows, index)
         system: Matrix
         if sp.issparse(block) and index.size > _DENSE_SOLVE:
-            system = sp.csr_array(sp.eye_array(index.size, format="csr") - block)
+            off = sp.csr_array(block)
+            off.setdiag(0.0)
+            off.eliminate_zeros()
+            system = sp.csr_array(
+                sp.eye_array(index.size, format="csr") - sp.diags_array(1.0 / exits) @ off
+            )
         else:
-            dense = block.toarray() if sp.issparse(block) else np.asarray(block)
-            system = np.eye(index.size) - dense
-        values = _solve(system, rhs)
+            dense = np.array(block.toarray() if sp.issparse(block) else block, dtype=np.float64)
+            np.fill_diagonal(dense, 0.0)
+            dense /= -exits[:, None]
+            np.fill_diagonal(dense, 1.0)
+            system = dense
+        values = _solve(system, rhs / exits[:, None])
         result[np.ix_(index, np.asarray(columns))] = np.clip(values, 0.0, 1.0)
     return result
