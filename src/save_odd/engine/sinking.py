@@ -173,7 +173,7 @@ class SinkChecker:
             for c in cols:
                 weights = sla.toeplitz(deltas[c], np.zeros(h))  # weights[a, b] = delta[a - b]
                 x[c, 1:] += weights @ powers
-                track.reset[:, c] = reset
+        track.reset[i] = True  # held from now on in every column, moved or not
 
     def _finish(self, start: float) -> CheckResult:
         n, m = self._model.n_states, len(self._props)
