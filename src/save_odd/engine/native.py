@@ -38,8 +38,12 @@ _SMALL = 256
 """Models with at most this many states are always handled dense."""
 _GEMV_CACHE_BYTES = 16 * 2**20
 """Dense matrices up to this size are multiplied one column at a time for up to 4 columns."""
-_BLOCK_BYTES = 2**20
-"""Row-block size for one-pass products on dense matrices larger than the cache."""
+_BLOCK_BYTES = 4 * 2**20
+"""Row-block size for one-pass products on dense matrices larger than the cache.
+
+4 MB blocks measured 1.2-1.5x faster than 1 MB ones with two BLAS threads at N = 2000-5000
+(the threads get enough rows each) and the same with one thread.
+"""
 _DENSE_SOLVE = 3000
 """Unbounded systems with at most this many unknowns are solved by dense LU."""
 _THREAD_NNZ = 50_000
