@@ -123,3 +123,26 @@ def test_missing_stormpy_is_reported(monkeypatch: pytest.MonkeyPatch) -> None:
         require_stormpy()
     with pytest.raises(DependencyNotInstalled):
         check(random_scg(0, 3), 'P=? [ F "f1" ]', engine="storm")
+
+
+@pytest.mark.parametrize("eps", [1e-17, 1e-12, 1e-9])
+def test_nearly_absorbing_rows_agree_with_storm(eps: float) -> None:
+    """s2 leaves only to s1, with probability eps; its float row sums to 1 only to rounding.
+
+    Storm's exact engine used to solve the literal floats (at eps = 1e-17, F "f1" came out 0 from
+    s1 and -1/3 from s2); both engines now read each row as exactly stochastic: 0.5.
+    """
+    P = np.array(
+        [
+            [0.5, 0.3, 0.1, 0.1],
+            [eps, 1.0 - eps, 0.0, 0.0],
+            [0.0, 0.0, 1.0, 0.0],
+            [0.0, 0.0, 0.0, 1.0],
+        ]
+    )
+    scg = AugmentedSCG.from_matrix(P, states=["s1", "s2", "f1", "f2"], failures=["f1", "f2"])
+    props = ['P=? [ F "f1" ]', 'P=? [ G !"f2" ]', 'P=? [ F<=40 "f1" ]']
+    native = check(scg, props).values
+    storm = check(scg, props, engine="storm").values
+    np.testing.assert_allclose(native, storm, rtol=0, atol=AGREE)
+    np.testing.assert_allclose(native[:, :2], 0.5, rtol=0, atol=1e-12)

@@ -3,7 +3,8 @@
 from __future__ import annotations
 
 import importlib
-from collections.abc import Callable, Iterator, Mapping, Sequence
+from collections.abc import Iterator, Mapping, Sequence
+from fractions import Fraction
 from typing import Any
 
 import numpy as np
@@ -109,6 +110,34 @@ def _entries(matrix: Any) -> Iterator[tuple[NDArray[np.intp], NDArray[np.intp], 
         yield rows[start:end], csr.indices[start:end], csr.data[start:end]
 
 
+def _rows(matrix: Any) -> Iterator[tuple[int, NDArray[np.intp], NDArray[np.float64]]]:
+    """Each non-empty row's ``(row, columns, values)``, in order."""
+    csr = sp.csr_array(matrix, dtype=np.float64)
+    csr.eliminate_zeros()
+    csr.sort_indices()
+    for row in range(csr.shape[0]):
+        a, b = int(csr.indptr[row]), int(csr.indptr[row + 1])
+        if b > a:
+            yield row, csr.indices[a:b], csr.data[a:b]
+
+
+def _stochastic(values: NDArray[np.float64]) -> list[Any]:
+    """A row's float64 entries as exact rationals divided by their exact sum.
+
+    Float rows sum to 1 only to rounding; solved exactly as given, a nearly absorbing row
+    (``[1e-17, 1.0]``) is not stochastic and gives nonsense (a probability of -1/3 was seen).
+    Divided by its sum the row is exactly stochastic, which is also how the native solve reads
+    it (exit mass from the off-diagonal entries), so the two engines agree there too.
+    """
+    stormpy = require_stormpy()
+    exact = [Fraction(v) for v in values.tolist()]
+    total = sum(exact, Fraction(0))
+    if total == 1:
+        return [stormpy.Rational(v) for v in values.tolist()]
+    # stormpy.Rational rounds big integers through doubles; its string form is exact.
+    return [stormpy.Rational(f"{(f / total).numerator}/{(f / total).denominator}") for f in exact]
+
+
 class StormModel:
     """An augmented SCG built once as a stormpy sparse DTMC, ready for repeated checks.
 
@@ -136,11 +165,12 @@ class StormModel:
         builder = stormpy.datastructures.SparseMatrixBuilder[value_type](
             rows=n, columns=n, entries=int(sp.csr_array(matrix).nnz)
         )
-        convert: Callable[[list[float]], list[Any]] = (
-            (lambda vals: [stormpy.Rational(v) for v in vals]) if exact else (lambda vals: vals)
-        )
-        for rows, cols, vals in _entries(matrix):
-            builder.add_next_values(rows.tolist(), cols.tolist(), convert(vals.tolist()))
+        if exact:
+            for row, cols, vals in _rows(matrix):
+                builder.add_next_values([row] * len(cols), cols.tolist(), _stochastic(vals))
+        else:
+            for rows, cols, vals in _entries(matrix):
+                builder.add_next_values(rows.tolist(), cols.tolist(), vals.tolist())
         self._matrix = builder.build()
         self.names = {name: f"L{i}" for i, name in enumerate(sorted(set(labels)))}
         self._masks = {name: state_mask(Label(name), source) for name in self.names}
