@@ -1,5 +1,7 @@
 from __future__ import annotations
 
+from unittest import mock
+
 import numpy as np
 import pytest
 from hypothesis import HealthCheck, given, settings
@@ -26,6 +28,9 @@ PROPS = [  # one tracked group of five held patterns, a tracked pair with h = 1,
 ]
 
 
+ALWAYS_TRACK = mock.patch("save_odd.engine.sinking._pays", lambda *args: True)
+
+
 @settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(
     seed=st.integers(0, 2**31),
@@ -38,8 +43,9 @@ def test_each_sink_equals_checking_the_sunk_model(
     seed: int, n: int, sparse: bool, before: int, picks: list[int]
 ) -> None:
     scg = random_scg(seed, n, sparse=sparse, sinks=min(before, n - 1), self_loops=1)
-    checker = SinkChecker(scg, PROPS)
-    assert sorted(len(t.columns) for t in checker._tracks) == [2, 5]
+    with ALWAYS_TRACK:  # exercise the update on every model, whatever it costs
+        checker = SinkChecker(scg, PROPS)
+    assert sorted(len(t.columns) for t in checker._tracks) == [1, 2, 5]
     np.testing.assert_allclose(
         checker.result.state_values, check(scg, PROPS).state_values, rtol=0, atol=1e-13
     )
@@ -66,12 +72,14 @@ def test_groups_too_big_to_store_are_recomputed(monkeypatch: pytest.MonkeyPatch)
 @pytest.mark.parametrize("threads", [False, True])
 def test_csr_models(monkeypatch: pytest.MonkeyPatch, threads: bool) -> None:
     import save_odd.engine.native as native
+    import save_odd.engine.sinking as sinking
     from save_odd.engine.native import prepared_matrix
 
     if threads:  # two columns on two threads: recomputed instead of tracked
         monkeypatch.setattr(native, "_THREAD_NNZ", 0)
     scg = random_scg(5, 400, sparse=True, sinks=1)
     assert not isinstance(prepared_matrix(scg.matrix)[0], np.ndarray)
+    monkeypatch.setattr(sinking, "_pays", lambda nnz, n, columns, horizon, vectors: vectors > 1)
     checker = SinkChecker(scg, PROPS)
     tracked = sorted(len(t.columns) for t in checker._tracks)
     assert tracked == ([5] if threads else [2, 5])
@@ -80,6 +88,22 @@ def test_csr_models(monkeypatch: pytest.MonkeyPatch, threads: bool) -> None:
         got = checker.sink(situation)
         expected = check(scg.with_sinks(order[:k]), PROPS)
         np.testing.assert_allclose(got.state_values, expected.state_values, rtol=0, atol=1e-12)
+
+
+def test_tracking_only_where_it_pays() -> None:
+    props = ['P<0.5 [ F<=50 "f1" ]', 'P<0.5 [ F<=50 "f2" ]']
+    dense = SinkChecker(random_scg(1, 300, density=1.0), props)
+    assert [len(t.columns) for t in dense._tracks] == [2]  # 2 x 50 x 302 << 302^2
+    long = [p.replace("<=50", "<=2000") for p in props]  # Toeplitz products dominate
+    assert SinkChecker(random_scg(1, 300, density=1.0), long)._tracks == []
+    few = SinkChecker(random_scg(1, 400, sparse=True), props)  # 10 successors per row
+    assert few._tracks == []
+    np.testing.assert_allclose(
+        few.sink("s3").state_values,
+        check(random_scg(1, 400, sparse=True).with_sinks(["s3"]), props).state_values,
+        rtol=0,
+        atol=1e-12,
+    )
 
 
 def test_bad_sinks() -> None:

@@ -17,7 +17,6 @@ from dataclasses import dataclass
 
 import numpy as np
 import scipy.linalg as sla
-import scipy.sparse as sp
 from numpy.typing import NDArray
 
 from save_odd.engine.check import (
@@ -39,6 +38,11 @@ __all__ = ["SinkChecker"]
 
 _RECORD_BYTES = 256 * 2**20
 """The most memory one group's stored iterates may take; larger groups are recomputed."""
+
+
+def _pays(nnz: int, n: int, columns: int, horizon: int, vectors: int) -> bool:
+    """The cost model of :meth:`SinkChecker._worth_tracking` (per product step, in entries)."""
+    return nnz + columns * horizon * n < vectors * nnz
 
 
 @dataclass
@@ -98,7 +102,7 @@ class SinkChecker:
             if not tracked:
                 continue
             cols = np.asarray(tracked, dtype=np.int64)
-            if not self._worth_tracking(cols.size, (horizon + 1) * n * cols.size * 8):
+            if not self._worth_tracking(cols.size, horizon):
                 other += tracked
                 continue
             held = right[:, cols] | ~left[:, cols]
@@ -110,16 +114,24 @@ class SinkChecker:
         self._other = np.asarray(sorted(other), dtype=np.int64)
         self.result = self._finish(start)
 
-    def _worth_tracking(self, columns: int, nbytes: int) -> bool:
-        """Whether a round's one-vector products beat recomputing ``columns`` columns.
+    def _worth_tracking(self, columns: int, horizon: int) -> bool:
+        """Whether updating ``columns`` columns each round beats recomputing them.
 
-        Only when the columns take more than one vector's products per thread (one thread for
-        dense matrices, up to two for CSR) and their iterates fit in :data:`_RECORD_BYTES`.
+        A round then costs one vector's ``horizon`` products plus ``columns`` Toeplitz products
+        of ``horizon**2 * n`` multiply-adds, against ``ceil(columns / threads)`` vectors'
+        products (one thread for dense matrices, up to two for CSR). This keeps long horizons
+        and few successors per row (where the Toeplitz products dominate) off the incremental
+        path, and the iterates must fit in :data:`_RECORD_BYTES`.
         """
-        if nbytes > _RECORD_BYTES:
+        n = self._model.n_states
+        if (horizon + 1) * n * columns * 8 > _RECORD_BYTES:
             return False
-        threads = _workers(self._matrix, columns) if sp.issparse(self._matrix) else 1
-        return -(-columns // threads) > 1
+        matrix = self._matrix
+        if isinstance(matrix, np.ndarray):
+            nnz, threads = n * n, 1
+        else:
+            nnz, threads = int(matrix.nnz), _workers(matrix, columns)
+        return _pays(nnz, n, columns, horizon, -(-columns // threads))
 
     @property
     def sinks(self) -> tuple[str, ...]:
