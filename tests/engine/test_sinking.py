@@ -12,7 +12,7 @@ from save_odd.engine.sinking import SinkChecker
 from save_odd.engine.testing import random_scg
 from save_odd.errors import SaveOddError, UnknownStateError
 
-PROPS = [  # one tracked group of five held patterns, a tracked pair with h = 1, the rest recomputed
+PROPS = [  # forced tracking: five held patterns, a pair with h = 1, a single; the rest recomputed
     'P<0.5 [ F<=12 "f1" ]',
     'P<0.5 [ F<=12 "f2" ]',
     'P>=0.5 [ G<=12 !"f1" ]',

@@ -5,8 +5,8 @@ change has a closed form: sinking ``s`` only changes row ``s`` of the step opera
 iterates are the old ones plus ``d_i = sum_{j<i} delta_j B^(i-1-j) e_s``, where
 ``delta_j = x_0[s] - x_(j+1)[s]`` is read off the old iterates and ``B`` is the transition
 matrix with the held rows (and row ``s``) zeroed. One vector's products per held set then
-replace one per property. ``X`` and unbounded properties, and any that mention the ``sink``
-label, are simply computed again.
+replace one per property, where a cost model says that pays. ``X`` and unbounded properties,
+and any that mention the ``sink`` label, are simply computed again.
 """
 
 from __future__ import annotations
