@@ -201,12 +201,17 @@ def test_every_product_strategy_agrees(monkeypatch: pytest.MonkeyPatch, m: int) 
         np.testing.assert_allclose(got, expected, atol=1e-14, err_msg=name)
 
 
-def _threaded_products_in_child(queue: Any) -> None:
+def _two_failure_columns() -> np.ndarray:
+    """``P(F<=5 f1)`` and ``P(F<=5 f2)`` on a small CSR model (two columns: two threads)."""
     scg = random_scg(2, 80)
     m = prepare_matrix(scg.matrix, "sparse")
     right = np.zeros((scg.n_states, 2), dtype=bool)
     right[-2:, :] = np.eye(2, dtype=bool)
-    queue.put(bounded_until(m, np.ones_like(right), right, 5))
+    return bounded_until(m, np.ones_like(right), right, 5)
+
+
+def _threaded_products_in_child(queue: Any) -> None:
+    queue.put(_two_failure_columns())
 
 
 @pytest.mark.skipif(not hasattr(os, "fork"), reason="needs fork")
@@ -217,11 +222,7 @@ def test_threaded_products_work_in_a_forked_child(monkeypatch: pytest.MonkeyPatc
 
     # two threads wherever there are two columns: the parent's pool exists before the fork
     monkeypatch.setattr(native, "_workers", lambda matrix, m: 2 if m > 1 else 1)
-    scg = random_scg(2, 80)
-    m = prepare_matrix(scg.matrix, "sparse")
-    right = np.zeros((scg.n_states, 2), dtype=bool)
-    right[-2:, :] = np.eye(2, dtype=bool)
-    expected = bounded_until(m, np.ones_like(right), right, 5)
+    expected = _two_failure_columns()
     context = multiprocessing.get_context("fork")
     queue = context.Queue()
     child = context.Process(target=_threaded_products_in_child, args=(queue,))

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import time
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any, Literal, Protocol, TypeAlias
 
@@ -28,6 +28,7 @@ __all__ = [
     "normalise_properties",
     "path_masks",
     "result_from_values",
+    "sink_index",
     "sink_mask",
 ]
 
@@ -169,14 +170,23 @@ class _SinkLabels:
         return own | self.mask
 
 
+def sink_index(index: Mapping[str, int], situation: str) -> int:
+    """The position of a situation to sink in ``index`` (situation id -> state number).
+
+    Raises:
+        UnknownStateError: ``situation`` is a failure or not a state at all.
+    """
+    if situation not in index:
+        raise UnknownStateError(f"only situations can be sunk, {situation!r} is not one")
+    return index[situation]
+
+
 def sink_mask(model: CheckableModel, sinks: Sequence[str]) -> NDArray[np.bool_]:
     """The (n_states,) mask of the situations ``sinks``; failures and unknown ids are errors."""
     mask = np.zeros(model.n_states, dtype=bool)
     index = {s: i for i, s in enumerate(model.situations)}
     for sid in sinks:
-        if sid not in index:
-            raise UnknownStateError(f"only situations can be sunk, {sid!r} is not one")
-        mask[index[sid]] = True
+        mask[sink_index(index, sid)] = True
     return mask
 
 

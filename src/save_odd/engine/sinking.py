@@ -27,7 +27,7 @@ from save_odd.engine.check import (
     normalise_properties,
     path_masks,
     result_from_values,
-    sink_mask,
+    sink_index,
 )
 from save_odd.engine.degrees import Aggregation
 from save_odd.engine.native import _products, _workers, prepared_matrix
@@ -146,10 +146,7 @@ class SinkChecker:
             SaveOddError: It is already sunk.
         """
         start = time.perf_counter()
-        i = self._index.get(situation)
-        if i is None:
-            sink_mask(self._model, [situation])  # raises, naming the state
-            raise AssertionError("unreachable")  # pragma: no cover
+        i = sink_index(self._index, situation)
         if self._mask[i] or situation in getattr(self._model, "sinks", ()):
             raise SaveOddError(f"{situation!r} is already a sink")
         self._mask[i] = True

@@ -99,11 +99,17 @@ def storm_query(path: PathFormula, names: Mapping[str, str]) -> tuple[str, bool]
     raise TypeError(f"unsupported path formula {path!r}")  # pragma: no cover
 
 
-def _entries(matrix: Any) -> Iterator[tuple[NDArray[np.intp], NDArray[np.intp], NDArray[Any]]]:
-    """Non-zero (row, col, value) triples in row-major order, in chunks."""
-    csr = sp.csr_array(matrix, dtype=np.float64)
+def _tidy_csr(matrix: Any) -> sp.csr_array:
+    """A float64 CSR copy without stored zeros, indices sorted (row-major entry order)."""
+    csr = sp.csr_array(matrix, dtype=np.float64, copy=True)
     csr.eliminate_zeros()
     csr.sort_indices()
+    return csr
+
+
+def _entries(matrix: Any) -> Iterator[tuple[NDArray[np.intp], NDArray[np.intp], NDArray[Any]]]:
+    """Non-zero (row, col, value) triples in row-major order, in chunks."""
+    csr = _tidy_csr(matrix)
     rows = np.repeat(np.arange(csr.shape[0]), np.diff(csr.indptr))
     for start in range(0, csr.nnz, _CHUNK):
         end = min(start + _CHUNK, csr.nnz)
@@ -112,9 +118,7 @@ def _entries(matrix: Any) -> Iterator[tuple[NDArray[np.intp], NDArray[np.intp], 
 
 def _rows(matrix: Any) -> Iterator[tuple[int, NDArray[np.intp], NDArray[np.float64]]]:
     """Each non-empty row's ``(row, columns, values)``, in order."""
-    csr = sp.csr_array(matrix, dtype=np.float64)
-    csr.eliminate_zeros()
-    csr.sort_indices()
+    csr = _tidy_csr(matrix)
     for row in range(csr.shape[0]):
         a, b = int(csr.indptr[row]), int(csr.indptr[row + 1])
         if b > a:
