@@ -23,7 +23,7 @@ from typing import Any
 import numpy as np
 
 REPO = Path(__file__).resolve().parents[1]
-SAMPLE = REPO.parent / "shared" / "data" / "ais" / "noaa-marinecadastre-2022-01-03-sample.csv.gz"
+SAMPLE = REPO / "data" / "ais" / "noaa-marinecadastre-2022-01-03-sample.csv.gz"
 ODD_FILE = REPO / "examples" / "maritime" / "odd.yaml"
 RESULTS = REPO / "benchmarks" / "results" / "ais.json"
 TARGET_S = 10.0

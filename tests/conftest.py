@@ -1,15 +1,24 @@
-"""Shared fixtures: the repository's example files and the authors' published artefacts."""
+"""Shared fixtures: the example files, the data in data/ and the authors' artefacts."""
 
 from __future__ import annotations
 
 from pathlib import Path
 
 import pytest
+from hypothesis import HealthCheck, settings
+
+# No hypothesis deadline or speed health check: a busy machine must not fail a correct test.
+# Every @settings(...) in the suite inherits this profile for what it does not set itself.
+settings.register_profile(
+    "save-odd", deadline=None, suppress_health_check=[HealthCheck.too_slow], print_blob=True
+)
+settings.load_profile("save-odd")
 
 ROOT = Path(__file__).resolve().parents[1]
 EXAMPLES = ROOT / "examples"
-SHARED = ROOT.parent / "shared" / "data"
-PAPER = SHARED / "paper"
+DATA = ROOT / "data"
+AIS_SAMPLE = DATA / "ais" / "noaa-marinecadastre-2022-01-03-sample.csv.gz"
+PAPER = ROOT / "src" / "save_odd" / "data" / "paper"
 
 
 @pytest.fixture
@@ -19,6 +28,4 @@ def maritime_odd_path() -> Path:
 
 @pytest.fixture
 def paper_dir() -> Path:
-    if not PAPER.is_dir():
-        pytest.skip(f"the authors' artefacts are not at {PAPER} (../shared is absent)")
     return PAPER

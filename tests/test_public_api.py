@@ -1,20 +1,55 @@
 from __future__ import annotations
-import __future__
 
 import importlib
 import pkgutil
+import subprocess
+import sys
 
 import save_odd
 
 
 def test_all_is_sorted_and_complete() -> None:
-    public = {
+    assert len(set(save_odd.__all__)) == len(save_odd.__all__)  # order: ruff RUF022
+    assert dir(save_odd) == sorted(save_odd.__all__)
+    # nothing else public is defined at the top: only the typing helpers of the lazy loader
+    stray = {
         n
         for n, v in vars(save_odd).items()
-        if not n.startswith("_") and not isinstance(v, type(save_odd) | __future__._Feature)
+        if not n.startswith("_") and n not in save_odd.__all__ and not isinstance(v, type(save_odd))
     }
-    assert len(set(save_odd.__all__)) == len(save_odd.__all__)  # order: ruff RUF022
-    assert set(save_odd.__all__) - {"__version__"} == public
+    assert stray <= {"annotations", "TYPE_CHECKING", "Any"}
+    for name in save_odd.__all__:
+        assert getattr(save_odd, name) is not None
+
+
+def test_lazy_names_are_the_defining_modules_objects() -> None:
+    from save_odd.analysis import synthesise
+    from save_odd.engine import check
+    from save_odd.scg import AugmentedSCG
+
+    assert save_odd.check is check
+    assert save_odd.synthesise is synthesise
+    assert save_odd.AugmentedSCG is AugmentedSCG
+
+
+def test_unknown_attribute_is_an_attribute_error() -> None:
+    try:
+        save_odd.no_such_name  # noqa: B018
+    except AttributeError as exc:
+        assert "no_such_name" in str(exc)
+    else:
+        raise AssertionError("expected AttributeError")
+
+
+def test_import_is_light() -> None:
+    """``import save_odd`` loads none of the heavy libraries (measured in benchmarks/startup.py)."""
+    code = (
+        "import sys, save_odd; "
+        "print(','.join(m for m in ('numpy', 'scipy', 'pandas', 'matplotlib', 'pyarrow', "
+        "'stormpy', 'pydantic') if m in sys.modules))"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == ""
 
 
 def test_every_module_has_all_and_docstring() -> None:

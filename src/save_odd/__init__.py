@@ -1,10 +1,14 @@
-"""SAVE-ODD: situation-aware verification and control synthesis for ODD-resilient systems."""
+"""SAVE-ODD: situation-aware verification and control synthesis for ODD-resilient systems.
+
+The public names load on first use (PEP 562), so ``import save_odd`` and ``save-odd --help``
+stay fast: numpy and scipy load with the first model, pandas with the first trace file.
+"""
 
 from __future__ import annotations
 
-from save_odd.analysis import SynthesisResult, criticality, explain, select, synthesise
-from save_odd.engine import CheckResult, check
-from save_odd.engine.robust import RobustResult, robust_check
+import importlib
+from typing import TYPE_CHECKING, Any
+
 from save_odd.errors import (
     DependencyNotInstalled,
     NotStochasticError,
@@ -15,10 +19,33 @@ from save_odd.errors import (
     UnknownLabelError,
     UnknownStateError,
 )
-from save_odd.odd import ODD, OutOfOdd, Situation
-from save_odd.scg import AugmentedSCG, load_any
+
+if TYPE_CHECKING:
+    from save_odd.analysis import SynthesisResult, criticality, explain, select, synthesise
+    from save_odd.engine import CheckResult, check
+    from save_odd.engine.robust import RobustResult, robust_check
+    from save_odd.odd import ODD, OutOfOdd, Situation
+    from save_odd.scg import AugmentedSCG, load_any
 
 __version__ = "0.1.0"
+
+_LAZY = {
+    "ODD": "save_odd.odd",
+    "AugmentedSCG": "save_odd.scg",
+    "CheckResult": "save_odd.engine",
+    "OutOfOdd": "save_odd.odd",
+    "RobustResult": "save_odd.engine.robust",
+    "Situation": "save_odd.odd",
+    "SynthesisResult": "save_odd.analysis",
+    "check": "save_odd.engine",
+    "criticality": "save_odd.analysis",
+    "explain": "save_odd.analysis",
+    "load_any": "save_odd.scg",
+    "robust_check": "save_odd.engine.robust",
+    "select": "save_odd.analysis",
+    "synthesise": "save_odd.analysis",
+}
+"""Public name -> the module that defines it, imported when the name is first used."""
 
 __all__ = [
     "ODD",
@@ -45,3 +72,17 @@ __all__ = [
     "select",
     "synthesise",
 ]
+
+
+def __getattr__(name: str) -> Any:
+    """Import a public name's module on first use and cache the name here."""
+    module = _LAZY.get(name)
+    if module is None:
+        raise AttributeError(f"module 'save_odd' has no attribute {name!r}")
+    value = getattr(importlib.import_module(module), name)
+    globals()[name] = value
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted(__all__)

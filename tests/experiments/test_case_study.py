@@ -1,6 +1,7 @@
 from __future__ import annotations
 
 import json
+import sys
 from pathlib import Path
 
 import pytest
@@ -44,3 +45,20 @@ def test_case_study_end_to_end_small(tmp_path: Path, monkeypatch: pytest.MonkeyP
     assert heads == tuple(sorted(heads))  # deployment first, then design, then the RQs
     assert stages[-1] == "done" and any(s.startswith("designs") for s in stages)
     assert study.summary()["designs"] == 2
+
+
+def test_case_study_without_stormpy_says_what_it_skipped(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """A plain ``pip install`` (no [storm] extra): the demo runs, and names what it left out."""
+    monkeypatch.chdir(ROOT)
+    monkeypatch.setitem(sys.modules, "stormpy", None)  # import stormpy -> ImportError
+    study = run_case_study(
+        out=tmp_path / "demo", designs=2, episodes=4, seeds=2, rq3_max=10, deploy_steps=200
+    )
+    assert len(study.skipped) == 1
+    assert "Storm" in study.skipped[0] and "pip install 'save-odd[storm]'" in study.skipped[0]
+    rq3 = json.loads((tmp_path / "demo" / "rq3.json").read_text())
+    assert rq3["skipped"] == list(study.skipped)
+    assert {r["engine"] for r in rq3["rows"] if r["measured_here"]} == {"native"}
+    assert "save-odd[storm]" in study.report.read_text()

@@ -38,6 +38,8 @@ CHILD = textwrap.dedent(
         loop.step(obs)
         print(obs.seq, flush=True)
         time.sleep(0.004)
+        if obs.seq >= {stop}:  # wait to be killed: however slow the parent, it kills mid-run
+            sys.stdin.readline()
     """
 )
 
@@ -59,9 +61,13 @@ def test_killed_loop_resumes_without_loss_or_repeat(tmp_path, model, other, conf
     from .stream import stream
 
     db = tmp_path / "k.sqlite"
-    code = CHILD.format(src=str(SRC), here=str(HERE), db=str(db))
+    code = CHILD.format(src=str(SRC), here=str(HERE), db=str(db), stop=140)
     child = subprocess.Popen(
-        [sys.executable, "-c", code], stdout=subprocess.PIPE, text=True, cwd=tmp_path
+        [sys.executable, "-c", code],
+        stdin=subprocess.PIPE,
+        stdout=subprocess.PIPE,
+        text=True,
+        cwd=tmp_path,
     )
     assert child.stdout is not None
     last = 0

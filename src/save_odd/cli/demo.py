@@ -8,11 +8,15 @@ from typing import Annotated, Any
 import typer
 from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 from rich.table import Table
+from rich.text import Text
 
 from save_odd.cli.app import app, console, err_console, print_json
 from save_odd.cli.experiments import experiment_app
 
-__all__ = ["demo_command", "print_timeline", "rq2_command"]
+__all__ = ["QUICK", "demo_command", "print_timeline", "rq2_command"]
+
+QUICK = {"designs": 3, "episodes": 8, "seeds": 4, "rq3_max": 100}
+"""The sizes of ``save-odd demo --quick``: every stage runs, on little data."""
 
 
 def _progress(disable: bool) -> Progress:
@@ -108,6 +112,15 @@ def demo_command(
     episodes: Annotated[int, typer.Option(help="Simulated episodes per design.")] = 32,
     seeds: Annotated[int, typer.Option(help="Deployment episodes (seeds).")] = 20,
     seed: Annotated[int, typer.Option()] = 0,
+    quick: Annotated[
+        bool,
+        typer.Option(
+            "--quick",
+            help="A short run of every stage (CI's smoke test): "
+            f"{QUICK['designs']} designs x {QUICK['episodes']} episodes, "
+            f"{QUICK['seeds']} deployment seeds, RQ3 up to {QUICK['rq3_max']} situations.",
+        ),
+    ] = False,
     json_out: Annotated[bool, typer.Option("--json")] = False,
 ) -> None:
     """Run the maritime case study end to end and write a report.
@@ -117,6 +130,15 @@ def demo_command(
     """
     from save_odd.experiments.case_study import run_case_study
 
+    rq3_max = 500
+    if quick:
+        designs, episodes, seeds, rq3_max = (
+            QUICK["designs"],
+            QUICK["episodes"],
+            QUICK["seeds"],
+            QUICK["rq3_max"],
+        )
+
     with _progress(json_out) as progress:
         task = progress.add_task("starting", total=1)
 
@@ -124,7 +146,13 @@ def demo_command(
             progress.update(task, description=stage, completed=done, total=max(total, 1))
 
         study = run_case_study(
-            out=out, designs=designs, episodes=episodes, seeds=seeds, seed=seed, progress=tick
+            out=out,
+            designs=designs,
+            episodes=episodes,
+            seeds=seeds,
+            seed=seed,
+            rq3_max=rq3_max,
+            progress=tick,
         )
     s = study.summary()
     if json_out:
@@ -145,4 +173,6 @@ def demo_command(
     )
     secs = ", ".join(f"{k} {t:.0f} s" for k, t in s["seconds"].items())
     console.print(f"time: {secs}")
+    for item in study.skipped:
+        err_console.print(Text(f"skipped: {item}"), soft_wrap=True)
     console.print(f"[bold green]report:[/] {study.report.resolve()}")

@@ -9,6 +9,7 @@ from typing import Annotated
 import typer
 from rich.progress import Progress
 from rich.table import Table
+from rich.text import Text
 
 from save_odd.cli.app import app, choice, console, err_console, print_json
 from save_odd.experiments import (
@@ -117,9 +118,17 @@ def rq3_command(
     json_out: JsonOpt = False,
 ) -> None:
     """RQ3: time to check every situation and to synthesise, against the number of situations."""
+    from save_odd.engine.storm import storm_missing
     from save_odd.experiments.rq3 import DEFAULT_SIZES
 
     sizes = [n for n in DEFAULT_SIZES if n <= max_situations]
+    skipped: list[str] = []
+    missing = storm_missing() if storm else None
+    if missing is not None:
+        storm = False
+        skipped.append(f"Storm timings ({missing})")
+        if not json_out:
+            err_console.print(Text(f"skipped: Storm timings ({missing})"), soft_wrap=True)
     with Progress(console=err_console, transient=True, disable=json_out) as progress:
         task = progress.add_task("RQ3", total=2 * len(sizes))
 
@@ -140,7 +149,7 @@ def rq3_command(
     prism = (paper_dir or default_paper_dir()) / "rq3-prism-times.csv"
     if prism.exists():
         rows += [r.to_dict() for r in authors_prism_rows(prism)]
-    data = {"rows": rows, "seed": seed, "repeats": repeats}
+    data = {"rows": rows, "seed": seed, "repeats": repeats, "skipped": skipped}
     _save(out, "rq3", data, png_bytes(rq3_figure(rows)) if out else None)
     if json_out:
         print_json(data)

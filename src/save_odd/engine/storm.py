@@ -33,12 +33,16 @@ __all__ = [
     "build_storm_model",
     "check_per_situation",
     "require_stormpy",
+    "storm_missing",
     "storm_query",
     "storm_state_values",
 ]
 
 _CHUNK = 1 << 20
 """Transitions handed to Storm's matrix builder per call (bounds Python list memory)."""
+
+
+_INSTALL_HINT = "the storm engine needs stormpy >= 2.0: pip install 'save-odd[storm]'"
 
 
 def require_stormpy() -> Any:
@@ -50,9 +54,19 @@ def require_stormpy() -> Any:
     try:
         return importlib.import_module("stormpy")
     except ImportError:
-        raise DependencyNotInstalled(
-            "the storm engine needs stormpy >= 2.0: pip install 'save-odd[storm]'"
-        ) from None
+        raise DependencyNotInstalled(_INSTALL_HINT) from None
+
+
+def storm_missing() -> str | None:
+    """Why the storm engine cannot run here (the install hint), or None when stormpy imports.
+
+    For callers that skip Storm's part of a job and say so, instead of failing half-way.
+    """
+    try:
+        require_stormpy()
+    except DependencyNotInstalled as exc:
+        return str(exc)
+    return None
 
 
 def _state_text(formula: StateFormula, names: Mapping[str, str]) -> str:

@@ -10,6 +10,7 @@ from pathlib import Path
 from typing import Any
 
 from save_odd.engine import normalise_properties
+from save_odd.engine.storm import storm_missing
 from save_odd.errors import SaveOddError
 from save_odd.experiments.paths import default_paper_dir
 from save_odd.experiments.rq1 import run_rq1
@@ -36,6 +37,8 @@ class CaseStudy:
     designs: DesignReport = field(repr=False)
     deploy: DeployResult = field(repr=False)
     seconds: dict[str, float]
+    skipped: tuple[str, ...] = ()
+    """Parts left out, each with how to get it (e.g. Storm's timings without stormpy)."""
 
     def summary(self) -> dict[str, Any]:
         """The figures the command prints."""
@@ -48,6 +51,7 @@ class CaseStudy:
             "baseline": {k: m["baseline"].get(k) for k in ("f1", "f2", "violations")},
             "save": {k: m["save"].get(k) for k in ("f1", "f2", "violations", "adaptations")},
             "seconds": self.seconds,
+            "skipped": list(self.skipped),
         }
 
 
@@ -142,11 +146,14 @@ def run_case_study(
     (out / "rq1-simulator.json").write_text(json.dumps(sim_rq1.to_dict(), indent=2) + "\n")
     tick("experiments: RQ3", 1, 3)
     sizes = [n for n in (5, 10, 50, 100, 200, 500, 1000, 2000, 5000) if n <= rq3_max]
-    rows = [r.to_dict() for r in run_rq3(sizes=sizes, repeats=3, seed=seed)]
+    missing = storm_missing()
+    skipped = () if missing is None else (f"RQ3's Storm timings ({missing})",)
+    rows = [r.to_dict() for r in run_rq3(sizes=sizes, repeats=3, seed=seed, storm=missing is None)]
     prism = default_paper_dir() / "rq3-prism-times.csv"
     if prism.exists():
         rows += [r.to_dict() for r in authors_prism_rows(prism)]
-    (out / "rq3.json").write_text(json.dumps({"rows": rows, "seed": seed}, indent=2) + "\n")
+    rq3 = {"rows": rows, "seed": seed, "skipped": list(skipped)}
+    (out / "rq3.json").write_text(json.dumps(rq3, indent=2) + "\n")
     seconds["experiments"] = time.perf_counter() - t0
 
     t0 = time.perf_counter()
@@ -154,7 +161,9 @@ def run_case_study(
     path = build_report(out, title="SAVE-ODD: maritime case study", properties=props)
     seconds["report"] = time.perf_counter() - t0
     tick("done", 3, 3)
-    return CaseStudy(out=out, report=path, designs=report, deploy=deploy, seconds=seconds)
+    return CaseStudy(
+        out=out, report=path, designs=report, deploy=deploy, seconds=seconds, skipped=skipped
+    )
 
 
 def design_models(folder: Path) -> tuple[list[AugmentedSCG], list[str]]:

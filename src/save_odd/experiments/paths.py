@@ -1,31 +1,22 @@
-"""Where the authors' published artefacts are found (``../shared/data/paper`` by default)."""
+"""Where the authors' published artefacts are found (shipped with the package)."""
 
 from __future__ import annotations
 
 import os
 from pathlib import Path
 
-__all__ = ["default_paper_dir"]
+__all__ = ["PAPER_DIR_ENV", "bundled_paper_dir", "default_paper_dir"]
 
-_ENV = "SAVE_ODD_PAPER_DIR"
+PAPER_DIR_ENV = "SAVE_ODD_PAPER_DIR"
+"""Environment variable that points the experiments at another copy of the artefacts."""
+
+
+def bundled_paper_dir() -> Path:
+    """The copy of the authors' artefacts inside the installed package (``save_odd/data/paper``)."""
+    return Path(__file__).resolve().parents[1] / "data" / "paper"
 
 
 def default_paper_dir() -> Path:
-    """The authors' artefacts folder.
-
-    ``$SAVE_ODD_PAPER_DIR`` if set, else the first existing ``../shared/data/paper`` seen from
-    the working directory or the repository (else the working-directory one, to name in errors).
-    """
-    if os.environ.get(_ENV):
-        return Path(os.environ[_ENV])
-    here = Path.cwd().resolve()
-    repo = Path(__file__).resolve().parents[3]
-    candidates = [
-        here.parent / "shared/data/paper",
-        repo.parent / "shared/data/paper",
-        here / "shared/data/paper",
-    ]
-    for c in candidates:
-        if c.is_dir():
-            return c
-    return candidates[0]
+    """The authors' artefacts folder: ``$SAVE_ODD_PAPER_DIR`` if set, else the bundled copy."""
+    override = os.environ.get(PAPER_DIR_ENV)
+    return Path(override) if override else bundled_paper_dir()

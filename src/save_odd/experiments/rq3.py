@@ -13,7 +13,7 @@ from typing import Any
 from save_odd.analysis import synthesise
 from save_odd.engine import check, normalise_properties
 from save_odd.engine.testing import random_scg
-from save_odd.errors import DependencyNotInstalled, SaveOddError
+from save_odd.errors import SaveOddError
 from save_odd.experiments.timing import timed
 from save_odd.scg import AugmentedSCG
 
@@ -61,10 +61,17 @@ def run_rq3(
     has about 10 successors per situation. Storm is timed up to ``storm_max`` situations;
     Storm once per situation (the authors' scheme) on :data:`PER_SITUATION_CAP` situations,
     scaled to all of them (marked ``extrapolated``).
+
+    Raises:
+        DependencyNotInstalled: ``storm=True`` without stormpy (callers that would rather skip
+            Storm ask :func:`save_odd.engine.storm.storm_missing` first).
     """
     props = normalise_properties(list(RQ3_PROPERTIES))
     rows: list[Rq3Row] = []
-    have_storm = storm
+    if storm:
+        from save_odd.engine.storm import build_storm_model, check_per_situation, require_stormpy
+
+        require_stormpy()
     for variant in variants:
         if variant not in ("dense", "sparse"):
             raise SaveOddError(f"variant must be dense or sparse, got {variant!r}")
@@ -104,12 +111,7 @@ def run_rq3(
                     "synthesise-4",
                 )
             )
-            if not have_storm or n > storm_max:
-                continue
-            try:
-                from save_odd.engine.storm import build_storm_model, check_per_situation
-            except DependencyNotInstalled:
-                have_storm = False
+            if not storm or n > storm_max:
                 continue
             rows.append(
                 row(

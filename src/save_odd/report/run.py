@@ -98,9 +98,11 @@ def _rq3(path: Path, data: Any) -> Section:
             for r in rows
         ),
     )
+    skipped = "".join(f" Skipped: {item}." for item in data.get("skipped", ()))
     return Section(
         f"RQ3 ({path.name})",
-        "Time to check every situation and to synthesise against the number of situations.",
+        "Time to check every situation and to synthesise against the number of situations."
+        + skipped,
         (table,),
         (Figure("seconds against situations (log-log)", png_bytes(rq3_figure(rows))),),
     )

@@ -1,4 +1,4 @@
-"""The shared NOAA MarineCadastre sample, end to end (skipped where ../shared is absent)."""
+"""The NOAA MarineCadastre sample shipped in data/ais, end to end."""
 
 from __future__ import annotations
 
@@ -15,13 +15,11 @@ from save_odd.odd import ODD
 from save_odd.scg import AugmentedSCG, count_transitions
 
 REPO = Path(__file__).resolve().parents[3]
-SAMPLE = REPO.parent / "shared" / "data" / "ais" / "noaa-marinecadastre-2022-01-03-sample.csv.gz"
+SAMPLE = REPO / "data" / "ais" / "noaa-marinecadastre-2022-01-03-sample.csv.gz"
 
 
 @pytest.fixture(scope="module")
 def result() -> AisResult:
-    if not SAMPLE.exists():
-        pytest.skip(f"shared AIS sample not found at {SAMPLE} (needs <repo>/../shared/data/ais/)")
     return ais_to_traces(read_ais(SAMPLE), step_s=60.0)
 
 
