@@ -1,5 +1,7 @@
-# Two entry points, both from a fresh clone: `make demo` (the main job) and `make test`.
+# Two entry points, each alone from a fresh clone: `make demo` (the main job) and `make test`.
+# `make demo DEMO_ARGS=--quick` is the short form CI runs on a clone of its own.
 PYTHON ?= python3.11
+DEMO_ARGS ?=
 VENV := .venv
 BIN := $(VENV)/bin
 
@@ -13,12 +15,18 @@ $(VENV)/.installed: pyproject.toml | $(BIN)/python
 	$(BIN)/pip install -q -e .
 	touch $@
 
-$(VENV)/.installed-test: pyproject.toml | $(BIN)/python
-	$(BIN)/pip install -q -e '.[test]'
+# The main job compares against Storm, so it installs the [storm] extra (a plain
+# `pip install save-odd` runs the demo too, and says in one line that it skipped Storm).
+$(VENV)/.installed-storm: pyproject.toml | $(BIN)/python
+	$(BIN)/pip install -q -e '.[storm]'
 	touch $@ $(VENV)/.installed
 
-demo: $(VENV)/.installed
-	$(BIN)/save-odd demo --out runs/demo
+$(VENV)/.installed-test: pyproject.toml | $(BIN)/python
+	$(BIN)/pip install -q -e '.[test]'
+	touch $@ $(VENV)/.installed $(VENV)/.installed-storm
+
+demo: $(VENV)/.installed-storm
+	$(BIN)/save-odd demo --out runs/demo $(DEMO_ARGS)
 
 lint: $(VENV)/.installed-test
 	$(BIN)/ruff check src tests benchmarks
