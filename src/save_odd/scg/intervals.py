@@ -6,7 +6,6 @@ from typing import Literal
 
 import numpy as np
 import numpy.typing as npt
-from scipy.stats import beta
 
 from save_odd.errors import SaveOddError
 from save_odd.scg.estimators import EstimatorConfig, pseudo_counts
@@ -55,6 +54,8 @@ def transition_intervals(
     """
     if not 0 < confidence < 1:
         raise SaveOddError(f"confidence must be in (0, 1), got {confidence}")
+    from scipy.stats import beta  # scipy.stats costs 0.4 s to import: only where it is used
+
     n_states = counts.shape[0]
     delta = per_entry_delta(1.0 - confidence, n_states, n_situations, simultaneous)
     rows = counts[:n_situations]
