@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from save_odd.analysis import SynthesisResult, criticality, explain, select, synthesise
-from save_odd.engine import CheckResult, check
+from save_odd.engine import CheckMethod, CheckResult, check
 from save_odd.engine.robust import RobustResult, robust_check
 from save_odd.errors import (
     DependencyNotInstalled,
@@ -23,6 +23,7 @@ __version__ = "0.1.0"
 __all__ = [
     "ODD",
     "AugmentedSCG",
+    "CheckMethod",
     "CheckResult",
     "DependencyNotInstalled",
     "NotStochasticError",

@@ -13,6 +13,7 @@
     ├── ScenarioError           a maritime scenario or perturbation is malformed
     ├── AisError                AIS input cannot be read
     ├── ObservationError        a runtime observation is rejected
+    ├── OptionError             an API option (engine, layout, aggregation, ...) is not allowed
     └── DependencyNotInstalled  an optional dependency (e.g. stormpy) is missing
 
 The CLI turns any :class:`SaveOddError` into one line on stderr and exit code 2.
@@ -26,6 +27,7 @@ __all__ = [
     "NotStochasticError",
     "ObservationError",
     "OddSpecError",
+    "OptionError",
     "PropertyParseError",
     "SaveOddError",
     "ScenarioError",
@@ -81,6 +83,13 @@ class AisError(SaveOddError):
 
 class ObservationError(SaveOddError):
     """A runtime observation is rejected (NaN, unknown value, time going backwards)."""
+
+
+class OptionError(SaveOddError, ValueError):
+    """An option of the API has a value it does not accept (the message names the option).
+
+    For example an unknown engine, matrix layout or aggregation, or a confidence outside (0, 1).
+    """
 
 
 class DependencyNotInstalled(SaveOddError, ImportError):

@@ -9,7 +9,7 @@ from hypothesis import strategies as st
 
 from save_odd import AugmentedSCG, load_any
 from save_odd.analysis import synthesise
-from save_odd.engine import check, normalise_properties
+from save_odd.engine import CheckMethod, check, normalise_properties
 from save_odd.pctl.parser import parse_bound
 
 AUTHORS = ["P=?[F<50 s=f1]", "P=?[F<50 s=f2]"]
@@ -110,7 +110,7 @@ def test_robust_synthesis_needs_the_worst_case_to_hold() -> None:
     props = ['P<0.1 [ X "f2" ]']
     point = synthesise(scg, props)
     assert point.success and not point.changed
-    robust = synthesise(scg, props, robust=True, confidence=0.95)
+    robust = synthesise(scg, props, method=CheckMethod(robust=True, confidence=0.95))
     assert robust.changed and robust.sinks[0] == "s1"
     assert robust.success
 
@@ -134,7 +134,13 @@ def test_robust_selection_rejects_thin_evidence() -> None:
         "thin",
         "rich",
     )
-    robust = select({"thin": mk(thin), "rich": mk(rich)}, props, current="s1", seed=0, robust=True)
+    robust = select(
+        {"thin": mk(thin), "rich": mk(rich)},
+        props,
+        current="s1",
+        seed=0,
+        method=CheckMethod(robust=True),
+    )
     assert robust.choice == "rich"
     assert not next(c for c in robust.candidates if c.name == "thin").admissible
 
@@ -149,7 +155,7 @@ def test_native_synthesis_agrees_with_storm(n: int, seed: int, sparse: bool) -> 
     scg = random_scg(seed, n, sparse=sparse, failure_rates=(0.002, 0.05))
     props = ['P<0.6 [ F<=20 "f1" ]', 'P<0.5 [ F<=20 "f2" ]', 'P>=0.4 [ G<=20 !"f2" ]']
     native = synthesise(scg, props, max_sinks=3)
-    storm = synthesise(scg, props, max_sinks=3, engine="storm")
+    storm = synthesise(scg, props, max_sinks=3, method=CheckMethod(engine="storm"))
     for a, b in zip(native.iterations, storm.iterations, strict=False):
         np.testing.assert_allclose(a.criticality, b.criticality, rtol=0, atol=1e-9)
         if a.chosen != b.chosen:  # only a near-tie in criticality may order them otherwise

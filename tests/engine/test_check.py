@@ -7,9 +7,15 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from save_odd.engine import CheckResult, check
+from save_odd.engine import CheckMethod, CheckResult, check
 from save_odd.engine.testing import random_scg
-from save_odd.errors import PropertyParseError, UnknownLabelError, UnknownStateError
+from save_odd.errors import (
+    OptionError,
+    PropertyParseError,
+    SaveOddError,
+    UnknownLabelError,
+    UnknownStateError,
+)
 from save_odd.pctl import parse_property
 from save_odd.scg import AugmentedSCG
 
@@ -81,8 +87,34 @@ def test_errors(small_scg: AugmentedSCG) -> None:
         check(small_scg, "P<0.5 [ F ]")
     with pytest.raises(PropertyParseError, match="no properties"):
         check(small_scg, [])
-    with pytest.raises(ValueError, match="unknown engine"):
+    with pytest.raises(OptionError, match="unknown engine"):
         check(small_scg, 'P=? [ F "f1" ]', engine="prism")  # type: ignore[arg-type]
+
+
+@pytest.mark.parametrize(
+    ("option", "message"),
+    [
+        ({"engine": "prism"}, "unknown engine 'prism'; use native or storm"),
+        ({"layout": "csc"}, "unknown layout 'csc'; use auto, dense or sparse"),
+        ({"aggregation": "mean"}, "unknown aggregation 'mean'; use one of max, sum, normalised"),
+    ],
+)
+def test_bad_options_are_the_librarys_errors(
+    small_scg: AugmentedSCG, option: dict[str, str], message: str
+) -> None:
+    with pytest.raises(OptionError) as caught:
+        check(small_scg, 'P<0.5 [ F<=3 "f1" ]', **option)  # type: ignore[arg-type]
+    assert isinstance(caught.value, SaveOddError) and str(caught.value) == message
+
+
+def test_result_records_the_method(small_scg: AugmentedSCG) -> None:
+    r = check(small_scg, ['P<0.2 [ F<=2 "f1" ]'])
+    assert r.method == CheckMethod() and r.engine == "native"
+    d = r.to_dict()
+    assert d["engine"] == "native"
+    assert d["method"] == {"engine": "native", "robust": False, "confidence": 0.95}
+    with pytest.raises(OptionError, match="unknown aggregation"):
+        r.criticality_by("mean")  # type: ignore[arg-type]
 
 
 def test_to_dict(small_scg: AugmentedSCG) -> None:

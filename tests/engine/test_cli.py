@@ -81,6 +81,9 @@ def test_check_storm_engine(scg_file: Path, capsys: pytest.CaptureFixture[str]) 
         (["-p", "P<0.2 [ F<=2 ]"], "cannot parse"),
         ([], "no properties"),
         (["-p", 'P=? [ F "f1" ]', "--engine", "prism"], "--engine must be one of"),
+        (["-p", 'P=? [ F "f1" ]', "--robust", "--engine", "storm"], "native engine only"),
+        (["-p", 'P=? [ F "f1" ]', "--robust", "--confidence", "1.5"], "confidence must be in"),
+        (["-p", 'P=? [ F "f1" ]', "--aggregation", "mean"], "--aggregation must be one of"),
     ],
 )
 def test_check_bad_input_exit_2(

@@ -6,11 +6,12 @@ from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
 from scipy.optimize import linprog
 
-from save_odd.engine import CheckResult, check
+from save_odd.engine import CheckMethod, CheckResult, check
 from save_odd.engine.check import normalise_properties
 from save_odd.engine.robust import (
     Resolution,
     RobustResult,
+    checked,
     interval_matrices,
     resolve,
     robust_check,
@@ -19,7 +20,7 @@ from save_odd.engine.robust import (
     robust_until,
 )
 from save_odd.engine.testing import random_scg
-from save_odd.errors import SaveOddError
+from save_odd.errors import OptionError, SaveOddError
 from save_odd.scg import AugmentedSCG
 
 PROPS = [
@@ -222,7 +223,8 @@ def test_to_dict_and_read_only() -> None:
     scg = counted(6, 4)
     r = robust_check(scg, PROPS[:2], confidence=0.9)
     data = r.to_dict()
-    assert data["engine"] == "robust" and data["confidence"] == 0.9
+    assert data["engine"] == "native" and data["confidence"] == 0.9
+    assert data["method"] == {"engine": "native", "robust": True, "confidence": 0.9}
     row = data["situations"][0]
     assert set(row) >= {"values", "lower", "upper", "point", "undecided", "violated"}
     assert row["lower"][0] <= row["point"][0] <= row["upper"][0]
@@ -262,6 +264,41 @@ def test_bad_intervals_are_rejected(change: object, message: str) -> None:
 def test_bad_confidence(confidence: float) -> None:
     with pytest.raises(SaveOddError, match="confidence"):
         robust_check(counted(1, 3), PROPS[:1], confidence=confidence)
+    with pytest.raises(OptionError, match="confidence"):
+        interval_matrices(counted(1, 3), confidence)
+
+
+def test_result_records_the_robust_method() -> None:
+    scg = counted(3, 4)
+    r = robust_check(scg, PROPS[:2], confidence=0.9)
+    assert r.method == CheckMethod(robust=True, confidence=0.9)
+    assert r.engine == "native"  # an EngineName: the robust check runs natively
+
+
+@pytest.mark.parametrize(
+    "method",
+    [
+        CheckMethod(),
+        CheckMethod(robust=True),
+        CheckMethod(robust=True, confidence=0.8),
+        CheckMethod(engine="storm"),
+    ],
+)
+def test_checked_dispatches_on_the_method(method: CheckMethod) -> None:
+    if method.engine == "storm":
+        pytest.importorskip("stormpy")
+    scg = counted(5, 5)
+    got = checked(scg, PROPS[:3], method=method, aggregation="sum")
+    if method.robust:
+        want: CheckResult = robust_check(scg, PROPS[:3], method.confidence, aggregation="sum")
+        assert isinstance(got, RobustResult)
+        np.testing.assert_array_equal(got.upper, want.upper)
+    else:
+        want = check(scg, PROPS[:3], engine=method.engine, aggregation="sum")
+        assert not isinstance(got, RobustResult)
+    assert got.method == method and got.aggregation == "sum"
+    np.testing.assert_array_equal(got.values, want.values)
+    np.testing.assert_array_equal(got.criticality, want.criticality)
 
 
 def test_check_robust_output(tmp_path: object, capsys: pytest.CaptureFixture[str]) -> None:

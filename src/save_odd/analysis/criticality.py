@@ -7,8 +7,9 @@ from collections.abc import Sequence
 import numpy as np
 from numpy.typing import NDArray
 
-from save_odd.engine import CheckableModel, CheckResult, PropertyLike, check
+from save_odd.engine import DEFAULT_METHOD, CheckableModel, CheckMethod, CheckResult, PropertyLike
 from save_odd.engine.degrees import AGGREGATIONS, Aggregation, aggregate, violation_degrees
+from save_odd.engine.robust import checked
 
 __all__ = [
     "AGGREGATIONS",
@@ -25,12 +26,12 @@ def criticality(
     properties: PropertyLike | Sequence[PropertyLike],
     *,
     aggregation: Aggregation = "max",
-    robust: bool = False,
-    confidence: float = 0.95,
+    method: CheckMethod = DEFAULT_METHOD,
 ) -> NDArray[np.float64]:
     """The criticality of every situation: violation degrees aggregated over properties.
 
-    With ``robust``, the degrees are those of the worst case over the data's intervals.
+    The properties are checked as ``method`` says; with a robust method the degrees are those
+    of the worst case over the data's intervals.
 
     >>> from save_odd.scg import AugmentedSCG
     >>> P = [[0.5, 0.5, 0.0], [0.0, 0.9, 0.1], [0, 0, 1]]
@@ -38,13 +39,7 @@ def criticality(
     >>> [round(float(c), 6) for c in criticality(scg, ['P<0.05 [ X "f1" ]'])]
     [0.0, 0.05]
     """
-    if robust:
-        from save_odd.engine.robust import checked
-
-        return checked(
-            scg, properties, robust=True, confidence=confidence, aggregation=aggregation
-        ).criticality
-    return check(scg, properties, aggregation=aggregation).criticality
+    return checked(scg, properties, method=method, aggregation=aggregation).criticality
 
 
 def most_critical(result: CheckResult, *, exclude: Sequence[str] = ()) -> str | None:

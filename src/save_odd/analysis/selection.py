@@ -8,7 +8,7 @@ from typing import Any
 
 import numpy as np
 
-from save_odd.engine import EngineName, PropertyLike, normalise_properties
+from save_odd.engine import DEFAULT_METHOD, CheckMethod, PropertyLike, normalise_properties
 from save_odd.engine.robust import checked
 from save_odd.errors import SaveOddError
 from save_odd.pctl.ast import Next, Property
@@ -90,17 +90,16 @@ def select(
     *,
     current: str,
     seed: int | None = None,
-    engine: EngineName = "native",
-    robust: bool = False,
-    confidence: float = 0.95,
+    method: CheckMethod = DEFAULT_METHOD,
 ) -> Selection:
     """Choose a controller: no violation, then least probability of escaping from ``current``.
 
     Candidates are augmented SCGs of the same ODD, one per controller design. Those with no
     violated (situation, property) pair are admissible; among them the one with the least
     probability of reaching an out-of-ODD (or sunk) situation within the properties' horizon
-    from ``current`` is chosen, ties (within 1e-12) at random with ``seed``. With ``robust``,
-    admissibility and the escape probability are worst cases over the data's intervals.
+    from ``current`` is chosen, ties (within 1e-12) at random with ``seed``. Every candidate is
+    checked as ``method`` says; with a robust method, admissibility and the escape probability
+    are worst cases over the data's intervals.
 
     >>> a = AugmentedSCG.from_matrix([[0.9, 0.1, 0], [0.5, 0.4, 0.1], [0, 0, 1]],
     ...     states=["s1", "s2", "f1"], failures=["f1"], labels={"out_of_odd": ["s2"]})
@@ -125,8 +124,8 @@ def select(
     figures: list[Candidate] = []
     for name, scg in named:
         i = scg.index(current)
-        result = checked(scg, props, robust=robust, confidence=confidence, engine=engine)
-        escape_result = checked(scg, [escape], robust=robust, confidence=confidence, engine=engine)
+        result = checked(scg, props, method=method)
+        escape_result = checked(scg, [escape], method=method)
         esc = escape_result.values[i, 0]
         figures.append(
             Candidate(

@@ -11,7 +11,13 @@ import numpy as np
 from numpy.typing import NDArray
 
 from save_odd.analysis.criticality import most_critical
-from save_odd.engine import CheckResult, EngineName, PropertyLike, check, normalise_properties
+from save_odd.engine import (
+    DEFAULT_METHOD,
+    CheckMethod,
+    CheckResult,
+    PropertyLike,
+    normalise_properties,
+)
 from save_odd.engine.degrees import Aggregation
 from save_odd.engine.robust import checked
 from save_odd.engine.sinking import SinkChecker
@@ -107,9 +113,7 @@ def synthesise(
     max_sinks: int | None = 4,
     current: str | None = None,
     aggregation: Aggregation = "max",
-    engine: EngineName = "native",
-    robust: bool = False,
-    confidence: float = 0.95,
+    method: CheckMethod = DEFAULT_METHOD,
 ) -> SynthesisResult:
     """Make critical situations sinks until every property holds or ``max_sinks`` is reached.
 
@@ -117,9 +121,9 @@ def synthesise(
     changes. Otherwise, while some situation violates a property and fewer than ``max_sinks``
     situations are sinks (existing sinks count; None = no limit), the violating situation with
     the highest criticality is sunk (ties broken by situation order) and everything is checked
-    again. With ``robust`` every check is on the worst case over the data's intervals at
-    ``confidence`` (:func:`save_odd.engine.robust.robust_check`), so success means the worst
-    case holds.
+    again, every time as ``method`` says. With a robust method every check is on the worst case
+    over the data's intervals at its confidence (:func:`save_odd.engine.robust.robust_check`),
+    so success means the worst case holds.
 
     >>> P = [[0.5, 0.4, 0.1], [0.0, 0.7, 0.3], [0, 0, 1]]
     >>> scg = AugmentedSCG.from_matrix(P, states=["s1", "s2", "f1"], failures=["f1"])
@@ -130,21 +134,17 @@ def synthesise(
     props = normalise_properties(properties)
     if max_sinks is not None and max_sinks < 0:
         raise SaveOddError(f"max_sinks must be >= 0 or None, got {max_sinks}")
-    native = engine == "native" and not robust
+    incremental = method.engine == "native" and not method.robust
 
-    # The native engine re-checks each round from the last round's iterates (SinkChecker);
-    # the others check the sunk model itself.
-    checker = SinkChecker(scg, props, aggregation=aggregation) if native else None
+    # The native point check re-checks each round from the last round's iterates
+    # (SinkChecker); the other methods check the sunk model itself.
+    checker = SinkChecker(scg, props, aggregation=aggregation) if incremental else None
 
     def evaluate(sunk: Sequence[str]) -> CheckResult:
         if checker is not None:
             return checker.sink(sunk[-1]) if sunk else checker.result
         model = scg.with_sinks(sunk) if sunk else scg
-        if robust:
-            return checked(
-                model, props, robust=True, confidence=confidence, aggregation=aggregation
-            )
-        return check(model, props, engine=engine, aggregation=aggregation)
+        return checked(model, props, method=method, aggregation=aggregation)
 
     result = evaluate(())
     iterations: list[Iteration] = []

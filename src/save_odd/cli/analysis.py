@@ -11,7 +11,7 @@ from rich.table import Table
 from save_odd.analysis import select, synthesise
 from save_odd.cli.app import app, choice, console, print_json
 from save_odd.cli.engine import gather_properties
-from save_odd.engine import EngineName
+from save_odd.engine import CheckMethod, EngineName
 from save_odd.engine.degrees import Aggregation
 from save_odd.scg import load_any
 
@@ -48,7 +48,7 @@ def synthesise_command(
         max_sinks=None if max_sinks < 0 else max_sinks,
         current=current,
         aggregation=choice(aggregation, get_args(Aggregation), "--aggregation"),
-        engine=choice(engine, get_args(EngineName), "--engine"),
+        method=CheckMethod(engine=choice(engine, get_args(EngineName), "--engine")),
     )
     if output is not None:
         result.model.save(output)
@@ -96,7 +96,7 @@ def select_command(
         props,
         current=current,
         seed=seed,
-        engine=choice(engine, get_args(EngineName), "--engine"),
+        method=CheckMethod(engine=choice(engine, get_args(EngineName), "--engine")),
     )
     if json_out:
         print_json(result.to_dict())

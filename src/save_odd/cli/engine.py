@@ -12,6 +12,7 @@ from rich.table import Table
 from save_odd.cli.app import app, choice, console, print_json
 from save_odd.engine.check import CheckResult, EngineName, check
 from save_odd.engine.degrees import Aggregation
+from save_odd.engine.method import CheckMethod
 from save_odd.engine.prism import export_prism
 from save_odd.errors import PropertyParseError
 from save_odd.pctl.ast import Property
@@ -104,7 +105,7 @@ def check_command(
     bounds_file: Annotated[
         Path | None, typer.Option("--bounds", help="Bounds file, one '<0.99' per line.")
     ] = None,
-    engine: Annotated[str, typer.Option(help="native or storm.")] = "native",
+    engine: Annotated[str, typer.Option(help="native or storm (--robust: native).")] = "native",
     aggregation: Annotated[str, typer.Option(help="max, sum or normalised.")] = "max",
     top: Annotated[int, typer.Option(help="Critical situations listed.")] = 20,
     robust: Annotated[
@@ -116,22 +117,23 @@ def check_command(
     """Check properties for every situation; exit 1 if any is violated."""
     engine_name: EngineName = choice(engine, get_args(EngineName), "--engine")
     how: Aggregation = choice(aggregation, get_args(Aggregation), "--aggregation")
+    method = CheckMethod(engine=engine_name, robust=robust, confidence=confidence)
     props = gather_properties(prop, props_file, bounds_file)
     scg = load_any(scg_file)
-    if robust:
+    if method.robust:
         from save_odd.cli.robust import robust_check_output  # cli.robust imports this module
 
         violated = robust_check_output(
             scg,
             props,
             scg_file,
-            confidence=confidence,
+            confidence=method.confidence,
             aggregation=how,
             top=top,
             json_out=json_out,
         )
         raise typer.Exit(code=1 if violated else 0)
-    result = check(scg, props, engine=engine_name, aggregation=how)
+    result = check(scg, props, engine=method.engine, aggregation=how)
     if json_out:
         print_json(result.to_dict())
     else:

@@ -19,6 +19,7 @@ from save_odd.engine.degrees import (
     violation_degrees,
 )
 from save_odd.engine.graph import backward_reachable, prob0, prob01, prob1, transition_graph
+from save_odd.engine.method import DEFAULT_METHOD, CheckMethod
 from save_odd.engine.native import (
     absorbing_states,
     bounded_until,
@@ -30,7 +31,9 @@ from save_odd.engine.prism import export_prism, label_identifiers, prism_model, 
 
 __all__ = [
     "AGGREGATIONS",
+    "DEFAULT_METHOD",
     "Aggregation",
+    "CheckMethod",
     "CheckResult",
     "CheckableModel",
     "EngineName",

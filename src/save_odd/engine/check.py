@@ -5,12 +5,13 @@ from __future__ import annotations
 import time
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
-from typing import Any, Literal, Protocol, TypeAlias
+from typing import Any, Protocol, TypeAlias
 
 import numpy as np
 from numpy.typing import NDArray
 
 from save_odd.engine.degrees import Aggregation, aggregate, violation_degrees
+from save_odd.engine.method import DEFAULT_METHOD, CheckMethod, EngineName
 from save_odd.engine.native import bounded_until, next_step, prepared_matrix, unbounded_until
 from save_odd.errors import PropertyParseError, UnknownLabelError, UnknownStateError
 from save_odd.pctl.ast import BoundOp, Eventually, Globally, Next, Not, Property, Until
@@ -32,7 +33,6 @@ __all__ = [
     "sink_mask",
 ]
 
-EngineName: TypeAlias = Literal["native", "storm"]
 PropertyLike: TypeAlias = str | Property
 
 
@@ -71,7 +71,7 @@ class CheckResult:
         degrees: (n_situations, m) violation degrees (0 when satisfied).
         criticality: (n_situations,) degrees aggregated over properties (``aggregation``).
         state_values: (n_states, m) probabilities for every state, failures included.
-        engine: ``"native"`` or ``"storm"``.
+        method: How the values were checked (its ``engine`` is also :attr:`engine`).
         seconds: Wall time of the computation.
         aggregation: How ``criticality`` aggregates degrees: max, sum or normalised.
         names: Human-readable situation names (the ids when the model has none).
@@ -84,7 +84,7 @@ class CheckResult:
     degrees: NDArray[np.float64] = field(repr=False)
     criticality: NDArray[np.float64] = field(repr=False)
     state_values: NDArray[np.float64] = field(repr=False)
-    engine: str = "native"
+    method: CheckMethod = DEFAULT_METHOD
     seconds: float = 0.0
     aggregation: Aggregation = "max"
     names: tuple[str, ...] = ()
@@ -100,6 +100,11 @@ class CheckResult:
             array.setflags(write=False)
         if not self.names:
             object.__setattr__(self, "names", self.situations)
+
+    @property
+    def engine(self) -> EngineName:
+        """The engine that computed the values, ``native`` or ``storm`` (``method.engine``)."""
+        return self.method.engine
 
     @property
     def any_violated(self) -> bool:
@@ -134,6 +139,7 @@ class CheckResult:
         return {
             "properties": [str(p) for p in self.properties],
             "engine": self.engine,
+            "method": self.method.to_dict(),
             "aggregation": self.aggregation,
             "situations": [
                 {
@@ -355,6 +361,7 @@ def check(
     Raises:
         PropertyParseError: A property does not parse.
         UnknownLabelError: A property names an unknown label.
+        OptionError: An unknown engine, layout or aggregation.
         DependencyNotInstalled: ``engine="storm"`` without stormpy.
 
     Example:
@@ -365,35 +372,46 @@ def check(
         >>> round(float(r.values[0, 0]), 6), r.ranking()
         (0.095, [])
     """
+    method = CheckMethod(engine=engine)
     props = normalise_properties(properties, bounds)
     held = sink_mask(scg, sinks) if sinks else None
-    if held is not None and engine == "storm":
+    if held is not None and method.engine == "storm":
         with_sinks = getattr(scg, "with_sinks", None)
         if with_sinks is None:
             raise TypeError("engine='storm' with sinks needs a model with with_sinks()")
         scg, held = with_sinks(sinks), None
     start = time.perf_counter()
-    if engine == "native":
+    if method.engine == "native":
         state_values = native_state_values(scg, props, layout, held)
-    elif engine == "storm":
+    else:
         from save_odd.engine.storm import storm_state_values
 
         state_values = storm_state_values(scg, props)
-    else:
-        raise ValueError(f"unknown engine {engine!r}; use native or storm")
     seconds = time.perf_counter() - start
-    return result_from_values(scg, props, state_values, engine, seconds, aggregation)
+    return result_from_values(scg, props, state_values, method.engine, seconds, aggregation)
 
 
 def result_from_values(
     scg: CheckableModel,
     properties: tuple[Property, ...],
     state_values: NDArray[np.float64],
-    engine: str,
+    engine: EngineName,
     seconds: float,
     aggregation: Aggregation,
 ) -> CheckResult:
-    """The :class:`CheckResult` of every state's values: verdicts, degrees and criticality."""
+    """The :class:`CheckResult` of a point check: every state's values, verdicts and criticality.
+
+    Args:
+        scg: The model checked.
+        properties: The parsed properties.
+        state_values: (n_states, m) values of every property from every state.
+        engine: The engine that computed them (recorded as the point ``CheckMethod``).
+        seconds: Wall time of the computation.
+        aggregation: How criticality aggregates degrees.
+
+    Raises:
+        OptionError: An unknown engine or aggregation.
+    """
     k = len(scg.situations)
     values = np.ascontiguousarray(state_values[:k])
     degrees, violated, criticality = grade(values, properties, aggregation)
@@ -406,7 +424,7 @@ def result_from_values(
         degrees=degrees,
         criticality=criticality,
         state_values=state_values,
-        engine=engine,
+        method=CheckMethod(engine=engine),
         seconds=seconds,
         aggregation=aggregation,
         names=names if len(names) == k else (),

@@ -8,6 +8,8 @@ from typing import Literal, TypeAlias
 import numpy as np
 from numpy.typing import NDArray
 
+from save_odd.errors import OptionError
+
 __all__ = ["AGGREGATIONS", "Aggregation", "aggregate", "normalised_degrees", "violation_degrees"]
 
 Aggregation: TypeAlias = Literal["max", "sum", "normalised"]
@@ -107,7 +109,8 @@ def aggregate(
         (...,) criticality scores (0 where no property is violated or m is 0).
 
     Raises:
-        ValueError: Unknown aggregation, or ``"normalised"`` without ops and bounds.
+        OptionError: Unknown aggregation.
+        ValueError: ``"normalised"`` without ops and bounds.
 
     Example:
         >>> aggregate(np.array([[0.1, 0.3], [0.0, 0.0]]), "sum").round(9).tolist()
@@ -124,4 +127,4 @@ def aggregate(
         if ops is None or bounds is None:
             raise ValueError("normalised aggregation needs the properties' ops and bounds")
         return np.asarray(normalised_degrees(degrees, ops, bounds).max(axis=-1), dtype=np.float64)
-    raise ValueError(f"unknown aggregation {how!r}; use one of {', '.join(AGGREGATIONS)}")
+    raise OptionError(f"unknown aggregation {how!r}; use one of {', '.join(AGGREGATIONS)}")

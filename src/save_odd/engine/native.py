@@ -16,6 +16,7 @@ import scipy.sparse.linalg as spla
 from numpy.typing import NDArray
 
 from save_odd.engine.graph import prob01, transition_graph
+from save_odd.errors import OptionError
 
 __all__ = [
     "DENSE_DENSITY",
@@ -64,10 +65,11 @@ def prepare_matrix(matrix: Any, layout: str = "auto") -> Matrix:
         A C-contiguous float64 ndarray or a ``scipy.sparse.csr_array`` with sorted indices.
 
     Raises:
-        ValueError: The matrix is not square or the layout is unknown.
+        OptionError: The layout is unknown.
+        ValueError: The matrix is not square.
     """
     if layout not in ("auto", "dense", "sparse"):
-        raise ValueError(f"unknown layout {layout!r}; use auto, dense or sparse")
+        raise OptionError(f"unknown layout {layout!r}; use auto, dense or sparse")
     issparse = sp.issparse(matrix)
     shape = matrix.shape if issparse else np.shape(matrix)
     if len(shape) != 2 or shape[0] != shape[1]:

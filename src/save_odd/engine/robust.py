@@ -15,7 +15,6 @@ from numpy.typing import NDArray
 from save_odd.engine.check import (
     CheckableModel,
     CheckResult,
-    EngineName,
     PropertyLike,
     check,
     grade,
@@ -33,7 +32,8 @@ from save_odd.engine.interval_step import (
     robust_step,
     robust_until,
 )
-from save_odd.errors import SaveOddError
+from save_odd.engine.method import DEFAULT_CONFIDENCE, DEFAULT_METHOD, CheckMethod
+from save_odd.errors import OptionError, SaveOddError
 from save_odd.pctl.ast import BoundOp, Next, Property
 from save_odd.pctl.evaluate import state_mask, until_masks
 from save_odd.scg.intervals import Simultaneity
@@ -54,7 +54,7 @@ __all__ = [
 
 def interval_matrices(
     scg: Any,
-    confidence: float = 0.95,
+    confidence: float = DEFAULT_CONFIDENCE,
     lower: Any = None,
     upper: Any = None,
     *,
@@ -73,11 +73,12 @@ def interval_matrices(
         Dense float64 ``(lower, upper)``, validated.
 
     Raises:
+        OptionError: ``confidence`` outside (0, 1).
         SaveOddError: Bad shapes, ``lower > upper``, values outside [0, 1], or a row whose
             intervals admit no distribution.
     """
     if not 0.0 < confidence < 1.0:
-        raise SaveOddError(f"confidence must be in (0, 1), got {confidence}")
+        raise OptionError(f"confidence must be in (0, 1), got {confidence}")
     n = int(scg.n_states)
     own_lo = own_hi = False  # already private float64 copies (the data's intervals)
     if lower is None or upper is None:
@@ -210,6 +211,7 @@ class RobustResult(CheckResult):
     for lower-bounded ones (``>``, ``>=``); ``P=?`` queries report the maximum. ``violated``,
     ``degrees``, ``criticality`` and ``ranking()`` are those of the worst case, so whatever
     consumes a :class:`CheckResult` declares a situation safe only when its worst case is.
+    Its ``method`` is robust on the native engine, at the confidence asked for.
 
     Attributes:
         lower: (n_situations, m) minimum over the intervals.
@@ -273,7 +275,7 @@ class RobustResult(CheckResult):
 def robust_check(
     scg: CheckableModel,
     properties: PropertyLike | Sequence[PropertyLike],
-    confidence: float = 0.95,
+    confidence: float = DEFAULT_CONFIDENCE,
     lower: Any = None,
     upper: Any = None,
     *,
@@ -304,7 +306,8 @@ def robust_check(
         The :class:`RobustResult`.
 
     Raises:
-        SaveOddError: Bad intervals or confidence.
+        OptionError: ``confidence`` outside (0, 1).
+        SaveOddError: Bad intervals.
         PropertyParseError: A property does not parse.
         UnknownLabelError: A property names an unknown label.
 
@@ -318,6 +321,7 @@ def robust_check(
         >>> bool(r.violated[0, 0]), r.ranking()
         (True, ['s1'])
     """
+    method = CheckMethod(robust=True, confidence=confidence)
     props = normalise_properties(properties, bounds)
     start = time.perf_counter()
     lo_m, hi_m = interval_matrices(scg, confidence, lower, upper, simultaneous=simultaneous)
@@ -340,7 +344,7 @@ def robust_check(
         degrees=degrees,
         criticality=criticality,
         state_values=np.where(lower_bounded, state_lower, state_upper),
-        engine="robust",
+        method=method,
         seconds=seconds,
         aggregation=aggregation,
         names=names if len(names) == k else (),
@@ -359,31 +363,31 @@ def checked(
     scg: CheckableModel,
     properties: PropertyLike | Sequence[PropertyLike],
     *,
-    robust: bool = False,
-    confidence: float = 0.95,
-    engine: EngineName = "native",
+    method: CheckMethod = DEFAULT_METHOD,
     aggregation: Aggregation = "max",
 ) -> CheckResult:
-    """:func:`check`, or :func:`robust_check` when ``robust``: what the analysis calls.
+    """Check ``properties`` as ``method`` says: what synthesis, selection and criticality call.
+
+    A point method is :func:`check` on its engine; a robust one is :func:`robust_check` over
+    the data's intervals at its confidence.
 
     Args:
         scg: The model.
         properties: The properties.
-        robust: Check the worst case over the data's intervals (``engine`` is then unused).
-        confidence: 1 - delta of the intervals (``robust`` only).
-        engine: ``native`` or ``storm`` for the point check.
+        method: How to check (point or robust, engine, confidence).
         aggregation: How criticality aggregates degrees.
 
     Returns:
-        A :class:`CheckResult` (a :class:`RobustResult` when ``robust``).
+        A :class:`CheckResult` (a :class:`RobustResult` when ``method.robust``).
 
     Example:
         >>> from save_odd.scg import AugmentedSCG
         >>> scg = AugmentedSCG.from_counts([[30, 5, 5], [0, 0, 0], [0, 0, 0]],
         ...     situations=["s1"], failures=["f1", "f2"], estimator="mle")
-        >>> [checked(scg, ['P<0.2 [ X "f1" ]'], robust=r).any_violated for r in (False, True)]
+        >>> [checked(scg, ['P<0.2 [ X "f1" ]'], method=CheckMethod(robust=r)).any_violated
+        ...  for r in (False, True)]
         [False, True]
     """
-    if robust:
-        return robust_check(scg, properties, confidence, aggregation=aggregation)
-    return check(scg, properties, engine=engine, aggregation=aggregation)
+    if method.robust:
+        return robust_check(scg, properties, method.confidence, aggregation=aggregation)
+    return check(scg, properties, engine=method.engine, aggregation=aggregation)

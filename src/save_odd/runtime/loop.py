@@ -12,7 +12,7 @@ from typing import Any, Literal, TypeAlias
 import numpy as np
 
 from save_odd.analysis import select, synthesise
-from save_odd.engine import CheckResult, check
+from save_odd.engine import CheckMethod, CheckResult, check
 from save_odd.errors import ObservationError, SaveOddError
 from save_odd.odd import ODD
 from save_odd.runtime.config import RuntimeConfig
@@ -327,7 +327,7 @@ class MapeLoop:
                     max_sinks=cfg.max_sinks,
                     current=current,
                     aggregation=cfg.aggregation,
-                    engine=cfg.engine,
+                    method=CheckMethod(engine=cfg.engine),
                 )
                 synthesis = synth.to_dict()
                 new_blocked = (*model.sinks, *synth.sinks)
@@ -338,7 +338,11 @@ class MapeLoop:
                         for name, c in self.candidates.items()
                     }
                     sel = select(
-                        models, list(props), current=current, seed=cfg.seed, engine=cfg.engine
+                        models,
+                        list(props),
+                        current=current,
+                        seed=cfg.seed,
+                        method=CheckMethod(engine=cfg.engine),
                     )
                     selection = sel.to_dict()
                     if sel.choice is not None:
