@@ -22,7 +22,7 @@ from save_odd.errors import (
 
 if TYPE_CHECKING:
     from save_odd.analysis import SynthesisResult, criticality, explain, select, synthesise
-    from save_odd.engine import CheckResult, check
+    from save_odd.engine import CheckMethod, CheckResult, check
     from save_odd.engine.robust import RobustResult, robust_check
     from save_odd.odd import ODD, OutOfOdd, Situation
     from save_odd.scg import AugmentedSCG, load_any
@@ -32,6 +32,7 @@ __version__ = "0.1.0"
 _LAZY = {
     "ODD": "save_odd.odd",
     "AugmentedSCG": "save_odd.scg",
+    "CheckMethod": "save_odd.engine",
     "CheckResult": "save_odd.engine",
     "OutOfOdd": "save_odd.odd",
     "RobustResult": "save_odd.engine.robust",
@@ -50,6 +51,7 @@ _LAZY = {
 __all__ = [
     "ODD",
     "AugmentedSCG",
+    "CheckMethod",
     "CheckResult",
     "DependencyNotInstalled",
     "NotStochasticError",
