@@ -1,5 +1,7 @@
 from __future__ import annotations
 
+import json
+
 import numpy as np
 import pytest
 
@@ -45,7 +47,31 @@ def test_ties_at_random_with_seed() -> None:
 
 def test_none_admissible() -> None:
     s = select([model(0.0, 0.4)], PROPS, current="s1", seed=0)
-    assert s.choice is None and s.tied == ()
+    assert s.choice is None and s.tied == () and s.seed == 0
+
+
+def test_given_seed_is_recorded() -> None:
+    cands = [model(0.05, 0.001) for _ in range(3)]
+    s = select(cands, PROPS, current="s1", seed=123)
+    assert s.seed == 123 and s.to_dict()["seed"] == 123
+
+
+def test_without_seed_the_drawn_seed_is_recorded_and_repeats_the_choice() -> None:
+    cands = [model(0.05, 0.001) for _ in range(4)]
+    runs = [select(cands, PROPS, current="s1") for _ in range(40)]
+    seeds = [s.seed for s in runs]
+    assert all(isinstance(x, int) and 0 <= x < 2**128 for x in seeds)
+    assert len(set(seeds)) == len(seeds)  # drawn afresh every run, never a fixed default
+    assert len({s.choice for s in runs}) > 1  # ties broken at random (4 tied, 40 runs)
+    for s in runs:
+        assert select(cands, PROPS, current="s1", seed=s.seed) == s
+    recorded = json.loads(json.dumps(runs[0].to_dict()))["seed"]
+    assert select(cands, PROPS, current="s1", seed=recorded).choice == runs[0].choice
+
+
+def test_without_seed_none_admissible_still_records_one() -> None:
+    s = select([model(0.0, 0.4)], PROPS, current="s1")
+    assert s.choice is None and isinstance(s.seed, int)
 
 
 def test_mismatched_states_rejected() -> None:

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, cast
 
 import numpy as np
 
@@ -50,7 +50,8 @@ class Selection:
         candidates: every candidate's figures, in input order.
         escape_property: the property whose value is minimised.
         current: the situation the choice is made from.
-        seed: the seed of the random tie-break.
+        seed: the seed of the random tie-break (the one drawn when none was given), so
+            ``select(..., seed=selection.seed)`` repeats the choice.
         tied: candidates tied at the minimum (the choice is one of them).
     """
 
@@ -58,7 +59,7 @@ class Selection:
     candidates: tuple[Candidate, ...]
     escape_property: str
     current: str
-    seed: int | None
+    seed: int
     tied: tuple[str, ...]
 
     def to_dict(self) -> dict[str, Any]:
@@ -99,8 +100,10 @@ def select(
     Candidates are augmented SCGs of the same ODD, one per controller design. Those with no
     violated (situation, property) pair are admissible; among them the one with the least
     probability of reaching an out-of-ODD (or sunk) situation within the properties' horizon
-    from ``current`` is chosen, ties (within 1e-12) at random with ``seed``. With ``robust``,
-    admissibility and the escape probability are worst cases over the data's intervals.
+    from ``current`` is chosen, ties (within 1e-12) at random with ``seed``; without one, a seed
+    is drawn from the operating system's entropy (:class:`numpy.random.SeedSequence`) and
+    recorded in the result, so every choice can be repeated. With ``robust``, admissibility and
+    the escape probability are worst cases over the data's intervals.
 
     >>> a = AugmentedSCG.from_matrix([[0.9, 0.1, 0], [0.5, 0.4, 0.1], [0, 0, 1]],
     ...     states=["s1", "s2", "f1"], failures=["f1"], labels={"out_of_odd": ["s2"]})
@@ -121,6 +124,7 @@ def select(
     for name, scg in named[1:]:
         if scg.states != states:
             raise SaveOddError(f"candidate {name!r} has other states than {named[0][0]!r}")
+    used = _draw_seed() if seed is None else seed
     escape = escape_property(props)
     figures: list[Candidate] = []
     for name, scg in named:
@@ -140,9 +144,18 @@ def select(
         )
     admissible = [c for c in figures if c.admissible]
     if not admissible:
-        return Selection(None, tuple(figures), escape, current, seed, ())
+        return Selection(None, tuple(figures), escape, current, used, ())
     best = min(c.escape for c in admissible)
     tied = [c.name for c in admissible if c.escape <= best + TIE_TOLERANCE]
-    rng = np.random.default_rng(seed)
+    rng = np.random.default_rng(used)
     choice = tied[int(rng.integers(len(tied)))] if len(tied) > 1 else tied[0]
-    return Selection(choice, tuple(figures), escape, current, seed, tuple(tied))
+    return Selection(choice, tuple(figures), escape, current, used, tuple(tied))
+
+
+def _draw_seed() -> int:
+    """A fresh seed from the operating system's entropy (a 128-bit integer).
+
+    ``numpy.random.default_rng(seed)`` then draws as an unseeded ``default_rng()`` would, but
+    the seed is known and can be recorded.
+    """
+    return cast(int, np.random.SeedSequence().entropy)
