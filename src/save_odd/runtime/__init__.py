@@ -2,16 +2,23 @@
 
 from __future__ import annotations
 
+from save_odd.runtime.analyse import Analyser, Analysis, Counted, count_transitions, learn
 from save_odd.runtime.config import DEFAULT_PROPERTIES, RuntimeConfig
+from save_odd.runtime.decision import Decision, DecisionKind
 from save_odd.runtime.events import EventKind, MonitorEvent, Observation
+from save_odd.runtime.execute import Outcome, execute
 from save_odd.runtime.knowledge import FORMAT, Knowledge, LoopState, Transition
-from save_odd.runtime.loop import Decision, DecisionKind, MapeLoop
+from save_odd.runtime.loop import MapeLoop
 from save_odd.runtime.managed import ManagedSystem, RecordingSystem
 from save_odd.runtime.monitor import Monitor
+from save_odd.runtime.plan import Plan, PlanKind, Planner
 
 __all__ = [
     "DEFAULT_PROPERTIES",
     "FORMAT",
+    "Analyser",
+    "Analysis",
+    "Counted",
     "Decision",
     "DecisionKind",
     "EventKind",
@@ -22,7 +29,14 @@ __all__ = [
     "Monitor",
     "MonitorEvent",
     "Observation",
+    "Outcome",
+    "Plan",
+    "PlanKind",
+    "Planner",
     "RecordingSystem",
     "RuntimeConfig",
     "Transition",
+    "count_transitions",
+    "execute",
+    "learn",
 ]

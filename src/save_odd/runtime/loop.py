@@ -5,128 +5,59 @@ from __future__ import annotations
 import logging
 import time
 from collections.abc import Iterable, Mapping
-from dataclasses import dataclass, field, replace
+from dataclasses import replace
 from pathlib import Path
-from typing import Any, Literal, TypeAlias
 
 import numpy as np
 
-from save_odd.analysis import select, synthesise
-from save_odd.engine import CheckResult, check
+from save_odd.engine import CheckResult
 from save_odd.errors import ObservationError, SaveOddError
 from save_odd.odd import ODD
+from save_odd.runtime.analyse import Analyser, Analysis, Counted, count_transitions, learn
 from save_odd.runtime.config import RuntimeConfig
-from save_odd.runtime.events import Observation
-from save_odd.runtime.knowledge import Knowledge, LoopState, Transition
+from save_odd.runtime.decision import Decision, DecisionKind
+from save_odd.runtime.events import MonitorEvent, Observation
+from save_odd.runtime.execute import Outcome, execute
+from save_odd.runtime.knowledge import Knowledge, LoopState
 from save_odd.runtime.managed import ManagedSystem
 from save_odd.runtime.monitor import Monitor
+from save_odd.runtime.plan import Plan, Planner
 from save_odd.scg import AugmentedSCG
 
 __all__ = ["Decision", "DecisionKind", "MapeLoop"]
 
 log = logging.getLogger("save_odd.runtime")
 
-DecisionKind: TypeAlias = Literal["keep", "adapt", "unresolved", "recovered", "reject", "replay"]
-
-
-@dataclass(frozen=True)
-class Decision:
-    """What one loop iteration decided, with the verified values behind it.
-
-    Attributes:
-        seq: The observation's sequence number.
-        t: Its timestamp.
-        stream: Its stream.
-        kind: ``keep`` (nothing to do), ``adapt`` (new controller or blocked situations
-            applied), ``unresolved`` (a violation that planning could not reduce), ``recovered``
-            (a property detected violated holds again in every situation), ``reject`` (a bad
-            observation), ``replay`` (a sequence number already processed).
-        situation: The current situation (None out of the ODD or when rejected).
-        controller: The controller in force after the decision.
-        blocked: The blocked situations after the decision.
-        violated: Properties violated in the current situation's model (before planning).
-        held_again: Properties that hold again in every situation, from this observation on.
-        values: Each property's value in the current situation (before planning).
-        synthesis: :meth:`SynthesisResult.to_dict` when planning ran.
-        selection: :meth:`Selection.to_dict` when a controller was selected.
-        reason: Why an observation was rejected.
-        latency_s: Wall time of the iteration (not stored).
-        replayed: Read back from the knowledge base instead of computed (not stored).
-    """
-
-    seq: int
-    t: float
-    stream: int
-    kind: DecisionKind
-    situation: str | None = None
-    controller: str | None = None
-    blocked: tuple[str, ...] = ()
-    violated: tuple[str, ...] = ()
-    held_again: tuple[str, ...] = ()
-    values: Mapping[str, float] = field(default_factory=dict)
-    synthesis: Mapping[str, Any] | None = field(default=None, repr=False)
-    selection: Mapping[str, Any] | None = field(default=None, repr=False)
-    reason: str | None = None
-    latency_s: float = field(default=0.0, compare=False)
-    replayed: bool = field(default=False, compare=False)
-
-    def to_dict(self) -> dict[str, Any]:
-        """The stored form (everything but ``latency_s`` and ``replayed``)."""
-        return {
-            "seq": self.seq,
-            "t": self.t,
-            "stream": self.stream,
-            "kind": self.kind,
-            "situation": self.situation,
-            "controller": self.controller,
-            "blocked": list(self.blocked),
-            "violated": list(self.violated),
-            "held_again": list(self.held_again),
-            "values": dict(self.values),
-            "synthesis": None if self.synthesis is None else dict(self.synthesis),
-            "selection": None if self.selection is None else dict(self.selection),
-            "reason": self.reason,
-        }
-
-    @classmethod
-    def from_dict(cls, data: Mapping[str, Any]) -> Decision:
-        """Read back :meth:`to_dict`."""
-        return cls(
-            seq=int(data["seq"]),
-            t=float(data["t"]),
-            stream=int(data["stream"]),
-            kind=data["kind"],
-            situation=data.get("situation"),
-            controller=data.get("controller"),
-            blocked=tuple(data.get("blocked", ())),
-            violated=tuple(data.get("violated", ())),
-            held_again=tuple(data.get("held_again", ())),
-            values=dict(data.get("values", {})),
-            synthesis=data.get("synthesis"),
-            selection=data.get("selection"),
-            reason=data.get("reason"),
-        )
-
 
 class MapeLoop:
     """A step-driven, deterministic MAPE-K loop around an augmented SCG.
 
-    Each :meth:`step` takes one observation and
+    Each :meth:`step` takes one observation through four stages, each a unit of its own:
 
-    * **Monitor**: validates and classifies it (rejects bad ones, logged with the reason);
-    * **Analyse**: counts the stream's transition into the online SCG (estimator and forgetting
-      from the configuration) and checks the properties; when the current situation's model
-      violates one, every situation is scored (criticality);
-    * **Plan**: sinks critical situations (:func:`~save_odd.analysis.synthesise`, at most
-      ``max_sinks``) and selects among the candidate controllers
-      (:func:`~save_odd.analysis.select`; the controller in force is judged by the online
-      model, the others by their pre-deployment SCGs, all with the new sinks);
-    * **Execute**: tells the managed system ``apply(controller, blocked_situations)``;
-
-    and stores all of it in the :class:`Knowledge` base in one transaction. Planning runs once
-    per trigger (current situation and its violated properties) until the blocked set changes.
+    * **Monitor** (:class:`Monitor`): :class:`Observation` in, :class:`MonitorEvent` list out
+      (an :class:`ObservationError` rejects a bad one, logged with the reason);
+    * **Analyse** (:func:`count_transitions`, :func:`learn`, :class:`Analyser`): the stream's
+      transitions (:class:`Counted`) are counted into the online SCG (estimator and forgetting
+      from the configuration), the properties are checked in every situation and the current
+      one is judged (:class:`Analysis`);
+    * **Plan** (:class:`Planner`): sinks critical situations
+      (:func:`~save_odd.analysis.synthesise`, at most ``max_sinks``) and selects among the
+      candidate controllers (:func:`~save_odd.analysis.select`), once per trigger (current
+      situation and its violated properties) until the blocked set changes (:class:`Plan`);
+    * **Execute** (:func:`execute`): stores the :class:`Outcome` in the :class:`Knowledge`
+      base in one transaction and, inside it, tells the managed system
+      ``apply(controller, blocked_situations)``.
 
     Use :meth:`open`.
+
+    Attributes:
+        knowledge: The knowledge base.
+        config: Its configuration.
+        scg: The online model (without sinks).
+        managed: The managed system.
+        monitor: The Monitor stage.
+        analyser: The Analyse stage's checker.
+        planner: The Plan stage (it holds the candidates).
     """
 
     def __init__(
@@ -143,9 +74,19 @@ class MapeLoop:
         self.scg = model
         self.managed = managed
         self.monitor = monitor
-        self.candidates = dict(candidates)
-        self.initial_controller = initial_controller
+        self.analyser = Analyser.from_config(self.config)
+        self.planner = Planner.from_config(self.config, dict(candidates), initial_controller)
         self._result: CheckResult | None = None
+
+    @property
+    def candidates(self) -> Mapping[str, AugmentedSCG]:
+        """Pre-deployment SCGs of the candidate controllers, by name."""
+        return self.planner.candidates
+
+    @property
+    def initial_controller(self) -> str | None:
+        """The design-time controller."""
+        return self.planner.initial_controller
 
     # -- construction -------------------------------------------------------------------------
     @classmethod
@@ -240,25 +181,11 @@ class MapeLoop:
     def step(self, observation: Observation) -> Decision:
         """Process one observation (idempotent: a stored sequence number is only read back)."""
         start = time.perf_counter()
-        obs, st, cfg = observation, self.knowledge.state, self.config
+        obs, st = observation, self.knowledge.state
         if obs.seq <= st.last_seq:
-            stored = self.knowledge.decision(obs.seq)
-            if stored is not None:
-                return replace(Decision.from_dict(stored), replayed=True)
-            reason = self.knowledge.rejection(obs.seq)
-            return Decision(
-                obs.seq,
-                obs.t,
-                obs.stream,
-                "reject" if reason is not None else "replay",
-                controller=st.controller,
-                blocked=st.blocked,
-                reason=reason,
-                replayed=True,
-            )
-        # Monitor
+            return self._replay(obs, st)
         try:
-            events = self.monitor.read(obs, st.last_t)
+            events = self.monitor.read(obs, st.last_t)  # Monitor
         except ObservationError as exc:
             log.warning("observation rejected: %s", exc)
             self.knowledge.reject(seq=obs.seq, t=obs.t, stream=obs.stream, reason=str(exc))
@@ -272,124 +199,84 @@ class MapeLoop:
                 reason=str(exc),
                 latency_s=time.perf_counter() - start,
             )
-        # Analyse: count the transitions
-        t = float(obs.t)
-        prev = dict(st.prev)
-        last = prev.get(obs.stream)
-        current = events[0].state if events[0].kind == "situation" else None
-        transitions: list[Transition] = []
-        if current is not None and last is not None:
-            transitions.append(Transition(obs.seq, t, obs.stream, last, current))
-        prev[obs.stream] = current
-        if len(events) > 1 and current is not None and events[1].state is not None:
-            transitions.append(Transition(obs.seq, t, obs.stream, current, events[1].state))
-            prev[obs.stream] = None  # a failure ends the stream's chain (failures absorb)
-        elif len(events) > 1:
-            prev[obs.stream] = None
-        scg = self.scg
-        for x in transitions:
-            scg = scg.observe(x.src, x.dst, forgetting=cfg.forgetting)
-        if transitions:
-            self._result = None
-        # Analyse: verify
-        kind: DecisionKind = "keep"
-        controller, blocked = st.controller, st.blocked
-        violated_now: tuple[str, ...] = ()
-        held_again: tuple[str, ...] = ()
-        values: dict[str, float] = {}
-        synthesis: dict[str, Any] | None = None
-        selection: dict[str, Any] | None = None
-        still = st.violated
-        tried = st.tried
-        if current is not None:
-            model = scg.with_sinks(blocked) if blocked else scg
-            result = self._result or check(
-                model, list(cfg.properties), engine=cfg.engine, aggregation=cfg.aggregation
-            )
-            self._result = result
-            i = model.index(current)
-            props = cfg.properties
-            violated_now = tuple(p for j, p in enumerate(props) if result.violated[i, j])
-            values = {p: float(result.values[i, j]) for j, p in enumerate(props)}
-            held_again = tuple(
-                p for p in st.violated if not bool(result.violated[:, props.index(p)].any())
-            )
-            still = tuple(p for p in st.violated if p not in held_again)
-            still += tuple(p for p in violated_now if p not in still)
-            if held_again:
-                kind = "recovered"
-            trigger = f"{current}|{','.join(violated_now)}"
-            if violated_now and trigger not in tried:
-                # Plan: sink critical situations, then select a controller
-                synth = synthesise(
-                    model,
-                    list(props),
-                    max_sinks=cfg.max_sinks,
-                    current=current,
-                    aggregation=cfg.aggregation,
-                    engine=cfg.engine,
-                )
-                synthesis = synth.to_dict()
-                new_blocked = (*model.sinks, *synth.sinks)
-                if self.candidates:
-                    in_force = controller if controller is not None else self.initial_controller
-                    models = {
-                        name: (scg if name == in_force else c).with_sinks(new_blocked)
-                        for name, c in self.candidates.items()
-                    }
-                    sel = select(
-                        models, list(props), current=current, seed=cfg.seed, engine=cfg.engine
-                    )
-                    selection = sel.to_dict()
-                    if sel.choice is not None:
-                        controller = sel.choice
-                if new_blocked != blocked or controller != st.controller:
-                    kind = "adapt"
-                    tried = (trigger,)
-                    blocked = new_blocked
-                    self._result = None
-                else:
-                    kind = "unresolved"
-                    tried = (*tried, trigger)
-        new = LoopState(
-            last_seq=obs.seq,
-            last_t=t,
-            controller=controller,
-            blocked=blocked,
-            violated=still,
-            tried=tried,
-            prev=prev,
-            transitions=st.transitions + len(transitions),
-        )
-        decision = Decision(
+        counted = count_transitions(events, st.prev)  # Analyse: the model
+        scg = learn(self.scg, counted.transitions, self.config.forgetting)
+        cached = None if counted.transitions else self._result
+        analysis: Analysis | None = None
+        plan: Plan | None = None
+        if counted.current is not None:
+            model = scg.with_sinks(st.blocked) if st.blocked else scg
+            analysis = self.analyser.analyse(model, counted.current, st.violated, result=cached)
+            cached = analysis.result
+            plan = self.planner.plan(model, scg, analysis, st)  # Plan
+            if plan is not None and plan.kind == "adapt":
+                cached = None  # the blocked situations change the checked model
+        outcome = _outcome(events, st, counted, analysis, plan, scg)
+        execute(self.knowledge, self.managed, outcome)  # Execute
+        self.scg, self._result = scg, cached
+        return replace(outcome.decision, latency_s=time.perf_counter() - start)
+
+    def _replay(self, obs: Observation, st: LoopState) -> Decision:
+        stored = self.knowledge.decision(obs.seq)
+        if stored is not None:
+            return replace(Decision.from_dict(stored), replayed=True)
+        reason = self.knowledge.rejection(obs.seq)
+        return Decision(
             obs.seq,
-            t,
+            obs.t,
             obs.stream,
-            kind,
-            situation=current,
-            controller=controller,
-            blocked=blocked,
-            violated=violated_now,
-            held_again=held_again,
-            values=values,
-            synthesis=synthesis,
-            selection=selection,
+            "reject" if reason is not None else "replay",
+            controller=st.controller,
+            blocked=st.blocked,
+            reason=reason,
+            replayed=True,
         )
-        every = cfg.snapshot_every
-        snap = scg.counts if new.transitions // every > st.transitions // every else None
-        adapt = kind == "adapt"
-        self.knowledge.commit(
-            new,
-            seq=obs.seq,
-            events=events,
-            transitions=transitions,
-            decision=None if kind == "keep" else decision.to_dict(),
-            counts=snap,
-            apply=(lambda: self.managed.apply(controller, blocked)) if adapt else None,
-        )
-        self.scg = scg
-        return replace(decision, latency_s=time.perf_counter() - start)
 
     def run(self, observations: Iterable[Observation]) -> list[Decision]:
         """:meth:`step` through ``observations``; return every decision."""
         return [self.step(o) for o in observations]
+
+
+def _outcome(
+    events: list[MonitorEvent],
+    st: LoopState,
+    counted: Counted,
+    analysis: Analysis | None,
+    plan: Plan | None,
+    scg: AugmentedSCG,
+) -> Outcome:
+    """Compose the stages' outputs into the decision and the new state."""
+    first = events[0]
+    kind: DecisionKind = "keep"
+    controller, blocked, tried, still = st.controller, st.blocked, st.tried, st.violated
+    if analysis is not None:
+        still = analysis.still_violated
+        if analysis.held_again:
+            kind = "recovered"
+    if plan is not None:
+        kind, controller, blocked, tried = plan.kind, plan.controller, plan.blocked, plan.tried
+    new = LoopState(
+        last_seq=first.seq,
+        last_t=first.t,
+        controller=controller,
+        blocked=blocked,
+        violated=still,
+        tried=tried,
+        prev=counted.prev,
+        transitions=st.transitions + len(counted.transitions),
+    )
+    decision = Decision(
+        first.seq,
+        first.t,
+        first.stream,
+        kind,
+        situation=counted.current,
+        controller=controller,
+        blocked=blocked,
+        violated=() if analysis is None else analysis.violated,
+        held_again=() if analysis is None else analysis.held_again,
+        values={} if analysis is None else dict(analysis.values),
+        synthesis=None if plan is None else dict(plan.synthesis),
+        selection=None if plan is None or plan.selection is None else dict(plan.selection),
+    )
+    return Outcome(new, tuple(events), counted.transitions, decision, scg.counts)
