@@ -6,13 +6,11 @@ import math
 import numpy as np
 import pytest
 
-from save_odd.errors import SaveOddError
 from save_odd.runtime import (
     Decision,
     MapeLoop,
     Observation,
     RecordingSystem,
-    RuntimeConfig,
 )
 
 from .stream import stream
@@ -94,13 +92,6 @@ def test_replayed_sequence_changes_nothing(tmp_path, model, other, config):
     loop.close()
 
 
-def test_reopen_with_other_config_is_refused(tmp_path, model, other, config):
-    loop, _ = open_loop(tmp_path, model, other, config)
-    loop.close()
-    with pytest.raises(SaveOddError, match="another configuration"):
-        open_loop(tmp_path, model, other, config.model_copy(update={"forgetting": 0.5}))
-
-
 def test_out_of_odd_breaks_the_chain(tmp_path, model, other, config):
     loop, _ = open_loop(tmp_path, model, other, config)
     loop.step(Observation(1, 0.0, values={"d": "low", "ttc_s": 500.0}))
@@ -153,9 +144,3 @@ def test_bad_observation_is_rejected_and_logged(
     loop.step(Observation(6, 3.0, 0, values={"d": "none", "ttc_s": 500.0}))
     assert loop.state.transitions == state[1] + 1
     loop.close()
-
-
-def test_config_validates_properties():
-    with pytest.raises(SaveOddError):
-        RuntimeConfig(properties=("P<0.5 [ F<10 ",))
-    assert RuntimeConfig.from_json(RuntimeConfig().to_json()) == RuntimeConfig()

@@ -5,7 +5,7 @@ from __future__ import annotations
 import json
 from typing import Literal
 
-from pydantic import BaseModel, ConfigDict, Field, field_validator
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
 
 from save_odd.errors import SaveOddError
 
@@ -70,5 +70,11 @@ class RuntimeConfig(BaseModel):
         """
         try:
             return cls.model_validate(json.loads(text))
+        except ValidationError as exc:
+            first = exc.errors()[0]
+            field = ".".join(str(x) for x in first["loc"]) or "the configuration"
+            raise SaveOddError(
+                f"stored runtime configuration is invalid: {field}: {first['msg']}"
+            ) from None
         except (ValueError, TypeError) as exc:
             raise SaveOddError(f"stored runtime configuration is invalid: {exc}") from None

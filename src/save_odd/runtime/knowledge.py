@@ -114,6 +114,7 @@ class Knowledge:
         self.n_situations = n_situations
         self.state = state
         self._index = {s: i for i, s in enumerate(states)}
+        self._closed = False
 
     # -- opening ------------------------------------------------------------------------------
     @classmethod
@@ -171,7 +172,10 @@ class Knowledge:
                 raise SaveOddError(f"{p}: knowledge format {meta['format']}, expected {FORMAT}")
             if tuple(json.loads(meta["states"])) != states_t:
                 raise SaveOddError(f"{p}: knowledge base of another model (states differ)")
-            stored = RuntimeConfig.from_json(meta["config"])
+            try:
+                stored = RuntimeConfig.from_json(meta["config"])
+            except SaveOddError as exc:
+                raise SaveOddError(f"{p}: {exc}") from None
             if stored != config:
                 raise SaveOddError(
                     f"{p}: knowledge base was made with another configuration ({stored.to_json()})"
@@ -195,7 +199,10 @@ class Knowledge:
         return cls(conn, p, config, states_t, n_situations, state)
 
     def close(self) -> None:
-        """Checkpoint the WAL and close the connection."""
+        """Checkpoint the WAL and close the connection (again: nothing happens)."""
+        if self._closed:
+            return
+        self._closed = True
         try:
             self._conn.execute("PRAGMA wal_checkpoint(TRUNCATE)")
         finally:
