@@ -53,3 +53,18 @@ def other(odd: ODD) -> AugmentedSCG:
 @pytest.fixture
 def config() -> RuntimeConfig:
     return RuntimeConfig(properties=PROPS, forgetting=0.9, max_sinks=2, snapshot_every=7)
+
+
+def risky_counts(seed: int = 0) -> np.ndarray:
+    """``base_counts`` where d=low,ttc=short (s3) fails often: P<0.5 [ F<10 "f1" ] is violated."""
+    c = base_counts(seed)
+    c[2, 4] = 100.0
+    return c
+
+
+@pytest.fixture
+def risky(odd: ODD) -> AugmentedSCG:
+    ids = [s.id for s in odd.situations]
+    return AugmentedSCG.from_counts(
+        risky_counts(), situations=ids, failures=["f1"], estimator="bayes", alpha=0.1, odd=odd
+    )

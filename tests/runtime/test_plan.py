@@ -1,0 +1,112 @@
+from __future__ import annotations
+
+import pytest
+
+from save_odd.analysis import select, synthesise
+from save_odd.runtime import Analyser, LoopState, Plan, Planner, RuntimeConfig
+
+from .conftest import PROPS
+
+
+def analyse(scg, current, props=PROPS):
+    return Analyser(props).analyse(scg, current)
+
+
+def test_nothing_to_plan_without_a_violation(risky):
+    planner = Planner(PROPS, max_sinks=2)
+    assert planner.plan(risky, risky, analyse(risky, "s1"), LoopState()) is None
+
+
+def test_a_trigger_is_planned_for_once(risky):
+    planner = Planner(PROPS, max_sinks=2)
+    a = analyse(risky, "s3")
+    assert planner.plan(risky, risky, a, LoopState(tried=(a.trigger,))) is None
+    assert planner.plan(risky, risky, a, LoopState(tried=("s1|x",))) is not None
+
+
+def test_synthesis_sinks_the_critical_situation(risky):
+    planner = Planner(PROPS, max_sinks=2)
+    a = analyse(risky, "s3")
+    plan = planner.plan(risky, risky, a, LoopState(tried=("s2|old",)))
+    assert isinstance(plan, Plan)
+    expected = synthesise(risky, list(PROPS), max_sinks=2, current="s3")
+    assert plan.kind == "adapt"
+    assert plan.blocked == expected.sinks and "s3" in plan.blocked
+    assert plan.synthesis == expected.to_dict()
+    assert plan.tried == (a.trigger,)  # an adaptation forgets the earlier triggers
+    assert plan.controller is None and plan.selection is None  # no candidates
+
+
+def test_already_blocked_situations_stay_blocked(risky):
+    sunk = risky.with_sinks(["s1"])
+    plan = Planner(PROPS, max_sinks=3).plan(
+        sunk, risky, analyse(sunk, "s3"), LoopState(blocked=("s1",))
+    )
+    assert plan is not None and plan.kind == "adapt"
+    assert plan.blocked[0] == "s1" and "s3" in plan.blocked[1:]
+
+
+def test_nothing_left_to_change_is_unresolved(risky):
+    planner = Planner(PROPS, max_sinks=0)
+    a = analyse(risky, "s3")
+    plan = planner.plan(risky, risky, a, LoopState(controller="x", tried=("s2|old",)))
+    assert plan is not None and plan.kind == "unresolved"
+    assert plan.blocked == () and plan.controller == "x"
+    assert plan.tried == ("s2|old", a.trigger)
+    assert plan.synthesis["sinks"] == []
+
+
+def test_selection_judges_the_controller_in_force_by_the_online_model(model, risky):
+    """The design-time SCG of "a" is safe; the online one (risky) is not: "b" is chosen."""
+    candidates = {"a": model, "b": model}
+    planner = Planner(PROPS, candidates, "a", max_sinks=0, seed=3)
+    plan = planner.plan(risky, risky, analyse(risky, "s3"), LoopState())
+    assert plan is not None and plan.selection is not None
+    expected = select({"a": risky, "b": model}, list(PROPS), current="s3", seed=3)
+    assert plan.selection == expected.to_dict()
+    assert plan.selection["choice"] == "b" and plan.controller == "b"
+    assert plan.kind == "adapt" and plan.blocked == ()  # a new controller is an adaptation
+    figures = {c["name"]: c for c in plan.selection["candidates"]}
+    assert not figures["a"]["admissible"] and figures["b"]["admissible"]
+
+
+def test_the_state_controller_overrides_the_initial_one(model, risky):
+    planner = Planner(PROPS, {"a": model, "b": model}, "a", max_sinks=0)
+    plan = planner.plan(risky, risky, analyse(risky, "s3"), LoopState(controller="b"))
+    assert plan is not None and plan.selection is not None
+    assert plan.selection["choice"] == "a" and plan.controller == "a"
+
+
+def test_candidates_are_judged_with_the_new_sinks(model, risky):
+    planner = Planner(PROPS, {"a": model, "b": risky}, "a", max_sinks=2, seed=0)
+    plan = planner.plan(risky, risky, analyse(risky, "s3"), LoopState())
+    assert plan is not None and plan.selection is not None
+    models = {"a": risky.with_sinks(plan.blocked), "b": risky.with_sinks(plan.blocked)}
+    assert plan.selection == select(models, list(PROPS), current="s3", seed=0).to_dict()
+
+
+def test_no_admissible_candidate_keeps_the_controller(risky):
+    planner = Planner(PROPS, {"a": risky, "b": risky}, "a", max_sinks=0)
+    plan = planner.plan(risky, risky, analyse(risky, "s3"), LoopState(controller="a"))
+    assert plan is not None and plan.selection is not None
+    assert plan.selection["choice"] is None
+    assert (plan.kind, plan.controller) == ("unresolved", "a")
+
+
+def test_from_config(model):
+    cfg = RuntimeConfig(properties=PROPS, max_sinks=3, seed=9, aggregation="sum")
+    planner = Planner.from_config(cfg, {"a": model}, "a")
+    assert planner == Planner(PROPS, {"a": model}, "a", 3, 9, "native", "sum")
+    assert Planner.from_config(cfg).candidates == {}
+
+
+@pytest.mark.parametrize("engine", ["native", "storm"])
+def test_engines_plan_alike(risky, model, engine):
+    if engine == "storm":
+        pytest.importorskip("stormpy")
+    planner = Planner(PROPS, {"a": model, "b": risky}, "b", max_sinks=2, engine=engine)
+    plan = planner.plan(risky, risky, analyse(risky, "s3"), LoopState())
+    native = Planner(PROPS, {"a": model, "b": risky}, "b", max_sinks=2)
+    ref = native.plan(risky, risky, analyse(risky, "s3"), LoopState())
+    assert plan is not None and ref is not None
+    assert (plan.kind, plan.controller, plan.blocked) == (ref.kind, ref.controller, ref.blocked)
