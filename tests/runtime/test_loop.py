@@ -144,3 +144,33 @@ def test_bad_observation_is_rejected_and_logged(
     loop.step(Observation(6, 3.0, 0, values={"d": "none", "ttc_s": 500.0}))
     assert loop.state.transitions == state[1] + 1
     loop.close()
+
+
+def test_the_stages_composed_by_hand_decide_as_the_loop(tmp_path, model, other, config):
+    """Monitor -> count/learn -> Analyser -> Planner, without the knowledge base."""
+    from save_odd.runtime import LoopState, count_transitions, learn
+
+    loop, _ = open_loop(tmp_path, model, other, config)
+    decisions = loop.run(stream())
+    monitor, analyser, planner = loop.monitor, loop.analyser, loop.planner
+    scg, state = model, LoopState(controller="a")
+    got = []
+    for obs in stream():
+        counted = count_transitions(monitor.read(obs, state.last_t), state.prev)
+        scg = learn(scg, counted.transitions, config.forgetting)
+        kind, plan, analysis = "keep", None, None
+        if counted.current is not None:
+            checked = scg.with_sinks(state.blocked) if state.blocked else scg
+            analysis = analyser.analyse(checked, counted.current, state.violated)
+            plan = planner.plan(checked, scg, analysis, state)
+            kind = "recovered" if analysis.held_again else "keep"
+        if plan is not None:
+            kind = plan.kind
+            state = LoopState(controller=plan.controller, blocked=plan.blocked, tried=plan.tried)
+        state.last_t, state.prev = obs.t, counted.prev
+        state.violated = analysis.still_violated if analysis is not None else state.violated
+        got.append((kind, state.controller, state.blocked))
+    assert got == [(d.kind, d.controller, d.blocked) for d in decisions]
+    assert "adapt" in {g[0] for g in got}
+    assert np.array_equal(scg.counts, loop.scg.counts)
+    loop.close()
