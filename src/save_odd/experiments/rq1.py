@@ -8,7 +8,6 @@ from pathlib import Path
 from typing import Any, Literal
 
 import numpy as np
-from numpy.typing import NDArray
 
 from save_odd.analysis import synthesise
 from save_odd.engine import check, normalise_properties
@@ -243,8 +242,3 @@ def run_rq1(
         "models" if pre_models is not None and source != "authors" else source,
         extra_raises,
     )
-
-
-def criticality_matrix(table: Rq1Table) -> NDArray[np.float64]:
-    """Worst criticality per variant (for plots)."""
-    return np.array([r.worst_criticality for r in table.rows])

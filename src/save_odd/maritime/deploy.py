@@ -24,7 +24,6 @@ from save_odd.scg import AugmentedSCG
 
 __all__ = [
     "DEFAULT_MITIGATION",
-    "DEFAULT_PERTURBATION",
     "DEPLOY_MITIGATIONS",
     "ArmResult",
     "DeployResult",
@@ -43,9 +42,6 @@ DEFAULT_PERTURBATIONS: tuple[str, ...] = ("reckless:1@150", "speedup:2@150", "cr
 go twice as fast, and 6 more vessels of each type join the MASS's surroundings (placed again
 after every reset); the design-time models assumed sparser, COLREGs-compliant traffic at its
 usual speed."""
-
-DEFAULT_PERTURBATION = DEFAULT_PERTURBATIONS[0]
-"""The first of :data:`DEFAULT_PERTURBATIONS` (kept for callers that want one spec)."""
 
 DEPLOY_MITIGATIONS: tuple[str, ...] = ("controller", *MITIGATIONS)
 """What a MASS does when the situation predicted ahead is blocked: ``controller`` nothing more

@@ -157,10 +157,6 @@ def scg_from_dict(data: Any, *, source: str = "<dict>") -> AugmentedSCG:
     return scg
 
 
-_SIT = re.compile(r"^s(\d+)$")
-_FAIL = re.compile(r"^f\w*$")
-
-
 def _state_order(names: set[str], source: str) -> tuple[list[str], list[str]]:
     sits, fails = [], []
     for name in names:

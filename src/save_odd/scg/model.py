@@ -36,8 +36,6 @@ __all__ = ["DENSE_LIMIT", "AugmentedSCG", "choose_storage"]
 DENSE_LIMIT = 1500
 """Models with at most this many states stay dense; larger sparse ones become CSR."""
 
-BUILTIN_LABELS = ("true", "false")
-
 
 def choose_storage(matrix: Matrix) -> Matrix:
     """Dense for small or dense models, CSR otherwise (density below 10 % and > DENSE_LIMIT)."""
