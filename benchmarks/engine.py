@@ -74,7 +74,7 @@ def run_one(
 
     from save_odd.engine import check
     from save_odd.engine.check import normalise_properties
-    from save_odd.engine.native import _use_columns, prepare_matrix
+    from save_odd.engine.native import prepare_matrix, reads_per_column
     from save_odd.engine.testing import random_scg
     from save_odd.experiments.timing import timed
 
@@ -96,7 +96,7 @@ def run_one(
     result = check(scg, props)
     # Memory-bandwidth bound: bytes of the matrix read per product, k products.
     matrix_bytes = matrix.nbytes if dense else matrix.data.nbytes + matrix.indices.nbytes
-    passes = len(props) if dense and _use_columns(matrix, len(props)) else 1
+    passes = len(props) if dense and reads_per_column(matrix, len(props)) else 1
     vectors = 2 * 8 * scg.n_states * len(props)
     bound_one_pass = args.k * (matrix_bytes + vectors) / bandwidth
     row: dict[str, Any] = {

@@ -192,7 +192,7 @@ def test_every_product_strategy_agrees(monkeypatch: pytest.MonkeyPatch, m: int) 
     csr = prepare_matrix(scg.matrix, "sparse")
     results = {"sparse": bounded_until(csr, left, right, 7)}
     results["dense"] = bounded_until(dense, left, right, 7)
-    monkeypatch.setattr(native, "_THREAD_NNZ", 0)  # columns split over two threads
+    monkeypatch.setattr(native, "THREAD_NNZ", 0)  # columns split over two threads
     results["sparse threads"] = bounded_until(csr, left, right, 7)
     monkeypatch.setattr(native, "_GEMV_CACHE_BYTES", 0)  # force row blocks (m <= 4)
     monkeypatch.setattr(native, "_BLOCK_BYTES", 8 * 8 * dense.shape[0])
@@ -221,7 +221,7 @@ def test_threaded_products_work_in_a_forked_child(monkeypatch: pytest.MonkeyPatc
     import save_odd.engine.native as native
 
     # two threads wherever there are two columns: the parent's pool exists before the fork
-    monkeypatch.setattr(native, "_workers", lambda matrix, m: 2 if m > 1 else 1)
+    monkeypatch.setattr(native, "sparse_threads", lambda matrix, m: 2 if m > 1 else 1)
     expected = _two_failure_columns()
     context = multiprocessing.get_context("fork")
     queue = context.Queue()

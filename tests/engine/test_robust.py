@@ -289,11 +289,11 @@ def test_check_robust_output(tmp_path: object, capsys: pytest.CaptureFixture[str
 @SETTINGS
 @given(seeds, st.integers(2, 40), st.sampled_from(["max", "min"]))
 def test_incremental_steps_match_fresh_greedy_steps(seed: int, n: int, how: Resolution) -> None:
-    from save_odd.engine.interval_step import _Stepper, _Transposed
+    from save_odd.engine.interval_step import RobustStepper, TransposedBounds
 
     scg = counted(seed % 1000, n)
     lo, hi = interval_matrices(scg, 0.9)
-    stepper = _Stepper(_Transposed.of(lo, hi), how)
+    stepper = RobustStepper(TransposedBounds.of(lo, hi), how)
     rng = np.random.default_rng(seed)
     values = (rng.random(scg.n_states) < 0.3).astype(float)  # few levels first
     for _ in range(12):
@@ -327,7 +327,7 @@ def test_prefix_steps_match_fresh_greedy_steps(
     rows whose upper bounds sum just below one, so that some budget is never spent."""
     from types import SimpleNamespace
 
-    from save_odd.engine.interval_step import _Stepper, _Transposed
+    from save_odd.engine.interval_step import RobustStepper, TransposedBounds
 
     rng = np.random.default_rng(seed)
     point = rng.dirichlet(np.ones(n), size=n)
@@ -343,7 +343,7 @@ def test_prefix_steps_match_fresh_greedy_steps(
     sinks = rng.random(n) < 0.1
     lo[sinks] = hi[sinks] = np.eye(n)[sinks]
     lo, hi = interval_matrices(SimpleNamespace(n_states=n), 0.9, lo, hi)
-    stepper = _Stepper(_Transposed.of(lo, hi), how)
+    stepper = RobustStepper(TransposedBounds.of(lo, hi), how)
     values = rng.random(n)
     for _ in range(25):
         np.testing.assert_allclose(stepper(values), robust_step(lo, hi, values, how), atol=1e-14)

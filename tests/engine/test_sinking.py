@@ -28,7 +28,7 @@ PROPS = [  # forced tracking: five held patterns, a pair with h = 1, a single; t
 ]
 
 
-ALWAYS_TRACK = mock.patch("save_odd.engine.sinking._pays", lambda *args: True)
+ALWAYS_TRACK = mock.patch("save_odd.engine.sinking.tracking_pays", lambda *args: True)
 
 
 @settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.too_slow])
@@ -45,7 +45,7 @@ def test_each_sink_equals_checking_the_sunk_model(
     scg = random_scg(seed, n, sparse=sparse, sinks=min(before, n - 1), self_loops=1)
     with ALWAYS_TRACK:  # exercise the update on every model, whatever it costs
         checker = SinkChecker(scg, PROPS)
-    assert sorted(len(t.columns) for t in checker._tracks) == [1, 2, 5]
+    assert sorted(len(t) for t in checker.tracked) == [1, 2, 5]
     np.testing.assert_allclose(
         checker.result.state_values, check(scg, PROPS).state_values, rtol=0, atol=1e-13
     )
@@ -76,12 +76,14 @@ def test_csr_models(monkeypatch: pytest.MonkeyPatch, threads: bool) -> None:
     from save_odd.engine.native import prepared_matrix
 
     if threads:  # two columns on two threads: recomputed instead of tracked
-        monkeypatch.setattr(native, "_THREAD_NNZ", 0)
+        monkeypatch.setattr(native, "THREAD_NNZ", 0)
     scg = random_scg(5, 400, sparse=True, sinks=1)
     assert not isinstance(prepared_matrix(scg.matrix)[0], np.ndarray)
-    monkeypatch.setattr(sinking, "_pays", lambda nnz, n, columns, horizon, vectors: vectors > 1)
+    monkeypatch.setattr(
+        sinking, "tracking_pays", lambda nnz, n, columns, horizon, vectors: vectors > 1
+    )
     checker = SinkChecker(scg, PROPS)
-    tracked = sorted(len(t.columns) for t in checker._tracks)
+    tracked = sorted(len(t) for t in checker.tracked)
     assert tracked == ([5] if threads else [2, 5])
     order = ["s7", "s300", "s12"]
     for k, situation in enumerate(order, start=1):
@@ -93,11 +95,11 @@ def test_csr_models(monkeypatch: pytest.MonkeyPatch, threads: bool) -> None:
 def test_tracking_only_where_it_pays() -> None:
     props = ['P<0.5 [ F<=50 "f1" ]', 'P<0.5 [ F<=50 "f2" ]']
     dense = SinkChecker(random_scg(1, 300, density=1.0), props)
-    assert [len(t.columns) for t in dense._tracks] == [2]  # 2 x 50 x 302 << 302^2
+    assert [len(t) for t in dense.tracked] == [2]  # 2 x 50 x 302 << 302^2
     long = [p.replace("<=50", "<=2000") for p in props]  # Toeplitz products dominate
-    assert SinkChecker(random_scg(1, 300, density=1.0), long)._tracks == []
+    assert SinkChecker(random_scg(1, 300, density=1.0), long).tracked == ()
     few = SinkChecker(random_scg(1, 400, sparse=True), props)  # 10 successors per row
-    assert few._tracks == []
+    assert few.tracked == ()
     np.testing.assert_allclose(
         few.sink("s3").state_values,
         check(random_scg(1, 400, sparse=True).with_sinks(["s3"]), props).state_values,

@@ -211,6 +211,6 @@ def test_crowd_respects_the_spawn_clearance(short_scenario: Scenario) -> None:
     crowd = parse_perturbation("crowd:6@3")
     sim = MaritimeSim(short_scenario, W, n_episodes=16, seed=4, perturbations=[crowd])
     sim.run(3)
-    sim._apply_perturbations()
+    sim.apply_perturbations()
     d = np.hypot(sim.x[:, 1:] - sim.x[:, :1], sim.y[:, 1:] - sim.y[:, :1])[sim.active[:, 1:]]
     assert d.min() >= short_scenario.spawn_clearance_m - 3 * 20.0  # less 3 s of closing

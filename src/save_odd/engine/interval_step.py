@@ -16,7 +16,16 @@ from save_odd.engine.graph import backward_reachable, transition_graph
 from save_odd.engine.native import unbounded_until
 from save_odd.errors import SaveOddError
 
-__all__ = ["FEASIBILITY_TOLERANCE", "Resolution", "resolve", "robust_step", "robust_until"]
+__all__ = [
+    "FEASIBILITY_TOLERANCE",
+    "Resolution",
+    "RobustStepper",
+    "TransposedBounds",
+    "resolve",
+    "robust_step",
+    "robust_until",
+    "robust_until_bounds",
+]
 
 Resolution: TypeAlias = Literal["max", "min"]
 """How the uncertainty is resolved: the distribution maximising or minimising the value."""
@@ -127,11 +136,21 @@ def _accumulate(rows: NDArray[np.float64]) -> NDArray[np.float64]:
 
 
 @dataclass(frozen=True, eq=False)
-class _Transposed:
+class TransposedBounds:
     """The interval matrices stored by successor (row j = column j), shared by the steppers.
 
     ``target`` is the budget of every row that has some width, and -inf for a row whose
     intervals are points (its greedy assigns nothing, so it never needs a successor).
+    Build it once with :meth:`of` and pass it to :func:`robust_until_bounds` or
+    :class:`RobustStepper` for every property of the same model.
+
+    Attributes:
+        lower: (n, n) lower bounds.
+        upper: (n, n) upper bounds.
+        lower_t: ``lower`` transposed, C-contiguous.
+        width_t: ``upper - lower`` transposed, C-contiguous.
+        budget: (n,) ``1 - sum(lower)`` per row: the mass the greedy hands out.
+        target: (n,) ``budget`` for rows with some width, -inf for point rows.
     """
 
     lower: NDArray[np.float64]
@@ -142,7 +161,16 @@ class _Transposed:
     target: NDArray[np.float64]
 
     @classmethod
-    def of(cls, lower: NDArray[np.float64], upper: NDArray[np.float64]) -> _Transposed:
+    def of(cls, lower: NDArray[np.float64], upper: NDArray[np.float64]) -> TransposedBounds:
+        """Store validated ``(lower, upper)`` matrices by successor.
+
+        Args:
+            lower: (n, n) lower bounds.
+            upper: (n, n) upper bounds.
+
+        Returns:
+            The stored bounds.
+        """
         width_t = np.ascontiguousarray((upper - lower).T)
         budget = 1.0 - lower.sum(axis=1)
         return cls(
@@ -155,7 +183,7 @@ class _Transposed:
         )
 
 
-class _Stepper:
+class RobustStepper:
     """The robust step for one value column, updating the extremal matrix incrementally.
 
     Per row the greedy gives the successors in order of value their whole width until the
@@ -176,7 +204,7 @@ class _Stepper:
     _CHUNK = 64
     """Positions accumulated at once when looking for the end of the budget (then doubled)."""
 
-    def __init__(self, bounds: _Transposed, how: Resolution) -> None:
+    def __init__(self, bounds: TransposedBounds, how: Resolution) -> None:
         self.bounds = bounds
         self.how: Resolution = how
         self._order: NDArray[np.intp] | None = None
@@ -321,6 +349,14 @@ class _Stepper:
         self._fill(new, f)
 
     def __call__(self, values: NDArray[np.float64]) -> NDArray[np.float64]:
+        """One robust step: :func:`robust_step` of ``values``, reusing the last order.
+
+        Args:
+            values: (n,) values of the successors.
+
+        Returns:
+            (n,) the extremal expectation from every state.
+        """
         if self._order is None:
             few = self._few_levels(values)
             if few is not None:
@@ -333,13 +369,6 @@ class _Stepper:
             self._advance(old, order)
         self._order = order
         return np.asarray(values @ self._matrix_t, dtype=np.float64)
-
-
-# -- intervals ---------------------------------------------------------------------------------
-def _dense(matrix: Any) -> NDArray[np.float64]:
-    if hasattr(matrix, "toarray"):
-        return np.asarray(matrix.toarray(), dtype=np.float64)
-    return np.asarray(matrix, dtype=np.float64)
 
 
 # -- robust until ------------------------------------------------------------------------------
@@ -401,23 +430,34 @@ def robust_until(
         >>> round(float(robust_until(lo, hi, left, right, None, "min")[0]), 9)
         0.166666667
     """
-    return _robust_until(_Transposed.of(lower, upper), left, right, steps, how)
+    return robust_until_bounds(TransposedBounds.of(lower, upper), left, right, steps, how)
 
 
-def _robust_until(
-    bounds: _Transposed,
+def robust_until_bounds(
+    bounds: TransposedBounds,
     left: NDArray[np.bool_],
     right: NDArray[np.bool_],
     steps: int | None,
     how: Resolution,
 ) -> NDArray[np.float64]:
-    """:func:`robust_until` on intervals already stored by successor (shared by the calls)."""
+    """:func:`robust_until` on intervals already stored by successor (shared by the calls).
+
+    Args:
+        bounds: The intervals (:meth:`TransposedBounds.of`).
+        left: (n,) φ1 states.
+        right: (n,) φ2 states.
+        steps: The horizon k, or None for unbounded.
+        how: ``"max"`` or ``"min"``.
+
+    Returns:
+        (n,) probabilities.
+    """
     lower, upper = bounds.lower, bounds.upper
     left = np.asarray(left, dtype=bool)
     right = np.asarray(right, dtype=bool)
     transient = left & ~right
     start = right.astype(np.float64)
-    step = _Stepper(bounds, how)
+    step = RobustStepper(bounds, how)
     if steps is not None:
         if steps < 0:
             raise SaveOddError(f"step bound must be >= 0, got {steps}")
@@ -459,7 +499,7 @@ def _distance(graph: Any, right: NDArray[np.bool_], left: NDArray[np.bool_]) -> 
 
 
 def _polish(
-    step: _Stepper,
+    step: RobustStepper,
     x: NDArray[np.float64],
     left: NDArray[np.bool_],
     right: NDArray[np.bool_],

@@ -20,12 +20,16 @@ from save_odd.engine.graph import prob01, transition_graph
 __all__ = [
     "DENSE_DENSITY",
     "THREADS_VARIABLE",
+    "THREAD_NNZ",
     "Matrix",
     "absorbing_states",
     "bounded_until",
+    "held_products",
     "next_step",
     "prepare_matrix",
     "prepared_matrix",
+    "reads_per_column",
+    "sparse_threads",
     "unbounded_until",
 ]
 
@@ -46,7 +50,7 @@ _BLOCK_BYTES = 4 * 2**20
 """
 _DENSE_SOLVE = 3000
 """Unbounded systems with at most this many unknowns are solved by dense LU."""
-_THREAD_NNZ = 50_000
+THREAD_NNZ = 50_000
 """CSR matrices with at least this many non-zeros run their columns on two threads."""
 THREADS_VARIABLE = "SAVE_ODD_NUM_THREADS"
 """Environment variable capping the sparse kernel's threads (``1`` keeps it on one thread)."""
@@ -159,7 +163,7 @@ def _strategy(matrix: Matrix, m: int) -> str:
 
     * ``stacked`` (CSR): one single-vector product with the block-diagonal ``diag(P, ..., P)``
       on the stacked columns; scipy's single-vector kernel beats its multi-vector one. With
-      at least :data:`_THREAD_NNZ` non-zeros the columns are split over two threads.
+      at least :data:`THREAD_NNZ` non-zeros the columns are split over two threads.
     * ``blocks`` (dense, larger than cache, up to 4 columns): one pass over the matrix per step,
       row block by row block, each block multiplying every column while it is in cache.
     * ``columns`` (dense, small): one gemv per column (OpenBLAS is slow on very thin gemm).
@@ -174,8 +178,17 @@ def _strategy(matrix: Matrix, m: int) -> str:
     return "gemm"
 
 
-def _use_columns(matrix: Matrix, m: int) -> bool:
-    """Whether the dense matrix is read once per column and step (for the benchmark's bound)."""
+def reads_per_column(matrix: Matrix, m: int) -> bool:
+    """Whether :func:`held_products` reads a dense matrix once per column and step.
+
+    Args:
+        matrix: The prepared matrix.
+        m: The number of value columns.
+
+    Returns:
+        True for the one-gemv-per-column strategy (the benchmark's memory-traffic bound counts
+        ``m`` passes over the matrix per step then, one otherwise).
+    """
     return _strategy(matrix, m) == "columns"
 
 
@@ -192,13 +205,20 @@ def _stacked(matrix: sp.csr_array, m: int) -> sp.csr_array:
     return sp.csr_array((data, indices, indptr), shape=(m * n, m * n))
 
 
-def _workers(matrix: sp.csr_array, m: int) -> int:
+def sparse_threads(matrix: sp.csr_array, m: int) -> int:
     """Threads for ``m`` columns on a CSR matrix: two for big ones, unless capped or one CPU.
 
     Two threads measured 1.4-2x faster from 60,000 non-zeros up and slower below 40,000 on
     two cores (``benchmarks/engine.py``, sparse variant).
+
+    Args:
+        matrix: The CSR matrix.
+        m: The number of value columns.
+
+    Returns:
+        1 or 2: :func:`held_products` splits the columns over this many threads.
     """
-    if m < 2 or matrix.nnz < _THREAD_NNZ:
+    if m < 2 or matrix.nnz < THREAD_NNZ:
         return 1
     cpus = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count()
     cap = os.environ.get(THREADS_VARIABLE, "").strip()
@@ -223,7 +243,7 @@ def _stacked_products(
     steps: int,
     record: NDArray[np.float64] | None,
 ) -> NDArray[np.float64]:
-    """:func:`_products` for CSR: one single-vector product per step on the stacked columns."""
+    """:func:`held_products` for CSR: one single-vector product per step on the stacked columns."""
     n, m = start.shape
     big = _stacked(matrix, m)
     x = np.ascontiguousarray(start.T).ravel()
@@ -237,7 +257,7 @@ def _stacked_products(
     return np.ascontiguousarray(x.reshape(m, n).T)
 
 
-def _products(
+def held_products(
     matrix: Matrix,
     start: NDArray[np.float64],
     reset: NDArray[np.bool_],
@@ -246,7 +266,18 @@ def _products(
 ) -> NDArray[np.float64]:
     """``steps`` times: ``x <- P x``, then rows marked in ``reset`` back to ``start``.
 
-    With ``record`` (shape ``(steps + 1, n, m)``) every intermediate ``x_i`` is kept there.
+    The loop of :func:`bounded_until` (and of the incremental re-check in
+    :mod:`save_odd.engine.sinking`), run with the strategy the matrix and column count call for.
+
+    Args:
+        matrix: The prepared (n, n) matrix (see :func:`prepare_matrix`).
+        start: (n, m) initial values ``x_0``.
+        reset: (n, m) entries set back to their ``start`` value after every product.
+        steps: The number of products.
+        record: Optional ``(steps + 1, n, m)`` array that receives every ``x_i``.
+
+    Returns:
+        (n, m) ``x_steps``.
     """
     n, m = start.shape
     if record is not None:
@@ -254,7 +285,7 @@ def _products(
     strategy = _strategy(matrix, m)
     if strategy == "stacked":
         csr = sp.csr_array(matrix)
-        splits = [g for g in np.array_split(np.arange(m), _workers(csr, m)) if g.size]
+        splits = [g for g in np.array_split(np.arange(m), sparse_threads(csr, m)) if g.size]
         groups = [slice(int(g[0]), int(g[-1]) + 1) for g in splits]
         if len(groups) == 1:
             return _stacked_products(csr, start, reset, steps, record)
@@ -363,7 +394,7 @@ def bounded_until(
     m = start.shape[1]
     if steps == 0 or m == 0:
         return start
-    return _products(matrix, start, reset, steps)
+    return held_products(matrix, start, reset, steps)
 
 
 def _solve(system: Matrix, rhs: NDArray[np.float64]) -> NDArray[np.float64]:

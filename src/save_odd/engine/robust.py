@@ -26,12 +26,11 @@ from save_odd.engine.degrees import Aggregation, violation_degrees
 from save_odd.engine.interval_step import (
     FEASIBILITY_TOLERANCE,
     Resolution,
-    _dense,
-    _robust_until,
-    _Transposed,
+    TransposedBounds,
     resolve,
     robust_step,
     robust_until,
+    robust_until_bounds,
 )
 from save_odd.errors import SaveOddError
 from save_odd.pctl.ast import BoundOp, Next, Property
@@ -50,6 +49,12 @@ __all__ = [
     "robust_step",
     "robust_until",
 ]
+
+
+def _dense(matrix: Any) -> NDArray[np.float64]:
+    if hasattr(matrix, "toarray"):
+        return np.asarray(matrix.toarray(), dtype=np.float64)
+    return np.asarray(matrix, dtype=np.float64)
 
 
 def interval_matrices(
@@ -182,7 +187,7 @@ def robust_state_values(
     n = model.n_states
     low = np.empty((n, len(properties)))
     high = np.empty((n, len(properties)))
-    bounds: _Transposed | None = None
+    bounds: TransposedBounds | None = None
     for j, prop in enumerate(properties):
         if isinstance(prop.path, Next):
             target = state_mask(prop.path.arg, model).astype(np.float64)
@@ -191,9 +196,9 @@ def robust_state_values(
             continue
         left, right, steps, complement = until_masks(prop, model)
         if bounds is None:
-            bounds = _Transposed.of(lower, upper)
-        lo = _robust_until(bounds, left, right, steps, "min")
-        hi = _robust_until(bounds, left, right, steps, "max")
+            bounds = TransposedBounds.of(lower, upper)
+        lo = robust_until_bounds(bounds, left, right, steps, "min")
+        hi = robust_until_bounds(bounds, left, right, steps, "max")
         if complement:
             lo, hi = 1.0 - hi, 1.0 - lo
         low[:, j] = lo

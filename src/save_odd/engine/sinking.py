@@ -30,18 +30,39 @@ from save_odd.engine.check import (
     sink_index,
 )
 from save_odd.engine.degrees import Aggregation
-from save_odd.engine.native import _products, _workers, prepared_matrix
+from save_odd.engine.native import held_products, prepared_matrix, sparse_threads
 from save_odd.errors import SaveOddError
 from save_odd.pctl.ast import labels_in
 
-__all__ = ["SinkChecker"]
+__all__ = ["SinkChecker", "tracking_pays"]
 
 _RECORD_BYTES = 256 * 2**20
 """The most memory one group's stored iterates may take; larger groups are recomputed."""
 
 
-def _pays(nnz: int, n: int, columns: int, horizon: int, vectors: int) -> bool:
-    """The cost model of :meth:`SinkChecker._worth_tracking` (per product step, in entries)."""
+def tracking_pays(nnz: int, n: int, columns: int, horizon: int, vectors: int) -> bool:
+    """Whether updating a bounded group each round costs less than recomputing it.
+
+    Costs are counted per product step, in matrix entries touched: an update is one vector's
+    product (``nnz``) plus ``columns`` Toeplitz products (``horizon * n`` each); recomputing is
+    ``vectors`` products (the columns per thread).
+
+    Args:
+        nnz: Non-zeros of the matrix (``n * n`` when dense).
+        n: States.
+        columns: Property columns in the group.
+        horizon: Their step bound.
+        vectors: Vectors a thread multiplies when the group is recomputed.
+
+    Returns:
+        True where tracking the group pays.
+
+    Example:
+        >>> tracking_pays(nnz=300 * 300, n=300, columns=2, horizon=50, vectors=2)
+        True
+        >>> tracking_pays(nnz=300 * 300, n=300, columns=2, horizon=2000, vectors=2)
+        False
+    """
     return nnz + columns * horizon * n < vectors * nnz
 
 
@@ -109,7 +130,7 @@ class SinkChecker:
             reset = held & ~self._absorbing[:, None]
             iterates = np.empty((cols.size, horizon + 1, n))
             start_values = right[:, cols].astype(np.float64)
-            _products(self._matrix, start_values, reset, horizon, iterates.transpose(1, 2, 0))
+            held_products(self._matrix, start_values, reset, horizon, iterates.transpose(1, 2, 0))
             self._tracks.append(_Track(cols, horizon, reset, iterates))
         self._other = np.asarray(sorted(other), dtype=np.int64)
         self.result = self._finish(start)
@@ -130,8 +151,16 @@ class SinkChecker:
         if isinstance(matrix, np.ndarray):
             nnz, threads = n * n, 1
         else:
-            nnz, threads = int(matrix.nnz), _workers(matrix, columns)
-        return _pays(nnz, n, columns, horizon, -(-columns // threads))
+            nnz, threads = int(matrix.nnz), sparse_threads(matrix, columns)
+        return tracking_pays(nnz, n, columns, horizon, -(-columns // threads))
+
+    @property
+    def tracked(self) -> tuple[tuple[int, ...], ...]:
+        """The property columns updated incrementally, one tuple per bounded group.
+
+        The other properties are computed again every round.
+        """
+        return tuple(tuple(int(j) for j in track.columns) for track in self._tracks)
 
     @property
     def sinks(self) -> tuple[str, ...]:
@@ -178,7 +207,7 @@ class SinkChecker:
                     first = np.asarray(self._matrix @ powers[0], dtype=np.float64).ravel()
                 first[reset] = 0.0
                 record = powers[1:, :, None]
-                _products(self._matrix, first[:, None], reset[:, None], h - 2, record)
+                held_products(self._matrix, first[:, None], reset[:, None], h - 2, record)
             for c in cols:
                 weights = sla.toeplitz(deltas[c], np.zeros(h))  # weights[a, b] = delta[a - b]
                 x[c, 1:] += weights @ powers

@@ -329,7 +329,8 @@ class MaritimeSim:
         self.slow[ei, ci], self.hold[ei, ci] = 1.0, 0.0
 
     # -- perturbations ---------------------------------------------------------------------------
-    def _apply_perturbations(self) -> None:
+    def apply_perturbations(self) -> None:
+        """Start every perturbation whose time has come (idempotent; :meth:`step` calls it)."""
         now = self.t * self.dt
         for i, p in enumerate(self.perturbations):
             if self._applied[i] or now < p.at_s:
@@ -414,7 +415,7 @@ class MaritimeSim:
         Returns:
             The observation of the state the step started from (with its failure, if any).
         """
-        self._apply_perturbations()
+        self.apply_perturbations()
         view = self._mass_view()
         obs = view.obs
         length = self.length
@@ -527,7 +528,7 @@ class MaritimeSim:
         self.want_encounters = k > 0
         for t in range(n):
             if k:
-                self._apply_perturbations()  # idempotent: record the state the step observes
+                self.apply_perturbations()  # idempotent: record the state the step observes
                 rx[t], ry[t], rh[t] = self.x[rec], self.y[rec], self.h[rec]
                 rl[t], ra[t], rgoal[t] = self.length[rec], self.active[rec], self.goal[rec]
             obs = self.step()
