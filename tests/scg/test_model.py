@@ -131,3 +131,62 @@ def test_intervals_contain_estimate(c: np.ndarray, est: str, conf: float) -> Non
     assert ((lo[:3][seen] <= P[:3][seen] + 1e-12) & (P[:3][seen] <= hi[:3][seen] + 1e-12)).all()
     lo_m, hi_m = scg.intervals(conf, simultaneous="model")
     assert (lo_m <= lo + 1e-12).all() and (hi_m >= hi - 1e-12).all()
+
+
+def _ring(n: int, width: int) -> np.ndarray:
+    """An (n, n) stochastic matrix with ``width`` non-zeros per row (``width * n`` in all)."""
+    P = np.zeros((n, n))
+    for k in range(width):
+        P[np.arange(n), (np.arange(n) + k) % n] = 1.0 / width
+    return P
+
+
+@pytest.mark.parametrize(
+    ("n", "width", "layout"),
+    [
+        (256, 1, "dense"),  # small models are dense whatever their fill
+        (257, 1, "sparse"),
+        (257, 257, "dense"),
+        (1000, 200, "dense"),  # exactly 20 % non-zeros
+        (1000, 199, "sparse"),
+        (1000, 50, "sparse"),  # 5 %: the old model rule kept this dense, the engine made it CSR
+        (2000, 10, "sparse"),
+    ],
+)
+def test_storage_layout_thresholds(n: int, width: int, layout: str) -> None:
+    from save_odd.scg.model import storage_layout
+
+    P = _ring(n, width)
+    assert storage_layout(P) == layout
+    assert storage_layout(sp.csr_array(P)) == layout
+    assert storage_layout(sp.coo_matrix(P)) == layout
+
+
+def test_storage_layout_ignores_stored_zeros() -> None:
+    from save_odd.scg.model import storage_layout
+
+    P = sp.csr_array(_ring(300, 100))
+    assert storage_layout(P) == "dense"  # 33 %
+    P.data[P.indices % 3 != 0] = 0.0  # stored, but zero: about 11 %
+    assert P.nnz == 300 * 100 and storage_layout(P) == "sparse"
+
+
+@settings(max_examples=30, deadline=None)
+@given(n=st.integers(250, 420), width=st.integers(1, 120), sparse_in=st.booleans())
+def test_models_are_stored_as_the_engine_multiplies_them(
+    n: int, width: int, sparse_in: bool
+) -> None:
+    from save_odd.engine.native import prepare_matrix
+    from save_odd.scg.model import storage_layout
+
+    P = _ring(n, width)
+    states = [f"s{i}" for i in range(n)]
+    scg = AugmentedSCG.from_matrix(sp.csr_array(P) if sparse_in else P, states=states)
+    assert scg.is_sparse == (storage_layout(P) == "sparse")
+    prepared = prepare_matrix(scg.matrix)
+    assert sp.issparse(prepared) == scg.is_sparse
+    if not scg.is_sparse:
+        assert prepared is scg.matrix  # no copy: the engine keeps the model's own array
+    sunk = scg.with_sinks(states[: n // 2])  # fewer non-zeros: the copy's storage is decided again
+    assert sunk.is_sparse == (storage_layout(sunk.dense_matrix()) == "sparse")
+    np.testing.assert_array_equal(sunk.dense_matrix()[n // 2 :], P[n // 2 :])

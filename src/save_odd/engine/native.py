@@ -16,9 +16,9 @@ import scipy.sparse.linalg as spla
 from numpy.typing import NDArray
 
 from save_odd.engine.graph import prob01, transition_graph
+from save_odd.scg.model import storage_layout
 
 __all__ = [
-    "DENSE_DENSITY",
     "THREADS_VARIABLE",
     "THREAD_NNZ",
     "Matrix",
@@ -36,10 +36,6 @@ __all__ = [
 Matrix: TypeAlias = NDArray[np.float64] | sp.csr_array
 """A transition matrix the kernels accept: a C-contiguous float64 ndarray or a CSR array."""
 
-DENSE_DENSITY = 0.2
-"""At or above this fraction of non-zeros a model is handled dense (numpy/BLAS)."""
-_SMALL = 256
-"""Models with at most this many states are always handled dense."""
 _GEMV_CACHE_BYTES = 16 * 2**20
 """Dense matrices up to this size are multiplied one column at a time for up to 4 columns."""
 _BLOCK_BYTES = 4 * 2**20
@@ -61,8 +57,8 @@ def prepare_matrix(matrix: Any, layout: str = "auto") -> Matrix:
 
     Args:
         matrix: A square row-stochastic matrix (ndarray, any scipy.sparse array or matrix).
-        layout: ``"auto"`` (dense when small or at least :data:`DENSE_DENSITY` full),
-            ``"dense"`` or ``"sparse"``.
+        layout: ``"auto"`` (as :func:`save_odd.scg.model.storage_layout` decides, the rule
+            the models are stored by), ``"dense"`` or ``"sparse"``.
 
     Returns:
         A C-contiguous float64 ndarray or a ``scipy.sparse.csr_array`` with sorted indices.
@@ -76,13 +72,8 @@ def prepare_matrix(matrix: Any, layout: str = "auto") -> Matrix:
     shape = matrix.shape if issparse else np.shape(matrix)
     if len(shape) != 2 or shape[0] != shape[1]:
         raise ValueError(f"transition matrix must be square, got shape {shape}")
-    n = int(shape[0])
     if layout == "auto":
-        if n <= _SMALL:
-            layout = "dense"
-        else:
-            nnz = int(matrix.count_nonzero()) if issparse else int(np.count_nonzero(matrix))
-            layout = "dense" if nnz >= DENSE_DENSITY * n * n else "sparse"
+        layout = storage_layout(matrix)
     if layout == "dense":
         if issparse:
             return np.ascontiguousarray(matrix.toarray(), dtype=np.float64)

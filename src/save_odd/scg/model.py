@@ -6,7 +6,7 @@ from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass, field, replace
 from functools import cached_property
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, Literal
 
 import numpy as np
 import numpy.typing as npt
@@ -31,17 +31,61 @@ if TYPE_CHECKING:
 
     from save_odd.scg.traces import CountMode
 
-__all__ = ["DENSE_LIMIT", "AugmentedSCG", "choose_storage"]
+__all__ = [
+    "DENSE_DENSITY",
+    "DENSE_STATES",
+    "AugmentedSCG",
+    "Layout",
+    "choose_storage",
+    "storage_layout",
+]
 
-DENSE_LIMIT = 1500
-"""Models with at most this many states stay dense; larger sparse ones become CSR."""
+Layout = Literal["dense", "sparse"]
+"""How a transition matrix is stored and multiplied: numpy (BLAS) or scipy CSR."""
+
+DENSE_STATES = 256
+"""Models with at most this many states are always dense."""
+DENSE_DENSITY = 0.2
+"""Larger models at or above this fraction of non-zeros are dense, those below it CSR."""
+
+
+def storage_layout(matrix: Any) -> Layout:
+    """The one dense-or-sparse rule: the model's storage and the engine's ``auto`` layout.
+
+    Dense (numpy, BLAS) for models with at most :data:`DENSE_STATES` states or at least
+    :data:`DENSE_DENSITY` non-zeros, CSR otherwise: the thresholds the native kernels were
+    tuned with (``benchmarks/engine.py``; README, engine section). Stored zeros of a sparse
+    matrix do not count.
+
+    Args:
+        matrix: A square matrix (ndarray, nested sequence or any scipy.sparse array).
+
+    Returns:
+        ``"dense"`` or ``"sparse"``.
+
+    Example:
+        >>> storage_layout(np.eye(300)), storage_layout(np.ones((300, 300)))
+        ('sparse', 'dense')
+    """
+    n = int(matrix.shape[0] if sp.issparse(matrix) else np.shape(matrix)[0])
+    if n <= DENSE_STATES:
+        return "dense"
+    nnz = int(matrix.count_nonzero()) if sp.issparse(matrix) else int(np.count_nonzero(matrix))
+    return "dense" if nnz >= DENSE_DENSITY * n * n else "sparse"
 
 
 def choose_storage(matrix: Matrix) -> Matrix:
-    """Dense for small or dense models, CSR otherwise (density below 10 % and > DENSE_LIMIT)."""
-    n = matrix.shape[0]
-    nnz = int(np.count_nonzero(matrix)) if isinstance(matrix, np.ndarray) else int(matrix.nnz)
-    if n > DENSE_LIMIT and nnz < 0.1 * n * n:
+    """The matrix stored as :func:`storage_layout` says: float64 C-contiguous ndarray or CSR.
+
+    Args:
+        matrix: A square transition matrix (ndarray or scipy.sparse).
+
+    Returns:
+        The same matrix when it is already stored that way, a converted copy otherwise.
+    """
+    if storage_layout(matrix) == "sparse":
+        if isinstance(matrix, sp.csr_array) and matrix.dtype == np.float64:
+            return matrix
         return sp.csr_array(matrix, dtype=np.float64)
     if not isinstance(matrix, np.ndarray):
         return np.asarray(matrix.toarray(), dtype=np.float64)
@@ -93,6 +137,9 @@ class AugmentedSCG:
             raise SaveOddError(
                 f"matrix has shape {self.matrix.shape}, expected {(len(states), len(states))}"
             )
+        # Every model, however made (and every copy with sinks or observations), is stored as
+        # the engine multiplies it: the engine's auto layout never converts a model's matrix.
+        object.__setattr__(self, "matrix", choose_storage(self.matrix))
         for arr in (self.matrix, self.counts, self.prior):
             if isinstance(arr, np.ndarray):
                 arr.setflags(write=False)  # frozen model: changes go through new models
@@ -140,7 +187,7 @@ class AugmentedSCG:
             perm = np.array([states_t.index(s) for s in order])
             matrix = matrix[perm][:, perm]
         validate_stochastic(matrix[: len(situations)], order)
-        matrix = _absorbing_failures(choose_storage(matrix), len(situations))
+        matrix = _absorbing_failures(matrix, len(situations))
         return cls(
             situations=situations,
             failures=failures_t,
@@ -186,7 +233,7 @@ class AugmentedSCG:
         return cls(
             situations=tuple(situations),
             failures=tuple(failures),
-            matrix=choose_storage(P),
+            matrix=P,
             counts=c,
             names=tuple(names) if names is not None else (),
             extra_labels={k: frozenset(v) for k, v in (labels or {}).items()},
