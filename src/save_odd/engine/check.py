@@ -13,8 +13,8 @@ from numpy.typing import NDArray
 from save_odd.engine.degrees import Aggregation, aggregate, violation_degrees
 from save_odd.engine.native import bounded_until, next_step, prepared_matrix, unbounded_until
 from save_odd.errors import PropertyParseError, UnknownLabelError, UnknownStateError
-from save_odd.pctl.ast import BoundOp, Eventually, Globally, Next, Not, Property, Until
-from save_odd.pctl.evaluate import LabelledModel, state_mask
+from save_odd.pctl.ast import BoundOp, Next, Property
+from save_odd.pctl.evaluate import LabelledModel, state_mask, until_form
 from save_odd.pctl.parser import apply_bounds, parse_property
 
 __all__ = [
@@ -225,8 +225,9 @@ def path_masks(
 ) -> PathMasks:
     """Each property as an until: ``(left, right, complement, groups)``.
 
-    ``left``/``right`` are (n_states, m) masks of φ1/φ2 (``F φ`` is ``true U φ``, ``G φ`` is the
-    complement of ``F !φ``, marked in ``complement``); ``groups`` maps ``("next", 1)`` or
+    ``left``/``right`` are (n_states, m) masks of φ1/φ2 (:func:`save_odd.pctl.evaluate.until_form`:
+    ``F φ`` is ``true U φ``, ``G φ`` the complement of ``F !φ``, marked in ``complement``; ``X φ``
+    has ``right`` φ); ``groups`` maps ``("next", 1)`` or
     ``("until", horizon)`` (-1 when unbounded) to the property columns computed together.
     ``sinks`` leave φ1, as :func:`native_state_values` explains.
 
@@ -245,19 +246,13 @@ def path_masks(
         if isinstance(path, Next):
             right[:, j] = state_mask(path.arg, labelled)
             key = ("next", 1)
-        elif isinstance(path, Eventually):
-            right[:, j] = state_mask(path.arg, labelled)
-            key = ("until", -1 if path.bound is None else path.bound)
-        elif isinstance(path, Globally):
-            right[:, j] = state_mask(Not(path.arg), labelled)
-            complement[j] = True
-            key = ("until", -1 if path.bound is None else path.bound)
-        elif isinstance(path, Until):
-            left[:, j] = state_mask(path.left, labelled)
-            right[:, j] = state_mask(path.right, labelled)
-            key = ("until", -1 if path.bound is None else path.bound)
-        else:  # pragma: no cover - the AST has no other path formulas
-            raise TypeError(f"unsupported path formula {path!r}")
+        else:
+            form = until_form(path)
+            if form.left is not None:
+                left[:, j] = state_mask(form.left, labelled)
+            right[:, j] = state_mask(form.right, labelled)
+            complement[j] = form.complement
+            key = ("until", -1 if form.bound is None else form.bound)
         groups.setdefault(key, []).append(j)
     if sinks is not None:
         left[sinks] = False

@@ -15,17 +15,15 @@ from save_odd.pctl.ast import (
     And,
     BoolConst,
     BoundOp,
-    Eventually,
-    Globally,
     Label,
     Next,
     Not,
     Or,
     Property,
     StateFormula,
-    Until,
     labels_in,
 )
+from save_odd.pctl.evaluate import until_form
 
 __all__ = [
     "INITIAL_CONSTANT",
@@ -179,24 +177,24 @@ def prism_property(prop: Property, idents: Mapping[str, str], name: str = "") ->
         'P<=0.04 [ F<=50 "f1" ]; // rewritten from P>=0.96 [ G<=50 !"f1" ]'
     """
     path = prop.path
-    bound = "" if isinstance(path, Next) or path.bound is None else f"<={path.bound}"
     op, level, note = prop.op, prop.bound, ""
     if isinstance(path, Next):
         body = f"X {_state(path.arg, idents)}"
-    elif isinstance(path, Eventually):
-        body = f"F{bound} {_state(path.arg, idents)}"
-    elif isinstance(path, Until):
-        body = f"({_state(path.left, idents)}) U{bound} ({_state(path.right, idents)})"
     else:
-        assert isinstance(path, Globally)
-        negated = path.arg.arg if isinstance(path.arg, Not) else Not(path.arg)
-        body = f"F{bound} {_state(negated, idents)}"
-        note = f" // rewritten from {prop}"
-        if op is not None and level is not None:
-            op, level = _FLIP[op], float(f"{1.0 - level:.15g}")
+        form = until_form(path)  # G φ is 1 - P(F !φ)
+        bound = "" if form.bound is None else f"<={form.bound}"
+        right = _state(form.right, idents)
+        if form.left is None:
+            body = f"F{bound} {right}"
         else:
-            name = f"{name or 'value'}_complement"
-            note = f" // value = 1 - this, rewritten from {prop}"
+            body = f"({_state(form.left, idents)}) U{bound} ({right})"
+        if form.complement:
+            note = f" // rewritten from {prop}"
+            if op is not None and level is not None:
+                op, level = _FLIP[op], float(f"{1.0 - level:.15g}")
+            else:
+                name = f"{name or 'value'}_complement"
+                note = f" // value = 1 - this, rewritten from {prop}"
     head = "P=?" if op is None else f"P{op}{level!r}"
     label = f'"{name}": ' if name else ""
     return f"{label}{head} [ {body} ];{note}"

@@ -15,18 +15,15 @@ from save_odd.errors import DependencyNotInstalled
 from save_odd.pctl.ast import (
     And,
     BoolConst,
-    Eventually,
-    Globally,
     Label,
     Next,
     Not,
     PathFormula,
     Property,
     StateFormula,
-    Until,
     labels_in,
 )
-from save_odd.pctl.evaluate import LabelledModel, state_mask
+from save_odd.pctl.evaluate import LabelledModel, state_mask, until_form
 
 __all__ = [
     "StormModel",
@@ -69,7 +66,8 @@ def _state_text(formula: StateFormula, names: Mapping[str, str]) -> str:
 def storm_query(path: PathFormula, names: Mapping[str, str]) -> tuple[str, bool]:
     """Translate a path formula into a Storm ``P=?`` query over renamed labels.
 
-    Storm's parser has no ``G<=k``, so every ``G`` is checked as ``1 - P(F !φ)``.
+    Storm's parser has no ``G<=k``, so every ``G`` is checked as ``1 - P(F !φ)``
+    (:func:`save_odd.pctl.evaluate.until_form`).
 
     Args:
         path: The path formula.
@@ -79,24 +77,18 @@ def storm_query(path: PathFormula, names: Mapping[str, str]) -> tuple[str, bool]
         ``(query, complement)``: the text, and whether the result is to be taken as ``1 - v``.
 
     Example:
+        >>> from save_odd.pctl.ast import Globally
         >>> storm_query(Globally(Label("f1"), 5), {"f1": "L0"})
         ('P=? [ true U<=5 !("L0") ]', True)
     """
-
-    def bound(k: int | None) -> str:
-        return "" if k is None else f"<={k}"
-
     if isinstance(path, Next):
         return f"P=? [ X ({_state_text(path.arg, names)}) ]", False
-    if isinstance(path, Eventually):
-        return f"P=? [ true U{bound(path.bound)} {_state_text(path.arg, names)} ]", False
-    if isinstance(path, Globally):
-        target = _state_text(Not(path.arg), names)
-        return f"P=? [ true U{bound(path.bound)} {target} ]", True
-    if isinstance(path, Until):
-        left, right = _state_text(path.left, names), _state_text(path.right, names)
-        return f"P=? [ ({left}) U{bound(path.bound)} ({right}) ]", False
-    raise TypeError(f"unsupported path formula {path!r}")  # pragma: no cover
+    form = until_form(path)
+    bound = "" if form.bound is None else f"<={form.bound}"
+    right = _state_text(form.right, names)
+    if form.left is None:
+        return f"P=? [ true U{bound} {right} ]", form.complement
+    return f"P=? [ ({_state_text(form.left, names)}) U{bound} ({right}) ]", form.complement
 
 
 def _tidy_csr(matrix: Any) -> sp.csr_array:

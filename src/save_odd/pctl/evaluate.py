@@ -1,8 +1,9 @@
-"""Evaluate PCTL state formulas to boolean masks over a model's states."""
+"""PCTL over a model's states: state formulas as boolean masks, path formulas as untils."""
 
 from __future__ import annotations
 
 from collections.abc import Mapping
+from dataclasses import dataclass
 from typing import Protocol, runtime_checkable
 
 import numpy as np
@@ -17,12 +18,13 @@ from save_odd.pctl.ast import (
     Label,
     Not,
     Or,
+    PathFormula,
     Property,
     StateFormula,
     Until,
 )
 
-__all__ = ["LabelledModel", "state_mask", "until_masks"]
+__all__ = ["LabelledModel", "UntilForm", "state_mask", "until_form", "until_masks"]
 
 
 @runtime_checkable
@@ -90,20 +92,67 @@ def state_mask(
     raise TypeError(f"not a state formula: {formula!r}")  # pragma: no cover
 
 
+@dataclass(frozen=True)
+class UntilForm:
+    """A path formula read as ``left U<=bound right``, its value maybe to be complemented.
+
+    The one decomposition every engine and exporter uses (native, robust, Storm, PRISM).
+
+    Attributes:
+        left: φ1, or None where the path has no left operand (``F`` and ``G``: φ1 is true).
+        right: φ2.
+        bound: The step bound k, or None for an unbounded until.
+        complement: Whether the path's probability is ``1 - P(left U right)`` (``G``).
+    """
+
+    left: StateFormula | None
+    right: StateFormula
+    bound: int | None
+    complement: bool
+
+
+def _negation(formula: StateFormula) -> StateFormula:
+    return formula.arg if isinstance(formula, Not) else Not(formula)
+
+
+def until_form(path: PathFormula) -> UntilForm:
+    """A path formula as an until: ``F φ`` is ``true U φ``, ``G φ`` is ``1 - P(true U !φ)``.
+
+    ``G !φ`` becomes ``true U φ`` (no double negation).
+
+    Args:
+        path: The path formula.
+
+    Returns:
+        The :class:`UntilForm`.
+
+    Raises:
+        TypeError: ``X`` has no until form.
+
+    Example:
+        >>> until_form(Globally(Not(Label("f1")), 5))
+        UntilForm(left=None, right=Label(name='f1'), bound=5, complement=True)
+    """
+    if isinstance(path, Eventually):
+        return UntilForm(None, path.arg, path.bound, complement=False)
+    if isinstance(path, Globally):
+        return UntilForm(None, _negation(path.arg), path.bound, complement=True)
+    if isinstance(path, Until):
+        return UntilForm(path.left, path.right, path.bound, complement=False)
+    raise TypeError(f"{path!r} has no until form")
+
+
 def until_masks(
     prop: Property, model: LabelledModel
 ) -> tuple[NDArray[np.bool_], NDArray[np.bool_], int | None, bool]:
     """A property's path as ``left U<=steps right``: ``(left, right, steps, complement)``.
 
-    ``F φ`` is ``true U φ``; ``G φ`` is ``1 - P(true U !φ)`` (``complement`` True). ``X`` has
-    no until form and raises ``TypeError``.
+    The masks of :func:`until_form`'s operands (``left`` all true for ``F`` and ``G``).
+    ``X`` has no until form and raises ``TypeError``.
     """
-    path = prop.path
-    n = model.n_states
-    if isinstance(path, Eventually):
-        return np.ones(n, dtype=bool), state_mask(path.arg, model), path.bound, False
-    if isinstance(path, Globally):
-        return np.ones(n, dtype=bool), state_mask(Not(path.arg), model), path.bound, True
-    if isinstance(path, Until):
-        return state_mask(path.left, model), state_mask(path.right, model), path.bound, False
-    raise TypeError(f"{path!r} has no until form")
+    form = until_form(prop.path)
+    if form.left is None:
+        left = np.ones(model.n_states, dtype=bool)
+    else:
+        left = state_mask(form.left, model)
+    return left, state_mask(form.right, model), form.bound, form.complement
