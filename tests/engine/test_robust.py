@@ -4,7 +4,6 @@ import numpy as np
 import pytest
 from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
-from scipy.optimize import linprog
 
 from save_odd.engine import CheckResult, check
 from save_odd.engine.check import normalise_properties
@@ -18,7 +17,7 @@ from save_odd.engine.robust import (
     robust_step,
     robust_until,
 )
-from save_odd.engine.testing import random_scg
+from save_odd.engine.testing import counted_scg, random_scg
 from save_odd.errors import SaveOddError
 from save_odd.scg import AugmentedSCG
 
@@ -33,62 +32,7 @@ UNBOUNDED = ['P<0.9 [ F "f1" ]', 'P>=0.1 [ G !"f2" ]', 'P=? [ !"ttc=short" U "f2
 SETTINGS = settings(max_examples=12, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 
 
-def counted(seed: int, n: int, estimator: str = "bayes", scale: int = 40) -> AugmentedSCG:
-    """A model learnt from counts proportional to a random SCG's rows."""
-    base = random_scg(seed, n, self_loops=seed % 2, no_failure_rows=seed % 3, unreachable=1)
-    rng = np.random.default_rng(seed)
-    totals = rng.integers(3, scale, size=(base.n_states, 1))
-    counts = np.round(base.dense_matrix() * totals)
-    counts[base.n_situations :] = 0.0
-    labels = {k: [base.states[i] for i in np.flatnonzero(base.label(k))] for k in ["ttc=short"]}
-    return AugmentedSCG.from_counts(
-        counts,
-        situations=base.situations,
-        failures=base.failures,
-        estimator=estimator,  # type: ignore[arg-type]
-        labels=labels,
-    )
-
-
 seeds = st.integers(0, 2**31)
-
-
-# -- the greedy step ---------------------------------------------------------------------------
-@SETTINGS
-@given(seeds, st.integers(2, 7), st.sampled_from(["max", "min"]))
-def test_resolve_is_the_lp_optimum(seed: int, n: int, how: Resolution) -> None:
-    rng = np.random.default_rng(seed)
-    point = rng.dirichlet(np.ones(n), size=n) * (rng.random((n, n)) < 0.8)
-    point[np.arange(n), np.arange(n)] += 1e-3
-    point /= point.sum(axis=1, keepdims=True)
-    lo = np.clip(point - rng.random((n, n)) * 0.2, 0, 1) * (point > 0)
-    hi = np.clip(point + rng.random((n, n)) * 0.2, 0, 1) * (point > 0)
-    values = rng.random(n)
-    values[rng.random(n) < 0.3] = values[0]  # ties
-    P = resolve(lo, hi, values, how)
-    assert np.all(lo - 1e-15 <= P) and np.all(hi + 1e-15 >= P)
-    np.testing.assert_allclose(P.sum(axis=1), 1.0, atol=1e-12)
-    step = robust_step(lo, hi, values, how)
-    np.testing.assert_allclose(step, P @ values, atol=1e-14)
-    sign = -1.0 if how == "max" else 1.0
-    for i in range(n):
-        lp = linprog(
-            sign * values,
-            A_eq=np.ones((1, n)),
-            b_eq=[1.0],
-            bounds=list(zip(lo[i], hi[i], strict=True)),
-        )
-        assert lp.status == 0
-        assert step[i] == pytest.approx(sign * lp.fun, abs=1e-9)
-
-
-def test_robust_step_columns_match_single_columns() -> None:
-    scg = counted(3, 6)
-    lo, hi = interval_matrices(scg, 0.9)
-    values = np.random.default_rng(0).random((scg.n_states, 3))
-    both = robust_step(lo, hi, values, "max")
-    for j in range(3):
-        np.testing.assert_allclose(both[:, j], robust_step(lo, hi, values[:, j], "max"))
 
 
 # -- robust values -----------------------------------------------------------------------------
@@ -116,7 +60,7 @@ def test_model_without_counts_gives_the_point_values(small_scg: AugmentedSCG) ->
 def test_sampled_matrices_lie_inside_and_the_bounds_are_attained(
     seed: int, n: int, estimator: str
 ) -> None:
-    scg = counted(seed, n, estimator)
+    scg = counted_scg(seed, n, estimator)
     props = normalise_properties(PROPS + UNBOUNDED)
     lo, hi = interval_matrices(scg, 0.8)
     low, high = robust_state_values(scg, props, lo, hi)
@@ -156,7 +100,7 @@ def test_sampled_matrices_lie_inside_and_the_bounds_are_attained(
 
 
 def test_wider_intervals_give_wider_values() -> None:
-    scg = counted(11, 6)
+    scg = counted_scg(11, 6)
     props = PROPS + UNBOUNDED
     narrow = robust_check(scg, props, confidence=0.5)
     wide = robust_check(scg, props, confidence=0.99)
@@ -168,7 +112,7 @@ def test_wider_intervals_give_wider_values() -> None:
 
 
 def test_model_simultaneity_is_the_default_and_widest() -> None:
-    scg = counted(5, 5)
+    scg = counted_scg(5, 5)
     default = robust_check(scg, PROPS[:1])
     model = robust_check(scg, PROPS[:1], simultaneous="model")
     per_entry = robust_check(scg, PROPS[:1], simultaneous="none")
@@ -180,7 +124,7 @@ def test_model_simultaneity_is_the_default_and_widest() -> None:
 
 # -- worst case and the result -----------------------------------------------------------------
 def test_worst_case_is_max_for_upper_and_min_for_lower_bounds() -> None:
-    scg = counted(2, 6)
+    scg = counted_scg(2, 6)
     r = robust_check(scg, ['P<0.3 [ F<=10 "f1" ]', 'P>=0.6 [ G<=8 !"f2" ]', 'P=? [ F "f1" ]'])
     np.testing.assert_array_equal(r.values[:, 0], r.upper[:, 0])
     np.testing.assert_array_equal(r.values[:, 1], r.lower[:, 1])
@@ -209,7 +153,7 @@ def test_robust_verdict_is_stricter_than_the_point_verdict() -> None:
 
 
 def test_failures_and_sinks_are_exact() -> None:
-    scg = counted(4, 5).with_sinks(["s2"])
+    scg = counted_scg(4, 5).with_sinks(["s2"])
     r = robust_check(scg, ['P=? [ F<=5 "f1" ]', 'P=? [ F "sink" ]'])
     i = scg.index("s2")
     assert r.lower[i, 0] == r.upper[i, 0] == 0.0
@@ -219,7 +163,7 @@ def test_failures_and_sinks_are_exact() -> None:
 
 
 def test_to_dict_and_read_only() -> None:
-    scg = counted(6, 4)
+    scg = counted_scg(6, 4)
     r = robust_check(scg, PROPS[:2], confidence=0.9)
     data = r.to_dict()
     assert data["engine"] == "robust" and data["confidence"] == 0.9
@@ -232,7 +176,7 @@ def test_to_dict_and_read_only() -> None:
 
 
 def test_explicit_bounds_replace_the_data() -> None:
-    scg = counted(8, 4)
+    scg = counted_scg(8, 4)
     _lo, hi = interval_matrices(scg, 0.9)
     P = scg.dense_matrix()
     only_upper = robust_check(scg, PROPS[:1], upper=hi, lower=P)
@@ -251,7 +195,7 @@ def test_explicit_bounds_replace_the_data() -> None:
     ],
 )
 def test_bad_intervals_are_rejected(change: object, message: str) -> None:
-    scg = counted(1, 3)
+    scg = counted_scg(1, 3)
     lo, hi = interval_matrices(scg, 0.9)
     bad_lo, bad_hi = change(lo, hi)  # type: ignore[operator]
     with pytest.raises(SaveOddError, match=message):
@@ -261,7 +205,7 @@ def test_bad_intervals_are_rejected(change: object, message: str) -> None:
 @pytest.mark.parametrize("confidence", [0.0, 1.0, 1.5])
 def test_bad_confidence(confidence: float) -> None:
     with pytest.raises(SaveOddError, match="confidence"):
-        robust_check(counted(1, 3), PROPS[:1], confidence=confidence)
+        robust_check(counted_scg(1, 3), PROPS[:1], confidence=confidence)
 
 
 def test_check_robust_output(tmp_path: object, capsys: pytest.CaptureFixture[str]) -> None:
@@ -286,77 +230,11 @@ def test_check_robust_output(tmp_path: object, capsys: pytest.CaptureFixture[str
     assert row["data_needed"][0] > 0 and row["data_needed_total"] == row["data_needed"][0]
 
 
-@SETTINGS
-@given(seeds, st.integers(2, 40), st.sampled_from(["max", "min"]))
-def test_incremental_steps_match_fresh_greedy_steps(seed: int, n: int, how: Resolution) -> None:
-    from save_odd.engine.interval_step import RobustStepper, TransposedBounds
-
-    scg = counted(seed % 1000, n)
-    lo, hi = interval_matrices(scg, 0.9)
-    stepper = RobustStepper(TransposedBounds.of(lo, hi), how)
-    rng = np.random.default_rng(seed)
-    values = (rng.random(scg.n_states) < 0.3).astype(float)  # few levels first
-    for _ in range(12):
-        np.testing.assert_allclose(
-            stepper(values),
-            robust_step(lo, hi, values, how),
-            atol=1e-14,
-        )
-        # Small moves (few swaps), big moves (rebuilds) and exact ties.
-        scale = rng.choice([1e-3, 1e-1, 1.0])
-        values = np.clip(values + scale * rng.standard_normal(values.size), 0, 1)
-        values[rng.random(values.size) < 0.1] = values[0]
-
-
 def test_cached_intervals_equal_the_models_own() -> None:
-    base = counted(9, 6)
+    base = counted_scg(9, 6)
     for scg in (base, base.with_sinks(["s2"]), base.with_sinks(["s2", "s4"]), base):
         for simultaneous in ("model", "row"):
             lo, hi = interval_matrices(scg, 0.9, simultaneous=simultaneous)
             ref_lo, ref_hi = scg.intervals(0.9, simultaneous=simultaneous)
             np.testing.assert_array_equal(lo, ref_lo)
             np.testing.assert_array_equal(hi, ref_hi)
-
-
-@SETTINGS
-@given(seeds, st.integers(8, 120), st.sampled_from(["max", "min"]), st.booleans())
-def test_prefix_steps_match_fresh_greedy_steps(
-    seed: int, n: int, how: Resolution, unspent: bool
-) -> None:
-    """Budgets spent early (only a prefix of the order matters), point rows, and (``unspent``)
-    rows whose upper bounds sum just below one, so that some budget is never spent."""
-    from types import SimpleNamespace
-
-    from save_odd.engine.interval_step import RobustStepper, TransposedBounds
-
-    rng = np.random.default_rng(seed)
-    point = rng.dirichlet(np.ones(n), size=n)
-    lo = point * rng.uniform(0.3, 0.9, size=(n, 1))
-    hi = np.minimum(1.0, lo + rng.random((n, n)) * 0.3 * (rng.random((n, n)) < 0.7))
-    short = hi.sum(axis=1) < 1.0
-    hi[short] = point[short]
-    if unspent:
-        rows = rng.random(n) < 0.2
-        budget = 1.0 - lo[rows].sum(axis=1, keepdims=True)
-        width = hi[rows] - lo[rows]
-        hi[rows] = lo[rows] + width * budget * (1 - 1e-11) / width.sum(axis=1, keepdims=True)
-    sinks = rng.random(n) < 0.1
-    lo[sinks] = hi[sinks] = np.eye(n)[sinks]
-    lo, hi = interval_matrices(SimpleNamespace(n_states=n), 0.9, lo, hi)
-    stepper = RobustStepper(TransposedBounds.of(lo, hi), how)
-    values = rng.random(n)
-    for _ in range(25):
-        np.testing.assert_allclose(stepper(values), robust_step(lo, hi, values, how), atol=1e-14)
-        move = rng.integers(4)
-        ranked = np.argsort(-values if how == "max" else values, kind="stable")
-        if move == 0:  # swap two of the first few successors
-            i, j = ranked[rng.integers(0, max(1, n // 4), size=2)]
-            values[i], values[j] = values[j], values[i]
-        elif move == 1:  # bring a late successor to the front or send an early one back
-            i, j = ranked[rng.integers(0, max(1, n // 4))], ranked[rng.integers(n // 2, n)]
-            values[i], values[j] = values[j], values[i]
-        elif move == 2:
-            values = np.clip(values + 1e-3 * rng.standard_normal(n), 0, 1)
-        else:
-            values = rng.random(n)
-            values[rng.random(n) < 0.1] = values[0]

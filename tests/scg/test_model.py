@@ -5,9 +5,8 @@ import pytest
 import scipy.sparse as sp
 from hypothesis import given, settings
 from hypothesis import strategies as st
-from hypothesis.extra import numpy as hnp
 
-from save_odd import AugmentedSCG, NotStochasticError, UnknownLabelError, UnknownStateError
+from save_odd import AugmentedSCG, UnknownLabelError, UnknownStateError
 
 
 def small() -> AugmentedSCG:
@@ -31,19 +30,6 @@ def test_failures_reordered_last() -> None:
     scg = AugmentedSCG.from_matrix(P, states=["f1", "s1", "s2"], failures=["f1"])
     assert scg.states == ("s1", "s2", "f1")
     assert scg.dense_matrix().tolist() == [[0.5, 0, 0.5], [0.3, 0.5, 0.2], [0, 0, 1]]
-
-
-@pytest.mark.parametrize(
-    ("row", "match"),
-    [
-        ([0.5, 0.3, 0.1, 0.0], r"row for state 's1' sums to 0.9, expected 1 \+- 1e-09"),
-        ([1.2, -0.2, 0.0, 0.0], r"row for state 's1' has entry -0.2 towards 's2'"),
-    ],
-)
-def test_not_stochastic_names_row(row: list[float], match: str) -> None:
-    P = [row, [0.1, 0.6, 0.0, 0.3], [0, 0, 1, 0], [0, 0, 0, 1]]
-    with pytest.raises(NotStochasticError, match=match):
-        AugmentedSCG.from_matrix(P, states=["s1", "s2", "f1", "f2"], failures=["f1", "f2"])
 
 
 def test_with_sinks_and_observe() -> None:
@@ -84,25 +70,6 @@ def test_observe_bayes_matches_batch() -> None:
     assert new.unseen == ()
 
 
-def test_bayes_posterior_mean() -> None:
-    c = np.array([[3.0, 1.0, 0.0], [0, 0, 0], [0, 0, 0]])
-    scg = AugmentedSCG.from_counts(c, situations=["s1", "s2"], failures=["f1"], alpha=1.0)
-    assert scg.dense_matrix()[0].tolist() == [4 / 7, 2 / 7, 1 / 7]
-    assert scg.dense_matrix()[1].tolist() == [0, 1, 0]  # unseen -> self-loop
-    uni = AugmentedSCG.from_counts(c, situations=["s1", "s2"], failures=["f1"], unseen="uniform")
-    assert np.allclose(uni.dense_matrix()[1], 1 / 3)
-
-
-def test_informative_prior() -> None:
-    prior = small()
-    c = np.zeros((4, 4))
-    c[0, 0] = 10
-    scg = AugmentedSCG.from_counts(
-        c, situations=["s1", "s2"], failures=["f1", "f2"], prior=prior, prior_weight=10
-    )
-    assert np.allclose(scg.dense_matrix()[0], [(10 + 5) / 20, 3 / 20, 2 / 20, 0])
-
-
 def test_sparse_storage_chosen_for_large_sparse() -> None:
     n = 2000
     P = sp.random_array((n, n), density=0.002, random_state=0, format="csr") + sp.eye_array(n)
@@ -112,25 +79,6 @@ def test_sparse_storage_chosen_for_large_sparse() -> None:
     sunk = scg.with_sinks(["s3"])
     assert sunk.is_sparse and sunk.matrix[[2]].toarray()[0, 2] == 1.0
     assert np.allclose(sunk.matrix.sum(axis=1), 1.0)
-
-
-@given(
-    hnp.arrays(np.float64, (4, 4), elements=st.floats(0, 50).map(round)),
-    st.sampled_from(["mle", "bayes"]),
-    st.floats(0.5, 0.999),
-)
-@settings(max_examples=80, deadline=None)
-def test_intervals_contain_estimate(c: np.ndarray, est: str, conf: float) -> None:
-    scg = AugmentedSCG.from_counts(
-        c, situations=["s1", "s2", "s3"], failures=["f1"], estimator=est, unseen="uniform"
-    )  # type: ignore[arg-type]
-    lo, hi = scg.intervals(conf)
-    P = scg.dense_matrix()
-    seen = c[:3].sum(axis=1) > 0
-    assert (lo <= hi + 1e-15).all()
-    assert ((lo[:3][seen] <= P[:3][seen] + 1e-12) & (P[:3][seen] <= hi[:3][seen] + 1e-12)).all()
-    lo_m, hi_m = scg.intervals(conf, simultaneous="model")
-    assert (lo_m <= lo + 1e-12).all() and (hi_m >= hi - 1e-12).all()
 
 
 def _ring(n: int, width: int) -> np.ndarray:

@@ -7,7 +7,7 @@ import scipy.sparse as sp
 
 from save_odd.scg import AugmentedSCG
 
-__all__ = ["random_scg"]
+__all__ = ["counted_scg", "random_scg"]
 
 
 def random_scg(
@@ -97,3 +97,35 @@ def random_scg(
         chosen = rng.choice(n, size=min(sinks, n), replace=False)
         scg = scg.with_sinks([states[i] for i in chosen])
     return scg
+
+
+def counted_scg(seed: int, n: int, estimator: str = "bayes", scale: int = 40) -> AugmentedSCG:
+    """A model learnt from counts proportional to a random SCG's rows (it has intervals).
+
+    Args:
+        seed: Random seed (the model is a pure function of the arguments).
+        n: Number of situations (>= 1).
+        estimator: ``bayes`` or ``mle``.
+        scale: Rows have between 3 and ``scale - 1`` observed transitions.
+
+    Returns:
+        The model, with counts, a ``ttc=short`` label and some self-loop, failure-free and
+        unreachable situations.
+
+    Example:
+        >>> counted_scg(0, 3).counts is not None
+        True
+    """
+    base = random_scg(seed, n, self_loops=seed % 2, no_failure_rows=seed % 3, unreachable=1)
+    rng = np.random.default_rng(seed)
+    totals = rng.integers(3, scale, size=(base.n_states, 1))
+    counts = np.round(base.dense_matrix() * totals)
+    counts[base.n_situations :] = 0.0
+    labels = {k: [base.states[i] for i in np.flatnonzero(base.label(k))] for k in ["ttc=short"]}
+    return AugmentedSCG.from_counts(
+        counts,
+        situations=base.situations,
+        failures=base.failures,
+        estimator="mle" if estimator == "mle" else "bayes",
+        labels=labels,
+    )

@@ -1,0 +1,159 @@
+"""Tests of save_odd.scg.estimators: MLE and Bayesian rows, pseudo-counts, stochastic checks."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import scipy.sparse as sp
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from hypothesis.extra import numpy as hnp
+
+from save_odd import AugmentedSCG, NotStochasticError
+from save_odd.errors import SaveOddError
+from save_odd.scg.estimators import (
+    EstimatorConfig,
+    estimate,
+    estimate_rows,
+    pseudo_counts,
+    validate_stochastic,
+)
+
+STATES = ("s1", "s2", "f1")
+ROWS = np.array([[3.0, 1.0, 0.0], [0.0, 0.0, 0.0]])
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "match"),
+    [
+        ({"name": "map"}, "estimator must be 'mle' or 'bayes', got 'map'"),
+        ({"alpha": -1.0}, "alpha must be >= 0, got -1.0"),
+        ({"alpha": float("nan")}, "alpha must be >= 0, got nan"),
+        ({"prior_weight": 0.0}, "prior weight must be > 0, got 0.0"),
+        ({"prior_weight": -2.0}, "prior weight must be > 0, got -2.0"),
+        ({"unseen": "drop"}, "unseen policy must be self-loop, uniform or error: 'drop'"),
+    ],
+)
+def test_bad_config(kwargs: dict[str, object], match: str) -> None:
+    with pytest.raises(SaveOddError, match=match):
+        EstimatorConfig(**kwargs)  # type: ignore[arg-type]
+
+
+def test_pseudo_counts() -> None:
+    assert pseudo_counts(2, 3, EstimatorConfig("mle", alpha=5.0)) == 0.0
+    assert pseudo_counts(2, 3, EstimatorConfig("bayes", alpha=0.5)) == 0.5
+    prior = np.array([[0.5, 0.5, 0.0], [0.0, 0.2, 0.8]])
+    np.testing.assert_array_equal(pseudo_counts(2, 3, EstimatorConfig("bayes"), prior), prior)
+    weighted = pseudo_counts(2, 3, EstimatorConfig("bayes", prior_weight=10.0), prior)
+    np.testing.assert_array_equal(weighted, 10.0 * prior)
+    with pytest.raises(SaveOddError, match=r"prior SCG has shape \(1, 3\), expected \(2, 3\)"):
+        pseudo_counts(2, 3, EstimatorConfig("bayes"), prior[:1])
+
+
+def test_rows_by_hand() -> None:
+    index = np.array([0, 1], dtype=np.int64)
+    mle, unseen = estimate_rows(ROWS, index, EstimatorConfig("mle"))
+    assert mle.tolist() == [[0.75, 0.25, 0.0], [0.0, 1.0, 0.0]]  # unseen s2: a self-loop
+    assert unseen.tolist() == [False, True]
+    bayes, _ = estimate_rows(ROWS, index, EstimatorConfig("bayes"), pseudo=1.0)
+    assert bayes.tolist() == [[4 / 7, 2 / 7, 1 / 7], [0.0, 1.0, 0.0]]  # unseen: the policy
+    uniform, _ = estimate_rows(ROWS, index, EstimatorConfig("mle", unseen="uniform"))
+    assert uniform[1].tolist() == [1 / 3, 1 / 3, 1 / 3]
+
+
+def test_failure_rows_absorb_and_unseen_are_listed() -> None:
+    counts = np.array([[0.0, 0.0, 0.0], [2.0, 0.0, 2.0], [5.0, 5.0, 0.0]])
+    P, unseen = estimate(counts, 2, EstimatorConfig("mle"))
+    assert P.tolist() == [[1.0, 0.0, 0.0], [0.5, 0.0, 0.5], [0.0, 0.0, 1.0]]
+    assert unseen == (0,)
+
+
+def test_unseen_policy_error_names_the_situations() -> None:
+    counts = np.zeros((13, 13))
+    counts[0, 1] = 1.0
+    names = (*(f"s{i}" for i in range(12)), "f1")
+    with pytest.raises(SaveOddError, match=r"policy 'error'\): s1, s2, .*, s10$"):
+        estimate(counts, 12, EstimatorConfig("mle", unseen="error"), state_names=names)
+    with pytest.raises(SaveOddError, match=r"\(policy 'error'\): #1, #2"):
+        estimate(counts[:3, :3], 3, EstimatorConfig("mle", unseen="error"))
+
+
+def test_bayes_posterior_mean() -> None:
+    c = np.array([[3.0, 1.0, 0.0], [0, 0, 0], [0, 0, 0]])
+    scg = AugmentedSCG.from_counts(c, situations=["s1", "s2"], failures=["f1"], alpha=1.0)
+    assert scg.dense_matrix()[0].tolist() == [4 / 7, 2 / 7, 1 / 7]
+    assert scg.dense_matrix()[1].tolist() == [0, 1, 0]  # unseen -> self-loop
+    uni = AugmentedSCG.from_counts(c, situations=["s1", "s2"], failures=["f1"], unseen="uniform")
+    assert np.allclose(uni.dense_matrix()[1], 1 / 3)
+
+
+def test_informative_prior() -> None:
+    P = [[0.5, 0.3, 0.2, 0.0], [0.1, 0.6, 0.0, 0.3], [0, 0, 1, 0], [0, 0, 0, 1]]
+    prior = AugmentedSCG.from_matrix(P, states=["s1", "s2", "f1", "f2"], failures=["f1", "f2"])
+    c = np.zeros((4, 4))
+    c[0, 0] = 10
+    scg = AugmentedSCG.from_counts(
+        c, situations=["s1", "s2"], failures=["f1", "f2"], prior=prior, prior_weight=10
+    )
+    assert np.allclose(scg.dense_matrix()[0], [(10 + 5) / 20, 3 / 20, 2 / 20, 0])
+
+
+@settings(max_examples=60, deadline=None)
+@given(
+    hnp.arrays(np.float64, (5, 5), elements=st.floats(0, 40).map(round)),
+    st.floats(0.0, 3.0),
+    st.sampled_from(["self-loop", "uniform"]),
+)
+def test_estimates_are_stochastic_and_follow_the_formula(
+    counts: np.ndarray, alpha: float, unseen: str
+) -> None:
+    config = EstimatorConfig("bayes", alpha=alpha, unseen=unseen)  # type: ignore[arg-type]
+    P, unseen_idx = estimate(counts, 3, config)
+    validate_stochastic(P, tuple(f"x{i}" for i in range(5)))
+    assert (P >= 0).all()
+    totals = counts[:3].sum(axis=1)
+    assert unseen_idx == tuple(int(i) for i in np.flatnonzero(totals == 0))
+    for i in np.flatnonzero(totals > 0):  # the Dirichlet posterior mean
+        expected = (counts[i] + alpha) / (totals[i] + 5 * alpha)
+        np.testing.assert_allclose(P[i], expected, rtol=1e-12, atol=0)
+    for i in unseen_idx:  # the policy, whatever the pseudo-counts
+        expected = np.eye(5)[i] if unseen == "self-loop" else np.full(5, 0.2)
+        np.testing.assert_array_equal(P[i], expected)
+    np.testing.assert_array_equal(P[3:], np.eye(5)[3:])
+
+
+@pytest.mark.parametrize("sparse", [False, True])
+@pytest.mark.parametrize(
+    ("row", "match"),
+    [
+        ([0.5, 0.3, 0.1], r"^row for state 's2' sums to 0.9, expected 1 \+- 1e-09$"),
+        ([1.2, -0.2, 0.0], r"^row for state 's2' has (entry -0.2 towards 's2'|a negative or NaN)"),
+        ([np.nan, 0.5, 0.5], r"^row for state 's2' has (entry nan towards 's1'|a negative or NaN)"),
+    ],
+)
+def test_not_stochastic_rows_are_named(row: list[float], match: str, sparse: bool) -> None:
+    """The bad row is the second (state s2), dense or CSR; identity rows pass."""
+    P = np.array([[0.0, 1.0, 0.0], row, [0.0, 0.0, 1.0]])
+    with pytest.raises(NotStochasticError, match=match):
+        validate_stochastic(sp.csr_array(P) if sparse else P, ("s1", "s2", "f1"))
+    identity = sp.csr_array(np.eye(3)) if sparse else np.eye(3)
+    validate_stochastic(identity, ("s1", "s2", "f1"))
+
+
+def test_rows_within_the_tolerance_pass() -> None:
+    validate_stochastic(np.array([[0.5, 0.5 + 5e-10], [0.0, 1.0]]), ("s1", "f1"))
+    with pytest.raises(NotStochasticError, match=r"sums to 1\.000000002"):
+        validate_stochastic(np.array([[0.5, 0.5 + 2e-9], [0.0, 1.0]]), ("s1", "f1"))
+
+
+@pytest.mark.parametrize(
+    ("row", "match"),
+    [
+        ([0.5, 0.3, 0.1, 0.0], r"row for state 's1' sums to 0.9, expected 1 \+- 1e-09"),
+        ([1.2, -0.2, 0.0, 0.0], r"row for state 's1' has entry -0.2 towards 's2'"),
+    ],
+)
+def test_not_stochastic_names_row(row: list[float], match: str) -> None:
+    P = [row, [0.1, 0.6, 0.0, 0.3], [0, 0, 1, 0], [0, 0, 0, 1]]
+    with pytest.raises(NotStochasticError, match=match):
+        AugmentedSCG.from_matrix(P, states=["s1", "s2", "f1", "f2"], failures=["f1", "f2"])
