@@ -17,7 +17,8 @@ from save_odd.engine.robust import (
     robust_step,
     robust_until,
 )
-from save_odd.engine.testing import counted_scg, random_scg
+from save_odd.engine.testing import counted_scg as counted
+from save_odd.engine.testing import random_scg
 from save_odd.errors import SaveOddError
 from save_odd.scg import AugmentedSCG
 
@@ -60,7 +61,7 @@ def test_model_without_counts_gives_the_point_values(small_scg: AugmentedSCG) ->
 def test_sampled_matrices_lie_inside_and_the_bounds_are_attained(
     seed: int, n: int, estimator: str
 ) -> None:
-    scg = counted_scg(seed, n, estimator)
+    scg = counted(seed, n, estimator)
     props = normalise_properties(PROPS + UNBOUNDED)
     lo, hi = interval_matrices(scg, 0.8)
     low, high = robust_state_values(scg, props, lo, hi)
@@ -100,7 +101,7 @@ def test_sampled_matrices_lie_inside_and_the_bounds_are_attained(
 
 
 def test_wider_intervals_give_wider_values() -> None:
-    scg = counted_scg(11, 6)
+    scg = counted(11, 6)
     props = PROPS + UNBOUNDED
     narrow = robust_check(scg, props, confidence=0.5)
     wide = robust_check(scg, props, confidence=0.99)
@@ -112,7 +113,7 @@ def test_wider_intervals_give_wider_values() -> None:
 
 
 def test_model_simultaneity_is_the_default_and_widest() -> None:
-    scg = counted_scg(5, 5)
+    scg = counted(5, 5)
     default = robust_check(scg, PROPS[:1])
     model = robust_check(scg, PROPS[:1], simultaneous="model")
     per_entry = robust_check(scg, PROPS[:1], simultaneous="none")
@@ -124,7 +125,7 @@ def test_model_simultaneity_is_the_default_and_widest() -> None:
 
 # -- worst case and the result -----------------------------------------------------------------
 def test_worst_case_is_max_for_upper_and_min_for_lower_bounds() -> None:
-    scg = counted_scg(2, 6)
+    scg = counted(2, 6)
     r = robust_check(scg, ['P<0.3 [ F<=10 "f1" ]', 'P>=0.6 [ G<=8 !"f2" ]', 'P=? [ F "f1" ]'])
     np.testing.assert_array_equal(r.values[:, 0], r.upper[:, 0])
     np.testing.assert_array_equal(r.values[:, 1], r.lower[:, 1])
@@ -153,7 +154,7 @@ def test_robust_verdict_is_stricter_than_the_point_verdict() -> None:
 
 
 def test_failures_and_sinks_are_exact() -> None:
-    scg = counted_scg(4, 5).with_sinks(["s2"])
+    scg = counted(4, 5).with_sinks(["s2"])
     r = robust_check(scg, ['P=? [ F<=5 "f1" ]', 'P=? [ F "sink" ]'])
     i = scg.index("s2")
     assert r.lower[i, 0] == r.upper[i, 0] == 0.0
@@ -163,7 +164,7 @@ def test_failures_and_sinks_are_exact() -> None:
 
 
 def test_to_dict_and_read_only() -> None:
-    scg = counted_scg(6, 4)
+    scg = counted(6, 4)
     r = robust_check(scg, PROPS[:2], confidence=0.9)
     data = r.to_dict()
     assert data["engine"] == "robust" and data["confidence"] == 0.9
@@ -176,7 +177,7 @@ def test_to_dict_and_read_only() -> None:
 
 
 def test_explicit_bounds_replace_the_data() -> None:
-    scg = counted_scg(8, 4)
+    scg = counted(8, 4)
     _lo, hi = interval_matrices(scg, 0.9)
     P = scg.dense_matrix()
     only_upper = robust_check(scg, PROPS[:1], upper=hi, lower=P)
@@ -195,7 +196,7 @@ def test_explicit_bounds_replace_the_data() -> None:
     ],
 )
 def test_bad_intervals_are_rejected(change: object, message: str) -> None:
-    scg = counted_scg(1, 3)
+    scg = counted(1, 3)
     lo, hi = interval_matrices(scg, 0.9)
     bad_lo, bad_hi = change(lo, hi)  # type: ignore[operator]
     with pytest.raises(SaveOddError, match=message):
@@ -205,7 +206,7 @@ def test_bad_intervals_are_rejected(change: object, message: str) -> None:
 @pytest.mark.parametrize("confidence", [0.0, 1.0, 1.5])
 def test_bad_confidence(confidence: float) -> None:
     with pytest.raises(SaveOddError, match="confidence"):
-        robust_check(counted_scg(1, 3), PROPS[:1], confidence=confidence)
+        robust_check(counted(1, 3), PROPS[:1], confidence=confidence)
 
 
 def test_check_robust_output(tmp_path: object, capsys: pytest.CaptureFixture[str]) -> None:
@@ -231,7 +232,7 @@ def test_check_robust_output(tmp_path: object, capsys: pytest.CaptureFixture[str
 
 
 def test_cached_intervals_equal_the_models_own() -> None:
-    base = counted_scg(9, 6)
+    base = counted(9, 6)
     for scg in (base, base.with_sinks(["s2"]), base.with_sinks(["s2", "s4"]), base):
         for simultaneous in ("model", "row"):
             lo, hi = interval_matrices(scg, 0.9, simultaneous=simultaneous)
