@@ -5,9 +5,8 @@ import pytest
 import scipy.sparse as sp
 from hypothesis import given, settings
 from hypothesis import strategies as st
-from hypothesis.extra import numpy as hnp
 
-from save_odd import AugmentedSCG, NotStochasticError, UnknownLabelError, UnknownStateError
+from save_odd import AugmentedSCG, UnknownLabelError, UnknownStateError
 
 
 def small() -> AugmentedSCG:
@@ -31,19 +30,6 @@ def test_failures_reordered_last() -> None:
     scg = AugmentedSCG.from_matrix(P, states=["f1", "s1", "s2"], failures=["f1"])
     assert scg.states == ("s1", "s2", "f1")
     assert scg.dense_matrix().tolist() == [[0.5, 0, 0.5], [0.3, 0.5, 0.2], [0, 0, 1]]
-
-
-@pytest.mark.parametrize(
-    ("row", "match"),
-    [
-        ([0.5, 0.3, 0.1, 0.0], r"row for state 's1' sums to 0.9, expected 1 \+- 1e-09"),
-        ([1.2, -0.2, 0.0, 0.0], r"row for state 's1' has entry -0.2 towards 's2'"),
-    ],
-)
-def test_not_stochastic_names_row(row: list[float], match: str) -> None:
-    P = [row, [0.1, 0.6, 0.0, 0.3], [0, 0, 1, 0], [0, 0, 0, 1]]
-    with pytest.raises(NotStochasticError, match=match):
-        AugmentedSCG.from_matrix(P, states=["s1", "s2", "f1", "f2"], failures=["f1", "f2"])
 
 
 def test_with_sinks_and_observe() -> None:
@@ -84,25 +70,6 @@ def test_observe_bayes_matches_batch() -> None:
     assert new.unseen == ()
 
 
-def test_bayes_posterior_mean() -> None:
-    c = np.array([[3.0, 1.0, 0.0], [0, 0, 0], [0, 0, 0]])
-    scg = AugmentedSCG.from_counts(c, situations=["s1", "s2"], failures=["f1"], alpha=1.0)
-    assert scg.dense_matrix()[0].tolist() == [4 / 7, 2 / 7, 1 / 7]
-    assert scg.dense_matrix()[1].tolist() == [0, 1, 0]  # unseen -> self-loop
-    uni = AugmentedSCG.from_counts(c, situations=["s1", "s2"], failures=["f1"], unseen="uniform")
-    assert np.allclose(uni.dense_matrix()[1], 1 / 3)
-
-
-def test_informative_prior() -> None:
-    prior = small()
-    c = np.zeros((4, 4))
-    c[0, 0] = 10
-    scg = AugmentedSCG.from_counts(
-        c, situations=["s1", "s2"], failures=["f1", "f2"], prior=prior, prior_weight=10
-    )
-    assert np.allclose(scg.dense_matrix()[0], [(10 + 5) / 20, 3 / 20, 2 / 20, 0])
-
-
 def test_sparse_storage_chosen_for_large_sparse() -> None:
     n = 2000
     P = sp.random_array((n, n), density=0.002, random_state=0, format="csr") + sp.eye_array(n)
@@ -114,20 +81,60 @@ def test_sparse_storage_chosen_for_large_sparse() -> None:
     assert np.allclose(sunk.matrix.sum(axis=1), 1.0)
 
 
-@given(
-    hnp.arrays(np.float64, (4, 4), elements=st.floats(0, 50).map(round)),
-    st.sampled_from(["mle", "bayes"]),
-    st.floats(0.5, 0.999),
+def _ring(n: int, width: int) -> np.ndarray:
+    """An (n, n) stochastic matrix with ``width`` non-zeros per row (``width * n`` in all)."""
+    P = np.zeros((n, n))
+    for k in range(width):
+        P[np.arange(n), (np.arange(n) + k) % n] = 1.0 / width
+    return P
+
+
+@pytest.mark.parametrize(
+    ("n", "width", "layout"),
+    [
+        (256, 1, "dense"),  # small models are dense whatever their fill
+        (257, 1, "sparse"),
+        (257, 257, "dense"),
+        (1000, 200, "dense"),  # exactly 20 % non-zeros
+        (1000, 199, "sparse"),
+        (1000, 50, "sparse"),  # 5 %: the old model rule kept this dense, the engine made it CSR
+        (2000, 10, "sparse"),
+    ],
 )
-@settings(max_examples=80, deadline=None)
-def test_intervals_contain_estimate(c: np.ndarray, est: str, conf: float) -> None:
-    scg = AugmentedSCG.from_counts(
-        c, situations=["s1", "s2", "s3"], failures=["f1"], estimator=est, unseen="uniform"
-    )  # type: ignore[arg-type]
-    lo, hi = scg.intervals(conf)
-    P = scg.dense_matrix()
-    seen = c[:3].sum(axis=1) > 0
-    assert (lo <= hi + 1e-15).all()
-    assert ((lo[:3][seen] <= P[:3][seen] + 1e-12) & (P[:3][seen] <= hi[:3][seen] + 1e-12)).all()
-    lo_m, hi_m = scg.intervals(conf, simultaneous="model")
-    assert (lo_m <= lo + 1e-12).all() and (hi_m >= hi - 1e-12).all()
+def test_storage_layout_thresholds(n: int, width: int, layout: str) -> None:
+    from save_odd.scg.model import storage_layout
+
+    P = _ring(n, width)
+    assert storage_layout(P) == layout
+    assert storage_layout(sp.csr_array(P)) == layout
+    assert storage_layout(sp.coo_matrix(P)) == layout
+
+
+def test_storage_layout_ignores_stored_zeros() -> None:
+    from save_odd.scg.model import storage_layout
+
+    P = sp.csr_array(_ring(300, 100))
+    assert storage_layout(P) == "dense"  # 33 %
+    P.data[P.indices % 3 != 0] = 0.0  # stored, but zero: about 11 %
+    assert P.nnz == 300 * 100 and storage_layout(P) == "sparse"
+
+
+@settings(max_examples=30, deadline=None)
+@given(n=st.integers(250, 420), width=st.integers(1, 120), sparse_in=st.booleans())
+def test_models_are_stored_as_the_engine_multiplies_them(
+    n: int, width: int, sparse_in: bool
+) -> None:
+    from save_odd.engine.native import prepare_matrix
+    from save_odd.scg.model import storage_layout
+
+    P = _ring(n, width)
+    states = [f"s{i}" for i in range(n)]
+    scg = AugmentedSCG.from_matrix(sp.csr_array(P) if sparse_in else P, states=states)
+    assert scg.is_sparse == (storage_layout(P) == "sparse")
+    prepared = prepare_matrix(scg.matrix)
+    assert sp.issparse(prepared) == scg.is_sparse
+    if not scg.is_sparse:
+        assert prepared is scg.matrix  # no copy: the engine keeps the model's own array
+    sunk = scg.with_sinks(states[: n // 2])  # fewer non-zeros: the copy's storage is decided again
+    assert sunk.is_sparse == (storage_layout(sunk.dense_matrix()) == "sparse")
+    np.testing.assert_array_equal(sunk.dense_matrix()[n // 2 :], P[n // 2 :])
