@@ -10,7 +10,7 @@ import typer
 from rich.progress import BarColumn, Progress, SpinnerColumn, TextColumn, TimeElapsedColumn
 from rich.table import Table
 
-from save_odd.cli.app import app, console, err_console, fail, print_json
+from save_odd.cli.app import app, console, err_console, fail, print_json, styled
 from save_odd.errors import AisError
 from save_odd.maritime.ais.readers import AisFormat
 from save_odd.odd import ODD
@@ -84,7 +84,7 @@ def ais(
     chosen: Any = None if fmt == "auto" else fmt
     with Progress(
         SpinnerColumn(),
-        TextColumn("{task.description}"),
+        TextColumn("{task.description}", markup=False),
         BarColumn(),
         TimeElapsedColumn(),
         console=err_console,
@@ -189,7 +189,7 @@ def ais_report(
     for f in files.files:
         console.print(f"wrote {f}")
     if crit is not None and crit.message:
-        err_console.print(f"[yellow]critical situations not drawn:[/] {crit.message}")
+        err_console.print(styled("critical situations not drawn:", "yellow"), crit.message)
     elif ranking:
         t = Table(title=f"most critical situations: {prop}")
         for col in ("situation", "name", "value", "criticality"):

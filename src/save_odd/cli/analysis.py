@@ -7,12 +7,14 @@ from typing import Annotated, get_args
 
 import typer
 from rich.table import Table
+from rich.text import Text
 
 from save_odd.analysis import select, synthesise
-from save_odd.cli.app import app, choice, console, print_json
+from save_odd.cli.app import app, choice, console, print_json, styled
 from save_odd.cli.engine import gather_properties
 from save_odd.engine import EngineName
 from save_odd.engine.degrees import Aggregation
+from save_odd.errors import SaveOddError
 from save_odd.scg import load_any
 
 __all__ = ["select_command", "synthesise_command"]
@@ -67,10 +69,12 @@ def synthesise_command(
                 it.chosen or "-",
             )
         console.print(table)
-        verdict = "[green]success[/]" if result.success else "[red]failure[/]"
+        verdict = styled("success", "green") if result.success else styled("failure", "red")
         extra = " (vacuous: every situation is a sink)" if result.vacuous else ""
         unchanged = "" if result.changed else " (nothing to change)"
-        console.print(f"{verdict}{extra}{unchanged}: sinks {', '.join(result.sinks) or 'none'}")
+        console.print(
+            verdict, f"{extra}{unchanged}: sinks {', '.join(result.sinks) or 'none'}", sep=""
+        )
     raise typer.Exit(0 if result.success else 1)
 
 
@@ -91,6 +95,8 @@ def select_command(
     if len(set(names)) < len(names):  # same file name in different folders: use the paths
         names = [str(p) for p in scg_files]
     candidates = {n: load_any(p) for n, p in zip(names, scg_files, strict=True)}
+    if any(current in scg.failures for scg in candidates.values()):
+        raise SaveOddError(f"--current {current} is a failure state, not a situation")
     result = select(
         candidates,
         props,
@@ -105,17 +111,17 @@ def select_command(
         for col in ("candidate", "admissible", "violations", "escape", "worst criticality"):
             table.add_column(col)
         for c in result.candidates:
-            mark = " [bold green]<- chosen[/]" if c.name == result.choice else ""
+            mark = styled(" <- chosen", "bold green") if c.name == result.choice else ""
             table.add_row(
-                c.name + mark,
-                "yes" if c.admissible else "[red]no[/]",
+                Text.assemble(c.name, mark),
+                "yes" if c.admissible else styled("no", "red"),
                 str(c.violations),
                 f"{c.escape:.6g}",
                 f"{c.worst_criticality:.6g}",
             )
         console.print(table)
         if result.choice is None:
-            console.print("[red]no candidate satisfies every property[/]")
+            console.print(styled("no candidate satisfies every property", "red"))
         elif len(result.tied) > 1:
             console.print(f"tie between {', '.join(result.tied)} broken with seed {seed}")
     raise typer.Exit(0 if result.choice is not None else 1)

@@ -9,10 +9,20 @@ from typing import Any, NoReturn
 
 import typer
 from rich.console import Console
+from rich.text import Text
 
 from save_odd.errors import SaveOddError
 
-__all__ = ["app", "choice", "console", "err_console", "fail", "print_json", "run_app"]
+__all__ = [
+    "app",
+    "choice",
+    "console",
+    "err_console",
+    "fail",
+    "print_json",
+    "run_app",
+    "styled",
+]
 
 app = typer.Typer(
     name="save-odd",
@@ -21,8 +31,24 @@ app = typer.Typer(
     add_completion=False,
     pretty_exceptions_enable=False,
 )
-console = Console()
-err_console = Console(stderr=True)
+console = Console(markup=False, emoji=False, highlight=False)
+"""Standard output. Strings print as they are (no markup, emoji codes or highlighting), so
+file names, properties and situation names with ``[...]`` or ``:x:`` in them stay intact;
+style a piece with :func:`styled`."""
+err_console = Console(stderr=True, markup=False, emoji=False, highlight=False)
+"""Standard error (progress bars, warnings, errors); as literal as :data:`console`."""
+
+
+def styled(text: object, style: str) -> Text:
+    """``text`` as a rich ``Text`` in ``style`` (e.g. ``"red"``): styling that parses nothing."""
+    return Text(str(text), style=style)
+
+
+def _error_line(message: str, label: str = "error:") -> None:
+    err_console.print(
+        Text.assemble((label, "bold red"), " ", " ".join(message.split("\n"))),
+        soft_wrap=True,
+    )
 
 
 def choice(value: str, allowed: tuple[Any, ...], option: str) -> Any:
@@ -39,25 +65,39 @@ def print_json(data: Any) -> None:
 
 def fail(message: str, code: int = 2) -> NoReturn:
     """Print one line to stderr and exit (2 = bad input)."""
-    err_console.print(f"[bold red]error:[/] {message}", highlight=False, soft_wrap=True)
+    _error_line(message)
     raise SystemExit(code)
 
 
 def run_app(argv: list[str] | None = None) -> int:
-    """Run the CLI; any :class:`SaveOddError` becomes one line on stderr and exit code 2.
+    """Run the CLI; bad input of any kind becomes one line on stderr and exit code 2.
 
-    Usage errors are Typer's own (exit code 2); a file that cannot be opened is one line too.
-    Anything else is a bug: one line and exit code 3 (``SAVE_ODD_DEBUG=1`` shows the traceback).
+    That covers a :class:`SaveOddError`, a usage error (a missing or malformed option, shown
+    as ``error: Invalid value for '--episodes': ...``) and a file that cannot be read or
+    written. Anything else is a bug: one line and exit code 3 (``SAVE_ODD_DEBUG=1`` shows the
+    traceback).
     """
     try:
-        result = app(args=argv, prog_name="save-odd")
+        result = app(args=argv, prog_name="save-odd", standalone_mode=False)
     except SaveOddError as exc:
-        err_console.print(f"[bold red]error:[/] {exc}", highlight=False, soft_wrap=True)
+        _error_line(str(exc))
         return 2
+    except typer.Exit as exc:
+        return exc.exit_code
     except SystemExit as exc:
         return exc.code if isinstance(exc.code, int) else (0 if exc.code is None else 1)
-    except (FileNotFoundError, IsADirectoryError, PermissionError) as exc:
-        err_console.print(f"[bold red]error:[/] {exc.filename}: {exc.strerror}", highlight=False)
+    except typer.TyperException as exc:  # click's usage errors: one line, not a box
+        if type(exc).__name__ == "NoArgsIsHelpError":  # bare `save-odd` or a bare group
+            err_console.print(exc.format_message())
+            return 2
+        _error_line(exc.format_message())
+        return 2
+    except typer.Abort:
+        _error_line("aborted")
+        return 1
+    except OSError as exc:  # the file system refused: a missing file, a full disk
+        where = f"{exc.filename}: " if exc.filename else ""
+        _error_line(f"{where}{exc.strerror or exc}")
         return 2
     except KeyboardInterrupt:
         err_console.print("interrupted")
@@ -65,11 +105,10 @@ def run_app(argv: list[str] | None = None) -> int:
     except Exception as exc:  # a bug, not bad input: one line, the traceback on request
         if os.environ.get("SAVE_ODD_DEBUG"):
             raise
-        err_console.print(
-            f"[bold red]internal error:[/] {type(exc).__name__}: {exc} "
+        _error_line(
+            f"{type(exc).__name__}: {exc} "
             "(set SAVE_ODD_DEBUG=1 for the traceback, and please report it)",
-            highlight=False,
-            soft_wrap=True,
+            label="internal error:",
         )
         return 3
     return int(result) if isinstance(result, int) else 0

@@ -9,7 +9,7 @@ import typer
 from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 from rich.table import Table
 
-from save_odd.cli.app import app, console, err_console, print_json
+from save_odd.cli.app import app, console, err_console, print_json, styled
 from save_odd.cli.experiments import experiment_app
 
 __all__ = ["demo_command", "print_timeline", "rq2_command"]
@@ -17,7 +17,7 @@ __all__ = ["demo_command", "print_timeline", "rq2_command"]
 
 def _progress(disable: bool) -> Progress:
     return Progress(
-        TextColumn("{task.description:<28}"),
+        TextColumn("{task.description:<28}", markup=False),
         BarColumn(),
         TimeElapsedColumn(),
         console=err_console,
@@ -132,17 +132,20 @@ def demo_command(
         return
     rep = study.designs
     console.print(
-        f"[bold]pre-deployment[/]: {len(rep.outcomes)} designs, safe: "
+        styled("pre-deployment", "bold"),
+        f": {len(rep.outcomes)} designs, safe: "
         f"{', '.join(map(str, rep.safe_designs)) or 'none'}; properties "
         + "; ".join(rep.properties),
-        highlight=False,
+        sep="",
     )
     print_timeline(study.deploy.timeline)
     b, v = s["baseline"], s["save"]
     console.print(
-        f"[bold]deployment[/] ({seeds} seeds): baseline f1 {b['f1']} f2 {b['f2']}; "
-        f"SAVE f1 {v['f1']} f2 {v['f2']}, {v['adaptations']} adaptations"
+        styled("deployment", "bold"),
+        f" ({seeds} seeds): baseline f1 {b['f1']} f2 {b['f2']}; "
+        f"SAVE f1 {v['f1']} f2 {v['f2']}, {v['adaptations']} adaptations",
+        sep="",
     )
     secs = ", ".join(f"{k} {t:.0f} s" for k, t in s["seconds"].items())
     console.print(f"time: {secs}")
-    console.print(f"[bold green]report:[/] {study.report.resolve()}")
+    console.print(styled("report:", "bold green"), study.report.resolve())

@@ -90,7 +90,7 @@ def deploy(
     perts = deploy_perturbations(sc, perturb or [])
     n = sc.steps if steps is None else steps
     progress = Progress(
-        TextColumn("{task.description}"),
+        TextColumn("{task.description}", markup=False),
         BarColumn(),
         MofNCompleteColumn(),
         TimeElapsedColumn(),

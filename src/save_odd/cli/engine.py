@@ -9,7 +9,7 @@ from typing import Annotated, get_args
 import typer
 from rich.table import Table
 
-from save_odd.cli.app import app, choice, console, print_json
+from save_odd.cli.app import app, choice, console, print_json, styled
 from save_odd.engine.check import CheckResult, EngineName, check
 from save_odd.engine.degrees import Aggregation
 from save_odd.engine.prism import export_prism
@@ -57,7 +57,7 @@ def print_ranking(
     """The ranked critical situations (``extra(i)`` appends to situation ``i``'s line)."""
     ranking = result.ranking()
     if not ranking:
-        console.print(f"[green]{satisfied}[/]")
+        console.print(styled(satisfied, "green"))
         return
     console.print(f"critical situations ({len(ranking)}), most critical first:")
     index = {s: i for i, s in enumerate(result.situations)}
@@ -81,7 +81,7 @@ def _print_result(result: CheckResult, scg_file: Path, top: int) -> None:
     table.add_column("criticality", justify="right")
     for i, sid in enumerate(result.situations):
         cells = [
-            f"[red]{v:.6g}*[/]" if bad else f"{v:.6g}"
+            styled(f"{v:.6g}*", "red") if bad else f"{v:.6g}"
             for v, bad in zip(result.values[i], result.violated[i], strict=True)
         ]
         table.add_row(sid, result.names[i], *cells, f"{result.criticality[i]:.6g}")

@@ -7,10 +7,16 @@ from pathlib import Path
 from typing import Annotated
 
 import typer
-from rich.progress import Progress
+from rich.progress import (
+    BarColumn,
+    Progress,
+    TaskProgressColumn,
+    TextColumn,
+    TimeRemainingColumn,
+)
 from rich.table import Table
 
-from save_odd.cli.app import app, choice, console, err_console, print_json
+from save_odd.cli.app import app, choice, console, err_console, print_json, styled
 from save_odd.experiments import (
     authors_prism_rows,
     default_paper_dir,
@@ -92,7 +98,7 @@ def rq1_command(
             str(r.id),
             ",".join(r.violated),
             f"{r.worst_criticality:.6g}",
-            "[green]yes[/]" if r.success else "[red]no[/]",
+            styled("yes", "green") if r.success else styled("no", "red"),
             ", ".join(r.avoided) or "-",
             "yes" if r.vacuous else "no",
             f"{r.baseline_violations} violations",
@@ -120,7 +126,15 @@ def rq3_command(
     from save_odd.experiments.rq3 import DEFAULT_SIZES
 
     sizes = [n for n in DEFAULT_SIZES if n <= max_situations]
-    with Progress(console=err_console, transient=True, disable=json_out) as progress:
+    with Progress(
+        TextColumn("{task.description}", markup=False),
+        BarColumn(),
+        TaskProgressColumn(),
+        TimeRemainingColumn(),
+        console=err_console,
+        transient=True,
+        disable=json_out,
+    ) as progress:
         task = progress.add_task("RQ3", total=2 * len(sizes))
 
         def tick(label: str) -> None:

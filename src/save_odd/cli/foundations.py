@@ -9,8 +9,9 @@ import numpy as np
 import typer
 from rich.progress import Progress, SpinnerColumn, TextColumn, TimeElapsedColumn
 from rich.table import Table
+from rich.text import Text
 
-from save_odd.cli.app import app, choice, console, err_console, print_json
+from save_odd.cli.app import app, choice, console, err_console, print_json, styled
 from save_odd.odd import ODD
 from save_odd.scg import AugmentedSCG, count_transitions, load_any, read_traces
 from save_odd.scg.estimators import EstimatorName, UnseenPolicy
@@ -77,7 +78,7 @@ def learn(
     odd = ODD.from_yaml(odd_file)
     with Progress(
         SpinnerColumn(),
-        TextColumn("{task.description}"),
+        TextColumn("{task.description}", markup=False),
         TimeElapsedColumn(),
         console=err_console,
         transient=True,
@@ -121,8 +122,9 @@ def learn(
     )
     if scg.unseen:
         console.print(
-            f"[yellow]never left in the data[/] ({scg.estimator.unseen if scg.estimator else ''}): "
-            f"{', '.join(scg.unseen)}"
+            styled("never left in the data", "yellow"),
+            f" ({scg.estimator.unseen if scg.estimator else ''}): {', '.join(scg.unseen)}",
+            sep="",
         )
 
 
@@ -154,18 +156,19 @@ def show(
         return
     d = scg.describe()
     console.print(
-        f"[bold]{d['situations']} situations, failures {', '.join(scg.failures)}[/]; "
-        f"{d['transitions']} transitions, {d['storage']} storage, estimator "
-        f"{d['estimator'] or 'none (probabilities given)'}"
+        styled(f"{d['situations']} situations, failures {', '.join(scg.failures)}", "bold"),
+        f"; {d['transitions']} transitions, {d['storage']} storage, estimator "
+        f"{d['estimator'] or 'none (probabilities given)'}",
+        sep="",
     )
     table = Table()
     for col in ("id", "name", "observed", "main transitions"):
         table.add_column(col)
     for r in rows:
-        obs = "-" if r["observed"] is None else f"{r['observed']:,.0f}"
+        obs: str | Text = "-" if r["observed"] is None else f"{r['observed']:,.0f}"
         if r["observed"] is not None and r["observed"] < THIN_ROW:
-            obs = f"[yellow]{obs} (thin)[/]"
+            obs = styled(f"{obs} (thin)", "yellow")
         trans = ", ".join(f"{t['to']} {t['p']:.3f}" for t in r["top"])
-        flags = " [red](sink)[/]" if r["sink"] else ""
-        table.add_row(r["id"] + flags, r["name"], obs, trans)
+        flags = styled(" (sink)", "red") if r["sink"] else ""
+        table.add_row(Text.assemble(r["id"], flags), r["name"], obs, trans)
     console.print(table)

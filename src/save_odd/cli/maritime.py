@@ -16,7 +16,7 @@ from rich.progress import (
 )
 from rich.table import Table
 
-from save_odd.cli.app import app, console, err_console, fail, print_json
+from save_odd.cli.app import app, console, err_console, fail, print_json, styled
 from save_odd.errors import ScenarioError
 from save_odd.maritime.controller import parse_controller
 from save_odd.maritime.perturbations import Perturbation, parse_perturbation
@@ -27,7 +27,7 @@ __all__ = ["design", "simulate"]
 
 def _progress(disable: bool) -> Progress:
     return Progress(
-        TextColumn("{task.description}"),
+        TextColumn("{task.description}", markup=False),
         BarColumn(),
         MofNCompleteColumn(),
         TimeElapsedColumn(),
@@ -186,7 +186,7 @@ def design(
             f"{o.design.w_b:.2f}",
             f"{o.design.w_goal:.2f}",
             "yes" if o.design.crash_stop else "no",
-            "[green]yes[/]" if o.safe else "[red]no[/]",
+            styled("yes", "green") if o.safe else styled("no", "red"),
             str(o.failures.get("f1", 0)),
             str(o.failures.get("f2", 0)),
             ", ".join(top),

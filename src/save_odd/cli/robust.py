@@ -8,10 +8,11 @@ from typing import Annotated
 
 import typer
 from rich.table import Table
+from rich.text import Text
 
 from save_odd.analysis.data_needed import DataNeeded, data_needed
 from save_odd.analysis.explain import Explanation, explain
-from save_odd.cli.app import app, console, print_json
+from save_odd.cli.app import app, console, print_json, styled
 from save_odd.cli.engine import gather_properties, print_ranking
 from save_odd.engine.degrees import Aggregation
 from save_odd.engine.robust import RobustResult, robust_check
@@ -46,13 +47,17 @@ def print_robust(result: RobustResult, needed: DataNeeded, title: str, top: int)
     table.add_column("data needed", justify="right")
     undecided = result.undecided
     for i, sid in enumerate(result.situations):
-        cells: list[str] = []
+        cells: list[str | Text] = []
         for j in range(len(result.properties)):
             v = result.values[i, j]
             mark = "?" if undecided[i, j] else "*"
             text = f"{v:.4g}{mark}" if result.violated[i, j] else f"{v:.4g}"
             span = f"[{result.lower[i, j]:.4g}, {result.upper[i, j]:.4g}]"
-            cells.append(f"[red]{text}[/] {span}" if result.violated[i, j] else f"{text} {span}")
+            cells.append(
+                Text.assemble(styled(text, "red"), f" {span}")
+                if result.violated[i, j]
+                else f"{text} {span}"
+            )
         table.add_row(
             sid,
             result.names[i],

@@ -1,0 +1,172 @@
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from save_odd.cli.app import fail, run_app
+from save_odd.errors import DependencyNotInstalled, SaveOddError
+from save_odd.scg import AugmentedSCG
+
+NAMES = ["[bold]a", "[/x]b", ":smile: [red]c"]
+PROP = 'P<0.2 [ F<=2 "f1" ]'
+
+
+@pytest.fixture
+def odd_scg(tmp_path: Path) -> Path:
+    """An SCG in a file and with situation names that rich would read as markup."""
+    P = [
+        [0.5, 0.4, 0.0, 0.1, 0.0],
+        [0.0, 0.5, 0.0, 0.3, 0.2],
+        [0.0, 0.0, 1.0, 0.0, 0.0],
+        [0.0, 0.0, 0.0, 1.0, 0.0],
+        [0.0, 0.0, 0.0, 0.0, 1.0],
+    ]
+    folder = tmp_path / "[storm] ["
+    folder.mkdir()
+    path = folder / "x] [bold].json"  # "[storm] [/x] [bold].json" below tmp_path
+    scg = AugmentedSCG.from_matrix(
+        np.array(P), states=["s1", "s2", "s3", "f1", "f2"], failures=["f1", "f2"], names=NAMES
+    )
+    scg.save(path)
+    return path
+
+
+def _one_line(text: str) -> str:
+    lines = text.strip().splitlines()
+    assert len(lines) == 1, text
+    return lines[0]
+
+
+@pytest.mark.parametrize("name", ["[/x].json", "[storm].json", "[bold]x.json", "a [/] b.json"])
+def test_error_messages_keep_brackets(
+    tmp_path: Path, name: str, capsys: pytest.CaptureFixture[str]
+) -> None:
+    missing = tmp_path / name
+    assert run_app(["show", str(missing)]) == 2
+    line = _one_line(capsys.readouterr().err)
+    assert line.startswith("error: ") and str(missing) in line
+
+
+def test_unparsable_property_is_shown_whole(
+    odd_scg: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    assert run_app(["check", str(odd_scg), "-p", "P<0.5 [bold]"]) == 2
+    assert "'P<0.5 [bold]'" in _one_line(capsys.readouterr().err)
+
+
+def test_hint_with_brackets_survives(capsys: pytest.CaptureFixture[str]) -> None:
+    with pytest.raises(SystemExit) as info:
+        fail("stormpy is missing: pip install 'save-odd[storm]'")
+    assert info.value.code == 2
+    assert _one_line(capsys.readouterr().err) == (
+        "error: stormpy is missing: pip install 'save-odd[storm]'"
+    )
+
+
+def test_check_output_keeps_names(odd_scg: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    assert run_app(["check", str(odd_scg), "-p", PROP]) == 1
+    out = capsys.readouterr().out
+    assert "x] [bold].json: 3 situations" in out  # the table's title
+    for name in NAMES:
+        assert name in out
+    assert "1. s2 ([/x]b): 0.25" in out and "2. s1 ([bold]a): 0.07" in out
+    assert f"p1: {PROP}  violated in 2 situation(s)" in out
+
+
+@pytest.mark.parametrize(
+    "argv",
+    [
+        ["show"],
+        ["show", "--top"],
+        ["select", "--current", "s1", "-p", PROP],
+        ["explain", "--situation", "s1", "-p", PROP],
+    ],
+)
+def test_other_outputs_keep_names(
+    odd_scg: Path, argv: list[str], capsys: pytest.CaptureFixture[str]
+) -> None:
+    args = [argv[0], str(odd_scg), *argv[1:]]
+    if args[-1] == "--top":
+        args.append("3")
+    assert run_app(args) in (0, 1)
+    out = capsys.readouterr().out
+    if argv[0] == "select":
+        assert "x] [bold].json" in out and "no candidate satisfies every property" in out
+    elif argv[0] == "explain":
+        assert f"{PROP} from s1" in out
+    else:
+        assert all(name in out for name in NAMES)
+
+
+@pytest.mark.parametrize(
+    ("argv", "expected"),
+    [
+        (["simulate", "examples/maritime/scenario.yaml", "--episodes", "0"], "'--episodes'"),
+        (["learn"], "Missing argument 'odd_file'"),
+        (["learn", "examples/maritime/odd.yaml", "t.csv"], "Missing option '-o'"),
+        (["learn", "examples/maritime/odd.yaml", "t.csv", "-o"], "'-o' requires an argument"),
+        (["check", "x.json", "--bogus"], "No such option: --bogus"),
+        (["nosuch"], "No such command 'nosuch'"),
+        (["check", "x.json", "--top", "many"], "'--top'"),
+    ],
+)
+def test_usage_errors_are_one_line(
+    argv: list[str], expected: str, capsys: pytest.CaptureFixture[str]
+) -> None:
+    assert run_app(argv) == 2
+    line = _one_line(capsys.readouterr().err)
+    assert line.startswith("error: ") and expected in line
+
+
+def test_help_still_prints(capsys: pytest.CaptureFixture[str]) -> None:
+    assert run_app(["check", "--help"]) == 0
+    assert "--property" in capsys.readouterr().out
+
+
+def test_select_current_failure_is_bad_input(
+    odd_scg: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    assert run_app(["select", str(odd_scg), "--current", "f1", "-p", PROP]) == 2
+    assert _one_line(capsys.readouterr().err) == (
+        "error: --current f1 is a failure state, not a situation"
+    )
+
+
+@pytest.mark.parametrize(
+    "exc", [SaveOddError("bad [/x] input"), DependencyNotInstalled("pip install 'a[storm]'")]
+)
+def test_library_errors_print_literally(
+    exc: SaveOddError, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    import save_odd.cli.foundations as foundations
+
+    def boom(*_: object) -> None:
+        raise exc
+
+    monkeypatch.setattr(foundations, "load_any", boom)
+    assert run_app(["show", "x.json"]) == 2
+    assert _one_line(capsys.readouterr().err) == f"error: {exc}"
+
+
+def test_bug_is_exit_3_one_line(
+    monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    import save_odd.cli.foundations as foundations
+
+    def boom(*_: object) -> None:
+        raise ZeroDivisionError("oops [/x]")
+
+    monkeypatch.setattr(foundations, "load_any", boom)
+    monkeypatch.delenv("SAVE_ODD_DEBUG", raising=False)
+    assert run_app(["show", "x.json"]) == 3
+    line = _one_line(capsys.readouterr().err)
+    assert line.startswith("internal error: ZeroDivisionError: oops [/x]")
+
+
+def test_json_output_unchanged(odd_scg: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    assert run_app(["show", str(odd_scg), "--json"]) == 0
+    rows = json.loads(capsys.readouterr().out)["rows"]
+    assert [r["name"] for r in rows] == NAMES
