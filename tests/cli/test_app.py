@@ -170,3 +170,59 @@ def test_json_output_unchanged(odd_scg: Path, capsys: pytest.CaptureFixture[str]
     assert run_app(["show", str(odd_scg), "--json"]) == 0
     rows = json.loads(capsys.readouterr().out)["rows"]
     assert [r["name"] for r in rows] == NAMES
+
+
+ODD = "examples/maritime/odd.yaml"
+SCENARIO = "examples/maritime/scenario.yaml"
+DEPLOYMENT = "examples/maritime/deployment.yaml"
+
+
+@pytest.mark.parametrize(
+    ("argv", "message"),
+    [
+        (["learn", ODD, "t.csv", "-o", "o.json", "--alpha", "inf"], "--alpha must be a finite"),
+        (["learn", ODD, "t.csv", "-o", "o.json", "--alpha", "nan"], "got nan"),
+        (["learn", ODD, "t.csv", "-o", "o.json", "--prior-weight", "inf"], "--prior-weight must"),
+        (["ais", "a.csv", "--odd", ODD, "-o", "o.csv", "--step", "inf"], "--step must be"),
+        (["ais", "a.csv", "--odd", ODD, "-o", "o.csv", "--max-gap", "0"], "--max-gap must be"),
+        (["ais", "a.csv", "--odd", ODD, "-o", "o.csv", "--range-nm", "-1"], "--range-nm must"),
+        (["check", "x.json", "-p", PROP, "--confidence", "1"], "--confidence must be"),
+        (["check", "x.json", "-p", PROP, "--top", "-1"], "--top must be"),
+        (["select", "x.json", "--current", "s1", "-p", PROP, "--seed", "-1"], "--seed must be"),
+        (["simulate", SCENARIO, "--seed", "-1"], "--seed must be a whole number in [0, "),
+        (["simulate", SCENARIO, "--perturb", "crowd:1000000000@0"], "whole number 1 to 64"),
+        (["simulate", SCENARIO, "--perturb", "speedup:1e999@0"], "got inf"),
+        (["deploy", DEPLOYMENT, "--forgetting", "inf"], "--forgetting must be"),
+        (["deploy", DEPLOYMENT, "--seed", "-3"], "--seed must be"),
+        (["experiment", "rq1", "--variants", "0"], "--variants must be"),
+        (["experiment", "rq3", "--repeats", "0"], "--repeats must be"),
+        (["demo", "--episodes", "0"], "--episodes must be"),
+        (["synthesise", "x.json", "-p", PROP, "--max-sinks", "-2"], "--max-sinks must be"),
+    ],
+)
+def test_numeric_options_are_checked_first(
+    tmp_path: Path,
+    argv: list[str],
+    message: str,
+    capsys: pytest.CaptureFixture[str],
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    """Bad numbers fail at once, as one line naming the option, before any file is read."""
+    root = Path(__file__).resolve().parents[2]
+    argv = [str(root / a) if a.startswith("examples/") else a for a in argv]
+    monkeypatch.chdir(tmp_path)
+    assert run_app(argv) == 2
+    line = _one_line(capsys.readouterr().err)
+    assert line.startswith("error: ") and message in line
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_scenario_file_numbers_fail_in_the_cli(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    root = Path(__file__).resolve().parents[2]
+    text = (root / SCENARIO).read_text(encoding="utf-8")
+    bad = tmp_path / "s.yaml"
+    bad.write_text(text.replace("seed: 0", "seed: -1"), encoding="utf-8")
+    assert run_app(["simulate", str(bad), "-o", str(tmp_path / "t.csv")]) == 2
+    assert f"{bad}, line 6, seed: must be a whole number" in _one_line(capsys.readouterr().err)

@@ -1,5 +1,6 @@
 from __future__ import annotations
 
+import math
 from pathlib import Path
 
 import numpy as np
@@ -126,3 +127,71 @@ def test_controller_parse_and_sample() -> None:
     assert (w >= 0).all() and (w <= 3).all()
     mixed = sample_designs(40, rng=np.random.default_rng(1), crash_stop=None)
     assert {x.crash_stop for x in mixed} == {True, False}
+
+
+@pytest.mark.parametrize(
+    ("extra", "where", "message"),
+    [
+        ("seed: -1\n", "line 6, seed", "must be a whole number in [0, "),
+        ("horizon_s: .inf\n", "line 6, horizon_s", "finite number greater than 0, got inf"),
+        ("world_m: .nan\n", "line 6, world_m", "got nan"),
+        ("mass: {length_m: .inf}\n", "line 6, mass.length_m", "got inf"),
+        ("thresholds: {collision_margin_m: -.inf}\n", "thresholds.collision_margin_m", "-inf"),
+        ("time_step_s: 1e-6\n", "s.yaml", "at most 100,000 steps, got 600 / 1e-06"),
+        (
+            "perturbations:\n  - {name: speedup, factor: .inf}\n",
+            "line 7, perturbations[0]",
+            "speedup: factor must be > 0 (and at most 100), got inf",
+        ),
+        (
+            "perturbations:\n  - {name: crowd, factor: 1000000000}\n",
+            "line 7, perturbations[0]",
+            "crowd: factor must be a vessel count, a whole number 1 to 64, got 1000000000",
+        ),
+        (
+            "perturbations:\n  - {name: reckless, factor: 0.5, at_s: .inf}\n",
+            "line 7, perturbations[0]",
+            "reckless: time must be a finite number at least 0, got inf",
+        ),
+    ],
+)
+def test_numbers_in_the_file_must_be_finite_and_bounded(
+    extra: str, where: str, message: str
+) -> None:
+    with pytest.raises(ScenarioError) as err:
+        load_scenario_string(MINIMAL + extra, source="s.yaml")
+    assert where in str(err.value) and message in str(err.value)
+
+
+def test_vessel_ranges_must_be_finite() -> None:
+    with pytest.raises(ScenarioError, match=r"vessels\.A\.length_m: .*0 < low <= high"):
+        load_scenario_string(MINIMAL.replace("[100, 200]", "[100, .inf]"))
+
+
+@pytest.mark.parametrize(
+    ("spec", "name", "factor", "at_s"),
+    [
+        ("speedup:1e999@0", "speedup", math.inf, 0.0),
+        ("crowd:1000000000@0", "crowd", 1e9, 0.0),
+        ("oversize:101@0", "oversize", 101.0, 0.0),
+        ("speedup:2@1e999", "speedup", 2.0, math.inf),
+        ("decelerate:0@5", "decelerate", 0.0, 5.0),
+    ],
+)
+def test_cli_and_file_perturbations_share_one_rule(
+    spec: str, name: str, factor: float, at_s: float
+) -> None:
+    """``--perturb`` text and a scenario file's perturbation fail with the same message."""
+    with pytest.raises(ScenarioError) as cli:
+        parse_perturbation(spec)
+    yaml_at = "inf" if math.isinf(at_s) else f"{at_s}"
+    yaml_factor = ".inf" if math.isinf(factor) else f"{factor}"
+    text = f"perturbations:\n  - {{name: {name}, factor: {yaml_factor}, at_s: {yaml_at}}}\n"
+    text = text.replace("at_s: inf", "at_s: .inf")
+    with pytest.raises(ScenarioError) as file:
+        load_scenario_string(MINIMAL + text, source="s.yaml")
+    problem = str(file.value).split("perturbations[0]: ", 1)[1]
+    assert str(cli.value).endswith(problem)
+    with pytest.raises(ScenarioError) as direct:
+        Perturbation(name, factor, at_s)  # type: ignore[arg-type]
+    assert str(direct.value).endswith(problem)

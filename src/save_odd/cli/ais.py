@@ -12,6 +12,7 @@ from rich.table import Table
 
 from save_odd.cli.app import app, console, err_console, fail, print_json, styled
 from save_odd.errors import AisError
+from save_odd.io.numbers import check_option
 from save_odd.maritime.ais.readers import AisFormat
 from save_odd.odd import ODD
 
@@ -77,8 +78,9 @@ def ais(
     allowed = ("auto", *get_args(AisFormat))
     if fmt not in allowed:
         fail(f"--format must be one of {', '.join(allowed)}; got {fmt!r}")
-    if not step > 0 or not range_nm > 0 or not max_gap > 0:
-        fail("--step, --range-nm and --max-gap must be > 0")
+    check_option(step, "--step", gt=0)
+    check_option(range_nm, "--range-nm", gt=0)
+    check_option(max_gap, "--max-gap", gt=0)
     odd = ODD.from_yaml(odd_file)
     _check_odd(odd)
     chosen: Any = None if fmt == "auto" else fmt

@@ -15,6 +15,7 @@ from save_odd.cli.engine import gather_properties
 from save_odd.engine import EngineName
 from save_odd.engine.degrees import Aggregation
 from save_odd.errors import SaveOddError
+from save_odd.io.numbers import SEED, check_option
 from save_odd.scg import load_any
 
 __all__ = ["select_command", "synthesise_command"]
@@ -42,6 +43,7 @@ def synthesise_command(
     json_out: JsonOpt = False,
 ) -> None:
     """Sink the most critical situations until every property holds (exit 1 if not)."""
+    check_option(max_sinks, "--max-sinks", ge=-1, integer=True)
     props = gather_properties(prop, props_file, bounds_file)
     scg = load_any(scg_file)
     result = synthesise(
@@ -90,6 +92,7 @@ def select_command(
     json_out: JsonOpt = False,
 ) -> None:
     """Choose the controller with no violation and least chance of leaving the ODD."""
+    SEED.check(seed, "--seed")
     props = gather_properties(prop, props_file, bounds_file)
     names = [p.name for p in scg_files]
     if len(set(names)) < len(names):  # same file name in different folders: use the paths

@@ -11,6 +11,7 @@ from rich.table import Table
 
 from save_odd.cli.app import app, console, err_console, print_json, styled
 from save_odd.cli.experiments import experiment_app
+from save_odd.io.numbers import SEED, check_option
 
 __all__ = ["demo_command", "print_timeline", "rq2_command"]
 
@@ -116,6 +117,10 @@ def demo_command(
     experiments, and a self-contained HTML report.
     """
     from save_odd.experiments.case_study import run_case_study
+
+    for value, name in ((designs, "--designs"), (episodes, "--episodes"), (seeds, "--seeds")):
+        check_option(value, name, ge=1, integer=True)
+    SEED.check(seed, "--seed")
 
     with _progress(json_out) as progress:
         task = progress.add_task("starting", total=1)

@@ -9,6 +9,7 @@ import typer
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 
 from save_odd.cli.app import app, console, err_console, fail, print_json
+from save_odd.io.numbers import SEED, check_option
 
 __all__ = ["deploy"]
 
@@ -73,6 +74,10 @@ def deploy(
 
     if mitigation not in DEPLOY_MITIGATIONS:
         fail(f"--mitigation must be one of {', '.join(DEPLOY_MITIGATIONS)}; got {mitigation!r}")
+    if seed is not None:
+        SEED.check(seed, "--seed")
+    if forgetting is not None:
+        check_option(forgetting, "--forgetting", gt=0, le=1)
     sc = read_scenario(scenario_file)
     updates: dict[str, object] = {}
     if prop or sc.properties:

@@ -14,6 +14,7 @@ from save_odd.engine.check import CheckResult, EngineName, check
 from save_odd.engine.degrees import Aggregation
 from save_odd.engine.prism import export_prism
 from save_odd.errors import PropertyParseError
+from save_odd.io.numbers import check_option
 from save_odd.pctl.ast import Property
 from save_odd.pctl.parser import apply_bounds, parse_bounds, parse_properties, parse_property
 from save_odd.scg import load_any
@@ -116,6 +117,8 @@ def check_command(
     """Check properties for every situation; exit 1 if any is violated."""
     engine_name: EngineName = choice(engine, get_args(EngineName), "--engine")
     how: Aggregation = choice(aggregation, get_args(Aggregation), "--aggregation")
+    check_option(top, "--top", ge=0, integer=True)
+    check_option(confidence, "--confidence", gt=0, lt=1)
     props = gather_properties(prop, props_file, bounds_file)
     scg = load_any(scg_file)
     if robust:

@@ -24,6 +24,7 @@ from save_odd.experiments import (
     run_rq1,
     run_rq3,
 )
+from save_odd.io.numbers import SEED, check_option
 from save_odd.report import build_report, png_bytes, rq1_figure, rq3_figure
 
 __all__ = ["experiment_app", "report_command", "reproduce_authors_command"]
@@ -68,6 +69,10 @@ def rq1_command(
     json_out: JsonOpt = False,
 ) -> None:
     """RQ1: deployment variants made dangerous, and whether SAVE makes them safe again."""
+    check_option(variants, "--variants", ge=1, integer=True)
+    SEED.check(seed, "--seed")
+    check_option(max_sinks, "--max-sinks", ge=-1, integer=True)
+    check_option(extra_raises, "--extra-raises", ge=0, integer=True)
     pre_models, props = None, None
     if designs is not None:
         from save_odd.engine import normalise_properties
@@ -124,6 +129,9 @@ def rq3_command(
 ) -> None:
     """RQ3: time to check every situation and to synthesise, against the number of situations."""
     from save_odd.experiments.rq3 import DEFAULT_SIZES
+
+    check_option(repeats, "--repeats", ge=1, integer=True)
+    SEED.check(seed, "--seed")
 
     sizes = [n for n in DEFAULT_SIZES if n <= max_situations]
     with Progress(

@@ -12,6 +12,7 @@ from rich.table import Table
 from rich.text import Text
 
 from save_odd.cli.app import app, choice, console, err_console, print_json, styled
+from save_odd.io.numbers import check_option
 from save_odd.odd import ODD
 from save_odd.scg import AugmentedSCG, count_transitions, load_any, read_traces
 from save_odd.scg.estimators import EstimatorName, UnseenPolicy
@@ -75,6 +76,9 @@ def learn(
     est = choice(estimator, get_args(EstimatorName), "--estimator")
     mode = choice(count, get_args(CountMode), "--count")
     policy = choice(unseen, get_args(UnseenPolicy), "--unseen")
+    check_option(alpha, "--alpha", gt=0)
+    if prior_weight is not None:
+        check_option(prior_weight, "--prior-weight", gt=0)
     odd = ODD.from_yaml(odd_file)
     with Progress(
         SpinnerColumn(),
@@ -135,6 +139,7 @@ def show(
     top: Annotated[int, typer.Option(help="Transitions shown per row.")] = 4,
 ) -> None:
     """Show an SCG: its states, main transitions, and rows resting on little data."""
+    check_option(top, "--top", ge=0, integer=True)
     scg = load_any(scg_file)
     P = scg.dense_matrix()
     totals = scg.row_totals()

@@ -18,6 +18,7 @@ from rich.table import Table
 
 from save_odd.cli.app import app, console, err_console, fail, print_json, styled
 from save_odd.errors import ScenarioError
+from save_odd.io.numbers import SEED
 from save_odd.maritime.controller import parse_controller
 from save_odd.maritime.perturbations import Perturbation, parse_perturbation
 from save_odd.maritime.scenario import Scenario, read_scenario
@@ -73,6 +74,8 @@ def simulate(
     """Simulate the MASS among crewed vessels and write traces for ``save-odd learn``."""
     from save_odd.maritime.traces import simulate_traces, write_traces
 
+    if seed is not None:
+        SEED.check(seed, "--seed")
     sc = read_scenario(scenario_file)
     design = parse_controller(controller)
     perts = _perturbations(sc, perturb)
@@ -154,6 +157,7 @@ def design(
     modes = {"off": False, "on": True, "random": None}
     if crash_stop not in modes:
         fail(f"--crash-stop must be one of off, on, random; got {crash_stop!r}")
+    SEED.check(seed, "--seed")
     sc = read_scenario(scenario_file)
     if not sc.odd_path().exists():
         raise ScenarioError(f"{scenario_file}: odd file {sc.odd_path()} does not exist")

@@ -17,6 +17,7 @@ from save_odd.cli.engine import gather_properties, print_ranking
 from save_odd.engine.degrees import Aggregation
 from save_odd.engine.robust import RobustResult, robust_check
 from save_odd.errors import PropertyParseError
+from save_odd.io.numbers import check_option
 from save_odd.pctl.ast import Property
 from save_odd.scg import AugmentedSCG, load_any
 
@@ -185,6 +186,8 @@ def explain_command(
     json_out: Annotated[bool, typer.Option("--json", help="Machine-readable output.")] = False,
 ) -> None:
     """Explain a situation's value: most probable paths to the target and sensitivities."""
+    check_option(paths, "--paths", ge=1, integer=True)
+    check_option(transitions, "--transitions", ge=0, integer=True)
     props = gather_properties(prop, props_file, bounds_file)
     if len(props) != 1:
         raise PropertyParseError(f"explain takes one property, got {len(props)}")

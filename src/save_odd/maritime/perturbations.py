@@ -7,20 +7,78 @@ from dataclasses import dataclass
 from typing import Literal, cast, get_args
 
 from save_odd.errors import ScenarioError
+from save_odd.io.numbers import Limits
 
-__all__ = ["PERTURBATION_HELP", "Perturbation", "PerturbationKind", "parse_perturbation"]
+__all__ = [
+    "MAX_CROWD",
+    "MAX_FACTOR",
+    "PERTURBATION_HELP",
+    "Perturbation",
+    "PerturbationKind",
+    "parse_perturbation",
+    "perturbation_problem",
+]
 
 PerturbationKind = Literal["speedup", "decelerate", "crowd", "oversize", "reckless"]
 
+MAX_FACTOR = 100.0
+"""Largest ``speedup`` and ``oversize`` factor."""
+
+MAX_CROWD = 64
+"""Most ``crowd`` vessels per type (the most a scenario's vessel type may have)."""
+
 PERTURBATION_HELP: dict[PerturbationKind, str] = {
-    "speedup": "every crewed vessel's speed and maximum speed are multiplied by FACTOR",
-    "decelerate": "the crewed vessel nearest ahead of the MASS drops at once to FACTOR x its speed",
-    "crowd": "FACTOR vessels of each type are put inside the MASS's perception range",
-    "oversize": "every crewed vessel's length is multiplied by FACTOR",
+    "speedup": "every crewed vessel's speed and maximum speed are multiplied by FACTOR "
+    "(0 < FACTOR <= 100)",
+    "decelerate": "the crewed vessel nearest ahead of the MASS drops at once to FACTOR x its speed "
+    "(0 < FACTOR < 1)",
+    "crowd": "FACTOR vessels of each type (a whole number, 1 to 64) are put inside the MASS's "
+    "perception range",
+    "oversize": "every crewed vessel's length is multiplied by FACTOR (0 < FACTOR <= 100)",
     "reckless": "a FACTOR fraction (0 < FACTOR <= 1) of each type's crewed vessels ignores "
     "COLREGs: they neither give way nor take avoiding action, and keep course and speed",
 }
 """What each perturbation does, from its time on (and after every scene reset)."""
+
+_FACTOR: dict[PerturbationKind, Limits] = {
+    "speedup": Limits(gt=0, le=MAX_FACTOR, words=f"> 0 (and at most {MAX_FACTOR:g})"),
+    "decelerate": Limits(gt=0, lt=1, words="< 1 (and > 0)"),
+    "crowd": Limits(
+        ge=1, le=MAX_CROWD, integer=True, words=f"a vessel count, a whole number 1 to {MAX_CROWD}"
+    ),
+    "oversize": Limits(gt=0, le=MAX_FACTOR, words=f"> 0 (and at most {MAX_FACTOR:g})"),
+    "reckless": Limits(gt=0, le=1, words="a fraction, > 0 and <= 1"),
+}
+_TIME = Limits(ge=0)
+
+
+def perturbation_problem(name: str, factor: float, at_s: float) -> str | None:
+    """What is wrong with a perturbation, or None: one rule for ``--perturb`` and scenario files.
+
+    Args:
+        name: The perturbation's name.
+        factor: Its factor.
+        at_s: Its start time, seconds.
+
+    Returns:
+        E.g. ``crowd: factor must be a vessel count, a whole number 1 to 64, got 1000000000``.
+
+    Example:
+        >>> perturbation_problem("speedup", float("inf"), 0)
+        'speedup: factor must be > 0 (and at most 100), got inf'
+        >>> perturbation_problem("speedup", 1.5, 300) is None
+        True
+    """
+    if name not in get_args(PerturbationKind):
+        return f"unknown name {name!r} (known: {', '.join(get_args(PerturbationKind))})"
+    problem = _FACTOR[cast(PerturbationKind, name)].problem(factor)
+    if problem is not None:
+        return f"{name}: factor {problem}"
+    problem = _TIME.problem(at_s)
+    if problem is not None:
+        return f"{name}: time {problem}"
+    return None
+
 
 _SPEC = re.compile(r"^\s*([a-z]+)\s*:\s*([0-9.eE+-]+)\s*@\s*([0-9.eE+-]+)\s*s?\s*$")
 
@@ -41,21 +99,9 @@ class Perturbation:
     at_s: float
 
     def __post_init__(self) -> None:
-        if self.name not in get_args(PerturbationKind):
-            known = ", ".join(get_args(PerturbationKind))
-            raise ScenarioError(f"unknown perturbation {self.name!r} (known: {known})")
-        if not self.factor > 0 or self.factor != self.factor:
-            raise ScenarioError(f"perturbation {self.name}: factor must be > 0, got {self.factor}")
-        if self.name == "crowd" and self.factor != int(self.factor):
-            raise ScenarioError(f"perturbation crowd: factor is a vessel count, got {self.factor}")
-        if self.name == "reckless" and self.factor > 1.0:
-            raise ScenarioError(
-                f"perturbation reckless: factor is a fraction <= 1, got {self.factor}"
-            )
-        if self.name == "decelerate" and self.factor >= 1.0:
-            raise ScenarioError(f"perturbation decelerate: factor must be < 1, got {self.factor}")
-        if not self.at_s >= 0:
-            raise ScenarioError(f"perturbation {self.name}: time must be >= 0, got {self.at_s}")
+        problem = perturbation_problem(self.name, self.factor, self.at_s)
+        if problem is not None:
+            raise ScenarioError(f"perturbation {problem}")
 
     def spec(self) -> str:
         """The ``name:factor@time`` form that :func:`parse_perturbation` reads back."""
@@ -90,7 +136,7 @@ def parse_perturbation(text: str) -> Perturbation:
         f, t = float(factor), float(at)
     except ValueError:
         raise ScenarioError(f"perturbation {text!r}: factor and time must be numbers") from None
-    if name not in get_args(PerturbationKind):
-        known = ", ".join(get_args(PerturbationKind))
-        raise ScenarioError(f"perturbation {text!r}: unknown name {name!r} (known: {known})")
+    problem = perturbation_problem(name, f, t)
+    if problem is not None:
+        raise ScenarioError(f"perturbation {text!r}: {problem}")
     return Perturbation(name=cast(PerturbationKind, name), factor=f, at_s=t)

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 from typing import Annotated, Literal
 
@@ -18,15 +19,21 @@ from pydantic import (
 )
 
 from save_odd.errors import ScenarioError
+from save_odd.io.numbers import SEED, Limits
 from save_odd.io.yaml_lines import (
     LocatedYaml,
     describe_validation_error,
     load_located_yaml,
     read_located_yaml,
 )
-from save_odd.maritime.perturbations import Perturbation, PerturbationKind
+from save_odd.maritime.perturbations import (
+    Perturbation,
+    PerturbationKind,
+    perturbation_problem,
+)
 
 __all__ = [
+    "MAX_STEPS",
     "MassSpec",
     "PerturbationSpec",
     "Scenario",
@@ -36,7 +43,17 @@ __all__ = [
     "read_scenario",
 ]
 
-Positive = Annotated[float, Field(gt=0)]
+MAX_STEPS = 100_000
+"""Most simulation steps per episode (``horizon_s / time_step_s``)."""
+
+Positive = Annotated[float, AfterValidator(Limits(gt=0))]
+"""A finite number > 0 (the same check as the CLI's numeric options)."""
+NonNegative = Annotated[float, AfterValidator(Limits(ge=0))]
+"""A finite number >= 0."""
+Fraction = Annotated[float, AfterValidator(Limits(gt=0, le=1))]
+"""A finite number in (0, 1]."""
+Seed = Annotated[int, AfterValidator(SEED)]
+"""A whole number in [0, 2^63 - 1], as ``--seed``."""
 
 
 def _check_property(text: str) -> str:
@@ -60,7 +77,7 @@ class _Model(BaseModel):
 
 def _check_range(v: tuple[float, float], name: str) -> tuple[float, float]:
     lo, hi = v
-    if not 0 < lo <= hi:
+    if not (math.isfinite(lo) and math.isfinite(hi) and 0 < lo <= hi):
         raise ValueError(f"{name} must be [low, high] with 0 < low <= high, got [{lo}, {hi}]")
     return v
 
@@ -76,11 +93,11 @@ class VesselTypeSpec(_Model):
     perception_m: tuple[float, float]
     accel_ms2: Positive = 0.1
     give_way_turn_deg: Positive = 30.0
-    give_way_slowdown: Annotated[float, Field(gt=0, le=1)] = 1.0
+    give_way_slowdown: Fraction = 1.0
     risk_dcpa_m: Positive = 300.0
     risk_tcpa_s: Positive = 300.0
     emergency_tcpa_s: Positive = 60.0
-    avoid_hold_s: Annotated[float, Field(ge=0)] = 30.0
+    avoid_hold_s: NonNegative = 30.0
 
     @field_validator("length_m", "max_speed_ms", "turn_rate_dps", "perception_m")
     @classmethod
@@ -107,7 +124,7 @@ class MassSpec(_Model):
     max_decel_ms2: Positive = 0.4
     perception_m: Positive = 1500.0
     repulsion_range_m: Positive = 800.0
-    lookahead_s: Annotated[float, Field(ge=0)] = 60.0
+    lookahead_s: NonNegative = 60.0
     goal_tolerance_m: Positive = 150.0
 
     @model_validator(mode="after")
@@ -122,7 +139,7 @@ class ThresholdSpec(_Model):
 
     reaction_time_s: Positive = 20.0
     near_collision_m: Positive = 100.0
-    collision_margin_m: Annotated[float, Field(ge=0)] = 20.0
+    collision_margin_m: NonNegative = 20.0
     crash_stop_ttc_s: Positive = 60.0
 
 
@@ -130,8 +147,15 @@ class PerturbationSpec(_Model):
     """A perturbation as written in the scenario file (``name``, ``factor``, ``at_s``)."""
 
     name: PerturbationKind
-    factor: Positive
-    at_s: Annotated[float, Field(ge=0)] = 0.0
+    factor: float
+    at_s: float = 0.0
+
+    @model_validator(mode="after")
+    def _rules(self) -> PerturbationSpec:
+        problem = perturbation_problem(self.name, self.factor, self.at_s)
+        if problem is not None:
+            raise ValueError(problem)
+        return self
 
     def to_perturbation(self) -> Perturbation:
         """The runtime :class:`~save_odd.maritime.perturbations.Perturbation`."""
@@ -147,11 +171,11 @@ class Scenario(_Model):
 
     name: str = "scenario"
     odd: str = "odd.yaml"
-    seed: int = 0
+    seed: Seed = 0
     time_step_s: Positive = 1.0
     horizon_s: Positive = 600.0
     world_m: Positive = 6000.0
-    spawn_clearance_m: Annotated[float, Field(ge=0)] = 600.0
+    spawn_clearance_m: NonNegative = 600.0
     mass: MassSpec = MassSpec()
     vessels: dict[Literal["A", "B"], VesselTypeSpec]
     thresholds: ThresholdSpec = ThresholdSpec()
@@ -165,6 +189,12 @@ class Scenario(_Model):
             raise ValueError("vessels must define both types A and B")
         if self.horizon_s < self.time_step_s:
             raise ValueError("horizon_s must be at least one time step")
+        if self.horizon_s / self.time_step_s > MAX_STEPS + 0.5:
+            steps = self.horizon_s / self.time_step_s
+            raise ValueError(
+                f"horizon_s / time_step_s must be at most {MAX_STEPS:,} steps, got "
+                f"{self.horizon_s:g} / {self.time_step_s:g} = {steps:,.0f}"
+            )
         return self
 
     @property
