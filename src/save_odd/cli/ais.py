@@ -12,6 +12,7 @@ from rich.table import Table
 
 from save_odd.cli.app import app, console, err_console, fail, print_json, styled
 from save_odd.errors import AisError
+from save_odd.io.atomic import atomic_outputs
 from save_odd.io.numbers import check_option
 from save_odd.maritime.ais.readers import AisFormat
 from save_odd.odd import ODD
@@ -22,14 +23,16 @@ NM = 1852.0
 OBSERVED = ("count_a", "count_b", "ttc_s")
 
 
+def _check_table_name(path: Path, option: str) -> None:
+    if not path.name.lower().endswith((".parquet", ".pq", ".csv", ".csv.gz")):
+        fail(f"{option} {path}: output must end in .parquet, .csv or .csv.gz")
+
+
 def _write_table(frame: pd.DataFrame, path: Path) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
     if path.suffix.lower() in (".parquet", ".pq"):
         frame.to_parquet(path, index=False)
-    elif path.name.lower().endswith((".csv", ".csv.gz")):
-        frame.to_csv(path, index=False)
     else:
-        fail(f"{path}: output must end in .parquet, .csv or .csv.gz")
+        frame.to_csv(path, index=False)
 
 
 def _read_table(path: Path) -> pd.DataFrame:
@@ -81,30 +84,36 @@ def ais(
     check_option(step, "--step", gt=0)
     check_option(range_nm, "--range-nm", gt=0)
     check_option(max_gap, "--max-gap", gt=0)
+    _check_table_name(output, "--output")
+    if steps_out is not None:
+        _check_table_name(steps_out, "--steps-out")
     odd = ODD.from_yaml(odd_file)
     _check_odd(odd)
     chosen: Any = None if fmt == "auto" else fmt
-    with Progress(
-        SpinnerColumn(),
-        TextColumn("{task.description}", markup=False),
-        BarColumn(),
-        TimeElapsedColumn(),
-        console=err_console,
-        transient=True,
-        disable=json_out,
-    ) as progress:
-        task = progress.add_task(f"reading {len(inputs)} file(s)", total=len(inputs))
-        raw = read_many(inputs, chosen, progress=lambda p: progress.advance(task))
-        progress.update(task, description=f"{len(raw.frame):,} reports -> traces")
-        result = ais_to_traces(
-            raw,
-            step_s=step,
-            max_gap_s=max_gap,
-            config=SituationConfig(perception_range_m=range_nm * NM),
-        )
-    _write_table(result.traces, output)
-    if steps_out is not None:
-        _write_table(result.steps, steps_out)
+    with atomic_outputs() as outputs:
+        traces_to = outputs.file(output, parents=True)
+        steps_to = None if steps_out is None else outputs.file(steps_out, parents=True)
+        with Progress(
+            SpinnerColumn(),
+            TextColumn("{task.description}", markup=False),
+            BarColumn(),
+            TimeElapsedColumn(),
+            console=err_console,
+            transient=True,
+            disable=json_out,
+        ) as progress:
+            task = progress.add_task(f"reading {len(inputs)} file(s)", total=len(inputs))
+            raw = read_many(inputs, chosen, progress=lambda p: progress.advance(task))
+            progress.update(task, description=f"{len(raw.frame):,} reports -> traces")
+            result = ais_to_traces(
+                raw,
+                step_s=step,
+                max_gap_s=max_gap,
+                config=SituationConfig(perception_range_m=range_nm * NM),
+            )
+        _write_table(result.traces, traces_to)
+        if steps_to is not None:
+            _write_table(result.steps, steps_to)
     seen = situation_counts(result.traces, odd)
     summary = {
         "output": str(output),

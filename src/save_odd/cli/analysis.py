@@ -15,6 +15,7 @@ from save_odd.cli.engine import gather_properties
 from save_odd.engine import EngineName
 from save_odd.engine.degrees import Aggregation
 from save_odd.errors import SaveOddError
+from save_odd.io.atomic import atomic_outputs
 from save_odd.io.numbers import SEED, check_option
 from save_odd.scg import load_any
 
@@ -45,17 +46,19 @@ def synthesise_command(
     """Sink the most critical situations until every property holds (exit 1 if not)."""
     check_option(max_sinks, "--max-sinks", ge=-1, integer=True)
     props = gather_properties(prop, props_file, bounds_file)
-    scg = load_any(scg_file)
-    result = synthesise(
-        scg,
-        props,
-        max_sinks=None if max_sinks < 0 else max_sinks,
-        current=current,
-        aggregation=choice(aggregation, get_args(Aggregation), "--aggregation"),
-        engine=choice(engine, get_args(EngineName), "--engine"),
-    )
-    if output is not None:
-        result.model.save(output)
+    with atomic_outputs() as outputs:
+        model_to = None if output is None else outputs.file(output)
+        scg = load_any(scg_file)
+        result = synthesise(
+            scg,
+            props,
+            max_sinks=None if max_sinks < 0 else max_sinks,
+            current=current,
+            aggregation=choice(aggregation, get_args(Aggregation), "--aggregation"),
+            engine=choice(engine, get_args(EngineName), "--engine"),
+        )
+        if model_to is not None:
+            result.model.save(model_to)
     if json_out:
         print_json(result.to_dict())
     else:

@@ -14,6 +14,7 @@ from save_odd.engine.check import CheckResult, EngineName, check
 from save_odd.engine.degrees import Aggregation
 from save_odd.engine.prism import export_prism
 from save_odd.errors import PropertyParseError
+from save_odd.io.atomic import atomic_outputs
 from save_odd.io.numbers import check_option
 from save_odd.pctl.ast import Property
 from save_odd.pctl.parser import apply_bounds, parse_bounds, parse_properties, parse_property
@@ -173,7 +174,10 @@ def export_command(
         if props_out is not None or prop or props_file
         else []
     )
-    scg = load_any(scg_file)
-    export_prism(scg, prism, props, props_out, initial=initial)
+    with atomic_outputs() as outputs:
+        prism_to = None if prism is None else outputs.file(prism)
+        props_to = None if props_out is None else outputs.file(props_out)
+        scg = load_any(scg_file)
+        export_prism(scg, prism_to, props, props_to, initial=initial)
     written = [str(p) for p in (prism, props_out) if p is not None]
     console.print(f"wrote {' and '.join(written)}", highlight=False)

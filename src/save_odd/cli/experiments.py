@@ -17,6 +17,7 @@ from rich.progress import (
 from rich.table import Table
 
 from save_odd.cli.app import app, choice, console, err_console, print_json, styled
+from save_odd.errors import SaveOddError
 from save_odd.experiments import (
     authors_prism_rows,
     default_paper_dir,
@@ -24,6 +25,7 @@ from save_odd.experiments import (
     run_rq1,
     run_rq3,
 )
+from save_odd.io.atomic import atomic_outputs
 from save_odd.io.numbers import SEED, check_option
 from save_odd.report import build_report, png_bytes, rq1_figure, rq3_figure
 
@@ -41,10 +43,12 @@ OutOpt = Annotated[Path | None, typer.Option("--out", help="Folder for JSON and 
 def _save(out: Path | None, name: str, data: object, png: bytes | None) -> None:
     if out is None:
         return
-    out.mkdir(parents=True, exist_ok=True)
-    (out / f"{name}.json").write_text(json.dumps(data, indent=2) + "\n", encoding="utf-8")
-    if png is not None:
-        (out / f"{name}.png").write_bytes(png)
+    with atomic_outputs() as outputs:
+        outputs.file(out / f"{name}.json", parents=True).write_text(
+            json.dumps(data, indent=2) + "\n", encoding="utf-8"
+        )
+        if png is not None:
+            outputs.file(out / f"{name}.png", parents=True).write_bytes(png)
 
 
 @experiment_app.command("rq1")
@@ -239,5 +243,9 @@ def report_command(
     output: Annotated[Path | None, typer.Option("-o", help="Where to write the HTML.")] = None,
 ) -> None:
     """Write a self-contained HTML report (figures embedded) for a run folder."""
-    path = build_report(run_dir, output=output)
-    console.print(f"report: {path}")
+    if not run_dir.is_dir():
+        raise SaveOddError(f"{run_dir}: not a run folder")
+    target = output or run_dir / "report.html"
+    with atomic_outputs() as outputs:
+        build_report(run_dir, output=outputs.file(target, parents=output is not None))
+    console.print(f"report: {target}")

@@ -12,6 +12,7 @@ from rich.table import Table
 from rich.text import Text
 
 from save_odd.cli.app import app, choice, console, err_console, print_json, styled
+from save_odd.io.atomic import atomic_outputs
 from save_odd.io.numbers import check_option
 from save_odd.odd import ODD
 from save_odd.scg import AugmentedSCG, count_transitions, load_any, read_traces
@@ -80,14 +81,18 @@ def learn(
     if prior_weight is not None:
         check_option(prior_weight, "--prior-weight", gt=0)
     odd = ODD.from_yaml(odd_file)
-    with Progress(
-        SpinnerColumn(),
-        TextColumn("{task.description}", markup=False),
-        TimeElapsedColumn(),
-        console=err_console,
-        transient=True,
-        disable=json_out,
-    ) as progress:
+    with (
+        atomic_outputs() as outputs,
+        Progress(
+            SpinnerColumn(),
+            TextColumn("{task.description}", markup=False),
+            TimeElapsedColumn(),
+            console=err_console,
+            transient=True,
+            disable=json_out,
+        ) as progress,
+    ):
+        scg_to = outputs.file(output)
         task = progress.add_task(f"reading {traces}", total=None)
         table = read_traces(traces)
         progress.update(task, description=f"counting {len(table):,} rows")
@@ -105,7 +110,7 @@ def learn(
             odd=odd,
             out_of_odd_rows=counted.out_of_odd_rows,
         )
-    scg.save(output)
+        scg.save(scg_to)
     summary = {
         **scg.describe(),
         "output": str(output),

@@ -18,6 +18,7 @@ from rich.table import Table
 
 from save_odd.cli.app import app, console, err_console, fail, print_json, styled
 from save_odd.errors import ScenarioError
+from save_odd.io.atomic import atomic_outputs
 from save_odd.io.numbers import SEED
 from save_odd.maritime.controller import parse_controller
 from save_odd.maritime.perturbations import Perturbation, parse_perturbation
@@ -80,27 +81,37 @@ def simulate(
     design = parse_controller(controller)
     perts = _perturbations(sc, perturb)
     s = sc.seed if seed is None else seed
-    with _progress(json_out) as progress:
-        task = progress.add_task("simulating", total=episodes * sc.steps)
-        frame = simulate_traces(
-            sc,
-            design,
-            episodes=episodes,
-            seed=s,
-            perturbations=perts,
-            batch=batch,
-            progress=lambda done: progress.update(task, completed=done),
-        )
-    write_traces(frame, output)
     pictures: dict[str, str] = {}
-    if png is not None or gif is not None:
-        from save_odd.maritime.pictures import animate_episode, plot_trajectories, record_episode
+    with atomic_outputs() as outputs:
+        traces_to = outputs.file(output, parents=True)
+        png_to = None if png is None else outputs.file(png, parents=True)
+        gif_to = None if gif is None else outputs.file(gif, parents=True)
+        with _progress(json_out) as progress:
+            task = progress.add_task("simulating", total=episodes * sc.steps)
+            frame = simulate_traces(
+                sc,
+                design,
+                episodes=episodes,
+                seed=s,
+                perturbations=perts,
+                batch=batch,
+                progress=lambda done: progress.update(task, completed=done),
+            )
+        write_traces(frame, traces_to)
+        if png_to is not None or gif_to is not None:
+            from save_odd.maritime.pictures import (
+                animate_episode,
+                plot_trajectories,
+                record_episode,
+            )
 
-        rec = record_episode(sc, design, seed=s, perturbations=perts)
-        if png is not None:
-            pictures["png"] = str(plot_trajectories(rec, png, title=f"{sc.name}: {design.label}"))
-        if gif is not None:
-            pictures["gif"] = str(animate_episode(rec, gif, perception_m=sc.mass.perception_m))
+            rec = record_episode(sc, design, seed=s, perturbations=perts)
+            if png_to is not None:
+                plot_trajectories(rec, png_to, title=f"{sc.name}: {design.label}")
+                pictures["png"] = str(png)
+            if gif_to is not None:
+                animate_episode(rec, gif_to, perception_m=sc.mass.perception_m)
+                pictures["gif"] = str(gif)
     counts = frame["failure"].value_counts()
     failures = {f: int(counts.get(f, 0)) for f in ("f1", "f2")}
     summary: dict[str, object] = {
