@@ -218,3 +218,25 @@ def test_experiment_out_is_written_whole(
 
     _save(tmp_path / "run", "rq", {"a": 1}, b"png")
     assert _listing(tmp_path) == ["run", "run/rq.json", "run/rq.png"]
+
+
+def test_design_failing_late_keeps_the_old_folder(
+    tmp_path: Path,
+    quick_scenario: Path,
+    monkeypatch: pytest.MonkeyPatch,
+    capsys: pytest.CaptureFixture[str],
+) -> None:
+    import save_odd.maritime.designs as designs
+
+    def half_done(*_: object, out_dir: Path, **__: object) -> None:
+        (out_dir / "report.json").write_text("half")
+        raise OSError(errno.ENOSPC, "No space left on device")
+
+    monkeypatch.setattr(designs, "run_designs", half_done)
+    folder = tmp_path / "designs"
+    folder.mkdir()
+    (folder / "report.json").write_text(OLD)
+    assert run_app(["design", str(quick_scenario), "-o", str(folder)]) == 2
+    assert _one_line(capsys.readouterr().err).endswith("cannot write (No space left on device)")
+    assert (folder / "report.json").read_text() == OLD
+    assert _listing(tmp_path) == ["designs", "designs/report.json", "quick.yaml"]

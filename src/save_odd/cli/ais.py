@@ -178,7 +178,9 @@ def ais_report(
         raise AisError(f"{traces}: not AIS traces, missing columns {missing}")
     grid = _read_table(steps) if steps is not None else None
     scg = load_any(scg_file) if scg_file is not None else AugmentedSCG.from_traces(odd, table)
-    files = write_report(table, grid, odd, out_dir, scg=scg, properties=(prop,))
+    with atomic_outputs() as outputs:
+        files = write_report(table, grid, odd, outputs.folder(out_dir), scg=scg, properties=(prop,))
+        written = [outputs.name_targets(str(f)) for f in files.files]
     crit = files.criticality
     ranking = (
         []
@@ -190,14 +192,14 @@ def ais_report(
     if json_out:
         print_json(
             {
-                "files": [str(f) for f in files.files],
+                "files": written,
                 "property": prop,
                 "critical": ranking,
                 "message": crit.message if crit else "",
             }
         )
         return
-    for f in files.files:
+    for f in written:
         console.print(f"wrote {f}")
     if crit is not None and crit.message:
         err_console.print(styled("critical situations not drawn:", "yellow"), crit.message)

@@ -173,14 +173,14 @@ def design(
     if not sc.odd_path().exists():
         raise ScenarioError(f"{scenario_file}: odd file {sc.odd_path()} does not exist")
     per = episodes * sc.steps
-    with _progress(json_out) as progress:
+    with atomic_outputs() as outputs, _progress(json_out) as progress:
         task = progress.add_task("designs", total=controllers * per)
         report = run_designs(
             sc,
             n_designs=controllers,
             seed=seed,
             episodes=episodes,
-            out_dir=output,
+            out_dir=outputs.folder(output),
             properties=tuple(prop or sc.properties or PAPER_PROPERTIES),
             crash_stop=modes[crash_stop],
             progress=lambda i, done: progress.update(
