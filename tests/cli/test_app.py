@@ -226,3 +226,13 @@ def test_scenario_file_numbers_fail_in_the_cli(
     bad.write_text(text.replace("seed: 0", "seed: -1"), encoding="utf-8")
     assert run_app(["simulate", str(bad), "-o", str(tmp_path / "t.csv")]) == 2
     assert f"{bad}, line 6, seed: must be a whole number" in _one_line(capsys.readouterr().err)
+
+
+def test_no_blank_line_from_progress_bars(
+    tmp_path: Path, maritime_odd_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """A progress bar on a non-terminal stderr is off: stderr is exactly the error line."""
+    argv = ["learn", str(maritime_odd_path), str(tmp_path), "-o", str(tmp_path / "o.json")]
+    assert run_app(argv) == 2
+    err = capsys.readouterr().err
+    assert err.startswith(f"error: {tmp_path}: cannot read traces") and err.count("\n") == 1

@@ -10,7 +10,7 @@ import typer
 from rich.progress import BarColumn, Progress, SpinnerColumn, TextColumn, TimeElapsedColumn
 from rich.table import Table
 
-from save_odd.cli.app import app, console, err_console, fail, print_json, styled
+from save_odd.cli.app import app, console, err_console, fail, no_progress, print_json, styled
 from save_odd.errors import AisError
 from save_odd.io.atomic import atomic_outputs
 from save_odd.io.numbers import check_option
@@ -100,7 +100,7 @@ def ais(
             TimeElapsedColumn(),
             console=err_console,
             transient=True,
-            disable=json_out,
+            disable=no_progress(json_out),
         ) as progress:
             task = progress.add_task(f"reading {len(inputs)} file(s)", total=len(inputs))
             raw = read_many(inputs, chosen, progress=lambda p: progress.advance(task))

@@ -19,6 +19,7 @@ __all__ = [
     "console",
     "err_console",
     "fail",
+    "no_progress",
     "print_json",
     "run_app",
     "styled",
@@ -42,6 +43,14 @@ err_console = Console(stderr=True, markup=False, emoji=False, highlight=False)
 def styled(text: object, style: str) -> Text:
     """``text`` as a rich ``Text`` in ``style`` (e.g. ``"red"``): styling that parses nothing."""
     return Text(str(text), style=style)
+
+
+def no_progress(json_out: bool) -> bool:
+    """Whether to hide progress bars: for ``--json`` and when stderr is no terminal.
+
+    A transient bar still leaves a blank line on a file or pipe, before the one-line error.
+    """
+    return json_out or not err_console.is_terminal
 
 
 def _error_line(message: str, label: str = "error:") -> None:

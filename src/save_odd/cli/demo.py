@@ -9,7 +9,7 @@ import typer
 from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 from rich.table import Table
 
-from save_odd.cli.app import app, console, err_console, print_json, styled
+from save_odd.cli.app import app, console, err_console, no_progress, print_json, styled
 from save_odd.cli.experiments import experiment_app
 from save_odd.io.numbers import SEED, check_option
 
@@ -23,7 +23,7 @@ def _progress(disable: bool) -> Progress:
         TimeElapsedColumn(),
         console=err_console,
         transient=True,
-        disable=disable,
+        disable=no_progress(disable),
     )
 
 

@@ -8,7 +8,7 @@ from typing import Annotated
 import typer
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 
-from save_odd.cli.app import app, console, err_console, fail, print_json
+from save_odd.cli.app import app, console, err_console, fail, no_progress, print_json
 from save_odd.io.numbers import SEED, check_option
 
 __all__ = ["deploy"]
@@ -101,7 +101,7 @@ def deploy(
         TimeElapsedColumn(),
         console=err_console,
         transient=True,
-        disable=json_out,
+        disable=no_progress(json_out),
     )
     with progress:
         tasks = {arm: progress.add_task(arm, total=n) for arm in ("baseline", "save")}

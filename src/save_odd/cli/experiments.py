@@ -16,7 +16,7 @@ from rich.progress import (
 )
 from rich.table import Table
 
-from save_odd.cli.app import app, choice, console, err_console, print_json, styled
+from save_odd.cli.app import app, choice, console, err_console, no_progress, print_json, styled
 from save_odd.errors import SaveOddError
 from save_odd.experiments import (
     authors_prism_rows,
@@ -145,7 +145,7 @@ def rq3_command(
         TimeRemainingColumn(),
         console=err_console,
         transient=True,
-        disable=json_out,
+        disable=no_progress(json_out),
     ) as progress:
         task = progress.add_task("RQ3", total=2 * len(sizes))
 

@@ -11,7 +11,7 @@ from rich.progress import Progress, SpinnerColumn, TextColumn, TimeElapsedColumn
 from rich.table import Table
 from rich.text import Text
 
-from save_odd.cli.app import app, choice, console, err_console, print_json, styled
+from save_odd.cli.app import app, choice, console, err_console, no_progress, print_json, styled
 from save_odd.io.atomic import atomic_outputs
 from save_odd.io.numbers import check_option
 from save_odd.odd import ODD
@@ -89,7 +89,7 @@ def learn(
             TimeElapsedColumn(),
             console=err_console,
             transient=True,
-            disable=json_out,
+            disable=no_progress(json_out),
         ) as progress,
     ):
         scg_to = outputs.file(output)

@@ -16,7 +16,7 @@ from rich.progress import (
 )
 from rich.table import Table
 
-from save_odd.cli.app import app, console, err_console, fail, print_json, styled
+from save_odd.cli.app import app, console, err_console, fail, no_progress, print_json, styled
 from save_odd.errors import ScenarioError
 from save_odd.io.atomic import atomic_outputs
 from save_odd.io.numbers import SEED
@@ -36,7 +36,7 @@ def _progress(disable: bool) -> Progress:
         TimeRemainingColumn(),
         console=err_console,
         transient=True,
-        disable=disable,
+        disable=no_progress(disable),
     )
 
 
