@@ -194,6 +194,10 @@ DEPLOYMENT = "examples/maritime/deployment.yaml"
         (["simulate", SCENARIO, "--perturb", "speedup:1e999@0"], "got inf"),
         (["deploy", DEPLOYMENT, "--forgetting", "inf"], "--forgetting must be"),
         (["deploy", DEPLOYMENT, "--seed", "-3"], "--seed must be"),
+        (
+            ["deploy", DEPLOYMENT, "--steps", "100001"],
+            "--steps must be a whole number in [1, 100000]",
+        ),
         (["experiment", "rq1", "--variants", "0"], "--variants must be"),
         (["experiment", "rq3", "--repeats", "0"], "--repeats must be"),
         (["demo", "--episodes", "0"], "--episodes must be"),

@@ -10,6 +10,7 @@ from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, T
 
 from save_odd.cli.app import app, console, err_console, fail, no_progress, print_json
 from save_odd.io.numbers import SEED, check_option
+from save_odd.maritime.scenario import MAX_STEPS
 
 __all__ = ["deploy"]
 
@@ -78,6 +79,8 @@ def deploy(
         SEED.check(seed, "--seed")
     if forgetting is not None:
         check_option(forgetting, "--forgetting", gt=0, le=1)
+    if steps is not None:
+        check_option(steps, "--steps", ge=1, le=MAX_STEPS, integer=True)
     sc = read_scenario(scenario_file)
     updates: dict[str, object] = {}
     if prop or sc.properties:
