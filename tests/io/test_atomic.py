@@ -4,6 +4,8 @@ import os
 from pathlib import Path
 
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from save_odd.errors import SaveOddError, ScenarioError
 from save_odd.io.atomic import atomic_outputs
@@ -142,3 +144,40 @@ def test_an_output_never_written_is_an_error(tmp_path: Path) -> None:
         out.file(tmp_path / "a.json").write_text("new")
         out.file(tmp_path / "b.json")
     assert _files(tmp_path) == {"a.json": "old"}
+
+
+@settings(deadline=None, max_examples=40)
+@given(
+    names=st.lists(
+        st.sampled_from(["a.json", "b.csv", "c.csv.gz", "d.png", "e.pm", "f"]),
+        min_size=1,
+        max_size=5,
+        unique=True,
+    ),
+    existing=st.sets(st.integers(0, 4)),
+    fail_at=st.one_of(st.none(), st.integers(0, 5)),
+)
+def test_all_or_nothing(
+    tmp_path_factory: pytest.TempPathFactory,
+    names: list[str],
+    existing: set[int],
+    fail_at: int | None,
+) -> None:
+    """Whatever fails, and wherever: the targets hold either all old or all new content."""
+    folder = tmp_path_factory.mktemp("outs")
+    old = {n: f"old {n}" for i, n in enumerate(names) if i in existing}
+    for n, text in old.items():
+        (folder / n).write_text(text)
+    failed = fail_at is not None and fail_at <= len(names)
+    try:
+        with atomic_outputs() as out:
+            for i, n in enumerate(names):
+                if i == fail_at:
+                    raise RuntimeError("stop")
+                out.file(folder / n).write_text(f"new {n}")
+            if fail_at == len(names):
+                raise RuntimeError("stop after writing")
+    except RuntimeError:
+        assert failed
+    expected = old if failed else {n: f"new {n}" for n in names}
+    assert _files(folder) == expected
