@@ -153,4 +153,4 @@ def demo_command(
     )
     secs = ", ".join(f"{k} {t:.0f} s" for k, t in s["seconds"].items())
     console.print(f"time: {secs}")
-    console.print(styled("report:", "bold green"), study.report.resolve())
+    console.print(styled("report:", "bold green"), str(study.report.resolve()))
