@@ -10,25 +10,30 @@ import typer
 from rich.progress import BarColumn, Progress, SpinnerColumn, TextColumn, TimeElapsedColumn
 from rich.table import Table
 
-from save_odd.cli.app import app, console, err_console, fail, print_json
+from save_odd.cli.app import app, console, err_console, fail, no_progress, print_json, styled
 from save_odd.errors import AisError
+from save_odd.io.atomic import atomic_outputs
+from save_odd.io.numbers import check_option
 from save_odd.maritime.ais.readers import AisFormat
 from save_odd.odd import ODD
 
-__all__ = ["ais", "ais_report"]
+__all__ = ["ais", "ais_report", "write_table"]
 
 NM = 1852.0
 OBSERVED = ("count_a", "count_b", "ttc_s")
 
 
-def _write_table(frame: pd.DataFrame, path: Path) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
+def _check_table_name(path: Path, option: str) -> None:
+    if not path.name.lower().endswith((".parquet", ".pq", ".csv", ".csv.gz")):
+        fail(f"{option} {path}: output must end in .parquet, .csv or .csv.gz")
+
+
+def write_table(frame: pd.DataFrame, path: Path) -> None:
+    """Write a table as Parquet (``.parquet``, ``.pq``) or else CSV."""
     if path.suffix.lower() in (".parquet", ".pq"):
         frame.to_parquet(path, index=False)
-    elif path.name.lower().endswith((".csv", ".csv.gz")):
-        frame.to_csv(path, index=False)
     else:
-        fail(f"{path}: output must end in .parquet, .csv or .csv.gz")
+        frame.to_csv(path, index=False)
 
 
 def _read_table(path: Path) -> pd.DataFrame:
@@ -77,32 +82,39 @@ def ais(
     allowed = ("auto", *get_args(AisFormat))
     if fmt not in allowed:
         fail(f"--format must be one of {', '.join(allowed)}; got {fmt!r}")
-    if not step > 0 or not range_nm > 0 or not max_gap > 0:
-        fail("--step, --range-nm and --max-gap must be > 0")
+    check_option(step, "--step", gt=0)
+    check_option(range_nm, "--range-nm", gt=0)
+    check_option(max_gap, "--max-gap", gt=0)
+    _check_table_name(output, "--output")
+    if steps_out is not None:
+        _check_table_name(steps_out, "--steps-out")
     odd = ODD.from_yaml(odd_file)
     _check_odd(odd)
     chosen: Any = None if fmt == "auto" else fmt
-    with Progress(
-        SpinnerColumn(),
-        TextColumn("{task.description}"),
-        BarColumn(),
-        TimeElapsedColumn(),
-        console=err_console,
-        transient=True,
-        disable=json_out,
-    ) as progress:
-        task = progress.add_task(f"reading {len(inputs)} file(s)", total=len(inputs))
-        raw = read_many(inputs, chosen, progress=lambda p: progress.advance(task))
-        progress.update(task, description=f"{len(raw.frame):,} reports -> traces")
-        result = ais_to_traces(
-            raw,
-            step_s=step,
-            max_gap_s=max_gap,
-            config=SituationConfig(perception_range_m=range_nm * NM),
-        )
-    _write_table(result.traces, output)
-    if steps_out is not None:
-        _write_table(result.steps, steps_out)
+    with atomic_outputs() as outputs:
+        traces_to = outputs.file(output, parents=True)
+        steps_to = None if steps_out is None else outputs.file(steps_out, parents=True)
+        with Progress(
+            SpinnerColumn(),
+            TextColumn("{task.description}", markup=False),
+            BarColumn(),
+            TimeElapsedColumn(),
+            console=err_console,
+            transient=True,
+            disable=no_progress(json_out),
+        ) as progress:
+            task = progress.add_task(f"reading {len(inputs)} file(s)", total=len(inputs))
+            raw = read_many(inputs, chosen, progress=lambda p: progress.advance(task))
+            progress.update(task, description=f"{len(raw.frame):,} reports -> traces")
+            result = ais_to_traces(
+                raw,
+                step_s=step,
+                max_gap_s=max_gap,
+                config=SituationConfig(perception_range_m=range_nm * NM),
+            )
+        write_table(result.traces, traces_to)
+        if steps_to is not None:
+            write_table(result.steps, steps_to)
     seen = situation_counts(result.traces, odd)
     summary = {
         "output": str(output),
@@ -167,7 +179,9 @@ def ais_report(
         raise AisError(f"{traces}: not AIS traces, missing columns {missing}")
     grid = _read_table(steps) if steps is not None else None
     scg = load_any(scg_file) if scg_file is not None else AugmentedSCG.from_traces(odd, table)
-    files = write_report(table, grid, odd, out_dir, scg=scg, properties=(prop,))
+    with atomic_outputs() as outputs:
+        files = write_report(table, grid, odd, outputs.folder(out_dir), scg=scg, properties=(prop,))
+        written = [outputs.name_targets(str(f)) for f in files.files]
     crit = files.criticality
     ranking = (
         []
@@ -179,17 +193,17 @@ def ais_report(
     if json_out:
         print_json(
             {
-                "files": [str(f) for f in files.files],
+                "files": written,
                 "property": prop,
                 "critical": ranking,
                 "message": crit.message if crit else "",
             }
         )
         return
-    for f in files.files:
+    for f in written:
         console.print(f"wrote {f}")
     if crit is not None and crit.message:
-        err_console.print(f"[yellow]critical situations not drawn:[/] {crit.message}")
+        err_console.print(styled("critical situations not drawn:", "yellow"), crit.message)
     elif ranking:
         t = Table(title=f"most critical situations: {prop}")
         for col in ("situation", "name", "value", "criticality"):

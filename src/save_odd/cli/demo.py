@@ -10,8 +10,9 @@ from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 from rich.table import Table
 from rich.text import Text
 
-from save_odd.cli.app import app, console, err_console, print_json
+from save_odd.cli.app import app, console, err_console, no_progress, print_json, styled
 from save_odd.cli.experiments import experiment_app
+from save_odd.io.numbers import SEED, check_option
 
 __all__ = ["QUICK", "demo_command", "print_timeline", "rq2_command"]
 
@@ -21,12 +22,12 @@ QUICK = {"designs": 3, "episodes": 8, "seeds": 4, "rq3_max": 100}
 
 def _progress(disable: bool) -> Progress:
     return Progress(
-        TextColumn("{task.description:<28}"),
+        TextColumn("{task.description:<28}", markup=False),
         BarColumn(),
         TimeElapsedColumn(),
         console=err_console,
         transient=True,
-        disable=disable,
+        disable=no_progress(disable),
     )
 
 
@@ -130,6 +131,9 @@ def demo_command(
     """
     from save_odd.experiments.case_study import run_case_study
 
+    for value, name in ((designs, "--designs"), (episodes, "--episodes"), (seeds, "--seeds")):
+        check_option(value, name, ge=1, integer=True)
+    SEED.check(seed, "--seed")
     rq3_max = 500
     if quick:
         designs, episodes, seeds, rq3_max = (
@@ -160,19 +164,22 @@ def demo_command(
         return
     rep = study.designs
     console.print(
-        f"[bold]pre-deployment[/]: {len(rep.outcomes)} designs, safe: "
+        styled("pre-deployment", "bold"),
+        f": {len(rep.outcomes)} designs, safe: "
         f"{', '.join(map(str, rep.safe_designs)) or 'none'}; properties "
         + "; ".join(rep.properties),
-        highlight=False,
+        sep="",
     )
     print_timeline(study.deploy.timeline)
     b, v = s["baseline"], s["save"]
     console.print(
-        f"[bold]deployment[/] ({seeds} seeds): baseline f1 {b['f1']} f2 {b['f2']}; "
-        f"SAVE f1 {v['f1']} f2 {v['f2']}, {v['adaptations']} adaptations"
+        styled("deployment", "bold"),
+        f" ({seeds} seeds): baseline f1 {b['f1']} f2 {b['f2']}; "
+        f"SAVE f1 {v['f1']} f2 {v['f2']}, {v['adaptations']} adaptations",
+        sep="",
     )
     secs = ", ".join(f"{k} {t:.0f} s" for k, t in s["seconds"].items())
     console.print(f"time: {secs}")
     for item in study.skipped:
         err_console.print(Text(f"skipped: {item}"), soft_wrap=True)
-    console.print(f"[bold green]report:[/] {study.report.resolve()}")
+    console.print(styled("report:", "bold green"), str(study.report.resolve()))

@@ -8,7 +8,9 @@ from typing import Annotated
 import typer
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 
-from save_odd.cli.app import app, console, err_console, fail, print_json
+from save_odd.cli.app import app, console, err_console, fail, no_progress, print_json
+from save_odd.io.numbers import SEED, check_option
+from save_odd.maritime.scenario import MAX_STEPS
 
 __all__ = ["deploy"]
 
@@ -73,6 +75,12 @@ def deploy(
 
     if mitigation not in DEPLOY_MITIGATIONS:
         fail(f"--mitigation must be one of {', '.join(DEPLOY_MITIGATIONS)}; got {mitigation!r}")
+    if seed is not None:
+        SEED.check(seed, "--seed")
+    if forgetting is not None:
+        check_option(forgetting, "--forgetting", gt=0, le=1)
+    if steps is not None:
+        check_option(steps, "--steps", ge=1, le=MAX_STEPS, integer=True)
     sc = read_scenario(scenario_file)
     updates: dict[str, object] = {}
     if prop or sc.properties:
@@ -90,13 +98,13 @@ def deploy(
     perts = deploy_perturbations(sc, perturb or [])
     n = sc.steps if steps is None else steps
     progress = Progress(
-        TextColumn("{task.description}"),
+        TextColumn("{task.description}", markup=False),
         BarColumn(),
         MofNCompleteColumn(),
         TimeElapsedColumn(),
         console=err_console,
         transient=True,
-        disable=json_out,
+        disable=no_progress(json_out),
     )
     with progress:
         tasks = {arm: progress.add_task(arm, total=n) for arm in ("baseline", "save")}

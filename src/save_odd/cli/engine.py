@@ -9,12 +9,14 @@ from typing import Annotated, get_args
 import typer
 from rich.table import Table
 
-from save_odd.cli.app import app, choice, console, print_json
+from save_odd.cli.app import app, choice, console, print_json, styled
 from save_odd.engine.check import CheckResult, EngineName, check
 from save_odd.engine.degrees import Aggregation
 from save_odd.engine.method import CheckMethod
 from save_odd.engine.prism import export_prism
 from save_odd.errors import PropertyParseError
+from save_odd.io.atomic import atomic_outputs
+from save_odd.io.numbers import check_option
 from save_odd.pctl.ast import Property
 from save_odd.pctl.parser import apply_bounds, parse_bounds, parse_properties, parse_property
 from save_odd.scg import load_any
@@ -58,7 +60,7 @@ def print_ranking(
     """The ranked critical situations (``extra(i)`` appends to situation ``i``'s line)."""
     ranking = result.ranking()
     if not ranking:
-        console.print(f"[green]{satisfied}[/]")
+        console.print(styled(satisfied, "green"))
         return
     console.print(f"critical situations ({len(ranking)}), most critical first:")
     index = {s: i for i, s in enumerate(result.situations)}
@@ -82,7 +84,7 @@ def _print_result(result: CheckResult, scg_file: Path, top: int) -> None:
     table.add_column("criticality", justify="right")
     for i, sid in enumerate(result.situations):
         cells = [
-            f"[red]{v:.6g}*[/]" if bad else f"{v:.6g}"
+            styled(f"{v:.6g}*", "red") if bad else f"{v:.6g}"
             for v, bad in zip(result.values[i], result.violated[i], strict=True)
         ]
         table.add_row(sid, result.names[i], *cells, f"{result.criticality[i]:.6g}")
@@ -117,6 +119,7 @@ def check_command(
     """Check properties for every situation; exit 1 if any is violated."""
     engine_name: EngineName = choice(engine, get_args(EngineName), "--engine")
     how: Aggregation = choice(aggregation, get_args(Aggregation), "--aggregation")
+    check_option(top, "--top", ge=0, integer=True)
     method = CheckMethod(engine=engine_name, robust=robust, confidence=confidence)
     props = gather_properties(prop, props_file, bounds_file)
     scg = load_any(scg_file)
@@ -172,7 +175,10 @@ def export_command(
         if props_out is not None or prop or props_file
         else []
     )
-    scg = load_any(scg_file)
-    export_prism(scg, prism, props, props_out, initial=initial)
+    with atomic_outputs() as outputs:
+        prism_to = None if prism is None else outputs.file(prism)
+        props_to = None if props_out is None else outputs.file(props_out)
+        scg = load_any(scg_file)
+        export_prism(scg, prism_to, props, props_to, initial=initial)
     written = [str(p) for p in (prism, props_out) if p is not None]
     console.print(f"wrote {' and '.join(written)}", highlight=False)

@@ -7,11 +7,18 @@ from pathlib import Path
 from typing import Annotated
 
 import typer
-from rich.progress import Progress
+from rich.progress import (
+    BarColumn,
+    Progress,
+    TaskProgressColumn,
+    TextColumn,
+    TimeRemainingColumn,
+)
 from rich.table import Table
 from rich.text import Text
 
-from save_odd.cli.app import app, choice, console, err_console, print_json
+from save_odd.cli.app import app, choice, console, err_console, no_progress, print_json, styled
+from save_odd.errors import SaveOddError
 from save_odd.experiments import (
     authors_prism_rows,
     default_paper_dir,
@@ -19,9 +26,11 @@ from save_odd.experiments import (
     run_rq1,
     run_rq3,
 )
+from save_odd.io.atomic import atomic_outputs
+from save_odd.io.numbers import SEED, check_option
 from save_odd.report import build_report, png_bytes, rq1_figure, rq3_figure
 
-__all__ = ["experiment_app", "report_command", "reproduce_authors_command"]
+__all__ = ["experiment_app", "report_command", "reproduce_authors_command", "save_experiment"]
 
 experiment_app = typer.Typer(
     help="The paper's research questions, seeded and saved.", no_args_is_help=True
@@ -32,13 +41,16 @@ JsonOpt = Annotated[bool, typer.Option("--json", help="Machine-readable output."
 OutOpt = Annotated[Path | None, typer.Option("--out", help="Folder for JSON and figures.")]
 
 
-def _save(out: Path | None, name: str, data: object, png: bytes | None) -> None:
+def save_experiment(out: Path | None, name: str, data: object, png: bytes | None) -> None:
+    """Write ``NAME.json`` (and ``NAME.png``) under ``out``, both or neither (nothing if None)."""
     if out is None:
         return
-    out.mkdir(parents=True, exist_ok=True)
-    (out / f"{name}.json").write_text(json.dumps(data, indent=2) + "\n", encoding="utf-8")
-    if png is not None:
-        (out / f"{name}.png").write_bytes(png)
+    with atomic_outputs() as outputs:
+        outputs.file(out / f"{name}.json", parents=True).write_text(
+            json.dumps(data, indent=2) + "\n", encoding="utf-8"
+        )
+        if png is not None:
+            outputs.file(out / f"{name}.png", parents=True).write_bytes(png)
 
 
 @experiment_app.command("rq1")
@@ -63,6 +75,10 @@ def rq1_command(
     json_out: JsonOpt = False,
 ) -> None:
     """RQ1: deployment variants made dangerous, and whether SAVE makes them safe again."""
+    check_option(variants, "--variants", ge=1, integer=True)
+    SEED.check(seed, "--seed")
+    check_option(max_sinks, "--max-sinks", ge=-1, integer=True)
+    check_option(extra_raises, "--extra-raises", ge=0, integer=True)
     pre_models, props = None, None
     if designs is not None:
         from save_odd.engine import normalise_properties
@@ -81,7 +97,7 @@ def rq1_command(
         extra_raises=extra_raises,
     )
     data = table.to_dict()
-    _save(out, "rq1", data, png_bytes(rq1_figure(data["rows"])) if out else None)
+    save_experiment(out, "rq1", data, png_bytes(rq1_figure(data["rows"])) if out else None)
     if json_out:
         print_json(data)
         return
@@ -93,7 +109,7 @@ def rq1_command(
             str(r.id),
             ",".join(r.violated),
             f"{r.worst_criticality:.6g}",
-            "[green]yes[/]" if r.success else "[red]no[/]",
+            styled("yes", "green") if r.success else styled("no", "red"),
             ", ".join(r.avoided) or "-",
             "yes" if r.vacuous else "no",
             f"{r.baseline_violations} violations",
@@ -121,6 +137,9 @@ def rq3_command(
     from save_odd.engine.storm import storm_missing
     from save_odd.experiments.rq3 import DEFAULT_SIZES
 
+    check_option(repeats, "--repeats", ge=1, integer=True)
+    SEED.check(seed, "--seed")
+
     sizes = [n for n in DEFAULT_SIZES if n <= max_situations]
     skipped: list[str] = []
     missing = storm_missing() if storm else None
@@ -129,7 +148,15 @@ def rq3_command(
         skipped.append(f"Storm timings ({missing})")
         if not json_out:
             err_console.print(Text(f"skipped: Storm timings ({missing})"), soft_wrap=True)
-    with Progress(console=err_console, transient=True, disable=json_out) as progress:
+    with Progress(
+        TextColumn("{task.description}", markup=False),
+        BarColumn(),
+        TaskProgressColumn(),
+        TimeRemainingColumn(),
+        console=err_console,
+        transient=True,
+        disable=no_progress(json_out),
+    ) as progress:
         task = progress.add_task("RQ3", total=2 * len(sizes))
 
         def tick(label: str) -> None:
@@ -150,7 +177,7 @@ def rq3_command(
     if prism.exists():
         rows += [r.to_dict() for r in authors_prism_rows(prism)]
     data = {"rows": rows, "seed": seed, "repeats": repeats, "skipped": skipped}
-    _save(out, "rq3", data, png_bytes(rq3_figure(rows)) if out else None)
+    save_experiment(out, "rq3", data, png_bytes(rq3_figure(rows)) if out else None)
     if json_out:
         print_json(data)
         return
@@ -226,5 +253,9 @@ def report_command(
     output: Annotated[Path | None, typer.Option("-o", help="Where to write the HTML.")] = None,
 ) -> None:
     """Write a self-contained HTML report (figures embedded) for a run folder."""
-    path = build_report(run_dir, output=output)
-    console.print(f"report: {path}")
+    if not run_dir.is_dir():
+        raise SaveOddError(f"{run_dir}: not a run folder")
+    target = output or run_dir / "report.html"
+    with atomic_outputs() as outputs:
+        build_report(run_dir, output=outputs.file(target, parents=output is not None))
+    console.print(f"report: {target}")

@@ -9,8 +9,11 @@ import numpy as np
 import typer
 from rich.progress import Progress, SpinnerColumn, TextColumn, TimeElapsedColumn
 from rich.table import Table
+from rich.text import Text
 
-from save_odd.cli.app import app, choice, console, err_console, print_json
+from save_odd.cli.app import app, choice, console, err_console, no_progress, print_json, styled
+from save_odd.io.atomic import atomic_outputs
+from save_odd.io.numbers import check_option
 from save_odd.odd import ODD
 from save_odd.scg import AugmentedSCG, count_transitions, load_any, read_traces
 from save_odd.scg.estimators import EstimatorName, UnseenPolicy
@@ -74,15 +77,22 @@ def learn(
     est = choice(estimator, get_args(EstimatorName), "--estimator")
     mode = choice(count, get_args(CountMode), "--count")
     policy = choice(unseen, get_args(UnseenPolicy), "--unseen")
+    check_option(alpha, "--alpha", gt=0)
+    if prior_weight is not None:
+        check_option(prior_weight, "--prior-weight", gt=0)
     odd = ODD.from_yaml(odd_file)
-    with Progress(
-        SpinnerColumn(),
-        TextColumn("{task.description}"),
-        TimeElapsedColumn(),
-        console=err_console,
-        transient=True,
-        disable=json_out,
-    ) as progress:
+    with (
+        atomic_outputs() as outputs,
+        Progress(
+            SpinnerColumn(),
+            TextColumn("{task.description}", markup=False),
+            TimeElapsedColumn(),
+            console=err_console,
+            transient=True,
+            disable=no_progress(json_out),
+        ) as progress,
+    ):
+        scg_to = outputs.file(output)
         task = progress.add_task(f"reading {traces}", total=None)
         table = read_traces(traces)
         progress.update(task, description=f"counting {len(table):,} rows")
@@ -100,7 +110,7 @@ def learn(
             odd=odd,
             out_of_odd_rows=counted.out_of_odd_rows,
         )
-    scg.save(output)
+        scg.save(scg_to)
     summary = {
         **scg.describe(),
         "output": str(output),
@@ -121,8 +131,9 @@ def learn(
     )
     if scg.unseen:
         console.print(
-            f"[yellow]never left in the data[/] ({scg.estimator.unseen if scg.estimator else ''}): "
-            f"{', '.join(scg.unseen)}"
+            styled("never left in the data", "yellow"),
+            f" ({scg.estimator.unseen if scg.estimator else ''}): {', '.join(scg.unseen)}",
+            sep="",
         )
 
 
@@ -133,6 +144,7 @@ def show(
     top: Annotated[int, typer.Option(help="Transitions shown per row.")] = 4,
 ) -> None:
     """Show an SCG: its states, main transitions, and rows resting on little data."""
+    check_option(top, "--top", ge=0, integer=True)
     scg = load_any(scg_file)
     P = scg.dense_matrix()
     totals = scg.row_totals()
@@ -154,18 +166,19 @@ def show(
         return
     d = scg.describe()
     console.print(
-        f"[bold]{d['situations']} situations, failures {', '.join(scg.failures)}[/]; "
-        f"{d['transitions']} transitions, {d['storage']} storage, estimator "
-        f"{d['estimator'] or 'none (probabilities given)'}"
+        styled(f"{d['situations']} situations, failures {', '.join(scg.failures)}", "bold"),
+        f"; {d['transitions']} transitions, {d['storage']} storage, estimator "
+        f"{d['estimator'] or 'none (probabilities given)'}",
+        sep="",
     )
     table = Table()
     for col in ("id", "name", "observed", "main transitions"):
         table.add_column(col)
     for r in rows:
-        obs = "-" if r["observed"] is None else f"{r['observed']:,.0f}"
+        obs: str | Text = "-" if r["observed"] is None else f"{r['observed']:,.0f}"
         if r["observed"] is not None and r["observed"] < THIN_ROW:
-            obs = f"[yellow]{obs} (thin)[/]"
+            obs = styled(f"{obs} (thin)", "yellow")
         trans = ", ".join(f"{t['to']} {t['p']:.3f}" for t in r["top"])
-        flags = " [red](sink)[/]" if r["sink"] else ""
-        table.add_row(r["id"] + flags, r["name"], obs, trans)
+        flags = styled(" (sink)", "red") if r["sink"] else ""
+        table.add_row(Text.assemble(r["id"], flags), r["name"], obs, trans)
     console.print(table)

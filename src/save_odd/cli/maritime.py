@@ -16,8 +16,10 @@ from rich.progress import (
 )
 from rich.table import Table
 
-from save_odd.cli.app import app, console, err_console, fail, print_json
+from save_odd.cli.app import app, console, err_console, fail, no_progress, print_json, styled
 from save_odd.errors import ScenarioError
+from save_odd.io.atomic import atomic_outputs
+from save_odd.io.numbers import SEED
 from save_odd.maritime.controller import parse_controller
 from save_odd.maritime.perturbations import Perturbation, parse_perturbation
 from save_odd.maritime.scenario import Scenario, read_scenario
@@ -27,14 +29,14 @@ __all__ = ["design", "simulate"]
 
 def _progress(disable: bool) -> Progress:
     return Progress(
-        TextColumn("{task.description}"),
+        TextColumn("{task.description}", markup=False),
         BarColumn(),
         MofNCompleteColumn(),
         TimeElapsedColumn(),
         TimeRemainingColumn(),
         console=err_console,
         transient=True,
-        disable=disable,
+        disable=no_progress(disable),
     )
 
 
@@ -73,31 +75,43 @@ def simulate(
     """Simulate the MASS among crewed vessels and write traces for ``save-odd learn``."""
     from save_odd.maritime.traces import simulate_traces, write_traces
 
+    if seed is not None:
+        SEED.check(seed, "--seed")
     sc = read_scenario(scenario_file)
     design = parse_controller(controller)
     perts = _perturbations(sc, perturb)
     s = sc.seed if seed is None else seed
-    with _progress(json_out) as progress:
-        task = progress.add_task("simulating", total=episodes * sc.steps)
-        frame = simulate_traces(
-            sc,
-            design,
-            episodes=episodes,
-            seed=s,
-            perturbations=perts,
-            batch=batch,
-            progress=lambda done: progress.update(task, completed=done),
-        )
-    write_traces(frame, output)
     pictures: dict[str, str] = {}
-    if png is not None or gif is not None:
-        from save_odd.maritime.pictures import animate_episode, plot_trajectories, record_episode
+    with atomic_outputs() as outputs:
+        traces_to = outputs.file(output, parents=True)
+        png_to = None if png is None else outputs.file(png, parents=True)
+        gif_to = None if gif is None else outputs.file(gif, parents=True)
+        with _progress(json_out) as progress:
+            task = progress.add_task("simulating", total=episodes * sc.steps)
+            frame = simulate_traces(
+                sc,
+                design,
+                episodes=episodes,
+                seed=s,
+                perturbations=perts,
+                batch=batch,
+                progress=lambda done: progress.update(task, completed=done),
+            )
+        write_traces(frame, traces_to)
+        if png_to is not None or gif_to is not None:
+            from save_odd.maritime.pictures import (
+                animate_episode,
+                plot_trajectories,
+                record_episode,
+            )
 
-        rec = record_episode(sc, design, seed=s, perturbations=perts)
-        if png is not None:
-            pictures["png"] = str(plot_trajectories(rec, png, title=f"{sc.name}: {design.label}"))
-        if gif is not None:
-            pictures["gif"] = str(animate_episode(rec, gif, perception_m=sc.mass.perception_m))
+            rec = record_episode(sc, design, seed=s, perturbations=perts)
+            if png_to is not None:
+                plot_trajectories(rec, png_to, title=f"{sc.name}: {design.label}")
+                pictures["png"] = str(png)
+            if gif_to is not None:
+                animate_episode(rec, gif_to, perception_m=sc.mass.perception_m)
+                pictures["gif"] = str(gif)
     counts = frame["failure"].value_counts()
     failures = {f: int(counts.get(f, 0)) for f in ("f1", "f2")}
     summary: dict[str, object] = {
@@ -154,18 +168,19 @@ def design(
     modes = {"off": False, "on": True, "random": None}
     if crash_stop not in modes:
         fail(f"--crash-stop must be one of off, on, random; got {crash_stop!r}")
+    SEED.check(seed, "--seed")
     sc = read_scenario(scenario_file)
     if not sc.odd_path().exists():
         raise ScenarioError(f"{scenario_file}: odd file {sc.odd_path()} does not exist")
     per = episodes * sc.steps
-    with _progress(json_out) as progress:
+    with atomic_outputs() as outputs, _progress(json_out) as progress:
         task = progress.add_task("designs", total=controllers * per)
         report = run_designs(
             sc,
             n_designs=controllers,
             seed=seed,
             episodes=episodes,
-            out_dir=output,
+            out_dir=outputs.folder(output),
             properties=tuple(prop or sc.properties or PAPER_PROPERTIES),
             crash_stop=modes[crash_stop],
             progress=lambda i, done: progress.update(
@@ -186,7 +201,7 @@ def design(
             f"{o.design.w_b:.2f}",
             f"{o.design.w_goal:.2f}",
             "yes" if o.design.crash_stop else "no",
-            "[green]yes[/]" if o.safe else "[red]no[/]",
+            styled("yes", "green") if o.safe else styled("no", "red"),
             str(o.failures.get("f1", 0)),
             str(o.failures.get("f2", 0)),
             ", ".join(top),
