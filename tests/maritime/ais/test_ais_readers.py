@@ -169,3 +169,49 @@ def test_concat_keeps_sources(tmp_path: Path, kit: SimpleNamespace) -> None:
     assert both.frame["source"].astype(str).unique().tolist() == ["a.csv", "b.csv"]
     assert len(both.frame) == len(a.frame) + len(b.frame)
     assert len(concat_reports([]).frame) == 0
+
+
+@pytest.mark.parametrize(
+    "when", ["2300-01-03T00:00:00", "9999-12-31T23:59:59", "1600-01-01T00:00:00"]
+)
+def test_marinecadastre_time_out_of_range_names_file_and_line(
+    tmp_path: Path, kit: SimpleNamespace, when: str
+) -> None:
+    df = kit.reports(_ships(kit)[:1]).astype({"BaseDateTime": object})
+    df.loc[3, "BaseDateTime"] = when
+    path = tmp_path / "future.csv"
+    df.to_csv(path, index=False)
+    with pytest.raises(AisError) as info:
+        read_ais(path)
+    message = str(info.value)
+    assert message.startswith(f"{path}: line 5: time {when[:10]}")
+    assert "outside the supported range 1677-09-22 .. 2262-04-11" in message
+
+
+def test_dma_time_out_of_range_names_file_and_line(tmp_path: Path) -> None:
+    path = tmp_path / "aisdk.csv"
+    path.write_text(
+        "# Timestamp,Type of mobile,MMSI,Latitude,Longitude,SOG,COG\n"
+        "03/01/2022 00:00:01,Class A,219000001,55.5,10.5,12.1,45.0\n"
+        "03/01/2022 00:00:02,Base Station,2190000,55.0,10.0,,\n"
+        "03/01/3022 00:00:03,Class B,219000002,55.6,10.6,3.0,90.0\n"
+    )
+    with pytest.raises(AisError, match=r"aisdk\.csv: line 4: time 3022-01-03 00:00:03"):
+        read_ais(path)
+
+
+def test_times_are_nanoseconds_up_to_the_range_end(tmp_path: Path, kit: SimpleNamespace) -> None:
+    df = kit.reports(_ships(kit)[:1]).astype({"BaseDateTime": object})
+    df.loc[0, "BaseDateTime"] = "2262-04-10T23:59:59"
+    path = tmp_path / "late.csv"
+    df.to_csv(path, index=False)
+    f = read_ais(path).frame
+    assert str(f["time"].dtype) == "datetime64[ns, UTC]"
+    assert f["time"].iloc[0] == pd.Timestamp("2262-04-10T23:59:59Z")
+
+
+def test_format_detection_skips_comments_and_names_the_real_line(tmp_path: Path) -> None:
+    path = tmp_path / "odd.txt"
+    path.write_text("# a comment\n\n# another\nhello,world\n")
+    with pytest.raises(AisError, match=r"odd\.txt: line 4: not a MarineCadastre CSV"):
+        detect_format(path)

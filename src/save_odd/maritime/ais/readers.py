@@ -5,7 +5,7 @@ from __future__ import annotations
 import gzip
 import io
 import re
-from collections.abc import Iterable, Iterator, Sequence
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Literal
@@ -14,6 +14,7 @@ import numpy as np
 import pandas as pd
 
 from save_odd.errors import AisError
+from save_odd.maritime.ais.nmea import TIME_RANGE, is_nmea_line, parse_nmea
 from save_odd.maritime.ais.vessel_types import dma_type_codes
 
 __all__ = [
@@ -49,10 +50,7 @@ line of the report in its file)."""
 
 _MARINECADASTRE = {"MMSI", "BaseDateTime", "LAT", "LON", "SOG", "COG"}
 _DMA = {"# Timestamp", "MMSI", "Latitude", "Longitude", "SOG", "COG"}
-_NMEA_START = re.compile(rb"[!$][A-Z]{2}VD[MO],")
-_TAG_BLOCK = re.compile(rb"^\\([^\\]*)\\")
-_POSITION_TYPES = frozenset({1, 2, 3, 18, 19, 27})
-_STATIC_TYPES = frozenset({5, 19, 24})
+_EARLIEST, _LATEST = (pd.Timestamp(t) for t in TIME_RANGE)
 
 
 @dataclass(frozen=True)
@@ -86,14 +84,13 @@ def _open_bytes(path: Path) -> bytes:
 
 
 def detect_format(path: str | Path) -> AisFormat:
-    """Guess the format of an AIS file from its first non-empty line.
+    """Guess the format of an AIS file from its first line that is neither blank nor a comment.
 
     Raises:
         AisError: The file is unreadable or in none of the known formats.
     """
     p = Path(path)
-    head = _first_line(_open_bytes(p))
-    return _format_of(head, p)
+    return _format_of(_open_bytes(p), p)
 
 
 def _first_line(data: bytes) -> bytes:
@@ -103,18 +100,33 @@ def _first_line(data: bytes) -> bytes:
     return b""
 
 
-def _format_of(head: bytes, path: Path) -> AisFormat:
-    if _NMEA_START.search(head):
-        return "nmea"
+def _csv_format(head: bytes) -> AisFormat | None:
     fields = {f.strip().strip('"') for f in head.decode("utf-8", "replace").split(",")}
     if fields >= _MARINECADASTRE:
         return "marinecadastre"
     if fields >= _DMA or {"Timestamp", "MMSI", "Latitude", "Longitude"} <= fields:
         return "dma"
-    raise AisError(
-        f"{path}: line 1: not a MarineCadastre CSV (needs {sorted(_MARINECADASTRE)}), "
-        f"a Danish Maritime Authority CSV (needs {sorted(_DMA)}) or NMEA AIVDM sentences"
-    )
+    return None
+
+
+def _format_of(data: bytes, path: Path) -> AisFormat:
+    """The format named by the first line that is not blank or a ``#`` comment."""
+    for number, raw in enumerate(data[: 1 << 20].removeprefix(b"\xef\xbb\xbf").splitlines(), 1):
+        line = raw.strip()
+        if not line:
+            continue
+        if is_nmea_line(line):
+            return "nmea"
+        kind = _csv_format(line)
+        if kind is not None:
+            return kind
+        if line.startswith(b"#"):
+            continue  # a comment (NMEA logs carry them; the DMA header was checked above)
+        raise AisError(
+            f"{path}: line {number}: not a MarineCadastre CSV (needs {sorted(_MARINECADASTRE)}), "
+            f"a Danish Maritime Authority CSV (needs {sorted(_DMA)}) or NMEA AIVDM sentences"
+        )
+    raise AisError(f"{path}: no AIS data (the file is empty or holds only comments)")
 
 
 def _read_csv(
@@ -153,12 +165,27 @@ def _mmsi(col: pd.Series) -> np.ndarray[Any, np.dtype[np.int64]]:
     return np.where(ok, x, -1).astype(np.int64)
 
 
-def _frame(columns: dict[str, Any], source: str, rows: np.ndarray[Any, Any]) -> pd.DataFrame:
+def _check_times(time: pd.Series, path: Path, rows: np.ndarray[Any, Any]) -> pd.Series:
+    """Times as nanoseconds (UTC); one outside 1677-09-22 .. 2262-04-11 is an error."""
+    series = pd.Series(time).reset_index(drop=True)
+    bad = ((series < _EARLIEST) | (series >= _LATEST)).to_numpy(dtype=bool)
+    if bad.any():
+        i = int(np.argmax(bad))
+        raise AisError(
+            f"{path}: line {int(rows[i])}: time {series.iloc[i]} is outside the supported "
+            f"range {_EARLIEST.date()} .. {_LATEST.date()}"
+        )
+    out: pd.Series = series.dt.as_unit("ns")
+    return out
+
+
+def _frame(columns: dict[str, Any], path: Path, rows: np.ndarray[Any, Any]) -> pd.DataFrame:
     n = len(rows)
+    source = path.name
     out = pd.DataFrame(
         {
             "mmsi": columns["mmsi"],
-            "time": columns["time"],
+            "time": _check_times(columns["time"], path, rows),
             "lat": columns["lat"],
             "lon": columns["lon"],
             "sog": columns["sog"],
@@ -202,7 +229,7 @@ def read_marinecadastre(path: str | Path, data: bytes | None = None) -> RawRepor
                 "heading": _num(df["Heading"]) if "Heading" in df else nan,
                 "ship_type": _num(df["VesselType"]) if "VesselType" in df else nan,
             },
-            p.name,
+            p,
             np.arange(2, len(df) + 2),
         )
     )
@@ -259,189 +286,62 @@ def read_dma(path: str | Path, data: bytes | None = None) -> RawReports:
                 "heading": heading,
                 "ship_type": ship_type,
             },
-            p.name,
+            p,
             rows,
         ),
         skipped=skipped,
     )
 
 
-def _nmea_time(line: bytes, start: int) -> float | None:
-    """Unix time of a line: tag block ``c:``, a leading ISO/epoch stamp, or a trailing epoch."""
-    tag = _TAG_BLOCK.match(line)
-    if tag:
-        for part in tag.group(1).split(b"*")[0].split(b","):
-            if part.startswith(b"c:"):
-                try:
-                    t = float(part[2:])
-                except ValueError:
-                    return None
-                return t / 1000.0 if t > 1e11 else t
-    prefix = line[:start].strip().rstrip(b",;").strip()
-    if prefix and not tag:
-        try:
-            t = float(prefix)
-            return t / 1000.0 if t > 1e11 else t
-        except ValueError:
-            stamp = pd.to_datetime(prefix.decode("ascii", "replace"), errors="coerce", utc=True)
-            if stamp is not pd.NaT and not pd.isna(stamp):
-                return float(stamp.value) / 1e9
-    star = line.rfind(b"*")
-    tail = line[star + 3 :].strip().lstrip(b",").strip() if star >= 0 else b""
-    if tail:
-        try:
-            t = float(tail.split(b",")[-1])
-            return t / 1000.0 if t > 1e11 else t
-        except ValueError:
-            return None
-    return None
-
-
-def _sentences(lines: Iterable[bytes]) -> Iterator[tuple[int, float | None, list[bytes] | None]]:
-    """Complete messages: (line, time, fragments), or (line, None, None) for garbage."""
-    pending: dict[tuple[bytes, bytes], tuple[int, float | None, list[bytes]]] = {}
-    for number, raw in enumerate(lines, start=1):
-        line = raw.strip()
-        if not line:
-            continue
-        m = _NMEA_START.search(line)
-        if m is None:
-            yield number, None, None
-            continue
-        when = _nmea_time(line, m.start())
-        star = line.find(b"*", m.start())
-        sentence = line[m.start() : star + 3] if star >= 0 else line[m.start() :]
-        parts = sentence.split(b",")
-        if len(parts) < 7:
-            yield number, None, None
-            continue
-        try:
-            count, index = int(parts[1]), int(parts[2])
-        except ValueError:
-            yield number, None, None
-            continue
-        if count <= 1:
-            yield number, when, [sentence]
-            continue
-        key = (parts[3], parts[4])
-        if index == 1:
-            pending[key] = (number, when, [sentence])
-        elif key in pending:
-            first, t0, frags = pending[key]
-            frags.append(sentence)
-            if index == count:
-                del pending[key]
-                yield first, t0 if t0 is not None else when, frags
-        else:
-            yield number, None, None
-    for first, _t, _f in pending.values():
-        yield first, None, None
-
-
 def read_nmea(path: str | Path, data: bytes | None = None) -> RawReports:
     """Read raw NMEA ``!AIVDM``/``!AIVDO`` sentences (decoded with ``pyais``).
 
-    Each line needs a time: an NMEA 4.0 tag block with ``c:<unix seconds>``, a leading unix or
-    ISO 8601 stamp, or a trailing unix time after the checksum. Position messages (types 1-3,
-    18, 19, 27) become reports; ship types come from static messages (5, 19, 24) of the same
-    MMSI anywhere in the file. Undecodable lines are counted, not fatal.
+    Each report needs a time: an NMEA 4.0 tag block ``c:`` (Unix seconds or milliseconds, by
+    magnitude: :data:`save_odd.maritime.ais.nmea.EPOCH_MS_FROM`), a Gatehouse ``$PGHP`` wrapper
+    on the line before, a leading Unix or ISO 8601 stamp, or a trailing Unix time after the
+    checksum. Position messages (types 1-3, 18, 19, 27) become reports; ship types come from
+    static messages (5, 19, 24) of the same MMSI anywhere in the file. Comments (``#``) and
+    blank lines are skipped; undecodable lines are counted, not fatal.
 
     Raises:
-        AisError: The file is unreadable, or no line of it decodes as AIS (names the first
-            bad line).
+        AisError: The file is unreadable, a time is out of range (names the line), no line
+            carries a time, or no line of it decodes as AIS (names the first bad line).
     """
-    import pyais
-    from pyais.exceptions import AISBaseException
-
     p = Path(path)
     data = _open_bytes(p) if data is None else data
-    rows: list[int] = []
-    values: list[tuple[int, float, float, float, float, float, float]] = []
-    types: dict[int, int] = {}
-    undecodable = skipped = 0
-    first_bad: int | None = None
-    no_time: int | None = None
-    for number, when, frags in _sentences(data.splitlines()):
-        if frags is None:
-            undecodable += 1
-            first_bad = first_bad or number
-            continue
-        try:
-            msg: dict[str, Any] = pyais.decode(*frags).asdict()
-        except (AISBaseException, ValueError, IndexError, TypeError):
-            undecodable += 1
-            first_bad = first_bad or number
-            continue
-        kind = int(msg.get("msg_type", 0))
-        mmsi = int(msg.get("mmsi") or -1)
-        if kind in _STATIC_TYPES and msg.get("ship_type") is not None:
-            types[mmsi] = int(msg["ship_type"])
-        if kind not in _POSITION_TYPES:
-            skipped += 1
-            continue
-        if when is None:
-            undecodable += 1
-            no_time = no_time or number
-            continue
-        rows.append(number)
-        values.append(
-            (
-                mmsi,
-                when,
-                _f(msg.get("lat")),
-                _f(msg.get("lon")),
-                _f(msg.get("speed")),
-                _f(msg.get("course")),
-                _f(msg.get("heading")),
-            )
-        )
-    if not values and undecodable:
-        reason = (
-            f"line {no_time}: AIS sentence without a time (tag block c:, leading or "
-            "trailing unix time)"
-            if no_time and not first_bad
-            else f"line {first_bad}: not a decodable AIS sentence"
-        )
-        raise AisError(f"{p}: {reason}")
-    arr = np.array(values, dtype=np.float64).reshape(-1, 7)
-    ids = arr[:, 0].astype(np.int64)
+    rec = parse_nmea(data, p)
+    ids = np.asarray(rec.mmsi, dtype=np.int64)
     ids = np.where(ids > 0, ids, -1)
     uniq = np.unique(ids)
-    ship = np.array([types.get(int(m), np.nan) for m in uniq], dtype=np.float64)
+    ship = np.array([rec.ship_types.get(int(m), np.nan) for m in uniq], dtype=np.float64)
     ship_type = ship[np.searchsorted(uniq, ids)]
-    time = pd.to_datetime(arr[:, 1], unit="s", utc=True)
+    ms = np.round(np.asarray(rec.time_s, dtype=np.float64) * 1e3).astype(np.int64)
+    time = pd.to_datetime(ms, unit="ms", utc=True)  # whole milliseconds: no float fuzz
     return RawReports(
         _frame(
             {
                 "mmsi": ids,
                 "time": time,
-                "lat": arr[:, 2],
-                "lon": arr[:, 3],
-                "sog": arr[:, 4],
-                "cog": arr[:, 5],
-                "heading": arr[:, 6],
+                "lat": np.asarray(rec.lat, dtype=np.float64),
+                "lon": np.asarray(rec.lon, dtype=np.float64),
+                "sog": np.asarray(rec.sog, dtype=np.float64),
+                "cog": np.asarray(rec.cog, dtype=np.float64),
+                "heading": np.asarray(rec.heading, dtype=np.float64),
                 "ship_type": ship_type,
             },
-            p.name,
-            np.asarray(rows, dtype=np.int64),
+            p,
+            np.asarray(rec.rows, dtype=np.int64),
         ),
-        undecodable=undecodable,
-        skipped=skipped,
+        undecodable=rec.undecodable,
+        skipped=rec.skipped,
     )
-
-
-def _f(x: object) -> float:
-    try:
-        return float(x)  # type: ignore[arg-type]
-    except (TypeError, ValueError):
-        return float("nan")
 
 
 def read_ais(path: str | Path, fmt: AisFormat | None = None) -> RawReports:
     """Read one AIS file in any supported format (detected from its first line if not given)."""
     p = Path(path)
     data = _open_bytes(p)
-    kind = fmt or _format_of(_first_line(data), p)
+    kind = fmt or _format_of(data, p)
     reader = {"marinecadastre": read_marinecadastre, "dma": read_dma, "nmea": read_nmea}[kind]
     return reader(p, data)
 
@@ -453,7 +353,7 @@ def concat_reports(parts: Sequence[RawReports]) -> RawReports:
         frame = _frame(
             {k: np.empty(0) for k in ("mmsi", "lat", "lon", "sog", "cog")}
             | {"time": pd.to_datetime(np.empty(0), utc=True), "mmsi": np.empty(0, dtype=np.int64)},
-            "",
+            Path(),
             np.empty(0, np.int64),
         )
     else:
