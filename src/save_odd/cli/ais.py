@@ -73,12 +73,14 @@ def ais(
     from save_odd.maritime.ais.pipeline import ais_to_traces, read_many
     from save_odd.maritime.ais.report import situation_counts
     from save_odd.maritime.ais.situations import SituationConfig
+    from save_odd.maritime.ais.tracks import check_step
 
     allowed = ("auto", *get_args(AisFormat))
     if fmt not in allowed:
         fail(f"--format must be one of {', '.join(allowed)}; got {fmt!r}")
     if not step > 0 or not range_nm > 0 or not max_gap > 0:
         fail("--step, --range-nm and --max-gap must be > 0")
+    check_step(step, "--step")
     odd = ODD.from_yaml(odd_file)
     _check_odd(odd)
     chosen: Any = None if fmt == "auto" else fmt

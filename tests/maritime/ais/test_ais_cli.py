@@ -160,3 +160,45 @@ def test_criticality_with_the_real_engine(odd_file: Path, monkeypatch: pytest.Mo
     assert crit.message == "" and crit.ranking[0][0] == "s2"
     assert crit.ranking[0][2] == pytest.approx(1 - (1 - 5 / 10) ** 10, rel=1e-6)
     assert crit.ranking[0][3] > 0
+
+
+@pytest.mark.parametrize(
+    ("step", "match"),
+    [("0.001", "--step must be at least 1 s"), ("inf", "--step must be a finite number")],
+)
+def test_ais_step_is_validated_by_name(
+    kit: SimpleNamespace,
+    tmp_path: Path,
+    odd_file: Path,
+    capsys: pytest.CaptureFixture[str],
+    step: str,
+    match: str,
+) -> None:
+    src = _traffic(kit, tmp_path / "in.csv")
+    out = tmp_path / "t.csv"
+    assert run_app(["ais", str(src), "--odd", str(odd_file), "-o", str(out), "--step", step]) == 2
+    err = capsys.readouterr().err.strip()
+    assert match in err and "\n" not in err and not out.exists()
+
+
+@pytest.mark.parametrize(
+    ("name", "text", "match"),
+    [
+        ("far.nmea", "\\c:1e30*00\\!AIVDM,1,1,,A,13HOI:0P0000VOHLCnHQKwvL05Ip,0*23\n", "line 1"),
+        ("none.nmea", "# log\n!AIVDM,1,1,,A,13HOI:0P0000VOHLCnHQKwvL05Ip,0*23\n", "no line"),
+        ("far.csv", "MMSI,BaseDateTime,LAT,LON,SOG,COG\n1,9999-01-01T00:00:00,1,2,3,4\n", "line 2"),
+    ],
+)
+def test_ais_bad_times_are_one_line_exit_2(
+    tmp_path: Path,
+    odd_file: Path,
+    capsys: pytest.CaptureFixture[str],
+    name: str,
+    text: str,
+    match: str,
+) -> None:
+    src = tmp_path / name
+    src.write_text(text)
+    assert run_app(["ais", str(src), "--odd", str(odd_file), "-o", str(tmp_path / "t.csv")]) == 2
+    err = " ".join(capsys.readouterr().err.split())  # rich may wrap the one line
+    assert name in err and match in err and "internal error" not in err

@@ -4,9 +4,16 @@ import numpy as np
 import pandas as pd
 import pytest
 
+from save_odd.errors import AisError
 from save_odd.maritime.ais.projection import LocalProjection, ecef, enu_offsets
 from save_odd.maritime.ais.traces import to_traces
-from save_odd.maritime.ais.tracks import resample_tracks, split_tracks
+from save_odd.maritime.ais.tracks import (
+    MAX_STEPS,
+    MIN_STEP_S,
+    check_step,
+    resample_tracks,
+    split_tracks,
+)
 
 
 def _reports(
@@ -95,3 +102,44 @@ def test_to_traces_breaks_on_step_gaps_and_keeps_order() -> None:
     assert t["episode"].tolist() == [0, 0, 1, 2]
     assert t["step"].tolist() == [0, 1, 0, 0]
     assert t["failure"].tolist() == ["", "", "", "f2"]
+
+
+@pytest.mark.parametrize(
+    ("step", "match"),
+    [
+        (0.001, "at least 1 s"),
+        (0.0, "at least 1 s"),
+        (-60.0, "at least 1 s"),
+        (float("inf"), "finite"),
+        (float("-inf"), "finite"),
+        (float("nan"), "finite"),
+        ("sixty", "a number of seconds"),
+    ],
+)
+def test_bad_steps_are_rejected_by_name(step: object, match: str) -> None:
+    df = _reports([1, 1], [0.0, 600.0], [0.0, 0.0], [0.0, 0.01])
+    with pytest.raises(AisError, match=f"^step must be .*{match}"):
+        resample_tracks(split_tracks(df), step)  # type: ignore[arg-type]
+    with pytest.raises(AisError, match=f"^--step must be .*{match}"):
+        check_step(step, "--step")  # type: ignore[arg-type]
+
+
+def test_the_minimum_step_is_allowed() -> None:
+    df = _reports([1, 1], [0.0, 10.0], [0.0, 0.0], [0.0, 0.0001])
+    steps, rep = resample_tracks(split_tracks(df, max_speed_kn=1e9), MIN_STEP_S)
+    assert steps["k"].tolist() == list(range(0, 11)) and rep.steps == 11
+
+
+def test_too_many_steps_fail_before_building_them() -> None:
+    # one vessel for a day: 1441 steps of 60 s, 86401 of 1 s
+    df = _reports([1, 1], [0.0, 86400.0], [0.0, 0.0], [0.0, 0.1])
+    tracks = split_tracks(df, max_gap_s=1e9)
+    steps, _ = resample_tracks(tracks, 60.0, max_steps=1441)
+    assert len(steps) == 1441
+    with pytest.raises(AisError) as info:
+        resample_tracks(tracks, 1.0, max_steps=10_000)
+    message = str(info.value)
+    assert message.startswith("step 1 s would resample 86,401 positions")
+    assert message.endswith("use a step of at least 9 s")
+    assert len(resample_tracks(tracks, 9.0, max_steps=10_000)[0]) <= 10_000
+    assert MAX_STEPS >= 1_000_000

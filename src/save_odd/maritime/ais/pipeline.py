@@ -18,6 +18,7 @@ from save_odd.maritime.ais.traces import to_traces
 from save_odd.maritime.ais.tracks import (
     DEFAULT_MAX_GAP_S,
     TrackReport,
+    check_step,
     resample_tracks,
     split_tracks,
 )
@@ -111,10 +112,11 @@ def ais_to_traces(
     """Clean, split, resample and observe: AIS reports to foundations-format traces.
 
     Raises:
-        AisError: ``step_s`` is not positive.
+        AisError: ``step_s`` is not finite or below
+            :data:`save_odd.maritime.ais.tracks.MIN_STEP_S`, or would resample more than
+            :data:`save_odd.maritime.ais.tracks.MAX_STEPS` positions.
     """
-    if not step_s > 0:
-        raise AisError(f"step must be > 0 seconds, got {step_s}")
+    step_s = check_step(step_s)
     cfg = config or SituationConfig()
     cleaned = clean_reports(raw, max_speed_kn=max_speed_kn)
     frame = cleaned.frame

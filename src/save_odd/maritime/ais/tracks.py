@@ -2,19 +2,24 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import asdict, dataclass
 
 import numpy as np
 import numpy.typing as npt
 import pandas as pd
 
+from save_odd.errors import AisError
 from save_odd.maritime.ais.clean import DEFAULT_MAX_SPEED_KN, implied_speed_kn
 
 __all__ = [
     "DEFAULT_MAX_GAP_S",
     "KNOT_MS",
+    "MAX_STEPS",
+    "MIN_STEP_S",
     "TrackReport",
     "Tracks",
+    "check_step",
     "resample_tracks",
     "split_tracks",
 ]
@@ -23,6 +28,12 @@ KNOT_MS = 1852.0 / 3600.0
 DEFAULT_MAX_GAP_S = 600.0
 """A vessel silent for longer than this (10 minutes) starts a new track."""
 EARTH_RADIUS_M = 6_371_008.8
+MIN_STEP_S = 1.0
+"""The finest resampling step, seconds: AIS positions are stamped to the second and a Class A
+vessel reports at most every 2 s, so a finer grid would only interpolate."""
+MAX_STEPS = 5_000_000
+"""The most resampled positions (track x step) one run may make, checked before any is built:
+the 2022-01-03 MarineCadastre sample makes 1.1 million at a 10 s step and peaks near 0.7 GB."""
 
 
 @dataclass(frozen=True)
@@ -103,8 +114,39 @@ def _wrap_lon(lon: npt.NDArray[np.float64]) -> npt.NDArray[np.float64]:
     return out
 
 
+def check_step(step_s: float, name: str = "step") -> float:
+    """``step_s`` as a float, if it is a finite number of seconds of at least :data:`MIN_STEP_S`.
+
+    Args:
+        step_s: The resampling step, seconds.
+        name: What the message calls it (the CLI passes its option, ``--step``).
+
+    Raises:
+        AisError: The step is not a number, infinite, or below :data:`MIN_STEP_S`.
+
+    >>> check_step(60)
+    60.0
+    """
+    try:
+        step = float(step_s)
+    except (TypeError, ValueError):
+        raise AisError(f"{name} must be a number of seconds, got {step_s!r}") from None
+    if not math.isfinite(step):
+        raise AisError(f"{name} must be a finite number of seconds, got {step_s!r}")
+    if step < MIN_STEP_S:
+        raise AisError(
+            f"{name} must be at least {MIN_STEP_S:g} s (AIS positions are stamped to the "
+            f"second), got {step_s!r}"
+        )
+    return step
+
+
 def resample_tracks(
-    tracks: Tracks, step_s: float, *, extrapolate_s: float | None = None
+    tracks: Tracks,
+    step_s: float,
+    *,
+    extrapolate_s: float | None = None,
+    max_steps: int = MAX_STEPS,
 ) -> tuple[pd.DataFrame, TrackReport]:
     """Positions and velocities of every track at the times ``k * step_s`` (Unix time).
 
@@ -114,13 +156,21 @@ def resample_tracks(
     track, the vessel is dead-reckoned from that report, so a vessel that reported once still
     appears at the nearest step.
 
+    Args:
+        tracks: The tracks (:func:`split_tracks`).
+        step_s: Time step, seconds (see :func:`check_step`).
+        extrapolate_s: How far to dead-reckon beyond a track's ends, seconds.
+        max_steps: The most resampled positions to make (:data:`MAX_STEPS`).
+
     Returns:
         The steps — columns ``track``, ``mmsi``, ``k`` (step index), ``t_s``, ``lat``, ``lon``,
         ``sog`` (knots), ``cog`` (degrees), ``ve``, ``vn`` (m/s east/north) and ``ship_type`` —
         sorted by ``k`` then ``track``; and the track report with ``steps`` filled in.
+
+    Raises:
+        AisError: The step is not valid, or would make more than ``max_steps`` positions.
     """
-    if step_s <= 0:
-        raise ValueError(f"step must be > 0 seconds, got {step_s}")
+    step_s = check_step(step_s)
     ext = step_s / 2.0 if extrapolate_s is None else extrapolate_s
     df = tracks.frame
     track = df["track"].to_numpy(dtype=np.int64)
@@ -156,6 +206,13 @@ def resample_tracks(
     k0 = np.ceil((t[start] - ext) / step_s).astype(np.int64)
     k1 = np.floor((t[end] + ext) / step_s).astype(np.int64)
     n_k = np.maximum(k1 - k0 + 1, 0)
+    total = int(n_k.sum())
+    if total > max_steps:
+        least = math.ceil(step_s * total / max_steps)
+        raise AisError(
+            f"step {step_s:g} s would resample {total:,} positions, more than the limit "
+            f"{max_steps:,}: use a step of at least {least:g} s"
+        )
     g_track = np.repeat(np.arange(n_tracks), n_k)
     offsets = np.arange(len(g_track)) - np.repeat(np.cumsum(n_k) - n_k, n_k)
     g_k = np.repeat(k0, n_k) + offsets
