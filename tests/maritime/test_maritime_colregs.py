@@ -151,8 +151,12 @@ def test_latlon_matches_metres() -> None:
 
 
 def test_latlon_across_antimeridian() -> None:
+    from pyproj import Geod
+
     xy = project_latlon(0.0, -179.99, 0.0, 179.99)
-    assert float(xy[0]) == pytest.approx(2 * 1111.95, rel=1e-3)
+    # the short way east, 0.02 degrees of the WGS 84 equator (the sphere said 2 * 1111.95)
+    _, _, geodesic = Geod(ellps="WGS84").inv(179.99, 0.0, -179.99, 0.0)
+    assert float(xy[0]) == pytest.approx(geodesic, rel=1e-6) and abs(float(xy[1])) < 1e-3
 
 
 def test_mixed_forms_rejected() -> None:

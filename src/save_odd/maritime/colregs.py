@@ -41,7 +41,6 @@ EncounterRole = Literal["give-way", "stand-on"]
 
 KNOT_MS = 1852.0 / 3600.0
 """One knot in metres per second."""
-EARTH_RADIUS_M = 6_371_008.8
 DEFAULT_MAX_RANGE_M = 11_112.0
 """Six nautical miles: beyond it no encounter is classified."""
 STERN_SECTOR_DEG = (112.5, 247.5)
@@ -104,10 +103,11 @@ def velocity_from_course(sog: ArrayLike, cog_deg: ArrayLike) -> FloatArray:
 
 
 def project_latlon(lat: ArrayLike, lon: ArrayLike, lat0: ArrayLike, lon0: ArrayLike) -> FloatArray:
-    """Local equirectangular projection: metres ``(east, north)`` of ``(lat, lon)`` from the origin.
+    """Metres ``(east, north)`` of ``(lat, lon)`` from the origin ``(lat0, lon0)``.
 
-    Accurate to well under a percent within tens of kilometres of the origin, which is all
-    an encounter needs.
+    This is :func:`save_odd.maritime.ais.projection.local_offsets`, the library's one
+    lat/lon-to-metres routine (WGS 84 local tangent plane); it replaces an equirectangular
+    sphere that was off by up to 1 % at 80 degrees of latitude (tested).
 
     Args:
         lat: Latitude, degrees.
@@ -120,16 +120,11 @@ def project_latlon(lat: ArrayLike, lon: ArrayLike, lat0: ArrayLike, lon0: ArrayL
 
     Examples:
         >>> project_latlon(0.0, 1.0, 0.0, 0.0).round(0).tolist()
-        [111195.0, 0.0]
+        [111314.0, 0.0]
     """
-    la = np.radians(np.asarray(lat, dtype=np.float64))
-    lo = np.radians(np.asarray(lon, dtype=np.float64))
-    la0 = np.radians(np.asarray(lat0, dtype=np.float64))
-    lo0 = np.radians(np.asarray(lon0, dtype=np.float64))
-    dlon = (lo - lo0 + np.pi) % (2.0 * np.pi) - np.pi
-    east = EARTH_RADIUS_M * dlon * np.cos(0.5 * (la + la0))
-    north = EARTH_RADIUS_M * (la - la0)
-    return np.stack(np.broadcast_arrays(east, north), axis=-1)
+    from save_odd.maritime.ais.projection import local_offsets
+
+    return local_offsets(lat, lon, lat0, lon0)
 
 
 _COS_STERN = float(np.cos(np.radians(STERN_SECTOR_DEG[0])))

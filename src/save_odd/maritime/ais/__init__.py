@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from save_odd.maritime.ais.clean import CleaningReport, CleanReports, clean_reports
 from save_odd.maritime.ais.pipeline import AisResult, ais_to_traces, read_many, vessel_ship_types
-from save_odd.maritime.ais.projection import LocalProjection, ecef, enu_offsets
+from save_odd.maritime.ais.projection import LocalProjection, ecef, enu_offsets, local_offsets
 from save_odd.maritime.ais.readers import (
     RawReports,
     detect_format,
@@ -39,6 +39,7 @@ __all__ = [
     "detect_format",
     "ecef",
     "enu_offsets",
+    "local_offsets",
     "observe",
     "read_ais",
     "read_dma",
