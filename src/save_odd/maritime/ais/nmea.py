@@ -56,7 +56,7 @@ _TAG_BLOCK = re.compile(rb"^\\([^\\]*)\\")
 _POSITION_TYPES = frozenset({1, 2, 3, 18, 19, 27})
 _STATIC_TYPES = frozenset({5, 19, 24})
 
-Kind = Literal["garbage", "other", "message"]
+_Kind = Literal["garbage", "other", "message"]
 
 
 @dataclass(frozen=True)
@@ -176,9 +176,9 @@ def _line_time(line: bytes, start: int) -> float | None:
     return _number_time(last, f"trailing time {last.decode('ascii', 'replace')}")
 
 
-def _gatehouse_time(line: bytes) -> float | None:
+def _gatehouse_time(wrapper: bytes) -> float | None:
     """The time a ``$PGHP,1,...`` wrapper gives the next sentence, or None if unreadable."""
-    fields = line[_GATEHOUSE.search(line).start() :].split(b"*")[0].split(b",")  # type: ignore[union-attr]
+    fields = wrapper.split(b"*")[0].split(b",")
     if len(fields) < 9 or fields[1] != b"1":
         return None
     try:
@@ -192,7 +192,7 @@ def _gatehouse_time(line: bytes) -> float | None:
         raise ValueError(f"$PGHP time {when:%Y-%m-%d %H:%M:%S} {exc}") from None
 
 
-def _sentences(data: bytes, path: Path) -> Iterator[tuple[int, Kind, float | None, list[bytes]]]:
+def _sentences(data: bytes, path: Path) -> Iterator[tuple[int, _Kind, float | None, list[bytes]]]:
     """Complete messages as ``(line, kind, time, fragments)``; comments and blanks are dropped.
 
     A Gatehouse wrapper's time goes to the sentence on the next line that carries one.
@@ -204,8 +204,8 @@ def _sentences(data: bytes, path: Path) -> Iterator[tuple[int, Kind, float | Non
         if not line or line.startswith(b"#"):
             continue
         try:
-            if _GATEHOUSE.search(line):
-                wrapper = _gatehouse_time(line)
+            if g := _GATEHOUSE.search(line):
+                wrapper = _gatehouse_time(line[g.start() :])
                 if wrapper is None:
                     yield number, "garbage", None, []
                 continue

@@ -43,8 +43,9 @@ REPORT_COLUMNS: tuple[str, ...] = (
     "source",
     "row",
 )
-"""Columns of every reader's frame: ``mmsi`` (int64, -1 unreadable), ``time`` (UTC, NaT
-unreadable), ``lat``/``lon`` (degrees), ``sog`` (knots), ``cog``/``heading`` (degrees),
+"""Columns of every reader's frame: ``mmsi`` (int64, -1 unreadable), ``time`` (UTC nanoseconds,
+NaT unreadable; a time outside :data:`save_odd.maritime.ais.nmea.TIME_RANGE` is an error naming
+file and line), ``lat``/``lon`` (degrees), ``sog`` (knots), ``cog``/``heading`` (degrees),
 ``ship_type`` (AIS ship-type code, NaN unknown), ``source`` (file name) and ``row`` (1-based
 line of the report in its file)."""
 

@@ -32,8 +32,10 @@ MIN_STEP_S = 1.0
 """The finest resampling step, seconds: AIS positions are stamped to the second and a Class A
 vessel reports at most every 2 s, so a finer grid would only interpolate."""
 MAX_STEPS = 5_000_000
-"""The most resampled positions (track x step) one run may make, checked before any is built:
-the 2022-01-03 MarineCadastre sample makes 1.1 million at a 10 s step and peaks near 0.7 GB."""
+"""The most resampled positions (track x step) one run may make, checked before any is built.
+Memory grows with them: the 2022-01-03 MarineCadastre sample makes 1.1 million at a 10 s step
+(0.7 GB peak for ``save-odd ais``) and 3.6 million at 3 s (1.6 GB), so this bounds a run near
+2 GB; its 1 s step (10.9 million) is refused with the step that would fit."""
 
 
 @dataclass(frozen=True)
