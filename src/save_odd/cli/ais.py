@@ -78,11 +78,12 @@ def ais(
     from save_odd.maritime.ais.pipeline import ais_to_traces, read_many
     from save_odd.maritime.ais.report import situation_counts
     from save_odd.maritime.ais.situations import SituationConfig
+    from save_odd.maritime.ais.tracks import check_step
 
     allowed = ("auto", *get_args(AisFormat))
     if fmt not in allowed:
         fail(f"--format must be one of {', '.join(allowed)}; got {fmt!r}")
-    check_option(step, "--step", gt=0)
+    check_step(step, "--step")
     check_option(range_nm, "--range-nm", gt=0)
     check_option(max_gap, "--max-gap", gt=0)
     _check_table_name(output, "--output")
