@@ -183,7 +183,6 @@ def test_explain_command(tmp_path: object, capsys: pytest.CaptureFixture[str]) -
     import json
     from pathlib import Path
 
-    import save_odd.cli.robust  # noqa: F401  (registers the command)
     from save_odd.cli.app import run_app
 
     path = Path(str(tmp_path)) / "m.json"

@@ -141,12 +141,12 @@ def test_select_current_failure_is_bad_input(
 def test_library_errors_print_literally(
     exc: SaveOddError, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
 ) -> None:
-    import save_odd.cli.foundations as foundations
+    import save_odd.scg as scg_package  # the show command imports load_any from here
 
     def boom(*_: object) -> None:
         raise exc
 
-    monkeypatch.setattr(foundations, "load_any", boom)
+    monkeypatch.setattr(scg_package, "load_any", boom)
     assert run_app(["show", "x.json"]) == 2
     assert _one_line(capsys.readouterr().err) == f"error: {exc}"
 
@@ -154,12 +154,12 @@ def test_library_errors_print_literally(
 def test_bug_is_exit_3_one_line(
     monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
 ) -> None:
-    import save_odd.cli.foundations as foundations
+    import save_odd.scg as scg_package  # the show command imports load_any from here
 
     def boom(*_: object) -> None:
         raise ZeroDivisionError("oops [/x]")
 
-    monkeypatch.setattr(foundations, "load_any", boom)
+    monkeypatch.setattr(scg_package, "load_any", boom)
     monkeypatch.delenv("SAVE_ODD_DEBUG", raising=False)
     assert run_app(["show", "x.json"]) == 3
     line = _one_line(capsys.readouterr().err)

@@ -214,7 +214,7 @@ def test_ais_second_output_failing_keeps_the_first(
 def test_experiment_out_is_written_whole(
     tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
-    from save_odd.cli.experiments import save_experiment
+    from save_odd.cli.common import save_experiment
 
     save_experiment(tmp_path / "run", "rq", {"a": 1}, b"png")
     assert _listing(tmp_path) == ["run", "run/rq.json", "run/rq.png"]

@@ -250,7 +250,7 @@ def test_check_robust_output(tmp_path: object, capsys: pytest.CaptureFixture[str
     import json
     from pathlib import Path
 
-    from save_odd.cli.robust import robust_check_output
+    from save_odd.cli.check import robust_check_output
     from save_odd.pctl.parser import parse_property
 
     counts = np.array([[30.0, 5.0, 5.0], [0, 0, 0], [0, 0, 0]])

@@ -6,7 +6,6 @@ import json
 import numpy as np
 import pytest
 
-import save_odd.cli.deploy  # noqa: F401  (registers the command)
 from save_odd.errors import ScenarioError
 from save_odd.maritime.controller import ControllerDesign
 from save_odd.maritime.deploy import (

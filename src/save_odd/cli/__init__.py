@@ -1,22 +1,32 @@
-"""The ``save-odd`` command line: one module per area registers its commands on ``app``."""
+"""The ``save-odd`` command line: each module's ``register`` adds its commands, in help order.
+
+=================  ============================================================
+module             commands
+=================  ============================================================
+``cli.scg``        ``situations``, ``learn``, ``show``
+``cli.check``      ``check`` (point and ``--robust``), ``export``
+``cli.analysis``   ``synthesise``, ``select``, ``explain``
+``cli.maritime``   ``simulate``, ``design``, ``deploy``
+``cli.ais``        ``ais``, ``ais-report``
+``cli.experiments`` ``experiment rq1|rq2|rq3``, ``reproduce-authors``, ``demo``
+``cli.report``     ``report``
+=================  ============================================================
+
+Command modules import the library inside their commands, so ``save-odd --help`` loads no
+numpy, scipy or pandas.
+"""
 
 from __future__ import annotations
 
 import sys
 
-# Importing a command module registers its commands on ``app``.
-from save_odd.cli import ais as _ais  # noqa: F401
-from save_odd.cli import analysis as _analysis  # noqa: F401
-from save_odd.cli import demo as _demo  # noqa: F401
-from save_odd.cli import deploy as _deploy  # noqa: F401
-from save_odd.cli import engine as _engine  # noqa: F401
-from save_odd.cli import experiments as _experiments  # noqa: F401
-from save_odd.cli import foundations as _foundations  # noqa: F401
-from save_odd.cli import maritime as _maritime  # noqa: F401
-from save_odd.cli import robust as _robust  # noqa: F401
+from save_odd.cli import ais, analysis, check, experiments, maritime, report, scg
 from save_odd.cli.app import app, run_app
 
 __all__ = ["app", "main"]
+
+for _commands in (scg, check, analysis, maritime, ais, experiments, report):
+    _commands.register(app)
 
 
 def main() -> None:

@@ -1,25 +1,34 @@
-"""CLI commands for real traffic: ``ais`` (AIS files to traces) and ``ais-report`` (figures)."""
+"""Commands over real AIS traffic: ``ais`` and ``ais-report``."""
 
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Annotated, Any, get_args
+from typing import TYPE_CHECKING, Annotated, Any, get_args
 
-import pandas as pd
 import typer
-from rich.progress import BarColumn, Progress, SpinnerColumn, TextColumn, TimeElapsedColumn
 from rich.table import Table
 
-from save_odd.cli.app import app, console, err_console, fail, no_progress, print_json, styled
+from save_odd.cli.app import (
+    console,
+    err_console,
+    fail,
+    print_json,
+    styled,
+)
+from save_odd.cli.common import progress_bar
 from save_odd.errors import AisError
-from save_odd.io.atomic import atomic_outputs
-from save_odd.io.numbers import check_option
-from save_odd.maritime.ais.readers import AisFormat
-from save_odd.odd import ODD
 
-__all__ = ["ais", "ais_report", "write_table"]
+if TYPE_CHECKING:
+    import pandas as pd
+
+    from save_odd.odd import ODD
+
+__all__ = ["NM", "OBSERVED", "ais", "ais_report", "register", "write_table"]
+
 
 NM = 1852.0
+
+
 OBSERVED = ("count_a", "count_b", "ttc_s")
 
 
@@ -37,6 +46,7 @@ def write_table(frame: pd.DataFrame, path: Path) -> None:
 
 
 def _read_table(path: Path) -> pd.DataFrame:
+
     from save_odd.scg import read_traces
 
     return read_traces(path)
@@ -52,7 +62,6 @@ def _check_odd(odd: ODD) -> None:
         )
 
 
-@app.command("ais")
 def ais(
     inputs: Annotated[
         list[Path],
@@ -75,10 +84,14 @@ def ais(
     json_out: Annotated[bool, typer.Option("--json", help="Machine-readable summary.")] = False,
 ) -> None:
     """Turn AIS position reports into traces of ODD situations and close-quarters failures."""
+    from save_odd.io.atomic import atomic_outputs
+    from save_odd.io.numbers import check_option
     from save_odd.maritime.ais.pipeline import ais_to_traces, read_many
+    from save_odd.maritime.ais.readers import AisFormat
     from save_odd.maritime.ais.report import situation_counts
     from save_odd.maritime.ais.situations import SituationConfig
     from save_odd.maritime.ais.tracks import check_step
+    from save_odd.odd import ODD
 
     allowed = ("auto", *get_args(AisFormat))
     if fmt not in allowed:
@@ -95,15 +108,7 @@ def ais(
     with atomic_outputs() as outputs:
         traces_to = outputs.file(output, parents=True)
         steps_to = None if steps_out is None else outputs.file(steps_out, parents=True)
-        with Progress(
-            SpinnerColumn(),
-            TextColumn("{task.description}", markup=False),
-            BarColumn(),
-            TimeElapsedColumn(),
-            console=err_console,
-            transient=True,
-            disable=no_progress(json_out),
-        ) as progress:
+        with progress_bar(json_out) as progress:
             task = progress.add_task(f"reading {len(inputs)} file(s)", total=len(inputs))
             raw = read_many(inputs, chosen, progress=lambda p: progress.advance(task))
             progress.update(task, description=f"{len(raw.frame):,} reports -> traces")
@@ -145,7 +150,6 @@ def ais(
     )
 
 
-@app.command("ais-report")
 def ais_report(
     traces: Annotated[Path, typer.Argument(help="Traces written by `save-odd ais`.")],
     odd_file: Annotated[Path, typer.Option("--odd", help="ODD specification (YAML).")],
@@ -166,7 +170,9 @@ def ais_report(
     json_out: Annotated[bool, typer.Option("--json", help="Machine-readable summary.")] = False,
 ) -> None:
     """Figures: track map, situation distribution, critical situations, row support."""
+    from save_odd.io.atomic import atomic_outputs
     from save_odd.maritime.ais.report import write_report
+    from save_odd.odd import ODD
     from save_odd.scg import AugmentedSCG, load_any
 
     odd = ODD.from_yaml(odd_file)
@@ -214,3 +220,9 @@ def ais_report(
                 str(r["situation"]), str(r["name"]), f"{r['value']:.4f}", f"{r['criticality']:.4f}"
             )
         console.print(t)
+
+
+def register(app: typer.Typer) -> None:
+    """Add this module's commands to ``app``."""
+    app.command("ais")(ais)
+    app.command("ais-report")(ais_report)

@@ -1,36 +1,42 @@
-"""CLI commands over SAVE's analysis: ``synthesise`` and ``select``."""
+"""Analysis commands: ``synthesise``, ``select`` and ``explain``."""
 
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Annotated, get_args
+from typing import TYPE_CHECKING, Annotated, get_args
 
 import typer
 from rich.table import Table
 from rich.text import Text
 
-from save_odd.analysis import select, synthesise
-from save_odd.cli.app import app, choice, console, print_json, styled
-from save_odd.cli.engine import gather_properties
-from save_odd.engine import CheckMethod, EngineName
-from save_odd.engine.degrees import Aggregation
-from save_odd.errors import SaveOddError
-from save_odd.io.atomic import atomic_outputs
-from save_odd.io.numbers import SEED, check_option
-from save_odd.scg import load_any
+from save_odd.cli.app import (
+    choice,
+    console,
+    print_json,
+    styled,
+)
+from save_odd.cli.common import (
+    BoundsFileOpt,
+    EngineOpt,
+    JsonOpt,
+    PropOpt,
+    PropsFileOpt,
+    gather_properties,
+)
+from save_odd.errors import PropertyParseError, SaveOddError
 
-__all__ = ["select_command", "synthesise_command"]
+if TYPE_CHECKING:
+    from save_odd.analysis.explain import Explanation
 
-PropOpt = Annotated[list[str] | None, typer.Option("-p", "--property", help="A PCTL property.")]
-PropsFileOpt = Annotated[Path | None, typer.Option("--props", help="Properties file.")]
-BoundsFileOpt = Annotated[
-    Path | None, typer.Option("--bounds", help="Bounds file (<0.99 per line).")
+__all__ = [
+    "explain_command",
+    "print_explanation",
+    "register",
+    "select_command",
+    "synthesise_command",
 ]
-EngineOpt = Annotated[str, typer.Option("--engine", help="native or storm.")]
-JsonOpt = Annotated[bool, typer.Option("--json", help="Machine-readable output.")]
 
 
-@app.command("synthesise")
 def synthesise_command(
     scg_file: Annotated[Path, typer.Argument(help="SCG: our JSON or the authors' CSV.")],
     prop: PropOpt = None,
@@ -44,6 +50,14 @@ def synthesise_command(
     json_out: JsonOpt = False,
 ) -> None:
     """Sink the most critical situations until every property holds (exit 1 if not)."""
+    from save_odd.analysis import synthesise
+    from save_odd.engine.check import EngineName
+    from save_odd.engine.degrees import Aggregation
+    from save_odd.engine.method import CheckMethod
+    from save_odd.io.atomic import atomic_outputs
+    from save_odd.io.numbers import check_option
+    from save_odd.scg import load_any
+
     check_option(max_sinks, "--max-sinks", ge=-1, integer=True)
     props = gather_properties(prop, props_file, bounds_file)
     with atomic_outputs() as outputs:
@@ -83,7 +97,6 @@ def synthesise_command(
     raise typer.Exit(0 if result.success else 1)
 
 
-@app.command("select")
 def select_command(
     scg_files: Annotated[list[Path], typer.Argument(help="One SCG per candidate controller.")],
     current: Annotated[str, typer.Option(help="The current situation.")],
@@ -95,6 +108,12 @@ def select_command(
     json_out: JsonOpt = False,
 ) -> None:
     """Choose the controller with no violation and least chance of leaving the ODD."""
+    from save_odd.analysis import select
+    from save_odd.engine.check import EngineName
+    from save_odd.engine.method import CheckMethod
+    from save_odd.io.numbers import SEED
+    from save_odd.scg import load_any
+
     SEED.check(seed, "--seed")
     props = gather_properties(prop, props_file, bounds_file)
     names = [p.name for p in scg_files]
@@ -131,3 +150,84 @@ def select_command(
         elif len(result.tied) > 1:
             console.print(f"tie between {', '.join(result.tied)} broken with seed {seed}")
     raise typer.Exit(0 if result.choice is not None else 1)
+
+
+def print_explanation(explanation: Explanation, transitions: int) -> None:
+    """Print an explanation: value, most probable paths, most helpful transitions.
+
+    Args:
+        explanation: The explanation.
+        transitions: How many transitions to list.
+    """
+    e = explanation
+    console.print(f"{e.property} from {e.situation}: value {e.value:.6g}", highlight=False)
+    table = Table(title=f"most probable paths (event probability {e.event:.6g})")
+    table.add_column("#", justify="right")
+    table.add_column("path")
+    table.add_column("probability", justify="right")
+    table.add_column("share", justify="right")
+    for k, path in enumerate(e.paths, start=1):
+        table.add_row(
+            str(k), " -> ".join(path.states), f"{path.probability:.6g}", f"{path.share:.1%}"
+        )
+    console.print(table)
+    helpful = e.helpful(transitions)
+    if not helpful:
+        console.print("no transition changes the value")
+        return
+    table = Table(title="transitions whose change would help most")
+    table.add_column("transition")
+    table.add_column("p", justify="right")
+    table.add_column("d value / d p", justify="right")
+    table.add_column("mass moved onto it", justify="right")
+    table.add_column("helps")
+    for t in helpful:
+        table.add_row(
+            f"{t.source} -> {t.target}",
+            f"{t.probability:.6g}",
+            f"{t.derivative:.6g}",
+            f"{t.shift:+.6g}",
+            t.change,
+        )
+    console.print(table)
+
+
+def explain_command(
+    scg_file: Annotated[Path, typer.Argument(help="SCG: our JSON or the authors' CSV.")],
+    situation: Annotated[str, typer.Option("--situation", help="The situation to explain.")],
+    prop: Annotated[
+        list[str] | None, typer.Option("-p", "--property", help="The PCTL property.")
+    ] = None,
+    props_file: Annotated[
+        Path | None, typer.Option("--props", help="Properties file (one property).")
+    ] = None,
+    bounds_file: Annotated[
+        Path | None, typer.Option("--bounds", help="Bounds file, one '<0.99' per line.")
+    ] = None,
+    paths: Annotated[int, typer.Option(help="Most probable paths listed.")] = 5,
+    transitions: Annotated[int, typer.Option(help="Helpful transitions listed.")] = 10,
+    json_out: Annotated[bool, typer.Option("--json", help="Machine-readable output.")] = False,
+) -> None:
+    """Explain a situation's value: most probable paths to the target and sensitivities."""
+    from save_odd.analysis.explain import explain
+    from save_odd.io.numbers import check_option
+    from save_odd.scg import load_any
+
+    check_option(paths, "--paths", ge=1, integer=True)
+    check_option(transitions, "--transitions", ge=0, integer=True)
+    props = gather_properties(prop, props_file, bounds_file)
+    if len(props) != 1:
+        raise PropertyParseError(f"explain takes one property, got {len(props)}")
+    scg = load_any(scg_file)
+    explanation = explain(scg, props[0], situation, paths)
+    if json_out:
+        print_json(explanation.to_dict(transitions))
+    else:
+        print_explanation(explanation, transitions)
+
+
+def register(app: typer.Typer) -> None:
+    """Add this module's commands to ``app``."""
+    app.command("synthesise")(synthesise_command)
+    app.command("select")(select_command)
+    app.command("explain")(explain_command)

@@ -1,59 +1,87 @@
-"""CLI commands for the paper's evaluation: ``experiment``, ``reproduce-authors``, ``report``."""
+"""The paper's evaluation: ``experiment rq1|rq2|rq3``, ``reproduce-authors`` and ``demo``."""
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
-from typing import Annotated
+from typing import Annotated, Any
 
 import typer
-from rich.progress import (
-    BarColumn,
-    Progress,
-    TaskProgressColumn,
-    TextColumn,
-    TimeRemainingColumn,
-)
 from rich.table import Table
 from rich.text import Text
 
-from save_odd.cli.app import app, choice, console, err_console, no_progress, print_json, styled
-from save_odd.errors import SaveOddError
-from save_odd.experiments import (
-    authors_prism_rows,
-    default_paper_dir,
-    reproduce_authors,
-    run_rq1,
-    run_rq3,
+from save_odd.cli.app import (
+    choice,
+    console,
+    err_console,
+    print_json,
+    styled,
 )
-from save_odd.io.atomic import atomic_outputs
-from save_odd.io.numbers import SEED, check_option
-from save_odd.report import build_report, png_bytes, rq1_figure, rq3_figure
-
-__all__ = ["experiment_app", "report_command", "reproduce_authors_command", "save_experiment"]
-
-experiment_app = typer.Typer(
-    help="The paper's research questions, seeded and saved.", no_args_is_help=True
+from save_odd.cli.common import (
+    JsonOpt,
+    OutOpt,
+    progress_bar,
+    save_experiment,
 )
-app.add_typer(experiment_app, name="experiment")
 
-JsonOpt = Annotated[bool, typer.Option("--json", help="Machine-readable output.")]
-OutOpt = Annotated[Path | None, typer.Option("--out", help="Folder for JSON and figures.")]
+__all__ = [
+    "QUICK",
+    "demo_command",
+    "print_timeline",
+    "register",
+    "reproduce_authors_command",
+    "rq1_command",
+    "rq2_command",
+    "rq3_command",
+]
 
 
-def save_experiment(out: Path | None, name: str, data: object, png: bytes | None) -> None:
-    """Write ``NAME.json`` (and ``NAME.png``) under ``out``, both or neither (nothing if None)."""
-    if out is None:
-        return
-    with atomic_outputs() as outputs:
-        outputs.file(out / f"{name}.json", parents=True).write_text(
-            json.dumps(data, indent=2) + "\n", encoding="utf-8"
+QUICK = {"designs": 3, "episodes": 8, "seeds": 4, "rq3_max": 100}
+"""The sizes of ``save-odd demo --quick``: every stage runs, on little data."""
+
+
+def print_timeline(timeline: dict[str, Any]) -> None:
+    """The paper's Table 2: per requirement, when it was violated, adapted and held again."""
+
+    def at(t: float | None) -> str:
+        return "-" if t is None else f"{t:.0f} s"
+
+    tab = Table(title="deployment timeline (" + ", ".join(timeline["perturbations"]) + ")")
+    for col in (
+        "requirement",
+        "detected",
+        "adapted",
+        "held again",
+        "baseline detected",
+        "fails base",
+        "fails SAVE",
+    ):
+        tab.add_column(col, overflow="fold")
+    for r in timeline["requirements"]:
+        tab.add_row(
+            r["property"],
+            at(r["detected_s"]),
+            at(r["adapted_s"]),
+            at(r["held_again_s"]),
+            at(r["baseline_detected_s"]),
+            str(r["baseline_failures"]),
+            str(r["save_failures"]),
         )
-        if png is not None:
-            outputs.file(out / f"{name}.png", parents=True).write_bytes(png)
+    console.print(tab)
+    for a in timeline["adaptations"][:8]:
+        console.print(
+            f"  t = {a['t_s']:.0f} s in {a['situation']}: blocked "
+            f"{', '.join(a['blocked']) or '-'}, controller {a['controller']}",
+            highlight=False,
+        )
+    seeds = timeline["seeds"]
+    bc = sum(s["baseline_collision"] for s in seeds)
+    sc = sum(s["save_collision"] for s in seeds)
+    console.print(
+        f"near collisions (f2) happened in {bc} of {len(seeds)} baseline episodes "
+        f"and {sc} of {len(seeds)} SAVE episodes"
+    )
 
 
-@experiment_app.command("rq1")
 def rq1_command(
     variants: Annotated[int, typer.Option(help="Deployment variants.")] = 20,
     seed: Annotated[int, typer.Option(help="Seed of every random choice.")] = 0,
@@ -75,6 +103,10 @@ def rq1_command(
     json_out: JsonOpt = False,
 ) -> None:
     """RQ1: deployment variants made dangerous, and whether SAVE makes them safe again."""
+    from save_odd.experiments import default_paper_dir, run_rq1
+    from save_odd.io.numbers import SEED, check_option
+    from save_odd.report import png_bytes, rq1_figure
+
     check_option(variants, "--variants", ge=1, integer=True)
     SEED.check(seed, "--seed")
     check_option(max_sinks, "--max-sinks", ge=-1, integer=True)
@@ -122,7 +154,37 @@ def rq1_command(
     )
 
 
-@experiment_app.command("rq3")
+def rq2_command(
+    deployment: Annotated[Path, typer.Option(help="Deployment scenario.")] = Path(
+        "examples/maritime/deployment.yaml"
+    ),
+    designs: Annotated[str, typer.Option(help="`save-odd design` folder or `auto`.")] = "auto",
+    seeds: Annotated[int, typer.Option(min=1)] = 20,
+    out: Annotated[Path, typer.Option(help="Run folder.")] = Path("runs/rq2"),
+    json_out: Annotated[bool, typer.Option("--json")] = False,
+) -> None:
+    """RQ2: baseline vs SAVE over time in deployment, as a table and a figure."""
+    from save_odd.maritime.deploy import auto_designs, load_portfolio, run_deploy
+    from save_odd.maritime.scenario import read_scenario
+
+    sc = read_scenario(deployment)
+    portfolio = auto_designs(sc, out / "designs") if designs == "auto" else load_portfolio(designs)
+    with progress_bar(json_out) as progress:
+        task = progress.add_task("deploy", total=2 * sc.steps)
+        done = {"baseline": 0, "save": 0}
+
+        def tick(arm: str, n: int, total: int) -> None:
+            done[arm] = n
+            progress.update(task, completed=sum(done.values()), description=f"deploy: {arm}")
+
+        result = run_deploy(sc, portfolio, out, seeds=seeds, progress=tick)
+    if json_out:
+        print_json(result.timeline)
+        return
+    print_timeline(result.timeline)
+    console.print(f"figure: {out / 'timeline.png'}")
+
+
 def rq3_command(
     max_situations: Annotated[int, typer.Option("--max-situations")] = 5000,
     repeats: Annotated[int, typer.Option(help="Runs per median.")] = 5,
@@ -135,7 +197,10 @@ def rq3_command(
 ) -> None:
     """RQ3: time to check every situation and to synthesise, against the number of situations."""
     from save_odd.engine.storm import storm_missing
+    from save_odd.experiments import authors_prism_rows, default_paper_dir, run_rq3
     from save_odd.experiments.rq3 import DEFAULT_SIZES
+    from save_odd.io.numbers import SEED, check_option
+    from save_odd.report import png_bytes, rq3_figure
 
     check_option(repeats, "--repeats", ge=1, integer=True)
     SEED.check(seed, "--seed")
@@ -148,15 +213,7 @@ def rq3_command(
         skipped.append(f"Storm timings ({missing})")
         if not json_out:
             err_console.print(Text(f"skipped: Storm timings ({missing})"), soft_wrap=True)
-    with Progress(
-        TextColumn("{task.description}", markup=False),
-        BarColumn(),
-        TaskProgressColumn(),
-        TimeRemainingColumn(),
-        console=err_console,
-        transient=True,
-        disable=no_progress(json_out),
-    ) as progress:
+    with progress_bar(json_out) as progress:
         task = progress.add_task("RQ3", total=2 * len(sizes))
 
         def tick(label: str) -> None:
@@ -200,12 +257,13 @@ def rq3_command(
     console.print(tab)
 
 
-@app.command("reproduce-authors")
 def reproduce_authors_command(
     paper_dir: Annotated[Path | None, typer.Option(help="The authors' artefacts.")] = None,
     json_out: JsonOpt = False,
 ) -> None:
     """Our engine on the authors' published inputs, their numbers beside ours."""
+    from save_odd.experiments import default_paper_dir, reproduce_authors
+
     cmp = reproduce_authors(paper_dir or default_paper_dir())
     if json_out:
         print_json(cmp.to_dict())
@@ -247,15 +305,93 @@ def reproduce_authors_command(
     )
 
 
-@app.command("report")
-def report_command(
-    run_dir: Annotated[Path, typer.Argument(help="A run folder (experiment, design, deploy).")],
-    output: Annotated[Path | None, typer.Option("-o", help="Where to write the HTML.")] = None,
+def demo_command(
+    out: Annotated[Path, typer.Option(help="Run folder.")] = Path("runs/demo"),
+    designs: Annotated[int, typer.Option(help="Controller designs sampled.")] = 8,
+    episodes: Annotated[int, typer.Option(help="Simulated episodes per design.")] = 32,
+    seeds: Annotated[int, typer.Option(help="Deployment episodes (seeds).")] = 20,
+    seed: Annotated[int, typer.Option()] = 0,
+    quick: Annotated[
+        bool,
+        typer.Option(
+            "--quick",
+            help="A short run of every stage (CI's smoke test): "
+            f"{QUICK['designs']} designs x {QUICK['episodes']} episodes, "
+            f"{QUICK['seeds']} deployment seeds, RQ3 up to {QUICK['rq3_max']} situations.",
+        ),
+    ] = False,
+    json_out: Annotated[bool, typer.Option("--json")] = False,
 ) -> None:
-    """Write a self-contained HTML report (figures embedded) for a run folder."""
-    if not run_dir.is_dir():
-        raise SaveOddError(f"{run_dir}: not a run folder")
-    target = output or run_dir / "report.html"
-    with atomic_outputs() as outputs:
-        build_report(run_dir, output=outputs.file(target, parents=output is not None))
-    console.print(f"report: {target}")
+    """Run the maritime case study end to end and write a report.
+
+    Designs, pre-deployment analysis, deployment with an out-of-ODD perturbation, adaptation,
+    experiments, and a self-contained HTML report.
+    """
+    from save_odd.experiments.case_study import run_case_study
+    from save_odd.io.numbers import SEED, check_option
+
+    for value, name in ((designs, "--designs"), (episodes, "--episodes"), (seeds, "--seeds")):
+        check_option(value, name, ge=1, integer=True)
+    SEED.check(seed, "--seed")
+    rq3_max = 500
+    if quick:
+        designs, episodes, seeds, rq3_max = (
+            QUICK["designs"],
+            QUICK["episodes"],
+            QUICK["seeds"],
+            QUICK["rq3_max"],
+        )
+
+    with progress_bar(json_out) as progress:
+        task = progress.add_task("starting", total=1)
+
+        def tick(stage: str, done: int, total: int) -> None:
+            progress.update(task, description=stage, completed=done, total=max(total, 1))
+
+        study = run_case_study(
+            out=out,
+            designs=designs,
+            episodes=episodes,
+            seeds=seeds,
+            seed=seed,
+            rq3_max=rq3_max,
+            progress=tick,
+        )
+    s = study.summary()
+    if json_out:
+        print_json(s)
+        return
+    rep = study.designs
+    console.print(
+        styled("pre-deployment", "bold"),
+        f": {len(rep.outcomes)} designs, safe: "
+        f"{', '.join(map(str, rep.safe_designs)) or 'none'}; properties "
+        + "; ".join(rep.properties),
+        sep="",
+    )
+    print_timeline(study.deploy.timeline)
+    b, v = s["baseline"], s["save"]
+    console.print(
+        styled("deployment", "bold"),
+        f" ({seeds} seeds): baseline f1 {b['f1']} f2 {b['f2']}; "
+        f"SAVE f1 {v['f1']} f2 {v['f2']}, {v['adaptations']} adaptations",
+        sep="",
+    )
+    secs = ", ".join(f"{k} {t:.0f} s" for k, t in s["seconds"].items())
+    console.print(f"time: {secs}")
+    for item in study.skipped:
+        err_console.print(Text(f"skipped: {item}"), soft_wrap=True)
+    console.print(styled("report:", "bold green"), str(study.report.resolve()))
+
+
+def register(app: typer.Typer) -> None:
+    """Add this module's commands to ``app``."""
+    experiment = typer.Typer(
+        help="The paper's research questions, seeded and saved.", no_args_is_help=True
+    )
+    experiment.command("rq1")(rq1_command)
+    experiment.command("rq2")(rq2_command)
+    experiment.command("rq3")(rq3_command)
+    app.add_typer(experiment, name="experiment")
+    app.command("reproduce-authors")(reproduce_authors_command)
+    app.command("demo")(demo_command)

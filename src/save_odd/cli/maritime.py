@@ -1,51 +1,39 @@
-"""CLI commands of the maritime case study: ``simulate`` and ``design``."""
+"""Commands of the maritime case study: ``simulate``, ``design`` and ``deploy``."""
 
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Annotated
+from typing import TYPE_CHECKING, Annotated
 
 import typer
-from rich.progress import (
-    BarColumn,
-    MofNCompleteColumn,
-    Progress,
-    TextColumn,
-    TimeElapsedColumn,
-    TimeRemainingColumn,
-)
 from rich.table import Table
 
-from save_odd.cli.app import app, console, err_console, fail, no_progress, print_json, styled
+from save_odd.cli.app import (
+    console,
+    err_console,
+    fail,
+    print_json,
+    styled,
+)
+from save_odd.cli.common import (
+    progress_bar,
+)
 from save_odd.errors import ScenarioError
-from save_odd.io.atomic import atomic_outputs
-from save_odd.io.numbers import SEED
-from save_odd.maritime.controller import parse_controller
-from save_odd.maritime.perturbations import Perturbation, parse_perturbation
-from save_odd.maritime.scenario import Scenario, read_scenario
 
-__all__ = ["design", "simulate"]
+if TYPE_CHECKING:
+    from save_odd.maritime.perturbations import Perturbation
+    from save_odd.maritime.scenario import Scenario
 
-
-def _progress(disable: bool) -> Progress:
-    return Progress(
-        TextColumn("{task.description}", markup=False),
-        BarColumn(),
-        MofNCompleteColumn(),
-        TimeElapsedColumn(),
-        TimeRemainingColumn(),
-        console=err_console,
-        transient=True,
-        disable=no_progress(disable),
-    )
+__all__ = ["deploy", "design", "register", "simulate"]
 
 
 def _perturbations(scenario: Scenario, specs: list[str] | None) -> list[Perturbation]:
     """The scenario's perturbations plus those given with ``--perturb``."""
+    from save_odd.maritime.perturbations import parse_perturbation
+
     return scenario.perturbation_list() + [parse_perturbation(s) for s in specs or []]
 
 
-@app.command("simulate")
 def simulate(
     scenario_file: Annotated[Path, typer.Argument(help="Scenario (YAML).")],
     controller: Annotated[
@@ -73,6 +61,10 @@ def simulate(
     json_out: Annotated[bool, typer.Option("--json", help="Machine-readable summary.")] = False,
 ) -> None:
     """Simulate the MASS among crewed vessels and write traces for ``save-odd learn``."""
+    from save_odd.io.atomic import atomic_outputs
+    from save_odd.io.numbers import SEED
+    from save_odd.maritime.controller import parse_controller
+    from save_odd.maritime.scenario import read_scenario
     from save_odd.maritime.traces import simulate_traces, write_traces
 
     if seed is not None:
@@ -86,7 +78,7 @@ def simulate(
         traces_to = outputs.file(output, parents=True)
         png_to = None if png is None else outputs.file(png, parents=True)
         gif_to = None if gif is None else outputs.file(gif, parents=True)
-        with _progress(json_out) as progress:
+        with progress_bar(json_out) as progress:
             task = progress.add_task("simulating", total=episodes * sc.steps)
             frame = simulate_traces(
                 sc,
@@ -137,7 +129,6 @@ def simulate(
         console.print(f"{kind}: {where}")
 
 
-@app.command("design")
 def design(
     scenario_file: Annotated[Path, typer.Argument(help="Pre-deployment scenario (YAML).")],
     controllers: Annotated[
@@ -163,7 +154,10 @@ def design(
     json_out: Annotated[bool, typer.Option("--json", help="Machine-readable report.")] = False,
 ) -> None:
     """Sample controller designs, simulate and learn each SCG, check it, write a report."""
+    from save_odd.io.atomic import atomic_outputs
+    from save_odd.io.numbers import SEED
     from save_odd.maritime.designs import PAPER_PROPERTIES, run_designs
+    from save_odd.maritime.scenario import read_scenario
 
     modes = {"off": False, "on": True, "random": None}
     if crash_stop not in modes:
@@ -173,7 +167,7 @@ def design(
     if not sc.odd_path().exists():
         raise ScenarioError(f"{scenario_file}: odd file {sc.odd_path()} does not exist")
     per = episodes * sc.steps
-    with atomic_outputs() as outputs, _progress(json_out) as progress:
+    with atomic_outputs() as outputs, progress_bar(json_out) as progress:
         task = progress.add_task("designs", total=controllers * per)
         report = run_designs(
             sc,
@@ -209,3 +203,127 @@ def design(
     console.print(table)
     safe = ", ".join(map(str, report.safe_designs)) or "none"
     console.print(f"safe designs: {safe}; report and SCGs in {output}/")
+
+
+def deploy(
+    scenario_file: Annotated[Path, typer.Argument(help="Deployment scenario (YAML).")],
+    designs: Annotated[
+        str,
+        typer.Option("--designs", help="`save-odd design` folder, or `auto` to make a small one."),
+    ] = "auto",
+    seeds: Annotated[int, typer.Option("--seeds", min=1, help="Parallel episodes.")] = 20,
+    perturb: Annotated[
+        list[str] | None,
+        typer.Option(
+            "--perturb",
+            help="Perturbation NAME:FACTOR@TIME (repeatable; default: the scenario's, else "
+            "reckless:1@150 and speedup:1.5@150).",
+        ),
+    ] = None,
+    out: Annotated[Path, typer.Option("--out", help="Run folder.")] = Path("runs/deploy"),
+    seed: Annotated[
+        int | None, typer.Option("--seed", help="Simulation seed (default: the scenario's).")
+    ] = None,
+    steps: Annotated[
+        int | None, typer.Option("--steps", min=1, help="Steps (default: the horizon).")
+    ] = None,
+    prop: Annotated[
+        list[str] | None,
+        typer.Option(
+            "--property",
+            help="PCTL property (repeatable; default: the scenario's, else the authors').",
+        ),
+    ] = None,
+    mitigation: Annotated[
+        str,
+        typer.Option(
+            "--mitigation",
+            help="What a MASS heading into a blocked situation does: slow-down (at most half "
+            "cruise speed), starboard (alter course 30 deg to starboard), crash-stop (full "
+            "astern), or controller (the selected controller only).",
+        ),
+    ] = "slow-down",
+    forgetting: Annotated[
+        float | None, typer.Option("--forgetting", help="Forgetting factor in (0, 1].")
+    ] = None,
+    max_sinks: Annotated[
+        int | None, typer.Option("--max-sinks", min=0, help="Most situations blocked.")
+    ] = None,
+    json_out: Annotated[bool, typer.Option("--json", help="Print metrics.json.")] = False,
+) -> None:
+    """Run the design-time controller (baseline) and SAVE on the same seeds and perturbations."""
+    from save_odd.io.numbers import SEED, check_option
+    from save_odd.maritime.deploy import (
+        DEPLOY_MITIGATIONS,
+        auto_designs,
+        deploy_perturbations,
+        load_portfolio,
+        run_deploy,
+    )
+    from save_odd.maritime.scenario import MAX_STEPS, read_scenario
+    from save_odd.runtime import RuntimeConfig
+
+    if mitigation not in DEPLOY_MITIGATIONS:
+        fail(f"--mitigation must be one of {', '.join(DEPLOY_MITIGATIONS)}; got {mitigation!r}")
+    if seed is not None:
+        SEED.check(seed, "--seed")
+    if forgetting is not None:
+        check_option(forgetting, "--forgetting", gt=0, le=1)
+    if steps is not None:
+        check_option(steps, "--steps", ge=1, le=MAX_STEPS, integer=True)
+    sc = read_scenario(scenario_file)
+    updates: dict[str, object] = {}
+    if prop or sc.properties:
+        updates["properties"] = tuple(prop or sc.properties)
+    if forgetting is not None:
+        updates["forgetting"] = forgetting
+    if max_sinks is not None:
+        updates["max_sinks"] = max_sinks
+    config = RuntimeConfig.model_validate(updates)
+    if designs == "auto":
+        with err_console.status("designing controllers (auto: 4 designs x 16 episodes)"):
+            portfolio = auto_designs(sc, out / "designs", properties=config.properties)
+    else:
+        portfolio = load_portfolio(designs)
+    perts = deploy_perturbations(sc, perturb or [])
+    n = sc.steps if steps is None else steps
+    progress = progress_bar(json_out)
+    with progress:
+        tasks = {arm: progress.add_task(arm, total=n) for arm in ("baseline", "save")}
+        result = run_deploy(
+            sc,
+            portfolio,
+            out,
+            seeds=seeds,
+            seed=seed,
+            steps=n,
+            perturbations=perts,
+            config=config,
+            mitigation=mitigation,
+            progress=lambda arm, done, total: progress.update(tasks[arm], completed=done),
+        )
+    m = result.metrics
+    if json_out:
+        print_json(m)
+        return
+    b, s = m["baseline"], m["save"]
+    console.print(
+        f"{seeds} seeds, {', '.join(m['perturbations'])}: "
+        f"baseline f1 {b['f1']} f2 {b['f2']} violations {b['violations']}; "
+        f"SAVE f1 {s['f1']} f2 {s['f2']} violations {s['violations']} "
+        f"adaptations {s['adaptations']} (mitigation {m['mitigation']})"
+    )
+    for name, arm in (("baseline", b), ("SAVE", s)):
+        console.print(
+            f"{name}: first violation {arm['first_violation_s']} s, detected "
+            f"{arm['first_detection_s']} s, adapted {arm['first_adaptation_s']} s"
+        )
+    lat = m["latency_ms"]
+    console.print(f"MAPE latency p50 {lat['p50']:.2f} ms, p99 {lat['p99']:.2f} ms; run in {out}/")
+
+
+def register(app: typer.Typer) -> None:
+    """Add this module's commands to ``app``."""
+    app.command("simulate")(simulate)
+    app.command("design")(design)
+    app.command("deploy")(deploy)

@@ -5,7 +5,6 @@ from pathlib import Path
 
 import pytest
 
-import save_odd.cli.engine  # noqa: F401  (registers check and export)
 from save_odd.cli.app import run_app
 from save_odd.scg import AugmentedSCG
 

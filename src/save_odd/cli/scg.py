@@ -1,36 +1,36 @@
-"""CLI commands over ODDs and augmented SCGs: ``situations``, ``learn``, ``show``."""
+"""Commands over ODDs and augmented SCGs: ``situations``, ``learn``, ``show``."""
 
 from __future__ import annotations
 
 from pathlib import Path
 from typing import Annotated, Any, get_args
 
-import numpy as np
 import typer
-from rich.progress import Progress, SpinnerColumn, TextColumn, TimeElapsedColumn
 from rich.table import Table
 from rich.text import Text
 
-from save_odd.cli.app import app, choice, console, err_console, no_progress, print_json, styled
-from save_odd.io.atomic import atomic_outputs
-from save_odd.io.numbers import check_option
-from save_odd.odd import ODD
-from save_odd.scg import AugmentedSCG, count_transitions, load_any, read_traces
-from save_odd.scg.estimators import EstimatorName, UnseenPolicy
-from save_odd.scg.traces import CountMode
+from save_odd.cli.app import (
+    choice,
+    console,
+    print_json,
+    styled,
+)
+from save_odd.cli.common import progress_bar
 
-__all__ = ["learn", "show", "situations"]
+__all__ = ["THIN_ROW", "learn", "register", "show", "situations"]
+
 
 THIN_ROW = 30
 """Rows resting on fewer observed transitions than this are flagged as thin."""
 
 
-@app.command()
 def situations(
     odd_file: Annotated[Path, typer.Argument(help="ODD specification (YAML).")],
     json_out: Annotated[bool, typer.Option("--json", help="Machine-readable output.")] = False,
 ) -> None:
     """List the Situation Coverage Grid of an ODD."""
+    from save_odd.odd import ODD
+
     odd = ODD.from_yaml(odd_file)
     if json_out:
         print_json(
@@ -56,7 +56,6 @@ def situations(
     )
 
 
-@app.command()
 def learn(
     odd_file: Annotated[Path, typer.Argument(help="ODD specification (YAML).")],
     traces: Annotated[Path, typer.Argument(help="Traces (CSV or Parquet).")],
@@ -74,6 +73,13 @@ def learn(
     json_out: Annotated[bool, typer.Option("--json", help="Machine-readable summary.")] = False,
 ) -> None:
     """Learn an augmented SCG from traces."""
+    from save_odd.io.atomic import atomic_outputs
+    from save_odd.io.numbers import check_option
+    from save_odd.odd import ODD
+    from save_odd.scg import AugmentedSCG, count_transitions, load_any, read_traces
+    from save_odd.scg.estimators import EstimatorName, UnseenPolicy
+    from save_odd.scg.traces import CountMode
+
     est = choice(estimator, get_args(EstimatorName), "--estimator")
     mode = choice(count, get_args(CountMode), "--count")
     policy = choice(unseen, get_args(UnseenPolicy), "--unseen")
@@ -83,14 +89,7 @@ def learn(
     odd = ODD.from_yaml(odd_file)
     with (
         atomic_outputs() as outputs,
-        Progress(
-            SpinnerColumn(),
-            TextColumn("{task.description}", markup=False),
-            TimeElapsedColumn(),
-            console=err_console,
-            transient=True,
-            disable=no_progress(json_out),
-        ) as progress,
+        progress_bar(json_out) as progress,
     ):
         scg_to = outputs.file(output)
         task = progress.add_task(f"reading {traces}", total=None)
@@ -137,13 +136,17 @@ def learn(
         )
 
 
-@app.command()
 def show(
     scg_file: Annotated[Path, typer.Argument(help="SCG: our JSON or the authors' CSV.")],
     json_out: Annotated[bool, typer.Option("--json", help="Machine-readable output.")] = False,
     top: Annotated[int, typer.Option(help="Transitions shown per row.")] = 4,
 ) -> None:
     """Show an SCG: its states, main transitions, and rows resting on little data."""
+    import numpy as np
+
+    from save_odd.io.numbers import check_option
+    from save_odd.scg import load_any
+
     check_option(top, "--top", ge=0, integer=True)
     scg = load_any(scg_file)
     P = scg.dense_matrix()
@@ -182,3 +185,10 @@ def show(
         flags = styled(" (sink)", "red") if r["sink"] else ""
         table.add_row(Text.assemble(r["id"], flags), r["name"], obs, trans)
     console.print(table)
+
+
+def register(app: typer.Typer) -> None:
+    """Add this module's commands to ``app``."""
+    app.command("situations")(situations)
+    app.command("learn")(learn)
+    app.command("show")(show)

@@ -6,7 +6,6 @@ from pathlib import Path
 import pandas as pd
 import pytest
 
-import save_odd.cli.maritime  # noqa: F401  (registers simulate and design)
 from save_odd.cli.app import run_app
 from save_odd.odd import ODD
 from save_odd.scg import AugmentedSCG

@@ -1,0 +1,145 @@
+"""Helpers shared by the command modules: property options, rankings, progress bars, run files."""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Callable
+from pathlib import Path
+from typing import TYPE_CHECKING, Annotated
+
+import typer
+from rich.progress import (
+    BarColumn,
+    MofNCompleteColumn,
+    Progress,
+    SpinnerColumn,
+    TextColumn,
+    TimeElapsedColumn,
+    TimeRemainingColumn,
+)
+
+from save_odd.cli.app import console, err_console, no_progress, styled
+from save_odd.errors import PropertyParseError
+
+if TYPE_CHECKING:
+    from save_odd.engine.check import CheckResult
+    from save_odd.pctl.ast import Property
+
+__all__ = [
+    "BoundsFileOpt",
+    "EngineOpt",
+    "JsonOpt",
+    "OutOpt",
+    "PropOpt",
+    "PropsFileOpt",
+    "gather_properties",
+    "print_ranking",
+    "progress_bar",
+    "save_experiment",
+]
+
+
+JsonOpt = Annotated[bool, typer.Option("--json", help="Machine-readable output.")]
+
+
+PropOpt = Annotated[list[str] | None, typer.Option("-p", "--property", help="A PCTL property.")]
+
+
+PropsFileOpt = Annotated[Path | None, typer.Option("--props", help="Properties file.")]
+
+
+BoundsFileOpt = Annotated[
+    Path | None, typer.Option("--bounds", help="Bounds file (<0.99 per line).")
+]
+
+
+EngineOpt = Annotated[str, typer.Option("--engine", help="native or storm.")]
+
+
+OutOpt = Annotated[Path | None, typer.Option("--out", help="Folder for JSON and figures.")]
+
+
+def gather_properties(
+    texts: list[str] | None, props_file: Path | None, bounds_file: Path | None
+) -> list[Property]:
+    """Properties from ``-p`` options and/or a file, with a bounds file applied in order.
+
+    Args:
+        texts: Properties given on the command line.
+        props_file: A properties file (one per line, ``//`` comments).
+        bounds_file: A bounds file (one ``<0.99`` per line).
+
+    Returns:
+        The parsed properties.
+
+    Raises:
+        PropertyParseError: None given, one does not parse, or the bounds do not match.
+    """
+    from save_odd.pctl.parser import apply_bounds, parse_bounds, parse_properties, parse_property
+
+    props = [parse_property(t) for t in texts or []]
+    if props_file is not None:
+        props += parse_properties(props_file.read_text())
+    if not props:
+        raise PropertyParseError("no properties: give -p PROP or a properties file")
+    if bounds_file is not None:
+        props = apply_bounds(props, parse_bounds(bounds_file.read_text()))
+    return props
+
+
+def print_ranking(
+    result: CheckResult,
+    top: int,
+    *,
+    satisfied: str,
+    extra: Callable[[int], str] | None = None,
+) -> None:
+    """The ranked critical situations (``extra(i)`` appends to situation ``i``'s line)."""
+    ranking = result.ranking()
+    if not ranking:
+        console.print(styled(satisfied, "green"))
+        return
+    console.print(f"critical situations ({len(ranking)}), most critical first:")
+    index = {s: i for i, s in enumerate(result.situations)}
+    for rank, sid in enumerate(ranking[:top], start=1):
+        i = index[sid]
+        more = "" if extra is None else f", {extra(i)}"
+        console.print(
+            f"  {rank}. {sid} ({result.names[i]}): {result.criticality[i]:.6g}{more}",
+            highlight=False,
+        )
+    if len(ranking) > top:
+        console.print(f"  ... {len(ranking) - top} more (use --top or --json)")
+
+
+def save_experiment(out: Path | None, name: str, data: object, png: bytes | None) -> None:
+    """Write ``NAME.json`` (and ``NAME.png``) under ``out``, both or neither (nothing if None)."""
+    from save_odd.io.atomic import atomic_outputs
+
+    if out is None:
+        return
+    with atomic_outputs() as outputs:
+        outputs.file(out / f"{name}.json", parents=True).write_text(
+            json.dumps(data, indent=2) + "\n", encoding="utf-8"
+        )
+        if png is not None:
+            outputs.file(out / f"{name}.png", parents=True).write_bytes(png)
+
+
+def progress_bar(json_out: bool) -> Progress:
+    """The one progress bar of every long command, on stderr; hidden for ``--json`` and pipes.
+
+    Descriptions are shown as they are (never parsed as markup): they carry file names.
+    A task without a total shows the spinner and the elapsed time.
+    """
+    return Progress(
+        SpinnerColumn(),
+        TextColumn("{task.description}", markup=False),
+        BarColumn(),
+        MofNCompleteColumn(),
+        TimeElapsedColumn(),
+        TimeRemainingColumn(),
+        console=err_console,
+        transient=True,
+        disable=no_progress(json_out),
+    )
