@@ -5,7 +5,6 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Annotated, Literal
 
-import yaml  # type: ignore[import-untyped, unused-ignore]
 from pydantic import (
     AfterValidator,
     BaseModel,
@@ -199,11 +198,7 @@ def load_scenario_string(text: str, *, source: str = "<string>") -> Scenario:
     Raises:
         ScenarioError: The text is not valid YAML or not a valid scenario.
     """
-    try:
-        located = load_located_yaml(text, source=source)
-    except yaml.YAMLError as exc:
-        raise ScenarioError(f"{source}{_yaml_line(exc)}: not valid YAML ({exc})") from None
-    return _validate(located)
+    return _validate(load_located_yaml(text, source=source, error=ScenarioError))
 
 
 def read_scenario(path: str | Path) -> Scenario:
@@ -219,16 +214,4 @@ def read_scenario(path: str | Path) -> Scenario:
         ScenarioError: The file cannot be read or is malformed (the message names file, line
             and field).
     """
-    p = Path(path)
-    try:
-        located = read_located_yaml(p)
-    except OSError as exc:
-        raise ScenarioError(f"{p}: cannot read scenario file ({exc.strerror})") from None
-    except yaml.YAMLError as exc:
-        raise ScenarioError(f"{p}{_yaml_line(exc)}: not valid YAML ({exc})") from None
-    return _validate(located)
-
-
-def _yaml_line(exc: yaml.YAMLError) -> str:
-    mark = getattr(exc, "problem_mark", None)
-    return f", line {mark.line + 1}" if mark is not None else ""
+    return _validate(read_located_yaml(path, what="scenario file", error=ScenarioError))

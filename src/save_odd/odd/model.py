@@ -14,9 +14,8 @@ import numpy as np
 import numpy.typing as npt
 
 from save_odd.errors import OddSpecError, UnknownStateError
-from save_odd.io.yaml_lines import load_located_yaml
 from save_odd.odd.situation import OutOfOdd, Situation
-from save_odd.odd.spec import AttributeSpec, OddSpec, parse_odd_spec, read_odd_spec
+from save_odd.odd.spec import AttributeSpec, OddSpec, parse_odd_spec, parse_odd_yaml, read_odd_spec
 
 __all__ = ["ODD", "ClassifiedColumns"]
 
@@ -68,7 +67,7 @@ class ODD:
     @classmethod
     def from_yaml_string(cls, text: str, *, source: str = "<string>") -> ODD:
         """Read an ODD from YAML text."""
-        return cls(parse_odd_spec(load_located_yaml(text, source=source)))
+        return cls(parse_odd_yaml(text, source=source))
 
     @classmethod
     def from_dict(cls, data: Mapping[str, Any]) -> ODD:

@@ -7,13 +7,24 @@ import math
 from pathlib import Path
 from typing import Any
 
-import yaml
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
 
 from save_odd.errors import OddSpecError
-from save_odd.io.yaml_lines import LocatedYaml, describe_validation_error, load_located_yaml
+from save_odd.io.yaml_lines import (
+    LocatedYaml,
+    describe_validation_error,
+    load_located_yaml,
+    read_located_yaml,
+)
 
-__all__ = ["AttributeSpec", "BinsSpec", "OddSpec", "parse_odd_spec", "read_odd_spec"]
+__all__ = [
+    "AttributeSpec",
+    "BinsSpec",
+    "OddSpec",
+    "parse_odd_spec",
+    "parse_odd_yaml",
+    "read_odd_spec",
+]
 
 RESERVED_LABELS = frozenset({"true", "false", "out_of_odd", "sink", "failure", "situation"})
 
@@ -143,18 +154,11 @@ def parse_odd_spec(located: LocatedYaml) -> OddSpec:
         raise OddSpecError(describe_validation_error(located, exc)) from None
 
 
+def parse_odd_yaml(text: str, *, source: str = "<string>") -> OddSpec:
+    """Parse and validate ODD YAML text (every error one line naming source, line and field)."""
+    return parse_odd_spec(load_located_yaml(text, source=source, error=OddSpecError))
+
+
 def read_odd_spec(path: str | Path) -> OddSpec:
-    """Read and validate an ODD YAML file."""
-    p = Path(path)
-    try:
-        text = p.read_text(encoding="utf-8")
-    except OSError as exc:
-        raise OddSpecError(f"{p}: cannot read ODD file ({exc.strerror})") from None
-    try:
-        located = load_located_yaml(text, source=str(p))
-    except yaml.YAMLError as exc:
-        mark = getattr(exc, "problem_mark", None)
-        line = f", line {mark.line + 1}" if mark is not None else ""
-        problem = getattr(exc, "problem", None) or str(exc)
-        raise OddSpecError(f"{p}{line}: not valid YAML ({problem})") from None
-    return parse_odd_spec(located)
+    """Read and validate an ODD YAML file (UTF-8, or UTF-16/32 with a byte-order mark)."""
+    return parse_odd_spec(read_located_yaml(path, what="ODD file", error=OddSpecError))

@@ -1,0 +1,71 @@
+"""JSON from user files: bounded nesting, and every problem one line naming file and line."""
+
+from __future__ import annotations
+
+import json
+import re
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from save_odd.errors import SaveOddError
+from save_odd.io.text import read_text
+
+__all__ = ["MAX_JSON_DEPTH", "json_depth", "load_json", "read_json_file"]
+
+MAX_JSON_DEPTH = 64
+"""Deepest nesting of arrays and objects accepted (our files need 5)."""
+
+_STRING = re.compile(r'"(?:[^"\\]|\\.)*"', re.DOTALL)
+
+
+def json_depth(text: str) -> int:
+    """Deepest bracket nesting of JSON text, ignoring brackets inside strings."""
+    bare = _STRING.sub('""', text).encode("utf-8", "replace")
+    if not bare:
+        return 0
+    b = np.frombuffer(bare, dtype=np.uint8)
+    step = np.isin(b, (ord("["), ord("{"))).astype(np.int64) - np.isin(b, (ord("]"), ord("}")))
+    return int(np.cumsum(step).max())
+
+
+def load_json(
+    text: str,
+    *,
+    source: str,
+    error: type[SaveOddError] = SaveOddError,
+    max_depth: int = MAX_JSON_DEPTH,
+) -> Any:
+    """Parse JSON text, refusing nesting deeper than ``max_depth``.
+
+    ``NaN`` and ``Infinity`` parse (as Python's json does); callers check numbers are finite.
+
+    Raises:
+        SaveOddError: (of class ``error``) The text is not JSON or is nested too deeply.
+    """
+    depth = json_depth(text)
+    if depth > max_depth:
+        raise error(
+            f"{source}: JSON nested {depth} levels deep, more than the limit of {max_depth}"
+        )
+    try:
+        return json.loads(text)
+    except json.JSONDecodeError as exc:
+        raise error(
+            f"{source}, line {exc.lineno}, column {exc.colno}: not valid JSON ({exc.msg})"
+        ) from None
+    except RecursionError:  # pragma: no cover - the depth check comes first
+        raise error(f"{source}: JSON nested too deeply (limit {max_depth})") from None
+
+
+def read_json_file(
+    path: str | Path,
+    *,
+    what: str = "JSON file",
+    error: type[SaveOddError] = SaveOddError,
+    max_depth: int = MAX_JSON_DEPTH,
+) -> Any:
+    """Read a UTF-8 JSON file with :func:`load_json` (errors name the file)."""
+    text = read_text(path, what=what, error=error)
+    return load_json(text, source=str(Path(path)), error=error, max_depth=max_depth)
