@@ -31,8 +31,8 @@ def test_deep_nesting_names_the_limit(tmp_path: Path) -> None:
 @pytest.mark.parametrize(
     ("text", "expected"),
     [
-        ('{"a": 1,\n "b": }', r"^f, line 2, column 7: not valid JSON \(Expecting value\)$"),
-        ("", r"^f, line 1, column 1: not valid JSON"),
+        ('{"a": 1,\n "b": }', r"^f, line 2: not valid JSON at column 7 \(Expecting value\)$"),
+        ("", r"^f, line 1: not valid JSON at column 1"),
         ("[" * (MAX_JSON_DEPTH + 1), r"^f: JSON nested 65 levels deep"),
     ],
 )

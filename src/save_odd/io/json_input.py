@@ -53,7 +53,7 @@ def load_json(
         return json.loads(text)
     except json.JSONDecodeError as exc:
         raise error(
-            f"{source}, line {exc.lineno}, column {exc.colno}: not valid JSON ({exc.msg})"
+            f"{source}, line {exc.lineno}: not valid JSON at column {exc.colno} ({exc.msg})"
         ) from None
     except RecursionError:  # pragma: no cover - the depth check comes first
         raise error(f"{source}: JSON nested too deeply (limit {max_depth})") from None

@@ -15,6 +15,7 @@ import scipy.sparse as sp
 from save_odd.errors import SaveOddError, UnknownLabelError, UnknownStateError
 from save_odd.odd import ODD
 from save_odd.scg.estimators import (
+    STOCHASTIC_TOLERANCE,
     EstimatorConfig,
     EstimatorName,
     Matrix,
@@ -37,6 +38,7 @@ DENSE_LIMIT = 1500
 """Models with at most this many states stay dense; larger sparse ones become CSR."""
 
 BUILTIN_LABELS = ("true", "false")
+_BUILTIN_NAMES = frozenset({"true", "false", "failure", "situation", "sink", "out_of_odd"})
 
 
 def choose_storage(matrix: Matrix) -> Matrix:
@@ -106,6 +108,8 @@ class AugmentedSCG:
             unknown = sorted(set(members) - set(states))
             if unknown:
                 raise UnknownStateError(f"label {label!r} names unknown states {unknown}")
+        _check_names(self)
+        _check_absorbing(self)
 
     # -- construction ---------------------------------------------------------------------------
     @classmethod
@@ -175,8 +179,13 @@ class AugmentedSCG:
         n_states = n_sit + len(failures)
         if c.shape != (n_states, n_states):
             raise SaveOddError(f"counts have shape {c.shape}, expected {(n_states, n_states)}")
-        if (c < 0).any() or np.isnan(c).any():
-            raise SaveOddError("counts must be non-negative numbers")
+        if not (c >= 0).all() or not np.isfinite(c).all():
+            raise SaveOddError("counts must be finite non-negative numbers")
+        with np.errstate(over="ignore"):
+            overflow = np.flatnonzero(~np.isfinite(c.sum(axis=1)))
+        if overflow.size:
+            state = (tuple(situations) + tuple(failures))[int(overflow[0])]
+            raise SaveOddError(f"the counts out of {state!r} overflow when summed")
         config = EstimatorConfig(estimator, alpha, prior_weight, unseen)
         prior_m = None
         if prior is not None:
@@ -465,6 +474,74 @@ class AugmentedSCG:
             "unseen": list(self.unseen),
             "sinks": list(self.sinks),
         }
+
+
+def _odd_labels(scg: AugmentedSCG) -> set[str]:
+    """The ODD's attribute labels ``attr=value`` when they apply to this model."""
+    if scg.odd is None or scg.n_situations != len(scg.odd.situations):
+        return set()
+    return {f"{a.name}={v}" for a in scg.odd.attributes for v in a.values}
+
+
+def _check_names(scg: AugmentedSCG) -> None:
+    """States, situation names and labels must each mean one thing, whatever the order."""
+    for s in (*scg.states, *scg.extra_labels):
+        if s in _BUILTIN_NAMES and not (s == "out_of_odd" and s in scg.extra_labels):
+            raise SaveOddError(f"{s!r} is a built-in label and cannot name a state or label")
+    states = set(scg.states)
+    seen: dict[str, str] = {}
+    for sid, name in zip(scg.situations, scg.names, strict=True):
+        if name in seen:
+            raise SaveOddError(f"situations {seen[name]!r} and {sid!r} have the same name {name!r}")
+        seen[name] = sid
+        if name != sid and name in states:
+            raise SaveOddError(f"situation {sid!r} is named {name!r}, which is also a state id")
+    odd_labels = _odd_labels(scg)
+    for f in scg.failures:
+        if f in odd_labels or f in seen:
+            raise SaveOddError(f"failure {f!r} has the name of an ODD attribute label or situation")
+    for s in scg.situations:
+        if s in odd_labels:
+            raise SaveOddError(f"situation id {s!r} has the name of an ODD attribute label")
+    for label in scg.extra_labels:
+        if label in states or label in seen or label in odd_labels:
+            raise SaveOddError(
+                f"label {label!r} has the name of a state, situation or ODD attribute label"
+            )
+
+
+def _row_entries(matrix: Matrix, i: int) -> tuple[npt.NDArray[np.int64], npt.NDArray[np.float64]]:
+    if isinstance(matrix, np.ndarray):
+        cols = np.flatnonzero(matrix[i])
+        return cols, matrix[i, cols]
+    csr = sp.csr_array(matrix)
+    lo, hi = int(csr.indptr[i]), int(csr.indptr[i + 1])
+    keep = csr.data[lo:hi] != 0
+    return csr.indices[lo:hi][keep].astype(np.int64), csr.data[lo:hi][keep]
+
+
+def _check_absorbing(scg: AugmentedSCG) -> None:
+    """Failures and sinks must be absorbing; sinks and unseen must be situations."""
+    sit = set(scg.situations)
+    for what, names in (("sink", scg.sinks), ("unseen situation", scg.unseen)):
+        for s in names:
+            if s not in sit:
+                raise UnknownStateError(f"{what} {s!r} is not a situation of the model")
+    if len(set(scg.sinks)) != len(scg.sinks):
+        raise SaveOddError(f"sinks {list(scg.sinks)} name a situation twice")
+    k = scg.n_situations
+    rows = [(k + j, "failure") for j in range(len(scg.failures))]
+    rows += [(scg.index(s), "sink") for s in scg.sinks]
+    for i, what in rows:
+        cols, vals = _row_entries(scg.matrix, i)
+        if cols.size != 1 or cols[0] != i or abs(float(vals[0]) - 1.0) > STOCHASTIC_TOLERANCE:
+            others = [(scg.states[c], float(v)) for c, v in zip(cols, vals, strict=True) if c != i]
+            to = (
+                f"moves to {others[0][0]!r} with probability {others[0][1]!r}"
+                if others
+                else ("has no self-loop of 1")
+            )
+            raise SaveOddError(f"{what} {scg.states[i]!r} is not absorbing: its row {to}")
 
 
 def _preview(items: Sequence[str], limit: int = 6) -> str:

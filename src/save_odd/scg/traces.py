@@ -2,18 +2,20 @@
 
 from __future__ import annotations
 
+import gzip
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Literal
+from typing import Any, Literal
 
 import numpy as np
 import numpy.typing as npt
 import pandas as pd
 
 from save_odd.errors import TraceError
+from save_odd.io.text import decode_text
 from save_odd.odd import ODD
 
-__all__ = ["CountMode", "CountedTransitions", "count_transitions", "read_traces"]
+__all__ = ["MAX_STEP", "CountMode", "CountedTransitions", "count_transitions", "read_traces"]
 
 CountMode = Literal["ticks", "changes"]
 
@@ -46,8 +48,19 @@ def read_traces(path: str | Path) -> pd.DataFrame:
         if p.suffix.lower() in (".parquet", ".pq"):
             return pd.read_parquet(p)
         return pd.read_csv(p, keep_default_na=False, na_values=[""], low_memory=False)
+    except UnicodeDecodeError:
+        _name_the_bad_byte(p)
+        raise TraceError(f"{p}: trace file is not UTF-8 text") from None
     except (OSError, ValueError, pd.errors.ParserError) as exc:
-        raise TraceError(f"{p}: cannot read traces ({exc})") from None
+        raise TraceError(f"{p}: cannot read traces ({' '.join(str(exc).split())})") from None
+
+
+def _name_the_bad_byte(path: Path) -> None:
+    """Raise the one-line error that names the first byte of ``path`` that is not UTF-8."""
+    data = path.read_bytes()
+    if path.suffix.lower() == ".gz":
+        data = gzip.decompress(data)
+    decode_text(data, source=str(path), what="trace file", error=TraceError)
 
 
 def _plain(value: object) -> object:
@@ -113,6 +126,34 @@ def _numeric(table: pd.DataFrame, column: str, source: str) -> npt.NDArray[np.fl
     return values
 
 
+MAX_STEP = 2**53
+"""Steps must lie in ``(-MAX_STEP, MAX_STEP)``: beyond, floats cannot tell neighbours apart."""
+
+
+def _steps(step_raw: pd.Series[Any], source: str) -> npt.NDArray[np.int64]:
+    """The step column as exact integers, naming the first row that is not one in range."""
+    if pd.api.types.is_signed_integer_dtype(step_raw.dtype):
+        step = step_raw.to_numpy(dtype=np.int64)
+        big = np.abs(step) >= MAX_STEP
+    else:
+        step_num = pd.to_numeric(step_raw, errors="coerce").to_numpy(dtype=float)
+        bad = ~np.isfinite(step_num) | (step_num != np.floor(step_num))
+        if bad.any():
+            row = int(np.flatnonzero(bad)[0])
+            raise TraceError(
+                f"{_where(source, row)}: step {_plain(step_raw.iloc[row])!r} is not an integer"
+            )
+        big = np.abs(step_num) >= MAX_STEP
+        step = np.where(big, 0, step_num).astype(np.int64)
+    if big.any():
+        row = int(np.flatnonzero(big)[0])
+        raise TraceError(
+            f"{_where(source, row)}: step {_plain(step_raw.iloc[row])!r} is out of range "
+            "(steps must lie strictly between -2^53 and 2^53)"
+        )
+    return step
+
+
 def count_transitions(
     odd: ODD,
     table: pd.DataFrame,
@@ -141,15 +182,7 @@ def count_transitions(
     if n == 0:
         return CountedTransitions(np.zeros((n_states, n_states)), 0, 0, 0, 0)
 
-    step_raw = table["step"]
-    step_num = pd.to_numeric(step_raw, errors="coerce").to_numpy(dtype=float)
-    bad = ~np.isfinite(step_num) | (step_num != np.floor(step_num))
-    if bad.any():
-        row = int(np.flatnonzero(bad)[0])
-        raise TraceError(
-            f"{_where(source, row)}: step {_plain(step_raw.iloc[row])!r} is not an integer"
-        )
-    step = step_num.astype(np.int64)
+    step = _steps(table["step"], source)
     episode, _ = pd.factorize(table["episode"], sort=False)
     if (episode < 0).any():
         row = int(np.flatnonzero(episode < 0)[0])
