@@ -182,7 +182,8 @@ def test_live_failure_or_sink_rows_are_refused(
 @pytest.mark.parametrize(
     ("path", "value", "expected"),
     [
-        ("failures", ["ttc=short"], r"failure 'ttc=short' has the name of an ODD attribute label"),
+        ("failures", ["ttc=short"], r"odd, <document>: failure name 'ttc=short' must be"),
+        ("failures.0", "ttc=short", r"failure 'ttc=short' has the name of an ODD attribute label"),
         ("failures", ["sink"], r"odd, <document>: failure name 'sink' clashes"),
         ("labels", {"ttc=short": ["s1"]}, r"label 'ttc=short' has the name of a state"),
         ("labels", {"s2": ["s1"]}, r"label 's2' has the name of a state"),

@@ -14,6 +14,7 @@ from save_odd.engine.check import CheckResult, EngineName, check
 from save_odd.engine.degrees import Aggregation
 from save_odd.engine.prism import export_prism
 from save_odd.errors import PropertyParseError
+from save_odd.io.text import read_text
 from save_odd.pctl.ast import Property
 from save_odd.pctl.parser import apply_bounds, parse_bounds, parse_properties, parse_property
 from save_odd.scg import load_any
@@ -39,11 +40,14 @@ def gather_properties(
     """
     props = [parse_property(t) for t in texts or []]
     if props_file is not None:
-        props += parse_properties(props_file.read_text())
+        props += parse_properties(
+            read_text(props_file, what="properties file", error=PropertyParseError)
+        )
     if not props:
         raise PropertyParseError("no properties: give -p PROP or a properties file")
     if bounds_file is not None:
-        props = apply_bounds(props, parse_bounds(bounds_file.read_text()))
+        bounds = read_text(bounds_file, what="bounds file", error=PropertyParseError)
+        props = apply_bounds(props, parse_bounds(bounds))
     return props
 
 

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import ast
+import math
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -13,6 +14,7 @@ from save_odd.analysis import synthesise
 from save_odd.engine import check
 from save_odd.errors import SaveOddError
 from save_odd.experiments.rq1 import authors_properties
+from save_odd.io.text import read_text
 from save_odd.scg import AugmentedSCG, load_any
 
 __all__ = ["AuthorsComparison", "lazy_turn_model", "parse_authors_rq1", "reproduce_authors"]
@@ -29,29 +31,39 @@ def lazy_turn_model(scg: AugmentedSCG) -> AugmentedSCG:
     return AugmentedSCG.from_matrix(lazy, states=scg.states, failures=scg.failures)
 
 
+def _authors_row(line: str, where: str) -> dict[str, Any]:
+    parts = line.split()
+    if len(parts) < 4:
+        raise SaveOddError(f"{where}: expected 4 fields, got {len(parts)}")
+    if not (parts[0].startswith("[") and parts[0].endswith("]")):
+        raise SaveOddError(f"{where}: violated properties {parts[0]!r} must look like [f1,f2]")
+    violated = [v for v in parts[0][1:-1].split(",") if v]
+    try:
+        worst = float(parts[1])
+    except ValueError:
+        raise SaveOddError(f"{where}: worst value {parts[1]!r} is not a number") from None
+    if not math.isfinite(worst):
+        raise SaveOddError(f"{where}: worst value {parts[1]!r} is not finite")
+    if parts[2] not in ("True", "False"):
+        raise SaveOddError(f"{where}: success {parts[2]!r} must be True or False")
+    text = " ".join(parts[3:])
+    try:
+        sinks = ast.literal_eval(text)  # a Python list literal, never eval
+    except (ValueError, TypeError, SyntaxError, MemoryError, RecursionError):
+        raise SaveOddError(f"{where}: sinks {text!r} are not a list literal") from None
+    if not isinstance(sinks, list) or not all(isinstance(x, str) for x in sinks):
+        raise SaveOddError(f"{where}: sinks {text!r} must be a list of situation names")
+    return {"violated": violated, "worst": worst, "success": parts[2] == "True", "sinks": sinks}
+
+
 def parse_authors_rq1(path: Path) -> list[dict[str, Any]]:
     """Read ``rq1-authors-results.txt``: violated, worst error, success, sinks per line."""
-    rows = []
-    for line_no, line in enumerate(path.read_text().splitlines(), start=1):
-        if not line.strip():
-            continue
-        parts = line.split()
-        if len(parts) < 4:
-            raise SaveOddError(f"{path}, line {line_no}: expected 4 fields, got {len(parts)}")
-        try:
-            violated = parts[0].strip("[]").split(",")
-            sinks = ast.literal_eval(" ".join(parts[3:]))  # a Python list literal, never eval
-            rows.append(
-                {
-                    "violated": violated,
-                    "worst": float(parts[1]),
-                    "success": parts[2] == "True",
-                    "sinks": list(sinks),
-                }
-            )
-        except (ValueError, SyntaxError):
-            raise SaveOddError(f"{path}, line {line_no}: cannot read {line!r}") from None
-    return rows
+    text = read_text(path, what="authors' results file")
+    return [
+        _authors_row(line, f"{path}, line {line_no}")
+        for line_no, line in enumerate(text.splitlines(), start=1)
+        if line.strip()
+    ]
 
 
 @dataclass(frozen=True)
@@ -76,7 +88,13 @@ def reproduce_authors(paper_dir: Path) -> AuthorsComparison:
     if not paper_dir.is_dir():
         raise SaveOddError(f"the authors' artefacts are not at {paper_dir}")
     props = authors_properties()
-    theirs = parse_authors_rq1(paper_dir / "rq1-authors-results.txt")[19]
+    results = paper_dir / "rq1-authors-results.txt"
+    rows = parse_authors_rq1(results)
+    if len(rows) < 20:
+        raise SaveOddError(
+            f"{results}: expected 20 result lines (one per variant), got {len(rows)}"
+        )
+    theirs = rows[19]
     model = load_any(paper_dir / "rq1-variant20-deployment.csv")
     ours = synthesise(model, props, max_sinks=None)
     lazy = synthesise(lazy_turn_model(model), props, max_sinks=None)

@@ -18,16 +18,19 @@ MAX_JSON_DEPTH = 64
 """Deepest nesting of arrays and objects accepted (our files need 5)."""
 
 _STRING = re.compile(r'"(?:[^"\\]|\\.)*"', re.DOTALL)
+_NOT_BRACKETS = bytes(b for b in range(256) if b not in b"[]{}")
+_STEP = np.zeros(256, dtype=np.int64)
+_STEP[list(b"[{")] = 1
+_STEP[list(b"]}")] = -1
 
 
 def json_depth(text: str) -> int:
     """Deepest bracket nesting of JSON text, ignoring brackets inside strings."""
-    bare = _STRING.sub('""', text).encode("utf-8", "replace")
-    if not bare:
+    brackets = _STRING.sub('""', text).encode("utf-8", "replace").translate(None, _NOT_BRACKETS)
+    if not brackets:
         return 0
-    b = np.frombuffer(bare, dtype=np.uint8)
-    step = np.isin(b, (ord("["), ord("{"))).astype(np.int64) - np.isin(b, (ord("]"), ord("}")))
-    return int(np.cumsum(step).max())
+    step = _STEP[np.frombuffer(brackets, dtype=np.uint8)]
+    return max(int(np.cumsum(step).max()), 0)
 
 
 def load_json(

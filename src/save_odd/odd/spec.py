@@ -137,6 +137,11 @@ class OddSpec(_Strict):
         for f in self.failures:
             if f in by_name or f in RESERVED_LABELS or _looks_like_situation_id(f):
                 raise ValueError(f"failure name {f!r} clashes with an attribute, label or id")
+            if any(c in f for c in ',="') or not f.strip():
+                raise ValueError(
+                    f'failure name {f!r} must be non-empty and contain none of , = " '
+                    "(attribute labels and situation names use them)"
+                )
         return self
 
 

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import codecs
 import csv
 import io
 import json
@@ -289,9 +290,11 @@ def read_authors_csv(path: str | Path) -> AugmentedSCG:
         return _read_triples(rows, str(p))
     if header and header[0] == "":
         return _read_count_matrix(rows, str(p))
+    got = ",".join(header)
+    got = got if len(got) <= 60 else got[:57] + "..."
     raise ScgFormatError(
         f"{p}, line 1: expected header 'Situation,Next,Probability' or a count "
-        f"matrix header ',f1,f2,s0,...', got {','.join(header)!r}"
+        f"matrix header ',f1,f2,s0,...', got {got!r}"
     )
 
 
@@ -419,9 +422,9 @@ def load_any(path: str | Path) -> AugmentedSCG:
     p = Path(path)
     try:
         with p.open("rb") as fh:
-            head = fh.read(256).lstrip()
+            head = fh.read(256).removeprefix(codecs.BOM_UTF8).lstrip()
     except OSError as exc:
         raise ScgFormatError(f"{p}: cannot read ({exc.strerror})") from None
-    if head.startswith(b"{"):
+    if head.startswith((b"{", b"[")) or p.suffix == ".json":
         return read_json(p)
     return read_authors_csv(p)  # its errors say which header was expected

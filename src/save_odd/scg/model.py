@@ -510,14 +510,23 @@ def _check_names(scg: AugmentedSCG) -> None:
             )
 
 
-def _row_entries(matrix: Matrix, i: int) -> tuple[npt.NDArray[np.int64], npt.NDArray[np.float64]]:
+def _row_entries(
+    matrix: Matrix, rows: Sequence[int]
+) -> list[tuple[npt.NDArray[np.int64], npt.NDArray[np.float64]]]:
+    """Columns and values of the non-zero entries of each row."""
     if isinstance(matrix, np.ndarray):
-        cols = np.flatnonzero(matrix[i])
-        return cols, matrix[i, cols]
+        out = []
+        for i in rows:
+            cols = np.flatnonzero(matrix[i])
+            out.append((cols, matrix[i, cols]))
+        return out
     csr = sp.csr_array(matrix)
-    lo, hi = int(csr.indptr[i]), int(csr.indptr[i + 1])
-    keep = csr.data[lo:hi] != 0
-    return csr.indices[lo:hi][keep].astype(np.int64), csr.data[lo:hi][keep]
+    out = []
+    for i in rows:
+        lo, hi = int(csr.indptr[i]), int(csr.indptr[i + 1])
+        keep = csr.data[lo:hi] != 0
+        out.append((csr.indices[lo:hi][keep].astype(np.int64), csr.data[lo:hi][keep]))
+    return out
 
 
 def _check_absorbing(scg: AugmentedSCG) -> None:
@@ -532,8 +541,8 @@ def _check_absorbing(scg: AugmentedSCG) -> None:
     k = scg.n_situations
     rows = [(k + j, "failure") for j in range(len(scg.failures))]
     rows += [(scg.index(s), "sink") for s in scg.sinks]
-    for i, what in rows:
-        cols, vals = _row_entries(scg.matrix, i)
+    entries = _row_entries(scg.matrix, [i for i, _ in rows])
+    for (i, what), (cols, vals) in zip(rows, entries, strict=True):
         if cols.size != 1 or cols[0] != i or abs(float(vals[0]) - 1.0) > STOCHASTIC_TOLERANCE:
             others = [(scg.states[c], float(v)) for c, v in zip(cols, vals, strict=True) if c != i]
             to = (
