@@ -485,26 +485,34 @@ def _odd_labels(scg: AugmentedSCG) -> set[str]:
 
 def _check_names(scg: AugmentedSCG) -> None:
     """States, situation names and labels must each mean one thing, whatever the order."""
-    for s in (*scg.states, *scg.extra_labels):
-        if s in _BUILTIN_NAMES and not (s == "out_of_odd" and s in scg.extra_labels):
-            raise SaveOddError(f"{s!r} is a built-in label and cannot name a state or label")
     states = set(scg.states)
-    seen: dict[str, str] = {}
-    for sid, name in zip(scg.situations, scg.names, strict=True):
-        if name in seen:
-            raise SaveOddError(f"situations {seen[name]!r} and {sid!r} have the same name {name!r}")
-        seen[name] = sid
-        if name != sid and name in states:
-            raise SaveOddError(f"situation {sid!r} is named {name!r}, which is also a state id")
+    builtin = (_BUILTIN_NAMES & states) | (_BUILTIN_NAMES & set(scg.extra_labels) - {"out_of_odd"})
+    if builtin:
+        raise SaveOddError(f"{min(builtin)!r} is a built-in label and cannot name a state or label")
+    own_names = scg.names == scg.situations  # the default: ids are already unique states
+    names: set[str] = set() if own_names else set(scg.names)
+    if not own_names:
+        if len(names) != len(scg.names):
+            first: dict[str, str] = {}
+            for sid, name in zip(scg.situations, scg.names, strict=True):
+                if name in first:
+                    raise SaveOddError(
+                        f"situations {first[name]!r} and {sid!r} have the same name {name!r}"
+                    )
+                first[name] = sid
+        for name in sorted(names & states):
+            sid = scg.situations[scg.names.index(name)]
+            if name != sid:
+                raise SaveOddError(f"situation {sid!r} is named {name!r}, which is also a state id")
     odd_labels = _odd_labels(scg)
     for f in scg.failures:
-        if f in odd_labels or f in seen:
+        if f in odd_labels or f in names:
             raise SaveOddError(f"failure {f!r} has the name of an ODD attribute label or situation")
-    for s in scg.situations:
-        if s in odd_labels:
-            raise SaveOddError(f"situation id {s!r} has the name of an ODD attribute label")
+    clash = odd_labels & set(scg.situations) if odd_labels else set()
+    if clash:
+        raise SaveOddError(f"situation id {min(clash)!r} has the name of an ODD attribute label")
     for label in scg.extra_labels:
-        if label in states or label in seen or label in odd_labels:
+        if label in states or label in names or label in odd_labels:
             raise SaveOddError(
                 f"label {label!r} has the name of a state, situation or ODD attribute label"
             )
@@ -531,16 +539,16 @@ def _row_entries(
 
 def _check_absorbing(scg: AugmentedSCG) -> None:
     """Failures and sinks must be absorbing; sinks and unseen must be situations."""
-    sit = set(scg.situations)
+    k = scg.n_situations
+    pos = dict(zip(scg.situations, range(k), strict=True)) if scg.sinks or scg.unseen else {}
     for what, names in (("sink", scg.sinks), ("unseen situation", scg.unseen)):
         for s in names:
-            if s not in sit:
+            if s not in pos:
                 raise UnknownStateError(f"{what} {s!r} is not a situation of the model")
     if len(set(scg.sinks)) != len(scg.sinks):
         raise SaveOddError(f"sinks {list(scg.sinks)} name a situation twice")
-    k = scg.n_situations
     rows = [(k + j, "failure") for j in range(len(scg.failures))]
-    rows += [(scg.index(s), "sink") for s in scg.sinks]
+    rows += [(pos[s], "sink") for s in scg.sinks]
     entries = _row_entries(scg.matrix, [i for i, _ in rows])
     for (i, what), (cols, vals) in zip(rows, entries, strict=True):
         if cols.size != 1 or cols[0] != i or abs(float(vals[0]) - 1.0) > STOCHASTIC_TOLERANCE:
