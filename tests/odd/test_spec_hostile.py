@@ -6,6 +6,8 @@ import codecs
 from pathlib import Path
 
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from save_odd import ODD, OddSpecError
 from save_odd.io.yaml_lines import MAX_YAML_DEPTH
@@ -78,3 +80,31 @@ def test_byte_order_marked_odd_loads(tmp_path: Path, bom: bytes, encoding: str) 
 def test_from_yaml_string_errors_are_the_odd_error() -> None:
     with pytest.raises(OddSpecError, match=r"^<string>, line 2: not valid YAML at column 1 \("):
         ODD.from_yaml_string("name: [unclosed\n")
+
+
+@settings(deadline=None, max_examples=300)
+@given(
+    st.text(
+        alphabet=st.sampled_from(list("ab:-[]{}&*!|>'\"#%@`,? \n\t0.=\x00\x85\ufeff")), max_size=80
+    )
+)
+def test_any_text_gives_an_odd_or_one_odd_error(text: str) -> None:
+    try:
+        ODD.from_yaml_string(GOOD + text)
+    except OddSpecError as exc:
+        assert "\n" not in str(exc)
+
+
+@pytest.mark.parametrize(
+    "extra",
+    [
+        "x: !!python/object:os.system {}\n",
+        "x: !!binary '%%%'\n",
+        "x: !!timestamp nope\n",
+        "? [a]\n",
+    ],
+)
+def test_unsafe_or_odd_tags_are_one_line(extra: str) -> None:
+    with pytest.raises(OddSpecError) as info:
+        ODD.from_yaml_string(GOOD + extra)
+    assert "\n" not in str(info.value)

@@ -6,6 +6,8 @@ import codecs
 from pathlib import Path
 
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from save_odd import load_any
 from save_odd.errors import NotStochasticError, SaveOddError, ScgFormatError
@@ -81,3 +83,20 @@ def test_encoding(tmp_path: Path) -> None:
     p = write(tmp_path, COUNTS.replace("s1,0,4,4", "s1,0,4,4 \xb5").encode("latin-1"))
     with pytest.raises(ScgFormatError, match=r"m\.csv, line 4: SCG file is not UTF-8 text"):
         load_any(p)
+
+
+@settings(deadline=None, max_examples=300)
+@given(
+    st.sampled_from(["", "Situation,Next,Probability\n", ",f1,s0,s1\n", ",s0\n"]),
+    st.text(alphabet=st.sampled_from(list(',sf012.\n-einaSNxtPob"')), max_size=60),
+)
+def test_any_csv_text_loads_or_is_one_library_error(header: str, text: str) -> None:
+    import tempfile
+
+    with tempfile.TemporaryDirectory() as d:
+        p = Path(d) / "m.csv"
+        p.write_text(header + text)
+        try:
+            load_any(p)
+        except SaveOddError as exc:
+            assert "\n" not in str(exc) and str(exc).startswith(str(p))

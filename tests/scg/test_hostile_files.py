@@ -9,6 +9,8 @@ from typing import Any
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from save_odd import ODD, AugmentedSCG, load_any
 from save_odd.errors import NotStochasticError, SaveOddError, ScgFormatError
@@ -269,3 +271,48 @@ def test_from_counts_refuses_bad_counts(value: float, expected: str) -> None:
         c[0, 1] = 1.0
     with pytest.raises(SaveOddError, match=expected):
         AugmentedSCG.from_counts(c, situations=["s1", "s2"], failures=["f1"])
+
+
+def _paths(node: Any, prefix: tuple[Any, ...] = ()) -> list[tuple[Any, ...]]:
+    out = [prefix] if prefix else []
+    if isinstance(node, dict):
+        for k, v in node.items():
+            out += _paths(v, (*prefix, k))
+    elif isinstance(node, list):
+        for i, v in enumerate(node[:3]):
+            out += _paths(v, (*prefix, i))
+    return out
+
+
+JSON_VALUES = st.recursive(
+    st.none()
+    | st.booleans()
+    | st.integers(-(2**70), 2**70)
+    | st.floats(allow_nan=True, allow_infinity=True)
+    | st.sampled_from(["s1", "f1", "", "ttc=short", "csr", "dense"]),
+    lambda inner: (
+        st.lists(inner, max_size=4) | st.dictionaries(st.text(max_size=3), inner, max_size=3)
+    ),
+    max_leaves=8,
+)
+
+
+@settings(deadline=None, max_examples=150)
+@given(st.data())
+def test_any_mutation_loads_or_is_one_library_error(data: st.DataObject) -> None:
+    import tempfile
+
+    doc = base()
+    path = data.draw(st.sampled_from(_paths(doc)))
+    value = data.draw(JSON_VALUES)
+    node: Any = doc
+    for key in path[:-1]:
+        node = node[key]
+    node[path[-1]] = value
+    with tempfile.TemporaryDirectory() as d:
+        p = Path(d) / "m.json"
+        p.write_text(json.dumps(doc))
+        try:
+            load_any(p)
+        except SaveOddError as exc:
+            assert "\n" not in str(exc) and str(exc).startswith(str(p))

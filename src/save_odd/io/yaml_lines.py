@@ -173,7 +173,12 @@ def _convert(node: yaml.Node, path: FieldPath, lines: dict[FieldPath, int], sour
 
 
 def _scalar(node: yaml.Node) -> Any:
-    value = yaml.SafeLoader("").construct_object(node, deep=True)
+    try:
+        value = yaml.SafeLoader("").construct_object(node, deep=True)
+    except (ValueError, TypeError, AttributeError, OverflowError):  # PyYAML's own slips
+        raise _YamlBound(
+            f"line {node.start_mark.line + 1}: cannot read the value tagged {node.tag}"
+        ) from None
     # YAML 1.1 reads yes/no/on/off as booleans; an ODD value "on" should stay a word.
     if isinstance(value, bool) and str(node.value).lower() not in ("true", "false"):
         return str(node.value)

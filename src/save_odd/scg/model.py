@@ -38,7 +38,6 @@ DENSE_LIMIT = 1500
 """Models with at most this many states stay dense; larger sparse ones become CSR."""
 
 BUILTIN_LABELS = ("true", "false")
-_BUILTIN_NAMES = frozenset({"true", "false", "failure", "situation", "sink", "out_of_odd"})
 
 
 def choose_storage(matrix: Matrix) -> Matrix:
@@ -474,6 +473,10 @@ class AugmentedSCG:
             "unseen": list(self.unseen),
             "sinks": list(self.sinks),
         }
+
+
+_BUILTIN_NAMES = frozenset({"true", "false", "failure", "situation", "sink", "out_of_odd"})
+"""Labels every model has; no state or extra label may take these names (but ``out_of_odd``)."""
 
 
 def _odd_labels(scg: AugmentedSCG) -> set[str]:
