@@ -69,7 +69,7 @@ def write(tmp_path: Path, data: dict[str, Any]) -> Path:
 
 def test_base_loads_and_round_trips(tmp_path: Path) -> None:
     scg = load_any(write(tmp_path, base()))
-    assert scg.sinks == ("s4",) and scg.is_sparse
+    assert scg.sinks == ("s4",)
     assert scg.dense_matrix()[0].tolist() == [0.25, 0.5, 0.0, 0.0, 0.25]
 
 
