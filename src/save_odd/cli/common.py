@@ -75,15 +75,19 @@ def gather_properties(
     Raises:
         PropertyParseError: None given, one does not parse, or the bounds do not match.
     """
+    from save_odd.io.text import read_text
     from save_odd.pctl.parser import apply_bounds, parse_bounds, parse_properties, parse_property
 
     props = [parse_property(t) for t in texts or []]
     if props_file is not None:
-        props += parse_properties(props_file.read_text())
+        props += parse_properties(
+            read_text(props_file, what="properties file", error=PropertyParseError)
+        )
     if not props:
         raise PropertyParseError("no properties: give -p PROP or a properties file")
     if bounds_file is not None:
-        props = apply_bounds(props, parse_bounds(bounds_file.read_text()))
+        bounds = read_text(bounds_file, what="bounds file", error=PropertyParseError)
+        props = apply_bounds(props, parse_bounds(bounds))
     return props
 
 

@@ -15,6 +15,7 @@ import scipy.sparse as sp
 from save_odd.errors import SaveOddError, UnknownLabelError, UnknownStateError
 from save_odd.odd import ODD
 from save_odd.scg.estimators import (
+    STOCHASTIC_TOLERANCE,
     EstimatorConfig,
     EstimatorName,
     Matrix,
@@ -151,6 +152,8 @@ class AugmentedSCG:
             unknown = sorted(set(members) - set(states))
             if unknown:
                 raise UnknownStateError(f"label {label!r} names unknown states {unknown}")
+        _check_names(self)
+        _check_absorbing(self)
 
     # -- construction ---------------------------------------------------------------------------
     @classmethod
@@ -220,8 +223,13 @@ class AugmentedSCG:
         n_states = n_sit + len(failures)
         if c.shape != (n_states, n_states):
             raise SaveOddError(f"counts have shape {c.shape}, expected {(n_states, n_states)}")
-        if (c < 0).any() or np.isnan(c).any():
-            raise SaveOddError("counts must be non-negative numbers")
+        if not (c >= 0).all() or not np.isfinite(c).all():
+            raise SaveOddError("counts must be finite non-negative numbers")
+        with np.errstate(over="ignore"):
+            overflow = np.flatnonzero(~np.isfinite(c.sum(axis=1)))
+        if overflow.size:
+            state = (tuple(situations) + tuple(failures))[int(overflow[0])]
+            raise SaveOddError(f"the counts out of {state!r} overflow when summed")
         config = EstimatorConfig(estimator, alpha, prior_weight, unseen)
         prior_m = None
         if prior is not None:
@@ -510,6 +518,95 @@ class AugmentedSCG:
             "unseen": list(self.unseen),
             "sinks": list(self.sinks),
         }
+
+
+_BUILTIN_NAMES = frozenset({"true", "false", "failure", "situation", "sink", "out_of_odd"})
+"""Labels every model has; no state or extra label may take these names (but ``out_of_odd``)."""
+
+
+def _odd_labels(scg: AugmentedSCG) -> set[str]:
+    """The ODD's attribute labels ``attr=value`` when they apply to this model."""
+    if scg.odd is None or scg.n_situations != len(scg.odd.situations):
+        return set()
+    return {f"{a.name}={v}" for a in scg.odd.attributes for v in a.values}
+
+
+def _check_names(scg: AugmentedSCG) -> None:
+    """States, situation names and labels must each mean one thing, whatever the order."""
+    states = set(scg.states)
+    builtin = (_BUILTIN_NAMES & states) | (_BUILTIN_NAMES & set(scg.extra_labels) - {"out_of_odd"})
+    if builtin:
+        raise SaveOddError(f"{min(builtin)!r} is a built-in label and cannot name a state or label")
+    own_names = scg.names == scg.situations  # the default: ids are already unique states
+    names: set[str] = set() if own_names else set(scg.names)
+    if not own_names:
+        if len(names) != len(scg.names):
+            first: dict[str, str] = {}
+            for sid, name in zip(scg.situations, scg.names, strict=True):
+                if name in first:
+                    raise SaveOddError(
+                        f"situations {first[name]!r} and {sid!r} have the same name {name!r}"
+                    )
+                first[name] = sid
+        for name in sorted(names & states):
+            sid = scg.situations[scg.names.index(name)]
+            if name != sid:
+                raise SaveOddError(f"situation {sid!r} is named {name!r}, which is also a state id")
+    odd_labels = _odd_labels(scg)
+    for f in scg.failures:
+        if f in odd_labels or f in names:
+            raise SaveOddError(f"failure {f!r} has the name of an ODD attribute label or situation")
+    clash = odd_labels & set(scg.situations) if odd_labels else set()
+    if clash:
+        raise SaveOddError(f"situation id {min(clash)!r} has the name of an ODD attribute label")
+    for label in scg.extra_labels:
+        if label in states or label in names or label in odd_labels:
+            raise SaveOddError(
+                f"label {label!r} has the name of a state, situation or ODD attribute label"
+            )
+
+
+def _row_entries(
+    matrix: Matrix, rows: Sequence[int]
+) -> list[tuple[npt.NDArray[np.int64], npt.NDArray[np.float64]]]:
+    """Columns and values of the non-zero entries of each row."""
+    if isinstance(matrix, np.ndarray):
+        out = []
+        for i in rows:
+            cols = np.flatnonzero(matrix[i])
+            out.append((cols, matrix[i, cols]))
+        return out
+    csr = sp.csr_array(matrix)
+    out = []
+    for i in rows:
+        lo, hi = int(csr.indptr[i]), int(csr.indptr[i + 1])
+        keep = csr.data[lo:hi] != 0
+        out.append((csr.indices[lo:hi][keep].astype(np.int64), csr.data[lo:hi][keep]))
+    return out
+
+
+def _check_absorbing(scg: AugmentedSCG) -> None:
+    """Failures and sinks must be absorbing; sinks and unseen must be situations."""
+    k = scg.n_situations
+    pos = dict(zip(scg.situations, range(k), strict=True)) if scg.sinks or scg.unseen else {}
+    for what, names in (("sink", scg.sinks), ("unseen situation", scg.unseen)):
+        for s in names:
+            if s not in pos:
+                raise UnknownStateError(f"{what} {s!r} is not a situation of the model")
+    if len(set(scg.sinks)) != len(scg.sinks):
+        raise SaveOddError(f"sinks {list(scg.sinks)} name a situation twice")
+    rows = [(k + j, "failure") for j in range(len(scg.failures))]
+    rows += [(pos[s], "sink") for s in scg.sinks]
+    entries = _row_entries(scg.matrix, [i for i, _ in rows])
+    for (i, what), (cols, vals) in zip(rows, entries, strict=True):
+        if cols.size != 1 or cols[0] != i or abs(float(vals[0]) - 1.0) > STOCHASTIC_TOLERANCE:
+            others = [(scg.states[c], float(v)) for c, v in zip(cols, vals, strict=True) if c != i]
+            to = (
+                f"moves to {others[0][0]!r} with probability {others[0][1]!r}"
+                if others
+                else ("has no self-loop of 1")
+            )
+            raise SaveOddError(f"{what} {scg.states[i]!r} is not absorbing: its row {to}")
 
 
 def _preview(items: Sequence[str], limit: int = 6) -> str:
