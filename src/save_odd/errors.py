@@ -13,7 +13,8 @@
     ├── ScenarioError           a maritime scenario or perturbation is malformed
     ├── AisError                AIS input cannot be read
     ├── ObservationError        a runtime observation is rejected
-    └── DependencyNotInstalled  an optional dependency (e.g. stormpy) is missing
+    ├── DependencyNotInstalled  an optional dependency (e.g. stormpy) is missing
+    └── LimitError              a bound or size exceeds a documented work or memory limit
 
 The CLI turns any :class:`SaveOddError` into one line on stderr and exit code 2.
 """
@@ -23,6 +24,7 @@ from __future__ import annotations
 __all__ = [
     "AisError",
     "DependencyNotInstalled",
+    "LimitError",
     "NotStochasticError",
     "ObservationError",
     "OddSpecError",
@@ -85,3 +87,7 @@ class ObservationError(SaveOddError):
 
 class DependencyNotInstalled(SaveOddError, ImportError):
     """An optional dependency is needed for this feature but is not installed."""
+
+
+class LimitError(SaveOddError):
+    """A computation would exceed a documented work or memory limit (the message names both)."""

@@ -18,6 +18,7 @@ from save_odd.engine import (
 )
 from save_odd.engine.check import normalise_properties
 from save_odd.engine.testing import random_scg
+from save_odd.errors import LimitError
 from save_odd.scg import AugmentedSCG
 
 
@@ -256,3 +257,81 @@ def test_nearly_absorbing_rows_keep_their_digits(
     right = np.array([False, False, True, False])
     got = unbounded_until(prepare_matrix(P, layout), np.ones(4, bool), right)[:, 0]
     np.testing.assert_allclose(got, [0.5, 0.5, 1.0, 0.0], rtol=0, atol=1e-12)
+
+
+# -- huge step bounds: exact fixed points ------------------------------------------------------
+HUGE = 10**12
+
+
+def huge_props(k: int) -> list[str]:
+    return [
+        f'P=? [ F<={k} "f1" ]',
+        f'P=? [ G<={k} !"f2" ]',
+        f'P=? [ !"ttc=short" U<={k} "f1" ]',
+        f'P=? [ F<={k} "f1" | "out_of_odd" ]',
+    ]
+
+
+@pytest.mark.parametrize(
+    ("sparse", "layout"), [(False, "dense"), (False, "auto"), (True, "sparse"), (True, "dense")]
+)
+def test_huge_bound_is_the_fixed_point(sparse: bool, layout: str) -> None:
+    scg = random_scg(
+        3, 400 if sparse else 60, sparse=sparse, failure_rates=(0.02, 0.03), self_loops=2
+    )
+    past = native_state_values(scg, normalise_properties(huge_props(20_000)), layout)
+    huge = native_state_values(scg, normalise_properties(huge_props(HUGE)), layout)
+    np.testing.assert_array_equal(huge, past)
+    unbounded = native_state_values(
+        scg, normalise_properties([p.replace(f"<={HUGE}", "") for p in huge_props(HUGE)]), layout
+    )
+    np.testing.assert_allclose(huge, unbounded, atol=1e-12)
+
+
+def test_huge_bound_on_threaded_columns(monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setenv("SAVE_ODD_NUM_THREADS", "2")
+    scg = random_scg(4, 3000, sparse=True, successors=20, failure_rates=(0.02, 0.02))
+    P = prepare_matrix(scg.matrix, "sparse")
+    assert P.nnz >= 50_000  # two threads, one column each
+    left = np.ones((scg.n_states, 2), bool)
+    right = np.stack([scg.label("f1"), scg.label("f2")], axis=1)
+    huge = bounded_until(P, left, right, HUGE)
+    np.testing.assert_array_equal(huge, bounded_until(P, left, right, 50_000))
+
+
+def test_fixed_point_stop_keeps_values_exact_below_it() -> None:
+    scg = random_scg(6, 40, failure_rates=(0.05, 0.05))
+    P = scg.dense_matrix()
+    left, right = np.ones(scg.n_states, bool), scg.label("f1")
+    for k in (0, 1, 7, 30):
+        expected = brute_force_bounded(P, left, right, k)
+        np.testing.assert_allclose(bounded_until(P, left, right, k)[:, 0], expected, atol=1e-14)
+
+
+def test_huge_bound_without_fixed_point_is_refused() -> None:
+    # A two-cycle that alternates its value forever never reaches a fixed point.
+    P = np.array([[0.0, 1.0, 0.0], [0.5, 0.0, 0.5], [0.0, 0.0, 1.0]])
+    left, right = np.array([True, True, False]), np.array([False, False, True])
+    with pytest.raises(LimitError, match=r"step bound 1000000000000 reaches no fixed point"):
+        bounded_until(P, left, right, HUGE, work_limit=10**6)
+    # Within the limit the same bound computes.
+    assert bounded_until(P, left, right, 90, work_limit=10**6)[0, 0] == pytest.approx(1.0)
+
+
+def test_check_names_the_refused_property(small_scg: AugmentedSCG) -> None:
+    from save_odd.engine import budget
+
+    slow = AugmentedSCG.from_matrix(
+        np.array([[1 - 1e-9, 0.0, 1e-9], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]]),
+        states=["s1", "f2", "f1"],
+        failures=["f1", "f2"],
+    )
+    with pytest.MonkeyPatch.context() as patch:
+        patch.setattr(budget, "MAX_ITERATION_WORK", 10**8)
+        with pytest.raises(
+            LimitError, match=r'^P=\? \[ F<=1000000000000 "f1" \]: .*work limit 1e\+08'
+        ):
+            check(slow, [f'P=? [ F<={HUGE} "f1" ]'])
+        assert check(small_scg, [f'P=? [ F<={HUGE} "f1" ]']).value("s1") == pytest.approx(
+            check(small_scg, ['P=? [ F "f1" ]']).value("s1"), abs=1e-15
+        )

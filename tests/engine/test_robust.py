@@ -19,7 +19,7 @@ from save_odd.engine.robust import (
     robust_until,
 )
 from save_odd.engine.testing import random_scg
-from save_odd.errors import SaveOddError
+from save_odd.errors import LimitError, SaveOddError
 from save_odd.scg import AugmentedSCG
 
 PROPS = [
@@ -360,3 +360,28 @@ def test_prefix_steps_match_fresh_greedy_steps(
         else:
             values = rng.random(n)
             values[rng.random(n) < 0.1] = values[0]
+
+
+# -- huge step bounds --------------------------------------------------------------------------
+@pytest.mark.parametrize("seed", range(3))
+def test_huge_robust_bound_is_the_fixed_point(seed: int) -> None:
+    scg = counted(seed, 12)
+    huge = robust_check(
+        scg, ['P<0.3 [ F<=1000000000000 "f1" ]', 'P>=0.6 [ G<=1000000000000 !"f2" ]']
+    )
+    past = robust_check(scg, ['P<0.3 [ F<=20000 "f1" ]', 'P>=0.6 [ G<=20000 !"f2" ]'])
+    np.testing.assert_array_equal(huge.state_lower, past.state_lower)
+    np.testing.assert_array_equal(huge.state_upper, past.state_upper)
+
+
+def test_huge_robust_bound_without_fixed_point_is_refused() -> None:
+    from save_odd.engine import budget
+    from save_odd.engine.interval_step import robust_until
+
+    lo = np.array([[0.0, 1.0, 0.0], [0.5, 0.0, 0.5], [0.0, 0.0, 1.0]])
+    left, right = np.array([True, True, False]), np.array([False, False, True])
+    with pytest.MonkeyPatch.context() as patch:
+        patch.setattr(budget, "MAX_ITERATION_WORK", 10**6)
+        with pytest.raises(LimitError, match=r"robust max until: step bound 1000000000000"):
+            robust_until(lo, lo, left, right, 10**12, "max")
+        assert robust_until(lo, lo, left, right, 90, "max")[0] == pytest.approx(1.0)

@@ -116,3 +116,27 @@ def test_bad_sinks() -> None:
     checker.sink("s6" if scg.sinks[0] != "s6" else "s5")
     with pytest.raises(SaveOddError, match="already a sink"):
         checker.sink(checker.sinks[0])
+
+
+@pytest.mark.parametrize("track", [False, True])
+def test_huge_bound_sinks_without_allocating_k_iterates(track: bool) -> None:
+    scg = random_scg(8, 30, failure_rates=(0.05, 0.05))
+    props = ['P<0.5 [ F<=1000000000000 "f1" ]', 'P>=0.5 [ G<=1000000000000 !"f2" ]']
+    with mock.patch("save_odd.engine.sinking._pays", lambda *args: track):
+        checker = SinkChecker(scg, props)  # (10**12 + 1) x n iterates would not fit: recomputed
+        checker.sink("s3")
+        result = checker.sink("s5")
+    expected = check(
+        scg.with_sinks(["s3", "s5"]), [p.replace("1000000000000", "20000") for p in props]
+    )
+    np.testing.assert_array_equal(result.state_values, expected.state_values)
+
+
+def test_long_tracked_horizon_stops_at_the_fixed_point() -> None:
+    scg = random_scg(9, 20, failure_rates=(0.1, 0.1))
+    props = ['P<0.5 [ F<=3000 "f1" ]', 'P<0.5 [ F<=3000 "f2" ]']
+    with ALWAYS_TRACK:
+        checker = SinkChecker(scg, props)
+        result = checker.sink("s2")
+    expected = check(scg.with_sinks(["s2"]), props)
+    np.testing.assert_allclose(result.state_values, expected.state_values, atol=1e-13)

@@ -14,7 +14,7 @@ from save_odd.engine.storm import (
     storm_state_values,
 )
 from save_odd.engine.testing import random_scg
-from save_odd.errors import DependencyNotInstalled, UnknownLabelError
+from save_odd.errors import DependencyNotInstalled, LimitError, UnknownLabelError
 from save_odd.scg import AugmentedSCG
 
 pytest.importorskip("stormpy")
@@ -146,3 +146,24 @@ def test_nearly_absorbing_rows_agree_with_storm(eps: float) -> None:
     storm = check(scg, props, engine="storm").values
     np.testing.assert_allclose(native, storm, rtol=0, atol=AGREE)
     np.testing.assert_allclose(native[:, :2], 0.5, rtol=0, atol=1e-12)
+
+
+def test_storm_agrees_with_the_fixed_point_at_a_moderate_bound() -> None:
+    scg = random_scg(12, 40, failure_rates=(0.05, 0.05))
+    moderate = ['P=? [ F<=800 "f1" ]', 'P=? [ G<=800 !"f2" ]', 'P=? [ !"ttc=short" U<=800 "f1" ]']
+    huge = [p.replace("800", "1000000000000") for p in moderate]
+    storm = check(scg, moderate, engine="storm").state_values
+    native = check(scg, huge).state_values
+    np.testing.assert_allclose(native, storm, atol=1e-9)
+    np.testing.assert_array_equal(native, check(scg, moderate).state_values)
+
+
+@pytest.mark.parametrize("engine_call", ["check", "per_situation"])
+def test_storm_refuses_a_huge_bound_before_building(engine_call: str) -> None:
+    scg = random_scg(12, 10)
+    props = normalise_properties(['P=? [ F<=1000000000000 "f1" ]'])
+    with pytest.raises(LimitError, match=r"step bound 1000000000000 .* Storm engine's work limit"):
+        if engine_call == "check":
+            check(scg, props, engine="storm")
+        else:
+            check_per_situation(scg, props)

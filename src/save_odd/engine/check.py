@@ -12,7 +12,7 @@ from numpy.typing import NDArray
 
 from save_odd.engine.degrees import Aggregation, aggregate, violation_degrees
 from save_odd.engine.native import bounded_until, next_step, prepared_matrix, unbounded_until
-from save_odd.errors import PropertyParseError, UnknownLabelError, UnknownStateError
+from save_odd.errors import LimitError, PropertyParseError, UnknownLabelError, UnknownStateError
 from save_odd.pctl.ast import BoundOp, Eventually, Globally, Next, Not, Property, Until
 from save_odd.pctl.evaluate import LabelledModel, state_mask
 from save_odd.pctl.parser import apply_bounds, parse_property
@@ -291,6 +291,7 @@ def native_state_values(
 
     Raises:
         UnknownLabelError: A property names a label the model lacks.
+        LimitError: A step bound is past the work limit with no fixed point within it.
     """
     left, right, complement, groups = path_masks(model, properties, sinks)
     matrix, absorbing = prepared_matrix(model.matrix, layout)
@@ -304,7 +305,13 @@ def native_state_values(
         elif horizon < 0:
             out[:, cols] = unbounded_until(matrix, left[:, cols], right[:, cols])
         else:
-            out[:, cols] = bounded_until(matrix, left[:, cols], right[:, cols], horizon, absorbing)
+            try:
+                out[:, cols] = bounded_until(
+                    matrix, left[:, cols], right[:, cols], horizon, absorbing
+                )
+            except LimitError as exc:
+                texts = ", ".join(str(properties[j]) for j in columns)
+                raise LimitError(f"{texts}: {exc}") from None
     out[:, complement] = 1.0 - out[:, complement]
     return out
 

@@ -12,6 +12,7 @@ from typing import Any, Literal, TypeAlias
 import numpy as np
 from numpy.typing import NDArray
 
+from save_odd.engine.budget import step_allowance, steps_refused
 from save_odd.engine.graph import backward_reachable, transition_graph
 from save_odd.engine.native import unbounded_until
 from save_odd.errors import SaveOddError
@@ -375,11 +376,15 @@ def robust_until(
 ) -> NDArray[np.float64]:
     """Max (min) of ``P(left U<=k right)`` over the interval DTMC, from every state.
 
-    Bounded: k robust backward steps. Unbounded: the graph precomputation (prob0 over the
-    possible edges ``upper > 0`` to maximise; the greatest set some resolution keeps away
-    from the target to minimise), robust value iteration from 0 until no value moves by more
-    than 1e-10, then one policy evaluation of the extremal matrix by a direct solve, kept when
-    it is a fixed point of the robust operator (to 1e-12), which makes it exact.
+    Bounded: k robust backward steps, stopping at an exact fixed point (a step that changes
+    no value, after which none does: the extremal matrix depends only on the values), which
+    is then the answer for any larger k; past the work limit of
+    :mod:`save_odd.engine.budget` without one, the bound is refused. Unbounded: the graph
+    precomputation (prob0 over the possible edges ``upper > 0`` to maximise; the greatest set
+    some resolution keeps away from the target to minimise), robust value iteration from 0
+    until no value moves by more than 1e-10, then one policy evaluation of the extremal matrix
+    by a direct solve, kept when it is a fixed point of the robust operator (to 1e-12), which
+    makes it exact.
 
     Args:
         lower: (n, n) lower bounds.
@@ -391,6 +396,9 @@ def robust_until(
 
     Returns:
         (n,) probabilities.
+
+    Raises:
+        LimitError: ``steps`` is past the work limit and no fixed point comes within it.
 
     Example:
         >>> lo = np.array([[0.3, 0.2, 0.1], [0, 1, 0], [0, 0, 1]])
@@ -421,9 +429,16 @@ def _robust_until(
     if steps is not None:
         if steps < 0:
             raise SaveOddError(f"step bound must be >= 0, got {steps}")
+        work = lower.size
+        allowed = step_allowance(steps, work)
         x = start
-        for _ in range(steps):
-            x = np.where(transient, step(x), start)
+        for _ in range(allowed):
+            new = np.where(transient, step(x), start)
+            if np.array_equal(new, x):  # an exact fixed point: every later step gives it
+                return x
+            x = new
+        if allowed < steps and not np.array_equal(np.where(transient, step(x), start), x):
+            raise steps_refused(f"robust {how} until", steps, allowed, work)
         return x
     possible = transition_graph(upper)
     can_reach = backward_reachable(possible, right, left)

@@ -15,6 +15,7 @@ import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 from numpy.typing import NDArray
 
+from save_odd.engine.budget import step_allowance, steps_refused
 from save_odd.engine.graph import prob01, transition_graph
 
 __all__ = [
@@ -26,6 +27,7 @@ __all__ = [
     "next_step",
     "prepare_matrix",
     "prepared_matrix",
+    "step_work",
     "unbounded_until",
 ]
 
@@ -230,10 +232,15 @@ def _stacked_products(
     where = np.flatnonzero(reset.T)
     values = x[where]
     for i in range(steps):
-        x = big @ x
-        x[where] = values
+        y = big @ x
+        y[where] = values
         if record is not None:
-            record[i + 1] = x.reshape(m, n).T
+            record[i + 1] = y.reshape(m, n).T
+        if np.array_equal(y, x):  # an exact fixed point: every later iterate is the same
+            if record is not None:
+                record[i + 2 :] = y.reshape(m, n).T
+            break
+        x = y
     return np.ascontiguousarray(x.reshape(m, n).T)
 
 
@@ -247,6 +254,8 @@ def _products(
     """``steps`` times: ``x <- P x``, then rows marked in ``reset`` back to ``start``.
 
     With ``record`` (shape ``(steps + 1, n, m)``) every intermediate ``x_i`` is kept there.
+    An iterate equal to the one before is an exact fixed point (every later one is the same):
+    the loop stops there, filling the rest of ``record`` with it.
     """
     n, m = start.shape
     if record is not None:
@@ -274,10 +283,15 @@ def _products(
         values = start.ravel()[where]
         x = np.asfortranarray(start)
         for i in range(steps):
-            x = np.ascontiguousarray(matrix @ x)
-            np.put(x, where, values)
+            y = np.ascontiguousarray(matrix @ x)
+            np.put(y, where, values)
             if record is not None:
-                record[i + 1] = x
+                record[i + 1] = y
+            if np.array_equal(y, x):  # an exact fixed point
+                if record is not None:
+                    record[i + 2 :] = y
+                break
+            x = y
         return np.asarray(x, dtype=np.float64)
     xs = [start[:, j].copy() for j in range(m)]
     ys = [np.empty(n) for _ in range(m)]
@@ -296,10 +310,14 @@ def _products(
                 np.matmul(matrix, x, out=y)
         for y, w, v in zip(ys, wheres, held, strict=True):
             y[w] = v
+        fixed = all(np.array_equal(x, y) for x, y in zip(xs, ys, strict=True))
         xs, ys = ys, xs
         if record is not None:
+            rows = slice(i + 1, None) if fixed else slice(i + 1, i + 2)
             for j, x in enumerate(xs):
-                record[i + 1, :, j] = x
+                record[rows, :, j] = x
+        if fixed:  # an exact fixed point: every later iterate is the same
+            break
     return np.stack(xs, axis=1)
 
 
@@ -328,12 +346,17 @@ def bounded_until(
     right: NDArray[np.bool_],
     steps: int,
     absorbing: NDArray[np.bool_] | None = None,
+    work_limit: int | None = None,
 ) -> NDArray[np.float64]:
     """``P(φ1 U<=k φ2)`` from every state by k backward products, all columns together.
 
     ``x_0 = 1_φ2`` and ``x_{i+1} = P x_i`` on ``φ1 & !φ2`` states, with φ2 states held at 1 and
     ``!φ1 & !φ2`` states at 0. Absorbing states keep their value under ``P`` by themselves, so
     only non-absorbing held states are reset after each product (none, for failure targets).
+    The products stop at an exact fixed point (an iterate equal to the one before), which
+    is then the exact answer for any larger k; so a huge k costs only the steps to get there.
+    A k whose products do not fit the work limit (:mod:`save_odd.engine.budget`) runs as
+    many as fit, and is refused when no fixed point comes within them.
 
     Args:
         matrix: The (n, n) transition matrix (see :func:`prepare_matrix`).
@@ -341,9 +364,14 @@ def bounded_until(
         right: (n,) or (n, m) masks of φ2.
         steps: The horizon k >= 0 (the state at step 0 counts).
         absorbing: The absorbing states, if already known.
+        work_limit: Multiply-adds allowed without a fixed point
+            (:data:`~save_odd.engine.budget.MAX_ITERATION_WORK` when None).
 
     Returns:
         (n, m) probabilities, float64.
+
+    Raises:
+        LimitError: ``steps`` is past the work limit and no fixed point comes within it.
 
     Example:
         >>> P = np.array([[0.5, 0.5, 0.0], [0.0, 0.0, 1.0], [0.0, 0.0, 1.0]])
@@ -363,7 +391,18 @@ def bounded_until(
     m = start.shape[1]
     if steps == 0 or m == 0:
         return start
-    return _products(matrix, start, reset, steps)
+    work = step_work(matrix, m)
+    allowed = step_allowance(steps, work, work_limit)
+    x = _products(matrix, start, reset, allowed)
+    if allowed < steps and not np.array_equal(_products(matrix, x, reset, 1), x):
+        raise steps_refused("bounded until", steps, allowed, work, work_limit)
+    return x
+
+
+def step_work(matrix: Matrix, columns: int) -> int:
+    """Multiply-adds of one backward step on ``columns`` columns (non-zeros times columns)."""
+    nnz = int(matrix.size) if isinstance(matrix, np.ndarray) else int(matrix.nnz)
+    return max(1, nnz * columns)
 
 
 def _solve(system: Matrix, rhs: NDArray[np.float64]) -> NDArray[np.float64]:

@@ -11,7 +11,9 @@ import numpy as np
 import scipy.sparse as sp
 from numpy.typing import NDArray
 
-from save_odd.errors import DependencyNotInstalled
+from save_odd.engine import budget
+from save_odd.engine.budget import step_allowance
+from save_odd.errors import DependencyNotInstalled, LimitError
 from save_odd.pctl.ast import (
     And,
     BoolConst,
@@ -32,6 +34,7 @@ __all__ = [
     "StormModel",
     "build_storm_model",
     "check_per_situation",
+    "require_storm_bounds",
     "require_stormpy",
     "storm_query",
     "storm_state_values",
@@ -266,6 +269,31 @@ def build_storm_model(
     return StormModel(scg, scg.matrix, sorted(labels), exact=exact)
 
 
+def require_storm_bounds(scg: Any, properties: Sequence[Property], runs: int = 1) -> None:
+    """Refuse, before building anything, step bounds whose Storm iterations exceed the limit.
+
+    Storm runs all k matrix-vector products of a bounded until (it does not stop at a fixed
+    point), so ``runs * k * nnz`` must fit :data:`~save_odd.engine.budget.MAX_ITERATION_WORK`;
+    the native engine, which stops at exact fixed points, computes such bounds.
+
+    Raises:
+        LimitError: A bound is past the limit (the message names the property and the limit).
+    """
+    matrix = scg.matrix
+    nnz = int(matrix.nnz) if sp.issparse(matrix) else int(np.count_nonzero(matrix))
+    nnz = max(1, nnz)
+    for prop in properties:
+        path = prop.path
+        steps = 0 if isinstance(path, Next) or path.bound is None else path.bound
+        if steps and step_allowance(steps, nnz * runs) < steps:
+            raise LimitError(
+                f"{prop}: step bound {steps} on {nnz} transitions is past the Storm engine's "
+                f"work limit of {budget.MAX_ITERATION_WORK:.3g} multiply-adds "
+                "(save_odd.engine.budget.MAX_ITERATION_WORK); use --engine native, which stops "
+                "at the exact fixed point"
+            )
+
+
 def storm_state_values(scg: Any, properties: Sequence[Property]) -> NDArray[np.float64]:
     """Check every property for every state with Storm.
 
@@ -282,8 +310,10 @@ def storm_state_values(scg: Any, properties: Sequence[Property]) -> NDArray[np.f
 
     Raises:
         DependencyNotInstalled: stormpy is not installed.
+        LimitError: A step bound is past the work limit (Storm runs every one of its steps).
     """
     require_stormpy()
+    require_storm_bounds(scg, properties)
     out = np.empty((scg.n_states, len(properties)), dtype=np.float64)
     bounded = [j for j, p in enumerate(properties) if p.is_bounded_path]
     unbounded = [j for j, p in enumerate(properties) if not p.is_bounded_path]
@@ -306,9 +336,10 @@ def check_per_situation(scg: Any, properties: Sequence[Property], limit: int | N
     Returns:
         (n, m) values for the situations checked.
     """
+    count = len(scg.situations) if limit is None else min(limit, len(scg.situations))
+    require_storm_bounds(scg, properties, runs=count)
     exact = any(not p.is_bounded_path for p in properties)
     model = build_storm_model(scg, properties, exact=exact)
-    count = len(scg.situations) if limit is None else min(limit, len(scg.situations))
     out = np.empty((count, len(properties)), dtype=np.float64)
     for i in range(count):
         for j, prop in enumerate(properties):
