@@ -76,3 +76,17 @@ def test_until_masks_forms() -> None:
     assert left.all() and right.tolist() == [False, True, False] and (steps, comp) == (None, True)
     with pytest.raises(TypeError):
         until_masks(parse_property('P=? [ X "a" ]'), Model())
+
+
+def test_long_chains_and_deep_negations_evaluate_without_recursion() -> None:
+    from save_odd.pctl.ast import Not
+
+    labels = {f"s{i}": np.eye(5, dtype=bool)[i] for i in range(5)}
+    any_of = parse_state_formula(" | ".join(f'"s{i % 4}"' for i in range(50_000)))
+    assert state_mask(any_of, labels).tolist() == [True, True, True, True, False]
+    all_of = parse_state_formula(" & ".join(['!"s4"'] * 50_000))
+    assert state_mask(all_of, labels).tolist() == [True, True, True, True, False]
+    formula = parse_state_formula('"s0"')
+    for _ in range(50_001):  # built in code: no parser limit applies
+        formula = Not(formula)
+    assert state_mask(formula, labels).tolist() == [False, True, True, True, True]

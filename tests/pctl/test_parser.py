@@ -1,7 +1,7 @@
 from __future__ import annotations
 
 import pytest
-from hypothesis import given
+from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from save_odd.errors import PropertyParseError
@@ -25,6 +25,8 @@ from save_odd.pctl import (
     parse_property,
     parse_state_formula,
 )
+from save_odd.pctl.ast import state_nodes, write_state
+from save_odd.pctl.parser import MAX_NESTING, MAX_STEP_BOUND
 
 
 @pytest.mark.parametrize(
@@ -172,6 +174,7 @@ _path = st.one_of(
 )
 
 
+@settings(deadline=None)
 @given(_path, st.sampled_from([None, "<", "<=", ">", ">="]), st.floats(0, 1))
 def test_round_trip(path: object, op: str | None, level: float) -> None:
     prop = Property(path, op, None if op is None else level)  # type: ignore[arg-type]
@@ -180,6 +183,58 @@ def test_round_trip(path: object, op: str | None, level: float) -> None:
     assert (again.op, again.bound) == (prop.op, prop.bound)
 
 
+@settings(deadline=None)
 @given(_state)
 def test_state_round_trip(formula: object) -> None:
     assert parse_state_formula(format_state(formula)) == formula  # type: ignore[arg-type]
+
+
+# -- hostile sizes: long chains, deep nesting, huge bounds --------------------------------------
+LONG = 50_000
+
+
+@pytest.mark.parametrize("op", ["|", "&"])
+def test_long_flat_chains_parse_and_walk_without_recursion(op: str) -> None:
+    text = f" {op} ".join(f'"s{i % 7}"' for i in range(LONG))
+    prop = parse_property(f"P<0.5 [ F<=10 {text} ]")
+    assert labels_in(prop) == {f"s{i}" for i in range(7)}
+    assert sum(1 for _ in state_nodes(prop)) == 2 * LONG - 1
+    assert format_state(prop.path.arg) == text  # type: ignore[union-attr]
+    assert str(prop) == f"P<0.5 [ F<=10 ({text}) ]"
+
+
+@pytest.mark.parametrize(
+    ("opening", "closing"),
+    [("(", ")"), ("!", ""), ("!(", ")"), ("(!", ")")],
+)
+@pytest.mark.parametrize("depth", [MAX_NESTING + 1, LONG])
+def test_deep_nesting_is_refused_naming_the_limit(opening: str, closing: str, depth: int) -> None:
+    levels = depth if len(opening) == 1 else depth // 2 + 1
+    text = f'P<0.5 [ F {opening * levels}"f1"{closing * levels} ]'
+    with pytest.raises(PropertyParseError, match=f"nesting deeper than {MAX_NESTING} levels") as e:
+        parse_property(text)
+    message = str(e.value)
+    assert "MAX_NESTING" in message and len(message) < 400 and "\n" not in message
+
+
+@pytest.mark.parametrize("opening", ["(", "!"])
+def test_nesting_up_to_the_limit_parses(opening: str) -> None:
+    closing = ")" if opening == "(" else ""
+    formula = parse_state_formula(f'{opening * MAX_NESTING}"a"{closing * MAX_NESTING}')
+    nots = sum(1 for node in state_nodes(formula) if isinstance(node, Not))
+    assert nots == (MAX_NESTING if opening == "!" else 0)
+
+
+def test_huge_step_bounds() -> None:
+    prop = parse_property('P<0.5 [ F<=1000000000000 "f1" ]')
+    assert prop.path.bound == 10**12  # type: ignore[union-attr]
+    assert parse_property(f'P<0.5 [ F<={MAX_STEP_BOUND} "f1" ]').path.bound == MAX_STEP_BOUND  # type: ignore[union-attr]
+    for digits in (str(MAX_STEP_BOUND + 1), "9" * 5000):
+        with pytest.raises(PropertyParseError, match="above the limit of 1000000000000000000"):
+            parse_property(f'P<0.5 [ F<={digits} "f1" ]')
+
+
+def test_write_state_parenthesises_every_operand_on_request() -> None:
+    formula = parse_state_formula('!"a" & ("b" | "c")')
+    assert write_state(formula, str.upper) == "!A & (B | C)"
+    assert write_state(formula, str.upper, parenthesise=True) == "(!(A)) & ((B) | (C))"

@@ -12,19 +12,16 @@ import scipy.sparse as sp
 
 from save_odd.errors import UnknownStateError
 from save_odd.pctl.ast import (
-    And,
-    BoolConst,
     BoundOp,
     Eventually,
     Globally,
-    Label,
     Next,
     Not,
-    Or,
     Property,
     StateFormula,
     Until,
     labels_in,
+    write_state,
 )
 
 __all__ = [
@@ -147,15 +144,7 @@ def prism_model(
 
 
 def _state(formula: StateFormula, idents: Mapping[str, str]) -> str:
-    if isinstance(formula, BoolConst):
-        return "true" if formula.value else "false"
-    if isinstance(formula, Label):
-        return f'"{idents[formula.name]}"'
-    if isinstance(formula, Not):
-        return f"!({_state(formula.arg, idents)})"
-    op = "&" if isinstance(formula, And) else "|"
-    assert isinstance(formula, And | Or)
-    return f"({_state(formula.left, idents)}) {op} ({_state(formula.right, idents)})"
+    return write_state(formula, lambda name: f'"{idents[name]}"', parenthesise=True)
 
 
 def prism_property(prop: Property, idents: Mapping[str, str], name: str = "") -> str:

@@ -16,25 +16,28 @@ from save_odd.engine.budget import step_allowance
 from save_odd.errors import DependencyNotInstalled, LimitError
 from save_odd.pctl.ast import (
     And,
-    BoolConst,
     Eventually,
     Globally,
     Label,
     Next,
     Not,
+    Or,
     PathFormula,
     Property,
     StateFormula,
     Until,
     labels_in,
+    state_nodes,
+    write_state,
 )
 from save_odd.pctl.evaluate import LabelledModel, state_mask
 
 __all__ = [
+    "STORM_MAX_OPERATORS",
     "StormModel",
     "build_storm_model",
     "check_per_situation",
-    "require_storm_bounds",
+    "require_storm_limits",
     "require_stormpy",
     "storm_query",
     "storm_state_values",
@@ -42,6 +45,15 @@ __all__ = [
 
 _CHUNK = 1 << 20
 """Transitions handed to Storm's matrix builder per call (bounds Python list memory)."""
+
+
+STORM_MAX_OPERATORS = 1000
+"""The most ``!``, ``&`` and ``|`` one property may have with the Storm engine (it recurses)."""
+
+
+def _shown(prop: Property) -> str:
+    text = str(prop)
+    return text if len(text) <= 120 else f"{text[:120]}... ({len(text)} characters)"
 
 
 def require_stormpy() -> Any:
@@ -59,14 +71,8 @@ def require_stormpy() -> Any:
 
 
 def _state_text(formula: StateFormula, names: Mapping[str, str]) -> str:
-    if isinstance(formula, BoolConst):
-        return "true" if formula.value else "false"
-    if isinstance(formula, Label):
-        return f'"{names[formula.name]}"'
-    if isinstance(formula, Not):
-        return f"!({_state_text(formula.arg, names)})"
-    op = "&" if isinstance(formula, And) else "|"
-    return f"({_state_text(formula.left, names)}) {op} ({_state_text(formula.right, names)})"
+    """The formula over Storm's label names, with the fewest parentheses (flat chains stay flat)."""
+    return write_state(formula, lambda name: f'"{names[name]}"')
 
 
 def storm_query(path: PathFormula, names: Mapping[str, str]) -> tuple[str, bool]:
@@ -83,7 +89,7 @@ def storm_query(path: PathFormula, names: Mapping[str, str]) -> tuple[str, bool]
 
     Example:
         >>> storm_query(Globally(Label("f1"), 5), {"f1": "L0"})
-        ('P=? [ true U<=5 !("L0") ]', True)
+        ('P=? [ true U<=5 !"L0" ]', True)
     """
 
     def bound(k: int | None) -> str:
@@ -269,26 +275,37 @@ def build_storm_model(
     return StormModel(scg, scg.matrix, sorted(labels), exact=exact)
 
 
-def require_storm_bounds(scg: Any, properties: Sequence[Property], runs: int = 1) -> None:
+def require_storm_limits(scg: Any, properties: Sequence[Property], runs: int = 1) -> None:
     """Refuse, before building anything, step bounds whose Storm iterations exceed the limit.
 
     Storm runs all k matrix-vector products of a bounded until (it does not stop at a fixed
     point), so ``runs * k * nnz`` must fit :data:`~save_odd.engine.budget.MAX_ITERATION_WORK`;
     the native engine, which stops at exact fixed points, computes such bounds.
 
+    Storm's expression parser also recurses over a chain of ``&``/``|`` (it crashes the
+    process somewhere between 3,000 and 10,000 terms), so a property may have at most
+    :data:`STORM_MAX_OPERATORS` operators.
+
     Raises:
-        LimitError: A bound is past the limit (the message names the property and the limit).
+        LimitError: A bound or a formula is past its limit (the message names the property
+            and the limit).
     """
     matrix = scg.matrix
     nnz = int(matrix.nnz) if sp.issparse(matrix) else int(np.count_nonzero(matrix))
     nnz = max(1, nnz)
     for prop in properties:
+        operators = sum(1 for node in state_nodes(prop) if isinstance(node, Not | And | Or))
+        if operators > STORM_MAX_OPERATORS:
+            raise LimitError(
+                f"{_shown(prop)}: {operators} operators are more than the Storm engine's limit "
+                f"of {STORM_MAX_OPERATORS} (STORM_MAX_OPERATORS); use --engine native"
+            )
         path = prop.path
         steps = 0 if isinstance(path, Next) or path.bound is None else path.bound
         if steps and step_allowance(steps, nnz * runs) < steps:
             raise LimitError(
-                f"{prop}: step bound {steps} on {nnz} transitions is past the Storm engine's "
-                f"work limit of {budget.MAX_ITERATION_WORK:.3g} multiply-adds "
+                f"{_shown(prop)}: step bound {steps} on {nnz} transitions is past the Storm "
+                f"engine's work limit of {budget.MAX_ITERATION_WORK:.3g} multiply-adds "
                 "(save_odd.engine.budget.MAX_ITERATION_WORK); use --engine native, which stops "
                 "at the exact fixed point"
             )
@@ -313,7 +330,7 @@ def storm_state_values(scg: Any, properties: Sequence[Property]) -> NDArray[np.f
         LimitError: A step bound is past the work limit (Storm runs every one of its steps).
     """
     require_stormpy()
-    require_storm_bounds(scg, properties)
+    require_storm_limits(scg, properties)
     out = np.empty((scg.n_states, len(properties)), dtype=np.float64)
     bounded = [j for j, p in enumerate(properties) if p.is_bounded_path]
     unbounded = [j for j, p in enumerate(properties) if not p.is_bounded_path]
@@ -337,7 +354,7 @@ def check_per_situation(scg: Any, properties: Sequence[Property], limit: int | N
         (n, m) values for the situations checked.
     """
     count = len(scg.situations) if limit is None else min(limit, len(scg.situations))
-    require_storm_bounds(scg, properties, runs=count)
+    require_storm_limits(scg, properties, runs=count)
     exact = any(not p.is_bounded_path for p in properties)
     model = build_storm_model(scg, properties, exact=exact)
     out = np.empty((count, len(properties)), dtype=np.float64)

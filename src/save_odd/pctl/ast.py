@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass, replace
 from typing import Literal, TypeAlias
 
@@ -22,6 +23,8 @@ __all__ = [
     "Until",
     "format_state",
     "labels_in",
+    "state_nodes",
+    "write_state",
 ]
 
 BoundOp: TypeAlias = Literal["<", "<=", ">", ">="]
@@ -121,25 +124,82 @@ def format_state(formula: StateFormula) -> str:
     """Write a state formula in PRISM syntax, with the fewest parentheses that keep its meaning.
 
     Args:
-        formula: The formula.
+        formula: The formula (any depth: it is written without recursion).
 
     Returns:
         The text, e.g. ``!"f1" & ("f2" | "out_of_odd")``.
     """
+    return write_state(formula, lambda name: '"' + name + '"')
 
-    def sub(child: StateFormula, minimum: int) -> str:
-        text = format_state(child)
-        return f"({text})" if _precedence(child) < minimum else text
 
-    if isinstance(formula, BoolConst):
-        return "true" if formula.value else "false"
-    if isinstance(formula, Label):
-        return '"' + formula.name + '"'
-    if isinstance(formula, Not):
-        return "!" + sub(formula.arg, 3)
-    if isinstance(formula, And):
-        return f"{sub(formula.left, 2)} & {sub(formula.right, 3)}"
-    return f"{sub(formula.left, 1)} | {sub(formula.right, 2)}"
+def write_state(
+    formula: StateFormula, label: Callable[[str], str], *, parenthesise: bool = False
+) -> str:
+    """Write a state formula with labels written by ``label``, iteratively (any depth).
+
+    Args:
+        formula: The formula.
+        label: A label's text from its name (e.g. quoted, or renamed for Storm).
+        parenthesise: Put every operand in parentheses (``!("a")``, ``("a") | ("b")``); by
+            default only those that need them.
+
+    Returns:
+        The text.
+
+    Example:
+        >>> write_state(Or(Label("a"), Not(Label("b"))), str.upper, parenthesise=True)
+        '(A) | (!(B))'
+    """
+    out: list[str] = []
+    stack: list[tuple[StateFormula | str, int]] = [(formula, 0)]
+    while stack:
+        item, minimum = stack.pop()
+        if isinstance(item, str):
+            out.append(item)
+            continue
+        wrap = minimum > 0 if parenthesise else _precedence(item) < minimum
+        if wrap:
+            out.append("(")
+            stack.append((")", 0))
+        if isinstance(item, BoolConst):
+            out.append("true" if item.value else "false")
+        elif isinstance(item, Label):
+            out.append(label(item.name))
+        elif isinstance(item, Not):
+            out.append("!")
+            stack.append((item.arg, 5 if parenthesise else 3))
+        elif isinstance(item, And):
+            stack += [(item.right, 3), (" & ", 0), (item.left, 2)]
+        else:
+            stack += [(item.right, 2), (" | ", 0), (item.left, 1)]
+    return "".join(out)
+
+
+def state_nodes(formula: StateFormula | PathFormula | Property) -> Iterator[StateFormula]:
+    """Every state sub-formula of a formula, iteratively (parents before children).
+
+    Args:
+        formula: A state formula, path formula or property.
+
+    Yields:
+        The state formulas it contains, itself first when it is one.
+    """
+    if isinstance(formula, Property):
+        formula = formula.path
+    stack: list[StateFormula]
+    if isinstance(formula, Next | Eventually | Globally):
+        stack = [formula.arg]
+    elif isinstance(formula, Until):
+        stack = [formula.right, formula.left]
+    else:
+        stack = [formula]
+    while stack:
+        node = stack.pop()
+        yield node
+        if isinstance(node, Not):
+            stack.append(node.arg)
+        elif isinstance(node, And | Or):
+            stack += [node.right, node.left]
 
 
 def _format_path(path: PathFormula) -> str:
@@ -160,20 +220,12 @@ def labels_in(formula: StateFormula | PathFormula | Property) -> frozenset[str]:
     """Return the label names a formula mentions.
 
     Args:
-        formula: A state formula, path formula or property.
+        formula: A state formula, path formula or property (any depth).
 
     Returns:
         The set of label names.
     """
-    if isinstance(formula, Property):
-        return labels_in(formula.path)
-    if isinstance(formula, Label):
-        return frozenset({formula.name})
-    if isinstance(formula, BoolConst):
-        return frozenset()
-    if isinstance(formula, Not | Next | Eventually | Globally):
-        return labels_in(formula.arg)
-    return labels_in(formula.left) | labels_in(formula.right)
+    return frozenset(node.name for node in state_nodes(formula) if isinstance(node, Label))
 
 
 @dataclass(frozen=True, slots=True)

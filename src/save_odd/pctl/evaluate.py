@@ -77,17 +77,32 @@ def state_mask(
         >>> state_mask(parse_state_formula('"a" & !"f1"'), labels).tolist()
         [True, False]
     """
-    if isinstance(formula, Label):
-        return _lookup(model, formula.name).copy()
-    if isinstance(formula, BoolConst):
-        return np.full(_size(model), formula.value, dtype=bool)
-    if isinstance(formula, Not):
-        return ~state_mask(formula.arg, model)
-    if isinstance(formula, And):
-        return state_mask(formula.left, model) & state_mask(formula.right, model)
-    if isinstance(formula, Or):
-        return state_mask(formula.left, model) | state_mask(formula.right, model)
-    raise TypeError(f"not a state formula: {formula!r}")  # pragma: no cover
+    # Post-order with an explicit stack, so that any depth (a 50,000-term chain) evaluates.
+    masks: list[NDArray[np.bool_]] = []
+    stack: list[tuple[StateFormula, bool]] = [(formula, False)]
+    while stack:
+        node, ready = stack.pop()
+        if isinstance(node, Label):
+            masks.append(_lookup(model, node.name).copy())
+        elif isinstance(node, BoolConst):
+            masks.append(np.full(_size(model), node.value, dtype=bool))
+        elif not ready:
+            stack.append((node, True))
+            if isinstance(node, Not):
+                stack.append((node.arg, False))
+            elif isinstance(node, And | Or):
+                stack += [(node.right, False), (node.left, False)]
+            else:  # pragma: no cover - the AST has no other state formulas
+                raise TypeError(f"not a state formula: {node!r}")
+        elif isinstance(node, Not):
+            np.logical_not(masks[-1], out=masks[-1])
+        else:
+            right = masks.pop()
+            if isinstance(node, And):
+                masks[-1] &= right
+            else:
+                masks[-1] |= right
+    return masks[0]
 
 
 def until_masks(

@@ -25,6 +25,8 @@ from save_odd.pctl.ast import (
 )
 
 __all__ = [
+    "MAX_NESTING",
+    "MAX_STEP_BOUND",
     "apply_bounds",
     "parse_bound",
     "parse_bounds",
@@ -43,9 +45,27 @@ _TOKEN = re.compile(
     """,
     re.VERBOSE,
 )
+MAX_NESTING = 100
+"""The deepest nesting of parentheses and ``!`` a formula may have (beyond it: an error).
+
+Chains of ``&`` and ``|`` are read in a loop and may be as long as wanted; nesting is read
+recursively and kept well inside Python's recursion limit.
+"""
+MAX_STEP_BOUND = 10**18
+"""The largest step bound ``k`` a property may give (``F<=10**12`` is fine: see the engine)."""
+_SHOWN = 120
+"""Characters of an input quoted in an error message (longer inputs are cut)."""
 _KEYWORDS = frozenset({"true", "false", "U", "P"})
 _STATE_VARIABLE = "s"
 """``s=NAME`` in the authors' properties (``P=?[F<50 s=f1]``) means the label NAME."""
+
+
+def _shown(text: str) -> str:
+    """The input as an error message quotes it: stripped, cut after :data:`_SHOWN` characters."""
+    text = text.strip()
+    if len(text) <= _SHOWN:
+        return repr(text)
+    return f"{text[:_SHOWN]!r}... ({len(text)} characters)"
 
 
 @dataclass(frozen=True, slots=True)
@@ -62,7 +82,7 @@ def _tokenize(text: str) -> list[_Token]:
         match = _TOKEN.match(text, pos)
         if match is None:
             raise PropertyParseError(
-                f"cannot parse {text.strip()!r}: unexpected character {text[pos]!r} "
+                f"cannot parse {_shown(text)}: unexpected character {text[pos]!r} "
                 f"at column {pos + 1}"
             )
         kind = cast(str, match.lastgroup)
@@ -80,6 +100,7 @@ class _Parser:
         self.text = text
         self.tokens = _tokenize(text)
         self.index = 0
+        self.depth = 0
 
     # -- helpers -------------------------------------------------------------------------
     def peek(self, offset: int = 0) -> _Token:
@@ -94,7 +115,7 @@ class _Parser:
         token = self.peek()
         found = "end of input" if token.kind == "end" else repr(token.text)
         return PropertyParseError(
-            f"cannot parse {self.text.strip()!r}: expected {expected} at column "
+            f"cannot parse {_shown(self.text)}: expected {expected} at column "
             f"{token.pos + 1}, found {found}"
         )
 
@@ -153,12 +174,19 @@ class _Parser:
         number = self.peek()
         if number.kind != "number" or not number.text.isdigit():
             raise self.error("a whole number of steps")
+        if len(number.text.lstrip("0")) > len(str(MAX_STEP_BOUND)) or (
+            int(number.text) > MAX_STEP_BOUND
+        ):
+            raise PropertyParseError(
+                f"cannot parse {_shown(self.text)}: step bound at column {number.pos + 1} is "
+                f"above the limit of {MAX_STEP_BOUND} (MAX_STEP_BOUND)"
+            )
         self.advance()
         steps = int(number.text)
         if token.text == "<":
             if steps == 0:
                 raise PropertyParseError(
-                    f"cannot parse {self.text.strip()!r}: '<0' at column {token.pos + 1} "
+                    f"cannot parse {_shown(self.text)}: '<0' at column {token.pos + 1} "
                     "leaves no step (use '<1' or '<=0')"
                 )
             steps -= 1
@@ -193,23 +221,41 @@ class _Parser:
             formula = And(formula, self.unary())
         return formula
 
+    def nest(self, levels: int, token: _Token) -> None:
+        """Enter ``levels`` more levels of nesting (``(`` or ``!``), refusing past the limit."""
+        self.depth += levels
+        if self.depth > MAX_NESTING:
+            raise PropertyParseError(
+                f"cannot parse {_shown(self.text)}: nesting deeper than {MAX_NESTING} levels "
+                f"of parentheses and '!' at column {token.pos + 1} (the limit is MAX_NESTING)"
+            )
+
     def unary(self) -> StateFormula:
-        if self.accept("!"):
-            return Not(self.unary())
-        return self.atom()
+        token = self.peek()
+        negations = 0
+        while self.accept("!"):  # a loop, not recursion: '!!!...' costs no stack
+            negations += 1
+        self.nest(negations, token)
+        formula = self.atom()
+        self.depth -= negations
+        for _ in range(negations):
+            formula = Not(formula)
+        return formula
 
     def atom(self) -> StateFormula:
         token = self.peek()
         if self.accept("("):
+            self.nest(1, token)
             formula = self.state()
             self.expect(")")
+            self.depth -= 1
             return formula
         if token.kind == "string":
             self.advance()
             name = token.text[1:-1]
             if not name:
                 raise PropertyParseError(
-                    f"cannot parse {self.text.strip()!r}: empty label at column {token.pos + 1}"
+                    f"cannot parse {_shown(self.text)}: empty label at column {token.pos + 1}"
                 )
             return Label(name)
         if token.kind == "ident" and token.text not in _KEYWORDS:
@@ -320,10 +366,10 @@ def parse_bound(text: str) -> tuple[BoundOp, float]:
     """
     match = _BOUND.match(text)
     if match is None:
-        raise PropertyParseError(f"cannot parse bound {text.strip()!r}: expected e.g. '<0.99'")
+        raise PropertyParseError(f"cannot parse bound {_shown(text)}: expected e.g. '<0.99'")
     value = float(match.group(2))
     if not 0.0 <= value <= 1.0:
-        raise PropertyParseError(f"bound {text.strip()!r} is not a probability in [0, 1]")
+        raise PropertyParseError(f"bound {_shown(text)} is not a probability in [0, 1]")
     return cast(BoundOp, match.group(1)), value
 
 
