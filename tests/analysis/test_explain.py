@@ -1,5 +1,6 @@
 from __future__ import annotations
 
+import importlib
 import itertools
 
 import numpy as np
@@ -213,3 +214,84 @@ def test_shift_matches_finite_difference_of_a_mass_move() -> None:
         moved = type(scg).from_matrix(Q, states=scg.states, failures=scg.failures)
         fd = (check(moved, [prop]).values[0, 0] - e.value) / eps
         assert t.shift == pytest.approx(fd, rel=1e-4, abs=1e-7)
+
+
+# -- huge step bounds: fixed points, bounded memory --------------------------------------------
+def stored_gradient(
+    P: np.ndarray, left: np.ndarray, right: np.ndarray, k: int, s: int
+) -> np.ndarray:
+    """The gradient with every forward and backward vector kept (k x n each)."""
+    transient = left & ~right
+    held = right.astype(float)
+    xs = [held]
+    for _ in range(k):
+        xs.append(np.where(transient, P @ xs[-1], held))
+    f = np.zeros(P.shape[0])
+    f[s] = 1.0
+    forward = np.empty((k, P.shape[0]))
+    for t in range(k):
+        forward[t] = f
+        f = np.where(transient, f @ P, 0.0)
+    grad = forward.T @ np.stack([xs[k - 1 - t] for t in range(k)]) if k else np.zeros_like(P)
+    grad[~transient] = 0.0
+    return grad
+
+
+@pytest.mark.parametrize("k", [1, 2, 7, 300, 700, 2500])
+@pytest.mark.parametrize(("seed", "loops"), [(1, 0), (2, 2), (3, 1)])
+def test_bounded_gradient_equals_the_stored_one(k: int, seed: int, loops: int) -> None:
+    # Fast failures: the values and the forward mass reach their fixed points within k for the
+    # larger k (absorbing situations keep a non-zero forward mass: a non-zero fixed point).
+    scg = random_scg(seed, 6, failure_rates=(0.2, 0.1), self_loops=loops)
+    P = np.array(scg.dense_matrix())
+    left = ~scg.label("ttc=short") if seed == 3 else np.ones(scg.n_states, bool)
+    right = scg.label("f1")
+    s = int(np.flatnonzero(left & ~right)[0])
+    value, grad = sensitivity(P, left, right, k, s)
+    assert value == bounded_reference(P, left, right, k, s)
+    np.testing.assert_allclose(grad, stored_gradient(P, left, right, k, s), rtol=1e-12, atol=1e-12)
+
+
+@pytest.mark.parametrize("loops", [0, 2])
+def test_explain_huge_bound_is_the_fixed_point(loops: int) -> None:
+    scg = random_scg(4, 8, failure_rates=(0.2, 0.1), self_loops=loops)
+    huge = explain(scg, 'P<0.2 [ F<=1000000000000 "f1" ]', "s1")
+    past = explain(scg, 'P<0.2 [ F<=40000 "f1" ]', "s1")
+    twice = explain(scg, 'P<0.2 [ F<=80000 "f1" ]', "s1")
+    assert huge.value == past.value == twice.value
+    assert [p.states for p in huge.paths] == [p.states for p in past.paths]
+    # Past both fixed points the gradient is affine in k: rows of states that keep forward
+    # mass forever (f2, absorbing situations) grow by the same amount every step.
+    slope = (twice.sensitivity - past.sensitivity) / 40000
+    expected = past.sensitivity + slope * (10**12 - 40000)
+    np.testing.assert_allclose(huge.sensitivity, expected, rtol=1e-9, atol=1e-9)
+    steady = ~slope.any(axis=1)
+    assert steady.any()
+    np.testing.assert_array_equal(huge.sensitivity[steady], past.sensitivity[steady])
+    globally = explain(scg, 'P>=0.2 [ G<=1000000000000 !"f2" ]', "s2")
+    assert globally.value == explain(scg, 'P>=0.2 [ G<=40000 !"f2" ]', "s2").value
+
+
+def test_explain_refuses_past_its_limits(monkeypatch: pytest.MonkeyPatch) -> None:
+    module = importlib.import_module("save_odd.analysis.explain")
+    from save_odd.engine import budget
+    from save_odd.errors import LimitError
+
+    slow = AugmentedSCG.from_matrix(
+        [[0.0, 1.0, 0.0, 0.0], [1.0 - 1e-9, 0.0, 1e-9, 0.0], [0, 0, 1, 0], [0, 0, 0, 1]],
+        states=["s1", "s2", "f1", "f2"],
+        failures=["f1", "f2"],
+    )
+    with monkeypatch.context() as patch:
+        patch.setattr(budget, "MAX_ITERATION_WORK", 10**8)
+        with pytest.raises(LimitError, match=r"explain: step bound 1000000000000 reaches no fixed"):
+            explain(slow, 'P<0.2 [ F<=1000000000000 "f1" ]', "s1")
+    with monkeypatch.context() as patch:
+        patch.setattr(module, "MAX_ITERATE_BYTES", 8 * 4 * 100)
+        with pytest.raises(LimitError, match=r"more than 100 iterates of 4 states .*MAX_ITERATE"):
+            explain(slow, 'P<0.2 [ F<=1000 "f1" ]', "s1")
+        assert explain(slow, 'P<0.2 [ F<=99 "f1" ]', "s1").value == pytest.approx(49 * 1e-9)
+    with monkeypatch.context() as patch:
+        patch.setattr(budget, "available_memory", lambda: 100)
+        with pytest.raises(LimitError, match=r"explain on 4 states .* needs 512 B, more than"):
+            explain(slow, 'P<0.2 [ F "f1" ]', "s1")

@@ -11,16 +11,18 @@ import numpy as np
 import scipy.linalg as sla
 from numpy.typing import NDArray
 
+from save_odd.engine.budget import format_bytes, require_memory, step_allowance, steps_refused
 from save_odd.engine.check import PropertyLike, normalise_properties
 from save_odd.engine.graph import backward_reachable, prob01, transition_graph
 from save_odd.engine.native import unbounded_until
-from save_odd.errors import SaveOddError
+from save_odd.errors import LimitError, SaveOddError
 from save_odd.pctl.ast import Next, Property
 from save_odd.pctl.evaluate import state_mask, until_masks
 from save_odd.scg import AugmentedSCG
 
 __all__ = [
     "MAX_EXPANSIONS",
+    "MAX_ITERATE_BYTES",
     "Explanation",
     "PathShare",
     "Transition",
@@ -31,6 +33,10 @@ __all__ = [
 
 MAX_EXPANSIONS = 200_000
 """Prefixes the best-first path search extends at most (it stops early beyond this)."""
+MAX_ITERATE_BYTES = 256 * 2**20
+"""The most memory a bounded explanation's stored iterates (one per horizon) may take."""
+_BLOCK = 256
+"""Forward and backward vectors multiplied together per block of the bounded gradient."""
 
 
 @dataclass(frozen=True)
@@ -193,20 +199,13 @@ def sensitivity(
     grad = np.zeros((n, n))
     held = right.astype(np.float64)
     if steps is not None:
-        xs = [held]
-        for _ in range(steps):
-            xs.append(np.where(transient, matrix @ xs[-1], held))
-        value = float(xs[steps][source])
+        if steps < 0:
+            raise SaveOddError(f"step bound must be >= 0, got {steps}")
+        xs = _backward(matrix, transient, held, steps)
+        value = float(xs[-1][source])
         if steps == 0 or not transient[source]:
             return value, grad
-        f = np.zeros(n)
-        f[source] = 1.0
-        forward = np.empty((steps, n))
-        for t in range(steps):
-            forward[t] = f
-            f = np.where(transient, f @ matrix, 0.0)
-        backward = np.stack([xs[steps - 1 - t] for t in range(steps)])
-        grad = forward.T @ backward
+        grad = _gradient(matrix, transient, source, xs, steps)
         grad[~transient] = 0.0
         return value, grad
     x = unbounded_until(matrix, left, right)[:, 0]
@@ -221,6 +220,94 @@ def sensitivity(
     z = sla.solve(system.T, rhs)
     grad[index] = z[:, None] * x[None, :]
     return value, grad
+
+
+def _backward(
+    matrix: NDArray[np.float64], transient: NDArray[np.bool_], held: NDArray[np.float64], steps: int
+) -> list[NDArray[np.float64]]:
+    """``x_0 .. x_T``: the values for horizons 0 to ``steps``, or to an exact fixed point ``T``.
+
+    Where ``x_T`` equals ``x_(T-1)`` the list stops: every later horizon has that value.
+    """
+    work = int(matrix.size)
+    allowed = step_allowance(steps, work)
+    cap = max(1, MAX_ITERATE_BYTES // (8 * max(1, matrix.shape[0])))
+    xs = [held]
+    for _ in range(allowed):
+        new = np.where(transient, matrix @ xs[-1], held)
+        if np.array_equal(new, xs[-1]):
+            return xs
+        if len(xs) >= cap:
+            raise LimitError(
+                f"explain: step bound {steps} keeps more than {len(xs)} iterates of "
+                f"{matrix.shape[0]} states before a fixed point, past the limit of "
+                f"{format_bytes(MAX_ITERATE_BYTES)} (MAX_ITERATE_BYTES)"
+            )
+        xs.append(new)
+    if allowed < steps and not np.array_equal(np.where(transient, matrix @ xs[-1], held), xs[-1]):
+        raise steps_refused("explain", steps, allowed, work)
+    return xs
+
+
+def _gradient(
+    matrix: NDArray[np.float64],
+    transient: NDArray[np.bool_],
+    source: int,
+    xs: list[NDArray[np.float64]],
+    steps: int,
+) -> NDArray[np.float64]:
+    """``sum_t f_t x_(k-1-t)^T`` over ``t < k`` (``f_t`` the forward mass), in bounded memory.
+
+    ``x_j`` is ``xs[min(j, T)]``; the terms whose ``x`` is the fixed point ``xs[T]`` sum their
+    ``f_t`` first, and once ``f`` itself stops changing (often at exactly 0) the rest of the
+    sum is counted rather than iterated, so a huge ``k`` costs no more than the steps to
+    the two fixed points. Pairs are multiplied in blocks of :data:`_BLOCK` rows.
+    """
+    n = matrix.shape[0]
+    last = len(xs) - 1  # x_j = xs[min(j, last)]
+    head = steps - last  # t < head pair with xs[last] (none when no fixed point came)
+    total = np.zeros(n)  # sum of f_t over t < head
+    grad = np.zeros((n, n))
+    rows: list[NDArray[np.float64]] = []
+    cols: list[NDArray[np.float64]] = []
+
+    def flush() -> None:
+        if rows:
+            grad[...] += np.stack(rows).T @ np.stack(cols)
+            rows.clear()
+            cols.clear()
+
+    f = np.zeros(n)
+    f[source] = 1.0
+    allowed = step_allowance(steps, int(matrix.size))
+    t = 0
+    while t < steps:
+        if t < head:
+            total += f
+        else:
+            rows.append(f)
+            cols.append(xs[steps - 1 - t])
+            if len(rows) == _BLOCK:
+                flush()
+        if t + 1 == steps:
+            break
+        if t + 1 >= allowed:
+            raise steps_refused("explain (forward mass)", steps, allowed, int(matrix.size))
+        new = np.where(transient, f @ matrix, 0.0)
+        t += 1
+        if np.array_equal(new, f):  # f_t = f for every later t: count the remaining terms
+            total += max(0, head - t) * f
+            first = max(t, head)  # the first remaining t pairing with a stored x
+            if first < steps:
+                rest = np.sum(xs[: steps - first], axis=0)  # x_(k-1-t) for t = first .. k-1
+                flush()
+                grad += np.outer(f, rest)
+            break
+        f = new
+    flush()
+    if head > 0:
+        grad += np.outer(total, xs[last])
+    return grad
 
 
 def best_paths(
@@ -334,8 +421,10 @@ def explain(
     source = scg.index(situation)
     if source >= scg.n_situations:
         raise SaveOddError(f"{situation!r} is a failure state, not a situation")
-    matrix = np.array(scg.dense_matrix(), dtype=np.float64)
     n = scg.n_states
+    # The dense matrix, the gradient and the two (n, n) arrays ``helpful`` ranks with.
+    require_memory(f"explain on {n} states ({n} x {n} dense arrays, four of them)", 4 * 8 * n * n)
+    matrix = np.array(scg.dense_matrix(), dtype=np.float64)
     if isinstance(prop.path, Next):
         target = state_mask(prop.path.arg, scg)
         event = float(matrix[source] @ target)
