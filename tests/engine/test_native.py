@@ -335,3 +335,15 @@ def test_check_names_the_refused_property(small_scg: AugmentedSCG) -> None:
         assert check(small_scg, [f'P=? [ F<={HUGE} "f1" ]']).value("s1") == pytest.approx(
             check(small_scg, ['P=? [ F "f1" ]']).value("s1"), abs=1e-15
         )
+
+
+def test_dense_layout_of_a_sparse_matrix_checks_memory_first(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    from save_odd.engine import budget
+
+    csr = sp.csr_array(sp.eye_array(400))
+    monkeypatch.setattr(budget, "available_memory", lambda: 400 * 400 * 8 - 1)
+    with pytest.raises(LimitError, match=r"a dense 400 x 400 transition matrix needs 1\.2 MiB"):
+        prepare_matrix(csr, "dense")
+    assert sp.issparse(prepare_matrix(csr, "sparse"))

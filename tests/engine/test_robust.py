@@ -385,3 +385,13 @@ def test_huge_robust_bound_without_fixed_point_is_refused() -> None:
         with pytest.raises(LimitError, match=r"robust max until: step bound 1000000000000"):
             robust_until(lo, lo, left, right, 10**12, "max")
         assert robust_until(lo, lo, left, right, 90, "max")[0] == pytest.approx(1.0)
+
+
+def test_robust_refuses_dense_arrays_past_the_memory_available(
+    small_scg: AugmentedSCG, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    from save_odd.engine import budget
+
+    monkeypatch.setattr(budget, "available_memory", lambda: 1000)
+    with pytest.raises(LimitError, match=r"robust checking of 5 states \(8 dense 5 x 5 arrays\)"):
+        robust_check(small_scg, PROPS)

@@ -131,3 +131,30 @@ def test_intervals_contain_estimate(c: np.ndarray, est: str, conf: float) -> Non
     assert ((lo[:3][seen] <= P[:3][seen] + 1e-12) & (P[:3][seen] <= hi[:3][seen] + 1e-12)).all()
     lo_m, hi_m = scg.intervals(conf, simultaneous="model")
     assert (lo_m <= lo + 1e-12).all() and (hi_m >= hi - 1e-12).all()
+
+
+@pytest.mark.parametrize("sparse", [False, True])
+def test_main_transitions_read_rows_without_a_dense_copy(
+    sparse: bool, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    from save_odd.engine.testing import random_scg
+
+    scg = random_scg(5, 2000, sparse=sparse, successors=6)
+    assert sp.issparse(scg.matrix) == sparse
+    dense = scg.matrix.toarray() if sparse else np.asarray(scg.matrix)
+    dense = dense.copy()
+    dense[3, :] = 0.0  # a tie: equal probabilities come out by target index
+    dense[3, [7, 2, 9]] = [0.25, 0.25, 0.5]
+    scg = AugmentedSCG.from_matrix(
+        sp.csr_array(dense) if sparse else dense,
+        states=list(scg.states),
+        failures=list(scg.failures),
+    )
+    monkeypatch.setattr(AugmentedSCG, "dense_matrix", lambda self: pytest.fail("made dense"))
+    main = scg.main_transitions(4)
+    assert len(main) == scg.n_situations
+    assert main[3] == [(9, 0.5), (2, 0.25), (7, 0.25)]
+    for i in (0, 17, 1999):
+        order = np.argsort(-dense[i], kind="stable")[:4]
+        assert main[i] == [(int(j), float(dense[i, j])) for j in order if dense[i, j] > 0]
+    assert scg.main_transitions(0)[0] == []

@@ -5,7 +5,6 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Annotated, Any, get_args
 
-import numpy as np
 import typer
 from rich.progress import Progress, SpinnerColumn, TextColumn, TimeElapsedColumn
 from rich.table import Table
@@ -134,11 +133,10 @@ def show(
 ) -> None:
     """Show an SCG: its states, main transitions, and rows resting on little data."""
     scg = load_any(scg_file)
-    P = scg.dense_matrix()
+    main = scg.main_transitions(top)  # row by row: a sparse model is never made dense
     totals = scg.row_totals()
     rows: list[dict[str, Any]] = []
     for i, s in enumerate(scg.situations):
-        order = np.argsort(-P[i], kind="stable")[:top]
         rows.append(
             {
                 "id": s,
@@ -146,7 +144,7 @@ def show(
                 "observed": float(totals[i]) if scg.counts is not None else None,
                 "sink": s in scg.sinks,
                 "unseen": s in scg.unseen,
-                "top": [{"to": scg.states[j], "p": float(P[i, j])} for j in order if P[i, j] > 0],
+                "top": [{"to": scg.states[j], "p": p} for j, p in main[i]],
             }
         )
     if json_out:

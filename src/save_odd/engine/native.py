@@ -15,7 +15,7 @@ import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 from numpy.typing import NDArray
 
-from save_odd.engine.budget import step_allowance, steps_refused
+from save_odd.engine.budget import require_memory, step_allowance, steps_refused
 from save_odd.engine.graph import prob01, transition_graph
 
 __all__ = [
@@ -67,6 +67,7 @@ def prepare_matrix(matrix: Any, layout: str = "auto") -> Matrix:
 
     Raises:
         ValueError: The matrix is not square or the layout is unknown.
+        LimitError: A sparse matrix made dense would not fit in the memory available.
     """
     if layout not in ("auto", "dense", "sparse"):
         raise ValueError(f"unknown layout {layout!r}; use auto, dense or sparse")
@@ -83,6 +84,7 @@ def prepare_matrix(matrix: Any, layout: str = "auto") -> Matrix:
             layout = "dense" if nnz >= DENSE_DENSITY * n * n else "sparse"
     if layout == "dense":
         if issparse:
+            require_memory(f"a dense {n} x {n} transition matrix", 8 * n * n)
             return np.ascontiguousarray(matrix.toarray(), dtype=np.float64)
         return np.ascontiguousarray(matrix, dtype=np.float64)
     csr = sp.csr_array(matrix, dtype=np.float64, copy=True)  # never tidy the caller's in place

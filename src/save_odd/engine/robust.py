@@ -12,6 +12,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from save_odd.engine.budget import require_memory
 from save_odd.engine.check import (
     CheckableModel,
     CheckResult,
@@ -52,6 +53,10 @@ __all__ = [
 ]
 
 
+_DENSE_ARRAYS = 8
+"""Dense (n, n) float arrays robust checking holds at once (bounds, transposes, widths, sums)."""
+
+
 def interval_matrices(
     scg: Any,
     confidence: float = 0.95,
@@ -75,10 +80,15 @@ def interval_matrices(
     Raises:
         SaveOddError: Bad shapes, ``lower > upper``, values outside [0, 1], or a row whose
             intervals admit no distribution.
+        LimitError: The dense arrays would not fit in the memory available.
     """
     if not 0.0 < confidence < 1.0:
         raise SaveOddError(f"confidence must be in (0, 1), got {confidence}")
     n = int(scg.n_states)
+    require_memory(
+        f"robust checking of {n} states ({_DENSE_ARRAYS} dense {n} x {n} arrays)",
+        _DENSE_ARRAYS * 8 * n * n,
+    )
     own_lo = own_hi = False  # already private float64 copies (the data's intervals)
     if lower is None or upper is None:
         if hasattr(scg, "intervals"):

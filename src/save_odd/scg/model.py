@@ -303,6 +303,32 @@ class AugmentedSCG:
             return self.matrix
         return np.asarray(self.matrix.toarray(), dtype=np.float64)
 
+    def main_transitions(self, count: int) -> list[list[tuple[int, float]]]:
+        """Each situation's ``count`` most probable transitions, read row by row (no dense copy).
+
+        Args:
+            count: Transitions per situation (at most).
+
+        Returns:
+            Per situation, ``(target index, probability)`` pairs with probability > 0, most
+            probable first, ties by target index.
+        """
+        out: list[list[tuple[int, float]]] = []
+        matrix = self.matrix
+        csr = None if isinstance(matrix, np.ndarray) else sp.csr_array(matrix)
+        for i in range(self.n_situations):
+            if csr is None:
+                targets = np.flatnonzero(matrix[i] > 0.0)
+                values = np.asarray(matrix[i, targets], dtype=np.float64)
+            else:
+                lo, hi = int(csr.indptr[i]), int(csr.indptr[i + 1])
+                targets, values = np.asarray(csr.indices[lo:hi]), np.asarray(csr.data[lo:hi])
+                keep = values > 0.0
+                targets, values = targets[keep], values[keep]
+            order = np.lexsort((targets, -values))[: max(0, count)]
+            out.append([(int(targets[k]), float(values[k])) for k in order])
+        return out
+
     # -- labels ----------------------------------------------------------------------------------
     @cached_property
     def labels(self) -> Mapping[str, npt.NDArray[np.bool_]]:
