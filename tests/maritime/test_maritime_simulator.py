@@ -214,3 +214,26 @@ def test_crowd_respects_the_spawn_clearance(short_scenario: Scenario) -> None:
     sim._apply_perturbations()
     d = np.hypot(sim.x[:, 1:] - sim.x[:, :1], sim.y[:, 1:] - sim.y[:, :1])[sim.active[:, 1:]]
     assert d.min() >= short_scenario.spawn_clearance_m - 3 * 20.0  # less 3 s of closing
+
+
+def test_episode_counts_and_lengths_past_their_limits_are_refused(
+    short_scenario: Scenario, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    from save_odd.engine import budget
+    from save_odd.errors import LimitError
+    from save_odd.maritime.scenario import MAX_STEPS
+    from save_odd.maritime.simulator import MAX_EPISODES
+
+    design = ControllerDesign(1.0, 1.0, 1.0)
+    with pytest.raises(ScenarioError, match=r"1000000000000 episodes are more than the limit"):
+        MaritimeSim(short_scenario, design, n_episodes=10**12)
+    sim = MaritimeSim(short_scenario, design, n_episodes=2, seed=1)
+    for steps in (-1, MAX_STEPS + 1, 10**12):
+        with pytest.raises(ScenarioError, match=r"steps must be in 0\.\.1000000 \(MAX_STEPS\)"):
+            sim.run(steps)
+    assert sim.run(3).n_steps == 3
+    monkeypatch.setattr(budget, "available_memory", lambda: 10_000)
+    with pytest.raises(LimitError, match=r"observations of 1000 steps x 2 episodes .* needs"):
+        sim.run(1000)
+    with pytest.raises(LimitError, match=rf"{MAX_EPISODES} episodes of \d+ vessel slots needs"):
+        MaritimeSim(short_scenario, design, n_episodes=MAX_EPISODES)

@@ -9,6 +9,7 @@ from typing import Literal, get_args
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from save_odd.engine.budget import require_memory
 from save_odd.errors import ScenarioError
 from save_odd.maritime.controller import ControllerDesign
 from save_odd.maritime.fleet import SlotTable, build_slots, draw_vessels
@@ -25,13 +26,14 @@ from save_odd.maritime.geometry import (
     mass_view,
 )
 from save_odd.maritime.perturbations import Perturbation
-from save_odd.maritime.scenario import Scenario
+from save_odd.maritime.scenario import MAX_STEPS, Scenario
 
 __all__ = [
     "FAILURE_NAMES",
     "FAIL_F1",
     "FAIL_F2",
     "FAIL_NONE",
+    "MAX_EPISODES",
     "MITIGATIONS",
     "MaritimeSim",
     "Mitigation",
@@ -44,6 +46,15 @@ FloatArray = NDArray[np.float64]
 BoolArray = NDArray[np.bool_]
 _FAR = 1.0e7  # where inactive slots are parked (metres); they are masked out anyway
 _TWO_PI = 2.0 * np.pi
+
+MAX_EPISODES = 1_000_000
+"""The most episodes one simulator runs in parallel (``--episodes``)."""
+_STATE_BYTES = 16 * 8
+"""Bytes of state per episode and vessel slot (about a dozen float arrays, rounded up)."""
+_OBSERVATION_BYTES = 2 + 2 + 8 + 8 + 1
+"""Bytes observed per step and episode (two type counts, TTC, gap, failure)."""
+_RECORD_BYTES = 4 * 8 + 1 + 1
+"""Bytes recorded per step, recorded episode and slot (x, y, heading, length, flags)."""
 
 Mitigation = Literal["crash-stop", "slow-down", "starboard"]
 """What a MASS told to mitigate does in :meth:`MaritimeSim.step`."""
@@ -146,6 +157,10 @@ class MaritimeSim:
     ) -> None:
         if n_episodes < 1:
             raise ScenarioError(f"n_episodes must be >= 1, got {n_episodes}")
+        if n_episodes > MAX_EPISODES:
+            raise ScenarioError(
+                f"{n_episodes} episodes are more than the limit of {MAX_EPISODES} (MAX_EPISODES)"
+            )
         self.scenario = scenario
         self.n_episodes = n_episodes
         self.dt = float(scenario.time_step_s)
@@ -158,6 +173,10 @@ class MaritimeSim:
             max(scenario.vessels["B"].count, crowd),
         )
         self.seed = scenario.seed if seed is None else int(seed)
+        require_memory(
+            f"{n_episodes} episodes of {self.table.n_slots} vessel slots",
+            _STATE_BYTES * n_episodes * self.table.n_slots,
+        )
         self._w = np.zeros((n_episodes, 3))
         self._crash_enabled = np.zeros(n_episodes, dtype=bool)
         self.set_controller(controller)
@@ -514,7 +533,14 @@ class MaritimeSim:
             The observations, shape (steps, episodes), and the recording if asked for.
         """
         n = self.scenario.steps if steps is None else int(steps)
+        if not 0 <= n <= MAX_STEPS:
+            raise ScenarioError(f"steps must be in 0..{MAX_STEPS} (MAX_STEPS), got {n}")
         e, m = self.n_episodes, self.table.n_slots
+        k = len(record)
+        require_memory(
+            f"observations of {n} steps x {e} episodes (recording {k})",
+            n * e * _OBSERVATION_BYTES + n * k * (m * _RECORD_BYTES + 16),
+        )
         ca, cb = np.zeros((n, e), np.int16), np.zeros((n, e), np.int16)
         ttc, gap = np.zeros((n, e)), np.zeros((n, e))
         fail = np.zeros((n, e), np.int8)

@@ -8,14 +8,18 @@ from pathlib import Path
 import numpy as np
 import pandas as pd  # type: ignore[import-untyped, unused-ignore]
 
+from save_odd.engine.budget import require_memory
 from save_odd.errors import ScenarioError
 from save_odd.maritime.controller import ControllerDesign
 from save_odd.maritime.geometry import FAILURE_NAMES
 from save_odd.maritime.perturbations import Perturbation
-from save_odd.maritime.scenario import Scenario
-from save_odd.maritime.simulator import MaritimeSim, SimResult
+from save_odd.maritime.scenario import MAX_STEPS, Scenario
+from save_odd.maritime.simulator import MAX_EPISODES, MaritimeSim, SimResult
 
 __all__ = ["TRACE_COLUMNS", "simulate_traces", "to_frame", "write_traces"]
+
+_ROW_BYTES = 64
+"""Memory per trace row (episode, step, situation attributes, failure) in the table, rounded up."""
 
 TRACE_COLUMNS = ("episode", "step", "count_a", "count_b", "ttc_s", "failure")
 """The columns of a maritime trace table, in order."""
@@ -109,9 +113,24 @@ def simulate_traces(
 
     Returns:
         The trace table.
+
+    Raises:
+        ScenarioError: ``episodes`` or ``steps`` is outside 1..:data:`MAX_EPISODES` or
+            0..:data:`~save_odd.maritime.scenario.MAX_STEPS`.
+        LimitError: The trace table would not fit in the memory available.
     """
     if episodes < 1:
         raise ScenarioError(f"episodes must be >= 1, got {episodes}")
+    if episodes > MAX_EPISODES:
+        raise ScenarioError(
+            f"{episodes} episodes are more than the limit of {MAX_EPISODES} (MAX_EPISODES)"
+        )
+    length = scenario.steps if steps is None else steps
+    if not 0 <= length <= MAX_STEPS:
+        raise ScenarioError(f"steps must be in 0..{MAX_STEPS} (MAX_STEPS), got {length}")
+    require_memory(
+        f"traces of {episodes} episodes x {length} steps", episodes * length * _ROW_BYTES
+    )
     frames: list[pd.DataFrame] = []
     done, next_id = 0, 0
     for b, first in enumerate(range(0, episodes, batch)):
