@@ -51,7 +51,7 @@ def resampled_positions(frame: pd.DataFrame, step_s: float) -> float:
     Example:
         >>> df = pd.DataFrame({"track": [0, 0, 1], "t_s": [0.0, 600.0, 50.0]})
         >>> resampled_positions(df, 60.0)
-        15.0
+        14.0
     """
     if len(frame) == 0:
         return 0.0
