@@ -309,13 +309,46 @@ def test_fixed_point_stop_keeps_values_exact_below_it() -> None:
 
 
 def test_huge_bound_without_fixed_point_is_refused() -> None:
-    # A two-cycle that alternates its value forever never reaches a fixed point.
-    P = np.array([[0.0, 1.0, 0.0], [0.5, 0.0, 0.5], [0.0, 0.0, 1.0]])
-    left, right = np.array([True, True, False]), np.array([False, False, True])
+    # Mass leaves s1 at 1e-9 a step: no fixed point within the limit, and squaring the
+    # 4 x 4 augmented matrix (about 5,000 multiply-adds) is past a limit of 1,000 too.
+    P = np.array([[1 - 1e-9, 1e-9, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]])
+    left, right = np.ones(3, bool), np.array([False, True, False])
     with pytest.raises(LimitError, match=r"step bound 1000000000000 reaches no fixed point"):
-        bounded_until(P, left, right, HUGE, work_limit=10**6)
-    # Within the limit the same bound computes.
-    assert bounded_until(P, left, right, 90, work_limit=10**6)[0, 0] == pytest.approx(1.0)
+        bounded_until(P, left, right, HUGE, work_limit=1000)
+    # Within the limit the same chain computes, by squaring past the fixed-point search.
+    x = bounded_until(P, left, right, HUGE, work_limit=10**6)
+    assert x[:, 0].tolist() == [1.0, 1.0, 0.0]
+
+
+@pytest.mark.parametrize("k", [10**5, 10**7, 12_345_678])
+def test_slow_chains_square_instead_of_iterating(k: int) -> None:
+    rate = 1e-6
+    P = np.array([[1 - rate, rate, 0.0], [0.0, 1.0, 0.0], [0.5, 0.5, 0.0]])
+    left, right = np.ones(3, bool), np.array([False, True, False])
+    x = bounded_until(P, left, right, k, work_limit=10**6)  # 100 steps, then squaring
+    closed = 1.0 - (1.0 - rate) ** k
+    np.testing.assert_allclose(
+        x[:, 0], [closed, 1.0, 0.5 + 0.5 * (1.0 - (1.0 - rate) ** (k - 1))], rtol=1e-9
+    )
+
+
+@pytest.mark.parametrize("sparse", [False, True])
+def test_squaring_equals_iterating(sparse: bool) -> None:
+    from unittest import mock
+
+    from save_odd.engine import native
+
+    scg = random_scg(2, 40, sparse=sparse, successors=5, failure_rates=(0.002, 0.002), self_loops=1)
+    P = prepare_matrix(scg.matrix, "sparse" if sparse else "dense")
+    left = np.stack([np.ones(scg.n_states, bool), ~scg.label("ttc=short")], axis=1)
+    right = np.stack([scg.label("f1"), scg.label("f1") | scg.label("f2")], axis=1)
+    iterated = bounded_until(P, left, right, 777)
+    assert not np.array_equal(bounded_until(P, left, right, 776), iterated)  # no fixed point
+    with mock.patch.object(native, "_by_squaring", wraps=native._by_squaring) as squaring:
+        # 500 steps fit a limit of 5e6; squaring two 43 x 43 matrices 10 times costs 3.2e6.
+        squared = bounded_until(P, left, right, 777, work_limit=5 * 10**6)
+    assert squaring.call_count == 1
+    np.testing.assert_allclose(squared, iterated, atol=1e-13)
 
 
 def test_check_names_the_refused_property(small_scg: AugmentedSCG) -> None:
@@ -327,14 +360,14 @@ def test_check_names_the_refused_property(small_scg: AugmentedSCG) -> None:
         failures=["f1", "f2"],
     )
     with pytest.MonkeyPatch.context() as patch:
-        patch.setattr(budget, "MAX_ITERATION_WORK", 10**8)
+        patch.setattr(budget, "MAX_ITERATION_WORK", 1000)
         with pytest.raises(
-            LimitError, match=r'^P=\? \[ F<=1000000000000 "f1" \]: .*work limit 1e\+08'
+            LimitError, match=r'^P=\? \[ F<=1000000000000 "f1" \]: .*work limit 1e\+03'
         ):
             check(slow, [f'P=? [ F<={HUGE} "f1" ]'])
-        assert check(small_scg, [f'P=? [ F<={HUGE} "f1" ]']).value("s1") == pytest.approx(
-            check(small_scg, ['P=? [ F "f1" ]']).value("s1"), abs=1e-15
-        )
+    assert check(small_scg, [f'P=? [ F<={HUGE} "f1" ]']).value("s1") == pytest.approx(
+        check(small_scg, ['P=? [ F "f1" ]']).value("s1"), abs=1e-15
+    )
 
 
 def test_dense_layout_of_a_sparse_matrix_checks_memory_first(

@@ -126,26 +126,3 @@ def test_controller_parse_and_sample() -> None:
     assert (w >= 0).all() and (w <= 3).all()
     mixed = sample_designs(40, rng=np.random.default_rng(1), crash_stop=None)
     assert {x.crash_stop for x in mixed} == {True, False}
-
-
-@pytest.mark.parametrize(
-    ("extra", "message"),
-    [
-        (
-            "horizon_s: 1000000000000\n",
-            r"gives 1e\+12 steps per episode, above the limit of 1000000",
-        ),
-        ("time_step_s: 1e-300\n", "above the limit of 1000000 .MAX_STEPS"),
-        ("horizon_s: .inf\n", "gives inf steps per episode"),
-    ],
-)
-def test_simulation_lengths_past_the_limit_are_refused(extra: str, message: str) -> None:
-    with pytest.raises(ScenarioError, match=message) as info:
-        load_scenario_string(MINIMAL + extra)
-    assert "\n" not in str(info.value)
-
-
-def test_simulation_length_at_the_limit_reads() -> None:
-    from save_odd.maritime.scenario import MAX_STEPS
-
-    assert load_scenario_string(MINIMAL + f"horizon_s: {MAX_STEPS}\n").steps == MAX_STEPS

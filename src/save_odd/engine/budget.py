@@ -27,7 +27,8 @@ A bounded until, globally or robust step sequence whose bound ``k`` times the wo
 (non-zeros times columns) fits runs all ``k`` steps, stopping early at an exact fixed point
 (an iterate equal to the one before, after which every iterate is the same). A larger bound
 runs as many steps as fit; when an exact fixed point comes within them the answer is exact
-for any ``k``, otherwise the bound is refused with a :class:`LimitError`.
+for any ``k``; otherwise the native bounded until squares the step (when that fits the limit
+too) and everything else refuses the bound with a :class:`LimitError`.
 """
 
 STEP_OVERHEAD = 10**4

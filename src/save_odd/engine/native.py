@@ -15,6 +15,7 @@ import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 from numpy.typing import NDArray
 
+from save_odd.engine import budget
 from save_odd.engine.budget import require_memory, step_allowance, steps_refused
 from save_odd.engine.graph import prob01, transition_graph
 
@@ -358,7 +359,9 @@ def bounded_until(
     The products stop at an exact fixed point (an iterate equal to the one before), which
     is then the exact answer for any larger k; so a huge k costs only the steps to get there.
     A k whose products do not fit the work limit (:mod:`save_odd.engine.budget`) runs as
-    many as fit, and is refused when no fixed point comes within them.
+    many as fit (or as squaring would cost, where that fits: about ``log2 k`` products of
+    dense ``(n + m)``-square matrices), then, with no fixed point among them, squares; it is
+    refused when neither fits.
 
     Args:
         matrix: The (n, n) transition matrix (see :func:`prepare_matrix`).
@@ -395,10 +398,71 @@ def bounded_until(
         return start
     work = step_work(matrix, m)
     allowed = step_allowance(steps, work, work_limit)
+    squaring = _squaring_work(n, reset, steps) if allowed < steps else None
+    cap = budget.MAX_ITERATION_WORK if work_limit is None else work_limit
+    if squaring is not None and squaring > cap:
+        squaring = None
+    if squaring is not None:  # look for a fixed point only as long as squaring would take
+        allowed = min(allowed, max(1, squaring // work))
     x = _products(matrix, start, reset, allowed)
     if allowed < steps and not np.array_equal(_products(matrix, x, reset, 1), x):
-        raise steps_refused("bounded until", steps, allowed, work, work_limit)
+        if squaring is None:
+            raise steps_refused("bounded until", steps, allowed, work, work_limit)
+        return _by_squaring(matrix, start, reset, steps)
     return x
+
+
+def _patterns(reset: NDArray[np.bool_]) -> list[list[int]]:
+    """The columns of ``reset`` grouped by their pattern of reset rows."""
+    groups: dict[bytes, list[int]] = {}
+    for j in range(reset.shape[1]):
+        groups.setdefault(np.packbits(reset[:, j]).tobytes(), []).append(j)
+    return list(groups.values())
+
+
+def _squaring_work(n: int, reset: NDArray[np.bool_], steps: int) -> int | None:
+    """Multiply-adds of :func:`_by_squaring`, or None when its dense matrices do not fit.
+
+    Each group of columns sharing their reset rows squares one ``(n + g, n + g)`` matrix
+    about ``log2 k`` times (and multiplies it into the vector as often).
+    """
+    sizes = [n + len(cols) for cols in _patterns(reset)]
+    free = budget.available_memory()
+    if free is not None and 3 * 8 * max(sizes) ** 2 > free // 2:
+        return None
+    return sum(2 * steps.bit_length() * size**3 for size in sizes)
+
+
+def _by_squaring(
+    matrix: Matrix, start: NDArray[np.float64], reset: NDArray[np.bool_], steps: int
+) -> NDArray[np.float64]:
+    """The ``steps``-th iterate of :func:`_products` by repeated squaring (no fixed point needed).
+
+    One step is affine, ``x <- A x + c`` (``A`` the matrix with the reset rows zeroed, ``c``
+    the start values there), so ``[x; 1]`` evolves by ``M = [[A, C], [0, I]]``, and
+    ``M^k`` takes about ``log2 k`` products of dense matrices.
+    """
+    n = start.shape[0]
+    dense = matrix if isinstance(matrix, np.ndarray) else matrix.toarray()
+    out = np.empty_like(start)
+    for cols in _patterns(reset):
+        g = len(cols)
+        rows = reset[:, cols[0]]
+        power = np.zeros((n + g, n + g))
+        power[:n, :n] = dense
+        power[:n, :n][rows] = 0.0
+        power[:n, n:] = np.where(rows[:, None], start[:, cols], 0.0)
+        power[n:, n:] = np.eye(g)
+        vector = np.vstack([start[:, cols], np.eye(g)])  # (n + g, g): x and the constant 1s
+        k = steps
+        while k:
+            if k & 1:
+                vector = power @ vector
+            k >>= 1
+            if k:
+                power = power @ power
+        out[:, cols] = np.clip(vector[:n], 0.0, 1.0)
+    return out
 
 
 def step_work(matrix: Matrix, columns: int) -> int:

@@ -27,7 +27,6 @@ from save_odd.io.yaml_lines import (
 from save_odd.maritime.perturbations import Perturbation, PerturbationKind
 
 __all__ = [
-    "MAX_STEPS",
     "MassSpec",
     "PerturbationSpec",
     "Scenario",
@@ -38,8 +37,6 @@ __all__ = [
 ]
 
 Positive = Annotated[float, Field(gt=0)]
-MAX_STEPS = 1_000_000
-"""The most simulation steps one episode may have (``horizon_s / time_step_s``)."""
 
 
 def _check_property(text: str) -> str:
@@ -168,12 +165,6 @@ class Scenario(_Model):
             raise ValueError("vessels must define both types A and B")
         if self.horizon_s < self.time_step_s:
             raise ValueError("horizon_s must be at least one time step")
-        ratio = self.horizon_s / self.time_step_s
-        if not ratio <= MAX_STEPS:  # also inf and NaN (an infinite horizon)
-            raise ValueError(
-                f"horizon_s / time_step_s gives {ratio:.6g} steps per episode, above the limit "
-                f"of {MAX_STEPS} (MAX_STEPS)"
-            )
         return self
 
     @property

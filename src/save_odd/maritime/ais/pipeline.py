@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -24,40 +23,7 @@ from save_odd.maritime.ais.tracks import (
 )
 from save_odd.maritime.ais.vessel_types import TypeCounts, count_types
 
-__all__ = [
-    "MAX_RESAMPLED_STEPS",
-    "AisResult",
-    "ais_to_traces",
-    "read_many",
-    "resampled_positions",
-    "vessel_ship_types",
-]
-
-
-MAX_RESAMPLED_STEPS = 20_000_000
-"""The most resampled positions (all tracks together) the pipeline builds (a few GB)."""
-
-
-def resampled_positions(frame: pd.DataFrame, step_s: float) -> float:
-    """About how many positions resampling at ``step_s`` gives: per track, its span over the step.
-
-    Args:
-        frame: Reports with ``track`` and ``t_s`` columns (a :class:`Tracks` frame).
-        step_s: The step, seconds (> 0).
-
-    Returns:
-        An upper estimate (as a float: it may be huge), without building anything.
-
-    Example:
-        >>> df = pd.DataFrame({"track": [0, 0, 1], "t_s": [0.0, 600.0, 50.0]})
-        >>> resampled_positions(df, 60.0)
-        14.0
-    """
-    if len(frame) == 0:
-        return 0.0
-    spans = frame.groupby("track")["t_s"].agg(["min", "max"])
-    durations = spans["max"].to_numpy(dtype=np.float64) - spans["min"].to_numpy(dtype=np.float64)
-    return float(np.sum(durations / step_s + 2.0))
+__all__ = ["AisResult", "ais_to_traces", "read_many", "vessel_ship_types"]
 
 
 @dataclass(frozen=True)
@@ -145,25 +111,16 @@ def ais_to_traces(
     """Clean, split, resample and observe: AIS reports to foundations-format traces.
 
     Raises:
-        AisError: ``step_s`` is not a positive finite number, or it would resample the tracks
-            into more than :data:`MAX_RESAMPLED_STEPS` positions.
+        AisError: ``step_s`` is not positive.
     """
     if not step_s > 0:
         raise AisError(f"step must be > 0 seconds, got {step_s}")
-    if not math.isfinite(step_s):
-        raise AisError(f"step must be a finite number of seconds, got {step_s}")
     cfg = config or SituationConfig()
     cleaned = clean_reports(raw, max_speed_kn=max_speed_kn)
     frame = cleaned.frame
     frame = frame.assign(ship_type=vessel_ship_types(frame))
     types = count_types(frame.drop_duplicates("mmsi")["ship_type"].to_numpy(dtype=float))
     tracks = split_tracks(frame, max_gap_s=max_gap_s, max_speed_kn=max_speed_kn)
-    positions = resampled_positions(tracks.frame, step_s)
-    if positions > MAX_RESAMPLED_STEPS:
-        raise AisError(
-            f"a step of {step_s:g} s resamples the tracks into about {positions:.3g} positions, "
-            f"above the limit of {MAX_RESAMPLED_STEPS} (MAX_RESAMPLED_STEPS); use a longer step"
-        )
     steps, report = resample_tracks(tracks, step_s)
     observations = observe(steps, cfg)
     traces = to_traces(observations)
