@@ -221,19 +221,26 @@ def test_episode_counts_and_lengths_past_their_limits_are_refused(
 ) -> None:
     from save_odd.engine import budget
     from save_odd.errors import LimitError
-    from save_odd.maritime.scenario import MAX_STEPS
     from save_odd.maritime.simulator import MAX_EPISODES
+    from save_odd.maritime.traces import simulate_traces
 
     design = ControllerDesign(1.0, 1.0, 1.0)
-    with pytest.raises(ScenarioError, match=r"1000000000000 episodes are more than the limit"):
-        MaritimeSim(short_scenario, design, n_episodes=10**12)
+    for make in (
+        lambda: MaritimeSim(short_scenario, design, n_episodes=10**12),
+        lambda: simulate_traces(short_scenario, design, episodes=10**12, seed=0),
+    ):
+        with pytest.raises(ScenarioError, match=r"1000000000000 episodes are more than the limit"):
+            make()
     sim = MaritimeSim(short_scenario, design, n_episodes=2, seed=1)
-    for steps in (-1, MAX_STEPS + 1, 10**12):
-        with pytest.raises(ScenarioError, match=r"steps must be in 0\.\.1000000 \(MAX_STEPS\)"):
-            sim.run(steps)
+    with pytest.raises(ScenarioError, match=r"steps must be >= 0, got -1"):
+        sim.run(-1)
     assert sim.run(3).n_steps == 3
     monkeypatch.setattr(budget, "available_memory", lambda: 10_000)
     with pytest.raises(LimitError, match=r"observations of 1000 steps x 2 episodes .* needs"):
         sim.run(1000)
+    with pytest.raises(LimitError, match=r"observations of 1000000000000 steps x 2 episodes"):
+        sim.run(10**12)
     with pytest.raises(LimitError, match=rf"{MAX_EPISODES} episodes of \d+ vessel slots needs"):
         MaritimeSim(short_scenario, design, n_episodes=MAX_EPISODES)
+    with pytest.raises(LimitError, match=r"traces of 1000 episodes x 120 steps needs 7\.3 MiB"):
+        simulate_traces(short_scenario, design, episodes=1000, seed=0)

@@ -26,7 +26,7 @@ from save_odd.maritime.geometry import (
     mass_view,
 )
 from save_odd.maritime.perturbations import Perturbation
-from save_odd.maritime.scenario import MAX_STEPS, Scenario
+from save_odd.maritime.scenario import Scenario
 
 __all__ = [
     "FAILURE_NAMES",
@@ -533,8 +533,8 @@ class MaritimeSim:
             The observations, shape (steps, episodes), and the recording if asked for.
         """
         n = self.scenario.steps if steps is None else int(steps)
-        if not 0 <= n <= MAX_STEPS:
-            raise ScenarioError(f"steps must be in 0..{MAX_STEPS} (MAX_STEPS), got {n}")
+        if n < 0:
+            raise ScenarioError(f"steps must be >= 0, got {n}")
         e, m = self.n_episodes, self.table.n_slots
         k = len(record)
         require_memory(

@@ -13,7 +13,7 @@ from save_odd.errors import ScenarioError
 from save_odd.maritime.controller import ControllerDesign
 from save_odd.maritime.geometry import FAILURE_NAMES
 from save_odd.maritime.perturbations import Perturbation
-from save_odd.maritime.scenario import MAX_STEPS, Scenario
+from save_odd.maritime.scenario import Scenario
 from save_odd.maritime.simulator import MAX_EPISODES, MaritimeSim, SimResult
 
 __all__ = ["TRACE_COLUMNS", "simulate_traces", "to_frame", "write_traces"]
@@ -115,8 +115,8 @@ def simulate_traces(
         The trace table.
 
     Raises:
-        ScenarioError: ``episodes`` or ``steps`` is outside 1..:data:`MAX_EPISODES` or
-            0..:data:`~save_odd.maritime.scenario.MAX_STEPS`.
+        ScenarioError: ``episodes`` is outside 1..:data:`MAX_EPISODES`, or ``steps`` is
+            negative.
         LimitError: The trace table would not fit in the memory available.
     """
     if episodes < 1:
@@ -126,8 +126,8 @@ def simulate_traces(
             f"{episodes} episodes are more than the limit of {MAX_EPISODES} (MAX_EPISODES)"
         )
     length = scenario.steps if steps is None else steps
-    if not 0 <= length <= MAX_STEPS:
-        raise ScenarioError(f"steps must be in 0..{MAX_STEPS} (MAX_STEPS), got {length}")
+    if length < 0:
+        raise ScenarioError(f"steps must be >= 0, got {length}")
     require_memory(
         f"traces of {episodes} episodes x {length} steps", episodes * length * _ROW_BYTES
     )
