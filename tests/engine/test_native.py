@@ -334,21 +334,18 @@ def test_slow_chains_square_instead_of_iterating(k: int) -> None:
 
 @pytest.mark.parametrize("sparse", [False, True])
 def test_squaring_equals_iterating(sparse: bool) -> None:
-    from unittest import mock
-
-    from save_odd.engine import native
-
     scg = random_scg(2, 40, sparse=sparse, successors=5, failure_rates=(0.002, 0.002), self_loops=1)
     P = prepare_matrix(scg.matrix, "sparse" if sparse else "dense")
     left = np.stack([np.ones(scg.n_states, bool), ~scg.label("ttc=short")], axis=1)
     right = np.stack([scg.label("f1"), scg.label("f1") | scg.label("f2")], axis=1)
     iterated = bounded_until(P, left, right, 777)
     assert not np.array_equal(bounded_until(P, left, right, 776), iterated)  # no fixed point
-    with mock.patch.object(native, "_by_squaring", wraps=native._by_squaring) as squaring:
-        # 500 steps fit a limit of 5e6; squaring two 43 x 43 matrices 10 times costs 3.2e6.
-        squared = bounded_until(P, left, right, 777, work_limit=5 * 10**6)
-    assert squaring.call_count == 1
+    # 500 steps fit a limit of 5e6 and squaring two 43 x 43 matrices 10 times (3.2e6) does:
+    # without squaring this would be refused.
+    squared = bounded_until(P, left, right, 777, work_limit=5 * 10**6)
     np.testing.assert_allclose(squared, iterated, atol=1e-13)
+    with pytest.raises(LimitError):
+        bounded_until(P, left, right, 777, work_limit=3 * 10**6)  # squaring does not fit
 
 
 def test_check_names_the_refused_property(small_scg: AugmentedSCG) -> None:

@@ -1,5 +1,6 @@
 from __future__ import annotations
 
+import contextlib
 from unittest import mock
 
 import numpy as np
@@ -122,7 +123,7 @@ def test_bad_sinks() -> None:
 def test_huge_bound_sinks_without_allocating_k_iterates(track: bool) -> None:
     scg = random_scg(8, 30, failure_rates=(0.05, 0.05))
     props = ['P<0.5 [ F<=1000000000000 "f1" ]', 'P>=0.5 [ G<=1000000000000 !"f2" ]']
-    with mock.patch("save_odd.engine.sinking._pays", lambda *args: track):
+    with ALWAYS_TRACK if track else contextlib.nullcontext():
         checker = SinkChecker(scg, props)  # (10**12 + 1) x n iterates would not fit: recomputed
         checker.sink("s3")
         result = checker.sink("s5")
