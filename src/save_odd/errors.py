@@ -14,6 +14,7 @@
     ├── AisError                AIS input cannot be read
     ├── ObservationError        a runtime observation is rejected
     ├── OptionError             an API option (engine, layout, aggregation, ...) is not allowed
+    ├── LimitError              a bound or size exceeds a documented work or memory limit
     └── DependencyNotInstalled  an optional dependency (e.g. stormpy) is missing
 
 The CLI turns any :class:`SaveOddError` into one line on stderr and exit code 2.
@@ -24,6 +25,7 @@ from __future__ import annotations
 __all__ = [
     "AisError",
     "DependencyNotInstalled",
+    "LimitError",
     "NotStochasticError",
     "ObservationError",
     "OddSpecError",
@@ -94,3 +96,7 @@ class OptionError(SaveOddError, ValueError):
 
 class DependencyNotInstalled(SaveOddError, ImportError):
     """An optional dependency is needed for this feature but is not installed."""
+
+
+class LimitError(SaveOddError):
+    """A computation would exceed a documented work or memory limit (the message names both)."""

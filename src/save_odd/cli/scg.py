@@ -142,18 +142,15 @@ def show(
     top: Annotated[int, typer.Option(help="Transitions shown per row.")] = 4,
 ) -> None:
     """Show an SCG: its states, main transitions, and rows resting on little data."""
-    import numpy as np
-
     from save_odd.io.numbers import check_option
     from save_odd.scg import load_any
 
     check_option(top, "--top", ge=0, integer=True)
     scg = load_any(scg_file)
-    P = scg.dense_matrix()
+    main = scg.main_transitions(top)  # row by row: a sparse model is never made dense
     totals = scg.row_totals()
     rows: list[dict[str, Any]] = []
     for i, s in enumerate(scg.situations):
-        order = np.argsort(-P[i], kind="stable")[:top]
         rows.append(
             {
                 "id": s,
@@ -161,7 +158,7 @@ def show(
                 "observed": float(totals[i]) if scg.counts is not None else None,
                 "sink": s in scg.sinks,
                 "unseen": s in scg.unseen,
-                "top": [{"to": scg.states[j], "p": float(P[i, j])} for j in order if P[i, j] > 0],
+                "top": [{"to": scg.states[j], "p": p} for j, p in main[i]],
             }
         )
     if json_out:

@@ -15,6 +15,8 @@ import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 from numpy.typing import NDArray
 
+from save_odd.engine import budget
+from save_odd.engine.budget import require_memory, step_allowance, steps_refused
 from save_odd.engine.graph import prob01, transition_graph
 from save_odd.errors import OptionError
 from save_odd.scg.model import storage_layout
@@ -31,6 +33,7 @@ __all__ = [
     "prepared_matrix",
     "reads_per_column",
     "sparse_threads",
+    "step_work",
     "unbounded_until",
 ]
 
@@ -67,6 +70,7 @@ def prepare_matrix(matrix: Any, layout: str = "auto") -> Matrix:
     Raises:
         OptionError: The layout is unknown.
         ValueError: The matrix is not square.
+        LimitError: A sparse matrix made dense would not fit in the memory available.
     """
     if layout not in ("auto", "dense", "sparse"):
         raise OptionError(f"unknown layout {layout!r}; use auto, dense or sparse")
@@ -74,10 +78,12 @@ def prepare_matrix(matrix: Any, layout: str = "auto") -> Matrix:
     shape = matrix.shape if issparse else np.shape(matrix)
     if len(shape) != 2 or shape[0] != shape[1]:
         raise ValueError(f"transition matrix must be square, got shape {shape}")
+    n = int(shape[0])
     if layout == "auto":
         layout = storage_layout(matrix)
     if layout == "dense":
         if issparse:
+            require_memory(f"a dense {n} x {n} transition matrix", 8 * n * n)
             return np.ascontiguousarray(matrix.toarray(), dtype=np.float64)
         return np.ascontiguousarray(matrix, dtype=np.float64)
     csr = sp.csr_array(matrix, dtype=np.float64, copy=True)  # never tidy the caller's in place
@@ -243,10 +249,15 @@ def _stacked_products(
     where = np.flatnonzero(reset.T)
     values = x[where]
     for i in range(steps):
-        x = big @ x
-        x[where] = values
+        y = big @ x
+        y[where] = values
         if record is not None:
-            record[i + 1] = x.reshape(m, n).T
+            record[i + 1] = y.reshape(m, n).T
+        if np.array_equal(y, x):  # an exact fixed point: every later iterate is the same
+            if record is not None:
+                record[i + 2 :] = y.reshape(m, n).T
+            break
+        x = y
     return np.ascontiguousarray(x.reshape(m, n).T)
 
 
@@ -268,6 +279,9 @@ def held_products(
         reset: (n, m) entries set back to their ``start`` value after every product.
         steps: The number of products.
         record: Optional ``(steps + 1, n, m)`` array that receives every ``x_i``.
+
+    An iterate equal to the one before is an exact fixed point (every later one is the same):
+    the loop stops there, filling the rest of ``record`` with it.
 
     Returns:
         (n, m) ``x_steps``.
@@ -298,10 +312,15 @@ def held_products(
         values = start.ravel()[where]
         x = np.asfortranarray(start)
         for i in range(steps):
-            x = np.ascontiguousarray(matrix @ x)
-            np.put(x, where, values)
+            y = np.ascontiguousarray(matrix @ x)
+            np.put(y, where, values)
             if record is not None:
-                record[i + 1] = x
+                record[i + 1] = y
+            if np.array_equal(y, x):  # an exact fixed point
+                if record is not None:
+                    record[i + 2 :] = y
+                break
+            x = y
         return np.asarray(x, dtype=np.float64)
     xs = [start[:, j].copy() for j in range(m)]
     ys = [np.empty(n) for _ in range(m)]
@@ -320,10 +339,14 @@ def held_products(
                 np.matmul(matrix, x, out=y)
         for y, w, v in zip(ys, wheres, held, strict=True):
             y[w] = v
+        fixed = all(np.array_equal(x, y) for x, y in zip(xs, ys, strict=True))
         xs, ys = ys, xs
         if record is not None:
+            rows = slice(i + 1, None) if fixed else slice(i + 1, i + 2)
             for j, x in enumerate(xs):
-                record[i + 1, :, j] = x
+                record[rows, :, j] = x
+        if fixed:  # an exact fixed point: every later iterate is the same
+            break
     return np.stack(xs, axis=1)
 
 
@@ -352,12 +375,19 @@ def bounded_until(
     right: NDArray[np.bool_],
     steps: int,
     absorbing: NDArray[np.bool_] | None = None,
+    work_limit: int | None = None,
 ) -> NDArray[np.float64]:
     """``P(φ1 U<=k φ2)`` from every state by k backward products, all columns together.
 
     ``x_0 = 1_φ2`` and ``x_{i+1} = P x_i`` on ``φ1 & !φ2`` states, with φ2 states held at 1 and
     ``!φ1 & !φ2`` states at 0. Absorbing states keep their value under ``P`` by themselves, so
     only non-absorbing held states are reset after each product (none, for failure targets).
+    The products stop at an exact fixed point (an iterate equal to the one before), which
+    is then the exact answer for any larger k; so a huge k costs only the steps to get there.
+    A k whose products do not fit the work limit (:mod:`save_odd.engine.budget`) runs as
+    many as fit (or as squaring would cost, where that fits: about ``log2 k`` products of
+    dense ``(n + m)``-square matrices), then, with no fixed point among them, squares; it is
+    refused when neither fits.
 
     Args:
         matrix: The (n, n) transition matrix (see :func:`prepare_matrix`).
@@ -365,9 +395,14 @@ def bounded_until(
         right: (n,) or (n, m) masks of φ2.
         steps: The horizon k >= 0 (the state at step 0 counts).
         absorbing: The absorbing states, if already known.
+        work_limit: Multiply-adds allowed without a fixed point
+            (:data:`~save_odd.engine.budget.MAX_ITERATION_WORK` when None).
 
     Returns:
         (n, m) probabilities, float64.
+
+    Raises:
+        LimitError: ``steps`` is past the work limit and no fixed point comes within it.
 
     Example:
         >>> P = np.array([[0.5, 0.5, 0.0], [0.0, 0.0, 1.0], [0.0, 0.0, 1.0]])
@@ -387,7 +422,79 @@ def bounded_until(
     m = start.shape[1]
     if steps == 0 or m == 0:
         return start
-    return held_products(matrix, start, reset, steps)
+    work = step_work(matrix, m)
+    allowed = step_allowance(steps, work, work_limit)
+    squaring = _squaring_work(n, reset, steps) if allowed < steps else None
+    cap = budget.MAX_ITERATION_WORK if work_limit is None else work_limit
+    if squaring is not None and squaring > cap:
+        squaring = None
+    if squaring is not None:  # look for a fixed point only as long as squaring would take
+        allowed = min(allowed, max(1, squaring // work))
+    x = held_products(matrix, start, reset, allowed)
+    if allowed < steps and not np.array_equal(held_products(matrix, x, reset, 1), x):
+        if squaring is None:
+            raise steps_refused("bounded until", steps, allowed, work, work_limit)
+        return _by_squaring(matrix, start, reset, steps)
+    return x
+
+
+def _patterns(reset: NDArray[np.bool_]) -> list[list[int]]:
+    """The columns of ``reset`` grouped by their pattern of reset rows."""
+    groups: dict[bytes, list[int]] = {}
+    for j in range(reset.shape[1]):
+        groups.setdefault(np.packbits(reset[:, j]).tobytes(), []).append(j)
+    return list(groups.values())
+
+
+def _squaring_work(n: int, reset: NDArray[np.bool_], steps: int) -> int | None:
+    """Multiply-adds of :func:`_by_squaring`, or None when its dense matrices do not fit.
+
+    Each group of columns sharing their reset rows squares one ``(n + g, n + g)`` matrix
+    about ``log2 k`` times (and multiplies it into the vector as often).
+    """
+    sizes = [n + len(cols) for cols in _patterns(reset)]
+    free = budget.available_memory()
+    if free is not None and 3 * 8 * max(sizes) ** 2 > free // 2:
+        return None
+    return sum(2 * steps.bit_length() * size**3 for size in sizes)
+
+
+def _by_squaring(
+    matrix: Matrix, start: NDArray[np.float64], reset: NDArray[np.bool_], steps: int
+) -> NDArray[np.float64]:
+    """The ``steps``-th iterate of :func:`_products` by repeated squaring (no fixed point needed).
+
+    One step is affine, ``x <- A x + c`` (``A`` the matrix with the reset rows zeroed, ``c``
+    the start values there), so ``[x; 1]`` evolves by ``M = [[A, C], [0, I]]``, and
+    ``M^k`` takes about ``log2 k`` products of dense matrices.
+    """
+    n = start.shape[0]
+    dense = matrix if isinstance(matrix, np.ndarray) else matrix.toarray()
+    out = np.empty_like(start)
+    for cols in _patterns(reset):
+        g = len(cols)
+        rows = reset[:, cols[0]]
+        power = np.zeros((n + g, n + g))
+        power[:n, :n] = dense
+        power[:n, :n][rows] = 0.0
+        power[:n, n:] = np.where(rows[:, None], start[:, cols], 0.0)
+        power[n:, n:] = np.eye(g)
+        vector = np.vstack([start[:, cols], np.eye(g)])  # (n + g, g): x and the constant 1s
+        k = steps
+        while k:
+            if k & 1:
+                vector = power @ vector
+            k >>= 1
+            if k:
+                power = power @ power
+        out[:, cols] = np.clip(vector[:n], 0.0, 1.0)
+    return out
+
+
+def step_work(matrix: Matrix, columns: int) -> int:
+    """Multiply-adds of one backward step on ``columns`` columns (non-zeros times columns)."""
+    nnz = int(matrix.size) if isinstance(matrix, np.ndarray) else int(matrix.nnz)
+    return max(1, nnz * columns)
 
 
 def _solve(system: Matrix, rhs: NDArray[np.float64]) -> NDArray[np.float64]:

@@ -12,6 +12,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from save_odd.engine.budget import require_memory
 from save_odd.engine.check import (
     CheckableModel,
     CheckResult,
@@ -57,6 +58,10 @@ def _dense(matrix: Any) -> NDArray[np.float64]:
     return np.asarray(matrix, dtype=np.float64)
 
 
+_DENSE_ARRAYS = 8
+"""Dense (n, n) float arrays robust checking holds at once (bounds, transposes, widths, sums)."""
+
+
 def interval_matrices(
     scg: Any,
     confidence: float = DEFAULT_CONFIDENCE,
@@ -81,10 +86,15 @@ def interval_matrices(
         OptionError: ``confidence`` outside (0, 1).
         SaveOddError: Bad shapes, ``lower > upper``, values outside [0, 1], or a row whose
             intervals admit no distribution.
+        LimitError: The dense arrays would not fit in the memory available.
     """
     if not 0.0 < confidence < 1.0:
         raise OptionError(f"confidence must be in (0, 1), got {confidence}")
     n = int(scg.n_states)
+    require_memory(
+        f"robust checking of {n} states ({_DENSE_ARRAYS} dense {n} x {n} arrays)",
+        _DENSE_ARRAYS * 8 * n * n,
+    )
     own_lo = own_hi = False  # already private float64 copies (the data's intervals)
     if lower is None or upper is None:
         if hasattr(scg, "intervals"):
