@@ -8,7 +8,6 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
-import scipy.linalg as sla
 from numpy.typing import NDArray
 
 from save_odd.engine.budget import format_bytes, require_memory, step_allowance, steps_refused
@@ -217,6 +216,8 @@ def sensitivity(
     index = np.flatnonzero(maybe)
     system = np.eye(index.size) - matrix[np.ix_(index, index)]
     rhs = (index == source).astype(np.float64)
+    import scipy.linalg as sla  # 0.15 s to import: only where a gradient is solved
+
     z = sla.solve(system.T, rhs)
     grad[index] = z[:, None] * x[None, :]
     return value, grad

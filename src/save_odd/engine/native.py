@@ -10,9 +10,7 @@ from functools import cache
 from typing import Any, TypeAlias
 
 import numpy as np
-import scipy.linalg as sla
 import scipy.sparse as sp
-import scipy.sparse.linalg as spla
 from numpy.typing import NDArray
 
 from save_odd.engine import budget
@@ -498,12 +496,20 @@ def step_work(matrix: Matrix, columns: int) -> int:
 
 
 def _solve(system: Matrix, rhs: NDArray[np.float64]) -> NDArray[np.float64]:
-    """Solve ``system @ x = rhs`` directly, with one step of iterative refinement."""
+    """Solve ``system @ x = rhs`` directly, with one step of iterative refinement.
+
+    scipy's linear algebra loads here (0.1-0.15 s), not with every model: bounded properties,
+    the common case, never solve.
+    """
     if sp.issparse(system):
+        import scipy.sparse.linalg as spla
+
         lu = spla.splu(sp.csc_array(system))
         x = np.asarray(lu.solve(rhs), dtype=np.float64)
         x += lu.solve(rhs - system @ x)
         return x
+    import scipy.linalg as sla
+
     factor = sla.lu_factor(system, check_finite=False)
     x = np.asarray(sla.lu_solve(factor, rhs, check_finite=False), dtype=np.float64)
     x += sla.lu_solve(factor, rhs - system @ x, check_finite=False)

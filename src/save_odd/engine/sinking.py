@@ -16,7 +16,6 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
-import scipy.linalg as sla
 from numpy.typing import NDArray
 
 from save_odd.engine.check import (
@@ -195,6 +194,8 @@ class SinkChecker:
             key = np.packbits(track.reset[:, column]).tobytes()
             patterns.setdefault(key, []).append(column)
         n = x.shape[2]
+        import scipy.linalg as sla  # 0.15 s to import: only where a round is tracked
+
         for cols in patterns.values():
             reset = track.reset[:, cols[0]].copy()
             reset[i] = True

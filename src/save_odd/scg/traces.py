@@ -5,15 +5,17 @@ from __future__ import annotations
 import gzip
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Literal
+from typing import TYPE_CHECKING, Any, Literal
 
 import numpy as np
 import numpy.typing as npt
-import pandas as pd
 
 from save_odd.errors import TraceError
 from save_odd.io.text import decode_text
 from save_odd.odd import ODD
+
+if TYPE_CHECKING:  # pandas costs 0.2 s to import: each function that reads a table loads it
+    import pandas as pd
 
 __all__ = ["MAX_STEP", "CountMode", "CountedTransitions", "count_transitions", "read_traces"]
 
@@ -41,6 +43,8 @@ class CountedTransitions:
 
 def read_traces(path: str | Path) -> pd.DataFrame:
     """Read a trace table from CSV (optionally gzipped) or Parquet, by extension."""
+    import pandas as pd
+
     p = Path(path)
     if not p.exists():
         raise TraceError(f"{p}: no such trace file")
@@ -80,6 +84,8 @@ def _situation_index(
     odd: ODD, table: pd.DataFrame, source: str
 ) -> tuple[npt.NDArray[np.int64], npt.NDArray[np.bool_]]:
     """Situation index per row (-1 = out of the ODD) and whether the row is usable at all."""
+    import pandas as pd
+
     if "situation" in table.columns:
         codes, uniques = pd.factorize(table["situation"], sort=False, use_na_sentinel=False)
         lookup = np.empty(len(uniques), dtype=np.int64)
@@ -112,6 +118,8 @@ def _situation_index(
 
 
 def _numeric(table: pd.DataFrame, column: str, source: str) -> npt.NDArray[np.float64]:
+    import pandas as pd
+
     raw = table[column]
     if pd.api.types.is_numeric_dtype(raw.dtype) and not pd.api.types.is_bool_dtype(raw.dtype):
         return raw.to_numpy(dtype=float)
@@ -132,6 +140,8 @@ MAX_STEP = 2**53
 
 def _steps(step_raw: pd.Series[Any], source: str) -> npt.NDArray[np.int64]:
     """The step column as exact integers, naming the first row that is not one in range."""
+    import pandas as pd
+
     if pd.api.types.is_signed_integer_dtype(step_raw.dtype):
         step = step_raw.to_numpy(dtype=np.int64)
         big = np.abs(step) >= MAX_STEP
@@ -169,6 +179,8 @@ def count_transitions(
     situation (failures always count). Rows outside the ODD break the chain: no transition into
     or out of them is counted, and they are reported in ``out_of_odd_rows``.
     """
+    import pandas as pd
+
     if count not in ("ticks", "changes"):
         raise TraceError(f"count must be 'ticks' or 'changes', got {count!r}")
     for column in ("episode", "step"):

@@ -206,3 +206,10 @@ def test_garbage_lines_are_counted_never_fatal(junk: list[str]) -> None:
 def test_time_range_is_pandas_nanoseconds() -> None:
     lo, hi = (pd.Timestamp(t) for t in TIME_RANGE)
     assert pd.Timestamp.min.tz_localize("UTC") < lo and hi < pd.Timestamp.max.tz_localize("UTC")
+
+
+def test_gatehouse_field_past_a_c_long_is_no_time(tmp_path: Path) -> None:
+    """Found by the CLI fuzz suite: a 2^63 year in a $PGHP wrapper was an OverflowError."""
+    path = _write(tmp_path, ["$PGHP,1,9223372036854775808,01,03,00,00,00,000,,,,*00", _pos(1)])
+    with pytest.raises(AisError, match="no line"):
+        read_ais(path)

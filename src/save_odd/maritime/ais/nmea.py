@@ -184,7 +184,7 @@ def _gatehouse_time(wrapper: bytes) -> float | None:
     try:
         y, mo, d, h, mi, s, ms = (int(f) for f in fields[2:9])
         when = datetime(y, mo, d, h, mi, s, ms * 1000, tzinfo=UTC)
-    except ValueError:
+    except (ValueError, OverflowError):  # a field past what datetime takes: no usable time
         return None
     try:
         return _in_range(when.timestamp())
