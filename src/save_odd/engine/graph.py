@@ -5,7 +5,6 @@ from __future__ import annotations
 import numpy as np
 import scipy.sparse as sp
 from numpy.typing import NDArray
-from scipy.sparse.csgraph import breadth_first_order
 
 __all__ = ["backward_reachable", "prob0", "prob01", "prob1", "transition_graph"]
 
@@ -59,6 +58,9 @@ def backward_reachable(
     reverse = sp.csr_array(
         (np.ones(rows.shape[0]), (rows, cols)), shape=(n + 1, n + 1), dtype=np.float64
     )
+    # csgraph pulls in scipy's linear algebra (0.1 s): loaded by the first unbounded property
+    from scipy.sparse.csgraph import breadth_first_order
+
     order = breadth_first_order(reverse, n, directed=True, return_predecessors=False)
     reached = np.zeros(n + 1, dtype=bool)
     reached[np.asarray(order)] = True
