@@ -14,6 +14,7 @@
     ├── AisError                AIS input cannot be read
     ├── ObservationError        a runtime observation is rejected
     ├── OptionError             an API option (engine, layout, aggregation, ...) is not allowed
+    ├── ServiceError            the SAVE service refused a request or cannot be reached
     └── DependencyNotInstalled  an optional dependency (e.g. stormpy) is missing
 
 The CLI turns any :class:`SaveOddError` into one line on stderr and exit code 2.
@@ -32,6 +33,7 @@ __all__ = [
     "SaveOddError",
     "ScenarioError",
     "ScgFormatError",
+    "ServiceError",
     "TraceError",
     "UnknownLabelError",
     "UnknownStateError",
@@ -90,6 +92,18 @@ class OptionError(SaveOddError, ValueError):
 
     For example an unknown engine, matrix layout or aggregation, or a confidence outside (0, 1).
     """
+
+
+class ServiceError(SaveOddError):
+    """The SAVE service refused a request or cannot be reached (the message says which).
+
+    Attributes:
+        status: The HTTP status code (None when no answer came).
+    """
+
+    def __init__(self, message: str, status: int | None = None) -> None:
+        super().__init__(message)
+        self.status = status
 
 
 class DependencyNotInstalled(SaveOddError, ImportError):

@@ -14,6 +14,7 @@ from save_odd.cli import experiments as _experiments  # noqa: F401
 from save_odd.cli import foundations as _foundations  # noqa: F401
 from save_odd.cli import maritime as _maritime  # noqa: F401
 from save_odd.cli import robust as _robust  # noqa: F401
+from save_odd.cli import serve as _serve  # noqa: F401
 from save_odd.cli.app import app, run_app
 
 __all__ = ["app", "main"]

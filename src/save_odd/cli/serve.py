@@ -1,0 +1,164 @@
+"""CLI command ``serve``: the MAPE-K loop of ``deploy`` as an HTTP and WebSocket service."""
+
+from __future__ import annotations
+
+import socket
+from pathlib import Path
+from typing import TYPE_CHECKING, Annotated
+
+import typer
+
+from save_odd.cli.app import app, err_console
+from save_odd.io.numbers import check_option
+
+if TYPE_CHECKING:
+    from save_odd.service import ServiceSetup
+
+__all__ = ["build_setup", "serve"]
+
+
+def build_setup(
+    scenario_file: Path,
+    designs: str,
+    knowledge: Path,
+    *,
+    properties: list[str] | None = None,
+    forgetting: float | None = None,
+    max_sinks: int | None = None,
+) -> ServiceSetup:
+    """What ``deploy`` gives its SAVE arm, for a service: scenario, designs and configuration.
+
+    Args:
+        scenario_file: The deployment scenario (YAML).
+        designs: A ``save-odd design`` folder, or ``auto`` (a small study in
+            ``KNOWLEDGE_DIR/designs``, reused when it is there).
+        knowledge: The knowledge base.
+        properties: PCTL properties (default: the scenario's, else the authors').
+        forgetting: Forgetting factor (default: the runtime's).
+        max_sinks: Most situations blocked (default: the runtime's).
+
+    Returns:
+        The setup :func:`~save_odd.service.create_app` opens.
+    """
+    from save_odd.maritime.deploy import auto_designs, load_portfolio
+    from save_odd.maritime.scenario import read_scenario
+    from save_odd.odd import ODD
+    from save_odd.runtime import RuntimeConfig
+    from save_odd.service import ServiceSetup
+
+    sc = read_scenario(scenario_file)
+    updates: dict[str, object] = {}
+    if properties or sc.properties:
+        updates["properties"] = tuple(properties or sc.properties)
+    if forgetting is not None:
+        updates["forgetting"] = forgetting
+    if max_sinks is not None:
+        updates["max_sinks"] = max_sinks
+    config = RuntimeConfig.model_validate(updates)
+    if designs == "auto":
+        folder = knowledge.parent / "designs"
+        if (folder / "report.json").is_file():
+            portfolio = load_portfolio(folder)
+        else:
+            with err_console.status("designing controllers (auto: 4 designs x 16 episodes)"):
+                portfolio = auto_designs(sc, folder, properties=config.properties)
+    else:
+        portfolio = load_portfolio(designs)
+    return ServiceSetup(
+        knowledge=knowledge,
+        model=portfolio.scgs[portfolio.initial],
+        config=config,
+        odd=ODD.from_yaml(sc.odd_path()),
+        candidates=portfolio.scgs,
+        controller=portfolio.initial,
+    )
+
+
+def _listen(host: str, port: int) -> socket.socket:
+    """A bound socket on ``host:port`` (port 0: one the OS picks)."""
+    family, kind, proto, _, address = socket.getaddrinfo(host, port, type=socket.SOCK_STREAM)[0]
+    sock = socket.socket(family, kind, proto)
+    sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+    try:
+        sock.bind(address)
+    except OSError:
+        sock.close()
+        raise
+    sock.listen(128)
+    return sock
+
+
+@app.command("serve")
+def serve(
+    scenario_file: Annotated[Path, typer.Argument(help="Deployment scenario (YAML).")],
+    designs: Annotated[
+        str,
+        typer.Option("--designs", help="`save-odd design` folder, or `auto` to make a small one."),
+    ] = "auto",
+    knowledge: Annotated[
+        Path,
+        typer.Option("--knowledge", help="Knowledge base (SQLite; resumed when it exists)."),
+    ] = Path("runs/serve/knowledge.sqlite"),
+    host: Annotated[str, typer.Option("--host", help="Address to listen on.")] = "127.0.0.1",
+    port: Annotated[int, typer.Option("--port", help="Port (0: any free one).")] = 8700,
+    token_file: Annotated[
+        Path | None,
+        typer.Option(
+            "--token-file",
+            help="File holding the bearer token (default: the SAVE_ODD_TOKEN variable).",
+        ),
+    ] = None,
+    prop: Annotated[
+        list[str] | None,
+        typer.Option(
+            "--property",
+            help="PCTL property (repeatable; default: the scenario's, else the authors').",
+        ),
+    ] = None,
+    forgetting: Annotated[
+        float | None, typer.Option("--forgetting", help="Forgetting factor in (0, 1].")
+    ] = None,
+    max_sinks: Annotated[
+        int | None, typer.Option("--max-sinks", min=0, help="Most situations blocked.")
+    ] = None,
+    max_batch: Annotated[
+        int, typer.Option("--max-batch", help="Most observations in one request.")
+    ] = 1000,
+    max_body: Annotated[
+        int, typer.Option("--max-body-bytes", help="Largest request body or message.")
+    ] = 1_048_576,
+) -> None:
+    """Serve the SAVE loop of `deploy` over HTTP: observations in, decisions out."""
+    from save_odd.service import Limits, check_bind, create_app, load_token
+
+    check_option(port, "--port", ge=0, le=65535, integer=True)
+    check_option(max_batch, "--max-batch", ge=1, le=100_000, integer=True)
+    check_option(max_body, "--max-body-bytes", ge=1024, le=1 << 30, integer=True)
+    if forgetting is not None:
+        check_option(forgetting, "--forgetting", gt=0, le=1)
+    token = load_token(token_file)
+    check_bind(host, token)
+    setup = build_setup(
+        scenario_file,
+        designs,
+        knowledge,
+        properties=prop,
+        forgetting=forgetting,
+        max_sinks=max_sinks,
+    )
+    import uvicorn
+
+    sock = _listen(host, port)
+    application = create_app(
+        setup, token=token, limits=Limits(max_body_bytes=max_body, max_batch=max_batch)
+    )
+    bound = sock.getsockname()[1]
+    shown = f"[{host}]" if ":" in host else host
+    n = setup.model.n_situations
+    err_console.print(
+        f"save-odd serve: http://{shown}:{bound} ({n} situations, knowledge {knowledge}, "
+        f"{'token required' if token else 'no token: loopback only'})",
+        soft_wrap=True,
+    )
+    config = uvicorn.Config(application, log_level="warning", access_log=False, lifespan="on")
+    uvicorn.Server(config).run(sockets=[sock])

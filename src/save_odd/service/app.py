@@ -1,0 +1,260 @@
+"""The FastAPI application: the MAPE-K loop's endpoints over HTTP and WebSocket."""
+
+from __future__ import annotations
+
+import json
+from collections.abc import AsyncIterator
+from contextlib import asynccontextmanager
+from typing import Annotated, Any
+
+from fastapi import FastAPI, Query, Request, WebSocket, WebSocketDisconnect
+from fastapi.exceptions import RequestValidationError
+from fastapi.responses import JSONResponse, Response
+from pydantic import TypeAdapter, ValidationError
+from starlette.concurrency import run_in_threadpool
+
+from save_odd.runtime import Decision, Observation
+from save_odd.service.auth import authorised
+from save_odd.service.host import LoopHost, ServiceSetup
+from save_odd.service.limits import App, BodyLimit, Limits, Receive, Scope, Send
+from save_odd.service.metrics import Metrics
+from save_odd.service.schemas import (
+    CriticalityOut,
+    DecisionOut,
+    ModelOut,
+    ObservationIn,
+    StateOut,
+    decision_json,
+)
+
+__all__ = ["API_PREFIX", "Auth", "BadBody", "create_app", "one_line", "parse_observations"]
+
+API_PREFIX = "/v1"
+"""Path prefix of the versioned endpoints."""
+
+_BATCH = TypeAdapter(list[ObservationIn])
+_OPEN = ("/healthz",)
+
+
+class BadBody(ValueError):
+    """A request body or message that is not observations (the message names the field)."""
+
+
+def one_line(exc: ValidationError, prefix: str = "body") -> str:
+    """The first validation error as ``field.path: what is wrong``."""
+    first = exc.errors()[0]
+    where = ".".join(str(x) for x in (prefix, *first["loc"]))
+    return f"{where}: {first['msg']}"
+
+
+def parse_observations(raw: bytes | str, max_batch: int) -> tuple[list[Observation], bool]:
+    """Observations from a JSON object or array; also whether it was one object.
+
+    Raises:
+        BadBody: Not JSON, not observations, or a batch longer than ``max_batch``.
+    """
+    try:
+        data = json.loads(raw)
+    except ValueError as exc:
+        raise BadBody(f"body: not JSON ({exc})") from None
+    try:
+        if isinstance(data, list):
+            if len(data) > max_batch:
+                raise BadBody(f"body: a batch of {len(data)} observations, at most {max_batch}")
+            if not data:
+                raise BadBody("body: an empty batch")
+            return [o.to_observation() for o in _BATCH.validate_python(data)], False
+        if not isinstance(data, dict):
+            raise BadBody("body: expected an observation (object) or a batch (array)")
+        return [ObservationIn.model_validate(data).to_observation()], True
+    except ValidationError as exc:
+        raise BadBody(one_line(exc)) from None
+
+
+class Auth:
+    """ASGI middleware: every path but ``/healthz`` needs the bearer token.
+
+    Without it an HTTP request is answered 401 and a WebSocket handshake is refused (401).
+    """
+
+    def __init__(self, app: App, token: str | None) -> None:
+        self.app = app
+        self.token = token
+
+    async def __call__(self, scope: Scope, receive: Receive, send: Send) -> None:
+        """Check the ``Authorization`` header, then pass the request on."""
+        if self.token is None or scope["type"] not in ("http", "websocket"):
+            await self.app(scope, receive, send)
+            return
+        if scope["path"] in _OPEN and scope["type"] == "http":
+            await self.app(scope, receive, send)
+            return
+        header = None
+        for name, value in scope.get("headers", ()):
+            if name == b"authorization":
+                header = value.decode("latin-1")
+        if authorised(header, self.token):
+            await self.app(scope, receive, send)
+            return
+        body = b'{"detail":"missing or wrong bearer token"}'
+        headers = [
+            (b"content-type", b"application/json"),
+            (b"content-length", str(len(body)).encode()),
+            (b"www-authenticate", b"Bearer"),
+        ]
+        if scope["type"] == "http":
+            await send({"type": "http.response.start", "status": 401, "headers": headers})
+            await send({"type": "http.response.body", "body": body})
+            return
+        await receive()  # websocket.connect
+        if "websocket.http.response" in scope.get("extensions", {}):
+            await send({"type": "websocket.http.response.start", "status": 401, "headers": headers})
+            await send({"type": "websocket.http.response.body", "body": body})
+        else:
+            await send({"type": "websocket.close", "code": 1008})
+
+
+def _observation_body(max_batch: int) -> dict[str, Any]:
+    one = ObservationIn.model_json_schema()
+    many = {"type": "array", "items": one, "minItems": 1, "maxItems": max_batch}
+    return {
+        "requestBody": {
+            "required": True,
+            "content": {"application/json": {"schema": {"oneOf": [one, many]}}},
+        }
+    }
+
+
+def create_app(
+    setup: ServiceSetup,
+    *,
+    token: str | None = None,
+    limits: Limits | None = None,
+) -> FastAPI:
+    """The service around one loop.
+
+    Args:
+        setup: What to open (the knowledge base is opened, or resumed, at once).
+        token: The bearer token every endpoint but ``/healthz`` requires (None: open, for
+            loopback only; :func:`~save_odd.service.auth.check_bind`).
+        limits: Body and batch size limits.
+
+    Returns:
+        The FastAPI application; ``app.state.host`` is the loop, ``app.state.metrics`` the
+        counters. The knowledge base is closed when the application shuts down.
+    """
+    lim = limits or Limits()
+    metrics = Metrics()
+    host = LoopHost(setup, on_check=metrics.checked)
+
+    @asynccontextmanager
+    async def lifespan(_: FastAPI) -> AsyncIterator[None]:
+        yield
+        host.close()
+
+    app = FastAPI(
+        title="SAVE-ODD service",
+        version="1",
+        summary="The SAVE MAPE-K loop over HTTP: observations in, decisions out.",
+        lifespan=lifespan,
+    )
+    app.state.host = host
+    app.state.metrics = metrics
+    app.state.limits = lim
+
+    def answer(decisions: list[Decision]) -> None:
+        metrics.observed(decisions, host.loop.state.last_seq)
+
+    def as_json(data: Any, status: int = 200) -> Response:
+        return Response(
+            json.dumps(data, allow_nan=False), status_code=status, media_type="application/json"
+        )
+
+    @app.exception_handler(RequestValidationError)
+    async def invalid(_: Request, exc: RequestValidationError) -> JSONResponse:
+        first = exc.errors()[0]
+        where = ".".join(str(x) for x in first["loc"])
+        return JSONResponse({"detail": f"{where}: {first['msg']}"}, status_code=422)
+
+    @app.get("/healthz", tags=["service"])
+    def healthz() -> dict[str, str]:
+        """Liveness (no token needed)."""
+        return {"status": "ok"}
+
+    @app.post(
+        f"{API_PREFIX}/observations",
+        tags=["loop"],
+        response_model=DecisionOut | list[DecisionOut],
+        openapi_extra=_observation_body(lim.max_batch),
+        responses={413: {"description": "Body too large"}, 422: {"description": "Bad body"}},
+    )
+    async def observations(request: Request) -> Response:
+        """One observation (answered with its decision) or a batch (a list, in order).
+
+        A sequence number already processed returns the stored decision (``replayed``).
+        """
+        try:
+            obs, single = parse_observations(await request.body(), lim.max_batch)
+        except BadBody as exc:
+            return as_json({"detail": str(exc)}, 422)
+        decisions = await run_in_threadpool(host.observe, obs)
+        answer(decisions)
+        out = [decision_json(d) for d in decisions]
+        return as_json(out[0] if single else out)
+
+    @app.get(f"{API_PREFIX}/state", tags=["loop"], response_model=StateOut)
+    def state() -> Response:
+        """Controller, blocked situations, violated properties, last seq of each stream."""
+        return as_json(host.state())
+
+    @app.get(f"{API_PREFIX}/criticality", tags=["loop"], response_model=CriticalityOut)
+    def criticality() -> Response:
+        """Every situation's values and criticality on the current model."""
+        return as_json(host.criticality())
+
+    @app.get(f"{API_PREFIX}/decisions", tags=["loop"], response_model=list[DecisionOut])
+    def decisions(
+        since: Annotated[int, Query(ge=0, description="Only decisions after this seq.")] = 0,
+        limit: Annotated[int, Query(ge=1, le=100_000)] = 10_000,
+    ) -> Response:
+        """Stored decisions (every kind but ``keep``) after ``since``, in sequence order."""
+        rows = host.decisions(since, limit)
+        return as_json([{**d, "latency_s": 0.0, "replayed": True} for d in rows])
+
+    @app.get(f"{API_PREFIX}/model", tags=["loop"], response_model=ModelOut)
+    def model() -> Response:
+        """The current augmented SCG (blocked situations as sinks), ``save-odd-scg`` JSON."""
+        return as_json(host.model())
+
+    @app.get("/metrics", tags=["service"], response_class=Response)
+    def prometheus() -> Response:
+        """Prometheus text: observations, decisions by kind, latency and check-time histograms."""
+        return Response(metrics.text(), media_type="text/plain; version=0.0.4; charset=utf-8")
+
+    @app.websocket(f"{API_PREFIX}/stream")
+    async def stream(ws: WebSocket) -> None:
+        """Observations in, decisions out: one JSON object per message."""
+        await ws.accept()
+        try:
+            while True:
+                message = await ws.receive_text()
+                if len(message.encode()) > lim.max_body_bytes:
+                    await ws.send_text(
+                        json.dumps({"detail": f"message: larger than {lim.max_body_bytes} bytes"})
+                    )
+                    continue
+                try:
+                    obs, _ = parse_observations(message, lim.max_batch)
+                except BadBody as exc:
+                    await ws.send_text(json.dumps({"detail": str(exc)}))
+                    continue
+                got = await run_in_threadpool(host.observe, obs)
+                answer(got)
+                for d in got:
+                    await ws.send_text(json.dumps(decision_json(d), allow_nan=False))
+        except WebSocketDisconnect:
+            return
+
+    app.add_middleware(BodyLimit, max_bytes=lim.max_body_bytes)
+    app.add_middleware(Auth, token=token)
+    return app

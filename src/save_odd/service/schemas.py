@@ -1,0 +1,132 @@
+"""The service's wire format: observations in, decisions and state out (pydantic models)."""
+
+from __future__ import annotations
+
+from typing import Annotated, Any, Literal
+
+from pydantic import BaseModel, ConfigDict, Field, StringConstraints
+
+from save_odd.runtime import Decision, Observation
+
+__all__ = [
+    "MAX_SEQ",
+    "MAX_VALUES",
+    "CriticalityOut",
+    "DecisionOut",
+    "ModelOut",
+    "ObservationIn",
+    "SituationOut",
+    "StateOut",
+    "decision_json",
+]
+
+MAX_SEQ = 2**62
+"""Largest sequence number, stream and timestamp magnitude accepted (SQLite integers)."""
+MAX_VALUES = 64
+"""Most raw values one observation may carry."""
+
+Name = Annotated[str, StringConstraints(min_length=1, max_length=200)]
+Scalar = bool | int | float | str
+
+
+class ObservationIn(BaseModel):
+    """One reading of the managed system (:class:`~save_odd.runtime.Observation` on the wire).
+
+    Give ``situation`` (the system classifies itself) or ``values`` (classified by the ODD);
+    an observation with neither, both, or values the ODD does not know is answered with a
+    ``reject`` decision (it is well formed, only wrong).
+    """
+
+    model_config = ConfigDict(extra="forbid")
+
+    seq: int = Field(ge=1, le=MAX_SEQ, description="Sequence number, increasing over the run.")
+    t: float = Field(ge=-MAX_SEQ, le=MAX_SEQ, allow_inf_nan=False, description="Seconds.")
+    stream: int = Field(default=0, ge=0, le=MAX_SEQ, description="Episode or vessel.")
+    situation: Name | None = Field(default=None, description="Situation id or name.")
+    values: dict[Annotated[str, StringConstraints(max_length=200)], Scalar] | None = Field(
+        default=None, max_length=MAX_VALUES, description="Raw attribute observations."
+    )
+    failure: Name | None = Field(default=None, description="Failure that ended the episode.")
+
+    def to_observation(self) -> Observation:
+        """The runtime's :class:`Observation`."""
+        return Observation(
+            seq=self.seq,
+            t=self.t,
+            stream=self.stream,
+            situation=self.situation,
+            values=None if self.values is None else dict(self.values),
+            failure=self.failure,
+        )
+
+
+class DecisionOut(BaseModel):
+    """The loop's verdict on one observation (:class:`~save_odd.runtime.Decision`)."""
+
+    seq: int
+    t: float
+    stream: int
+    kind: Literal["keep", "adapt", "unresolved", "recovered", "reject", "replay"]
+    situation: str | None
+    controller: str | None
+    blocked: list[str]
+    violated: list[str]
+    held_again: list[str]
+    values: dict[str, float]
+    synthesis: dict[str, Any] | None
+    selection: dict[str, Any] | None
+    reason: str | None
+    latency_s: float = Field(description="Wall time of the loop iteration (0 on a replay).")
+    replayed: bool = Field(description="Read back from the knowledge base (a resent seq).")
+
+
+class StateOut(BaseModel):
+    """The committed state of the loop."""
+
+    controller: str | None
+    blocked: list[str]
+    violated: list[str]
+    last_seq: int
+    last_t: float | None
+    transitions: int
+    streams: dict[str, int] = Field(description="Last sequence number of each stream.")
+
+
+class SituationOut(BaseModel):
+    """One situation's verified values on the current model."""
+
+    id: str
+    name: str
+    values: dict[str, float]
+    violated: list[str]
+    criticality: float
+    blocked: bool
+
+
+class CriticalityOut(BaseModel):
+    """Every situation checked against every property on the current model."""
+
+    last_seq: int
+    properties: list[str]
+    aggregation: str
+    seconds: float
+    situations: list[SituationOut]
+
+
+class ModelOut(BaseModel):
+    """The current augmented SCG in the project's JSON format (``save-odd-scg``)."""
+
+    model_config = ConfigDict(extra="allow")
+
+    format: str
+    situations: list[str]
+    failures: list[str]
+
+
+def decision_json(decision: Decision) -> dict[str, Any]:
+    """A decision as the service answers it: the stored form plus latency and replay flag."""
+    return {
+        **decision.to_dict(),
+        "latency_s": decision.latency_s,
+        "replayed": decision.replayed,
+    }
