@@ -114,7 +114,7 @@ class CriticalityOut(BaseModel):
 
 
 class ModelOut(BaseModel):
-    """The current augmented SCG in the project's JSON format (``save-odd-scg``)."""
+    """The current augmented SCG in the project's JSON format (``save-odd/augmented-scg``)."""
 
     model_config = ConfigDict(extra="allow")
 

@@ -1,0 +1,115 @@
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from support import PROPS, toy_setup, toy_stream
+
+from save_odd.engine import check
+from save_odd.runtime import MapeLoop, RecordingSystem
+from save_odd.service import LatestSystem, LoopHost
+
+
+def reference(setup, path, observations):
+    loop = MapeLoop.open(
+        path,
+        model=setup.model,
+        managed=RecordingSystem(),
+        config=setup.config,
+        odd=setup.odd,
+        candidates=setup.candidates,
+        controller=setup.controller,
+    )
+    try:
+        return loop.run(observations), loop.state
+    finally:
+        loop.close()
+
+
+def test_host_decides_as_the_loop_in_process(tmp_path, toy):
+    obs = toy_stream()
+    expected, st = reference(toy, tmp_path / "ref.sqlite", obs)
+    host = LoopHost(toy)
+    try:
+        got = host.observe(obs[:50]) + host.observe(obs[50:])
+        assert got == expected
+        assert any(d.kind == "adapt" for d in got)  # the stream does adapt
+        state = host.state()
+        assert state["blocked"] == list(st.blocked)
+        assert state["controller"] == st.controller
+        assert state["streams"] == {"0": 200, "1": 199}
+        stored = host.decisions()
+        assert [d["seq"] for d in stored] == [d.seq for d in expected if d.kind != "keep"]
+        assert host.decisions(since=stored[0]["seq"]) == stored[1:]
+        assert host.decisions(limit=1) == stored[:1]
+    finally:
+        host.close()
+        host.close()  # again: nothing happens
+
+
+def test_host_resumes_and_replays(tmp_path):
+    setup = toy_setup(tmp_path / "k.sqlite")
+    obs = toy_stream()
+    host = LoopHost(setup)
+    first = host.observe(obs[:120])
+    host.close()
+    again = LoopHost(setup)
+    try:
+        assert again.state()["streams"] == {"0": 120, "1": 119}
+        replayed = again.observe(obs[100:120])
+        assert all(d.replayed for d in replayed)
+        for d, old in zip(replayed, first[100:120], strict=True):
+            assert d.kind == (old.kind if old.kind != "keep" else "replay")
+    finally:
+        again.close()
+
+
+def test_managed_system_keeps_the_last_order(toy):
+    host = LoopHost(toy)
+    try:
+        assert isinstance(host.managed, LatestSystem)
+        assert host.managed.controller == "a" and host.managed.applied == 1
+        got = host.observe(toy_stream())
+        last = [d for d in got if d.kind == "adapt"][-1]
+        assert host.managed.blocked == last.blocked
+    finally:
+        host.close()
+
+
+@pytest.mark.parametrize("engine", ["native", "storm"])
+def test_criticality_is_the_check_of_the_current_model(toy, engine):
+    host = LoopHost(toy)
+    try:
+        host.observe(toy_stream())
+        data = host.criticality()
+        assert host.criticality() is data  # cached until the next observation
+        expected = check(host.loop.model, list(PROPS), engine=engine)
+        for i, row in enumerate(data["situations"]):
+            assert row["id"] == expected.situations[i]
+            assert row["values"][PROPS[0]] == pytest.approx(expected.values[i, 0], abs=1e-9)
+            assert row["criticality"] == pytest.approx(expected.criticality[i], abs=1e-9)
+            assert row["blocked"] == (row["id"] in host.loop.state.blocked)
+        assert data["last_seq"] == 200
+        assert np.isfinite(data["seconds"])
+    finally:
+        host.close()
+
+
+def test_model_is_the_online_model_with_sinks(toy):
+    host = LoopHost(toy)
+    try:
+        host.observe(toy_stream())
+        model = host.model()
+        assert model["sinks"] == list(host.loop.state.blocked)
+        assert model["sinks"]  # the stream blocks a situation
+    finally:
+        host.close()
+
+
+def test_check_times_are_reported(toy):
+    seen: list[float] = []
+    host = LoopHost(toy, on_check=seen.append)
+    try:
+        host.observe(toy_stream(20))
+        assert seen and all(s >= 0 for s in seen)
+    finally:
+        host.close()
