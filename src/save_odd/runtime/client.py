@@ -10,6 +10,7 @@ Example:
 
 from __future__ import annotations
 
+import json
 import numbers
 from collections.abc import Mapping, Sequence
 from dataclasses import replace
@@ -66,10 +67,21 @@ def decision_from_json(data: Mapping[str, Any]) -> Decision:
     )
 
 
-def _payload(obs: Observation | Sequence[Observation]) -> Any:
-    if isinstance(obs, Observation):
-        return observation_json(obs)
-    return [observation_json(o) for o in obs]
+def _payload(obs: Observation | Sequence[Observation]) -> dict[str, Any]:
+    """Request arguments: the JSON body, non-finite raw values as ``Infinity`` / ``NaN``.
+
+    A reading such as ``ttc_s = inf`` (nothing in sight) has no standard JSON form; the
+    service reads the tokens that Python's ``json`` writes for it.
+    """
+    data: Any = (
+        observation_json(obs)
+        if isinstance(obs, Observation)
+        else [observation_json(o) for o in obs]
+    )
+    return {
+        "content": json.dumps(data, allow_nan=True).encode(),
+        "headers": {"content-type": "application/json"},
+    }
 
 
 def _decisions(data: Any) -> list[Decision]:
@@ -142,7 +154,7 @@ class SaveClient:
         """Send one observation or a batch; the decisions, in order."""
         if not isinstance(obs, Observation) and not obs:
             return []
-        return _decisions(self._call("POST", "/v1/observations", json=_payload(obs)))
+        return _decisions(self._call("POST", "/v1/observations", **_payload(obs)))
 
     def state(self) -> dict[str, Any]:
         """Controller, blocked situations, violated properties, last seq of each stream."""
@@ -221,7 +233,7 @@ class AsyncSaveClient:
         """Send one observation or a batch; the decisions, in order."""
         if not isinstance(obs, Observation) and not obs:
             return []
-        return _decisions(await self._call("POST", "/v1/observations", json=_payload(obs)))
+        return _decisions(await self._call("POST", "/v1/observations", **_payload(obs)))
 
     async def state(self) -> dict[str, Any]:
         """Controller, blocked situations, violated properties, last seq of each stream."""

@@ -223,7 +223,7 @@ def create_app(
 
     @app.get(f"{API_PREFIX}/model", tags=["loop"], response_model=ModelOut)
     def model() -> Response:
-        """The current augmented SCG (blocked situations as sinks), ``save-odd/augmented-scg`` JSON."""
+        """The current augmented SCG (blocked situations as sinks), in the project format."""
         return as_json(host.model())
 
     @app.get("/metrics", tags=["service"], response_class=Response)
