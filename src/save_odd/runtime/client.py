@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import json
 import numbers
+import socket
 from collections.abc import Mapping, Sequence
 from dataclasses import replace
 from types import TracebackType
@@ -25,6 +26,7 @@ if TYPE_CHECKING:
     import httpx
 
 __all__ = [
+    "NODELAY",
     "AsyncSaveClient",
     "SaveClient",
     "decision_from_json",
@@ -109,6 +111,11 @@ def _checked(response: httpx.Response) -> Any:
         ) from None
 
 
+NODELAY = [(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)]
+"""Socket options of the clients' connections: a small request leaves at once (no Nagle
+delay waiting on the server's delayed ACK, ~40 ms a request on Linux)."""
+
+
 def _headers(token: str | None) -> dict[str, str]:
     return {"Authorization": f"Bearer {token}"} if token else {}
 
@@ -138,7 +145,10 @@ class SaveClient:
 
         self.base_url = base_url.rstrip("/")
         self._http = httpx.Client(
-            base_url=self.base_url, headers=_headers(token), timeout=timeout, transport=transport
+            base_url=self.base_url,
+            headers=_headers(token),
+            timeout=timeout,
+            transport=transport or httpx.HTTPTransport(socket_options=NODELAY),
         )
 
     def _call(self, method: str, path: str, **kwargs: Any) -> Any:
@@ -217,7 +227,10 @@ class AsyncSaveClient:
 
         self.base_url = base_url.rstrip("/")
         self._http = httpx.AsyncClient(
-            base_url=self.base_url, headers=_headers(token), timeout=timeout, transport=transport
+            base_url=self.base_url,
+            headers=_headers(token),
+            timeout=timeout,
+            transport=transport or httpx.AsyncHTTPTransport(socket_options=NODELAY),
         )
 
     async def _call(self, method: str, path: str, **kwargs: Any) -> Any:

@@ -1,0 +1,294 @@
+"""The MAPE-K loop over HTTP on loopback: throughput, latency, and kill-restart durability.
+
+Rows: the in-process loop, HTTP one by one, HTTP in batches, at 17 and 200 situations (real
+uvicorn in a subprocess, the sync client here). Then 20 SIGKILLs at random points of a
+10,000-observation stream sent to `save-odd serve` (the maritime example, properties strict
+enough that the loop adapts): acknowledged decisions lost, duplicated, and whether the final
+state and decision log equal an uninterrupted run's.
+
+    python benchmarks/service.py            # the full run (a few minutes)
+    python benchmarks/service.py --quick    # smaller samples, 3 kills on 2,000 observations
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import random
+import re
+import socket
+import subprocess
+import sys
+import tempfile
+import threading
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from save_odd.errors import ServiceError
+from save_odd.runtime import Decision, Observation, RuntimeConfig
+from save_odd.runtime.client import SaveClient
+from save_odd.scg import AugmentedSCG
+from save_odd.service import LoopHost, ServiceSetup
+
+ROOT = Path(__file__).resolve().parent.parent
+OUT = ROOT / "benchmarks" / "results" / "service.json"
+SCENARIO = ROOT / "examples" / "maritime" / "scenario.yaml"
+STRICT = ('P<=0.05 [ F<=120 "f1" ]', 'P<=0.05 [ F<=120 "f2" ]')
+TOKEN = "benchmark-token"
+TARGETS = {"batch_obs_s": 2000.0, "single_obs_s": 300.0, "p99_ms": 20.0}
+BATCH = 100
+
+
+def model(n: int, seed: int, fail: float) -> AugmentedSCG:
+    """The synthetic SCG of benchmarks/runtime.py: ``n`` situations, sparse, self-loop heavy."""
+    rng = np.random.default_rng(seed)
+    k = n + 2
+    c = np.zeros((k, k))
+    for i in range(n):
+        nb = rng.choice(n, size=min(6, n), replace=False)
+        c[i, nb] = rng.integers(1, 30, size=nb.size)
+        c[i, i] += 200
+        c[i, n:] = rng.random(2) < fail
+    ids = [f"s{i + 1}" for i in range(n)]
+    return AugmentedSCG.from_counts(c, situations=ids, failures=["f1", "f2"], alpha=0.1)
+
+
+def setup(n: int, knowledge: Path) -> ServiceSetup:
+    cands = {f"c{j}": model(n, j, 0.3) for j in range(4)}
+    return ServiceSetup(knowledge, model(n, 0, 0.3), RuntimeConfig(), None, cands, "c0")
+
+
+def walk(n: int, count: int, start: int = 1) -> list[Observation]:
+    """Situation readings of 4 vessels, each moving to another situation 20 % of the time."""
+    rng = np.random.default_rng(1)
+    cur = [0, 0, 0, 0]
+    out = []
+    for seq in range(start, start + count):
+        v = seq % 4
+        cur[v] = int(rng.integers(n)) if rng.random() < 0.2 else cur[v]
+        out.append(Observation(seq, float(seq), v, situation=f"s{cur[v] + 1}"))
+    return out
+
+
+def serve_synthetic(n: int, knowledge: str) -> None:
+    """Child mode: serve the synthetic ``n``-situation model on real uvicorn, port 0."""
+    import uvicorn
+
+    from save_odd.service import create_app
+
+    app = create_app(setup(n, Path(knowledge)), token=TOKEN)
+    sock = socket.socket(socket.AF_INET, socket.SOCK_STREAM, socket.IPPROTO_TCP)  # NODELAY
+    sock.bind(("127.0.0.1", 0))
+    sock.listen(128)
+    print(f"listening http://127.0.0.1:{sock.getsockname()[1]}", file=sys.stderr, flush=True)
+    config = uvicorn.Config(app, log_level="warning", access_log=False)
+    uvicorn.Server(config).run(sockets=[sock])
+
+
+class Server:
+    """A served process (synthetic child or `save-odd serve`); ``url`` once it answers."""
+
+    def __init__(self, cmd: list[str], log: Path) -> None:
+        env = {**os.environ, "SAVE_ODD_TOKEN": TOKEN, "PYTHONPATH": str(ROOT / "src")}
+        start = log.stat().st_size if log.exists() else 0
+        with log.open("ab") as fh:
+            self.proc = subprocess.Popen(cmd, stdout=fh, stderr=subprocess.STDOUT, env=env)
+        deadline = time.monotonic() + 120
+        self.url = ""
+        while time.monotonic() < deadline and not self.url:
+            found = re.findall(r"http://127\.0\.0\.1:(\d+)", log.read_bytes()[start:].decode())
+            if found:
+                self.url = f"http://127.0.0.1:{found[-1]}"
+            elif self.proc.poll() is not None:
+                raise SystemExit(f"server exited {self.proc.returncode}: {log.read_text()}")
+            else:
+                time.sleep(0.05)
+        with SaveClient(self.url, token=TOKEN, timeout=5) as c:
+            while time.monotonic() < deadline and not c.healthy():
+                time.sleep(0.05)
+
+    def kill(self) -> None:
+        if self.proc.poll() is None:
+            self.proc.kill()
+        self.proc.wait(timeout=30)
+
+
+def pct(lat_s: list[float]) -> dict[str, float]:
+    ms = np.asarray(lat_s) * 1000.0
+    return {
+        "p50_ms": round(float(np.percentile(ms, 50)), 3),
+        "p99_ms": round(float(np.percentile(ms, 99)), 3),
+    }
+
+
+def throughput(n: int, single: int, batched: int, tmp: Path) -> list[dict[str, Any]]:
+    rows: list[dict[str, Any]] = []
+    obs = walk(n, single)
+    host = LoopHost(setup(n, tmp / f"inproc{n}.sqlite"))
+    lat = []
+    t0 = time.perf_counter()
+    for o in obs:
+        t1 = time.perf_counter()
+        host.observe([o])
+        lat.append(time.perf_counter() - t1)
+    wall = time.perf_counter() - t0
+    host.close()
+    rows.append({"situations": n, "mode": "in-process", "n": single, "obs_s": single / wall})
+    rows[-1] |= pct(lat)
+    server = Server(
+        [sys.executable, __file__, "--serve", str(n), str(tmp / f"http{n}.sqlite")],
+        tmp / "serve.log",
+    )
+    try:
+        with SaveClient(server.url, token=TOKEN) as client:
+            lat = []
+            t0 = time.perf_counter()
+            for o in obs:
+                t1 = time.perf_counter()
+                client.observe(o)
+                lat.append(time.perf_counter() - t1)
+            wall = time.perf_counter() - t0
+            rows.append({"situations": n, "mode": "http single", "n": single})
+            rows[-1] |= {"obs_s": single / wall} | pct(lat)
+            more = walk(n, batched, start=single + 1)
+            lat = []
+            t0 = time.perf_counter()
+            for i in range(0, batched, BATCH):
+                t1 = time.perf_counter()
+                client.observe(more[i : i + BATCH])
+                lat.append(time.perf_counter() - t1)
+            wall = time.perf_counter() - t0
+            rows.append({"situations": n, "mode": f"http batch {BATCH}", "n": batched})
+            rows[-1] |= {"obs_s": batched / wall} | pct(lat)
+    finally:
+        server.kill()
+    for r in rows:
+        r["obs_s"] = round(r["obs_s"], 1)
+    return rows
+
+
+def maritime_stream(n: int, seed: int = 5, streams: int = 8) -> list[Observation]:
+    """Raw readings of several vessels; close encounters among many ships often fail."""
+    rng = np.random.default_rng(seed)
+    out = []
+    for seq in range(1, n + 1):
+        a, b = int(rng.integers(0, 4)), int(rng.integers(0, 4))
+        ttc = float(rng.choice([30.0, 90.0, 400.0, 2000.0, np.inf]))
+        fail = None
+        if ttc < 60 and a + b >= 3 and rng.random() < 0.5:
+            fail = "f1" if rng.random() < 0.5 else "f2"
+        values = {"count_a": a, "count_b": b, "ttc_s": ttc}
+        out.append(Observation(seq, seq * 0.25, seq % streams, values=values, failure=fail))
+    return out
+
+
+def kill_restart(total: int, kills: int, tmp: Path) -> dict[str, Any]:
+    from save_odd.cli.serve import build_setup
+    from save_odd.maritime.deploy import auto_designs
+    from save_odd.maritime.scenario import read_scenario
+
+    designs = tmp / "designs"
+    auto_designs(read_scenario(SCENARIO), designs, n_designs=2, episodes=2)
+    obs = maritime_stream(total)
+    ref = LoopHost(build_setup(SCENARIO, str(designs), tmp / "ref.sqlite", properties=[*STRICT]))
+    expected = ref.observe(obs)
+    expected_log, expected_state = ref.decisions(), ref.state()
+    ref.close()
+    by_seq = {d.seq: d for d in expected}
+    db, log = tmp / "killed.sqlite", tmp / "kill.log"
+    cmd = [sys.executable, "-c", "from save_odd.cli import main; main()", "serve", str(SCENARIO)]
+    cmd += ["--designs", str(designs), "--knowledge", str(db), "--port", "0"]
+    cmd += [a for p in STRICT for a in ("--property", p)]
+    rng = random.Random(20)
+    batches = [obs[i : i + 50] for i in range(0, total, 50)]
+    kill_at = set(rng.sample(range(1, len(batches)), kills))
+    acknowledged: list[Decision] = []
+    killed = restarts = 0
+    started = time.perf_counter()
+    server = Server(cmd, log)
+    client = SaveClient(server.url, token=TOKEN)
+    try:
+        for k, batch in enumerate(batches):
+            if k in kill_at:  # SIGKILL while this batch is in flight
+                threading.Timer(rng.uniform(0.0, 0.05), server.proc.kill).start()
+                killed += 1
+            for _ in range(5):
+                try:
+                    acknowledged += client.observe(batch)
+                    break
+                except ServiceError:
+                    client.close()
+                    server.kill()
+                    server = Server(cmd, log)
+                    restarts += 1
+                    client = SaveClient(server.url, token=TOKEN)
+            else:
+                raise SystemExit(f"batch {k} never acknowledged")
+        stored = [d.to_dict() for d in client.decisions()]
+        state = client.state()
+    finally:
+        client.close()
+        server.kill()
+    fresh = [d for d in acknowledged if not d.replayed]
+    lost = sum(1 for d in fresh if d.kind != "keep" and d.to_dict() not in stored)
+    wrong = sum(1 for d in acknowledged if d.kind != "replay" and d != by_seq[d.seq])
+    return {
+        "observations": total,
+        "kills": killed,
+        "restarts": restarts,
+        "adaptations": sum(1 for d in expected if d.kind == "adapt"),
+        "decisions_logged": len(expected_log),
+        "acknowledged_lost": lost,
+        "processed_twice": len(fresh) - len({d.seq for d in fresh}),
+        "answers_differing": wrong,
+        "log_equal": stored == expected_log,
+        "state_equal": state == expected_state,
+        "wall_s": round(time.perf_counter() - started, 1),
+    }
+
+
+def main() -> int:
+    if sys.argv[1:2] == ["--serve"]:
+        serve_synthetic(int(sys.argv[2]), sys.argv[3])
+        return 0
+    quick = "--quick" in sys.argv
+    started = time.perf_counter()
+    with tempfile.TemporaryDirectory() as d:
+        tmp = Path(d)
+        rows = []
+        for n in (17, 200):
+            rows += throughput(n, 300 if quick else 2000, 2000 if quick else 10_000, tmp)
+        durability = kill_restart(2000 if quick else 10_000, 3 if quick else 20, tmp)
+    at200 = {r["mode"]: r for r in rows if r["situations"] == 200}
+    checks = {
+        "batch_obs_s": at200[f"http batch {BATCH}"]["obs_s"] >= TARGETS["batch_obs_s"],
+        "single_obs_s": at200["http single"]["obs_s"] >= TARGETS["single_obs_s"],
+        "p99_ms": at200["http single"]["p99_ms"] <= TARGETS["p99_ms"],
+    }
+    result = {
+        "benchmark": "service",
+        "quick": quick,
+        "cpus": os.cpu_count(),
+        "rows": rows,
+        "targets_at_200": TARGETS,
+        "meets_targets_at_200": checks,
+        "kill_restart": durability,
+        "wall_s": round(time.perf_counter() - started, 1),
+    }
+    OUT.parent.mkdir(parents=True, exist_ok=True)
+    OUT.write_text(json.dumps(result, indent=2) + "\n", encoding="utf-8")
+    print("| situations | mode | n | obs/s | p50 ms | p99 ms |")
+    print("|---|---|---|---|---|---|")
+    for r in rows:
+        cells = [r["situations"], r["mode"], r["n"], r["obs_s"], r["p50_ms"], r["p99_ms"]]
+        print("| " + " | ".join(str(c) for c in cells) + " |")
+    print(f"targets at 200 situations {TARGETS}: {checks}")
+    print("kill-restart: " + json.dumps(durability))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
