@@ -7,6 +7,7 @@ from fastapi.testclient import TestClient
 from starlette.testclient import WebSocketDenialResponse
 from support import AUTH, TOKEN, toy_stream
 
+from save_odd.errors import OptionError
 from save_odd.runtime.client import decision_from_json, observation_json
 from save_odd.service import Limits, create_app
 from save_odd.service.app import BadBody, parse_observations
@@ -154,7 +155,7 @@ def test_bodies_and_batches_have_limits(toy):
 
 @pytest.mark.parametrize(("body", "batch"), [(1023, 1), (4096, 0)])
 def test_limits_are_checked(body, batch):
-    with pytest.raises(ValueError, match="must be >="):
+    with pytest.raises(OptionError, match="must be >="):
         Limits(max_body_bytes=body, max_batch=batch)
 
 

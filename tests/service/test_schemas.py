@@ -17,7 +17,7 @@ finite = st.floats(allow_nan=False, allow_infinity=False, min_value=-1e9, max_va
 
 @settings(deadline=None, max_examples=60)
 @given(
-    seq=st.integers(1, 2**62),
+    seq=st.integers(1, 2**53),
     t=finite,
     stream=st.integers(0, 2**40),
     situation=st.none() | names,
@@ -43,7 +43,8 @@ def test_observation_round_trip(seq, t, stream, situation, values, failure):
     [
         {"seq": 1, "t": math.inf},
         {"seq": 1, "t": math.nan},
-        {"seq": 2**63, "t": 0.0},
+        {"seq": 2**53 + 1, "t": 0.0},
+        {"seq": 1, "t": 2.0**60},
         {"seq": 1, "t": 0.0, "values": {f"v{i}": 1 for i in range(MAX_VALUES + 1)}},
         {"seq": 1, "t": 0.0, "failure": "x" * 201},
     ],

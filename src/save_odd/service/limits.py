@@ -7,6 +7,8 @@ from collections.abc import Awaitable, Callable, MutableMapping
 from dataclasses import dataclass
 from typing import Any
 
+from save_odd.errors import OptionError
+
 __all__ = ["BodyLimit", "Limits"]
 
 Scope = MutableMapping[str, Any]
@@ -30,9 +32,9 @@ class Limits:
 
     def __post_init__(self) -> None:
         if self.max_body_bytes < 1024:
-            raise ValueError(f"max_body_bytes must be >= 1024, got {self.max_body_bytes}")
+            raise OptionError(f"max_body_bytes must be >= 1024, got {self.max_body_bytes}")
         if self.max_batch < 1:
-            raise ValueError(f"max_batch must be >= 1, got {self.max_batch}")
+            raise OptionError(f"max_batch must be >= 1, got {self.max_batch}")
 
 
 class _TooLarge(Exception):

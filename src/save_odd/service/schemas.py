@@ -20,8 +20,9 @@ __all__ = [
     "decision_json",
 ]
 
-MAX_SEQ = 2**62
-"""Largest sequence number, stream and timestamp magnitude accepted (SQLite integers)."""
+MAX_SEQ = 2**53
+"""Largest sequence number, stream and timestamp magnitude accepted: integers that every JSON
+reader (JavaScript's included) holds exactly."""
 MAX_VALUES = 64
 """Most raw values one observation may carry."""
 

@@ -1,0 +1,74 @@
+from __future__ import annotations
+
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from save_odd.cli.app import run_app
+
+REPO = Path(__file__).resolve().parents[2]
+SCENARIO = REPO / "examples" / "maritime" / "scenario.yaml"
+
+
+@pytest.fixture(scope="module")
+def designs(tmp_path_factory):
+    from save_odd.maritime.deploy import auto_designs
+    from save_odd.maritime.scenario import read_scenario
+
+    out = tmp_path_factory.mktemp("designs")
+    auto_designs(read_scenario(SCENARIO), out, n_designs=2, episodes=2)
+    return out
+
+
+def test_serve_is_registered(capsys):
+    assert run_app(["serve", "--help"]) == 0
+    out = capsys.readouterr().out
+    for option in ("--designs", "--knowledge", "--host", "--port", "--token-file", "--max-batch"):
+        assert option in out
+    assert "--token " not in out  # never on the command line
+
+
+def test_the_command_line_loads_no_web_framework():
+    code = (
+        "import sys, save_odd.cli; "
+        "print(','.join(m for m in ('fastapi', 'uvicorn', 'httpx', 'starlette', "
+        "'prometheus_client') if m in sys.modules))"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == ""
+
+
+def test_build_setup_is_deploys_save_arm(designs, tmp_path):
+    from save_odd.cli.serve import build_setup
+    from save_odd.maritime.deploy import load_portfolio
+
+    portfolio = load_portfolio(designs)
+    setup = build_setup(SCENARIO, str(designs), tmp_path / "k.sqlite")
+    assert setup.controller == portfolio.initial
+    assert set(setup.candidates) == set(portfolio.designs)
+    assert setup.model.states == portfolio.scgs[portfolio.initial].states
+    assert setup.config.properties == ('P<=0.15 [ F<=120 "f1" ]', 'P<=0.1 [ F<=120 "f2" ]')
+    assert setup.odd is not None and len(setup.odd.situations) == setup.model.n_situations
+    strict = build_setup(
+        SCENARIO,
+        str(designs),
+        tmp_path / "k.sqlite",
+        properties=['P<=0.05 [ F<=120 "f1" ]'],
+        forgetting=0.9,
+        max_sinks=1,
+    )
+    assert strict.config.properties == ('P<=0.05 [ F<=120 "f1" ]',)
+    assert (strict.config.forgetting, strict.config.max_sinks) == (0.9, 1)
+
+
+def test_auto_reuses_the_designs_beside_the_knowledge_base(designs, tmp_path):
+    from save_odd.cli.serve import build_setup
+
+    shutil.copytree(designs, tmp_path / "designs")
+    (tmp_path / "designs" / "marker").write_text("kept")
+    setup = build_setup(SCENARIO, "auto", tmp_path / "k.sqlite")
+    assert (tmp_path / "designs" / "marker").read_text() == "kept"
+    assert setup.controller == "design_00"
