@@ -149,6 +149,8 @@ def test_bodies_and_batches_have_limits(toy):
         r = c.post("/v1/observations", content=b"[" + b" " * 5000 + b"]")
         assert r.status_code == 413
         assert r.json()["detail"] == "body: larger than 4096 bytes"
+        chunked = c.post("/v1/observations", content=iter([b"[", b" " * 3000, b" " * 3000, b"]"]))
+        assert chunked.status_code == 413  # no length declared: counted as it comes
         assert c.get("/v1/state").json()["last_seq"] == 0
         assert len(c.post("/v1/observations", json=obs[:5]).json()) == 5
 
