@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import math
 import re
-from collections.abc import Iterator
+from collections.abc import Iterable, Iterator
 from dataclasses import dataclass, field
 from datetime import UTC, datetime
 from pathlib import Path
@@ -16,7 +16,9 @@ __all__ = [
     "EPOCH_MS_FROM",
     "NMEA_TIME_SOURCES",
     "TIME_RANGE",
+    "NmeaItem",
     "NmeaRecords",
+    "decode_lines",
     "is_nmea_line",
     "parse_nmea",
     "unix_seconds",
@@ -56,7 +58,7 @@ _TAG_BLOCK = re.compile(rb"^\\([^\\]*)\\")
 _POSITION_TYPES = frozenset({1, 2, 3, 18, 19, 27})
 _STATIC_TYPES = frozenset({5, 19, 24})
 
-_Kind = Literal["garbage", "other", "message"]
+_Kind = Literal["garbage", "other", "message", "bad_time"]
 
 
 @dataclass(frozen=True)
@@ -192,15 +194,18 @@ def _gatehouse_time(wrapper: bytes) -> float | None:
         raise ValueError(f"$PGHP time {when:%Y-%m-%d %H:%M:%S} {exc}") from None
 
 
-def _sentences(data: bytes, path: Path) -> Iterator[tuple[int, _Kind, float | None, list[bytes]]]:
+def _sentences(
+    lines: Iterable[bytes],
+) -> Iterator[tuple[int, _Kind, float | str | None, list[bytes]]]:
     """Complete messages as ``(line, kind, time, fragments)``; comments and blanks are dropped.
 
-    A Gatehouse wrapper's time goes to the sentence on the next line that carries one.
+    A Gatehouse wrapper's time goes to the sentence on the next line that carries one. A time
+    out of range comes as kind ``bad_time`` with the reason in place of the time.
     """
     pending: dict[tuple[bytes, bytes], tuple[int, float | None, list[bytes]]] = {}
     wrapper: float | None = None
-    for number, raw in enumerate(data.removeprefix(b"\xef\xbb\xbf").splitlines(), start=1):
-        line = raw.strip()
+    for number, raw in enumerate(lines, start=1):
+        line = (raw.removeprefix(b"\xef\xbb\xbf") if number == 1 else raw).strip()
         if not line or line.startswith(b"#"):
             continue
         try:
@@ -215,7 +220,9 @@ def _sentences(data: bytes, path: Path) -> Iterator[tuple[int, _Kind, float | No
                 continue
             when = _line_time(line, m.start())
         except ValueError as exc:
-            raise AisError(f"{path}: line {number}: {exc}") from None
+            wrapper = None
+            yield number, "bad_time", str(exc), []
+            continue
         if when is None:
             when = wrapper
         wrapper = None
@@ -251,6 +258,70 @@ def _f(x: object) -> float:
         return float("nan")
 
 
+@dataclass(frozen=True)
+class NmeaItem:
+    """One decoded NMEA message (or a line that decoded to nothing), in stream order.
+
+    Attributes:
+        line: 1-based line of the message (its first fragment).
+        kind: ``position`` (a vessel position report with a time), ``static`` (a static
+            message naming a ship type), ``other`` (any other NMEA or AIS message),
+            ``garbage`` (undecodable), ``untimed`` (a position report without a time) or
+            ``bad_time`` (a time outside :data:`TIME_RANGE`; ``reason`` says which).
+        mmsi: The MMSI (-1 unknown).
+        time_s: Unix time, seconds (NaN when the message carried none).
+        values: ``(lat, lon, sog, cog, heading)`` (positions only).
+        ship_type: AIS ship-type code (static messages, and type 19 positions).
+        reason: Why a time was refused (``bad_time`` only).
+    """
+
+    line: int
+    kind: Literal["position", "static", "other", "garbage", "untimed", "bad_time"]
+    mmsi: int = -1
+    time_s: float = math.nan
+    values: tuple[float, float, float, float, float] = (math.nan,) * 5
+    ship_type: int | None = None
+    reason: str = ""
+
+
+def decode_lines(lines: Iterable[bytes]) -> Iterator[NmeaItem]:
+    """Decode NMEA lines (``pyais``) one message at a time, as they come: files or live streams.
+
+    The one decoder of NMEA in the library (:func:`parse_nmea` reads files with it, the live
+    monitor streams): times as :func:`parse_nmea` describes, multi-sentence messages joined,
+    comments and blank lines skipped, nothing raised for a bad line.
+    """
+    import pyais
+    from pyais.exceptions import AISBaseException
+
+    for number, kind, when, frags in _sentences(lines):
+        if kind == "bad_time":
+            yield NmeaItem(number, "bad_time", reason=str(when))
+            continue
+        if kind != "message":
+            yield NmeaItem(number, kind)
+            continue
+        t = math.nan if when is None else float(when)
+        try:
+            msg: dict[str, Any] = pyais.decode(*frags).asdict()
+        except (AISBaseException, ValueError, IndexError, TypeError):
+            yield NmeaItem(number, "garbage", time_s=t)
+            continue
+        msg_type = int(msg.get("msg_type", 0))
+        mmsi = int(msg.get("mmsi") or -1)
+        ship = msg.get("ship_type")
+        ship_type = int(ship) if msg_type in _STATIC_TYPES and ship is not None else None
+        if msg_type not in _POSITION_TYPES:
+            what: Literal["other", "static"] = "other" if ship_type is None else "static"
+            yield NmeaItem(number, what, mmsi, time_s=t, ship_type=ship_type)
+            continue
+        if when is None:
+            yield NmeaItem(number, "untimed", mmsi, ship_type=ship_type)
+            continue
+        values = tuple(_f(msg.get(k)) for k in ("lat", "lon", "speed", "course", "heading"))
+        yield NmeaItem(number, "position", mmsi, t, values, ship_type)  # type: ignore[arg-type]
+
+
 def parse_nmea(data: bytes, path: str | Path) -> NmeaRecords:
     """Decode the AIS sentences of an NMEA file (``pyais``) into position records.
 
@@ -264,9 +335,6 @@ def parse_nmea(data: bytes, path: str | Path) -> NmeaRecords:
         AisError: A time is out of range (names the line); no line carries a time while
             position reports do; or no line decodes as AIS (names the first bad line).
     """
-    import pyais
-    from pyais.exceptions import AISBaseException
-
     p = Path(path)
     rows: list[int] = []
     mmsis: list[int] = []
@@ -276,39 +344,29 @@ def parse_nmea(data: bytes, path: str | Path) -> NmeaRecords:
     undecodable = skipped = untimed = timed = 0
     first_bad: int | None = None
     no_time: int | None = None
-    for number, kind, when, frags in _sentences(data, p):
-        if kind == "other":
-            skipped += 1
-            continue
+    for item in decode_lines(data.splitlines()):
+        number, kind = item.line, item.kind
+        if kind == "bad_time":
+            raise AisError(f"{p}: line {number}: {item.reason}")
+        timed += not math.isnan(item.time_s)
+        if item.ship_type is not None:
+            ship_types[item.mmsi] = item.ship_type
         if kind == "garbage":
             undecodable += 1
             first_bad = first_bad or number
             continue
-        timed += when is not None
-        try:
-            msg: dict[str, Any] = pyais.decode(*frags).asdict()
-        except (AISBaseException, ValueError, IndexError, TypeError):
-            undecodable += 1
-            first_bad = first_bad or number
-            continue
-        msg_type = int(msg.get("msg_type", 0))
-        mmsi = int(msg.get("mmsi") or -1)
-        if msg_type in _STATIC_TYPES and msg.get("ship_type") is not None:
-            ship_types[mmsi] = int(msg["ship_type"])
-        if msg_type not in _POSITION_TYPES:
+        if kind in ("other", "static"):
             skipped += 1
             continue
-        if when is None:
+        if kind == "untimed":
             undecodable += 1
             untimed += 1
             no_time = no_time or number
             continue
         rows.append(number)
-        mmsis.append(mmsi)
-        times.append(when)
-        values.append(
-            tuple(_f(msg.get(k)) for k in ("lat", "lon", "speed", "course", "heading"))  # type: ignore[arg-type]
-        )
+        mmsis.append(item.mmsi)
+        times.append(item.time_s)
+        values.append(item.values)
     if not rows and untimed and not timed:
         raise AisError(
             f"{p}: no line carries a time, so its {untimed} position report(s) cannot be "

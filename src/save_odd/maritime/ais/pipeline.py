@@ -24,7 +24,14 @@ from save_odd.maritime.ais.tracks import (
 )
 from save_odd.maritime.ais.vessel_types import TypeCounts, count_types
 
-__all__ = ["AisResult", "ais_to_traces", "read_many", "vessel_ship_types"]
+__all__ = [
+    "AisResult",
+    "ResampledSteps",
+    "ais_to_traces",
+    "read_many",
+    "resampled_steps",
+    "vessel_ship_types",
+]
 
 
 @dataclass(frozen=True)
@@ -118,20 +125,53 @@ def ais_to_traces(
     """
     step_s = check_step(step_s)
     cfg = config or SituationConfig()
+    prepared = resampled_steps(raw, step_s=step_s, max_gap_s=max_gap_s, max_speed_kn=max_speed_kn)
+    observations = observe(prepared.steps, cfg)
+    traces = to_traces(observations)
+    return AisResult(
+        traces=traces,
+        steps=prepared.steps,
+        cleaning=prepared.cleaning,
+        tracks=prepared.tracks,
+        types=prepared.types,
+        config=cfg,
+        step_s=float(step_s),
+    )
+
+
+@dataclass(frozen=True)
+class ResampledSteps:
+    """Reports made ready for :func:`~save_odd.maritime.ais.situations.observe`.
+
+    Attributes:
+        steps: Resampled positions of every track.
+        cleaning: Reports dropped per reason.
+        tracks: Track splitting and resampling counts.
+        types: Vessels per class.
+    """
+
+    steps: pd.DataFrame
+    cleaning: CleaningReport
+    tracks: TrackReport
+    types: TypeCounts
+
+
+def resampled_steps(
+    raw: RawReports | pd.DataFrame,
+    *,
+    step_s: float,
+    max_gap_s: float = DEFAULT_MAX_GAP_S,
+    max_speed_kn: float = DEFAULT_MAX_SPEED_KN,
+) -> ResampledSteps:
+    """Clean, type, split and resample: the pipeline up to the observations.
+
+    The offline pipeline (:func:`ais_to_traces`) and the live monitor
+    (:mod:`save_odd.maritime.ais.live`) both take this one path.
+    """
     cleaned = clean_reports(raw, max_speed_kn=max_speed_kn)
     frame = cleaned.frame
     frame = frame.assign(ship_type=vessel_ship_types(frame))
     types = count_types(frame.drop_duplicates("mmsi")["ship_type"].to_numpy(dtype=float))
     tracks = split_tracks(frame, max_gap_s=max_gap_s, max_speed_kn=max_speed_kn)
     steps, report = resample_tracks(tracks, step_s)
-    observations = observe(steps, cfg)
-    traces = to_traces(observations)
-    return AisResult(
-        traces=traces,
-        steps=steps,
-        cleaning=cleaned.report,
-        tracks=report,
-        types=types,
-        config=cfg,
-        step_s=float(step_s),
-    )
+    return ResampledSteps(steps, cleaned.report, report, types)

@@ -14,7 +14,7 @@ import numpy as np
 import pandas as pd
 
 from save_odd.errors import AisError
-from save_odd.maritime.ais.nmea import TIME_RANGE, is_nmea_line, parse_nmea
+from save_odd.maritime.ais.nmea import TIME_RANGE, NmeaRecords, is_nmea_line, parse_nmea
 from save_odd.maritime.ais.vessel_types import dma_type_codes
 
 __all__ = [
@@ -23,6 +23,7 @@ __all__ = [
     "RawReports",
     "concat_reports",
     "detect_format",
+    "nmea_reports",
     "read_ais",
     "read_dma",
     "read_marinecadastre",
@@ -310,7 +311,16 @@ def read_nmea(path: str | Path, data: bytes | None = None) -> RawReports:
     """
     p = Path(path)
     data = _open_bytes(p) if data is None else data
-    rec = parse_nmea(data, p)
+    return nmea_reports(parse_nmea(data, p), p)
+
+
+def nmea_reports(rec: NmeaRecords, path: str | Path) -> RawReports:
+    """Decoded NMEA position records as reports (:data:`REPORT_COLUMNS`), ``source`` ``path``.
+
+    Each report takes the ship type its MMSI has in ``rec.ship_types`` (NaN if none); times are
+    kept to whole milliseconds.
+    """
+    p = Path(path)
     ids = np.asarray(rec.mmsi, dtype=np.int64)
     ids = np.where(ids > 0, ids, -1)
     uniq = np.unique(ids)

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from collections.abc import Collection
 from dataclasses import asdict, dataclass
 
 import numpy as np
@@ -99,8 +100,13 @@ def _first_per_group(
     return uniq, order[first]
 
 
-def observe(steps: pd.DataFrame, config: SituationConfig | None = None) -> pd.DataFrame:
-    """What every moving vessel, as own ship, observes at every step.
+def observe(
+    steps: pd.DataFrame,
+    config: SituationConfig | None = None,
+    *,
+    own_mmsi: Collection[int] | None = None,
+) -> pd.DataFrame:
+    """What every moving vessel (or each vessel named), as own ship, observes at every step.
 
     Vectorised per time step: one k-d tree over the Earth-centred positions of all vessels
     at the step, one sparse neighbour query for all own ships, then array operations over the
@@ -111,6 +117,9 @@ def observe(steps: pd.DataFrame, config: SituationConfig | None = None) -> pd.Da
         steps: Resampled tracks (:func:`save_odd.maritime.ais.tracks.resample_tracks`),
             sorted by ``k``.
         config: Perception range and thresholds (defaults: :class:`SituationConfig`).
+        own_mmsi: The own ships, by MMSI (every track of each, moving or not); by default
+            every track whose median speed is at least ``own_min_speed_kn``
+            (:func:`moving_tracks`). The live monitor names its one own ship.
 
     Returns:
         One row per own ship and step, columns :data:`OBSERVATION_COLUMNS`, sorted by track
@@ -122,8 +131,12 @@ def observe(steps: pd.DataFrame, config: SituationConfig | None = None) -> pd.Da
     from save_odd.maritime.cpa import cpa, time_to_collision
 
     cfg = config or SituationConfig()
-    own_tracks = moving_tracks(steps, cfg.own_min_speed_kn)
-    is_own_all = np.isin(steps["track"].to_numpy(), own_tracks)
+    if own_mmsi is None:
+        own_tracks = moving_tracks(steps, cfg.own_min_speed_kn)
+        is_own_all = np.isin(steps["track"].to_numpy(), own_tracks)
+    else:
+        own = np.fromiter((int(m) for m in own_mmsi), dtype=np.int64)
+        is_own_all = np.isin(steps["mmsi"].to_numpy(dtype=np.int64), own)
     k_all = steps["k"].to_numpy(dtype=np.int64)
     xyz_all = ecef(steps["lat"].to_numpy(), steps["lon"].to_numpy())
     cls_all = vessel_class(steps["ship_type"].to_numpy(dtype=np.float64))

@@ -3,9 +3,10 @@
 from __future__ import annotations
 
 import numpy as np
+import numpy.typing as npt
 import pandas as pd
 
-__all__ = ["TRACE_COLUMNS", "to_traces"]
+__all__ = ["TRACE_COLUMNS", "failure_continues", "to_traces"]
 
 TRACE_COLUMNS: tuple[str, ...] = (
     "episode",
@@ -38,6 +39,29 @@ unknown-type vessels in range, DCPA/TCPA of the most urgent target, nearest targ
 COLREGs encounter, number of encounters); ``failure`` last."""
 
 
+def failure_continues(
+    track: npt.NDArray[np.int64], k: npt.NDArray[np.int64] | None, failed: npt.NDArray[np.bool_]
+) -> npt.NDArray[np.bool_]:
+    """Rows that continue the close-quarters event of the row before (same track, next step).
+
+    Rows are sorted by track then step ``k`` (None: consecutive rows are consecutive steps).
+    A failure right after a failure of the same track is the same event, not a new one.
+
+    >>> import numpy as np
+    >>> failure_continues(np.array([0, 0, 0]), np.array([1, 2, 4]),
+    ...                   np.array([True, True, True])).tolist()
+    [False, True, False]
+    """
+    n = len(track)
+    new_track = np.ones(n, dtype=bool)
+    new_track[1:] = track[1:] != track[:-1]
+    if k is not None:
+        new_track[1:] |= k[1:] != k[:-1] + 1
+    cont = np.zeros(n, dtype=bool)
+    cont[1:] = failed[1:] & failed[:-1] & ~new_track[1:]
+    return cont
+
+
 def to_traces(observations: pd.DataFrame) -> pd.DataFrame:
     """Cut own-ship tracks into episodes: a failure ends an episode.
 
@@ -60,11 +84,10 @@ def to_traces(observations: pd.DataFrame) -> pd.DataFrame:
     n = len(obs)
     new_track = np.ones(n, dtype=bool)
     new_track[1:] = track[1:] != track[:-1]
-    if "k" in obs:
-        k = obs["k"].to_numpy(dtype=np.int64)
+    k = obs["k"].to_numpy(dtype=np.int64) if "k" in obs else None
+    if k is not None:
         new_track[1:] |= k[1:] != k[:-1] + 1
-    cont = np.zeros(n, dtype=bool)
-    cont[1:] = fail[1:] & fail[:-1] & ~new_track[1:]
+    cont = failure_continues(track, k, fail)
     obs = obs.loc[~cont]
     track_kept = new_track[~cont]
     fail_kept = fail[~cont]

@@ -1,0 +1,285 @@
+"""Replaying a recorded AIS file as NMEA over TCP on loopback, paced by its timestamps."""
+
+from __future__ import annotations
+
+import math
+import socket
+import threading
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from save_odd.errors import AisError
+from save_odd.maritime.ais.streams import END_OF_REPLAY
+
+__all__ = ["ReplayServer", "TimedLine", "encode_reports", "replay_lines"]
+
+_MAX_MMSI = (1 << 30) - 1
+
+
+@dataclass(frozen=True)
+class TimedLine:
+    """One NMEA line of a replay and the recorded Unix time it is sent at."""
+
+    t: float
+    line: bytes
+
+
+def _tag(t: float) -> str:
+    whole = float(t).is_integer()
+    return f"c:{int(t)}" if whole else f"c:{round(t * 1000)}"
+
+
+def _sentence(t: float, data: dict[str, str | int | float | bytes | bool]) -> list[bytes]:
+    from pyais.encode import encode_dict
+
+    tag = _tag(t)
+    check = 0
+    for ch in tag.encode():
+        check ^= ch
+    head = f"\\{tag}*{check:02X}\\"
+    return [(head + s).encode() for s in encode_dict(data, talker_id="AI", sentence_type="VDM")]
+
+
+def _field(x: float, lo: float, hi: float, missing: float) -> float:
+    return float(x) if math.isfinite(x) and lo <= x <= hi else missing
+
+
+def encode_reports(frame: pd.DataFrame) -> tuple[list[TimedLine], int]:
+    """Reports (:data:`~save_odd.maritime.ais.readers.REPORT_COLUMNS`) as timed NMEA lines.
+
+    Each position becomes a type 1 message with an NMEA 4.0 tag block time, in time order (the
+    file's order among equal times, so duplicates keep their order); each vessel's type, as the
+    offline pipeline takes it (:func:`~save_odd.maritime.ais.pipeline.vessel_ship_types`),
+    goes first in a type 5 static message. Values AIS cannot carry are sent as "not
+    available" (latitude 91, longitude 181, speed 102.3, course 360), which cleaning drops as it
+    drops them offline.
+
+    Returns:
+        The lines, and how many reports could not be sent (no usable MMSI or time).
+    """
+    from save_odd.maritime.ais.pipeline import vessel_ship_types
+
+    types = vessel_ship_types(frame)
+    mmsi = pd.to_numeric(frame["mmsi"], errors="coerce").to_numpy(dtype=float)
+    time_s = (
+        (pd.to_datetime(frame["time"], utc=True) - pd.Timestamp(0, tz="UTC"))
+        / pd.Timedelta(seconds=1)
+    ).to_numpy(dtype=float, na_value=np.nan)
+    ok = np.isfinite(mmsi) & (mmsi > 0) & (mmsi <= _MAX_MMSI) & np.isfinite(time_s)
+    order = np.flatnonzero(ok)[np.argsort(time_s[ok], kind="stable")]
+    lat, lon = frame["lat"].to_numpy(float), frame["lon"].to_numpy(float)
+    sog, cog = frame["sog"].to_numpy(float), frame["cog"].to_numpy(float)
+    heading = frame["heading"].to_numpy(float)
+    ship = types.to_numpy(dtype=float)
+    out: list[TimedLine] = []
+    announced: set[int] = set()
+    for i in order.tolist():
+        m, t = int(mmsi[i]), float(time_s[i])
+        if m not in announced:
+            announced.add(m)
+            if math.isfinite(ship[i]) and 0 <= ship[i] <= 255 and ship[i] == int(ship[i]):
+                static: dict[str, str | int | float | bytes | bool] = {
+                    "type": 5,
+                    "mmsi": m,
+                    "ship_type": int(ship[i]),
+                }
+                out += [TimedLine(t, s) for s in _sentence(t, static)]
+        h = heading[i]
+        data: dict[str, str | int | float | bytes | bool] = {
+            "type": 1,
+            "mmsi": m,
+            "lat": _field(lat[i], -90, 90, 91.0),
+            "lon": _field(lon[i], -180, 180, 181.0),
+            "speed": _field(sog[i], 0, 102.2, 102.3),
+            "course": _field(cog[i], 0, 359.9, 360.0),
+            "heading": int(h) if math.isfinite(h) and 0 <= h <= 359 else 511,
+        }
+        out += [TimedLine(t, s) for s in _sentence(t, data)]
+    return out, int((~ok).sum())
+
+
+def replay_lines(path: str | Path) -> tuple[list[TimedLine], int]:
+    """A recorded AIS file as timed NMEA lines.
+
+    NMEA is sent as it is, line by line, each at the time of the last timed message on or
+    before it; CSV files (MarineCadastre, DMA) are read as ``save-odd ais`` reads them and
+    encoded with :func:`encode_reports`.
+
+    Returns:
+        The lines and how many reports could not be sent.
+
+    Raises:
+        AisError: The file is unreadable or in no known format, or NMEA without any time.
+    """
+    from save_odd.maritime.ais.readers import detect_format, read_ais
+
+    p = Path(path)
+    kind = detect_format(p)
+    if kind != "nmea":
+        return encode_reports(read_ais(p, kind).frame)
+    from save_odd.maritime.ais.nmea import decode_lines
+
+    raw = _read_lines(p)
+    times = np.full(len(raw), np.nan)
+    for item in decode_lines(raw):
+        if math.isfinite(item.time_s):
+            times[item.line - 1] = item.time_s
+    if not np.isfinite(times).any():
+        raise AisError(f"{p}: no NMEA line carries a time, so it cannot be paced")
+    filled = pd.Series(times).ffill().bfill().to_numpy()
+    return [TimedLine(float(t), ln.rstrip(b"\r\n")) for t, ln in zip(filled, raw, strict=True)], 0
+
+
+def _read_lines(path: Path) -> list[bytes]:
+    import gzip
+
+    try:
+        data = path.read_bytes()
+        if data[:2] == b"\x1f\x8b":
+            data = gzip.decompress(data)
+    except (OSError, EOFError) as exc:
+        raise AisError(f"{path}: cannot read ({exc})") from None
+    return data.splitlines()
+
+
+class ReplayServer:
+    """Serves a replay on a TCP port of loopback, one client at a time, paced by the times.
+
+    A line recorded ``dt`` seconds after the one before is sent ``dt / speed`` seconds after it
+    (``speed`` 0: as fast as the client reads); a silence in the recording is shortened to at
+    most ``max_pause_s`` of wall time. When a client goes, the next one to connect gets the rest
+    of the replay; the last line is :data:`~save_odd.maritime.ais.streams.END_OF_REPLAY`.
+
+    Args:
+        lines: The replay (:func:`replay_lines`).
+        port: TCP port (0: the system picks one; see :attr:`port`).
+        host: Address to listen on (loopback).
+        speed: Recorded seconds per wall second.
+        max_pause_s: Longest wall-time wait between two lines.
+        drop_after: Close the first connection after this many lines (to exercise a client's
+            reconnection); None never.
+        accept_timeout_s: Stop when no client connects for this long (None: wait for ever).
+    """
+
+    def __init__(
+        self,
+        lines: Sequence[TimedLine],
+        *,
+        port: int = 0,
+        host: str = "127.0.0.1",
+        speed: float = 60.0,
+        max_pause_s: float = 5.0,
+        drop_after: int | None = None,
+        accept_timeout_s: float | None = None,
+    ) -> None:
+        if not (math.isfinite(speed) and speed >= 0):
+            raise AisError(f"--speed must be a number >= 0 (0: no pacing), got {speed!r}")
+        if not (math.isfinite(max_pause_s) and max_pause_s >= 0):
+            raise AisError(f"--max-pause must be a number >= 0, got {max_pause_s!r}")
+        self.lines = list(lines)
+        self.speed = float(speed)
+        self.max_pause_s = float(max_pause_s)
+        self.drop_after = drop_after
+        self.accept_timeout_s = accept_timeout_s
+        self.sent = 0
+        self.connections = 0
+        self.finished = False
+        self._stop = threading.Event()
+        self._thread: threading.Thread | None = None
+        try:
+            self._sock = socket.create_server((host, port))
+        except OSError as exc:
+            raise AisError(f"--tcp {port}: cannot listen on {host} ({exc.strerror})") from None
+        self._sock.settimeout(0.2)
+        self.port: int = int(self._sock.getsockname()[1])
+
+    def __enter__(self) -> ReplayServer:
+        return self.start()
+
+    def __exit__(self, *exc: object) -> None:
+        self.stop()
+
+    def start(self) -> ReplayServer:
+        """Serve in a background thread."""
+        self._thread = threading.Thread(target=self.serve, name="ais-replay", daemon=True)
+        self._thread.start()
+        return self
+
+    def stop(self, timeout: float = 5.0) -> None:
+        """Stop serving and close the port."""
+        self._stop.set()
+        if self._thread is not None and self._thread is not threading.current_thread():
+            self._thread.join(timeout)
+        self._sock.close()
+
+    def wait(self, timeout: float | None = None) -> bool:
+        """Wait for the replay to end; whether it did."""
+        if self._thread is not None:
+            self._thread.join(timeout)
+        return self.finished
+
+    def _accept(self) -> socket.socket | None:
+        waited = 0.0
+        while not self._stop.is_set():
+            try:
+                conn, _ = self._sock.accept()
+                return conn
+            except TimeoutError:
+                waited += 0.2
+                if self.accept_timeout_s is not None and waited >= self.accept_timeout_s:
+                    return None
+        return None
+
+    def serve(self) -> None:
+        """Serve the replay until it ends, is stopped, or no client comes."""
+        while self.sent < len(self.lines) and not self._stop.is_set():
+            conn = self._accept()
+            if conn is None:
+                return
+            self.connections += 1
+            with conn:
+                self._send(conn)
+        if self.sent >= len(self.lines):
+            self.finished = True
+
+    def _send(self, conn: socket.socket) -> None:
+        limit = self.drop_after if self.connections == 1 else None
+        start_wall = time.monotonic()
+        elapsed = 0.0  # recorded seconds since this connection's first line, pauses shortened
+        prev = self.lines[self.sent].t if self.sent < len(self.lines) else 0.0
+        batch: list[bytes] = []
+        per_conn = 0
+        try:
+            while self.sent < len(self.lines) and not self._stop.is_set():
+                if limit is not None and per_conn >= limit:
+                    conn.sendall(b"".join(batch))
+                    return  # drop this connection once
+                item = self.lines[self.sent]
+                if self.speed > 0:
+                    gap = max(item.t - prev, 0.0)
+                    elapsed += min(gap, self.max_pause_s * self.speed)
+                    due = start_wall + elapsed / self.speed
+                    delay = due - time.monotonic()
+                    if delay > 0.005:
+                        if batch:
+                            conn.sendall(b"".join(batch))
+                            batch.clear()
+                        self._stop.wait(delay)
+                prev = item.t
+                batch.append(item.line + b"\r\n")
+                self.sent += 1
+                per_conn += 1
+                if len(batch) >= 256:
+                    conn.sendall(b"".join(batch))
+                    batch.clear()
+            if batch:
+                conn.sendall(b"".join(batch))
+            if self.sent >= len(self.lines):
+                conn.sendall(END_OF_REPLAY + b"\r\n")
+        except OSError:
+            self.sent -= len(batch)  # the client went: those lines go to the next one
