@@ -11,12 +11,13 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+import numpy.typing as npt
 import pandas as pd
 
 from save_odd.errors import AisError
 from save_odd.maritime.ais.streams import END_OF_REPLAY
 
-__all__ = ["ReplayServer", "TimedLine", "encode_reports", "replay_lines"]
+__all__ = ["ReplayServer", "TimedLine", "encode_reports", "pace", "replay_lines"]
 
 _MAX_MMSI = (1 << 30) - 1
 
@@ -249,37 +250,44 @@ class ReplayServer:
 
     def _send(self, conn: socket.socket) -> None:
         limit = self.drop_after if self.connections == 1 else None
-        start_wall = time.monotonic()
-        elapsed = 0.0  # recorded seconds since this connection's first line, pauses shortened
-        prev = self.lines[self.sent].t if self.sent < len(self.lines) else 0.0
+        first = self.sent
+        times = [x.t for x in self.lines[first:]]
+        due = pace(times, self.speed, self.max_pause_s) + time.monotonic()
         batch: list[bytes] = []
-        per_conn = 0
         try:
             while self.sent < len(self.lines) and not self._stop.is_set():
-                if limit is not None and per_conn >= limit:
+                if limit is not None and self.sent - first >= limit:
                     conn.sendall(b"".join(batch))
                     return  # drop this connection once
-                item = self.lines[self.sent]
-                if self.speed > 0:
-                    gap = max(item.t - prev, 0.0)
-                    elapsed += min(gap, self.max_pause_s * self.speed)
-                    due = start_wall + elapsed / self.speed
-                    delay = due - time.monotonic()
-                    if delay > 0.005:
-                        if batch:
-                            conn.sendall(b"".join(batch))
-                            batch.clear()
-                        self._stop.wait(delay)
-                prev = item.t
-                batch.append(item.line + b"\r\n")
-                self.sent += 1
-                per_conn += 1
-                if len(batch) >= 256:
+                delay = float(due[self.sent - first]) - time.monotonic()
+                if delay > 0.005 or len(batch) >= 256:
                     conn.sendall(b"".join(batch))
                     batch.clear()
-            if batch:
-                conn.sendall(b"".join(batch))
+                    if delay > 0.005:
+                        self._stop.wait(delay)
+                batch.append(self.lines[self.sent].line + b"\r\n")
+                self.sent += 1
+            conn.sendall(b"".join(batch))
+            batch.clear()
             if self.sent >= len(self.lines):
                 conn.sendall(END_OF_REPLAY + b"\r\n")
         except OSError:
             self.sent -= len(batch)  # the client went: those lines go to the next one
+
+
+def pace(
+    times: Sequence[float] | npt.NDArray[np.float64], speed: float, max_pause_s: float
+) -> npt.NDArray[np.float64]:
+    """Wall seconds, from the first line, at which each line of a replay is due.
+
+    ``speed`` recorded seconds pass per wall second (0: all at once); a recorded gap longer
+    than ``max_pause_s`` wall seconds is shortened to it; times going back wait nothing.
+
+    >>> pace([0.0, 60.0, 120.0, 7200.0], 60.0, 5.0).tolist()
+    [0.0, 1.0, 2.0, 7.0]
+    """
+    t = np.asarray(times, dtype=np.float64)
+    if len(t) == 0 or speed == 0:
+        return np.zeros(len(t))
+    gaps = np.clip(np.diff(t, prepend=t[0]), 0.0, None) / speed
+    return np.cumsum(np.minimum(gaps, max_pause_s))
