@@ -155,7 +155,7 @@ class LiveCounts:
         positions: Timed position reports kept.
         garbage: Undecodable lines, position reports without a time or with an impossible one.
         other: Messages that are not vessel positions (static messages included).
-        late: Reports older than a step already classified (too late to count).
+        late: Reports older than the window of every step still to classify (dropped).
         steps: Steps classified with the own ship present.
         out_of_odd: Of these, steps out of the ODD.
         failures: Of these, steps with a failure.
@@ -248,7 +248,7 @@ class LiveTracker:
             return []
         t = item.time_s
         step = self.config.step_s
-        if self.next_k is not None and t < (self.next_k - 1) * step - self.config.history:
+        if self.next_k is not None and t < self.next_k * step - self.config.history:
             self.counts.late += 1
             return []
         self.counts.positions += 1
