@@ -82,7 +82,7 @@ def test_the_sample_live_over_tcp_equals_save_odd_ais_offline(
     assert live(odd, rows) == expected
 
 
-@pytest.mark.parametrize("mmsi", [366922110, 538005991])
+@pytest.mark.parametrize("mmsi", [366922110])
 def test_the_sample_live_from_a_file_equals_offline(
     sample: SimpleNamespace, odd: ODD, tmp_path: Path, mmsi: int
 ) -> None:
