@@ -215,10 +215,14 @@ def ais_replay(
     check_option(max_pause, "--max-pause", ge=0)
     if wait is not None:
         check_option(wait, "--wait", gt=0)
-    lines, unsent = replay_lines(input_file)
-    server = ReplayServer(
-        lines, port=tcp, speed=speed, max_pause_s=max_pause, accept_timeout_s=wait
-    )
+    # listen first: a monitor started at the same time connects while the file is encoded
+    server = ReplayServer([], port=tcp, speed=speed, max_pause_s=max_pause, accept_timeout_s=wait)
+    try:
+        lines, unsent = replay_lines(input_file)
+    except BaseException:
+        server.stop()
+        raise
+    server.lines = lines
     err_console.print(
         f"replaying {len(lines):,} NMEA lines of {input_file} on tcp://127.0.0.1:{server.port} "
         f"at {speed:g}x",

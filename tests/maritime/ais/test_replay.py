@@ -131,3 +131,9 @@ def test_a_port_in_use_is_one_error() -> None:
         port = srv.port
         with pytest.raises(AisError, match=f"--tcp {port}: cannot listen"):
             ReplayServer([], port=port)
+
+
+def test_an_empty_replay_still_tells_its_client_it_ended() -> None:
+    with ReplayServer([], speed=0, accept_timeout_s=10) as srv:
+        assert _read_all(srv.port) == END_OF_REPLAY + b"\r\n"
+        assert srv.wait(10)

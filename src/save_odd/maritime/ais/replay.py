@@ -238,7 +238,7 @@ class ReplayServer:
 
     def serve(self) -> None:
         """Serve the replay until it ends, is stopped, or no client comes."""
-        while self.sent < len(self.lines) and not self._stop.is_set():
+        while (self.sent < len(self.lines) or not self.connections) and not self._stop.is_set():
             conn = self._accept()
             if conn is None:
                 return
