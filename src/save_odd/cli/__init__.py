@@ -13,9 +13,11 @@ from save_odd.cli import engine as _engine  # noqa: F401
 from save_odd.cli import experiments as _experiments  # noqa: F401
 from save_odd.cli import foundations as _foundations  # noqa: F401
 from save_odd.cli import maritime as _maritime  # noqa: F401
-from save_odd.cli import monitor as _monitor  # noqa: F401
+from save_odd.cli import monitor as _monitor
 from save_odd.cli import robust as _robust  # noqa: F401
 from save_odd.cli.app import app, run_app
+
+_monitor.register(app)
 
 __all__ = ["app", "main"]
 

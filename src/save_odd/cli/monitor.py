@@ -10,19 +10,18 @@ from typing import IO, TYPE_CHECKING, Annotated, Any
 
 import typer
 
-from save_odd.cli.app import app, console, err_console, fail, print_json
+from save_odd.cli.app import console, err_console, fail, print_json
 from save_odd.io.numbers import check_option
 
 if TYPE_CHECKING:
     from save_odd.maritime.ais.sinks import DecisionSink
     from save_odd.odd import ODD
 
-__all__ = ["ais_replay", "monitor"]
+__all__ = ["ais_replay", "monitor", "register"]
 
 NM = 1852.0
 
 
-@app.command("monitor")
 def monitor(
     nmea: Annotated[
         str,
@@ -189,7 +188,6 @@ def _open_sink(
     return LoopSink(knowledge, odd, model=model, properties=prop)
 
 
-@app.command("ais-replay")
 def ais_replay(
     input_file: Annotated[
         Path, typer.Argument(help="Recorded AIS: MarineCadastre or DMA CSV, or NMEA.")
@@ -257,3 +255,9 @@ def ais_replay(
             if wait is not None
             else f"replay stopped after {server.sent:,} of {len(lines):,} lines"
         )
+
+
+def register(app: typer.Typer) -> None:
+    """Add this module's commands to ``app``."""
+    app.command("monitor")(monitor)
+    app.command("ais-replay")(ais_replay)
