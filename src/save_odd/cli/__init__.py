@@ -8,6 +8,7 @@ module             commands
 ``cli.analysis``   ``synthesise``, ``select``, ``explain``
 ``cli.maritime``   ``simulate``, ``design``, ``deploy``
 ``cli.ais``        ``ais``, ``ais-report``
+``cli.monitor``    ``monitor`` (live AIS into the loop), ``ais-replay``
 ``cli.serve``      ``serve`` (the MAPE-K loop over HTTP)
 ``cli.experiments`` ``experiment rq1|rq2|rq3``, ``reproduce-authors``, ``demo``
 ``cli.report``     ``report``
@@ -21,12 +22,12 @@ from __future__ import annotations
 
 import sys
 
-from save_odd.cli import ais, analysis, check, experiments, maritime, report, scg, serve
+from save_odd.cli import ais, analysis, check, experiments, maritime, monitor, report, scg, serve
 from save_odd.cli.app import app, run_app
 
 __all__ = ["app", "main"]
 
-for _commands in (scg, check, analysis, maritime, ais, serve, experiments, report):
+for _commands in (scg, check, analysis, maritime, ais, monitor, serve, experiments, report):
     _commands.register(app)
 
 
