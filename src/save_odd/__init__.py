@@ -6,8 +6,7 @@ stay fast: numpy and scipy load with the first model, pandas with the first trac
 
 from __future__ import annotations
 
-import importlib
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
 
 from save_odd.errors import (
     DependencyNotInstalled,
@@ -19,6 +18,7 @@ from save_odd.errors import (
     UnknownLabelError,
     UnknownStateError,
 )
+from save_odd.lazy import lazy_exports
 
 if TYPE_CHECKING:
     from save_odd.analysis import SynthesisResult, criticality, explain, select, synthesise
@@ -76,15 +76,5 @@ __all__ = [
 ]
 
 
-def __getattr__(name: str) -> Any:
-    """Import a public name's module on first use and cache the name here."""
-    module = _LAZY.get(name)
-    if module is None:
-        raise AttributeError(f"module 'save_odd' has no attribute {name!r}")
-    value = getattr(importlib.import_module(module), name)
-    globals()[name] = value
-    return value
-
-
-def __dir__() -> list[str]:
-    return sorted(__all__)
+__getattr__, __dir__ = lazy_exports(__name__, _LAZY, globals(), __all__)
+del lazy_exports  # the loader is no name of this package

@@ -1,17 +1,26 @@
-"""File formats at the edges: text decoding, bounded JSON and YAML with line numbers."""
+"""File formats at the edges: text decoding, bounded JSON and YAML with line numbers.
+
+Names load with their module on first use, so the command line can check numbers
+(:mod:`save_odd.io.numbers`) without loading YAML or pydantic.
+"""
 
 from __future__ import annotations
 
-from save_odd.io.json_input import MAX_JSON_DEPTH, load_json, read_json_file
-from save_odd.io.text import decode_text, read_text
-from save_odd.io.yaml_lines import (
-    MAX_YAML_ALIASES,
-    MAX_YAML_DEPTH,
-    MAX_YAML_NODES,
-    LocatedYaml,
-    load_located_yaml,
-    read_located_yaml,
-)
+from typing import TYPE_CHECKING
+
+from save_odd.lazy import lazy_exports
+
+if TYPE_CHECKING:
+    from save_odd.io.json_input import MAX_JSON_DEPTH, load_json, read_json_file
+    from save_odd.io.text import decode_text, read_text
+    from save_odd.io.yaml_lines import (
+        MAX_YAML_ALIASES,
+        MAX_YAML_DEPTH,
+        MAX_YAML_NODES,
+        LocatedYaml,
+        load_located_yaml,
+        read_located_yaml,
+    )
 
 __all__ = [
     "MAX_JSON_DEPTH",
@@ -26,3 +35,21 @@ __all__ = [
     "read_located_yaml",
     "read_text",
 ]
+
+_LAZY = {
+    "MAX_JSON_DEPTH": "save_odd.io.json_input",
+    "load_json": "save_odd.io.json_input",
+    "read_json_file": "save_odd.io.json_input",
+    "decode_text": "save_odd.io.text",
+    "read_text": "save_odd.io.text",
+    "MAX_YAML_ALIASES": "save_odd.io.yaml_lines",
+    "MAX_YAML_DEPTH": "save_odd.io.yaml_lines",
+    "MAX_YAML_NODES": "save_odd.io.yaml_lines",
+    "LocatedYaml": "save_odd.io.yaml_lines",
+    "load_located_yaml": "save_odd.io.yaml_lines",
+    "read_located_yaml": "save_odd.io.yaml_lines",
+}
+"""Public name -> the module that defines it."""
+
+__getattr__, __dir__ = lazy_exports(__name__, _LAZY, globals(), __all__)
+del lazy_exports  # the loader is no name of this package
