@@ -45,6 +45,14 @@ def run_once(argv: list[str], env: dict[str, str] | None = None) -> tuple[float,
     return seconds, usage.ru_maxrss / 1024
 
 
+def commit_of(folder: Path) -> str | None:
+    """The commit checked out where ``folder`` lies (None outside a git work tree)."""
+    out = subprocess.run(
+        ["git", "-C", str(folder), "rev-parse", "--short", "HEAD"], capture_output=True, text=True
+    )
+    return out.stdout.strip() or None
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeats", type=int, default=15)
@@ -133,6 +141,7 @@ def main() -> None:
                 "machine": {"python": platform.python_version(), "cpus": os.cpu_count()},
                 "repeats": args.repeats,
                 "compare_src": None if args.compare_src is None else str(args.compare_src),
+                "compare_commit": None if args.compare_src is None else commit_of(args.compare_src),
                 "rows": rows,
             },
             indent=2,
