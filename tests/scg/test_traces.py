@@ -85,6 +85,10 @@ def test_unsorted_rows_are_ordered_by_step(odd: ODD) -> None:
             {"episode": [0, 0], "step": [0, 0], "situation": ["s1", "s2"]},
             r"line 3: duplicate step 0",
         ),
+        (  # values as a person writes them: episode 7, not np.int64(7)
+            {"episode": [7, 7], "step": [0, 0], "situation": ["s1", "s2"]},
+            r"duplicate step 0 in episode 7$",
+        ),
         (
             {"episode": [0, 0], "step": [0, 1], "situation": ["s1", "s2"], "failure": ["f1", ""]},
             r"line 3: row after a failure",

@@ -211,7 +211,7 @@ def count_transitions(
         row = int(order[np.flatnonzero(dup)[0] + 1])
         raise TraceError(
             f"{_where(source, row)}: duplicate step {step[row]} in episode "
-            f"{table['episode'].iloc[row]!r}"
+            f"{_plain(table['episode'].iloc[row])!r}"
         )
 
     # failure column: empty or a failure name
