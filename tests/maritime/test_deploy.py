@@ -9,13 +9,13 @@ import pytest
 from save_odd.errors import ScenarioError
 from save_odd.maritime.controller import ControllerDesign
 from save_odd.maritime.deploy import (
-    DEFAULT_PERTURBATIONS,
     FleetSystem,
     auto_designs,
     deploy_perturbations,
     load_portfolio,
     run_deploy,
 )
+from save_odd.maritime.perturbations import DEFAULT_PERTURBATIONS
 from save_odd.maritime.scenario import read_scenario
 from save_odd.runtime import Knowledge, RuntimeConfig
 

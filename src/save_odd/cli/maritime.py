@@ -19,6 +19,7 @@ from save_odd.cli.common import (
     progress_bar,
 )
 from save_odd.errors import ScenarioError
+from save_odd.maritime.perturbations import DEFAULT_PERTURBATIONS
 
 if TYPE_CHECKING:
     from save_odd.maritime.perturbations import Perturbation
@@ -217,7 +218,8 @@ def deploy(
         typer.Option(
             "--perturb",
             help="Perturbation NAME:FACTOR@TIME (repeatable; default: the scenario's, else "
-            "reckless:1@150 and speedup:1.5@150).",
+            + ", ".join(DEFAULT_PERTURBATIONS)
+            + ").",
         ),
     ] = None,
     out: Annotated[Path, typer.Option("--out", help="Run folder.")] = Path("runs/deploy"),

@@ -15,7 +15,7 @@ from numpy.typing import NDArray
 from save_odd.errors import ScenarioError
 from save_odd.maritime.controller import ControllerDesign, parse_controller
 from save_odd.maritime.geometry import mass_view
-from save_odd.maritime.perturbations import Perturbation, parse_perturbation
+from save_odd.maritime.perturbations import DEFAULT_PERTURBATIONS, Perturbation, parse_perturbation
 from save_odd.maritime.scenario import Scenario
 from save_odd.maritime.simulator import MITIGATIONS, MaritimeSim, Mitigation
 from save_odd.odd import ODD
@@ -35,13 +35,6 @@ __all__ = [
     "predicted_situations",
     "run_deploy",
 ]
-
-DEFAULT_PERTURBATIONS: tuple[str, ...] = ("reckless:1@150", "speedup:2@150", "crowd:6@150")
-"""The out-of-ODD perturbations used when neither the scenario nor the CLI gives one: from
-150 s on, the crewed vessels ignore COLREGs (they neither give way nor take avoiding action),
-go twice as fast, and 6 more vessels of each type join the MASS's surroundings (placed again
-after every reset); the design-time models assumed sparser, COLREGs-compliant traffic at its
-usual speed."""
 
 DEPLOY_MITIGATIONS: tuple[str, ...] = ("controller", *MITIGATIONS)
 """What a MASS does when the situation predicted ahead is blocked: ``controller`` nothing more

@@ -10,6 +10,7 @@ from save_odd.errors import ScenarioError
 from save_odd.io.numbers import Limits
 
 __all__ = [
+    "DEFAULT_PERTURBATIONS",
     "MAX_CROWD",
     "MAX_FACTOR",
     "PERTURBATION_HELP",
@@ -18,6 +19,13 @@ __all__ = [
     "parse_perturbation",
     "perturbation_problem",
 ]
+
+DEFAULT_PERTURBATIONS: tuple[str, ...] = ("reckless:1@150", "speedup:2@150", "crowd:6@150")
+"""The out-of-ODD perturbations used when neither the scenario nor the CLI gives one: from
+150 s on, the crewed vessels ignore COLREGs (they neither give way nor take avoiding action),
+go twice as fast, and 6 more vessels of each type join the MASS's surroundings (placed again
+after every reset); the design-time models assumed sparser, COLREGs-compliant traffic at its
+usual speed."""
 
 PerturbationKind = Literal["speedup", "decelerate", "crowd", "oversize", "reckless"]
 
