@@ -258,12 +258,12 @@ def deploy(
     from save_odd.maritime.deploy import (
         DEPLOY_MITIGATIONS,
         auto_designs,
+        deploy_config,
         deploy_perturbations,
         load_portfolio,
         run_deploy,
     )
     from save_odd.maritime.scenario import MAX_STEPS, read_scenario
-    from save_odd.runtime import RuntimeConfig
 
     if mitigation not in DEPLOY_MITIGATIONS:
         fail(f"--mitigation must be one of {', '.join(DEPLOY_MITIGATIONS)}; got {mitigation!r}")
@@ -274,14 +274,7 @@ def deploy(
     if steps is not None:
         check_option(steps, "--steps", ge=1, le=MAX_STEPS, integer=True)
     sc = read_scenario(scenario_file)
-    updates: dict[str, object] = {}
-    if prop or sc.properties:
-        updates["properties"] = tuple(prop or sc.properties)
-    if forgetting is not None:
-        updates["forgetting"] = forgetting
-    if max_sinks is not None:
-        updates["max_sinks"] = max_sinks
-    config = RuntimeConfig.model_validate(updates)
+    config = deploy_config(sc, properties=prop, forgetting=forgetting, max_sinks=max_sinks)
     if designs == "auto":
         with err_console.status("designing controllers (auto: 4 designs x 16 episodes)"):
             portfolio = auto_designs(sc, out / "designs", properties=config.properties)

@@ -39,21 +39,13 @@ def build_setup(
     Returns:
         The setup :func:`~save_odd.service.create_app` opens.
     """
-    from save_odd.maritime.deploy import auto_designs, load_portfolio
+    from save_odd.maritime.deploy import auto_designs, deploy_config, load_portfolio
     from save_odd.maritime.scenario import read_scenario
     from save_odd.odd import ODD
-    from save_odd.runtime import RuntimeConfig
     from save_odd.service import ServiceSetup
 
     sc = read_scenario(scenario_file)
-    updates: dict[str, object] = {}
-    if properties or sc.properties:
-        updates["properties"] = tuple(properties or sc.properties)
-    if forgetting is not None:
-        updates["forgetting"] = forgetting
-    if max_sinks is not None:
-        updates["max_sinks"] = max_sinks
-    config = RuntimeConfig.model_validate(updates)
+    config = deploy_config(sc, properties=properties, forgetting=forgetting, max_sinks=max_sinks)
     if designs == "auto":
         folder = knowledge.parent / "designs"
         if (folder / "report.json").is_file():

@@ -30,6 +30,7 @@ __all__ = [
     "FleetSystem",
     "Portfolio",
     "auto_designs",
+    "deploy_config",
     "deploy_perturbations",
     "load_portfolio",
     "predicted_situations",
@@ -141,6 +142,28 @@ def deploy_perturbations(scenario: Scenario, specs: Sequence[str] = ()) -> list[
     """The scenario's perturbations plus ``specs``; :data:`DEFAULT_PERTURBATIONS` when none."""
     perts = scenario.perturbation_list() + [parse_perturbation(s) for s in specs]
     return perts or [parse_perturbation(s) for s in DEFAULT_PERTURBATIONS]
+
+
+def deploy_config(
+    scenario: Scenario,
+    *,
+    properties: Sequence[str] | None = None,
+    forgetting: float | None = None,
+    max_sinks: int | None = None,
+) -> RuntimeConfig:
+    """The SAVE arm's runtime configuration: the given options over the runtime's defaults.
+
+    The properties are ``properties``, else the scenario's, else the runtime's default (the
+    authors'); ``deploy`` and ``serve`` build their loops from this one rule.
+    """
+    updates: dict[str, object] = {}
+    if properties or scenario.properties:
+        updates["properties"] = tuple(properties or scenario.properties)
+    if forgetting is not None:
+        updates["forgetting"] = forgetting
+    if max_sinks is not None:
+        updates["max_sinks"] = max_sinks
+    return RuntimeConfig.model_validate(updates)
 
 
 class FleetSystem:
