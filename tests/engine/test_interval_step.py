@@ -95,6 +95,17 @@ def test_resolve_by_hand() -> None:
     np.testing.assert_array_equal(resolve(LO, HI, values, "max")[1:], LO[1:])  # points stay
 
 
+@pytest.mark.parametrize("how", ["max", "min"])
+def test_resolve_leaves_no_rounding_residue(how: Resolution) -> None:
+    """1 - 0.7 exceeds the width 0.3 by 5.6e-17: that rounding is no transition to s2."""
+    lo = np.array([[0.7, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]])
+    hi = np.array([[1.0, 0.3, 0.3], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]])
+    values = np.array([0.0, 1.0, 0.5]) if how == "max" else np.array([1.0, 0.0, 0.5])
+    P = resolve(lo, hi, values, how)
+    assert P[0].tolist() == [0.7, 0.3, 0.0]
+    np.testing.assert_allclose(P.sum(axis=1), 1.0, atol=1e-15)
+
+
 def test_robust_step_by_hand() -> None:
     values = np.array([0.2, 0.0, 1.0])
     assert robust_step(LO, HI, values, "max").tolist() == pytest.approx([0.32, 0.0, 1.0])

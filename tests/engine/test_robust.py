@@ -59,6 +59,7 @@ def test_model_without_counts_gives_the_point_values(small_scg: AugmentedSCG) ->
 @SETTINGS
 @given(seeds, st.integers(2, 6), st.sampled_from(["bayes", "mle"]))
 @example(177, 2, "mle")  # a sampled row [2e-17, 1.0, 8e-18, 0]: needs the exit-mass solve
+@example(514009, 3, "mle")  # greedy rounding residues (1e-16) made {s1, s3} leak: no residue
 def test_sampled_matrices_lie_inside_and_the_bounds_are_attained(
     seed: int, n: int, estimator: str
 ) -> None:

@@ -46,6 +46,11 @@ def _order(values: NDArray[np.float64], how: Resolution) -> NDArray[np.intp]:
     return np.argsort(key, kind="stable")
 
 
+def _residue(n: int) -> float:
+    """Mass left in a row of ``n`` entries below which it is rounding of the cumulative sums."""
+    return 4.0 * float(np.finfo(np.float64).eps) * max(n, 1)
+
+
 def resolve(
     lower: NDArray[np.float64],
     upper: NDArray[np.float64],
@@ -59,7 +64,11 @@ def resolve(
     ``1 - sum(lower)`` to the successors in order of value (highest first to maximise, lowest
     first to minimise), each up to its upper bound. The states are sorted once, shared by all
     rows; the mass is assigned by cumulative sums of ``upper - lower`` in that order, so the
-    whole matrix costs O(n^2) with no loop over rows.
+    whole matrix costs O(n^2) with no loop over rows. Once a row's mass is spent, what
+    ``1 - sum(lower)`` minus the widths leaves is rounding (about 1e-17, as lower and upper
+    bounds are computed apart); it is dropped rather than given to the next successor, so that
+    the matrix has no transition the greedy does not choose (an edge of 1e-17 changes the
+    graph, and a nearly closed class leaking 1e-17 makes a reachability value ill-posed).
 
     Args:
         lower: (n, n) lower bounds.
@@ -86,6 +95,7 @@ def resolve(
     before -= width
     np.subtract(budget[:, None], before, out=before)
     assigned = np.clip(before, 0.0, width, out=before)
+    assigned[assigned <= _residue(lower.shape[1])] = 0.0
     out = np.array(lower, dtype=np.float64, copy=True)
     out[:, order] += assigned
     return out
