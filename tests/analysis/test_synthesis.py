@@ -4,7 +4,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
 from save_odd import AugmentedSCG, load_any
@@ -147,6 +147,7 @@ def test_robust_selection_rejects_thin_evidence() -> None:
 
 @settings(max_examples=10, deadline=None)
 @given(n=st.integers(2, 120), seed=st.integers(0, 2**31), sparse=st.booleans())
+@example(n=2, seed=323, sparse=False)  # random_scg rows with failure weights only
 def test_native_synthesis_agrees_with_storm(n: int, seed: int, sparse: bool) -> None:
     """Incremental re-checks (engine.sinking) and Storm on each sunk model pick the same sinks."""
     pytest.importorskip("stormpy")

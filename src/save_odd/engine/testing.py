@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 import scipy.sparse as sp
 
+from save_odd.errors import OptionError
 from save_odd.scg import AugmentedSCG
 
 __all__ = ["counted_scg", "random_scg"]
@@ -36,9 +37,11 @@ def random_scg(
         successors: Successors per situation in the sparse variant.
         density: Fraction of non-zero entries in the dense variant.
         failure_weight: Scale of the (unnormalised) weights towards failures.
-        failure_rates: If given (one per failure), every situation moves to failure ``j`` with
-            probability ``failure_rates[j]`` times a uniform factor in [0.5, 1.5] (overrides
-            ``failure_weight``; situations share the rest).
+        failure_rates: If given (one per failure, summing to below 2/3), every situation but
+            the self-loop and no-failure ones moves to failure ``j`` with probability
+            ``failure_rates[j]`` times a uniform factor in [0.5, 1.5] (overrides
+            ``failure_weight``); its situation successors share the rest, or, where it has
+            none, the rest is a self-loop.
         sinks: Situations made sinks with ``with_sinks``.
         unreachable: Situations no other situation moves to.
         self_loops: Situations whose row is a self-loop with probability 1.
@@ -48,10 +51,23 @@ def random_scg(
     Returns:
         The model (dense or CSR storage as :meth:`AugmentedSCG.from_matrix` chooses).
 
+    Raises:
+        OptionError: ``failure_rates`` has not one rate per failure, or rates that could
+            leave a row with negative mass.
+
     Example:
         >>> random_scg(0, 3).n_states
         5
     """
+    if failure_rates is not None and (
+        len(failure_rates) != failures
+        or min(failure_rates, default=0.0) < 0.0
+        or 1.5 * sum(failure_rates) >= 1.0
+    ):
+        raise OptionError(
+            f"failure_rates must be {failures} rates >= 0 summing to below 2/3, "
+            f"got {failure_rates!r}"
+        )
     rng = np.random.default_rng(seed)
     size = n + failures
     if sparse:
@@ -79,7 +95,10 @@ def random_scg(
         )
         moving = np.ones(n, dtype=bool)
         moving[groups[1]] = False  # absorbing situations stay absorbing
-        rest = P[:n, :n] / np.maximum(P[:n, :n].sum(axis=1, keepdims=True), 1e-300)
+        moving[groups[2]] = False  # and failure-free ones failure-free
+        mass = P[:n, :n].sum(axis=1, keepdims=True)
+        # A row whose weights all went to failures keeps the rest on itself.
+        rest = np.where(mass > 0.0, P[:n, :n] / np.where(mass > 0.0, mass, 1.0), np.eye(n))
         P[:n, :n] = np.where(
             moving[:, None], rest * (1.0 - rates.sum(axis=1, keepdims=True)), P[:n, :n]
         )
