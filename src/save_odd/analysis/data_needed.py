@@ -17,7 +17,7 @@ from save_odd.engine.robust import (
     robust_check,
     robust_state_values,
 )
-from save_odd.errors import SaveOddError
+from save_odd.errors import OptionError
 from save_odd.pctl.ast import Property
 from save_odd.scg import AugmentedSCG
 from save_odd.scg.intervals import Simultaneity
@@ -159,7 +159,7 @@ def data_needed(
     if result is None:
         result = robust_check(scg, props, confidence, simultaneous=simultaneous)
     elif result.properties != props or result.situations != scg.situations:
-        raise SaveOddError("result was computed for other properties or situations")
+        raise OptionError("result was computed for other properties or situations")
     observed = scg.row_totals()
     undecided = result.undecided
     expected = ~np.asarray(

@@ -14,7 +14,7 @@ from save_odd.engine.budget import format_bytes, require_memory, step_allowance,
 from save_odd.engine.check import PropertyLike, normalise_properties
 from save_odd.engine.graph import backward_reachable, prob01, transition_graph
 from save_odd.engine.native import unbounded_until
-from save_odd.errors import LimitError, SaveOddError
+from save_odd.errors import LimitError, OptionError
 from save_odd.pctl.ast import Next, Property
 from save_odd.pctl.evaluate import state_mask, until_masks
 from save_odd.scg import AugmentedSCG
@@ -199,7 +199,7 @@ def sensitivity(
     held = right.astype(np.float64)
     if steps is not None:
         if steps < 0:
-            raise SaveOddError(f"step bound must be >= 0, got {steps}")
+            raise OptionError(f"step bound must be >= 0, got {steps}")
         xs = _backward(matrix, transient, held, steps)
         value = float(xs[-1][source])
         if steps == 0 or not transient[source]:
@@ -415,13 +415,13 @@ def explain(
     """
     props = normalise_properties(property)
     if len(props) != 1:
-        raise SaveOddError(f"explain takes one property, got {len(props)}")
+        raise OptionError(f"explain takes one property, got {len(props)}")
     if paths < 0:
-        raise SaveOddError(f"paths must be >= 0, got {paths}")
+        raise OptionError(f"paths must be >= 0, got {paths}")
     prop = props[0]
     source = scg.index(situation)
     if source >= scg.n_situations:
-        raise SaveOddError(f"{situation!r} is a failure state, not a situation")
+        raise OptionError(f"{situation!r} is a failure state, not a situation")
     n = scg.n_states
     # The dense matrix, the gradient and the two (n, n) arrays ``helpful`` ranks with.
     require_memory(f"explain on {n} states ({n} x {n} dense arrays, four of them)", 4 * 8 * n * n)

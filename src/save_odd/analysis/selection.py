@@ -10,7 +10,7 @@ import numpy as np
 
 from save_odd.engine import DEFAULT_METHOD, CheckMethod, PropertyLike, normalise_properties
 from save_odd.engine.robust import checked
-from save_odd.errors import SaveOddError
+from save_odd.errors import OptionError
 from save_odd.pctl.ast import Next, Property
 from save_odd.scg import AugmentedSCG
 
@@ -118,11 +118,11 @@ def select(
         else [(str(i), c) for i, c in enumerate(candidates)]
     )
     if not named:
-        raise SaveOddError("select needs at least one candidate controller")
+        raise OptionError("select needs at least one candidate controller")
     states = named[0][1].states
     for name, scg in named[1:]:
         if scg.states != states:
-            raise SaveOddError(f"candidate {name!r} has other states than {named[0][0]!r}")
+            raise OptionError(f"candidate {name!r} has other states than {named[0][0]!r}")
     used = _draw_seed() if seed is None else seed
     escape = escape_property(props)
     figures: list[Candidate] = []

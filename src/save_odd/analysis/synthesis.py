@@ -21,7 +21,7 @@ from save_odd.engine import (
 from save_odd.engine.degrees import Aggregation
 from save_odd.engine.robust import checked
 from save_odd.engine.sinking import SinkChecker
-from save_odd.errors import SaveOddError
+from save_odd.errors import OptionError
 from save_odd.scg import AugmentedSCG
 
 __all__ = ["Iteration", "SynthesisResult", "synthesise"]
@@ -133,7 +133,7 @@ def synthesise(
     """
     props = normalise_properties(properties)
     if max_sinks is not None and max_sinks < 0:
-        raise SaveOddError(f"max_sinks must be >= 0 or None, got {max_sinks}")
+        raise OptionError(f"max_sinks must be >= 0 or None, got {max_sinks}")
     incremental = method.engine == "native" and not method.robust
 
     # The native point check re-checks each round from the last round's iterates
@@ -151,7 +151,7 @@ def synthesise(
     if current is not None:
         i = scg.index(current)
         if i >= scg.n_situations:
-            raise SaveOddError(f"current must be a situation, {current!r} is a failure")
+            raise OptionError(f"current must be a situation, {current!r} is a failure")
         if not result.violated[i].any():
             iterations.append(_record(scg.sinks, result, None))
             return _finish(scg, (), result, iterations)

@@ -23,7 +23,7 @@ from save_odd.cli.common import (
     PropsFileOpt,
     gather_properties,
 )
-from save_odd.errors import PropertyParseError, SaveOddError
+from save_odd.errors import OptionError, PropertyParseError
 
 if TYPE_CHECKING:
     from save_odd.analysis.explain import Explanation
@@ -121,7 +121,7 @@ def select_command(
         names = [str(p) for p in scg_files]
     candidates = {n: load_any(p) for n, p in zip(names, scg_files, strict=True)}
     if any(current in scg.failures for scg in candidates.values()):
-        raise SaveOddError(f"--current {current} is a failure state, not a situation")
+        raise OptionError(f"--current {current} is a failure state, not a situation")
     result = select(
         candidates,
         props,

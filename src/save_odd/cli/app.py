@@ -11,7 +11,7 @@ import typer
 from rich.console import Console
 from rich.text import Text
 
-from save_odd.errors import SaveOddError
+from save_odd.errors import OptionError, SaveOddError
 
 __all__ = [
     "app",
@@ -64,7 +64,7 @@ def choice(value: str, allowed: tuple[Any, ...], option: str) -> Any:
     """Check a string option against its allowed values (pass ``typing.get_args(Literal)``)."""
     if value in allowed:
         return value
-    raise SaveOddError(f"{option} must be one of {', '.join(allowed)}; got {value!r}")
+    raise OptionError(f"{option} must be one of {', '.join(allowed)}; got {value!r}")
 
 
 def print_json(data: Any) -> None:

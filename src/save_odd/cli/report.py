@@ -10,7 +10,7 @@ import typer
 from save_odd.cli.app import (
     console,
 )
-from save_odd.errors import SaveOddError
+from save_odd.errors import ExperimentError
 
 __all__ = ["register", "report_command"]
 
@@ -24,7 +24,7 @@ def report_command(
     from save_odd.report import build_report
 
     if not run_dir.is_dir():
-        raise SaveOddError(f"{run_dir}: not a run folder")
+        raise ExperimentError(f"{run_dir}: not a run folder")
     target = output or run_dir / "report.html"
     with atomic_outputs() as outputs:
         build_report(run_dir, output=outputs.file(target, parents=output is not None))

@@ -13,7 +13,13 @@ from numpy.typing import NDArray
 from save_odd.engine.degrees import Aggregation, aggregate, violation_degrees
 from save_odd.engine.method import DEFAULT_METHOD, CheckMethod, EngineName
 from save_odd.engine.native import bounded_until, next_step, prepared_matrix, unbounded_until
-from save_odd.errors import LimitError, PropertyParseError, UnknownLabelError, UnknownStateError
+from save_odd.errors import (
+    LimitError,
+    OptionError,
+    PropertyParseError,
+    UnknownLabelError,
+    UnknownStateError,
+)
 from save_odd.pctl.ast import BoundOp, Next, Property
 from save_odd.pctl.evaluate import LabelledModel, state_mask, until_form
 from save_odd.pctl.parser import apply_bounds, parse_property
@@ -380,7 +386,7 @@ def check(
     if held is not None and method.engine == "storm":
         with_sinks = getattr(scg, "with_sinks", None)
         if with_sinks is None:
-            raise TypeError("engine='storm' with sinks needs a model with with_sinks()")
+            raise OptionError("engine='storm' with sinks needs a model with with_sinks()")
         scg, held = with_sinks(sinks), None
     start = time.perf_counter()
     if method.engine == "native":

@@ -20,11 +20,11 @@ def _bound_vectors(
     ops: Sequence[str | None], bounds: Sequence[float | None]
 ) -> tuple[NDArray[np.bool_], NDArray[np.bool_], NDArray[np.bool_], NDArray[np.float64]]:
     if len(ops) != len(bounds):
-        raise ValueError(f"{len(ops)} operators but {len(bounds)} bounds")
+        raise OptionError(f"{len(ops)} operators but {len(bounds)} bounds")
     known = ("<", "<=", ">", ">=", None)
     for op in ops:
         if op not in known:
-            raise ValueError(f"unknown bound operator {op!r}")
+            raise OptionError(f"unknown bound operator {op!r}")
     has = np.array([op is not None for op in ops], dtype=bool)
     upper = np.array([op in ("<", "<=") for op in ops], dtype=bool)
     strict = np.array([op in ("<", ">") for op in ops], dtype=bool)
@@ -57,7 +57,7 @@ def violation_degrees(
     values = np.asarray(values, dtype=np.float64)
     has, upper, strict, level = _bound_vectors(ops, bounds)
     if values.shape[-1] != has.shape[0]:
-        raise ValueError(f"values have {values.shape[-1]} columns for {has.shape[0]} properties")
+        raise OptionError(f"values have {values.shape[-1]} columns for {has.shape[0]} properties")
     with np.errstate(invalid="ignore"):
         above = np.where(strict, values >= level, values > level)
         below = np.where(strict, values <= level, values < level)
@@ -125,6 +125,6 @@ def aggregate(
         return np.asarray(degrees.sum(axis=-1), dtype=np.float64)
     if how == "normalised":
         if ops is None or bounds is None:
-            raise ValueError("normalised aggregation needs the properties' ops and bounds")
+            raise OptionError("normalised aggregation needs the properties' ops and bounds")
         return np.asarray(normalised_degrees(degrees, ops, bounds).max(axis=-1), dtype=np.float64)
     raise OptionError(f"unknown aggregation {how!r}; use one of {', '.join(AGGREGATIONS)}")

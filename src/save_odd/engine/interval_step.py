@@ -15,7 +15,7 @@ from numpy.typing import NDArray
 from save_odd.engine.budget import step_allowance, steps_refused
 from save_odd.engine.graph import backward_reachable, transition_graph
 from save_odd.engine.native import unbounded_until
-from save_odd.errors import SaveOddError
+from save_odd.errors import LimitError, OptionError
 
 __all__ = [
     "FEASIBILITY_TOLERANCE",
@@ -468,7 +468,7 @@ def robust_until_bounds(
     step = RobustStepper(bounds, how)
     if steps is not None:
         if steps < 0:
-            raise SaveOddError(f"step bound must be >= 0, got {steps}")
+            raise OptionError(f"step bound must be >= 0, got {steps}")
         work = lower.size
         allowed = step_allowance(steps, work)
         x = start
@@ -495,7 +495,7 @@ def robust_until_bounds(
         if delta < _VI_TOLERANCE:
             break
     else:  # pragma: no cover - 1e6 sweeps only for pathological intervals
-        raise SaveOddError("robust value iteration did not converge")
+        raise LimitError("robust value iteration did not converge")
     return _polish(step, x, left, right, active, start, distance)
 
 

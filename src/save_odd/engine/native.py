@@ -75,7 +75,7 @@ def prepare_matrix(matrix: Any, layout: str = "auto") -> Matrix:
     issparse = sp.issparse(matrix)
     shape = matrix.shape if issparse else np.shape(matrix)
     if len(shape) != 2 or shape[0] != shape[1]:
-        raise ValueError(f"transition matrix must be square, got shape {shape}")
+        raise OptionError(f"transition matrix must be square, got shape {shape}")
     n = int(shape[0])
     if layout == "auto":
         layout = storage_layout(matrix)
@@ -151,7 +151,7 @@ def _as_columns(mask: NDArray[np.bool_], n: int) -> NDArray[np.bool_]:
     if mask.ndim == 1:
         mask = mask[:, None]
     if mask.shape[0] != n:
-        raise ValueError(f"state masks must have {n} rows, got {mask.shape[0]}")
+        raise OptionError(f"state masks must have {n} rows, got {mask.shape[0]}")
     return mask
 
 
@@ -408,7 +408,7 @@ def bounded_until(
         [0.5, 1.0, 1.0]
     """
     if steps < 0:
-        raise ValueError(f"step bound must be >= 0, got {steps}")
+        raise OptionError(f"step bound must be >= 0, got {steps}")
     n = matrix.shape[0]
     right = _as_columns(right, n)
     left = np.broadcast_to(_as_columns(left, n), right.shape)

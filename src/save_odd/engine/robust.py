@@ -33,7 +33,7 @@ from save_odd.engine.interval_step import (
     robust_until_bounds,
 )
 from save_odd.engine.method import DEFAULT_CONFIDENCE, DEFAULT_METHOD, CheckMethod
-from save_odd.errors import OptionError, SaveOddError
+from save_odd.errors import ModelError, NotStochasticError, OptionError
 from save_odd.pctl.ast import BoundOp, Next, Property
 from save_odd.pctl.evaluate import state_mask, until_masks
 from save_odd.scg.intervals import Simultaneity
@@ -109,20 +109,20 @@ def interval_matrices(
     hi = upper if own_hi else np.array(_dense(upper), dtype=np.float64)
     for name, arr in (("lower", lo), ("upper", hi)):
         if arr.shape != (n, n):
-            raise SaveOddError(f"{name} bounds have shape {arr.shape}, expected {(n, n)}")
+            raise ModelError(f"{name} bounds have shape {arr.shape}, expected {(n, n)}")
         # NaN and +-inf fail both comparisons' conjunction, like values outside [0, 1].
         if not np.logical_and(arr >= 0.0, arr <= 1.0).all():
-            raise SaveOddError(f"{name} bounds must be probabilities in [0, 1]")
+            raise NotStochasticError(f"{name} bounds must be probabilities in [0, 1]")
     if (lo > hi).any():
         i, j = np.argwhere(lo > hi)[0]
-        raise SaveOddError(f"lower bound above upper bound at ({int(i)}, {int(j)})")
+        raise NotStochasticError(f"lower bound above upper bound at ({int(i)}, {int(j)})")
     low_sum, high_sum = lo.sum(axis=1), hi.sum(axis=1)
     bad = np.flatnonzero(
         (low_sum > 1.0 + FEASIBILITY_TOLERANCE) | (high_sum < 1.0 - FEASIBILITY_TOLERANCE)
     )
     if bad.size:
         i = int(bad[0])
-        raise SaveOddError(
+        raise NotStochasticError(
             f"row {i} admits no distribution: lower bounds sum to {low_sum[i]:.6g}, "
             f"upper bounds to {high_sum[i]:.6g}"
         )

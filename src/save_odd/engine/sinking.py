@@ -30,7 +30,7 @@ from save_odd.engine.check import (
 )
 from save_odd.engine.degrees import Aggregation
 from save_odd.engine.native import held_products, prepared_matrix, sparse_threads
-from save_odd.errors import SaveOddError
+from save_odd.errors import OptionError
 from save_odd.pctl.ast import labels_in
 
 __all__ = ["SinkChecker", "tracking_pays"]
@@ -176,7 +176,7 @@ class SinkChecker:
         start = time.perf_counter()
         i = sink_index(self._index, situation)
         if self._mask[i] or situation in getattr(self._model, "sinks", ()):
-            raise SaveOddError(f"{situation!r} is already a sink")
+            raise OptionError(f"{situation!r} is already a sink")
         self._mask[i] = True
         self._sunk.append(situation)
         for track in self._tracks:

@@ -9,7 +9,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from save_odd.engine.storm import require_stormpy, storm_query
-from save_odd.errors import SaveOddError
+from save_odd.errors import OptionError
 from save_odd.pctl.ast import Label, Next, Property, labels_in
 from save_odd.pctl.evaluate import state_mask
 
@@ -83,7 +83,7 @@ class StormIntervalModel:
             SaveOddError: ``X`` (Storm 1.x/2.0 has no next operator on interval models).
         """
         if isinstance(prop.path, Next):
-            raise SaveOddError("Storm does not check X on interval models")
+            raise OptionError("Storm does not check X on interval models")
         query, complement = storm_query(prop.path, self.names)
         modes = self._stormpy.UncertaintyResolutionMode
         mode = modes.MAXIMIZE if maximise != complement else modes.MINIMIZE
@@ -124,7 +124,7 @@ def storm_interval_values(
     """
     unbounded = any(not p.is_bounded_path for p in properties)
     if unbounded and ((upper > 0.0) & (lower <= 0.0)).any():
-        raise SaveOddError(
+        raise OptionError(
             "Storm checks unbounded properties on interval models only when every transition "
             "with upper bound > 0 has a lower bound > 0 (graph-preserving)"
         )

@@ -12,7 +12,7 @@ import numpy as np
 
 from save_odd.analysis import synthesise
 from save_odd.engine import check
-from save_odd.errors import SaveOddError
+from save_odd.errors import ExperimentError
 from save_odd.experiments.rq1 import authors_properties
 from save_odd.io.text import read_text
 from save_odd.scg import AugmentedSCG, load_any
@@ -34,25 +34,25 @@ def lazy_turn_model(scg: AugmentedSCG) -> AugmentedSCG:
 def _authors_row(line: str, where: str) -> dict[str, Any]:
     parts = line.split()
     if len(parts) < 4:
-        raise SaveOddError(f"{where}: expected 4 fields, got {len(parts)}")
+        raise ExperimentError(f"{where}: expected 4 fields, got {len(parts)}")
     if not (parts[0].startswith("[") and parts[0].endswith("]")):
-        raise SaveOddError(f"{where}: violated properties {parts[0]!r} must look like [f1,f2]")
+        raise ExperimentError(f"{where}: violated properties {parts[0]!r} must look like [f1,f2]")
     violated = [v for v in parts[0][1:-1].split(",") if v]
     try:
         worst = float(parts[1])
     except ValueError:
-        raise SaveOddError(f"{where}: worst value {parts[1]!r} is not a number") from None
+        raise ExperimentError(f"{where}: worst value {parts[1]!r} is not a number") from None
     if not math.isfinite(worst):
-        raise SaveOddError(f"{where}: worst value {parts[1]!r} is not finite")
+        raise ExperimentError(f"{where}: worst value {parts[1]!r} is not finite")
     if parts[2] not in ("True", "False"):
-        raise SaveOddError(f"{where}: success {parts[2]!r} must be True or False")
+        raise ExperimentError(f"{where}: success {parts[2]!r} must be True or False")
     text = " ".join(parts[3:])
     try:
         sinks = ast.literal_eval(text)  # a Python list literal, never eval
     except (ValueError, TypeError, SyntaxError, MemoryError, RecursionError):
-        raise SaveOddError(f"{where}: sinks {text!r} are not a list literal") from None
+        raise ExperimentError(f"{where}: sinks {text!r} are not a list literal") from None
     if not isinstance(sinks, list) or not all(isinstance(x, str) for x in sinks):
-        raise SaveOddError(f"{where}: sinks {text!r} must be a list of situation names")
+        raise ExperimentError(f"{where}: sinks {text!r} must be a list of situation names")
     return {"violated": violated, "worst": worst, "success": parts[2] == "True", "sinks": sinks}
 
 
@@ -86,12 +86,12 @@ class AuthorsComparison:
 def reproduce_authors(paper_dir: Path) -> AuthorsComparison:
     """Check the authors' deployment model, coverage grid and pre-deployment matrices."""
     if not paper_dir.is_dir():
-        raise SaveOddError(f"the authors' artefacts are not at {paper_dir}")
+        raise ExperimentError(f"the authors' artefacts are not at {paper_dir}")
     props = authors_properties()
     results = paper_dir / "rq1-authors-results.txt"
     rows = parse_authors_rq1(results)
     if len(rows) < 20:
-        raise SaveOddError(
+        raise ExperimentError(
             f"{results}: expected 20 result lines (one per variant), got {len(rows)}"
         )
     theirs = rows[19]

@@ -11,7 +11,7 @@ from typing import Any
 
 from save_odd.engine import normalise_properties
 from save_odd.engine.storm import storm_missing
-from save_odd.errors import SaveOddError
+from save_odd.errors import ScenarioError
 from save_odd.experiments.paths import default_paper_dir
 from save_odd.experiments.rq1 import run_rq1
 from save_odd.experiments.rq3 import authors_prism_rows, run_rq3
@@ -57,7 +57,7 @@ class CaseStudy:
 
 def _scenario(path: Path) -> Scenario:
     if not path.is_file():
-        raise SaveOddError(
+        raise ScenarioError(
             f"{path}: scenario not found (run from the repository root, or "
             "give --scenario and --deployment)"
         )

@@ -11,7 +11,7 @@ import numpy as np
 
 from save_odd.analysis import synthesise
 from save_odd.engine import check, normalise_properties
-from save_odd.errors import SaveOddError
+from save_odd.errors import ExperimentError, LimitError
 from save_odd.pctl.ast import Property
 from save_odd.pctl.parser import parse_bound
 from save_odd.scg import AugmentedSCG, load_any
@@ -85,7 +85,7 @@ def make_variant(
     authors' published errors, which lie near the largest possible, 1 - 0.95).
     """
     if not pre.failures:
-        raise SaveOddError("a variant needs a model with failure states")
+        raise ExperimentError("a variant needs a model with failure states")
     base = pre.counts if pre.counts is not None else pre.dense_matrix() * 10_000.0
     counts = np.array(base, dtype=np.float64)
     k = int(rng.integers(1, min(5, pre.n_situations) + 1))
@@ -113,7 +113,7 @@ def make_variant(
             counts[rows, cols] *= RAISE_FACTOR**extra_raises
             dangerous = tuple(pre.situations[i] for i in rows)
             return Variant(estimated(), dangerous, tuple(chosen), rounds + extra_raises)
-    raise SaveOddError(f"dangerous situations still safe after {MAX_ROUNDS} raises")
+    raise LimitError(f"dangerous situations still safe after {MAX_ROUNDS} raises")
 
 
 @dataclass(frozen=True)
@@ -207,7 +207,7 @@ def run_rq1(
     rng = np.random.default_rng(seed)
     if pre_models is None and source == "authors":
         if paper_dir is None or not paper_dir.is_dir():
-            raise SaveOddError(f"the authors' artefacts are not at {paper_dir}")
+            raise ExperimentError(f"the authors' artefacts are not at {paper_dir}")
         pre_models = [load_any(paper_dir / f"pre-deploy-counts-{k}.csv") for k in range(20)]
     rows = []
     for i in range(variants):

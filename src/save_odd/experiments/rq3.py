@@ -13,7 +13,7 @@ from typing import Any
 from save_odd.analysis import synthesise
 from save_odd.engine import check, normalise_properties
 from save_odd.engine.testing import random_scg
-from save_odd.errors import SaveOddError
+from save_odd.errors import ExperimentError, OptionError
 from save_odd.experiments.timing import timed
 from save_odd.scg import AugmentedSCG
 
@@ -74,7 +74,7 @@ def run_rq3(
         require_stormpy()
     for variant in variants:
         if variant not in ("dense", "sparse"):
-            raise SaveOddError(f"variant must be dense or sparse, got {variant!r}")
+            raise OptionError(f"variant must be dense or sparse, got {variant!r}")
         for n in sizes:
             if progress is not None:
                 progress(f"{variant} N={n}")
@@ -142,12 +142,12 @@ def authors_prism_rows(path: Path) -> list[Rq3Row]:
                         float(row["seconds_total"])
                     )
                 except (KeyError, ValueError):
-                    raise SaveOddError(
+                    raise ExperimentError(
                         f"{path}, line {line}: expected situations and "
                         "seconds_total columns with numbers"
                     ) from None
     except OSError as exc:
-        raise SaveOddError(f"{path}: cannot read ({exc.strerror})") from None
+        raise ExperimentError(f"{path}: cannot read ({exc.strerror})") from None
     return [
         Rq3Row(
             situations=n,

@@ -11,7 +11,7 @@ from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from save_odd.errors import SaveOddError
+from save_odd.errors import OutputError, SaveOddError
 
 __all__ = ["OutputSet", "atomic_outputs"]
 
@@ -58,7 +58,7 @@ class OutputSet:
         real = path.resolve()
         if real.exists() and not real.is_file():
             if real.is_dir():
-                raise SaveOddError(f"{path}: is a folder, expected a file name")
+                raise OutputError(f"{path}: is a folder, expected a file name")
             self.direct.append(path)
             return path  # a device or pipe: no rename possible, write through
         self._parent(path, real, parents)
@@ -78,7 +78,7 @@ class OutputSet:
         path = Path(target)
         real = path.resolve()
         if real.exists() and not real.is_dir():
-            raise SaveOddError(f"{path}: exists and is not a folder")
+            raise OutputError(f"{path}: exists and is not a folder")
         self._parent(path, real, parents=True)
         temp = real.with_name(f".{secrets.token_hex(4)}.{real.name}")
         temp.mkdir()
@@ -91,13 +91,13 @@ class OutputSet:
         if parent.is_dir():
             return
         if parent.exists():
-            raise SaveOddError(f"{path}: {path.parent} is not a folder")
+            raise OutputError(f"{path}: {path.parent} is not a folder")
         if not parents:
-            raise SaveOddError(f"{path}: folder {path.parent} does not exist")
+            raise OutputError(f"{path}: folder {path.parent} does not exist")
         try:
             parent.mkdir(parents=True, exist_ok=True)
         except OSError as exc:
-            raise SaveOddError(f"{path}: cannot create folder ({exc.strerror or exc})") from None
+            raise OutputError(f"{path}: cannot create folder ({exc.strerror or exc})") from None
 
     def name_targets(self, text: str) -> str:
         """``text`` with every staging path replaced by its target (for error messages)."""
@@ -133,7 +133,7 @@ class OutputSet:
         """
         for s in self.staged:
             if not s.temp.exists():
-                raise SaveOddError(f"{s.target}: nothing was written")
+                raise OutputError(f"{s.target}: nothing was written")
         for s in self.staged:
             try:
                 if s.folder:
@@ -141,7 +141,7 @@ class OutputSet:
                 else:
                     s.temp.replace(s.target.resolve())
             except OSError as exc:
-                raise SaveOddError(f"{s.target}: cannot write ({exc.strerror or exc})") from None
+                raise OutputError(f"{s.target}: cannot write ({exc.strerror or exc})") from None
         self.staged.clear()
 
     def discard(self) -> None:
@@ -163,12 +163,12 @@ def _merge_folder(source: Path, target: Path) -> None:
         rel = Path(root).relative_to(source)
         dest = target / rel
         if dest.exists() and not dest.is_dir():
-            raise SaveOddError(f"{dest}: exists and is not a folder")
+            raise OutputError(f"{dest}: exists and is not a folder")
         dest.mkdir(exist_ok=True)
         for name in files:
             src = Path(root) / name
             if (dest / name).is_dir():
-                raise SaveOddError(f"{dest / name}: is a folder, expected a file")
+                raise OutputError(f"{dest / name}: is a folder, expected a file")
             src.replace(dest / name)
     shutil.rmtree(source, ignore_errors=True)
 
@@ -209,7 +209,7 @@ def atomic_outputs() -> Iterator[OutputSet]:
         outputs.discard()
         if where is None:
             raise
-        raise SaveOddError(f"{where}: cannot write ({exc.strerror or exc})") from None
+        raise OutputError(f"{where}: cannot write ({exc.strerror or exc})") from None
     except BaseException:
         outputs.discard()
         raise

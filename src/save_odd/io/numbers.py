@@ -6,7 +6,7 @@ import math
 from dataclasses import dataclass
 from typing import TypeVar
 
-from save_odd.errors import SaveOddError
+from save_odd.errors import OptionError
 
 __all__ = ["MAX_SEED", "SEED", "Limits", "check_option"]
 
@@ -119,7 +119,7 @@ class Limits:
         """
         problem = self.problem(value)
         if problem is not None:
-            raise SaveOddError(f"{name} {problem}")
+            raise OptionError(f"{name} {problem}")
         return value
 
 

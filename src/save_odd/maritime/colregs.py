@@ -9,6 +9,7 @@ from typing import Literal
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from save_odd.errors import OptionError
 from save_odd.maritime.cpa import cpa
 
 __all__ = [
@@ -271,9 +272,9 @@ def _state(ship: Mapping[str, float], name: str) -> tuple[bool, float, float, fl
         geo = True
         a, b, sog = float(ship["lat"]), float(ship["lon"]), float(ship.get("sog", 0.0)) * KNOT_MS
     else:
-        raise ValueError(f"{name} needs x, y (metres) or lat, lon (degrees)")
+        raise OptionError(f"{name} needs x, y (metres) or lat, lon (degrees)")
     if missing:
-        raise ValueError(f"{name} lacks {', '.join(missing)}")
+        raise OptionError(f"{name} lacks {', '.join(missing)}")
     return geo, a, b, sog, float(ship["cog"])
 
 
@@ -310,7 +311,7 @@ def classify_encounter(
     geo_o, ao, bo, so, co = _state(own, "own")
     geo_t, at, bt, st, ct = _state(target, "target")
     if geo_o != geo_t:
-        raise ValueError("own and target must both give x, y or both lat, lon")
+        raise OptionError("own and target must both give x, y or both lat, lon")
     if geo_o:
         p_own = np.zeros(2)
         p_tgt = project_latlon(at, bt, ao, bo)

@@ -5,6 +5,8 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from save_odd.errors import OptionError
+
 __all__ = ["cpa", "time_to_collision"]
 
 FloatArray = NDArray[np.float64]
@@ -14,7 +16,7 @@ def _pair(r: ArrayLike, v: ArrayLike) -> tuple[FloatArray, FloatArray]:
     ra = np.asarray(r, dtype=np.float64)
     va = np.asarray(v, dtype=np.float64)
     if ra.shape[-1:] != (2,) or va.shape[-1:] != (2,):
-        raise ValueError(f"r and v need a last axis of length 2, got {ra.shape} and {va.shape}")
+        raise OptionError(f"r and v need a last axis of length 2, got {ra.shape} and {va.shape}")
     return ra, va
 
 

@@ -7,6 +7,8 @@ from collections.abc import Callable, Iterator
 from dataclasses import dataclass, replace
 from typing import Literal, TypeAlias
 
+from save_odd.errors import FormulaError
+
 __all__ = [
     "And",
     "BoolConst",
@@ -246,9 +248,9 @@ class Property:
 
     def __post_init__(self) -> None:
         if (self.op is None) != (self.bound is None):
-            raise ValueError("op and bound must be given together")
+            raise FormulaError("op and bound must be given together")
         if self.bound is not None and not (0.0 <= self.bound <= 1.0 and math.isfinite(self.bound)):
-            raise ValueError(f"probability bound {self.bound} is not in [0, 1]")
+            raise FormulaError(f"probability bound {self.bound} is not in [0, 1]")
 
     @property
     def is_upper(self) -> bool:

@@ -12,7 +12,7 @@ import numpy as np
 from save_odd.analysis import data_needed, explain
 from save_odd.engine import CheckResult, check
 from save_odd.engine.robust import robust_check
-from save_odd.errors import SaveOddError
+from save_odd.errors import ExperimentError
 from save_odd.report.figures import (
     criticality_heatmap,
     png_bytes,
@@ -33,7 +33,7 @@ def _read(path: Path) -> Any:
     try:
         return json.loads(path.read_text(encoding="utf-8"))
     except (OSError, json.JSONDecodeError) as exc:
-        raise SaveOddError(f"{path}: cannot read JSON ({exc})") from None
+        raise ExperimentError(f"{path}: cannot read JSON ({exc})") from None
 
 
 def _rq1(path: Path, data: Any) -> Section:
@@ -351,10 +351,10 @@ def build_report(
     """Write ``report.html`` for a run folder (figures embedded); returns its path."""
     folder = Path(run_dir)
     if not folder.is_dir():
-        raise SaveOddError(f"{folder}: not a run folder")
+        raise ExperimentError(f"{folder}: not a run folder")
     sections = collect_sections(folder, properties=properties)
     if not sections:
-        raise SaveOddError(f"{folder}: no experiment, design or deploy files to report on")
+        raise ExperimentError(f"{folder}: no experiment, design or deploy files to report on")
     return write_html(
         output or folder / "report.html", title, sections, subtitle=f"run folder {folder}"
     )

@@ -7,7 +7,7 @@ from typing import Literal
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
 
-from save_odd.errors import SaveOddError
+from save_odd.errors import KnowledgeError
 
 __all__ = ["DEFAULT_PROPERTIES", "RuntimeConfig"]
 
@@ -73,8 +73,8 @@ class RuntimeConfig(BaseModel):
         except ValidationError as exc:
             first = exc.errors()[0]
             field = ".".join(str(x) for x in first["loc"]) or "the configuration"
-            raise SaveOddError(
+            raise KnowledgeError(
                 f"stored runtime configuration is invalid: {field}: {first['msg']}"
             ) from None
         except (ValueError, TypeError) as exc:
-            raise SaveOddError(f"stored runtime configuration is invalid: {exc}") from None
+            raise KnowledgeError(f"stored runtime configuration is invalid: {exc}") from None

@@ -13,7 +13,7 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
-from save_odd.errors import SaveOddError
+from save_odd.errors import KnowledgeError, SaveOddError
 from save_odd.runtime.config import RuntimeConfig
 from save_odd.runtime.events import MonitorEvent
 
@@ -146,13 +146,13 @@ class Knowledge:
             conn.execute(f"PRAGMA synchronous={config.synchronous}")
             conn.executescript(_SCHEMA)
         except sqlite3.DatabaseError as exc:
-            raise SaveOddError(f"{p}: not a usable knowledge base ({exc})") from None
+            raise KnowledgeError(f"{p}: not a usable knowledge base ({exc})") from None
         meta = dict(conn.execute("SELECT key, value FROM meta").fetchall())
         if not meta:
             counts = np.array(base_counts, dtype=np.float64)
             if counts.shape != (len(states_t), len(states_t)):
                 conn.close()
-                raise SaveOddError(
+                raise KnowledgeError(
                     f"base counts have shape {counts.shape}, expected {(len(states_t),) * 2}"
                 )
             state = LoopState(controller=controller)
@@ -169,15 +169,15 @@ class Knowledge:
             return cls(conn, p, config, states_t, n_situations, state)
         try:
             if json.loads(meta["format"]) != FORMAT:
-                raise SaveOddError(f"{p}: knowledge format {meta['format']}, expected {FORMAT}")
+                raise KnowledgeError(f"{p}: knowledge format {meta['format']}, expected {FORMAT}")
             if tuple(json.loads(meta["states"])) != states_t:
-                raise SaveOddError(f"{p}: knowledge base of another model (states differ)")
+                raise KnowledgeError(f"{p}: knowledge base of another model (states differ)")
             try:
                 stored = RuntimeConfig.from_json(meta["config"])
             except SaveOddError as exc:
-                raise SaveOddError(f"{p}: {exc}") from None
+                raise KnowledgeError(f"{p}: {exc}") from None
             if stored != config:
-                raise SaveOddError(
+                raise KnowledgeError(
                     f"{p}: knowledge base was made with another configuration ({stored.to_json()})"
                 )
             state = LoopState(
@@ -192,7 +192,7 @@ class Knowledge:
             )
         except (KeyError, ValueError, TypeError) as exc:
             conn.close()
-            raise SaveOddError(f"{p}: damaged knowledge base ({exc})") from None
+            raise KnowledgeError(f"{p}: damaged knowledge base ({exc})") from None
         except SaveOddError:
             conn.close()
             raise

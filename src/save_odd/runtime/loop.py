@@ -11,7 +11,7 @@ from pathlib import Path
 import numpy as np
 
 from save_odd.engine import CheckResult
-from save_odd.errors import ObservationError, SaveOddError
+from save_odd.errors import ObservationError, OptionError
 from save_odd.odd import ODD
 from save_odd.runtime.analyse import Analyser, Analysis, Counted, count_transitions, learn
 from save_odd.runtime.config import RuntimeConfig
@@ -122,9 +122,9 @@ class MapeLoop:
         cands = dict(candidates or {})
         for name, c in cands.items():
             if c.states != model.states:
-                raise SaveOddError(f"candidate {name!r} has other states than the model")
+                raise OptionError(f"candidate {name!r} has other states than the model")
         if controller is not None and cands and controller not in cands:
-            raise SaveOddError(f"controller {controller!r} is not among the candidates")
+            raise OptionError(f"controller {controller!r} is not among the candidates")
         base = (
             model.counts if model.counts is not None else np.zeros((model.n_states, model.n_states))
         )

@@ -9,7 +9,7 @@ import numpy as np
 import numpy.typing as npt
 import scipy.sparse as sp
 
-from save_odd.errors import NotStochasticError, SaveOddError
+from save_odd.errors import ModelError, NotStochasticError, OptionError
 
 __all__ = [
     "EstimatorConfig",
@@ -47,15 +47,13 @@ class EstimatorConfig:
 
     def __post_init__(self) -> None:
         if self.name not in ("mle", "bayes"):
-            raise SaveOddError(f"estimator must be 'mle' or 'bayes', got {self.name!r}")
+            raise OptionError(f"estimator must be 'mle' or 'bayes', got {self.name!r}")
         if not self.alpha >= 0:
-            raise SaveOddError(f"alpha must be >= 0, got {self.alpha}")
+            raise OptionError(f"alpha must be >= 0, got {self.alpha}")
         if self.prior_weight is not None and not self.prior_weight > 0:
-            raise SaveOddError(f"prior weight must be > 0, got {self.prior_weight}")
+            raise OptionError(f"prior weight must be > 0, got {self.prior_weight}")
         if self.unseen not in ("self-loop", "uniform", "error"):
-            raise SaveOddError(
-                f"unseen policy must be self-loop, uniform or error: {self.unseen!r}"
-            )
+            raise OptionError(f"unseen policy must be self-loop, uniform or error: {self.unseen!r}")
 
 
 def pseudo_counts(
@@ -69,7 +67,7 @@ def pseudo_counts(
         return 0.0
     if prior is not None:
         if prior.shape != (n_situations, n_states):
-            raise SaveOddError(
+            raise ModelError(
                 f"prior SCG has shape {prior.shape}, expected {(n_situations, n_states)}"
             )
         weight = config.prior_weight if config.prior_weight is not None else 1.0
@@ -126,7 +124,7 @@ def estimate(
     if unseen_idx.size and config.unseen == "error":
         names = state_names or tuple(f"#{i}" for i in range(n_states))
         listed = ", ".join(names[i] for i in unseen_idx[:10])
-        raise SaveOddError(f"situations never left in the data (policy 'error'): {listed}")
+        raise NotStochasticError(f"situations never left in the data (policy 'error'): {listed}")
     P = np.zeros((n_states, n_states))
     P[:n_situations], _ = estimate_rows(
         rows, np.arange(n_situations, dtype=np.int64), config, pseudo=pseudo

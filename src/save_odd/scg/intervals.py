@@ -7,7 +7,7 @@ from typing import Literal
 import numpy as np
 import numpy.typing as npt
 
-from save_odd.errors import SaveOddError
+from save_odd.errors import OptionError
 from save_odd.scg.estimators import EstimatorConfig, pseudo_counts
 
 __all__ = ["Simultaneity", "per_entry_delta", "transition_intervals"]
@@ -28,7 +28,7 @@ def per_entry_delta(delta: float, n_states: int, n_rows: int, simultaneous: Simu
         return delta / n_states
     if simultaneous == "model":
         return delta / (n_states * max(n_rows, 1))
-    raise SaveOddError(f"simultaneous must be none, row or model, got {simultaneous!r}")
+    raise OptionError(f"simultaneous must be none, row or model, got {simultaneous!r}")
 
 
 def transition_intervals(
@@ -53,7 +53,7 @@ def transition_intervals(
     [0.1871, 0.8129]
     """
     if not 0 < confidence < 1:
-        raise SaveOddError(f"confidence must be in (0, 1), got {confidence}")
+        raise OptionError(f"confidence must be in (0, 1), got {confidence}")
     from scipy.stats import beta  # scipy.stats costs 0.4 s to import: only where it is used
 
     n_states = counts.shape[0]

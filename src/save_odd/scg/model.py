@@ -12,7 +12,13 @@ import numpy as np
 import numpy.typing as npt
 import scipy.sparse as sp
 
-from save_odd.errors import SaveOddError, UnknownLabelError, UnknownStateError
+from save_odd.errors import (
+    ModelError,
+    ObservationError,
+    OptionError,
+    UnknownLabelError,
+    UnknownStateError,
+)
 from save_odd.odd import ODD
 from save_odd.scg.estimators import (
     STOCHASTIC_TOLERANCE,
@@ -133,9 +139,9 @@ class AugmentedSCG:
         states = self.states
         if len(set(states)) != len(states):
             dup = sorted({s for s in states if states.count(s) > 1})
-            raise SaveOddError(f"state names must be unique, repeated: {dup}")
+            raise ModelError(f"state names must be unique, repeated: {dup}")
         if self.matrix.shape != (len(states), len(states)):
-            raise SaveOddError(
+            raise ModelError(
                 f"matrix has shape {self.matrix.shape}, expected {(len(states), len(states))}"
             )
         # Every model, however made (and every copy with sinks or observations), is stored as
@@ -147,7 +153,7 @@ class AugmentedSCG:
         if not self.names:
             object.__setattr__(self, "names", self.situations)
         elif len(self.names) != len(self.situations):
-            raise SaveOddError("names must give one name per situation")
+            raise ModelError("names must give one name per situation")
         for label, members in self.extra_labels.items():
             unknown = sorted(set(members) - set(states))
             if unknown:
@@ -183,7 +189,7 @@ class AugmentedSCG:
             sp.csr_array(P, dtype=np.float64) if sp.issparse(P) else np.array(P, dtype=np.float64)
         )
         if matrix.ndim != 2 or matrix.shape != (len(states_t), len(states_t)):
-            raise SaveOddError(
+            raise ModelError(
                 f"matrix has shape {matrix.shape}, expected {(len(states_t), len(states_t))}"
             )
         if order != states_t:  # reorder so failures come last
@@ -222,19 +228,19 @@ class AugmentedSCG:
         n_sit = len(situations)
         n_states = n_sit + len(failures)
         if c.shape != (n_states, n_states):
-            raise SaveOddError(f"counts have shape {c.shape}, expected {(n_states, n_states)}")
+            raise ModelError(f"counts have shape {c.shape}, expected {(n_states, n_states)}")
         if not (c >= 0).all() or not np.isfinite(c).all():
-            raise SaveOddError("counts must be finite non-negative numbers")
+            raise ModelError("counts must be finite non-negative numbers")
         with np.errstate(over="ignore"):
             overflow = np.flatnonzero(~np.isfinite(c.sum(axis=1)))
         if overflow.size:
             state = (tuple(situations) + tuple(failures))[int(overflow[0])]
-            raise SaveOddError(f"the counts out of {state!r} overflow when summed")
+            raise ModelError(f"the counts out of {state!r} overflow when summed")
         config = EstimatorConfig(estimator, alpha, prior_weight, unseen)
         prior_m = None
         if prior is not None:
             if prior.states != tuple(situations) + tuple(failures):
-                raise SaveOddError("prior SCG must have the same states in the same order")
+                raise ModelError("prior SCG must have the same states in the same order")
             prior_m = np.asarray(prior.dense_matrix()[:n_sit], dtype=np.float64)
         states = tuple(situations) + tuple(failures)
         P, unseen_idx = estimate(c, n_sit, config, prior=prior_m, state_names=states)
@@ -441,7 +447,7 @@ class AugmentedSCG:
         new = tuple(dict.fromkeys([*self.sinks, *sinks]))
         for s in new:
             if self.index(s) >= self.n_situations:
-                raise SaveOddError(f"only situations can be sunk, {s!r} is a failure")
+                raise OptionError(f"only situations can be sunk, {s!r} is a failure")
         idx = np.array([self.index(s) for s in new if s not in self.sinks], dtype=np.int64)
         matrix = _make_absorbing(self.matrix, idx)
         out = replace(self, matrix=matrix, sinks=new)
@@ -458,12 +464,12 @@ class AugmentedSCG:
         lambda, so old evidence fades geometrically when the world drifts.
         """
         if not 0 < forgetting <= 1:
-            raise SaveOddError(f"forgetting factor must be in (0, 1], got {forgetting}")
+            raise OptionError(f"forgetting factor must be in (0, 1], got {forgetting}")
         if not n >= 0:
-            raise SaveOddError(f"observation count must be >= 0, got {n}")
+            raise ObservationError(f"observation count must be >= 0, got {n}")
         i, j = self.index(src), self.index(dst)
         if i >= self.n_situations:
-            raise SaveOddError(f"{src!r} is a failure state: failures are absorbing")
+            raise ObservationError(f"{src!r} is a failure state: failures are absorbing")
         config = self.estimator or EstimatorConfig("mle")
         counts = (
             np.array(self.counts, dtype=np.float64)
@@ -562,7 +568,7 @@ def _check_names(scg: AugmentedSCG) -> None:
     states = set(scg.states)
     builtin = (_BUILTIN_NAMES & states) | (_BUILTIN_NAMES & set(scg.extra_labels) - {"out_of_odd"})
     if builtin:
-        raise SaveOddError(f"{min(builtin)!r} is a built-in label and cannot name a state or label")
+        raise ModelError(f"{min(builtin)!r} is a built-in label and cannot name a state or label")
     own_names = scg.names == scg.situations  # the default: ids are already unique states
     names: set[str] = set() if own_names else set(scg.names)
     if not own_names:
@@ -570,24 +576,24 @@ def _check_names(scg: AugmentedSCG) -> None:
             first: dict[str, str] = {}
             for sid, name in zip(scg.situations, scg.names, strict=True):
                 if name in first:
-                    raise SaveOddError(
+                    raise ModelError(
                         f"situations {first[name]!r} and {sid!r} have the same name {name!r}"
                     )
                 first[name] = sid
         for name in sorted(names & states):
             sid = scg.situations[scg.names.index(name)]
             if name != sid:
-                raise SaveOddError(f"situation {sid!r} is named {name!r}, which is also a state id")
+                raise ModelError(f"situation {sid!r} is named {name!r}, which is also a state id")
     odd_labels = _odd_labels(scg)
     for f in scg.failures:
         if f in odd_labels or f in names:
-            raise SaveOddError(f"failure {f!r} has the name of an ODD attribute label or situation")
+            raise ModelError(f"failure {f!r} has the name of an ODD attribute label or situation")
     clash = odd_labels & set(scg.situations) if odd_labels else set()
     if clash:
-        raise SaveOddError(f"situation id {min(clash)!r} has the name of an ODD attribute label")
+        raise ModelError(f"situation id {min(clash)!r} has the name of an ODD attribute label")
     for label in scg.extra_labels:
         if label in states or label in names or label in odd_labels:
-            raise SaveOddError(
+            raise ModelError(
                 f"label {label!r} has the name of a state, situation or ODD attribute label"
             )
 
@@ -620,7 +626,7 @@ def _check_absorbing(scg: AugmentedSCG) -> None:
             if s not in pos:
                 raise UnknownStateError(f"{what} {s!r} is not a situation of the model")
     if len(set(scg.sinks)) != len(scg.sinks):
-        raise SaveOddError(f"sinks {list(scg.sinks)} name a situation twice")
+        raise ModelError(f"sinks {list(scg.sinks)} name a situation twice")
     rows = [(k + j, "failure") for j in range(len(scg.failures))]
     rows += [(pos[s], "sink") for s in scg.sinks]
     entries = _row_entries(scg.matrix, [i for i, _ in rows])
@@ -632,7 +638,7 @@ def _check_absorbing(scg: AugmentedSCG) -> None:
                 if others
                 else ("has no self-loop of 1")
             )
-            raise SaveOddError(f"{what} {scg.states[i]!r} is not absorbing: its row {to}")
+            raise ModelError(f"{what} {scg.states[i]!r} is not absorbing: its row {to}")
 
 
 def _preview(items: Sequence[str], limit: int = 6) -> str:

@@ -8,7 +8,7 @@ from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
 
-from save_odd.errors import SaveOddError
+from save_odd.errors import AisError, DependencyNotInstalled, ServiceError
 from save_odd.maritime.ais.live import StepRow
 from save_odd.odd import ODD
 from save_odd.runtime import Decision, MapeLoop, Observation, RecordingSystem, RuntimeConfig
@@ -89,7 +89,7 @@ class LoopSink:
     ) -> None:
         scg = model if model is not None else empty_model(odd)
         if scg.states != tuple(s.id for s in odd.situations) + tuple(odd.failures):
-            raise SaveOddError(
+            raise AisError(
                 f"the SCG has states {list(scg.states)[:4]}..., not the ODD's situations and "
                 "failures"
             )
@@ -120,7 +120,7 @@ class ServiceSink:
         try:
             from save_odd.runtime.client import SaveClient  # type: ignore[import-not-found,unused-ignore]
         except ImportError as exc:
-            raise SaveOddError(
+            raise DependencyNotInstalled(
                 f"--serve needs the service client (save_odd.runtime.client): {exc}"
             ) from None
         self.client: Any = SaveClient(url, token=token, timeout=timeout)
@@ -146,9 +146,9 @@ def read_token(env: dict[str, str] | None, token_file: Path | None) -> str | Non
         try:
             text = token_file.read_text(encoding="utf-8").strip()
         except OSError as exc:
-            raise SaveOddError(f"{token_file}: cannot read the token ({exc.strerror})") from None
+            raise ServiceError(f"{token_file}: cannot read the token ({exc.strerror})") from None
         if not text:
-            raise SaveOddError(f"{token_file}: the token file is empty")
+            raise ServiceError(f"{token_file}: the token file is empty")
         return text.splitlines()[0].strip()
     value = (env or {}).get("SAVE_ODD_TOKEN", "").strip()
     return value or None
