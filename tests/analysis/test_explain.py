@@ -13,7 +13,7 @@ from save_odd.engine import check
 from save_odd.engine.graph import prob01, transition_graph
 from save_odd.engine.native import bounded_until
 from save_odd.engine.testing import random_scg
-from save_odd.errors import SaveOddError, UnknownStateError
+from save_odd.errors import OptionError, UnknownStateError
 from save_odd.scg import AugmentedSCG
 
 SETTINGS = settings(max_examples=10, deadline=None, suppress_health_check=[HealthCheck.too_slow])
@@ -171,13 +171,13 @@ def test_explain_from_a_target_and_errors() -> None:
     scg = chain().with_sinks(["s2"])
     e = explain(scg, 'P=? [ F<=3 "sink" ]', "s2")
     assert e.value == 1.0 and e.paths[0].states == ("s2",) and not e.sensitivity.any()
-    with pytest.raises(SaveOddError, match="failure"):
+    with pytest.raises(OptionError, match="failure"):
         explain(scg, 'P=? [ F<=3 "f1" ]', "f1")
     with pytest.raises(UnknownStateError):
         explain(scg, 'P=? [ F<=3 "f1" ]', "s9")
-    with pytest.raises(SaveOddError, match="one property"):
+    with pytest.raises(OptionError, match="one property"):
         explain(scg, ['P=? [ F<=3 "f1" ]', 'P=? [ F<=3 "f2" ]'], "s1")  # type: ignore[arg-type]
-    with pytest.raises(SaveOddError, match="paths"):
+    with pytest.raises(OptionError, match="paths"):
         explain(scg, 'P=? [ F<=3 "f1" ]', "s1", paths=-1)
     assert explain(scg, 'P=? [ F<=3 "f1" ]', "s1", paths=0).paths == ()
 

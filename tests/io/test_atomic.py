@@ -7,7 +7,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from save_odd.errors import SaveOddError, ScenarioError
+from save_odd.errors import OutputError, SaveOddError, ScenarioError
 from save_odd.io.atomic import atomic_outputs
 
 
@@ -46,7 +46,7 @@ def test_a_failure_leaves_every_target_as_it_was(tmp_path: Path, error: Exceptio
 def test_a_missing_folder_fails_before_anything_is_written(tmp_path: Path) -> None:
     (tmp_path / "good.pm").write_text("old")
     with (
-        pytest.raises(SaveOddError, match=r"p\.pctl: folder .*nodir does not exist"),
+        pytest.raises(OutputError, match=r"p\.pctl: folder .*nodir does not exist"),
         atomic_outputs() as out,
     ):
         out.file(tmp_path / "good.pm").write_text("new")
@@ -66,7 +66,7 @@ def test_bad_targets_are_named(tmp_path: Path, kind: str) -> None:
     (tmp_path / "plain").write_text("x")
     target = tmp_path / "dir" if kind == "folder" else tmp_path / "plain" / "x.png"
     with (
-        pytest.raises(SaveOddError, match=r"is a folder|is not a folder"),
+        pytest.raises(OutputError, match=r"is a folder|is not a folder"),
         atomic_outputs() as out,
     ):
         out.file(target, parents=True)
@@ -97,7 +97,7 @@ def test_oserror_about_another_file_passes_through(tmp_path: Path) -> None:
 @pytest.mark.skipif(not Path("/dev/full").exists(), reason="needs /dev/full")
 def test_devices_are_written_through() -> None:
     with (
-        pytest.raises(SaveOddError, match=r"^/dev/full: cannot write \(No space left"),
+        pytest.raises(OutputError, match=r"^/dev/full: cannot write \(No space left"),
         atomic_outputs() as out,
     ):
         assert out.file("/dev/full") == Path("/dev/full")
@@ -138,7 +138,7 @@ def test_folders_commit_new_and_merge_existing(tmp_path: Path) -> None:
 def test_an_output_never_written_is_an_error(tmp_path: Path) -> None:
     (tmp_path / "a.json").write_text("old")
     with (
-        pytest.raises(SaveOddError, match=r"b\.json: nothing was written"),
+        pytest.raises(OutputError, match=r"b\.json: nothing was written"),
         atomic_outputs() as out,
     ):
         out.file(tmp_path / "a.json").write_text("new")

@@ -11,7 +11,7 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from save_odd.errors import SaveOddError
+from save_odd.errors import KnowledgeError
 from save_odd.runtime import (
     FORMAT,
     Knowledge,
@@ -157,14 +157,14 @@ def test_a_base_of_something_else_is_refused_in_one_line(tmp_path, config, what,
         edit(path)
     states = change.pop("states", STATES)
     cfg = config.model_copy(update=change)
-    with pytest.raises(SaveOddError, match=why) as info:
+    with pytest.raises(KnowledgeError, match=why) as info:
         open_kb(path, cfg, states=states)
     message = str(info.value)
     assert message.startswith(str(path)) and len(message.splitlines()) == 1
 
 
 def test_base_counts_of_the_wrong_shape(tmp_path, config):
-    with pytest.raises(SaveOddError, match=r"shape \(4, 4\), expected \(5, 5\)"):
+    with pytest.raises(KnowledgeError, match=r"shape \(4, 4\), expected \(5, 5\)"):
         open_kb(tmp_path / "k.sqlite", config, base=np.zeros((4, 4)))
 
 
@@ -180,7 +180,7 @@ def test_reopen_with_other_config_is_refused(tmp_path, model, other, config):
         )
 
     open_loop(config).close()
-    with pytest.raises(SaveOddError, match="another configuration"):
+    with pytest.raises(KnowledgeError, match="another configuration"):
         open_loop(config.model_copy(update={"forgetting": 0.5}))
 
 
@@ -337,5 +337,5 @@ def test_full_synchronous_works_alike(tmp_path, config):
     with open_kb(tmp_path / "k.sqlite", full) as kb:
         store(kb, 1, [("s1", "s2")])
         assert np.array_equal(kb.counts(), observed(base_counts(), [("s1", "s2")], 0.9))
-    with pytest.raises(SaveOddError, match="another configuration"):
+    with pytest.raises(KnowledgeError, match="another configuration"):
         open_kb(tmp_path / "k.sqlite", config)

@@ -10,7 +10,7 @@ from hypothesis import strategies as st
 from hypothesis.extra import numpy as hnp
 
 from save_odd import AugmentedSCG, NotStochasticError
-from save_odd.errors import SaveOddError
+from save_odd.errors import ModelError, OptionError
 from save_odd.scg.estimators import (
     EstimatorConfig,
     estimate,
@@ -35,7 +35,7 @@ ROWS = np.array([[3.0, 1.0, 0.0], [0.0, 0.0, 0.0]])
     ],
 )
 def test_bad_config(kwargs: dict[str, object], match: str) -> None:
-    with pytest.raises(SaveOddError, match=match):
+    with pytest.raises(OptionError, match=match):
         EstimatorConfig(**kwargs)  # type: ignore[arg-type]
 
 
@@ -46,7 +46,7 @@ def test_pseudo_counts() -> None:
     np.testing.assert_array_equal(pseudo_counts(2, 3, EstimatorConfig("bayes"), prior), prior)
     weighted = pseudo_counts(2, 3, EstimatorConfig("bayes", prior_weight=10.0), prior)
     np.testing.assert_array_equal(weighted, 10.0 * prior)
-    with pytest.raises(SaveOddError, match=r"prior SCG has shape \(1, 3\), expected \(2, 3\)"):
+    with pytest.raises(ModelError, match=r"prior SCG has shape \(1, 3\), expected \(2, 3\)"):
         pseudo_counts(2, 3, EstimatorConfig("bayes"), prior[:1])
 
 
@@ -72,9 +72,9 @@ def test_unseen_policy_error_names_the_situations() -> None:
     counts = np.zeros((13, 13))
     counts[0, 1] = 1.0
     names = (*(f"s{i}" for i in range(12)), "f1")
-    with pytest.raises(SaveOddError, match=r"policy 'error'\): s1, s2, .*, s10$"):
+    with pytest.raises(NotStochasticError, match=r"policy 'error'\): s1, s2, .*, s10$"):
         estimate(counts, 12, EstimatorConfig("mle", unseen="error"), state_names=names)
-    with pytest.raises(SaveOddError, match=r"\(policy 'error'\): #1, #2"):
+    with pytest.raises(NotStochasticError, match=r"\(policy 'error'\): #1, #2"):
         estimate(counts[:3, :3], 3, EstimatorConfig("mle", unseen="error"))
 
 
