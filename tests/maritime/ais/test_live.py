@@ -18,7 +18,7 @@ from save_odd.errors import AisError, OddSpecError
 from save_odd.maritime.ais.live import LiveConfig, LiveTracker, StepRow, observed_names, track_lines
 from save_odd.maritime.ais.nmea import NmeaItem
 from save_odd.maritime.ais.pipeline import ais_to_traces, read_many
-from save_odd.maritime.ais.readers import read_marinecadastre
+from save_odd.maritime.ais.readers import read_ais, read_marinecadastre
 from save_odd.maritime.ais.replay import ReplayServer, encode_reports, replay_lines
 from save_odd.maritime.ais.streams import Backoff, parse_source, source_lines
 from save_odd.odd import ODD
@@ -214,23 +214,31 @@ def _live_and_offline(
     ).dt.strftime("%Y-%m-%dT%H:%M:%S")
     csv = tmp_path / "r.csv"
     frame.to_csv(csv, index=False)
-    raw = read_marinecadastre(csv)
-    traces = ais_to_traces(raw).traces
-    rows, _ = _run(odd, raw.frame, LiveConfig(own_mmsi=366000001))
+    lines, _ = encode_reports(read_marinecadastre(csv).frame)
+    stream = tmp_path / "r.nmea"
+    stream.write_bytes(b"\n".join(x.line for x in lines) + b"\n")
+    # offline reads the very NMEA the monitor reads: AIS carries speed in tenths of a knot and
+    # positions in 1/10000 minute, so the CSV's finer values can tip a threshold either way
+    traces = ais_to_traces(read_ais(stream)).traces
+    tracker = LiveTracker(LiveConfig(own_mmsi=366000001), odd)
+    rows = list(track_lines(source_lines(parse_source(str(stream))), tracker))
     return live(odd, rows), offline(odd, traces, 366000001), rows
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="known defect, found by hypothesis: four vessels stationary on the own ship's start "
-    "and reports 58 s late; offline marks f1 at 00:01:00, live does not (a window edge)",
-)
 def test_live_equals_offline_with_stationary_vessels_on_the_start(
     kit: SimpleNamespace, odd: ODD, tmp_path: Path
 ) -> None:
+    """Found by hypothesis: a target at 17.625 kn, which AIS sends as 17.6 kn.
+
+    From the CSV the target's TCPA at 00:01:00 is 59.97 s (f1); from the NMEA both pipelines
+    read it is 60.05 s (no f1). Live and offline agree once they read the same stream.
+    """
     others = [(0.0, 0.0, 0.0, 0.0, 70, 10.0)] * 4 + [(0.0, 674.0, 17.625, 140.5, 70, 10.0)]
     got, expected, _ = _live_and_offline(kit, odd, tmp_path, others, 58)
     assert got == expected
+    assert expected[0][0] == "2022-01-03T00:01:00Z" and expected[0][2] == ""
+    csv = ais_to_traces(read_marinecadastre(tmp_path / "r.csv")).traces
+    assert offline(odd, csv, 366000001)[0] == (expected[0][0], expected[0][1], "f1")
 
 
 @settings(
