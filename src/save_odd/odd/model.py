@@ -8,14 +8,16 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from functools import cached_property
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import numpy.typing as npt
 
 from save_odd.errors import OddSpecError, UnknownStateError
 from save_odd.odd.situation import OutOfOdd, Situation
-from save_odd.odd.spec import AttributeSpec, OddSpec, parse_odd_spec, parse_odd_yaml, read_odd_spec
+
+if TYPE_CHECKING:  # the pydantic spec loads when an ODD is read, not with every model
+    from save_odd.odd.spec import AttributeSpec, OddSpec
 
 __all__ = ["ODD", "ClassifiedColumns"]
 
@@ -62,17 +64,22 @@ class ODD:
     @classmethod
     def from_yaml(cls, path: str | Path) -> ODD:
         """Read an ODD from a YAML file (errors name file, line and field)."""
+        from save_odd.odd.spec import read_odd_spec
+
         return cls(read_odd_spec(path))
 
     @classmethod
     def from_yaml_string(cls, text: str, *, source: str = "<string>") -> ODD:
         """Read an ODD from YAML text."""
+        from save_odd.odd.spec import parse_odd_yaml
+
         return cls(parse_odd_yaml(text, source=source))
 
     @classmethod
     def from_dict(cls, data: Mapping[str, Any]) -> ODD:
         """Build an ODD from a plain mapping in the YAML layout."""
         from save_odd.io.yaml_lines import LocatedYaml
+        from save_odd.odd.spec import parse_odd_spec
 
         return cls(parse_odd_spec(LocatedYaml(data=dict(data), source="<dict>")))
 

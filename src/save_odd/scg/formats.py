@@ -18,9 +18,7 @@ from save_odd.errors import NotStochasticError, OddSpecError, SaveOddError, ScgF
 from save_odd.io.fields import check_keys, csr_from_parts, float_array, int_value, name_list
 from save_odd.io.json_input import read_json_file
 from save_odd.io.text import read_text
-from save_odd.io.yaml_lines import LocatedYaml
 from save_odd.odd import ODD
-from save_odd.odd.spec import parse_odd_spec
 from save_odd.scg.estimators import EstimatorConfig, Matrix, validate_stochastic
 from save_odd.scg.model import AugmentedSCG
 
@@ -166,6 +164,9 @@ def _odd(value: Any, source: str) -> ODD | None:
     if not value:
         return None
     try:
+        from save_odd.io.yaml_lines import LocatedYaml
+        from save_odd.odd.spec import parse_odd_spec
+
         return ODD(parse_odd_spec(LocatedYaml(data=value, source=f"{source}, odd")))
     except OddSpecError as exc:
         message = str(exc)
