@@ -27,10 +27,10 @@ from typing import Any
 
 import numpy as np
 
+from runtime import model  # benchmarks/runtime.py: the same synthetic SCG, so figures compare
 from save_odd.errors import ServiceError
 from save_odd.runtime import Decision, Observation, RuntimeConfig
 from save_odd.runtime.client import SaveClient
-from save_odd.scg import AugmentedSCG
 from save_odd.service import LoopHost, ServiceSetup
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -40,20 +40,6 @@ STRICT = ('P<=0.05 [ F<=120 "f1" ]', 'P<=0.05 [ F<=120 "f2" ]')
 TOKEN = "benchmark-token"
 TARGETS = {"batch_obs_s": 2000.0, "single_obs_s": 300.0, "p99_ms": 20.0}
 BATCH = 100
-
-
-def model(n: int, seed: int, fail: float) -> AugmentedSCG:
-    """The synthetic SCG of benchmarks/runtime.py: ``n`` situations, sparse, self-loop heavy."""
-    rng = np.random.default_rng(seed)
-    k = n + 2
-    c = np.zeros((k, k))
-    for i in range(n):
-        nb = rng.choice(n, size=min(6, n), replace=False)
-        c[i, nb] = rng.integers(1, 30, size=nb.size)
-        c[i, i] += 200
-        c[i, n:] = rng.random(2) < fail
-    ids = [f"s{i + 1}" for i in range(n)]
-    return AugmentedSCG.from_counts(c, situations=ids, failures=["f1", "f2"], alpha=0.1)
 
 
 def setup(n: int, knowledge: Path) -> ServiceSetup:
