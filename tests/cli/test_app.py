@@ -3,7 +3,6 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-import numpy as np
 import pytest
 
 from save_odd.cli.app import fail, run_app
@@ -15,20 +14,13 @@ PROP = 'P<0.2 [ F<=2 "f1" ]'
 
 
 @pytest.fixture
-def odd_scg(tmp_path: Path) -> Path:
-    """An SCG in a file and with situation names that rich would read as markup."""
-    P = [
-        [0.5, 0.4, 0.0, 0.1, 0.0],
-        [0.0, 0.5, 0.0, 0.3, 0.2],
-        [0.0, 0.0, 1.0, 0.0, 0.0],
-        [0.0, 0.0, 0.0, 1.0, 0.0],
-        [0.0, 0.0, 0.0, 0.0, 1.0],
-    ]
+def odd_scg(tmp_path: Path, small_scg: AugmentedSCG) -> Path:
+    """The small SCG in a file, with situation names that rich would read as markup."""
     folder = tmp_path / "[storm] ["
     folder.mkdir()
     path = folder / "x] [bold].json"  # "[storm] [/x] [bold].json" below tmp_path
     scg = AugmentedSCG.from_matrix(
-        np.array(P), states=["s1", "s2", "s3", "f1", "f2"], failures=["f1", "f2"], names=NAMES
+        small_scg.dense_matrix(), states=list(small_scg.states), failures=["f1", "f2"], names=NAMES
     )
     scg.save(path)
     return path

@@ -6,7 +6,6 @@ import errno
 from pathlib import Path
 from types import SimpleNamespace
 
-import numpy as np
 import pandas as pd
 import pytest
 
@@ -46,18 +45,9 @@ def traces(tmp_path: Path) -> Path:
 
 
 @pytest.fixture
-def scg_file(tmp_path: Path) -> Path:
-    P = [
-        [0.5, 0.4, 0.0, 0.1, 0.0],
-        [0.0, 0.5, 0.0, 0.3, 0.2],
-        [0.0, 0.0, 1.0, 0.0, 0.0],
-        [0.0, 0.0, 0.0, 1.0, 0.0],
-        [0.0, 0.0, 0.0, 0.0, 1.0],
-    ]
+def scg_file(tmp_path: Path, small_scg: AugmentedSCG) -> Path:
     path = tmp_path / "scg.json"
-    AugmentedSCG.from_matrix(
-        np.array(P), states=["s1", "s2", "s3", "f1", "f2"], failures=["f1", "f2"]
-    ).save(path)
+    small_scg.save(path)
     return path
 
 
