@@ -28,7 +28,10 @@ if TYPE_CHECKING:
 __all__ = [
     "BoundsFileOpt",
     "EngineOpt",
+    "ForgettingOpt",
     "JsonOpt",
+    "LoopPropOpt",
+    "MaxSinksOpt",
     "OutOpt",
     "PropOpt",
     "PropsFileOpt",
@@ -55,6 +58,23 @@ BoundsFileOpt = Annotated[
 
 EngineOpt = Annotated[str, typer.Option("--engine", help="native or storm.")]
 
+
+LoopPropOpt = Annotated[
+    list[str] | None,
+    typer.Option(
+        "--property",
+        help="PCTL property (repeatable; default: the scenario's, else the authors').",
+    ),
+]
+"""The requirements of a SAVE loop (``deploy``, ``serve``)."""
+
+ForgettingOpt = Annotated[
+    float | None, typer.Option("--forgetting", help="Forgetting factor in (0, 1].")
+]
+
+MaxSinksOpt = Annotated[
+    int | None, typer.Option("--max-sinks", min=0, help="Most situations blocked.")
+]
 
 OutOpt = Annotated[Path | None, typer.Option("--out", help="Folder for JSON and figures.")]
 

@@ -16,6 +16,9 @@ from save_odd.cli.app import (
     styled,
 )
 from save_odd.cli.common import (
+    ForgettingOpt,
+    LoopPropOpt,
+    MaxSinksOpt,
     progress_bar,
 )
 from save_odd.errors import ScenarioError
@@ -229,13 +232,7 @@ def deploy(
     steps: Annotated[
         int | None, typer.Option("--steps", min=1, help="Steps (default: the horizon).")
     ] = None,
-    prop: Annotated[
-        list[str] | None,
-        typer.Option(
-            "--property",
-            help="PCTL property (repeatable; default: the scenario's, else the authors').",
-        ),
-    ] = None,
+    prop: LoopPropOpt = None,
     mitigation: Annotated[
         str,
         typer.Option(
@@ -245,12 +242,8 @@ def deploy(
             "astern), or controller (the selected controller only).",
         ),
     ] = "slow-down",
-    forgetting: Annotated[
-        float | None, typer.Option("--forgetting", help="Forgetting factor in (0, 1].")
-    ] = None,
-    max_sinks: Annotated[
-        int | None, typer.Option("--max-sinks", min=0, help="Most situations blocked.")
-    ] = None,
+    forgetting: ForgettingOpt = None,
+    max_sinks: MaxSinksOpt = None,
     json_out: Annotated[bool, typer.Option("--json", help="Print metrics.json.")] = False,
 ) -> None:
     """Run the design-time controller (baseline) and SAVE on the same seeds and perturbations."""

@@ -9,6 +9,7 @@ from typing import TYPE_CHECKING, Annotated
 import typer
 
 from save_odd.cli.app import err_console
+from save_odd.cli.common import ForgettingOpt, LoopPropOpt, MaxSinksOpt
 
 if TYPE_CHECKING:
     from save_odd.service import ServiceSetup
@@ -98,19 +99,9 @@ def serve(
             help="File holding the bearer token (default: the SAVE_ODD_TOKEN variable).",
         ),
     ] = None,
-    prop: Annotated[
-        list[str] | None,
-        typer.Option(
-            "--property",
-            help="PCTL property (repeatable; default: the scenario's, else the authors').",
-        ),
-    ] = None,
-    forgetting: Annotated[
-        float | None, typer.Option("--forgetting", help="Forgetting factor in (0, 1].")
-    ] = None,
-    max_sinks: Annotated[
-        int | None, typer.Option("--max-sinks", min=0, help="Most situations blocked.")
-    ] = None,
+    prop: LoopPropOpt = None,
+    forgetting: ForgettingOpt = None,
+    max_sinks: MaxSinksOpt = None,
     max_batch: Annotated[
         int, typer.Option("--max-batch", help="Most observations in one request.")
     ] = 1000,
