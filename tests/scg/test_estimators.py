@@ -14,10 +14,13 @@ from save_odd.errors import ModelError, OptionError
 from save_odd.scg.estimators import (
     EstimatorConfig,
     estimate,
+    estimate_matrix,
     estimate_rows,
+    make_pseudo_counts,
     pseudo_counts,
     validate_stochastic,
 )
+from save_odd.scg.lowrank import SparsePlusRankOne
 
 STATES = ("s1", "s2", "f1")
 ROWS = np.array([[3.0, 1.0, 0.0], [0.0, 0.0, 0.0]])
@@ -157,3 +160,119 @@ def test_not_stochastic_names_row(row: list[float], match: str) -> None:
     P = [row, [0.1, 0.6, 0.0, 0.3], [0, 0, 1, 0], [0, 0, 0, 1]]
     with pytest.raises(NotStochasticError, match=match):
         AugmentedSCG.from_matrix(P, states=["s1", "s2", "f1", "f2"], failures=["f1", "f2"])
+
+
+# -- sparse storage: CSR and sparse plus rank-one against the dense estimate --------------------
+
+
+@st.composite
+def count_matrices(draw: st.DrawFn) -> tuple[sp.csr_array, int]:
+    """Random sparse counts over up to 10 situations and 2 failures, some rows empty."""
+    n_sit = draw(st.integers(1, 10))
+    n = n_sit + draw(st.integers(0, 2))
+    seed = draw(st.integers(0, 2**32 - 1))
+    rng = np.random.default_rng(seed)
+    fill = draw(st.floats(0.05, 0.6))
+    dense = np.where(rng.random((n, n)) < fill, rng.integers(1, 30, (n, n)), 0)
+    dense[n_sit:] = 0
+    dense[rng.random(n) < 0.2] = 0  # some situations never left
+    return sp.csr_array(dense.astype(np.float64)), n_sit
+
+
+def _support(counts: sp.csr_array, n_sit: int, seed: int) -> sp.csr_array:
+    rng = np.random.default_rng(seed)
+    n = counts.shape[0]
+    pattern = rng.random((n_sit, n)) < 0.4
+    pattern[:, n_sit:] = True
+    return sp.csr_array(pattern)
+
+
+@settings(max_examples=80, deadline=None)
+@given(
+    count_matrices(),
+    st.sampled_from(["mle", "bayes"]),
+    st.floats(0.0, 3.0),
+    st.sampled_from(["self-loop", "uniform"]),
+    st.sampled_from(["all", "support", "prior-dense", "prior-rank-one"]),
+)
+def test_sparse_estimates_equal_the_dense_estimate(
+    data: tuple[sp.csr_array, int], name: str, alpha: float, unseen: str, pseudo_kind: str
+) -> None:
+    counts, n_sit = data
+    n = counts.shape[0]
+    config = EstimatorConfig(name, alpha=alpha, unseen=unseen)  # type: ignore[arg-type]
+    prior = support = None
+    if name == "bayes" and pseudo_kind == "support":
+        support = _support(counts, n_sit, n)
+    elif name == "bayes" and pseudo_kind.startswith("prior"):
+        rank_one = estimate_matrix(
+            counts + sp.eye_array(n), n_sit, EstimatorConfig("bayes", 0.5), layout="sparse"
+        ).matrix
+        assert isinstance(rank_one, SparsePlusRankOne)
+        prior = rank_one if pseudo_kind == "prior-rank-one" else rank_one.toarray()[:n_sit]
+        config = EstimatorConfig("bayes", prior_weight=2.5, unseen=unseen)  # type: ignore[arg-type]
+    pseudo = make_pseudo_counts(n_sit, n, config, prior=prior, support=support)
+    dense = estimate_matrix(counts.toarray(), n_sit, config, pseudo=pseudo, layout="dense")
+    sparse = estimate_matrix(counts, n_sit, config, pseudo=pseudo, layout="sparse")
+    assert isinstance(dense.matrix, np.ndarray)
+    assert not isinstance(sparse.matrix, np.ndarray)
+    np.testing.assert_allclose(sparse.matrix.toarray(), dense.matrix, rtol=0, atol=1e-12)
+    assert sparse.unseen == dense.unseen
+    assert sparse.prior_dominated == dense.prior_dominated
+    validate_stochastic(sparse.matrix, tuple(f"x{i}" for i in range(n)))
+    seen_rows = len(sparse.unseen) < n_sit
+    prior_spread = name == "bayes" and (
+        (pseudo_kind == "all" and alpha > 0) or pseudo_kind == "prior-rank-one"
+    )
+    uniform_rows = unseen == "uniform" and len(sparse.unseen) > 0
+    expected = (prior_spread and seen_rows) or uniform_rows
+    assert isinstance(sparse.matrix, SparsePlusRankOne) == expected
+
+
+def test_the_uniform_prior_is_sparse_plus_rank_one_with_the_documented_parts() -> None:
+    counts = sp.csr_array(np.array([[3.0, 1.0, 0.0, 0.0], [0, 0, 0, 0], [0, 0, 0, 0], [0] * 4]))
+    est = estimate_matrix(counts, 2, EstimatorConfig("bayes", alpha=0.5), layout="sparse")
+    op = est.matrix
+    assert isinstance(op, SparsePlusRankOne)
+    w0 = 1.0 / (4.0 + 0.5 * 4)
+    np.testing.assert_array_equal(op.weights, np.ones(4))
+    np.testing.assert_allclose(op.spread, [0.5 * w0, 0.0, 0.0, 0.0])  # s2 unseen: a self-loop
+    np.testing.assert_allclose(op.sparse.toarray()[0], [3 * w0, w0, 0, 0])
+    assert op.sparse.toarray()[1:].tolist() == np.eye(4)[1:].tolist()
+    assert est.unseen == (1,) and est.prior_dominated == ()  # alpha |S| = 2 < 4 observed
+
+
+def test_prior_dominated_rows() -> None:
+    counts = np.zeros((5, 5))
+    counts[0, 1] = 2.0  # alpha |S| = 5 > 2: the prior outweighs the data
+    counts[1, 2] = 9.0  # 5 < 9
+    counts[2, 3] = 5.0  # equal: not exceeded
+    est = estimate_matrix(counts, 4, EstimatorConfig("bayes", alpha=1.0))
+    assert est.unseen == (3,) and est.prior_dominated == (0,)
+    observed = make_pseudo_counts(
+        4, 5, EstimatorConfig("bayes", support="observed"), support=sp.csr_array(counts[:4] > 0)
+    )
+    assert observed.mass().tolist() == [1.0, 1.0, 1.0, 0.0]
+    assert estimate_matrix(counts, 4, EstimatorConfig("mle")).prior_dominated == ()
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "match"),
+    [
+        ({"support": "near"}, "prior support must be all, possible or observed, got 'near'"),
+        ({"name": "mle", "support": "observed"}, "prior support 'observed' needs the bayes"),
+    ],
+)
+def test_bad_support_config(kwargs: dict[str, object], match: str) -> None:
+    with pytest.raises(OptionError, match=match):
+        EstimatorConfig(**kwargs)  # type: ignore[arg-type]
+
+
+def test_rank_one_rows_with_negative_entries_or_bad_sums_are_named() -> None:
+    bad = SparsePlusRankOne(sp.csr_array(np.array([[0.5, -0.1], [0.0, 1.0]])), [0.1, 0.0], [1, 1])
+    with pytest.raises(NotStochasticError, match=r"row for state 's1' has a negative or NaN"):
+        validate_stochastic(bad, ("s1", "f1"))
+    off = SparsePlusRankOne(sp.csr_array(np.array([[0.5, 0.0], [0.0, 1.0]])), [0.2, 0.0], [1, 1])
+    with pytest.raises(NotStochasticError, match=r"row for state 's1' sums to 0.9"):
+        validate_stochastic(off, ("s1", "f1"))
+    validate_stochastic(off, ("s1", "f1"), n_rows=0)

@@ -165,3 +165,321 @@ def test_main_transitions_read_rows_without_a_dense_copy(
         order = np.argsort(-dense[i], kind="stable")[:4]
         assert main[i] == [(int(j), float(dense[i, j])) for j in order if dense[i, j] > 0]
     assert scg.main_transitions(0)[0] == []
+
+
+# -- big models: sparse counts, CSR and sparse plus rank-one storage ---------------------------
+
+
+def _sparse_counts(n: int, failures: int, per_row: int, seed: int) -> sp.csr_array:
+    """Counts of ``per_row`` successors per situation (a few rows never left)."""
+    rng = np.random.default_rng(seed)
+    states = n + failures
+    rows = np.repeat(np.arange(n), per_row)
+    cols = rng.integers(0, states, rows.size)
+    vals = rng.integers(1, 40, rows.size).astype(np.float64)
+    keep = ~np.isin(rows, [3, n - 1])  # never left
+    return sp.csr_array((vals[keep], (rows[keep], cols[keep])), shape=(states, states))
+
+
+def _big(
+    n: int = 10_000, *, estimator: str = "bayes", alpha: float = 0.5, **kw: object
+) -> AugmentedSCG:
+    counts = _sparse_counts(n, 2, 9, seed=n)
+    return AugmentedSCG.from_counts(
+        counts,
+        situations=[f"s{i + 1}" for i in range(n)],
+        failures=["f1", "f2"],
+        estimator=estimator,  # type: ignore[arg-type]
+        alpha=alpha,
+        **kw,  # type: ignore[arg-type]
+    )
+
+
+@pytest.mark.parametrize("unseen", ["self-loop", "uniform"])
+def test_a_big_uniform_prior_is_rank_one_and_equals_a_direct_scipy_computation(
+    unseen: str,
+) -> None:
+    n, alpha = 10_000, 0.5
+    scg = _big(n, alpha=alpha, unseen=unseen)
+    assert scg.storage == "csr+rank-one" and isinstance(scg.counts, sp.csr_array)
+    assert scg.unseen == ("s4", f"s{n}")
+    N = n + 2
+    C = sp.csr_array(scg.counts)
+    total = np.asarray(C.sum(axis=1)).ravel()
+    X = np.random.default_rng(1).random((N, 3))
+    expected = (C @ X + alpha * X.sum(axis=0)) / (total + alpha * N)[:, None]
+    for i in (3, n - 1):
+        expected[i] = X[i] if unseen == "self-loop" else X.mean(axis=0)
+    expected[n:] = X[n:]
+    np.testing.assert_allclose(scg.matrix @ X, expected, rtol=0, atol=1e-12)
+    y = np.random.default_rng(2).random(N)
+    seen = np.ones(N, dtype=bool)
+    seen[[3, n - 1, n, n + 1]] = False
+    w = np.where(seen, 1.0 / (total + alpha * N), 0.0)
+    explicit = sp.diags_array(w) @ C + sp.diags_array((~seen).astype(float))
+    if unseen == "uniform":  # unseen rows: only the rank-one part, 1 / N on every state
+        explicit = explicit - sp.diags_array(np.isin(np.arange(N), [3, n - 1]).astype(float))
+        w[[3, n - 1]] = 1.0 / (alpha * N)
+    direct = y @ explicit + float(y @ (alpha * w))
+    np.testing.assert_allclose(y @ scg.matrix, direct, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(scg.matrix.row_sums(), 1.0, atol=1e-12)
+    row = scg.matrix.row(7)
+    np.testing.assert_allclose(row, (C[[7]].toarray()[0] + alpha) / (total[7] + alpha * N))
+    assert scg.n_transitions == scg.matrix.count_nonzero()
+
+
+def test_big_mle_and_supports_are_csr() -> None:
+    assert _big(estimator="mle").storage == "csr"
+    observed = _big(prior_support="observed")
+    assert observed.storage == "csr"
+    C = sp.csr_array(observed.counts)
+    i = 7
+    cols = set(C[[i]].indices) | {10_000, 10_001}
+    row = observed.matrix[[i]].toarray()[0]
+    total = C[[i]].sum() + 0.5 * len(cols)
+    expected = C[[i]].toarray()[0]
+    expected[list(cols)] += 0.5
+    np.testing.assert_allclose(row, expected / total, rtol=0, atol=1e-15)
+
+
+def test_small_models_keep_todays_dense_values() -> None:
+    counts = _sparse_counts(40, 2, 5, seed=3)
+    scg = AugmentedSCG.from_counts(
+        counts, situations=[f"s{i}" for i in range(40)], failures=["f1", "f2"], alpha=0.7
+    )
+    assert scg.storage == "dense" and isinstance(scg.counts, np.ndarray)
+    c = counts.toarray()
+    post = c[:40] + 0.7
+    seen = c[:40].sum(axis=1) > 0
+    np.testing.assert_array_equal(
+        scg.dense_matrix()[:40][seen], (post / post.sum(axis=1, keepdims=True))[seen]
+    )
+
+
+def _odd_grid(values: int, attributes: int) -> object:
+    from save_odd import ODD
+
+    return ODD.from_dict(
+        {
+            "name": "grid",
+            "attributes": [
+                {"name": f"a{k}", "values": [f"v{v}" for v in range(values)], "ordered": True}
+                for k in range(attributes)
+            ],
+            "failures": {"f1": "", "f2": ""},
+            "max_changes": 1,
+        }
+    )
+
+
+def test_support_possible_puts_alpha_on_the_odds_successors_and_the_failures() -> None:
+    from save_odd import ODD
+
+    odd = _odd_grid(8, 3)
+    assert isinstance(odd, ODD)
+    n = len(odd.situations)
+    counts = _sparse_counts(n, 2, 4, seed=5)
+    scg = AugmentedSCG.from_counts(
+        counts,
+        situations=[s.id for s in odd.situations],
+        failures=odd.failures,
+        odd=odd,
+        prior_support="possible",
+        alpha=2.0,
+    )
+    assert scg.storage == "csr" and scg.estimator is not None
+    possible = odd.possible_transitions()
+    C = counts.toarray()
+    for i in (0, 100, 300):
+        support = np.zeros(n + 2)
+        support[possible[[i]].indices] = 2.0
+        support[n:] = 2.0
+        expected = (C[i] + support) / (C[i].sum() + support.sum())
+        np.testing.assert_allclose(scg.matrix[[i]].toarray()[0], expected, atol=1e-15)
+    mass = scg.prior_pseudo_counts().mass()
+    totals = scg.row_totals()
+    assert scg.prior_dominated == tuple(
+        scg.situations[i] for i in range(n) if totals[i] > 0 and mass[i] > totals[i]
+    )
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "match"),
+    [
+        ({"prior_support": "possible"}, "prior support 'possible' needs the ODD"),
+        ({"prior_support": "observed", "estimator": "mle"}, "needs the bayes estimator"),
+        ({"prior_support": "sideways"}, "prior support must be all, possible or observed"),
+    ],
+)
+def test_bad_prior_support_options(kwargs: dict[str, object], match: str) -> None:
+    from save_odd.errors import OptionError
+
+    with pytest.raises(OptionError, match=match):
+        AugmentedSCG.from_counts(np.eye(3), situations=["s1", "s2"], failures=["f1"], **kwargs)  # type: ignore[arg-type]
+
+
+def test_an_informative_prior_with_a_support_is_refused() -> None:
+    from save_odd.errors import OptionError
+
+    prior = AugmentedSCG.from_counts(np.eye(3), situations=["s1", "s2"], failures=["f1"])
+    with pytest.raises(OptionError, match="an informative prior SCG has its own"):
+        AugmentedSCG.from_counts(
+            np.eye(3),
+            situations=["s1", "s2"],
+            failures=["f1"],
+            prior=prior,
+            prior_support="observed",
+        )
+
+
+def _storage_cases() -> list[tuple[str, dict[str, object]]]:
+    return [
+        ("dense", {"n": 60}),
+        ("csr", {"estimator": "mle"}),
+        ("csr+rank-one", {}),
+        ("csr+rank-one", {"unseen": "uniform"}),
+        ("csr+rank-one", {"estimator": "mle", "unseen": "uniform"}),
+        ("csr", {"prior_support": "observed"}),
+        ("csr", {"prior_support": "possible"}),
+        ("csr+rank-one", {"prior": "rank-one"}),
+        ("csr", {"prior": "csr"}),
+        ("dense", {"n": 60, "prior_support": "observed"}),
+        ("dense", {"n": 60, "prior": "dense"}),
+    ]
+
+
+def _model(
+    n: int = 512, prior: str | None = None, counts: object = None, **kw: object
+) -> AugmentedSCG:
+    odd = _odd_grid(8, 3) if n == 512 else None
+    base_counts = _sparse_counts(n, 2, 6, seed=11)
+    counts = base_counts if counts is None else counts
+    base: dict[str, object] = {
+        "situations": [f"s{i + 1}" for i in range(n)],
+        "failures": ["f1", "f2"],
+        "odd": odd,
+        "alpha": 0.5,
+    }
+    if prior is not None:
+        est = "mle" if prior == "csr" else "bayes"
+        p = AugmentedSCG.from_counts(base_counts + sp.eye_array(n + 2), estimator=est, **base)  # type: ignore[arg-type]
+        assert p.storage == {"rank-one": "csr+rank-one", "csr": "csr", "dense": "dense"}[prior]
+        base.update(prior=p, prior_weight=3.0)
+    return AugmentedSCG.from_counts(counts, **base, **kw)  # type: ignore[arg-type]
+
+
+@pytest.mark.parametrize(("storage", "kwargs"), _storage_cases())
+def test_observe_on_every_storage_equals_re_estimating(
+    storage: str, kwargs: dict[str, object]
+) -> None:
+    scg = _model(**kwargs)  # type: ignore[arg-type]
+    assert scg.storage == storage
+    n = scg.n_situations
+    steps = [
+        ("s4", "s2", 2.0, 1.0),
+        ("s1", "f1", 1.0, 0.5),
+        ("s9", "s9", 3.0, 0.9),
+        ("s4", "s5", 0.0, 0.25),
+    ]
+    current = scg
+    counts = np.asarray(sp.csr_array(scg.counts).toarray())
+    for src, dst, k, lam in steps:
+        current = current.observe(src, dst, k, forgetting=lam)
+        i, j = scg.index(src), scg.index(dst)
+        counts[i] *= lam
+        counts[i, j] += k
+        assert current.storage == storage
+        assert isinstance(current.counts, type(scg.counts))
+    X = np.random.default_rng(0).random((scg.n_states, 2))
+    expected = _model(counts=counts if storage == "dense" else sp.csr_array(counts), **kwargs)  # type: ignore[arg-type]
+    np.testing.assert_allclose(current.matrix @ X, expected.matrix @ X, rtol=0, atol=1e-13)
+    np.testing.assert_allclose(sp.csr_array(current.counts).toarray(), counts, atol=0)
+    assert current.unseen == expected.unseen
+    assert current.prior_dominated == expected.prior_dominated
+    assert sp.csr_array(scg.counts).toarray()[3, 1] != counts[3, 1]  # the original is unchanged
+    assert "s4" in scg.unseen and "s4" not in current.unseen and n in (60, 512)
+
+
+def test_sinks_and_main_transitions_of_a_rank_one_model_match_its_dense_matrix() -> None:
+    scg = _model(n=300)
+    assert scg.storage == "csr+rank-one"
+    dense = scg.matrix.toarray()
+    sunk = scg.with_sinks(["s2", "s7"]).observe("s2", "s3", 5.0)
+    assert sunk.storage == "csr+rank-one" and sunk.sinks == ("s2", "s7")
+    expected = dense.copy()
+    expected[[1, 6]] = 0.0
+    expected[[1, 6], [1, 6]] = 1.0
+    np.testing.assert_allclose(sunk.matrix.toarray(), expected, atol=1e-15)
+    main = scg.main_transitions(4)
+    for i in (0, 3, 150, 299):
+        order = np.lexsort((np.arange(dense.shape[0]), -dense[i]))[:4]
+        order = order[dense[i, order] > 0]
+        assert [j for j, _ in main[i]] == order.tolist()
+        np.testing.assert_allclose([p for _, p in main[i]], dense[i, order], rtol=1e-14)
+    assert scg.main_transitions(0)[5] == []
+
+
+def test_dense_matrix_of_a_big_model_is_refused_before_allocating(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    import save_odd.io.memory as memory
+    from save_odd.errors import LimitError
+
+    scg = _big(2_000)
+    monkeypatch.setattr(memory, "available_memory", lambda: 10 * 2**20)
+    with pytest.raises(LimitError, match=r"a dense 2,002 x 2,002 transition matrix needs 30.6 MiB"):
+        scg.dense_matrix()
+    monkeypatch.setattr(memory, "available_memory", lambda: None)  # unknown: allowed
+    assert scg.dense_matrix().shape == (2002, 2002)
+
+
+def test_labels_of_a_big_model_make_single_state_masks_on_demand() -> None:
+    scg = _big(5_000)
+    labels = scg.labels
+    assert len(labels) == 5_000 + 6 and "s17" in labels and "nope" not in labels
+    assert list(labels)[:4] == ["f1", "f2", "failure", "situation"]
+    assert list(labels)[-2:] == ["sink", "out_of_odd"]
+    assert np.flatnonzero(labels["s17"]).tolist() == [16]
+    with pytest.raises(UnknownLabelError, match=r"known labels: f1, f2, failure, out_of_odd,"):
+        scg.label("nope")
+
+
+def test_describe_reports_storage_support_and_prior_dominated_rows() -> None:
+    counts = np.zeros((4, 4))
+    counts[0, 1], counts[1, 0], counts[2, 2] = 1.0, 50.0, 3.0
+    scg = AugmentedSCG.from_counts(counts, situations=["s1", "s2", "s3"], failures=["f1"])
+    d = scg.describe()
+    assert d["storage"] == "dense" and d["prior_support"] == "all"
+    assert scg.prior_dominated == ("s1", "s3")  # alpha |S| = 4 > 1 and > 3; not > 50
+    assert d["prior_dominated"] == 2 and d["prior_dominated_first"] == ["s1", "s3"]
+    observed = AugmentedSCG.from_counts(
+        counts, situations=["s1", "s2", "s3"], failures=["f1"], prior_support="observed"
+    )
+    assert observed.prior_dominated == ("s1",)  # 2 states (s2 and f1) > 1 count
+    assert observed.describe()["prior_support"] == "observed"
+    new = scg.observe("s1", "s2", 10.0)
+    assert new.prior_dominated == ("s3",)
+    mle = AugmentedSCG.from_counts(
+        counts, situations=["s1", "s2", "s3"], failures=["f1"], estimator="mle"
+    )
+    assert mle.prior_dominated == () and mle.describe()["prior_dominated"] == 0
+
+
+def test_a_rank_one_matrix_from_matrix_and_its_absorbing_checks() -> None:
+    from save_odd.errors import ModelError
+    from save_odd.scg.lowrank import SparsePlusRankOne
+
+    n = 300
+    sparse = sp.csr_array(sp.eye_array(n) * 0.5)
+    spread = np.full(n, 0.5 / n)
+    spread[0] = 0.0
+    op = SparsePlusRankOne(
+        sparse + sp.csr_array(([0.5], ([0], [0])), shape=(n, n)), spread, np.ones(n)
+    )
+    states = ["f1", *(f"s{i}" for i in range(1, n))]
+    scg = AugmentedSCG.from_matrix(op, states=states, failures=["f1"])
+    assert scg.storage == "csr+rank-one" and scg.states[-1] == "f1"
+    np.testing.assert_allclose(scg.matrix.row(n - 1), np.eye(n)[n - 1])  # absorbing, moved last
+    bad = SparsePlusRankOne(sp.csr_array(sp.eye_array(n) * 0.5), np.full(n, 0.5 / n), np.ones(n))
+    with pytest.raises(ModelError, match=r"failure 's299' is not absorbing: its row moves to"):
+        AugmentedSCG(situations=(*states[1:-1], "s0"), failures=("s299",), matrix=bad)

@@ -17,7 +17,7 @@ from save_odd.cli.app import (
 )
 from save_odd.cli.common import progress_bar
 
-__all__ = ["THIN_ROW", "learn", "register", "show", "situations"]
+__all__ = ["THIN_ROW", "learn", "prior_dominated_warning", "register", "show", "situations"]
 
 
 THIN_ROW = 30
@@ -56,6 +56,31 @@ def situations(
     )
 
 
+def prior_dominated_warning(scg: Any) -> str | None:
+    """One plain line when rows of ``scg`` rest more on the prior than on the data, else None.
+
+    Args:
+        scg: An :class:`~save_odd.scg.AugmentedSCG`.
+
+    Returns:
+        The warning (how many situations, the first few names), or None.
+    """
+    from save_odd.scg.model import PRIOR_DOMINATED_SHOWN
+
+    dominated = scg.prior_dominated
+    if not dominated:
+        return None
+    first = ", ".join(dominated[:PRIOR_DOMINATED_SHOWN])
+    more = ", ..." if len(dominated) > PRIOR_DOMINATED_SHOWN else ""
+    est = scg.estimator
+    support = f"--prior-support {est.support}" if est is not None else "the prior"
+    return (
+        f"warning: the prior outweighs the data in {len(dominated):,} of {scg.n_situations:,} "
+        f"situations ({first}{more}): their pseudo-counts ({support}) exceed their observed "
+        "transitions, so their rows are mostly the prior's"
+    )
+
+
 def learn(
     odd_file: Annotated[Path, typer.Argument(help="ODD specification (YAML).")],
     traces: Annotated[Path, typer.Argument(help="Traces (CSV or Parquet).")],
@@ -70,6 +95,14 @@ def learn(
     prior_weight: Annotated[
         float | None, typer.Option("--prior-weight", help="Weight c of the prior SCG.")
     ] = None,
+    prior_support: Annotated[
+        str,
+        typer.Option(
+            "--prior-support",
+            help="Where alpha goes (bayes): all states, the ODD's possible successors, or the "
+            "observed ones (failures always).",
+        ),
+    ] = "all",
     json_out: Annotated[bool, typer.Option("--json", help="Machine-readable summary.")] = False,
 ) -> None:
     """Learn an augmented SCG from traces."""
@@ -77,12 +110,13 @@ def learn(
     from save_odd.io.numbers import check_option
     from save_odd.odd import ODD
     from save_odd.scg import AugmentedSCG, count_transitions, load_any, read_traces
-    from save_odd.scg.estimators import EstimatorName, UnseenPolicy
+    from save_odd.scg.estimators import EstimatorName, PriorSupport, UnseenPolicy
     from save_odd.scg.traces import CountMode
 
     est = choice(estimator, get_args(EstimatorName), "--estimator")
     mode = choice(count, get_args(CountMode), "--count")
     policy = choice(unseen, get_args(UnseenPolicy), "--unseen")
+    support = choice(prior_support, get_args(PriorSupport), "--prior-support")
     check_option(alpha, "--alpha", gt=0)
     if prior_weight is not None:
         check_option(prior_weight, "--prior-weight", gt=0)
@@ -108,6 +142,7 @@ def learn(
             names=[s.name for s in odd.situations],
             odd=odd,
             out_of_odd_rows=counted.out_of_odd_rows,
+            prior_support=support,
         )
         scg.save(scg_to)
     summary = {
@@ -134,6 +169,9 @@ def learn(
             f" ({scg.estimator.unseen if scg.estimator else ''}): {', '.join(scg.unseen)}",
             sep="",
         )
+    warning = prior_dominated_warning(scg)
+    if warning:
+        console.print(warning, markup=False, highlight=False, soft_wrap=True)
 
 
 def show(
@@ -171,6 +209,9 @@ def show(
         f"{d['estimator'] or 'none (probabilities given)'}",
         sep="",
     )
+    warning = prior_dominated_warning(scg)
+    if warning:
+        console.print(warning, markup=False, highlight=False, soft_wrap=True)
     table = Table()
     for col in ("id", "name", "observed", "main transitions"):
         table.add_column(col)

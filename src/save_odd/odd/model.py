@@ -17,6 +17,8 @@ from save_odd.errors import OddSpecError, UnknownStateError
 from save_odd.odd.situation import OutOfOdd, Situation
 
 if TYPE_CHECKING:  # the pydantic spec loads when an ODD is read, not with every model
+    import scipy.sparse as sp
+
     from save_odd.odd.spec import AttributeSpec, OddSpec
 
 __all__ = ["ODD", "ClassifiedColumns"]
@@ -152,6 +154,16 @@ class ODD:
             for v in a.values:
                 out[f"{a.name}={v}"] = np.array([s.values[j] == v for s in self.situations])
         return out
+
+    def possible_transitions(self) -> sp.csr_array:
+        """Which situation can follow which in one step: a (situations x situations) bool CSR.
+
+        As the spec's ``ordered``, ``transitions`` and ``max_changes`` say, built without
+        situations-squared work (:func:`save_odd.odd.support.possible_transitions`).
+        """
+        from save_odd.odd.support import possible_transitions
+
+        return possible_transitions(self.spec)
 
     # -- classification -------------------------------------------------------------------------
     def classify(self, observation: Observation) -> Situation | OutOfOdd:

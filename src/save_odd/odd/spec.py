@@ -7,7 +7,16 @@ import math
 from pathlib import Path
 from typing import Any
 
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
+from pydantic import (
+    BaseModel,
+    ConfigDict,
+    Field,
+    StrictBool,
+    StrictInt,
+    ValidationError,
+    field_validator,
+    model_validator,
+)
 
 from save_odd.errors import OddSpecError
 from save_odd.io.yaml_lines import (
@@ -50,11 +59,18 @@ class BinsSpec(_Strict):
 
 
 class AttributeSpec(_Strict):
-    """One ODD attribute: a name and its discrete values, optionally binned from an observation."""
+    """One ODD attribute: a name and its discrete values, optionally binned from an observation.
+
+    ``ordered: true`` says the value changes at most to a neighbour in one step (``values`` in
+    their order); ``transitions`` lists instead the value changes ``[from, to]`` possible in one
+    step. Without either, any change is possible. Staying on the same value always is.
+    """
 
     name: str = Field(min_length=1, pattern=r"^[A-Za-z_][A-Za-z0-9_\-]*$")
     values: tuple[str, ...] = Field(min_length=1)
     bins: BinsSpec | None = None
+    ordered: StrictBool | None = None
+    transitions: tuple[tuple[str, str], ...] | None = None
 
     @field_validator("values", mode="before")
     @classmethod
@@ -62,6 +78,18 @@ class AttributeSpec(_Strict):
         if isinstance(values, list | tuple):
             return tuple(str(v) if isinstance(v, int | float) else v for v in values)
         return values
+
+    @field_validator("transitions", mode="before")
+    @classmethod
+    def _pairs_as_words(cls, value: Any) -> Any:
+        if isinstance(value, list | tuple):
+            return tuple(
+                tuple(str(v) if isinstance(v, int | float) else v for v in pair)
+                if isinstance(pair, list | tuple)
+                else pair
+                for pair in value
+            )
+        return value
 
     @model_validator(mode="after")
     def _check(self) -> AttributeSpec:
@@ -77,17 +105,38 @@ class AttributeSpec(_Strict):
                 f"bins.edges needs {len(self.values) - 1} edges for {len(self.values)} values, "
                 f"got {len(self.bins.edges)}"
             )
+        if self.transitions is not None:
+            if self.ordered:
+                raise ValueError("give either ordered or transitions, not both")
+            pairs: set[tuple[str, str]] = set()
+            for k, (a, b) in enumerate(self.transitions):
+                for v in (a, b):
+                    if v not in seen:
+                        raise ValueError(
+                            f"transitions[{k}]: {v!r} is not one of {list(self.values)}"
+                        )
+                if a == b:
+                    raise ValueError(
+                        f"transitions[{k}]: [{a}, {b}] is no change (staying is always possible)"
+                    )
+                if (a, b) in pairs:
+                    raise ValueError(f"transitions[{k}]: [{a}, {b}] is listed twice")
+                pairs.add((a, b))
         return self
 
 
 class OddSpec(_Strict):
-    """A whole ODD: attributes, excluded partial assignments, failures and observation ranges."""
+    """A whole ODD: attributes, excluded partial assignments, failures and observation ranges.
+
+    ``max_changes: k`` says at most ``k`` attributes change value in one step.
+    """
 
     name: str = Field(min_length=1)
     attributes: tuple[AttributeSpec, ...] = Field(min_length=1)
     exclude: tuple[dict[str, str], ...] = ()
     failures: dict[str, str] = Field(default_factory=dict)
     out_of_odd: dict[str, tuple[float, float]] = Field(default_factory=dict)
+    max_changes: StrictInt | None = Field(default=None, ge=1)
 
     @field_validator("exclude", mode="before")
     @classmethod
@@ -122,6 +171,10 @@ class OddSpec(_Strict):
             if a.name in by_name:
                 raise ValueError(f"attribute {a.name!r} is declared twice")
             by_name[a.name] = a
+        if self.max_changes is not None and self.max_changes > len(self.attributes):
+            raise ValueError(
+                f"max_changes {self.max_changes} is more than the {len(self.attributes)} attributes"
+            )
         for i, entry in enumerate(self.exclude):
             if not entry:
                 raise ValueError(f"exclude[{i}] is empty (it would exclude every situation)")

@@ -2,11 +2,11 @@
 
 from __future__ import annotations
 
-from collections.abc import Iterable, Mapping, Sequence
+from collections.abc import Iterable, Iterator, Mapping, Sequence
 from dataclasses import dataclass, field, replace
 from functools import cached_property
 from pathlib import Path
-from typing import TYPE_CHECKING, Any, Literal
+from typing import TYPE_CHECKING, Any, Literal, TypeAlias
 
 import numpy as np
 import numpy.typing as npt
@@ -19,19 +19,24 @@ from save_odd.errors import (
     UnknownLabelError,
     UnknownStateError,
 )
+from save_odd.io.memory import require_memory
 from save_odd.odd import ODD
 from save_odd.scg.estimators import (
     STOCHASTIC_TOLERANCE,
     EstimatorConfig,
     EstimatorName,
     Matrix,
+    PriorSupport,
+    PseudoCounts,
     UnseenPolicy,
-    estimate,
+    estimate_matrix,
+    estimate_row,
     estimate_rows,
-    pseudo_counts,
+    make_pseudo_counts,
     validate_stochastic,
 )
 from save_odd.scg.intervals import Simultaneity, transition_intervals
+from save_odd.scg.lowrank import SparsePlusRankOne
 
 if TYPE_CHECKING:
     import pandas as pd
@@ -41,9 +46,12 @@ if TYPE_CHECKING:
 __all__ = [
     "DENSE_DENSITY",
     "DENSE_STATES",
+    "PRIOR_DOMINATED_SHOWN",
     "AugmentedSCG",
+    "Counts",
     "Layout",
     "choose_storage",
+    "count_storage",
     "storage_layout",
 ]
 
@@ -54,6 +62,11 @@ DENSE_STATES = 256
 """Models with at most this many states are always dense."""
 DENSE_DENSITY = 0.2
 """Larger models at or above this fraction of non-zeros are dense, those below it CSR."""
+PRIOR_DOMINATED_SHOWN = 5
+"""How many prior-dominated situations a summary names (the count covers them all)."""
+
+Counts: TypeAlias = npt.NDArray[np.float64] | sp.csr_array
+"""Observed transition counts: dense or CSR, as :func:`storage_layout` says."""
 
 
 def storage_layout(matrix: Any) -> Layout:
@@ -64,8 +77,12 @@ def storage_layout(matrix: Any) -> Layout:
     tuned with (``benchmarks/engine.py``; README, engine section). Stored zeros of a sparse
     matrix do not count.
 
+    A :class:`~save_odd.scg.lowrank.SparsePlusRankOne` is judged by its explicit part (its
+    rank-one part costs two vectors, whatever its fill).
+
     Args:
-        matrix: A square matrix (ndarray, nested sequence or any scipy.sparse array).
+        matrix: A square matrix (ndarray, nested sequence, any scipy.sparse array, or
+            sparse plus rank-one).
 
     Returns:
         ``"dense"`` or ``"sparse"``.
@@ -74,6 +91,8 @@ def storage_layout(matrix: Any) -> Layout:
         >>> storage_layout(np.eye(300)), storage_layout(np.ones((300, 300)))
         ('sparse', 'dense')
     """
+    if isinstance(matrix, SparsePlusRankOne):
+        matrix = matrix.sparse
     n = int(matrix.shape[0] if sp.issparse(matrix) else np.shape(matrix)[0])
     if n <= DENSE_STATES:
         return "dense"
@@ -84,12 +103,16 @@ def storage_layout(matrix: Any) -> Layout:
 def choose_storage(matrix: Matrix) -> Matrix:
     """The matrix stored as :func:`storage_layout` says: float64 C-contiguous ndarray or CSR.
 
+    A sparse plus rank-one matrix stays so when sparse (dense: it is made dense).
+
     Args:
-        matrix: A square transition matrix (ndarray or scipy.sparse).
+        matrix: A square transition matrix (ndarray, scipy.sparse or sparse plus rank-one).
 
     Returns:
         The same matrix when it is already stored that way, a converted copy otherwise.
     """
+    if isinstance(matrix, SparsePlusRankOne):
+        return matrix if storage_layout(matrix) == "sparse" else matrix.toarray()
     if storage_layout(matrix) == "sparse":
         if isinstance(matrix, sp.csr_array) and matrix.dtype == np.float64:
             return matrix
@@ -97,6 +120,31 @@ def choose_storage(matrix: Matrix) -> Matrix:
     if not isinstance(matrix, np.ndarray):
         return np.asarray(matrix.toarray(), dtype=np.float64)
     return np.ascontiguousarray(matrix, dtype=np.float64)
+
+
+def count_storage(counts: Any) -> Counts:
+    """Counts stored as :func:`storage_layout` says: a float64 ndarray or CSR (sorted, no zeros).
+
+    Args:
+        counts: A square count matrix (ndarray or any scipy.sparse).
+
+    Returns:
+        The counts themselves when already stored so, else a converted copy.
+    """
+    if storage_layout(counts) == "dense":
+        if sp.issparse(counts):
+            return np.asarray(counts.toarray(), dtype=np.float64)
+        if isinstance(counts, np.ndarray) and counts.dtype == np.float64:
+            return counts
+        return np.array(counts, dtype=np.float64)
+    sorted_csr = isinstance(counts, sp.csr_array) and counts.has_sorted_indices
+    if sorted_csr and counts.dtype == np.float64:
+        return counts
+    csr = sp.csr_array(counts, dtype=np.float64, copy=True)
+    csr.sum_duplicates()
+    csr.eliminate_zeros()
+    csr.sort_indices()
+    return csr
 
 
 @dataclass(frozen=True, eq=False)
@@ -110,29 +158,33 @@ class AugmentedSCG:
     Attributes:
         situations: situation ids, e.g. ``("s1", ..., "sN")``.
         failures: failure names, e.g. ``("f1", "f2")``.
-        matrix: row-stochastic transition matrix over ``states`` (numpy or scipy CSR).
-        counts: observed transition counts (dense, float for forgetting), or None.
+        matrix: row-stochastic transition matrix over ``states``: numpy, scipy CSR, or
+            :class:`~save_odd.scg.lowrank.SparsePlusRankOne` (the uniform prior of a big model).
+        counts: observed transition counts (float for forgetting; dense or CSR, as
+            :func:`storage_layout` says), or None.
         names: human-readable situation names (``attr=value,...``), same order as situations.
         extra_labels: named sets of states beyond the built-in ones (e.g. ``out_of_odd``).
         sinks: situations made absorbing by synthesis, in the order they were sunk.
         estimator: how ``counts`` became ``matrix`` (None when built from probabilities).
         unseen: situations never left in the data (their row follows ``estimator.unseen``).
         odd: the ODD the situations come from, when known (adds attribute labels).
-        prior: informative prior matrix for a Bayesian estimator, when used.
+        prior: informative prior for a Bayesian estimator, when used, in its own storage: its
+            situation rows (situations x states, ndarray or CSR), or the prior model's square
+            sparse plus rank-one matrix (whose situation rows are used).
         out_of_odd_rows: trace rows that fell outside the ODD when learning.
     """
 
     situations: tuple[str, ...]
     failures: tuple[str, ...]
     matrix: Matrix = field(repr=False)
-    counts: npt.NDArray[np.float64] | None = field(default=None, repr=False)
+    counts: Counts | None = field(default=None, repr=False)
     names: tuple[str, ...] = ()
     extra_labels: Mapping[str, frozenset[str]] = field(default_factory=dict)
     sinks: tuple[str, ...] = ()
     estimator: EstimatorConfig | None = None
     unseen: tuple[str, ...] = ()
     odd: ODD | None = field(default=None, repr=False)
-    prior: npt.NDArray[np.float64] | None = field(default=None, repr=False)
+    prior: Matrix | None = field(default=None, repr=False)
     out_of_odd_rows: int = 0
 
     def __post_init__(self) -> None:
@@ -147,6 +199,8 @@ class AugmentedSCG:
         # Every model, however made (and every copy with sinks or observations), is stored as
         # the engine multiplies it: the engine's auto layout never converts a model's matrix.
         object.__setattr__(self, "matrix", choose_storage(self.matrix))
+        if self.counts is not None:
+            object.__setattr__(self, "counts", count_storage(self.counts))
         for arr in (self.matrix, self.counts, self.prior):
             if isinstance(arr, np.ndarray):
                 arr.setflags(write=False)  # frozen model: changes go through new models
@@ -185,17 +239,25 @@ class AugmentedSCG:
             raise UnknownStateError(f"failures {missing} are not among the states")
         situations = tuple(s for s in states_t if s not in failures_t)
         order = situations + failures_t
-        matrix: Matrix = (
-            sp.csr_array(P, dtype=np.float64) if sp.issparse(P) else np.array(P, dtype=np.float64)
-        )
+        matrix: Matrix
+        if isinstance(P, SparsePlusRankOne):
+            matrix = P
+        elif sp.issparse(P):
+            matrix = sp.csr_array(P, dtype=np.float64)
+        else:
+            matrix = np.array(P, dtype=np.float64)
         if matrix.ndim != 2 or matrix.shape != (len(states_t), len(states_t)):
             raise ModelError(
                 f"matrix has shape {matrix.shape}, expected {(len(states_t), len(states_t))}"
             )
         if order != states_t:  # reorder so failures come last
-            perm = np.array([states_t.index(s) for s in order])
-            matrix = matrix[perm][:, perm]
-        validate_stochastic(matrix[: len(situations)], order)
+            position = {s: i for i, s in enumerate(states_t)}
+            perm = np.array([position[s] for s in order], dtype=np.int64)
+            if isinstance(matrix, SparsePlusRankOne):
+                matrix = matrix.restricted(perm)
+            else:
+                matrix = matrix[perm][:, perm]
+        validate_stochastic(matrix, order, n_rows=len(situations))
         matrix = _absorbing_failures(matrix, len(situations))
         return cls(
             situations=situations,
@@ -209,7 +271,7 @@ class AugmentedSCG:
     @classmethod
     def from_counts(
         cls,
-        counts: npt.ArrayLike,
+        counts: npt.ArrayLike | sp.sparray | sp.spmatrix,
         *,
         situations: Sequence[str],
         failures: Sequence[str] = (),
@@ -222,41 +284,57 @@ class AugmentedSCG:
         labels: Mapping[str, Iterable[str]] | None = None,
         odd: ODD | None = None,
         out_of_odd_rows: int = 0,
+        prior_support: PriorSupport = "all",
     ) -> AugmentedSCG:
-        """Estimate the model from a (states x states) count matrix."""
-        c = np.array(counts, dtype=np.float64)
+        """Estimate the model from a (states x states) count matrix, dense or any scipy.sparse.
+
+        Counts and matrix are stored as :func:`storage_layout` says; sparse counts are never
+        made dense on the way unless the model is stored dense. ``prior_support`` is where the
+        symmetric prior puts ``alpha``: ``all`` states (the default, ``(c_ij + alpha) / (n_i +
+        alpha |S|)``), the ``possible`` successors of the ODD (``odd`` is needed) plus the
+        failures, or the ``observed`` successors plus the failures.
+        """
         n_sit = len(situations)
         n_states = n_sit + len(failures)
-        if c.shape != (n_states, n_states):
-            raise ModelError(f"counts have shape {c.shape}, expected {(n_states, n_states)}")
-        if not (c >= 0).all() or not np.isfinite(c).all():
-            raise ModelError("counts must be finite non-negative numbers")
-        with np.errstate(over="ignore"):
-            overflow = np.flatnonzero(~np.isfinite(c.sum(axis=1)))
-        if overflow.size:
-            state = (tuple(situations) + tuple(failures))[int(overflow[0])]
-            raise ModelError(f"the counts out of {state!r} overflow when summed")
-        config = EstimatorConfig(estimator, alpha, prior_weight, unseen)
-        prior_m = None
-        if prior is not None:
-            if prior.states != tuple(situations) + tuple(failures):
-                raise ModelError("prior SCG must have the same states in the same order")
-            prior_m = np.asarray(prior.dense_matrix()[:n_sit], dtype=np.float64)
         states = tuple(situations) + tuple(failures)
-        P, unseen_idx = estimate(c, n_sit, config, prior=prior_m, state_names=states)
-        return cls(
+        c = _checked_counts(counts, n_states, states)
+        config = EstimatorConfig(estimator, alpha, prior_weight, unseen, prior_support)
+        prior_m: Matrix | None = None
+        if prior is not None:
+            if prior.states != states:
+                raise ModelError("prior SCG must have the same states in the same order")
+            if prior_support != "all":
+                raise OptionError(
+                    f"prior support {prior_support!r} is for the symmetric prior (alpha); "
+                    "an informative prior SCG has its own"
+                )
+            prior_m = _prior_rows(prior.matrix, n_sit)
+        scg_support = None
+        possible = None
+        if prior_support == "possible":
+            possible = _possible_from_odd(odd, n_sit)
+            scg_support = _with_failures(possible, n_states)
+        elif prior_support == "observed":
+            scg_support = _observed_support(c, n_sit, n_states)
+        pseudo = make_pseudo_counts(n_sit, n_states, config, prior=prior_m, support=scg_support)
+        est = estimate_matrix(c, n_sit, config, pseudo=pseudo, state_names=states)
+        out = cls(
             situations=tuple(situations),
             failures=tuple(failures),
-            matrix=P,
+            matrix=est.matrix,
             counts=c,
             names=tuple(names) if names is not None else (),
             extra_labels={k: frozenset(v) for k, v in (labels or {}).items()},
             estimator=config,
-            unseen=tuple(situations[i] for i in unseen_idx),
+            unseen=tuple(situations[i] for i in est.unseen),
             odd=odd,
             prior=prior_m,
             out_of_odd_rows=out_of_odd_rows,
         )
+        out.__dict__["prior_dominated"] = tuple(out.situations[i] for i in est.prior_dominated)
+        if possible is not None:
+            out.__dict__["_possible"] = possible
+        return out
 
     @classmethod
     def from_traces(
@@ -270,8 +348,12 @@ class AugmentedSCG:
         unseen: UnseenPolicy = "self-loop",
         prior: AugmentedSCG | None = None,
         prior_weight: float | None = None,
+        prior_support: PriorSupport = "all",
     ) -> AugmentedSCG:
-        """Learn from trace rows (CSV, Parquet or a DataFrame) of the ODD's situations."""
+        """Learn from trace rows (CSV, Parquet or a DataFrame) of the ODD's situations.
+
+        ``prior_support`` as for :meth:`from_counts`.
+        """
         from save_odd.scg.traces import count_transitions, read_traces
 
         table = read_traces(traces) if isinstance(traces, str | Path) else traces
@@ -289,6 +371,7 @@ class AugmentedSCG:
             names=[s.name for s in odd.situations],
             odd=odd,
             out_of_odd_rows=counted.out_of_odd_rows,
+            prior_support=prior_support,
         )
 
     @classmethod
@@ -329,14 +412,23 @@ class AugmentedSCG:
 
     @property
     def is_sparse(self) -> bool:
-        """Whether the matrix is stored as scipy CSR."""
+        """Whether the matrix is stored sparse: scipy CSR, or CSR plus a rank-one part."""
         return not isinstance(self.matrix, np.ndarray)
 
     @property
+    def storage(self) -> str:
+        """``dense``, ``csr`` or ``csr+rank-one``."""
+        if isinstance(self.matrix, np.ndarray):
+            return "dense"
+        return "csr+rank-one" if isinstance(self.matrix, SparsePlusRankOne) else "csr"
+
+    @property
     def n_transitions(self) -> int:
-        """Non-zero entries of the matrix."""
+        """Non-zero entries of the matrix (counted without forming a rank-one part)."""
         if isinstance(self.matrix, np.ndarray):
             return int(np.count_nonzero(self.matrix))
+        if isinstance(self.matrix, SparsePlusRankOne):
+            return self.matrix.count_nonzero()
         return int(self.matrix.nnz)
 
     @cached_property
@@ -357,13 +449,23 @@ class AugmentedSCG:
             ) from None
 
     def dense_matrix(self) -> npt.NDArray[np.float64]:
-        """The transition matrix as a dense, read-only array (converted when stored sparse)."""
+        """The transition matrix as a dense, read-only array (converted when stored sparse).
+
+        Raises:
+            LimitError: A sparse model whose dense matrix would not fit in the memory available
+                (checked before allocating; the message names the size).
+        """
         if isinstance(self.matrix, np.ndarray):
             return self.matrix
+        n = self.n_states
+        require_memory(f"a dense {n:,} x {n:,} transition matrix", 8 * n * n)
         return np.asarray(self.matrix.toarray(), dtype=np.float64)
 
     def main_transitions(self, count: int) -> list[list[tuple[int, float]]]:
         """Each situation's ``count`` most probable transitions, read row by row (no dense copy).
+
+        A rank-one part is read from the order of its row vector, computed once, so a row costs
+        its explicit entries plus ``count``, never the number of states.
 
         Args:
             count: Transitions per situation (at most).
@@ -372,21 +474,61 @@ class AugmentedSCG:
             Per situation, ``(target index, probability)`` pairs with probability > 0, most
             probable first, ties by target index.
         """
-        out: list[list[tuple[int, float]]] = []
+        count = max(0, count)
         matrix = self.matrix
-        csr = None if isinstance(matrix, np.ndarray) else sp.csr_array(matrix)
-        for i in range(self.n_situations):
-            if csr is None:
+        k = self.n_situations
+        if isinstance(matrix, np.ndarray):
+            out: list[list[tuple[int, float]]] = []
+            for i in range(k):
                 targets = np.flatnonzero(matrix[i] > 0.0)
                 values = np.asarray(matrix[i, targets], dtype=np.float64)
-            else:
-                lo, hi = int(csr.indptr[i]), int(csr.indptr[i + 1])
-                targets, values = np.asarray(csr.indices[lo:hi]), np.asarray(csr.data[lo:hi])
-                keep = values > 0.0
-                targets, values = targets[keep], values[keep]
-            order = np.lexsort((targets, -values))[: max(0, count)]
-            out.append([(int(targets[k]), float(values[k])) for k in order])
-        return out
+                order = np.lexsort((targets, -values))[:count]
+                out.append([(int(targets[j]), float(values[j])) for j in order])
+            return out
+        op = matrix if isinstance(matrix, SparsePlusRankOne) else None
+        csr = sp.csr_array(op.sparse if op is not None else matrix)
+        nnz = int(csr.indptr[k])
+        rows = np.repeat(np.arange(k, dtype=np.int64), np.diff(csr.indptr[: k + 1]))
+        cols = csr.indices[:nnz].astype(np.int64)
+        vals = np.asarray(csr.data[:nnz], dtype=np.float64)
+        if op is not None and count:
+            u, v = op.spread[:k], op.weights
+            vals = vals + u[rows] * v[cols]
+            ranked = np.lexsort((np.arange(v.size), -v))
+            ranked = ranked[v[ranked] > 0.0]
+            dense_rows = np.flatnonzero(u > 0.0)
+            # Outside its explicit entries a row is u_i * v: its best are the best of v, so
+            # the first (count + explicit entries) of v's order always hold the row's top.
+            take = np.minimum(count + np.diff(csr.indptr)[dense_rows], ranked.size)
+            cand_rows = np.repeat(dense_rows, take)
+            starts = np.cumsum(take) - take
+            cand_cols = ranked[np.arange(int(take.sum())) - np.repeat(starts, take)]
+            n = self.n_states
+            outside = ~np.isin(cand_rows * n + cand_cols, rows * n + cols)
+            cand_rows, cand_cols = cand_rows[outside], cand_cols[outside]
+            rows = np.concatenate([rows, cand_rows])
+            cols = np.concatenate([cols, cand_cols])
+            vals = np.concatenate([vals, u[cand_rows] * v[cand_cols]])
+        keep = vals > 0.0
+        rows, cols, vals = rows[keep], cols[keep], vals[keep]
+        order = np.lexsort((cols, -vals, rows))
+        rows, cols, vals = rows[order], cols[order], vals[order]
+        first = np.searchsorted(rows, np.arange(k + 1))
+        rank = np.arange(rows.size) - first[rows]
+        top = rank < count
+        rows, cols, vals = rows[top], cols[top], vals[top]
+        bounds = np.searchsorted(rows, np.arange(k + 1))
+        col_list, val_list = cols.tolist(), vals.tolist()
+        return [
+            list(
+                zip(
+                    col_list[bounds[i] : bounds[i + 1]],
+                    val_list[bounds[i] : bounds[i + 1]],
+                    strict=True,
+                )
+            )
+            for i in range(k)
+        ]
 
     # -- labels ----------------------------------------------------------------------------------
     @cached_property
@@ -395,10 +537,12 @@ class AugmentedSCG:
 
         Built in: each failure name, ``failure`` (any failure), each situation id, ``situation``,
         ``sink`` (situations sunk), ``out_of_odd`` (empty unless given), the ODD's attribute
-        predicates ``attr=value``, then any extra labels.
+        predicates ``attr=value``, then any extra labels. A situation id's mask is made when it
+        is read, so the mapping never holds states-squared booleans.
         """
         n, k = self.n_states, self.n_situations
-        out: dict[str, npt.NDArray[np.bool_]] = {}
+        head: dict[str, npt.NDArray[np.bool_]] = {}
+        tail: dict[str, npt.NDArray[np.bool_]] = {}
 
         def mask(idx: Iterable[int]) -> npt.NDArray[np.bool_]:
             m = np.zeros(n, dtype=bool)
@@ -406,21 +550,19 @@ class AugmentedSCG:
             return m
 
         for j, f in enumerate(self.failures):
-            out[f] = mask([k + j])
-        out["failure"] = mask(range(k, n))
-        out["situation"] = mask(range(k))
-        for i, s in enumerate(self.situations):
-            out[s] = mask([i])
-        out["sink"] = mask(self.index(s) for s in self.sinks)
-        out["out_of_odd"] = np.zeros(n, dtype=bool)
+            head[f] = mask([k + j])
+        head["failure"] = mask(range(k, n))
+        head["situation"] = mask(range(k))
+        tail["sink"] = mask(self.index(s) for s in self.sinks)
+        tail["out_of_odd"] = np.zeros(n, dtype=bool)
         if self.odd is not None and self.n_situations == len(self.odd.situations):
             for name, sit_mask in self.odd.labels().items():
                 full = np.zeros(n, dtype=bool)
                 full[:k] = sit_mask
-                out[name] = full
+                tail[name] = full
         for name, members in self.extra_labels.items():
-            out[name] = mask(self.index(s) for s in members)
-        return out
+            tail[name] = mask(self.index(s) for s in members)
+        return _Labels(head, self.situations, self._index, tail, n)
 
     def label(self, name: str) -> npt.NDArray[np.bool_]:
         """One label's mask; an unknown label is an error listing the known ones."""
@@ -435,11 +577,68 @@ class AugmentedSCG:
         try:
             return self.labels[name]
         except KeyError:
-            known = sorted(k for k in self.labels if k not in self.situations)
+            labels = self.labels
+            named = labels.named if isinstance(labels, _Labels) else tuple(labels)
             raise UnknownLabelError(
-                f"unknown label {name!r}; known labels: {', '.join(known)} "
+                f"unknown label {name!r}; known labels: {', '.join(sorted(named))} "
                 f"and situation ids {_preview(self.situations)}"
             ) from None
+
+    # -- the prior -------------------------------------------------------------------------------
+    @cached_property
+    def _possible(self) -> sp.csr_array:
+        """The ODD's possible transitions between situations (support ``possible``)."""
+        return _possible_from_odd(self.odd, self.n_situations)
+
+    def _support_row(self, i: int, count_cols: npt.NDArray[np.int64]) -> npt.NDArray[np.int64]:
+        """Columns of row ``i``'s prior support (``possible`` or ``observed``), failures too."""
+        config = self.estimator
+        fail = np.arange(self.n_situations, self.n_states, dtype=np.int64)
+        if config is not None and config.support == "possible":
+            lo, hi = int(self._possible.indptr[i]), int(self._possible.indptr[i + 1])
+            return np.union1d(self._possible.indices[lo:hi].astype(np.int64), fail)
+        return np.union1d(count_cols, fail)
+
+    def prior_pseudo_counts(self) -> PseudoCounts:
+        """The Dirichlet pseudo-counts of the situation rows, in their own storage.
+
+        All zero for ``mle`` or a model built from probabilities; ``alpha`` on every state (a
+        rank-one term), on the support (CSR), or the informative prior times its weight.
+        """
+        config = self.estimator or EstimatorConfig("mle")
+        support = None
+        if config.name == "bayes" and self.prior is None and config.support != "all":
+            if config.support == "possible":
+                support = _with_failures(self._possible, self.n_states)
+            else:
+                empty = sp.csr_array((self.n_states, self.n_states))
+                support = _observed_support(
+                    self.counts if self.counts is not None else empty,
+                    self.n_situations,
+                    self.n_states,
+                )
+        return make_pseudo_counts(
+            self.n_situations, self.n_states, config, prior=self.prior, support=support
+        )
+
+    @cached_property
+    def prior_dominated(self) -> tuple[str, ...]:
+        """Situations whose prior pseudo-mass exceeds their observed count (the prior's rows).
+
+        The pseudo-mass of a row is ``alpha`` times its support's size (``alpha |S|`` over all
+        states), or the informative prior's weight. Situations never left in the data follow
+        the unseen policy instead and are not listed. Computed when estimating.
+        """
+        if self.counts is None or self.estimator is None or self.estimator.name == "mle":
+            return ()
+        mass = self.prior_pseudo_counts().mass()
+        n = self.row_totals()
+        unseen = set(self.unseen)
+        return tuple(
+            self.situations[i]
+            for i in np.flatnonzero((mass > n) & (n > 0))
+            if self.situations[i] not in unseen
+        )
 
     # -- derived models --------------------------------------------------------------------------
     def with_sinks(self, sinks: Iterable[str]) -> AugmentedSCG:
@@ -451,8 +650,7 @@ class AugmentedSCG:
         idx = np.array([self.index(s) for s in new if s not in self.sinks], dtype=np.int64)
         matrix = _make_absorbing(self.matrix, idx)
         out = replace(self, matrix=matrix, sinks=new)
-        if "_index" in self.__dict__:  # the states do not change: share the lookup table
-            out.__dict__["_index"] = self.__dict__["_index"]
+        _share_caches(self, out, ("_index", "prior_dominated", "_possible"))
         return out
 
     def observe(
@@ -461,7 +659,9 @@ class AugmentedSCG:
         """A copy with ``n`` more observed transitions ``src -> dst``, re-estimating ``src``'s row.
 
         With ``forgetting`` lambda in (0, 1], the row's earlier counts are first multiplied by
-        lambda, so old evidence fades geometrically when the world drifts.
+        lambda, so old evidence fades geometrically when the world drifts. On a sparse model the
+        work is the row's entries plus the number of states (and a copy of the arrays); nothing
+        states-squared is made.
         """
         if not 0 < forgetting <= 1:
             raise OptionError(f"forgetting factor must be in (0, 1], got {forgetting}")
@@ -471,39 +671,85 @@ class AugmentedSCG:
         if i >= self.n_situations:
             raise ObservationError(f"{src!r} is a failure state: failures are absorbing")
         config = self.estimator or EstimatorConfig("mle")
-        counts = (
-            np.array(self.counts, dtype=np.float64)
-            if self.counts is not None
-            else np.zeros((self.n_states, self.n_states))
-        )
-        counts[i] *= forgetting
-        counts[i, j] += n
-        pseudo = pseudo_counts(self.n_situations, self.n_states, config, self.prior)
-        pseudo_row = pseudo[i : i + 1] if isinstance(pseudo, np.ndarray) else pseudo
-        P_row, unseen_row = estimate_rows(
-            counts[i : i + 1], np.array([i], dtype=np.int64), config, pseudo=pseudo_row
-        )
-        unseen = bool(unseen_row[0])
+        old = self.counts
+        if old is None:
+            dense_counts = isinstance(self.matrix, np.ndarray)
+            shape = (self.n_states, self.n_states)
+            old = np.zeros(shape) if dense_counts else sp.csr_array(shape, dtype=np.float64)
+        cols, vals = _row_of(old, i)
+        vals = vals * forgetting
+        at = np.searchsorted(cols, j)
+        if at < cols.size and cols[at] == j:
+            vals[at] += n
+        else:
+            cols, vals = np.insert(cols, at, j), np.insert(vals, at, float(n))
+        keep = vals != 0
+        cols, vals = cols[keep], vals[keep]
+        counts = _replace_count_row(old, i, cols, vals)
+        with_support = config.name == "bayes" and self.prior is None and config.support != "all"
+        if with_support:
+            p_cols = self._support_row(i, cols[vals > 0])
+            p_vals = np.full(p_cols.size, float(config.alpha))
+            spread_i = 0.0
+            weights = np.ones(self.n_states)
+        else:
+            pseudo = make_pseudo_counts(self.n_situations, self.n_states, config, prior=self.prior)
+            p_cols, p_vals = _pseudo_row(pseudo, i)
+            spread_i, weights = float(pseudo.spread[i]), pseudo.weights
+        mass = float(p_vals.sum()) + spread_i * float(weights.sum())
         matrix: Matrix
         if isinstance(self.matrix, np.ndarray):
+            dense_counts_row = np.zeros((1, self.n_states))
+            dense_counts_row[0, cols] = vals
+            if with_support or self.prior is not None:
+                dense_pseudo: npt.NDArray[np.float64] | float = np.zeros((1, self.n_states))
+                assert isinstance(dense_pseudo, np.ndarray)
+                dense_pseudo[0, p_cols] = p_vals
+                dense_pseudo = dense_pseudo + spread_i * weights
+            else:
+                dense_pseudo = spread_i
+            P_row, unseen_row = estimate_rows(
+                dense_counts_row, np.array([i], dtype=np.int64), config, pseudo=dense_pseudo
+            )
+            unseen = bool(unseen_row[0])
             matrix = np.array(self.matrix)
             matrix[i] = P_row[0]
         else:
-            lil = self.matrix.tolil()
-            lil[i] = P_row[0][None, :]
-            matrix = sp.csr_array(lil)
+            r_cols, r_vals, u_i, unseen = estimate_row(
+                i, cols, vals, self.n_states, config, p_cols, p_vals, spread_i, weights
+            )
+            if isinstance(self.matrix, SparsePlusRankOne):
+                sparse = _replace_csr_row(self.matrix.sparse, i, r_cols, r_vals)
+                spread = np.array(self.matrix.spread)
+                spread[i] = u_i
+                matrix = SparsePlusRankOne(sparse, spread, self.matrix.weights)
+            elif u_i > 0.0:  # a uniform unseen row on a CSR model: a rank-one part of its own
+                sparse = _replace_csr_row(self.matrix, i, r_cols, r_vals)
+                spread = np.zeros(self.n_states)
+                spread[i] = u_i
+                matrix = SparsePlusRankOne(sparse, spread, weights)
+            else:
+                matrix = _replace_csr_row(self.matrix, i, r_cols, r_vals)
         if self.situations[i] in self.sinks:
-            matrix = _make_absorbing(matrix, np.array([i]))
-        unseen_set = set(self.unseen) - {self.situations[i]}
+            matrix = _make_absorbing(matrix, np.array([i], dtype=np.int64))
+        name = self.situations[i]
+        unseen_set = set(self.unseen) - {name}
         if unseen:
-            unseen_set.add(self.situations[i])
-        return replace(
+            unseen_set.add(name)
+        dominated = set(self.prior_dominated) - {name}
+        total = float(vals.sum())
+        if not unseen and config.name == "bayes" and mass > total:
+            dominated.add(name)
+        out = replace(
             self,
             matrix=matrix,
             counts=counts,
             estimator=config,
             unseen=tuple(s for s in self.situations if s in unseen_set),
         )
+        out.__dict__["prior_dominated"] = tuple(s for s in self.situations if s in dominated)
+        _share_caches(self, out, ("_index", "_possible"))
+        return out
 
     def intervals(
         self,
@@ -522,13 +768,21 @@ class AugmentedSCG:
             dense = self.dense_matrix()
             return dense.copy(), dense.copy()
         sinks = np.array([self.index(s) for s in self.sinks], dtype=np.int64)
+        config = self.estimator or EstimatorConfig("mle")
+        prior: Any = self.prior
+        counts: Any = self.counts
+        if isinstance(counts, np.ndarray) and config.name == "bayes":
+            pseudo = self.prior_pseudo_counts().dense()
+            if isinstance(pseudo, np.ndarray):  # the pseudo-counts as an explicit prior
+                config = replace(config, prior_weight=None, support="all")
+                prior = pseudo
         return transition_intervals(
-            self.counts,
+            counts,
             self.n_situations,
-            self.estimator or EstimatorConfig("mle"),
+            config,
             confidence=confidence,
             simultaneous=simultaneous,
-            prior=self.prior,
+            prior=prior,
             sinks=sinks,
         )
 
@@ -536,19 +790,26 @@ class AugmentedSCG:
         """Observed transitions out of each situation (zeros without counts)."""
         if self.counts is None:
             return np.zeros(self.n_situations)
-        return np.asarray(self.counts[: self.n_situations].sum(axis=1))
+        if isinstance(self.counts, np.ndarray):
+            return np.asarray(self.counts[: self.n_situations].sum(axis=1))
+        sums = np.asarray(self.counts.sum(axis=1), dtype=np.float64).ravel()
+        return sums[: self.n_situations]
 
     def describe(self) -> dict[str, Any]:
-        """A short summary: sizes, storage, estimator, unseen situations."""
+        """A short summary: sizes, storage, estimator, unseen and prior-dominated situations."""
+        dominated = self.prior_dominated
         return {
             "situations": self.n_situations,
             "failures": list(self.failures),
             "states": self.n_states,
             "transitions": self.n_transitions,
-            "storage": "csr" if self.is_sparse else "dense",
+            "storage": self.storage,
             "estimator": None if self.estimator is None else self.estimator.name,
+            "prior_support": None if self.estimator is None else self.estimator.support,
             "unseen": list(self.unseen),
             "sinks": list(self.sinks),
+            "prior_dominated": len(dominated),
+            "prior_dominated_first": list(dominated[:PRIOR_DOMINATED_SHOWN]),
         }
 
 
@@ -598,10 +859,197 @@ def _check_names(scg: AugmentedSCG) -> None:
             )
 
 
+class _Labels(Mapping[str, npt.NDArray[np.bool_]]):
+    """Label masks: named ones held, a situation id's single-state mask made when read."""
+
+    def __init__(
+        self,
+        head: dict[str, npt.NDArray[np.bool_]],
+        situations: tuple[str, ...],
+        index: Mapping[str, int],
+        tail: dict[str, npt.NDArray[np.bool_]],
+        n_states: int,
+    ) -> None:
+        self._head, self._tail = head, tail
+        self._situations, self._position, self._n = situations, index, n_states
+
+    @property
+    def named(self) -> tuple[str, ...]:
+        """Every label but the situation ids."""
+        return (*self._head, *self._tail)
+
+    def _situation(self, key: str) -> int | None:
+        i = self._position.get(key)
+        if i is None or i >= len(self._situations) or self._situations[i] != key:
+            return None
+        return i
+
+    def __getitem__(self, key: str) -> npt.NDArray[np.bool_]:
+        if key in self._head:
+            return self._head[key]
+        if key in self._tail:
+            return self._tail[key]
+        i = self._situation(key)
+        if i is None:
+            raise KeyError(key)
+        out = np.zeros(self._n, dtype=bool)
+        out[i] = True
+        return out
+
+    def __contains__(self, key: object) -> bool:
+        if not isinstance(key, str):
+            return False
+        return key in self._head or key in self._tail or self._situation(key) is not None
+
+    def __iter__(self) -> Iterator[str]:
+        yield from self._head
+        yield from self._situations
+        yield from self._tail
+
+    def __len__(self) -> int:
+        return len(self._head) + len(self._situations) + len(self._tail)
+
+
+def _share_caches(source: AugmentedSCG, target: AugmentedSCG, names: Sequence[str]) -> None:
+    """Give a derived model the caches that do not change with it."""
+    for name in names:
+        if name in source.__dict__:
+            target.__dict__[name] = source.__dict__[name]
+
+
+def _checked_counts(counts: Any, n_states: int, states: tuple[str, ...]) -> Counts:
+    """Validated counts in their storage: shape, finite, non-negative, row sums finite."""
+    if sp.issparse(counts):
+        if counts.shape != (n_states, n_states):
+            raise ModelError(f"counts have shape {counts.shape}, expected {(n_states, n_states)}")
+        csr = sp.csr_array(counts, dtype=np.float64, copy=True)
+        csr.sum_duplicates()
+        data = csr.data
+    else:
+        dense = np.array(counts, dtype=np.float64)
+        if dense.shape != (n_states, n_states):
+            raise ModelError(f"counts have shape {dense.shape}, expected {(n_states, n_states)}")
+        data = dense
+    if not (data >= 0).all() or not np.isfinite(data).all():
+        raise ModelError("counts must be finite non-negative numbers")
+    stored = csr if sp.issparse(counts) else dense
+    with np.errstate(over="ignore"):
+        sums = np.asarray(stored.sum(axis=1), dtype=np.float64).ravel()
+    overflow = np.flatnonzero(~np.isfinite(sums))
+    if overflow.size:
+        raise ModelError(f"the counts out of {states[int(overflow[0])]!r} overflow when summed")
+    return count_storage(stored)
+
+
+def _prior_rows(matrix: Matrix, n_situations: int) -> Matrix:
+    """An informative prior's situation rows, kept in the prior model's own storage."""
+    if isinstance(matrix, SparsePlusRankOne):
+        return matrix
+    if isinstance(matrix, np.ndarray):
+        return np.asarray(matrix[:n_situations], dtype=np.float64)
+    return sp.csr_array(matrix[:n_situations])
+
+
+def _possible_from_odd(odd: ODD | None, n_situations: int) -> sp.csr_array:
+    """The ODD's possible situation changes, for prior support ``possible``."""
+    if odd is None:
+        raise OptionError("prior support 'possible' needs the ODD (its possible transitions)")
+    possible = odd.possible_transitions()
+    if possible.shape != (n_situations, n_situations):
+        raise ModelError(
+            f"the ODD has {possible.shape[0]} situations, the model {n_situations}: "
+            "prior support 'possible' needs the model of that ODD"
+        )
+    return possible
+
+
+def _with_failures(possible: sp.csr_array, n_states: int) -> sp.csr_array:
+    """A (situations x situations) pattern widened to every state, each failure included."""
+    n_sit = possible.shape[0]
+    n_fail = n_states - n_sit
+    fails = sp.csr_array(
+        (
+            np.ones(n_sit * n_fail, dtype=bool),
+            np.tile(np.arange(n_sit, n_states, dtype=np.int64), n_sit),
+            np.arange(0, n_sit * n_fail + 1, max(n_fail, 1), dtype=np.int64)
+            if n_fail
+            else np.zeros(n_sit + 1, dtype=np.int64),
+        ),
+        shape=(n_sit, n_states),
+    )
+    wide = sp.csr_array((possible.data, possible.indices, possible.indptr), shape=(n_sit, n_states))
+    out = sp.csr_array(wide.astype(bool) + fails, dtype=bool)
+    out.sort_indices()
+    return out
+
+
+def _observed_support(counts: Counts, n_situations: int, n_states: int) -> sp.csr_array:
+    """Where the counts of each situation row are positive, plus every failure."""
+    rows = sp.csr_array(counts[:n_situations], dtype=np.float64)
+    rows.eliminate_zeros()
+    seen = sp.csr_array((rows.data > 0, rows.indices, rows.indptr), shape=rows.shape)
+    no_fail = sp.csr_array((n_situations, n_situations), dtype=bool)
+    return _with_failures(no_fail, n_states) + seen if n_states > n_situations else seen
+
+
+def _row_of(counts: Counts, i: int) -> tuple[npt.NDArray[np.int64], npt.NDArray[np.float64]]:
+    """Sorted columns and values of the non-zero counts of row ``i``."""
+    if isinstance(counts, np.ndarray):
+        cols = np.flatnonzero(counts[i]).astype(np.int64)
+        return cols, np.array(counts[i, cols], dtype=np.float64)
+    lo, hi = int(counts.indptr[i]), int(counts.indptr[i + 1])
+    cols = counts.indices[lo:hi].astype(np.int64)
+    order = np.argsort(cols, kind="stable")
+    return cols[order], np.array(counts.data[lo:hi][order], dtype=np.float64)
+
+
+def _replace_csr_row(
+    csr: sp.csr_array, i: int, cols: npt.NDArray[np.int64], vals: npt.NDArray[np.float64]
+) -> sp.csr_array:
+    """A copy of ``csr`` whose row ``i`` is ``cols, vals`` (sorted): one pass over the arrays."""
+    lo, hi = int(csr.indptr[i]), int(csr.indptr[i + 1])
+    indices = np.concatenate([csr.indices[:lo], cols.astype(csr.indices.dtype), csr.indices[hi:]])
+    data = np.concatenate([csr.data[:lo], vals.astype(np.float64), csr.data[hi:]])
+    indptr = np.array(csr.indptr, dtype=np.int64)
+    indptr[i + 1 :] += cols.size - (hi - lo)
+    return sp.csr_array((data, indices, indptr), shape=csr.shape)
+
+
+def _replace_count_row(
+    counts: Counts, i: int, cols: npt.NDArray[np.int64], vals: npt.NDArray[np.float64]
+) -> Counts:
+    """A copy of the counts with row ``i`` replaced, in the same storage."""
+    if isinstance(counts, np.ndarray):
+        out = np.array(counts, dtype=np.float64)
+        out[i] = 0.0
+        out[i, cols] = vals
+        return out
+    return _replace_csr_row(counts, i, cols, vals)
+
+
+def _pseudo_row(
+    pseudo: PseudoCounts, i: int
+) -> tuple[npt.NDArray[np.int64], npt.NDArray[np.float64]]:
+    """Row ``i``'s explicit pseudo-counts, sorted by column."""
+    cols, vals = pseudo.row_entries(i)
+    order = np.argsort(cols, kind="stable")
+    return cols[order], vals[order]
+
+
 def _row_entries(
     matrix: Matrix, rows: Sequence[int]
 ) -> list[tuple[npt.NDArray[np.int64], npt.NDArray[np.float64]]]:
     """Columns and values of the non-zero entries of each row."""
+    if isinstance(matrix, SparsePlusRankOne):
+        out = []
+        for i in rows:
+            if matrix.spread[i] > 0.0:  # only in a malformed model: read the whole row
+                full = matrix.row(i)
+                cols = np.flatnonzero(full)
+                out.append((cols.astype(np.int64), full[cols]))
+            else:
+                out.extend(_row_entries(matrix.sparse, [i]))
+        return out
     if isinstance(matrix, np.ndarray):
         out = []
         for i in rows:
@@ -650,6 +1098,8 @@ def _preview(items: Sequence[str], limit: int = 6) -> str:
 def _make_absorbing(matrix: Matrix, idx: npt.NDArray[np.int64]) -> Matrix:
     if idx.size == 0:
         return matrix
+    if isinstance(matrix, SparsePlusRankOne):
+        return matrix.with_absorbing(idx)
     if sp.issparse(matrix):
         keep = np.ones(matrix.shape[0])
         keep[idx] = 0.0
