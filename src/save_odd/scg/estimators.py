@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any, Literal, TypeAlias
+from typing import TYPE_CHECKING, Any, Literal, TypeAlias
 
 import numpy as np
 import numpy.typing as npt
@@ -11,6 +11,9 @@ import scipy.sparse as sp
 
 from save_odd.errors import ModelError, NotStochasticError, OptionError
 from save_odd.scg.lowrank import SparsePlusRankOne
+
+if TYPE_CHECKING:
+    from save_odd.odd import ODD
 
 __all__ = [
     "Estimate",
@@ -25,8 +28,11 @@ __all__ = [
     "estimate_row",
     "estimate_rows",
     "make_pseudo_counts",
+    "observed_support",
+    "possible_support",
     "pseudo_counts",
     "validate_stochastic",
+    "with_failures",
 ]
 
 Matrix: TypeAlias = npt.NDArray[np.float64] | sp.csr_array | SparsePlusRankOne
@@ -281,7 +287,7 @@ def estimate_matrix(
     Raises:
         NotStochasticError: Unseen situations under policy ``error``.
     """
-    from save_odd.scg.model import storage_layout
+    from save_odd.scg.storage import storage_layout
 
     n_states = int(counts.shape[0])
     pseudo = pseudo or make_pseudo_counts(n_situations, n_states, config)
@@ -461,3 +467,45 @@ def validate_stochastic(
             f"row for state {states[row]!r} sums to {sums[row]:.12g}, "
             f"expected 1 +- {STOCHASTIC_TOLERANCE:g}"
         )
+
+
+def possible_support(odd: ODD | None, n_situations: int) -> sp.csr_array:
+    """The ODD's possible situation changes, for prior support ``possible``."""
+    if odd is None:
+        raise OptionError("prior support 'possible' needs the ODD (its possible transitions)")
+    possible = odd.possible_transitions()
+    if possible.shape != (n_situations, n_situations):
+        raise ModelError(
+            f"the ODD has {possible.shape[0]} situations, the model {n_situations}: "
+            "prior support 'possible' needs the model of that ODD"
+        )
+    return possible
+
+
+def with_failures(possible: sp.csr_array, n_states: int) -> sp.csr_array:
+    """A (situations x situations) pattern widened to every state, each failure included."""
+    n_sit = possible.shape[0]
+    n_fail = n_states - n_sit
+    fails = sp.csr_array(
+        (
+            np.ones(n_sit * n_fail, dtype=bool),
+            np.tile(np.arange(n_sit, n_states, dtype=np.int64), n_sit),
+            np.arange(0, n_sit * n_fail + 1, max(n_fail, 1), dtype=np.int64)
+            if n_fail
+            else np.zeros(n_sit + 1, dtype=np.int64),
+        ),
+        shape=(n_sit, n_states),
+    )
+    wide = sp.csr_array((possible.data, possible.indices, possible.indptr), shape=(n_sit, n_states))
+    out = sp.csr_array(wide.astype(bool) + fails, dtype=bool)
+    out.sort_indices()
+    return out
+
+
+def observed_support(counts: Any, n_situations: int, n_states: int) -> sp.csr_array:
+    """Where the counts of each situation row are positive, plus every failure."""
+    rows = sp.csr_array(counts[:n_situations], dtype=np.float64)
+    rows.eliminate_zeros()
+    seen = sp.csr_array((rows.data > 0, rows.indices, rows.indptr), shape=rows.shape)
+    no_fail = sp.csr_array((n_situations, n_situations), dtype=bool)
+    return with_failures(no_fail, n_states) + seen if n_states > n_situations else seen

@@ -2,11 +2,11 @@
 
 from __future__ import annotations
 
-from collections.abc import Iterable, Iterator, Mapping, Sequence
+from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass, field, replace
 from functools import cached_property
 from pathlib import Path
-from typing import TYPE_CHECKING, Any, Literal, TypeAlias
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import numpy.typing as npt
@@ -33,10 +33,30 @@ from save_odd.scg.estimators import (
     estimate_row,
     estimate_rows,
     make_pseudo_counts,
+    observed_support,
+    possible_support,
     validate_stochastic,
+    with_failures,
 )
 from save_odd.scg.intervals import Simultaneity, transition_intervals
+from save_odd.scg.labels import LabelMasks
 from save_odd.scg.lowrank import SparsePlusRankOne
+from save_odd.scg.storage import (
+    DENSE_DENSITY,
+    DENSE_STATES,
+    Counts,
+    Layout,
+    checked_counts,
+    choose_storage,
+    count_row,
+    count_storage,
+    make_absorbing,
+    replace_count_row,
+    replace_csr_row,
+    row_entries,
+    storage_layout,
+    top_transitions,
+)
 
 if TYPE_CHECKING:
     import pandas as pd
@@ -55,96 +75,8 @@ __all__ = [
     "storage_layout",
 ]
 
-Layout = Literal["dense", "sparse"]
-"""How a transition matrix is stored and multiplied: numpy (BLAS) or scipy CSR."""
-
-DENSE_STATES = 256
-"""Models with at most this many states are always dense."""
-DENSE_DENSITY = 0.2
-"""Larger models at or above this fraction of non-zeros are dense, those below it CSR."""
 PRIOR_DOMINATED_SHOWN = 5
 """How many prior-dominated situations a summary names (the count covers them all)."""
-
-Counts: TypeAlias = npt.NDArray[np.float64] | sp.csr_array
-"""Observed transition counts: dense or CSR, as :func:`storage_layout` says."""
-
-
-def storage_layout(matrix: Any) -> Layout:
-    """The one dense-or-sparse rule: the model's storage and the engine's ``auto`` layout.
-
-    Dense (numpy, BLAS) for models with at most :data:`DENSE_STATES` states or at least
-    :data:`DENSE_DENSITY` non-zeros, CSR otherwise: the thresholds the native kernels were
-    tuned with (``benchmarks/engine.py``; README, engine section). Stored zeros of a sparse
-    matrix do not count.
-
-    A :class:`~save_odd.scg.lowrank.SparsePlusRankOne` is judged by its explicit part (its
-    rank-one part costs two vectors, whatever its fill).
-
-    Args:
-        matrix: A square matrix (ndarray, nested sequence, any scipy.sparse array, or
-            sparse plus rank-one).
-
-    Returns:
-        ``"dense"`` or ``"sparse"``.
-
-    Example:
-        >>> storage_layout(np.eye(300)), storage_layout(np.ones((300, 300)))
-        ('sparse', 'dense')
-    """
-    if isinstance(matrix, SparsePlusRankOne):
-        matrix = matrix.sparse
-    n = int(matrix.shape[0] if sp.issparse(matrix) else np.shape(matrix)[0])
-    if n <= DENSE_STATES:
-        return "dense"
-    nnz = int(matrix.count_nonzero()) if sp.issparse(matrix) else int(np.count_nonzero(matrix))
-    return "dense" if nnz >= DENSE_DENSITY * n * n else "sparse"
-
-
-def choose_storage(matrix: Matrix) -> Matrix:
-    """The matrix stored as :func:`storage_layout` says: float64 C-contiguous ndarray or CSR.
-
-    A sparse plus rank-one matrix stays so when sparse (dense: it is made dense).
-
-    Args:
-        matrix: A square transition matrix (ndarray, scipy.sparse or sparse plus rank-one).
-
-    Returns:
-        The same matrix when it is already stored that way, a converted copy otherwise.
-    """
-    if isinstance(matrix, SparsePlusRankOne):
-        return matrix if storage_layout(matrix) == "sparse" else matrix.toarray()
-    if storage_layout(matrix) == "sparse":
-        if isinstance(matrix, sp.csr_array) and matrix.dtype == np.float64:
-            return matrix
-        return sp.csr_array(matrix, dtype=np.float64)
-    if not isinstance(matrix, np.ndarray):
-        return np.asarray(matrix.toarray(), dtype=np.float64)
-    return np.ascontiguousarray(matrix, dtype=np.float64)
-
-
-def count_storage(counts: Any) -> Counts:
-    """Counts stored as :func:`storage_layout` says: a float64 ndarray or CSR (sorted, no zeros).
-
-    Args:
-        counts: A square count matrix (ndarray or any scipy.sparse).
-
-    Returns:
-        The counts themselves when already stored so, else a converted copy.
-    """
-    if storage_layout(counts) == "dense":
-        if sp.issparse(counts):
-            return np.asarray(counts.toarray(), dtype=np.float64)
-        if isinstance(counts, np.ndarray) and counts.dtype == np.float64:
-            return counts
-        return np.array(counts, dtype=np.float64)
-    sorted_csr = isinstance(counts, sp.csr_array) and counts.has_sorted_indices
-    if sorted_csr and counts.dtype == np.float64:
-        return counts
-    csr = sp.csr_array(counts, dtype=np.float64, copy=True)
-    csr.sum_duplicates()
-    csr.eliminate_zeros()
-    csr.sort_indices()
-    return csr
 
 
 @dataclass(frozen=True, eq=False)
@@ -297,7 +229,7 @@ class AugmentedSCG:
         n_sit = len(situations)
         n_states = n_sit + len(failures)
         states = tuple(situations) + tuple(failures)
-        c = _checked_counts(counts, n_states, states)
+        c = checked_counts(counts, n_states, states)
         config = EstimatorConfig(estimator, alpha, prior_weight, unseen, prior_support)
         prior_m: Matrix | None = None
         if prior is not None:
@@ -312,10 +244,10 @@ class AugmentedSCG:
         scg_support = None
         possible = None
         if prior_support == "possible":
-            possible = _possible_from_odd(odd, n_sit)
-            scg_support = _with_failures(possible, n_states)
+            possible = possible_support(odd, n_sit)
+            scg_support = with_failures(possible, n_states)
         elif prior_support == "observed":
-            scg_support = _observed_support(c, n_sit, n_states)
+            scg_support = observed_support(c, n_sit, n_states)
         pseudo = make_pseudo_counts(n_sit, n_states, config, prior=prior_m, support=scg_support)
         est = estimate_matrix(c, n_sit, config, pseudo=pseudo, state_names=states)
         out = cls(
@@ -474,61 +406,7 @@ class AugmentedSCG:
             Per situation, ``(target index, probability)`` pairs with probability > 0, most
             probable first, ties by target index.
         """
-        count = max(0, count)
-        matrix = self.matrix
-        k = self.n_situations
-        if isinstance(matrix, np.ndarray):
-            out: list[list[tuple[int, float]]] = []
-            for i in range(k):
-                targets = np.flatnonzero(matrix[i] > 0.0)
-                values = np.asarray(matrix[i, targets], dtype=np.float64)
-                order = np.lexsort((targets, -values))[:count]
-                out.append([(int(targets[j]), float(values[j])) for j in order])
-            return out
-        op = matrix if isinstance(matrix, SparsePlusRankOne) else None
-        csr = sp.csr_array(op.sparse if op is not None else matrix)
-        nnz = int(csr.indptr[k])
-        rows = np.repeat(np.arange(k, dtype=np.int64), np.diff(csr.indptr[: k + 1]))
-        cols = csr.indices[:nnz].astype(np.int64)
-        vals = np.asarray(csr.data[:nnz], dtype=np.float64)
-        if op is not None and count:
-            u, v = op.spread[:k], op.weights
-            vals = vals + u[rows] * v[cols]
-            ranked = np.lexsort((np.arange(v.size), -v))
-            ranked = ranked[v[ranked] > 0.0]
-            dense_rows = np.flatnonzero(u > 0.0)
-            # Outside its explicit entries a row is u_i * v: its best are the best of v, so
-            # the first (count + explicit entries) of v's order always hold the row's top.
-            take = np.minimum(count + np.diff(csr.indptr)[dense_rows], ranked.size)
-            cand_rows = np.repeat(dense_rows, take)
-            starts = np.cumsum(take) - take
-            cand_cols = ranked[np.arange(int(take.sum())) - np.repeat(starts, take)]
-            n = self.n_states
-            outside = ~np.isin(cand_rows * n + cand_cols, rows * n + cols)
-            cand_rows, cand_cols = cand_rows[outside], cand_cols[outside]
-            rows = np.concatenate([rows, cand_rows])
-            cols = np.concatenate([cols, cand_cols])
-            vals = np.concatenate([vals, u[cand_rows] * v[cand_cols]])
-        keep = vals > 0.0
-        rows, cols, vals = rows[keep], cols[keep], vals[keep]
-        order = np.lexsort((cols, -vals, rows))
-        rows, cols, vals = rows[order], cols[order], vals[order]
-        first = np.searchsorted(rows, np.arange(k + 1))
-        rank = np.arange(rows.size) - first[rows]
-        top = rank < count
-        rows, cols, vals = rows[top], cols[top], vals[top]
-        bounds = np.searchsorted(rows, np.arange(k + 1))
-        col_list, val_list = cols.tolist(), vals.tolist()
-        return [
-            list(
-                zip(
-                    col_list[bounds[i] : bounds[i + 1]],
-                    val_list[bounds[i] : bounds[i + 1]],
-                    strict=True,
-                )
-            )
-            for i in range(k)
-        ]
+        return top_transitions(self.matrix, self.n_situations, count)
 
     # -- labels ----------------------------------------------------------------------------------
     @cached_property
@@ -562,7 +440,7 @@ class AugmentedSCG:
                 tail[name] = full
         for name, members in self.extra_labels.items():
             tail[name] = mask(self.index(s) for s in members)
-        return _Labels(head, self.situations, self._index, tail, n)
+        return LabelMasks(head, self.situations, self._index, tail, n)
 
     def label(self, name: str) -> npt.NDArray[np.bool_]:
         """One label's mask; an unknown label is an error listing the known ones."""
@@ -578,7 +456,7 @@ class AugmentedSCG:
             return self.labels[name]
         except KeyError:
             labels = self.labels
-            named = labels.named if isinstance(labels, _Labels) else tuple(labels)
+            named = labels.named if isinstance(labels, LabelMasks) else tuple(labels)
             raise UnknownLabelError(
                 f"unknown label {name!r}; known labels: {', '.join(sorted(named))} "
                 f"and situation ids {_preview(self.situations)}"
@@ -588,7 +466,7 @@ class AugmentedSCG:
     @cached_property
     def _possible(self) -> sp.csr_array:
         """The ODD's possible transitions between situations (support ``possible``)."""
-        return _possible_from_odd(self.odd, self.n_situations)
+        return possible_support(self.odd, self.n_situations)
 
     def _support_row(self, i: int, count_cols: npt.NDArray[np.int64]) -> npt.NDArray[np.int64]:
         """Columns of row ``i``'s prior support (``possible`` or ``observed``), failures too."""
@@ -609,10 +487,10 @@ class AugmentedSCG:
         support = None
         if config.name == "bayes" and self.prior is None and config.support != "all":
             if config.support == "possible":
-                support = _with_failures(self._possible, self.n_states)
+                support = with_failures(self._possible, self.n_states)
             else:
                 empty = sp.csr_array((self.n_states, self.n_states))
-                support = _observed_support(
+                support = observed_support(
                     self.counts if self.counts is not None else empty,
                     self.n_situations,
                     self.n_states,
@@ -648,7 +526,7 @@ class AugmentedSCG:
             if self.index(s) >= self.n_situations:
                 raise OptionError(f"only situations can be sunk, {s!r} is a failure")
         idx = np.array([self.index(s) for s in new if s not in self.sinks], dtype=np.int64)
-        matrix = _make_absorbing(self.matrix, idx)
+        matrix = make_absorbing(self.matrix, idx)
         out = replace(self, matrix=matrix, sinks=new)
         _share_caches(self, out, ("_index", "prior_dominated", "_possible"))
         return out
@@ -676,7 +554,7 @@ class AugmentedSCG:
             dense_counts = isinstance(self.matrix, np.ndarray)
             shape = (self.n_states, self.n_states)
             old = np.zeros(shape) if dense_counts else sp.csr_array(shape, dtype=np.float64)
-        cols, vals = _row_of(old, i)
+        cols, vals = count_row(old, i)
         vals = vals * forgetting
         at = np.searchsorted(cols, j)
         if at < cols.size and cols[at] == j:
@@ -685,7 +563,7 @@ class AugmentedSCG:
             cols, vals = np.insert(cols, at, j), np.insert(vals, at, float(n))
         keep = vals != 0
         cols, vals = cols[keep], vals[keep]
-        counts = _replace_count_row(old, i, cols, vals)
+        counts = replace_count_row(old, i, cols, vals)
         with_support = config.name == "bayes" and self.prior is None and config.support != "all"
         if with_support:
             p_cols = self._support_row(i, cols[vals > 0])
@@ -719,19 +597,19 @@ class AugmentedSCG:
                 i, cols, vals, self.n_states, config, p_cols, p_vals, spread_i, weights
             )
             if isinstance(self.matrix, SparsePlusRankOne):
-                sparse = _replace_csr_row(self.matrix.sparse, i, r_cols, r_vals)
+                sparse = replace_csr_row(self.matrix.sparse, i, r_cols, r_vals)
                 spread = np.array(self.matrix.spread)
                 spread[i] = u_i
                 matrix = SparsePlusRankOne(sparse, spread, self.matrix.weights)
             elif u_i > 0.0:  # a uniform unseen row on a CSR model: a rank-one part of its own
-                sparse = _replace_csr_row(self.matrix, i, r_cols, r_vals)
+                sparse = replace_csr_row(self.matrix, i, r_cols, r_vals)
                 spread = np.zeros(self.n_states)
                 spread[i] = u_i
                 matrix = SparsePlusRankOne(sparse, spread, weights)
             else:
-                matrix = _replace_csr_row(self.matrix, i, r_cols, r_vals)
+                matrix = replace_csr_row(self.matrix, i, r_cols, r_vals)
         if self.situations[i] in self.sinks:
-            matrix = _make_absorbing(matrix, np.array([i], dtype=np.int64))
+            matrix = make_absorbing(matrix, np.array([i], dtype=np.int64))
         name = self.situations[i]
         unseen_set = set(self.unseen) - {name}
         if unseen:
@@ -859,86 +737,11 @@ def _check_names(scg: AugmentedSCG) -> None:
             )
 
 
-class _Labels(Mapping[str, npt.NDArray[np.bool_]]):
-    """Label masks: named ones held, a situation id's single-state mask made when read."""
-
-    def __init__(
-        self,
-        head: dict[str, npt.NDArray[np.bool_]],
-        situations: tuple[str, ...],
-        index: Mapping[str, int],
-        tail: dict[str, npt.NDArray[np.bool_]],
-        n_states: int,
-    ) -> None:
-        self._head, self._tail = head, tail
-        self._situations, self._position, self._n = situations, index, n_states
-
-    @property
-    def named(self) -> tuple[str, ...]:
-        """Every label but the situation ids."""
-        return (*self._head, *self._tail)
-
-    def _situation(self, key: str) -> int | None:
-        i = self._position.get(key)
-        if i is None or i >= len(self._situations) or self._situations[i] != key:
-            return None
-        return i
-
-    def __getitem__(self, key: str) -> npt.NDArray[np.bool_]:
-        if key in self._head:
-            return self._head[key]
-        if key in self._tail:
-            return self._tail[key]
-        i = self._situation(key)
-        if i is None:
-            raise KeyError(key)
-        out = np.zeros(self._n, dtype=bool)
-        out[i] = True
-        return out
-
-    def __contains__(self, key: object) -> bool:
-        if not isinstance(key, str):
-            return False
-        return key in self._head or key in self._tail or self._situation(key) is not None
-
-    def __iter__(self) -> Iterator[str]:
-        yield from self._head
-        yield from self._situations
-        yield from self._tail
-
-    def __len__(self) -> int:
-        return len(self._head) + len(self._situations) + len(self._tail)
-
-
 def _share_caches(source: AugmentedSCG, target: AugmentedSCG, names: Sequence[str]) -> None:
     """Give a derived model the caches that do not change with it."""
     for name in names:
         if name in source.__dict__:
             target.__dict__[name] = source.__dict__[name]
-
-
-def _checked_counts(counts: Any, n_states: int, states: tuple[str, ...]) -> Counts:
-    """Validated counts in their storage: shape, finite, non-negative, row sums finite."""
-    if sp.issparse(counts):
-        if counts.shape != (n_states, n_states):
-            raise ModelError(f"counts have shape {counts.shape}, expected {(n_states, n_states)}")
-        csr = sp.csr_array(counts, dtype=np.float64, copy=True)
-        csr.sum_duplicates()
-        data = csr.data
-    else:
-        dense = np.array(counts, dtype=np.float64)
-        if dense.shape != (n_states, n_states):
-            raise ModelError(f"counts have shape {dense.shape}, expected {(n_states, n_states)}")
-        data = dense
-    if not (data >= 0).all() or not np.isfinite(data).all():
-        raise ModelError("counts must be finite non-negative numbers")
-    stored = csr if sp.issparse(counts) else dense
-    with np.errstate(over="ignore"):
-        sums = np.asarray(stored.sum(axis=1), dtype=np.float64).ravel()
-    overflow = np.flatnonzero(~np.isfinite(sums))
-    if overflow.size:
-        raise ModelError(f"the counts out of {states[int(overflow[0])]!r} overflow when summed")
-    return count_storage(stored)
 
 
 def _prior_rows(matrix: Matrix, n_situations: int) -> Matrix:
@@ -950,83 +753,6 @@ def _prior_rows(matrix: Matrix, n_situations: int) -> Matrix:
     return sp.csr_array(matrix[:n_situations])
 
 
-def _possible_from_odd(odd: ODD | None, n_situations: int) -> sp.csr_array:
-    """The ODD's possible situation changes, for prior support ``possible``."""
-    if odd is None:
-        raise OptionError("prior support 'possible' needs the ODD (its possible transitions)")
-    possible = odd.possible_transitions()
-    if possible.shape != (n_situations, n_situations):
-        raise ModelError(
-            f"the ODD has {possible.shape[0]} situations, the model {n_situations}: "
-            "prior support 'possible' needs the model of that ODD"
-        )
-    return possible
-
-
-def _with_failures(possible: sp.csr_array, n_states: int) -> sp.csr_array:
-    """A (situations x situations) pattern widened to every state, each failure included."""
-    n_sit = possible.shape[0]
-    n_fail = n_states - n_sit
-    fails = sp.csr_array(
-        (
-            np.ones(n_sit * n_fail, dtype=bool),
-            np.tile(np.arange(n_sit, n_states, dtype=np.int64), n_sit),
-            np.arange(0, n_sit * n_fail + 1, max(n_fail, 1), dtype=np.int64)
-            if n_fail
-            else np.zeros(n_sit + 1, dtype=np.int64),
-        ),
-        shape=(n_sit, n_states),
-    )
-    wide = sp.csr_array((possible.data, possible.indices, possible.indptr), shape=(n_sit, n_states))
-    out = sp.csr_array(wide.astype(bool) + fails, dtype=bool)
-    out.sort_indices()
-    return out
-
-
-def _observed_support(counts: Counts, n_situations: int, n_states: int) -> sp.csr_array:
-    """Where the counts of each situation row are positive, plus every failure."""
-    rows = sp.csr_array(counts[:n_situations], dtype=np.float64)
-    rows.eliminate_zeros()
-    seen = sp.csr_array((rows.data > 0, rows.indices, rows.indptr), shape=rows.shape)
-    no_fail = sp.csr_array((n_situations, n_situations), dtype=bool)
-    return _with_failures(no_fail, n_states) + seen if n_states > n_situations else seen
-
-
-def _row_of(counts: Counts, i: int) -> tuple[npt.NDArray[np.int64], npt.NDArray[np.float64]]:
-    """Sorted columns and values of the non-zero counts of row ``i``."""
-    if isinstance(counts, np.ndarray):
-        cols = np.flatnonzero(counts[i]).astype(np.int64)
-        return cols, np.array(counts[i, cols], dtype=np.float64)
-    lo, hi = int(counts.indptr[i]), int(counts.indptr[i + 1])
-    cols = counts.indices[lo:hi].astype(np.int64)
-    order = np.argsort(cols, kind="stable")
-    return cols[order], np.array(counts.data[lo:hi][order], dtype=np.float64)
-
-
-def _replace_csr_row(
-    csr: sp.csr_array, i: int, cols: npt.NDArray[np.int64], vals: npt.NDArray[np.float64]
-) -> sp.csr_array:
-    """A copy of ``csr`` whose row ``i`` is ``cols, vals`` (sorted): one pass over the arrays."""
-    lo, hi = int(csr.indptr[i]), int(csr.indptr[i + 1])
-    indices = np.concatenate([csr.indices[:lo], cols.astype(csr.indices.dtype), csr.indices[hi:]])
-    data = np.concatenate([csr.data[:lo], vals.astype(np.float64), csr.data[hi:]])
-    indptr = np.array(csr.indptr, dtype=np.int64)
-    indptr[i + 1 :] += cols.size - (hi - lo)
-    return sp.csr_array((data, indices, indptr), shape=csr.shape)
-
-
-def _replace_count_row(
-    counts: Counts, i: int, cols: npt.NDArray[np.int64], vals: npt.NDArray[np.float64]
-) -> Counts:
-    """A copy of the counts with row ``i`` replaced, in the same storage."""
-    if isinstance(counts, np.ndarray):
-        out = np.array(counts, dtype=np.float64)
-        out[i] = 0.0
-        out[i, cols] = vals
-        return out
-    return _replace_csr_row(counts, i, cols, vals)
-
-
 def _pseudo_row(
     pseudo: PseudoCounts, i: int
 ) -> tuple[npt.NDArray[np.int64], npt.NDArray[np.float64]]:
@@ -1034,35 +760,6 @@ def _pseudo_row(
     cols, vals = pseudo.row_entries(i)
     order = np.argsort(cols, kind="stable")
     return cols[order], vals[order]
-
-
-def _row_entries(
-    matrix: Matrix, rows: Sequence[int]
-) -> list[tuple[npt.NDArray[np.int64], npt.NDArray[np.float64]]]:
-    """Columns and values of the non-zero entries of each row."""
-    if isinstance(matrix, SparsePlusRankOne):
-        out = []
-        for i in rows:
-            if matrix.spread[i] > 0.0:  # only in a malformed model: read the whole row
-                full = matrix.row(i)
-                cols = np.flatnonzero(full)
-                out.append((cols.astype(np.int64), full[cols]))
-            else:
-                out.extend(_row_entries(matrix.sparse, [i]))
-        return out
-    if isinstance(matrix, np.ndarray):
-        out = []
-        for i in rows:
-            cols = np.flatnonzero(matrix[i])
-            out.append((cols, matrix[i, cols]))
-        return out
-    csr = sp.csr_array(matrix)
-    out = []
-    for i in rows:
-        lo, hi = int(csr.indptr[i]), int(csr.indptr[i + 1])
-        keep = csr.data[lo:hi] != 0
-        out.append((csr.indices[lo:hi][keep].astype(np.int64), csr.data[lo:hi][keep]))
-    return out
 
 
 def _check_absorbing(scg: AugmentedSCG) -> None:
@@ -1077,7 +774,7 @@ def _check_absorbing(scg: AugmentedSCG) -> None:
         raise ModelError(f"sinks {list(scg.sinks)} name a situation twice")
     rows = [(k + j, "failure") for j in range(len(scg.failures))]
     rows += [(pos[s], "sink") for s in scg.sinks]
-    entries = _row_entries(scg.matrix, [i for i, _ in rows])
+    entries = row_entries(scg.matrix, [i for i, _ in rows])
     for (i, what), (cols, vals) in zip(rows, entries, strict=True):
         if cols.size != 1 or cols[0] != i or abs(float(vals[0]) - 1.0) > STOCHASTIC_TOLERANCE:
             others = [(scg.states[c], float(v)) for c, v in zip(cols, vals, strict=True) if c != i]
@@ -1095,26 +792,6 @@ def _preview(items: Sequence[str], limit: int = 6) -> str:
     return f"{items[0]}..{items[-1]}"
 
 
-def _make_absorbing(matrix: Matrix, idx: npt.NDArray[np.int64]) -> Matrix:
-    if idx.size == 0:
-        return matrix
-    if isinstance(matrix, SparsePlusRankOne):
-        return matrix.with_absorbing(idx)
-    if sp.issparse(matrix):
-        keep = np.ones(matrix.shape[0])
-        keep[idx] = 0.0
-        diag = np.zeros(matrix.shape[0])
-        diag[idx] = 1.0
-        out = sp.diags_array(keep) @ matrix + sp.diags_array(diag)
-        out = sp.csr_array(out)
-        out.eliminate_zeros()
-        return out
-    out = np.array(matrix)
-    out[idx] = 0.0
-    out[idx, idx] = 1.0
-    return out
-
-
 def _absorbing_failures(matrix: Matrix, n_situations: int) -> Matrix:
     idx = np.arange(n_situations, matrix.shape[0], dtype=np.int64)
-    return _make_absorbing(matrix, idx)
+    return make_absorbing(matrix, idx)

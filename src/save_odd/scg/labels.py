@@ -1,0 +1,65 @@
+"""Label masks of a model: the named ones held, a situation's single-state mask made on demand."""
+
+from __future__ import annotations
+
+from collections.abc import Iterator, Mapping
+
+import numpy as np
+import numpy.typing as npt
+
+__all__ = ["LabelMasks"]
+
+
+class LabelMasks(Mapping[str, npt.NDArray[np.bool_]]):
+    """Label masks: named ones held, a situation id's single-state mask made when read.
+
+    Iterates as the named labels before the situations (``head``), the situation ids, then
+    the rest (``tail``), so a big model never holds states-squared booleans.
+    """
+
+    def __init__(
+        self,
+        head: dict[str, npt.NDArray[np.bool_]],
+        situations: tuple[str, ...],
+        index: Mapping[str, int],
+        tail: dict[str, npt.NDArray[np.bool_]],
+        n_states: int,
+    ) -> None:
+        self._head, self._tail = head, tail
+        self._situations, self._position, self._n = situations, index, n_states
+
+    @property
+    def named(self) -> tuple[str, ...]:
+        """Every label but the situation ids."""
+        return (*self._head, *self._tail)
+
+    def _situation(self, key: str) -> int | None:
+        i = self._position.get(key)
+        if i is None or i >= len(self._situations) or self._situations[i] != key:
+            return None
+        return i
+
+    def __getitem__(self, key: str) -> npt.NDArray[np.bool_]:
+        if key in self._head:
+            return self._head[key]
+        if key in self._tail:
+            return self._tail[key]
+        i = self._situation(key)
+        if i is None:
+            raise KeyError(key)
+        out = np.zeros(self._n, dtype=bool)
+        out[i] = True
+        return out
+
+    def __contains__(self, key: object) -> bool:
+        if not isinstance(key, str):
+            return False
+        return key in self._head or key in self._tail or self._situation(key) is not None
+
+    def __iter__(self) -> Iterator[str]:
+        yield from self._head
+        yield from self._situations
+        yield from self._tail
+
+    def __len__(self) -> int:
+        return len(self._head) + len(self._situations) + len(self._tail)
