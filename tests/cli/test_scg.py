@@ -121,3 +121,67 @@ def test_learn_with_prior(
     i, f1 = a.index("s3"), a.index("f1")  # s3: none, low, long
     # posterior mean (c + 5 * prior) / (n + 5)
     assert b.dense_matrix()[i, f1] == pytest.approx((1 + 5 * a.dense_matrix()[i, f1]) / (2 + 5))
+
+
+def _few_traces(path: Path) -> Path:
+    """Three rows out of one situation and many out of another: alpha |S| = 19 > 2."""
+    rows = {"episode": [], "step": [], "count_a": [], "count_b": [], "ttc_s": [], "failure": []}
+    for step in range(3):
+        for key, value in zip(rows, [0, step, 0, 1, 500, ""], strict=True):
+            rows[key].append(value)
+    for step in range(40):
+        for key, value in zip(rows, [1, step, 2, 2, 500, ""], strict=True):
+            rows[key].append(value)
+    pd.DataFrame(rows).to_csv(path, index=False)
+    return path
+
+
+@pytest.mark.parametrize("support", ["all", "observed", "possible"])
+def test_learn_with_a_prior_support_warns_of_prior_dominated_rows(
+    tmp_path: Path, maritime_odd_path: Path, capsys: pytest.CaptureFixture[str], support: str
+) -> None:
+    traces = _few_traces(tmp_path / "t.csv")
+    out = tmp_path / "scg.json"
+    argv = ["learn", str(maritime_odd_path), str(traces), "-o", str(out)]
+    assert run_app([*argv, "--prior-support", support]) == 0
+    lines = capsys.readouterr().out.strip().splitlines()
+    warnings = [line for line in lines if line.startswith("warning:")]
+    if support == "all":  # 19 states of pseudo-count 1 against 2 transitions out of s3
+        assert len(warnings) == 1
+        assert "the prior outweighs the data in 1 of 17 situations (s3)" in warnings[0]
+        assert "--prior-support all" in warnings[0]
+    else:  # observed: alpha on s3 and the two failures, 3 > 2; possible: any change, 19
+        assert len(warnings) == 1 and "(s3)" in warnings[0]
+    assert run_app([*argv, "--prior-support", support, "--json"]) == 0
+    summary = json.loads(capsys.readouterr().out)
+    assert summary["prior_support"] == support and summary["prior_dominated"] == 1
+
+
+def test_show_warns_of_prior_dominated_rows(
+    tmp_path: Path, maritime_odd_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    traces = _few_traces(tmp_path / "t.csv")
+    out = tmp_path / "scg.json"
+    assert run_app(["learn", str(maritime_odd_path), str(traces), "-o", str(out), "--json"]) == 0
+    capsys.readouterr()
+    assert run_app(["show", str(out)]) == 0
+    shown = capsys.readouterr().out
+    warnings = [line for line in shown.splitlines() if line.startswith("warning:")]
+    assert len(warnings) == 1 and "1 of 17 situations (s3)" in warnings[0]
+    assert (
+        run_app(["learn", str(maritime_odd_path), str(traces), "-o", str(out), "--alpha", "0.01"])
+        == 0
+    )
+    assert "warning:" not in capsys.readouterr().out
+
+
+def test_learn_rejects_an_unknown_prior_support(
+    tmp_path: Path, maritime_odd_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    traces = _few_traces(tmp_path / "t.csv")
+    argv = ["learn", str(maritime_odd_path), str(traces), "-o", str(tmp_path / "x.json")]
+    assert run_app([*argv, "--prior-support", "near"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.count("\n") == 0 and "--prior-support must be one of all, possible, observed" in err
+    assert run_app([*argv, "--estimator", "mle", "--prior-support", "observed"]) == 2
+    assert "needs the bayes estimator" in capsys.readouterr().err
