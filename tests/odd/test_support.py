@@ -117,7 +117,7 @@ def test_a_pattern_too_big_for_the_memory_is_refused(monkeypatch: pytest.MonkeyP
 @pytest.mark.parametrize(
     ("change", "match"),
     [
-        ({"ordered": "yes"}, r"attributes\[0\]\.ordered.*valid boolean"),
+        ({"ordered": "yes"}, r"attributes\[0\]\.ordered: .*must be true or false, got 'yes'"),
         ({"transitions": [["none", "lots"]]}, r"attributes\[0\].*'lots' is not one of"),
         ({"transitions": [["none", "none"]]}, r"attributes\[0\].*is no change"),
         ({"transitions": [["none", "low"], ["none", "low"]]}, r"attributes\[0\].*listed twice"),
@@ -137,8 +137,9 @@ def test_bad_attribute_fields_are_one_line_errors(change: dict[str, object], mat
     [
         (0, r"max_changes.*greater than or equal to 1"),
         (3, r"max_changes 3 is more than the 2 attributes"),
-        (1.5, r"max_changes.*valid integer"),
-        ("one", r"max_changes.*valid integer"),
+        (1.5, r"max_changes: .*must be a whole number of attributes, got 1.5$"),
+        ("one", r"max_changes: .*must be a whole number of attributes, got 'one'$"),
+        (True, r"max_changes: .*got True$"),
     ],
 )
 def test_bad_max_changes_is_a_one_line_error(value: object, match: str) -> None:

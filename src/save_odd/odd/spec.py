@@ -79,6 +79,13 @@ class AttributeSpec(_Strict):
             return tuple(str(v) if isinstance(v, int | float) else v for v in values)
         return values
 
+    @field_validator("ordered", mode="before")
+    @classmethod
+    def _boolean(cls, value: Any) -> Any:
+        if value is not None and not isinstance(value, bool):
+            raise ValueError(f"must be true or false, got {value!r}")
+        return value
+
     @field_validator("transitions", mode="before")
     @classmethod
     def _pairs_as_words(cls, value: Any) -> Any:
@@ -137,6 +144,13 @@ class OddSpec(_Strict):
     failures: dict[str, str] = Field(default_factory=dict)
     out_of_odd: dict[str, tuple[float, float]] = Field(default_factory=dict)
     max_changes: StrictInt | None = Field(default=None, ge=1)
+
+    @field_validator("max_changes", mode="before")
+    @classmethod
+    def _whole_number(cls, value: Any) -> Any:
+        if value is not None and (isinstance(value, bool) or not isinstance(value, int)):
+            raise ValueError(f"must be a whole number of attributes, got {value!r}")
+        return value
 
     @field_validator("exclude", mode="before")
     @classmethod
