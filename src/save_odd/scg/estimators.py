@@ -268,7 +268,7 @@ def estimate_matrix(
     """Estimate the matrix from dense or sparse counts into the storage the layout rule says.
 
     The explicit part (counts and explicit pseudo-counts, failure self-loops) decides: dense by
-    :func:`save_odd.scg.model.storage_layout` gives the dense estimate exactly as for small
+    :func:`save_odd.scg.storage.storage_layout` gives the dense estimate exactly as for small
     models; sparse gives CSR, or :class:`SparsePlusRankOne` when rows have a rank-one part (the
     uniform prior over all states, or unseen rows under policy ``uniform``). No dense
     (states x states) array is made on the sparse path.
@@ -287,7 +287,7 @@ def estimate_matrix(
     Raises:
         NotStochasticError: Unseen situations under policy ``error``.
     """
-    from save_odd.scg.storage import storage_layout
+    from save_odd.scg.storage import DENSE_STATES, storage_layout
 
     n_states = int(counts.shape[0])
     pseudo = pseudo or make_pseudo_counts(n_situations, n_states, config)
@@ -303,6 +303,8 @@ def estimate_matrix(
     mass = pseudo.mass()
     dominated = tuple(int(i) for i in np.flatnonzero(~unseen_mask & (mass > n)))
     unseen = tuple(int(i) for i in unseen_idx)
+    if layout == "dense" or (layout is None and n_states <= DENSE_STATES):  # the rule, early
+        return Estimate(_dense_estimate(csr, n_situations, config, pseudo), unseen, dominated)
     post = rows if pseudo.explicit is None else sp.csr_array(rows + sp.csr_array(pseudo.explicit))
     post.sum_duplicates()
     post.eliminate_zeros()
@@ -338,7 +340,7 @@ def estimate_matrix(
         shape=(n_states, n_states),
     )
     sparse.sort_indices()
-    if (layout or storage_layout(sparse)) == "dense":
+    if layout is None and storage_layout(sparse) == "dense":
         return Estimate(_dense_estimate(csr, n_situations, config, pseudo), unseen, dominated)
     if (spread > 0).any():
         return Estimate(SparsePlusRankOne(sparse, spread, pseudo.weights), unseen, dominated)

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from collections.abc import Iterable, Mapping, Sequence
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field, fields, replace
 from functools import cached_property
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -128,14 +128,7 @@ class AugmentedSCG:
             raise ModelError(
                 f"matrix has shape {self.matrix.shape}, expected {(len(states), len(states))}"
             )
-        # Every model, however made (and every copy with sinks or observations), is stored as
-        # the engine multiplies it: the engine's auto layout never converts a model's matrix.
-        object.__setattr__(self, "matrix", choose_storage(self.matrix))
-        if self.counts is not None:
-            object.__setattr__(self, "counts", count_storage(self.counts))
-        for arr in (self.matrix, self.counts, self.prior):
-            if isinstance(arr, np.ndarray):
-                arr.setflags(write=False)  # frozen model: changes go through new models
+        self._store()
         if not self.names:
             object.__setattr__(self, "names", self.situations)
         elif len(self.names) != len(self.situations):
@@ -146,6 +139,31 @@ class AugmentedSCG:
                 raise UnknownStateError(f"label {label!r} names unknown states {unknown}")
         _check_names(self)
         _check_absorbing(self)
+
+    def _store(self) -> None:
+        """Store the arrays as the engine multiplies them, read-only."""
+        # Every model, however made (and every copy with sinks or observations), is stored as
+        # the engine multiplies it: the engine's auto layout never converts a model's matrix.
+        object.__setattr__(self, "matrix", choose_storage(self.matrix))
+        if self.counts is not None:
+            object.__setattr__(self, "counts", count_storage(self.counts))
+        for arr in (self.matrix, self.counts, self.prior):
+            if isinstance(arr, np.ndarray):
+                arr.setflags(write=False)  # frozen model: changes go through new models
+
+    def _derive(self, **changes: Any) -> AugmentedSCG:
+        """A copy with some fields changed but the same states, names and labels.
+
+        The checks of those (each O(states) in Python) are not repeated; the storage and the
+        absorbing rows are. The lookup and support caches are shared.
+        """
+        out = object.__new__(type(self))
+        for f in fields(self):
+            object.__setattr__(out, f.name, changes.get(f.name, getattr(self, f.name)))
+        out._store()
+        _share_caches(self, out, ("_index", "_possible"))
+        _check_absorbing(out, out._index)
+        return out
 
     # -- construction ---------------------------------------------------------------------------
     @classmethod
@@ -526,9 +544,8 @@ class AugmentedSCG:
             if self.index(s) >= self.n_situations:
                 raise OptionError(f"only situations can be sunk, {s!r} is a failure")
         idx = np.array([self.index(s) for s in new if s not in self.sinks], dtype=np.int64)
-        matrix = make_absorbing(self.matrix, idx)
-        out = replace(self, matrix=matrix, sinks=new)
-        _share_caches(self, out, ("_index", "prior_dominated", "_possible"))
+        out = self._derive(matrix=make_absorbing(self.matrix, idx), sinks=new)
+        _share_caches(self, out, ("prior_dominated",))
         return out
 
     def observe(
@@ -610,24 +627,24 @@ class AugmentedSCG:
                 matrix = replace_csr_row(self.matrix, i, r_cols, r_vals)
         if self.situations[i] in self.sinks:
             matrix = make_absorbing(matrix, np.array([i], dtype=np.int64))
-        name = self.situations[i]
-        unseen_set = set(self.unseen) - {name}
-        if unseen:
-            unseen_set.add(name)
-        dominated = set(self.prior_dominated) - {name}
         total = float(vals.sum())
-        if not unseen and config.name == "bayes" and mass > total:
-            dominated.add(name)
-        out = replace(
-            self,
+        dominated = not unseen and config.name == "bayes" and mass > total
+        out = self._derive(
             matrix=matrix,
             counts=counts,
             estimator=config,
-            unseen=tuple(s for s in self.situations if s in unseen_set),
+            unseen=self._toggled(self.unseen, i, unseen),
         )
-        out.__dict__["prior_dominated"] = tuple(s for s in self.situations if s in dominated)
-        _share_caches(self, out, ("_index", "_possible"))
+        out.__dict__["prior_dominated"] = self._toggled(self.prior_dominated, i, dominated)
         return out
+
+    def _toggled(self, names: tuple[str, ...], i: int, member: bool) -> tuple[str, ...]:
+        """``names`` (situations in model order) with situation ``i`` in or out: O(len(names))."""
+        name = self.situations[i]
+        if (name in names) == member:
+            return names
+        index = [self._index[s] for s in names if s != name] + ([i] if member else [])
+        return tuple(self.situations[k] for k in sorted(index))
 
     def intervals(
         self,
@@ -762,13 +779,17 @@ def _pseudo_row(
     return cols[order], vals[order]
 
 
-def _check_absorbing(scg: AugmentedSCG) -> None:
+def _check_absorbing(scg: AugmentedSCG, index: Mapping[str, int] | None = None) -> None:
     """Failures and sinks must be absorbing; sinks and unseen must be situations."""
     k = scg.n_situations
-    pos = dict(zip(scg.situations, range(k), strict=True)) if scg.sinks or scg.unseen else {}
+    if index is not None:
+        pos = index
+    else:
+        pos = dict(zip(scg.situations, range(k), strict=True)) if scg.sinks or scg.unseen else {}
     for what, names in (("sink", scg.sinks), ("unseen situation", scg.unseen)):
         for s in names:
-            if s not in pos:
+            i = pos.get(s)
+            if i is None or i >= k or scg.situations[i] != s:
                 raise UnknownStateError(f"{what} {s!r} is not a situation of the model")
     if len(set(scg.sinks)) != len(scg.sinks):
         raise ModelError(f"sinks {list(scg.sinks)} name a situation twice")
