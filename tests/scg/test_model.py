@@ -483,3 +483,31 @@ def test_a_rank_one_matrix_from_matrix_and_its_absorbing_checks() -> None:
     bad = SparsePlusRankOne(sp.csr_array(sp.eye_array(n) * 0.5), np.full(n, 0.5 / n), np.ones(n))
     with pytest.raises(ModelError, match=r"failure 's299' is not absorbing: its row moves to"):
         AugmentedSCG(situations=(*states[1:-1], "s0"), failures=("s299",), matrix=bad)
+
+
+@pytest.mark.parametrize("kind", ["coo", "csr_matrix", "dense"])
+def test_from_counts_takes_any_scipy_sparse_and_sums_duplicates(kind: str) -> None:
+    rows, cols, vals = [0, 0, 1, 0], [1, 1, 0, 2], [2.0, 3.0, 4.0, 1.0]
+    coo = sp.coo_array((vals, (rows, cols)), shape=(3, 3))
+    counts = {"coo": coo, "csr_matrix": sp.csr_matrix(coo), "dense": coo.toarray()}[kind]
+    scg = AugmentedSCG.from_counts(
+        counts, situations=["s1", "s2"], failures=["f1"], estimator="mle"
+    )
+    assert isinstance(scg.counts, np.ndarray) and scg.counts[0].tolist() == [0.0, 5.0, 1.0]
+    assert scg.dense_matrix()[0].tolist() == [0.0, 5 / 6, 1 / 6]
+
+
+@pytest.mark.parametrize(
+    ("counts", "match"),
+    [
+        (sp.csr_array(np.array([[1.0, -1.0], [0.0, 0.0]])), "finite non-negative"),
+        (sp.csr_array(np.array([[1.0, np.inf], [0.0, 0.0]])), "finite non-negative"),
+        (sp.csr_array(np.array([[1e308, 1e308], [0.0, 0.0]])), "counts out of 's1' overflow"),
+        (sp.csr_array(np.eye(3)), r"counts have shape \(3, 3\), expected \(2, 2\)"),
+    ],
+)
+def test_bad_sparse_counts_are_model_errors(counts: sp.csr_array, match: str) -> None:
+    from save_odd.errors import ModelError
+
+    with pytest.raises(ModelError, match=match):
+        AugmentedSCG.from_counts(counts, situations=["s1"], failures=["f1"])
