@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import itertools
 import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
@@ -14,6 +13,7 @@ import numpy as np
 import numpy.typing as npt
 
 from save_odd.errors import OddSpecError, UnknownStateError
+from save_odd.odd.grid import SituationGrid
 from save_odd.odd.situation import OutOfOdd, Situation
 
 if TYPE_CHECKING:  # the pydantic spec loads when an ODD is read, not with every model
@@ -109,48 +109,58 @@ class ODD:
         return tuple(self.spec.failures)
 
     @cached_property
-    def _grid(self) -> tuple[tuple[Situation, ...], npt.NDArray[np.int64]]:
-        names = self.attribute_names
-        shape = tuple(len(a.values) for a in self.spec.attributes)
-        lookup = np.full(math.prod(shape), -1, dtype=np.int64)
-        situations: list[Situation] = []
-        for flat, combo in enumerate(itertools.product(*(a.values for a in self.attributes))):
-            assignment = dict(zip(names, combo, strict=True))
-            if any(all(assignment[k] == v for k, v in ex.items()) for ex in self.spec.exclude):
-                continue
-            lookup[flat] = len(situations)
-            situations.append(Situation(f"s{len(situations) + 1}", len(situations), names, combo))
-        return tuple(situations), lookup
+    def grid(self) -> SituationGrid:
+        """The Situation Coverage Grid: situations built on demand, lookups by arithmetic."""
+        return SituationGrid(
+            self.attribute_names,
+            tuple(a.values for a in self.attributes),
+            self.spec.exclude,
+        )
 
     @property
-    def situations(self) -> tuple[Situation, ...]:
-        """Every valid combination of values, ids ``s1..sN`` in row-major grid order."""
-        return self._grid[0]
+    def situations(self) -> SituationGrid:
+        """Every valid combination of values, ids ``s1..sN`` in row-major grid order.
 
-    @cached_property
-    def _by_key(self) -> dict[str, Situation]:
-        out: dict[str, Situation] = {}
-        for s in self.situations:
-            out[s.id] = s
-            out[s.name] = s
-        return out
+        A sequence of :class:`Situation` built when indexed or iterated (a million situations
+        hold no million objects); :meth:`situation_ids` and :meth:`situation_names` give every
+        id or name at once.
+        """
+        return self.grid
+
+    @property
+    def n_situations(self) -> int:
+        """Number of situations."""
+        return len(self.grid)
+
+    def situation_ids(self) -> list[str]:
+        """Every situation id ``s1..sN``, in grid order."""
+        return self.grid.ids()
+
+    def situation_names(self) -> list[str]:
+        """Every situation name ``attr=value,...``, in grid order."""
+        return self.grid.names()
+
+    def situation_index(self, key: str) -> int:
+        """The 0-based index of a situation by id or name, -1 when it is none."""
+        return self.grid.index_of(key)
 
     def situation(self, key: str) -> Situation:
         """A situation by id (``s3``) or name (``density_a=low,...``)."""
-        try:
-            return self._by_key[key]
-        except KeyError:
+        i = self.grid.index_of(key)
+        if i < 0:
             raise UnknownStateError(
                 f"{key!r} is not a situation of ODD {self.name!r} "
                 f"(ids s1..s{len(self.situations)}, or names like {self.situations[0].name!r})"
-            ) from None
+            )
+        return self.grid[i]
 
     def labels(self) -> dict[str, npt.NDArray[np.bool_]]:
         """Attribute predicates ``"attr=value"`` as masks over the situations."""
         out: dict[str, npt.NDArray[np.bool_]] = {}
+        codes = self.grid.codes
         for j, a in enumerate(self.attributes):
-            for v in a.values:
-                out[f"{a.name}={v}"] = np.array([s.values[j] == v for s in self.situations])
+            for k, v in enumerate(a.values):
+                out[f"{a.name}={v}"] = codes[:, j] == k
         return out
 
     # -- classification -------------------------------------------------------------------------
@@ -199,11 +209,11 @@ class ODD:
                 [len(a.values) for a in self.attributes],
             )
         )
-        idx = int(self._grid[1][flat])
+        idx = int(self.grid.lookup[flat])
         if idx < 0:
             name = ",".join(f"{a.name}={v}" for a, v in zip(self.attributes, values, strict=True))
             return OutOfOdd("*", name, f"combination {name} is excluded from the ODD")
-        return self.situations[idx]
+        return self.grid[idx]
 
     def classify_columns(
         self, columns: Mapping[str, Sequence[Any] | npt.NDArray[Any]]
@@ -229,9 +239,8 @@ class ODD:
         codes = []
         for a in self.attributes:
             if a.name in columns:
-                col = np.asarray(columns[a.name]).astype(str)
                 table = {v: i for i, v in enumerate(a.values)}
-                uniq, inv = np.unique(col, return_inverse=True)
+                uniq, inv = _factorize(columns[a.name])
                 mapped = np.array([table.get(u, -1) for u in uniq], dtype=np.int64)[inv]
                 mark(mapped < 0, f"{a.name} not one of {list(a.values)}")
                 codes.append(np.maximum(mapped, 0))
@@ -243,7 +252,7 @@ class ODD:
                 source = f" or {a.bins.observe!r}" if a.bins else ""
                 raise OddSpecError(f"no column {a.name!r}{source}: got {sorted(columns)}")
         flat = np.ravel_multi_index(codes, [len(a.values) for a in self.attributes])
-        index = self._grid[1][flat]
+        index = self.grid.lookup[flat]
         mark(index < 0, "combination excluded from the ODD")
         index = np.where(bad, -1, index).astype(np.int64)
         return ClassifiedColumns(index=index, reason_code=code, reasons=tuple(reasons))
@@ -251,6 +260,26 @@ class ODD:
     def to_dict(self) -> dict[str, Any]:
         """The specification as plain data (round-trips through :meth:`from_dict`)."""
         return self.spec.model_dump(mode="json", exclude_none=True)
+
+
+def _factorize(column: Any) -> tuple[npt.NDArray[np.str_], npt.NDArray[np.intp]]:
+    """Distinct values of a column as text, and each row's position among them.
+
+    A pandas categorical (what dictionary-encoded Parquet columns become) is read from its
+    codes without looking at a string per row; anything else is compared as text.
+    """
+    categorical = getattr(column, "cat", column)  # a Series of dtype category: its accessor
+    codes = getattr(categorical, "codes", None)
+    categories = getattr(categorical, "categories", None)
+    if codes is not None and categories is not None:
+        inv = np.asarray(codes, dtype=np.intp)
+        uniq = np.asarray(categories).astype(str)
+        if (inv < 0).any():  # missing values read as the text "nan", as below
+            inv = np.where(inv < 0, uniq.size, inv)
+            uniq = np.append(uniq, "nan")
+        return uniq, inv
+    uniq, inv = np.unique(np.asarray(column).astype(str), return_inverse=True)
+    return uniq, inv.reshape(-1)
 
 
 def _as_float(value: object) -> float | None:
