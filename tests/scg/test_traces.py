@@ -1,10 +1,13 @@
 from __future__ import annotations
 
+import re
+import tempfile
 from pathlib import Path
 
 import numpy as np
 import pandas as pd
 import pytest
+import scipy.sparse as sp
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
@@ -159,3 +162,155 @@ def test_counts_conserved_and_rows_stochastic(t: pd.DataFrame, estimator: str) -
     assert np.allclose(scg.matrix.sum(axis=1), 1.0)
     assert (scg.matrix >= 0).all()
     assert np.array_equal(scg.matrix[3:], np.eye(5)[3:])  # failures absorb
+
+
+# -- streaming files in batches ------------------------------------------------------------
+
+BIG_ODD = {  # 4 x 5 x 4 x 5 = 400 situations: counts are stored as CSR
+    "name": "big",
+    "attributes": [
+        {"name": "a", "values": ["a0", "a1", "a2", "a3"]},
+        {"name": "b", "values": ["b0", "b1", "b2", "b3", "b4"]},
+        {"name": "c", "values": ["c0", "c1", "c2", "c3"]},
+        {"name": "d", "values": ["d0", "d1", "d2", "d3", "d4"]},
+    ],
+    "exclude": [{"a": "a3", "d": "d4"}],
+    "failures": {"f1": "", "f2": ""},
+}
+
+
+def _random_walks(seed: int, episodes: int, length: int, *, shuffle: bool) -> pd.DataFrame:
+    """Attribute-valued walks on BIG_ODD (with out-of-ODD values), rows optionally shuffled."""
+    rng = np.random.default_rng(seed)
+    n = episodes * length
+    cols: dict[str, object] = {
+        "episode": np.repeat([f"e{k}" for k in range(episodes)], length),
+        "step": np.tile(np.arange(length) * 3 - 5, episodes),
+    }
+    for a in BIG_ODD["attributes"]:  # type: ignore[attr-defined]
+        values = [*a["values"], "outside"] if a["name"] == "b" else a["values"]
+        cols[a["name"]] = rng.choice(values, n, p=None)
+    failure = np.full(n, "", dtype=object)
+    last = np.arange(length - 1, n, length)
+    failure[last] = rng.choice(["", "f1", "f2"], last.size)
+    cols["failure"] = failure
+    table = pd.DataFrame(cols)
+    return table.sample(frac=1.0, random_state=seed) if shuffle else table
+
+
+def _reference_counts(odd: ODD, table: pd.DataFrame) -> np.ndarray:
+    """The counts by a plain loop over episodes: the definition, not the vectorised code."""
+    n_states = len(odd.situations) + len(odd.failures)
+    out = np.zeros((n_states, n_states))
+    for _, ep in table.groupby("episode", sort=False):
+        ep = ep.sort_values("step")
+        prev = -1
+        for _, row in ep.iterrows():
+            s = odd.classify({a.name: row[a.name] for a in odd.attributes})
+            cur = s.index if s else -1
+            if prev >= 0 and cur >= 0:
+                out[prev, cur] += 1
+            if row["failure"] and cur >= 0:
+                out[cur, len(odd.situations) + odd.failures.index(row["failure"])] += 1
+            prev = cur
+    return out
+
+
+def test_big_model_counts_are_sparse_and_exact() -> None:
+    odd = ODD.from_dict(BIG_ODD)
+    table = _random_walks(3, episodes=40, length=30, shuffle=True)
+    counted = count_transitions(odd, table)
+    assert isinstance(counted.counts, sp.csr_array)
+    assert counted.counts.shape == (len(odd.situations) + 2,) * 2
+    assert np.array_equal(counted.counts.toarray(), _reference_counts(odd, table))
+    assert counted.episodes == 40 and counted.rows == 1200
+
+
+@given(
+    seed=st.integers(0, 2**16),
+    row_group=st.integers(1, 300),
+    batch=st.integers(1, 400),
+    shuffle=st.booleans(),
+    kind=st.sampled_from([".parquet", ".csv", ".csv.gz"]),
+)
+@settings(max_examples=25, deadline=None)
+def test_streaming_equals_whole_table(
+    seed: int, row_group: int, batch: int, shuffle: bool, kind: str
+) -> None:
+    odd = ODD.from_dict(BIG_ODD)
+    table = _random_walks(seed, episodes=6, length=25, shuffle=shuffle)
+    whole = count_transitions(odd, table)
+    with tempfile.TemporaryDirectory() as tmp:
+        path = Path(tmp) / f"t{kind}"
+        if kind == ".parquet":
+            table.to_parquet(path, row_group_size=row_group)
+        else:
+            table.to_csv(path, index=False)
+        streamed = count_transitions(odd, path, batch_rows=batch)
+    assert (streamed.counts != whole.counts).nnz == 0
+    assert (streamed.rows, streamed.episodes, streamed.out_of_odd_rows, streamed.failures) == (
+        whole.rows,
+        whole.episodes,
+        whole.out_of_odd_rows,
+        whole.failures,
+    )
+
+
+@pytest.mark.parametrize("kind", [".csv", ".parquet"])
+@pytest.mark.parametrize(
+    ("rows", "match"),
+    [
+        ([("e", 0, "s1", ""), ("e", 1, "s2", ""), ("e", 2, "s9", "")], "unknown situation 's9'"),
+        ([("e", 0, "s1", ""), ("e", 1, "s2", ""), ("e", 1, "s3", "")], "duplicate step 1 in"),
+        ([("e", 0, "s1", ""), ("e", 1, "s2", "f1"), ("e", 2, "s3", "")], "row after a failure"),
+        ([("e", 0, "s1", ""), ("e", 1, "s2", ""), ("e", 2, "s3", "f7")], "unknown failure 'f7'"),
+    ],
+)
+def test_errors_in_a_later_batch_name_the_row_of_the_file(
+    odd: ODD, tmp_path: Path, kind: str, rows: list[tuple[object, ...]], match: str
+) -> None:
+    table = pd.DataFrame(rows, columns=["episode", "step", "situation", "failure"])
+    path = tmp_path / f"t{kind}"
+    if kind == ".csv":
+        table.to_csv(path, index=False)
+    else:
+        table.to_parquet(path, row_group_size=1)
+    where = "line 4" if kind == ".csv" else "row 3"
+    with pytest.raises(TraceError, match=rf"^{re.escape(str(path))}, {where}: {match}"):
+        count_transitions(odd, path, batch_rows=1)
+
+
+@pytest.mark.parametrize(
+    ("name", "content", "match"),
+    [
+        ("t.parquet", b"PAR1 this is not parquet", "cannot read traces"),
+        ("t.parquet", None, "no such trace file"),
+        ("t.csv", b"episode,situation\n0,s1\n", "missing column 'step'"),
+    ],
+)
+def test_unreadable_trace_files_are_one_line(
+    odd: ODD, tmp_path: Path, name: str, content: bytes | None, match: str
+) -> None:
+    path = tmp_path / name
+    if content is not None:
+        path.write_bytes(content)
+    with pytest.raises(TraceError, match=match) as info:
+        count_transitions(odd, path)
+    assert str(info.value).startswith(str(path)) and "\n" not in str(info.value)
+
+
+def test_only_the_needed_columns_are_read(odd: ODD, tmp_path: Path) -> None:
+    table = pd.DataFrame(
+        {"episode": [0, 0], "step": [0, 1], "situation": ["s1", "s2"], "junk": ["x", "y"]}
+    )
+    table.to_parquet(tmp_path / "t.parquet")
+    counted = count_transitions(odd, tmp_path / "t.parquet")
+    assert counted.counts[0, 1] == 1 and counted.counts.sum() == 1
+
+
+def test_batch_rows_must_be_positive(odd: ODD, tmp_path: Path) -> None:
+    pd.DataFrame({"episode": [0], "step": [0], "situation": ["s1"]}).to_csv(
+        tmp_path / "t.csv", index=False
+    )
+    with pytest.raises(TraceError, match="batch_rows must be >= 1"):
+        count_transitions(odd, tmp_path / "t.csv", batch_rows=0)
