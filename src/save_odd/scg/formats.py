@@ -1,4 +1,4 @@
-"""Augmented SCG files: our versioned JSON and the authors' two CSV formats."""
+"""Augmented SCG files: our versioned JSON and NPZ formats, and the authors' two CSV formats."""
 
 from __future__ import annotations
 
@@ -14,84 +14,170 @@ from typing import Any
 import numpy as np
 import scipy.sparse as sp
 
-from save_odd.errors import NotStochasticError, OddSpecError, SaveOddError, ScgFormatError
-from save_odd.io.fields import check_keys, csr_from_parts, float_array, int_value, name_list
+from save_odd.errors import NotStochasticError, SaveOddError, ScgFormatError
+from save_odd.io.fields import check_keys, csr_from_parts, float_array, int_array, name_list
 from save_odd.io.json_input import read_json_file
 from save_odd.io.text import read_text
-from save_odd.odd import ODD
-from save_odd.scg.estimators import EstimatorConfig, Matrix, validate_stochastic
-from save_odd.scg.model import AugmentedSCG
+from save_odd.scg.estimators import Matrix
+from save_odd.scg.header import (
+    FORMAT_NAME,
+    FORMAT_VERSION,
+    HEADER_FIELDS,
+    assemble,
+    check_format,
+    header_fields,
+    parse_odd,
+)
+from save_odd.scg.lowrank import SparsePlusRankOne
+from save_odd.scg.model import AugmentedSCG, storage_layout
+from save_odd.scg.npz import checked_csr, read_npz_scg, write_npz_scg
 
 __all__ = [
     "FORMAT_NAME",
     "FORMAT_VERSION",
+    "MAX_JSON_ENTRIES",
+    "json_entries",
     "load_any",
     "read_authors_csv",
     "read_json",
+    "read_scg",
     "scg_to_dict",
     "write_json",
+    "write_scg",
 ]
 
-FORMAT_NAME = "save-odd/augmented-scg"
-FORMAT_VERSION = 1
+MAX_JSON_ENTRIES = 1_000_000
+"""Most numbers :func:`write_json` writes; a bigger model is saved as ``.npz``."""
+
+
+def _csr_to_json(m: Any) -> dict[str, Any]:
+    csr = sp.csr_array(m)
+    csr.sort_indices()
+    return {
+        "indptr": csr.indptr.tolist(),
+        "indices": csr.indices.tolist(),
+        "data": csr.data.tolist(),
+    }
 
 
 def _matrix_to_json(m: Any) -> dict[str, Any]:
-    if sp.issparse(m):
-        csr = sp.csr_array(m)
+    """``{"dense"}``, ``{"csr"}`` or ``{"rank_one": {"csr", "spread", "weights"}}``."""
+    if isinstance(m, SparsePlusRankOne):
         return {
-            "csr": {
-                "indptr": csr.indptr.tolist(),
-                "indices": csr.indices.tolist(),
-                "data": csr.data.tolist(),
+            "rank_one": {
+                "csr": _csr_to_json(m.sparse),
+                "spread": m.spread.tolist(),
+                "weights": m.weights.tolist(),
             }
         }
+    if sp.issparse(m) or storage_layout(m) == "sparse":
+        return {"csr": _csr_to_json(m)}
     return {"dense": np.asarray(m).tolist()}
+
+
+def _entries(m: Any) -> int:
+    """Numbers :func:`_matrix_to_json` writes for ``m``."""
+    if m is None:
+        return 0
+    if isinstance(m, SparsePlusRankOne):
+        return 2 * int(m.sparse.nnz) + 3 * m.shape[0] + 1
+    if sp.issparse(m):
+        return 2 * int(m.nnz) + int(m.shape[0]) + 1
+    return int(np.size(m))
+
+
+def json_entries(scg: AugmentedSCG) -> int:
+    """How many numbers the JSON form of ``scg`` holds (matrix, counts and prior)."""
+    counts = scg.counts
+    if counts is not None and not sp.issparse(counts) and storage_layout(counts) == "sparse":
+        counts = sp.csr_array(counts)  # written as CSR
+    return _entries(scg.matrix) + _entries(counts) + _entries(scg.prior)
 
 
 def _matrix_from_json(d: Any, n: int, what: str, source: str) -> Matrix:
     where = f"{source}, {what}"
-    body = check_keys(d, where, ScgFormatError, optional=("dense", "csr"))
-    if ("dense" in body) == ("csr" in body):
-        raise ScgFormatError(f"{where}: must have exactly one of 'dense' or 'csr'")
+    forms = ("dense", "csr", "rank_one") if what == "matrix" else ("dense", "csr")
+    body = check_keys(d, where, ScgFormatError, optional=forms)
+    if len(body) != 1:
+        also = " or 'rank_one'" if what == "matrix" else ""
+        raise ScgFormatError(f"{where}: must have exactly one of 'dense' or 'csr'{also}")
     counts = what == "counts"
     if "dense" in body:
         return float_array(
             body["dense"], f"{where}.dense", ScgFormatError, shape=(n, n), nonnegative=counts
         )
-    return csr_from_parts(body["csr"], n, f"{where}.csr", ScgFormatError, nonnegative=counts)
+    if "csr" in body:
+        return csr_from_parts(body["csr"], n, f"{where}.csr", ScgFormatError, nonnegative=counts)
+    return _rank_one_from_json(body["rank_one"], n, f"{where}.rank_one")
+
+
+def _rank_one_from_json(value: Any, n: int, where: str) -> SparsePlusRankOne:
+    parts = check_keys(value, where, ScgFormatError, required=("csr", "spread", "weights"))
+    sparse = csr_from_parts(parts["csr"], n, f"{where}.csr", ScgFormatError, nonnegative=True)
+    vectors = [
+        float_array(parts[k], f"{where}.{k}", ScgFormatError, shape=(n,), nonnegative=True)
+        for k in ("spread", "weights")
+    ]
+    return SparsePlusRankOne(sparse, vectors[0], vectors[1])
+
+
+def _prior_to_json(prior: Any) -> Any:
+    if prior is None:
+        return None
+    if sp.issparse(prior):
+        return {"csr": _csr_to_json(prior)}
+    return np.asarray(prior).tolist()
+
+
+def _prior_from_json(value: Any, shape: tuple[int, int], source: str) -> Any:
+    where = f"{source}, prior"
+    if value is None:
+        return None
+    if isinstance(value, list):
+        return float_array(value, where, ScgFormatError, shape=shape, nonnegative=True)
+    parts = check_keys(value, where, ScgFormatError, required=("csr",))
+    csr = check_keys(
+        parts["csr"], f"{where}.csr", ScgFormatError, required=("indptr", "indices", "data")
+    )
+    return checked_csr(
+        int_array(csr["indptr"], f"{where}.csr.indptr", ScgFormatError),
+        int_array(csr["indices"], f"{where}.csr.indices", ScgFormatError),
+        float_array(csr["data"], f"{where}.csr.data", ScgFormatError),
+        shape,
+        f"{where}.csr",
+        nonnegative=True,
+    )
 
 
 def scg_to_dict(scg: AugmentedSCG) -> dict[str, Any]:
-    """Plain-data form of an SCG (what :func:`write_json` writes)."""
-    est = scg.estimator
+    """Plain-data form of an SCG (what :func:`write_json` writes); sparse counts stay sparse."""
+    fields = header_fields(scg)
     return {
         "format": FORMAT_NAME,
         "version": FORMAT_VERSION,
         "situations": list(scg.situations),
-        "names": list(scg.names),
+        "names": fields.pop("names"),
         "failures": list(scg.failures),
         "matrix": _matrix_to_json(scg.matrix),
         "counts": None if scg.counts is None else _matrix_to_json(scg.counts),
-        "labels": {k: sorted(v, key=scg.index) for k, v in scg.extra_labels.items()},
-        "sinks": list(scg.sinks),
-        "estimator": None
-        if est is None
-        else {
-            "name": est.name,
-            "alpha": est.alpha,
-            "prior_weight": est.prior_weight,
-            "unseen": est.unseen,
-        },
-        "unseen": list(scg.unseen),
-        "prior": None if scg.prior is None else np.asarray(scg.prior).tolist(),
-        "out_of_odd_rows": scg.out_of_odd_rows,
-        "odd": None if scg.odd is None else scg.odd.to_dict(),
+        **fields,
+        "prior": _prior_to_json(scg.prior),
     }
 
 
 def write_json(scg: AugmentedSCG, path: str | Path) -> None:
-    """Write the versioned JSON; Python's float repr makes the numbers round-trip exactly."""
+    """Write the versioned JSON; Python's float repr makes the numbers round-trip exactly.
+
+    Raises:
+        ScgFormatError: The model holds more than :data:`MAX_JSON_ENTRIES` numbers (say
+            ``.npz``: the binary form loads in a fraction of the time, at a fraction of the size).
+    """
+    entries = json_entries(scg)
+    if entries > MAX_JSON_ENTRIES:
+        raise ScgFormatError(
+            f"{path}: this model has {entries:,} numbers ({scg.n_states:,} states), too many "
+            f"for JSON (at most {MAX_JSON_ENTRIES:,}); save it as .npz instead"
+        )
     Path(path).write_text(json.dumps(scg_to_dict(scg), allow_nan=False) + "\n", encoding="utf-8")
 
 
@@ -102,109 +188,47 @@ def read_json(path: str | Path) -> AugmentedSCG:
     return scg_from_dict(data, source=str(p))
 
 
-_FIELDS = (
-    "names",
-    "counts",
-    "labels",
-    "sinks",
-    "estimator",
-    "unseen",
-    "prior",
-    "out_of_odd_rows",
-    "odd",
-)
+def write_scg(scg: AugmentedSCG, path: str | Path) -> None:
+    """Write our format chosen by the name: ``.npz`` binary, JSON otherwise."""
+    if Path(path).suffix.lower() == ".npz":
+        write_npz_scg(scg, path)
+    else:
+        write_json(scg, path)
 
 
-def _number(value: Any, where: str) -> float:
-    if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value):
-        raise ScgFormatError(f"{where}: expected a finite number, got {value!r}")
-    return float(value)
-
-
-def _estimator(value: Any, source: str) -> EstimatorConfig | None:
-    if value is None:
-        return None
-    where = f"{source}, estimator"
-    est = check_keys(
-        value,
-        where,
-        ScgFormatError,
-        required=("name", "alpha", "unseen"),
-        optional=("prior_weight",),
-    )
-    weight = est.get("prior_weight")
-    for key in ("name", "unseen"):
-        if not isinstance(est[key], str):
-            raise ScgFormatError(f"{where}.{key}: expected a string, got {est[key]!r}")
-    try:
-        return EstimatorConfig(
-            est["name"],
-            _number(est["alpha"], f"{where}.alpha"),
-            None if weight is None else _number(weight, f"{where}.prior_weight"),
-            est["unseen"],
-        )
-    except ScgFormatError:
-        raise
-    except SaveOddError as exc:
-        raise ScgFormatError(f"{where}: {exc}") from None
-
-
-def _labels(value: Any, source: str) -> dict[str, frozenset[str]]:
-    if value is None:
-        return {}
-    if not isinstance(value, dict):
-        raise ScgFormatError(f"{source}, labels: expected an object of name lists")
-    return {
-        str(k): frozenset(name_list(v, f"{source}, labels.{k}", ScgFormatError))
-        for k, v in value.items()
-    }
-
-
-def _odd(value: Any, source: str) -> ODD | None:
-    if not value:
-        return None
-    try:
-        from save_odd.io.yaml_lines import LocatedYaml
-        from save_odd.odd.spec import parse_odd_spec
-
-        return ODD(parse_odd_spec(LocatedYaml(data=value, source=f"{source}, odd")))
-    except OddSpecError as exc:
-        message = str(exc)
-        raise OddSpecError(
-            message if message.startswith(source) else f"{source}, odd: {message}"
-        ) from None
+def read_scg(path: str | Path) -> AugmentedSCG:
+    """Read our format chosen by the name: ``.npz`` binary, JSON otherwise."""
+    if Path(path).suffix.lower() == ".npz":
+        return read_npz_scg(path)
+    return read_json(path)
 
 
 def _counts(value: Any, n: int, states: tuple[str, ...], source: str) -> Any:
+    """Counts as stored by the model's rule: dense, or CSR when sparse (never densified)."""
     if value is None:
         return None
     m = _matrix_from_json(value, n, "counts", source)
-    c = np.asarray(m if isinstance(m, np.ndarray) else m.toarray(), dtype=np.float64)
     with np.errstate(over="ignore"):
-        sums = c.sum(axis=1)
+        sums = np.asarray(m.sum(axis=1)).ravel()
     bad = np.flatnonzero(~np.isfinite(sums))
     if bad.size:
         raise ScgFormatError(
             f"{source}, counts: the counts out of {states[int(bad[0])]!r} overflow when summed"
         )
-    return c
+    if storage_layout(m) == "dense":
+        return np.asarray(m if isinstance(m, np.ndarray) else m.toarray(), dtype=np.float64)
+    return sp.csr_array(m, dtype=np.float64)
 
 
 def scg_from_dict(data: Any, *, source: str = "<dict>") -> AugmentedSCG:
     """Inverse of :func:`scg_to_dict`; every field is checked before use, naming it on error."""
-    if not isinstance(data, dict) or data.get("format") != FORMAT_NAME:
-        raise ScgFormatError(f"{source}: not a {FORMAT_NAME} file (missing 'format' field)")
-    if data.get("version") != FORMAT_VERSION:
-        raise ScgFormatError(
-            f"{source}: version {data.get('version')!r} is not supported "
-            f"(this is version {FORMAT_VERSION})"
-        )
+    check_format(data, source)
     check_keys(
         data,
         source,
         ScgFormatError,
         required=("format", "version", "situations", "failures", "matrix"),
-        optional=_FIELDS,
+        optional=(*HEADER_FIELDS, "counts", "prior"),
     )
     situations = name_list(data["situations"], f"{source}, situations", ScgFormatError)
     failures = name_list(data["failures"], f"{source}, failures", ScgFormatError)
@@ -213,41 +237,16 @@ def scg_from_dict(data: Any, *, source: str = "<dict>") -> AugmentedSCG:
     states = situations + failures
     n = len(states)
     matrix = _matrix_from_json(data["matrix"], n, "matrix", source)
-    prior = data.get("prior")
-    try:
-        scg = AugmentedSCG(
-            situations=situations,
-            failures=failures,
-            matrix=matrix,
-            counts=_counts(data.get("counts"), n, states, source),
-            names=name_list(data.get("names") or [], f"{source}, names", ScgFormatError),
-            extra_labels=_labels(data.get("labels"), source),
-            sinks=name_list(data.get("sinks") or [], f"{source}, sinks", ScgFormatError),
-            estimator=_estimator(data.get("estimator"), source),
-            unseen=name_list(data.get("unseen") or [], f"{source}, unseen", ScgFormatError),
-            odd=_odd(data.get("odd"), source),
-            prior=None
-            if prior is None
-            else float_array(
-                prior,
-                f"{source}, prior",
-                ScgFormatError,
-                shape=(len(situations), n),
-                nonnegative=True,
-            ),
-            out_of_odd_rows=int_value(
-                data.get("out_of_odd_rows", 0), f"{source}, out_of_odd_rows", ScgFormatError
-            ),
-        )
-    except (ScgFormatError, OddSpecError):
-        raise
-    except SaveOddError as exc:
-        raise type(exc)(f"{source}: {exc}") from None
-    try:
-        validate_stochastic(scg.matrix, scg.states)
-    except NotStochasticError as exc:
-        raise NotStochasticError(f"{source}: {exc}") from None
-    return scg
+    return assemble(
+        data,
+        situations=situations,
+        failures=failures,
+        matrix=matrix,
+        counts=_counts(data.get("counts"), n, states, source),
+        prior=_prior_from_json(data.get("prior"), (len(situations), n), source),
+        odd=parse_odd(data.get("odd"), source),
+        source=source,
+    )
 
 
 def _state_order(names: set[str], source: str) -> tuple[list[str], list[str]]:
@@ -415,13 +414,15 @@ def _read_count_matrix(rows: list[list[str]], source: str) -> AugmentedSCG:
 
 
 def load_any(path: str | Path) -> AugmentedSCG:
-    """Load an SCG from our JSON or the authors' CSV, detected by content."""
+    """Load an SCG from our JSON or NPZ or the authors' CSV, detected by content."""
     p = Path(path)
     try:
         with p.open("rb") as fh:
             head = fh.read(256).removeprefix(codecs.BOM_UTF8).lstrip()
     except OSError as exc:
         raise ScgFormatError(f"{p}: cannot read ({exc.strerror})") from None
+    if head.startswith(b"PK\x03\x04") or p.suffix.lower() == ".npz":
+        return read_npz_scg(p)
     if head.startswith((b"{", b"[")) or p.suffix == ".json":
         return read_json(p)
     return read_authors_csv(p)  # its errors say which header was expected

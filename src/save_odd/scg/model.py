@@ -300,16 +300,16 @@ class AugmentedSCG:
 
     @classmethod
     def load(cls, path: str | Path) -> AugmentedSCG:
-        """Read our versioned JSON format."""
-        from save_odd.scg.formats import read_json
+        """Read our versioned format: binary when the name ends in ``.npz``, JSON otherwise."""
+        from save_odd.scg.formats import read_scg
 
-        return read_json(path)
+        return read_scg(path)
 
     def save(self, path: str | Path) -> None:
-        """Write our versioned JSON format (round-trips exactly)."""
-        from save_odd.scg.formats import write_json
+        """Write our versioned format by the name: ``.npz`` binary, JSON otherwise (exact)."""
+        from save_odd.scg.formats import write_scg
 
-        write_json(self, path)
+        write_scg(self, path)
 
     # -- shape and lookup ------------------------------------------------------------------------
     @property
