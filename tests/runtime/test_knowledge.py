@@ -339,3 +339,128 @@ def test_full_synchronous_works_alike(tmp_path, config):
         assert np.array_equal(kb.counts(), observed(base_counts(), [("s1", "s2")], 0.9))
     with pytest.raises(KnowledgeError, match="another configuration"):
         open_kb(tmp_path / "k.sqlite", config)
+
+
+# -- sparse snapshots ---------------------------------------------------------------------------
+
+BIG = (*(f"s{i + 1}" for i in range(400)), "f1", "f2")
+"""A model big and sparse enough that its counts are stored as CSR."""
+
+
+def sparse_base(seed: int = 0):
+    import scipy.sparse as sp
+
+    rng = np.random.default_rng(seed)
+    rows = np.repeat(np.arange(400), 4)
+    cols = rng.integers(0, len(BIG), rows.size)
+    return sp.csr_array(
+        (rng.integers(1, 30, rows.size).astype(float), (rows, cols)), shape=(len(BIG),) * 2
+    )
+
+
+def open_big(path, config, base):
+    return Knowledge.open(
+        path, config=config, states=BIG, n_situations=400, base_counts=base, controller="a"
+    )
+
+
+def replayed_dense(counts, pairs, lam):
+    out = np.array(counts, dtype=np.float64)
+    for a, b in pairs:
+        i, j = BIG.index(a), BIG.index(b)
+        out[i] *= lam
+        out[i, j] += 1.0
+    return out
+
+
+BIG_PAIRS = st.lists(
+    st.tuples(st.sampled_from(BIG[:6]), st.sampled_from(BIG[:8] + BIG[-2:])),
+    min_size=1,
+    max_size=5,
+)
+
+
+@settings(
+    deadline=None, max_examples=20, suppress_health_check=[HealthCheck.function_scoped_fixture]
+)
+@given(st.lists(BIG_PAIRS, max_size=10), st.integers(1, 6), st.integers(0, 2**16))
+def test_sparse_snapshots_replay_bit_identically_and_survive_a_restart(
+    config, readings, every, seed
+):
+    import scipy.sparse as sp
+
+    cfg = config.model_copy(update={"snapshot_every": every})
+    base = sparse_base(seed)
+    expected = base.toarray()
+    with tempfile.TemporaryDirectory() as d:
+        path = Path(d) / "k.sqlite"
+        with open_big(path, cfg, base) as kb:
+            for seq, pairs in enumerate(readings, start=1):
+                xs = tuple(Transition(seq, float(seq), 0, a, b) for a, b in pairs)
+                expected = replayed_dense(expected, pairs, cfg.forgetting)
+                total = kb.state.transitions + len(xs)
+                snap = (
+                    sp.csr_array(expected)
+                    if total // every > kb.state.transitions // every
+                    else None
+                )
+                new = LoopState(last_seq=seq, last_t=float(seq), controller="a", transitions=total)
+                kb.commit(new, seq=seq, events=[], transitions=xs, decision=None, counts=snap)
+                got = kb.counts()
+                assert isinstance(got, sp.csr_array)
+                assert np.array_equal(got.toarray(), expected)
+        with open_big(path, cfg, base) as again:  # a restart reads the same bits
+            got = again.counts()
+            assert isinstance(got, sp.csr_array) and np.array_equal(got.toarray(), expected)
+        with sqlite3.connect(path) as conn:  # sparse blobs: a few entries per row, not n^2
+            sizes = [len(b) for (b,) in conn.execute("SELECT counts FROM snapshots")]
+        conn.close()
+        assert max(sizes) < 8 * len(BIG) * 10
+
+
+def test_old_dense_snapshots_still_read(tmp_path, config):
+    """A base written before sparse snapshots holds the n^2 values: it reads as before."""
+    base = sparse_base(3)
+    path = tmp_path / "k.sqlite"
+    with open_big(path, config, base) as kb:
+        store_big = Transition(1, 1.0, 0, "s1", "s2")
+        kb.commit(
+            LoopState(last_seq=1, last_t=1.0, controller="a", transitions=1),
+            seq=1,
+            events=[],
+            transitions=[store_big],
+            decision=None,
+        )
+    with sqlite3.connect(path) as conn:
+        conn.execute(
+            "UPDATE snapshots SET counts = ? WHERE seq = 0",
+            (np.ascontiguousarray(base.toarray(), dtype="<f8").tobytes(),),
+        )
+    conn.close()
+    with open_big(path, config, base) as kb:
+        got = kb.counts()
+        assert isinstance(got, np.ndarray)
+        assert np.array_equal(got, replayed_dense(base.toarray(), [("s1", "s2")], 0.9))
+
+
+@pytest.mark.parametrize("blob", [b"", b"SOCSR\x01\x00\x00", b"\x00" * 12])
+def test_damaged_snapshots_are_one_line(tmp_path, config, blob):
+    path = tmp_path / "k.sqlite"
+    open_big(path, config, sparse_base()).close()
+    with sqlite3.connect(path) as conn:
+        conn.execute("UPDATE snapshots SET counts = ? WHERE seq = 0", (blob,))
+    conn.close()
+    with (
+        open_big(path, config, sparse_base()) as kb,
+        pytest.raises(KnowledgeError, match=r"k\.sqlite: snapshot 0: damaged counts"),
+    ):
+        kb.counts()
+
+
+def test_dense_models_keep_dense_snapshots(tmp_path, config):
+    with open_kb(tmp_path / "k.sqlite", config) as kb:
+        assert isinstance(kb.counts(), np.ndarray)
+    with sqlite3.connect(tmp_path / "k.sqlite") as conn:
+        (blob,) = conn.execute("SELECT counts FROM snapshots").fetchone()
+    conn.close()
+    assert blob == np.ascontiguousarray(base_counts(), dtype="<f8").tobytes()

@@ -8,16 +8,21 @@ from collections.abc import Callable, Iterator, Sequence
 from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, TypeAlias
 
 import numpy as np
 import numpy.typing as npt
+import scipy.sparse as sp
 
 from save_odd.errors import KnowledgeError, SaveOddError
 from save_odd.runtime.config import RuntimeConfig
 from save_odd.runtime.events import MonitorEvent
+from save_odd.scg.model import storage_layout
 
-__all__ = ["FORMAT", "Knowledge", "LoopState", "Transition"]
+__all__ = ["FORMAT", "Counts", "Knowledge", "LoopState", "Transition"]
+
+Counts: TypeAlias = npt.NDArray[np.float64] | sp.csr_array
+"""Transition counts as the model stores them: dense, or CSR when sparse."""
 
 FORMAT = "save-odd-knowledge/1"
 """Version tag stored in the knowledge base."""
@@ -125,14 +130,14 @@ class Knowledge:
         config: RuntimeConfig,
         states: Sequence[str],
         n_situations: int,
-        base_counts: npt.ArrayLike,
+        base_counts: npt.ArrayLike | sp.sparray,
         controller: str | None = None,
     ) -> Knowledge:
         """Open (or create) the knowledge base at ``path``.
 
-        A new base stores ``base_counts`` (the pre-deployment counts) as its first snapshot and
-        ``controller`` as the one in force. An existing base must have the same states and
-        configuration; its stored state wins over the arguments.
+        A new base stores ``base_counts`` (the pre-deployment counts, dense or any scipy.sparse)
+        as its first snapshot and ``controller`` as the one in force. An existing base must have
+        the same states and configuration; its stored state wins over the arguments.
 
         Raises:
             SaveOddError: The file is not a knowledge base of this model and configuration.
@@ -149,7 +154,11 @@ class Knowledge:
             raise KnowledgeError(f"{p}: not a usable knowledge base ({exc})") from None
         meta = dict(conn.execute("SELECT key, value FROM meta").fetchall())
         if not meta:
-            counts = np.array(base_counts, dtype=np.float64)
+            counts: Counts = (
+                sp.csr_array(base_counts, dtype=np.float64)
+                if sp.issparse(base_counts)
+                else np.array(base_counts, dtype=np.float64)
+            )
             if counts.shape != (len(states_t), len(states_t)):
                 conn.close()
                 raise KnowledgeError(
@@ -215,21 +224,27 @@ class Knowledge:
         self.close()
 
     # -- the counts ---------------------------------------------------------------------------
-    def counts(self) -> npt.NDArray[np.float64]:
-        """The counts now: the latest snapshot plus every transition logged after it."""
+    def counts(self) -> Counts:
+        """The counts now: the latest snapshot plus every transition logged after it.
+
+        Dense when the snapshot is dense, CSR when it is sparse: the replay touches only the
+        rows of the logged transitions and never builds a dense matrix.
+        """
         seq, blob = self._conn.execute(
             "SELECT seq, counts FROM snapshots ORDER BY seq DESC LIMIT 1"
         ).fetchone()
-        counts = _from_blob(blob, len(self.states))
+        counts = _from_blob(blob, len(self.states), f"{self.path}: snapshot {seq}")
         lam = self.config.forgetting
         rows = self._conn.execute(
             "SELECT src, dst FROM transitions WHERE seq > ? ORDER BY seq, k", (seq,)
         )
-        for src, dst in rows:
-            i, j = self._index[src], self._index[dst]
-            counts[i] *= lam  # the same operations, in the same order, as AugmentedSCG.observe
-            counts[i, j] += 1.0
-        return counts
+        pairs = [(self._index[src], self._index[dst]) for src, dst in rows]
+        if isinstance(counts, np.ndarray):
+            for i, j in pairs:
+                counts[i] *= lam  # the same operations, in the same order, as observe
+                counts[i, j] += 1.0
+            return counts
+        return _replay_sparse(counts, pairs, lam)
 
     # -- writing ------------------------------------------------------------------------------
     def commit(
@@ -240,7 +255,7 @@ class Knowledge:
         events: Sequence[MonitorEvent],
         transitions: Sequence[Transition],
         decision: dict[str, Any] | None,
-        counts: npt.NDArray[np.float64] | None = None,
+        counts: Counts | None = None,
         apply: Callable[[], None] | None = None,
     ) -> None:
         """Store one observation's events, transitions, decision and the new state atomically.
@@ -374,9 +389,95 @@ def _flip(meta: dict[str, str]) -> list[tuple[str, str]]:
     return [(v, k) for k, v in meta.items()]
 
 
-def _to_blob(counts: npt.NDArray[np.float64]) -> bytes:
-    return np.ascontiguousarray(counts, dtype="<f8").tobytes()
+_SPARSE = b"SOCSR\x01\x00\x00"
+"""Tag of a sparse snapshot: then nnz, indptr, indices (int64) and data (float64), little-endian.
+
+A dense snapshot is the ``n * n`` float64 values and nothing else (the original layout)."""
 
 
-def _from_blob(blob: bytes, n: int) -> npt.NDArray[np.float64]:
+def _to_blob(counts: Counts) -> bytes:
+    """A snapshot: CSR triplets when the counts are sparse, every value otherwise."""
+    if not sp.issparse(counts) and storage_layout(counts) == "dense":
+        return np.ascontiguousarray(counts, dtype="<f8").tobytes()
+    csr = sp.csr_array(counts, dtype=np.float64)
+    csr.sum_duplicates()
+    csr.sort_indices()
+    return b"".join(
+        [
+            _SPARSE,
+            np.array([csr.nnz], dtype="<i8").tobytes(),
+            np.asarray(csr.indptr, dtype="<i8").tobytes(),
+            np.asarray(csr.indices, dtype="<i8").tobytes(),
+            np.asarray(csr.data, dtype="<f8").tobytes(),
+        ]
+    )
+
+
+def _from_blob(blob: bytes, n: int, where: str) -> Counts:
+    """Read a snapshot of either layout (a writable copy)."""
+    tag = len(_SPARSE)
+    if blob[:tag] == _SPARSE and len(blob) >= tag + 8:
+        nnz = int(np.frombuffer(blob, dtype="<i8", count=1, offset=tag)[0])
+        if nnz >= 0 and len(blob) == tag + 8 + 8 * (n + 1) + 16 * nnz:
+            at = tag + 8
+            indptr = np.frombuffer(blob, dtype="<i8", count=n + 1, offset=at)
+            indices = np.frombuffer(blob, dtype="<i8", count=nnz, offset=at + 8 * (n + 1))
+            data = np.frombuffer(blob, dtype="<f8", count=nnz, offset=at + 8 * (n + 1 + nnz))
+            ok = indptr[0] == 0 and indptr[-1] == nnz and bool(np.all(np.diff(indptr) >= 0))
+            if ok and (nnz == 0 or (indices.min() >= 0 and indices.max() < n)):
+                return sp.csr_array(
+                    (data.astype(np.float64), indices.astype(np.int64), indptr.astype(np.int64)),
+                    shape=(n, n),
+                )
+    if len(blob) != 8 * n * n:
+        raise KnowledgeError(f"{where}: damaged counts ({len(blob)} bytes for {n} states)")
     return np.frombuffer(blob, dtype="<f8").reshape(n, n).astype(np.float64)
+
+
+def _replay_sparse(
+    counts: sp.csr_array, pairs: Sequence[tuple[int, int]], lam: float
+) -> sp.csr_array:
+    """The logged transitions applied to CSR counts, row by row, as ``observe`` applies them.
+
+    Each transition multiplies its row by ``lam`` and adds one to its entry, in log order, so
+    the values are bit for bit those of the dense replay; only the touched rows are copied.
+    """
+    if not pairs:
+        return counts
+    rows: dict[int, tuple[npt.NDArray[np.int64], npt.NDArray[np.float64]]] = {}
+    indptr, indices, data = counts.indptr, counts.indices, counts.data
+    for i, j in pairs:
+        if i in rows:
+            cols, vals = rows[i]
+        else:
+            lo, hi = int(indptr[i]), int(indptr[i + 1])
+            cols, vals = indices[lo:hi].astype(np.int64), data[lo:hi].astype(np.float64)
+        vals = vals * lam
+        k = int(np.searchsorted(cols, j))
+        if k < cols.size and cols[k] == j:
+            vals[k] += 1.0
+        else:
+            cols, vals = np.insert(cols, k, j), np.insert(vals, k, 1.0)
+        rows[i] = (cols, vals)
+    n = counts.shape[0]
+    touched = np.fromiter(rows, dtype=np.int64, count=len(rows))
+    row_of = np.repeat(np.arange(n, dtype=np.int64), np.diff(indptr))
+    keep = ~np.isin(row_of, touched)
+    new = [rows[int(i)] for i in touched]
+    out = sp.csr_array(
+        (
+            np.concatenate([data[keep], *(v for _, v in new)]),
+            (
+                np.concatenate(
+                    [
+                        row_of[keep],
+                        *(np.full(c.size, i) for i, (c, _) in zip(touched, new, strict=True)),
+                    ]
+                ),
+                np.concatenate([indices[keep].astype(np.int64), *(c for c, _ in new)]),
+            ),
+        ),
+        shape=(n, n),
+    )
+    out.sort_indices()
+    return out
