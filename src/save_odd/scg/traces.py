@@ -352,8 +352,17 @@ def _failure_index(
 
 
 def _counts_matrix(keys: npt.NDArray[np.int64], n_states: int) -> Any:
-    """Counts from flat ``src * n_states + dst`` keys: only the pairs seen are aggregated."""
-    pairs, per_pair = np.unique(keys, return_counts=True)
+    """Counts from flat ``src * n_states + dst`` keys: only the pairs seen are aggregated.
+
+    A grid with no more cells than keys is tallied by ``bincount`` (linear in the keys); a
+    bigger one by sorting the keys, never with an ``n_states^2`` array.
+    """
+    if n_states * n_states <= max(keys.size, 1 << 16):
+        tally = np.bincount(keys, minlength=n_states * n_states)
+        pairs = np.flatnonzero(tally)
+        per_pair = tally[pairs]
+    else:
+        pairs, per_pair = np.unique(keys, return_counts=True)
     rows, cols = np.divmod(pairs, n_states)
     indptr = np.zeros(n_states + 1, dtype=np.int64)
     np.cumsum(np.bincount(rows, minlength=n_states), out=indptr[1:])
