@@ -336,3 +336,19 @@ def test_truncated_or_corrupt_files_are_one_line(cut: float, flip: int) -> None:
             assert "\n" not in str(exc) and str(exc).startswith(str(path))
         except zipfile.BadZipFile as exc:  # pragma: no cover - would be a bug
             raise AssertionError(f"raw zip error escaped: {exc}") from None
+
+
+def test_checked_csr_sorts_rows_and_names_a_repeated_column() -> None:
+    from save_odd.scg.npz import checked_csr
+
+    indptr, indices = np.array([0, 2, 3, 5]), np.array([2, 0, 1, 3, 0])
+    data = np.array([1.0, 2.0, 3.0, 4.0, 5.0])
+    m = checked_csr(indptr, indices, data, (3, 4), "m")
+    assert m.toarray().tolist() == [[2, 0, 1, 0], [0, 3, 0, 0], [5, 0, 0, 4]]
+    assert m.has_sorted_indices
+    with pytest.raises(ScgFormatError, match=r"^m: row 2 lists column 0 twice$"):
+        checked_csr(indptr, np.array([2, 0, 1, 0, 0]), data, (3, 4), "m")
+    with pytest.raises(ScgFormatError, match=r"^m.indptr\[2\]: 1 is less than"):
+        checked_csr(np.array([0, 2, 1, 5]), indices, data, (3, 4), "m")
+    empty = checked_csr(np.zeros(4, dtype=np.int64), np.zeros(0), np.zeros(0), (3, 4), "m")
+    assert empty.nnz == 0

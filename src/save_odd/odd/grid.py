@@ -119,20 +119,21 @@ class SituationGrid(Sequence[Situation]):
 
     def ids(self) -> list[str]:
         """Every situation id ``s1..sN``, in order, without building a Situation."""
-        return [f"s{i}" for i in range(1, len(self) + 1)]
+        return list(map("s{}".format, range(1, len(self) + 1)))
 
     def names(self) -> list[str]:
         """Every situation name ``attr=value,...``, in order, without building a Situation."""
-        parts = [
-            np.asarray([f"{a}={v}" for v in vs], dtype=object)[self.codes[:, k]]
-            for k, (a, vs) in enumerate(zip(self.attributes, self.values, strict=True))
-        ]
-        if not parts:
+        if not self.attributes:
             return [""] * len(self)
-        joined = parts[0]
-        for p in parts[1:]:
-            joined = joined + "," + p
-        return [str(x) for x in joined]
+        words = [
+            [f"{a}={v}" for v in vs] for a, vs in zip(self.attributes, self.values, strict=True)
+        ]
+        full = words[0]
+        for level in words[1:]:  # row-major: the last attribute varies fastest
+            full = [f"{head},{tail}" for head in full for tail in level]
+        if len(self) == len(full):
+            return full
+        return [full[c] for c in self.cells.tolist()]
 
     # -- lookup -----------------------------------------------------------------------------
     def index_of(self, key: str) -> int:

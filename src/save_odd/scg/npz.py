@@ -190,9 +190,12 @@ def checked_csr(
         k = int(np.flatnonzero(bad)[0])
         need = "a finite number >= 0" if nonnegative else "a finite number"
         raise error(f"{where}.data[{k}]: {float(values[k])!r} is not {need}")
-    row_of = np.repeat(np.arange(rows, dtype=np.int64), np.diff(ptr))
-    key = row_of * max(cols, 1) + cols_i
-    if key.size > 1 and not bool(np.all(key[1:] > key[:-1])):
+    rising = cols_i[1:] > cols_i[:-1]  # within each row, columns strictly increase
+    starts = ptr[1:-1]
+    rising[starts[(starts > 0) & (starts < cols_i.size)] - 1] = True
+    if not bool(rising.all()):
+        row_of = np.repeat(np.arange(rows, dtype=np.int64), np.diff(ptr))
+        key = row_of * max(cols, 1) + cols_i
         order = np.argsort(key, kind="stable")
         key, cols_i, values = key[order], cols_i[order], values[order]
         dup = np.flatnonzero(key[1:] == key[:-1])
