@@ -206,12 +206,13 @@ def worker_learn(spec: dict[str, Any]) -> dict[str, Any]:
     k, v = spec["k"], spec["v"]
     imports_s = _import_all()
     base_mb = _peak_mb()
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     odd = make_odd(k, v)
     counted = count_transitions(odd, spec["traces"])
     count_s = time.perf_counter() - t0
     out: dict[str, Any] = {
         "count_s": count_s,
+        "count_cpu_s": time.process_time() - c0,
         "rows": counted.rows,
         "episodes": counted.episodes,
         "transitions": int(
@@ -231,6 +232,7 @@ def worker_learn(spec: dict[str, Any]) -> dict[str, Any]:
         if spec["estimator"] == "mle":  # still measure the file format, on the same model
             scg, note = _mle_by_hand(odd, counted), note + " (mle built here instead)"
     out["learn_s"] = time.perf_counter() - t0
+    out["learn_cpu_s"] = time.process_time() - c0
     out["peak_mb"] = _peak_mb()
     out["note"] = note[:200]
     if scg is not None:
@@ -249,11 +251,12 @@ def worker_load(spec: dict[str, Any]) -> dict[str, Any]:
 
     load_imports_s = _import_all()
     base_mb = _peak_mb()
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     scg = AugmentedSCG.load(spec["npz"])
     load_s = time.perf_counter() - t0
     return {
         "load_s": load_s,
+        "load_cpu_s": time.process_time() - c0,
         "load_imports_s": load_imports_s,
         "load_peak_mb": _peak_mb(),
         "load_import_mb": base_mb,
@@ -325,7 +328,7 @@ def main() -> None:
 
     tab = Table(title="scale: trace files -> model -> .npz (one process per measurement)")
     cols = ("size", "estimator", "rows", "transitions", "succ/sit", "count s", "learn s")
-    cols += ("peak MB", "npz MB", "save s", "load s", "check s", "synth s")
+    cols += ("learn cpu s", "peak MB", "npz MB", "save s", "load s", "check s", "synth s")
     for col in cols:
         tab.add_column(col, justify="left" if col in ("size", "estimator") else "right")
 
@@ -342,6 +345,7 @@ def main() -> None:
             fmt(r.get("observed_successors_mean"), ".1f"),
             fmt(r.get("count_s")),
             fmt(r.get("learn_s")),
+            fmt(r.get("learn_cpu_s")),
             fmt(r.get("peak_mb"), ".0f"),
             fmt(r.get("npz_mb"), ".1f"),
             fmt(r.get("save_s")),
