@@ -165,7 +165,9 @@ def checked_csr(
         raise error(f"{where}: indptr, indices and data must be flat arrays")
     if indptr.size != rows + 1:
         raise error(f"{where}.indptr: has {indptr.size} entries, expected {rows + 1}")
-    ptr = indptr.astype(np.int64)
+    small = indptr.dtype == np.int32 and indices.dtype == np.int32  # as written: no copies
+    index = np.int32 if small else np.int64
+    ptr = np.asarray(indptr, dtype=index)
     if ptr[0] != 0:
         raise error(f"{where}.indptr[0]: must be 0, got {int(ptr[0])}")
     drops = np.flatnonzero(np.diff(ptr) < 0)
@@ -179,12 +181,12 @@ def checked_csr(
             f"{where}.indptr[{rows}]: must equal the number of entries {indices.size}, "
             f"got {int(ptr[-1])}"
         )
-    cols_i = indices.astype(np.int64)
+    cols_i = np.asarray(indices, dtype=index)
     out_of_range = np.flatnonzero((cols_i < 0) | (cols_i >= cols))
     if out_of_range.size:
         k = int(out_of_range[0])
         raise error(f"{where}.indices[{k}]: {int(cols_i[k])} is not a column in [0, {cols})")
-    values = data.astype(np.float64)
+    values = np.asarray(data, dtype=np.float64)
     bad = ~np.isfinite(values) | ((values < 0) if nonnegative else False)
     if bad.any():
         k = int(np.flatnonzero(bad)[0])
@@ -195,7 +197,7 @@ def checked_csr(
     rising[starts[(starts > 0) & (starts < cols_i.size)] - 1] = True
     if not bool(rising.all()):
         row_of = np.repeat(np.arange(rows, dtype=np.int64), np.diff(ptr))
-        key = row_of * max(cols, 1) + cols_i
+        key = row_of * max(cols, 1) + cols_i.astype(np.int64)
         order = np.argsort(key, kind="stable")
         key, cols_i, values = key[order], cols_i[order], values[order]
         dup = np.flatnonzero(key[1:] == key[:-1])
