@@ -166,8 +166,8 @@ def checked_csr(
     if indptr.size != rows + 1:
         raise error(f"{where}.indptr: has {indptr.size} entries, expected {rows + 1}")
     small = indptr.dtype == np.int32 and indices.dtype == np.int32  # as written: no copies
-    index = np.int32 if small else np.int64
-    ptr = np.asarray(indptr, dtype=index)
+    index = np.dtype(np.int32) if small else np.dtype(np.int64)
+    ptr: npt.NDArray[np.signedinteger[Any]] = np.asarray(indptr, dtype=index)
     if ptr[0] != 0:
         raise error(f"{where}.indptr[0]: must be 0, got {int(ptr[0])}")
     drops = np.flatnonzero(np.diff(ptr) < 0)
@@ -181,7 +181,7 @@ def checked_csr(
             f"{where}.indptr[{rows}]: must equal the number of entries {indices.size}, "
             f"got {int(ptr[-1])}"
         )
-    cols_i = np.asarray(indices, dtype=index)
+    cols_i: npt.NDArray[np.signedinteger[Any]] = np.asarray(indices, dtype=index)
     out_of_range = np.flatnonzero((cols_i < 0) | (cols_i >= cols))
     if out_of_range.size:
         k = int(out_of_range[0])
