@@ -12,6 +12,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+import numpy.typing as npt
 import scipy.sparse as sp
 
 from save_odd.errors import NotStochasticError, SaveOddError, ScgFormatError
@@ -94,21 +95,32 @@ def json_entries(scg: AugmentedSCG) -> int:
     return _entries(scg.matrix) + _entries(counts) + _entries(scg.prior)
 
 
-def _matrix_from_json(d: Any, n: int, what: str, source: str) -> Matrix:
+def _matrix_form(d: Any, what: str, source: str) -> Any:
+    """The matrix object with its one storage field: dense, csr (or rank_one for the matrix)."""
     where = f"{source}, {what}"
     forms = ("dense", "csr", "rank_one") if what == "matrix" else ("dense", "csr")
     body = check_keys(d, where, ScgFormatError, optional=forms)
     if len(body) != 1:
         also = " or 'rank_one'" if what == "matrix" else ""
         raise ScgFormatError(f"{where}: must have exactly one of 'dense' or 'csr'{also}")
-    counts = what == "counts"
+    return body
+
+
+def _explicit_from_json(
+    body: Any, n: int, where: str, *, nonnegative: bool
+) -> npt.NDArray[np.float64] | sp.csr_array:
     if "dense" in body:
         return float_array(
-            body["dense"], f"{where}.dense", ScgFormatError, shape=(n, n), nonnegative=counts
+            body["dense"], f"{where}.dense", ScgFormatError, shape=(n, n), nonnegative=nonnegative
         )
-    if "csr" in body:
-        return csr_from_parts(body["csr"], n, f"{where}.csr", ScgFormatError, nonnegative=counts)
-    return _rank_one_from_json(body["rank_one"], n, f"{where}.rank_one")
+    return csr_from_parts(body["csr"], n, f"{where}.csr", ScgFormatError, nonnegative=nonnegative)
+
+
+def _matrix_from_json(d: Any, n: int, what: str, source: str) -> Matrix:
+    body = _matrix_form(d, what, source)
+    if "rank_one" in body:
+        return _rank_one_from_json(body["rank_one"], n, f"{source}, {what}.rank_one")
+    return _explicit_from_json(body, n, f"{source}, {what}", nonnegative=what == "counts")
 
 
 def _rank_one_from_json(value: Any, n: int, where: str) -> SparsePlusRankOne:
@@ -207,7 +219,9 @@ def _counts(value: Any, n: int, states: tuple[str, ...], source: str) -> Any:
     """Counts as stored by the model's rule: dense, or CSR when sparse (never densified)."""
     if value is None:
         return None
-    m = _matrix_from_json(value, n, "counts", source)
+    m = _explicit_from_json(
+        _matrix_form(value, "counts", source), n, f"{source}, counts", nonnegative=True
+    )
     with np.errstate(over="ignore"):
         sums = np.asarray(m.sum(axis=1)).ravel()
     bad = np.flatnonzero(~np.isfinite(sums))
