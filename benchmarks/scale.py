@@ -279,6 +279,14 @@ def run_worker(stage: str, spec: dict[str, Any]) -> dict[str, Any]:
     return dict(json.loads(proc.stdout.strip().splitlines()[-1]))
 
 
+def _commit() -> str | None:
+    """The checked-out commit the figures were measured on (None outside a git checkout)."""
+    proc = subprocess.run(
+        ["git", "-C", str(ROOT), "rev-parse", "HEAD"], capture_output=True, text=True, check=False
+    )
+    return proc.stdout.strip() or None
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--sizes", nargs="+", default=list(SIZES), choices=list(SIZES))
@@ -361,6 +369,7 @@ def main() -> None:
         print(note)
     result = {
         "rows": rows_out,
+        "commit": _commit(),
         "seed": args.seed,
         "python": platform.python_version(),
         "numpy": np.__version__,
