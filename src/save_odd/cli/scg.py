@@ -109,7 +109,7 @@ def learn(
     from save_odd.io.atomic import atomic_outputs
     from save_odd.io.numbers import check_option
     from save_odd.odd import ODD
-    from save_odd.scg import AugmentedSCG, count_transitions, load_any, read_traces
+    from save_odd.scg import AugmentedSCG, count_transitions, load_any
     from save_odd.scg.estimators import EstimatorName, PriorSupport, UnseenPolicy
     from save_odd.scg.traces import CountMode
 
@@ -126,20 +126,19 @@ def learn(
         progress_bar(json_out) as progress,
     ):
         scg_to = outputs.file(output)
-        task = progress.add_task(f"reading {traces}", total=None)
-        table = read_traces(traces)
-        progress.update(task, description=f"counting {len(table):,} rows")
-        counted = count_transitions(odd, table, count=mode, source=str(traces))
+        task = progress.add_task(f"counting the transitions in {traces}", total=None)
+        counted = count_transitions(odd, traces, count=mode, source=str(traces))  # streamed
+        progress.update(task, description=f"estimating from {counted.rows:,} rows")
         scg = AugmentedSCG.from_counts(
             counted.counts,
-            situations=[s.id for s in odd.situations],
+            situations=odd.situation_ids(),
             failures=odd.failures,
             estimator=est,
             alpha=alpha,
             unseen=policy,
             prior=None if prior is None else load_any(prior),
             prior_weight=prior_weight,
-            names=[s.name for s in odd.situations],
+            names=odd.situation_names(),
             odd=odd,
             out_of_odd_rows=counted.out_of_odd_rows,
             prior_support=support,

@@ -304,21 +304,20 @@ class AugmentedSCG:
 
         ``prior_support`` as for :meth:`from_counts`.
         """
-        from save_odd.scg.traces import count_transitions, read_traces
+        from save_odd.scg.traces import count_transitions
 
-        table = read_traces(traces) if isinstance(traces, str | Path) else traces
         source = str(traces) if isinstance(traces, str | Path) else "<DataFrame>"
-        counted = count_transitions(odd, table, count=count, source=source)
+        counted = count_transitions(odd, traces, count=count, source=source)  # files streamed
         return cls.from_counts(
             counted.counts,
-            situations=[s.id for s in odd.situations],
+            situations=odd.situation_ids(),
             failures=odd.failures,
             estimator=estimator,
             alpha=alpha,
             unseen=unseen,
             prior=prior,
             prior_weight=prior_weight,
-            names=[s.name for s in odd.situations],
+            names=odd.situation_names(),
             odd=odd,
             out_of_odd_rows=counted.out_of_odd_rows,
             prior_support=prior_support,
