@@ -17,6 +17,7 @@ from save_odd.engine import budget
 from save_odd.engine.budget import require_memory, step_allowance, steps_refused
 from save_odd.engine.graph import prob01, transition_graph
 from save_odd.errors import OptionError
+from save_odd.scg.lowrank import SparsePlusRankOne
 from save_odd.scg.model import storage_layout
 
 __all__ = [
@@ -35,8 +36,10 @@ __all__ = [
     "unbounded_until",
 ]
 
-Matrix: TypeAlias = NDArray[np.float64] | sp.csr_array
-"""A transition matrix the kernels accept: a C-contiguous float64 ndarray or a CSR array."""
+Matrix: TypeAlias = NDArray[np.float64] | sp.csr_array | SparsePlusRankOne
+"""A transition matrix the kernels accept: a C-contiguous float64 ndarray, a CSR array, or a
+sparse matrix plus a rank-one term (:class:`~save_odd.scg.lowrank.SparsePlusRankOne`, the
+uniform prior's exact form), which the kernels use without forming its ``N^2`` entries."""
 
 _GEMV_CACHE_BYTES = 16 * 2**20
 """Dense matrices up to this size are multiplied one column at a time for up to 4 columns."""
@@ -57,21 +60,34 @@ THREADS_VARIABLE = "SAVE_ODD_NUM_THREADS"
 def prepare_matrix(matrix: Any, layout: str = "auto") -> Matrix:
     """Return the matrix in the layout the kernels use, choosing dense or CSR automatically.
 
+    A :class:`~save_odd.scg.lowrank.SparsePlusRankOne` stays as it is for ``auto`` and
+    ``sparse`` (its products cost its sparse part's non-zeros plus ``2 N``); only ``dense``
+    forms its ``N^2`` entries, after checking that they fit in memory.
+
     Args:
-        matrix: A square row-stochastic matrix (ndarray, any scipy.sparse array or matrix).
+        matrix: A square row-stochastic matrix (ndarray, any scipy.sparse array or matrix, or
+            a :class:`~save_odd.scg.lowrank.SparsePlusRankOne`).
         layout: ``"auto"`` (as :func:`save_odd.scg.model.storage_layout` decides, the rule
             the models are stored by), ``"dense"`` or ``"sparse"``.
 
     Returns:
-        A C-contiguous float64 ndarray or a ``scipy.sparse.csr_array`` with sorted indices.
+        A C-contiguous float64 ndarray, a ``scipy.sparse.csr_array`` with sorted indices, or
+        the rank-one matrix itself.
 
     Raises:
         OptionError: The layout is unknown.
         ValueError: The matrix is not square.
-        LimitError: A sparse matrix made dense would not fit in the memory available.
+        LimitError: A sparse or rank-one matrix made dense would not fit in the memory
+            available.
     """
     if layout not in ("auto", "dense", "sparse"):
         raise OptionError(f"unknown layout {layout!r}; use auto, dense or sparse")
+    if isinstance(matrix, SparsePlusRankOne):
+        if layout != "dense":
+            return matrix
+        n = matrix.shape[0]
+        require_memory(f"a dense {n} x {n} transition matrix", 8 * n * n)
+        return np.ascontiguousarray(matrix.toarray(), dtype=np.float64)
     issparse = sp.issparse(matrix)
     shape = matrix.shape if issparse else np.shape(matrix)
     if len(shape) != 2 or shape[0] != shape[1]:
@@ -110,8 +126,10 @@ def prepared_matrix(matrix: Any, layout: str = "auto") -> tuple[Matrix, NDArray[
     Returns:
         The prepared matrix and its absorbing states.
     """
-    cacheable = sp.issparse(matrix) or (
-        isinstance(matrix, np.ndarray) and not matrix.flags.writeable
+    cacheable = (
+        sp.issparse(matrix)
+        or isinstance(matrix, SparsePlusRankOne)
+        or (isinstance(matrix, np.ndarray) and not matrix.flags.writeable)
     )
     key = (id(matrix), layout)
     if cacheable and key in _CACHE:
@@ -142,7 +160,10 @@ def absorbing_states(matrix: Matrix) -> NDArray[np.bool_]:
         >>> absorbing_states(np.array([[0.5, 0.5], [0.0, 1.0]])).tolist()
         [False, True]
     """
-    diagonal = matrix.diagonal() if sp.issparse(matrix) else np.diagonal(matrix)
+    if isinstance(matrix, SparsePlusRankOne):
+        diagonal = matrix.sparse.diagonal() + matrix.spread * matrix.weights
+    else:
+        diagonal = matrix.diagonal() if sp.issparse(matrix) else np.diagonal(matrix)
     return np.asarray(diagonal == 1.0, dtype=bool)
 
 
@@ -165,7 +186,11 @@ def _strategy(matrix: Matrix, m: int) -> str:
       row block by row block, each block multiplying every column while it is in cache.
     * ``columns`` (dense, small): one gemv per column (OpenBLAS is slow on very thin gemm).
     * ``gemm`` otherwise.
+    * ``rank-one`` (:class:`~save_odd.scg.lowrank.SparsePlusRankOne`): ``stacked`` on the
+      sparse part, plus ``u (v . x)`` per column.
     """
+    if isinstance(matrix, SparsePlusRankOne):
+        return "rank-one"
     if sp.issparse(matrix):
         return "stacked"
     if m <= 4 and matrix.nbytes > _GEMV_CACHE_BYTES:
@@ -239,8 +264,13 @@ def _stacked_products(
     reset: NDArray[np.bool_],
     steps: int,
     record: NDArray[np.float64] | None,
+    low_rank: tuple[NDArray[np.float64], NDArray[np.float64]] | None = None,
 ) -> NDArray[np.float64]:
-    """:func:`held_products` for CSR: one single-vector product per step on the stacked columns."""
+    """:func:`held_products` for CSR: one single-vector product per step on the stacked columns.
+
+    With ``low_rank = (u, v)`` the step is ``S x + u (v . x)`` (``matrix`` is ``S``): the
+    rank-one term costs ``2 n`` per column and step, and the ``N^2`` matrix is never formed.
+    """
     n, m = start.shape
     big = _stacked(matrix, m)
     x = np.ascontiguousarray(start.T).ravel()
@@ -248,6 +278,10 @@ def _stacked_products(
     values = x[where]
     for i in range(steps):
         y = big @ x
+        if low_rank is not None:
+            spread, weights = low_rank
+            # (m, n) views of the stacked columns: y_j += u (v . x_j) for every column j.
+            y.reshape(m, n)[...] += np.outer(x.reshape(m, n) @ weights, spread)
         y[where] = values
         if record is not None:
             record[i + 1] = y.reshape(m, n).T
@@ -288,16 +322,27 @@ def held_products(
     if record is not None:
         record[0] = start
     strategy = _strategy(matrix, m)
-    if strategy == "stacked":
-        csr = sp.csr_array(matrix)
+    if strategy in ("stacked", "rank-one"):
+        # The rank-one branch: scipy's products for the sparse part S, plus u (v . x) per
+        # column (the place for a fused kernel that reads S once for every column).
+        low_rank: tuple[NDArray[np.float64], NDArray[np.float64]] | None = None
+        if isinstance(matrix, SparsePlusRankOne):
+            csr, low_rank = matrix.sparse, (matrix.spread, matrix.weights)
+        else:
+            csr = sp.csr_array(matrix)
         splits = [g for g in np.array_split(np.arange(m), sparse_threads(csr, m)) if g.size]
         groups = [slice(int(g[0]), int(g[-1]) + 1) for g in splits]
         if len(groups) == 1:
-            return _stacked_products(csr, start, reset, steps, record)
+            return _stacked_products(csr, start, reset, steps, record, low_rank)
         # The columns are independent and scipy's kernel releases the GIL: one thread per group.
         parts = _pool(os.getpid()).map(
             lambda g: _stacked_products(
-                csr, start[:, g], reset[:, g], steps, None if record is None else record[:, :, g]
+                csr,
+                start[:, g],
+                reset[:, g],
+                steps,
+                None if record is None else record[:, :, g],
+                low_rank,
             ),
             groups,
         )
@@ -320,13 +365,14 @@ def held_products(
                 break
             x = y
         return np.asarray(x, dtype=np.float64)
+    dense = np.asarray(matrix)  # "blocks" and "columns" are for ndarrays only
     xs = [start[:, j].copy() for j in range(m)]
     ys = [np.empty(n) for _ in range(m)]
     wheres = [np.flatnonzero(reset[:, j]) for j in range(m)]
     held = [start[w, j] for j, w in enumerate(wheres)]
     if strategy == "blocks":
         rows = max(8, _BLOCK_BYTES // (8 * n))
-        blocks = [(a, min(a + rows, n), matrix[a : a + rows]) for a in range(0, n, rows)]
+        blocks = [(a, min(a + rows, n), dense[a : a + rows]) for a in range(0, n, rows)]
     for i in range(steps):
         if strategy == "blocks":
             for a, b, block in blocks:
@@ -334,7 +380,7 @@ def held_products(
                     np.matmul(block, x, out=y[a:b])
         else:
             for x, y in zip(xs, ys, strict=True):
-                np.matmul(matrix, x, out=y)
+                np.matmul(dense, x, out=y)
         for y, w, v in zip(ys, wheres, held, strict=True):
             y[w] = v
         fixed = all(np.array_equal(x, y) for x, y in zip(xs, ys, strict=True))
@@ -364,7 +410,13 @@ def next_step(matrix: Matrix, targets: NDArray[np.bool_]) -> NDArray[np.float64]
         [0.5, 1.0]
     """
     targets = _as_columns(targets, matrix.shape[0])
-    return np.asarray(matrix @ targets.astype(np.float64), dtype=np.float64).reshape(targets.shape)
+    x = targets.astype(np.float64)
+    if isinstance(matrix, SparsePlusRankOne):
+        # The rank-one branch: S x by scipy, plus u (v . x) for every column.
+        out = np.asarray(matrix.sparse @ x, dtype=np.float64)
+        out += np.outer(matrix.spread, matrix.weights @ x)
+        return out.reshape(targets.shape)
+    return np.asarray(matrix @ x, dtype=np.float64).reshape(targets.shape)
 
 
 def bounded_until(
@@ -467,6 +519,7 @@ def _by_squaring(
     ``M^k`` takes about ``log2 k`` products of dense matrices.
     """
     n = start.shape[0]
+    # Only reached where _squaring_work found room for (n + g)-square dense matrices.
     dense = matrix if isinstance(matrix, np.ndarray) else matrix.toarray()
     out = np.empty_like(start)
     for cols in _patterns(reset):
@@ -490,7 +543,10 @@ def _by_squaring(
 
 
 def step_work(matrix: Matrix, columns: int) -> int:
-    """Multiply-adds of one backward step on ``columns`` columns (non-zeros times columns)."""
+    """Multiply-adds of one backward step on ``columns`` columns (non-zeros times columns).
+
+    A rank-one matrix counts its sparse part's non-zeros plus ``2 n`` (its two vectors).
+    """
     nnz = int(matrix.size) if isinstance(matrix, np.ndarray) else int(matrix.nnz)
     return max(1, nnz * columns)
 
@@ -569,30 +625,95 @@ def unbounded_until(
             groups.setdefault(key, []).append(j)
             maybes[key] = maybe
     for key, columns in groups.items():
-        maybe = maybes[key]
-        index = np.flatnonzero(maybe)
-        rows: Any = matrix[index]
-        rhs = np.stack([np.asarray(rows[:, ones[j]].sum(axis=1)).ravel() for j in columns], axis=1)
-        block: Any = rows[:, index]
-        # Row s reads exit_s x_s - sum_{t != s} P[s, t] x_t = b_s, with exit_s the mass leaving s
-        # summed from its off-diagonal entries rather than 1 - P[s, s]: for a nearly absorbing
-        # row (self-loop 1 - 1e-12, say) 1 - P[s, s] keeps few correct digits, or none.
-        # Each row is divided by exit_s (> 0: a state that cannot leave is prob0 or prob1).
-        exits = _exit_mass(rows, index)
-        system: Matrix
-        if sp.issparse(block) and index.size > _DENSE_SOLVE:
-            off = sp.csr_array(block)
-            off.setdiag(0.0)
-            off.eliminate_zeros()
-            system = sp.csr_array(
-                sp.eye_array(index.size, format="csr") - sp.diags_array(1.0 / exits) @ off
-            )
+        index = np.flatnonzero(maybes[key])
+        if isinstance(matrix, SparsePlusRankOne):
+            values = _rank_one_maybe_solve(matrix, index, [ones[j] for j in columns])
         else:
-            dense = np.array(block.toarray() if sp.issparse(block) else block, dtype=np.float64)
-            np.fill_diagonal(dense, 0.0)
-            dense /= -exits[:, None]
-            np.fill_diagonal(dense, 1.0)
-            system = dense
-        values = _solve(system, rhs / exits[:, None])
+            values = _maybe_solve(matrix, index, [ones[j] for j in columns])
         result[np.ix_(index, np.asarray(columns))] = np.clip(values, 0.0, 1.0)
     return result
+
+
+def _maybe_solve(
+    matrix: NDArray[np.float64] | sp.csr_array,
+    index: NDArray[np.intp],
+    ones: list[NDArray[np.bool_]],
+) -> NDArray[np.float64]:
+    """The values on the undecided states ``index``, one column per prob1 set in ``ones``."""
+    rows: Any = matrix[index]
+    rhs = np.stack([np.asarray(rows[:, one].sum(axis=1)).ravel() for one in ones], axis=1)
+    block: Any = rows[:, index]
+    # Row s reads exit_s x_s - sum_{t != s} P[s, t] x_t = b_s, with exit_s the mass leaving s
+    # summed from its off-diagonal entries rather than 1 - P[s, s]: for a nearly absorbing
+    # row (self-loop 1 - 1e-12, say) 1 - P[s, s] keeps few correct digits, or none.
+    # Each row is divided by exit_s (> 0: a state that cannot leave is prob0 or prob1).
+    exits = _exit_mass(rows, index)
+    system: NDArray[np.float64] | sp.csr_array
+    if sp.issparse(block) and index.size > _DENSE_SOLVE:
+        off = sp.csr_array(block)
+        off.setdiag(0.0)
+        off.eliminate_zeros()
+        system = sp.csr_array(
+            sp.eye_array(index.size, format="csr") - sp.diags_array(1.0 / exits) @ off
+        )
+    else:
+        dense = np.array(block.toarray() if sp.issparse(block) else block, dtype=np.float64)
+        np.fill_diagonal(dense, 0.0)
+        dense /= -exits[:, None]
+        np.fill_diagonal(dense, 1.0)
+        system = dense
+    return _solve(system, rhs / exits[:, None])
+
+
+def _rank_one_maybe_solve(
+    matrix: SparsePlusRankOne, index: NDArray[np.intp], ones: list[NDArray[np.bool_]]
+) -> NDArray[np.float64]:
+    """:func:`_maybe_solve` for ``S + u v^T``: Sherman-Morrison on a sparse LU, no dense block.
+
+    With ``D`` the exit masses (as in :func:`_maybe_solve`, from the off-diagonal entries of
+    the whole row, ``S``'s and ``u_s (sum(v) - v_s)``), the system on the undecided states is
+    ``(K - a b^T) x = D^-1 r`` with ``K = I + D^-1 diag(u_b v_b) - D^-1 offdiag(S_b)``,
+    ``a = D^-1 u_b`` and ``b = v_b``; ``K`` is sparse and factored once.
+    """
+    sparse, spread, weights = matrix.sparse, matrix.spread, matrix.weights
+    rows = sp.csr_array(sparse[index])
+    u, v = spread[index], weights[index]
+    total = float(weights.sum())
+    rhs = np.stack(
+        [
+            np.asarray(rows[:, one].sum(axis=1)).ravel() + u * float(weights[one].sum())
+            for one in ones
+        ],
+        axis=1,
+    )
+    exits = _exit_mass(rows, index) + u * (total - v)
+    off = sp.csr_array(rows[:, index])
+    off.setdiag(0.0)
+    off.eliminate_zeros()
+    system = sp.csc_array(sp.diags_array(1.0 + u * v / exits) - sp.diags_array(1.0 / exits) @ off)
+    return _sherman_morrison_solve(system, u / exits, v, rhs / exits[:, None])
+
+
+def _sherman_morrison_solve(
+    system: sp.csc_array,
+    left: NDArray[np.float64],
+    right: NDArray[np.float64],
+    rhs: NDArray[np.float64],
+) -> NDArray[np.float64]:
+    """Solve ``(K - left right^T) x = rhs`` from a sparse LU of ``K``, refined once.
+
+    ``x = y + z (right . y) / (1 - right . z)`` with ``K y = rhs`` and ``K z = left``.
+    """
+    import scipy.sparse.linalg as spla  # loaded with the first unbounded property
+
+    lu = spla.splu(system)
+    z = np.asarray(lu.solve(left), dtype=np.float64)
+    denominator = 1.0 - float(right @ z)
+
+    def apply_inverse(b: NDArray[np.float64]) -> NDArray[np.float64]:
+        y = np.asarray(lu.solve(b), dtype=np.float64)
+        return y + np.outer(z, (right @ y) / denominator)
+
+    x = apply_inverse(rhs)
+    residual = rhs - (system @ x - np.outer(left, right @ x))
+    return x + apply_inverse(residual)

@@ -2,13 +2,18 @@
 
 from __future__ import annotations
 
+from collections.abc import Iterable, Mapping
+from dataclasses import dataclass
+
 import numpy as np
 import scipy.sparse as sp
+from numpy.typing import NDArray
 
 from save_odd.errors import OptionError
 from save_odd.scg import AugmentedSCG
+from save_odd.scg.lowrank import SparsePlusRankOne
 
-__all__ = ["counted_scg", "random_scg"]
+__all__ = ["RankOneModel", "counted_scg", "random_scg", "rank_one_scg"]
 
 
 def random_scg(
@@ -148,3 +153,158 @@ def counted_scg(seed: int, n: int, estimator: str = "bayes", scale: int = 40) ->
         estimator="mle" if estimator == "mle" else "bayes",
         labels=labels,
     )
+
+
+@dataclass(frozen=True, eq=False)
+class RankOneModel:
+    """A model over a :class:`~save_odd.scg.lowrank.SparsePlusRankOne` matrix, for tests.
+
+    The states, names, labels and sinks are those of ``base`` (an augmented SCG on the same
+    states whose own matrix is not used); ``matrix`` is the transition matrix. It has what
+    the engine's checks, :class:`~save_odd.engine.sinking.SinkChecker` and synthesis read
+    from a model, so the rank-one kernels can be tested on models of any size.
+
+    Attributes:
+        base: The states, labels and sinks.
+        matrix: The transition matrix ``S + u v^T`` (failures and sinks absorbing).
+    """
+
+    base: AugmentedSCG
+    matrix: SparsePlusRankOne
+
+    @property
+    def situations(self) -> tuple[str, ...]:
+        """Situation ids."""
+        return self.base.situations
+
+    @property
+    def failures(self) -> tuple[str, ...]:
+        """Failure names."""
+        return self.base.failures
+
+    @property
+    def states(self) -> tuple[str, ...]:
+        """Situations then failures."""
+        return self.base.states
+
+    @property
+    def n_states(self) -> int:
+        """Number of states."""
+        return self.base.n_states
+
+    @property
+    def n_situations(self) -> int:
+        """Number of situations."""
+        return self.base.n_situations
+
+    @property
+    def names(self) -> tuple[str, ...]:
+        """Situation names."""
+        return self.base.names
+
+    @property
+    def sinks(self) -> tuple[str, ...]:
+        """Situations sunk."""
+        return self.base.sinks
+
+    @property
+    def labels(self) -> Mapping[str, NDArray[np.bool_]]:
+        """Every label's mask."""
+        return self.base.labels
+
+    def label(self, name: str) -> NDArray[np.bool_]:
+        """One label's mask."""
+        return self.base.label(name)
+
+    def index(self, state: str) -> int:
+        """A state's index by id or name."""
+        return self.base.index(state)
+
+    def with_sinks(self, sinks: Iterable[str]) -> RankOneModel:
+        """A copy with more situations sunk (their rows made self-loops of 1)."""
+        base = self.base.with_sinks(sinks)
+        new = [self.index(s) for s in base.sinks if s not in self.base.sinks]
+        return RankOneModel(base, self.matrix.with_absorbing(np.asarray(new, dtype=np.int64)))
+
+
+def rank_one_scg(
+    seed: int,
+    n: int,
+    *,
+    failures: int = 2,
+    successors: int = 5,
+    alpha: float = 0.5,
+    support: int | None = None,
+    prior_rows: float = 1.0,
+    unseen: int = 0,
+    sinks: int = 0,
+) -> RankOneModel:
+    """A random Bayes-estimated model in its rank-one form ``diag(w) C + (alpha w) v^T``.
+
+    Row ``i`` of a situation is ``(c_i + alpha v) / (n_i + alpha |v|)``: random counts ``c_i``
+    on about ``successors`` states, the prior's ``alpha`` on every state in the support ``v``
+    (the first ``support`` states after a random permutation, all of them when None, every
+    failure included). Failure rows are self-loops.
+
+    Args:
+        seed: Random seed (the model is a pure function of the arguments).
+        n: Situations ``s1..sn``.
+        failures: Failures ``f1..``.
+        successors: Observed successors per situation (at most).
+        alpha: The prior's weight per state.
+        support: States the prior covers (None: all), failures always among them.
+        prior_rows: Fraction of situations with the prior (the others are counts only).
+        unseen: Situations with no counts (their row is the prior alone).
+        sinks: Situations sunk (with ``with_sinks``).
+
+    Returns:
+        The model; ``model.matrix.toarray()`` is its dense twin.
+
+    Example:
+        >>> m = rank_one_scg(0, 4)
+        >>> bool(np.allclose(m.matrix.row_sums(), 1.0))
+        True
+    """
+    rng = np.random.default_rng(seed)
+    size = n + failures
+    k = min(size, successors)
+    rows = np.repeat(np.arange(n), k)
+    cols = np.concatenate([rng.choice(size, size=k, replace=False) for _ in range(n)])
+    counts = sp.csr_array(
+        (rng.integers(1, 20, size=rows.size).astype(np.float64), (rows, cols)), shape=(size, size)
+    )
+    empty = rng.permutation(n)[: min(unseen, n)]
+    counts = sp.csr_array(
+        sp.diags_array(np.isin(np.arange(size), empty, invert=True).astype(np.float64)) @ counts
+    )
+    weights = np.zeros(size)
+    if support is None:
+        weights[:] = 1.0
+    else:
+        weights[rng.permutation(n)[: max(0, support - failures)]] = 1.0
+        weights[n:] = 1.0
+    with_prior = np.zeros(size, dtype=bool)
+    with_prior[:n] = rng.random(n) < prior_rows
+    with_prior[empty] = True
+    totals = np.asarray(counts.sum(axis=1)).ravel()
+    mass = totals + np.where(with_prior, alpha * weights.sum(), 0.0)
+    w = np.divide(1.0, mass, out=np.zeros(size), where=mass > 0.0)
+    loops = sp.csr_array(
+        (np.ones(failures), (np.arange(n, size), np.arange(n, size))), shape=(size, size)
+    )
+    op = SparsePlusRankOne.uniform(
+        sp.diags_array(w) @ counts + loops, np.where(with_prior, alpha * w, 0.0), weights=weights
+    )
+    states = [f"s{i + 1}" for i in range(n)] + [f"f{j + 1}" for j in range(failures)]
+    labels = {
+        "ttc=short": [states[i] for i in np.flatnonzero(rng.random(n) < 0.3)],
+        "out_of_odd": [states[i] for i in np.flatnonzero(rng.random(n) < 0.1)],
+    }
+    identity = sp.eye_array(size, format="csr")
+    base = AugmentedSCG.from_matrix(identity, states=states, failures=states[n:], labels=labels)
+    model = RankOneModel(base, op)
+    if sinks:
+        model = model.with_sinks(
+            [states[i] for i in rng.choice(n, size=min(sinks, n), replace=False)]
+        )
+    return model
