@@ -8,8 +8,8 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-import scipy.sparse as sp
 
+from save_odd.engine.explicit import explicit_matrix, require_explicit
 from save_odd.errors import UnknownStateError
 from save_odd.pctl.ast import (
     BoundOp,
@@ -97,6 +97,8 @@ def prism_model(
 
     Raises:
         UnknownStateError: ``initial`` is not a situation.
+        LimitError: The model has more transitions than an explicit file takes
+            (:data:`~save_odd.engine.explicit.MAX_EXPLICIT_TRANSITIONS`).
     """
     states = tuple(scg.states)
     situations = tuple(scg.situations)
@@ -106,7 +108,7 @@ def prism_model(
             raise UnknownStateError(f"initial situation {initial!r} is not a situation")
         start = situations.index(initial)
     n = len(states)
-    csr = sp.csr_array(scg.matrix, dtype=np.float64)
+    csr = explicit_matrix(scg.matrix, "PRISM export")
     lines = [
         "// SAVE-ODD augmented SCG as a plain DTMC: one step per transition.",
         f"// s=0..{len(situations) - 1}: situations {situations[0]}..{situations[-1]}"
@@ -225,7 +227,11 @@ def export_prism(
 
     Raises:
         UnknownLabelError: A property names a label the model lacks.
+        LimitError: The model has more transitions than an explicit file takes (refused
+            before any file is written).
     """
+    if model_path is not None:
+        require_explicit(scg.matrix, "PRISM export")
     names = list(scg.labels)
     for prop in properties:
         for name in sorted(labels_in(prop)):

@@ -13,6 +13,7 @@ from numpy.typing import NDArray
 
 from save_odd.engine import budget
 from save_odd.engine.budget import step_allowance
+from save_odd.engine.explicit import explicit_matrix, require_explicit
 from save_odd.errors import DependencyNotInstalled, LimitError
 from save_odd.pctl.ast import (
     And,
@@ -177,10 +178,11 @@ class StormModel:
         self._stormpy = stormpy
         self.exact = exact
         value_type = stormpy.Rational if exact else float
+        matrix = explicit_matrix(matrix, "the storm engine")  # a rank-one part written out
         n = int(matrix.shape[0])
         self.n_states = n
         builder = stormpy.datastructures.SparseMatrixBuilder[value_type](
-            rows=n, columns=n, entries=int(sp.csr_array(matrix).nnz)
+            rows=n, columns=n, entries=int(matrix.nnz)
         )
         if exact:
             for row, cols, vals in _rows(matrix):
@@ -290,13 +292,15 @@ def require_storm_limits(scg: Any, properties: Sequence[Property], runs: int = 1
     process somewhere between 3,000 and 10,000 terms), so a property may have at most
     :data:`STORM_MAX_OPERATORS` operators.
 
+    Storm needs every transition explicitly: a model with more than
+    :data:`~save_odd.engine.explicit.MAX_EXPLICIT_TRANSITIONS` of them (the uniform prior's
+    rank-one form over a big model) is refused first.
+
     Raises:
-        LimitError: A bound or a formula is past its limit (the message names the property
-            and the limit).
+        LimitError: A bound, a formula or the model's size is past its limit (the message
+            names the property or the size, and the limit).
     """
-    matrix = scg.matrix
-    nnz = int(matrix.nnz) if sp.issparse(matrix) else int(np.count_nonzero(matrix))
-    nnz = max(1, nnz)
+    nnz = max(1, require_explicit(scg.matrix, "the storm engine"))
     for prop in properties:
         operators = sum(1 for node in state_nodes(prop) if isinstance(node, Not | And | Or))
         if operators > STORM_MAX_OPERATORS:
