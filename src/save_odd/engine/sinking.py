@@ -7,6 +7,10 @@ iterates are the old ones plus ``d_i = sum_{j<i} delta_j B^(i-1-j) e_s``, where
 matrix with the held rows (and row ``s``) zeroed. One vector's products per held set then
 replace one per property, where a cost model says that pays. ``X`` and unbounded properties,
 and any that mention the ``sink`` label, are simply computed again.
+
+A rank-one matrix ``S + u v^T`` (:class:`~save_odd.scg.lowrank.SparsePlusRankOne`) is used as
+it is: holding row ``s`` zeroes its sparse part and its rank-one part ``u_s v`` alike, ``B e_s``
+is ``S e_s + u v_s``, and a product costs ``nnz(S) + 2 n``.
 """
 
 from __future__ import annotations
@@ -32,6 +36,7 @@ from save_odd.engine.degrees import Aggregation
 from save_odd.engine.native import held_products, prepared_matrix, sparse_threads
 from save_odd.errors import OptionError
 from save_odd.pctl.ast import labels_in
+from save_odd.scg.lowrank import SparsePlusRankOne
 
 __all__ = ["SinkChecker", "tracking_pays"]
 
@@ -149,6 +154,8 @@ class SinkChecker:
         matrix = self._matrix
         if isinstance(matrix, np.ndarray):
             nnz, threads = n * n, 1
+        elif isinstance(matrix, SparsePlusRankOne):  # its nnz counts the two vectors too
+            nnz, threads = int(matrix.nnz), sparse_threads(matrix.sparse, columns)
         else:
             nnz, threads = int(matrix.nnz), sparse_threads(matrix, columns)
         return tracking_pays(nnz, n, columns, horizon, -(-columns // threads))
@@ -204,7 +211,7 @@ class SinkChecker:
             if h > 1:
                 if isinstance(self._matrix, np.ndarray):
                     first = self._matrix[:, i].copy()
-                else:
+                else:  # CSR, or rank-one: column i is S e_i + u v_i
                     first = np.asarray(self._matrix @ powers[0], dtype=np.float64).ravel()
                 first[reset] = 0.0
                 record = powers[1:, :, None]
