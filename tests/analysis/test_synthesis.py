@@ -167,3 +167,30 @@ def test_native_synthesis_agrees_with_storm(n: int, seed: int, sparse: bool) -> 
     else:
         assert native.sinks == storm.sinks
         np.testing.assert_allclose(native.values, storm.values, rtol=0, atol=1e-9)
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2, 3])
+def test_synthesis_on_a_rank_one_model_equals_its_dense_twin(seed: int) -> None:
+    from save_odd.engine.testing import rank_one_scg
+
+    model = rank_one_scg(seed, 300 + seed, successors=8, alpha=0.05, unseen=3, sinks=seed % 2)
+    twin = AugmentedSCG.from_matrix(
+        model.matrix.toarray(),
+        states=model.states,
+        failures=model.failures,
+        labels={
+            k: [model.states[i] for i in np.flatnonzero(model.label(k))] for k in ("ttc=short",)
+        },
+    )
+    twin = twin.with_sinks(model.sinks) if model.sinks else twin
+    props = ['P<0.3 [ F<=5 "f1" ]', 'P<0.3 [ F "f1" ]', 'P>=0.5 [ G<=4 !"failure" ]']
+    got = synthesise(model, props, max_sinks=5)  # type: ignore[arg-type]
+    want = synthesise(twin, props, max_sinks=5)
+    assert got.sinks == want.sinks and got.sinks
+    assert got.success == want.success
+    np.testing.assert_allclose(got.values, want.values, atol=1e-12, rtol=0)
+    for a, b in zip(got.iterations, want.iterations, strict=True):
+        np.testing.assert_allclose(a.criticality, b.criticality, atol=1e-12, rtol=0)
+    np.testing.assert_array_equal(
+        got.model.matrix.toarray(), model.with_sinks(got.sinks).matrix.toarray()
+    )

@@ -2,9 +2,11 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from save_odd.engine import backward_reachable, prob0, prob01, prob1, transition_graph
-from save_odd.engine.testing import random_scg
+from save_odd.engine.testing import random_scg, rank_one_scg
 
 
 def test_chain() -> None:
@@ -50,3 +52,20 @@ def test_against_long_horizon(seed: int) -> None:
     assert np.all(x[~zero] > 0.0)
     assert np.allclose(x[one], 1.0)
     assert np.all(x[~one] < 1.0 - 1e-9)
+
+
+@settings(max_examples=60)
+@given(seed=st.integers(0, 2**31), n=st.integers(1, 25), support=st.integers(1, 8))
+def test_rank_one_hub_graph_gives_the_dense_prob0_prob1(seed: int, n: int, support: int) -> None:
+    model = rank_one_scg(seed, n, support=support, prior_rows=0.5, unseen=min(2, n), sinks=n // 4)
+    op = model.matrix
+    hub = transition_graph(op)
+    assert hub.shape == (op.shape[0] + 1,) * 2
+    assert hub.nnz <= op.sparse.nnz + 2 * op.shape[0]  # no N^2 edges
+    plain = transition_graph(op.toarray())
+    rng = np.random.default_rng(seed)
+    for _ in range(3):
+        left = rng.random(op.shape[0]) < 0.7
+        right = rng.random(op.shape[0]) < 0.2
+        for got, want in zip(prob01(hub, left, right), prob01(plain, left, right), strict=True):
+            np.testing.assert_array_equal(got, want)

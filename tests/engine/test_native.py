@@ -6,6 +6,8 @@ from typing import Any
 import numpy as np
 import pytest
 import scipy.sparse as sp
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from save_odd.engine import (
     absorbing_states,
@@ -17,7 +19,7 @@ from save_odd.engine import (
     unbounded_until,
 )
 from save_odd.engine.check import normalise_properties
-from save_odd.engine.testing import random_scg
+from save_odd.engine.testing import random_scg, rank_one_scg
 from save_odd.errors import LimitError
 from save_odd.scg import AugmentedSCG
 
@@ -377,3 +379,159 @@ def test_dense_layout_of_a_sparse_matrix_checks_memory_first(
     with pytest.raises(LimitError, match=r"a dense 400 x 400 transition matrix needs 1\.2 MiB"):
         prepare_matrix(csr, "dense")
     assert sp.issparse(prepare_matrix(csr, "sparse"))
+
+
+# -- rank-one matrices (SparsePlusRankOne): the kernels use S + u v^T without forming it --------
+
+RANK_ONE_PROPS = [
+    'P<0.3 [ F<=5 "f1" ]',
+    'P=? [ F "f1" ]',
+    'P>=0.5 [ G<=4 !"failure" ]',
+    'P>=0.5 [ G !"f2" ]',
+    'P<0.2 [ X "f1" | "sink" ]',
+    'P<0.5 [ !"ttc=short" U<=6 "failure" ]',
+    'P<0.5 [ !"ttc=short" U ("failure" | "sink") ]',
+    'P=? [ F<=3 "sink" ]',
+    'P=? [ F "out_of_odd" ]',
+]
+
+
+def _dense_twin(model: Any) -> AugmentedSCG:
+    """The same model with its rank-one matrix written out densely."""
+    twin = AugmentedSCG.from_matrix(
+        model.matrix.toarray(),
+        states=model.states,
+        failures=model.failures,
+        labels={
+            k: [model.states[i] for i in np.flatnonzero(model.label(k))]
+            for k in ("ttc=short", "out_of_odd")
+        },
+    )
+    return twin.with_sinks(model.sinks) if model.sinks else twin
+
+
+@settings(max_examples=40)
+@given(
+    seed=st.integers(0, 2**31),
+    n=st.integers(1, 30),
+    unseen=st.integers(0, 3),
+    sinks=st.integers(0, 3),
+    support=st.one_of(st.none(), st.integers(2, 10)),
+    prior_rows=st.sampled_from([0.0, 0.5, 1.0]),
+    alpha=st.sampled_from([1e-3, 0.5, 2.0]),
+)
+def test_rank_one_equals_its_dense_twin_on_every_property_kind(
+    seed: int,
+    n: int,
+    unseen: int,
+    sinks: int,
+    support: int | None,
+    prior_rows: float,
+    alpha: float,
+) -> None:
+    model = rank_one_scg(
+        seed,
+        n,
+        unseen=min(unseen, n),
+        sinks=min(sinks, n - 1),
+        support=support,
+        prior_rows=prior_rows,
+        alpha=alpha,
+    )
+    assert prepare_matrix(model.matrix) is model.matrix  # auto keeps the rank-one form
+    twin = _dense_twin(model)
+    props = normalise_properties(RANK_ONE_PROPS)
+    values = native_state_values(model, props)
+    np.testing.assert_allclose(values, native_state_values(twin, props), atol=1e-12, rtol=0)
+    # Sinks held on the same matrix (synthesis's re-check) equal the sunk dense model.
+    extra = [s for s in model.situations[:2] if s not in model.sinks]
+    held = check(model, RANK_ONE_PROPS, sinks=extra).state_values
+    dense = check(twin.with_sinks(extra), RANK_ONE_PROPS).state_values
+    np.testing.assert_allclose(held, dense, atol=1e-12, rtol=0)
+
+
+def test_rank_one_layouts_and_absorbing_states() -> None:
+    model = rank_one_scg(4, 12, unseen=2, sinks=2)
+    op, dense = model.matrix, model.matrix.toarray()
+    assert prepare_matrix(op, "sparse") is op
+    np.testing.assert_array_equal(prepare_matrix(op, "dense"), dense)
+    np.testing.assert_array_equal(absorbing_states(op), absorbing_states(dense))
+    assert absorbing_states(op).sum() == 2 + 2  # two failures, two sinks
+    right = np.zeros((op.shape[0], 2), dtype=bool)
+    right[-1, 0] = right[3, 1] = True
+    np.testing.assert_allclose(next_step(op, right), next_step(dense, right), atol=1e-15)
+    left = np.ones(op.shape[0], dtype=bool)
+    for k in (0, 1, 7):
+        np.testing.assert_allclose(
+            bounded_until(op, left, right, k), bounded_until(dense, left, right, k), atol=1e-15
+        )
+    np.testing.assert_allclose(
+        unbounded_until(op, left, right), unbounded_until(dense, left, right), atol=1e-13
+    )
+
+
+def test_rank_one_dense_layout_checks_memory_first(monkeypatch: pytest.MonkeyPatch) -> None:
+    from save_odd.engine import budget
+
+    model = rank_one_scg(0, 40)
+    monkeypatch.setattr(budget, "available_memory", lambda: 1000)
+    with pytest.raises(LimitError, match=r"dense 42 x 42 transition matrix needs 13\.8 KiB"):
+        prepare_matrix(model.matrix, "dense")
+
+
+def test_rank_one_huge_bound_squares_or_stops_at_the_fixed_point() -> None:
+    # A slow chain with a prior: no exact fixed point within the work limit, so it squares.
+    model = rank_one_scg(2, 6, alpha=1e-6, unseen=0)
+    op, dense = model.matrix, model.matrix.toarray()
+    left = np.ones(op.shape[0], dtype=bool)
+    right = np.zeros(op.shape[0], dtype=bool)
+    right[-1] = True
+    k = 10**9
+    np.testing.assert_allclose(
+        bounded_until(op, left, right, k, work_limit=10**6),
+        bounded_until(dense, left, right, k, work_limit=10**6),
+        atol=1e-12,
+    )
+
+
+def test_ten_thousand_situations_with_the_prior_on_every_state_never_form_it(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    """10^8 implicit entries: every kernel runs on S + u v^T and agrees with plain scipy."""
+    from save_odd.scg.lowrank import SparsePlusRankOne
+
+    model = rank_one_scg(5, 10_000, successors=6, alpha=0.3, band=15, unseen=20, sinks=2)
+    op = model.matrix
+
+    def refuse(self: Any) -> None:
+        raise AssertionError("the N^2 matrix was formed")
+
+    monkeypatch.setattr(SparsePlusRankOne, "toarray", refuse)
+    monkeypatch.setattr(SparsePlusRankOne, "tocsr", refuse)
+    props = ['P=? [ F<=30 "f1" ]', 'P=? [ X "f2" ]', 'P=? [ F "f1" ]', 'P>=0.9 [ G !"f2" ]']
+    values = check(model, props).state_values
+    S, u, v = op.sparse, op.spread, op.weights
+    f1 = np.asarray(model.label("f1"), dtype=np.float64)
+    f2 = np.asarray(model.label("f2"), dtype=np.float64)
+    absorbing = np.asarray(model.label("failure") | model.label("sink"))
+    # Plain scipy: thirty products for F<=30, one for X.
+    x = f1.copy()
+    for _ in range(30):
+        x = np.where(f1 > 0, 1.0, S @ x + u * (v @ x))
+    np.testing.assert_allclose(values[:, 0], x, atol=1e-12, rtol=0)
+    np.testing.assert_allclose(values[:, 1], S @ f2 + u * (v @ f2), atol=1e-12, rtol=0)
+    # Unbounded: every non-absorbing state T has the prior, so x = S_T x + u_T (v_T . x) + b
+    # there; with c = v_T . x that is x = y + c z, (I - S_T) y = b, (I - S_T) z = u_T, by
+    # scipy's spsolve.
+    import scipy.sparse.linalg as spla
+
+    idx = np.flatnonzero(~absorbing)
+    system = sp.csc_array(sp.eye_array(idx.size) - S[idx][:, idx])
+    z = spla.spsolve(system, u[idx])
+    for column, target in ((2, f1), (3, f2)):
+        y = spla.spsolve(system, (S @ target)[idx] + u[idx] * (v @ target))
+        c = (v[idx] @ y) / (1.0 - v[idx] @ z)
+        expected = target.copy()
+        expected[idx] = y + c * z
+        got = values[:, column] if column == 2 else 1.0 - values[:, column]
+        np.testing.assert_allclose(got, expected, atol=1e-10, rtol=0)

@@ -2,13 +2,14 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from save_odd.engine import check, export_prism, label_identifiers, prism_model
 from save_odd.engine.check import normalise_properties
 from save_odd.engine.prism import prism_property
-from save_odd.engine.testing import random_scg
-from save_odd.errors import UnknownLabelError, UnknownStateError
+from save_odd.engine.testing import random_scg, rank_one_scg
+from save_odd.errors import LimitError, UnknownLabelError, UnknownStateError
 from save_odd.scg import AugmentedSCG
 
 PROPS = [
@@ -99,3 +100,29 @@ def test_exported_bounded_properties_parse_in_storm(
         result = stormpy.model_checking(model, parsed[j], only_initial_states=True)
         satisfied = bool(result.get_truth_values_vector()[init])
         assert satisfied is not bool(native.violated[0, j])
+
+
+def test_rank_one_model_exports_as_its_explicit_twin(tmp_path: Path) -> None:
+    model = rank_one_scg(3, 20, support=6, unseen=1, sinks=1)
+    twin = AugmentedSCG.from_matrix(
+        model.matrix.tocsr(),
+        states=model.states,
+        failures=model.failures,
+        labels={
+            k: [model.states[i] for i in np.flatnonzero(model.label(k))]
+            for k in ("ttc=short", "out_of_odd")
+        },
+    ).with_sinks(model.sinks)
+    assert prism_model(model) == prism_model(twin)
+
+
+def test_prism_export_refuses_a_model_too_big_to_write_out(tmp_path: Path) -> None:
+    model = rank_one_scg(0, 10_000, successors=3)  # the prior on every state: 10^8 entries
+    target = tmp_path / "model.pm"
+    with pytest.raises(LimitError) as caught:
+        export_prism(model, target, normalise_properties(['P<0.5 [ F<=5 "f1" ]']))
+    message = str(caught.value)
+    assert "\n" not in message
+    assert message.startswith("PRISM export needs every transition written out")
+    assert "10002-state model" in message and "MAX_EXPLICIT_TRANSITIONS" in message
+    assert not target.exists()

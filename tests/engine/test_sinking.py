@@ -10,7 +10,7 @@ from hypothesis import strategies as st
 
 from save_odd.engine import check
 from save_odd.engine.sinking import SinkChecker
-from save_odd.engine.testing import random_scg
+from save_odd.engine.testing import random_scg, rank_one_scg
 from save_odd.errors import SaveOddError, UnknownStateError
 
 PROPS = [  # forced tracking: five held patterns, a pair with h = 1, a single; the rest recomputed
@@ -143,3 +143,27 @@ def test_long_tracked_horizon_stops_at_the_fixed_point() -> None:
         result = checker.sink("s2")
     expected = check(scg.with_sinks(["s2"]), props)
     np.testing.assert_allclose(result.state_values, expected.state_values, atol=1e-13)
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_rank_one_models_sink_incrementally_as_checked_afresh(seed: int) -> None:
+    # Many columns of one horizon: the incremental path pays and updates rows with a prior.
+    props = [
+        'P<0.3 [ F<=5 "f1" ]',
+        'P<0.3 [ F<=5 "f2" ]',
+        'P>=0.5 [ G<=5 !"failure" ]',
+        'P<0.3 [ !"ttc=short" U<=5 "f1" ]',
+        'P<0.2 [ X "f1" ]',
+        'P<0.3 [ F "f1" ]',
+    ]
+    model = rank_one_scg(seed, 300, successors=8, alpha=0.05, unseen=3, sinks=seed % 2)
+    checker = SinkChecker(model, props)
+    assert checker.tracked == ((0, 1, 2, 3),)
+    sunk: list[str] = []
+    for situation in ("s3", "s10", "s7"):
+        if situation in model.sinks:
+            continue
+        sunk.append(situation)
+        got = checker.sink(situation).state_values
+        want = check(model.with_sinks(sunk), props).state_values
+        np.testing.assert_allclose(got, want, atol=1e-13, rtol=0)

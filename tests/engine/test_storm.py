@@ -1,5 +1,7 @@
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 import pytest
 from hypothesis import HealthCheck, given, settings
@@ -13,7 +15,7 @@ from save_odd.engine.storm import (
     require_stormpy,
     storm_state_values,
 )
-from save_odd.engine.testing import random_scg
+from save_odd.engine.testing import random_scg, rank_one_scg
 from save_odd.errors import DependencyNotInstalled, LimitError, UnknownLabelError
 from save_odd.scg import AugmentedSCG
 
@@ -167,3 +169,63 @@ def test_storm_refuses_a_huge_bound_before_building(engine_call: str) -> None:
             check(scg, props, engine="storm")
         else:
             check_per_situation(scg, props)
+
+
+def _explicit_twin(model: Any) -> AugmentedSCG:
+    """The rank-one model with its matrix written out as CSR."""
+    twin = AugmentedSCG.from_matrix(
+        model.matrix.tocsr(),
+        states=model.states,
+        failures=model.failures,
+        labels={
+            k: [model.states[i] for i in np.flatnonzero(model.label(k))]
+            for k in ("ttc=short", "out_of_odd")
+        },
+    )
+    return twin.with_sinks(model.sinks) if model.sinks else twin
+
+
+RANK_ONE_BOUNDED = [
+    'P<0.99 [ F<=50 "f1" ]',
+    'P>=0.5 [ G<=20 !"f1" ]',
+    'P=? [ "ttc=short" U<=10 "f1" | "f2" ]',
+    'P=? [ X "f1" | "sink" ]',
+    'P=? [ F<=5 "sink" ]',
+]
+RANK_ONE_UNBOUNDED = [
+    'P=? [ F "f1" ]',
+    'P>=0.1 [ G !"f2" ]',
+    'P=? [ !"ttc=short" U "f2" | "sink" ]',
+]
+
+
+def test_rank_one_model_of_ten_thousand_states_agrees_with_storm() -> None:
+    """Built both ways: native on S + u v^T, native on its CSR twin, Storm on tocsr()."""
+    model = rank_one_scg(
+        1, 10_000, successors=6, alpha=0.2, support=20, band=15, unseen=50, sinks=3
+    )
+    twin = _explicit_twin(model)
+    props = normalise_properties(RANK_ONE_BOUNDED)
+    native = check(model, props).state_values
+    np.testing.assert_allclose(native, check(twin, props).state_values, atol=AGREE, rtol=0)
+    storm = storm_state_values(model, props)  # Storm is handed the explicit matrix
+    np.testing.assert_allclose(native, storm, atol=AGREE, rtol=0)
+
+
+def test_rank_one_unbounded_agrees_with_storm_exact() -> None:
+    model = rank_one_scg(2, 2_000, successors=6, alpha=0.5, support=15, band=10, unseen=10, sinks=2)
+    twin = _explicit_twin(model)
+    props = normalise_properties(RANK_ONE_UNBOUNDED)
+    native = check(model, props).state_values
+    np.testing.assert_allclose(native, check(twin, props).state_values, atol=AGREE, rtol=0)
+    np.testing.assert_allclose(native, storm_state_values(model, props), atol=AGREE, rtol=0)
+
+
+def test_storm_refuses_a_rank_one_model_too_big_to_write_out() -> None:
+    model = rank_one_scg(0, 10_000, successors=3)  # the prior on every state: 10^8 entries
+    with pytest.raises(LimitError) as caught:
+        check(model, ['P<0.5 [ F<=5 "f1" ]'], engine="storm")
+    message = str(caught.value)
+    assert "\n" not in message
+    assert "10002-state model has 100,040,004 of them" in message
+    assert "MAX_EXPLICIT_TRANSITIONS" in message

@@ -238,6 +238,7 @@ def rank_one_scg(
     prior_rows: float = 1.0,
     unseen: int = 0,
     sinks: int = 0,
+    band: int | None = None,
 ) -> RankOneModel:
     """A random Bayes-estimated model in its rank-one form ``diag(w) C + (alpha w) v^T``.
 
@@ -256,6 +257,9 @@ def rank_one_scg(
         prior_rows: Fraction of situations with the prior (the others are counts only).
         unseen: Situations with no counts (their row is the prior alone).
         sinks: Situations sunk (with ``with_sinks``).
+        band: Observed successors of ``s_i`` among ``s_(i-band) .. s_(i+band)`` and one
+            failure (as an ODD of ordered attributes has them; a sparse LU of such a model
+            stays sparse), instead of anywhere.
 
     Returns:
         The model; ``model.matrix.toarray()`` is its dense twin.
@@ -269,7 +273,18 @@ def rank_one_scg(
     size = n + failures
     k = min(size, successors)
     rows = np.repeat(np.arange(n), k)
-    cols = np.concatenate([rng.choice(size, size=k, replace=False) for _ in range(n)])
+    if band is None:
+        cols = np.concatenate([rng.choice(size, size=k, replace=False) for _ in range(n)])
+    else:
+        width = min(n, 2 * band + 1)
+        k = min(k, width + 1)
+        near = [
+            min(max(0, i - band), n - width) + rng.choice(width, size=k - 1, replace=False)
+            for i in range(n)
+        ]
+        far = n + rng.integers(0, max(1, failures), size=(n, 1 if failures else 0))
+        cols = np.concatenate([np.stack(near), far], axis=1).ravel()
+        rows = np.repeat(np.arange(n), cols.size // max(1, n))
     counts = sp.csr_array(
         (rng.integers(1, 20, size=rows.size).astype(np.float64), (rows, cols)), shape=(size, size)
     )
