@@ -296,3 +296,26 @@ def test_explain_refuses_past_its_limits(monkeypatch: pytest.MonkeyPatch) -> Non
         patch.setattr(budget, "available_memory", lambda: 100)
         with pytest.raises(LimitError, match=r"explain on 4 states .* needs 512 B, more than"):
             explain(slow, 'P<0.2 [ F "f1" ]', "s1")
+
+
+@pytest.mark.parametrize(
+    "prop",
+    ['P<0.3 [ F<=4 "f1" ]', 'P<0.3 [ F "f1" ]', 'P>=0.7 [ G<=3 !"failure" ]', 'P<0.1 [ X "f2" ]'],
+)
+def test_explain_on_a_rank_one_model_equals_its_dense_twin(prop: str) -> None:
+    from save_odd.engine.testing import rank_one_scg
+    from save_odd.scg import AugmentedSCG
+
+    model = rank_one_scg(7, 15, support=8, unseen=1, sinks=1)
+    twin = AugmentedSCG.from_matrix(
+        model.matrix.toarray(), states=model.states, failures=model.failures
+    ).with_sinks(model.sinks)
+    situation = next(s for s in model.situations if s not in model.sinks)
+    got = explain(model, prop, situation, paths=4)  # type: ignore[arg-type]
+    want = explain(twin, prop, situation, paths=4)
+    assert got.value == pytest.approx(want.value, abs=1e-12)
+    assert [p.states for p in got.paths] == [p.states for p in want.paths]
+    np.testing.assert_allclose(got.sensitivity, want.sensitivity, atol=1e-12, rtol=0)
+    assert [(t.source, t.target) for t in got.helpful(5)] == [
+        (t.source, t.target) for t in want.helpful(5)
+    ]

@@ -8,6 +8,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
+import scipy.sparse as sp
 from numpy.typing import NDArray
 
 from save_odd.engine.budget import format_bytes, require_memory, step_allowance, steps_refused
@@ -18,6 +19,7 @@ from save_odd.errors import LimitError, OptionError
 from save_odd.pctl.ast import Next, Property
 from save_odd.pctl.evaluate import state_mask, until_masks
 from save_odd.scg import AugmentedSCG
+from save_odd.scg.lowrank import SparsePlusRankOne
 
 __all__ = [
     "MAX_EXPANSIONS",
@@ -378,6 +380,16 @@ def best_paths(
     return found
 
 
+def _dense_copy(matrix: Any) -> NDArray[np.float64]:
+    """A writable dense float64 copy of a model's matrix (ndarray, CSR or rank-one).
+
+    The caller has checked the memory: the sensitivities are dense (n, n) arrays anyway.
+    """
+    if isinstance(matrix, SparsePlusRankOne) or sp.issparse(matrix):
+        return np.asarray(matrix.toarray(), dtype=np.float64)
+    return np.array(matrix, dtype=np.float64)
+
+
 def explain(
     scg: AugmentedSCG,
     property: PropertyLike,
@@ -387,6 +399,9 @@ def explain(
     max_expansions: int = MAX_EXPANSIONS,
 ) -> Explanation:
     """Explain one situation's value: its most probable paths and its sensitivities.
+
+    The sensitivities are dense (n, n) arrays, so the model's matrix is made dense here,
+    whatever its storage (a rank-one model's included), after checking the memory.
 
     Args:
         scg: The augmented SCG.
@@ -425,7 +440,7 @@ def explain(
     n = scg.n_states
     # The dense matrix, the gradient and the two (n, n) arrays ``helpful`` ranks with.
     require_memory(f"explain on {n} states ({n} x {n} dense arrays, four of them)", 4 * 8 * n * n)
-    matrix = np.array(scg.dense_matrix(), dtype=np.float64)
+    matrix = _dense_copy(scg.matrix)
     if isinstance(prop.path, Next):
         target = state_mask(prop.path.arg, scg)
         event = float(matrix[source] @ target)
