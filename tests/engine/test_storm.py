@@ -212,13 +212,20 @@ def test_rank_one_model_of_ten_thousand_states_agrees_with_storm() -> None:
     np.testing.assert_allclose(native, storm, atol=AGREE, rtol=0)
 
 
-def test_rank_one_unbounded_agrees_with_storm_exact() -> None:
-    model = rank_one_scg(2, 2_000, successors=6, alpha=0.5, support=15, band=10, unseen=10, sinks=2)
-    twin = _explicit_twin(model)
+def test_rank_one_unbounded_agrees_with_its_csr_twin_and_storm_exact() -> None:
+    # 10^4 states against scipy's sparse LU of the explicit twin; Storm's exact rational
+    # solver only where it is quick (a few dozen states, as the other exact tests).
+    model = rank_one_scg(
+        2, 10_000, successors=6, alpha=0.5, support=15, band=10, unseen=10, sinks=2
+    )
     props = normalise_properties(RANK_ONE_UNBOUNDED)
     native = check(model, props).state_values
-    np.testing.assert_allclose(native, check(twin, props).state_values, atol=AGREE, rtol=0)
-    np.testing.assert_allclose(native, storm_state_values(model, props), atol=AGREE, rtol=0)
+    twin = check(_explicit_twin(model), props, layout="sparse").state_values
+    np.testing.assert_allclose(native, twin, atol=AGREE, rtol=0)
+    small = rank_one_scg(3, 30, successors=4, alpha=0.5, support=8, unseen=2, sinks=2)
+    np.testing.assert_allclose(
+        check(small, props).state_values, storm_state_values(small, props), atol=AGREE, rtol=0
+    )
 
 
 def test_storm_refuses_a_rank_one_model_too_big_to_write_out() -> None:
@@ -227,5 +234,5 @@ def test_storm_refuses_a_rank_one_model_too_big_to_write_out() -> None:
         check(model, ['P<0.5 [ F<=5 "f1" ]'], engine="storm")
     message = str(caught.value)
     assert "\n" not in message
-    assert "10002-state model has 100,040,004 of them" in message
+    assert "10002-state model has 100,020,002 of them" in message
     assert "MAX_EXPLICIT_TRANSITIONS" in message

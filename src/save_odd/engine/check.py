@@ -57,7 +57,7 @@ class CheckableModel(Protocol):
 
     @property
     def matrix(self) -> Any:
-        """The row-stochastic transition matrix (ndarray or CSR)."""
+        """The row-stochastic transition matrix (ndarray, CSR or ``SparsePlusRankOne``)."""
         ...
 
     def label(self, name: str) -> NDArray[np.bool_]:
