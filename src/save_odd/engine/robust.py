@@ -10,6 +10,7 @@ from dataclasses import dataclass, field, replace
 from typing import Any
 
 import numpy as np
+import scipy.sparse as sp
 from numpy.typing import NDArray
 
 from save_odd.engine.budget import require_memory
@@ -23,6 +24,7 @@ from save_odd.engine.check import (
     normalise_properties,
 )
 from save_odd.engine.degrees import Aggregation, violation_degrees
+from save_odd.engine.interval_sparse import SparseIntervals, sparse_robust_step, sparse_robust_until
 from save_odd.engine.interval_step import (
     FEASIBILITY_TOLERANCE,
     Resolution,
@@ -36,13 +38,14 @@ from save_odd.engine.method import DEFAULT_CONFIDENCE, DEFAULT_METHOD, CheckMeth
 from save_odd.errors import ModelError, NotStochasticError, OptionError
 from save_odd.pctl.ast import BoundOp, Next, Property
 from save_odd.pctl.evaluate import state_mask, until_masks
-from save_odd.scg.intervals import Simultaneity
+from save_odd.scg.intervals import IntervalBound, Simultaneity, SparseBound, bounds_of_matrix
 
 __all__ = [
     "FEASIBILITY_TOLERANCE",
     "Resolution",
     "RobustResult",
     "checked",
+    "interval_bounds",
     "interval_matrices",
     "resolve",
     "robust_check",
@@ -105,8 +108,8 @@ def interval_matrices(
             data_lo, data_hi = dense, dense
         lower = data_lo if lower is None else lower
         upper = data_hi if upper is None else upper
-    lo = lower if own_lo else np.array(_dense(lower), dtype=np.float64)
-    hi = upper if own_hi else np.array(_dense(upper), dtype=np.float64)
+    lo = lower if own_lo and isinstance(lower, np.ndarray) else np.array(_dense(lower), dtype=float)
+    hi = upper if own_hi and isinstance(upper, np.ndarray) else np.array(_dense(upper), dtype=float)
     for name, arr in (("lower", lo), ("upper", hi)):
         if arr.shape != (n, n):
             raise ModelError(f"{name} bounds have shape {arr.shape}, expected {(n, n)}")
@@ -129,26 +132,55 @@ def interval_matrices(
     return lo, hi
 
 
-_INTERVAL_CACHE: OrderedDict[
-    tuple[Any, ...], tuple[Any, NDArray[np.float64], NDArray[np.float64]]
-] = OrderedDict()
+_INTERVAL_CACHE: OrderedDict[tuple[Any, ...], tuple[Any, IntervalBound, IntervalBound]] = (
+    OrderedDict()
+)
 _INTERVAL_CACHE_SIZE = 4
+
+_SPARSE_BYTES = 256
+"""Bytes robust checking holds per explicit interval entry and per state (bounds, plan, sums)."""
+
+
+def _read_only(counts: Any) -> bool:
+    """Counts that cannot change under a cache entry: a read-only ndarray or CSR data."""
+    if isinstance(counts, np.ndarray):
+        return not counts.flags.writeable
+    data = getattr(counts, "data", None)
+    return sp.issparse(counts) and isinstance(data, np.ndarray) and not data.flags.writeable
+
+
+def _exact_rows(
+    bounds: tuple[IntervalBound, IntervalBound], exact: NDArray[np.intp]
+) -> tuple[IntervalBound, IntervalBound]:
+    """Copies of ``(lower, upper)`` whose rows ``exact`` are one self-loop of probability 1."""
+    out: list[IntervalBound] = []
+    for bound in bounds:
+        if isinstance(bound, SparseBound):
+            out.append(bound.with_exact(exact))
+        else:
+            arr = np.array(bound, dtype=np.float64)
+            arr[exact] = 0.0
+            arr[exact, exact] = 1.0
+            out.append(arr)
+    return out[0], out[1]
 
 
 def _data_intervals(
     scg: Any, confidence: float, simultaneous: Simultaneity
-) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+) -> tuple[IntervalBound, IntervalBound]:
     """``scg.intervals`` with the sink-free part cached per (read-only) count matrix.
 
     Synthesis checks many models that share one count matrix and differ only in their sinks,
-    whose rows are exact; the quantiles (the costly part) are computed once. The arrays
-    returned are fresh float64 copies, owned by the caller.
+    whose rows are exact; the quantiles (the costly part) are computed once. Dense arrays
+    returned are fresh float64 copies, owned by the caller; sparse bounds are immutable.
     """
     counts = getattr(scg, "counts", None)
     sinks = tuple(getattr(scg, "sinks", ()))
-    if not isinstance(counts, np.ndarray) or counts.flags.writeable:
+    if not _read_only(counts):
         lo, hi = scg.intervals(confidence, simultaneous=simultaneous)
-        return np.array(lo, dtype=np.float64), np.array(hi, dtype=np.float64)
+        if isinstance(lo, SparseBound) and isinstance(hi, SparseBound):
+            return lo, hi
+        return np.array(_dense(lo), dtype=np.float64), np.array(_dense(hi), dtype=np.float64)
     key = (
         id(counts),
         id(getattr(scg, "prior", None)),
@@ -167,34 +199,121 @@ def _data_intervals(
         _INTERVAL_CACHE[key] = (weakref.ref(counts), base_lo, base_hi)
         while len(_INTERVAL_CACHE) > _INTERVAL_CACHE_SIZE:
             _INTERVAL_CACHE.popitem(last=False)
-    lo, hi = np.array(base_lo, dtype=np.float64), np.array(base_hi, dtype=np.float64)
-    if sinks:
-        exact = np.array([scg.index(x) for x in sinks], dtype=np.intp)
-        for arr in (lo, hi):
-            arr[exact] = 0.0
-            arr[exact, exact] = 1.0
-    return lo, hi
+    if not sinks:
+        if isinstance(base_lo, SparseBound):
+            return base_lo, base_hi
+        return np.array(base_lo, dtype=np.float64), np.array(base_hi, dtype=np.float64)
+    exact = np.array([scg.index(x) for x in sinks], dtype=np.intp)
+    return _exact_rows((base_lo, base_hi), exact)
+
+
+def _sparse_model(scg: Any) -> bool:
+    """Whether the model is stored sparse: sparse counts, or no counts and a non-dense matrix."""
+    counts = getattr(scg, "counts", None)
+    if counts is not None and hasattr(scg, "intervals"):
+        return bool(sp.issparse(counts))
+    return not isinstance(getattr(scg, "matrix", None), np.ndarray)
+
+
+def _as_sparse(bound: Any, n: int, name: str) -> SparseBound:
+    if isinstance(bound, SparseBound):
+        out = bound
+    else:
+        if not sp.issparse(bound):
+            bound = np.asarray(bound, dtype=np.float64)
+        out = SparseBound.of_dense(bound)
+    if out.shape != (n, n):
+        raise ModelError(f"{name} bounds have shape {out.shape}, expected {(n, n)}")
+    return out
+
+
+def interval_bounds(
+    scg: Any,
+    confidence: float = DEFAULT_CONFIDENCE,
+    lower: Any = None,
+    upper: Any = None,
+    *,
+    simultaneous: Simultaneity = "model",
+) -> tuple[IntervalBound, IntervalBound]:
+    """The (lower, upper) bounds to check, in the model's storage: dense or sparse.
+
+    A dense model gets :func:`interval_matrices`. A model stored sparse (sparse counts, or no
+    counts and a CSR or rank-one matrix) and explicit :class:`SparseBound` bounds get two
+    :class:`SparseBound` on one pattern: ``nnz + N`` numbers, never ``N^2``.
+
+    Args:
+        scg: The model (its ``intervals`` method is used when ``lower``/``upper`` are None).
+        confidence: 1 - delta for the data's intervals.
+        lower: Explicit lower bounds (dense, scipy.sparse or :class:`SparseBound`), or None.
+        upper: Explicit upper bounds, or None.
+        simultaneous: Bonferroni split of delta: ``"model"`` (default), ``"row"`` or ``"none"``.
+
+    Returns:
+        ``(lower, upper)``, validated.
+
+    Raises:
+        OptionError: ``confidence`` outside (0, 1).
+        SaveOddError: Bad shapes, ``lower > upper``, values outside [0, 1], or a row whose
+            intervals admit no distribution.
+        LimitError: They would not fit in the memory available.
+    """
+    if not 0.0 < confidence < 1.0:
+        raise OptionError(f"confidence must be in (0, 1), got {confidence}")
+    explicit = isinstance(lower, SparseBound) or isinstance(upper, SparseBound)
+    if not explicit and not ((lower is None or upper is None) and _sparse_model(scg)):
+        return interval_matrices(scg, confidence, lower, upper, simultaneous=simultaneous)
+    n = int(scg.n_states)
+    source = getattr(scg, "counts", None)
+    source = getattr(scg, "matrix", None) if source is None else source
+    require_memory(
+        f"robust checking of {n} states ({int(getattr(source, 'nnz', 0))} stored transitions)",
+        _SPARSE_BYTES * (int(getattr(source, "nnz", 0)) + n),
+    )
+    if lower is None or upper is None:
+        if hasattr(scg, "intervals") and getattr(scg, "counts", None) is not None:
+            data_lo, data_hi = _data_intervals(scg, confidence, simultaneous)
+        else:
+            data_lo, data_hi = bounds_of_matrix(scg.matrix)
+        lower = data_lo if lower is None else lower
+        upper = data_hi if upper is None else upper
+    lo, hi = _as_sparse(lower, n, "lower"), _as_sparse(upper, n, "upper")
+    entries = int(lo.explicit.nnz) + int(hi.explicit.nnz)
+    require_memory(
+        f"robust checking of {n} states ({entries} explicit interval entries)",
+        _SPARSE_BYTES * (entries + n),
+    )
+    prepared = SparseIntervals.of(lo, hi)
+    return prepared.lower, prepared.upper
 
 
 def robust_state_values(
     model: CheckableModel,
     properties: Sequence[Property],
-    lower: NDArray[np.float64],
-    upper: NDArray[np.float64],
+    lower: IntervalBound,
+    upper: IntervalBound,
 ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
     """Minimum and maximum of every property from every state over the interval DTMC.
 
     ``G φ`` is ``1 - F !φ``: its maximum is one minus the minimum of ``F !φ`` and vice versa.
+    Dense bounds take the dense stepper; :class:`SparseBound` bounds the O(nnz + N log N) step
+    of :mod:`save_odd.engine.interval_sparse`.
 
     Args:
         model: The model (for its labels).
         properties: The parsed properties.
-        lower: (n, n) validated lower bounds.
-        upper: (n, n) validated upper bounds.
+        lower: (n, n) validated lower bounds, dense or :class:`SparseBound`.
+        upper: (n, n) validated upper bounds, dense or :class:`SparseBound`.
 
     Returns:
         ``(minimum, maximum)``, each (n_states, m).
     """
+    if isinstance(lower, SparseBound) or isinstance(upper, SparseBound):
+        n = int(model.n_states)
+        return _sparse_state_values(
+            model,
+            properties,
+            SparseIntervals.of(_as_sparse(lower, n, "lower"), _as_sparse(upper, n, "upper")),
+        )
     n = model.n_states
     low = np.empty((n, len(properties)))
     high = np.empty((n, len(properties)))
@@ -210,6 +329,29 @@ def robust_state_values(
             bounds = TransposedBounds.of(lower, upper)
         lo = robust_until_bounds(bounds, left, right, steps, "min")
         hi = robust_until_bounds(bounds, left, right, steps, "max")
+        if complement:
+            lo, hi = 1.0 - hi, 1.0 - lo
+        low[:, j] = lo
+        high[:, j] = hi
+    return np.clip(low, 0.0, 1.0), np.clip(high, 0.0, 1.0)
+
+
+def _sparse_state_values(
+    model: CheckableModel, properties: Sequence[Property], bounds: SparseIntervals
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """:func:`robust_state_values` on sparse bounds."""
+    n = bounds.n_states
+    low = np.empty((n, len(properties)))
+    high = np.empty((n, len(properties)))
+    for j, prop in enumerate(properties):
+        if isinstance(prop.path, Next):
+            target = state_mask(prop.path.arg, model).astype(np.float64)
+            low[:, j] = sparse_robust_step(bounds, target, "min")
+            high[:, j] = sparse_robust_step(bounds, target, "max")
+            continue
+        left, right, steps, complement = until_masks(prop, model)
+        lo = sparse_robust_until(bounds, left, right, steps, "min")
+        hi = sparse_robust_until(bounds, left, right, steps, "max")
         if complement:
             lo, hi = 1.0 - hi, 1.0 - lo
         low[:, j] = lo
@@ -339,7 +481,7 @@ def robust_check(
     method = CheckMethod(robust=True, confidence=confidence)
     props = normalise_properties(properties, bounds)
     start = time.perf_counter()
-    lo_m, hi_m = interval_matrices(scg, confidence, lower, upper, simultaneous=simultaneous)
+    lo_m, hi_m = interval_bounds(scg, confidence, lower, upper, simultaneous=simultaneous)
     state_lower, state_upper = robust_state_values(scg, props, lo_m, hi_m)
     seconds = time.perf_counter() - start
     k = len(scg.situations)
