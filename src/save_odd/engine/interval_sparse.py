@@ -35,6 +35,12 @@ _FEASIBILITY_TOLERANCE = 1e-9  # as save_odd.engine.interval_step.FEASIBILITY_TO
 _VI_TOLERANCE = 1e-10
 _VI_MAX_ITERATIONS = 1_000_000
 _FIXED_POINT_TOLERANCE = 1e-12
+_FIRST_POLISH = 16
+_POLICY_ROUNDS = 8
+_SETTLED = 1e-13
+"""A policy whose values move by less than this under the robust step is taken at once; one
+within :data:`_FIXED_POINT_TOLERANCE` only when a further improvement no longer halves it."""
+"""Value iteration tries the exact evaluation of its policy after 16, 32, 64, ... sweeps."""
 _ACCUMULATOR = np.longdouble  # prefix sums over all rows at once: extended precision where any
 
 
@@ -401,7 +407,9 @@ def sparse_robust_until(
     As :func:`save_odd.engine.interval_step.robust_until`: bounded, k steps stopping at an
     exact fixed point, within the work limit; unbounded, the graph precomputation, robust value
     iteration to 1e-10, then the extremal matrix of the result evaluated (iterative refinement,
-    matrix-free) and kept when it is a fixed point of the robust operator to 1e-12.
+    matrix-free) and kept when it is a fixed point of the robust operator to 1e-12. The same
+    evaluation is tried after 16, 32, 64, ... sweeps and ends the iteration once it is a fixed
+    point (the greedy policy usually settles long before the values converge).
 
     Args:
         bounds: The intervals.
@@ -444,26 +452,64 @@ def sparse_robust_until(
         zero = _min_zero(bounds, transient & ~zero, ~transient & ~right) | zero
     active = transient & ~zero
     x = start.copy()
-    for _ in range(_VI_MAX_ITERATIONS):
+    if not active.any():
+        return x
+    attempt = _FIRST_POLISH
+    for iteration in range(1, _VI_MAX_ITERATIONS + 1):
         new = np.where(active, sparse_robust_step(bounds, x, how), start)
         delta = float(np.max(np.abs(new - x))) if new.size else 0.0
         x = new
         if delta < _VI_TOLERANCE:
             break
+        if iteration == attempt:  # policy iteration's shortcut: the greedy policy settles early
+            attempt *= 2
+            exact = _polished(bounds, x, how, active, start, distance)
+            if exact is not None:
+                return exact
     else:  # pragma: no cover - 1e6 sweeps only for pathological intervals
         raise LimitError("robust value iteration did not converge")
-    if not active.any():
-        return x
-    rounded = np.round(x, 10)
-    if how == "max":
-        order = np.lexsort((distance, -rounded))
-    else:
-        order = np.lexsort((-distance, rounded))
-    exact = _policy_values(bounds, plan(bounds, x, how, order=order), x, active)
-    if exact is None:
-        return x
-    exact = np.where(active, exact, start)
-    residual = np.where(active, sparse_robust_step(bounds, exact, how), start) - exact
-    if float(np.max(np.abs(residual))) <= _FIXED_POINT_TOLERANCE:
-        return np.asarray(exact, dtype=np.float64)
-    return x
+    exact = _polished(bounds, x, how, active, start, distance)
+    return x if exact is None else exact
+
+
+def _polished(
+    bounds: SparseIntervals,
+    x: NDArray[np.float64],
+    how: Resolution,
+    active: NDArray[np.bool_],
+    start: NDArray[np.float64],
+    distance: NDArray[np.float64],
+) -> NDArray[np.float64] | None:
+    """The exact values of an extremal policy when they are a robust fixed point, else None.
+
+    Policy iteration from the greedy policy of ``x``: its values (evaluated exactly), the
+    greedy policy of those, ... at most :data:`_POLICY_ROUNDS` times. Equal values (to 1e-10
+    in the first round) are ordered by distance to the target, nearest first, so that a
+    maximising policy does not pick a trap (an end component) among equally valued states.
+    """
+    values = x
+    best: tuple[float, NDArray[np.float64]] | None = None
+    for round_ in range(_POLICY_ROUNDS):
+        # The first policy treats values within 1e-10 as ties (as the dense polish); the next
+        # ones are exact improvements of the values just evaluated.
+        rounded = np.round(values, 10) if round_ == 0 else values
+        if how == "max":
+            order = np.lexsort((distance, -rounded))
+        else:
+            order = np.lexsort((-distance, rounded))
+        exact = _policy_values(bounds, plan(bounds, values, how, order=order), values, active)
+        if exact is None or not np.all((exact >= -1e-9) & (exact <= 1.0 + 1e-9)):
+            break  # no solution, or a policy trapped in an end component
+        exact = np.where(active, exact, start)
+        residual = np.where(active, sparse_robust_step(bounds, exact, how), start) - exact
+        size = float(np.max(np.abs(residual)))
+        if size <= _SETTLED:
+            return np.asarray(exact, dtype=np.float64)
+        if best is not None and size > 0.5 * best[0]:
+            break  # the improvements stall at rounding
+        if best is None or size < best[0]:
+            best = (size, exact)
+        values = exact
+    if best is not None and best[0] <= _FIXED_POINT_TOLERANCE:
+        return np.asarray(best[1], dtype=np.float64)
+    return None
