@@ -1,4 +1,4 @@
-"""The robust step and robust until on interval bounds held as sparse entries plus a per-row constant.
+"""The robust step and robust until on bounds held as sparse entries plus a per-row constant.
 
 The intervals of a sparse or rank-one model (:class:`save_odd.scg.intervals.SparseBound`) give
 each row ``i`` explicit entries and one interval ``[a_i, b_i]`` shared by every other state. The
@@ -155,8 +155,11 @@ class SparseIntervals:
         f = frontier.astype(np.float64)
         upper = self.upper
         possible = sp.csr_array(
-            ((upper.explicit.data > 0.0).astype(np.float64), upper.explicit.indices,
-             upper.explicit.indptr),
+            (
+                (upper.explicit.data > 0.0).astype(np.float64),
+                upper.explicit.indices,
+                upper.explicit.indptr,
+            ),
             shape=upper.shape,
         )
         outside = float(f.sum()) - np.asarray(upper.pattern() @ f)
@@ -237,8 +240,10 @@ def plan(
     # before sorted entry s is 2 s + row; of the entry 2 s + row + 1; final run 2 indptr + row.
     slots = 2 * nnz + n
     run_slot = np.concatenate(
-        [2 * np.arange(nnz, dtype=np.int64) + rows, 2 * csr.indptr[1:].astype(np.int64)
-         + np.arange(n, dtype=np.int64)]
+        [
+            2 * np.arange(nnz, dtype=np.int64) + rows,
+            2 * csr.indptr[1:].astype(np.int64) + np.arange(n, dtype=np.int64),
+        ]
     )
     entry_slot = 2 * np.arange(nnz, dtype=np.int64) + rows + 1
     capacity = np.zeros(slots, dtype=_ACCUMULATOR)

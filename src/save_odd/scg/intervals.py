@@ -129,6 +129,13 @@ class SparseBound:
             out + self.rest[:, None] * (x.sum(axis=0)[None, :] - inside), dtype=np.float64
         )
 
+    def row(self, i: int) -> npt.NDArray[np.float64]:
+        """Row ``i`` as a dense vector (n entries)."""
+        out = np.full(self.shape[0], self.rest[i])
+        lo, hi = int(self.explicit.indptr[i]), int(self.explicit.indptr[i + 1])
+        out[self.explicit.indices[lo:hi]] = self.explicit.data[lo:hi]
+        return out
+
     def toarray(self) -> npt.NDArray[np.float64]:
         """The full dense matrix (n^2 floats: callers check the memory first)."""
         n = self.shape[0]
@@ -187,14 +194,11 @@ def bounds_of_matrix(matrix: Any) -> tuple[SparseBound, SparseBound]:
         spread = matrix.spread * (float(w[0]) if w.size else 0.0)
         csr = matrix.sparse
         rows = np.repeat(np.arange(csr.shape[0]), np.diff(csr.indptr))
-        explicit = sp.csr_array(
-            (csr.data + spread[rows], csr.indices, csr.indptr), shape=csr.shape
-        )
+        explicit = sp.csr_array((csr.data + spread[rows], csr.indices, csr.indptr), shape=csr.shape)
         bound = SparseBound(explicit, spread)
     else:
         bound = SparseBound.of_dense(matrix)
     return bound, bound
-
 
 
 def per_entry_delta(delta: float, n_states: int, n_rows: int, simultaneous: Simultaneity) -> float:
@@ -368,9 +372,7 @@ def _sparse_pseudo(
             raise _possible_needs_pseudo()
         if support != "observed":
             return float(config.alpha)
-        failures = sp.csr_array(
-            np.ones((shape[0], shape[1] - n_situations)), dtype=np.float64
-        )
+        failures = sp.csr_array(np.ones((shape[0], shape[1] - n_situations)), dtype=np.float64)
         pattern = sp.csr_array(rows > 0, dtype=np.float64)
         pad = sp.csr_array((shape[0], n_situations))
         pseudo = (pattern + sp.hstack([pad, failures], format="csr") > 0) * config.alpha
