@@ -1,7 +1,10 @@
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
+import scipy.sparse as sp
 from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
 
@@ -11,6 +14,7 @@ from save_odd.engine.robust import (
     Resolution,
     RobustResult,
     checked,
+    interval_bounds,
     interval_matrices,
     resolve,
     robust_check,
@@ -21,7 +25,11 @@ from save_odd.engine.robust import (
 from save_odd.engine.testing import counted_scg as counted
 from save_odd.engine.testing import random_scg
 from save_odd.errors import LimitError, OptionError, SaveOddError
+from save_odd.engine.interval_sparse import SparseIntervals, sparse_robust_step, sparse_robust_until
 from save_odd.scg import AugmentedSCG
+from save_odd.scg.estimators import EstimatorConfig
+from save_odd.scg.intervals import SparseBound
+from save_odd.scg.lowrank import SparsePlusRankOne
 
 PROPS = [
     'P<0.3 [ F<=10 "f1" ]',
@@ -312,3 +320,171 @@ def test_robust_refuses_dense_arrays_past_the_memory_available(
     monkeypatch.setattr(budget, "available_memory", lambda: 1000)
     with pytest.raises(LimitError, match=r"robust checking of 5 states \(8 dense 5 x 5 arrays\)"):
         robust_check(small_scg, PROPS)
+
+
+# -- sparse and rank-one models at scale ---------------------------------------------------------
+def sparse_counts(seed: int, n_sit: int, successors: int = 6, failing: float = 0.6) -> sp.csr_array:
+    """Counts of ``n_sit`` situations and two failures, ``successors`` observed per row."""
+    rng = np.random.default_rng(seed)
+    n = n_sit + 2
+    rows = np.repeat(np.arange(n_sit), successors)
+    cols = rng.integers(0, n, size=rows.size)
+    cols[::successors] = np.minimum(np.arange(n_sit) + 1, n_sit - 1)  # a walk through the grid
+    to_failure = rng.random(n_sit) < failing
+    cols[1::successors] = np.where(to_failure, n_sit + rng.integers(0, 2, n_sit), np.arange(n_sit))
+    data = rng.integers(1, 40, size=rows.size).astype(float)
+    counts = sp.csr_array((data, (rows, cols)), shape=(n, n))
+    counts.sum_duplicates()
+    never_left = np.flatnonzero(rng.random(n_sit) < 0.01)
+    keep = np.ones(n)
+    keep[never_left] = 0.0
+    counts = sp.csr_array(sp.diags_array(keep) @ counts)
+    counts.eliminate_zeros()
+    return counts
+
+
+def sparse_model(counts: sp.csr_array, n_sit: int, estimator: str = "mle") -> AugmentedSCG:
+    """The MLE model of sparse counts (CSR matrix, CSR counts), labels ``low`` on a tenth."""
+    n = counts.shape[0]
+    totals = np.asarray(counts.sum(axis=1)).ravel()
+    scale = np.divide(1.0, totals, out=np.zeros(n), where=totals > 0)
+    loops = np.flatnonzero(totals <= 0)  # never left, and the failures: self-loops
+    matrix = sp.csr_array(sp.diags_array(scale) @ counts) + sp.csr_array(
+        (np.ones(loops.size), (loops, loops)), shape=(n, n)
+    )
+    situations = tuple(f"s{i}" for i in range(n_sit))
+    return AugmentedSCG(
+        situations=situations,
+        failures=("f1", "f2"),
+        matrix=sp.csr_array(matrix),
+        counts=counts,
+        estimator=EstimatorConfig(estimator),  # type: ignore[arg-type]
+        extra_labels={"low": frozenset(situations[::10])},
+    )
+
+
+def rank_one_point(counts: sp.csr_array, n_sit: int, alpha: float) -> SparsePlusRankOne:
+    """The uniform-prior Bayes estimate ``diag(w) C + alpha w 1^T``, failures absorbing."""
+    n = counts.shape[0]
+    w = np.zeros(n)
+    w[:n_sit] = 1.0 / (np.asarray(counts.sum(axis=1)).ravel()[:n_sit] + alpha * n)
+    fail = np.arange(n_sit, n)
+    loops = sp.csr_array((np.ones(fail.size), (fail, fail)), shape=(n, n))
+    return SparsePlusRankOne.uniform(sp.csr_array(sp.diags_array(w) @ counts) + loops, alpha * w)
+
+
+def dense_rows(bound: SparseBound, rows: np.ndarray) -> np.ndarray:
+    """Rows of a sparse bound, dense (len(rows) x n)."""
+    return np.vstack([bound.row(int(i)) for i in rows])
+
+
+SCALE_PROPS = ['P<0.3 [ F<=3 "f1" ]', 'P>=0.6 [ G<=2 !"f2" ]', 'P<0.5 [ X "f1" ]']
+
+
+def test_ten_thousand_situations_rank_one_step_by_step_against_dense_rows() -> None:
+    """Every robust step of F<=3 on a 10^4-state uniform-prior model, checked row by row.
+
+    The bounds are never dense; a sample of rows is, and each step's values on those rows are
+    the dense greedy's (:func:`resolve`) applied to the previous step's vector.
+    """
+    n_sit = 10_000
+    counts = sparse_counts(11, n_sit)
+    model = sparse_model(counts, n_sit, "bayes")
+    lo, hi = interval_bounds(model, 0.95)
+    assert isinstance(lo, SparseBound) and isinstance(hi, SparseBound)
+    assert lo.explicit.nnz == counts.nnz + 2  # no N^2 anywhere
+    sample = np.random.default_rng(0).choice(n_sit, size=120, replace=False)
+    lo_rows, hi_rows = dense_rows(lo, sample), dense_rows(hi, sample)
+    bounds = SparseIntervals.of(lo, hi)
+    target = np.zeros(n_sit + 2)
+    target[n_sit] = 1.0
+    transient = np.arange(n_sit + 2) < n_sit
+    for how in ("max", "min"):
+        x = target
+        for _ in range(3):
+            new = np.where(transient, sparse_robust_step(bounds, x, how), target)
+            expected = resolve(lo_rows, hi_rows, x, how) @ x
+            np.testing.assert_allclose(new[sample], expected, atol=1e-12, rtol=0)
+            x = new
+        until = sparse_robust_until(bounds, np.ones(n_sit + 2, bool), target > 0, 3, how)
+        np.testing.assert_array_equal(until, x)
+
+
+def test_ten_thousand_situations_rank_one_bracket_the_point_estimate() -> None:
+    """lower <= point <= upper for the uniform-prior estimate, bounded and unbounded."""
+    n_sit = 10_000
+    counts = sparse_counts(5, n_sit)
+    model = sparse_model(counts, n_sit, "bayes")
+    lo, hi = interval_bounds(model, 0.9)
+    props = normalise_properties(SCALE_PROPS + ['P=? [ F "f1" ]'])
+    low, high = robust_state_values(model, props, lo, hi)
+    point_matrix = rank_one_point(counts, n_sit, 1.0)
+    f1 = np.zeros(n_sit + 2)
+    f1[n_sit] = 1.0
+    f2 = np.roll(f1, 1)
+    transient = np.arange(n_sit + 2) < n_sit
+    point = np.zeros((n_sit + 2, len(props)))
+    reach, avoid = f1.copy(), 1.0 - f2
+    for _ in range(3):
+        reach = np.where(transient, point_matrix @ reach, f1)
+    for _ in range(2):
+        avoid = np.where(transient, point_matrix @ avoid, 1.0 - f2)
+    point[:, 0], point[:, 1], point[:, 2] = reach, avoid, point_matrix @ f1
+    # unbounded: (I - P_AA) x = P_A f1 by GMRES on the rank-one products (scipy only)
+    from scipy.sparse.linalg import LinearOperator, gmres
+
+    idx = np.flatnonzero(transient)
+
+    def product(y: np.ndarray) -> np.ndarray:
+        full = np.zeros(n_sit + 2)
+        full[idx] = y.ravel()
+        return np.asarray(y.ravel() - (point_matrix @ full)[idx])
+
+    system = LinearOperator((idx.size, idx.size), matvec=product, dtype=np.float64)
+    solved, info = gmres(system, (point_matrix @ f1)[idx], rtol=1e-13, atol=0.0, restart=80)
+    assert info == 0
+    x = f1.copy()
+    x[idx] = solved
+    point[:, 3] = x
+    assert (low <= point + 1e-9).all() and (point <= high + 1e-9).all()
+    assert (high - low).max() > 0.01  # the intervals are not points
+
+
+@pytest.mark.parametrize("estimator", ["mle", "bayes"])
+def test_sparse_counts_check_as_the_same_dense_model(estimator: str) -> None:
+    """A model stored sparse (CSR counts) gets the robust verdict of its dense twin."""
+    n_sit = 300
+    counts = sparse_counts(3, n_sit)
+    sparse = sparse_model(counts, n_sit, estimator)
+    dense = replace(sparse, counts=counts.toarray())
+    props = SCALE_PROPS + UNBOUNDED[:2]
+    for sunk in ((), ("s4", "s17")):
+        ours = robust_check(sparse.with_sinks(sunk) if sunk else sparse, props, 0.9)
+        reference = robust_check(dense.with_sinks(sunk) if sunk else dense, props, 0.9)
+        for a, b in ((ours.lower, reference.lower), (ours.upper, reference.upper)):
+            np.testing.assert_allclose(a, b, atol=1e-9, rtol=0)
+        np.testing.assert_array_equal(ours.violated, reference.violated)
+        if estimator == "mle":  # the model's matrix is the MLE estimate
+            assert (ours.lower <= ours.point + 1e-9).all()
+            assert (ours.point <= ours.upper + 1e-9).all()
+
+
+def test_ten_thousand_situations_mle_robust_check_end_to_end() -> None:
+    """robust_check on a 10^4-situation model stored sparse: every row has a shared upper bound."""
+    n_sit = 10_000
+    model = sparse_model(sparse_counts(9, n_sit), n_sit, "mle")
+    result = robust_check(model, SCALE_PROPS, 0.95)
+    assert result.values.shape == (n_sit, 3)
+    assert (result.lower <= result.point + 1e-9).all()
+    assert (result.point <= result.upper + 1e-9).all()
+    lo, hi = interval_bounds(model, 0.95)
+    assert isinstance(hi, SparseBound) and (hi.rest[:n_sit][model.row_totals() > 0] > 0).all()
+
+
+def test_sparse_robust_checking_refuses_before_allocating(monkeypatch: pytest.MonkeyPatch) -> None:
+    from save_odd.engine import budget
+
+    model = sparse_model(sparse_counts(1, 2000), 2000)
+    monkeypatch.setattr(budget, "available_memory", lambda: 10_000)
+    with pytest.raises(LimitError, match="robust checking of 2002 states"):
+        robust_check(model, SCALE_PROPS[:1])

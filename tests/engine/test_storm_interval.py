@@ -4,16 +4,19 @@ import importlib
 
 import numpy as np
 import pytest
+import scipy.sparse as sp
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from save_odd.engine.check import normalise_properties
-from save_odd.engine.robust import interval_matrices, robust_state_values
+from save_odd.engine.robust import interval_bounds, interval_matrices, robust_state_values
 from save_odd.engine.storm import require_stormpy
-from save_odd.engine.storm_interval import storm_interval_values
+from save_odd.engine.storm_interval import interval_entries, storm_interval_values
 from save_odd.engine.testing import random_scg
-from save_odd.errors import DependencyNotInstalled, SaveOddError
+from save_odd.errors import DependencyNotInstalled, LimitError, SaveOddError
 from save_odd.scg import AugmentedSCG
+from save_odd.scg.estimators import EstimatorConfig
+from save_odd.scg.intervals import SparseBound
 
 BOUNDED = [
     'P<0.3 [ F<=20 "f1" ]',
@@ -105,3 +108,67 @@ def test_unknown_label_fails_before_building() -> None:
     lo, hi = interval_matrices(scg, 0.9)
     with pytest.raises(UnknownLabelError):
         storm_interval_values(scg, normalise_properties(['P=? [ F<=3 "nope" ]']), lo, hi)
+
+
+# -- sparse bounds (explicit entries + a shared value per row) ------------------------------------
+def _uniform_prior_model(seed: int, n_sit: int) -> AugmentedSCG:
+    """A model with sparse counts and the uniform Dirichlet prior over every state."""
+    rng = np.random.default_rng(seed)
+    n = n_sit + 2
+    rows = np.repeat(np.arange(n_sit), 4)
+    cols = rng.integers(0, n, size=rows.size)
+    counts = sp.csr_array((rng.integers(1, 30, rows.size).astype(float), (rows, cols)), (n, n))
+    totals = np.asarray(counts.sum(axis=1)).ravel()
+    scale = np.divide(1.0, totals, out=np.zeros(n), where=totals > 0)
+    loops = np.flatnonzero(totals <= 0)
+    matrix = sp.csr_array(sp.diags_array(scale) @ counts) + sp.csr_array(
+        (np.ones(loops.size), (loops, loops)), shape=(n, n)
+    )
+    situations = tuple(f"s{i}" for i in range(n_sit))
+    return AugmentedSCG(
+        situations=situations,
+        failures=("f1", "f2"),
+        matrix=sp.csr_array(matrix),
+        counts=sp.csr_array(counts),
+        estimator=EstimatorConfig("bayes", alpha=0.5),
+        extra_labels={"ttc=short": frozenset(situations[::7])},
+    )
+
+
+def test_sparse_rank_one_bounds_agree_with_storm() -> None:
+    pytest.importorskip("stormpy")
+    scg = _uniform_prior_model(4, 250)
+    lo, hi = interval_bounds(scg, 0.9)
+    assert isinstance(lo, SparseBound) and isinstance(hi, SparseBound)
+    assert float(lo.rest[:250].min()) > 0.0  # graph-preserving: Storm checks unbounded too
+    props = normalise_properties(BOUNDED + UNBOUNDED)
+    ours = robust_state_values(scg, props, lo, hi)
+    storm = storm_interval_values(scg, props, lo, hi)
+    np.testing.assert_allclose(ours[0], storm[0], atol=AGREE, rtol=0)
+    np.testing.assert_allclose(ours[1], storm[1], atol=AGREE, rtol=0)
+    bounded = normalise_properties(BOUNDED)
+    dense = robust_state_values(scg, bounded, lo.toarray(), hi.toarray())
+    np.testing.assert_allclose(ours[0][:, : len(bounded)], dense[0], atol=1e-12, rtol=0)
+    np.testing.assert_allclose(ours[1][:, : len(bounded)], dense[1], atol=1e-12, rtol=0)
+
+
+def test_sparse_entries_are_the_dense_entries() -> None:
+    scg = _uniform_prior_model(2, 40).with_sinks(("s3",))
+    lo, hi = interval_bounds(scg, 0.95)
+    assert isinstance(lo, SparseBound) and isinstance(hi, SparseBound)
+    ours = interval_entries(lo, hi)
+    reference = interval_entries(lo.toarray(), hi.toarray())
+    for a, b in zip(ours, reference, strict=True):
+        np.testing.assert_array_equal(a, b)
+
+
+def test_too_many_transitions_for_storm_is_refused_before_building(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    from save_odd.engine import storm_interval
+
+    scg = _uniform_prior_model(1, 300)
+    lo, hi = interval_bounds(scg, 0.9)
+    monkeypatch.setattr(storm_interval, "STORM_INTERVAL_TRANSITIONS", 10_000)
+    with pytest.raises(LimitError, match=r"at most 10,000 transitions; this one has 90,[0-9]{3}"):
+        storm_interval_values(scg, normalise_properties(BOUNDED[:1]), lo, hi)
