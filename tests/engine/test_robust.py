@@ -10,6 +10,7 @@ from hypothesis import strategies as st
 
 from save_odd.engine import CheckMethod, CheckResult, check
 from save_odd.engine.check import normalise_properties
+from save_odd.engine.interval_sparse import SparseIntervals, sparse_robust_step, sparse_robust_until
 from save_odd.engine.robust import (
     Resolution,
     RobustResult,
@@ -25,7 +26,6 @@ from save_odd.engine.robust import (
 from save_odd.engine.testing import counted_scg as counted
 from save_odd.engine.testing import random_scg
 from save_odd.errors import LimitError, OptionError, SaveOddError
-from save_odd.engine.interval_sparse import SparseIntervals, sparse_robust_step, sparse_robust_until
 from save_odd.scg import AugmentedSCG
 from save_odd.scg.estimators import EstimatorConfig
 from save_odd.scg.intervals import SparseBound
@@ -416,7 +416,7 @@ def test_ten_thousand_situations_rank_one_bracket_the_point_estimate() -> None:
     counts = sparse_counts(5, n_sit)
     model = sparse_model(counts, n_sit, "bayes")
     lo, hi = interval_bounds(model, 0.9)
-    props = normalise_properties(SCALE_PROPS + ['P=? [ F "f1" ]'])
+    props = normalise_properties([*SCALE_PROPS, 'P=? [ F "f1" ]'])
     low, high = robust_state_values(model, props, lo, hi)
     point_matrix = rank_one_point(counts, n_sit, 1.0)
     f1 = np.zeros(n_sit + 2)
@@ -477,7 +477,7 @@ def test_ten_thousand_situations_mle_robust_check_end_to_end() -> None:
     assert result.values.shape == (n_sit, 3)
     assert (result.lower <= result.point + 1e-9).all()
     assert (result.point <= result.upper + 1e-9).all()
-    lo, hi = interval_bounds(model, 0.95)
+    _, hi = interval_bounds(model, 0.95)
     assert isinstance(hi, SparseBound) and (hi.rest[:n_sit][model.row_totals() > 0] > 0).all()
 
 
