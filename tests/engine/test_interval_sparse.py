@@ -10,8 +10,8 @@ from hypothesis import strategies as st
 
 from save_odd.engine.interval_sparse import (
     SparseIntervals,
-    apply,
-    plan,
+    apply_plan,
+    greedy_plan,
     sparse_robust_step,
     sparse_robust_until,
 )
@@ -88,10 +88,10 @@ def test_plan_is_the_greedy_matrix_for_any_order(seed: int, n: int, how: Resolut
     rng = np.random.default_rng(seed)
     order = rng.permutation(n)
     matrix = resolve(lo.toarray(), hi.toarray(), _values(seed, n), how, order=order)
-    chosen = plan(bounds, _values(seed, n), how, order=order)
+    chosen = greedy_plan(bounds, _values(seed, n), how, order=order)
     y = rng.random(n)
-    np.testing.assert_allclose(apply(bounds, chosen, y), matrix @ y, atol=1e-12, rtol=0)
-    np.testing.assert_allclose(apply(bounds, chosen, np.ones(n)), 1.0, atol=1e-9)
+    np.testing.assert_allclose(apply_plan(bounds, chosen, y), matrix @ y, atol=1e-12, rtol=0)
+    np.testing.assert_allclose(apply_plan(bounds, chosen, np.ones(n)), 1.0, atol=1e-9)
 
 
 @settings(max_examples=40, deadline=None)

@@ -25,6 +25,8 @@ from save_odd.scg.intervals import SparseBound
 __all__ = [
     "ExtremalPlan",
     "SparseIntervals",
+    "apply_plan",
+    "greedy_plan",
     "sparse_robust_step",
     "sparse_robust_until",
 ]
@@ -193,7 +195,7 @@ def _order(values: NDArray[np.float64], how: Resolution) -> NDArray[np.intp]:
     return np.argsort(key, kind="stable")
 
 
-def plan(
+def greedy_plan(
     bounds: SparseIntervals,
     values: NDArray[np.float64],
     how: Resolution,
@@ -276,7 +278,7 @@ def plan(
     )
 
 
-def apply(
+def apply_plan(
     bounds: SparseIntervals, chosen: ExtremalPlan, values: NDArray[np.float64]
 ) -> NDArray[np.float64]:
     """``M @ values`` for the extremal matrix ``M`` of a plan: O(nnz + n).
@@ -331,7 +333,7 @@ def sparse_robust_step(
     columns = vals[:, None] if vals.ndim == 1 else vals
     out = np.empty_like(columns)
     for j in range(columns.shape[1]):
-        out[:, j] = apply(bounds, plan(bounds, columns[:, j], how), columns[:, j])
+        out[:, j] = apply_plan(bounds, greedy_plan(bounds, columns[:, j], how), columns[:, j])
     return out[:, 0] if vals.ndim == 1 else out
 
 
@@ -385,12 +387,12 @@ def _policy_values(
     def product(d: NDArray[np.float64]) -> NDArray[np.float64]:
         full = np.zeros(n)
         full[idx] = np.ravel(d)
-        return np.asarray(np.ravel(d) - apply(bounds, chosen, full)[idx], dtype=np.float64)
+        return np.asarray(np.ravel(d) - apply_plan(bounds, chosen, full)[idx], dtype=np.float64)
 
     system = LinearOperator((idx.size, idx.size), matvec=product, dtype=np.float64)
     current = np.array(x, dtype=np.float64)
     for _ in range(4):
-        residual = (apply(bounds, chosen, current) - current)[idx]
+        residual = (apply_plan(bounds, chosen, current) - current)[idx]
         if float(np.max(np.abs(residual), initial=0.0)) <= 1e-15:
             break
         correction, info = gmres(system, residual, rtol=1e-10, atol=0.0, restart=60, maxiter=50)
@@ -502,7 +504,9 @@ def _polished(
             order = np.lexsort((distance, -rounded))
         else:
             order = np.lexsort((-distance, rounded))
-        exact = _policy_values(bounds, plan(bounds, values, how, order=order), values, active)
+        exact = _policy_values(
+            bounds, greedy_plan(bounds, values, how, order=order), values, active
+        )
         if exact is None or not np.all((exact >= -1e-9) & (exact <= 1.0 + 1e-9)):
             break  # no solution, or a policy trapped in an end component
         exact = np.where(active, exact, start)

@@ -73,7 +73,10 @@ def interval_matrices(
     *,
     simultaneous: Simultaneity = "model",
 ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-    """The (lower, upper) matrices to check: given explicitly, or from the model's data.
+    """The (lower, upper) matrices to check, dense: given explicitly, or from the model's data.
+
+    A model stored sparse gets its bounds made dense here (after the memory check);
+    :func:`interval_bounds` keeps them sparse.
 
     Args:
         scg: The model (its ``intervals`` method is used when ``lower``/``upper`` are None).
@@ -446,14 +449,16 @@ def robust_check(
     default simultaneous over the whole model, so that with confidence ``confidence`` every
     true transition probability lies in its interval at once and the worst case bounds the
     true value), unless ``lower`` and/or ``upper`` are given. A model without counts gives
-    degenerate intervals and the point values.
+    degenerate intervals and the point values. A model stored sparse (sparse counts, or a CSR
+    or rank-one matrix) is checked on :class:`SparseBound` bounds (:func:`interval_bounds`),
+    O(nnz + N log N) per step, never N^2.
 
     Args:
         scg: The augmented SCG.
         properties: One property or several (text or parsed).
         confidence: 1 - delta, in (0, 1).
-        lower: Explicit (n, n) lower bounds replacing the data's.
-        upper: Explicit (n, n) upper bounds replacing the data's.
+        lower: Explicit (n, n) lower bounds replacing the data's (dense or SparseBound).
+        upper: Explicit (n, n) upper bounds replacing the data's (dense or SparseBound).
         simultaneous: ``"model"`` (default), ``"row"`` or ``"none"`` (see
             :func:`save_odd.scg.intervals.per_entry_delta`).
         bounds: Optional bounds applied to the properties in order.
@@ -467,6 +472,7 @@ def robust_check(
         SaveOddError: Bad intervals.
         PropertyParseError: A property does not parse.
         UnknownLabelError: A property names an unknown label.
+        LimitError: The bounds would not fit in the memory available.
 
     Example:
         >>> from save_odd.scg import AugmentedSCG

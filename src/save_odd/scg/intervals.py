@@ -74,7 +74,9 @@ class SparseBound:
         csr = sp.csr_array(self.explicit, dtype=np.float64)
         if csr.ndim != 2 or csr.shape[0] != csr.shape[1]:
             raise ModelError(f"a bound matrix must be square, got shape {csr.shape}")
-        csr.sum_duplicates()  # sorts the indices; stored zeros stay explicit
+        if not csr.has_canonical_format:
+            csr = csr.copy()  # the caller's arrays stay as they are
+            csr.sum_duplicates()  # sorts the indices; stored zeros stay explicit
         rest = np.array(self.rest, dtype=np.float64).reshape(-1)
         if rest.shape != (csr.shape[0],):
             raise ModelError(f"rest has {rest.size} entries, expected {csr.shape[0]}")
