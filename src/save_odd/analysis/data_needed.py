@@ -8,12 +8,13 @@ from dataclasses import dataclass, field, replace
 from typing import Any
 
 import numpy as np
+import scipy.sparse as sp
 from numpy.typing import NDArray
 
 from save_odd.engine.check import PropertyLike, normalise_properties
 from save_odd.engine.robust import (
     RobustResult,
-    interval_matrices,
+    interval_bounds,
     robust_check,
     robust_state_values,
 )
@@ -234,15 +235,45 @@ def _decided_with(
 ) -> bool:
     """Whether ``extra`` more transitions from situation ``i`` decide ``prop`` there."""
     assert scg.counts is not None
-    counts = np.array(scg.counts, dtype=np.float64)
-    total = counts[i].sum()
-    if total > 0:
-        counts[i] *= (total + extra) / total
-    else:
-        counts[i] = scg.dense_matrix()[i] * extra
-    model = replace(scg, counts=counts)
-    lo, hi = interval_matrices(model, confidence, simultaneous=simultaneous)
+    model = replace(scg, counts=_scaled_row(scg, i, extra))
+    lo, hi = interval_bounds(model, confidence, simultaneous=simultaneous)
     low, high = robust_state_values(model, [prop], lo, hi)
     values = np.array([[low[i, 0], high[i, 0]]]).T
     violated = _violated(values, [prop])[:, 0]
     return bool(violated[0] == violated[1])
+
+
+def _scaled_row(scg: AugmentedSCG, i: int, extra: float) -> Any:
+    """The counts with row ``i`` grown by ``extra`` observations in its current proportions.
+
+    A row without data takes the model's row ``i`` as its proportions. Dense counts stay
+    dense, sparse ones sparse (no N^2 copy).
+    """
+    counts = scg.counts
+    if isinstance(counts, np.ndarray):
+        out = np.array(counts, dtype=np.float64)
+        total = out[i].sum()
+        if total > 0:
+            out[i] *= (total + extra) / total
+        else:
+            out[i] = _model_row(scg.matrix, i) * extra
+        return out
+    csr = sp.csr_array(counts, dtype=np.float64, copy=True)
+    lo, hi = int(csr.indptr[i]), int(csr.indptr[i + 1])
+    total = float(csr.data[lo:hi].sum())
+    if total > 0:
+        csr.data[lo:hi] *= (total + extra) / total
+        return csr
+    row = _model_row(scg.matrix, i) * extra
+    cols = np.flatnonzero(row)
+    added = sp.csr_array((row[cols], (np.full(cols.size, i), cols)), shape=csr.shape)
+    return sp.csr_array(csr + added)
+
+
+def _model_row(matrix: Any, i: int) -> NDArray[np.float64]:
+    """Row ``i`` of a dense, CSR or rank-one transition matrix, as a dense vector."""
+    if isinstance(matrix, np.ndarray):
+        return np.asarray(matrix[i], dtype=np.float64)
+    if hasattr(matrix, "row"):
+        return np.asarray(matrix.row(i), dtype=np.float64)
+    return np.asarray(sp.csr_array(matrix)[[i]].toarray()[0], dtype=np.float64)

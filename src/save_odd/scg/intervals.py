@@ -97,6 +97,13 @@ class SparseBound:
         n = int(self.explicit.shape[0])
         return (n, n)
 
+    def column(self, j: int) -> npt.NDArray[np.float64]:
+        """(n,) column ``j``: each row's explicit entry there, or its ``rest`` value."""
+        out = np.array(self.rest)
+        col = sp.csc_array(self.explicit[:, [j]])
+        out[col.indices] = col.data
+        return out
+
     @property
     def n_explicit(self) -> npt.NDArray[np.int64]:
         """(n,) explicit entries per row."""

@@ -38,7 +38,7 @@ from save_odd.scg.estimators import (
     validate_stochastic,
     with_failures,
 )
-from save_odd.scg.intervals import Simultaneity, transition_intervals
+from save_odd.scg.intervals import IntervalBound, Simultaneity, transition_intervals
 from save_odd.scg.labels import LabelMasks
 from save_odd.scg.lowrank import SparsePlusRankOne
 from save_odd.scg.storage import (
@@ -650,8 +650,11 @@ class AugmentedSCG:
         confidence: float = 0.95,
         *,
         simultaneous: Simultaneity = "none",
-    ) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.float64]]:
+    ) -> tuple[IntervalBound, IntervalBound]:
         """Lower and upper bounds of each transition probability from the data.
+
+        Dense arrays for dense counts; for sparse counts, :class:`~save_odd.scg.intervals.SparseBound` pairs (explicit
+        entries plus one value per row on every other state), never N^2 entries.
 
         Beta marginals of the Dirichlet posterior (bayes) or Clopper-Pearson (mle), equal-tailed
         at ``confidence`` per entry, per row or over the whole model (Bonferroni, see
@@ -670,6 +673,14 @@ class AugmentedSCG:
             if isinstance(pseudo, np.ndarray):  # the pseudo-counts as an explicit prior
                 config = replace(config, prior_weight=None, support="all")
                 prior = pseudo
+        pseudo_sparse = None
+        if (
+            not isinstance(counts, np.ndarray)
+            and config.name == "bayes"
+            and self.prior is None
+            and config.support == "possible"
+        ):
+            pseudo_sparse = self.prior_pseudo_counts().explicit  # alpha on the support only
         return transition_intervals(
             counts,
             self.n_situations,
@@ -678,6 +689,7 @@ class AugmentedSCG:
             simultaneous=simultaneous,
             prior=prior,
             sinks=sinks,
+            pseudo=pseudo_sparse,
         )
 
     def row_totals(self) -> npt.NDArray[np.float64]:

@@ -9,6 +9,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import pandas as pd
+from numpy.typing import NDArray
 
 from save_odd.odd import ODD
 
@@ -230,7 +231,6 @@ def plot_row_support(scg: AugmentedSCG, path: Path, confidence: float = 0.95) ->
     plt = _pyplot()
     totals = scg.row_totals()
     lo, hi = scg.intervals(confidence)
-    p = scg.dense_matrix()
     n = scg.n_situations
     x = np.arange(n)
     fig, (ax1, ax2) = plt.subplots(2, 1, figsize=(11, 7), sharex=True)
@@ -243,8 +243,8 @@ def plot_row_support(scg: AugmentedSCG, path: Path, confidence: float = 0.95) ->
     width = 0.8 / max(len(scg.failures), 1)
     for m, f in enumerate(scg.failures):
         j = scg.index(f)
-        est = p[:n, j]
-        err = np.vstack([est - lo[:n, j], hi[:n, j] - est]).clip(min=0)
+        est = _column(scg.matrix, j)[:n]  # every storage, no dense copy
+        err = np.vstack([est - _column(lo, j)[:n], _column(hi, j)[:n] - est]).clip(min=0)
         ax2.errorbar(
             x - 0.4 + width * (m + 0.5),
             est,
@@ -291,3 +291,14 @@ def write_report(
     if crit is not None:
         files.append(plot_criticality(crit, out_dir / "ais_critical.png"))
     return ReportFiles(tuple(files), crit)
+
+
+def _column(matrix: Any, j: int) -> NDArray[np.float64]:
+    """Column ``j`` of a dense, CSR, rank-one or :class:`SparseBound` matrix."""
+    if isinstance(matrix, np.ndarray):
+        return np.asarray(matrix[:, j], dtype=np.float64)
+    if hasattr(matrix, "column"):
+        return np.asarray(matrix.column(j), dtype=np.float64)
+    unit = np.zeros(matrix.shape[0])
+    unit[j] = 1.0
+    return np.asarray(matrix @ unit, dtype=np.float64)
