@@ -2,10 +2,11 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
 from save_odd.engine import check
+from save_odd.pctl.parser import parse_property
 from save_odd.runtime import (
     Analyser,
     MonitorEvent,
@@ -14,6 +15,7 @@ from save_odd.runtime import (
     count_transitions,
     learn,
 )
+from save_odd.runtime.analyse import Cadence
 
 from .conftest import PROPS
 
@@ -182,3 +184,55 @@ def test_storm_agrees(risky):
                 b.still_violated,
             )
             assert abs(a.values[PROPS[0]] - b.values[PROPS[0]]) <= 1e-9
+
+
+def test_judge_on_a_check_is_analyse(risky):
+    analyser = Analyser(PROPS)
+    result = analyser.check(risky)
+    for s in SITUATIONS:
+        assert analyser.judge(result, s, PROPS) == analyser.analyse(risky, s, PROPS)
+
+
+def test_properties_are_parsed_once():
+    analyser = Analyser(PROPS)
+    assert analyser.parsed is analyser.parsed
+    assert [str(p) for p in analyser.parsed] == [str(parse_property(p)) for p in PROPS]
+
+
+# -- Cadence ----------------------------------------------------------------------------------
+
+DUE = [
+    ("no check yet", 0.0, None, False, False, 5.0, True),
+    ("model unchanged", 100.0, 0.0, False, True, 5.0, False),
+    ("too soon", 4.0, 0.0, True, False, 5.0, False),
+    ("on time", 5.0, 0.0, True, False, 5.0, True),
+    ("late", 9.0, 0.0, True, False, 5.0, True),
+    ("forced", 0.5, 0.0, True, True, 5.0, True),
+    ("every observation", 0.0, 0.0, True, False, 0.0, True),
+    ("a tenth summed", 0.1 + 0.2, 0.2, True, False, 0.1, True),
+    ("epoch seconds", 1.7e9 + 0.3, 1.7e9 + 0.2, True, False, 0.1, True),
+    ("epoch too soon", 1.7e9 + 0.25, 1.7e9 + 0.2, True, False, 0.1, False),
+]
+
+
+@pytest.mark.parametrize(
+    ("what", "t", "last", "stale", "forced", "every", "due"), DUE, ids=[d[0] for d in DUE]
+)
+def test_cadence_due(what, t, last, stale, forced, every, due):
+    assert Cadence(every).due(t, last, stale=stale, forced=forced) is due
+
+
+@settings(deadline=None, max_examples=200)
+@given(
+    st.floats(0.01, 100.0),
+    st.integers(1, 10_000),
+    st.floats(0.0, 2e9, allow_nan=False),
+)
+def test_cadence_checks_every_step_of_a_summed_clock(step, k, origin):
+    """A clock advanced by ``step`` (any rounding) is due at each step, never in between."""
+    cadence = Cadence(step)
+    last = origin + (k - 1) * step
+    t = origin + k * step
+    assume(t - last > 0.5 * step)  # the clock resolves the step at this magnitude
+    assert cadence.due(t, last, stale=True, forced=False)
+    assert not cadence.due(last + 0.5 * step, last, stale=True, forced=False)

@@ -1,5 +1,7 @@
 from __future__ import annotations
 
+import json
+
 import pytest
 
 from save_odd.errors import SaveOddError
@@ -39,3 +41,26 @@ def test_invalid_stored_config_is_one_line(what, text, why):
 def test_a_stored_property_that_does_not_parse_names_the_position():
     with pytest.raises(SaveOddError, match="column"):
         RuntimeConfig.from_json('{"properties": ["P<0.5 [ F"]}')
+
+
+def test_check_every_is_stored_with_the_rest():
+    cfg = RuntimeConfig(check_every=2.5)
+    assert RuntimeConfig.from_json(cfg.to_json()).check_every == 2.5
+    assert RuntimeConfig().check_every == 0.0  # default: after every observation
+    # a base stored before the field existed reads back as the default
+    old = {k: v for k, v in json.loads(RuntimeConfig().to_json()).items() if k != "check_every"}
+    assert RuntimeConfig.from_json(json.dumps(old)) == RuntimeConfig()
+
+
+@pytest.mark.parametrize(
+    ("text", "why"),
+    [
+        ('{"check_every": -1}', "check_every: Input should be greater than or equal to 0"),
+        ('{"check_every": "often"}', "check_every: Input should be a valid number"),
+        ('{"check_every": Infinity}', "check_every: Input should be a finite number"),
+    ],
+)
+def test_a_bad_stored_check_every_is_one_line(text, why):
+    with pytest.raises(SaveOddError) as info:
+        RuntimeConfig.from_json(text)
+    assert why in str(info.value) and len(str(info.value).splitlines()) == 1

@@ -174,3 +174,185 @@ def test_the_stages_composed_by_hand_decide_as_the_loop(tmp_path, model, other, 
     assert "adapt" in {g[0] for g in got}
     assert np.array_equal(scg.counts, loop.scg.counts)
     loop.close()
+
+
+# -- cadence: check_every ---------------------------------------------------------------------
+
+
+def checked_at(loop, observations):
+    """Step through ``observations``; the decisions and the seqs where the model was checked."""
+    decisions, seqs = [], []
+    for obs in observations:
+        decisions.append(loop.step(obs))
+        if loop.checked is not None and loop.checked.seq == obs.seq:
+            seqs.append(obs.seq)
+    return decisions, seqs
+
+
+def expected_checks(loop, observations, decisions, every):
+    """The cadence's rule, written out once more: first, failure, after adapt, every ``every``.
+
+    Only a model changed since the last check (a counted transition, an adaptation) is checked.
+    """
+    counted = {x.seq for x in loop.knowledge.transitions()}
+    seqs, last, forced, stale = [], None, False, False
+    for obs, d in zip(observations, decisions, strict=True):
+        stale = stale or obs.seq in counted
+        if d.situation is None:
+            continue
+        failed = obs.failure is not None and obs.seq in counted
+        if last is None or (stale and (failed or forced or obs.t - last >= every)):
+            seqs.append(obs.seq)
+            last, forced, stale = obs.t, False, False
+        if d.kind == "adapt":
+            forced = stale = True
+    return seqs
+
+
+def test_check_every_zero_checks_after_every_change(tmp_path, model, other, config):
+    loop, _ = open_loop(tmp_path, model, other, config)
+    obs = stream()
+    decisions, seqs = checked_at(loop, obs)
+    counted = {x.seq for x in loop.knowledge.transitions()}
+    adapted = {d.seq for d in decisions if d.kind == "adapt"}
+    # the first reading, then every one that counted a transition or follows an adaptation
+    assert seqs == [o.seq for o in obs if o.seq == 1 or o.seq in counted or o.seq - 1 in adapted]
+    assert len(seqs) > 250 and adapted
+    loop.close()
+
+
+@pytest.mark.parametrize("every", [1.0, 2.0, 7.5])
+def test_check_every_checks_on_its_cadence(tmp_path, model, other, config, every):
+    cfg = config.model_copy(update={"check_every": every})
+    loop, _ = open_loop(tmp_path, model, other, cfg)
+    obs = stream()
+    decisions, seqs = checked_at(loop, obs)
+    assert seqs == expected_checks(loop, obs, decisions, every)
+    assert len(seqs) < len(obs) / (2 * every) + sum(o.failure is not None for o in obs) + 10
+    assert "adapt" in {d.kind for d in decisions}, "the violation is still detected"
+    loop.close()
+
+
+def test_between_checks_the_last_check_judges(tmp_path, model, other, config):
+    cfg = config.model_copy(update={"check_every": 5.0})
+    loop, _ = open_loop(tmp_path, model, other, cfg)
+    judged = 0
+    for obs in stream(n=100, inject_at=10**6):
+        d = loop.step(obs)
+        assert loop.checked is not None
+        result = loop.checked.result
+        i = result.situations.index(d.situation)
+        assert d.values == {p: float(result.values[i, j]) for j, p in enumerate(cfg.properties)}
+        judged += loop.checked.seq != obs.seq
+    assert judged > 70  # most readings were judged on an earlier check
+    loop.close()
+
+
+def test_a_failure_and_an_adaptation_force_a_check(tmp_path, model, other, config):
+    cfg = config.model_copy(update={"check_every": 1e6})
+    loop, _ = open_loop(tmp_path, model, other, cfg)
+    obs = stream()
+    decisions, seqs = checked_at(loop, obs)
+    failures = [o.seq for o in obs if o.failure is not None]
+    assert failures and set(failures) <= set(seqs)
+    adapted = [d.seq for d in decisions if d.kind == "adapt"]
+    assert adapted
+    for seq in adapted:  # the next reading with a situation is checked
+        assert min(s for s in seqs if s > seq) == seq + 1
+    assert seqs == expected_checks(loop, obs, decisions, 1e6)
+    loop.close()
+
+
+@pytest.mark.parametrize("cut", [1, 57, 119, 121, 122, 123, 200, 299])
+def test_a_restart_anywhere_makes_the_same_decisions(tmp_path, model, other, config, cut):
+    cfg = config.model_copy(update={"check_every": 3.0})
+    obs = stream()
+    ref, _ = open_loop(tmp_path, model, other, cfg, name="ref.sqlite")
+    expected = ref.run(obs)
+    loop, _ = open_loop(tmp_path, model, other, cfg)
+    got = loop.run(obs[:cut])
+    loop.close()
+    loop, _ = open_loop(tmp_path, model, other, cfg)
+    got += loop.run(obs[cut:])
+    assert got == expected
+    assert loop.knowledge.decisions() == ref.knowledge.decisions()
+    assert loop.state == ref.state
+    assert loop.checked == ref.checked
+    assert np.array_equal(loop.checked.result.values, ref.checked.result.values)
+    assert {d.kind for d in expected} >= {"adapt", "keep"}
+    loop.close()
+    ref.close()
+
+
+def test_a_restart_restores_the_last_check(tmp_path, model, other, config):
+    cfg = config.model_copy(update={"check_every": 3.0})
+    obs = stream()
+    loop, _ = open_loop(tmp_path, model, other, cfg)
+    for o in obs[:130]:
+        loop.step(o)
+    before = loop.checked
+    assert before is not None and before.seq < 130  # the restart falls between checks
+    loop.close()
+    again, _ = open_loop(tmp_path, model, other, cfg)
+    assert again.checked == before
+    assert np.array_equal(again.checked.result.values, before.result.values)
+    assert np.array_equal(again.checked.result.violated, before.result.violated)
+    again.close()
+
+
+def test_resuming_with_other_design_counts_is_one_line(tmp_path, model, other, config):
+    from save_odd.errors import KnowledgeError
+
+    cfg = config.model_copy(update={"check_every": 3.0})
+    loop, _ = open_loop(tmp_path, model, other, cfg)
+    loop.run(stream(n=20))
+    loop.close()
+    with pytest.raises(KnowledgeError) as info:
+        open_loop(tmp_path, other, model, cfg)
+    assert "design-time counts differ" in str(info.value)
+    assert len(str(info.value).splitlines()) == 1
+
+
+def test_another_check_every_is_another_configuration(tmp_path, model, other, config):
+    from save_odd.errors import KnowledgeError
+
+    loop, _ = open_loop(tmp_path, model, other, config)
+    loop.run(stream(n=10))
+    loop.close()
+    with pytest.raises(KnowledgeError, match="another configuration"):
+        open_loop(tmp_path, model, other, config.model_copy(update={"check_every": 1.0}))
+
+
+def test_a_failed_execute_takes_the_counts_back(tmp_path, model, other, config):
+    cfg = config.model_copy(update={"check_every": 3.0})
+
+    class Refusing(RecordingSystem):
+        def apply(self, controller, blocked_situations):
+            if blocked_situations:
+                raise RuntimeError("actuator down")
+            super().apply(controller, blocked_situations)
+
+    loop = MapeLoop.open(
+        tmp_path / "k.sqlite",
+        model=model,
+        managed=Refusing(),
+        config=cfg,
+        candidates={"a": model, "b": other},
+        controller="a",
+    )
+    obs = stream()
+    failed = None
+    for o in obs:
+        try:
+            loop.step(o)
+        except RuntimeError:
+            failed = o
+            break
+    assert failed is not None
+    assert np.array_equal(loop.scg.counts, loop.knowledge.counts())
+    fresh, _ = open_loop(tmp_path / "fresh", model, other, cfg)
+    fresh.run([o for o in obs if o.seq < failed.seq])
+    assert np.array_equal(loop.scg.counts, fresh.scg.counts)
+    assert loop.checked == fresh.checked
+    loop.close()
+    fresh.close()

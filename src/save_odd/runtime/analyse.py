@@ -2,8 +2,11 @@
 
 from __future__ import annotations
 
+import math
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
+from functools import cached_property
+from typing import TYPE_CHECKING
 
 from save_odd.analysis import Aggregation
 from save_odd.engine import CheckResult, EngineName, check
@@ -12,7 +15,18 @@ from save_odd.runtime.events import MonitorEvent
 from save_odd.runtime.knowledge import Transition
 from save_odd.scg import AugmentedSCG
 
-__all__ = ["Analyser", "Analysis", "Counted", "count_transitions", "learn"]
+if TYPE_CHECKING:
+    from save_odd.pctl.ast import Property
+
+__all__ = [
+    "Analyser",
+    "Analysis",
+    "Cadence",
+    "CheckPoint",
+    "Counted",
+    "count_transitions",
+    "learn",
+]
 
 
 @dataclass(frozen=True)
@@ -68,6 +82,62 @@ def learn(scg: AugmentedSCG, transitions: Iterable[Transition], forgetting: floa
 
 
 @dataclass(frozen=True)
+class CheckPoint:
+    """The last check of the model: the observation it was made at and what it found.
+
+    Attributes:
+        seq: The observation's sequence number.
+        t: Its timestamp.
+        result: Every situation of the model then (with the blocked situations as sinks).
+    """
+
+    seq: int
+    t: float
+    result: CheckResult = field(repr=False, compare=False)
+
+
+@dataclass(frozen=True)
+class Cadence:
+    """When the Analyse stage checks the model again: a function of the observations only.
+
+    A check is due at an observation with a situation when there is no check yet, or when the
+    model changed since the last one (a counted transition, an adaptation) and either the
+    change must be seen at once (a counted failure, an adaptation: ``forced``) or the
+    observation is at least ``every`` seconds of observation time after the last check.
+    Observation time, not wall time: replaying the same stream, in whatever batches and with
+    restarts anywhere, checks at the same observations.
+
+    Attributes:
+        every: Seconds of observation time between checks (0: whenever the model changed).
+    """
+
+    every: float = 0.0
+
+    def due(self, t: float, last: float | None, *, stale: bool, forced: bool) -> bool:
+        """Whether an observation at ``t`` checks the model again.
+
+        Args:
+            t: The observation's timestamp.
+            last: Timestamp of the last check (None: none yet).
+            stale: The model changed since the last check.
+            forced: A failure was counted or the loop adapted since the last check.
+
+        Returns:
+            True when the model must be checked now. Time differences are compared up to four
+            units in the last place of the timestamps, so that a step of ``0.1`` s summed in
+            floating point still checks at every step.
+        """
+        if last is None:
+            return True
+        if not stale:
+            return False
+        if forced or self.every <= 0.0:
+            return True
+        slack = 4.0 * math.ulp(max(abs(t), abs(last), self.every))
+        return t - last >= self.every - slack
+
+
+@dataclass(frozen=True)
 class Analysis:
     """The verdict on the current situation (Analyse, the verifying half).
 
@@ -113,9 +183,16 @@ class Analyser:
         """The analyser of a loop configuration."""
         return cls(config.properties, config.engine, config.aggregation)
 
+    @cached_property
+    def parsed(self) -> tuple[Property, ...]:
+        """The properties, parsed once (a check then skips the parser)."""
+        from save_odd.pctl.parser import parse_property
+
+        return tuple(parse_property(p) for p in self.properties)
+
     def check(self, model: AugmentedSCG) -> CheckResult:
         """Every situation of ``model`` against every property, in one pass."""
-        return check(model, list(self.properties), engine=self.engine, aggregation=self.aggregation)
+        return check(model, list(self.parsed), engine=self.engine, aggregation=self.aggregation)
 
     def analyse(
         self,
@@ -137,8 +214,29 @@ class Analyser:
             The current situation's values and violations, and which properties hold again.
         """
         checked = result if result is not None else self.check(model)
+        return self.judge(checked, current, violated_before, index=model.index(current))
+
+    def judge(
+        self,
+        checked: CheckResult,
+        current: str,
+        violated_before: Sequence[str] = (),
+        *,
+        index: int | None = None,
+    ) -> Analysis:
+        """Judge the current situation on a check already made (the cadence's reuse).
+
+        Args:
+            checked: A check of the model (possibly made some observations ago).
+            current: The current situation's id.
+            violated_before: Properties detected violated that have not held again.
+            index: The situation's position in the model (default: found by its id).
+
+        Returns:
+            The current situation's values and violations, and which properties hold again.
+        """
         props = self.properties
-        i = model.index(current)
+        i = checked.situations.index(current) if index is None else index
         violated = tuple(p for j, p in enumerate(props) if checked.violated[i, j])
         values = {p: float(checked.values[i, j]) for j, p in enumerate(props)}
         held_again = tuple(

@@ -1,4 +1,4 @@
-"""The runtime loop's configuration: estimator, forgetting, properties, sinks, seed (frozen)."""
+"""The runtime loop's configuration: estimator, forgetting, properties, sinks, cadence (frozen)."""
 
 from __future__ import annotations
 
@@ -31,6 +31,11 @@ class RuntimeConfig(BaseModel):
         snapshot_every: Counts snapshot every this many observed transitions (restart speed).
         synchronous: SQLite ``synchronous`` in WAL mode: ``NORMAL`` survives a killed process,
             ``FULL`` also a power cut (slower).
+        check_every: Observation-time seconds between two checks of the model (0: after every
+            observation that changed it). Between checks the Analyse stage judges the current
+            situation on the last check; a counted failure or an adaptation forces the next
+            check (:class:`~save_odd.runtime.analyse.Cadence`). A fleet whose ships all report
+            at each time step is served by one check per step with the step here.
     """
 
     model_config = ConfigDict(frozen=True, extra="forbid")
@@ -45,6 +50,7 @@ class RuntimeConfig(BaseModel):
     aggregation: Literal["max", "sum", "normalised"] = "max"
     snapshot_every: int = Field(default=1000, ge=1)
     synchronous: Literal["NORMAL", "FULL"] = "NORMAL"
+    check_every: float = Field(default=0.0, ge=0.0, allow_inf_nan=False)
 
     @field_validator("properties")
     @classmethod

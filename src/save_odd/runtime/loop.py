@@ -4,21 +4,28 @@ from __future__ import annotations
 
 import logging
 import time
-from collections.abc import Iterable, Mapping
+from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
+import numpy.typing as npt
 
-from save_odd.engine import CheckResult
-from save_odd.errors import ObservationError, OptionError
+from save_odd.errors import KnowledgeError, ObservationError, OptionError
 from save_odd.odd import ODD
-from save_odd.runtime.analyse import Analyser, Analysis, Counted, count_transitions, learn
+from save_odd.runtime.analyse import (
+    Analyser,
+    Analysis,
+    Cadence,
+    CheckPoint,
+    Counted,
+    count_transitions,
+)
 from save_odd.runtime.config import RuntimeConfig
 from save_odd.runtime.decision import Decision, DecisionKind
 from save_odd.runtime.events import MonitorEvent, Observation
 from save_odd.runtime.execute import Outcome, execute
-from save_odd.runtime.knowledge import Knowledge, LoopState
+from save_odd.runtime.knowledge import Knowledge, LoopState, Transition
 from save_odd.runtime.managed import ManagedSystem
 from save_odd.runtime.monitor import Monitor
 from save_odd.runtime.plan import Plan, Planner
@@ -36,10 +43,11 @@ class MapeLoop:
 
     * **Monitor** (:class:`Monitor`): :class:`Observation` in, :class:`MonitorEvent` list out
       (an :class:`ObservationError` rejects a bad one, logged with the reason);
-    * **Analyse** (:func:`count_transitions`, :func:`learn`, :class:`Analyser`): the stream's
-      transitions (:class:`Counted`) are counted into the online SCG (estimator and forgetting
-      from the configuration), the properties are checked in every situation and the current
-      one is judged (:class:`Analysis`);
+    * **Analyse** (:func:`count_transitions`, :class:`Cadence`, :class:`Analyser`): the
+      stream's transitions (:class:`Counted`) are counted into the online SCG (estimator and
+      forgetting from the configuration); when the cadence says a check is due the
+      properties are checked in every situation (:class:`CheckPoint`), and the current
+      situation is judged on the last check (:class:`Analysis`);
     * **Plan** (:class:`Planner`): sinks critical situations
       (:func:`~save_odd.analysis.synthesise`, at most ``max_sinks``) and selects among the
       candidate controllers (:func:`~save_odd.analysis.select`), once per trigger (current
@@ -53,11 +61,12 @@ class MapeLoop:
     Attributes:
         knowledge: The knowledge base.
         config: Its configuration.
-        scg: The online model (without sinks).
         managed: The managed system.
         monitor: The Monitor stage.
+        cadence: When the Analyse stage checks again (``config.check_every``).
         analyser: The Analyse stage's checker.
         planner: The Plan stage (it holds the candidates).
+        checked: The last check of the model (None before the first).
     """
 
     def __init__(
@@ -68,15 +77,24 @@ class MapeLoop:
         monitor: Monitor,
         candidates: Mapping[str, AugmentedSCG],
         initial_controller: str | None,
+        rebuild: Callable[[npt.NDArray[np.float64]], AugmentedSCG],
     ) -> None:
         self.knowledge = knowledge
         self.config = knowledge.config
-        self.scg = model
         self.managed = managed
         self.monitor = monitor
+        self.cadence = Cadence(self.config.check_every)
         self.analyser = Analyser.from_config(self.config)
         self.planner = Planner.from_config(self.config, dict(candidates), initial_controller)
-        self._result: CheckResult | None = None
+        self.checked: CheckPoint | None = None
+        self._online = _Online(model, self.config.forgetting, rebuild)
+        self._stale = False  # the model changed since the last check
+        self._forced = False  # ...by a failure or an adaptation: the next check is due at once
+
+    @property
+    def scg(self) -> AugmentedSCG:
+        """The online model (without sinks), built from the counts when it is asked for."""
+        return self._online.scg
 
     @property
     def candidates(self) -> Mapping[str, AugmentedSCG]:
@@ -137,23 +155,86 @@ class MapeLoop:
             controller=controller,
         )
         unseen = model.estimator.unseen if model.estimator is not None else "self-loop"
-        online = AugmentedSCG.from_counts(
-            knowledge.counts(),
-            situations=model.situations,
-            failures=model.failures,
-            estimator=cfg.estimator,
-            alpha=cfg.alpha,
-            unseen=unseen,
-            names=model.names,
-            labels=model.extra_labels,
-            odd=model.odd,
-        )
+
+        def rebuild(counts: npt.NDArray[np.float64]) -> AugmentedSCG:
+            return AugmentedSCG.from_counts(
+                counts,
+                situations=model.situations,
+                failures=model.failures,
+                estimator=cfg.estimator,
+                alpha=cfg.alpha,
+                unseen=unseen,
+                names=model.names,
+                labels=model.extra_labels,
+                odd=model.odd,
+            )
+
         the_odd = odd if odd is not None else model.odd
         monitor = Monitor(model.situations, model.failures, the_odd)
-        loop = cls(knowledge, online, managed, monitor, cands, controller)
+        try:
+            online = rebuild(knowledge.counts())
+            loop = cls(knowledge, online, managed, monitor, cands, controller, rebuild)
+            if cfg.check_every > 0.0 and knowledge.state.last_seq > 0:
+                loop._resume(base)
+        except BaseException:
+            knowledge.close()
+            raise
         state = knowledge.state
         managed.apply(state.controller, state.blocked)
         return loop
+
+    def _resume(self, base: npt.NDArray[np.float64]) -> None:
+        """Find the last check of the stored run and make it again (a restart between checks).
+
+        The cadence is a function of the stored observations, so the check points are found
+        by walking them; the counts at the last one are the pre-deployment counts plus every
+        transition logged up to it (the operations of :meth:`AugmentedSCG.observe`).
+        """
+        kb = self.knowledge
+        failures = set(self.monitor.failures)
+        moves: dict[int, list[Transition]] = {}
+        for x in kb.transitions():
+            moves.setdefault(x.seq, []).append(x)
+        adapted = {
+            int(d["seq"]): tuple(d["blocked"]) for d in kb.decisions() if d["kind"] == "adapt"
+        }
+        at: tuple[int, float, tuple[str, ...]] | None = None
+        blocked: tuple[str, ...] = ()
+        stale = forced = False
+        last = 0
+        for e in kb.events():
+            if e.seq == last or e.kind == "rejected":
+                continue
+            last = e.seq
+            xs = moves.get(e.seq, ())
+            stale = stale or bool(xs)
+            forced = forced or any(x.dst in failures for x in xs)
+            if e.kind == "situation" and self.cadence.due(
+                e.t, None if at is None else at[1], stale=stale, forced=forced
+            ):
+                at, stale, forced = (e.seq, e.t, blocked), False, False
+            if e.seq in adapted:
+                blocked, stale, forced = adapted[e.seq], True, True
+        counts = np.array(base, dtype=np.float64)
+        then: npt.NDArray[np.float64] | None = None
+        index = {s: i for i, s in enumerate(kb.states)}
+        for seq in sorted(moves):
+            if at is not None and then is None and seq > at[0]:
+                then = counts.copy()
+            for x in moves[seq]:
+                _count(counts, index[x.src], index[x.dst], self.config.forgetting)
+        if not np.array_equal(counts, kb.counts()):
+            raise KnowledgeError(
+                f"{kb.path}: the design-time counts differ from those the knowledge base "
+                "started from (resume it with the model it was made with)"
+            )
+        self._stale, self._forced = stale, forced
+        if at is None:
+            return
+        model = self._online.build(counts if then is None else then)
+        seq, t, sinks = at
+        checked = model.with_sinks(sinks) if sinks else model
+        self.checked = CheckPoint(seq, t, self.analyser.check(checked))
 
     def close(self) -> None:
         """Close the knowledge base."""
@@ -200,21 +281,38 @@ class MapeLoop:
                 latency_s=time.perf_counter() - start,
             )
         counted = count_transitions(events, st.prev)  # Analyse: the model
-        scg = learn(self.scg, counted.transitions, self.config.forgetting)
-        cached = None if counted.transitions else self._result
-        analysis: Analysis | None = None
-        plan: Plan | None = None
-        if counted.current is not None:
-            model = scg.with_sinks(st.blocked) if st.blocked else scg
-            analysis = self.analyser.analyse(model, counted.current, st.violated, result=cached)
-            cached = analysis.result
-            plan = self.planner.plan(model, scg, analysis, st)  # Plan
-            if plan is not None and plan.kind == "adapt":
-                cached = None  # the blocked situations change the checked model
-        outcome = _outcome(events, st, counted, analysis, plan, scg)
-        execute(self.knowledge, self.managed, outcome)  # Execute
-        self.scg, self._result = scg, cached
+        online = self._online
+        undo = online.count(counted.transitions)
+        try:
+            stale = self._stale or bool(counted.transitions)
+            failed = any(x.dst in self.monitor.failures for x in counted.transitions)
+            forced = self._forced or failed
+            checked = self.checked
+            analysis: Analysis | None = None
+            plan: Plan | None = None
+            if counted.current is not None:
+                last = None if checked is None else checked.t
+                if self.cadence.due(obs.t, last, stale=stale, forced=forced):
+                    result = self.analyser.check(self._with_sinks(online.scg, st.blocked))
+                    checked, stale, forced = CheckPoint(obs.seq, obs.t, result), False, False
+                assert checked is not None  # a first check is always due
+                analysis = self.analyser.judge(checked.result, counted.current, st.violated)
+                if self.planner.needed(analysis, st):  # Plan
+                    scg = online.scg
+                    plan = self.planner.plan(self._with_sinks(scg, st.blocked), scg, analysis, st)
+                    if plan is not None and plan.kind == "adapt":
+                        stale = forced = True  # the blocked situations change the checked model
+            outcome = _outcome(events, st, counted, analysis, plan, online.counts)
+            execute(self.knowledge, self.managed, outcome)  # Execute
+        except BaseException:
+            online.undo(undo)
+            raise
+        self.checked, self._stale, self._forced = checked, stale, forced
         return replace(outcome.decision, latency_s=time.perf_counter() - start)
+
+    @staticmethod
+    def _with_sinks(scg: AugmentedSCG, blocked: tuple[str, ...]) -> AugmentedSCG:
+        return scg.with_sinks(blocked) if blocked else scg
 
     def _replay(self, obs: Observation, st: LoopState) -> Decision:
         stored = self.knowledge.decision(obs.seq)
@@ -243,7 +341,7 @@ def _outcome(
     counted: Counted,
     analysis: Analysis | None,
     plan: Plan | None,
-    scg: AugmentedSCG,
+    counts: npt.NDArray[np.float64],
 ) -> Outcome:
     """Compose the stages' outputs into the decision and the new state."""
     first = events[0]
@@ -279,4 +377,75 @@ def _outcome(
         synthesis=None if plan is None else dict(plan.synthesis),
         selection=None if plan is None or plan.selection is None else dict(plan.selection),
     )
-    return Outcome(new, tuple(events), counted.transitions, decision, scg.counts)
+    return Outcome(new, tuple(events), counted.transitions, decision, counts)
+
+
+def _count(counts: npt.NDArray[np.float64], i: int, j: int, forgetting: float) -> None:
+    """One transition ``i -> j`` counted in place, as :meth:`AugmentedSCG.observe` counts it."""
+    counts[i] *= forgetting
+    counts[i, j] += 1.0
+
+
+_OBSERVE_AT_MOST = 4
+"""Pending transitions re-estimated one row at a time (``observe``); more rebuild the model."""
+
+
+class _Online:
+    """The online model: counts updated in place per transition, the SCG built when needed.
+
+    Between checks nothing reads the SCG, so a transition costs two row operations; when the
+    SCG is asked for, the pending transitions are applied with :meth:`AugmentedSCG.observe`
+    (a few) or the model is estimated again from the counts (many). Both give the same bits:
+    the estimators compute a row the same way whether one row or all are estimated, which is
+    what a restart relies on too (the counts from the knowledge base, then ``from_counts``).
+    """
+
+    def __init__(
+        self,
+        scg: AugmentedSCG,
+        forgetting: float,
+        build: Callable[[npt.NDArray[np.float64]], AugmentedSCG],
+    ) -> None:
+        base = scg.counts if scg.counts is not None else np.zeros((scg.n_states, scg.n_states))
+        self.counts = np.array(base, dtype=np.float64)
+        self.forgetting = forgetting
+        self._scg: AugmentedSCG | None = scg
+        self._build = build
+        self._pending: list[tuple[str, str]] = []
+        self._index = {s: i for i, s in enumerate(scg.states)}
+
+    def build(self, counts: npt.NDArray[np.float64]) -> AugmentedSCG:
+        """The SCG of ``counts`` (estimated as :meth:`MapeLoop.open` does)."""
+        return self._build(counts)
+
+    @property
+    def scg(self) -> AugmentedSCG:
+        """The SCG of the counts now."""
+        scg = self._scg
+        if scg is None or len(self._pending) > _OBSERVE_AT_MOST:
+            scg = self._build(self.counts)
+            self._pending.clear()
+        for src, dst in self._pending:
+            scg = scg.observe(src, dst, forgetting=self.forgetting)
+        self._pending.clear()
+        self._scg = scg
+        return scg
+
+    def count(self, transitions: Sequence[Transition]) -> list[tuple[int, npt.NDArray[np.float64]]]:
+        """Count ``transitions`` in place; return what :meth:`undo` needs to take them back."""
+        saved = []
+        for x in transitions:
+            i, j = self._index[x.src], self._index[x.dst]
+            saved.append((i, self.counts[i].copy()))
+            _count(self.counts, i, j, self.forgetting)
+            self._pending.append((x.src, x.dst))
+        return saved
+
+    def undo(self, saved: list[tuple[int, npt.NDArray[np.float64]]]) -> None:
+        """Take back the transitions of one :meth:`count` (the observation was not stored)."""
+        if not saved:
+            return
+        for i, row in reversed(saved):
+            self.counts[i] = row
+        self._pending.clear()
+        self._scg = None  # rebuilt from the counts on next use

@@ -88,6 +88,11 @@ class Planner:
             config.aggregation,
         )
 
+    @staticmethod
+    def needed(analysis: Analysis, state: LoopState) -> bool:
+        """Whether :meth:`plan` has something to plan for (a violation not yet planned for)."""
+        return bool(analysis.violated) and analysis.trigger not in state.tried
+
     def plan(
         self, model: AugmentedSCG, online: AugmentedSCG, analysis: Analysis, state: LoopState
     ) -> Plan | None:
@@ -104,7 +109,7 @@ class Planner:
             planned for; the plan otherwise.
         """
         trigger = analysis.trigger
-        if not analysis.violated or trigger in state.tried:
+        if not self.needed(analysis, state):
             return None
         props = list(self.properties)
         current = analysis.current
