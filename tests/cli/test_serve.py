@@ -72,3 +72,22 @@ def test_auto_reuses_the_designs_beside_the_knowledge_base(designs, tmp_path):
     setup = build_setup(SCENARIO, "auto", tmp_path / "k.sqlite")
     assert (tmp_path / "designs" / "marker").read_text() == "kept"
     assert setup.controller == "design_00"
+
+
+def test_the_check_cadence_is_the_scenarios_step_unless_given(designs, tmp_path):
+    from save_odd.cli.serve import build_setup
+    from save_odd.maritime.scenario import read_scenario
+
+    setup = build_setup(SCENARIO, str(designs), tmp_path / "k.sqlite")
+    assert setup.config.check_every == read_scenario(SCENARIO).time_step_s
+    every = build_setup(SCENARIO, str(designs), tmp_path / "k.sqlite", check_every=0.0)
+    assert every.config.check_every == 0.0
+
+
+@pytest.mark.parametrize("command", ["serve", "deploy"])
+@pytest.mark.parametrize("value", ["-1", "nan", "inf"])
+def test_a_bad_check_every_is_one_line(command, value, capsys):
+    assert run_app([command, str(SCENARIO), "--check-every", value]) == 2
+    err = capsys.readouterr().err
+    assert "--check-every" in err and "Traceback" not in err
+    assert len(err.strip().splitlines()) == 1

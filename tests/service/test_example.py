@@ -6,9 +6,13 @@ import importlib.util
 
 from support import REPO, SCENARIO, TOKEN, start_server
 
-from save_odd.maritime.deploy import deploy_perturbations, load_portfolio, run_deploy
+from save_odd.maritime.deploy import (
+    deploy_config,
+    deploy_perturbations,
+    load_portfolio,
+    run_deploy,
+)
 from save_odd.maritime.scenario import read_scenario
-from save_odd.runtime import RuntimeConfig
 from save_odd.runtime.client import SaveClient
 
 STRICT = ('P<=0.05 [ F<=120 "f1" ]', 'P<=0.05 [ F<=120 "f2" ]')  # violated early: it adapts
@@ -28,7 +32,8 @@ def test_the_example_over_http_decides_as_deploy_in_process(designs, tmp_path):
     portfolio = load_portfolio(designs)
     perts = deploy_perturbations(sc)
     seeds, steps = 3, 250
-    config = RuntimeConfig(properties=STRICT)
+    config = deploy_config(sc, properties=STRICT)  # as `serve` builds it: one check a step
+    assert config.check_every == sc.time_step_s
     local = run_deploy(
         sc,
         portfolio,

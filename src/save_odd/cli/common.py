@@ -27,6 +27,7 @@ if TYPE_CHECKING:
 
 __all__ = [
     "BoundsFileOpt",
+    "CheckEveryOpt",
     "EngineOpt",
     "ForgettingOpt",
     "JsonOpt",
@@ -75,6 +76,16 @@ ForgettingOpt = Annotated[
 MaxSinksOpt = Annotated[
     int | None, typer.Option("--max-sinks", min=0, help="Most situations blocked.")
 ]
+
+CheckEveryOpt = Annotated[
+    float | None,
+    typer.Option(
+        "--check-every",
+        help="Seconds of observation time between model checks (default: the scenario's "
+        "time step; 0: after every observation).",
+    ),
+]
+"""The check cadence of a SAVE loop (``deploy``, ``serve``): ``RuntimeConfig.check_every``."""
 
 OutOpt = Annotated[Path | None, typer.Option("--out", help="Folder for JSON and figures.")]
 

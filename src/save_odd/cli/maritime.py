@@ -16,6 +16,7 @@ from save_odd.cli.app import (
     styled,
 )
 from save_odd.cli.common import (
+    CheckEveryOpt,
     ForgettingOpt,
     LoopPropOpt,
     MaxSinksOpt,
@@ -244,6 +245,7 @@ def deploy(
     ] = "slow-down",
     forgetting: ForgettingOpt = None,
     max_sinks: MaxSinksOpt = None,
+    check_every: CheckEveryOpt = None,
     json_out: Annotated[bool, typer.Option("--json", help="Print metrics.json.")] = False,
 ) -> None:
     """Run the design-time controller (baseline) and SAVE on the same seeds and perturbations."""
@@ -266,8 +268,12 @@ def deploy(
         check_option(forgetting, "--forgetting", gt=0, le=1)
     if steps is not None:
         check_option(steps, "--steps", ge=1, le=MAX_STEPS, integer=True)
+    if check_every is not None:
+        check_option(check_every, "--check-every", ge=0)
     sc = read_scenario(scenario_file)
-    config = deploy_config(sc, properties=prop, forgetting=forgetting, max_sinks=max_sinks)
+    config = deploy_config(
+        sc, properties=prop, forgetting=forgetting, max_sinks=max_sinks, check_every=check_every
+    )
     if designs == "auto":
         with err_console.status("designing controllers (auto: 4 designs x 16 episodes)"):
             portfolio = auto_designs(sc, out / "designs", properties=config.properties)

@@ -9,7 +9,7 @@ from typing import TYPE_CHECKING, Annotated
 import typer
 
 from save_odd.cli.app import err_console
-from save_odd.cli.common import ForgettingOpt, LoopPropOpt, MaxSinksOpt
+from save_odd.cli.common import CheckEveryOpt, ForgettingOpt, LoopPropOpt, MaxSinksOpt
 
 if TYPE_CHECKING:
     from save_odd.service import ServiceSetup
@@ -25,6 +25,7 @@ def build_setup(
     properties: list[str] | None = None,
     forgetting: float | None = None,
     max_sinks: int | None = None,
+    check_every: float | None = None,
 ) -> ServiceSetup:
     """What ``deploy`` gives its SAVE arm, for a service: scenario, designs and configuration.
 
@@ -36,6 +37,8 @@ def build_setup(
         properties: PCTL properties (default: the scenario's, else the authors').
         forgetting: Forgetting factor (default: the runtime's).
         max_sinks: Most situations blocked (default: the runtime's).
+        check_every: Seconds of observation time between model checks (default: the
+            scenario's time step).
 
     Returns:
         The setup :func:`~save_odd.service.create_app` opens.
@@ -46,7 +49,13 @@ def build_setup(
     from save_odd.service import ServiceSetup
 
     sc = read_scenario(scenario_file)
-    config = deploy_config(sc, properties=properties, forgetting=forgetting, max_sinks=max_sinks)
+    config = deploy_config(
+        sc,
+        properties=properties,
+        forgetting=forgetting,
+        max_sinks=max_sinks,
+        check_every=check_every,
+    )
     if designs == "auto":
         folder = knowledge.parent / "designs"
         if (folder / "report.json").is_file():
@@ -102,6 +111,7 @@ def serve(
     prop: LoopPropOpt = None,
     forgetting: ForgettingOpt = None,
     max_sinks: MaxSinksOpt = None,
+    check_every: CheckEveryOpt = None,
     max_batch: Annotated[
         int, typer.Option("--max-batch", help="Most observations in one request.")
     ] = 1000,
@@ -118,6 +128,8 @@ def serve(
     check_option(max_body, "--max-body-bytes", ge=1024, le=1 << 30, integer=True)
     if forgetting is not None:
         check_option(forgetting, "--forgetting", gt=0, le=1)
+    if check_every is not None:
+        check_option(check_every, "--check-every", ge=0)
     token = load_token(token_file)
     check_bind(host, token)
     setup = build_setup(
@@ -127,6 +139,7 @@ def serve(
         properties=prop,
         forgetting=forgetting,
         max_sinks=max_sinks,
+        check_every=check_every,
     )
     import uvicorn
 

@@ -150,13 +150,19 @@ def deploy_config(
     properties: Sequence[str] | None = None,
     forgetting: float | None = None,
     max_sinks: int | None = None,
+    check_every: float | None = None,
 ) -> RuntimeConfig:
     """The SAVE arm's runtime configuration: the given options over the runtime's defaults.
 
     The properties are ``properties``, else the scenario's, else the runtime's default (the
-    authors'); ``deploy`` and ``serve`` build their loops from this one rule.
+    authors'); ``deploy`` and ``serve`` build their loops from this one rule. The model is
+    checked once per ``check_every`` seconds of observation time, by default the scenario's
+    time step: every ship of a fleet reports at each step, and one check per step serves them
+    all (a failure or an adaptation is checked at once; 0 checks after every observation).
     """
-    updates: dict[str, object] = {}
+    updates: dict[str, object] = {
+        "check_every": scenario.time_step_s if check_every is None else check_every
+    }
     if properties or scenario.properties:
         updates["properties"] = tuple(properties or scenario.properties)
     if forgetting is not None:
