@@ -1,5 +1,7 @@
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 from support import PROPS, toy_setup, toy_stream
@@ -111,5 +113,36 @@ def test_check_times_are_reported(toy):
     try:
         host.observe(toy_stream(20))
         assert seen and all(s >= 0 for s in seen)
+    finally:
+        host.close()
+
+
+@pytest.mark.parametrize(
+    ("sizes", "restart_after"),
+    [((1,), None), ((7,), 3), ((50, 1, 13), 1), ((200,), None), ((3, 97), 1)],
+    ids=["one by one", "batches of 7, restart", "mixed, restart", "one batch", "uneven, restart"],
+)
+def test_cadenced_decisions_do_not_depend_on_batches_or_restarts(tmp_path, sizes, restart_after):
+    """check_every > 0: the same stream gives the same decisions however it is delivered."""
+    base = toy_setup(tmp_path / "ref.sqlite")
+    config = base.config.model_copy(update={"check_every": 2.0})
+    ref = replace(base, config=config)
+    obs = toy_stream()
+    expected, _ = reference(ref, tmp_path / "ref.sqlite", obs)
+    assert any(d.kind == "adapt" for d in expected)
+    setup = replace(ref, knowledge=tmp_path / "k.sqlite")
+    host = LoopHost(setup)
+    got, i, k = [], 0, 0
+    while i < len(obs):
+        size = sizes[k % len(sizes)]
+        got += host.observe(obs[i : i + size])
+        i, k = i + size, k + 1
+        if restart_after is not None and k % (restart_after * 5) == 0:
+            host.close()
+            host = LoopHost(setup)
+    try:
+        assert got == expected
+        stored = [d.to_dict() for d in expected if d.kind != "keep"]
+        assert host.loop.knowledge.decisions() == stored
     finally:
         host.close()
