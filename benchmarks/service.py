@@ -1,12 +1,16 @@
 """The MAPE-K loop over HTTP on loopback: throughput, latency, and kill-restart durability.
 
 Rows: the in-process loop, HTTP one by one, HTTP in batches, at 17 and 200 situations (real
-uvicorn in a subprocess, the sync client here). Then 20 SIGKILLs at random points of a
+uvicorn in a subprocess, the sync client here), under both check contracts: ``check_every=0``
+(the model is checked after every observation that changed it) and ``check_every=1`` s (4
+vessels each reporting at 1 Hz, the maritime simulator's step and `deploy`'s default: one check
+per second serves the 4). At 200 situations with the cadence, HTTP also on plain asyncio + h11
+beside uvloop + httptools (`uvicorn[standard]`). Then 20 SIGKILLs at random points of a
 10,000-observation stream sent to `save-odd serve` (the maritime example, properties strict
-enough that the loop adapts): acknowledged decisions lost, duplicated, and whether the final
-state and decision log equal an uninterrupted run's.
+enough that the loop adapts), under both contracts: acknowledged decisions lost, duplicated,
+and whether the final state and decision log equal an uninterrupted run's.
 
-    python benchmarks/service.py            # the full run (a few minutes)
+    python benchmarks/service.py            # the full run (several minutes)
     python benchmarks/service.py --quick    # smaller samples, 3 kills on 2,000 observations
 """
 
@@ -40,37 +44,43 @@ STRICT = ('P<=0.05 [ F<=120 "f1" ]', 'P<=0.05 [ F<=120 "f2" ]')
 TOKEN = "benchmark-token"
 TARGETS = {"batch_obs_s": 2000.0, "single_obs_s": 300.0, "p99_ms": 20.0}
 BATCH = 100
+VESSELS = 4
+CADENCE_S = 1.0  # each vessel reports at 1 Hz; one check per second serves every vessel
+STACKS = {"uvloop+httptools": ("uvloop", "httptools"), "asyncio+h11": ("asyncio", "h11")}
 
 
-def setup(n: int, knowledge: Path) -> ServiceSetup:
+def setup(n: int, knowledge: Path, every: float) -> ServiceSetup:
     cands = {f"c{j}": model(n, j, 0.3) for j in range(4)}
-    return ServiceSetup(knowledge, model(n, 0, 0.3), RuntimeConfig(), None, cands, "c0")
+    config = RuntimeConfig(check_every=every)
+    return ServiceSetup(knowledge, model(n, 0, 0.3), config, None, cands, "c0")
 
 
 def walk(n: int, count: int, start: int = 1) -> list[Observation]:
-    """Situation readings of 4 vessels, each moving to another situation 20 % of the time."""
+    """4 vessels reporting at 1 Hz (the same ``t``), each changing situation 20 % of the time."""
     rng = np.random.default_rng(1)
-    cur = [0, 0, 0, 0]
+    cur = [0] * VESSELS
     out = []
     for seq in range(start, start + count):
-        v = seq % 4
+        v = seq % VESSELS
         cur[v] = int(rng.integers(n)) if rng.random() < 0.2 else cur[v]
-        out.append(Observation(seq, float(seq), v, situation=f"s{cur[v] + 1}"))
+        t = float((seq - 1) // VESSELS)
+        out.append(Observation(seq, t, v, situation=f"s{cur[v] + 1}"))
     return out
 
 
-def serve_synthetic(n: int, knowledge: str) -> None:
+def serve_synthetic(n: int, knowledge: str, every: float, stack: str) -> None:
     """Child mode: serve the synthetic ``n``-situation model on real uvicorn, port 0."""
     import uvicorn
 
     from save_odd.service import create_app
 
-    app = create_app(setup(n, Path(knowledge)), token=TOKEN)
+    app = create_app(setup(n, Path(knowledge), every), token=TOKEN)
     sock = socket.socket(socket.AF_INET, socket.SOCK_STREAM, socket.IPPROTO_TCP)  # NODELAY
     sock.bind(("127.0.0.1", 0))
     sock.listen(128)
     print(f"listening http://127.0.0.1:{sock.getsockname()[1]}", file=sys.stderr, flush=True)
-    config = uvicorn.Config(app, log_level="warning", access_log=False)
+    loop, http = STACKS[stack]
+    config = uvicorn.Config(app, log_level="warning", access_log=False, loop=loop, http=http)
     uvicorn.Server(config).run(sockets=[sock])
 
 
@@ -110,10 +120,9 @@ def pct(lat_s: list[float]) -> dict[str, float]:
     }
 
 
-def throughput(n: int, single: int, batched: int, tmp: Path) -> list[dict[str, Any]]:
-    rows: list[dict[str, Any]] = []
-    obs = walk(n, single)
-    host = LoopHost(setup(n, tmp / f"inproc{n}.sqlite"))
+def in_process(n: int, every: float, count: int, tmp: Path) -> dict[str, Any]:
+    obs = walk(n, count)
+    host = LoopHost(setup(n, tmp / f"inproc{n}_{every:g}.sqlite", every))
     lat = []
     t0 = time.perf_counter()
     for o in obs:
@@ -122,12 +131,17 @@ def throughput(n: int, single: int, batched: int, tmp: Path) -> list[dict[str, A
         lat.append(time.perf_counter() - t1)
     wall = time.perf_counter() - t0
     host.close()
-    rows.append({"situations": n, "mode": "in-process", "n": single, "obs_s": single / wall})
-    rows[-1] |= pct(lat)
-    server = Server(
-        [sys.executable, __file__, "--serve", str(n), str(tmp / f"http{n}.sqlite")],
-        tmp / "serve.log",
-    )
+    return {"mode": "in-process", "n": count, "obs_s": count / wall} | pct(lat)
+
+
+def over_http(
+    n: int, every: float, single: int, batched: int, tmp: Path, stack: str
+) -> list[dict[str, Any]]:
+    rows: list[dict[str, Any]] = []
+    obs = walk(n, single)
+    db = tmp / f"http{n}_{every:g}_{stack}.sqlite"
+    cmd = [sys.executable, __file__, "--serve", str(n), str(db), str(every), stack]
+    server = Server(cmd, tmp / "serve.log")
     try:
         with SaveClient(server.url, token=TOKEN) as client:
             lat = []
@@ -137,8 +151,7 @@ def throughput(n: int, single: int, batched: int, tmp: Path) -> list[dict[str, A
                 client.observe(o)
                 lat.append(time.perf_counter() - t1)
             wall = time.perf_counter() - t0
-            rows.append({"situations": n, "mode": "http single", "n": single})
-            rows[-1] |= {"obs_s": single / wall} | pct(lat)
+            rows.append({"mode": "http single", "n": single, "obs_s": single / wall} | pct(lat))
             more = walk(n, batched, start=single + 1)
             lat = []
             t0 = time.perf_counter()
@@ -147,12 +160,24 @@ def throughput(n: int, single: int, batched: int, tmp: Path) -> list[dict[str, A
                 client.observe(more[i : i + BATCH])
                 lat.append(time.perf_counter() - t1)
             wall = time.perf_counter() - t0
-            rows.append({"situations": n, "mode": f"http batch {BATCH}", "n": batched})
-            rows[-1] |= {"obs_s": batched / wall} | pct(lat)
+            rows.append({"mode": f"http batch {BATCH}", "n": batched, "obs_s": batched / wall})
+            rows[-1] |= pct(lat)
     finally:
         server.kill()
     for r in rows:
+        r["server"] = stack
+    return rows
+
+
+def throughput(n: int, every: float, single: int, batched: int, tmp: Path) -> list[dict[str, Any]]:
+    """In process, then over HTTP (both server stacks at 200 situations with the cadence)."""
+    rows = [in_process(n, every, single, tmp)]
+    stacks = list(STACKS) if n == 200 and every > 0 else ["uvloop+httptools"]
+    for stack in stacks:
+        rows += over_http(n, every, single, batched, tmp, stack)
+    for r in rows:
         r["obs_s"] = round(r["obs_s"], 1)
+        r |= {"situations": n, "check_every_s": every}
     return rows
 
 
@@ -171,22 +196,27 @@ def maritime_stream(n: int, seed: int = 5, streams: int = 8) -> list[Observation
     return out
 
 
-def kill_restart(total: int, kills: int, tmp: Path) -> dict[str, Any]:
+def kill_restart(total: int, kills: int, every: float, tmp: Path) -> dict[str, Any]:
     from save_odd.cli.serve import build_setup
     from save_odd.maritime.deploy import auto_designs
     from save_odd.maritime.scenario import read_scenario
 
     designs = tmp / "designs"
-    auto_designs(read_scenario(SCENARIO), designs, n_designs=2, episodes=2)
+    if not designs.is_dir():
+        auto_designs(read_scenario(SCENARIO), designs, n_designs=2, episodes=2)
     obs = maritime_stream(total)
-    ref = LoopHost(build_setup(SCENARIO, str(designs), tmp / "ref.sqlite", properties=[*STRICT]))
+    ref_db = tmp / f"ref{every:g}.sqlite"
+    ref = LoopHost(
+        build_setup(SCENARIO, str(designs), ref_db, properties=[*STRICT], check_every=every)
+    )
     expected = ref.observe(obs)
     expected_log, expected_state = ref.decisions(), ref.state()
     ref.close()
     by_seq = {d.seq: d for d in expected}
-    db, log = tmp / "killed.sqlite", tmp / "kill.log"
+    db, log = tmp / f"killed{every:g}.sqlite", tmp / "kill.log"
     cmd = [sys.executable, "-c", "from save_odd.cli import main; main()", "serve", str(SCENARIO)]
     cmd += ["--designs", str(designs), "--knowledge", str(db), "--port", "0"]
+    cmd += ["--check-every", str(every)]
     cmd += [a for p in STRICT for a in ("--property", p)]
     rng = random.Random(20)
     batches = [obs[i : i + 50] for i in range(0, total, 50)]
@@ -222,6 +252,7 @@ def kill_restart(total: int, kills: int, tmp: Path) -> dict[str, Any]:
     lost = sum(1 for d in fresh if d.kind != "keep" and d.to_dict() not in stored)
     wrong = sum(1 for d in acknowledged if d.kind != "replay" and d != by_seq[d.seq])
     return {
+        "check_every_s": every,
         "observations": total,
         "kills": killed,
         "restarts": restarts,
@@ -238,26 +269,41 @@ def kill_restart(total: int, kills: int, tmp: Path) -> dict[str, Any]:
 
 def main() -> int:
     if sys.argv[1:2] == ["--serve"]:
-        serve_synthetic(int(sys.argv[2]), sys.argv[3])
+        serve_synthetic(int(sys.argv[2]), sys.argv[3], float(sys.argv[4]), sys.argv[5])
         return 0
     quick = "--quick" in sys.argv
     started = time.perf_counter()
     with tempfile.TemporaryDirectory() as d:
         tmp = Path(d)
         rows = []
-        for n in (17, 200):
-            rows += throughput(n, 300 if quick else 2000, 2000 if quick else 10_000, tmp)
-        durability = kill_restart(2000 if quick else 10_000, 3 if quick else 20, tmp)
-    at200 = {r["mode"]: r for r in rows if r["situations"] == 200}
-    checks = {
-        "batch_obs_s": at200[f"http batch {BATCH}"]["obs_s"] >= TARGETS["batch_obs_s"],
-        "single_obs_s": at200["http single"]["obs_s"] >= TARGETS["single_obs_s"],
-        "p99_ms": at200["http single"]["p99_ms"] <= TARGETS["p99_ms"],
-    }
+        for every in (0.0, CADENCE_S):
+            for n in (17, 200):
+                rows += throughput(n, every, 300 if quick else 2000, 2000 if quick else 10_000, tmp)
+        durability = [
+            kill_restart(2000 if quick else 10_000, 3 if quick else 20, every, tmp)
+            for every in (0.0, CADENCE_S)
+        ]
+    checks = {}
+    for every in (0.0, CADENCE_S):
+        at200 = {
+            r["mode"]: r
+            for r in rows
+            if r["situations"] == 200
+            and r["check_every_s"] == every
+            and r.get("server", "uvloop+httptools") == "uvloop+httptools"
+        }
+        checks[f"check_every={every:g}"] = {
+            "batch_obs_s": at200[f"http batch {BATCH}"]["obs_s"] >= TARGETS["batch_obs_s"],
+            "single_obs_s": at200["http single"]["obs_s"] >= TARGETS["single_obs_s"],
+            "p99_ms": at200["http single"]["p99_ms"] <= TARGETS["p99_ms"],
+        }
     result = {
         "benchmark": "service",
         "quick": quick,
         "cpus": os.cpu_count(),
+        "load_average": [round(x, 2) for x in os.getloadavg()],
+        "vessels": VESSELS,
+        "cadence_s": CADENCE_S,
         "rows": rows,
         "targets_at_200": TARGETS,
         "meets_targets_at_200": checks,
@@ -266,13 +312,15 @@ def main() -> int:
     }
     OUT.parent.mkdir(parents=True, exist_ok=True)
     OUT.write_text(json.dumps(result, indent=2) + "\n", encoding="utf-8")
-    print("| situations | mode | n | obs/s | p50 ms | p99 ms |")
-    print("|---|---|---|---|---|---|")
+    print("| check_every | situations | mode | server | n | obs/s | p50 ms | p99 ms |")
+    print("|---|---|---|---|---|---|---|---|")
     for r in rows:
-        cells = [r["situations"], r["mode"], r["n"], r["obs_s"], r["p50_ms"], r["p99_ms"]]
+        cells = [r["check_every_s"], r["situations"], r["mode"], r.get("server", "")]
+        cells += [r["n"], r["obs_s"], r["p50_ms"], r["p99_ms"]]
         print("| " + " | ".join(str(c) for c in cells) + " |")
     print(f"targets at 200 situations {TARGETS}: {checks}")
-    print("kill-restart: " + json.dumps(durability))
+    for k in durability:
+        print("kill-restart: " + json.dumps(k))
     return 0
 
 
