@@ -43,7 +43,7 @@ def outcome(seq, kind="keep", *, transitions=0, before=None, controller="a", blo
     )
     events = (MonitorEvent(seq, float(seq), 0, "situation", "s2"),)
     decision = Decision(seq, float(seq), 0, kind, "s2", controller, blocked)
-    return Outcome(state, events, xs, decision, np.full((5, 5), float(seq)))
+    return Outcome(state, events, xs, decision, lambda: np.full((5, 5), float(seq)))
 
 
 def snapshots(kb):

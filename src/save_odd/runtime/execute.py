@@ -2,15 +2,14 @@
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field
-
-import numpy as np
-import numpy.typing as npt
 
 from save_odd.runtime.decision import Decision
 from save_odd.runtime.events import MonitorEvent
 from save_odd.runtime.knowledge import Knowledge, LoopState, Transition
 from save_odd.runtime.managed import ManagedSystem
+from save_odd.scg.model import Counts
 
 __all__ = ["Outcome", "execute"]
 
@@ -24,15 +23,16 @@ class Outcome:
         events: Its Monitor events.
         transitions: Its counted transitions.
         decision: The decision (stored unless ``keep``; applied when ``adapt``).
-        counts: The online counts after it, snapshotted every ``snapshot_every`` transitions
-            (None: the model keeps no counts).
+        counts: Gives the online counts after it (called only when a snapshot is due, every
+            ``snapshot_every`` transitions, so sparse counts are not merged per observation);
+            None: the model keeps no counts.
     """
 
     state: LoopState
     events: tuple[MonitorEvent, ...]
     transitions: tuple[Transition, ...]
     decision: Decision
-    counts: npt.NDArray[np.float64] | None = field(repr=False, compare=False)
+    counts: Callable[[], Counts] | None = field(repr=False, compare=False)
 
 
 def execute(knowledge: Knowledge, managed: ManagedSystem, outcome: Outcome) -> None:
@@ -56,6 +56,6 @@ def execute(knowledge: Knowledge, managed: ManagedSystem, outcome: Outcome) -> N
         events=outcome.events,
         transitions=outcome.transitions,
         decision=None if decision.kind == "keep" else decision.to_dict(),
-        counts=outcome.counts if snapshot else None,
+        counts=outcome.counts() if snapshot and outcome.counts is not None else None,
         apply=(lambda: managed.apply(decision.controller, decision.blocked)) if adapt else None,
     )

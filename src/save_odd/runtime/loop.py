@@ -10,6 +10,7 @@ from pathlib import Path
 
 import numpy as np
 import numpy.typing as npt
+import scipy.sparse as sp
 
 from save_odd.errors import KnowledgeError, ObservationError, OptionError
 from save_odd.odd import ODD
@@ -22,6 +23,7 @@ from save_odd.runtime.analyse import (
     count_transitions,
 )
 from save_odd.runtime.config import RuntimeConfig
+from save_odd.runtime.counts import OnlineCounts, SavedRow
 from save_odd.runtime.decision import Decision, DecisionKind
 from save_odd.runtime.events import MonitorEvent, Observation
 from save_odd.runtime.execute import Outcome, execute
@@ -30,6 +32,7 @@ from save_odd.runtime.managed import ManagedSystem
 from save_odd.runtime.monitor import Monitor
 from save_odd.runtime.plan import Plan, Planner
 from save_odd.scg import AugmentedSCG
+from save_odd.scg.model import Counts, count_storage
 
 __all__ = ["Decision", "DecisionKind", "MapeLoop"]
 
@@ -143,9 +146,7 @@ class MapeLoop:
                 raise OptionError(f"candidate {name!r} has other states than the model")
         if controller is not None and cands and controller not in cands:
             raise OptionError(f"controller {controller!r} is not among the candidates")
-        base = (
-            model.counts if model.counts is not None else np.zeros((model.n_states, model.n_states))
-        )
+        base = model.counts if model.counts is not None else _no_counts(model)
         knowledge = Knowledge.open(
             path,
             config=cfg,
@@ -156,7 +157,7 @@ class MapeLoop:
         )
         unseen = model.estimator.unseen if model.estimator is not None else "self-loop"
 
-        def rebuild(counts: npt.NDArray[np.float64]) -> AugmentedSCG:
+        def rebuild(counts: Counts) -> AugmentedSCG:
             return AugmentedSCG.from_counts(
                 counts,
                 situations=model.situations,
@@ -183,7 +184,7 @@ class MapeLoop:
         managed.apply(state.controller, state.blocked)
         return loop
 
-    def _resume(self, base: npt.NDArray[np.float64]) -> None:
+    def _resume(self, base: Counts) -> None:
         """Find the last check of the stored run and make it again (a restart between checks).
 
         The cadence is a function of the stored observations, so the check points are found
@@ -215,15 +216,15 @@ class MapeLoop:
                 at, stale, forced = (e.seq, e.t, blocked), False, False
             if e.seq in adapted:
                 blocked, stale, forced = adapted[e.seq], True, True
-        counts = np.array(base, dtype=np.float64)
-        then: npt.NDArray[np.float64] | None = None
+        counts = OnlineCounts(base)
+        then: Counts | None = None
         index = {s: i for i, s in enumerate(kb.states)}
         for seq in sorted(moves):
             if at is not None and then is None and seq > at[0]:
-                then = counts.copy()
+                then = counts.copy().matrix()
             for x in moves[seq]:
-                _count(counts, index[x.src], index[x.dst], self.config.forgetting)
-        if not np.array_equal(counts, kb.counts()):
+                counts.count(index[x.src], index[x.dst], self.config.forgetting)
+        if not counts.equals(kb.counts()):
             raise KnowledgeError(
                 f"{kb.path}: the design-time counts differ from those the knowledge base "
                 "started from (resume it with the model it was made with)"
@@ -231,7 +232,7 @@ class MapeLoop:
         self._stale, self._forced = stale, forced
         if at is None:
             return
-        model = self._online.build(counts if then is None else then)
+        model = self._online.build(counts.matrix() if then is None else then)
         seq, t, sinks = at
         checked = model.with_sinks(sinks) if sinks else model
         self.checked = CheckPoint(seq, t, self.analyser.check(checked))
@@ -302,7 +303,7 @@ class MapeLoop:
                     plan = self.planner.plan(self._with_sinks(scg, st.blocked), scg, analysis, st)
                     if plan is not None and plan.kind == "adapt":
                         stale = forced = True  # the blocked situations change the checked model
-            outcome = _outcome(events, st, counted, analysis, plan, online.counts)
+            outcome = _outcome(events, st, counted, analysis, plan, online.counts.matrix)
             execute(self.knowledge, self.managed, outcome)  # Execute
         except BaseException:
             online.undo(undo)
@@ -341,7 +342,7 @@ def _outcome(
     counted: Counted,
     analysis: Analysis | None,
     plan: Plan | None,
-    counts: npt.NDArray[np.float64],
+    counts: Callable[[], Counts],
 ) -> Outcome:
     """Compose the stages' outputs into the decision and the new state."""
     first = events[0]
@@ -380,12 +381,6 @@ def _outcome(
     return Outcome(new, tuple(events), counted.transitions, decision, counts)
 
 
-def _count(counts: npt.NDArray[np.float64], i: int, j: int, forgetting: float) -> None:
-    """One transition ``i -> j`` counted in place, as :meth:`AugmentedSCG.observe` counts it."""
-    counts[i] *= forgetting
-    counts[i, j] += 1.0
-
-
 _OBSERVE_AT_MOST = 4
 """Pending transitions re-estimated one row at a time (``observe``); more rebuild the model."""
 
@@ -404,17 +399,16 @@ class _Online:
         self,
         scg: AugmentedSCG,
         forgetting: float,
-        build: Callable[[npt.NDArray[np.float64]], AugmentedSCG],
+        build: Callable[[Counts], AugmentedSCG],
     ) -> None:
-        base = scg.counts if scg.counts is not None else np.zeros((scg.n_states, scg.n_states))
-        self.counts = np.array(base, dtype=np.float64)
+        self.counts = OnlineCounts(scg.counts if scg.counts is not None else _no_counts(scg))
         self.forgetting = forgetting
         self._scg: AugmentedSCG | None = scg
         self._build = build
         self._pending: list[tuple[str, str]] = []
         self._index = {s: i for i, s in enumerate(scg.states)}
 
-    def build(self, counts: npt.NDArray[np.float64]) -> AugmentedSCG:
+    def build(self, counts: Counts) -> AugmentedSCG:
         """The SCG of ``counts`` (estimated as :meth:`MapeLoop.open` does)."""
         return self._build(counts)
 
@@ -423,7 +417,7 @@ class _Online:
         """The SCG of the counts now."""
         scg = self._scg
         if scg is None or len(self._pending) > _OBSERVE_AT_MOST:
-            scg = self._build(self.counts)
+            scg = self._build(self.counts.matrix())
             self._pending.clear()
         for src, dst in self._pending:
             scg = scg.observe(src, dst, forgetting=self.forgetting)
@@ -431,21 +425,25 @@ class _Online:
         self._scg = scg
         return scg
 
-    def count(self, transitions: Sequence[Transition]) -> list[tuple[int, npt.NDArray[np.float64]]]:
+    def count(self, transitions: Sequence[Transition]) -> list[SavedRow]:
         """Count ``transitions`` in place; return what :meth:`undo` needs to take them back."""
         saved = []
         for x in transitions:
             i, j = self._index[x.src], self._index[x.dst]
-            saved.append((i, self.counts[i].copy()))
-            _count(self.counts, i, j, self.forgetting)
+            saved.append(self.counts.count(i, j, self.forgetting))
             self._pending.append((x.src, x.dst))
         return saved
 
-    def undo(self, saved: list[tuple[int, npt.NDArray[np.float64]]]) -> None:
+    def undo(self, saved: list[SavedRow]) -> None:
         """Take back the transitions of one :meth:`count` (the observation was not stored)."""
         if not saved:
             return
-        for i, row in reversed(saved):
-            self.counts[i] = row
+        for row in reversed(saved):
+            self.counts.restore(row)
         self._pending.clear()
         self._scg = None  # rebuilt from the counts on next use
+
+
+def _no_counts(model: AugmentedSCG) -> Counts:
+    """All-zero counts for a model built from probabilities, stored as its size calls for."""
+    return count_storage(sp.csr_array((model.n_states, model.n_states), dtype=np.float64))
