@@ -2,8 +2,8 @@
 
 from __future__ import annotations
 
+import copy
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass
 from typing import Literal, get_args
 
 import numpy as np
@@ -25,7 +25,9 @@ from save_odd.maritime.geometry import (
     mass_encounters,
     mass_view,
 )
+from save_odd.maritime.manoeuvres import CONTROLLER, TURN_DEG, apply_manoeuvres, manoeuvre_codes
 from save_odd.maritime.perturbations import Perturbation
+from save_odd.maritime.results import Recording, SimResult
 from save_odd.maritime.scenario import Scenario
 
 __all__ = [
@@ -65,54 +67,21 @@ cruise speed at the ordinary deceleration, steering as its controller says; ``st
 course to starboard (the controller's heading plus :data:`STARBOARD_DEG`), at the controller's
 speed."""
 
-STARBOARD_DEG = 30.0
+STARBOARD_DEG = TURN_DEG
 """The course alteration of the ``starboard`` mitigation (a substantial, readily seen one)."""
+
+_EPISODE_STATE = (
+    *("x", "y", "h", "s", "base_length", "vmax", "cruise", "rate", "perception", "course"),
+    *("slow", "hold", "active", "goal", "crashing", "mitigating", "manoeuvre"),
+    *("last_encounter", "_w", "_crash_enabled"),
+)
+"""The attributes holding one row per episode (what :meth:`MaritimeSim.fork` copies)."""
 
 
 def _wrap(a: FloatArray) -> FloatArray:
     """Angles to [-pi, pi)."""
     out: FloatArray = (a + np.pi) % _TWO_PI - np.pi
     return out
-
-
-@dataclass(frozen=True)
-class Recording:
-    """Positions of a few recorded episodes, for pictures. Axes: step, episode, slot."""
-
-    episodes: tuple[int, ...]
-    kind: NDArray[np.int8]
-    x: FloatArray
-    y: FloatArray
-    heading: FloatArray
-    length: FloatArray
-    active: BoolArray
-    encounter: NDArray[np.int8]
-    goal: FloatArray
-    failure: NDArray[np.int8]
-
-
-@dataclass(frozen=True)
-class SimResult:
-    """Observations of a run: arrays of shape (steps, episodes)."""
-
-    dt: float
-    count_a: NDArray[np.int16]
-    count_b: NDArray[np.int16]
-    ttc_s: FloatArray
-    min_gap_m: FloatArray
-    failure: NDArray[np.int8]
-    vessel_steps: int
-    recording: Recording | None = None
-
-    @property
-    def n_steps(self) -> int:
-        """Steps simulated."""
-        return int(self.failure.shape[0])
-
-    @property
-    def n_episodes(self) -> int:
-        """Parallel episodes."""
-        return int(self.failure.shape[1])
 
 
 class MaritimeSim:
@@ -181,6 +150,8 @@ class MaritimeSim:
         self._crash_enabled = np.zeros(n_episodes, dtype=bool)
         self.set_controller(controller)
         self._pairs = PairIndex.build(n_episodes, self.table.n_slots)
+        self._twin_pairs: dict[int, PairIndex] = {}
+        self._frozen = False
         self.reset()
 
     @property
@@ -197,6 +168,32 @@ class MaritimeSim:
     def speed_factor(self) -> float:
         """The crewed vessels' speed multiplier (``speedup`` perturbations applied so far)."""
         return self._speed_factor
+
+    def fork(self, copies: int = 1) -> MaritimeSim:
+        """A twin for prediction: ``copies`` copies of every episode, in blocks of episodes.
+
+        Episode ``k * n_episodes + e`` of the twin is episode ``e`` of this one, with the same
+        state and controllers. The twin foresees no random event: it has no pending
+        perturbations, and its steps draw nothing (no new scene after a failure, no vessel
+        re-entering at the world's edge, no new goal). Stepping it with the same manoeuvres
+        is stepping this simulator, up to its next random event.
+        """
+        if copies < 1:
+            raise ScenarioError(f"copies must be >= 1, got {copies}")
+        twin = copy.copy(self)
+        for name in _EPISODE_STATE:
+            value = getattr(self, name)
+            setattr(twin, name, np.concatenate([value] * copies))
+        twin.n_episodes = self.n_episodes * copies
+        twin.rng = copy.deepcopy(self.rng)
+        twin.want_encounters, twin._frozen = False, True
+        twin.perturbations, twin._applied = (), []
+        twin._reckless = self._reckless.copy()
+        if twin.n_episodes not in self._twin_pairs:
+            self._twin_pairs[twin.n_episodes] = PairIndex.build(twin.n_episodes, self.table.n_slots)
+        twin._pairs = self._twin_pairs[twin.n_episodes]
+        twin._twin_pairs = {}
+        return twin
 
     # -- controller -----------------------------------------------------------------------------
     def set_controller(
@@ -253,6 +250,7 @@ class MaritimeSim:
         self.goal = np.zeros((e, 2))
         self.crashing = np.zeros(e, dtype=bool)
         self.mitigating = np.zeros(e, dtype=bool)
+        self.manoeuvre = np.zeros(e, dtype=np.int8)
         self.want_encounters = False
         self.last_encounter = np.zeros((e, m), dtype=np.int8)
         self._reset_scene(np.ones(e, dtype=bool))
@@ -422,7 +420,11 @@ class MaritimeSim:
         )
 
     def step(
-        self, mitigate: ArrayLike | None = None, *, action: Mitigation = "crash-stop"
+        self,
+        mitigate: ArrayLike | None = None,
+        *,
+        action: Mitigation = "crash-stop",
+        manoeuvre: ArrayLike | None = None,
     ) -> StepResult:
         """Observe, then act and advance one time step; failed episodes restart their scene.
 
@@ -430,6 +432,8 @@ class MaritimeSim:
             mitigate: Per-episode booleans: where True the MASS carries out ``action`` this step
                 whatever its controller (for a runtime monitor).
             action: The mitigation (:data:`MITIGATIONS`), ``crash-stop`` by default.
+            manoeuvre: Per-episode codes of :data:`~save_odd.maritime.manoeuvres.MANOEUVRES`
+                (0: the controller alone); given, it replaces ``mitigate`` and ``action``.
 
         Returns:
             The observation of the state the step started from (with its failure, if any).
@@ -455,25 +459,26 @@ class MaritimeSim:
             )
         if action not in MITIGATIONS:
             raise ScenarioError(f"unknown mitigation {action!r} (known: {', '.join(MITIGATIONS)})")
-        self._act(view, give_way, emergency, mitigate, action)
-        failed = obs.failure > 0
-        self._reset_scene(failed)
+        if manoeuvre is None:
+            told = np.zeros(self.n_episodes, dtype=bool)
+            if mitigate is not None:
+                told = np.broadcast_to(np.asarray(mitigate, dtype=bool), told.shape)
+            manoeuvre = np.where(told, manoeuvre_codes([action])[0], CONTROLLER)
+        self._act(view, give_way, emergency, manoeuvre)
+        self.t += 1
+        if self._frozen:  # a twin for prediction draws nothing
+            return obs
+        self._reset_scene(obs.failure > 0)
         world = 0.5 * self.scenario.world_m
         out = self.active & ((np.abs(self.x) > world) | (np.abs(self.y) > world))
         out[:, 0] = False
         self._respawn(out)
         at_goal = np.hypot(self.goal[:, 0] - self.x[:, 0], self.goal[:, 1] - self.y[:, 0])
         self._new_goal(np.flatnonzero(at_goal < self.scenario.mass.goal_tolerance_m))
-        self.t += 1
         return obs
 
     def _act(
-        self,
-        view: MassView,
-        give_way: BoolArray,
-        emergency: BoolArray,
-        mitigate: ArrayLike | None,
-        action: Mitigation = "crash-stop",
+        self, view: MassView, give_way: BoolArray, emergency: BoolArray, manoeuvre: ArrayLike
     ) -> None:
         tab, dt, mass = self.table, self.dt, self.scenario.mass
         # crewed vessels: COLREGs give-way / stand-on behaviour
@@ -490,19 +495,19 @@ class MaritimeSim:
         h_des[:, 0], v_des[:, 0] = view.heading, view.speed
         vmax[:, 0] = mass.max_speed_ms
         crash = self._crash_enabled & (view.obs.ttc_s < self.scenario.thresholds.crash_stop_ttc_s)
-        mit = np.zeros_like(crash)
-        if mitigate is not None:
-            mit = np.broadcast_to(np.asarray(mitigate, dtype=bool), crash.shape)
-            if action == "crash-stop":
-                crash = crash | mit
-            elif action == "slow-down":
-                slow = mit & ~crash
-                v_des[slow, 0] = np.minimum(v_des[slow, 0], 0.5 * mass.cruise_speed_ms)
-            else:  # starboard
-                turn_mask = mit & ~crash
-                h_des[turn_mask, 0] = view.heading[turn_mask] + np.radians(STARBOARD_DEG)
+        code = np.broadcast_to(np.asarray(manoeuvre, dtype=np.int8), crash.shape)
+        h_des[:, 0], v_des[:, 0], crash = apply_manoeuvres(
+            code,
+            h_des[:, 0],
+            v_des[:, 0],
+            crash,
+            heading=self.h[:, 0],
+            speed=self.s[:, 0],
+            cruise_ms=mass.cruise_speed_ms,
+        )
         self.crashing = crash
-        self.mitigating = mit.copy()
+        self.manoeuvre = code.copy()
+        self.mitigating = code != CONTROLLER
         h_des[crash, 0] = self.h[crash, 0]
         v_des[crash, 0] = 0.0
         decel = np.broadcast_to(tab.accel * dt, self.s.shape).copy()
