@@ -79,7 +79,9 @@ def test_unknown_mitigation(tmp_path, scenario, portfolio):
         run_deploy(scenario, portfolio, tmp_path, seeds=1, steps=2, mitigation="anchor")
 
 
-@pytest.mark.parametrize("mitigation", ["crash-stop", "starboard", "slow-down", "controller"])
+@pytest.mark.parametrize(
+    "mitigation", ["crash-stop", "starboard", "slow-down", "controller", "predictive"]
+)
 def test_deploy_writes_run_folder_and_adapts(tmp_path, scenario, portfolio, mitigation):
     perts = deploy_perturbations(scenario, ["speedup:1.5@10"])
     r = run_deploy(
@@ -96,6 +98,10 @@ def test_deploy_writes_run_folder_and_adapts(tmp_path, scenario, portfolio, miti
     assert r.metrics["save"]["first_adaptation_s"] is not None
     if mitigation == "controller":
         assert r.save.mitigations == 0
+    if mitigation == "predictive":  # every step told to mitigate is one manoeuvre's step
+        assert sum(r.metrics["save"]["manoeuvre_steps"].values()) == r.save.mitigations > 0
+    else:
+        assert r.metrics["save"]["manoeuvre_steps"] == {}
     for name in ("events.jsonl", "knowledge.sqlite", "timeline.json", "timeline.png"):
         assert (tmp_path / name).is_file()
     metrics = json.loads((tmp_path / "metrics.json").read_text())
@@ -133,3 +139,54 @@ def test_cli_missing_designs_is_one_line(tmp_path, capsys):
     assert run_app(argv) == 2
     err = capsys.readouterr().err.strip()
     assert "does not exist" in err and len(err.splitlines()) == 1
+
+
+def test_predictive_deploy_is_deterministic_per_seed(tmp_path, scenario, portfolio):
+    perts = deploy_perturbations(scenario, ["speedup:1.5@10"])
+    runs = [
+        run_deploy(
+            scenario,
+            portfolio,
+            tmp_path / name,
+            seeds=3,
+            steps=40,
+            seed=seed,
+            perturbations=perts,
+            config=STRICT,
+            mitigation="predictive",
+        )
+        for name, seed in (("a", 4), ("b", 4), ("c", 5))
+    ]
+    a, b, c = (r.save for r in runs)
+    assert np.array_equal(a.failures, b.failures) and a.mitigations == b.mitigations
+    assert a.manoeuvre_steps == b.manoeuvre_steps and a.manoeuvre_changes == b.manoeuvre_changes
+    assert np.array_equal(runs[0].baseline.failures, runs[1].baseline.failures)
+    assert a.mitigations > 0 and c.mitigations > 0
+
+
+def test_predictive_fleet_tells_only_blocked_episodes(scenario, portfolio):
+    from save_odd.maritime.simulator import MaritimeSim
+    from save_odd.odd import ODD
+
+    odd = ODD.from_yaml(scenario.odd_path())
+    sim = MaritimeSim(scenario, portfolio.designs[portfolio.initial], 4, 3)
+    fleet = FleetSystem(sim, portfolio.designs, "predictive")
+    assert not fleet.mitigation(odd, 10.0).any()  # nothing blocked: nothing to keep out of
+    fleet.apply(None, tuple(s.id for s in odd.situations))  # everything blocked
+    told = fleet.mitigation(odd, 10.0)
+    assert told.all() and fleet.manoeuvre_steps == {"crash-stop": 4}
+    fleet.step(told)
+    assert sim.crashing.all()
+    fleet.apply(None, ())
+    assert not fleet.mitigation(odd, 10.0).any() and fleet.manoeuvre_changes == 8
+
+
+def test_cli_unknown_mitigation_is_one_line(tmp_path, capsys):
+    from save_odd.cli.app import run_app
+
+    from .conftest import SCENARIO
+
+    argv = ["deploy", str(SCENARIO), "--mitigation", "anchor", "--out", str(tmp_path)]
+    assert run_app(argv) == 2
+    err = capsys.readouterr().err.strip()
+    assert "predictive" in err and "anchor" in err and len(err.splitlines()) == 1

@@ -239,7 +239,9 @@ def deploy(
             "--mitigation",
             help="What a MASS heading into a blocked situation does: slow-down (at most half "
             "cruise speed), starboard (alter course 30 deg to starboard), crash-stop (full "
-            "astern), or controller (the selected controller only).",
+            "astern), controller (the selected controller only), or predictive (rolls each "
+            "manoeuvre forward with the simulator and takes one that keeps out of the blocked "
+            "situations, crash stop if none does, held with hysteresis).",
         ),
     ] = "slow-down",
     forgetting: ForgettingOpt = None,

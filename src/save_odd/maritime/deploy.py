@@ -15,6 +15,8 @@ from numpy.typing import NDArray
 from save_odd.errors import ScenarioError
 from save_odd.maritime.controller import ControllerDesign, parse_controller
 from save_odd.maritime.geometry import mass_view
+from save_odd.maritime.manoeuvres import CONTROLLER, MANOEUVRES
+from save_odd.maritime.mitigation import CANDIDATES, Hysteresis, PolicyState, choose, predict
 from save_odd.maritime.perturbations import DEFAULT_PERTURBATIONS, Perturbation, parse_perturbation
 from save_odd.maritime.scenario import Scenario
 from save_odd.maritime.simulator import MITIGATIONS, MaritimeSim, Mitigation
@@ -25,6 +27,7 @@ from save_odd.scg import AugmentedSCG
 __all__ = [
     "DEFAULT_MITIGATION",
     "DEPLOY_MITIGATIONS",
+    "PREDICTIVE",
     "ArmResult",
     "DeployResult",
     "FleetSystem",
@@ -37,11 +40,18 @@ __all__ = [
     "run_deploy",
 ]
 
-DEPLOY_MITIGATIONS: tuple[str, ...] = ("controller", *MITIGATIONS)
+PREDICTIVE = "predictive"
+"""The predictive mitigation (:mod:`save_odd.maritime.mitigation`): every step, each candidate
+manoeuvre is rolled forward with the simulator over the look-ahead, and the MASS takes the
+first that keeps it out of the blocked situations (the minimal-risk crash stop when none
+does), with hysteresis."""
+
+DEPLOY_MITIGATIONS: tuple[str, ...] = ("controller", *MITIGATIONS, PREDICTIVE)
 """What a MASS does when the situation predicted ahead is blocked: ``controller`` nothing more
-than the selected controller (it steers the ship), or one of the simulator's
+than the selected controller (it steers the ship), one of the simulator's
 :data:`~save_odd.maritime.simulator.MITIGATIONS` (``crash-stop``, ``slow-down``,
-``starboard``)."""
+``starboard``) whenever the situation predicted on straight courses is blocked, or
+:data:`PREDICTIVE`."""
 
 DEFAULT_MITIGATION = "slow-down"
 """The default mitigation: the only one that reduced failures in every measured seed set
@@ -172,7 +182,14 @@ class FleetSystem:
     A blocked situation must not be entered: :meth:`mitigation` says, per episode, whether
     the situation predicted ``lookahead_s`` ahead is blocked, and the MASS then carries out
     ``action`` (:data:`DEPLOY_MITIGATIONS`; with ``controller`` the selected controller alone
-    steers it, and no episode is told to mitigate).
+    steers it, and no episode is told to mitigate). With :data:`PREDICTIVE` it says which
+    episodes carry out a manoeuvre other than their controller's, chosen by
+    :func:`~save_odd.maritime.mitigation.choose` from a prediction over ``lookahead_s``.
+
+    Attributes:
+        manoeuvre_steps: Steps (summed over episodes) spent in each manoeuvre other than the
+            controller alone.
+        manoeuvre_changes: Times (summed over episodes) the manoeuvre changed.
     """
 
     def __init__(
@@ -190,6 +207,10 @@ class FleetSystem:
         self.controller: str | None = None
         self.blocked: tuple[str, ...] = ()
         self.switches = 0
+        self.hysteresis = Hysteresis()
+        self.policy = PolicyState.initial(sim.n_episodes)
+        self.manoeuvre_steps: dict[str, int] = {}
+        self.manoeuvre_changes = 0
 
     def apply(self, controller: str | None, blocked_situations: tuple[str, ...]) -> None:
         """Switch every MASS to ``controller`` (effective next step) and block situations."""
@@ -201,14 +222,47 @@ class FleetSystem:
 
     def mitigation(self, odd: ODD, lookahead_s: float) -> NDArray[np.bool_]:
         """Episodes whose predicted situation is blocked (none with the ``controller`` action)."""
+        if self.action == PREDICTIVE:
+            return self._predictive(odd, lookahead_s)
         if not self.blocked or self.action == "controller":
             return np.zeros(self.sim.n_episodes, dtype=bool)
         ids = np.array([s.id for s in odd.situations] + [""], dtype=object)
         predicted = ids[predicted_situations(self.sim, odd, lookahead_s)]
         return np.isin(predicted, list(self.blocked))
 
+    def _predictive(self, odd: ODD, lookahead_s: float) -> NDArray[np.bool_]:
+        sim = self.sim
+        if not self.blocked:
+            new = PolicyState.initial(sim.n_episodes)  # nothing to keep out of
+        else:
+            steps = max(1, round(lookahead_s / sim.dt))
+            blocked = np.isin([s.id for s in odd.situations], list(self.blocked))
+            pred = predict(sim, odd, CANDIDATES, steps)
+            now, hy = sim.t * sim.dt, self.hysteresis
+            new = choose(pred, blocked, self.policy, now_s=now, dt=sim.dt, hysteresis=hy)
+        self.manoeuvre_changes += int((new.action != self.policy.action).sum())
+        self.policy = new
+        codes, counts = np.unique(new.action[new.action != CONTROLLER], return_counts=True)
+        for code, count in zip(codes, counts, strict=True):
+            name = MANOEUVRES[int(code)]
+            self.manoeuvre_steps[name] = self.manoeuvre_steps.get(name, 0) + int(count)
+        told: NDArray[np.bool_] = new.action != CONTROLLER
+        return told
+
     def step(self, mitigate: NDArray[np.bool_] | None) -> Any:
         """Advance the simulation, the ``mitigate`` episodes carrying out the mitigation."""
+        if self.action == PREDICTIVE:
+            codes = None if mitigate is None else np.where(mitigate, self.policy.action, CONTROLLER)
+            obs = self.sim.step(manoeuvre=codes)
+            failed = obs.failure > 0
+            if failed.any():  # a new scene: nothing under way in it
+                fresh = PolicyState.initial(self.sim.n_episodes)
+                self.policy = PolicyState(
+                    np.where(failed, fresh.action, self.policy.action).astype(np.int8),
+                    np.where(failed, fresh.since_s, self.policy.since_s),
+                    np.where(failed, fresh.clear_s, self.policy.clear_s),
+                )
+            return obs
         if mitigate is None or self.action == "controller":
             return self.sim.step(mitigate if mitigate is not None and mitigate.any() else None)
         return self.sim.step(mitigate, action=cast(Mitigation, self.action))
@@ -250,6 +304,11 @@ class ArmResult:
             a blocked situation.
         switches: Controller switches.
         mitigation: The mitigation action (:data:`DEPLOY_MITIGATIONS`).
+        first_violation_s: When a property was first violated.
+        manoeuvre_steps: Steps (summed over episodes) in each manoeuvre of the predictive
+            mitigation other than the controller alone.
+        manoeuvre_changes: Manoeuvre changes (summed over episodes) of the predictive
+            mitigation.
     """
 
     failures: NDArray[np.int8] = field(repr=False)
@@ -260,6 +319,8 @@ class ArmResult:
     switches: int
     mitigation: str = DEFAULT_MITIGATION
     first_violation_s: float | None = None
+    manoeuvre_steps: Mapping[str, int] = field(default_factory=dict)
+    manoeuvre_changes: int = 0
 
     def summary(self) -> dict[str, Any]:
         """``{"f1", "f2", "violations", ...}`` summed over the seeds, and first times."""
@@ -275,6 +336,8 @@ class ArmResult:
             "recoveries": kinds.count("recovered"),
             "mitigation_steps": self.mitigations,
             "controller_switches": self.switches,
+            "manoeuvre_steps": dict(sorted(self.manoeuvre_steps.items())),
+            "manoeuvre_changes": self.manoeuvre_changes,
             "first_violation_s": self.first_violation_s,
             "first_detection_s": detect,
             "first_adaptation_s": adapt,
@@ -379,6 +442,8 @@ def _run_arm(
         fleet.switches,
         mitigation if adapt else "none",
         first_violation,
+        manoeuvre_steps=dict(fleet.manoeuvre_steps),
+        manoeuvre_changes=fleet.manoeuvre_changes,
     )
 
 
