@@ -54,8 +54,8 @@ than the selected controller (it steers the ship), one of the simulator's
 :data:`PREDICTIVE`."""
 
 DEFAULT_MITIGATION = "slow-down"
-"""The default mitigation: the only one that reduced failures in every measured seed set
-(docs/maritime.md has what each one does to f1 and f2)."""
+"""The default mitigation: among the fewest failures in every comparison measured, the
+predictive one included (docs/maritime.md has what each one does to f1 and f2)."""
 
 
 @dataclass(frozen=True)
