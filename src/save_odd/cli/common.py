@@ -19,10 +19,11 @@ from rich.progress import (
 )
 
 from save_odd.cli.app import console, err_console, no_progress, styled
-from save_odd.errors import PropertyParseError
+from save_odd.errors import OptionError, PropertyParseError
 
 if TYPE_CHECKING:
     from save_odd.engine.check import CheckResult
+    from save_odd.experiments.executor import Executor
     from save_odd.pctl.ast import Property
 
 __all__ = [
@@ -35,6 +36,9 @@ __all__ = [
     "OutOpt",
     "PropOpt",
     "PropsFileOpt",
+    "SchedulerOpt",
+    "WorkersOpt",
+    "executor_from",
     "gather_properties",
     "print_ranking",
     "progress_bar",
@@ -77,6 +81,41 @@ MaxSinksOpt = Annotated[
 ]
 
 OutOpt = Annotated[Path | None, typer.Option("--out", help="Folder for JSON and figures.")]
+
+WorkersOpt = Annotated[
+    int | None,
+    typer.Option(
+        "--workers",
+        help="Processes for independent tasks (1: in this process; more: a local Dask "
+        "cluster, needs save-odd[distributed]).",
+    ),
+]
+"""How many processes a many-run command uses (each command says its default)."""
+
+SchedulerOpt = Annotated[
+    str | None,
+    typer.Option(
+        "--scheduler",
+        help="Run the tasks on a running Dask scheduler, tcp://HOST:PORT (its workers must see "
+        "the same files; overrides --workers).",
+    ),
+]
+
+
+def executor_from(workers: int | None, scheduler: str | None, *, default: int) -> Executor:
+    """The executor of ``--workers`` / ``--scheduler`` (``default`` workers when not given).
+
+    Raises:
+        SaveOddError: ``--workers`` below 1 or a scheduler address that is not a URL.
+    """
+    from save_odd.experiments.executor import Executor
+    from save_odd.io.numbers import check_option
+
+    if workers is not None:
+        check_option(workers, "--workers", ge=1, integer=True)
+    if scheduler is not None and "://" not in scheduler:
+        raise OptionError(f"--scheduler must be an address like tcp://HOST:PORT, got {scheduler!r}")
+    return Executor(workers=default if workers is None else workers, scheduler=scheduler)
 
 
 def gather_properties(

@@ -1,4 +1,4 @@
-"""The paper's evaluation: ``experiment rq1|rq2|rq3``, ``reproduce-authors`` and ``demo``."""
+"""The paper's evaluation: ``experiment rq1|rq2|rq3``, ``sweep``, ``reproduce-authors``, demo."""
 
 from __future__ import annotations
 
@@ -13,12 +13,19 @@ from save_odd.cli.app import (
     choice,
     console,
     err_console,
+    fail,
     print_json,
     styled,
 )
 from save_odd.cli.common import (
+    ForgettingOpt,
     JsonOpt,
+    LoopPropOpt,
+    MaxSinksOpt,
     OutOpt,
+    SchedulerOpt,
+    WorkersOpt,
+    executor_from,
     progress_bar,
     save_experiment,
 )
@@ -26,12 +33,14 @@ from save_odd.cli.common import (
 __all__ = [
     "QUICK",
     "demo_command",
+    "print_rq2",
     "print_timeline",
     "register",
     "reproduce_authors_command",
     "rq1_command",
     "rq2_command",
     "rq3_command",
+    "sweep_command",
 ]
 
 
@@ -154,35 +163,287 @@ def rq1_command(
     )
 
 
-def rq2_command(
-    deployment: Annotated[Path, typer.Option(help="Deployment scenario.")] = Path(
-        "examples/maritime/deployment.yaml"
-    ),
-    designs: Annotated[str, typer.Option(help="`save-odd design` folder or `auto`.")] = "auto",
-    seeds: Annotated[int, typer.Option(min=1)] = 20,
-    out: Annotated[Path, typer.Option(help="Run folder.")] = Path("runs/rq2"),
-    json_out: Annotated[bool, typer.Option("--json")] = False,
-) -> None:
-    """RQ2: baseline vs SAVE over time in deployment, as a table and a figure."""
-    from save_odd.maritime.deploy import auto_designs, load_portfolio, run_deploy
-    from save_odd.maritime.scenario import read_scenario
+def _interval(value: float, ci: list[float] | None) -> str:
+    return f"{value:.4g}" if ci is None else f"{value:.4g} [{ci[0]:.4g}, {ci[1]:.4g}]"
 
+
+def _campaign_spec(
+    deployment: Path,
+    designs: str,
+    out: Path,
+    *,
+    seeds: int,
+    seed: int,
+    steps: int | None,
+    mitigation: list[str] | None,
+    perturb: list[str] | None,
+    prop: list[str] | None,
+    forgetting: float | None,
+    max_sinks: int | None,
+    quiet: bool,
+) -> Any:
+    """The campaign of ``experiment rq2`` and ``sweep`` (auto designs made once in ``out``)."""
+    from save_odd.experiments.campaign import CampaignSpec
+    from save_odd.io.numbers import SEED, check_option
+    from save_odd.maritime.deploy import (
+        DEFAULT_MITIGATION,
+        DEPLOY_MITIGATIONS,
+        auto_designs,
+        deploy_config,
+        load_portfolio,
+    )
+    from save_odd.maritime.perturbations import parse_perturbation
+    from save_odd.maritime.scenario import MAX_STEPS, read_scenario
+
+    check_option(seeds, "--seeds", ge=1, integer=True)
+    SEED.check(seed, "--seed")
+    if steps is not None:
+        check_option(steps, "--steps", ge=1, le=MAX_STEPS, integer=True)
+    if forgetting is not None:
+        check_option(forgetting, "--forgetting", gt=0, le=1)
+    mitigations = [DEFAULT_MITIGATION]
+    for m in mitigation or []:
+        if m not in DEPLOY_MITIGATIONS:
+            fail(f"--mitigation must be one of {', '.join(DEPLOY_MITIGATIONS)}; got {m!r}")
+        if m not in mitigations:
+            mitigations.append(m)
+    specs = [parse_perturbation(p).spec() for p in perturb or []]
     sc = read_scenario(deployment)
-    portfolio = auto_designs(sc, out / "designs") if designs == "auto" else load_portfolio(designs)
+    config = deploy_config(sc, properties=prop, forgetting=forgetting, max_sinks=max_sinks)
+    if designs == "auto":
+        folder = out / "designs"
+        if not (folder / "report.json").is_file():
+            if quiet:
+                auto_designs(sc, folder, properties=config.properties)
+            else:
+                with err_console.status("designing controllers (auto: 4 designs x 16 episodes)"):
+                    auto_designs(sc, folder, properties=config.properties)
+    else:
+        folder = Path(designs)
+    load_portfolio(folder)  # one line now if the folder is not a design folder
+    return CampaignSpec(
+        scenario=str(deployment.resolve()),
+        designs=str(folder.resolve()),
+        ships=seeds,
+        seed=seed,
+        steps=steps,
+        perturbations=tuple(specs),
+        mitigations=tuple(mitigations),
+        properties=tuple(prop or ()),
+        forgetting=forgetting,
+        max_sinks=max_sinks,
+    )
+
+
+DeploymentOpt = Annotated[Path, typer.Option(help="Deployment scenario.")]
+DesignsOpt = Annotated[str, typer.Option(help="`save-odd design` folder or `auto`.")]
+ReplicatesOpt = Annotated[
+    int,
+    typer.Option(
+        "--replicates",
+        help="Independent deployments (each its own fleet and knowledge base; the statistics "
+        "are over these).",
+    ),
+]
+ShipsOpt = Annotated[
+    int,
+    typer.Option("--seeds", help="Ship-episodes per replicate (one fleet, one knowledge base)."),
+]
+CampaignSeedOpt = Annotated[
+    int, typer.Option("--seed", help="Campaign seed (replicate seeds via numpy SeedSequence).")
+]
+StepsOpt = Annotated[int | None, typer.Option("--steps", help="Steps (default: the horizon).")]
+MitigationOpt = Annotated[
+    list[str] | None,
+    typer.Option(
+        "--mitigation",
+        help="Another SAVE arm with this mitigation (repeatable; SAVE itself uses slow-down).",
+    ),
+]
+PerturbOpt = Annotated[
+    list[str] | None,
+    typer.Option("--perturb", help="Perturbation NAME:FACTOR@TIME added to the scenario's."),
+]
+
+
+def rq2_command(
+    deployment: DeploymentOpt = Path("examples/maritime/deployment.yaml"),
+    designs: DesignsOpt = "auto",
+    replicates: ReplicatesOpt = 10,
+    seeds: ShipsOpt = 20,
+    seed: CampaignSeedOpt = 0,
+    steps: StepsOpt = None,
+    mitigation: MitigationOpt = None,
+    perturb: PerturbOpt = None,
+    prop: LoopPropOpt = None,
+    forgetting: ForgettingOpt = None,
+    max_sinks: MaxSinksOpt = None,
+    workers: WorkersOpt = None,
+    scheduler: SchedulerOpt = None,
+    out: Annotated[Path, typer.Option(help="Run folder (a rerun resumes it).")] = Path("runs/rq2"),
+    json_out: JsonOpt = False,
+) -> None:
+    """RQ2: baseline vs SAVE failure rates over independent replicates, with 95 % intervals.
+
+    Every replicate is one deployment of --seeds ships on its own seed; the baseline and each
+    SAVE arm run on the same seeds, so the difference is paired by replicate. A rerun with the
+    same --out skips the replicates already written.
+    """
+    from save_odd.experiments.executor import default_workers
+    from save_odd.experiments.rq2 import run_rq2
+    from save_odd.io.numbers import check_option
+
+    check_option(replicates, "--replicates", ge=1, integer=True)
+    executor = executor_from(workers, scheduler, default=default_workers())
+    spec = _campaign_spec(
+        deployment,
+        designs,
+        out,
+        seeds=seeds,
+        seed=seed,
+        steps=steps,
+        mitigation=mitigation,
+        perturb=perturb,
+        prop=prop,
+        forgetting=forgetting,
+        max_sinks=max_sinks,
+        quiet=json_out,
+    )
     with progress_bar(json_out) as progress:
-        task = progress.add_task("deploy", total=2 * sc.steps)
-        done = {"baseline": 0, "save": 0}
-
-        def tick(arm: str, n: int, total: int) -> None:
-            done[arm] = n
-            progress.update(task, completed=sum(done.values()), description=f"deploy: {arm}")
-
-        result = run_deploy(sc, portfolio, out, seeds=seeds, progress=tick)
+        task = progress.add_task(f"replicates ({executor.describe()})", total=replicates)
+        summary = run_rq2(
+            spec,
+            out,
+            replicates,
+            executor=executor,
+            progress=lambda done, total: progress.update(task, completed=done, total=total),
+        )
     if json_out:
-        print_json(result.timeline)
+        print_json(summary)
         return
-    print_timeline(result.timeline)
-    console.print(f"figure: {out / 'timeline.png'}")
+    print_rq2(summary)
+    console.print(f"figure: {out / 'rq2.png'}; replicates in {out / 'replicates'}/")
+
+
+def print_rq2(summary: dict[str, Any]) -> None:
+    """The RQ2 table: per arm its failures, rate per ship-episode and per ship-hour with CIs."""
+    tab = Table(
+        title=f"RQ2: {summary['replicates']} replicates x {summary['ships']} ships "
+        f"({', '.join(summary['perturbations'])}); 95 % t intervals over replicates"
+    )
+    for col in ("arm", "episodes", "f1", "f2", "failures", "per ship-episode", "per ship-hour"):
+        tab.add_column(col, overflow="fold")
+    for arm, a in summary["arms"].items():
+        tab.add_row(
+            arm,
+            str(a["episodes"]),
+            str(a["f1"]),
+            str(a["f2"]),
+            str(a["failures"]),
+            _interval(a["rate"], a["ci95"]),
+            _interval(a["per_ship_hour"], a["per_ship_hour_ci95"]),
+        )
+    console.print(tab)
+    for arm, d in summary["differences"].items():
+        p = "-" if d["p_value"] is None else f"{d['p_value']:.3g}"
+        console.print(
+            f"{arm} - baseline: {_interval(d['value'], d['ci95'])} failures per ship-episode, "
+            f"paired t-test p = {p}"
+        )
+
+
+def sweep_command(
+    perturbation: Annotated[
+        str, typer.Option("--perturbation", help="What is swept: speedup, crowd, reckless...")
+    ] = "speedup",
+    strengths: Annotated[
+        str, typer.Option("--strengths", help="Comma-separated factors, e.g. 1,1.5,2,2.5,3.")
+    ] = "1,1.5,2,2.5,3",
+    at: Annotated[float, typer.Option("--at", help="Simulated time it starts, seconds.")] = 150.0,
+    deployment: DeploymentOpt = Path("examples/maritime/deployment.yaml"),
+    designs: DesignsOpt = "auto",
+    replicates: ReplicatesOpt = 10,
+    seeds: ShipsOpt = 20,
+    seed: CampaignSeedOpt = 0,
+    steps: StepsOpt = None,
+    mitigation: MitigationOpt = None,
+    perturb: PerturbOpt = None,
+    prop: LoopPropOpt = None,
+    forgetting: ForgettingOpt = None,
+    max_sinks: MaxSinksOpt = None,
+    workers: WorkersOpt = None,
+    scheduler: SchedulerOpt = None,
+    out: Annotated[Path, typer.Option(help="Run folder (a rerun resumes it).")] = Path(
+        "runs/sweep"
+    ),
+    json_out: JsonOpt = False,
+) -> None:
+    """The RQ2 campaign at each strength of one perturbation: failure rate against drift.
+
+    The scenario's own perturbation of that name is replaced by the swept one; the others
+    stay. Writes sweep.json and sweep.png (baseline and SAVE with 95 % bands).
+    """
+    from save_odd.experiments.executor import default_workers
+    from save_odd.experiments.sweep import run_sweep
+    from save_odd.io.numbers import check_option
+
+    check_option(replicates, "--replicates", ge=1, integer=True)
+    check_option(at, "--at", ge=0)
+    try:
+        grid = [float(x) for x in strengths.split(",") if x.strip()]
+    except ValueError:
+        fail(f"--strengths must be comma-separated numbers, got {strengths!r}")
+    if not grid:
+        fail("--strengths: give at least one factor")
+    executor = executor_from(workers, scheduler, default=default_workers())
+    spec = _campaign_spec(
+        deployment,
+        designs,
+        out,
+        seeds=seeds,
+        seed=seed,
+        steps=steps,
+        mitigation=mitigation,
+        perturb=perturb,
+        prop=prop,
+        forgetting=forgetting,
+        max_sinks=max_sinks,
+        quiet=json_out,
+    )
+    with progress_bar(json_out) as progress:
+        task = progress.add_task(
+            f"replicates ({executor.describe()})", total=replicates * len(grid)
+        )
+        data = run_sweep(
+            spec,
+            out,
+            name=perturbation,
+            strengths=grid,
+            at_s=at,
+            replicates=replicates,
+            executor=executor,
+            progress=lambda done, total: progress.update(task, completed=done, total=total),
+        )
+    if json_out:
+        print_json(data)
+        return
+    tab = Table(
+        title=f"sweep of {perturbation} from t = {at:g} s: {replicates} replicates x {seeds} "
+        "ships per strength, failures per ship-episode, 95 % t intervals"
+    )
+    arms = list(data["points"][0]["arms"])
+    for col in ("factor", *arms, "SAVE - baseline", "p"):
+        tab.add_column(col, overflow="fold")
+    for pt in data["points"]:
+        p = pt["p_value"]
+        tab.add_row(
+            f"{pt['strength']:g}",
+            *(_interval(pt["arms"][a]["rate"], pt["arms"][a]["ci95"]) for a in arms),
+            _interval(pt["difference"]["value"], pt["difference"]["ci95"]),
+            "-" if p is None else f"{p:.3g}",
+        )
+    console.print(tab)
+    console.print(f"figure: {out / 'sweep.png'}")
 
 
 def rq3_command(
@@ -395,3 +656,4 @@ def register(app: typer.Typer) -> None:
     app.add_typer(experiment, name="experiment")
     app.command("reproduce-authors")(reproduce_authors_command)
     app.command("demo")(demo_command)
+    app.command("sweep")(sweep_command)

@@ -1,4 +1,4 @@
-"""Figures a person wants to look at: criticality heatmaps, SCG graphs, RQ1 and RQ3 plots."""
+"""Figures a person wants to look at: criticality heatmaps, SCG graphs, RQ1, RQ2 and RQ3 plots."""
 
 from __future__ import annotations
 
@@ -19,7 +19,17 @@ from matplotlib.figure import Figure
 from save_odd.engine import CheckResult
 from save_odd.scg import AugmentedSCG
 
-__all__ = ["criticality_heatmap", "png_bytes", "rq1_figure", "rq3_figure", "scg_graph"]
+__all__ = [
+    "criticality_heatmap",
+    "png_bytes",
+    "rq1_figure",
+    "rq2_figure",
+    "rq3_figure",
+    "scg_graph",
+    "sweep_figure",
+]
+
+_ARM_COLOURS = {"baseline": "tab:red", "save": "tab:blue"}
 
 
 def png_bytes(fig: Figure, *, dpi: int = 110) -> bytes:
@@ -208,4 +218,76 @@ def rq3_figure(rows: Sequence[Mapping[str, Any]], *, title: str = "RQ3") -> Figu
     ax.grid(True, which="both", alpha=0.3)
     ax.legend(fontsize=6, loc="upper left", bbox_to_anchor=(1.02, 1.0))
     ax.set_title(title, fontsize=9)
+    return fig
+
+
+def _err(value: float, ci: Sequence[float] | None) -> tuple[float, float]:
+    return (0.0, 0.0) if ci is None else (value - float(ci[0]), float(ci[1]) - value)
+
+
+def rq2_figure(summary: Mapping[str, Any]) -> Figure:
+    """Failures per ship-episode of each arm with its 95 % interval, and SAVE minus baseline."""
+    arms = list(summary["arms"])
+    fig, (ax, bx) = plt.subplots(
+        1, 2, figsize=(7.5, 3.2), gridspec_kw={"width_ratios": [max(2, len(arms)), 1.3]}
+    )
+    for k, arm in enumerate(arms):
+        a = summary["arms"][arm]
+        lo, hi = _err(float(a["rate"]), a.get("ci95"))
+        ax.errorbar(
+            [k],
+            [a["rate"]],
+            yerr=[[lo], [hi]],
+            fmt="o",
+            capsize=6,
+            color=_ARM_COLOURS.get(arm, f"C{k + 2}"),
+        )
+    ax.set_xticks(range(len(arms)), arms)
+    ax.set_xlim(-0.6, len(arms) - 0.4)
+    ax.set_ylim(bottom=0)
+    ax.set_ylabel("failures (f1 + f2) per ship-episode")
+    ax.grid(True, axis="y", alpha=0.3)
+    ax.set_title(
+        f"{summary['replicates']} replicates x {summary['ships']} ships, 95 % t intervals",
+        fontsize=9,
+    )
+    d = summary["difference"]
+    lo, hi = _err(float(d["value"]), d.get("ci95"))
+    bx.errorbar([0], [d["value"]], yerr=[[lo], [hi]], fmt="s", capsize=6, color="black")
+    bx.axhline(0.0, color="gray", lw=0.8)
+    bx.set_xticks([0], ["SAVE - baseline"])
+    bx.set_xlim(-0.8, 0.8)
+    p = summary.get("p_value")
+    bx.set_title("paired difference" + ("" if p is None else f", p = {p:.3g}"), fontsize=9)
+    bx.grid(True, axis="y", alpha=0.3)
+    fig.tight_layout()
+    return fig
+
+
+def sweep_figure(data: Mapping[str, Any]) -> Figure:
+    """Failure rate against perturbation strength, baseline and SAVE, with 95 % bands."""
+    points = data["points"]
+    xs = [float(p["strength"]) for p in points]
+    fig, ax = plt.subplots(figsize=(6.0, 3.6))
+    arms = list(points[0]["arms"]) if points else []
+    for k, arm in enumerate(arms):
+        ys = [float(p["arms"][arm]["rate"]) for p in points]
+        color = _ARM_COLOURS.get(arm, f"C{k + 2}")
+        ax.plot(xs, ys, marker="o", color=color, label=arm)
+        cis = [p["arms"][arm].get("ci95") for p in points]
+        if all(c is not None for c in cis):
+            ax.fill_between(
+                xs, [c[0] for c in cis], [c[1] for c in cis], color=color, alpha=0.2, lw=0
+            )
+    ax.set_xlabel(f"{data['perturbation']} factor (from t = {data['at_s']:g} s)")
+    ax.set_ylabel("failures (f1 + f2) per ship-episode")
+    ax.set_ylim(bottom=0)
+    ax.grid(True, alpha=0.3)
+    ax.legend(fontsize=8)
+    reps = points[0]["replicates"] if points else 0
+    ships = points[0]["ships"] if points else 0
+    ax.set_title(
+        f"failure rate against drift ({reps} replicates x {ships} ships per point, 95 % bands)",
+        fontsize=9,
+    )
     return fig

@@ -1,0 +1,330 @@
+"""Campaigns: R independent deployments, seeded, one JSON each, resumable from the run folder."""
+
+from __future__ import annotations
+
+import json
+import tempfile
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import asdict, dataclass, field, fields
+from pathlib import Path
+from typing import Any
+
+from save_odd.errors import ExperimentError
+from save_odd.experiments.executor import Executor, run_tasks
+
+__all__ = [
+    "CAMPAIGN_FILE",
+    "REPLICATES_DIR",
+    "CampaignSpec",
+    "ReplicateTask",
+    "arm_names",
+    "load_replicates",
+    "replicate_seed",
+    "run_campaigns",
+    "run_replicate",
+]
+
+CAMPAIGN_FILE = "campaign.json"
+"""The campaign's specification in its run folder (a restart must match it)."""
+
+REPLICATES_DIR = "replicates"
+"""Sub-folder of the run folder with one ``rNNNNN.json`` per finished replicate."""
+
+
+def replicate_seed(seed: int, index: int) -> int:
+    """The simulation seed of replicate ``index`` of a campaign seeded ``seed``.
+
+    Drawn from ``numpy.random.SeedSequence(seed, spawn_key=(index,))``: the seeds of
+    different replicates (and campaigns) are independent streams, not ``seed + index``.
+
+    >>> replicate_seed(0, 0) == replicate_seed(0, 0) != replicate_seed(0, 1)
+    True
+    """
+    import numpy as np
+
+    return int(np.random.SeedSequence(seed, spawn_key=(index,)).generate_state(1)[0])
+
+
+@dataclass(frozen=True)
+class CampaignSpec:
+    """What every replicate of a campaign runs (picklable; saved as ``campaign.json``).
+
+    Attributes:
+        scenario: The deployment scenario file.
+        designs: The ``save-odd design`` folder of the pre-deployment portfolio.
+        ships: Ship-episodes per replicate (one fleet sharing one knowledge base).
+        seed: Campaign seed; replicate ``r`` simulates with :func:`replicate_seed`.
+        steps: Steps per episode (None: the scenario's horizon).
+        perturbations: ``NAME:FACTOR@TIME`` added to the scenario's.
+        drop: Names of the scenario's perturbations left out (a sweep replaces one).
+        mitigations: SAVE's mitigations: the first is the ``save`` arm, each other one an arm
+            ``save-NAME``; the baseline runs on the same seeds.
+        properties: Requirements (empty: the scenario's, else the runtime defaults).
+        forgetting: The loop's forgetting factor (None: the default).
+        max_sinks: Most situations blocked (None: the default).
+        lookahead_s: How far ahead the blocked-situation check predicts.
+    """
+
+    scenario: str
+    designs: str
+    ships: int
+    seed: int = 0
+    steps: int | None = None
+    perturbations: tuple[str, ...] = ()
+    drop: tuple[str, ...] = ()
+    mitigations: tuple[str, ...] = ("slow-down",)
+    properties: tuple[str, ...] = ()
+    forgetting: float | None = None
+    max_sinks: int | None = None
+    lookahead_s: float = 10.0
+    extra: dict[str, Any] = field(default_factory=dict, compare=False)
+    """Labels saved with the campaign (e.g. a sweep's strength); not compared on restart."""
+
+    def __post_init__(self) -> None:
+        if self.ships < 1:
+            raise ExperimentError(f"ships per replicate must be >= 1, got {self.ships}")
+        if not self.mitigations:
+            raise ExperimentError("a campaign needs at least one mitigation for SAVE")
+
+    def to_dict(self) -> dict[str, Any]:
+        """The JSON form (``campaign.json``)."""
+        data = asdict(self)
+        for k, v in data.items():
+            if isinstance(v, tuple):
+                data[k] = list(v)
+        return data
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any], where: str = "campaign") -> CampaignSpec:
+        """Read the JSON form back.
+
+        Raises:
+            ExperimentError: A field is missing or unknown.
+        """
+        known = {f.name for f in fields(cls)}
+        unknown = sorted(set(data) - known)
+        if unknown:
+            raise ExperimentError(f"{where}: unknown field {unknown[0]!r}")
+        try:
+            values: dict[str, Any] = {
+                k: tuple(v) if isinstance(v, list) else v for k, v in data.items()
+            }
+            return cls(**values)
+        except TypeError as exc:
+            raise ExperimentError(f"{where}: {exc}") from None
+
+    def arms(self) -> tuple[str, ...]:
+        """Arm names: ``baseline``, ``save`` and ``save-NAME`` for each further mitigation."""
+        return arm_names(self.mitigations)
+
+
+def arm_names(mitigations: Sequence[str]) -> tuple[str, ...]:
+    """``("baseline", "save", "save-NAME", ...)`` for SAVE's ``mitigations`` (first: ``save``).
+
+    >>> arm_names(["slow-down", "starboard"])
+    ('baseline', 'save', 'save-starboard')
+    """
+    return ("baseline", "save", *(f"save-{m}" for m in mitigations[1:]))
+
+
+@dataclass(frozen=True)
+class ReplicateTask:
+    """One replicate of one campaign: what a worker needs (picklable)."""
+
+    spec: CampaignSpec
+    index: int
+
+
+_ARM_KEYS = ("f1", "f2", "violations", "adaptations", "mitigation_steps", "controller_switches")
+
+
+def run_replicate(task: ReplicateTask) -> dict[str, Any]:
+    """Run one independent deployment (its own knowledge bases, in a temporary folder).
+
+    Returns:
+        ``{"index", "seed", "ships", "steps", "ship_hours", "arms": {arm: {"f1", "f2",
+        "failures", ...}}, "wall_s"}``; the baseline comes from the first mitigation's run
+        (every run simulates it on the same seed).
+    """
+    from save_odd.maritime.deploy import (
+        deploy_config,
+        deploy_perturbations,
+        load_portfolio,
+        run_deploy,
+    )
+    from save_odd.maritime.scenario import read_scenario
+
+    spec = task.spec
+    started = time.perf_counter()
+    sc = read_scenario(Path(spec.scenario))
+    if spec.drop:
+        kept = tuple(p for p in sc.perturbations if p.name not in spec.drop)
+        sc = sc.model_copy(update={"perturbations": kept})
+    portfolio = load_portfolio(spec.designs)
+    config = deploy_config(
+        sc,
+        properties=list(spec.properties) or None,
+        forgetting=spec.forgetting,
+        max_sinks=spec.max_sinks,
+    )
+    perts = deploy_perturbations(sc, spec.perturbations)
+    seed = replicate_seed(spec.seed, task.index)
+    arms: dict[str, dict[str, Any]] = {}
+    steps = sc.steps if spec.steps is None else spec.steps
+    with tempfile.TemporaryDirectory(prefix="save-odd-replicate-") as tmp:
+        for name, mitigation in zip(spec.arms()[1:], spec.mitigations, strict=True):
+            result = run_deploy(
+                sc,
+                portfolio,
+                Path(tmp) / mitigation,
+                seeds=spec.ships,
+                seed=seed,
+                steps=steps,
+                perturbations=perts,
+                config=config,
+                lookahead_s=spec.lookahead_s,
+                mitigation=mitigation,
+            )
+            m = result.metrics
+            if "baseline" not in arms:
+                arms["baseline"] = _arm(m["baseline"])
+            arms[name] = _arm(m["save"])
+    return {
+        "index": task.index,
+        "seed": seed,
+        "ships": spec.ships,
+        "steps": steps,
+        "ship_hours": spec.ships * steps * sc.time_step_s / 3600.0,
+        "perturbations": [p.spec() for p in perts],
+        "arms": arms,
+        "wall_s": round(time.perf_counter() - started, 3),
+    }
+
+
+def _arm(summary: dict[str, Any]) -> dict[str, Any]:
+    arm = {k: summary.get(k) for k in _ARM_KEYS}
+    arm["failures"] = int(summary["f1"]) + int(summary["f2"])
+    return arm
+
+
+def _replicate_path(out: Path, index: int) -> Path:
+    return out / REPLICATES_DIR / f"r{index:05d}.json"
+
+
+def _prepare(spec: CampaignSpec, out: Path) -> None:
+    """Create the run folder, or check that it holds this campaign."""
+    from save_odd.io.atomic import atomic_outputs
+
+    path = out / CAMPAIGN_FILE
+    mine = spec.to_dict()
+    if path.is_file():
+        try:
+            theirs = json.loads(path.read_text(encoding="utf-8"))
+        except (OSError, ValueError) as exc:
+            raise ExperimentError(f"{path}: unreadable campaign file ({exc})") from None
+        if not isinstance(theirs, dict):
+            raise ExperimentError(f"{path}: not a campaign file")
+        for key, value in mine.items():
+            if key != "extra" and theirs.get(key) != value:
+                raise ExperimentError(
+                    f"{path}: this run folder holds another campaign ({key} is "
+                    f"{theirs.get(key)!r}, not {value!r}); use another --out"
+                )
+        return
+    with atomic_outputs() as outputs:
+        outputs.file(path, parents=True).write_text(
+            json.dumps(mine, indent=2) + "\n", encoding="utf-8"
+        )
+
+
+def load_replicates(spec: CampaignSpec, out: Path, replicates: int) -> dict[int, dict[str, Any]]:
+    """The finished replicates of ``out`` among the first ``replicates`` (by index).
+
+    A file that cannot be read, or was made with another seed, counts as not finished.
+    """
+    found: dict[int, dict[str, Any]] = {}
+    for r in range(replicates):
+        path = _replicate_path(out, r)
+        if not path.is_file():
+            continue
+        try:
+            data = json.loads(path.read_text(encoding="utf-8"))
+        except (OSError, ValueError):
+            continue
+        if (
+            isinstance(data, dict)
+            and data.get("index") == r
+            and data.get("seed") == replicate_seed(spec.seed, r)
+            and set(data.get("arms", {})) == set(spec.arms())
+        ):
+            found[r] = data
+    return found
+
+
+def _write_replicate(out: Path, data: dict[str, Any]) -> None:
+    from save_odd.io.atomic import atomic_outputs
+
+    with atomic_outputs() as outputs:
+        outputs.file(_replicate_path(out, int(data["index"])), parents=True).write_text(
+            json.dumps(data, indent=2) + "\n", encoding="utf-8"
+        )
+
+
+def run_campaigns(
+    campaigns: Sequence[tuple[CampaignSpec, Path]],
+    replicates: int,
+    *,
+    executor: Executor | None = None,
+    progress: Callable[[int, int], None] | None = None,
+) -> list[list[dict[str, Any]]]:
+    """Run ``replicates`` replicates of each campaign, skipping those already in its folder.
+
+    Every pending replicate of every campaign goes to ``executor`` at once; each result is
+    written (atomically) to its folder as it comes back, so a killed run resumes where it
+    stopped and no replicate is run or counted twice.
+
+    Args:
+        campaigns: ``(specification, run folder)`` pairs.
+        replicates: Replicates per campaign (indices ``0 .. replicates - 1``).
+        executor: Where the replicates run (default: in process).
+        progress: Called with ``(replicates done, replicates)``, finished ones included.
+
+    Returns:
+        Per campaign, its replicates sorted by index (the same whatever the executor).
+
+    Raises:
+        ExperimentError: A folder holds another campaign, or ``replicates < 1``.
+    """
+    if replicates < 1:
+        raise ExperimentError(f"replicates must be >= 1, got {replicates}")
+    done: list[dict[int, dict[str, Any]]] = []
+    tasks: list[ReplicateTask] = []
+    folders: list[Path] = []
+    for spec, out in campaigns:
+        _prepare(spec, out)
+        found = load_replicates(spec, out, replicates)
+        done.append(found)
+        for r in range(replicates):
+            if r not in found:
+                tasks.append(ReplicateTask(spec, r))
+                folders.append(out)
+    total = replicates * len(campaigns)
+    already = total - len(tasks)
+    if progress is not None:
+        progress(already, total)
+
+    def save(i: int, data: dict[str, Any]) -> None:
+        _write_replicate(folders[i], data)
+
+    results = run_tasks(
+        run_replicate,
+        tasks,
+        executor=executor,
+        on_result=save,
+        progress=None if progress is None else lambda n, _: progress(already + n, total),
+    )
+    for task, data in zip(tasks, results, strict=True):
+        k = next(i for i, (spec, _) in enumerate(campaigns) if spec is task.spec)
+        done[k][task.index] = data
+    return [[found[r] for r in sorted(found)] for found in done]

@@ -1,0 +1,134 @@
+"""RQ2 as a campaign: baseline vs SAVE failure rates over replicates, with intervals and a test."""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Callable, Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+from save_odd.errors import ExperimentError
+from save_odd.experiments.campaign import CampaignSpec, run_campaigns
+from save_odd.experiments.executor import Executor
+from save_odd.experiments.stats import mean_interval, paired_test
+
+__all__ = ["RQ2_FILE", "run_rq2", "summarise_replicates", "write_rq2"]
+
+RQ2_FILE = "rq2.json"
+"""The campaign summary in the run folder (the report leads with it)."""
+
+
+def _arm_stats(reps: Sequence[Mapping[str, Any]], arm: str) -> dict[str, Any]:
+    f1 = [int(r["arms"][arm]["f1"]) for r in reps]
+    f2 = [int(r["arms"][arm]["f2"]) for r in reps]
+    ships = [int(r["ships"]) for r in reps]
+    hours = [float(r["ship_hours"]) for r in reps]
+    fails = [a + b for a, b in zip(f1, f2, strict=True)]
+    rate = mean_interval([f / s for f, s in zip(fails, ships, strict=True)])
+    per_hour = mean_interval([f / h for f, h in zip(fails, hours, strict=True)])
+    per_episode = {
+        k: mean_interval([c / s for c, s in zip(v, ships, strict=True)])
+        for k, v in (("f1", f1), ("f2", f2))
+    }
+    return {
+        "replicates": len(reps),
+        "episodes": sum(ships),
+        "ship_hours": round(sum(hours), 6),
+        "f1": sum(f1),
+        "f2": sum(f2),
+        "failures": sum(fails),
+        "rate": rate.value,
+        "ci95": rate.ci,
+        "sd": rate.sd,
+        "f1_rate": per_episode["f1"].value,
+        "f1_ci95": per_episode["f1"].ci,
+        "f2_rate": per_episode["f2"].value,
+        "f2_ci95": per_episode["f2"].ci,
+        "per_ship_hour": per_hour.value,
+        "per_ship_hour_ci95": per_hour.ci,
+        "adaptations": sum(int(r["arms"][arm].get("adaptations") or 0) for r in reps),
+        "controller_switches": sum(
+            int(r["arms"][arm].get("controller_switches") or 0) for r in reps
+        ),
+    }
+
+
+def _rates(reps: Sequence[Mapping[str, Any]], arm: str) -> list[float]:
+    return [(int(r["arms"][arm]["f1"]) + int(r["arms"][arm]["f2"])) / int(r["ships"]) for r in reps]
+
+
+def summarise_replicates(spec: CampaignSpec, reps: Sequence[Mapping[str, Any]]) -> dict[str, Any]:
+    """The RQ2 summary of a campaign's replicates (sorted by index first: order-independent).
+
+    Rates are failures (f1 + f2 events) per ship-episode; intervals are 95 % Student-t
+    intervals over replicates (the replicate is the independent unit, its ships share one
+    knowledge base); ``difference`` is SAVE minus baseline paired by replicate (same seeds),
+    with a paired t-test's ``p_value`` (and a Wilcoxon signed-rank p for comparison).
+
+    Raises:
+        ExperimentError: No replicates.
+    """
+    if not reps:
+        raise ExperimentError("no finished replicates to summarise")
+    reps = sorted(reps, key=lambda r: int(r["index"]))
+    arms = spec.arms()
+    base = _rates(reps, "baseline")
+    differences: dict[str, Any] = {}
+    for arm in arms[1:]:
+        test = paired_test(base, _rates(reps, arm))
+        differences[arm] = {
+            "value": test.difference.value,
+            "ci95": test.difference.ci,
+            "p_value": test.p_value,
+            "wilcoxon_p": test.wilcoxon_p,
+        }
+    ships = int(reps[0]["ships"])
+    return {
+        "replicates": len(reps),
+        "ships": ships,
+        "steps": int(reps[0]["steps"]),
+        "seed": spec.seed,
+        "scenario": spec.scenario,
+        "perturbations": list(reps[0].get("perturbations", [])),
+        "mitigations": list(spec.mitigations),
+        "unit": "rate = failures (f1 + f2 events) per ship-episode; intervals over replicates",
+        "test": "paired t-test over replicates (scipy.stats.ttest_rel), two-sided",
+        "arms": {arm: _arm_stats(reps, arm) for arm in arms},
+        "difference": {k: differences["save"][k] for k in ("value", "ci95")},
+        "p_value": differences["save"]["p_value"],
+        "differences": differences,
+        "spec": spec.to_dict(),
+    }
+
+
+def write_rq2(out: Path, summary: Mapping[str, Any], name: str = RQ2_FILE) -> Path:
+    """Write the summary (``rq2.json``) and its figure (``rq2.png``) together, atomically."""
+    from save_odd.io.atomic import atomic_outputs
+    from save_odd.report.figures import png_bytes, rq2_figure
+
+    path = out / name
+    with atomic_outputs() as outputs:
+        outputs.file(path, parents=True).write_text(
+            json.dumps(summary, indent=2) + "\n", encoding="utf-8"
+        )
+        outputs.file(path.with_suffix(".png")).write_bytes(png_bytes(rq2_figure(summary)))
+    return path
+
+
+def run_rq2(
+    spec: CampaignSpec,
+    out: Path,
+    replicates: int,
+    *,
+    executor: Executor | None = None,
+    progress: Callable[[int, int], None] | None = None,
+) -> dict[str, Any]:
+    """Run (or resume) the campaign in ``out`` and write ``rq2.json`` and ``rq2.png``.
+
+    Returns:
+        The summary (:func:`summarise_replicates`).
+    """
+    (reps,) = run_campaigns([(spec, out)], replicates, executor=executor, progress=progress)
+    summary = summarise_replicates(spec, reps)
+    write_rq2(out, summary)
+    return summary
