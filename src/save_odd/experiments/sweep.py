@@ -27,7 +27,9 @@ def point_folder(out: Path, name: str, strength: float) -> Path:
 def sweep_specs(
     base: CampaignSpec, name: str, strengths: Sequence[float], at_s: float
 ) -> list[CampaignSpec]:
-    """One campaign per strength: ``base`` with the scenario's ``name`` perturbation replaced.
+    """One campaign per strength: ``base`` with every ``name`` perturbation replaced.
+
+    The scenario's perturbations of that name are dropped, and so are those of ``base``.
 
     Raises:
         ExperimentError: No strengths, a repeated one, or an invalid perturbation.
@@ -39,6 +41,7 @@ def sweep_specs(
         raise ExperimentError("a sweep needs at least one strength")
     if len(set(strengths)) != len(strengths):
         raise ExperimentError(f"sweep strengths repeat: {', '.join(f'{s:g}' for s in strengths)}")
+    kept = tuple(p for p in base.perturbations if p.split(":", 1)[0] != name)
     specs = []
     for s in strengths:
         text = f"{name}:{s:g}@{at_s:g}"
@@ -49,7 +52,7 @@ def sweep_specs(
         specs.append(
             dataclasses.replace(
                 base,
-                perturbations=(*base.perturbations, text),
+                perturbations=(*kept, text),
                 drop=(*base.drop, name),
                 extra={"sweep": name, "strength": float(s)},
             )

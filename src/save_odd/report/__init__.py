@@ -6,8 +6,10 @@ from save_odd.report.figures import (
     criticality_heatmap,
     png_bytes,
     rq1_figure,
+    rq2_figure,
     rq3_figure,
     scg_graph,
+    sweep_figure,
 )
 from save_odd.report.html import Figure, Section, Table, render_html, write_html
 from save_odd.report.run import DEFAULT_PROPERTIES, build_report, collect_sections
@@ -23,7 +25,9 @@ __all__ = [
     "png_bytes",
     "render_html",
     "rq1_figure",
+    "rq2_figure",
     "rq3_figure",
     "scg_graph",
+    "sweep_figure",
     "write_html",
 ]

@@ -31,12 +31,23 @@ class Figure:
 
 @dataclass(frozen=True)
 class Section:
-    """A report section."""
+    """A report section.
+
+    Attributes:
+        title: Heading.
+        text: Paragraphs (separated by blank lines).
+        tables: Tables after the text.
+        figures: Figures after the tables.
+        details: Tables in a collapsed ``<details>`` block at the end (e.g. configuration).
+        details_title: The summary line of that block.
+    """
 
     title: str
     text: str = ""
     tables: tuple[Table, ...] = ()
     figures: tuple[Figure, ...] = ()
+    details: tuple[Table, ...] = ()
+    details_title: str = "configuration"
 
 
 _STYLE = """
@@ -47,6 +58,7 @@ th,td{border:1px solid #ccc;padding:3px 8px;text-align:left}th{background:#eee}
 caption{font-weight:bold;text-align:left;padding:4px 0}
 figure{margin:1em 0}figcaption{font-size:0.85em;color:#555}img{max-width:100%}
 p.meta{color:#666;font-size:0.85em}
+summary{cursor:pointer;color:#444;margin:1em 0}
 """
 
 
@@ -56,6 +68,18 @@ def _cell(value: object) -> str:
     if isinstance(value, list | tuple):
         return ", ".join(str(v) for v in value) or "-"
     return "-" if value is None else str(value)
+
+
+def _table(tab: Table) -> str:
+    head = "".join(f"<th>{html.escape(c)}</th>" for c in tab.columns)
+    body = "".join(
+        "<tr>" + "".join(f"<td>{html.escape(_cell(c))}</td>" for c in row) + "</tr>"
+        for row in tab.rows
+    )
+    return (
+        f"<table><caption>{html.escape(tab.caption)}</caption>"
+        f"<thead><tr>{head}</tr></thead><tbody>{body}</tbody></table>"
+    )
 
 
 def render_html(title: str, sections: Sequence[Section], *, subtitle: str = "") -> str:
@@ -70,16 +94,7 @@ def render_html(title: str, sections: Sequence[Section], *, subtitle: str = "") 
         out.append(f"<section id='s{k}'><h2>{html.escape(sec.title)}</h2>")
         for para in filter(None, sec.text.split("\n\n")):
             out.append(f"<p>{html.escape(para)}</p>")
-        for tab in sec.tables:
-            head = "".join(f"<th>{html.escape(c)}</th>" for c in tab.columns)
-            body = "".join(
-                "<tr>" + "".join(f"<td>{html.escape(_cell(c))}</td>" for c in row) + "</tr>"
-                for row in tab.rows
-            )
-            out.append(
-                f"<table><caption>{html.escape(tab.caption)}</caption>"
-                f"<thead><tr>{head}</tr></thead><tbody>{body}</tbody></table>"
-            )
+        out.extend(_table(tab) for tab in sec.tables)
         for fig in sec.figures:
             data = base64.b64encode(fig.png).decode("ascii")
             out.append(
@@ -87,6 +102,10 @@ def render_html(title: str, sections: Sequence[Section], *, subtitle: str = "") 
                 f"src='data:image/png;base64,{data}'><figcaption>"
                 f"{html.escape(fig.caption)}</figcaption></figure>"
             )
+        if sec.details:
+            out.append(f"<details><summary>{html.escape(sec.details_title)}</summary>")
+            out.extend(_table(tab) for tab in sec.details)
+            out.append("</details>")
         out.append("</section>")
     out.append("</body></html>")
     return "\n".join(out)

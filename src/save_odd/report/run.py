@@ -13,6 +13,7 @@ from save_odd.analysis import data_needed, explain
 from save_odd.engine import CheckResult, check
 from save_odd.engine.robust import robust_check
 from save_odd.errors import ExperimentError
+from save_odd.report.campaign import config_table, rq2_section, single_run_lead, sweep_section
 from save_odd.report.figures import (
     criticality_heatmap,
     png_bytes,
@@ -151,8 +152,14 @@ def _metrics(path: Path, data: Any) -> Section:
         tuple((k, data.get("baseline", {}).get(k), data.get("save", {}).get(k)) for k in keys),
     )
     extra = {k: v for k, v in data.items() if k not in ("baseline", "save")}
-    text = "; ".join(f"{k}: {json.dumps(v)}" for k, v in extra.items() if len(json.dumps(v)) < 300)
-    return Section(f"Deployment ({path.parent.name})", text, (table,))
+    text = (
+        f"One deployment of {data.get('seeds')} ship-episodes (seed {data.get('seed')}, "
+        f"perturbations {', '.join(data.get('perturbations', [])) or 'none'}, mitigation "
+        f"{data.get('mitigation')})."
+    )
+    return Section(
+        f"Deployment ({path.parent.name})", text, (table,), details=(config_table(extra),)
+    )
 
 
 def _timeline(path: Path, data: Any) -> Section:
@@ -307,13 +314,17 @@ def collect_sections(
 ) -> list[Section]:
     """Sections for every known file in ``run_dir`` (and one level of sub-folders).
 
-    Deployment first (metrics, then its figures), then the pre-deployment designs and
-    SCGs, then the research questions.
+    The answer first: a campaign's ``rq2.json`` (one paragraph, one figure; without one, a
+    paragraph on the deployment found, saying it is a single sample), then a sweep, then the
+    deployment timeline and metrics, the pre-deployment designs and SCGs, and the other
+    research questions.
     """
     files = sorted(run_dir.glob("*")) + sorted(run_dir.glob("*/*"))
     handlers: dict[str, tuple[int, Callable[[Path, Any], Section]]] = {
+        "rq2.json": (-4, rq2_section),
+        "sweep.json": (-3, sweep_section),
+        "timeline.json": (-1, _timeline),
         "metrics.json": (0, _metrics),
-        "timeline.json": (0, _timeline),
         "rq1.json": (4, _rq1),
         "rq1-simulator.json": (5, _rq1),
         "rq3.json": (6, _rq3),
@@ -333,6 +344,10 @@ def collect_sections(
         ):
             ranked.append((3, k, _scg(f, properties)))
             scgs += 1
+    if not any(f.name == "rq2.json" for f in files):
+        metrics = next((f for f in files if f.name == "metrics.json"), None)
+        if metrics is not None:
+            ranked.append((-5, -1, single_run_lead(metrics, _read(metrics))))
     shown = {f.with_suffix(".png") for f in files if f.name in handlers}
     pictures = [f for f in files if f.suffix.lower() == ".png" and f not in shown]
     if pictures:
