@@ -68,7 +68,7 @@ def test_a_running_cluster_gives_the_same_numbers(
 ) -> None:
     from distributed import LocalCluster
 
-    with LocalCluster(n_workers=2, threads_per_worker=1, dashboard_address=None) as cluster:
+    with LocalCluster(n_workers=2, threads_per_worker=1, dashboard_address=":0") as cluster:
         ex = Executor(scheduler=cluster.scheduler_address)
         assert run_rq2(tiny_spec, tmp_path, REPLICATES, executor=ex) == reference
 

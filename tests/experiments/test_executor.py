@@ -39,7 +39,7 @@ def test_local_cluster_keeps_task_order() -> None:
 def test_scheduler_address_runs_on_that_cluster() -> None:
     from distributed import LocalCluster
 
-    with LocalCluster(n_workers=1, threads_per_worker=1, dashboard_address=None) as cluster:
+    with LocalCluster(n_workers=1, threads_per_worker=1, dashboard_address=":0") as cluster:
         ex = Executor(scheduler=cluster.scheduler_address)
         assert ex.map(abs, [-1, -2]) == [1, 2]
         assert "Dask scheduler" in ex.describe()
@@ -86,3 +86,8 @@ def test_default_workers() -> None:
     assert default_workers() >= 1
     assert Executor().in_process and Executor().describe() == "in process"
     assert Executor(3).describe() == "3 local processes"
+
+
+def test_default_is_in_process_without_distributed(monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setitem(sys.modules, "distributed", None)
+    assert default_workers() == 1

@@ -63,3 +63,19 @@ def test_rq1_cli_on_design_folder(tmp_path: Path, capsys: pytest.CaptureFixture[
     )
     rows = json.loads(capsys.readouterr().out)["rows"]
     assert len(rows) == 3 and all(r["pre_deployment"].startswith("model") for r in rows)
+
+
+def test_rq1_rows_are_the_same_on_local_processes() -> None:
+    from save_odd.experiments.executor import Executor
+
+    ticks: list[int] = []
+    a = run_rq1(variants=5, seed=3, extra_raises=2)
+    b = run_rq1(
+        variants=5,
+        seed=3,
+        extra_raises=2,
+        executor=Executor(workers=2),
+        progress=lambda d, t: ticks.append(d),
+    )
+    assert a.to_dict() == b.to_dict()
+    assert sorted(ticks) == [1, 2, 3, 4, 5]

@@ -108,10 +108,16 @@ def rq1_command(
         Path | None,
         typer.Option(help="A `save-odd design` folder: variants of its safe designs' SCGs."),
     ] = None,
+    workers: WorkersOpt = None,
+    scheduler: SchedulerOpt = None,
     out: OutOpt = None,
     json_out: JsonOpt = False,
 ) -> None:
-    """RQ1: deployment variants made dangerous, and whether SAVE makes them safe again."""
+    """RQ1: deployment variants made dangerous, and whether SAVE makes them safe again.
+
+    The variants are drawn in order here; their synthesis runs on --workers (default 1) or
+    --scheduler, with the same table.
+    """
     from save_odd.experiments import default_paper_dir, run_rq1
     from save_odd.io.numbers import SEED, check_option
     from save_odd.report import png_bytes, rq1_figure
@@ -120,6 +126,7 @@ def rq1_command(
     SEED.check(seed, "--seed")
     check_option(max_sinks, "--max-sinks", ge=-1, integer=True)
     check_option(extra_raises, "--extra-raises", ge=0, integer=True)
+    executor = executor_from(workers, scheduler, default=1)
     pre_models, props = None, None
     if designs is not None:
         from save_odd.engine import normalise_properties
@@ -136,6 +143,7 @@ def rq1_command(
         source=choice(source, ("random", "authors"), "--source"),
         paper_dir=paper_dir or default_paper_dir(),
         extra_raises=extra_raises,
+        executor=executor,
     )
     data = table.to_dict()
     save_experiment(out, "rq1", data, png_bytes(rq1_figure(data["rows"])) if out else None)

@@ -19,6 +19,9 @@ from save_odd.cli.common import (
     ForgettingOpt,
     LoopPropOpt,
     MaxSinksOpt,
+    SchedulerOpt,
+    WorkersOpt,
+    executor_from,
     progress_bar,
 )
 from save_odd.errors import ScenarioError
@@ -155,9 +158,15 @@ def design(
             help="PCTL property (repeatable; default: the scenario's, else the paper's).",
         ),
     ] = None,
+    workers: WorkersOpt = None,
+    scheduler: SchedulerOpt = None,
     json_out: Annotated[bool, typer.Option("--json", help="Machine-readable report.")] = False,
 ) -> None:
-    """Sample controller designs, simulate and learn each SCG, check it, write a report."""
+    """Sample controller designs, simulate and learn each SCG, check it, write a report.
+
+    The designs are independent: --workers N (default 1) evaluates them in N local processes
+    and --scheduler on a Dask cluster, with the same report.
+    """
     from save_odd.io.atomic import atomic_outputs
     from save_odd.io.numbers import SEED
     from save_odd.maritime.designs import PAPER_PROPERTIES, run_designs
@@ -167,24 +176,41 @@ def design(
     if crash_stop not in modes:
         fail(f"--crash-stop must be one of off, on, random; got {crash_stop!r}")
     SEED.check(seed, "--seed")
+    executor = executor_from(workers, scheduler, default=1)
     sc = read_scenario(scenario_file)
     if not sc.odd_path().exists():
         raise ScenarioError(f"{scenario_file}: odd file {sc.odd_path()} does not exist")
     per = episodes * sc.steps
     with atomic_outputs() as outputs, progress_bar(json_out) as progress:
-        task = progress.add_task("designs", total=controllers * per)
-        report = run_designs(
-            sc,
-            n_designs=controllers,
-            seed=seed,
-            episodes=episodes,
-            out_dir=outputs.folder(output),
-            properties=tuple(prop or sc.properties or PAPER_PROPERTIES),
-            crash_stop=modes[crash_stop],
-            progress=lambda i, done: progress.update(
-                task, completed=i * per + done, description=f"design {i + 1}/{controllers}"
-            ),
-        )
+        if not executor.in_process:
+            from save_odd.experiments.designs import run_designs_on
+
+            task = progress.add_task(f"designs ({executor.describe()})", total=controllers)
+            report = run_designs_on(
+                sc,
+                n_designs=controllers,
+                seed=seed,
+                episodes=episodes,
+                out_dir=outputs.folder(output),
+                properties=tuple(prop or sc.properties or PAPER_PROPERTIES),
+                crash_stop=modes[crash_stop],
+                executor=executor,
+                progress=lambda done, total: progress.update(task, completed=done),
+            )
+        else:
+            task = progress.add_task("designs", total=controllers * per)
+            report = run_designs(
+                sc,
+                n_designs=controllers,
+                seed=seed,
+                episodes=episodes,
+                out_dir=outputs.folder(output),
+                properties=tuple(prop or sc.properties or PAPER_PROPERTIES),
+                crash_stop=modes[crash_stop],
+                progress=lambda i, done: progress.update(
+                    task, completed=i * per + done, description=f"design {i + 1}/{controllers}"
+                ),
+            )
     if json_out:
         print_json(report.to_dict())
         return

@@ -10,7 +10,13 @@ from typing import Any, TypeVar
 
 from save_odd.errors import DependencyNotInstalled, ExperimentError, OptionError
 
-__all__ = ["DISTRIBUTED_HINT", "Executor", "default_workers", "run_tasks"]
+__all__ = [
+    "DISTRIBUTED_HINT",
+    "Executor",
+    "default_workers",
+    "distributed_available",
+    "run_tasks",
+]
 
 T = TypeVar("T")
 R = TypeVar("R")
@@ -22,8 +28,24 @@ DISTRIBUTED_HINT = (
 """The one line shown when ``distributed`` is missing."""
 
 
+def distributed_available() -> bool:
+    """Whether the optional ``distributed`` package can be imported (without importing it)."""
+    import importlib.util
+
+    try:
+        return importlib.util.find_spec("distributed") is not None
+    except (ImportError, ValueError):
+        return False
+
+
 def default_workers() -> int:
-    """The default worker count: the cores this process may use."""
+    """The default worker count: the cores this process may use, or 1 without ``distributed``.
+
+    A plain install (no ``save-odd[distributed]``) therefore runs in process by default; only
+    an explicit ``--workers N`` asks for the extra.
+    """
+    if not distributed_available():
+        return 1
     try:
         return max(1, len(os.sched_getaffinity(0)))
     except AttributeError:  # pragma: no cover - not on Linux
@@ -147,7 +169,7 @@ def run_tasks(
             n_workers=min(ex.workers, total),
             threads_per_worker=1,
             processes=True,
-            dashboard_address=None,
+            dashboard_address=":0",
             silence_logs=logging.ERROR,
         ) as cluster,
         dist.Client(cluster) as client,

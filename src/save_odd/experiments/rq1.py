@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Literal
@@ -12,6 +12,7 @@ import numpy as np
 from save_odd.analysis import synthesise
 from save_odd.engine import check, normalise_properties
 from save_odd.errors import ExperimentError, LimitError
+from save_odd.experiments.executor import Executor, run_tasks
 from save_odd.pctl.ast import Property
 from save_odd.pctl.parser import parse_bound
 from save_odd.scg import AugmentedSCG, load_any
@@ -186,6 +187,36 @@ def _label(prop: Property) -> str:
     return names[0] if len(names) == 1 else str(prop)
 
 
+@dataclass(frozen=True)
+class _Rq1Task:
+    id: int
+    variant: Variant
+    properties: tuple[Property, ...]
+    max_sinks: int | None
+    pre_name: str
+
+
+def _rq1_row(task: _Rq1Task) -> Rq1Row:
+    """Synthesis and the first check of one variant (an executor task)."""
+    props, variant = task.properties, task.variant
+    result = synthesise(variant.model, props, max_sinks=task.max_sinks)
+    first = check(variant.model, props)
+    violated_props = np.asarray(first.violated.any(axis=0), dtype=bool)
+    order = np.argsort(-first.degrees.max(axis=0), kind="stable")
+    return Rq1Row(
+        id=task.id,
+        dangerous=variant.dangerous,
+        violated=tuple(_label(props[j]) for j in order if violated_props[j]),
+        worst_criticality=result.worst_criticality,
+        success=result.success,
+        avoided=result.sinks,
+        vacuous=result.vacuous,
+        baseline_violations=int(first.violated.sum()),
+        final_violations=int(result.final.violated.sum()),
+        pre_deployment=task.pre_name,
+    )
+
+
 def run_rq1(
     *,
     variants: int = 20,
@@ -196,12 +227,16 @@ def run_rq1(
     pre_models: Sequence[AugmentedSCG] | None = None,
     properties: Sequence[Property] | None = None,
     extra_raises: int = 0,
+    executor: Executor | None = None,
+    progress: Callable[[int, int], None] | None = None,
 ) -> Rq1Table:
     """Run the RQ1 protocol: a pre-deployment SCG per variant, a dangerous variant, SAVE.
 
     ``source`` ``random`` draws 5-situation count matrices; ``authors`` uses their
     ``pre-deploy-counts-*.csv`` (variant i uses file i mod 20); ``pre_models`` overrides both
-    (e.g. SCGs learned from the simulator).
+    (e.g. SCGs learned from the simulator). The variants are drawn here, in order; their
+    synthesis runs on ``executor`` (default: in process), with the same rows whatever it is.
+    ``progress`` is called with ``(variants done, variants)``.
     """
     props = tuple(properties) if properties is not None else authors_properties()
     rng = np.random.default_rng(seed)
@@ -209,31 +244,15 @@ def run_rq1(
         if paper_dir is None or not paper_dir.is_dir():
             raise ExperimentError(f"the authors' artefacts are not at {paper_dir}")
         pre_models = [load_any(paper_dir / f"pre-deploy-counts-{k}.csv") for k in range(20)]
-    rows = []
-    for i in range(variants):
-        if pre_models is not None:
+    tasks = []
+    for i in range(variants):  # every random draw here, in order: the rows do not depend on
+        if pre_models is not None:  # where they are computed
             pre, pre_name = pre_models[i % len(pre_models)], f"model {i % len(pre_models)}"
         else:
             pre, pre_name = random_counts_scg(rng), "random counts"
         variant = make_variant(pre, props, rng, extra_raises=extra_raises)
-        result = synthesise(variant.model, props, max_sinks=max_sinks)
-        first = check(variant.model, props)
-        violated_props = np.asarray(first.violated.any(axis=0), dtype=bool)
-        order = np.argsort(-first.degrees.max(axis=0), kind="stable")
-        rows.append(
-            Rq1Row(
-                id=i + 1,
-                dangerous=variant.dangerous,
-                violated=tuple(_label(props[j]) for j in order if violated_props[j]),
-                worst_criticality=result.worst_criticality,
-                success=result.success,
-                avoided=result.sinks,
-                vacuous=result.vacuous,
-                baseline_violations=int(first.violated.sum()),
-                final_violations=int(result.final.violated.sum()),
-                pre_deployment=pre_name,
-            )
-        )
+        tasks.append(_Rq1Task(i + 1, variant, props, max_sinks, pre_name))
+    rows = run_tasks(_rq1_row, tasks, executor=executor, progress=progress)
     return Rq1Table(
         tuple(rows),
         seed,
