@@ -7,6 +7,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy import stats
 
+from save_odd.errors import OptionError
 from save_odd.experiments.stats import mean_interval, paired_test
 
 values = st.lists(
@@ -63,5 +64,5 @@ def test_paired_test_degenerate(a: list[float], b: list[float], p: object, w: ob
 
 
 def test_paired_test_lengths() -> None:
-    with pytest.raises(ValueError, match="differ in length"):
+    with pytest.raises(OptionError, match="differ in length"):
         paired_test([1.0, 2.0], [1.0])

@@ -6,6 +6,8 @@ import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 
+from save_odd.errors import OptionError
+
 __all__ = ["Interval", "PairedTest", "mean_interval", "paired_test"]
 
 
@@ -81,6 +83,9 @@ def paired_test(a: Sequence[float], b: Sequence[float], confidence: float = 0.95
     With identical differences (zero spread) the t-test is undefined; the p-value is then 1
     when they are all zero and 0 otherwise.
 
+    Raises:
+        OptionError: ``a`` and ``b`` differ in length.
+
     >>> t = paired_test([1.0, 2.0, 3.0, 4.0], [0.0, 1.5, 2.0, 3.5])
     >>> round(t.difference.value, 3), round(t.p_value, 4)
     (-0.75, 0.0138)
@@ -88,7 +93,7 @@ def paired_test(a: Sequence[float], b: Sequence[float], confidence: float = 0.95
     from scipy import stats
 
     if len(a) != len(b):
-        raise ValueError(f"paired samples differ in length: {len(a)} and {len(b)}")
+        raise OptionError(f"paired samples differ in length: {len(a)} and {len(b)}")
     diffs = [y - x for x, y in zip(a, b, strict=True)]
     diff = mean_interval(diffs, confidence)
     if len(diffs) < 2:
