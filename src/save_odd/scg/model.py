@@ -653,8 +653,9 @@ class AugmentedSCG:
     ) -> tuple[IntervalBound, IntervalBound]:
         """Lower and upper bounds of each transition probability from the data.
 
-        Dense arrays for dense counts; for sparse counts, :class:`~save_odd.scg.intervals.SparseBound` pairs (explicit
-        entries plus one value per row on every other state), never N^2 entries.
+        Dense arrays for dense counts; for sparse counts,
+        :class:`~save_odd.scg.intervals.SparseBound` pairs (explicit entries plus one value per
+        row on every other state), never N^2 entries.
 
         Beta marginals of the Dirichlet posterior (bayes) or Clopper-Pearson (mle), equal-tailed
         at ``confidence`` per entry, per row or over the whole model (Bonferroni, see
