@@ -13,7 +13,7 @@ import numpy as np
 import scipy.sparse as sp
 from numpy.typing import NDArray
 
-from save_odd.engine import budget
+from save_odd.engine import budget, kernels
 from save_odd.engine.budget import require_memory, step_allowance, steps_refused
 from save_odd.engine.graph import prob01, transition_graph
 from save_odd.errors import OptionError
@@ -287,6 +287,8 @@ def held_products(
     n, m = start.shape
     if record is not None:
         record[0] = start
+    if kernels.takes(matrix, m, steps):  # fused: every column in one pass per step
+        return kernels.held_products(matrix, start, reset, steps, record)
     strategy = _strategy(matrix, m)
     if strategy == "stacked":
         csr = sp.csr_array(matrix)
