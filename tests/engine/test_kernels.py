@@ -201,9 +201,14 @@ def test_backend_choice() -> None:
     assert kernels.backend_for(np.eye(4), 1, 50) is None
     assert kernels.backend_for(np.eye(4), 2, 50) == "dense"
     big = sp.csr_array((np.ones(10), (np.arange(10), np.arange(10))), shape=(10, 10))
-    work = (big.nnz + 10) * 2 * 50
-    assert work < kernels.NUMBA_WORK
-    assert kernels.takes(big, 2, kernels.NUMBA_WORK // work * 50 + 50)
+    per_step = (big.nnz + 10) * 2
+    kernels.load_numba()
+    assert not kernels.takes(big, 2, kernels.NUMBA_WORK // per_step - 1)
+    assert kernels.takes(big, 2, kernels.NUMBA_WORK // per_step)  # numba loaded already
+    with pytest.MonkeyPatch.context() as patch:
+        patch.delitem(sys.modules, "numba")
+        assert not kernels.takes(big, 2, kernels.NUMBA_WORK // per_step)
+        assert kernels.takes(big, 2, kernels.NUMBA_START_WORK // per_step)
 
 
 def _model(n: int, seed: int) -> AugmentedSCG:
@@ -227,6 +232,7 @@ def test_a_ten_thousand_situation_check_agrees_with_storm(monkeypatch: pytest.Mo
     del stormpy
     scg = _model(10_000, 7)
     props = ['P=? [ F<=50 "f1" ]', 'P=? [ !"low" U<=40 "f2" ]']
+    kernels.load_numba()
     monkeypatch.setattr(kernels, "NUMBA_WORK", 0)  # the fused kernel at this size
     native = check(scg, props).state_values
     monkeypatch.setattr(kernels, "load_numba", lambda: None)

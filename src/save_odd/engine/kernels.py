@@ -9,8 +9,9 @@ iterate optionally recorded) for all ``m`` columns at once:
   (the next step's ``v . x`` is summed while the rows are written), sets the held entries
   back and notes whether anything moved, all in one pass over the rows, split over threads.
   No fast-math: every entry is summed in scipy's order, so values equal scipy's to rounding
-  of the rank-one dot product (1e-15). numba is imported only for matrices big enough
-  (:data:`NUMBA_WORK`) and only if installed; without it the same loop runs on scipy.
+  of the rank-one dot product (1e-15). numba is imported only for loops big enough
+  (:data:`NUMBA_START_WORK`, then :data:`NUMBA_WORK`) and only if installed; without it the
+  same loop runs on scipy.
 * dense matrices: one matrix product ``P @ X`` of the whole ``(n, m)`` block per step, row
   block by row block (each block in L2 while it multiplies every column), so the matrix is
   read once per step, not once per property.
@@ -20,6 +21,7 @@ from __future__ import annotations
 
 import importlib
 import os
+import sys
 import threading
 from functools import cache
 from types import ModuleType
@@ -34,6 +36,7 @@ from save_odd.scg.lowrank import SparsePlusRankOne
 __all__ = [
     "BLOCK_BYTES",
     "CHUNK_ROWS",
+    "NUMBA_START_WORK",
     "NUMBA_WORK",
     "Backend",
     "backend_for",
@@ -49,11 +52,14 @@ Backend = Literal["numba", "scipy", "dense"]
 """How :func:`held_products` runs: the numba CSR kernel, its scipy fallback, or BLAS."""
 
 NUMBA_WORK = 5 * 10**7
-"""Multiply-adds (non-zeros x columns x steps) from which a CSR product loop uses numba.
-
-Below it the loop takes milliseconds and importing numba plus loading its cached kernel
-(about 0.3 s in a fresh process) would cost more than it saves.
-"""
+"""Multiply-adds (non-zeros + rows, times columns and steps) from which a CSR product loop
+uses numba once numba is loaded in the process (0.1 s of scipy work and up)."""
+NUMBA_START_WORK = 2 * 10**9
+"""Multiply-adds from which a loop loads numba first: importing it and loading the cached
+kernel took 0.74 s + 0.84 s in a fresh process (compiling it, once per install, 27 s;
+``benchmarks/kernels.py``, a loaded 2-core machine), more than the fused kernel saves on
+one check of 10^5 states (0.35 s against 0.73 s); a long-lived process that has loaded it
+(synthesis of a big model, the runtime loop, the service) uses it from NUMBA_WORK up."""
 CHUNK_ROWS = 2048
 """Rows per work item of the numba kernel (the threads take chunks; sums are per chunk,
 so the values do not depend on the number of threads)."""
@@ -104,13 +110,15 @@ def backend_for(matrix: Any, m: int, steps: int) -> Backend | None:
 
     Returns:
         ``"numba"`` for a CSR or rank-one matrix with at least :data:`NUMBA_WORK` multiply-adds
-        when numba is installed, ``"scipy"`` for a smaller (or numba-less) rank-one matrix,
+        when numba is loaded (:data:`NUMBA_START_WORK` when it is not, but installed),
+        ``"scipy"`` for a smaller (or numba-less) rank-one matrix,
         ``"dense"`` for a dense matrix and at least two columns, None otherwise (a small CSR
         matrix, or one dense column: one gemv is already one pass).
     """
     if isinstance(matrix, np.ndarray):
         return "dense" if m >= 2 else None
-    if _work(matrix, m, steps) >= NUMBA_WORK and load_numba() is not None:
+    threshold = NUMBA_WORK if "numba" in sys.modules else NUMBA_START_WORK
+    if _work(matrix, m, steps) >= threshold and load_numba() is not None:
         return "numba"
     return "scipy" if isinstance(matrix, SparsePlusRankOne) else None
 
