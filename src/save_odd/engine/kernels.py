@@ -65,8 +65,9 @@ CHUNK_ROWS = 2048
 so the values do not depend on the number of threads)."""
 BLOCK_BYTES = 512 * 2**10
 """Rows of a dense matrix per block: 512 KB blocks stay in L2 while OpenBLAS packs and
-multiplies them (1.9x faster than one gemv per column at N = 1000, m = 2; 3.5x at m = 4;
-also faster than 128 KB and 2 MB blocks: benchmarks/kernels.py)."""
+multiplies them (CPU time, one BLAS thread: 1.9x faster than one gemv per column at
+N = 1000, m = 2, 3.5x at m = 4, 1.6-2.7x at N = 2000; faster than 128 KB and 2 MB blocks;
+the one-pass check against per-property gemv is in benchmarks/kernels.py)."""
 _THREADS_VARIABLE = "SAVE_ODD_NUM_THREADS"  # the cap of save_odd.engine.native, shared
 
 _prange: Any = range  # numba.prange once numba is loaded (see _compiled)
