@@ -137,10 +137,10 @@ def _uniform_prior_model(seed: int, n_sit: int) -> AugmentedSCG:
 
 def test_sparse_rank_one_bounds_agree_with_storm() -> None:
     pytest.importorskip("stormpy")
-    scg = _uniform_prior_model(4, 250)
+    scg = _uniform_prior_model(4, 300)  # > 256 states: stored sparse
     lo, hi = interval_bounds(scg, 0.9)
     assert isinstance(lo, SparseBound) and isinstance(hi, SparseBound)
-    assert float(lo.rest[:250].min()) > 0.0  # graph-preserving: Storm checks unbounded too
+    assert float(lo.rest[:300].min()) > 0.0  # graph-preserving: Storm checks unbounded too
     props = normalise_properties(BOUNDED + UNBOUNDED)
     ours = robust_state_values(scg, props, lo, hi)
     storm = storm_interval_values(scg, props, lo, hi)
@@ -153,7 +153,7 @@ def test_sparse_rank_one_bounds_agree_with_storm() -> None:
 
 
 def test_sparse_entries_are_the_dense_entries() -> None:
-    scg = _uniform_prior_model(2, 40).with_sinks(("s3",))
+    scg = _uniform_prior_model(2, 300).with_sinks(("s3",))
     lo, hi = interval_bounds(scg, 0.95)
     assert isinstance(lo, SparseBound) and isinstance(hi, SparseBound)
     ours = interval_entries(lo, hi)
