@@ -16,8 +16,9 @@ Each measurement runs in its own Python process (so each peak is that of one sta
 Imports (pandas, pyarrow, pydantic for the embedded ODD) are done and timed before each stage
 (``imports_s``), so the stage times are the work itself.
 
-Columns ``check_s`` and ``synthesis_s`` are left empty here: they are filled once the engine
-work of issue 14 is merged (check 2 properties k = 50; synthesis to 4 sinks).
+* ``check``: in a fresh process, the loaded model checked against 2 properties, k = 50 (median
+  of 3 after a warm-up), synthesis to 4 sinks, and Storm's check of the same model through
+  our adapter (warm, median of 3) where it can hold the model explicitly.
 
     python benchmarks/scale.py                      # both sizes
     python benchmarks/scale.py --sizes 6x7 --estimators mle bayes-all
@@ -26,7 +27,6 @@ work of issue 14 is merged (check 2 properties k = 50; synthesis to 4 sinks).
 from __future__ import annotations
 
 import argparse
-import inspect
 import json
 import os
 import platform
@@ -44,8 +44,8 @@ ROOT = Path(__file__).resolve().parents[1]
 SIZES = {"6x7": (6, 7, 2_000_000), "6x10": (6, 10, 10_000_000)}
 ESTIMATORS = ("mle", "bayes-all", "bayes-possible")
 TARGETS = {  # issue 14: learn time (s) and peak memory (GB)
-    "6x7": {"learn_s": 20.0, "peak_gb": 2.0},
-    "6x10": {"learn_s": 180.0, "peak_gb": 6.0},
+    "6x7": {"learn_s": 20.0, "peak_gb": 2.0, "check_s": 0.15, "x_storm": 5.0, "synth_x": 8.0},
+    "6x10": {"learn_s": 180.0, "peak_gb": 6.0, "check_s": 2.0, "synth_x": 8.0},
 }
 EPISODE = 200
 ROW_GROUP = 1 << 20
@@ -156,45 +156,13 @@ def _estimate(odd: Any, counted: Any, estimator: str, support_odd: Any) -> tuple
         "odd": odd,
         "out_of_odd_rows": counted.out_of_odd_rows,
     }
-    params = inspect.signature(AugmentedSCG.from_counts).parameters
     if estimator == "mle":
         kwargs["estimator"] = "mle"
     elif estimator == "bayes-all":
         kwargs.update(estimator="bayes", alpha=1.0)
-    else:  # the hook for priors with a support (engineer scg-model's work)
-        if "prior_support" not in params or support_odd is None:
-            return None, "needs from_counts(prior_support=...) and ODD ordered/max_changes"
+    else:  # the ODD's support: ordered attributes, one change a step
         kwargs.update(estimator="bayes", alpha=1.0, prior_support="possible", odd=support_odd)
     return AugmentedSCG.from_counts(counted.counts, **kwargs), ""
-
-
-def _mle_by_hand(odd: Any, counted: Any) -> Any:
-    """The mle model from CSR counts without ``from_counts`` (unseen rows: self-loops)."""
-    import scipy.sparse as sp
-
-    from save_odd import AugmentedSCG
-    from save_odd.scg import EstimatorConfig
-
-    counts = sp.csr_array(counted.counts)
-    n, k = counts.shape[0], odd.n_situations
-    total = np.asarray(counts.sum(axis=1)).ravel()
-    unseen = np.flatnonzero(total[:k] <= 0)
-    scale = np.where(total > 0, 1.0 / np.where(total > 0, total, 1.0), 0.0)
-    loops = np.concatenate([unseen, np.arange(k, n)])
-    P = sp.csr_array(sp.diags_array(scale) @ counts)
-    P = sp.csr_array(P + sp.csr_array((np.ones(loops.size), (loops, loops)), shape=(n, n)))
-    ids = odd.situation_ids()
-    return AugmentedSCG(
-        situations=tuple(ids),
-        failures=odd.failures,
-        matrix=P,
-        counts=counts,
-        names=tuple(odd.situation_names()),
-        estimator=EstimatorConfig("mle"),
-        unseen=tuple(ids[i] for i in unseen),
-        odd=odd,
-        out_of_odd_rows=counted.out_of_odd_rows,
-    )
 
 
 def worker_learn(spec: dict[str, Any]) -> dict[str, Any]:
@@ -225,12 +193,7 @@ def worker_learn(spec: dict[str, Any]) -> dict[str, Any]:
     observed = np.diff(sp.csr_array(counted.counts).indptr)[: odd.n_situations]
     out["observed_successors_mean"] = float(observed.mean())
     support_odd = make_odd(k, v, support=True) if spec["estimator"] == "bayes-possible" else None
-    try:
-        scg, note = _estimate(odd, counted, spec["estimator"], support_odd)
-    except Exception as exc:  # this version cannot estimate from sparse counts yet
-        scg, note = None, f"from_counts failed: {type(exc).__name__}: {' '.join(str(exc).split())}"
-        if spec["estimator"] == "mle":  # still measure the file format, on the same model
-            scg, note = _mle_by_hand(odd, counted), note + " (mle built here instead)"
+    scg, note = _estimate(odd, counted, spec["estimator"], support_odd)
     out["learn_s"] = time.perf_counter() - t0
     out["learn_cpu_s"] = time.process_time() - c0
     out["peak_mb"] = _peak_mb()
@@ -262,6 +225,48 @@ def worker_load(spec: dict[str, Any]) -> dict[str, Any]:
         "load_import_mb": base_mb,
         "states": scg.n_states,
     }
+
+
+PROPERTIES = ('P<0.99 [ F<=50 "f1" ]', 'P<0.95 [ F<=50 "f2" ]')
+"""The check of the targets: two bounded properties, k = 50."""
+
+
+def _median_time(run: Any, repeats: int) -> float:
+    times = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        run()
+        times.append(time.perf_counter() - t0)
+    return float(np.median(times))
+
+
+def worker_check(spec: dict[str, Any]) -> dict[str, Any]:
+    """Check, synthesis and (where Storm can hold the model) Storm's check, in one process."""
+    from save_odd import AugmentedSCG
+    from save_odd.analysis import synthesise
+    from save_odd.engine import check
+
+    scg = AugmentedSCG.load(spec["npz"])
+    check(scg, PROPERTIES)  # warm: the first call prepares the matrix and its caches
+    out: dict[str, Any] = {"check_s": _median_time(lambda: check(scg, PROPERTIES), 3)}
+    out["synthesis_s"] = _median_time(lambda: synthesise(scg, PROPERTIES, max_sinks=4), 1)
+    out["synthesis_per_check"] = out["synthesis_s"] / out["check_s"]
+    from save_odd.engine.check import normalise_properties
+    from save_odd.engine.explicit import MAX_EXPLICIT_TRANSITIONS, explicit_transitions
+    from save_odd.engine.storm import build_storm_model, storm_missing
+
+    out["explicit_transitions"] = explicit_transitions(scg.matrix)
+    if storm_missing() is None and out["explicit_transitions"] <= MAX_EXPLICIT_TRANSITIONS:
+        props = normalise_properties(PROPERTIES)
+        t0 = time.perf_counter()
+        model = build_storm_model(scg, props)
+        out["storm_build_s"] = time.perf_counter() - t0
+        storm = np.stack([model.state_values(p) for p in props], axis=1)  # also the warm-up
+        ours = check(scg, PROPERTIES).state_values
+        out["max_abs_diff_vs_storm"] = float(np.abs(storm - ours).max())
+        out["storm_check_s"] = _median_time(lambda: [model.state_values(p) for p in props], 3)
+        out["speedup_vs_storm"] = out["storm_check_s"] / out["check_s"]
+    return out
 
 
 def run_worker(stage: str, spec: dict[str, Any]) -> dict[str, Any]:
@@ -299,7 +304,8 @@ def main() -> None:
     args = parser.parse_args()
     if args.worker:
         stage, spec = args.worker[0], json.loads(args.worker[1])
-        result = worker_learn(spec) if stage == "learn" else worker_load(spec)
+        workers = {"learn": worker_learn, "load": worker_load, "check": worker_check}
+        result = workers[stage](spec)
         print(json.dumps(result))
         return
 
@@ -329,7 +335,7 @@ def main() -> None:
             row.update(run_worker("learn", spec))
             if npz.exists():
                 row.update(run_worker("load", spec))
-            row.update({"check_s": None, "synthesis_s": None})  # filled after the engine work
+                row.update(run_worker("check", spec))
             row["targets"] = TARGETS[size]
             rows_out.append(row)
             print(json.dumps(row), flush=True)
@@ -337,6 +343,7 @@ def main() -> None:
     tab = Table(title="scale: trace files -> model -> .npz (one process per measurement)")
     cols = ("size", "estimator", "rows", "transitions", "succ/sit", "count s", "learn s")
     cols += ("learn cpu s", "peak MB", "npz MB", "save s", "load s", "check s", "synth s")
+    cols += ("synth/check", "storm s", "x storm")
     for col in cols:
         tab.add_column(col, justify="left" if col in ("size", "estimator") else "right")
 
@@ -360,8 +367,11 @@ def main() -> None:
             fmt(r.get("load_s"), ".3f"),
             fmt(r.get("check_s")),
             fmt(r.get("synthesis_s")),
+            fmt(r.get("synthesis_per_check"), ".1f"),
+            fmt(r.get("storm_check_s")),
+            fmt(r.get("speedup_vs_storm"), ".1f"),
         )
-        note = r.get("note") or r.get("learn_error") or r.get("load_error")
+        note = r.get("note") or r.get("learn_error") or r.get("load_error") or r.get("check_error")
         if note:
             notes.append(f"{r['size']} {r['estimator']}: {note}")
     Console(width=160).print(tab)
