@@ -3,10 +3,12 @@
 from __future__ import annotations
 
 import importlib
+import sys
 from collections.abc import Callable, Mapping, MutableMapping
+from types import ModuleType
 from typing import Any
 
-__all__ = ["lazy_exports"]
+__all__ = ["issparse", "lazy_exports", "lazy_module"]
 
 
 def lazy_exports(
@@ -37,3 +39,34 @@ def lazy_exports(
         return sorted(public)
 
     return getattr_, dir_
+
+
+class _LazyModule(ModuleType):
+    """A module that imports its target on first attribute access, then becomes it."""
+
+    def __getattr__(self, attr: str) -> Any:
+        module = importlib.import_module(self.__name__)
+        self.__dict__.update(module.__dict__)  # later lookups are plain dictionary reads
+        return getattr(module, attr)
+
+
+def lazy_module(name: str) -> ModuleType:
+    """``name`` as a module object that imports it only when an attribute is first read.
+
+    ``scipy.sparse`` costs about 0.1 s to import and a small dense model never needs it;
+    modules bind ``sp = lazy_module("scipy.sparse")`` (and import it for type checking).
+
+    >>> lazy_module("math").sqrt(9.0)
+    3.0
+    """
+    loaded = sys.modules.get(name)
+    return loaded if loaded is not None else _LazyModule(name)
+
+
+def issparse(value: object) -> bool:
+    """Whether ``value`` is a scipy.sparse array or matrix, without importing scipy.sparse.
+
+    Nothing can be sparse before scipy.sparse is imported, so until then the answer is False.
+    """
+    module = sys.modules.get("scipy.sparse")
+    return module is not None and bool(module.issparse(value))

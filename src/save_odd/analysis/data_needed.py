@@ -5,10 +5,9 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field, replace
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
-import scipy.sparse as sp
 from numpy.typing import NDArray
 
 from save_odd.engine.check import PropertyLike, normalise_properties
@@ -19,9 +18,15 @@ from save_odd.engine.robust import (
     robust_state_values,
 )
 from save_odd.errors import OptionError
+from save_odd.lazy import lazy_module
 from save_odd.pctl.ast import Property
 from save_odd.scg import AugmentedSCG
 from save_odd.scg.intervals import Simultaneity
+
+if TYPE_CHECKING:
+    import scipy.sparse as sp
+else:
+    sp = lazy_module("scipy.sparse")
 
 __all__ = ["DEFAULT_LIMIT", "DataNeeded", "data_needed", "first_guess"]
 

@@ -5,10 +5,9 @@ from __future__ import annotations
 import heapq
 import math
 from dataclasses import dataclass, field
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
-import scipy.sparse as sp
 from numpy.typing import NDArray
 
 from save_odd.engine.budget import format_bytes, require_memory, step_allowance, steps_refused
@@ -16,10 +15,16 @@ from save_odd.engine.check import PropertyLike, normalise_properties
 from save_odd.engine.graph import backward_reachable, prob01, transition_graph
 from save_odd.engine.native import unbounded_until
 from save_odd.errors import LimitError, OptionError
+from save_odd.lazy import issparse, lazy_module
 from save_odd.pctl.ast import Next, Property
 from save_odd.pctl.evaluate import state_mask, until_masks
 from save_odd.scg import AugmentedSCG
 from save_odd.scg.lowrank import SparsePlusRankOne
+
+if TYPE_CHECKING:
+    import scipy.sparse as sp
+else:
+    sp = lazy_module("scipy.sparse")
 
 __all__ = [
     "MAX_EXPANSIONS",
@@ -385,7 +390,7 @@ def _dense_copy(matrix: Any) -> NDArray[np.float64]:
 
     The caller has checked the memory: the sensitivities are dense (n, n) arrays anyway.
     """
-    if isinstance(matrix, SparsePlusRankOne) or sp.issparse(matrix):
+    if isinstance(matrix, SparsePlusRankOne) or issparse(matrix):
         return np.asarray(matrix.toarray(), dtype=np.float64)
     return np.array(matrix, dtype=np.float64)
 

@@ -2,14 +2,19 @@
 
 from __future__ import annotations
 
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
-import scipy.sparse as sp
 
 from save_odd.engine.budget import require_memory
 from save_odd.errors import LimitError
+from save_odd.lazy import issparse, lazy_module
 from save_odd.scg.lowrank import SparsePlusRankOne
+
+if TYPE_CHECKING:
+    import scipy.sparse as sp
+else:
+    sp = lazy_module("scipy.sparse")
 
 __all__ = [
     "EXPLICIT_BYTES_PER_TRANSITION",
@@ -47,7 +52,7 @@ def explicit_transitions(matrix: Any) -> int:
         >>> explicit_transitions(op)
         9
     """
-    if isinstance(matrix, SparsePlusRankOne) or sp.issparse(matrix):
+    if isinstance(matrix, SparsePlusRankOne) or issparse(matrix):
         return int(matrix.count_nonzero())
     return int(np.count_nonzero(matrix))
 

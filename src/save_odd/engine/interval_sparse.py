@@ -12,15 +12,20 @@ whose values sum by prefix sums. A step costs O(nnz + N log N), never N^2.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Literal, TypeAlias
+from typing import TYPE_CHECKING, Literal, TypeAlias
 
 import numpy as np
-import scipy.sparse as sp
 from numpy.typing import NDArray
 
 from save_odd.engine.budget import step_allowance, steps_refused
 from save_odd.errors import LimitError, ModelError, NotStochasticError, OptionError
+from save_odd.lazy import lazy_module
 from save_odd.scg.intervals import SparseBound
+
+if TYPE_CHECKING:
+    import scipy.sparse as sp
+else:
+    sp = lazy_module("scipy.sparse")
 
 __all__ = [
     "ExtremalPlan",

@@ -25,13 +25,18 @@ import sys
 import threading
 from functools import cache
 from types import ModuleType
-from typing import Any, Literal
+from typing import TYPE_CHECKING, Any, Literal
 
 import numpy as np
-import scipy.sparse as sp
 from numpy.typing import NDArray
 
+from save_odd.lazy import lazy_module
 from save_odd.scg.lowrank import SparsePlusRankOne
+
+if TYPE_CHECKING:
+    import scipy.sparse as sp
+else:
+    sp = lazy_module("scipy.sparse")
 
 __all__ = [
     "BLOCK_BYTES",

@@ -7,18 +7,23 @@ import weakref
 from collections import OrderedDict
 from concurrent.futures import ThreadPoolExecutor
 from functools import cache
-from typing import Any, TypeAlias
+from typing import TYPE_CHECKING, Any, TypeAlias
 
 import numpy as np
-import scipy.sparse as sp
 from numpy.typing import NDArray
 
 from save_odd.engine import budget, kernels
 from save_odd.engine.budget import require_memory, step_allowance, steps_refused
 from save_odd.engine.graph import prob01, transition_graph
 from save_odd.errors import OptionError
+from save_odd.lazy import issparse, lazy_module
 from save_odd.scg.lowrank import SparsePlusRankOne
 from save_odd.scg.model import storage_layout
+
+if TYPE_CHECKING:
+    import scipy.sparse as sp
+else:
+    sp = lazy_module("scipy.sparse")
 
 __all__ = [
     "THREADS_VARIABLE",
@@ -36,7 +41,7 @@ __all__ = [
     "unbounded_until",
 ]
 
-Matrix: TypeAlias = NDArray[np.float64] | sp.csr_array | SparsePlusRankOne
+Matrix: TypeAlias = "NDArray[np.float64] | sp.csr_array | SparsePlusRankOne"
 """A transition matrix the kernels accept: a C-contiguous float64 ndarray, a CSR array, or a
 sparse matrix plus a rank-one term (:class:`~save_odd.scg.lowrank.SparsePlusRankOne`, the
 uniform prior's exact form), which the kernels use without forming its ``N^2`` entries."""
@@ -88,15 +93,15 @@ def prepare_matrix(matrix: Any, layout: str = "auto") -> Matrix:
         n = matrix.shape[0]
         require_memory(f"a dense {n} x {n} transition matrix", 8 * n * n)
         return np.ascontiguousarray(matrix.toarray(), dtype=np.float64)
-    issparse = sp.issparse(matrix)
-    shape = matrix.shape if issparse else np.shape(matrix)
+    is_sparse = issparse(matrix)
+    shape = matrix.shape if is_sparse else np.shape(matrix)
     if len(shape) != 2 or shape[0] != shape[1]:
         raise OptionError(f"transition matrix must be square, got shape {shape}")
     n = int(shape[0])
     if layout == "auto":
         layout = storage_layout(matrix)
     if layout == "dense":
-        if issparse:
+        if is_sparse:
             require_memory(f"a dense {n} x {n} transition matrix", 8 * n * n)
             return np.ascontiguousarray(matrix.toarray(), dtype=np.float64)
         return np.ascontiguousarray(matrix, dtype=np.float64)
@@ -127,7 +132,7 @@ def prepared_matrix(matrix: Any, layout: str = "auto") -> tuple[Matrix, NDArray[
         The prepared matrix and its absorbing states.
     """
     cacheable = (
-        sp.issparse(matrix)
+        issparse(matrix)
         or isinstance(matrix, SparsePlusRankOne)
         or (isinstance(matrix, np.ndarray) and not matrix.flags.writeable)
     )
@@ -163,7 +168,7 @@ def absorbing_states(matrix: Matrix) -> NDArray[np.bool_]:
     if isinstance(matrix, SparsePlusRankOne):
         diagonal = matrix.sparse.diagonal() + matrix.spread * matrix.weights
     else:
-        diagonal = matrix.diagonal() if sp.issparse(matrix) else np.diagonal(matrix)
+        diagonal = matrix.diagonal() if issparse(matrix) else np.diagonal(matrix)
     return np.asarray(diagonal == 1.0, dtype=bool)
 
 
@@ -191,7 +196,7 @@ def _strategy(matrix: Matrix, m: int) -> str:
     """
     if isinstance(matrix, SparsePlusRankOne):
         return "rank-one"
-    if sp.issparse(matrix):
+    if issparse(matrix):
         return "stacked"
     if m <= 4 and matrix.nbytes > _GEMV_CACHE_BYTES:
         return "blocks"
@@ -559,7 +564,7 @@ def _solve(system: Matrix, rhs: NDArray[np.float64]) -> NDArray[np.float64]:
     scipy's linear algebra loads here (0.1-0.15 s), not with every model: bounded properties,
     the common case, never solve.
     """
-    if sp.issparse(system):
+    if issparse(system):
         import scipy.sparse.linalg as spla
 
         lu = spla.splu(sp.csc_array(system))
@@ -576,7 +581,7 @@ def _solve(system: Matrix, rhs: NDArray[np.float64]) -> NDArray[np.float64]:
 
 def _exit_mass(rows: Any, index: NDArray[np.intp]) -> NDArray[np.float64]:
     """For each row ``r`` (the state ``index[r]``), the sum of its entries off the diagonal."""
-    if sp.issparse(rows):
+    if issparse(rows):
         csr = sp.csr_array(rows)
         owner = np.repeat(np.arange(csr.shape[0]), np.diff(csr.indptr))
         weights = np.where(csr.indices == index[owner], 0.0, csr.data)
@@ -651,7 +656,7 @@ def _maybe_solve(
     # Each row is divided by exit_s (> 0: a state that cannot leave is prob0 or prob1).
     exits = _exit_mass(rows, index)
     system: NDArray[np.float64] | sp.csr_array
-    if sp.issparse(block) and index.size > _DENSE_SOLVE:
+    if issparse(block) and index.size > _DENSE_SOLVE:
         off = sp.csr_array(block)
         off.setdiag(0.0)
         off.eliminate_zeros()
@@ -659,7 +664,7 @@ def _maybe_solve(
             sp.eye_array(index.size, format="csr") - sp.diags_array(1.0 / exits) @ off
         )
     else:
-        dense = np.array(block.toarray() if sp.issparse(block) else block, dtype=np.float64)
+        dense = np.array(block.toarray() if issparse(block) else block, dtype=np.float64)
         np.fill_diagonal(dense, 0.0)
         dense /= -exits[:, None]
         np.fill_diagonal(dense, 1.0)

@@ -7,10 +7,9 @@ import weakref
 from collections import OrderedDict
 from collections.abc import Sequence
 from dataclasses import dataclass, field, replace
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
-import scipy.sparse as sp
 from numpy.typing import NDArray
 
 from save_odd.engine.budget import require_memory
@@ -36,9 +35,15 @@ from save_odd.engine.interval_step import (
 )
 from save_odd.engine.method import DEFAULT_CONFIDENCE, DEFAULT_METHOD, CheckMethod
 from save_odd.errors import ModelError, NotStochasticError, OptionError
+from save_odd.lazy import issparse, lazy_module
 from save_odd.pctl.ast import BoundOp, Next, Property
 from save_odd.pctl.evaluate import state_mask, until_masks
 from save_odd.scg.intervals import IntervalBound, Simultaneity, SparseBound, bounds_of_matrix
+
+if TYPE_CHECKING:
+    import scipy.sparse as sp
+else:
+    sp = lazy_module("scipy.sparse")
 
 __all__ = [
     "FEASIBILITY_TOLERANCE",
@@ -149,7 +154,7 @@ def _read_only(counts: Any) -> bool:
     if isinstance(counts, np.ndarray):
         return not counts.flags.writeable
     data = getattr(counts, "data", None)
-    return sp.issparse(counts) and isinstance(data, np.ndarray) and not data.flags.writeable
+    return issparse(counts) and isinstance(data, np.ndarray) and not data.flags.writeable
 
 
 def _exact_rows(
@@ -214,7 +219,7 @@ def _sparse_model(scg: Any) -> bool:
     """Whether the model is stored sparse: sparse counts, or no counts and a non-dense matrix."""
     counts = getattr(scg, "counts", None)
     if counts is not None and hasattr(scg, "intervals"):
-        return bool(sp.issparse(counts))
+        return bool(issparse(counts))
     return not isinstance(getattr(scg, "matrix", None), np.ndarray)
 
 
@@ -222,7 +227,7 @@ def _as_sparse(bound: Any, n: int, name: str) -> SparseBound:
     if isinstance(bound, SparseBound):
         out = bound
     else:
-        if not sp.issparse(bound):
+        if not issparse(bound):
             bound = np.asarray(bound, dtype=np.float64)
         out = SparseBound.of_dense(bound)
     if out.shape != (n, n):

@@ -5,16 +5,16 @@ from __future__ import annotations
 import importlib
 from collections.abc import Iterator, Mapping, Sequence
 from fractions import Fraction
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
-import scipy.sparse as sp
 from numpy.typing import NDArray
 
 from save_odd.engine import budget
 from save_odd.engine.budget import step_allowance
 from save_odd.engine.explicit import explicit_matrix, require_explicit
 from save_odd.errors import DependencyNotInstalled, LimitError
+from save_odd.lazy import lazy_module
 from save_odd.pctl.ast import (
     And,
     Label,
@@ -29,6 +29,11 @@ from save_odd.pctl.ast import (
     write_state,
 )
 from save_odd.pctl.evaluate import LabelledModel, state_mask, until_form
+
+if TYPE_CHECKING:
+    import scipy.sparse as sp
+else:
+    sp = lazy_module("scipy.sparse")
 
 __all__ = [
     "STORM_MAX_OPERATORS",

@@ -4,14 +4,20 @@ from __future__ import annotations
 
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
-import scipy.sparse as sp
 from numpy.typing import NDArray
 
 from save_odd.errors import OptionError
+from save_odd.lazy import lazy_module
 from save_odd.scg import AugmentedSCG
 from save_odd.scg.lowrank import SparsePlusRankOne
+
+if TYPE_CHECKING:
+    import scipy.sparse as sp
+else:
+    sp = lazy_module("scipy.sparse")
 
 __all__ = ["RankOneModel", "counted_scg", "random_scg", "rank_one_scg"]
 

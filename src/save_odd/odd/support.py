@@ -5,12 +5,17 @@ from __future__ import annotations
 from typing import TYPE_CHECKING
 
 import numpy as np
-import scipy.sparse as sp
 
 from save_odd.io.memory import require_memory
+from save_odd.lazy import lazy_module
 
 if TYPE_CHECKING:
     from save_odd.odd.spec import AttributeSpec, OddSpec
+
+if TYPE_CHECKING:
+    import scipy.sparse as sp
+else:
+    sp = lazy_module("scipy.sparse")
 
 __all__ = ["attribute_moves", "possible_transitions", "valid_grid"]
 

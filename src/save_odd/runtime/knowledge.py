@@ -8,20 +8,25 @@ from collections.abc import Callable, Iterator, Sequence
 from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, TypeAlias
+from typing import TYPE_CHECKING, Any, TypeAlias
 
 import numpy as np
 import numpy.typing as npt
-import scipy.sparse as sp
 
 from save_odd.errors import KnowledgeError, SaveOddError
+from save_odd.lazy import issparse, lazy_module
 from save_odd.runtime.config import RuntimeConfig
 from save_odd.runtime.events import MonitorEvent
 from save_odd.scg.model import storage_layout
 
+if TYPE_CHECKING:
+    import scipy.sparse as sp
+else:
+    sp = lazy_module("scipy.sparse")
+
 __all__ = ["FORMAT", "Counts", "Knowledge", "LoopState", "Transition"]
 
-Counts: TypeAlias = npt.NDArray[np.float64] | sp.csr_array
+Counts: TypeAlias = "npt.NDArray[np.float64] | sp.csr_array"
 """Transition counts as the model stores them: dense, or CSR when sparse."""
 
 FORMAT = "save-odd-knowledge/1"
@@ -156,7 +161,7 @@ class Knowledge:
         if not meta:
             counts: Counts = (
                 sp.csr_array(base_counts, dtype=np.float64)
-                if sp.issparse(base_counts)
+                if issparse(base_counts)
                 else np.array(base_counts, dtype=np.float64)
             )
             if counts.shape != (len(states_t), len(states_t)):
@@ -397,7 +402,7 @@ A dense snapshot is the ``n * n`` float64 values and nothing else (the original 
 
 def _to_blob(counts: Counts) -> bytes:
     """A snapshot: CSR triplets when the counts are sparse, every value otherwise."""
-    if not sp.issparse(counts) and storage_layout(counts) == "dense":
+    if not issparse(counts) and storage_layout(counts) == "dense":
         return np.ascontiguousarray(counts, dtype="<f8").tobytes()
     csr = sp.csr_array(counts, dtype=np.float64)
     csr.sum_duplicates()

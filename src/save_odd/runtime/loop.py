@@ -7,12 +7,13 @@ import time
 from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import replace
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 import numpy.typing as npt
-import scipy.sparse as sp
 
 from save_odd.errors import KnowledgeError, ObservationError, OptionError
+from save_odd.lazy import lazy_module
 from save_odd.odd import ODD
 from save_odd.runtime.analyse import (
     Analyser,
@@ -33,6 +34,11 @@ from save_odd.runtime.monitor import Monitor
 from save_odd.runtime.plan import Plan, Planner
 from save_odd.scg import AugmentedSCG
 from save_odd.scg.model import Counts, count_storage
+
+if TYPE_CHECKING:
+    import scipy.sparse as sp
+else:
+    sp = lazy_module("scipy.sparse")
 
 __all__ = ["Decision", "DecisionKind", "MapeLoop"]
 

@@ -3,17 +3,22 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Any, Literal, TypeAlias
+from typing import TYPE_CHECKING, Any, Literal, TypeAlias, cast
 
 import numpy as np
 import numpy.typing as npt
-import scipy.sparse as sp
 
 from save_odd.errors import ModelError, NotStochasticError, OptionError
+from save_odd.lazy import issparse, lazy_module
 from save_odd.scg.lowrank import SparsePlusRankOne
 
 if TYPE_CHECKING:
     from save_odd.odd import ODD
+
+if TYPE_CHECKING:
+    import scipy.sparse as sp
+else:
+    sp = lazy_module("scipy.sparse")
 
 __all__ = [
     "Estimate",
@@ -35,7 +40,7 @@ __all__ = [
     "with_failures",
 ]
 
-Matrix: TypeAlias = npt.NDArray[np.float64] | sp.csr_array | SparsePlusRankOne
+Matrix: TypeAlias = "npt.NDArray[np.float64] | sp.csr_array | SparsePlusRankOne"
 EstimatorName: TypeAlias = Literal["mle", "bayes"]
 UnseenPolicy: TypeAlias = Literal["self-loop", "uniform", "error"]
 PriorSupport: TypeAlias = Literal["all", "possible", "observed"]
@@ -440,8 +445,10 @@ def validate_stochastic(
 ) -> None:
     """Raise :class:`NotStochasticError` naming the first bad row (of the first ``n_rows``)."""
     rows = matrix.shape[0] if n_rows is None else n_rows
-    if isinstance(matrix, SparsePlusRankOne | sp.csr_array | sp.csr_matrix):
-        csr = matrix.sparse if isinstance(matrix, SparsePlusRankOne) else matrix
+    if isinstance(matrix, SparsePlusRankOne) or issparse(matrix):
+        csr = (
+            matrix.sparse if isinstance(matrix, SparsePlusRankOne) else cast("sp.csr_array", matrix)
+        )
         data = csr.data[: int(csr.indptr[rows])]
         if data.size and (np.isnan(data).any() or data.min() < 0):
             bad_entry = int(np.flatnonzero(np.isnan(data) | (data < 0))[0])

@@ -9,16 +9,16 @@ import json
 import math
 import re
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import numpy.typing as npt
-import scipy.sparse as sp
 
 from save_odd.errors import NotStochasticError, SaveOddError, ScgFormatError
 from save_odd.io.fields import check_keys, csr_from_parts, float_array, int_array, name_list
 from save_odd.io.json_input import read_json_file
 from save_odd.io.text import read_text
+from save_odd.lazy import issparse, lazy_module
 from save_odd.scg.estimators import Matrix
 from save_odd.scg.header import (
     FORMAT_NAME,
@@ -32,6 +32,11 @@ from save_odd.scg.header import (
 from save_odd.scg.lowrank import SparsePlusRankOne
 from save_odd.scg.model import AugmentedSCG, storage_layout
 from save_odd.scg.npz import checked_csr, read_npz_scg, write_npz_scg
+
+if TYPE_CHECKING:
+    import scipy.sparse as sp
+else:
+    sp = lazy_module("scipy.sparse")
 
 __all__ = [
     "FORMAT_NAME",
@@ -71,7 +76,7 @@ def _matrix_to_json(m: Any) -> dict[str, Any]:
                 "weights": m.weights.tolist(),
             }
         }
-    if sp.issparse(m) or storage_layout(m) == "sparse":
+    if issparse(m) or storage_layout(m) == "sparse":
         return {"csr": _csr_to_json(m)}
     return {"dense": np.asarray(m).tolist()}
 
@@ -82,7 +87,7 @@ def _entries(m: Any) -> int:
         return 0
     if isinstance(m, SparsePlusRankOne):
         return 2 * int(m.sparse.nnz) + 3 * m.shape[0] + 1
-    if sp.issparse(m):
+    if issparse(m):
         return 2 * int(m.nnz) + int(m.shape[0]) + 1
     return int(np.size(m))
 
@@ -90,7 +95,7 @@ def _entries(m: Any) -> int:
 def json_entries(scg: AugmentedSCG) -> int:
     """How many numbers the JSON form of ``scg`` holds (matrix, counts and prior)."""
     counts = scg.counts
-    if counts is not None and not sp.issparse(counts) and storage_layout(counts) == "sparse":
+    if counts is not None and not issparse(counts) and storage_layout(counts) == "sparse":
         counts = sp.csr_array(counts)  # written as CSR
     return _entries(scg.matrix) + _entries(counts) + _entries(scg.prior)
 
@@ -136,7 +141,7 @@ def _rank_one_from_json(value: Any, n: int, where: str) -> SparsePlusRankOne:
 def _prior_to_json(prior: Any) -> Any:
     if prior is None:
         return None
-    if sp.issparse(prior):
+    if issparse(prior):
         return {"csr": _csr_to_json(prior)}
     return np.asarray(prior).tolist()
 

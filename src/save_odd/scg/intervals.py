@@ -9,15 +9,20 @@ the uniform Dirichlet prior ``Beta(alpha, n_i + alpha (N - 1))``): never ``N^2``
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any, Literal, TypeAlias, overload
+from typing import TYPE_CHECKING, Any, Literal, TypeAlias, overload
 
 import numpy as np
 import numpy.typing as npt
-import scipy.sparse as sp
 
 from save_odd.errors import ModelError, OptionError
+from save_odd.lazy import issparse, lazy_module
 from save_odd.scg.estimators import EstimatorConfig, pseudo_counts
 from save_odd.scg.lowrank import SparsePlusRankOne
+
+if TYPE_CHECKING:
+    import scipy.sparse as sp
+else:
+    sp = lazy_module("scipy.sparse")
 
 __all__ = [
     "IntervalBound",
@@ -286,7 +291,7 @@ def transition_intervals(
     """
     if not 0 < confidence < 1:
         raise OptionError(f"confidence must be in (0, 1), got {confidence}")
-    if sp.issparse(counts):
+    if issparse(counts):
         return _sparse_intervals(
             sp.csr_array(counts, dtype=np.float64),
             n_situations,
@@ -344,7 +349,7 @@ def _dense_pseudo(
 ) -> npt.NDArray[np.float64]:
     """The pseudo-counts of the situation rows of a dense model (a scalar or an array)."""
     if pseudo is not None:
-        dense = pseudo.toarray() if sp.issparse(pseudo) else np.asarray(pseudo, dtype=float)
+        dense = pseudo.toarray() if issparse(pseudo) else np.asarray(pseudo, dtype=float)
         if np.ndim(dense) and np.shape(dense) != rows.shape:
             raise ModelError(f"pseudo-counts have shape {np.shape(dense)}, expected {rows.shape}")
         return np.asarray(dense, dtype=np.float64)
@@ -356,7 +361,7 @@ def _dense_pseudo(
     if prior is None and support == "possible":
         raise _possible_needs_pseudo()
     value = pseudo_counts(n_situations, n_states, config, prior)
-    if sp.issparse(value):
+    if issparse(value):
         return np.asarray(value.toarray(), dtype=np.float64)  # type: ignore[union-attr]
     return np.asarray(value, dtype=np.float64)
 

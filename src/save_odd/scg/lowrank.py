@@ -9,13 +9,18 @@ rank-one term, and every product the engine needs costs ``nnz(C) + N``.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import numpy.typing as npt
-import scipy.sparse as sp
 
 from save_odd.errors import ModelError
+from save_odd.lazy import lazy_module
+
+if TYPE_CHECKING:
+    import scipy.sparse as sp
+else:
+    sp = lazy_module("scipy.sparse")
 
 __all__ = ["SparsePlusRankOne"]
 

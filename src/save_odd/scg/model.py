@@ -10,7 +10,6 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import numpy.typing as npt
-import scipy.sparse as sp
 
 from save_odd.errors import (
     ModelError,
@@ -20,6 +19,7 @@ from save_odd.errors import (
     UnknownStateError,
 )
 from save_odd.io.memory import require_memory
+from save_odd.lazy import issparse, lazy_module
 from save_odd.odd import ODD
 from save_odd.scg.estimators import (
     STOCHASTIC_TOLERANCE,
@@ -62,6 +62,11 @@ if TYPE_CHECKING:
     import pandas as pd
 
     from save_odd.scg.traces import CountMode
+
+if TYPE_CHECKING:
+    import scipy.sparse as sp
+else:
+    sp = lazy_module("scipy.sparse")
 
 __all__ = [
     "DENSE_DENSITY",
@@ -192,7 +197,7 @@ class AugmentedSCG:
         matrix: Matrix
         if isinstance(P, SparsePlusRankOne):
             matrix = P
-        elif sp.issparse(P):
+        elif issparse(P):
             matrix = sp.csr_array(P, dtype=np.float64)
         else:
             matrix = np.array(P, dtype=np.float64)

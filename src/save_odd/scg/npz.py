@@ -11,14 +11,14 @@ import json
 import zipfile
 from collections.abc import Mapping
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import numpy.typing as npt
-import scipy.sparse as sp
 
 from save_odd.errors import SaveOddError, ScgFormatError
 from save_odd.io.fields import check_keys, name_list
+from save_odd.lazy import issparse, lazy_module
 from save_odd.odd import ODD
 from save_odd.scg.header import (
     FORMAT_NAME,
@@ -31,6 +31,11 @@ from save_odd.scg.header import (
 )
 from save_odd.scg.lowrank import SparsePlusRankOne
 from save_odd.scg.model import AugmentedSCG, storage_layout
+
+if TYPE_CHECKING:
+    import scipy.sparse as sp
+else:
+    sp = lazy_module("scipy.sparse")
 
 __all__ = [
     "FROM_ODD",
@@ -224,7 +229,7 @@ FROM_ODD = "odd"
 def _kind(matrix: Any) -> str:
     if isinstance(matrix, SparsePlusRankOne):
         return "rank_one"
-    if sp.issparse(matrix) or (
+    if issparse(matrix) or (
         matrix.shape[0] == matrix.shape[1] and storage_layout(matrix) == "sparse"
     ):
         return "csr"
@@ -373,7 +378,7 @@ def read_npz_scg(path: str | Path) -> AugmentedSCG:
             raise ScgFormatError(
                 f"{source}, counts: the counts out of {states[int(bad[0])]!r} overflow when summed"
             )
-        if storage_layout(counts) == "dense" and sp.issparse(counts):
+        if storage_layout(counts) == "dense" and issparse(counts):
             counts = np.asarray(counts.toarray(), dtype=np.float64)
     return assemble(
         data,

@@ -3,15 +3,20 @@
 from __future__ import annotations
 
 from collections.abc import Sequence
-from typing import Any, Literal, TypeAlias
+from typing import TYPE_CHECKING, Any, Literal, TypeAlias
 
 import numpy as np
 import numpy.typing as npt
-import scipy.sparse as sp
 
 from save_odd.errors import ModelError
+from save_odd.lazy import issparse, lazy_module
 from save_odd.scg.estimators import Matrix
 from save_odd.scg.lowrank import SparsePlusRankOne
+
+if TYPE_CHECKING:
+    import scipy.sparse as sp
+else:
+    sp = lazy_module("scipy.sparse")
 
 __all__ = [
     "DENSE_DENSITY",
@@ -37,7 +42,7 @@ DENSE_STATES = 256
 """Models with at most this many states are always dense."""
 DENSE_DENSITY = 0.2
 """Larger models at or above this fraction of non-zeros are dense, those below it CSR."""
-Counts: TypeAlias = npt.NDArray[np.float64] | sp.csr_array
+Counts: TypeAlias = "npt.NDArray[np.float64] | sp.csr_array"
 """Observed transition counts: dense or CSR, as :func:`storage_layout` says."""
 
 
@@ -65,10 +70,10 @@ def storage_layout(matrix: Any) -> Layout:
     """
     if isinstance(matrix, SparsePlusRankOne):
         matrix = matrix.sparse
-    n = int(matrix.shape[0] if sp.issparse(matrix) else np.shape(matrix)[0])
+    n = int(matrix.shape[0] if issparse(matrix) else np.shape(matrix)[0])
     if n <= DENSE_STATES:
         return "dense"
-    nnz = int(matrix.count_nonzero()) if sp.issparse(matrix) else int(np.count_nonzero(matrix))
+    nnz = int(matrix.count_nonzero()) if issparse(matrix) else int(np.count_nonzero(matrix))
     return "dense" if nnz >= DENSE_DENSITY * n * n else "sparse"
 
 
@@ -104,7 +109,7 @@ def count_storage(counts: Any) -> Counts:
         The counts themselves when already stored so, else a converted copy.
     """
     if storage_layout(counts) == "dense":
-        if sp.issparse(counts):
+        if issparse(counts):
             return np.asarray(counts.toarray(), dtype=np.float64)
         if isinstance(counts, np.ndarray) and counts.dtype == np.float64:
             return counts
@@ -121,7 +126,7 @@ def count_storage(counts: Any) -> Counts:
 
 def checked_counts(counts: Any, n_states: int, states: tuple[str, ...]) -> Counts:
     """Validated counts in their storage: shape, finite, non-negative, row sums finite."""
-    if sp.issparse(counts):
+    if issparse(counts):
         if counts.shape != (n_states, n_states):
             raise ModelError(f"counts have shape {counts.shape}, expected {(n_states, n_states)}")
         csr = sp.csr_array(counts, dtype=np.float64, copy=True)
@@ -134,7 +139,7 @@ def checked_counts(counts: Any, n_states: int, states: tuple[str, ...]) -> Count
         data = dense
     if not (data >= 0).all() or not np.isfinite(data).all():
         raise ModelError("counts must be finite non-negative numbers")
-    stored = csr if sp.issparse(counts) else dense
+    stored = csr if issparse(counts) else dense
     with np.errstate(over="ignore"):
         sums = np.asarray(stored.sum(axis=1), dtype=np.float64).ravel()
     overflow = np.flatnonzero(~np.isfinite(sums))
@@ -213,7 +218,7 @@ def make_absorbing(matrix: Matrix, idx: npt.NDArray[np.int64]) -> Matrix:
         return matrix
     if isinstance(matrix, SparsePlusRankOne):
         return matrix.with_absorbing(idx)
-    if sp.issparse(matrix):
+    if issparse(matrix):
         keep = np.ones(matrix.shape[0])
         keep[idx] = 0.0
         diag = np.zeros(matrix.shape[0])

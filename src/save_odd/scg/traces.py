@@ -10,15 +10,20 @@ from typing import TYPE_CHECKING, Any, Literal
 
 import numpy as np
 import numpy.typing as npt
-import scipy.sparse as sp
 
 from save_odd.errors import TraceError
 from save_odd.io.text import decode_text
+from save_odd.lazy import lazy_module
 from save_odd.odd import ODD
 from save_odd.scg.model import storage_layout
 
 if TYPE_CHECKING:  # pandas costs 0.2 s to import: each function that reads a table loads it
     import pandas as pd
+
+if TYPE_CHECKING:
+    import scipy.sparse as sp
+else:
+    sp = lazy_module("scipy.sparse")
 
 __all__ = [
     "BATCH_ROWS",
