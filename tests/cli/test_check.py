@@ -120,3 +120,27 @@ def test_export(tmp_path: Path, scg_file: Path) -> None:
     assert run_app(["export", str(scg_file), "--prism", str(model)]) == 0
     assert run_app(["export", str(scg_file)]) == 2
     assert run_app(["export", str(scg_file), "--props", str(props)]) == 2
+
+
+def test_checking_a_small_dense_model_does_not_import_scipy_sparse(tmp_path: Path) -> None:
+    """The start-up budget of ``save-odd check`` (issue 12): scipy.sparse only for sparse models."""
+    import os
+    import subprocess
+    import sys
+
+    from save_odd.engine.testing import random_scg
+    from save_odd.scg import write_json
+
+    path = tmp_path / "scg17.json"
+    write_json(random_scg(0, 17), path)
+    code = (
+        "import sys\n"
+        "from save_odd.cli.app import run_app\n"
+        f"run_app(['check', {str(path)!r}, '-p', 'P<0.99 [ F<=50 \"f1\" ]'])\n"
+        "print('scipy.sparse' in sys.modules)\n"
+    )
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join(sys.path)}
+    out = subprocess.run(
+        [sys.executable, "-c", code], capture_output=True, text=True, check=False, env=env
+    )
+    assert out.stdout.strip().splitlines()[-1] == "False", out.stderr
