@@ -119,9 +119,7 @@ def test_without_numba_the_same_loop_runs_on_scipy(problem: dict[str, Any]) -> N
     with pytest.MonkeyPatch.context() as patch:
         patch.setattr(kernels, "load_numba", lambda: None)
         patch.setattr(kernels, "NUMBA_WORK", 0)
-        assert kernels.backend_for(matrix, start.shape[1], steps) == (
-            "scipy" if isinstance(matrix, SparsePlusRankOne) else None
-        )
+        assert kernels.backend_for(matrix, start.shape[1], steps) is None  # native's own loop
         got = kernels.held_products(matrix, start, reset, steps, backend="numba")  # falls back
         native = held_products(matrix, start, reset, steps)  # the dispatch of the engine
     np.testing.assert_allclose(got, expected, rtol=0, atol=1e-12)
@@ -197,7 +195,7 @@ def test_backend_choice() -> None:
     rng = np.random.default_rng(6)
     small = random_csr(rng, 100, 3, 0)
     assert kernels.backend_for(small, 2, 50) is None  # native's own loop, no numba import
-    assert kernels.backend_for(rank_one(rng, small, 1.0), 2, 50) == "scipy"
+    assert kernels.backend_for(rank_one(rng, small, 1.0), 2, 50) is None  # native, rank-one term
     assert kernels.backend_for(np.eye(4), 1, 50) is None
     assert kernels.backend_for(np.eye(4), 2, 50) == "dense"
     big = sp.csr_array((np.ones(10), (np.arange(10), np.arange(10))), shape=(10, 10))

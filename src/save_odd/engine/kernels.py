@@ -117,16 +117,17 @@ def backend_for(matrix: Any, m: int, steps: int) -> Backend | None:
     Returns:
         ``"numba"`` for a CSR or rank-one matrix with at least :data:`NUMBA_WORK` multiply-adds
         when numba is loaded (:data:`NUMBA_START_WORK` when it is not, but installed),
-        ``"scipy"`` for a smaller (or numba-less) rank-one matrix,
-        ``"dense"`` for a dense matrix and at least two columns, None otherwise (a small CSR
-        matrix, or one dense column: one gemv is already one pass).
+        ``"dense"`` for a dense matrix and at least two columns, None otherwise: a smaller CSR
+        or rank-one matrix (native's stacked loop, its columns on two threads, adds the
+        rank-one term itself: 0.12 against 0.23 s for 117,649 situations and 2 columns,
+        measured with benchmarks/scale.py) or one dense column (one gemv is already one pass).
     """
     if isinstance(matrix, np.ndarray):
         return "dense" if m >= 2 else None
     threshold = NUMBA_WORK if "numba" in sys.modules else NUMBA_START_WORK
     if _work(matrix, m, steps) >= threshold and load_numba() is not None:
         return "numba"
-    return "scipy" if isinstance(matrix, SparsePlusRankOne) else None
+    return None
 
 
 def takes(matrix: Any, m: int, steps: int) -> bool:
