@@ -17,7 +17,7 @@ from save_odd.cli.app import (
 )
 from save_odd.cli.common import progress_bar
 
-__all__ = ["THIN_ROW", "learn", "prior_dominated_warning", "register", "show", "situations"]
+__all__ = ["THIN_ROW", "learn", "register", "show", "situations"]
 
 
 THIN_ROW = 30
@@ -53,31 +53,6 @@ def situations(
     console.print(table)
     console.print(
         f"failures: {', '.join(f'{k} ({v})' if v else k for k, v in odd.spec.failures.items())}"
-    )
-
-
-def prior_dominated_warning(scg: Any) -> str | None:
-    """One plain line when rows of ``scg`` rest more on the prior than on the data, else None.
-
-    Args:
-        scg: An :class:`~save_odd.scg.AugmentedSCG`.
-
-    Returns:
-        The warning (how many situations, the first few names), or None.
-    """
-    from save_odd.scg.model import PRIOR_DOMINATED_SHOWN
-
-    dominated = scg.prior_dominated
-    if not dominated:
-        return None
-    first = ", ".join(dominated[:PRIOR_DOMINATED_SHOWN])
-    more = ", ..." if len(dominated) > PRIOR_DOMINATED_SHOWN else ""
-    est = scg.estimator
-    support = f"--prior-support {est.support}" if est is not None else "the prior"
-    return (
-        f"warning: the prior outweighs the data in {len(dominated):,} of {scg.n_situations:,} "
-        f"situations ({first}{more}): their pseudo-counts ({support}) exceed their observed "
-        "transitions, so their rows are mostly the prior's"
     )
 
 
@@ -168,6 +143,8 @@ def learn(
             f" ({scg.estimator.unseen if scg.estimator else ''}): {', '.join(scg.unseen)}",
             sep="",
         )
+    from save_odd.scg.dominance import prior_dominated_warning
+
     warning = prior_dominated_warning(scg)
     if warning:
         console.print(warning, markup=False, highlight=False, soft_wrap=True)
@@ -208,6 +185,8 @@ def show(
         f"{d['estimator'] or 'none (probabilities given)'}",
         sep="",
     )
+    from save_odd.scg.dominance import prior_dominated_warning
+
     warning = prior_dominated_warning(scg)
     if warning:
         console.print(warning, markup=False, highlight=False, soft_wrap=True)

@@ -257,11 +257,15 @@ def _scg(path: Path, properties: Sequence[str]) -> Section:
         )
     if scg.counts is not None:
         tables += _uncertainty(scg, properties, result)
+    from save_odd.scg.dominance import prior_dominated_warning
+
+    warning = prior_dominated_warning(scg)
     text = (
         f"{scg.n_situations} situations, properties "
         + "; ".join(properties)
         + (f"; sinks {', '.join(scg.sinks)}" if scg.sinks else "")
         + ("" if ranking else "; every situation satisfies every property.")
+        + ("" if warning is None else f" {warning[0].upper()}{warning[1:]}.")
     )
     return Section(f"Augmented SCG {path.name}", text, tuple(tables), figures)
 
