@@ -191,7 +191,7 @@ def _support(counts: sp.csr_array, n_sit: int, seed: int) -> sp.csr_array:
 @given(
     count_matrices(),
     st.sampled_from(["mle", "bayes"]),
-    st.floats(0.0, 3.0),
+    st.one_of(st.just(0.0), st.floats(1e-9, 3.0)),  # a subnormal alpha's spread underflows to 0
     st.sampled_from(["self-loop", "uniform"]),
     st.sampled_from(["all", "support", "prior-dense", "prior-rank-one"]),
 )
