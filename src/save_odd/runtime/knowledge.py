@@ -308,7 +308,9 @@ class Knowledge:
                     "INSERT INTO snapshots VALUES (?, ?, ?)",
                     (seq, new.transitions, _to_blob(counts)),
                 )
-            conn.executemany("UPDATE meta SET value = ? WHERE key = ?", _flip(new.meta()))
+            before = self.state.meta()  # only the rows that change: most commits move two
+            changed = {k: v for k, v in new.meta().items() if before.get(k) != v}
+            conn.executemany("UPDATE meta SET value = ? WHERE key = ?", _flip(changed))
             if apply is not None:
                 apply()
         self.state = new
