@@ -309,8 +309,8 @@ class Knowledge:
                     (seq, new.transitions, _to_blob(counts)),
                 )
             before = self.state.meta()  # only the rows that change: most commits move two
-            changed = {k: v for k, v in new.meta().items() if before.get(k) != v}
-            conn.executemany("UPDATE meta SET value = ? WHERE key = ?", _flip(changed))
+            moved = {k: v for k, v in new.meta().items() if before.get(k) != v}
+            conn.executemany("UPDATE meta SET value = ? WHERE key = ?", _flip(moved))
             if apply is not None:
                 apply()
         self.state = new
