@@ -191,7 +191,17 @@ def test_kernel_threads_follow_the_cap(
     assert kernels.kernel_threads() == (expected if expected is not None else cpus)
 
 
-def test_backend_choice() -> None:
+def test_numba_runs_only_when_asked_for(monkeypatch: pytest.MonkeyPatch) -> None:
+    big = sp.csr_array((np.ones(10), (np.arange(10), np.arange(10))), shape=(10, 10))
+    kernels.load_numba()
+    monkeypatch.delenv(kernels.KERNEL_VARIABLE, raising=False)
+    assert not kernels.takes(big, 2, 10**9)  # off by default: native's loop measured faster
+    monkeypatch.setenv(kernels.KERNEL_VARIABLE, "numba")
+    assert kernels.takes(big, 2, 10**9)
+
+
+def test_backend_choice(monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setenv(kernels.KERNEL_VARIABLE, "numba")
     rng = np.random.default_rng(6)
     small = random_csr(rng, 100, 3, 0)
     assert kernels.backend_for(small, 2, 50) is None  # native's own loop, no numba import
@@ -232,6 +242,7 @@ def test_a_ten_thousand_situation_check_agrees_with_storm(monkeypatch: pytest.Mo
     props = ['P=? [ F<=50 "f1" ]', 'P=? [ !"low" U<=40 "f2" ]']
     kernels.load_numba()
     monkeypatch.setattr(kernels, "NUMBA_WORK", 0)  # the fused kernel at this size
+    monkeypatch.setenv(kernels.KERNEL_VARIABLE, "numba")
     native = check(scg, props).state_values
     monkeypatch.setattr(kernels, "load_numba", lambda: None)
     fallback = check(scg, props).state_values

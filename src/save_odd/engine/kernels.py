@@ -41,6 +41,7 @@ else:
 __all__ = [
     "BLOCK_BYTES",
     "CHUNK_ROWS",
+    "KERNEL_VARIABLE",
     "NUMBA_START_WORK",
     "NUMBA_WORK",
     "Backend",
@@ -55,6 +56,14 @@ __all__ = [
 
 Backend = Literal["numba", "scipy", "dense"]
 """How :func:`held_products` runs: the numba CSR kernel, its scipy fallback, or BLAS."""
+
+KERNEL_VARIABLE = "SAVE_ODD_KERNEL"
+"""``numba`` opts in to the fused numba kernel for CSR and rank-one loops above the thresholds.
+
+Off by default: on the quiet machine (``benchmarks/kernels.py``, 21:19 UTC) it ran 0.35-0.86x
+the speed of native's own stacked loop at 10^4 and 1.2 x 10^5 states, and its import and cached
+compile cost 1.6 s a process; under heavy load it had measured faster (README, Large ODDs).
+"""
 
 NUMBA_WORK = 5 * 10**7
 """Multiply-adds (non-zeros + rows, times columns and steps) from which a CSR product loop
@@ -124,6 +133,8 @@ def backend_for(matrix: Any, m: int, steps: int) -> Backend | None:
     """
     if isinstance(matrix, np.ndarray):
         return "dense" if m >= 2 else None
+    if os.environ.get(KERNEL_VARIABLE, "").strip().lower() != "numba":
+        return None  # native's stacked loop: measured faster here (see KERNEL_VARIABLE)
     threshold = NUMBA_WORK if "numba" in sys.modules else NUMBA_START_WORK
     if _work(matrix, m, steps) >= threshold and load_numba() is not None:
         return "numba"

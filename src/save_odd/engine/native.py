@@ -286,7 +286,8 @@ def _stacked_products(
         if low_rank is not None:
             spread, weights = low_rank
             # (m, n) views of the stacked columns: y_j += u (v . x_j) for every column j.
-            y.reshape(m, n)[...] += np.outer(x.reshape(m, n) @ weights, spread)
+            # einsum, not BLAS: two threads each in OpenBLAS's dgemv contend for its pool.
+            y.reshape(m, n)[...] += np.outer(np.einsum("ij,j->i", x.reshape(m, n), weights), spread)
         y[where] = values
         if record is not None:
             record[i + 1] = y.reshape(m, n).T
