@@ -372,10 +372,10 @@ def test_check_names_the_refused_property(small_scg: AugmentedSCG) -> None:
 def test_dense_layout_of_a_sparse_matrix_checks_memory_first(
     monkeypatch: pytest.MonkeyPatch,
 ) -> None:
-    from save_odd.engine import budget
+    from save_odd.io import memory
 
     csr = sp.csr_array(sp.eye_array(400))
-    monkeypatch.setattr(budget, "available_memory", lambda: 400 * 400 * 8 - 1)
+    monkeypatch.setattr(memory, "available_memory", lambda: 400 * 400 * 8 - 1)
     with pytest.raises(LimitError, match=r"a dense 400 x 400 transition matrix needs 1\.2 MiB"):
         prepare_matrix(csr, "dense")
     assert sp.issparse(prepare_matrix(csr, "sparse"))
@@ -471,10 +471,10 @@ def test_rank_one_layouts_and_absorbing_states() -> None:
 
 
 def test_rank_one_dense_layout_checks_memory_first(monkeypatch: pytest.MonkeyPatch) -> None:
-    from save_odd.engine import budget
+    from save_odd.io import memory
 
     model = rank_one_scg(0, 40)
-    monkeypatch.setattr(budget, "available_memory", lambda: 1000)
+    monkeypatch.setattr(memory, "available_memory", lambda: 1000)
     with pytest.raises(LimitError, match=r"dense 42 x 42 transition matrix needs 13\.8 KiB"):
         prepare_matrix(model.matrix, "dense")
 

@@ -315,9 +315,9 @@ def test_huge_robust_bound_without_fixed_point_is_refused() -> None:
 def test_robust_refuses_dense_arrays_past_the_memory_available(
     small_scg: AugmentedSCG, monkeypatch: pytest.MonkeyPatch
 ) -> None:
-    from save_odd.engine import budget
+    from save_odd.io import memory
 
-    monkeypatch.setattr(budget, "available_memory", lambda: 1000)
+    monkeypatch.setattr(memory, "available_memory", lambda: 1000)
     with pytest.raises(LimitError, match=r"robust checking of 5 states \(8 dense 5 x 5 arrays\)"):
         robust_check(small_scg, PROPS)
 
@@ -482,9 +482,9 @@ def test_ten_thousand_situations_mle_robust_check_end_to_end() -> None:
 
 
 def test_sparse_robust_checking_refuses_before_allocating(monkeypatch: pytest.MonkeyPatch) -> None:
-    from save_odd.engine import budget
+    from save_odd.io import memory
 
     model = sparse_model(sparse_counts(1, 2000), 2000)
-    monkeypatch.setattr(budget, "available_memory", lambda: 10_000)
+    monkeypatch.setattr(memory, "available_memory", lambda: 10_000)
     with pytest.raises(LimitError, match="robust checking of 2002 states"):
         robust_check(model, SCALE_PROPS[:1])

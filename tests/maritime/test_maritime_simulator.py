@@ -219,8 +219,8 @@ def test_crowd_respects_the_spawn_clearance(short_scenario: Scenario) -> None:
 def test_episode_counts_and_lengths_past_their_limits_are_refused(
     short_scenario: Scenario, monkeypatch: pytest.MonkeyPatch
 ) -> None:
-    from save_odd.engine import budget
     from save_odd.errors import LimitError
+    from save_odd.io import memory
     from save_odd.maritime.simulator import MAX_EPISODES
     from save_odd.maritime.traces import simulate_traces
 
@@ -235,7 +235,7 @@ def test_episode_counts_and_lengths_past_their_limits_are_refused(
     with pytest.raises(ScenarioError, match=r"steps must be >= 0, got -1"):
         sim.run(-1)
     assert sim.run(3).n_steps == 3
-    monkeypatch.setattr(budget, "available_memory", lambda: 10_000)
+    monkeypatch.setattr(memory, "available_memory", lambda: 10_000)
     with pytest.raises(LimitError, match=r"observations of 1000 steps x 2 episodes .* needs"):
         sim.run(1000)
     with pytest.raises(LimitError, match=r"observations of 1000000000000 steps x 2 episodes"):
