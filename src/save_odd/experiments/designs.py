@@ -56,37 +56,21 @@ def run_designs_on(
 ) -> DesignReport:
     """:func:`~save_odd.maritime.designs.run_designs` with the designs spread over ``executor``.
 
-    The same designs, seeds and report as ``run_designs`` (the designs are sampled here,
-    design ``i`` simulated with seed ``seed + 1000 * (i + 1)``); the workers write the SCG
+    The same designs, seeds and report as ``run_designs`` (the designs are sampled here, each
+    simulated with :func:`~save_odd.maritime.designs.design_seed`); the workers write the SCG
     files, so they must see ``out_dir``. ``progress`` is called with ``(designs done,
     designs)``.
     """
     import numpy as np
 
-    from save_odd.errors import ScenarioError
     from save_odd.maritime.controller import sample_designs
-    from save_odd.maritime.designs import write_report
-    from save_odd.odd import ODD
+    from save_odd.maritime.designs import design_seed, finish_report, output_folder
 
-    out = Path(out_dir)
-    try:
-        out.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise ScenarioError(f"{out}: cannot create output folder ({exc.strerror})") from None
+    out = output_folder(out_dir)
     chosen = sample_designs(n_designs, rng=np.random.default_rng(seed), crash_stop=crash_stop)
-    odd = ODD.from_yaml(scenario.odd_path())
     tasks = [
-        DesignTask(scenario, d, i, episodes, seed + 1000 * (i + 1), str(out), tuple(properties))
+        DesignTask(scenario, d, i, episodes, design_seed(seed, i), str(out), tuple(properties))
         for i, d in enumerate(chosen)
     ]
     outcomes = run_tasks(evaluate_task, tasks, executor=executor, progress=progress)
-    report = DesignReport(
-        scenario=scenario.name,
-        seed=seed,
-        episodes_per_design=episodes,
-        properties=tuple(properties),
-        situations={s.id: s.name for s in odd.situations},
-        outcomes=tuple(outcomes),
-    )
-    write_report(report, out)
-    return report
+    return finish_report(scenario, seed, episodes, properties, outcomes, out)

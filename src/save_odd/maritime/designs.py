@@ -19,7 +19,10 @@ __all__ = [
     "PAPER_PROPERTIES",
     "DesignOutcome",
     "DesignReport",
+    "design_seed",
     "evaluate_design",
+    "finish_report",
+    "output_folder",
     "run_designs",
     "write_report",
 ]
@@ -207,19 +210,12 @@ def run_designs(
     Returns:
         The report (also written as ``report.json`` and ``report.md`` in ``out_dir``).
     """
-    from save_odd.odd import ODD
-
-    out = Path(out_dir)
-    try:
-        out.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise ScenarioError(f"{out}: cannot create output folder ({exc.strerror})") from None
+    out = output_folder(out_dir)
     chosen = (
         list(designs)
         if designs is not None
         else sample_designs(n_designs, rng=np.random.default_rng(seed), crash_stop=crash_stop)
     )
-    odd = ODD.from_yaml(scenario.odd_path())
     outcomes = []
     for i, d in enumerate(chosen):
 
@@ -233,12 +229,42 @@ def run_designs(
                 d,
                 index=i,
                 episodes=episodes,
-                seed=seed + 1000 * (i + 1),
+                seed=design_seed(seed, i),
                 out_dir=out,
                 properties=properties,
                 progress=tick,
             )
         )
+    return finish_report(scenario, seed, episodes, properties, outcomes, out)
+
+
+def design_seed(seed: int, index: int) -> int:
+    """The simulation seed of design ``index`` in a study seeded with ``seed``."""
+    return seed + 1000 * (index + 1)
+
+
+def output_folder(out_dir: str | Path) -> Path:
+    """The study's output folder, created (one line naming it when that fails)."""
+    out = Path(out_dir)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise ScenarioError(f"{out}: cannot create output folder ({exc.strerror})") from None
+    return out
+
+
+def finish_report(
+    scenario: Scenario,
+    seed: int,
+    episodes: int,
+    properties: Sequence[str],
+    outcomes: Sequence[DesignOutcome],
+    out: Path,
+) -> DesignReport:
+    """The study's report from its outcomes, written into ``out`` (see :func:`write_report`)."""
+    from save_odd.odd import ODD
+
+    odd = ODD.from_yaml(scenario.odd_path())
     report = DesignReport(
         scenario=scenario.name,
         seed=seed,
