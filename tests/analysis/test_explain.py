@@ -277,6 +277,7 @@ def test_explain_refuses_past_its_limits(monkeypatch: pytest.MonkeyPatch) -> Non
     module = importlib.import_module("save_odd.analysis.explain")
     from save_odd.engine import budget
     from save_odd.errors import LimitError
+    from save_odd.io import memory
 
     slow = AugmentedSCG.from_matrix(
         [[0.0, 1.0, 0.0, 0.0], [1.0 - 1e-9, 0.0, 1e-9, 0.0], [0, 0, 1, 0], [0, 0, 0, 1]],
@@ -293,7 +294,7 @@ def test_explain_refuses_past_its_limits(monkeypatch: pytest.MonkeyPatch) -> Non
             explain(slow, 'P<0.2 [ F<=1000 "f1" ]', "s1")
         assert explain(slow, 'P<0.2 [ F<=99 "f1" ]', "s1").value == pytest.approx(49 * 1e-9)
     with monkeypatch.context() as patch:
-        patch.setattr(budget, "available_memory", lambda: 100)
+        patch.setattr(memory, "available_memory", lambda: 100)
         with pytest.raises(LimitError, match=r"explain on 4 states .* needs 512 B, more than"):
             explain(slow, 'P<0.2 [ F "f1" ]', "s1")
 
