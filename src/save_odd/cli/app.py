@@ -31,6 +31,7 @@ app = typer.Typer(
     no_args_is_help=True,
     add_completion=False,
     pretty_exceptions_enable=False,
+    rich_markup_mode=None,  # help text prints as written: "save-odd[distributed]" is no markup
 )
 console = Console(markup=False, emoji=False, highlight=False)
 """Standard output. Strings print as they are (no markup, emoji codes or highlighting), so

@@ -656,7 +656,9 @@ def demo_command(
 def register(app: typer.Typer) -> None:
     """Add this module's commands to ``app``."""
     experiment = typer.Typer(
-        help="The paper's research questions, seeded and saved.", no_args_is_help=True
+        help="The paper's research questions, seeded and saved.",
+        no_args_is_help=True,
+        rich_markup_mode=None,
     )
     experiment.command("rq1")(rq1_command)
     experiment.command("rq2")(rq2_command)
