@@ -216,7 +216,7 @@ def test_design_failing_late_keeps_the_old_folder(
     monkeypatch: pytest.MonkeyPatch,
     capsys: pytest.CaptureFixture[str],
 ) -> None:
-    import save_odd.maritime.designs as designs
+    import save_odd.domain.study as designs
 
     def half_done(*_: object, out_dir: Path, **__: object) -> None:
         (out_dir / "report.json").write_text("half")

@@ -9,6 +9,7 @@ from save_odd.cli.app import run_app
 from save_odd.experiments.designs import run_designs_on
 from save_odd.experiments.executor import Executor
 from save_odd.maritime.designs import run_designs
+from save_odd.maritime.domain import MARITIME
 from save_odd.maritime.scenario import read_scenario
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -21,6 +22,7 @@ def test_designs_on_two_workers_equal_run_designs(tmp_path: Path) -> None:
     a = run_designs(sc, out_dir=tmp_path / "a", **kw)  # type: ignore[arg-type]
     ticks: list[int] = []
     b = run_designs_on(
+        MARITIME,
         sc,
         out_dir=tmp_path / "b",
         executor=Executor(workers=2),

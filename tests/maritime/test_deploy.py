@@ -159,7 +159,7 @@ def test_predictive_deploy_is_deterministic_per_seed(tmp_path, scenario, portfol
     ]
     a, b, c = (r.save for r in runs)
     assert np.array_equal(a.failures, b.failures) and a.mitigations == b.mitigations
-    assert a.manoeuvre_steps == b.manoeuvre_steps and a.manoeuvre_changes == b.manoeuvre_changes
+    assert a.statistics == b.statistics  # manoeuvre_steps and manoeuvre_changes
     assert np.array_equal(runs[0].baseline.failures, runs[1].baseline.failures)
     assert a.mitigations > 0 and c.mitigations > 0
 

@@ -191,17 +191,11 @@ def _campaign_spec(
     quiet: bool,
 ) -> Any:
     """The campaign of ``experiment rq2`` and ``sweep`` (auto designs made once in ``out``)."""
+    from save_odd.domain.deploy import auto_designs, deploy_config, load_portfolio
+    from save_odd.domain.registry import read_domain_scenario
     from save_odd.experiments.campaign import CampaignSpec
     from save_odd.io.numbers import SEED, check_option
-    from save_odd.maritime.deploy import (
-        DEFAULT_MITIGATION,
-        DEPLOY_MITIGATIONS,
-        auto_designs,
-        deploy_config,
-        load_portfolio,
-    )
-    from save_odd.maritime.perturbations import parse_perturbation
-    from save_odd.maritime.scenario import MAX_STEPS, read_scenario
+    from save_odd.maritime.scenario import MAX_STEPS
 
     check_option(seeds, "--seeds", ge=1, integer=True)
     SEED.check(seed, "--seed")
@@ -209,26 +203,30 @@ def _campaign_spec(
         check_option(steps, "--steps", ge=1, le=MAX_STEPS, integer=True)
     if forgetting is not None:
         check_option(forgetting, "--forgetting", gt=0, le=1)
-    mitigations = [DEFAULT_MITIGATION]
+    dom, sc = read_domain_scenario(deployment)
+    mitigations = [dom.default_mitigation]
     for m in mitigation or []:
-        if m not in DEPLOY_MITIGATIONS:
-            fail(f"--mitigation must be one of {', '.join(DEPLOY_MITIGATIONS)}; got {m!r}")
+        if m not in dom.mitigations:
+            fail(
+                f"--mitigation must be one of {', '.join(dom.mitigations)} (the {dom.name} "
+                f"domain); got {m!r}"
+            )
         if m not in mitigations:
             mitigations.append(m)
-    specs = [parse_perturbation(p).spec() for p in perturb or []]
-    sc = read_scenario(deployment)
+    specs = [dom.parse_perturbation(p).spec() for p in perturb or []]
     config = deploy_config(sc, properties=prop, forgetting=forgetting, max_sinks=max_sinks)
     if designs == "auto":
         folder = out / "designs"
         if not (folder / "report.json").is_file():
             if quiet:
-                auto_designs(sc, folder, properties=config.properties)
+                auto_designs(dom, sc, folder, properties=config.properties)
             else:
-                with err_console.status("designing controllers (auto: 4 designs x 16 episodes)"):
-                    auto_designs(sc, folder, properties=config.properties)
+                status = f"designing {dom.name} controllers (auto: 4 designs x 16 episodes)"
+                with err_console.status(status):
+                    auto_designs(dom, sc, folder, properties=config.properties)
     else:
         folder = Path(designs)
-    load_portfolio(folder)  # one line now if the folder is not a design folder
+    load_portfolio(dom, folder)  # one line now if the folder is not a design folder
     return CampaignSpec(
         scenario=str(deployment.resolve()),
         designs=str(folder.resolve()),
@@ -265,7 +263,8 @@ MitigationOpt = Annotated[
     list[str] | None,
     typer.Option(
         "--mitigation",
-        help="Another SAVE arm with this mitigation (repeatable; SAVE itself uses slow-down).",
+        help="Another SAVE arm with this mitigation (repeatable; SAVE itself uses the "
+        "domain's default, maritime slow-down).",
     ),
 ]
 PerturbOpt = Annotated[

@@ -43,12 +43,12 @@ def build_setup(
     Returns:
         The setup :func:`~save_odd.service.create_app` opens.
     """
-    from save_odd.maritime.deploy import auto_designs, deploy_config, load_portfolio
-    from save_odd.maritime.scenario import read_scenario
+    from save_odd.domain.deploy import auto_designs, deploy_config, load_portfolio
+    from save_odd.domain.registry import read_domain_scenario
     from save_odd.odd import ODD
     from save_odd.service import ServiceSetup
 
-    sc = read_scenario(scenario_file)
+    dom, sc = read_domain_scenario(scenario_file)
     config = deploy_config(
         sc,
         properties=properties,
@@ -59,12 +59,13 @@ def build_setup(
     if designs == "auto":
         folder = knowledge.parent / "designs"
         if (folder / "report.json").is_file():
-            portfolio = load_portfolio(folder)
+            portfolio = load_portfolio(dom, folder)
         else:
-            with err_console.status("designing controllers (auto: 4 designs x 16 episodes)"):
-                portfolio = auto_designs(sc, folder, properties=config.properties)
+            status = f"designing {dom.name} controllers (auto: 4 designs x 16 episodes)"
+            with err_console.status(status):
+                portfolio = auto_designs(dom, sc, folder, properties=config.properties)
     else:
-        portfolio = load_portfolio(designs)
+        portfolio = load_portfolio(dom, designs)
     return ServiceSetup(
         knowledge=knowledge,
         model=portfolio.scgs[portfolio.initial],

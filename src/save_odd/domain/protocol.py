@@ -104,7 +104,7 @@ class DomainScenario(Protocol):
         """The ODD YAML it names (relative to the scenario file)."""
         ...
 
-    def perturbation_list(self) -> list[Perturbation]:
+    def perturbation_list(self) -> Sequence[Perturbation]:
         """Its perturbations, in the file's order."""
         ...
 
@@ -155,7 +155,8 @@ class ManagedFleet(ManagedSystem, Protocol):
     :meth:`~save_odd.runtime.managed.ManagedSystem.apply` switches the controller and sets the
     blocked situations; :meth:`step` advances one step, every episode kept out of the blocked
     situations by the deployment's mitigation (the domain's own decision, e.g. predicting its
-    next situation with its own kinematics).
+    next situation with its own kinematics). A fleet never told a blocked situation runs its
+    controller alone: the deployment's baseline arm is such a fleet.
     """
 
     def step(self) -> FleetStep:
@@ -181,6 +182,9 @@ class Domain(Protocol):
         mitigations: The deployment mitigations ``deploy --mitigation`` accepts.
         default_mitigation: The one used when none is given.
         default_perturbations: Perturbation texts used when a deployment names none.
+        default_design: The :attr:`Design.label` ``simulate`` runs when no controller is given.
+        default_properties: The PCTL requirements of a design study whose scenario names none
+            (``failure_names[k]`` guarded by ``default_properties[k - 1]``).
     """
 
     name: str
@@ -190,6 +194,8 @@ class Domain(Protocol):
     mitigations: tuple[str, ...]
     default_mitigation: str
     default_perturbations: tuple[str, ...]
+    default_design: str
+    default_properties: tuple[str, ...]
 
     def read_scenario(self, path: Path) -> DomainScenario:
         """The scenario file (one line naming the file, line and field when it is wrong)."""

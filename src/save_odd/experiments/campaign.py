@@ -147,34 +147,34 @@ def run_replicate(task: ReplicateTask) -> dict[str, Any]:
         "failures", ...}}, "wall_s"}``; the baseline comes from the first mitigation's run
         (every run simulates it on the same seed).
     """
-    from save_odd.maritime.deploy import (
+    from save_odd.domain.deploy import (
         deploy_config,
         deploy_perturbations,
         load_portfolio,
         run_deploy,
     )
-    from save_odd.maritime.scenario import read_scenario
+    from save_odd.domain.registry import read_domain_scenario
 
     spec = task.spec
     started = time.perf_counter()
-    sc = read_scenario(Path(spec.scenario))
+    domain, sc = read_domain_scenario(Path(spec.scenario))
     if spec.drop:
-        kept = tuple(p for p in sc.perturbations if p.name not in spec.drop)
-        sc = sc.model_copy(update={"perturbations": kept})
-    portfolio = load_portfolio(spec.designs)
+        sc = sc.without_perturbations(spec.drop)
+    portfolio = load_portfolio(domain, spec.designs)
     config = deploy_config(
         sc,
         properties=list(spec.properties) or None,
         forgetting=spec.forgetting,
         max_sinks=spec.max_sinks,
     )
-    perts = deploy_perturbations(sc, spec.perturbations)
+    perts = deploy_perturbations(domain, sc, spec.perturbations)
     seed = replicate_seed(spec.seed, task.index)
     arms: dict[str, dict[str, Any]] = {}
     steps = sc.steps if spec.steps is None else spec.steps
     with tempfile.TemporaryDirectory(prefix="save-odd-replicate-") as tmp:
         for name, mitigation in zip(spec.arms()[1:], spec.mitigations, strict=True):
             result = run_deploy(
+                domain,
                 sc,
                 portfolio,
                 Path(tmp) / mitigation,
@@ -187,9 +187,10 @@ def run_replicate(task: ReplicateTask) -> dict[str, Any]:
                 mitigation=mitigation,
             )
             m = result.metrics
+            names = [f for f in domain.failure_names if f]
             if "baseline" not in arms:
-                arms["baseline"] = _arm(m["baseline"])
-            arms[name] = _arm(m["save"])
+                arms["baseline"] = _arm(m["baseline"], names)
+            arms[name] = _arm(m["save"], names)
     return {
         "index": task.index,
         "seed": seed,
@@ -202,9 +203,9 @@ def run_replicate(task: ReplicateTask) -> dict[str, Any]:
     }
 
 
-def _arm(summary: dict[str, Any]) -> dict[str, Any]:
-    arm = {k: summary.get(k) for k in _ARM_KEYS}
-    arm["failures"] = int(summary["f1"]) + int(summary["f2"])
+def _arm(summary: dict[str, Any], failure_names: Sequence[str]) -> dict[str, Any]:
+    arm = {k: summary.get(k) for k in (*failure_names, *_ARM_KEYS) if k in summary}
+    arm["failures"] = sum(int(summary[f]) for f in failure_names)
     return arm
 
 

@@ -1,4 +1,4 @@
-"""The main job: the maritime case study end to end, from designs to a report."""
+"""The main job: a case study end to end (maritime by default), from designs to a report."""
 
 from __future__ import annotations
 
@@ -9,16 +9,15 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from save_odd.domain import Design, Domain, DomainScenario
+from save_odd.domain.deploy import DeployResult, load_portfolio, run_deploy
+from save_odd.domain.study import DesignReport, run_designs
 from save_odd.engine import normalise_properties
 from save_odd.engine.storm import storm_missing
 from save_odd.errors import ScenarioError
 from save_odd.experiments.paths import default_paper_dir
 from save_odd.experiments.rq1 import run_rq1
 from save_odd.experiments.rq3 import authors_prism_rows, run_rq3
-from save_odd.maritime.deploy import DeployResult, load_portfolio, run_deploy
-from save_odd.maritime.designs import DesignReport, run_designs
-from save_odd.maritime.pictures import plot_trajectories, record_episode
-from save_odd.maritime.scenario import Scenario, read_scenario
 from save_odd.report import build_report
 from save_odd.scg import AugmentedSCG
 
@@ -55,13 +54,15 @@ class CaseStudy:
         }
 
 
-def _scenario(path: Path) -> Scenario:
+def _scenario(path: Path) -> tuple[Domain, DomainScenario]:
+    from save_odd.domain.registry import read_domain_scenario
+
     if not path.is_file():
         raise ScenarioError(
             f"{path}: scenario not found (run from the repository root, or "
             "give --scenario and --deployment)"
         )
-    return read_scenario(path)
+    return read_domain_scenario(path)
 
 
 def run_case_study(
@@ -89,15 +90,19 @@ def run_case_study(
             progress(stage, done, total)
 
     seconds: dict[str, float] = {}
-    pre, dep = _scenario(scenario_path), _scenario(deployment_path)
-    from save_odd.maritime.designs import PAPER_PROPERTIES
-
-    props = list(pre.properties) or list(PAPER_PROPERTIES)
+    (domain, pre), (dep_domain, dep) = _scenario(scenario_path), _scenario(deployment_path)
+    if dep_domain.name != domain.name:
+        raise ScenarioError(
+            f"{deployment_path}: of the {dep_domain.name} domain, but {scenario_path} is of "
+            f"the {domain.name} domain"
+        )
+    props = list(pre.properties) or list(domain.default_properties)
     out.mkdir(parents=True, exist_ok=True)
 
     t0 = time.perf_counter()
     steps = pre.steps * episodes
     report = run_designs(
+        domain,
         pre,
         n_designs=designs,
         seed=seed,
@@ -111,8 +116,9 @@ def run_case_study(
     seconds["designs"] = time.perf_counter() - t0
 
     t0 = time.perf_counter()
-    portfolio = load_portfolio(out / "designs")
+    portfolio = load_portfolio(domain, out / "designs")
     deploy = run_deploy(
+        domain,
         dep,
         portfolio,
         out / "deploy",
@@ -120,17 +126,8 @@ def run_case_study(
         steps=deploy_steps,
         progress=lambda arm, done, total: tick(f"deploy: {arm}", done, total),
     )
-    rec = record_episode(
-        dep,
-        portfolio.designs[portfolio.initial],
-        seed=seed,
-        perturbations=dep.perturbation_list() or None,
-    )
-    plot_trajectories(
-        rec,
-        out / "deploy" / "trajectories.png",
-        title=f"deployment episode (seed {seed}), design-time controller",
-    )
+    if domain.name == "maritime":
+        _trajectories(dep, portfolio.designs[portfolio.initial], seed, out / "deploy")
     seconds["deploy"] = time.perf_counter() - t0
 
     t0 = time.perf_counter()
@@ -140,7 +137,7 @@ def run_case_study(
     sim_rq1 = run_rq1(
         variants=20,
         seed=seed,
-        pre_models=design_models(out / "designs")[0],
+        pre_models=design_models(out / "designs", domain)[0],
         properties=normalise_properties(props),
     )
     (out / "rq1-simulator.json").write_text(json.dumps(sim_rq1.to_dict(), indent=2) + "\n")
@@ -158,7 +155,7 @@ def run_case_study(
 
     t0 = time.perf_counter()
     tick("report", 2, 3)
-    path = build_report(out, title="SAVE-ODD: maritime case study", properties=props)
+    path = build_report(out, title=f"SAVE-ODD: {domain.name} case study", properties=props)
     seconds["report"] = time.perf_counter() - t0
     tick("done", 3, 3)
     return CaseStudy(
@@ -166,9 +163,35 @@ def run_case_study(
     )
 
 
-def design_models(folder: Path) -> tuple[list[AugmentedSCG], list[str]]:
-    """The safe designs' SCGs of a ``save-odd design`` folder (all if none), and its properties."""
-    portfolio = load_portfolio(folder)
+def _trajectories(scenario: DomainScenario, design: Design, seed: int, folder: Path) -> None:
+    """The maritime deployment episode ``seed`` drawn into ``folder/trajectories.png``."""
+    from save_odd.maritime.domain import as_controller, as_scenario
+    from save_odd.maritime.pictures import plot_trajectories, record_episode
+
+    sc = as_scenario(scenario)
+    rec = record_episode(
+        sc,
+        as_controller(design),
+        seed=seed,
+        perturbations=sc.perturbation_list() or None,
+    )
+    plot_trajectories(
+        rec,
+        folder / "trajectories.png",
+        title=f"deployment episode (seed {seed}), design-time controller",
+    )
+
+
+def design_models(
+    folder: Path, domain: Domain | None = None
+) -> tuple[list[AugmentedSCG], list[str]]:
+    """The safe designs' SCGs of a ``save-odd design`` folder (all if none), and its properties.
+
+    ``domain`` reads the designs (None: the maritime domain, from the registry).
+    """
+    from save_odd.domain.registry import DEFAULT_DOMAIN, get_domain
+
+    portfolio = load_portfolio(domain or get_domain(DEFAULT_DOMAIN), folder)
     data = json.loads((Path(folder) / "report.json").read_text(encoding="utf-8"))
     safe = [
         portfolio.scgs[f"design_{i:02d}"]

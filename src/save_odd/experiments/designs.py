@@ -6,20 +6,20 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
+from save_odd.domain import Design, Domain, DomainScenario
+from save_odd.domain.study import DesignOutcome, DesignReport
 from save_odd.experiments.executor import Executor, run_tasks
-from save_odd.maritime.controller import ControllerDesign
-from save_odd.maritime.designs import DesignOutcome, DesignReport
-from save_odd.maritime.scenario import Scenario
 
 __all__ = ["DesignTask", "evaluate_task", "run_designs_on"]
 
 
 @dataclass(frozen=True)
 class DesignTask:
-    """One design of the study: what a worker needs (picklable)."""
+    """One design of the study: what a worker needs (picklable; the domain by its name)."""
 
-    scenario: Scenario
-    design: ControllerDesign
+    domain: str
+    scenario: DomainScenario
+    design: Design
     index: int
     episodes: int
     seed: int
@@ -28,10 +28,12 @@ class DesignTask:
 
 
 def evaluate_task(task: DesignTask) -> DesignOutcome:
-    """Simulate, learn, save and check one design (``maritime.designs.evaluate_design``)."""
-    from save_odd.maritime.designs import evaluate_design
+    """Simulate, learn, save and check one design (``domain.study.evaluate_design``)."""
+    from save_odd.domain.registry import get_domain
+    from save_odd.domain.study import evaluate_design
 
     return evaluate_design(
+        get_domain(task.domain),
         task.scenario,
         task.design,
         index=task.index,
@@ -43,33 +45,40 @@ def evaluate_task(task: DesignTask) -> DesignOutcome:
 
 
 def run_designs_on(
-    scenario: Scenario,
+    domain: Domain,
+    scenario: DomainScenario,
     *,
     n_designs: int,
     seed: int,
     episodes: int,
     out_dir: str | Path,
     properties: Sequence[str],
-    crash_stop: bool | None = False,
+    designs: Sequence[Design] | None = None,
     executor: Executor | None = None,
     progress: Callable[[int, int], None] | None = None,
 ) -> DesignReport:
-    """:func:`~save_odd.maritime.designs.run_designs` with the designs spread over ``executor``.
+    """:func:`~save_odd.domain.study.run_designs` with the designs spread over ``executor``.
 
-    The same designs, seeds and report as ``run_designs`` (the designs are sampled here, each
-    simulated with :func:`~save_odd.maritime.designs.design_seed`); the workers write the SCG
-    files, so they must see ``out_dir``. ``progress`` is called with ``(designs done,
+    The same designs, seeds and report as ``run_designs`` (the designs are sampled here from
+    the domain, each simulated with :func:`~save_odd.domain.study.design_seed`, unless
+    ``designs`` are given); the workers find the domain by name in the registry and write the
+    SCG files, so they must see ``out_dir``. ``progress`` is called with ``(designs done,
     designs)``.
     """
     import numpy as np
 
-    from save_odd.maritime.controller import sample_designs
-    from save_odd.maritime.designs import design_seed, finish_report, output_folder
+    from save_odd.domain.study import design_seed, finish_report, output_folder
 
     out = output_folder(out_dir)
-    chosen = sample_designs(n_designs, rng=np.random.default_rng(seed), crash_stop=crash_stop)
+    chosen = (
+        list(designs)
+        if designs is not None
+        else domain.sample_designs(n_designs, np.random.default_rng(seed))
+    )
     tasks = [
-        DesignTask(scenario, d, i, episodes, design_seed(seed, i), str(out), tuple(properties))
+        DesignTask(
+            domain.name, scenario, d, i, episodes, design_seed(seed, i), str(out), tuple(properties)
+        )
         for i, d in enumerate(chosen)
     ]
     outcomes = run_tasks(evaluate_task, tasks, executor=executor, progress=progress)

@@ -34,13 +34,14 @@ def sweep_specs(
     Raises:
         ExperimentError: No strengths, a repeated one, or an invalid perturbation.
     """
+    from save_odd.domain.registry import get_domain, scenario_domain
     from save_odd.errors import ScenarioError
-    from save_odd.maritime.perturbations import parse_perturbation
 
     if not strengths:
         raise ExperimentError("a sweep needs at least one strength")
     if len(set(strengths)) != len(strengths):
         raise ExperimentError(f"sweep strengths repeat: {', '.join(f'{s:g}' for s in strengths)}")
+    parse_perturbation = get_domain(scenario_domain(base.scenario)).parse_perturbation
     kept = tuple(p for p in base.perturbations if p.split(":", 1)[0] != name)
     specs = []
     for s in strengths:

@@ -41,6 +41,15 @@ class ControllerDesign:
         text = f"{self.w_a:.4g},{self.w_b:.4g},{self.w_goal:.4g}"
         return text + (",crash" if self.crash_stop else "")
 
+    def params(self) -> dict[str, float | bool]:
+        """The named parameters (``report.json`` keys): the weights and ``crash_stop``."""
+        return {
+            "w_a": self.w_a,
+            "w_b": self.w_b,
+            "w_goal": self.w_goal,
+            "crash_stop": self.crash_stop,
+        }
+
     def weights(self) -> tuple[float, float, float]:
         """``(w_a, w_b, w_goal)``."""
         return (float(self.w_a), float(self.w_b), float(self.w_goal))

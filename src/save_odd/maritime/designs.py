@@ -1,17 +1,24 @@
-"""Pre-deployment design study: sample controllers, simulate, learn each SCG, check, report."""
+"""The maritime design study: the paper's properties and the study bound to the maritime domain.
+
+The study itself runs on any domain (:mod:`save_odd.domain.study`); :func:`run_designs` and
+:func:`evaluate_design` here are it on :data:`~save_odd.maritime.domain.MARITIME`, with the
+crash stop of the sampled controllers as an option.
+"""
 
 from __future__ import annotations
 
-import json
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
 
-import numpy as np
-
-from save_odd.errors import ScenarioError
-from save_odd.maritime.controller import ControllerDesign, sample_designs
+from save_odd.domain.study import (
+    DesignOutcome,
+    DesignReport,
+    design_seed,
+    finish_report,
+    output_folder,
+    write_report,
+)
+from save_odd.maritime.controller import ControllerDesign
 from save_odd.maritime.perturbations import Perturbation
 from save_odd.maritime.scenario import Scenario
 
@@ -24,6 +31,7 @@ __all__ = [
     "finish_report",
     "output_folder",
     "run_designs",
+    "sampled_controllers",
     "write_report",
 ]
 
@@ -31,87 +39,19 @@ PAPER_PROPERTIES: tuple[str, ...] = ('P<0.99 [ F<=50 "f1" ]', 'P<0.95 [ F<=50 "f
 """The paper's safety properties of the maritime case study."""
 
 
-@dataclass(frozen=True)
-class DesignOutcome:
-    """What the study found for one controller design.
+def sampled_controllers(
+    n_designs: int, seed: int, crash_stop: bool | None = False
+) -> list[ControllerDesign]:
+    """The controllers a study seeded ``seed`` samples (weights uniform in [0, 3]).
 
-    Attributes:
-        index: Position of the design in the study (0-based).
-        design: The controller.
-        safe: No situation violates any property.
-        ranking: Critical situation ids by decreasing criticality (the engine's ranking).
-        by_risk: All situations by decreasing summed property value (even when all are safe).
-        values: Property values per situation: ``{situation id: [value per property]}``.
-        violated: Situations violating some property.
-        failures: Failure rows seen in the traces, per failure name.
-        episodes: Trace episodes (a failure starts a new one).
-        rows: Trace rows.
-        out_of_odd_rows: Rows outside the ODD.
-        scg_file: The learned augmented SCG (JSON), relative to the report's folder.
+    ``crash_stop`` False is the maritime domain's own sample; True or None (drawn per design)
+    are the ``--crash-stop on|random`` of ``save-odd design``.
     """
+    import numpy as np
 
-    index: int
-    design: ControllerDesign
-    safe: bool
-    ranking: tuple[str, ...]
-    by_risk: tuple[str, ...]
-    values: dict[str, list[float]]
-    violated: tuple[str, ...]
-    failures: dict[str, int]
-    episodes: int
-    rows: int
-    out_of_odd_rows: int
-    scg_file: str
+    from save_odd.maritime.controller import sample_designs
 
-    def to_dict(self) -> dict[str, Any]:
-        """Plain JSON-ready data."""
-        return {
-            "index": self.index,
-            "controller": self.design.label,
-            "w_a": self.design.w_a,
-            "w_b": self.design.w_b,
-            "w_goal": self.design.w_goal,
-            "crash_stop": self.design.crash_stop,
-            "safe": self.safe,
-            "ranking": list(self.ranking),
-            "by_risk": list(self.by_risk),
-            "violated": list(self.violated),
-            "values": self.values,
-            "failures": self.failures,
-            "episodes": self.episodes,
-            "rows": self.rows,
-            "out_of_odd_rows": self.out_of_odd_rows,
-            "scg": self.scg_file,
-        }
-
-
-@dataclass(frozen=True)
-class DesignReport:
-    """The whole pre-deployment study."""
-
-    scenario: str
-    seed: int
-    episodes_per_design: int
-    properties: tuple[str, ...]
-    situations: dict[str, str]
-    outcomes: tuple[DesignOutcome, ...] = field(default=())
-
-    @property
-    def safe_designs(self) -> tuple[int, ...]:
-        """Indices of the safe designs."""
-        return tuple(o.index for o in self.outcomes if o.safe)
-
-    def to_dict(self) -> dict[str, Any]:
-        """Plain JSON-ready data."""
-        return {
-            "scenario": self.scenario,
-            "seed": self.seed,
-            "episodes_per_design": self.episodes_per_design,
-            "properties": list(self.properties),
-            "situations": self.situations,
-            "safe_designs": list(self.safe_designs),
-            "designs": [o.to_dict() for o in self.outcomes],
-        }
+    return sample_designs(n_designs, rng=np.random.default_rng(seed), crash_stop=crash_stop)
 
 
 def evaluate_design(
@@ -126,59 +66,21 @@ def evaluate_design(
     perturbations: Sequence[Perturbation] | None = None,
     progress: Callable[[int], None] | None = None,
 ) -> DesignOutcome:
-    """Simulate one design, learn its augmented SCG, save it, and check the properties.
+    """One maritime design (:func:`save_odd.domain.study.evaluate_design`)."""
+    from save_odd.domain.study import evaluate_design as evaluate
+    from save_odd.maritime.domain import MARITIME
 
-    Args:
-        scenario: The scenario.
-        design: The controller design.
-        index: The design's number in the study (names the SCG file).
-        episodes: Simulated episodes.
-        seed: Simulation seed.
-        out_dir: Folder for the SCG file ``design_NN.scg.json``.
-        properties: PCTL properties to check for every situation.
-        perturbations: Perturbations (None: the scenario's own).
-        progress: Called with the number of episode-steps simulated so far.
-
-    Returns:
-        The outcome.
-    """
-    from save_odd.engine import check
-    from save_odd.maritime.traces import simulate_traces
-    from save_odd.odd import ODD
-    from save_odd.scg import AugmentedSCG
-
-    odd = ODD.from_yaml(scenario.odd_path())
-    traces = simulate_traces(
+    return evaluate(
+        MARITIME,
         scenario,
         design,
+        index=index,
         episodes=episodes,
         seed=seed,
+        out_dir=out_dir,
+        properties=properties,
         perturbations=perturbations,
         progress=progress,
-    )
-    scg = AugmentedSCG.from_traces(odd, traces)
-    name = f"design_{index:02d}.scg.json"
-    scg.save(out_dir / name)
-    result = check(scg, list(properties))
-    values = np.asarray(result.values, dtype=np.float64)
-    sids = list(result.situations)
-    risk_order = np.lexsort((np.arange(len(sids)), -values.sum(axis=1)))
-    fail = traces["failure"].value_counts()
-    failures = {str(f): int(fail.get(f, 0)) for f in odd.failures}
-    violated = np.asarray(result.violated, dtype=bool)
-    return DesignOutcome(
-        index=index,
-        design=design,
-        safe=not bool(violated.any()),
-        ranking=tuple(result.ranking()),
-        by_risk=tuple(sids[i] for i in risk_order),
-        values={sid: [round(float(v), 6) for v in values[k]] for k, sid in enumerate(sids)},
-        violated=tuple(sids[k] for k in np.flatnonzero(violated.any(axis=1))),
-        failures=failures,
-        episodes=int(traces["episode"].nunique()),
-        rows=len(traces),
-        out_of_odd_rows=int(scg.out_of_odd_rows),
-        scg_file=name,
     )
 
 
@@ -194,7 +96,7 @@ def run_designs(
     crash_stop: bool | None = False,
     progress: Callable[[int, int], None] | None = None,
 ) -> DesignReport:
-    """Sample designs (weights uniform in [0, 3]) and evaluate each; write the report.
+    """Sample maritime designs and evaluate each (:func:`save_odd.domain.study.run_designs`).
 
     Args:
         scenario: The scenario.
@@ -210,102 +112,20 @@ def run_designs(
     Returns:
         The report (also written as ``report.json`` and ``report.md`` in ``out_dir``).
     """
-    out = output_folder(out_dir)
-    chosen = (
-        list(designs)
-        if designs is not None
-        else sample_designs(n_designs, rng=np.random.default_rng(seed), crash_stop=crash_stop)
-    )
-    outcomes = []
-    for i, d in enumerate(chosen):
+    from save_odd.domain.study import run_designs as run
+    from save_odd.maritime.domain import MARITIME
 
-        def tick(done: int, i: int = i) -> None:
-            if progress is not None:
-                progress(i, done)
-
-        outcomes.append(
-            evaluate_design(
-                scenario,
-                d,
-                index=i,
-                episodes=episodes,
-                seed=design_seed(seed, i),
-                out_dir=out,
-                properties=properties,
-                progress=tick,
-            )
-        )
-    return finish_report(scenario, seed, episodes, properties, outcomes, out)
-
-
-def design_seed(seed: int, index: int) -> int:
-    """The simulation seed of design ``index`` in a study seeded with ``seed``."""
-    return seed + 1000 * (index + 1)
-
-
-def output_folder(out_dir: str | Path) -> Path:
-    """The study's output folder, created (one line naming it when that fails)."""
-    out = Path(out_dir)
-    try:
-        out.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise ScenarioError(f"{out}: cannot create output folder ({exc.strerror})") from None
-    return out
-
-
-def finish_report(
-    scenario: Scenario,
-    seed: int,
-    episodes: int,
-    properties: Sequence[str],
-    outcomes: Sequence[DesignOutcome],
-    out: Path,
-) -> DesignReport:
-    """The study's report from its outcomes, written into ``out`` (see :func:`write_report`)."""
-    from save_odd.odd import ODD
-
-    odd = ODD.from_yaml(scenario.odd_path())
-    report = DesignReport(
-        scenario=scenario.name,
+    chosen = list(designs) if designs is not None else None
+    if chosen is None and crash_stop is not False:
+        chosen = sampled_controllers(n_designs, seed, crash_stop)
+    return run(
+        MARITIME,
+        scenario,
+        n_designs=n_designs,
         seed=seed,
-        episodes_per_design=episodes,
-        properties=tuple(properties),
-        situations={s.id: s.name for s in odd.situations},
-        outcomes=tuple(outcomes),
+        episodes=episodes,
+        out_dir=out_dir,
+        properties=properties,
+        designs=chosen,
+        progress=progress,
     )
-    write_report(report, out)
-    return report
-
-
-def write_report(report: DesignReport, out_dir: str | Path) -> tuple[Path, Path]:
-    """Write ``report.json`` and a readable ``report.md`` into ``out_dir``.
-
-    Returns:
-        The two paths.
-    """
-    out = Path(out_dir)
-    js = out / "report.json"
-    js.write_text(json.dumps(report.to_dict(), indent=2) + "\n", encoding="utf-8")
-    lines = [
-        f"# Pre-deployment design report: {report.scenario}",
-        "",
-        f"Seed {report.seed}, {report.episodes_per_design} simulated episodes per design.",
-        "Properties: " + "; ".join(f"`{p}`" for p in report.properties),
-        "",
-        f"Safe designs: {', '.join(map(str, report.safe_designs)) or 'none'}",
-        "",
-        "| # | w_a | w_b | w_goal | crash stop | safe | f1 | f2 | most critical situations |",
-        "|---|-----|-----|--------|------------|------|----|----|--------------------------|",
-    ]
-    for o in report.outcomes:
-        top = list(o.ranking[:3]) or list(o.by_risk[:3])
-        shown = ", ".join(f"{s} ({report.situations.get(s, s)})" for s in top)
-        f = o.failures
-        lines.append(
-            f"| {o.index} | {o.design.w_a:.2f} | {o.design.w_b:.2f} | {o.design.w_goal:.2f} "
-            f"| {'yes' if o.design.crash_stop else 'no'} | {'yes' if o.safe else '**no**'} "
-            f"| {f.get('f1', 0)} | {f.get('f2', 0)} | {shown} |"
-        )
-    md = out / "report.md"
-    md.write_text("\n".join(lines) + "\n", encoding="utf-8")
-    return js, md

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from collections.abc import Collection
 from pathlib import Path
 from typing import Annotated, Literal
 
@@ -164,10 +165,13 @@ class PerturbationSpec(_Model):
 class Scenario(_Model):
     """A whole scenario: world, MASS, vessel types, thresholds, time step, horizon, requirements.
 
-    ``properties`` are the case study's PCTL requirements (checked by ``save-odd design`` and
-    monitored by ``save-odd deploy`` unless ``--property`` overrides them); each must parse.
+    ``domain`` is always ``maritime`` (:mod:`save_odd.domain.registry` reads it; a file
+    without it is maritime). ``properties`` are the case study's PCTL requirements (checked
+    by ``save-odd design`` and monitored by ``save-odd deploy`` unless ``--property``
+    overrides them); each must parse.
     """
 
+    domain: Literal["maritime"] = "maritime"
     name: str = "scenario"
     odd: str = "odd.yaml"
     seed: Seed = 0
@@ -211,6 +215,11 @@ class Scenario(_Model):
     def perturbation_list(self) -> list[Perturbation]:
         """The perturbations of the file, as runtime objects."""
         return [p.to_perturbation() for p in self.perturbations]
+
+    def without_perturbations(self, names: Collection[str] | None = None) -> Scenario:
+        """A copy without the perturbations named (None: without any)."""
+        kept = () if names is None else tuple(p for p in self.perturbations if p.name not in names)
+        return self.model_copy(update={"perturbations": kept})
 
 
 def _validate(located: LocatedYaml) -> Scenario:

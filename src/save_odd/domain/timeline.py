@@ -30,6 +30,7 @@ def build_timeline(
     dt: float,
     properties: Sequence[str],
     perturbations: Sequence[str],
+    failure_names: Sequence[str] = ("", "f1", "f2"),
 ) -> dict[str, Any]:
     """When each requirement was violated, adapted to and held again; failures per seed.
 
@@ -41,6 +42,9 @@ def build_timeline(
         dt: Seconds per step.
         properties: The requirements.
         perturbations: Perturbation specs, for the record.
+        failure_names: The domain's failure names by code (``failure_names[0] == ""``);
+            property ``j`` guards failure code ``j + 1``, and the last code is the collision
+            (the seeds' ``*_collision``).
 
     Returns:
         ``{"requirements": [...], "adaptations": [...], "seeds": [...], ...}``.
@@ -60,7 +64,7 @@ def build_timeline(
     ]
     requirements = []
     for j, prop in enumerate(properties):
-        code = j + 1  # property j guards failure f{j+1} in the case study
+        code = j + 1  # property j guards failure code j + 1 (f1, f2 in the maritime case)
         detected = _first(save_decisions, prop, "violated")
         adapted = next(
             (a for a in adapt_times if detected is not None and a >= detected),
@@ -77,15 +81,15 @@ def build_timeline(
                 "save_failures": int((save_failures == code).sum()),
             }
         )
+    codes = [(c, name) for c, name in enumerate(failure_names) if c]
+    worst = len(failure_names) - 1
     seeds = [
         {
             "seed": e,
-            "baseline_f1": int((baseline_failures[:, e] == 1).sum()),
-            "baseline_f2": int((baseline_failures[:, e] == 2).sum()),
-            "save_f1": int((save_failures[:, e] == 1).sum()),
-            "save_f2": int((save_failures[:, e] == 2).sum()),
-            "baseline_collision": bool((baseline_failures[:, e] == 2).any()),
-            "save_collision": bool((save_failures[:, e] == 2).any()),
+            **{f"baseline_{n}": int((baseline_failures[:, e] == c).sum()) for c, n in codes},
+            **{f"save_{n}": int((save_failures[:, e] == c).sum()) for c, n in codes},
+            "baseline_collision": bool((baseline_failures[:, e] == worst).any()),
+            "save_collision": bool((save_failures[:, e] == worst).any()),
         }
         for e in range(baseline_failures.shape[1])
     ]
@@ -98,7 +102,7 @@ def build_timeline(
         "adaptations": adaptations,
         "seeds": seeds,
         "cumulative": {
-            arm: {f"f{c}": np.cumsum((fails == c).sum(axis=1)).tolist() for c in (1, 2)}
+            arm: {n: np.cumsum((fails == c).sum(axis=1)).tolist() for c, n in codes}
             for arm, fails in (("baseline", baseline_failures), ("save", save_failures))
         },
     }
@@ -116,13 +120,18 @@ def plot_timeline(timeline: Mapping[str, Any], path: str | Path) -> Path:
     t = np.arange(int(timeline["steps"])) * dt
     fig, ax = plt.subplots(figsize=(9, 4.5), dpi=110)
     styles = {"baseline": "--", "save": "-"}
-    colours = {"f1": "tab:orange", "f2": "tab:red"}
+    palette = ("tab:orange", "tab:red", "tab:purple", "tab:brown", "tab:olive")
     for arm, series in timeline["cumulative"].items():
-        for f, values in series.items():
-            ax.plot(t, values, styles[arm], color=colours[f], label=f"{arm} {f}")
+        for k, (f, values) in enumerate(series.items()):
+            colour = palette[k % len(palette)]
+            ax.plot(t, values, styles[arm], color=colour, label=f"{arm} {f}")
     by_time: dict[float, list[str]] = {}
-    for spec in timeline["perturbations"]:
-        by_time.setdefault(float(spec.rsplit("@", 1)[1].rstrip("s")), []).append(spec)
+    for spec in timeline["perturbations"]:  # NAME...@TIME: a line at TIME
+        try:
+            at = float(spec.rsplit("@", 1)[1].rstrip("s"))
+        except (IndexError, ValueError):
+            continue
+        by_time.setdefault(at, []).append(spec)
     for at, specs in by_time.items():  # one line and one label per perturbation time
         ax.axvline(at, color="grey", lw=0.8, ls=":")
         ax.annotate(
@@ -140,7 +149,7 @@ def plot_timeline(timeline: Mapping[str, Any], path: str | Path) -> Path:
         "adapted_s": ("o", "adapted"),
         "held_again_s": ("^", "holds again"),
     }
-    ymax = max([1, *(max(v[-1] for v in s.values()) for s in timeline["cumulative"].values())])
+    ymax = max([1, *(max(v[-1] for v in s.values()) for s in timeline["cumulative"].values() if s)])
     for k, req in enumerate(timeline["requirements"]):
         y = ymax * (1.04 + 0.08 * k)
         name = req["property"].split("[", 1)[-1].split('"')[1] if '"' in req["property"] else ""

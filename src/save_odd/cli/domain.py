@@ -1,4 +1,4 @@
-"""Commands of the maritime case study: ``simulate``, ``design`` and ``deploy``."""
+"""Commands on any domain: ``simulate``, ``design`` and ``deploy`` (the scenario names it)."""
 
 from __future__ import annotations
 
@@ -29,25 +29,47 @@ from save_odd.errors import ScenarioError
 from save_odd.maritime.perturbations import DEFAULT_PERTURBATIONS
 
 if TYPE_CHECKING:
-    from save_odd.maritime.perturbations import Perturbation
-    from save_odd.maritime.scenario import Scenario
+    from save_odd.domain import Design, Domain, DomainScenario, Perturbation
 
-__all__ = ["deploy", "design", "register", "simulate"]
+__all__ = ["deploy", "design", "maritime_only", "read_scenario_file", "register", "simulate"]
 
 
-def _perturbations(scenario: Scenario, specs: list[str] | None) -> list[Perturbation]:
+def read_scenario_file(path: Path) -> tuple[Domain, DomainScenario]:
+    """The scenario file's domain (its ``domain:``, maritime without one) and the scenario."""
+    from save_odd.domain.registry import read_domain_scenario
+
+    return read_domain_scenario(path)
+
+
+def maritime_only(domain: Domain, scenario_file: Path, options: dict[str, bool]) -> None:
+    """One line if any of ``options`` (flag -> given) is used on a domain other than maritime."""
+    used = [flag for flag, given in options.items() if given]
+    if used and domain.name != "maritime":
+        fail(
+            f"{', '.join(used)}: maritime-only (the scenario {scenario_file} is of the "
+            f"{domain.name} domain)"
+        )
+
+
+def _perturbations(
+    domain: Domain, scenario: DomainScenario, specs: list[str] | None
+) -> list[Perturbation]:
     """The scenario's perturbations plus those given with ``--perturb``."""
-    from save_odd.maritime.perturbations import parse_perturbation
-
-    return scenario.perturbation_list() + [parse_perturbation(s) for s in specs or []]
+    return [*scenario.perturbation_list(), *(domain.parse_perturbation(s) for s in specs or [])]
 
 
 def simulate(
-    scenario_file: Annotated[Path, typer.Argument(help="Scenario (YAML).")],
+    scenario_file: Annotated[
+        Path, typer.Argument(help="Scenario (YAML; its domain: names the case study).")
+    ],
     controller: Annotated[
-        str,
-        typer.Option("--controller", help="MASS weights WA,WB,WG (append ,crash for crash stop)."),
-    ] = "1,1,1",
+        str | None,
+        typer.Option(
+            "--controller",
+            help="Controller design in the domain's form (maritime: MASS weights WA,WB,WG, "
+            "append ,crash for crash stop; default: the domain's, maritime 1,1,1).",
+        ),
+    ] = None,
     episodes: Annotated[int, typer.Option("--episodes", min=1, help="Simulated episodes.")] = 100,
     seed: Annotated[
         int | None, typer.Option("--seed", help="Seed (default: the scenario's).")
@@ -59,27 +81,37 @@ def simulate(
         list[str] | None,
         typer.Option(
             "--perturb",
-            help="Perturbation NAME:FACTOR@TIME (repeatable); NAME is speedup, decelerate, "
-            "crowd, oversize or reckless, e.g. speedup:1.5@300.",
+            help="Perturbation in the domain's form (repeatable); maritime NAME:FACTOR@TIME "
+            "with NAME speedup, decelerate, crowd, oversize or reckless, e.g. speedup:1.5@300.",
         ),
     ] = None,
-    batch: Annotated[int, typer.Option("--batch", min=1, help="Episodes run in parallel.")] = 256,
-    png: Annotated[Path | None, typer.Option("--png", help="Draw episode 0 (PNG).")] = None,
-    gif: Annotated[Path | None, typer.Option("--gif", help="Animate episode 0 (GIF).")] = None,
+    batch: Annotated[
+        int | None,
+        typer.Option("--batch", min=1, help="Episodes run in parallel (maritime-only; 256)."),
+    ] = None,
+    png: Annotated[
+        Path | None, typer.Option("--png", help="Draw episode 0 (PNG; maritime-only).")
+    ] = None,
+    gif: Annotated[
+        Path | None, typer.Option("--gif", help="Animate episode 0 (GIF; maritime-only).")
+    ] = None,
     json_out: Annotated[bool, typer.Option("--json", help="Machine-readable summary.")] = False,
 ) -> None:
-    """Simulate the MASS among crewed vessels and write traces for ``save-odd learn``."""
+    """Simulate the scenario's domain and write traces for ``save-odd learn``."""
     from save_odd.io.atomic import atomic_outputs
     from save_odd.io.numbers import SEED
-    from save_odd.maritime.controller import parse_controller
-    from save_odd.maritime.scenario import read_scenario
-    from save_odd.maritime.traces import simulate_traces, write_traces
+    from save_odd.maritime.traces import write_traces
 
     if seed is not None:
         SEED.check(seed, "--seed")
-    sc = read_scenario(scenario_file)
-    design = parse_controller(controller)
-    perts = _perturbations(sc, perturb)
+    dom, sc = read_scenario_file(scenario_file)
+    maritime_only(
+        dom,
+        scenario_file,
+        {"--batch": batch is not None, "--png": png is not None, "--gif": gif is not None},
+    )
+    design = dom.parse_design(controller or dom.default_design)
+    perts = _perturbations(dom, sc, perturb)
     s = sc.seed if seed is None else seed
     pictures: dict[str, str] = {}
     with atomic_outputs() as outputs:
@@ -87,35 +119,37 @@ def simulate(
         png_to = None if png is None else outputs.file(png, parents=True)
         gif_to = None if gif is None else outputs.file(gif, parents=True)
         with progress_bar(json_out) as progress:
-            task = progress.add_task("simulating", total=episodes * sc.steps)
-            frame = simulate_traces(
-                sc,
-                design,
-                episodes=episodes,
-                seed=s,
-                perturbations=perts,
-                batch=batch,
-                progress=lambda done: progress.update(task, completed=done),
-            )
+            task = progress.add_task(f"simulating ({dom.name})", total=episodes * sc.steps)
+
+            def tick(done: int) -> None:
+                progress.update(task, completed=done)
+
+            if batch is not None:
+                from save_odd.maritime.domain import MARITIME
+
+                frame = MARITIME.simulate_traces(
+                    sc,
+                    design,
+                    episodes=episodes,
+                    seed=s,
+                    perturbations=perts,
+                    batch=batch,
+                    progress=tick,
+                )
+            else:
+                frame = dom.simulate_traces(
+                    sc, design, episodes=episodes, seed=s, perturbations=perts, progress=tick
+                )
         write_traces(frame, traces_to)
         if png_to is not None or gif_to is not None:
-            from save_odd.maritime.pictures import (
-                animate_episode,
-                plot_trajectories,
-                record_episode,
-            )
-
-            rec = record_episode(sc, design, seed=s, perturbations=perts)
-            if png_to is not None:
-                plot_trajectories(rec, png_to, title=f"{sc.name}: {design.label}")
-                pictures["png"] = str(png)
-            if gif_to is not None:
-                animate_episode(rec, gif_to, perception_m=sc.mass.perception_m)
-                pictures["gif"] = str(gif)
+            _pictures(sc, design, s, perts, png_to, gif_to)
+            pictures.update({"png": str(png)} if png_to is not None else {})
+            pictures.update({"gif": str(gif)} if gif_to is not None else {})
     counts = frame["failure"].value_counts()
-    failures = {f: int(counts.get(f, 0)) for f in ("f1", "f2")}
+    failures = {f: int(counts.get(f, 0)) for f in dom.failure_names if f}
     summary: dict[str, object] = {
         "scenario": sc.name,
+        "domain": dom.name,
         "controller": design.label,
         "seed": s,
         "perturbations": [p.spec() for p in perts],
@@ -129,18 +163,46 @@ def simulate(
     if json_out:
         print_json(summary)
         return
+    shown = ", ".join(f"{f} {n}" for f, n in failures.items())
     console.print(
-        f"wrote {summary['rows']} rows ({summary['trace_episodes']} episodes) to {output}: "
-        f"f1 {failures['f1']}, f2 {failures['f2']}"
+        f"wrote {summary['rows']} rows ({summary['trace_episodes']} episodes) to {output}: {shown}"
     )
     for kind, where in pictures.items():
         console.print(f"{kind}: {where}")
 
 
+def _pictures(
+    scenario: DomainScenario,
+    design: Design,
+    seed: int,
+    perturbations: list[Perturbation],
+    png_to: Path | None,
+    gif_to: Path | None,
+) -> None:
+    """The maritime episode 0 drawn (``--png``) and animated (``--gif``)."""
+    from save_odd.maritime.domain import as_controller, as_perturbations, as_scenario
+    from save_odd.maritime.pictures import animate_episode, plot_trajectories, record_episode
+
+    sc, controller = as_scenario(scenario), as_controller(design)
+    rec = record_episode(sc, controller, seed=seed, perturbations=as_perturbations(perturbations))
+    if png_to is not None:
+        plot_trajectories(rec, png_to, title=f"{sc.name}: {controller.label}")
+    if gif_to is not None:
+        animate_episode(rec, gif_to, perception_m=sc.mass.perception_m)
+
+
 def design(
-    scenario_file: Annotated[Path, typer.Argument(help="Pre-deployment scenario (YAML).")],
+    scenario_file: Annotated[
+        Path,
+        typer.Argument(help="Pre-deployment scenario (YAML; its domain: names the case study)."),
+    ],
     controllers: Annotated[
-        int, typer.Option("--controllers", min=1, help="Designs to sample (weights in [0, 3]).")
+        int,
+        typer.Option(
+            "--controllers",
+            min=1,
+            help="Designs to sample from the domain's design space (maritime: weights in [0, 3]).",
+        ),
     ] = 20,
     seed: Annotated[int, typer.Option("--seed", help="Seed of sampling and simulation.")] = 0,
     output: Annotated[Path, typer.Option("-o", "--output", help="Report folder.")] = Path(
@@ -150,13 +212,17 @@ def design(
         int, typer.Option("--episodes", min=1, help="Simulated episodes per design.")
     ] = 128,
     crash_stop: Annotated[
-        str, typer.Option("--crash-stop", help="Crash stop in sampled designs: off, on or random.")
+        str,
+        typer.Option(
+            "--crash-stop", help="Crash stop in sampled designs: off, on or random (maritime-only)."
+        ),
     ] = "off",
     prop: Annotated[
         list[str] | None,
         typer.Option(
             "--property",
-            help="PCTL property (repeatable; default: the scenario's, else the paper's).",
+            help="PCTL property (repeatable; default: the scenario's, else the domain's, for "
+            "maritime the paper's).",
         ),
     ] = None,
     workers: WorkersOpt = None,
@@ -168,19 +234,25 @@ def design(
     The designs are independent: --workers N (default 1) evaluates them in N local processes
     and --scheduler on a Dask cluster, with the same report.
     """
+    from save_odd.domain.study import format_param, run_designs
     from save_odd.io.atomic import atomic_outputs
     from save_odd.io.numbers import SEED
-    from save_odd.maritime.designs import PAPER_PROPERTIES, run_designs
-    from save_odd.maritime.scenario import read_scenario
 
     modes = {"off": False, "on": True, "random": None}
     if crash_stop not in modes:
         fail(f"--crash-stop must be one of off, on, random; got {crash_stop!r}")
     SEED.check(seed, "--seed")
     executor = executor_from(workers, scheduler, default=1)
-    sc = read_scenario(scenario_file)
+    dom, sc = read_scenario_file(scenario_file)
+    maritime_only(dom, scenario_file, {"--crash-stop": crash_stop != "off"})
     if not sc.odd_path().exists():
         raise ScenarioError(f"{scenario_file}: odd file {sc.odd_path()} does not exist")
+    chosen: list[Design] | None = None
+    if crash_stop != "off":
+        from save_odd.maritime.designs import sampled_controllers
+
+        chosen = list(sampled_controllers(controllers, seed, modes[crash_stop]))
+    properties = tuple(prop or sc.properties or dom.default_properties)
     per = episodes * sc.steps
     with atomic_outputs() as outputs, progress_bar(json_out) as progress:
         if not executor.in_process:
@@ -188,26 +260,28 @@ def design(
 
             task = progress.add_task(f"designs ({executor.describe()})", total=controllers)
             report = run_designs_on(
+                dom,
                 sc,
                 n_designs=controllers,
                 seed=seed,
                 episodes=episodes,
                 out_dir=outputs.folder(output),
-                properties=tuple(prop or sc.properties or PAPER_PROPERTIES),
-                crash_stop=modes[crash_stop],
+                properties=properties,
+                designs=chosen,
                 executor=executor,
                 progress=lambda done, total: progress.update(task, completed=done),
             )
         else:
             task = progress.add_task("designs", total=controllers * per)
             report = run_designs(
+                dom,
                 sc,
                 n_designs=controllers,
                 seed=seed,
                 episodes=episodes,
                 out_dir=outputs.folder(output),
-                properties=tuple(prop or sc.properties or PAPER_PROPERTIES),
-                crash_stop=modes[crash_stop],
+                properties=properties,
+                designs=chosen,
                 progress=lambda i, done: progress.update(
                     task, completed=i * per + done, description=f"design {i + 1}/{controllers}"
                 ),
@@ -215,20 +289,18 @@ def design(
     if json_out:
         print_json(report.to_dict())
         return
-    table = Table(title=f"{report.scenario}: {len(report.outcomes)} designs")
-    for col in ("#", "w_a", "w_b", "w_goal", "crash", "safe", "f1", "f2", "most critical"):
+    table = Table(title=f"{report.scenario} ({dom.name}): {len(report.outcomes)} designs")
+    params = list(dict.fromkeys(k for o in report.outcomes for k in o.params))
+    failures = [f for f in dom.failure_names if f]
+    for col in ("#", *params, "safe", *failures, "most critical"):
         table.add_column(col)
     for o in report.outcomes:
         top = list(o.ranking[:3]) or list(o.by_risk[:3])
         table.add_row(
             str(o.index),
-            f"{o.design.w_a:.2f}",
-            f"{o.design.w_b:.2f}",
-            f"{o.design.w_goal:.2f}",
-            "yes" if o.design.crash_stop else "no",
+            *(format_param(o.params[k]) if k in o.params else "" for k in params),
             styled("yes", "green") if o.safe else styled("no", "red"),
-            str(o.failures.get("f1", 0)),
-            str(o.failures.get("f2", 0)),
+            *(str(o.failures.get(f, 0)) for f in failures),
             ", ".join(top),
         )
     console.print(table)
@@ -237,7 +309,9 @@ def design(
 
 
 def deploy(
-    scenario_file: Annotated[Path, typer.Argument(help="Deployment scenario (YAML).")],
+    scenario_file: Annotated[
+        Path, typer.Argument(help="Deployment scenario (YAML; its domain: names the case study).")
+    ],
     designs: Annotated[
         str,
         typer.Option("--designs", help="`save-odd design` folder, or `auto` to make a small one."),
@@ -247,7 +321,8 @@ def deploy(
         list[str] | None,
         typer.Option(
             "--perturb",
-            help="Perturbation NAME:FACTOR@TIME (repeatable; default: the scenario's, else "
+            help="Perturbation in the domain's form (repeatable; default: the scenario's, else "
+            "the domain's, for maritime NAME:FACTOR@TIME "
             + ", ".join(DEFAULT_PERTURBATIONS)
             + ").",
         ),
@@ -261,35 +336,33 @@ def deploy(
     ] = None,
     prop: LoopPropOpt = None,
     mitigation: Annotated[
-        str,
+        str | None,
         typer.Option(
             "--mitigation",
-            help="What a MASS heading into a blocked situation does: slow-down (at most half "
-            "cruise speed), starboard (alter course 30 deg to starboard), crash-stop (full "
-            "astern), controller (the selected controller only), or predictive (rolls each "
-            "manoeuvre forward with the simulator and takes one that keeps out of the blocked "
-            "situations, crash stop if none does, held with hysteresis).",
+            help="What an episode heading into a blocked situation does: one of the domain's "
+            "mitigations (default: the domain's). Maritime (default slow-down): slow-down (at "
+            "most half cruise speed), starboard (alter course 30 deg to starboard), crash-stop "
+            "(full astern), controller (the selected controller only), or predictive (rolls "
+            "each manoeuvre forward with the simulator and takes one that keeps out of the "
+            "blocked situations, crash stop if none does, held with hysteresis).",
         ),
-    ] = "slow-down",
+    ] = None,
     forgetting: ForgettingOpt = None,
     max_sinks: MaxSinksOpt = None,
     check_every: CheckEveryOpt = None,
     json_out: Annotated[bool, typer.Option("--json", help="Print metrics.json.")] = False,
 ) -> None:
     """Run the design-time controller (baseline) and SAVE on the same seeds and perturbations."""
-    from save_odd.io.numbers import SEED, check_option
-    from save_odd.maritime.deploy import (
-        DEPLOY_MITIGATIONS,
+    from save_odd.domain.deploy import (
         auto_designs,
         deploy_config,
         deploy_perturbations,
         load_portfolio,
         run_deploy,
     )
-    from save_odd.maritime.scenario import MAX_STEPS, read_scenario
+    from save_odd.io.numbers import SEED, check_option
+    from save_odd.maritime.scenario import MAX_STEPS
 
-    if mitigation not in DEPLOY_MITIGATIONS:
-        fail(f"--mitigation must be one of {', '.join(DEPLOY_MITIGATIONS)}; got {mitigation!r}")
     if seed is not None:
         SEED.check(seed, "--seed")
     if forgetting is not None:
@@ -298,21 +371,30 @@ def deploy(
         check_option(steps, "--steps", ge=1, le=MAX_STEPS, integer=True)
     if check_every is not None:
         check_option(check_every, "--check-every", ge=0)
-    sc = read_scenario(scenario_file)
+    dom, sc = read_scenario_file(scenario_file)
+    action = mitigation or dom.default_mitigation
+    if action not in dom.mitigations:
+        fail(
+            f"--mitigation must be one of {', '.join(dom.mitigations)} (the {dom.name} "
+            f"domain); got {action!r}"
+        )
     config = deploy_config(
         sc, properties=prop, forgetting=forgetting, max_sinks=max_sinks, check_every=check_every
     )
     if designs == "auto":
-        with err_console.status("designing controllers (auto: 4 designs x 16 episodes)"):
-            portfolio = auto_designs(sc, out / "designs", properties=config.properties)
+        with err_console.status(
+            f"designing {dom.name} controllers (auto: 4 designs x 16 episodes)"
+        ):
+            portfolio = auto_designs(dom, sc, out / "designs", properties=config.properties)
     else:
-        portfolio = load_portfolio(designs)
-    perts = deploy_perturbations(sc, perturb or [])
+        portfolio = load_portfolio(dom, designs)
+    perts = deploy_perturbations(dom, sc, perturb or [])
     n = sc.steps if steps is None else steps
     progress = progress_bar(json_out)
     with progress:
         tasks = {arm: progress.add_task(arm, total=n) for arm in ("baseline", "save")}
         result = run_deploy(
+            dom,
             sc,
             portfolio,
             out,
@@ -321,7 +403,7 @@ def deploy(
             steps=n,
             perturbations=perts,
             config=config,
-            mitigation=mitigation,
+            mitigation=action,
             progress=lambda arm, done, total: progress.update(tasks[arm], completed=done),
         )
     m = result.metrics
@@ -329,10 +411,15 @@ def deploy(
         print_json(m)
         return
     b, s = m["baseline"], m["save"]
+    names = [f for f in dom.failure_names if f]
+
+    def counts(arm: dict[str, object]) -> str:
+        return " ".join(f"{f} {arm[f]}" for f in names)
+
     console.print(
         f"{seeds} seeds, {', '.join(m['perturbations'])}: "
-        f"baseline f1 {b['f1']} f2 {b['f2']} violations {b['violations']}; "
-        f"SAVE f1 {s['f1']} f2 {s['f2']} violations {s['violations']} "
+        f"baseline {counts(b)} violations {b['violations']}; "
+        f"SAVE {counts(s)} violations {s['violations']} "
         f"adaptations {s['adaptations']} (mitigation {m['mitigation']})"
     )
     for name, arm in (("baseline", b), ("SAVE", s)):

@@ -1,0 +1,324 @@
+"""Pre-deployment design study on any domain: sample designs, simulate, learn, check, report."""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from save_odd.domain.protocol import Design, Domain, DomainScenario, Perturbation
+from save_odd.errors import ScenarioError
+
+__all__ = [
+    "DesignOutcome",
+    "DesignReport",
+    "design_seed",
+    "evaluate_design",
+    "finish_report",
+    "format_param",
+    "output_folder",
+    "run_designs",
+    "write_report",
+]
+
+
+@dataclass(frozen=True)
+class DesignOutcome:
+    """What the study found for one controller design.
+
+    Attributes:
+        index: Position of the design in the study (0-based).
+        label: The design's :attr:`~save_odd.domain.protocol.Design.label` (``controller``
+            in ``report.json``; the domain's ``parse_design`` reads it back).
+        params: The design's named parameters (keys of ``report.json``, table columns).
+        safe: No situation violates any property.
+        ranking: Critical situation ids by decreasing criticality (the engine's ranking).
+        by_risk: All situations by decreasing summed property value (even when all are safe).
+        values: Property values per situation: ``{situation id: [value per property]}``.
+        violated: Situations violating some property.
+        failures: Failure rows seen in the traces, per failure name.
+        episodes: Trace episodes (a failure starts a new one).
+        rows: Trace rows.
+        out_of_odd_rows: Rows outside the ODD.
+        scg_file: The learned augmented SCG (JSON), relative to the report's folder.
+    """
+
+    index: int
+    label: str
+    params: dict[str, float | bool]
+    safe: bool
+    ranking: tuple[str, ...]
+    by_risk: tuple[str, ...]
+    values: dict[str, list[float]]
+    violated: tuple[str, ...]
+    failures: dict[str, int]
+    episodes: int
+    rows: int
+    out_of_odd_rows: int
+    scg_file: str
+
+    def to_dict(self) -> dict[str, Any]:
+        """Plain JSON-ready data (the parameters next to ``controller``)."""
+        return {
+            "index": self.index,
+            "controller": self.label,
+            **self.params,
+            "safe": self.safe,
+            "ranking": list(self.ranking),
+            "by_risk": list(self.by_risk),
+            "violated": list(self.violated),
+            "values": self.values,
+            "failures": self.failures,
+            "episodes": self.episodes,
+            "rows": self.rows,
+            "out_of_odd_rows": self.out_of_odd_rows,
+            "scg": self.scg_file,
+        }
+
+
+@dataclass(frozen=True)
+class DesignReport:
+    """The whole pre-deployment study."""
+
+    scenario: str
+    seed: int
+    episodes_per_design: int
+    properties: tuple[str, ...]
+    situations: dict[str, str]
+    outcomes: tuple[DesignOutcome, ...] = field(default=())
+
+    @property
+    def safe_designs(self) -> tuple[int, ...]:
+        """Indices of the safe designs."""
+        return tuple(o.index for o in self.outcomes if o.safe)
+
+    def to_dict(self) -> dict[str, Any]:
+        """Plain JSON-ready data."""
+        return {
+            "scenario": self.scenario,
+            "seed": self.seed,
+            "episodes_per_design": self.episodes_per_design,
+            "properties": list(self.properties),
+            "situations": self.situations,
+            "safe_designs": list(self.safe_designs),
+            "designs": [o.to_dict() for o in self.outcomes],
+        }
+
+
+def evaluate_design(
+    domain: Domain,
+    scenario: DomainScenario,
+    design: Design,
+    *,
+    index: int = 0,
+    episodes: int,
+    seed: int,
+    out_dir: Path,
+    properties: Sequence[str],
+    perturbations: Sequence[Perturbation] | None = None,
+    progress: Callable[[int], None] | None = None,
+) -> DesignOutcome:
+    """Simulate one design, learn its augmented SCG, save it, and check the properties.
+
+    Args:
+        domain: The domain the scenario belongs to.
+        scenario: The scenario.
+        design: The controller design.
+        index: The design's number in the study (names the SCG file).
+        episodes: Simulated episodes.
+        seed: Simulation seed.
+        out_dir: Folder for the SCG file ``design_NN.scg.json``.
+        properties: PCTL properties to check for every situation.
+        perturbations: Perturbations (None: the scenario's own).
+        progress: Called with the number of episode-steps simulated so far.
+
+    Returns:
+        The outcome.
+    """
+    from save_odd.engine import check
+    from save_odd.odd import ODD
+    from save_odd.scg import AugmentedSCG
+
+    odd = ODD.from_yaml(scenario.odd_path())
+    traces = domain.simulate_traces(
+        scenario,
+        design,
+        episodes=episodes,
+        seed=seed,
+        perturbations=perturbations,
+        progress=progress,
+    )
+    scg = AugmentedSCG.from_traces(odd, traces)
+    name = f"design_{index:02d}.scg.json"
+    scg.save(out_dir / name)
+    result = check(scg, list(properties))
+    values = np.asarray(result.values, dtype=np.float64)
+    sids = list(result.situations)
+    risk_order = np.lexsort((np.arange(len(sids)), -values.sum(axis=1)))
+    fail = traces["failure"].value_counts()
+    failures = {str(f): int(fail.get(f, 0)) for f in odd.failures}
+    violated = np.asarray(result.violated, dtype=bool)
+    return DesignOutcome(
+        index=index,
+        label=design.label,
+        params=dict(design.params()),
+        safe=not bool(violated.any()),
+        ranking=tuple(result.ranking()),
+        by_risk=tuple(sids[i] for i in risk_order),
+        values={sid: [round(float(v), 6) for v in values[k]] for k, sid in enumerate(sids)},
+        violated=tuple(sids[k] for k in np.flatnonzero(violated.any(axis=1))),
+        failures=failures,
+        episodes=int(traces["episode"].nunique()),
+        rows=len(traces),
+        out_of_odd_rows=int(scg.out_of_odd_rows),
+        scg_file=name,
+    )
+
+
+def run_designs(
+    domain: Domain,
+    scenario: DomainScenario,
+    *,
+    n_designs: int,
+    seed: int,
+    episodes: int,
+    out_dir: str | Path,
+    properties: Sequence[str] | None = None,
+    designs: Sequence[Design] | None = None,
+    progress: Callable[[int, int], None] | None = None,
+) -> DesignReport:
+    """Sample designs from the domain's design space and evaluate each; write the report.
+
+    Args:
+        domain: The domain the scenario belongs to.
+        scenario: The scenario.
+        n_designs: Designs to sample (ignored when ``designs`` is given).
+        seed: Seeds the design sampling and, offset by the design index, each simulation.
+        episodes: Simulated episodes per design.
+        out_dir: Folder for the SCGs and the report (created).
+        properties: PCTL properties checked (None: the scenario's, else the domain's
+            :attr:`~save_odd.domain.protocol.Domain.default_properties`).
+        designs: Explicit designs instead of sampled ones.
+        progress: Called with ``(design index, episode-steps simulated in it)``.
+
+    Returns:
+        The report (also written as ``report.json`` and ``report.md`` in ``out_dir``).
+    """
+    out = output_folder(out_dir)
+    props = tuple(properties or scenario.properties or domain.default_properties)
+    chosen = (
+        list(designs)
+        if designs is not None
+        else domain.sample_designs(n_designs, np.random.default_rng(seed))
+    )
+    outcomes = []
+    for i, d in enumerate(chosen):
+
+        def tick(done: int, i: int = i) -> None:
+            if progress is not None:
+                progress(i, done)
+
+        outcomes.append(
+            evaluate_design(
+                domain,
+                scenario,
+                d,
+                index=i,
+                episodes=episodes,
+                seed=design_seed(seed, i),
+                out_dir=out,
+                properties=props,
+                progress=tick,
+            )
+        )
+    return finish_report(scenario, seed, episodes, props, outcomes, out)
+
+
+def design_seed(seed: int, index: int) -> int:
+    """The simulation seed of design ``index`` in a study seeded with ``seed``."""
+    return seed + 1000 * (index + 1)
+
+
+def output_folder(out_dir: str | Path) -> Path:
+    """The study's output folder, created (one line naming it when that fails)."""
+    out = Path(out_dir)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise ScenarioError(f"{out}: cannot create output folder ({exc.strerror})") from None
+    return out
+
+
+def finish_report(
+    scenario: DomainScenario,
+    seed: int,
+    episodes: int,
+    properties: Sequence[str],
+    outcomes: Sequence[DesignOutcome],
+    out: Path,
+) -> DesignReport:
+    """The study's report from its outcomes, written into ``out`` (see :func:`write_report`)."""
+    from save_odd.odd import ODD
+
+    odd = ODD.from_yaml(scenario.odd_path())
+    report = DesignReport(
+        scenario=scenario.name,
+        seed=seed,
+        episodes_per_design=episodes,
+        properties=tuple(properties),
+        situations={s.id: s.name for s in odd.situations},
+        outcomes=tuple(outcomes),
+    )
+    write_report(report, out)
+    return report
+
+
+def format_param(value: float | bool) -> str:
+    """A parameter in the report's table: ``yes``/``no`` for a flag, two decimals otherwise."""
+    if isinstance(value, bool):
+        return "yes" if value else "no"
+    return f"{value:.2f}"
+
+
+def write_report(report: DesignReport, out_dir: str | Path) -> tuple[Path, Path]:
+    """Write ``report.json`` and a readable ``report.md`` into ``out_dir``.
+
+    The table has one column per design parameter and one per failure seen.
+
+    Returns:
+        The two paths.
+    """
+    out = Path(out_dir)
+    js = out / "report.json"
+    js.write_text(json.dumps(report.to_dict(), indent=2) + "\n", encoding="utf-8")
+    params = list(dict.fromkeys(k for o in report.outcomes for k in o.params))
+    failures = list(dict.fromkeys(k for o in report.outcomes for k in o.failures))
+    header = ["#", *params]
+    header += ["safe", *failures, "most critical situations"]
+    lines = [
+        f"# Pre-deployment design report: {report.scenario}",
+        "",
+        f"Seed {report.seed}, {report.episodes_per_design} simulated episodes per design.",
+        "Properties: " + "; ".join(f"`{p}`" for p in report.properties),
+        "",
+        f"Safe designs: {', '.join(map(str, report.safe_designs)) or 'none'}",
+        "",
+        "| " + " | ".join(header) + " |",
+        "|" + "|".join("-" * (len(h) + 2) for h in header) + "|",
+    ]
+    for o in report.outcomes:
+        top = list(o.ranking[:3]) or list(o.by_risk[:3])
+        shown = ", ".join(f"{s} ({report.situations.get(s, s)})" for s in top)
+        cells = [
+            str(o.index),
+            *(format_param(o.params[p]) if p in o.params else "" for p in params),
+        ]
+        cells += ["yes" if o.safe else "**no**", *(str(o.failures.get(f, 0)) for f in failures)]
+        lines.append("| " + " | ".join([*cells, shown]) + " |")
+    md = out / "report.md"
+    md.write_text("\n".join(lines) + "\n", encoding="utf-8")
+    return js, md
