@@ -588,9 +588,17 @@ def demo_command(
             f"{QUICK['seeds']} deployment seeds, RQ3 up to {QUICK['rq3_max']} situations.",
         ),
     ] = False,
+    domain: Annotated[
+        str,
+        typer.Option(
+            "--domain",
+            help="The case study: its examples/DOMAIN/scenario.yaml and deployment.yaml "
+            "(maritime, driving, or a registered domain).",
+        ),
+    ] = "maritime",
     json_out: Annotated[bool, typer.Option("--json")] = False,
 ) -> None:
-    """Run the maritime case study end to end and write a report.
+    """Run a case study (by default the maritime one) end to end and write a report.
 
     Designs, pre-deployment analysis, deployment with an out-of-ODD perturbation, adaptation,
     experiments, and a self-contained HTML report.
@@ -618,6 +626,8 @@ def demo_command(
 
         study = run_case_study(
             out=out,
+            scenario_path=Path("examples") / domain / "scenario.yaml",
+            deployment_path=Path("examples") / domain / "deployment.yaml",
             designs=designs,
             episodes=episodes,
             seeds=seeds,

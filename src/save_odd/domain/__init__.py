@@ -1,7 +1,9 @@
 """What runs on any case study: the domain interface (:mod:`save_odd.domain.protocol`).
 
 Sits above :mod:`save_odd.runtime` and below the domains (``maritime``, ``driving``), which
-implement it; the library below imports no domain.
+implement it; the library below imports no domain. The design study
+(:mod:`save_odd.domain.study`), the deployment (:mod:`save_odd.domain.deploy`, with its
+timeline) and the registry (:mod:`save_odd.domain.registry`) are written against it only.
 """
 
 from __future__ import annotations
@@ -15,6 +17,7 @@ from save_odd.domain.protocol import (
     Perturbation,
     Simulator,
 )
+from save_odd.domain.registry import get_domain, read_domain_scenario, scenario_domain
 
 __all__ = [
     "Design",
@@ -24,4 +27,7 @@ __all__ = [
     "ManagedFleet",
     "Perturbation",
     "Simulator",
+    "get_domain",
+    "read_domain_scenario",
+    "scenario_domain",
 ]

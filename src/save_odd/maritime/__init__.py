@@ -31,6 +31,7 @@ if TYPE_CHECKING:
         run_designs,
         write_report,
     )
+    from save_odd.maritime.domain import MARITIME, MaritimeDomain
     from save_odd.maritime.geometry import FAILURE_NAMES, StepResult
     from save_odd.maritime.perturbations import Perturbation, parse_perturbation
     from save_odd.maritime.pictures import animate_episode, plot_trajectories, record_episode
@@ -41,6 +42,7 @@ if TYPE_CHECKING:
 __all__ = [
     "FAILURE_NAMES",
     "KIND_NAMES",
+    "MARITIME",
     "PAPER_PROPERTIES",
     "ROLE_NAMES",
     "TRACE_COLUMNS",
@@ -48,6 +50,7 @@ __all__ = [
     "DesignOutcome",
     "DesignReport",
     "Encounter",
+    "MaritimeDomain",
     "MaritimeSim",
     "Perturbation",
     "Recording",
@@ -97,6 +100,8 @@ _LAZY = {
     "evaluate_design": "save_odd.maritime.designs",
     "run_designs": "save_odd.maritime.designs",
     "write_report": "save_odd.maritime.designs",
+    "MARITIME": "save_odd.maritime.domain",
+    "MaritimeDomain": "save_odd.maritime.domain",
     "FAILURE_NAMES": "save_odd.maritime.geometry",
     "StepResult": "save_odd.maritime.geometry",
     "Perturbation": "save_odd.maritime.perturbations",
