@@ -159,3 +159,15 @@ def test_pyproject_declares_the_builtins() -> None:
 
     data = tomllib.loads((ROOT / "pyproject.toml").read_text(encoding="utf-8"))
     assert data["project"]["entry-points"][ENTRY_POINT_GROUP] == registry.BUILTIN_DOMAINS
+
+
+def test_demo_of_an_unknown_domain_is_one_line(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
+) -> None:
+    from save_odd.cli.app import run_app
+
+    monkeypatch.chdir(tmp_path)
+    assert run_app(["demo", "--domain", "rail", "--quick", "--out", str(tmp_path / "d")]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1
+    assert "examples/rail/scenario.yaml: scenario not found" in err
