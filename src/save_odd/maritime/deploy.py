@@ -9,13 +9,12 @@ from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
 from pathlib import Path
-from typing import Any, cast
+from typing import TYPE_CHECKING, Any, cast
 
 import numpy as np
 from numpy.typing import NDArray
 
 from save_odd.domain.deploy import ArmResult, DeployResult, Portfolio, deploy_config
-from save_odd.domain.protocol import FleetStep
 from save_odd.errors import ScenarioError
 from save_odd.maritime.controller import ControllerDesign
 from save_odd.maritime.geometry import mass_view
@@ -25,6 +24,9 @@ from save_odd.maritime.perturbations import Perturbation
 from save_odd.maritime.scenario import Scenario
 from save_odd.maritime.simulator import MITIGATIONS, MaritimeSim, Mitigation
 from save_odd.odd import ODD
+
+if TYPE_CHECKING:
+    from save_odd.maritime.domain import MaritimeStep
 
 __all__ = [
     "DEFAULT_MITIGATION",
@@ -152,11 +154,12 @@ class FleetSystem:
             "manoeuvre_changes": self.manoeuvre_changes,
         }
 
-    def step(self, mitigate: NDArray[np.bool_] | None = None) -> FleetStep:
+    def step(self, mitigate: NDArray[np.bool_] | None = None) -> MaritimeStep:
         """Advance the simulation, the ``mitigate`` episodes carrying out the mitigation.
 
         Without ``mitigate`` the fleet decides it (:meth:`mitigation` over its ``odd`` and
-        ``lookahead_s``; none without an ``odd``). Returns the observation the step made.
+        ``lookahead_s``; none without an ``odd``). Returns the observation the step made (a
+        fleet step that also reads like a ``StepResult``: ``count_a``, ``ttc_s``, ...).
         """
         from save_odd.maritime.domain import fleet_step
 
