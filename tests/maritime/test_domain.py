@@ -88,6 +88,7 @@ def test_the_fleet_is_a_managed_fleet(scenario: Scenario) -> None:
     assert isinstance(fleet, ManagedFleet)
     step = fleet.step()
     assert isinstance(step, FleetStep) and step.failure.shape == (4,)
+    assert step.count_a is step.values["count_a"] and step.min_gap_m.shape == (4,)  # as before
     assert fleet.statistics()["mitigation_steps"] == 0  # nothing blocked
     fleet.apply("b", tuple(s.id for s in odd.situations))  # everything blocked
     fleet.step()
