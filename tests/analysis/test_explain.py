@@ -8,7 +8,8 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from save_odd.analysis.explain import best_paths, explain, sensitivity
+from save_odd.analysis.explain import MAX_EXPANSIONS, best_paths, explain, sensitivity
+from save_odd.analysis.gradient import ranking_key
 from save_odd.engine import check
 from save_odd.engine.graph import prob01, transition_graph
 from save_odd.engine.native import bounded_until
@@ -295,8 +296,38 @@ def test_explain_refuses_past_its_limits(monkeypatch: pytest.MonkeyPatch) -> Non
         assert explain(slow, 'P<0.2 [ F<=99 "f1" ]', "s1").value == pytest.approx(49 * 1e-9)
     with monkeypatch.context() as patch:
         patch.setattr(memory, "available_memory", lambda: 100)
-        with pytest.raises(LimitError, match=r"explain on 4 states .* needs 512 B, more than"):
+        with pytest.raises(LimitError, match=r"explain on 4 states .* needs 1.2 KiB, more than"):
             explain(slow, 'P<0.2 [ F "f1" ]', "s1")
+
+
+def test_explain_path_search_is_bounded_on_a_slow_mixing_model() -> None:
+    # s1 <-> s2 leaks 1e-9 to f1 per visit of s2: the first path to f1 costs -log 1e-9 = 20.7,
+    # and some 2e10 prefixes cycling between s1 and s2 are more probable than it. The search
+    # used to keep every such prefix as a tuple of its states (quadratic in the expansions:
+    # tens of GB at the default budget); it keeps a state and a parent link per prefix now.
+    import tracemalloc
+
+    slow = AugmentedSCG.from_matrix(
+        [[0.0, 1.0, 0.0, 0.0], [1.0 - 1e-9, 0.0, 1e-9, 0.0], [0, 0, 1, 0], [0, 0, 0, 1]],
+        states=["s1", "s2", "f1", "f2"],
+        failures=["f1", "f2"],
+    )
+    tracemalloc.start()
+    try:
+        e = explain(slow, 'P<0.2 [ F "f1" ]', "s1", max_expansions=50_000)
+        peak = tracemalloc.get_traced_memory()[1]
+    finally:
+        tracemalloc.stop()
+    assert peak < 48 * 2**20  # the old search, at this budget: some 5 GB of path tuples
+    assert e.value == pytest.approx(1.0) and e.paths == ()
+    assert not e.paths_complete and e.expansions == 50_000
+    data = explain(slow, 'P<0.2 [ F "f1" ]', "s1").to_dict()
+    assert data["paths_complete"] is False and data["path_expansions"] == MAX_EXPANSIONS
+    # Within two steps the one path there is is found, and the search is complete.
+    cheap = best_paths(slow.dense_matrix(), np.ones(4, bool), slow.label("f1"), 2, 0, 3)
+    assert [path for path, _ in cheap] == [(0, 1, 2)]
+    done = explain(chain(), 'P<0.2 [ F "f1" ]', "s1", paths=2)
+    assert done.paths_complete and done.expansions > 0
 
 
 @pytest.mark.parametrize(
@@ -319,4 +350,140 @@ def test_explain_on_a_rank_one_model_equals_its_dense_twin(prop: str) -> None:
     np.testing.assert_allclose(got.sensitivity, want.sensitivity, atol=1e-12, rtol=0)
     assert [(t.source, t.target) for t in got.helpful(5)] == [
         (t.source, t.target) for t in want.helpful(5)
+    ]
+
+
+def dense_helpful(
+    P: np.ndarray, grad: np.ndarray, count: int
+) -> list[tuple[int, int, float, float]]:
+    """The ranking formed densely, as explain did: ``(source, target, derivative, shift)``."""
+    centred = grad - (P * grad).sum(axis=1, keepdims=True)
+    rows, cols = np.nonzero((P > 0) & (np.abs(centred) > 1e-15))
+    shift = centred[rows, cols]
+    order = np.lexsort((cols, rows, -ranking_key(shift)))[:count]
+    return [
+        (int(rows[k]), int(cols[k]), float(grad[rows[k], cols[k]]), float(shift[k])) for k in order
+    ]
+
+
+@pytest.mark.parametrize("block", [7, 200, 2**21])
+@pytest.mark.parametrize(
+    ("seed", "prop"),
+    [
+        (1, 'P<0.3 [ F<=6 "f1" ]'),
+        (2, 'P<0.3 [ F "failure" ]'),
+        (3, 'P>=0.7 [ G<=4 !"f2" ]'),
+        (4, 'P<0.1 [ X "f1" ]'),
+        (5, 'P<0.3 [ F<=1000000 "f1" ]'),
+    ],
+)
+def test_rank_one_ranking_equals_the_dense_one(
+    monkeypatch: pytest.MonkeyPatch, block: int, seed: int, prop: str
+) -> None:
+    # The ranking visits rows in the order of a bound of their entries and stops early;
+    # small blocks make it stop between blocks. It equals the dense ranking exactly.
+    from save_odd.analysis import gradient
+    from save_odd.engine.testing import rank_one_scg
+
+    monkeypatch.setattr(gradient, "BLOCK_ENTRIES", block)
+    model = rank_one_scg(seed, 60, support=40, unseen=3, sinks=2, prior_rows=0.8)
+    twin = AugmentedSCG.from_matrix(
+        model.matrix.toarray(), states=model.states, failures=model.failures
+    ).with_sinks(model.sinks)
+    situation = next(s for s in model.situations if s not in model.sinks)
+    got = explain(model, prop, situation, paths=3)  # type: ignore[arg-type]
+    want = explain(twin, prop, situation, paths=3)
+    assert got.value == pytest.approx(want.value, abs=1e-12)
+    assert [p.states for p in got.paths] == [p.states for p in want.paths]
+    np.testing.assert_allclose(
+        [p.probability for p in got.paths], [p.probability for p in want.paths], rtol=1e-12
+    )
+    P, grad = twin.dense_matrix(), want.sensitivity
+    # (a huge bound's gradient grows with k on rows that keep their forward mass: relative)
+    np.testing.assert_allclose(got.sensitivity, grad, atol=1e-12, rtol=1e-12)
+    for explanation in (got, want):
+        ranked = explanation.helpful(12)
+        expected = dense_helpful(P, grad, 12)
+        assert [(twin.index(t.source), twin.index(t.target)) for t in ranked] == [
+            (i, j) for i, j, _, _ in expected
+        ]
+        np.testing.assert_allclose(
+            [(t.derivative, t.shift) for t in ranked],
+            [(d, c) for _, _, d, c in expected],
+            atol=1e-12,
+            rtol=1e-12,
+        )
+
+
+def test_explain_a_rank_one_model_of_1e5_situations_in_bounded_memory(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    import tracemalloc
+
+    from save_odd.engine.testing import rank_one_scg
+    from save_odd.errors import LimitError
+    from save_odd.io import memory
+
+    model = rank_one_scg(3, 100_000, band=3)  # 100,002 states: dense, 75 GiB a matrix
+    limit = 512 * 2**20
+    monkeypatch.setattr(memory, "available_memory", lambda: limit)
+    prop = 'P<0.3 [ F<=4 "f1" ]'
+    situation = model.situations[5]
+    tracemalloc.start()
+    try:
+        e = explain(model, prop, situation, paths=1)  # type: ignore[arg-type]
+        ranked = e.helpful(3)
+        peak = tracemalloc.get_traced_memory()[1]
+    finally:
+        tracemalloc.stop()
+    assert peak < limit
+    i = model.index(situation)
+    assert e.value == pytest.approx(check(model, [prop]).values[i, 0], abs=1e-12)  # type: ignore[arg-type]
+    (path,) = e.paths
+    steps = [model.index(s) for s in path.states]
+    expected = np.prod([model.matrix.row(a)[b] for a, b in itertools.pairwise(steps)])
+    assert path.probability == pytest.approx(expected, rel=1e-12)
+    # Each ranked entry is the gradient's (a row of it formed alone); a row's entries that
+    # beat the last ranked one are all ranked.
+    ranked_at = {(model.index(t.source), model.index(t.target)): t for t in ranked}
+    floor = abs(ranked[-1].shift)
+    rows = [model.index(t.source) for t in ranked] + [0, 7, 5000, 99_999]
+    for a in rows:
+        row = e.gradient.row(a)
+        centred = row - model.matrix.row(a) @ row
+        for b in np.flatnonzero(np.abs(centred) > floor * (1 + 1e-9)):
+            assert (a, int(b)) in ranked_at
+        for (src, b), t in ranked_at.items():
+            if src == a:
+                assert t.derivative == pytest.approx(row[b], rel=1e-12, abs=1e-15)
+                assert t.shift == pytest.approx(centred[b], rel=1e-9, abs=1e-15)
+    with pytest.raises(LimitError, match=r"dense 100002 x 100002 gradient needs 74.5 GiB"):
+        _ = e.sensitivity
+
+
+@pytest.mark.parametrize("prop", ['P<0.3 [ F<=5 "f1" ]', 'P<0.3 [ F "f2" ]', 'P<0.1 [ X "f1" ]'])
+def test_explain_on_a_csr_model_uses_its_entries(prop: str) -> None:
+    import scipy.sparse as sp
+
+    from save_odd.engine.testing import rank_one_scg
+    from save_odd.pctl.evaluate import until_masks
+
+    model = rank_one_scg(11, 600, support=6, band=4)
+    csr = model.matrix.tocsr()
+    scg = AugmentedSCG.from_matrix(csr, states=model.states, failures=model.failures)
+    assert sp.issparse(scg.matrix)
+    s = 3
+    e = explain(scg, prop, scg.situations[s], paths=3)
+    assert e.value == pytest.approx(check(scg, [prop]).values[s, 0], abs=1e-12)
+    P = csr.toarray()  # the references below run on the dense ndarray
+    if "X" not in prop:
+        left, right, steps, _ = until_masks(e.property, scg)
+        value, grad = sensitivity(P, left, right, steps, s)
+        assert value == pytest.approx(e.value, abs=1e-12)
+        np.testing.assert_allclose(e.sensitivity, grad, rtol=1e-10, atol=1e-12)
+        found = best_paths(P, left, right, steps, s, 3)
+        assert [p.states for p in e.paths] == [tuple(scg.states[i] for i in q) for q, _ in found]
+    expected = dense_helpful(P, e.sensitivity, 8)
+    assert [(scg.index(t.source), scg.index(t.target)) for t in e.helpful(8)] == [
+        (i, j) for i, j, _, _ in expected
     ]

@@ -535,3 +535,23 @@ def test_ten_thousand_situations_with_the_prior_on_every_state_never_form_it(
         expected[idx] = y + c * z
         got = values[:, column] if column == 2 else 1.0 - values[:, column]
         np.testing.assert_allclose(got, expected, atol=1e-10, rtol=0)
+
+
+@pytest.mark.parametrize("storage", ["dense", "csr", "rank-one"])
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_expected_visits_solve_the_transposed_system(storage: str, seed: int) -> None:
+    from save_odd.engine.graph import prob01, transition_graph
+    from save_odd.engine.native import expected_visits
+
+    model = rank_one_scg(seed, 40, unseen=2, sinks=1)
+    dense = model.matrix.toarray()
+    matrix: Any = {"dense": dense, "csr": sp.csr_array(dense), "rank-one": model.matrix}[storage]
+    right = np.zeros(dense.shape[0], dtype=bool)
+    right[-1] = True
+    zero, one = prob01(transition_graph(dense), np.ones_like(right), right)
+    index = np.flatnonzero(~zero & ~one)
+    source = int(index[seed % index.size])
+    z = expected_visits(matrix, index, source)
+    block = dense[np.ix_(index, index)]
+    want = np.linalg.solve((np.eye(index.size) - block).T, (index == source).astype(float))
+    np.testing.assert_allclose(z, want, rtol=1e-10, atol=1e-12)

@@ -2,47 +2,42 @@
 
 from __future__ import annotations
 
-import heapq
-import math
+import builtins
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numpy.typing import NDArray
 
+from save_odd.analysis.gradient import BLOCK_ENTRIES, LowRankGradient, top_transitions
+from save_odd.analysis.paths import MAX_EXPANSIONS, best_paths, search_paths
 from save_odd.engine.budget import format_bytes, require_memory, step_allowance, steps_refused
 from save_odd.engine.check import PropertyLike, normalise_properties
-from save_odd.engine.graph import backward_reachable, prob01, transition_graph
-from save_odd.engine.native import unbounded_until
+from save_odd.engine.graph import prob01, transition_graph
+from save_odd.engine.native import expected_visits, step_work, unbounded_until
 from save_odd.errors import LimitError, OptionError
-from save_odd.lazy import issparse, lazy_module
 from save_odd.pctl.ast import Next, Property
 from save_odd.pctl.evaluate import state_mask, until_masks
 from save_odd.scg import AugmentedSCG
-from save_odd.scg.lowrank import SparsePlusRankOne
 
 if TYPE_CHECKING:
-    import scipy.sparse as sp
-else:
-    sp = lazy_module("scipy.sparse")
+    from save_odd.engine.native import Matrix
 
 __all__ = [
     "MAX_EXPANSIONS",
     "MAX_ITERATE_BYTES",
     "Explanation",
+    "LowRankGradient",
     "PathShare",
     "Transition",
     "best_paths",
     "explain",
     "sensitivity",
+    "sensitivity_factors",
 ]
 
-MAX_EXPANSIONS = 200_000
-"""Prefixes the best-first path search extends at most (it stops early beyond this)."""
 MAX_ITERATE_BYTES = 256 * 2**20
 """The most memory a bounded explanation's stored iterates (one per horizon) may take."""
-_BLOCK = 256
-"""Forward and backward vectors multiplied together per block of the bounded gradient."""
 
 
 @dataclass(frozen=True)
@@ -97,10 +92,13 @@ class Explanation:
         value: The property's value from the situation.
         event: The probability of the explained event (the value, or ``1 - value`` for G).
         paths: The most probable paths to the event's target, most probable first.
-        states: The state names (rows and columns of ``sensitivity``).
-        matrix: The model's transition matrix (dense).
-        sensitivity: (n, n) d value / d P[i, j], each entry perturbed freely (the row is not
-            renormalised).
+        states: The state names (rows and columns of the sensitivity).
+        matrix: The model's transition matrix, in its own storage (dense, CSR or rank-one).
+        gradient: d value / d P[i, j] as low-rank factors (each entry perturbed freely, the
+            row not renormalised); :attr:`sensitivity` is its dense form.
+        paths_complete: False when the path search stopped at its budget before finding
+            the paths asked for (more probable paths than those listed, or any, may exist).
+        expansions: The prefixes the path search extended.
     """
 
     property: Property
@@ -109,8 +107,15 @@ class Explanation:
     event: float
     paths: tuple[PathShare, ...]
     states: tuple[str, ...]
-    matrix: NDArray[np.float64] = field(repr=False)
-    sensitivity: NDArray[np.float64] = field(repr=False)
+    matrix: Any = field(repr=False)
+    gradient: LowRankGradient = field(repr=False)
+    paths_complete: bool = True
+    expansions: int = 0
+
+    @builtins.property  # ``property`` is a field here
+    def sensitivity(self) -> NDArray[np.float64]:
+        """(n, n) d value / d P[i, j], dense (checked against the memory first)."""
+        return self.gradient.toarray()
 
     def helpful(self, count: int = 5) -> list[Transition]:
         """The existing transitions whose change would help the property most.
@@ -120,7 +125,8 @@ class Explanation:
         reachability target, so they cannot tell which transitions to make rarer), over the
         transitions with positive probability. The change that helps lowers the value for an
         upper bound (``<``, ``<=``, and ``P=?``, read as a failure probability) and raises it
-        for a lower bound.
+        for a lower bound. The gradient is never formed: see
+        :func:`~save_odd.analysis.gradient.top_transitions`.
 
         Args:
             count: How many to list.
@@ -129,29 +135,30 @@ class Explanation:
             The transitions, most helpful first (ties in row-major order).
         """
         lower_is_better = self.property.op not in (">", ">=")
-        row_mean = (self.matrix * self.sensitivity).sum(axis=1, keepdims=True)
-        centred = self.sensitivity - row_mean
-        rows, cols = np.nonzero((self.matrix > 0) & (np.abs(centred) > 1e-15))
-        shift = centred[rows, cols]
-        order = np.lexsort((cols, rows, -np.abs(shift)))[:count]
         out = []
-        for k in order:
-            c = float(shift[k])
-            helps_by_decrease = (c > 0) == lower_is_better
+        for t in top_transitions(self.matrix, self.gradient, count):
+            helps_by_decrease = (t.shift > 0) == lower_is_better
             out.append(
                 Transition(
-                    source=self.states[rows[k]],
-                    target=self.states[cols[k]],
-                    probability=float(self.matrix[rows[k], cols[k]]),
-                    derivative=float(self.sensitivity[rows[k], cols[k]]),
+                    source=self.states[t.source],
+                    target=self.states[t.target],
+                    probability=t.probability,
+                    derivative=t.derivative,
                     change="decrease" if helps_by_decrease else "increase",
-                    shift=c,
+                    shift=t.shift,
                 )
             )
         return out
 
     def to_dict(self, transitions: int = 10) -> dict[str, Any]:
-        """Plain data: value, paths and the ``transitions`` most helpful transitions."""
+        """Plain data: value, paths, whether their search completed, the helpful transitions.
+
+        Args:
+            transitions: How many of the most helpful transitions to list.
+
+        Returns:
+            A JSON-ready dict.
+        """
         return {
             "property": str(self.property),
             "situation": self.situation,
@@ -161,36 +168,22 @@ class Explanation:
                 {"states": list(p.states), "probability": p.probability, "share": p.share}
                 for p in self.paths
             ],
+            "paths_complete": self.paths_complete,
+            "path_expansions": self.expansions,
             "helpful": [t.__dict__ for t in self.helpful(transitions)],
         }
 
 
 def sensitivity(
-    matrix: NDArray[np.float64],
+    matrix: Matrix,
     left: NDArray[np.bool_],
     right: NDArray[np.bool_],
     steps: int | None,
     source: int,
 ) -> tuple[float, NDArray[np.float64]]:
-    """``P(left U<=k right)`` from ``source`` and its gradient in every ``P[i, j]``.
+    """``P(left U<=k right)`` from ``source`` and its dense (n, n) gradient in every ``P[i, j]``.
 
-    Bounded, one backward pass (values ``x_t`` for every remaining horizon t) and one forward
-    pass (``f_t``: the probability of being at a ``left & !right`` state at time t, target
-    not yet reached): ``d v / d P[i, j] = sum_t f_t[i] x_{k-1-t}[j]``. Unbounded, with the
-    prob0/prob1 sets held fixed: ``d v / d P[i, j] = z_i x_j`` for the undecided states i,
-    ``z`` the expected visits solving ``(I - A)^T z = e_source``. Each entry is perturbed
-    on its own, the row not renormalised; a stochastic change of row i by ``e`` has the
-    effect ``e @ grad[i]``.
-
-    Args:
-        matrix: (n, n) dense transition matrix.
-        left: (n,) φ1 states.
-        right: (n,) φ2 states.
-        steps: The horizon k, or None for unbounded.
-        source: The initial state.
-
-    Returns:
-        ``(value, gradient)`` with gradient (n, n).
+    :func:`sensitivity_factors` with the factors multiplied out (memory checked first).
 
     Example:
         >>> P = np.array([[0.5, 0.3, 0.2], [0, 1, 0], [0, 0, 1]])
@@ -198,11 +191,43 @@ def sensitivity(
         >>> round(v, 12), g[0].round(12).tolist()
         (0.3, [0.2, 0.0, 1.5])
     """
+    value, gradient = sensitivity_factors(matrix, left, right, steps, source)
+    return value, gradient.toarray()
+
+
+def sensitivity_factors(
+    matrix: Matrix,
+    left: NDArray[np.bool_],
+    right: NDArray[np.bool_],
+    steps: int | None,
+    source: int,
+) -> tuple[float, LowRankGradient]:
+    """``P(left U<=k right)`` from ``source`` and its gradient in every ``P[i, j]``, as factors.
+
+    Bounded, one backward pass (values ``x_t`` for every remaining horizon t) and one forward
+    pass (``f_t``: the probability of being at a ``left & !right`` state at time t, target
+    not yet reached): ``d v / d P[i, j] = sum_t f_t[i] x_{k-1-t}[j]``, so the factors are
+    the pairs ``(f_t, x_{k-1-t})`` (fewer past the fixed points, see :func:`_gradient`).
+    Unbounded, with the prob0/prob1 sets held fixed: ``d v / d P[i, j] = z_i x_j`` for the
+    undecided states i, ``z`` the expected visits solving ``(I - A)^T z = e_source``: rank
+    one. Each entry is perturbed on its own, the row not renormalised; a stochastic change of
+    row i by ``e`` has the effect ``e @ grad[i]``. The matrix is used in its own storage (a
+    rank-one model's included) and never densified.
+
+    Args:
+        matrix: (n, n) transition matrix: dense, CSR or rank-one.
+        left: (n,) φ1 states.
+        right: (n,) φ2 states.
+        steps: The horizon k, or None for unbounded.
+        source: The initial state.
+
+    Returns:
+        ``(value, gradient)``.
+    """
     n = matrix.shape[0]
     left = np.asarray(left, dtype=bool)
     right = np.asarray(right, dtype=bool)
     transient = left & ~right
-    grad = np.zeros((n, n))
     held = right.astype(np.float64)
     if steps is not None:
         if steps < 0:
@@ -210,34 +235,30 @@ def sensitivity(
         xs = _backward(matrix, transient, held, steps)
         value = float(xs[-1][source])
         if steps == 0 or not transient[source]:
-            return value, grad
-        grad = _gradient(matrix, transient, source, xs, steps)
-        grad[~transient] = 0.0
-        return value, grad
+            return value, LowRankGradient.zeros(n)
+        factors = _gradient(matrix, transient, source, xs, steps)
+        factors.left[:, ~transient] = 0.0
+        return value, factors
     x = unbounded_until(matrix, left, right)[:, 0]
     zero, one = prob01(transition_graph(matrix), left, right)
     maybe = ~zero & ~one
     value = float(x[source])
     if not maybe[source]:
-        return value, grad
+        return value, LowRankGradient.zeros(n)
     index = np.flatnonzero(maybe)
-    system = np.eye(index.size) - matrix[np.ix_(index, index)]
-    rhs = (index == source).astype(np.float64)
-    import scipy.linalg as sla  # 0.15 s to import: only where a gradient is solved
-
-    z = sla.solve(system.T, rhs)
-    grad[index] = z[:, None] * x[None, :]
-    return value, grad
+    z = np.zeros((1, n))
+    z[0, index] = expected_visits(matrix, index, source)
+    return value, LowRankGradient(z, x[None, :].copy())
 
 
 def _backward(
-    matrix: NDArray[np.float64], transient: NDArray[np.bool_], held: NDArray[np.float64], steps: int
+    matrix: Matrix, transient: NDArray[np.bool_], held: NDArray[np.float64], steps: int
 ) -> list[NDArray[np.float64]]:
     """``x_0 .. x_T``: the values for horizons 0 to ``steps``, or to an exact fixed point ``T``.
 
     Where ``x_T`` equals ``x_(T-1)`` the list stops: every later horizon has that value.
     """
-    work = int(matrix.size)
+    work = step_work(matrix, 1)
     allowed = step_allowance(steps, work)
     cap = max(1, MAX_ITERATE_BYTES // (8 * max(1, matrix.shape[0])))
     xs = [held]
@@ -258,36 +279,29 @@ def _backward(
 
 
 def _gradient(
-    matrix: NDArray[np.float64],
+    matrix: Matrix,
     transient: NDArray[np.bool_],
     source: int,
     xs: list[NDArray[np.float64]],
     steps: int,
-) -> NDArray[np.float64]:
-    """``sum_t f_t x_(k-1-t)^T`` over ``t < k`` (``f_t`` the forward mass), in bounded memory.
+) -> LowRankGradient:
+    """``sum_t f_t x_(k-1-t)^T`` over ``t < k`` (``f_t`` the forward mass), as factor pairs.
 
     ``x_j`` is ``xs[min(j, T)]``; the terms whose ``x`` is the fixed point ``xs[T]`` sum their
-    ``f_t`` first, and once ``f`` itself stops changing (often at exactly 0) the rest of the
-    sum is counted rather than iterated, so a huge ``k`` costs no more than the steps to
-    the two fixed points. Pairs are multiplied in blocks of :data:`_BLOCK` rows.
+    ``f_t`` first (one pair), and once ``f`` itself stops changing (often at exactly 0) the
+    rest of the sum is counted rather than iterated (one more pair), so a huge ``k`` costs no
+    more than the steps to the two fixed points, and the pairs are at most ``T + 2``.
     """
     n = matrix.shape[0]
     last = len(xs) - 1  # x_j = xs[min(j, last)]
     head = steps - last  # t < head pair with xs[last] (none when no fixed point came)
     total = np.zeros(n)  # sum of f_t over t < head
-    grad = np.zeros((n, n))
     rows: list[NDArray[np.float64]] = []
     cols: list[NDArray[np.float64]] = []
-
-    def flush() -> None:
-        if rows:
-            grad[...] += np.stack(rows).T @ np.stack(cols)
-            rows.clear()
-            cols.clear()
-
     f = np.zeros(n)
     f[source] = 1.0
-    allowed = step_allowance(steps, int(matrix.size))
+    work = step_work(matrix, 1)
+    allowed = step_allowance(steps, work)
     t = 0
     while t < steps:
         if t < head:
@@ -295,104 +309,36 @@ def _gradient(
         else:
             rows.append(f)
             cols.append(xs[steps - 1 - t])
-            if len(rows) == _BLOCK:
-                flush()
         if t + 1 == steps:
             break
         if t + 1 >= allowed:
-            raise steps_refused("explain (forward mass)", steps, allowed, int(matrix.size))
+            raise steps_refused("explain (forward mass)", steps, allowed, work)
         new = np.where(transient, f @ matrix, 0.0)
         t += 1
         if np.array_equal(new, f):  # f_t = f for every later t: count the remaining terms
             total += max(0, head - t) * f
             first = max(t, head)  # the first remaining t pairing with a stored x
             if first < steps:
-                rest = np.sum(xs[: steps - first], axis=0)  # x_(k-1-t) for t = first .. k-1
-                flush()
-                grad += np.outer(f, rest)
+                rows.append(f)
+                cols.append(np.sum(xs[: steps - first], axis=0))  # x_(k-1-t), t = first .. k-1
             break
         f = new
-    flush()
     if head > 0:
-        grad += np.outer(total, xs[last])
-    return grad
+        rows.append(total)
+        cols.append(xs[last])
+    if not rows:
+        return LowRankGradient.zeros(n)
+    return LowRankGradient(np.stack(rows), np.stack(cols))
 
 
-def best_paths(
-    matrix: NDArray[np.float64],
-    left: NDArray[np.bool_],
-    right: NDArray[np.bool_],
-    steps: int | None,
-    source: int,
-    count: int = 5,
-    *,
-    exact_steps: bool = False,
-    max_expansions: int = MAX_EXPANSIONS,
-) -> list[tuple[tuple[int, ...], float]]:
-    """The ``count`` most probable paths from ``source`` that reach ``right`` through ``left``.
-
-    Best-first search on ``-log p`` (a heap of prefixes; a path ends at its first ``right``
-    state; it passes only through states that can still reach ``right``). Extending a prefix
-    never raises its probability, so the paths come out in order
-    of decreasing probability; the search stops after ``max_expansions`` extensions.
-
-    Args:
-        matrix: (n, n) dense transition matrix.
-        left: (n,) states a path may pass through.
-        right: (n,) target states.
-        steps: At most this many transitions (None: any number).
-        source: The initial state.
-        count: How many paths.
-        exact_steps: Paths have exactly ``steps`` transitions and the start is never a target
-            (``X``).
-        max_expansions: The search's budget.
-
-    Returns:
-        ``(path, probability)`` pairs, most probable first (ties by path order).
-
-    Example:
-        >>> P = np.array([[0.5, 0.3, 0.2], [0, 1, 0], [0, 0, 1]])
-        >>> found = best_paths(P, np.ones(3, bool), np.array([False, False, True]), None, 0, 2)
-        >>> [(path, round(p, 12)) for path, p in found]
-        [((0, 2), 0.2), ((0, 0, 2), 0.1)]
-    """
-    if count <= 0:
-        return []
-    right = np.asarray(right, dtype=bool)
-    through = np.asarray(left, dtype=bool) & ~right
-    graph = transition_graph(matrix)
-    passable = through & backward_reachable(graph, right, through)
-    found: list[tuple[tuple[int, ...], float]] = []
-    heap: list[tuple[float, tuple[int, ...]]] = [(0.0, (source,))]
-    expansions = 0
-    while heap and len(found) < count and expansions < max_expansions:
-        cost, path = heapq.heappop(heap)
-        state, length = path[-1], len(path) - 1
-        is_end = bool(right[state]) and (length == steps if exact_steps else True)
-        if is_end and not (exact_steps and length == 0):
-            found.append((path, math.exp(-cost)))
-            continue
-        if steps is not None and length >= steps:
-            continue
-        if length > 0 and not passable[state]:
-            continue
-        if length == 0 and not exact_steps and not passable[state]:
-            continue
-        expansions += 1
-        row = matrix[state]
-        for nxt in np.flatnonzero(row > 0.0):
-            heapq.heappush(heap, (cost - math.log(float(row[nxt])), (*path, int(nxt))))
-    return found
-
-
-def _dense_copy(matrix: Any) -> NDArray[np.float64]:
-    """A writable dense float64 copy of a model's matrix (ndarray, CSR or rank-one).
-
-    The caller has checked the memory: the sensitivities are dense (n, n) arrays anyway.
-    """
-    if isinstance(matrix, SparsePlusRankOne) or issparse(matrix):
-        return np.asarray(matrix.toarray(), dtype=np.float64)
-    return np.array(matrix, dtype=np.float64)
+def _required_bytes(n: int, steps: int | None, work: int) -> int:
+    """What :func:`explain` allocates at most besides the model: iterates, factors, blocks."""
+    if steps is None:
+        vectors = 16
+    else:
+        cap = max(1, MAX_ITERATE_BYTES // (8 * max(1, n)))
+        vectors = 3 * (min(steps, cap, step_allowance(steps, work)) + 3)
+    return 8 * n * vectors + 6 * 8 * min(n * n, BLOCK_ENTRIES)
 
 
 def explain(
@@ -405,8 +351,11 @@ def explain(
 ) -> Explanation:
     """Explain one situation's value: its most probable paths and its sensitivities.
 
-    The sensitivities are dense (n, n) arrays, so the model's matrix is made dense here,
-    whatever its storage (a rank-one model's included), after checking the memory.
+    The model's matrix is used in its own storage (dense, CSR or rank-one, never
+    densified), the sensitivities kept as low-rank factors (:class:`LowRankGradient`), so
+    memory grows with the states times the horizon's iterates, not with their square; it is
+    checked before anything is allocated. The path search is bounded by ``max_expansions``
+    (its memory too) and says when it stopped there (:attr:`Explanation.paths_complete`).
 
     Args:
         scg: The augmented SCG.
@@ -422,6 +371,7 @@ def explain(
         SaveOddError: More than one property, a negative ``paths``, or a failure state given
             as the situation.
         UnknownStateError: The situation is not in the model.
+        LimitError: More memory than is available, or a step bound past the work limit.
 
     Example:
         >>> P = [[0.6, 0.3, 0.1], [0.2, 0.5, 0.3], [0, 0, 1]]
@@ -443,25 +393,31 @@ def explain(
     if source >= scg.n_situations:
         raise OptionError(f"{situation!r} is a failure state, not a situation")
     n = scg.n_states
-    # The dense matrix, the gradient and the two (n, n) arrays ``helpful`` ranks with.
-    require_memory(f"explain on {n} states ({n} x {n} dense arrays, four of them)", 4 * 8 * n * n)
-    matrix = _dense_copy(scg.matrix)
+    matrix = scg.matrix
+    bound = None if isinstance(prop.path, Next) else until_masks(prop, scg)[2]
+    require_memory(
+        f"explain on {n} states (iterates, gradient factors and ranking blocks)",
+        _required_bytes(n, bound, step_work(matrix, 1)),
+    )
     if isinstance(prop.path, Next):
         target = state_mask(prop.path.arg, scg)
-        event = float(matrix[source] @ target)
-        grad = np.zeros((n, n))
-        grad[source] = target
-        found = best_paths(
+        event = float((matrix @ target.astype(np.float64))[source])
+        unit = np.zeros((1, n))
+        unit[0, source] = 1.0
+        gradient = LowRankGradient(unit, target.astype(np.float64)[None, :])
+        search = search_paths(
             matrix, np.ones(n, dtype=bool), target, 1, source, paths, exact_steps=True
         )
         value, complement = event, False
     else:
         left, right, steps, complement = until_masks(prop, scg)
-        event, grad = sensitivity(matrix, left, right, steps, source)
-        found = best_paths(matrix, left, right, steps, source, paths, max_expansions=max_expansions)
+        event, gradient = sensitivity_factors(matrix, left, right, steps, source)
+        search = search_paths(
+            matrix, left, right, steps, source, paths, max_expansions=max_expansions
+        )
         value = 1.0 - event if complement else event
         if complement:
-            grad = -grad
+            gradient = gradient.negated()
     names = scg.states
     shares = tuple(
         PathShare(
@@ -469,7 +425,7 @@ def explain(
             probability=prob,
             share=prob / event if event > 0 else 0.0,
         )
-        for path, prob in found
+        for path, prob in search.paths
     )
     return Explanation(
         property=prop,
@@ -479,5 +435,7 @@ def explain(
         paths=shares,
         states=names,
         matrix=matrix,
-        sensitivity=grad,
+        gradient=gradient,
+        paths_complete=search.complete,
+        expansions=search.expansions,
     )

@@ -31,6 +31,7 @@ __all__ = [
     "Matrix",
     "absorbing_states",
     "bounded_until",
+    "expected_visits",
     "held_products",
     "next_step",
     "prepare_matrix",
@@ -650,6 +651,17 @@ def _maybe_solve(
     """The values on the undecided states ``index``, one column per prob1 set in ``ones``."""
     rows: Any = matrix[index]
     rhs = np.stack([np.asarray(rows[:, one].sum(axis=1)).ravel() for one in ones], axis=1)
+    system, exits = _scaled_system(rows, index)
+    return _solve(system, rhs / exits[:, None])
+
+
+def _scaled_system(
+    rows: Any, index: NDArray[np.intp]
+) -> tuple[NDArray[np.float64] | sp.csr_array, NDArray[np.float64]]:
+    """``(K, exits)`` with ``I - P[index, index] = diag(exits) K`` (dense or CSR ``K``).
+
+    ``rows`` is ``P[index]``.
+    """
     block: Any = rows[:, index]
     # Row s reads exit_s x_s - sum_{t != s} P[s, t] x_t = b_s, with exit_s the mass leaving s
     # summed from its off-diagonal entries rather than 1 - P[s, s]: for a nearly absorbing
@@ -670,7 +682,52 @@ def _maybe_solve(
         dense /= -exits[:, None]
         np.fill_diagonal(dense, 1.0)
         system = dense
-    return _solve(system, rhs / exits[:, None])
+    return system, exits
+
+
+def expected_visits(matrix: Matrix, index: NDArray[np.intp], source: int) -> NDArray[np.float64]:
+    """Expected visits to the states ``index`` from ``source`` before leaving them.
+
+    Solves ``(I - A)^T z = e_source`` with ``A = P[index, index]`` (``source`` one of
+    ``index``), the transpose of the system :func:`unbounded_until` solves on its undecided
+    states, scaled the same way (by the exit mass of each row); a rank-one matrix by
+    Sherman-Morrison on a sparse LU, never densified.
+
+    Args:
+        matrix: The (n, n) transition matrix.
+        index: The states (sorted, distinct), each able to leave the set.
+        source: The state the visits start from (a member of ``index``).
+
+    Returns:
+        ``z`` with one entry per state of ``index``.
+
+    Example:
+        >>> P = np.array([[0.5, 0.25, 0.25], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]])
+        >>> expected_visits(P, np.array([0]), 0).tolist()
+        [2.0]
+    """
+    index = np.asarray(index, dtype=np.intp)
+    rhs = (index == source).astype(np.float64)
+    if isinstance(matrix, SparsePlusRankOne):
+        rows = sp.csr_array(matrix.sparse[index])
+        u, v = matrix.spread[index], matrix.weights[index]
+        exits = _exit_mass(rows, index) + u * (float(matrix.weights.sum()) - v)
+        off = sp.csr_array(rows[:, index])
+        off.setdiag(0.0)
+        off.eliminate_zeros()
+        # K = K0 - a b^T (see _rank_one_maybe_solve); K^T y = e, z = y / exits.
+        base = sp.diags_array(1.0 + u * v / exits) - sp.diags_array(1.0 / exits) @ off
+        y = _sherman_morrison_solve(sp.csc_array(base.T), v, u / exits, rhs[:, None])
+        return np.asarray(y[:, 0] / exits, dtype=np.float64)
+    if isinstance(matrix, np.ndarray):
+        require_memory(
+            f"the gradient's solve on {index.size} undecided states", 2 * 8 * index.size**2
+        )
+    system, exits = _scaled_system(matrix[index], index)
+    transposed: Any = (
+        np.ascontiguousarray(system.T) if isinstance(system, np.ndarray) else sp.csr_array(system.T)
+    )
+    return np.asarray(_solve(transposed, rhs[:, None])[:, 0] / exits, dtype=np.float64)
 
 
 def _rank_one_maybe_solve(
