@@ -341,6 +341,16 @@ def print_tables(report: dict[str, Any]) -> None:
     print("bound = k x (CSR bytes + x read + y written per step) / measured copy bandwidth")
 
 
+def _threading_layer(numba: Any) -> str | None:
+    """numba's threading layer, or None where no parallel kernel ran (or no numba)."""
+    if numba is None:
+        return None
+    try:
+        return str(numba.threading_layer())
+    except ValueError:  # "Threading layer is not initialized": no sparse rows were run
+        return None
+
+
 def main(argv: list[str] | None = None) -> int:
     args = _args(argv)
     import numpy as np
@@ -367,7 +377,7 @@ def main(argv: list[str] | None = None) -> int:
         "python": platform.python_version(),
         "numpy": np.__version__,
         "numba": getattr(numba, "__version__", None),
-        "threading_layer": numba.threading_layer() if numba is not None else None,
+        "threading_layer": _threading_layer(numba),
         "copy_bandwidth_bytes_per_s": bandwidth,
         "load_average_before": load_before,
         "load_average_after": os.getloadavg(),
