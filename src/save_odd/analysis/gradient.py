@@ -153,17 +153,40 @@ def _row_bounds(
     """An upper bound of ``|G[i, j] - means[i]|`` over ``columns``, for every row ``i``.
 
     ``G[i, j] = sum_r left[r, i] right[r, j]`` lies between the sums of each term's extremes
-    over the columns; the bound is widened by a relative 1e-9 against rounding.
+    over the columns; the bound is widened by a relative 1e-9 against rounding. Formed a
+    block of rows at a time (:data:`BLOCK_ENTRIES` factor entries).
     """
     n = gradient.n
     if gradient.rank == 0 or not columns.any():
         return np.zeros(n)
-    right = gradient.right[:, columns]
-    high, low = right.max(axis=1), right.min(axis=1)
-    a, b = gradient.left * high[:, None], gradient.left * low[:, None]
-    top, bottom = np.maximum(a, b).sum(axis=0), np.minimum(a, b).sum(axis=0)
-    scale = np.abs(gradient.left).T @ np.maximum(np.abs(high), np.abs(low)) + np.abs(means)
-    return np.asarray(np.maximum(top - means, means - bottom) + 1e-9 * scale + 1e-300)
+    high = np.empty(gradient.rank)
+    low = np.empty(gradient.rank)
+    for r in range(gradient.rank):
+        chosen = gradient.right[r][columns]
+        high[r], low[r] = chosen.max(), chosen.min()
+    size = np.maximum(np.abs(high), np.abs(low))
+    out = np.empty(n)
+    step = max(1, BLOCK_ENTRIES // gradient.rank)
+    for lo in range(0, n, step):
+        left = gradient.left[:, lo : lo + step]
+        positive = np.maximum(left, 0.0)
+        negative = left - positive
+        top = positive.T @ high + negative.T @ low
+        bottom = positive.T @ low + negative.T @ high
+        m = means[lo : lo + step]
+        scale = np.abs(left).T @ size + np.abs(m)
+        out[lo : lo + step] = np.maximum(top - m, m - bottom) + 1e-9 * scale + 1e-300
+    return out
+
+
+def _row_means(matrix: Any, gradient: LowRankGradient) -> NDArray[np.float64]:
+    """``sum_j P[i, j] G[i, j]`` for every row, a few factor pairs per product with ``P``."""
+    out = np.zeros(gradient.n)
+    step = max(1, min(gradient.rank, BLOCK_ENTRIES // max(1, gradient.n)))
+    for lo in range(0, gradient.rank, step):
+        products = np.asarray(matrix @ gradient.right[lo : lo + step].T)  # (n, step)
+        out += np.einsum("ri,ir->i", gradient.left[lo : lo + step], products)
+    return out
 
 
 def top_transitions(matrix: Any, gradient: LowRankGradient, count: int) -> list[Candidate]:
@@ -188,7 +211,7 @@ def top_transitions(matrix: Any, gradient: LowRankGradient, count: int) -> list[
     pool = _Pool(count)
     if count <= 0 or gradient.rank == 0:
         return []
-    means = np.asarray((gradient.left.T * (matrix @ gradient.right.T)).sum(axis=1))
+    means = _row_means(matrix, gradient)
     explicit = matrix.sparse if isinstance(matrix, SparsePlusRankOne) else matrix
     if issparse(explicit):
         rows = np.repeat(np.arange(n), np.diff(explicit.indptr))
