@@ -232,3 +232,18 @@ def test_no_blank_line_from_progress_bars(
     assert run_app(argv) == 2
     err = capsys.readouterr().err
     assert err.startswith(f"error: {tmp_path}: cannot read traces") and err.count("\n") == 1
+
+
+def test_explain_says_when_the_path_search_stopped_at_its_budget(
+    small_scg: AugmentedSCG, capsys: pytest.CaptureFixture[str]
+) -> None:
+    from save_odd.analysis.explain import explain
+    from save_odd.cli.analysis import print_explanation
+
+    full = explain(small_scg, PROP, small_scg.situations[0], 3)
+    cut = explain(small_scg, PROP, small_scg.situations[0], 3, max_expansions=1)
+    assert full.paths_complete and not cut.paths_complete
+    print_explanation(full, 3)
+    assert "stopped at its budget" not in capsys.readouterr().out
+    print_explanation(cut, 3)
+    assert "path search stopped at its budget (1 prefixes extended)" in capsys.readouterr().out

@@ -171,6 +171,11 @@ def print_explanation(explanation: Explanation, transitions: int) -> None:
             str(k), " -> ".join(path.states), f"{path.probability:.6g}", f"{path.share:.1%}"
         )
     console.print(table)
+    if not e.paths_complete:
+        console.print(
+            f"path search stopped at its budget ({e.expansions} prefixes extended): "
+            "more probable paths may exist than those listed"
+        )
     helpful = e.helpful(transitions)
     if not helpful:
         console.print("no transition changes the value")
