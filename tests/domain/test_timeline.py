@@ -33,6 +33,7 @@ def test_timeline_counts_every_failure_name(tmp_path: Path) -> None:
         "baseline_collision": True,  # the last failure name is the collision
         "save_collision": False,
     }
+    assert timeline["worst_failure"] == "crash"  # what the report and the CLI name
     assert timeline["cumulative"]["baseline"]["crash"] == [1, 1, 2]
     assert [r["baseline_failures"] for r in timeline["requirements"]] == [1, 1]
     plot_timeline(timeline, tmp_path / "t.png")  # a spec without @TIME draws no line

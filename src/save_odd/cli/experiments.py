@@ -86,7 +86,8 @@ def print_timeline(timeline: dict[str, Any]) -> None:
     bc = sum(s["baseline_collision"] for s in seeds)
     sc = sum(s["save_collision"] for s in seeds)
     console.print(
-        f"near collisions (f2) happened in {bc} of {len(seeds)} baseline episodes "
+        f"the worst failure ({timeline.get('worst_failure', 'f2')}) happened in {bc} of "
+        f"{len(seeds)} baseline episodes "
         f"and {sc} of {len(seeds)} SAVE episodes"
     )
 

@@ -101,6 +101,7 @@ def build_timeline(
         "requirements": requirements,
         "adaptations": adaptations,
         "seeds": seeds,
+        "worst_failure": failure_names[worst],
         "cumulative": {
             arm: {n: np.cumsum((fails == c).sum(axis=1)).tolist() for c, n in codes}
             for arm, fails in (("baseline", baseline_failures), ("save", save_failures))

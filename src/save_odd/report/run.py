@@ -200,7 +200,8 @@ def _timeline(path: Path, data: Any) -> Section:
     )
     seeds = data["seeds"]
     text = (
-        f"Perturbations {', '.join(data['perturbations'])}. A near collision (f2) happened "
+        f"Perturbations {', '.join(data['perturbations'])}. The worst failure "
+        f"({data.get('worst_failure', 'f2')}) happened "
         f"in {sum(s['baseline_collision'] for s in seeds)} of {len(seeds)} baseline episodes "
         f"and {sum(s['save_collision'] for s in seeds)} of {len(seeds)} SAVE episodes."
     )
