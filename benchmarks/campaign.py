@@ -1,11 +1,17 @@
-"""Campaign executor: 2 local workers vs 1 on the same replicates, and a Dask cluster of processes.
+"""Campaign executor: 2 local workers vs 1 on the same replicates, and Dask clusters of processes.
 
 Usage: python benchmarks/campaign.py [--replicates 8 --ships 4 --steps 300] [--rq2 50x20]
+       [--out benchmarks/results/campaign.json]
 
-1. The same campaign with workers=1 and workers=2, timed side by side in this run (the ratio
-   is the speed-up; the load average before and after says how busy the shared machine was).
-2. A Dask scheduler and two workers started as separate processes (`dask scheduler`,
-   `dask worker`), the campaign sent to it with --scheduler: its summary must equal workers=1.
+0. The machine's own ceiling: one CPU-bound pure-Python task run 4 times in one process, then
+   in a pool of 2 (what two workers can gain at most on these cores right now).
+1. The same campaign with workers=1 and workers=2 (the process pool of `--workers 2`), timed
+   side by side in this run (the ratio is the speed-up; the load average before and after says
+   how busy the shared machine was).
+2. The same on a `distributed.LocalCluster` of 2 workers started inside the timing (the
+   executor's former default), and on a Dask scheduler and two workers started as separate
+   processes (`dask scheduler`, `dask worker`) and sent the campaign with --scheduler: their
+   summaries must equal workers=1.
 3. With --rq2 RxS: an RQ2 campaign of R replicates x S ships per arm, timed (workers=2).
 """
 
@@ -85,6 +91,32 @@ def stop(procs: list[subprocess.Popen[bytes]]) -> None:
             p.kill()
 
 
+def _spin(_: int) -> int:
+    total = 0
+    for i in range(6_000_000):
+        total += i * i % 7
+    return total
+
+
+def ceiling() -> dict[str, float]:
+    """The same CPU-bound task 4 times in one process, then in a pool of 2 processes."""
+    import multiprocessing
+
+    t0 = time.perf_counter()
+    for i in range(4):
+        _spin(i)
+    one = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    with multiprocessing.get_context("forkserver").Pool(2) as pool:
+        pool.map(_spin, range(4))
+    two = time.perf_counter() - t0
+    return {
+        "one_process_s": round(one, 2),
+        "two_processes_s": round(two, 2),
+        "ratio": round(one / two, 3),
+    }
+
+
 def comparable(summary: dict[str, object]) -> str:
     return json.dumps(summary, sort_keys=True)
 
@@ -95,6 +127,7 @@ def main() -> None:
     ap.add_argument("--ships", type=int, default=4)
     ap.add_argument("--steps", type=int, default=300)
     ap.add_argument("--rq2", default="", help="RxS: also time an RQ2 of R replicates x S ships")
+    ap.add_argument("--out", type=Path, default=OUT)
     args = ap.parse_args()
     result: dict[str, object] = {
         "replicates": args.replicates,
@@ -102,6 +135,7 @@ def main() -> None:
         "steps": args.steps,
         "cores": os.cpu_count(),
         "load_before": os.getloadavg(),
+        "ceiling_2_vs_1": ceiling(),
     }
     with tempfile.TemporaryDirectory() as t:
         tmp = Path(t)
@@ -120,6 +154,22 @@ def main() -> None:
             summaries[name] = comparable(run_rq2(spec, tmp / name, args.replicates, executor=ex))
             seconds[name] = time.perf_counter() - t0
             print(f"{name}: {seconds[name]:.1f} s", flush=True)
+        from distributed import Client, LocalCluster
+
+        t0 = time.perf_counter()
+        with (
+            LocalCluster(n_workers=2, threads_per_worker=1, dashboard_address=":0") as cluster,
+            Client(cluster),
+        ):
+            summaries["local"] = comparable(
+                run_rq2(
+                    spec,
+                    tmp / "local",
+                    args.replicates,
+                    executor=Executor(scheduler=cluster.scheduler_address),
+                )
+            )
+        seconds["LocalCluster of 2, started in the timing"] = time.perf_counter() - t0
         address, procs = dask_cluster(tmp)
         try:
             t0 = time.perf_counter()
@@ -137,6 +187,7 @@ def main() -> None:
             "met": ratio >= TARGET_RATIO,
             "same_numbers_workers_1_2": summaries["workers=1"] == summaries["workers=2"],
             "same_numbers_dask_vs_1": summaries["workers=1"] == summaries["dask"],
+            "same_numbers_local_cluster_vs_1": summaries["workers=1"] == summaries["local"],
         }
         if args.rq2:
             r, s = (int(x) for x in args.rq2.lower().split("x"))
@@ -158,8 +209,8 @@ def main() -> None:
             }
     result["load_after"] = os.getloadavg()
     print(json.dumps(result, indent=2))
-    OUT.parent.mkdir(parents=True, exist_ok=True)
-    OUT.write_text(json.dumps(result, indent=2) + "\n")
+    args.out.parent.mkdir(parents=True, exist_ok=True)
+    args.out.write_text(json.dumps(result, indent=2) + "\n")
 
 
 if __name__ == "__main__":

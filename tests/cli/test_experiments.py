@@ -99,7 +99,7 @@ def test_bad_options_are_one_line(
     assert line.startswith("error: ") and message in line
 
 
-def test_workers_without_distributed_is_one_line(
+def test_scheduler_without_distributed_is_one_line(
     designs: str,
     tmp_path: Path,
     capsys: pytest.CaptureFixture[str],
@@ -107,7 +107,7 @@ def test_workers_without_distributed_is_one_line(
 ) -> None:
     monkeypatch.setitem(sys.modules, "distributed", None)
     argv = ["experiment", "rq2", "--replicates", "2", *small(designs, tmp_path)]
-    argv[argv.index("--workers") + 1] = "2"
+    argv += ["--scheduler", "tcp://127.0.0.1:1"]
     assert run_app(argv) == 2
     line = _one_line(capsys.readouterr().err)
     assert "save-odd[distributed]" in line

@@ -74,12 +74,13 @@ def test_unreachable_scheduler_is_one_line() -> None:
         ex.map(abs, [1])
 
 
-@pytest.mark.parametrize("kwargs", [{"workers": 2}, {"scheduler": "tcp://127.0.0.1:1"}])
-def test_without_distributed(monkeypatch: pytest.MonkeyPatch, kwargs: dict[str, object]) -> None:
+def test_without_distributed(monkeypatch: pytest.MonkeyPatch) -> None:
     monkeypatch.setitem(sys.modules, "distributed", None)
     with pytest.raises(DependencyNotInstalled, match=r"save-odd\[distributed\]"):
-        Executor(**kwargs).map(abs, [1, 2])  # type: ignore[arg-type]
+        Executor(scheduler="tcp://127.0.0.1:1").map(abs, [1, 2])
     assert Executor(1).map(abs, [-1]) == [1]  # one worker needs nothing
+    assert Executor(2).map(abs, [-1, -2, 3]) == [1, 2, 3]  # local processes need nothing
+    assert default_workers() >= 1
 
 
 def test_default_workers() -> None:
@@ -88,6 +89,13 @@ def test_default_workers() -> None:
     assert Executor(3).describe() == "3 local processes"
 
 
-def test_default_is_in_process_without_distributed(monkeypatch: pytest.MonkeyPatch) -> None:
-    monkeypatch.setitem(sys.modules, "distributed", None)
-    assert default_workers() == 1
+def test_local_pool_stops_at_the_first_error_and_keeps_what_finished() -> None:
+    seen: dict[int, object] = {}
+    with pytest.raises(ScenarioError, match="expected NAME:FACTOR@TIME"):
+        run_tasks(
+            parse_perturbation,
+            ["speedup:2@1", "nonsense", *["crowd:2@1"] * 6],
+            executor=Executor(2),
+            on_result=seen.__setitem__,
+        )
+    assert 1 not in seen  # the failed task has no result

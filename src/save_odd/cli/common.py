@@ -97,8 +97,8 @@ WorkersOpt = Annotated[
     int | None,
     typer.Option(
         "--workers",
-        help="Processes for independent tasks (1: in this process; more: a local Dask "
-        "cluster, needs save-odd[distributed]).",
+        help="Processes for independent tasks (1: in this process; more: a pool of local "
+        "processes).",
     ),
 ]
 """How many processes a many-run command uses (each command says its default)."""

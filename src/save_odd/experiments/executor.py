@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import logging
 import os
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
@@ -22,8 +21,8 @@ T = TypeVar("T")
 R = TypeVar("R")
 
 DISTRIBUTED_HINT = (
-    "local processes (--workers > 1) and Dask clusters (--scheduler) need the optional "
-    "'distributed' package: pip install 'save-odd[distributed]' (or use --workers 1)"
+    "Dask clusters (--scheduler) need the optional 'distributed' package: "
+    "pip install 'save-odd[distributed]' (or use --workers N for local processes)"
 )
 """The one line shown when ``distributed`` is missing."""
 
@@ -39,13 +38,7 @@ def distributed_available() -> bool:
 
 
 def default_workers() -> int:
-    """The default worker count: the cores this process may use, or 1 without ``distributed``.
-
-    A plain install (no ``save-odd[distributed]``) therefore runs in process by default; only
-    an explicit ``--workers N`` asks for the extra.
-    """
-    if not distributed_available():
-        return 1
+    """The default worker count: the cores this process may use (local processes need nothing)."""
     try:
         return max(1, len(os.sched_getaffinity(0)))
     except AttributeError:  # pragma: no cover - not on Linux
@@ -57,9 +50,9 @@ class Executor:
     """Where tasks run.
 
     Attributes:
-        workers: Processes (1: in this process, no dependency; more: a
-            ``distributed.LocalCluster`` of that many single-threaded worker processes).
-            Ignored with ``scheduler``.
+        workers: Processes (1: in this process; more: a standard-library process pool of
+            that many workers, forked from a server that has imported ``save_odd`` once, see
+            :data:`LOCAL_POOL`). Ignored with ``scheduler``.
         scheduler: Address of a running Dask scheduler (``tcp://HOST:PORT``), e.g. one started
             with ``dask scheduler`` or by ``dask_jobqueue.SLURMCluster``; its workers must see
             the same files at the same paths.
@@ -137,7 +130,7 @@ def run_tasks(
         ``[fn(t) for t in tasks]``, whatever the executor.
 
     Raises:
-        DependencyNotInstalled: More than one worker or a scheduler without ``distributed``.
+        DependencyNotInstalled: A scheduler without ``distributed``.
         ExperimentError: The scheduler cannot be reached.
 
     >>> run_tasks(abs, [-2, 3, -1])
@@ -154,27 +147,63 @@ def run_tasks(
             if progress is not None:
                 progress(i + 1, total)
         return results
+    if ex.scheduler is None:
+        return _pool(fn, tasks, min(ex.workers, total), progress, on_result)
     dist = _distributed()
-    if ex.scheduler is not None:
-        try:
-            client = dist.Client(ex.scheduler, timeout=f"{ex.connect_timeout_s}s")
-        except (OSError, TimeoutError) as exc:
-            raise ExperimentError(
-                f"cannot reach the Dask scheduler at {ex.scheduler} ({exc})"
-            ) from None
-        with client:
-            return _gather(dist, client, fn, tasks, progress, on_result)
-    with (
-        dist.LocalCluster(
-            n_workers=min(ex.workers, total),
-            threads_per_worker=1,
-            processes=True,
-            dashboard_address=":0",
-            silence_logs=logging.ERROR,
-        ) as cluster,
-        dist.Client(cluster) as client,
-    ):
+    try:
+        client = dist.Client(ex.scheduler, timeout=f"{ex.connect_timeout_s}s")
+    except (OSError, TimeoutError) as exc:
+        raise ExperimentError(
+            f"cannot reach the Dask scheduler at {ex.scheduler} ({exc})"
+        ) from None
+    with client:
         return _gather(dist, client, fn, tasks, progress, on_result)
+
+
+LOCAL_POOL = "forkserver"
+"""How ``--workers N`` starts its processes: :class:`concurrent.futures.ProcessPoolExecutor`
+with the ``forkserver`` start method, the server preloading :data:`PRELOAD`. A worker then
+starts in a fraction of a second with numpy and ``save_odd`` already imported (a
+``distributed.LocalCluster`` took about 1.4 s to start and ran its scheduler and nannies on
+the same two cores: ``benchmarks/campaign.py`` measures both side by side). ``fork`` itself is
+not used: the parent may hold threads (the progress bar's) whose locks a fork would copy."""
+
+PRELOAD = ("numpy", "save_odd.domain", "save_odd.experiments.campaign")
+"""Modules the fork server imports once, so that every worker starts with them."""
+
+
+def _pool(
+    fn: Callable[[T], R],
+    tasks: Sequence[T],
+    workers: int,
+    progress: Callable[[int, int], None] | None,
+    on_result: Callable[[int, R], None] | None,
+) -> list[R]:
+    import multiprocessing
+    from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+
+    ctx = multiprocessing.get_context(LOCAL_POOL)
+    ctx.set_forkserver_preload(list(PRELOAD))
+    results: list[Any] = [None] * len(tasks)
+    pool = ProcessPoolExecutor(max_workers=workers, mp_context=ctx)
+    try:
+        pending = {pool.submit(fn, task): i for i, task in enumerate(tasks)}
+        done = 0
+        while pending:
+            finished, _ = wait(pending, return_when=FIRST_COMPLETED)
+            for future in sorted(finished, key=pending.__getitem__):
+                i = pending.pop(future)
+                results[i] = future.result()
+                done += 1
+                if on_result is not None:
+                    on_result(i, results[i])
+                if progress is not None:
+                    progress(done, len(tasks))
+    except BaseException:  # a task's error or Ctrl-C: start nothing more, wait for nothing
+        pool.shutdown(wait=False, cancel_futures=True)
+        raise
+    pool.shutdown()
+    return results
 
 
 def _gather(
