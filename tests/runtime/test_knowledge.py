@@ -341,6 +341,81 @@ def test_full_synchronous_works_alike(tmp_path, config):
         open_kb(tmp_path / "k.sqlite", config)
 
 
+# -- writing: one transaction per batch -------------------------------------------------------
+
+
+def dump(path):
+    """Every row of every table, read by another connection (what a restart would find)."""
+    with sqlite3.connect(path) as conn:
+        tables = [r[0] for r in conn.execute("SELECT name FROM sqlite_master WHERE type='table'")]
+        return {t: sorted(conn.execute(f"SELECT * FROM {t}").fetchall()) for t in tables}
+
+
+def test_a_batch_stores_what_the_observations_one_by_one_store(tmp_path, config):
+    one, many = tmp_path / "one.sqlite", tmp_path / "many.sqlite"
+    readings = [[("s1", "s2")], [], [("s2", "s3"), ("s3", "f1")], [("s4", "s4")]]
+    with open_kb(one, config) as kb:
+        for seq, pairs in enumerate(readings, start=1):
+            store(kb, seq, pairs, prev={0: "s1", 1: f"s{seq}"}, decision=decision(seq))
+        kb.reject(seq=5, t=5.0, stream=0, reason="bad")
+        state = kb.state
+    with open_kb(many, config) as kb:
+        with kb.batch():
+            for seq, pairs in enumerate(readings, start=1):
+                store(kb, seq, pairs, prev={0: "s1", 1: f"s{seq}"}, decision=decision(seq))
+                assert kb.decision(seq) == decision(seq)  # the batch reads its own writes
+            kb.reject(seq=5, t=5.0, stream=0, reason="bad")
+        assert kb.state == state
+    assert dump(many) == dump(one)
+    with open_kb(many, config) as again:
+        assert again.state == state
+
+
+def test_a_batch_is_invisible_to_other_readers_until_it_ends(tmp_path, config):
+    path = tmp_path / "k.sqlite"
+    with open_kb(path, config) as kb:
+        with kb.batch():
+            store(kb, 1, [("s1", "s2")], decision=decision(1))
+            store(kb, 2, [("s2", "s3")], decision=decision(2))
+            assert dump(path)["decisions"] == [] and dump(path)["transitions"] == []
+        assert len(dump(path)["decisions"]) == 2
+
+
+@pytest.mark.parametrize("fail_at", [1, 2, 3])
+def test_a_failing_batch_stores_nothing_and_keeps_the_state(tmp_path, config, fail_at):
+    path = tmp_path / "k.sqlite"
+    with open_kb(path, config) as kb:
+        store(kb, 1, [("s1", "s2")], prev={0: "s2"})
+        before, rows, counts = kb.state, dump(path), kb.counts()
+
+        def fail() -> None:
+            raise RuntimeError("actuator down")
+
+        with pytest.raises(RuntimeError), kb.batch():
+            for k, seq in enumerate((2, 3, 4), start=1):
+                kb_apply = fail if k == fail_at else None
+                store(
+                    kb, seq, [("s2", "s3")], prev={0: "s3"}, decision=decision(seq), apply=kb_apply
+                )
+                if k == 2:
+                    kb.reject(seq=10 + seq, t=9.0, stream=1, reason="bad")
+            raise RuntimeError("after the last observation")
+        assert kb.state == before and kb.state.last_seq == 1
+        assert dump(path) == rows and np.array_equal(kb.counts(), counts)
+        assert kb.decision(2) is None and kb.rejection(13) is None
+        store(kb, 2, [("s2", "s4")])  # the same numbers go through afterwards
+    with open_kb(path, config) as again:
+        assert again.state.last_seq == 2 and again.state.prev == {0: "s2"}
+
+
+def test_batches_do_not_nest(tmp_path, config):
+    with open_kb(tmp_path / "k.sqlite", config) as kb:
+        with kb.batch(), pytest.raises(KnowledgeError, match="already open"), kb.batch():
+            pass  # pragma: no cover
+        store(kb, 1)  # the outer batch ended normally
+        assert kb.state.last_seq == 1
+
+
 # -- sparse snapshots ---------------------------------------------------------------------------
 
 BIG = (*(f"s{i + 1}" for i in range(400)), "f1", "f2")

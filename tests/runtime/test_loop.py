@@ -1,12 +1,19 @@
 from __future__ import annotations
 
+import itertools
 import logging
 import math
+import tempfile
+from dataclasses import dataclass, field
+from pathlib import Path
 
 import numpy as np
 import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
 
 from save_odd.runtime import (
+    Analyser,
     Decision,
     MapeLoop,
     Observation,
@@ -356,3 +363,89 @@ def test_a_failed_execute_takes_the_counts_back(tmp_path, model, other, config):
     assert loop.checked == fresh.checked
     loop.close()
     fresh.close()
+
+
+# -- batches: one transaction, the same decisions ----------------------------------------------
+
+
+@pytest.mark.parametrize("every", [0.0, 3.0])
+@pytest.mark.parametrize("size", [1, 7, 50, 300])
+def test_batches_decide_as_one_by_one(tmp_path, model, other, config, every, size):
+    cfg = config.model_copy(update={"check_every": every})
+    obs = stream()
+    ref, ref_managed = open_loop(tmp_path, model, other, cfg, name="ref.sqlite")
+    expected = ref.run(obs)
+    loop, managed = open_loop(tmp_path, model, other, cfg)
+    got = []
+    for i in range(0, len(obs), size):
+        got += loop.run_batch(obs[i : i + size])
+    assert got == expected and {d.kind for d in expected} >= {"adapt", "keep"}
+    assert loop.knowledge.decisions() == ref.knowledge.decisions()
+    assert loop.state == ref.state and loop.checked == ref.checked
+    assert np.array_equal(loop.knowledge.counts(), ref.knowledge.counts())
+    assert managed.calls == ref_managed.calls
+    assert loop.run_batch(obs[100:140]) == ref.run(obs[100:140])  # replays alike
+    loop.close()
+    ref.close()
+
+
+@settings(
+    deadline=None, max_examples=15, suppress_health_check=[HealthCheck.function_scoped_fixture]
+)
+@given(cuts=st.lists(st.integers(1, 299), max_size=6), every=st.sampled_from([0.0, 3.0]))
+def test_any_batching_with_restarts_decides_as_one_by_one(model, other, config, cuts, every):
+    cfg = config.model_copy(update={"check_every": every})
+    obs = stream()
+    with tempfile.TemporaryDirectory() as d:
+        tmp = Path(d)
+        ref, _ = open_loop(tmp, model, other, cfg, name="ref.sqlite")
+        expected = ref.run(obs)
+        got = []
+        bounds = [0, *sorted(set(cuts)), len(obs)]
+        for k, (a, b) in enumerate(itertools.pairwise(bounds)):
+            loop, _ = open_loop(tmp, model, other, cfg)  # a restart before every batch
+            got += loop.run_batch(obs[a:b]) if k % 2 == 0 else loop.run(obs[a:b])
+            state, checked = loop.state, loop.checked
+            loop.close()
+        assert got == expected
+        assert state == ref.state and checked == ref.checked
+        ref.close()
+
+
+def test_a_failing_batch_leaves_the_loop_as_before(tmp_path, model, other, config):
+    """A check fails after an adaptation inside the batch: nothing of the batch remains."""
+    cfg = config.model_copy(update={"check_every": 3.0})
+    obs = stream()
+    ref, _ = open_loop(tmp_path, model, other, cfg, name="ref.sqlite")
+    expected = ref.run(obs)
+    first = next(d.seq for d in expected if d.kind == "adapt")
+
+    @dataclass(frozen=True)
+    class Failing(Analyser):
+        armed: list[bool] = field(default_factory=lambda: [True])
+
+        def check(self, scg):
+            if self.armed[0] and scg.sinks:  # the first check after the adaptation
+                raise RuntimeError("checker crashed")
+            return super().check(scg)
+
+    loop, managed = open_loop(tmp_path, model, other, cfg)
+    failing = Failing(cfg.properties, cfg.engine, cfg.aggregation)
+    loop.analyser = failing
+    got = loop.run_batch(obs[: first - 20])
+    before = (loop.state, loop.checked, loop.knowledge.decisions(), loop.knowledge.events())
+    counts = loop.knowledge.counts()
+    with pytest.raises(RuntimeError, match="checker crashed"):
+        loop.run_batch(obs[first - 20 : first + 30])
+    assert (loop.state, loop.checked) == before[:2]
+    assert (loop.knowledge.decisions(), loop.knowledge.events()) == before[2:]
+    assert np.array_equal(loop.knowledge.counts(), counts)
+    assert np.array_equal(loop.scg.counts, counts)
+    assert managed.calls[-2][1] and managed.calls[-1] == (before[0].controller, before[0].blocked)
+    failing.armed[0] = False  # the same batch resent, then the rest
+    got += loop.run_batch(obs[first - 20 : first + 30]) + loop.run_batch(obs[first + 30 :])
+    assert got == expected
+    assert loop.state == ref.state and loop.checked == ref.checked
+    assert loop.knowledge.decisions() == ref.knowledge.decisions()
+    loop.close()
+    ref.close()

@@ -1,5 +1,6 @@
 from __future__ import annotations
 
+import sqlite3
 from dataclasses import replace
 
 import numpy as np
@@ -144,5 +145,36 @@ def test_cadenced_decisions_do_not_depend_on_batches_or_restarts(tmp_path, sizes
         assert got == expected
         stored = [d.to_dict() for d in expected if d.kind != "keep"]
         assert host.loop.knowledge.decisions() == stored
+    finally:
+        host.close()
+
+
+def test_a_batch_that_fails_is_stored_not_at_all(tmp_path, toy, monkeypatch):
+    """A commit fails after an adaptation of the batch: the batch leaves no trace."""
+    obs = toy_stream()
+    expected, _ = reference(toy, tmp_path / "ref.sqlite", obs)
+    first = next(d.seq for d in expected if d.kind == "adapt")
+    host = LoopHost(toy)
+    try:
+        got = host.observe(obs[: first - 10])
+        before = (host.state(), host.decisions(), host.managed.controller, host.managed.blocked)
+        commit = host.loop.knowledge.commit
+
+        def flaky(new, **kwargs):
+            if kwargs["seq"] == first + 5:
+                raise sqlite3.OperationalError("disk I/O error")
+            commit(new, **kwargs)
+
+        monkeypatch.setattr(host.loop.knowledge, "commit", flaky)
+        applied = host.managed.applied
+        with pytest.raises(sqlite3.OperationalError):
+            host.observe(obs[first - 10 : first + 20])
+        assert host.managed.applied == applied + 2  # the adaptation, then the order before it
+        assert (host.state(), host.decisions()) == before[:2]
+        assert (host.managed.controller, host.managed.blocked) == before[2:]
+        monkeypatch.undo()
+        again = host.observe(obs[first - 10 :])
+        assert not any(d.replayed for d in again)  # none of the failed batch was stored
+        assert got + again == expected
     finally:
         host.close()

@@ -68,7 +68,11 @@ def test_serve_bad_input_is_one_line_and_exit_2(tmp_path, args, message):
 
 
 def test_kill_restart_loses_and_duplicates_nothing(designs, tmp_path):
-    """5 SIGKILLs at random points of 2,000 observations sent in batches under load."""
+    """5 SIGKILLs at random points of 2,000 observations sent in batches under load.
+
+    A batch is one transaction: a restarted service holds whole batches only, so a resent
+    batch comes back either all replayed (it was stored before the kill) or all fresh.
+    """
     obs = maritime_stream(2000)
     expected, expected_stored, expected_state = reference(designs, tmp_path / "ref.sqlite", obs)
     assert any(d.kind == "adapt" for d in expected)  # the stream makes the loop adapt
@@ -78,7 +82,8 @@ def test_kill_restart_loses_and_duplicates_nothing(designs, tmp_path):
     kill_at = set(rng.sample(range(5, len(batches)), 5))
     log, db = tmp_path / "serve.log", tmp_path / "k.sqlite"
     server = start_server(db, designs, log)
-    acknowledged, kills = [], 0
+    acknowledged, kills, resumed_at = [], 0, []
+    boundaries = {0} | {b[-1].seq for b in batches}
     try:
         client = SaveClient(server.url, token=TOKEN, timeout=10)
         for k, batch in enumerate(batches):
@@ -87,7 +92,9 @@ def test_kill_restart_loses_and_duplicates_nothing(designs, tmp_path):
                 threading.Timer(delay, server.proc.kill).start()
             for _ in range(3):
                 try:
-                    acknowledged += client.observe(batch)
+                    got = client.observe(batch)
+                    assert len({d.replayed for d in got}) == 1  # stored whole or not at all
+                    acknowledged += got
                     break
                 except ServiceError:  # killed: start it again, resend the batch
                     client.close()
@@ -95,6 +102,7 @@ def test_kill_restart_loses_and_duplicates_nothing(designs, tmp_path):
                     kills += 1
                     server = start_server(db, designs, log)
                     client = SaveClient(server.url, token=TOKEN, timeout=10)
+                    resumed_at.append(client.state()["last_seq"])
             else:  # pragma: no cover
                 raise AssertionError(f"batch {k} never acknowledged")
         stored = client.decisions()
@@ -103,6 +111,7 @@ def test_kill_restart_loses_and_duplicates_nothing(designs, tmp_path):
     finally:
         server.kill()
     assert kills >= 1
+    assert set(resumed_at) <= boundaries  # a restart finds whole batches only
     fresh = [d for d in acknowledged if not d.replayed]
     assert len({d.seq for d in fresh}) == len(fresh)  # no observation processed twice
     for d in acknowledged:  # every answer is the uninterrupted run's

@@ -39,7 +39,8 @@ def execute(knowledge: Knowledge, managed: ManagedSystem, outcome: Outcome) -> N
     """Store ``outcome`` in one transaction; on ``adapt``, tell ``managed`` inside it.
 
     ``managed.apply(controller, blocked)`` runs before the transaction commits: if it raises,
-    nothing of the observation is stored and the exception propagates.
+    nothing of the observation is stored and the exception propagates. Inside an open
+    :meth:`Knowledge.batch` the transaction is the batch's (then nothing of the batch is).
 
     Args:
         knowledge: The knowledge base (its state is the one before the observation).

@@ -1,4 +1,4 @@
-"""Knowledge: the loop's state in SQLite (WAL mode), one transaction per observation."""
+"""Knowledge: the loop's state in SQLite (WAL mode), one transaction per observation or batch."""
 
 from __future__ import annotations
 
@@ -6,7 +6,7 @@ import json
 import sqlite3
 from collections.abc import Callable, Iterator, Sequence
 from contextlib import contextmanager
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, TypeAlias
 
@@ -103,7 +103,8 @@ class Knowledge:
     Each observation is stored in one transaction (:meth:`commit`): its events, its counted
     transitions, the decision taken and the new state. A process killed at any point leaves
     either all of it or none, so a restarted loop skips exactly the observations already
-    stored (their sequence numbers) and loses none.
+    stored (their sequence numbers) and loses none. Inside :meth:`batch`, every observation of
+    the block is stored in the block's one transaction instead: all of them or none.
 
     Use :meth:`open`; close with :meth:`close` (or as a context manager).
     """
@@ -125,6 +126,7 @@ class Knowledge:
         self.state = state
         self._index = {s: i for i, s in enumerate(states)}
         self._closed = False
+        self._before: LoopState | None = None  # the state before the open batch (None: none)
 
     # -- opening ------------------------------------------------------------------------------
     @classmethod
@@ -276,7 +278,7 @@ class Knowledge:
                 nothing is stored.
         """
         conn = self._conn
-        with _transaction(conn):
+        with self._transaction():
             conn.executemany(
                 "INSERT INTO events VALUES (?, ?, ?, ?, ?, ?, ?)",
                 [
@@ -288,8 +290,6 @@ class Knowledge:
                 "INSERT INTO transitions VALUES (?, ?, ?, ?, ?, ?)",
                 [(x.seq, k, x.t, x.stream, x.src, x.dst) for k, x in enumerate(transitions)],
             )
-            changed = {s: p for s, p in new.prev.items() if self.state.prev.get(s, "?") != p}
-            conn.executemany("INSERT OR REPLACE INTO streams VALUES (?, ?)", list(changed.items()))
             if decision is not None:
                 conn.execute(
                     "INSERT INTO decisions VALUES (?, ?, ?, ?, ?, ?, ?)",
@@ -308,9 +308,8 @@ class Knowledge:
                     "INSERT INTO snapshots VALUES (?, ?, ?)",
                     (seq, new.transitions, _to_blob(counts)),
                 )
-            before = self.state.meta()  # only the rows that change: most commits move two
-            moved = {k: v for k, v in new.meta().items() if before.get(k) != v}
-            conn.executemany("UPDATE meta SET value = ? WHERE key = ?", _flip(moved))
+            if self._before is None:  # in a batch, the state rows are written once, at its end
+                self._write_state(self.state, new)
             if apply is not None:
                 apply()
         self.state = new
@@ -318,15 +317,65 @@ class Knowledge:
     def reject(self, *, seq: int, t: float, stream: int, reason: str) -> None:
         """Log a rejected observation: only its event and ``last_seq`` are stored."""
         t_value = t if isinstance(t, int | float) and np.isfinite(t) else float("nan")
-        with _transaction(self._conn):
+        with self._transaction():
             self._conn.execute(
                 "INSERT INTO events VALUES (?, 0, ?, ?, 'rejected', NULL, ?)",
                 (seq, None if np.isnan(t_value) else t_value, stream, reason),
             )
-            self._conn.execute(
-                "UPDATE meta SET value = ? WHERE key = 'last_seq'", (json.dumps(seq),)
-            )
-        self.state.last_seq = seq
+            if self._before is None:
+                self._conn.execute(
+                    "UPDATE meta SET value = ? WHERE key = 'last_seq'", (json.dumps(seq),)
+                )
+        self.state = replace(self.state, last_seq=seq)
+
+    @contextmanager
+    def batch(self) -> Iterator[None]:
+        """Store every :meth:`commit` and :meth:`reject` of the block in one transaction.
+
+        All of them or none: the transaction commits when the block ends, and when the block
+        raises (or the commit fails) it is rolled back and :attr:`state` is put back as it was
+        before the block. The state rows (``meta``, ``streams``) are written once, at the end.
+        Reads inside the block see the block's own writes.
+
+        Raises:
+            KnowledgeError: A batch is already open (batches do not nest).
+        """
+        if self._before is not None:
+            raise KnowledgeError(f"{self.path}: a batch is already open (batches do not nest)")
+        before = self.state
+        conn = self._conn
+        conn.execute("BEGIN IMMEDIATE")
+        self._before = before
+        try:
+            yield
+            self._write_state(before, self.state)
+            conn.execute("COMMIT")
+        except BaseException:
+            if conn.in_transaction:
+                conn.execute("ROLLBACK")
+            self.state = before
+            raise
+        finally:
+            self._before = None
+
+    @contextmanager
+    def _transaction(self) -> Iterator[None]:
+        """One transaction of its own, or nothing more inside an open :meth:`batch`."""
+        if self._before is not None:
+            yield
+            return
+        with _transaction(self._conn):
+            yield
+
+    def _write_state(self, old: LoopState, new: LoopState) -> None:
+        """Write the ``streams`` and ``meta`` rows that differ between ``old`` and ``new``."""
+        conn = self._conn
+        changed = {s: p for s, p in new.prev.items() if old.prev.get(s, "?") != p}
+        if changed:
+            conn.executemany("INSERT OR REPLACE INTO streams VALUES (?, ?)", list(changed.items()))
+        before = old.meta()  # only the rows that change: most commits move two
+        moved = {k: v for k, v in new.meta().items() if before.get(k) != v}
+        conn.executemany("UPDATE meta SET value = ? WHERE key = ?", _flip(moved))
 
     # -- reading ------------------------------------------------------------------------------
     def decision(self, seq: int) -> dict[str, Any] | None:

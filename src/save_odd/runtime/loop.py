@@ -63,7 +63,8 @@ class MapeLoop:
       situation and its violated properties) until the blocked set changes (:class:`Plan`);
     * **Execute** (:func:`execute`): stores the :class:`Outcome` in the :class:`Knowledge`
       base in one transaction and, inside it, tells the managed system
-      ``apply(controller, blocked_situations)``.
+      ``apply(controller, blocked_situations)``; :meth:`run_batch` stores a whole batch of
+      observations in one transaction instead (all of them or none).
 
     Use :meth:`open`.
 
@@ -268,6 +269,10 @@ class MapeLoop:
     # -- one iteration ------------------------------------------------------------------------
     def step(self, observation: Observation) -> Decision:
         """Process one observation (idempotent: a stored sequence number is only read back)."""
+        return self._step(observation, [])
+
+    def _step(self, observation: Observation, counted_rows: list[list[SavedRow]]) -> Decision:
+        """:meth:`step`; what the counts must undo to take the observation back is appended."""
         start = time.perf_counter()
         obs, st = observation, self.knowledge.state
         if obs.seq <= st.last_seq:
@@ -314,6 +319,7 @@ class MapeLoop:
         except BaseException:
             online.undo(undo)
             raise
+        counted_rows.append(undo)
         self.checked, self._stale, self._forced = checked, stale, forced
         return replace(outcome.decision, latency_s=time.perf_counter() - start)
 
@@ -340,6 +346,37 @@ class MapeLoop:
     def run(self, observations: Iterable[Observation]) -> list[Decision]:
         """:meth:`step` through ``observations``; return every decision."""
         return [self.step(o) for o in observations]
+
+    def run_batch(self, observations: Iterable[Observation]) -> list[Decision]:
+        """:meth:`step` through ``observations`` in one transaction: all of them stored or none.
+
+        The decisions are those of :meth:`run` (the same stages in the same order); only the
+        knowledge base writes them together (:meth:`Knowledge.batch`), which costs one commit
+        for the batch instead of one an observation. When any observation raises, nothing of
+        the batch is stored, the loop is put back as it was before it (counts, last check,
+        state), the managed system is told the state before the batch again if an adaptation
+        of the batch was applied, and the exception propagates.
+
+        Returns:
+            One decision per observation, in order.
+        """
+        st = self.knowledge.state
+        controller, blocked = st.controller, st.blocked
+        checked, stale, forced = self.checked, self._stale, self._forced
+        counted_rows: list[list[SavedRow]] = []
+        out: list[Decision] = []
+        try:
+            with self.knowledge.batch():
+                for obs in observations:
+                    out.append(self._step(obs, counted_rows))
+        except BaseException:
+            for rows in reversed(counted_rows):
+                self._online.undo(rows)
+            self.checked, self._stale, self._forced = checked, stale, forced
+            if any(d.kind == "adapt" and not d.replayed for d in out):
+                self.managed.apply(controller, blocked)
+            raise
+        return out
 
 
 def _outcome(

@@ -81,7 +81,8 @@ class LoopHost:
     """The service's one writer: every access to the loop and its knowledge base is locked.
 
     Observations of a batch are processed in order while holding the lock, so requests from
-    several clients never interleave inside an observation (nor inside a batch).
+    several clients never interleave inside an observation (nor inside a batch), and stored
+    in one transaction (:meth:`MapeLoop.run_batch`): a batch is stored whole or not at all.
 
     Attributes:
         loop: The MAPE-K loop.
@@ -116,14 +117,16 @@ class LoopHost:
         self._closed = False
 
     def observe(self, observations: Sequence[Observation]) -> list[Decision]:
-        """Take ``observations`` through the loop in order, under the lock."""
+        """Take ``observations`` through the loop in order, under the lock, in one transaction.
+
+        Every decision returned is committed: the batch is stored whole before this returns,
+        or (when it raises) not at all.
+        """
         with self._lock:
-            out = []
-            for obs in observations:
-                decision = self.loop.step(obs)
+            out = self.loop.run_batch(observations)
+            for obs, decision in zip(observations, out, strict=True):
                 if not decision.replayed:
                     self._streams[obs.stream] = obs.seq
-                out.append(decision)
             return out
 
     def state(self) -> dict[str, Any]:
