@@ -1,14 +1,17 @@
 """The MAPE-K loop over HTTP on loopback: throughput, latency, and kill-restart durability.
 
-Rows: the in-process loop, HTTP one by one, HTTP in batches, at 17 and 200 situations (real
-uvicorn in a subprocess, the sync client here), under both check contracts: ``check_every=0``
-(the model is checked after every observation that changed it) and ``check_every=1`` s (4
-vessels each reporting at 1 Hz, the maritime simulator's step and `deploy`'s default: one check
-per second serves the 4). At 200 situations with the cadence, HTTP also on plain asyncio + h11
-beside uvloop + httptools (`uvicorn[standard]`). Then 20 SIGKILLs at random points of a
-10,000-observation stream sent to `save-odd serve` (the maritime example, properties strict
-enough that the loop adapts), under both contracts: acknowledged decisions lost, duplicated,
-and whether the final state and decision log equal an uninterrupted run's.
+Rows: the in-process loop (one by one and in batches), HTTP one by one, HTTP in batches, at 17
+and 200 situations (real uvicorn in a subprocess, the sync client here), under both check
+contracts: ``check_every=0`` (the model is checked after every observation that changed it)
+and ``check_every=1`` s (4 vessels each reporting at 1 Hz, the maritime simulator's step and
+`deploy`'s default: one check per second serves the 4). At 200 situations with the cadence,
+HTTP also on plain asyncio + h11 beside uvloop + httptools (`uvicorn[standard]`). Where a
+batch's time goes at 200 situations with the cadence (perf_counter spans, in process): client
+encoding, JSON decoding and validation, the loop's stages, SQLite, encoding the decisions,
+client decoding. Then 20 SIGKILLs at random points of a 10,000-observation stream sent to
+`save-odd serve` (the maritime example, properties strict enough that the loop adapts), under
+both contracts: acknowledged decisions lost, duplicated, and whether the final state and
+decision log equal an uninterrupted run's.
 
     python benchmarks/service.py            # the full run (several minutes)
     python benchmarks/service.py --quick    # smaller samples, 3 kills on 2,000 observations
@@ -26,6 +29,8 @@ import sys
 import tempfile
 import threading
 import time
+from collections.abc import Iterator
+from contextlib import ExitStack, contextmanager
 from pathlib import Path
 from typing import Any
 
@@ -33,9 +38,12 @@ import numpy as np
 
 from runtime import model  # benchmarks/runtime.py: the same synthetic SCG, so figures compare
 from save_odd.errors import ServiceError
-from save_odd.runtime import Decision, Observation, RuntimeConfig
-from save_odd.runtime.client import SaveClient
+from save_odd.runtime import Decision, Knowledge, Observation, RuntimeConfig
+from save_odd.runtime.client import SaveClient, decision_from_json, observation_json
+from save_odd.scg import AugmentedSCG
 from save_odd.service import LoopHost, ServiceSetup
+from save_odd.service.app import parse_observations
+from save_odd.service.schemas import decision_json
 
 ROOT = Path(__file__).resolve().parent.parent
 OUT = ROOT / "benchmarks" / "results" / "service.json"
@@ -120,18 +128,102 @@ def pct(lat_s: list[float]) -> dict[str, float]:
     }
 
 
-def in_process(n: int, every: float, count: int, tmp: Path) -> dict[str, Any]:
+def in_process(n: int, every: float, count: int, tmp: Path, size: int = 1) -> dict[str, Any]:
+    """The loop behind the service, called directly: ``size`` observations a call."""
     obs = walk(n, count)
-    host = LoopHost(setup(n, tmp / f"inproc{n}_{every:g}.sqlite", every))
+    host = LoopHost(setup(n, tmp / f"inproc{n}_{every:g}_{size}.sqlite", every))
     lat = []
     t0 = time.perf_counter()
-    for o in obs:
+    for i in range(0, count, size):
         t1 = time.perf_counter()
-        host.observe([o])
+        host.observe(obs[i : i + size])
         lat.append(time.perf_counter() - t1)
     wall = time.perf_counter() - t0
     host.close()
-    return {"mode": "in-process", "n": count, "obs_s": count / wall} | pct(lat)
+    mode = "in-process" if size == 1 else f"in-process batch {size}"
+    return {"mode": mode, "n": count, "obs_s": count / wall} | pct(lat)
+
+
+@contextmanager
+def timed(owner: Any, name: str, spans: dict[str, float], label: str) -> Iterator[None]:
+    """Add the wall time of every call of ``owner.name`` to ``spans[label]`` (then restore it)."""
+    original = getattr(owner, name)
+
+    def wrapper(*args: Any, **kwargs: Any) -> Any:
+        t = time.perf_counter()
+        try:
+            return original(*args, **kwargs)
+        finally:
+            spans[label] = spans.get(label, 0.0) + time.perf_counter() - t
+
+    setattr(owner, name, wrapper)
+    try:
+        yield
+    finally:
+        setattr(owner, name, original)
+
+
+@contextmanager
+def timed_batch_end(spans: dict[str, float]) -> Iterator[None]:
+    """Time the end of every ``Knowledge.batch``: its state rows and its COMMIT."""
+    original = Knowledge.batch
+
+    @contextmanager
+    def batch(self: Knowledge) -> Iterator[None]:
+        with original(self):
+            yield
+            t = time.perf_counter()
+        spans["sqlite"] = spans.get("sqlite", 0.0) + time.perf_counter() - t
+
+    Knowledge.batch = batch  # type: ignore[method-assign]
+    try:
+        yield
+    finally:
+        Knowledge.batch = original  # type: ignore[method-assign]
+
+
+def where_time_goes(n: int, every: float, count: int, tmp: Path) -> dict[str, Any]:
+    """Microseconds an observation, in batches of ``BATCH``, by stage (in process, timed)."""
+    spans: dict[str, float] = {}
+
+    def span(label: str, since: float) -> float:
+        now = time.perf_counter()
+        spans[label] = spans.get(label, 0.0) + now - since
+        return now
+
+    def on_check(seconds: float) -> None:
+        spans["loop: model check"] = spans.get("loop: model check", 0.0) + seconds
+
+    host = LoopHost(setup(n, tmp / f"spans{n}_{every:g}.sqlite", every), on_check=on_check)
+    obs = walk(n, count)
+    patches: list[tuple[Any, str, str]] = [
+        (AugmentedSCG, "observe", "loop: re-estimating the model"),
+        (AugmentedSCG, "from_counts", "loop: re-estimating the model"),
+        (Knowledge, "commit", "sqlite"),
+        (Knowledge, "reject", "sqlite"),
+    ]
+    observe_s = 0.0
+    with ExitStack() as stack:
+        stack.enter_context(timed_batch_end(spans))
+        for owner, name, label in patches:
+            stack.enter_context(timed(owner, name, spans, label))
+        for i in range(0, count, BATCH):
+            t = time.perf_counter()
+            body = json.dumps([observation_json(o) for o in obs[i : i + BATCH]]).encode()
+            t = span("client: encoding the request", t)
+            got, _ = parse_observations(body, 10_000)
+            t = span("service: JSON decoding + pydantic validation", t)
+            decisions = host.observe(got)
+            observe_s += time.perf_counter() - t
+            t = time.perf_counter()
+            text = json.dumps([decision_json(d) for d in decisions], allow_nan=False)
+            t = span("service: encoding the decisions", t)
+            [decision_from_json(d) for d in json.loads(text)]
+            span("client: decoding the decisions", t)
+    host.close()
+    inner = sum(v for k, v in spans.items() if k.startswith("loop: ") or k == "sqlite")
+    spans["loop: the rest (monitor, counting, judging, planning, decisions)"] = observe_s - inner
+    return {k: round(v / count * 1e6, 1) for k, v in spans.items()}
 
 
 def over_http(
@@ -171,7 +263,7 @@ def over_http(
 
 def throughput(n: int, every: float, single: int, batched: int, tmp: Path) -> list[dict[str, Any]]:
     """In process, then over HTTP (both server stacks at 200 situations with the cadence)."""
-    rows = [in_process(n, every, single, tmp)]
+    rows = [in_process(n, every, single, tmp), in_process(n, every, batched, tmp, BATCH)]
     stacks = list(STACKS) if n == 200 and every > 0 else ["uvloop+httptools"]
     for stack in stacks:
         rows += over_http(n, every, single, batched, tmp, stack)
@@ -279,6 +371,7 @@ def main() -> int:
         for every in (0.0, CADENCE_S):
             for n in (17, 200):
                 rows += throughput(n, every, 300 if quick else 2000, 2000 if quick else 10_000, tmp)
+        spans = where_time_goes(200, CADENCE_S, 2000 if quick else 10_000, tmp)
         durability = [
             kill_restart(2000 if quick else 10_000, 3 if quick else 20, every, tmp)
             for every in (0.0, CADENCE_S)
@@ -307,6 +400,7 @@ def main() -> int:
         "rows": rows,
         "targets_at_200": TARGETS,
         "meets_targets_at_200": checks,
+        "us_per_observation_at_200_cadence_batch": spans,
         "kill_restart": durability,
         "wall_s": round(time.perf_counter() - started, 1),
     }
@@ -319,6 +413,9 @@ def main() -> int:
         cells += [r["n"], r["obs_s"], r["p50_ms"], r["p99_ms"]]
         print("| " + " | ".join(str(c) for c in cells) + " |")
     print(f"targets at 200 situations {TARGETS}: {checks}")
+    print(f"µs an observation, 200 situations, check_every={CADENCE_S:g}, batches of {BATCH}:")
+    for k, v in sorted(spans.items(), key=lambda kv: -kv[1]):
+        print(f"  {v:8.1f}  {k}")
     for k in durability:
         print("kill-restart: " + json.dumps(k))
     return 0

@@ -45,3 +45,9 @@ def test_defaults_of_a_bare_decision():
     d = Decision.from_dict({"seq": 3, "t": 1, "stream": 0, "kind": "keep"})
     assert d == Decision(3, 1.0, 0, "keep")
     assert (d.blocked, d.values, d.synthesis, d.selection) == ((), {}, None, None)
+
+
+def test_from_dict_takes_the_fields_the_stored_form_leaves_out():
+    stored = Decision(4, 2.0, 1, "adapt", blocked=("s2",)).to_dict()
+    d = Decision.from_dict(stored, latency_s=0.5, replayed=True)
+    assert d == Decision.from_dict(stored) and (d.latency_s, d.replayed) == (0.5, True)

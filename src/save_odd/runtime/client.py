@@ -14,7 +14,6 @@ import json
 import numbers
 import socket
 from collections.abc import Mapping, Sequence
-from dataclasses import replace
 from types import TracebackType
 from typing import TYPE_CHECKING, Any
 
@@ -61,9 +60,8 @@ def observation_json(obs: Observation) -> dict[str, Any]:
 
 def decision_from_json(data: Mapping[str, Any]) -> Decision:
     """A decision as the service answers it (with its latency and replay flag)."""
-    decision = Decision.from_dict(data)
-    return replace(
-        decision,
+    return Decision.from_dict(
+        data,
         latency_s=float(data.get("latency_s", 0.0)),
         replayed=bool(data.get("replayed", False)),
     )

@@ -71,8 +71,10 @@ class Decision:
         }
 
     @classmethod
-    def from_dict(cls, data: Mapping[str, Any]) -> Decision:
-        """Read back :meth:`to_dict`."""
+    def from_dict(
+        cls, data: Mapping[str, Any], *, latency_s: float = 0.0, replayed: bool = False
+    ) -> Decision:
+        """Read back :meth:`to_dict` (with the two fields it leaves out, when known)."""
         return cls(
             seq=int(data["seq"]),
             t=float(data["t"]),
@@ -87,4 +89,6 @@ class Decision:
             synthesis=data.get("synthesis"),
             selection=data.get("selection"),
             reason=data.get("reason"),
+            latency_s=latency_s,
+            replayed=replayed,
         )

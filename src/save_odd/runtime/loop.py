@@ -330,7 +330,7 @@ class MapeLoop:
     def _replay(self, obs: Observation, st: LoopState) -> Decision:
         stored = self.knowledge.decision(obs.seq)
         if stored is not None:
-            return replace(Decision.from_dict(stored), replayed=True)
+            return Decision.from_dict(stored, replayed=True)
         reason = self.knowledge.rejection(obs.seq)
         return Decision(
             obs.seq,
