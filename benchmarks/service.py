@@ -15,6 +15,12 @@ decision log equal an uninterrupted run's.
 
     python benchmarks/service.py            # the full run (several minutes)
     python benchmarks/service.py --quick    # smaller samples, 3 kills on 2,000 observations
+    python benchmarks/service.py --compare-src OLD/src [--rounds 3]
+
+``--compare-src`` serves the 200-situation model with the cadence from another checkout's
+``src`` and from this one, alternately in the same run (HTTP one by one and in batches; the
+client is this checkout's), and writes ``service-compare.json``: a before/after that machine
+load affects alike.
 """
 
 from __future__ import annotations
@@ -47,6 +53,7 @@ from save_odd.service.schemas import decision_json
 
 ROOT = Path(__file__).resolve().parent.parent
 OUT = ROOT / "benchmarks" / "results" / "service.json"
+COMPARE_OUT = OUT.with_name("service-compare.json")
 SCENARIO = ROOT / "examples" / "maritime" / "scenario.yaml"
 STRICT = ('P<=0.05 [ F<=120 "f1" ]', 'P<=0.05 [ F<=120 "f2" ]')
 TOKEN = "benchmark-token"
@@ -95,8 +102,8 @@ def serve_synthetic(n: int, knowledge: str, every: float, stack: str) -> None:
 class Server:
     """A served process (synthetic child or `save-odd serve`); ``url`` once it answers."""
 
-    def __init__(self, cmd: list[str], log: Path) -> None:
-        env = {**os.environ, "SAVE_ODD_TOKEN": TOKEN, "PYTHONPATH": str(ROOT / "src")}
+    def __init__(self, cmd: list[str], log: Path, src: Path = ROOT / "src") -> None:
+        env = {**os.environ, "SAVE_ODD_TOKEN": TOKEN, "PYTHONPATH": str(src)}
         start = log.stat().st_size if log.exists() else 0
         with log.open("ab") as fh:
             self.proc = subprocess.Popen(cmd, stdout=fh, stderr=subprocess.STDOUT, env=env)
@@ -227,13 +234,13 @@ def where_time_goes(n: int, every: float, count: int, tmp: Path) -> dict[str, An
 
 
 def over_http(
-    n: int, every: float, single: int, batched: int, tmp: Path, stack: str
+    n: int, every: float, single: int, batched: int, tmp: Path, stack: str, src: Path = ROOT / "src"
 ) -> list[dict[str, Any]]:
     rows: list[dict[str, Any]] = []
     obs = walk(n, single)
-    db = tmp / f"http{n}_{every:g}_{stack}.sqlite"
+    db = tmp / f"http{n}_{every:g}_{stack}_{time.monotonic_ns()}.sqlite"
     cmd = [sys.executable, __file__, "--serve", str(n), str(db), str(every), stack]
-    server = Server(cmd, tmp / "serve.log")
+    server = Server(cmd, tmp / "serve.log", src)
     try:
         with SaveClient(server.url, token=TOKEN) as client:
             lat = []
@@ -359,10 +366,45 @@ def kill_restart(total: int, kills: int, every: float, tmp: Path) -> dict[str, A
     }
 
 
+def compare(other: Path, rounds: int) -> int:
+    """HTTP at 200 situations with the cadence, served from ``other`` and from this checkout."""
+    sources = {"this": ROOT / "src", "other": other.resolve()}
+    rows = []
+    with tempfile.TemporaryDirectory() as d:
+        for k in range(rounds):
+            for name, src in sources.items() if k % 2 == 0 else reversed(sources.items()):
+                load = round(os.getloadavg()[0], 2)
+                for r in over_http(200, CADENCE_S, 1000, 10_000, Path(d), "uvloop+httptools", src):
+                    rows.append(r | {"src": name, "round": k, "load_1min": load})
+                    print(
+                        f"round {k} {name:5s} {r['mode']:15s} {r['obs_s']:8.1f} obs/s", flush=True
+                    )
+    result = {
+        "benchmark": "service-compare",
+        "this": str(sources["this"]),
+        "other": str(sources["other"]),
+        "situations": 200,
+        "check_every_s": CADENCE_S,
+        "cpus": os.cpu_count(),
+        "rows": [r | {"obs_s": round(r["obs_s"], 1)} for r in rows],
+    }
+    for name in sources:
+        for mode in ("http single", f"http batch {BATCH}"):
+            got = [r["obs_s"] for r in rows if r["src"] == name and r["mode"] == mode]
+            result[f"median_obs_s: {name}: {mode}"] = round(float(np.median(got)), 1)
+    COMPARE_OUT.write_text(json.dumps(result, indent=2) + "\n", encoding="utf-8")
+    print({k: v for k, v in result.items() if k.startswith("median")})
+    return 0
+
+
 def main() -> int:
     if sys.argv[1:2] == ["--serve"]:
         serve_synthetic(int(sys.argv[2]), sys.argv[3], float(sys.argv[4]), sys.argv[5])
         return 0
+    if "--compare-src" in sys.argv:
+        at = sys.argv.index("--compare-src")
+        rounds = int(sys.argv[sys.argv.index("--rounds") + 1]) if "--rounds" in sys.argv else 3
+        return compare(Path(sys.argv[at + 1]), rounds)
     quick = "--quick" in sys.argv
     started = time.perf_counter()
     with tempfile.TemporaryDirectory() as d:
