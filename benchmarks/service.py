@@ -1,17 +1,26 @@
 """The MAPE-K loop over HTTP on loopback: throughput, latency, and kill-restart durability.
 
-Rows: the in-process loop, HTTP one by one, HTTP in batches, at 17 and 200 situations (real
-uvicorn in a subprocess, the sync client here), under both check contracts: ``check_every=0``
-(the model is checked after every observation that changed it) and ``check_every=1`` s (4
-vessels each reporting at 1 Hz, the maritime simulator's step and `deploy`'s default: one check
-per second serves the 4). At 200 situations with the cadence, HTTP also on plain asyncio + h11
-beside uvloop + httptools (`uvicorn[standard]`). Then 20 SIGKILLs at random points of a
-10,000-observation stream sent to `save-odd serve` (the maritime example, properties strict
-enough that the loop adapts), under both contracts: acknowledged decisions lost, duplicated,
-and whether the final state and decision log equal an uninterrupted run's.
+Rows: the in-process loop (one by one and in batches), HTTP one by one, HTTP in batches, at 17
+and 200 situations (real uvicorn in a subprocess, the sync client here), under both check
+contracts: ``check_every=0`` (the model is checked after every observation that changed it)
+and ``check_every=1`` s (4 vessels each reporting at 1 Hz, the maritime simulator's step and
+`deploy`'s default: one check per second serves the 4). At 200 situations with the cadence,
+HTTP also on plain asyncio + h11 beside uvloop + httptools (`uvicorn[standard]`). Where a
+batch's time goes at 200 situations with the cadence (perf_counter spans, in process): client
+encoding, JSON decoding and validation, the loop's stages, SQLite, encoding the decisions,
+client decoding. Then 20 SIGKILLs at random points of a 10,000-observation stream sent to
+`save-odd serve` (the maritime example, properties strict enough that the loop adapts), under
+both contracts: acknowledged decisions lost, duplicated, and whether the final state and
+decision log equal an uninterrupted run's.
 
     python benchmarks/service.py            # the full run (several minutes)
     python benchmarks/service.py --quick    # smaller samples, 3 kills on 2,000 observations
+    python benchmarks/service.py --compare-src OLD/src [--rounds 3]
+
+``--compare-src`` serves the 200-situation model with the cadence from another checkout's
+``src`` and from this one, alternately in the same run (HTTP one by one and in batches; the
+client is this checkout's), and writes ``service-compare.json``: a before/after that machine
+load affects alike.
 """
 
 from __future__ import annotations
@@ -26,6 +35,8 @@ import sys
 import tempfile
 import threading
 import time
+from collections.abc import Iterator
+from contextlib import ExitStack, contextmanager
 from pathlib import Path
 from typing import Any
 
@@ -33,12 +44,16 @@ import numpy as np
 
 from runtime import model  # benchmarks/runtime.py: the same synthetic SCG, so figures compare
 from save_odd.errors import ServiceError
-from save_odd.runtime import Decision, Observation, RuntimeConfig
-from save_odd.runtime.client import SaveClient
+from save_odd.runtime import Decision, Knowledge, Observation, RuntimeConfig
+from save_odd.runtime.client import SaveClient, decision_from_json, observation_json
+from save_odd.scg import AugmentedSCG
 from save_odd.service import LoopHost, ServiceSetup
+from save_odd.service.app import parse_observations
+from save_odd.service.schemas import decision_json
 
 ROOT = Path(__file__).resolve().parent.parent
 OUT = ROOT / "benchmarks" / "results" / "service.json"
+COMPARE_OUT = OUT.with_name("service-compare.json")
 SCENARIO = ROOT / "examples" / "maritime" / "scenario.yaml"
 STRICT = ('P<=0.05 [ F<=120 "f1" ]', 'P<=0.05 [ F<=120 "f2" ]')
 TOKEN = "benchmark-token"
@@ -87,8 +102,8 @@ def serve_synthetic(n: int, knowledge: str, every: float, stack: str) -> None:
 class Server:
     """A served process (synthetic child or `save-odd serve`); ``url`` once it answers."""
 
-    def __init__(self, cmd: list[str], log: Path) -> None:
-        env = {**os.environ, "SAVE_ODD_TOKEN": TOKEN, "PYTHONPATH": str(ROOT / "src")}
+    def __init__(self, cmd: list[str], log: Path, src: Path = ROOT / "src") -> None:
+        env = {**os.environ, "SAVE_ODD_TOKEN": TOKEN, "PYTHONPATH": str(src)}
         start = log.stat().st_size if log.exists() else 0
         with log.open("ab") as fh:
             self.proc = subprocess.Popen(cmd, stdout=fh, stderr=subprocess.STDOUT, env=env)
@@ -120,28 +135,112 @@ def pct(lat_s: list[float]) -> dict[str, float]:
     }
 
 
-def in_process(n: int, every: float, count: int, tmp: Path) -> dict[str, Any]:
+def in_process(n: int, every: float, count: int, tmp: Path, size: int = 1) -> dict[str, Any]:
+    """The loop behind the service, called directly: ``size`` observations a call."""
     obs = walk(n, count)
-    host = LoopHost(setup(n, tmp / f"inproc{n}_{every:g}.sqlite", every))
+    host = LoopHost(setup(n, tmp / f"inproc{n}_{every:g}_{size}.sqlite", every))
     lat = []
     t0 = time.perf_counter()
-    for o in obs:
+    for i in range(0, count, size):
         t1 = time.perf_counter()
-        host.observe([o])
+        host.observe(obs[i : i + size])
         lat.append(time.perf_counter() - t1)
     wall = time.perf_counter() - t0
     host.close()
-    return {"mode": "in-process", "n": count, "obs_s": count / wall} | pct(lat)
+    mode = "in-process" if size == 1 else f"in-process batch {size}"
+    return {"mode": mode, "n": count, "obs_s": count / wall} | pct(lat)
+
+
+@contextmanager
+def timed(owner: Any, name: str, spans: dict[str, float], label: str) -> Iterator[None]:
+    """Add the wall time of every call of ``owner.name`` to ``spans[label]`` (then restore it)."""
+    original = getattr(owner, name)
+
+    def wrapper(*args: Any, **kwargs: Any) -> Any:
+        t = time.perf_counter()
+        try:
+            return original(*args, **kwargs)
+        finally:
+            spans[label] = spans.get(label, 0.0) + time.perf_counter() - t
+
+    setattr(owner, name, wrapper)
+    try:
+        yield
+    finally:
+        setattr(owner, name, original)
+
+
+@contextmanager
+def timed_batch_end(spans: dict[str, float]) -> Iterator[None]:
+    """Time the end of every ``Knowledge.batch``: its state rows and its COMMIT."""
+    original = Knowledge.batch
+
+    @contextmanager
+    def batch(self: Knowledge) -> Iterator[None]:
+        with original(self):
+            yield
+            t = time.perf_counter()
+        spans["sqlite"] = spans.get("sqlite", 0.0) + time.perf_counter() - t
+
+    Knowledge.batch = batch  # type: ignore[method-assign]
+    try:
+        yield
+    finally:
+        Knowledge.batch = original  # type: ignore[method-assign]
+
+
+def where_time_goes(n: int, every: float, count: int, tmp: Path) -> dict[str, Any]:
+    """Microseconds an observation, in batches of ``BATCH``, by stage (in process, timed)."""
+    spans: dict[str, float] = {}
+
+    def span(label: str, since: float) -> float:
+        now = time.perf_counter()
+        spans[label] = spans.get(label, 0.0) + now - since
+        return now
+
+    def on_check(seconds: float) -> None:
+        spans["loop: model check"] = spans.get("loop: model check", 0.0) + seconds
+
+    host = LoopHost(setup(n, tmp / f"spans{n}_{every:g}.sqlite", every), on_check=on_check)
+    obs = walk(n, count)
+    patches: list[tuple[Any, str, str]] = [
+        (AugmentedSCG, "observe", "loop: re-estimating the model"),
+        (AugmentedSCG, "from_counts", "loop: re-estimating the model"),
+        (Knowledge, "commit", "sqlite"),
+        (Knowledge, "reject", "sqlite"),
+    ]
+    observe_s = 0.0
+    with ExitStack() as stack:
+        stack.enter_context(timed_batch_end(spans))
+        for owner, name, label in patches:
+            stack.enter_context(timed(owner, name, spans, label))
+        for i in range(0, count, BATCH):
+            t = time.perf_counter()
+            body = json.dumps([observation_json(o) for o in obs[i : i + BATCH]]).encode()
+            t = span("client: encoding the request", t)
+            got, _ = parse_observations(body, 10_000)
+            t = span("service: JSON decoding + pydantic validation", t)
+            decisions = host.observe(got)
+            observe_s += time.perf_counter() - t
+            t = time.perf_counter()
+            text = json.dumps([decision_json(d) for d in decisions], allow_nan=False)
+            t = span("service: encoding the decisions", t)
+            [decision_from_json(d) for d in json.loads(text)]
+            span("client: decoding the decisions", t)
+    host.close()
+    inner = sum(v for k, v in spans.items() if k.startswith("loop: ") or k == "sqlite")
+    spans["loop: the rest (monitor, counting, judging, planning, decisions)"] = observe_s - inner
+    return {k: round(v / count * 1e6, 1) for k, v in spans.items()}
 
 
 def over_http(
-    n: int, every: float, single: int, batched: int, tmp: Path, stack: str
+    n: int, every: float, single: int, batched: int, tmp: Path, stack: str, src: Path = ROOT / "src"
 ) -> list[dict[str, Any]]:
     rows: list[dict[str, Any]] = []
     obs = walk(n, single)
-    db = tmp / f"http{n}_{every:g}_{stack}.sqlite"
+    db = tmp / f"http{n}_{every:g}_{stack}_{time.monotonic_ns()}.sqlite"
     cmd = [sys.executable, __file__, "--serve", str(n), str(db), str(every), stack]
-    server = Server(cmd, tmp / "serve.log")
+    server = Server(cmd, tmp / "serve.log", src)
     try:
         with SaveClient(server.url, token=TOKEN) as client:
             lat = []
@@ -171,7 +270,7 @@ def over_http(
 
 def throughput(n: int, every: float, single: int, batched: int, tmp: Path) -> list[dict[str, Any]]:
     """In process, then over HTTP (both server stacks at 200 situations with the cadence)."""
-    rows = [in_process(n, every, single, tmp)]
+    rows = [in_process(n, every, single, tmp), in_process(n, every, batched, tmp, BATCH)]
     stacks = list(STACKS) if n == 200 and every > 0 else ["uvloop+httptools"]
     for stack in stacks:
         rows += over_http(n, every, single, batched, tmp, stack)
@@ -267,10 +366,45 @@ def kill_restart(total: int, kills: int, every: float, tmp: Path) -> dict[str, A
     }
 
 
+def compare(other: Path, rounds: int) -> int:
+    """HTTP at 200 situations with the cadence, served from ``other`` and from this checkout."""
+    sources = {"this": ROOT / "src", "other": other.resolve()}
+    rows = []
+    with tempfile.TemporaryDirectory() as d:
+        for k in range(rounds):
+            for name, src in sources.items() if k % 2 == 0 else reversed(sources.items()):
+                load = round(os.getloadavg()[0], 2)
+                for r in over_http(200, CADENCE_S, 1000, 10_000, Path(d), "uvloop+httptools", src):
+                    rows.append(r | {"src": name, "round": k, "load_1min": load})
+                    print(
+                        f"round {k} {name:5s} {r['mode']:15s} {r['obs_s']:8.1f} obs/s", flush=True
+                    )
+    result = {
+        "benchmark": "service-compare",
+        "this": str(sources["this"]),
+        "other": str(sources["other"]),
+        "situations": 200,
+        "check_every_s": CADENCE_S,
+        "cpus": os.cpu_count(),
+        "rows": [r | {"obs_s": round(r["obs_s"], 1)} for r in rows],
+    }
+    for name in sources:
+        for mode in ("http single", f"http batch {BATCH}"):
+            got = [r["obs_s"] for r in rows if r["src"] == name and r["mode"] == mode]
+            result[f"median_obs_s: {name}: {mode}"] = round(float(np.median(got)), 1)
+    COMPARE_OUT.write_text(json.dumps(result, indent=2) + "\n", encoding="utf-8")
+    print({k: v for k, v in result.items() if k.startswith("median")})
+    return 0
+
+
 def main() -> int:
     if sys.argv[1:2] == ["--serve"]:
         serve_synthetic(int(sys.argv[2]), sys.argv[3], float(sys.argv[4]), sys.argv[5])
         return 0
+    if "--compare-src" in sys.argv:
+        at = sys.argv.index("--compare-src")
+        rounds = int(sys.argv[sys.argv.index("--rounds") + 1]) if "--rounds" in sys.argv else 3
+        return compare(Path(sys.argv[at + 1]), rounds)
     quick = "--quick" in sys.argv
     started = time.perf_counter()
     with tempfile.TemporaryDirectory() as d:
@@ -279,6 +413,7 @@ def main() -> int:
         for every in (0.0, CADENCE_S):
             for n in (17, 200):
                 rows += throughput(n, every, 300 if quick else 2000, 2000 if quick else 10_000, tmp)
+        spans = where_time_goes(200, CADENCE_S, 2000 if quick else 10_000, tmp)
         durability = [
             kill_restart(2000 if quick else 10_000, 3 if quick else 20, every, tmp)
             for every in (0.0, CADENCE_S)
@@ -307,6 +442,7 @@ def main() -> int:
         "rows": rows,
         "targets_at_200": TARGETS,
         "meets_targets_at_200": checks,
+        "us_per_observation_at_200_cadence_batch": spans,
         "kill_restart": durability,
         "wall_s": round(time.perf_counter() - started, 1),
     }
@@ -319,6 +455,9 @@ def main() -> int:
         cells += [r["n"], r["obs_s"], r["p50_ms"], r["p99_ms"]]
         print("| " + " | ".join(str(c) for c in cells) + " |")
     print(f"targets at 200 situations {TARGETS}: {checks}")
+    print(f"µs an observation, 200 situations, check_every={CADENCE_S:g}, batches of {BATCH}:")
+    for k, v in sorted(spans.items(), key=lambda kv: -kv[1]):
+        print(f"  {v:8.1f}  {k}")
     for k in durability:
         print("kill-restart: " + json.dumps(k))
     return 0
