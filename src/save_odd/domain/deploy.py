@@ -310,17 +310,20 @@ def run_arm(
             obs = fleet.step()
             fail[t] = obs.failure
             columns = [(name, obs.values[name]) for name in domain.observations]
-            for e in range(seeds):
-                code = int(obs.failure[e])
-                d = loop.step(
-                    Observation(
-                        seq=t * seeds + e + 1,
-                        t=t * dt,
-                        stream=e,
-                        values={name: column[e].item() for name, column in columns},
-                        failure=names[code] or None,
-                    )
+            codes = obs.failure.tolist()
+            step = [
+                Observation(
+                    seq=t * seeds + e + 1,
+                    t=t * dt,
+                    stream=e,
+                    values={name: column[e].item() for name, column in columns},
+                    failure=names[codes[e]] or None,
                 )
+                for e in range(seeds)
+            ]
+            # every ship's report of this step in one transaction (the same decisions as one
+            # by one: MapeLoop.run_batch), one commit a step instead of one a ship
+            for e, d in enumerate(loop.run_batch(step)):
                 lat[t * seeds + e] = d.latency_s
                 violated += bool(d.violated)
                 if d.violated and first_violation is None:
