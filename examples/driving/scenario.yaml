@@ -1,0 +1,34 @@
+# Pre-deployment scenario of the driving case study: highway-env's highway-v0, three lanes, the
+# ego (an IDM/MOBIL controller, the design) behind 15 IDM/MOBIL vehicles, seeded scenes.
+# Units: metres, seconds, m/s, Hz. See docs/driving.md for the frequency and traffic choice.
+domain: driving
+name: pre-deployment
+odd: odd.yaml                 # relative to this file
+seed: 0
+time_step_s: 1.0              # the policy period: one trace step, the unit of F<=k
+horizon_s: 40                 # one episode = 40 simulated seconds
+simulation_frequency: 5       # Hz: 5 frames per step (highway-fast-v0's; highway-v0 uses 15)
+lanes: 3
+vehicles_count: 15            # highway-v0 uses 50, highway-fast-v0 20: cost grows ~quadratically
+vehicles_density: 1.0
+traffic:                      # the other vehicles (highway-env IDMVehicle, styled per scene)
+  speed_ms: [20, 26]          # initial and desired speed, drawn per vehicle
+  time_gap_s: 1.5
+  accel_ms2: 3.0
+  decel_ms2: 5.0
+  politeness: 0.0
+  lane_change_gain_ms2: 0.2
+thresholds:
+  headway_s: 1.0              # f1: time headway to the leader below one second
+  perception_m: 60            # vehicles counted within 60 m ahead or behind
+mitigation:
+  larger_gap_s: 1.0           # larger-gap: desired time gap + 1 s
+  slow_down_ms: 5.0           # slow-down: desired speed - 5 m/s
+perturbations: []             # none before deployment; see deployment.yaml
+properties:                   # the case study's requirements (save-odd design / deploy check them)
+  # One step is one policy step (1 s), so "F<=10" is "within ten seconds". Bounds from the
+  # measured values of 8 designs (drawn from the design space, seed 0, 16 episodes each,
+  # docs/driving.md): max over situations of P(F<=10 "f1") 0.034-0.059 (median 0.036), of
+  # P(F<=10 "f2") 0.034-0.037; within the ODD both failures are rare.
+  - P<=0.05 [ F<=10 "f1" ]    # f1: headway below 1 s within ten seconds
+  - P<=0.04 [ F<=10 "f2" ]    # f2: collision within ten seconds

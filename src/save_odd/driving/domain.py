@@ -1,0 +1,131 @@
+"""``DRIVING``: the automated-driving case study as a :class:`~save_odd.domain.Domain`."""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from save_odd.domain.protocol import Design, Domain, DomainScenario, Perturbation
+from save_odd.driving.controller import parse_design, sample_designs
+from save_odd.driving.fleet import DEFAULT_MITIGATION, MITIGATIONS, DrivingFleet
+from save_odd.driving.observe import OBSERVATIONS
+from save_odd.driving.perturbations import DEFAULT_PERTURBATIONS, parse_perturbation
+from save_odd.driving.scenario import DrivingScenario, read_scenario
+from save_odd.driving.scene import ACTIONS
+from save_odd.driving.simulator import FAILURE_NAMES, DrivingSim
+from save_odd.errors import ScenarioError
+from save_odd.odd import ODD
+
+__all__ = ["DRIVING", "DrivingDomain"]
+
+
+def _scenario(scenario: DomainScenario) -> DrivingScenario:
+    if not isinstance(scenario, DrivingScenario):
+        raise ScenarioError(f"scenario {scenario.name!r} is not a driving scenario")
+    return scenario
+
+
+@dataclass
+class DrivingDomain:
+    """highway-env's highway with an IDM/MOBIL ego (see ``docs/driving.md``).
+
+    Not frozen: :class:`~save_odd.domain.Domain` declares its attributes as plain (settable)
+    members, which a frozen dataclass does not satisfy for mypy.
+
+    Attributes:
+        name: ``driving`` (a scenario file's ``domain:``).
+        failure_names: ``("", "f1", "f2")``: f1 time headway below the threshold, f2 collision.
+        observations: The trace's observation columns.
+        actions: What a step can tell the ego (0: the controller alone).
+        mitigations: What ``deploy --mitigation`` accepts.
+        default_mitigation: ``larger-gap``.
+        default_perturbations: More, faster and aggressive traffic from 20 s on.
+    """
+
+    name: str = "driving"
+    failure_names: tuple[str, ...] = FAILURE_NAMES
+    observations: tuple[str, ...] = OBSERVATIONS
+    actions: tuple[str, ...] = ACTIONS
+    mitigations: tuple[str, ...] = MITIGATIONS
+    default_mitigation: str = DEFAULT_MITIGATION
+    default_perturbations: tuple[str, ...] = DEFAULT_PERTURBATIONS
+
+    def read_scenario(self, path: Path) -> DrivingScenario:
+        """The driving scenario file (one line naming file, line and field when wrong)."""
+        return read_scenario(path)
+
+    def parse_design(self, text: str) -> Design:
+        """A design from its label ``GAP,DECEL,ACCEL,SPEED,POLITENESS,GAIN``."""
+        return parse_design(text)
+
+    def sample_designs(self, n: int, rng: np.random.Generator) -> list[Design]:
+        """``n`` designs drawn uniformly from the design space."""
+        return list(sample_designs(n, rng))
+
+    def parse_perturbation(self, text: str) -> Perturbation:
+        """A perturbation from ``NAME:FACTOR@TIME``."""
+        return parse_perturbation(text)
+
+    def simulator(
+        self,
+        scenario: DomainScenario,
+        design: Design,
+        episodes: int,
+        seed: int,
+        perturbations: Sequence[Perturbation] | None = None,
+    ) -> DrivingSim:
+        """A batched simulator of ``episodes`` highway-env episodes."""
+        return DrivingSim(_scenario(scenario), design, episodes, seed, perturbations=perturbations)
+
+    def simulate_traces(
+        self,
+        scenario: DomainScenario,
+        design: Design,
+        *,
+        episodes: int,
+        seed: int,
+        perturbations: Sequence[Perturbation] | None = None,
+        progress: Callable[[int], None] | None = None,
+    ) -> Any:
+        """The trace table of ``episodes`` simulated episodes."""
+        from save_odd.driving.traces import simulate_traces
+
+        return simulate_traces(
+            _scenario(scenario),
+            design,
+            episodes=episodes,
+            seed=seed,
+            perturbations=perturbations,
+            progress=progress,
+        )
+
+    def fleet(
+        self,
+        scenario: DomainScenario,
+        designs: Mapping[str, Design],
+        initial: str,
+        *,
+        episodes: int,
+        seed: int,
+        perturbations: Sequence[Perturbation],
+        mitigation: str,
+        odd: ODD,
+        lookahead_s: float,
+    ) -> DrivingFleet:
+        """The managed fleet of a deployment arm, running ``designs[initial]`` at first."""
+        if initial not in designs:
+            raise ScenarioError(f"initial controller {initial!r} is not among the designs")
+        sim = DrivingSim(
+            _scenario(scenario), designs[initial], episodes, seed, perturbations=perturbations
+        )
+        return DrivingFleet(
+            sim, designs, initial, odd=odd, mitigation=mitigation, lookahead_s=lookahead_s
+        )
+
+
+DRIVING: Domain = DrivingDomain()
+"""The driving domain (entry point ``save_odd.driving.domain:DRIVING``)."""

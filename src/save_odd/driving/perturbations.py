@@ -1,0 +1,131 @@
+"""Deployment perturbations of the driving scenario, written ``NAME:FACTOR@TIME``."""
+
+from __future__ import annotations
+
+import re
+from dataclasses import dataclass
+from typing import Literal, cast, get_args
+
+from save_odd.errors import ScenarioError
+from save_odd.io.numbers import Limits
+
+__all__ = [
+    "DEFAULT_PERTURBATIONS",
+    "MAX_EXTRA_VEHICLES",
+    "PERTURBATION_HELP",
+    "DrivingPerturbation",
+    "PerturbationKind",
+    "parse_perturbation",
+    "perturbation_problem",
+]
+
+PerturbationKind = Literal["traffic", "faster", "aggressive", "noise"]
+
+MAX_EXTRA_VEHICLES = 30
+"""Most vehicles the ``traffic`` perturbation adds to a scene."""
+
+DEFAULT_PERTURBATIONS: tuple[str, ...] = ("traffic:6@20", "faster:1.2@20", "aggressive:0.5@20")
+"""Used when neither the deployment file nor the command line names any: from 20 s on, six more
+vehicles crowd the ego's surroundings, the other vehicles want 20 % more speed and half of them
+drive aggressively (the design-time traffic was sparser, slower and calmer)."""
+
+PERTURBATION_HELP: dict[PerturbationKind, str] = {
+    "traffic": "FACTOR more vehicles (a whole number, 1 to 30) are placed within the ego's "
+    "perception range, in every scene",
+    "faster": "the other vehicles' desired speed (and the road's speed limit) are multiplied by "
+    "FACTOR (1 < FACTOR <= 1.5; highway-env caps speeds at 40 m/s)",
+    "aggressive": "a FACTOR fraction (0 < FACTOR <= 1) of the other vehicles drive aggressively: "
+    "IDM time gap 0.3 s and 1 m jam gap, acceleration 5 m/s², MOBIL politeness 0, no lane-change "
+    "threshold, and they cut in imposing up to 9 m/s² of braking",
+    "noise": "the ego perceives headway and time to collision with multiplicative noise "
+    "exp(FACTOR x N(0, 1)) and misses each vehicle in range with probability FACTOR / 2 "
+    "(0 < FACTOR <= 1)",
+}
+"""What each perturbation does, from its time on (and in every new scene after it)."""
+
+_FACTOR: dict[PerturbationKind, Limits] = {
+    "traffic": Limits(
+        ge=1,
+        le=MAX_EXTRA_VEHICLES,
+        integer=True,
+        words=f"a vehicle count, a whole number 1 to {MAX_EXTRA_VEHICLES}",
+    ),
+    "faster": Limits(gt=1, le=1.5, words="> 1 (and at most 1.5)"),
+    "aggressive": Limits(gt=0, le=1, words="a fraction, > 0 and <= 1"),
+    "noise": Limits(gt=0, le=1, words="> 0 (and at most 1)"),
+}
+_TIME = Limits(ge=0)
+
+
+def perturbation_problem(name: str, factor: float, at_s: float) -> str | None:
+    """What is wrong with a perturbation, or None (one rule for files and the command line).
+
+    Examples:
+        >>> perturbation_problem("faster", 3, 0)
+        'faster: factor must be > 1 (and at most 1.5), got 3'
+        >>> perturbation_problem("traffic", 4, 10) is None
+        True
+    """
+    if name not in get_args(PerturbationKind):
+        return f"unknown name {name!r} (known: {', '.join(get_args(PerturbationKind))})"
+    problem = _FACTOR[cast(PerturbationKind, name)].problem(factor)
+    if problem is not None:
+        return f"{name}: factor {problem}"
+    problem = _TIME.problem(at_s)
+    if problem is not None:
+        return f"{name}: time {problem}"
+    return None
+
+
+_SPEC = re.compile(r"^\s*([a-z]+)\s*:\s*([0-9.eE+-]+)\s*@\s*([0-9.eE+-]+)\s*s?\s*$")
+
+
+@dataclass(frozen=True)
+class DrivingPerturbation:
+    """One perturbation: what changes, by how much, and from which simulated time.
+
+    Attributes:
+        name: One of ``traffic``, ``faster``, ``aggressive``, ``noise``
+            (:data:`PERTURBATION_HELP`).
+        factor: Vehicles added, speed factor, fraction of aggressive drivers or noise level.
+        at_s: Simulated time from which it applies, seconds.
+    """
+
+    name: PerturbationKind
+    factor: float
+    at_s: float = 0.0
+
+    def __post_init__(self) -> None:
+        problem = perturbation_problem(self.name, self.factor, self.at_s)
+        if problem is not None:
+            raise ScenarioError(f"perturbation {problem}")
+
+    def spec(self) -> str:
+        """The ``name:factor@time`` form :func:`parse_perturbation` reads back."""
+        return f"{self.name}:{self.factor:g}@{self.at_s:g}"
+
+
+def parse_perturbation(text: str) -> DrivingPerturbation:
+    """Parse ``name:factor@time``, e.g. ``faster:1.3@20``.
+
+    Raises:
+        ScenarioError: The text is not of that form or breaks a perturbation's rule.
+
+    Examples:
+        >>> parse_perturbation("faster:1.3@20")
+        DrivingPerturbation(name='faster', factor=1.3, at_s=20.0)
+        >>> parse_perturbation("traffic:6@0").spec()
+        'traffic:6@0'
+    """
+    m = _SPEC.match(text)
+    if m is None:
+        raise ScenarioError(f"perturbation {text!r}: expected NAME:FACTOR@TIME, e.g. faster:1.3@20")
+    name, factor, at = m.groups()
+    try:
+        f, t = float(factor), float(at)
+    except ValueError:
+        raise ScenarioError(f"perturbation {text!r}: factor and time must be numbers") from None
+    problem = perturbation_problem(name, f, t)
+    if problem is not None:
+        raise ScenarioError(f"perturbation {text!r}: {problem}")
+    return DrivingPerturbation(name=cast(PerturbationKind, name), factor=f, at_s=t)
