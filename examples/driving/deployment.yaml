@@ -26,11 +26,12 @@ mitigation:
   larger_gap_s: 1.0           # larger-gap: desired time gap + 1 s
   slow_down_ms: 5.0           # slow-down: desired speed - 5 m/s
 perturbations:                # from at_s seconds of simulated time on (and in every new scene)
-  # Chosen before any deployment result, from the ODD's out_of_odd ranges (odd.yaml): the ODD
-  # was designed for at most 7 vehicles in range and traffic at most 25 m/s on average, with
-  # calm drivers. Six more vehicles push the count past 7 in dense spots; desired speeds 1.2 x
-  # [20, 26] m/s reach 24-31 m/s, past 25; half the drivers turn aggressive (0.3 s gaps,
-  # cut-ins imposing 9 m/s² of braking), a behaviour no design-time scene had.
+  # Chosen before any deployment run, out of the ODD's assumptions (odd.yaml, scenario.yaml):
+  # design-time traffic has at most 6 vehicles in range, moves at 20-26 m/s and is calm. Six
+  # more vehicles double the count around the ego (up to 12, the out_of_odd limit); desired
+  # speeds 1.2 x [20, 26] = 24-31 m/s; half the drivers aggressive (0.3 s gaps, cut-ins
+  # imposing 9 m/s² of braking), a behaviour no design-time scene had. As in the maritime
+  # case study, the observations mostly stay classifiable so that the runtime loop learns.
   - {name: traffic, factor: 6, at_s: 10}
   - {name: faster, factor: 1.2, at_s: 10}
   - {name: aggressive, factor: 0.5, at_s: 10}

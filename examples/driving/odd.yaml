@@ -18,6 +18,6 @@ attributes:
 failures:
   f1: time headway below the reaction threshold (thresholds.headway_s)
   f2: collision (highway-env's crash of the ego)
-out_of_odd:                                      # what the ODD was designed for
-  vehicles: [0, 7]                               # design-time traffic shows at most 6 in range
-  traffic_speed_ms: [0, 25]                      # mean speed of the vehicles in range, m/s
+out_of_odd:                                      # observations the ODD can classify at all
+  vehicles: [0, 12]                              # design-time traffic shows at most 6 in range
+  traffic_speed_ms: [0, 30]                      # mean speed of the vehicles in range (the limit)

@@ -81,3 +81,10 @@ def test_missing_highway_env_names_the_extra(monkeypatch: pytest.MonkeyPatch) ->
     monkeypatch.setattr(scene.importlib, "import_module", fake)
     with pytest.raises(DependencyNotInstalled, match=r"pip install 'save-odd\[driving\]'"):
         scene.require_highway_env()
+
+
+def test_defaults_are_the_example_requirements(scenario: DrivingScenario) -> None:
+    from save_odd.driving.domain import DEFAULT_PROPERTIES
+
+    assert scenario.properties == DEFAULT_PROPERTIES
+    assert DRIVING.parse_design(DRIVING.default_design).label == DRIVING.default_design

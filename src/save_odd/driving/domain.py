@@ -10,7 +10,7 @@ from typing import Any
 import numpy as np
 
 from save_odd.domain.protocol import Design, Domain, DomainScenario, Perturbation
-from save_odd.driving.controller import parse_design, sample_designs
+from save_odd.driving.controller import DrivingDesign, parse_design, sample_designs
 from save_odd.driving.fleet import DEFAULT_MITIGATION, MITIGATIONS, DrivingFleet
 from save_odd.driving.observe import OBSERVATIONS
 from save_odd.driving.perturbations import DEFAULT_PERTURBATIONS, parse_perturbation
@@ -20,7 +20,11 @@ from save_odd.driving.simulator import FAILURE_NAMES, DrivingSim
 from save_odd.errors import ScenarioError
 from save_odd.odd import ODD
 
-__all__ = ["DRIVING", "DrivingDomain"]
+__all__ = ["DEFAULT_PROPERTIES", "DRIVING", "DrivingDomain"]
+
+DEFAULT_PROPERTIES: tuple[str, ...] = ('P<=0.05 [ F<=10 "f1" ]', 'P<=0.04 [ F<=10 "f2" ]')
+"""The requirements of a driving design study whose scenario names none: those of
+``examples/driving/scenario.yaml`` (f1, then f2, within ten steps; docs/driving.md)."""
 
 
 def _scenario(scenario: DomainScenario) -> DrivingScenario:
@@ -44,6 +48,8 @@ class DrivingDomain:
         mitigations: What ``deploy --mitigation`` accepts.
         default_mitigation: ``larger-gap``.
         default_perturbations: More, faster and aggressive traffic from 20 s on.
+        default_design: highway-env's own IDM/MOBIL parameters (time gap 1.5 s, ...).
+        default_properties: f1 and f2 within ten steps, the example scenario's requirements.
     """
 
     name: str = "driving"
@@ -53,6 +59,8 @@ class DrivingDomain:
     mitigations: tuple[str, ...] = MITIGATIONS
     default_mitigation: str = DEFAULT_MITIGATION
     default_perturbations: tuple[str, ...] = DEFAULT_PERTURBATIONS
+    default_design: str = DrivingDesign().label
+    default_properties: tuple[str, ...] = DEFAULT_PROPERTIES
 
     def read_scenario(self, path: Path) -> DrivingScenario:
         """The driving scenario file (one line naming file, line and field when wrong)."""
