@@ -102,15 +102,8 @@ def main() -> None:
             )
     console = Console(width=120)
     table = Table(title=f"driving simulator ({os.cpu_count()} CPUs, {platform.machine()})")
-    for col in (
-        "configuration",
-        "workers",
-        "episodes x steps",
-        "s",
-        "steps/s",
-        "episodes/s",
-        "steps/CPU-s",
-    ):
+    cols = ("configuration", "workers", "episodes x steps", "s", "startup s", "steps/s")
+    for col in (*cols, "after startup", "episodes/s", "steps/CPU-s"):
         table.add_column(col, justify="right")
     for r in rows:
         table.add_row(
