@@ -62,7 +62,7 @@ def test_designs_round_trip_through_the_domain() -> None:
 
 def test_import_is_light() -> None:
     code = (
-        "import sys, save_odd.driving.domain, save_odd.driving.traces; "
+        "import sys, save_odd.driving, save_odd.driving.traces; "
         "print(any(m.split('.')[0] in ('highway_env', 'gymnasium', 'pygame', 'pandas') "
         "for m in sys.modules))"
     )
