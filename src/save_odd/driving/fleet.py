@@ -109,9 +109,11 @@ class DrivingFleet:
         return self.sim.step(action)
 
     def statistics(self) -> dict[str, Any]:
-        """What the mitigation did: ``mitigation_steps``, ``controller_switches`` and more."""
+        """``mitigation_steps``, ``controller_switches``, the controller running, scenes started.
+
+        Scenes count the first ones and one after every failure.
+        """
         return {
-            "mitigation": self.mitigation,
             "mitigation_steps": self.mitigation_steps,
             "controller_switches": self.switches,
             "controller": self.controller,
