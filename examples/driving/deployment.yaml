@@ -38,8 +38,10 @@ perturbations:                # from at_s seconds of simulated time on (and in e
 # The CLI adds more with --perturb NAME:FACTOR@TIME, e.g. --perturb noise:0.3@20
 properties:                   # the case study's requirements (save-odd design / deploy check them)
   # One step is one policy step (1 s), so "F<=10" is "within ten seconds". Bounds from the
-  # measured values of 8 designs (drawn from the design space, seed 0, 16 episodes each,
-  # docs/driving.md): max over situations of P(F<=10 "f1") 0.034-0.059 (median 0.036), of
-  # P(F<=10 "f2") 0.034-0.037; within the ODD both failures are rare.
+  # measured values of 8 designs (save-odd design scenario.yaml --controllers 8 --episodes 16,
+  # docs/driving.md): max over situations of P(F<=10 "f1") 0.033-0.037 for the four designs
+  # without a failure in their traces (the prior, in rarely visited situations), 0.063-0.066 for
+  # the four with one or two f1; of P(F<=10 "f2") 0.033-0.039 (no collision in any). In the ODD
+  # both failures are rare; the bounds sit between the two groups.
   - P<=0.05 [ F<=10 "f1" ]    # f1: headway below 1 s within ten seconds
   - P<=0.04 [ F<=10 "f2" ]    # f2: collision within ten seconds

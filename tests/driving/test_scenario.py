@@ -68,3 +68,10 @@ def test_defaults_and_string() -> None:
     sc = load_scenario_string("name: x")
     assert sc == DrivingScenario(name="x")
     assert sc.odd_path() == Path("odd.yaml")
+
+
+def test_the_domain_default_drift_is_the_deployment_file_s() -> None:
+    from save_odd.driving.perturbations import DEFAULT_PERTURBATIONS
+
+    specs = tuple(p.spec() for p in read_scenario(DEPLOYMENT).perturbation_list())
+    assert specs == DEFAULT_PERTURBATIONS

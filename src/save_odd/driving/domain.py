@@ -47,7 +47,7 @@ class DrivingDomain:
         actions: What a step can tell the ego (0: the controller alone).
         mitigations: What ``deploy --mitigation`` accepts.
         default_mitigation: ``larger-gap``.
-        default_perturbations: More, faster and aggressive traffic from 20 s on.
+        default_perturbations: More, faster and aggressive traffic from 10 s on (deployment.yaml).
         default_design: highway-env's own IDM/MOBIL parameters (time gap 1.5 s, ...).
         default_properties: f1 and f2 within ten steps, the example scenario's requirements.
     """

@@ -24,8 +24,8 @@ PerturbationKind = Literal["traffic", "faster", "aggressive", "noise"]
 MAX_EXTRA_VEHICLES = 30
 """Most vehicles the ``traffic`` perturbation adds to a scene."""
 
-DEFAULT_PERTURBATIONS: tuple[str, ...] = ("traffic:6@20", "faster:1.2@20", "aggressive:0.5@20")
-"""Used when neither the deployment file nor the command line names any: from 20 s on, six more
+DEFAULT_PERTURBATIONS: tuple[str, ...] = ("traffic:6@10", "faster:1.2@10", "aggressive:0.5@10")
+"""Used when neither the deployment file nor the command line names any: from 10 s on, six more
 vehicles crowd the ego's surroundings, the other vehicles want 20 % more speed and half of them
 drive aggressively (the design-time traffic was sparser, slower and calmer)."""
 
