@@ -10,6 +10,8 @@ from save_odd.driving.simulator import DrivingSim
 from save_odd.errors import ScenarioError
 from save_odd.odd import ODD
 
+pytest.importorskip("highway_env", reason="the driving extra is not installed")
+
 DESIGNS = {"calm": DrivingDesign(), "eager": DrivingDesign(time_gap_s=0.6, speed_ms=30.0)}
 
 

@@ -23,6 +23,7 @@ from save_odd.runtime.managed import ManagedSystem
 
 
 def test_domain_objects_satisfy_the_protocols(small: DrivingScenario, odd: ODD) -> None:
+    pytest.importorskip("highway_env", reason="the driving extra is not installed")
     assert isinstance(DRIVING, Domain)
     assert isinstance(small, DomainScenario)
     design = DRIVING.sample_designs(1, np.random.default_rng(0))[0]

@@ -9,6 +9,8 @@ from save_odd.driving import scene as sc
 from save_odd.driving.controller import DrivingDesign
 from save_odd.driving.scenario import DrivingScenario
 
+pytest.importorskip("highway_env", reason="the driving extra is not installed")
+
 DESIGN = DrivingDesign(time_gap_s=1.2, speed_ms=27.0)
 
 

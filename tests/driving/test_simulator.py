@@ -11,6 +11,8 @@ from save_odd.driving.scenario import DrivingScenario
 from save_odd.driving.simulator import FAIL_COLLISION, FAIL_HEADWAY, FAILURE_NAMES, DrivingSim
 from save_odd.errors import ScenarioError
 
+pytest.importorskip("highway_env", reason="the driving extra is not installed")
+
 
 def run(sim: DrivingSim, steps: int, action: np.ndarray | None = None) -> list[FleetStep]:
     return [sim.step(action) for _ in range(steps)]

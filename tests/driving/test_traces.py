@@ -12,6 +12,8 @@ from save_odd.errors import ScenarioError
 from save_odd.odd import ODD
 from save_odd.scg import AugmentedSCG
 
+pytest.importorskip("highway_env", reason="the driving extra is not installed")
+
 
 @pytest.fixture(scope="module")
 def table(small: DrivingScenario) -> object:
