@@ -111,18 +111,19 @@ def _rq3(path: Path, data: Any) -> Section:
 
 def _designs(path: Path, data: Any) -> Section:
     designs = data["designs"]
+    # any domain's study: the failure columns are the names its traces use (f1, f2 in both
+    # case studies), the design is its label (the maritime one ends in ",crash" for a crash stop)
+    failures = sorted({name for d in designs for name in d.get("failures", {})}) or ["f1", "f2"]
     table = Table(
         f"pre-deployment designs ({data.get('episodes_per_design')} episodes each, seed "
         f"{data.get('seed')})",
-        ("#", "controller", "crash stop", "safe", "f1", "f2", "most critical"),
+        ("#", "controller", "safe", *failures, "most critical"),
         tuple(
             (
                 d["index"],
                 d["controller"],
-                d["crash_stop"],
                 d["safe"],
-                d["failures"].get("f1", 0),
-                d["failures"].get("f2", 0),
+                *(d.get("failures", {}).get(name, 0) for name in failures),
                 d["ranking"][:3],
             )
             for d in designs
