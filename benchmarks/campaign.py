@@ -3,8 +3,8 @@
 Usage: python benchmarks/campaign.py [--replicates 8 --ships 4 --steps 300] [--rq2 50x20]
        [--out benchmarks/results/campaign.json]
 
-0. The machine's own ceiling: one CPU-bound pure-Python task run 4 times in one process, then
-   in a pool of 2 (what two workers can gain at most on these cores right now).
+0. The machine's own ceiling: one CPU-bound pure-Python task (about 1 s) run 4 times in one
+   process, then in a forked pool of 2 (what two workers can gain at most on these cores now).
 1. The same campaign with workers=1 and workers=2 (the process pool of `--workers 2`), timed
    side by side in this run (the ratio is the speed-up; the load average before and after says
    how busy the shared machine was).
@@ -93,7 +93,7 @@ def stop(procs: list[subprocess.Popen[bytes]]) -> None:
 
 def _spin(_: int) -> int:
     total = 0
-    for i in range(6_000_000):
+    for i in range(20_000_000):
         total += i * i % 7
     return total
 
@@ -107,7 +107,7 @@ def ceiling() -> dict[str, float]:
         _spin(i)
     one = time.perf_counter() - t0
     t0 = time.perf_counter()
-    with multiprocessing.get_context("forkserver").Pool(2) as pool:
+    with multiprocessing.get_context("fork").Pool(2) as pool:  # no threads yet: fork is safe
         pool.map(_spin, range(4))
     two = time.perf_counter() - t0
     return {
