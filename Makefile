@@ -51,15 +51,13 @@ clean:
 	rm -rf $(VENV) runs .pytest_cache .mypy_cache .ruff_cache
 
 # The driving case study (docs/driving.md), alone from a fresh clone: highway-env and Storm
-# installed, a small design study (4 designs x 8 episodes), then a deployment of its designs
-# under examples/driving/deployment.yaml's out-of-ODD drift (baseline against SAVE).
+# installed, then the main job on the driving domain (8 designs x 32 episodes, a 20-ship
+# deployment under examples/driving/deployment.yaml's out-of-ODD drift, RQ1, RQ3, the report;
+# 2 min 34 s here); `make demo-driving DEMO_ARGS=--quick` in 23 s.
 .PHONY: demo-driving
 $(VENV)/.installed-driving: pyproject.toml | $(BIN)/python
 	$(BIN)/pip install -q -e '.[driving,storm]'
 	touch $@ $(VENV)/.installed $(VENV)/.installed-storm
 
 demo-driving: $(VENV)/.installed-driving
-	$(BIN)/save-odd design examples/driving/scenario.yaml --controllers 4 --episodes 8 \
-	  --output runs/demo-driving/designs
-	$(BIN)/save-odd deploy examples/driving/deployment.yaml --designs runs/demo-driving/designs \
-	  --seeds 4 --out runs/demo-driving/deploy
+	$(BIN)/save-odd demo --domain driving --out runs/demo-driving $(DEMO_ARGS)
