@@ -40,6 +40,8 @@ def test_good_spec_loads(tmp_path: Path) -> None:
         ("name: t\n", "", r"line 1, name: Field required"),
         ("  f1: crash", "  s3: crash", r"clashes"),
         ("bins: {observe", "binz: {observe", r"line 5, attributes\[0\]\.binz: Extra inputs"),
+        ("observe: count_a", "observe: a", r"attribute 'a': bins observe 'a', the name of an"),
+        ("observe: count_a", "observe: ttc", r"bins observe 'ttc', the name of an attribute"),
     ],
 )
 def test_bad_spec_names_file_line_and_field(

@@ -185,6 +185,16 @@ class OddSpec(_Strict):
             if a.name in by_name:
                 raise ValueError(f"attribute {a.name!r} is declared twice")
             by_name[a.name] = a
+        for a in self.attributes:
+            if a.bins is not None and a.bins.observe in by_name:
+                # classify reads a column named like an attribute as that attribute's values,
+                # so the observed numbers would never be binned: every row out of the ODD
+                raise ValueError(
+                    f"attribute {a.name!r}: bins observe {a.bins.observe!r}, the name of an "
+                    "attribute; a column of that name is read as the attribute's values, so "
+                    "name the observed quantity differently (e.g. "
+                    f"{a.bins.observe + '_value'!r})"
+                )
         if self.max_changes is not None and self.max_changes > len(self.attributes):
             raise ValueError(
                 f"max_changes {self.max_changes} is more than the {len(self.attributes)} attributes"
