@@ -2,12 +2,14 @@
 
 from __future__ import annotations
 
-import re
+from collections.abc import Mapping
 from dataclasses import dataclass
-from typing import Literal, cast, get_args
+from typing import Literal, cast
 
 from save_odd.errors import ScenarioError
 from save_odd.io.numbers import Limits
+from save_odd.io.perturbation import perturbation_problem as shared_problem
+from save_odd.io.perturbation import read_perturbation_text
 
 __all__ = [
     "DEFAULT_PERTURBATIONS",
@@ -43,7 +45,7 @@ PERTURBATION_HELP: dict[PerturbationKind, str] = {
 }
 """What each perturbation does, from its time on (and in every new scene after it)."""
 
-_FACTOR: dict[PerturbationKind, Limits] = {
+_FACTOR: Mapping[str, Limits] = {  # every PerturbationKind, in its order
     "traffic": Limits(
         ge=1,
         le=MAX_EXTRA_VEHICLES,
@@ -54,7 +56,6 @@ _FACTOR: dict[PerturbationKind, Limits] = {
     "aggressive": Limits(gt=0, le=1, words="a fraction, > 0 and <= 1"),
     "noise": Limits(gt=0, le=1, words="> 0 (and at most 1)"),
 }
-_TIME = Limits(ge=0)
 
 
 def perturbation_problem(name: str, factor: float, at_s: float) -> str | None:
@@ -66,18 +67,7 @@ def perturbation_problem(name: str, factor: float, at_s: float) -> str | None:
         >>> perturbation_problem("traffic", 4, 10) is None
         True
     """
-    if name not in get_args(PerturbationKind):
-        return f"unknown name {name!r} (known: {', '.join(get_args(PerturbationKind))})"
-    problem = _FACTOR[cast(PerturbationKind, name)].problem(factor)
-    if problem is not None:
-        return f"{name}: factor {problem}"
-    problem = _TIME.problem(at_s)
-    if problem is not None:
-        return f"{name}: time {problem}"
-    return None
-
-
-_SPEC = re.compile(r"^\s*([a-z]+)\s*:\s*([0-9.eE+-]+)\s*@\s*([0-9.eE+-]+)\s*s?\s*$")
+    return shared_problem(name, factor, at_s, _FACTOR)
 
 
 @dataclass(frozen=True)
@@ -117,15 +107,5 @@ def parse_perturbation(text: str) -> DrivingPerturbation:
         >>> parse_perturbation("traffic:6@0").spec()
         'traffic:6@0'
     """
-    m = _SPEC.match(text)
-    if m is None:
-        raise ScenarioError(f"perturbation {text!r}: expected NAME:FACTOR@TIME, e.g. faster:1.3@20")
-    name, factor, at = m.groups()
-    try:
-        f, t = float(factor), float(at)
-    except ValueError:
-        raise ScenarioError(f"perturbation {text!r}: factor and time must be numbers") from None
-    problem = perturbation_problem(name, f, t)
-    if problem is not None:
-        raise ScenarioError(f"perturbation {text!r}: {problem}")
+    name, f, t = read_perturbation_text(text, _FACTOR, "faster:1.3@20")
     return DrivingPerturbation(name=cast(PerturbationKind, name), factor=f, at_s=t)

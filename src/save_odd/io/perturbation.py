@@ -1,0 +1,66 @@
+"""The ``NAME:FACTOR@TIME`` text of a perturbation: one grammar and one rule for every domain."""
+
+from __future__ import annotations
+
+import re
+from collections.abc import Mapping
+
+from save_odd.errors import ScenarioError
+from save_odd.io.numbers import Limits
+
+__all__ = ["perturbation_problem", "read_perturbation_text"]
+
+_SPEC = re.compile(r"^\s*([a-z]+)\s*:\s*([0-9.eE+-]+)\s*@\s*([0-9.eE+-]+)\s*s?\s*$")
+_TIME = Limits(ge=0)
+
+
+def perturbation_problem(
+    name: str, factor: float, at_s: float, factors: Mapping[str, Limits]
+) -> str | None:
+    """What is wrong with a perturbation, or None (one rule for files and the command line).
+
+    Args:
+        name: The perturbation's name.
+        factor: Its factor.
+        at_s: Its start time, seconds (>= 0).
+        factors: Every known name's rule for its factor, in the order an error lists them.
+
+    Examples:
+        >>> perturbation_problem("faster", 3, 0, {"faster": Limits(gt=1, le=2)})
+        'faster: factor must be a finite number in (1, 2], got 3'
+        >>> perturbation_problem("slower", 3, 0, {"faster": Limits(gt=1)})
+        "unknown name 'slower' (known: faster)"
+    """
+    rule = factors.get(name)
+    if rule is None:
+        return f"unknown name {name!r} (known: {', '.join(factors)})"
+    problem = rule.problem(factor)
+    if problem is not None:
+        return f"{name}: factor {problem}"
+    problem = _TIME.problem(at_s)
+    if problem is not None:
+        return f"{name}: time {problem}"
+    return None
+
+
+def read_perturbation_text(
+    text: str, factors: Mapping[str, Limits], example: str
+) -> tuple[str, float, float]:
+    """``(name, factor, at_s)`` of ``name:factor@time`` (an ``s`` after the time is allowed).
+
+    Raises:
+        ScenarioError: One line naming the text: not of that form (``example`` shows it), not
+            numbers, or against :func:`perturbation_problem`'s rule.
+    """
+    m = _SPEC.match(text)
+    if m is None:
+        raise ScenarioError(f"perturbation {text!r}: expected NAME:FACTOR@TIME, e.g. {example}")
+    name, factor, at = m.groups()
+    try:
+        f, t = float(factor), float(at)
+    except ValueError:
+        raise ScenarioError(f"perturbation {text!r}: factor and time must be numbers") from None
+    problem = perturbation_problem(name, f, t, factors)
+    if problem is not None:
+        raise ScenarioError(f"perturbation {text!r}: {problem}")
+    return name, f, t
