@@ -116,7 +116,7 @@ class _Pool:
 
     def __init__(self, count: int) -> None:
         self.count = count
-        self.data = [np.zeros(0, dtype=np.intp)] * 2 + [np.zeros(0)] * 3
+        self.data: list[NDArray[Any]] = [np.zeros(0, dtype=np.intp)] * 2 + [np.zeros(0)] * 3
         self.keys = np.zeros(0, dtype=np.int64)
 
     def add(self, rows: Any, cols: Any, probs: Any, derivs: Any, shifts: Any) -> None:

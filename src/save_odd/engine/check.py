@@ -179,7 +179,7 @@ class _SinkLabels:
             own = np.asarray(self.base.label("sink"), dtype=bool)
         except UnknownLabelError:
             own = np.zeros(self.base.n_states, dtype=bool)
-        return own | self.mask
+        return np.asarray(own | self.mask, dtype=bool)
 
 
 def sink_index(index: Mapping[str, int], situation: str) -> int:

@@ -170,7 +170,9 @@ class SparseIntervals:
             shape=upper.shape,
         )
         outside = float(f.sum()) - np.asarray(upper.pattern() @ f)
-        return np.asarray(possible @ f > 0.0) | ((upper.rest > 0.0) & (outside > 0.5))
+        return np.asarray(
+            np.asarray(possible @ f > 0.0) | ((upper.rest > 0.0) & (outside > 0.5)), dtype=bool
+        )
 
 
 @dataclass(frozen=True, eq=False)

@@ -112,7 +112,8 @@ class SparsePlusRankOne:
 
     def row_sums(self) -> npt.NDArray[np.float64]:
         """Each row's sum."""
-        return np.asarray(self.sparse.sum(axis=1)).ravel() + self.spread * float(self.weights.sum())
+        sums = np.asarray(self.sparse.sum(axis=1), dtype=np.float64).ravel()
+        return np.asarray(sums + self.spread * float(self.weights.sum()), dtype=np.float64)
 
     def __matmul__(self, other: Any) -> npt.NDArray[np.float64]:
         """``P @ x`` for a vector (n,) or a block of columns (n, m)."""

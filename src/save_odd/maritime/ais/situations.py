@@ -227,7 +227,7 @@ def observe(
     if not parts:
         return pd.DataFrame({c: pd.Series(dtype=float) for c in OBSERVATION_COLUMNS})
     cols = {key: np.concatenate([p[key] for p in parts]) for key in parts[0]}
-    row = cols.pop("row")
+    row = np.asarray(cols.pop("row"), dtype=np.intp)
     kind_names = np.array(KIND_NAMES, dtype=object)
     role_names = np.array(["" if r is None else r for r in ROLE_NAMES], dtype=object)
     out = pd.DataFrame(
@@ -250,10 +250,12 @@ def observe(
             "tcpa_s": cols["tcpa_s"],
             "nearest_mmsi": cols["nearest_mmsi"],
             "range_m": cols["range_m"],
-            "encounter": kind_names[cols["kind"]],
-            "role": role_names[cols["role"]],
+            "encounter": kind_names[np.asarray(cols["kind"], dtype=np.intp)],
+            "role": role_names[np.asarray(cols["role"], dtype=np.intp)],
             "encounters": cols["encounters"],
-            "failure": np.array(["", "f1", "f2"], dtype=object)[cols["failure"]],
+            "failure": np.array(["", "f1", "f2"], dtype=object)[
+                np.asarray(cols["failure"], dtype=np.intp)
+            ],
         }
     )
     return out.sort_values(["track", "k"], kind="stable").reset_index(drop=True)
