@@ -1,8 +1,11 @@
 """Kernel benchmark: the fused products against a plain scipy loop and the engine's old loop.
 
 Run ``PYTHONPATH=src python benchmarks/kernels.py`` (``--help`` for smaller runs). Sparse
-part: random CSR matrices with about 9 successors per row, N = 10^4, 117,651 and 10^6 states,
-m = 1, 2, 4, 8 columns, k = 50 steps; side by side in one run, per (N, m): the fused kernel
+part, two shapes: random CSR matrices with about 9 successors per row in uniformly random
+columns (no locality: every gather may miss the caches), and the walk on a 6-attribute ODD grid
+(the shape of a learned SCG: 13 neighbours a row, near in the grid order); N = 10^4, 117,651
+and 10^6 states, m = 1, 2, 4, 8 columns, k = 50 steps; side by side in one run, per (N, m):
+the fused kernel
 (``save_odd.engine.kernels``, numba), a plain scipy ``M @ Y`` loop, and
 ``save_odd.engine.native.held_products`` as it ran before the kernels (the stacked scipy
 strategy), with the memory-bandwidth bound (bytes read per step times k over the measured
@@ -42,7 +45,12 @@ def _args(argv: list[str] | None) -> argparse.Namespace:
     parser.add_argument("--sizes", default="10000,117651,1000000", help="CSR states")
     parser.add_argument("--columns", default="1,2,4,8", help="value columns m")
     parser.add_argument("--k", type=int, default=50, help="steps")
-    parser.add_argument("--successors", type=int, default=9, help="per row")
+    parser.add_argument("--successors", type=int, default=9, help="per row (random shape)")
+    parser.add_argument(
+        "--shapes",
+        default="random,grid",
+        help="random: uniform columns; grid: a walk on a 6-attribute ODD grid (N rounded to v^6)",
+    )
     parser.add_argument("--repeats", type=int, default=5, help="runs per median")
     parser.add_argument("--dense", type=int, default=1000, help="dense N (0: skip)")
     parser.add_argument("--check-sizes", default="117649,1000000", help="situations (or '')")
@@ -78,6 +86,38 @@ def random_csr(n: int, successors: int, seed: int = 0) -> Any:
     indptr = np.arange(0, n * successors + 1, successors, dtype=np.int64)
     matrix = sp.csr_array((vals.ravel(), cols.ravel(), indptr), shape=(n, n))
     matrix.sum_duplicates()  # repeated columns merge (a few per row at most)
+    return matrix
+
+
+def grid_csr(n: int, attributes: int = 6, seed: int = 0) -> Any:
+    """A learned-SCG-shaped CSR matrix: the walk on an ODD grid of ``attributes`` attributes.
+
+    ``v = round(n ** (1 / attributes))`` values each (N = v^attributes: 117,649 for 117,651,
+    10^6 for 10^6); each row stays or moves one attribute to a neighbouring value (up to
+    ``2 * attributes + 1`` successors, as ``benchmarks/scale.py``'s traces and the ODD support
+    of ordered attributes give), with random weights.
+    """
+    import numpy as np
+    import scipy.sparse as sp
+
+    v = max(2, round(n ** (1 / attributes)))
+    size = v**attributes
+    rng = np.random.default_rng(seed)
+    index = np.arange(size)
+    rows, cols = [index], [index]
+    for a in range(attributes):
+        stride = v**a
+        digit = (index // stride) % v
+        for step in (-1, 1):
+            ok = (digit + step >= 0) & (digit + step < v)
+            rows.append(index[ok])
+            cols.append(index[ok] + step * stride)
+    r, c = np.concatenate(rows), np.concatenate(cols)
+    matrix = sp.csr_array((rng.random(r.size) + 0.01, (r, c)), shape=(size, size))
+    matrix = sp.csr_array(sp.diags_array(1.0 / np.asarray(matrix.sum(axis=1)).ravel()) @ matrix)
+    matrix.sort_indices()
+    matrix.indices = matrix.indices.astype(np.int32)
+    matrix.indptr = matrix.indptr.astype(np.int32)
     return matrix
 
 
@@ -129,8 +169,10 @@ def sparse_rows(args: argparse.Namespace, bandwidth: float) -> list[dict[str, An
     from save_odd.engine import kernels, native
 
     rows = []
-    for n in (int(s) for s in args.sizes.split(",") if s):
-        matrix = random_csr(n, args.successors)
+    sizes = [int(s) for s in args.sizes.split(",") if s]
+    for shape, n_asked in ((h, n) for h in args.shapes.split(",") if h for n in sizes):
+        matrix = grid_csr(n_asked) if shape == "grid" else random_csr(n_asked, args.successors)
+        n = matrix.shape[0]
         rng = np.random.default_rng(1)
         for m in (int(s) for s in args.columns.split(",")):
             start = (rng.random((n, m)) < 0.01).astype(np.float64)
@@ -159,6 +201,7 @@ def sparse_rows(args: argparse.Namespace, bandwidth: float) -> list[dict[str, An
             bound = k * step_bytes / bandwidth
             rows.append(
                 {
+                    "shape": shape,
                     "states": n,
                     "nonzeros": int(matrix.nnz),
                     "columns": m,
@@ -175,7 +218,7 @@ def sparse_rows(args: argparse.Namespace, bandwidth: float) -> list[dict[str, An
                     "max_abs_diff_vs_plain": diff,
                 }
             )
-            print(f"  sparse N={n} m={m} done", file=sys.stderr, flush=True)
+            print(f"  sparse {shape} N={n} m={m} done", file=sys.stderr, flush=True)
     return rows
 
 
@@ -297,14 +340,15 @@ def first_call() -> dict[str, float]:
 
 def print_tables(report: dict[str, Any]) -> None:
     head = (
-        f"{'N':>8} {'nnz':>9} {'m':>2} {'fused ms':>9} {'scipy ms':>9} {'before ms':>10} "
-        f"{'bound ms':>9} {'x bound':>7} {'<=2x':>5} {'x scipy':>7} {'x before':>8}"
+        f"{'shape':>6} {'N':>8} {'nnz':>9} {'m':>2} {'fused ms':>9} {'scipy ms':>9} "
+        f"{'before ms':>10} {'bound ms':>9} {'x bound':>7} {'<=2x':>5} {'x scipy':>7} "
+        f"{'x before':>8}"
     )
     print(head)
     print("-" * len(head))
     for r in report["sparse"]:
         print(
-            f"{r['states']:>8} {r['nonzeros']:>9} {r['columns']:>2} "
+            f"{r.get('shape', 'random'):>6} {r['states']:>8} {r['nonzeros']:>9} {r['columns']:>2} "
             f"{r['fused_s']['median'] * 1e3:>9.1f} {r['plain_scipy_s']['median'] * 1e3:>9.1f} "
             f"{r['native_before_s']['median'] * 1e3:>10.1f} {r['bound_s'] * 1e3:>9.1f} "
             f"{r['fused_over_bound']:>7.2f} {'yes' if r['within_2x_of_bound'] else 'no':>5} "

@@ -18,7 +18,8 @@ Imports (pandas, pyarrow, pydantic for the embedded ODD) are done and timed befo
 
 * ``check``: in a fresh process, the loaded model checked against 2 properties, k = 50 (median
   of 3 after a warm-up), synthesis to 4 sinks, and Storm's check of the same model through
-  our adapter (warm, median of 3) where it can hold the model explicitly.
+  our adapter (warm, median of 3) where it can hold the model explicitly; then, with numba
+  loaded in that process (as in a long-lived one), the check again (median of 5).
 
     python benchmarks/scale.py                      # both sizes
     python benchmarks/scale.py --sizes 6x7 --estimators mle bayes-all
@@ -266,6 +267,27 @@ def worker_check(spec: dict[str, Any]) -> dict[str, Any]:
         out["max_abs_diff_vs_storm"] = float(np.abs(storm - ours).max())
         out["storm_check_s"] = _median_time(lambda: [model.state_values(p) for p in props], 3)
         out["speedup_vs_storm"] = out["storm_check_s"] / out["check_s"]
+    out.update(_check_with_numba_loaded(scg, out.get("storm_check_s")))
+    return out
+
+
+def _check_with_numba_loaded(scg: Any, storm_s: float | None) -> dict[str, Any]:
+    """The check in a process that has numba loaded (the service, the runtime loop, synthesis
+    of a big model): the fused kernel runs from ``NUMBA_WORK`` up there. Import and compile
+    are outside the timing, as Storm's model building is outside its."""
+    from save_odd.engine import check
+    from save_odd.engine.kernels import backend_for, load_numba
+    from save_odd.engine.native import prepared_matrix
+
+    if load_numba() is None:
+        return {"check_numba_note": "numba not installed"}
+    t0 = time.perf_counter()
+    check(scg, PROPERTIES)  # compiles or loads the cached kernel
+    out: dict[str, Any] = {"numba_first_check_s": time.perf_counter() - t0}
+    out["check_numba_backend"] = backend_for(prepared_matrix(scg.matrix)[0], 2, 50)
+    out["check_numba_s"] = _median_time(lambda: check(scg, PROPERTIES), 5)
+    if storm_s is not None:
+        out["speedup_vs_storm_numba"] = storm_s / out["check_numba_s"]
     return out
 
 
@@ -343,7 +365,7 @@ def main() -> None:
     tab = Table(title="scale: trace files -> model -> .npz (one process per measurement)")
     cols = ("size", "estimator", "rows", "transitions", "succ/sit", "count s", "learn s")
     cols += ("learn cpu s", "peak MB", "npz MB", "save s", "load s", "check s", "synth s")
-    cols += ("synth/check", "storm s", "x storm")
+    cols += ("synth/check", "storm s", "x storm", "check s (numba)", "x storm (numba)")
     for col in cols:
         tab.add_column(col, justify="left" if col in ("size", "estimator") else "right")
 
@@ -370,11 +392,13 @@ def main() -> None:
             fmt(r.get("synthesis_per_check"), ".1f"),
             fmt(r.get("storm_check_s")),
             fmt(r.get("speedup_vs_storm"), ".1f"),
+            fmt(r.get("check_numba_s"), ".3f"),
+            fmt(r.get("speedup_vs_storm_numba"), ".1f"),
         )
         note = r.get("note") or r.get("learn_error") or r.get("load_error") or r.get("check_error")
         if note:
             notes.append(f"{r['size']} {r['estimator']}: {note}")
-    Console(width=160).print(tab)
+    Console(width=220).print(tab)
     for note in notes:
         print(note)
     result = {

@@ -92,7 +92,7 @@ def problems(draw: st.DrawFn) -> dict[str, Any]:
         "start": start,
         "reset": reset,
         "steps": draw(st.integers(0, 25)),
-        "chunk": draw(st.sampled_from([1, 3, 7, 2048])),
+        "split": draw(st.booleans()),  # the rows in two parts on two threads, or in one
     }
 
 
@@ -103,7 +103,7 @@ def test_the_kernel_equals_scipy(problem: dict[str, Any], backend: kernels.Backe
     expected, expected_record = reference(matrix, start, reset, steps)
     record = np.full((steps + 1, *start.shape), np.nan)
     with pytest.MonkeyPatch.context() as patch:
-        patch.setattr(kernels, "CHUNK_ROWS", problem["chunk"])  # many chunks, many partial sums
+        patch.setattr(kernels, "ROW_SPLIT_WORK", 0 if problem["split"] else 10**12)
         got = kernels.held_products(matrix, start, reset, steps, record, backend=backend)
     np.testing.assert_allclose(got, expected, rtol=0, atol=1e-12)
     np.testing.assert_allclose(record, expected_record, rtol=0, atol=1e-12)
@@ -172,11 +172,35 @@ def test_the_result_does_not_depend_on_the_threads(monkeypatch: pytest.MonkeyPat
     start = (rng.random((5000, 2)) < 0.01).astype(np.float64)
     reset = np.zeros((5000, 2), dtype=bool)
     results = []
+    monkeypatch.setattr(kernels, "ROW_SPLIT_WORK", 0)  # two parts of the rows at this size
     for threads in ("1", "2"):
         monkeypatch.setenv("SAVE_ODD_NUM_THREADS", threads)
         results.append(kernels.held_products(op, start, reset, 30, backend="numba"))
     np.testing.assert_array_equal(results[0], results[1])
     np.testing.assert_allclose(results[0], reference(op, start, reset, 30)[0], atol=1e-12)
+
+
+class _FailingRecord(np.ndarray):  # type: ignore[type-arg]
+    """A record whose second half of the rows cannot be written after step 3."""
+
+    def __setitem__(self, key: Any, value: Any) -> None:
+        later = isinstance(key, tuple) and isinstance(key[0], int) and key[0] > 3
+        if later and isinstance(key[1], slice) and (key[1].start or 0) > 0:
+            raise RuntimeError("record refused")
+        super().__setitem__(key, value)
+
+
+def test_a_failing_part_stops_both_threads(monkeypatch: pytest.MonkeyPatch) -> None:
+    pytest.importorskip("numba")
+    rng = np.random.default_rng(9)
+    csr = random_csr(rng, 2000, 4, 0)
+    start, reset = np.ones((2000, 2)), np.zeros((2000, 2), dtype=bool)
+    record = np.zeros((51, 2000, 2)).view(_FailingRecord)
+    monkeypatch.setattr(kernels, "ROW_SPLIT_WORK", 0)
+    monkeypatch.setenv("SAVE_ODD_NUM_THREADS", "2")
+    with pytest.raises(RuntimeError, match="record refused"):  # raised, not a wait forever
+        kernels.held_products(csr, start, reset, 50, record, backend="numba")
+    assert not record[5:, :1000].any() and record[4, :1000].any()  # both stopped at step 4
 
 
 @pytest.mark.parametrize(
@@ -191,17 +215,20 @@ def test_kernel_threads_follow_the_cap(
     assert kernels.kernel_threads() == (expected if expected is not None else cpus)
 
 
-def test_numba_runs_only_when_asked_for(monkeypatch: pytest.MonkeyPatch) -> None:
+def test_numba_runs_unless_scipy_is_asked_for(monkeypatch: pytest.MonkeyPatch) -> None:
     big = sp.csr_array((np.ones(10), (np.arange(10), np.arange(10))), shape=(10, 10))
     kernels.load_numba()
     monkeypatch.delenv(kernels.KERNEL_VARIABLE, raising=False)
-    assert not kernels.takes(big, 2, 10**9)  # off by default: native's loop measured faster
-    monkeypatch.setenv(kernels.KERNEL_VARIABLE, "numba")
-    assert kernels.takes(big, 2, 10**9)
+    assert kernels.takes(big, 2, 10**9)  # on by default for big loops
+    monkeypatch.setenv(kernels.KERNEL_VARIABLE, "scipy")
+    assert not kernels.takes(big, 2, 10**9)
+    monkeypatch.setattr(kernels, "load_numba", lambda: None)
+    monkeypatch.delenv(kernels.KERNEL_VARIABLE)
+    assert not kernels.takes(big, 2, 10**9)  # not installed: scipy's loop
 
 
 def test_backend_choice(monkeypatch: pytest.MonkeyPatch) -> None:
-    monkeypatch.setenv(kernels.KERNEL_VARIABLE, "numba")
+    monkeypatch.delenv(kernels.KERNEL_VARIABLE, raising=False)
     rng = np.random.default_rng(6)
     small = random_csr(rng, 100, 3, 0)
     assert kernels.backend_for(small, 2, 50) is None  # native's own loop, no numba import

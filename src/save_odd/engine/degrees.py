@@ -58,13 +58,17 @@ def violation_degrees(
     has, upper, strict, level = _bound_vectors(ops, bounds)
     if values.shape[-1] != has.shape[0]:
         raise OptionError(f"values have {values.shape[-1]} columns for {has.shape[0]} properties")
-    with np.errstate(invalid="ignore"):
-        above = np.where(strict, values >= level, values > level)
-        below = np.where(strict, values <= level, values < level)
-        violated = has & np.where(upper, above, below)
-        gap = np.where(upper, values - level, level - values)
-    degrees = np.where(violated, np.maximum(gap, 0.0), 0.0)
-    return degrees.astype(np.float64), np.asarray(violated, dtype=bool)
+    degrees = np.zeros(values.shape, dtype=np.float64)
+    violated = np.zeros(values.shape, dtype=bool)
+    for j in np.flatnonzero(has):  # column by column: numpy is slow along a short last axis
+        col, b = values[..., j], float(level[j])
+        if upper[j]:
+            wrong, gap = (col >= b if strict[j] else col > b), col - b
+        else:
+            wrong, gap = (col <= b if strict[j] else col < b), b - col
+        violated[..., j] = wrong
+        degrees[..., j] = np.where(wrong, gap, 0.0)  # gap >= 0 wherever the bound is broken
+    return degrees, violated
 
 
 def normalised_degrees(
@@ -120,11 +124,23 @@ def aggregate(
     if degrees.shape[-1] == 0:
         return np.zeros(degrees.shape[:-1], dtype=np.float64)
     if how == "max":
-        return np.asarray(degrees.max(axis=-1), dtype=np.float64)
+        return _fold(np.maximum, degrees)
     if how == "sum":
-        return np.asarray(degrees.sum(axis=-1), dtype=np.float64)
+        return _fold(np.add, degrees)
     if how == "normalised":
         if ops is None or bounds is None:
             raise OptionError("normalised aggregation needs the properties' ops and bounds")
-        return np.asarray(normalised_degrees(degrees, ops, bounds).max(axis=-1), dtype=np.float64)
+        return _fold(np.maximum, normalised_degrees(degrees, ops, bounds))
     raise OptionError(f"unknown aggregation {how!r}; use one of {', '.join(AGGREGATIONS)}")
+
+
+def _fold(op: np.ufunc, degrees: NDArray[np.float64]) -> NDArray[np.float64]:
+    """``op`` over the last axis, left to right, one column at a time.
+
+    The same values as ``reduce`` along that axis (NaN propagates), without numpy's slow
+    reduction along a short last axis (4.5 ms against 0.1 ms for 117,649 x 2 here).
+    """
+    out = np.array(degrees[..., 0], dtype=np.float64)
+    for j in range(1, degrees.shape[-1]):
+        op(out, degrees[..., j], out=out)
+    return out

@@ -6,8 +6,9 @@ iterate optionally recorded) for all ``m`` columns at once:
 
 * CSR and :class:`~save_odd.scg.lowrank.SparsePlusRankOne` matrices: a numba kernel reads
   each row once per step for every column, adds the rank-one term ``u (v . x)`` on the fly
-  (the next step's ``v . x`` is summed while the rows are written), sets the held entries
-  back and notes whether anything moved, all in one pass over the rows, split over threads.
+  (the next step's ``v . x`` is summed while the rows are written), counts what moved and
+  sets the held entries back, in one pass over the rows; two threads take half the rows each
+  and meet after every step (:func:`csr_products`).
   No fast-math: every entry is summed in scipy's order, so values equal scipy's to rounding
   of the rank-one dot product (1e-15). numba is imported only for loops big enough
   (:data:`NUMBA_START_WORK`, then :data:`NUMBA_WORK`) and only if installed; without it the
@@ -23,6 +24,7 @@ import importlib
 import os
 import sys
 import threading
+from concurrent.futures import ThreadPoolExecutor
 from functools import cache
 from types import ModuleType
 from typing import TYPE_CHECKING, Any, Literal
@@ -40,7 +42,6 @@ else:
 
 __all__ = [
     "BLOCK_BYTES",
-    "CHUNK_ROWS",
     "KERNEL_VARIABLE",
     "NUMBA_START_WORK",
     "NUMBA_WORK",
@@ -58,11 +59,12 @@ Backend = Literal["numba", "scipy", "dense"]
 """How :func:`held_products` runs: the numba CSR kernel, its scipy fallback, or BLAS."""
 
 KERNEL_VARIABLE = "SAVE_ODD_KERNEL"
-"""``numba`` opts in to the fused numba kernel for CSR and rank-one loops above the thresholds.
+"""``scipy`` keeps every CSR and rank-one loop on native's scipy loop; otherwise (unset, or
+``numba``) the thresholds decide: numba where it is installed and the loop is big enough.
 
-Off by default: on the quiet machine (``benchmarks/kernels.py``, 21:19 UTC) it ran 0.35-0.86x
-the speed of native's own stacked loop at 10^4 and 1.2 x 10^5 states, and its import and cached
-compile cost 1.6 s a process; under heavy load it had measured faster (README, Large ODDs).
+On by default since its row loop lost its branches (held entries are put back after it)
+and its threads meet at a futex barrier instead of numba's parallel loop (README, Large
+ODDs, has the measurements).
 """
 
 NUMBA_WORK = 5 * 10**7
@@ -74,19 +76,12 @@ kernel took 0.74 s + 0.84 s in a fresh process (compiling it, once per install, 
 ``benchmarks/kernels.py``, a loaded 2-core machine), more than the fused kernel saves on
 one check of 10^5 states (0.35 s against 0.73 s); a long-lived process that has loaded it
 (synthesis of a big model, the runtime loop, the service) uses it from NUMBA_WORK up."""
-CHUNK_ROWS = 2048
-"""Rows per work item of the numba kernel (the threads take chunks; sums are per chunk,
-so the values do not depend on the number of threads)."""
 BLOCK_BYTES = 512 * 2**10
 """Rows of a dense matrix per block: 512 KB blocks stay in L2 while OpenBLAS packs and
 multiplies them (CPU time, one BLAS thread: 1.9x faster than one gemv per column at
 N = 1000, m = 2, 3.5x at m = 4, 1.6-2.7x at N = 2000; faster than 128 KB and 2 MB blocks;
 the one-pass check against per-property gemv is in benchmarks/kernels.py)."""
 _THREADS_VARIABLE = "SAVE_ODD_NUM_THREADS"  # the cap of save_odd.engine.native, shared
-
-_prange: Any = range  # numba.prange once numba is loaded (see _compiled)
-_LOCK = threading.Lock()
-"""One kernel call at a time: numba's fork-safe workqueue layer is not thread-safe."""
 
 
 @cache
@@ -127,14 +122,15 @@ def backend_for(matrix: Any, m: int, steps: int) -> Backend | None:
         ``"numba"`` for a CSR or rank-one matrix with at least :data:`NUMBA_WORK` multiply-adds
         when numba is loaded (:data:`NUMBA_START_WORK` when it is not, but installed),
         ``"dense"`` for a dense matrix and at least two columns, None otherwise: a smaller CSR
-        or rank-one matrix (native's stacked loop, its columns on two threads, adds the
-        rank-one term itself: 0.12 against 0.23 s for 117,649 situations and 2 columns,
-        measured with benchmarks/scale.py) or one dense column (one gemv is already one pass).
+        or rank-one loop, where importing numba would cost more than it saves (native's
+        stacked loop runs it), any CSR loop with ``SAVE_ODD_KERNEL=scipy`` or without numba,
+        and one dense column (one gemv is already one pass).
     """
     if isinstance(matrix, np.ndarray):
         return "dense" if m >= 2 else None
-    if os.environ.get(KERNEL_VARIABLE, "").strip().lower() != "numba":
-        return None  # native's stacked loop: measured faster here (see KERNEL_VARIABLE)
+    choice = os.environ.get(KERNEL_VARIABLE, "").strip().lower()
+    if choice == "scipy":
+        return None
     threshold = NUMBA_WORK if "numba" in sys.modules else NUMBA_START_WORK
     if _work(matrix, m, steps) >= threshold and load_numba() is not None:
         return "numba"
@@ -240,6 +236,9 @@ def csr_products(
 ) -> NDArray[np.float64]:
     """:func:`held_products` on a CSR or sparse-plus-rank-one matrix, all columns per pass.
 
+    Big steps (:data:`ROW_SPLIT_WORK`) are cut into two parts of the rows, one per thread
+    (:func:`row_parts`); every part reads its rows once per step for all the columns.
+
     Args:
         matrix: The (n, n) CSR matrix (sorted indices) or SparsePlusRankOne.
         start: (n, m) C-contiguous ``x_0``.
@@ -263,47 +262,136 @@ def csr_products(
     kernel = _compiled() if numba else None
     if kernel is None:
         return _scipy_products(csr, spread, weights, rank_one, start, reset, steps, record)
-    compiled, set_threads, most = kernel
-    n = start.shape[0]
-    bounds = np.arange(0, n + CHUNK_ROWS, CHUNK_ROWS, dtype=np.int64)
-    bounds[-1] = n
-    out = np.array(start)
-    sink = record if record is not None else np.empty((1, 1, 1))
-    with _LOCK:
-        set_threads(min(kernel_threads(), most))
-        _run(compiled, csr, spread, weights, rank_one, out, start, reset, steps, sink, bounds)
-    return out
+    return _split_products(kernel, csr, spread, weights, rank_one, start, reset, steps, record)
 
 
-def _run(
+ROW_SPLIT_WORK = 200_000
+"""Non-zeros times columns of one step from which its rows are cut in two parts, run on two
+threads that meet after every step (below, a step is shorter than the threads' meeting)."""
+
+
+def row_parts(indptr: NDArray[Any], m: int) -> list[tuple[int, int]]:
+    """The row ranges of one step: one, or two of about equal non-zeros (ROW_SPLIT_WORK).
+
+    They depend on the matrix only, not on the threads, so neither do the rank-one sums.
+    """
+    n, nnz = indptr.size - 1, int(indptr[-1])
+    if nnz * m < ROW_SPLIT_WORK or n < 2:
+        return [(0, n)]
+    cut = int(np.clip(np.searchsorted(indptr, nnz // 2), 1, n - 1))
+    return [(0, cut), (cut, n)]
+
+
+def _split_products(
     kernel: Any,
     csr: sp.csr_array,
-    spread: Any,
-    weights: Any,
+    spread: NDArray[np.float64],
+    weights: NDArray[np.float64],
     rank_one: bool,
-    out: Any,
-    start: Any,
-    reset: Any,
+    start: NDArray[np.float64],
+    reset: NDArray[np.bool_],
     steps: int,
-    sink: Any,
-    bounds: Any,
-) -> None:
-    """Call the compiled kernel (``sink`` is the record, or a dummy when not recording)."""
-    kernel(
-        _unsigned(csr.indptr),
-        _unsigned(csr.indices),
-        csr.data,
-        np.ascontiguousarray(spread, dtype=np.float64),
-        np.ascontiguousarray(weights, dtype=np.float64),
-        rank_one,
-        out,
-        start,
-        reset,
-        steps,
-        sink,
-        sink.shape[0] > 1,
-        bounds,
-    )
+    record: NDArray[np.float64] | None,
+) -> NDArray[np.float64]:
+    """The steps of :func:`csr_products` on numba: each part of the rows on its own thread.
+
+    The threads meet at a barrier after every step (a futex wait, which a busy core wakes
+    promptly; numba's own parallel loops waited 8 ms a step there: 0.40 s for 50 steps of
+    the 117,651-state support model, against 0.08 s this way; ``benchmarks/kernels.py``).
+    Every thread reads the parts' counts and rank-one sums after the barrier, from the slot
+    of that step's parity, so a thread already in the next step writes the other slot.
+    """
+    indptr, indices = _unsigned(csr.indptr), _unsigned(csr.indices)
+    data = csr.data
+    spread = np.ascontiguousarray(spread, dtype=np.float64)
+    weights = np.ascontiguousarray(weights, dtype=np.float64)
+    m = start.shape[1]
+    bufs = (np.array(start), np.empty_like(start))
+    parts = row_parts(csr.indptr, m)
+    rows, cols = np.nonzero(reset)
+    held = [
+        (
+            rows[(rows >= a) & (rows < b)].astype(np.int64),
+            cols[(rows >= a) & (rows < b)].astype(np.int64),
+        )
+        for a, b in parts
+    ]
+    counts = np.zeros((2, len(parts)), dtype=np.int64)
+    sums = np.zeros((2, len(parts), m))
+    first_dots = weights @ start if rank_one else np.zeros(m)
+    threads = min(len(parts), kernel_threads())
+    barrier = threading.Barrier(threads) if threads > 1 else None
+    done = [steps]
+
+    def work(mine: list[int]) -> None:
+        dots = np.array(first_dots)
+        for step in range(steps):
+            x, y, slot = bufs[step % 2], bufs[(step + 1) % 2], step % 2
+            for k in mine:
+                a, b = parts[k]
+                held_rows, held_cols = held[k]
+                counts[slot, k] = kernel(
+                    indptr,
+                    indices,
+                    data,
+                    spread,
+                    weights,
+                    rank_one,
+                    x,
+                    y,
+                    start,
+                    held_rows,
+                    held_cols,
+                    dots,
+                    sums[slot, k],
+                    a,
+                    b,
+                )
+                if record is not None:
+                    record[step + 1, a:b] = y[a:b]
+            if barrier is not None:
+                barrier.wait()
+            if rank_one:
+                dots = sums[slot].sum(axis=0)
+            if not counts[slot].any():  # an exact fixed point: every later iterate is the same
+                if record is not None:
+                    for k in mine:
+                        a, b = parts[k]
+                        record[step + 2 :, a:b] = y[a:b]
+                done[0] = step + 1
+                return
+
+    def guarded(mine: list[int]) -> None:
+        try:
+            work(mine)
+        except BaseException:
+            if barrier is not None:
+                barrier.abort()  # the other thread leaves its wait (BrokenBarrierError)
+            raise
+
+    if barrier is None:
+        work(list(range(len(parts))))
+    else:
+        other = thread_pool(os.getpid()).submit(guarded, [1])
+        try:
+            guarded([0])
+        except threading.BrokenBarrierError:
+            pass  # the other part failed: its error is the one raised below
+        finally:
+            failed = other.exception()  # waits for it, whatever happened here
+        if failed is not None:
+            raise failed
+    return np.array(bufs[done[0] % 2])
+
+
+@cache
+def thread_pool(pid: int) -> ThreadPoolExecutor:
+    """The worker threads the products share, one pool of two per process (``pid``).
+
+    Keyed by process so that a forked child, which inherits the pool but not its threads,
+    makes its own.
+    """
+    return ThreadPoolExecutor(max_workers=2, thread_name_prefix=f"save-odd-spmv-{pid}")
 
 
 def _unsigned(index: NDArray[Any]) -> NDArray[Any]:
@@ -340,7 +428,7 @@ def _scipy_products(
     return x
 
 
-def _fused(
+def _step(
     indptr: Any,
     indices: Any,
     data: Any,
@@ -348,131 +436,115 @@ def _fused(
     weights: Any,
     rank_one: bool,
     x: Any,
+    y: Any,
     start: Any,
-    reset: Any,
-    steps: int,
-    record: Any,
-    recording: bool,
-    bounds: Any,
+    held_rows: Any,
+    held_cols: Any,
+    dots: Any,
+    sums: Any,
+    first: int,
+    last: int,
 ) -> int:  # pragma: no cover - compiled by numba (the tests run it through csr_products)
-    """The numba kernel: ``steps`` fused steps on ``x``, written back in place.
+    """One step on rows ``first:last``: ``y = P x`` (+ ``u (v . x)``), held entries back.
 
     ``indptr`` and ``indices`` are unsigned views (no negative-index checks in the gathers).
-    The rows go in chunks of :data:`CHUNK_ROWS` (a work item of the threads); a chunk's
-    rows are read once per group of four, two or one columns, each column with its own
-    accumulator summed in the order of the row's entries, as scipy does. A chunk stays in L2
-    between its groups, so the matrix streams from memory once per step for all columns.
-    Returns the number of steps run (fewer at an exact fixed point).
+    The rows are read once for each group of four, two or one columns, each column with its
+    own accumulator summed in the order of the row's entries, as scipy does. The row loop
+    has no branch on held entries: it counts the entries that moved, then the held entries
+    of these rows (``held_rows``/``held_cols``) go back to their start value, uncounted.
+    ``sums`` receives these rows' part of the next ``v . x`` (``dots`` is this one's).
+    Returns the number of entries that moved.
     """
-    n, m = x.shape
-    chunks = bounds.size - 1
-    out = x
-    x = out.copy()
-    y = np.empty_like(x)
-    dots = np.zeros(m)
-    partial = np.zeros((chunks, m))
-    moved = np.zeros(chunks, dtype=np.bool_)
-    held = np.zeros(n, dtype=np.bool_)
-    for i in range(n):
-        for j in range(m):
-            if reset[i, j]:
-                held[i] = True
-            if rank_one:
-                dots[j] += weights[i] * x[i, j]
-    done = 0
-    for step in range(steps):
-        for c in _prange(chunks):
-            first = bounds[c]
-            last = bounds[c + 1]
-            j = 0
-            while j < m:  # the chunk's rows (in L2) once per group of columns
-                if m - j >= 4:
-                    for i in range(first, last):
-                        a0 = 0.0
-                        a1 = 0.0
-                        a2 = 0.0
-                        a3 = 0.0
-                        for p in range(indptr[i], indptr[i + 1]):
-                            col = indices[p]
-                            d = data[p]
-                            a0 += d * x[col, j]
-                            a1 += d * x[col, j + 1]
-                            a2 += d * x[col, j + 2]
-                            a3 += d * x[col, j + 3]
-                        y[i, j] = a0
-                        y[i, j + 1] = a1
-                        y[i, j + 2] = a2
-                        y[i, j + 3] = a3
-                    j += 4
-                elif m - j >= 2:
-                    for i in range(first, last):
-                        a0 = 0.0
-                        a1 = 0.0
-                        for p in range(indptr[i], indptr[i + 1]):
-                            col = indices[p]
-                            d = data[p]
-                            a0 += d * x[col, j]
-                            a1 += d * x[col, j + 1]
-                        y[i, j] = a0
-                        y[i, j + 1] = a1
-                    j += 2
-                else:
-                    for i in range(first, last):
-                        a0 = 0.0
-                        for p in range(indptr[i], indptr[i + 1]):
-                            a0 += data[p] * x[indices[p], j]
-                        y[i, j] = a0
-                    j += 1
-            changed = False
-            sums = np.zeros(m)
+    m = x.shape[1]
+    count = 0
+    j = 0
+    while j < m:
+        if m - j >= 4:
+            d0, d1, d2, d3 = dots[j], dots[j + 1], dots[j + 2], dots[j + 3]
+            s0 = s1 = s2 = s3 = 0.0
             for i in range(first, last):
-                if rank_one or held[i]:
-                    for j in range(m):
-                        value = y[i, j]
-                        if rank_one:
-                            value += spread[i] * dots[j]
-                        if held[i] and reset[i, j]:
-                            value = start[i, j]
-                        y[i, j] = value
-                        if rank_one:
-                            sums[j] += weights[i] * value
-                for j in range(m):
-                    changed |= y[i, j] != x[i, j]
-            moved[c] = changed
-            for j in range(m):
-                partial[c, j] = sums[j]
-        done = step + 1
-        if recording:
-            record[step + 1] = y
-        x, y = y, x
+                a0 = a1 = a2 = a3 = 0.0
+                for p in range(indptr[i], indptr[i + 1]):
+                    col = indices[p]
+                    v = data[p]
+                    a0 += v * x[col, j]
+                    a1 += v * x[col, j + 1]
+                    a2 += v * x[col, j + 2]
+                    a3 += v * x[col, j + 3]
+                if rank_one:
+                    u = spread[i]
+                    a0 += u * d0
+                    a1 += u * d1
+                    a2 += u * d2
+                    a3 += u * d3
+                    w = weights[i]
+                    s0 += w * a0
+                    s1 += w * a1
+                    s2 += w * a2
+                    s3 += w * a3
+                count += (a0 != x[i, j]) + (a1 != x[i, j + 1])
+                count += (a2 != x[i, j + 2]) + (a3 != x[i, j + 3])
+                y[i, j] = a0
+                y[i, j + 1] = a1
+                y[i, j + 2] = a2
+                y[i, j + 3] = a3
+            sums[j], sums[j + 1], sums[j + 2], sums[j + 3] = s0, s1, s2, s3
+            j += 4
+        elif m - j >= 2:
+            d0, d1 = dots[j], dots[j + 1]
+            s0 = s1 = 0.0
+            for i in range(first, last):
+                a0 = a1 = 0.0
+                for p in range(indptr[i], indptr[i + 1]):
+                    col = indices[p]
+                    v = data[p]
+                    a0 += v * x[col, j]
+                    a1 += v * x[col, j + 1]
+                if rank_one:
+                    u = spread[i]
+                    a0 += u * d0
+                    a1 += u * d1
+                    w = weights[i]
+                    s0 += w * a0
+                    s1 += w * a1
+                count += (a0 != x[i, j]) + (a1 != x[i, j + 1])
+                y[i, j] = a0
+                y[i, j + 1] = a1
+            sums[j], sums[j + 1] = s0, s1
+            j += 2
+        else:
+            d0 = dots[j]
+            s0 = 0.0
+            for i in range(first, last):
+                a0 = 0.0
+                for p in range(indptr[i], indptr[i + 1]):
+                    a0 += data[p] * x[indices[p], j]
+                if rank_one:
+                    a0 += spread[i] * d0
+                    s0 += weights[i] * a0
+                count += a0 != x[i, j]
+                y[i, j] = a0
+            sums[j] = s0
+            j += 1
+    for h in range(held_rows.size):
+        i = held_rows[h]
+        j = held_cols[h]
+        value = y[i, j]
+        count -= value != x[i, j]  # x holds the start value there: not a move
         if rank_one:
-            for j in range(m):
-                total = 0.0
-                for c in range(chunks):
-                    total += partial[c, j]
-                dots[j] = total
-        if not moved.any():
-            if recording:
-                for later in range(step + 2, record.shape[0]):
-                    record[later] = x
-            break
-    out[:] = x
-    return done
+            sums[j] += weights[i] * (start[i, j] - value)
+        y[i, j] = start[i, j]
+    return count
 
 
 @cache
-def _compiled() -> tuple[Any, Any, int] | None:
-    """The numba-compiled :func:`_fused` (cached on disk), its thread setter and most threads.
+def _compiled() -> Any:
+    """The numba-compiled :func:`_step` (cached on disk), or None without numba.
 
-    None without numba. Unless ``NUMBA_THREADING_LAYER`` says otherwise, numba's fork-safe
-    layer runs it (campaigns fork workers; GNU OpenMP aborts in a forked child).
+    Serial and ``nogil``: :func:`csr_products` runs it on Python threads, so no numba
+    threading layer is involved and a forked child can call it.
     """
     numba = load_numba()
     if numba is None:
         return None
-    global _prange
-    _prange = numba.prange
-    if "NUMBA_THREADING_LAYER" not in os.environ:
-        numba.config.THREADING_LAYER = "forksafe"
-    kernel = numba.njit(cache=True, parallel=True, fastmath=False, nogil=True)(_fused)
-    return kernel, numba.set_num_threads, int(numba.config.NUMBA_NUM_THREADS)
+    return numba.njit(cache=True, fastmath=False, nogil=True)(_step)

@@ -5,8 +5,6 @@ from __future__ import annotations
 import os
 import weakref
 from collections import OrderedDict
-from concurrent.futures import ThreadPoolExecutor
-from functools import cache
 from typing import TYPE_CHECKING, Any, TypeAlias
 
 import numpy as np
@@ -254,16 +252,6 @@ def sparse_threads(matrix: sp.csr_array, m: int) -> int:
     return max(1, min(2, limit, cpus or 1))
 
 
-@cache
-def _pool(pid: int) -> ThreadPoolExecutor:
-    """The two worker threads the sparse products share, one pool per process (``pid``).
-
-    Keyed by process so that a forked child, which inherits the pool but not its threads,
-    makes its own.
-    """
-    return ThreadPoolExecutor(max_workers=2, thread_name_prefix=f"save-odd-spmv-{pid}")
-
-
 def _stacked_products(
     matrix: sp.csr_array,
     start: NDArray[np.float64],
@@ -344,7 +332,7 @@ def held_products(
         if len(groups) == 1:
             return _stacked_products(csr, start, reset, steps, record, low_rank)
         # The columns are independent and scipy's kernel releases the GIL: one thread per group.
-        parts = _pool(os.getpid()).map(
+        parts = kernels.thread_pool(os.getpid()).map(
             lambda g: _stacked_products(
                 csr,
                 start[:, g],
