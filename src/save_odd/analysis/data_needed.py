@@ -52,7 +52,7 @@ class DataNeeded:
         confidence: The confidence of the intervals.
     """
 
-    situations: tuple[str, ...]
+    situations: Sequence[str]
     properties: tuple[Property, ...]
     observed: NDArray[np.float64] = field(repr=False)
     additional: NDArray[np.float64] = field(repr=False)

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import builtins
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any
 
@@ -106,7 +107,7 @@ class Explanation:
     value: float
     event: float
     paths: tuple[PathShare, ...]
-    states: tuple[str, ...]
+    states: Sequence[str]
     matrix: Any = field(repr=False)
     gradient: LowRankGradient = field(repr=False)
     paths_complete: bool = True

@@ -46,7 +46,7 @@ class CheckableModel(Protocol):
     """What :func:`check` needs from a model (satisfied by :class:`save_odd.scg.AugmentedSCG`)."""
 
     @property
-    def situations(self) -> tuple[str, ...]:
+    def situations(self) -> Sequence[str]:
         """Situation ids; they are the first states."""
         ...
 

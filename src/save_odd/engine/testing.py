@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from collections.abc import Iterable, Mapping
+from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
@@ -151,7 +151,9 @@ def counted_scg(seed: int, n: int, estimator: str = "bayes", scale: int = 40) ->
     totals = rng.integers(3, scale, size=(base.n_states, 1))
     counts = np.round(base.dense_matrix() * totals)
     counts[base.n_situations :] = 0.0
-    labels = {k: [base.states[i] for i in np.flatnonzero(base.label(k))] for k in ["ttc=short"]}
+    labels = {
+        k: [base.states[int(i)] for i in np.flatnonzero(base.label(k))] for k in ["ttc=short"]
+    }
     return AugmentedSCG.from_counts(
         counts,
         situations=base.situations,
@@ -179,7 +181,7 @@ class RankOneModel:
     matrix: SparsePlusRankOne
 
     @property
-    def situations(self) -> tuple[str, ...]:
+    def situations(self) -> Sequence[str]:
         """Situation ids."""
         return self.base.situations
 
@@ -189,7 +191,7 @@ class RankOneModel:
         return self.base.failures
 
     @property
-    def states(self) -> tuple[str, ...]:
+    def states(self) -> Sequence[str]:
         """Situations then failures."""
         return self.base.states
 
@@ -204,7 +206,7 @@ class RankOneModel:
         return self.base.n_situations
 
     @property
-    def names(self) -> tuple[str, ...]:
+    def names(self) -> Sequence[str]:
         """Situation names."""
         return self.base.names
 

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any, Literal, TypeAlias, cast
 
@@ -267,7 +268,7 @@ def estimate_matrix(
     config: EstimatorConfig,
     *,
     pseudo: PseudoCounts | None = None,
-    state_names: tuple[str, ...] | None = None,
+    state_names: Sequence[str] | None = None,
     layout: Literal["dense", "sparse"] | None = None,
 ) -> Estimate:
     """Estimate the matrix from dense or sparse counts into the storage the layout rule says.
@@ -420,7 +421,7 @@ def estimate(
     config: EstimatorConfig,
     *,
     prior: npt.NDArray[np.float64] | None = None,
-    state_names: tuple[str, ...] | None = None,
+    state_names: Sequence[str] | None = None,
 ) -> tuple[Matrix, tuple[int, ...]]:
     """Estimate the probability matrix from counts; failures (rows >= n_situations) absorb.
 
@@ -441,7 +442,7 @@ def estimate(
 
 
 def validate_stochastic(
-    matrix: Matrix, states: tuple[str, ...], *, n_rows: int | None = None
+    matrix: Matrix, states: Sequence[str], *, n_rows: int | None = None
 ) -> None:
     """Raise :class:`NotStochasticError` naming the first bad row (of the first ``n_rows``)."""
     rows = matrix.shape[0] if n_rows is None else n_rows

@@ -173,7 +173,7 @@ def scg_to_dict(scg: AugmentedSCG) -> dict[str, Any]:
         "format": FORMAT_NAME,
         "version": FORMAT_VERSION,
         "situations": list(scg.situations),
-        "names": fields.pop("names"),
+        "names": list(fields.pop("names")),
         "failures": list(scg.failures),
         "matrix": _matrix_to_json(scg.matrix),
         "counts": None if scg.counts is None else _matrix_to_json(scg.counts),

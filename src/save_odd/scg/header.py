@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from typing import Any
 
 from save_odd.errors import NotStochasticError, OddSpecError, SaveOddError, ScgFormatError
@@ -45,7 +45,10 @@ def _model_has(name: str) -> bool:
 
 
 def header_fields(scg: AugmentedSCG) -> dict[str, Any]:
-    """The plain-data fields of ``scg`` other than its states and matrices."""
+    """The plain-data fields of ``scg`` other than its states and matrices.
+
+    ``names`` is the model's sequence as it is (perhaps the lazy grid form): a writer lists it.
+    """
     est = scg.estimator
     estimator: dict[str, Any] | None = None
     if est is not None:
@@ -59,7 +62,7 @@ def header_fields(scg: AugmentedSCG) -> dict[str, Any]:
         if support != "all":
             estimator["support"] = support
     out: dict[str, Any] = {
-        "names": list(scg.names),
+        "names": scg.names,  # each writer lists them (or not: the ODD's grid in .npz)
         "labels": {k: sorted(v, key=scg.index) for k, v in scg.extra_labels.items()},
         "sinks": list(scg.sinks),
         "estimator": estimator,
@@ -155,14 +158,14 @@ def parse_odd(value: Any, source: str) -> ODD | None:
 def assemble(
     data: Mapping[str, Any],
     *,
-    situations: tuple[str, ...],
+    situations: Sequence[str],
     failures: tuple[str, ...],
     matrix: Matrix,
     counts: Any,
     prior: Any,
     odd: ODD | None,
     source: str,
-    names: tuple[str, ...] | None = None,
+    names: Sequence[str] | None = None,
 ) -> AugmentedSCG:
     """The model from its decoded states and matrices plus the header fields in ``data``.
 

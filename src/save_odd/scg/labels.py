@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from collections.abc import Iterator, Mapping
+from collections.abc import Iterator, Mapping, Sequence
 
 import numpy as np
 import numpy.typing as npt
@@ -20,7 +20,7 @@ class LabelMasks(Mapping[str, npt.NDArray[np.bool_]]):
     def __init__(
         self,
         head: dict[str, npt.NDArray[np.bool_]],
-        situations: tuple[str, ...],
+        situations: Sequence[str],
         index: Mapping[str, int],
         tail: dict[str, npt.NDArray[np.bool_]],
         n_states: int,

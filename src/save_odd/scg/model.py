@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from collections.abc import Iterable, Mapping, Sequence
+from collections.abc import Container, Iterable, Mapping, Sequence
 from dataclasses import dataclass, field, fields, replace
 from functools import cached_property
 from pathlib import Path
@@ -41,6 +41,14 @@ from save_odd.scg.estimators import (
 from save_odd.scg.intervals import IntervalBound, Simultaneity, transition_intervals
 from save_odd.scg.labels import LabelMasks
 from save_odd.scg.lowrank import SparsePlusRankOne
+from save_odd.scg.states import (
+    GridStates,
+    StateIndex,
+    chained,
+    fast_members,
+    on_grid,
+    repeated,
+)
 from save_odd.scg.storage import (
     DENSE_DENSITY,
     DENSE_STATES,
@@ -93,13 +101,15 @@ class AugmentedSCG:
     new one.
 
     Attributes:
-        situations: situation ids, e.g. ``("s1", ..., "sN")``.
+        situations: situation ids, e.g. ``("s1", ..., "sN")``; when they are the ODD's grid,
+            a :class:`~save_odd.scg.states.GridStates` that makes each id when read.
         failures: failure names, e.g. ``("f1", "f2")``.
         matrix: row-stochastic transition matrix over ``states``: numpy, scipy CSR, or
             :class:`~save_odd.scg.lowrank.SparsePlusRankOne` (the uniform prior of a big model).
         counts: observed transition counts (float for forgetting; dense or CSR, as
             :func:`storage_layout` says), or None.
-        names: human-readable situation names (``attr=value,...``), same order as situations.
+        names: human-readable situation names (``attr=value,...``), same order as situations
+            (the grid's, lazily, as ``situations``).
         extra_labels: named sets of states beyond the built-in ones (e.g. ``out_of_odd``).
         sinks: situations made absorbing by synthesis, in the order they were sunk.
         estimator: how ``counts`` became ``matrix`` (None when built from probabilities).
@@ -111,11 +121,11 @@ class AugmentedSCG:
         out_of_odd_rows: trace rows that fell outside the ODD when learning.
     """
 
-    situations: tuple[str, ...]
+    situations: Sequence[str]
     failures: tuple[str, ...]
     matrix: Matrix = field(repr=False)
     counts: Counts | None = field(default=None, repr=False)
-    names: tuple[str, ...] = ()
+    names: Sequence[str] = ()
     extra_labels: Mapping[str, frozenset[str]] = field(default_factory=dict)
     sinks: tuple[str, ...] = ()
     estimator: EstimatorConfig | None = None
@@ -125,9 +135,13 @@ class AugmentedSCG:
     out_of_odd_rows: int = 0
 
     def __post_init__(self) -> None:
+        grid = self.odd.grid if self.odd is not None else None
+        object.__setattr__(self, "situations", on_grid(self.situations, grid, "id"))
+        if self.names:
+            object.__setattr__(self, "names", on_grid(self.names, grid, "name"))
         states = self.states
-        if len(set(states)) != len(states):
-            dup = sorted({s for s in states if states.count(s) > 1})
+        dup = repeated(states)
+        if dup:
             raise ModelError(f"state names must be unique, repeated: {dup}")
         if self.matrix.shape != (len(states), len(states)):
             raise ModelError(
@@ -138,8 +152,9 @@ class AugmentedSCG:
             object.__setattr__(self, "names", self.situations)
         elif len(self.names) != len(self.situations):
             raise ModelError("names must give one name per situation")
+        known = fast_members(states) if self.extra_labels else ()
         for label, members in self.extra_labels.items():
-            unknown = sorted(set(members) - set(states))
+            unknown = sorted(s for s in members if s not in known)
             if unknown:
                 raise UnknownStateError(f"label {label!r} names unknown states {unknown}")
         _check_names(self)
@@ -166,7 +181,7 @@ class AugmentedSCG:
         for f in fields(self):
             object.__setattr__(out, f.name, changes.get(f.name, getattr(self, f.name)))
         out._store()
-        _share_caches(self, out, ("_index", "_possible"))
+        _share_caches(self, out, ("states", "_index", "_possible"))
         _check_absorbing(out, out._index)
         return out
 
@@ -218,7 +233,7 @@ class AugmentedSCG:
             situations=situations,
             failures=failures_t,
             matrix=matrix,
-            names=tuple(names) if names is not None else (),
+            names=_listed(names),
             extra_labels={k: frozenset(v) for k, v in (labels or {}).items()},
             odd=odd,
         )
@@ -249,9 +264,10 @@ class AugmentedSCG:
         alpha |S|)``), the ``possible`` successors of the ODD (``odd`` is needed) plus the
         failures, or the ``observed`` successors plus the failures.
         """
+        situations = on_grid(situations, None if odd is None else odd.grid, "id")
         n_sit = len(situations)
         n_states = n_sit + len(failures)
-        states = tuple(situations) + tuple(failures)
+        states = chained(situations, tuple(failures))
         c = checked_counts(counts, n_states, states)
         config = EstimatorConfig(estimator, alpha, prior_weight, unseen, prior_support)
         prior_m: Matrix | None = None
@@ -274,11 +290,11 @@ class AugmentedSCG:
         pseudo = make_pseudo_counts(n_sit, n_states, config, prior=prior_m, support=scg_support)
         est = estimate_matrix(c, n_sit, config, pseudo=pseudo, state_names=states)
         out = cls(
-            situations=tuple(situations),
+            situations=situations,
             failures=tuple(failures),
             matrix=est.matrix,
             counts=c,
-            names=tuple(names) if names is not None else (),
+            names=_listed(names),
             extra_labels={k: frozenset(v) for k, v in (labels or {}).items()},
             estimator=config,
             unseen=tuple(situations[i] for i in est.unseen),
@@ -315,14 +331,14 @@ class AugmentedSCG:
         counted = count_transitions(odd, traces, count=count, source=source)  # files streamed
         return cls.from_counts(
             counted.counts,
-            situations=odd.situation_ids(),
+            situations=GridStates(odd.grid, "id"),
             failures=odd.failures,
             estimator=estimator,
             alpha=alpha,
             unseen=unseen,
             prior=prior,
             prior_weight=prior_weight,
-            names=odd.situation_names(),
+            names=GridStates(odd.grid, "name"),
             odd=odd,
             out_of_odd_rows=counted.out_of_odd_rows,
             prior_support=prior_support,
@@ -349,10 +365,10 @@ class AugmentedSCG:
         write_scg(self, path)
 
     # -- shape and lookup ------------------------------------------------------------------------
-    @property
-    def states(self) -> tuple[str, ...]:
-        """Situations then failures."""
-        return self.situations + self.failures
+    @cached_property
+    def states(self) -> Sequence[str]:
+        """Situations then failures (lazy, as ``situations``, when those are the grid's)."""
+        return chained(self.situations, self.failures)
 
     @property
     def n_situations(self) -> int:
@@ -386,7 +402,10 @@ class AugmentedSCG:
         return int(self.matrix.nnz)
 
     @cached_property
-    def _index(self) -> dict[str, int]:
+    def _index(self) -> Mapping[str, int]:
+        """State ids then situation names -> index: by arithmetic where they are the grid's."""
+        if isinstance(self.situations, GridStates) or isinstance(self.names, GridStates):
+            return StateIndex(self.states, self.names)
         out = {s: i for i, s in enumerate(self.states)}
         for i, name in enumerate(self.names):
             out.setdefault(name, i)
@@ -469,8 +488,8 @@ class AugmentedSCG:
         if name in ("true", "false"):
             return np.full(self.n_states, name == "true")
         if "labels" not in self.__dict__:  # answer single states without building every mask
-            k = self._index.get(name)
-            if k is not None and name in self.states and name not in self.extra_labels:
+            k = self._index.get(name)  # a state id or failure is its own state (not a name)
+            if k is not None and self.states[k] == name and name not in self.extra_labels:
                 single = np.zeros(self.n_states, dtype=bool)
                 single[k] = True
                 return single
@@ -535,9 +554,9 @@ class AugmentedSCG:
         n = self.row_totals()
         unseen = set(self.unseen)
         return tuple(
-            self.situations[i]
+            self.situations[int(i)]
             for i in np.flatnonzero((mass > n) & (n > 0))
-            if self.situations[i] not in unseen
+            if self.situations[int(i)] not in unseen
         )
 
     # -- derived models --------------------------------------------------------------------------
@@ -736,32 +755,42 @@ def _odd_labels(scg: AugmentedSCG) -> set[str]:
     return {f"{a.name}={v}" for a in scg.odd.attributes for v in a.values}
 
 
+def _grid_names(scg: AugmentedSCG) -> bool:
+    """Whether ids and names are one grid's: unique, and no name an id (names have ``=``)."""
+    sits, names = scg.situations, scg.names
+    return (
+        isinstance(sits, GridStates)
+        and isinstance(names, GridStates)
+        and (sits.which, names.which) == ("id", "name")
+        and not sits.tail
+        and not names.tail
+        and bool(names.grid.attributes)
+        and (sits.grid is names.grid or sits.grid == names.grid)
+    )
+
+
 def _check_names(scg: AugmentedSCG) -> None:
     """States, situation names and labels must each mean one thing, whatever the order."""
-    states = set(scg.states)
-    builtin = (_BUILTIN_NAMES & states) | (_BUILTIN_NAMES & set(scg.extra_labels) - {"out_of_odd"})
+    states = fast_members(scg.states)
+    builtin = {b for b in _BUILTIN_NAMES if b in states} | (
+        _BUILTIN_NAMES & set(scg.extra_labels) - {"out_of_odd"}
+    )
     if builtin:
         raise ModelError(f"{min(builtin)!r} is a built-in label and cannot name a state or label")
-    own_names = scg.names == scg.situations  # the default: ids are already unique states
-    names: set[str] = set() if own_names else set(scg.names)
-    if not own_names:
-        if len(names) != len(scg.names):
-            first: dict[str, str] = {}
-            for sid, name in zip(scg.situations, scg.names, strict=True):
-                if name in first:
-                    raise ModelError(
-                        f"situations {first[name]!r} and {sid!r} have the same name {name!r}"
-                    )
-                first[name] = sid
-        for name in sorted(names & states):
-            sid = scg.situations[scg.names.index(name)]
-            if name != sid:
-                raise ModelError(f"situation {sid!r} is named {name!r}, which is also a state id")
+    own_names = scg.names is scg.situations or scg.names == scg.situations  # ids: unique states
+    names: Container[str]
+    if own_names:
+        names = ()
+    elif _grid_names(scg):
+        names = scg.names  # one grid's: unique and none a state id, by construction
+    else:
+        names = _check_listed_names(scg, states)
     odd_labels = _odd_labels(scg)
     for f in scg.failures:
         if f in odd_labels or f in names:
             raise ModelError(f"failure {f!r} has the name of an ODD attribute label or situation")
-    clash = odd_labels & set(scg.situations) if odd_labels else set()
+    situations = fast_members(scg.situations) if odd_labels else ()
+    clash = {label for label in odd_labels if label in situations}
     if clash:
         raise ModelError(f"situation id {min(clash)!r} has the name of an ODD attribute label")
     for label in scg.extra_labels:
@@ -769,6 +798,24 @@ def _check_names(scg: AugmentedSCG) -> None:
             raise ModelError(
                 f"label {label!r} has the name of a state, situation or ODD attribute label"
             )
+
+
+def _check_listed_names(scg: AugmentedSCG, states: Container[str]) -> set[str]:
+    """Listed situation names must be unique, and none another situation's id: their set."""
+    names = set(scg.names)
+    if len(names) != len(scg.names):
+        first: dict[str, str] = {}
+        for sid, name in zip(scg.situations, scg.names, strict=True):
+            if name in first:
+                raise ModelError(
+                    f"situations {first[name]!r} and {sid!r} have the same name {name!r}"
+                )
+            first[name] = sid
+    for name in sorted(n for n in names if n in states):
+        sid = scg.situations[scg.names.index(name)]
+        if name != sid:
+            raise ModelError(f"situation {sid!r} is named {name!r}, which is also a state id")
+    return names
 
 
 def _share_caches(source: AugmentedSCG, target: AugmentedSCG, names: Sequence[str]) -> None:
@@ -799,8 +846,11 @@ def _pseudo_row(
 def _check_absorbing(scg: AugmentedSCG, index: Mapping[str, int] | None = None) -> None:
     """Failures and sinks must be absorbing; sinks and unseen must be situations."""
     k = scg.n_situations
+    pos: Mapping[str, int]
     if index is not None:
         pos = index
+    elif isinstance(scg.situations, GridStates):
+        pos = scg._index  # by arithmetic on the grid
     else:
         pos = dict(zip(scg.situations, range(k), strict=True)) if scg.sinks or scg.unseen else {}
     for what, names in (("sink", scg.sinks), ("unseen situation", scg.unseen)):
@@ -822,6 +872,13 @@ def _check_absorbing(scg: AugmentedSCG, index: Mapping[str, int] | None = None) 
                 else ("has no self-loop of 1")
             )
             raise ModelError(f"{what} {scg.states[i]!r} is not absorbing: its row {to}")
+
+
+def _listed(names: Sequence[str] | None) -> Sequence[str]:
+    """Given names as the model keeps them: the lazy grid form as it is, others as a tuple."""
+    if names is None:
+        return ()
+    return names if isinstance(names, GridStates) else tuple(names)
 
 
 def _preview(items: Sequence[str], limit: int = 6) -> str:

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import json
 import zipfile
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -31,6 +31,7 @@ from save_odd.scg.header import (
 )
 from save_odd.scg.lowrank import SparsePlusRankOne
 from save_odd.scg.model import AugmentedSCG, storage_layout
+from save_odd.scg.states import GridStates, chained, on_grid
 
 if TYPE_CHECKING:
     import scipy.sparse as sp
@@ -257,14 +258,17 @@ def write_npz_scg(scg: AugmentedSCG, path: str | Path) -> None:
     """
     fields = header_fields(scg)
     odd = scg.odd
-    situations: Any = list(scg.situations)
-    grid = odd is not None and odd.n_situations == scg.n_situations
-    if grid and odd is not None and situations == odd.situation_ids():
+    situations: Any = scg.situations
+    names: Any = fields["names"]
+    if odd is not None and on_grid(situations, odd.grid, "id") == GridStates(odd.grid, "id"):
         situations = FROM_ODD
-        if fields["names"] == odd.situation_names():
-            fields["names"] = FROM_ODD
-    if fields["names"] == list(scg.situations):
-        fields["names"] = []  # the default: names are the ids
+        if on_grid(names, odd.grid, "name") == GridStates(odd.grid, "name"):
+            names = FROM_ODD
+    if names is scg.situations or names == scg.situations:
+        names = []  # the default: names are the ids
+    fields["names"] = names if names == FROM_ODD else list(names)
+    if situations != FROM_ODD:
+        situations = list(situations)
     arrays: dict[str, npt.NDArray[Any]] = {}
     kinds: dict[str, str | None] = {}
     for what, matrix in (("matrix", scg.matrix), ("counts", scg.counts), ("prior", scg.prior)):
@@ -330,15 +334,16 @@ def _finite(arr: npt.NDArray[Any], where: str, *, nonnegative: bool) -> npt.NDAr
 
 def _states(
     data: Mapping[str, Any], odd: ODD | None, source: str
-) -> tuple[tuple[str, ...], tuple[str, ...] | None]:
-    """Situation ids and (when the ODD's) names: listed, or the ODD's grid."""
-    names: tuple[str, ...] | None = None
+) -> tuple[Sequence[str], Sequence[str] | None]:
+    """Situation ids and (when the ODD's) names: listed, or the ODD's grid (made when read)."""
+    names: Sequence[str] | None = None
+    situations: Sequence[str]
     if data["situations"] == FROM_ODD:
         if odd is None:
             raise ScgFormatError(f"{source}, situations: 'odd' needs the file's odd field")
-        situations = tuple(odd.situation_ids())
+        situations = GridStates(odd.grid, "id")
         if data.get("names") == FROM_ODD:
-            names = tuple(odd.situation_names())
+            names = GridStates(odd.grid, "name")
     else:
         situations = name_list(data["situations"], f"{source}, situations", ScgFormatError)
         if data.get("names") == FROM_ODD:
@@ -365,7 +370,7 @@ def read_npz_scg(path: str | Path) -> AugmentedSCG:
         odd = parse_odd(data.get("odd"), source)
         situations, names = _states(data, odd, source)
         failures = name_list(data["failures"], f"{source}, failures", ScgFormatError)
-        states = situations + failures
+        states = chained(situations, failures)
         n = len(states)
         matrix = _read_matrix(f, "matrix", data["matrix"], (n, n), source)
         counts = _read_matrix(f, "counts", data.get("counts"), (n, n), source)

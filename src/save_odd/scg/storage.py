@@ -124,7 +124,7 @@ def count_storage(counts: Any) -> Counts:
     return csr
 
 
-def checked_counts(counts: Any, n_states: int, states: tuple[str, ...]) -> Counts:
+def checked_counts(counts: Any, n_states: int, states: Sequence[str]) -> Counts:
     """Validated counts in their storage: shape, finite, non-negative, row sums finite."""
     if issparse(counts):
         if counts.shape != (n_states, n_states):
