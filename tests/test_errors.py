@@ -32,6 +32,7 @@ ALLOWED: dict[tuple[str, str], str] = {
     ("maritime/ais/nmea.py", "_gatehouse_time"): "caught by the sentence reader, reported per line",
     ("pctl/evaluate.py", "state_mask"): "an invariant: the AST has no other state formulas",
     ("pctl/evaluate.py", "until_form"): "an invariant: every caller handles X before calling it",
+    ("scg/states.py", "GridStates.index"): "the Sequence protocol: x not in it is a ValueError",
 }
 """``(module, function)`` -> why a bare built-in error is right there (keep this short)."""
 

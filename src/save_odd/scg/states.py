@@ -9,6 +9,7 @@ from typing import Any, Literal, overload
 
 import numpy as np
 
+from save_odd.errors import OptionError
 from save_odd.odd.grid import SituationGrid
 
 __all__ = [
@@ -51,7 +52,7 @@ class GridStates(Sequence[str]):
 
     def __init__(self, grid: SituationGrid, which: Which = "id", tail: Sequence[str] = ()) -> None:
         if which not in ("id", "name"):
-            raise ValueError(f"which must be 'id' or 'name', got {which!r}")
+            raise OptionError(f"which must be 'id' or 'name', got {which!r}")
         self.grid = grid
         self.which: Which = which
         self.tail = tuple(tail)
@@ -77,12 +78,7 @@ class GridStates(Sequence[str]):
     def __getitem__(self, index: int | slice) -> str | tuple[str, ...]:
         if isinstance(index, slice):
             return tuple(self._item(i) for i in range(*index.indices(len(self))))
-        try:
-            i = operator.index(index)
-        except TypeError:
-            raise TypeError(
-                f"tuple indices must be integers or slices, not {type(index).__name__}"
-            ) from None
+        i = operator.index(index)  # a TypeError for a non-integer, as a tuple's
         n = len(self)
         if i < 0:
             i += n
