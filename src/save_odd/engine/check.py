@@ -23,6 +23,7 @@ from save_odd.errors import (
 from save_odd.pctl.ast import BoundOp, Next, Property
 from save_odd.pctl.evaluate import LabelledModel, state_mask, until_form
 from save_odd.pctl.parser import apply_bounds, parse_property
+from save_odd.scg.states import frozen
 
 __all__ = [
     "CheckResult",
@@ -84,7 +85,7 @@ class CheckResult:
     """
 
     properties: tuple[Property, ...]
-    situations: tuple[str, ...]
+    situations: Sequence[str]
     values: NDArray[np.float64] = field(repr=False)
     violated: NDArray[np.bool_] = field(repr=False)
     degrees: NDArray[np.float64] = field(repr=False)
@@ -93,7 +94,7 @@ class CheckResult:
     method: CheckMethod = DEFAULT_METHOD
     seconds: float = 0.0
     aggregation: Aggregation = "max"
-    names: tuple[str, ...] = ()
+    names: Sequence[str] = ()
 
     def __post_init__(self) -> None:
         for array in (
@@ -423,10 +424,10 @@ def result_from_values(
     k = len(scg.situations)
     values = np.ascontiguousarray(state_values[:k])
     degrees, violated, criticality = grade(values, properties, aggregation)
-    names = tuple(getattr(scg, "names", ()) or ())
+    names = frozen(getattr(scg, "names", ()) or ())  # a grid model's stay lazy: no N strings
     return CheckResult(
         properties=properties,
-        situations=tuple(scg.situations),
+        situations=frozen(scg.situations),
         values=values,
         violated=violated,
         degrees=degrees,

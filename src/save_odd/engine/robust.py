@@ -39,6 +39,7 @@ from save_odd.lazy import issparse, lazy_module
 from save_odd.pctl.ast import BoundOp, Next, Property
 from save_odd.pctl.evaluate import state_mask, until_masks
 from save_odd.scg.intervals import IntervalBound, Simultaneity, SparseBound, bounds_of_matrix
+from save_odd.scg.states import frozen
 
 if TYPE_CHECKING:
     import scipy.sparse as sp
@@ -502,11 +503,11 @@ def robust_check(
     worst = np.ascontiguousarray(np.where(lower_bounded, low, high))
     best = np.ascontiguousarray(np.where(lower_bounded, high, low))
     degrees, violated, criticality = grade(worst, props, aggregation)
-    names = tuple(getattr(scg, "names", ()) or ())
+    names = frozen(getattr(scg, "names", ()) or ())
     explicit = lower is not None or upper is not None
     return RobustResult(
         properties=props,
-        situations=tuple(scg.situations),
+        situations=frozen(scg.situations),
         values=worst,
         violated=violated,
         degrees=degrees,

@@ -18,6 +18,7 @@ __all__ = [
     "Which",
     "chained",
     "fast_members",
+    "frozen",
     "on_grid",
     "repeated",
 ]
@@ -234,6 +235,11 @@ def on_grid(items: Sequence[str], grid: SituationGrid | None, which: Which) -> S
 def chained(head: Sequence[str], tail: tuple[str, ...]) -> Sequence[str]:
     """``head`` then ``tail``: lazy when ``head`` is, else a tuple."""
     return head + tail if isinstance(head, GridStates) else tuple(head) + tail
+
+
+def frozen(items: Sequence[str]) -> Sequence[str]:
+    """``items`` as an immutable sequence: a tuple or the lazy form as it is, else a tuple."""
+    return items if isinstance(items, tuple | GridStates) else tuple(items)
 
 
 def fast_members(items: Sequence[str]) -> Container[str]:
