@@ -2,8 +2,10 @@
 
 from __future__ import annotations
 
+import json
 import pickle
 import tracemalloc
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -13,6 +15,7 @@ from hypothesis import given, reject, settings
 from hypothesis import strategies as st
 
 from save_odd import ODD, AugmentedSCG, UnknownStateError
+from save_odd.engine import check
 from save_odd.errors import ModelError
 from save_odd.odd.grid import SituationGrid
 from save_odd.scg.npz import FROM_ODD, read_npz
@@ -145,6 +148,17 @@ def test_a_grid_model_is_lazy_and_answers_as_the_explicit_one() -> None:
     assert sunk.index("a=z,b=u") == 3 and sunk.label("sink")[3]
 
 
+def test_a_check_of_a_grid_model_keeps_its_lazy_ids_and_names() -> None:
+    odd = ODD.from_dict(ODD_DATA)
+    lazy, explicit = grid_model(odd, lazy=True), grid_model(odd, lazy=False)
+    props = ['P<0.5 [ F<=2 "f1" ]', 'P>=0.1 [ X "near" ]']
+    got, want = check(lazy, props), check(explicit, props)
+    assert isinstance(got.situations, GridStates) and isinstance(got.names, GridStates)
+    assert got.situations == want.situations and got.names == want.names
+    assert json.loads(json.dumps(got.to_dict()))["situations"] == want.to_dict()["situations"]
+    assert got.value("s3", 1) == want.value("s3", 1) and got.ranking() == want.ranking()
+
+
 def test_explicit_tuples_stay_tuples_and_errors_still_name_the_state() -> None:
     scg = AugmentedSCG.from_matrix(np.eye(3), states=["s1", "s2", "f1"], failures=["f1"])
     assert type(scg.situations) is tuple and type(scg.states) is tuple and type(scg._index) is dict
@@ -171,12 +185,14 @@ def test_saved_and_loaded_a_grid_model_stays_lazy(tmp_path: Path, suffix: str) -
             assert f.header["situations"] == FROM_ODD and f.header["names"] == FROM_ODD
 
 
-def test_a_pickled_grid_model_is_still_lazy() -> None:
+def test_a_pickled_or_replaced_grid_model_is_still_lazy() -> None:
     lazy = grid_model(ODD.from_dict(ODD_DATA), lazy=True)
     back = pickle.loads(pickle.dumps(lazy))
     assert isinstance(back.states, GridStates) and back.states == lazy.states
     assert back.situations.grid is back.odd.grid  # type: ignore[attr-defined, union-attr]
     assert back.index("a=z,b=v") == lazy.index("a=z,b=v") == 4
+    copied = replace(lazy, out_of_odd_rows=3)
+    assert isinstance(copied.situations, GridStates) and copied.states == lazy.states
 
 
 def test_a_million_situation_model_holds_no_million_strings() -> None:
