@@ -15,11 +15,12 @@ from hypothesis import given, reject, settings
 from hypothesis import strategies as st
 
 from save_odd import ODD, AugmentedSCG, UnknownStateError
+from save_odd.analysis import synthesise
 from save_odd.engine import check
 from save_odd.errors import ModelError
 from save_odd.odd.grid import SituationGrid
 from save_odd.scg.npz import FROM_ODD, read_npz
-from save_odd.scg.states import GridStates, StateIndex, Which, on_grid, repeated
+from save_odd.scg.states import GridStates, StateIndex, Which, on_grid, positions, repeated
 
 
 @st.composite
@@ -93,6 +94,7 @@ def test_on_grid_turns_the_grids_own_list_lazy_and_keeps_others(
     listed = grid.ids() if which == "id" else grid.names()
     lazy = on_grid(listed, grid, which)
     assert isinstance(lazy, GridStates) and lazy == tuple(listed)
+    assert dict(positions(lazy)) == {s: i for i, s in enumerate(listed)} == positions(listed)
     other = on_grid([*listed[:-1], "other"], grid, which)
     assert type(other) is tuple and other[-1] == "other"
     assert type(on_grid(listed, None, which)) is tuple
@@ -157,6 +159,9 @@ def test_a_check_of_a_grid_model_keeps_its_lazy_ids_and_names() -> None:
     assert got.situations == want.situations and got.names == want.names
     assert json.loads(json.dumps(got.to_dict()))["situations"] == want.to_dict()["situations"]
     assert got.value("s3", 1) == want.value("s3", 1) and got.ranking() == want.ranking()
+    synthesised = synthesise(lazy, props, max_sinks=2)
+    assert synthesised.sinks == synthesise(explicit, props, max_sinks=2).sinks
+    assert isinstance(synthesised.final.situations, GridStates)
 
 
 def test_explicit_tuples_stay_tuples_and_errors_still_name_the_state() -> None:

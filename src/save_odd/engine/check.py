@@ -23,7 +23,7 @@ from save_odd.errors import (
 from save_odd.pctl.ast import BoundOp, Next, Property
 from save_odd.pctl.evaluate import LabelledModel, state_mask, until_form
 from save_odd.pctl.parser import apply_bounds, parse_property
-from save_odd.scg.states import frozen
+from save_odd.scg.states import frozen, positions
 
 __all__ = [
     "CheckResult",
@@ -197,7 +197,7 @@ def sink_index(index: Mapping[str, int], situation: str) -> int:
 def sink_mask(model: CheckableModel, sinks: Sequence[str]) -> NDArray[np.bool_]:
     """The (n_states,) mask of the situations ``sinks``; failures and unknown ids are errors."""
     mask = np.zeros(model.n_states, dtype=bool)
-    index = {s: i for i, s in enumerate(model.situations)}
+    index = positions(model.situations)
     for sid in sinks:
         mask[sink_index(index, sid)] = True
     return mask

@@ -37,6 +37,7 @@ from save_odd.engine.native import held_products, prepared_matrix, sparse_thread
 from save_odd.errors import OptionError
 from save_odd.pctl.ast import labels_in
 from save_odd.scg.lowrank import SparsePlusRankOne
+from save_odd.scg.states import positions
 
 __all__ = ["SinkChecker", "tracking_pays"]
 
@@ -111,7 +112,7 @@ class SinkChecker:
         self._aggregation: Aggregation = aggregation
         self._sunk: list[str] = []
         self._mask = np.zeros(scg.n_states, dtype=bool)
-        self._index = {sid: i for i, sid in enumerate(scg.situations)}
+        self._index = positions(scg.situations)  # a grid model's: arithmetic, no dict of N ids
         self._matrix, self._absorbing = prepared_matrix(scg.matrix)
         left, right, self._complement, groups = path_masks(scg, self._props)
         n = scg.n_states

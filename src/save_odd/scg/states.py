@@ -20,6 +20,7 @@ __all__ = [
     "fast_members",
     "frozen",
     "on_grid",
+    "positions",
     "repeated",
 ]
 
@@ -240,6 +241,13 @@ def chained(head: Sequence[str], tail: tuple[str, ...]) -> Sequence[str]:
 def frozen(items: Sequence[str]) -> Sequence[str]:
     """``items`` as an immutable sequence: a tuple or the lazy form as it is, else a tuple."""
     return items if isinstance(items, tuple | GridStates) else tuple(items)
+
+
+def positions(items: Sequence[str]) -> Mapping[str, int]:
+    """Item -> index: by arithmetic for the lazy form (no dict of N ids), else a dict."""
+    if isinstance(items, GridStates):
+        return StateIndex(items, ())
+    return {s: i for i, s in enumerate(items)}
 
 
 def fast_members(items: Sequence[str]) -> Container[str]:
