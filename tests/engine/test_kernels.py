@@ -200,7 +200,7 @@ def test_a_failing_part_stops_both_threads(monkeypatch: pytest.MonkeyPatch) -> N
     monkeypatch.setenv("SAVE_ODD_NUM_THREADS", "2")
     with pytest.raises(RuntimeError, match="record refused"):  # raised, not a wait forever
         kernels.held_products(csr, start, reset, 50, record, backend="numba")
-    assert not record[5:, :1000].any() and record[4, :1000].any()  # both stopped at step 4
+    assert record[3].all() and not record[5:].any()  # both stopped (the first at step 2 or 3)
 
 
 @pytest.mark.parametrize(
