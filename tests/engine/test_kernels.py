@@ -234,7 +234,7 @@ def test_backend_choice(monkeypatch: pytest.MonkeyPatch) -> None:
     assert kernels.backend_for(small, 2, 50) is None  # native's own loop, no numba import
     assert kernels.backend_for(rank_one(rng, small, 1.0), 2, 50) is None  # native, rank-one term
     assert kernels.backend_for(np.eye(4), 1, 50) is None
-    assert kernels.backend_for(np.eye(4), 2, 50) == "dense"
+    assert kernels.backend_for(np.eye(4), 2, 50) is None  # one gemv per column (measured)
     big = sp.csr_array((np.ones(10), (np.arange(10), np.arange(10))), shape=(10, 10))
     per_step = (big.nnz + 10) * 2
     kernels.load_numba()

@@ -13,9 +13,10 @@ iterate optionally recorded) for all ``m`` columns at once:
   of the rank-one dot product (1e-15). numba is imported only for loops big enough
   (:data:`NUMBA_START_WORK`, then :data:`NUMBA_WORK`) and only if installed; without it the
   same loop runs on scipy.
-* dense matrices: one matrix product ``P @ X`` of the whole ``(n, m)`` block per step, row
-  block by row block (each block in L2 while it multiplies every column), so the matrix is
-  read once per step, not once per property.
+* dense matrices, when asked for (``backend="dense"``): one matrix product ``P @ X`` of the
+  whole ``(n, m)`` block per step, row block by row block, so the matrix is read once per
+  step, not once per property. The engine no longer picks it: on numpy 2.4's OpenBLAS one
+  gemv per column is faster (:func:`backend_for`).
 """
 
 from __future__ import annotations
@@ -120,14 +121,17 @@ def backend_for(matrix: Any, m: int, steps: int) -> Backend | None:
 
     Returns:
         ``"numba"`` for a CSR or rank-one matrix with at least :data:`NUMBA_WORK` multiply-adds
-        when numba is loaded (:data:`NUMBA_START_WORK` when it is not, but installed),
-        ``"dense"`` for a dense matrix and at least two columns, None otherwise: a smaller CSR
-        or rank-one loop, where importing numba would cost more than it saves (native's
-        stacked loop runs it), any CSR loop with ``SAVE_ODD_KERNEL=scipy`` or without numba,
-        and one dense column (one gemv is already one pass).
+        when numba is loaded (:data:`NUMBA_START_WORK` when it is not, but installed), None
+        otherwise: a smaller CSR or rank-one loop, where importing numba would cost more than
+        it saves (native's stacked loop runs it), any CSR loop with ``SAVE_ODD_KERNEL=scipy``
+        or without numba, and every dense matrix. Native's one gemv per column beat
+        :func:`dense_products`' one pass on the OpenBLAS of numpy 2.4 (0.3.31) at N = 1000,
+        m = 2, 50 steps: 6.6-7.7 ms against 32-36 ms on the quiet machine, 17-25 against
+        37-54 ms beside a busy core (thin gemm is slow there); the one pass stays for
+        ``backend="dense"``.
     """
     if isinstance(matrix, np.ndarray):
-        return "dense" if m >= 2 else None
+        return None
     choice = os.environ.get(KERNEL_VARIABLE, "").strip().lower()
     if choice == "scipy":
         return None
