@@ -73,10 +73,11 @@ NUMBA_WORK = 5 * 10**7
 uses numba once numba is loaded in the process (0.1 s of scipy work and up)."""
 NUMBA_START_WORK = 2 * 10**9
 """Multiply-adds from which a loop loads numba first: importing it and loading the cached
-kernel took 0.74 s + 0.84 s in a fresh process (compiling it, once per install, 27 s;
-``benchmarks/kernels.py``, a loaded 2-core machine), more than the fused kernel saves on
-one check of 10^5 states (0.35 s against 0.73 s); a long-lived process that has loaded it
-(synthesis of a big model, the runtime loop, the service) uses it from NUMBA_WORK up."""
+kernel took 0.45 s + 0.44 s in a fresh process (compiling it, once per install, 1.9 s;
+``benchmarks/kernels.py``, 15:56 UTC, quiet 2-core machine), more than the fused kernel saves
+on one check of 10^6 states (0.60 s against 0.69 s, ``benchmarks/scale.py``); a process
+that has loaded it (after such a loop, or where the program imported numba itself) uses it
+from NUMBA_WORK up."""
 BLOCK_BYTES = 512 * 2**10
 """Rows of a dense matrix per block: 512 KB blocks stay in L2 while OpenBLAS packs and
 multiplies them (CPU time, one BLAS thread: 1.9x faster than one gemv per column at
