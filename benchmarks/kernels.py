@@ -163,6 +163,27 @@ def without_kernels() -> Iterator[None]:
         kernels.takes = original  # type: ignore[assignment]
 
 
+@contextmanager
+def one_pass_dense() -> Iterator[None]:
+    """The dense one-pass kernel (``backend="dense"``), which the engine no longer chooses."""
+    import numpy as np
+
+    from save_odd.engine import kernels
+
+    original = kernels.backend_for
+
+    def dense_first(matrix: Any, m: int, steps: int) -> Any:
+        if isinstance(matrix, np.ndarray) and m >= 2:
+            return "dense"
+        return original(matrix, m, steps)
+
+    kernels.backend_for = dense_first  # type: ignore[assignment]
+    try:
+        yield
+    finally:
+        kernels.backend_for = original  # type: ignore[assignment]
+
+
 def sparse_rows(args: argparse.Namespace, bandwidth: float) -> list[dict[str, Any]]:
     import numpy as np
 
@@ -233,10 +254,10 @@ def dense_rows(args: argparse.Namespace) -> list[dict[str, Any]]:
         return []
     props = normalise_properties([p.replace("<=50", f"<={args.k}") for p in PROPS])
     scg = random_scg(args.dense, args.dense, density=1.0, failure_rates=(0.002, 0.1))
-    one_pass = timed(lambda: check(scg, props), args.repeats)
-    with without_kernels():
-        per_property = timed(lambda: check(scg, props), args.repeats)
+    with one_pass_dense():
+        one_pass = timed(lambda: check(scg, props), args.repeats)
         before = check(scg, props).state_values
+    per_property = timed(lambda: check(scg, props), args.repeats)  # the engine's choice
     values = check(scg, props).state_values
     row: dict[str, Any] = {
         "situations": args.dense,
@@ -255,9 +276,9 @@ def dense_rows(args: argparse.Namespace) -> list[dict[str, Any]]:
     storm = timed(lambda: [model.state_values(p) for p in props], args.repeats)
     storm_values = np.stack([model.state_values(p) for p in props], axis=1)
     row["storm_check_alone_s"] = storm
-    row["speedup_vs_storm"] = storm["median"] / one_pass["median"]
-    row["speedup_vs_storm_min"] = storm["min"] / one_pass["min"]
-    row["speedup_vs_storm_before"] = storm["median"] / per_property["median"]
+    row["speedup_vs_storm"] = storm["median"] / per_property["median"]  # the engine's check
+    row["speedup_vs_storm_min"] = storm["min"] / per_property["min"]
+    row["speedup_vs_storm_one_pass"] = storm["median"] / one_pass["median"]
     row["max_abs_diff_vs_storm"] = float(np.abs(storm_values - values).max())
     return [row]
 
@@ -362,8 +383,9 @@ def print_tables(report: dict[str, Any]) -> None:
             f"{r['per_property_gemv_check_s']['median'] * 1e3:.2f} ms "
             f"({r['speedup_one_pass']:.2f}x)"
             + (
-                f", Storm {storm * 1e3:.2f} ms: {r['speedup_vs_storm']:.1f}x Storm "
-                f"(before {r['speedup_vs_storm_before']:.1f}x)"
+                f", Storm {storm * 1e3:.2f} ms: the engine (gemv) "
+                f"{r['speedup_vs_storm']:.1f}x Storm "
+                f"(one pass {r['speedup_vs_storm_one_pass']:.1f}x)"
                 if storm
                 else ""
             )
