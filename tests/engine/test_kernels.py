@@ -246,6 +246,25 @@ def test_backend_choice(monkeypatch: pytest.MonkeyPatch) -> None:
         assert kernels.takes(big, 2, kernels.NUMBA_START_WORK // per_step)
 
 
+def test_big_loops_on_scipy_add_up_to_loading_numba(monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.delenv(kernels.KERNEL_VARIABLE, raising=False)
+    monkeypatch.setattr(kernels, "_SCIPY_WORK", [0])
+    big = sp.csr_array((np.ones(10), (np.arange(10), np.arange(10))), shape=(10, 10))
+    per_step = (big.nnz + 10) * 2
+    steps = kernels.NUMBA_WORK // per_step  # one loop of NUMBA_WORK
+    kernels.load_numba()
+    with pytest.MonkeyPatch.context() as patch:
+        patch.delitem(sys.modules, "numba")  # as in a process that has not loaded it
+        kernels.ran_on_scipy(big, 2, steps - 1)  # smaller loops do not count
+        assert not kernels.takes(big, 2, steps)
+        loops = -(-kernels.NUMBA_START_WORK // (per_step * steps))
+        for _ in range(loops - 1):
+            kernels.ran_on_scipy(big, 2, steps)
+        assert not kernels.takes(big, 2, steps)
+        kernels.ran_on_scipy(big, 2, steps)
+        assert kernels.takes(big, 2, steps)  # the import is paid for: numba from here
+
+
 def _model(n: int, seed: int) -> AugmentedSCG:
     """``n`` situations with 9 successors each and small rates to two failures."""
     rng = np.random.default_rng(seed)

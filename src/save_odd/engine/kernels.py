@@ -53,6 +53,7 @@ __all__ = [
     "held_products",
     "kernel_threads",
     "load_numba",
+    "ran_on_scipy",
     "takes",
 ]
 
@@ -106,6 +107,10 @@ def kernel_threads() -> int:
     return max(1, min(cpus or 1, limit))
 
 
+_SCIPY_WORK = [0]
+"""Multiply-adds of this process's big loops that ran on scipy (see :func:`ran_on_scipy`)."""
+
+
 def _work(matrix: Any, m: int, steps: int) -> int:
     nnz = int(matrix.sparse.nnz if isinstance(matrix, SparsePlusRankOne) else matrix.nnz)
     n = int(matrix.shape[0])
@@ -136,10 +141,28 @@ def backend_for(matrix: Any, m: int, steps: int) -> Backend | None:
     choice = os.environ.get(KERNEL_VARIABLE, "").strip().lower()
     if choice == "scipy":
         return None
-    threshold = NUMBA_WORK if "numba" in sys.modules else NUMBA_START_WORK
-    if _work(matrix, m, steps) >= threshold and load_numba() is not None:
+    work = _work(matrix, m, steps)
+    if "numba" in sys.modules:
+        due = work >= NUMBA_WORK
+    else:  # one big loop, or enough loops of NUMBA_WORK on scipy, pay for loading it
+        due = work >= NUMBA_START_WORK or (
+            work >= NUMBA_WORK and _SCIPY_WORK[0] >= NUMBA_START_WORK
+        )
+    if due and load_numba() is not None:
         return "numba"
     return None
+
+
+def ran_on_scipy(matrix: Any, m: int, steps: int) -> None:
+    """Count a CSR or rank-one loop of at least NUMBA_WORK that native ran on scipy.
+
+    Once such loops add up to :data:`NUMBA_START_WORK` in a process (a service or a runtime
+    loop checking a big model again and again), the next one loads numba: from there the
+    process has paid the import it would have paid at the start.
+    """
+    work = _work(matrix, m, steps)
+    if work >= NUMBA_WORK:
+        _SCIPY_WORK[0] += work
 
 
 def takes(matrix: Any, m: int, steps: int) -> bool:

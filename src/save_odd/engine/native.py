@@ -320,6 +320,8 @@ def held_products(
         return kernels.held_products(matrix, start, reset, steps, record)
     strategy = _strategy(matrix, m)
     if strategy in ("stacked", "rank-one"):
+        kernels.ran_on_scipy(matrix, m, steps)
+    if strategy in ("stacked", "rank-one"):
         # The rank-one branch: scipy's products for the sparse part S, plus u (v . x) per
         # column (the place for a fused kernel that reads S once for every column).
         low_rank: tuple[NDArray[np.float64], NDArray[np.float64]] | None = None
