@@ -272,9 +272,10 @@ def worker_check(spec: dict[str, Any]) -> dict[str, Any]:
 
 
 def _check_with_numba_loaded(scg: Any, storm_s: float | None) -> dict[str, Any]:
-    """The check in a process that has numba loaded (the service, the runtime loop, synthesis
-    of a big model): the fused kernel runs from ``NUMBA_WORK`` up there. Import and compile
-    are outside the timing, as Storm's model building is outside its."""
+    """The check in a process that has numba loaded (one that imported it, or whose big loops
+    have run 2 x 10^9 multiply-adds on scipy): the fused kernel runs from ``NUMBA_WORK`` up
+    there. Import and compile are outside the timing, as Storm's model building is outside its.
+    """
     from save_odd.engine import check
     from save_odd.engine.kernels import backend_for, load_numba
     from save_odd.engine.native import prepared_matrix

@@ -127,7 +127,8 @@ def backend_for(matrix: Any, m: int, steps: int) -> Backend | None:
 
     Returns:
         ``"numba"`` for a CSR or rank-one matrix with at least :data:`NUMBA_WORK` multiply-adds
-        when numba is loaded (:data:`NUMBA_START_WORK` when it is not, but installed), None
+        when numba is loaded (:data:`NUMBA_START_WORK` when it is not, but installed, or
+        NUMBA_WORK once such loops have run NUMBA_START_WORK on scipy: :func:`ran_on_scipy`), None
         otherwise: a smaller CSR or rank-one loop, where importing numba would cost more than
         it saves (native's stacked loop runs it), any CSR loop with ``SAVE_ODD_KERNEL=scipy``
         or without numba, and every dense matrix. Native's one gemv per column beat
