@@ -27,6 +27,7 @@ import sys
 import threading
 from concurrent.futures import ThreadPoolExecutor
 from functools import cache
+from itertools import pairwise
 from types import ModuleType
 from typing import TYPE_CHECKING, Any, Literal
 
@@ -337,14 +338,9 @@ def _split_products(
     m = start.shape[1]
     bufs = (np.array(start), np.empty_like(start))
     parts = row_parts(csr.indptr, m)
-    rows, cols = np.nonzero(reset)
-    held = [
-        (
-            rows[(rows >= a) & (rows < b)].astype(np.int64),
-            cols[(rows >= a) & (rows < b)].astype(np.int64),
-        )
-        for a, b in parts
-    ]
+    rows, cols = (np.asarray(v, dtype=np.int64) for v in np.nonzero(reset))  # sorted by row
+    cuts = np.searchsorted(rows, [a for a, _ in parts] + [len(reset)])
+    held = [(rows[i:j], cols[i:j]) for i, j in pairwise(cuts)]
     counts = np.zeros((2, len(parts)), dtype=np.int64)
     sums = np.zeros((2, len(parts), m))
     first_dots = weights @ start if rank_one else np.zeros(m)

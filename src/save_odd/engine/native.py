@@ -246,10 +246,7 @@ def sparse_threads(matrix: sp.csr_array, m: int) -> int:
     """
     if m < 2 or matrix.nnz < THREAD_NNZ:
         return 1
-    cpus = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count()
-    cap = os.environ.get(THREADS_VARIABLE, "").strip()
-    limit = int(cap) if cap.isdigit() and int(cap) > 0 else 2
-    return max(1, min(2, limit, cpus or 1))
+    return min(2, kernels.kernel_threads())  # the CPUs, capped by THREADS_VARIABLE
 
 
 def _stacked_products(
