@@ -300,6 +300,6 @@ def test_valid_inputs_succeed(capsys: pytest.CaptureFixture[str]) -> None:
         assert code in (0, 1), f"{target}: exit {code}: {err}"
 
 
-def test_case_count_is_what_the_readme_reports() -> None:
-    readme = (ROOT / "README.md").read_text(encoding="utf-8")
-    assert f"{CASES} fuzz cases" in readme
+def test_case_count_is_what_the_docs_report() -> None:
+    inputs = (ROOT / "docs" / "inputs.md").read_text(encoding="utf-8")
+    assert f"{CASES} fuzz cases" in inputs
