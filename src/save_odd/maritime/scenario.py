@@ -3,29 +3,20 @@
 from __future__ import annotations
 
 import math
-from collections.abc import Collection
 from pathlib import Path
-from typing import Annotated, Literal
+from typing import ClassVar, Literal
 
-from pydantic import (
-    AfterValidator,
-    BaseModel,
-    ConfigDict,
-    Field,
-    ValidationError,
-    ValidationInfo,
-    field_validator,
-    model_validator,
-)
+from pydantic import Field, ValidationInfo, field_validator, model_validator
 
-from save_odd.errors import ScenarioError
-from save_odd.io.numbers import SEED, Limits
-from save_odd.io.yaml_lines import (
-    LocatedYaml,
-    describe_validation_error,
-    load_located_yaml,
-    read_located_yaml,
+from save_odd.domain.defaults import MAX_STEPS
+from save_odd.domain.scenario import (
+    Fraction,
+    NonNegative,
+    PerturbationSpecBase,
+    Positive,
+    ScenarioBase,
 )
+from save_odd.domain.scenario import SpecModel as _Model
 from save_odd.maritime.perturbations import (
     Perturbation,
     PerturbationKind,
@@ -42,37 +33,6 @@ __all__ = [
     "load_scenario_string",
     "read_scenario",
 ]
-
-MAX_STEPS = 100_000
-"""Most simulation steps per episode (``horizon_s / time_step_s``)."""
-
-Positive = Annotated[float, AfterValidator(Limits(gt=0))]
-"""A finite number > 0 (the same check as the CLI's numeric options)."""
-NonNegative = Annotated[float, AfterValidator(Limits(ge=0))]
-"""A finite number >= 0."""
-Fraction = Annotated[float, AfterValidator(Limits(gt=0, le=1))]
-"""A finite number in (0, 1]."""
-Seed = Annotated[int, AfterValidator(SEED)]
-"""A whole number in [0, 2^63 - 1], as ``--seed``."""
-
-
-def _check_property(text: str) -> str:
-    from save_odd.errors import PropertyParseError
-    from save_odd.pctl.parser import parse_property
-
-    try:
-        parse_property(text)
-    except PropertyParseError as exc:
-        raise ValueError(f"not a PCTL property ({exc})") from None
-    return text
-
-
-PropertyText = Annotated[str, AfterValidator(_check_property)]
-"""A PCTL property, e.g. ``P<=0.2 [ F<=120 "f1" ]`` (checked when the scenario is read)."""
-
-
-class _Model(BaseModel):
-    model_config = ConfigDict(extra="forbid", frozen=True)
 
 
 def _check_range(v: tuple[float, float], name: str) -> tuple[float, float]:
@@ -143,39 +103,31 @@ class ThresholdSpec(_Model):
     crash_stop_ttc_s: Positive = 60.0
 
 
-class PerturbationSpec(_Model):
-    """A perturbation as written in the scenario file (``name``, ``factor``, ``at_s``)."""
+class PerturbationSpec(PerturbationSpecBase):
+    """A maritime perturbation as written in the scenario file (``name``, ``factor``, ``at_s``)."""
 
     name: PerturbationKind
-    factor: float
-    at_s: float = 0.0
 
-    @model_validator(mode="after")
-    def _rules(self) -> PerturbationSpec:
-        problem = perturbation_problem(self.name, self.factor, self.at_s)
-        if problem is not None:
-            raise ValueError(problem)
-        return self
+    @staticmethod
+    def problem(name: str, factor: float, at_s: float) -> str | None:
+        """The maritime rule (``perturbation_problem``, also that of ``--perturb``)."""
+        return perturbation_problem(name, factor, at_s)
 
     def to_perturbation(self) -> Perturbation:
         """The runtime :class:`~save_odd.maritime.perturbations.Perturbation`."""
         return Perturbation(name=self.name, factor=self.factor, at_s=self.at_s)
 
 
-class Scenario(_Model):
+class Scenario(ScenarioBase):
     """A whole scenario: world, MASS, vessel types, thresholds, time step, horizon, requirements.
 
     ``domain`` is always ``maritime`` (:mod:`save_odd.domain.registry` reads it; a file
-    without it is maritime). ``properties`` are the case study's PCTL requirements (checked
-    by ``save-odd design`` and monitored by ``save-odd deploy`` unless ``--property``
-    overrides them); each must parse.
+    without it is maritime); the fields every domain shares are :class:`ScenarioBase`'s.
     """
 
+    expected: ClassVar[str] = "a mapping with vessels, mass, thresholds"
+
     domain: Literal["maritime"] = "maritime"
-    name: str = "scenario"
-    odd: str = "odd.yaml"
-    seed: Seed = 0
-    time_step_s: Positive = 1.0
     horizon_s: Positive = 600.0
     world_m: Positive = 6000.0
     spawn_clearance_m: NonNegative = 600.0
@@ -183,52 +135,16 @@ class Scenario(_Model):
     vessels: dict[Literal["A", "B"], VesselTypeSpec]
     thresholds: ThresholdSpec = ThresholdSpec()
     perturbations: tuple[PerturbationSpec, ...] = ()
-    properties: tuple[PropertyText, ...] = ()
-    source: str = Field(default="<string>", exclude=True)
 
     @model_validator(mode="after")
     def _types(self) -> Scenario:
         if set(self.vessels) != {"A", "B"}:
             raise ValueError("vessels must define both types A and B")
-        if self.horizon_s < self.time_step_s:
-            raise ValueError("horizon_s must be at least one time step")
-        if self.horizon_s / self.time_step_s > MAX_STEPS + 0.5:
-            steps = self.horizon_s / self.time_step_s
-            raise ValueError(
-                f"horizon_s / time_step_s must be at most {MAX_STEPS:,} steps, got "
-                f"{self.horizon_s:g} / {self.time_step_s:g} = {steps:,.0f}"
-            )
         return self
 
-    @property
-    def steps(self) -> int:
-        """Steps per episode (``horizon_s / time_step_s``, rounded)."""
-        return max(1, round(self.horizon_s / self.time_step_s))
-
-    def odd_path(self) -> Path:
-        """The ODD file, relative to the scenario file's folder."""
-        p = Path(self.odd)
-        if p.is_absolute() or self.source.startswith("<"):
-            return p
-        return Path(self.source).parent / p
-
-    def perturbation_list(self) -> list[Perturbation]:
+    def perturbation_list(self) -> list[Perturbation]:  # type: ignore[override]
         """The perturbations of the file, as runtime objects."""
         return [p.to_perturbation() for p in self.perturbations]
-
-    def without_perturbations(self, names: Collection[str] | None = None) -> Scenario:
-        """A copy without the perturbations named (None: without any)."""
-        kept = () if names is None else tuple(p for p in self.perturbations if p.name not in names)
-        return self.model_copy(update={"perturbations": kept})
-
-
-def _validate(located: LocatedYaml) -> Scenario:
-    if not isinstance(located.data, dict):
-        raise ScenarioError(f"{located.source}: expected a mapping with vessels, mass, thresholds")
-    try:
-        return Scenario.model_validate({**located.data, "source": located.source})
-    except ValidationError as exc:
-        raise ScenarioError(describe_validation_error(located, exc)) from None
 
 
 def load_scenario_string(text: str, *, source: str = "<string>") -> Scenario:
@@ -237,7 +153,7 @@ def load_scenario_string(text: str, *, source: str = "<string>") -> Scenario:
     Raises:
         ScenarioError: The text is not valid YAML or not a valid scenario.
     """
-    return _validate(load_located_yaml(text, source=source, error=ScenarioError))
+    return Scenario.from_text(text, source=source)
 
 
 def read_scenario(path: str | Path) -> Scenario:
@@ -253,4 +169,4 @@ def read_scenario(path: str | Path) -> Scenario:
         ScenarioError: The file cannot be read or is malformed (the message names file, line
             and field).
     """
-    return _validate(read_located_yaml(path, what="scenario file", error=ScenarioError))
+    return Scenario.read(path)
