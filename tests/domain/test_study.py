@@ -6,10 +6,10 @@ from pathlib import Path
 
 import pytest
 
+from save_odd.domain.defaults import design_seed
 from save_odd.domain.study import (
     DesignOutcome,
     DesignReport,
-    design_seed,
     format_param,
     output_folder,
     write_report,

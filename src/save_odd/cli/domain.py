@@ -353,15 +353,16 @@ def deploy(
     json_out: Annotated[bool, typer.Option("--json", help="Print metrics.json.")] = False,
 ) -> None:
     """Run the design-time controller (baseline) and SAVE on the same seeds and perturbations."""
+    from save_odd.domain.defaults import DESIGNS_FOLDER, MAX_STEPS
     from save_odd.domain.deploy import (
         auto_designs,
+        check_mitigation,
         deploy_config,
         deploy_perturbations,
         load_portfolio,
         run_deploy,
     )
     from save_odd.io.numbers import SEED, check_option
-    from save_odd.maritime.scenario import MAX_STEPS
 
     if seed is not None:
         SEED.check(seed, "--seed")
@@ -372,20 +373,20 @@ def deploy(
     if check_every is not None:
         check_option(check_every, "--check-every", ge=0)
     dom, sc = read_scenario_file(scenario_file)
-    action = mitigation or dom.default_mitigation
-    if action not in dom.mitigations:
-        fail(
-            f"--mitigation must be one of {', '.join(dom.mitigations)} (the {dom.name} "
-            f"domain); got {action!r}"
-        )
+    action = check_mitigation(dom, mitigation or dom.default_mitigation, option="--mitigation")
     config = deploy_config(
-        sc, properties=prop, forgetting=forgetting, max_sinks=max_sinks, check_every=check_every
+        dom,
+        sc,
+        properties=prop,
+        forgetting=forgetting,
+        max_sinks=max_sinks,
+        check_every=check_every,
     )
     if designs == "auto":
         with err_console.status(
             f"designing {dom.name} controllers (auto: 4 designs x 16 episodes)"
         ):
-            portfolio = auto_designs(dom, sc, out / "designs", properties=config.properties)
+            portfolio = auto_designs(dom, sc, out / DESIGNS_FOLDER, properties=config.properties)
     else:
         portfolio = load_portfolio(dom, designs)
     perts = deploy_perturbations(dom, sc, perturb or [])

@@ -192,11 +192,11 @@ def _campaign_spec(
     quiet: bool,
 ) -> Any:
     """The campaign of ``experiment rq2`` and ``sweep`` (auto designs made once in ``out``)."""
-    from save_odd.domain.deploy import auto_designs, deploy_config, load_portfolio
+    from save_odd.domain.defaults import DESIGNS_FOLDER, MAX_STEPS, REPORT_FILE
+    from save_odd.domain.deploy import auto_designs, check_mitigation, deploy_config, load_portfolio
     from save_odd.domain.registry import read_domain_scenario
     from save_odd.experiments.campaign import CampaignSpec
     from save_odd.io.numbers import SEED, check_option
-    from save_odd.maritime.scenario import MAX_STEPS
 
     check_option(seeds, "--seeds", ge=1, integer=True)
     SEED.check(seed, "--seed")
@@ -207,18 +207,14 @@ def _campaign_spec(
     dom, sc = read_domain_scenario(deployment)
     mitigations = [dom.default_mitigation]
     for m in mitigation or []:
-        if m not in dom.mitigations:
-            fail(
-                f"--mitigation must be one of {', '.join(dom.mitigations)} (the {dom.name} "
-                f"domain); got {m!r}"
-            )
+        check_mitigation(dom, m, option="--mitigation")
         if m not in mitigations:
             mitigations.append(m)
     specs = [dom.parse_perturbation(p).spec() for p in perturb or []]
-    config = deploy_config(sc, properties=prop, forgetting=forgetting, max_sinks=max_sinks)
+    config = deploy_config(dom, sc, properties=prop, forgetting=forgetting, max_sinks=max_sinks)
     if designs == "auto":
-        folder = out / "designs"
-        if not (folder / "report.json").is_file():
+        folder = out / DESIGNS_FOLDER
+        if not (folder / REPORT_FILE).is_file():
             if quiet:
                 auto_designs(dom, sc, folder, properties=config.properties)
             else:

@@ -43,6 +43,7 @@ def build_setup(
     Returns:
         The setup :func:`~save_odd.service.create_app` opens.
     """
+    from save_odd.domain.defaults import DESIGNS_FOLDER, REPORT_FILE
     from save_odd.domain.deploy import auto_designs, deploy_config, load_portfolio
     from save_odd.domain.registry import read_domain_scenario
     from save_odd.odd import ODD
@@ -50,6 +51,7 @@ def build_setup(
 
     dom, sc = read_domain_scenario(scenario_file)
     config = deploy_config(
+        dom,
         sc,
         properties=properties,
         forgetting=forgetting,
@@ -57,8 +59,8 @@ def build_setup(
         check_every=check_every,
     )
     if designs == "auto":
-        folder = knowledge.parent / "designs"
-        if (folder / "report.json").is_file():
+        folder = knowledge.parent / DESIGNS_FOLDER
+        if (folder / REPORT_FILE).is_file():
             portfolio = load_portfolio(dom, folder)
         else:
             status = f"designing {dom.name} controllers (auto: 4 designs x 16 episodes)"

@@ -12,6 +12,8 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from save_odd.domain import defaults
+from save_odd.domain.defaults import REPORT_FILE, design_name, resolve_properties
 from save_odd.domain.protocol import Design, Domain, DomainScenario, Perturbation
 from save_odd.errors import ScenarioError
 from save_odd.odd import ODD
@@ -60,13 +62,13 @@ def load_portfolio(domain: Domain, folder: str | Path) -> Portfolio:
             not one of ``domain``'s.
     """
     root = Path(folder)
-    report = root / "report.json"
+    report = root / REPORT_FILE
     if not root.is_dir():
         raise ScenarioError(
             f"{root}: designs folder does not exist (run `save-odd design` or use --designs auto)"
         )
     if not report.is_file():
-        raise ScenarioError(f"{root}: no report.json (not a `save-odd design` folder)")
+        raise ScenarioError(f"{root}: no {REPORT_FILE} (not a `save-odd design` folder)")
     try:
         data = json.loads(report.read_text(encoding="utf-8"))
         rows = data["designs"]
@@ -78,7 +80,7 @@ def load_portfolio(domain: Domain, folder: str | Path) -> Portfolio:
     scgs: dict[str, AugmentedSCG] = {}
     initial: str | None = None
     for row in rows:
-        name = f"design_{int(row['index']):02d}"
+        name = design_name(int(row["index"]))
         try:
             designs[name] = domain.parse_design(str(row["controller"]))
         except ScenarioError as exc:
@@ -102,7 +104,7 @@ def auto_designs(
     """Run a small pre-deployment design study (the scenario without perturbations).
 
     ``properties`` default to the scenario's own (``properties:`` in its YAML), else the
-    runtime defaults (the authors').
+    domain's (:func:`~save_odd.domain.defaults.resolve_properties`).
 
     Args:
         domain: The scenario's domain.
@@ -111,13 +113,12 @@ def auto_designs(
         n_designs: Sampled designs.
         episodes: Simulated episodes per design.
         seed: Seed of the study.
-        properties: Properties checked (default: the scenario's, else the runtime defaults).
+        properties: Properties checked (default: the scenario's, else the domain's).
 
     Returns:
         The portfolio read back from ``out_dir``.
     """
     from save_odd.domain.study import run_designs
-    from save_odd.runtime import DEFAULT_PROPERTIES
 
     run_designs(
         domain,
@@ -126,7 +127,7 @@ def auto_designs(
         seed=seed,
         episodes=episodes,
         out_dir=out_dir,
-        properties=tuple(properties or scenario.properties or DEFAULT_PROPERTIES),
+        properties=resolve_properties(domain, scenario, properties),
     )
     return load_portfolio(domain, out_dir)
 
@@ -140,6 +141,7 @@ def deploy_perturbations(
 
 
 def deploy_config(
+    domain: Domain,
     scenario: DomainScenario,
     *,
     properties: Sequence[str] | None = None,
@@ -149,17 +151,17 @@ def deploy_config(
 ) -> RuntimeConfig:
     """The SAVE arm's runtime configuration: the given options over the runtime's defaults.
 
-    The properties are ``properties``, else the scenario's, else the runtime's default (the
-    authors'); ``deploy`` and ``serve`` build their loops from this one rule. The model is
+    The properties are ``properties``, else the scenario's, else the domain's
+    (:func:`~save_odd.domain.defaults.resolve_properties`); ``deploy``, ``serve`` and the
+    campaigns build their loops from this one rule. The model is
     checked once per ``check_every`` seconds of observation time, by default the scenario's
     time step: every episode of a fleet reports at each step, and one check per step serves
     them all (a failure or an adaptation is checked at once; 0 checks after every observation).
     """
     updates: dict[str, object] = {
-        "check_every": scenario.time_step_s if check_every is None else check_every
+        "check_every": scenario.time_step_s if check_every is None else check_every,
+        "properties": resolve_properties(domain, scenario, properties),
     }
-    if properties or scenario.properties:
-        updates["properties"] = tuple(properties or scenario.properties)
     if forgetting is not None:
         updates["forgetting"] = forgetting
     if max_sinks is not None:
@@ -167,14 +169,11 @@ def deploy_config(
     return RuntimeConfig.model_validate(updates)
 
 
-def check_mitigation(domain: Domain, mitigation: str) -> str:
-    """``mitigation`` if ``domain`` has it (one line naming the known ones otherwise)."""
-    if mitigation not in domain.mitigations:
-        known = ", ".join(domain.mitigations)
-        raise ScenarioError(
-            f"unknown mitigation {mitigation!r} of the {domain.name} domain (known: {known})"
-        )
-    return mitigation
+def check_mitigation(domain: Domain, mitigation: str, *, option: str | None = None) -> str:
+    """``mitigation`` if ``domain`` has it (:func:`~save_odd.domain.defaults.check_mitigation`)."""
+    return defaults.check_mitigation(
+        domain.mitigations, mitigation, domain=domain.name, option=option
+    )
 
 
 @dataclass(frozen=True)
@@ -360,7 +359,7 @@ def run_deploy(
     steps: int | None = None,
     perturbations: Sequence[Perturbation] | None = None,
     config: RuntimeConfig | None = None,
-    lookahead_s: float = 10.0,
+    lookahead_s: float | None = None,
     progress: Callable[[str, int, int], None] | None = None,
     mitigation: str | None = None,
 ) -> DeployResult:
@@ -379,9 +378,10 @@ def run_deploy(
         seed: Simulation seed (default: the scenario's).
         steps: Steps (default: the scenario's horizon).
         perturbations: Perturbations (default: :func:`deploy_perturbations`).
-        config: Runtime configuration (default: :class:`RuntimeConfig` with the scenario's
-            properties, else the runtime defaults).
-        lookahead_s: How far ahead the blocked-situation check predicts.
+        config: Runtime configuration (default: :class:`RuntimeConfig` with the properties of
+            :func:`~save_odd.domain.defaults.resolve_properties`).
+        lookahead_s: How far ahead the blocked-situation check predicts (None: the domain's,
+            :func:`~save_odd.domain.defaults.lookahead_s`).
         mitigation: What an episode whose predicted situation is blocked does (one of the
             domain's ``mitigations``; None: its ``default_mitigation``).
         progress: Called with ``(arm, steps done, steps)``.
@@ -390,7 +390,6 @@ def run_deploy(
         Both arms, the metrics and the timeline.
     """
     from save_odd.domain.timeline import build_timeline, plot_timeline
-    from save_odd.runtime import DEFAULT_PROPERTIES
 
     if seeds < 1:
         raise ScenarioError(f"seeds must be >= 1, got {seeds}")
@@ -403,12 +402,13 @@ def run_deploy(
         for suffix in ("", "-wal", "-shm"):
             (out / (stale + suffix)).unlink(missing_ok=True)
     action = check_mitigation(domain, mitigation or domain.default_mitigation)
-    cfg = config or RuntimeConfig(properties=scenario.properties or DEFAULT_PROPERTIES)
+    ahead = defaults.lookahead_s(domain, lookahead_s)
+    cfg = config or RuntimeConfig(properties=resolve_properties(domain, scenario))
     odd = ODD.from_yaml(scenario.odd_path())
     perts = (
         list(perturbations) if perturbations is not None else deploy_perturbations(domain, scenario)
     )
-    n = scenario.steps if steps is None else int(steps)
+    n = scenario.steps if steps is None else defaults.check_steps(scenario, int(steps))
     s = scenario.seed if seed is None else int(seed)
     started = time.perf_counter()
     arms: dict[str, ArmResult] = {}
@@ -433,7 +433,7 @@ def run_deploy(
             perturbations=perts,
             config=cfg,
             knowledge=out / db,
-            lookahead_s=lookahead_s,
+            lookahead_s=ahead,
             progress=tick,
             mitigation=action,
         )
@@ -449,7 +449,7 @@ def run_deploy(
         "perturbations": [p.spec() for p in perts],
         "initial_controller": portfolio.initial,
         "mitigation": action,
-        "lookahead_s": lookahead_s,
+        "lookahead_s": ahead,
         "config": json.loads(cfg.to_json()),
         "baseline": base.summary(),
         "save": save.summary(),

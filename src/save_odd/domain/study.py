@@ -10,13 +10,18 @@ from typing import Any
 
 import numpy as np
 
+from save_odd.domain.defaults import (
+    REPORT_FILE,
+    design_scg_file,
+    design_seed,
+    resolve_properties,
+)
 from save_odd.domain.protocol import Design, Domain, DomainScenario, Perturbation
 from save_odd.errors import ScenarioError
 
 __all__ = [
     "DesignOutcome",
     "DesignReport",
-    "design_seed",
     "evaluate_design",
     "finish_report",
     "format_param",
@@ -153,7 +158,7 @@ def evaluate_design(
         progress=progress,
     )
     scg = AugmentedSCG.from_traces(odd, traces)
-    name = f"design_{index:02d}.scg.json"
+    name = design_scg_file(index)
     scg.save(out_dir / name)
     result = check(scg, list(properties))
     values = np.asarray(result.values, dtype=np.float64)
@@ -209,7 +214,7 @@ def run_designs(
         The report (also written as ``report.json`` and ``report.md`` in ``out_dir``).
     """
     out = output_folder(out_dir)
-    props = tuple(properties or scenario.properties or domain.default_properties)
+    props = resolve_properties(domain, scenario, properties)
     chosen = (
         list(designs)
         if designs is not None
@@ -236,11 +241,6 @@ def run_designs(
             )
         )
     return finish_report(scenario, seed, episodes, props, outcomes, out)
-
-
-def design_seed(seed: int, index: int) -> int:
-    """The simulation seed of design ``index`` in a study seeded with ``seed``."""
-    return seed + 1000 * (index + 1)
 
 
 def output_folder(out_dir: str | Path) -> Path:
@@ -293,7 +293,7 @@ def write_report(report: DesignReport, out_dir: str | Path) -> tuple[Path, Path]
         The two paths.
     """
     out = Path(out_dir)
-    js = out / "report.json"
+    js = out / REPORT_FILE
     js.write_text(json.dumps(report.to_dict(), indent=2) + "\n", encoding="utf-8")
     params = list(dict.fromkeys(k for o in report.outcomes for k in o.params))
     failures = list(dict.fromkeys(k for o in report.outcomes for k in o.failures))

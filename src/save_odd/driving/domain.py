@@ -9,6 +9,7 @@ from typing import Any
 
 import numpy as np
 
+from save_odd.domain.defaults import DRIVING_LOOKAHEAD_S, DRIVING_PROPERTIES
 from save_odd.domain.protocol import Design, Domain, DomainScenario, Perturbation
 from save_odd.driving.controller import DrivingDesign, parse_design, sample_designs
 from save_odd.driving.fleet import DEFAULT_MITIGATION, MITIGATIONS, DrivingFleet
@@ -22,9 +23,9 @@ from save_odd.odd import ODD
 
 __all__ = ["DEFAULT_PROPERTIES", "DRIVING", "DrivingDomain"]
 
-DEFAULT_PROPERTIES: tuple[str, ...] = ('P<=0.05 [ F<=10 "f1" ]', 'P<=0.04 [ F<=10 "f2" ]')
-"""The requirements of a driving design study whose scenario names none: those of
-``examples/driving/scenario.yaml`` (f1, then f2, within ten steps; docs/driving.md)."""
+DEFAULT_PROPERTIES: tuple[str, ...] = DRIVING_PROPERTIES
+"""The requirements of a driving design study whose scenario names none
+(:data:`~save_odd.domain.defaults.DRIVING_PROPERTIES`)."""
 
 
 def _scenario(scenario: DomainScenario) -> DrivingScenario:
@@ -50,6 +51,7 @@ class DrivingDomain:
         default_perturbations: More, faster and aggressive traffic from 10 s on (deployment.yaml).
         default_design: highway-env's own IDM/MOBIL parameters (time gap 1.5 s, ...).
         default_properties: f1 and f2 within ten steps, the example scenario's requirements.
+        default_lookahead_s: How far ahead a deployment predicts (3 s at constant velocities).
     """
 
     name: str = "driving"
@@ -61,6 +63,7 @@ class DrivingDomain:
     default_perturbations: tuple[str, ...] = DEFAULT_PERTURBATIONS
     default_design: str = DrivingDesign().label
     default_properties: tuple[str, ...] = DEFAULT_PROPERTIES
+    default_lookahead_s: float = DRIVING_LOOKAHEAD_S
 
     def read_scenario(self, path: Path) -> DrivingScenario:
         """The driving scenario file (one line naming file, line and field when wrong)."""

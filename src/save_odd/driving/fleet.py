@@ -8,6 +8,8 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from save_odd.domain.defaults import DRIVING_LOOKAHEAD_S, DRIVING_MITIGATION, check_mitigation
+from save_odd.domain.defaults import lookahead_s as resolve_lookahead
 from save_odd.domain.protocol import Design, FleetStep
 from save_odd.driving.observe import OBSERVATIONS, observe_scene
 from save_odd.driving.scene import ACTIONS
@@ -20,9 +22,8 @@ __all__ = ["DEFAULT_MITIGATION", "MITIGATIONS", "DrivingFleet", "predicted_situa
 MITIGATIONS: tuple[str, ...] = ACTIONS
 """What ``deploy --mitigation`` accepts: ``controller`` (no mitigation) or one of the actions."""
 
-DEFAULT_MITIGATION = "larger-gap"
-"""The default: the time headway is what f1 watches, and a larger desired gap keeps the ego's
-lane and speed otherwise."""
+DEFAULT_MITIGATION = DRIVING_MITIGATION
+"""The default mitigation (:data:`~save_odd.domain.defaults.DRIVING_MITIGATION`)."""
 
 
 def predicted_situations(sim: DrivingSim, odd: ODD, lookahead_s: float) -> NDArray[np.int64]:
@@ -55,21 +56,16 @@ class DrivingFleet:
         *,
         odd: ODD,
         mitigation: str = DEFAULT_MITIGATION,
-        lookahead_s: float = 3.0,
+        lookahead_s: float = DRIVING_LOOKAHEAD_S,
     ) -> None:
-        if mitigation not in MITIGATIONS:
-            raise ScenarioError(
-                f"unknown mitigation {mitigation!r} (known: {', '.join(MITIGATIONS)})"
-            )
+        check_mitigation(MITIGATIONS, mitigation, domain="driving")
         if initial not in designs:
             raise ScenarioError(f"initial controller {initial!r} is not among the designs")
-        if not lookahead_s >= 0:
-            raise ScenarioError(f"lookahead_s must be >= 0, got {lookahead_s}")
         self.sim = sim
         self.designs = dict(designs)
         self.odd = odd
         self.mitigation = mitigation
-        self.lookahead_s = float(lookahead_s)
+        self.lookahead_s = resolve_lookahead(None, lookahead_s)
         self.controller = initial
         self.blocked: tuple[str, ...] = ()
         self.switches = 0

@@ -8,6 +8,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 from numpy.typing import NDArray
 
+from save_odd.domain.defaults import batch_seed
 from save_odd.domain.protocol import Design, FleetStep, Perturbation
 from save_odd.driving.observe import OBSERVATIONS
 from save_odd.driving.scenario import DrivingScenario
@@ -79,7 +80,8 @@ def simulate_traces(
 ) -> pd.DataFrame:
     """Simulate ``episodes`` episodes (batches of ``batch``) and return their trace table.
 
-    Batch ``b`` uses seed ``seed + b``, so the same seed and episode count give the same table.
+    Batch ``b`` uses :func:`~save_odd.domain.defaults.batch_seed` ``(seed, b)``, so the same
+    seed and episode count give the same table.
 
     Args:
         scenario: The scenario.
@@ -108,7 +110,7 @@ def simulate_traces(
     done, next_id = 0, 0
     for b, first in enumerate(range(0, episodes, max(1, batch))):
         n = min(batch, episodes - first)
-        sim = DrivingSim(scenario, design, n, seed + b, perturbations=perturbations)
+        sim = DrivingSim(scenario, design, n, batch_seed(seed, b), perturbations=perturbations)
         run: list[FleetStep] = []
         for _ in range(length):
             run.append(sim.step())

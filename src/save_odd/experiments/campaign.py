@@ -41,9 +41,9 @@ def replicate_seed(seed: int, index: int) -> int:
     >>> replicate_seed(0, 0) == replicate_seed(0, 0) != replicate_seed(0, 1)
     True
     """
-    import numpy as np
+    from save_odd.domain.defaults import stream_seed
 
-    return int(np.random.SeedSequence(seed, spawn_key=(index,)).generate_state(1)[0])
+    return stream_seed(seed, index)
 
 
 @dataclass(frozen=True)
@@ -60,10 +60,10 @@ class CampaignSpec:
         drop: Names of the scenario's perturbations left out (a sweep replaces one).
         mitigations: SAVE's mitigations: the first is the ``save`` arm, each other one an arm
             ``save-NAME``; the baseline runs on the same seeds.
-        properties: Requirements (empty: the scenario's, else the runtime defaults).
+        properties: Requirements (empty: the scenario's, else the domain's).
         forgetting: The loop's forgetting factor (None: the default).
         max_sinks: Most situations blocked (None: the default).
-        lookahead_s: How far ahead the blocked-situation check predicts.
+        lookahead_s: How far ahead the blocked-situation check predicts (None: the domain's).
     """
 
     scenario: str
@@ -77,7 +77,7 @@ class CampaignSpec:
     properties: tuple[str, ...] = ()
     forgetting: float | None = None
     max_sinks: int | None = None
-    lookahead_s: float = 10.0
+    lookahead_s: float | None = None
     extra: dict[str, Any] = field(default_factory=dict, compare=False)
     """Labels saved with the campaign (e.g. a sweep's strength); not compared on restart."""
 
@@ -162,6 +162,7 @@ def run_replicate(task: ReplicateTask) -> dict[str, Any]:
         sc = sc.without_perturbations(spec.drop)
     portfolio = load_portfolio(domain, spec.designs)
     config = deploy_config(
+        domain,
         sc,
         properties=list(spec.properties) or None,
         forgetting=spec.forgetting,

@@ -10,6 +10,7 @@ from pathlib import Path
 from typing import Any
 
 from save_odd.domain import Design, Domain, DomainScenario
+from save_odd.domain.defaults import DESIGNS_FOLDER, REPORT_FILE, design_name, resolve_properties
 from save_odd.domain.deploy import DeployResult, load_portfolio, run_deploy
 from save_odd.domain.study import DesignReport, run_designs
 from save_odd.engine import normalise_properties
@@ -96,7 +97,7 @@ def run_case_study(
             f"{deployment_path}: of the {dep_domain.name} domain, but {scenario_path} is of "
             f"the {domain.name} domain"
         )
-    props = list(pre.properties) or list(domain.default_properties)
+    props = list(resolve_properties(domain, pre))
     out.mkdir(parents=True, exist_ok=True)
 
     t0 = time.perf_counter()
@@ -107,7 +108,7 @@ def run_case_study(
         n_designs=designs,
         seed=seed,
         episodes=episodes,
-        out_dir=out / "designs",
+        out_dir=out / DESIGNS_FOLDER,
         properties=props,
         progress=lambda i, done: tick(
             f"designs: {i + 1}/{designs}", i * steps + done, designs * steps
@@ -116,7 +117,7 @@ def run_case_study(
     seconds["designs"] = time.perf_counter() - t0
 
     t0 = time.perf_counter()
-    portfolio = load_portfolio(domain, out / "designs")
+    portfolio = load_portfolio(domain, out / DESIGNS_FOLDER)
     deploy = run_deploy(
         domain,
         dep,
@@ -137,7 +138,7 @@ def run_case_study(
     sim_rq1 = run_rq1(
         variants=20,
         seed=seed,
-        pre_models=design_models(out / "designs", domain)[0],
+        pre_models=design_models(out / DESIGNS_FOLDER, domain)[0],
         properties=normalise_properties(props),
     )
     (out / "rq1-simulator.json").write_text(json.dumps(sim_rq1.to_dict(), indent=2) + "\n")
@@ -192,10 +193,7 @@ def design_models(
     from save_odd.domain.registry import DEFAULT_DOMAIN, get_domain
 
     portfolio = load_portfolio(domain or get_domain(DEFAULT_DOMAIN), folder)
-    data = json.loads((Path(folder) / "report.json").read_text(encoding="utf-8"))
-    safe = [
-        portfolio.scgs[f"design_{i:02d}"]
-        for i in data.get("safe_designs", [])
-        if f"design_{i:02d}" in portfolio.scgs
-    ]
+    data = json.loads((Path(folder) / REPORT_FILE).read_text(encoding="utf-8"))
+    names = [design_name(i) for i in data.get("safe_designs", [])]
+    safe = [portfolio.scgs[name] for name in names if name in portfolio.scgs]
     return safe or list(portfolio.scgs.values()), list(data["properties"])

@@ -60,14 +60,15 @@ def run_designs_on(
     """:func:`~save_odd.domain.study.run_designs` with the designs spread over ``executor``.
 
     The same designs, seeds and report as ``run_designs`` (the designs are sampled here from
-    the domain, each simulated with :func:`~save_odd.domain.study.design_seed`, unless
+    the domain, each simulated with :func:`~save_odd.domain.defaults.design_seed`, unless
     ``designs`` are given); the workers find the domain by name in the registry and write the
     SCG files, so they must see ``out_dir``. ``progress`` is called with ``(designs done,
     designs)``.
     """
     import numpy as np
 
-    from save_odd.domain.study import design_seed, finish_report, output_folder
+    from save_odd.domain.defaults import design_seed
+    from save_odd.domain.study import finish_report, output_folder
 
     out = output_folder(out_dir)
     chosen = (

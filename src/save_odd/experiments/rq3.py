@@ -11,6 +11,7 @@ from pathlib import Path
 from typing import Any
 
 from save_odd.analysis import synthesise
+from save_odd.domain.defaults import PAPER_PROPERTIES
 from save_odd.engine import check, normalise_properties
 from save_odd.engine.testing import random_scg
 from save_odd.errors import ExperimentError, OptionError
@@ -20,7 +21,6 @@ from save_odd.scg import AugmentedSCG
 __all__ = ["DEFAULT_SIZES", "Rq3Row", "authors_prism_rows", "run_rq3", "timed"]
 
 DEFAULT_SIZES = (5, 10, 50, 100, 200, 500, 1000, 2000, 5000)
-RQ3_PROPERTIES = ('P<0.99 [ F<=50 "f1" ]', 'P<0.95 [ F<=50 "f2" ]')
 PER_SITUATION_CAP = 20
 """Storm once per situation is timed on at most this many situations, then scaled."""
 
@@ -66,7 +66,7 @@ def run_rq3(
         DependencyNotInstalled: ``storm=True`` without stormpy (callers that would rather skip
             Storm ask :func:`save_odd.engine.storm.storm_missing` first).
     """
-    props = normalise_properties(list(RQ3_PROPERTIES))
+    props = normalise_properties(list(PAPER_PROPERTIES))
     rows: list[Rq3Row] = []
     if storm:
         from save_odd.engine.storm import build_storm_model, check_per_situation, require_stormpy

@@ -14,8 +14,8 @@ from typing import TYPE_CHECKING, Any, cast
 import numpy as np
 from numpy.typing import NDArray
 
+from save_odd.domain.defaults import MARITIME_LOOKAHEAD_S, MARITIME_MITIGATION, check_mitigation
 from save_odd.domain.deploy import ArmResult, DeployResult, Portfolio, deploy_config
-from save_odd.errors import ScenarioError
 from save_odd.maritime.controller import ControllerDesign
 from save_odd.maritime.geometry import mass_view
 from save_odd.maritime.manoeuvres import CONTROLLER, MANOEUVRES
@@ -57,9 +57,8 @@ than the selected controller (it steers the ship), one of the simulator's
 ``starboard``) whenever the situation predicted on straight courses is blocked, or
 :data:`PREDICTIVE`."""
 
-DEFAULT_MITIGATION = "slow-down"
-"""The default mitigation: among the fewest failures in every comparison measured, the
-predictive one included (docs/maritime.md has what each one does to f1 and f2)."""
+DEFAULT_MITIGATION = MARITIME_MITIGATION
+"""The default mitigation (:data:`~save_odd.domain.defaults.MARITIME_MITIGATION`)."""
 
 
 class FleetSystem:
@@ -89,12 +88,9 @@ class FleetSystem:
         action: str = DEFAULT_MITIGATION,
         *,
         odd: ODD | None = None,
-        lookahead_s: float = 10.0,
+        lookahead_s: float = MARITIME_LOOKAHEAD_S,
     ) -> None:
-        if action not in DEPLOY_MITIGATIONS:
-            known = ", ".join(DEPLOY_MITIGATIONS)
-            raise ScenarioError(f"unknown mitigation {action!r} (known: {known})")
-        self.action = action
+        self.action = check_mitigation(DEPLOY_MITIGATIONS, action, domain="maritime")
         self.sim = sim
         self.designs = dict(designs)
         self.controller: str | None = None

@@ -10,10 +10,10 @@ from __future__ import annotations
 from collections.abc import Callable, Sequence
 from pathlib import Path
 
+from save_odd.domain.defaults import PAPER_PROPERTIES
 from save_odd.domain.study import (
     DesignOutcome,
     DesignReport,
-    design_seed,
     finish_report,
     output_folder,
     write_report,
@@ -26,7 +26,6 @@ __all__ = [
     "PAPER_PROPERTIES",
     "DesignOutcome",
     "DesignReport",
-    "design_seed",
     "evaluate_design",
     "finish_report",
     "output_folder",
@@ -34,9 +33,6 @@ __all__ = [
     "sampled_controllers",
     "write_report",
 ]
-
-PAPER_PROPERTIES: tuple[str, ...] = ('P<0.99 [ F<=50 "f1" ]', 'P<0.95 [ F<=50 "f2" ]')
-"""The paper's safety properties of the maritime case study."""
 
 
 def sampled_controllers(

@@ -10,11 +10,11 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 from numpy.typing import NDArray
 
+from save_odd.domain.defaults import MARITIME_LOOKAHEAD_S, PAPER_PROPERTIES
 from save_odd.domain.protocol import Design, DomainScenario, FleetStep, Perturbation
 from save_odd.errors import ScenarioError
 from save_odd.maritime.controller import ControllerDesign
 from save_odd.maritime.deploy import DEFAULT_MITIGATION, DEPLOY_MITIGATIONS, FleetSystem
-from save_odd.maritime.designs import PAPER_PROPERTIES
 from save_odd.maritime.geometry import FAILURE_NAMES, StepResult
 from save_odd.maritime.manoeuvres import MANOEUVRES
 from save_odd.maritime.perturbations import DEFAULT_PERTURBATIONS
@@ -155,6 +155,7 @@ class MaritimeDomain:
     default_perturbations: tuple[str, ...] = DEFAULT_PERTURBATIONS
     default_design: str = "1,1,1"
     default_properties: tuple[str, ...] = PAPER_PROPERTIES
+    default_lookahead_s: float = MARITIME_LOOKAHEAD_S
 
     def __reduce__(self) -> str:
         """Pickled by name: the one :data:`MARITIME` of the process that loads it."""

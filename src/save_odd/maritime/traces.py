@@ -8,6 +8,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd  # type: ignore[import-untyped, unused-ignore]
 
+from save_odd.domain.defaults import batch_seed
 from save_odd.engine.budget import require_memory
 from save_odd.errors import ScenarioError
 from save_odd.maritime.controller import ControllerDesign
@@ -99,7 +100,8 @@ def simulate_traces(
 ) -> pd.DataFrame:
     """Simulate ``episodes`` episodes (in batches run in parallel) and return their traces.
 
-    Batch ``b`` uses seed ``seed + b``, so the same seed and episode count give the same table.
+    Batch ``b`` uses :func:`~save_odd.domain.defaults.batch_seed` ``(seed, b)``, so the same
+    seed and episode count give the same table.
 
     Args:
         scenario: The scenario.
@@ -135,7 +137,7 @@ def simulate_traces(
     done, next_id = 0, 0
     for b, first in enumerate(range(0, episodes, batch)):
         n = min(batch, episodes - first)
-        sim = MaritimeSim(scenario, controller, n, seed + b, perturbations=perturbations)
+        sim = MaritimeSim(scenario, controller, n, batch_seed(seed, b), perturbations=perturbations)
         base = done
 
         def tick(step: int, base: int = base, n: int = n) -> None:

@@ -10,6 +10,8 @@ from typing import Any
 import numpy as np
 
 from save_odd.analysis import data_needed, explain
+from save_odd.domain.defaults import PAPER_PROPERTIES as DEFAULT_PROPERTIES
+from save_odd.domain.defaults import REPORT_FILE
 from save_odd.engine import CheckResult, check
 from save_odd.engine.robust import robust_check
 from save_odd.errors import ExperimentError
@@ -26,7 +28,6 @@ from save_odd.scg import AugmentedSCG, load_any
 
 __all__ = ["DEFAULT_PROPERTIES", "build_report", "collect_sections"]
 
-DEFAULT_PROPERTIES = ('P<0.99 [ F<50 "f1" ]', 'P<0.95 [ F<50 "f2" ]')
 """The paper's requirements, used for SCG files when the run names none."""
 
 
@@ -341,7 +342,7 @@ def collect_sections(
         if f.name in handlers:
             rank, handler = handlers[f.name]
             ranked.append((rank, k, handler(f, _read(f))))
-        elif f.name == "report.json" and "designs" in _read(f):
+        elif f.name == REPORT_FILE and "designs" in _read(f):
             ranked.append((2, k, _designs(f, _read(f))))
         elif (
             f.suffix == ".json"

@@ -11,6 +11,7 @@ import numpy as np
 import pandas as pd
 from numpy.typing import NDArray
 
+from save_odd.domain.defaults import AIS_PROPERTIES
 from save_odd.odd import ODD
 
 if TYPE_CHECKING:
@@ -32,9 +33,9 @@ __all__ = [
 
 THIN_ROW = 30
 """Rows resting on fewer observed transitions than this are thin: their intervals are drawn."""
-DEFAULT_PROPERTIES: tuple[str, ...] = ('P<=0.1 [ F<=10 ("f1" | "f2") ]',)
-"""Per-situation property checked for the criticality figure: a failure (f1 or f2) within 10
-steps (10 minutes at a 60 s step) has probability at most 0.1."""
+DEFAULT_PROPERTIES: tuple[str, ...] = AIS_PROPERTIES
+"""Per-situation property checked for the criticality figure
+(:data:`~save_odd.domain.defaults.AIS_PROPERTIES`)."""
 
 
 @dataclass(frozen=True)
