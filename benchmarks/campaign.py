@@ -27,10 +27,11 @@ import tempfile
 import time
 from pathlib import Path
 
+from save_odd.domain.deploy import auto_designs
 from save_odd.experiments.campaign import CampaignSpec
 from save_odd.experiments.executor import Executor
 from save_odd.experiments.rq2 import run_rq2
-from save_odd.maritime.deploy import auto_designs
+from save_odd.maritime.domain import MARITIME
 from save_odd.maritime.scenario import read_scenario
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -140,7 +141,7 @@ def main() -> None:
     with tempfile.TemporaryDirectory() as t:
         tmp = Path(t)
         sc = read_scenario(SCENARIO)
-        auto_designs(sc, tmp / "designs", properties=sc.properties)
+        auto_designs(MARITIME, sc, tmp / "designs", properties=sc.properties)
         spec = CampaignSpec(
             scenario=str(SCENARIO),
             designs=str(tmp / "designs"),

@@ -297,12 +297,13 @@ def maritime_stream(n: int, seed: int = 5, streams: int = 8) -> list[Observation
 
 def kill_restart(total: int, kills: int, every: float, tmp: Path) -> dict[str, Any]:
     from save_odd.cli.serve import build_setup
-    from save_odd.maritime.deploy import auto_designs
+    from save_odd.domain.deploy import auto_designs
+    from save_odd.maritime.domain import MARITIME
     from save_odd.maritime.scenario import read_scenario
 
     designs = tmp / "designs"
     if not designs.is_dir():
-        auto_designs(read_scenario(SCENARIO), designs, n_designs=2, episodes=2)
+        auto_designs(MARITIME, read_scenario(SCENARIO), designs, n_designs=2, episodes=2)
     obs = maritime_stream(total)
     ref_db = tmp / f"ref{every:g}.sqlite"
     ref = LoopHost(

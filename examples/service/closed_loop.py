@@ -22,14 +22,10 @@ import sys
 from collections.abc import Sequence
 from pathlib import Path
 
+from save_odd.domain.deploy import deploy_perturbations, load_portfolio
 from save_odd.errors import SaveOddError
-from save_odd.maritime.deploy import (
-    DEFAULT_MITIGATION,
-    FleetSystem,
-    Portfolio,
-    deploy_perturbations,
-    load_portfolio,
-)
+from save_odd.maritime.deploy import DEFAULT_MITIGATION, FleetSystem, Portfolio
+from save_odd.maritime.domain import MARITIME
 from save_odd.maritime.perturbations import Perturbation
 from save_odd.maritime.scenario import Scenario, read_scenario
 from save_odd.maritime.simulator import MaritimeSim
@@ -59,13 +55,13 @@ def run_fleet(
     sim = MaritimeSim(
         scenario, portfolio.designs[portfolio.initial], seeds, seed, perturbations=perturbations
     )
-    fleet = FleetSystem(sim, portfolio.designs, mitigation)
+    fleet = FleetSystem(sim, portfolio.designs, mitigation=mitigation)
     fleet.controller = portfolio.initial
     state = client.state()  # resynchronise, as MapeLoop.open does
     fleet.apply(state["controller"], tuple(state["blocked"]))
     decisions: list[Decision] = []
     for t in range(steps):
-        obs = fleet.step(fleet.mitigation(odd, lookahead_s))
+        obs = fleet.step(fleet.mitigating(odd, lookahead_s))
         batch = [
             Observation(
                 seq=t * seeds + e + 1,
@@ -101,7 +97,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = parser.parse_args(argv)
     try:
         scenario = read_scenario(args.scenario)
-        portfolio = load_portfolio(args.designs)
+        portfolio = load_portfolio(MARITIME, args.designs)
         with SaveClient(args.url, token=os.environ.get("SAVE_ODD_TOKEN") or None) as client:
             decisions = run_fleet(
                 client,
@@ -110,7 +106,7 @@ def main(argv: Sequence[str] | None = None) -> int:
                 seeds=args.seeds,
                 seed=scenario.seed if args.seed is None else args.seed,
                 steps=scenario.steps if args.steps is None else args.steps,
-                perturbations=deploy_perturbations(scenario),
+                perturbations=deploy_perturbations(MARITIME, scenario),
                 mitigation=args.mitigation,
             )
             state = client.state()

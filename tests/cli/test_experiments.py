@@ -7,7 +7,8 @@ from pathlib import Path
 import pytest
 
 from save_odd.cli.app import run_app
-from save_odd.maritime.deploy import auto_designs
+from save_odd.domain.deploy import auto_designs
+from save_odd.maritime.domain import MARITIME
 from save_odd.maritime.scenario import read_scenario
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -19,7 +20,7 @@ DEPLOYMENT = str(ROOT / "examples" / "maritime" / "deployment.yaml")
 def designs(tmp_path_factory: pytest.TempPathFactory) -> str:
     quick = read_scenario(SCENARIO).model_copy(update={"horizon_s": 60.0})
     folder = tmp_path_factory.mktemp("designs")
-    auto_designs(quick, folder, n_designs=2, episodes=2)
+    auto_designs(MARITIME, quick, folder, n_designs=2, episodes=2)
     return str(folder)
 
 

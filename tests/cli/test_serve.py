@@ -15,11 +15,12 @@ SCENARIO = REPO / "examples" / "maritime" / "scenario.yaml"
 
 @pytest.fixture(scope="module")
 def designs(tmp_path_factory):
-    from save_odd.maritime.deploy import auto_designs
+    from save_odd.domain.deploy import auto_designs
+    from save_odd.maritime.domain import MARITIME
     from save_odd.maritime.scenario import read_scenario
 
     out = tmp_path_factory.mktemp("designs")
-    auto_designs(read_scenario(SCENARIO), out, n_designs=2, episodes=2)
+    auto_designs(MARITIME, read_scenario(SCENARIO), out, n_designs=2, episodes=2)
     return out
 
 
@@ -43,9 +44,10 @@ def test_the_command_line_loads_no_web_framework():
 
 def test_build_setup_is_deploys_save_arm(designs, tmp_path):
     from save_odd.cli.serve import build_setup
-    from save_odd.maritime.deploy import load_portfolio
+    from save_odd.domain.deploy import load_portfolio
+    from save_odd.maritime.domain import MARITIME
 
-    portfolio = load_portfolio(designs)
+    portfolio = load_portfolio(MARITIME, designs)
     setup = build_setup(SCENARIO, str(designs), tmp_path / "k.sqlite")
     assert setup.controller == portfolio.initial
     assert set(setup.candidates) == set(portfolio.designs)

@@ -73,13 +73,15 @@ def test_design_study_report_unchanged(study: Path) -> None:
 
 @pytest.mark.parametrize("mitigation", MITIGATIONS)
 def test_deploy_metrics_unchanged(tmp_path: Path, study: Path, mitigation: str) -> None:
-    from save_odd.maritime.deploy import load_portfolio, run_deploy
+    from save_odd.domain.deploy import load_portfolio, run_deploy
+    from save_odd.maritime.domain import MARITIME
     from save_odd.maritime.perturbations import parse_perturbation
     from save_odd.maritime.scenario import read_scenario
 
     result = run_deploy(
+        MARITIME,
         read_scenario(DEPLOYMENT),
-        load_portfolio(study),
+        load_portfolio(MARITIME, study),
         tmp_path,
         seeds=6,
         steps=200,

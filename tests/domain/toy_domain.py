@@ -8,7 +8,7 @@ walker where it is when its next step up would enter a blocked situation.
 
 from __future__ import annotations
 
-from collections.abc import Callable, Collection, Mapping, Sequence
+from collections.abc import Collection, Sequence
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
@@ -18,8 +18,9 @@ import yaml
 from numpy.typing import NDArray
 
 from save_odd.domain import FleetStep
+from save_odd.domain.fleet import ManagedSimulatorFleet
+from save_odd.domain.simulated import SimulatedDomain
 from save_odd.errors import ScenarioError
-from save_odd.odd import ODD
 
 __all__ = ["TOY", "ToyDesign", "ToyDomain", "ToyPush", "ToyScenario"]
 
@@ -122,50 +123,34 @@ class ToySimulator:
         self.design = design
 
 
-class ToyFleet:
+class ToyFleet(ManagedSimulatorFleet):
     """The managed walkers: a walker whose step up enters a blocked situation stays."""
 
-    def __init__(self, sim: ToySimulator, designs: Mapping[str, Any], odd: ODD, stay: bool):
-        self.sim, self.designs, self.odd, self.stay = sim, dict(designs), odd, stay
-        self.blocked: tuple[str, ...] = ()
-        self.controller: str | None = None
-        self.switches = self.stays = 0
+    domain = "toy"
+    mitigations = ("controller", "stay")
+    actions = ("controller", "stay")
 
-    def apply(self, controller: str | None, blocked_situations: tuple[str, ...]) -> None:
-        """Switch controller, block situations."""
-        if controller is not None and controller != self.controller:
-            self.sim.set_controller(self.designs[controller])
-            self.switches += 1
-            self.controller = controller
-        self.blocked = tuple(blocked_situations)
-
-    def step(self) -> FleetStep:
-        """One step, staying where a step up would enter a blocked situation."""
-        action = None
-        if self.stay and self.blocked:
-            ids = np.array([s.id for s in self.odd.situations] + [""], dtype=object)
-            ahead = ids[self.odd.classify_columns({"x": self.sim.x + 1}).index]
-            action = np.isin(ahead, list(self.blocked)).astype(np.int8)
-            self.stays += int(action.sum())
-        return self.sim.step(action)
-
-    def statistics(self) -> dict[str, Any]:
-        """Stays and switches."""
-        return {"mitigation_steps": self.stays, "controller_switches": self.switches}
+    def predicted_situations(self) -> NDArray[np.int64]:
+        """Where every walker would be after a step up."""
+        assert self.odd is not None
+        index: NDArray[np.int64] = self.odd.classify_columns({"x": self.sim.x + 1}).index
+        return index
 
 
-class ToyDomain:
+class ToyDomain(SimulatedDomain):
     """Random walkers."""
 
     name: str = "toy"
     failure_names: tuple[str, ...] = ("", "f1", "f2")
     observations: tuple[str, ...] = ("x",)
-    actions: tuple[str, ...] = ("controller", "stay")
-    mitigations: tuple[str, ...] = ("controller", "stay")
+    actions: tuple[str, ...] = ToyFleet.actions
+    mitigations: tuple[str, ...] = ToyFleet.mitigations
     default_mitigation: str = "stay"
     default_perturbations: tuple[str, ...] = ("push:0.9@20",)
     default_design: str = "0.5"
     default_properties: tuple[str, ...] = ('P<=0.5 [ F<=10 "f2" ]',)
+    trace_batch = 100_000  # every walker in one batch
+    fleet_class = ToyFleet
 
     def read_scenario(self, path: Path) -> ToyScenario:
         """The YAML file."""
@@ -210,62 +195,6 @@ class ToyDomain:
         """``episodes`` walkers."""
         pushes = scenario.perturbation_list() if perturbations is None else perturbations
         return ToySimulator(design, episodes, seed, pushes)
-
-    def simulate_traces(
-        self,
-        scenario: Any,
-        design: Any,
-        *,
-        episodes: int,
-        seed: int,
-        perturbations: Sequence[Any] | None = None,
-        progress: Callable[[int], None] | None = None,
-    ) -> Any:
-        """One row per walker and step; a failure starts a new trace episode."""
-        import pandas as pd
-
-        sim = self.simulator(scenario, design, episodes, seed, perturbations)
-        rows = []
-        episode = np.arange(episodes)
-        start = np.zeros(episodes, dtype=np.int64)
-        next_id = episodes
-        for t in range(scenario.steps):
-            obs = sim.step()
-            for e in range(episodes):
-                code = int(obs.failure[e])
-                rows.append(
-                    (
-                        int(episode[e]),
-                        t - int(start[e]),
-                        int(obs.values["x"][e]),
-                        self.failure_names[code],
-                    )
-                )
-                if code:
-                    episode[e], start[e], next_id = next_id, t + 1, next_id + 1
-            if progress is not None:
-                progress((t + 1) * episodes)
-        frame = pd.DataFrame(rows, columns=["episode", "step", "x", "failure"])
-        return frame.sort_values(["episode", "step"], kind="stable").reset_index(drop=True)
-
-    def fleet(
-        self,
-        scenario: Any,
-        designs: Mapping[str, Any],
-        initial: str,
-        *,
-        episodes: int,
-        seed: int,
-        perturbations: Sequence[Any],
-        mitigation: str,
-        odd: ODD,
-        lookahead_s: float,
-    ) -> ToyFleet:
-        """The managed walkers."""
-        sim = ToySimulator(designs[initial], episodes, seed, perturbations)
-        fleet = ToyFleet(sim, designs, odd, stay=mitigation == "stay")
-        fleet.controller = initial
-        return fleet
 
 
 TOY = ToyDomain()

@@ -4,8 +4,9 @@ import numpy as np
 import pytest
 
 from save_odd.driving.controller import DrivingDesign
+from save_odd.driving.domain import DRIVING
 from save_odd.driving.scenario import DrivingScenario
-from save_odd.driving.traces import TRACE_COLUMNS, simulate_traces
+from save_odd.driving.traces import TRACE_COLUMNS
 from save_odd.engine import check
 from save_odd.engine.storm import storm_missing
 from save_odd.errors import ScenarioError
@@ -20,7 +21,9 @@ def table(small: DrivingScenario) -> object:
     strict = small.model_copy(
         update={"thresholds": small.thresholds.model_copy(update={"headway_s": 2.0})}
     )
-    return simulate_traces(strict, DrivingDesign(time_gap_s=0.5), episodes=3, seed=0, batch=2)
+    return DRIVING.simulate_traces(
+        strict, DrivingDesign(time_gap_s=0.5), episodes=3, seed=0, batch=2
+    )
 
 
 def test_table_format(table: object, small: DrivingScenario) -> None:
@@ -37,14 +40,14 @@ def test_table_format(table: object, small: DrivingScenario) -> None:
 
 
 def test_same_seed_same_table(small: DrivingScenario) -> None:
-    a = simulate_traces(small, DrivingDesign(), episodes=2, seed=4, steps=4)
-    b = simulate_traces(small, DrivingDesign(), episodes=2, seed=4, steps=4)
+    a = DRIVING.simulate_traces(small, DrivingDesign(), episodes=2, seed=4, steps=4)
+    b = DRIVING.simulate_traces(small, DrivingDesign(), episodes=2, seed=4, steps=4)
     assert a.equals(b)
 
 
 def test_progress_counts_episode_steps(small: DrivingScenario) -> None:
     seen: list[int] = []
-    simulate_traces(
+    DRIVING.simulate_traces(
         small, DrivingDesign(), episodes=3, seed=0, steps=2, batch=2, progress=seen.append
     )
     assert seen[-1] == 6 and seen == sorted(seen)
@@ -56,7 +59,7 @@ def test_progress_counts_episode_steps(small: DrivingScenario) -> None:
 def test_bad_arguments(small: DrivingScenario, kwargs: dict[str, int], message: str) -> None:
     args = {"episodes": 1, "seed": 0, **kwargs}
     with pytest.raises(ScenarioError, match=message):
-        simulate_traces(small, DrivingDesign(), **args)  # type: ignore[arg-type]
+        DRIVING.simulate_traces(small, DrivingDesign(), **args)  # type: ignore[arg-type]
 
 
 def test_learn_and_check_end_to_end(table: object, odd: ODD) -> None:

@@ -6,8 +6,9 @@ from pathlib import Path
 
 import pytest
 
+from save_odd.domain.deploy import auto_designs
 from save_odd.experiments.campaign import CampaignSpec
-from save_odd.maritime.deploy import auto_designs
+from save_odd.maritime.domain import MARITIME
 from save_odd.maritime.scenario import read_scenario
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -22,7 +23,7 @@ DRIFT = ("reckless:1@0", "speedup:3@0", "crowd:10@0")
 def designs_folder(tmp_path_factory: pytest.TempPathFactory) -> Path:
     quick = read_scenario(SCENARIO).model_copy(update={"horizon_s": 60.0})
     folder = tmp_path_factory.mktemp("campaign-designs")
-    auto_designs(quick, folder, n_designs=2, episodes=2)
+    auto_designs(MARITIME, quick, folder, n_designs=2, episodes=2)
     return folder
 
 

@@ -6,7 +6,8 @@ from pathlib import Path
 import pytest
 
 from save_odd.cli.app import run_app
-from save_odd.experiments.designs import run_designs_on
+from save_odd.domain.study import run_designs as run_on
+from save_odd.experiments.designs import executor_runner
 from save_odd.experiments.executor import Executor
 from save_odd.maritime.designs import run_designs
 from save_odd.maritime.domain import MARITIME
@@ -21,12 +22,11 @@ def test_designs_on_two_workers_equal_run_designs(tmp_path: Path) -> None:
     kw = {"n_designs": 3, "seed": 4, "episodes": 2, "properties": ('P<=0.5 [ F<=20 "f1" ]',)}
     a = run_designs(sc, out_dir=tmp_path / "a", **kw)  # type: ignore[arg-type]
     ticks: list[int] = []
-    b = run_designs_on(
+    b = run_on(
         MARITIME,
         sc,
         out_dir=tmp_path / "b",
-        executor=Executor(workers=2),
-        progress=lambda d, t: ticks.append(d),
+        run_tasks=executor_runner(Executor(workers=2), lambda d, t: ticks.append(d)),
         **kw,  # type: ignore[arg-type]
     )
     assert a.to_dict() == b.to_dict()

@@ -6,15 +6,11 @@ import json
 import numpy as np
 import pytest
 
+from save_odd.domain.deploy import auto_designs, deploy_perturbations, load_portfolio, run_deploy
 from save_odd.errors import ScenarioError
 from save_odd.maritime.controller import ControllerDesign
-from save_odd.maritime.deploy import (
-    FleetSystem,
-    auto_designs,
-    deploy_perturbations,
-    load_portfolio,
-    run_deploy,
-)
+from save_odd.maritime.deploy import FleetSystem
+from save_odd.maritime.domain import MARITIME
 from save_odd.maritime.perturbations import DEFAULT_PERTURBATIONS
 from save_odd.maritime.scenario import read_scenario
 from save_odd.runtime import Knowledge, RuntimeConfig
@@ -27,21 +23,25 @@ STRICT = RuntimeConfig(properties=('P<0.0001 [ F<50 "f1" ]',), max_sinks=2)
 @pytest.fixture(scope="module")
 def portfolio(tmp_path_factory, scenario):
     quick = scenario.model_copy(update={"horizon_s": 60.0})
-    return auto_designs(quick, tmp_path_factory.mktemp("designs"), n_designs=2, episodes=2)
+    return auto_designs(
+        MARITIME, quick, tmp_path_factory.mktemp("designs"), n_designs=2, episodes=2
+    )
 
 
 def test_missing_designs_folder(tmp_path):
     with pytest.raises(ScenarioError, match="does not exist"):
-        load_portfolio(tmp_path / "nope")
+        load_portfolio(MARITIME, tmp_path / "nope")
 
 
 def test_default_perturbation(scenario):
     specs = ["reckless:1@150", "speedup:2@150", "crowd:6@150"]
-    assert [p.spec() for p in deploy_perturbations(scenario)] == specs
+    assert [p.spec() for p in deploy_perturbations(MARITIME, scenario)] == specs
     assert list(DEFAULT_PERTURBATIONS) == specs
-    assert len(deploy_perturbations(scenario, ["crowd:3@10"])) == 1
+    assert len(deploy_perturbations(MARITIME, scenario, ["crowd:3@10"])) == 1
     dep = read_scenario(DEPLOYMENT)
-    assert [p.spec() for p in deploy_perturbations(dep)] == specs  # the same, from the file
+    assert [
+        p.spec() for p in deploy_perturbations(MARITIME, dep)
+    ] == specs  # the same, from the file
 
 
 def test_default_perturbation_raises_learned_f2(scenario):
@@ -54,7 +54,7 @@ def test_default_perturbation_raises_learned_f2(scenario):
     odd = ODD.from_yaml(scenario.odd_path())
     design = ControllerDesign(1.911, 0.8094, 0.1229)  # design_00 of the auto study: safe
     prop = ['P<=1 [ F<=120 "f2" ]']
-    at_once = [dataclasses.replace(p, at_s=0.0) for p in deploy_perturbations(scenario)]
+    at_once = [dataclasses.replace(p, at_s=0.0) for p in deploy_perturbations(MARITIME, scenario)]
     mean_f2, seen_f2 = [], []
     for perturbations in ([], at_once):
         traces = simulate_traces(
@@ -74,17 +74,18 @@ def test_unknown_mitigation(tmp_path, scenario, portfolio):
 
     sim = MaritimeSim(scenario, ControllerDesign(1, 1, 1), 2, 0)
     with pytest.raises(ScenarioError, match="unknown mitigation"):
-        FleetSystem(sim, portfolio.designs, "anchor")
+        FleetSystem(sim, portfolio.designs, mitigation="anchor")
     with pytest.raises(ScenarioError, match="unknown mitigation"):
-        run_deploy(scenario, portfolio, tmp_path, seeds=1, steps=2, mitigation="anchor")
+        run_deploy(MARITIME, scenario, portfolio, tmp_path, seeds=1, steps=2, mitigation="anchor")
 
 
 @pytest.mark.parametrize(
     "mitigation", ["crash-stop", "starboard", "slow-down", "controller", "predictive"]
 )
 def test_deploy_writes_run_folder_and_adapts(tmp_path, scenario, portfolio, mitigation):
-    perts = deploy_perturbations(scenario, ["speedup:1.5@10"])
+    perts = deploy_perturbations(MARITIME, scenario, ["speedup:1.5@10"])
     r = run_deploy(
+        MARITIME,
         scenario,
         portfolio,
         tmp_path,
@@ -142,9 +143,10 @@ def test_cli_missing_designs_is_one_line(tmp_path, capsys):
 
 
 def test_predictive_deploy_is_deterministic_per_seed(tmp_path, scenario, portfolio):
-    perts = deploy_perturbations(scenario, ["speedup:1.5@10"])
+    perts = deploy_perturbations(MARITIME, scenario, ["speedup:1.5@10"])
     runs = [
         run_deploy(
+            MARITIME,
             scenario,
             portfolio,
             tmp_path / name,
@@ -170,15 +172,15 @@ def test_predictive_fleet_tells_only_blocked_episodes(scenario, portfolio):
 
     odd = ODD.from_yaml(scenario.odd_path())
     sim = MaritimeSim(scenario, portfolio.designs[portfolio.initial], 4, 3)
-    fleet = FleetSystem(sim, portfolio.designs, "predictive")
-    assert not fleet.mitigation(odd, 10.0).any()  # nothing blocked: nothing to keep out of
+    fleet = FleetSystem(sim, portfolio.designs, mitigation="predictive")
+    assert not fleet.mitigating(odd, 10.0).any()  # nothing blocked: nothing to keep out of
     fleet.apply(None, tuple(s.id for s in odd.situations))  # everything blocked
-    told = fleet.mitigation(odd, 10.0)
+    told = fleet.mitigating(odd, 10.0)
     assert told.all() and fleet.manoeuvre_steps == {"crash-stop": 4}
     fleet.step(told)
     assert sim.crashing.all()
     fleet.apply(None, ())
-    assert not fleet.mitigation(odd, 10.0).any() and fleet.manoeuvre_changes == 8
+    assert not fleet.mitigating(odd, 10.0).any() and fleet.manoeuvre_changes == 8
 
 
 def test_cli_unknown_mitigation_is_one_line(tmp_path, capsys):

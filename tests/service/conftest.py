@@ -23,11 +23,12 @@ def toy(tmp_path: Path) -> ServiceSetup:
 @pytest.fixture(scope="session")
 def designs(tmp_path_factory: pytest.TempPathFactory) -> Path:
     """A small `save-odd design` folder of the maritime example (2 designs x 2 episodes)."""
-    from save_odd.maritime.deploy import auto_designs
+    from save_odd.domain.deploy import auto_designs
+    from save_odd.maritime.domain import MARITIME
     from save_odd.maritime.scenario import read_scenario
 
     out = tmp_path_factory.mktemp("designs")
-    auto_designs(read_scenario(SCENARIO), out, n_designs=2, episodes=2)
+    auto_designs(MARITIME, read_scenario(SCENARIO), out, n_designs=2, episodes=2)
     return out
 
 

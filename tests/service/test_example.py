@@ -6,12 +6,8 @@ import importlib.util
 
 from support import REPO, SCENARIO, TOKEN, start_server
 
-from save_odd.maritime.deploy import (
-    deploy_config,
-    deploy_perturbations,
-    load_portfolio,
-    run_deploy,
-)
+from save_odd.domain.deploy import deploy_config, deploy_perturbations, load_portfolio, run_deploy
+from save_odd.maritime.domain import MARITIME
 from save_odd.maritime.scenario import read_scenario
 from save_odd.runtime.client import SaveClient
 
@@ -29,12 +25,15 @@ def example():
 
 def test_the_example_over_http_decides_as_deploy_in_process(designs, tmp_path):
     sc = read_scenario(SCENARIO)
-    portfolio = load_portfolio(designs)
-    perts = deploy_perturbations(sc)
+    portfolio = load_portfolio(MARITIME, designs)
+    perts = deploy_perturbations(MARITIME, sc)
     seeds, steps = 3, 250
-    config = deploy_config(sc, properties=STRICT)  # as `serve` builds it: one check a step
+    config = deploy_config(
+        MARITIME, sc, properties=STRICT
+    )  # as `serve` builds it: one check a step
     assert config.check_every == sc.time_step_s
     local = run_deploy(
+        MARITIME,
         sc,
         portfolio,
         tmp_path / "deploy",

@@ -252,40 +252,32 @@ def design(
         from save_odd.maritime.designs import sampled_controllers
 
         chosen = list(sampled_controllers(controllers, seed, modes[crash_stop]))
-    properties = tuple(prop or sc.properties or dom.default_properties)
     per = episodes * sc.steps
     with atomic_outputs() as outputs, progress_bar(json_out) as progress:
+        runner = None
         if not executor.in_process:
-            from save_odd.experiments.designs import run_designs_on
+            from save_odd.experiments.designs import executor_runner
 
             task = progress.add_task(f"designs ({executor.describe()})", total=controllers)
-            report = run_designs_on(
-                dom,
-                sc,
-                n_designs=controllers,
-                seed=seed,
-                episodes=episodes,
-                out_dir=outputs.folder(output),
-                properties=properties,
-                designs=chosen,
-                executor=executor,
-                progress=lambda done, total: progress.update(task, completed=done),
+            runner = executor_runner(
+                executor, lambda done, total: progress.update(task, completed=done)
             )
         else:
             task = progress.add_task("designs", total=controllers * per)
-            report = run_designs(
-                dom,
-                sc,
-                n_designs=controllers,
-                seed=seed,
-                episodes=episodes,
-                out_dir=outputs.folder(output),
-                properties=properties,
-                designs=chosen,
-                progress=lambda i, done: progress.update(
-                    task, completed=i * per + done, description=f"design {i + 1}/{controllers}"
-                ),
-            )
+        report = run_designs(
+            dom,
+            sc,
+            n_designs=controllers,
+            seed=seed,
+            episodes=episodes,
+            out_dir=outputs.folder(output),
+            properties=prop or None,
+            designs=chosen,
+            progress=lambda i, done: progress.update(
+                task, completed=i * per + done, description=f"design {i + 1}/{controllers}"
+            ),
+            run_tasks=runner,
+        )
     if json_out:
         print_json(report.to_dict())
         return

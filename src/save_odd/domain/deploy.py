@@ -14,27 +14,40 @@ from numpy.typing import NDArray
 
 from save_odd.domain import defaults
 from save_odd.domain.defaults import REPORT_FILE, design_name, resolve_properties
-from save_odd.domain.protocol import Design, Domain, DomainScenario, Perturbation
+from save_odd.domain.protocol import Design, Domain, DomainScenario, FleetStep, Perturbation
 from save_odd.errors import ScenarioError
 from save_odd.odd import ODD
 from save_odd.runtime import Decision, MapeLoop, Observation, RecordingSystem, RuntimeConfig
 from save_odd.scg import AugmentedSCG
 
 __all__ = [
+    "ARMS",
     "ArmResult",
+    "ArmSetup",
     "DeployResult",
     "Portfolio",
     "auto_designs",
     "check_mitigation",
     "deploy_config",
+    "deploy_metrics",
     "deploy_perturbations",
+    "latency_summary",
     "load_portfolio",
     "run_arm",
     "run_deploy",
+    "run_folder",
+    "step_observations",
+    "write_run",
 ]
 
 _BASE_KEYS = ("mitigation_steps", "controller_switches")
 """What every :meth:`~save_odd.domain.protocol.ManagedFleet.statistics` has."""
+
+ARMS: tuple[tuple[str, bool, str], ...] = (
+    ("baseline", False, "baseline.sqlite"),
+    ("save", True, "knowledge.sqlite"),
+)
+"""The two arms of a deployment: name, whether SAVE adapts, the knowledge base's file."""
 
 
 @dataclass(frozen=True)
@@ -253,22 +266,39 @@ class DeployResult:
     files: dict[str, str]
 
 
+@dataclass(frozen=True)
+class ArmSetup:
+    """What both arms of a deployment share.
+
+    Attributes:
+        seeds: Parallel episodes.
+        seed: Simulation seed (the same initial scenes in both arms).
+        steps: Steps simulated.
+        perturbations: The perturbations.
+        config: The runtime configuration of the SAVE arm (the baseline's blocks nothing).
+        lookahead_s: How far ahead the fleet's blocked-situation check predicts.
+        mitigation: What an episode heading into a blocked situation does.
+    """
+
+    seeds: int
+    seed: int
+    steps: int
+    perturbations: tuple[Perturbation, ...]
+    config: RuntimeConfig
+    lookahead_s: float
+    mitigation: str
+
+
 def run_arm(
     domain: Domain,
     scenario: DomainScenario,
     portfolio: Portfolio,
     odd: ODD,
+    setup: ArmSetup,
     *,
     adapt: bool,
-    seeds: int,
-    seed: int,
-    steps: int,
-    perturbations: Sequence[Perturbation],
-    config: RuntimeConfig,
     knowledge: Path,
-    lookahead_s: float,
-    progress: Callable[[int], None] | None,
-    mitigation: str,
+    progress: Callable[[int], None] | None = None,
 ) -> ArmResult:
     """One arm: the domain's fleet stepped ``steps`` times, every episode observed by the loop.
 
@@ -276,16 +306,17 @@ def run_arm(
     blocks situations; the baseline's fleet is never told anything (its loop only monitors,
     ``max_sinks`` 0), so it runs the design-time controller alone.
     """
+    seeds, steps, mitigation, config = setup.seeds, setup.steps, setup.mitigation, setup.config
     fleet = domain.fleet(
         scenario,
         portfolio.designs,
         portfolio.initial,
         episodes=seeds,
-        seed=seed,
-        perturbations=perturbations,
+        seed=setup.seed,
+        perturbations=setup.perturbations,
         mitigation=mitigation,
         odd=odd,
-        lookahead_s=lookahead_s,
+        lookahead_s=setup.lookahead_s,
     )
     cfg = config if adapt else config.model_copy(update={"max_sinks": 0})
     loop = MapeLoop.open(
@@ -308,21 +339,9 @@ def run_arm(
         for t in range(steps):
             obs = fleet.step()
             fail[t] = obs.failure
-            columns = [(name, obs.values[name]) for name in domain.observations]
-            codes = obs.failure.tolist()
-            step = [
-                Observation(
-                    seq=t * seeds + e + 1,
-                    t=t * dt,
-                    stream=e,
-                    values={name: column[e].item() for name, column in columns},
-                    failure=names[codes[e]] or None,
-                )
-                for e in range(seeds)
-            ]
             # every ship's report of this step in one transaction (the same decisions as one
             # by one: MapeLoop.run_batch), one commit a step instead of one a ship
-            for e, d in enumerate(loop.run_batch(step)):
+            for e, d in enumerate(loop.run_batch(step_observations(domain, obs, t, dt))):
                 lat[t * seeds + e] = d.latency_s
                 violated += bool(d.violated)
                 if d.violated and first_violation is None:
@@ -346,6 +365,117 @@ def run_arm(
         failure_names=tuple(names),
         statistics={k: v for k, v in stats.items() if k not in _BASE_KEYS},
     )
+
+
+def step_observations(domain: Domain, obs: FleetStep, t: int, dt: float) -> list[Observation]:
+    """Every episode's report of step ``t``: one stream an episode, sequence numbers in order."""
+    names = domain.failure_names
+    n = len(obs.failure)
+    columns = [(name, obs.values[name]) for name in domain.observations]
+    codes = obs.failure.tolist()
+    return [
+        Observation(
+            seq=t * n + e + 1,
+            t=t * dt,
+            stream=e,
+            values={name: column[e].item() for name, column in columns},
+            failure=names[codes[e]] or None,
+        )
+        for e in range(n)
+    ]
+
+
+def run_folder(out_dir: str | Path) -> Path:
+    """The run folder, created, without the knowledge bases of an earlier run."""
+    out = Path(out_dir)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise ScenarioError(f"{out}: cannot create run folder ({exc.strerror})") from None
+    for stale in ("knowledge.sqlite", "baseline.sqlite"):
+        for suffix in ("", "-wal", "-shm"):
+            (out / (stale + suffix)).unlink(missing_ok=True)
+    return out
+
+
+def latency_summary(latencies_s: NDArray[np.float64]) -> dict[str, float | int]:
+    """Percentiles 50, 90, 99 and the maximum of the loop's latencies (ms), and their count."""
+    lat_ms = latencies_s * 1000.0
+    return {f"p{q}": round(float(np.percentile(lat_ms, q)), 4) for q in (50, 90, 99)} | {
+        "max": round(float(lat_ms.max()), 4),
+        "iterations": int(lat_ms.size),
+    }
+
+
+def write_run(
+    out: Path,
+    config: RuntimeConfig,
+    portfolio: Portfolio,
+    metrics: Mapping[str, Any],
+    timeline: Mapping[str, Any],
+) -> dict[str, str]:
+    """Write the run folder's events, timeline (JSON and figure) and metrics; their paths."""
+    from save_odd.domain.timeline import plot_timeline
+    from save_odd.runtime import Knowledge
+
+    initial = portfolio.scgs[portfolio.initial]
+    with Knowledge.open(
+        out / "knowledge.sqlite",
+        config=config,
+        states=initial.states,
+        n_situations=initial.n_situations,
+        base_counts=np.zeros((1, 1)),
+    ) as kb:
+        kb.export_jsonl(out / "events.jsonl")
+    (out / "timeline.json").write_text(json.dumps(timeline, indent=2) + "\n", encoding="utf-8")
+    plot_timeline(timeline, out / "timeline.png")
+    (out / "metrics.json").write_text(json.dumps(metrics, indent=2) + "\n", encoding="utf-8")
+    return {
+        "events": str(out / "events.jsonl"),
+        "knowledge": str(out / "knowledge.sqlite"),
+        "baseline_knowledge": str(out / "baseline.sqlite"),
+        "timeline": str(out / "timeline.json"),
+        "figure": str(out / "timeline.png"),
+        "metrics": str(out / "metrics.json"),
+    }
+
+
+def deploy_metrics(
+    domain: Domain,
+    scenario: DomainScenario,
+    portfolio: Portfolio,
+    setup: ArmSetup,
+    baseline: ArmResult,
+    save: ArmResult,
+    *,
+    wall_s: float,
+) -> dict[str, Any]:
+    """The content of ``metrics.json``: the run's setup and both arms' summaries."""
+    return {
+        "scenario": scenario.name,
+        "domain": domain.name,
+        "seeds": setup.seeds,
+        "seed": setup.seed,
+        "steps": setup.steps,
+        "perturbations": [p.spec() for p in setup.perturbations],
+        "initial_controller": portfolio.initial,
+        "mitigation": setup.mitigation,
+        "lookahead_s": setup.lookahead_s,
+        "config": json.loads(setup.config.to_json()),
+        "baseline": baseline.summary(),
+        "save": save.summary(),
+        "latency_ms": latency_summary(save.latencies_s),
+        "wall_s": round(wall_s, 2),
+    }
+
+
+def _arm_progress(
+    progress: Callable[[str, int, int], None] | None, arm: str, steps: int
+) -> Callable[[int], None] | None:
+    """``progress`` of one arm as the steps-done callback :func:`run_arm` takes."""
+    if progress is None:
+        return None
+    return lambda done: progress(arm, done, steps)
 
 
 def run_deploy(
@@ -389,18 +519,11 @@ def run_deploy(
     Returns:
         Both arms, the metrics and the timeline.
     """
-    from save_odd.domain.timeline import build_timeline, plot_timeline
+    from save_odd.domain.timeline import build_timeline
 
     if seeds < 1:
         raise ScenarioError(f"seeds must be >= 1, got {seeds}")
-    out = Path(out_dir)
-    try:
-        out.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise ScenarioError(f"{out}: cannot create run folder ({exc.strerror})") from None
-    for stale in ("knowledge.sqlite", "baseline.sqlite"):
-        for suffix in ("", "-wal", "-shm"):
-            (out / (stale + suffix)).unlink(missing_ok=True)
+    out = run_folder(out_dir)
     action = check_mitigation(domain, mitigation or domain.default_mitigation)
     ahead = defaults.lookahead_s(domain, lookahead_s)
     cfg = config or RuntimeConfig(properties=resolve_properties(domain, scenario))
@@ -411,81 +534,26 @@ def run_deploy(
     n = scenario.steps if steps is None else defaults.check_steps(scenario, int(steps))
     s = scenario.seed if seed is None else int(seed)
     started = time.perf_counter()
-    arms: dict[str, ArmResult] = {}
-    for arm, adapt, db in (
-        ("baseline", False, "baseline.sqlite"),
-        ("save", True, "knowledge.sqlite"),
-    ):
-
-        def tick(done: int, arm: str = arm) -> None:
-            if progress is not None:
-                progress(arm, done, n)
-
-        arms[arm] = run_arm(
-            domain,
-            scenario,
-            portfolio,
-            odd,
+    setup = ArmSetup(seeds, s, n, tuple(perts), cfg, ahead, action)
+    arms = {
+        arm: run_arm(
+            *(domain, scenario, portfolio, odd, setup),
             adapt=adapt,
-            seeds=seeds,
-            seed=s,
-            steps=n,
-            perturbations=perts,
-            config=cfg,
             knowledge=out / db,
-            lookahead_s=ahead,
-            progress=tick,
-            mitigation=action,
+            progress=_arm_progress(progress, arm, n),
         )
+        for arm, adapt, db in ARMS
+    }
     wall = time.perf_counter() - started
     base, save = arms["baseline"], arms["save"]
-    lat_ms = save.latencies_s * 1000.0
-    metrics: dict[str, Any] = {
-        "scenario": scenario.name,
-        "domain": domain.name,
-        "seeds": seeds,
-        "seed": s,
-        "steps": n,
-        "perturbations": [p.spec() for p in perts],
-        "initial_controller": portfolio.initial,
-        "mitigation": action,
-        "lookahead_s": ahead,
-        "config": json.loads(cfg.to_json()),
-        "baseline": base.summary(),
-        "save": save.summary(),
-        "latency_ms": {f"p{q}": round(float(np.percentile(lat_ms, q)), 4) for q in (50, 90, 99)}
-        | {"max": round(float(lat_ms.max()), 4), "iterations": int(lat_ms.size)},
-        "wall_s": round(wall, 2),
-    }
+    specs = [p.spec() for p in perts]
+    metrics = deploy_metrics(domain, scenario, portfolio, setup, base, save, wall_s=wall)
     timeline = build_timeline(
-        base.failures,
-        save.failures,
-        base.decisions,
-        save.decisions,
+        *(base.failures, save.failures, base.decisions, save.decisions),
         dt=scenario.time_step_s,
         properties=cfg.properties,
-        perturbations=[p.spec() for p in perts],
+        perturbations=specs,
         failure_names=domain.failure_names,
     )
-    from save_odd.runtime import Knowledge
-
-    with Knowledge.open(
-        out / "knowledge.sqlite",
-        config=cfg,
-        states=portfolio.scgs[portfolio.initial].states,
-        n_situations=portfolio.scgs[portfolio.initial].n_situations,
-        base_counts=np.zeros((1, 1)),
-    ) as kb:
-        kb.export_jsonl(out / "events.jsonl")
-    files = {
-        "events": str(out / "events.jsonl"),
-        "knowledge": str(out / "knowledge.sqlite"),
-        "baseline_knowledge": str(out / "baseline.sqlite"),
-        "timeline": str(out / "timeline.json"),
-        "figure": str(out / "timeline.png"),
-        "metrics": str(out / "metrics.json"),
-    }
-    (out / "timeline.json").write_text(json.dumps(timeline, indent=2) + "\n", encoding="utf-8")
-    plot_timeline(timeline, out / "timeline.png")
-    (out / "metrics.json").write_text(json.dumps(metrics, indent=2) + "\n", encoding="utf-8")
+    files = write_run(out, cfg, portfolio, metrics, timeline)
     return DeployResult(base, save, metrics, timeline, files)

@@ -5,6 +5,12 @@ behind a Gymnasium-like ``reset(seed)`` / ``step(action)``, the observation quan
 ODD classifies, its failure events, its controller designs and the mitigations a blocked
 situation maps to, and its perturbations. Everything that runs on any domain (the design
 study, deployment, campaigns, the command line) is written against these protocols only.
+
+The generic code drives the simulator itself: :func:`save_odd.domain.traces.record_traces`
+records the trace table of any :class:`Simulator`, and
+:class:`save_odd.domain.fleet.ManagedSimulatorFleet` is the managed fleet of any simulator
+given the domain's situation prediction; a domain's :meth:`Domain.simulate_traces` and
+:meth:`Domain.fleet` are those two unless it has a faster path (docs/domains.md).
 """
 
 from __future__ import annotations
@@ -185,6 +191,10 @@ class Domain(Protocol):
         default_design: The :attr:`Design.label` ``simulate`` runs when no controller is given.
         default_properties: The PCTL requirements of a design study whose scenario names none
             (``failure_names[k]`` guarded by ``default_properties[k - 1]``).
+
+    Optional: ``default_lookahead_s`` (how far ahead a deployment predicts; else
+    :data:`~save_odd.domain.defaults.DEFAULT_LOOKAHEAD_S`), and a scenario class's
+    ``max_steps`` (:func:`~save_odd.domain.defaults.step_limit`).
     """
 
     name: str
@@ -236,7 +246,8 @@ class Domain(Protocol):
     ) -> Any:
         """A trace table (pandas): ``episode``, ``step``, :attr:`observations`, ``failure``.
 
-        ``progress`` is called with the episode-steps simulated so far.
+        ``progress`` is called with the episode-steps simulated so far. Usually
+        :func:`~save_odd.domain.traces.record_traces` on :meth:`simulator`.
         """
         ...
 
@@ -253,5 +264,9 @@ class Domain(Protocol):
         odd: ODD,
         lookahead_s: float,
     ) -> ManagedFleet:
-        """The managed fleet of a deployment arm, running ``designs[initial]`` at first."""
+        """The managed fleet of a deployment arm, running ``designs[initial]`` at first.
+
+        Usually a :class:`~save_odd.domain.fleet.ManagedSimulatorFleet` with the domain's
+        ``predicted_situations``.
+        """
         ...

@@ -22,7 +22,10 @@ from save_odd.errors import ScenarioError
 __all__ = [
     "DesignOutcome",
     "DesignReport",
+    "DesignTask",
+    "TaskRunner",
     "evaluate_design",
+    "evaluate_task",
     "finish_report",
     "format_param",
     "output_folder",
@@ -184,6 +187,48 @@ def evaluate_design(
     )
 
 
+@dataclass(frozen=True)
+class DesignTask:
+    """One design of the study: what a worker needs (picklable; the domain by its name)."""
+
+    domain: str
+    scenario: DomainScenario
+    design: Design
+    index: int
+    episodes: int
+    seed: int
+    out_dir: str
+    properties: tuple[str, ...]
+
+
+def evaluate_task(
+    task: DesignTask,
+    *,
+    domain: Domain | None = None,
+    progress: Callable[[int], None] | None = None,
+) -> DesignOutcome:
+    """:func:`evaluate_design` of one task (the domain from the registry unless given)."""
+    from save_odd.domain.registry import get_domain
+
+    return evaluate_design(
+        domain if domain is not None else get_domain(task.domain),
+        task.scenario,
+        task.design,
+        index=task.index,
+        episodes=task.episodes,
+        seed=task.seed,
+        out_dir=Path(task.out_dir),
+        properties=task.properties,
+        progress=progress,
+    )
+
+
+TaskRunner = Callable[
+    [Callable[[DesignTask], DesignOutcome], Sequence[DesignTask]], Sequence[DesignOutcome]
+]
+"""Runs a function on every task and returns the results in task order (an executor's map)."""
+
+
 def run_designs(
     domain: Domain,
     scenario: DomainScenario,
@@ -195,20 +240,28 @@ def run_designs(
     properties: Sequence[str] | None = None,
     designs: Sequence[Design] | None = None,
     progress: Callable[[int, int], None] | None = None,
+    run_tasks: TaskRunner | None = None,
 ) -> DesignReport:
     """Sample designs from the domain's design space and evaluate each; write the report.
+
+    The one design loop: in this process (``progress`` per episode-step), or every design a
+    :class:`DesignTask` handed to ``run_tasks`` (an executor: the workers find the domain by
+    name in the registry and write the SCG files, so they must see ``out_dir``); the same
+    designs, seeds and report either way.
 
     Args:
         domain: The domain the scenario belongs to.
         scenario: The scenario.
         n_designs: Designs to sample (ignored when ``designs`` is given).
-        seed: Seeds the design sampling and, offset by the design index, each simulation.
+        seed: Seeds the design sampling and, offset by the design index, each simulation
+            (:func:`~save_odd.domain.defaults.design_seed`).
         episodes: Simulated episodes per design.
         out_dir: Folder for the SCGs and the report (created).
-        properties: PCTL properties checked (None: the scenario's, else the domain's
-            :attr:`~save_odd.domain.protocol.Domain.default_properties`).
+        properties: PCTL properties checked (None: the scenario's, else the domain's:
+            :func:`~save_odd.domain.defaults.resolve_properties`).
         designs: Explicit designs instead of sampled ones.
-        progress: Called with ``(design index, episode-steps simulated in it)``.
+        progress: Called with ``(design index, episode-steps simulated in it)`` (in process).
+        run_tasks: Where the designs run (None: here, one after the other).
 
     Returns:
         The report (also written as ``report.json`` and ``report.md`` in ``out_dir``).
@@ -220,26 +273,21 @@ def run_designs(
         if designs is not None
         else domain.sample_designs(n_designs, np.random.default_rng(seed))
     )
-    outcomes = []
-    for i, d in enumerate(chosen):
+    tasks = [
+        DesignTask(domain.name, scenario, d, i, episodes, design_seed(seed, i), str(out), props)
+        for i, d in enumerate(chosen)
+    ]
+    if run_tasks is not None:
+        outcomes = list(run_tasks(evaluate_task, tasks))
+    else:
+        outcomes = []
+        for task in tasks:
 
-        def tick(done: int, i: int = i) -> None:
-            if progress is not None:
-                progress(i, done)
+            def tick(done: int, i: int = task.index) -> None:
+                if progress is not None:
+                    progress(i, done)
 
-        outcomes.append(
-            evaluate_design(
-                domain,
-                scenario,
-                d,
-                index=i,
-                episodes=episodes,
-                seed=design_seed(seed, i),
-                out_dir=out,
-                properties=props,
-                progress=tick,
-            )
-        )
+            outcomes.append(evaluate_task(task, domain=domain, progress=tick))
     return finish_report(scenario, seed, episodes, props, outcomes, out)
 
 

@@ -49,7 +49,6 @@ def build_timeline(
     Returns:
         ``{"requirements": [...], "adaptations": [...], "seeds": [...], ...}``.
     """
-    adapt_times = [d.t for d in save_decisions if d.kind == "adapt"]
     adaptations = [
         {
             "t_s": d.t,
@@ -62,6 +61,36 @@ def build_timeline(
         for d in save_decisions
         if d.kind == "adapt"
     ]
+    requirements = _requirements(
+        baseline_failures, save_failures, baseline_decisions, save_decisions, properties
+    )
+    codes = [(c, name) for c, name in enumerate(failure_names) if c]
+    worst = len(failure_names) - 1
+    steps = baseline_failures.shape[0]
+    return {
+        "dt_s": dt,
+        "steps": steps,
+        "perturbations": list(perturbations),
+        "requirements": requirements,
+        "adaptations": adaptations,
+        "seeds": _seed_rows(baseline_failures, save_failures, codes, worst),
+        "worst_failure": failure_names[worst],
+        "cumulative": {
+            arm: {n: np.cumsum((fails == c).sum(axis=1)).tolist() for c, n in codes}
+            for arm, fails in (("baseline", baseline_failures), ("save", save_failures))
+        },
+    }
+
+
+def _requirements(
+    baseline_failures: NDArray[np.int8],
+    save_failures: NDArray[np.int8],
+    baseline_decisions: Sequence[Decision],
+    save_decisions: Sequence[Decision],
+    properties: Sequence[str],
+) -> list[dict[str, Any]]:
+    """Per requirement: when it was detected, adapted to and held again; failures per arm."""
+    adapt_times = [d.t for d in save_decisions if d.kind == "adapt"]
     requirements = []
     for j, prop in enumerate(properties):
         code = j + 1  # property j guards failure code j + 1 (f1, f2 in the maritime case)
@@ -81,9 +110,17 @@ def build_timeline(
                 "save_failures": int((save_failures == code).sum()),
             }
         )
-    codes = [(c, name) for c, name in enumerate(failure_names) if c]
-    worst = len(failure_names) - 1
-    seeds = [
+    return requirements
+
+
+def _seed_rows(
+    baseline_failures: NDArray[np.int8],
+    save_failures: NDArray[np.int8],
+    codes: Sequence[tuple[int, str]],
+    worst: int,
+) -> list[dict[str, Any]]:
+    """Per seed: each failure's count in both arms, and whether the worst one happened."""
+    return [
         {
             "seed": e,
             **{f"baseline_{n}": int((baseline_failures[:, e] == c).sum()) for c, n in codes},
@@ -93,20 +130,6 @@ def build_timeline(
         }
         for e in range(baseline_failures.shape[1])
     ]
-    steps = baseline_failures.shape[0]
-    return {
-        "dt_s": dt,
-        "steps": steps,
-        "perturbations": list(perturbations),
-        "requirements": requirements,
-        "adaptations": adaptations,
-        "seeds": seeds,
-        "worst_failure": failure_names[worst],
-        "cumulative": {
-            arm: {n: np.cumsum((fails == c).sum(axis=1)).tolist() for c, n in codes}
-            for arm, fails in (("baseline", baseline_failures), ("save", save_failures))
-        },
-    }
 
 
 def plot_timeline(timeline: Mapping[str, Any], path: str | Path) -> Path:

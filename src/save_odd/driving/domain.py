@@ -2,24 +2,23 @@
 
 from __future__ import annotations
 
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
 
 import numpy as np
 
 from save_odd.domain.defaults import DRIVING_LOOKAHEAD_S, DRIVING_PROPERTIES
 from save_odd.domain.protocol import Design, Domain, DomainScenario, Perturbation
+from save_odd.domain.simulated import SimulatedDomain
 from save_odd.driving.controller import DrivingDesign, parse_design, sample_designs
 from save_odd.driving.fleet import DEFAULT_MITIGATION, MITIGATIONS, DrivingFleet
 from save_odd.driving.observe import OBSERVATIONS
 from save_odd.driving.perturbations import DEFAULT_PERTURBATIONS, parse_perturbation
 from save_odd.driving.scenario import DrivingScenario, read_scenario
 from save_odd.driving.scene import ACTIONS
-from save_odd.driving.simulator import FAILURE_NAMES, DrivingSim
+from save_odd.driving.simulator import FAILURE_NAMES, MAX_EPISODES, DrivingSim
 from save_odd.errors import ScenarioError
-from save_odd.odd import ODD
 
 __all__ = ["DEFAULT_PROPERTIES", "DRIVING", "DrivingDomain"]
 
@@ -35,7 +34,7 @@ def _scenario(scenario: DomainScenario) -> DrivingScenario:
 
 
 @dataclass
-class DrivingDomain:
+class DrivingDomain(SimulatedDomain):
     """highway-env's highway with an IDM/MOBIL ego (see ``docs/driving.md``).
 
     Not frozen: :class:`~save_odd.domain.Domain` declares its attributes as plain (settable)
@@ -64,6 +63,9 @@ class DrivingDomain:
     default_design: str = DrivingDesign().label
     default_properties: tuple[str, ...] = DEFAULT_PROPERTIES
     default_lookahead_s: float = DRIVING_LOOKAHEAD_S
+    trace_batch = 64
+    max_episodes = MAX_EPISODES
+    fleet_class = DrivingFleet
 
     def read_scenario(self, path: Path) -> DrivingScenario:
         """The driving scenario file (one line naming file, line and field when wrong)."""
@@ -91,51 +93,6 @@ class DrivingDomain:
     ) -> DrivingSim:
         """A batched simulator of ``episodes`` highway-env episodes."""
         return DrivingSim(_scenario(scenario), design, episodes, seed, perturbations=perturbations)
-
-    def simulate_traces(
-        self,
-        scenario: DomainScenario,
-        design: Design,
-        *,
-        episodes: int,
-        seed: int,
-        perturbations: Sequence[Perturbation] | None = None,
-        progress: Callable[[int], None] | None = None,
-    ) -> Any:
-        """The trace table of ``episodes`` simulated episodes."""
-        from save_odd.driving.traces import simulate_traces
-
-        return simulate_traces(
-            _scenario(scenario),
-            design,
-            episodes=episodes,
-            seed=seed,
-            perturbations=perturbations,
-            progress=progress,
-        )
-
-    def fleet(
-        self,
-        scenario: DomainScenario,
-        designs: Mapping[str, Design],
-        initial: str,
-        *,
-        episodes: int,
-        seed: int,
-        perturbations: Sequence[Perturbation],
-        mitigation: str,
-        odd: ODD,
-        lookahead_s: float,
-    ) -> DrivingFleet:
-        """The managed fleet of a deployment arm, running ``designs[initial]`` at first."""
-        if initial not in designs:
-            raise ScenarioError(f"initial controller {initial!r} is not among the designs")
-        sim = DrivingSim(
-            _scenario(scenario), designs[initial], episodes, seed, perturbations=perturbations
-        )
-        return DrivingFleet(
-            sim, designs, initial, odd=odd, mitigation=mitigation, lookahead_s=lookahead_s
-        )
 
 
 DRIVING: Domain = DrivingDomain()

@@ -8,13 +8,12 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from save_odd.domain.defaults import DRIVING_LOOKAHEAD_S, DRIVING_MITIGATION, check_mitigation
-from save_odd.domain.defaults import lookahead_s as resolve_lookahead
-from save_odd.domain.protocol import Design, FleetStep
+from save_odd.domain.defaults import DRIVING_LOOKAHEAD_S, DRIVING_MITIGATION
+from save_odd.domain.fleet import ManagedSimulatorFleet
+from save_odd.domain.protocol import Design
 from save_odd.driving.observe import OBSERVATIONS, observe_scene
 from save_odd.driving.scene import ACTIONS
 from save_odd.driving.simulator import DrivingSim
-from save_odd.errors import ScenarioError
 from save_odd.odd import ODD
 
 __all__ = ["DEFAULT_MITIGATION", "MITIGATIONS", "DrivingFleet", "predicted_situations"]
@@ -39,14 +38,18 @@ def predicted_situations(sim: DrivingSim, odd: ODD, lookahead_s: float) -> NDArr
     return index
 
 
-class DrivingFleet:
+class DrivingFleet(ManagedSimulatorFleet):
     """The Execute side of a driving deployment (a :class:`~save_odd.domain.ManagedFleet`).
 
-    :meth:`apply` switches every episode's controller and sets the blocked situations; each
-    :meth:`step` predicts every episode's situation ``lookahead_s`` ahead
+    The generic :class:`~save_odd.domain.fleet.ManagedSimulatorFleet` with the driving
+    prediction: each :meth:`step` predicts every episode's situation ``lookahead_s`` ahead
     (:func:`predicted_situations`) and, where that one is blocked, the ego carries out the
     mitigation for the step (the controller alone elsewhere).
     """
+
+    domain = "driving"
+    mitigations = MITIGATIONS
+    actions = ACTIONS
 
     def __init__(
         self,
@@ -58,60 +61,22 @@ class DrivingFleet:
         mitigation: str = DEFAULT_MITIGATION,
         lookahead_s: float = DRIVING_LOOKAHEAD_S,
     ) -> None:
-        check_mitigation(MITIGATIONS, mitigation, domain="driving")
-        if initial not in designs:
-            raise ScenarioError(f"initial controller {initial!r} is not among the designs")
-        self.sim = sim
-        self.designs = dict(designs)
-        self.odd = odd
-        self.mitigation = mitigation
-        self.lookahead_s = resolve_lookahead(None, lookahead_s)
-        self.controller = initial
-        self.blocked: tuple[str, ...] = ()
-        self.switches = 0
-        self.mitigation_steps = 0
+        super().__init__(
+            sim, designs, initial, mitigation=mitigation, odd=odd, lookahead_s=lookahead_s
+        )
+        self.sim: DrivingSim = sim
         self.sim.set_controller(self.designs[initial])
 
-    def apply(self, controller: str | None, blocked_situations: tuple[str, ...]) -> None:
-        """Switch to ``controller`` (None: keep the one running) and block the situations.
-
-        Raises:
-            ScenarioError: ``controller`` is not one of the fleet's designs.
-        """
-        if controller is not None and controller != self.controller:
-            if controller not in self.designs:
-                raise ScenarioError(f"unknown controller {controller!r}")
-            self.sim.set_controller(self.designs[controller])
-            self.controller = controller
-            self.switches += 1
-        self.blocked = tuple(blocked_situations)
+    def predicted_situations(self) -> NDArray[np.int64]:
+        """Every episode's situation ``lookahead_s`` ahead, from the scene the next step starts."""
+        self.sim.apply_perturbations()  # the scene the next step starts from
+        assert self.odd is not None  # a driving fleet always has its ODD
+        return predicted_situations(self.sim, self.odd, self.lookahead_s)
 
     def mitigating(self) -> NDArray[np.bool_]:
         """Per episode: whether its predicted situation is blocked (and it will mitigate)."""
-        if not self.blocked or self.mitigation == "controller":
-            return np.zeros(self.sim.n_episodes, dtype=bool)
-        self.sim.apply_perturbations()  # the scene the next step starts from
-        ids = np.array([*self.odd.situation_ids(), ""], dtype=object)
-        predicted = ids[predicted_situations(self.sim, self.odd, self.lookahead_s)]
-        out: NDArray[np.bool_] = np.isin(predicted, list(self.blocked))
-        return out
+        return self.heading_into_blocked()
 
-    def step(self) -> FleetStep:
-        """One step of every episode, mitigating where a blocked situation is ahead."""
-        told = self.mitigating()
-        self.mitigation_steps += int(told.sum())
-        code = MITIGATIONS.index(self.mitigation)
-        action = np.where(told, code, 0).astype(np.int8) if told.any() else None
-        return self.sim.step(action)
-
-    def statistics(self) -> dict[str, Any]:
-        """``mitigation_steps``, ``controller_switches``, the controller running, scenes started.
-
-        Scenes count the first ones and one after every failure.
-        """
-        return {
-            "mitigation_steps": self.mitigation_steps,
-            "controller_switches": self.switches,
-            "controller": self.controller,
-            "scenes": self.sim.scenes,
-        }
+    def extra_statistics(self) -> dict[str, Any]:
+        """The controller running and the scenes started (the first and one per failure)."""
+        return {"controller": self.controller, "scenes": self.sim.scenes}

@@ -1,47 +1,36 @@
 """The maritime deployment: the MASS fleet the MAPE-K loop adapts, and its mitigations.
 
 The deployment itself (both arms, metrics, timeline) runs on any domain
-(:mod:`save_odd.domain.deploy`); the functions here bind it to the maritime domain
-(:data:`~save_odd.maritime.domain.MARITIME`) under the names the case study has always used.
+(:mod:`save_odd.domain.deploy`, given :data:`~save_odd.maritime.domain.MARITIME`); here is
+what is maritime about it: the mitigations and the fleet that carries them out.
 """
 
 from __future__ import annotations
 
-from collections.abc import Mapping, Sequence
-from pathlib import Path
-from typing import TYPE_CHECKING, Any, cast
+from collections.abc import Mapping
+from typing import Any, cast
 
 import numpy as np
 from numpy.typing import NDArray
 
-from save_odd.domain.defaults import MARITIME_LOOKAHEAD_S, MARITIME_MITIGATION, check_mitigation
-from save_odd.domain.deploy import ArmResult, DeployResult, Portfolio, deploy_config
+from save_odd.domain.defaults import MARITIME_LOOKAHEAD_S, MARITIME_MITIGATION
+from save_odd.domain.fleet import NO_MITIGATION, ManagedSimulatorFleet
+from save_odd.domain.protocol import Design
+from save_odd.errors import ScenarioError
 from save_odd.maritime.controller import ControllerDesign
 from save_odd.maritime.geometry import mass_view
 from save_odd.maritime.manoeuvres import CONTROLLER, MANOEUVRES
 from save_odd.maritime.mitigation import CANDIDATES, Hysteresis, PolicyState, choose, predict
-from save_odd.maritime.perturbations import Perturbation
-from save_odd.maritime.scenario import Scenario
 from save_odd.maritime.simulator import MITIGATIONS, MaritimeSim, Mitigation
+from save_odd.maritime.steps import MaritimeStep, fleet_step
 from save_odd.odd import ODD
-
-if TYPE_CHECKING:
-    from save_odd.maritime.domain import MaritimeStep
 
 __all__ = [
     "DEFAULT_MITIGATION",
     "DEPLOY_MITIGATIONS",
     "PREDICTIVE",
-    "ArmResult",
-    "DeployResult",
     "FleetSystem",
-    "Portfolio",
-    "auto_designs",
-    "deploy_config",
-    "deploy_perturbations",
-    "load_portfolio",
     "predicted_situations",
-    "run_deploy",
 ]
 
 PREDICTIVE = "predictive"
@@ -61,18 +50,17 @@ DEFAULT_MITIGATION = MARITIME_MITIGATION
 """The default mitigation (:data:`~save_odd.domain.defaults.MARITIME_MITIGATION`)."""
 
 
-class FleetSystem:
+class FleetSystem(ManagedSimulatorFleet):
     """The managed system: the MASS of every episode, told controller and blocked situations.
 
-    A blocked situation must not be entered: :meth:`mitigation` says, per episode, whether
-    the situation predicted ``lookahead_s`` ahead is blocked, and the MASS then carries out
-    ``action`` (:data:`DEPLOY_MITIGATIONS`; with ``controller`` the selected controller alone
-    steers it, and no episode is told to mitigate). With :data:`PREDICTIVE` it says which
-    episodes carry out a manoeuvre other than their controller's, chosen by
-    :func:`~save_odd.maritime.mitigation.choose` from a prediction over ``lookahead_s``.
-
-    It is the maritime :class:`~save_odd.domain.protocol.ManagedFleet`: given the ``odd``,
-    :meth:`step` without arguments decides the mitigation itself (over ``lookahead_s``).
+    The generic :class:`~save_odd.domain.fleet.ManagedSimulatorFleet` on a
+    :class:`~save_odd.maritime.simulator.MaritimeSim`: :meth:`mitigating` says, per episode,
+    whether the situation predicted ``lookahead_s`` ahead on straight courses is blocked, and
+    the MASS then carries out ``mitigation`` (:data:`DEPLOY_MITIGATIONS`; with ``controller``
+    the selected controller alone steers it, and no episode is told to mitigate). With
+    :data:`PREDICTIVE` it says which episodes carry out a manoeuvre other than their
+    controller's, chosen by :func:`~save_odd.maritime.mitigation.choose` from a prediction
+    over ``lookahead_s``.
 
     Attributes:
         mitigation_steps: Steps (summed over episodes) the MASS carried out the mitigation.
@@ -84,43 +72,54 @@ class FleetSystem:
     def __init__(
         self,
         sim: MaritimeSim,
-        designs: Mapping[str, ControllerDesign],
-        action: str = DEFAULT_MITIGATION,
+        designs: Mapping[str, Design],
+        initial: str | None = None,
         *,
+        mitigation: str = DEFAULT_MITIGATION,
         odd: ODD | None = None,
         lookahead_s: float = MARITIME_LOOKAHEAD_S,
     ) -> None:
-        self.action = check_mitigation(DEPLOY_MITIGATIONS, action, domain="maritime")
-        self.sim = sim
-        self.designs = dict(designs)
-        self.controller: str | None = None
-        self.blocked: tuple[str, ...] = ()
-        self.switches = 0
+        for name, design in designs.items():
+            if not isinstance(design, ControllerDesign):
+                raise ScenarioError(f"{name}: {design.label!r} is not a maritime controller")
+        super().__init__(
+            sim, designs, initial, mitigation=mitigation, odd=odd, lookahead_s=lookahead_s
+        )
+        self.sim: MaritimeSim = sim
         self.hysteresis = Hysteresis()
         self.policy = PolicyState.initial(sim.n_episodes)
         self.manoeuvre_steps: dict[str, int] = {}
         self.manoeuvre_changes = 0
-        self.mitigation_steps = 0
-        self.odd = odd
-        self.lookahead_s = lookahead_s
 
-    def apply(self, controller: str | None, blocked_situations: tuple[str, ...]) -> None:
-        """Switch every MASS to ``controller`` (effective next step) and block situations."""
-        if controller is not None and controller != self.controller:
-            self.sim.set_controller(self.designs[controller])
-            self.switches += 1
-        self.controller = controller if controller is not None else self.controller
-        self.blocked = tuple(blocked_situations)
+    domain = "maritime"
+    mitigations = DEPLOY_MITIGATIONS
 
-    def mitigation(self, odd: ODD, lookahead_s: float) -> NDArray[np.bool_]:
-        """Episodes whose predicted situation is blocked (none with the ``controller`` action)."""
-        if self.action == PREDICTIVE:
-            return self._predictive(odd, lookahead_s)
-        if not self.blocked or self.action == "controller":
+    def predicted_situations(self) -> NDArray[np.int64]:
+        """Each episode's situation index ``lookahead_s`` ahead on straight courses."""
+        assert self.odd is not None  # only asked with an ODD
+        return predicted_situations(self.sim, self.odd, self.lookahead_s)
+
+    def mitigating(
+        self, odd: ODD | None = None, lookahead_s: float | None = None
+    ) -> NDArray[np.bool_] | None:
+        """Episodes whose predicted situation is blocked (none with ``controller``).
+
+        ``odd`` and ``lookahead_s`` default to the fleet's; without an ODD, None (no decision:
+        the controller alone).
+        """
+        odd = self.odd if odd is None else odd
+        ahead = self.lookahead_s if lookahead_s is None else lookahead_s
+        if odd is None:
+            return None
+        if self.mitigation == PREDICTIVE:
+            return self._predictive(odd, ahead)
+        if not self.blocked or self.mitigation == NO_MITIGATION:
             return np.zeros(self.sim.n_episodes, dtype=bool)
         ids = np.array([s.id for s in odd.situations] + [""], dtype=object)
-        predicted = ids[predicted_situations(self.sim, odd, lookahead_s)]
-        return np.isin(predicted, list(self.blocked))
+        told: NDArray[np.bool_] = np.isin(
+            ids[predicted_situations(self.sim, odd, ahead)], list(self.blocked)
+        )
+        return told
 
     def _predictive(self, odd: ODD, lookahead_s: float) -> NDArray[np.bool_]:
         sim = self.sim
@@ -141,11 +140,9 @@ class FleetSystem:
         told: NDArray[np.bool_] = new.action != CONTROLLER
         return told
 
-    def statistics(self) -> dict[str, Any]:
-        """What the mitigation did: steps, controller switches, the predictive manoeuvres."""
+    def extra_statistics(self) -> dict[str, Any]:
+        """The predictive manoeuvres: steps in each, and how often they changed."""
         return {
-            "mitigation_steps": self.mitigation_steps,
-            "controller_switches": self.switches,
             "manoeuvre_steps": dict(sorted(self.manoeuvre_steps.items())),
             "manoeuvre_changes": self.manoeuvre_changes,
         }
@@ -153,20 +150,22 @@ class FleetSystem:
     def step(self, mitigate: NDArray[np.bool_] | None = None) -> MaritimeStep:
         """Advance the simulation, the ``mitigate`` episodes carrying out the mitigation.
 
-        Without ``mitigate`` the fleet decides it (:meth:`mitigation` over its ``odd`` and
+        Without ``mitigate`` the fleet decides it (:meth:`mitigating` over its ``odd`` and
         ``lookahead_s``; none without an ``odd``). Returns the observation the step made (a
         fleet step that also reads like a ``StepResult``: ``count_a``, ``ttc_s``, ...).
         """
-        from save_odd.maritime.domain import fleet_step
-
-        if mitigate is None and self.odd is not None:
-            mitigate = self.mitigation(self.odd, self.lookahead_s)
+        if mitigate is None:
+            mitigate = self.mitigating()
         if mitigate is not None:
             self.mitigation_steps += int(mitigate.sum())
-        return fleet_step(self._advance(mitigate))
+        return self.advance(mitigate)
+
+    def advance(self, told: NDArray[np.bool_] | None) -> MaritimeStep:
+        """One step of the ships, the ``told`` episodes mitigating (or manoeuvring)."""
+        return fleet_step(self._advance(told))
 
     def _advance(self, mitigate: NDArray[np.bool_] | None) -> Any:
-        if self.action == PREDICTIVE:
+        if self.mitigation == PREDICTIVE:
             codes = None if mitigate is None else np.where(mitigate, self.policy.action, CONTROLLER)
             obs = self.sim.step(manoeuvre=codes)
             failed = obs.failure > 0
@@ -178,9 +177,9 @@ class FleetSystem:
                     np.where(failed, fresh.clear_s, self.policy.clear_s),
                 )
             return obs
-        if mitigate is None or self.action == "controller":
+        if mitigate is None or self.mitigation == NO_MITIGATION:
             return self.sim.step(mitigate if mitigate is not None and mitigate.any() else None)
-        return self.sim.step(mitigate, action=cast(Mitigation, self.action))
+        return self.sim.step(mitigate, action=cast(Mitigation, self.mitigation))
 
 
 def predicted_situations(sim: MaritimeSim, odd: ODD, lookahead_s: float) -> NDArray[np.int64]:
@@ -204,53 +203,3 @@ def predicted_situations(sim: MaritimeSim, odd: ODD, lookahead_s: float) -> NDAr
     obs = view.obs
     cols = {"count_a": obs.count_a, "count_b": obs.count_b, "ttc_s": obs.ttc_s}
     return odd.classify_columns(cols).index
-
-
-def load_portfolio(folder: str | Path) -> Portfolio:
-    """Read a maritime ``save-odd design`` folder (``domain.deploy.load_portfolio``)."""
-    from save_odd.domain.deploy import load_portfolio as load
-    from save_odd.maritime.domain import MARITIME
-
-    return load(MARITIME, folder)
-
-
-def auto_designs(
-    scenario: Scenario,
-    out_dir: str | Path,
-    *,
-    n_designs: int = 4,
-    episodes: int = 16,
-    seed: int = 0,
-    properties: Sequence[str] | None = None,
-) -> Portfolio:
-    """A small maritime design study (:func:`save_odd.domain.deploy.auto_designs`)."""
-    from save_odd.domain.deploy import auto_designs as auto
-    from save_odd.maritime.domain import MARITIME
-
-    return auto(
-        MARITIME,
-        scenario,
-        out_dir,
-        n_designs=n_designs,
-        episodes=episodes,
-        seed=seed,
-        properties=properties,
-    )
-
-
-def deploy_perturbations(scenario: Scenario, specs: Sequence[str] = ()) -> list[Perturbation]:
-    """The scenario's perturbations plus ``specs``; the default ones when none."""
-    from save_odd.domain.deploy import deploy_perturbations as perturbations
-    from save_odd.maritime.domain import MARITIME, as_perturbations
-
-    return as_perturbations(perturbations(MARITIME, scenario, specs)) or []
-
-
-def run_deploy(
-    scenario: Scenario, portfolio: Portfolio, out_dir: str | Path, **options: Any
-) -> DeployResult:
-    """A maritime deployment (:func:`save_odd.domain.deploy.run_deploy`, same options)."""
-    from save_odd.domain.deploy import run_deploy as deploy
-    from save_odd.maritime.domain import MARITIME
-
-    return deploy(MARITIME, scenario, portfolio, out_dir, **options)

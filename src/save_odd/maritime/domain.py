@@ -2,30 +2,29 @@
 
 from __future__ import annotations
 
-from collections.abc import Callable, Mapping, Sequence
-from dataclasses import dataclass, field
+from collections.abc import Sequence
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
 
 import numpy as np
 from numpy.typing import NDArray
 
 from save_odd.domain.defaults import MARITIME_LOOKAHEAD_S, PAPER_PROPERTIES
 from save_odd.domain.protocol import Design, DomainScenario, FleetStep, Perturbation
+from save_odd.domain.simulated import SimulatedDomain
 from save_odd.errors import ScenarioError
 from save_odd.maritime.controller import ControllerDesign
 from save_odd.maritime.deploy import DEFAULT_MITIGATION, DEPLOY_MITIGATIONS, FleetSystem
-from save_odd.maritime.geometry import FAILURE_NAMES, StepResult
+from save_odd.maritime.geometry import FAILURE_NAMES
 from save_odd.maritime.manoeuvres import MANOEUVRES
 from save_odd.maritime.perturbations import DEFAULT_PERTURBATIONS
 from save_odd.maritime.perturbations import Perturbation as MaritimePerturbation
 from save_odd.maritime.scenario import Scenario
+from save_odd.maritime.simulator import MAX_EPISODES
+from save_odd.maritime.steps import MaritimeStep, fleet_step
 
 if TYPE_CHECKING:
-    import pandas as pd  # type: ignore[import-untyped, unused-ignore]
-
     from save_odd.maritime.simulator import MaritimeSim
-    from save_odd.odd import ODD
 
 __all__ = [
     "MARITIME",
@@ -41,40 +40,6 @@ __all__ = [
 
 OBSERVATIONS: tuple[str, ...] = ("count_a", "count_b", "ttc_s")
 """What the maritime ODD classifies: type A and B vessels perceived, smallest TTC (s)."""
-
-
-@dataclass(frozen=True)
-class MaritimeStep(FleetStep):
-    """The interface's fleet step that reads like a :class:`~save_odd.maritime.geometry.StepResult`.
-
-    ``count_a``, ``count_b`` and ``ttc_s`` are its ``values``; ``min_gap_m`` is the smallest
-    hull-to-hull separation (what ``MaritimeSim.step`` returns besides).
-    """
-
-    min_gap_m: NDArray[np.float64] = field(default_factory=lambda: np.zeros(0))
-
-    @property
-    def count_a(self) -> NDArray[Any]:
-        """Type A vessels perceived, per episode."""
-        return self.values["count_a"]
-
-    @property
-    def count_b(self) -> NDArray[Any]:
-        """Type B vessels perceived, per episode."""
-        return self.values["count_b"]
-
-    @property
-    def ttc_s(self) -> NDArray[Any]:
-        """Smallest time to collision, per episode (s)."""
-        return self.values["ttc_s"]
-
-
-def fleet_step(obs: StepResult) -> MaritimeStep:
-    """A :class:`~save_odd.maritime.geometry.StepResult` as the interface's fleet step."""
-    values = {"count_a": obs.count_a, "count_b": obs.count_b, "ttc_s": obs.ttc_s}
-    return MaritimeStep(
-        step=int(obs.step), values=values, failure=obs.failure, min_gap_m=obs.min_gap_m
-    )
 
 
 def as_scenario(scenario: DomainScenario) -> Scenario:
@@ -138,7 +103,7 @@ class MaritimeSimulator:
         self.sim.set_controller(as_controller(design))
 
 
-class MaritimeDomain:
+class MaritimeDomain(SimulatedDomain):
     """The maritime case study: a MASS among crewed vessels under COLREGs.
 
     Its designs are potential-field controllers (``WA,WB,WG[,crash]``), its failures ``f1``
@@ -156,6 +121,9 @@ class MaritimeDomain:
     default_design: str = "1,1,1"
     default_properties: tuple[str, ...] = PAPER_PROPERTIES
     default_lookahead_s: float = MARITIME_LOOKAHEAD_S
+    trace_batch = 256
+    max_episodes = MAX_EPISODES
+    fleet_class = FleetSystem
 
     def __reduce__(self) -> str:
         """Pickled by name: the one :data:`MARITIME` of the process that loads it."""
@@ -185,7 +153,7 @@ class MaritimeDomain:
 
         return parse_perturbation(text)
 
-    def make_sim(
+    def fleet_simulator(
         self,
         scenario: DomainScenario,
         design: Design,
@@ -193,7 +161,7 @@ class MaritimeDomain:
         seed: int,
         perturbations: Sequence[Perturbation] | None = None,
     ) -> MaritimeSim:
-        """The maritime simulator itself (what :meth:`simulator` wraps)."""
+        """The maritime simulator itself: what :meth:`simulator` wraps and the fleet steps."""
         from save_odd.maritime.simulator import MaritimeSim
 
         return MaritimeSim(
@@ -213,53 +181,9 @@ class MaritimeDomain:
         perturbations: Sequence[Perturbation] | None = None,
     ) -> MaritimeSimulator:
         """A vectorised simulator of ``episodes`` episodes (None: the scenario's perturbations)."""
-        return MaritimeSimulator(self.make_sim(scenario, design, episodes, seed, perturbations))
-
-    def simulate_traces(
-        self,
-        scenario: DomainScenario,
-        design: Design,
-        *,
-        episodes: int,
-        seed: int,
-        perturbations: Sequence[Perturbation] | None = None,
-        progress: Callable[[int], None] | None = None,
-        batch: int = 256,
-        steps: int | None = None,
-    ) -> pd.DataFrame:
-        """The trace table (:func:`~save_odd.maritime.traces.simulate_traces`)."""
-        from save_odd.maritime.traces import simulate_traces
-
-        return simulate_traces(
-            as_scenario(scenario),
-            as_controller(design),
-            episodes=episodes,
-            seed=seed,
-            perturbations=as_perturbations(perturbations),
-            batch=batch,
-            steps=steps,
-            progress=progress,
+        return MaritimeSimulator(
+            self.fleet_simulator(scenario, design, episodes, seed, perturbations)
         )
-
-    def fleet(
-        self,
-        scenario: DomainScenario,
-        designs: Mapping[str, Design],
-        initial: str,
-        *,
-        episodes: int,
-        seed: int,
-        perturbations: Sequence[Perturbation],
-        mitigation: str,
-        odd: ODD,
-        lookahead_s: float,
-    ) -> FleetSystem:
-        """The MASS of every episode (:class:`~save_odd.maritime.deploy.FleetSystem`)."""
-        controllers = {name: as_controller(d) for name, d in designs.items()}
-        sim = self.make_sim(scenario, controllers[initial], episodes, seed, perturbations)
-        fleet = FleetSystem(sim, controllers, mitigation, odd=odd, lookahead_s=lookahead_s)
-        fleet.controller = initial
-        return fleet
 
 
 MARITIME = MaritimeDomain()
