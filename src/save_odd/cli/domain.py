@@ -54,8 +54,10 @@ def maritime_only(domain: Domain, scenario_file: Path, options: dict[str, bool])
 def _perturbations(
     domain: Domain, scenario: DomainScenario, specs: list[str] | None
 ) -> list[Perturbation]:
-    """The scenario's perturbations plus those given with ``--perturb``."""
-    return [*scenario.perturbation_list(), *(domain.parse_perturbation(s) for s in specs or [])]
+    """The scenario's perturbations plus those given with ``--perturb`` (no defaults)."""
+    from save_odd.domain.deploy import scenario_perturbations
+
+    return scenario_perturbations(domain, scenario, specs or ())
 
 
 def simulate(

@@ -36,6 +36,7 @@ __all__ = [
     "run_arm",
     "run_deploy",
     "run_folder",
+    "scenario_perturbations",
     "step_observations",
     "write_run",
 ]
@@ -145,11 +146,18 @@ def auto_designs(
     return load_portfolio(domain, out_dir)
 
 
+def scenario_perturbations(
+    domain: Domain, scenario: DomainScenario, specs: Sequence[str] = ()
+) -> list[Perturbation]:
+    """The scenario's perturbations, then those of ``specs`` (``--perturb``), in order."""
+    return [*scenario.perturbation_list(), *(domain.parse_perturbation(s) for s in specs)]
+
+
 def deploy_perturbations(
     domain: Domain, scenario: DomainScenario, specs: Sequence[str] = ()
 ) -> list[Perturbation]:
-    """The scenario's perturbations plus ``specs``; the domain's defaults when none."""
-    perts = [*scenario.perturbation_list(), *(domain.parse_perturbation(s) for s in specs)]
+    """:func:`scenario_perturbations`; the domain's defaults when there are none."""
+    perts = scenario_perturbations(domain, scenario, specs)
     return perts or [domain.parse_perturbation(s) for s in domain.default_perturbations]
 
 
