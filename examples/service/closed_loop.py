@@ -22,9 +22,9 @@ import sys
 from collections.abc import Sequence
 from pathlib import Path
 
-from save_odd.domain.deploy import deploy_perturbations, load_portfolio
+from save_odd.domain.deploy import Portfolio, deploy_perturbations, load_portfolio
 from save_odd.errors import SaveOddError
-from save_odd.maritime.deploy import DEFAULT_MITIGATION, FleetSystem, Portfolio
+from save_odd.maritime.deploy import DEFAULT_MITIGATION, FleetSystem
 from save_odd.maritime.domain import MARITIME
 from save_odd.maritime.perturbations import Perturbation
 from save_odd.maritime.scenario import Scenario, read_scenario
