@@ -54,8 +54,10 @@ def maritime_only(domain: Domain, scenario_file: Path, options: dict[str, bool])
 def _perturbations(
     domain: Domain, scenario: DomainScenario, specs: list[str] | None
 ) -> list[Perturbation]:
-    """The scenario's perturbations plus those given with ``--perturb``."""
-    return [*scenario.perturbation_list(), *(domain.parse_perturbation(s) for s in specs or [])]
+    """The scenario's perturbations plus those given with ``--perturb`` (no defaults)."""
+    from save_odd.domain.deploy import scenario_perturbations
+
+    return scenario_perturbations(domain, scenario, specs or ())
 
 
 def simulate(
@@ -252,40 +254,32 @@ def design(
         from save_odd.maritime.designs import sampled_controllers
 
         chosen = list(sampled_controllers(controllers, seed, modes[crash_stop]))
-    properties = tuple(prop or sc.properties or dom.default_properties)
     per = episodes * sc.steps
     with atomic_outputs() as outputs, progress_bar(json_out) as progress:
+        runner = None
         if not executor.in_process:
-            from save_odd.experiments.designs import run_designs_on
+            from save_odd.experiments.designs import executor_runner
 
             task = progress.add_task(f"designs ({executor.describe()})", total=controllers)
-            report = run_designs_on(
-                dom,
-                sc,
-                n_designs=controllers,
-                seed=seed,
-                episodes=episodes,
-                out_dir=outputs.folder(output),
-                properties=properties,
-                designs=chosen,
-                executor=executor,
-                progress=lambda done, total: progress.update(task, completed=done),
+            runner = executor_runner(
+                executor, lambda done, total: progress.update(task, completed=done)
             )
         else:
             task = progress.add_task("designs", total=controllers * per)
-            report = run_designs(
-                dom,
-                sc,
-                n_designs=controllers,
-                seed=seed,
-                episodes=episodes,
-                out_dir=outputs.folder(output),
-                properties=properties,
-                designs=chosen,
-                progress=lambda i, done: progress.update(
-                    task, completed=i * per + done, description=f"design {i + 1}/{controllers}"
-                ),
-            )
+        report = run_designs(
+            dom,
+            sc,
+            n_designs=controllers,
+            seed=seed,
+            episodes=episodes,
+            out_dir=outputs.folder(output),
+            properties=prop or None,
+            designs=chosen,
+            progress=lambda i, done: progress.update(
+                task, completed=i * per + done, description=f"design {i + 1}/{controllers}"
+            ),
+            run_tasks=runner,
+        )
     if json_out:
         print_json(report.to_dict())
         return
@@ -353,15 +347,16 @@ def deploy(
     json_out: Annotated[bool, typer.Option("--json", help="Print metrics.json.")] = False,
 ) -> None:
     """Run the design-time controller (baseline) and SAVE on the same seeds and perturbations."""
+    from save_odd.domain.defaults import DESIGNS_FOLDER, MAX_STEPS
     from save_odd.domain.deploy import (
         auto_designs,
+        check_mitigation,
         deploy_config,
         deploy_perturbations,
         load_portfolio,
         run_deploy,
     )
     from save_odd.io.numbers import SEED, check_option
-    from save_odd.maritime.scenario import MAX_STEPS
 
     if seed is not None:
         SEED.check(seed, "--seed")
@@ -372,20 +367,20 @@ def deploy(
     if check_every is not None:
         check_option(check_every, "--check-every", ge=0)
     dom, sc = read_scenario_file(scenario_file)
-    action = mitigation or dom.default_mitigation
-    if action not in dom.mitigations:
-        fail(
-            f"--mitigation must be one of {', '.join(dom.mitigations)} (the {dom.name} "
-            f"domain); got {action!r}"
-        )
+    action = check_mitigation(dom, mitigation or dom.default_mitigation, option="--mitigation")
     config = deploy_config(
-        sc, properties=prop, forgetting=forgetting, max_sinks=max_sinks, check_every=check_every
+        dom,
+        sc,
+        properties=prop,
+        forgetting=forgetting,
+        max_sinks=max_sinks,
+        check_every=check_every,
     )
     if designs == "auto":
         with err_console.status(
             f"designing {dom.name} controllers (auto: 4 designs x 16 episodes)"
         ):
-            portfolio = auto_designs(dom, sc, out / "designs", properties=config.properties)
+            portfolio = auto_designs(dom, sc, out / DESIGNS_FOLDER, properties=config.properties)
     else:
         portfolio = load_portfolio(dom, designs)
     perts = deploy_perturbations(dom, sc, perturb or [])

@@ -12,27 +12,43 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from save_odd.domain.protocol import Design, Domain, DomainScenario, Perturbation
+from save_odd.domain import defaults
+from save_odd.domain.defaults import REPORT_FILE, design_name, resolve_properties
+from save_odd.domain.protocol import Design, Domain, DomainScenario, FleetStep, Perturbation
 from save_odd.errors import ScenarioError
 from save_odd.odd import ODD
 from save_odd.runtime import Decision, MapeLoop, Observation, RecordingSystem, RuntimeConfig
 from save_odd.scg import AugmentedSCG
 
 __all__ = [
+    "ARMS",
     "ArmResult",
+    "ArmSetup",
     "DeployResult",
     "Portfolio",
     "auto_designs",
     "check_mitigation",
     "deploy_config",
+    "deploy_metrics",
     "deploy_perturbations",
+    "latency_summary",
     "load_portfolio",
     "run_arm",
     "run_deploy",
+    "run_folder",
+    "scenario_perturbations",
+    "step_observations",
+    "write_run",
 ]
 
 _BASE_KEYS = ("mitigation_steps", "controller_switches")
 """What every :meth:`~save_odd.domain.protocol.ManagedFleet.statistics` has."""
+
+ARMS: tuple[tuple[str, bool, str], ...] = (
+    ("baseline", False, "baseline.sqlite"),
+    ("save", True, "knowledge.sqlite"),
+)
+"""The two arms of a deployment: name, whether SAVE adapts, the knowledge base's file."""
 
 
 @dataclass(frozen=True)
@@ -60,13 +76,13 @@ def load_portfolio(domain: Domain, folder: str | Path) -> Portfolio:
             not one of ``domain``'s.
     """
     root = Path(folder)
-    report = root / "report.json"
+    report = root / REPORT_FILE
     if not root.is_dir():
         raise ScenarioError(
             f"{root}: designs folder does not exist (run `save-odd design` or use --designs auto)"
         )
     if not report.is_file():
-        raise ScenarioError(f"{root}: no report.json (not a `save-odd design` folder)")
+        raise ScenarioError(f"{root}: no {REPORT_FILE} (not a `save-odd design` folder)")
     try:
         data = json.loads(report.read_text(encoding="utf-8"))
         rows = data["designs"]
@@ -78,7 +94,7 @@ def load_portfolio(domain: Domain, folder: str | Path) -> Portfolio:
     scgs: dict[str, AugmentedSCG] = {}
     initial: str | None = None
     for row in rows:
-        name = f"design_{int(row['index']):02d}"
+        name = design_name(int(row["index"]))
         try:
             designs[name] = domain.parse_design(str(row["controller"]))
         except ScenarioError as exc:
@@ -102,7 +118,7 @@ def auto_designs(
     """Run a small pre-deployment design study (the scenario without perturbations).
 
     ``properties`` default to the scenario's own (``properties:`` in its YAML), else the
-    runtime defaults (the authors').
+    domain's (:func:`~save_odd.domain.defaults.resolve_properties`).
 
     Args:
         domain: The scenario's domain.
@@ -111,13 +127,12 @@ def auto_designs(
         n_designs: Sampled designs.
         episodes: Simulated episodes per design.
         seed: Seed of the study.
-        properties: Properties checked (default: the scenario's, else the runtime defaults).
+        properties: Properties checked (default: the scenario's, else the domain's).
 
     Returns:
         The portfolio read back from ``out_dir``.
     """
     from save_odd.domain.study import run_designs
-    from save_odd.runtime import DEFAULT_PROPERTIES
 
     run_designs(
         domain,
@@ -126,20 +141,28 @@ def auto_designs(
         seed=seed,
         episodes=episodes,
         out_dir=out_dir,
-        properties=tuple(properties or scenario.properties or DEFAULT_PROPERTIES),
+        properties=resolve_properties(domain, scenario, properties),
     )
     return load_portfolio(domain, out_dir)
+
+
+def scenario_perturbations(
+    domain: Domain, scenario: DomainScenario, specs: Sequence[str] = ()
+) -> list[Perturbation]:
+    """The scenario's perturbations, then those of ``specs`` (``--perturb``), in order."""
+    return [*scenario.perturbation_list(), *(domain.parse_perturbation(s) for s in specs)]
 
 
 def deploy_perturbations(
     domain: Domain, scenario: DomainScenario, specs: Sequence[str] = ()
 ) -> list[Perturbation]:
-    """The scenario's perturbations plus ``specs``; the domain's defaults when none."""
-    perts = [*scenario.perturbation_list(), *(domain.parse_perturbation(s) for s in specs)]
+    """:func:`scenario_perturbations`; the domain's defaults when there are none."""
+    perts = scenario_perturbations(domain, scenario, specs)
     return perts or [domain.parse_perturbation(s) for s in domain.default_perturbations]
 
 
 def deploy_config(
+    domain: Domain,
     scenario: DomainScenario,
     *,
     properties: Sequence[str] | None = None,
@@ -149,17 +172,17 @@ def deploy_config(
 ) -> RuntimeConfig:
     """The SAVE arm's runtime configuration: the given options over the runtime's defaults.
 
-    The properties are ``properties``, else the scenario's, else the runtime's default (the
-    authors'); ``deploy`` and ``serve`` build their loops from this one rule. The model is
+    The properties are ``properties``, else the scenario's, else the domain's
+    (:func:`~save_odd.domain.defaults.resolve_properties`); ``deploy``, ``serve`` and the
+    campaigns build their loops from this one rule. The model is
     checked once per ``check_every`` seconds of observation time, by default the scenario's
     time step: every episode of a fleet reports at each step, and one check per step serves
     them all (a failure or an adaptation is checked at once; 0 checks after every observation).
     """
     updates: dict[str, object] = {
-        "check_every": scenario.time_step_s if check_every is None else check_every
+        "check_every": scenario.time_step_s if check_every is None else check_every,
+        "properties": resolve_properties(domain, scenario, properties),
     }
-    if properties or scenario.properties:
-        updates["properties"] = tuple(properties or scenario.properties)
     if forgetting is not None:
         updates["forgetting"] = forgetting
     if max_sinks is not None:
@@ -167,14 +190,11 @@ def deploy_config(
     return RuntimeConfig.model_validate(updates)
 
 
-def check_mitigation(domain: Domain, mitigation: str) -> str:
-    """``mitigation`` if ``domain`` has it (one line naming the known ones otherwise)."""
-    if mitigation not in domain.mitigations:
-        known = ", ".join(domain.mitigations)
-        raise ScenarioError(
-            f"unknown mitigation {mitigation!r} of the {domain.name} domain (known: {known})"
-        )
-    return mitigation
+def check_mitigation(domain: Domain, mitigation: str, *, option: str | None = None) -> str:
+    """``mitigation`` if ``domain`` has it (:func:`~save_odd.domain.defaults.check_mitigation`)."""
+    return defaults.check_mitigation(
+        domain.mitigations, mitigation, domain=domain.name, option=option
+    )
 
 
 @dataclass(frozen=True)
@@ -254,22 +274,39 @@ class DeployResult:
     files: dict[str, str]
 
 
+@dataclass(frozen=True)
+class ArmSetup:
+    """What both arms of a deployment share.
+
+    Attributes:
+        seeds: Parallel episodes.
+        seed: Simulation seed (the same initial scenes in both arms).
+        steps: Steps simulated.
+        perturbations: The perturbations.
+        config: The runtime configuration of the SAVE arm (the baseline's blocks nothing).
+        lookahead_s: How far ahead the fleet's blocked-situation check predicts.
+        mitigation: What an episode heading into a blocked situation does.
+    """
+
+    seeds: int
+    seed: int
+    steps: int
+    perturbations: tuple[Perturbation, ...]
+    config: RuntimeConfig
+    lookahead_s: float
+    mitigation: str
+
+
 def run_arm(
     domain: Domain,
     scenario: DomainScenario,
     portfolio: Portfolio,
     odd: ODD,
+    setup: ArmSetup,
     *,
     adapt: bool,
-    seeds: int,
-    seed: int,
-    steps: int,
-    perturbations: Sequence[Perturbation],
-    config: RuntimeConfig,
     knowledge: Path,
-    lookahead_s: float,
-    progress: Callable[[int], None] | None,
-    mitigation: str,
+    progress: Callable[[int], None] | None = None,
 ) -> ArmResult:
     """One arm: the domain's fleet stepped ``steps`` times, every episode observed by the loop.
 
@@ -277,16 +314,17 @@ def run_arm(
     blocks situations; the baseline's fleet is never told anything (its loop only monitors,
     ``max_sinks`` 0), so it runs the design-time controller alone.
     """
+    seeds, steps, mitigation, config = setup.seeds, setup.steps, setup.mitigation, setup.config
     fleet = domain.fleet(
         scenario,
         portfolio.designs,
         portfolio.initial,
         episodes=seeds,
-        seed=seed,
-        perturbations=perturbations,
+        seed=setup.seed,
+        perturbations=setup.perturbations,
         mitigation=mitigation,
         odd=odd,
-        lookahead_s=lookahead_s,
+        lookahead_s=setup.lookahead_s,
     )
     cfg = config if adapt else config.model_copy(update={"max_sinks": 0})
     loop = MapeLoop.open(
@@ -309,21 +347,9 @@ def run_arm(
         for t in range(steps):
             obs = fleet.step()
             fail[t] = obs.failure
-            columns = [(name, obs.values[name]) for name in domain.observations]
-            codes = obs.failure.tolist()
-            step = [
-                Observation(
-                    seq=t * seeds + e + 1,
-                    t=t * dt,
-                    stream=e,
-                    values={name: column[e].item() for name, column in columns},
-                    failure=names[codes[e]] or None,
-                )
-                for e in range(seeds)
-            ]
             # every ship's report of this step in one transaction (the same decisions as one
             # by one: MapeLoop.run_batch), one commit a step instead of one a ship
-            for e, d in enumerate(loop.run_batch(step)):
+            for e, d in enumerate(loop.run_batch(step_observations(domain, obs, t, dt))):
                 lat[t * seeds + e] = d.latency_s
                 violated += bool(d.violated)
                 if d.violated and first_violation is None:
@@ -349,6 +375,117 @@ def run_arm(
     )
 
 
+def step_observations(domain: Domain, obs: FleetStep, t: int, dt: float) -> list[Observation]:
+    """Every episode's report of step ``t``: one stream an episode, sequence numbers in order."""
+    names = domain.failure_names
+    n = len(obs.failure)
+    columns = [(name, obs.values[name]) for name in domain.observations]
+    codes = obs.failure.tolist()
+    return [
+        Observation(
+            seq=t * n + e + 1,
+            t=t * dt,
+            stream=e,
+            values={name: column[e].item() for name, column in columns},
+            failure=names[codes[e]] or None,
+        )
+        for e in range(n)
+    ]
+
+
+def run_folder(out_dir: str | Path) -> Path:
+    """The run folder, created, without the knowledge bases of an earlier run."""
+    out = Path(out_dir)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise ScenarioError(f"{out}: cannot create run folder ({exc.strerror})") from None
+    for stale in ("knowledge.sqlite", "baseline.sqlite"):
+        for suffix in ("", "-wal", "-shm"):
+            (out / (stale + suffix)).unlink(missing_ok=True)
+    return out
+
+
+def latency_summary(latencies_s: NDArray[np.float64]) -> dict[str, float | int]:
+    """Percentiles 50, 90, 99 and the maximum of the loop's latencies (ms), and their count."""
+    lat_ms = latencies_s * 1000.0
+    return {f"p{q}": round(float(np.percentile(lat_ms, q)), 4) for q in (50, 90, 99)} | {
+        "max": round(float(lat_ms.max()), 4),
+        "iterations": int(lat_ms.size),
+    }
+
+
+def write_run(
+    out: Path,
+    config: RuntimeConfig,
+    portfolio: Portfolio,
+    metrics: Mapping[str, Any],
+    timeline: Mapping[str, Any],
+) -> dict[str, str]:
+    """Write the run folder's events, timeline (JSON and figure) and metrics; their paths."""
+    from save_odd.domain.timeline import plot_timeline
+    from save_odd.runtime import Knowledge
+
+    initial = portfolio.scgs[portfolio.initial]
+    with Knowledge.open(
+        out / "knowledge.sqlite",
+        config=config,
+        states=initial.states,
+        n_situations=initial.n_situations,
+        base_counts=np.zeros((1, 1)),
+    ) as kb:
+        kb.export_jsonl(out / "events.jsonl")
+    (out / "timeline.json").write_text(json.dumps(timeline, indent=2) + "\n", encoding="utf-8")
+    plot_timeline(timeline, out / "timeline.png")
+    (out / "metrics.json").write_text(json.dumps(metrics, indent=2) + "\n", encoding="utf-8")
+    return {
+        "events": str(out / "events.jsonl"),
+        "knowledge": str(out / "knowledge.sqlite"),
+        "baseline_knowledge": str(out / "baseline.sqlite"),
+        "timeline": str(out / "timeline.json"),
+        "figure": str(out / "timeline.png"),
+        "metrics": str(out / "metrics.json"),
+    }
+
+
+def deploy_metrics(
+    domain: Domain,
+    scenario: DomainScenario,
+    portfolio: Portfolio,
+    setup: ArmSetup,
+    baseline: ArmResult,
+    save: ArmResult,
+    *,
+    wall_s: float,
+) -> dict[str, Any]:
+    """The content of ``metrics.json``: the run's setup and both arms' summaries."""
+    return {
+        "scenario": scenario.name,
+        "domain": domain.name,
+        "seeds": setup.seeds,
+        "seed": setup.seed,
+        "steps": setup.steps,
+        "perturbations": [p.spec() for p in setup.perturbations],
+        "initial_controller": portfolio.initial,
+        "mitigation": setup.mitigation,
+        "lookahead_s": setup.lookahead_s,
+        "config": json.loads(setup.config.to_json()),
+        "baseline": baseline.summary(),
+        "save": save.summary(),
+        "latency_ms": latency_summary(save.latencies_s),
+        "wall_s": round(wall_s, 2),
+    }
+
+
+def _arm_progress(
+    progress: Callable[[str, int, int], None] | None, arm: str, steps: int
+) -> Callable[[int], None] | None:
+    """``progress`` of one arm as the steps-done callback :func:`run_arm` takes."""
+    if progress is None:
+        return None
+    return lambda done: progress(arm, done, steps)
+
+
 def run_deploy(
     domain: Domain,
     scenario: DomainScenario,
@@ -360,7 +497,7 @@ def run_deploy(
     steps: int | None = None,
     perturbations: Sequence[Perturbation] | None = None,
     config: RuntimeConfig | None = None,
-    lookahead_s: float = 10.0,
+    lookahead_s: float | None = None,
     progress: Callable[[str, int, int], None] | None = None,
     mitigation: str | None = None,
 ) -> DeployResult:
@@ -379,9 +516,10 @@ def run_deploy(
         seed: Simulation seed (default: the scenario's).
         steps: Steps (default: the scenario's horizon).
         perturbations: Perturbations (default: :func:`deploy_perturbations`).
-        config: Runtime configuration (default: :class:`RuntimeConfig` with the scenario's
-            properties, else the runtime defaults).
-        lookahead_s: How far ahead the blocked-situation check predicts.
+        config: Runtime configuration (default: :class:`RuntimeConfig` with the properties of
+            :func:`~save_odd.domain.defaults.resolve_properties`).
+        lookahead_s: How far ahead the blocked-situation check predicts (None: the domain's,
+            :func:`~save_odd.domain.defaults.lookahead_s`).
         mitigation: What an episode whose predicted situation is blocked does (one of the
             domain's ``mitigations``; None: its ``default_mitigation``).
         progress: Called with ``(arm, steps done, steps)``.
@@ -389,103 +527,41 @@ def run_deploy(
     Returns:
         Both arms, the metrics and the timeline.
     """
-    from save_odd.domain.timeline import build_timeline, plot_timeline
-    from save_odd.runtime import DEFAULT_PROPERTIES
+    from save_odd.domain.timeline import build_timeline
 
     if seeds < 1:
         raise ScenarioError(f"seeds must be >= 1, got {seeds}")
-    out = Path(out_dir)
-    try:
-        out.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise ScenarioError(f"{out}: cannot create run folder ({exc.strerror})") from None
-    for stale in ("knowledge.sqlite", "baseline.sqlite"):
-        for suffix in ("", "-wal", "-shm"):
-            (out / (stale + suffix)).unlink(missing_ok=True)
+    out = run_folder(out_dir)
     action = check_mitigation(domain, mitigation or domain.default_mitigation)
-    cfg = config or RuntimeConfig(properties=scenario.properties or DEFAULT_PROPERTIES)
+    ahead = defaults.lookahead_s(domain, lookahead_s)
+    cfg = config or RuntimeConfig(properties=resolve_properties(domain, scenario))
     odd = ODD.from_yaml(scenario.odd_path())
     perts = (
         list(perturbations) if perturbations is not None else deploy_perturbations(domain, scenario)
     )
-    n = scenario.steps if steps is None else int(steps)
+    n = scenario.steps if steps is None else defaults.check_steps(scenario, int(steps))
     s = scenario.seed if seed is None else int(seed)
     started = time.perf_counter()
-    arms: dict[str, ArmResult] = {}
-    for arm, adapt, db in (
-        ("baseline", False, "baseline.sqlite"),
-        ("save", True, "knowledge.sqlite"),
-    ):
-
-        def tick(done: int, arm: str = arm) -> None:
-            if progress is not None:
-                progress(arm, done, n)
-
-        arms[arm] = run_arm(
-            domain,
-            scenario,
-            portfolio,
-            odd,
+    setup = ArmSetup(seeds, s, n, tuple(perts), cfg, ahead, action)
+    arms = {
+        arm: run_arm(
+            *(domain, scenario, portfolio, odd, setup),
             adapt=adapt,
-            seeds=seeds,
-            seed=s,
-            steps=n,
-            perturbations=perts,
-            config=cfg,
             knowledge=out / db,
-            lookahead_s=lookahead_s,
-            progress=tick,
-            mitigation=action,
+            progress=_arm_progress(progress, arm, n),
         )
+        for arm, adapt, db in ARMS
+    }
     wall = time.perf_counter() - started
     base, save = arms["baseline"], arms["save"]
-    lat_ms = save.latencies_s * 1000.0
-    metrics: dict[str, Any] = {
-        "scenario": scenario.name,
-        "domain": domain.name,
-        "seeds": seeds,
-        "seed": s,
-        "steps": n,
-        "perturbations": [p.spec() for p in perts],
-        "initial_controller": portfolio.initial,
-        "mitigation": action,
-        "lookahead_s": lookahead_s,
-        "config": json.loads(cfg.to_json()),
-        "baseline": base.summary(),
-        "save": save.summary(),
-        "latency_ms": {f"p{q}": round(float(np.percentile(lat_ms, q)), 4) for q in (50, 90, 99)}
-        | {"max": round(float(lat_ms.max()), 4), "iterations": int(lat_ms.size)},
-        "wall_s": round(wall, 2),
-    }
+    specs = [p.spec() for p in perts]
+    metrics = deploy_metrics(domain, scenario, portfolio, setup, base, save, wall_s=wall)
     timeline = build_timeline(
-        base.failures,
-        save.failures,
-        base.decisions,
-        save.decisions,
+        *(base.failures, save.failures, base.decisions, save.decisions),
         dt=scenario.time_step_s,
         properties=cfg.properties,
-        perturbations=[p.spec() for p in perts],
+        perturbations=specs,
         failure_names=domain.failure_names,
     )
-    from save_odd.runtime import Knowledge
-
-    with Knowledge.open(
-        out / "knowledge.sqlite",
-        config=cfg,
-        states=portfolio.scgs[portfolio.initial].states,
-        n_situations=portfolio.scgs[portfolio.initial].n_situations,
-        base_counts=np.zeros((1, 1)),
-    ) as kb:
-        kb.export_jsonl(out / "events.jsonl")
-    files = {
-        "events": str(out / "events.jsonl"),
-        "knowledge": str(out / "knowledge.sqlite"),
-        "baseline_knowledge": str(out / "baseline.sqlite"),
-        "timeline": str(out / "timeline.json"),
-        "figure": str(out / "timeline.png"),
-        "metrics": str(out / "metrics.json"),
-    }
-    (out / "timeline.json").write_text(json.dumps(timeline, indent=2) + "\n", encoding="utf-8")
-    plot_timeline(timeline, out / "timeline.png")
-    (out / "metrics.json").write_text(json.dumps(metrics, indent=2) + "\n", encoding="utf-8")
+    files = write_run(out, cfg, portfolio, metrics, timeline)
     return DeployResult(base, save, metrics, timeline, files)

@@ -10,14 +10,22 @@ from typing import Any
 
 import numpy as np
 
+from save_odd.domain.defaults import (
+    REPORT_FILE,
+    design_scg_file,
+    design_seed,
+    resolve_properties,
+)
 from save_odd.domain.protocol import Design, Domain, DomainScenario, Perturbation
 from save_odd.errors import ScenarioError
 
 __all__ = [
     "DesignOutcome",
     "DesignReport",
-    "design_seed",
+    "DesignTask",
+    "TaskRunner",
     "evaluate_design",
+    "evaluate_task",
     "finish_report",
     "format_param",
     "output_folder",
@@ -153,7 +161,7 @@ def evaluate_design(
         progress=progress,
     )
     scg = AugmentedSCG.from_traces(odd, traces)
-    name = f"design_{index:02d}.scg.json"
+    name = design_scg_file(index)
     scg.save(out_dir / name)
     result = check(scg, list(properties))
     values = np.asarray(result.values, dtype=np.float64)
@@ -179,6 +187,48 @@ def evaluate_design(
     )
 
 
+@dataclass(frozen=True)
+class DesignTask:
+    """One design of the study: what a worker needs (picklable; the domain by its name)."""
+
+    domain: str
+    scenario: DomainScenario
+    design: Design
+    index: int
+    episodes: int
+    seed: int
+    out_dir: str
+    properties: tuple[str, ...]
+
+
+def evaluate_task(
+    task: DesignTask,
+    *,
+    domain: Domain | None = None,
+    progress: Callable[[int], None] | None = None,
+) -> DesignOutcome:
+    """:func:`evaluate_design` of one task (the domain from the registry unless given)."""
+    from save_odd.domain.registry import get_domain
+
+    return evaluate_design(
+        domain if domain is not None else get_domain(task.domain),
+        task.scenario,
+        task.design,
+        index=task.index,
+        episodes=task.episodes,
+        seed=task.seed,
+        out_dir=Path(task.out_dir),
+        properties=task.properties,
+        progress=progress,
+    )
+
+
+TaskRunner = Callable[
+    [Callable[[DesignTask], DesignOutcome], Sequence[DesignTask]], Sequence[DesignOutcome]
+]
+"""Runs a function on every task and returns the results in task order (an executor's map)."""
+
+
 def run_designs(
     domain: Domain,
     scenario: DomainScenario,
@@ -190,57 +240,55 @@ def run_designs(
     properties: Sequence[str] | None = None,
     designs: Sequence[Design] | None = None,
     progress: Callable[[int, int], None] | None = None,
+    run_tasks: TaskRunner | None = None,
 ) -> DesignReport:
     """Sample designs from the domain's design space and evaluate each; write the report.
+
+    The one design loop: in this process (``progress`` per episode-step), or every design a
+    :class:`DesignTask` handed to ``run_tasks`` (an executor: the workers find the domain by
+    name in the registry and write the SCG files, so they must see ``out_dir``); the same
+    designs, seeds and report either way.
 
     Args:
         domain: The domain the scenario belongs to.
         scenario: The scenario.
         n_designs: Designs to sample (ignored when ``designs`` is given).
-        seed: Seeds the design sampling and, offset by the design index, each simulation.
+        seed: Seeds the design sampling and, offset by the design index, each simulation
+            (:func:`~save_odd.domain.defaults.design_seed`).
         episodes: Simulated episodes per design.
         out_dir: Folder for the SCGs and the report (created).
-        properties: PCTL properties checked (None: the scenario's, else the domain's
-            :attr:`~save_odd.domain.protocol.Domain.default_properties`).
+        properties: PCTL properties checked (None: the scenario's, else the domain's:
+            :func:`~save_odd.domain.defaults.resolve_properties`).
         designs: Explicit designs instead of sampled ones.
-        progress: Called with ``(design index, episode-steps simulated in it)``.
+        progress: Called with ``(design index, episode-steps simulated in it)`` (in process).
+        run_tasks: Where the designs run (None: here, one after the other).
 
     Returns:
         The report (also written as ``report.json`` and ``report.md`` in ``out_dir``).
     """
     out = output_folder(out_dir)
-    props = tuple(properties or scenario.properties or domain.default_properties)
+    props = resolve_properties(domain, scenario, properties)
     chosen = (
         list(designs)
         if designs is not None
         else domain.sample_designs(n_designs, np.random.default_rng(seed))
     )
-    outcomes = []
-    for i, d in enumerate(chosen):
+    tasks = [
+        DesignTask(domain.name, scenario, d, i, episodes, design_seed(seed, i), str(out), props)
+        for i, d in enumerate(chosen)
+    ]
+    if run_tasks is not None:
+        outcomes = list(run_tasks(evaluate_task, tasks))
+    else:
+        outcomes = []
+        for task in tasks:
 
-        def tick(done: int, i: int = i) -> None:
-            if progress is not None:
-                progress(i, done)
+            def tick(done: int, i: int = task.index) -> None:
+                if progress is not None:
+                    progress(i, done)
 
-        outcomes.append(
-            evaluate_design(
-                domain,
-                scenario,
-                d,
-                index=i,
-                episodes=episodes,
-                seed=design_seed(seed, i),
-                out_dir=out,
-                properties=props,
-                progress=tick,
-            )
-        )
+            outcomes.append(evaluate_task(task, domain=domain, progress=tick))
     return finish_report(scenario, seed, episodes, props, outcomes, out)
-
-
-def design_seed(seed: int, index: int) -> int:
-    """The simulation seed of design ``index`` in a study seeded with ``seed``."""
-    return seed + 1000 * (index + 1)
 
 
 def output_folder(out_dir: str | Path) -> Path:
@@ -293,7 +341,7 @@ def write_report(report: DesignReport, out_dir: str | Path) -> tuple[Path, Path]
         The two paths.
     """
     out = Path(out_dir)
-    js = out / "report.json"
+    js = out / REPORT_FILE
     js.write_text(json.dumps(report.to_dict(), indent=2) + "\n", encoding="utf-8")
     params = list(dict.fromkeys(k for o in report.outcomes for k in o.params))
     failures = list(dict.fromkeys(k for o in report.outcomes for k in o.failures))
