@@ -6,6 +6,7 @@ module             commands
 ``cli.scg``        ``situations``, ``learn``, ``show``
 ``cli.check``      ``check`` (point and ``--robust``), ``export``
 ``cli.analysis``   ``synthesise``, ``select``, ``explain``
+``cli.formats``    ``odd export`` (OpenODD), ``import`` (UMB/DRN), ``assure``
 ``cli.domain``     ``simulate``, ``design``, ``deploy`` (any domain)
 ``cli.ais``        ``ais``, ``ais-report``
 ``cli.monitor``    ``monitor`` (live AIS into the loop), ``ais-replay``
@@ -22,12 +23,23 @@ from __future__ import annotations
 
 import sys
 
-from save_odd.cli import ais, analysis, check, domain, experiments, monitor, report, scg, serve
+from save_odd.cli import (
+    ais,
+    analysis,
+    check,
+    domain,
+    experiments,
+    formats,
+    monitor,
+    report,
+    scg,
+    serve,
+)
 from save_odd.cli.app import app, run_app
 
 __all__ = ["app", "main"]
 
-for _commands in (scg, check, analysis, domain, ais, monitor, serve, experiments, report):
+for _commands in (scg, check, analysis, formats, domain, ais, monitor, serve, experiments, report):
     _commands.register(app)
 
 

@@ -124,16 +124,36 @@ def export_command(
         Path | None, typer.Option("--bounds", help="Bounds file, one '<0.99' per line.")
     ] = None,
     initial: Annotated[
-        str | None, typer.Option(help="Initial situation id (default: the first).")
+        str | None,
+        typer.Option(help="One initial situation id for PRISM (default: every situation)."),
+    ] = None,
+    umb: Annotated[
+        Path | None, typer.Option("--umb", help="Write the model as UMB (Storm reads it).")
+    ] = None,
+    drn: Annotated[
+        Path | None, typer.Option("--drn", help="Write the model as Storm's DRN.")
+    ] = None,
+    confidence: Annotated[
+        float | None,
+        typer.Option(help="With --umb: write the robust model, intervals at this confidence."),
     ] = None,
 ) -> None:
-    """Export the SCG as a plain PRISM DTMC (one step per transition) and its properties."""
+    """Export the SCG for PRISM (model, properties) or Storm (UMB, DRN): every situation initial."""
     from save_odd.engine.prism import export_prism
     from save_odd.io.atomic import atomic_outputs
     from save_odd.scg import load_any
 
-    if prism is None and props_out is None:
-        raise PropertyParseError("nothing to export: give --prism FILE and/or --props FILE")
+    if prism is None and props_out is None and umb is None and drn is None:
+        raise PropertyParseError(
+            "nothing to export: give --prism FILE, --props FILE, --umb FILE or --drn FILE"
+        )
+    if umb is not None or drn is not None:
+        from save_odd.cli.formats import export_models
+
+        if prism is not None or props_out is not None:
+            raise PropertyParseError("give --umb/--drn or --prism/--props, not both")
+        export_models(scg_file, umb, drn, confidence)
+        return
     props = (
         gather_properties(prop, props_file, bounds_file)
         if props_out is not None or prop or props_file

@@ -65,17 +65,30 @@ class ODD:
     # -- construction -------------------------------------------------------------------------
     @classmethod
     def from_yaml(cls, path: str | Path) -> ODD:
-        """Read an ODD from a YAML file (errors name file, line and field)."""
-        from save_odd.odd.spec import read_odd_spec
+        """Read an ODD from a YAML file: SAVE's layout or ASAM OpenODD 1.0, told by content.
 
-        return cls(read_odd_spec(path))
+        Errors name file, line and field (for OpenODD, the construct with no SAVE form).
+        """
+        from save_odd.io.yaml_lines import read_located_yaml
+        from save_odd.odd.openodd import is_openodd, spec_from_openodd
+        from save_odd.odd.spec import parse_odd_spec
+
+        located = read_located_yaml(path, what="ODD file", error=OddSpecError)
+        if is_openodd(located.data):
+            return cls(spec_from_openodd(located, Path(path)))
+        return cls(parse_odd_spec(located))
 
     @classmethod
     def from_yaml_string(cls, text: str, *, source: str = "<string>") -> ODD:
-        """Read an ODD from YAML text."""
-        from save_odd.odd.spec import parse_odd_yaml
+        """Read an ODD from YAML text (SAVE's layout or OpenODD 1.0, told by content)."""
+        from save_odd.io.yaml_lines import load_located_yaml
+        from save_odd.odd.openodd import is_openodd, spec_from_openodd
+        from save_odd.odd.spec import parse_odd_spec
 
-        return cls(parse_odd_yaml(text, source=source))
+        located = load_located_yaml(text, source=source, error=OddSpecError)
+        if is_openodd(located.data):
+            return cls(spec_from_openodd(located, text))
+        return cls(parse_odd_spec(located))
 
     @classmethod
     def from_dict(cls, data: Mapping[str, Any]) -> ODD:

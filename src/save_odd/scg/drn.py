@@ -1,0 +1,214 @@
+"""Storm's explicit DRN format: an augmented SCG out (every situation initial) and a DTMC in.
+
+A written file is a ``@type: DTMC`` with one ``action 0`` per state, the states in the SCG's
+order (situations, then failures), every situation marked ``init`` and labelled by its id, and
+each of the model's labels on its states (quoted, so ``"ttc=short"`` stays one label). Storm
+builds it with ``stormpy.build_model_from_drn`` and checks every situation in one run.
+
+A read file must be a DTMC without parameters; rewards are skipped. Its labels named as
+failures become the SCG's failures (:func:`save_odd.scg.explicit_files.scg_from_explicit`).
+"""
+
+from __future__ import annotations
+
+import re
+import shlex
+from collections.abc import Sequence
+from pathlib import Path
+
+import numpy as np
+import numpy.typing as npt
+
+from save_odd.errors import ScgFormatError
+from save_odd.io.text import read_text
+from save_odd.scg.explicit_files import (
+    MAX_FILE_STATES,
+    MAX_FILE_TRANSITIONS,
+    explicit_model,
+    scg_from_explicit,
+)
+from save_odd.scg.model import AugmentedSCG
+
+__all__ = ["drn_text", "read_drn", "write_drn"]
+
+_REWARD = re.compile(r"^\[[^\]]*\]\s*")
+_ID = re.compile(r"^s[1-9][0-9]*$")
+
+
+def _quoted(name: str) -> str:
+    if '"' in name or "\n" in name:
+        raise ScgFormatError(f"label {name!r} cannot be written to DRN (it has a quote)")
+    return f'"{name}"'
+
+
+def drn_text(scg: AugmentedSCG) -> str:
+    """The SCG as DRN text (see the module docstring).
+
+    Raises:
+        LimitError: More transitions than a model file may have.
+    """
+    model = explicit_model(scg, "DRN export")
+    n, k = model.n_states, model.n_situations
+    per_state: list[list[str]] = [[] for _ in range(n)]
+    for name, states in model.labels.items():
+        text = _quoted(name)
+        for s in states.tolist():
+            per_state[s].append(text)
+    ids = model.ids
+    lines = [
+        "// SAVE-ODD augmented SCG: states are situations (every one initial), then failures",
+        "@type: DTMC",
+        "@parameters",
+        "",
+        "@reward_models",
+        "",
+        "@nr_states",
+        str(n),
+        "@nr_choices",
+        str(n),
+        "@model",
+    ]
+    indptr, indices, data = model.indptr.tolist(), model.indices.tolist(), model.data.tolist()
+    for i in range(n):
+        head = f"state {i} init " if i < k else f"state {i} "
+        labels = " ".join([_quoted(ids[i]), *per_state[i]] if i < k else per_state[i])
+        lines.append(head + labels)
+        lines.append("\taction 0")
+        lo, hi = indptr[i], indptr[i + 1]
+        lines.extend([f"\t\t{t} : {p!r}" for t, p in zip(indices[lo:hi], data[lo:hi], strict=True)])
+    return "\n".join(lines) + "\n"
+
+
+def write_drn(scg: AugmentedSCG, path: str | Path) -> None:
+    """Write the SCG as a DRN file (see :func:`drn_text`)."""
+    Path(path).write_text(drn_text(scg), encoding="utf-8")
+
+
+def _labels(text: str, source: str, line: int) -> list[str]:
+    try:
+        return shlex.split(text, posix=True)
+    except ValueError:
+        raise ScgFormatError(f"{source}, line {line}: unbalanced quotes in the labels") from None
+
+
+def read_drn(path: str | Path, failures: Sequence[str] | None = None) -> AugmentedSCG:
+    """Read a DRN DTMC as an augmented SCG.
+
+    Args:
+        path: The ``.drn`` file.
+        failures: The labels that are failures (None: those inside a ``failure`` label, as
+            SAVE writes them).
+
+    Raises:
+        ScgFormatError: One line naming the file, line and construct.
+    """
+    source = str(path)
+    text = read_text(path, what="DRN file", error=ScgFormatError)
+    rows = text.splitlines()
+    section = ""
+    n_states: int | None = None
+    state = -1
+    targets: list[int] = []
+    probs: list[float] = []
+    starts: list[int] = []
+    state_labels: dict[str, list[int]] = {}
+    ids: list[str | None] = []
+    actions = 0
+
+    def fail(line: int, what: str) -> ScgFormatError:
+        return ScgFormatError(f"{source}, line {line}: {what}")
+
+    for number, raw in enumerate(rows, start=1):
+        line = raw.strip()
+        if not line or line.startswith("//"):
+            continue
+        if line.startswith("@"):
+            key, _, value = line.partition(":")
+            section = key.strip()
+            value = value.strip()
+            if section == "@type" and value != "DTMC":
+                raise fail(number, f"@type {value or '?'}: only a DTMC is an SCG")
+            if section == "@value_type" and value != "double":
+                raise fail(number, f"@value_type {value}: only double probabilities are read")
+            if section not in (
+                "@type",
+                "@value_type",
+                "@parameters",
+                "@placeholders",
+                "@reward_models",
+                "@nr_states",
+                "@nr_choices",
+                "@model",
+            ):
+                raise fail(number, f"{section} is no DRN section SAVE reads")
+            continue
+        if section == "@parameters":
+            raise fail(number, f"parameters ({line}): a parametric model is no SCG")
+        if section in ("@reward_models", "@placeholders", "@type", "@value_type"):
+            continue
+        if section in ("@nr_states", "@nr_choices"):
+            if not line.isdigit():
+                raise fail(number, f"{section} must be a whole number, got {line!r}")
+            if section == "@nr_states":
+                n_states = int(line)
+                if not 1 <= n_states <= MAX_FILE_STATES:
+                    raise fail(number, f"@nr_states {n_states} is not in 1..{MAX_FILE_STATES:,}")
+            continue
+        if section != "@model":
+            raise fail(number, "text before @model")
+        if n_states is None:
+            raise fail(number, "@model before @nr_states")
+        if line.startswith("state "):
+            parts = line.split(None, 2)
+            if len(parts) < 2 or not parts[1].isdigit() or int(parts[1]) != state + 1:
+                raise fail(number, f"expected state {state + 1}, got {line[:40]!r}")
+            if state + 1 >= n_states:
+                raise fail(number, f"more states than @nr_states {n_states}")
+            if state >= 0 and actions != 1:
+                raise fail(number, f"state {state} has {actions} actions; a DTMC state has one")
+            state += 1
+            actions = 0
+            rest = _REWARD.sub("", parts[2]) if len(parts) > 2 else ""
+            own: str | None = None
+            for label in _labels(rest, source, number):
+                if label == "init":
+                    continue
+                state_labels.setdefault(label, []).append(state)
+                if own is None and _ID.match(label):
+                    own = label
+            ids.append(own)
+            starts.append(len(targets))
+        elif line.startswith("action"):
+            if state < 0:
+                raise fail(number, "an action before any state")
+            actions += 1
+            if actions > 1:
+                raise fail(number, f"state {state} has a second action: an MDP is no SCG")
+        else:
+            target, colon, value = line.partition(":")
+            try:
+                t, p = int(target), float(value)
+            except ValueError:
+                raise fail(number, f"expected 'target : probability', got {line[:40]!r}") from None
+            if not colon or state < 0 or actions != 1:
+                raise fail(number, f"a transition outside a state's action: {line[:40]!r}")
+            targets.append(t)
+            probs.append(p)
+            if len(targets) > MAX_FILE_TRANSITIONS:
+                raise fail(number, f"more than {MAX_FILE_TRANSITIONS:,} transitions")
+    if n_states is None or state + 1 != n_states:
+        got = state + 1
+        raise ScgFormatError(f"{source}: @nr_states says {n_states}, the model lists {got} states")
+    if actions != 1:
+        raise ScgFormatError(f"{source}: state {state} has no action")
+    indptr: npt.NDArray[np.int64] = np.array([*starts, len(targets)], dtype=np.int64)
+    labels = {k: np.array(v, dtype=np.int64) for k, v in state_labels.items()}
+    return scg_from_explicit(
+        source,
+        indptr,
+        np.array(targets, dtype=np.int64),
+        np.array(probs, dtype=np.float64),
+        labels,
+        failures,
+        ids,
+    )
