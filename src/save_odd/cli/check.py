@@ -137,6 +137,12 @@ def export_command(
         float | None,
         typer.Option(help="With --umb: write the robust model, intervals at this confidence."),
     ] = None,
+    storm: Annotated[
+        bool,
+        typer.Option(
+            "--storm", help="Properties in Storm's dialect (filter values), not PRISM's (printall)."
+        ),
+    ] = False,
 ) -> None:
     """Export the SCG for PRISM (model, properties) or Storm (UMB, DRN): every situation initial."""
     from save_odd.engine.prism import export_prism
@@ -163,7 +169,8 @@ def export_command(
         prism_to = None if prism is None else outputs.file(prism)
         props_to = None if props_out is None else outputs.file(props_out)
         scg = load_any(scg_file)
-        export_prism(scg, prism_to, props, props_to, initial=initial)
+        every = None if initial is not None else ("storm" if storm else "prism")
+        export_prism(scg, prism_to, props, props_to, initial=initial, every=every)
     written = [str(p) for p in (prism, props_out) if p is not None]
     console.print(f"wrote {' and '.join(written)}", highlight=False)
 

@@ -2,15 +2,14 @@
 
 from __future__ import annotations
 
-import re
-from collections.abc import Iterable, Mapping, Sequence
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from save_odd.engine.explicit import explicit_matrix, require_explicit
-from save_odd.errors import UnknownStateError
+from save_odd.errors import OptionError, UnknownStateError
 from save_odd.pctl.ast import (
     BoundOp,
     Next,
@@ -20,8 +19,10 @@ from save_odd.pctl.ast import (
     write_state,
 )
 from save_odd.pctl.evaluate import until_form
+from save_odd.scg.labels import label_identifiers
 
 __all__ = [
+    "FILTER_OPS",
     "INITIAL_CONSTANT",
     "export_prism",
     "label_identifiers",
@@ -32,37 +33,10 @@ __all__ = [
 
 INITIAL_CONSTANT = "init_situation"
 """The model constant holding the initial state's index (a situation's position)."""
+FILTER_OPS = {"prism": "printall", "storm": "values"}
+"""The filter that asks each tool for every situation's value: PRISM prints them all, Storm
+returns them all (PRISM has no ``values``, Storm no ``printall``)."""
 _FLIP: dict[BoundOp, BoundOp] = {"<": ">", "<=": ">=", ">": "<", ">=": "<="}
-
-
-def label_identifiers(names: Iterable[str]) -> dict[str, str]:
-    """Map label names to PRISM-safe identifiers (``ttc=short`` → ``ttc_short``), kept unique.
-
-    Args:
-        names: Our label names.
-
-    Returns:
-        Name → identifier, in the given order.
-
-    Example:
-        >>> label_identifiers(["f1", "ttc=short", "ttc_short"])
-        {'f1': 'f1', 'ttc=short': 'ttc_short', 'ttc_short': 'ttc_short_2'}
-    """
-    out: dict[str, str] = {}
-    used: set[str] = set()
-    for name in names:
-        ident = re.sub(r"[^A-Za-z0-9_]", "_", name) or "label"
-        if ident[0].isdigit():
-            ident = "l_" + ident
-        if ident in ("init", "deadlock"):
-            ident += "_label"
-        base, count = ident, 1
-        while ident in used:
-            count += 1
-            ident = f"{base}_{count}"
-        used.add(ident)
-        out[name] = ident
-    return out
 
 
 def _ranges(indices: np.ndarray[Any, Any]) -> str:
@@ -84,12 +58,14 @@ def prism_model(
     """The SCG as a PRISM DTMC: one module, variable ``s``, one command per state.
 
     Situations are ``s=0..N-1`` in model order, failures follow; each command's update is that
-    state's row, so every transition is one step. The initial state is the constant
-    :data:`INITIAL_CONSTANT` (the first situation unless ``initial`` names another).
+    state's row, so every transition is one step. Every situation is an initial state (an
+    ``init s<=N-1 endinit`` block), so PRISM and Storm build the whole model and one run gives
+    every situation's value; with ``initial`` the one initial state is instead the constant
+    :data:`INITIAL_CONSTANT`, that situation's position.
 
     Args:
         scg: The augmented SCG.
-        initial: The initial situation id (default: the first situation).
+        initial: One initial situation id (default: every situation is initial).
         labels: Label names to export (default: every label of the model).
 
     Returns:
@@ -102,12 +78,19 @@ def prism_model(
     """
     states = tuple(scg.states)
     situations = tuple(scg.situations)
-    start = 0
+    start: int | None = None
     if initial is not None:
         if initial not in situations:
             raise UnknownStateError(f"initial situation {initial!r} is not a situation")
         start = situations.index(initial)
     n = len(states)
+    k = len(situations)
+    if start is None:
+        head = ["// every situation is an initial state (the init block below)", ""]
+        declaration = f"  s : [0..{n - 1}];"
+    else:
+        head = [f"const int {INITIAL_CONSTANT} = {start}; // {situations[start]}", ""]
+        declaration = f"  s : [0..{n - 1}] init {INITIAL_CONSTANT};"
     csr = explicit_matrix(scg.matrix, "PRISM export")
     lines = [
         "// SAVE-ODD augmented SCG as a plain DTMC: one step per transition.",
@@ -117,10 +100,9 @@ def prism_model(
         f"// s={len(situations)}..{n - 1}: failures {', '.join(scg.failures)} (absorbing)",
         "dtmc",
         "",
-        f"const int {INITIAL_CONSTANT} = {start}; // {situations[start] if situations else ''}",
-        "",
+        *head,
         "module scg",
-        f"  s : [0..{n - 1}] init {INITIAL_CONSTANT};",
+        declaration,
         "",
     ]
     for i in range(n):
@@ -133,6 +115,8 @@ def prism_model(
         updates = updates or f"1.0:(s'={i})"
         lines.append(f"  [] s={i} -> {updates}; // {states[i]}")
     lines += ["endmodule", ""]
+    if start is None:
+        lines += [f"init s<={k - 1} endinit", ""]
     names = list(scg.labels) if labels is None else list(labels)
     idents = label_identifiers(names)
     for name in names:
@@ -146,7 +130,9 @@ def _state(formula: StateFormula, idents: Mapping[str, str]) -> str:
     return write_state(formula, lambda name: f'"{idents[name]}"', parenthesise=True)
 
 
-def prism_property(prop: Property, idents: Mapping[str, str], name: str = "") -> str:
+def prism_property(
+    prop: Property, idents: Mapping[str, str], name: str = "", *, every: str | None = None
+) -> str:
     """One property in syntax both PRISM and Storm accept, ended by ``;``.
 
     ``F<=k`` is written as is; ``G φ`` (which Storm's parser lacks) becomes ``F !φ`` with the bound
@@ -157,6 +143,8 @@ def prism_property(prop: Property, idents: Mapping[str, str], name: str = "") ->
         prop: The property.
         idents: Label name → exported identifier.
         name: Optional property name (written as ``"name": ...``).
+        every: ``"prism"`` or ``"storm"``: ask that tool for the value of every situation in
+            one run (``filter(printall|values, ..., "situation")``); None: the initial state's.
 
     Returns:
         The property text, followed by a ``//`` comment with the original where rewritten.
@@ -187,21 +175,31 @@ def prism_property(prop: Property, idents: Mapping[str, str], name: str = "") ->
                 note = f" // value = 1 - this, rewritten from {prop}"
     head = "P=?" if op is None else f"P{op}{level!r}"
     label = f'"{name}": ' if name else ""
-    return f"{label}{head} [ {body} ];{note}"
+    text = f"{head} [ {body} ]"
+    if every is not None:
+        situation = idents.get("situation", "situation")
+        text = f'filter({FILTER_OPS[every]}, {text}, "{situation}")'
+    return f"{label}{text};{note}"
 
 
-def prism_properties(properties: Sequence[Property], idents: Mapping[str, str]) -> str:
+def prism_properties(
+    properties: Sequence[Property], idents: Mapping[str, str], *, every: str | None = None
+) -> str:
     """A properties file for the exported model: ``"p1": ...;`` one per line.
 
     Args:
         properties: The properties.
         idents: Label name → exported identifier (see :func:`label_identifiers`).
+        every: ``"prism"`` or ``"storm"``: each property asks that tool for every situation's
+            value (:func:`prism_property`); None: plain properties both tools read.
 
     Returns:
-        The file text (PRISM and Storm read it; Storm needs the ``;`` terminators).
+        The file text (Storm needs the ``;`` terminators).
     """
     lines = ["// SAVE-ODD properties: one step of the model is one situation transition."]
-    lines += [prism_property(p, idents, f"p{j + 1}") for j, p in enumerate(properties)]
+    if every is not None:
+        lines.append(f"// every situation's value in one {every.upper()} run (filter)")
+    lines += [prism_property(p, idents, f"p{j + 1}", every=every) for j, p in enumerate(properties)]
     return "\n".join(lines) + "\n"
 
 
@@ -212,6 +210,7 @@ def export_prism(
     props_path: str | Path | None = None,
     *,
     initial: str | None = None,
+    every: str | None = "prism",
 ) -> dict[str, str]:
     """Write the model (and properties) for PRISM or Storm.
 
@@ -220,7 +219,9 @@ def export_prism(
         model_path: Where to write the ``.pm`` model (None: do not write it).
         properties: The properties to write.
         props_path: Where to write the ``.pctl`` properties (None: do not write them).
-        initial: The initial situation id (default: the first situation).
+        initial: One initial situation id (default: every situation is initial).
+        every: Whose filter asks for every situation's value (``"prism"``, ``"storm"``), or
+            None for plain properties (the initial state's value; with ``initial``).
 
     Returns:
         Label name → identifier used in the files.
@@ -232,6 +233,8 @@ def export_prism(
     """
     if model_path is not None:
         require_explicit(scg.matrix, "PRISM export")
+    if every is not None and every not in FILTER_OPS:
+        raise OptionError(f"every must be one of {', '.join(FILTER_OPS)}; got {every!r}")
     names = list(scg.labels)
     for prop in properties:
         for name in sorted(labels_in(prop)):
@@ -242,5 +245,5 @@ def export_prism(
     if model_path is not None:
         Path(model_path).write_text(prism_model(scg, initial=initial, labels=names))
     if props_path is not None:
-        Path(props_path).write_text(prism_properties(properties, idents))
+        Path(props_path).write_text(prism_properties(properties, idents, every=every))
     return idents

@@ -1,7 +1,8 @@
 """Storm's explicit DRN format: an augmented SCG out (every situation initial) and a DTMC in.
 
 A written file is a ``@type: DTMC`` with one ``action 0`` per state, the states in the SCG's
-order (situations, then failures), every situation marked ``init`` and labelled by its id, and
+order (situations, then failures), every situation marked ``init`` and labelled by its id (up to
+:data:`~save_odd.scg.explicit_files.ID_LABELS` situations; beyond, ``s<k>`` is state ``k-1``), and
 each of the model's labels on its states (quoted, so ``"ttc=short"`` stays one label). Storm
 builds it with ``stormpy.build_model_from_drn`` and checks every situation in one run.
 
@@ -22,6 +23,7 @@ import numpy.typing as npt
 from save_odd.errors import ScgFormatError
 from save_odd.io.text import read_text
 from save_odd.scg.explicit_files import (
+    ID_LABELS,
     MAX_FILE_STATES,
     MAX_FILE_TRANSITIONS,
     explicit_model,
@@ -32,7 +34,7 @@ from save_odd.scg.model import AugmentedSCG
 __all__ = ["drn_text", "read_drn", "write_drn"]
 
 _REWARD = re.compile(r"^\[[^\]]*\]\s*")
-_ID = re.compile(r"^s[1-9][0-9]*$")
+_ID = re.compile(r"^s[0-9]+$")
 
 
 def _quoted(name: str) -> str:
@@ -55,6 +57,7 @@ def drn_text(scg: AugmentedSCG) -> str:
         for s in states.tolist():
             per_state[s].append(text)
     ids = model.ids
+    own = k if k <= ID_LABELS else 0  # the situations labelled by their id
     lines = [
         "// SAVE-ODD augmented SCG: states are situations (every one initial), then failures",
         "@type: DTMC",
@@ -71,7 +74,7 @@ def drn_text(scg: AugmentedSCG) -> str:
     indptr, indices, data = model.indptr.tolist(), model.indices.tolist(), model.data.tolist()
     for i in range(n):
         head = f"state {i} init " if i < k else f"state {i} "
-        labels = " ".join([_quoted(ids[i]), *per_state[i]] if i < k else per_state[i])
+        labels = " ".join([_quoted(ids[i]), *per_state[i]] if i < own else per_state[i])
         lines.append(head + labels)
         lines.append("\taction 0")
         lo, hi = indptr[i], indptr[i + 1]

@@ -21,7 +21,7 @@ import numpy.typing as npt
 from save_odd.errors import LimitError, SaveOddError, ScgFormatError
 from save_odd.io.memory import require_memory
 from save_odd.lazy import lazy_module
-from save_odd.scg.labels import LabelMasks
+from save_odd.scg.labels import LabelMasks, label_identifiers
 from save_odd.scg.lowrank import SparsePlusRankOne
 from save_odd.scg.model import AugmentedSCG
 
@@ -31,6 +31,7 @@ else:
     sp = lazy_module("scipy.sparse")
 
 __all__ = [
+    "ID_LABELS",
     "MAX_FILE_STATES",
     "MAX_FILE_TRANSITIONS",
     "ExplicitModel",
@@ -41,9 +42,17 @@ __all__ = [
 
 MAX_FILE_TRANSITIONS = 50_000_000
 """The most transitions an exported or imported model file may have (about 1.2 GB of CSR)."""
+ID_LABELS = 4096
+"""Up to this many situations, each situation's id is also a label of its state in the files.
+
+Storm holds a label as a bit vector over all states, so an id label per situation costs
+situations-squared bits (10^5 situations: 1.25 GB, and minutes to build); beyond this a
+situation ``s<k>`` is the state ``k - 1`` (UMB also names it by the state valuation
+``situation = k``).
+"""
 MAX_FILE_STATES = 20_000_000
 """The most states an imported model file may declare."""
-_ID = re.compile(r"^s[1-9][0-9]*$")
+_ID = re.compile(r"^s[0-9]+$")
 
 
 @dataclass(frozen=True)
@@ -54,8 +63,11 @@ class ExplicitModel:
         indptr: (states + 1,) row starts.
         indices: (transitions,) target states.
         data: (transitions,) probabilities.
-        labels: label name -> sorted state indices (situation ids not among them).
-        ids: each state's SCG name (situation ids, then failure names).
+        labels: label -> sorted state indices (situation ids not among them), each label
+            named by its identifier (:func:`~save_odd.scg.labels.label_identifiers`: the
+            property languages of PRISM and Storm take no ``=``, so ``ttc=short`` is
+            ``ttc_short``).
+        ids: each state's name as an identifier (situation ids, then failure names).
         n_situations: how many of the states are situations (the initial states).
     """
 
@@ -100,8 +112,9 @@ def explicit_model(scg: AugmentedSCG, what: str) -> ExplicitModel:
         if isinstance(labels_map, LabelMasks)
         else tuple(k for k in labels_map if k not in set(scg.situations))
     )
+    idents = label_identifiers([*scg.situations, *named])
     labels = {
-        name: np.flatnonzero(np.asarray(scg.label(name), dtype=bool)).astype(np.int64)
+        idents[name]: np.flatnonzero(np.asarray(scg.label(name), dtype=bool)).astype(np.int64)
         for name in named
     }
     return ExplicitModel(
@@ -109,7 +122,7 @@ def explicit_model(scg: AugmentedSCG, what: str) -> ExplicitModel:
         indices=np.asarray(csr.indices, dtype=np.int64),
         data=np.asarray(csr.data, dtype=np.float64),
         labels=labels,
-        ids=scg.states,
+        ids=[idents[s] for s in scg.situations] + [idents[f] for f in scg.failures],
         n_situations=scg.n_situations,
     )
 

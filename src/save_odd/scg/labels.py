@@ -1,13 +1,47 @@
-"""Label masks of a model: the named ones held, a situation's single-state mask made on demand."""
+"""Label masks of a model, and label names as identifiers PRISM's and Storm's properties take.
+
+A situation's single-state mask is made on demand, never held for every situation.
+"""
 
 from __future__ import annotations
 
-from collections.abc import Iterator, Mapping, Sequence
+import re
+from collections.abc import Iterable, Iterator, Mapping, Sequence
 
 import numpy as np
 import numpy.typing as npt
 
-__all__ = ["LabelMasks"]
+__all__ = ["LabelMasks", "label_identifiers"]
+
+
+def label_identifiers(names: Iterable[str]) -> dict[str, str]:
+    """Map label names to PRISM-safe identifiers (``ttc=short`` → ``ttc_short``), kept unique.
+
+    Args:
+        names: Our label names.
+
+    Returns:
+        Name → identifier, in the given order.
+
+    Example:
+        >>> label_identifiers(["f1", "ttc=short", "ttc_short"])
+        {'f1': 'f1', 'ttc=short': 'ttc_short', 'ttc_short': 'ttc_short_2'}
+    """
+    out: dict[str, str] = {}
+    used: set[str] = set()
+    for name in names:
+        ident = re.sub(r"[^A-Za-z0-9_]", "_", name) or "label"
+        if ident[0].isdigit():
+            ident = "l_" + ident
+        if ident in ("init", "deadlock"):
+            ident += "_label"
+        base, count = ident, 1
+        while ident in used:
+            count += 1
+            ident = f"{base}_{count}"
+        used.add(ident)
+        out[name] = ident
+    return out
 
 
 class LabelMasks(Mapping[str, npt.NDArray[np.bool_]]):

@@ -11,8 +11,9 @@ arrays are written from numpy directly, since umbi encodes one Python value at a
 Storm reads the file with ``stormpy.build_model_from_umb``.
 
 Each label of the model is an atomic proposition. A situation's own id is one only for models
-of at most :data:`UMB_ID_LABELS` situations (a bit vector per situation is situations-squared
-bits); beyond that the ``situation`` valuation names every state.
+of at most :data:`~save_odd.scg.explicit_files.ID_LABELS` situations (a bit vector per
+situation is situations-squared bits); beyond that the ``situation`` valuation names every
+state.
 """
 
 from __future__ import annotations
@@ -30,6 +31,7 @@ import numpy.typing as npt
 
 from save_odd.errors import DependencyNotInstalled, ScgFormatError
 from save_odd.scg.explicit_files import (
+    ID_LABELS,
     MAX_FILE_STATES,
     MAX_FILE_TRANSITIONS,
     explicit_model,
@@ -40,10 +42,8 @@ from save_odd.scg.model import AugmentedSCG
 if TYPE_CHECKING:
     from save_odd.scg.intervals import IntervalBound
 
-__all__ = ["UMB_ID_LABELS", "read_umb", "umb_index", "write_umb"]
+__all__ = ["read_umb", "umb_index", "write_umb"]
 
-UMB_ID_LABELS = 4096
-"""Up to this many situations, each situation's id is also an atomic proposition."""
 _INSTALL = "UMB files need umbi: pip install 'save-odd[formats]'"
 _MAX_INDEX_BYTES = 64 << 20
 _AP_NAME = re.compile(r"^[^/\\\x00]+$")
@@ -144,7 +144,7 @@ def write_umb(
     if intervals is not None:
         indptr, targets, pairs = _interval_rows(intervals, n)
     labels = list(model.labels)
-    ids = list(scg.situations) if k <= UMB_ID_LABELS else []
+    ids = list(model.ids[:k]) if k <= ID_LABELS else []
     names = [*labels, *(i for i in ids if i not in model.labels)]
     for name in names:
         if not _AP_NAME.match(name):
