@@ -143,7 +143,9 @@ def test_one_storm_run_gives_every_situation(tmp_path: Path, seed: int) -> None:
         unbounded = props[j].is_bounded_path is False
         target = exact_model if unbounded and exact_model is not None else model
         env = exact if target is exact_model else sound
-        result = stormpy.model_checking(target, storm_prop, only_initial_states=False, environment=env)
+        result = stormpy.model_checking(
+            target, storm_prop, only_initial_states=False, environment=env
+        )
         values = [float(v) for v in result.get_value_vector()]
         complement = storm_prop.get_name().endswith("_complement")
         tolerance = 1e-6 if unbounded and target is model else 1e-9

@@ -75,8 +75,8 @@ class ODD:
 
         located = read_located_yaml(path, what="ODD file", error=OddSpecError)
         if is_openodd(located.data):
-            return cls(spec_from_openodd(located, Path(path)))
-        return cls(parse_odd_spec(located))
+            return cls._named(spec_from_openodd(located, Path(path)), located.source)
+        return cls._named(parse_odd_spec(located), located.source)
 
     @classmethod
     def from_yaml_string(cls, text: str, *, source: str = "<string>") -> ODD:
@@ -87,8 +87,16 @@ class ODD:
 
         located = load_located_yaml(text, source=source, error=OddSpecError)
         if is_openodd(located.data):
-            return cls(spec_from_openodd(located, text))
-        return cls(parse_odd_spec(located))
+            return cls._named(spec_from_openodd(located, text), source)
+        return cls._named(parse_odd_spec(located), source)
+
+    @classmethod
+    def _named(cls, spec: OddSpec, source: str) -> ODD:
+        """The ODD of a spec read from ``source``; an ODD with no situation names the file."""
+        try:
+            return cls(spec)
+        except OddSpecError as exc:
+            raise OddSpecError(f"{source}: {exc}") from None
 
     @classmethod
     def from_dict(cls, data: Mapping[str, Any]) -> ODD:
