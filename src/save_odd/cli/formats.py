@@ -12,7 +12,14 @@ import typer
 
 from save_odd.cli.app import console
 
-__all__ = ["export_models", "import_command", "odd_app", "odd_export", "register"]
+__all__ = [
+    "assure_command",
+    "export_models",
+    "import_command",
+    "odd_app",
+    "odd_export",
+    "register",
+]
 
 odd_app = typer.Typer(
     name="odd",
@@ -101,8 +108,102 @@ def import_command(
     )
 
 
+def assure_command(
+    scg_file: Annotated[Path, typer.Argument(help="SCG: our JSON/NPZ or the authors' CSV.")],
+    out: Annotated[Path, typer.Option("-o", "--out", help="The GSN case (gsn2x YAML).")],
+    prop: Annotated[
+        list[str] | None, typer.Option("-p", "--property", help="A PCTL requirement (repeatable).")
+    ] = None,
+    props_file: Annotated[
+        Path | None, typer.Option("--props", help="Properties file, one per line.")
+    ] = None,
+    robust: Annotated[
+        bool, typer.Option("--robust", help="Argue on the worst case over the data's intervals.")
+    ] = False,
+    confidence: Annotated[float, typer.Option(help="Confidence of --robust.")] = 0.95,
+    synthesise: Annotated[
+        bool, typer.Option("--synthesise", help="Synthesise first: the sinks are the strategy.")
+    ] = False,
+    max_sinks: Annotated[int, typer.Option(help="With --synthesise: most sinks.")] = 4,
+    html: Annotated[
+        Path | None, typer.Option("--html", help="Also write the case as an HTML report.")
+    ] = None,
+) -> None:
+    """Write a GSN assurance case (gsn2x YAML) from a verification, and its evidence (JSON)."""
+    import json
+
+    from save_odd.analysis.assure import assurance_case, case_problems
+    from save_odd.cli.common import gather_properties
+    from save_odd.engine.check import check
+    from save_odd.errors import SaveOddError
+    from save_odd.io.atomic import atomic_outputs
+    from save_odd.io.numbers import check_option
+    from save_odd.scg import load_any
+
+    check_option(confidence, "--confidence", gt=0, lt=1)
+    check_option(max_sinks, "--max-sinks", ge=0, integer=True)
+    props = gather_properties(prop, props_file, None)
+    evidence_path = out.with_name(out.name.removesuffix(".yaml") + ".evidence.json")
+    with atomic_outputs() as outputs:
+        case_to = outputs.file(out)
+        evidence_to = outputs.file(evidence_path)
+        html_to = None if html is None else outputs.file(html)
+        scg = load_any(scg_file)
+        synthesis = None
+        model = scg
+        if synthesise:
+            from save_odd.analysis import synthesise as run_synthesis
+
+            synthesis = run_synthesis(scg, props, max_sinks=max_sinks)
+            model = scg.with_sinks(synthesis.sinks)
+        result = check(model, props)
+        robust_result = needed = None
+        if robust:
+            from save_odd.analysis.data_needed import data_needed
+            from save_odd.engine.robust import robust_check
+
+            robust_result = robust_check(model, props, confidence)
+            needed = data_needed(model, props, confidence, result=robust_result)
+        case = assurance_case(
+            model,
+            result,
+            robust=robust_result,
+            needed=needed,
+            synthesis=synthesis,
+            evidence=evidence_path.name,
+            report=None if html is None else html.name,
+            model_name=scg_file.name,
+        )
+        problems = case_problems(case.elements)
+        if problems:  # a bug, not bad input: the case must be well formed
+            raise SaveOddError(f"the assurance case is malformed: {problems[0]}")
+        evidence: dict[str, object] = result.to_dict()
+        if robust_result is not None:
+            evidence["robust"] = robust_result.to_dict()
+        if synthesis is not None:
+            evidence["synthesis"] = {
+                "sinks": list(synthesis.sinks),
+                "success": synthesis.success,
+                "iterations": len(synthesis.iterations),
+            }
+        case_to.write_text(case.to_yaml(), encoding="utf-8")
+        evidence_to.write_text(json.dumps(evidence, indent=1, allow_nan=False), encoding="utf-8")
+        if html_to is not None:
+            from save_odd.report.assure import write_assurance_html
+
+            write_assurance_html(html_to, case, title=f"Assurance case: {scg_file.name}")
+    counts = case.counts()
+    solved = sum(c["solved"] for c in counts.values())
+    total = sum(sum(c.values()) for c in counts.values())
+    console.print(
+        f"wrote {out} and {evidence_path}: {solved} of {total} situation goals supported",
+        highlight=False,
+    )
+
+
 def register(app: typer.Typer) -> None:
     """Add this module's commands to ``app``."""
     odd_app.command("export")(odd_export)
     app.add_typer(odd_app, name="odd")
     app.command("import")(import_command)
+    app.command("assure")(assure_command)

@@ -40,6 +40,7 @@ class Section:
         figures: Figures after the tables.
         details: Tables in a collapsed ``<details>`` block at the end (e.g. configuration).
         details_title: The summary line of that block.
+        anchor: The section's id in the page (default ``s<position>``).
     """
 
     title: str
@@ -48,6 +49,7 @@ class Section:
     figures: tuple[Figure, ...] = ()
     details: tuple[Table, ...] = ()
     details_title: str = "configuration"
+    anchor: str = ""
 
 
 _STYLE = """
@@ -91,7 +93,8 @@ def render_html(title: str, sections: Sequence[Section], *, subtitle: str = "") 
     stamp = datetime.now(UTC).strftime("%Y-%m-%d %H:%M UTC")
     out.append(f"<p class='meta'>{html.escape(subtitle)} generated {stamp} by save-odd</p>")
     for k, sec in enumerate(sections):
-        out.append(f"<section id='s{k}'><h2>{html.escape(sec.title)}</h2>")
+        anchor = html.escape(sec.anchor or f"s{k}")
+        out.append(f"<section id='{anchor}'><h2>{html.escape(sec.title)}</h2>")
         for para in filter(None, sec.text.split("\n\n")):
             out.append(f"<p>{html.escape(para)}</p>")
         out.extend(_table(tab) for tab in sec.tables)

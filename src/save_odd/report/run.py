@@ -341,6 +341,10 @@ def collect_sections(
         if f.name in handlers:
             rank, handler = handlers[f.name]
             ranked.append((rank, k, handler(f, _read(f))))
+        elif f.name.endswith(".gsn.yaml"):  # an assurance case (save-odd assure)
+            from save_odd.report.assure import case_file_section
+
+            ranked.append((3, k, case_file_section(f)))
         elif f.name == "report.json" and "designs" in _read(f):
             ranked.append((2, k, _designs(f, _read(f))))
         elif (
