@@ -77,6 +77,8 @@ class MapeLoop:
         analyser: The Analyse stage's checker.
         planner: The Plan stage (it holds the candidates).
         checked: The last check of the model (None before the first).
+        step_listeners: Called with each step's Monitor events once its outcome is stored
+            (e.g. :class:`~save_odd.runtime.cod.CodWriter`).
     """
 
     def __init__(
@@ -97,6 +99,7 @@ class MapeLoop:
         self.analyser = Analyser.from_config(self.config)
         self.planner = Planner.from_config(self.config, dict(candidates), initial_controller)
         self.checked: CheckPoint | None = None
+        self.step_listeners: list[Callable[[Sequence[MonitorEvent]], None]] = []
         self._online = _Online(model, self.config.forgetting, rebuild)
         self._stale = False  # the model changed since the last check
         self._forced = False  # ...by a failure or an adaptation: the next check is due at once
@@ -321,6 +324,8 @@ class MapeLoop:
             raise
         counted_rows.append(undo)
         self.checked, self._stale, self._forced = checked, stale, forced
+        for listen in self.step_listeners:
+            listen(events)
         return replace(outcome.decision, latency_s=time.perf_counter() - start)
 
     @staticmethod
