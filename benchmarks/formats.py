@@ -75,10 +75,10 @@ def _child(kind: str, transitions: int, folder: Path) -> dict[str, Any]:
     """One format in this process: build the model, write it, report time and peak memory."""
     import resource
 
+    import umbi.umb  # noqa: F401 - its import (about 1 s) is not part of the export
+
     from save_odd.scg.drn import write_drn
     from save_odd.scg.umb import write_umb
-
-    import umbi.umb  # noqa: F401 - its import (about 1 s) is not part of the export
 
     scg = _learned(transitions)
     path = folder / f"model.{kind}"
@@ -199,7 +199,10 @@ def main(argv: list[str] | None = None) -> int:
         return 0
     export = _export_part(args)
     prism = _prism_part(args)
-    print("| format | states | transitions | export s | peak RSS MiB | file MiB | import s | Storm build s |")
+    print(
+        "| format | states | transitions | export s | peak RSS MiB | file MiB | import s "
+        "| Storm build s |"
+    )
     print("|---|---|---|---|---|---|---|---|")
     for r in export:
         storm = "-" if r["storm_build_s"] is None else f"{r['storm_build_s']:.2f}"

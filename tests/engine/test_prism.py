@@ -64,9 +64,10 @@ def test_export_writes_files(tmp_path: Path, small_scg: AugmentedSCG) -> None:
     lines = (tmp_path / "q.pctl").read_text().splitlines()
     assert lines[2] == '"p1": filter(printall, P<0.99 [ F<=50 "f1" ], "situation");'
     export_prism(small_scg, None, props, tmp_path / "r.pctl", every="storm")
-    assert '"p1": filter(values, P<0.99 [ F<=50 "f1" ], "situation");' in (
-        tmp_path / "r.pctl"
-    ).read_text().splitlines()
+    assert (
+        '"p1": filter(values, P<0.99 [ F<=50 "f1" ], "situation");'
+        in (tmp_path / "r.pctl").read_text().splitlines()
+    )
     with pytest.raises(UnknownLabelError):
         export_prism(small_scg, None, normalise_properties(['P=? [ F "zz" ]']), None)
 
@@ -101,9 +102,7 @@ def test_exported_bounded_properties_parse_in_storm(
 ) -> None:
     stormpy = pytest.importorskip("stormpy")
     props = normalise_properties(PROPS)
-    export_prism(
-        small_scg, tmp_path / "m.pm", props, tmp_path / "p.pctl", initial="s1", every=None
-    )
+    export_prism(small_scg, tmp_path / "m.pm", props, tmp_path / "p.pctl", initial="s1", every=None)
     program = stormpy.parse_prism_program(str(tmp_path / "m.pm"))
     parsed = stormpy.parse_properties((tmp_path / "p.pctl").read_text(), program)
     assert [p.get_name() for p in parsed] == ["p1", "p2", "p3", "p4", "p5", "p6_complement"]

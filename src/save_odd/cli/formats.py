@@ -49,6 +49,8 @@ def export_models(
         drn_to = None if drn is None else outputs.file(drn)
         scg = load_any(scg_file)
         if umb_to is not None:
+            if confidence is not None and scg.counts is None:
+                raise OptionError(f"{scg_file}: --confidence needs a model learnt from counts")
             bounds = None if confidence is None else scg.intervals(confidence)
             write_umb(scg, umb_to, intervals=bounds)
         if drn_to is not None:

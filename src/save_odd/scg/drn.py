@@ -71,14 +71,15 @@ def drn_text(scg: AugmentedSCG) -> str:
         str(n),
         "@model",
     ]
-    indptr, indices, data = model.indptr.tolist(), model.indices.tolist(), model.data.tolist()
+    indptr = model.indptr.tolist()
+    # one format call per transition, at C speed; repr keeps every probability exact
+    branches = list(map("\t\t{} : {!r}".format, model.indices.tolist(), model.data.tolist()))
     for i in range(n):
         head = f"state {i} init " if i < k else f"state {i} "
         labels = " ".join([_quoted(ids[i]), *per_state[i]] if i < own else per_state[i])
         lines.append(head + labels)
         lines.append("\taction 0")
-        lo, hi = indptr[i], indptr[i + 1]
-        lines.extend([f"\t\t{t} : {p!r}" for t, p in zip(indices[lo:hi], data[lo:hi], strict=True)])
+        lines.extend(branches[indptr[i] : indptr[i + 1]])
     return "\n".join(lines) + "\n"
 
 

@@ -21,7 +21,7 @@ import numpy.typing as npt
 from save_odd.errors import LimitError, SaveOddError, ScgFormatError
 from save_odd.io.memory import require_memory
 from save_odd.lazy import lazy_module
-from save_odd.scg.labels import LabelMasks, label_identifiers
+from save_odd.scg.labels import LabelMasks, identifiers_of, label_identifiers
 from save_odd.scg.lowrank import SparsePlusRankOne
 from save_odd.scg.model import AugmentedSCG
 
@@ -112,7 +112,8 @@ def explicit_model(scg: AugmentedSCG, what: str) -> ExplicitModel:
         if isinstance(labels_map, LabelMasks)
         else tuple(k for k in labels_map if k not in set(scg.situations))
     )
-    idents = label_identifiers([*scg.situations, *named])
+    situation_ids = identifiers_of(scg.situations)
+    idents = label_identifiers([*scg.failures, *named], taken=set(situation_ids))
     labels = {
         idents[name]: np.flatnonzero(np.asarray(scg.label(name), dtype=bool)).astype(np.int64)
         for name in named
@@ -122,7 +123,7 @@ def explicit_model(scg: AugmentedSCG, what: str) -> ExplicitModel:
         indices=np.asarray(csr.indices, dtype=np.int64),
         data=np.asarray(csr.data, dtype=np.float64),
         labels=labels,
-        ids=[idents[s] for s in scg.situations] + [idents[f] for f in scg.failures],
+        ids=[*situation_ids, *(idents[f] for f in scg.failures)],
         n_situations=scg.n_situations,
     )
 

@@ -6,19 +6,22 @@ A situation's single-state mask is made on demand, never held for every situatio
 from __future__ import annotations
 
 import re
-from collections.abc import Iterable, Iterator, Mapping, Sequence
+from collections.abc import Container, Iterable, Iterator, Mapping, Sequence
 
 import numpy as np
 import numpy.typing as npt
 
-__all__ = ["LabelMasks", "label_identifiers"]
+__all__ = ["LabelMasks", "identifiers_of", "label_identifiers"]
+
+_IDENTIFIERS = re.compile(r"(?:[A-Za-z_][A-Za-z0-9_]*\n)*")
 
 
-def label_identifiers(names: Iterable[str]) -> dict[str, str]:
+def label_identifiers(names: Iterable[str], taken: Container[str] = ()) -> dict[str, str]:
     """Map label names to PRISM-safe identifiers (``ttc=short`` → ``ttc_short``), kept unique.
 
     Args:
         names: Our label names.
+        taken: Identifiers already in use (e.g. the situation ids), never given out.
 
     Returns:
         Name → identifier, in the given order.
@@ -36,12 +39,30 @@ def label_identifiers(names: Iterable[str]) -> dict[str, str]:
         if ident in ("init", "deadlock"):
             ident += "_label"
         base, count = ident, 1
-        while ident in used:
+        while ident in used or (ident != name and ident in taken):
             count += 1
             ident = f"{base}_{count}"
         used.add(ident)
         out[name] = ident
     return out
+
+
+def identifiers_of(names: Sequence[str]) -> list[str]:
+    """Names as identifiers, as :func:`label_identifiers` makes them, fast when they already are.
+
+    A million situation ids ``s1..sN`` are checked by one regular-expression pass over their
+    joined text, not one substitution each.
+
+    Example:
+        >>> identifiers_of(["s1", "s2"]), identifiers_of(["a=b", "init"])
+        (['s1', 's2'], ['a_b', 'init_label'])
+    """
+    listed = list(names)
+    joined = "\n".join(listed) + "\n" if listed else ""
+    if _IDENTIFIERS.fullmatch(joined) and "init" not in listed and "deadlock" not in listed:
+        return listed
+    mapping = label_identifiers(listed)
+    return [mapping[n] for n in listed]
 
 
 class LabelMasks(Mapping[str, npt.NDArray[np.bool_]]):

@@ -151,9 +151,13 @@ def write_umb(
             raise ScgFormatError(f"label {name!r} cannot name a UMB atomic proposition")
     index = umb_index(n, k, int(targets.size), names, interval=pairs is not None)
     numbers = np.zeros(n, dtype="<u8")
-    for i, sid in enumerate(scg.situations):
-        digits = sid[1:]
-        numbers[i] = int(digits) if sid[:1] == "s" and digits.isdigit() else i + 1
+    numbers[:k] = np.arange(1, k + 1)  # the situation s<k>, or the k-th situation otherwise
+    situations = list(scg.situations)
+    if "\n".join(situations) != "\n".join(map("s{}".format, range(1, k + 1))):
+        for i, sid in enumerate(situations):
+            digits = sid[1:]
+            if sid[:1] == "s" and digits.isdigit():
+                numbers[i] = int(digits)
     initial = np.zeros(n, dtype=bool)
     initial[:k] = True
     files: list[tuple[str, bytes]] = [
