@@ -113,7 +113,8 @@ def explicit_model(scg: AugmentedSCG, what: str) -> ExplicitModel:
         else tuple(k for k in labels_map if k not in set(scg.situations))
     )
     situation_ids = identifiers_of(scg.situations)
-    idents = label_identifiers([*scg.failures, *named], taken=set(situation_ids))
+    names = [*dict.fromkeys([*scg.failures, *named])]  # failures are labels too: once each
+    idents = label_identifiers(names, taken=set(situation_ids))
     labels = {
         idents[name]: np.flatnonzero(np.asarray(scg.label(name), dtype=bool)).astype(np.int64)
         for name in named
