@@ -42,6 +42,8 @@ def _args(argv: list[str] | None) -> argparse.Namespace:
         "--per-situation", type=int, default=0, help="part 2: runs per situation to time (0: all)"
     )
     parser.add_argument("--skip-storm-drn", action="store_true", help="skip Storm's DRN build")
+    parser.add_argument("--skip-prism", action="store_true", help="part 1 only")
+    parser.add_argument("--repeats", type=int, default=1, help="part 1: exports per format")
     parser.add_argument(
         "--out", type=Path, default=Path(__file__).parent / "results" / "formats.json"
     )
@@ -101,14 +103,19 @@ def _export_part(args: argparse.Namespace) -> list[dict[str, Any]]:
     with tempfile.TemporaryDirectory() as tmp:
         folder = Path(tmp)
         for kind in ("umb", "drn"):
-            out = subprocess.run(
-                [sys.executable, __file__, "--child", kind, str(args.transitions), tmp],
-                check=True,
-                capture_output=True,
-                text=True,
-                env={**os.environ, "OPENBLAS_NUM_THREADS": "1"},
-            )
-            row = json.loads(out.stdout.strip().splitlines()[-1])
+            runs = []
+            for _ in range(max(1, args.repeats)):  # each in a fresh process
+                out = subprocess.run(
+                    [sys.executable, __file__, "--child", kind, str(args.transitions), tmp],
+                    check=True,
+                    capture_output=True,
+                    text=True,
+                    env={**os.environ, "OPENBLAS_NUM_THREADS": "1"},
+                )
+                runs.append(json.loads(out.stdout.strip().splitlines()[-1]))
+            runs.sort(key=lambda r: r["export_s"])
+            row = runs[len(runs) // 2]  # the median run
+            row["export_s_all"] = [r["export_s"] for r in runs]
             path = folder / f"model.{kind}"
             from save_odd.scg.drn import read_drn
             from save_odd.scg.umb import read_umb
@@ -198,7 +205,7 @@ def main(argv: list[str] | None = None) -> int:
         print(json.dumps(_child(kind, int(transitions), Path(folder))))
         return 0
     export = _export_part(args)
-    prism = _prism_part(args)
+    prism = None if args.skip_prism else _prism_part(args)
     print(
         "| format | states | transitions | export s | peak RSS MiB | file MiB | import s "
         "| Storm build s |"
@@ -211,17 +218,23 @@ def main(argv: list[str] | None = None) -> int:
             f"{r['peak_rss_bytes'] / 2**20:.0f} | {r['file_bytes'] / 2**20:.1f} | "
             f"{r['save_import_s']:.2f} | {storm} |"
         )
-    print()
-    print(
-        f"PRISM export, {prism['situations']} situations ({prism['transitions']:,} transitions), "
-        f"Storm via stormpy: one run {prism['one_run_s']:.2f} s; one run per situation "
-        f"{prism['per_situation_s']:.1f} s for {prism['per_situation_runs']} runs "
-        f"({prism['per_situation_extrapolated_s']:.1f} s for all); largest difference from the "
-        f"native engine {prism['max_abs_diff_one_run_vs_native']:.1e} (one run), "
-        f"{prism['max_abs_diff_per_situation_vs_native']:.1e} (per situation)"
-    )
+    print(f"load average at the end: {os.getloadavg()[0]:.1f} on {os.cpu_count()} CPUs")
+    if prism is not None:
+        print(
+            f"PRISM export, {prism['situations']} situations "
+            f"({prism['transitions']:,} transitions), "
+            f"Storm via stormpy: one run {prism['one_run_s']:.2f} s; one run per situation "
+            f"{prism['per_situation_s']:.1f} s for {prism['per_situation_runs']} runs "
+            f"({prism['per_situation_extrapolated_s']:.1f} s for all); largest difference from the "
+            f"native engine {prism['max_abs_diff_one_run_vs_native']:.1e} (one run), "
+            f"{prism['max_abs_diff_per_situation_vs_native']:.1e} (per situation)"
+        )
     data = {
-        "machine": {"platform": platform.platform(), "cpus": os.cpu_count()},
+        "machine": {
+            "platform": platform.platform(),
+            "cpus": os.cpu_count(),
+            "load_average_1min": os.getloadavg()[0],
+        },
         "command": " ".join(["python", "benchmarks/formats.py", *(argv or sys.argv[1:])]),
         "export": export,
         "prism": prism,
