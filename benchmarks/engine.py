@@ -74,9 +74,10 @@ def run_one(
 
     from save_odd.engine import check
     from save_odd.engine.check import normalise_properties
-    from save_odd.engine.native import prepare_matrix, reads_per_column
-    from save_odd.engine.testing import random_scg
+    from save_odd.engine.dispatch import reads_per_column
+    from save_odd.engine.native import prepare_matrix
     from save_odd.experiments.timing import timed
+    from save_odd.scg.synthetic import random_scg
 
     props = normalise_properties([p.replace("<=50", f"<={args.k}") for p in PROPS])
     # f2 dominates (about 0.97 within 50 steps, violating P<0.95), so synthesis has work to do.

@@ -152,36 +152,36 @@ def scg_of(situations: int, successors: int, seed: int = 0) -> Any:
 
 @contextmanager
 def without_kernels() -> Iterator[None]:
-    """native.held_products as before the kernels: its own loops for CSR and dense."""
-    from save_odd.engine import kernels
+    """native.held_products without the fused kernel: its own loops for CSR and dense."""
+    from save_odd.engine import dispatch
 
-    original = kernels.takes
-    kernels.takes = lambda matrix, m, steps: False  # type: ignore[assignment]
+    original = dispatch.fused
+    dispatch.fused = lambda matrix, m, steps: False  # type: ignore[assignment]
     try:
         yield
     finally:
-        kernels.takes = original  # type: ignore[assignment]
+        dispatch.fused = original  # type: ignore[assignment]
 
 
 @contextmanager
 def one_pass_dense() -> Iterator[None]:
-    """The dense one-pass kernel (``backend="dense"``), which the engine no longer chooses."""
+    """The dense one-pass kernel (``gemm``) from two columns up, where dispatch picks gemv."""
     import numpy as np
 
-    from save_odd.engine import kernels
+    from save_odd.engine import dispatch
 
-    original = kernels.backend_for
+    original = dispatch.strategy
 
     def dense_first(matrix: Any, m: int, steps: int) -> Any:
         if isinstance(matrix, np.ndarray) and m >= 2:
-            return "dense"
+            return "gemm"
         return original(matrix, m, steps)
 
-    kernels.backend_for = dense_first  # type: ignore[assignment]
+    dispatch.strategy = dense_first  # type: ignore[assignment]
     try:
         yield
     finally:
-        kernels.backend_for = original  # type: ignore[assignment]
+        dispatch.strategy = original  # type: ignore[assignment]
 
 
 def sparse_rows(args: argparse.Namespace, bandwidth: float) -> list[dict[str, Any]]:
@@ -248,7 +248,7 @@ def dense_rows(args: argparse.Namespace) -> list[dict[str, Any]]:
 
     from save_odd.engine import check
     from save_odd.engine.check import normalise_properties
-    from save_odd.engine.testing import random_scg
+    from save_odd.scg.synthetic import random_scg
 
     if not args.dense:
         return []
@@ -421,7 +421,7 @@ def main(argv: list[str] | None = None) -> int:
     args = _args(argv)
     import numpy as np
 
-    from save_odd.engine import kernels
+    from save_odd.engine import dispatch, kernels
 
     load_before = os.getloadavg()
     first = {} if args.no_first_call else first_call()
@@ -435,11 +435,11 @@ def main(argv: list[str] | None = None) -> int:
         "dense": dense_rows(args),
         "check": check_rows(args),
     }
-    numba = kernels.load_numba()
+    numba = dispatch.load_numba()
     report["machine"] = {
         "platform": platform.platform(),
         "cpus": os.cpu_count(),
-        "kernel_threads": kernels.kernel_threads(),
+        "kernel_threads": dispatch.thread_cap(),
         "python": platform.python_version(),
         "numpy": np.__version__,
         "numba": getattr(numba, "__version__", None),

@@ -48,8 +48,8 @@ def _args(argv: list[str] | None) -> argparse.Namespace:
 def _model(n: int, per_row: int) -> Any:
     import numpy as np
 
-    from save_odd.engine.testing import random_scg
     from save_odd.scg import AugmentedSCG
+    from save_odd.scg.synthetic import random_scg
 
     base = random_scg(n, n)  # dense, 70 % non-zeros
     counts = np.round(base.dense_matrix() * per_row)

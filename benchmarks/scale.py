@@ -277,7 +277,7 @@ def _check_with_numba_loaded(scg: Any, storm_s: float | None) -> dict[str, Any]:
     there. Import and compile are outside the timing, as Storm's model building is outside its.
     """
     from save_odd.engine import check
-    from save_odd.engine.kernels import backend_for, load_numba
+    from save_odd.engine.dispatch import load_numba, strategy
     from save_odd.engine.native import prepared_matrix
 
     if load_numba() is None:
@@ -285,7 +285,7 @@ def _check_with_numba_loaded(scg: Any, storm_s: float | None) -> dict[str, Any]:
     t0 = time.perf_counter()
     check(scg, PROPERTIES)  # compiles or loads the cached kernel
     out: dict[str, Any] = {"numba_first_check_s": time.perf_counter() - t0}
-    out["check_numba_backend"] = backend_for(prepared_matrix(scg.matrix)[0], 2, 50)
+    out["check_numba_backend"] = strategy(prepared_matrix(scg.matrix)[0], 2, 50)
     out["check_numba_s"] = _median_time(lambda: check(scg, PROPERTIES), 5)
     if storm_s is not None:
         out["speedup_vs_storm_numba"] = storm_s / out["check_numba_s"]

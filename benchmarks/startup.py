@@ -75,7 +75,7 @@ def main() -> None:
             [
                 sys.executable,
                 "-c",
-                "import sys; from save_odd.engine.testing import random_scg; "
+                "import sys; from save_odd.scg.synthetic import random_scg; "
                 "from save_odd.scg import write_json; write_json(random_scg(0, 17), sys.argv[1])",
                 str(scg_path),
             ],

@@ -43,7 +43,7 @@ def test_criticality_follows_the_method() -> None:
 def test_storm_criticality_agrees_with_native() -> None:
     pytest.importorskip("stormpy")
     from save_odd.engine import CheckMethod
-    from save_odd.engine.testing import random_scg
+    from save_odd.scg.synthetic import random_scg
 
     scg = random_scg(3, 40, failure_rates=(0.01, 0.05))
     props = ['P<0.3 [ F<=15 "f1" ]', 'P>=0.7 [ G<=15 !"f2" ]', 'P<0.5 [ F "f2" ]']

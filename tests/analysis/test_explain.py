@@ -13,9 +13,9 @@ from save_odd.analysis.gradient import ranking_key
 from save_odd.engine import check
 from save_odd.engine.graph import prob01, transition_graph
 from save_odd.engine.native import bounded_until
-from save_odd.engine.testing import random_scg
 from save_odd.errors import OptionError, UnknownStateError
 from save_odd.scg import AugmentedSCG
+from save_odd.scg.synthetic import random_scg
 
 SETTINGS = settings(max_examples=10, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 
@@ -335,8 +335,8 @@ def test_explain_path_search_is_bounded_on_a_slow_mixing_model() -> None:
     ['P<0.3 [ F<=4 "f1" ]', 'P<0.3 [ F "f1" ]', 'P>=0.7 [ G<=3 !"failure" ]', 'P<0.1 [ X "f2" ]'],
 )
 def test_explain_on_a_rank_one_model_equals_its_dense_twin(prop: str) -> None:
-    from save_odd.engine.testing import rank_one_scg
     from save_odd.scg import AugmentedSCG
+    from save_odd.scg.synthetic import rank_one_scg
 
     model = rank_one_scg(7, 15, support=8, unseen=1, sinks=1)
     twin = AugmentedSCG.from_matrix(
@@ -383,7 +383,7 @@ def test_rank_one_ranking_equals_the_dense_one(
     # The ranking visits rows in the order of a bound of their entries and stops early;
     # small blocks make it stop between blocks. It equals the dense ranking exactly.
     from save_odd.analysis import gradient
-    from save_odd.engine.testing import rank_one_scg
+    from save_odd.scg.synthetic import rank_one_scg
 
     monkeypatch.setattr(gradient, "BLOCK_ENTRIES", block)
     model = rank_one_scg(seed, 60, support=40, unseen=3, sinks=2, prior_rows=0.8)
@@ -420,9 +420,9 @@ def test_explain_a_rank_one_model_of_1e5_situations_in_bounded_memory(
 ) -> None:
     import tracemalloc
 
-    from save_odd.engine.testing import rank_one_scg
     from save_odd.errors import LimitError
     from save_odd.io import memory
+    from save_odd.scg.synthetic import rank_one_scg
 
     model = rank_one_scg(3, 100_000, band=3)  # 100,002 states: dense, 75 GiB a matrix
     limit = 512 * 2**20
@@ -465,8 +465,8 @@ def test_explain_a_rank_one_model_of_1e5_situations_in_bounded_memory(
 def test_explain_on_a_csr_model_uses_its_entries(prop: str) -> None:
     import scipy.sparse as sp
 
-    from save_odd.engine.testing import rank_one_scg
     from save_odd.pctl.evaluate import until_masks
+    from save_odd.scg.synthetic import rank_one_scg
 
     model = rank_one_scg(11, 600, support=6, band=4)
     csr = model.matrix.tocsr()

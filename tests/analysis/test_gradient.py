@@ -8,8 +8,8 @@ from hypothesis import strategies as st
 
 from save_odd.analysis import gradient
 from save_odd.analysis.gradient import LowRankGradient, ranking_key, top_transitions
-from save_odd.engine.testing import rank_one_scg
 from save_odd.errors import LimitError
+from save_odd.scg.synthetic import rank_one_scg
 
 SETTINGS = settings(max_examples=20, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 

@@ -9,7 +9,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from save_odd.analysis.paths import best_paths, search_paths
-from save_odd.engine.testing import rank_one_scg
+from save_odd.scg.synthetic import rank_one_scg
 
 SETTINGS = settings(max_examples=15, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 

@@ -151,7 +151,7 @@ def test_robust_selection_rejects_thin_evidence() -> None:
 def test_native_synthesis_agrees_with_storm(n: int, seed: int, sparse: bool) -> None:
     """Incremental re-checks (engine.sinking) and Storm on each sunk model pick the same sinks."""
     pytest.importorskip("stormpy")
-    from save_odd.engine.testing import random_scg
+    from save_odd.scg.synthetic import random_scg
 
     scg = random_scg(seed, n, sparse=sparse, failure_rates=(0.002, 0.05))
     props = ['P<0.6 [ F<=20 "f1" ]', 'P<0.5 [ F<=20 "f2" ]', 'P>=0.4 [ G<=20 !"f2" ]']
@@ -171,7 +171,7 @@ def test_native_synthesis_agrees_with_storm(n: int, seed: int, sparse: bool) -> 
 
 @pytest.mark.parametrize("seed", [0, 1, 2, 3])
 def test_synthesis_on_a_rank_one_model_equals_its_dense_twin(seed: int) -> None:
-    from save_odd.engine.testing import rank_one_scg
+    from save_odd.scg.synthetic import rank_one_scg
 
     model = rank_one_scg(seed, 300 + seed, successors=8, alpha=0.05, unseen=3, sinks=seed % 2)
     twin = AugmentedSCG.from_matrix(

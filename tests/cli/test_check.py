@@ -128,8 +128,8 @@ def test_checking_a_small_dense_model_does_not_import_scipy_sparse(tmp_path: Pat
     import subprocess
     import sys
 
-    from save_odd.engine.testing import random_scg
     from save_odd.scg import write_json
+    from save_odd.scg.synthetic import random_scg
 
     path = tmp_path / "scg17.json"
     write_json(random_scg(0, 17), path)

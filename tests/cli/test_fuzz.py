@@ -27,8 +27,8 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from save_odd.cli.app import run_app
-from save_odd.engine.testing import random_scg
 from save_odd.scg import write_json
+from save_odd.scg.synthetic import random_scg
 
 ROOT = Path(__file__).resolve().parents[2]
 ODD = ROOT / "examples" / "maritime" / "odd.yaml"

@@ -8,7 +8,6 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from save_odd.engine import CheckMethod, CheckResult, check
-from save_odd.engine.testing import random_scg
 from save_odd.errors import (
     OptionError,
     PropertyParseError,
@@ -18,6 +17,7 @@ from save_odd.errors import (
 )
 from save_odd.pctl import parse_property
 from save_odd.scg import AugmentedSCG
+from save_odd.scg.synthetic import random_scg
 
 
 def test_result_shape_and_fields(small_scg: AugmentedSCG) -> None:

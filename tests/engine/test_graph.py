@@ -6,7 +6,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from save_odd.engine import backward_reachable, prob0, prob01, prob1, transition_graph
-from save_odd.engine.testing import random_scg, rank_one_scg
+from save_odd.scg.synthetic import random_scg, rank_one_scg
 
 
 def test_chain() -> None:

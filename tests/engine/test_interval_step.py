@@ -19,8 +19,8 @@ from save_odd.engine.interval_step import (
 )
 from save_odd.engine.native import bounded_until, unbounded_until
 from save_odd.engine.robust import interval_matrices
-from save_odd.engine.testing import counted_scg, random_scg
 from save_odd.errors import SaveOddError
+from save_odd.scg.synthetic import counted_scg, random_scg
 
 SETTINGS = settings(max_examples=12, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 seeds = st.integers(0, 2**31)

@@ -13,7 +13,7 @@ import scipy.sparse as sp
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from save_odd.engine import kernels
+from save_odd.engine import dispatch, kernels
 from save_odd.engine.check import check
 from save_odd.engine.native import held_products, prepare_matrix
 from save_odd.scg import AugmentedSCG
@@ -117,9 +117,9 @@ def test_without_numba_the_same_loop_runs_on_scipy(problem: dict[str, Any]) -> N
     matrix, start, reset, steps = (problem[k] for k in ("matrix", "start", "reset", "steps"))
     expected, _ = reference(matrix, start, reset, steps)
     with pytest.MonkeyPatch.context() as patch:
-        patch.setattr(kernels, "load_numba", lambda: None)
-        patch.setattr(kernels, "NUMBA_WORK", 0)
-        assert kernels.backend_for(matrix, start.shape[1], steps) is None  # native's own loop
+        patch.setattr(dispatch, "load_numba", lambda: None)
+        patch.setattr(dispatch, "NUMBA_WORK", 0)
+        assert not dispatch.fused(matrix, start.shape[1], steps)  # native's own loop
         got = kernels.held_products(matrix, start, reset, steps, backend="numba")  # falls back
         native = held_products(matrix, start, reset, steps)  # the dispatch of the engine
     np.testing.assert_allclose(got, expected, rtol=0, atol=1e-12)
@@ -149,7 +149,7 @@ def test_dense_products_equal_a_plain_loop(
     expected, expected_record = reference(matrix, start, reset, steps)
     record = np.full((steps + 1, n, m), np.nan)
     with pytest.MonkeyPatch.context() as patch:
-        patch.setattr(kernels, "BLOCK_BYTES", block)  # a few rows per block up to one block
+        patch.setattr(dispatch, "BLOCK_BYTES", block)  # a few rows per block up to one block
         got = kernels.held_products(np.ascontiguousarray(matrix), start, reset, steps, record)
     np.testing.assert_allclose(got, expected, rtol=0, atol=1e-13)
     np.testing.assert_allclose(record, expected_record, rtol=0, atol=1e-13)
@@ -212,57 +212,60 @@ def test_kernel_threads_follow_the_cap(
 ) -> None:
     monkeypatch.setenv("SAVE_ODD_NUM_THREADS", cap)
     cpus = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count()
-    assert kernels.kernel_threads() == (expected if expected is not None else cpus)
+    assert dispatch.thread_cap() == (expected if expected is not None else cpus)
 
 
 def test_numba_runs_unless_scipy_is_asked_for(monkeypatch: pytest.MonkeyPatch) -> None:
     big = sp.csr_array((np.ones(10), (np.arange(10), np.arange(10))), shape=(10, 10))
-    kernels.load_numba()
-    monkeypatch.delenv(kernels.KERNEL_VARIABLE, raising=False)
-    assert kernels.takes(big, 2, 10**9)  # on by default for big loops
-    monkeypatch.setenv(kernels.KERNEL_VARIABLE, "scipy")
-    assert not kernels.takes(big, 2, 10**9)
-    monkeypatch.setattr(kernels, "load_numba", lambda: None)
-    monkeypatch.delenv(kernels.KERNEL_VARIABLE)
-    assert not kernels.takes(big, 2, 10**9)  # not installed: scipy's loop
+    dispatch.load_numba()
+    monkeypatch.delenv(dispatch.KERNEL_VARIABLE, raising=False)
+    assert dispatch.fused(big, 2, 10**9)  # on by default for big loops
+    monkeypatch.setenv(dispatch.KERNEL_VARIABLE, "scipy")
+    assert not dispatch.fused(big, 2, 10**9)
+    monkeypatch.setattr(dispatch, "load_numba", lambda: None)
+    monkeypatch.delenv(dispatch.KERNEL_VARIABLE)
+    assert not dispatch.fused(big, 2, 10**9)  # not installed: scipy's loop
 
 
 def test_backend_choice(monkeypatch: pytest.MonkeyPatch) -> None:
-    monkeypatch.delenv(kernels.KERNEL_VARIABLE, raising=False)
+    monkeypatch.delenv(dispatch.KERNEL_VARIABLE, raising=False)
     rng = np.random.default_rng(6)
     small = random_csr(rng, 100, 3, 0)
-    assert kernels.backend_for(small, 2, 50) is None  # native's own loop, no numba import
-    assert kernels.backend_for(rank_one(rng, small, 1.0), 2, 50) is None  # native, rank-one term
-    assert kernels.backend_for(np.eye(4), 1, 50) is None
-    assert kernels.backend_for(np.eye(4), 2, 50) is None  # one gemv per column (measured)
+    assert dispatch.strategy(small, 2, 50) == "stacked"  # native's own loop, no numba import
+    assert (
+        dispatch.strategy(rank_one(rng, small, 1.0), 2, 50) == "rank-one"
+    )  # native, rank-one term
+    assert dispatch.strategy(np.eye(4), 1, 50) == "columns"
+    assert dispatch.strategy(np.eye(4), 2, 50) == "columns"  # one gemv per column
+    assert dispatch.strategy(np.eye(4), 5, 50) == "gemm"  # one matrix product per step
     big = sp.csr_array((np.ones(10), (np.arange(10), np.arange(10))), shape=(10, 10))
     per_step = (big.nnz + 10) * 2
-    kernels.load_numba()
-    assert not kernels.takes(big, 2, kernels.NUMBA_WORK // per_step - 1)
-    assert kernels.takes(big, 2, kernels.NUMBA_WORK // per_step)  # numba loaded already
+    dispatch.load_numba()
+    assert not dispatch.fused(big, 2, dispatch.NUMBA_WORK // per_step - 1)
+    assert dispatch.fused(big, 2, dispatch.NUMBA_WORK // per_step)  # numba loaded already
     with pytest.MonkeyPatch.context() as patch:
         patch.delitem(sys.modules, "numba")
-        assert not kernels.takes(big, 2, kernels.NUMBA_WORK // per_step)
-        assert kernels.takes(big, 2, kernels.NUMBA_START_WORK // per_step)
+        assert not dispatch.fused(big, 2, dispatch.NUMBA_WORK // per_step)
+        assert dispatch.fused(big, 2, dispatch.NUMBA_START_WORK // per_step)
 
 
 def test_big_loops_on_scipy_add_up_to_loading_numba(monkeypatch: pytest.MonkeyPatch) -> None:
-    monkeypatch.delenv(kernels.KERNEL_VARIABLE, raising=False)
-    monkeypatch.setattr(kernels, "_SCIPY_WORK", [0])
+    monkeypatch.delenv(dispatch.KERNEL_VARIABLE, raising=False)
+    monkeypatch.setattr(dispatch, "_SCIPY_WORK", [0])
     big = sp.csr_array((np.ones(10), (np.arange(10), np.arange(10))), shape=(10, 10))
     per_step = (big.nnz + 10) * 2
-    steps = kernels.NUMBA_WORK // per_step  # one loop of NUMBA_WORK
-    kernels.load_numba()
+    steps = dispatch.NUMBA_WORK // per_step  # one loop of NUMBA_WORK
+    dispatch.load_numba()
     with pytest.MonkeyPatch.context() as patch:
         patch.delitem(sys.modules, "numba")  # as in a process that has not loaded it
-        kernels.ran_on_scipy(big, 2, steps - 1)  # smaller loops do not count
-        assert not kernels.takes(big, 2, steps)
-        loops = -(-kernels.NUMBA_START_WORK // (per_step * steps))
+        dispatch.ran_on_scipy(big, 2, steps - 1)  # smaller loops do not count
+        assert not dispatch.fused(big, 2, steps)
+        loops = -(-dispatch.NUMBA_START_WORK // (per_step * steps))
         for _ in range(loops - 1):
-            kernels.ran_on_scipy(big, 2, steps)
-        assert not kernels.takes(big, 2, steps)
-        kernels.ran_on_scipy(big, 2, steps)
-        assert kernels.takes(big, 2, steps)  # the import is paid for: numba from here
+            dispatch.ran_on_scipy(big, 2, steps)
+        assert not dispatch.fused(big, 2, steps)
+        dispatch.ran_on_scipy(big, 2, steps)
+        assert dispatch.fused(big, 2, steps)  # the import is paid for: numba from here
 
 
 def _model(n: int, seed: int) -> AugmentedSCG:
@@ -286,11 +289,11 @@ def test_a_ten_thousand_situation_check_agrees_with_storm(monkeypatch: pytest.Mo
     del stormpy
     scg = _model(10_000, 7)
     props = ['P=? [ F<=50 "f1" ]', 'P=? [ !"low" U<=40 "f2" ]']
-    kernels.load_numba()
-    monkeypatch.setattr(kernels, "NUMBA_WORK", 0)  # the fused kernel at this size
-    monkeypatch.setenv(kernels.KERNEL_VARIABLE, "numba")
+    dispatch.load_numba()
+    monkeypatch.setattr(dispatch, "NUMBA_WORK", 0)  # the fused kernel at this size
+    monkeypatch.setenv(dispatch.KERNEL_VARIABLE, "numba")
     native = check(scg, props).state_values
-    monkeypatch.setattr(kernels, "load_numba", lambda: None)
+    monkeypatch.setattr(dispatch, "load_numba", lambda: None)
     fallback = check(scg, props).state_values
     storm = check(scg, props, engine="storm").state_values
     csr = prepare_matrix(scg.matrix)
@@ -308,7 +311,7 @@ def test_a_small_check_does_not_import_numba() -> None:
         "import sys\n"
         "import numpy as np\n"
         "from save_odd.engine import check\n"
-        "from save_odd.engine.testing import random_scg\n"
+        "from save_odd.scg.synthetic import random_scg\n"
         "check(random_scg(1, 300, sparse=True), ['P<0.9 [ F<=50 \"f1\" ]', "
         "'P<0.9 [ F<=50 \"f2\" ]'])\n"
         "print('numba' in sys.modules)\n"

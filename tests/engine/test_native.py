@@ -19,9 +19,9 @@ from save_odd.engine import (
     unbounded_until,
 )
 from save_odd.engine.check import normalise_properties
-from save_odd.engine.testing import random_scg, rank_one_scg
 from save_odd.errors import LimitError
 from save_odd.scg import AugmentedSCG
+from save_odd.scg.synthetic import random_scg, rank_one_scg
 
 
 def brute_force_bounded(P: np.ndarray, left: np.ndarray, right: np.ndarray, k: int) -> np.ndarray:
@@ -182,7 +182,7 @@ def test_wide_group_uses_gemm_and_agrees() -> None:
 
 @pytest.mark.parametrize("m", [1, 2, 3, 4, 6])
 def test_every_product_strategy_agrees(monkeypatch: pytest.MonkeyPatch, m: int) -> None:
-    import save_odd.engine.native as native
+    from save_odd.engine import dispatch
 
     scg = random_scg(12, 90, sinks=2, self_loops=2)
     rng = np.random.default_rng(m)
@@ -195,10 +195,10 @@ def test_every_product_strategy_agrees(monkeypatch: pytest.MonkeyPatch, m: int) 
     csr = prepare_matrix(scg.matrix, "sparse")
     results = {"sparse": bounded_until(csr, left, right, 7)}
     results["dense"] = bounded_until(dense, left, right, 7)
-    monkeypatch.setattr(native, "THREAD_NNZ", 0)  # columns split over two threads
+    monkeypatch.setattr(dispatch, "THREAD_NNZ", 0)  # columns split over two threads
     results["sparse threads"] = bounded_until(csr, left, right, 7)
-    monkeypatch.setattr(native, "_GEMV_CACHE_BYTES", 0)  # force row blocks (m <= 4)
-    monkeypatch.setattr(native, "_BLOCK_BYTES", 8 * 8 * dense.shape[0])
+    monkeypatch.setattr(dispatch, "GEMV_CACHE_BYTES", 0)  # force row blocks (m <= 4)
+    monkeypatch.setattr(dispatch, "BLOCK_BYTES", 8 * 8 * dense.shape[0])
     results["blocks"] = bounded_until(dense, left, right, 7)
     for name, got in results.items():
         np.testing.assert_allclose(got, expected, atol=1e-14, err_msg=name)
@@ -221,10 +221,10 @@ def _threaded_products_in_child(queue: Any) -> None:
 def test_threaded_products_work_in_a_forked_child(monkeypatch: pytest.MonkeyPatch) -> None:
     import multiprocessing
 
-    import save_odd.engine.native as native
+    from save_odd.engine import dispatch
 
     # two threads wherever there are two columns: the parent's pool exists before the fork
-    monkeypatch.setattr(native, "sparse_threads", lambda matrix, m: 2 if m > 1 else 1)
+    monkeypatch.setattr(dispatch, "sparse_threads", lambda matrix, m: 2 if m > 1 else 1)
     expected = _two_failure_columns()
     context = multiprocessing.get_context("fork")
     queue = context.Queue()

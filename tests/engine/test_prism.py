@@ -8,9 +8,9 @@ import pytest
 from save_odd.engine import check, export_prism, label_identifiers, prism_model
 from save_odd.engine.check import normalise_properties
 from save_odd.engine.prism import prism_property
-from save_odd.engine.testing import random_scg, rank_one_scg
 from save_odd.errors import LimitError, UnknownLabelError, UnknownStateError
 from save_odd.scg import AugmentedSCG
+from save_odd.scg.synthetic import random_scg, rank_one_scg
 
 PROPS = [
     'P<0.99 [ F<=50 "f1" ]',

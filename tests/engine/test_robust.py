@@ -23,13 +23,13 @@ from save_odd.engine.robust import (
     robust_step,
     robust_until,
 )
-from save_odd.engine.testing import counted_scg as counted
-from save_odd.engine.testing import random_scg
 from save_odd.errors import LimitError, OptionError, SaveOddError
 from save_odd.scg import AugmentedSCG
 from save_odd.scg.estimators import EstimatorConfig
 from save_odd.scg.intervals import SparseBound
 from save_odd.scg.lowrank import SparsePlusRankOne
+from save_odd.scg.synthetic import counted_scg as counted
+from save_odd.scg.synthetic import random_scg
 
 PROPS = [
     'P<0.3 [ F<=10 "f1" ]',

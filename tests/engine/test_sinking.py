@@ -10,8 +10,8 @@ from hypothesis import strategies as st
 
 from save_odd.engine import check
 from save_odd.engine.sinking import SinkChecker
-from save_odd.engine.testing import random_scg, rank_one_scg
 from save_odd.errors import SaveOddError, UnknownStateError
+from save_odd.scg.synthetic import random_scg, rank_one_scg
 
 PROPS = [  # forced tracking: five held patterns, a pair with h = 1, a single; the rest recomputed
     'P<0.5 [ F<=12 "f1" ]',
@@ -72,12 +72,12 @@ def test_groups_too_big_to_store_are_recomputed(monkeypatch: pytest.MonkeyPatch)
 
 @pytest.mark.parametrize("threads", [False, True])
 def test_csr_models(monkeypatch: pytest.MonkeyPatch, threads: bool) -> None:
-    import save_odd.engine.native as native
     import save_odd.engine.sinking as sinking
+    from save_odd.engine import dispatch
     from save_odd.engine.native import prepared_matrix
 
     if threads:  # two columns on two threads: recomputed instead of tracked
-        monkeypatch.setattr(native, "THREAD_NNZ", 0)
+        monkeypatch.setattr(dispatch, "THREAD_NNZ", 0)
     scg = random_scg(5, 400, sparse=True, sinks=1)
     assert not isinstance(prepared_matrix(scg.matrix)[0], np.ndarray)
     monkeypatch.setattr(

@@ -15,9 +15,9 @@ from save_odd.engine.storm import (
     require_stormpy,
     storm_state_values,
 )
-from save_odd.engine.testing import random_scg, rank_one_scg
 from save_odd.errors import DependencyNotInstalled, LimitError, UnknownLabelError
 from save_odd.scg import AugmentedSCG
+from save_odd.scg.synthetic import random_scg, rank_one_scg
 
 pytest.importorskip("stormpy")
 

@@ -12,11 +12,11 @@ from save_odd.engine.check import normalise_properties
 from save_odd.engine.robust import interval_bounds, interval_matrices, robust_state_values
 from save_odd.engine.storm import require_stormpy
 from save_odd.engine.storm_interval import interval_entries, storm_interval_values
-from save_odd.engine.testing import random_scg
 from save_odd.errors import DependencyNotInstalled, LimitError, SaveOddError
 from save_odd.scg import AugmentedSCG
 from save_odd.scg.estimators import EstimatorConfig
 from save_odd.scg.intervals import SparseBound
+from save_odd.scg.synthetic import random_scg
 
 BOUNDED = [
     'P<0.3 [ F<=20 "f1" ]',

@@ -9,9 +9,9 @@ from pathlib import Path
 import pytest
 
 from save_odd import ODD, AugmentedSCG
-from save_odd.engine.testing import random_scg
 from save_odd.experiments import run_rq1
 from save_odd.report import build_report
+from save_odd.scg.synthetic import random_scg
 
 CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
 

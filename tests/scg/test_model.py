@@ -144,7 +144,7 @@ def test_models_are_stored_as_the_engine_multiplies_them(
 def test_main_transitions_read_rows_without_a_dense_copy(
     sparse: bool, monkeypatch: pytest.MonkeyPatch
 ) -> None:
-    from save_odd.engine.testing import random_scg
+    from save_odd.scg.synthetic import random_scg
 
     scg = random_scg(5, 2000, sparse=sparse, successors=6)
     assert sp.issparse(scg.matrix) == sparse

@@ -137,8 +137,8 @@ def aggregate(
 def _fold(op: np.ufunc, degrees: NDArray[np.float64]) -> NDArray[np.float64]:
     """``op`` over the last axis, left to right, one column at a time.
 
-    The same values as ``reduce`` along that axis (NaN propagates), without numpy's slow
-    reduction along a short last axis (4.5 ms against 0.1 ms for 117,649 x 2 here).
+    The same values as ``reduce`` along that axis (NaN propagates): numpy reduces a short
+    last axis element by element, while one call per column runs over contiguous memory.
     """
     out = np.array(degrees[..., 0], dtype=np.float64)
     for j in range(1, degrees.shape[-1]):

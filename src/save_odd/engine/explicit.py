@@ -27,9 +27,9 @@ __all__ = [
 MAX_EXPLICIT_TRANSITIONS = 20_000_000
 """The most transitions a model written out explicitly (Storm's matrix, a PRISM file) may have.
 
-Storm's builder takes a model's transitions from Python in chunks (about a million per 1.5 s
-on the 117,651-state, 961,685-transition model of issue 14), and a PRISM file spends about
-25 characters on each: 2 * 10^7 is half a minute and half a gigabyte. The uniform prior over
+Storm's builder takes a model's transitions from Python in chunks (on the order of a million
+a second or two), and a PRISM file spends about 25 characters on each: 2 * 10^7 is of the
+order of half a minute and half a gigabyte. The uniform prior over
 every state of a 10^4-situation model has 10^8 transitions; the native engine keeps them as
 one rank-one term (:class:`~save_odd.scg.lowrank.SparsePlusRankOne`).
 """

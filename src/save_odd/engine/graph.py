@@ -97,7 +97,7 @@ def backward_reachable(
     reverse = sp.csr_array(
         (np.ones(rows.shape[0]), (rows, cols)), shape=(nodes + 1, nodes + 1), dtype=np.float64
     )
-    # csgraph pulls in scipy's linear algebra (0.1 s): loaded by the first unbounded property
+    # csgraph pulls in scipy's linear algebra (a slow import): the first unbounded property loads it
     from scipy.sparse.csgraph import breadth_first_order
 
     order = breadth_first_order(reverse, nodes, directed=True, return_predecessors=False)

@@ -2,38 +2,34 @@
 
 :func:`held_products` runs the loop of :func:`save_odd.engine.native.held_products`
 (``x <- P x``, held entries back to their start value, an exact fixed point stops it, every
-iterate optionally recorded) for all ``m`` columns at once:
+iterate optionally recorded) for all ``m`` columns at once; :mod:`save_odd.engine.dispatch`
+decides when:
 
 * CSR and :class:`~save_odd.scg.lowrank.SparsePlusRankOne` matrices: a numba kernel reads
   each row once per step for every column, adds the rank-one term ``u (v . x)`` on the fly
   (the next step's ``v . x`` is summed while the rows are written), counts what moved and
-  sets the held entries back, in one pass over the rows; two threads take half the rows each
-  and meet after every step (:func:`csr_products`).
+  sets the held entries back, in one pass over the rows; for big steps two threads take
+  half the rows each and meet after every step (:func:`csr_products`).
   No fast-math: every entry is summed in scipy's order, so values equal scipy's to rounding
-  of the rank-one dot product (1e-15). numba is imported only for loops big enough
-  (:data:`NUMBA_START_WORK`, then :data:`NUMBA_WORK`) and only if installed; without it the
-  same loop runs on scipy.
-* dense matrices, when asked for (``backend="dense"``): one matrix product ``P @ X`` of the
-  whole ``(n, m)`` block per step, row block by row block, so the matrix is read once per
-  step, not once per property. The engine no longer picks it: on numpy 2.4's OpenBLAS one
-  gemv per column is faster (:func:`backend_for`).
+  of the rank-one dot product (1e-15). Without numba the same loop runs on scipy.
+* dense matrices with many columns: one matrix product ``P @ X`` of the whole ``(n, m)``
+  block per step, row block by row block (:func:`~save_odd.engine.dispatch.row_blocks`), so
+  the matrix is read once per step, not once per property (:func:`dense_products`).
 """
 
 from __future__ import annotations
 
-import importlib
 import os
-import sys
 import threading
 from concurrent.futures import ThreadPoolExecutor
 from functools import cache
 from itertools import pairwise
-from types import ModuleType
 from typing import TYPE_CHECKING, Any, Literal
 
 import numpy as np
 from numpy.typing import NDArray
 
+from save_odd.engine import dispatch
 from save_odd.lazy import lazy_module
 from save_odd.scg.lowrank import SparsePlusRankOne
 
@@ -43,133 +39,17 @@ else:
     sp = lazy_module("scipy.sparse")
 
 __all__ = [
-    "BLOCK_BYTES",
-    "KERNEL_VARIABLE",
-    "NUMBA_START_WORK",
-    "NUMBA_WORK",
+    "ROW_SPLIT_WORK",
     "Backend",
-    "backend_for",
     "csr_products",
     "dense_products",
     "held_products",
-    "kernel_threads",
-    "load_numba",
-    "ran_on_scipy",
-    "takes",
+    "row_parts",
+    "thread_pool",
 ]
 
 Backend = Literal["numba", "scipy", "dense"]
 """How :func:`held_products` runs: the numba CSR kernel, its scipy fallback, or BLAS."""
-
-KERNEL_VARIABLE = "SAVE_ODD_KERNEL"
-"""``scipy`` keeps every CSR and rank-one loop on native's scipy loop; otherwise (unset, or
-``numba``) the thresholds decide: numba where it is installed and the loop is big enough.
-
-On by default since its row loop lost its branches (held entries are put back after it)
-and its threads meet at a futex barrier instead of numba's parallel loop (README, Large
-ODDs, has the measurements).
-"""
-
-NUMBA_WORK = 5 * 10**7
-"""Multiply-adds (non-zeros + rows, times columns and steps) from which a CSR product loop
-uses numba once numba is loaded in the process (0.1 s of scipy work and up)."""
-NUMBA_START_WORK = 2 * 10**9
-"""Multiply-adds from which a loop loads numba first: importing it and loading the cached
-kernel took 0.45 s + 0.44 s in a fresh process (compiling it, once per install, 1.9 s;
-``benchmarks/kernels.py``, 15:56 UTC, quiet 2-core machine), more than the fused kernel saves
-on one check of 10^6 states (0.60 s against 0.69 s, ``benchmarks/scale.py``); a process
-that has loaded it (after such a loop, or where the program imported numba itself) uses it
-from NUMBA_WORK up."""
-BLOCK_BYTES = 512 * 2**10
-"""Rows of a dense matrix per block: 512 KB blocks stay in L2 while OpenBLAS packs and
-multiplies them (CPU time, one BLAS thread: 1.9x faster than one gemv per column at
-N = 1000, m = 2, 3.5x at m = 4, 1.6-2.7x at N = 2000; faster than 128 KB and 2 MB blocks;
-the one-pass check against per-property gemv is in benchmarks/kernels.py)."""
-_THREADS_VARIABLE = "SAVE_ODD_NUM_THREADS"  # the cap of save_odd.engine.native, shared
-
-
-@cache
-def load_numba() -> ModuleType | None:
-    """numba, imported on first use, or None when it is not installed."""
-    try:
-        return importlib.import_module("numba")
-    except ImportError:
-        return None
-
-
-def kernel_threads() -> int:
-    """Threads of the numba kernel: the CPUs this process may use, capped by the environment.
-
-    ``SAVE_ODD_NUM_THREADS`` (also the cap of the native scipy kernels) limits them.
-    """
-    cpus = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count()
-    cap = os.environ.get(_THREADS_VARIABLE, "").strip()
-    limit = int(cap) if cap.isdigit() and int(cap) > 0 else cpus or 1
-    return max(1, min(cpus or 1, limit))
-
-
-_SCIPY_WORK = [0]
-"""Multiply-adds of this process's big loops that ran on scipy (see :func:`ran_on_scipy`)."""
-
-
-def _work(matrix: Any, m: int, steps: int) -> int:
-    nnz = int(matrix.sparse.nnz if isinstance(matrix, SparsePlusRankOne) else matrix.nnz)
-    n = int(matrix.shape[0])
-    return (nnz + n) * m * max(steps, 1)
-
-
-def backend_for(matrix: Any, m: int, steps: int) -> Backend | None:
-    """Which kernel :func:`held_products` would use, or None where native's own loop is best.
-
-    Args:
-        matrix: The prepared matrix (ndarray, CSR or SparsePlusRankOne).
-        m: The number of value columns.
-        steps: The number of products.
-
-    Returns:
-        ``"numba"`` for a CSR or rank-one matrix with at least :data:`NUMBA_WORK` multiply-adds
-        when numba is loaded (:data:`NUMBA_START_WORK` when it is not, but installed, or
-        NUMBA_WORK once such loops have run NUMBA_START_WORK on scipy: :func:`ran_on_scipy`), None
-        otherwise: a smaller CSR or rank-one loop, where importing numba would cost more than
-        it saves (native's stacked loop runs it), any CSR loop with ``SAVE_ODD_KERNEL=scipy``
-        or without numba, and every dense matrix. Native's one gemv per column beat
-        :func:`dense_products`' one pass on the OpenBLAS of numpy 2.4 (0.3.31) at N = 1000,
-        m = 2, 50 steps: 6.6-7.7 ms against 32-36 ms on the quiet machine, 17-25 against
-        37-54 ms beside a busy core (thin gemm is slow there); the one pass stays for
-        ``backend="dense"``.
-    """
-    if isinstance(matrix, np.ndarray):
-        return None
-    choice = os.environ.get(KERNEL_VARIABLE, "").strip().lower()
-    if choice == "scipy":
-        return None
-    work = _work(matrix, m, steps)
-    if "numba" in sys.modules:
-        due = work >= NUMBA_WORK
-    else:  # one big loop, or enough loops of NUMBA_WORK on scipy, pay for loading it
-        due = work >= NUMBA_START_WORK or (
-            work >= NUMBA_WORK and _SCIPY_WORK[0] >= NUMBA_START_WORK
-        )
-    if due and load_numba() is not None:
-        return "numba"
-    return None
-
-
-def ran_on_scipy(matrix: Any, m: int, steps: int) -> None:
-    """Count a CSR or rank-one loop of at least NUMBA_WORK that native ran on scipy.
-
-    Once such loops add up to :data:`NUMBA_START_WORK` in a process (a service or a runtime
-    loop checking a big model again and again), the next one loads numba: from there the
-    process has paid the import it would have paid at the start.
-    """
-    work = _work(matrix, m, steps)
-    if work >= NUMBA_WORK:
-        _SCIPY_WORK[0] += work
-
-
-def takes(matrix: Any, m: int, steps: int) -> bool:
-    """Whether :func:`held_products` should run this loop (the dispatch of the native engine)."""
-    return backend_for(matrix, m, steps) is not None
 
 
 def held_products(
@@ -193,8 +73,9 @@ def held_products(
         reset: (n, m) entries held at their ``start`` value.
         steps: The number of products (>= 0).
         record: Optional ``(steps + 1, n, m)`` array (any strides) receiving every ``x_i``.
-        backend: Force a kernel (``"numba"``, ``"scipy"`` or ``"dense"``); by default
-            :func:`backend_for` chooses (``"scipy"`` where it would leave the loop to native).
+        backend: Force a kernel (``"numba"``, ``"scipy"`` or ``"dense"``); by default numba
+            where :func:`save_odd.engine.dispatch.fused` says so, else BLAS for an ndarray
+            and scipy for the others.
 
     Returns:
         (n, m) ``x_steps``, float64.
@@ -204,8 +85,9 @@ def held_products(
     if record is not None:
         record[0] = start
     if backend is None:
-        backend = backend_for(matrix, start.shape[1], steps)
-        if backend is None:
+        if dispatch.fused(matrix, start.shape[1], steps):
+            backend = "numba"
+        else:
             backend = "dense" if isinstance(matrix, np.ndarray) else "scipy"
     if backend == "dense":
         return dense_products(np.asarray(matrix), start, reset, steps, record)
@@ -221,7 +103,8 @@ def dense_products(
 ) -> NDArray[np.float64]:
     """:func:`held_products` on a dense matrix: one ``P @ X`` per step for every column.
 
-    The matrix goes row block by row block (:data:`BLOCK_BYTES`), every column with each.
+    The matrix goes row block by row block (:func:`~save_odd.engine.dispatch.row_blocks`),
+    every column with each.
 
     Args:
         matrix: The (n, n) C-contiguous float64 matrix.
@@ -239,8 +122,7 @@ def dense_products(
     values = start[held]
     x = np.array(start, dtype=np.float64, order="F")
     y = np.empty((n, m), dtype=np.float64, order="F")
-    rows = max(8, BLOCK_BYTES // (8 * n))
-    blocks = [(a, min(a + rows, n)) for a in range(0, n, rows)]
+    blocks = dispatch.row_blocks(n)
     for i in range(steps):
         for a, b in blocks:
             np.matmul(matrix[a:b], x, out=y[a:b])
@@ -325,9 +207,9 @@ def _split_products(
 ) -> NDArray[np.float64]:
     """The steps of :func:`csr_products` on numba: each part of the rows on its own thread.
 
-    The threads meet at a barrier after every step (a futex wait, which a busy core wakes
-    promptly; numba's own parallel loops waited 8 ms a step there: 0.40 s for 50 steps of
-    the 117,651-state support model, against 0.08 s this way; ``benchmarks/kernels.py``).
+    The threads meet at a barrier after every step: a futex wait, which a busy core wakes
+    promptly, where numba's own parallel loops wait far longer between short steps
+    (``benchmarks/kernels.py`` compares them).
     Every thread reads the parts' counts and rank-one sums after the barrier, from the slot
     of that step's parity, so a thread already in the next step writes the other slot.
     """
@@ -344,7 +226,7 @@ def _split_products(
     counts = np.zeros((2, len(parts)), dtype=np.int64)
     sums = np.zeros((2, len(parts), m))
     first_dots = weights @ start if rank_one else np.zeros(m)
-    threads = min(len(parts), kernel_threads())
+    threads = min(len(parts), dispatch.thread_cap())
     barrier = threading.Barrier(threads) if threads > 1 else None
     done = [steps]
 
@@ -569,7 +451,7 @@ def _compiled() -> Any:
     Serial and ``nogil``: :func:`csr_products` runs it on Python threads, so no numba
     threading layer is involved and a forked child can call it.
     """
-    numba = load_numba()
+    numba = dispatch.load_numba()
     if numba is None:
         return None
     return numba.njit(cache=True, fastmath=False, nogil=True)(_step)

@@ -10,13 +10,13 @@ from typing import TYPE_CHECKING, Any, TypeAlias
 import numpy as np
 from numpy.typing import NDArray
 
-from save_odd.engine import budget, kernels
+from save_odd.engine import budget, dispatch, kernels
 from save_odd.engine.budget import require_memory, step_allowance, steps_refused
 from save_odd.engine.graph import prob01, transition_graph
 from save_odd.errors import OptionError
 from save_odd.lazy import issparse, lazy_module
 from save_odd.scg.lowrank import SparsePlusRankOne
-from save_odd.scg.model import storage_layout
+from save_odd.scg.storage import storage_layout
 
 if TYPE_CHECKING:
     import scipy.sparse as sp
@@ -24,8 +24,6 @@ else:
     sp = lazy_module("scipy.sparse")
 
 __all__ = [
-    "THREADS_VARIABLE",
-    "THREAD_NNZ",
     "Matrix",
     "absorbing_states",
     "bounded_until",
@@ -34,8 +32,6 @@ __all__ = [
     "next_step",
     "prepare_matrix",
     "prepared_matrix",
-    "reads_per_column",
-    "sparse_threads",
     "step_work",
     "unbounded_until",
 ]
@@ -45,20 +41,8 @@ Matrix: TypeAlias = "NDArray[np.float64] | sp.csr_array | SparsePlusRankOne"
 sparse matrix plus a rank-one term (:class:`~save_odd.scg.lowrank.SparsePlusRankOne`, the
 uniform prior's exact form), which the kernels use without forming its ``N^2`` entries."""
 
-_GEMV_CACHE_BYTES = 16 * 2**20
-"""Dense matrices up to this size are multiplied one column at a time for up to 4 columns."""
-_BLOCK_BYTES = 4 * 2**20
-"""Row-block size for one-pass products on dense matrices larger than the cache.
-
-4 MB blocks measured 1.2-1.5x faster than 1 MB ones with two BLAS threads at N = 2000-5000
-(the threads get enough rows each) and the same with one thread.
-"""
 _DENSE_SOLVE = 3000
 """Unbounded systems with at most this many unknowns are solved by dense LU."""
-THREAD_NNZ = 50_000
-"""CSR matrices with at least this many non-zeros run their columns on two threads."""
-THREADS_VARIABLE = "SAVE_ODD_NUM_THREADS"
-"""Environment variable capping the sparse kernel's threads (``1`` keeps it on one thread)."""
 
 
 def prepare_matrix(matrix: Any, layout: str = "auto") -> Matrix:
@@ -180,44 +164,6 @@ def _as_columns(mask: NDArray[np.bool_], n: int) -> NDArray[np.bool_]:
     return mask
 
 
-def _strategy(matrix: Matrix, m: int) -> str:
-    """How to run the k products on ``m`` columns (chosen from measurements on OpenBLAS).
-
-    * ``stacked`` (CSR): one single-vector product with the block-diagonal ``diag(P, ..., P)``
-      on the stacked columns; scipy's single-vector kernel beats its multi-vector one. With
-      at least :data:`THREAD_NNZ` non-zeros the columns are split over two threads.
-    * ``blocks`` (dense, larger than cache, up to 4 columns): one pass over the matrix per step,
-      row block by row block, each block multiplying every column while it is in cache.
-    * ``columns`` (dense, small): one gemv per column (OpenBLAS is slow on very thin gemm).
-    * ``gemm`` otherwise.
-    * ``rank-one`` (:class:`~save_odd.scg.lowrank.SparsePlusRankOne`): ``stacked`` on the
-      sparse part, plus ``u (v . x)`` per column.
-    """
-    if isinstance(matrix, SparsePlusRankOne):
-        return "rank-one"
-    if issparse(matrix):
-        return "stacked"
-    if m <= 4 and matrix.nbytes > _GEMV_CACHE_BYTES:
-        return "blocks"
-    if m <= 4:
-        return "columns"
-    return "gemm"
-
-
-def reads_per_column(matrix: Matrix, m: int) -> bool:
-    """Whether :func:`held_products` reads a dense matrix once per column and step.
-
-    Args:
-        matrix: The prepared matrix.
-        m: The number of value columns.
-
-    Returns:
-        True for the one-gemv-per-column strategy (the benchmark's memory-traffic bound counts
-        ``m`` passes over the matrix per step then, one otherwise).
-    """
-    return _strategy(matrix, m) == "columns"
-
-
 def _stacked(matrix: sp.csr_array, m: int) -> sp.csr_array:
     """The block-diagonal CSR matrix ``diag(P, ..., P)`` with ``m`` blocks."""
     n, nnz = matrix.shape[0], matrix.nnz
@@ -229,24 +175,6 @@ def _stacked(matrix: sp.csr_array, m: int) -> sp.csr_array:
     indices = np.concatenate([matrix.indices + j * n for j in range(m)])
     data = np.tile(matrix.data, m)
     return sp.csr_array((data, indices, indptr), shape=(m * n, m * n))
-
-
-def sparse_threads(matrix: sp.csr_array, m: int) -> int:
-    """Threads for ``m`` columns on a CSR matrix: two for big ones, unless capped or one CPU.
-
-    Two threads measured 1.4-2x faster from 60,000 non-zeros up and slower below 40,000 on
-    two cores (``benchmarks/engine.py``, sparse variant).
-
-    Args:
-        matrix: The CSR matrix.
-        m: The number of value columns.
-
-    Returns:
-        1 or 2: :func:`held_products` splits the columns over this many threads.
-    """
-    if m < 2 or matrix.nnz < THREAD_NNZ:
-        return 1
-    return min(2, kernels.kernel_threads())  # the CPUs, capped by THREADS_VARIABLE
 
 
 def _stacked_products(
@@ -295,7 +223,8 @@ def held_products(
     """``steps`` times: ``x <- P x``, then rows marked in ``reset`` back to ``start``.
 
     The loop of :func:`bounded_until` (and of the incremental re-check in
-    :mod:`save_odd.engine.sinking`), run with the strategy the matrix and column count call for.
+    :mod:`save_odd.engine.sinking`), run with the strategy
+    :func:`save_odd.engine.dispatch.strategy` picks for the matrix, columns and steps.
 
     Args:
         matrix: The prepared (n, n) matrix (see :func:`prepare_matrix`).
@@ -310,67 +239,81 @@ def held_products(
     Returns:
         (n, m) ``x_steps``.
     """
-    n, m = start.shape
+    m = start.shape[1]
     if record is not None:
         record[0] = start
-    if kernels.takes(matrix, m, steps):  # fused: every column in one pass per step
-        return kernels.held_products(matrix, start, reset, steps, record)
-    strategy = _strategy(matrix, m)
+    strategy = dispatch.strategy(matrix, m, steps)
+    if strategy == "fused":  # every column in one pass per step
+        return kernels.held_products(matrix, start, reset, steps, record, backend="numba")
+    if strategy == "gemm":  # one matrix product per step and row block
+        return kernels.dense_products(np.asarray(matrix), start, reset, steps, record)
     if strategy in ("stacked", "rank-one"):
-        kernels.ran_on_scipy(matrix, m, steps)
-    if strategy in ("stacked", "rank-one"):
-        # The rank-one branch: scipy's products for the sparse part S, plus u (v . x) per
-        # column (the place for a fused kernel that reads S once for every column).
-        low_rank: tuple[NDArray[np.float64], NDArray[np.float64]] | None = None
-        if isinstance(matrix, SparsePlusRankOne):
-            csr, low_rank = matrix.sparse, (matrix.spread, matrix.weights)
-        else:
-            csr = sp.csr_array(matrix)
-        splits = [g for g in np.array_split(np.arange(m), sparse_threads(csr, m)) if g.size]
-        groups = [slice(int(g[0]), int(g[-1]) + 1) for g in splits]
-        if len(groups) == 1:
-            return _stacked_products(csr, start, reset, steps, record, low_rank)
-        # The columns are independent and scipy's kernel releases the GIL: one thread per group.
-        parts = kernels.thread_pool(os.getpid()).map(
-            lambda g: _stacked_products(
-                csr,
-                start[:, g],
-                reset[:, g],
-                steps,
-                None if record is None else record[:, :, g],
-                low_rank,
-            ),
-            groups,
-        )
-        out = np.empty_like(start)
-        for g, part in zip(groups, parts, strict=True):
-            out[:, g] = part
-        return out
-    if strategy == "gemm":
-        where = np.flatnonzero(reset)
-        values = start.ravel()[where]
-        x = np.asfortranarray(start)
-        for i in range(steps):
-            y = np.ascontiguousarray(matrix @ x)
-            np.put(y, where, values)
-            if record is not None:
-                record[i + 1] = y
-            if np.array_equal(y, x):  # an exact fixed point
-                if record is not None:
-                    record[i + 2 :] = y
-                break
-            x = y
-        return np.asarray(x, dtype=np.float64)
-    dense = np.asarray(matrix)  # "blocks" and "columns" are for ndarrays only
+        dispatch.ran_on_scipy(matrix, m, steps)
+        return _threaded_stacked(matrix, start, reset, steps, record)
+    return _column_products(np.asarray(matrix), start, reset, steps, record, strategy == "blocks")
+
+
+def _threaded_stacked(
+    matrix: sp.csr_array | SparsePlusRankOne,
+    start: NDArray[np.float64],
+    reset: NDArray[np.bool_],
+    steps: int,
+    record: NDArray[np.float64] | None,
+) -> NDArray[np.float64]:
+    """The stacked loop, its columns split over :func:`~save_odd.engine.dispatch.sparse_threads`.
+
+    A rank-one matrix runs scipy's products for its sparse part ``S`` plus ``u (v . x)`` per
+    column. The columns are independent and scipy's kernel releases the GIL: one thread per
+    group of columns.
+    """
+    m = start.shape[1]
+    low_rank: tuple[NDArray[np.float64], NDArray[np.float64]] | None = None
+    if isinstance(matrix, SparsePlusRankOne):
+        csr, low_rank = matrix.sparse, (matrix.spread, matrix.weights)
+    else:
+        csr = sp.csr_array(matrix)
+    splits = [g for g in np.array_split(np.arange(m), dispatch.sparse_threads(csr, m)) if g.size]
+    groups = [slice(int(g[0]), int(g[-1]) + 1) for g in splits]
+    if len(groups) == 1:
+        return _stacked_products(csr, start, reset, steps, record, low_rank)
+    parts = kernels.thread_pool(os.getpid()).map(
+        lambda g: _stacked_products(
+            csr,
+            start[:, g],
+            reset[:, g],
+            steps,
+            None if record is None else record[:, :, g],
+            low_rank,
+        ),
+        groups,
+    )
+    out = np.empty_like(start)
+    for g, part in zip(groups, parts, strict=True):
+        out[:, g] = part
+    return out
+
+
+def _column_products(
+    dense: NDArray[np.float64],
+    start: NDArray[np.float64],
+    reset: NDArray[np.bool_],
+    steps: int,
+    record: NDArray[np.float64] | None,
+    by_blocks: bool,
+) -> NDArray[np.float64]:
+    """One gemv per column and step on a dense matrix (``by_blocks``: per row block, too).
+
+    Row blocks (:func:`~save_odd.engine.dispatch.row_blocks`) read a matrix larger than the
+    cache once per step for every column instead of once per column.
+    """
+    n, m = start.shape
     xs = [start[:, j].copy() for j in range(m)]
     ys = [np.empty(n) for _ in range(m)]
     wheres = [np.flatnonzero(reset[:, j]) for j in range(m)]
     held = [start[w, j] for j, w in enumerate(wheres)]
-    if strategy == "blocks":
-        rows = max(8, _BLOCK_BYTES // (8 * n))
-        blocks = [(a, min(a + rows, n), dense[a : a + rows]) for a in range(0, n, rows)]
+    blocks = [(a, b, dense[a:b]) for a, b in dispatch.row_blocks(n)] if by_blocks else []
     for i in range(steps):
-        if strategy == "blocks":
+        if by_blocks:
             for a, b, block in blocks:
                 for x, y in zip(xs, ys, strict=True):
                     np.matmul(block, x, out=y[a:b])
@@ -550,8 +493,8 @@ def step_work(matrix: Matrix, columns: int) -> int:
 def _solve(system: Matrix, rhs: NDArray[np.float64]) -> NDArray[np.float64]:
     """Solve ``system @ x = rhs`` directly, with one step of iterative refinement.
 
-    scipy's linear algebra loads here (0.1-0.15 s), not with every model: bounded properties,
-    the common case, never solve.
+    scipy's linear algebra loads here, not with every model (its import is slow): bounded
+    properties, the common case, never solve.
     """
     if issparse(system):
         import scipy.sparse.linalg as spla

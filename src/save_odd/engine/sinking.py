@@ -33,7 +33,8 @@ from save_odd.engine.check import (
     sink_index,
 )
 from save_odd.engine.degrees import Aggregation
-from save_odd.engine.native import held_products, prepared_matrix, sparse_threads
+from save_odd.engine.dispatch import sparse_threads
+from save_odd.engine.native import held_products, prepared_matrix
 from save_odd.errors import OptionError
 from save_odd.pctl.ast import labels_in
 from save_odd.scg.lowrank import SparsePlusRankOne
@@ -202,7 +203,7 @@ class SinkChecker:
             key = np.packbits(track.reset[:, column]).tobytes()
             patterns.setdefault(key, []).append(column)
         n = x.shape[2]
-        import scipy.linalg as sla  # 0.15 s to import: only where a round is tracked
+        import scipy.linalg as sla  # a slow import: only where a round is tracked
 
         for cols in patterns.values():
             reset = track.reset[:, cols[0]].copy()

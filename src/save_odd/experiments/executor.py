@@ -2,11 +2,11 @@
 
 from __future__ import annotations
 
-import os
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Any, TypeVar
 
+from save_odd.engine.dispatch import cpu_count, limit_worker_threads
 from save_odd.errors import DependencyNotInstalled, ExperimentError, OptionError
 
 __all__ = [
@@ -39,10 +39,7 @@ def distributed_available() -> bool:
 
 def default_workers() -> int:
     """The default worker count: the cores this process may use (local processes need nothing)."""
-    try:
-        return max(1, len(os.sched_getaffinity(0)))
-    except AttributeError:  # pragma: no cover - not on Linux
-        return max(1, os.cpu_count() or 1)
+    return cpu_count()
 
 
 @dataclass(frozen=True)
@@ -185,7 +182,13 @@ def _pool(
     ctx = multiprocessing.get_context(LOCAL_POOL)
     ctx.set_forkserver_preload(list(PRELOAD))
     results: list[Any] = [None] * len(tasks)
-    pool = ProcessPoolExecutor(max_workers=workers, mp_context=ctx)
+    # each worker's BLAS and engine threads: a share of the cores, not every core each
+    pool = ProcessPoolExecutor(
+        max_workers=workers,
+        mp_context=ctx,
+        initializer=limit_worker_threads,
+        initargs=(workers,),
+    )
     try:
         pending = {pool.submit(fn, task): i for i, task in enumerate(tasks)}
         done = 0

@@ -12,10 +12,10 @@ from typing import Any
 
 from save_odd.analysis import synthesise
 from save_odd.engine import check, normalise_properties
-from save_odd.engine.testing import random_scg
 from save_odd.errors import ExperimentError, OptionError
 from save_odd.experiments.timing import timed
 from save_odd.scg import AugmentedSCG
+from save_odd.scg.synthetic import random_scg
 
 __all__ = ["DEFAULT_SIZES", "Rq3Row", "authors_prism_rows", "run_rq3", "timed"]
 

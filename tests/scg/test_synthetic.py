@@ -5,8 +5,8 @@ import pytest
 from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
-from save_odd.engine.testing import counted_scg, random_scg
 from save_odd.errors import OptionError
+from save_odd.scg.synthetic import counted_scg, random_scg
 
 RATES = (0.002, 0.05)
 

@@ -11,8 +11,8 @@ from numpy.typing import NDArray
 
 from save_odd.errors import OptionError
 from save_odd.lazy import lazy_module
-from save_odd.scg import AugmentedSCG
 from save_odd.scg.lowrank import SparsePlusRankOne
+from save_odd.scg.model import AugmentedSCG
 
 if TYPE_CHECKING:
     import scipy.sparse as sp
