@@ -1,10 +1,14 @@
 """The layers: each imports only those below it, and the library below the domains none of them.
 
 Every module under ``src/save_odd`` is parsed with ``ast`` (no import runs), its imports
-resolved (relative ones included, ``TYPE_CHECKING`` ones too) and compared by layer::
+resolved (relative ones included, ``TYPE_CHECKING`` ones and those inside functions too) and
+compared by layer::
 
     io + odd  <  scg  <  pctl + engine  <  analysis  <  runtime  <  service  <  domain
               <  maritime, driving  <  experiments, report, cli
+
+Inside every area, no cycle of files: a module that imports another (at any depth) is not
+imported back by it, directly or through others.
 """
 
 from __future__ import annotations
@@ -155,3 +159,94 @@ def test_the_library_loads_no_domain() -> None:
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "[]"
+
+
+MODULES = {module_name(p) for p in FILES}
+
+
+def _module_of(target: str) -> str:
+    """The module an imported name lives in: the longest prefix of ``target`` that is a file."""
+    parts = target.split(".")
+    for end in range(len(parts), 0, -1):
+        if ".".join(parts[:end]) in MODULES:
+            return ".".join(parts[:end])
+    return target
+
+
+def import_graph() -> dict[str, set[str]]:
+    """Module -> the modules of the same area it imports, at any depth (functions included)."""
+    graph: dict[str, set[str]] = {}
+    for path in FILES:
+        importer = module_name(path)
+        text = path.read_text(encoding="utf-8")
+        found = imported(text, importer, path.name == "__init__.py")
+        graph[importer] = {
+            _module_of(t)
+            for _, t in found
+            if area(_module_of(t)) == area(importer) and _module_of(t) != importer
+        }
+    return graph
+
+
+def cycles(graph: dict[str, set[str]]) -> list[frozenset[str]]:
+    """The strongly connected sets of more than one module (Tarjan's algorithm)."""
+    index: dict[str, int] = {}
+    low: dict[str, int] = {}
+    stack: list[str] = []
+    found: list[frozenset[str]] = []
+
+    def visit(node: str) -> None:
+        index[node] = low[node] = len(index)
+        stack.append(node)
+        for nxt in sorted(graph.get(node, ())):
+            if nxt not in index:
+                visit(nxt)
+                low[node] = min(low[node], low[nxt])
+            elif nxt in stack:
+                low[node] = min(low[node], index[nxt])
+        if low[node] == index[node]:
+            group = []
+            while True:
+                top = stack.pop()
+                group.append(top)
+                if top == node:
+                    break
+            if len(group) > 1:
+                found.append(frozenset(group))
+
+    for node in sorted(graph):
+        if node not in index:
+            visit(node)
+    return found
+
+
+def test_the_cycle_finder_itself() -> None:
+    graph = {"a": {"b"}, "b": {"c"}, "c": {"a"}, "d": {"a"}, "e": {"e"}}
+    assert cycles(graph) == [frozenset("abc")]
+
+
+KNOWN_CYCLES: set[frozenset[str]] = {
+    # owner `seam` (issue 24): the compatibility wrappers of maritime/domain.py and designs.py
+    # that call back into deploy.py; the lead removes this entry once seam's branch is merged.
+    frozenset(
+        {"save_odd.maritime.deploy", "save_odd.maritime.designs", "save_odd.maritime.domain"}
+    ),
+}
+"""Cycles of files known when this check came, each owned by the engineer named above it."""
+
+
+def test_no_cycle_of_files_inside_a_package() -> None:
+    """No module imports, at any depth (function-level imports too), one that imports it back.
+
+    A cycle of exactly the set in :data:`KNOWN_CYCLES` is tolerated; any other fails,
+    including a known one that a new import has made larger.
+    """
+    found = [sorted(c) for c in cycles(import_graph()) if c not in KNOWN_CYCLES]
+    assert found == [], "\n".join(" <-> ".join(c) for c in found)
+
+
+def test_function_level_imports_count() -> None:
+    code = "def load():\n    from save_odd.scg.formats import read_scg\n    return read_scg\n"
+    assert imported(code, "save_odd.scg.model", False) == [(2, "save_odd.scg.formats.read_scg")]
+    found = layer_violations(code.replace("scg.formats", "cli"), "save_odd.engine.x", False, "f")
+    assert len(found) == 1 and "above" in found[0]

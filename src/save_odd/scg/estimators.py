@@ -12,6 +12,7 @@ import numpy.typing as npt
 from save_odd.errors import ModelError, NotStochasticError, OptionError
 from save_odd.lazy import issparse, lazy_module
 from save_odd.scg.lowrank import SparsePlusRankOne
+from save_odd.scg.storage import DENSE_STATES, Matrix, storage_layout
 
 if TYPE_CHECKING:
     from save_odd.odd import ODD
@@ -41,7 +42,6 @@ __all__ = [
     "with_failures",
 ]
 
-Matrix: TypeAlias = "npt.NDArray[np.float64] | sp.csr_array | SparsePlusRankOne"
 EstimatorName: TypeAlias = Literal["mle", "bayes"]
 UnseenPolicy: TypeAlias = Literal["self-loop", "uniform", "error"]
 PriorSupport: TypeAlias = Literal["all", "possible", "observed"]
@@ -293,8 +293,6 @@ def estimate_matrix(
     Raises:
         NotStochasticError: Unseen situations under policy ``error``.
     """
-    from save_odd.scg.storage import DENSE_STATES, storage_layout
-
     n_states = int(counts.shape[0])
     pseudo = pseudo or make_pseudo_counts(n_situations, n_states, config)
     csr = _csr(counts, n_states)

@@ -30,8 +30,9 @@ from save_odd.scg.header import (
     parse_odd,
 )
 from save_odd.scg.lowrank import SparsePlusRankOne
-from save_odd.scg.model import AugmentedSCG, storage_layout
+from save_odd.scg.model import AugmentedSCG, register_io
 from save_odd.scg.npz import checked_csr, read_npz_scg, write_npz_scg
+from save_odd.scg.storage import storage_layout
 
 if TYPE_CHECKING:
     import scipy.sparse as sp
@@ -445,3 +446,7 @@ def load_any(path: str | Path) -> AugmentedSCG:
     if head.startswith((b"{", b"[")) or p.suffix == ".json":
         return read_json(p)
     return read_authors_csv(p)  # its errors say which header was expected
+
+
+for _function in (read_scg, write_scg, read_authors_csv):
+    register_io(_function)

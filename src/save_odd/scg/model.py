@@ -2,11 +2,11 @@
 
 from __future__ import annotations
 
-from collections.abc import Container, Iterable, Mapping, Sequence
+from collections.abc import Callable, Container, Iterable, Mapping, Sequence
 from dataclasses import dataclass, field, fields, replace
 from functools import cached_property
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, cast
 
 import numpy as np
 import numpy.typing as npt
@@ -52,6 +52,7 @@ from save_odd.scg.states import (
 from save_odd.scg.storage import (
     DENSE_DENSITY,
     DENSE_STATES,
+    CountMode,
     Counts,
     Layout,
     checked_counts,
@@ -69,7 +70,6 @@ from save_odd.scg.storage import (
 if TYPE_CHECKING:
     import pandas as pd
 
-    from save_odd.scg.traces import CountMode
 
 if TYPE_CHECKING:
     import scipy.sparse as sp
@@ -85,11 +85,31 @@ __all__ = [
     "Layout",
     "choose_storage",
     "count_storage",
+    "register_io",
     "storage_layout",
 ]
 
 PRIOR_DOMINATED_SHOWN = 5
 """How many prior-dominated situations a summary names (the count covers them all)."""
+
+_READERS_AND_WRITERS: dict[str, Callable[..., Any]] = {}
+"""The free functions behind the model's I/O delegates (``load``, ``save``, ``from_csv``,
+``from_traces``), by name. The model does no I/O and imports no reader or writer: the modules
+that define them register them here (:func:`register_io`) when imported, which
+:mod:`save_odd.scg` does before any of its modules can be used, so that no module of the
+package both imports the model and is imported by it."""
+
+
+def register_io(function: Callable[..., Any]) -> None:
+    """Back the model's I/O delegate of the same name with ``function`` (a reader or writer)."""
+    _READERS_AND_WRITERS[function.__name__] = function
+
+
+def _delegate(name: str) -> Callable[..., Any]:
+    try:
+        return _READERS_AND_WRITERS[name]
+    except KeyError:  # pragma: no cover - save_odd.scg registers every one on import
+        raise ModelError(f"no {name} registered: import save_odd.scg first") from None
 
 
 @dataclass(frozen=True, eq=False)
@@ -321,48 +341,36 @@ class AugmentedSCG:
         prior_weight: float | None = None,
         prior_support: PriorSupport = "all",
     ) -> AugmentedSCG:
-        """Learn from trace rows (CSV, Parquet or a DataFrame) of the ODD's situations.
-
-        ``prior_support`` as for :meth:`from_counts`.
-        """
-        from save_odd.scg.traces import count_transitions
-
-        source = str(traces) if isinstance(traces, str | Path) else "<DataFrame>"
-        counted = count_transitions(odd, traces, count=count, source=source)  # files streamed
-        return cls.from_counts(
-            counted.counts,
-            situations=GridStates(odd.grid, "id"),
-            failures=odd.failures,
-            estimator=estimator,
-            alpha=alpha,
-            unseen=unseen,
-            prior=prior,
-            prior_weight=prior_weight,
-            names=GridStates(odd.grid, "name"),
-            odd=odd,
-            out_of_odd_rows=counted.out_of_odd_rows,
-            prior_support=prior_support,
+        """Learn from trace rows: :func:`save_odd.scg.traces.learn_scg` (the same arguments)."""
+        learn = _delegate("learn_scg")
+        return cast(
+            AugmentedSCG,
+            learn(
+                odd,
+                traces,
+                estimator=estimator,
+                alpha=alpha,
+                count=count,
+                unseen=unseen,
+                prior=prior,
+                prior_weight=prior_weight,
+                prior_support=prior_support,
+            ),
         )
 
     @classmethod
     def from_csv(cls, path: str | Path) -> AugmentedSCG:
-        """Read the authors' ``Situation,Next,Probability`` or count-matrix CSV."""
-        from save_odd.scg.formats import read_authors_csv
-
-        return read_authors_csv(path)
+        """The authors' CSV: :func:`save_odd.scg.formats.read_authors_csv`."""
+        return cast(AugmentedSCG, _delegate("read_authors_csv")(path))
 
     @classmethod
     def load(cls, path: str | Path) -> AugmentedSCG:
-        """Read our versioned format: binary when the name ends in ``.npz``, JSON otherwise."""
-        from save_odd.scg.formats import read_scg
-
-        return read_scg(path)
+        """Our versioned format: :func:`save_odd.scg.formats.read_scg`."""
+        return cast(AugmentedSCG, _delegate("read_scg")(path))
 
     def save(self, path: str | Path) -> None:
-        """Write our versioned format by the name: ``.npz`` binary, JSON otherwise (exact)."""
-        from save_odd.scg.formats import write_scg
-
-        write_scg(self, path)
+        """Our versioned format by the name: :func:`save_odd.scg.formats.write_scg`."""
+        _delegate("write_scg")(self, path)
 
     # -- shape and lookup ------------------------------------------------------------------------
     @cached_property

@@ -30,8 +30,9 @@ from save_odd.scg.header import (
     parse_odd,
 )
 from save_odd.scg.lowrank import SparsePlusRankOne
-from save_odd.scg.model import AugmentedSCG, storage_layout
+from save_odd.scg.model import AugmentedSCG
 from save_odd.scg.states import GridStates, chained, on_grid
+from save_odd.scg.storage import storage_layout
 
 if TYPE_CHECKING:
     import scipy.sparse as sp

@@ -10,7 +10,6 @@ import numpy.typing as npt
 
 from save_odd.errors import ModelError
 from save_odd.lazy import issparse, lazy_module
-from save_odd.scg.estimators import Matrix
 from save_odd.scg.lowrank import SparsePlusRankOne
 
 if TYPE_CHECKING:
@@ -21,8 +20,10 @@ else:
 __all__ = [
     "DENSE_DENSITY",
     "DENSE_STATES",
+    "CountMode",
     "Counts",
     "Layout",
+    "Matrix",
     "checked_counts",
     "choose_storage",
     "count_row",
@@ -34,6 +35,11 @@ __all__ = [
     "storage_layout",
     "top_transitions",
 ]
+
+Matrix: TypeAlias = "npt.NDArray[np.float64] | sp.csr_array | SparsePlusRankOne"
+"""A transition matrix: dense, CSR, or sparse plus a rank-one term (the uniform prior's form)."""
+CountMode: TypeAlias = Literal["ticks", "changes"]
+"""How traces are counted: every time step, or only the steps where the situation changes."""
 
 Layout = Literal["dense", "sparse"]
 """How a transition matrix is stored and multiplied: numpy (BLAS) or scipy CSR."""

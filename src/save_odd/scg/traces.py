@@ -6,7 +6,7 @@ import gzip
 from collections.abc import Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import TYPE_CHECKING, Any, Literal
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import numpy.typing as npt
@@ -15,7 +15,10 @@ from save_odd.errors import TraceError
 from save_odd.io.text import decode_text
 from save_odd.lazy import lazy_module
 from save_odd.odd import ODD
-from save_odd.scg.model import storage_layout
+from save_odd.scg.estimators import EstimatorName, PriorSupport, UnseenPolicy
+from save_odd.scg.model import AugmentedSCG, register_io
+from save_odd.scg.states import GridStates
+from save_odd.scg.storage import CountMode, storage_layout
 
 if TYPE_CHECKING:  # pandas costs 0.2 s to import: each function that reads a table loads it
     import pandas as pd
@@ -31,10 +34,9 @@ __all__ = [
     "CountMode",
     "CountedTransitions",
     "count_transitions",
+    "learn_scg",
     "read_traces",
 ]
-
-CountMode = Literal["ticks", "changes"]
 
 
 @dataclass(frozen=True)
@@ -495,3 +497,55 @@ def _transition_keys(
     return np.concatenate(
         [src[ok] * n_states + dst[ok], sit[fail_ok] * n_states + fail_s[fail_ok]]
     ).astype(np.int64)
+
+
+def learn_scg(
+    odd: ODD,
+    traces: str | Path | pd.DataFrame,
+    *,
+    estimator: EstimatorName = "bayes",
+    alpha: float = 1.0,
+    count: CountMode = "ticks",
+    unseen: UnseenPolicy = "self-loop",
+    prior: AugmentedSCG | None = None,
+    prior_weight: float | None = None,
+    prior_support: PriorSupport = "all",
+) -> AugmentedSCG:
+    """Learn the augmented SCG of ``odd`` from trace rows (CSV, Parquet or a DataFrame).
+
+    Files are streamed (:func:`count_transitions`); the counts become a model by
+    :meth:`AugmentedSCG.from_counts`, whose arguments these are (``prior_support`` too).
+
+    Args:
+        odd: The ODD whose situations the traces visit.
+        traces: A trace file or table.
+        estimator: ``bayes`` (Dirichlet, ``alpha`` per entry) or ``mle``.
+        alpha: The Dirichlet pseudo-count.
+        count: ``ticks`` (every row) or ``changes`` (changes of situation only).
+        unseen: What an unvisited situation's row becomes.
+        prior: A model whose rows act as prior knowledge.
+        prior_weight: The prior's weight, in pseudo-observations per row.
+        prior_support: Where the Dirichlet pseudo-counts go.
+
+    Returns:
+        The learned model.
+    """
+    source = str(traces) if isinstance(traces, str | Path) else "<DataFrame>"
+    counted = count_transitions(odd, traces, count=count, source=source)
+    return AugmentedSCG.from_counts(
+        counted.counts,
+        situations=GridStates(odd.grid, "id"),
+        failures=odd.failures,
+        estimator=estimator,
+        alpha=alpha,
+        unseen=unseen,
+        prior=prior,
+        prior_weight=prior_weight,
+        names=GridStates(odd.grid, "name"),
+        odd=odd,
+        out_of_odd_rows=counted.out_of_odd_rows,
+        prior_support=prior_support,
+    )
+
+
+register_io(learn_scg)
