@@ -93,7 +93,12 @@ def test_bad_fleet(
 
 
 def test_every_mitigation_runs(small: DrivingScenario, odd: ODD) -> None:
+    """Each mitigation steps the fleet, and all but ``controller`` intervene when blocked."""
+    assert "controller" in MITIGATIONS and len(MITIGATIONS) > 1
     for m in MITIGATIONS:
         f = fleet(small, odd, m)
-        f.apply(None, tuple(odd.situation_ids()))
-        f.step()
+        f.apply(None, tuple(odd.situation_ids()))  # every situation blocked
+        steps = [f.step() for _ in range(4)]
+        assert all(np.isfinite(s.values["headway_s"]).all() for s in steps), m
+        intervened = f.statistics()["mitigation_steps"] > 0
+        assert intervened == (m != "controller"), m

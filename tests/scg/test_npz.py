@@ -200,13 +200,11 @@ def rank_one_model() -> AugmentedSCG:
 
 @pytest.mark.parametrize("suffix", [".npz", ".json"])
 def test_rank_one_models_round_trip_exactly(suffix: str) -> None:
-    try:
-        scg = rank_one_model()
-    except (SaveOddError, TypeError, ValueError):
-        pytest.skip("this AugmentedSCG does not learn from sparse counts yet")
-    if not isinstance(scg.matrix, SparsePlusRankOne):
-        pytest.skip("this AugmentedSCG does not store the uniform prior as rank-one yet")
-    same_model(scg, round_trip(scg, suffix))
+    scg = rank_one_model()  # sparse counts, the uniform prior kept as one rank-one term
+    assert isinstance(scg.matrix, SparsePlusRankOne)
+    back = round_trip(scg, suffix)
+    assert isinstance(back.matrix, SparsePlusRankOne)
+    same_model(scg, back)
 
 
 def test_json_refuses_big_models_and_names_npz(

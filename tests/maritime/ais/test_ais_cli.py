@@ -140,7 +140,7 @@ def test_criticality_with_and_without_engine_check(
 
     monkeypatch.delitem(sys.modules, "save_odd.engine")
     monkeypatch.setitem(sys.modules, "save_odd.engine", save_odd.engine)
-    monkeypatch.setattr(save_odd.engine, "check", fake, raising=False)
+    monkeypatch.setattr(save_odd.engine, "check", fake)
     crit = check_criticality(scg)
     assert isinstance(crit, Criticality) and crit.message == ""
     assert [r[0] for r in crit.ranking[:3]] == ["s2", "s7", "s5"]
@@ -149,13 +149,11 @@ def test_criticality_with_and_without_engine_check(
     def broken(model: AugmentedSCG, props: list[str]) -> None:
         raise RuntimeError("boom")
 
-    monkeypatch.setattr(save_odd.engine, "check", broken, raising=False)
+    monkeypatch.setattr(save_odd.engine, "check", broken)
     assert "boom" in check_criticality(scg).message
 
 
 def test_criticality_with_the_real_engine(odd_file: Path, monkeypatch: pytest.MonkeyPatch) -> None:
-    if not hasattr(save_odd.engine, "check"):
-        pytest.skip("save_odd.engine.check is not written yet")
     crit = check_criticality(_tiny_scg(odd_file))
     assert crit.message == "" and crit.ranking[0][0] == "s2"
     assert crit.ranking[0][2] == pytest.approx(1 - (1 - 5 / 10) ** 10, rel=1e-6)
