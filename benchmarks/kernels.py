@@ -207,7 +207,7 @@ def sparse_rows(args: argparse.Namespace, bandwidth: float) -> list[dict[str, An
                 return x
 
             def fused(matrix: Any = matrix, start: Any = start, reset: Any = reset) -> Any:
-                return kernels.held_products(matrix, start, reset, args.k, backend="numba")
+                return kernels.backend_products(matrix, start, reset, args.k, backend="numba")
 
             def old(matrix: Any = matrix, start: Any = start, reset: Any = reset) -> Any:
                 with without_kernels():
@@ -335,7 +335,7 @@ from save_odd.engine import kernels
 m = sp.random_array((1000, 1000), density=0.01, format="csr", rng=0)
 x = np.ones((1000, 2)); r = np.zeros((1000, 2), bool)
 t = time.perf_counter()
-kernels.held_products(m, x, r, 5, backend="numba")
+kernels.backend_products(m, x, r, 5, backend="numba")
 print(t_import, time.perf_counter() - t)
 """
 
@@ -426,7 +426,7 @@ def main(argv: list[str] | None = None) -> int:
     load_before = os.getloadavg()
     first = {} if args.no_first_call else first_call()
     bandwidth = copy_bandwidth()
-    kernels.held_products(random_csr(2000, 3), np.ones((2000, 1)), np.zeros((2000, 1), bool), 1)
+    kernels.backend_products(random_csr(2000, 3), np.ones((2000, 1)), np.zeros((2000, 1), bool), 1)
     report: dict[str, Any] = {
         "k": args.k,
         "repeats": args.repeats,

@@ -25,7 +25,7 @@ def designs(tmp_path_factory: pytest.TempPathFactory) -> str:
 
 def small(designs: str, out: Path) -> list[str]:
     return [
-        "--deployment", DEPLOYMENT, "--designs", designs, "--seeds", "2", "--steps", "60",
+        "--deployment", DEPLOYMENT, "--designs", designs, "--ships", "2", "--steps", "60",
         "--perturb", "crowd:10@0", "--workers", "1", "--out", str(out),
     ]  # fmt: skip
 
@@ -71,12 +71,25 @@ def test_rq2_table_and_sweep(
     assert [p["strength"] for p in data["points"]] == [1.0, 2.0]
 
 
+def test_seeds_is_the_deprecated_spelling_of_ships(
+    designs: str, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    argv = ["experiment", "rq2", "--seeds", "0", "--designs", designs, "--out", str(tmp_path)]
+    assert run_app(argv) == 2
+    lines = [x for x in capsys.readouterr().err.splitlines() if x.strip()]
+    assert len(lines) == 2, lines
+    assert lines[0].startswith("warning: --seeds is deprecated") and "--ships" in lines[0]
+    assert lines[1].startswith("error: ") and "--ships must be" in lines[1]
+    assert run_app([*argv[:2], "--ships", "2", "--seeds", "3", *argv[4:]]) == 2
+    assert "--ships 2 and --seeds 3 disagree" in capsys.readouterr().err
+
+
 @pytest.mark.parametrize(
     ("argv", "message"),
     [
         (["experiment", "rq2", "--replicates", "0"], "--replicates must be"),
         (["experiment", "rq2", "--workers", "0"], "--workers must be"),
-        (["experiment", "rq2", "--seeds", "0"], "--seeds must be"),
+        (["experiment", "rq2", "--ships", "0"], "--ships must be"),
         (["experiment", "rq2", "--scheduler", "localhost:8786"], "tcp://HOST:PORT"),
         (["experiment", "rq2", "--mitigation", "pray"], "--mitigation must be one of"),
         (["experiment", "rq2", "--perturb", "warp:2@0"], "perturbation 'warp:2@0'"),

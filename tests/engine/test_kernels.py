@@ -104,7 +104,7 @@ def test_the_kernel_equals_scipy(problem: dict[str, Any], backend: kernels.Backe
     record = np.full((steps + 1, *start.shape), np.nan)
     with pytest.MonkeyPatch.context() as patch:
         patch.setattr(kernels, "ROW_SPLIT_WORK", 0 if problem["split"] else 10**12)
-        got = kernels.held_products(matrix, start, reset, steps, record, backend=backend)
+        got = kernels.backend_products(matrix, start, reset, steps, record, backend=backend)
     np.testing.assert_allclose(got, expected, rtol=0, atol=1e-12)
     np.testing.assert_allclose(record, expected_record, rtol=0, atol=1e-12)
     if isinstance(matrix, sp.csr_array):  # summed in scipy's order: the very same numbers
@@ -120,7 +120,7 @@ def test_without_numba_the_same_loop_runs_on_scipy(problem: dict[str, Any]) -> N
         patch.setattr(dispatch, "load_numba", lambda: None)
         patch.setattr(dispatch, "NUMBA_WORK", 0)
         assert not dispatch.fused(matrix, start.shape[1], steps)  # native's own loop
-        got = kernels.held_products(matrix, start, reset, steps, backend="numba")  # falls back
+        got = kernels.backend_products(matrix, start, reset, steps, backend="numba")  # falls back
         native = held_products(matrix, start, reset, steps)  # the dispatch of the engine
     np.testing.assert_allclose(got, expected, rtol=0, atol=1e-12)
     np.testing.assert_allclose(native, expected, rtol=0, atol=1e-12)
@@ -150,7 +150,7 @@ def test_dense_products_equal_a_plain_loop(
     record = np.full((steps + 1, n, m), np.nan)
     with pytest.MonkeyPatch.context() as patch:
         patch.setattr(dispatch, "BLOCK_BYTES", block)  # a few rows per block up to one block
-        got = kernels.held_products(np.ascontiguousarray(matrix), start, reset, steps, record)
+        got = kernels.backend_products(np.ascontiguousarray(matrix), start, reset, steps, record)
     np.testing.assert_allclose(got, expected, rtol=0, atol=1e-13)
     np.testing.assert_allclose(record, expected_record, rtol=0, atol=1e-13)
 
@@ -161,7 +161,7 @@ def test_a_strided_record_like_synthesis_passes_it() -> None:
     start = (rng.random((300, 3)) < 0.1).astype(np.float64)
     reset = rng.random((300, 3)) < 0.05
     iterates = np.empty((3, 9, 300))  # (columns, steps + 1, n), written through a transpose
-    kernels.held_products(csr, start, reset, 8, iterates.transpose(1, 2, 0), backend="numba")
+    kernels.backend_products(csr, start, reset, 8, iterates.transpose(1, 2, 0), backend="numba")
     _, expected = reference(csr, start, reset, 8)
     np.testing.assert_array_equal(iterates.transpose(1, 2, 0), expected)
 
@@ -175,7 +175,7 @@ def test_the_result_does_not_depend_on_the_threads(monkeypatch: pytest.MonkeyPat
     monkeypatch.setattr(kernels, "ROW_SPLIT_WORK", 0)  # two parts of the rows at this size
     for threads in ("1", "2"):
         monkeypatch.setenv("SAVE_ODD_NUM_THREADS", threads)
-        results.append(kernels.held_products(op, start, reset, 30, backend="numba"))
+        results.append(kernels.backend_products(op, start, reset, 30, backend="numba"))
     np.testing.assert_array_equal(results[0], results[1])
     np.testing.assert_allclose(results[0], reference(op, start, reset, 30)[0], atol=1e-12)
 
@@ -199,7 +199,7 @@ def test_a_failing_part_stops_both_threads(monkeypatch: pytest.MonkeyPatch) -> N
     monkeypatch.setattr(kernels, "ROW_SPLIT_WORK", 0)
     monkeypatch.setenv("SAVE_ODD_NUM_THREADS", "2")
     with pytest.raises(RuntimeError, match="record refused"):  # raised, not a wait forever
-        kernels.held_products(csr, start, reset, 50, record, backend="numba")
+        kernels.backend_products(csr, start, reset, 50, record, backend="numba")
     assert record[3].all() and not record[5:].any()  # both stopped (the first at step 2 or 3)
 
 
@@ -324,7 +324,7 @@ def test_a_small_check_does_not_import_numba() -> None:
 
 
 def _in_child(queue: Any, op: Any, start: np.ndarray, reset: np.ndarray) -> None:
-    queue.put(kernels.held_products(op, start, reset, 20, backend="numba"))
+    queue.put(kernels.backend_products(op, start, reset, 20, backend="numba"))
 
 
 @pytest.mark.skipif(not hasattr(os, "fork"), reason="needs fork")
@@ -335,7 +335,7 @@ def test_the_kernel_runs_in_a_forked_child_after_the_parent() -> None:
     op = random_csr(rng, 4000, 5, 3)
     start = (rng.random((4000, 2)) < 0.02).astype(np.float64)
     reset = rng.random((4000, 2)) < 0.01
-    expected = kernels.held_products(op, start, reset, 20, backend="numba")  # parent first
+    expected = kernels.backend_products(op, start, reset, 20, backend="numba")  # parent first
     context = multiprocessing.get_context("fork")
     queue = context.Queue()
     child = context.Process(target=_in_child, args=(queue, op, start, reset))

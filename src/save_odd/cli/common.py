@@ -38,16 +38,32 @@ __all__ = [
     "PropOpt",
     "PropsFileOpt",
     "SchedulerOpt",
+    "SeedsAliasOpt",
+    "ShipsOpt",
     "WorkersOpt",
     "executor_from",
     "gather_properties",
     "print_ranking",
     "progress_bar",
     "save_experiment",
+    "ships_from",
 ]
 
 
 JsonOpt = Annotated[bool, typer.Option("--json", help="Machine-readable output.")]
+ShipsOpt = Annotated[
+    int | None,
+    typer.Option(
+        "--ships",
+        help="Ships (vehicles, for driving) of one deployment: its parallel episodes, one fleet "
+        "and one knowledge base [default: 20].",
+    ),
+]
+"""How many ships a deployment runs (``deploy``, ``experiment rq2``, ``sweep``, ``demo``)."""
+SeedsAliasOpt = Annotated[
+    int | None, typer.Option("--seeds", hidden=True, help="Deprecated spelling of --ships.")
+]
+"""The old spelling of :data:`ShipsOpt`, kept for one release (see :func:`ships_from`)."""
 
 
 PropOpt = Annotated[list[str] | None, typer.Option("-p", "--property", help="A PCTL property.")]
@@ -111,6 +127,26 @@ SchedulerOpt = Annotated[
         "the same files; overrides --workers).",
     ),
 ]
+
+
+def ships_from(ships: int | None, seeds: int | None, default: int) -> int:
+    """The ship count of ``--ships`` or its deprecated spelling ``--seeds`` (one warning line).
+
+    Raises:
+        OptionError: Both given, with different values.
+    """
+    if seeds is not None:
+        err_console.print(
+            "warning: --seeds is deprecated (it counts ships): use --ships; --seeds goes in "
+            "the next release",
+            markup=False,
+            highlight=False,
+            soft_wrap=True,
+        )
+        if ships is not None and ships != seeds:
+            raise OptionError(f"--ships {ships} and --seeds {seeds} disagree: give --ships only")
+        return seeds
+    return default if ships is None else ships
 
 
 def executor_from(workers: int | None, scheduler: str | None, *, default: int) -> Executor:

@@ -21,9 +21,12 @@ from save_odd.cli.common import (
     LoopPropOpt,
     MaxSinksOpt,
     SchedulerOpt,
+    SeedsAliasOpt,
+    ShipsOpt,
     WorkersOpt,
     executor_from,
     progress_bar,
+    ships_from,
 )
 from save_odd.errors import ScenarioError
 from save_odd.maritime.perturbations import DEFAULT_PERTURBATIONS
@@ -316,7 +319,8 @@ def deploy(
         str,
         typer.Option("--designs", help="`save-odd design` folder, or `auto` to make a small one."),
     ] = "auto",
-    seeds: Annotated[int, typer.Option("--seeds", min=1, help="Parallel episodes.")] = 20,
+    ships: ShipsOpt = None,
+    seeds: SeedsAliasOpt = None,
     perturb: Annotated[
         list[str] | None,
         typer.Option(
@@ -363,6 +367,8 @@ def deploy(
     from save_odd.io.numbers import SEED, check_option
     from save_odd.maritime.scenario import MAX_STEPS
 
+    ships = ships_from(ships, seeds, 20)
+    check_option(ships, "--ships", ge=1, integer=True)
     if seed is not None:
         SEED.check(seed, "--seed")
     if forgetting is not None:
@@ -372,11 +378,11 @@ def deploy(
     if check_every is not None:
         check_option(check_every, "--check-every", ge=0)
     dom, sc = read_scenario_file(scenario_file)
-    action = mitigation or dom.default_mitigation
-    if action not in dom.mitigations:
+    chosen_mitigation = mitigation or dom.default_mitigation
+    if chosen_mitigation not in dom.mitigations:
         fail(
             f"--mitigation must be one of {', '.join(dom.mitigations)} (the {dom.name} "
-            f"domain); got {action!r}"
+            f"domain); got {chosen_mitigation!r}"
         )
     config = deploy_config(
         sc, properties=prop, forgetting=forgetting, max_sinks=max_sinks, check_every=check_every
@@ -398,12 +404,12 @@ def deploy(
             sc,
             portfolio,
             out,
-            seeds=seeds,
+            seeds=ships,
             seed=seed,
             steps=n,
             perturbations=perts,
             config=config,
-            mitigation=action,
+            mitigation=chosen_mitigation,
             progress=lambda arm, done, total: progress.update(tasks[arm], completed=done),
         )
     m = result.metrics
@@ -417,7 +423,7 @@ def deploy(
         return " ".join(f"{f} {arm[f]}" for f in names)
 
     console.print(
-        f"{seeds} seeds, {', '.join(m['perturbations'])}: "
+        f"{ships} ships, {', '.join(m['perturbations'])}: "
         f"baseline {counts(b)} violations {b['violations']}; "
         f"SAVE {counts(s)} violations {s['violations']} "
         f"adaptations {s['adaptations']} (mitigation {m['mitigation']})"

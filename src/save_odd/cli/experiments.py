@@ -24,10 +24,13 @@ from save_odd.cli.common import (
     MaxSinksOpt,
     OutOpt,
     SchedulerOpt,
+    SeedsAliasOpt,
+    ShipsOpt,
     WorkersOpt,
     executor_from,
     progress_bar,
     save_experiment,
+    ships_from,
 )
 
 __all__ = [
@@ -44,7 +47,7 @@ __all__ = [
 ]
 
 
-QUICK = {"designs": 3, "episodes": 8, "seeds": 4, "rq3_max": 100}
+QUICK = {"designs": 3, "episodes": 8, "ships": 4, "rq3_max": 100}
 """The sizes of ``save-odd demo --quick``: every stage runs, on little data."""
 
 
@@ -181,7 +184,7 @@ def _campaign_spec(
     designs: str,
     out: Path,
     *,
-    seeds: int,
+    ships: int,
     seed: int,
     steps: int | None,
     mitigation: list[str] | None,
@@ -198,7 +201,7 @@ def _campaign_spec(
     from save_odd.io.numbers import SEED, check_option
     from save_odd.maritime.scenario import MAX_STEPS
 
-    check_option(seeds, "--seeds", ge=1, integer=True)
+    check_option(ships, "--ships", ge=1, integer=True)
     SEED.check(seed, "--seed")
     if steps is not None:
         check_option(steps, "--steps", ge=1, le=MAX_STEPS, integer=True)
@@ -231,7 +234,7 @@ def _campaign_spec(
     return CampaignSpec(
         scenario=str(deployment.resolve()),
         designs=str(folder.resolve()),
-        ships=seeds,
+        ships=ships,
         seed=seed,
         steps=steps,
         perturbations=tuple(specs),
@@ -251,10 +254,6 @@ ReplicatesOpt = Annotated[
         help="Independent deployments (each its own fleet and knowledge base; the statistics "
         "are over these).",
     ),
-]
-ShipsOpt = Annotated[
-    int,
-    typer.Option("--seeds", help="Ship-episodes per replicate (one fleet, one knowledge base)."),
 ]
 CampaignSeedOpt = Annotated[
     int, typer.Option("--seed", help="Campaign seed (replicate seeds via numpy SeedSequence).")
@@ -278,7 +277,8 @@ def rq2_command(
     deployment: DeploymentOpt = Path("examples/maritime/deployment.yaml"),
     designs: DesignsOpt = "auto",
     replicates: ReplicatesOpt = 10,
-    seeds: ShipsOpt = 20,
+    ships: ShipsOpt = None,
+    seeds: SeedsAliasOpt = None,
     seed: CampaignSeedOpt = 0,
     steps: StepsOpt = None,
     mitigation: MitigationOpt = None,
@@ -293,7 +293,7 @@ def rq2_command(
 ) -> None:
     """RQ2: baseline vs SAVE failure rates over independent replicates, with 95 % intervals.
 
-    Every replicate is one deployment of --seeds ships on its own seed; the baseline and each
+    Every replicate is one deployment of --ships ships on its own seed; the baseline and each
     SAVE arm run on the same seeds, so the difference is paired by replicate. A rerun with the
     same --out skips the replicates already written.
     """
@@ -301,13 +301,14 @@ def rq2_command(
     from save_odd.experiments.rq2 import run_rq2
     from save_odd.io.numbers import check_option
 
+    ships = ships_from(ships, seeds, 20)
     check_option(replicates, "--replicates", ge=1, integer=True)
     executor = executor_from(workers, scheduler, default=default_workers())
     spec = _campaign_spec(
         deployment,
         designs,
         out,
-        seeds=seeds,
+        ships=ships,
         seed=seed,
         steps=steps,
         mitigation=mitigation,
@@ -371,7 +372,8 @@ def sweep_command(
     deployment: DeploymentOpt = Path("examples/maritime/deployment.yaml"),
     designs: DesignsOpt = "auto",
     replicates: ReplicatesOpt = 10,
-    seeds: ShipsOpt = 20,
+    ships: ShipsOpt = None,
+    seeds: SeedsAliasOpt = None,
     seed: CampaignSeedOpt = 0,
     steps: StepsOpt = None,
     mitigation: MitigationOpt = None,
@@ -395,6 +397,7 @@ def sweep_command(
     from save_odd.experiments.sweep import run_sweep
     from save_odd.io.numbers import check_option
 
+    ships = ships_from(ships, seeds, 20)
     check_option(replicates, "--replicates", ge=1, integer=True)
     check_option(at, "--at", ge=0)
     try:
@@ -408,7 +411,7 @@ def sweep_command(
         deployment,
         designs,
         out,
-        seeds=seeds,
+        ships=ships,
         seed=seed,
         steps=steps,
         mitigation=mitigation,
@@ -436,7 +439,7 @@ def sweep_command(
         print_json(data)
         return
     tab = Table(
-        title=f"sweep of {perturbation} from t = {at:g} s: {replicates} replicates x {seeds} "
+        title=f"sweep of {perturbation} from t = {at:g} s: {replicates} replicates x {ships} "
         "ships per strength, failures per ship-episode, 95 % t intervals"
     )
     arms = list(data["points"][0]["arms"])
@@ -578,7 +581,8 @@ def demo_command(
     out: Annotated[Path, typer.Option(help="Run folder.")] = Path("runs/demo"),
     designs: Annotated[int, typer.Option(help="Controller designs sampled.")] = 8,
     episodes: Annotated[int, typer.Option(help="Simulated episodes per design.")] = 32,
-    seeds: Annotated[int, typer.Option(help="Deployment episodes (seeds).")] = 20,
+    ships: ShipsOpt = None,
+    seeds: SeedsAliasOpt = None,
     seed: Annotated[int, typer.Option()] = 0,
     quick: Annotated[
         bool,
@@ -586,7 +590,7 @@ def demo_command(
             "--quick",
             help="A short run of every stage (CI's smoke test): "
             f"{QUICK['designs']} designs x {QUICK['episodes']} episodes, "
-            f"{QUICK['seeds']} deployment seeds, RQ3 up to {QUICK['rq3_max']} situations.",
+            f"{QUICK['ships']} deployment ships, RQ3 up to {QUICK['rq3_max']} situations.",
         ),
     ] = False,
     domain: Annotated[
@@ -607,15 +611,16 @@ def demo_command(
     from save_odd.experiments.case_study import run_case_study
     from save_odd.io.numbers import SEED, check_option
 
-    for value, name in ((designs, "--designs"), (episodes, "--episodes"), (seeds, "--seeds")):
+    ships = ships_from(ships, seeds, 20)
+    for value, name in ((designs, "--designs"), (episodes, "--episodes"), (ships, "--ships")):
         check_option(value, name, ge=1, integer=True)
     SEED.check(seed, "--seed")
     rq3_max = 500
     if quick:
-        designs, episodes, seeds, rq3_max = (
+        designs, episodes, ships, rq3_max = (
             QUICK["designs"],
             QUICK["episodes"],
-            QUICK["seeds"],
+            QUICK["ships"],
             QUICK["rq3_max"],
         )
 
@@ -631,7 +636,7 @@ def demo_command(
             deployment_path=Path("examples") / domain / "deployment.yaml",
             designs=designs,
             episodes=episodes,
-            seeds=seeds,
+            seeds=ships,
             seed=seed,
             rq3_max=rq3_max,
             progress=tick,
@@ -652,7 +657,7 @@ def demo_command(
     b, v = s["baseline"], s["save"]
     console.print(
         styled("deployment", "bold"),
-        f" ({seeds} seeds): baseline f1 {b['f1']} f2 {b['f2']}; "
+        f" ({ships} ships): baseline f1 {b['f1']} f2 {b['f2']}; "
         f"SAVE f1 {v['f1']} f2 {v['f2']}, {v['adaptations']} adaptations",
         sep="",
     )

@@ -1,6 +1,6 @@
 """Fused kernels: every column of a bounded horizon in one pass over the matrix per step.
 
-:func:`held_products` runs the loop of :func:`save_odd.engine.native.held_products`
+:func:`backend_products` runs the loop of :func:`save_odd.engine.native.held_products`
 (``x <- P x``, held entries back to their start value, an exact fixed point stops it, every
 iterate optionally recorded) for all ``m`` columns at once; :mod:`save_odd.engine.dispatch`
 decides when:
@@ -41,18 +41,18 @@ else:
 __all__ = [
     "ROW_SPLIT_WORK",
     "Backend",
+    "backend_products",
     "csr_products",
     "dense_products",
-    "held_products",
     "row_parts",
     "thread_pool",
 ]
 
 Backend = Literal["numba", "scipy", "dense"]
-"""How :func:`held_products` runs: the numba CSR kernel, its scipy fallback, or BLAS."""
+"""How :func:`backend_products` runs: the numba CSR kernel, its scipy fallback, or BLAS."""
 
 
-def held_products(
+def backend_products(
     matrix: Any,
     start: NDArray[np.float64],
     reset: NDArray[np.bool_],
@@ -62,9 +62,11 @@ def held_products(
 ) -> NDArray[np.float64]:
     """``steps`` times: ``x <- P x``, then the entries marked in ``reset`` back to ``start``.
 
-    The contract of :func:`save_odd.engine.native.held_products`: an iterate equal to the one
+    The contract of :func:`save_odd.engine.native.held_products` (an iterate equal to the one
     before is an exact fixed point, where the loop stops and the rest of ``record`` is
-    filled with it.
+    filled with it) on the kernel ``backend`` names, for callers that pick it themselves
+    (native's dispatch, tests and benchmarks): the engine's entry stays
+    :func:`save_odd.engine.native.held_products`, which asks the dispatch.
 
     Args:
         matrix: The (n, n) matrix: C-contiguous float64 ndarray, CSR (sorted indices) or
@@ -101,7 +103,7 @@ def dense_products(
     steps: int,
     record: NDArray[np.float64] | None = None,
 ) -> NDArray[np.float64]:
-    """:func:`held_products` on a dense matrix: one ``P @ X`` per step for every column.
+    """:func:`backend_products` on a dense matrix: one ``P @ X`` per step for every column.
 
     The matrix goes row block by row block (:func:`~save_odd.engine.dispatch.row_blocks`),
     every column with each.
@@ -146,7 +148,7 @@ def csr_products(
     *,
     numba: bool = True,
 ) -> NDArray[np.float64]:
-    """:func:`held_products` on a CSR or sparse-plus-rank-one matrix, all columns per pass.
+    """:func:`backend_products` on a CSR or sparse-plus-rank-one matrix, all columns per pass.
 
     Big steps (:data:`ROW_SPLIT_WORK`) are cut into two parts of the rows, one per thread
     (:func:`row_parts`); every part reads its rows once per step for all the columns.

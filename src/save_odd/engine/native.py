@@ -244,7 +244,7 @@ def held_products(
         record[0] = start
     strategy = dispatch.strategy(matrix, m, steps)
     if strategy == "fused":  # every column in one pass per step
-        return kernels.held_products(matrix, start, reset, steps, record, backend="numba")
+        return kernels.backend_products(matrix, start, reset, steps, record, backend="numba")
     if strategy == "gemm":  # one matrix product per step and row block
         return kernels.dense_products(np.asarray(matrix), start, reset, steps, record)
     if strategy in ("stacked", "rank-one"):
