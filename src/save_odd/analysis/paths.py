@@ -147,6 +147,71 @@ class _Successors:
         return col, low, a, b + 1
 
 
+class _PrefixTree:
+    """The prefixes of :func:`search_paths`, in flat integer arrays (no object per prefix).
+
+    Each is a state, its parent's node, its depth and the cursor of its next sibling.
+    """
+
+    def __init__(self, succ: _Successors, steps: int | None, exact_steps: bool) -> None:
+        self.succ, self.steps, self.exact_steps = succ, steps, exact_steps
+        self.states = array("q")
+        self.parents = array("q")
+        self.depths = array("q")
+        self.cursors_a = array("q")
+        self.cursors_b = array("q")
+
+    def add(self, state: int, parent: int, a: int, b: int) -> int:
+        """A new prefix: ``parent``'s path then ``state``; its sibling at cursor ``(a, b)``."""
+        self.states.append(state)
+        self.parents.append(parent)
+        self.depths.append(self.depths[parent] + 1 if parent >= 0 else 0)
+        self.cursors_a.append(a)
+        self.cursors_b.append(b)
+        return len(self.states) - 1
+
+    def mask_for(self, depth: int) -> int | None:
+        """Which successors a prefix of ``depth`` transitions may end in (None: none)."""
+        steps = self.steps
+        if self.exact_steps:
+            assert steps is not None
+            return 1 if depth == steps else (2 if depth < steps else None)
+        if steps is None or depth < steps:
+            return 0
+        return 1 if depth == steps else None
+
+    def path_of(self, node: int) -> tuple[int, ...]:
+        """The states of the prefix ``node``, from the source."""
+        out = []
+        while node >= 0:
+            out.append(self.states[node])
+            node = self.parents[node]
+        return tuple(reversed(out))
+
+    def child(self, parent: int, a: int, b: int) -> tuple[int, float] | None:
+        """The node of ``parent``'s successor at cursor ``(a, b)`` and its step's probability."""
+        which = self.mask_for(self.depths[parent] + 1)
+        if which is None:
+            return None
+        found = self.succ.at(self.states[parent], which, a, b)
+        if found is None:
+            return None
+        col, prob, next_a, next_b = found
+        return self.add(col, parent, next_a, next_b), prob
+
+
+class _Prefix:
+    """A heap entry's node, ordered by its path when two costs tie."""
+
+    __slots__ = ("node", "tree")
+
+    def __init__(self, tree: _PrefixTree, node: int) -> None:
+        self.tree, self.node = tree, node
+
+    def __lt__(self, other: _Prefix) -> bool:
+        return self.tree.path_of(self.node) < self.tree.path_of(other.node)
+
+
 def search_paths(
     matrix: Any,
     left: NDArray[np.bool_],
@@ -191,84 +256,35 @@ def search_paths(
     passable = through & backward_reachable(transition_graph(matrix), right, through)
     # Successors worth a push, by the depth they would have: 0 ends or passes, 1 only ends,
     # 2 only passes (X before its last step).
-    masks = [right | passable, right, passable]
-    succ = _Successors(matrix, masks)
-
-    def mask_for(depth: int) -> int | None:
-        if exact_steps:
-            assert steps is not None
-            return 1 if depth == steps else (2 if depth < steps else None)
-        if steps is None or depth < steps:
-            return 0
-        return 1 if depth == steps else None
-
-    states = array("q", [source])
-    parents = array("q", [-1])
-    depths = array("q", [0])
-    cursors_a = array("q", [0])
-    cursors_b = array("q", [0])
-
-    def path_of(node: int) -> tuple[int, ...]:
-        out = []
-        while node >= 0:
-            out.append(states[node])
-            node = parents[node]
-        return tuple(reversed(out))
-
-    class Prefix:
-        """A heap entry's node, ordered by its path when two costs tie."""
-
-        __slots__ = ("node",)
-
-        def __init__(self, node: int) -> None:
-            self.node = node
-
-        def __lt__(self, other: Prefix) -> bool:
-            return path_of(self.node) < path_of(other.node)
-
-    def child(parent: int, a: int, b: int) -> tuple[int, float] | None:
-        """The node of ``parent``'s successor at cursor ``(a, b)`` and its step's probability."""
-        which = mask_for(depths[parent] + 1)
-        if which is None:
-            return None
-        found = succ.at(states[parent], which, a, b)
-        if found is None:
-            return None
-        col, prob, next_a, next_b = found
-        states.append(col)
-        parents.append(parent)
-        depths.append(depths[parent] + 1)
-        cursors_a.append(next_a)
-        cursors_b.append(next_b)
-        return len(states) - 1, prob
-
+    tree = _PrefixTree(_Successors(matrix, [right | passable, right, passable]), steps, exact_steps)
+    tree.add(source, -1, 0, 0)
     costs: list[float] = [0.0]
-    heap: list[tuple[float, Prefix]] = [(0.0, Prefix(0))]
+    heap: list[tuple[float, _Prefix]] = [(0.0, _Prefix(tree, 0))]
     found: list[tuple[tuple[int, ...], float]] = []
     expansions = 0
     while heap and len(found) < count and expansions < max_expansions:
         cost, entry = heapq.heappop(heap)
         node = entry.node
-        parent = parents[node]
+        parent = tree.parents[node]
         if parent >= 0:  # the next sibling takes this one's place
-            sibling = child(parent, cursors_a[node], cursors_b[node])
+            sibling = tree.child(parent, tree.cursors_a[node], tree.cursors_b[node])
             if sibling is not None:
                 costs.append(costs[parent] - math.log(sibling[1]))
-                heapq.heappush(heap, (costs[-1], Prefix(sibling[0])))
-        state, depth = states[node], depths[node]
+                heapq.heappush(heap, (costs[-1], _Prefix(tree, sibling[0])))
+        state, depth = tree.states[node], tree.depths[node]
         is_end = bool(right[state]) and (depth == steps if exact_steps else True)
         if is_end and not (exact_steps and depth == 0):
-            found.append((path_of(node), math.exp(-cost)))
+            found.append((tree.path_of(node), math.exp(-cost)))
             continue
         if steps is not None and depth >= steps:
             continue
         if not passable[state] and (depth > 0 or not exact_steps):
             continue
         expansions += 1
-        first = child(node, 0, 0)
+        first = tree.child(node, 0, 0)
         if first is not None:
             costs.append(cost - math.log(first[1]))
-            heapq.heappush(heap, (costs[-1], Prefix(first[0])))
+            heapq.heappush(heap, (costs[-1], _Prefix(tree, first[0])))
     complete = len(found) >= count or not heap
     return PathSearch(tuple(found), expansions, complete)
 

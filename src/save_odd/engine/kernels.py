@@ -22,6 +22,7 @@ from __future__ import annotations
 import os
 import threading
 from concurrent.futures import ThreadPoolExecutor
+from dataclasses import dataclass
 from functools import cache
 from itertools import pairwise
 from typing import TYPE_CHECKING, Any, Literal
@@ -196,6 +197,30 @@ def row_parts(indptr: NDArray[Any], m: int) -> list[tuple[int, int]]:
     return [(0, cut), (cut, n)]
 
 
+@dataclass(frozen=True)
+class _Parts:
+    """What the threads of :func:`_split_products` share: the matrix, buffers and slots."""
+
+    kernel: Any
+    indptr: NDArray[Any]
+    indices: NDArray[Any]
+    data: NDArray[np.float64]
+    spread: NDArray[np.float64]
+    weights: NDArray[np.float64]
+    rank_one: bool
+    start: NDArray[np.float64]
+    steps: int
+    record: NDArray[np.float64] | None
+    bufs: tuple[NDArray[np.float64], NDArray[np.float64]]
+    parts: list[tuple[int, int]]
+    held: list[tuple[NDArray[np.int64], NDArray[np.int64]]]
+    counts: NDArray[np.int64]
+    sums: NDArray[np.float64]
+    first_dots: NDArray[np.float64]
+    barrier: threading.Barrier | None
+    done: list[int]
+
+
 def _split_products(
     kernel: Any,
     csr: sp.csr_array,
@@ -215,82 +240,95 @@ def _split_products(
     Every thread reads the parts' counts and rank-one sums after the barrier, from the slot
     of that step's parity, so a thread already in the next step writes the other slot.
     """
-    indptr, indices = _unsigned(csr.indptr), _unsigned(csr.indices)
-    data = csr.data
-    spread = np.ascontiguousarray(spread, dtype=np.float64)
-    weights = np.ascontiguousarray(weights, dtype=np.float64)
     m = start.shape[1]
-    bufs = (np.array(start), np.empty_like(start))
     parts = row_parts(csr.indptr, m)
     rows, cols = (np.asarray(v, dtype=np.int64) for v in np.nonzero(reset))  # sorted by row
     cuts = np.searchsorted(rows, [a for a, _ in parts] + [len(reset)])
-    held = [(rows[i:j], cols[i:j]) for i, j in pairwise(cuts)]
-    counts = np.zeros((2, len(parts)), dtype=np.int64)
-    sums = np.zeros((2, len(parts), m))
-    first_dots = weights @ start if rank_one else np.zeros(m)
     threads = min(len(parts), dispatch.thread_cap())
-    barrier = threading.Barrier(threads) if threads > 1 else None
-    done = [steps]
-
-    def work(mine: list[int]) -> None:
-        dots = np.array(first_dots)
-        for step in range(steps):
-            x, y, slot = bufs[step % 2], bufs[(step + 1) % 2], step % 2
-            for k in mine:
-                a, b = parts[k]
-                held_rows, held_cols = held[k]
-                counts[slot, k] = kernel(
-                    indptr,
-                    indices,
-                    data,
-                    spread,
-                    weights,
-                    rank_one,
-                    x,
-                    y,
-                    start,
-                    held_rows,
-                    held_cols,
-                    dots,
-                    sums[slot, k],
-                    a,
-                    b,
-                )
-                if record is not None:
-                    record[step + 1, a:b] = y[a:b]
-            if barrier is not None:
-                barrier.wait()
-            if rank_one:
-                dots = sums[slot].sum(axis=0)
-            if not counts[slot].any():  # an exact fixed point: every later iterate is the same
-                if record is not None:
-                    for k in mine:
-                        a, b = parts[k]
-                        record[step + 2 :, a:b] = y[a:b]
-                done[0] = step + 1
-                return
-
-    def guarded(mine: list[int]) -> None:
-        try:
-            work(mine)
-        except BaseException:
-            if barrier is not None:
-                barrier.abort()  # the other thread leaves its wait (BrokenBarrierError)
-            raise
-
-    if barrier is None:
-        work(list(range(len(parts))))
+    shared = _Parts(
+        kernel=kernel,
+        indptr=_unsigned(csr.indptr),
+        indices=_unsigned(csr.indices),
+        data=csr.data,
+        spread=np.ascontiguousarray(spread, dtype=np.float64),
+        weights=np.ascontiguousarray(weights, dtype=np.float64),
+        rank_one=rank_one,
+        start=start,
+        steps=steps,
+        record=record,
+        bufs=(np.array(start), np.empty_like(start)),
+        parts=parts,
+        held=[(rows[i:j], cols[i:j]) for i, j in pairwise(cuts)],
+        counts=np.zeros((2, len(parts)), dtype=np.int64),
+        sums=np.zeros((2, len(parts), m)),
+        first_dots=weights @ start if rank_one else np.zeros(m),
+        barrier=threading.Barrier(threads) if threads > 1 else None,
+        done=[steps],
+    )
+    if shared.barrier is None:
+        _run_parts(shared, list(range(len(parts))))
     else:
-        other = thread_pool(os.getpid()).submit(guarded, [1])
+        other = thread_pool(os.getpid()).submit(_guarded_parts, shared, [1])
         try:
-            guarded([0])
+            _guarded_parts(shared, [0])
         except threading.BrokenBarrierError:
             pass  # the other part failed: its error is the one raised below
         finally:
             failed = other.exception()  # waits for it, whatever happened here
         if failed is not None:
             raise failed
-    return np.array(bufs[done[0] % 2])
+    return np.array(shared.bufs[shared.done[0] % 2])
+
+
+def _run_parts(shared: _Parts, mine: list[int]) -> None:
+    """The steps on the row parts ``mine``, meeting the other thread after each."""
+    sh = shared
+    dots = np.array(sh.first_dots)
+    for step in range(sh.steps):
+        x, y, slot = sh.bufs[step % 2], sh.bufs[(step + 1) % 2], step % 2
+        for k in mine:
+            a, b = sh.parts[k]
+            held_rows, held_cols = sh.held[k]
+            sh.counts[slot, k] = sh.kernel(
+                sh.indptr,
+                sh.indices,
+                sh.data,
+                sh.spread,
+                sh.weights,
+                sh.rank_one,
+                x,
+                y,
+                sh.start,
+                held_rows,
+                held_cols,
+                dots,
+                sh.sums[slot, k],
+                a,
+                b,
+            )
+            if sh.record is not None:
+                sh.record[step + 1, a:b] = y[a:b]
+        if sh.barrier is not None:
+            sh.barrier.wait()
+        if sh.rank_one:
+            dots = sh.sums[slot].sum(axis=0)
+        if not sh.counts[slot].any():  # an exact fixed point: every later iterate is the same
+            if sh.record is not None:
+                for k in mine:
+                    a, b = sh.parts[k]
+                    sh.record[step + 2 :, a:b] = y[a:b]
+            sh.done[0] = step + 1
+            return
+
+
+def _guarded_parts(shared: _Parts, mine: list[int]) -> None:
+    """:func:`_run_parts`, releasing the other thread from the barrier if this one fails."""
+    try:
+        _run_parts(shared, mine)
+    except BaseException:
+        if shared.barrier is not None:
+            shared.barrier.abort()  # the other thread leaves its wait (BrokenBarrierError)
+        raise
 
 
 @cache

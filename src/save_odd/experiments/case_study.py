@@ -131,6 +131,32 @@ def run_case_study(
     seconds["deploy"] = time.perf_counter() - t0
 
     t0 = time.perf_counter()
+    skipped = _experiments(domain, out, props, seed, rq3_max, tick)
+    seconds["experiments"] = time.perf_counter() - t0
+
+    t0 = time.perf_counter()
+    tick("report", 2, 3)
+    path = build_report(out, title=f"SAVE-ODD: {domain.name} case study", properties=props)
+    seconds["report"] = time.perf_counter() - t0
+    tick("done", 3, 3)
+    return CaseStudy(
+        out=out, report=path, designs=report, deploy=deploy, seconds=seconds, skipped=skipped
+    )
+
+
+def _experiments(
+    domain: Domain,
+    out: Path,
+    props: list[str],
+    seed: int,
+    rq3_max: int,
+    tick: Stage,
+) -> tuple[str, ...]:
+    """RQ1 (random and simulator-learned SCGs) and RQ3, written to ``out``.
+
+    Returns:
+        What was skipped (RQ3's Storm timings without Storm).
+    """
     tick("experiments: RQ1", 0, 3)
     rq1 = run_rq1(variants=20, seed=seed, extra_raises=20)
     (out / "rq1.json").write_text(json.dumps(rq1.to_dict(), indent=2) + "\n")
@@ -151,16 +177,7 @@ def run_case_study(
         rows += [r.to_dict() for r in authors_prism_rows(prism)]
     rq3 = {"rows": rows, "seed": seed, "skipped": list(skipped)}
     (out / "rq3.json").write_text(json.dumps(rq3, indent=2) + "\n")
-    seconds["experiments"] = time.perf_counter() - t0
-
-    t0 = time.perf_counter()
-    tick("report", 2, 3)
-    path = build_report(out, title=f"SAVE-ODD: {domain.name} case study", properties=props)
-    seconds["report"] = time.perf_counter() - t0
-    tick("done", 3, 3)
-    return CaseStudy(
-        out=out, report=path, designs=report, deploy=deploy, seconds=seconds, skipped=skipped
-    )
+    return skipped
 
 
 def _trajectories(scenario: DomainScenario, design: Design, seed: int, folder: Path) -> None:

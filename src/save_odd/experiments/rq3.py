@@ -69,7 +69,7 @@ def run_rq3(
     props = normalise_properties(list(RQ3_PROPERTIES))
     rows: list[Rq3Row] = []
     if storm:
-        from save_odd.engine.storm import build_storm_model, check_per_situation, require_stormpy
+        from save_odd.engine.storm import require_stormpy
 
         require_stormpy()
     for variant in variants:
@@ -79,55 +79,51 @@ def run_rq3(
             if progress is not None:
                 progress(f"{variant} N={n}")
             scg = random_scg(seed + n, n, sparse=variant == "sparse", density=1.0)
+            rows += _timings(scg, props, variant, repeats, storm=storm and n <= storm_max)
+    return rows
 
-            def row(
-                seconds: float,
-                engine: str,
-                task: str,
-                *,
-                repeats: int = repeats,
-                extrapolated: bool = False,
-                n: int = n,
-                scg: AugmentedSCG = scg,
-                variant: str = variant,
-            ) -> Rq3Row:
-                return Rq3Row(
-                    situations=n,
-                    states=scg.n_states,
-                    transitions=scg.n_transitions,
-                    seconds=seconds,
-                    engine=engine,
-                    variant=variant,
-                    task=task,
-                    repeats=repeats,
-                    extrapolated=extrapolated,
-                )
 
-            rows.append(row(timed(lambda: check(scg, props), repeats), "native", "check"))  # noqa: B023
-            rows.append(
-                row(
-                    timed(lambda: synthesise(scg, props, max_sinks=4), repeats),  # noqa: B023
-                    "native",
-                    "synthesise-4",
-                )
-            )
-            if not storm or n > storm_max:
-                continue
-            rows.append(
-                row(
-                    timed(lambda: check(scg, props, engine="storm"), repeats),  # noqa: B023
-                    "storm",
-                    "check",
-                )
-            )
-            cap = min(n, PER_SITUATION_CAP)
-            build_storm_model(scg, props)  # warm the import and bindings
-            t0 = time.perf_counter()
-            check_per_situation(scg, props, limit=cap)
-            per = (time.perf_counter() - t0) / cap
-            rows.append(
-                row(per * n, "storm-per-situation", "check", repeats=1, extrapolated=cap < n)
-            )
+def _timings(
+    scg: AugmentedSCG, props: Sequence[Any], variant: str, repeats: int, *, storm: bool
+) -> list[Rq3Row]:
+    """The rows of one model: native check and synthesis, then (``storm``) Storm's two."""
+    n = scg.n_situations
+
+    def row(
+        seconds: float,
+        engine: str,
+        task: str,
+        *,
+        repeats: int = repeats,
+        extrapolated: bool = False,
+    ) -> Rq3Row:
+        return Rq3Row(
+            situations=n,
+            states=scg.n_states,
+            transitions=scg.n_transitions,
+            seconds=seconds,
+            engine=engine,
+            variant=variant,
+            task=task,
+            repeats=repeats,
+            extrapolated=extrapolated,
+        )
+
+    rows = [
+        row(timed(lambda: check(scg, props), repeats), "native", "check"),
+        row(timed(lambda: synthesise(scg, props, max_sinks=4), repeats), "native", "synthesise-4"),
+    ]
+    if not storm:
+        return rows
+    from save_odd.engine.storm import build_storm_model, check_per_situation
+
+    rows.append(row(timed(lambda: check(scg, props, engine="storm"), repeats), "storm", "check"))
+    cap = min(n, PER_SITUATION_CAP)
+    build_storm_model(scg, props)  # warm the import and bindings
+    t0 = time.perf_counter()
+    check_per_situation(scg, props, limit=cap)
+    per = (time.perf_counter() - t0) / cap
+    rows.append(row(per * n, "storm-per-situation", "check", repeats=1, extrapolated=cap < n))
     return rows
 
 

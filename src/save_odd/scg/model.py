@@ -602,15 +602,7 @@ class AugmentedSCG:
             dense_counts = isinstance(self.matrix, np.ndarray)
             shape = (self.n_states, self.n_states)
             old = np.zeros(shape) if dense_counts else sp.csr_array(shape, dtype=np.float64)
-        cols, vals = count_row(old, i)
-        vals = vals * forgetting
-        at = np.searchsorted(cols, j)
-        if at < cols.size and cols[at] == j:
-            vals[at] += n
-        else:
-            cols, vals = np.insert(cols, at, j), np.insert(vals, at, float(n))
-        keep = vals != 0
-        cols, vals = cols[keep], vals[keep]
+        cols, vals = _observed_row(old, i, j, n, forgetting)
         counts = replace_count_row(old, i, cols, vals)
         with_support = config.name == "bayes" and self.prior is None and config.support != "all"
         if with_support:
@@ -623,6 +615,36 @@ class AugmentedSCG:
             p_cols, p_vals = _pseudo_row(pseudo, i)
             spread_i, weights = float(pseudo.spread[i]), pseudo.weights
         mass = float(p_vals.sum()) + spread_i * float(weights.sum())
+        pseudo_row = (p_cols, p_vals, spread_i, weights)
+        matrix, unseen = self._reestimated(i, cols, vals, config, pseudo_row, with_support)
+        if self.situations[i] in self.sinks:
+            matrix = make_absorbing(matrix, np.array([i], dtype=np.int64))
+        total = float(vals.sum())
+        dominated = not unseen and config.name == "bayes" and mass > total
+        out = self._derive(
+            matrix=matrix,
+            counts=counts,
+            estimator=config,
+            unseen=self._toggled(self.unseen, i, unseen),
+        )
+        out.__dict__["prior_dominated"] = self._toggled(self.prior_dominated, i, dominated)
+        return out
+
+    def _reestimated(
+        self,
+        i: int,
+        cols: npt.NDArray[np.int64],
+        vals: npt.NDArray[np.float64],
+        config: EstimatorConfig,
+        pseudo_row: tuple[Any, Any, float, Any],
+        with_support: bool,
+    ) -> tuple[Matrix, bool]:
+        """The matrix with row ``i`` estimated again from its counts ``(cols, vals)``.
+
+        ``pseudo_row`` is the row's pseudo-counts: explicit columns and values, then the
+        rank-one spread and weights. Returns the matrix and whether the row is unseen.
+        """
+        p_cols, p_vals, spread_i, weights = pseudo_row
         matrix: Matrix
         if isinstance(self.matrix, np.ndarray):
             dense_counts_row = np.zeros((1, self.n_states))
@@ -656,18 +678,7 @@ class AugmentedSCG:
                 matrix = SparsePlusRankOne(sparse, spread, weights)
             else:
                 matrix = replace_csr_row(self.matrix, i, r_cols, r_vals)
-        if self.situations[i] in self.sinks:
-            matrix = make_absorbing(matrix, np.array([i], dtype=np.int64))
-        total = float(vals.sum())
-        dominated = not unseen and config.name == "bayes" and mass > total
-        out = self._derive(
-            matrix=matrix,
-            counts=counts,
-            estimator=config,
-            unseen=self._toggled(self.unseen, i, unseen),
-        )
-        out.__dict__["prior_dominated"] = self._toggled(self.prior_dominated, i, dominated)
-        return out
+        return matrix, unseen
 
     def _toggled(self, names: tuple[str, ...], i: int, member: bool) -> tuple[str, ...]:
         """``names`` (situations in model order) with situation ``i`` in or out: O(len(names))."""
@@ -840,6 +851,24 @@ def _prior_rows(matrix: Matrix, n_situations: int) -> Matrix:
     if isinstance(matrix, np.ndarray):
         return np.asarray(matrix[:n_situations], dtype=np.float64)
     return sp.csr_array(matrix[:n_situations])
+
+
+def _observed_row(
+    old: Any, i: int, j: int, n: float, forgetting: float
+) -> tuple[npt.NDArray[np.int64], npt.NDArray[np.float64]]:
+    """Row ``i`` of the counts ``old`` faded by ``forgetting``, plus ``n`` at column ``j``.
+
+    Returns the sorted columns and values, zeros dropped.
+    """
+    cols, vals = count_row(old, i)
+    vals = vals * forgetting
+    at = np.searchsorted(cols, j)
+    if at < cols.size and cols[at] == j:
+        vals[at] += n
+    else:
+        cols, vals = np.insert(cols, at, j), np.insert(vals, at, float(n))
+    keep = vals != 0
+    return cols[keep], vals[keep]
 
 
 def _pseudo_row(
