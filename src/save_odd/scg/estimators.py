@@ -309,6 +309,29 @@ def estimate_matrix(
     unseen = tuple(int(i) for i in unseen_idx)
     if layout == "dense" or (layout is None and n_states <= DENSE_STATES):  # the rule, early
         return Estimate(_dense_estimate(csr, n_situations, config, pseudo), unseen, dominated)
+    sparse, spread = _sparse_estimate(rows, n_states, config, pseudo, unseen_mask)
+    if layout is None and storage_layout(sparse) == "dense":
+        return Estimate(_dense_estimate(csr, n_situations, config, pseudo), unseen, dominated)
+    if (spread > 0).any():
+        return Estimate(SparsePlusRankOne(sparse, spread, pseudo.weights), unseen, dominated)
+    return Estimate(sparse, unseen, dominated)
+
+
+def _sparse_estimate(
+    rows: sp.csr_array,
+    n_states: int,
+    config: EstimatorConfig,
+    pseudo: PseudoCounts,
+    unseen_mask: npt.NDArray[np.bool_],
+) -> tuple[sp.csr_array, npt.NDArray[np.float64]]:
+    """The explicit part (CSR) and the rank-one spread of the estimate of the situations' rows.
+
+    Seen rows are posterior means; unseen rows follow ``config.unseen`` (a self-loop, the
+    uniform row as rank-one spread, or explicit rows of 1/N where the weights are not
+    uniform); failure rows are self-loops.
+    """
+    n_situations = int(rows.shape[0])
+    unseen_idx = np.flatnonzero(unseen_mask)
     post = rows if pseudo.explicit is None else sp.csr_array(rows + sp.csr_array(pseudo.explicit))
     post.sum_duplicates()
     post.eliminate_zeros()
@@ -344,11 +367,7 @@ def estimate_matrix(
         shape=(n_states, n_states),
     )
     sparse.sort_indices()
-    if layout is None and storage_layout(sparse) == "dense":
-        return Estimate(_dense_estimate(csr, n_situations, config, pseudo), unseen, dominated)
-    if (spread > 0).any():
-        return Estimate(SparsePlusRankOne(sparse, spread, pseudo.weights), unseen, dominated)
-    return Estimate(sparse, unseen, dominated)
+    return sparse, spread
 
 
 def _dense_estimate(

@@ -70,15 +70,7 @@ def random_scg(
         >>> random_scg(0, 3).n_states
         5
     """
-    if failure_rates is not None and (
-        len(failure_rates) != failures
-        or min(failure_rates, default=0.0) < 0.0
-        or 1.5 * sum(failure_rates) >= 1.0
-    ):
-        raise OptionError(
-            f"failure_rates must be {failures} rates >= 0 summing to below 2/3, "
-            f"got {failure_rates!r}"
-        )
+    _check_failure_rates(failure_rates, failures)
     rng = np.random.default_rng(seed)
     size = n + failures
     if sparse:
@@ -101,19 +93,8 @@ def random_scg(
     P[empty, empty] = 1.0
     P[:n] /= P[:n].sum(axis=1, keepdims=True)
     if failure_rates is not None:
-        rates = np.asarray(failure_rates, dtype=np.float64)[None, :] * rng.uniform(
-            0.5, 1.5, size=(n, failures)
-        )
-        moving = np.ones(n, dtype=bool)
-        moving[groups[1]] = False  # absorbing situations stay absorbing
-        moving[groups[2]] = False  # and failure-free ones failure-free
-        mass = P[:n, :n].sum(axis=1, keepdims=True)
-        # A row whose weights all went to failures keeps the rest on itself.
-        rest = np.where(mass > 0.0, P[:n, :n] / np.where(mass > 0.0, mass, 1.0), np.eye(n))
-        P[:n, :n] = np.where(
-            moving[:, None], rest * (1.0 - rates.sum(axis=1, keepdims=True)), P[:n, :n]
-        )
-        P[:n, n:] = np.where(moving[:, None], rates, 0.0)
+        fixed = np.concatenate([groups[1], groups[2]])
+        _set_failure_rates(P, n, np.asarray(failure_rates, dtype=np.float64), fixed, rng)
     states = [f"s{i + 1}" for i in range(n)] + [f"f{j + 1}" for j in range(failures)]
     labels = None
     if attributes:
@@ -127,6 +108,42 @@ def random_scg(
         chosen = rng.choice(n, size=min(sinks, n), replace=False)
         scg = scg.with_sinks([states[i] for i in chosen])
     return scg
+
+
+def _check_failure_rates(failure_rates: tuple[float, ...] | None, failures: int) -> None:
+    """One rate per failure, none negative, summing to below 2/3 (None: nothing to check)."""
+    if failure_rates is not None and (
+        len(failure_rates) != failures
+        or min(failure_rates, default=0.0) < 0.0
+        or 1.5 * sum(failure_rates) >= 1.0
+    ):
+        raise OptionError(
+            f"failure_rates must be {failures} rates >= 0 summing to below 2/3, "
+            f"got {failure_rates!r}"
+        )
+
+
+def _set_failure_rates(
+    P: NDArray[np.float64],
+    n: int,
+    rates: NDArray[np.float64],
+    fixed: NDArray[np.int64],
+    rng: np.random.Generator,
+) -> None:
+    """Each situation but ``fixed`` moves to failure ``j`` with ``rates[j]`` times U(0.5, 1.5).
+
+    Its situation successors share the rest, in proportion; a row whose weights all went to
+    failures keeps the rest on itself. ``P`` is changed in place.
+    """
+    scaled = rates[None, :] * rng.uniform(0.5, 1.5, size=(n, rates.size))
+    moving = np.ones(n, dtype=bool)
+    moving[fixed] = False  # absorbing situations stay absorbing, failure-free ones free
+    mass = P[:n, :n].sum(axis=1, keepdims=True)
+    rest = np.where(mass > 0.0, P[:n, :n] / np.where(mass > 0.0, mass, 1.0), np.eye(n))
+    P[:n, :n] = np.where(
+        moving[:, None], rest * (1.0 - scaled.sum(axis=1, keepdims=True)), P[:n, :n]
+    )
+    P[:n, n:] = np.where(moving[:, None], scaled, 0.0)
 
 
 def counted_scg(seed: int, n: int, estimator: str = "bayes", scale: int = 40) -> AugmentedSCG:
@@ -235,6 +252,25 @@ class RankOneModel:
         return RankOneModel(base, self.matrix.with_absorbing(np.asarray(new, dtype=np.int64)))
 
 
+def _observed_successors(
+    rng: np.random.Generator, n: int, failures: int, k: int, band: int | None
+) -> tuple[NDArray[np.int64], NDArray[np.int64]]:
+    """Rows and columns of ``k`` observed successors per situation (``band``: near ones)."""
+    size = n + failures
+    if band is None:
+        cols = np.concatenate([rng.choice(size, size=k, replace=False) for _ in range(n)])
+        return np.repeat(np.arange(n), k), cols
+    width = min(n, 2 * band + 1)
+    k = min(k, width + 1)
+    near = [
+        min(max(0, i - band), n - width) + rng.choice(width, size=k - 1, replace=False)
+        for i in range(n)
+    ]
+    far = n + rng.integers(0, max(1, failures), size=(n, 1 if failures else 0))
+    cols = np.concatenate([np.stack(near), far], axis=1).ravel()
+    return np.repeat(np.arange(n), cols.size // max(1, n)), cols
+
+
 def rank_one_scg(
     seed: int,
     n: int,
@@ -279,20 +315,7 @@ def rank_one_scg(
     """
     rng = np.random.default_rng(seed)
     size = n + failures
-    k = min(size, successors)
-    rows = np.repeat(np.arange(n), k)
-    if band is None:
-        cols = np.concatenate([rng.choice(size, size=k, replace=False) for _ in range(n)])
-    else:
-        width = min(n, 2 * band + 1)
-        k = min(k, width + 1)
-        near = [
-            min(max(0, i - band), n - width) + rng.choice(width, size=k - 1, replace=False)
-            for i in range(n)
-        ]
-        far = n + rng.integers(0, max(1, failures), size=(n, 1 if failures else 0))
-        cols = np.concatenate([np.stack(near), far], axis=1).ravel()
-        rows = np.repeat(np.arange(n), cols.size // max(1, n))
+    rows, cols = _observed_successors(rng, n, failures, min(size, successors), band)
     counts = sp.csr_array(
         (rng.integers(1, 20, size=rows.size).astype(np.float64), (rows, cols)), shape=(size, size)
     )
@@ -300,12 +323,10 @@ def rank_one_scg(
     counts = sp.csr_array(
         sp.diags_array(np.isin(np.arange(size), empty, invert=True).astype(np.float64)) @ counts
     )
-    weights = np.zeros(size)
-    if support is None:
-        weights[:] = 1.0
-    else:
+    weights = np.ones(size)
+    if support is not None:  # the first states of a random order, and every failure
+        weights[:n] = 0.0
         weights[rng.permutation(n)[: max(0, support - failures)]] = 1.0
-        weights[n:] = 1.0
     with_prior = np.zeros(size, dtype=bool)
     with_prior[:n] = rng.random(n) < prior_rows
     with_prior[empty] = True
