@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from pathlib import Path
-from typing import TYPE_CHECKING, Annotated
+from typing import TYPE_CHECKING, Annotated, Any
 
 import typer
 from rich.table import Table
@@ -61,18 +61,33 @@ def _perturbations(
     return [*scenario.perturbation_list(), *(domain.parse_perturbation(s) for s in specs or [])]
 
 
+_ControllerOpt = Annotated[
+    str | None,
+    typer.Option(
+        "--controller",
+        help="Controller design in the domain's form (maritime: MASS weights WA,WB,WG, "
+        "append ,crash for crash stop; default: the domain's, maritime 1,1,1).",
+    ),
+]
+_SimulatePerturbOpt = Annotated[
+    list[str] | None,
+    typer.Option(
+        "--perturb",
+        help="Perturbation in the domain's form (repeatable); maritime NAME:FACTOR@TIME "
+        "with NAME speedup, decelerate, crowd, oversize or reckless, e.g. speedup:1.5@300.",
+    ),
+]
+_BatchOpt = Annotated[
+    int | None,
+    typer.Option("--batch", min=1, help="Episodes run in parallel (maritime-only; 256)."),
+]
+
+
 def simulate(
     scenario_file: Annotated[
         Path, typer.Argument(help="Scenario (YAML; its domain: names the case study).")
     ],
-    controller: Annotated[
-        str | None,
-        typer.Option(
-            "--controller",
-            help="Controller design in the domain's form (maritime: MASS weights WA,WB,WG, "
-            "append ,crash for crash stop; default: the domain's, maritime 1,1,1).",
-        ),
-    ] = None,
+    controller: _ControllerOpt = None,
     episodes: Annotated[int, typer.Option("--episodes", min=1, help="Simulated episodes.")] = 100,
     seed: Annotated[
         int | None, typer.Option("--seed", help="Seed (default: the scenario's).")
@@ -80,18 +95,8 @@ def simulate(
     output: Annotated[
         Path, typer.Option("-o", "--output", help="Traces file (.parquet, or .csv).")
     ] = Path("traces.parquet"),
-    perturb: Annotated[
-        list[str] | None,
-        typer.Option(
-            "--perturb",
-            help="Perturbation in the domain's form (repeatable); maritime NAME:FACTOR@TIME "
-            "with NAME speedup, decelerate, crowd, oversize or reckless, e.g. speedup:1.5@300.",
-        ),
-    ] = None,
-    batch: Annotated[
-        int | None,
-        typer.Option("--batch", min=1, help="Episodes run in parallel (maritime-only; 256)."),
-    ] = None,
+    perturb: _SimulatePerturbOpt = None,
+    batch: _BatchOpt = None,
     png: Annotated[
         Path | None, typer.Option("--png", help="Draw episode 0 (PNG; maritime-only).")
     ] = None,
@@ -121,33 +126,62 @@ def simulate(
         traces_to = outputs.file(output, parents=True)
         png_to = None if png is None else outputs.file(png, parents=True)
         gif_to = None if gif is None else outputs.file(gif, parents=True)
-        with progress_bar(json_out) as progress:
-            task = progress.add_task(f"simulating ({dom.name})", total=episodes * sc.steps)
-
-            def tick(done: int) -> None:
-                progress.update(task, completed=done)
-
-            if batch is not None:
-                from save_odd.maritime.domain import MARITIME
-
-                frame = MARITIME.simulate_traces(
-                    sc,
-                    design,
-                    episodes=episodes,
-                    seed=s,
-                    perturbations=perts,
-                    batch=batch,
-                    progress=tick,
-                )
-            else:
-                frame = dom.simulate_traces(
-                    sc, design, episodes=episodes, seed=s, perturbations=perts, progress=tick
-                )
+        frame = _simulated_traces(dom, sc, design, episodes, s, perts, batch, json_out)
         write_traces(frame, traces_to)
         if png_to is not None or gif_to is not None:
             _pictures(sc, design, s, perts, png_to, gif_to)
             pictures.update({"png": str(png)} if png_to is not None else {})
             pictures.update({"gif": str(gif)} if gif_to is not None else {})
+    _print_simulation(dom, sc, design, s, perts, episodes, frame, output, pictures, json_out)
+
+
+def _simulated_traces(
+    dom: Domain,
+    sc: DomainScenario,
+    design: Design,
+    episodes: int,
+    seed: int,
+    perts: list[Perturbation],
+    batch: int | None,
+    json_out: bool,
+) -> Any:
+    """The traces of ``episodes`` episodes, with a progress bar (``--batch``: maritime's)."""
+    with progress_bar(json_out) as progress:
+        task = progress.add_task(f"simulating ({dom.name})", total=episodes * sc.steps)
+
+        def tick(done: int) -> None:
+            progress.update(task, completed=done)
+
+        if batch is not None:
+            from save_odd.maritime.domain import MARITIME
+
+            return MARITIME.simulate_traces(
+                sc,
+                design,
+                episodes=episodes,
+                seed=seed,
+                perturbations=perts,
+                batch=batch,
+                progress=tick,
+            )
+        return dom.simulate_traces(
+            sc, design, episodes=episodes, seed=seed, perturbations=perts, progress=tick
+        )
+
+
+def _print_simulation(
+    dom: Domain,
+    sc: DomainScenario,
+    design: Design,
+    s: int,
+    perts: list[Perturbation],
+    episodes: int,
+    frame: Any,
+    output: Path,
+    pictures: dict[str, str],
+    json_out: bool,
+) -> None:
+    """The summary of ``simulate``: JSON, or a line of rows and failures and the pictures."""
     counts = frame["failure"].value_counts()
     failures = {f: int(counts.get(f, 0)) for f in dom.failure_names if f}
     summary: dict[str, object] = {
@@ -194,6 +228,22 @@ def _pictures(
         animate_episode(rec, gif_to, perception_m=sc.mass.perception_m)
 
 
+_CrashStopOpt = Annotated[
+    str,
+    typer.Option(
+        "--crash-stop", help="Crash stop in sampled designs: off, on or random (maritime-only)."
+    ),
+]
+_DesignPropOpt = Annotated[
+    list[str] | None,
+    typer.Option(
+        "--property",
+        help="PCTL property (repeatable; default: the scenario's, else the domain's, for "
+        "maritime the paper's).",
+    ),
+]
+
+
 def design(
     scenario_file: Annotated[
         Path,
@@ -214,20 +264,8 @@ def design(
     episodes: Annotated[
         int, typer.Option("--episodes", min=1, help="Simulated episodes per design.")
     ] = 128,
-    crash_stop: Annotated[
-        str,
-        typer.Option(
-            "--crash-stop", help="Crash stop in sampled designs: off, on or random (maritime-only)."
-        ),
-    ] = "off",
-    prop: Annotated[
-        list[str] | None,
-        typer.Option(
-            "--property",
-            help="PCTL property (repeatable; default: the scenario's, else the domain's, for "
-            "maritime the paper's).",
-        ),
-    ] = None,
+    crash_stop: _CrashStopOpt = "off",
+    prop: _DesignPropOpt = None,
     workers: WorkersOpt = None,
     scheduler: SchedulerOpt = None,
     json_out: Annotated[bool, typer.Option("--json", help="Machine-readable report.")] = False,
@@ -237,7 +275,7 @@ def design(
     The designs are independent: --workers N (default 1) evaluates them in N local processes
     and --scheduler on a Dask cluster, with the same report.
     """
-    from save_odd.domain.study import format_param, run_designs
+    from save_odd.domain.study import run_designs
     from save_odd.io.atomic import atomic_outputs
     from save_odd.io.numbers import SEED
 
@@ -250,11 +288,7 @@ def design(
     maritime_only(dom, scenario_file, {"--crash-stop": crash_stop != "off"})
     if not sc.odd_path().exists():
         raise ScenarioError(f"{scenario_file}: odd file {sc.odd_path()} does not exist")
-    chosen: list[Design] | None = None
-    if crash_stop != "off":
-        from save_odd.maritime.designs import sampled_controllers
-
-        chosen = list(sampled_controllers(controllers, seed, modes[crash_stop]))
+    chosen = _crash_stop_designs(modes[crash_stop], controllers, seed)
     properties = tuple(prop or sc.properties or dom.default_properties)
     per = episodes * sc.steps
     with atomic_outputs() as outputs, progress_bar(json_out) as progress:
@@ -289,6 +323,25 @@ def design(
                     task, completed=i * per + done, description=f"design {i + 1}/{controllers}"
                 ),
             )
+    _print_designs(dom, report, output, json_out)
+
+
+def _crash_stop_designs(mode: bool | None, controllers: int, seed: int) -> list[Design] | None:
+    """Maritime designs sampled with crash stop on (True) or at random (None).
+
+    False: None, and the domain samples its own designs.
+    """
+    if mode is False:
+        return None
+    from save_odd.maritime.designs import sampled_controllers
+
+    return list(sampled_controllers(controllers, seed, mode))
+
+
+def _print_designs(dom: Domain, report: Any, output: Path, json_out: bool) -> None:
+    """The report of ``design``: JSON, or a table of the designs and the safe ones."""
+    from save_odd.domain.study import format_param
+
     if json_out:
         print_json(report.to_dict())
         return
@@ -311,6 +364,28 @@ def design(
     console.print(f"safe designs: {safe}; report and SCGs in {output}/")
 
 
+_DeployPerturbOpt = Annotated[
+    list[str] | None,
+    typer.Option(
+        "--perturb",
+        help="Perturbation in the domain's form (repeatable; default: the scenario's, else "
+        "the domain's, for maritime NAME:FACTOR@TIME " + ", ".join(DEFAULT_PERTURBATIONS) + ").",
+    ),
+]
+_MitigationOpt = Annotated[
+    str | None,
+    typer.Option(
+        "--mitigation",
+        help="What an episode heading into a blocked situation does: one of the domain's "
+        "mitigations (default: the domain's). Maritime (default slow-down): slow-down (at "
+        "most half cruise speed), starboard (alter course 30 deg to starboard), crash-stop "
+        "(full astern), controller (the selected controller only), or predictive (rolls "
+        "each manoeuvre forward with the simulator and takes one that keeps out of the "
+        "blocked situations, crash stop if none does, held with hysteresis).",
+    ),
+]
+
+
 def deploy(
     scenario_file: Annotated[
         Path, typer.Argument(help="Deployment scenario (YAML; its domain: names the case study).")
@@ -321,16 +396,7 @@ def deploy(
     ] = "auto",
     ships: ShipsOpt = None,
     seeds: SeedsAliasOpt = None,
-    perturb: Annotated[
-        list[str] | None,
-        typer.Option(
-            "--perturb",
-            help="Perturbation in the domain's form (repeatable; default: the scenario's, else "
-            "the domain's, for maritime NAME:FACTOR@TIME "
-            + ", ".join(DEFAULT_PERTURBATIONS)
-            + ").",
-        ),
-    ] = None,
+    perturb: _DeployPerturbOpt = None,
     out: Annotated[Path, typer.Option("--out", help="Run folder.")] = Path("runs/deploy"),
     seed: Annotated[
         int | None, typer.Option("--seed", help="Simulation seed (default: the scenario's).")
@@ -339,31 +405,14 @@ def deploy(
         int | None, typer.Option("--steps", min=1, help="Steps (default: the horizon).")
     ] = None,
     prop: LoopPropOpt = None,
-    mitigation: Annotated[
-        str | None,
-        typer.Option(
-            "--mitigation",
-            help="What an episode heading into a blocked situation does: one of the domain's "
-            "mitigations (default: the domain's). Maritime (default slow-down): slow-down (at "
-            "most half cruise speed), starboard (alter course 30 deg to starboard), crash-stop "
-            "(full astern), controller (the selected controller only), or predictive (rolls "
-            "each manoeuvre forward with the simulator and takes one that keeps out of the "
-            "blocked situations, crash stop if none does, held with hysteresis).",
-        ),
-    ] = None,
+    mitigation: _MitigationOpt = None,
     forgetting: ForgettingOpt = None,
     max_sinks: MaxSinksOpt = None,
     check_every: CheckEveryOpt = None,
     json_out: Annotated[bool, typer.Option("--json", help="Print metrics.json.")] = False,
 ) -> None:
     """Run the design-time controller (baseline) and SAVE on the same seeds and perturbations."""
-    from save_odd.domain.deploy import (
-        auto_designs,
-        deploy_config,
-        deploy_perturbations,
-        load_portfolio,
-        run_deploy,
-    )
+    from save_odd.domain.deploy import deploy_config, deploy_perturbations, run_deploy
     from save_odd.io.numbers import SEED, check_option
     from save_odd.maritime.scenario import MAX_STEPS
 
@@ -387,13 +436,7 @@ def deploy(
     config = deploy_config(
         sc, properties=prop, forgetting=forgetting, max_sinks=max_sinks, check_every=check_every
     )
-    if designs == "auto":
-        with err_console.status(
-            f"designing {dom.name} controllers (auto: 4 designs x 16 episodes)"
-        ):
-            portfolio = auto_designs(dom, sc, out / "designs", properties=config.properties)
-    else:
-        portfolio = load_portfolio(dom, designs)
+    portfolio = _portfolio(dom, sc, designs, out, config.properties)
     perts = deploy_perturbations(dom, sc, perturb or [])
     n = sc.steps if steps is None else steps
     progress = progress_bar(json_out)
@@ -412,7 +455,21 @@ def deploy(
             mitigation=chosen_mitigation,
             progress=lambda arm, done, total: progress.update(tasks[arm], completed=done),
         )
-    m = result.metrics
+    _print_deploy(dom, result.metrics, ships, out, json_out)
+
+
+def _portfolio(dom: Domain, sc: DomainScenario, designs: str, out: Path, properties: Any) -> Any:
+    """The designs ``deploy`` switches between: a ``design`` folder, or ``auto`` made in ``out``."""
+    from save_odd.domain.deploy import auto_designs, load_portfolio
+
+    if designs != "auto":
+        return load_portfolio(dom, designs)
+    with err_console.status(f"designing {dom.name} controllers (auto: 4 designs x 16 episodes)"):
+        return auto_designs(dom, sc, out / "designs", properties=properties)
+
+
+def _print_deploy(dom: Domain, m: dict[str, Any], ships: int, out: Path, json_out: bool) -> None:
+    """The metrics of ``deploy``: JSON, or failures, first violations and latency."""
     if json_out:
         print_json(m)
         return

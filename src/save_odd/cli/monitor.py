@@ -22,45 +22,56 @@ __all__ = ["ais_replay", "monitor", "register"]
 NM = 1852.0
 
 
+_NmeaOpt = Annotated[
+    str, typer.Option("--nmea", help="tcp://HOST:PORT, udp://HOST:PORT or an NMEA file.")
+]
+_LagOpt = Annotated[
+    float | None,
+    typer.Option(
+        help="Seconds the stream must be past a step before it is classified "
+        "(default: --max-gap + 2 steps, which classifies as `save-odd ais` offline)."
+    ),
+]
+_ServeOpt = Annotated[
+    str | None,
+    typer.Option(
+        "--serve",
+        help="Feed a running SAVE service at this URL (token: SAVE_ODD_TOKEN or --token-file).",
+    ),
+]
+_TokenFileOpt = Annotated[
+    Path | None, typer.Option("--token-file", help="File holding the service token.")
+]
+_KnowledgeOpt = Annotated[
+    Path | None,
+    typer.Option("--knowledge", help="Feed a MAPE-K loop in process on this knowledge base."),
+]
+_ScgOpt = Annotated[
+    Path | None,
+    typer.Option(
+        "--scg",
+        help="Design-time SCG the in-process loop starts from (e.g. `save-odd learn` on "
+        "`save-odd ais` traces; default: no counts, learnt from the stream).",
+    ),
+]
+_TimeoutOpt = Annotated[
+    float,
+    typer.Option(help="Seconds of silence that count as a lost connection (UDP: the end)."),
+]
+
+
 def monitor(
-    nmea: Annotated[
-        str,
-        typer.Option("--nmea", help="tcp://HOST:PORT, udp://HOST:PORT or an NMEA file."),
-    ],
+    nmea: _NmeaOpt,
     mmsi: Annotated[int, typer.Option("--mmsi", help="MMSI of the own ship.")],
     odd_file: Annotated[Path, typer.Option("--odd", help="ODD specification (YAML).")],
     step: Annotated[float, typer.Option(help="Time step, seconds (as `save-odd ais`).")] = 60.0,
-    lag: Annotated[
-        float | None,
-        typer.Option(
-            help="Seconds the stream must be past a step before it is classified "
-            "(default: --max-gap + 2 steps, which classifies as `save-odd ais` offline)."
-        ),
-    ] = None,
+    lag: _LagOpt = None,
     range_nm: Annotated[float, typer.Option(help="Perception range, nautical miles.")] = 2.0,
     max_gap: Annotated[float, typer.Option(help="Silence (s) that splits a track.")] = 600.0,
-    serve: Annotated[
-        str | None,
-        typer.Option(
-            "--serve",
-            help="Feed a running SAVE service at this URL (token: SAVE_ODD_TOKEN or --token-file).",
-        ),
-    ] = None,
-    token_file: Annotated[
-        Path | None, typer.Option("--token-file", help="File holding the service token.")
-    ] = None,
-    knowledge: Annotated[
-        Path | None,
-        typer.Option("--knowledge", help="Feed a MAPE-K loop in process on this knowledge base."),
-    ] = None,
-    scg_file: Annotated[
-        Path | None,
-        typer.Option(
-            "--scg",
-            help="Design-time SCG the in-process loop starts from (e.g. `save-odd learn` on "
-            "`save-odd ais` traces; default: no counts, learnt from the stream).",
-        ),
-    ] = None,
+    serve: _ServeOpt = None,
+    token_file: _TokenFileOpt = None,
+    knowledge: _KnowledgeOpt = None,
+    scg_file: _ScgOpt = None,
     prop: Annotated[
         list[str] | None,
         typer.Option("--property", help="PCTL property of the loop (repeatable)."),
@@ -69,15 +80,11 @@ def monitor(
         Path | None, typer.Option("--out", help="One JSON line per classified step.")
     ] = None,
     retries: Annotated[int, typer.Option(help="TCP reconnections in a row before giving up.")] = 5,
-    timeout: Annotated[
-        float,
-        typer.Option(help="Seconds of silence that count as a lost connection (UDP: the end)."),
-    ] = 60.0,
+    timeout: _TimeoutOpt = 60.0,
     json_out: Annotated[bool, typer.Option("--json", help="Machine-readable summary.")] = False,
 ) -> None:
     """Classify the own ship's situation live from an AIS stream and feed the MAPE-K loop."""
     from save_odd.maritime.ais.live import LiveConfig, LiveTracker, track_lines
-    from save_odd.maritime.ais.sinks import observation_of
     from save_odd.maritime.ais.situations import SituationConfig
     from save_odd.maritime.ais.streams import Backoff, parse_source, source_lines
     from save_odd.odd import ODD
@@ -86,14 +93,7 @@ def monitor(
         fail("give --serve or --knowledge, not both")
     if (scg_file is not None or prop) and knowledge is None:
         fail("--scg and --property set up the in-process loop: they need --knowledge")
-    check_option(range_nm, "--range-nm", gt=0)
-    check_option(max_gap, "--max-gap", gt=0)
-    check_option(retries, "--retries", ge=0, integer=True)
-    check_option(timeout, "--timeout", gt=0)
-    if lag is not None:
-        check_option(lag, "--lag", ge=0)
-    if out is not None and out.suffix.lower() not in (".jsonl", ".json", ".ndjson"):
-        fail(f"--out {out}: output must end in .jsonl")
+    _check_stream_options(range_nm, max_gap, retries, timeout, lag, out)
     source = parse_source(nmea)
     odd = ODD.from_yaml(odd_file)
     config = LiveConfig(
@@ -112,33 +112,11 @@ def monitor(
         reconnections += 1
         err_console.print(f"{source.text}: {why}; reconnecting (attempt {attempt})", soft_wrap=True)
 
-    kinds: dict[str, int] = {}
     started = time.perf_counter()
     lines = source_lines(
         source, backoff=Backoff(retries=retries, timeout_s=timeout), on_reconnect=reconnect
     )
-    writer: IO[str] | None = None
-    try:
-        if out is not None:
-            out.parent.mkdir(parents=True, exist_ok=True)
-            writer = out.open("w", encoding="utf-8", buffering=1)
-        for row in track_lines(lines, tracker):
-            decision: dict[str, Any] | None = None
-            if sink is not None and not row.continues:
-                got = sink.observe([observation_of(row)])
-                decision = got[0].to_dict() if got else None
-                if decision is not None:
-                    kinds[decision["kind"]] = kinds.get(decision["kind"], 0) + 1
-            if writer is not None:
-                writer.write(json.dumps(row.to_dict() | {"decision": decision}) + "\n")
-            if not json_out and out is None:
-                console.print(_line(row, decision))
-    finally:
-        if writer is not None:
-            writer.close()
-        close = getattr(sink, "close", None)
-        if callable(close):
-            close()
+    kinds = _follow(track_lines(lines, tracker), sink, out, show=not json_out and out is None)
     summary = {
         "source": source.text,
         "mmsi": mmsi,
@@ -159,6 +137,57 @@ def monitor(
         + (f" -> {out}" if out is not None else ""),
         soft_wrap=True,
     )
+
+
+def _check_stream_options(
+    range_nm: float, max_gap: float, retries: int, timeout: float, lag: float | None, out: Any
+) -> None:
+    """One line for the first of ``monitor``'s stream options that is out of range."""
+    check_option(range_nm, "--range-nm", gt=0)
+    check_option(max_gap, "--max-gap", gt=0)
+    check_option(retries, "--retries", ge=0, integer=True)
+    check_option(timeout, "--timeout", gt=0)
+    if lag is not None:
+        check_option(lag, "--lag", ge=0)
+    if out is not None and out.suffix.lower() not in (".jsonl", ".json", ".ndjson"):
+        fail(f"--out {out}: output must end in .jsonl")
+
+
+def _follow(
+    rows: Any, sink: DecisionSink | None, out: Path | None, *, show: bool
+) -> dict[str, int]:
+    """Feed every classified step to ``sink``, write its JSON line to ``out``, print it (``show``).
+
+    Returns:
+        How many decisions of each kind the sink made. The file and the sink are closed
+        whatever happens.
+    """
+    from save_odd.maritime.ais.sinks import observation_of
+
+    kinds: dict[str, int] = {}
+    writer: IO[str] | None = None
+    try:
+        if out is not None:
+            out.parent.mkdir(parents=True, exist_ok=True)
+            writer = out.open("w", encoding="utf-8", buffering=1)
+        for row in rows:
+            decision: dict[str, Any] | None = None
+            if sink is not None and not row.continues:
+                got = sink.observe([observation_of(row)])
+                decision = got[0].to_dict() if got else None
+                if decision is not None:
+                    kinds[decision["kind"]] = kinds.get(decision["kind"], 0) + 1
+            if writer is not None:
+                writer.write(json.dumps(row.to_dict() | {"decision": decision}) + "\n")
+            if show:
+                console.print(_line(row, decision))
+    finally:
+        if writer is not None:
+            writer.close()
+        close = getattr(sink, "close", None)
+        if callable(close):
+            close()
+    return kinds
 
 
 def _line(row: Any, decision: dict[str, Any] | None) -> str:
