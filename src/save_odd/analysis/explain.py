@@ -11,7 +11,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from save_odd.analysis.gradient import BLOCK_ENTRIES, LowRankGradient, top_transitions
-from save_odd.analysis.paths import MAX_EXPANSIONS, best_paths, search_paths
+from save_odd.analysis.paths import MAX_EXPANSIONS, PathSearch, best_paths, search_paths
 from save_odd.engine.budget import format_bytes, require_memory, step_allowance, steps_refused
 from save_odd.engine.check import PropertyLike, normalise_properties
 from save_odd.engine.graph import prob01, transition_graph
@@ -342,6 +342,50 @@ def _required_bytes(n: int, steps: int | None, work: int) -> int:
     return 8 * n * vectors + 6 * 8 * min(n * n, BLOCK_ENTRIES)
 
 
+def _asked(
+    scg: AugmentedSCG, property: PropertyLike, situation: str, paths: int
+) -> tuple[Property, int]:
+    """The one property :func:`explain` is asked about and the index of its situation."""
+    props = normalise_properties(property)
+    if len(props) != 1:
+        raise OptionError(f"explain takes one property, got {len(props)}")
+    if paths < 0:
+        raise OptionError(f"paths must be >= 0, got {paths}")
+    source = scg.index(situation)
+    if source >= scg.n_situations:
+        raise OptionError(f"{situation!r} is a failure state, not a situation")
+    return props[0], source
+
+
+def _explain_next(
+    scg: AugmentedSCG, path: Next, source: int, paths: int
+) -> tuple[float, float, LowRankGradient, PathSearch]:
+    """``X φ`` from ``source``: value, event, gradient (one row: ``source``'s) and paths."""
+    n, matrix = scg.n_states, scg.matrix
+    target = state_mask(path.arg, scg)
+    event = float((matrix @ target.astype(np.float64))[source])
+    unit = np.zeros((1, n))
+    unit[0, source] = 1.0
+    gradient = LowRankGradient(unit, target.astype(np.float64)[None, :])
+    search = search_paths(
+        matrix, np.ones(n, dtype=bool), target, 1, source, paths, exact_steps=True
+    )
+    return event, event, gradient, search
+
+
+def _explain_until(
+    scg: AugmentedSCG, prop: Property, source: int, paths: int, max_expansions: int
+) -> tuple[float, float, LowRankGradient, PathSearch]:
+    """An until (or its complement, ``G``) from ``source``: value, event, gradient and paths."""
+    matrix = scg.matrix
+    left, right, steps, complement = until_masks(prop, scg)
+    event, gradient = sensitivity_factors(matrix, left, right, steps, source)
+    search = search_paths(matrix, left, right, steps, source, paths, max_expansions=max_expansions)
+    if complement:
+        return 1.0 - event, event, gradient.negated(), search
+    return event, event, gradient, search
+
+
 def explain(
     scg: AugmentedSCG,
     property: PropertyLike,
@@ -384,15 +428,7 @@ def explain(
         >>> (t.source, t.target, round(t.derivative, 6), round(t.shift, 6), t.change)
         ('s1', 'f1', 1.6, 1.29, 'decrease')
     """
-    props = normalise_properties(property)
-    if len(props) != 1:
-        raise OptionError(f"explain takes one property, got {len(props)}")
-    if paths < 0:
-        raise OptionError(f"paths must be >= 0, got {paths}")
-    prop = props[0]
-    source = scg.index(situation)
-    if source >= scg.n_situations:
-        raise OptionError(f"{situation!r} is a failure state, not a situation")
+    prop, source = _asked(scg, property, situation, paths)
     n = scg.n_states
     matrix = scg.matrix
     bound = None if isinstance(prop.path, Next) else until_masks(prop, scg)[2]
@@ -401,24 +437,9 @@ def explain(
         _required_bytes(n, bound, step_work(matrix, 1)),
     )
     if isinstance(prop.path, Next):
-        target = state_mask(prop.path.arg, scg)
-        event = float((matrix @ target.astype(np.float64))[source])
-        unit = np.zeros((1, n))
-        unit[0, source] = 1.0
-        gradient = LowRankGradient(unit, target.astype(np.float64)[None, :])
-        search = search_paths(
-            matrix, np.ones(n, dtype=bool), target, 1, source, paths, exact_steps=True
-        )
-        value, complement = event, False
+        value, event, gradient, search = _explain_next(scg, prop.path, source, paths)
     else:
-        left, right, steps, complement = until_masks(prop, scg)
-        event, gradient = sensitivity_factors(matrix, left, right, steps, source)
-        search = search_paths(
-            matrix, left, right, steps, source, paths, max_expansions=max_expansions
-        )
-        value = 1.0 - event if complement else event
-        if complement:
-            gradient = gradient.negated()
+        value, event, gradient, search = _explain_until(scg, prop, source, paths, max_expansions)
     names = scg.states
     shares = tuple(
         PathShare(

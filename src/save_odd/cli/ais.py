@@ -88,7 +88,6 @@ def ais(
     from save_odd.io.numbers import check_option
     from save_odd.maritime.ais.pipeline import ais_to_traces, read_many
     from save_odd.maritime.ais.readers import AisFormat
-    from save_odd.maritime.ais.report import situation_counts
     from save_odd.maritime.ais.situations import SituationConfig
     from save_odd.maritime.ais.tracks import check_step
     from save_odd.odd import ODD
@@ -121,6 +120,13 @@ def ais(
         write_table(result.traces, traces_to)
         if steps_to is not None:
             write_table(result.steps, steps_to)
+    _print_ais(result, odd, output, json_out)
+
+
+def _print_ais(result: Any, odd: ODD, output: Path, json_out: bool) -> None:
+    """The summary of ``ais``: JSON, or reports kept, vessels and tracks, situations seen."""
+    from save_odd.maritime.ais.report import situation_counts
+
     seen = situation_counts(result.traces, odd)
     summary = {
         "output": str(output),

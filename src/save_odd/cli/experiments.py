@@ -361,6 +361,17 @@ def print_rq2(summary: dict[str, Any]) -> None:
         )
 
 
+def _strength_grid(strengths: str) -> list[float]:
+    """The factors of ``--strengths`` (one line and exit 2 when they are not numbers)."""
+    try:
+        grid = [float(x) for x in strengths.split(",") if x.strip()]
+    except ValueError:
+        fail(f"--strengths must be comma-separated numbers, got {strengths!r}")
+    if not grid:
+        fail("--strengths: give at least one factor")
+    return grid
+
+
 def sweep_command(
     perturbation: Annotated[
         str, typer.Option("--perturbation", help="What is swept: speedup, crowd, reckless...")
@@ -400,12 +411,7 @@ def sweep_command(
     ships = ships_from(ships, seeds, 20)
     check_option(replicates, "--replicates", ge=1, integer=True)
     check_option(at, "--at", ge=0)
-    try:
-        grid = [float(x) for x in strengths.split(",") if x.strip()]
-    except ValueError:
-        fail(f"--strengths must be comma-separated numbers, got {strengths!r}")
-    if not grid:
-        fail("--strengths: give at least one factor")
+    grid = _strength_grid(strengths)
     executor = executor_from(workers, scheduler, default=default_workers())
     spec = _campaign_spec(
         deployment,
@@ -438,6 +444,13 @@ def sweep_command(
     if json_out:
         print_json(data)
         return
+    _print_sweep(data, perturbation, at, replicates, ships, out)
+
+
+def _print_sweep(
+    data: Any, perturbation: str, at: float, replicates: int, ships: int, out: Path
+) -> None:
+    """The table of ``sweep``: each strength's rates, their difference and its p-value."""
     tab = Table(
         title=f"sweep of {perturbation} from t = {at:g} s: {replicates} replicates x {ships} "
         "ships per strength, failures per ship-episode, 95 % t intervals"
@@ -641,6 +654,11 @@ def demo_command(
             rq3_max=rq3_max,
             progress=tick,
         )
+    _print_case_study(study, ships, json_out)
+
+
+def _print_case_study(study: Any, ships: int, json_out: bool) -> None:
+    """The summary of ``demo``: designs, timeline, deployment, times, what was skipped."""
     s = study.summary()
     if json_out:
         print_json(s)

@@ -56,6 +56,16 @@ def situations(
     )
 
 
+_PriorSupportOpt = Annotated[
+    str,
+    typer.Option(
+        "--prior-support",
+        help="Where alpha goes (bayes): all states, the ODD's possible successors, or the "
+        "observed ones (failures always).",
+    ),
+]
+
+
 def learn(
     odd_file: Annotated[Path, typer.Argument(help="ODD specification (YAML).")],
     traces: Annotated[Path, typer.Argument(help="Traces (CSV or Parquet).")],
@@ -70,14 +80,7 @@ def learn(
     prior_weight: Annotated[
         float | None, typer.Option("--prior-weight", help="Weight c of the prior SCG.")
     ] = None,
-    prior_support: Annotated[
-        str,
-        typer.Option(
-            "--prior-support",
-            help="Where alpha goes (bayes): all states, the ODD's possible successors, or the "
-            "observed ones (failures always).",
-        ),
-    ] = "all",
+    prior_support: _PriorSupportOpt = "all",
     json_out: Annotated[bool, typer.Option("--json", help="Machine-readable summary.")] = False,
 ) -> None:
     """Learn an augmented SCG from traces."""
@@ -86,7 +89,7 @@ def learn(
     from save_odd.odd import ODD
     from save_odd.scg import AugmentedSCG, count_transitions, load_any
     from save_odd.scg.estimators import EstimatorName, PriorSupport, UnseenPolicy
-    from save_odd.scg.traces import CountMode
+    from save_odd.scg.storage import CountMode
 
     est = choice(estimator, get_args(EstimatorName), "--estimator")
     mode = choice(count, get_args(CountMode), "--count")
@@ -119,6 +122,11 @@ def learn(
             prior_support=support,
         )
         scg.save(scg_to)
+    _print_learned(scg, counted, output, json_out)
+
+
+def _print_learned(scg: Any, counted: Any, output: Path, json_out: bool) -> None:
+    """The summary of ``learn``: JSON, or what was learned, unseen and prior-dominated rows."""
     summary = {
         **scg.describe(),
         "output": str(output),

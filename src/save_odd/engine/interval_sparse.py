@@ -202,6 +202,39 @@ def _order(values: NDArray[np.float64], how: Resolution) -> NDArray[np.intp]:
     return np.argsort(key, kind="stable")
 
 
+def _runs(
+    bounds: SparseIntervals, pos: NDArray[np.int64]
+) -> tuple[NDArray[np.int64], NDArray[np.int64], NDArray[np.int64], NDArray[np.int64]]:
+    """Each row's explicit entries in order of preference, and the runs of implicit ones.
+
+    ``pos`` is each state's position in the order. Returns the explicit entry at each
+    sorted slot, then each run's first position, length and row: one run before every
+    explicit entry, one after a row's last.
+    """
+    n = bounds.n_states
+    csr = bounds.lower.explicit
+    nnz = int(csr.indices.size)
+    # Explicit entries of each row sorted by their position in the order (scipy sorts per row).
+    by_pos = sp.csr_array(
+        (np.arange(nnz, dtype=np.float64), pos[csr.indices], csr.indptr), shape=(n, n)
+    )
+    by_pos.has_sorted_indices = False
+    by_pos.sort_indices()
+    entry = by_pos.data.astype(np.int64)  # explicit entry at each sorted slot
+    q = by_pos.indices.astype(np.int64)  # its position in the order
+    rows = bounds.row_of
+    first = np.ones(nnz, dtype=bool)
+    first[1:] = rows[1:] != rows[:-1]
+    previous = np.where(first, -1, np.concatenate([[-1], q[:-1]]))
+    last = np.full(n, -1, dtype=np.int64)
+    has = np.diff(csr.indptr) > 0
+    last[has] = q[csr.indptr[1:][has] - 1]
+    run_start = np.concatenate([previous + 1, last + 1])
+    run_len = np.concatenate([q - previous - 1, n - 1 - last])
+    run_row = np.concatenate([rows, np.arange(n, dtype=np.int64)])
+    return entry, run_start, run_len, run_row
+
+
 def greedy_plan(
     bounds: SparseIntervals,
     values: NDArray[np.float64],
@@ -226,25 +259,8 @@ def greedy_plan(
     pos[order] = np.arange(n, dtype=np.int64)
     csr = bounds.lower.explicit
     nnz = int(csr.indices.size)
-    # Explicit entries of each row sorted by their position in the order (scipy sorts per row).
-    by_pos = sp.csr_array(
-        (np.arange(nnz, dtype=np.float64), pos[csr.indices], csr.indptr), shape=(n, n)
-    )
-    by_pos.has_sorted_indices = False
-    by_pos.sort_indices()
-    entry = by_pos.data.astype(np.int64)  # explicit entry at each sorted slot
-    q = by_pos.indices.astype(np.int64)  # its position in the order
     rows = bounds.row_of  # rows are unchanged by sorting within rows
-    first = np.ones(nnz, dtype=bool)
-    first[1:] = rows[1:] != rows[:-1]
-    previous = np.where(first, -1, np.concatenate([[-1], q[:-1]]))
-    counts = np.diff(csr.indptr)
-    last = np.full(n, -1, dtype=np.int64)
-    has = counts > 0
-    last[has] = q[csr.indptr[1:][has] - 1]
-    run_start = np.concatenate([previous + 1, last + 1])
-    run_len = np.concatenate([q - previous - 1, n - 1 - last])
-    run_row = np.concatenate([rows, np.arange(n, dtype=np.int64)])
+    entry, run_start, run_len, run_row = _runs(bounds, pos)
     # Segments of each row in order: run, entry, run, entry, ..., final run. Slot of the run
     # before sorted entry s is 2 s + row; of the entry 2 s + row + 1; final run 2 indptr + row.
     slots = 2 * nnz + n

@@ -496,6 +496,36 @@ def robust_check(
     lo_m, hi_m = interval_bounds(scg, confidence, lower, upper, simultaneous=simultaneous)
     state_lower, state_upper = robust_state_values(scg, props, lo_m, hi_m)
     seconds = time.perf_counter() - start
+    explicit = lower is not None or upper is not None
+    return _robust_result(
+        scg,
+        props,
+        (state_lower, state_upper),
+        method=method,
+        seconds=seconds,
+        aggregation=aggregation,
+        confidence=None if explicit else confidence,
+        simultaneous="explicit" if explicit else simultaneous,
+    )
+
+
+def _robust_result(
+    scg: CheckableModel,
+    props: tuple[Property, ...],
+    state_bounds: tuple[NDArray[np.float64], NDArray[np.float64]],
+    *,
+    method: CheckMethod,
+    seconds: float,
+    aggregation: Aggregation,
+    confidence: float | None,
+    simultaneous: str,
+) -> RobustResult:
+    """The result of :func:`robust_check` from every state's lower and upper values.
+
+    The worst case of a property is its lower value under a lower bound (``>``, ``>=``), its
+    upper value otherwise; the point values are checked here too.
+    """
+    state_lower, state_upper = state_bounds
     k = len(scg.situations)
     point = native_state_values(scg, props)[:k]
     low, high = state_lower[:k], state_upper[:k]
@@ -504,7 +534,6 @@ def robust_check(
     best = np.ascontiguousarray(np.where(lower_bounded, high, low))
     degrees, violated, criticality = grade(worst, props, aggregation)
     names = frozen(getattr(scg, "names", ()) or ())
-    explicit = lower is not None or upper is not None
     return RobustResult(
         properties=props,
         situations=frozen(scg.situations),
@@ -521,8 +550,8 @@ def robust_check(
         upper=np.ascontiguousarray(high),
         best=best,
         point=np.ascontiguousarray(point),
-        confidence=None if explicit else confidence,
-        simultaneous="explicit" if explicit else simultaneous,
+        confidence=confidence,
+        simultaneous=simultaneous,
         state_lower=state_lower,
         state_upper=state_upper,
     )

@@ -52,7 +52,6 @@ from save_odd.scg.states import (
 from save_odd.scg.storage import (
     DENSE_DENSITY,
     DENSE_STATES,
-    CountMode,
     Counts,
     Layout,
     checked_counts,
@@ -329,34 +328,14 @@ class AugmentedSCG:
 
     @classmethod
     def from_traces(
-        cls,
-        odd: ODD,
-        traces: str | Path | pd.DataFrame,
-        *,
-        estimator: EstimatorName = "bayes",
-        alpha: float = 1.0,
-        count: CountMode = "ticks",
-        unseen: UnseenPolicy = "self-loop",
-        prior: AugmentedSCG | None = None,
-        prior_weight: float | None = None,
-        prior_support: PriorSupport = "all",
+        cls, odd: ODD, traces: str | Path | pd.DataFrame, **options: Any
     ) -> AugmentedSCG:
-        """Learn from trace rows: :func:`save_odd.scg.traces.learn_scg` (the same arguments)."""
-        learn = _delegate("learn_scg")
-        return cast(
-            AugmentedSCG,
-            learn(
-                odd,
-                traces,
-                estimator=estimator,
-                alpha=alpha,
-                count=count,
-                unseen=unseen,
-                prior=prior,
-                prior_weight=prior_weight,
-                prior_support=prior_support,
-            ),
-        )
+        """Learn from trace rows: :func:`save_odd.scg.traces.learn_scg`, whose options these are.
+
+        ``estimator``, ``alpha``, ``count``, ``unseen``, ``prior``, ``prior_weight`` and
+        ``prior_support``, as for :meth:`from_counts`.
+        """
+        return cast(AugmentedSCG, _delegate("learn_scg")(odd, traces, **options))
 
     @classmethod
     def from_csv(cls, path: str | Path) -> AugmentedSCG:

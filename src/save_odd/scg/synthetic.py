@@ -74,9 +74,7 @@ def random_scg(
     rng = np.random.default_rng(seed)
     size = n + failures
     if sparse:
-        k = min(size, successors)
-        rows = np.repeat(np.arange(n), k)
-        cols = np.concatenate([rng.choice(size, size=k, replace=False) for _ in range(n)])
+        rows, cols = _observed_successors(rng, n, failures, min(size, successors), None)
         vals = rng.random(rows.size) + 0.01
         P = sp.coo_array((vals, (rows, cols)), shape=(size, size)).toarray()
     else:
@@ -96,18 +94,21 @@ def random_scg(
         fixed = np.concatenate([groups[1], groups[2]])
         _set_failure_rates(P, n, np.asarray(failure_rates, dtype=np.float64), fixed, rng)
     states = [f"s{i + 1}" for i in range(n)] + [f"f{j + 1}" for j in range(failures)]
-    labels = None
-    if attributes:
-        labels = {
-            "ttc=short": [states[i] for i in np.flatnonzero(rng.random(n) < 0.3)],
-            "out_of_odd": [states[i] for i in np.flatnonzero(rng.random(n) < 0.1)],
-        }
+    labels = _random_labels(rng, states, n) if attributes else None
     matrix = sp.csr_array(P) if sparse else P
     scg = AugmentedSCG.from_matrix(matrix, states=states, failures=states[n:], labels=labels)
     if sinks:
         chosen = rng.choice(n, size=min(sinks, n), replace=False)
         scg = scg.with_sinks([states[i] for i in chosen])
     return scg
+
+
+def _random_labels(rng: np.random.Generator, states: list[str], n: int) -> dict[str, list[str]]:
+    """Labels ``ttc=short`` on about 30 % of the ``n`` situations, ``out_of_odd`` on 10 %."""
+    return {
+        "ttc=short": [states[i] for i in np.flatnonzero(rng.random(n) < 0.3)],
+        "out_of_odd": [states[i] for i in np.flatnonzero(rng.random(n) < 0.1)],
+    }
 
 
 def _check_failure_rates(failure_rates: tuple[float, ...] | None, failures: int) -> None:
@@ -340,10 +341,7 @@ def rank_one_scg(
         sp.diags_array(w) @ counts + loops, np.where(with_prior, alpha * w, 0.0), weights=weights
     )
     states = [f"s{i + 1}" for i in range(n)] + [f"f{j + 1}" for j in range(failures)]
-    labels = {
-        "ttc=short": [states[i] for i in np.flatnonzero(rng.random(n) < 0.3)],
-        "out_of_odd": [states[i] for i in np.flatnonzero(rng.random(n) < 0.1)],
-    }
+    labels = _random_labels(rng, states, n)
     identity = sp.eye_array(size, format="csr")
     base = AugmentedSCG.from_matrix(identity, states=states, failures=states[n:], labels=labels)
     model = RankOneModel(base, op)
