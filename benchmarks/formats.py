@@ -146,8 +146,8 @@ def _prism_part(args: argparse.Namespace) -> dict[str, Any]:
 
     from save_odd.engine.check import check, normalise_properties
     from save_odd.engine.prism import export_prism, prism_model, prism_properties
-    from save_odd.engine.testing import random_scg
     from save_odd.scg.labels import label_identifiers
+    from save_odd.scg.synthetic import random_scg
 
     scg = random_scg(9, args.situations, sparse=True, successors=10)
     props = normalise_properties(PROPS)

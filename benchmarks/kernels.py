@@ -152,36 +152,36 @@ def scg_of(situations: int, successors: int, seed: int = 0) -> Any:
 
 @contextmanager
 def without_kernels() -> Iterator[None]:
-    """native.held_products as before the kernels: its own loops for CSR and dense."""
-    from save_odd.engine import kernels
+    """native.held_products without the fused kernel: its own loops for CSR and dense."""
+    from save_odd.engine import dispatch
 
-    original = kernels.takes
-    kernels.takes = lambda matrix, m, steps: False  # type: ignore[assignment]
+    original = dispatch.fused
+    dispatch.fused = lambda matrix, m, steps: False  # type: ignore[assignment]
     try:
         yield
     finally:
-        kernels.takes = original  # type: ignore[assignment]
+        dispatch.fused = original  # type: ignore[assignment]
 
 
 @contextmanager
 def one_pass_dense() -> Iterator[None]:
-    """The dense one-pass kernel (``backend="dense"``), which the engine no longer chooses."""
+    """The dense one-pass kernel (``gemm``) from two columns up, where dispatch picks gemv."""
     import numpy as np
 
-    from save_odd.engine import kernels
+    from save_odd.engine import dispatch
 
-    original = kernels.backend_for
+    original = dispatch.strategy
 
     def dense_first(matrix: Any, m: int, steps: int) -> Any:
         if isinstance(matrix, np.ndarray) and m >= 2:
-            return "dense"
+            return "gemm"
         return original(matrix, m, steps)
 
-    kernels.backend_for = dense_first  # type: ignore[assignment]
+    dispatch.strategy = dense_first  # type: ignore[assignment]
     try:
         yield
     finally:
-        kernels.backend_for = original  # type: ignore[assignment]
+        dispatch.strategy = original  # type: ignore[assignment]
 
 
 def sparse_rows(args: argparse.Namespace, bandwidth: float) -> list[dict[str, Any]]:
@@ -207,7 +207,7 @@ def sparse_rows(args: argparse.Namespace, bandwidth: float) -> list[dict[str, An
                 return x
 
             def fused(matrix: Any = matrix, start: Any = start, reset: Any = reset) -> Any:
-                return kernels.held_products(matrix, start, reset, args.k, backend="numba")
+                return kernels.backend_products(matrix, start, reset, args.k, backend="numba")
 
             def old(matrix: Any = matrix, start: Any = start, reset: Any = reset) -> Any:
                 with without_kernels():
@@ -248,7 +248,7 @@ def dense_rows(args: argparse.Namespace) -> list[dict[str, Any]]:
 
     from save_odd.engine import check
     from save_odd.engine.check import normalise_properties
-    from save_odd.engine.testing import random_scg
+    from save_odd.scg.synthetic import random_scg
 
     if not args.dense:
         return []
@@ -335,7 +335,7 @@ from save_odd.engine import kernels
 m = sp.random_array((1000, 1000), density=0.01, format="csr", rng=0)
 x = np.ones((1000, 2)); r = np.zeros((1000, 2), bool)
 t = time.perf_counter()
-kernels.held_products(m, x, r, 5, backend="numba")
+kernels.backend_products(m, x, r, 5, backend="numba")
 print(t_import, time.perf_counter() - t)
 """
 
@@ -421,12 +421,12 @@ def main(argv: list[str] | None = None) -> int:
     args = _args(argv)
     import numpy as np
 
-    from save_odd.engine import kernels
+    from save_odd.engine import dispatch, kernels
 
     load_before = os.getloadavg()
     first = {} if args.no_first_call else first_call()
     bandwidth = copy_bandwidth()
-    kernels.held_products(random_csr(2000, 3), np.ones((2000, 1)), np.zeros((2000, 1), bool), 1)
+    kernels.backend_products(random_csr(2000, 3), np.ones((2000, 1)), np.zeros((2000, 1), bool), 1)
     report: dict[str, Any] = {
         "k": args.k,
         "repeats": args.repeats,
@@ -435,11 +435,11 @@ def main(argv: list[str] | None = None) -> int:
         "dense": dense_rows(args),
         "check": check_rows(args),
     }
-    numba = kernels.load_numba()
+    numba = dispatch.load_numba()
     report["machine"] = {
         "platform": platform.platform(),
         "cpus": os.cpu_count(),
-        "kernel_threads": kernels.kernel_threads(),
+        "kernel_threads": dispatch.thread_cap(),
         "python": platform.python_version(),
         "numpy": np.__version__,
         "numba": getattr(numba, "__version__", None),

@@ -14,9 +14,9 @@ from save_odd.cli.app import run_app
 from save_odd.engine import check
 from save_odd.engine.check import normalise_properties
 from save_odd.engine.robust import robust_check
-from save_odd.engine.testing import counted_scg, random_scg
 from save_odd.odd import ODD
 from save_odd.scg import AugmentedSCG
+from save_odd.scg.synthetic import counted_scg, random_scg
 
 EXAMPLES = Path(__file__).resolve().parents[2] / "examples"
 PROPS = ['P<0.3 [ F<=20 "f1" ]', 'P=? [ F<=5 "f2" ]']

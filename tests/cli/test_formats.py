@@ -11,9 +11,9 @@ import numpy as np
 import pytest
 
 from save_odd.cli.app import run_app
-from save_odd.engine.testing import counted_scg, random_scg
 from save_odd.odd import ODD
 from save_odd.scg import load_any
+from save_odd.scg.synthetic import counted_scg, random_scg
 
 EXAMPLES = Path(__file__).resolve().parents[2] / "examples"
 

@@ -15,13 +15,13 @@ import pytest
 
 from save_odd.engine.check import native_state_values, normalise_properties
 from save_odd.engine.storm import storm_query
-from save_odd.engine.testing import counted_scg, random_scg
 from save_odd.errors import LimitError, ScgFormatError
 from save_odd.experiments.paths import bundled_paper_dir
 from save_odd.scg import AugmentedSCG, read_authors_csv
 from save_odd.scg.drn import drn_text, read_drn, write_drn
 from save_odd.scg.explicit_files import ID_LABELS
 from save_odd.scg.imports import markov_format, read_markov_file
+from save_odd.scg.synthetic import counted_scg, random_scg
 from save_odd.scg.umb import read_umb, write_umb
 
 stormpy = pytest.importorskip("stormpy")

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from pathlib import Path
-from typing import TYPE_CHECKING, Annotated
+from typing import TYPE_CHECKING, Annotated, Any
 
 import typer
 from rich.table import Table
@@ -21,9 +21,12 @@ from save_odd.cli.common import (
     LoopPropOpt,
     MaxSinksOpt,
     SchedulerOpt,
+    SeedsAliasOpt,
+    ShipsOpt,
     WorkersOpt,
     executor_from,
     progress_bar,
+    ships_from,
 )
 from save_odd.errors import ScenarioError
 from save_odd.maritime.perturbations import DEFAULT_PERTURBATIONS
@@ -60,18 +63,33 @@ def _perturbations(
     return scenario_perturbations(domain, scenario, specs or ())
 
 
+_ControllerOpt = Annotated[
+    str | None,
+    typer.Option(
+        "--controller",
+        help="Controller design in the domain's form (maritime: MASS weights WA,WB,WG, "
+        "append ,crash for crash stop; default: the domain's, maritime 1,1,1).",
+    ),
+]
+_SimulatePerturbOpt = Annotated[
+    list[str] | None,
+    typer.Option(
+        "--perturb",
+        help="Perturbation in the domain's form (repeatable); maritime NAME:FACTOR@TIME "
+        "with NAME speedup, decelerate, crowd, oversize or reckless, e.g. speedup:1.5@300.",
+    ),
+]
+_BatchOpt = Annotated[
+    int | None,
+    typer.Option("--batch", min=1, help="Episodes run in parallel (maritime-only; 256)."),
+]
+
+
 def simulate(
     scenario_file: Annotated[
         Path, typer.Argument(help="Scenario (YAML; its domain: names the case study).")
     ],
-    controller: Annotated[
-        str | None,
-        typer.Option(
-            "--controller",
-            help="Controller design in the domain's form (maritime: MASS weights WA,WB,WG, "
-            "append ,crash for crash stop; default: the domain's, maritime 1,1,1).",
-        ),
-    ] = None,
+    controller: _ControllerOpt = None,
     episodes: Annotated[int, typer.Option("--episodes", min=1, help="Simulated episodes.")] = 100,
     seed: Annotated[
         int | None, typer.Option("--seed", help="Seed (default: the scenario's).")
@@ -79,18 +97,8 @@ def simulate(
     output: Annotated[
         Path, typer.Option("-o", "--output", help="Traces file (.parquet, or .csv).")
     ] = Path("traces.parquet"),
-    perturb: Annotated[
-        list[str] | None,
-        typer.Option(
-            "--perturb",
-            help="Perturbation in the domain's form (repeatable); maritime NAME:FACTOR@TIME "
-            "with NAME speedup, decelerate, crowd, oversize or reckless, e.g. speedup:1.5@300.",
-        ),
-    ] = None,
-    batch: Annotated[
-        int | None,
-        typer.Option("--batch", min=1, help="Episodes run in parallel (maritime-only; 256)."),
-    ] = None,
+    perturb: _SimulatePerturbOpt = None,
+    batch: _BatchOpt = None,
     png: Annotated[
         Path | None, typer.Option("--png", help="Draw episode 0 (PNG; maritime-only).")
     ] = None,
@@ -120,33 +128,62 @@ def simulate(
         traces_to = outputs.file(output, parents=True)
         png_to = None if png is None else outputs.file(png, parents=True)
         gif_to = None if gif is None else outputs.file(gif, parents=True)
-        with progress_bar(json_out) as progress:
-            task = progress.add_task(f"simulating ({dom.name})", total=episodes * sc.steps)
-
-            def tick(done: int) -> None:
-                progress.update(task, completed=done)
-
-            if batch is not None:
-                from save_odd.maritime.domain import MARITIME
-
-                frame = MARITIME.simulate_traces(
-                    sc,
-                    design,
-                    episodes=episodes,
-                    seed=s,
-                    perturbations=perts,
-                    batch=batch,
-                    progress=tick,
-                )
-            else:
-                frame = dom.simulate_traces(
-                    sc, design, episodes=episodes, seed=s, perturbations=perts, progress=tick
-                )
+        frame = _simulated_traces(dom, sc, design, episodes, s, perts, batch, json_out)
         write_traces(frame, traces_to)
         if png_to is not None or gif_to is not None:
             _pictures(sc, design, s, perts, png_to, gif_to)
             pictures.update({"png": str(png)} if png_to is not None else {})
             pictures.update({"gif": str(gif)} if gif_to is not None else {})
+    _print_simulation(dom, sc, design, s, perts, episodes, frame, output, pictures, json_out)
+
+
+def _simulated_traces(
+    dom: Domain,
+    sc: DomainScenario,
+    design: Design,
+    episodes: int,
+    seed: int,
+    perts: list[Perturbation],
+    batch: int | None,
+    json_out: bool,
+) -> Any:
+    """The traces of ``episodes`` episodes, with a progress bar (``--batch``: maritime's)."""
+    with progress_bar(json_out) as progress:
+        task = progress.add_task(f"simulating ({dom.name})", total=episodes * sc.steps)
+
+        def tick(done: int) -> None:
+            progress.update(task, completed=done)
+
+        if batch is not None:
+            from save_odd.maritime.domain import MARITIME
+
+            return MARITIME.simulate_traces(
+                sc,
+                design,
+                episodes=episodes,
+                seed=seed,
+                perturbations=perts,
+                batch=batch,
+                progress=tick,
+            )
+        return dom.simulate_traces(
+            sc, design, episodes=episodes, seed=seed, perturbations=perts, progress=tick
+        )
+
+
+def _print_simulation(
+    dom: Domain,
+    sc: DomainScenario,
+    design: Design,
+    s: int,
+    perts: list[Perturbation],
+    episodes: int,
+    frame: Any,
+    output: Path,
+    pictures: dict[str, str],
+    json_out: bool,
+) -> None:
+    """The summary of ``simulate``: JSON, or a line of rows and failures and the pictures."""
     counts = frame["failure"].value_counts()
     failures = {f: int(counts.get(f, 0)) for f in dom.failure_names if f}
     summary: dict[str, object] = {
@@ -193,6 +230,22 @@ def _pictures(
         animate_episode(rec, gif_to, perception_m=sc.mass.perception_m)
 
 
+_CrashStopOpt = Annotated[
+    str,
+    typer.Option(
+        "--crash-stop", help="Crash stop in sampled designs: off, on or random (maritime-only)."
+    ),
+]
+_DesignPropOpt = Annotated[
+    list[str] | None,
+    typer.Option(
+        "--property",
+        help="PCTL property (repeatable; default: the scenario's, else the domain's, for "
+        "maritime the paper's).",
+    ),
+]
+
+
 def design(
     scenario_file: Annotated[
         Path,
@@ -213,20 +266,8 @@ def design(
     episodes: Annotated[
         int, typer.Option("--episodes", min=1, help="Simulated episodes per design.")
     ] = 128,
-    crash_stop: Annotated[
-        str,
-        typer.Option(
-            "--crash-stop", help="Crash stop in sampled designs: off, on or random (maritime-only)."
-        ),
-    ] = "off",
-    prop: Annotated[
-        list[str] | None,
-        typer.Option(
-            "--property",
-            help="PCTL property (repeatable; default: the scenario's, else the domain's, for "
-            "maritime the paper's).",
-        ),
-    ] = None,
+    crash_stop: _CrashStopOpt = "off",
+    prop: _DesignPropOpt = None,
     workers: WorkersOpt = None,
     scheduler: SchedulerOpt = None,
     json_out: Annotated[bool, typer.Option("--json", help="Machine-readable report.")] = False,
@@ -236,7 +277,7 @@ def design(
     The designs are independent: --workers N (default 1) evaluates them in N local processes
     and --scheduler on a Dask cluster, with the same report.
     """
-    from save_odd.domain.study import format_param, run_designs
+    from save_odd.domain.study import run_designs
     from save_odd.io.atomic import atomic_outputs
     from save_odd.io.numbers import SEED
 
@@ -249,11 +290,7 @@ def design(
     maritime_only(dom, scenario_file, {"--crash-stop": crash_stop != "off"})
     if not sc.odd_path().exists():
         raise ScenarioError(f"{scenario_file}: odd file {sc.odd_path()} does not exist")
-    chosen: list[Design] | None = None
-    if crash_stop != "off":
-        from save_odd.maritime.designs import sampled_controllers
-
-        chosen = list(sampled_controllers(controllers, seed, modes[crash_stop]))
+    chosen = _crash_stop_designs(modes[crash_stop], controllers, seed)
     per = episodes * sc.steps
     with atomic_outputs() as outputs, progress_bar(json_out) as progress:
         runner = None
@@ -280,6 +317,25 @@ def design(
             ),
             run_tasks=runner,
         )
+    _print_designs(dom, report, output, json_out)
+
+
+def _crash_stop_designs(mode: bool | None, controllers: int, seed: int) -> list[Design] | None:
+    """Maritime designs sampled with crash stop on (True) or at random (None).
+
+    False: None, and the domain samples its own designs.
+    """
+    if mode is False:
+        return None
+    from save_odd.maritime.designs import sampled_controllers
+
+    return list(sampled_controllers(controllers, seed, mode))
+
+
+def _print_designs(dom: Domain, report: Any, output: Path, json_out: bool) -> None:
+    """The report of ``design``: JSON, or a table of the designs and the safe ones."""
+    from save_odd.domain.study import format_param
+
     if json_out:
         print_json(report.to_dict())
         return
@@ -302,6 +358,28 @@ def design(
     console.print(f"safe designs: {safe}; report and SCGs in {output}/")
 
 
+_DeployPerturbOpt = Annotated[
+    list[str] | None,
+    typer.Option(
+        "--perturb",
+        help="Perturbation in the domain's form (repeatable; default: the scenario's, else "
+        "the domain's, for maritime NAME:FACTOR@TIME " + ", ".join(DEFAULT_PERTURBATIONS) + ").",
+    ),
+]
+_MitigationOpt = Annotated[
+    str | None,
+    typer.Option(
+        "--mitigation",
+        help="What an episode heading into a blocked situation does: one of the domain's "
+        "mitigations (default: the domain's). Maritime (default slow-down): slow-down (at "
+        "most half cruise speed), starboard (alter course 30 deg to starboard), crash-stop "
+        "(full astern), controller (the selected controller only), or predictive (rolls "
+        "each manoeuvre forward with the simulator and takes one that keeps out of the "
+        "blocked situations, crash stop if none does, held with hysteresis).",
+    ),
+]
+
+
 def deploy(
     scenario_file: Annotated[
         Path, typer.Argument(help="Deployment scenario (YAML; its domain: names the case study).")
@@ -310,17 +388,9 @@ def deploy(
         str,
         typer.Option("--designs", help="`save-odd design` folder, or `auto` to make a small one."),
     ] = "auto",
-    seeds: Annotated[int, typer.Option("--seeds", min=1, help="Parallel episodes.")] = 20,
-    perturb: Annotated[
-        list[str] | None,
-        typer.Option(
-            "--perturb",
-            help="Perturbation in the domain's form (repeatable; default: the scenario's, else "
-            "the domain's, for maritime NAME:FACTOR@TIME "
-            + ", ".join(DEFAULT_PERTURBATIONS)
-            + ").",
-        ),
-    ] = None,
+    ships: ShipsOpt = None,
+    seeds: SeedsAliasOpt = None,
+    perturb: _DeployPerturbOpt = None,
     out: Annotated[Path, typer.Option("--out", help="Run folder.")] = Path("runs/deploy"),
     seed: Annotated[
         int | None, typer.Option("--seed", help="Simulation seed (default: the scenario's).")
@@ -329,35 +399,24 @@ def deploy(
         int | None, typer.Option("--steps", min=1, help="Steps (default: the horizon).")
     ] = None,
     prop: LoopPropOpt = None,
-    mitigation: Annotated[
-        str | None,
-        typer.Option(
-            "--mitigation",
-            help="What an episode heading into a blocked situation does: one of the domain's "
-            "mitigations (default: the domain's). Maritime (default slow-down): slow-down (at "
-            "most half cruise speed), starboard (alter course 30 deg to starboard), crash-stop "
-            "(full astern), controller (the selected controller only), or predictive (rolls "
-            "each manoeuvre forward with the simulator and takes one that keeps out of the "
-            "blocked situations, crash stop if none does, held with hysteresis).",
-        ),
-    ] = None,
+    mitigation: _MitigationOpt = None,
     forgetting: ForgettingOpt = None,
     max_sinks: MaxSinksOpt = None,
     check_every: CheckEveryOpt = None,
     json_out: Annotated[bool, typer.Option("--json", help="Print metrics.json.")] = False,
 ) -> None:
     """Run the design-time controller (baseline) and SAVE on the same seeds and perturbations."""
-    from save_odd.domain.defaults import DESIGNS_FOLDER, MAX_STEPS
+    from save_odd.domain.defaults import MAX_STEPS
     from save_odd.domain.deploy import (
-        auto_designs,
         check_mitigation,
         deploy_config,
         deploy_perturbations,
-        load_portfolio,
         run_deploy,
     )
     from save_odd.io.numbers import SEED, check_option
 
+    ships = ships_from(ships, seeds, 20)
+    check_option(ships, "--ships", ge=1, integer=True)
     if seed is not None:
         SEED.check(seed, "--seed")
     if forgetting is not None:
@@ -367,7 +426,9 @@ def deploy(
     if check_every is not None:
         check_option(check_every, "--check-every", ge=0)
     dom, sc = read_scenario_file(scenario_file)
-    action = check_mitigation(dom, mitigation or dom.default_mitigation, option="--mitigation")
+    chosen_mitigation = check_mitigation(
+        dom, mitigation or dom.default_mitigation, option="--mitigation"
+    )
     config = deploy_config(
         dom,
         sc,
@@ -376,13 +437,7 @@ def deploy(
         max_sinks=max_sinks,
         check_every=check_every,
     )
-    if designs == "auto":
-        with err_console.status(
-            f"designing {dom.name} controllers (auto: 4 designs x 16 episodes)"
-        ):
-            portfolio = auto_designs(dom, sc, out / DESIGNS_FOLDER, properties=config.properties)
-    else:
-        portfolio = load_portfolio(dom, designs)
+    portfolio = _portfolio(dom, sc, designs, out, config.properties)
     perts = deploy_perturbations(dom, sc, perturb or [])
     n = sc.steps if steps is None else steps
     progress = progress_bar(json_out)
@@ -393,15 +448,30 @@ def deploy(
             sc,
             portfolio,
             out,
-            seeds=seeds,
+            seeds=ships,
             seed=seed,
             steps=n,
             perturbations=perts,
             config=config,
-            mitigation=action,
+            mitigation=chosen_mitigation,
             progress=lambda arm, done, total: progress.update(tasks[arm], completed=done),
         )
-    m = result.metrics
+    _print_deploy(dom, result.metrics, ships, out, json_out)
+
+
+def _portfolio(dom: Domain, sc: DomainScenario, designs: str, out: Path, properties: Any) -> Any:
+    """The designs ``deploy`` switches between: a ``design`` folder, or ``auto`` made in ``out``."""
+    from save_odd.domain.defaults import DESIGNS_FOLDER
+    from save_odd.domain.deploy import auto_designs, load_portfolio
+
+    if designs != "auto":
+        return load_portfolio(dom, designs)
+    with err_console.status(f"designing {dom.name} controllers (auto: 4 designs x 16 episodes)"):
+        return auto_designs(dom, sc, out / DESIGNS_FOLDER, properties=properties)
+
+
+def _print_deploy(dom: Domain, m: dict[str, Any], ships: int, out: Path, json_out: bool) -> None:
+    """The metrics of ``deploy``: JSON, or failures, first violations and latency."""
     if json_out:
         print_json(m)
         return
@@ -412,7 +482,7 @@ def deploy(
         return " ".join(f"{f} {arm[f]}" for f in names)
 
     console.print(
-        f"{seeds} seeds, {', '.join(m['perturbations'])}: "
+        f"{ships} ships, {', '.join(m['perturbations'])}: "
         f"baseline {counts(b)} violations {b['violations']}; "
         f"SAVE {counts(s)} violations {s['violations']} "
         f"adaptations {s['adaptations']} (mitigation {m['mitigation']})"

@@ -24,10 +24,13 @@ from save_odd.cli.common import (
     MaxSinksOpt,
     OutOpt,
     SchedulerOpt,
+    SeedsAliasOpt,
+    ShipsOpt,
     WorkersOpt,
     executor_from,
     progress_bar,
     save_experiment,
+    ships_from,
 )
 
 __all__ = [
@@ -44,7 +47,7 @@ __all__ = [
 ]
 
 
-QUICK = {"designs": 3, "episodes": 8, "seeds": 4, "rq3_max": 100}
+QUICK = {"designs": 3, "episodes": 8, "ships": 4, "rq3_max": 100}
 """The sizes of ``save-odd demo --quick``: every stage runs, on little data."""
 
 
@@ -181,7 +184,7 @@ def _campaign_spec(
     designs: str,
     out: Path,
     *,
-    seeds: int,
+    ships: int,
     seed: int,
     steps: int | None,
     mitigation: list[str] | None,
@@ -198,7 +201,7 @@ def _campaign_spec(
     from save_odd.experiments.campaign import CampaignSpec
     from save_odd.io.numbers import SEED, check_option
 
-    check_option(seeds, "--seeds", ge=1, integer=True)
+    check_option(ships, "--ships", ge=1, integer=True)
     SEED.check(seed, "--seed")
     if steps is not None:
         check_option(steps, "--steps", ge=1, le=MAX_STEPS, integer=True)
@@ -227,7 +230,7 @@ def _campaign_spec(
     return CampaignSpec(
         scenario=str(deployment.resolve()),
         designs=str(folder.resolve()),
-        ships=seeds,
+        ships=ships,
         seed=seed,
         steps=steps,
         perturbations=tuple(specs),
@@ -247,10 +250,6 @@ ReplicatesOpt = Annotated[
         help="Independent deployments (each its own fleet and knowledge base; the statistics "
         "are over these).",
     ),
-]
-ShipsOpt = Annotated[
-    int,
-    typer.Option("--seeds", help="Ship-episodes per replicate (one fleet, one knowledge base)."),
 ]
 CampaignSeedOpt = Annotated[
     int, typer.Option("--seed", help="Campaign seed (replicate seeds via numpy SeedSequence).")
@@ -274,7 +273,8 @@ def rq2_command(
     deployment: DeploymentOpt = Path("examples/maritime/deployment.yaml"),
     designs: DesignsOpt = "auto",
     replicates: ReplicatesOpt = 10,
-    seeds: ShipsOpt = 20,
+    ships: ShipsOpt = None,
+    seeds: SeedsAliasOpt = None,
     seed: CampaignSeedOpt = 0,
     steps: StepsOpt = None,
     mitigation: MitigationOpt = None,
@@ -289,7 +289,7 @@ def rq2_command(
 ) -> None:
     """RQ2: baseline vs SAVE failure rates over independent replicates, with 95 % intervals.
 
-    Every replicate is one deployment of --seeds ships on its own seed; the baseline and each
+    Every replicate is one deployment of --ships ships on its own seed; the baseline and each
     SAVE arm run on the same seeds, so the difference is paired by replicate. A rerun with the
     same --out skips the replicates already written.
     """
@@ -297,13 +297,14 @@ def rq2_command(
     from save_odd.experiments.rq2 import run_rq2
     from save_odd.io.numbers import check_option
 
+    ships = ships_from(ships, seeds, 20)
     check_option(replicates, "--replicates", ge=1, integer=True)
     executor = executor_from(workers, scheduler, default=default_workers())
     spec = _campaign_spec(
         deployment,
         designs,
         out,
-        seeds=seeds,
+        ships=ships,
         seed=seed,
         steps=steps,
         mitigation=mitigation,
@@ -356,6 +357,17 @@ def print_rq2(summary: dict[str, Any]) -> None:
         )
 
 
+def _strength_grid(strengths: str) -> list[float]:
+    """The factors of ``--strengths`` (one line and exit 2 when they are not numbers)."""
+    try:
+        grid = [float(x) for x in strengths.split(",") if x.strip()]
+    except ValueError:
+        fail(f"--strengths must be comma-separated numbers, got {strengths!r}")
+    if not grid:
+        fail("--strengths: give at least one factor")
+    return grid
+
+
 def sweep_command(
     perturbation: Annotated[
         str, typer.Option("--perturbation", help="What is swept: speedup, crowd, reckless...")
@@ -367,7 +379,8 @@ def sweep_command(
     deployment: DeploymentOpt = Path("examples/maritime/deployment.yaml"),
     designs: DesignsOpt = "auto",
     replicates: ReplicatesOpt = 10,
-    seeds: ShipsOpt = 20,
+    ships: ShipsOpt = None,
+    seeds: SeedsAliasOpt = None,
     seed: CampaignSeedOpt = 0,
     steps: StepsOpt = None,
     mitigation: MitigationOpt = None,
@@ -391,20 +404,16 @@ def sweep_command(
     from save_odd.experiments.sweep import run_sweep
     from save_odd.io.numbers import check_option
 
+    ships = ships_from(ships, seeds, 20)
     check_option(replicates, "--replicates", ge=1, integer=True)
     check_option(at, "--at", ge=0)
-    try:
-        grid = [float(x) for x in strengths.split(",") if x.strip()]
-    except ValueError:
-        fail(f"--strengths must be comma-separated numbers, got {strengths!r}")
-    if not grid:
-        fail("--strengths: give at least one factor")
+    grid = _strength_grid(strengths)
     executor = executor_from(workers, scheduler, default=default_workers())
     spec = _campaign_spec(
         deployment,
         designs,
         out,
-        seeds=seeds,
+        ships=ships,
         seed=seed,
         steps=steps,
         mitigation=mitigation,
@@ -431,8 +440,15 @@ def sweep_command(
     if json_out:
         print_json(data)
         return
+    _print_sweep(data, perturbation, at, replicates, ships, out)
+
+
+def _print_sweep(
+    data: Any, perturbation: str, at: float, replicates: int, ships: int, out: Path
+) -> None:
+    """The table of ``sweep``: each strength's rates, their difference and its p-value."""
     tab = Table(
-        title=f"sweep of {perturbation} from t = {at:g} s: {replicates} replicates x {seeds} "
+        title=f"sweep of {perturbation} from t = {at:g} s: {replicates} replicates x {ships} "
         "ships per strength, failures per ship-episode, 95 % t intervals"
     )
     arms = list(data["points"][0]["arms"])
@@ -574,7 +590,8 @@ def demo_command(
     out: Annotated[Path, typer.Option(help="Run folder.")] = Path("runs/demo"),
     designs: Annotated[int, typer.Option(help="Controller designs sampled.")] = 8,
     episodes: Annotated[int, typer.Option(help="Simulated episodes per design.")] = 32,
-    seeds: Annotated[int, typer.Option(help="Deployment episodes (seeds).")] = 20,
+    ships: ShipsOpt = None,
+    seeds: SeedsAliasOpt = None,
     seed: Annotated[int, typer.Option()] = 0,
     quick: Annotated[
         bool,
@@ -582,7 +599,7 @@ def demo_command(
             "--quick",
             help="A short run of every stage (CI's smoke test): "
             f"{QUICK['designs']} designs x {QUICK['episodes']} episodes, "
-            f"{QUICK['seeds']} deployment seeds, RQ3 up to {QUICK['rq3_max']} situations.",
+            f"{QUICK['ships']} deployment ships, RQ3 up to {QUICK['rq3_max']} situations.",
         ),
     ] = False,
     domain: Annotated[
@@ -603,15 +620,16 @@ def demo_command(
     from save_odd.experiments.case_study import run_case_study
     from save_odd.io.numbers import SEED, check_option
 
-    for value, name in ((designs, "--designs"), (episodes, "--episodes"), (seeds, "--seeds")):
+    ships = ships_from(ships, seeds, 20)
+    for value, name in ((designs, "--designs"), (episodes, "--episodes"), (ships, "--ships")):
         check_option(value, name, ge=1, integer=True)
     SEED.check(seed, "--seed")
     rq3_max = 500
     if quick:
-        designs, episodes, seeds, rq3_max = (
+        designs, episodes, ships, rq3_max = (
             QUICK["designs"],
             QUICK["episodes"],
-            QUICK["seeds"],
+            QUICK["ships"],
             QUICK["rq3_max"],
         )
 
@@ -627,11 +645,16 @@ def demo_command(
             deployment_path=Path("examples") / domain / "deployment.yaml",
             designs=designs,
             episodes=episodes,
-            seeds=seeds,
+            seeds=ships,
             seed=seed,
             rq3_max=rq3_max,
             progress=tick,
         )
+    _print_case_study(study, ships, json_out)
+
+
+def _print_case_study(study: Any, ships: int, json_out: bool) -> None:
+    """The summary of ``demo``: designs, timeline, deployment, times, what was skipped."""
     s = study.summary()
     if json_out:
         print_json(s)
@@ -648,7 +671,7 @@ def demo_command(
     b, v = s["baseline"], s["save"]
     console.print(
         styled("deployment", "bold"),
-        f" ({seeds} seeds): baseline f1 {b['f1']} f2 {b['f2']}; "
+        f" ({ships} ships): baseline f1 {b['f1']} f2 {b['f2']}; "
         f"SAVE f1 {v['f1']} f2 {v['f2']}, {v['adaptations']} adaptations",
         sep="",
     )

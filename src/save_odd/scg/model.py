@@ -2,11 +2,11 @@
 
 from __future__ import annotations
 
-from collections.abc import Container, Iterable, Mapping, Sequence
+from collections.abc import Callable, Container, Iterable, Mapping, Sequence
 from dataclasses import dataclass, field, fields, replace
 from functools import cached_property
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, cast
 
 import numpy as np
 import numpy.typing as npt
@@ -69,7 +69,6 @@ from save_odd.scg.storage import (
 if TYPE_CHECKING:
     import pandas as pd
 
-    from save_odd.scg.traces import CountMode
 
 if TYPE_CHECKING:
     import scipy.sparse as sp
@@ -85,11 +84,31 @@ __all__ = [
     "Layout",
     "choose_storage",
     "count_storage",
+    "register_io",
     "storage_layout",
 ]
 
 PRIOR_DOMINATED_SHOWN = 5
 """How many prior-dominated situations a summary names (the count covers them all)."""
+
+_READERS_AND_WRITERS: dict[str, Callable[..., Any]] = {}
+"""The free functions behind the model's I/O delegates (``load``, ``save``, ``from_csv``,
+``from_traces``), by name. The model does no I/O and imports no reader or writer: the modules
+that define them register them here (:func:`register_io`) when imported, which
+:mod:`save_odd.scg` does before any of its modules can be used, so that no module of the
+package both imports the model and is imported by it."""
+
+
+def register_io(function: Callable[..., Any]) -> None:
+    """Back the model's I/O delegate of the same name with ``function`` (a reader or writer)."""
+    _READERS_AND_WRITERS[function.__name__] = function
+
+
+def _delegate(name: str) -> Callable[..., Any]:
+    try:
+        return _READERS_AND_WRITERS[name]
+    except KeyError:  # pragma: no cover - save_odd.scg registers every one on import
+        raise ModelError(f"no {name} registered: import save_odd.scg first") from None
 
 
 @dataclass(frozen=True, eq=False)
@@ -309,60 +328,28 @@ class AugmentedSCG:
 
     @classmethod
     def from_traces(
-        cls,
-        odd: ODD,
-        traces: str | Path | pd.DataFrame,
-        *,
-        estimator: EstimatorName = "bayes",
-        alpha: float = 1.0,
-        count: CountMode = "ticks",
-        unseen: UnseenPolicy = "self-loop",
-        prior: AugmentedSCG | None = None,
-        prior_weight: float | None = None,
-        prior_support: PriorSupport = "all",
+        cls, odd: ODD, traces: str | Path | pd.DataFrame, **options: Any
     ) -> AugmentedSCG:
-        """Learn from trace rows (CSV, Parquet or a DataFrame) of the ODD's situations.
+        """Learn from trace rows: :func:`save_odd.scg.traces.learn_scg`, whose options these are.
 
-        ``prior_support`` as for :meth:`from_counts`.
+        ``estimator``, ``alpha``, ``count``, ``unseen``, ``prior``, ``prior_weight`` and
+        ``prior_support``, as for :meth:`from_counts`.
         """
-        from save_odd.scg.traces import count_transitions
-
-        source = str(traces) if isinstance(traces, str | Path) else "<DataFrame>"
-        counted = count_transitions(odd, traces, count=count, source=source)  # files streamed
-        return cls.from_counts(
-            counted.counts,
-            situations=GridStates(odd.grid, "id"),
-            failures=odd.failures,
-            estimator=estimator,
-            alpha=alpha,
-            unseen=unseen,
-            prior=prior,
-            prior_weight=prior_weight,
-            names=GridStates(odd.grid, "name"),
-            odd=odd,
-            out_of_odd_rows=counted.out_of_odd_rows,
-            prior_support=prior_support,
-        )
+        return cast(AugmentedSCG, _delegate("learn_scg")(odd, traces, **options))
 
     @classmethod
     def from_csv(cls, path: str | Path) -> AugmentedSCG:
-        """Read the authors' ``Situation,Next,Probability`` or count-matrix CSV."""
-        from save_odd.scg.formats import read_authors_csv
-
-        return read_authors_csv(path)
+        """The authors' CSV: :func:`save_odd.scg.formats.read_authors_csv`."""
+        return cast(AugmentedSCG, _delegate("read_authors_csv")(path))
 
     @classmethod
     def load(cls, path: str | Path) -> AugmentedSCG:
-        """Read our versioned format: binary when the name ends in ``.npz``, JSON otherwise."""
-        from save_odd.scg.formats import read_scg
-
-        return read_scg(path)
+        """Our versioned format: :func:`save_odd.scg.formats.read_scg`."""
+        return cast(AugmentedSCG, _delegate("read_scg")(path))
 
     def save(self, path: str | Path) -> None:
-        """Write our versioned format by the name: ``.npz`` binary, JSON otherwise (exact)."""
-        from save_odd.scg.formats import write_scg
-
-        write_scg(self, path)
+        """Our versioned format by the name: :func:`save_odd.scg.formats.write_scg`."""
+        _delegate("write_scg")(self, path)
 
     # -- shape and lookup ------------------------------------------------------------------------
     @cached_property
@@ -594,15 +581,7 @@ class AugmentedSCG:
             dense_counts = isinstance(self.matrix, np.ndarray)
             shape = (self.n_states, self.n_states)
             old = np.zeros(shape) if dense_counts else sp.csr_array(shape, dtype=np.float64)
-        cols, vals = count_row(old, i)
-        vals = vals * forgetting
-        at = np.searchsorted(cols, j)
-        if at < cols.size and cols[at] == j:
-            vals[at] += n
-        else:
-            cols, vals = np.insert(cols, at, j), np.insert(vals, at, float(n))
-        keep = vals != 0
-        cols, vals = cols[keep], vals[keep]
+        cols, vals = _observed_row(old, i, j, n, forgetting)
         counts = replace_count_row(old, i, cols, vals)
         with_support = config.name == "bayes" and self.prior is None and config.support != "all"
         if with_support:
@@ -615,6 +594,36 @@ class AugmentedSCG:
             p_cols, p_vals = _pseudo_row(pseudo, i)
             spread_i, weights = float(pseudo.spread[i]), pseudo.weights
         mass = float(p_vals.sum()) + spread_i * float(weights.sum())
+        pseudo_row = (p_cols, p_vals, spread_i, weights)
+        matrix, unseen = self._reestimated(i, cols, vals, config, pseudo_row, with_support)
+        if self.situations[i] in self.sinks:
+            matrix = make_absorbing(matrix, np.array([i], dtype=np.int64))
+        total = float(vals.sum())
+        dominated = not unseen and config.name == "bayes" and mass > total
+        out = self._derive(
+            matrix=matrix,
+            counts=counts,
+            estimator=config,
+            unseen=self._toggled(self.unseen, i, unseen),
+        )
+        out.__dict__["prior_dominated"] = self._toggled(self.prior_dominated, i, dominated)
+        return out
+
+    def _reestimated(
+        self,
+        i: int,
+        cols: npt.NDArray[np.int64],
+        vals: npt.NDArray[np.float64],
+        config: EstimatorConfig,
+        pseudo_row: tuple[Any, Any, float, Any],
+        with_support: bool,
+    ) -> tuple[Matrix, bool]:
+        """The matrix with row ``i`` estimated again from its counts ``(cols, vals)``.
+
+        ``pseudo_row`` is the row's pseudo-counts: explicit columns and values, then the
+        rank-one spread and weights. Returns the matrix and whether the row is unseen.
+        """
+        p_cols, p_vals, spread_i, weights = pseudo_row
         matrix: Matrix
         if isinstance(self.matrix, np.ndarray):
             dense_counts_row = np.zeros((1, self.n_states))
@@ -648,18 +657,7 @@ class AugmentedSCG:
                 matrix = SparsePlusRankOne(sparse, spread, weights)
             else:
                 matrix = replace_csr_row(self.matrix, i, r_cols, r_vals)
-        if self.situations[i] in self.sinks:
-            matrix = make_absorbing(matrix, np.array([i], dtype=np.int64))
-        total = float(vals.sum())
-        dominated = not unseen and config.name == "bayes" and mass > total
-        out = self._derive(
-            matrix=matrix,
-            counts=counts,
-            estimator=config,
-            unseen=self._toggled(self.unseen, i, unseen),
-        )
-        out.__dict__["prior_dominated"] = self._toggled(self.prior_dominated, i, dominated)
-        return out
+        return matrix, unseen
 
     def _toggled(self, names: tuple[str, ...], i: int, member: bool) -> tuple[str, ...]:
         """``names`` (situations in model order) with situation ``i`` in or out: O(len(names))."""
@@ -832,6 +830,24 @@ def _prior_rows(matrix: Matrix, n_situations: int) -> Matrix:
     if isinstance(matrix, np.ndarray):
         return np.asarray(matrix[:n_situations], dtype=np.float64)
     return sp.csr_array(matrix[:n_situations])
+
+
+def _observed_row(
+    old: Any, i: int, j: int, n: float, forgetting: float
+) -> tuple[npt.NDArray[np.int64], npt.NDArray[np.float64]]:
+    """Row ``i`` of the counts ``old`` faded by ``forgetting``, plus ``n`` at column ``j``.
+
+    Returns the sorted columns and values, zeros dropped.
+    """
+    cols, vals = count_row(old, i)
+    vals = vals * forgetting
+    at = np.searchsorted(cols, j)
+    if at < cols.size and cols[at] == j:
+        vals[at] += n
+    else:
+        cols, vals = np.insert(cols, at, j), np.insert(vals, at, float(n))
+    keep = vals != 0
+    return cols[keep], vals[keep]
 
 
 def _pseudo_row(
