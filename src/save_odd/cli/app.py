@@ -14,6 +14,7 @@ from rich.text import Text
 from save_odd.errors import OptionError, SaveOddError
 
 __all__ = [
+    "Terminated",
     "app",
     "choice",
     "console",
@@ -79,16 +80,51 @@ def fail(message: str, code: int = 2) -> NoReturn:
     raise SystemExit(code)
 
 
+class Terminated(BaseException):
+    """SIGTERM arrived: unwinds like Ctrl-C (pools stop their workers, files stay whole)."""
+
+
+def _terminate(signum: int, frame: object) -> NoReturn:
+    raise Terminated
+
+
+def _catch_sigterm() -> Any:
+    """Turn SIGTERM into :class:`Terminated` while the command runs; the old handler back."""
+    import signal
+    import threading
+
+    if threading.current_thread() is not threading.main_thread():
+        return None
+    if signal.getsignal(signal.SIGTERM) is not signal.SIG_DFL:
+        return None  # someone (a test harness, an embedding program) handles it already
+    return signal.signal(signal.SIGTERM, _terminate)
+
+
 def run_app(argv: list[str] | None = None) -> int:
     """Run the CLI; bad input of any kind becomes one line on stderr and exit code 2.
 
     That covers a :class:`SaveOddError`, a usage error (a missing or malformed option, shown
     as ``error: Invalid value for '--episodes': ...``) and a file that cannot be read or
     written. Anything else is a bug: one line and exit code 3 (``SAVE_ODD_DEBUG=1`` shows the
-    traceback).
+    traceback). SIGTERM unwinds the command (worker pools are stopped) and exits 143 with one
+    line.
     """
+    import signal
+
+    previous = _catch_sigterm()
+    try:
+        return _run(argv)
+    finally:
+        if previous is not None:
+            signal.signal(signal.SIGTERM, previous)
+
+
+def _run(argv: list[str] | None) -> int:
     try:
         result = app(args=argv, prog_name="save-odd", standalone_mode=False)
+    except Terminated:
+        _error_line("terminated by SIGTERM (finished results are kept; a rerun resumes)")
+        return 143
     except SaveOddError as exc:
         _error_line(str(exc))
         return 2

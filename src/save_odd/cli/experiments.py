@@ -297,35 +297,37 @@ def rq2_command(
     SAVE arm run on the same seeds, so the difference is paired by replicate. A rerun with the
     same --out skips the replicates already written.
     """
+    from save_odd.experiments.campaign import folder_lock
     from save_odd.experiments.executor import default_workers
     from save_odd.experiments.rq2 import run_rq2
     from save_odd.io.numbers import check_option
 
     check_option(replicates, "--replicates", ge=1, integer=True)
     executor = executor_from(workers, scheduler, default=default_workers())
-    spec = _campaign_spec(
-        deployment,
-        designs,
-        out,
-        seeds=seeds,
-        seed=seed,
-        steps=steps,
-        mitigation=mitigation,
-        perturb=perturb,
-        prop=prop,
-        forgetting=forgetting,
-        max_sinks=max_sinks,
-        quiet=json_out,
-    )
-    with progress_bar(json_out) as progress:
-        task = progress.add_task(f"replicates ({executor.describe()})", total=replicates)
-        summary = run_rq2(
-            spec,
+    with folder_lock(out):  # before auto designs are made in it: a second campaign refuses
+        spec = _campaign_spec(
+            deployment,
+            designs,
             out,
-            replicates,
-            executor=executor,
-            progress=lambda done, total: progress.update(task, completed=done, total=total),
+            seeds=seeds,
+            seed=seed,
+            steps=steps,
+            mitigation=mitigation,
+            perturb=perturb,
+            prop=prop,
+            forgetting=forgetting,
+            max_sinks=max_sinks,
+            quiet=json_out,
         )
+        with progress_bar(json_out) as progress:
+            task = progress.add_task(f"replicates ({executor.describe()})", total=replicates)
+            summary = run_rq2(
+                spec,
+                out,
+                replicates,
+                executor=executor,
+                progress=lambda done, total: progress.update(task, completed=done, total=total),
+            )
     if json_out:
         print_json(summary)
         return
@@ -391,6 +393,7 @@ def sweep_command(
     The scenario's own perturbation of that name is replaced by the swept one; the others
     stay. Writes sweep.json and sweep.png (baseline and SAVE with 95 % bands).
     """
+    from save_odd.experiments.campaign import folder_lock
     from save_odd.experiments.executor import default_workers
     from save_odd.experiments.sweep import run_sweep
     from save_odd.io.numbers import check_option
@@ -404,34 +407,35 @@ def sweep_command(
     if not grid:
         fail("--strengths: give at least one factor")
     executor = executor_from(workers, scheduler, default=default_workers())
-    spec = _campaign_spec(
-        deployment,
-        designs,
-        out,
-        seeds=seeds,
-        seed=seed,
-        steps=steps,
-        mitigation=mitigation,
-        perturb=perturb,
-        prop=prop,
-        forgetting=forgetting,
-        max_sinks=max_sinks,
-        quiet=json_out,
-    )
-    with progress_bar(json_out) as progress:
-        task = progress.add_task(
-            f"replicates ({executor.describe()})", total=replicates * len(grid)
-        )
-        data = run_sweep(
-            spec,
+    with folder_lock(out):  # the sweep's root: its auto designs and every strength's folder
+        spec = _campaign_spec(
+            deployment,
+            designs,
             out,
-            name=perturbation,
-            strengths=grid,
-            at_s=at,
-            replicates=replicates,
-            executor=executor,
-            progress=lambda done, total: progress.update(task, completed=done, total=total),
+            seeds=seeds,
+            seed=seed,
+            steps=steps,
+            mitigation=mitigation,
+            perturb=perturb,
+            prop=prop,
+            forgetting=forgetting,
+            max_sinks=max_sinks,
+            quiet=json_out,
         )
+        with progress_bar(json_out) as progress:
+            task = progress.add_task(
+                f"replicates ({executor.describe()})", total=replicates * len(grid)
+            )
+            data = run_sweep(
+                spec,
+                out,
+                name=perturbation,
+                strengths=grid,
+                at_s=at,
+                replicates=replicates,
+                executor=executor,
+                progress=lambda done, total: progress.update(task, completed=done, total=total),
+            )
     if json_out:
         print_json(data)
         return

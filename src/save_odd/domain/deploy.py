@@ -14,6 +14,7 @@ from numpy.typing import NDArray
 
 from save_odd.domain.protocol import Design, Domain, DomainScenario, Perturbation
 from save_odd.errors import ScenarioError
+from save_odd.io.json_input import read_json_file
 from save_odd.odd import ODD
 from save_odd.runtime import Decision, MapeLoop, Observation, RecordingSystem, RuntimeConfig
 from save_odd.scg import AugmentedSCG
@@ -68,7 +69,7 @@ def load_portfolio(domain: Domain, folder: str | Path) -> Portfolio:
     if not report.is_file():
         raise ScenarioError(f"{root}: no report.json (not a `save-odd design` folder)")
     try:
-        data = json.loads(report.read_text(encoding="utf-8"))
+        data = read_json_file(report, what="design report", error=ScenarioError)
         rows = data["designs"]
     except (ValueError, KeyError, TypeError) as exc:
         raise ScenarioError(f"{report}: unreadable design report ({exc})") from None

@@ -2,10 +2,14 @@
 
 from __future__ import annotations
 
+import contextlib
+import hashlib
 import json
+import math
+import os
 import tempfile
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from dataclasses import asdict, dataclass, field, fields
 from pathlib import Path
 from typing import Any
@@ -15,11 +19,15 @@ from save_odd.experiments.executor import Executor, run_tasks
 
 __all__ = [
     "CAMPAIGN_FILE",
+    "LOCK_FILE",
     "REPLICATES_DIR",
     "CampaignSpec",
     "ReplicateTask",
     "arm_names",
+    "campaign_id",
+    "folder_lock",
     "load_replicates",
+    "replicate_problem",
     "replicate_seed",
     "run_campaigns",
     "run_replicate",
@@ -30,6 +38,10 @@ CAMPAIGN_FILE = "campaign.json"
 
 REPLICATES_DIR = "replicates"
 """Sub-folder of the run folder with one ``rNNNNN.json`` per finished replicate."""
+
+LOCK_FILE = ".campaign.lock"
+"""File of the run folder locked (``flock``) while a campaign runs in it; it holds the
+process id of the campaign that has it. The lock goes with the process, however it ends."""
 
 
 def replicate_seed(seed: int, index: int) -> int:
@@ -143,7 +155,8 @@ def run_replicate(task: ReplicateTask) -> dict[str, Any]:
     """Run one independent deployment (its own knowledge bases, in a temporary folder).
 
     Returns:
-        ``{"index", "seed", "ships", "steps", "ship_hours", "arms": {arm: {"f1", "f2",
+        ``{"campaign" (:func:`campaign_id`), "index", "seed", "ships", "steps", "ship_hours",
+        "arms": {arm: {"f1", "f2",
         "failures", ...}}, "wall_s"}``; the baseline comes from the first mitigation's run
         (every run simulates it on the same seed).
     """
@@ -192,6 +205,7 @@ def run_replicate(task: ReplicateTask) -> dict[str, Any]:
                 arms["baseline"] = _arm(m["baseline"], names)
             arms[name] = _arm(m["save"], names)
     return {
+        "campaign": campaign_id(spec),
         "index": task.index,
         "seed": seed,
         "ships": spec.ships,
@@ -213,17 +227,136 @@ def _replicate_path(out: Path, index: int) -> Path:
     return out / REPLICATES_DIR / f"r{index:05d}.json"
 
 
+def campaign_id(spec: CampaignSpec) -> str:
+    """A short hash of everything a replicate's result depends on (the spec, less ``extra``).
+
+    Every replicate file carries it, so a folder's replicates are only reused by the
+    campaign that made them, even after ``campaign.json`` is removed or replaced.
+
+    >>> a = CampaignSpec("s.yaml", "d", ships=2)
+    >>> campaign_id(a) == campaign_id(CampaignSpec("s.yaml", "d", ships=2, extra={"x": 1}))
+    True
+    >>> campaign_id(a) == campaign_id(CampaignSpec("s.yaml", "d", ships=3))
+    False
+    """
+    data = {k: v for k, v in spec.to_dict().items() if k != "extra"}
+    text = json.dumps(data, sort_keys=True, separators=(",", ":"))
+    return hashlib.sha256(text.encode("utf-8")).hexdigest()[:16]
+
+
+_HELD: set[Path] = set()
+"""Run folders whose lock this process holds (a nested :func:`folder_lock` is a no-op)."""
+
+
+@contextlib.contextmanager
+def folder_lock(out: Path) -> Iterator[None]:
+    """Hold the run folder's :data:`LOCK_FILE` for as long as the ``with`` block runs.
+
+    Re-entrant within a process; the lock is released when the block ends or the process
+    dies (``flock``), so a killed campaign leaves no stale lock.
+
+    Raises:
+        ExperimentError: Another process holds it (one line naming the folder and that
+            process): two campaigns never write one folder at once.
+    """
+    import fcntl
+
+    key = Path(os.path.realpath(out))
+    if key in _HELD:  # this process holds it already (the CLI locks before making designs)
+        yield
+        return
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        fd = os.open(out / LOCK_FILE, os.O_RDWR | os.O_CREAT | os.O_CLOEXEC, 0o644)
+    except OSError as exc:
+        raise ExperimentError(f"{out}: cannot lock the run folder ({exc.strerror})") from None
+    try:
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            holder = os.read(fd, 32).decode("ascii", "replace").strip() or "unknown"
+            raise ExperimentError(
+                f"{out}: another campaign (process {holder}) is running in this run folder; "
+                "wait for it to finish or use another --out"
+            ) from None
+        os.ftruncate(fd, 0)
+        os.write(fd, f"{os.getpid()}\n".encode("ascii"))
+        _HELD.add(key)
+        try:
+            yield
+        finally:
+            _HELD.discard(key)
+    finally:
+        os.close(fd)
+
+
+def _count(value: Any) -> bool:
+    return isinstance(value, int) and not isinstance(value, bool) and value >= 0
+
+
+def replicate_problem(data: Any, spec: CampaignSpec, index: int) -> str | None:
+    """Why a replicate file's content is not replicate ``index`` of ``spec`` (None: it is).
+
+    Checked: the campaign id, index, seed, ships and steps; every arm of the campaign and
+    no other; failure counts that are whole numbers >= 0 and add up; finite ship-hours.
+    """
+    if not isinstance(data, dict):
+        return f"expected an object, got {type(data).__name__}"
+    expected = {
+        "campaign": campaign_id(spec),
+        "index": index,
+        "seed": replicate_seed(spec.seed, index),
+        "ships": spec.ships,
+    }
+    if spec.steps is not None:
+        expected["steps"] = spec.steps
+    for key, value in expected.items():
+        got = data.get(key)
+        if got != value or isinstance(got, bool):
+            return f"{key} is {got!r}, not {value!r} (another campaign's or damaged)"
+    if not (_count(data.get("steps")) and data["steps"] >= 1):
+        return f"steps is {data.get('steps')!r}, not a whole number >= 1"
+    hours = data.get("ship_hours")
+    if not (isinstance(hours, int | float) and not isinstance(hours, bool)):
+        return f"ship_hours is {hours!r}, not a number"
+    if not (math.isfinite(hours) and hours >= 0):
+        return f"ship_hours is {hours!r}, not a finite number >= 0"
+    perts = data.get("perturbations", [])
+    if not (isinstance(perts, list) and all(isinstance(p, str) for p in perts)):
+        return "perturbations is not a list of text"
+    arms = data.get("arms")
+    if not isinstance(arms, dict) or set(arms) != set(spec.arms()):
+        names = sorted(arms) if isinstance(arms, dict) else arms
+        return f"arms are {names!r}, not {sorted(spec.arms())!r}"
+    for name, arm in arms.items():
+        if not isinstance(arm, dict):
+            return f"arms.{name} is not an object"
+        for key in ("f1", "f2", "failures"):
+            if not _count(arm.get(key)):
+                return f"arms.{name}.{key} is {arm.get(key)!r}, not a count >= 0"
+        for key in _ARM_KEYS:
+            if arm.get(key) is not None and not _count(arm[key]):
+                return f"arms.{name}.{key} is {arm[key]!r}, not a count >= 0"
+        failures = sum(v for k, v in arm.items() if k[:1] == "f" and k[1:].isdigit())
+        if arm["failures"] != failures:
+            return f"arms.{name}.failures is {arm['failures']}, not the sum {failures}"
+    return None
+
+
 def _prepare(spec: CampaignSpec, out: Path) -> None:
     """Create the run folder, or check that it holds this campaign."""
     from save_odd.io.atomic import atomic_outputs
 
     path = out / CAMPAIGN_FILE
     mine = spec.to_dict()
-    if path.is_file():
+    if path.exists():
+        from save_odd.io.json_input import read_json_file
+
         try:
-            theirs = json.loads(path.read_text(encoding="utf-8"))
-        except (OSError, ValueError) as exc:
-            raise ExperimentError(f"{path}: unreadable campaign file ({exc})") from None
+            theirs = read_json_file(path, what="campaign file", error=ExperimentError)
+        except ExperimentError as exc:
+            detail = str(exc).removeprefix(str(path)).lstrip(":, ")
+            raise ExperimentError(f"{path}: unreadable campaign file ({detail})") from None
         if not isinstance(theirs, dict):
             raise ExperimentError(f"{path}: not a campaign file")
         for key, value in mine.items():
@@ -242,23 +375,22 @@ def _prepare(spec: CampaignSpec, out: Path) -> None:
 def load_replicates(spec: CampaignSpec, out: Path, replicates: int) -> dict[int, dict[str, Any]]:
     """The finished replicates of ``out`` among the first ``replicates`` (by index).
 
-    A file that cannot be read, or was made with another seed, counts as not finished.
+    A file that cannot be read (not a regular file, too large, too deep, not JSON), was made
+    by another campaign (:func:`campaign_id`) or fails :func:`replicate_problem` counts as
+    not finished: it is run again and its file replaced.
     """
+    from save_odd.io.json_input import read_json_file
+
     found: dict[int, dict[str, Any]] = {}
     for r in range(replicates):
         path = _replicate_path(out, r)
-        if not path.is_file():
+        if not path.exists() and not path.is_symlink():
             continue
         try:
-            data = json.loads(path.read_text(encoding="utf-8"))
-        except (OSError, ValueError):
+            data = read_json_file(path, what="replicate file", error=ExperimentError)
+        except ExperimentError:
             continue
-        if (
-            isinstance(data, dict)
-            and data.get("index") == r
-            and data.get("seed") == replicate_seed(spec.seed, r)
-            and set(data.get("arms", {})) == set(spec.arms())
-        ):
+        if replicate_problem(data, spec, r) is None:
             found[r] = data
     return found
 
@@ -266,6 +398,9 @@ def load_replicates(spec: CampaignSpec, out: Path, replicates: int) -> dict[int,
 def _write_replicate(out: Path, data: dict[str, Any]) -> None:
     from save_odd.io.atomic import atomic_outputs
 
+    path = _replicate_path(out, int(data["index"]))
+    if path.is_symlink() or (path.exists() and not path.is_file()):
+        path.unlink() if not path.is_dir() else path.rmdir()  # a damaged entry: replaced
     with atomic_outputs() as outputs:
         outputs.file(_replicate_path(out, int(data["index"])), parents=True).write_text(
             json.dumps(data, indent=2) + "\n", encoding="utf-8"
@@ -295,10 +430,23 @@ def run_campaigns(
         Per campaign, its replicates sorted by index (the same whatever the executor).
 
     Raises:
-        ExperimentError: A folder holds another campaign, or ``replicates < 1``.
+        ExperimentError: A folder holds another campaign, another process runs a campaign
+            in it (each folder is locked, :func:`folder_lock`), or ``replicates < 1``.
     """
     if replicates < 1:
         raise ExperimentError(f"replicates must be >= 1, got {replicates}")
+    with contextlib.ExitStack() as locks:
+        for out in dict.fromkeys(Path(out) for _, out in campaigns):
+            locks.enter_context(folder_lock(out))
+        return _run_locked(campaigns, replicates, executor, progress)
+
+
+def _run_locked(
+    campaigns: Sequence[tuple[CampaignSpec, Path]],
+    replicates: int,
+    executor: Executor | None,
+    progress: Callable[[int, int], None] | None,
+) -> list[list[dict[str, Any]]]:
     done: list[dict[int, dict[str, Any]]] = []
     tasks: list[ReplicateTask] = []
     folders: list[Path] = []

@@ -18,6 +18,7 @@ from save_odd.errors import ScenarioError
 from save_odd.experiments.paths import default_paper_dir
 from save_odd.experiments.rq1 import run_rq1
 from save_odd.experiments.rq3 import authors_prism_rows, run_rq3
+from save_odd.io.json_input import read_json_file
 from save_odd.report import build_report
 from save_odd.scg import AugmentedSCG
 
@@ -192,7 +193,7 @@ def design_models(
     from save_odd.domain.registry import DEFAULT_DOMAIN, get_domain
 
     portfolio = load_portfolio(domain or get_domain(DEFAULT_DOMAIN), folder)
-    data = json.loads((Path(folder) / "report.json").read_text(encoding="utf-8"))
+    data = read_json_file(Path(folder) / "report.json", what="design report", error=ScenarioError)
     safe = [
         portfolio.scgs[f"design_{i:02d}"]
         for i in data.get("safe_designs", [])

@@ -13,7 +13,9 @@ __all__ = [
     "DISTRIBUTED_HINT",
     "Executor",
     "default_workers",
+    "die_with",
     "distributed_available",
+    "probe_scheduler",
     "run_tasks",
 ]
 
@@ -38,7 +40,11 @@ def distributed_available() -> bool:
 
 
 def default_workers() -> int:
-    """The default worker count: the cores this process may use (local processes need nothing)."""
+    """The cores this process may use: the default worker count, and the most ever started.
+
+    More local processes than cores only compete for them (and each holds its own copy of
+    numpy and the models), so :attr:`Executor.processes` caps ``--workers`` here.
+    """
     try:
         return max(1, len(os.sched_getaffinity(0)))
     except AttributeError:  # pragma: no cover - not on Linux
@@ -50,9 +56,10 @@ class Executor:
     """Where tasks run.
 
     Attributes:
-        workers: Processes (1: in this process; more: a standard-library process pool of
-            that many workers, forked from a server that has imported ``save_odd`` once, see
-            :data:`LOCAL_POOL`). Ignored with ``scheduler``.
+        workers: Processes asked for (1: in this process; more: a standard-library process
+            pool forked from a server that has imported ``save_odd`` once, see
+            :data:`LOCAL_POOL`), of which at most :func:`default_workers` start
+            (:attr:`processes`). Ignored with ``scheduler``.
         scheduler: Address of a running Dask scheduler (``tcp://HOST:PORT``), e.g. one started
             with ``dask scheduler`` or by ``dask_jobqueue.SLURMCluster``; its workers must see
             the same files at the same paths.
@@ -74,15 +81,25 @@ class Executor:
             )
 
     @property
+    def processes(self) -> int:
+        """Local processes that run tasks: ``workers``, capped at :func:`default_workers`.
+
+        The one place the cap is decided (``--workers 1000`` on 2 cores starts 2).
+        """
+        return max(1, min(self.workers, default_workers()))
+
+    @property
     def in_process(self) -> bool:
         """Whether tasks run in this process, one after the other."""
-        return self.scheduler is None and self.workers == 1
+        return self.scheduler is None and self.processes == 1
 
     def describe(self) -> str:
         """A few words for logs and reports (``in process``, ``2 local processes``...)."""
         if self.scheduler is not None:
             return f"Dask scheduler {self.scheduler}"
-        return "in process" if self.workers == 1 else f"{self.workers} local processes"
+        n = self.processes
+        capped = f", capped from {self.workers} at the cores" if n < self.workers else ""
+        return "in process" + capped if n == 1 else f"{n} local processes{capped}"
 
     def map(
         self,
@@ -102,6 +119,77 @@ def _distributed() -> Any:
     except ImportError:
         raise DependencyNotInstalled(DISTRIBUTED_HINT) from None
     return distributed
+
+
+MAX_HANDSHAKE_BYTES = 1 << 20
+"""Largest first message accepted from a scheduler: Dask's handshake is a few hundred bytes;
+a peer that announces more is not Dask (a random 8-byte prefix asked for 3 EiB)."""
+
+
+def _recv_exactly(sock: Any, n: int, deadline: float) -> bytes:
+    import time
+
+    data = b""
+    while len(data) < n:
+        left = deadline - time.monotonic()
+        if left <= 0:
+            raise TimeoutError
+        sock.settimeout(left)
+        chunk = sock.recv(n - len(data))
+        if not chunk:
+            raise ConnectionError("the peer closed the connection")
+        data += chunk
+    return data
+
+
+def probe_scheduler(address: str, timeout_s: float) -> None:
+    """Check, within ``timeout_s``, that a ``tcp://`` address answers as a Dask scheduler.
+
+    A Dask server speaks first: an 8-byte length, then that many bytes of handshake. A peer
+    that says nothing, closes, or announces an implausible length is refused here, before
+    ``distributed`` would wait for it or allocate what it announces. Other protocols
+    (``tls://``, ``inproc://``) are left to ``distributed``, which bounds its own connect.
+
+    Raises:
+        ExperimentError: The peer cannot be reached or is not a Dask scheduler (one line).
+    """
+    import socket
+    import struct
+    import time
+    from urllib.parse import urlsplit
+
+    parts = urlsplit(address)
+    if parts.scheme != "tcp":
+        return
+    try:
+        host, port = parts.hostname, parts.port
+    except ValueError:
+        raise ExperimentError(f"--scheduler {address}: not an address tcp://HOST:PORT") from None
+    if not host or port is None:
+        raise ExperimentError(f"--scheduler {address}: not an address tcp://HOST:PORT")
+    deadline = time.monotonic() + timeout_s
+    try:
+        with socket.create_connection((host, port), timeout=timeout_s) as sock:
+            (size,) = struct.unpack("<Q", _recv_exactly(sock, 8, deadline))
+            if not 8 <= size <= MAX_HANDSHAKE_BYTES:
+                raise ExperimentError(
+                    f"{address} is not a Dask scheduler (its first message announces "
+                    f"{size} bytes; Dask's handshake is at most {MAX_HANDSHAKE_BYTES})"
+                )
+            (frames,) = struct.unpack("<Q", _recv_exactly(sock, 8, deadline))
+            if not 1 <= frames <= 64:
+                raise ExperimentError(
+                    f"{address} is not a Dask scheduler (its first message has {frames} "
+                    "frames, not a handshake)"
+                )
+    except TimeoutError:
+        raise ExperimentError(
+            f"{address} did not answer as a Dask scheduler within {timeout_s:g} s"
+        ) from None
+    except OSError as exc:
+        raise ExperimentError(
+            f"cannot reach the Dask scheduler at {address} ({exc.strerror or exc})"
+        ) from None
 
 
 def run_tasks(
@@ -148,13 +236,15 @@ def run_tasks(
                 progress(i + 1, total)
         return results
     if ex.scheduler is None:
-        return _pool(fn, tasks, min(ex.workers, total), progress, on_result)
+        return _pool(fn, tasks, min(ex.processes, total), progress, on_result)
     dist = _distributed()
+    probe_scheduler(ex.scheduler, ex.connect_timeout_s)
     try:
         client = dist.Client(ex.scheduler, timeout=f"{ex.connect_timeout_s}s")
-    except (OSError, TimeoutError) as exc:
+    except Exception as exc:  # whatever a peer that is not Dask makes distributed raise
         raise ExperimentError(
-            f"cannot reach the Dask scheduler at {ex.scheduler} ({exc})"
+            f"cannot use the Dask scheduler at {ex.scheduler} ({type(exc).__name__}: "
+            f"{' '.join(str(exc).split())[:200]})"
         ) from None
     with client:
         return _gather(dist, client, fn, tasks, progress, on_result)
@@ -185,7 +275,10 @@ def _pool(
     ctx = multiprocessing.get_context(LOCAL_POOL)
     ctx.set_forkserver_preload(list(PRELOAD))
     results: list[Any] = [None] * len(tasks)
-    pool = ProcessPoolExecutor(max_workers=workers, mp_context=ctx)
+    before = set(multiprocessing.active_children())
+    pool = ProcessPoolExecutor(
+        max_workers=workers, mp_context=ctx, initializer=die_with, initargs=(os.getpid(),)
+    )
     try:
         pending = {pool.submit(fn, task): i for i, task in enumerate(tasks)}
         done = 0
@@ -199,11 +292,75 @@ def _pool(
                     on_result(i, results[i])
                 if progress is not None:
                     progress(done, len(tasks))
-    except BaseException:  # a task's error or Ctrl-C: start nothing more, wait for nothing
+    except BaseException:  # a task's error, Ctrl-C or SIGTERM: stop the workers, now
         pool.shutdown(wait=False, cancel_futures=True)
+        _stop(set(multiprocessing.active_children()) - before)
         raise
     pool.shutdown()
     return results
+
+
+WATCH_PARENT_S = 0.5
+"""How often a worker checks that the process that started the pool is still alive."""
+
+
+def _alive(pid: int) -> bool:
+    """Whether process ``pid`` runs (a zombie, killed but not yet reaped, does not)."""
+    try:
+        with open(f"/proc/{pid}/stat", "rb") as fh:  # noqa: PTH123 - /proc, not user data
+            state = fh.read().rsplit(b")", 1)[-1].split()[0]
+    except (OSError, IndexError):
+        try:
+            os.kill(pid, 0)
+        except ProcessLookupError:
+            return False
+        except PermissionError:
+            return True
+        return True
+    return state not in (b"Z", b"X")
+
+
+def die_with(parent: int) -> None:
+    """Pool worker start-up: end this worker when ``parent`` (the campaign) ends.
+
+    Two guards, because a worker's own parent is the fork server, not the campaign: the
+    kernel kills the worker when the fork server dies (``PR_SET_PDEATHSIG``, Linux), and a
+    daemon thread ends it within :data:`WATCH_PARENT_S` of the campaign process ending,
+    however it ended (SIGKILL included). The resource tracker then sees its last client go
+    and exits too, so nothing outlives the command.
+    """
+    import signal
+    import threading
+    import time
+
+    try:
+        import ctypes
+
+        libc = ctypes.CDLL(None, use_errno=True)
+        libc.prctl(1, int(signal.SIGKILL), 0, 0, 0)  # PR_SET_PDEATHSIG
+    except (OSError, AttributeError):  # pragma: no cover - not Linux
+        pass
+
+    def watch() -> None:
+        while _alive(parent):
+            time.sleep(WATCH_PARENT_S)
+        os._exit(1)
+
+    threading.Thread(target=watch, name="save-odd-parent-watch", daemon=True).start()
+
+
+def _stop(processes: set[Any]) -> None:
+    """Terminate, then kill, the pool's worker processes; reap them (bounded: 5 s)."""
+    import time
+
+    for p in processes:
+        p.terminate()
+    deadline = time.monotonic() + 5.0
+    for p in processes:
+        p.join(max(0.0, deadline - time.monotonic()))
+        if p.is_alive():
+            p.kill()
+            p.join(1.0)
 
 
 def _gather(

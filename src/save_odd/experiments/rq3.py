@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import csv
+import io
 import statistics
 import time
 from collections.abc import Callable, Sequence
@@ -15,6 +16,7 @@ from save_odd.engine import check, normalise_properties
 from save_odd.engine.testing import random_scg
 from save_odd.errors import ExperimentError, OptionError
 from save_odd.experiments.timing import timed
+from save_odd.io.text import read_text
 from save_odd.scg import AugmentedSCG
 
 __all__ = ["DEFAULT_SIZES", "Rq3Row", "authors_prism_rows", "run_rq3", "timed"]
@@ -135,7 +137,8 @@ def authors_prism_rows(path: Path) -> list[Rq3Row]:
     """The authors' PRISM timings (median total seconds per size), measured on their machine."""
     by_size: dict[int, list[float]] = {}
     try:
-        with path.open(newline="") as fh:
+        text = read_text(path, what="authors' PRISM timings", error=ExperimentError)
+        with io.StringIO(text, newline="") as fh:
             for line, row in enumerate(csv.DictReader(fh), start=2):
                 try:
                     by_size.setdefault(int(row["situations"]), []).append(

@@ -10,6 +10,7 @@ from typing import Any
 import numpy as np
 
 from save_odd.errors import SaveOddError
+from save_odd.io.bounded import CONFIG_LIMIT
 from save_odd.io.text import read_text
 
 __all__ = ["MAX_JSON_DEPTH", "json_depth", "load_json", "read_json_file"]
@@ -68,7 +69,11 @@ def read_json_file(
     what: str = "JSON file",
     error: type[SaveOddError] = SaveOddError,
     max_depth: int = MAX_JSON_DEPTH,
+    limit: int = CONFIG_LIMIT,
 ) -> Any:
-    """Read a UTF-8 JSON file with :func:`load_json` (errors name the file)."""
-    text = read_text(path, what=what, error=error)
+    """Read a UTF-8 JSON file of at most ``limit`` bytes with :func:`load_json`.
+
+    Errors name the file; a device, FIFO or larger file is refused before it is read.
+    """
+    text = read_text(path, what=what, error=error, limit=limit)
     return load_json(text, source=str(Path(path)), error=error, max_depth=max_depth)

@@ -6,6 +6,7 @@ import codecs
 from pathlib import Path
 
 from save_odd.errors import SaveOddError
+from save_odd.io.bounded import CONFIG_LIMIT, read_bytes
 
 __all__ = ["decode_text", "read_text"]
 
@@ -62,25 +63,25 @@ def read_text(
     what: str = "file",
     error: type[SaveOddError] = SaveOddError,
     utf16_32: bool = False,
+    limit: int = CONFIG_LIMIT,
 ) -> str:
-    """Read a user file as text; unreadable or undecodable files are one-line errors.
+    """Read a user file as text; unreadable, unbounded or undecodable files are one-line errors.
 
     Args:
         path: The file.
         what: What the file is (``ODD file``, ``properties file``), as named in messages.
         error: The exception raised when the file cannot be read or decoded.
         utf16_32: Accept byte-order-marked UTF-16 and UTF-32 too (YAML allows them).
+        limit: Most bytes read (see :mod:`save_odd.io.bounded`); a device, FIFO or larger
+            file is refused before it is read.
 
     Returns:
         The text, with a leading byte-order mark removed.
 
     Raises:
-        SaveOddError: (of class ``error``) The file cannot be read or is not text.
+        SaveOddError: (of class ``error``) The file cannot be read, is not a regular file,
+            is larger than ``limit`` or is not text.
     """
     p = Path(path)
-    try:
-        data = p.read_bytes()
-    except OSError as exc:
-        reason = exc.strerror or type(exc).__name__
-        raise error(f"{p}: cannot read {what} ({reason})") from None
+    data = read_bytes(p, what=what, limit=limit, error=error)
     return decode_text(data, source=str(p), what=what, error=error, utf16_32=utf16_32)

@@ -7,6 +7,7 @@ from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
+from save_odd.report.checks import read_png
 from save_odd.report.figures import png_bytes, rq2_figure, sweep_figure
 from save_odd.report.html import Figure, Section, Table
 
@@ -77,7 +78,7 @@ def rq2_answer(summary: Mapping[str, Any]) -> str:
 def rq2_section(path: Path, data: Any) -> Section:
     """The report's lead: the answer in one paragraph and one figure; tables and config below."""
     png = path.with_suffix(".png")
-    figure = png.read_bytes() if png.is_file() else png_bytes(rq2_figure(data))
+    figure = read_png(png) if png.exists() else png_bytes(rq2_figure(data))
     rows = tuple(
         (
             arm,
@@ -130,7 +131,7 @@ def rq2_section(path: Path, data: Any) -> Section:
 def sweep_section(path: Path, data: Any) -> Section:
     """Failure rate against drift, baseline and SAVE with bands; the points in a table."""
     png = path.with_suffix(".png")
-    figure = png.read_bytes() if png.is_file() else png_bytes(sweep_figure(data))
+    figure = read_png(png) if png.exists() else png_bytes(sweep_figure(data))
     points = data["points"]
     arms = list(points[0]["arms"]) if points else []
     table = Table(

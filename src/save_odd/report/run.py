@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import json
 from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
@@ -13,7 +12,10 @@ from save_odd.analysis import data_needed, explain
 from save_odd.engine import CheckResult, check
 from save_odd.engine.robust import robust_check
 from save_odd.errors import ExperimentError
+from save_odd.io.bounded import open_regular
+from save_odd.io.json_input import read_json_file
 from save_odd.report.campaign import config_table, rq2_section, single_run_lead, sweep_section
+from save_odd.report.checks import read_png, validate_run_file
 from save_odd.report.figures import (
     criticality_heatmap,
     png_bytes,
@@ -30,11 +32,39 @@ DEFAULT_PROPERTIES = ('P<0.99 [ F<50 "f1" ]', 'P<0.95 [ F<50 "f2" ]')
 """The paper's requirements, used for SCG files when the run names none."""
 
 
+def _load(path: Path) -> Any:
+    """A run folder's JSON file: bounded in size and depth (one line when it is not JSON)."""
+    return read_json_file(path, what="run file", error=ExperimentError)
+
+
 def _read(path: Path) -> Any:
+    """A run folder's JSON file, checked against the schema of its name before rendering."""
+    return validate_run_file(path, _load(path))
+
+
+_DAMAGE = (KeyError, TypeError, ValueError, IndexError, AttributeError, ZeroDivisionError)
+"""What a file that passed its schema may still raise while rendered (a field a schema does
+not describe): one line naming the file, never a traceback."""
+
+
+def _render(path: Path, handler: Callable[[Path, Any], Section], data: Any) -> Section:
     try:
-        return json.loads(path.read_text(encoding="utf-8"))
-    except (OSError, json.JSONDecodeError) as exc:
-        raise ExperimentError(f"{path}: cannot read JSON ({exc})") from None
+        return handler(path, data)
+    except _DAMAGE as exc:
+        raise ExperimentError(
+            f"{path}: cannot report on this file ({type(exc).__name__}: {exc})"
+        ) from None
+
+
+def _is_scg_file(path: Path) -> bool:
+    with open_regular(path, what="run file", limit=None, error=ExperimentError) as fh:
+        head = fh.read(40)
+    return head.lstrip().startswith(b'{"format": "save-odd/augmented-scg"')
+
+
+def _has_designs(path: Path) -> bool:
+    data = _load(path)
+    return isinstance(data, dict) and "designs" in data
 
 
 def _rq1(path: Path, data: Any) -> Section:
@@ -211,10 +241,10 @@ def _timeline(path: Path, data: Any) -> Section:
         (
             Figure(
                 "cumulative failures, baseline vs SAVE, with detection and adaptation",
-                png.read_bytes(),
+                read_png(png),
             ),
         )
-        if png.is_file()
+        if png.exists()
         else ()
     )
     return Section(f"Deployment timeline ({path.parent.name})", text, (req, adapt), figures)
@@ -340,24 +370,20 @@ def collect_sections(
     for k, f in enumerate(files):
         if f.name in handlers:
             rank, handler = handlers[f.name]
-            ranked.append((rank, k, handler(f, _read(f))))
-        elif f.name == "report.json" and "designs" in _read(f):
-            ranked.append((2, k, _designs(f, _read(f))))
-        elif (
-            f.suffix == ".json"
-            and scgs < max_scgs
-            and f.read_bytes()[:40].lstrip().startswith(b'{"format": "save-odd/augmented-scg"')
-        ):
+            ranked.append((rank, k, _render(f, handler, _read(f))))
+        elif f.name == "report.json" and _has_designs(f):
+            ranked.append((2, k, _render(f, _designs, _read(f))))
+        elif f.suffix == ".json" and scgs < max_scgs and _is_scg_file(f):
             ranked.append((3, k, _scg(f, properties)))
             scgs += 1
     if not any(f.name == "rq2.json" for f in files):
         metrics = next((f for f in files if f.name == "metrics.json"), None)
         if metrics is not None:
-            ranked.append((-5, -1, single_run_lead(metrics, _read(metrics))))
+            ranked.append((-5, -1, _render(metrics, single_run_lead, _read(metrics))))
     shown = {f.with_suffix(".png") for f in files if f.name in handlers}
     pictures = [f for f in files if f.suffix.lower() == ".png" and f not in shown]
     if pictures:
-        figures = tuple(Figure(str(p.relative_to(run_dir)), p.read_bytes()) for p in pictures)
+        figures = tuple(Figure(str(p.relative_to(run_dir)), read_png(p)) for p in pictures)
         ranked.append((1, len(files), Section("Figures from the run", "", (), figures)))
     return [section for _, _, section in sorted(ranked, key=lambda r: (r[0], r[1]))]
 

@@ -15,6 +15,7 @@ import numpy as np
 import numpy.typing as npt
 
 from save_odd.errors import NotStochasticError, SaveOddError, ScgFormatError
+from save_odd.io.bounded import DATA_LIMIT, open_regular
 from save_odd.io.fields import check_keys, csr_from_parts, float_array, int_array, name_list
 from save_odd.io.json_input import read_json_file
 from save_odd.io.text import read_text
@@ -201,7 +202,7 @@ def write_json(scg: AugmentedSCG, path: str | Path) -> None:
 def read_json(path: str | Path) -> AugmentedSCG:
     """Read our JSON format, validating its version, every field and every row."""
     p = Path(path)
-    data = read_json_file(p, what="SCG file", error=ScgFormatError)
+    data = read_json_file(p, what="SCG file", error=ScgFormatError, limit=DATA_LIMIT)
     return scg_from_dict(data, source=str(p))
 
 
@@ -293,7 +294,7 @@ def read_authors_csv(path: str | Path) -> AugmentedSCG:
     Names starting with ``s`` are situations (numeric order), with ``f`` failures.
     """
     p = Path(path)
-    text = read_text(p, what="SCG file", error=ScgFormatError)
+    text = read_text(p, what="SCG file", error=ScgFormatError, limit=DATA_LIMIT)
     try:
         rows = list(csv.reader(io.StringIO(text, newline="")))
     except csv.Error as exc:
@@ -435,11 +436,11 @@ def _read_count_matrix(rows: list[list[str]], source: str) -> AugmentedSCG:
 def load_any(path: str | Path) -> AugmentedSCG:
     """Load an SCG from our JSON or NPZ or the authors' CSV, detected by content."""
     p = Path(path)
-    try:
-        with p.open("rb") as fh:
+    with open_regular(p, what="SCG file", limit=None, error=ScgFormatError) as fh:
+        try:
             head = fh.read(256).removeprefix(codecs.BOM_UTF8).lstrip()
-    except OSError as exc:
-        raise ScgFormatError(f"{p}: cannot read ({exc.strerror})") from None
+        except OSError as exc:
+            raise ScgFormatError(f"{p}: cannot read ({exc.strerror})") from None
     if head.startswith(b"PK\x03\x04") or p.suffix.lower() == ".npz":
         return read_npz_scg(p)
     if head.startswith((b"{", b"[")) or p.suffix == ".json":

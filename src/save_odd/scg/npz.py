@@ -17,6 +17,7 @@ import numpy as np
 import numpy.typing as npt
 
 from save_odd.errors import SaveOddError, ScgFormatError
+from save_odd.io.bounded import DATA_LIMIT, regular_file
 from save_odd.io.fields import check_keys, name_list
 from save_odd.lazy import issparse, lazy_module
 from save_odd.odd import ODD
@@ -79,6 +80,9 @@ class NpzArrays:
 
     def __init__(self, path: Path) -> None:
         self.path = path
+        if not path.exists():
+            raise ScgFormatError(f"{path}: no such file")
+        regular_file(path, what=".npz file", limit=DATA_LIMIT, error=ScgFormatError)
         try:
             self._file = np.load(path, allow_pickle=False)
         except FileNotFoundError:

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import gzip
 from collections.abc import Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -12,6 +11,7 @@ import numpy as np
 import numpy.typing as npt
 
 from save_odd.errors import TraceError
+from save_odd.io.bounded import DATA_LIMIT, gunzip, read_bytes, regular_file
 from save_odd.io.text import decode_text
 from save_odd.lazy import lazy_module
 from save_odd.odd import ODD
@@ -71,6 +71,7 @@ def read_traces(path: str | Path) -> pd.DataFrame:
     p = Path(path)
     if not p.exists():
         raise TraceError(f"{p}: no such trace file")
+    regular_file(p, what="trace file", limit=DATA_LIMIT, error=TraceError)
     try:
         if p.suffix.lower() in (".parquet", ".pq"):
             return pd.read_parquet(p)
@@ -84,9 +85,9 @@ def read_traces(path: str | Path) -> pd.DataFrame:
 
 def _name_the_bad_byte(path: Path) -> None:
     """Raise the one-line error that names the first byte of ``path`` that is not UTF-8."""
-    data = path.read_bytes()
+    data = read_bytes(path, what="trace file", limit=DATA_LIMIT, error=TraceError)
     if path.suffix.lower() == ".gz":
-        data = gzip.decompress(data)
+        data = gunzip(data, source=path, what="trace file", error=TraceError)
     decode_text(data, source=str(path), what="trace file", error=TraceError)
 
 
@@ -214,6 +215,7 @@ def _needed(odd: ODD, columns: list[str]) -> list[str]:
 def _open(odd: ODD, path: Path, batch_rows: int) -> _Source:
     if not path.exists():
         raise TraceError(f"{path}: no such trace file")
+    regular_file(path, what="trace file", error=TraceError)  # streamed in batches: no limit
     if path.suffix.lower() in (".parquet", ".pq"):
         return _open_parquet(odd, path, batch_rows)
     return _open_csv(odd, path, batch_rows)

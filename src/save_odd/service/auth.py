@@ -8,6 +8,7 @@ import os
 from pathlib import Path
 
 from save_odd.errors import ServiceError
+from save_odd.io.text import read_text
 
 __all__ = ["TOKEN_ENV", "authorised", "check_bind", "is_loopback", "load_token"]
 
@@ -25,10 +26,7 @@ def load_token(token_file: str | Path | None = None, *, env: str = TOKEN_ENV) ->
     """
     if token_file is not None:
         path = Path(token_file)
-        try:
-            text = path.read_text(encoding="utf-8")
-        except OSError as exc:
-            raise ServiceError(f"{path}: cannot read the token file ({exc.strerror})") from None
+        text = read_text(path, what="the token file", error=ServiceError)
         lines = text.strip().splitlines()
         token = lines[0].strip() if lines else ""
         if not token:

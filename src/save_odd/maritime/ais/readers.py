@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import gzip
 import io
 import re
 from collections.abc import Sequence
@@ -14,6 +13,7 @@ import numpy as np
 import pandas as pd
 
 from save_odd.errors import AisError
+from save_odd.io.bounded import DATA_LIMIT, gunzip, read_bytes
 from save_odd.maritime.ais.nmea import TIME_RANGE, NmeaRecords, is_nmea_line, parse_nmea
 from save_odd.maritime.ais.vessel_types import dma_type_codes
 
@@ -73,15 +73,9 @@ class RawReports:
 
 
 def _open_bytes(path: Path) -> bytes:
-    try:
-        data = path.read_bytes()
-    except OSError as exc:
-        raise AisError(f"{path}: cannot read ({exc.strerror or exc})") from exc
+    data = read_bytes(path, what="AIS file", limit=DATA_LIMIT, error=AisError)
     if data[:2] == b"\x1f\x8b":
-        try:
-            return gzip.decompress(data)
-        except (OSError, EOFError) as exc:
-            raise AisError(f"{path}: not a readable gzip file ({exc})") from exc
+        return gunzip(data, source=path, what="AIS file", error=AisError)
     return data
 
 

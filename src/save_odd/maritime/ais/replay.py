@@ -137,14 +137,11 @@ def replay_lines(path: str | Path) -> tuple[list[TimedLine], int]:
 
 
 def _read_lines(path: Path) -> list[bytes]:
-    import gzip
+    from save_odd.io.bounded import DATA_LIMIT, gunzip, read_bytes
 
-    try:
-        data = path.read_bytes()
-        if data[:2] == b"\x1f\x8b":
-            data = gzip.decompress(data)
-    except (OSError, EOFError) as exc:
-        raise AisError(f"{path}: cannot read ({exc})") from None
+    data = read_bytes(path, what="AIS file", limit=DATA_LIMIT, error=AisError)
+    if data[:2] == b"\x1f\x8b":
+        data = gunzip(data, source=path, what="AIS file", error=AisError)
     return data.splitlines()
 
 

@@ -9,6 +9,7 @@ from typing import Any, Protocol, runtime_checkable
 import numpy as np
 
 from save_odd.errors import AisError, DependencyNotInstalled, ServiceError
+from save_odd.io.text import read_text
 from save_odd.maritime.ais.live import StepRow
 from save_odd.odd import ODD
 from save_odd.runtime import Decision, MapeLoop, Observation, RecordingSystem, RuntimeConfig
@@ -143,10 +144,7 @@ def read_token(env: dict[str, str] | None, token_file: Path | None) -> str | Non
         SaveOddError: The token file cannot be read or is empty.
     """
     if token_file is not None:
-        try:
-            text = token_file.read_text(encoding="utf-8").strip()
-        except OSError as exc:
-            raise ServiceError(f"{token_file}: cannot read the token ({exc.strerror})") from None
+        text = read_text(token_file, what="the token file", error=ServiceError).strip()
         if not text:
             raise ServiceError(f"{token_file}: the token file is empty")
         return text.splitlines()[0].strip()
