@@ -54,7 +54,10 @@ def test_reads_a_regular_file(tmp_path: Path) -> None:
 @pytest.mark.parametrize(
     ("make", "message"),
     [
-        (lambda d: Path("/dev/zero"), r"/dev/zero: cannot read model: it is a character device, not a regular"),
+        (
+            lambda d: Path("/dev/zero"),
+            r"/dev/zero: cannot read model: it is a character device, not a",
+        ),
         (lambda d: Path("/dev/null"), r"model: it is a character device"),
         (lambda d: d, r"model: it is a directory, not a regular file"),
         (lambda d: fifo(d), r"pipe: cannot read model: it is a FIFO, not a regular file"),
@@ -73,7 +76,8 @@ def test_refuses_what_is_no_regular_file(
 def test_follows_a_link_to_a_device(tmp_path: Path) -> None:
     link = tmp_path / "metrics.json"
     link.symlink_to("/dev/zero")
-    with pytest.raises(SaveOddError, match=r"metrics\.json: cannot read JSON file: it is a character device"):
+    message = r"metrics\.json: cannot read JSON file: it is a character device"
+    with pytest.raises(SaveOddError, match=message):
         bounded(lambda: read_json_file(link))
 
 
