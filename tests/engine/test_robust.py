@@ -301,15 +301,19 @@ def test_huge_robust_bound_is_the_fixed_point(seed: int) -> None:
 
 def test_huge_robust_bound_without_fixed_point_is_refused() -> None:
     from save_odd.engine import budget
-    from save_odd.engine.interval_step import robust_until
+    from save_odd.engine.interval_step import ROBUST_STEP_WORK, robust_until
 
     lo = np.array([[0.0, 1.0, 0.0], [0.5, 0.0, 0.5], [0.0, 0.0, 1.0]])
+    slow = np.array([[0.0, 1.0, 0.0], [1 - 1e-6, 0.0, 1e-6], [0.0, 0.0, 1.0]])
     left, right = np.array([True, True, False]), np.array([False, False, True])
     with pytest.MonkeyPatch.context() as patch:
-        patch.setattr(budget, "MAX_ITERATION_WORK", 10**6)
+        patch.setattr(budget, "MAX_ITERATION_WORK", 100 * ROBUST_STEP_WORK)  # 100 steps
         with pytest.raises(LimitError, match=r"robust max until: step bound 1000000000000"):
-            robust_until(lo, lo, left, right, 10**12, "max")
+            robust_until(slow, slow, left, right, 10**12, "max")  # far from its limit 1
         assert robust_until(lo, lo, left, right, 90, "max")[0] == pytest.approx(1.0)
+        # within 100 steps the iterates meet the unbounded value: any bound is answered
+        far = robust_until(lo, lo, left, right, 10**12, "max")
+        np.testing.assert_allclose(far, robust_until(lo, lo, left, right, None, "max"))
 
 
 def test_robust_refuses_dense_arrays_past_the_memory_available(

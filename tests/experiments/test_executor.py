@@ -86,7 +86,10 @@ def test_without_distributed(monkeypatch: pytest.MonkeyPatch) -> None:
 def test_default_workers() -> None:
     assert default_workers() >= 1
     assert Executor().in_process and Executor().describe() == "in process"
-    assert Executor(3).describe() == "3 local processes"
+    n = default_workers()
+    if n > 1:
+        assert Executor(n).describe() == f"{n} local processes"
+    assert Executor(n + 1).describe().endswith(f"capped from {n + 1} at the cores")
 
 
 def test_local_pool_stops_at_the_first_error_and_keeps_what_finished() -> None:

@@ -123,7 +123,7 @@ def _run(argv: list[str] | None) -> int:
     try:
         result = app(args=argv, prog_name="save-odd", standalone_mode=False)
     except Terminated:
-        _error_line("terminated by SIGTERM (finished results are kept; a rerun resumes)")
+        _error_line("terminated by SIGTERM")
         return 143
     except SaveOddError as exc:
         _error_line(str(exc))
@@ -149,6 +149,10 @@ def _run(argv: list[str] | None) -> int:
         err_console.print("interrupted")
         return 130
     except Exception as exc:  # a bug, not bad input: one line, the traceback on request
+        if type(exc).__module__ == "sqlite3" and not os.environ.get("SAVE_ODD_DEBUG"):
+            # a knowledge base damaged past what its own checks name (sqlite3 not imported)
+            _error_line(f"knowledge base: SQLite says {' '.join(str(exc).split())}")
+            return 2
         if os.environ.get("SAVE_ODD_DEBUG"):
             raise
         _error_line(

@@ -19,6 +19,7 @@ from save_odd.errors import LimitError, OptionError
 
 __all__ = [
     "FEASIBILITY_TOLERANCE",
+    "ROBUST_STEP_WORK",
     "Resolution",
     "RobustStepper",
     "TransposedBounds",
@@ -36,6 +37,14 @@ FEASIBILITY_TOLERANCE = 1e-9
 
 _VI_TOLERANCE = 1e-10
 _VI_MAX_ITERATIONS = 1_000_000
+
+ROBUST_STEP_WORK = 10**6
+"""The least work one robust step counts for in the work limit: a step sorts every row's
+successors and fills its intervals greedily, 6 us to 1 ms even on a tiny model (19 states:
+6 us; 2 states with point intervals: 0.14 ms quiet, 1 ms on a loaded machine), a hundred
+times a plain step's ``STEP_OVERHEAD``. A bound of 10^12 then runs at most 2 * 10^4 steps,
+and as many sweeps of the unbounded value, before it is answered (the iterates are within
+``_VI_TOLERANCE`` of the unbounded value) or refused."""
 _FIXED_POINT_TOLERANCE = 1e-12
 
 
@@ -457,6 +466,7 @@ def robust_until_bounds(
     right: NDArray[np.bool_],
     steps: int | None,
     how: Resolution,
+    iterations: int = _VI_MAX_ITERATIONS,
 ) -> NDArray[np.float64]:
     """:func:`robust_until` on intervals already stored by successor (shared by the calls).
 
@@ -466,6 +476,7 @@ def robust_until_bounds(
         right: (n,) φ2 states.
         steps: The horizon k, or None for unbounded.
         how: ``"max"`` or ``"min"``.
+        iterations: Most value-iteration sweeps of an unbounded until.
 
     Returns:
         (n,) probabilities.
@@ -479,7 +490,7 @@ def robust_until_bounds(
     if steps is not None:
         if steps < 0:
             raise OptionError(f"step bound must be >= 0, got {steps}")
-        work = lower.size
+        work = max(lower.size, ROBUST_STEP_WORK)
         allowed = step_allowance(steps, work)
         x = start
         for _ in range(allowed):
@@ -488,7 +499,14 @@ def robust_until_bounds(
                 return x
             x = new
         if allowed < steps and not np.array_equal(np.where(transient, step(x), start), x):
-            raise steps_refused(f"robust {how} until", steps, allowed, work)
+            # The iterates rise monotonically to the unbounded value (x_j <= x_k <= x_inf
+            # for j <= k): within _VI_TOLERANCE of it, x_j answers every k >= j too.
+            try:  # within the same work limit as the steps
+                limit = robust_until_bounds(bounds, left, right, None, how, allowed)
+            except LimitError:
+                limit = np.full_like(x, np.inf)
+            if float(np.max(limit - x, initial=0.0)) > _VI_TOLERANCE:
+                raise steps_refused(f"robust {how} until", steps, allowed, work)
         return x
     possible = transition_graph(upper)
     can_reach = backward_reachable(possible, right, left)
@@ -498,7 +516,7 @@ def robust_until_bounds(
         zero = _min_zero(lower, upper, transient & can_reach, ~transient & ~right) | zero
     active = transient & ~zero
     x = start.copy()
-    for _ in range(_VI_MAX_ITERATIONS):
+    for _ in range(iterations):
         new = np.where(active, step(x), start)
         delta = float(np.max(np.abs(new - x))) if new.size else 0.0
         x = new

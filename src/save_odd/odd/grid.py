@@ -10,9 +10,15 @@ from typing import overload
 import numpy as np
 import numpy.typing as npt
 
+from save_odd.io.memory import require_memory
 from save_odd.odd.situation import Situation
 
-__all__ = ["SituationGrid"]
+__all__ = ["GRID_BYTES", "SituationGrid"]
+
+GRID_BYTES = 25
+"""Bytes per grid cell while a grid is built: the keep mask (1), the cell -> index lookup
+(8), the situations' cells (8) and ``flatnonzero``'s temporary (8). A grid that would not fit
+is refused by this size before numpy allocates (8 attributes of 40 values: 149 TiB)."""
 
 
 class SituationGrid(Sequence[Situation]):
@@ -43,6 +49,8 @@ class SituationGrid(Sequence[Situation]):
         self.values = values
         self.shape = tuple(len(v) for v in values)
         size = math.prod(self.shape)
+        shape = " x ".join(map(str, self.shape))
+        require_memory(f"a situation grid of {size:,} cells ({shape})", GRID_BYTES * size)
         keep = np.ones(self.shape, dtype=bool)
         position = {a: k for k, a in enumerate(attributes)}
         for entry in exclude:  # each exclusion is a sub-block of the grid: blank it at once

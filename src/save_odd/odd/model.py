@@ -66,9 +66,14 @@ class ODD:
     @classmethod
     def from_yaml(cls, path: str | Path) -> ODD:
         """Read an ODD from a YAML file (errors name file, line and field)."""
+        from save_odd.errors import LimitError
         from save_odd.odd.spec import read_odd_spec
 
-        return cls(read_odd_spec(path))
+        spec = read_odd_spec(path)
+        try:
+            return cls(spec)
+        except LimitError as exc:
+            raise LimitError(f"{path}: {exc}") from None
 
     @classmethod
     def from_yaml_string(cls, text: str, *, source: str = "<string>") -> ODD:
