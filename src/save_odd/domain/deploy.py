@@ -135,8 +135,21 @@ def auto_designs(
 def deploy_perturbations(
     domain: Domain, scenario: DomainScenario, specs: Sequence[str] = ()
 ) -> list[Perturbation]:
-    """The scenario's perturbations plus ``specs``; the domain's defaults when none."""
-    perts = [*scenario.perturbation_list(), *(domain.parse_perturbation(s) for s in specs)]
+    """The scenario's perturbations plus ``specs``; the domain's defaults when none.
+
+    Raises:
+        ScenarioError: A perturbation of ``specs`` starts at or after the horizon.
+    """
+    extra = [domain.parse_perturbation(s) for s in specs]
+    horizon = scenario.steps * scenario.time_step_s
+    for text, p in zip(specs, extra, strict=True):
+        at = getattr(p, "at_s", None)
+        if at is not None and at >= horizon:
+            raise ScenarioError(
+                f"--perturb {text}: starts at {at:g} s, not before the horizon of "
+                f"{horizon:g} s: it would never act"
+            )
+    perts = [*scenario.perturbation_list(), *extra]
     return perts or [domain.parse_perturbation(s) for s in domain.default_perturbations]
 
 

@@ -177,6 +177,12 @@ class DrivingScenario(_Model):
             raise ValueError("horizon_s must be at least one time step")
         if self.horizon_s / self.time_step_s > MAX_STEPS + 0.5:
             raise ValueError(f"horizon_s / time_step_s must be at most {MAX_STEPS:,} steps")
+        for i, p in enumerate(self.perturbations):
+            if p.at_s >= self.horizon_s:
+                raise ValueError(
+                    f"perturbations[{i}] ({p.name}) starts at {p.at_s:g} s, not before the "
+                    f"horizon of {self.horizon_s:g} s: it would never act"
+                )
         return self
 
     @property

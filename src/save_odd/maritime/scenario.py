@@ -177,7 +177,8 @@ class Scenario(_Model):
     seed: Seed = 0
     time_step_s: Positive = 1.0
     horizon_s: Positive = 600.0
-    world_m: Positive = 6000.0
+    world_m: Annotated[float, AfterValidator(Limits(gt=0, le=1e6))] = 6000.0
+    """Side of the square sea area: at most 1,000 km (beyond, positions lose their metres)."""
     spawn_clearance_m: NonNegative = 600.0
     mass: MassSpec = MassSpec()
     vessels: dict[Literal["A", "B"], VesselTypeSpec]
@@ -198,6 +199,12 @@ class Scenario(_Model):
                 f"horizon_s / time_step_s must be at most {MAX_STEPS:,} steps, got "
                 f"{self.horizon_s:g} / {self.time_step_s:g} = {steps:,.0f}"
             )
+        for i, p in enumerate(self.perturbations):
+            if p.at_s >= self.horizon_s:
+                raise ValueError(
+                    f"perturbations[{i}] ({p.name}) starts at {p.at_s:g} s, not before the "
+                    f"horizon of {self.horizon_s:g} s: it would never act"
+                )
         return self
 
     @property
