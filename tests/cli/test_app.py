@@ -231,7 +231,7 @@ def test_no_blank_line_from_progress_bars(
     argv = ["learn", str(maritime_odd_path), str(tmp_path), "-o", str(tmp_path / "o.json")]
     assert run_app(argv) == 2
     err = capsys.readouterr().err
-    assert err.startswith(f"error: {tmp_path}: cannot read traces") and err.count("\n") == 1
+    assert err.startswith(f"error: {tmp_path}: cannot read trace") and err.count("\n") == 1
 
 
 def test_explain_says_when_the_path_search_stopped_at_its_budget(
