@@ -54,7 +54,7 @@ def test_design_and_deploy_commands_on_the_installed_domain(
         json.loads((designs / "report.json").read_text())["designs"][i]["controller"]
         for i in range(2)
     ]
-    argv = ["deploy", str(SCENARIO), "--designs", str(designs), "--seeds", "2", "--json"]
+    argv = ["deploy", str(SCENARIO), "--designs", str(designs), "--ships", "2", "--json"]
     assert run_app([*argv, "--out", str(tmp_path / "run")]) == 0
     metrics = json.loads(capsys.readouterr().out)
     assert metrics["domain"] == "toy" and metrics["mitigation"] == "stay"

@@ -16,6 +16,7 @@ from save_odd.domain import defaults
 from save_odd.domain.defaults import REPORT_FILE, design_name, resolve_properties
 from save_odd.domain.protocol import Design, Domain, DomainScenario, FleetStep, Perturbation
 from save_odd.errors import ScenarioError
+from save_odd.io.json_input import read_json_file
 from save_odd.odd import ODD
 from save_odd.runtime import Decision, MapeLoop, Observation, RecordingSystem, RuntimeConfig
 from save_odd.scg import AugmentedSCG
@@ -84,7 +85,7 @@ def load_portfolio(domain: Domain, folder: str | Path) -> Portfolio:
     if not report.is_file():
         raise ScenarioError(f"{root}: no {REPORT_FILE} (not a `save-odd design` folder)")
     try:
-        data = json.loads(report.read_text(encoding="utf-8"))
+        data = read_json_file(report, what="design report", error=ScenarioError)
         rows = data["designs"]
     except (ValueError, KeyError, TypeError) as exc:
         raise ScenarioError(f"{report}: unreadable design report ({exc})") from None
@@ -149,8 +150,21 @@ def auto_designs(
 def scenario_perturbations(
     domain: Domain, scenario: DomainScenario, specs: Sequence[str] = ()
 ) -> list[Perturbation]:
-    """The scenario's perturbations, then those of ``specs`` (``--perturb``), in order."""
-    return [*scenario.perturbation_list(), *(domain.parse_perturbation(s) for s in specs)]
+    """The scenario's perturbations, then those of ``specs`` (``--perturb``), in order.
+
+    Raises:
+        ScenarioError: A perturbation of ``specs`` starts at or after the horizon.
+    """
+    extra = [domain.parse_perturbation(s) for s in specs]
+    horizon = scenario.steps * scenario.time_step_s
+    for text, p in zip(specs, extra, strict=True):
+        at = getattr(p, "at_s", None)
+        if at is not None and at >= horizon:
+            raise ScenarioError(
+                f"--perturb {text}: starts at {at:g} s, not before the horizon of "
+                f"{horizon:g} s: it would never act"
+            )
+    return [*scenario.perturbation_list(), *extra]
 
 
 def deploy_perturbations(

@@ -134,6 +134,12 @@ class ScenarioBase(SpecModel):
                 f"horizon_s / time_step_s must be at most {self.max_steps:,} steps, got "
                 f"{self.horizon_s:g} / {self.time_step_s:g} = {steps:,.0f}"
             )
+        for i, p in enumerate(self.perturbations):
+            if p.at_s >= self.horizon_s:
+                raise ValueError(
+                    f"perturbations[{i}] ({p.name}) starts at {p.at_s:g} s, not before the "
+                    f"horizon of {self.horizon_s:g} s: it would never act"
+                )
         return self
 
     @property

@@ -4,9 +4,9 @@ from __future__ import annotations
 
 import math
 from pathlib import Path
-from typing import ClassVar, Literal
+from typing import Annotated, ClassVar, Literal
 
-from pydantic import Field, ValidationInfo, field_validator, model_validator
+from pydantic import AfterValidator, Field, ValidationInfo, field_validator, model_validator
 
 from save_odd.domain.defaults import MAX_STEPS
 from save_odd.domain.scenario import (
@@ -17,6 +17,7 @@ from save_odd.domain.scenario import (
     ScenarioBase,
 )
 from save_odd.domain.scenario import SpecModel as _Model
+from save_odd.io.numbers import Limits
 from save_odd.maritime.perturbations import (
     Perturbation,
     PerturbationKind,
@@ -129,7 +130,8 @@ class Scenario(ScenarioBase):
 
     domain: Literal["maritime"] = "maritime"
     horizon_s: Positive = 600.0
-    world_m: Positive = 6000.0
+    world_m: Annotated[float, AfterValidator(Limits(gt=0, le=1e6))] = 6000.0
+    """Side of the square sea area: at most 1,000 km (beyond, positions lose their metres)."""
     spawn_clearance_m: NonNegative = 600.0
     mass: MassSpec = MassSpec()
     vessels: dict[Literal["A", "B"], VesselTypeSpec]

@@ -93,10 +93,12 @@ class ODD:
     @classmethod
     def _named(cls, spec: OddSpec, source: str) -> ODD:
         """The ODD of a spec read from ``source``; an ODD with no situation names the file."""
+        from save_odd.errors import LimitError
+
         try:
             return cls(spec)
-        except OddSpecError as exc:
-            raise OddSpecError(f"{source}: {exc}") from None
+        except (OddSpecError, LimitError) as exc:
+            raise type(exc)(f"{source}: {exc}") from None
 
     @classmethod
     def from_dict(cls, data: Mapping[str, Any]) -> ODD:
