@@ -1,0 +1,32 @@
+# Imazu (1987) encounter problem 12 (3 target ships), in the NTNU colav-simulator
+# scenario format. Start positions, speeds and routes as set out in colav-simulator's
+# scenarios/imazu_cases (MIT licence); each ship starts on its route's bearing.
+# Written by save-odd (see README.md). Frame: metres north/east of own ship's start; m/s; degrees.
+name: "imazu12"
+t_start: 0.0
+t_end: 2000.0
+ship_list:
+  - csog_state: [0.0, 0.0, 10.0, 0.0]
+    waypoints: [[0.0, 15060.0], [0.0, 0.0]]
+    speed_plan: [10.0, 10.0]
+    id: 0
+    mmsi: 100
+    length: 30.0
+  - csog_state: [2560.0, 5000.0, 9.0, 311.8]
+    waypoints: [[2560.0, 11060.0], [5000.0, -4500.0]]
+    speed_plan: [9.0, 9.0]
+    id: 1
+    mmsi: 101
+    length: 30.0
+  - csog_state: [710.0, -2750.0, 10.0, 23.5]
+    waypoints: [[710.0, 12560.0], [-2750.0, 2400.0]]
+    speed_plan: [10.0, 10.0]
+    id: 2
+    mmsi: 102
+    length: 30.0
+  - csog_state: [14120.0, 0.0, 10.0, 180.0]
+    waypoints: [[14120.0, -940.0], [0.0, 0.0]]
+    speed_plan: [10.0, 10.0]
+    id: 3
+    mmsi: 103
+    length: 30.0
