@@ -11,6 +11,7 @@ module             commands
 ``cli.monitor``    ``monitor`` (live AIS into the loop), ``ais-replay``
 ``cli.serve``      ``serve`` (the MAPE-K loop over HTTP)
 ``cli.experiments`` ``experiment rq1|rq2|rq3``, ``reproduce-authors``, ``demo``
+``cli.trial``      ``trial`` (Imazu / DNV encounter sets)
 ``cli.report``     ``report``
 =================  ============================================================
 
@@ -22,12 +23,23 @@ from __future__ import annotations
 
 import sys
 
-from save_odd.cli import ais, analysis, check, domain, experiments, monitor, report, scg, serve
+from save_odd.cli import (
+    ais,
+    analysis,
+    check,
+    domain,
+    experiments,
+    monitor,
+    report,
+    scg,
+    serve,
+    trial,
+)
 from save_odd.cli.app import app, run_app
 
 __all__ = ["app", "main"]
 
-for _commands in (scg, check, analysis, domain, ais, monitor, serve, experiments, report):
+for _commands in (scg, check, analysis, domain, ais, monitor, serve, experiments, trial, report):
     _commands.register(app)
 
 

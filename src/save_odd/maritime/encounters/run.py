@@ -19,6 +19,7 @@ from numpy.typing import NDArray
 from save_odd.maritime.controller import ControllerDesign
 from save_odd.maritime.encounters.case import EncounterCase, ShipPlan
 from save_odd.maritime.geometry import mass_view
+from save_odd.maritime.judge import EncounterTracks
 from save_odd.maritime.scenario import MassSpec, ThresholdSpec
 
 __all__ = ["TYPE_A_MIN_LENGTH_M", "CaseRun", "run_case"]
@@ -70,6 +71,11 @@ class CaseRun:
         """Centre-to-centre distance from own ship to each target, (T, targets)."""
         d: FloatArray = np.hypot(self.x[:, 1:] - self.x[:, :1], self.y[:, 1:] - self.y[:, :1])
         return d
+
+    def tracks(self) -> EncounterTracks:
+        """The run as tracks for a COLREGs judge (own ship first)."""
+        names = ("own", *(t.name for t in self.case.targets))
+        return EncounterTracks(self.t, self.x, self.y, self.heading, self.speed, self.length, names)
 
     @property
     def separation_m(self) -> FloatArray:
