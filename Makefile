@@ -61,3 +61,15 @@ $(VENV)/.installed-driving: pyproject.toml | $(BIN)/python
 
 demo-driving: $(VENV)/.installed-driving
 	$(BIN)/save-odd demo --domain driving --out runs/demo-driving $(DEMO_ARGS)
+
+# The independent COLREGs judge (save_odd.maritime.judge_commonocean, docs/trials.md). Its
+# packages pin numpy~=1.24 and matplotlib~=3.6 (commonocean-io, commonroad-io) though they run
+# on numpy 2, so they go in with --no-deps and their unpinned dependencies beside them; no
+# extra of pyproject.toml lists them, so `pip install -e '.[test]'` never downgrades numpy and
+# the judge's tests skip, saying why, where they are absent.
+.PHONY: judge-deps
+judge-deps: $(VENV)/.installed
+	$(BIN)/pip install -q --no-deps commonocean-rules==1.0.3 commonocean-io==2025.1 \
+	  commonroad-io==2023.1 commonocean-vessel-models==1.0.0 commonroad-vehicle-models==3.0.2
+	$(BIN)/pip install -q python-monitors metric-temporal-logic bezier antlr4-python3-runtime \
+	  ruamel.yaml iso3166 lxml networkx omegaconf rtree 'shapely>=2.0.1' tqdm imageio protobuf

@@ -51,3 +51,18 @@ def test_bad_foreign_file_is_one_line_exit_2(
     err = capsys.readouterr().err.strip()
     assert str(bad) in err and field in err and len(err.splitlines()) == 1
     assert "Traceback" not in err
+
+
+def test_an_odd_listing_colregs_counts_a_breach_as_a_failure(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    odd_text = (EXAMPLES.parent / "odd.yaml").read_text()
+    odd_text = odd_text.replace("  f2: near collision", "  f2: near collision\n  colregs: breach")
+    odd = tmp_path / "odd.yaml"
+    odd.write_text(odd_text)
+    argv = ["trial", str(EXAMPLES / "imazu01.yaml"), "--odd", str(odd), "--json"]
+    assert run_app(argv) == 0
+    case = json.loads(capsys.readouterr().out)["cases"][0]
+    breach = ["colregs"] if case["colregs"]["violations"] else []
+    assert case["failures"] == [k for k in ("f1", "f2") if case[k]] + breach
+    assert breach  # the design-time MASS breaks rule 14 in Imazu's case 1 (docs/trials.md)

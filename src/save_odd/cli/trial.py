@@ -34,6 +34,14 @@ def trial_command(
             help="Maritime scenario whose MASS and thresholds to use (default: the defaults).",
         ),
     ] = None,
+    odd: Annotated[
+        Path | None,
+        typer.Option(
+            "--odd",
+            help="ODD whose failures each case reports (list `colregs` there to count a "
+            "COLREGs breach by the MASS as a failure); default: f1, f2.",
+        ),
+    ] = None,
     json_out: Annotated[bool, typer.Option("--json", help="Machine-readable output.")] = False,
     out: Annotated[
         Path | None,
@@ -62,12 +70,18 @@ def trial_command(
         parse_controller(design or "1,1,1")
     ]  # fmt: skip
     sc = read_scenario(scenario) if scenario is not None else None
+    kinds: tuple[str, ...] = ("f1", "f2")
+    if odd is not None:
+        from save_odd.odd import ODD
+
+        kinds = ODD.from_yaml(odd).failures
     cases = encounter_files(files)
     rows = run_trial(
         cases,
         chosen,
         mass=None if sc is None else sc.mass,
         thresholds=None if sc is None else sc.thresholds,
+        failure_kinds=kinds,
     )
     if out is not None:
         with atomic_outputs() as outputs:

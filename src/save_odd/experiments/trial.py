@@ -23,7 +23,7 @@ from save_odd.errors import ScenarioError
 from save_odd.io.json_input import read_json_file
 from save_odd.maritime.controller import ControllerDesign, parse_controller
 from save_odd.maritime.encounters import CaseRun, EncounterCase, run_case, situation_output
-from save_odd.maritime.judge import Verdict, judge_tracks
+from save_odd.maritime.judge import COLREGS_FAILURE, Verdict, judge_tracks
 from save_odd.maritime.scenario import MassSpec, ThresholdSpec
 
 __all__ = [
@@ -44,11 +44,14 @@ class TrialRow:
         design: The MASS's controller.
         run: The simulated run.
         verdict: The COLREGs verdict on the MASS.
+        failure_kinds: The failures counted (an ODD's ``failures``; ``colregs``, a COLREGs
+            breach by the MASS, among them when the ODD lists it).
     """
 
     design: ControllerDesign
     run: CaseRun
     verdict: Verdict
+    failure_kinds: tuple[str, ...] = ("f1", "f2")
 
     @property
     def case(self) -> EncounterCase:
@@ -61,6 +64,9 @@ class TrialRow:
         d = run.distance_m
         k, _j = np.unravel_index(int(np.argmin(d)), d.shape)
         failure = run.failure
+        f1 = bool((run.ttc_s < run.thresholds.reaction_time_s).any())
+        happened = {"f1": f1, "f2": bool((failure == 2).any()),
+                    COLREGS_FAILURE: bool(self.verdict.violations)}  # fmt: skip
         return {
             "name": self.case.name,
             "file": self.case.file,
@@ -70,11 +76,12 @@ class TrialRow:
             "min_separation_m": round(float(run.separation_m.min()), 1),
             "cpa_m": round(float(d[k].min()), 1),
             "tcpa_s": round(float(run.t[k]), 1),
-            "f1": bool((run.ttc_s < run.thresholds.reaction_time_s).any()),
-            "f2": bool((failure == 2).any()),
+            "f1": f1,
+            "f2": happened["f2"],
             "collision": bool((run.separation_m <= 0.0).any()),
             "time_to_goal_s": run.time_to_goal_s,
             "colregs": self.verdict.to_dict(),
+            "failures": [k for k in self.failure_kinds if happened.get(k, False)],
         }
 
 
@@ -108,13 +115,19 @@ def run_trial(
     *,
     mass: MassSpec | None = None,
     thresholds: ThresholdSpec | None = None,
+    failure_kinds: Sequence[str] = ("f1", "f2"),
 ) -> list[TrialRow]:
-    """Run every case with every design (designs outer), and judge the MASS's COLREGs duties."""
+    """Run every case with every design (designs outer), and judge the MASS's COLREGs duties.
+
+    ``failure_kinds`` are the failures a row counts (an ODD's ``failures``): ``f1``, ``f2``
+    and :data:`~save_odd.maritime.judge.COLREGS_FAILURE` are known; other names never occur.
+    """
     rows = []
+    kinds = tuple(failure_kinds)
     for design in designs:
         for case in cases:
             run = run_case(case, design, mass=mass, thresholds=thresholds)
-            rows.append(TrialRow(design, run, judge_tracks(run.tracks())))
+            rows.append(TrialRow(design, run, judge_tracks(run.tracks()), kinds))
     return rows
 
 

@@ -1,0 +1,175 @@
+"""Two COLREGs judges on the same encounters, and where they disagree.
+
+Ours is :mod:`save_odd.maritime.judge`, the independent one commonocean-rules
+(:mod:`save_odd.maritime.judge_commonocean`).
+
+The unit compared is an encounter: own ship and one target in one case (a trial case, or a
+pair of real AIS vessels). Each judge says which of rules 13, 14, 15, 17 own ship broke
+towards that target; they *agree* on the encounter when both find a breach or both find none,
+and agree *on the rule* when the sets are equal. Run it as
+``python -m save_odd.experiments.judges OUT.json [FILES...] [--ais FILE] [--scenario YAML]``.
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from save_odd.maritime.judge import EncounterTracks, judge_tracks
+
+__all__ = ["JudgeRow", "agreement", "compare_judges", "main", "trimmed", "wilson_interval"]
+
+AFTER_CLOSEST_S = 300.0
+"""A trial's tracks are judged up to this long after the last target's closest approach."""
+
+
+@dataclass(frozen=True)
+class JudgeRow:
+    """Both verdicts on one encounter (own ship and one target of one case)."""
+
+    case: str
+    target: str
+    ours: tuple[tuple[str, float], ...]
+    theirs: tuple[str, ...]
+    encounters: tuple[tuple[str, str, float, float], ...]
+
+    @property
+    def agree(self) -> bool:
+        """Both find a breach, or both find none."""
+        return bool(self.ours) == bool(self.theirs)
+
+    @property
+    def agree_rule(self) -> bool:
+        """Both find the same rules broken."""
+        return {r for r, _ in self.ours} == set(self.theirs)
+
+    def to_dict(self) -> dict[str, object]:
+        """JSON form."""
+        return {
+            "case": self.case,
+            "target": self.target,
+            "ours": [{"rule": r, "time_s": round(t, 1)} for r, t in self.ours],
+            "commonocean": list(self.theirs),
+            "encounters": [
+                {"kind": k, "role": r, "start_s": round(a, 1), "end_s": round(b, 1)}
+                for k, r, a, b in self.encounters
+            ],
+            "agree": self.agree,
+            "agree_rule": self.agree_rule,
+        }
+
+
+def trimmed(tracks: EncounterTracks, after_s: float = AFTER_CLOSEST_S) -> EncounterTracks:
+    """The tracks up to ``after_s`` past the last target's closest approach."""
+    d = np.hypot(tracks.x[:, 1:] - tracks.x[:, :1], tracks.y[:, 1:] - tracks.y[:, :1])
+    last = float(tracks.t[np.argmin(d, axis=0)].max()) if d.size else float(tracks.t[-1])
+    keep = tracks.t <= last + after_s
+    valid = None if tracks.valid is None else tracks.valid[keep]
+    return EncounterTracks(tracks.t[keep], tracks.x[keep], tracks.y[keep], tracks.heading[keep],
+                           tracks.speed[keep], tracks.length, tracks.names, valid)  # fmt: skip
+
+
+def compare_judges(items: Sequence[tuple[str, EncounterTracks]]) -> list[JudgeRow]:
+    """Judge each (case name, tracks) with both judges; one row per target."""
+    from save_odd.maritime.judge_commonocean import judge_commonocean
+
+    rows = []
+    for name, tracks in items:
+        ours = judge_tracks(tracks)
+        theirs = judge_commonocean(tracks)
+        for target in tracks.names[1:]:
+            rows.append(
+                JudgeRow(
+                    case=name,
+                    target=target,
+                    ours=tuple((v.rule, v.time_s) for v in ours.violations if v.target == target),
+                    theirs=theirs.broken.get(target, ()),
+                    encounters=tuple(
+                        (e.kind, e.role, e.start_s, e.end_s)
+                        for e in ours.encounters
+                        if e.target == target
+                    ),
+                )
+            )
+    return rows
+
+
+def wilson_interval(k: int, n: int, z: float = 1.959964) -> tuple[float, float]:
+    """Wilson score interval of a proportion ``k / n`` (95 % by default)."""
+    p = k / n
+    centre = (p + z * z / (2 * n)) / (1 + z * z / n)
+    half = z * np.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / (1 + z * z / n)
+    return max(0.0, float(centre - half)), min(1.0, float(centre + half))
+
+
+def agreement(rows: Sequence[JudgeRow]) -> dict[str, object]:
+    """Counts and shares of agreement, with a Wilson 95 % interval on the encounter share."""
+    n = len(rows)
+    k = sum(r.agree for r in rows)
+    lo, hi = wilson_interval(k, n) if n else (float("nan"), float("nan"))
+    return {
+        "encounters": n,
+        "agree": k,
+        "agree_share": k / n if n else float("nan"),
+        "agree_ci95": [lo, hi],
+        "agree_rule": sum(r.agree_rule for r in rows),
+        "ours_breach": sum(bool(r.ours) for r in rows),
+        "commonocean_breach": sum(bool(r.theirs) for r in rows),
+    }
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Compare the judges on trial files (design 1,1,1) and AIS encounters; write JSON."""
+    args = list(sys.argv[1:] if argv is None else argv)
+    out, rest = args[0], args[1:]
+    ais = scenario = None
+    if "--ais" in rest:
+        i = rest.index("--ais")
+        ais, rest = rest[i + 1], rest[:i] + rest[i + 2 :]
+    if "--scenario" in rest:
+        i = rest.index("--scenario")
+        scenario, rest = rest[i + 1], rest[:i] + rest[i + 2 :]
+    items: list[tuple[str, EncounterTracks]] = []
+    if rest:
+        from save_odd.maritime.controller import ControllerDesign
+        from save_odd.maritime.encounters import encounter_files, run_case
+        from save_odd.maritime.scenario import read_scenario
+
+        sc = None if scenario is None else read_scenario(scenario)
+        for case in encounter_files(rest):
+            run = run_case(
+                case,
+                ControllerDesign(1.0, 1.0, 1.0),
+                mass=None if sc is None else sc.mass,
+                thresholds=None if sc is None else sc.thresholds,
+            )
+            items.append((case.name, trimmed(run.tracks())))
+    n_trial = len(items)
+    if ais is not None:
+        from save_odd.maritime.ais.pipeline import resampled_steps
+        from save_odd.maritime.ais.readers import read_ais
+        from save_odd.maritime.encounters.ais import ais_encounters
+
+        steps = resampled_steps(read_ais(ais), step_s=10.0).steps
+        items += [(e.name, e.tracks) for e in ais_encounters(steps)]
+    rows = compare_judges(items)
+    trial_rows = [r for r in rows if r.case in {n for n, _ in items[:n_trial]}]
+    ais_rows = [r for r in rows if r not in trial_rows]
+    report = {
+        "trial": agreement(trial_rows),
+        "ais": agreement(ais_rows),
+        "all": agreement(rows),
+        "rows": [r.to_dict() for r in rows],
+    }
+    Path(out).write_text(json.dumps(report, indent=1), encoding="utf-8")
+    print(json.dumps({k: report[k] for k in ("trial", "ais", "all")}))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
