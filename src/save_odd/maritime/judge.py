@@ -237,7 +237,7 @@ def _judge_run(
             acted = (np.abs(turn) >= SUBSTANTIAL_DEG) | slowed
         else:
             acted = (turn >= SUBSTANTIAL_DEG) | slowed
-            port = np.flatnonzero(turn[: b - a] <= -SUBSTANTIAL_DEG)
+            port = np.flatnonzero(turn <= -SUBSTANTIAL_DEG)
             if port.size:
                 violation = Violation(
                     rule, name, float(t[a + port[0]]), label, "altered course to port"
