@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import json
 import sys
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -24,6 +24,9 @@ from save_odd.maritime.judge import EncounterTracks, judge_tracks
 
 __all__ = ["JudgeRow", "agreement", "compare_judges", "main", "trimmed", "wilson_interval"]
 
+BEFORE_RISK_S = 60.0
+"""Tracks are judged from this long before the first target could be a risk (an onset needs
+a step without one)."""
 AFTER_CLOSEST_S = 300.0
 """A trial's tracks are judged up to this long after the last target's closest approach."""
 
@@ -65,16 +68,32 @@ class JudgeRow:
 
 
 def trimmed(tracks: EncounterTracks, after_s: float = AFTER_CLOSEST_S) -> EncounterTracks:
-    """The tracks up to ``after_s`` past the last target's closest approach."""
-    d = np.hypot(tracks.x[:, 1:] - tracks.x[:, :1], tracks.y[:, 1:] - tracks.y[:, :1])
+    """The part of the tracks either judge can see an encounter in.
+
+    From :data:`BEFORE_RISK_S` before any target could be a risk (its range within
+    :data:`~save_odd.maritime.judge.RISK_TCPA_S` of closing at the pair's top relative speed)
+    to ``after_s`` past the last target's closest approach: both judges need a risk within a
+    7-minute horizon.
+    """
+    from save_odd.maritime.judge import RISK_TCPA_S
+
+    dx, dy = tracks.x[:, 1:] - tracks.x[:, :1], tracks.y[:, 1:] - tracks.y[:, :1]
+    d = np.hypot(dx, dy)
     last = float(tracks.t[np.argmin(d, axis=0)].max()) if d.size else float(tracks.t[-1])
-    keep = tracks.t <= last + after_s
+    top = tracks.speed[:, :1].max() + tracks.speed[:, 1:].max(axis=0)
+    near = (d <= RISK_TCPA_S * top).any(axis=1)
+    first = float(tracks.t[np.argmax(near)]) if near.any() else float(tracks.t[0])
+    keep = (tracks.t <= last + after_s) & (tracks.t >= first - BEFORE_RISK_S)
     valid = None if tracks.valid is None else tracks.valid[keep]
     return EncounterTracks(tracks.t[keep], tracks.x[keep], tracks.y[keep], tracks.heading[keep],
                            tracks.speed[keep], tracks.length, tracks.names, valid)  # fmt: skip
 
 
-def compare_judges(items: Sequence[tuple[str, EncounterTracks]]) -> list[JudgeRow]:
+def compare_judges(
+    items: Sequence[tuple[str, EncounterTracks]],
+    *,
+    progress: Callable[[str], None] | None = None,
+) -> list[JudgeRow]:
     """Judge each (case name, tracks) with both judges; one row per target."""
     from save_odd.maritime.judge_commonocean import judge_commonocean
 
@@ -82,6 +101,8 @@ def compare_judges(items: Sequence[tuple[str, EncounterTracks]]) -> list[JudgeRo
     for name, tracks in items:
         ours = judge_tracks(tracks)
         theirs = judge_commonocean(tracks)
+        if progress is not None:
+            progress(name)
         for target in tracks.names[1:]:
             rows.append(
                 JudgeRow(
@@ -156,8 +177,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         from save_odd.maritime.encounters.ais import ais_encounters
 
         steps = resampled_steps(read_ais(ais), step_s=10.0).steps
-        items += [(e.name, e.tracks) for e in ais_encounters(steps)]
-    rows = compare_judges(items)
+        items += [(e.name, trimmed(e.tracks)) for e in ais_encounters(steps)]
+    rows = compare_judges(items, progress=lambda name: print(name, file=sys.stderr, flush=True))
     trial_rows = [r for r in rows if r.case in {n for n, _ in items[:n_trial]}]
     ais_rows = [r for r in rows if r not in trial_rows]
     report = {
