@@ -178,16 +178,26 @@ def main(argv: Sequence[str] | None = None) -> int:
 
         steps = resampled_steps(read_ais(ais), step_s=10.0).steps
         items += [(e.name, trimmed(e.tracks)) for e in ais_encounters(steps)]
-    rows = compare_judges(items, progress=lambda name: print(name, file=sys.stderr, flush=True))
-    trial_rows = [r for r in rows if r.case in {n for n, _ in items[:n_trial]}]
-    ais_rows = [r for r in rows if r not in trial_rows]
-    report = {
-        "trial": agreement(trial_rows),
-        "ais": agreement(ais_rows),
-        "all": agreement(rows),
-        "rows": [r.to_dict() for r in rows],
-    }
-    Path(out).write_text(json.dumps(report, indent=1), encoding="utf-8")
+    names_trial = {n for n, _ in items[:n_trial]}
+
+    def write(rows: list[JudgeRow]) -> dict[str, object]:
+        trial_rows = [r for r in rows if r.case in names_trial]
+        ais_rows = [r for r in rows if r.case not in names_trial]
+        report: dict[str, object] = {
+            "trial": agreement(trial_rows),
+            "ais": agreement(ais_rows),
+            "all": agreement(rows),
+            "rows": [r.to_dict() for r in rows],
+        }
+        Path(out).write_text(json.dumps(report, indent=1), encoding="utf-8")
+        return report
+
+    rows: list[JudgeRow] = []
+    for item in items:  # written after each item: a long comparison keeps what it has done
+        rows += compare_judges([item])
+        print(item[0], file=sys.stderr, flush=True)
+        report = write(rows)
+    report = write(rows)
     print(json.dumps({k: report[k] for k in ("trial", "ais", "all")}))
     return 0
 
