@@ -12,6 +12,7 @@ module             commands
 ``cli.monitor``    ``monitor`` (live AIS into the loop), ``ais-replay``
 ``cli.serve``      ``serve`` (the MAPE-K loop over HTTP)
 ``cli.experiments`` ``experiment rq1|rq2|rq3``, ``reproduce-authors``, ``demo``
+``cli.trial``      ``trial`` (Imazu / DNV encounter sets)
 ``cli.report``     ``report``
 =================  ============================================================
 
@@ -34,12 +35,25 @@ from save_odd.cli import (
     report,
     scg,
     serve,
+    trial,
 )
 from save_odd.cli.app import app, run_app
 
 __all__ = ["app", "main"]
 
-for _commands in (scg, check, analysis, formats, domain, ais, monitor, serve, experiments, report):
+for _commands in (
+    scg,
+    check,
+    analysis,
+    formats,
+    domain,
+    ais,
+    monitor,
+    serve,
+    experiments,
+    trial,
+    report,
+):
     _commands.register(app)
 
 
