@@ -267,6 +267,10 @@ class ToyDomain:
         fleet.controller = initial
         return fleet
 
+    def world_perturbations(self, scenario: Any, world: Mapping[str, float]) -> tuple[Any, ...]:
+        """No twin calibration here (placeholder until the toy domain measures a world)."""
+        return ()
+
 
 TOY = ToyDomain()
 """The toy domain."""

@@ -10,7 +10,7 @@ study, deployment, campaigns, the command line) is written against these protoco
 from __future__ import annotations
 
 from collections.abc import Callable, Collection, Mapping, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Protocol, Self, runtime_checkable
 
@@ -41,11 +41,15 @@ class FleetStep:
             (the columns of a trace table besides ``episode``, ``step`` and ``failure``).
         failure: Per episode, 0 for none or ``k`` for the domain's ``failure_names[k]``; a
             failed episode continues in a new scene (a new trace episode).
+        world: Per-episode quantities of the world the ODD does not classify but a twin
+            calibrates from (e.g. the mean speed of the vessels in range); NaN where an
+            episode saw nothing to measure. Empty when the domain measures none.
     """
 
     step: int
     values: Mapping[str, NDArray[Any]]
     failure: NDArray[np.int8]
+    world: Mapping[str, NDArray[Any]] = field(default_factory=dict)
 
 
 @runtime_checkable
@@ -254,4 +258,15 @@ class Domain(Protocol):
         lookahead_s: float,
     ) -> ManagedFleet:
         """The managed fleet of a deployment arm, running ``designs[initial]`` at first."""
+        ...
+
+    def world_perturbations(
+        self, scenario: DomainScenario, world: Mapping[str, float]
+    ) -> tuple[Perturbation, ...]:
+        """Perturbations, all from t = 0, that set the scenario's simulator to ``world``.
+
+        ``world`` holds the world's summary statistics: the means of FleetStep.world's
+        quantities over what the Monitor saw, NaNs ignored; a quantity missing: no change for
+        it.
+        """
         ...
