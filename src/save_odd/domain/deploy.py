@@ -305,11 +305,14 @@ def run_arm(
     violated = 0
     first_violation: float | None = None
     dt = float(scenario.time_step_s)
+    observed = {a.name for a in odd.attributes} | {
+        a.bins.observe for a in odd.attributes if a.bins is not None
+    }  # the ODD is told only what it classifies (a domain may observe more)
     try:
         for t in range(steps):
             obs = fleet.step()
             fail[t] = obs.failure
-            columns = [(name, obs.values[name]) for name in domain.observations]
+            columns = [(n, obs.values[n]) for n in domain.observations if n in observed]
             codes = obs.failure.tolist()
             step = [
                 Observation(

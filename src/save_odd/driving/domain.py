@@ -134,6 +134,18 @@ class DrivingDomain:
             sim, designs, initial, odd=odd, mitigation=mitigation, lookahead_s=lookahead_s
         )
 
+    def world_perturbations(
+        self, scenario: DomainScenario, world: Mapping[str, float]
+    ) -> tuple[Perturbation, ...]:
+        """``faster``, ``traffic`` and ``aggressive`` from t = 0 reproducing ``world`` (the twin).
+
+        ``world`` holds means of :data:`~save_odd.driving.world.WORLD_QUANTITIES`; see
+        :func:`save_odd.driving.twin.world_perturbations` for the estimators.
+        """
+        from save_odd.driving.twin import world_perturbations
+
+        return world_perturbations(_scenario(scenario), world)
+
 
 DRIVING: Domain = DrivingDomain()
 """The driving domain (entry point ``save_odd.driving.domain:DRIVING``)."""

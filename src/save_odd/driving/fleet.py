@@ -111,11 +111,15 @@ class DrivingFleet:
     def statistics(self) -> dict[str, Any]:
         """``mitigation_steps``, ``controller_switches``, the controller running, scenes started.
 
-        Scenes count the first ones and one after every failure.
+        Scenes count the first ones and one after every failure; ``progress`` is the
+        fleet's total distance along the road (metres) and ``ship_hours`` its simulated
+        vehicle-hours (the name is the campaigns'): efficiency is their ratio.
         """
         return {
             "mitigation_steps": self.mitigation_steps,
             "controller_switches": self.switches,
             "controller": self.controller,
             "scenes": self.sim.scenes,
+            "progress": float(self.sim.progress_m.sum()),
+            "ship_hours": self.sim.n_episodes * self.sim.t * self.sim.dt / 3600.0,
         }

@@ -16,6 +16,7 @@ from save_odd.driving.controller import DrivingDesign, parse_design
 from save_odd.driving.observe import OBSERVATIONS, Observation, SceneState, observe_scene
 from save_odd.driving.perturbations import DrivingPerturbation, parse_perturbation
 from save_odd.driving.scenario import DrivingScenario
+from save_odd.driving.world import scene_world, stack_world
 from save_odd.errors import ScenarioError
 
 __all__ = [
@@ -78,7 +79,9 @@ class DrivingSim:
     then restarts in a new seeded scene. Episode ``e``'s randomness (scene seeds, styling,
     noise) comes from ``numpy.random.default_rng([seed, e])``, so the same seed gives the
     same run. Perturbations apply from their time (seconds since :meth:`reset`), to the scene
-    under way and every new one.
+    under way and every new one. ``progress_m`` adds up, per episode, the ego's distance
+    along the road (metres; a failed step's scene restarts without progress), the efficiency
+    of issue 23.
     """
 
     def __init__(
@@ -124,6 +127,7 @@ class DrivingSim:
         if seed is not None:
             self._seed = seed
         self.t = 0
+        self.progress_m = np.zeros(self._n)
         self._episodes = [
             _Episode(env, np.random.default_rng([self._seed, e]))
             for e, env in enumerate(self._envs)
@@ -218,7 +222,10 @@ class DrivingSim:
         }
         values["vehicles"] = values["vehicles"].astype(np.int64)
         values["lane_index"] = values["lane_index"].astype(np.int64)
-        return FleetStep(step=self.t, values=values, failure=failure)
+        world = stack_world(
+            scene_world(ep.ego, ep.env.unwrapped.road.vehicles, r) for ep in self._episodes
+        )
+        return FleetStep(step=self.t, values=values, failure=failure, world=world)
 
     def observe(self) -> FleetStep:
         """The observation of the current state (as the next :meth:`step` returns it)."""
@@ -256,6 +263,7 @@ class DrivingSim:
             road = ep.env.unwrapped.road
             sc.drive(ep.ego, self.design, int(codes[e]), self.scenario)
             ep.min_headway_s = math.inf
+            start_x = float(ep.ego.position[0])
             for _ in range(self.scenario.frames):
                 road.act()
                 road.step(1 / f)
@@ -265,6 +273,7 @@ class DrivingSim:
                 ep.min_headway_s = min(ep.min_headway_s, h)
                 if h < threshold:
                     break
+            self.progress_m[e] += float(ep.ego.position[0]) - start_x
             sc.recentre(road, ep.ego)
             sc.recycle(
                 road,

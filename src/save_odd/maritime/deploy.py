@@ -17,7 +17,7 @@ from numpy.typing import NDArray
 from save_odd.domain.deploy import ArmResult, DeployResult, Portfolio, deploy_config
 from save_odd.errors import ScenarioError
 from save_odd.maritime.controller import ControllerDesign
-from save_odd.maritime.geometry import mass_view
+from save_odd.maritime.geometry import mass_view, odd_columns
 from save_odd.maritime.manoeuvres import CONTROLLER, MANOEUVRES
 from save_odd.maritime.mitigation import CANDIDATES, Hysteresis, PolicyState, choose, predict
 from save_odd.maritime.perturbations import Perturbation
@@ -100,6 +100,7 @@ class FleetSystem:
         self.controller: str | None = None
         self.blocked: tuple[str, ...] = ()
         self.switches = 0
+        self.evasion_steps = 0
         self.hysteresis = Hysteresis()
         self.policy = PolicyState.initial(sim.n_episodes)
         self.manoeuvre_steps: dict[str, int] = {}
@@ -146,12 +147,19 @@ class FleetSystem:
         return told
 
     def statistics(self) -> dict[str, Any]:
-        """What the mitigation did: steps, controller switches, the predictive manoeuvres."""
+        """What the mitigation did (steps, switches, manoeuvres), progress and ship-hours.
+
+        ``progress`` is the fleet's total progress to goal (metres, see ``MaritimeSim``) and
+        ``ship_hours`` its simulated ship-hours: efficiency is their ratio.
+        """
         return {
             "mitigation_steps": self.mitigation_steps,
             "controller_switches": self.switches,
             "manoeuvre_steps": dict(sorted(self.manoeuvre_steps.items())),
             "manoeuvre_changes": self.manoeuvre_changes,
+            "evasion_steps": self.evasion_steps,
+            "progress": float(self.sim.progress_m.sum()),
+            "ship_hours": self.sim.n_episodes * self.sim.t * self.sim.dt / 3600.0,
         }
 
     def step(self, mitigate: NDArray[np.bool_] | None = None) -> MaritimeStep:
@@ -167,7 +175,9 @@ class FleetSystem:
             mitigate = self.mitigation(self.odd, self.lookahead_s)
         if mitigate is not None:
             self.mitigation_steps += int(mitigate.sum())
-        return fleet_step(self._advance(mitigate))
+        obs = fleet_step(self._advance(mitigate))
+        self.evasion_steps += int(self.sim.evading.sum())
+        return obs
 
     def _advance(self, mitigate: NDArray[np.bool_] | None) -> Any:
         if self.action == PREDICTIVE:
@@ -205,9 +215,7 @@ def predicted_situations(sim: MaritimeSim, odd: ODD, lookahead_s: float) -> NDAr
         thresholds=sim.scenario.thresholds,
         step=sim.t,
     )
-    obs = view.obs
-    cols = {"count_a": obs.count_a, "count_b": obs.count_b, "ttc_s": obs.ttc_s}
-    return odd.classify_columns(cols).index
+    return odd.classify_columns(odd_columns(view.obs, sim.giveway_ok)).index
 
 
 def load_portfolio(folder: str | Path) -> Portfolio:

@@ -24,6 +24,8 @@ from save_odd.maritime.scenario import Scenario
 
 __all__ = [
     "PAPER_PROPERTIES",
+    "SEAMAN_PORTFOLIO",
+    "STRESS_PERTURBATIONS",
     "DesignOutcome",
     "DesignReport",
     "design_seed",
@@ -37,6 +39,36 @@ __all__ = [
 
 PAPER_PROPERTIES: tuple[str, ...] = ('P<0.99 [ F<=50 "f1" ]', 'P<0.95 [ F<=50 "f2" ]')
 """The paper's safety properties of the maritime case study."""
+
+SEAMAN_PORTFOLIO: tuple[str, ...] = (
+    "1.911,0.8094,0.1229",
+    "0.5,0.5,2",
+    "1,1,1",
+    "3,3,0.1",
+    "3,3,0.1,crash",
+    "1.911,0.8094,0.1229,speed=0.6",
+    "2,2,0.5,speed=0.7,look=120",
+    "1.911,0.8094,0.1229,cpa=300,early=120",
+    "1,1,1,speed=0.8,cpa=300,early=120",
+    "3,3,0.1,cpa=500,early=300,bold=45",
+    "3,3,0.1,speed=0.6,cpa=500,early=300,bold=45,crash",
+)
+"""A portfolio spanning the seaman's design space (labels of
+:class:`~save_odd.maritime.controller.ControllerDesign`), from efficient to cautious: the
+campaigns' design-time controller, a goal-seeker, the default, the most repulsive weights with
+and without crash stop, slower and further-looking designs, evasive designs (COLREGs evasion
+with passing distances 300-500 m, early and bold alterations) and a slow, evasive, crash-stop
+one. ``save-odd design --designs`` does not read it yet: it is the list the study should
+evaluate (see docs/maritime.md)."""
+
+STRESS_PERTURBATIONS: tuple[tuple[str, ...], ...] = (
+    ("speedup:1.5@0",),
+    ("crowd:4@0",),
+    ("speedup:3@0", "crowd:3@0"),
+)
+"""Held-out stress worlds for the design study (never a deployment drift of the protocol:
+no ``speedup:2``, no ``crowd:6``, no ``reckless``), so that rows of dense, fast traffic have
+design-time data."""
 
 
 def sampled_controllers(

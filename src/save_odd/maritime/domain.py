@@ -15,11 +15,12 @@ from save_odd.errors import ScenarioError
 from save_odd.maritime.controller import ControllerDesign
 from save_odd.maritime.deploy import DEFAULT_MITIGATION, DEPLOY_MITIGATIONS, FleetSystem
 from save_odd.maritime.designs import PAPER_PROPERTIES
-from save_odd.maritime.geometry import FAILURE_NAMES, StepResult
+from save_odd.maritime.geometry import FAILURE_NAMES, StepResult, odd_columns
 from save_odd.maritime.manoeuvres import MANOEUVRES
 from save_odd.maritime.perturbations import DEFAULT_PERTURBATIONS
 from save_odd.maritime.perturbations import Perturbation as MaritimePerturbation
 from save_odd.maritime.scenario import Scenario
+from save_odd.maritime.world import giveway_ok
 
 if TYPE_CHECKING:
     import pandas as pd  # type: ignore[import-untyped, unused-ignore]
@@ -39,8 +40,10 @@ __all__ = [
     "fleet_step",
 ]
 
-OBSERVATIONS: tuple[str, ...] = ("count_a", "count_b", "ttc_s")
-"""What the maritime ODD classifies: type A and B vessels perceived, smallest TTC (s)."""
+OBSERVATIONS: tuple[str, ...] = ("count_a", "count_b", "ttc_s", "closing_kn", "giveway_ok")
+"""What a maritime ODD classifies: type A and B vessels perceived, smallest TTC (s) (the
+paper's), and the fastest closing speed (knots) and whether the give-way vessels in range
+keep out (1) or not (0) (the drift-aware example ``odd-drift.yaml``)."""
 
 
 @dataclass(frozen=True)
@@ -71,9 +74,13 @@ class MaritimeStep(FleetStep):
 
 def fleet_step(obs: StepResult) -> MaritimeStep:
     """A :class:`~save_odd.maritime.geometry.StepResult` as the interface's fleet step."""
-    values = {"count_a": obs.count_a, "count_b": obs.count_b, "ttc_s": obs.ttc_s}
+    values = odd_columns(obs, giveway_ok(obs.world, int(obs.ttc_s.shape[0])))
     return MaritimeStep(
-        step=int(obs.step), values=values, failure=obs.failure, min_gap_m=obs.min_gap_m
+        step=int(obs.step),
+        values=values,
+        failure=obs.failure,
+        world=obs.world,
+        min_gap_m=obs.min_gap_m,
     )
 
 
@@ -259,6 +266,18 @@ class MaritimeDomain:
         fleet = FleetSystem(sim, controllers, mitigation, odd=odd, lookahead_s=lookahead_s)
         fleet.controller = initial
         return fleet
+
+    def world_perturbations(
+        self, scenario: DomainScenario, world: Mapping[str, float]
+    ) -> tuple[Perturbation, ...]:
+        """``speedup``, ``crowd`` and ``reckless`` from t = 0 reproducing ``world`` (the twin).
+
+        ``world`` holds means of :data:`~save_odd.maritime.world.WORLD_QUANTITIES`; see
+        :func:`save_odd.maritime.twin.world_perturbations` for the estimators.
+        """
+        from save_odd.maritime.twin import world_perturbations
+
+        return world_perturbations(as_scenario(scenario), world)
 
 
 MARITIME = MaritimeDomain()

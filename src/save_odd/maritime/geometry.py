@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -22,6 +24,7 @@ __all__ = [
     "colregs_actions",
     "mass_encounters",
     "mass_view",
+    "odd_columns",
 ]
 
 FAIL_NONE, FAIL_F1, FAIL_F2 = 0, 1, 2
@@ -30,6 +33,7 @@ FAILURE_NAMES: tuple[str, ...] = ("", "f1", "f2")
 
 FloatArray = NDArray[np.float64]
 BoolArray = NDArray[np.bool_]
+_KNOTS_PER_MS = 3600.0 / 1852.0
 _PAIR_CHUNK = 131_072  # ship pairs per block: bounds the pairwise temporaries (float32)
 
 
@@ -44,6 +48,10 @@ class StepResult:
         ttc_s: Smallest time to collision with a perceived vessel (inf: none on a collision course).
         min_gap_m: Smallest hull-to-hull separation to any vessel.
         failure: 0 none, 1 ``f1`` (TTC below the reaction time), 2 ``f2`` (near collision).
+        closing_kn: Fastest rate at which a perceived vessel closes on the MASS, knots (0:
+            none closing; None: not computed).
+        world: What the MASS measured of its world besides (``maritime.world``), per episode;
+            empty where the state was not measured (a prediction).
     """
 
     step: int
@@ -52,6 +60,26 @@ class StepResult:
     ttc_s: FloatArray
     min_gap_m: FloatArray
     failure: NDArray[np.int8]
+    closing_kn: FloatArray | None = None
+    world: Mapping[str, FloatArray] = field(default_factory=dict)
+
+
+def odd_columns(obs: StepResult, giveway_ok: FloatArray) -> dict[str, NDArray[Any]]:
+    """The observation columns an ODD classifies, per episode.
+
+    ``count_a``, ``count_b``, ``ttc_s`` (the paper's ODD) and ``closing_kn``, ``giveway_ok``
+    (the drift-aware example's): ``giveway_ok`` is 1 unless a vessel in range that must give
+    way does not (0), as the caller measured it.
+    """
+    n = obs.ttc_s.shape[0]
+    closing = np.zeros(n) if obs.closing_kn is None else obs.closing_kn
+    return {
+        "count_a": obs.count_a,
+        "count_b": obs.count_b,
+        "ttc_s": obs.ttc_s,
+        "closing_kn": closing,
+        "giveway_ok": giveway_ok,
+    }
 
 
 @dataclass(frozen=True)
@@ -77,6 +105,7 @@ def mass_view(
     mass: MassSpec,
     thresholds: ThresholdSpec,
     step: int,
+    lookahead: FloatArray | None = None,
 ) -> MassView:
     """Observe from slot 0 (the MASS) and compute its potential-field command.
 
@@ -99,6 +128,7 @@ def mass_view(
         mass: The MASS's parameters.
         thresholds: Failure thresholds.
         step: Step index, copied into the observation.
+        lookahead: Per episode, the field's look-ahead in seconds (None: ``mass.lookahead_s``).
 
     Returns:
         The observation and the command.
@@ -126,9 +156,19 @@ def mass_view(
     gap = np.where(act, dist - half, np.inf).min(axis=1, initial=np.inf)
     near, react = thresholds.near_collision_m, thresholds.reaction_time_s
     failure = np.where(gap < near, FAIL_F2, np.where(ttc < react, FAIL_F1, FAIL_NONE))
-    obs = StepResult(step, count_a, count_b, ttc, gap, failure.astype(np.int8))
+    closing = np.where(seen, -rv / np.maximum(dist, 1e-9), 0.0).max(axis=1, initial=0.0)
+    obs = StepResult(
+        step,
+        count_a,
+        count_b,
+        ttc,
+        gap,
+        failure.astype(np.int8),
+        closing_kn=np.maximum(closing, 0.0) * _KNOTS_PER_MS,
+    )
 
-    tau = np.clip(-rv / np.maximum(vv, 1e-12), 0.0, mass.lookahead_s)
+    horizon = mass.lookahead_s if lookahead is None else lookahead[:, None]
+    tau = np.clip(-rv / np.maximum(vv, 1e-12), 0.0, horizon)
     px, py = dx + dvx * tau, dy + dvy * tau
     dp = np.maximum(np.hypot(px, py), 1e-9)
     reach = mass.repulsion_range_m

@@ -12,6 +12,8 @@ from save_odd.errors import ScenarioError
 __all__ = [
     "CONTROLLER",
     "CRASH_STOP",
+    "EVASIVE",
+    "EVASIVE_CPA_M",
     "HOLD",
     "MANOEUVRES",
     "PORT",
@@ -23,7 +25,9 @@ __all__ = [
     "manoeuvre_codes",
 ]
 
-MANOEUVRES: tuple[str, ...] = ("controller", "hold", "slow-down", "starboard", "port", "crash-stop")
+MANOEUVRES: tuple[str, ...] = (
+    *("controller", "hold", "slow-down", "starboard", "port", "crash-stop", "evasive"),
+)
 """Every manoeuvre a MASS can be told to carry out, by code (its index here):
 
 * ``controller``: nothing beyond its controller (heading and speed as the field says);
@@ -32,11 +36,20 @@ MANOEUVRES: tuple[str, ...] = ("controller", "hold", "slow-down", "starboard", "
   deceleration, steering as the controller says (rule 6, safe speed; rule 8(e));
 * ``starboard`` / ``port``: the controller's heading plus / minus :data:`TURN_DEG`, at the
   controller's speed (rule 8: an alteration large enough to be readily seen);
-* ``crash-stop``: full astern to a stop, holding the heading (the minimal-risk manoeuvre).
+* ``crash-stop``: full astern to a stop, holding the heading (the minimal-risk manoeuvre);
+* ``evasive``: the MASS's own COLREGs duties (:mod:`~save_odd.maritime.evasion`): early,
+  substantial alteration to starboard against the predicted tracks when it must give way,
+  stand-on with action when the give-way vessel does not act, crash stop only where stopping
+  beats the time to collision (with the design's passing distance, else
+  :data:`EVASIVE_CPA_M`); :class:`~save_odd.maritime.simulator.MaritimeSim` plans it, so
+  :func:`apply_manoeuvres` leaves its command as it is.
 
 A controller design's own crash stop (TTC below ``crash_stop_ttc_s``) overrides all of them."""
 
-CONTROLLER, HOLD, SLOW_DOWN, STARBOARD, PORT, CRASH_STOP = range(len(MANOEUVRES))
+CONTROLLER, HOLD, SLOW_DOWN, STARBOARD, PORT, CRASH_STOP, EVASIVE = range(len(MANOEUVRES))
+
+EVASIVE_CPA_M = 500.0
+"""The passing distance of ``evasive`` for a design without its own (a quarter nautical mile)."""
 
 TURN_DEG = 30.0
 """The course alteration of ``starboard`` and ``port`` (a substantial, readily seen one)."""

@@ -9,7 +9,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from save_odd.errors import ScenarioError
-from save_odd.maritime.geometry import StepResult
+from save_odd.maritime.geometry import StepResult, odd_columns
 from save_odd.maritime.manoeuvres import CONTROLLER, CRASH_STOP, MANOEUVRES, manoeuvre_codes
 from save_odd.maritime.simulator import MaritimeSim
 from save_odd.odd import ODD
@@ -105,13 +105,13 @@ def predict(
     codes = manoeuvre_codes(names)
     k, e = len(names), sim.n_episodes
 
-    def situation(obs: StepResult) -> NDArray[np.int64]:
-        cols = {"count_a": obs.count_a, "count_b": obs.count_b, "ttc_s": obs.ttc_s}
+    def situation(obs: StepResult, ok: NDArray[np.float64]) -> NDArray[np.int64]:
+        cols = odd_columns(obs, ok)
         index: NDArray[np.int64] = np.asarray(odd.classify_columns(cols).index, dtype=np.int64)
         return index
 
     sim.apply_perturbations()  # what the step about to come observes
-    start = situation(sim.observe())
+    start = situation(sim.observe(), sim.giveway_ok)
     twin = sim.fork(k)
     command = np.repeat(codes, e)
     sit = np.full((k, steps, e), -1, dtype=np.int64)
@@ -122,7 +122,7 @@ def predict(
     for t in range(steps):
         twin.step(manoeuvre=command)
         obs = twin.observe()
-        last = np.where(ended, last, situation(obs))
+        last = np.where(ended, last, situation(obs, twin.giveway_ok))
         sit[:, t] = last.reshape(k, e)
         fail[:, t] = np.where(ended, 0, obs.failure).reshape(k, e)
         xs[:, t], ys[:, t] = twin.x[:, 0].reshape(k, e), twin.y[:, 0].reshape(k, e)

@@ -31,7 +31,11 @@ class Recording:
 
 @dataclass(frozen=True)
 class SimResult:
-    """Observations of a run: arrays of shape (steps, episodes)."""
+    """Observations of a run: arrays of shape (steps, episodes).
+
+    ``closing_kn`` and ``giveway_ok`` are the drift-aware ODD's observations (None: a result
+    made without them; the trace table then has closing speed 0 and give-way kept).
+    """
 
     dt: float
     count_a: NDArray[np.int16]
@@ -41,6 +45,8 @@ class SimResult:
     failure: NDArray[np.int8]
     vessel_steps: int
     recording: Recording | None = None
+    closing_kn: FloatArray | None = None
+    giveway_ok: FloatArray | None = None
 
     @property
     def n_steps(self) -> int:

@@ -4,7 +4,8 @@ from __future__ import annotations
 
 import copy
 from collections.abc import Callable, Sequence
-from typing import Literal, get_args
+from dataclasses import replace
+from typing import Any, Literal, get_args
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -12,6 +13,7 @@ from numpy.typing import ArrayLike, NDArray
 from save_odd.engine.budget import require_memory
 from save_odd.errors import ScenarioError
 from save_odd.maritime.controller import ControllerDesign
+from save_odd.maritime.evasion import EvasionParams, EvasionState, plan_evasion
 from save_odd.maritime.fleet import SlotTable, build_slots, draw_vessels
 from save_odd.maritime.geometry import (
     FAIL_F1,
@@ -25,10 +27,19 @@ from save_odd.maritime.geometry import (
     mass_encounters,
     mass_view,
 )
-from save_odd.maritime.manoeuvres import CONTROLLER, TURN_DEG, apply_manoeuvres, manoeuvre_codes
+from save_odd.maritime.manoeuvres import (
+    CONTROLLER,
+    EVASIVE,
+    EVASIVE_CPA_M,
+    SLOW_FRACTION,
+    TURN_DEG,
+    apply_manoeuvres,
+    manoeuvre_codes,
+)
 from save_odd.maritime.perturbations import Perturbation
 from save_odd.maritime.results import Recording, SimResult
 from save_odd.maritime.scenario import Scenario
+from save_odd.maritime.world import giveway_ok, world_quantities
 
 __all__ = [
     "FAILURE_NAMES",
@@ -53,12 +64,13 @@ MAX_EPISODES = 1_000_000
 """The most episodes one simulator runs in parallel (``--episodes``)."""
 _STATE_BYTES = 16 * 8
 """Bytes of state per episode and vessel slot (about a dozen float arrays, rounded up)."""
-_OBSERVATION_BYTES = 2 + 2 + 8 + 8 + 1
-"""Bytes observed per step and episode (two type counts, TTC, gap, failure)."""
+_OBSERVATION_BYTES = 2 + 2 + 8 + 8 + 1 + 8 + 8
+"""Bytes observed per step and episode (two type counts, TTC, gap, failure, closing speed,
+give-way kept)."""
 _RECORD_BYTES = 4 * 8 + 1 + 1
 """Bytes recorded per step, recorded episode and slot (x, y, heading, length, flags)."""
 
-Mitigation = Literal["crash-stop", "slow-down", "starboard"]
+Mitigation = Literal["crash-stop", "slow-down", "starboard", "evasive"]
 """What a MASS told to mitigate does in :meth:`MaritimeSim.step`."""
 
 MITIGATIONS: tuple[str, ...] = get_args(Mitigation)
@@ -73,7 +85,8 @@ STARBOARD_DEG = TURN_DEG
 _EPISODE_STATE = (
     *("x", "y", "h", "s", "base_length", "vmax", "cruise", "rate", "perception", "course"),
     *("slow", "hold", "active", "goal", "crashing", "mitigating", "manoeuvre"),
-    *("last_encounter", "_w", "_crash_enabled"),
+    *("last_encounter", "_w", "_crash_enabled", "giveway_ok"),
+    *("_mass_speed", "_look", "_cpa", "_early", "_bold", "_ev_course", "_ev_since", "_ev_clear"),
 )
 """The attributes holding one row per episode (what :meth:`MaritimeSim.fork` copies)."""
 
@@ -96,6 +109,8 @@ class MaritimeSim:
     radians clockwise from north), ``s`` (speed, m/s), ``active`` (slot in the scene). Each
     :meth:`step` first observes the current state (the :class:`StepResult` it returns), then
     every ship acts and moves; an episode whose observation is a failure restarts its scene.
+    ``progress_m`` adds up, per episode, how much each step brought the MASS closer to its goal
+    of the time (metres; negative when it moved away), the efficiency of issue 23.
     A runtime monitor reads :meth:`observe`, then passes ``mitigate`` (and an ``action``, one of
     :data:`MITIGATIONS`) to :meth:`step` or calls
     :meth:`set_controller` for the episodes it wants to change. Speed, acceleration and turn
@@ -148,6 +163,11 @@ class MaritimeSim:
         )
         self._w = np.zeros((n_episodes, 3))
         self._crash_enabled = np.zeros(n_episodes, dtype=bool)
+        self._mass_speed = np.ones(n_episodes)
+        self._look = np.zeros(n_episodes)
+        self._cpa = np.zeros(n_episodes)
+        self._early = np.zeros(n_episodes)
+        self._bold = np.zeros(n_episodes)
         self.set_controller(controller)
         self._pairs = PairIndex.build(n_episodes, self.table.n_slots)
         self._twin_pairs: dict[int, PairIndex] = {}
@@ -212,6 +232,7 @@ class MaritimeSim:
             sel = np.arange(self.n_episodes) if episodes is None else np.asarray(episodes)
             self._w[sel] = controller.weights()
             self._crash_enabled[sel] = controller.crash_stop
+            self._set_seaman(sel, [controller])
             return
         designs = list(controller)
         if episodes is not None or len(designs) != self.n_episodes:
@@ -220,6 +241,15 @@ class MaritimeSim:
             )
         self._w[:] = [d.weights() for d in designs]
         self._crash_enabled[:] = [d.crash_stop for d in designs]
+        self._set_seaman(np.arange(self.n_episodes), designs)
+
+    def _set_seaman(self, sel: NDArray[Any], designs: Sequence[ControllerDesign]) -> None:
+        """The seaman's parameters (speed, look-ahead, evasion) of one design or one each."""
+        self._mass_speed[sel] = [d.speed_factor for d in designs]
+        self._look[sel] = [d.lookahead_s for d in designs]
+        self._cpa[sel] = [d.cpa_margin_m for d in designs]
+        self._early[sel] = [d.early_s for d in designs]
+        self._bold[sel] = [d.bold_deg for d in designs]
 
     # -- reset ------------------------------------------------------------------------------------
     def reset(self, *, seed: int | None = None) -> StepResult:
@@ -251,8 +281,13 @@ class MaritimeSim:
         self.crashing = np.zeros(e, dtype=bool)
         self.mitigating = np.zeros(e, dtype=bool)
         self.manoeuvre = np.zeros(e, dtype=np.int8)
+        self.evading = np.zeros(e, dtype=bool)
+        self.giveway_ok = np.ones(e)
         self.want_encounters = False
         self.last_encounter = np.zeros((e, m), dtype=np.int8)
+        self.progress_m = np.zeros(e)
+        fresh = EvasionState.initial(e)
+        self._ev_course, self._ev_since, self._ev_clear = fresh.course, fresh.since_s, fresh.clear_s
         self._reset_scene(np.ones(e, dtype=bool))
         return self.observe()
 
@@ -282,6 +317,7 @@ class MaritimeSim:
         self.active[idx] = self.table.base_count
         self.cruise[idx, 0], self.vmax[idx, 0] = mass.cruise_speed_ms, mass.max_speed_ms
         self.crashing[idx] = False
+        self._ev_course[idx], self._ev_since[idx], self._ev_clear[idx] = np.nan, 0.0, 0.0
         self._new_goal(idx)
         gx, gy = self.goal[idx, 0] - self.x[idx, 0], self.goal[idx, 1] - self.y[idx, 0]
         self.h[idx, 0] = np.arctan2(gx, gy)
@@ -417,6 +453,7 @@ class MaritimeSim:
             mass=self.scenario.mass,
             thresholds=self.scenario.thresholds,
             step=self.t,
+            lookahead=self._lookahead(),
         )
 
     def step(
@@ -453,6 +490,9 @@ class MaritimeSim:
             self.table,
             pairs=self._pairs,
         )
+        if not self._frozen:  # what the MASS measures of its world (a twin's prediction: nothing)
+            obs = replace(obs, world=self._world(give_way, emergency))
+            self.giveway_ok = giveway_ok(obs.world, self.n_episodes)
         if self.want_encounters:
             self.last_encounter = mass_encounters(
                 self.x, self.y, self.h, self.s, self.active, self.scenario.mass.perception_m
@@ -464,10 +504,12 @@ class MaritimeSim:
             if mitigate is not None:
                 told = np.broadcast_to(np.asarray(mitigate, dtype=bool), told.shape)
             manoeuvre = np.where(told, manoeuvre_codes([action])[0], CONTROLLER)
+        before = self._goal_distance()
         self._act(view, give_way, emergency, manoeuvre)
         self.t += 1
         if self._frozen:  # a twin for prediction draws nothing
             return obs
+        self.progress_m = self.progress_m + (before - self._goal_distance())
         self._reset_scene(obs.failure > 0)
         world = 0.5 * self.scenario.world_m
         out = self.active & ((np.abs(self.x) > world) | (np.abs(self.y) > world))
@@ -476,6 +518,81 @@ class MaritimeSim:
         at_goal = np.hypot(self.goal[:, 0] - self.x[:, 0], self.goal[:, 1] - self.y[:, 0])
         self._new_goal(np.flatnonzero(at_goal < self.scenario.mass.goal_tolerance_m))
         return obs
+
+    def _lookahead(self) -> FloatArray | None:
+        """Per episode, the field's look-ahead (None: every design uses the scenario's)."""
+        if not (self._look > 0).any():
+            return None
+        out: FloatArray = np.where(self._look > 0, self._look, self.scenario.mass.lookahead_s)
+        return out
+
+    def _evade(
+        self, code: NDArray[np.int8], h_des: FloatArray, v_des: FloatArray, crash: BoolArray
+    ) -> BoolArray:
+        """The COLREGs evasion where a design has it or the MASS is told ``evasive``.
+
+        Changes the MASS's column of ``h_des`` / ``v_des`` in place; returns the crash stop.
+        """
+        on = (self._cpa > 0) | (code == EVASIVE)
+        if not on.any():
+            if self.evading.any():
+                self.evading = np.zeros(self.n_episodes, dtype=bool)
+            return crash
+        mass = self.scenario.mass
+        params = EvasionParams(
+            cpa_margin_m=np.where(on, np.where(self._cpa > 0, self._cpa, EVASIVE_CPA_M), 0.0),
+            horizon_s=np.where(self._cpa > 0, self._early, 300.0),
+            bold_deg=np.where(self._cpa > 0, self._bold, 30.0),
+            stand_on_s=np.full(self.n_episodes, 2.0 * self.scenario.thresholds.reaction_time_s),
+        )
+        state = EvasionState(self._ev_course, self._ev_since, self._ev_clear)
+        cmd = plan_evasion(
+            self.x,
+            self.y,
+            self.h,
+            self.s,
+            self.length,
+            self.active,
+            heading_cmd=h_des[:, 0].copy(),
+            perception_m=mass.perception_m,
+            max_decel_ms2=mass.max_decel_ms2,
+            params=params,
+            state=state,
+            dt=self.dt,
+        )
+        self._ev_course, self._ev_since, self._ev_clear = (
+            np.where(on, cmd.state.course, np.nan),
+            np.where(on, cmd.state.since_s, 0.0),
+            np.where(on, cmd.state.clear_s, 0.0),
+        )
+        steer = on & np.isfinite(cmd.heading)
+        h_des[steer, 0] = cmd.heading[steer]
+        slow = on & cmd.slow
+        v_des[slow, 0] = np.minimum(v_des[slow, 0], SLOW_FRACTION * mass.cruise_speed_ms)
+        self.evading = on & cmd.active
+        out: BoolArray = crash | (on & cmd.crash)
+        return out
+
+    def _goal_distance(self) -> FloatArray:
+        out: FloatArray = np.hypot(self.goal[:, 0] - self.x[:, 0], self.goal[:, 1] - self.y[:, 0])
+        return out
+
+    def _world(self, give_way: BoolArray, emergency: BoolArray) -> dict[str, FloatArray]:
+        manoeuvring = (give_way | emergency) & ~self._reckless | (self.hold > 0.0)
+        return dict(
+            world_quantities(
+                self.x,
+                self.y,
+                self.h,
+                self.s,
+                self.active,
+                self.table.is_a,
+                give_way,
+                manoeuvring,
+                self._reckless,
+                self.scenario.mass.perception_m,
+            )
+        )
 
     def _act(
         self, view: MassView, give_way: BoolArray, emergency: BoolArray, manoeuvre: ArrayLike
@@ -492,10 +609,11 @@ class MaritimeSim:
         v_des = v_des * np.where(holding, tab.slowdown, 1.0) * np.where(emergency, 0.5, 1.0)
         vmax = self.vmax * self._speed_factor
         # the MASS: potential field, or crash stop
-        h_des[:, 0], v_des[:, 0] = view.heading, view.speed
+        h_des[:, 0], v_des[:, 0] = view.heading, view.speed * self._mass_speed
         vmax[:, 0] = mass.max_speed_ms
         crash = self._crash_enabled & (view.obs.ttc_s < self.scenario.thresholds.crash_stop_ttc_s)
         code = np.broadcast_to(np.asarray(manoeuvre, dtype=np.int8), crash.shape)
+        crash = self._evade(code, h_des, v_des, crash)
         h_des[:, 0], v_des[:, 0], crash = apply_manoeuvres(
             code,
             h_des[:, 0],
@@ -550,6 +668,7 @@ class MaritimeSim:
         ca, cb = np.zeros((n, e), np.int16), np.zeros((n, e), np.int16)
         ttc, gap = np.zeros((n, e)), np.zeros((n, e))
         fail = np.zeros((n, e), np.int8)
+        closing, gok = np.zeros((n, e)), np.ones((n, e))
         rec = np.asarray(record, dtype=np.intp)
         k = rec.size
         rx, ry, rh, rl = (np.zeros((n, k, m)) for _ in range(4))
@@ -572,6 +691,9 @@ class MaritimeSim:
                 obs.min_gap_m,
                 obs.failure,
             )
+            if obs.closing_kn is not None:
+                closing[t] = obs.closing_kn
+            gok[t] = self.giveway_ok
             if progress is not None:
                 progress(t + 1)
         recording = None
@@ -588,4 +710,15 @@ class MaritimeSim:
                 goal=rgoal,
                 failure=fail[:, rec],
             )
-        return SimResult(self.dt, ca, cb, ttc, gap, fail, n * e * m, recording)
+        return SimResult(
+            self.dt,
+            ca,
+            cb,
+            ttc,
+            gap,
+            fail,
+            n * e * m,
+            recording,
+            closing_kn=closing,
+            giveway_ok=gok,
+        )

@@ -21,7 +21,9 @@ __all__ = ["TRACE_COLUMNS", "simulate_traces", "to_frame", "write_traces"]
 _ROW_BYTES = 64
 """Memory per trace row (episode, step, situation attributes, failure) in the table, rounded up."""
 
-TRACE_COLUMNS = ("episode", "step", "count_a", "count_b", "ttc_s", "failure")
+TRACE_COLUMNS = (
+    *("episode", "step", "count_a", "count_b", "ttc_s", "closing_kn", "giveway_ok", "failure"),
+)
 """The columns of a maritime trace table, in order."""
 
 
@@ -61,6 +63,12 @@ def to_frame(result: SimResult, *, first_episode: int = 0) -> pd.DataFrame:
             "count_a": result.count_a.T.ravel().astype(np.int64),
             "count_b": result.count_b.T.ravel().astype(np.int64),
             "ttc_s": result.ttc_s.T.ravel().astype(np.float64),
+            "closing_kn": (
+                np.zeros(t * e) if result.closing_kn is None else result.closing_kn.T.ravel()
+            ).astype(np.float64),
+            "giveway_ok": (
+                np.ones(t * e) if result.giveway_ok is None else result.giveway_ok.T.ravel()
+            ).astype(np.float64),
             "failure": names[fail],
         },
         index=pd.RangeIndex(t * e),

@@ -1,0 +1,152 @@
+"""The driving twin hook: the perturbations that set the highway to an observed world.
+
+The runtime Monitor averages :data:`~save_odd.driving.world.WORLD_QUANTITIES` over what the
+fleet saw; :func:`world_perturbations` turns those means into ``faster``, ``traffic`` and
+``aggressive`` perturbations from t = 0 (issue 23's calibrated twin), estimated against
+reference runs of the scenario's own simulator without perturbations (and with a known extra
+traffic), measured the same way; each reference is simulated once per process, seeded by the
+scenario's seed.
+
+* ``aggressive``: the observed share of aggressive drivers in range (uncorrected: with faster
+  traffic aggressive drivers leave the range sooner, and the share in range underestimates
+  the share on the road, e.g. 0.25 for ``aggressive:0.5`` with ``faster:1.4``).
+* ``faster``: observed over reference traffic speed (highway-env caps it at 1.5).
+* ``traffic``: the extra vehicles in range over the reference, divided by the extra vehicles
+  in range that ``traffic:6`` brings, times 6, rounded.
+
+What it cannot see: ``noise`` (a perception fault, not a property of the traffic).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+
+import numpy as np
+
+from save_odd.driving.controller import DrivingDesign
+from save_odd.driving.perturbations import MAX_EXTRA_VEHICLES, DrivingPerturbation
+from save_odd.driving.scenario import DrivingScenario
+from save_odd.driving.simulator import DrivingSim
+from save_odd.driving.world import WORLD_QUANTITIES
+
+__all__ = [
+    "MAX_SPEED_FACTOR",
+    "REFERENCE_EPISODES",
+    "REFERENCE_STEPS",
+    "TOLERANCE",
+    "TRAFFIC_PROBE",
+    "reference_world",
+    "world_perturbations",
+]
+
+REFERENCE_EPISODES = 4
+"""Episodes of each reference run."""
+REFERENCE_STEPS = 20
+"""Steps of each reference run (at most the scenario's horizon)."""
+TRAFFIC_PROBE = 6
+"""The ``traffic`` factor of the reference run that measures what one more vehicle brings."""
+TOLERANCE = 0.05
+"""A speed factor within this of 1, or an aggressive share below it, is no perturbation; vehicles
+in range count as extra traffic only beyond twice this share of the reference."""
+MAX_SPEED_FACTOR = 1.5
+"""The largest ``faster`` factor (the perturbation's own limit)."""
+_REFERENCES: dict[tuple[str, float, int, float], dict[str, float]] = {}
+_MAX_REFERENCES = 64
+
+
+def _perturbations(
+    speed: float, traffic: int, aggressive: float
+) -> tuple[DrivingPerturbation, ...]:
+    out: list[DrivingPerturbation] = []
+    if speed > 1.0 + TOLERANCE:
+        out.append(DrivingPerturbation("faster", round(min(speed, MAX_SPEED_FACTOR), 2), 0.0))
+    if traffic >= 1:
+        out.append(DrivingPerturbation("traffic", float(min(traffic, MAX_EXTRA_VEHICLES)), 0.0))
+    if aggressive > TOLERANCE:
+        out.append(DrivingPerturbation("aggressive", round(min(aggressive, 1.0), 2), 0.0))
+    return tuple(out)
+
+
+def reference_world(
+    scenario: DrivingScenario, *, speed: float = 1.0, traffic: int = 0, aggressive: float = 0.0
+) -> dict[str, float]:
+    """The means of the world quantities in the scenario's simulator (cached per process).
+
+    Args:
+        scenario: The scenario (its own perturbations are left out).
+        speed: A ``faster`` factor from t = 0 (at most 1 + :data:`TOLERANCE`: none).
+        traffic: A ``traffic`` factor from t = 0 (0: none).
+        aggressive: An ``aggressive`` share from t = 0 (at most :data:`TOLERANCE`: none).
+
+    Returns:
+        Quantity -> mean over episodes and steps (NaN where never measured).
+    """
+    base = scenario.without_perturbations()
+    perts = _perturbations(speed, traffic, aggressive)
+    by = {p.name: p.factor for p in perts}
+    key = (
+        base.model_dump_json(),
+        by.get("faster", 1.0),
+        int(by.get("traffic", 0)),
+        by.get("aggressive", 0.0),
+    )
+    if key not in _REFERENCES:
+        if len(_REFERENCES) >= _MAX_REFERENCES:
+            _REFERENCES.clear()
+        sim = DrivingSim(base, DrivingDesign(), REFERENCE_EPISODES, base.seed, perturbations=perts)
+        sums = dict.fromkeys(WORLD_QUANTITIES, 0.0)
+        counts = dict.fromkeys(WORLD_QUANTITIES, 0)
+        try:
+            for _ in range(min(REFERENCE_STEPS, base.steps)):
+                world = sim.step().world
+                for k in WORLD_QUANTITIES:
+                    v = np.asarray(world[k], dtype=np.float64)
+                    ok = np.isfinite(v)
+                    sums[k] += float(v[ok].sum())
+                    counts[k] += int(ok.sum())
+        finally:
+            sim.close()
+        _REFERENCES[key] = {
+            k: sums[k] / counts[k] if counts[k] else math.nan for k in WORLD_QUANTITIES
+        }
+    return dict(_REFERENCES[key])
+
+
+def _finite(world: Mapping[str, float], name: str) -> float | None:
+    v = world.get(name)
+    if v is None:
+        return None
+    f = float(v)
+    return f if math.isfinite(f) else None
+
+
+def world_perturbations(
+    scenario: DrivingScenario, world: Mapping[str, float]
+) -> tuple[DrivingPerturbation, ...]:
+    """``faster``, ``traffic`` and ``aggressive`` from t = 0 that reproduce ``world``.
+
+    Args:
+        scenario: The deployment scenario (the twin simulates it without its perturbations).
+        world: Means of :data:`~save_odd.driving.world.WORLD_QUANTITIES` (missing or NaN: no
+            change for that quantity).
+
+    Returns:
+        The perturbations, in the order faster, traffic, aggressive (none when the world looks
+        like the reference).
+    """
+    share = _finite(world, "aggressive_share")
+    aggressive = 0.0 if share is None else min(max(share, 0.0), 1.0)
+    speed, traffic = 1.0, 0
+    ref = reference_world(scenario, aggressive=aggressive)
+    obs_speed, ref_speed = _finite(world, "traffic_speed_ms"), _finite(ref, "traffic_speed_ms")
+    if obs_speed is not None and ref_speed is not None and ref_speed > 0:
+        speed = min(max(obs_speed / ref_speed, 1.0), MAX_SPEED_FACTOR)
+    seen = _finite(world, "vehicles_in_range")
+    if seen is not None:
+        ref = reference_world(scenario, speed=speed, aggressive=aggressive)
+        more = reference_world(scenario, speed=speed, traffic=TRAFFIC_PROBE, aggressive=aggressive)
+        n, n_more = _finite(ref, "vehicles_in_range"), _finite(more, "vehicles_in_range")
+        if n is not None and n_more is not None and n_more > n and seen > n * (1 + 2 * TOLERANCE):
+            traffic = max(0, round((seen - n) * TRAFFIC_PROBE / (n_more - n)))
+    return _perturbations(speed, traffic, aggressive)

@@ -1,0 +1,188 @@
+"""The maritime twin hook: the perturbations that set the simulator to an observed world.
+
+The runtime Monitor averages :data:`~save_odd.maritime.world.WORLD_QUANTITIES` over what the
+fleet saw; :func:`world_perturbations` turns those means into ``speedup``, ``crowd`` and
+``reckless`` perturbations from t = 0, so that a candidate controller can be simulated in the
+world the fleet is in (issue 23's calibrated twin). Each factor is estimated against a
+*reference*: the scenario's own simulator, run without perturbations (and once with a known
+crowd), measured the same way. The references are simulated once per scenario and process
+(seeded by the scenario's seed, so the same inputs give the same perturbations).
+
+Estimators, each from one quantity (a quantity missing or NaN: no perturbation for it):
+
+* ``speedup``: observed over reference mean speed of the vessels in range, per type where both
+  are known (``speed_a_kn``, ``speed_b_kn``, averaged), else overall (``target_speed_kn``).
+* ``crowd``: the extra vessels in range over the reference, divided by the extra vessels in
+  range that ``crowd:6`` brings in the reference run at the estimated speed-up (crowd vessels
+  of faster traffic leave the range sooner), times 6, rounded.
+* ``reckless``: one minus the observed share of give-way vessels that give way.
+
+What it cannot see: a ``decelerate`` event (once, not a regime) and ``oversize``.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+
+import numpy as np
+
+from save_odd.maritime.controller import ControllerDesign
+from save_odd.maritime.perturbations import MAX_CROWD, MAX_FACTOR, Perturbation
+from save_odd.maritime.scenario import Scenario
+from save_odd.maritime.simulator import MaritimeSim
+from save_odd.maritime.world import WORLD_QUANTITIES
+
+__all__ = [
+    "CROWD_PROBE",
+    "ITERATIONS",
+    "REFERENCE_EPISODES",
+    "TOLERANCE",
+    "reference_world",
+    "world_perturbations",
+]
+
+REFERENCE_EPISODES = 32
+"""Episodes of each reference run (each runs the scenario's whole horizon)."""
+CROWD_PROBE = 6
+"""The ``crowd`` step of the reference run that measures how many extra vessels in range one
+more crowd vessel per type brings."""
+TOLERANCE = 0.1
+"""A speed factor within this of 1, vessels in range within this share of the reference, or a
+non-complying share below it, is no perturbation (the reference runs' own sampling error is
+about 5 %)."""
+ITERATIONS = 1
+"""Corrections of speed and crowd against the reference (each up to three reference runs)."""
+_REFERENCE_DESIGN = ControllerDesign(1.0, 1.0, 1.0)
+"""The controller of the reference runs (the domain's default design)."""
+_REFERENCES: dict[tuple[str, float, int, float], dict[str, float]] = {}
+"""Reference means per (scenario as JSON, speed factor, crowd, reckless share), this process."""
+_MAX_REFERENCES = 256
+
+
+def _run_means(scenario: Scenario, perturbations: tuple[Perturbation, ...]) -> dict[str, float]:
+    sim = MaritimeSim(
+        scenario,
+        _REFERENCE_DESIGN,
+        REFERENCE_EPISODES,
+        scenario.seed,
+        perturbations=perturbations,
+    )
+    sums = dict.fromkeys(WORLD_QUANTITIES, 0.0)
+    counts = dict.fromkeys(WORLD_QUANTITIES, 0)
+    for _ in range(scenario.steps):
+        world = sim.step().world
+        for k in WORLD_QUANTITIES:
+            v = np.asarray(world[k], dtype=np.float64)
+            ok = np.isfinite(v)
+            sums[k] += float(v[ok].sum())
+            counts[k] += int(ok.sum())
+    return {k: sums[k] / counts[k] if counts[k] else math.nan for k in WORLD_QUANTITIES}
+
+
+def _perturbations(speed: float, crowd: int, reckless: float) -> tuple[Perturbation, ...]:
+    out: list[Perturbation] = []
+    if abs(speed - 1.0) > TOLERANCE:
+        out.append(Perturbation("speedup", round(min(max(speed, 0.01), MAX_FACTOR), 2), 0.0))
+    if crowd >= 1:
+        out.append(Perturbation("crowd", float(min(crowd, MAX_CROWD)), 0.0))
+    if reckless > TOLERANCE:
+        out.append(Perturbation("reckless", round(min(reckless, 1.0), 2), 0.0))
+    return tuple(out)
+
+
+def reference_world(
+    scenario: Scenario, *, speed: float = 1.0, crowd: int = 0, reckless: float = 0.0
+) -> dict[str, float]:
+    """The means of the world quantities in the scenario's simulator (cached per process).
+
+    Args:
+        scenario: The scenario (its own perturbations are left out).
+        speed: A ``speedup`` factor from t = 0 (within :data:`TOLERANCE` of 1: none).
+        crowd: A ``crowd`` factor from t = 0 (0: none).
+        reckless: A ``reckless`` share from t = 0 (at most :data:`TOLERANCE`: none).
+
+    Returns:
+        Quantity -> mean over episodes and steps (NaN where never measured).
+    """
+    base = scenario.without_perturbations()
+    perts = _perturbations(speed, crowd, reckless)
+    key = (base.model_dump_json(), *(_key(perts)))
+    if key not in _REFERENCES:
+        if len(_REFERENCES) >= _MAX_REFERENCES:
+            _REFERENCES.clear()
+        _REFERENCES[key] = _run_means(base, perts)
+    return dict(_REFERENCES[key])
+
+
+def _key(perts: tuple[Perturbation, ...]) -> tuple[float, int, float]:
+    by = {p.name: p.factor for p in perts}
+    return (by.get("speedup", 1.0), int(by.get("crowd", 0)), by.get("reckless", 0.0))
+
+
+def _finite(world: Mapping[str, float], name: str) -> float | None:
+    v = world.get(name)
+    if v is None:
+        return None
+    f = float(v)
+    return f if math.isfinite(f) else None
+
+
+def _speed_ratio(world: Mapping[str, float], ref: Mapping[str, float]) -> float | None:
+    """Observed over reference speed: per type where both are known, else overall."""
+    ratios = []
+    for name in ("speed_a_kn", "speed_b_kn"):
+        obs, base = _finite(world, name), _finite(ref, name)
+        if obs is not None and base is not None and base > 0:
+            ratios.append(obs / base)
+    if not ratios:
+        obs, base = _finite(world, "target_speed_kn"), _finite(ref, "target_speed_kn")
+        if obs is None or base is None or base <= 0:
+            return None
+        ratios.append(obs / base)
+    return float(np.mean(ratios))
+
+
+def world_perturbations(scenario: Scenario, world: Mapping[str, float]) -> tuple[Perturbation, ...]:
+    """``speedup``, ``crowd`` and ``reckless`` from t = 0 that reproduce ``world``.
+
+    The share of non-complying give-way vessels gives ``reckless`` directly. Speed and crowd
+    interact (a crowd slows traffic through more give-way manoeuvres; faster crowd vessels
+    leave the range sooner), so they are found by two corrections against reference runs: the
+    speed factor by the ratio of observed to reference speeds, the crowd from the extra vessels
+    in range over what :data:`CROWD_PROBE` more vessels per type bring (with :data:`ITERATIONS`
+    one, at most four reference runs of :data:`REFERENCE_EPISODES` episodes over the horizon,
+    each cached).
+
+    Args:
+        scenario: The deployment scenario (the twin simulates it without its perturbations).
+        world: Means of :data:`~save_odd.maritime.world.WORLD_QUANTITIES` (missing or NaN: no
+            change for that quantity).
+
+    Returns:
+        The perturbations, in the order speedup, crowd, reckless (none when the world looks
+        like the reference).
+    """
+    complied = _finite(world, "giveway_complied")
+    reckless = 0.0 if complied is None else min(max(1.0 - complied, 0.0), 1.0)
+    seen = _finite(world, "targets_in_range")
+    speed, crowd = 1.0, 0
+    ref = reference_world(scenario, reckless=reckless)
+    ratio = _speed_ratio(world, ref)
+    if ratio is not None:
+        speed = ratio
+    for _ in range(ITERATIONS):
+        ref = reference_world(scenario, speed=speed, crowd=crowd, reckless=reckless)
+        if seen is not None:
+            n = _finite(ref, "targets_in_range")
+            more = reference_world(
+                scenario, speed=speed, crowd=crowd + CROWD_PROBE, reckless=reckless
+            )
+            n_more = _finite(more, "targets_in_range")
+            if n is not None and n_more is not None and n_more > n and seen > n * (1 + TOLERANCE):
+                crowd = max(0, round(crowd + (seen - n) * CROWD_PROBE / (n_more - n)))
+                ref = reference_world(scenario, speed=speed, crowd=crowd, reckless=reckless)
+        ratio = _speed_ratio(world, ref)
+        if ratio is not None:
+            speed *= ratio
+    return _perturbations(speed, crowd, reckless)
