@@ -51,7 +51,12 @@ def test_injected_violation_is_detected_and_adapted(tmp_path, model, other, conf
     assert first.values[config.properties[0]] >= 0.5
     assert managed.calls[0] == ("a", ())  # resync at open
     assert managed.calls[-1] == (loop.state.controller, loop.state.blocked)
-    assert set(first.blocked) <= set(loop.state.blocked)
+    # the stream keeps failing out of the blocked s3 (nothing keeps it out): the block is not
+    # kept, so the loop escalates and lifts it, and never blocks it again
+    lifted = [d for d in decisions if d.reason and "block not kept" in d.reason]
+    assert lifted and "s3" not in lifted[0].blocked
+    assert "s3" in loop.sinks.unkeepable and loop.sinks.blocked_failures >= 1
+    assert "s3" not in loop.state.blocked
     stored = loop.knowledge.decisions()
     assert [d["seq"] for d in stored] == [d.seq for d in decisions if d.kind != "keep"]
     assert Decision.from_dict(stored[0]) == next(d for d in decisions if d.kind != "keep")
@@ -155,21 +160,30 @@ def test_bad_observation_is_rejected_and_logged(
 
 def test_the_stages_composed_by_hand_decide_as_the_loop(tmp_path, model, other, config):
     """Monitor -> count/learn -> Analyser -> Planner, without the knowledge base."""
-    from save_odd.runtime import LoopState, count_transitions, learn
+    from save_odd.runtime import LoopState, SinkLedger, count_transitions, learn
 
     loop, _ = open_loop(tmp_path, model, other, config)
     decisions = loop.run(stream())
     monitor, analyser, planner = loop.monitor, loop.analyser, loop.planner
-    scg, state = model, LoopState(controller="a")
+    scgs, state, ledger = {"a": model, "b": other}, LoopState(controller="a"), SinkLedger()
     got = []
     for obs in stream():
-        counted = count_transitions(monitor.read(obs, state.last_t), state.prev)
-        scg = learn(scg, counted.transitions, config.forgetting)
+        events = monitor.read(obs, state.last_t)
+        counted = count_transitions(events, state.prev)
+        c = state.controller
+        scgs[c] = learn(scgs[c], counted.transitions, config.forgetting)  # its own evidence
+        failed_from = ledger.observe(events, state.blocked)
+        not_kept = tuple(s for s in failed_from if s not in ledger.unkeepable)
         kind, plan, analysis = "keep", None, None
         if counted.current is not None:
+            scg = scgs[c]
             checked = scg.with_sinks(state.blocked) if state.blocked else scg
             analysis = analyser.analyse(checked, counted.current, state.violated)
-            plan = planner.plan(checked, scg, analysis, state)
+            if not_kept:
+                plan = planner.escalate(state, not_kept, counted.current, dict(scgs))
+                ledger.unkeepable.update(not_kept)
+            else:
+                plan = planner.plan(checked, scg, analysis, state, dict(scgs), ledger.unkeepable)
             kind = "recovered" if analysis.held_again else "keep"
         if plan is not None:
             kind = plan.kind
@@ -179,7 +193,7 @@ def test_the_stages_composed_by_hand_decide_as_the_loop(tmp_path, model, other, 
         got.append((kind, state.controller, state.blocked))
     assert got == [(d.kind, d.controller, d.blocked) for d in decisions]
     assert "adapt" in {g[0] for g in got}
-    assert np.array_equal(scg.counts, loop.scg.counts)
+    assert np.array_equal(scgs[state.controller].counts, loop.scg.counts)
     loop.close()
 
 

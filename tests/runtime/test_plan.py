@@ -63,7 +63,7 @@ def test_selection_judges_the_controller_in_force_by_the_online_model(model, ris
     plan = planner.plan(risky, risky, analyse(risky, "s3"), LoopState())
     assert plan is not None and plan.selection is not None
     expected = select({"a": risky, "b": model}, list(PROPS), current="s3", seed=3)
-    assert plan.selection == expected.to_dict()
+    assert plan.selection == {**expected.to_dict(), "method": "point"}
     assert plan.selection["choice"] == "b" and plan.controller == "b"
     assert plan.kind == "adapt" and plan.blocked == ()  # a new controller is an adaptation
     figures = {c["name"]: c for c in plan.selection["candidates"]}
@@ -82,7 +82,8 @@ def test_candidates_are_judged_with_the_new_sinks(model, risky):
     plan = planner.plan(risky, risky, analyse(risky, "s3"), LoopState())
     assert plan is not None and plan.selection is not None
     models = {"a": risky.with_sinks(plan.blocked), "b": risky.with_sinks(plan.blocked)}
-    assert plan.selection == select(models, list(PROPS), current="s3", seed=0).to_dict()
+    expected = select(models, list(PROPS), current="s3", seed=0).to_dict()
+    assert plan.selection == {**expected, "method": "point"}
 
 
 def test_no_admissible_candidate_keeps_the_controller(risky):

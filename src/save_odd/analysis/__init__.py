@@ -12,7 +12,14 @@ from save_odd.analysis.criticality import (
 )
 from save_odd.analysis.data_needed import DataNeeded, data_needed
 from save_odd.analysis.explain import Explanation, explain
-from save_odd.analysis.selection import Candidate, Selection, escape_property, select
+from save_odd.analysis.selection import (
+    Candidate,
+    Selection,
+    escape_property,
+    most_cautious,
+    select,
+    select_robust,
+)
 from save_odd.analysis.synthesis import Iteration, SynthesisResult, synthesise
 
 __all__ = [
@@ -29,8 +36,10 @@ __all__ = [
     "data_needed",
     "escape_property",
     "explain",
+    "most_cautious",
     "most_critical",
     "select",
+    "select_robust",
     "synthesise",
     "violation_degrees",
 ]

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any, cast
 
 import numpy as np
@@ -14,7 +14,7 @@ from save_odd.errors import OptionError
 from save_odd.pctl.ast import Next, Property
 from save_odd.scg import AugmentedSCG
 
-__all__ = ["Candidate", "Selection", "escape_property", "select"]
+__all__ = ["Candidate", "Selection", "escape_property", "most_cautious", "select", "select_robust"]
 
 TIE_TOLERANCE = 1e-12
 """Escape probabilities closer than this are a tie, broken at random with the seed."""
@@ -149,6 +149,105 @@ def select(
     rng = np.random.default_rng(used)
     choice = tied[int(rng.integers(len(tied)))] if len(tied) > 1 else tied[0]
     return Selection(choice, tuple(figures), escape, current, used, tuple(tied))
+
+
+def _data_model(scg: AugmentedSCG) -> AugmentedSCG:
+    """``scg``'s counts as an MLE model with its sinks: intervals from the data alone.
+
+    Clopper-Pearson intervals give a row with no data ``[0, 1]`` everywhere, so a row never
+    visited can go anywhere in the worst case (a prior's pseudo-counts are not data). A model
+    without counts has no data at all: every row of it is such a row.
+    """
+    counts = scg.counts
+    if counts is None:
+        import scipy.sparse as sp
+
+        counts = sp.csr_array((scg.n_states, scg.n_states), dtype=np.float64)
+    data = AugmentedSCG.from_counts(
+        counts,
+        situations=scg.situations,
+        failures=scg.failures,
+        estimator="mle",
+        unseen="self-loop",
+        names=scg.names,
+        labels=scg.extra_labels,
+        odd=scg.odd,
+    )
+    return data.with_sinks(scg.sinks) if scg.sinks else data
+
+
+def select_robust(
+    candidates: Mapping[str, AugmentedSCG],
+    properties: PropertyLike | Sequence[PropertyLike],
+    *,
+    current: str,
+    seed: int | None = None,
+    in_force: str | None = None,
+    confidence: float = 0.95,
+) -> Selection:
+    """Select on the worst case of each candidate's own data: little data counts as risk.
+
+    Each candidate is checked robustly (:func:`~save_odd.engine.robust.checked`, worst case
+    over the Clopper-Pearson intervals of its counts at ``confidence``; a row never visited
+    is ``[0, 1]``, never evidence of safety). Candidates admissible in the worst case are
+    chosen among as :func:`select` does (least worst-case escape, ties at random with
+    ``seed``). When none is, the candidate with the fewest worst-case violations from
+    ``current``, then the least worst-case criticality there, is chosen only if it is strictly
+    better than ``in_force`` (which is kept otherwise: no switch on no evidence). The figures
+    are those of the worst case.
+
+    Raises:
+        OptionError: No candidates, or candidates of different states.
+    """
+    if not candidates:
+        raise OptionError("select needs at least one candidate controller")
+    data = {name: _data_model(scg) for name, scg in candidates.items()}
+    method = CheckMethod(robust=True, confidence=confidence)
+    sel = select(data, properties, current=current, seed=seed, method=method)
+    if sel.choice is not None:
+        return sel
+    props = normalise_properties(properties)
+    score: dict[str, tuple[int, float]] = {}
+    for name, scg in data.items():
+        result = checked(scg, props, method=method)
+        i = scg.index(current)
+        score[name] = (int(result.violated[i].sum()), float(result.criticality[i]))
+    best = min(score.values())
+    leaders = [n for n in data if score[n] == best]
+    if in_force is not None and in_force in score and score[in_force] <= best:
+        return replace(sel, choice=in_force, tied=tuple(leaders))
+    rng = np.random.default_rng(sel.seed)
+    choice = leaders[int(rng.integers(len(leaders)))] if len(leaders) > 1 else leaders[0]
+    return replace(sel, choice=choice, tied=tuple(leaders))
+
+
+def most_cautious(
+    candidates: Mapping[str, AugmentedSCG],
+    properties: PropertyLike | Sequence[PropertyLike],
+    *,
+    efficiency: Mapping[str, float] | None = None,
+    method: CheckMethod = DEFAULT_METHOD,
+) -> str:
+    """The most cautious design: lowest worst failure probability at design time.
+
+    The one definition of "most cautious" (the ``cautious`` arm of a campaign): among the
+    admissible (safe) candidates, else all, the one whose highest value of any property over
+    all situations is lowest; ties by lower ``efficiency`` (the more cautious), then by name.
+
+    Raises:
+        OptionError: No candidates.
+    """
+    if not candidates:
+        raise OptionError("most_cautious needs at least one candidate")
+    props = normalise_properties(properties)
+    rows: list[tuple[bool, float, float, str]] = []
+    for name, scg in candidates.items():
+        result = checked(scg, props, method=method)
+        worst = float(np.max(result.values)) if result.values.size else 0.0
+        eff = float((efficiency or {}).get(name, 0.0))
+        rows.append((not result.any_violated, worst, eff, name))
+    safe = [r for r in rows if r[0]] or rows
+    return min(safe, key=lambda r: (r[1], r[2], r[3]))[3]
 
 
 def _draw_seed() -> int:

@@ -89,11 +89,20 @@ class CheckPoint:
         seq: The observation's sequence number.
         t: Its timestamp.
         result: Every situation of the model then (with the blocked situations as sinks).
+        unsunk: The same model without the sinks (None when nothing was blocked): a model is
+            never called safe because its failures were sunk away.
     """
 
     seq: int
     t: float
     result: CheckResult = field(repr=False, compare=False)
+    unsunk: CheckResult | None = field(default=None, repr=False, compare=False)
+
+    def unsunk_violated(self, current: str, properties: Sequence[str]) -> tuple[str, ...]:
+        """The properties ``current`` violates in the model without sinks."""
+        checked = self.unsunk if self.unsunk is not None else self.result
+        i = checked.situations.index(current)
+        return tuple(p for j, p in enumerate(properties) if checked.violated[i, j])
 
 
 @dataclass(frozen=True)

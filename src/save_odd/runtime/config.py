@@ -5,11 +5,34 @@ from __future__ import annotations
 import json
 from typing import Literal
 
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
+from pydantic import (
+    BaseModel,
+    ConfigDict,
+    Field,
+    ValidationError,
+    field_validator,
+    model_validator,
+)
 
 from save_odd.errors import KnowledgeError
 
-__all__ = ["DEFAULT_PROPERTIES", "RuntimeConfig"]
+__all__ = [
+    "DEFAULT_HALF_LIFE_S",
+    "DEFAULT_PROPERTIES",
+    "PRECURSOR",
+    "RuntimeConfig",
+    "SelectionMethod",
+]
+
+SelectionMethod = Literal["point", "robust", "twin"]
+"""How Plan judges the candidate controllers (see :class:`RuntimeConfig`)."""
+
+PRECURSOR = "precursor"
+"""The label of near-miss situations: a property over it (``P<0.5 [ F<=20 "precursor" ]``)
+is checked like any other, so the loop can adapt before the first failure."""
+
+DEFAULT_HALF_LIFE_S: float | None = None
+"""Default half-life of online evidence (None: forget per transition, ``forgetting``)."""
 
 DEFAULT_PROPERTIES: tuple[str, ...] = ('P<0.99 [ F<50 "f1" ]', 'P<0.95 [ F<50 "f2" ]')
 """The authors' safety properties of the maritime case study (overridable)."""
@@ -20,10 +43,30 @@ class RuntimeConfig(BaseModel):
 
     Attributes:
         properties: PCTL properties every situation's model must satisfy.
-        estimator: ``bayes`` (Dirichlet posterior mean) or ``mle``.
-        alpha: Symmetric Dirichlet concentration of the ``bayes`` estimator.
+        estimator: ``bayes`` (Dirichlet posterior mean) or ``mle``; None (the default): the
+            design-time model's own estimator, so the loop starts from the certified model.
+        alpha: Symmetric Dirichlet concentration of the ``bayes`` estimator; None (the
+            default): the design-time model's (both None or both given).
         forgetting: Forgetting factor lambda in (0, 1]: a row's earlier counts are multiplied by
-            lambda each time a transition out of it is observed (1 = never forget).
+            lambda each time a transition out of it is observed (1 = never forget). Used only
+            when ``half_life_s`` is None.
+        half_life_s: Forgetting per unit of observation time: when a transition out of a row
+            is counted at ``t``, the row's earlier counts are multiplied by
+            ``0.5 ** ((t - t_row) / half_life_s)``, ``t_row`` the time the row was last
+            counted; evidence halves every ``half_life_s`` seconds however many transitions
+            per second the fleet reports. None: per transition (``forgetting``).
+        selection: How Plan judges the candidate controllers, each on its own evidence:
+            ``point`` (the point estimate of each one's counts), ``robust`` (the worst case
+            over each one's data intervals, a row with no data counting as possibly anything,
+            :func:`~save_odd.analysis.select_robust`), or ``twin`` (each candidate's SCG
+            re-estimated in a simulator set to the world the Monitor saw, handed to Plan by
+            the domain's twin; without one, ``robust``).
+        precursor: Near-miss situations, as situation ids or labels of the model (e.g.
+            ``ttc=short``): the online model labels them ``precursor`` (:data:`PRECURSOR`), so
+            a property such as ``P<0.5 [ F<=20 "precursor" ]`` lets the loop adapt on
+            near-miss evidence before the first failure. Empty: no such label.
+        twin_episodes: Episodes the twin simulates per candidate and world.
+        twin_steps: Steps of each twin episode (None: the scenario's horizon).
         max_sinks: Most situations that synthesis may block (sinks in the model).
         seed: Seed of the (only) random choice: ties in controller selection.
         engine: Model checker, ``native`` or ``storm``.
@@ -41,9 +84,14 @@ class RuntimeConfig(BaseModel):
     model_config = ConfigDict(frozen=True, extra="forbid")
 
     properties: tuple[str, ...] = DEFAULT_PROPERTIES
-    estimator: Literal["mle", "bayes"] = "bayes"
-    alpha: float = Field(default=0.1, ge=0.0)
+    estimator: Literal["mle", "bayes"] | None = None
+    alpha: float | None = Field(default=None, ge=0.0)
     forgetting: float = Field(default=0.995, gt=0.0, le=1.0)
+    half_life_s: float | None = Field(default=DEFAULT_HALF_LIFE_S, gt=0.0, allow_inf_nan=False)
+    selection: SelectionMethod = "point"
+    precursor: tuple[str, ...] = ()
+    twin_episodes: int = Field(default=8, ge=1, le=10_000)
+    twin_steps: int | None = Field(default=None, ge=1, le=1_000_000)
     max_sinks: int = Field(default=4, ge=0)
     seed: int = 0
     engine: Literal["native", "storm"] = "native"
@@ -62,6 +110,12 @@ class RuntimeConfig(BaseModel):
         for text in value:
             parse_property(text)  # PropertyParseError names the position
         return value
+
+    @model_validator(mode="after")
+    def _estimator_pair(self) -> RuntimeConfig:
+        if (self.estimator is None) != (self.alpha is None):
+            raise ValueError("give both estimator and alpha, or neither (the design-time model's)")
+        return self
 
     def to_json(self) -> str:
         """Canonical JSON (sorted keys), as stored in the knowledge base."""

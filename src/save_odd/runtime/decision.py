@@ -31,7 +31,9 @@ class Decision:
         values: Each property's value in the current situation (before planning).
         synthesis: :meth:`SynthesisResult.to_dict` when planning ran.
         selection: :meth:`Selection.to_dict` when a controller was selected.
-        reason: Why an observation was rejected.
+        reason: Why an observation was rejected, or why the loop escalated.
+        unsunk_violated: Properties violated in the current situation's model without the
+            blocked situations as sinks (what the sinks hide).
         latency_s: Wall time of the iteration (not stored).
         replayed: Read back from the knowledge base instead of computed (not stored).
     """
@@ -49,12 +51,16 @@ class Decision:
     synthesis: Mapping[str, Any] | None = field(default=None, repr=False)
     selection: Mapping[str, Any] | None = field(default=None, repr=False)
     reason: str | None = None
+    unsunk_violated: tuple[str, ...] = ()
     latency_s: float = field(default=0.0, compare=False)
     replayed: bool = field(default=False, compare=False)
 
     def to_dict(self) -> dict[str, Any]:
-        """The stored form (everything but ``latency_s`` and ``replayed``)."""
-        return {
+        """The stored form (everything but ``latency_s`` and ``replayed``).
+
+        ``unsunk_violated`` is stored only when there is one.
+        """
+        out = {
             "seq": self.seq,
             "t": self.t,
             "stream": self.stream,
@@ -69,6 +75,9 @@ class Decision:
             "selection": None if self.selection is None else dict(self.selection),
             "reason": self.reason,
         }
+        if self.unsunk_violated:
+            out["unsunk_violated"] = list(self.unsunk_violated)
+        return out
 
     @classmethod
     def from_dict(
@@ -89,6 +98,7 @@ class Decision:
             synthesis=data.get("synthesis"),
             selection=data.get("selection"),
             reason=data.get("reason"),
+            unsunk_violated=tuple(data.get("unsunk_violated", ())),
             latency_s=latency_s,
             replayed=replayed,
         )

@@ -7,7 +7,7 @@ import time
 from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import replace
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, TypeAlias
 
 import numpy as np
 import numpy.typing as npt
@@ -27,11 +27,13 @@ from save_odd.runtime.config import RuntimeConfig
 from save_odd.runtime.counts import OnlineCounts, SavedRow
 from save_odd.runtime.decision import Decision, DecisionKind
 from save_odd.runtime.events import MonitorEvent, Observation
+from save_odd.runtime.evidence import Evidence, EvidenceUndo, runtime_estimator
 from save_odd.runtime.execute import Outcome, execute
 from save_odd.runtime.knowledge import Knowledge, LoopState, Transition
 from save_odd.runtime.managed import ManagedSystem
 from save_odd.runtime.monitor import Monitor
-from save_odd.runtime.plan import Plan, Planner
+from save_odd.runtime.plan import CandidateSource, Plan, Planner
+from save_odd.runtime.sinks import SinkLedger
 from save_odd.scg import AugmentedSCG
 from save_odd.scg.model import Counts, count_storage
 
@@ -88,6 +90,8 @@ class MapeLoop:
         candidates: Mapping[str, AugmentedSCG],
         initial_controller: str | None,
         rebuild: Callable[[npt.NDArray[np.float64]], AugmentedSCG],
+        twin: CandidateSource | None = None,
+        design: AugmentedSCG | None = None,
     ) -> None:
         self.knowledge = knowledge
         self.config = knowledge.config
@@ -95,16 +99,38 @@ class MapeLoop:
         self.monitor = monitor
         self.cadence = Cadence(self.config.check_every)
         self.analyser = Analyser.from_config(self.config)
-        self.planner = Planner.from_config(self.config, dict(candidates), initial_controller)
+        self.planner = Planner.from_config(
+            self.config, dict(candidates), initial_controller, twin=twin
+        )
         self.checked: CheckPoint | None = None
+        self.sinks = SinkLedger()
         self._online = _Online(model, self.config.forgetting, rebuild)
+        bases = dict(candidates)
+        bases[self._key(None)] = design if design is not None else model
+        self.evidence = Evidence(
+            bases, self.config.forgetting, self.config.half_life_s, rebuild, _no_counts
+        )
         self._stale = False  # the model changed since the last check
         self._forced = False  # ...by a failure or an adaptation: the next check is due at once
 
     @property
     def scg(self) -> AugmentedSCG:
-        """The online model (without sinks), built from the counts when it is asked for."""
+        """The online model of the controller in force (without sinks): its own evidence."""
+        return self.evidence.scg(self._key(self.knowledge.state.controller))
+
+    @property
+    def fleet_scg(self) -> AugmentedSCG:
+        """The model of every transition counted, whatever the controller.
+
+        The knowledge base's counts: ``forgetting`` per transition.
+        """
         return self._online.scg
+
+    def _key(self, controller: str | None) -> str:
+        """The evidence key of a controller (None: the design-time one)."""
+        if controller is not None:
+            return controller
+        return self.planner.initial_controller or ""
 
     @property
     def candidates(self) -> Mapping[str, AugmentedSCG]:
@@ -128,6 +154,7 @@ class MapeLoop:
         odd: ODD | None = None,
         candidates: Mapping[str, AugmentedSCG] | None = None,
         controller: str | None = None,
+        twin: CandidateSource | None = None,
     ) -> MapeLoop:
         """Open the loop on the knowledge base at ``path``, resuming it when it exists.
 
@@ -141,6 +168,8 @@ class MapeLoop:
             odd: The ODD, to classify raw observations (default: the model's).
             candidates: Pre-deployment SCGs of the candidate controllers, by name.
             controller: Name of the design-time controller among ``candidates``.
+            twin: Where Plan gets the candidates re-estimated in the world seen
+                (``selection: twin``; the domain's twin, :mod:`save_odd.domain.twin`).
 
         Raises:
             SaveOddError: The knowledge base belongs to another model or configuration, or the
@@ -162,27 +191,17 @@ class MapeLoop:
             base_counts=base,
             controller=controller,
         )
-        unseen = model.estimator.unseen if model.estimator is not None else "self-loop"
-
-        def rebuild(counts: Counts) -> AugmentedSCG:
-            return AugmentedSCG.from_counts(
-                counts,
-                situations=model.situations,
-                failures=model.failures,
-                estimator=cfg.estimator,
-                alpha=cfg.alpha,
-                unseen=unseen,
-                names=model.names,
-                labels=model.extra_labels,
-                odd=model.odd,
-            )
+        rebuild = runtime_estimator(model, cfg)
 
         the_odd = odd if odd is not None else model.odd
         monitor = Monitor(model.situations, model.failures, the_odd)
         try:
             online = rebuild(knowledge.counts())
-            loop = cls(knowledge, online, managed, monitor, cands, controller, rebuild)
-            if cfg.check_every > 0.0 and knowledge.state.last_seq > 0:
+            design = rebuild(base) if model.counts is not None else model
+            loop = cls(
+                knowledge, online, managed, monitor, cands, controller, rebuild, twin, design
+            )
+            if knowledge.state.last_seq > 0:
                 loop._resume(base)
         except BaseException:
             knowledge.close()
@@ -192,43 +211,60 @@ class MapeLoop:
         return loop
 
     def _resume(self, base: Counts) -> None:
-        """Find the last check of the stored run and make it again (a restart between checks).
+        """Rebuild what the loop holds besides the knowledge base from the stored run.
 
-        The cadence is a function of the stored observations, so the check points are found
-        by walking them; the counts at the last one are the pre-deployment counts plus every
-        transition logged up to it (the operations of :meth:`AugmentedSCG.observe`).
+        Each controller's evidence and the sink ledger are replayed from the logged
+        transitions and events, with the controller and blocked situations in force at each
+        observation (the stored decisions). With a cadence (``check_every > 0``) the last check
+        of the stored run is found by walking the observations (the cadence is a function of
+        them) and made again on the evidence as it was then (a restart between checks).
         """
         kb = self.knowledge
         failures = set(self.monitor.failures)
         moves: dict[int, list[Transition]] = {}
         for x in kb.transitions():
             moves.setdefault(x.seq, []).append(x)
-        adapted = {
-            int(d["seq"]): tuple(d["blocked"]) for d in kb.decisions() if d["kind"] == "adapt"
-        }
-        at: tuple[int, float, tuple[str, ...]] | None = None
+        adapted = {int(d["seq"]): d for d in kb.decisions() if d["kind"] == "adapt"}
+        at: tuple[int, float, tuple[str, ...], str | None] | None = None
         blocked: tuple[str, ...] = ()
+        controller: str | None = self.planner.initial_controller  # as the base was made
         stale = forced = False
-        last = 0
+        events: dict[int, list[MonitorEvent]] = {}
         for e in kb.events():
-            if e.seq == last or e.kind == "rejected":
-                continue
-            last = e.seq
-            xs = moves.get(e.seq, ())
+            if e.kind != "rejected":
+                events.setdefault(e.seq, []).append(e)
+        ledger = SinkLedger()
+        undo: list[EvidenceUndo] = []
+        then: AugmentedSCG | None = None
+        for seq in sorted(events):
+            evs = events[seq]
+            xs = moves.get(seq, [])
+            undo.append(self.evidence.count(self._key(controller), xs))
+            ledger.observe(evs, blocked)
             stale = stale or bool(xs)
             forced = forced or any(x.dst in failures for x in xs)
-            if e.kind == "situation" and self.cadence.due(
-                e.t, None if at is None else at[1], stale=stale, forced=forced
+            first = evs[0]
+            if (
+                self.config.check_every > 0.0
+                and first.kind == "situation"
+                and self.cadence.due(
+                    first.t, None if at is None else at[1], stale=stale, forced=forced
+                )
             ):
-                at, stale, forced = (e.seq, e.t, blocked), False, False
-            if e.seq in adapted:
-                blocked, stale, forced = adapted[e.seq], True, True
+                at, stale, forced = (seq, first.t, blocked, controller), False, False
+                held = self.evidence.model(self._key(controller))
+                then = held.build(held.counts.copy().matrix())
+            d = adapted.get(seq)
+            if d is not None:
+                blocked, controller = tuple(d["blocked"]), d.get("controller")
+                lifted = (d.get("synthesis") or {}).get("escalation")
+                if lifted:
+                    ledger.unkeepable.update(lifted)
+                stale, forced = True, True
+        self.sinks = ledger
         counts = OnlineCounts(base)
-        then: Counts | None = None
         index = {s: i for i, s in enumerate(kb.states)}
         for seq in sorted(moves):
-            if at is not None and then is None and seq > at[0]:
-                then = counts.copy().matrix()
             for x in moves[seq]:
                 counts.count(index[x.src], index[x.dst], self.config.forgetting)
         if not counts.equals(kb.counts()):
@@ -237,12 +273,13 @@ class MapeLoop:
                 "started from (resume it with the model it was made with)"
             )
         self._stale, self._forced = stale, forced
-        if at is None:
+        if at is None or then is None:
             return
-        model = self._online.build(counts.matrix() if then is None else then)
-        seq, t, sinks = at
-        checked = model.with_sinks(sinks) if sinks else model
-        self.checked = CheckPoint(seq, t, self.analyser.check(checked))
+        seq, t, sinks, _ = at
+        checked = then.with_sinks(sinks) if sinks else then
+        self.checked = CheckPoint(
+            seq, t, self.analyser.check(checked), self.analyser.check(then) if sinks else None
+        )
 
     def close(self) -> None:
         """Close the knowledge base."""
@@ -271,7 +308,7 @@ class MapeLoop:
         """Process one observation (idempotent: a stored sequence number is only read back)."""
         return self._step(observation, [])
 
-    def _step(self, observation: Observation, counted_rows: list[list[SavedRow]]) -> Decision:
+    def _step(self, observation: Observation, counted_rows: list[_Undo]) -> Decision:
         """:meth:`step`; what the counts must undo to take the observation back is appended."""
         start = time.perf_counter()
         obs, st = observation, self.knowledge.state
@@ -294,34 +331,63 @@ class MapeLoop:
             )
         counted = count_transitions(events, st.prev)  # Analyse: the model
         online = self._online
+        key = self._key(st.controller)
         undo = online.count(counted.transitions)
+        evidence_undo = self.evidence.count(key, counted.transitions)
+        ledger = self.sinks.copy()
         try:
+            not_kept = tuple(
+                s for s in ledger.observe(events, st.blocked) if s not in ledger.unkeepable
+            )
             stale = self._stale or bool(counted.transitions)
             failed = any(x.dst in self.monitor.failures for x in counted.transitions)
             forced = self._forced or failed
             checked = self.checked
             analysis: Analysis | None = None
             plan: Plan | None = None
+            unsunk: tuple[str, ...] = ()
             if counted.current is not None:
                 last = None if checked is None else checked.t
+                own = self.evidence.scg(key)
                 if self.cadence.due(obs.t, last, stale=stale, forced=forced):
-                    result = self.analyser.check(self._with_sinks(online.scg, st.blocked))
-                    checked, stale, forced = CheckPoint(obs.seq, obs.t, result), False, False
+                    result = self.analyser.check(self._with_sinks(own, st.blocked))
+                    bare = self.analyser.check(own) if st.blocked else None
+                    checked, stale, forced = CheckPoint(obs.seq, obs.t, result, bare), False, False
                 assert checked is not None  # a first check is always due
                 analysis = self.analyser.judge(checked.result, counted.current, st.violated)
-                if self.planner.needed(analysis, st):  # Plan
-                    scg = online.scg
-                    plan = self.planner.plan(self._with_sinks(scg, st.blocked), scg, analysis, st)
-                    if plan is not None and plan.kind == "adapt":
-                        stale = forced = True  # the blocked situations change the checked model
-            outcome = _outcome(events, st, counted, analysis, plan, online.counts.matrix)
+                unsunk = checked.unsunk_violated(counted.current, self.config.properties)
+                if not_kept:  # a block was not kept: escalate (runtime/sinks.py)
+                    plan = self.planner.escalate(
+                        st, not_kept, counted.current, self._candidate_evidence() or {}
+                    )
+                    ledger.unkeepable.update(not_kept)
+                elif self.planner.needed(analysis, st):  # Plan
+                    plan = self.planner.plan(
+                        self._with_sinks(own, st.blocked),
+                        own,
+                        analysis,
+                        st,
+                        self._candidate_evidence(),
+                        ledger.unkeepable,
+                    )
+                if plan is not None and plan.kind == "adapt":
+                    stale = forced = True  # the blocked situations change the checked model
+            outcome = _outcome(events, st, counted, analysis, plan, online.counts.matrix, unsunk)
             execute(self.knowledge, self.managed, outcome)  # Execute
         except BaseException:
             online.undo(undo)
+            self.evidence.undo(evidence_undo)
             raise
-        counted_rows.append(undo)
+        counted_rows.append((undo, evidence_undo))
+        self.sinks = ledger
         self.checked, self._stale, self._forced = checked, stale, forced
         return replace(outcome.decision, latency_s=time.perf_counter() - start)
+
+    def _candidate_evidence(self) -> dict[str, AugmentedSCG] | None:
+        """Each candidate's own online SCG (None without candidates)."""
+        if not self.planner.candidates:
+            return None
+        return {name: self.evidence.scg(name) for name in self.planner.candidates}
 
     @staticmethod
     def _with_sinks(scg: AugmentedSCG, blocked: tuple[str, ...]) -> AugmentedSCG:
@@ -363,16 +429,19 @@ class MapeLoop:
         st = self.knowledge.state
         controller, blocked = st.controller, st.blocked
         checked, stale, forced = self.checked, self._stale, self._forced
-        counted_rows: list[list[SavedRow]] = []
+        ledger = self.sinks.copy()
+        counted_rows: list[_Undo] = []
         out: list[Decision] = []
         try:
             with self.knowledge.batch():
                 for obs in observations:
                     out.append(self._step(obs, counted_rows))
         except BaseException:
-            for rows in reversed(counted_rows):
+            for rows, evidence_rows in reversed(counted_rows):
                 self._online.undo(rows)
+                self.evidence.undo(evidence_rows)
             self.checked, self._stale, self._forced = checked, stale, forced
+            self.sinks = ledger
             if any(d.kind == "adapt" and not d.replayed for d in out):
                 self.managed.apply(controller, blocked)
             raise
@@ -386,6 +455,7 @@ def _outcome(
     analysis: Analysis | None,
     plan: Plan | None,
     counts: Callable[[], Counts],
+    unsunk: tuple[str, ...] = (),
 ) -> Outcome:
     """Compose the stages' outputs into the decision and the new state."""
     first = events[0]
@@ -420,9 +490,14 @@ def _outcome(
         values={} if analysis is None else dict(analysis.values),
         synthesis=None if plan is None else dict(plan.synthesis),
         selection=None if plan is None or plan.selection is None else dict(plan.selection),
+        reason=None if plan is None else plan.reason,
+        unsunk_violated=unsunk,
     )
     return Outcome(new, tuple(events), counted.transitions, decision, counts)
 
+
+_Undo: TypeAlias = tuple[list[SavedRow], EvidenceUndo]
+"""What one observation's counting must undo: the fleet counts' rows and the evidence's."""
 
 _OBSERVE_AT_MOST = 4
 """Pending transitions re-estimated one row at a time (``observe``); more rebuild the model."""

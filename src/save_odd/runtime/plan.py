@@ -2,18 +2,32 @@
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Collection, Mapping
 from dataclasses import dataclass, field
-from typing import Any, Literal, TypeAlias
+from typing import Any, Literal, Protocol, TypeAlias, runtime_checkable
 
-from save_odd.analysis import Aggregation, select, synthesise
+from save_odd.analysis import Aggregation, select, select_robust, synthesise
 from save_odd.engine import CheckMethod, EngineName
 from save_odd.runtime.analyse import Analysis
-from save_odd.runtime.config import RuntimeConfig
+from save_odd.runtime.config import RuntimeConfig, SelectionMethod
 from save_odd.runtime.knowledge import LoopState
 from save_odd.scg import AugmentedSCG
 
-__all__ = ["Plan", "PlanKind", "Planner"]
+__all__ = ["CandidateSource", "Plan", "PlanKind", "Planner"]
+
+
+@runtime_checkable
+class CandidateSource(Protocol):
+    """Where Plan gets candidate SCGs re-estimated in the world the Monitor saw (the twin).
+
+    The runtime never imports a domain; a deployment injects this (the domain's twin,
+    :class:`save_odd.domain.twin.Twin`), and Plan calls it once per plan in ``twin`` selection.
+    """
+
+    def candidates(self) -> Mapping[str, AugmentedSCG] | None:
+        """Every candidate's SCG in the world seen so far (None: no world seen yet)."""
+        ...
+
 
 PlanKind: TypeAlias = Literal["adapt", "unresolved"]
 
@@ -39,6 +53,7 @@ class Plan:
     tried: tuple[str, ...]
     synthesis: Mapping[str, Any] = field(repr=False)
     selection: Mapping[str, Any] | None = field(default=None, repr=False)
+    reason: str | None = None
 
 
 @dataclass(frozen=True)
@@ -46,9 +61,12 @@ class Planner:
     """Plans against an analysis: synthesis by sinking, then selection among candidates.
 
     Planning runs once per trigger (current situation and its violated properties) until the
-    blocked set changes, so a persistent violation does not re-plan every step. The controller
-    in force is judged by the online model, the other candidates by their pre-deployment SCGs,
-    all with the new sinks.
+    blocked set changes, so a persistent violation does not re-plan every step. Every
+    candidate is judged on its own evidence, alike (``selection``): ``point`` and ``robust`` on
+    its own online counts (design-time counts plus what was seen while it was in force; the
+    loop hands them in), ``robust`` taking the worst case over each one's data intervals (a row
+    never visited is never evidence of safety); ``twin`` on SCGs re-estimated in the world seen
+    (:class:`CandidateSource`), all with the new sinks.
 
     Attributes:
         properties: The PCTL properties.
@@ -60,6 +78,8 @@ class Planner:
         seed: Seed of the tie-break in selection.
         engine: The model checker.
         aggregation: How violation degrees become criticality.
+        selection: ``point``, ``robust`` or ``twin`` (:class:`RuntimeConfig`).
+        twin: The twin's candidates (``twin`` selection; without one, ``robust``).
     """
 
     properties: tuple[str, ...]
@@ -69,6 +89,8 @@ class Planner:
     seed: int = 0
     engine: EngineName = "native"
     aggregation: Aggregation = "max"
+    selection: SelectionMethod = "point"
+    twin: CandidateSource | None = field(default=None, repr=False, compare=False)
 
     @classmethod
     def from_config(
@@ -76,6 +98,8 @@ class Planner:
         config: RuntimeConfig,
         candidates: Mapping[str, AugmentedSCG] | None = None,
         initial_controller: str | None = None,
+        *,
+        twin: CandidateSource | None = None,
     ) -> Planner:
         """The planner of a loop configuration."""
         return cls(
@@ -86,7 +110,48 @@ class Planner:
             config.seed,
             config.engine,
             config.aggregation,
+            config.selection,
+            twin,
         )
+
+    def judged(self, evidence: Mapping[str, AugmentedSCG]) -> tuple[dict[str, AugmentedSCG], str]:
+        """The models every candidate is judged on, and the method that judges them.
+
+        Args:
+            evidence: Each candidate's own online SCG (without sinks).
+
+        Returns:
+            ``twin``: the twin's SCGs when it has seen a world (else each one's evidence,
+            judged ``robust``); otherwise each one's evidence.
+        """
+        if self.selection == "twin" and self.twin is not None:
+            models = self.twin.candidates()
+            if models is not None:
+                return {n: models.get(n, evidence[n]) for n in evidence}, "twin"
+        return dict(evidence), "robust" if self.selection == "twin" else self.selection
+
+    def choose(
+        self,
+        evidence: Mapping[str, AugmentedSCG],
+        blocked: tuple[str, ...],
+        current: str,
+        in_force: str | None,
+    ) -> dict[str, Any]:
+        """Select among the candidates, each with ``blocked`` as sinks (:meth:`judged`).
+
+        Returns:
+            :meth:`Selection.to_dict` plus ``"method"`` (``point``, ``robust``, ``twin``).
+        """
+        models, how = self.judged(evidence)
+        sunk = {n: m.with_sinks(blocked) if blocked else m for n, m in models.items()}
+        props = list(self.properties)
+        if how == "robust":
+            sel = select_robust(sunk, props, current=current, seed=self.seed, in_force=in_force)
+        else:
+            sel = select(
+                sunk, props, current=current, seed=self.seed, method=CheckMethod(engine=self.engine)
+            )
+        return {**sel.to_dict(), "method": how}
 
     @staticmethod
     def needed(analysis: Analysis, state: LoopState) -> bool:
@@ -94,7 +159,13 @@ class Planner:
         return bool(analysis.violated) and analysis.trigger not in state.tried
 
     def plan(
-        self, model: AugmentedSCG, online: AugmentedSCG, analysis: Analysis, state: LoopState
+        self,
+        model: AugmentedSCG,
+        online: AugmentedSCG,
+        analysis: Analysis,
+        state: LoopState,
+        evidence: Mapping[str, AugmentedSCG] | None = None,
+        unkeepable: Collection[str] = (),
     ) -> Plan | None:
         """Plan for the analysis's trigger, unless it has nothing to plan for.
 
@@ -103,6 +174,9 @@ class Planner:
             online: The online model without sinks (the controller in force's SCG).
             analysis: The current situation's verdict on ``model``.
             state: The committed state (controller, blocked situations, tried triggers).
+            evidence: Each candidate's own online SCG (None: the pre-deployment SCGs, the
+                one in force replaced by ``online``).
+            unkeepable: Situations never to block again (their block was not kept).
 
         Returns:
             None when the current situation violates nothing or its trigger was already
@@ -121,25 +195,19 @@ class Planner:
             aggregation=self.aggregation,
             method=CheckMethod(engine=self.engine),
         )
-        blocked = (*model.sinks, *synth.sinks)
+        blocked = (*model.sinks, *(s for s in synth.sinks if s not in unkeepable))
         controller = state.controller
         selection: dict[str, Any] | None = None
         if self.candidates:
             in_force = controller if controller is not None else self.initial_controller
-            models = {
-                name: (online if name == in_force else c).with_sinks(blocked)
-                for name, c in self.candidates.items()
-            }
-            sel = select(
-                models,
-                props,
-                current=current,
-                seed=self.seed,
-                method=CheckMethod(engine=self.engine),
+            own = (
+                dict(evidence)
+                if evidence is not None
+                else {n: online if n == in_force else c for n, c in self.candidates.items()}
             )
-            selection = sel.to_dict()
-            if sel.choice is not None:
-                controller = sel.choice
+            selection = self.choose(own, blocked, current, in_force)
+            if selection["choice"] is not None:
+                controller = selection["choice"]
         if blocked != state.blocked or controller != state.controller:
             return Plan("adapt", controller, blocked, (trigger,), synth.to_dict(), selection)
         return Plan(
@@ -149,4 +217,44 @@ class Planner:
             (*state.tried, trigger),
             synth.to_dict(),
             selection,
+        )
+
+    def escalate(
+        self,
+        state: LoopState,
+        not_kept: tuple[str, ...],
+        current: str,
+        evidence: Mapping[str, AugmentedSCG],
+    ) -> Plan:
+        """A block was not kept (a failure out of a blocked situation): escalate, one rule.
+
+        Every candidate is judged on its model *without* the blocks that were not kept
+        (:meth:`choose`); another admissible controller is switched to, and the blocks that
+        were not kept are lifted either way (:mod:`save_odd.runtime.sinks`).
+
+        Args:
+            state: The committed state.
+            not_kept: The blocked situations failures came out of.
+            current: The current situation.
+            evidence: Each candidate's own online SCG (without sinks).
+        """
+        lifted = tuple(s for s in state.blocked if s not in not_kept)
+        controller = state.controller
+        selection: dict[str, Any] | None = None
+        if self.candidates and evidence:
+            in_force = controller if controller is not None else self.initial_controller
+            selection = self.choose(evidence, lifted, current, in_force)
+            if selection["choice"] is not None:
+                controller = selection["choice"]
+        reason = "block not kept: " + ", ".join(not_kept) + " lifted"
+        if controller != state.controller:
+            reason += f"; controller {controller}"
+        return Plan(
+            "adapt",
+            controller,
+            lifted,
+            (),
+            {"sinks": [], "escalation": list(not_kept)},
+            selection,
+            reason,
         )
