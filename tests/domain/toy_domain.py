@@ -4,6 +4,10 @@
 ``f1``, 10 failure ``f2`` (then the walker starts again at 5). A perturbation ``push:P@T``
 sets the probability of moving up to ``P`` from step ``T``. The mitigation ``stay`` keeps a
 walker where it is when its next step up would enter a blocked situation.
+
+For the twin (issue 23 b) each step reports ``FleetStep.world["up"]``: 1 where the walker's
+last move was up, 0 where down, NaN where it did not move; ``world_perturbations`` turns the
+mean back into a push from step 0. A fleet's ``progress`` is the moves its walkers made.
 """
 
 from __future__ import annotations
@@ -95,12 +99,15 @@ class ToySimulator:
         self.rng = np.random.default_rng(self.seed if seed is None else seed)
         self.t = 0
         self.x = np.full(self.n_episodes, 5, dtype=np.int64)
+        self.last = np.zeros(self.n_episodes, dtype=np.int64)
+        self.moves = 0
         return self.observe()
 
     def observe(self) -> FleetStep:
-        """Positions and failures now."""
+        """Positions and failures now, and the world (the last move's direction)."""
         fail = np.where(self.x <= 0, 1, np.where(self.x >= 10, 2, 0)).astype(np.int8)
-        return FleetStep(step=self.t, values={"x": self.x.copy()}, failure=fail)
+        up = np.where(self.last == 0, np.nan, (self.last > 0).astype(float))
+        return FleetStep(step=self.t, values={"x": self.x.copy()}, failure=fail, world={"up": up})
 
     def up(self) -> float:
         """The probability of moving up this step."""
@@ -113,7 +120,10 @@ class ToySimulator:
         move = np.where(self.rng.random(self.n_episodes) < self.up(), 1, -1)
         if action is not None:
             move = np.where(action == 1, 0, move)
+        move = np.where(obs.failure > 0, 0, move)
         self.x = np.where(obs.failure > 0, 5, self.x + move)
+        self.last = move
+        self.moves += int(np.abs(move).sum())
         self.t += 1
         return obs
 
@@ -150,8 +160,12 @@ class ToyFleet:
         return self.sim.step(action)
 
     def statistics(self) -> dict[str, Any]:
-        """Stays and switches."""
-        return {"mitigation_steps": self.stays, "controller_switches": self.switches}
+        """Stays, switches and progress (the moves made)."""
+        return {
+            "mitigation_steps": self.stays,
+            "controller_switches": self.switches,
+            "progress": float(self.sim.moves),
+        }
 
 
 class ToyDomain:
@@ -190,6 +204,13 @@ class ToyDomain:
     def sample_designs(self, n: int, rng: np.random.Generator) -> list[Any]:
         """Probabilities of moving up in [0.3, 0.7]."""
         return [ToyDesign(round(float(u), 3)) for u in rng.uniform(0.3, 0.7, n)]
+
+    def world_perturbations(self, scenario: Any, world: Mapping[str, float]) -> tuple[ToyPush, ...]:
+        """A push from step 0 to the mean up-rate seen (none when ``up`` was not seen)."""
+        up = world.get("up")
+        if up is None or not np.isfinite(up):
+            return ()
+        return (ToyPush(float(min(max(up, 0.0), 1.0)), 0),)
 
     def parse_perturbation(self, text: str) -> ToyPush:
         """``push:UP@AT``."""

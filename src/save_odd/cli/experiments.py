@@ -190,6 +190,9 @@ def _campaign_spec(
     forgetting: float | None,
     max_sinks: int | None,
     quiet: bool,
+    arms: str | None = None,
+    selection: str | None = None,
+    half_life: float | None = None,
 ) -> Any:
     """The campaign of ``experiment rq2`` and ``sweep`` (auto designs made once in ``out``)."""
     from save_odd.domain.deploy import auto_designs, deploy_config, load_portfolio
@@ -204,6 +207,16 @@ def _campaign_spec(
         check_option(steps, "--steps", ge=1, le=MAX_STEPS, integer=True)
     if forgetting is not None:
         check_option(forgetting, "--forgetting", gt=0, le=1)
+    if half_life is not None:
+        check_option(half_life, "--half-life", ge=0)
+    if selection is not None and selection not in ("point", "robust", "twin"):
+        fail(f"--selection must be point, robust or twin; got {selection!r}")
+    from save_odd.experiments.campaign import ARMS
+
+    chosen = tuple(a.strip() for a in (arms or ",".join(ARMS)).split(",") if a.strip())
+    bad = [a for a in chosen if a not in ARMS]
+    if bad or not chosen:
+        fail(f"--arms must be a comma-separated subset of {','.join(ARMS)}; got {arms!r}")
     dom, sc = read_domain_scenario(deployment)
     mitigations = [dom.default_mitigation]
     for m in mitigation or []:
@@ -239,8 +252,36 @@ def _campaign_spec(
         properties=tuple(prop or ()),
         forgetting=forgetting,
         max_sinks=max_sinks,
+        arms=tuple(a for a in ARMS if a in chosen),
+        selection=selection,
+        half_life_s=half_life,
     )
 
+
+ArmsOpt = Annotated[
+    str | None,
+    typer.Option(
+        "--arms",
+        help="Arms to run, comma-separated among baseline,cautious,save (default: all three; "
+        "cautious = the most cautious safe design of the portfolio, never adapted).",
+    ),
+]
+SelectionOpt = Annotated[
+    str | None,
+    typer.Option(
+        "--selection",
+        help="How SAVE judges candidate controllers: point, robust (worst case over each "
+        "one's own data) or twin (each simulated in the world seen); default robust.",
+    ),
+]
+HalfLifeOpt = Annotated[
+    float | None,
+    typer.Option(
+        "--half-life",
+        help="Half-life of SAVE's online evidence in seconds (0: forget per transition with "
+        "--forgetting; default 120).",
+    ),
+]
 
 DeploymentOpt = Annotated[Path, typer.Option(help="Deployment scenario.")]
 DesignsOpt = Annotated[str, typer.Option(help="`save-odd design` folder or `auto`.")]
@@ -290,6 +331,9 @@ def rq2_command(
     scheduler: SchedulerOpt = None,
     out: Annotated[Path, typer.Option(help="Run folder (a rerun resumes it).")] = Path("runs/rq2"),
     json_out: JsonOpt = False,
+    arms: ArmsOpt = None,
+    selection: SelectionOpt = None,
+    half_life: HalfLifeOpt = None,
 ) -> None:
     """RQ2: baseline vs SAVE failure rates over independent replicates, with 95 % intervals.
 
@@ -316,6 +360,9 @@ def rq2_command(
         forgetting=forgetting,
         max_sinks=max_sinks,
         quiet=json_out,
+        arms=arms,
+        selection=selection,
+        half_life=half_life,
     )
     with progress_bar(json_out) as progress:
         task = progress.add_task(f"replicates ({executor.describe()})", total=replicates)
@@ -352,6 +399,18 @@ def print_rq2(summary: dict[str, Any]) -> None:
             _interval(a["per_ship_hour"], a["per_ship_hour_ci95"]),
         )
     console.print(tab)
+    for arm, a in summary["arms"].items():
+        eff = a.get("efficiency")
+        first = a.get("first_adaptation_s")
+        line = f"{arm}: efficiency " + ("-" if eff is None else f"{eff:.4g}") + " per ship-hour"
+        if isinstance(first, dict):
+            median = first.get("median")
+            line += (
+                f"; adapted in {first['replicates_adapted']} replicates, median first at "
+                + ("-" if median is None else f"{median:.0f} s")
+                + f"; {a.get('failures_after_adaptation')} failures after it"
+            )
+        console.print(line)
     for arm, d in summary["differences"].items():
         p = "-" if d["p_value"] is None else f"{d['p_value']:.3g}"
         console.print(

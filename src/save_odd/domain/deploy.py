@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import math
 import time
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
@@ -15,14 +16,24 @@ from numpy.typing import NDArray
 from save_odd.domain.protocol import Design, Domain, DomainScenario, Perturbation
 from save_odd.errors import ScenarioError
 from save_odd.odd import ODD
-from save_odd.runtime import Decision, MapeLoop, Observation, RecordingSystem, RuntimeConfig
+from save_odd.runtime import (
+    Decision,
+    MapeLoop,
+    Observation,
+    RecordingSystem,
+    RuntimeConfig,
+    SelectionMethod,
+)
 from save_odd.scg import AugmentedSCG
 
 __all__ = [
+    "DEPLOY_HALF_LIFE_S",
+    "DEPLOY_SELECTION",
     "ArmResult",
     "DeployResult",
     "Portfolio",
     "auto_designs",
+    "cautious_design",
     "check_mitigation",
     "deploy_config",
     "deploy_perturbations",
@@ -33,6 +44,12 @@ __all__ = [
 
 _BASE_KEYS = ("mitigation_steps", "controller_switches")
 """What every :meth:`~save_odd.domain.protocol.ManagedFleet.statistics` has."""
+
+DEPLOY_HALF_LIFE_S = 120.0
+"""A deployment's half-life of online evidence, seconds of observation time."""
+
+DEPLOY_SELECTION: SelectionMethod = "robust"
+"""A deployment's selection method (``point``, ``robust``, ``twin``: :class:`RuntimeConfig`)."""
 
 
 @dataclass(frozen=True)
@@ -87,6 +104,13 @@ def load_portfolio(domain: Domain, folder: str | Path) -> Portfolio:
         if initial is None and row.get("safe"):
             initial = name
     return Portfolio(designs, scgs, initial or next(iter(designs)), root)
+
+
+def cautious_design(portfolio: Portfolio, properties: Sequence[str]) -> str:
+    """The portfolio's most cautious safe design (:func:`~save_odd.analysis.most_cautious`)."""
+    from save_odd.analysis import most_cautious
+
+    return most_cautious(portfolio.scgs, list(properties))
 
 
 def auto_designs(
@@ -146,6 +170,8 @@ def deploy_config(
     forgetting: float | None = None,
     max_sinks: int | None = None,
     check_every: float | None = None,
+    half_life_s: float | None = DEPLOY_HALF_LIFE_S,
+    selection: SelectionMethod = DEPLOY_SELECTION,
 ) -> RuntimeConfig:
     """The SAVE arm's runtime configuration: the given options over the runtime's defaults.
 
@@ -154,9 +180,13 @@ def deploy_config(
     checked once per ``check_every`` seconds of observation time, by default the scenario's
     time step: every episode of a fleet reports at each step, and one check per step serves
     them all (a failure or an adaptation is checked at once; 0 checks after every observation).
+    Evidence is forgotten with ``half_life_s`` (None: per transition, ``forgetting``), and
+    candidates are judged by ``selection``.
     """
     updates: dict[str, object] = {
-        "check_every": scenario.time_step_s if check_every is None else check_every
+        "check_every": scenario.time_step_s if check_every is None else check_every,
+        "half_life_s": half_life_s,
+        "selection": selection,
     }
     if properties or scenario.properties:
         updates["properties"] = tuple(properties or scenario.properties)
@@ -208,6 +238,14 @@ class ArmResult:
     first_violation_s: float | None = None
     failure_names: tuple[str, ...] = ("", "f1", "f2")
     statistics: Mapping[str, Any] = field(default_factory=dict)
+    dt: float = 1.0
+
+    def failures_after(self, t: float | None) -> int | None:
+        """Failures at or after time ``t`` (None when ``t`` is)."""
+        if t is None:
+            return None
+        first = max(math.ceil(t / self.dt - 1e-9), 0)
+        return int((self.failures[first:] > 0).sum())
 
     def summary(self) -> dict[str, Any]:
         """``{"f1", "f2", "violations", ...}`` summed over the seeds, and first times."""
@@ -231,6 +269,7 @@ class ArmResult:
             "first_violation_s": self.first_violation_s,
             "first_detection_s": detect,
             "first_adaptation_s": adapt,
+            "failures_after_adaptation": self.failures_after(adapt),
             "controllers": sorted({d.controller for d in self.decisions if d.controller}),
         }
 
@@ -289,6 +328,7 @@ def run_arm(
         lookahead_s=lookahead_s,
     )
     cfg = config if adapt else config.model_copy(update={"max_sinks": 0})
+    twin = _twin(domain, scenario, portfolio, odd, cfg, seed) if adapt else None
     loop = MapeLoop.open(
         knowledge,
         model=portfolio.scgs[portfolio.initial],
@@ -297,6 +337,7 @@ def run_arm(
         odd=odd,
         candidates=portfolio.scgs if adapt else None,
         controller=portfolio.initial,
+        twin=twin,
     )
     names = domain.failure_names
     fail = np.zeros((steps, seeds), dtype=np.int8)
@@ -308,6 +349,8 @@ def run_arm(
     try:
         for t in range(steps):
             obs = fleet.step()
+            if twin is not None:
+                twin.observe(t * dt, obs)  # the world the Monitor saw (FleetStep.world)
             fail[t] = obs.failure
             columns = [(name, obs.values[name]) for name in domain.observations]
             codes = obs.failure.tolist()
@@ -332,9 +375,12 @@ def run_arm(
                     decisions.append(d)
             if progress is not None:
                 progress(t + 1)
+        sinks = loop.sinks.to_dict()
     finally:
         loop.close()
-    stats = fleet.statistics()
+    stats = {**fleet.statistics(), **({"sinks": sinks} if adapt else {})}
+    if twin is not None:
+        stats["twin_simulations"] = twin.simulated
     return ArmResult(
         fail,
         tuple(decisions),
@@ -346,6 +392,36 @@ def run_arm(
         first_violation,
         failure_names=tuple(names),
         statistics={k: v for k, v in stats.items() if k not in _BASE_KEYS},
+        dt=dt,
+    )
+
+
+def _twin(
+    domain: Domain,
+    scenario: DomainScenario,
+    portfolio: Portfolio,
+    odd: ODD,
+    config: RuntimeConfig,
+    seed: int,
+) -> Any:
+    """The twin Plan gets its candidates from (``selection: twin``), else None."""
+    if config.selection != "twin":
+        return None
+    from save_odd.domain.twin import Twin
+    from save_odd.runtime import runtime_estimator
+
+    model = portfolio.scgs[portfolio.initial]
+    return Twin(
+        domain,
+        scenario,
+        portfolio.designs,
+        odd,
+        runtime_estimator(model, config),
+        n_states=model.n_states,
+        episodes=config.twin_episodes,
+        steps=config.twin_steps,
+        seed=seed + 1,
+        half_life_s=config.half_life_s,
     )
 
 

@@ -10,7 +10,7 @@ study, deployment, campaigns, the command line) is written against these protoco
 from __future__ import annotations
 
 from collections.abc import Callable, Collection, Mapping, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Protocol, Self, runtime_checkable
 
@@ -41,11 +41,15 @@ class FleetStep:
             (the columns of a trace table besides ``episode``, ``step`` and ``failure``).
         failure: Per episode, 0 for none or ``k`` for the domain's ``failure_names[k]``; a
             failed episode continues in a new scene (a new trace episode).
+        world: Per-episode quantities of the world the ODD does not classify but a twin
+            calibrates from (NaN where an episode has none this step; see
+            :mod:`save_odd.domain.twin`).
     """
 
     step: int
     values: Mapping[str, NDArray[Any]]
     failure: NDArray[np.int8]
+    world: Mapping[str, NDArray[Any]] = field(default_factory=dict)
 
 
 @runtime_checkable
@@ -164,7 +168,12 @@ class ManagedFleet(ManagedSystem, Protocol):
         ...
 
     def statistics(self) -> dict[str, Any]:
-        """What the mitigation did (at least ``mitigation_steps`` and ``controller_switches``)."""
+        """What the mitigation did (at least ``mitigation_steps`` and ``controller_switches``).
+
+        A domain that can say how far its episodes got adds ``progress``: the progress to
+        goal summed over every episode of the run, in the domain's unit (metres towards the
+        goal, say); a campaign's efficiency is it per ship-hour (absent: efficiency unknown).
+        """
         ...
 
 

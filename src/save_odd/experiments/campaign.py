@@ -6,7 +6,7 @@ import json
 import tempfile
 import time
 from collections.abc import Callable, Sequence
-from dataclasses import asdict, dataclass, field, fields
+from dataclasses import asdict, dataclass, field, fields, replace
 from pathlib import Path
 from typing import Any
 
@@ -14,6 +14,7 @@ from save_odd.errors import ExperimentError
 from save_odd.experiments.executor import Executor, run_tasks
 
 __all__ = [
+    "ARMS",
     "CAMPAIGN_FILE",
     "REPLICATES_DIR",
     "CampaignSpec",
@@ -30,6 +31,10 @@ CAMPAIGN_FILE = "campaign.json"
 
 REPLICATES_DIR = "replicates"
 """Sub-folder of the run folder with one ``rNNNNN.json`` per finished replicate."""
+
+ARMS = ("baseline", "cautious", "save")
+"""A campaign's arms: the design-time controller never adapted, the most cautious safe design
+of the portfolio never adapted (:func:`~save_odd.domain.deploy.cautious_design`), and SAVE."""
 
 
 def replicate_seed(seed: int, index: int) -> int:
@@ -64,6 +69,11 @@ class CampaignSpec:
         forgetting: The loop's forgetting factor (None: the default).
         max_sinks: Most situations blocked (None: the default).
         lookahead_s: How far ahead the blocked-situation check predicts.
+        arms: Which of :data:`ARMS` run (``save`` brings the ``save-NAME`` arms).
+        selection: SAVE's selection method (``point``, ``robust``, ``twin``; None: the
+            deployment's default, :data:`~save_odd.domain.deploy.DEPLOY_SELECTION`).
+        half_life_s: Half-life of SAVE's evidence in seconds (0: forget per transition;
+            None: the deployment's default, :data:`~save_odd.domain.deploy.DEPLOY_HALF_LIFE_S`).
     """
 
     scenario: str
@@ -78,6 +88,9 @@ class CampaignSpec:
     forgetting: float | None = None
     max_sinks: int | None = None
     lookahead_s: float = 10.0
+    arms: tuple[str, ...] = ARMS
+    selection: str | None = None
+    half_life_s: float | None = None
     extra: dict[str, Any] = field(default_factory=dict, compare=False)
     """Labels saved with the campaign (e.g. a sweep's strength); not compared on restart."""
 
@@ -86,6 +99,15 @@ class CampaignSpec:
             raise ExperimentError(f"ships per replicate must be >= 1, got {self.ships}")
         if not self.mitigations:
             raise ExperimentError("a campaign needs at least one mitigation for SAVE")
+        unknown = [a for a in self.arms if a not in ARMS]
+        if unknown or not self.arms:
+            raise ExperimentError(
+                f"arms must be among {', '.join(ARMS)}, got {', '.join(self.arms) or 'none'}"
+            )
+        if self.selection not in (None, "point", "robust", "twin"):
+            raise ExperimentError(
+                f"selection must be point, robust or twin, got {self.selection!r}"
+            )
 
     def to_dict(self) -> dict[str, Any]:
         """The JSON form (``campaign.json``)."""
@@ -114,18 +136,22 @@ class CampaignSpec:
         except TypeError as exc:
             raise ExperimentError(f"{where}: {exc}") from None
 
-    def arms(self) -> tuple[str, ...]:
-        """Arm names: ``baseline``, ``save`` and ``save-NAME`` for each further mitigation."""
-        return arm_names(self.mitigations)
+    def arm_names(self) -> tuple[str, ...]:
+        """Arm names: the chosen :data:`ARMS`, ``save-NAME`` for each further mitigation."""
+        return arm_names(self.mitigations, self.arms)
 
 
-def arm_names(mitigations: Sequence[str]) -> tuple[str, ...]:
-    """``("baseline", "save", "save-NAME", ...)`` for SAVE's ``mitigations`` (first: ``save``).
+def arm_names(mitigations: Sequence[str], arms: Sequence[str] = ARMS) -> tuple[str, ...]:
+    """The arms run, in :data:`ARMS` order, ``save-NAME`` for each further mitigation.
 
     >>> arm_names(["slow-down", "starboard"])
-    ('baseline', 'save', 'save-starboard')
+    ('baseline', 'cautious', 'save', 'save-starboard')
+    >>> arm_names(["slow-down"], ["save", "baseline"])
+    ('baseline', 'save')
     """
-    return ("baseline", "save", *(f"save-{m}" for m in mitigations[1:]))
+    fixed = tuple(a for a in ARMS if a in arms)
+    more = tuple(f"save-{m}" for m in mitigations[1:]) if "save" in arms else ()
+    return (*fixed, *more)
 
 
 @dataclass(frozen=True)
@@ -136,7 +162,18 @@ class ReplicateTask:
     index: int
 
 
-_ARM_KEYS = ("f1", "f2", "violations", "adaptations", "mitigation_steps", "controller_switches")
+_ARM_KEYS = (
+    "f1",
+    "f2",
+    "violations",
+    "adaptations",
+    "mitigation_steps",
+    "controller_switches",
+    "first_adaptation_s",
+    "failures_after_adaptation",
+    "progress",
+    "sinks",
+)
 
 
 def run_replicate(task: ReplicateTask) -> dict[str, Any]:
@@ -148,12 +185,17 @@ def run_replicate(task: ReplicateTask) -> dict[str, Any]:
         (every run simulates it on the same seed).
     """
     from save_odd.domain.deploy import (
+        DEPLOY_HALF_LIFE_S,
+        DEPLOY_SELECTION,
+        cautious_design,
         deploy_config,
         deploy_perturbations,
         load_portfolio,
+        run_arm,
         run_deploy,
     )
     from save_odd.domain.registry import read_domain_scenario
+    from save_odd.odd import ODD
 
     spec = task.spec
     started = time.perf_counter()
@@ -161,18 +203,43 @@ def run_replicate(task: ReplicateTask) -> dict[str, Any]:
     if spec.drop:
         sc = sc.without_perturbations(spec.drop)
     portfolio = load_portfolio(domain, spec.designs)
+    half_life = DEPLOY_HALF_LIFE_S if spec.half_life_s is None else spec.half_life_s
     config = deploy_config(
         sc,
         properties=list(spec.properties) or None,
         forgetting=spec.forgetting,
         max_sinks=spec.max_sinks,
+        half_life_s=half_life if half_life > 0 else None,
+        selection=spec.selection or DEPLOY_SELECTION,  # type: ignore[arg-type]
     )
     perts = deploy_perturbations(domain, sc, spec.perturbations)
     seed = replicate_seed(spec.seed, task.index)
     arms: dict[str, dict[str, Any]] = {}
     steps = sc.steps if spec.steps is None else spec.steps
+    names = [f for f in domain.failure_names if f]
+    cautious = cautious_design(portfolio, config.properties)
+    wanted = spec.arm_names()
+    save_arms = [a for a in wanted if a == "save" or a.startswith("save-")]
     with tempfile.TemporaryDirectory(prefix="save-odd-replicate-") as tmp:
-        for name, mitigation in zip(spec.arms()[1:], spec.mitigations, strict=True):
+        if "cautious" in wanted:
+            fixed = run_arm(
+                domain,
+                sc,
+                replace(portfolio, initial=cautious),
+                ODD.from_yaml(sc.odd_path()),
+                adapt=False,
+                seeds=spec.ships,
+                seed=seed,
+                steps=steps,
+                perturbations=perts,
+                config=config,
+                knowledge=Path(tmp) / "cautious.sqlite",
+                lookahead_s=spec.lookahead_s,
+                progress=None,
+                mitigation=domain.default_mitigation,
+            )
+            arms["cautious"] = _arm(fixed.summary(), names)
+        for name, mitigation in zip(save_arms, spec.mitigations, strict=False):
             result = run_deploy(
                 domain,
                 sc,
@@ -187,10 +254,27 @@ def run_replicate(task: ReplicateTask) -> dict[str, Any]:
                 mitigation=mitigation,
             )
             m = result.metrics
-            names = [f for f in domain.failure_names if f]
-            if "baseline" not in arms:
+            if "baseline" in wanted and "baseline" not in arms:
                 arms["baseline"] = _arm(m["baseline"], names)
             arms[name] = _arm(m["save"], names)
+        if "baseline" in wanted and "baseline" not in arms:
+            alone = run_arm(
+                domain,
+                sc,
+                portfolio,
+                ODD.from_yaml(sc.odd_path()),
+                adapt=False,
+                seeds=spec.ships,
+                seed=seed,
+                steps=steps,
+                perturbations=perts,
+                config=config,
+                knowledge=Path(tmp) / "baseline.sqlite",
+                lookahead_s=spec.lookahead_s,
+                progress=None,
+                mitigation=domain.default_mitigation,
+            )
+            arms["baseline"] = _arm(alone.summary(), names)
     return {
         "index": task.index,
         "seed": seed,
@@ -198,7 +282,9 @@ def run_replicate(task: ReplicateTask) -> dict[str, Any]:
         "steps": steps,
         "ship_hours": spec.ships * steps * sc.time_step_s / 3600.0,
         "perturbations": [p.spec() for p in perts],
-        "arms": arms,
+        "initial_controller": portfolio.initial,
+        "cautious_controller": cautious,
+        "arms": {a: arms[a] for a in wanted},
         "wall_s": round(time.perf_counter() - started, 3),
     }
 
@@ -257,7 +343,7 @@ def load_replicates(spec: CampaignSpec, out: Path, replicates: int) -> dict[int,
             isinstance(data, dict)
             and data.get("index") == r
             and data.get("seed") == replicate_seed(spec.seed, r)
-            and set(data.get("arms", {})) == set(spec.arms())
+            and set(data.get("arms", {})) == set(spec.arm_names())
         ):
             found[r] = data
     return found

@@ -1,8 +1,9 @@
-"""RQ2 as a campaign: baseline vs SAVE failure rates over replicates, with intervals and a test."""
+"""RQ2 as a campaign: baseline, cautious and SAVE over replicates, with intervals and a test."""
 
 from __future__ import annotations
 
 import json
+import statistics
 from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
@@ -50,6 +51,35 @@ def _arm_stats(reps: Sequence[Mapping[str, Any]], arm: str) -> dict[str, Any]:
         "controller_switches": sum(
             int(r["arms"][arm].get("controller_switches") or 0) for r in reps
         ),
+        **_efficiency(reps, arm),
+        **(_adaptation(reps, arm) if arm == "save" or arm.startswith("save-") else {}),
+    }
+
+
+def _efficiency(reps: Sequence[Mapping[str, Any]], arm: str) -> dict[str, Any]:
+    """Mean progress to goal per ship-hour over replicates (null when the domain has none)."""
+    progress = [r["arms"][arm].get("progress") for r in reps]
+    if any(p is None for p in progress):
+        return {"efficiency": None, "efficiency_ci95": None}
+    per_hour = mean_interval(
+        [float(p) / float(r["ship_hours"]) for p, r in zip(progress, reps, strict=True)]
+    )
+    return {"efficiency": per_hour.value, "efficiency_ci95": per_hour.ci}
+
+
+def _adaptation(reps: Sequence[Mapping[str, Any]], arm: str) -> dict[str, Any]:
+    """When SAVE first adapted (median over the replicates that did) and failures after it."""
+    firsts = [r["arms"][arm].get("first_adaptation_s") for r in reps]
+    adapted = [float(t) for t in firsts if t is not None]
+    after = [r["arms"][arm].get("failures_after_adaptation") for r in reps]
+    return {
+        "first_adaptation_s": {
+            "median": statistics.median(adapted) if adapted else None,
+            "replicates_adapted": len(adapted),
+            "per_replicate": firsts,
+        },
+        "failures_after_adaptation": sum(int(a) for a in after if a is not None),
+        "failures_after_adaptation_per_replicate": after,
     }
 
 
@@ -63,7 +93,12 @@ def summarise_replicates(spec: CampaignSpec, reps: Sequence[Mapping[str, Any]]) 
     Rates are failures (f1 + f2 events) per ship-episode; intervals are 95 % Student-t
     intervals over replicates (the replicate is the independent unit, its ships share one
     knowledge base); ``difference`` is SAVE minus baseline paired by replicate (same seeds),
-    with a paired t-test's ``p_value`` (and a Wilcoxon signed-rank p for comparison).
+    with a paired t-test's ``p_value`` (and a Wilcoxon signed-rank p for comparison);
+    ``differences`` has every arm against the baseline. ``efficiency`` is progress to goal
+    per ship-hour (null when the domain reports no progress). SAVE arms add when they first
+    adapted (``first_adaptation_s``: median over the replicates that adapted, and how many
+    did) and ``failures_after_adaptation`` (summed over replicates). Without a baseline or a
+    SAVE arm, ``difference`` and ``p_value`` are null.
 
     Raises:
         ExperimentError: No replicates.
@@ -71,10 +106,12 @@ def summarise_replicates(spec: CampaignSpec, reps: Sequence[Mapping[str, Any]]) 
     if not reps:
         raise ExperimentError("no finished replicates to summarise")
     reps = sorted(reps, key=lambda r: int(r["index"]))
-    arms = spec.arms()
-    base = _rates(reps, "baseline")
+    arms = spec.arm_names()
     differences: dict[str, Any] = {}
-    for arm in arms[1:]:
+    base = _rates(reps, "baseline") if "baseline" in arms else None
+    for arm in arms:
+        if base is None or arm == "baseline":
+            continue
         test = paired_test(base, _rates(reps, arm))
         differences[arm] = {
             "value": test.difference.value,
@@ -94,8 +131,14 @@ def summarise_replicates(spec: CampaignSpec, reps: Sequence[Mapping[str, Any]]) 
         "unit": "rate = failures (f1 + f2 events) per ship-episode; intervals over replicates",
         "test": "paired t-test over replicates (scipy.stats.ttest_rel), two-sided",
         "arms": {arm: _arm_stats(reps, arm) for arm in arms},
-        "difference": {k: differences["save"][k] for k in ("value", "ci95")},
-        "p_value": differences["save"]["p_value"],
+        "initial_controller": reps[0].get("initial_controller"),
+        "cautious_controller": reps[0].get("cautious_controller"),
+        "difference": (
+            {k: differences["save"][k] for k in ("value", "ci95")}
+            if "save" in differences
+            else {"value": None, "ci95": None}
+        ),
+        "p_value": differences["save"]["p_value"] if "save" in differences else None,
         "differences": differences,
         "spec": spec.to_dict(),
     }

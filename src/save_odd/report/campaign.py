@@ -34,6 +34,13 @@ def _ci(value: float, ci: list[float] | None) -> str:
 def rq2_answer(summary: Mapping[str, Any]) -> str:
     """One paragraph: both arms' failure rates with intervals, the difference and its p-value."""
     arms = summary["arms"]
+    if "baseline" not in arms or "save" not in arms:
+        return (
+            f"The campaign ran the arms {', '.join(arms)} only: without both the baseline and "
+            "SAVE there is no paired difference. "
+            + "; ".join(f"{arm} {_ci(a['rate'], a['ci95'])}" for arm, a in arms.items())
+            + " failures (f1 + f2) per ship-episode."
+        )
     b, s = arms["baseline"], arms["save"]
     d = summary["difference"]
     p = summary.get("p_value")
@@ -58,8 +65,31 @@ def rq2_answer(summary: Mapping[str, Any]) -> str:
     others = [
         f"{arm} {_ci(a['rate'], a['ci95'])}"
         for arm, a in arms.items()
-        if arm not in ("baseline", "save")
+        if arm not in ("baseline", "save", "cautious")
     ]
+    cautious = arms.get("cautious")
+    extra = ""
+    if cautious is not None:
+        extra += (
+            f" The most cautious safe design ({summary.get('cautious_controller') or 'cautious'},"
+            f" never adapted) had {_ci(cautious['rate'], cautious['ci95'])}."
+        )
+    eff = {a: arms[a].get("efficiency") for a in ("baseline", "cautious", "save") if a in arms}
+    if all(v is not None for v in eff.values()) and eff:
+        extra += (
+            " Efficiency (progress to goal per ship-hour): "
+            + ", ".join(f"{a} {v:.4g}" for a, v in eff.items())
+            + "."
+        )
+    first = s.get("first_adaptation_s")
+    if isinstance(first, Mapping):
+        median = first.get("median")
+        extra += (
+            f" SAVE adapted in {first.get('replicates_adapted')} of {summary['replicates']}"
+            " replicates"
+            + ("" if median is None else f" (median first adaptation at {median:.4g} s)")
+            + f", with {s.get('failures_after_adaptation')} failures after its first adaptation."
+        )
     return (
         f"Does SAVE keep the ship safer? Over {summary['replicates']} independent replicates of "
         f"{summary['ships']} ships each ({b['episodes']} ship-episodes per arm, campaign seed "
@@ -70,6 +100,7 @@ def rq2_answer(summary: Mapping[str, Any]) -> str:
         + (f"; p = {p:.3g} (paired t-test over replicates)" if p is not None else "")
         + ". "
         + verdict
+        + extra
         + (" Other mitigations: " + "; ".join(others) + "." if others else "")
     )
 
@@ -90,6 +121,7 @@ def rq2_section(path: Path, data: Any) -> Section:
             a["ci95"],
             a["per_ship_hour"],
             a["per_ship_hour_ci95"],
+            a.get("efficiency"),
         )
         for arm, a in data["arms"].items()
     )
@@ -106,6 +138,7 @@ def rq2_section(path: Path, data: Any) -> Section:
             "95 % CI",
             "per ship-hour",
             "95 % CI",
+            "efficiency (progress per ship-hour)",
         ),
         rows,
     )

@@ -29,7 +29,7 @@ __all__ = [
     "sweep_figure",
 ]
 
-_ARM_COLOURS = {"baseline": "tab:red", "save": "tab:blue"}
+_ARM_COLOURS = {"baseline": "tab:red", "cautious": "tab:green", "save": "tab:blue"}
 
 
 def png_bytes(fig: Figure, *, dpi: int = 110) -> bytes:
@@ -252,8 +252,9 @@ def rq2_figure(summary: Mapping[str, Any]) -> Figure:
         fontsize=9,
     )
     d = summary["difference"]
-    lo, hi = _err(float(d["value"]), d.get("ci95"))
-    bx.errorbar([0], [d["value"]], yerr=[[lo], [hi]], fmt="s", capsize=6, color="black")
+    if d.get("value") is not None:
+        lo, hi = _err(float(d["value"]), d.get("ci95"))
+        bx.errorbar([0], [d["value"]], yerr=[[lo], [hi]], fmt="s", capsize=6, color="black")
     bx.axhline(0.0, color="gray", lw=0.8)
     bx.set_xticks([0], ["SAVE - baseline"])
     bx.set_xlim(-0.8, 0.8)

@@ -1,0 +1,207 @@
+"""The calibrated twin (issue 23 b): every candidate re-estimated in the world the Monitor saw.
+
+The deployment accumulates each step's :attr:`FleetStep.world` (quantities of the world the
+ODD does not classify: other vessels' speeds, densities, compliance...), the domain turns
+their means into perturbations of its simulator (``world_perturbations``), and the twin
+simulates each candidate design in that world (seeded, a bounded number of episodes and
+steps), counts its transitions as the loop counts them, and estimates its SCG with the
+loop's own estimator. Plan gets these through :class:`~save_odd.runtime.plan.CandidateSource`
+(:meth:`Twin.candidates`), judging every candidate, the one in force included, on the same
+evidence of the current world. Results are cached per (design, rounded world).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Mapping, Sequence
+from typing import Any, Protocol, runtime_checkable
+
+import numpy as np
+from numpy.typing import NDArray
+
+from save_odd.domain.protocol import Design, Domain, DomainScenario, FleetStep, Perturbation
+from save_odd.odd import ODD
+from save_odd.scg import AugmentedSCG
+from save_odd.scg.model import Counts
+
+__all__ = ["WORLD_DIGITS", "Twin", "WorldMeans", "WorldModel", "twin_counts"]
+
+WORLD_DIGITS = 2
+"""Significant digits a world's means are rounded to: worlds that round alike share a twin."""
+
+
+@runtime_checkable
+class WorldModel(Protocol):
+    """What a domain supplies for the twin (INTERFACES.md: ``Domain.world_perturbations``)."""
+
+    def world_perturbations(
+        self, scenario: DomainScenario, world: Mapping[str, float]
+    ) -> tuple[Perturbation, ...]:
+        """Perturbations, all from t = 0, that set the scenario's simulator to ``world``."""
+        ...
+
+
+class WorldMeans:
+    """Means of :attr:`FleetStep.world`'s quantities over what was seen, NaNs ignored.
+
+    With a half-life, a value seen ``a`` seconds ago weighs ``0.5 ** (a / half_life_s)``, so
+    the means follow a drifting world as the loop's evidence does.
+
+    Args:
+        half_life_s: Half-life of the weights (None: plain means).
+    """
+
+    def __init__(self, half_life_s: float | None = None) -> None:
+        self.half_life_s = half_life_s
+        self._sum: dict[str, float] = {}
+        self._weight: dict[str, float] = {}
+        self._t: float | None = None
+
+    def observe(self, t: float, world: Mapping[str, NDArray[Any]]) -> None:
+        """Take one step's quantities (one value per episode) seen at time ``t``."""
+        if self._t is not None and self.half_life_s is not None and t > self._t:
+            decay = math.exp2(-(t - self._t) / self.half_life_s)
+            for k in self._sum:
+                self._sum[k] *= decay
+                self._weight[k] *= decay
+        self._t = t if self._t is None else max(self._t, t)
+        for name, values in world.items():
+            x = np.asarray(values, dtype=np.float64).ravel()
+            x = x[np.isfinite(x)]
+            if x.size:
+                self._sum[name] = self._sum.get(name, 0.0) + float(x.sum())
+                self._weight[name] = self._weight.get(name, 0.0) + float(x.size)
+
+    def means(self) -> dict[str, float]:
+        """The weighted mean of each quantity seen (a quantity never seen: absent)."""
+        return {k: self._sum[k] / w for k, w in sorted(self._weight.items()) if w > 0}
+
+
+def _rounded(
+    world: Mapping[str, float], digits: int = WORLD_DIGITS
+) -> tuple[tuple[str, float], ...]:
+    return tuple((k, float(f"{v:.{digits}g}")) for k, v in sorted(world.items()))
+
+
+def twin_counts(
+    domain: Domain,
+    scenario: DomainScenario,
+    design: Design,
+    odd: ODD,
+    *,
+    episodes: int,
+    steps: int,
+    seed: int,
+    perturbations: Sequence[Perturbation],
+    n_states: int,
+) -> Counts:
+    """Transition counts of ``design`` simulated ``steps`` steps, counted as the loop counts.
+
+    Per episode: ``previous -> current`` between two situations, ``current -> failure`` when
+    a failure ends the step, after which (and after an out-of-ODD step) the chain restarts.
+    """
+    sim = domain.simulator(scenario, design, episodes, seed, list(perturbations))
+    n_sit = len(odd.situations)
+    failure_state = {k: n_sit + i for i, k in enumerate(odd.failures)}
+    names = domain.failure_names
+    counts = np.zeros((n_states, n_states), dtype=np.float64)
+    prev = np.full(episodes, -1, dtype=np.int64)
+    for _ in range(steps):
+        obs: FleetStep = sim.step()
+        cur = odd.classify_columns(
+            {k: np.asarray(v) for k, v in obs.values.items() if k in domain.observations}
+        ).index
+        moved = (prev >= 0) & (cur >= 0)
+        np.add.at(counts, (prev[moved], cur[moved]), 1.0)
+        failed = np.asarray(obs.failure) > 0
+        for e in np.flatnonzero(failed & (cur >= 0)):
+            counts[cur[e], failure_state[names[int(obs.failure[e])]]] += 1.0
+        prev = np.where(failed, -1, cur)
+    return counts
+
+
+class Twin:
+    """A :class:`~save_odd.runtime.plan.CandidateSource`: candidates simulated in the world seen.
+
+    Args:
+        domain: The deployment's domain (it must supply ``world_perturbations``).
+        scenario: The deployment scenario (its own perturbations are not used: the twin
+            knows only the world the Monitor saw).
+        designs: The candidate designs, by name.
+        odd: The ODD.
+        build: Estimates an SCG from counts, as the loop does
+            (:func:`~save_odd.runtime.evidence.runtime_estimator`).
+        n_states: States of the models.
+        episodes: Episodes simulated per candidate and world.
+        steps: Steps per episode (None: the scenario's horizon).
+        seed: Seed of every twin simulation (the same for all candidates: common numbers).
+        half_life_s: Half-life of the world's means (None: plain means).
+        simulate: Where the counts are made (default :func:`twin_counts`; the experiments'
+            executor seam may put it elsewhere).
+    """
+
+    def __init__(
+        self,
+        domain: Domain,
+        scenario: DomainScenario,
+        designs: Mapping[str, Design],
+        odd: ODD,
+        build: Callable[[Counts], AugmentedSCG],
+        *,
+        n_states: int,
+        episodes: int = 8,
+        steps: int | None = None,
+        seed: int = 0,
+        half_life_s: float | None = None,
+        simulate: Callable[..., Counts] = twin_counts,
+    ) -> None:
+        if not isinstance(domain, WorldModel):
+            from save_odd.errors import ScenarioError
+
+            raise ScenarioError(
+                f"the {domain.name} domain has no world_perturbations: it cannot have a twin"
+            )
+        self.domain, self.scenario, self.designs, self.odd = domain, scenario, designs, odd
+        self.build, self.n_states = build, n_states
+        self.episodes, self.seed = episodes, seed
+        self.steps = scenario.steps if steps is None else steps
+        self.world = WorldMeans(half_life_s)
+        self.simulate = simulate
+        self.simulated = 0
+        self._cache: dict[tuple[str, tuple[tuple[str, float], ...]], AugmentedSCG] = {}
+
+    def observe(self, t: float, step: FleetStep) -> None:
+        """Take what the Monitor saw in one step (its :attr:`FleetStep.world`)."""
+        world = getattr(step, "world", None)
+        if world:
+            self.world.observe(t, world)
+
+    def candidates(self) -> Mapping[str, AugmentedSCG] | None:
+        """Every candidate's SCG in the world seen (None before any world quantity)."""
+        means = self.world.means()
+        if not means:
+            return None
+        key = _rounded(means)
+        world = dict(key)
+        assert isinstance(self.domain, WorldModel)
+        perts = self.domain.world_perturbations(self.scenario, world)
+        out: dict[str, AugmentedSCG] = {}
+        for name, design in self.designs.items():
+            found = self._cache.get((name, key))
+            if found is None:
+                counts = self.simulate(
+                    self.domain,
+                    self.scenario,
+                    design,
+                    self.odd,
+                    episodes=self.episodes,
+                    steps=self.steps,
+                    seed=self.seed,
+                    perturbations=perts,
+                    n_states=self.n_states,
+                )
+                found = self.build(counts)
+                self._cache[(name, key)] = found
+                self.simulated += 1
+            out[name] = found
+        return out
