@@ -4,6 +4,8 @@ import json
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from save_odd import AugmentedSCG, SaveOddError
 from save_odd.analysis import escape_property, select
@@ -85,3 +87,87 @@ def test_escape_property_horizon() -> None:
     assert escape_property(props) == 'P=? [ F<=49 ("out_of_odd" | "sink") ]'
     props = normalise_properties(['P<0.5 [ F "f1" ]'])
     assert escape_property(props) == 'P=? [ F ("out_of_odd" | "sink") ]'
+
+
+# -- robust selection and the most cautious design ---------------------------------------------
+
+_ROBUST_PROPS = ['P<0.3 [ F<=5 "f1" ]']
+
+
+def _counted(counts: np.ndarray) -> AugmentedSCG:
+    return AugmentedSCG.from_counts(counts, situations=["s1", "s2", "s3"], failures=["f1"])
+
+
+@settings(deadline=None, max_examples=40)
+@given(
+    st.lists(st.integers(0, 60), min_size=12, max_size=12),
+    st.sets(st.integers(0, 2), min_size=1, max_size=3),
+    st.sampled_from(["s1", "s2", "s3"]),
+)
+def test_robust_selection_never_prefers_a_candidate_on_unvisited_rows(
+    cells: list[int], unvisited: set[int], current: str
+) -> None:
+    """B is A with rows never visited: its worst case is no better anywhere, so it is never
+    chosen over A (in force or not)."""
+    from save_odd.analysis import select_robust
+
+    a = np.zeros((4, 4))
+    a[:3] = np.array(cells, dtype=float).reshape(3, 4) + 1.0
+    b = a.copy()
+    for i in unvisited:
+        b[i] = 0.0
+    models = {"A": _counted(a), "B": _counted(b)}
+    for in_force in ("A", "B"):
+        sel = select_robust(models, _ROBUST_PROPS, current=current, seed=0, in_force=in_force)
+        if in_force == "A":
+            assert sel.choice == "A"
+        figures = {c.name: c for c in sel.candidates}
+        assert not figures["B"].admissible  # an unvisited row is never evidence of safety
+        assert figures["B"].escape >= figures["A"].escape - 1e-9
+
+
+def test_robust_selection_prefers_evidence_of_safety() -> None:
+    from save_odd.analysis import select_robust
+
+    safe = np.array([[300.0, 5, 5, 0], [5, 300, 5, 0], [5, 5, 300, 0], [0, 0, 0, 0]])
+    risky = safe.copy()
+    risky[1, 3] = 200.0
+    sel = select_robust(
+        {"risky": _counted(risky), "safe": _counted(safe)},
+        _ROBUST_PROPS,
+        current="s2",
+        seed=0,
+        in_force="risky",
+    )
+    assert sel.choice == "safe"
+
+
+def test_robust_selection_keeps_the_controller_when_nothing_is_better() -> None:
+    from save_odd.analysis import select_robust
+
+    none = np.zeros((4, 4))
+    sel = select_robust(
+        {"a": _counted(none), "b": _counted(none)},
+        _ROBUST_PROPS,
+        current="s1",
+        seed=0,
+        in_force="b",
+    )
+    assert sel.choice == "b"
+
+
+def test_the_most_cautious_design() -> None:
+    from save_odd.analysis import most_cautious
+
+    base = np.array([[300.0, 5, 5, 0], [5, 300, 5, 0], [5, 5, 300, 0], [0, 0, 0, 0]])
+    bolder = base.copy()
+    bolder[1, 3] = 2.0
+    models = {"bold": _counted(bolder), "calm": _counted(base)}
+    assert most_cautious(models, _ROBUST_PROPS) == "calm"
+    assert most_cautious({"x": _counted(base), "y": _counted(base)}, _ROBUST_PROPS) == "x"
+    assert (
+        most_cautious(
+            {"x": _counted(base), "y": _counted(base)}, _ROBUST_PROPS, efficiency={"x": 2, "y": 1}
+        )
+        == "y"
+    )
