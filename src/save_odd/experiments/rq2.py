@@ -106,7 +106,8 @@ def summarise_replicates(spec: CampaignSpec, reps: Sequence[Mapping[str, Any]]) 
     if not reps:
         raise ExperimentError("no finished replicates to summarise")
     reps = sorted(reps, key=lambda r: int(r["index"]))
-    arms = spec.arm_names()
+    # the arms every replicate has (a replicate made before an arm existed lacks it)
+    arms = tuple(a for a in spec.arm_names() if all(a in r["arms"] for r in reps))
     differences: dict[str, Any] = {}
     base = _rates(reps, "baseline") if "baseline" in arms else None
     for arm in arms:
