@@ -42,8 +42,9 @@ class FleetStep:
         failure: Per episode, 0 for none or ``k`` for the domain's ``failure_names[k]``; a
             failed episode continues in a new scene (a new trace episode).
         world: Per-episode quantities of the world the ODD does not classify but a twin
-            calibrates from (e.g. the mean speed of the vessels in range); NaN where an
-            episode saw nothing to measure. Empty when the domain measures none.
+            calibrates from (e.g. the mean speed of the vessels in range; NaN where an episode
+            has none this step; see :mod:`save_odd.domain.twin`). Empty when the domain
+            measures none.
     """
 
     step: int
@@ -168,7 +169,12 @@ class ManagedFleet(ManagedSystem, Protocol):
         ...
 
     def statistics(self) -> dict[str, Any]:
-        """What the mitigation did (at least ``mitigation_steps`` and ``controller_switches``)."""
+        """What the mitigation did (at least ``mitigation_steps`` and ``controller_switches``).
+
+        A domain that can say how far its episodes got adds ``progress``: the progress to
+        goal summed over every episode of the run, in the domain's unit (metres towards the
+        goal, say); a campaign's efficiency is it per ship-hour (absent: efficiency unknown).
+        """
         ...
 
 
