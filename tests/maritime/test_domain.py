@@ -34,7 +34,7 @@ def test_maritime_implements_the_interface(scenario: Scenario) -> None:
     )
     assert isinstance(MARITIME.simulator(scenario, DESIGN, 2, 0), Simulator)
     assert MARITIME.failure_names == ("", "f1", "f2")
-    assert MARITIME.observations == ("count_a", "count_b", "ttc_s")
+    assert MARITIME.observations == ("count_a", "count_b", "ttc_s", "closing_kn", "giveway_ok")
     assert MARITIME.parse_design(MARITIME.default_design).label == "1,1,1"
     assert pickle.loads(pickle.dumps(MARITIME)) is MARITIME  # by name, for workers
 
