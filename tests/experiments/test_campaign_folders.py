@@ -44,7 +44,7 @@ def replicate(spec: CampaignSpec, index: int, f1: int = 1, f2: int = 0) -> dict[
         "steps": spec.steps,
         "ship_hours": 0.1,
         "perturbations": [],
-        "arms": {name: dict(arm) for name in spec.arms()},
+        "arms": {name: dict(arm) for name in spec.arm_names()},
         "wall_s": 0.01,
     }
 

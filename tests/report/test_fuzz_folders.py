@@ -118,7 +118,7 @@ def _replicate(index: int) -> dict[str, Any]:
         "steps": 50,
         "ship_hours": 0.05,
         "perturbations": ["crowd:2@0"],
-        "arms": {a: dict(arm) for a in SPEC.arms()},
+        "arms": {a: dict(arm) for a in SPEC.arm_names()},
         "wall_s": 0.1,
     }
 

@@ -3,8 +3,9 @@
 from __future__ import annotations
 
 import json
+import math
 import time
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Callable, Collection, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -18,16 +19,26 @@ from save_odd.domain.protocol import Design, Domain, DomainScenario, FleetStep, 
 from save_odd.errors import ScenarioError
 from save_odd.io.json_input import read_json_file
 from save_odd.odd import ODD
-from save_odd.runtime import Decision, MapeLoop, Observation, RecordingSystem, RuntimeConfig
+from save_odd.runtime import (
+    Decision,
+    MapeLoop,
+    Observation,
+    RecordingSystem,
+    RuntimeConfig,
+    SelectionMethod,
+)
 from save_odd.scg import AugmentedSCG
 
 __all__ = [
     "ARMS",
+    "DEPLOY_HALF_LIFE_S",
+    "DEPLOY_SELECTION",
     "ArmResult",
     "ArmSetup",
     "DeployResult",
     "Portfolio",
     "auto_designs",
+    "cautious_design",
     "check_mitigation",
     "deploy_config",
     "deploy_metrics",
@@ -50,6 +61,12 @@ ARMS: tuple[tuple[str, bool, str], ...] = (
     ("save", True, "knowledge.sqlite"),
 )
 """The two arms of a deployment: name, whether SAVE adapts, the knowledge base's file."""
+
+DEPLOY_HALF_LIFE_S = 120.0
+"""A deployment's half-life of online evidence, seconds of observation time."""
+
+DEPLOY_SELECTION: SelectionMethod = "robust"
+"""A deployment's selection method (``point``, ``robust``, ``twin``: :class:`RuntimeConfig`)."""
 
 
 @dataclass(frozen=True)
@@ -104,6 +121,13 @@ def load_portfolio(domain: Domain, folder: str | Path) -> Portfolio:
         if initial is None and row.get("safe"):
             initial = name
     return Portfolio(designs, scgs, initial or next(iter(designs)), root)
+
+
+def cautious_design(portfolio: Portfolio, properties: Sequence[str]) -> str:
+    """The portfolio's most cautious safe design (:func:`~save_odd.analysis.most_cautious`)."""
+    from save_odd.analysis import most_cautious
+
+    return most_cautious(portfolio.scgs, list(properties))
 
 
 def auto_designs(
@@ -183,6 +207,8 @@ def deploy_config(
     forgetting: float | None = None,
     max_sinks: int | None = None,
     check_every: float | None = None,
+    half_life_s: float | None = DEPLOY_HALF_LIFE_S,
+    selection: SelectionMethod = DEPLOY_SELECTION,
 ) -> RuntimeConfig:
     """The SAVE arm's runtime configuration: the given options over the runtime's defaults.
 
@@ -192,10 +218,14 @@ def deploy_config(
     checked once per ``check_every`` seconds of observation time, by default the scenario's
     time step: every episode of a fleet reports at each step, and one check per step serves
     them all (a failure or an adaptation is checked at once; 0 checks after every observation).
+    Evidence is forgotten with ``half_life_s`` (None: per transition, ``forgetting``), and
+    candidates are judged by ``selection``.
     """
     updates: dict[str, object] = {
         "check_every": scenario.time_step_s if check_every is None else check_every,
         "properties": resolve_properties(domain, scenario, properties),
+        "half_life_s": half_life_s,
+        "selection": selection,
     }
     if forgetting is not None:
         updates["forgetting"] = forgetting
@@ -242,6 +272,14 @@ class ArmResult:
     first_violation_s: float | None = None
     failure_names: tuple[str, ...] = ("", "f1", "f2")
     statistics: Mapping[str, Any] = field(default_factory=dict)
+    dt: float = 1.0
+
+    def failures_after(self, t: float | None) -> int | None:
+        """Failures at or after time ``t`` (None when ``t`` is)."""
+        if t is None:
+            return None
+        first = max(math.ceil(t / self.dt - 1e-9), 0)
+        return int((self.failures[first:] > 0).sum())
 
     def summary(self) -> dict[str, Any]:
         """``{"f1", "f2", "violations", ...}`` summed over the seeds, and first times."""
@@ -265,6 +303,7 @@ class ArmResult:
             "first_violation_s": self.first_violation_s,
             "first_detection_s": detect,
             "first_adaptation_s": adapt,
+            "failures_after_adaptation": self.failures_after(adapt),
             "controllers": sorted({d.controller for d in self.decisions if d.controller}),
         }
 
@@ -341,6 +380,7 @@ def run_arm(
         lookahead_s=setup.lookahead_s,
     )
     cfg = config if adapt else config.model_copy(update={"max_sinks": 0})
+    twin = _twin(domain, scenario, portfolio, odd, cfg, setup.seed) if adapt else None
     loop = MapeLoop.open(
         knowledge,
         model=portfolio.scgs[portfolio.initial],
@@ -349,6 +389,7 @@ def run_arm(
         odd=odd,
         candidates=portfolio.scgs if adapt else None,
         controller=portfolio.initial,
+        twin=twin,
     )
     names = domain.failure_names
     fail = np.zeros((steps, seeds), dtype=np.int8)
@@ -357,13 +398,18 @@ def run_arm(
     violated = 0
     first_violation: float | None = None
     dt = float(scenario.time_step_s)
+    observed = {a.name for a in odd.attributes} | {
+        a.bins.observe for a in odd.attributes if a.bins is not None
+    }  # the ODD is told only what it classifies (a domain may observe more)
     try:
         for t in range(steps):
             obs = fleet.step()
+            if twin is not None:
+                twin.observe(t * dt, obs)  # the world the Monitor saw (FleetStep.world)
             fail[t] = obs.failure
             # every ship's report of this step in one transaction (the same decisions as one
             # by one: MapeLoop.run_batch), one commit a step instead of one a ship
-            for e, d in enumerate(loop.run_batch(step_observations(domain, obs, t, dt))):
+            for e, d in enumerate(loop.run_batch(step_observations(domain, obs, t, dt, observed))):
                 lat[t * seeds + e] = d.latency_s
                 violated += bool(d.violated)
                 if d.violated and first_violation is None:
@@ -372,9 +418,12 @@ def run_arm(
                     decisions.append(d)
             if progress is not None:
                 progress(t + 1)
+        sinks = loop.sinks.to_dict()
     finally:
         loop.close()
-    stats = fleet.statistics()
+    stats = {**fleet.statistics(), **({"sinks": sinks} if adapt else {})}
+    if twin is not None:
+        stats["twin_simulations"] = twin.simulated
     return ArmResult(
         fail,
         tuple(decisions),
@@ -386,14 +435,54 @@ def run_arm(
         first_violation,
         failure_names=tuple(names),
         statistics={k: v for k, v in stats.items() if k not in _BASE_KEYS},
+        dt=dt,
     )
 
 
-def step_observations(domain: Domain, obs: FleetStep, t: int, dt: float) -> list[Observation]:
-    """Every episode's report of step ``t``: one stream an episode, sequence numbers in order."""
+def _twin(
+    domain: Domain,
+    scenario: DomainScenario,
+    portfolio: Portfolio,
+    odd: ODD,
+    config: RuntimeConfig,
+    seed: int,
+) -> Any:
+    """The twin Plan gets its candidates from (``selection: twin``), else None."""
+    if config.selection != "twin":
+        return None
+    from save_odd.domain.twin import Twin
+    from save_odd.runtime import runtime_estimator
+
+    model = portfolio.scgs[portfolio.initial]
+    return Twin(
+        domain,
+        scenario,
+        portfolio.designs,
+        odd,
+        runtime_estimator(model, config),
+        n_states=model.n_states,
+        episodes=config.twin_episodes,
+        steps=config.twin_steps,
+        seed=seed + 1,
+        half_life_s=config.half_life_s,
+    )
+
+
+def step_observations(
+    domain: Domain, obs: FleetStep, t: int, dt: float, observed: Collection[str] | None = None
+) -> list[Observation]:
+    """Every episode's report of step ``t``: one stream an episode, sequence numbers in order.
+
+    ``observed``: the quantities the ODD classifies (None: all the domain's); the loop is told
+    only those, since a domain may observe more than a given ODD reads.
+    """
     names = domain.failure_names
     n = len(obs.failure)
-    columns = [(name, obs.values[name]) for name in domain.observations]
+    columns = [
+        (name, obs.values[name])
+        for name in domain.observations
+        if observed is None or name in observed
+    ]
     codes = obs.failure.tolist()
     return [
         Observation(

@@ -16,7 +16,7 @@ given the domain's situation prediction; a domain's :meth:`Domain.simulate_trace
 from __future__ import annotations
 
 from collections.abc import Callable, Collection, Mapping, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Protocol, Self, runtime_checkable
 
@@ -47,11 +47,16 @@ class FleetStep:
             (the columns of a trace table besides ``episode``, ``step`` and ``failure``).
         failure: Per episode, 0 for none or ``k`` for the domain's ``failure_names[k]``; a
             failed episode continues in a new scene (a new trace episode).
+        world: Per-episode quantities of the world the ODD does not classify but a twin
+            calibrates from (e.g. the mean speed of the vessels in range; NaN where an episode
+            has none this step; see :mod:`save_odd.domain.twin`). Empty when the domain
+            measures none.
     """
 
     step: int
     values: Mapping[str, NDArray[Any]]
     failure: NDArray[np.int8]
+    world: Mapping[str, NDArray[Any]] = field(default_factory=dict)
 
 
 @runtime_checkable
@@ -170,7 +175,12 @@ class ManagedFleet(ManagedSystem, Protocol):
         ...
 
     def statistics(self) -> dict[str, Any]:
-        """What the mitigation did (at least ``mitigation_steps`` and ``controller_switches``)."""
+        """What the mitigation did (at least ``mitigation_steps`` and ``controller_switches``).
+
+        A domain that can say how far its episodes got adds ``progress``: the progress to
+        goal summed over every episode of the run, in the domain's unit (metres towards the
+        goal, say); a campaign's efficiency is it per ship-hour (absent: efficiency unknown).
+        """
         ...
 
 
@@ -268,5 +278,16 @@ class Domain(Protocol):
 
         Usually a :class:`~save_odd.domain.fleet.ManagedSimulatorFleet` with the domain's
         ``predicted_situations``.
+        """
+        ...
+
+    def world_perturbations(
+        self, scenario: DomainScenario, world: Mapping[str, float]
+    ) -> tuple[Perturbation, ...]:
+        """Perturbations, all from t = 0, that set the scenario's simulator to ``world``.
+
+        ``world`` holds the world's summary statistics: the means of FleetStep.world's
+        quantities over what the Monitor saw, NaNs ignored; a quantity missing: no change for
+        it.
         """
         ...

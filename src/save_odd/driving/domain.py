@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -93,6 +93,18 @@ class DrivingDomain(SimulatedDomain):
     ) -> DrivingSim:
         """A batched simulator of ``episodes`` highway-env episodes."""
         return DrivingSim(_scenario(scenario), design, episodes, seed, perturbations=perturbations)
+
+    def world_perturbations(
+        self, scenario: DomainScenario, world: Mapping[str, float]
+    ) -> tuple[Perturbation, ...]:
+        """``faster``, ``traffic`` and ``aggressive`` from t = 0 reproducing ``world`` (the twin).
+
+        ``world`` holds means of :data:`~save_odd.driving.world.WORLD_QUANTITIES`; see
+        :func:`save_odd.driving.twin.world_perturbations` for the estimators.
+        """
+        from save_odd.driving.twin import world_perturbations
+
+        return world_perturbations(_scenario(scenario), world)
 
 
 DRIVING: Domain = DrivingDomain()

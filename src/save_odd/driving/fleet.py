@@ -78,5 +78,14 @@ class DrivingFleet(ManagedSimulatorFleet):
         return self.heading_into_blocked()
 
     def extra_statistics(self) -> dict[str, Any]:
-        """The controller running and the scenes started (the first and one per failure)."""
-        return {"controller": self.controller, "scenes": self.sim.scenes}
+        """The controller running, the scenes started (the first and one per failure), efficiency.
+
+        ``progress`` is the fleet's total distance along the road (metres) and ``ship_hours``
+        its simulated vehicle-hours (the name is the campaigns'): efficiency is their ratio.
+        """
+        return {
+            "controller": self.controller,
+            "scenes": self.sim.scenes,
+            "progress": float(self.sim.progress_m.sum()),
+            "ship_hours": self.sim.n_episodes * self.sim.t * self.sim.dt / 3600.0,
+        }

@@ -18,7 +18,7 @@ from save_odd.domain.fleet import NO_MITIGATION, ManagedSimulatorFleet
 from save_odd.domain.protocol import Design
 from save_odd.errors import ScenarioError
 from save_odd.maritime.controller import ControllerDesign
-from save_odd.maritime.geometry import mass_view
+from save_odd.maritime.geometry import mass_view, odd_columns
 from save_odd.maritime.manoeuvres import CONTROLLER, MANOEUVRES
 from save_odd.maritime.mitigation import CANDIDATES, Hysteresis, PolicyState, choose, predict
 from save_odd.maritime.simulator import MITIGATIONS, MaritimeSim, Mitigation
@@ -86,6 +86,7 @@ class FleetSystem(ManagedSimulatorFleet):
             sim, designs, initial, mitigation=mitigation, odd=odd, lookahead_s=lookahead_s
         )
         self.sim: MaritimeSim = sim
+        self.evasion_steps = 0
         self.hysteresis = Hysteresis()
         self.policy = PolicyState.initial(sim.n_episodes)
         self.manoeuvre_steps: dict[str, int] = {}
@@ -141,10 +142,17 @@ class FleetSystem(ManagedSimulatorFleet):
         return told
 
     def extra_statistics(self) -> dict[str, Any]:
-        """The predictive manoeuvres: steps in each, and how often they changed."""
+        """The predictive manoeuvres (steps in each, changes), evasion steps, efficiency.
+
+        ``progress`` is the fleet's total progress to goal (metres, see ``MaritimeSim``) and
+        ``ship_hours`` its simulated ship-hours: efficiency is their ratio.
+        """
         return {
             "manoeuvre_steps": dict(sorted(self.manoeuvre_steps.items())),
             "manoeuvre_changes": self.manoeuvre_changes,
+            "evasion_steps": self.evasion_steps,
+            "progress": float(self.sim.progress_m.sum()),
+            "ship_hours": self.sim.n_episodes * self.sim.t * self.sim.dt / 3600.0,
         }
 
     def step(self, mitigate: NDArray[np.bool_] | None = None) -> MaritimeStep:
@@ -162,7 +170,9 @@ class FleetSystem(ManagedSimulatorFleet):
 
     def advance(self, told: NDArray[np.bool_] | None) -> MaritimeStep:
         """One step of the ships, the ``told`` episodes mitigating (or manoeuvring)."""
-        return fleet_step(self._advance(told))
+        obs = fleet_step(self._advance(told))
+        self.evasion_steps += int(self.sim.evading.sum())
+        return obs
 
     def _advance(self, mitigate: NDArray[np.bool_] | None) -> Any:
         if self.mitigation == PREDICTIVE:
@@ -200,6 +210,4 @@ def predicted_situations(sim: MaritimeSim, odd: ODD, lookahead_s: float) -> NDAr
         thresholds=sim.scenario.thresholds,
         step=sim.t,
     )
-    obs = view.obs
-    cols = {"count_a": obs.count_a, "count_b": obs.count_b, "ttc_s": obs.ttc_s}
-    return odd.classify_columns(cols).index
+    return odd.classify_columns(odd_columns(view.obs, sim.giveway_ok)).index

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING
 
@@ -38,8 +38,10 @@ __all__ = [
     "fleet_step",
 ]
 
-OBSERVATIONS: tuple[str, ...] = ("count_a", "count_b", "ttc_s")
-"""What the maritime ODD classifies: type A and B vessels perceived, smallest TTC (s)."""
+OBSERVATIONS: tuple[str, ...] = ("count_a", "count_b", "ttc_s", "closing_kn", "giveway_ok")
+"""What a maritime ODD classifies: type A and B vessels perceived, smallest TTC (s) (the
+paper's), and the fastest closing speed (knots) and whether the give-way vessels in range
+keep out (1) or not (0) (the drift-aware example ``odd-drift.yaml``)."""
 
 
 def as_scenario(scenario: DomainScenario) -> Scenario:
@@ -184,6 +186,18 @@ class MaritimeDomain(SimulatedDomain):
         return MaritimeSimulator(
             self.fleet_simulator(scenario, design, episodes, seed, perturbations)
         )
+
+    def world_perturbations(
+        self, scenario: DomainScenario, world: Mapping[str, float]
+    ) -> tuple[Perturbation, ...]:
+        """``speedup``, ``crowd`` and ``reckless`` from t = 0 reproducing ``world`` (the twin).
+
+        ``world`` holds means of :data:`~save_odd.maritime.world.WORLD_QUANTITIES`; see
+        :func:`save_odd.maritime.twin.world_perturbations` for the estimators.
+        """
+        from save_odd.maritime.twin import world_perturbations
+
+        return world_perturbations(as_scenario(scenario), world)
 
 
 MARITIME = MaritimeDomain()

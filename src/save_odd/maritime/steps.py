@@ -9,7 +9,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 from save_odd.domain.protocol import FleetStep
-from save_odd.maritime.geometry import StepResult
+from save_odd.maritime.geometry import StepResult, odd_columns
+from save_odd.maritime.world import giveway_ok
 
 __all__ = ["MaritimeStep", "fleet_step"]
 
@@ -42,7 +43,11 @@ class MaritimeStep(FleetStep):
 
 def fleet_step(obs: StepResult) -> MaritimeStep:
     """A :class:`~save_odd.maritime.geometry.StepResult` as the interface's fleet step."""
-    values = {"count_a": obs.count_a, "count_b": obs.count_b, "ttc_s": obs.ttc_s}
+    values = odd_columns(obs, giveway_ok(obs.world, int(obs.ttc_s.shape[0])))
     return MaritimeStep(
-        step=int(obs.step), values=values, failure=obs.failure, min_gap_m=obs.min_gap_m
+        step=int(obs.step),
+        values=values,
+        failure=obs.failure,
+        world=obs.world,
+        min_gap_m=obs.min_gap_m,
     )

@@ -6,6 +6,7 @@ from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import pandas as pd  # type: ignore[import-untyped, unused-ignore]
 from numpy.typing import NDArray
 
@@ -20,7 +21,9 @@ from save_odd.maritime.simulator import SimResult
 
 __all__ = ["TRACE_COLUMNS", "simulate_traces", "to_frame", "write_traces"]
 
-TRACE_COLUMNS = ("episode", "step", "count_a", "count_b", "ttc_s", "failure")
+TRACE_COLUMNS = (
+    *("episode", "step", "count_a", "count_b", "ttc_s", "closing_kn", "giveway_ok", "failure"),
+)
 """The columns of a maritime trace table, in order."""
 
 
@@ -46,10 +49,17 @@ def to_frame(result: SimResult, *, first_episode: int = 0) -> pd.DataFrame:
         >>> to_frame(r)[["episode", "step", "failure"]].to_dict("list")
         {'episode': [0, 0, 1], 'step': [0, 1, 0], 'failure': ['', 'f1', '']}
     """
+    t, e = result.n_steps, result.n_episodes
     columns: dict[str, NDArray[Any]] = {
         "count_a": result.count_a,
         "count_b": result.count_b,
         "ttc_s": result.ttc_s,
+        "closing_kn": (np.zeros((t, e)) if result.closing_kn is None else result.closing_kn).astype(
+            np.float64
+        ),
+        "giveway_ok": (np.ones((t, e)) if result.giveway_ok is None else result.giveway_ok).astype(
+            np.float64
+        ),
     }
     return trace_frame(columns, result.failure, FAILURE_NAMES, first_episode=first_episode)
 
