@@ -348,8 +348,8 @@ class MapeLoop:
             unsunk: tuple[str, ...] = ()
             if counted.current is not None:
                 last = None if checked is None else checked.t
-                own = self.evidence.scg(key)
                 if self.cadence.due(obs.t, last, stale=stale, forced=forced):
+                    own = self.evidence.scg(key)  # built only when it is checked
                     result = self.analyser.check(self._with_sinks(own, st.blocked))
                     bare = self.analyser.check(own) if st.blocked else None
                     checked, stale, forced = CheckPoint(obs.seq, obs.t, result, bare), False, False
@@ -362,6 +362,7 @@ class MapeLoop:
                     )
                     ledger.unkeepable.update(not_kept)
                 elif self.planner.needed(analysis, st):  # Plan
+                    own = self.evidence.scg(key)
                     plan = self.planner.plan(
                         self._with_sinks(own, st.blocked),
                         own,
