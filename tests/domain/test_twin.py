@@ -125,7 +125,7 @@ def test_the_twin_re_estimates_each_candidate_once_per_world(toy: Any, tmp_path:
 def test_deployment_with_each_selection(toy: Any, tmp_path: Path, selection: str) -> None:
     scenario = toy.read_scenario(SCENARIO)
     portfolio = auto_designs(toy, scenario, tmp_path / "d", n_designs=3, episodes=8)
-    config = deploy_config(scenario, selection=selection).model_copy(
+    config = deploy_config(toy, scenario, selection=selection).model_copy(
         update={"twin_episodes": 4, "twin_steps": 20}
     )
     result = run_deploy(toy, scenario, portfolio, tmp_path / "run", seeds=4, config=config)

@@ -19,6 +19,7 @@ from typing import Any
 
 import numpy as np
 
+from save_odd.domain.defaults import design_name
 from save_odd.errors import ScenarioError
 from save_odd.io.json_input import read_json_file
 from save_odd.maritime.controller import ControllerDesign, parse_controller
@@ -214,7 +215,7 @@ def write_trial_outputs(rows: Sequence[TrialRow], folder: Path) -> list[Path]:
     labels = list(dict.fromkeys(r.design.label for r in rows))
     seen: dict[str, int] = {}
     for r in rows:
-        sub = folder / f"design_{labels.index(r.design.label):02d}"
+        sub = folder / design_name(labels.index(r.design.label))
         sub.mkdir(exist_ok=True)
         base = _slug(Path(r.case.file).stem)
         key = f"{sub}/{base}"
