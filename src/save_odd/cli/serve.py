@@ -152,6 +152,12 @@ def serve(
     shown = f"[{host}]" if ":" in host else host
     n = setup.model.n_situations
     err_console.print(
+        f"save-odd serve: resumed {application.state.host.loop.knowledge.summary()}",
+        soft_wrap=True,
+        markup=False,
+        highlight=False,
+    )
+    err_console.print(
         f"save-odd serve: http://{shown}:{bound} ({n} situations, knowledge {knowledge}, "
         f"{'token required' if token else 'no token: loopback only'})",
         soft_wrap=True,

@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import fcntl
 import json
+import os
 import sqlite3
 from collections.abc import Callable, Iterator, Sequence
 from contextlib import contextmanager
@@ -24,7 +26,7 @@ if TYPE_CHECKING:
 else:
     sp = lazy_module("scipy.sparse")
 
-__all__ = ["FORMAT", "Counts", "Knowledge", "LoopState", "Transition"]
+__all__ = ["FORMAT", "Counts", "Knowledge", "LoopState", "Transition", "WriterLock", "consistency"]
 
 Counts: TypeAlias = "npt.NDArray[np.float64] | sp.csr_array"
 """Transition counts as the model stores them: dense, or CSR when sparse."""
@@ -117,8 +119,10 @@ class Knowledge:
         states: tuple[str, ...],
         n_situations: int,
         state: LoopState,
+        lock: WriterLock | None = None,
     ) -> None:
         self._conn = conn
+        self._lock = lock
         self.path = path
         self.config = config
         self.states = states
@@ -151,7 +155,35 @@ class Knowledge:
         """
         p = Path(path)
         p.parent.mkdir(parents=True, exist_ok=True)
-        states_t = tuple(states)
+        lock = WriterLock(p)
+        try:
+            return cls._open_locked(
+                p,
+                lock,
+                config=config,
+                states=tuple(states),
+                n_situations=n_situations,
+                base_counts=base_counts,
+                controller=controller,
+            )
+        except BaseException:
+            lock.release()
+            raise
+
+    @classmethod
+    def _open_locked(
+        cls,
+        p: Path,
+        lock: WriterLock,
+        *,
+        config: RuntimeConfig,
+        states: tuple[str, ...],
+        n_situations: int,
+        base_counts: npt.ArrayLike | sp.sparray,
+        controller: str | None,
+    ) -> Knowledge:
+        """:meth:`open` once this process holds the writer lock."""
+        states_t = states
         try:
             conn = sqlite3.connect(p, isolation_level=None, check_same_thread=False)
             conn.execute("PRAGMA journal_mode=WAL")
@@ -182,7 +214,7 @@ class Knowledge:
             with _transaction(conn):
                 conn.executemany("INSERT INTO meta VALUES (?, ?)", rows.items())
                 conn.execute("INSERT INTO snapshots VALUES (0, 0, ?)", (_to_blob(counts),))
-            return cls(conn, p, config, states_t, n_situations, state)
+            return cls(conn, p, config, states_t, n_situations, state, lock)
         try:
             if json.loads(meta["format"]) != FORMAT:
                 raise KnowledgeError(f"{p}: knowledge format {meta['format']}, expected {FORMAT}")
@@ -212,7 +244,14 @@ class Knowledge:
         except SaveOddError:
             conn.close()
             raise
-        return cls(conn, p, config, states_t, n_situations, state)
+        try:
+            found = consistency(conn, state)
+        except sqlite3.DatabaseError as exc:
+            found = [f"unreadable ({exc})"]
+        if found:
+            conn.close()
+            raise KnowledgeError(f"{p}: inconsistent knowledge base: {'; '.join(found)}")
+        return cls(conn, p, config, states_t, n_situations, state, lock)
 
     def close(self) -> None:
         """Checkpoint the WAL and close the connection (again: nothing happens)."""
@@ -223,6 +262,16 @@ class Knowledge:
             self._conn.execute("PRAGMA wal_checkpoint(TRUNCATE)")
         finally:
             self._conn.close()
+            if self._lock is not None:
+                self._lock.release()
+
+    def summary(self) -> str:
+        """What the base holds, checked consistent when it was opened (one line)."""
+        st = self.state
+        return (
+            f"{self.path}: {st.transitions} transitions, last seq {st.last_seq}, "
+            f"{len(st.blocked)} blocked, consistent"
+        )
 
     def __enter__(self) -> Knowledge:
         return self
@@ -428,6 +477,69 @@ class Knowledge:
             for d in decisions.values():
                 fh.write(json.dumps({"type": "decision", **d}) + "\n")
         return out
+
+
+class WriterLock:
+    """The one-writer lock of a knowledge base: an exclusive ``fcntl`` lock on ``PATH.lock``.
+
+    The operating system releases it when its holder exits, killed or not, so a lock file left
+    behind never blocks a restart; a second process (or a second open in this one) that finds
+    it held is refused at once instead of writing beside the first.
+    """
+
+    def __init__(self, path: Path) -> None:
+        self.path = path.with_name(path.name + ".lock")
+        try:
+            fd = os.open(self.path, os.O_RDWR | os.O_CREAT, 0o644)
+        except OSError as exc:
+            raise KnowledgeError(
+                f"{self.path}: cannot open the lock file ({exc.strerror})"
+            ) from None
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:
+            holder = os.pread(fd, 32, 0).decode("ascii", "replace").strip() or "another process"
+            os.close(fd)
+            raise KnowledgeError(
+                f"{path}: knowledge base in use by {holder} (one writer per knowledge base)"
+            ) from None
+        os.ftruncate(fd, 0)
+        os.pwrite(fd, f"pid {os.getpid()}\n".encode(), 0)
+        self._fd: int | None = fd
+
+    def release(self) -> None:
+        """Release the lock (again: nothing happens)."""
+        if self._fd is not None:
+            fd, self._fd = self._fd, None
+            os.close(fd)
+
+
+def consistency(conn: sqlite3.Connection, state: LoopState) -> list[str]:
+    """What in a knowledge base contradicts its ``meta`` rows (empty: nothing).
+
+    Checked: the logged transitions against the ``transitions`` count, every stored sequence
+    number against ``last_seq``, and the latest snapshot against both. Each check reads one
+    aggregate of an indexed table, so a restart costs the same whatever the log's length.
+    """
+    found: list[str] = []
+    (logged,) = conn.execute("SELECT COUNT(*) FROM transitions").fetchone()
+    if int(logged) != state.transitions:
+        found.append(f"{logged} transitions logged, meta says {state.transitions}")
+    for table in ("events", "decisions", "transitions"):
+        (top,) = conn.execute(f"SELECT MAX(seq) FROM {table}").fetchone()
+        if top is not None and int(top) > state.last_seq:
+            found.append(f"{table} reach seq {top}, meta's last_seq is {state.last_seq}")
+    row = conn.execute(
+        "SELECT seq, transitions FROM snapshots ORDER BY seq DESC LIMIT 1"
+    ).fetchone()
+    if row is None:
+        found.append("no snapshot of the counts")
+    elif int(row[0]) > state.last_seq or int(row[1]) > state.transitions:
+        found.append(
+            f"snapshot at seq {row[0]} ({row[1]} transitions) is past meta "
+            f"(last_seq {state.last_seq}, {state.transitions} transitions)"
+        )
+    return found
 
 
 @contextmanager
