@@ -61,8 +61,9 @@ def test_read_endpoints(client):
 
 
 def test_metrics_count_observations_decisions_and_checks(client):
-    client.post("/v1/observations", json=[observation_json(o) for o in toy_stream(30)])
-    client.post("/v1/observations", json=OBS)  # a replay
+    obs = [observation_json(o) for o in toy_stream(30)]
+    client.post("/v1/observations", json=obs)
+    client.post("/v1/observations", json=obs[0])  # a replay
     text = client.get("/metrics").text
     assert "save_odd_observations_total 31.0" in text
     kinds = {

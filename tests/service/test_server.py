@@ -4,10 +4,12 @@ from __future__ import annotations
 
 import os
 import random
+import sqlite3
 import subprocess
 import sys
 import threading
 from concurrent.futures import ThreadPoolExecutor
+from dataclasses import replace
 
 import httpx
 import pytest
@@ -15,7 +17,7 @@ from support import SCENARIO, SRC, TOKEN, maritime_stream, start_server
 
 from save_odd.cli.serve import build_setup
 from save_odd.errors import ServiceError
-from save_odd.runtime.client import SaveClient
+from save_odd.runtime.client import SaveClient, decision_from_json
 from save_odd.service import LoopHost
 
 
@@ -24,7 +26,8 @@ def reference(designs, path, observations):
     host = LoopHost(build_setup(SCENARIO, str(designs), path))
     try:
         decisions = host.observe(observations)
-        return decisions, host.decisions(), host.state()
+        stored = [decision_from_json(d).to_dict() for d in host.decisions()]
+        return decisions, stored, host.state()
     finally:
         host.close()
 
@@ -143,13 +146,22 @@ def test_concurrent_clients_do_not_interleave(designs, tmp_path, serve):
 
     with ThreadPoolExecutor(4) as pool:
         list(pool.map(worker, range(4)))
-    accepted = sorted((d for d in answers if not d.replayed), key=lambda d: d.seq)
-    assert len(answers) == len(obs) and accepted
-    by_seq = {o.seq: o for o in obs}
-    expected, _, state = reference(
-        designs, tmp_path / "ref.sqlite", [by_seq[d.seq] for d in accepted]
-    )
-    assert accepted == expected
+    assert len(answers) == len(obs)
+    late = [d for d in answers if d.kind == "out_of_order"]  # a batch overtaken on its stream
+    accepted = {(d.stream, d.seq): d for d in answers if d.kind != "out_of_order"}
+    assert accepted and not any(d.replayed for d in answers)
+    with SaveClient(server.url, token=TOKEN) as client:
+        last = {int(k): v for k, v in client.state()["streams"].items()}
+    assert all(d.seq < last[d.stream] for d in late)
+    conn = sqlite3.connect(tmp_path / "k.sqlite")  # the order the loop processed them in
+    order = conn.execute("SELECT stream, seq FROM received ORDER BY loop_seq").fetchall()
+    conn.close()
+    assert set(order) == set(accepted)
+    by_key = {(o.stream, o.seq): o for o in obs}
+    fed = [replace(by_key[k], seq=i) for i, k in enumerate(order, start=1)]
+    expected, _, state = reference(designs, tmp_path / "ref.sqlite", fed)
+    for k, want in zip(order, expected, strict=True):
+        assert accepted[k] == replace(want, seq=k[1])
     with SaveClient(server.url, token=TOKEN) as client:
         got = client.state()
     assert {k: got[k] for k in ("controller", "blocked", "violated", "last_seq")} == {

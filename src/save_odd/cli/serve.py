@@ -119,18 +119,38 @@ def serve(
     max_body: Annotated[
         int, typer.Option("--max-body-bytes", help="Largest request body or message.")
     ] = 1_048_576,
+    max_connections: Annotated[
+        int,
+        typer.Option("--max-connections", help="Most open connections (more are closed)."),
+    ] = 256,
+    request_timeout: Annotated[
+        float,
+        typer.Option(
+            "--request-timeout", help="Seconds a request may take to send its headers or body."
+        ),
+    ] = 10.0,
 ) -> None:
     """Serve the SAVE loop of `deploy` over HTTP: observations in, decisions out."""
     from save_odd.io.numbers import check_option
     from save_odd.service import Limits, check_bind, create_app, load_token
+    from save_odd.service.guard import check_descriptors, server_config
 
     check_option(port, "--port", ge=0, le=65535, integer=True)
     check_option(max_batch, "--max-batch", ge=1, le=100_000, integer=True)
     check_option(max_body, "--max-body-bytes", ge=1024, le=1 << 30, integer=True)
+    check_option(max_connections, "--max-connections", ge=1, le=100_000, integer=True)
+    check_option(request_timeout, "--request-timeout", gt=0, le=3600)
     if forgetting is not None:
         check_option(forgetting, "--forgetting", gt=0, le=1)
     if check_every is not None:
         check_option(check_every, "--check-every", ge=0)
+    limits = Limits(
+        max_body_bytes=max_body,
+        max_batch=max_batch,
+        max_connections=max_connections,
+        header_timeout_s=request_timeout,
+        body_timeout_s=request_timeout,
+    )
     token = load_token(token_file)
     check_bind(host, token)
     setup = build_setup(
@@ -142,12 +162,9 @@ def serve(
         max_sinks=max_sinks,
         check_every=check_every,
     )
-    import uvicorn
-
+    check_descriptors(limits)
     sock = _listen(host, port)
-    application = create_app(
-        setup, token=token, limits=Limits(max_body_bytes=max_body, max_batch=max_batch)
-    )
+    application = create_app(setup, token=token, limits=limits)
     bound = sock.getsockname()[1]
     shown = f"[{host}]" if ":" in host else host
     n = setup.model.n_situations
@@ -162,8 +179,9 @@ def serve(
         f"{'token required' if token else 'no token: loopback only'})",
         soft_wrap=True,
     )
-    config = uvicorn.Config(application, log_level="warning", access_log=False, lifespan="on")
-    uvicorn.Server(config).run(sockets=[sock])
+    import uvicorn
+
+    uvicorn.Server(server_config(application, limits)).run(sockets=[sock])
 
 
 def register(app: typer.Typer) -> None:

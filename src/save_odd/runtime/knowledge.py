@@ -26,7 +26,16 @@ if TYPE_CHECKING:
 else:
     sp = lazy_module("scipy.sparse")
 
-__all__ = ["FORMAT", "Counts", "Knowledge", "LoopState", "Transition", "WriterLock", "consistency"]
+__all__ = [
+    "FORMAT",
+    "Counts",
+    "Knowledge",
+    "LoopState",
+    "Receipt",
+    "Transition",
+    "WriterLock",
+    "consistency",
+]
 
 Counts: TypeAlias = "npt.NDArray[np.float64] | sp.csr_array"
 """Transition counts as the model stores them: dense, or CSR when sparse."""
@@ -45,6 +54,9 @@ CREATE TABLE IF NOT EXISTS snapshots (
 CREATE TABLE IF NOT EXISTS events (
     seq INTEGER NOT NULL, k INTEGER NOT NULL, t REAL, stream INTEGER NOT NULL,
     kind TEXT NOT NULL, state TEXT, reason TEXT, PRIMARY KEY (seq, k));
+CREATE TABLE IF NOT EXISTS received (
+    stream INTEGER NOT NULL, seq INTEGER NOT NULL, loop_seq INTEGER NOT NULL,
+    digest TEXT NOT NULL, PRIMARY KEY (stream, seq));
 CREATE TABLE IF NOT EXISTS decisions (
     seq INTEGER PRIMARY KEY, t REAL NOT NULL, stream INTEGER NOT NULL, kind TEXT NOT NULL,
     controller TEXT, blocked TEXT NOT NULL, payload TEXT NOT NULL);
@@ -60,6 +72,23 @@ class Transition:
     stream: int
     src: str
     dst: str
+
+
+@dataclass(frozen=True)
+class Receipt:
+    """An observation a client sent: its own ``(stream, seq)``, the loop's seq, its content.
+
+    Attributes:
+        stream: The client's stream.
+        seq: The client's sequence number on that stream.
+        loop_seq: The sequence number the loop processed it under.
+        digest: A digest of its content (empty: unknown, a base from before receipts).
+    """
+
+    stream: int
+    seq: int
+    loop_seq: int
+    digest: str
 
 
 @dataclass
@@ -131,6 +160,7 @@ class Knowledge:
         self._index = {s: i for i, s in enumerate(states)}
         self._closed = False
         self._before: LoopState | None = None  # the state before the open batch (None: none)
+        self._receipts: list[Receipt] = []  # written with the next batch
 
     # -- opening ------------------------------------------------------------------------------
     @classmethod
@@ -398,6 +428,11 @@ class Knowledge:
         try:
             yield
             self._write_state(before, self.state)
+            if self._receipts:
+                conn.executemany(
+                    "INSERT INTO received VALUES (?, ?, ?, ?)",
+                    [(r.stream, r.seq, r.loop_seq, r.digest) for r in self._receipts],
+                )
             conn.execute("COMMIT")
         except BaseException:
             if conn.in_transaction:
@@ -406,6 +441,40 @@ class Knowledge:
             raise
         finally:
             self._before = None
+            self._receipts = []
+
+    # -- what clients sent (the service's own sequence numbers) -------------------------------
+    def stage_receipts(self, receipts: Sequence[Receipt]) -> None:
+        """Store ``receipts`` in the transaction of the next :meth:`batch` (dropped with it)."""
+        self._receipts = list(receipts)
+
+    def receipt(self, stream: int, seq: int) -> Receipt | None:
+        """What was received as ``seq`` of ``stream`` (None: nothing)."""
+        row = self._conn.execute(
+            "SELECT loop_seq, digest FROM received WHERE stream = ? AND seq = ?", (stream, seq)
+        ).fetchone()
+        return None if row is None else Receipt(stream, seq, int(row[0]), str(row[1]))
+
+    def last_received(self) -> dict[int, int]:
+        """The highest sequence number received of each stream.
+
+        A base written before receipts were kept gets one per stored observation first, with
+        no digest (any content resent under such a number is taken for the same).
+        """
+        conn = self._conn
+        if conn.execute("SELECT 1 FROM received LIMIT 1").fetchone() is None:
+            with self._transaction():
+                conn.execute(
+                    "INSERT OR IGNORE INTO received "
+                    "SELECT stream, seq, seq, '' FROM events GROUP BY seq"
+                )
+        rows = conn.execute("SELECT stream, MAX(seq) FROM received GROUP BY stream")
+        return {int(a): int(b) for a, b in rows}
+
+    def client_seqs(self) -> dict[int, int]:
+        """The client's sequence number of each loop sequence number received."""
+        rows = self._conn.execute("SELECT loop_seq, seq FROM received")
+        return {int(a): int(b) for a, b in rows}
 
     @contextmanager
     def _transaction(self) -> Iterator[None]:

@@ -2,7 +2,10 @@
 
 from __future__ import annotations
 
+import asyncio
 import json
+import logging
+import sqlite3
 from collections.abc import AsyncIterator
 from contextlib import asynccontextmanager
 from typing import Annotated, Any
@@ -12,17 +15,28 @@ from fastapi.exceptions import RequestValidationError
 from fastapi.responses import JSONResponse, Response
 from pydantic import TypeAdapter, ValidationError
 from starlette.concurrency import run_in_threadpool
+from starlette.requests import ClientDisconnect
 
 from save_odd.runtime import Decision, Observation
 from save_odd.service.auth import authorised
 from save_odd.service.host import LoopHost, ServiceSetup
-from save_odd.service.limits import App, BodyLimit, Limits, Receive, Scope, Send
+from save_odd.service.limits import (
+    App,
+    BodyLimit,
+    JsonTooComplex,
+    Limits,
+    Receive,
+    Scope,
+    Send,
+    bounded_json,
+)
 from save_odd.service.metrics import Metrics
 from save_odd.service.schemas import (
     CriticalityOut,
     DecisionOut,
     ModelOut,
     ObservationIn,
+    Problem,
     StateOut,
     decision_json,
 )
@@ -33,7 +47,11 @@ API_PREFIX = "/v1"
 """Path prefix of the versioned endpoints."""
 
 _BATCH = TypeAdapter(list[ObservationIn])
+log = logging.getLogger(__name__)
 _OPEN = ("/healthz",)
+_REFUSED: dict[int | str, dict[str, Any]] = {
+    401: {"model": Problem, "description": "Missing or wrong token"}
+}
 
 
 class BadBody(ValueError):
@@ -47,16 +65,24 @@ def one_line(exc: ValidationError, prefix: str = "body") -> str:
     return f"{where}: {first['msg']}"
 
 
-def parse_observations(raw: bytes | str, max_batch: int) -> tuple[list[Observation], bool]:
+def parse_observations(
+    raw: bytes | str, max_batch: int, *, limits: Limits | None = None
+) -> tuple[list[Observation], bool]:
     """Observations from a JSON object or array; also whether it was one object.
 
+    The JSON is read within ``limits`` (depth, number length): a batch holding one
+    observation that breaks them is refused whole, as any other bad body.
+
     Raises:
-        BadBody: Not JSON, not observations, or a batch longer than ``max_batch``.
+        BadBody: Not JSON, nested too deep, a number too long, not observations, or a batch
+            longer than ``max_batch``.
     """
     try:
-        data = json.loads(raw)
+        data = bounded_json(raw, limits or Limits())
+    except JsonTooComplex as exc:
+        raise BadBody(f"body: {exc}") from None
     except ValueError as exc:
-        raise BadBody(f"body: not JSON ({exc})") from None
+        raise BadBody(f"body: not JSON ({' '.join(str(exc).split())})") from None
     try:
         if isinstance(data, list):
             if len(data) > max_batch:
@@ -145,7 +171,7 @@ def create_app(
     """
     lim = limits or Limits()
     metrics = Metrics()
-    host = LoopHost(setup, on_check=metrics.checked)
+    host = LoopHost(setup, on_check=metrics.checked, limits=lim)
 
     @asynccontextmanager
     async def lifespan(_: FastAPI) -> AsyncIterator[None]:
@@ -176,43 +202,79 @@ def create_app(
         where = ".".join(str(x) for x in first["loc"])
         return JSONResponse({"detail": f"{where}: {first['msg']}"}, status_code=422)
 
+    async def stored(obs: list[Observation]) -> tuple[list[Decision] | None, str, int]:
+        """The decisions of ``obs``, or (None, one line, status) when they cannot be stored."""
+        try:
+            return await run_in_threadpool(host.observe, obs), "", 200
+        except (sqlite3.OperationalError, OSError) as exc:
+            log.error("knowledge base: cannot store a request (%s)", exc)
+            text = " ".join(str(exc).split())
+            return None, f"knowledge base: cannot store ({text}); nothing of it was stored", 507
+
+    async def observations(request: Request) -> Response:
+        """One observation (answered with its decision) or a batch (a list, in order).
+
+        Sequence numbers are per stream; a resent one returns the stored decision
+        (``replayed``), other content under it is a ``conflict`` and an old number never
+        received is ``out_of_order`` (neither stored). A knowledge base that cannot store
+        (a full disk) answers 507 and stores nothing of the request.
+        """
+        try:
+            body = await request.body()
+        except ClientDisconnect:
+            return Response(status_code=400)  # nobody to answer
+        try:
+            obs, single = parse_observations(body, lim.max_batch, limits=lim)
+        except BadBody as exc:
+            return as_json({"detail": str(exc)}, 422)
+        decisions, why, status = await stored(obs)
+        if decisions is None:
+            return as_json({"detail": why}, status)
+        answer(decisions)
+        out = [decision_json(d) for d in decisions]
+        return as_json(out[0] if single else out)
+
+    app.add_api_route(
+        f"{API_PREFIX}/observations",
+        observations,
+        methods=["POST"],
+        tags=["loop"],
+        response_model=DecisionOut | list[DecisionOut],
+        openapi_extra=_observation_body(lim.max_batch),
+        responses={
+            **_REFUSED,
+            413: {"model": Problem, "description": "Body too large"},
+            422: {"model": Problem, "description": "Bad body (one line naming the field)"},
+            507: {"model": Problem, "description": "The knowledge base cannot store"},
+        },
+    )
+
     @app.get("/healthz", tags=["service"])
     def healthz() -> dict[str, str]:
         """Liveness (no token needed)."""
         return {"status": "ok"}
 
-    @app.post(
-        f"{API_PREFIX}/observations",
-        tags=["loop"],
-        response_model=DecisionOut | list[DecisionOut],
-        openapi_extra=_observation_body(lim.max_batch),
-        responses={413: {"description": "Body too large"}, 422: {"description": "Bad body"}},
-    )
-    async def observations(request: Request) -> Response:
-        """One observation (answered with its decision) or a batch (a list, in order).
-
-        A sequence number already processed returns the stored decision (``replayed``).
-        """
-        try:
-            obs, single = parse_observations(await request.body(), lim.max_batch)
-        except BadBody as exc:
-            return as_json({"detail": str(exc)}, 422)
-        decisions = await run_in_threadpool(host.observe, obs)
-        answer(decisions)
-        out = [decision_json(d) for d in decisions]
-        return as_json(out[0] if single else out)
-
-    @app.get(f"{API_PREFIX}/state", tags=["loop"], response_model=StateOut)
+    @app.get(f"{API_PREFIX}/state", tags=["loop"], response_model=StateOut, responses=_REFUSED)
     def state() -> Response:
         """Controller, blocked situations, violated properties, last seq of each stream."""
         return as_json(host.state())
 
-    @app.get(f"{API_PREFIX}/criticality", tags=["loop"], response_model=CriticalityOut)
+    @app.get(
+        f"{API_PREFIX}/criticality",
+        tags=["loop"],
+        response_model=CriticalityOut,
+        responses=_REFUSED,
+    )
     def criticality() -> Response:
         """Every situation's values and criticality on the current model."""
         return as_json(host.criticality())
 
-    @app.get(f"{API_PREFIX}/decisions", tags=["loop"], response_model=list[DecisionOut])
+    @app.get(
+        f"{API_PREFIX}/decisions",
+        tags=["loop"],
+        response_model=list[DecisionOut],
+        responses={**_REFUSED, 422: {"model": Problem, "description": "Bad query (one line)"}},
+    )
     def decisions(
         since: Annotated[int, Query(ge=0, description="Only decisions after this seq.")] = 0,
         limit: Annotated[int, Query(ge=1, le=100_000)] = 10_000,
@@ -221,37 +283,59 @@ def create_app(
         rows = host.decisions(since, limit)
         return as_json([{**d, "latency_s": 0.0, "replayed": True} for d in rows])
 
-    @app.get(f"{API_PREFIX}/model", tags=["loop"], response_model=ModelOut)
+    @app.get(f"{API_PREFIX}/model", tags=["loop"], response_model=ModelOut, responses=_REFUSED)
     def model() -> Response:
         """The current augmented SCG (blocked situations as sinks), in the project format."""
         return as_json(host.model())
 
-    @app.get("/metrics", tags=["service"], response_class=Response)
+    @app.get("/metrics", tags=["service"], response_class=Response, responses=_REFUSED)
     def prometheus() -> Response:
         """Prometheus text: observations, decisions by kind, latency and check-time histograms."""
         return Response(metrics.text(), media_type="text/plain; version=0.0.4; charset=utf-8")
 
     @app.websocket(f"{API_PREFIX}/stream")
     async def stream(ws: WebSocket) -> None:
-        """Observations in, decisions out: one JSON object per message."""
+        """Observations in, decisions out: one JSON object per message.
+
+        A bad message (not JSON, too deep, a binary frame, not observations) is answered
+        ``{"detail": ...}`` and the socket stays open; a peer that does not read its answers
+        within ``send_timeout_s`` is closed (1008), so it holds no other client up.
+        """
         await ws.accept()
+
+        async def say(data: Any) -> bool:
+            try:
+                await asyncio.wait_for(
+                    ws.send_text(json.dumps(data, allow_nan=False)), lim.send_timeout_s
+                )
+            except TimeoutError:
+                await ws.close(code=1008, reason="answers not read in time")
+                return False
+            return True
+
+        async def reply(text: str | None) -> list[Any]:
+            if text is None:
+                return [{"detail": "message: a binary frame (send JSON text)"}]
+            if len(text.encode()) > lim.max_body_bytes:
+                return [{"detail": f"message: larger than {lim.max_body_bytes} bytes"}]
+            try:
+                obs, _ = parse_observations(text, lim.max_batch, limits=lim)
+            except BadBody as exc:
+                return [{"detail": str(exc)}]
+            got, why, _ = await stored(obs)
+            if got is None:
+                return [{"detail": why}]
+            answer(got)
+            return [decision_json(d) for d in got]
+
         try:
             while True:
-                message = await ws.receive_text()
-                if len(message.encode()) > lim.max_body_bytes:
-                    await ws.send_text(
-                        json.dumps({"detail": f"message: larger than {lim.max_body_bytes} bytes"})
-                    )
-                    continue
-                try:
-                    obs, _ = parse_observations(message, lim.max_batch)
-                except BadBody as exc:
-                    await ws.send_text(json.dumps({"detail": str(exc)}))
-                    continue
-                got = await run_in_threadpool(host.observe, obs)
-                answer(got)
-                for d in got:
-                    await ws.send_text(json.dumps(decision_json(d), allow_nan=False))
+                message = await ws.receive()
+                if message["type"] == "websocket.disconnect":
+                    return
+                for data in await reply(message.get("text")):
+                    if not await say(data):
+                        return
         except WebSocketDisconnect:
             return
 

@@ -2,20 +2,32 @@
 
 from __future__ import annotations
 
+import hashlib
+import json
 import threading
 import time
 from collections.abc import Callable, Mapping, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
-from typing import Any
+from typing import Any, cast
 
 from save_odd.engine import CheckResult
 from save_odd.odd import ODD
 from save_odd.runtime import Analyser, Decision, MapeLoop, Observation, RuntimeConfig
+from save_odd.runtime.decision import DecisionKind
+from save_odd.runtime.knowledge import Receipt
 from save_odd.scg import AugmentedSCG
 from save_odd.scg.formats import scg_to_dict
+from save_odd.service.limits import Limits
 
-__all__ = ["LatestSystem", "LoopHost", "ServiceSetup", "TimedAnalyser"]
+__all__ = ["LatestSystem", "LoopHost", "ServiceSetup", "TimedAnalyser", "content_digest"]
+
+
+def content_digest(obs: Observation) -> str:
+    """A digest of what an observation says (time, situation or values, failure)."""
+    what = [obs.t, obs.situation, None if obs.values is None else dict(obs.values), obs.failure]
+    text = json.dumps(what, sort_keys=True, allow_nan=True, default=str)
+    return hashlib.sha256(text.encode()).hexdigest()[:32]
 
 
 @dataclass(frozen=True)
@@ -94,6 +106,7 @@ class LoopHost:
         setup: ServiceSetup,
         *,
         on_check: Callable[[float], None] | None = None,
+        limits: Limits | None = None,
     ) -> None:
         self.managed = LatestSystem()
         self.loop = MapeLoop.open(
@@ -109,25 +122,120 @@ class LoopHost:
         self.loop.analyser = TimedAnalyser(
             cfg.properties, cfg.engine, cfg.aggregation, on_check=on_check
         )
+        self.limits = limits or Limits()
         self._lock = threading.Lock()
-        self._streams: dict[int, int] = {}
-        for event in self.loop.knowledge.events():
-            self._streams[event.stream] = max(self._streams.get(event.stream, 0), event.seq)
+        self._streams: dict[int, int] = self.loop.knowledge.last_received()
         self._criticality: tuple[int, dict[str, Any]] | None = None
         self._closed = False
 
     def observe(self, observations: Sequence[Observation]) -> list[Decision]:
         """Take ``observations`` through the loop in order, under the lock, in one transaction.
 
-        Every decision returned is committed: the batch is stored whole before this returns,
-        or (when it raises) not at all.
+        Sequence numbers are the client's, per stream: each new one must exceed the stream's
+        last (by at most ``max_seq_step``). The loop numbers what it processes itself, so
+        clients on different streams never take each other's numbers. An observation
+        already received comes back ``replayed`` when it is the same, ``conflict`` when its
+        content differs; a number at or below the stream's last that was never received is
+        ``out_of_order``; a number or time too far ahead is a ``reject``. None of these is
+        stored or changes anything; the others are stored, every decision returned is
+        committed: the batch is stored whole before this returns, or (when it raises) not at
+        all.
         """
         with self._lock:
-            out = self.loop.run_batch(observations)
-            for obs, decision in zip(observations, out, strict=True):
-                if not decision.replayed:
-                    self._streams[obs.stream] = obs.seq
+            kb = self.loop.knowledge
+            answers: list[Decision | None] = []
+            fresh: list[Observation] = []
+            receipts: list[Receipt] = []
+            last = dict(self._streams)
+            taken: dict[tuple[int, int], Receipt] = {}
+            last_t = self.loop.state.last_t
+            next_seq = self.loop.state.last_seq + 1
+            for obs in observations:
+                digest = content_digest(obs)
+                key = (obs.stream, obs.seq)
+                seen = taken.get(key) or kb.receipt(*key)
+                verdict = self._screen(obs, digest, seen, last.get(obs.stream, 0), last_t)
+                if verdict is not None or seen is not None:
+                    answers.append(verdict or self._replay(obs, seen))
+                    continue
+                receipt = Receipt(obs.stream, obs.seq, next_seq, digest)
+                taken[key] = receipt
+                receipts.append(receipt)
+                fresh.append(replace(obs, seq=next_seq))
+                last[obs.stream] = obs.seq
+                last_t = obs.t if last_t is None else max(last_t, obs.t)
+                next_seq += 1
+                answers.append(None)
+            if fresh:
+                kb.stage_receipts(receipts)
+                done = iter(self.loop.run_batch(fresh))
+                self._streams = last
+            else:
+                done = iter(())
+            out: list[Decision] = []
+            for obs, answer in zip(observations, answers, strict=True):
+                out.append(answer if answer is not None else replace(next(done), seq=obs.seq))
             return out
+
+    def _screen(
+        self,
+        obs: Observation,
+        digest: str,
+        seen: Receipt | None,
+        last_seq: int,
+        last_t: float | None,
+    ) -> Decision | None:
+        """The answer to an observation the loop must not see (None: it may, or a replay)."""
+        st = self.loop.state
+
+        def status(kind: str, reason: str) -> Decision:
+            return Decision(
+                obs.seq,
+                obs.t,
+                obs.stream,
+                cast("DecisionKind", kind),
+                controller=st.controller,
+                blocked=st.blocked,
+                reason=reason,
+            )
+
+        where = f"stream {obs.stream} seq {obs.seq}"
+        if seen is not None:
+            if seen.digest and seen.digest != digest:
+                return status("conflict", f"{where}: already received with other content")
+            return None
+        if obs.seq <= last_seq:
+            return status("out_of_order", f"{where}: at or below the stream's last seq {last_seq}")
+        step = self.limits.max_seq_step
+        if obs.seq > last_seq + step:
+            return status(
+                "reject", f"{where}: more than {step} past the stream's last seq {last_seq}"
+            )
+        t_step = self.limits.max_t_step_s
+        if last_t is not None and obs.t > last_t + t_step:
+            return status(
+                "reject", f"{where}: t {obs.t:g} is more than {t_step:g} s past {last_t:g}"
+            )
+        return None
+
+    def _replay(self, obs: Observation, seen: Receipt | None) -> Decision:
+        """The stored answer to an observation received before (same content)."""
+        assert seen is not None
+        stored = self.loop.knowledge.decision(seen.loop_seq)
+        if stored is not None:
+            return replace(Decision.from_dict(stored, replayed=True), seq=obs.seq)
+        st = self.loop.state
+        reason = self.loop.knowledge.rejection(seen.loop_seq)
+        return Decision(
+            obs.seq,
+            obs.t,
+            obs.stream,
+            "reject" if reason is not None else "replay",
+            controller=st.controller,
+            blocked=st.blocked,
+            reason=reason,
+            replayed=True,
+        )
 
     def state(self) -> dict[str, Any]:
         """Controller, blocked situations, violated properties, last seq of each stream."""
@@ -144,10 +252,20 @@ class LoopHost:
             }
 
     def decisions(self, since: int = 0, limit: int | None = None) -> list[dict[str, Any]]:
-        """Stored decisions (every kind but ``keep``) with a sequence number above ``since``."""
+        """Stored decisions (every kind but ``keep``) after the loop's sequence number ``since``.
+
+        Each carries the client's own ``seq`` (of its ``stream``) and the loop's as
+        ``loop_seq``, the order in which they were processed.
+        """
         with self._lock:
-            rows = [d for d in self.loop.knowledge.decisions() if int(d["seq"]) > since]
-        return rows if limit is None else rows[:limit]
+            kb = self.loop.knowledge
+            rows = [d for d in kb.decisions() if int(d["seq"]) > since]
+            rows = rows if limit is None else rows[:limit]
+            client = kb.client_seqs()
+        return [
+            {**d, "seq": client.get(int(d["seq"]), int(d["seq"])), "loop_seq": int(d["seq"])}
+            for d in rows
+        ]
 
     def model(self) -> dict[str, Any]:
         """The current augmented SCG (blocked situations as sinks) in the project's format."""

@@ -4,7 +4,8 @@ from __future__ import annotations
 
 from typing import Annotated, Any, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, StringConstraints
+from pydantic import BaseModel, BeforeValidator, ConfigDict, Field, StringConstraints
+from pydantic_core import PydanticCustomError
 
 from save_odd.runtime import Decision, Observation
 
@@ -15,6 +16,7 @@ __all__ = [
     "DecisionOut",
     "ModelOut",
     "ObservationIn",
+    "Problem",
     "SituationOut",
     "StateOut",
     "decision_json",
@@ -26,6 +28,20 @@ reader (JavaScript's included) holds exactly."""
 MAX_VALUES = 64
 """Most raw values one observation may carry."""
 
+
+def _json_number(kind: str) -> BeforeValidator:
+    """Refuse what JSON Schema does not call a number (``true``, ``"5"``) before coercion."""
+    what = "integer" if kind == "int" else "number"
+
+    def check(value: Any) -> Any:
+        if isinstance(value, bool) or not isinstance(value, int | float):
+            raise PydanticCustomError(f"{kind}_type", f"Input should be a valid {what}")
+        return value
+
+    return BeforeValidator(check)
+
+
+_INT, _FLOAT = _json_number("int"), _json_number("float")
 Name = Annotated[str, StringConstraints(min_length=1, max_length=200)]
 Scalar = bool | int | float | str
 
@@ -40,9 +56,15 @@ class ObservationIn(BaseModel):
 
     model_config = ConfigDict(extra="forbid")
 
-    seq: int = Field(ge=1, le=MAX_SEQ, description="Sequence number, increasing over the run.")
-    t: float = Field(ge=-MAX_SEQ, le=MAX_SEQ, allow_inf_nan=False, description="Seconds.")
-    stream: int = Field(default=0, ge=0, le=MAX_SEQ, description="Episode or vessel.")
+    seq: Annotated[int, _INT] = Field(
+        ge=1, le=MAX_SEQ, description="Sequence number, increasing in its stream."
+    )
+    t: Annotated[float, _FLOAT] = Field(
+        ge=-MAX_SEQ, le=MAX_SEQ, allow_inf_nan=False, description="Seconds."
+    )
+    stream: Annotated[int, _INT] = Field(
+        default=0, ge=0, le=MAX_SEQ, description="Episode or vessel."
+    )
     situation: Name | None = Field(default=None, description="Situation id or name.")
     values: dict[Annotated[str, StringConstraints(max_length=200)], Scalar] | None = Field(
         default=None, max_length=MAX_VALUES, description="Raw attribute observations."
@@ -67,7 +89,9 @@ class DecisionOut(BaseModel):
     seq: int
     t: float
     stream: int
-    kind: Literal["keep", "adapt", "unresolved", "recovered", "reject", "replay"]
+    kind: Literal[
+        "keep", "adapt", "unresolved", "recovered", "reject", "replay", "conflict", "out_of_order"
+    ]
     situation: str | None
     controller: str | None
     blocked: list[str]
@@ -79,6 +103,15 @@ class DecisionOut(BaseModel):
     reason: str | None
     latency_s: float = Field(description="Wall time of the loop iteration (0 on a replay).")
     replayed: bool = Field(description="Read back from the knowledge base (a resent seq).")
+    loop_seq: int | None = Field(
+        default=None, description="The loop's own sequence number (stored decisions only)."
+    )
+
+
+class Problem(BaseModel):
+    """Why a request was refused: one line naming the field or the limit."""
+
+    detail: str
 
 
 class StateOut(BaseModel):
