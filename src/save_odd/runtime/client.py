@@ -115,7 +115,13 @@ delay waiting on the server's delayed ACK, ~40 ms a request on Linux)."""
 
 
 def _headers(token: str | None) -> dict[str, str]:
-    return {"Authorization": f"Bearer {token}"} if token else {}
+    """The ``Authorization`` header; a token no header can carry is one line, not a crash."""
+    if not token:
+        return {}
+    bad = next((c for c in token if not ("!" <= c <= "~")), None)
+    if bad is not None:
+        raise ServiceError(f"token: holds {ascii(bad)}; a bearer token is printable ASCII")
+    return {"Authorization": f"Bearer {token}"}
 
 
 class SaveClient:

@@ -9,10 +9,25 @@ from pathlib import Path
 
 from save_odd.errors import ServiceError
 
-__all__ = ["TOKEN_ENV", "authorised", "check_bind", "is_loopback", "load_token"]
+__all__ = ["TOKEN_ENV", "authorised", "check_bind", "check_token", "is_loopback", "load_token"]
 
 TOKEN_ENV = "SAVE_ODD_TOKEN"
 """Environment variable holding the bearer token."""
+
+
+def check_token(token: str, where: str) -> str:
+    """``token`` when an HTTP header can carry it: printable ASCII, no spaces.
+
+    Raises:
+        ServiceError: It holds anything else (a header is bytes; a non-ASCII token could never
+            be sent, so nobody could authenticate).
+    """
+    bad = next((c for c in token if not ("!" <= c <= "~")), None)
+    if bad is not None:
+        raise ServiceError(
+            f"{where}: the token holds {ascii(bad)}; use printable ASCII without spaces"
+        )
+    return token
 
 
 def load_token(token_file: str | Path | None = None, *, env: str = TOKEN_ENV) -> str | None:
@@ -21,21 +36,29 @@ def load_token(token_file: str | Path | None = None, *, env: str = TOKEN_ENV) ->
     It is never taken from the command line, where other users of the machine see it.
 
     Raises:
-        ServiceError: The file cannot be read or holds no token.
+        ServiceError: The file cannot be read, is not UTF-8, holds no token, or a token that
+            is not printable ASCII.
     """
     if token_file is not None:
         path = Path(token_file)
         try:
-            text = path.read_text(encoding="utf-8")
+            with path.open("rb") as fh:
+                raw = fh.read(4097)
         except OSError as exc:
             raise ServiceError(f"{path}: cannot read the token file ({exc.strerror})") from None
+        if len(raw) > 4096:
+            raise ServiceError(f"{path}: the token file is over 4096 bytes")
+        try:
+            text = raw.decode("utf-8")
+        except UnicodeDecodeError:
+            raise ServiceError(f"{path}: the token file is not UTF-8 text") from None
         lines = text.strip().splitlines()
         token = lines[0].strip() if lines else ""
         if not token:
             raise ServiceError(f"{path}: the token file is empty")
-        return token
+        return check_token(token, str(path))
     token = os.environ.get(env, "").strip()
-    return token or None
+    return check_token(token, env) if token else None
 
 
 def is_loopback(host: str) -> bool:
