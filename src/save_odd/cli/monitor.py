@@ -153,7 +153,8 @@ def monitor(
         return
     c = tracker.counts
     err_console.print(
-        f"{c.lines:,} messages ({c.positions:,} positions, {c.garbage:,} undecodable, "
+        f"{c.lines:,} messages ({c.positions:,} positions, {c.garbage:,} undecodable "
+        f"of which {c.bad_checksum:,} with a bad checksum, "
         f"{c.other:,} other), {reconnections} reconnection(s); {c.steps:,} steps of "
         f"{mmsi} classified ({c.out_of_odd:,} out of the ODD, {c.failures:,} failures)"
         + (f" -> {out}" if out is not None else ""),

@@ -120,7 +120,7 @@ def _headers(token: str | None) -> dict[str, str]:
         return {}
     bad = next((c for c in token if not ("!" <= c <= "~")), None)
     if bad is not None:
-        raise ServiceError(f"token: holds {ascii(bad)}; a bearer token is printable ASCII")
+        raise ServiceError(f"token: holds {bad!a}; a bearer token is printable ASCII")
     return {"Authorization": f"Bearer {token}"}
 
 

@@ -24,9 +24,7 @@ def check_token(token: str, where: str) -> str:
     """
     bad = next((c for c in token if not ("!" <= c <= "~")), None)
     if bad is not None:
-        raise ServiceError(
-            f"{where}: the token holds {ascii(bad)}; use printable ASCII without spaces"
-        )
+        raise ServiceError(f"{where}: the token holds {bad!a}; use printable ASCII without spaces")
     return token
 
 

@@ -153,7 +153,9 @@ class LiveCounts:
     Attributes:
         lines: NMEA messages and undecodable lines seen.
         positions: Timed position reports kept.
-        garbage: Undecodable lines, position reports without a time or with an impossible one.
+        garbage: Undecodable lines, position reports without a time or with an impossible one,
+            sentences whose checksum does not match.
+        bad_checksum: Sentences whose checksum does not match (counted in ``garbage``).
         other: Messages that are not vessel positions (static messages included).
         late: Reports older than the window of every step still to classify (dropped).
         steps: Steps classified with the own ship present.
@@ -164,6 +166,7 @@ class LiveCounts:
     lines: int = 0
     positions: int = 0
     garbage: int = 0
+    bad_checksum: int = 0
     other: int = 0
     late: int = 0
     steps: int = 0
@@ -241,8 +244,9 @@ class LiveTracker:
         if item.ship_type is not None:
             self.ship_types[item.mmsi] = item.ship_type
         if item.kind != "position":
-            if item.kind in ("garbage", "untimed", "bad_time"):
+            if item.kind in ("garbage", "untimed", "bad_time", "bad_checksum"):
                 self.counts.garbage += 1
+                self.counts.bad_checksum += item.kind == "bad_checksum"
             else:
                 self.counts.other += 1
             return []

@@ -58,7 +58,7 @@ _TAG_BLOCK = re.compile(rb"^\\([^\\]*)\\")
 _POSITION_TYPES = frozenset({1, 2, 3, 18, 19, 27})
 _STATIC_TYPES = frozenset({5, 19, 24})
 
-_Kind = Literal["garbage", "other", "message", "bad_time"]
+_Kind = Literal["garbage", "other", "message", "bad_time", "bad_checksum"]
 
 
 @dataclass(frozen=True)
@@ -75,9 +75,11 @@ class NmeaRecords:
         cog: Course over ground, degrees.
         heading: True heading, degrees.
         ship_types: AIS ship-type code per MMSI, from static messages anywhere in the file.
-        undecodable: Lines no decoder could read, and position reports without a time.
+        undecodable: Lines no decoder could read (a bad checksum included), and position
+            reports without a time.
         skipped: Records that are not vessel positions (static messages, base stations, other
             NMEA sentences).
+        bad_checksum: Sentences whose checksum did not match (counted in ``undecodable``).
     """
 
     rows: list[int] = field(default_factory=list)
@@ -91,6 +93,7 @@ class NmeaRecords:
     ship_types: dict[int, int] = field(default_factory=dict)
     undecodable: int = 0
     skipped: int = 0
+    bad_checksum: int = 0
 
 
 def is_nmea_line(line: bytes) -> bool:
@@ -228,6 +231,9 @@ def _sentences(
         wrapper = None
         star = line.find(b"*", m.start())
         sentence = line[m.start() : star + 3] if star >= 0 else line[m.start() :]
+        if not checksum_ok(sentence):
+            yield number, "bad_checksum", None, []
+            continue
         parts = sentence.split(b",")
         try:
             count, index = int(parts[1]), int(parts[2])
@@ -251,6 +257,30 @@ def _sentences(
         yield first, "garbage", None, []
 
 
+def checksum_ok(sentence: bytes) -> bool:
+    r"""Whether a sentence's ``*hh`` checksum is the XOR of its bytes between ``!`` and ``*``.
+
+    A flipped payload character moves a position by kilometres, so a sentence that does not
+    match (or carries no checksum) is never decoded.
+
+    >>> checksum_ok(b"!AIVDM,1,1,,A,13HOI:0P0000VOHLCnHQKwvL05Ip,0*23")
+    True
+    >>> checksum_ok(b"!AIVDM,1,1,,A,13HOI:0P0000VOHLCnHQKwvL05Iq,0*23")
+    False
+    """
+    star = sentence.rfind(b"*")
+    if star < 1 or len(sentence) < star + 3:
+        return False
+    try:
+        given = int(sentence[star + 1 : star + 3], 16)
+    except ValueError:
+        return False
+    total = 0
+    for byte in sentence[1:star]:
+        total ^= byte
+    return total == given
+
+
 def _f(x: object) -> float:
     try:
         return float(x)  # type: ignore[arg-type]
@@ -266,8 +296,9 @@ class NmeaItem:
         line: 1-based line of the message (its first fragment).
         kind: ``position`` (a vessel position report with a time), ``static`` (a static
             message naming a ship type), ``other`` (any other NMEA or AIS message),
-            ``garbage`` (undecodable), ``untimed`` (a position report without a time) or
-            ``bad_time`` (a time outside :data:`TIME_RANGE`; ``reason`` says which).
+            ``garbage`` (undecodable), ``untimed`` (a position report without a time),
+            ``bad_time`` (a time outside :data:`TIME_RANGE`; ``reason`` says which) or
+            ``bad_checksum`` (a sentence whose checksum does not match: not decoded).
         mmsi: The MMSI (-1 unknown).
         time_s: Unix time, seconds (NaN when the message carried none).
         values: ``(lat, lon, sog, cog, heading)`` (positions only).
@@ -276,7 +307,7 @@ class NmeaItem:
     """
 
     line: int
-    kind: Literal["position", "static", "other", "garbage", "untimed", "bad_time"]
+    kind: Literal["position", "static", "other", "garbage", "untimed", "bad_time", "bad_checksum"]
     mmsi: int = -1
     time_s: float = math.nan
     values: tuple[float, float, float, float, float] = (math.nan,) * 5
@@ -341,7 +372,7 @@ def parse_nmea(data: bytes, path: str | Path) -> NmeaRecords:
     times: list[float] = []
     values: list[tuple[float, float, float, float, float]] = []
     ship_types: dict[int, int] = {}
-    undecodable = skipped = untimed = timed = 0
+    undecodable = skipped = untimed = timed = bad_sums = 0
     first_bad: int | None = None
     no_time: int | None = None
     for item in decode_lines(data.splitlines()):
@@ -351,8 +382,9 @@ def parse_nmea(data: bytes, path: str | Path) -> NmeaRecords:
         timed += not math.isnan(item.time_s)
         if item.ship_type is not None:
             ship_types[item.mmsi] = item.ship_type
-        if kind == "garbage":
+        if kind in ("garbage", "bad_checksum"):
             undecodable += 1
+            bad_sums += kind == "bad_checksum"
             first_bad = first_bad or number
             continue
         if kind in ("other", "static"):
@@ -393,4 +425,5 @@ def parse_nmea(data: bytes, path: str | Path) -> NmeaRecords:
         ship_types=ship_types,
         undecodable=undecodable,
         skipped=skipped,
+        bad_checksum=bad_sums,
     )
