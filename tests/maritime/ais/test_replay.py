@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import socket
+import time
 from pathlib import Path
 from types import SimpleNamespace
 
@@ -137,3 +138,30 @@ def test_an_empty_replay_still_tells_its_client_it_ended() -> None:
     with ReplayServer([], speed=0, accept_timeout_s=10) as srv:
         assert _read_all(srv.port) == END_OF_REPLAY + b"\r\n"
         assert srv.wait(10)
+
+
+def test_a_client_that_never_reads_is_dropped_and_the_next_gets_everything():
+    """Bounded: 20,000 lines of 200 bytes (4 MB, more than the socket buffers hold)."""
+    from save_odd.maritime.ais.replay import ReplayServer, TimedLine
+
+    lines = [TimedLine(float(i), b"!AIVDM," + b"%06d" % i + b"x" * 190) for i in range(20_000)]
+    srv = ReplayServer(lines, speed=0, accept_timeout_s=10, send_timeout_s=0.5).start()
+    try:
+        stuck = socket.create_connection(("127.0.0.1", srv.port), timeout=5)
+        stuck.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 4096)
+        deadline = time.monotonic() + 10
+        while srv.dropped == 0 and time.monotonic() < deadline:
+            time.sleep(0.05)
+        assert srv.dropped == 1 and not srv.finished
+        assert srv.sent < len(lines)  # unread bytes are not counted as sent
+        reader = socket.create_connection(("127.0.0.1", srv.port), timeout=10)
+        got = b""
+        while chunk := reader.recv(1 << 16):
+            got += chunk
+        reader.close()
+        assert srv.wait(10) and srv.finished and srv.sent == len(lines)
+        first = int(got.split(b"\r\n", 1)[0][7:13])
+        assert got.count(b"\r\n") == len(lines) - first + 1  # the rest, END_OF_REPLAY included
+        stuck.close()
+    finally:
+        srv.stop()

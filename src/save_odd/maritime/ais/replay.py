@@ -2,8 +2,12 @@
 
 from __future__ import annotations
 
+import bisect
+import fcntl
 import math
 import socket
+import struct
+import termios
 import threading
 import time
 from collections.abc import Sequence
@@ -17,9 +21,11 @@ import pandas as pd
 from save_odd.errors import AisError
 from save_odd.maritime.ais.streams import END_OF_REPLAY
 
-__all__ = ["ReplayServer", "TimedLine", "encode_reports", "pace", "replay_lines"]
+__all__ = ["SEND_TIMEOUT_S", "ReplayServer", "TimedLine", "encode_reports", "pace", "replay_lines"]
 
 _MAX_MMSI = (1 << 30) - 1
+SEND_TIMEOUT_S = 10.0
+"""Seconds a replay client may take to take one write before it is dropped."""
 
 
 @dataclass(frozen=True)
@@ -165,6 +171,13 @@ class ReplayServer:
         drop_after: Close the first connection after this many lines (to exercise a client's
             reconnection); None never.
         accept_timeout_s: Stop when no client connects for this long (None: wait for ever).
+        send_timeout_s: Longest wait for a client to take a write (one that does not read is
+            dropped and the next client gets the rest).
+
+    Attributes:
+        sent: Lines the clients acknowledged (their TCP took them), not merely written.
+        dropped: Clients dropped for not reading in time, or gone mid-replay.
+        finished: Every line was acknowledged by a client.
     """
 
     def __init__(
@@ -177,6 +190,7 @@ class ReplayServer:
         max_pause_s: float = 5.0,
         drop_after: int | None = None,
         accept_timeout_s: float | None = None,
+        send_timeout_s: float = SEND_TIMEOUT_S,
     ) -> None:
         if not (math.isfinite(speed) and speed >= 0):
             raise AisError(f"--speed must be a number >= 0 (0: no pacing), got {speed!r}")
@@ -187,7 +201,11 @@ class ReplayServer:
         self.max_pause_s = float(max_pause_s)
         self.drop_after = drop_after
         self.accept_timeout_s = accept_timeout_s
+        if not (math.isfinite(send_timeout_s) and send_timeout_s > 0):
+            raise AisError(f"send timeout must be a number > 0, got {send_timeout_s!r}")
+        self.send_timeout_s = float(send_timeout_s)
         self.sent = 0
+        self.dropped = 0
         self.connections = 0
         self.finished = False
         self._stop = threading.Event()
@@ -249,30 +267,83 @@ class ReplayServer:
             self.finished = True
 
     def _send(self, conn: socket.socket) -> None:
+        """Send the rest of the replay to ``conn``; count only what its peer acknowledged.
+
+        A peer that takes more than ``send_timeout_s`` to take a write (it does not read) is
+        dropped, so the next client gets the replay; the lines whose bytes it never
+        acknowledged go to that next client too.
+        """
+        conn.settimeout(self.send_timeout_s)
         limit = self.drop_after if self.connections == 1 else None
         first = self.sent
         times = [x.t for x in self.lines[first:]]
         due = pace(times, self.speed, self.max_pause_s) + time.monotonic()
+        ends: list[int] = []  # byte offset after each line queued on this connection
+        written = 0
         batch: list[bytes] = []
+
+        def flush() -> None:
+            nonlocal written
+            data = b"".join(batch)
+            conn.sendall(data)
+            written += len(data)
+            batch.clear()
+
         try:
-            while self.sent < len(self.lines) and not self._stop.is_set():
-                if limit is not None and self.sent - first >= limit:
-                    conn.sendall(b"".join(batch))
+            nxt = first
+            while nxt < len(self.lines) and not self._stop.is_set():
+                if limit is not None and nxt - first >= limit:
+                    flush()
+                    self._settle(conn, first, ends, written)
                     return  # drop this connection once
-                delay = float(due[self.sent - first]) - time.monotonic()
+                delay = float(due[nxt - first]) - time.monotonic()
                 if delay > 0.005 or len(batch) >= 256:
-                    conn.sendall(b"".join(batch))
-                    batch.clear()
+                    flush()
+                    self.sent = first + _delivered(conn, ends, written)
                     if delay > 0.005:
                         self._stop.wait(delay)
-                batch.append(self.lines[self.sent].line + b"\r\n")
-                self.sent += 1
-            conn.sendall(b"".join(batch))
-            batch.clear()
-            if self.sent >= len(self.lines):
-                conn.sendall(END_OF_REPLAY + b"\r\n")
-        except OSError:
-            self.sent -= len(batch)  # the client went: those lines go to the next one
+                line = self.lines[nxt].line + b"\r\n"
+                batch.append(line)
+                ends.append((ends[-1] if ends else 0) + len(line))
+                nxt += 1
+            flush()
+            if nxt >= len(self.lines):
+                end = END_OF_REPLAY + b"\r\n"
+                conn.sendall(end)
+                written += len(end)
+            self._settle(conn, first, ends, written)
+        except OSError:  # the client went, or did not read in time
+            self.sent = first + _delivered(conn, ends, written)
+            self.dropped += 1
+
+    def _settle(self, conn: socket.socket, first: int, ends: list[int], written: int) -> None:
+        """Wait (up to ``send_timeout_s``) for the peer to acknowledge what was written."""
+        deadline = time.monotonic() + self.send_timeout_s
+        while _unacknowledged(conn) > 0 and time.monotonic() < deadline:
+            if self._stop.wait(0.01):
+                break
+        self.sent = first + _delivered(conn, ends, written)
+        if _unacknowledged(conn) > 0:
+            self.dropped += 1
+
+
+def _unacknowledged(conn: socket.socket) -> int:
+    """Bytes written to ``conn`` that its peer has not acknowledged (Linux ``SIOCOUTQ``).
+
+    Where the query is not available every written byte is taken as unacknowledged until
+    the write returns, which :func:`_delivered` then counts as delivered.
+    """
+    try:
+        buf = fcntl.ioctl(conn.fileno(), termios.TIOCOUTQ, b"\0\0\0\0")
+    except (OSError, ValueError):
+        return 0
+    return int(struct.unpack("i", buf)[0])
+
+
+def _delivered(conn: socket.socket, ends: list[int], written: int) -> int:
+    """How many of the lines queued on ``conn`` its peer acknowledged, whole."""
+    acked = written - _unacknowledged(conn)
+    return bisect.bisect_right(ends, acked)
 
 
 def pace(
