@@ -130,7 +130,8 @@ def test_fifty_websocket_clients_do_not_drop_each_others_observations(serve, des
 
     def client(stream: int) -> None:
         try:
-            with connect(url, additional_headers=AUTH, open_timeout=20) as ws:
+            auth = {"Authorization": f"Bearer {TOKEN}"}  # AUTH may carry what other tests added
+            with connect(url, additional_headers=auth, open_timeout=20) as ws:
                 got = []
                 for seq in range(1, 11):  # every client numbers its own stream from 1
                     ws.send(json.dumps({"seq": seq, "t": 0.0, "stream": stream, "values": values}))
