@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import fcntl
 import json
+import os
 import sqlite3
 from collections.abc import Callable, Iterator, Sequence
 from contextlib import contextmanager
@@ -24,7 +26,16 @@ if TYPE_CHECKING:
 else:
     sp = lazy_module("scipy.sparse")
 
-__all__ = ["FORMAT", "Counts", "Knowledge", "LoopState", "Transition"]
+__all__ = [
+    "FORMAT",
+    "Counts",
+    "Knowledge",
+    "LoopState",
+    "Receipt",
+    "Transition",
+    "WriterLock",
+    "consistency",
+]
 
 Counts: TypeAlias = "npt.NDArray[np.float64] | sp.csr_array"
 """Transition counts as the model stores them: dense, or CSR when sparse."""
@@ -43,6 +54,9 @@ CREATE TABLE IF NOT EXISTS snapshots (
 CREATE TABLE IF NOT EXISTS events (
     seq INTEGER NOT NULL, k INTEGER NOT NULL, t REAL, stream INTEGER NOT NULL,
     kind TEXT NOT NULL, state TEXT, reason TEXT, PRIMARY KEY (seq, k));
+CREATE TABLE IF NOT EXISTS received (
+    stream INTEGER NOT NULL, seq INTEGER NOT NULL, loop_seq INTEGER NOT NULL,
+    digest TEXT NOT NULL, PRIMARY KEY (stream, seq));
 CREATE TABLE IF NOT EXISTS decisions (
     seq INTEGER PRIMARY KEY, t REAL NOT NULL, stream INTEGER NOT NULL, kind TEXT NOT NULL,
     controller TEXT, blocked TEXT NOT NULL, payload TEXT NOT NULL);
@@ -58,6 +72,23 @@ class Transition:
     stream: int
     src: str
     dst: str
+
+
+@dataclass(frozen=True)
+class Receipt:
+    """An observation a client sent: its own ``(stream, seq)``, the loop's seq, its content.
+
+    Attributes:
+        stream: The client's stream.
+        seq: The client's sequence number on that stream.
+        loop_seq: The sequence number the loop processed it under.
+        digest: A digest of its content (empty: unknown, a base from before receipts).
+    """
+
+    stream: int
+    seq: int
+    loop_seq: int
+    digest: str
 
 
 @dataclass
@@ -117,8 +148,10 @@ class Knowledge:
         states: tuple[str, ...],
         n_situations: int,
         state: LoopState,
+        lock: WriterLock | None = None,
     ) -> None:
         self._conn = conn
+        self._lock = lock
         self.path = path
         self.config = config
         self.states = states
@@ -127,6 +160,7 @@ class Knowledge:
         self._index = {s: i for i, s in enumerate(states)}
         self._closed = False
         self._before: LoopState | None = None  # the state before the open batch (None: none)
+        self._receipts: list[Receipt] = []  # written with the next batch
 
     # -- opening ------------------------------------------------------------------------------
     @classmethod
@@ -151,7 +185,35 @@ class Knowledge:
         """
         p = Path(path)
         p.parent.mkdir(parents=True, exist_ok=True)
-        states_t = tuple(states)
+        lock = WriterLock(p)
+        try:
+            return cls._open_locked(
+                p,
+                lock,
+                config=config,
+                states=tuple(states),
+                n_situations=n_situations,
+                base_counts=base_counts,
+                controller=controller,
+            )
+        except BaseException:
+            lock.release()
+            raise
+
+    @classmethod
+    def _open_locked(
+        cls,
+        p: Path,
+        lock: WriterLock,
+        *,
+        config: RuntimeConfig,
+        states: tuple[str, ...],
+        n_situations: int,
+        base_counts: npt.ArrayLike | sp.sparray,
+        controller: str | None,
+    ) -> Knowledge:
+        """:meth:`open` once this process holds the writer lock."""
+        states_t = states
         try:
             conn = sqlite3.connect(p, isolation_level=None, check_same_thread=False)
             conn.execute("PRAGMA journal_mode=WAL")
@@ -182,7 +244,7 @@ class Knowledge:
             with _transaction(conn):
                 conn.executemany("INSERT INTO meta VALUES (?, ?)", rows.items())
                 conn.execute("INSERT INTO snapshots VALUES (0, 0, ?)", (_to_blob(counts),))
-            return cls(conn, p, config, states_t, n_situations, state)
+            return cls(conn, p, config, states_t, n_situations, state, lock)
         try:
             if json.loads(meta["format"]) != FORMAT:
                 raise KnowledgeError(f"{p}: knowledge format {meta['format']}, expected {FORMAT}")
@@ -212,7 +274,14 @@ class Knowledge:
         except SaveOddError:
             conn.close()
             raise
-        return cls(conn, p, config, states_t, n_situations, state)
+        try:
+            found = consistency(conn, state)
+        except sqlite3.DatabaseError as exc:
+            found = [f"unreadable ({exc})"]
+        if found:
+            conn.close()
+            raise KnowledgeError(f"{p}: inconsistent knowledge base: {'; '.join(found)}")
+        return cls(conn, p, config, states_t, n_situations, state, lock)
 
     def close(self) -> None:
         """Checkpoint the WAL and close the connection (again: nothing happens)."""
@@ -223,6 +292,16 @@ class Knowledge:
             self._conn.execute("PRAGMA wal_checkpoint(TRUNCATE)")
         finally:
             self._conn.close()
+            if self._lock is not None:
+                self._lock.release()
+
+    def summary(self) -> str:
+        """What the base holds, checked consistent when it was opened (one line)."""
+        st = self.state
+        return (
+            f"{self.path}: {st.transitions} transitions, last seq {st.last_seq}, "
+            f"{len(st.blocked)} blocked, consistent"
+        )
 
     def __enter__(self) -> Knowledge:
         return self
@@ -349,6 +428,11 @@ class Knowledge:
         try:
             yield
             self._write_state(before, self.state)
+            if self._receipts:
+                conn.executemany(
+                    "INSERT INTO received VALUES (?, ?, ?, ?)",
+                    [(r.stream, r.seq, r.loop_seq, r.digest) for r in self._receipts],
+                )
             conn.execute("COMMIT")
         except BaseException:
             if conn.in_transaction:
@@ -357,6 +441,40 @@ class Knowledge:
             raise
         finally:
             self._before = None
+            self._receipts = []
+
+    # -- what clients sent (the service's own sequence numbers) -------------------------------
+    def stage_receipts(self, receipts: Sequence[Receipt]) -> None:
+        """Store ``receipts`` in the transaction of the next :meth:`batch` (dropped with it)."""
+        self._receipts = list(receipts)
+
+    def receipt(self, stream: int, seq: int) -> Receipt | None:
+        """What was received as ``seq`` of ``stream`` (None: nothing)."""
+        row = self._conn.execute(
+            "SELECT loop_seq, digest FROM received WHERE stream = ? AND seq = ?", (stream, seq)
+        ).fetchone()
+        return None if row is None else Receipt(stream, seq, int(row[0]), str(row[1]))
+
+    def last_received(self) -> dict[int, int]:
+        """The highest sequence number received of each stream.
+
+        A base written before receipts were kept gets one per stored observation first, with
+        no digest (any content resent under such a number is taken for the same).
+        """
+        conn = self._conn
+        if conn.execute("SELECT 1 FROM received LIMIT 1").fetchone() is None:
+            with self._transaction():
+                conn.execute(
+                    "INSERT OR IGNORE INTO received "
+                    "SELECT stream, seq, seq, '' FROM events GROUP BY seq"
+                )
+        rows = conn.execute("SELECT stream, MAX(seq) FROM received GROUP BY stream")
+        return {int(a): int(b) for a, b in rows}
+
+    def client_seqs(self) -> dict[int, int]:
+        """The client's sequence number of each loop sequence number received."""
+        rows = self._conn.execute("SELECT loop_seq, seq FROM received")
+        return {int(a): int(b) for a, b in rows}
 
     @contextmanager
     def _transaction(self) -> Iterator[None]:
@@ -428,6 +546,69 @@ class Knowledge:
             for d in decisions.values():
                 fh.write(json.dumps({"type": "decision", **d}) + "\n")
         return out
+
+
+class WriterLock:
+    """The one-writer lock of a knowledge base: an exclusive ``fcntl`` lock on ``PATH.lock``.
+
+    The operating system releases it when its holder exits, killed or not, so a lock file left
+    behind never blocks a restart; a second process (or a second open in this one) that finds
+    it held is refused at once instead of writing beside the first.
+    """
+
+    def __init__(self, path: Path) -> None:
+        self.path = path.with_name(path.name + ".lock")
+        try:
+            fd = os.open(self.path, os.O_RDWR | os.O_CREAT, 0o644)
+        except OSError as exc:
+            raise KnowledgeError(
+                f"{self.path}: cannot open the lock file ({exc.strerror})"
+            ) from None
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:
+            holder = os.pread(fd, 32, 0).decode("ascii", "replace").strip() or "another process"
+            os.close(fd)
+            raise KnowledgeError(
+                f"{path}: knowledge base in use by {holder} (one writer per knowledge base)"
+            ) from None
+        os.ftruncate(fd, 0)
+        os.pwrite(fd, f"pid {os.getpid()}\n".encode(), 0)
+        self._fd: int | None = fd
+
+    def release(self) -> None:
+        """Release the lock (again: nothing happens)."""
+        if self._fd is not None:
+            fd, self._fd = self._fd, None
+            os.close(fd)
+
+
+def consistency(conn: sqlite3.Connection, state: LoopState) -> list[str]:
+    """What in a knowledge base contradicts its ``meta`` rows (empty: nothing).
+
+    Checked: the logged transitions against the ``transitions`` count, every stored sequence
+    number against ``last_seq``, and the latest snapshot against both. Each check reads one
+    aggregate of an indexed table, so a restart costs the same whatever the log's length.
+    """
+    found: list[str] = []
+    (logged,) = conn.execute("SELECT COUNT(*) FROM transitions").fetchone()
+    if int(logged) != state.transitions:
+        found.append(f"{logged} transitions logged, meta says {state.transitions}")
+    for table in ("events", "decisions", "transitions"):
+        (top,) = conn.execute(f"SELECT MAX(seq) FROM {table}").fetchone()
+        if top is not None and int(top) > state.last_seq:
+            found.append(f"{table} reach seq {top}, meta's last_seq is {state.last_seq}")
+    row = conn.execute(
+        "SELECT seq, transitions FROM snapshots ORDER BY seq DESC LIMIT 1"
+    ).fetchone()
+    if row is None:
+        found.append("no snapshot of the counts")
+    elif int(row[0]) > state.last_seq or int(row[1]) > state.transitions:
+        found.append(
+            f"snapshot at seq {row[0]} ({row[1]} transitions) is past meta "
+            f"(last_seq {state.last_seq}, {state.transitions} transitions)"
+        )
+    return found
 
 
 @contextmanager

@@ -10,10 +10,23 @@ from pathlib import Path
 from save_odd.errors import ServiceError
 from save_odd.io.text import read_text
 
-__all__ = ["TOKEN_ENV", "authorised", "check_bind", "is_loopback", "load_token"]
+__all__ = ["TOKEN_ENV", "authorised", "check_bind", "check_token", "is_loopback", "load_token"]
 
 TOKEN_ENV = "SAVE_ODD_TOKEN"
 """Environment variable holding the bearer token."""
+
+
+def check_token(token: str, where: str) -> str:
+    """``token`` when an HTTP header can carry it: printable ASCII, no spaces.
+
+    Raises:
+        ServiceError: It holds anything else (a header is bytes; a non-ASCII token could never
+            be sent, so nobody could authenticate).
+    """
+    bad = next((c for c in token if not ("!" <= c <= "~")), None)
+    if bad is not None:
+        raise ServiceError(f"{where}: the token holds {bad!a}; use printable ASCII without spaces")
+    return token
 
 
 def load_token(token_file: str | Path | None = None, *, env: str = TOKEN_ENV) -> str | None:
@@ -22,18 +35,19 @@ def load_token(token_file: str | Path | None = None, *, env: str = TOKEN_ENV) ->
     It is never taken from the command line, where other users of the machine see it.
 
     Raises:
-        ServiceError: The file cannot be read or holds no token.
+        ServiceError: The file cannot be read, is not UTF-8, holds no token, or a token that
+            is not printable ASCII.
     """
     if token_file is not None:
         path = Path(token_file)
-        text = read_text(path, what="the token file", error=ServiceError)
+        text = read_text(path, what="the token file", error=ServiceError, limit=4096)
         lines = text.strip().splitlines()
         token = lines[0].strip() if lines else ""
         if not token:
             raise ServiceError(f"{path}: the token file is empty")
-        return token
+        return check_token(token, str(path))
     token = os.environ.get(env, "").strip()
-    return token or None
+    return check_token(token, env) if token else None
 
 
 def is_loopback(host: str) -> bool:
