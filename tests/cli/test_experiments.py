@@ -44,7 +44,7 @@ def test_rq2_json_has_the_documented_keys(
     assert run_app([*argv, *small(designs, tmp_path)]) == 0
     data = json.loads(capsys.readouterr().out)
     assert data["replicates"] == 2
-    assert set(data["arms"]) == {"baseline", "save", "save-starboard"}
+    assert set(data["arms"]) == {"baseline", "cautious", "save", "save-starboard"}
     for arm in data["arms"].values():
         assert {"replicates", "episodes", "f1", "f2", "failures", "rate", "ci95"} <= set(arm)
         assert arm["episodes"] == 2 * 2 and arm["failures"] == arm["f1"] + arm["f2"]

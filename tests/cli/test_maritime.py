@@ -35,7 +35,9 @@ def test_simulate_writes_learnable_traces(
     summary = json.loads(capsys.readouterr().out)
     assert summary["rows"] == 20 * 120 and summary["perturbations"] == ["speedup:1.5@60"]
     frame = pd.read_parquet(out)
-    assert list(frame.columns) == ["episode", "step", "count_a", "count_b", "ttc_s", "failure"]
+    assert list(frame.columns) == [
+        *("episode", "step", "count_a", "count_b", "ttc_s", "closing_kn", "giveway_ok", "failure")
+    ]
     AugmentedSCG.from_traces(ODD.from_yaml(SCENARIO.parent / "odd.yaml"), out)
     # same seed, same file
     out2 = tmp_path / "again.parquet"

@@ -242,5 +242,5 @@ def test_episode_counts_and_lengths_past_their_limits_are_refused(
         sim.run(10**12)
     with pytest.raises(LimitError, match=rf"{MAX_EPISODES} episodes of \d+ vessel slots needs"):
         MaritimeSim(short_scenario, design, n_episodes=MAX_EPISODES)
-    with pytest.raises(LimitError, match=r"traces of 1000 episodes x 120 steps needs 7\.3 MiB"):
+    with pytest.raises(LimitError, match=r"traces of 1000 episodes x 120 steps needs 9\.2 MiB"):
         simulate_traces(short_scenario, design, episodes=1000, seed=0)

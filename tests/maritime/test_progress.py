@@ -33,7 +33,7 @@ def test_fleet_statistics_report_progress_and_ship_hours() -> None:
     sc = read_scenario(SCENARIO)
     design = ControllerDesign(1.0, 1.0, 1.0)
     sim = MaritimeSim(sc, design, 3, 1, perturbations=[])
-    fleet = FleetSystem(sim, {"d": design}, "controller")
+    fleet = FleetSystem(sim, {"d": design}, "d", mitigation="controller")
     for _ in range(60):
         fleet.step()
     stats = fleet.statistics()

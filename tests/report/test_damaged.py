@@ -131,7 +131,7 @@ CASES: list[tuple[str, Callable[[Path], Path], str]] = [
         _edit("rq2.json", _set("arms", "save", "ci95", [None, None])),
         r"arms\.save\.ci95: \[None, None\] is not an interval",
     ),
-    ("empty arms", _edit("rq2.json", _set("arms", {})), r"arms: the field 'baseline' is missing"),
+    ("empty arms", _edit("rq2.json", _set("arms", {})), r"arms: no arm"),
     (
         "empty arm",
         _edit("rq2.json", _set("arms", "save", {})),
@@ -140,7 +140,7 @@ CASES: list[tuple[str, Callable[[Path], Path], str]] = [
     (
         "null difference",
         _edit("rq2.json", _set("difference", None)),
-        r"difference: expected an object",
+        r"difference: missing, with both baseline and save",
     ),
     ("f1 -5", _edit("metrics.json", _set("save", "f1", -5)), r"save\.f1: -5 is not a count"),
     (

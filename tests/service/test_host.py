@@ -100,7 +100,8 @@ def test_criticality_is_the_check_of_the_current_model(toy, engine):
 def test_model_is_the_online_model_with_sinks(toy):
     host = LoopHost(toy)
     try:
-        host.observe(toy_stream())
+        obs = toy_stream()
+        host.observe(obs[:90])  # up to the adaptation that blocks (the next failure lifts it)
         model = host.model()
         assert model["sinks"] == list(host.loop.state.blocked)
         assert model["sinks"]  # the stream blocks a situation
@@ -169,7 +170,9 @@ def test_a_batch_that_fails_is_stored_not_at_all(tmp_path, toy, monkeypatch):
         applied = host.managed.applied
         with pytest.raises(sqlite3.OperationalError):
             host.observe(obs[first - 10 : first + 20])
-        assert host.managed.applied == applied + 2  # the adaptation, then the order before it
+        # the batch's adaptations before the failing commit, then the order before them
+        adapted = [d for d in expected if d.kind == "adapt" and first - 10 < d.seq < first + 5]
+        assert host.managed.applied == applied + len(adapted) + 1
         assert (host.state(), host.decisions()) == before[:2]
         assert (host.managed.controller, host.managed.blocked) == before[2:]
         monkeypatch.undo()

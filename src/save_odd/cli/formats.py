@@ -137,7 +137,7 @@ def assure_command(
     from save_odd.analysis.assure import assurance_case, case_problems
     from save_odd.cli.common import gather_properties
     from save_odd.engine.check import check
-    from save_odd.errors import SaveOddError
+    from save_odd.errors import OutputError
     from save_odd.io.atomic import atomic_outputs
     from save_odd.io.numbers import check_option
     from save_odd.scg import load_any
@@ -178,7 +178,7 @@ def assure_command(
         )
         problems = case_problems(case.elements)
         if problems:  # a bug, not bad input: the case must be well formed
-            raise SaveOddError(f"the assurance case is malformed: {problems[0]}")
+            raise OutputError(f"the assurance case is malformed: {problems[0]}")
         evidence: dict[str, object] = result.to_dict()
         if robust_result is not None:
             evidence["robust"] = robust_result.to_dict()

@@ -186,6 +186,8 @@ _ARM_KEYS = (
     "progress",
     "sinks",
 )
+_ARM_COUNTS = tuple(k for k in _ARM_KEYS if k not in ("first_adaptation_s", "progress", "sinks"))
+"""The arm keys that count (whole numbers >= 0); the others are checked for their own kind."""
 
 
 def run_replicate(task: ReplicateTask) -> dict[str, Any]:
@@ -418,9 +420,20 @@ def replicate_problem(data: Any, spec: CampaignSpec, index: int) -> str | None:
         for key in ("f1", "f2", "failures"):
             if not _count(arm.get(key)):
                 return f"arms.{name}.{key} is {arm.get(key)!r}, not a count >= 0"
-        for key in _ARM_KEYS:
+        for key in _ARM_COUNTS:
             if arm.get(key) is not None and not _count(arm[key]):
                 return f"arms.{name}.{key} is {arm[key]!r}, not a count >= 0"
+        for key, low in (("first_adaptation_s", 0.0), ("progress", -math.inf)):
+            v = arm.get(key)
+            if v is not None and not (
+                isinstance(v, int | float)
+                and not isinstance(v, bool)
+                and math.isfinite(v)
+                and v >= low
+            ):
+                return f"arms.{name}.{key} is {v!r}, not a finite number >= {low:g}"
+        if arm.get("sinks") is not None and not isinstance(arm["sinks"], dict):
+            return f"arms.{name}.sinks is not an object"
         failures = sum(v for k, v in arm.items() if k[:1] == "f" and k[1:].isdigit())
         if arm["failures"] != failures:
             return f"arms.{name}.failures is {arm['failures']}, not the sum {failures}"

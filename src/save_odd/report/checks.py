@@ -272,23 +272,50 @@ _RQ2_ARM = record(
         "per_ship_hour": nonneg,
         "per_ship_hour_ci95": interval,
     },
+    {
+        "efficiency": optional(finite),  # progress to goal per ship-hour (may be negative)
+        "efficiency_ci95": interval,
+        "first_adaptation_s": optional(
+            record(
+                {"median": optional(nonneg), "replicates_adapted": count},
+                {"per_replicate": items(optional(nonneg))},
+            )
+        ),
+        "failures_after_adaptation": optional(count),
+    },
     by_key=_arm_field,
 )
 _DIFFERENCE = record(
     {"value": finite, "ci95": interval},
     {"p_value": optional(probability), "wilcoxon_p": optional(probability)},
 )
-_RQ2 = record(
+_RQ2_FIELDS = record(
     {
-        "arms": mapping(_RQ2_ARM, must=("baseline", "save")),
-        "difference": _DIFFERENCE,
+        "arms": mapping(_RQ2_ARM),
         "replicates": count,
         "ships": count,
         "seed": count,
         "perturbations": items(text),
     },
-    {"p_value": optional(probability), "differences": mapping(_DIFFERENCE)},
+    {  # the difference is SAVE against the baseline: null when a campaign ran without one
+        "difference": optional(_DIFFERENCE),
+        "p_value": optional(probability),
+        "differences": mapping(_DIFFERENCE),
+    },
 )
+
+
+def _rq2(v: Any, at: str) -> None:
+    """An RQ2 summary: some arm, and SAVE's difference from the baseline when it has both."""
+    _RQ2_FIELDS(v, at)
+    arms = v["arms"]
+    if not arms:
+        raise _Bad(f"{_name(_join(at, 'arms'))}: no arm")
+    if "baseline" in arms and "save" in arms and v.get("difference") is None:
+        raise _Bad(f"{_name(_join(at, 'difference'))}: missing, with both baseline and save")
+
+
+_RQ2 = _rq2
 _SWEEP = record(
     {
         "points": items(
