@@ -27,7 +27,7 @@ def test_a_token_file_that_is_not_utf8_or_too_big_is_one_line(tmp_path):
     with pytest.raises(ServiceError, match="not UTF-8"):
         load_token(path)
     path.write_bytes(b"a" * 5000)
-    with pytest.raises(ServiceError, match="more than the limit of 4.0 KiB"):
+    with pytest.raises(ServiceError, match=r"more than the limit of 4\.0 KiB"):
         load_token(path)
 
 
