@@ -13,7 +13,7 @@ evidence of the current world. Results are cached per (design, rounded world).
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Callable, Iterable, Mapping, Sequence
 from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
@@ -24,10 +24,31 @@ from save_odd.odd import ODD
 from save_odd.scg import AugmentedSCG
 from save_odd.scg.model import Counts
 
-__all__ = ["WORLD_DIGITS", "Twin", "WorldMeans", "WorldModel", "twin_counts"]
+__all__ = ["WORLD_DIGITS", "Twin", "WorldMeans", "WorldModel", "twin_counts", "world_means"]
 
 WORLD_DIGITS = 2
 """Significant digits a world's means are rounded to: worlds that round alike share a twin."""
+
+
+def world_means(
+    worlds: Iterable[Mapping[str, NDArray[Any]]], quantities: Sequence[str]
+) -> dict[str, float]:
+    """Each quantity's mean over every step and episode of ``worlds``, NaNs ignored.
+
+    A domain's reference runs use it to calibrate its twin (NaN: never measured).
+
+    >>> world_means([{"v": np.array([1.0, np.nan])}, {"v": np.array([3.0, np.nan])}], ["v"])
+    {'v': 2.0}
+    """
+    sums = dict.fromkeys(quantities, 0.0)
+    counts = dict.fromkeys(quantities, 0)
+    for world in worlds:
+        for k in quantities:
+            v = np.asarray(world[k], dtype=np.float64)
+            ok = np.isfinite(v)
+            sums[k] += float(v[ok].sum())
+            counts[k] += int(ok.sum())
+    return {k: sums[k] / counts[k] if counts[k] else math.nan for k in quantities}
 
 
 @runtime_checkable

@@ -22,8 +22,7 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping
 
-import numpy as np
-
+from save_odd.domain.twin import world_means
 from save_odd.driving.controller import DrivingDesign
 from save_odd.driving.perturbations import MAX_EXTRA_VEHICLES, DrivingPerturbation
 from save_odd.driving.scenario import DrivingScenario
@@ -95,21 +94,13 @@ def reference_world(
         if len(_REFERENCES) >= _MAX_REFERENCES:
             _REFERENCES.clear()
         sim = DrivingSim(base, DrivingDesign(), REFERENCE_EPISODES, base.seed, perturbations=perts)
-        sums = dict.fromkeys(WORLD_QUANTITIES, 0.0)
-        counts = dict.fromkeys(WORLD_QUANTITIES, 0)
+        steps = min(REFERENCE_STEPS, base.steps)
         try:
-            for _ in range(min(REFERENCE_STEPS, base.steps)):
-                world = sim.step().world
-                for k in WORLD_QUANTITIES:
-                    v = np.asarray(world[k], dtype=np.float64)
-                    ok = np.isfinite(v)
-                    sums[k] += float(v[ok].sum())
-                    counts[k] += int(ok.sum())
+            _REFERENCES[key] = world_means(
+                (sim.step().world for _ in range(steps)), WORLD_QUANTITIES
+            )
         finally:
             sim.close()
-        _REFERENCES[key] = {
-            k: sums[k] / counts[k] if counts[k] else math.nan for k in WORLD_QUANTITIES
-        }
     return dict(_REFERENCES[key])
 
 

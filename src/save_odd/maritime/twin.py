@@ -27,6 +27,7 @@ from collections.abc import Mapping
 
 import numpy as np
 
+from save_odd.domain.twin import world_means
 from save_odd.maritime.controller import ControllerDesign
 from save_odd.maritime.perturbations import MAX_CROWD, MAX_FACTOR, Perturbation
 from save_odd.maritime.scenario import Scenario
@@ -68,16 +69,7 @@ def _run_means(scenario: Scenario, perturbations: tuple[Perturbation, ...]) -> d
         scenario.seed,
         perturbations=perturbations,
     )
-    sums = dict.fromkeys(WORLD_QUANTITIES, 0.0)
-    counts = dict.fromkeys(WORLD_QUANTITIES, 0)
-    for _ in range(scenario.steps):
-        world = sim.step().world
-        for k in WORLD_QUANTITIES:
-            v = np.asarray(world[k], dtype=np.float64)
-            ok = np.isfinite(v)
-            sums[k] += float(v[ok].sum())
-            counts[k] += int(ok.sum())
-    return {k: sums[k] / counts[k] if counts[k] else math.nan for k in WORLD_QUANTITIES}
+    return world_means((sim.step().world for _ in range(scenario.steps)), WORLD_QUANTITIES)
 
 
 def _perturbations(speed: float, crowd: int, reckless: float) -> tuple[Perturbation, ...]:
