@@ -92,13 +92,15 @@ def select(
     current: str,
     seed: int | None = None,
     method: CheckMethod = DEFAULT_METHOD,
+    in_force: str | None = None,
 ) -> Selection:
     """Choose a controller: no violation, then least probability of escaping from ``current``.
 
     Candidates are augmented SCGs of the same ODD, one per controller design. Those with no
     violated (situation, property) pair are admissible; among them the one with the least
     probability of reaching an out-of-ODD (or sunk) situation within the properties' horizon
-    from ``current`` is chosen, ties (within 1e-12) at random with ``seed``; without one, a seed
+    from ``current`` is chosen, ties (within 1e-12) kept with ``in_force`` when it is among
+    them (no switch on no difference), else broken at random with ``seed``; without one, a seed
     is drawn from the operating system's entropy (:class:`numpy.random.SeedSequence`) and
     recorded in the result, so every choice can be repeated. Every candidate is checked as
     ``method`` says; with a robust method, admissibility and the escape probability are worst
@@ -147,7 +149,10 @@ def select(
     best = min(c.escape for c in admissible)
     tied = [c.name for c in admissible if c.escape <= best + TIE_TOLERANCE]
     rng = np.random.default_rng(used)
-    choice = tied[int(rng.integers(len(tied)))] if len(tied) > 1 else tied[0]
+    if in_force in tied:
+        choice = str(in_force)
+    else:
+        choice = tied[int(rng.integers(len(tied)))] if len(tied) > 1 else tied[0]
     return Selection(choice, tuple(figures), escape, current, used, tuple(tied))
 
 
@@ -191,10 +196,12 @@ def select_robust(
     over the Clopper-Pearson intervals of its counts at ``confidence``; a row never visited
     is ``[0, 1]``, never evidence of safety). Candidates admissible in the worst case are
     chosen among as :func:`select` does (least worst-case escape, ties at random with
-    ``seed``). When none is, the candidate with the fewest worst-case violations from
-    ``current``, then the least worst-case criticality there, is chosen only if it is strictly
-    better than ``in_force`` (which is kept otherwise: no switch on no evidence). The figures
-    are those of the worst case.
+    ``seed``). When none is, the candidate with the fewest worst-case violated (situation,
+    property) pairs over the whole model, then the least worst-case criticality anywhere, is
+    chosen only if it is strictly better than ``in_force`` (which is kept otherwise: no switch
+    on no evidence). The fallback judges the whole model, not the situation of the trigger: a
+    fleet with one controller for every ship would otherwise be pulled to and fro by ships in
+    different situations. The figures are those of the worst case.
 
     Raises:
         OptionError: No candidates, or candidates of different states.
@@ -203,15 +210,10 @@ def select_robust(
         raise OptionError("select needs at least one candidate controller")
     data = {name: _data_model(scg) for name, scg in candidates.items()}
     method = CheckMethod(robust=True, confidence=confidence)
-    sel = select(data, properties, current=current, seed=seed, method=method)
+    sel = select(data, properties, current=current, seed=seed, method=method, in_force=in_force)
     if sel.choice is not None:
         return sel
-    props = normalise_properties(properties)
-    score: dict[str, tuple[int, float]] = {}
-    for name, scg in data.items():
-        result = checked(scg, props, method=method)
-        i = scg.index(current)
-        score[name] = (int(result.violated[i].sum()), float(result.criticality[i]))
+    score = {c.name: (c.violations, c.worst_criticality) for c in sel.candidates}
     best = min(score.values())
     leaders = [n for n in data if score[n] == best]
     if in_force is not None and in_force in score and score[in_force] <= best:

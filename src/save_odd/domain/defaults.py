@@ -21,6 +21,8 @@ from save_odd.runtime.config import DEFAULT_PROPERTIES
 
 __all__ = [
     "AIS_PROPERTIES",
+    "AUTO_DESIGNS",
+    "AUTO_EPISODES",
     "DEFAULT_LOOKAHEAD_S",
     "DESIGNS_FOLDER",
     "DRIVING_LOOKAHEAD_S",
@@ -39,9 +41,11 @@ __all__ = [
     "design_scg_file",
     "design_seed",
     "lookahead_s",
+    "portfolio",
     "resolve_properties",
     "step_limit",
     "stream_seed",
+    "stress_worlds",
 ]
 
 # -- properties --------------------------------------------------------------------------------
@@ -117,6 +121,32 @@ def lookahead_s(domain: object, given: float | None = None) -> float:
     if not value >= 0:
         raise ScenarioError(f"lookahead_s must be >= 0, got {value}")
     return value
+
+
+# -- portfolio ---------------------------------------------------------------------------------
+
+AUTO_DESIGNS = 4
+"""Designs ``--designs auto`` samples for a domain without a :func:`portfolio` of its own."""
+AUTO_EPISODES = 16
+"""Episodes per design (and per stress world) of the ``--designs auto`` study."""
+
+
+def portfolio(domain: object) -> tuple[str, ...]:
+    """The designs (labels) ``--designs auto`` studies: the domain's ``portfolio``, else none.
+
+    A domain's portfolio spans its design space (efficient to cautious); without one the
+    study samples :data:`AUTO_DESIGNS` designs.
+    """
+    return tuple(str(d) for d in getattr(domain, "portfolio", ()))
+
+
+def stress_worlds(domain: object) -> tuple[tuple[str, ...], ...]:
+    """The held-out stress worlds of ``--designs auto``: the domain's ``stress_worlds``.
+
+    Perturbation texts per world; the study also simulates every design in each (none when
+    the domain has none).
+    """
+    return tuple(tuple(str(t) for t in w) for w in getattr(domain, "stress_worlds", ()))
 
 
 def check_mitigation(

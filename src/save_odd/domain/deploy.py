@@ -14,7 +14,15 @@ import numpy as np
 from numpy.typing import NDArray
 
 from save_odd.domain import defaults
-from save_odd.domain.defaults import REPORT_FILE, design_name, resolve_properties
+from save_odd.domain.defaults import (
+    AUTO_DESIGNS,
+    AUTO_EPISODES,
+    REPORT_FILE,
+    design_name,
+    resolve_properties,
+    stress_worlds,
+)
+from save_odd.domain.defaults import portfolio as default_portfolio
 from save_odd.domain.protocol import Design, Domain, DomainScenario, FleetStep, Perturbation
 from save_odd.errors import ScenarioError
 from save_odd.io.json_input import read_json_file
@@ -31,6 +39,7 @@ from save_odd.scg import AugmentedSCG
 
 __all__ = [
     "ARMS",
+    "DEPLOY_DWELL_S",
     "DEPLOY_HALF_LIFE_S",
     "DEPLOY_SELECTION",
     "ArmResult",
@@ -65,8 +74,17 @@ ARMS: tuple[tuple[str, bool, str], ...] = (
 DEPLOY_HALF_LIFE_S = 120.0
 """A deployment's half-life of online evidence, seconds of observation time."""
 
-DEPLOY_SELECTION: SelectionMethod = "robust"
-"""A deployment's selection method (``point``, ``robust``, ``twin``: :class:`RuntimeConfig`)."""
+DEPLOY_SELECTION: SelectionMethod = "twin"
+"""A deployment's selection method (``point``, ``robust``, ``twin``: :class:`RuntimeConfig`).
+The twin judges every candidate on the same evidence (simulated in the world the Monitor saw);
+``robust`` judges the one in force on the drifted world and the others on their design-time
+data, which in the maritime pilot of docs/campaigns.md switched to the designs the study
+found least safe."""
+
+DEPLOY_DWELL_S = 60.0
+"""A deployment's controller dwell (:attr:`RuntimeConfig.dwell_s`): a fleet shares one
+controller, and without a dwell ships in different situations switched it to and fro every
+step (hundreds of switches in a 600 s replicate)."""
 
 
 @dataclass(frozen=True)
@@ -120,6 +138,9 @@ def load_portfolio(domain: Domain, folder: str | Path) -> Portfolio:
         scgs[name] = AugmentedSCG.load(root / str(row["scg"]))
         if initial is None and row.get("safe"):
             initial = name
+    chosen = data.get("design_time") if isinstance(data, dict) else None
+    if isinstance(chosen, int) and design_name(chosen) in designs:
+        initial = design_name(chosen)  # the study's choice: the most efficient safe design
     return Portfolio(designs, scgs, initial or next(iter(designs)), root)
 
 
@@ -135,13 +156,18 @@ def auto_designs(
     scenario: DomainScenario,
     out_dir: str | Path,
     *,
-    n_designs: int = 4,
-    episodes: int = 16,
+    n_designs: int = AUTO_DESIGNS,
+    episodes: int = AUTO_EPISODES,
     seed: int = 0,
     properties: Sequence[str] | None = None,
+    progress: Callable[[int, int], None] | None = None,
 ) -> Portfolio:
-    """Run a small pre-deployment design study (the scenario without perturbations).
+    """Run the pre-deployment design study (the scenario without perturbations).
 
+    The designs are the domain's :func:`~save_odd.domain.defaults.portfolio` (else
+    ``n_designs`` sampled), each also simulated in the domain's held-out
+    :func:`~save_odd.domain.defaults.stress_worlds`; the design-time controller is the most
+    efficient safe design (:func:`~save_odd.domain.study.design_time_choice`).
     ``properties`` default to the scenario's own (``properties:`` in its YAML), else the
     domain's (:func:`~save_odd.domain.defaults.resolve_properties`).
 
@@ -149,16 +175,18 @@ def auto_designs(
         domain: The scenario's domain.
         scenario: The deployment scenario (its perturbations are dropped for the study).
         out_dir: Folder for the designs.
-        n_designs: Sampled designs.
-        episodes: Simulated episodes per design.
+        n_designs: Sampled designs (a domain without a portfolio).
+        episodes: Simulated episodes per design and world.
         seed: Seed of the study.
         properties: Properties checked (default: the scenario's, else the domain's).
+        progress: Called with ``(design index, episode-steps simulated in it)``.
 
     Returns:
         The portfolio read back from ``out_dir``.
     """
     from save_odd.domain.study import run_designs
 
+    labels = default_portfolio(domain)
     run_designs(
         domain,
         scenario.without_perturbations(),
@@ -167,6 +195,9 @@ def auto_designs(
         episodes=episodes,
         out_dir=out_dir,
         properties=resolve_properties(domain, scenario, properties),
+        designs=[domain.parse_design(t) for t in labels] if labels else None,
+        stress=stress_worlds(domain),
+        progress=progress,
     )
     return load_portfolio(domain, out_dir)
 
@@ -219,9 +250,11 @@ def deploy_config(
     time step: every episode of a fleet reports at each step, and one check per step serves
     them all (a failure or an adaptation is checked at once; 0 checks after every observation).
     Evidence is forgotten with ``half_life_s`` (None: per transition, ``forgetting``), and
-    candidates are judged by ``selection``.
+    candidates are judged by ``selection``; a switched controller is kept
+    :data:`DEPLOY_DWELL_S` seconds at least.
     """
     updates: dict[str, object] = {
+        "dwell_s": DEPLOY_DWELL_S,
         "check_every": scenario.time_step_s if check_every is None else check_every,
         "properties": resolve_properties(domain, scenario, properties),
         "half_life_s": half_life_s,

@@ -24,6 +24,7 @@ __all__ = [
     "DesignReport",
     "DesignTask",
     "TaskRunner",
+    "design_time_choice",
     "evaluate_design",
     "evaluate_task",
     "finish_report",
@@ -53,6 +54,10 @@ class DesignOutcome:
         rows: Trace rows.
         out_of_odd_rows: Rows outside the ODD.
         scg_file: The learned augmented SCG (JSON), relative to the report's folder.
+        efficiency: Progress to goal per episode-hour in the scenario's own world (the
+            domain's unit, metres at sea; None when its simulator reports no progress).
+        stress_worlds: The held-out stress worlds whose traces were learnt beside the
+            scenario's (perturbation texts per world).
     """
 
     index: int
@@ -68,6 +73,8 @@ class DesignOutcome:
     rows: int
     out_of_odd_rows: int
     scg_file: str
+    efficiency: float | None = None
+    stress_worlds: tuple[tuple[str, ...], ...] = ()
 
     def to_dict(self) -> dict[str, Any]:
         """Plain JSON-ready data (the parameters next to ``controller``)."""
@@ -85,6 +92,8 @@ class DesignOutcome:
             "rows": self.rows,
             "out_of_odd_rows": self.out_of_odd_rows,
             "scg": self.scg_file,
+            "efficiency": None if self.efficiency is None else round(self.efficiency, 3),
+            "stress_worlds": [list(w) for w in self.stress_worlds],
         }
 
 
@@ -104,6 +113,11 @@ class DesignReport:
         """Indices of the safe designs."""
         return tuple(o.index for o in self.outcomes if o.safe)
 
+    @property
+    def design_time(self) -> int | None:
+        """The design-time controller: :func:`design_time_choice` of the outcomes."""
+        return design_time_choice(self.outcomes)
+
     def to_dict(self) -> dict[str, Any]:
         """Plain JSON-ready data."""
         return {
@@ -113,8 +127,29 @@ class DesignReport:
             "properties": list(self.properties),
             "situations": self.situations,
             "safe_designs": list(self.safe_designs),
+            "design_time": self.design_time,
             "designs": [o.to_dict() for o in self.outcomes],
         }
+
+
+def design_time_choice(outcomes: Sequence[DesignOutcome]) -> int | None:
+    """The index of the design-time controller: the most efficient safe design.
+
+    Efficiency is progress to goal per episode-hour in the scenario's own world; ties (and a
+    domain without progress) fall to the lower index. None when no design is safe.
+
+    Examples:
+        >>> def o(i, safe, eff):
+        ...     return DesignOutcome(i, "", {}, safe, (), (), {}, (), {}, 1, 1, 0, "", eff)
+        >>> design_time_choice([o(0, True, 5.0), o(1, False, 9.0), o(2, True, 7.0)])
+        2
+        >>> design_time_choice([o(0, False, 1.0)]) is None
+        True
+    """
+    safe = [o for o in outcomes if o.safe]
+    if not safe:
+        return None
+    return min(safe, key=lambda o: (-(o.efficiency or 0.0), o.index)).index
 
 
 def evaluate_design(
@@ -129,8 +164,14 @@ def evaluate_design(
     properties: Sequence[str],
     perturbations: Sequence[Perturbation] | None = None,
     progress: Callable[[int], None] | None = None,
+    stress: Sequence[Sequence[str]] = (),
 ) -> DesignOutcome:
     """Simulate one design, learn its augmented SCG, save it, and check the properties.
+
+    With ``stress`` worlds the design is also simulated, ``episodes`` more each, in every one
+    (the domain's perturbation texts, from t = 0), and the SCG is learnt from all traces, so
+    situations the scenario's own world rarely visits (dense, fast traffic) have data; the
+    efficiency is the scenario's own world's.
 
     Args:
         domain: The domain the scenario belongs to.
@@ -143,10 +184,15 @@ def evaluate_design(
         properties: PCTL properties to check for every situation.
         perturbations: Perturbations (None: the scenario's own).
         progress: Called with the number of episode-steps simulated so far.
+        stress: Held-out stress worlds (perturbation texts per world).
 
     Returns:
         The outcome.
     """
+    import pandas as pd
+
+    from save_odd.domain.defaults import stream_seed
+    from save_odd.domain.traces import HOURS_ATTR, PROGRESS_ATTR
     from save_odd.engine import check
     from save_odd.odd import ODD
     from save_odd.scg import AugmentedSCG
@@ -160,6 +206,23 @@ def evaluate_design(
         perturbations=perturbations,
         progress=progress,
     )
+    hours = float(traces.attrs.get(HOURS_ATTR, 0.0))
+    done = traces.attrs.get(PROGRESS_ATTR)
+    efficiency = float(done) / hours if done is not None and hours > 0 else None
+    worlds = tuple(tuple(str(t) for t in world) for world in stress)
+    parts = [traces]
+    for k, world in enumerate(worlds, start=1):
+        part = domain.simulate_traces(
+            scenario,
+            design,
+            episodes=episodes,
+            seed=stream_seed(seed, k),
+            perturbations=[domain.parse_perturbation(t) for t in world],
+        )
+        part["episode"] += int(parts[-1]["episode"].max()) + 1
+        parts.append(part)
+    if len(parts) > 1:
+        traces = pd.concat(parts, ignore_index=True)
     scg = AugmentedSCG.from_traces(odd, traces)
     name = design_scg_file(index)
     scg.save(out_dir / name)
@@ -184,6 +247,8 @@ def evaluate_design(
         rows=len(traces),
         out_of_odd_rows=int(scg.out_of_odd_rows),
         scg_file=name,
+        efficiency=efficiency,
+        stress_worlds=worlds,
     )
 
 
@@ -199,6 +264,7 @@ class DesignTask:
     seed: int
     out_dir: str
     properties: tuple[str, ...]
+    stress: tuple[tuple[str, ...], ...] = ()
 
 
 def evaluate_task(
@@ -220,6 +286,7 @@ def evaluate_task(
         out_dir=Path(task.out_dir),
         properties=task.properties,
         progress=progress,
+        stress=task.stress,
     )
 
 
@@ -241,6 +308,7 @@ def run_designs(
     designs: Sequence[Design] | None = None,
     progress: Callable[[int, int], None] | None = None,
     run_tasks: TaskRunner | None = None,
+    stress: Sequence[Sequence[str]] = (),
 ) -> DesignReport:
     """Sample designs from the domain's design space and evaluate each; write the report.
 
@@ -262,6 +330,8 @@ def run_designs(
         designs: Explicit designs instead of sampled ones.
         progress: Called with ``(design index, episode-steps simulated in it)`` (in process).
         run_tasks: Where the designs run (None: here, one after the other).
+        stress: Held-out stress worlds every design is also simulated in
+            (:func:`evaluate_design`).
 
     Returns:
         The report (also written as ``report.json`` and ``report.md`` in ``out_dir``).
@@ -273,8 +343,11 @@ def run_designs(
         if designs is not None
         else domain.sample_designs(n_designs, np.random.default_rng(seed))
     )
+    worlds = tuple(tuple(str(t) for t in world) for world in stress)
     tasks = [
-        DesignTask(domain.name, scenario, d, i, episodes, design_seed(seed, i), str(out), props)
+        DesignTask(
+            domain.name, scenario, d, i, episodes, design_seed(seed, i), str(out), props, worlds
+        )
         for i, d in enumerate(chosen)
     ]
     if run_tasks is not None:

@@ -22,7 +22,21 @@ from save_odd.errors import ScenarioError
 if TYPE_CHECKING:
     import pandas as pd
 
-__all__ = ["check_episodes", "record_traces", "trace_frame", "trace_row_bytes"]
+__all__ = [
+    "HOURS_ATTR",
+    "PROGRESS_ATTR",
+    "check_episodes",
+    "record_traces",
+    "trace_frame",
+    "trace_row_bytes",
+]
+
+PROGRESS_ATTR = "progress_m"
+"""``DataFrame.attrs`` key of a trace table's progress to goal, summed over its episodes (the
+simulator's ``progress_m``; absent when the simulator does not report progress)."""
+
+HOURS_ATTR = "episode_hours"
+"""``DataFrame.attrs`` key of the simulated episode-hours behind :data:`PROGRESS_ATTR`."""
 
 
 def trace_row_bytes(observations: Sequence[str]) -> int:
@@ -142,7 +156,9 @@ def record_traces(
         max_episodes: The most episodes the domain allows.
 
     Returns:
-        The trace table (``episode``, ``step``, the domain's observations, ``failure``).
+        The trace table (``episode``, ``step``, the domain's observations, ``failure``); where
+        the simulator has a ``progress_m`` (per episode), ``attrs`` holds its sum
+        (:data:`PROGRESS_ATTR`) and the episode-hours (:data:`HOURS_ATTR`): the efficiency.
 
     Raises:
         ScenarioError: ``episodes`` is outside 1..``max_episodes``, or ``steps`` outside 1 to
@@ -157,6 +173,7 @@ def record_traces(
     require_memory(f"traces of {episodes} episodes x {length} steps", episodes * length * row)
     frames: list[pd.DataFrame] = []
     next_id = 0
+    progress_m: float | None = 0.0
     size = max(1, int(batch))
     for b, first in enumerate(range(0, episodes, size)):
         n = min(size, episodes - first)
@@ -168,6 +185,10 @@ def record_traces(
 
         try:
             columns, failure = _record(sim, domain.observations, length, tick)
+            done = getattr(sim, "progress_m", None)
+            progress_m = (
+                None if done is None or progress_m is None else progress_m + float(np.sum(done))
+            )
         finally:
             close = getattr(sim, "close", None)
             if callable(close):
@@ -175,4 +196,8 @@ def record_traces(
         frame = trace_frame(columns, failure, domain.failure_names, first_episode=next_id)
         next_id = int(frame["episode"].iloc[-1]) + 1
         frames.append(frame)
-    return pd.concat(frames, ignore_index=True) if len(frames) > 1 else frames[0]
+    table = pd.concat(frames, ignore_index=True) if len(frames) > 1 else frames[0]
+    if progress_m is not None:
+        table.attrs[PROGRESS_ATTR] = progress_m
+        table.attrs[HOURS_ATTR] = episodes * length * float(scenario.time_step_s) / 3600.0
+    return table

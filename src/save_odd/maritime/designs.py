@@ -47,15 +47,15 @@ SEAMAN_PORTFOLIO: tuple[str, ...] = (
     "1.911,0.8094,0.1229,cpa=300,early=120",
     "1,1,1,speed=0.8,cpa=300,early=120",
     "3,3,0.1,cpa=500,early=300,bold=45",
-    "3,3,0.1,speed=0.6,cpa=500,early=300,bold=45,crash",
+    "3,3,0.1,crash,speed=0.6,cpa=500,early=300,bold=45",
 )
 """A portfolio spanning the seaman's design space (labels of
 :class:`~save_odd.maritime.controller.ControllerDesign`), from efficient to cautious: the
 campaigns' design-time controller, a goal-seeker, the default, the most repulsive weights with
 and without crash stop, slower and further-looking designs, evasive designs (COLREGs evasion
 with passing distances 300-500 m, early and bold alterations) and a slow, evasive, crash-stop
-one. ``save-odd design --designs`` does not read it yet: it is the list the study should
-evaluate (see docs/maritime.md)."""
+one: the maritime domain's ``portfolio``, the designs ``--designs auto`` studies (see
+docs/maritime.md)."""
 
 STRESS_PERTURBATIONS: tuple[tuple[str, ...], ...] = (
     ("speedup:1.5@0",),
@@ -64,7 +64,7 @@ STRESS_PERTURBATIONS: tuple[tuple[str, ...], ...] = (
 )
 """Held-out stress worlds for the design study (never a deployment drift of the protocol:
 no ``speedup:2``, no ``crowd:6``, no ``reckless``), so that rows of dense, fast traffic have
-design-time data."""
+design-time data: the maritime domain's ``stress_worlds``."""
 
 
 def sampled_controllers(

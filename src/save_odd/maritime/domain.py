@@ -15,6 +15,7 @@ from save_odd.domain.simulated import SimulatedDomain
 from save_odd.errors import ScenarioError
 from save_odd.maritime.controller import ControllerDesign
 from save_odd.maritime.deploy import DEFAULT_MITIGATION, DEPLOY_MITIGATIONS, FleetSystem
+from save_odd.maritime.designs import SEAMAN_PORTFOLIO, STRESS_PERTURBATIONS
 from save_odd.maritime.geometry import FAILURE_NAMES
 from save_odd.maritime.manoeuvres import MANOEUVRES
 from save_odd.maritime.perturbations import DEFAULT_PERTURBATIONS
@@ -92,6 +93,11 @@ class MaritimeSimulator:
         """Seconds per step."""
         return float(self.sim.dt)
 
+    @property
+    def progress_m(self) -> NDArray[np.float64]:
+        """Metres each episode's MASS has come closer to its goal so far."""
+        return np.asarray(self.sim.progress_m, dtype=np.float64)
+
     def reset(self, *, seed: int | None = None) -> FleetStep:
         """Start every episode (seeded: the same seed gives the same episodes)."""
         return fleet_step(self.sim.reset(seed=seed))
@@ -123,6 +129,8 @@ class MaritimeDomain(SimulatedDomain):
     default_design: str = "1,1,1"
     default_properties: tuple[str, ...] = PAPER_PROPERTIES
     default_lookahead_s: float = MARITIME_LOOKAHEAD_S
+    portfolio: tuple[str, ...] = SEAMAN_PORTFOLIO
+    stress_worlds: tuple[tuple[str, ...], ...] = STRESS_PERTURBATIONS
     trace_batch = 256
     max_episodes = MAX_EPISODES
     fleet_class = FleetSystem

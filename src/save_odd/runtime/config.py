@@ -65,7 +65,12 @@ class RuntimeConfig(BaseModel):
             ``ttc=short``): the online model labels them ``precursor`` (:data:`PRECURSOR`), so
             a property such as ``P<0.5 [ F<=20 "precursor" ]`` lets the loop adapt on
             near-miss evidence before the first failure. Empty: no such label.
-        twin_episodes: Episodes the twin simulates per candidate and world.
+        dwell_s: Hysteresis of the controller switch: after a switch, Plan keeps the new
+            controller for at least this many seconds of observation time (it may still block
+            situations); 0: a switch may follow a switch at once.
+        twin_episodes: Episodes the twin simulates per candidate and world (the simulators
+            step episodes together, so more and shorter episodes cost less time for the
+            same evidence).
         twin_steps: Steps of each twin episode (None: the scenario's horizon).
         max_sinks: Most situations that synthesis may block (sinks in the model).
         seed: Seed of the (only) random choice: ties in controller selection.
@@ -90,8 +95,9 @@ class RuntimeConfig(BaseModel):
     half_life_s: float | None = Field(default=DEFAULT_HALF_LIFE_S, gt=0.0, allow_inf_nan=False)
     selection: SelectionMethod = "point"
     precursor: tuple[str, ...] = ()
-    twin_episodes: int = Field(default=8, ge=1, le=10_000)
-    twin_steps: int | None = Field(default=None, ge=1, le=1_000_000)
+    dwell_s: float = Field(default=0.0, ge=0.0, allow_inf_nan=False)
+    twin_episodes: int = Field(default=32, ge=1, le=10_000)
+    twin_steps: int | None = Field(default=150, ge=1, le=1_000_000)
     max_sinks: int = Field(default=4, ge=0)
     seed: int = 0
     engine: Literal["native", "storm"] = "native"

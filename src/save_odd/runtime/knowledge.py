@@ -104,6 +104,7 @@ class LoopState:
         tried: ``situation|prop,prop`` triggers planned for since ``blocked`` last changed.
         prev: Last situation of each stream (None after a failure or an out-of-ODD reading).
         transitions: Transitions counted so far.
+        switched_t: When the controller last changed (None: never), for the dwell.
     """
 
     last_seq: int = 0
@@ -114,6 +115,7 @@ class LoopState:
     tried: tuple[str, ...] = ()
     prev: dict[int, str | None] = field(default_factory=dict)
     transitions: int = 0
+    switched_t: float | None = None
 
     def meta(self) -> dict[str, str]:
         """The ``meta`` rows (JSON values)."""
@@ -125,6 +127,7 @@ class LoopState:
             "violated": json.dumps(list(self.violated)),
             "tried": json.dumps(list(self.tried)),
             "transitions": json.dumps(self.transitions),
+            "switched_t": json.dumps(self.switched_t),
         }
 
 
@@ -266,6 +269,7 @@ class Knowledge:
                 violated=tuple(json.loads(meta["violated"])),
                 tried=tuple(json.loads(meta["tried"])),
                 transitions=int(json.loads(meta["transitions"])),
+                switched_t=json.loads(meta.get("switched_t", "null")),
                 prev=dict(conn.execute("SELECT stream, prev FROM streams").fetchall()),
             )
         except (KeyError, ValueError, TypeError) as exc:

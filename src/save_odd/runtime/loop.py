@@ -361,7 +361,7 @@ class MapeLoop:
                 unsunk = checked.unsunk_violated(counted.current, self.config.properties)
                 if not_kept:  # a block was not kept: escalate (runtime/sinks.py)
                     plan = self.planner.escalate(
-                        st, not_kept, counted.current, self._candidate_evidence() or {}
+                        st, not_kept, counted.current, self._candidate_evidence() or {}, now=obs.t
                     )
                     ledger.unkeepable.update(not_kept)
                 elif self.planner.needed(analysis, st):  # Plan
@@ -373,6 +373,7 @@ class MapeLoop:
                         st,
                         self._candidate_evidence(),
                         ledger.unkeepable,
+                        now=obs.t,
                     )
                 if plan is not None and plan.kind == "adapt":
                     stale = forced = True  # the blocked situations change the checked model
@@ -473,7 +474,9 @@ def _outcome(
             kind = "recovered"
     if plan is not None:
         kind, controller, blocked, tried = plan.kind, plan.controller, plan.blocked, plan.tried
+    switched = st.switched_t if controller == st.controller else first.t
     new = LoopState(
+        switched_t=switched,
         last_seq=first.seq,
         last_t=first.t,
         controller=controller,

@@ -80,6 +80,7 @@ class Planner:
         aggregation: How violation degrees become criticality.
         selection: ``point``, ``robust`` or ``twin`` (:class:`RuntimeConfig`).
         twin: The twin's candidates (``twin`` selection; without one, ``robust``).
+        dwell_s: After a switch the controller is kept this long (observation seconds).
     """
 
     properties: tuple[str, ...]
@@ -91,6 +92,7 @@ class Planner:
     aggregation: Aggregation = "max"
     selection: SelectionMethod = "point"
     twin: CandidateSource | None = field(default=None, repr=False, compare=False)
+    dwell_s: float = 0.0
 
     @classmethod
     def from_config(
@@ -112,7 +114,27 @@ class Planner:
             config.aggregation,
             config.selection,
             twin,
+            config.dwell_s,
         )
+
+    def dwelling(self, state: LoopState, now: float | None) -> bool:
+        """Whether the controller in force was switched to less than :attr:`dwell_s` ago."""
+        if self.dwell_s <= 0 or now is None or state.switched_t is None:
+            return False
+        return now - state.switched_t < self.dwell_s
+
+    def _held(self, state: LoopState, selection: dict[str, Any], now: float | None) -> str | None:
+        """The controller after ``selection``: its choice, unless the dwell holds it.
+
+        A held choice is marked ``selection["held"]``.
+        """
+        choice = selection["choice"]
+        if choice is None or choice == state.controller:
+            return state.controller
+        if self.dwelling(state, now):
+            selection["held"] = True
+            return state.controller
+        return str(choice)
 
     def judged(self, evidence: Mapping[str, AugmentedSCG]) -> tuple[dict[str, AugmentedSCG], str]:
         """The models every candidate is judged on, and the method that judges them.
@@ -149,7 +171,12 @@ class Planner:
             sel = select_robust(sunk, props, current=current, seed=self.seed, in_force=in_force)
         else:
             sel = select(
-                sunk, props, current=current, seed=self.seed, method=CheckMethod(engine=self.engine)
+                sunk,
+                props,
+                current=current,
+                seed=self.seed,
+                method=CheckMethod(engine=self.engine),
+                in_force=in_force,
             )
         return {**sel.to_dict(), "method": how}
 
@@ -166,6 +193,8 @@ class Planner:
         state: LoopState,
         evidence: Mapping[str, AugmentedSCG] | None = None,
         unkeepable: Collection[str] = (),
+        *,
+        now: float | None = None,
     ) -> Plan | None:
         """Plan for the analysis's trigger, unless it has nothing to plan for.
 
@@ -177,6 +206,7 @@ class Planner:
             evidence: Each candidate's own online SCG (None: the pre-deployment SCGs, the
                 one in force replaced by ``online``).
             unkeepable: Situations never to block again (their block was not kept).
+            now: Observation time of the trigger (the dwell, :meth:`dwelling`).
 
         Returns:
             None when the current situation violates nothing or its trigger was already
@@ -206,8 +236,7 @@ class Planner:
                 else {n: online if n == in_force else c for n, c in self.candidates.items()}
             )
             selection = self.choose(own, blocked, current, in_force)
-            if selection["choice"] is not None:
-                controller = selection["choice"]
+            controller = self._held(state, selection, now)
         if blocked != state.blocked or controller != state.controller:
             return Plan("adapt", controller, blocked, (trigger,), synth.to_dict(), selection)
         return Plan(
@@ -225,6 +254,8 @@ class Planner:
         not_kept: tuple[str, ...],
         current: str,
         evidence: Mapping[str, AugmentedSCG],
+        *,
+        now: float | None = None,
     ) -> Plan:
         """A block was not kept (a failure out of a blocked situation): escalate, one rule.
 
@@ -237,6 +268,7 @@ class Planner:
             not_kept: The blocked situations failures came out of.
             current: The current situation.
             evidence: Each candidate's own online SCG (without sinks).
+            now: Observation time (the dwell, :meth:`dwelling`).
         """
         lifted = tuple(s for s in state.blocked if s not in not_kept)
         controller = state.controller
@@ -244,8 +276,7 @@ class Planner:
         if self.candidates and evidence:
             in_force = controller if controller is not None else self.initial_controller
             selection = self.choose(evidence, lifted, current, in_force)
-            if selection["choice"] is not None:
-                controller = selection["choice"]
+            controller = self._held(state, selection, now)
         reason = "block not kept: " + ", ".join(not_kept) + " lifted"
         if controller != state.controller:
             reason += f"; controller {controller}"
