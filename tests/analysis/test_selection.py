@@ -171,3 +171,31 @@ def test_the_most_cautious_design() -> None:
         )
         == "y"
     )
+
+
+def test_tied_admissible_candidates_keep_the_one_in_force() -> None:
+    """Equal candidates: the one in force stays whatever the seed (no switch on no difference)."""
+    from save_odd.analysis import select
+
+    c = np.array([[300.0, 5, 5, 0], [5, 300, 5, 0], [5, 5, 300, 0], [0, 0, 0, 0]])
+    models = {"a": _counted(c), "b": _counted(c), "c": _counted(c)}
+    for seed in range(6):
+        for in_force in models:
+            sel = select(models, _ROBUST_PROPS, current="s1", seed=seed, in_force=in_force)
+            assert sel.choice == in_force and set(sel.tied) == set(models)
+
+
+@settings(max_examples=25, deadline=None)
+@given(st.sampled_from(["s1", "s2", "s3"]), st.sampled_from(["s1", "s2", "s3"]))
+def test_robust_fallback_does_not_depend_on_the_trigger_situation(first: str, second: str) -> None:
+    """With no candidate admissible, the choice judges the whole model: two triggers in
+    different situations choose alike (a fleet's one controller is not pulled to and fro)."""
+    from save_odd.analysis import select_robust
+
+    bad = np.array([[300.0, 5, 5, 40], [5, 300, 5, 0], [5, 5, 300, 0], [0, 0, 0, 0]])
+    worse = bad.copy()
+    worse[1, 3] = worse[2, 3] = 40.0
+    models = {"bad": _counted(bad), "worse": _counted(worse)}
+    a = select_robust(models, _ROBUST_PROPS, current=first, seed=0, in_force="worse")
+    b = select_robust(models, _ROBUST_PROPS, current=second, seed=0, in_force="worse")
+    assert a.choice == b.choice == "bad"

@@ -65,6 +65,39 @@ def test_design_study_on_the_toy(toy: Any, tmp_path: Path) -> None:
     assert again.to_dict() == report.to_dict()  # seeded
 
 
+def test_stress_worlds_add_traces_and_a_portfolio_replaces_the_sample(
+    toy: Any, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """``--designs auto`` studies the domain's portfolio, each design also in its stress worlds
+    (more rows learnt, the same efficiency source), and records the design-time choice."""
+    scenario = toy.read_scenario(SCENARIO)
+    plain = run_designs(toy, scenario, n_designs=1, seed=0, episodes=4, out_dir=tmp_path / "a")
+    stressed = run_designs(
+        toy,
+        scenario,
+        n_designs=1,
+        seed=0,
+        episodes=4,
+        out_dir=tmp_path / "b",
+        stress=[("push:0.9@0",), ("push:0.1@0",)],
+    )
+    assert stressed.outcomes[0].rows == 3 * plain.outcomes[0].rows
+    assert stressed.outcomes[0].stress_worlds == (("push:0.9@0",), ("push:0.1@0",))
+    labels = [d.label for d in toy.sample_designs(3, __import__("numpy").random.default_rng(5))]
+    monkeypatch.setattr(type(toy), "portfolio", tuple(labels), raising=False)
+    portfolio = auto_designs(toy, scenario, tmp_path / "auto", episodes=4)
+    data = json.loads((tmp_path / "auto" / "report.json").read_text())
+    assert [d["controller"] for d in data["designs"]] == labels
+    chosen = data["design_time"]
+    safe = [d for d in data["designs"] if d["safe"]]
+    if chosen is None:
+        assert not safe
+    else:
+        assert portfolio.initial == f"design_{chosen:02d}"
+        best = max((d["efficiency"] or 0.0) for d in safe)
+        assert (data["designs"][chosen]["efficiency"] or 0.0) == best
+
+
 def test_deployment_on_the_toy_adapts(toy: Any, tmp_path: Path) -> None:
     scenario = toy.read_scenario(SCENARIO)
     portfolio = auto_designs(toy, scenario, tmp_path / "designs", n_designs=2, episodes=8)

@@ -17,7 +17,7 @@ from save_odd.runtime import Knowledge, RuntimeConfig
 
 from .conftest import DEPLOYMENT
 
-STRICT = RuntimeConfig(properties=('P<0.0001 [ F<50 "f1" ]',), max_sinks=2)
+STRICT = RuntimeConfig(properties=('P<0.0001 [ F<50 "f1" ]',), max_sinks=4)
 
 
 @pytest.fixture(scope="module")

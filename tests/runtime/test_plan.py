@@ -82,8 +82,9 @@ def test_candidates_are_judged_with_the_new_sinks(model, risky):
     plan = planner.plan(risky, risky, analyse(risky, "s3"), LoopState())
     assert plan is not None and plan.selection is not None
     models = {"a": risky.with_sinks(plan.blocked), "b": risky.with_sinks(plan.blocked)}
-    expected = select(models, list(PROPS), current="s3", seed=0).to_dict()
+    expected = select(models, list(PROPS), current="s3", seed=0, in_force="a").to_dict()
     assert plan.selection == {**expected, "method": "point"}
+    assert plan.selection["choice"] == "a"  # tied with "b": the one in force stays
 
 
 def test_no_admissible_candidate_keeps_the_controller(risky):
@@ -111,3 +112,23 @@ def test_engines_plan_alike(risky, model, engine):
     ref = native.plan(risky, risky, analyse(risky, "s3"), LoopState())
     assert plan is not None and ref is not None
     assert (plan.kind, plan.controller, plan.blocked) == (ref.kind, ref.controller, ref.blocked)
+
+
+def test_the_dwell_holds_a_fresh_switch_but_not_an_old_one(model, risky):
+    """A controller switched to less than ``dwell_s`` ago is kept; afterwards it may change."""
+    planner = Planner(PROPS, {"a": model, "b": model}, "a", max_sinks=0, dwell_s=60.0)
+    a = analyse(risky, "s3")
+    fresh = LoopState(controller="b", switched_t=100.0)
+    held = planner.plan(risky, risky, a, fresh, now=130.0)
+    assert held is not None and held.selection is not None
+    assert held.selection["choice"] == "a" and held.selection["held"] is True
+    assert (held.kind, held.controller) == ("unresolved", "b")
+    free = planner.plan(risky, risky, a, fresh, now=160.0)
+    assert free is not None and (free.kind, free.controller) == ("adapt", "a")
+    assert planner.dwelling(fresh, 159.9) and not planner.dwelling(fresh, 160.0)
+    assert not Planner(PROPS).dwelling(fresh, 100.0)  # dwell 0: never
+
+
+def test_from_config_passes_the_dwell(model):
+    planner = Planner.from_config(RuntimeConfig(properties=PROPS, dwell_s=30.0), {"a": model})
+    assert planner.dwell_s == 30.0

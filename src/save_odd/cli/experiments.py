@@ -199,7 +199,13 @@ def _campaign_spec(
 ) -> Any:
     """The campaign of ``experiment rq2`` and ``sweep`` (auto designs made once in ``out``)."""
     from save_odd.domain.defaults import DESIGNS_FOLDER, MAX_STEPS, REPORT_FILE
-    from save_odd.domain.deploy import auto_designs, check_mitigation, deploy_config, load_portfolio
+    from save_odd.domain.deploy import (
+        auto_designs,
+        auto_summary,
+        check_mitigation,
+        deploy_config,
+        load_portfolio,
+    )
     from save_odd.domain.registry import read_domain_scenario
     from save_odd.experiments.campaign import CampaignSpec
     from save_odd.io.numbers import SEED, check_option
@@ -234,7 +240,7 @@ def _campaign_spec(
             if quiet:
                 auto_designs(dom, sc, folder, properties=config.properties)
             else:
-                status = f"designing {dom.name} controllers (auto: 4 designs x 16 episodes)"
+                status = f"designing {dom.name} controllers (auto: {auto_summary(dom)})"
                 with err_console.status(status):
                     auto_designs(dom, sc, folder, properties=config.properties)
     else:

@@ -47,6 +47,7 @@ __all__ = [
     "DeployResult",
     "Portfolio",
     "auto_designs",
+    "auto_summary",
     "cautious_design",
     "check_mitigation",
     "deploy_config",
@@ -156,7 +157,7 @@ def auto_designs(
     scenario: DomainScenario,
     out_dir: str | Path,
     *,
-    n_designs: int = AUTO_DESIGNS,
+    n_designs: int | None = None,
     episodes: int = AUTO_EPISODES,
     seed: int = 0,
     properties: Sequence[str] | None = None,
@@ -164,8 +165,9 @@ def auto_designs(
 ) -> Portfolio:
     """Run the pre-deployment design study (the scenario without perturbations).
 
-    The designs are the domain's :func:`~save_odd.domain.defaults.portfolio` (else
-    ``n_designs`` sampled), each also simulated in the domain's held-out
+    The designs are the domain's :func:`~save_odd.domain.defaults.portfolio` (``n_designs``
+    given, or a domain without one: that many sampled, by default
+    :data:`~save_odd.domain.defaults.AUTO_DESIGNS`), each also simulated in the domain's held-out
     :func:`~save_odd.domain.defaults.stress_worlds`; the design-time controller is the most
     efficient safe design (:func:`~save_odd.domain.study.design_time_choice`).
     ``properties`` default to the scenario's own (``properties:`` in its YAML), else the
@@ -175,7 +177,7 @@ def auto_designs(
         domain: The scenario's domain.
         scenario: The deployment scenario (its perturbations are dropped for the study).
         out_dir: Folder for the designs.
-        n_designs: Sampled designs (a domain without a portfolio).
+        n_designs: Sample this many designs instead of the portfolio (None: the portfolio).
         episodes: Simulated episodes per design and world.
         seed: Seed of the study.
         properties: Properties checked (default: the scenario's, else the domain's).
@@ -186,11 +188,11 @@ def auto_designs(
     """
     from save_odd.domain.study import run_designs
 
-    labels = default_portfolio(domain)
+    labels = default_portfolio(domain) if n_designs is None else ()
     run_designs(
         domain,
         scenario.without_perturbations(),
-        n_designs=n_designs,
+        n_designs=AUTO_DESIGNS if n_designs is None else n_designs,
         seed=seed,
         episodes=episodes,
         out_dir=out_dir,
@@ -200,6 +202,19 @@ def auto_designs(
         progress=progress,
     )
     return load_portfolio(domain, out_dir)
+
+
+def auto_summary(domain: Domain) -> str:
+    """What :func:`auto_designs` studies, in words (a progress line).
+
+    >>> class D: portfolio = ("a", "b"); stress_worlds = (("x",),)
+    >>> auto_summary(D())
+    '2 designs x 16 episodes, in 2 worlds'
+    """
+    labels = default_portfolio(domain)
+    n = len(labels) if labels else AUTO_DESIGNS
+    worlds = 1 + len(stress_worlds(domain))
+    return f"{n} designs x {AUTO_EPISODES} episodes, in {worlds} world{'s' if worlds > 1 else ''}"
 
 
 def scenario_perturbations(
