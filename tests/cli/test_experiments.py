@@ -98,6 +98,8 @@ def test_seeds_is_the_deprecated_spelling_of_ships(
         (["sweep", "--strengths", "1,x"], "--strengths must be comma-separated numbers"),
         (["sweep", "--strengths", "1,1"], "strengths repeat"),
         (["sweep", "--perturbation", "warp"], "sweep: perturbation"),
+        (["sweep", "--at", "600"], "--at 600: the swept perturbation starts at or after"),
+        (["sweep", "--at", "30", "--steps", "20"], "horizon of 20 s"),
     ],
 )
 def test_bad_options_are_one_line(
@@ -111,6 +113,15 @@ def test_bad_options_are_one_line(
     assert run_app([*argv, *base]) == 2
     line = _one_line(capsys.readouterr().err)
     assert line.startswith("error: ") and message in line
+
+
+def test_a_sweep_past_the_horizon_is_refused_before_any_design(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """With ``--designs auto`` nothing is designed or run: the refusal comes first."""
+    assert run_app(["sweep", "--at", "9999", "--out", str(tmp_path / "o")]) == 2
+    assert "horizon" in _one_line(capsys.readouterr().err)
+    assert not (tmp_path / "o").exists()
 
 
 def test_scheduler_without_distributed_is_one_line(

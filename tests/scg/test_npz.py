@@ -304,6 +304,22 @@ def test_unreadable_files(tmp_path: Path, content: bytes | None, expected: str) 
     assert "\n" not in str(info.value)
 
 
+def test_an_archive_that_decompresses_past_the_limit_is_refused(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """A small compressed file may unpack to anything: its members' sizes are checked first."""
+    import save_odd.scg.npz as npz
+
+    path = tmp_path / "m.npz"
+    with path.open("wb") as fh:
+        np.savez_compressed(fh, header=np.frombuffer(b"{}", dtype=np.uint8), m=np.zeros(10_000))
+    assert path.stat().st_size < 2_000
+    monkeypatch.setattr(npz, "DATA_LIMIT", 2_000)
+    with pytest.raises(ScgFormatError, match=r"m\.npz: its arrays decompress to \d+ bytes") as info:
+        AugmentedSCG.load(path)
+    assert "\n" not in str(info.value)
+
+
 def test_header_must_be_a_json_object(tmp_path: Path) -> None:
     path = tmp_path / "m.npz"
     with path.open("wb") as fh:

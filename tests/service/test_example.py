@@ -28,9 +28,9 @@ def test_the_example_over_http_decides_as_deploy_in_process(designs, tmp_path):
     portfolio = load_portfolio(MARITIME, designs)
     perts = deploy_perturbations(MARITIME, sc)
     seeds, steps = 3, 250
-    config = deploy_config(
-        MARITIME, sc, properties=STRICT
-    )  # as `serve` builds it: one check a step
+    # as `serve` builds it (one check a step), but robust: a service is sent observations, not
+    # the world quantities a twin needs, so its twin selection falls back to robust selection
+    config = deploy_config(MARITIME, sc, properties=STRICT, selection="robust")
     assert config.check_every == sc.time_step_s
     local = run_deploy(
         MARITIME,

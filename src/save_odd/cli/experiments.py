@@ -469,13 +469,14 @@ def sweep_command(
     """
     from save_odd.experiments.campaign import folder_lock
     from save_odd.experiments.executor import default_workers
-    from save_odd.experiments.sweep import run_sweep
+    from save_odd.experiments.sweep import check_sweep_start, run_sweep
     from save_odd.io.numbers import check_option
 
     ships = ships_from(ships, seeds, 20)
     check_option(replicates, "--replicates", ge=1, integer=True)
     check_option(at, "--at", ge=0)
     grid = _strength_grid(strengths)
+    check_sweep_start(deployment, at, steps)  # before any design is made or replicate run
     executor = executor_from(workers, scheduler, default=default_workers())
     with folder_lock(out):  # the sweep's root: its auto designs and every strength's folder
         spec = _campaign_spec(

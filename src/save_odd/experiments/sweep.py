@@ -13,7 +13,7 @@ from save_odd.experiments.campaign import CampaignSpec, run_campaigns
 from save_odd.experiments.executor import Executor
 from save_odd.experiments.rq2 import summarise_replicates
 
-__all__ = ["SWEEP_FILE", "point_folder", "run_sweep", "sweep_specs"]
+__all__ = ["SWEEP_FILE", "check_sweep_start", "point_folder", "run_sweep", "sweep_specs"]
 
 SWEEP_FILE = "sweep.json"
 """The sweep summary in the run folder (with ``sweep.png``)."""
@@ -22,6 +22,25 @@ SWEEP_FILE = "sweep.json"
 def point_folder(out: Path, name: str, strength: float) -> Path:
     """The run folder of one strength (``out/points/speedup-1.5``)."""
     return out / "points" / f"{name}-{strength:g}"
+
+
+def check_sweep_start(scenario: str | Path, at_s: float, steps: int | None = None) -> None:
+    """Refuse a sweep whose perturbation starts at or after the horizon (it would never act).
+
+    ``steps`` is the campaign's ``--steps`` (None: the scenario's horizon).
+
+    Raises:
+        ExperimentError: ``at_s`` is not before the horizon.
+    """
+    from save_odd.domain.registry import get_domain, scenario_domain
+
+    sc = get_domain(scenario_domain(str(scenario))).read_scenario(Path(scenario))
+    horizon = (sc.steps if steps is None else int(steps)) * float(sc.time_step_s)
+    if not at_s < horizon:
+        raise ExperimentError(
+            f"--at {at_s:g}: the swept perturbation starts at or after the horizon of "
+            f"{horizon:g} s, so it would never act"
+        )
 
 
 def sweep_specs(
@@ -41,6 +60,7 @@ def sweep_specs(
         raise ExperimentError("a sweep needs at least one strength")
     if len(set(strengths)) != len(strengths):
         raise ExperimentError(f"sweep strengths repeat: {', '.join(f'{s:g}' for s in strengths)}")
+    check_sweep_start(base.scenario, at_s, base.steps)
     parse_perturbation = get_domain(scenario_domain(base.scenario)).parse_perturbation
     kept = tuple(p for p in base.perturbations if p.split(":", 1)[0] != name)
     specs = []

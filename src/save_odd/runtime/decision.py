@@ -8,7 +8,9 @@ from typing import Any, Literal, TypeAlias
 
 __all__ = ["Decision", "DecisionKind"]
 
-DecisionKind: TypeAlias = Literal["keep", "adapt", "unresolved", "recovered", "reject", "replay"]
+DecisionKind: TypeAlias = Literal[
+    "keep", "adapt", "unresolved", "recovered", "reject", "replay", "conflict", "out_of_order"
+]
 
 
 @dataclass(frozen=True)
@@ -22,7 +24,10 @@ class Decision:
         kind: ``keep`` (nothing to do), ``adapt`` (new controller or blocked situations
             applied), ``unresolved`` (a violation that planning could not reduce), ``recovered``
             (a property detected violated holds again in every situation), ``reject`` (a bad
-            observation), ``replay`` (a sequence number already processed).
+            observation), ``replay`` (a sequence number already processed), and two the
+            service answers before the loop sees the observation: ``conflict`` (a sequence
+            number already received with other content) and ``out_of_order`` (older than its
+            stream's last).
         situation: The current situation (None out of the ODD or when rejected).
         controller: The controller in force after the decision.
         blocked: The blocked situations after the decision.

@@ -93,6 +93,13 @@ class NpzArrays:
         if not isinstance(self._file, np.lib.npyio.NpzFile):
             raise ScgFormatError(f"{path}: not an .npz archive (a single .npy array)")
         self.names = frozenset(self._file.files)
+        unpacked = sum(info.file_size for info in self._file.zip.infolist())
+        if unpacked > DATA_LIMIT:  # a small archive may decompress to anything
+            self.close()
+            raise ScgFormatError(
+                f"{path}: its arrays decompress to {unpacked} bytes, more than the "
+                f"{DATA_LIMIT} allowed"
+            )
         try:
             raw = self.array(HEADER, kind="u", ndim=1)
             value = json.loads(bytes(raw.astype(np.uint8)).decode("utf-8"))

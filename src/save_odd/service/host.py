@@ -9,7 +9,7 @@ import time
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field, replace
 from pathlib import Path
-from typing import Any, cast
+from typing import Any
 
 from save_odd.engine import CheckResult
 from save_odd.odd import ODD
@@ -188,12 +188,12 @@ class LoopHost:
         """The answer to an observation the loop must not see (None: it may, or a replay)."""
         st = self.loop.state
 
-        def status(kind: str, reason: str) -> Decision:
+        def status(kind: DecisionKind, reason: str) -> Decision:
             return Decision(
                 obs.seq,
                 obs.t,
                 obs.stream,
-                cast("DecisionKind", kind),
+                kind,
                 controller=st.controller,
                 blocked=st.blocked,
                 reason=reason,
