@@ -93,7 +93,8 @@ class NpzArrays:
         if not isinstance(self._file, np.lib.npyio.NpzFile):
             raise ScgFormatError(f"{path}: not an .npz archive (a single .npy array)")
         self.names = frozenset(self._file.files)
-        unpacked = sum(info.file_size for info in self._file.zip.infolist())
+        archive = self._file.zip
+        unpacked = 0 if archive is None else sum(int(i.file_size) for i in archive.infolist())
         if unpacked > DATA_LIMIT:  # a small archive may decompress to anything
             self.close()
             raise ScgFormatError(
