@@ -462,11 +462,11 @@ def deploy(
 def _portfolio(dom: Domain, sc: DomainScenario, designs: str, out: Path, properties: Any) -> Any:
     """The designs ``deploy`` switches between: a ``design`` folder, or ``auto`` made in ``out``."""
     from save_odd.domain.defaults import DESIGNS_FOLDER
-    from save_odd.domain.deploy import auto_designs, load_portfolio
+    from save_odd.domain.deploy import auto_designs, auto_summary, load_portfolio
 
     if designs != "auto":
         return load_portfolio(dom, designs)
-    with err_console.status(f"designing {dom.name} controllers (auto: 4 designs x 16 episodes)"):
+    with err_console.status(f"designing {dom.name} controllers (auto: {auto_summary(dom)})"):
         return auto_designs(dom, sc, out / DESIGNS_FOLDER, properties=properties)
 
 

@@ -44,7 +44,7 @@ def build_setup(
         The setup :func:`~save_odd.service.create_app` opens.
     """
     from save_odd.domain.defaults import DESIGNS_FOLDER, REPORT_FILE
-    from save_odd.domain.deploy import auto_designs, deploy_config, load_portfolio
+    from save_odd.domain.deploy import auto_designs, auto_summary, deploy_config, load_portfolio
     from save_odd.domain.registry import read_domain_scenario
     from save_odd.odd import ODD
     from save_odd.service import ServiceSetup
@@ -63,7 +63,7 @@ def build_setup(
         if (folder / REPORT_FILE).is_file():
             portfolio = load_portfolio(dom, folder)
         else:
-            status = f"designing {dom.name} controllers (auto: 4 designs x 16 episodes)"
+            status = f"designing {dom.name} controllers (auto: {auto_summary(dom)})"
             with err_console.status(status):
                 portfolio = auto_designs(dom, sc, folder, properties=config.properties)
     else:
