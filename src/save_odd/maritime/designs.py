@@ -20,6 +20,7 @@ from save_odd.domain.study import (
 )
 from save_odd.maritime.controller import ControllerDesign
 from save_odd.maritime.perturbations import Perturbation
+from save_odd.maritime.portfolio import SEAMAN_PORTFOLIO, STRESS_PERTURBATIONS
 from save_odd.maritime.scenario import Scenario
 
 __all__ = [
@@ -35,36 +36,6 @@ __all__ = [
     "sampled_controllers",
     "write_report",
 ]
-
-SEAMAN_PORTFOLIO: tuple[str, ...] = (
-    "1.911,0.8094,0.1229",
-    "0.5,0.5,2",
-    "1,1,1",
-    "3,3,0.1",
-    "3,3,0.1,crash",
-    "1.911,0.8094,0.1229,speed=0.6",
-    "2,2,0.5,speed=0.7,look=120",
-    "1.911,0.8094,0.1229,cpa=300,early=120",
-    "1,1,1,speed=0.8,cpa=300,early=120",
-    "3,3,0.1,cpa=500,early=300,bold=45",
-    "3,3,0.1,crash,speed=0.6,cpa=500,early=300,bold=45",
-)
-"""A portfolio spanning the seaman's design space (labels of
-:class:`~save_odd.maritime.controller.ControllerDesign`), from efficient to cautious: the
-campaigns' design-time controller, a goal-seeker, the default, the most repulsive weights with
-and without crash stop, slower and further-looking designs, evasive designs (COLREGs evasion
-with passing distances 300-500 m, early and bold alterations) and a slow, evasive, crash-stop
-one: the maritime domain's ``portfolio``, the designs ``--designs auto`` studies (see
-docs/maritime.md)."""
-
-STRESS_PERTURBATIONS: tuple[tuple[str, ...], ...] = (
-    ("speedup:1.5@0",),
-    ("crowd:4@0",),
-    ("speedup:3@0", "crowd:3@0"),
-)
-"""Held-out stress worlds for the design study (never a deployment drift of the protocol:
-no ``speedup:2``, no ``crowd:6``, no ``reckless``), so that rows of dense, fast traffic have
-design-time data: the maritime domain's ``stress_worlds``."""
 
 
 def sampled_controllers(

@@ -15,11 +15,11 @@ from save_odd.domain.simulated import SimulatedDomain
 from save_odd.errors import ScenarioError
 from save_odd.maritime.controller import ControllerDesign
 from save_odd.maritime.deploy import DEFAULT_MITIGATION, DEPLOY_MITIGATIONS, FleetSystem
-from save_odd.maritime.designs import SEAMAN_PORTFOLIO, STRESS_PERTURBATIONS
 from save_odd.maritime.geometry import FAILURE_NAMES
 from save_odd.maritime.manoeuvres import MANOEUVRES
 from save_odd.maritime.perturbations import DEFAULT_PERTURBATIONS
 from save_odd.maritime.perturbations import Perturbation as MaritimePerturbation
+from save_odd.maritime.portfolio import SEAMAN_PORTFOLIO, STRESS_PERTURBATIONS
 from save_odd.maritime.scenario import Scenario
 from save_odd.maritime.simulator import MAX_EPISODES
 from save_odd.maritime.steps import MaritimeStep, fleet_step
