@@ -79,8 +79,8 @@ DEPLOY_SELECTION: SelectionMethod = "twin"
 """A deployment's selection method (``point``, ``robust``, ``twin``: :class:`RuntimeConfig`).
 The twin judges every candidate on the same evidence (simulated in the world the Monitor saw);
 ``robust`` judges the one in force on the drifted world and the others on their design-time
-data, which in the maritime pilot of docs/campaigns.md switched to the designs the study
-found least safe."""
+data: on 20 replicates of the paper drift it had +0.18 failures per ship-episode against the
+twin (docs/campaigns.md, "robust against twin selection")."""
 
 DEPLOY_DWELL_S = 60.0
 """A deployment's controller dwell (:attr:`RuntimeConfig.dwell_s`): a fleet shares one
