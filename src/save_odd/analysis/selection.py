@@ -195,13 +195,14 @@ def select_robust(
     Each candidate is checked robustly (:func:`~save_odd.engine.robust.checked`, worst case
     over the Clopper-Pearson intervals of its counts at ``confidence``; a row never visited
     is ``[0, 1]``, never evidence of safety). Candidates admissible in the worst case are
-    chosen among as :func:`select` does (least worst-case escape, a tie kept with ``in_force``
-    when it is among them, else broken at random with ``seed``). When none is, the candidate
-    with the fewest worst-case violated (situation, property) pairs over the whole model, then
-    the least worst-case criticality anywhere, is chosen only if it is strictly better than ``in_force`` (which is kept otherwise: no switch
-    on no evidence). The fallback judges the whole model, not the situation of the trigger: a
-    fleet with one controller for every ship would otherwise be pulled to and fro by ships in
-    different situations. The figures are those of the worst case.
+    chosen among as :func:`select` does (least worst-case escape, a tie kept with
+    ``in_force`` when it is among them, else broken at random with ``seed``). When none is,
+    the candidate with the fewest worst-case violated (situation, property) pairs over the
+    whole model, then the least worst-case criticality anywhere, is chosen only if it is
+    strictly better than ``in_force`` (which is kept otherwise: no switch on no evidence).
+    The fallback judges the whole model, not the situation of the trigger: a fleet with one
+    controller for every ship would otherwise be pulled to and fro by ships in different
+    situations. The figures are those of the worst case.
 
     Raises:
         OptionError: No candidates, or candidates of different states.
