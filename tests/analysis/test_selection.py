@@ -8,7 +8,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from save_odd import AugmentedSCG, SaveOddError
-from save_odd.analysis import escape_property, select
+from save_odd.analysis import RISK_MARGIN, escape_property, risk, select
 from save_odd.engine import normalise_properties
 
 
@@ -199,3 +199,72 @@ def test_robust_fallback_does_not_depend_on_the_trigger_situation(first: str, se
     a = select_robust(models, _ROBUST_PROPS, current=first, seed=0, in_force="worse")
     b = select_robust(models, _ROBUST_PROPS, current=second, seed=0, in_force="worse")
     assert a.choice == b.choice == "bad"
+
+
+def counted(p_escape: float, p_fail: float, visits: float = 1000.0) -> AugmentedSCG:
+    """:func:`model` from counts (``visits`` transitions out of s1), so it has occupancy."""
+    row = [visits * (1 - p_escape - p_fail), visits * p_escape, visits * p_fail]
+    return AugmentedSCG.from_counts(
+        [row, [visits / 2, visits / 2, 0.0], [0, 0, 0]],
+        situations=["s1", "s2"],
+        failures=["f1"],
+        estimator="mle",
+        labels={"out_of_odd": ["s2"]},
+    )
+
+
+@settings(deadline=None, max_examples=40)
+@given(
+    st.floats(0.0, 0.3),
+    st.floats(0.0, 0.3),
+    st.floats(0.05, 0.95),
+)
+def test_risk_is_the_visit_weighted_fraction_of_the_bound(
+    p_escape: float, p_fail: float, bound: float
+) -> None:
+    """The one-step property makes the values exact: f1 is reached in one step from s1 only."""
+    scg = counted(p_escape, p_fail)
+    visits = np.array([1000.0, 1000.0])  # the counts' row sums
+    expected = float(visits @ np.array([p_fail, 0.0]) / visits.sum()) / bound
+    assert risk(scg, [f'P<={bound} [ X "f1" ]']) == pytest.approx(expected, abs=1e-12)
+    lower = risk(scg, [f'P>={bound} [ X !"f1" ]'])  # the same requirement written from below
+    assert lower == pytest.approx(p_fail / 2 / (1 - bound), abs=1e-12)
+
+
+def test_risk_without_counts_weighs_situations_alike_and_ignores_queries() -> None:
+    scg = model(0.0, 0.2)  # from probabilities: no counts
+    assert risk(scg, ['P<=0.5 [ X "f1" ]']) == pytest.approx((0.2 + 0.0) / 2 / 0.5)
+    assert risk(scg, ['P=? [ X "f1" ]']) == 0.0
+
+
+def test_ranking_by_risk_prefers_the_safer_admissible_candidate() -> None:
+    """Both admissible; the escape rule takes the one that fails more, the risk rule not."""
+    cands = {"stays_fails": counted(0.01, 0.04), "leaves_safe": counted(0.05, 0.001)}
+    props = ['P<=0.5 [ F<=10 "f1" ]']
+    assert select(cands, props, current="s1", seed=0).choice == "stays_fails"
+    risks = {n: risk(m, props) for n, m in cands.items()}
+    chosen = select(cands, props, current="s1", seed=0, risks=risks)
+    assert chosen.choice == "leaves_safe"
+    figures = {c.name: c for c in chosen.candidates}
+    assert figures["leaves_safe"].risk == pytest.approx(risks["leaves_safe"])
+
+
+def test_risks_within_the_margin_keep_the_one_in_force_else_the_escape_rule() -> None:
+    cands = {"a": counted(0.01, 0.001), "b": counted(0.05, 0.001)}
+    near = {"a": 0.100, "b": 0.100 * (1 + RISK_MARGIN / 2)}
+    assert select(cands, PROPS, current="s1", seed=0, risks=near).choice == "a"  # least escape
+    kept = select(cands, PROPS, current="s1", seed=0, risks=near, in_force="b")
+    assert kept.choice == "b"  # within the margin: no switch
+    far = {"a": 0.100, "b": 0.100 * (1 + 2 * RISK_MARGIN)}
+    assert select(cands, PROPS, current="s1", seed=0, risks=far, in_force="b").choice == "a"
+
+
+def test_with_risks_the_least_risky_is_chosen_when_none_is_admissible() -> None:
+    cands = {"bad": counted(0.0, 0.55), "worse": counted(0.0, 0.9)}
+    props = ['P<0.5 [ X "f1" ]']
+    assert select(cands, props, current="s1", seed=0).choice is None
+    risks = {n: risk(m, props) for n, m in cands.items()}
+    assert risks["bad"] == pytest.approx(0.55) and risks["worse"] == pytest.approx(0.9)
+    chosen = select(cands, props, current="s1", seed=0, risks=risks, in_force="worse")
+    assert chosen.choice == "bad"
+    assert not any(c.admissible for c in chosen.candidates)

@@ -14,7 +14,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from save_odd.domain import registry
-from save_odd.domain.deploy import auto_designs, deploy_config, run_deploy
+from save_odd.domain.deploy import DEPLOY_RANK, auto_designs, deploy_config, run_deploy
 from save_odd.domain.twin import Twin, WorldMeans, WorldModel, twin_counts
 from save_odd.odd import ODD
 from save_odd.runtime import RuntimeConfig, runtime_estimator
@@ -131,6 +131,10 @@ def test_deployment_with_each_selection(toy: Any, tmp_path: Path, selection: str
     result = run_deploy(toy, scenario, portfolio, tmp_path / "run", seeds=4, config=config)
     save = result.metrics["save"]
     assert result.metrics["config"]["selection"] == selection
+    assert result.metrics["config"]["rank"] == DEPLOY_RANK == "risk"
+    ranked = [d.selection for d in result.save.decisions if d.selection is not None]
+    assert all(sel["rank"] == "risk" for sel in ranked)
+    assert all(c["risk"] is not None for sel in ranked for c in sel["candidates"])
     assert save["progress"] > 0 and "sinks" in save
     assert set(save["sinks"]) >= {"blocked_s", "blocked_failures", "unkeepable"}
     methods = {d.selection["method"] for d in result.save.decisions if d.selection is not None}

@@ -2,10 +2,11 @@ from __future__ import annotations
 
 import pytest
 
-from save_odd.analysis import select, synthesise
+from save_odd.analysis import risk, select, synthesise
 from save_odd.runtime import Analyser, LoopState, Plan, Planner, RuntimeConfig
+from save_odd.scg import AugmentedSCG
 
-from .conftest import PROPS
+from .conftest import PROPS, risky_counts
 
 
 def analyse(scg, current, props=PROPS):
@@ -63,7 +64,7 @@ def test_selection_judges_the_controller_in_force_by_the_online_model(model, ris
     plan = planner.plan(risky, risky, analyse(risky, "s3"), LoopState())
     assert plan is not None and plan.selection is not None
     expected = select({"a": risky, "b": model}, list(PROPS), current="s3", seed=3)
-    assert plan.selection == {**expected.to_dict(), "method": "point"}
+    assert plan.selection == {**expected.to_dict(), "method": "point", "rank": "escape"}
     assert plan.selection["choice"] == "b" and plan.controller == "b"
     assert plan.kind == "adapt" and plan.blocked == ()  # a new controller is an adaptation
     figures = {c["name"]: c for c in plan.selection["candidates"]}
@@ -83,8 +84,33 @@ def test_candidates_are_judged_with_the_new_sinks(model, risky):
     assert plan is not None and plan.selection is not None
     models = {"a": risky.with_sinks(plan.blocked), "b": risky.with_sinks(plan.blocked)}
     expected = select(models, list(PROPS), current="s3", seed=0, in_force="a").to_dict()
-    assert plan.selection == {**expected, "method": "point"}
+    assert plan.selection == {**expected, "method": "point", "rank": "escape"}
     assert plan.selection["choice"] == "a"  # tied with "b": the one in force stays
+
+
+def test_risk_rank_takes_each_risk_on_the_model_without_the_sinks(model, risky):
+    """s3 fails often under "b"; blocked, it hides that from the checked values, not the risk."""
+    planner = Planner(PROPS, {"a": model, "b": risky}, "a", rank="risk")
+    sel = planner.choose({"a": model, "b": risky}, ("s3",), "s1", "b")
+    figures = {c["name"]: c for c in sel["candidates"]}
+    assert figures["b"]["risk"] == pytest.approx(risk(risky, list(PROPS)))
+    assert figures["b"]["risk"] > risk(risky.with_sinks(["s3"]), list(PROPS))
+    assert sel["rank"] == "risk" and sel["choice"] == "a"  # the safer one where each goes
+
+
+def test_with_risk_rank_the_least_risky_is_taken_when_none_is_admissible(risky, odd):
+    """Both violate; "worse" fails more from s3: the one in force is left for the other."""
+    c = risky_counts()
+    c[2, 4] = 400.0
+    ids = [s.id for s in odd.situations]
+    worse = AugmentedSCG.from_counts(
+        c, situations=ids, failures=["f1"], estimator="bayes", alpha=0.1, odd=odd
+    )
+    planner = Planner(PROPS, {"bad": risky, "worse": worse}, "worse", max_sinks=0, rank="risk")
+    plan = planner.plan(worse, worse, analyse(worse, "s3"), LoopState(controller="worse"))
+    assert plan is not None and plan.selection is not None
+    assert not any(c["admissible"] for c in plan.selection["candidates"])
+    assert (plan.kind, plan.controller) == ("adapt", "bad")
 
 
 def test_no_admissible_candidate_keeps_the_controller(risky):

@@ -13,10 +13,12 @@ from save_odd.analysis.criticality import (
 from save_odd.analysis.data_needed import DataNeeded, data_needed
 from save_odd.analysis.explain import Explanation, explain
 from save_odd.analysis.selection import (
+    RISK_MARGIN,
     Candidate,
     Selection,
     escape_property,
     most_cautious,
+    risk,
     select,
     select_robust,
 )
@@ -24,6 +26,7 @@ from save_odd.analysis.synthesis import Iteration, SynthesisResult, synthesise
 
 __all__ = [
     "AGGREGATIONS",
+    "RISK_MARGIN",
     "Aggregation",
     "Candidate",
     "DataNeeded",
@@ -38,6 +41,7 @@ __all__ = [
     "explain",
     "most_cautious",
     "most_critical",
+    "risk",
     "select",
     "select_robust",
     "synthesise",

@@ -7,6 +7,7 @@ from dataclasses import dataclass, replace
 from typing import Any, cast
 
 import numpy as np
+from numpy.typing import NDArray
 
 from save_odd.engine import DEFAULT_METHOD, CheckMethod, PropertyLike, normalise_properties
 from save_odd.engine.robust import checked
@@ -14,10 +15,23 @@ from save_odd.errors import OptionError
 from save_odd.pctl.ast import Next, Property
 from save_odd.scg import AugmentedSCG
 
-__all__ = ["Candidate", "Selection", "escape_property", "most_cautious", "select", "select_robust"]
+__all__ = [
+    "RISK_MARGIN",
+    "Candidate",
+    "Selection",
+    "escape_property",
+    "most_cautious",
+    "risk",
+    "select",
+    "select_robust",
+]
 
 TIE_TOLERANCE = 1e-12
 """Escape probabilities closer than this are a tie, broken at random with the seed."""
+
+RISK_MARGIN = 0.05
+"""Risks within this fraction of the least one are a tie (then the paper's escape rule): a
+controller is not switched for a difference the twin's sampling noise could make."""
 
 
 @dataclass(frozen=True)
@@ -31,6 +45,7 @@ class Candidate:
         current_violations: properties violated from ``current``.
         escape: probability of reaching an out-of-ODD or sunk situation from ``current``.
         worst_criticality: highest criticality over the situations.
+        risk: the candidate's :func:`risk` when selection ranked by it, else None.
     """
 
     name: str
@@ -39,6 +54,7 @@ class Candidate:
     current_violations: int
     escape: float
     worst_criticality: float
+    risk: float | None = None
 
 
 @dataclass(frozen=True)
@@ -46,7 +62,8 @@ class Selection:
     """The chosen controller and the figures that justify the choice.
 
     Attributes:
-        choice: the chosen candidate's name, or None when no candidate is admissible.
+        choice: the chosen candidate's name, or None when no candidate is admissible
+            (and selection did not rank by risk).
         candidates: every candidate's figures, in input order.
         escape_property: the property whose value is minimised.
         current: the situation the choice is made from.
@@ -85,6 +102,55 @@ def escape_property(properties: Sequence[Property]) -> str:
     return f'P=? [ F{step} ("out_of_odd" | "sink") ]'
 
 
+def risk(
+    scg: AugmentedSCG,
+    properties: PropertyLike | Sequence[PropertyLike],
+    *,
+    method: CheckMethod = DEFAULT_METHOD,
+) -> float:
+    """How near its requirements the controller of ``scg`` keeps the system where it goes.
+
+    Each property's value, as a fraction of the way to its bound (``v / b`` for an upper
+    bound, ``(1 - v) / (1 - b)`` for a lower one), is averaged over the situations weighted by
+    how often ``scg``'s counts visit them (uniformly without counts), and the largest such
+    average over the properties is the risk: 1 means the requirement's bound is met on
+    average with no margin. Unlike the violations, which look at each situation alone, it
+    says how much failure probability the controller meets in the world its evidence comes
+    from; properties without a bound are left out (0 when none has one).
+
+    >>> m = AugmentedSCG.from_counts([[8, 1, 1, 0], [4, 4, 0, 2], [0, 0, 0, 0], [0, 0, 0, 0]],
+    ...     situations=["s1", "s2"], failures=["f1", "f2"], estimator="mle")
+    >>> round(risk(m, ['P<=0.5 [ X "f2" ]']), 3)  # s2 half the visits, 0.2 / 0.5 from it
+    0.2
+    """
+    props = [p for p in normalise_properties(properties) if p.bound is not None]
+    if not props:
+        return 0.0
+    values = checked(scg, props, method=method).values
+    n = scg.n_situations
+    counts = scg.counts
+    visits = (
+        np.asarray(counts.sum(axis=1), dtype=np.float64).ravel()[:n]
+        if counts is not None
+        else np.zeros(n)
+    )
+    weights = visits if visits.sum() > 0 else np.ones(n)
+    weights = weights / weights.sum()
+    worst = 0.0
+    for j, p in enumerate(props):
+        b = float(p.bound)  # type: ignore[arg-type]
+        v = values[:, j]
+        worst = max(worst, float(weights @ _use(v, b, upper=p.is_upper)))
+    return worst
+
+
+def _use(values: NDArray[np.float64], bound: float, *, upper: bool) -> NDArray[np.float64]:
+    """How much of the way to ``bound`` each value goes (the bound itself: 1)."""
+    if upper:
+        return values / bound if bound > 0 else values
+    return (1.0 - values) / (1.0 - bound) if bound < 1 else 1.0 - values
+
+
 def select(
     candidates: Mapping[str, AugmentedSCG] | Sequence[AugmentedSCG],
     properties: PropertyLike | Sequence[PropertyLike],
@@ -93,6 +159,7 @@ def select(
     seed: int | None = None,
     method: CheckMethod = DEFAULT_METHOD,
     in_force: str | None = None,
+    risks: Mapping[str, float] | None = None,
 ) -> Selection:
     """Choose a controller: no violation, then least probability of escaping from ``current``.
 
@@ -105,6 +172,13 @@ def select(
     recorded in the result, so every choice can be repeated. Every candidate is checked as
     ``method`` says; with a robust method, admissibility and the escape probability are worst
     cases over the data's intervals.
+
+    With ``risks`` (each candidate's :func:`risk`, computed by the caller on the models it
+    trusts), the admissible candidates are first narrowed to those within
+    :data:`RISK_MARGIN` of the least risk: ``in_force`` is kept when it is among them, else
+    the rule above chooses among them. When none is admissible the same is done over all
+    candidates, so the least risky one is still chosen (``choice`` is None only without
+    ``risks``).
 
     >>> a = AugmentedSCG.from_matrix([[0.9, 0.1, 0], [0.5, 0.4, 0.1], [0, 0, 1]],
     ...     states=["s1", "s2", "f1"], failures=["f1"], labels={"out_of_odd": ["s2"]})
@@ -141,9 +215,15 @@ def select(
                 current_violations=int(result.violated[i].sum()),
                 escape=float(esc),
                 worst_criticality=float(result.criticality.max()),
+                risk=None if risks is None else float(risks[name]),
             )
         )
     admissible = [c for c in figures if c.admissible]
+    if risks is not None:
+        admissible = _least_risky(admissible or figures)
+        pool = tuple(c.name for c in admissible)
+        if in_force in pool:  # within the margin of the least risk: no switch
+            return Selection(str(in_force), tuple(figures), escape, current, used, pool)
     if not admissible:
         return Selection(None, tuple(figures), escape, current, used, ())
     best = min(c.escape for c in admissible)
@@ -154,6 +234,13 @@ def select(
     else:
         choice = tied[int(rng.integers(len(tied)))] if len(tied) > 1 else tied[0]
     return Selection(choice, tuple(figures), escape, current, used, tuple(tied))
+
+
+def _least_risky(figures: Sequence[Candidate]) -> list[Candidate]:
+    """The candidates whose risk is within :data:`RISK_MARGIN` of the least."""
+    least = min(float(c.risk or 0.0) for c in figures)
+    top = least * (1.0 + RISK_MARGIN) + TIE_TOLERANCE
+    return [c for c in figures if float(c.risk or 0.0) <= top]
 
 
 def _data_model(scg: AugmentedSCG) -> AugmentedSCG:
@@ -189,6 +276,7 @@ def select_robust(
     seed: int | None = None,
     in_force: str | None = None,
     confidence: float = 0.95,
+    risks: Mapping[str, float] | None = None,
 ) -> Selection:
     """Select on the worst case of each candidate's own data: little data counts as risk.
 
@@ -202,7 +290,9 @@ def select_robust(
     strictly better than ``in_force`` (which is kept otherwise: no switch on no evidence).
     The fallback judges the whole model, not the situation of the trigger: a fleet with one
     controller for every ship would otherwise be pulled to and fro by ships in different
-    situations. The figures are those of the worst case.
+    situations. The figures are those of the worst case. With ``risks``, :func:`select`'s
+    risk rule applies (over the worst-case admissible ones, else over all) and this fallback
+    is not used.
 
     Raises:
         OptionError: No candidates, or candidates of different states.
@@ -211,7 +301,15 @@ def select_robust(
         raise OptionError("select needs at least one candidate controller")
     data = {name: _data_model(scg) for name, scg in candidates.items()}
     method = CheckMethod(robust=True, confidence=confidence)
-    sel = select(data, properties, current=current, seed=seed, method=method, in_force=in_force)
+    sel = select(
+        data,
+        properties,
+        current=current,
+        seed=seed,
+        method=method,
+        in_force=in_force,
+        risks=risks,
+    )
     if sel.choice is not None:
         return sel
     score = {c.name: (c.violations, c.worst_criticality) for c in sel.candidates}

@@ -196,6 +196,7 @@ def _campaign_spec(
     arms: str | None = None,
     selection: str | None = None,
     half_life: float | None = None,
+    rank: str | None = None,
 ) -> Any:
     """The campaign of ``experiment rq2`` and ``sweep`` (auto designs made once in ``out``)."""
     from save_odd.domain.defaults import DESIGNS_FOLDER, MAX_STEPS, REPORT_FILE
@@ -220,6 +221,8 @@ def _campaign_spec(
         check_option(half_life, "--half-life", ge=0)
     if selection is not None and selection not in ("point", "robust", "twin"):
         fail(f"--selection must be point, robust or twin; got {selection!r}")
+    if rank is not None and rank not in ("escape", "risk"):
+        fail(f"--rank must be escape or risk; got {rank!r}")
     from save_odd.experiments.campaign import ARMS
 
     chosen = tuple(a.strip() for a in (arms or ",".join(ARMS)).split(",") if a.strip())
@@ -260,6 +263,7 @@ def _campaign_spec(
         arms=tuple(a for a in ARMS if a in chosen),
         selection=selection,
         half_life_s=half_life,
+        rank=rank,
     )
 
 
@@ -276,7 +280,15 @@ SelectionOpt = Annotated[
     typer.Option(
         "--selection",
         help="How SAVE judges candidate controllers: point, robust (worst case over each "
-        "one's own data) or twin (each simulated in the world seen); default robust.",
+        "one's own data) or twin (each simulated in the world seen); default twin.",
+    ),
+]
+RankOpt = Annotated[
+    str | None,
+    typer.Option(
+        "--rank",
+        help="How SAVE ranks admissible candidates: risk (least failure probability where "
+        "each one goes, then least escape; default) or escape (the paper's rule).",
     ),
 ]
 HalfLifeOpt = Annotated[
@@ -336,6 +348,7 @@ def rq2_command(
     arms: ArmsOpt = None,
     selection: SelectionOpt = None,
     half_life: HalfLifeOpt = None,
+    rank: RankOpt = None,
 ) -> None:
     """RQ2: baseline vs SAVE failure rates over independent replicates, with 95 % intervals.
 
@@ -368,6 +381,7 @@ def rq2_command(
             arms=arms,
             selection=selection,
             half_life=half_life,
+            rank=rank,
         )
         with progress_bar(json_out) as progress:
             task = progress.add_task(f"replicates ({executor.describe()})", total=replicates)

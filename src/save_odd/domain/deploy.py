@@ -34,6 +34,7 @@ from save_odd.runtime import (
     RecordingSystem,
     RuntimeConfig,
     SelectionMethod,
+    SelectionRank,
 )
 from save_odd.scg import AugmentedSCG
 
@@ -41,6 +42,7 @@ __all__ = [
     "ARMS",
     "DEPLOY_DWELL_S",
     "DEPLOY_HALF_LIFE_S",
+    "DEPLOY_RANK",
     "DEPLOY_SELECTION",
     "ArmResult",
     "ArmSetup",
@@ -81,6 +83,12 @@ The twin judges every candidate on the same evidence (simulated in the world the
 ``robust`` judges the one in force on the drifted world and the others on their design-time
 data: on 20 replicates of the paper drift it had +0.18 failures per ship-episode against the
 twin (docs/campaigns.md, "robust against twin selection")."""
+
+DEPLOY_RANK: SelectionRank = "risk"
+"""How a deployment ranks the admissible candidates (:attr:`RuntimeConfig.rank`): least risk
+first. The paper's rule (least probability of leaving the ODD) chose, in a development
+replicate of the paper drift, a design with twice the failures of another admissible one
+(docs/campaigns.md, "After P")."""
 
 DEPLOY_DWELL_S = 60.0
 """A deployment's controller dwell (:attr:`RuntimeConfig.dwell_s`): a fleet shares one
@@ -255,6 +263,7 @@ def deploy_config(
     check_every: float | None = None,
     half_life_s: float | None = DEPLOY_HALF_LIFE_S,
     selection: SelectionMethod = DEPLOY_SELECTION,
+    rank: SelectionRank = DEPLOY_RANK,
 ) -> RuntimeConfig:
     """The SAVE arm's runtime configuration: the given options over the runtime's defaults.
 
@@ -265,7 +274,7 @@ def deploy_config(
     time step: every episode of a fleet reports at each step, and one check per step serves
     them all (a failure or an adaptation is checked at once; 0 checks after every observation).
     Evidence is forgotten with ``half_life_s`` (None: per transition, ``forgetting``), and
-    candidates are judged by ``selection``; a switched controller is kept
+    candidates are judged by ``selection`` and ranked by ``rank``; a switched controller is kept
     :data:`DEPLOY_DWELL_S` seconds at least.
     """
     updates: dict[str, object] = {
@@ -274,6 +283,7 @@ def deploy_config(
         "properties": resolve_properties(domain, scenario, properties),
         "half_life_s": half_life_s,
         "selection": selection,
+        "rank": rank,
     }
     if forgetting is not None:
         updates["forgetting"] = forgetting

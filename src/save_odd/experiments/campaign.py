@@ -86,6 +86,8 @@ class CampaignSpec:
             deployment's default, :data:`~save_odd.domain.deploy.DEPLOY_SELECTION`).
         half_life_s: Half-life of SAVE's evidence in seconds (0: forget per transition;
             None: the deployment's default, :data:`~save_odd.domain.deploy.DEPLOY_HALF_LIFE_S`).
+        rank: How SAVE ranks admissible candidates (``escape``, ``risk``; None: the
+            deployment's default, :data:`~save_odd.domain.deploy.DEPLOY_RANK`).
     """
 
     scenario: str
@@ -103,6 +105,7 @@ class CampaignSpec:
     arms: tuple[str, ...] = ARMS
     selection: str | None = None
     half_life_s: float | None = None
+    rank: str | None = None
     extra: dict[str, Any] = field(default_factory=dict, compare=False)
     """Labels saved with the campaign (e.g. a sweep's strength); not compared on restart."""
 
@@ -120,6 +123,8 @@ class CampaignSpec:
             raise ExperimentError(
                 f"selection must be point, robust or twin, got {self.selection!r}"
             )
+        if self.rank not in (None, "escape", "risk"):
+            raise ExperimentError(f"rank must be escape or risk, got {self.rank!r}")
 
     def to_dict(self) -> dict[str, Any]:
         """The JSON form (``campaign.json``)."""
@@ -202,6 +207,7 @@ def run_replicate(task: ReplicateTask) -> dict[str, Any]:
     from save_odd.domain.defaults import lookahead_s
     from save_odd.domain.deploy import (
         DEPLOY_HALF_LIFE_S,
+        DEPLOY_RANK,
         DEPLOY_SELECTION,
         ArmSetup,
         cautious_design,
@@ -229,6 +235,7 @@ def run_replicate(task: ReplicateTask) -> dict[str, Any]:
         max_sinks=spec.max_sinks,
         half_life_s=half_life if half_life > 0 else None,
         selection=spec.selection or DEPLOY_SELECTION,  # type: ignore[arg-type]
+        rank=spec.rank or DEPLOY_RANK,  # type: ignore[arg-type]
     )
     perts = deploy_perturbations(domain, sc, spec.perturbations)
     seed = replicate_seed(spec.seed, task.index)

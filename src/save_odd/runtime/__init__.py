@@ -8,6 +8,7 @@ from save_odd.runtime.config import (
     PRECURSOR,
     RuntimeConfig,
     SelectionMethod,
+    SelectionRank,
 )
 from save_odd.runtime.decision import Decision, DecisionKind
 from save_odd.runtime.events import EventKind, MonitorEvent, Observation
@@ -47,6 +48,7 @@ __all__ = [
     "RecordingSystem",
     "RuntimeConfig",
     "SelectionMethod",
+    "SelectionRank",
     "SinkLedger",
     "Transition",
     "count_transitions",

@@ -22,10 +22,14 @@ __all__ = [
     "PRECURSOR",
     "RuntimeConfig",
     "SelectionMethod",
+    "SelectionRank",
 ]
 
 SelectionMethod = Literal["point", "robust", "twin"]
 """How Plan judges the candidate controllers (see :class:`RuntimeConfig`)."""
+
+SelectionRank = Literal["escape", "risk"]
+"""How Plan ranks the admissible candidates (see :class:`RuntimeConfig`)."""
 
 PRECURSOR = "precursor"
 """The label of near-miss situations: a property over it (``P<0.5 [ F<=20 "precursor" ]``)
@@ -61,6 +65,10 @@ class RuntimeConfig(BaseModel):
             :func:`~save_odd.analysis.select_robust`), or ``twin`` (each candidate's SCG
             re-estimated in a simulator set to the world the Monitor saw, handed to Plan by
             the domain's twin; without one, ``robust``).
+        rank: How the admissible candidates are ranked: ``escape`` (the paper's rule: least
+            probability of leaving the ODD) or ``risk`` (least
+            :func:`~save_odd.analysis.risk` first, on the models without sinks, then the
+            paper's rule; when none is admissible the least risky one is still chosen).
         precursor: Near-miss situations, as situation ids or labels of the model (e.g.
             ``ttc=short``): the online model labels them ``precursor`` (:data:`PRECURSOR`), so
             a property such as ``P<0.5 [ F<=20 "precursor" ]`` lets the loop adapt on
@@ -70,7 +78,8 @@ class RuntimeConfig(BaseModel):
             situations); 0: a switch may follow a switch at once.
         twin_episodes: Episodes the twin simulates per candidate and world (the simulators
             step episodes together, so more and shorter episodes cost less time for the
-            same evidence).
+            same evidence; 128 x 150 steps tell the designs' failure rates apart where 32 did
+            not, at about twice the time: docs/campaigns.md, "Protocol P2").
         twin_steps: Steps of each twin episode (None: the scenario's horizon).
         max_sinks: Most situations that synthesis may block (sinks in the model).
         seed: Seed of the (only) random choice: ties in controller selection.
@@ -94,9 +103,10 @@ class RuntimeConfig(BaseModel):
     forgetting: float = Field(default=0.995, gt=0.0, le=1.0)
     half_life_s: float | None = Field(default=DEFAULT_HALF_LIFE_S, gt=0.0, allow_inf_nan=False)
     selection: SelectionMethod = "point"
+    rank: SelectionRank = "escape"
     precursor: tuple[str, ...] = ()
     dwell_s: float = Field(default=0.0, ge=0.0, allow_inf_nan=False)
-    twin_episodes: int = Field(default=32, ge=1, le=10_000)
+    twin_episodes: int = Field(default=128, ge=1, le=10_000)
     twin_steps: int | None = Field(default=150, ge=1, le=1_000_000)
     max_sinks: int = Field(default=4, ge=0)
     seed: int = 0

@@ -6,10 +6,10 @@ from collections.abc import Collection, Mapping
 from dataclasses import dataclass, field
 from typing import Any, Literal, Protocol, TypeAlias, runtime_checkable
 
-from save_odd.analysis import Aggregation, select, select_robust, synthesise
+from save_odd.analysis import Aggregation, risk, select, select_robust, synthesise
 from save_odd.engine import CheckMethod, EngineName
 from save_odd.runtime.analyse import Analysis
-from save_odd.runtime.config import RuntimeConfig, SelectionMethod
+from save_odd.runtime.config import RuntimeConfig, SelectionMethod, SelectionRank
 from save_odd.runtime.knowledge import LoopState
 from save_odd.scg import AugmentedSCG
 
@@ -81,6 +81,7 @@ class Planner:
         selection: ``point``, ``robust`` or ``twin`` (:class:`RuntimeConfig`).
         twin: The twin's candidates (``twin`` selection; without one, ``robust``).
         dwell_s: After a switch the controller is kept this long (observation seconds).
+        rank: ``escape`` (the paper's rule) or ``risk`` (:class:`RuntimeConfig`).
     """
 
     properties: tuple[str, ...]
@@ -93,6 +94,7 @@ class Planner:
     selection: SelectionMethod = "point"
     twin: CandidateSource | None = field(default=None, repr=False, compare=False)
     dwell_s: float = 0.0
+    rank: SelectionRank = "escape"
 
     @classmethod
     def from_config(
@@ -115,6 +117,7 @@ class Planner:
             config.selection,
             twin,
             config.dwell_s,
+            config.rank,
         )
 
     def dwelling(self, state: LoopState, now: float | None) -> bool:
@@ -161,24 +164,37 @@ class Planner:
     ) -> dict[str, Any]:
         """Select among the candidates, each with ``blocked`` as sinks (:meth:`judged`).
 
+        With ``rank: risk`` each candidate's risk is taken on its model *without* the sinks
+        (a blocked situation the system cannot keep out of still meets its failures).
+
         Returns:
-            :meth:`Selection.to_dict` plus ``"method"`` (``point``, ``robust``, ``twin``).
+            :meth:`Selection.to_dict` plus ``"method"`` (``point``, ``robust``, ``twin``) and
+            ``"rank"``.
         """
         models, how = self.judged(evidence)
         sunk = {n: m.with_sinks(blocked) if blocked else m for n, m in models.items()}
         props = list(self.properties)
+        point = CheckMethod(engine=self.engine)
+        risks = (
+            {n: risk(m, props, method=point) for n, m in models.items()}
+            if self.rank == "risk"
+            else None
+        )
         if how == "robust":
-            sel = select_robust(sunk, props, current=current, seed=self.seed, in_force=in_force)
+            sel = select_robust(
+                sunk, props, current=current, seed=self.seed, in_force=in_force, risks=risks
+            )
         else:
             sel = select(
                 sunk,
                 props,
                 current=current,
                 seed=self.seed,
-                method=CheckMethod(engine=self.engine),
+                method=point,
                 in_force=in_force,
+                risks=risks,
             )
-        return {**sel.to_dict(), "method": how}
+        return {**sel.to_dict(), "method": how, "rank": self.rank}
 
     @staticmethod
     def needed(analysis: Analysis, state: LoopState) -> bool:
