@@ -188,36 +188,13 @@ def select(
     'b'
     """
     props = normalise_properties(properties)
-    named = (
-        list(candidates.items())
-        if isinstance(candidates, Mapping)
-        else [(str(i), c) for i, c in enumerate(candidates)]
-    )
-    if not named:
-        raise OptionError("select needs at least one candidate controller")
-    states = named[0][1].states
-    for name, scg in named[1:]:
-        if scg.states != states:
-            raise OptionError(f"candidate {name!r} has other states than {named[0][0]!r}")
+    named = _named(candidates)
     used = _draw_seed() if seed is None else seed
     escape = escape_property(props)
-    figures: list[Candidate] = []
-    for name, scg in named:
-        i = scg.index(current)
-        result = checked(scg, props, method=method)
-        escape_result = checked(scg, [escape], method=method)
-        esc = escape_result.values[i, 0]
-        figures.append(
-            Candidate(
-                name=name,
-                admissible=not result.any_violated,
-                violations=int(result.violated.sum()),
-                current_violations=int(result.violated[i].sum()),
-                escape=float(esc),
-                worst_criticality=float(result.criticality.max()),
-                risk=None if risks is None else float(risks[name]),
-            )
-        )
+    figures = [
+        _figures(name, scg, props, escape, current, method, None if risks is None else risks[name])
+        for name, scg in named
+    ]
     admissible = [c for c in figures if c.admissible]
     if risks is not None:
         admissible = _least_risky(admissible or figures)
@@ -234,6 +211,48 @@ def select(
     else:
         choice = tied[int(rng.integers(len(tied)))] if len(tied) > 1 else tied[0]
     return Selection(choice, tuple(figures), escape, current, used, tuple(tied))
+
+
+def _named(
+    candidates: Mapping[str, AugmentedSCG] | Sequence[AugmentedSCG],
+) -> list[tuple[str, AugmentedSCG]]:
+    """The candidates by name (a sequence's by position), checked to share their states."""
+    named = (
+        list(candidates.items())
+        if isinstance(candidates, Mapping)
+        else [(str(i), c) for i, c in enumerate(candidates)]
+    )
+    if not named:
+        raise OptionError("select needs at least one candidate controller")
+    states = named[0][1].states
+    for name, scg in named[1:]:
+        if scg.states != states:
+            raise OptionError(f"candidate {name!r} has other states than {named[0][0]!r}")
+    return named
+
+
+def _figures(
+    name: str,
+    scg: AugmentedSCG,
+    props: Sequence[Property],
+    escape: str,
+    current: str,
+    method: CheckMethod,
+    risk_value: float | None,
+) -> Candidate:
+    """One candidate's figures: its violations, its escape from ``current``, its risk."""
+    i = scg.index(current)
+    result = checked(scg, props, method=method)
+    esc = checked(scg, [escape], method=method).values[i, 0]
+    return Candidate(
+        name=name,
+        admissible=not result.any_violated,
+        violations=int(result.violated.sum()),
+        current_violations=int(result.violated[i].sum()),
+        escape=float(esc),
+        worst_criticality=float(result.criticality.max()),
+        risk=None if risk_value is None else float(risk_value),
+    )
 
 
 def _least_risky(figures: Sequence[Candidate]) -> list[Candidate]:
