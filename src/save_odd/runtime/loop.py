@@ -316,7 +316,7 @@ class MapeLoop:
         start = time.perf_counter()
         obs, st = observation, self.knowledge.state
         if obs.seq <= st.last_seq:
-            return self._replay(obs, st)
+            return self.answer_again(obs)
         try:
             events = self.monitor.read(obs, st.last_t)  # Monitor
         except ObservationError as exc:
@@ -400,11 +400,19 @@ class MapeLoop:
     def _with_sinks(scg: AugmentedSCG, blocked: tuple[str, ...]) -> AugmentedSCG:
         return scg.with_sinks(blocked) if blocked else scg
 
-    def _replay(self, obs: Observation, st: LoopState) -> Decision:
-        stored = self.knowledge.decision(obs.seq)
+    def answer_again(self, obs: Observation, loop_seq: int | None = None) -> Decision:
+        """The stored answer to an observation received before: its decision or rejection.
+
+        ``loop_seq`` is the loop's sequence number it was stored under (None: its own); the
+        answer carries ``obs.seq``. One never stored (a sequence number the loop skipped) is a
+        ``replay`` in the state now.
+        """
+        seq = obs.seq if loop_seq is None else loop_seq
+        stored = self.knowledge.decision(seq)
         if stored is not None:
-            return Decision.from_dict(stored, replayed=True)
-        reason = self.knowledge.rejection(obs.seq)
+            return replace(Decision.from_dict(stored, replayed=True), seq=obs.seq)
+        st = self.state
+        reason = self.knowledge.rejection(seq)
         return Decision(
             obs.seq,
             obs.t,

@@ -221,21 +221,7 @@ class LoopHost:
     def _replay(self, obs: Observation, seen: Receipt | None) -> Decision:
         """The stored answer to an observation received before (same content)."""
         assert seen is not None
-        stored = self.loop.knowledge.decision(seen.loop_seq)
-        if stored is not None:
-            return replace(Decision.from_dict(stored, replayed=True), seq=obs.seq)
-        st = self.loop.state
-        reason = self.loop.knowledge.rejection(seen.loop_seq)
-        return Decision(
-            obs.seq,
-            obs.t,
-            obs.stream,
-            "reject" if reason is not None else "replay",
-            controller=st.controller,
-            blocked=st.blocked,
-            reason=reason,
-            replayed=True,
-        )
+        return self.loop.answer_again(obs, seen.loop_seq)
 
     def state(self) -> dict[str, Any]:
         """Controller, blocked situations, violated properties, last seq of each stream."""
