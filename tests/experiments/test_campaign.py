@@ -85,9 +85,13 @@ def _dask_processes(tmp: Path) -> tuple[str, list[subprocess.Popen[bytes]]]:
     cmd = [dask, "scheduler", "--scheduler-file", str(sched), "--port", "0", "--no-dashboard"]
     procs = [subprocess.Popen(cmd, env=env, stdout=log, stderr=log)]
     deadline = time.monotonic() + 60
-    while not sched.is_file() and time.monotonic() < deadline:
-        time.sleep(0.1)
-    address = json.loads(sched.read_text())["address"]
+    address = None
+    while address is None and time.monotonic() < deadline:  # the file appears before its text
+        try:
+            address = json.loads(sched.read_text())["address"]
+        except (OSError, ValueError, KeyError):
+            time.sleep(0.1)
+    assert address is not None, "the dask scheduler wrote no address within 60 s"
     for _ in range(2):
         cmd = [dask, "worker", address, "--nthreads", "1", "--no-dashboard"]
         procs.append(subprocess.Popen(cmd, env=env, stdout=log, stderr=log))

@@ -206,19 +206,13 @@ def run_replicate(task: ReplicateTask) -> dict[str, Any]:
     """
     from save_odd.domain.defaults import lookahead_s
     from save_odd.domain.deploy import (
-        DEPLOY_HALF_LIFE_S,
-        DEPLOY_RANK,
-        DEPLOY_SELECTION,
         ArmSetup,
         cautious_design,
-        deploy_config,
         deploy_perturbations,
         load_portfolio,
-        run_arm,
         run_deploy,
     )
     from save_odd.domain.registry import read_domain_scenario
-    from save_odd.odd import ODD
 
     spec = task.spec
     started = time.perf_counter()
@@ -226,17 +220,7 @@ def run_replicate(task: ReplicateTask) -> dict[str, Any]:
     if spec.drop:
         sc = sc.without_perturbations(spec.drop)
     portfolio = load_portfolio(domain, spec.designs)
-    half_life = DEPLOY_HALF_LIFE_S if spec.half_life_s is None else spec.half_life_s
-    config = deploy_config(
-        domain,
-        sc,
-        properties=list(spec.properties) or None,
-        forgetting=spec.forgetting,
-        max_sinks=spec.max_sinks,
-        half_life_s=half_life if half_life > 0 else None,
-        selection=spec.selection or DEPLOY_SELECTION,  # type: ignore[arg-type]
-        rank=spec.rank or DEPLOY_RANK,  # type: ignore[arg-type]
-    )
+    config = _spec_config(spec, domain, sc)
     perts = deploy_perturbations(domain, sc, spec.perturbations)
     seed = replicate_seed(spec.seed, task.index)
     arms: dict[str, dict[str, Any]] = {}
@@ -256,16 +240,8 @@ def run_replicate(task: ReplicateTask) -> dict[str, Any]:
     )
     with tempfile.TemporaryDirectory(prefix="save-odd-replicate-") as tmp:
         if "cautious" in wanted:
-            fixed = run_arm(
-                domain,
-                sc,
-                replace(portfolio, initial=cautious),
-                ODD.from_yaml(sc.odd_path()),
-                alone,
-                adapt=False,
-                knowledge=Path(tmp) / "cautious.sqlite",
-            )
-            arms["cautious"] = _arm(fixed.summary(), names)
+            fixed = replace(portfolio, initial=cautious)
+            arms["cautious"] = _fixed_arm(domain, sc, fixed, alone, Path(tmp) / "cautious", names)
         for name, mitigation in zip(save_arms, spec.mitigations, strict=False):
             result = run_deploy(
                 domain,
@@ -285,16 +261,9 @@ def run_replicate(task: ReplicateTask) -> dict[str, Any]:
                 arms["baseline"] = _arm(m["baseline"], names)
             arms[name] = _arm(m["save"], names)
         if "baseline" in wanted and "baseline" not in arms:
-            baseline = run_arm(
-                domain,
-                sc,
-                portfolio,
-                ODD.from_yaml(sc.odd_path()),
-                alone,
-                adapt=False,
-                knowledge=Path(tmp) / "baseline.sqlite",
+            arms["baseline"] = _fixed_arm(
+                domain, sc, portfolio, alone, Path(tmp) / "baseline", names
             )
-            arms["baseline"] = _arm(baseline.summary(), names)
     return {
         "campaign": campaign_id(spec),
         "index": task.index,
@@ -308,6 +277,56 @@ def run_replicate(task: ReplicateTask) -> dict[str, Any]:
         "arms": {a: arms[a] for a in wanted},
         "wall_s": round(time.perf_counter() - started, 3),
     }
+
+
+def _spec_config(spec: CampaignSpec, domain: Any, scenario: Any) -> Any:
+    """The SAVE arm's runtime configuration: ``spec``'s options over the deployment's defaults.
+
+    :func:`~save_odd.domain.deploy.deploy_config` with what ``spec`` leaves None defaulted.
+    """
+    from save_odd.domain.deploy import (
+        DEPLOY_HALF_LIFE_S,
+        DEPLOY_RANK,
+        DEPLOY_SELECTION,
+        deploy_config,
+    )
+
+    half_life = DEPLOY_HALF_LIFE_S if spec.half_life_s is None else spec.half_life_s
+    return deploy_config(
+        domain,
+        scenario,
+        properties=list(spec.properties) or None,
+        forgetting=spec.forgetting,
+        max_sinks=spec.max_sinks,
+        half_life_s=half_life if half_life > 0 else None,
+        selection=spec.selection or DEPLOY_SELECTION,  # type: ignore[arg-type]
+        rank=spec.rank or DEPLOY_RANK,  # type: ignore[arg-type]
+    )
+
+
+def _fixed_arm(
+    domain: Any,
+    scenario: Any,
+    portfolio: Any,
+    setup: Any,
+    knowledge: Path,
+    failure_names: Sequence[str],
+) -> dict[str, Any]:
+    """An arm never adapted: ``portfolio``'s initial controller, monitored only."""
+    from save_odd.domain.deploy import run_arm
+    from save_odd.odd import ODD
+
+    odd = ODD.from_yaml(scenario.odd_path())
+    result = run_arm(
+        domain,
+        scenario,
+        portfolio,
+        odd,
+        setup,
+        adapt=False,
+        knowledge=knowledge.with_suffix(".sqlite"),
+    )
+    return _arm(result.summary(), failure_names)
 
 
 def _arm(summary: dict[str, Any], failure_names: Sequence[str]) -> dict[str, Any]:
