@@ -8,6 +8,7 @@ import logging
 import sqlite3
 from collections.abc import AsyncIterator
 from contextlib import asynccontextmanager
+from dataclasses import dataclass
 from typing import Annotated, Any
 
 from fastapi import FastAPI, Query, Request, WebSocket, WebSocketDisconnect
@@ -188,28 +189,49 @@ def create_app(
     app.state.metrics = metrics
     app.state.limits = lim
 
-    def answer(decisions: list[Decision]) -> None:
-        metrics.observed(decisions, host.loop.state.last_seq)
-
-    def as_json(data: Any, status: int = 200) -> Response:
-        return Response(
-            json.dumps(data, allow_nan=False), status_code=status, media_type="application/json"
-        )
-
     @app.exception_handler(RequestValidationError)
     async def invalid(_: Request, exc: RequestValidationError) -> JSONResponse:
         first = exc.errors()[0]
         where = ".".join(str(x) for x in first["loc"])
         return JSONResponse({"detail": f"{where}: {first['msg']}"}, status_code=422)
 
-    async def stored(obs: list[Observation]) -> tuple[list[Decision] | None, str, int]:
+    store = _Store(host, metrics)
+    _add_observations(app, store, lim)
+    _add_reads(app, host, metrics)
+    _add_stream(app, store, lim)
+    app.add_middleware(BodyLimit, max_bytes=lim.max_body_bytes)
+    app.add_middleware(Auth, token=token)
+    return app
+
+
+def _as_json(data: Any, status: int = 200) -> Response:
+    """``data`` as a JSON response (NaN refused: the schemas have no such number)."""
+    return Response(
+        json.dumps(data, allow_nan=False), status_code=status, media_type="application/json"
+    )
+
+
+@dataclass(frozen=True)
+class _Store:
+    """Where the HTTP and WebSocket routes hand observations to the loop."""
+
+    host: LoopHost
+    metrics: Metrics
+
+    async def decisions(self, obs: list[Observation]) -> tuple[list[Decision] | None, str, int]:
         """The decisions of ``obs``, or (None, one line, status) when they cannot be stored."""
         try:
-            return await run_in_threadpool(host.observe, obs), "", 200
+            got = await run_in_threadpool(self.host.observe, obs)
         except (sqlite3.OperationalError, OSError) as exc:
             log.error("knowledge base: cannot store a request (%s)", exc)
             text = " ".join(str(exc).split())
             return None, f"knowledge base: cannot store ({text}); nothing of it was stored", 507
+        self.metrics.observed(got, self.host.loop.state.last_seq)
+        return got, "", 200
+
+
+def _add_observations(app: FastAPI, store: _Store, lim: Limits) -> None:
+    """``POST /v1/observations``."""
 
     async def observations(request: Request) -> Response:
         """One observation (answered with its decision) or a batch (a list, in order).
@@ -226,13 +248,12 @@ def create_app(
         try:
             obs, single = parse_observations(body, lim.max_batch, limits=lim)
         except BadBody as exc:
-            return as_json({"detail": str(exc)}, 422)
-        decisions, why, status = await stored(obs)
+            return _as_json({"detail": str(exc)}, 422)
+        decisions, why, status = await store.decisions(obs)
         if decisions is None:
-            return as_json({"detail": why}, status)
-        answer(decisions)
+            return _as_json({"detail": why}, status)
         out = [decision_json(d) for d in decisions]
-        return as_json(out[0] if single else out)
+        return _as_json(out[0] if single else out)
 
     app.add_api_route(
         f"{API_PREFIX}/observations",
@@ -249,6 +270,10 @@ def create_app(
         },
     )
 
+
+def _add_reads(app: FastAPI, host: LoopHost, metrics: Metrics) -> None:
+    """The read-only routes: health, state, criticality, decisions, model, metrics."""
+
     @app.get("/healthz", tags=["service"])
     def healthz() -> dict[str, str]:
         """Liveness (no token needed)."""
@@ -257,7 +282,7 @@ def create_app(
     @app.get(f"{API_PREFIX}/state", tags=["loop"], response_model=StateOut, responses=_REFUSED)
     def state() -> Response:
         """Controller, blocked situations, violated properties, last seq of each stream."""
-        return as_json(host.state())
+        return _as_json(host.state())
 
     @app.get(
         f"{API_PREFIX}/criticality",
@@ -267,7 +292,7 @@ def create_app(
     )
     def criticality() -> Response:
         """Every situation's values and criticality on the current model."""
-        return as_json(host.criticality())
+        return _as_json(host.criticality())
 
     @app.get(
         f"{API_PREFIX}/decisions",
@@ -281,17 +306,36 @@ def create_app(
     ) -> Response:
         """Stored decisions (every kind but ``keep``) after ``since``, in sequence order."""
         rows = host.decisions(since, limit)
-        return as_json([{**d, "latency_s": 0.0, "replayed": True} for d in rows])
+        return _as_json([{**d, "latency_s": 0.0, "replayed": True} for d in rows])
 
     @app.get(f"{API_PREFIX}/model", tags=["loop"], response_model=ModelOut, responses=_REFUSED)
     def model() -> Response:
         """The current augmented SCG (blocked situations as sinks), in the project format."""
-        return as_json(host.model())
+        return _as_json(host.model())
 
     @app.get("/metrics", tags=["service"], response_class=Response, responses=_REFUSED)
     def prometheus() -> Response:
         """Prometheus text: observations, decisions by kind, latency and check-time histograms."""
         return Response(metrics.text(), media_type="text/plain; version=0.0.4; charset=utf-8")
+
+
+def _add_stream(app: FastAPI, store: _Store, lim: Limits) -> None:
+    """``/v1/stream``, the WebSocket."""
+
+    async def reply(text: str | None) -> list[Any]:
+        """The answers to one message's text (None: a binary frame)."""
+        if text is None:
+            return [{"detail": "message: a binary frame (send JSON text)"}]
+        if len(text.encode()) > lim.max_body_bytes:
+            return [{"detail": f"message: larger than {lim.max_body_bytes} bytes"}]
+        try:
+            obs, _ = parse_observations(text, lim.max_batch, limits=lim)
+        except BadBody as exc:
+            return [{"detail": str(exc)}]
+        got, why, _ = await store.decisions(obs)
+        if got is None:
+            return [{"detail": why}]
+        return [decision_json(d) for d in got]
 
     @app.websocket(f"{API_PREFIX}/stream")
     async def stream(ws: WebSocket) -> None:
@@ -313,21 +357,6 @@ def create_app(
                 return False
             return True
 
-        async def reply(text: str | None) -> list[Any]:
-            if text is None:
-                return [{"detail": "message: a binary frame (send JSON text)"}]
-            if len(text.encode()) > lim.max_body_bytes:
-                return [{"detail": f"message: larger than {lim.max_body_bytes} bytes"}]
-            try:
-                obs, _ = parse_observations(text, lim.max_batch, limits=lim)
-            except BadBody as exc:
-                return [{"detail": str(exc)}]
-            got, why, _ = await stored(obs)
-            if got is None:
-                return [{"detail": why}]
-            answer(got)
-            return [decision_json(d) for d in got]
-
         try:
             while True:
                 message = await ws.receive()
@@ -338,7 +367,3 @@ def create_app(
                         return
         except WebSocketDisconnect:
             return
-
-    app.add_middleware(BodyLimit, max_bytes=lim.max_body_bytes)
-    app.add_middleware(Auth, token=token)
-    return app
