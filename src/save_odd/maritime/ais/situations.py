@@ -125,11 +125,6 @@ def observe(
         One row per own ship and step, columns :data:`OBSERVATION_COLUMNS`, sorted by track
         then step. ``ttc_s`` is +inf when no target is on a collision course.
     """
-    from scipy.spatial import cKDTree
-
-    from save_odd.maritime.colregs import KIND_NAMES, ROLE_NAMES, classify_encounters
-    from save_odd.maritime.cpa import cpa, time_to_collision
-
     cfg = config or SituationConfig()
     if own_mmsi is None:
         own_tracks = moving_tracks(steps, cfg.own_min_speed_kn)
@@ -137,124 +132,160 @@ def observe(
     else:
         own = np.fromiter((int(m) for m in own_mmsi), dtype=np.int64)
         is_own_all = np.isin(steps["mmsi"].to_numpy(dtype=np.int64), own)
-    k_all = steps["k"].to_numpy(dtype=np.int64)
-    xyz_all = ecef(steps["lat"].to_numpy(), steps["lon"].to_numpy())
-    cls_all = vessel_class(steps["ship_type"].to_numpy(dtype=np.float64))
-    lat_all, lon_all = steps["lat"].to_numpy(), steps["lon"].to_numpy()
-    vel_all = np.column_stack([steps["ve"].to_numpy(), steps["vn"].to_numpy()])
-    sog_all, cog_all = steps["sog"].to_numpy(), steps["cog"].to_numpy()
-    mmsi_all = steps["mmsi"].to_numpy(dtype=np.int64)
-    bounds = np.flatnonzero(np.diff(k_all)) + 1
+    cols = _StepColumns.of(steps)
+    bounds = np.flatnonzero(np.diff(cols.k)) + 1
     starts = np.concatenate([[0], bounds])
-    ends = np.concatenate([bounds, [len(k_all)]])
+    ends = np.concatenate([bounds, [len(cols.k)]])
     parts: list[dict[str, npt.NDArray[np.generic]]] = []
     for a, b in zip(starts.tolist(), ends.tolist(), strict=True):
         own = np.flatnonzero(is_own_all[a:b]) + a
-        if len(own) == 0:
-            continue
-        tree_all = cKDTree(xyz_all[a:b])
-        tree_own = cKDTree(xyz_all[own])
-        pairs = tree_own.sparse_distance_matrix(
-            tree_all, cfg.perception_range_m, output_type="ndarray"
-        )
-        oi = pairs["i"].astype(np.int64)  # index into own
-        tj = pairs["j"].astype(np.int64) + a  # index into steps
-        oo = own[oi]
-        keep = mmsi_all[tj] != mmsi_all[oo]
-        oi, tj, oo = oi[keep], tj[keep], oo[keep]
-        n_own = len(own)
-        cls_t = cls_all[tj]
-        count_a = np.bincount(oi[cls_t == CLASS_A], minlength=n_own)
-        count_b = np.bincount(oi[cls_t == CLASS_B], minlength=n_own)
-        count_u = np.bincount(oi[cls_t == CLASS_UNKNOWN], minlength=n_own)
-        target = cls_t != CLASS_UNKNOWN if not cfg.include_unknown else np.ones(len(tj), bool)
-        oi, tj, oo = oi[target], tj[target], oo[target]
-        r = enu_offsets(lat_all[oo], lon_all[oo], xyz_all[tj] - xyz_all[oo])
-        v = vel_all[tj] - vel_all[oo]
-        tcpa, dcpa = cpa(r, v)
-        ttc = time_to_collision(r, v, cfg.collision_distance_m)
-        dist = np.hypot(r[:, 0], r[:, 1])
-        kind, role = classify_encounters(
-            np.zeros(2),
-            sog_all[oo] * KNOT_MS,
-            cog_all[oo],
-            r,
-            sog_all[tj] * KNOT_MS,
-            cog_all[tj],
-            max_range=cfg.perception_range_m,
-        )
-        underway = sog_all[tj] >= cfg.failure_min_speed_kn
-        f2 = underway & (dist < cfg.f2_range_m)
-        f1 = underway & (tcpa >= 0) & (tcpa <= cfg.f1_tcpa_s) & (dcpa < cfg.f1_dcpa_m)
-        has_f2 = np.bincount(oi[f2], minlength=n_own) > 0
-        has_f1 = np.bincount(oi[f1], minlength=n_own) > 0
-        n_enc = np.bincount(oi[kind > 0], minlength=n_own)
-        approach = np.where(tcpa >= 0, dcpa, np.inf)
-        ttc_o = np.full(n_own, np.inf)
-        urgent_mmsi = np.full(n_own, -1, dtype=np.int64)
-        dcpa_o = np.full(n_own, np.nan)
-        tcpa_o = np.full(n_own, np.nan)
-        near_mmsi = np.full(n_own, -1, dtype=np.int64)
-        range_o = np.full(n_own, np.inf)
-        kind_o = np.zeros(n_own, dtype=np.int8)
-        role_o = np.zeros(n_own, dtype=np.int8)
-        if len(oi):
-            g, u = _first_per_group(oi, ttc, approach, dist)
-            ttc_o[g], urgent_mmsi[g] = ttc[u], mmsi_all[tj[u]]
-            dcpa_o[g], tcpa_o[g] = dcpa[u], tcpa[u]
-            g, nidx = _first_per_group(oi, dist)
-            near_mmsi[g], range_o[g] = mmsi_all[tj[nidx]], dist[nidx]
-            kind_o[g], role_o[g] = kind[nidx], role[nidx]
-        failure = np.where(has_f2, 2, np.where(has_f1, 1, 0)).astype(np.int8)
-        parts.append(
-            {
-                "row": own,
-                "count_a": count_a,
-                "count_b": count_b,
-                "count_unknown": count_u,
-                "ttc_s": ttc_o,
-                "urgent_mmsi": urgent_mmsi,
-                "dcpa_m": dcpa_o,
-                "tcpa_s": tcpa_o,
-                "nearest_mmsi": near_mmsi,
-                "range_m": range_o,
-                "kind": kind_o,
-                "role": role_o,
-                "encounters": n_enc,
-                "failure": failure,
-            }
-        )
+        if len(own):
+            parts.append(_observe_step(cols, own, a, b, cfg))
     if not parts:
         return pd.DataFrame({c: pd.Series(dtype=float) for c in OBSERVATION_COLUMNS})
-    cols = {key: np.concatenate([p[key] for p in parts]) for key in parts[0]}
-    row = np.asarray(cols.pop("row"), dtype=np.intp)
+    return _observation_frame(steps, cols, parts)
+
+
+@dataclass(frozen=True)
+class _StepColumns:
+    """The columns of the resampled tracks that :func:`observe` reads, as arrays."""
+
+    k: npt.NDArray[np.int64]
+    xyz: npt.NDArray[np.float64]
+    cls: npt.NDArray[np.int8]
+    lat: npt.NDArray[np.float64]
+    lon: npt.NDArray[np.float64]
+    vel: npt.NDArray[np.float64]
+    sog: npt.NDArray[np.float64]
+    cog: npt.NDArray[np.float64]
+    mmsi: npt.NDArray[np.int64]
+
+    @classmethod
+    def of(cls, steps: pd.DataFrame) -> _StepColumns:
+        lat, lon = steps["lat"].to_numpy(), steps["lon"].to_numpy()
+        return cls(
+            k=steps["k"].to_numpy(dtype=np.int64),
+            xyz=ecef(lat, lon),
+            cls=vessel_class(steps["ship_type"].to_numpy(dtype=np.float64)),
+            lat=lat,
+            lon=lon,
+            vel=np.column_stack([steps["ve"].to_numpy(), steps["vn"].to_numpy()]),
+            sog=steps["sog"].to_numpy(),
+            cog=steps["cog"].to_numpy(),
+            mmsi=steps["mmsi"].to_numpy(dtype=np.int64),
+        )
+
+
+def _observe_step(
+    cols: _StepColumns, own: npt.NDArray[np.intp], a: int, b: int, cfg: SituationConfig
+) -> dict[str, npt.NDArray[np.generic]]:
+    """What the own ships ``own`` (rows of the step ``a:b``) observe at that step."""
+    from scipy.spatial import cKDTree
+
+    from save_odd.maritime.colregs import classify_encounters
+    from save_odd.maritime.cpa import cpa, time_to_collision
+
+    tree_all = cKDTree(cols.xyz[a:b])
+    tree_own = cKDTree(cols.xyz[own])
+    pairs = tree_own.sparse_distance_matrix(tree_all, cfg.perception_range_m, output_type="ndarray")
+    oi = pairs["i"].astype(np.int64)  # index into own
+    tj = pairs["j"].astype(np.int64) + a  # index into steps
+    oo = own[oi]
+    keep = cols.mmsi[tj] != cols.mmsi[oo]
+    oi, tj, oo = oi[keep], tj[keep], oo[keep]
+    n_own = len(own)
+    cls_t = cols.cls[tj]
+    count_a = np.bincount(oi[cls_t == CLASS_A], minlength=n_own)
+    count_b = np.bincount(oi[cls_t == CLASS_B], minlength=n_own)
+    count_u = np.bincount(oi[cls_t == CLASS_UNKNOWN], minlength=n_own)
+    target = cls_t != CLASS_UNKNOWN if not cfg.include_unknown else np.ones(len(tj), bool)
+    oi, tj, oo = oi[target], tj[target], oo[target]
+    r = enu_offsets(cols.lat[oo], cols.lon[oo], cols.xyz[tj] - cols.xyz[oo])
+    v = cols.vel[tj] - cols.vel[oo]
+    tcpa, dcpa = cpa(r, v)
+    ttc = time_to_collision(r, v, cfg.collision_distance_m)
+    dist = np.hypot(r[:, 0], r[:, 1])
+    kind, role = classify_encounters(
+        np.zeros(2),
+        cols.sog[oo] * KNOT_MS,
+        cols.cog[oo],
+        r,
+        cols.sog[tj] * KNOT_MS,
+        cols.cog[tj],
+        max_range=cfg.perception_range_m,
+    )
+    underway = cols.sog[tj] >= cfg.failure_min_speed_kn
+    f2 = underway & (dist < cfg.f2_range_m)
+    f1 = underway & (tcpa >= 0) & (tcpa <= cfg.f1_tcpa_s) & (dcpa < cfg.f1_dcpa_m)
+    has_f2 = np.bincount(oi[f2], minlength=n_own) > 0
+    has_f1 = np.bincount(oi[f1], minlength=n_own) > 0
+    approach = np.where(tcpa >= 0, dcpa, np.inf)
+    out: dict[str, npt.NDArray[np.generic]] = {
+        "row": own,
+        "count_a": count_a,
+        "count_b": count_b,
+        "count_unknown": count_u,
+        "ttc_s": np.full(n_own, np.inf),
+        "urgent_mmsi": np.full(n_own, -1, dtype=np.int64),
+        "dcpa_m": np.full(n_own, np.nan),
+        "tcpa_s": np.full(n_own, np.nan),
+        "nearest_mmsi": np.full(n_own, -1, dtype=np.int64),
+        "range_m": np.full(n_own, np.inf),
+        "kind": np.zeros(n_own, dtype=np.int8),
+        "role": np.zeros(n_own, dtype=np.int8),
+        "encounters": np.bincount(oi[kind > 0], minlength=n_own),
+        "failure": np.where(has_f2, 2, np.where(has_f1, 1, 0)).astype(np.int8),
+    }
+    if len(oi):
+        g, u = _first_per_group(oi, ttc, approach, dist)
+        out["ttc_s"][g], out["urgent_mmsi"][g] = ttc[u], cols.mmsi[tj[u]]
+        out["dcpa_m"][g], out["tcpa_s"][g] = dcpa[u], tcpa[u]
+        g, nidx = _first_per_group(oi, dist)
+        out["nearest_mmsi"][g], out["range_m"][g] = cols.mmsi[tj[nidx]], dist[nidx]
+        out["kind"][g], out["role"][g] = kind[nidx], role[nidx]
+    return out
+
+
+def _observation_frame(
+    steps: pd.DataFrame, cols: _StepColumns, parts: list[dict[str, npt.NDArray[np.generic]]]
+) -> pd.DataFrame:
+    """:func:`observe`'s table from the steps' observations, sorted by track then step."""
+    from save_odd.maritime.colregs import KIND_NAMES, ROLE_NAMES
+
+    got = {key: np.concatenate([p[key] for p in parts]) for key in parts[0]}
+    row = np.asarray(got.pop("row"), dtype=np.intp)
     kind_names = np.array(KIND_NAMES, dtype=object)
     role_names = np.array(["" if r is None else r for r in ROLE_NAMES], dtype=object)
     out = pd.DataFrame(
         {
             "track": steps["track"].to_numpy()[row],
-            "mmsi": mmsi_all[row],
-            "k": k_all[row],
+            "mmsi": cols.mmsi[row],
+            "k": cols.k[row],
             "t_s": steps["t_s"].to_numpy()[row],
-            "lat": lat_all[row],
-            "lon": lon_all[row],
-            "sog": sog_all[row],
-            "cog": cog_all[row],
-            "own_class": np.array(["unknown", "a", "b"], dtype=object)[cls_all[row] + 1],
-            "count_a": cols["count_a"],
-            "count_b": cols["count_b"],
-            "count_unknown": cols["count_unknown"],
-            "ttc_s": cols["ttc_s"],
-            "urgent_mmsi": cols["urgent_mmsi"],
-            "dcpa_m": cols["dcpa_m"],
-            "tcpa_s": cols["tcpa_s"],
-            "nearest_mmsi": cols["nearest_mmsi"],
-            "range_m": cols["range_m"],
-            "encounter": kind_names[np.asarray(cols["kind"], dtype=np.intp)],
-            "role": role_names[np.asarray(cols["role"], dtype=np.intp)],
-            "encounters": cols["encounters"],
+            "lat": cols.lat[row],
+            "lon": cols.lon[row],
+            "sog": cols.sog[row],
+            "cog": cols.cog[row],
+            "own_class": np.array(["unknown", "a", "b"], dtype=object)[cols.cls[row] + 1],
+            **{
+                key: got[key]
+                for key in (
+                    "count_a",
+                    "count_b",
+                    "count_unknown",
+                    "ttc_s",
+                    "urgent_mmsi",
+                    "dcpa_m",
+                    "tcpa_s",
+                    "nearest_mmsi",
+                    "range_m",
+                )
+            },
+            "encounter": kind_names[np.asarray(got["kind"], dtype=np.intp)],
+            "role": role_names[np.asarray(got["role"], dtype=np.intp)],
+            "encounters": got["encounters"],
             "failure": np.array(["", "f1", "f2"], dtype=object)[
-                np.asarray(cols["failure"], dtype=np.intp)
+                np.asarray(got["failure"], dtype=np.intp)
             ],
         }
     )
