@@ -107,8 +107,64 @@ def assurance_case(
     Returns:
         The case.
     """
-    elements: dict[str, dict[str, Any]] = {}
+    elements = _context(scg, result, robust, evidence, model_name)
+    blocked = tuple(synthesis.sinks) if synthesis is not None else tuple(scg.sinks)
+    top = "S_synthesis" if synthesis is not None else "S_requirements"
+    elements["G_top"]["supportedBy"] = [top]
+    if synthesis is not None:
+        elements["S_synthesis"], elements["C_synthesis"] = _synthesis(synthesis, evidence)
+    elements["S_requirements"] = {
+        "text": "Argument over each requirement (PCTL property) in turn",
+        "supportedBy": [],
+    }
+    if synthesis is not None:
+        _blocked_goals(elements, blocked, evidence)
+    prior = set(scg.prior_dominated) if scg.counts is not None else set()
+    unseen = set(scg.unseen)
+    odd = scg.odd
+    names = result.names
+    if (
+        odd is not None
+        and odd.n_situations == len(result.situations)
+        and names == result.situations
+    ):
+        names = odd.situation_names()
     status: dict[tuple[str, str], str] = {}
+    for j, prop in enumerate(result.properties):
+        req = f"p{j + 1}"
+        goal = f"G_{req}"
+        elements["S_requirements"]["supportedBy"].append(goal)
+        elements[goal] = {
+            "text": f"Requirement {req}: {prop} holds from every situation",
+            "supportedBy": [f"S_{req}"],
+        }
+        elements[f"S_{req}"] = {
+            "text": f"Argument over the situations of the ODD for {req}",
+            "inContextOf": ["C_odd"],
+            "supportedBy": [],
+        }
+        for i, sid in enumerate(result.situations):
+            kind = _status(i, j, sid, result, robust, needed, prior, unseen, blocked)
+            status[(req, sid)] = kind
+            g = f"G_{req}_{_ident(sid)}"
+            elements[f"S_{req}"]["supportedBy"].append(g)
+            name = names[i] if names[i] != sid else ""
+            facts = _facts(i, j, prop, result, robust, needed)
+            _situation_goal(elements, g, req, i, sid, name, kind, facts, evidence)
+    if report is not None:
+        elements["C_model"]["text"] += f"; report: {report}#assurance"
+    return AssuranceCase(elements=elements, status=status)
+
+
+def _context(
+    scg: AugmentedSCG,
+    result: CheckResult,
+    robust: RobustResult | None,
+    evidence: str,
+    model_name: str,
+) -> dict[str, dict[str, Any]]:
+    """The top goal and its context: the ODD, the model, the estimator, the confidence."""
+    elements: dict[str, dict[str, Any]] = {}
     odd = scg.odd
     context = ["C_odd", "C_model", "C_estimator"]
     grid = (
@@ -142,100 +198,94 @@ def assurance_case(
             f"{robust.simultaneous}); a situation is argued on the worst case over them"
         }
         context.append("C_confidence")
-    blocked = tuple(synthesis.sinks) if synthesis is not None else tuple(scg.sinks)
-    top_support: list[str]
-    if synthesis is not None:
-        elements["S_synthesis"] = {
-            "text": f"Argument by blocking the {len(blocked)} situations synthesis made sinks "
-            f"({', '.join(blocked) or 'none'}), then over every requirement on the model with "
-            f"them blocked (synthesis {'succeeded' if synthesis.success else 'did not succeed'})",
-            "supportedBy": [],
-            "inContextOf": ["C_synthesis"],
-        }
-        elements["C_synthesis"] = {
-            "text": f"Synthesis sank {', '.join(blocked) or 'nothing'} in "
-            f"{len(synthesis.iterations)} iterations",
-            "url": f"{evidence}#/synthesis",
-        }
-        top_support = ["S_synthesis"]
-    else:
-        top_support = ["S_requirements"]
-    elements["G_top"]["supportedBy"] = top_support
-    strategy = elements["S_synthesis"] if synthesis is not None else None
-    elements["S_requirements"] = {
-        "text": "Argument over each requirement (PCTL property) in turn",
+    return elements
+
+
+def _synthesis(synthesis: SynthesisResult, evidence: str) -> tuple[dict[str, Any], dict[str, Any]]:
+    """The synthesis strategy and its context (the strategy's goals: :func:`_blocked_goals`)."""
+    blocked = tuple(synthesis.sinks)
+    strategy: dict[str, Any] = {
+        "text": f"Argument by blocking the {len(blocked)} situations synthesis made sinks "
+        f"({', '.join(blocked) or 'none'}), then over every requirement on the model with "
+        f"them blocked (synthesis {'succeeded' if synthesis.success else 'did not succeed'})",
         "supportedBy": [],
+        "inContextOf": ["C_synthesis"],
     }
-    if strategy is not None:
-        for sid in blocked:
-            goal = f"G_blocked_{_ident(sid)}"
-            strategy["supportedBy"].append(goal)
-            solution = f"Sn_blocked_{_ident(sid)}"
-            elements[goal] = {
-                "text": f"Situation {sid} is blocked: the controller never operates in it",
-                "supportedBy": [solution],
-            }
-            elements[solution] = {
-                "text": f"Synthesis result: {sid} is a sink of the synthesised model",
-                "url": f"{evidence}#/synthesis/sinks",
-            }
-        strategy["supportedBy"].append("S_requirements")
-    prior = set(scg.prior_dominated) if scg.counts is not None else set()
-    unseen = set(scg.unseen)
-    names = result.names
-    if (
-        odd is not None
-        and odd.n_situations == len(result.situations)
-        and names == result.situations
-    ):
-        names = odd.situation_names()
-    for j, prop in enumerate(result.properties):
-        req = f"p{j + 1}"
-        goal = f"G_{req}"
-        elements["S_requirements"]["supportedBy"].append(goal)
+    context = {
+        "text": f"Synthesis sank {', '.join(blocked) or 'nothing'} in "
+        f"{len(synthesis.iterations)} iterations",
+        "url": f"{evidence}#/synthesis",
+    }
+    return strategy, context
+
+
+def _blocked_goals(
+    elements: dict[str, dict[str, Any]], blocked: tuple[str, ...], evidence: str
+) -> None:
+    """One goal per blocked situation under the synthesis strategy, then the requirements."""
+    strategy = elements["S_synthesis"]
+    for sid in blocked:
+        goal = f"G_blocked_{_ident(sid)}"
+        strategy["supportedBy"].append(goal)
+        solution = f"Sn_blocked_{_ident(sid)}"
         elements[goal] = {
-            "text": f"Requirement {req}: {prop} holds from every situation",
-            "supportedBy": [f"S_{req}"],
+            "text": f"Situation {sid} is blocked: the controller never operates in it",
+            "supportedBy": [solution],
         }
-        elements[f"S_{req}"] = {
-            "text": f"Argument over the situations of the ODD for {req}",
-            "inContextOf": ["C_odd"],
-            "supportedBy": [],
+        elements[solution] = {
+            "text": f"Synthesis result: {sid} is a sink of the synthesised model",
+            "url": f"{evidence}#/synthesis/sinks",
         }
-        for i, sid in enumerate(result.situations):
-            kind = _status(i, j, sid, result, robust, needed, prior, unseen, blocked)
-            status[(req, sid)] = kind
-            g = f"G_{req}_{_ident(sid)}"
-            elements[f"S_{req}"]["supportedBy"].append(g)
-            value = float(result.values[i, j])
-            facts = f"value {_fmt(value)}"
-            if prop.bound is not None:
-                facts += f", bound {prop.op}{prop.bound:g}"
-            if robust is not None:
-                facts += (
-                    f", robust interval [{_fmt(float(robust.lower[i, j]))}, "
-                    f"{_fmt(float(robust.upper[i, j]))}]"
-                )
-            if needed is not None and float(needed.additional[i, j]) > 0:
-                facts += f", data still needed: {_fmt(float(needed.additional[i, j]))} transitions"
-            name = names[i] if names[i] != sid else ""
-            where = f"{sid} ({name})" if name else sid
-            node: dict[str, Any] = {"text": f"From {where}, {req} holds", "classes": [kind]}
-            if kind in ("solved", "blocked"):
-                solution = f"Sn_{req}_{_ident(sid)}"
-                node["supportedBy"] = [solution]
-                elements[solution] = {
-                    "text": f"Check result for {sid}: {facts}",
-                    "url": f"{evidence}#/situations/{i}",
-                }
-            else:
-                node["text"] += f" -- NOT SUPPORTED ({kind.replace('_', ' ')}): {facts}"
-                node["undeveloped"] = True
-            elements[g] = node
-    if report is not None:
-        for key in ("C_model",):
-            elements[key]["text"] += f"; report: {report}#assurance"
-    return AssuranceCase(elements=elements, status=status)
+    strategy["supportedBy"].append("S_requirements")
+
+
+def _facts(
+    i: int,
+    j: int,
+    prop: Any,
+    result: CheckResult,
+    robust: RobustResult | None,
+    needed: DataNeeded | None,
+) -> str:
+    """What the evidence says of situation ``i`` and requirement ``j``, in words."""
+    facts = f"value {_fmt(float(result.values[i, j]))}"
+    if prop.bound is not None:
+        facts += f", bound {prop.op}{prop.bound:g}"
+    if robust is not None:
+        facts += (
+            f", robust interval [{_fmt(float(robust.lower[i, j]))}, "
+            f"{_fmt(float(robust.upper[i, j]))}]"
+        )
+    if needed is not None and float(needed.additional[i, j]) > 0:
+        facts += f", data still needed: {_fmt(float(needed.additional[i, j]))} transitions"
+    return facts
+
+
+def _situation_goal(
+    elements: dict[str, dict[str, Any]],
+    goal: str,
+    req: str,
+    i: int,
+    sid: str,
+    name: str,
+    kind: str,
+    facts: str,
+    evidence: str,
+) -> None:
+    """The goal "from ``sid``, ``req`` holds": solved by its check result, or undeveloped."""
+    where = f"{sid} ({name})" if name else sid
+    node: dict[str, Any] = {"text": f"From {where}, {req} holds", "classes": [kind]}
+    if kind in ("solved", "blocked"):
+        solution = f"Sn_{req}_{_ident(sid)}"
+        node["supportedBy"] = [solution]
+        elements[solution] = {
+            "text": f"Check result for {sid}: {facts}",
+            "url": f"{evidence}#/situations/{i}",
+        }
+    else:
+        node["text"] += f" -- NOT SUPPORTED ({kind.replace('_', ' ')}): {facts}"
+        node["undeveloped"] = True
+    elements[goal] = node
 
 
 def _status(
