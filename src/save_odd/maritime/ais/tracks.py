@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import asdict, dataclass
+from typing import Any
 
 import numpy as np
 import numpy.typing as npt
@@ -203,51 +204,9 @@ def resample_tracks(
             }
         )
         return empty, tracks.report
-    start = np.searchsorted(track, np.arange(n_tracks), side="left")
-    end = np.searchsorted(track, np.arange(n_tracks), side="right") - 1
-    k0 = np.ceil((t[start] - ext) / step_s).astype(np.int64)
-    k1 = np.floor((t[end] + ext) / step_s).astype(np.int64)
-    n_k = np.maximum(k1 - k0 + 1, 0)
-    total = int(n_k.sum())
-    if total > max_steps:
-        least = math.ceil(step_s * total / max_steps)
-        raise AisError(
-            f"step {step_s:g} s would resample {total:,} positions, more than the limit "
-            f"{max_steps:,}: use a step of at least {least:g} s"
-        )
-    g_track = np.repeat(np.arange(n_tracks), n_k)
-    offsets = np.arange(len(g_track)) - np.repeat(np.cumsum(n_k) - n_k, n_k)
-    g_k = np.repeat(k0, n_k) + offsets
-    g_t = g_k * step_s
-    # last report at or before each grid time, within its track (searchsorted on track, time)
-    span = float(t.max() - t.min()) + 4.0 * (ext + step_s) + 1.0
-    base = t.min() - 2.0 * (ext + step_s)
-    key_r = track * span + (t - base)
-    key_g = g_track * span + (g_t - base)
-    j = np.searchsorted(key_r, key_g, side="right") - 1
-    s_g, e_g = start[g_track], end[g_track]
-    before = g_t < t[s_g]
-    after = g_t >= t[e_g]
-    inside = ~before & ~after
-    j = np.clip(j, s_g, np.maximum(e_g - 1, s_g))
-    j1 = np.minimum(j + 1, e_g)
-    dt = t[j1] - t[j]
-    w = np.where(inside & (dt > 0), (g_t - t[j]) / np.where(dt > 0, dt, 1.0), 0.0)
-    dlon = _wrap_lon(lon[j1] - lon[j])
-    g_lat = lat[j] + w * (lat[j1] - lat[j])
-    g_lon = lon[j] + w * dlon
-    g_ve = ve[j] + w * (ve[j1] - ve[j])
-    g_vn = vn[j] + w * (vn[j1] - vn[j])
-    # dead reckoning beyond the ends
-    for mask, idx in ((before, s_g), (after, e_g)):
-        dtr = np.where(mask, g_t - t[idx], 0.0)
-        r_lat = lat[idx] + np.degrees(vn[idx] * dtr / EARTH_RADIUS_M)
-        coslat = np.maximum(np.cos(np.radians(lat[idx])), 1e-6)
-        r_lon = lon[idx] + np.degrees(ve[idx] * dtr / (EARTH_RADIUS_M * coslat))
-        g_lat = np.where(mask, r_lat, g_lat)
-        g_lon = np.where(mask, r_lon, g_lon)
-        g_ve = np.where(mask, ve[idx], g_ve)
-        g_vn = np.where(mask, vn[idx], g_vn)
+    grid = _step_grid(track, t, n_tracks, step_s, ext, max_steps)
+    g_track, g_k, g_t, s_g = grid.track, grid.k, grid.t, grid.start
+    g_lat, g_lon, g_ve, g_vn = _positions(grid, (track, t, lat, lon, ve, vn), ext + step_s)
     mmsi = df["mmsi"].to_numpy(dtype=np.int64)
     ship_type = (
         df["ship_type"].to_numpy(dtype=np.float64)
@@ -273,7 +232,89 @@ def resample_tracks(
     report = TrackReport(
         **(
             tracks.report.as_dict()
-            | {"steps": len(out), "tracks_without_step": int((n_k == 0).sum())}
+            | {"steps": len(out), "tracks_without_step": int((grid.n_k == 0).sum())}
         )
     )
     return out, report
+
+
+@dataclass(frozen=True)
+class _StepGrid:
+    """Each step's track, index, time; its track's first and last report row, steps per track."""
+
+    track: npt.NDArray[np.int64]
+    k: npt.NDArray[np.int64]
+    t: npt.NDArray[np.float64]
+    start: npt.NDArray[np.int64]
+    end: npt.NDArray[np.int64]
+    n_k: npt.NDArray[np.int64]
+
+
+def _step_grid(
+    track: npt.NDArray[np.int64],
+    t: npt.NDArray[np.float64],
+    n_tracks: int,
+    step_s: float,
+    ext: float,
+    max_steps: int,
+) -> _StepGrid:
+    """The steps ``k * step_s`` within ``ext`` of each track's reports (refused past the limit)."""
+    start = np.searchsorted(track, np.arange(n_tracks), side="left")
+    end = np.searchsorted(track, np.arange(n_tracks), side="right") - 1
+    k0 = np.ceil((t[start] - ext) / step_s).astype(np.int64)
+    k1 = np.floor((t[end] + ext) / step_s).astype(np.int64)
+    n_k = np.maximum(k1 - k0 + 1, 0)
+    total = int(n_k.sum())
+    if total > max_steps:
+        least = math.ceil(step_s * total / max_steps)
+        raise AisError(
+            f"step {step_s:g} s would resample {total:,} positions, more than the limit "
+            f"{max_steps:,}: use a step of at least {least:g} s"
+        )
+    g_track = np.repeat(np.arange(n_tracks), n_k)
+    offsets = np.arange(len(g_track)) - np.repeat(np.cumsum(n_k) - n_k, n_k)
+    g_k = np.repeat(k0, n_k) + offsets
+    return _StepGrid(g_track, g_k, g_k * step_s, start[g_track], end[g_track], n_k)
+
+
+def _positions(
+    grid: _StepGrid,
+    reports: tuple[npt.NDArray[Any], ...],
+    reach_s: float,
+) -> tuple[npt.NDArray[np.float64], ...]:
+    """Latitude, longitude, east and north velocity at every step of ``grid``.
+
+    ``reports`` are the report rows' track, time, lat, lon, ve and vn; a step is interpolated
+    between the reports around it and dead-reckoned beyond a track's ends (``reach_s``: the
+    extrapolation plus one step, how far a step may lie from its track's reports).
+    """
+    track, t, lat, lon, ve, vn = reports
+    g_t, s_g, e_g = grid.t, grid.start, grid.end
+    # last report at or before each grid time, within its track (searchsorted on track, time)
+    span = float(t.max() - t.min()) + 4.0 * reach_s + 1.0
+    base = t.min() - 2.0 * reach_s
+    key_r = track * span + (t - base)
+    key_g = grid.track * span + (g_t - base)
+    j = np.searchsorted(key_r, key_g, side="right") - 1
+    before = g_t < t[s_g]
+    after = g_t >= t[e_g]
+    inside = ~before & ~after
+    j = np.clip(j, s_g, np.maximum(e_g - 1, s_g))
+    j1 = np.minimum(j + 1, e_g)
+    dt = t[j1] - t[j]
+    w = np.where(inside & (dt > 0), (g_t - t[j]) / np.where(dt > 0, dt, 1.0), 0.0)
+    dlon = _wrap_lon(lon[j1] - lon[j])
+    g_lat = lat[j] + w * (lat[j1] - lat[j])
+    g_lon = lon[j] + w * dlon
+    g_ve = ve[j] + w * (ve[j1] - ve[j])
+    g_vn = vn[j] + w * (vn[j1] - vn[j])
+    for mask, idx in ((before, s_g), (after, e_g)):  # dead reckoning beyond the ends
+        dtr = np.where(mask, g_t - t[idx], 0.0)
+        r_lat = lat[idx] + np.degrees(vn[idx] * dtr / EARTH_RADIUS_M)
+        coslat = np.maximum(np.cos(np.radians(lat[idx])), 1e-6)
+        r_lon = lon[idx] + np.degrees(ve[idx] * dtr / (EARTH_RADIUS_M * coslat))
+        g_lat = np.where(mask, r_lat, g_lat)
+        g_lon = np.where(mask, r_lon, g_lon)
+        g_ve = np.where(mask, ve[idx], g_ve)
+        g_vn = np.where(mask, vn[idx], g_vn)
+    return g_lat, g_lon, g_ve, g_vn
