@@ -95,6 +95,19 @@ def _labels(text: str, source: str, line: int) -> list[str]:
         raise ScgFormatError(f"{source}, line {line}: unbalanced quotes in the labels") from None
 
 
+_SECTIONS = (
+    "@type",
+    "@value_type",
+    "@parameters",
+    "@placeholders",
+    "@reward_models",
+    "@nr_states",
+    "@nr_choices",
+    "@model",
+)
+"""The DRN sections SAVE reads (any other is refused)."""
+
+
 def read_drn(path: str | Path, failures: Sequence[str] | None = None) -> AugmentedSCG:
     """Read a DRN DTMC as an augmented SCG.
 
@@ -108,111 +121,136 @@ def read_drn(path: str | Path, failures: Sequence[str] | None = None) -> Augment
     """
     source = str(path)
     text = read_text(path, what="DRN file", error=ScgFormatError)
-    rows = text.splitlines()
-    section = ""
-    n_states: int | None = None
-    state = -1
-    targets: list[int] = []
-    probs: list[float] = []
-    starts: list[int] = []
-    state_labels: dict[str, list[int]] = {}
-    ids: list[str | None] = []
-    actions = 0
-
-    def fail(line: int, what: str) -> ScgFormatError:
-        return ScgFormatError(f"{source}, line {line}: {what}")
-
-    for number, raw in enumerate(rows, start=1):
+    reader = _DrnReader(source)
+    for number, raw in enumerate(text.splitlines(), start=1):
         line = raw.strip()
-        if not line or line.startswith("//"):
-            continue
+        if line and not line.startswith("//"):
+            reader.read(number, line)
+    return reader.scg(failures)
+
+
+class _DrnReader:
+    """The DRN parser's state, one line at a time (:func:`read_drn`)."""
+
+    def __init__(self, source: str) -> None:
+        self.source = source
+        self.section = ""
+        self.n_states: int | None = None
+        self.state = -1
+        self.targets: list[int] = []
+        self.probs: list[float] = []
+        self.starts: list[int] = []
+        self.state_labels: dict[str, list[int]] = {}
+        self.ids: list[str | None] = []
+        self.actions = 0
+
+    def fail(self, line: int, what: str) -> ScgFormatError:
+        return ScgFormatError(f"{self.source}, line {line}: {what}")
+
+    def read(self, number: int, line: str) -> None:
+        """Take one line that is neither blank nor a comment."""
         if line.startswith("@"):
-            key, _, value = line.partition(":")
-            section = key.strip()
-            value = value.strip()
-            if section == "@type" and value != "DTMC":
-                raise fail(number, f"@type {value or '?'}: only a DTMC is an SCG")
-            if section == "@value_type" and value != "double":
-                raise fail(number, f"@value_type {value}: only double probabilities are read")
-            if section not in (
-                "@type",
-                "@value_type",
-                "@parameters",
-                "@placeholders",
-                "@reward_models",
-                "@nr_states",
-                "@nr_choices",
-                "@model",
-            ):
-                raise fail(number, f"{section} is no DRN section SAVE reads")
-            continue
+            self.header(number, line)
+            return
+        section = self.section
         if section == "@parameters":
-            raise fail(number, f"parameters ({line}): a parametric model is no SCG")
+            raise self.fail(number, f"parameters ({line}): a parametric model is no SCG")
         if section in ("@reward_models", "@placeholders", "@type", "@value_type"):
-            continue
+            return
         if section in ("@nr_states", "@nr_choices"):
-            if not line.isdigit():
-                raise fail(number, f"{section} must be a whole number, got {line!r}")
-            if section == "@nr_states":
-                n_states = int(line)
-                if not 1 <= n_states <= MAX_FILE_STATES:
-                    raise fail(number, f"@nr_states {n_states} is not in 1..{MAX_FILE_STATES:,}")
-            continue
+            self.count(number, line)
+            return
         if section != "@model":
-            raise fail(number, "text before @model")
-        if n_states is None:
-            raise fail(number, "@model before @nr_states")
+            raise self.fail(number, "text before @model")
+        if self.n_states is None:
+            raise self.fail(number, "@model before @nr_states")
         if line.startswith("state "):
-            parts = line.split(None, 2)
-            if len(parts) < 2 or not parts[1].isdigit() or int(parts[1]) != state + 1:
-                raise fail(number, f"expected state {state + 1}, got {line[:40]!r}")
-            if state + 1 >= n_states:
-                raise fail(number, f"more states than @nr_states {n_states}")
-            if state >= 0 and actions != 1:
-                raise fail(number, f"state {state} has {actions} actions; a DTMC state has one")
-            state += 1
-            actions = 0
-            rest = _REWARD.sub("", parts[2]) if len(parts) > 2 else ""
-            own: str | None = None
-            for label in _labels(rest, source, number):
-                if label == "init":
-                    continue
-                state_labels.setdefault(label, []).append(state)
-                if own is None and _ID.match(label):
-                    own = label
-            ids.append(own)
-            starts.append(len(targets))
+            self.new_state(number, line, self.n_states)
         elif line.startswith("action"):
-            if state < 0:
-                raise fail(number, "an action before any state")
-            actions += 1
-            if actions > 1:
-                raise fail(number, f"state {state} has a second action: an MDP is no SCG")
+            if self.state < 0:
+                raise self.fail(number, "an action before any state")
+            self.actions += 1
+            if self.actions > 1:
+                raise self.fail(number, f"state {self.state} has a second action: an MDP is no SCG")
         else:
-            target, colon, value = line.partition(":")
-            try:
-                t, p = int(target), float(value)
-            except ValueError:
-                raise fail(number, f"expected 'target : probability', got {line[:40]!r}") from None
-            if not colon or state < 0 or actions != 1:
-                raise fail(number, f"a transition outside a state's action: {line[:40]!r}")
-            targets.append(t)
-            probs.append(p)
-            if len(targets) > MAX_FILE_TRANSITIONS:
-                raise fail(number, f"more than {MAX_FILE_TRANSITIONS:,} transitions")
-    if n_states is None or state + 1 != n_states:
-        got = state + 1
-        raise ScgFormatError(f"{source}: @nr_states says {n_states}, the model lists {got} states")
-    if actions != 1:
-        raise ScgFormatError(f"{source}: state {state} has no action")
-    indptr: npt.NDArray[np.int64] = np.array([*starts, len(targets)], dtype=np.int64)
-    labels = {k: np.array(v, dtype=np.int64) for k, v in state_labels.items()}
-    return scg_from_explicit(
-        source,
-        indptr,
-        np.array(targets, dtype=np.int64),
-        np.array(probs, dtype=np.float64),
-        labels,
-        failures,
-        ids,
-    )
+            self.transition(number, line)
+
+    def header(self, number: int, line: str) -> None:
+        key, _, value = line.partition(":")
+        self.section = key.strip()
+        value = value.strip()
+        if self.section == "@type" and value != "DTMC":
+            raise self.fail(number, f"@type {value or '?'}: only a DTMC is an SCG")
+        if self.section == "@value_type" and value != "double":
+            raise self.fail(number, f"@value_type {value}: only double probabilities are read")
+        if self.section not in _SECTIONS:
+            raise self.fail(number, f"{self.section} is no DRN section SAVE reads")
+
+    def count(self, number: int, line: str) -> None:
+        if not line.isdigit():
+            raise self.fail(number, f"{self.section} must be a whole number, got {line!r}")
+        if self.section == "@nr_states":
+            self.n_states = int(line)
+            if not 1 <= self.n_states <= MAX_FILE_STATES:
+                raise self.fail(
+                    number, f"@nr_states {self.n_states} is not in 1..{MAX_FILE_STATES:,}"
+                )
+
+    def new_state(self, number: int, line: str, n_states: int) -> None:
+        parts = line.split(None, 2)
+        state = self.state
+        if len(parts) < 2 or not parts[1].isdigit() or int(parts[1]) != state + 1:
+            raise self.fail(number, f"expected state {state + 1}, got {line[:40]!r}")
+        if state + 1 >= n_states:
+            raise self.fail(number, f"more states than @nr_states {n_states}")
+        if state >= 0 and self.actions != 1:
+            raise self.fail(
+                number, f"state {state} has {self.actions} actions; a DTMC state has one"
+            )
+        self.state = state = state + 1
+        self.actions = 0
+        rest = _REWARD.sub("", parts[2]) if len(parts) > 2 else ""
+        own: str | None = None
+        for label in _labels(rest, self.source, number):
+            if label == "init":
+                continue
+            self.state_labels.setdefault(label, []).append(state)
+            if own is None and _ID.match(label):
+                own = label
+        self.ids.append(own)
+        self.starts.append(len(self.targets))
+
+    def transition(self, number: int, line: str) -> None:
+        target, colon, value = line.partition(":")
+        try:
+            t, p = int(target), float(value)
+        except ValueError:
+            raise self.fail(number, f"expected 'target : probability', got {line[:40]!r}") from None
+        if not colon or self.state < 0 or self.actions != 1:
+            raise self.fail(number, f"a transition outside a state's action: {line[:40]!r}")
+        self.targets.append(t)
+        self.probs.append(p)
+        if len(self.targets) > MAX_FILE_TRANSITIONS:
+            raise self.fail(number, f"more than {MAX_FILE_TRANSITIONS:,} transitions")
+
+    def scg(self, failures: Sequence[str] | None) -> AugmentedSCG:
+        """The SCG of everything read (refused when the model is incomplete)."""
+        source, n_states = self.source, self.n_states
+        if n_states is None or self.state + 1 != n_states:
+            got = self.state + 1
+            raise ScgFormatError(
+                f"{source}: @nr_states says {n_states}, the model lists {got} states"
+            )
+        if self.actions != 1:
+            raise ScgFormatError(f"{source}: state {self.state} has no action")
+        indptr: npt.NDArray[np.int64] = np.array([*self.starts, len(self.targets)], dtype=np.int64)
+        labels = {k: np.array(v, dtype=np.int64) for k, v in self.state_labels.items()}
+        return scg_from_explicit(
+            source,
+            indptr,
+            np.array(self.targets, dtype=np.int64),
+            np.array(self.probs, dtype=np.float64),
+            labels,
+            failures,
+            self.ids,
+        )
