@@ -179,6 +179,33 @@ def _interval(value: float, ci: list[float] | None) -> str:
     return f"{value:.4g}" if ci is None else f"{value:.4g} [{ci[0]:.4g}, {ci[1]:.4g}]"
 
 
+def _check_campaign_options(
+    ships: int,
+    seed: int,
+    steps: int | None,
+    forgetting: float | None,
+    half_life: float | None,
+    selection: str | None,
+    rank: str | None,
+) -> None:
+    """One line and exit 2 for the first campaign option out of its range."""
+    from save_odd.domain.defaults import MAX_STEPS
+    from save_odd.io.numbers import SEED, check_option
+
+    check_option(ships, "--ships", ge=1, integer=True)
+    SEED.check(seed, "--seed")
+    if steps is not None:
+        check_option(steps, "--steps", ge=1, le=MAX_STEPS, integer=True)
+    if forgetting is not None:
+        check_option(forgetting, "--forgetting", gt=0, le=1)
+    if half_life is not None:
+        check_option(half_life, "--half-life", ge=0)
+    if selection is not None and selection not in ("point", "robust", "twin"):
+        fail(f"--selection must be point, robust or twin; got {selection!r}")
+    if rank is not None and rank not in ("escape", "risk"):
+        fail(f"--rank must be escape or risk; got {rank!r}")
+
+
 def _campaign_spec(
     deployment: Path,
     designs: str,
@@ -199,7 +226,7 @@ def _campaign_spec(
     rank: str | None = None,
 ) -> Any:
     """The campaign of ``experiment rq2`` and ``sweep`` (auto designs made once in ``out``)."""
-    from save_odd.domain.defaults import DESIGNS_FOLDER, MAX_STEPS, REPORT_FILE
+    from save_odd.domain.defaults import DESIGNS_FOLDER, REPORT_FILE
     from save_odd.domain.deploy import (
         auto_designs,
         auto_summary,
@@ -208,23 +235,9 @@ def _campaign_spec(
         load_portfolio,
     )
     from save_odd.domain.registry import read_domain_scenario
-    from save_odd.experiments.campaign import CampaignSpec
-    from save_odd.io.numbers import SEED, check_option
+    from save_odd.experiments.campaign import ARMS, CampaignSpec
 
-    check_option(ships, "--ships", ge=1, integer=True)
-    SEED.check(seed, "--seed")
-    if steps is not None:
-        check_option(steps, "--steps", ge=1, le=MAX_STEPS, integer=True)
-    if forgetting is not None:
-        check_option(forgetting, "--forgetting", gt=0, le=1)
-    if half_life is not None:
-        check_option(half_life, "--half-life", ge=0)
-    if selection is not None and selection not in ("point", "robust", "twin"):
-        fail(f"--selection must be point, robust or twin; got {selection!r}")
-    if rank is not None and rank not in ("escape", "risk"):
-        fail(f"--rank must be escape or risk; got {rank!r}")
-    from save_odd.experiments.campaign import ARMS
-
+    _check_campaign_options(ships, seed, steps, forgetting, half_life, selection, rank)
     chosen = tuple(a.strip() for a in (arms or ",".join(ARMS)).split(",") if a.strip())
     bad = [a for a in chosen if a not in ARMS]
     if bad or not chosen:
