@@ -144,6 +144,10 @@ def check_step(step_s: float, name: str = "step") -> float:
     return step
 
 
+_STEP_COLUMNS = ("track", "mmsi", "k", "t_s", "lat", "lon", "sog", "cog", "ve", "vn", "ship_type")
+"""The columns of :func:`resample_tracks`'s steps, in order."""
+
+
 def resample_tracks(
     tracks: Tracks,
     step_s: float,
@@ -185,25 +189,7 @@ def resample_tracks(
     ve, vn = sog * np.sin(c), sog * np.cos(c)
     n_tracks = tracks.report.tracks
     if len(t) == 0:
-        empty = pd.DataFrame(
-            {
-                k: np.empty(0)
-                for k in (
-                    "track",
-                    "mmsi",
-                    "k",
-                    "t_s",
-                    "lat",
-                    "lon",
-                    "sog",
-                    "cog",
-                    "ve",
-                    "vn",
-                    "ship_type",
-                )
-            }
-        )
-        return empty, tracks.report
+        return pd.DataFrame({k: np.empty(0) for k in _STEP_COLUMNS}), tracks.report
     grid = _step_grid(track, t, n_tracks, step_s, ext, max_steps)
     g_track, g_k, g_t, s_g = grid.track, grid.k, grid.t, grid.start
     g_lat, g_lon, g_ve, g_vn = _positions(grid, (track, t, lat, lon, ve, vn), ext + step_s)
