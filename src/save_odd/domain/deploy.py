@@ -23,7 +23,14 @@ from save_odd.domain.defaults import (
     stress_worlds,
 )
 from save_odd.domain.defaults import portfolio as default_portfolio
-from save_odd.domain.protocol import Design, Domain, DomainScenario, FleetStep, Perturbation
+from save_odd.domain.protocol import (
+    Design,
+    Domain,
+    DomainScenario,
+    FleetStep,
+    ManagedFleet,
+    Perturbation,
+)
 from save_odd.errors import ScenarioError
 from save_odd.io.json_input import read_json_file
 from save_odd.odd import ODD
@@ -425,30 +432,8 @@ def run_arm(
     blocks situations; the baseline's fleet is never told anything (its loop only monitors,
     ``max_sinks`` 0), so it runs the design-time controller alone.
     """
-    seeds, steps, mitigation, config = setup.seeds, setup.steps, setup.mitigation, setup.config
-    fleet = domain.fleet(
-        scenario,
-        portfolio.designs,
-        portfolio.initial,
-        episodes=seeds,
-        seed=setup.seed,
-        perturbations=setup.perturbations,
-        mitigation=mitigation,
-        odd=odd,
-        lookahead_s=setup.lookahead_s,
-    )
-    cfg = config if adapt else config.model_copy(update={"max_sinks": 0})
-    twin = _twin(domain, scenario, portfolio, odd, cfg, setup.seed) if adapt else None
-    loop = MapeLoop.open(
-        knowledge,
-        model=portfolio.scgs[portfolio.initial],
-        managed=fleet if adapt else RecordingSystem(),
-        config=cfg,
-        odd=odd,
-        candidates=portfolio.scgs if adapt else None,
-        controller=portfolio.initial,
-        twin=twin,
-    )
+    seeds, steps, mitigation = setup.seeds, setup.steps, setup.mitigation
+    fleet, loop, twin = _open_arm(domain, scenario, portfolio, odd, setup, adapt, knowledge)
     names = domain.failure_names
     fail = np.zeros((steps, seeds), dtype=np.int8)
     lat = np.zeros(steps * seeds)
@@ -495,6 +480,43 @@ def run_arm(
         statistics={k: v for k, v in stats.items() if k not in _BASE_KEYS},
         dt=dt,
     )
+
+
+def _open_arm(
+    domain: Domain,
+    scenario: DomainScenario,
+    portfolio: Portfolio,
+    odd: ODD,
+    setup: ArmSetup,
+    adapt: bool,
+    knowledge: Path,
+) -> tuple[ManagedFleet, MapeLoop, Any]:
+    """An arm's fleet, its loop (the SAVE arm's manages the fleet) and its twin (or None)."""
+    fleet = domain.fleet(
+        scenario,
+        portfolio.designs,
+        portfolio.initial,
+        episodes=setup.seeds,
+        seed=setup.seed,
+        perturbations=setup.perturbations,
+        mitigation=setup.mitigation,
+        odd=odd,
+        lookahead_s=setup.lookahead_s,
+    )
+    config = setup.config
+    cfg = config if adapt else config.model_copy(update={"max_sinks": 0})
+    twin = _twin(domain, scenario, portfolio, odd, cfg, setup.seed) if adapt else None
+    loop = MapeLoop.open(
+        knowledge,
+        model=portfolio.scgs[portfolio.initial],
+        managed=fleet if adapt else RecordingSystem(),
+        config=cfg,
+        odd=odd,
+        candidates=portfolio.scgs if adapt else None,
+        controller=portfolio.initial,
+        twin=twin,
+    )
+    return fleet, loop, twin
 
 
 def _twin(
