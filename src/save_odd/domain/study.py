@@ -6,7 +6,7 @@ import json
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -18,6 +18,9 @@ from save_odd.domain.defaults import (
 )
 from save_odd.domain.protocol import Design, Domain, DomainScenario, Perturbation
 from save_odd.errors import ScenarioError
+
+if TYPE_CHECKING:
+    import pandas as pd
 
 __all__ = [
     "DesignOutcome",
@@ -189,9 +192,6 @@ def evaluate_design(
     Returns:
         The outcome.
     """
-    import pandas as pd
-
-    from save_odd.domain.defaults import stream_seed
     from save_odd.domain.traces import HOURS_ATTR, PROGRESS_ATTR
     from save_odd.engine import check
     from save_odd.odd import ODD
@@ -210,19 +210,7 @@ def evaluate_design(
     done = traces.attrs.get(PROGRESS_ATTR)
     efficiency = float(done) / hours if done is not None and hours > 0 else None
     worlds = tuple(tuple(str(t) for t in world) for world in stress)
-    parts = [traces]
-    for k, world in enumerate(worlds, start=1):
-        part = domain.simulate_traces(
-            scenario,
-            design,
-            episodes=episodes,
-            seed=stream_seed(seed, k),
-            perturbations=[domain.parse_perturbation(t) for t in world],
-        )
-        part["episode"] += int(parts[-1]["episode"].max()) + 1
-        parts.append(part)
-    if len(parts) > 1:
-        traces = pd.concat(parts, ignore_index=True)
+    traces = _with_stress(domain, scenario, design, traces, worlds, episodes=episodes, seed=seed)
     scg = AugmentedSCG.from_traces(odd, traces)
     name = design_scg_file(index)
     scg.save(out_dir / name)
@@ -250,6 +238,35 @@ def evaluate_design(
         efficiency=efficiency,
         stress_worlds=worlds,
     )
+
+
+def _with_stress(
+    domain: Domain,
+    scenario: DomainScenario,
+    design: Design,
+    traces: pd.DataFrame,
+    worlds: tuple[tuple[str, ...], ...],
+    *,
+    episodes: int,
+    seed: int,
+) -> pd.DataFrame:
+    """``traces`` and ``episodes`` more of ``design`` in each stress world (numbered on)."""
+    import pandas as pd
+
+    from save_odd.domain.defaults import stream_seed
+
+    parts = [traces]
+    for k, world in enumerate(worlds, start=1):
+        part = domain.simulate_traces(
+            scenario,
+            design,
+            episodes=episodes,
+            seed=stream_seed(seed, k),
+            perturbations=[domain.parse_perturbation(t) for t in world],
+        )
+        part["episode"] += int(parts[-1]["episode"].max()) + 1
+        parts.append(part)
+    return pd.concat(parts, ignore_index=True) if len(parts) > 1 else traces
 
 
 @dataclass(frozen=True)
