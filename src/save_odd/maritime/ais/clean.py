@@ -192,6 +192,31 @@ def clean_reports(
     for col in ("lat", "lon", "sog", "cog", "ship_type"):
         df[col] = pd.to_numeric(df[col], errors="coerce").astype(np.float64)
     n_read = len(df)
+    df, counts = _drop_invalid(df, max_speed_kn)
+    epoch = pd.Timestamp(0, tz="UTC")
+    df["t_s"] = ((df["time"] - epoch) / pd.Timedelta(seconds=1)).astype(np.float64)
+    df = df.sort_values(["mmsi", "t_s"], kind="stable")
+    dup = df.duplicated(["mmsi", "t_s"], keep="first").to_numpy()
+    counts["duplicate"] = int(dup.sum())
+    if counts["duplicate"]:
+        df = df.loc[~dup]
+    jumps = 0
+    for _ in range(3):  # an isolated spike can hide another one next to it
+        spikes = _spikes(df, max_speed_kn)
+        if not spikes.any():
+            break
+        jumps += int(spikes.sum())
+        df = df.loc[~spikes]
+    counts["jump"] = jumps
+    df = df.reset_index(drop=True)
+    report = CleaningReport(
+        read=n_read, undecodable=undecodable, not_vessel=skipped, kept=len(df), **counts
+    )
+    return CleanReports(df, report)
+
+
+def _drop_invalid(df: pd.DataFrame, max_speed_kn: float) -> tuple[pd.DataFrame, dict[str, int]]:
+    """``df`` without the reports of a bad MMSI, time, position, speed or course; the counts."""
     counts: dict[str, int] = {}
 
     def drop(mask: npt.NDArray[np.bool_], reason: str) -> None:
@@ -226,21 +251,4 @@ def clean_reports(
     drop(no_cog & (sog >= STATIONARY_KN), "cog_unavailable")
     cog = df["cog"].to_numpy(dtype=float, na_value=np.nan)
     df["cog"] = np.where(np.isfinite(cog) & (cog >= 0) & (cog < COG_NOT_AVAILABLE), cog, 0.0)
-    epoch = pd.Timestamp(0, tz="UTC")
-    df["t_s"] = ((df["time"] - epoch) / pd.Timedelta(seconds=1)).astype(np.float64)
-    df = df.sort_values(["mmsi", "t_s"], kind="stable")
-    dup = df.duplicated(["mmsi", "t_s"], keep="first").to_numpy()
-    drop(dup, "duplicate")
-    jumps = 0
-    for _ in range(3):  # an isolated spike can hide another one next to it
-        spikes = _spikes(df, max_speed_kn)
-        if not spikes.any():
-            break
-        jumps += int(spikes.sum())
-        df = df.loc[~spikes]
-    counts["jump"] = jumps
-    df = df.reset_index(drop=True)
-    report = CleaningReport(
-        read=n_read, undecodable=undecodable, not_vessel=skipped, kept=len(df), **counts
-    )
-    return CleanReports(df, report)
+    return df, counts
