@@ -92,45 +92,51 @@ def _listen(host: str, port: int) -> socket.socket:
     return sock
 
 
+ServeDesignsOpt = Annotated[
+    str,
+    typer.Option("--designs", help="`save-odd design` folder, or `auto` to make a small one."),
+]
+KnowledgeOpt = Annotated[
+    Path, typer.Option("--knowledge", help="Knowledge base (SQLite; resumed when it exists).")
+]
+HostOpt = Annotated[str, typer.Option("--host", help="Address to listen on.")]
+PortOpt = Annotated[int, typer.Option("--port", help="Port (0: any free one).")]
+TokenFileOpt = Annotated[
+    Path | None,
+    typer.Option(
+        "--token-file", help="File holding the bearer token (default: the SAVE_ODD_TOKEN variable)."
+    ),
+]
+MaxBatchOpt = Annotated[int, typer.Option("--max-batch", help="Most observations in one request.")]
+MaxBodyOpt = Annotated[
+    int, typer.Option("--max-body-bytes", help="Largest request body or message.")
+]
+MaxConnectionsOpt = Annotated[
+    int, typer.Option("--max-connections", help="Most open connections (more are closed).")
+]
+RequestTimeoutOpt = Annotated[
+    float,
+    typer.Option(
+        "--request-timeout", help="Seconds a request may take to send its headers or body."
+    ),
+]
+
+
 def serve(
     scenario_file: Annotated[Path, typer.Argument(help="Deployment scenario (YAML).")],
-    designs: Annotated[
-        str,
-        typer.Option("--designs", help="`save-odd design` folder, or `auto` to make a small one."),
-    ] = "auto",
-    knowledge: Annotated[
-        Path,
-        typer.Option("--knowledge", help="Knowledge base (SQLite; resumed when it exists)."),
-    ] = Path("runs/serve/knowledge.sqlite"),
-    host: Annotated[str, typer.Option("--host", help="Address to listen on.")] = "127.0.0.1",
-    port: Annotated[int, typer.Option("--port", help="Port (0: any free one).")] = 8700,
-    token_file: Annotated[
-        Path | None,
-        typer.Option(
-            "--token-file",
-            help="File holding the bearer token (default: the SAVE_ODD_TOKEN variable).",
-        ),
-    ] = None,
+    designs: ServeDesignsOpt = "auto",
+    knowledge: KnowledgeOpt = Path("runs/serve/knowledge.sqlite"),
+    host: HostOpt = "127.0.0.1",
+    port: PortOpt = 8700,
+    token_file: TokenFileOpt = None,
     prop: LoopPropOpt = None,
     forgetting: ForgettingOpt = None,
     max_sinks: MaxSinksOpt = None,
     check_every: CheckEveryOpt = None,
-    max_batch: Annotated[
-        int, typer.Option("--max-batch", help="Most observations in one request.")
-    ] = 1000,
-    max_body: Annotated[
-        int, typer.Option("--max-body-bytes", help="Largest request body or message.")
-    ] = 1_048_576,
-    max_connections: Annotated[
-        int,
-        typer.Option("--max-connections", help="Most open connections (more are closed)."),
-    ] = 256,
-    request_timeout: Annotated[
-        float,
-        typer.Option(
-            "--request-timeout", help="Seconds a request may take to send its headers or body."
-        ),
-    ] = 10.0,
+    max_batch: MaxBatchOpt = 1000,
+    max_body: MaxBodyOpt = 1_048_576,
+    max_connections: MaxConnectionsOpt = 256,
+    request_timeout: RequestTimeoutOpt = 10.0,
 ) -> None:
     """Serve the SAVE loop of `deploy` over HTTP: observations in, decisions out."""
     from save_odd.io.numbers import check_option
