@@ -6,11 +6,18 @@ The UMB and DRN side of ``export`` is :func:`export_models`, called by ``cli.che
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Annotated
+from typing import TYPE_CHECKING, Annotated
 
 import typer
 
 from save_odd.cli.app import console
+
+if TYPE_CHECKING:
+    from collections.abc import Sequence
+
+    from save_odd.analysis.assure import AssuranceCase
+    from save_odd.engine import PropertyLike
+    from save_odd.scg import AugmentedSCG
 
 __all__ = [
     "assure_command",
@@ -110,6 +117,65 @@ def import_command(
     )
 
 
+def _verified_case(
+    scg: AugmentedSCG,
+    props: Sequence[PropertyLike],
+    *,
+    confidence: float | None,
+    max_sinks: int | None,
+    evidence: str,
+    report: str | None,
+    model_name: str,
+) -> tuple[AssuranceCase, dict[str, object]]:
+    """The assurance case of ``scg``'s verification and its evidence (the check's JSON).
+
+    ``confidence``: argue robustly at it (None: on the point values); ``max_sinks``:
+    synthesise first (None: no synthesis).
+    """
+    from save_odd.analysis.assure import assurance_case, case_problems
+    from save_odd.engine.check import check
+    from save_odd.errors import OutputError
+
+    synthesis = None
+    model = scg
+    if max_sinks is not None:
+        from save_odd.analysis import synthesise as run_synthesis
+
+        synthesis = run_synthesis(scg, props, max_sinks=max_sinks)
+        model = scg.with_sinks(synthesis.sinks)
+    result = check(model, props)
+    robust_result = needed = None
+    if confidence is not None:
+        from save_odd.analysis.data_needed import data_needed
+        from save_odd.engine.robust import robust_check
+
+        robust_result = robust_check(model, props, confidence)
+        needed = data_needed(model, props, confidence, result=robust_result)
+    case = assurance_case(
+        model,
+        result,
+        robust=robust_result,
+        needed=needed,
+        synthesis=synthesis,
+        evidence=evidence,
+        report=report,
+        model_name=model_name,
+    )
+    problems = case_problems(case.elements)
+    if problems:  # a bug, not bad input: the case must be well formed
+        raise OutputError(f"the assurance case is malformed: {problems[0]}")
+    facts: dict[str, object] = result.to_dict()
+    if robust_result is not None:
+        facts["robust"] = robust_result.to_dict()
+    if synthesis is not None:
+        facts["synthesis"] = {
+            "sinks": list(synthesis.sinks),
+            "success": synthesis.success,
+            "iterations": len(synthesis.iterations),
+        }
+    return case, facts
+
+
 def assure_command(
     scg_file: Annotated[Path, typer.Argument(help="SCG: our JSON/NPZ or the authors' CSV.")],
     out: Annotated[Path, typer.Option("-o", "--out", help="The GSN case (gsn2x YAML).")],
@@ -134,10 +200,7 @@ def assure_command(
     """Write a GSN assurance case (gsn2x YAML) from a verification, and its evidence (JSON)."""
     import json
 
-    from save_odd.analysis.assure import assurance_case, case_problems
     from save_odd.cli.common import gather_properties
-    from save_odd.engine.check import check
-    from save_odd.errors import OutputError
     from save_odd.io.atomic import atomic_outputs
     from save_odd.io.numbers import check_option
     from save_odd.scg import load_any
@@ -150,44 +213,15 @@ def assure_command(
         case_to = outputs.file(out)
         evidence_to = outputs.file(evidence_path)
         html_to = None if html is None else outputs.file(html)
-        scg = load_any(scg_file)
-        synthesis = None
-        model = scg
-        if synthesise:
-            from save_odd.analysis import synthesise as run_synthesis
-
-            synthesis = run_synthesis(scg, props, max_sinks=max_sinks)
-            model = scg.with_sinks(synthesis.sinks)
-        result = check(model, props)
-        robust_result = needed = None
-        if robust:
-            from save_odd.analysis.data_needed import data_needed
-            from save_odd.engine.robust import robust_check
-
-            robust_result = robust_check(model, props, confidence)
-            needed = data_needed(model, props, confidence, result=robust_result)
-        case = assurance_case(
-            model,
-            result,
-            robust=robust_result,
-            needed=needed,
-            synthesis=synthesis,
+        case, evidence = _verified_case(
+            load_any(scg_file),
+            props,
+            confidence=confidence if robust else None,
+            max_sinks=max_sinks if synthesise else None,
             evidence=evidence_path.name,
             report=None if html is None else html.name,
             model_name=scg_file.name,
         )
-        problems = case_problems(case.elements)
-        if problems:  # a bug, not bad input: the case must be well formed
-            raise OutputError(f"the assurance case is malformed: {problems[0]}")
-        evidence: dict[str, object] = result.to_dict()
-        if robust_result is not None:
-            evidence["robust"] = robust_result.to_dict()
-        if synthesis is not None:
-            evidence["synthesis"] = {
-                "sinks": list(synthesis.sinks),
-                "success": synthesis.success,
-                "iterations": len(synthesis.iterations),
-            }
         case_to.write_text(case.to_yaml(), encoding="utf-8")
         evidence_to.write_text(json.dumps(evidence, indent=1, allow_nan=False), encoding="utf-8")
         if html_to is not None:
