@@ -149,6 +149,57 @@ def default_failures(source: str, labels: Mapping[str, npt.NDArray[np.int64]]) -
     ]
 
 
+def _checked_rows(
+    source: str,
+    indptr: npt.NDArray[np.int64],
+    indices: npt.NDArray[np.int64],
+    data: npt.NDArray[np.float64],
+    labels: Mapping[str, npt.NDArray[np.int64]],
+) -> int:
+    """The number of states of well-formed CSR rows and labels (else one line naming what)."""
+    n = int(indptr.size - 1)
+    if n < 1:
+        raise ScgFormatError(f"{source}: the model has no state")
+    if indptr[0] != 0 or np.any(np.diff(indptr) < 0) or indptr[-1] != indices.size:
+        raise ScgFormatError(
+            f"{source}: the row offsets are not increasing from 0 to {indices.size}"
+        )
+    if indices.size != data.size:
+        raise ScgFormatError(f"{source}: {indices.size} targets but {data.size} probabilities")
+    if indices.size and (indices.min() < 0 or indices.max() >= n):
+        raise ScgFormatError(f"{source}: a transition leads to a state outside 0..{n - 1}")
+    if not np.all(np.isfinite(data)) or np.any(data < 0) or np.any(data > 1 + 1e-12):
+        raise ScgFormatError(f"{source}: a probability is not a number in [0, 1]")
+    for name, states in labels.items():
+        if states.size and (states.min() < 0 or states.max() >= n):
+            raise ScgFormatError(f"{source}: label {name!r} names a state outside 0..{n - 1}")
+    return n
+
+
+def _failure_owner(
+    source: str, n: int, names: Sequence[str], labels: Mapping[str, npt.NDArray[np.int64]]
+) -> npt.NDArray[np.int64]:
+    """Per state: the index in ``names`` of the failure it is, or -1 (a situation)."""
+    if not names:
+        raise ScgFormatError(f"{source}: no failure label (name them with --failure)")
+    owner = np.full(n, -1, dtype=np.int64)
+    for j, name in enumerate(names):
+        if name not in labels:
+            raise ScgFormatError(
+                f"{source}: no label {name!r} to make a failure (labels: "
+                f"{', '.join(sorted(labels)[:12]) or 'none'})"
+            )
+        states = labels[name]
+        if states.size == 0:
+            raise ScgFormatError(f"{source}: failure label {name!r} marks no state")
+        taken = owner[states]
+        if np.any(taken >= 0):
+            other = names[int(taken[taken >= 0][0])]
+            raise ScgFormatError(f"{source}: a state is labelled both {other!r} and {name!r}")
+        owner[states] = j
+    return owner
+
+
 def scg_from_explicit(
     source: str,
     indptr: npt.NDArray[np.int64],
@@ -172,40 +223,9 @@ def scg_from_explicit(
     Raises:
         ScgFormatError: One line naming the file and what is wrong.
     """
-    n = int(indptr.size - 1)
-    if n < 1:
-        raise ScgFormatError(f"{source}: the model has no state")
-    if indptr[0] != 0 or np.any(np.diff(indptr) < 0) or indptr[-1] != indices.size:
-        raise ScgFormatError(
-            f"{source}: the row offsets are not increasing from 0 to {indices.size}"
-        )
-    if indices.size != data.size:
-        raise ScgFormatError(f"{source}: {indices.size} targets but {data.size} probabilities")
-    if indices.size and (indices.min() < 0 or indices.max() >= n):
-        raise ScgFormatError(f"{source}: a transition leads to a state outside 0..{n - 1}")
-    if not np.all(np.isfinite(data)) or np.any(data < 0) or np.any(data > 1 + 1e-12):
-        raise ScgFormatError(f"{source}: a probability is not a number in [0, 1]")
-    for name, states in labels.items():
-        if states.size and (states.min() < 0 or states.max() >= n):
-            raise ScgFormatError(f"{source}: label {name!r} names a state outside 0..{n - 1}")
+    n = _checked_rows(source, indptr, indices, data, labels)
     names = list(failures) if failures is not None else default_failures(source, labels)
-    if not names:
-        raise ScgFormatError(f"{source}: no failure label (name them with --failure)")
-    owner = np.full(n, -1, dtype=np.int64)
-    for j, name in enumerate(names):
-        if name not in labels:
-            raise ScgFormatError(
-                f"{source}: no label {name!r} to make a failure (labels: "
-                f"{', '.join(sorted(labels)[:12]) or 'none'})"
-            )
-        states = labels[name]
-        if states.size == 0:
-            raise ScgFormatError(f"{source}: failure label {name!r} marks no state")
-        taken = owner[states]
-        if np.any(taken >= 0):
-            other = names[int(taken[taken >= 0][0])]
-            raise ScgFormatError(f"{source}: a state is labelled both {other!r} and {name!r}")
-        owner[states] = j
+    owner = _failure_owner(source, n, names, labels)
     situation = np.flatnonzero(owner < 0)
     if situation.size == 0:
         raise ScgFormatError(f"{source}: every state is a failure; no situation is left")
