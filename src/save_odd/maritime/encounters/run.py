@@ -122,6 +122,33 @@ def _wrap(a: float) -> float:
     return (a + math.pi) % _TWO_PI - math.pi
 
 
+def _cruising(case: EncounterCase, base: MassSpec) -> MassSpec:
+    """``base`` cruising at own ship's speed in the file (its top speed raised to it)."""
+    cruise = max(case.own.speed_ms, 0.5)
+    return base.model_copy(
+        update={"cruise_speed_ms": cruise, "max_speed_ms": max(base.max_speed_ms, cruise)}
+    )
+
+
+def _own_step(
+    state: tuple[float, float, float, float],
+    h_des: float,
+    v_des: float,
+    decel: float,
+    spec: MassSpec,
+    dt: float,
+) -> tuple[float, float, float, float]:
+    """Own ship's ``(x, y, heading, speed)`` one step on, towards the desired heading and speed.
+
+    It turns and changes speed at most as fast as ``spec`` lets it.
+    """
+    ox, oy, oh, os_ = state
+    rate = math.radians(spec.turn_rate_dps) * dt
+    oh = (oh + max(-rate, min(rate, _wrap(h_des - oh)))) % _TWO_PI
+    os_ = min(max(os_ + max(-decel, min(spec.accel_ms2 * dt, v_des - os_)), 0.0), spec.max_speed_ms)
+    return ox + os_ * math.sin(oh) * dt, oy + os_ * math.cos(oh) * dt, oh, os_
+
+
 def run_case(
     case: EncounterCase,
     design: ControllerDesign,
@@ -146,11 +173,7 @@ def run_case(
     Returns:
         The tracks, per-step failures and the time to goal.
     """
-    base = mass or MassSpec()
-    cruise = max(case.own.speed_ms, 0.5)
-    spec = base.model_copy(
-        update={"cruise_speed_ms": cruise, "max_speed_ms": max(base.max_speed_ms, cruise)}
-    )
+    spec = _cruising(case, mass or MassSpec())
     th = thresholds or ThresholdSpec()
     n_ships = 1 + len(case.targets)
     steps = max(1, round(case.horizon_s / dt))
@@ -166,7 +189,6 @@ def run_case(
     ttc = np.full(steps + 1, np.inf)
     gap = np.full(steps + 1, np.inf)
     fail = np.zeros(steps + 1, dtype=np.int8)
-    rate = math.radians(spec.turn_rate_dps) * dt
     reached: float | None = None
     n = 0
     for k in range(steps + 1):
@@ -196,11 +218,7 @@ def run_case(
         decel = spec.accel_ms2 * dt
         if design.crash_stop and ttc[k] < th.crash_stop_ttc_s:
             h_des, v_des, decel = oh, 0.0, spec.max_decel_ms2 * dt
-        oh = (oh + max(-rate, min(rate, _wrap(h_des - oh)))) % _TWO_PI
-        os_ = min(
-            max(os_ + max(-decel, min(spec.accel_ms2 * dt, v_des - os_)), 0.0), spec.max_speed_ms
-        )
-        ox, oy = ox + os_ * math.sin(oh) * dt, oy + os_ * math.cos(oh) * dt
+        ox, oy, oh, os_ = _own_step((ox, oy, oh, os_), h_des, v_des, decel, spec, dt)
         for r in routes:
             r.step(dt)
     rec = rec[:n]
