@@ -200,9 +200,8 @@ def run_replicate(task: ReplicateTask) -> dict[str, Any]:
 
     Returns:
         ``{"campaign" (:func:`campaign_id`), "index", "seed", "ships", "steps", "ship_hours",
-        "arms": {arm: {"f1", "f2",
-        "failures", ...}}, "wall_s"}``; the baseline comes from the first mitigation's run
-        (every run simulates it on the same seed).
+        "arms": {arm: {"f1", "f2", "failures", ...}}, "wall_s"}``; the baseline comes from the
+        first mitigation's run (every run simulates it on the same seed).
     """
     from save_odd.domain.defaults import lookahead_s
     from save_odd.domain.deploy import (
@@ -229,15 +228,8 @@ def run_replicate(task: ReplicateTask) -> dict[str, Any]:
     cautious = cautious_design(portfolio, config.properties)
     wanted = spec.arm_names()
     save_arms = [a for a in wanted if a == "save" or a.startswith("save-")]
-    alone = ArmSetup(  # an arm never adapted, with the deployment's own mitigation
-        spec.ships,
-        seed,
-        steps,
-        tuple(perts),
-        config,
-        lookahead_s(domain, spec.lookahead_s),
-        domain.default_mitigation,
-    )
+    look = lookahead_s(domain, spec.lookahead_s)  # an arm never adapted: its own mitigation
+    alone = ArmSetup(spec.ships, seed, steps, tuple(perts), config, look, domain.default_mitigation)
     with tempfile.TemporaryDirectory(prefix="save-odd-replicate-") as tmp:
         if "cautious" in wanted:
             fixed = replace(portfolio, initial=cautious)
