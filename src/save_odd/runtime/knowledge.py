@@ -226,58 +226,9 @@ class Knowledge:
             raise KnowledgeError(f"{p}: not a usable knowledge base ({exc})") from None
         meta = dict(conn.execute("SELECT key, value FROM meta").fetchall())
         if not meta:
-            counts: Counts = (
-                sp.csr_array(base_counts, dtype=np.float64)
-                if issparse(base_counts)
-                else np.array(base_counts, dtype=np.float64)
-            )
-            if counts.shape != (len(states_t), len(states_t)):
-                conn.close()
-                raise KnowledgeError(
-                    f"base counts have shape {counts.shape}, expected {(len(states_t),) * 2}"
-                )
-            state = LoopState(controller=controller)
-            rows = {
-                "format": json.dumps(FORMAT),
-                "config": config.to_json(),
-                "states": json.dumps(list(states_t)),
-                "n_situations": json.dumps(n_situations),
-                **state.meta(),
-            }
-            with _transaction(conn):
-                conn.executemany("INSERT INTO meta VALUES (?, ?)", rows.items())
-                conn.execute("INSERT INTO snapshots VALUES (0, 0, ?)", (_to_blob(counts),))
+            state = _create(conn, config, states_t, n_situations, base_counts, controller)
             return cls(conn, p, config, states_t, n_situations, state, lock)
-        try:
-            if json.loads(meta["format"]) != FORMAT:
-                raise KnowledgeError(f"{p}: knowledge format {meta['format']}, expected {FORMAT}")
-            if tuple(json.loads(meta["states"])) != states_t:
-                raise KnowledgeError(f"{p}: knowledge base of another model (states differ)")
-            try:
-                stored = RuntimeConfig.from_json(meta["config"])
-            except SaveOddError as exc:
-                raise KnowledgeError(f"{p}: {exc}") from None
-            if stored != config:
-                raise KnowledgeError(
-                    f"{p}: knowledge base was made with another configuration ({stored.to_json()})"
-                )
-            state = LoopState(
-                last_seq=int(json.loads(meta["last_seq"])),
-                last_t=json.loads(meta["last_t"]),
-                controller=json.loads(meta["controller"]),
-                blocked=tuple(json.loads(meta["blocked"])),
-                violated=tuple(json.loads(meta["violated"])),
-                tried=tuple(json.loads(meta["tried"])),
-                transitions=int(json.loads(meta["transitions"])),
-                switched_t=json.loads(meta.get("switched_t", "null")),
-                prev=dict(conn.execute("SELECT stream, prev FROM streams").fetchall()),
-            )
-        except (KeyError, ValueError, TypeError) as exc:
-            conn.close()
-            raise KnowledgeError(f"{p}: damaged knowledge base ({exc})") from None
-        except SaveOddError:
-            conn.close()
-            raise
+        state = _stored_state(conn, p, meta, config, states_t)
         try:
             found = consistency(conn, state)
         except sqlite3.DatabaseError as exc:
@@ -585,6 +536,79 @@ class WriterLock:
         if self._fd is not None:
             fd, self._fd = self._fd, None
             os.close(fd)
+
+
+def _create(
+    conn: sqlite3.Connection,
+    config: RuntimeConfig,
+    states: tuple[str, ...],
+    n_situations: int,
+    base_counts: npt.ArrayLike | sp.sparray,
+    controller: str | None,
+) -> LoopState:
+    """Write a new knowledge base's meta rows and first snapshot; its state."""
+    counts: Counts = (
+        sp.csr_array(base_counts, dtype=np.float64)
+        if issparse(base_counts)
+        else np.array(base_counts, dtype=np.float64)
+    )
+    if counts.shape != (len(states), len(states)):
+        conn.close()
+        raise KnowledgeError(
+            f"base counts have shape {counts.shape}, expected {(len(states),) * 2}"
+        )
+    state = LoopState(controller=controller)
+    rows = {
+        "format": json.dumps(FORMAT),
+        "config": config.to_json(),
+        "states": json.dumps(list(states)),
+        "n_situations": json.dumps(n_situations),
+        **state.meta(),
+    }
+    with _transaction(conn):
+        conn.executemany("INSERT INTO meta VALUES (?, ?)", rows.items())
+        conn.execute("INSERT INTO snapshots VALUES (0, 0, ?)", (_to_blob(counts),))
+    return state
+
+
+def _stored_state(
+    conn: sqlite3.Connection,
+    p: Path,
+    meta: dict[str, str],
+    config: RuntimeConfig,
+    states: tuple[str, ...],
+) -> LoopState:
+    """The state a knowledge base stored, once its format, model and configuration match."""
+    try:
+        if json.loads(meta["format"]) != FORMAT:
+            raise KnowledgeError(f"{p}: knowledge format {meta['format']}, expected {FORMAT}")
+        if tuple(json.loads(meta["states"])) != states:
+            raise KnowledgeError(f"{p}: knowledge base of another model (states differ)")
+        try:
+            stored = RuntimeConfig.from_json(meta["config"])
+        except SaveOddError as exc:
+            raise KnowledgeError(f"{p}: {exc}") from None
+        if stored != config:
+            raise KnowledgeError(
+                f"{p}: knowledge base was made with another configuration ({stored.to_json()})"
+            )
+        return LoopState(
+            last_seq=int(json.loads(meta["last_seq"])),
+            last_t=json.loads(meta["last_t"]),
+            controller=json.loads(meta["controller"]),
+            blocked=tuple(json.loads(meta["blocked"])),
+            violated=tuple(json.loads(meta["violated"])),
+            tried=tuple(json.loads(meta["tried"])),
+            transitions=int(json.loads(meta["transitions"])),
+            switched_t=json.loads(meta.get("switched_t", "null")),
+            prev=dict(conn.execute("SELECT stream, prev FROM streams").fetchall()),
+        )
+    except (KeyError, ValueError, TypeError) as exc:
+        conn.close()
+        raise KnowledgeError(f"{p}: damaged knowledge base ({exc})") from None
+    except SaveOddError:
+        conn.close()
+        raise
 
 
 def consistency(conn: sqlite3.Connection, state: LoopState) -> list[str]:
