@@ -226,6 +226,45 @@ class PairIndex:
         )
 
 
+def _closing_pairs(
+    x: FloatArray,
+    y: FloatArray,
+    vx: FloatArray,
+    vy: FloatArray,
+    active: BoolArray,
+    perception: FloatArray,
+    pairs: PairIndex,
+) -> tuple[NDArray[np.intp], NDArray[np.intp]]:
+    """The closing pairs in perception range: flat indices of ``pairs``'s forward, backward ones.
+
+    A cheap float32 pass over each pair once (d2 and r.v are symmetric); the caller does
+    float64 work on those only.
+    """
+    e = x.shape[0]
+    iu, ju = pairs.iu, pairs.ju
+    x32, y32 = x.astype(np.float32), y.astype(np.float32)
+    vx32, vy32 = vx.astype(np.float32), vy.astype(np.float32)
+    p2 = (perception * perception).astype(np.float32)
+    n_pairs = iu.size
+    block = max(1, _PAIR_CHUNK // max(1, n_pairs))
+    fwd, bwd = [], []
+    for a in range(0, e, block):
+        sl = slice(a, min(e, a + block))
+        xs, ys, vxs, vys = x32[sl], y32[sl], vx32[sl], vy32[sl]
+        dx = xs[:, ju] - xs[:, iu]  # from ship iu to ship ju
+        dy = ys[:, ju] - ys[:, iu]
+        rv = (vxs[:, ju] - vxs[:, iu]) * dx
+        rv += (vys[:, ju] - vys[:, iu]) * dy
+        dx *= dx
+        dy *= dy
+        dx += dy
+        act, ps = active[sl], p2[sl]
+        both = (rv <= 0.0) & act[:, iu] & act[:, ju]
+        fwd.append(np.flatnonzero(both & (dx <= ps[:, iu]) & pairs.fwd_ok) + a * n_pairs)
+        bwd.append(np.flatnonzero(both & (dx <= ps[:, ju])) + a * n_pairs)
+    return np.concatenate(fwd), np.concatenate(bwd)
+
+
 def colregs_actions(
     x: FloatArray,
     y: FloatArray,
@@ -265,34 +304,11 @@ def colregs_actions(
     vx, vy = s * hx, s * hy
     reach = table.risk_dcpa + 0.5 * length
     half = 0.5 * length
-    # a cheap float32 pass over each pair once finds the closing pairs within perception
-    # range (d2 and r.v are symmetric); float64 work on those only
     if pairs is None or pairs.shape != (e, m):
         pairs = PairIndex.build(e, m)
-    iu, ju = pairs.iu, pairs.ju
-    x32, y32 = x.astype(np.float32), y.astype(np.float32)
-    vx32, vy32 = vx.astype(np.float32), vy.astype(np.float32)
-    p2 = (perception * perception).astype(np.float32)
     give_way = np.zeros((e, m), dtype=bool)
     emergency = np.zeros((e, m), dtype=bool)
-    n_pairs = iu.size
-    block = max(1, _PAIR_CHUNK // max(1, n_pairs))
-    fwd, bwd = [], []
-    for a in range(0, e, block):
-        sl = slice(a, min(e, a + block))
-        xs, ys, vxs, vys = x32[sl], y32[sl], vx32[sl], vy32[sl]
-        dx = xs[:, ju] - xs[:, iu]  # from ship iu to ship ju
-        dy = ys[:, ju] - ys[:, iu]
-        rv = (vxs[:, ju] - vxs[:, iu]) * dx
-        rv += (vys[:, ju] - vys[:, iu]) * dy
-        dx *= dx
-        dy *= dy
-        dx += dy
-        act, ps = active[sl], p2[sl]
-        both = (rv <= 0.0) & act[:, iu] & act[:, ju]
-        fwd.append(np.flatnonzero(both & (dx <= ps[:, iu]) & pairs.fwd_ok) + a * n_pairs)
-        bwd.append(np.flatnonzero(both & (dx <= ps[:, ju])) + a * n_pairs)
-    kf, kb = np.concatenate(fwd), np.concatenate(bwd)
+    kf, kb = _closing_pairs(x, y, vx, vy, active, perception, pairs)
     if kf.size + kb.size == 0:
         return give_way, emergency
     own = np.concatenate([pairs.fwd_own.take(kf), pairs.bwd_own.take(kb)])
