@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from collections.abc import Mapping
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 from numpy.typing import NDArray
@@ -166,14 +166,44 @@ def mass_view(
         failure.astype(np.int8),
         closing_kn=np.maximum(closing, 0.0) * _KNOTS_PER_MS,
     )
+    rel = _Relative(dx, dy, dvx, dvy, rv, vv, half, seen)
+    heading, speed = _field_command(x, y, h, rel, is_a, goal, weights, mass, lookahead)
+    return MassView(obs=obs, heading=heading, speed=speed)
 
+
+class _Relative(NamedTuple):
+    """Every other slot relative to the MASS: offset, velocity, r.v, v.v, half lengths, seen."""
+
+    dx: FloatArray
+    dy: FloatArray
+    dvx: FloatArray
+    dvy: FloatArray
+    rv: FloatArray
+    vv: FloatArray
+    half: FloatArray
+    seen: BoolArray
+
+
+def _field_command(
+    x: FloatArray,
+    y: FloatArray,
+    h: FloatArray,
+    rel: _Relative,
+    is_a: BoolArray,
+    goal: FloatArray,
+    weights: FloatArray,
+    mass: MassSpec,
+    lookahead: FloatArray | None,
+) -> tuple[FloatArray, FloatArray]:
+    """The MASS's potential-field heading and speed (see :func:`mass_view`)."""
     horizon = mass.lookahead_s if lookahead is None else lookahead[:, None]
-    tau = np.clip(-rv / np.maximum(vv, 1e-12), 0.0, horizon)
-    px, py = dx + dvx * tau, dy + dvy * tau
+    tau = np.clip(-rel.rv / np.maximum(rel.vv, 1e-12), 0.0, horizon)
+    px, py = rel.dx + rel.dvx * tau, rel.dy + rel.dvy * tau
     dp = np.maximum(np.hypot(px, py), 1e-9)
     reach = mass.repulsion_range_m
     w = np.where(is_a[1:], weights[:, :1], weights[:, 1:2])
-    mag = np.where(seen, w * np.square(np.clip((reach - (dp - half)) / reach, 0.0, 1.0)), 0.0)
+    closeness = np.square(np.clip((reach - (dp - rel.half)) / reach, 0.0, 1.0))
+    mag = np.where(rel.seen, w * closeness, 0.0)
     gx, gy = goal[:, 0] - x[:, 0], goal[:, 1] - y[:, 0]
     gd = np.maximum(np.hypot(gx, gy), 1e-9)
     fx = weights[:, 2] * gx / gd - (mag * px / dp).sum(axis=1)
@@ -181,7 +211,7 @@ def mass_view(
     fmag = np.hypot(fx, fy)
     heading = np.where(fmag > 1e-9, np.arctan2(fx, fy), h[:, 0])
     speed = mass.cruise_speed_ms * np.clip(fmag / np.maximum(weights[:, 2], 0.1), 0.0, 1.0)
-    return MassView(obs=obs, heading=heading, speed=speed)
+    return heading, speed
 
 
 @dataclass(frozen=True)
