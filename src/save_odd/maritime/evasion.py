@@ -128,6 +128,102 @@ def _cpa(
     return tcpa, np.hypot(px, py)
 
 
+@dataclass(frozen=True)
+class _Scene:
+    """The other vessels as the MASS sees them this step, for :meth:`conflicts`."""
+
+    dx: FloatArray
+    dy: FloatArray
+    ovx: FloatArray
+    ovy: FloatArray
+    seen: BoolArray
+    passing: FloatArray
+    horizon: FloatArray
+
+    @classmethod
+    def of(
+        cls,
+        x: FloatArray,
+        y: FloatArray,
+        h: FloatArray,
+        s: FloatArray,
+        length: FloatArray,
+        active: BoolArray,
+        perception_m: float,
+        params: EvasionParams,
+    ) -> _Scene:
+        on = params.cpa_margin_m > 0
+        dx, dy = x[:, 1:] - x[:, :1], y[:, 1:] - y[:, :1]
+        dist = np.hypot(dx, dy)
+        seen = active[:, 1:] & (dist <= perception_m) & on[:, None]
+        ovx, ovy = s[:, 1:] * np.sin(h[:, 1:]), s[:, 1:] * np.cos(h[:, 1:])
+        passing = params.cpa_margin_m[:, None] + 0.5 * (length[:, 1:] + length[:, :1])
+        return cls(dx, dy, ovx, ovy, seen, passing, params.horizon_s[:, None])
+
+    def cpa(self, course: FloatArray, speed: FloatArray) -> tuple[FloatArray, FloatArray]:
+        """TCPA and DCPA of every vessel were the MASS on this course and speed."""
+        mvx, mvy = speed * np.sin(course), speed * np.cos(course)
+        return _cpa(self.dx, self.dy, self.ovx - mvx[:, None], self.ovy - mvy[:, None])
+
+    def conflicts(self, course: FloatArray, speed: FloatArray) -> tuple[BoolArray, FloatArray]:
+        """Per vessel: would the MASS on this course and speed pass too close within horizon.
+
+        Also per episode: the least passing margin left (inf: no vessel ahead in time).
+        """
+        tcpa, dcpa = self.cpa(course, speed)
+        seen, passing = self.seen, self.passing
+        bad = seen & (tcpa >= 0.0) & (tcpa <= self.horizon) & (dcpa < passing)
+        return bad, np.where(seen & (tcpa >= 0.0), dcpa - passing, np.inf).min(axis=1)
+
+
+def _must_act(
+    scene: _Scene,
+    h: FloatArray,
+    own_s: FloatArray,
+    now_bad: BoolArray,
+    threat: BoolArray,
+    params: EvasionParams,
+) -> tuple[BoolArray, FloatArray]:
+    """Whether the MASS must act (rules 13-17, decided by the most urgent threat); the TCPAs."""
+    n = h.shape[0]
+    tcpa, _ = scene.cpa(h[:, 0], own_s)
+    urgent = np.where(now_bad, tcpa, np.inf).argmin(axis=1)
+    e = np.arange(n)
+    ux, uy = scene.dx[e, urgent], scene.dy[e, urgent]
+    d = np.maximum(np.hypot(ux, uy), 1e-9)
+    ux, uy = ux / d, uy / d
+    hx, hy = np.sin(h[:, 0]), np.cos(h[:, 0])
+    gx, gy = np.sin(h[e, urgent + 1]), np.cos(h[e, urgent + 1])
+    _, role = encounter_codes(
+        ux * hx + uy * hy, ux * hy - uy * hx, -(ux * gx + uy * gy), hx * gx + hy * gy, threat
+    )
+    t_urgent = tcpa[e, urgent]
+    return threat & ((role == ROLE_GIVE_WAY) | (t_urgent <= params.stand_on_s)), tcpa
+
+
+def _alterations(
+    scene: _Scene,
+    h: FloatArray,
+    heading_cmd: FloatArray,
+    own_s: FloatArray,
+    params: EvasionParams,
+) -> tuple[FloatArray, FloatArray]:
+    """The smallest clear starboard alteration, and the course of the largest margin.
+
+    Alterations are at least ``bold_deg`` (NaN: none clears); the controller's own heading
+    competes for the largest margin (its field repels from the others too).
+    """
+    chosen = np.full(h.shape[0], np.nan)
+    best, best_margin = heading_cmd.copy(), scene.conflicts(heading_cmd, own_s)[1]
+    for alt in ALTERATIONS_DEG:
+        course = h[:, 0] + np.radians(np.maximum(alt, params.bold_deg))
+        bad, margin = scene.conflicts(course, own_s)
+        chosen = np.where(~bad.any(axis=1) & np.isnan(chosen), course, chosen)
+        better = margin > best_margin
+        best, best_margin = np.where(better, course, best), np.where(better, margin, best_margin)
+    return chosen, best
+
+
 def plan_evasion(
     x: FloatArray,
     y: FloatArray,
@@ -163,49 +259,14 @@ def plan_evasion(
         The command, and the state for the next step.
     """
     n = x.shape[0]
-    on = params.cpa_margin_m > 0
-    dx, dy = x[:, 1:] - x[:, :1], y[:, 1:] - y[:, :1]
-    dist = np.hypot(dx, dy)
-    seen = active[:, 1:] & (dist <= perception_m) & on[:, None]
-    ovx, ovy = s[:, 1:] * np.sin(h[:, 1:]), s[:, 1:] * np.cos(h[:, 1:])
+    scene = _Scene.of(x, y, h, s, length, active, perception_m, params)
+    conflicts = scene.conflicts
     own_s = s[:, 0]
-    passing = params.cpa_margin_m[:, None] + 0.5 * (length[:, 1:] + length[:, :1])
-
-    def conflicts(course: FloatArray, speed: FloatArray) -> tuple[BoolArray, FloatArray]:
-        """Per vessel: would the MASS on this course and speed pass too close within horizon."""
-        mvx, mvy = speed * np.sin(course), speed * np.cos(course)
-        tcpa, dcpa = _cpa(dx, dy, ovx - mvx[:, None], ovy - mvy[:, None])
-        bad = seen & (tcpa >= 0.0) & (tcpa <= params.horizon_s[:, None]) & (dcpa < passing)
-        return bad, np.where(seen & (tcpa >= 0.0), dcpa - passing, np.inf).min(axis=1)
-
     now_bad, _ = conflicts(h[:, 0], own_s)
     threat: BoolArray = np.asarray(now_bad.any(axis=1), dtype=bool)
-    # the most urgent threat decides the MASS's role (rules 13-17)
-    mvx, mvy = own_s * np.sin(h[:, 0]), own_s * np.cos(h[:, 0])
-    tcpa, _ = _cpa(dx, dy, ovx - mvx[:, None], ovy - mvy[:, None])
-    urgent = np.where(now_bad, tcpa, np.inf).argmin(axis=1)
-    e = np.arange(n)
-    ux, uy = dx[e, urgent], dy[e, urgent]
-    d = np.maximum(np.hypot(ux, uy), 1e-9)
-    ux, uy = ux / d, uy / d
-    hx, hy = np.sin(h[:, 0]), np.cos(h[:, 0])
-    gx, gy = np.sin(h[e, urgent + 1]), np.cos(h[e, urgent + 1])
-    _, role = encounter_codes(
-        ux * hx + uy * hy, ux * hy - uy * hx, -(ux * gx + uy * gy), hx * gx + hy * gy, threat
-    )
-    t_urgent = tcpa[e, urgent]
-    must_act = threat & ((role == ROLE_GIVE_WAY) | (t_urgent <= params.stand_on_s))
-    # candidate starboard alterations, smallest first, at least bold_deg; the controller's
-    # own heading competes when none clears (its field repels from the others too)
+    must_act, tcpa = _must_act(scene, h, own_s, now_bad, threat, params)
     held = np.isfinite(state.course)
-    chosen = np.full(n, np.nan)
-    best, best_margin = heading_cmd.copy(), conflicts(heading_cmd, own_s)[1]
-    for alt in ALTERATIONS_DEG:
-        course = h[:, 0] + np.radians(np.maximum(alt, params.bold_deg))
-        bad, margin = conflicts(course, own_s)
-        chosen = np.where(~bad.any(axis=1) & np.isnan(chosen), course, chosen)
-        better = margin > best_margin
-        best, best_margin = np.where(better, course, best), np.where(better, margin, best_margin)
+    chosen, best = _alterations(scene, h, heading_cmd, own_s, params)
     none_clear = np.isnan(chosen)
     # the held course: kept while it is clear, replaced when it is not (safety before steadiness)
     held_bad, _ = conflicts(np.where(held, state.course, h[:, 0]), own_s)
