@@ -97,6 +97,47 @@ def _wrap(a: FloatArray) -> FloatArray:
     return out
 
 
+class _Recorder:
+    """The positions of the recorded episodes at every step of :meth:`MaritimeSim.run`."""
+
+    def __init__(self, episodes: NDArray[np.intp], n: int, m: int) -> None:
+        k = episodes.size
+        self.episodes = episodes
+        self.x, self.y, self.h, self.length = (np.zeros((n, k, m)) for _ in range(4))
+        self.active = np.zeros((n, k, m), bool)
+        self.encounter = np.zeros((n, k, m), np.int8)
+        self.goal = np.zeros((n, k, 2))
+
+    def before(self, t: int, sim: MaritimeSim) -> None:
+        """Record the state step ``t`` observes."""
+        rec = self.episodes
+        self.x[t], self.y[t], self.h[t] = sim.x[rec], sim.y[rec], sim.h[rec]
+        self.length[t], self.active[t], self.goal[t] = (
+            sim.length[rec],
+            sim.active[rec],
+            sim.goal[rec],
+        )
+
+    def after(self, t: int, sim: MaritimeSim) -> None:
+        """Record the encounters step ``t`` classified."""
+        self.encounter[t] = sim.last_encounter[self.episodes]
+
+    def recording(self, kind: NDArray[np.int8], fail: NDArray[np.int8]) -> Recording:
+        """The recording, with the recorded episodes' failures."""
+        return Recording(
+            episodes=tuple(int(i) for i in self.episodes),
+            kind=kind,
+            x=self.x,
+            y=self.y,
+            heading=self.h,
+            length=self.length,
+            active=self.active,
+            encounter=self.encounter,
+            goal=self.goal,
+            failure=fail[:, self.episodes],
+        )
+
+
 class MaritimeSim:
     """Many episodes of one scenario simulated at once, Gymnasium-style (``reset``/``step``).
 
@@ -669,21 +710,16 @@ class MaritimeSim:
         ttc, gap = np.zeros((n, e)), np.zeros((n, e))
         fail = np.zeros((n, e), np.int8)
         closing, gok = np.zeros((n, e)), np.ones((n, e))
-        rec = np.asarray(record, dtype=np.intp)
-        k = rec.size
-        rx, ry, rh, rl = (np.zeros((n, k, m)) for _ in range(4))
-        ra = np.zeros((n, k, m), bool)
-        renc = np.zeros((n, k, m), np.int8)
-        rgoal = np.zeros((n, k, 2))
+        rec = _Recorder(np.asarray(record, dtype=np.intp), n, m)
+        k = rec.episodes.size
         self.want_encounters = k > 0
         for t in range(n):
             if k:
                 self.apply_perturbations()  # idempotent: record the state the step observes
-                rx[t], ry[t], rh[t] = self.x[rec], self.y[rec], self.h[rec]
-                rl[t], ra[t], rgoal[t] = self.length[rec], self.active[rec], self.goal[rec]
+                rec.before(t, self)
             obs = self.step()
             if k:
-                renc[t] = self.last_encounter[rec]
+                rec.after(t, self)
             ca[t], cb[t], ttc[t], gap[t], fail[t] = (
                 obs.count_a,
                 obs.count_b,
@@ -696,20 +732,7 @@ class MaritimeSim:
             gok[t] = self.giveway_ok
             if progress is not None:
                 progress(t + 1)
-        recording = None
-        if k:
-            recording = Recording(
-                episodes=tuple(int(i) for i in rec),
-                kind=self.table.kind,
-                x=rx,
-                y=ry,
-                heading=rh,
-                length=rl,
-                active=ra,
-                encounter=renc,
-                goal=rgoal,
-                failure=fail[:, rec],
-            )
+        recording = rec.recording(self.table.kind, fail) if k else None
         return SimResult(
             self.dt,
             ca,
