@@ -246,6 +246,12 @@ def _observe_step(
     return out
 
 
+_COUNTED = OBSERVATION_COLUMNS[
+    OBSERVATION_COLUMNS.index("count_a") : OBSERVATION_COLUMNS.index("range_m") + 1
+]
+"""The observation columns a step's work gives as they are (counts, TTC, CPA, range)."""
+
+
 def _observation_frame(
     steps: pd.DataFrame, cols: _StepColumns, parts: list[dict[str, npt.NDArray[np.generic]]]
 ) -> pd.DataFrame:
@@ -267,20 +273,7 @@ def _observation_frame(
             "sog": cols.sog[row],
             "cog": cols.cog[row],
             "own_class": np.array(["unknown", "a", "b"], dtype=object)[cols.cls[row] + 1],
-            **{
-                key: got[key]
-                for key in (
-                    "count_a",
-                    "count_b",
-                    "count_unknown",
-                    "ttc_s",
-                    "urgent_mmsi",
-                    "dcpa_m",
-                    "tcpa_s",
-                    "nearest_mmsi",
-                    "range_m",
-                )
-            },
+            **{key: got[key] for key in _COUNTED},
             "encounter": kind_names[np.asarray(got["kind"], dtype=np.intp)],
             "role": role_names[np.asarray(got["role"], dtype=np.intp)],
             "encounters": got["encounters"],
