@@ -111,6 +111,17 @@ def test_the_twin_re_estimates_each_candidate_once_per_world(toy: Any, tmp_path:
         steps=20,
     )
     assert twin.candidates() is None  # no world seen yet
+    assert twin.steps == 20
+    longer = Twin(
+        toy,
+        scenario,
+        portfolio.designs,
+        odd,
+        runtime_estimator(model, RuntimeConfig()),
+        n_states=model.n_states,
+        steps=10 * scenario.steps,
+    )
+    assert longer.steps == scenario.steps  # never past the scenario's horizon
     sim = toy.simulator(scenario, toy.parse_design("0.9"), 8, 0)
     for t in range(10):
         twin.observe(float(t), sim.step())

@@ -154,7 +154,7 @@ class Twin:
             (:func:`~save_odd.runtime.evidence.runtime_estimator`).
         n_states: States of the models.
         episodes: Episodes simulated per candidate and world.
-        steps: Steps per episode (None: the scenario's horizon).
+        steps: Steps per episode, at most the scenario's horizon (None: the horizon).
         seed: Seed of every twin simulation (the same for all candidates: common numbers).
         half_life_s: Half-life of the world's means (None: plain means).
         simulate: Where the counts are made (default :func:`twin_counts`; the experiments'
@@ -185,7 +185,7 @@ class Twin:
         self.domain, self.scenario, self.designs, self.odd = domain, scenario, designs, odd
         self.build, self.n_states = build, n_states
         self.episodes, self.seed = episodes, seed
-        self.steps = scenario.steps if steps is None else steps
+        self.steps = scenario.steps if steps is None else min(steps, scenario.steps)
         self.world = WorldMeans(half_life_s)
         self.simulate = simulate
         self.simulated = 0

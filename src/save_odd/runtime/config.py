@@ -80,7 +80,8 @@ class RuntimeConfig(BaseModel):
             step episodes together, so more and shorter episodes cost less time for the
             same evidence; 128 x 150 steps tell the designs' failure rates apart where 32 did
             not, at about twice the time: docs/campaigns.md, "Protocol P2").
-        twin_steps: Steps of each twin episode (None: the scenario's horizon).
+        twin_steps: Steps of each twin episode, at most the scenario's horizon (None: the
+            horizon; a road scenario of 40 steps simulates 40).
         max_sinks: Most situations that synthesis may block (sinks in the model).
         seed: Seed of the (only) random choice: ties in controller selection.
         engine: Model checker, ``native`` or ``storm``.
