@@ -130,6 +130,15 @@ def _cruising(case: EncounterCase, base: MassSpec) -> MassSpec:
     )
 
 
+def _next_waypoint(
+    points: list[tuple[float, float]], x: float, y: float, tolerance_m: float
+) -> tuple[float, float]:
+    """The waypoint own ship steers for at ``(x, y)``, dropping those reached (not the goal)."""
+    while len(points) > 1 and math.hypot(points[0][0] - x, points[0][1] - y) < tolerance_m:
+        points.pop(0)
+    return points[0]
+
+
 def _own_step(
     state: tuple[float, float, float, float],
     h_des: float,
@@ -180,14 +189,12 @@ def run_case(
     routes = [_Route(t) for t in case.targets]
     length = np.array([spec.length_m, *(t.length_m for t in case.targets)])
     is_a = np.array([False, *(t.length_m >= TYPE_A_MIN_LENGTH_M for t in case.targets)])
-    active = np.ones((1, n_ships), dtype=bool)
-    weights = np.array([design.weights()])
+    active, weights = np.ones((1, n_ships), dtype=bool), np.array([design.weights()])
     own_points = list(case.own.waypoints) or [case.goal]
     ox, oy = case.own.x, case.own.y
     oh, os_ = math.radians(case.own.course_deg), case.own.speed_ms
     rec = np.zeros((steps + 1, 4, n_ships))
-    ttc = np.full(steps + 1, np.inf)
-    gap = np.full(steps + 1, np.inf)
+    ttc, gap = np.full(steps + 1, np.inf), np.full(steps + 1, np.inf)
     fail = np.zeros(steps + 1, dtype=np.int8)
     reached: float | None = None
     n = 0
@@ -197,12 +204,7 @@ def run_case(
         hs = np.array([[oh, *(r.h for r in routes)]])
         ss = np.array([[os_, *(r.s for r in routes)]])
         rec[k] = np.stack([xs[0], ys[0], hs[0], ss[0]])
-        while (
-            len(own_points) > 1
-            and math.hypot(own_points[0][0] - ox, own_points[0][1] - oy) < spec.goal_tolerance_m
-        ):
-            own_points.pop(0)
-        goal = np.array([own_points[0]])
+        goal = np.array([_next_waypoint(own_points, ox, oy, spec.goal_tolerance_m)])
         view = mass_view(
             xs, ys, hs, ss, length[None, :], active,
             is_a=is_a, goal=goal, weights=weights, mass=spec, thresholds=th, step=k,
@@ -211,8 +213,7 @@ def run_case(
         n = k + 1
         if math.hypot(own_points[-1][0] - ox, own_points[-1][1] - oy) < spec.goal_tolerance_m:
             reached = k * dt
-            break
-        if k == steps:
+        if reached is not None or k == steps:
             break
         h_des, v_des = float(view.heading[0]), float(view.speed[0])
         decel = spec.accel_ms2 * dt
