@@ -169,7 +169,7 @@ def evaluate_design(
     progress: Callable[[int], None] | None = None,
     stress: Sequence[Sequence[str]] = (),
 ) -> DesignOutcome:
-    """Simulate one design, learn its augmented SCG, save it, and check the properties.
+    """Simulate one design, learn its augmented SCG, save it, check the properties: its outcome.
 
     With ``stress`` worlds the design is also simulated, ``episodes`` more each, in every one
     (the domain's perturbation texts, from t = 0), and the SCG is learnt from all traces, so
@@ -188,9 +188,6 @@ def evaluate_design(
         perturbations: Perturbations (None: the scenario's own).
         progress: Called with the number of episode-steps simulated so far.
         stress: Held-out stress worlds (perturbation texts per world).
-
-    Returns:
-        The outcome.
     """
     from save_odd.domain.traces import HOURS_ATTR, PROGRESS_ATTR
     from save_odd.engine import check
