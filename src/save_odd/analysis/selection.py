@@ -30,8 +30,9 @@ TIE_TOLERANCE = 1e-12
 """Escape probabilities closer than this are a tie, broken at random with the seed."""
 
 RISK_MARGIN = 0.05
-"""Risks within this fraction of the least one are a tie (then the paper's escape rule): a
-controller is not switched for a difference the twin's sampling noise could make."""
+"""Risks within this fraction of the least one are a tie: the controller in force stays among
+them, else the paper's escape rule chooses, so a controller is not switched for a difference
+the twin's sampling noise could make."""
 
 
 @dataclass(frozen=True)
