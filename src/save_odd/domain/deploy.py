@@ -95,7 +95,9 @@ DEPLOY_RANK: SelectionRank = "risk"
 """How a deployment ranks the admissible candidates (:attr:`RuntimeConfig.rank`): least risk
 first. The paper's rule (least probability of leaving the ODD) chose, in a development
 replicate of the paper drift, a design with twice the failures of another admissible one
-(docs/campaigns.md, "After P")."""
+(docs/campaigns.md, "After P"); with it and the 128-episode twin, SAVE had 23 % fewer failures
+than the baseline in campaign P2, and the paper's rank with the same twin +0.023 more than the
+risk rank on 20 replicates (p = 0.25, not established; "P2-escape")."""
 
 DEPLOY_DWELL_S = 60.0
 """A deployment's controller dwell (:attr:`RuntimeConfig.dwell_s`): a fleet shares one
