@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Annotated, Any
+from typing import Annotated, Any, get_args
 
 import typer
 from rich.table import Table
@@ -191,6 +191,7 @@ def _check_campaign_options(
     """One line and exit 2 for the first campaign option out of its range."""
     from save_odd.domain.defaults import MAX_STEPS
     from save_odd.io.numbers import SEED, check_option
+    from save_odd.runtime import SelectionMethod, SelectionRank
 
     check_option(ships, "--ships", ge=1, integer=True)
     SEED.check(seed, "--seed")
@@ -200,10 +201,10 @@ def _check_campaign_options(
         check_option(forgetting, "--forgetting", gt=0, le=1)
     if half_life is not None:
         check_option(half_life, "--half-life", ge=0)
-    if selection is not None and selection not in ("point", "robust", "twin"):
-        fail(f"--selection must be point, robust or twin; got {selection!r}")
-    if rank is not None and rank not in ("escape", "risk"):
-        fail(f"--rank must be escape or risk; got {rank!r}")
+    if selection is not None:
+        choice(selection, get_args(SelectionMethod), "--selection")
+    if rank is not None:
+        choice(rank, get_args(SelectionRank), "--rank")
 
 
 def _campaign_spec(

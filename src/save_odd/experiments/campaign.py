@@ -12,10 +12,11 @@ import time
 from collections.abc import Callable, Iterator, Sequence
 from dataclasses import asdict, dataclass, field, fields, replace
 from pathlib import Path
-from typing import Any
+from typing import Any, get_args
 
 from save_odd.errors import ExperimentError
 from save_odd.experiments.executor import Executor, run_tasks
+from save_odd.runtime import SelectionMethod, SelectionRank
 
 __all__ = [
     "ARMS",
@@ -119,12 +120,10 @@ class CampaignSpec:
             raise ExperimentError(
                 f"arms must be among {', '.join(ARMS)}, got {', '.join(self.arms) or 'none'}"
             )
-        if self.selection not in (None, "point", "robust", "twin"):
-            raise ExperimentError(
-                f"selection must be point, robust or twin, got {self.selection!r}"
-            )
-        if self.rank not in (None, "escape", "risk"):
-            raise ExperimentError(f"rank must be escape or risk, got {self.rank!r}")
+        for name, allowed in (("selection", SelectionMethod), ("rank", SelectionRank)):
+            value, choices = getattr(self, name), get_args(allowed)
+            if value is not None and value not in choices:
+                raise ExperimentError(f"{name} must be one of {', '.join(choices)}, got {value!r}")
 
     def to_dict(self) -> dict[str, Any]:
         """The JSON form (``campaign.json``)."""
