@@ -1,5 +1,6 @@
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import json
 import os
@@ -7,6 +8,7 @@ import signal
 import subprocess
 import sys
 import time
+from collections.abc import Iterator
 from pathlib import Path
 
 import pytest
@@ -77,38 +79,32 @@ def test_a_running_cluster_gives_the_same_numbers(
         assert run_rq2(tiny_spec, tmp_path, REPLICATES, executor=ex) == reference
 
 
-def _dask_processes(tmp: Path) -> tuple[str, list[subprocess.Popen[bytes]]]:
+@contextlib.contextmanager
+def _dask_processes(tmp: Path) -> Iterator[str]:
+    """A `dask scheduler` and two `dask worker` processes (its address), stopped after, always."""
     dask = str(Path(sys.executable).with_name("dask"))
     env = dict(os.environ, PYTHONPATH=str(ROOT / "src"))
     sched = tmp / "scheduler.json"
     log = (tmp / "dask.log").open("wb")
     cmd = [dask, "scheduler", "--scheduler-file", str(sched), "--port", "0", "--no-dashboard"]
     procs = [subprocess.Popen(cmd, env=env, stdout=log, stderr=log)]
-    deadline = time.monotonic() + 60
-    address = None
-    while address is None and time.monotonic() < deadline:  # the file appears before its text
-        try:
-            address = json.loads(sched.read_text())["address"]
-        except (OSError, ValueError, KeyError):
-            time.sleep(0.1)
-    assert address is not None, "the dask scheduler wrote no address within 60 s"
-    for _ in range(2):
-        cmd = [dask, "worker", address, "--nthreads", "1", "--no-dashboard"]
-        procs.append(subprocess.Popen(cmd, env=env, stdout=log, stderr=log))
-    from distributed import Client
-
-    with Client(address, timeout="30s") as client:
-        client.wait_for_workers(2, timeout=90)
-    return address, procs
-
-
-def test_dask_scheduler_and_workers_as_processes_give_the_same_numbers(
-    tiny_spec: CampaignSpec, reference: dict[str, object], tmp_path: Path
-) -> None:
-    """`dask scheduler` and two `dask worker` processes, as on a cluster (runs in CI)."""
-    address, procs = _dask_processes(tmp_path)
     try:
-        got = run_rq2(tiny_spec, tmp_path / "run", REPLICATES, executor=Executor(scheduler=address))
+        deadline = time.monotonic() + 60
+        address = None
+        while address is None and time.monotonic() < deadline:  # the file appears before its text
+            try:
+                address = json.loads(sched.read_text())["address"]
+            except (OSError, ValueError, KeyError):
+                time.sleep(0.1)
+        assert address is not None, "the dask scheduler wrote no address within 60 s"
+        for _ in range(2):
+            cmd = [dask, "worker", address, "--nthreads", "1", "--no-dashboard"]
+            procs.append(subprocess.Popen(cmd, env=env, stdout=log, stderr=log))
+        from distributed import Client
+
+        with Client(address, timeout="30s") as client:
+            client.wait_for_workers(2, timeout=90)
+        yield address
     finally:
         for p in procs:
             p.terminate()
@@ -117,6 +113,15 @@ def test_dask_scheduler_and_workers_as_processes_give_the_same_numbers(
                 p.wait(timeout=30)
             except subprocess.TimeoutExpired:
                 p.kill()
+        log.close()
+
+
+def test_dask_scheduler_and_workers_as_processes_give_the_same_numbers(
+    tiny_spec: CampaignSpec, reference: dict[str, object], tmp_path: Path
+) -> None:
+    """`dask scheduler` and two `dask worker` processes, as on a cluster (runs in CI)."""
+    with _dask_processes(tmp_path) as address:
+        got = run_rq2(tiny_spec, tmp_path / "run", REPLICATES, executor=Executor(scheduler=address))
     assert got == reference
 
 
