@@ -555,3 +555,48 @@ def test_expected_visits_solve_the_transposed_system(storage: str, seed: int) ->
     block = dense[np.ix_(index, index)]
     want = np.linalg.solve((np.eye(index.size) - block).T, (index == source).astype(float))
     np.testing.assert_allclose(z, want, rtol=1e-10, atol=1e-12)
+
+
+@settings(deadline=None, max_examples=60)
+@given(
+    seed=st.integers(0, 2**32 - 1),
+    n=st.integers(2, 30),
+    m=st.integers(1, 4),
+    steps=st.integers(0, 40),
+    fixed_at=st.integers(0, 20),
+    by_blocks=st.booleans(),
+)
+def test_column_loop_stops_at_fixed_points_as_the_plain_loop_does(
+    seed: int, n: int, m: int, steps: int, fixed_at: int, by_blocks: bool
+) -> None:
+    # A chain that empties into absorbing states within ``fixed_at`` steps reaches an exact
+    # fixed point there, at any step, not only where the loop tests for one.
+    from save_odd.engine import dispatch, native
+
+    rng = np.random.default_rng(seed)
+    P = np.zeros((n, n))
+    depth = min(fixed_at, n - 1)
+    for i in range(n):
+        if i < depth:  # a nilpotent ladder: i -> i + 1 (and a little to the absorbing end)
+            P[i, i + 1], P[i, n - 1] = 0.75, 0.25
+        else:
+            P[i, i] = 1.0
+    start = rng.random((n, m))
+    reset = rng.random((n, m)) < 0.1
+    plain = start.copy()
+    expected = np.empty((steps + 1, n, m))
+    expected[0] = plain
+    for i in range(steps):
+        plain = P @ plain
+        plain[reset] = start[reset]
+        expected[i + 1] = plain
+    record = np.full((steps + 1, n, m), np.nan)
+    with pytest.MonkeyPatch.context() as patch:
+        if by_blocks:  # row blocks of 8 rows (m <= 4)
+            patch.setattr(dispatch, "GEMV_CACHE_BYTES", 0)
+            patch.setattr(dispatch, "BLOCK_BYTES", 8 * 8 * n)
+        m_strategy = dispatch.strategy(P, m, steps)
+        got = native.held_products(P, start, reset, steps, record)
+    assert m_strategy == ("blocks" if by_blocks else "columns")
+    np.testing.assert_allclose(got, plain, rtol=0, atol=1e-15)
+    np.testing.assert_allclose(record, expected, rtol=0, atol=1e-15)

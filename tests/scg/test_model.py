@@ -3,10 +3,11 @@ from __future__ import annotations
 import numpy as np
 import pytest
 import scipy.sparse as sp
-from hypothesis import given, settings
+from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from save_odd import AugmentedSCG, UnknownLabelError, UnknownStateError
+from save_odd.errors import ObservationError, OptionError
 
 
 def small() -> AugmentedSCG:
@@ -398,6 +399,81 @@ def test_observe_on_every_storage_equals_re_estimating(
     assert current.prior_dominated == expected.prior_dominated
     assert sp.csr_array(scg.counts).toarray()[3, 1] != counts[3, 1]  # the original is unchanged
     assert "s4" in scg.unseen and "s4" not in current.unseen and n in (60, 512)
+
+
+def _same_model(a: AugmentedSCG, b: AugmentedSCG) -> None:
+    """Equal to the bit: matrix, counts, unseen and prior-dominated rows."""
+    assert a.storage == b.storage
+    ma, mb = a.matrix, b.matrix
+    if isinstance(ma, np.ndarray):
+        assert np.array_equal(ma, mb)
+    elif hasattr(ma, "spread"):
+        assert np.array_equal(ma.spread, mb.spread) and (ma.sparse != mb.sparse).nnz == 0
+    else:
+        assert (ma != mb).nnz == 0
+    ca, cb = sp.csr_array(a.counts), sp.csr_array(b.counts)
+    assert (ca != cb).nnz == 0
+    assert a.unseen == b.unseen and a.prior_dominated == b.prior_dominated
+
+
+@settings(max_examples=30, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(
+    case=st.sampled_from(_storage_cases()),
+    steps=st.lists(
+        st.tuples(
+            st.integers(0, 11),
+            st.integers(0, 13),
+            st.sampled_from([1.0, 0.995, 0.5, 1e-300]),
+        ),
+        min_size=1,
+        max_size=12,
+    ),
+    sink=st.booleans(),
+)
+def test_observe_many_is_observe_in_order_to_the_bit(
+    case: tuple[str, dict[str, object]],
+    steps: list[tuple[int, int, float]],
+    sink: bool,
+) -> None:
+    scg = _cached_model(case)
+    if sink:
+        scg = scg.with_sinks(["s3"])
+    n_sit = scg.n_situations
+    named = [
+        (f"s{i + 1}", f"s{j + 1}" if j < 12 else ("f1", "f2")[j - 12], lam) for i, j, lam in steps
+    ]
+    named = [
+        (s, d if d.startswith("f") or int(d[1:]) <= n_sit else "s1", lam) for s, d, lam in named
+    ]
+    one_by_one = scg
+    for src, dst, lam in named:
+        one_by_one = one_by_one.observe(src, dst, forgetting=lam)
+    together = scg.observe_many(named)
+    _same_model(together, one_by_one)
+    assert together.sinks == scg.sinks
+    assert scg.observe_many([]) is scg
+
+
+def test_observe_many_refuses_what_observe_refuses() -> None:
+    scg = _cached_model(_storage_cases()[0])
+    with pytest.raises(OptionError, match="forgetting factor must be in"):
+        scg.observe_many([("s1", "s2", 1.0), ("s1", "s2", 0.0)])
+    with pytest.raises(ObservationError, match="failure state"):
+        scg.observe_many([("s1", "s2", 1.0), ("f1", "s2", 1.0)])
+    with pytest.raises(UnknownStateError):
+        scg.observe_many([("s1", "nope", 1.0)])
+
+
+_CACHED: dict[str, AugmentedSCG] = {}
+
+
+def _cached_model(case: tuple[str, dict[str, object]]) -> AugmentedSCG:
+    key = repr(case)
+    if key not in _CACHED:
+        storage, kwargs = case
+        _CACHED[key] = _model(**kwargs)  # type: ignore[arg-type]
+        assert _CACHED[key].storage == storage
+    return _CACHED[key]
 
 
 def test_sinks_and_main_transitions_of_a_rank_one_model_match_its_dense_matrix() -> None:

@@ -293,6 +293,15 @@ def _threaded_stacked(
     return out
 
 
+FIXED_POINT_EVERY = 8
+"""Products between two tests for an exact fixed point in the per-column loop.
+
+An iterate equal to the one before stays so, so testing every few products gives the same
+result (at most this many products late); a test per product cost a third of a 200-state
+check (two comparisons of ``n`` floats against two gemv).
+"""
+
+
 def _column_products(
     dense: NDArray[np.float64],
     start: NDArray[np.float64],
@@ -307,30 +316,30 @@ def _column_products(
     cache once per step for every column instead of once per column.
     """
     n, m = start.shape
-    xs = [start[:, j].copy() for j in range(m)]
-    ys = [np.empty(n) for _ in range(m)]
+    pairs = [(start[:, j].copy(), np.empty(n)) for j in range(m)]  # (x_i, buffer of x_i+1)
     wheres = [np.flatnonzero(reset[:, j]) for j in range(m)]
-    held = [start[w, j] for j, w in enumerate(wheres)]
+    held = [(j, w, start[w, j]) for j, w in enumerate(wheres) if w.size]
     blocks = [(a, b, dense[a:b]) for a, b in dispatch.row_blocks(n)] if by_blocks else []
     for i in range(steps):
         if by_blocks:
             for a, b, block in blocks:
-                for x, y in zip(xs, ys, strict=True):
+                for x, y in pairs:
                     np.matmul(block, x, out=y[a:b])
         else:
-            for x, y in zip(xs, ys, strict=True):
+            for x, y in pairs:
                 np.matmul(dense, x, out=y)
-        for y, w, v in zip(ys, wheres, held, strict=True):
-            y[w] = v
-        fixed = all(np.array_equal(x, y) for x, y in zip(xs, ys, strict=True))
-        xs, ys = ys, xs
+        for j, w, v in held:
+            pairs[j][1][w] = v
+        test = (i + 1) % FIXED_POINT_EVERY == 0
+        fixed = test and all(np.array_equal(x, y) for x, y in pairs)
+        pairs = [(y, x) for x, y in pairs]
         if record is not None:
             rows = slice(i + 1, None) if fixed else slice(i + 1, i + 2)
-            for j, x in enumerate(xs):
+            for j, (x, _) in enumerate(pairs):
                 record[rows, :, j] = x
         if fixed:  # an exact fixed point: every later iterate is the same
             break
-    return np.stack(xs, axis=1)
+    return np.stack([x for x, _ in pairs], axis=1)
 
 
 def next_step(matrix: Matrix, targets: NDArray[np.bool_]) -> NDArray[np.float64]:

@@ -75,10 +75,8 @@ def count_transitions(events: Sequence[MonitorEvent], prev: Mapping[int, str | N
 
 
 def learn(scg: AugmentedSCG, transitions: Iterable[Transition], forgetting: float) -> AugmentedSCG:
-    """``scg`` with ``transitions`` counted in order (:meth:`AugmentedSCG.observe`)."""
-    for x in transitions:
-        scg = scg.observe(x.src, x.dst, forgetting=forgetting)
-    return scg
+    """``scg`` with ``transitions`` counted in order (:meth:`AugmentedSCG.observe_many`)."""
+    return scg.observe_many((x.src, x.dst, forgetting) for x in transitions)
 
 
 @dataclass(frozen=True)

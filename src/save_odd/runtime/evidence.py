@@ -20,10 +20,21 @@ from save_odd.scg import AugmentedSCG
 from save_odd.scg.estimators import PriorSupport
 from save_odd.scg.model import Counts
 
-__all__ = ["Evidence", "EvidenceUndo", "OnlineModel", "row_factor", "runtime_estimator"]
+__all__ = [
+    "Evidence",
+    "EvidenceUndo",
+    "OnlineModel",
+    "SavedCount",
+    "row_factor",
+    "runtime_estimator",
+]
 
-OBSERVE_AT_MOST = 4
-"""Pending transitions re-estimated one row at a time (``observe``); more rebuild the model."""
+OBSERVE_AT_MOST = 32
+"""Pending transitions applied by :meth:`AugmentedSCG.observe_many`; more rebuild the model.
+
+Measured (benchmarks/service.py's 200-situation model, dense): ``observe_many`` of 64
+transitions costs about a rebuild from the counts, 4 about a fifth of one.
+"""
 
 
 def runtime_estimator(
@@ -105,7 +116,9 @@ def row_factor(
 
 
 @dataclass(frozen=True)
-class _Saved:
+class SavedCount:
+    """What :meth:`OnlineModel.undo` needs to take one counted transition back."""
+
     row: SavedRow
     last_t: float | None
 
@@ -114,9 +127,12 @@ class OnlineModel:
     """One controller's online model: counts updated in place, the SCG built when needed.
 
     Between checks nothing reads the SCG, so a transition costs two row operations; when the
-    SCG is asked for, the pending transitions are applied with :meth:`AugmentedSCG.observe`
-    (a few) or the model is estimated again from the counts (many). Both give the same bits:
-    the estimators compute a row the same way whether one row or all are estimated.
+    SCG is asked for, the pending transitions are applied with
+    :meth:`AugmentedSCG.observe_many` (a few) or the model is estimated again from the counts
+    (many). Both give the same bits: the estimators compute a row the same way whether one
+    row or all are estimated, which is what a restart relies on too (the counts from the
+    knowledge base, then ``from_counts``). The loop keeps one per controller (its evidence)
+    and one of every transition counted (the fleet's, per-transition forgetting).
     """
 
     def __init__(
@@ -147,27 +163,26 @@ class OnlineModel:
         scg = self._scg
         if scg is None or len(self._pending) > OBSERVE_AT_MOST:
             scg = self._build(self.counts.matrix())
-            self._pending.clear()
-        for src, dst, factor in self._pending:
-            scg = scg.observe(src, dst, forgetting=factor)
+        elif self._pending:
+            scg = scg.observe_many(self._pending)
         self._pending.clear()
         self._scg = scg
         return scg
 
-    def count(self, transitions: Iterable[Transition]) -> list[_Saved]:
+    def count(self, transitions: Iterable[Transition]) -> list[SavedCount]:
         """Count ``transitions`` in place; return what :meth:`undo` needs to take them back."""
         saved = []
         for x in transitions:
             i, j = self._index[x.src], self._index[x.dst]
             last = self._row_t.get(i)
             factor = row_factor(self.forgetting, self.half_life_s, x.t, last)
-            saved.append(_Saved(self.counts.count(i, j, factor), last))
+            saved.append(SavedCount(self.counts.count(i, j, factor), last))
             self._row_t[i] = x.t if last is None else max(last, x.t)
             self._pending.append((x.src, x.dst, factor))
             self.transitions += 1
         return saved
 
-    def undo(self, saved: Sequence[_Saved]) -> None:
+    def undo(self, saved: Sequence[SavedCount]) -> None:
         """Take back the transitions of one :meth:`count`."""
         if not saved:
             return
@@ -183,7 +198,7 @@ class OnlineModel:
         self._scg = None  # rebuilt from the counts on next use
 
 
-EvidenceUndo = list[tuple[str, list[_Saved]]]
+EvidenceUndo = list[tuple[str, list[SavedCount]]]
 """What :meth:`Evidence.undo` takes back: the controller and its saved rows, in order."""
 
 

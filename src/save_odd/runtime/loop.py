@@ -24,10 +24,16 @@ from save_odd.runtime.analyse import (
     count_transitions,
 )
 from save_odd.runtime.config import RuntimeConfig
-from save_odd.runtime.counts import OnlineCounts, SavedRow
+from save_odd.runtime.counts import OnlineCounts
 from save_odd.runtime.decision import Decision, DecisionKind
 from save_odd.runtime.events import MonitorEvent, Observation
-from save_odd.runtime.evidence import Evidence, EvidenceUndo, runtime_estimator
+from save_odd.runtime.evidence import (
+    Evidence,
+    EvidenceUndo,
+    OnlineModel,
+    SavedCount,
+    runtime_estimator,
+)
 from save_odd.runtime.execute import Outcome, execute
 from save_odd.runtime.knowledge import Knowledge, LoopState, Transition
 from save_odd.runtime.managed import ManagedSystem
@@ -107,7 +113,8 @@ class MapeLoop:
         self.checked: CheckPoint | None = None
         self.step_listeners: list[Callable[[Sequence[MonitorEvent]], None]] = []
         self.sinks = SinkLedger()
-        self._online = _Online(model, self.config.forgetting, rebuild)
+        fleet_counts = model.counts if model.counts is not None else _no_counts(model)
+        self._online = OnlineModel(model, fleet_counts, self.config.forgetting, None, rebuild)
         bases = dict(candidates)
         bases[self._key(None)] = design if design is not None else model
         self.evidence = Evidence(
@@ -513,70 +520,8 @@ def _outcome(
     return Outcome(new, tuple(events), counted.transitions, decision, counts)
 
 
-_Undo: TypeAlias = tuple[list[SavedRow], EvidenceUndo]
+_Undo: TypeAlias = tuple[list[SavedCount], EvidenceUndo]
 """What one observation's counting must undo: the fleet counts' rows and the evidence's."""
-
-_OBSERVE_AT_MOST = 4
-"""Pending transitions re-estimated one row at a time (``observe``); more rebuild the model."""
-
-
-class _Online:
-    """The online model: counts updated in place per transition, the SCG built when needed.
-
-    Between checks nothing reads the SCG, so a transition costs two row operations; when the
-    SCG is asked for, the pending transitions are applied with :meth:`AugmentedSCG.observe`
-    (a few) or the model is estimated again from the counts (many). Both give the same bits:
-    the estimators compute a row the same way whether one row or all are estimated, which is
-    what a restart relies on too (the counts from the knowledge base, then ``from_counts``).
-    """
-
-    def __init__(
-        self,
-        scg: AugmentedSCG,
-        forgetting: float,
-        build: Callable[[Counts], AugmentedSCG],
-    ) -> None:
-        self.counts = OnlineCounts(scg.counts if scg.counts is not None else _no_counts(scg))
-        self.forgetting = forgetting
-        self._scg: AugmentedSCG | None = scg
-        self._build = build
-        self._pending: list[tuple[str, str]] = []
-        self._index = {s: i for i, s in enumerate(scg.states)}
-
-    def build(self, counts: Counts) -> AugmentedSCG:
-        """The SCG of ``counts`` (estimated as :meth:`MapeLoop.open` does)."""
-        return self._build(counts)
-
-    @property
-    def scg(self) -> AugmentedSCG:
-        """The SCG of the counts now."""
-        scg = self._scg
-        if scg is None or len(self._pending) > _OBSERVE_AT_MOST:
-            scg = self._build(self.counts.matrix())
-            self._pending.clear()
-        for src, dst in self._pending:
-            scg = scg.observe(src, dst, forgetting=self.forgetting)
-        self._pending.clear()
-        self._scg = scg
-        return scg
-
-    def count(self, transitions: Sequence[Transition]) -> list[SavedRow]:
-        """Count ``transitions`` in place; return what :meth:`undo` needs to take them back."""
-        saved = []
-        for x in transitions:
-            i, j = self._index[x.src], self._index[x.dst]
-            saved.append(self.counts.count(i, j, self.forgetting))
-            self._pending.append((x.src, x.dst))
-        return saved
-
-    def undo(self, saved: list[SavedRow]) -> None:
-        """Take back the transitions of one :meth:`count` (the observation was not stored)."""
-        if not saved:
-            return
-        for row in reversed(saved):
-            self.counts.restore(row)
-        self._pending.clear()
-        self._scg = None  # rebuilt from the counts on next use
 
 
 def _no_counts(model: AugmentedSCG) -> Counts:

@@ -572,92 +572,138 @@ class AugmentedSCG:
             raise OptionError(f"forgetting factor must be in (0, 1], got {forgetting}")
         if not n >= 0:
             raise ObservationError(f"observation count must be >= 0, got {n}")
-        i, j = self.index(src), self.index(dst)
-        if i >= self.n_situations:
-            raise ObservationError(f"{src!r} is a failure state: failures are absorbing")
+        return self._counted([(src, dst, n, forgetting)])
+
+    def observe_many(self, observed: Iterable[tuple[str, str, float]]) -> AugmentedSCG:
+        """A copy with each ``(src, dst, forgetting)`` counted once, in order.
+
+        The same bits as one :meth:`observe` per transition, for the cost of one: the counts
+        and the matrix are copied once, each row touched is estimated again once from its
+        final counts (a row's estimate depends on its own counts only), and the model is
+        derived once. What the runtime's online models apply between two checks.
+        """
+        items = [(src, dst, 1.0, forgetting) for src, dst, forgetting in observed]
+        for _, _, _, forgetting in items:
+            if not 0 < forgetting <= 1:
+                raise OptionError(f"forgetting factor must be in (0, 1], got {forgetting}")
+        return self._counted(items) if items else self
+
+    def _counted(self, observed: Sequence[tuple[str, str, float, float]]) -> AugmentedSCG:
+        """:meth:`observe_many` of ``(src, dst, n, forgetting)`` items, already validated."""
         config = self.estimator or EstimatorConfig("mle")
-        old = self.counts
-        if old is None:
-            dense_counts = isinstance(self.matrix, np.ndarray)
+        counts = self.counts
+        if counts is None:
             shape = (self.n_states, self.n_states)
-            old = np.zeros(shape) if dense_counts else sp.csr_array(shape, dtype=np.float64)
-        cols, vals = _observed_row(old, i, j, n, forgetting)
-        counts = replace_count_row(old, i, cols, vals)
+            dense_model = isinstance(self.matrix, np.ndarray)
+            counts = np.zeros(shape) if dense_model else sp.csr_array(shape, dtype=np.float64)
+        dense = isinstance(counts, np.ndarray)
+        if dense:
+            counts = np.array(counts, dtype=np.float64)  # this copy is changed in place below
+        touched: dict[int, None] = {}
+        for src, dst, n, forgetting in observed:
+            i, j = self.index(src), self.index(dst)
+            if i >= self.n_situations:
+                raise ObservationError(f"{src!r} is a failure state: failures are absorbing")
+            if isinstance(counts, np.ndarray):  # the arithmetic of _observed_row, in place
+                counts[i] *= forgetting
+                counts[i, j] += n
+            else:
+                cols, vals = _observed_row(counts, i, j, n, forgetting)
+                counts = replace_count_row(counts, i, cols, vals)
+            touched[i] = None
         with_support = config.name == "bayes" and self.prior is None and config.support != "all"
-        if with_support:
-            p_cols = self._support_row(i, cols[vals > 0])
-            p_vals = np.full(p_cols.size, float(config.alpha))
-            spread_i = 0.0
-            weights = np.ones(self.n_states)
-        else:
-            pseudo = make_pseudo_counts(self.n_situations, self.n_states, config, prior=self.prior)
-            p_cols, p_vals = _pseudo_row(pseudo, i)
-            spread_i, weights = float(pseudo.spread[i]), pseudo.weights
-        mass = float(p_vals.sum()) + spread_i * float(weights.sum())
-        pseudo_row = (p_cols, p_vals, spread_i, weights)
-        matrix, unseen = self._reestimated(i, cols, vals, config, pseudo_row, with_support)
-        if self.situations[i] in self.sinks:
-            matrix = make_absorbing(matrix, np.array([i], dtype=np.int64))
-        total = float(vals.sum())
-        dominated = not unseen and config.name == "bayes" and mass > total
-        out = self._derive(
-            matrix=matrix,
-            counts=counts,
-            estimator=config,
-            unseen=self._toggled(self.unseen, i, unseen),
+        pseudo = (
+            None
+            if with_support
+            else make_pseudo_counts(self.n_situations, self.n_states, config, prior=self.prior)
         )
-        out.__dict__["prior_dominated"] = self._toggled(self.prior_dominated, i, dominated)
+        rows = sorted(touched)
+        entries = []
+        for i in rows:
+            cols, vals = count_row(counts, i)
+            if pseudo is None:
+                p_cols = self._support_row(i, cols[vals > 0])
+                p_vals = np.full(p_cols.size, float(config.alpha))
+                spread_i, weights = 0.0, np.ones(self.n_states)
+            else:
+                p_cols, p_vals = _pseudo_row(pseudo, i)
+                spread_i, weights = float(pseudo.spread[i]), pseudo.weights
+            entries.append(_RowCounts(i, cols, vals, p_cols, p_vals, spread_i, weights))
+        explicit = with_support or self.prior is not None
+        matrix, unseen_rows = self._estimated_rows(self.matrix, entries, config, explicit)
+        unseen_names, dominated_names = self.unseen, self.prior_dominated
+        for row, unseen in zip(entries, unseen_rows, strict=True):
+            mass = float(row.p_vals.sum()) + row.spread * float(row.weights.sum())
+            dominated = not unseen and config.name == "bayes" and mass > float(row.vals.sum())
+            unseen_names = self._toggled(unseen_names, row.i, unseen)
+            dominated_names = self._toggled(dominated_names, row.i, dominated)
+        sunk = [i for i in rows if self.situations[i] in self.sinks]
+        if sunk:
+            matrix = make_absorbing(matrix, np.array(sunk, dtype=np.int64))
+        out = self._derive(matrix=matrix, counts=counts, estimator=config, unseen=unseen_names)
+        out.__dict__["prior_dominated"] = dominated_names
         return out
 
-    def _reestimated(
+    def _estimated_rows(
         self,
-        i: int,
-        cols: npt.NDArray[np.int64],
-        vals: npt.NDArray[np.float64],
+        source: Matrix,
+        rows: Sequence[_RowCounts],
         config: EstimatorConfig,
-        pseudo_row: tuple[Any, Any, float, Any],
-        with_support: bool,
-    ) -> tuple[Matrix, bool]:
-        """The matrix with row ``i`` estimated again from its counts ``(cols, vals)``.
+        explicit_pseudo: bool,
+    ) -> tuple[Matrix, list[bool]]:
+        """A copy of ``source`` with ``rows`` estimated again from their counts.
 
-        ``pseudo_row`` is the row's pseudo-counts: explicit columns and values, then the
-        rank-one spread and weights. Returns the matrix and whether the row is unseen.
+        A dense matrix estimates them in one call (each row's arithmetic is that of a row
+        alone); ``explicit_pseudo`` says the pseudo-counts are per entry (a support or a
+        prior), not one spread per row. Returns the matrix and whether each row is unseen.
         """
-        p_cols, p_vals, spread_i, weights = pseudo_row
-        matrix: Matrix
-        if isinstance(self.matrix, np.ndarray):
-            dense_counts_row = np.zeros((1, self.n_states))
-            dense_counts_row[0, cols] = vals
-            if with_support or self.prior is not None:
-                dense_pseudo: npt.NDArray[np.float64] | float = np.zeros((1, self.n_states))
-                assert isinstance(dense_pseudo, np.ndarray)
-                dense_pseudo[0, p_cols] = p_vals
-                dense_pseudo = dense_pseudo + spread_i * weights
+        if isinstance(source, np.ndarray):
+            n = self.n_states
+            counts = np.zeros((len(rows), n))
+            for r, row in enumerate(rows):
+                counts[r, row.cols] = row.vals
+            dense_pseudo: npt.NDArray[np.float64]
+            if explicit_pseudo:
+                dense_pseudo = np.zeros((len(rows), n))
+                for r, row in enumerate(rows):
+                    dense_pseudo[r, row.p_cols] = row.p_vals
+                    dense_pseudo[r] = dense_pseudo[r] + row.spread * row.weights
             else:
-                dense_pseudo = spread_i
-            P_row, unseen_row = estimate_rows(
-                dense_counts_row, np.array([i], dtype=np.int64), config, pseudo=dense_pseudo
-            )
-            unseen = bool(unseen_row[0])
-            matrix = np.array(self.matrix)
-            matrix[i] = P_row[0]
-        else:
+                dense_pseudo = np.array([[row.spread] for row in rows], dtype=np.float64)
+            index = np.array([row.i for row in rows], dtype=np.int64)
+            estimated, unseen_rows = estimate_rows(counts, index, config, pseudo=dense_pseudo)
+            dense = np.array(source)
+            dense[index] = estimated
+            return dense, [bool(u) for u in unseen_rows]
+        unseen_list = []
+        matrix: Matrix = source
+        for row in rows:
+            i = row.i
             r_cols, r_vals, u_i, unseen = estimate_row(
-                i, cols, vals, self.n_states, config, p_cols, p_vals, spread_i, weights
+                i,
+                row.cols,
+                row.vals,
+                self.n_states,
+                config,
+                row.p_cols,
+                row.p_vals,
+                row.spread,
+                row.weights,
             )
-            if isinstance(self.matrix, SparsePlusRankOne):
-                sparse = replace_csr_row(self.matrix.sparse, i, r_cols, r_vals)
-                spread = np.array(self.matrix.spread)
+            if isinstance(matrix, SparsePlusRankOne):
+                sparse = replace_csr_row(matrix.sparse, i, r_cols, r_vals)
+                spread = np.array(matrix.spread)
                 spread[i] = u_i
-                matrix = SparsePlusRankOne(sparse, spread, self.matrix.weights)
+                matrix = SparsePlusRankOne(sparse, spread, matrix.weights)
             elif u_i > 0.0:  # a uniform unseen row on a CSR model: a rank-one part of its own
-                sparse = replace_csr_row(self.matrix, i, r_cols, r_vals)
+                sparse = replace_csr_row(matrix, i, r_cols, r_vals)
                 spread = np.zeros(self.n_states)
                 spread[i] = u_i
-                matrix = SparsePlusRankOne(sparse, spread, weights)
+                matrix = SparsePlusRankOne(sparse, spread, row.weights)
             else:
-                matrix = replace_csr_row(self.matrix, i, r_cols, r_vals)
-        return matrix, unseen
+                matrix = replace_csr_row(matrix, i, r_cols, r_vals)
+            unseen_list.append(unseen)
+        return matrix, unseen_list
 
     def _toggled(self, names: tuple[str, ...], i: int, member: bool) -> tuple[str, ...]:
         """``names`` (situations in model order) with situation ``i`` in or out: O(len(names))."""
@@ -830,6 +876,19 @@ def _prior_rows(matrix: Matrix, n_situations: int) -> Matrix:
     if isinstance(matrix, np.ndarray):
         return np.asarray(matrix[:n_situations], dtype=np.float64)
     return sp.csr_array(matrix[:n_situations])
+
+
+@dataclass(frozen=True, eq=False)
+class _RowCounts:
+    """One row to estimate again: its counts and its pseudo-counts (explicit, then rank-one)."""
+
+    i: int
+    cols: npt.NDArray[np.int64]
+    vals: npt.NDArray[np.float64]
+    p_cols: npt.NDArray[np.int64]
+    p_vals: npt.NDArray[np.float64]
+    spread: float
+    weights: npt.NDArray[np.float64]
 
 
 def _observed_row(
