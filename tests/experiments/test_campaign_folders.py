@@ -73,6 +73,8 @@ def test_a_valid_replicate_is_loaded(tmp_path: Path) -> None:
     write(tmp_path, 0, replicate(SPEC, 0))
     assert replicate_problem(replicate(SPEC, 0), SPEC, 0) is None
     assert list(load_replicates(SPEC, tmp_path, 1)) == [0]
+    recorded = _with(arms__save__in_force={"d0": {"steps": 120, "failures": 1}})
+    assert replicate_problem(recorded, SPEC, 0) is None
 
 
 def _with(**change: Any) -> dict[str, Any]:
@@ -107,6 +109,17 @@ DAMAGED: list[tuple[str, Any, str]] = [
     ("hours text", _with(ship_hours="1"), r"ship_hours is '1', not a number"),
     ("perturbations", _with(perturbations=[1]), r"perturbations is not a list of text"),
     ("a list", [1, 2, 3], r"expected an object, got list"),
+    ("in_force list", _with(arms__save__in_force=[1]), r"arms\.save\.in_force is not an object"),
+    (
+        "in_force row",
+        _with(arms__save__in_force={"d0": {"steps": 3}}),
+        r"arms\.save\.in_force\.d0 is not \{steps, failures\}",
+    ),
+    (
+        "in_force steps",
+        _with(arms__save__in_force={"d0": {"steps": -1, "failures": 0}}),
+        r"arms\.save\.in_force\.d0\.steps is -1, not a count",
+    ),
 ]
 
 

@@ -76,3 +76,18 @@ def test_one_replicate_has_no_interval() -> None:
 def test_no_replicates() -> None:
     with pytest.raises(ExperimentError, match="no finished replicates"):
         summarise_replicates(SPEC, [])
+
+
+def test_in_force_sums_ship_steps_and_failures_per_controller() -> None:
+    reps = [dict(r, arms={k: dict(v) for k, v in r["arms"].items()}) for r in REPS]
+    for i, r in enumerate(reps):
+        r["arms"]["save"]["in_force"] = {
+            "d0": {"steps": 100 + i, "failures": i},
+            "d1": {"steps": 500 - i, "failures": 1},
+        }
+    s = summarise_replicates(SPEC, reps)
+    d0, d1 = s["arms"]["save"]["in_force"]["d0"], s["arms"]["save"]["in_force"]["d1"]
+    assert (d0["ship_steps"], d0["failures"]) == (4 * 303, 3)  # 4 ships a replicate
+    assert (d1["ship_steps"], d1["failures"]) == (4 * 1497, 3)
+    assert d1["per_1000_ship_steps"] == pytest.approx(1000 * 3 / (4 * 1497))
+    assert "in_force" not in s["arms"]["baseline"]  # not recorded there: left out

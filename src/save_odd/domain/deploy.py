@@ -446,8 +446,10 @@ def run_arm(
     observed = {a.name for a in odd.attributes} | {
         a.bins.observe for a in odd.attributes if a.bins is not None
     }  # the ODD is told only what it classifies (a domain may observe more)
+    in_force: list[str] = []  # the controller driving every step (the loop's, before the step)
     try:
         for t in range(steps):
+            in_force.append(loop.knowledge.state.controller or "")
             obs = fleet.step()
             if twin is not None:
                 twin.observe(t * dt, obs)  # the world the Monitor saw (FleetStep.world)
@@ -469,6 +471,7 @@ def run_arm(
     stats = {**fleet.statistics(), **({"sinks": sinks} if adapt else {})}
     if twin is not None:
         stats["twin_simulations"] = twin.simulated
+    stats["in_force"] = controller_record(in_force, fail)
     return ArmResult(
         fail,
         tuple(decisions),
@@ -482,6 +485,23 @@ def run_arm(
         statistics={k: v for k, v in stats.items() if k not in _BASE_KEYS},
         dt=dt,
     )
+
+
+def controller_record(in_force: Sequence[str], failures: NDArray[np.int8]) -> dict[str, Any]:
+    """Steps each controller drove and the failures in those steps (all episodes together).
+
+    ``in_force[t]`` is the controller driving step ``t`` (``""``: the loop had none). What a
+    campaign reports per replicate: which designs SAVE ran, and how safe each was meanwhile.
+
+    >>> controller_record(["a", "b", "b"], np.array([[1], [0], [2]], dtype=np.int8))
+    {'a': {'steps': 1, 'failures': 1}, 'b': {'steps': 2, 'failures': 1}}
+    """
+    out: dict[str, dict[str, int]] = {}
+    for t, name in enumerate(in_force):
+        row = out.setdefault(name, {"steps": 0, "failures": 0})
+        row["steps"] += 1
+        row["failures"] += int((failures[t] > 0).sum())
+    return {k: out[k] for k in sorted(out)}
 
 
 def _open_arm(

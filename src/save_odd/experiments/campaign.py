@@ -189,8 +189,11 @@ _ARM_KEYS = (
     "failures_after_adaptation",
     "progress",
     "sinks",
+    "in_force",
 )
-_ARM_COUNTS = tuple(k for k in _ARM_KEYS if k not in ("first_adaptation_s", "progress", "sinks"))
+_ARM_COUNTS = tuple(
+    k for k in _ARM_KEYS if k not in ("first_adaptation_s", "progress", "sinks", "in_force")
+)
 """The arm keys that count (whole numbers >= 0); the others are checked for their own kind."""
 
 
@@ -451,9 +454,30 @@ def replicate_problem(data: Any, spec: CampaignSpec, index: int) -> str | None:
                 return f"arms.{name}.{key} is {v!r}, not a finite number >= {low:g}"
         if arm.get("sinks") is not None and not isinstance(arm["sinks"], dict):
             return f"arms.{name}.sinks is not an object"
+        problem = _in_force_problem(arm.get("in_force"))
+        if problem is not None:
+            return f"arms.{name}.in_force{problem}"
         failures = sum(v for k, v in arm.items() if k[:1] == "f" and k[1:].isdigit())
         if arm["failures"] != failures:
             return f"arms.{name}.failures is {arm['failures']}, not the sum {failures}"
+    return None
+
+
+def _in_force_problem(record: Any) -> str | None:
+    """What is wrong with an arm's ``in_force`` record (None: nothing).
+
+    Absent, or steps and failures per controller, whole numbers >= 0.
+    """
+    if record is None:
+        return None
+    if not isinstance(record, dict):
+        return " is not an object"
+    for controller, row in record.items():
+        if not isinstance(row, dict) or set(row) != {"steps", "failures"}:
+            return f".{controller} is not {{steps, failures}}"
+        for key in ("steps", "failures"):
+            if not _count(row[key]):
+                return f".{controller}.{key} is {row[key]!r}, not a count >= 0"
     return None
 
 

@@ -53,6 +53,33 @@ def _arm_stats(reps: Sequence[Mapping[str, Any]], arm: str) -> dict[str, Any]:
         ),
         **_efficiency(reps, arm),
         **(_adaptation(reps, arm) if arm == "save" or arm.startswith("save-") else {}),
+        **_in_force(reps, arm),
+    }
+
+
+def _in_force(reps: Sequence[Mapping[str, Any]], arm: str) -> dict[str, Any]:
+    """Ship-steps each controller drove over the replicates and its failures per 1,000 of them.
+
+    Absent when the replicates did not record it (campaigns run before it was recorded).
+    """
+    records = [r["arms"][arm].get("in_force") for r in reps]
+    if not records or any(rec is None for rec in records):
+        return {}
+    totals: dict[str, list[int]] = {}
+    for rec, r in zip(records, reps, strict=True):
+        for name, row in rec.items():
+            t = totals.setdefault(name, [0, 0])
+            t[0] += int(row["steps"]) * int(r["ships"])
+            t[1] += int(row["failures"])
+    return {
+        "in_force": {
+            name: {
+                "ship_steps": steps,
+                "failures": failures,
+                "per_1000_ship_steps": 1000.0 * failures / steps if steps else None,
+            }
+            for name, (steps, failures) in sorted(totals.items())
+        }
     }
 
 
