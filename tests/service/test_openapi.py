@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from collections.abc import Iterator
+from typing import Any
 
 import pytest
 import schemathesis
@@ -50,3 +51,42 @@ def test_api_conforms_to_its_schema(api_schema, operation):
         case.call_and_validate(headers=AUTH, timeout=10)
 
     call()
+
+
+def test_the_observations_link_to_the_reads_they_affect(api_schema):
+    raw = api_schema.raw_schema["paths"]["/v1/observations"]["post"]["responses"]["200"]
+    assert set(raw["links"]) == {"DecisionsSince", "StateAfter", "CriticalityAfter"}
+    ids = {
+        op["operationId"]
+        for path in api_schema.raw_schema["paths"].values()
+        for op in path.values()
+        if "operationId" in op
+    }
+    assert {link["operationId"] for link in raw["links"].values()} <= ids
+
+
+def test_api_conforms_statefully(api_schema):
+    # Sequences of calls along the schema's links (observation -> decisions since it, state,
+    # criticality), each response validated against the schema; bounded in count and time.
+    machine = api_schema.as_state_machine()
+    calls: list[tuple[str, int]] = []
+
+    class Authenticated(machine):  # type: ignore[misc, valid-type]
+        def get_call_kwargs(self, case: schemathesis.Case) -> dict[str, object]:
+            return {"headers": AUTH, "timeout": 10}
+
+        def after_call(self, response: Any, case: schemathesis.Case) -> None:
+            calls.append((f"{case.method.upper()} {case.path}", response.status_code))
+
+    Authenticated.run(
+        settings=settings(
+            max_examples=15,
+            stateful_step_count=6,
+            deadline=None,
+            suppress_health_check=list(HealthCheck),
+            database=None,
+        )
+    )
+    called = {op for op, _ in calls}
+    assert "POST /v1/observations" in called and len(called) >= 3, sorted(called)
+    assert all(status < 500 for _, status in calls)

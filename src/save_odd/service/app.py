@@ -230,6 +230,22 @@ class _Store:
         return got, "", 200
 
 
+DECISIONS_OPERATION = "decisions"
+"""The operation id of ``GET /v1/decisions`` (what the observations' links name)."""
+
+_LINKS = {
+    "DecisionsSince": {
+        "operationId": DECISIONS_OPERATION,
+        "parameters": {"since": "$response.body#/seq"},
+        "description": "The stored decisions after the one just answered (a single observation)",
+    },
+    "StateAfter": {"operationId": "state", "description": "The loop's state after it"},
+    "CriticalityAfter": {"operationId": "criticality", "description": "Criticality after it"},
+}
+"""OpenAPI links from an answered observation to the reads it affects (stateful clients and
+schemathesis's state machine follow them)."""
+
+
 def _add_observations(app: FastAPI, store: _Store, lim: Limits) -> None:
     """``POST /v1/observations``."""
 
@@ -264,6 +280,7 @@ def _add_observations(app: FastAPI, store: _Store, lim: Limits) -> None:
         openapi_extra=_observation_body(lim.max_batch),
         responses={
             **_REFUSED,
+            200: {"description": "The decision, or the batch's in order", "links": _LINKS},
             413: {"model": Problem, "description": "Body too large"},
             422: {"model": Problem, "description": "Bad body (one line naming the field)"},
             507: {"model": Problem, "description": "The knowledge base cannot store"},
@@ -279,13 +296,20 @@ def _add_reads(app: FastAPI, host: LoopHost, metrics: Metrics) -> None:
         """Liveness (no token needed)."""
         return {"status": "ok"}
 
-    @app.get(f"{API_PREFIX}/state", tags=["loop"], response_model=StateOut, responses=_REFUSED)
+    @app.get(
+        f"{API_PREFIX}/state",
+        operation_id="state",
+        tags=["loop"],
+        response_model=StateOut,
+        responses=_REFUSED,
+    )
     def state() -> Response:
         """Controller, blocked situations, violated properties, last seq of each stream."""
         return _as_json(host.state())
 
     @app.get(
         f"{API_PREFIX}/criticality",
+        operation_id="criticality",
         tags=["loop"],
         response_model=CriticalityOut,
         responses=_REFUSED,
@@ -296,6 +320,7 @@ def _add_reads(app: FastAPI, host: LoopHost, metrics: Metrics) -> None:
 
     @app.get(
         f"{API_PREFIX}/decisions",
+        operation_id=DECISIONS_OPERATION,
         tags=["loop"],
         response_model=list[DecisionOut],
         responses={**_REFUSED, 422: {"model": Problem, "description": "Bad query (one line)"}},
