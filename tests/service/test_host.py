@@ -79,19 +79,32 @@ def test_managed_system_keeps_the_last_order(toy):
 
 
 @pytest.mark.parametrize("engine", ["native", "storm"])
-def test_criticality_is_the_check_of_the_current_model(toy, engine):
-    host = LoopHost(toy)
+def test_criticality_is_the_check_the_last_decisions_used(toy, engine):
+    # With a cadence of 10 s of observation time the model changes between checks: the
+    # answer is the last check (what the decisions were judged on), not the model now.
+    config = toy.config.model_copy(update={"check_every": 10.0, "engine": engine})
+    setup = replace(toy, config=config)
+    host = LoopHost(setup)
     try:
-        host.observe(toy_stream())
+        before = host.criticality()  # nothing checked yet: the model as it starts
+        assert before["checked_seq"] is None and before["last_seq"] == 0
+        expected = check(host.loop.model, list(PROPS), engine=engine)
+        assert [r["values"][PROPS[0]] for r in before["situations"]] == pytest.approx(
+            expected.values[:, 0].tolist(), abs=1e-9
+        )
+        host.observe(toy_stream(197))
         data = host.criticality()
         assert host.criticality() is data  # cached until the next observation
-        expected = check(host.loop.model, list(PROPS), engine=engine)
+        point = host.loop.checked
+        assert point is not None and data["checked_seq"] == point.seq < data["last_seq"] == 197
+        assert data["checked_t"] == point.t
+        now = check(host.loop.model, list(PROPS), engine=engine)
+        assert not np.allclose(now.values, point.result.values)  # the model moved on since
         for i, row in enumerate(data["situations"]):
-            assert row["id"] == expected.situations[i]
-            assert row["values"][PROPS[0]] == pytest.approx(expected.values[i, 0], abs=1e-9)
-            assert row["criticality"] == pytest.approx(expected.criticality[i], abs=1e-9)
+            assert row["id"] == point.result.situations[i]
+            assert row["values"][PROPS[0]] == float(point.result.values[i, 0])
+            assert row["criticality"] == float(point.result.criticality[i])
             assert row["blocked"] == (row["id"] in host.loop.state.blocked)
-        assert data["last_seq"] == 200
         assert np.isfinite(data["seconds"])
     finally:
         host.close()

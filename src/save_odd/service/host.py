@@ -259,14 +259,21 @@ class LoopHost:
             return scg_to_dict(self.loop.model)
 
     def criticality(self) -> dict[str, Any]:
-        """Every situation's values, violations and criticality on the current model."""
+        """Every situation's values, violations and criticality on the model last checked.
+
+        The check the loop's last decisions were judged on (``checked_seq``, ``checked_t``:
+        the observation it was made at), so the answer agrees with them and costs no check;
+        before any check, the current model is checked (``checked_seq`` null).
+        """
         with self._lock:
             seq = self.loop.state.last_seq
             if self._criticality is not None and self._criticality[0] == seq:
                 return self._criticality[1]
-            model = self.loop.model
             blocked = set(self.loop.state.blocked)
-            result = self.loop.analyser.check(model)
+            point = self.loop.checked
+            result = (
+                point.result if point is not None else self.loop.analyser.check(self.loop.model)
+            )
             props = list(self.loop.config.properties)
             rows = [
                 {
@@ -281,6 +288,8 @@ class LoopHost:
             ]
             data = {
                 "last_seq": seq,
+                "checked_seq": None if point is None else point.seq,
+                "checked_t": None if point is None else point.t,
                 "properties": props,
                 "aggregation": result.aggregation,
                 "seconds": result.seconds,

@@ -138,9 +138,11 @@ class SituationOut(BaseModel):
 
 
 class CriticalityOut(BaseModel):
-    """Every situation checked against every property on the current model."""
+    """Every situation against every property on the model the loop last checked."""
 
     last_seq: int
+    checked_seq: int | None
+    checked_t: float | None
     properties: list[str]
     aggregation: str
     seconds: float
