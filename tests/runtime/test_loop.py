@@ -463,3 +463,24 @@ def test_a_failing_batch_leaves_the_loop_as_before(tmp_path, model, other, confi
     assert loop.knowledge.decisions() == ref.knowledge.decisions()
     loop.close()
     ref.close()
+
+
+def test_time_runs_per_stream(tmp_path, model, other, config):
+    # Two vessels whose clocks are 5 s apart: both accepted; each is held to its own clock.
+    loop, _ = open_loop(tmp_path, model, other, config)
+    ok = {"d": "low", "ttc_s": 500.0}
+    assert loop.step(Observation(1, 10.0, 0, values=ok)).kind != "reject"
+    assert loop.step(Observation(2, 5.0, 1, values=ok)).kind != "reject"  # its own clock
+    assert loop.step(Observation(3, 6.0, 1, values=ok)).kind != "reject"
+    late = loop.step(Observation(4, 9.0, 0, values=ok))  # behind stream 0's own 10 s
+    assert late.kind == "reject" and "backwards on stream 0 (9 < 10)" in (late.reason or "")
+    assert loop.state.clock == {0: 10.0, 1: 6.0} and loop.state.last_t == 10.0
+    loop.close()
+    again, _ = open_loop(tmp_path, model, other, config)  # the clocks survive a restart
+    try:
+        assert again.state.clock == {0: 10.0, 1: 6.0}
+        back = again.step(Observation(5, 5.5, 1, values=ok))
+        assert back.kind == "reject" and "on stream 1 (5.5 < 6)" in (back.reason or "")
+        assert again.step(Observation(6, 6.0, 1, values=ok)).kind != "reject"
+    finally:
+        again.close()

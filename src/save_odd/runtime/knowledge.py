@@ -46,6 +46,7 @@ FORMAT = "save-odd-knowledge/1"
 _SCHEMA = """
 CREATE TABLE IF NOT EXISTS meta (key TEXT PRIMARY KEY, value TEXT NOT NULL);
 CREATE TABLE IF NOT EXISTS streams (stream INTEGER PRIMARY KEY, prev TEXT);
+CREATE TABLE IF NOT EXISTS clocks (stream INTEGER PRIMARY KEY, t REAL NOT NULL);
 CREATE TABLE IF NOT EXISTS transitions (
     seq INTEGER NOT NULL, k INTEGER NOT NULL, t REAL NOT NULL, stream INTEGER NOT NULL,
     src TEXT NOT NULL, dst TEXT NOT NULL, PRIMARY KEY (seq, k));
@@ -97,7 +98,7 @@ class LoopState:
 
     Attributes:
         last_seq: Highest observation sequence number processed (0: none).
-        last_t: Timestamp of the last accepted observation.
+        last_t: The fleet's clock: the latest timestamp accepted from any stream.
         controller: The controller in force (None: the design-time one).
         blocked: Situations the managed system must not enter.
         violated: Properties detected violated that have not held again since.
@@ -105,6 +106,8 @@ class LoopState:
         prev: Last situation of each stream (None after a failure or an out-of-ODD reading).
         transitions: Transitions counted so far.
         switched_t: When the controller last changed (None: never), for the dwell.
+        clock: Each stream's own clock: the timestamp of its last accepted observation
+            (time runs per stream; a stream never seen has none yet).
     """
 
     last_seq: int = 0
@@ -116,6 +119,7 @@ class LoopState:
     prev: dict[int, str | None] = field(default_factory=dict)
     transitions: int = 0
     switched_t: float | None = None
+    clock: dict[int, float] = field(default_factory=dict)
 
     def meta(self) -> dict[str, str]:
         """The ``meta`` rows (JSON values)."""
@@ -446,6 +450,9 @@ class Knowledge:
         changed = {s: p for s, p in new.prev.items() if old.prev.get(s, "?") != p}
         if changed:
             conn.executemany("INSERT OR REPLACE INTO streams VALUES (?, ?)", list(changed.items()))
+        ticked = [(s, t) for s, t in new.clock.items() if old.clock.get(s) != t]
+        if ticked:
+            conn.executemany("INSERT OR REPLACE INTO clocks VALUES (?, ?)", ticked)
         before = old.meta()  # only the rows that change: most commits move two
         moved = {k: v for k, v in new.meta().items() if before.get(k) != v}
         conn.executemany("UPDATE meta SET value = ? WHERE key = ?", _flip(moved))
@@ -602,6 +609,10 @@ def _stored_state(
             transitions=int(json.loads(meta["transitions"])),
             switched_t=json.loads(meta.get("switched_t", "null")),
             prev=dict(conn.execute("SELECT stream, prev FROM streams").fetchall()),
+            clock={
+                int(stream): float(t)
+                for stream, t in conn.execute("SELECT stream, t FROM clocks").fetchall()
+            },
         )
     except (KeyError, ValueError, TypeError) as exc:
         conn.close()

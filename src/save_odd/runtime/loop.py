@@ -325,7 +325,7 @@ class MapeLoop:
         if obs.seq <= st.last_seq:
             return self.answer_again(obs)
         try:
-            events = self.monitor.read(obs, st.last_t)  # Monitor
+            events = self.monitor.read(obs, st.clock.get(obs.stream))  # Monitor, per stream
         except ObservationError as exc:
             log.warning("observation rejected: %s", exc)
             self.knowledge.reject(seq=obs.seq, t=obs.t, stream=obs.stream, reason=str(exc))
@@ -493,7 +493,8 @@ def _outcome(
     new = LoopState(
         switched_t=switched,
         last_seq=first.seq,
-        last_t=first.t,
+        last_t=first.t if st.last_t is None else max(st.last_t, first.t),
+        clock={**st.clock, first.stream: first.t},
         controller=controller,
         blocked=blocked,
         violated=still,

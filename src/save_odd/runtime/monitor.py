@@ -50,7 +50,8 @@ class Monitor:
 
         Args:
             obs: The observation.
-            last_t: Timestamp of the last accepted observation (None at the start).
+            last_t: Timestamp of the stream's last accepted observation (None: none yet);
+                time runs per stream, so streams with clocks apart are all accepted.
 
         Returns:
             One or two events.
@@ -62,7 +63,9 @@ class Monitor:
         if not isinstance(t, int | float) or math.isnan(t) or math.isinf(t):
             raise ObservationError(f"seq {obs.seq}: timestamp {t!r} is not a finite number")
         if last_t is not None and t < last_t:
-            raise ObservationError(f"seq {obs.seq}: time goes backwards ({t:g} < {last_t:g})")
+            raise ObservationError(
+                f"seq {obs.seq}: time goes backwards on stream {obs.stream} ({t:g} < {last_t:g})"
+            )
         if obs.failure is not None and obs.failure not in self.failures:
             raise ObservationError(
                 f"seq {obs.seq}: unknown failure {obs.failure!r} (known: {list(self.failures)})"
