@@ -99,6 +99,14 @@ replicate of the paper drift, a design with twice the failures of another admiss
 than the baseline in campaign P2, and the paper's rank with the same twin +0.023 more than the
 risk rank on 20 replicates (p = 0.25, not established; "P2-escape")."""
 
+DEPLOY_WORLD_SHIFT = 0.5
+"""A deployment's world watch (:attr:`RuntimeConfig.world_shift`): the controller in force is
+judged again on the twin when a quantity of the world seen moves by half."""
+
+DEPLOY_WORLD_HALF_LIFE_S = 20.0
+"""Half-life of a deployment twin's world means (:attr:`RuntimeConfig.world_half_life_s`):
+every vessel reports the world at every step, so 20 s follow a drift within seconds."""
+
 DEPLOY_DWELL_S = 60.0
 """A deployment's controller dwell (:attr:`RuntimeConfig.dwell_s`): a fleet shares one
 controller, and without a dwell ships in different situations switched it to and fro every
@@ -284,7 +292,8 @@ def deploy_config(
     them all (a failure or an adaptation is checked at once; 0 checks after every observation).
     Evidence is forgotten with ``half_life_s`` (None: per transition, ``forgetting``), and
     candidates are judged by ``selection`` and ranked by ``rank``; a switched controller is kept
-    :data:`DEPLOY_DWELL_S` seconds at least.
+    :data:`DEPLOY_DWELL_S` seconds at least. With the twin, the world watch is on
+    (:data:`DEPLOY_WORLD_SHIFT`, :data:`DEPLOY_WORLD_HALF_LIFE_S`).
     """
     updates: dict[str, object] = {
         "dwell_s": DEPLOY_DWELL_S,
@@ -293,6 +302,8 @@ def deploy_config(
         "half_life_s": half_life_s,
         "selection": selection,
         "rank": rank,
+        "world_shift": DEPLOY_WORLD_SHIFT if selection == "twin" else None,
+        "world_half_life_s": DEPLOY_WORLD_HALF_LIFE_S if selection == "twin" else None,
     }
     if forgetting is not None:
         updates["forgetting"] = forgetting
@@ -471,6 +482,8 @@ def run_arm(
     stats = {**fleet.statistics(), **({"sinks": sinks} if adapt else {})}
     if twin is not None:
         stats["twin_simulations"] = twin.simulated
+    if loop.watch is not None:
+        stats["world_judgements"] = loop.watch.judgements
     stats["in_force"] = controller_record(in_force, fail)
     return ArmResult(
         fail,
@@ -566,7 +579,9 @@ def _twin(
         episodes=config.twin_episodes,
         steps=config.twin_steps,
         seed=seed + 1,
-        half_life_s=config.half_life_s,
+        half_life_s=(
+            config.world_half_life_s if config.world_half_life_s is not None else config.half_life_s
+        ),
     )
 
 

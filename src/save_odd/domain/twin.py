@@ -186,43 +186,60 @@ class Twin:
         self.build, self.n_states = build, n_states
         self.episodes, self.seed = episodes, seed
         self.steps = scenario.steps if steps is None else min(steps, scenario.steps)
-        self.world = WorldMeans(half_life_s)
+        self.world_means = WorldMeans(half_life_s)
         self.simulate = simulate
         self.simulated = 0
-        self._cache: dict[tuple[str, tuple[tuple[str, float], ...]], AugmentedSCG] = {}
+        self._cache: dict[tuple[str, tuple[str, ...]], AugmentedSCG] = {}
+        self._perturbations: dict[tuple[tuple[str, float], ...], tuple[Perturbation, ...]] = {}
 
     def observe(self, t: float, step: FleetStep) -> None:
         """Take what the Monitor saw in one step (its :attr:`FleetStep.world`)."""
         world = getattr(step, "world", None)
         if world:
-            self.world.observe(t, world)
+            self.world_means.observe(t, world)
+
+    def world(self) -> dict[str, float] | None:
+        """The means of the world seen (None before any world quantity)."""
+        return self.world_means.means() or None
 
     def candidates(self) -> Mapping[str, AugmentedSCG] | None:
         """Every candidate's SCG in the world seen (None before any world quantity)."""
-        means = self.world.means()
+        if not self.world_means.means():
+            return None
+        out = {name: self.candidate(name) for name in self.designs}
+        return {name: scg for name, scg in out.items() if scg is not None}
+
+    def candidate(self, name: str) -> AugmentedSCG | None:
+        """Design ``name``'s SCG in the world seen (None before any world quantity).
+
+        Simulated once per design and perturbations: worlds that round alike
+        (:data:`WORLD_DIGITS`) share their perturbations, and worlds whose perturbations are
+        the same share the simulation (the simulator sees nothing else of the world).
+        """
+        means = self.world_means.means()
         if not means:
             return None
         key = _rounded(means)
-        world = dict(key)
-        assert isinstance(self.domain, WorldModel)
-        perts = self.domain.world_perturbations(self.scenario, world)
-        out: dict[str, AugmentedSCG] = {}
-        for name, design in self.designs.items():
-            found = self._cache.get((name, key))
-            if found is None:
-                counts = self.simulate(
-                    self.domain,
-                    self.scenario,
-                    design,
-                    self.odd,
-                    episodes=self.episodes,
-                    steps=self.steps,
-                    seed=self.seed,
-                    perturbations=perts,
-                    n_states=self.n_states,
-                )
-                found = self.build(counts)
-                self._cache[(name, key)] = found
-                self.simulated += 1
-            out[name] = found
-        return out
+        perts = self._perturbations.get(key)
+        if perts is None:
+            assert isinstance(self.domain, WorldModel)
+            perts = tuple(self.domain.world_perturbations(self.scenario, dict(key)))
+            self._perturbations[key] = perts
+        specs = tuple(p.spec() for p in perts)
+        found = self._cache.get((name, specs))
+        if found is None:
+            counts = self.simulate(
+                self.domain,
+                self.scenario,
+                self.designs[name],
+                self.odd,
+                episodes=self.episodes,
+                steps=self.steps,
+                seed=self.seed,
+                perturbations=perts,
+                n_states=self.n_states,
+            )
+            found = self.build(counts)
+            self._cache[(name, specs)] = found
+            self.simulated += 1
+        return found

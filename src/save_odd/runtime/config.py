@@ -82,6 +82,15 @@ class RuntimeConfig(BaseModel):
             not, at about twice the time: docs/campaigns.md, "Protocol P2").
         twin_steps: Steps of each twin episode, at most the scenario's horizon (None: the
             horizon; a road scenario of 40 steps simulates 40).
+        world_shift: With the twin, the world watch: when any quantity of the world the
+            Monitor saw has moved by this fraction from the world the controller in force was
+            last judged in, the loop judges it again on the twin's SCG of that world, and a
+            violation there plans as one in the online model does; so a drift the Monitor
+            sees (faster, denser traffic) is acted on before its failures show in the counts.
+            None: only the online evidence triggers Plan.
+        world_half_life_s: Half-life of the twin's world means, seconds of observation time
+            (None: ``half_life_s``). The world's quantities come from every vessel at every
+            step, so a short one follows a drift within seconds.
         max_sinks: Most situations that synthesis may block (sinks in the model).
         seed: Seed of the (only) random choice: ties in controller selection.
         engine: Model checker, ``native`` or ``storm``.
@@ -109,6 +118,8 @@ class RuntimeConfig(BaseModel):
     dwell_s: float = Field(default=0.0, ge=0.0, allow_inf_nan=False)
     twin_episodes: int = Field(default=128, ge=1, le=10_000)
     twin_steps: int | None = Field(default=150, ge=1, le=1_000_000)
+    world_shift: float | None = Field(default=None, gt=0.0, allow_inf_nan=False)
+    world_half_life_s: float | None = Field(default=None, gt=0.0, allow_inf_nan=False)
     max_sinks: int = Field(default=4, ge=0)
     seed: int = 0
     engine: Literal["native", "storm"] = "native"

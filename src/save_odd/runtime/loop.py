@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import logging
 import time
-from collections.abc import Callable, Iterable, Mapping, Sequence
+from collections.abc import Callable, Collection, Iterable, Mapping, Sequence
 from dataclasses import replace
 from pathlib import Path
 from typing import TYPE_CHECKING, TypeAlias
@@ -40,6 +40,7 @@ from save_odd.runtime.managed import ManagedSystem
 from save_odd.runtime.monitor import Monitor
 from save_odd.runtime.plan import CandidateSource, Plan, Planner
 from save_odd.runtime.sinks import SinkLedger
+from save_odd.runtime.watch import WorldWatch
 from save_odd.scg import AugmentedSCG
 from save_odd.scg.model import Counts, count_storage
 
@@ -111,6 +112,12 @@ class MapeLoop:
             self.config, dict(candidates), initial_controller, twin=twin
         )
         self.checked: CheckPoint | None = None
+        shift = self.config.world_shift
+        self.watch = (
+            WorldWatch(twin, shift)
+            if twin is not None and shift is not None and self.config.selection == "twin"
+            else None
+        )  # the world watch (runtime/watch.py): not stored; a restart judges afresh
         self.step_listeners: list[Callable[[Sequence[MonitorEvent]], None]] = []
         self.sinks = SinkLedger()
         fleet_counts = model.counts if model.counts is not None else _no_counts(model)
@@ -363,6 +370,9 @@ class MapeLoop:
                     result = self.analyser.check(self._with_sinks(own, st.blocked))
                     bare = self.analyser.check(own) if st.blocked else None
                     checked, stale, forced = CheckPoint(obs.seq, obs.t, result, bare), False, False
+                    if self.watch is not None and self.planner.initial_controller is not None:
+                        in_force = st.controller or self.planner.initial_controller
+                        self.watch.refresh(in_force, st.blocked, self.analyser, obs.seq, obs.t)
                 assert checked is not None  # a first check is always due
                 analysis = self.analyser.judge(checked.result, counted.current, st.violated)
                 unsunk = checked.unsunk_violated(counted.current, self.config.properties)
@@ -382,6 +392,8 @@ class MapeLoop:
                         ledger.unkeepable,
                         now=obs.t,
                     )
+                else:
+                    plan = self._watched_plan(counted.current, st, ledger.unkeepable, obs.t)
                 if plan is not None and plan.kind == "adapt":
                     stale = forced = True  # the blocked situations change the checked model
             outcome = _outcome(events, st, counted, analysis, plan, online.counts.matrix, unsunk)
@@ -396,6 +408,28 @@ class MapeLoop:
         for listen in self.step_listeners:
             listen(events)
         return replace(outcome.decision, latency_s=time.perf_counter() - start)
+
+    def _watched_plan(
+        self, current: str, st: LoopState, unkeepable: Collection[str], now: float
+    ) -> Plan | None:
+        """Plan for a violation the twin's model of the world seen shows (the world watch)."""
+        watch = self.watch
+        if watch is None or watch.point is None or watch.model is None:
+            return None
+        if watch.blocked != st.blocked:  # checked with other sinks: wait for the next refresh
+            return None
+        seen = self.analyser.judge(watch.point.result, current, st.violated)
+        if not self.planner.needed(seen, st):
+            return None
+        sunk = watch.sunk()
+        assert sunk is not None
+        plan = self.planner.plan(
+            sunk, watch.model, seen, st, self._candidate_evidence(), unkeepable, now=now
+        )
+        if plan is None:
+            return None
+        why = f"world watch: the twin's model of the world seen violates {', '.join(seen.violated)}"
+        return replace(plan, reason=why)
 
     def _candidate_evidence(self) -> dict[str, AugmentedSCG] | None:
         """Each candidate's own online SCG (None without candidates)."""

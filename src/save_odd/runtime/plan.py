@@ -28,6 +28,14 @@ class CandidateSource(Protocol):
         """Every candidate's SCG in the world seen so far (None: no world seen yet)."""
         ...
 
+    def candidate(self, name: str) -> AugmentedSCG | None:
+        """One candidate's SCG in the world seen so far (None: no world seen yet)."""
+        ...
+
+    def world(self) -> Mapping[str, float] | None:
+        """The world seen so far: each quantity's mean (None: none seen yet)."""
+        ...
+
 
 PlanKind: TypeAlias = Literal["adapt", "unresolved"]
 

@@ -1,0 +1,95 @@
+"""The world watch: the controller in force judged again on the twin when the world shifts.
+
+The online counts show a drift only through the failures it causes. The Monitor sees more:
+the twin's world (other vessels' speeds, densities, compliance) moves within seconds of a
+drift. When any of its quantities has moved by ``world_shift`` (a fraction) from the world
+the controller in force was last judged in, the watch takes the twin's SCG of that controller
+in the world now and checks it (with the blocked situations as sinks); the loop then judges
+the current situation on that check too, and a violation there plans as one in the online
+model does (:attr:`~save_odd.runtime.config.RuntimeConfig.world_shift`).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+
+from save_odd.runtime.analyse import Analyser, CheckPoint
+from save_odd.runtime.plan import CandidateSource
+from save_odd.scg import AugmentedSCG
+
+__all__ = ["WorldWatch", "world_moved"]
+
+
+def world_moved(now: Mapping[str, float], then: Mapping[str, float], shift: float) -> bool:
+    """Whether a quantity of ``now`` differs from ``then`` by more than ``shift`` of it.
+
+    A quantity new to ``now`` counts as moved; one at 0 then moves when it leaves 0.
+
+    >>> world_moved({"v": 1.1}, {"v": 1.0}, 0.15), world_moved({"v": 1.2}, {"v": 1.0}, 0.15)
+    (False, True)
+    """
+    for name, value in now.items():
+        before = then.get(name)
+        if before is None or not math.isfinite(before):
+            return math.isfinite(value)
+        moved = abs(value - before) > shift * abs(before) if before else value != 0.0
+        if moved:
+            return True
+    return False
+
+
+class WorldWatch:
+    """The twin's check of the controller in force, refreshed when the world shifts.
+
+    Args:
+        source: The twin (one candidate's SCG in the world seen, and that world).
+        shift: The fraction a world quantity must move by for a new judgement.
+    """
+
+    def __init__(self, source: CandidateSource, shift: float) -> None:
+        self.source = source
+        self.shift = shift
+        self.world: dict[str, float] | None = None  # the world of the last judgement
+        self.controller: str | None = None
+        self.blocked: tuple[str, ...] = ()
+        self.model: AugmentedSCG | None = None  # the twin's SCG of the controller, no sinks
+        self.point: CheckPoint | None = None
+        self.judgements = 0
+
+    def refresh(
+        self,
+        controller: str,
+        blocked: tuple[str, ...],
+        analyser: Analyser,
+        seq: int,
+        t: float,
+    ) -> None:
+        """Judge ``controller`` again if the world moved, or it or the blocks changed."""
+        world = self.source.world()
+        if world is None:
+            return
+        same = controller == self.controller and self.world is not None
+        if same and not world_moved(world, self.world or {}, self.shift):
+            if blocked != self.blocked and self.model is not None:  # new sinks, same model
+                self._check(self.model, blocked, analyser, seq, t)
+            return
+        model = self.source.candidate(controller)
+        if model is None:
+            return
+        self.world, self.controller, self.model = dict(world), controller, model
+        self.judgements += 1
+        self._check(model, blocked, analyser, seq, t)
+
+    def _check(
+        self, model: AugmentedSCG, blocked: tuple[str, ...], analyser: Analyser, seq: int, t: float
+    ) -> None:
+        self.blocked = blocked
+        sunk = model.with_sinks(blocked) if blocked else model
+        self.point = CheckPoint(seq, t, analyser.check(sunk))
+
+    def sunk(self) -> AugmentedSCG | None:
+        """The twin's SCG of the controller with the blocked situations as sinks."""
+        if self.model is None:
+            return None
+        return self.model.with_sinks(self.blocked) if self.blocked else self.model
