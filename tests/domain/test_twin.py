@@ -130,6 +130,39 @@ def test_the_twin_re_estimates_each_candidate_once_per_world(toy: Any, tmp_path:
     assert all(m.states == model.states for m in first.values())
     assert twin.simulated == len(portfolio.designs)
     assert twin.candidates() == first and twin.simulated == len(portfolio.designs)  # cached
+    name = next(iter(portfolio.designs))
+    assert twin.candidate(name) is first[name] and twin.simulated == len(portfolio.designs)
+    world = twin.world()
+    assert world is not None and set(world) == {"up"}
+
+
+def test_worlds_with_the_same_perturbations_share_a_simulation(toy: Any, tmp_path: Path) -> None:
+    scenario = toy.read_scenario(SCENARIO)
+    portfolio = auto_designs(toy, scenario, tmp_path / "d", n_designs=2, episodes=4)
+    model = portfolio.scgs[portfolio.initial]
+    pushes: list[dict[str, float]] = []
+
+    class Coarse(type(toy)):  # type: ignore[misc]
+        def world_perturbations(self, scenario: Any, world: Any) -> Any:
+            pushes.append(dict(world))
+            return super().world_perturbations(scenario, {"up": round(world["up"], 1)})
+
+    twin = Twin(
+        Coarse(),
+        scenario,
+        portfolio.designs,
+        ODD.from_yaml(scenario.odd_path()),
+        runtime_estimator(model, RuntimeConfig()),
+        n_states=model.n_states,
+        episodes=4,
+        steps=20,
+    )
+    name = next(iter(portfolio.designs))
+    twin.world_means.observe(0.0, {"up": np.array([0.31])})
+    first = twin.candidate(name)
+    twin.world_means.observe(1.0, {"up": np.array([0.33])})  # another world, the same push
+    assert twin.world() != {"up": 0.31} and twin.candidate(name) is first
+    assert twin.simulated == 1 and len(pushes) == 2
 
 
 @pytest.mark.parametrize("selection", ["point", "robust", "twin"])
