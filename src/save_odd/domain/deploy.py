@@ -99,13 +99,15 @@ replicate of the paper drift, a design with twice the failures of another admiss
 than the baseline in campaign P2, and the paper's rank with the same twin +0.023 more than the
 risk rank on 20 replicates (p = 0.25, not established; "P2-escape")."""
 
-DEPLOY_WORLD_SHIFT = 0.5
-"""A deployment's world watch (:attr:`RuntimeConfig.world_shift`): the controller in force is
-judged again on the twin when a quantity of the world seen moves by half."""
+DEPLOY_WORLD_SHIFT: float | None = None
+"""A deployment's world watch (:attr:`RuntimeConfig.world_shift`): off. Piloted at 0.5 with a
+20 s half-life of the twin's world (dev seed 32, 8 x 20, P's drift, against the same seeds
+without it): 24 failures against 19 (baseline 27), two replicates adapted at 0 s on a world
+not yet seen enough, the first adaptation no earlier in the others, twice the time
+(docs/campaigns.md, "After P2"). Left as an option, not a default."""
 
-DEPLOY_WORLD_HALF_LIFE_S = 20.0
-"""Half-life of a deployment twin's world means (:attr:`RuntimeConfig.world_half_life_s`):
-every vessel reports the world at every step, so 20 s follow a drift within seconds."""
+DEPLOY_WORLD_HALF_LIFE_S: float | None = None
+"""Half-life of a deployment twin's world means (None: the evidence's, ``half_life_s``)."""
 
 DEPLOY_DWELL_S = 60.0
 """A deployment's controller dwell (:attr:`RuntimeConfig.dwell_s`): a fleet shares one
@@ -292,8 +294,8 @@ def deploy_config(
     them all (a failure or an adaptation is checked at once; 0 checks after every observation).
     Evidence is forgotten with ``half_life_s`` (None: per transition, ``forgetting``), and
     candidates are judged by ``selection`` and ranked by ``rank``; a switched controller is kept
-    :data:`DEPLOY_DWELL_S` seconds at least. With the twin, the world watch is on
-    (:data:`DEPLOY_WORLD_SHIFT`, :data:`DEPLOY_WORLD_HALF_LIFE_S`).
+    :data:`DEPLOY_DWELL_S` seconds at least. The world watch follows
+    :data:`DEPLOY_WORLD_SHIFT` (off: piloted, it did not help).
     """
     updates: dict[str, object] = {
         "dwell_s": DEPLOY_DWELL_S,
@@ -303,7 +305,7 @@ def deploy_config(
         "selection": selection,
         "rank": rank,
         "world_shift": DEPLOY_WORLD_SHIFT if selection == "twin" else None,
-        "world_half_life_s": DEPLOY_WORLD_HALF_LIFE_S if selection == "twin" else None,
+        "world_half_life_s": DEPLOY_WORLD_HALF_LIFE_S,
     }
     if forgetting is not None:
         updates["forgetting"] = forgetting
