@@ -8,7 +8,7 @@ module             commands
 ``cli.analysis``   ``synthesise``, ``select``, ``explain``
 ``cli.formats``    ``odd export`` (OpenODD), ``import`` (UMB/DRN), ``assure``
 ``cli.domain``     ``simulate``, ``design``, ``deploy`` (any domain)
-``cli.ais``        ``ais``, ``ais-report``
+``cli.ais``        ``ais``, ``ais-report``, ``calibrate``
 ``cli.monitor``    ``monitor`` (live AIS into the loop), ``ais-replay``
 ``cli.serve``      ``serve`` (the MAPE-K loop over HTTP)
 ``cli.experiments`` ``experiment rq1|rq2|rq3``, ``reproduce-authors``, ``demo``

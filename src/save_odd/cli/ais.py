@@ -1,4 +1,4 @@
-"""Commands over real AIS traffic: ``ais`` and ``ais-report``."""
+"""Commands over real AIS traffic: ``ais``, ``ais-report`` and ``calibrate``."""
 
 from __future__ import annotations
 
@@ -23,7 +23,16 @@ if TYPE_CHECKING:
 
     from save_odd.odd import ODD
 
-__all__ = ["NM", "OBSERVED", "ais", "ais_report", "register", "write_table"]
+__all__ = [
+    "NM",
+    "OBSERVED",
+    "ais",
+    "ais_report",
+    "calibrate",
+    "parse_area",
+    "register",
+    "write_table",
+]
 
 
 NM = 1852.0
@@ -228,7 +237,214 @@ def ais_report(
         console.print(t)
 
 
+def parse_area(text: str) -> tuple[float, float, float, float]:
+    """``LAT_MIN,LAT_MAX,LON_MIN,LON_MAX`` (degrees) as four numbers, checked."""
+    import math
+
+    parts = text.split(",")
+    try:
+        box = tuple(float(p) for p in parts)
+    except ValueError:
+        box = ()
+    if len(box) != 4 or not all(math.isfinite(v) for v in box):
+        fail(f"--area {text!r}: expected LAT_MIN,LAT_MAX,LON_MIN,LON_MAX in degrees")
+    lat0, lat1, lon0, lon1 = box
+    if not (-90 <= lat0 < lat1 <= 90 and -180 <= lon0 < lon1 <= 180):
+        fail(
+            f"--area {text!r}: needs -90 <= LAT_MIN < LAT_MAX <= 90 and "
+            "-180 <= LON_MIN < LON_MAX <= 180"
+        )
+    return lat0, lat1, lon0, lon1
+
+
+def calibrate(
+    inputs: Annotated[
+        list[Path], typer.Argument(help="AIS files (as for `save-odd ais`) of one area.")
+    ],
+    odd_file: Annotated[Path, typer.Option("--odd", help="ODD specification (YAML).")],
+    output: Annotated[Path, typer.Option("-o", "--output", help="Calibrated scenario (YAML).")],
+    scenario_file: Annotated[
+        Path | None,
+        typer.Option(
+            "--scenario", help="Base scenario (MASS, behaviour, properties kept); default built in."
+        ),
+    ] = None,
+    area: Annotated[
+        str | None,
+        typer.Option(help="Only reports inside LAT_MIN,LAT_MAX,LON_MIN,LON_MAX (degrees)."),
+    ] = None,
+    episodes: Annotated[
+        int, typer.Option(min=1, max=10_000, help="Simulated episodes per comparison.")
+    ] = 100,
+    seed: Annotated[int, typer.Option(min=0, help="Seed of the bootstrap, split and runs.")] = 0,
+    holdout: Annotated[
+        float, typer.Option(help="Share of own-ship vessels held out of the fit (0: none).")
+    ] = 0.0,
+    step: Annotated[float, typer.Option(help="Resampling step, seconds.")] = 60.0,
+    fmt: Annotated[
+        str, typer.Option("--format", help="auto, marinecadastre, dma or nmea.")
+    ] = "auto",
+    range_nm: Annotated[float, typer.Option(help="Perception range, nautical miles.")] = 2.0,
+    max_gap: Annotated[float, typer.Option(help="Silence (s) that splits a track.")] = 600.0,
+    json_out: Annotated[bool, typer.Option("--json", help="Machine-readable summary.")] = False,
+) -> None:
+    """Fit the maritime scenario's traffic to real AIS and compare situation occupancies."""
+    import os
+
+    from save_odd.io.atomic import atomic_outputs
+    from save_odd.io.numbers import check_option
+    from save_odd.maritime.ais.calibrate import estimate, split_by_vessel
+    from save_odd.maritime.ais.calibrated_scenario import (
+        calibrated_scenario,
+        default_base,
+        scenario_yaml,
+    )
+    from save_odd.maritime.ais.occupancy import occupancy
+    from save_odd.maritime.ais.pipeline import ais_to_traces, read_many
+    from save_odd.maritime.ais.readers import AisFormat, RawReports
+    from save_odd.maritime.ais.situations import SituationConfig
+    from save_odd.maritime.ais.tracks import check_step
+    from save_odd.maritime.scenario import read_scenario
+    from save_odd.odd import ODD
+
+    allowed = ("auto", *get_args(AisFormat))
+    if fmt not in allowed:
+        fail(f"--format must be one of {', '.join(allowed)}; got {fmt!r}")
+    check_step(step, "--step")
+    check_option(range_nm, "--range-nm", gt=0)
+    check_option(max_gap, "--max-gap", gt=0)
+    check_option(holdout, "--holdout", ge=0, lt=1)
+    if output.suffix.lower() not in (".yaml", ".yml"):
+        fail(f"--output {output}: the scenario must end in .yaml or .yml")
+    box = None if area is None else parse_area(area)
+    odd = ODD.from_yaml(odd_file)
+    _check_odd(odd)
+    base = default_base() if scenario_file is None else read_scenario(scenario_file)
+    chosen: Any = None if fmt == "auto" else fmt
+    with progress_bar(json_out) as progress:
+        task = progress.add_task(f"reading {len(inputs)} file(s)", total=len(inputs))
+        raw = read_many(inputs, chosen, progress=lambda p: progress.advance(task))
+        if box is not None:
+            f = raw.frame
+            inside = f["lat"].between(box[0], box[1]) & f["lon"].between(box[2], box[3])
+            if not inside.any():
+                raise AisError(f"--area {area}: none of the {len(f):,} AIS reports lies inside it")
+            raw = RawReports(f.loc[inside].reset_index(drop=True), raw.undecodable, raw.skipped)
+        progress.update(task, description=f"{len(raw.frame):,} reports -> traces")
+        result = ais_to_traces(
+            raw,
+            step_s=step,
+            max_gap_s=max_gap,
+            config=SituationConfig(perception_range_m=range_nm * NM),
+        )
+        fit, held = split_by_vessel(result.traces, holdout, seed=seed)
+        if not len(fit):
+            raise AisError(f"{inputs[0]}: no moving own ship in the reports to calibrate from")
+        progress.update(task, description="estimating")
+        cal = estimate(
+            fit,
+            result.steps,
+            odd,
+            range_m=result.config.perception_range_m,
+            step_s=result.step_s,
+            seed=seed,
+        )
+        odd_ref = os.path.relpath(odd_file.resolve(), output.resolve().parent)
+        scenario = calibrated_scenario(base, cal, odd=odd_ref)
+        progress.update(task, description=f"simulating {episodes} episodes twice")
+        occ = {
+            "ais": occupancy(fit, odd),
+            "base": _simulated_occupancy(base, odd, episodes, seed),
+            "calibrated": _simulated_occupancy(scenario, odd, episodes, seed),
+        }
+        if len(held):
+            occ["ais_held_out"] = occupancy(held, odd)
+    header = (
+        f"Calibrated by save-odd calibrate from {len(raw.frame):,} AIS reports "
+        f"({', '.join(p.name for p in inputs)}), {cal.rows:,} own-ship rows of "
+        f"{cal.own_vessels:,} vessels.\nFitted Poisson means in range "
+        f"{cal.range_m:g} m: A {cal.types['A'].intensity.value:.3f}, "
+        f"B {cal.types['B'].intensity.value:.3f}."
+    )
+    with atomic_outputs() as outputs:
+        outputs.file(output, parents=True).write_text(
+            scenario_yaml(scenario, header=header), encoding="utf-8"
+        )
+    _print_calibration(cal, scenario, occ, output, episodes, seed, holdout, json_out)
+
+
+def _simulated_occupancy(scenario: Any, odd: ODD, episodes: int, seed: int) -> Any:
+    """The occupancy of ``episodes`` simulated episodes of ``scenario`` (no perturbation)."""
+    from save_odd.maritime.ais.occupancy import occupancy
+    from save_odd.maritime.controller import ControllerDesign
+    from save_odd.maritime.traces import simulate_traces
+
+    frame = simulate_traces(
+        scenario.without_perturbations(),
+        ControllerDesign(1.0, 1.0, 1.0),
+        episodes=episodes,
+        seed=seed,
+    )
+    return occupancy(frame, odd)
+
+
+def _print_calibration(
+    cal: Any,
+    scenario: Any,
+    occ: dict[str, Any],
+    output: Path,
+    episodes: int,
+    seed: int,
+    holdout: float,
+    json_out: bool,
+) -> None:
+    """The summary of ``calibrate``: JSON, or the estimates and the TV distances."""
+    from save_odd.maritime.ais.occupancy import occupancy_distance
+
+    tv = {
+        f"{sim}_vs_{data}": occupancy_distance(occ[data], occ[sim]).as_dict()
+        for sim in ("base", "calibrated")
+        for data in ("ais", "ais_held_out")
+        if data in occ
+    }
+    summary = {
+        "output": str(output),
+        "scenario": {
+            "world_m": scenario.world_m,
+            "perception_m": scenario.mass.perception_m,
+            "counts": {k: v.count for k, v in scenario.vessels.items()},
+            "max_speed_ms": {k: list(v.max_speed_ms) for k, v in scenario.vessels.items()},
+        },
+        "estimates": cal.as_dict(),
+        "episodes": episodes,
+        "seed": seed,
+        "holdout": holdout,
+        "occupancy": {k: v.as_dict() for k, v in occ.items()},
+        "tv": tv,
+    }
+    if json_out:
+        print_json(summary)
+        return
+    for name, t in cal.types.items():
+        speed = "no underway vessel" if t.speed_kn is None else f"speed {t.speed_kn.value:.1f} kn"
+        console.print(
+            f"type {name}: {t.mean_in_range.value:.2f} in range on average "
+            f"({t.density_per_km2.value:.4f}/km²), fitted Poisson mean {t.intensity.value:.3f} "
+            f"[{t.intensity.low:.3f}, {t.intensity.high:.3f}], {speed} -> "
+            f"{scenario.vessels[name].count} vessels"
+        )
+    console.print(
+        f"world {scenario.world_m:,.0f} m, perception {scenario.mass.perception_m:,.0f} m "
+        f"-> {output}"
+    )
+    for key, d in tv.items():
+        inside = "n/a" if d["in_odd"] is None else f"{d['in_odd']:.3f}"
+        every = "n/a" if d["with_out_of_odd"] is None else f"{d['with_out_of_odd']:.3f}"
+        console.print(f"TV {key}: {inside} in the ODD, {every} with out-of-ODD rows")
+
+
 def register(app: typer.Typer) -> None:
     """Add this module's commands to ``app``."""
     app.command("ais")(ais)
     app.command("ais-report")(ais_report)
+    app.command("calibrate")(calibrate)
