@@ -292,7 +292,6 @@ def calibrate(
     import os
 
     from save_odd.io.atomic import atomic_outputs
-    from save_odd.io.numbers import check_option
     from save_odd.maritime.ais.calibrate import estimate, split_by_vessel
     from save_odd.maritime.ais.calibrated_scenario import (
         calibrated_scenario,
@@ -300,36 +299,19 @@ def calibrate(
         scenario_yaml,
     )
     from save_odd.maritime.ais.occupancy import occupancy
-    from save_odd.maritime.ais.pipeline import ais_to_traces, read_many
-    from save_odd.maritime.ais.readers import AisFormat, RawReports
+    from save_odd.maritime.ais.pipeline import ais_to_traces
     from save_odd.maritime.ais.situations import SituationConfig
-    from save_odd.maritime.ais.tracks import check_step
     from save_odd.maritime.scenario import read_scenario
     from save_odd.odd import ODD
 
-    allowed = ("auto", *get_args(AisFormat))
-    if fmt not in allowed:
-        fail(f"--format must be one of {', '.join(allowed)}; got {fmt!r}")
-    check_step(step, "--step")
-    check_option(range_nm, "--range-nm", gt=0)
-    check_option(max_gap, "--max-gap", gt=0)
-    check_option(holdout, "--holdout", ge=0, lt=1)
-    if output.suffix.lower() not in (".yaml", ".yml"):
-        fail(f"--output {output}: the scenario must end in .yaml or .yml")
+    _check_calibrate_options(fmt, step, range_nm, max_gap, holdout, output)
     box = None if area is None else parse_area(area)
     odd = ODD.from_yaml(odd_file)
     _check_odd(odd)
     base = default_base() if scenario_file is None else read_scenario(scenario_file)
-    chosen: Any = None if fmt == "auto" else fmt
     with progress_bar(json_out) as progress:
         task = progress.add_task(f"reading {len(inputs)} file(s)", total=len(inputs))
-        raw = read_many(inputs, chosen, progress=lambda p: progress.advance(task))
-        if box is not None:
-            f = raw.frame
-            inside = f["lat"].between(box[0], box[1]) & f["lon"].between(box[2], box[3])
-            if not inside.any():
-                raise AisError(f"--area {area}: none of the {len(f):,} AIS reports lies inside it")
-            raw = RawReports(f.loc[inside].reset_index(drop=True), raw.undecodable, raw.skipped)
+        raw = _reports_in(inputs, None if fmt == "auto" else fmt, box, area, progress, task)
         progress.update(task, description=f"{len(raw.frame):,} reports -> traces")
         result = ais_to_traces(
             raw,
@@ -359,18 +341,64 @@ def calibrate(
         }
         if len(held):
             occ["ais_held_out"] = occupancy(held, odd)
-    header = (
+    with atomic_outputs() as outputs:
+        outputs.file(output, parents=True).write_text(
+            scenario_yaml(scenario, header=_calibration_header(raw, inputs, cal)),
+            encoding="utf-8",
+        )
+    _print_calibration(cal, scenario, occ, output, episodes, seed, holdout, json_out)
+
+
+def _check_calibrate_options(
+    fmt: str, step: float, range_nm: float, max_gap: float, holdout: float, output: Path
+) -> None:
+    """One line for the first of ``calibrate``'s options that is out of range."""
+    from save_odd.io.numbers import check_option
+    from save_odd.maritime.ais.readers import AisFormat
+    from save_odd.maritime.ais.tracks import check_step
+
+    allowed = ("auto", *get_args(AisFormat))
+    if fmt not in allowed:
+        fail(f"--format must be one of {', '.join(allowed)}; got {fmt!r}")
+    check_step(step, "--step")
+    check_option(range_nm, "--range-nm", gt=0)
+    check_option(max_gap, "--max-gap", gt=0)
+    check_option(holdout, "--holdout", ge=0, lt=1)
+    if output.suffix.lower() not in (".yaml", ".yml"):
+        fail(f"--output {output}: the scenario must end in .yaml or .yml")
+
+
+def _reports_in(
+    inputs: list[Path],
+    fmt: Any,
+    box: tuple[float, float, float, float] | None,
+    area: str | None,
+    progress: Any,
+    task: Any,
+) -> Any:
+    """The AIS reports of ``inputs``, only those inside ``box`` when one is given."""
+    from save_odd.maritime.ais.pipeline import read_many
+    from save_odd.maritime.ais.readers import RawReports
+
+    raw = read_many(inputs, fmt, progress=lambda p: progress.advance(task))
+    if box is None:
+        return raw
+    f = raw.frame
+    inside = f["lat"].between(box[0], box[1]) & f["lon"].between(box[2], box[3])
+    if not inside.any():
+        raise AisError(f"--area {area}: none of the {len(f):,} AIS reports lies inside it")
+    return RawReports(f.loc[inside].reset_index(drop=True), raw.undecodable, raw.skipped)
+
+
+def _calibration_header(raw: Any, inputs: list[Path], cal: Any) -> str:
+    """The comment at the top of a calibrated scenario: where it came from."""
+    return (
         f"Calibrated by save-odd calibrate from {len(raw.frame):,} AIS reports "
         f"({', '.join(p.name for p in inputs)}), {cal.rows:,} own-ship rows of "
         f"{cal.own_vessels:,} vessels.\nFitted Poisson means in range "
         f"{cal.range_m:g} m: A {cal.types['A'].intensity.value:.3f}, "
         f"B {cal.types['B'].intensity.value:.3f}."
     )
-    with atomic_outputs() as outputs:
-        outputs.file(output, parents=True).write_text(
-            scenario_yaml(scenario, header=header), encoding="utf-8"
-        )
-    _print_calibration(cal, scenario, occ, output, episodes, seed, holdout, json_out)
 
 
 def _simulated_occupancy(scenario: Any, odd: ODD, episodes: int, seed: int) -> Any:

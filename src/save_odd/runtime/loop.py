@@ -366,13 +366,7 @@ class MapeLoop:
             if counted.current is not None:
                 last = None if checked is None else checked.t
                 if self.cadence.due(obs.t, last, stale=stale, forced=forced):
-                    own = self.evidence.scg(key)  # built only when it is checked
-                    result = self.analyser.check(self._with_sinks(own, st.blocked))
-                    bare = self.analyser.check(own) if st.blocked else None
-                    checked, stale, forced = CheckPoint(obs.seq, obs.t, result, bare), False, False
-                    if self.watch is not None and self.planner.initial_controller is not None:
-                        in_force = st.controller or self.planner.initial_controller
-                        self.watch.refresh(in_force, st.blocked, self.analyser, obs.seq, obs.t)
+                    checked, stale, forced = self._check_now(obs, key, st), False, False
                 assert checked is not None  # a first check is always due
                 analysis = self.analyser.judge(checked.result, counted.current, st.violated)
                 unsunk = checked.unsunk_violated(counted.current, self.config.properties)
@@ -408,6 +402,16 @@ class MapeLoop:
         for listen in self.step_listeners:
             listen(events)
         return replace(outcome.decision, latency_s=time.perf_counter() - start)
+
+    def _check_now(self, obs: Observation, key: str, st: LoopState) -> CheckPoint:
+        """Check the model of the controller in force now (and refresh the world watch)."""
+        own = self.evidence.scg(key)  # built only when it is checked
+        result = self.analyser.check(self._with_sinks(own, st.blocked))
+        bare = self.analyser.check(own) if st.blocked else None
+        if self.watch is not None and self.planner.initial_controller is not None:
+            in_force = st.controller or self.planner.initial_controller
+            self.watch.refresh(in_force, st.blocked, self.analyser, obs.seq, obs.t)
+        return CheckPoint(obs.seq, obs.t, result, bare)
 
     def _watched_plan(
         self, current: str, st: LoopState, unkeepable: Collection[str], now: float

@@ -481,16 +481,7 @@ def estimate(
     ttc_short = None
     if len(ttc_edges):
         ttc_short = share(traces["ttc_s"].to_numpy(dtype=float) < ttc_edges[0])
-    nxt = _has_next(traces)
-    alter = _alterations(traces, step_s)
-    role = traces["role"].astype(str).to_numpy()
-    give = (role == "give-way") & nxt
-    calm = ~enc & nxt
-    give_way = GiveWay(
-        rows=int(give.sum()),
-        altered=_masked_share(alter, give, cluster, w) if give.any() else None,
-        baseline=_masked_share(alter, calm, cluster, w) if calm.any() else None,
-    )
+    give_way = _give_way(traces, enc, step_s, cluster, w)
     return Calibration(
         range_m=float(range_m),
         rows=len(traces),
@@ -501,6 +492,26 @@ def estimate(
         encounters_per_hour=per_hour,
         ttc_short_share=ttc_short,
         give_way=give_way,
+    )
+
+
+def _give_way(
+    traces: pd.DataFrame,
+    enc: npt.NDArray[np.bool_],
+    step_s: float,
+    cluster: npt.NDArray[np.int64],
+    w: npt.NDArray[np.int64],
+) -> GiveWay:
+    """How often give-way rows are followed by an alteration, against rows with no encounter."""
+    nxt = _has_next(traces)
+    alter = _alterations(traces, step_s)
+    role = traces["role"].astype(str).to_numpy()
+    give = (role == "give-way") & nxt
+    calm = ~enc & nxt
+    return GiveWay(
+        rows=int(give.sum()),
+        altered=_masked_share(alter, give, cluster, w) if give.any() else None,
+        baseline=_masked_share(alter, calm, cluster, w) if calm.any() else None,
     )
 
 
