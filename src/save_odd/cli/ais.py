@@ -94,19 +94,11 @@ def ais(
 ) -> None:
     """Turn AIS position reports into traces of ODD situations and close-quarters failures."""
     from save_odd.io.atomic import atomic_outputs
-    from save_odd.io.numbers import check_option
     from save_odd.maritime.ais.pipeline import ais_to_traces, read_many
-    from save_odd.maritime.ais.readers import AisFormat
     from save_odd.maritime.ais.situations import SituationConfig
-    from save_odd.maritime.ais.tracks import check_step
     from save_odd.odd import ODD
 
-    allowed = ("auto", *get_args(AisFormat))
-    if fmt not in allowed:
-        fail(f"--format must be one of {', '.join(allowed)}; got {fmt!r}")
-    check_step(step, "--step")
-    check_option(range_nm, "--range-nm", gt=0)
-    check_option(max_gap, "--max-gap", gt=0)
+    _check_pipeline_options(fmt, step, range_nm, max_gap)
     _check_table_name(output, "--output")
     if steps_out is not None:
         _check_table_name(steps_out, "--steps-out")
@@ -354,6 +346,16 @@ def _check_calibrate_options(
 ) -> None:
     """One line for the first of ``calibrate``'s options that is out of range."""
     from save_odd.io.numbers import check_option
+
+    _check_pipeline_options(fmt, step, range_nm, max_gap)
+    check_option(holdout, "--holdout", ge=0, lt=1)
+    if output.suffix.lower() not in (".yaml", ".yml"):
+        fail(f"--output {output}: the scenario must end in .yaml or .yml")
+
+
+def _check_pipeline_options(fmt: str, step: float, range_nm: float, max_gap: float) -> None:
+    """One line for the first AIS pipeline option (``ais``, ``calibrate``) out of range."""
+    from save_odd.io.numbers import check_option
     from save_odd.maritime.ais.readers import AisFormat
     from save_odd.maritime.ais.tracks import check_step
 
@@ -363,9 +365,6 @@ def _check_calibrate_options(
     check_step(step, "--step")
     check_option(range_nm, "--range-nm", gt=0)
     check_option(max_gap, "--max-gap", gt=0)
-    check_option(holdout, "--holdout", ge=0, lt=1)
-    if output.suffix.lower() not in (".yaml", ".yml"):
-        fail(f"--output {output}: the scenario must end in .yaml or .yml")
 
 
 def _reports_in(
