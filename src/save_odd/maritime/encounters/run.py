@@ -18,7 +18,7 @@ from numpy.typing import NDArray
 
 from save_odd.maritime.controller import ControllerDesign
 from save_odd.maritime.encounters.case import EncounterCase, ShipPlan
-from save_odd.maritime.geometry import mass_view
+from save_odd.maritime.geometry import MassView, mass_view
 from save_odd.maritime.judge import EncounterTracks
 from save_odd.maritime.scenario import MassSpec, ThresholdSpec
 
@@ -158,6 +158,21 @@ def _own_step(
     return ox + os_ * math.sin(oh) * dt, oy + os_ * math.cos(oh) * dt, oh, os_
 
 
+def _own_order(
+    view: MassView,
+    design: ControllerDesign,
+    ttc: float,
+    heading: float,
+    spec: MassSpec,
+    th: ThresholdSpec,
+    dt: float,
+) -> tuple[float, float, float]:
+    """The MASS's wanted heading, speed and speed change this step (a crash stop: full astern)."""
+    if design.crash_stop and ttc < th.crash_stop_ttc_s:
+        return heading, 0.0, spec.max_decel_ms2 * dt
+    return float(view.heading[0]), float(view.speed[0]), spec.accel_ms2 * dt
+
+
 def run_case(
     case: EncounterCase,
     design: ControllerDesign,
@@ -215,11 +230,8 @@ def run_case(
             reached = k * dt
         if reached is not None or k == steps:
             break
-        h_des, v_des = float(view.heading[0]), float(view.speed[0])
-        decel = spec.accel_ms2 * dt
-        if design.crash_stop and ttc[k] < th.crash_stop_ttc_s:
-            h_des, v_des, decel = oh, 0.0, spec.max_decel_ms2 * dt
-        ox, oy, oh, os_ = _own_step((ox, oy, oh, os_), h_des, v_des, decel, spec, dt)
+        wanted = _own_order(view, design, float(ttc[k]), oh, spec, th, dt)
+        ox, oy, oh, os_ = _own_step((ox, oy, oh, os_), *wanted, spec, dt)
         for r in routes:
             r.step(dt)
     rec = rec[:n]
