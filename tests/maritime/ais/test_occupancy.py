@@ -6,7 +6,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from save_odd.errors import AisError
+from save_odd.errors import AisError, OptionError
 from save_odd.maritime.ais.occupancy import (
     Occupancy,
     occupancy,
@@ -34,7 +34,7 @@ def test_total_variation_by_hand() -> None:
     [([0.5, 0.5], [1.0]), ([0.5, 0.6], [0.5, 0.5]), ([-0.5, 1.5], [0.5, 0.5]), ([[1.0]], [[1.0]])],
 )
 def test_total_variation_rejects(p: list[float], q: list[float]) -> None:
-    with pytest.raises(ValueError):
+    with pytest.raises(OptionError):
         total_variation(p, q)
 
 
@@ -86,5 +86,5 @@ def test_occupancy_distance_by_hand() -> None:
     assert d.with_out_of_odd == pytest.approx(0.5 * (0.1 + 0.3 + 0.2))
     empty = occupancy_distance(a, Occupancy(("s1", "s2"), (0, 0), 3))
     assert empty.in_odd is None and empty.with_out_of_odd == pytest.approx(0.8)
-    with pytest.raises(ValueError):
+    with pytest.raises(OptionError):
         occupancy_distance(a, Occupancy(("s1",), (1,), 0))

@@ -8,7 +8,7 @@ import numpy as np
 import numpy.typing as npt
 import pandas as pd
 
-from save_odd.errors import AisError
+from save_odd.errors import AisError, OptionError
 from save_odd.odd import ODD
 
 __all__ = [
@@ -91,15 +91,15 @@ def total_variation(p: npt.ArrayLike, q: npt.ArrayLike) -> float:
     0.5
 
     Raises:
-        ValueError: The two differ in length, or one is not a distribution (negative or not
+        OptionError: The two differ in length, or one is not a distribution (negative or not
             summing to 1 within 1e-9).
     """
     a, b = np.asarray(p, dtype=float), np.asarray(q, dtype=float)
     if a.shape != b.shape or a.ndim != 1:
-        raise ValueError(f"distributions over different cells: shapes {a.shape} and {b.shape}")
+        raise OptionError(f"distributions over different cells: shapes {a.shape} and {b.shape}")
     for name, x in (("p", a), ("q", b)):
         if not np.isfinite(x).all() or (x < 0).any() or abs(x.sum() - 1.0) > 1e-9:
-            raise ValueError(f"{name} is not a distribution (sums to {x.sum():.12g})")
+            raise OptionError(f"{name} is not a distribution (sums to {x.sum():.12g})")
     return float(0.5 * np.abs(a - b).sum())
 
 
@@ -125,10 +125,10 @@ def occupancy_distance(a: Occupancy, b: Occupancy) -> OccupancyDistance:
     """The total variation distances between two occupancies of the same ODD.
 
     Raises:
-        ValueError: The two name different situations.
+        OptionError: The two name different situations.
     """
     if a.situations != b.situations:
-        raise ValueError("occupancies of different situations cannot be compared")
+        raise OptionError("occupancies of different situations cannot be compared")
     in_odd = None
     if sum(a.rows) and sum(b.rows):
         in_odd = total_variation(a.shares(in_odd_only=True), b.shares(in_odd_only=True))
