@@ -226,11 +226,21 @@ def _err(value: float, ci: Sequence[float] | None) -> tuple[float, float]:
 
 
 def rq2_figure(summary: Mapping[str, Any]) -> Figure:
-    """Failures per ship-episode of each arm with its 95 % interval, and SAVE minus baseline."""
+    """Failures per ship-episode of each arm with its 95 % interval, and SAVE minus baseline.
+
+    Where the SAVE arm recorded it (``in_force``), a third panel: the share of SAVE's
+    ship-steps under each controller, with its failures and their rate per 1,000 ship-steps.
+    """
     arms = list(summary["arms"])
-    fig, (ax, bx) = plt.subplots(
-        1, 2, figsize=(7.5, 3.2), gridspec_kw={"width_ratios": [max(2, len(arms)), 1.3]}
+    record = summary["arms"].get("save", {}).get("in_force")
+    ratios = [max(2, len(arms)), 1.3, *([2.4] if record else [])]
+    fig, axes = plt.subplots(
+        1,
+        len(ratios),
+        figsize=(7.5 + (3.6 if record else 0.0), 3.2),
+        gridspec_kw={"width_ratios": ratios},
     )
+    ax, bx = axes[0], axes[1]
     for k, arm in enumerate(arms):
         a = summary["arms"][arm]
         lo, hi = _err(float(a["rate"]), a.get("ci95"))
@@ -261,8 +271,27 @@ def rq2_figure(summary: Mapping[str, Any]) -> Figure:
     p = summary.get("p_value")
     bx.set_title("paired difference" + ("" if p is None else f", p = {p:.3g}"), fontsize=9)
     bx.grid(True, axis="y", alpha=0.3)
+    if record:
+        _in_force_panel(axes[2], record)
     fig.tight_layout()
     return fig
+
+
+def _in_force_panel(cx: Any, record: Mapping[str, Mapping[str, Any]]) -> None:
+    """Bars: each controller's share of SAVE's ship-steps; labels: failures, rate per 1,000."""
+    names = sorted(record, key=lambda n: -int(record[n]["ship_steps"]))
+    total = sum(int(record[n]["ship_steps"]) for n in names) or 1
+    shares = [int(record[n]["ship_steps"]) / total for n in names]
+    cx.barh(range(len(names)), shares, color=_ARM_COLOURS.get("save", "C0"), alpha=0.7)
+    for k, name in enumerate(names):
+        rate = record[name].get("per_1000_ship_steps")
+        label = f" {record[name]['failures']}" + ("" if rate is None else f" ({rate:.2f}/1k)")
+        cx.text(shares[k], k, label, va="center", fontsize=7)
+    cx.set_yticks(range(len(names)), [str(n) for n in names], fontsize=7)
+    cx.invert_yaxis()
+    cx.set_xlim(0, 1.35)
+    cx.set_xlabel("share of SAVE's ship-steps", fontsize=8)
+    cx.set_title("SAVE: controller in force, failures", fontsize=9)
 
 
 def sweep_figure(data: Mapping[str, Any]) -> Figure:
