@@ -35,6 +35,14 @@ __all__ = [
 ]
 
 
+OddOpt = Annotated[Path, typer.Option("--odd", help="ODD specification (YAML).")]
+StepOpt = Annotated[float, typer.Option(help="Resampling step, seconds.")]
+FormatOpt = Annotated[str, typer.Option("--format", help="auto, marinecadastre, dma or nmea.")]
+RangeOpt = Annotated[float, typer.Option(help="Perception range, nautical miles.")]
+MaxGapOpt = Annotated[float, typer.Option(help="Silence (s) that splits a track.")]
+JsonOpt = Annotated[bool, typer.Option("--json", help="Machine-readable summary.")]
+"""The AIS commands' shared options (``ais``, ``ais-report``, ``calibrate``), declared once."""
+
 NM = 1852.0
 
 
@@ -78,19 +86,17 @@ def ais(
             help="AIS files: MarineCadastre or DMA CSV (gzip or not), or NMEA sentences."
         ),
     ],
-    odd_file: Annotated[Path, typer.Option("--odd", help="ODD specification (YAML).")],
+    odd_file: OddOpt,
     output: Annotated[Path, typer.Option("-o", "--output", help="Traces (.parquet or .csv).")],
-    step: Annotated[float, typer.Option(help="Resampling step, seconds.")] = 60.0,
-    fmt: Annotated[
-        str, typer.Option("--format", help="auto, marinecadastre, dma or nmea.")
-    ] = "auto",
-    range_nm: Annotated[float, typer.Option(help="Perception range, nautical miles.")] = 2.0,
-    max_gap: Annotated[float, typer.Option(help="Silence (s) that splits a track.")] = 600.0,
+    step: StepOpt = 60.0,
+    fmt: FormatOpt = "auto",
+    range_nm: RangeOpt = 2.0,
+    max_gap: MaxGapOpt = 600.0,
     steps_out: Annotated[
         Path | None,
         typer.Option(help="Also write every vessel's resampled positions (for the track map)."),
     ] = None,
-    json_out: Annotated[bool, typer.Option("--json", help="Machine-readable summary.")] = False,
+    json_out: JsonOpt = False,
 ) -> None:
     """Turn AIS position reports into traces of ODD situations and close-quarters failures."""
     from save_odd.io.atomic import atomic_outputs
@@ -159,7 +165,7 @@ def _print_ais(result: Any, odd: ODD, output: Path, json_out: bool) -> None:
 
 def ais_report(
     traces: Annotated[Path, typer.Argument(help="Traces written by `save-odd ais`.")],
-    odd_file: Annotated[Path, typer.Option("--odd", help="ODD specification (YAML).")],
+    odd_file: OddOpt,
     out_dir: Annotated[Path, typer.Option("-o", "--output", help="Folder for the figures.")],
     scg_file: Annotated[
         Path | None,
@@ -174,7 +180,7 @@ def ais_report(
     prop: Annotated[
         str, typer.Option("--property", help="Property checked per situation.")
     ] = 'P<=0.1 [ F<=10 ("f1" | "f2") ]',
-    json_out: Annotated[bool, typer.Option("--json", help="Machine-readable summary.")] = False,
+    json_out: JsonOpt = False,
 ) -> None:
     """Figures: track map, situation distribution, critical situations, row support."""
     from save_odd.io.atomic import atomic_outputs
@@ -253,7 +259,7 @@ def calibrate(
     inputs: Annotated[
         list[Path], typer.Argument(help="AIS files (as for `save-odd ais`) of one area.")
     ],
-    odd_file: Annotated[Path, typer.Option("--odd", help="ODD specification (YAML).")],
+    odd_file: OddOpt,
     output: Annotated[Path, typer.Option("-o", "--output", help="Calibrated scenario (YAML).")],
     scenario_file: Annotated[
         Path | None,
@@ -272,13 +278,11 @@ def calibrate(
     holdout: Annotated[
         float, typer.Option(help="Share of own-ship vessels held out of the fit (0: none).")
     ] = 0.0,
-    step: Annotated[float, typer.Option(help="Resampling step, seconds.")] = 60.0,
-    fmt: Annotated[
-        str, typer.Option("--format", help="auto, marinecadastre, dma or nmea.")
-    ] = "auto",
-    range_nm: Annotated[float, typer.Option(help="Perception range, nautical miles.")] = 2.0,
-    max_gap: Annotated[float, typer.Option(help="Silence (s) that splits a track.")] = 600.0,
-    json_out: Annotated[bool, typer.Option("--json", help="Machine-readable summary.")] = False,
+    step: StepOpt = 60.0,
+    fmt: FormatOpt = "auto",
+    range_nm: RangeOpt = 2.0,
+    max_gap: MaxGapOpt = 600.0,
+    json_out: JsonOpt = False,
 ) -> None:
     """Fit the maritime scenario's traffic to real AIS and compare situation occupancies."""
     import os
