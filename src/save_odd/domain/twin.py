@@ -204,10 +204,11 @@ class Twin:
 
     def candidates(self) -> Mapping[str, AugmentedSCG] | None:
         """Every candidate's SCG in the world seen (None before any world quantity)."""
-        if not self.world_means.means():
+        means = self.world_means.means()
+        if not means:
             return None
-        out = {name: self.candidate(name) for name in self.designs}
-        return {name: scg for name, scg in out.items() if scg is not None}
+        key = _rounded(means)
+        return {name: self._in_world(name, key) for name in self.designs}
 
     def candidate(self, name: str) -> AugmentedSCG | None:
         """Design ``name``'s SCG in the world seen (None before any world quantity).
@@ -217,9 +218,10 @@ class Twin:
         the same share the simulation (the simulator sees nothing else of the world).
         """
         means = self.world_means.means()
-        if not means:
-            return None
-        key = _rounded(means)
+        return None if not means else self._in_world(name, _rounded(means))
+
+    def _in_world(self, name: str, key: tuple[tuple[str, float], ...]) -> AugmentedSCG:
+        """Design ``name``'s SCG in the rounded world ``key`` (simulated once, then cached)."""
         perts = self._perturbations.get(key)
         if perts is None:
             assert isinstance(self.domain, WorldModel)
