@@ -20,6 +20,7 @@ class FakeTwin:
         self.calm, self.moved = dict(calm), dict(moved)
         self.now: dict[str, float] | None = None
         self.asked: list[str] = []
+        self.keyed = 0
 
     def world(self) -> dict[str, float] | None:
         return self.now
@@ -35,8 +36,14 @@ class FakeTwin:
     def candidates(self) -> Mapping[str, AugmentedSCG] | None:
         return None if self.now is None else self._models()
 
+    def world_key(self) -> tuple[str, ...] | None:
+        self.keyed += 1
+        if self.now is None:
+            return None
+        return ("speedup:2",) if self.now["speed"] > 1.5 else ()
 
-def open_watched(tmp_path, model, other, risky, shift: float | None):
+
+def open_watched(tmp_path, model, other, risky, shift: float | None, **options):
     twin = FakeTwin({"a": model, "b": other}, {"a": risky, "b": other})
     config = RuntimeConfig(
         properties=('P<0.5 [ F<10 "f1" ]',),
@@ -44,6 +51,7 @@ def open_watched(tmp_path, model, other, risky, shift: float | None):
         world_shift=shift,
         max_sinks=0,
         check_every=1.0,
+        **options,
     )
     loop = MapeLoop.open(
         tmp_path / "k.sqlite",
@@ -102,4 +110,60 @@ def test_without_a_shift_setting_the_twin_is_never_watched(tmp_path, model, othe
     decisions = loop.run(stream(n=200, inject_at=10**6))
     assert loop.watch is None and twin.asked == []
     assert all(d.kind != "adapt" for d in decisions)
+    loop.close()
+
+
+def open_reselecting(tmp_path, model, other, risky, calm_b=None):
+    loop, twin = open_watched(
+        tmp_path, model, other, risky, None, rank="risk", reselect_shift=0.1, world_half_life_s=5.0
+    )
+    if calm_b is not None:
+        twin.calm["b"] = calm_b
+    return loop, twin
+
+
+def test_a_changed_world_selects_again_before_any_violation(tmp_path, model, other, risky):
+    # No failure ever: the online model of a stays safe and the watch is off. When the twin
+    # sets its simulator otherwise (speed 1 -> 2), every candidate is judged on the twin in
+    # that world, and b, less risky there, is switched to.
+    loop, twin = open_reselecting(tmp_path, model, other, risky)
+    obs = stream(n=200, inject_at=10**6)
+    twin.now = {"speed": 1.0}
+    calm = loop.run(obs[:100])
+    assert all(d.kind != "adapt" for d in calm)
+    assert loop.change is not None and loop.change.readings == 1  # read once: it never moved
+    twin.now = {"speed": 2.0}
+    later = loop.run(obs[100:])
+    adapts = [d for d in later if d.kind == "adapt"]
+    assert len(adapts) == 1 and adapts[0].controller == "b"
+    assert "world changed (speedup:2)" in (adapts[0].reason or "")
+    assert loop.state.controller == "b" and loop.change.key == ("speedup:2",)
+    loop.close()
+
+
+def test_the_design_time_world_never_selects_again(tmp_path, model, other, risky):
+    # In the design-time world (key ()) b would be far less risky than a, but the controller
+    # was chosen for that world: no re-selection however the means move.
+    loop, twin = open_reselecting(tmp_path, model, other, risky)
+    twin.calm["a"] = risky
+    obs = stream(n=200, inject_at=10**6)
+    twin.now = {"speed": 1.0}
+    decisions = loop.run(obs[:100])
+    twin.now = {"speed": 1.4}  # moved, read again, still the design-time world
+    decisions += loop.run(obs[100:])
+    assert all(d.kind != "adapt" for d in decisions)
+    assert loop.change is not None and loop.change.readings == 2
+    loop.close()
+
+
+def test_a_world_is_read_only_after_it_settled(tmp_path, model, other, risky):
+    # The moved world from the start: nothing is read in the first world_half_life_s (5 s,
+    # ten observations here), then the switch comes.
+    loop, twin = open_reselecting(tmp_path, model, other, risky)
+    obs = stream(n=60, inject_at=10**6)
+    twin.now = {"speed": 2.0}
+    decisions = loop.run(obs)
+    adapts = [d for d in decisions if d.kind == "adapt"]
+    assert adapts and adapts[0].t >= obs[0].t + 5.0
+    assert twin.keyed >= 1
     loop.close()

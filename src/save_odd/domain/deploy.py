@@ -106,6 +106,9 @@ without it): 24 failures against 19 (baseline 27), two replicates adapted at 0 s
 not yet seen enough, the first adaptation no earlier in the others, twice the time
 (docs/campaigns.md, "After P2"). Left as an option, not a default."""
 
+DEPLOY_RESELECT_SHIFT: float | None = None
+"""A deployment's re-selection on a changed world (:attr:`RuntimeConfig.reselect_shift`)."""
+
 DEPLOY_WORLD_HALF_LIFE_S: float | None = None
 """Half-life of a deployment twin's world means (None: the evidence's, ``half_life_s``)."""
 
@@ -305,6 +308,7 @@ def deploy_config(
         "selection": selection,
         "rank": rank,
         "world_shift": DEPLOY_WORLD_SHIFT if selection == "twin" else None,
+        "reselect_shift": DEPLOY_RESELECT_SHIFT if selection == "twin" else None,
         "world_half_life_s": DEPLOY_WORLD_HALF_LIFE_S,
     }
     if forgetting is not None:

@@ -26,6 +26,8 @@ from save_odd.scg.model import Counts
 
 __all__ = ["WORLD_DIGITS", "Twin", "WorldMeans", "WorldModel", "twin_counts", "world_means"]
 
+_MAX_WORLDS = 4096
+"""Rounded worlds whose perturbations a twin keeps (then it forgets them all)."""
 WORLD_DIGITS = 2
 """Significant digits a world's means are rounded to: worlds that round alike share a twin."""
 
@@ -202,6 +204,16 @@ class Twin:
         """The means of the world seen (None before any world quantity)."""
         return self.world_means.means() or None
 
+    def world_key(self) -> tuple[str, ...] | None:
+        """The perturbations' specs the world seen sets the simulator to (None: none seen).
+
+        ``()`` is the design-time world; candidates of worlds with one key are the same SCGs.
+        """
+        means = self.world_means.means()
+        if not means:
+            return None
+        return tuple(p.spec() for p in self._world_perturbations(_rounded(means)))
+
     def candidates(self) -> Mapping[str, AugmentedSCG] | None:
         """Every candidate's SCG in the world seen (None before any world quantity)."""
         means = self.world_means.means()
@@ -220,13 +232,20 @@ class Twin:
         means = self.world_means.means()
         return None if not means else self._in_world(name, _rounded(means))
 
-    def _in_world(self, name: str, key: tuple[tuple[str, float], ...]) -> AugmentedSCG:
-        """Design ``name``'s SCG in the rounded world ``key`` (simulated once, then cached)."""
+    def _world_perturbations(self, key: tuple[tuple[str, float], ...]) -> tuple[Perturbation, ...]:
+        """The perturbations of the rounded world ``key`` (estimated once, then cached)."""
         perts = self._perturbations.get(key)
         if perts is None:
             assert isinstance(self.domain, WorldModel)
             perts = tuple(self.domain.world_perturbations(self.scenario, dict(key)))
+            if len(self._perturbations) >= _MAX_WORLDS:
+                self._perturbations.clear()
             self._perturbations[key] = perts
+        return perts
+
+    def _in_world(self, name: str, key: tuple[tuple[str, float], ...]) -> AugmentedSCG:
+        """Design ``name``'s SCG in the rounded world ``key`` (simulated once, then cached)."""
+        perts = self._world_perturbations(key)
         specs = tuple(p.spec() for p in perts)
         found = self._cache.get((name, specs))
         if found is None:

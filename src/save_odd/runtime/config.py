@@ -88,6 +88,13 @@ class RuntimeConfig(BaseModel):
             violation there plans as one in the online model does; so a drift the Monitor
             sees (faster, denser traffic) is acted on before its failures show in the counts.
             None: only the online evidence triggers Plan.
+        reselect_shift: With the twin, re-selection on a changed world: when the world the
+            Monitor saw has moved by this fraction since it was last read and the twin would
+            set its simulator otherwise than for the world the controller in force was chosen
+            in (at first the design-time world, no perturbation), every candidate is judged on
+            the twin in the world now and the least risky admissible one is switched to
+            (:class:`~save_odd.runtime.watch.WorldChange`), before any violation; a world is
+            read only after ``world_half_life_s`` seconds of it. None: off.
         world_half_life_s: Half-life of the twin's world means, seconds of observation time
             (None: ``half_life_s``). The world's quantities come from every vessel at every
             step, so a short one follows a drift within seconds.
@@ -119,6 +126,7 @@ class RuntimeConfig(BaseModel):
     twin_episodes: int = Field(default=128, ge=1, le=10_000)
     twin_steps: int | None = Field(default=150, ge=1, le=1_000_000)
     world_shift: float | None = Field(default=None, gt=0.0, allow_inf_nan=False)
+    reselect_shift: float | None = Field(default=None, gt=0.0, allow_inf_nan=False)
     world_half_life_s: float | None = Field(default=None, gt=0.0, allow_inf_nan=False)
     max_sinks: int = Field(default=4, ge=0)
     seed: int = 0

@@ -40,7 +40,7 @@ from save_odd.runtime.managed import ManagedSystem
 from save_odd.runtime.monitor import Monitor
 from save_odd.runtime.plan import CandidateSource, Plan, Planner
 from save_odd.runtime.sinks import SinkLedger
-from save_odd.runtime.watch import WorldWatch
+from save_odd.runtime.watch import WorldChange, WorldWatch
 from save_odd.scg import AugmentedSCG
 from save_odd.scg.model import Counts, count_storage
 
@@ -118,6 +118,13 @@ class MapeLoop:
             if twin is not None and shift is not None and self.config.selection == "twin"
             else None
         )  # the world watch (runtime/watch.py): not stored; a restart judges afresh
+        reselect = self.config.reselect_shift
+        settle = self.config.world_half_life_s or self.config.half_life_s or 0.0
+        self.change = (
+            WorldChange(twin, reselect, settle)
+            if twin is not None and reselect is not None and self.config.selection == "twin"
+            else None
+        )  # re-selection on a changed world (runtime/watch.py): not stored either
         self.step_listeners: list[Callable[[Sequence[MonitorEvent]], None]] = []
         self.sinks = SinkLedger()
         fleet_counts = model.counts if model.counts is not None else _no_counts(model)
@@ -388,8 +395,12 @@ class MapeLoop:
                     )
                 else:
                     plan = self._watched_plan(counted.current, st, ledger.unkeepable, obs.t)
+                    if plan is None and checked is not self.checked:  # at a new check
+                        plan = self._reselected(counted.current, st, obs.t)
                 if plan is not None and plan.kind == "adapt":
                     stale = forced = True  # the blocked situations change the checked model
+                    if self.change is not None and plan.controller != st.controller:
+                        self.change.chosen()  # chosen in the world now (twin selection)
             outcome = _outcome(events, st, counted, analysis, plan, online.counts.matrix, unsunk)
             execute(self.knowledge, self.managed, outcome)  # Execute
         except BaseException:
@@ -434,6 +445,20 @@ class MapeLoop:
             return None
         why = f"world watch: the twin's model of the world seen violates {', '.join(seen.violated)}"
         return replace(plan, reason=why)
+
+    def _reselected(self, current: str, st: LoopState, now: float) -> Plan | None:
+        """Select again on the twin when its world changed (:class:`WorldChange`)."""
+        change = self.change
+        if change is None or self.planner.dwelling(st, now):
+            return None
+        key = change.changed(now)
+        if key is None:
+            return None
+        change.chosen(key)
+        evidence = self._candidate_evidence()
+        if evidence is None:
+            return None
+        return self.planner.reselect(st, evidence, current, key, now=now)
 
     def _candidate_evidence(self) -> dict[str, AugmentedSCG] | None:
         """Each candidate's own online SCG (None without candidates)."""

@@ -36,6 +36,14 @@ class CandidateSource(Protocol):
         """The world seen so far: each quantity's mean (None: none seen yet)."""
         ...
 
+    def world_key(self) -> tuple[str, ...] | None:
+        """The world seen so far as the twin's simulator is set for it (None: none seen yet).
+
+        Worlds with one key get the same candidate SCGs; ``()`` is the design-time world
+        (the simulator unperturbed).
+        """
+        ...
+
 
 PlanKind: TypeAlias = Literal["adapt", "unresolved"]
 
@@ -270,6 +278,46 @@ class Planner:
             (*state.tried, trigger),
             synth.to_dict(),
             selection,
+        )
+
+    def reselect(
+        self,
+        state: LoopState,
+        evidence: Mapping[str, AugmentedSCG],
+        current: str,
+        world: tuple[str, ...],
+        *,
+        now: float | None = None,
+    ) -> Plan | None:
+        """Select again because the world changed (no violation): a switch, or None.
+
+        Every candidate is judged as :meth:`choose` judges it (on the twin's SCGs of the world
+        now, with the blocked situations as sinks); the controller in force is kept unless
+        another is less risky beyond the margin, and during the dwell.
+
+        Args:
+            state: The committed state.
+            evidence: Each candidate's own online SCG (without sinks).
+            current: The current situation.
+            world: The twin's key of the world now (recorded in the plan).
+            now: Observation time (the dwell, :meth:`dwelling`).
+        """
+        if not self.candidates or self.dwelling(state, now):
+            return None
+        in_force = state.controller if state.controller is not None else self.initial_controller
+        selection = self.choose(evidence, state.blocked, current, in_force)
+        choice = selection["choice"]
+        if choice is None or choice == in_force:
+            return None
+        reason = f"world changed ({', '.join(world) or 'design-time'}): {choice} less risky"
+        return Plan(
+            "adapt",
+            str(choice),
+            state.blocked,
+            (),
+            {"sinks": [], "world": list(world)},
+            selection,
+            reason,
         )
 
     def escalate(

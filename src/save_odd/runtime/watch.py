@@ -7,6 +7,10 @@ the controller in force was last judged in, the watch takes the twin's SCG of th
 in the world now and checks it (with the blocked situations as sinks); the loop then judges
 the current situation on that check too, and a violation there plans as one in the online
 model does (:attr:`~save_odd.runtime.config.RuntimeConfig.world_shift`).
+
+The world change is the watch's other use: when the twin would set its simulator otherwise
+than for the world the controller in force was chosen in, Plan selects again on the twin
+(:attr:`~save_odd.runtime.config.RuntimeConfig.reselect_shift`), violation or not.
 """
 
 from __future__ import annotations
@@ -18,7 +22,7 @@ from save_odd.runtime.analyse import Analyser, CheckPoint
 from save_odd.runtime.plan import CandidateSource
 from save_odd.scg import AugmentedSCG
 
-__all__ = ["WorldWatch", "world_moved"]
+__all__ = ["WorldChange", "WorldWatch", "world_moved"]
 
 
 def world_moved(now: Mapping[str, float], then: Mapping[str, float], shift: float) -> bool:
@@ -93,3 +97,48 @@ class WorldWatch:
         if self.model is None:
             return None
         return self.model.with_sinks(self.blocked) if self.blocked else self.model
+
+
+class WorldChange:
+    """When the twin's world differs from the one the controller in force was chosen in.
+
+    The world's means are read again once they have moved by ``shift`` since last read (so the
+    twin's estimate of its simulator's setting, which may simulate reference runs, is not
+    asked at every check), and only after ``settle_s`` seconds of observation (a world seen
+    for a moment is noise).
+
+    Args:
+        source: The twin (the world seen, and its key).
+        shift: The fraction a world quantity must move by to be read again.
+        settle_s: Seconds of observation before the first reading.
+    """
+
+    def __init__(self, source: CandidateSource, shift: float, settle_s: float) -> None:
+        self.source = source
+        self.shift = shift
+        self.settle_s = settle_s
+        self.key: tuple[str, ...] = ()  # the world chosen in: at first the design-time world
+        self.read: dict[str, float] | None = None  # the world when last read
+        self.start: float | None = None
+        self.readings = 0
+
+    def changed(self, t: float) -> tuple[str, ...] | None:
+        """The key of the world now if it differs from the one chosen in, else None."""
+        self.start = t if self.start is None else min(self.start, t)
+        if t - self.start < self.settle_s:
+            return None
+        world = self.source.world()
+        if world is None:
+            return None
+        if self.read is not None and not world_moved(world, self.read, self.shift):
+            return None
+        self.read = dict(world)
+        self.readings += 1
+        key = self.source.world_key()
+        return None if key is None or key == self.key else key
+
+    def chosen(self, key: tuple[str, ...] | None = None) -> None:
+        """The controller in force was chosen in world ``key`` (None: the world now)."""
+        found = self.source.world_key() if key is None else key
+        if found is not None:
+            self.key = found
