@@ -132,6 +132,7 @@ def test_a_changed_world_selects_again_before_any_violation(tmp_path, model, oth
     calm = loop.run(obs[:100])
     assert all(d.kind != "adapt" for d in calm)
     assert loop.change is not None and loop.change.readings == 1  # read once: it never moved
+    assert loop.change.key == ()
     twin.now = {"speed": 2.0}
     later = loop.run(obs[100:])
     adapts = [d for d in later if d.kind == "adapt"]
@@ -141,9 +142,9 @@ def test_a_changed_world_selects_again_before_any_violation(tmp_path, model, oth
     loop.close()
 
 
-def test_the_design_time_world_never_selects_again(tmp_path, model, other, risky):
-    # In the design-time world (key ()) b would be far less risky than a, but the controller
-    # was chosen for that world: no re-selection however the means move.
+def test_the_world_started_in_never_selects_again(tmp_path, model, other, risky):
+    # In the world the deployment starts in (key ()) b would be far less risky than a, but
+    # the controller was chosen for that world: no re-selection however the means move.
     loop, twin = open_reselecting(tmp_path, model, other, risky)
     twin.calm["a"] = risky
     obs = stream(n=200, inject_at=10**6)
@@ -156,14 +157,21 @@ def test_the_design_time_world_never_selects_again(tmp_path, model, other, risky
     loop.close()
 
 
-def test_a_world_is_read_only_after_it_settled(tmp_path, model, other, risky):
-    # The moved world from the start: nothing is read in the first world_half_life_s (5 s,
-    # ten observations here), then the switch comes.
+@pytest.mark.parametrize("drift_at", [4, 30])
+def test_the_first_reading_comes_after_the_settling_time(tmp_path, model, other, risky, drift_at):
+    # The first reading is the reference: taken after world_half_life_s (5 s, ten
+    # observations). A drift before it (t = 2 s) is the world started in: no switch; one after
+    # it (t = 15 s) switches.
     loop, twin = open_reselecting(tmp_path, model, other, risky)
-    obs = stream(n=60, inject_at=10**6)
+    obs = stream(n=80, inject_at=10**6)
+    twin.now = {"speed": 1.0}
+    decisions = loop.run(obs[:drift_at])
     twin.now = {"speed": 2.0}
-    decisions = loop.run(obs)
+    decisions += loop.run(obs[drift_at:])
     adapts = [d for d in decisions if d.kind == "adapt"]
-    assert adapts and adapts[0].t >= obs[0].t + 5.0
-    assert twin.keyed >= 1
+    assert loop.change is not None and loop.change.readings >= 1
+    if drift_at < 10:
+        assert not adapts and loop.change.key == ("speedup:2",)
+    else:
+        assert len(adapts) == 1 and adapts[0].t > obs[drift_at].t - 0.5
     loop.close()

@@ -102,10 +102,12 @@ class WorldWatch:
 class WorldChange:
     """When the twin's world differs from the one the controller in force was chosen in.
 
-    The world's means are read again once they have moved by ``shift`` since last read (so the
-    twin's estimate of its simulator's setting, which may simulate reference runs, is not
-    asked at every check), and only after ``settle_s`` seconds of observation (a world seen
-    for a moment is noise).
+    The first reading (after ``settle_s`` seconds of observation: a world seen for a moment
+    is noise) is the world the deployment starts in, taken as the one its controller was
+    chosen for; the twin's estimate of how it sets its simulator there is the reference, so
+    the estimator's own bias is not a change. The world is read again only once its means have
+    moved by ``shift`` since the last reading (the estimate may simulate reference runs, so it
+    is not asked at every check).
 
     Args:
         source: The twin (the world seen, and its key).
@@ -117,7 +119,7 @@ class WorldChange:
         self.source = source
         self.shift = shift
         self.settle_s = settle_s
-        self.key: tuple[str, ...] = ()  # the world chosen in: at first the design-time world
+        self.key: tuple[str, ...] | None = None  # the world chosen in (None: not read yet)
         self.read: dict[str, float] | None = None  # the world when last read
         self.start: float | None = None
         self.readings = 0
@@ -132,10 +134,15 @@ class WorldChange:
             return None
         if self.read is not None and not world_moved(world, self.read, self.shift):
             return None
+        key = self.source.world_key()
+        if key is None:
+            return None
         self.read = dict(world)
         self.readings += 1
-        key = self.source.world_key()
-        return None if key is None or key == self.key else key
+        if self.key is None:  # the world the deployment starts in
+            self.key = key
+            return None
+        return None if key == self.key else key
 
     def chosen(self, key: tuple[str, ...] | None = None) -> None:
         """The controller in force was chosen in world ``key`` (None: the world now)."""
