@@ -15,12 +15,14 @@ decision log equal an uninterrupted run's.
 
     python benchmarks/service.py            # the full run (several minutes)
     python benchmarks/service.py --quick    # smaller samples, 3 kills on 2,000 observations
-    python benchmarks/service.py --compare-src OLD/src [--rounds 3]
+    python benchmarks/service.py --compare-src OLD/src [--rounds 3] [--in-process]
 
 ``--compare-src`` serves the 200-situation model with the cadence from another checkout's
 ``src`` and from this one, alternately in the same run (HTTP one by one and in batches; the
 client is this checkout's), and writes ``service-compare.json``: a before/after that machine
-load affects alike.
+load affects alike. With ``--in-process`` it runs the loop itself instead (batches of 100, no
+HTTP, each checkout's package in a child process) and writes
+``service-compare-in-process.json``.
 """
 
 from __future__ import annotations
@@ -398,13 +400,61 @@ def compare(other: Path, rounds: int) -> int:
     return 0
 
 
+def in_process_child(count: int, folder: Path) -> None:
+    """Child mode: the in-process batch row at 200 situations with the cadence, as JSON.
+
+    A warm-up of 400 observations first (JIT and caches), each run on a fresh knowledge base.
+    """
+    in_process(200, CADENCE_S, 400, folder / "warm", BATCH)
+    (folder / "run").mkdir()
+    print(json.dumps(in_process(200, CADENCE_S, count, folder / "run", BATCH)))
+
+
+def compare_in_process(other: Path, rounds: int, count: int = 4000) -> int:
+    """The loop in process (no HTTP) on ``other``'s code and this checkout's, alternately."""
+    sources = {"this": ROOT / "src", "other": other.resolve()}
+    rows: list[dict[str, Any]] = []
+    for k in range(rounds):
+        for name, src in sources.items() if k % 2 == 0 else reversed(sources.items()):
+            with tempfile.TemporaryDirectory() as d:
+                (Path(d) / "warm").mkdir()
+                load = round(os.getloadavg()[0], 2)
+                env = {**os.environ, "PYTHONPATH": str(src)}
+                cmd = [sys.executable, __file__, "--in-process-child", str(count), d]
+                out = subprocess.run(cmd, env=env, capture_output=True, text=True, check=True)
+                r: dict[str, Any] = json.loads(out.stdout.strip().splitlines()[-1])
+            rows.append(r | {"src": name, "round": k, "load_1min": load})
+            print(f"round {k} {name:5s} {r['mode']:22s} {r['obs_s']:8.1f} obs/s", flush=True)
+    result = {
+        "benchmark": "service-compare-in-process",
+        "this": str(sources["this"]),
+        "other": str(sources["other"]),
+        "situations": 200,
+        "check_every_s": CADENCE_S,
+        "cpus": os.cpu_count(),
+        "rows": [r | {"obs_s": round(r["obs_s"], 1)} for r in rows],
+    }
+    for name in sources:
+        got = [r["obs_s"] for r in rows if r["src"] == name]
+        result[f"median_obs_s: {name}"] = round(float(np.median(got)), 1)
+    out_file = OUT.with_name("service-compare-in-process.json")
+    out_file.write_text(json.dumps(result, indent=2) + "\n", encoding="utf-8")
+    print({k: v for k, v in result.items() if k.startswith("median")})
+    return 0
+
+
 def main() -> int:
     if sys.argv[1:2] == ["--serve"]:
         serve_synthetic(int(sys.argv[2]), sys.argv[3], float(sys.argv[4]), sys.argv[5])
         return 0
+    if sys.argv[1:2] == ["--in-process-child"]:
+        in_process_child(int(sys.argv[2]), Path(sys.argv[3]))
+        return 0
     if "--compare-src" in sys.argv:
         at = sys.argv.index("--compare-src")
         rounds = int(sys.argv[sys.argv.index("--rounds") + 1]) if "--rounds" in sys.argv else 3
+        if "--in-process" in sys.argv:
+            return compare_in_process(Path(sys.argv[at + 1]), rounds)
         return compare(Path(sys.argv[at + 1]), rounds)
     quick = "--quick" in sys.argv
     started = time.perf_counter()
