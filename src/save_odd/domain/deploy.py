@@ -107,7 +107,10 @@ not yet seen enough, the first adaptation no earlier in the others, twice the ti
 (docs/campaigns.md, "After P2"). Left as an option, not a default."""
 
 DEPLOY_RESELECT_SHIFT: float | None = None
-"""A deployment's re-selection on a changed world (:attr:`RuntimeConfig.reselect_shift`)."""
+"""A deployment's re-selection on a changed world (:attr:`RuntimeConfig.reselect_shift`): off.
+Piloted at 0.25 with a 30 s half-life of the twin's world (dev seed 32, 8 x 20, P's drift): the
+first adaptation 5-10 s after the drift, but 20 failures against 19 without it, 3-6 switches a
+replicate, 2.8 times the time (docs/campaigns.md, "After S1b"). Left as an option."""
 
 DEPLOY_WORLD_HALF_LIFE_S: float | None = None
 """Half-life of a deployment twin's world means (None: the evidence's, ``half_life_s``)."""
