@@ -91,10 +91,10 @@ class RuntimeConfig(BaseModel):
         reselect_shift: With the twin, re-selection on a changed world: when the world the
             Monitor saw has moved by this fraction since it was last read and the twin would
             set its simulator otherwise than for the world the controller in force was chosen
-            in (at first the design-time world, no perturbation), every candidate is judged on
-            the twin in the world now and the least risky admissible one is switched to
-            (:class:`~save_odd.runtime.watch.WorldChange`), before any violation; a world is
-            read only after ``world_half_life_s`` seconds of it. None: off.
+            in (at first the world read after ``world_half_life_s`` seconds, taken as the one
+            the design-time controller was chosen for), every candidate is judged on the twin
+            in the world now and the least risky admissible one is switched to
+            (:class:`~save_odd.runtime.watch.WorldChange`), before any violation. None: off.
         world_half_life_s: Half-life of the twin's world means, seconds of observation time
             (None: ``half_life_s``). The world's quantities come from every vessel at every
             step, so a short one follows a drift within seconds.
