@@ -165,6 +165,36 @@ def test_worlds_with_the_same_perturbations_share_a_simulation(toy: Any, tmp_pat
     assert twin.simulated == 1 and len(pushes) == 2
 
 
+def test_the_world_key_is_the_perturbations_the_twin_simulates(toy: Any, tmp_path: Path) -> None:
+    scenario = toy.read_scenario(SCENARIO)
+    portfolio = auto_designs(toy, scenario, tmp_path / "d", n_designs=2, episodes=4)
+    model = portfolio.scgs[portfolio.initial]
+    twin = Twin(
+        toy,
+        scenario,
+        portfolio.designs,
+        ODD.from_yaml(scenario.odd_path()),
+        runtime_estimator(model, RuntimeConfig()),
+        n_states=model.n_states,
+        episodes=4,
+        steps=20,
+    )
+    assert twin.world_key() is None  # nothing seen
+    keys = []
+    for t, up in ((0.0, 0.0), (100.0, 0.8)):
+        twin.world_means.observe(t, {"up": np.array([up] * 1000)})
+        means = twin.world()
+        assert means is not None
+        perts = toy.world_perturbations(scenario, {"up": float(f"{means['up']:.2g}")})
+        keys.append(twin.world_key())
+        assert keys[-1] == tuple(p.spec() for p in perts)  # the rounded world's, as candidates
+    assert keys[0] != keys[1]
+    assert twin.simulated == 0  # reading the key simulates no candidate
+    name = next(iter(portfolio.designs))
+    twin.candidate(name)
+    assert twin.simulated == 1 and twin.world_key() == keys[1]
+
+
 @pytest.mark.parametrize("selection", ["point", "robust", "twin"])
 def test_deployment_with_each_selection(toy: Any, tmp_path: Path, selection: str) -> None:
     scenario = toy.read_scenario(SCENARIO)
