@@ -207,7 +207,7 @@ class Twin:
     def world_key(self) -> tuple[str, ...] | None:
         """The perturbations' specs the world seen sets the simulator to (None: none seen).
 
-        ``()`` is the design-time world; candidates of worlds with one key are the same SCGs.
+        ``()``: the simulator unperturbed; candidates of worlds with one key are the same SCGs.
         """
         means = self.world_means.means()
         if not means:

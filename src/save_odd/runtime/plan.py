@@ -39,8 +39,7 @@ class CandidateSource(Protocol):
     def world_key(self) -> tuple[str, ...] | None:
         """The world seen so far as the twin's simulator is set for it (None: none seen yet).
 
-        Worlds with one key get the same candidate SCGs; ``()`` is the design-time world
-        (the simulator unperturbed).
+        Worlds with one key get the same candidate SCGs; ``()``: the simulator unperturbed.
         """
         ...
 
