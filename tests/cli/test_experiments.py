@@ -94,6 +94,8 @@ def test_seeds_is_the_deprecated_spelling_of_ships(
         (["experiment", "rq2", "--scheduler", "localhost:8786"], "tcp://HOST:PORT"),
         (["experiment", "rq2", "--mitigation", "pray"], "--mitigation must be one of"),
         (["experiment", "rq2", "--rank", "luck"], "--rank must be one of escape, risk; got 'luck'"),
+        (["experiment", "rq2", "--twin-episodes", "0"], "--twin-episodes must be"),
+        (["experiment", "rq2", "--twin-episodes", "20000"], "--twin-episodes must be"),
         (["experiment", "rq2", "--selection", "vote"], "--selection must be one of point, robust,"),
         (["experiment", "rq2", "--perturb", "warp:2@0"], "perturbation 'warp:2@0'"),
         (["experiment", "rq2", "--deployment", "nope.yaml"], "nope.yaml"),

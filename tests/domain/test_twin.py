@@ -195,6 +195,12 @@ def test_the_world_key_is_the_perturbations_the_twin_simulates(toy: Any, tmp_pat
     assert twin.simulated == 1 and twin.world_key() == keys[1]
 
 
+def test_a_deployment_sets_the_twin_episodes(toy: Any) -> None:
+    scenario = toy.read_scenario(SCENARIO)
+    assert deploy_config(toy, scenario).twin_episodes == RuntimeConfig().twin_episodes
+    assert deploy_config(toy, scenario, twin_episodes=512).twin_episodes == 512
+
+
 @pytest.mark.parametrize("selection", ["point", "robust", "twin"])
 def test_deployment_with_each_selection(toy: Any, tmp_path: Path, selection: str) -> None:
     scenario = toy.read_scenario(SCENARIO)

@@ -2,6 +2,7 @@ from __future__ import annotations
 
 import contextlib
 import dataclasses
+import hashlib
 import json
 import os
 import signal
@@ -17,6 +18,7 @@ from save_odd.errors import ExperimentError
 from save_odd.experiments.campaign import (
     CAMPAIGN_FILE,
     CampaignSpec,
+    campaign_id,
     load_replicates,
     replicate_seed,
     run_campaigns,
@@ -53,6 +55,19 @@ def test_spec_round_trip_and_bad_fields(tiny_spec: CampaignSpec) -> None:
         dataclasses.replace(tiny_spec, rank="least")
     old = {k: v for k, v in tiny_spec.to_dict().items() if k != "rank"}  # before --rank
     assert CampaignSpec.from_dict(old).rank is None
+    with pytest.raises(ExperimentError, match="twin episodes must be from 1 to 10000, got 0"):
+        dataclasses.replace(tiny_spec, twin_episodes=0)
+
+
+def test_a_campaign_from_before_twin_episodes_keeps_its_id(tiny_spec: CampaignSpec) -> None:
+    # Replicates written before the field existed carry the id of a spec without it.
+    before = {k: v for k, v in tiny_spec.to_dict().items() if k not in ("extra", "twin_episodes")}
+    text = json.dumps(before, sort_keys=True, separators=(",", ":"))
+    assert campaign_id(tiny_spec) == hashlib.sha256(text.encode()).hexdigest()[:16]
+    assert CampaignSpec.from_dict(before).twin_episodes is None
+    more = dataclasses.replace(tiny_spec, twin_episodes=512)
+    assert campaign_id(more) != campaign_id(tiny_spec)
+    assert CampaignSpec.from_dict(json.loads(json.dumps(more.to_dict()))) == more
 
 
 def test_reference_has_failures(reference: dict[str, object]) -> None:

@@ -187,11 +187,13 @@ def _check_campaign_options(
     half_life: float | None,
     selection: str | None,
     rank: str | None,
+    twin_episodes: int | None = None,
 ) -> None:
     """One line and exit 2 for the first campaign option out of its range."""
     from save_odd.domain.defaults import MAX_STEPS
     from save_odd.io.numbers import SEED, check_option
     from save_odd.runtime import SelectionMethod, SelectionRank
+    from save_odd.runtime.config import MAX_TWIN_EPISODES
 
     check_option(ships, "--ships", ge=1, integer=True)
     SEED.check(seed, "--seed")
@@ -205,6 +207,8 @@ def _check_campaign_options(
         choice(selection, get_args(SelectionMethod), "--selection")
     if rank is not None:
         choice(rank, get_args(SelectionRank), "--rank")
+    if twin_episodes is not None:
+        check_option(twin_episodes, "--twin-episodes", ge=1, le=MAX_TWIN_EPISODES, integer=True)
 
 
 def _campaign_spec(
@@ -225,6 +229,7 @@ def _campaign_spec(
     selection: str | None = None,
     half_life: float | None = None,
     rank: str | None = None,
+    twin_episodes: int | None = None,
 ) -> Any:
     """The campaign of ``experiment rq2`` and ``sweep`` (auto designs made once in ``out``)."""
     from save_odd.domain.defaults import DESIGNS_FOLDER, REPORT_FILE
@@ -238,7 +243,9 @@ def _campaign_spec(
     from save_odd.domain.registry import read_domain_scenario
     from save_odd.experiments.campaign import ARMS, CampaignSpec
 
-    _check_campaign_options(ships, seed, steps, forgetting, half_life, selection, rank)
+    _check_campaign_options(
+        ships, seed, steps, forgetting, half_life, selection, rank, twin_episodes
+    )
     chosen = tuple(a.strip() for a in (arms or ",".join(ARMS)).split(",") if a.strip())
     bad = [a for a in chosen if a not in ARMS]
     if bad or not chosen:
@@ -278,6 +285,7 @@ def _campaign_spec(
         selection=selection,
         half_life_s=half_life,
         rank=rank,
+        twin_episodes=twin_episodes,
     )
 
 
@@ -303,6 +311,14 @@ RankOpt = Annotated[
         "--rank",
         help="How SAVE ranks admissible candidates: risk (least failure probability where "
         "each one goes, then least escape; default) or escape (the paper's rule).",
+    ),
+]
+TwinEpisodesOpt = Annotated[
+    int | None,
+    typer.Option(
+        "--twin-episodes",
+        help="Episodes the twin simulates per candidate controller and world seen (default "
+        "128; more tell the designs apart at weaker drifts, at more time).",
     ),
 ]
 HalfLifeOpt = Annotated[
@@ -363,6 +379,7 @@ def rq2_command(
     selection: SelectionOpt = None,
     half_life: HalfLifeOpt = None,
     rank: RankOpt = None,
+    twin_episodes: TwinEpisodesOpt = None,
 ) -> None:
     """RQ2: baseline vs SAVE failure rates over independent replicates, with 95 % intervals.
 
@@ -396,6 +413,7 @@ def rq2_command(
             selection=selection,
             half_life=half_life,
             rank=rank,
+            twin_episodes=twin_episodes,
         )
         with progress_bar(json_out) as progress:
             task = progress.add_task(f"replicates ({executor.describe()})", total=replicates)

@@ -289,6 +289,7 @@ def deploy_config(
     half_life_s: float | None = DEPLOY_HALF_LIFE_S,
     selection: SelectionMethod = DEPLOY_SELECTION,
     rank: SelectionRank = DEPLOY_RANK,
+    twin_episodes: int | None = None,
 ) -> RuntimeConfig:
     """The SAVE arm's runtime configuration: the given options over the runtime's defaults.
 
@@ -301,7 +302,8 @@ def deploy_config(
     Evidence is forgotten with ``half_life_s`` (None: per transition, ``forgetting``), and
     candidates are judged by ``selection`` and ranked by ``rank``; a switched controller is kept
     :data:`DEPLOY_DWELL_S` seconds at least. The world watch follows
-    :data:`DEPLOY_WORLD_SHIFT` (off: piloted, it did not help).
+    :data:`DEPLOY_WORLD_SHIFT` (off: piloted, it did not help). ``twin_episodes`` sets the
+    twin's episodes per candidate and world (None: :attr:`RuntimeConfig.twin_episodes`).
     """
     updates: dict[str, object] = {
         "dwell_s": DEPLOY_DWELL_S,
@@ -318,6 +320,8 @@ def deploy_config(
         updates["forgetting"] = forgetting
     if max_sinks is not None:
         updates["max_sinks"] = max_sinks
+    if twin_episodes is not None:
+        updates["twin_episodes"] = twin_episodes
     return RuntimeConfig.model_validate(updates)
 
 

@@ -17,6 +17,7 @@ from typing import Any, get_args
 from save_odd.errors import ExperimentError
 from save_odd.experiments.executor import Executor, run_tasks
 from save_odd.runtime import SelectionMethod, SelectionRank
+from save_odd.runtime.config import MAX_TWIN_EPISODES
 
 __all__ = [
     "ARMS",
@@ -89,6 +90,8 @@ class CampaignSpec:
             None: the deployment's default, :data:`~save_odd.domain.deploy.DEPLOY_HALF_LIFE_S`).
         rank: How SAVE ranks admissible candidates (``escape``, ``risk``; None: the
             deployment's default, :data:`~save_odd.domain.deploy.DEPLOY_RANK`).
+        twin_episodes: Episodes the twin simulates per candidate and world (None: the
+            runtime's default, :attr:`~save_odd.runtime.RuntimeConfig.twin_episodes`).
     """
 
     scenario: str
@@ -107,6 +110,7 @@ class CampaignSpec:
     selection: str | None = None
     half_life_s: float | None = None
     rank: str | None = None
+    twin_episodes: int | None = None
     extra: dict[str, Any] = field(default_factory=dict, compare=False)
     """Labels saved with the campaign (e.g. a sweep's strength); not compared on restart."""
 
@@ -119,6 +123,10 @@ class CampaignSpec:
         if unknown or not self.arms:
             raise ExperimentError(
                 f"arms must be among {', '.join(ARMS)}, got {', '.join(self.arms) or 'none'}"
+            )
+        if self.twin_episodes is not None and not 1 <= self.twin_episodes <= MAX_TWIN_EPISODES:
+            raise ExperimentError(
+                f"twin episodes must be from 1 to {MAX_TWIN_EPISODES}, got {self.twin_episodes}"
             )
         for name, allowed in (("selection", SelectionMethod), ("rank", SelectionRank)):
             value, choices = getattr(self, name), get_args(allowed)
@@ -295,6 +303,7 @@ def _spec_config(spec: CampaignSpec, domain: Any, scenario: Any) -> Any:
         half_life_s=half_life if half_life > 0 else None,
         selection=spec.selection or DEPLOY_SELECTION,  # type: ignore[arg-type]
         rank=spec.rank or DEPLOY_RANK,  # type: ignore[arg-type]
+        twin_episodes=spec.twin_episodes,
     )
 
 
@@ -333,6 +342,11 @@ def _replicate_path(out: Path, index: int) -> Path:
     return out / REPLICATES_DIR / f"r{index:05d}.json"
 
 
+_LATER_FIELDS = frozenset({"twin_episodes"})
+"""Spec fields added after campaigns were run: left out of :func:`campaign_id` when None, so
+a campaign that predates them keeps its id (and its replicates)."""
+
+
 def campaign_id(spec: CampaignSpec) -> str:
     """A short hash of everything a replicate's result depends on (the spec, less ``extra``).
 
@@ -345,7 +359,11 @@ def campaign_id(spec: CampaignSpec) -> str:
     >>> campaign_id(a) == campaign_id(CampaignSpec("s.yaml", "d", ships=3))
     False
     """
-    data = {k: v for k, v in spec.to_dict().items() if k != "extra"}
+    data = {
+        k: v
+        for k, v in spec.to_dict().items()
+        if k != "extra" and not (k in _LATER_FIELDS and v is None)
+    }
     text = json.dumps(data, sort_keys=True, separators=(",", ":"))
     return hashlib.sha256(text.encode("utf-8")).hexdigest()[:16]
 

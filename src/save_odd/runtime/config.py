@@ -19,6 +19,7 @@ from save_odd.errors import KnowledgeError
 __all__ = [
     "DEFAULT_HALF_LIFE_S",
     "DEFAULT_PROPERTIES",
+    "MAX_TWIN_EPISODES",
     "PRECURSOR",
     "RuntimeConfig",
     "SelectionMethod",
@@ -31,6 +32,8 @@ SelectionMethod = Literal["point", "robust", "twin"]
 SelectionRank = Literal["escape", "risk"]
 """How Plan ranks the admissible candidates (see :class:`RuntimeConfig`)."""
 
+MAX_TWIN_EPISODES = 10_000
+"""The most episodes the twin may simulate per candidate and world."""
 PRECURSOR = "precursor"
 """The label of near-miss situations: a property over it (``P<0.5 [ F<=20 "precursor" ]``)
 is checked like any other, so the loop can adapt before the first failure."""
@@ -123,7 +126,7 @@ class RuntimeConfig(BaseModel):
     rank: SelectionRank = "escape"
     precursor: tuple[str, ...] = ()
     dwell_s: float = Field(default=0.0, ge=0.0, allow_inf_nan=False)
-    twin_episodes: int = Field(default=128, ge=1, le=10_000)
+    twin_episodes: int = Field(default=128, ge=1, le=MAX_TWIN_EPISODES)
     twin_steps: int | None = Field(default=150, ge=1, le=1_000_000)
     world_shift: float | None = Field(default=None, gt=0.0, allow_inf_nan=False)
     reselect_shift: float | None = Field(default=None, gt=0.0, allow_inf_nan=False)
