@@ -55,8 +55,9 @@ def test_spec_round_trip_and_bad_fields(tiny_spec: CampaignSpec) -> None:
         dataclasses.replace(tiny_spec, rank="least")
     old = {k: v for k, v in tiny_spec.to_dict().items() if k != "rank"}  # before --rank
     assert CampaignSpec.from_dict(old).rank is None
-    with pytest.raises(ExperimentError, match="twin episodes must be from 1 to 10000, got 0"):
-        dataclasses.replace(tiny_spec, twin_episodes=0)
+    for bad in (0, 10_001, 12.5, True, "512"):
+        with pytest.raises(ExperimentError, match="twin episodes must be a whole number from 1"):
+            CampaignSpec.from_dict({**tiny_spec.to_dict(), "twin_episodes": bad})
 
 
 def test_a_campaign_from_before_twin_episodes_keeps_its_id(tiny_spec: CampaignSpec) -> None:

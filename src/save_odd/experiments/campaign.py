@@ -124,9 +124,12 @@ class CampaignSpec:
             raise ExperimentError(
                 f"arms must be among {', '.join(ARMS)}, got {', '.join(self.arms) or 'none'}"
             )
-        if self.twin_episodes is not None and not 1 <= self.twin_episodes <= MAX_TWIN_EPISODES:
+        n = self.twin_episodes
+        if n is not None and (
+            not isinstance(n, int) or isinstance(n, bool) or not 1 <= n <= MAX_TWIN_EPISODES
+        ):
             raise ExperimentError(
-                f"twin episodes must be from 1 to {MAX_TWIN_EPISODES}, got {self.twin_episodes}"
+                f"twin episodes must be a whole number from 1 to {MAX_TWIN_EPISODES}, got {n!r}"
             )
         for name, allowed in (("selection", SelectionMethod), ("rank", SelectionRank)):
             value, choices = getattr(self, name), get_args(allowed)
