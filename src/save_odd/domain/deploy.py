@@ -592,9 +592,7 @@ def _twin(
         episodes=config.twin_episodes,
         steps=config.twin_steps,
         seed=seed + 1,
-        half_life_s=(
-            config.world_half_life_s if config.world_half_life_s is not None else config.half_life_s
-        ),
+        half_life_s=config.twin_half_life_s,
     )
 
 

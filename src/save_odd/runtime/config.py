@@ -156,6 +156,11 @@ class RuntimeConfig(BaseModel):
             raise ValueError("give both estimator and alpha, or neither (the design-time model's)")
         return self
 
+    @property
+    def twin_half_life_s(self) -> float | None:
+        """Half-life of the twin's world means: ``world_half_life_s``, else ``half_life_s``."""
+        return self.world_half_life_s if self.world_half_life_s is not None else self.half_life_s
+
     def to_json(self) -> str:
         """Canonical JSON (sorted keys), as stored in the knowledge base."""
         return json.dumps(self.model_dump(mode="json"), sort_keys=True)

@@ -119,9 +119,8 @@ class MapeLoop:
             else None
         )  # the world watch (runtime/watch.py): not stored; a restart judges afresh
         reselect = self.config.reselect_shift
-        settle = self.config.world_half_life_s or self.config.half_life_s or 0.0
         self.change = (
-            WorldChange(twin, reselect, settle)
+            WorldChange(twin, reselect, self.config.twin_half_life_s or 0.0)
             if twin is not None and reselect is not None and self.config.selection == "twin"
             else None
         )  # re-selection on a changed world (runtime/watch.py): not stored either
