@@ -372,7 +372,7 @@ def kill_restart(total: int, kills: int, every: float, tmp: Path) -> dict[str, A
 def compare(other: Path, rounds: int) -> int:
     """HTTP at 200 situations with the cadence, served from ``other`` and from this checkout."""
     sources = {"this": ROOT / "src", "other": other.resolve()}
-    rows = []
+    rows: list[dict[str, Any]] = []
     with tempfile.TemporaryDirectory() as d:
         for k in range(rounds):
             for name, src in sources.items() if k % 2 == 0 else reversed(sources.items()):
@@ -382,8 +382,21 @@ def compare(other: Path, rounds: int) -> int:
                     print(
                         f"round {k} {name:5s} {r['mode']:15s} {r['obs_s']:8.1f} obs/s", flush=True
                     )
-    result = {
-        "benchmark": "service-compare",
+    modes = ("http single", f"http batch {BATCH}")
+    write_comparison(COMPARE_OUT, "service-compare", sources, rows, modes)
+    return 0
+
+
+def write_comparison(
+    path: Path,
+    benchmark: str,
+    sources: dict[str, Path],
+    rows: list[dict[str, Any]],
+    modes: tuple[str, ...] | None,
+) -> None:
+    """A before/after's JSON: its rows and each source's median obs/s (per mode, if given)."""
+    result: dict[str, Any] = {
+        "benchmark": benchmark,
         "this": str(sources["this"]),
         "other": str(sources["other"]),
         "situations": 200,
@@ -392,12 +405,12 @@ def compare(other: Path, rounds: int) -> int:
         "rows": [r | {"obs_s": round(r["obs_s"], 1)} for r in rows],
     }
     for name in sources:
-        for mode in ("http single", f"http batch {BATCH}"):
-            got = [r["obs_s"] for r in rows if r["src"] == name and r["mode"] == mode]
-            result[f"median_obs_s: {name}: {mode}"] = round(float(np.median(got)), 1)
-    COMPARE_OUT.write_text(json.dumps(result, indent=2) + "\n", encoding="utf-8")
+        for mode in modes or (None,):
+            got = [r["obs_s"] for r in rows if r["src"] == name and mode in (None, r["mode"])]
+            key = f"median_obs_s: {name}" + ("" if mode is None else f": {mode}")
+            result[key] = round(float(np.median(got)), 1)
+    path.write_text(json.dumps(result, indent=2) + "\n", encoding="utf-8")
     print({k: v for k, v in result.items() if k.startswith("median")})
-    return 0
 
 
 def in_process_child(count: int, folder: Path) -> None:
@@ -425,21 +438,8 @@ def compare_in_process(other: Path, rounds: int, count: int = 4000) -> int:
                 r: dict[str, Any] = json.loads(out.stdout.strip().splitlines()[-1])
             rows.append(r | {"src": name, "round": k, "load_1min": load})
             print(f"round {k} {name:5s} {r['mode']:22s} {r['obs_s']:8.1f} obs/s", flush=True)
-    result = {
-        "benchmark": "service-compare-in-process",
-        "this": str(sources["this"]),
-        "other": str(sources["other"]),
-        "situations": 200,
-        "check_every_s": CADENCE_S,
-        "cpus": os.cpu_count(),
-        "rows": [r | {"obs_s": round(r["obs_s"], 1)} for r in rows],
-    }
-    for name in sources:
-        got = [r["obs_s"] for r in rows if r["src"] == name]
-        result[f"median_obs_s: {name}"] = round(float(np.median(got)), 1)
     out_file = OUT.with_name("service-compare-in-process.json")
-    out_file.write_text(json.dumps(result, indent=2) + "\n", encoding="utf-8")
-    print({k: v for k, v in result.items() if k.startswith("median")})
+    write_comparison(out_file, "service-compare-in-process", sources, rows, None)
     return 0
 
 
