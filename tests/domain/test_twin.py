@@ -100,16 +100,7 @@ def test_the_twin_re_estimates_each_candidate_once_per_world(toy: Any, tmp_path:
     portfolio = auto_designs(toy, scenario, tmp_path / "d", n_designs=2, episodes=4)
     odd = ODD.from_yaml(scenario.odd_path())
     model = portfolio.scgs[portfolio.initial]
-    twin = Twin(
-        toy,
-        scenario,
-        portfolio.designs,
-        odd,
-        runtime_estimator(model, RuntimeConfig()),
-        n_states=model.n_states,
-        episodes=4,
-        steps=20,
-    )
+    twin = small_twin(toy, scenario, portfolio)
     assert twin.candidates() is None  # no world seen yet
     assert twin.steps == 20
     longer = Twin(
@@ -136,19 +127,11 @@ def test_the_twin_re_estimates_each_candidate_once_per_world(toy: Any, tmp_path:
     assert world is not None and set(world) == {"up"}
 
 
-def test_worlds_with_the_same_perturbations_share_a_simulation(toy: Any, tmp_path: Path) -> None:
-    scenario = toy.read_scenario(SCENARIO)
-    portfolio = auto_designs(toy, scenario, tmp_path / "d", n_designs=2, episodes=4)
+def small_twin(domain: Any, scenario: Any, portfolio: Any) -> Twin:
+    """A twin of ``portfolio`` on ``domain``: 4 episodes of 20 steps per candidate."""
     model = portfolio.scgs[portfolio.initial]
-    pushes: list[dict[str, float]] = []
-
-    class Coarse(type(toy)):  # type: ignore[misc]
-        def world_perturbations(self, scenario: Any, world: Any) -> Any:
-            pushes.append(dict(world))
-            return super().world_perturbations(scenario, {"up": round(world["up"], 1)})
-
-    twin = Twin(
-        Coarse(),
+    return Twin(
+        domain,
         scenario,
         portfolio.designs,
         ODD.from_yaml(scenario.odd_path()),
@@ -157,6 +140,19 @@ def test_worlds_with_the_same_perturbations_share_a_simulation(toy: Any, tmp_pat
         episodes=4,
         steps=20,
     )
+
+
+def test_worlds_with_the_same_perturbations_share_a_simulation(toy: Any, tmp_path: Path) -> None:
+    scenario = toy.read_scenario(SCENARIO)
+    portfolio = auto_designs(toy, scenario, tmp_path / "d", n_designs=2, episodes=4)
+    pushes: list[dict[str, float]] = []
+
+    class Coarse(type(toy)):  # type: ignore[misc]
+        def world_perturbations(self, scenario: Any, world: Any) -> Any:
+            pushes.append(dict(world))
+            return super().world_perturbations(scenario, {"up": round(world["up"], 1)})
+
+    twin = small_twin(Coarse(), scenario, portfolio)
     name = next(iter(portfolio.designs))
     twin.world_means.observe(0.0, {"up": np.array([0.31])})
     first = twin.candidate(name)
@@ -168,17 +164,7 @@ def test_worlds_with_the_same_perturbations_share_a_simulation(toy: Any, tmp_pat
 def test_the_world_key_is_the_perturbations_the_twin_simulates(toy: Any, tmp_path: Path) -> None:
     scenario = toy.read_scenario(SCENARIO)
     portfolio = auto_designs(toy, scenario, tmp_path / "d", n_designs=2, episodes=4)
-    model = portfolio.scgs[portfolio.initial]
-    twin = Twin(
-        toy,
-        scenario,
-        portfolio.designs,
-        ODD.from_yaml(scenario.odd_path()),
-        runtime_estimator(model, RuntimeConfig()),
-        n_states=model.n_states,
-        episodes=4,
-        steps=20,
-    )
+    twin = small_twin(toy, scenario, portfolio)
     assert twin.world_key() is None  # nothing seen
     keys = []
     for t, up in ((0.0, 0.0), (100.0, 0.8)):
