@@ -20,6 +20,7 @@ Prints a table and writes JSON (default ``benchmarks/results/twin-ranking.json``
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import os
 import time
@@ -69,7 +70,7 @@ def twin(
     seed: int,
 ) -> dict[str, float]:
     """Each design's risk in the twin's world: the drift's perturbations from t = 0."""
-    at_zero = [dom.parse_perturbation(p.spec().split("@")[0] + "@0") for p in drift]
+    at_zero = [dataclasses.replace(p, at_s=0.0) for p in drift]  # type: ignore[type-var]
     model = portfolio.scgs[portfolio.initial]
     if model.odd is None:
         raise SystemExit(f"{portfolio.folder}: the designs' SCGs carry no ODD")
