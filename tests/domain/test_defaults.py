@@ -81,6 +81,29 @@ def test_a_driving_scenario_never_falls_back_to_maritime_properties() -> None:
         assert not set(props) & set(PAPER_PROPERTIES)
 
 
+def test_selection_per_domain() -> None:
+    """Driving judges with robust selection (its twin is too slow), maritime with the twin."""
+    pytest.importorskip("highway_env")
+    from save_odd.domain.deploy import DEPLOY_SELECTION, deploy_config, deploy_selection
+    from save_odd.driving.domain import DRIVING
+    from save_odd.driving.scenario import load_scenario_string
+    from save_odd.maritime.domain import MARITIME
+
+    assert deploy_selection(MARITIME) == DEPLOY_SELECTION == "twin"
+    assert deploy_selection(DRIVING) == defaults.DRIVING_SELECTION == "robust"
+    assert deploy_selection(object()) == DEPLOY_SELECTION
+    assert deploy_selection(DRIVING, "point") == "point"
+    sc = load_scenario_string("name: x\nhorizon_s: 10\n")
+    assert deploy_config(DRIVING, sc).selection == "robust"
+    assert deploy_config(DRIVING, sc, selection="twin").selection == "twin"
+
+    class Odd:
+        default_selection = "oracle"
+
+    with pytest.raises(ScenarioError, match="selection must be one of point, robust, twin"):
+        deploy_selection(Odd())
+
+
 def test_look_ahead_per_domain() -> None:
     from save_odd.maritime.domain import MARITIME
 

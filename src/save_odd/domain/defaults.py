@@ -17,7 +17,7 @@ from typing import Protocol
 import numpy as np
 
 from save_odd.errors import ScenarioError
-from save_odd.runtime.config import DEFAULT_PROPERTIES
+from save_odd.runtime.config import DEFAULT_PROPERTIES, SelectionMethod
 
 __all__ = [
     "AIS_PROPERTIES",
@@ -28,6 +28,7 @@ __all__ = [
     "DRIVING_LOOKAHEAD_S",
     "DRIVING_MITIGATION",
     "DRIVING_PROPERTIES",
+    "DRIVING_SELECTION",
     "MARITIME_LOOKAHEAD_S",
     "MARITIME_MITIGATION",
     "MAX_EPISODES",
@@ -107,6 +108,13 @@ predictive one included (docs/maritime.md has what each one does to f1 and f2)."
 DRIVING_MITIGATION = "larger-gap"
 """The driving default mitigation: the time headway is what f1 watches, and a larger desired
 gap keeps the ego's lane and speed otherwise."""
+
+
+DRIVING_SELECTION: SelectionMethod = "robust"
+"""The driving selection: robust, not the twin. The twin simulates every candidate
+:attr:`~save_odd.runtime.RuntimeConfig.twin_episodes` episodes in each world seen, and on
+highway-env one design's 32 episodes of 40 steps took 86 s (2 shared cores, load 3): minutes
+per world for a handful of designs, longer than the 40 s deployment it would serve."""
 
 
 def lookahead_s(domain: object, given: float | None = None) -> float:

@@ -8,7 +8,7 @@ import time
 from collections.abc import Callable, Collection, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, cast, get_args
 
 import numpy as np
 from numpy.typing import NDArray
@@ -62,6 +62,7 @@ __all__ = [
     "deploy_config",
     "deploy_metrics",
     "deploy_perturbations",
+    "deploy_selection",
     "latency_summary",
     "load_portfolio",
     "run_arm",
@@ -85,7 +86,8 @@ DEPLOY_HALF_LIFE_S = 120.0
 """A deployment's half-life of online evidence, seconds of observation time."""
 
 DEPLOY_SELECTION: SelectionMethod = "twin"
-"""A deployment's selection method (``point``, ``robust``, ``twin``: :class:`RuntimeConfig`).
+"""A deployment's selection method (``point``, ``robust``, ``twin``: :class:`RuntimeConfig`)
+on a domain that names no ``default_selection`` of its own (:func:`deploy_selection`).
 The twin judges every candidate on the same evidence (simulated in the world the Monitor saw);
 ``robust`` judges the one in force on the drifted world and the others on their design-time
 data: on 20 replicates of the paper drift it had +0.18 failures per ship-episode against the
@@ -278,6 +280,23 @@ def deploy_perturbations(
     return perts or [domain.parse_perturbation(s) for s in domain.default_perturbations]
 
 
+def deploy_selection(domain: object, given: str | None = None) -> SelectionMethod:
+    """How a deployment judges candidates: ``given``, else the domain's own, else the default.
+
+    The domain's own is its ``default_selection`` (driving's:
+    :data:`~save_odd.domain.defaults.DRIVING_SELECTION`), the default :data:`DEPLOY_SELECTION`.
+
+    Raises:
+        ScenarioError: The selection is not one of :data:`~save_odd.runtime.SelectionMethod`.
+    """
+    value = given if given is not None else getattr(domain, "default_selection", DEPLOY_SELECTION)
+    if value not in get_args(SelectionMethod):
+        raise ScenarioError(
+            f"selection must be one of {', '.join(get_args(SelectionMethod))}, got {value!r}"
+        )
+    return cast(SelectionMethod, value)
+
+
 def deploy_config(
     domain: Domain,
     scenario: DomainScenario,
@@ -287,7 +306,7 @@ def deploy_config(
     max_sinks: int | None = None,
     check_every: float | None = None,
     half_life_s: float | None = DEPLOY_HALF_LIFE_S,
-    selection: SelectionMethod = DEPLOY_SELECTION,
+    selection: SelectionMethod | None = None,
     rank: SelectionRank = DEPLOY_RANK,
     twin_episodes: int | None = None,
 ) -> RuntimeConfig:
@@ -300,11 +319,13 @@ def deploy_config(
     time step: every episode of a fleet reports at each step, and one check per step serves
     them all (a failure or an adaptation is checked at once; 0 checks after every observation).
     Evidence is forgotten with ``half_life_s`` (None: per transition, ``forgetting``), and
-    candidates are judged by ``selection`` and ranked by ``rank``; a switched controller is kept
+    candidates are judged by ``selection`` (None: :func:`deploy_selection`) and ranked by
+    ``rank``; a switched controller is kept
     :data:`DEPLOY_DWELL_S` seconds at least. The world watch follows
     :data:`DEPLOY_WORLD_SHIFT` (off: piloted, it did not help). ``twin_episodes`` sets the
     twin's episodes per candidate and world (None: :attr:`RuntimeConfig.twin_episodes`).
     """
+    selection = deploy_selection(domain, selection)
     updates: dict[str, object] = {
         "dwell_s": DEPLOY_DWELL_S,
         "check_every": scenario.time_step_s if check_every is None else check_every,

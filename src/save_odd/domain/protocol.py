@@ -203,9 +203,11 @@ class Domain(Protocol):
             (``failure_names[k]`` guarded by ``default_properties[k - 1]``).
 
     Optional: ``default_lookahead_s`` (how far ahead a deployment predicts; else
-    :data:`~save_odd.domain.defaults.DEFAULT_LOOKAHEAD_S`), a scenario class's
-    ``max_steps`` (:func:`~save_odd.domain.defaults.step_limit`), ``portfolio`` (the design
-    labels ``--designs auto`` studies, spanning the design space; else sampled designs) and
+    :data:`~save_odd.domain.defaults.DEFAULT_LOOKAHEAD_S`), ``default_selection`` (how a
+    deployment judges candidates; else :data:`~save_odd.domain.deploy.DEPLOY_SELECTION`), a
+    scenario class's ``max_steps`` (:func:`~save_odd.domain.defaults.step_limit`),
+    ``portfolio`` (the design labels ``--designs auto`` studies, spanning the design space;
+    else sampled designs) and
     ``stress_worlds`` (held-out perturbation worlds the study also simulates every design in:
     :func:`~save_odd.domain.defaults.portfolio`, :func:`~save_odd.domain.defaults.stress_worlds`).
     """

@@ -8,7 +8,7 @@ from pathlib import Path
 
 import numpy as np
 
-from save_odd.domain.defaults import DRIVING_LOOKAHEAD_S, DRIVING_PROPERTIES
+from save_odd.domain.defaults import DRIVING_LOOKAHEAD_S, DRIVING_PROPERTIES, DRIVING_SELECTION
 from save_odd.domain.protocol import Design, Domain, DomainScenario, Perturbation
 from save_odd.domain.simulated import SimulatedDomain
 from save_odd.driving.controller import DrivingDesign, parse_design, sample_designs
@@ -51,6 +51,8 @@ class DrivingDomain(SimulatedDomain):
         default_design: highway-env's own IDM/MOBIL parameters (time gap 1.5 s, ...).
         default_properties: f1 and f2 within ten steps, the example scenario's requirements.
         default_lookahead_s: How far ahead a deployment predicts (3 s at constant velocities).
+        default_selection: ``robust`` (:data:`~save_odd.domain.defaults.DRIVING_SELECTION`: the
+            twin is too slow on highway-env).
     """
 
     name: str = "driving"
@@ -63,6 +65,7 @@ class DrivingDomain(SimulatedDomain):
     default_design: str = DrivingDesign().label
     default_properties: tuple[str, ...] = DEFAULT_PROPERTIES
     default_lookahead_s: float = DRIVING_LOOKAHEAD_S
+    default_selection: str = DRIVING_SELECTION
     trace_batch = 64
     max_episodes = MAX_EPISODES
     fleet_class = DrivingFleet

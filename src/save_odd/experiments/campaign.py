@@ -85,7 +85,7 @@ class CampaignSpec:
         lookahead_s: How far ahead the blocked-situation check predicts (None: the domain's).
         arms: Which of :data:`ARMS` run (``save`` brings the ``save-NAME`` arms).
         selection: SAVE's selection method (``point``, ``robust``, ``twin``; None: the
-            deployment's default, :data:`~save_odd.domain.deploy.DEPLOY_SELECTION`).
+            domain's default, :func:`~save_odd.domain.deploy.deploy_selection`).
         half_life_s: Half-life of SAVE's evidence in seconds (0: forget per transition;
             None: the deployment's default, :data:`~save_odd.domain.deploy.DEPLOY_HALF_LIFE_S`).
         rank: How SAVE ranks admissible candidates (``escape``, ``risk``; None: the
@@ -292,7 +292,6 @@ def _spec_config(spec: CampaignSpec, domain: Any, scenario: Any) -> Any:
     from save_odd.domain.deploy import (
         DEPLOY_HALF_LIFE_S,
         DEPLOY_RANK,
-        DEPLOY_SELECTION,
         deploy_config,
     )
 
@@ -304,7 +303,7 @@ def _spec_config(spec: CampaignSpec, domain: Any, scenario: Any) -> Any:
         forgetting=spec.forgetting,
         max_sinks=spec.max_sinks,
         half_life_s=half_life if half_life > 0 else None,
-        selection=spec.selection or DEPLOY_SELECTION,  # type: ignore[arg-type]
+        selection=spec.selection,  # type: ignore[arg-type]
         rank=spec.rank or DEPLOY_RANK,  # type: ignore[arg-type]
         twin_episodes=spec.twin_episodes,
     )
