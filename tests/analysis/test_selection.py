@@ -8,7 +8,14 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from save_odd import AugmentedSCG, SaveOddError
-from save_odd.analysis import RISK_MARGIN, escape_property, risk, select
+from save_odd.analysis import (
+    EFFICIENCY_MARGIN,
+    RISK_MARGIN,
+    escape_property,
+    risk,
+    select,
+    select_robust,
+)
 from save_odd.engine import normalise_properties
 
 
@@ -257,6 +264,49 @@ def test_risks_within_the_margin_keep_the_one_in_force_else_the_escape_rule() ->
     assert kept.choice == "b"  # within the margin: no switch
     far = {"a": 0.100, "b": 0.100 * (1 + 2 * RISK_MARGIN)}
     assert select(cands, PROPS, current="s1", seed=0, risks=far, in_force="b").choice == "a"
+
+
+def test_efficient_rank_switches_to_the_most_efficient_within_the_wide_margin() -> None:
+    """Out of the 5 % margin the one in force must go; it goes to the fastest near-safest."""
+    cands = {
+        "baseline": counted(0.01, 0.001),
+        "safest_slow": counted(0.05, 0.001),
+        "near_fast": counted(0.05, 0.001),
+        "risky_fastest": counted(0.05, 0.001),
+    }
+    risks = {
+        "baseline": 0.30,
+        "safest_slow": 0.10,
+        "near_fast": 0.10 * (1 + EFFICIENCY_MARGIN / 2),
+        "risky_fastest": 0.10 * (1 + 2 * EFFICIENCY_MARGIN),
+    }
+    speed = {"baseline": 9.0, "safest_slow": 5.0, "near_fast": 12.0, "risky_fastest": 17.0}
+    args = {"current": "s1", "seed": 0, "risks": risks, "in_force": "baseline"}
+    assert select(cands, PROPS, **args).choice == "safest_slow"  # risk alone: the least risky
+    chosen = select(cands, PROPS, **args, efficiency=speed)
+    assert chosen.choice == "near_fast"  # the fastest within the margin, not the fastest
+    assert select_robust(cands, PROPS, **args, efficiency=speed).choice == "near_fast"
+
+
+def test_efficient_rank_keeps_the_one_in_force_within_the_narrow_margin() -> None:
+    cands = {"a": counted(0.01, 0.001), "b": counted(0.05, 0.001)}
+    risks = {"a": 0.100, "b": 0.100 * (1 + RISK_MARGIN / 2)}
+    speed = {"a": 20.0, "b": 1.0}
+    kept = select(cands, PROPS, current="s1", seed=0, risks=risks, in_force="b", efficiency=speed)
+    assert kept.choice == "b"  # no switch for efficiency alone
+
+
+def test_efficient_rank_never_prefers_a_candidate_without_an_efficiency() -> None:
+    cands = {
+        "known": counted(0.05, 0.001),
+        "unknown": counted(0.01, 0.001),
+        "old": counted(0.0, 0.001),
+    }
+    risks = {"known": 0.10, "unknown": 0.10, "old": 0.5}
+    args = {"current": "s1", "seed": 0, "risks": risks, "in_force": "old"}
+    assert select(cands, PROPS, **args).choice == "unknown"  # the escape rule alone
+    assert select(cands, PROPS, **args, efficiency={"known": 1.0}).choice == "known"
+    assert select(cands, PROPS, **args, efficiency={}).choice == "unknown"  # none known: as risk
 
 
 def test_with_risks_the_least_risky_is_chosen_when_none_is_admissible() -> None:

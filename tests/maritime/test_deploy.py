@@ -33,6 +33,14 @@ def test_missing_designs_folder(tmp_path):
         load_portfolio(MARITIME, tmp_path / "nope")
 
 
+def test_the_portfolio_carries_each_design_s_efficiency(portfolio):
+    """``rank: efficient`` reads the study's progress per hour from the portfolio."""
+    report = json.loads((portfolio.folder / "report.json").read_text())
+    expected = {f"design_{r['index']:02d}": r["efficiency"] for r in report["designs"]}
+    assert set(portfolio.efficiency) == set(portfolio.designs)
+    assert portfolio.efficiency == pytest.approx(expected)
+
+
 def test_default_perturbation(scenario):
     specs = ["reckless:1@150", "speedup:2@150", "crowd:6@150"]
     assert [p.spec() for p in deploy_perturbations(MARITIME, scenario)] == specs

@@ -1,5 +1,7 @@
 from __future__ import annotations
 
+from dataclasses import replace
+
 import pytest
 
 from save_odd.analysis import risk, select, synthesise
@@ -96,6 +98,23 @@ def test_risk_rank_takes_each_risk_on_the_model_without_the_sinks(model, risky):
     assert figures["b"]["risk"] == pytest.approx(risk(risky, list(PROPS)))
     assert figures["b"]["risk"] > risk(risky.with_sinks(["s3"]), list(PROPS))
     assert sel["rank"] == "risk" and sel["choice"] == "a"  # the safer one where each goes
+
+
+def test_efficient_rank_goes_to_the_most_efficient_of_the_near_safest(model, risky):
+    """ "b" (in force) is risky; "a" and "c" are alike: the faster one is switched to."""
+    cands = {"a": model, "b": risky, "c": model}
+    speed = {"a": 1.0, "b": 50.0, "c": 2.0}
+    cfg = RuntimeConfig(properties=PROPS, max_sinks=0, rank="efficient")
+    planner = Planner.from_config(cfg, cands, "b", efficiency=speed)
+    assert planner.efficiency == speed
+    for seed in range(6):  # without efficiencies "a" and "c" tie: the seed would choose
+        sel = replace(planner, seed=seed).choose(cands, (), "s3", "b")
+        assert sel["rank"] == "efficient" and sel["choice"] == "c"
+    by_risk = replace(planner, rank="risk")
+    assert {replace(by_risk, seed=k).choose(cands, (), "s3", "b")["choice"] for k in range(12)} == {
+        "a",
+        "c",
+    }
 
 
 def test_with_risk_rank_the_least_risky_is_taken_when_none_is_admissible(risky, odd):

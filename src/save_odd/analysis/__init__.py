@@ -13,6 +13,7 @@ from save_odd.analysis.criticality import (
 from save_odd.analysis.data_needed import DataNeeded, data_needed
 from save_odd.analysis.explain import Explanation, explain
 from save_odd.analysis.selection import (
+    EFFICIENCY_MARGIN,
     RISK_MARGIN,
     Candidate,
     Selection,
@@ -26,6 +27,7 @@ from save_odd.analysis.synthesis import Iteration, SynthesisResult, synthesise
 
 __all__ = [
     "AGGREGATIONS",
+    "EFFICIENCY_MARGIN",
     "RISK_MARGIN",
     "Aggregation",
     "Candidate",

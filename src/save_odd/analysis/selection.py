@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, replace
 from typing import Any, cast
@@ -16,6 +17,7 @@ from save_odd.pctl.ast import Next, Property
 from save_odd.scg import AugmentedSCG
 
 __all__ = [
+    "EFFICIENCY_MARGIN",
     "RISK_MARGIN",
     "Candidate",
     "Selection",
@@ -33,6 +35,10 @@ RISK_MARGIN = 0.05
 """Risks within this fraction of the least one are a tie: the controller in force stays among
 them, else the paper's escape rule chooses, so a controller is not switched for a difference
 the twin's sampling noise could make."""
+EFFICIENCY_MARGIN = 0.25
+"""With efficiencies, a controller that must change goes to the most efficient candidate whose
+risk is within this fraction of the least: about the relative standard error of a failure
+rate estimated from the 10-40 failures a 128-episode twin sees per candidate (1/sqrt(20))."""
 
 
 @dataclass(frozen=True)
@@ -161,6 +167,7 @@ def select(
     method: CheckMethod = DEFAULT_METHOD,
     in_force: str | None = None,
     risks: Mapping[str, float] | None = None,
+    efficiency: Mapping[str, float] | None = None,
 ) -> Selection:
     """Choose a controller: no violation, then least probability of escaping from ``current``.
 
@@ -179,7 +186,10 @@ def select(
     :data:`RISK_MARGIN` of the least risk: ``in_force`` is kept when it is among them, else
     the rule above chooses among them. When none is admissible the same is done over all
     candidates, so the least risky one is still chosen (``choice`` is None only without
-    ``risks``).
+    ``risks``). With ``efficiency`` too (progress per hour of each candidate; a candidate
+    without one is never preferred for it), a controller that is not kept goes to the most
+    efficient of those within :data:`EFFICIENCY_MARGIN` of the least risk (ties by the rule
+    above).
 
     >>> a = AugmentedSCG.from_matrix([[0.9, 0.1, 0], [0.5, 0.4, 0.1], [0, 0, 1]],
     ...     states=["s1", "s2", "f1"], failures=["f1"], labels={"out_of_odd": ["s2"]})
@@ -198,10 +208,13 @@ def select(
     ]
     admissible = [c for c in figures if c.admissible]
     if risks is not None:
-        admissible = _least_risky(admissible or figures)
+        ranked = admissible or figures
+        admissible = _least_risky(ranked)
         pool = tuple(c.name for c in admissible)
         if in_force in pool:  # within the margin of the least risk: no switch
             return Selection(str(in_force), tuple(figures), escape, current, used, pool)
+        if efficiency is not None:
+            admissible = _most_efficient(_least_risky(ranked, EFFICIENCY_MARGIN), efficiency)
     if not admissible:
         return Selection(None, tuple(figures), escape, current, used, ())
     best = min(c.escape for c in admissible)
@@ -256,11 +269,22 @@ def _figures(
     )
 
 
-def _least_risky(figures: Sequence[Candidate]) -> list[Candidate]:
-    """The candidates whose risk is within :data:`RISK_MARGIN` of the least."""
+def _least_risky(figures: Sequence[Candidate], margin: float = RISK_MARGIN) -> list[Candidate]:
+    """The candidates whose risk is within ``margin`` (a fraction) of the least."""
     least = min(float(c.risk or 0.0) for c in figures)
-    top = least * (1.0 + RISK_MARGIN) + TIE_TOLERANCE
+    top = least * (1.0 + margin) + TIE_TOLERANCE
     return [c for c in figures if float(c.risk or 0.0) <= top]
+
+
+def _most_efficient(
+    figures: Sequence[Candidate], efficiency: Mapping[str, float]
+) -> list[Candidate]:
+    """The candidates of the highest ``efficiency`` (none known: all of them)."""
+    value = {c.name: float(efficiency.get(c.name, -math.inf)) for c in figures}
+    best = max(value.values())
+    if best == -math.inf:
+        return list(figures)
+    return [c for c in figures if value[c.name] >= best]
 
 
 def _data_model(scg: AugmentedSCG) -> AugmentedSCG:
@@ -297,6 +321,7 @@ def select_robust(
     in_force: str | None = None,
     confidence: float = 0.95,
     risks: Mapping[str, float] | None = None,
+    efficiency: Mapping[str, float] | None = None,
 ) -> Selection:
     """Select on the worst case of each candidate's own data: little data counts as risk.
 
@@ -310,9 +335,9 @@ def select_robust(
     strictly better than ``in_force`` (which is kept otherwise: no switch on no evidence).
     The fallback judges the whole model, not the situation of the trigger: a fleet with one
     controller for every ship would otherwise be pulled to and fro by ships in different
-    situations. The figures are those of the worst case. With ``risks``, :func:`select`'s
-    risk rule applies (over the worst-case admissible ones, else over all) and this fallback
-    is not used.
+    situations. The figures are those of the worst case. With ``risks`` (and
+    ``efficiency``), :func:`select`'s risk rule applies (over the worst-case admissible ones,
+    else over all) and this fallback is not used.
 
     Raises:
         OptionError: No candidates, or candidates of different states.
@@ -329,6 +354,7 @@ def select_robust(
         method=method,
         in_force=in_force,
         risks=risks,
+        efficiency=efficiency,
     )
     if sel.choice is not None:
         return sel

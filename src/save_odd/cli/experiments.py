@@ -302,7 +302,8 @@ SelectionOpt = Annotated[
     typer.Option(
         "--selection",
         help="How SAVE judges candidate controllers: point, robust (worst case over each "
-        "one's own data) or twin (each simulated in the world seen); default twin.",
+        "one's own data) or twin (each simulated in the world seen); default the domain's "
+        "(twin at sea, robust on the road).",
     ),
 ]
 RankOpt = Annotated[
@@ -310,7 +311,9 @@ RankOpt = Annotated[
     typer.Option(
         "--rank",
         help="How SAVE ranks admissible candidates: risk (least failure probability where "
-        "each one goes, then least escape; default) or escape (the paper's rule).",
+        "each one goes, then least escape; default), efficient (as risk, but a switch goes to "
+        "the most efficient design within 25 % of the least risk) or escape (the paper's "
+        "rule).",
     ),
 ]
 TwinEpisodesOpt = Annotated[

@@ -132,12 +132,15 @@ class Portfolio:
         scgs: Learned augmented SCG of each design, by name.
         initial: The design-time controller: the first safe design (else the first).
         folder: Where the designs were read from.
+        efficiency: Progress per hour of each design in its study (the report's
+            ``efficiency``; a design without one is absent).
     """
 
     designs: Mapping[str, Design]
     scgs: Mapping[str, AugmentedSCG] = field(repr=False)
     initial: str
     folder: Path
+    efficiency: Mapping[str, float] = field(default_factory=dict)
 
 
 def load_portfolio(domain: Domain, folder: str | Path) -> Portfolio:
@@ -164,6 +167,7 @@ def load_portfolio(domain: Domain, folder: str | Path) -> Portfolio:
         raise ScenarioError(f"{report}: the report lists no designs")
     designs: dict[str, Design] = {}
     scgs: dict[str, AugmentedSCG] = {}
+    efficiency: dict[str, float] = {}
     initial: str | None = None
     for row in rows:
         name = design_name(int(row["index"]))
@@ -172,12 +176,15 @@ def load_portfolio(domain: Domain, folder: str | Path) -> Portfolio:
         except ScenarioError as exc:
             raise ScenarioError(f"{report}: {name} is no {domain.name} design ({exc})") from None
         scgs[name] = AugmentedSCG.load(root / str(row["scg"]))
+        value = row.get("efficiency")
+        if isinstance(value, int | float) and not isinstance(value, bool) and math.isfinite(value):
+            efficiency[name] = float(value)
         if initial is None and row.get("safe"):
             initial = name
     chosen = data.get("design_time") if isinstance(data, dict) else None
     if isinstance(chosen, int) and design_name(chosen) in designs:
         initial = design_name(chosen)  # the study's choice: the most efficient safe design
-    return Portfolio(designs, scgs, initial or next(iter(designs)), root)
+    return Portfolio(designs, scgs, initial or next(iter(designs)), root, efficiency)
 
 
 def cautious_design(portfolio: Portfolio, properties: Sequence[str]) -> str:
@@ -584,6 +591,7 @@ def _open_arm(
         candidates=portfolio.scgs if adapt else None,
         controller=portfolio.initial,
         twin=twin,
+        efficiency=portfolio.efficiency,
     )
     return fleet, loop, twin
 

@@ -29,7 +29,7 @@ __all__ = [
 SelectionMethod = Literal["point", "robust", "twin"]
 """How Plan judges the candidate controllers (see :class:`RuntimeConfig`)."""
 
-SelectionRank = Literal["escape", "risk"]
+SelectionRank = Literal["escape", "risk", "efficient"]
 """How Plan ranks the admissible candidates (see :class:`RuntimeConfig`)."""
 
 MAX_TWIN_EPISODES = 10_000
@@ -71,7 +71,10 @@ class RuntimeConfig(BaseModel):
         rank: How the admissible candidates are ranked: ``escape`` (the paper's rule: least
             probability of leaving the ODD) or ``risk`` (least
             :func:`~save_odd.analysis.risk` first, on the models without sinks, then the
-            paper's rule; when none is admissible the least risky one is still chosen).
+            paper's rule; when none is admissible the least risky one is still chosen) or
+            ``efficient`` (as ``risk``, but a controller that must change goes to the most
+            efficient candidate within :data:`~save_odd.analysis.EFFICIENCY_MARGIN` of the
+            least risk; efficiency is each design's progress per hour in its design study).
         precursor: Near-miss situations, as situation ids or labels of the model (e.g.
             ``ttc=short``): the online model labels them ``precursor`` (:data:`PRECURSOR`), so
             a property such as ``P<0.5 [ F<=20 "precursor" ]`` lets the loop adapt on

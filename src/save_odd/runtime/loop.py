@@ -101,6 +101,7 @@ class MapeLoop:
         rebuild: Callable[[npt.NDArray[np.float64]], AugmentedSCG],
         twin: CandidateSource | None = None,
         design: AugmentedSCG | None = None,
+        efficiency: Mapping[str, float] | None = None,
     ) -> None:
         self.knowledge = knowledge
         self.config = knowledge.config
@@ -109,7 +110,7 @@ class MapeLoop:
         self.cadence = Cadence(self.config.check_every)
         self.analyser = Analyser.from_config(self.config)
         self.planner = Planner.from_config(
-            self.config, dict(candidates), initial_controller, twin=twin
+            self.config, dict(candidates), initial_controller, twin=twin, efficiency=efficiency
         )
         self.checked: CheckPoint | None = None
         shift = self.config.world_shift
@@ -178,6 +179,7 @@ class MapeLoop:
         candidates: Mapping[str, AugmentedSCG] | None = None,
         controller: str | None = None,
         twin: CandidateSource | None = None,
+        efficiency: Mapping[str, float] | None = None,
     ) -> MapeLoop:
         """Open the loop on the knowledge base at ``path``, resuming it when it exists.
 
@@ -193,6 +195,8 @@ class MapeLoop:
             controller: Name of the design-time controller among ``candidates``.
             twin: Where Plan gets the candidates re-estimated in the world seen
                 (``selection: twin``; the domain's twin, :mod:`save_odd.domain.twin`).
+            efficiency: Progress per hour of each candidate in its design study (``rank:
+                efficient``).
 
         Raises:
             SaveOddError: The knowledge base belongs to another model or configuration, or the
@@ -222,7 +226,16 @@ class MapeLoop:
             online = rebuild(knowledge.counts())
             design = rebuild(base) if model.counts is not None else model
             loop = cls(
-                knowledge, online, managed, monitor, cands, controller, rebuild, twin, design
+                knowledge,
+                online,
+                managed,
+                monitor,
+                cands,
+                controller,
+                rebuild,
+                twin,
+                design,
+                efficiency,
             )
             if knowledge.state.last_seq > 0:
                 loop._resume(base)

@@ -96,7 +96,9 @@ class Planner:
         selection: ``point``, ``robust`` or ``twin`` (:class:`RuntimeConfig`).
         twin: The twin's candidates (``twin`` selection; without one, ``robust``).
         dwell_s: After a switch the controller is kept this long (observation seconds).
-        rank: ``escape`` (the paper's rule) or ``risk`` (:class:`RuntimeConfig`).
+        rank: ``escape`` (the paper's rule), ``risk`` or ``efficient`` (:class:`RuntimeConfig`).
+        efficiency: Progress per hour of each candidate in its design study (``efficient``
+            rank; a candidate without one is never preferred for it).
     """
 
     properties: tuple[str, ...]
@@ -110,6 +112,7 @@ class Planner:
     twin: CandidateSource | None = field(default=None, repr=False, compare=False)
     dwell_s: float = 0.0
     rank: SelectionRank = "escape"
+    efficiency: Mapping[str, float] = field(default_factory=dict, repr=False)
 
     @classmethod
     def from_config(
@@ -119,6 +122,7 @@ class Planner:
         initial_controller: str | None = None,
         *,
         twin: CandidateSource | None = None,
+        efficiency: Mapping[str, float] | None = None,
     ) -> Planner:
         """The planner of a loop configuration."""
         return cls(
@@ -133,6 +137,7 @@ class Planner:
             twin,
             config.dwell_s,
             config.rank,
+            dict(efficiency or {}),
         )
 
     def dwelling(self, state: LoopState, now: float | None) -> bool:
@@ -179,8 +184,9 @@ class Planner:
     ) -> dict[str, Any]:
         """Select among the candidates, each with ``blocked`` as sinks (:meth:`judged`).
 
-        With ``rank: risk`` each candidate's risk is taken on its model *without* the sinks
-        (a blocked situation the system cannot keep out of still meets its failures).
+        With ``rank: risk`` (or ``efficient``) each candidate's risk is taken on its model
+        *without* the sinks (a blocked situation the system cannot keep out of still meets its
+        failures); ``efficient`` adds :attr:`efficiency`.
 
         Returns:
             :meth:`Selection.to_dict` plus ``"method"`` (``point``, ``robust``, ``twin``) and
@@ -192,12 +198,19 @@ class Planner:
         point = CheckMethod(engine=self.engine)
         risks = (
             {n: risk(m, props, method=point) for n, m in models.items()}
-            if self.rank == "risk"
+            if self.rank in ("risk", "efficient")
             else None
         )
+        efficiency = self.efficiency if self.rank == "efficient" else None
         if how == "robust":
             sel = select_robust(
-                sunk, props, current=current, seed=self.seed, in_force=in_force, risks=risks
+                sunk,
+                props,
+                current=current,
+                seed=self.seed,
+                in_force=in_force,
+                risks=risks,
+                efficiency=efficiency,
             )
         else:
             sel = select(
@@ -208,6 +221,7 @@ class Planner:
                 method=point,
                 in_force=in_force,
                 risks=risks,
+                efficiency=efficiency,
             )
         return {**sel.to_dict(), "method": how, "rank": self.rank}
 
