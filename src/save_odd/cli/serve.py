@@ -75,6 +75,7 @@ def build_setup(
         odd=ODD.from_yaml(sc.odd_path()),
         candidates=portfolio.scgs,
         controller=portfolio.initial,
+        efficiency=portfolio.efficiency,
     )
 
 

@@ -93,13 +93,15 @@ The twin judges every candidate on the same evidence (simulated in the world the
 data: on 20 replicates of the paper drift it had +0.18 failures per ship-episode against the
 twin (docs/campaigns.md, "robust against twin selection")."""
 
-DEPLOY_RANK: SelectionRank = "risk"
+DEPLOY_RANK: SelectionRank = "efficient"
 """How a deployment ranks the admissible candidates (:attr:`RuntimeConfig.rank`): least risk
-first. The paper's rule (least probability of leaving the ODD) chose, in a development
-replicate of the paper drift, a design with twice the failures of another admissible one
-(docs/campaigns.md, "After P"); with it and the 128-episode twin, SAVE had 23 % fewer failures
-than the baseline in campaign P2, and the paper's rank with the same twin +0.023 more than the
-risk rank on 20 replicates (p = 0.25, not established; "P2-escape")."""
+first, and a controller that must change goes to the most efficient design within
+:data:`~save_odd.analysis.EFFICIENCY_MARGIN` of the least risk. The paper's rule (least
+probability of leaving the ODD) chose, in a development replicate of the paper drift, a design
+with twice the failures of another admissible one (docs/campaigns.md, "After P"); ``risk``
+(least risk, then the paper's rule) had 23 % and 27 % fewer failures than the baseline in
+campaigns P2 and R2 but 17 % less progress per hour; on development seed 32 ``efficient`` had
+the same failures as ``risk`` in each of 8 replicates and 8 % more progress (protocol P4)."""
 
 DEPLOY_WORLD_SHIFT: float | None = None
 """A deployment's world watch (:attr:`RuntimeConfig.world_shift`): off. Piloted at 0.5 with a

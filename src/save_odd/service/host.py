@@ -44,6 +44,8 @@ class ServiceSetup:
         odd: The ODD that classifies raw observations (default: the model's).
         candidates: Pre-deployment SCGs of the candidate controllers, by name.
         controller: The design-time controller among ``candidates``.
+        efficiency: Progress per hour of each candidate in its design study (``rank:
+            efficient``).
     """
 
     knowledge: Path
@@ -52,6 +54,7 @@ class ServiceSetup:
     odd: ODD | None = field(default=None, repr=False)
     candidates: Mapping[str, AugmentedSCG] = field(default_factory=dict, repr=False)
     controller: str | None = None
+    efficiency: Mapping[str, float] = field(default_factory=dict, repr=False)
 
 
 class LatestSystem:
@@ -117,6 +120,7 @@ class LoopHost:
             odd=setup.odd,
             candidates=setup.candidates,
             controller=setup.controller,
+            efficiency=setup.efficiency,
         )
         cfg = self.loop.config
         self.loop.analyser = TimedAnalyser(
