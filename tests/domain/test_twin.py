@@ -199,7 +199,7 @@ def test_deployment_with_each_selection(toy: Any, tmp_path: Path, selection: str
     assert result.metrics["config"]["selection"] == selection
     assert result.metrics["config"]["rank"] == DEPLOY_RANK == "efficient"
     ranked = [d.selection for d in result.save.decisions if d.selection is not None]
-    assert all(sel["rank"] == "risk" for sel in ranked)
+    assert all(sel["rank"] == "efficient" for sel in ranked)
     assert all(c["risk"] is not None for sel in ranked for c in sel["candidates"])
     assert save["progress"] > 0 and "sinks" in save
     assert set(save["sinks"]) >= {"blocked_s", "blocked_failures", "unkeepable"}
