@@ -24,7 +24,16 @@ from save_odd.odd import ODD
 from save_odd.scg import AugmentedSCG
 from save_odd.scg.model import Counts
 
-__all__ = ["WORLD_DIGITS", "Twin", "WorldMeans", "WorldModel", "twin_counts", "world_means"]
+__all__ = [
+    "WORLD_DIGITS",
+    "ReferenceCache",
+    "Twin",
+    "WorldMeans",
+    "WorldModel",
+    "finite_value",
+    "twin_counts",
+    "world_means",
+]
 
 _MAX_WORLDS = 4096
 """Rounded worlds whose perturbations a twin keeps (then it forgets them all)."""
@@ -51,6 +60,48 @@ def world_means(
             sums[k] += float(v[ok].sum())
             counts[k] += int(ok.sum())
     return {k: sums[k] / counts[k] if counts[k] else math.nan for k in quantities}
+
+
+def finite_value(world: Mapping[str, float], name: str) -> float | None:
+    """``world[name]`` as a float, or None where it is missing or not finite (never measured).
+
+    >>> finite_value({"v": 2}, "v"), finite_value({"v": math.nan}, "v"), finite_value({}, "v")
+    (2.0, None, None)
+    """
+    value = world.get(name)
+    if value is None:
+        return None
+    f = float(value)
+    return f if math.isfinite(f) else None
+
+
+class ReferenceCache:
+    """A domain's reference runs (world means per key), each simulated once per process.
+
+    A twin turns an observed world into perturbations by comparing it with the simulator's
+    own world under known perturbations; those reference runs are seeded by the scenario, so
+    one key always gives the same means and is kept (up to ``limit`` keys, then all are
+    forgotten, so memory stays bounded).
+
+    >>> cache = ReferenceCache(limit=2)
+    >>> cache.get(("a",), lambda: {"v": 1.0}), cache.get(("a",), lambda: {"v": 9.0})
+    ({'v': 1.0}, {'v': 1.0})
+    """
+
+    def __init__(self, limit: int) -> None:
+        self.limit = limit
+        self._means: dict[tuple[Any, ...], dict[str, float]] = {}
+
+    def get(
+        self, key: tuple[Any, ...], simulate: Callable[[], Mapping[str, float]]
+    ) -> dict[str, float]:
+        """The means stored for ``key``, simulated by ``simulate()`` the first time (a copy)."""
+        found = self._means.get(key)
+        if found is None:
+            if len(self._means) >= self.limit:
+                self._means.clear()
+            found = self._means[key] = dict(simulate())
+        return dict(found)
 
 
 @runtime_checkable

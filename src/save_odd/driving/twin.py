@@ -19,10 +19,9 @@ What it cannot see: ``noise`` (a perception fault, not a property of the traffic
 
 from __future__ import annotations
 
-import math
 from collections.abc import Mapping
 
-from save_odd.domain.twin import world_means
+from save_odd.domain.twin import ReferenceCache, finite_value, world_means
 from save_odd.driving.controller import DrivingDesign
 from save_odd.driving.perturbations import MAX_EXTRA_VEHICLES, DrivingPerturbation
 from save_odd.driving.scenario import DrivingScenario
@@ -50,8 +49,9 @@ TOLERANCE = 0.05
 in range count as extra traffic only beyond twice this share of the reference."""
 MAX_SPEED_FACTOR = 1.5
 """The largest ``faster`` factor (the perturbation's own limit)."""
-_REFERENCES: dict[tuple[str, float, int, float], dict[str, float]] = {}
-_MAX_REFERENCES = 64
+_REFERENCES = ReferenceCache(limit=64)
+"""Reference means per (scenario as JSON, speed factor, traffic, aggressive share), this
+process."""
 
 
 def _perturbations(
@@ -90,26 +90,21 @@ def reference_world(
         int(by.get("traffic", 0)),
         by.get("aggressive", 0.0),
     )
-    if key not in _REFERENCES:
-        if len(_REFERENCES) >= _MAX_REFERENCES:
-            _REFERENCES.clear()
-        sim = DrivingSim(base, DrivingDesign(), REFERENCE_EPISODES, base.seed, perturbations=perts)
-        steps = min(REFERENCE_STEPS, base.steps)
-        try:
-            _REFERENCES[key] = world_means(
-                (sim.step().world for _ in range(steps)), WORLD_QUANTITIES
-            )
-        finally:
-            sim.close()
-    return dict(_REFERENCES[key])
+    return _REFERENCES.get(key, lambda: _run_means(base, perts))
 
 
-def _finite(world: Mapping[str, float], name: str) -> float | None:
-    v = world.get(name)
-    if v is None:
-        return None
-    f = float(v)
-    return f if math.isfinite(f) else None
+def _run_means(
+    scenario: DrivingScenario, perturbations: tuple[DrivingPerturbation, ...]
+) -> dict[str, float]:
+    """One reference run's world means (its simulator closed after it)."""
+    sim = DrivingSim(
+        scenario, DrivingDesign(), REFERENCE_EPISODES, scenario.seed, perturbations=perturbations
+    )
+    try:
+        steps = min(REFERENCE_STEPS, scenario.steps)
+        return world_means((sim.step().world for _ in range(steps)), WORLD_QUANTITIES)
+    finally:
+        sim.close()
 
 
 def world_perturbations(
@@ -126,18 +121,21 @@ def world_perturbations(
         The perturbations, in the order faster, traffic, aggressive (none when the world looks
         like the reference).
     """
-    share = _finite(world, "aggressive_share")
+    share = finite_value(world, "aggressive_share")
     aggressive = 0.0 if share is None else min(max(share, 0.0), 1.0)
     speed, traffic = 1.0, 0
     ref = reference_world(scenario, aggressive=aggressive)
-    obs_speed, ref_speed = _finite(world, "traffic_speed_ms"), _finite(ref, "traffic_speed_ms")
+    obs_speed, ref_speed = (
+        finite_value(world, "traffic_speed_ms"),
+        finite_value(ref, "traffic_speed_ms"),
+    )
     if obs_speed is not None and ref_speed is not None and ref_speed > 0:
         speed = min(max(obs_speed / ref_speed, 1.0), MAX_SPEED_FACTOR)
-    seen = _finite(world, "vehicles_in_range")
+    seen = finite_value(world, "vehicles_in_range")
     if seen is not None:
         ref = reference_world(scenario, speed=speed, aggressive=aggressive)
         more = reference_world(scenario, speed=speed, traffic=TRAFFIC_PROBE, aggressive=aggressive)
-        n, n_more = _finite(ref, "vehicles_in_range"), _finite(more, "vehicles_in_range")
+        n, n_more = finite_value(ref, "vehicles_in_range"), finite_value(more, "vehicles_in_range")
         if n is not None and n_more is not None and n_more > n and seen > n * (1 + 2 * TOLERANCE):
             traffic = max(0, round((seen - n) * TRAFFIC_PROBE / (n_more - n)))
     return _perturbations(speed, traffic, aggressive)

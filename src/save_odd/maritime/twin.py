@@ -22,12 +22,11 @@ What it cannot see: a ``decelerate`` event (once, not a regime) and ``oversize``
 
 from __future__ import annotations
 
-import math
 from collections.abc import Mapping
 
 import numpy as np
 
-from save_odd.domain.twin import world_means
+from save_odd.domain.twin import ReferenceCache, finite_value, world_means
 from save_odd.maritime.controller import ControllerDesign
 from save_odd.maritime.perturbations import MAX_CROWD, MAX_FACTOR, Perturbation
 from save_odd.maritime.scenario import Scenario
@@ -56,9 +55,8 @@ ITERATIONS = 1
 """Corrections of speed and crowd against the reference (each up to three reference runs)."""
 _REFERENCE_DESIGN = ControllerDesign(1.0, 1.0, 1.0)
 """The controller of the reference runs (the domain's default design)."""
-_REFERENCES: dict[tuple[str, float, int, float], dict[str, float]] = {}
+_REFERENCES = ReferenceCache(limit=256)
 """Reference means per (scenario as JSON, speed factor, crowd, reckless share), this process."""
-_MAX_REFERENCES = 256
 
 
 def _run_means(scenario: Scenario, perturbations: tuple[Perturbation, ...]) -> dict[str, float]:
@@ -100,11 +98,7 @@ def reference_world(
     base = scenario.without_perturbations()
     perts = _perturbations(speed, crowd, reckless)
     key = (base.model_dump_json(), *(_key(perts)))
-    if key not in _REFERENCES:
-        if len(_REFERENCES) >= _MAX_REFERENCES:
-            _REFERENCES.clear()
-        _REFERENCES[key] = _run_means(base, perts)
-    return dict(_REFERENCES[key])
+    return _REFERENCES.get(key, lambda: _run_means(base, perts))
 
 
 def _key(perts: tuple[Perturbation, ...]) -> tuple[float, int, float]:
@@ -112,23 +106,15 @@ def _key(perts: tuple[Perturbation, ...]) -> tuple[float, int, float]:
     return (by.get("speedup", 1.0), int(by.get("crowd", 0)), by.get("reckless", 0.0))
 
 
-def _finite(world: Mapping[str, float], name: str) -> float | None:
-    v = world.get(name)
-    if v is None:
-        return None
-    f = float(v)
-    return f if math.isfinite(f) else None
-
-
 def _speed_ratio(world: Mapping[str, float], ref: Mapping[str, float]) -> float | None:
     """Observed over reference speed: per type where both are known, else overall."""
     ratios = []
     for name in ("speed_a_kn", "speed_b_kn"):
-        obs, base = _finite(world, name), _finite(ref, name)
+        obs, base = finite_value(world, name), finite_value(ref, name)
         if obs is not None and base is not None and base > 0:
             ratios.append(obs / base)
     if not ratios:
-        obs, base = _finite(world, "target_speed_kn"), _finite(ref, "target_speed_kn")
+        obs, base = finite_value(world, "target_speed_kn"), finite_value(ref, "target_speed_kn")
         if obs is None or base is None or base <= 0:
             return None
         ratios.append(obs / base)
@@ -155,9 +141,9 @@ def world_perturbations(scenario: Scenario, world: Mapping[str, float]) -> tuple
         The perturbations, in the order speedup, crowd, reckless (none when the world looks
         like the reference).
     """
-    complied = _finite(world, "giveway_complied")
+    complied = finite_value(world, "giveway_complied")
     reckless = 0.0 if complied is None else min(max(1.0 - complied, 0.0), 1.0)
-    seen = _finite(world, "targets_in_range")
+    seen = finite_value(world, "targets_in_range")
     speed, crowd = 1.0, 0
     ref = reference_world(scenario, reckless=reckless)
     ratio = _speed_ratio(world, ref)
@@ -166,11 +152,11 @@ def world_perturbations(scenario: Scenario, world: Mapping[str, float]) -> tuple
     for _ in range(ITERATIONS):
         ref = reference_world(scenario, speed=speed, crowd=crowd, reckless=reckless)
         if seen is not None:
-            n = _finite(ref, "targets_in_range")
+            n = finite_value(ref, "targets_in_range")
             more = reference_world(
                 scenario, speed=speed, crowd=crowd + CROWD_PROBE, reckless=reckless
             )
-            n_more = _finite(more, "targets_in_range")
+            n_more = finite_value(more, "targets_in_range")
             if n is not None and n_more is not None and n_more > n and seen > n * (1 + TOLERANCE):
                 crowd = max(0, round(crowd + (seen - n) * CROWD_PROBE / (n_more - n)))
                 ref = reference_world(scenario, speed=speed, crowd=crowd, reckless=reckless)
