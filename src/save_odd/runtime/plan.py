@@ -201,28 +201,17 @@ class Planner:
             if self.rank in ("risk", "efficient")
             else None
         )
-        efficiency = self.efficiency if self.rank == "efficient" else None
+        rule: dict[str, Any] = {
+            "current": current,
+            "seed": self.seed,
+            "in_force": in_force,
+            "risks": risks,
+            "efficiency": self.efficiency if self.rank == "efficient" else None,
+        }
         if how == "robust":
-            sel = select_robust(
-                sunk,
-                props,
-                current=current,
-                seed=self.seed,
-                in_force=in_force,
-                risks=risks,
-                efficiency=efficiency,
-            )
+            sel = select_robust(sunk, props, **rule)
         else:
-            sel = select(
-                sunk,
-                props,
-                current=current,
-                seed=self.seed,
-                method=point,
-                in_force=in_force,
-                risks=risks,
-                efficiency=efficiency,
-            )
+            sel = select(sunk, props, method=point, **rule)
         return {**sel.to_dict(), "method": how, "rank": self.rank}
 
     @staticmethod
