@@ -93,7 +93,10 @@ def test_seeds_is_the_deprecated_spelling_of_ships(
         (["experiment", "rq2", "--ships", "0"], "--ships must be"),
         (["experiment", "rq2", "--scheduler", "localhost:8786"], "tcp://HOST:PORT"),
         (["experiment", "rq2", "--mitigation", "pray"], "--mitigation must be one of"),
-        (["experiment", "rq2", "--rank", "luck"], "--rank must be one of escape, risk, efficient; got 'luck'"),
+        (
+            ["experiment", "rq2", "--rank", "luck"],
+            "--rank must be one of escape, risk, efficient; got 'luck'",
+        ),
         (["experiment", "rq2", "--twin-episodes", "0"], "--twin-episodes must be"),
         (["experiment", "rq2", "--twin-episodes", "20000"], "--twin-episodes must be"),
         (["experiment", "rq2", "--selection", "vote"], "--selection must be one of point, robust,"),
