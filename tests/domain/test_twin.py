@@ -197,9 +197,9 @@ def test_deployment_with_each_selection(toy: Any, tmp_path: Path, selection: str
     result = run_deploy(toy, scenario, portfolio, tmp_path / "run", seeds=4, config=config)
     save = result.metrics["save"]
     assert result.metrics["config"]["selection"] == selection
-    assert result.metrics["config"]["rank"] == DEPLOY_RANK == "efficient"
+    assert result.metrics["config"]["rank"] == DEPLOY_RANK == "risk"
     ranked = [d.selection for d in result.save.decisions if d.selection is not None]
-    assert all(sel["rank"] == "efficient" for sel in ranked)
+    assert all(sel["rank"] == "risk" for sel in ranked)
     assert all(c["risk"] is not None for sel in ranked for c in sel["candidates"])
     assert save["progress"] > 0 and "sinks" in save
     assert set(save["sinks"]) >= {"blocked_s", "blocked_failures", "unkeepable"}

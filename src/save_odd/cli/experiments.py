@@ -310,9 +310,10 @@ RankOpt = Annotated[
     str | None,
     typer.Option(
         "--rank",
-        help="How SAVE ranks admissible candidates: efficient (least failure probability "
-        "where each one goes; a switch goes to the most efficient design within 25 % of the "
-        "least; default), risk (the least, then least escape) or escape (the paper's rule).",
+        help="How SAVE ranks admissible candidates: risk (least failure probability where "
+        "each one goes, then least escape; default), efficient (as risk, but a switch goes to "
+        "the most efficient design within 25 % of the least risk) or escape (the paper's "
+        "rule).",
     ),
 ]
 TwinEpisodesOpt = Annotated[

@@ -93,15 +93,15 @@ The twin judges every candidate on the same evidence (simulated in the world the
 data: on 20 replicates of the paper drift it had +0.18 failures per ship-episode against the
 twin (docs/campaigns.md, "robust against twin selection")."""
 
-DEPLOY_RANK: SelectionRank = "efficient"
+DEPLOY_RANK: SelectionRank = "risk"
 """How a deployment ranks the admissible candidates (:attr:`RuntimeConfig.rank`): least risk
-first, and a controller that must change goes to the most efficient design within
-:data:`~save_odd.analysis.EFFICIENCY_MARGIN` of the least risk. The paper's rule (least
-probability of leaving the ODD) chose, in a development replicate of the paper drift, a design
-with twice the failures of another admissible one (docs/campaigns.md, "After P"); ``risk``
-(least risk, then the paper's rule) had 23 % and 27 % fewer failures than the baseline in
-campaigns P2 and R2 but 17 % less progress per hour; on development seed 32 ``efficient`` had
-the same failures as ``risk`` in each of 8 replicates and 8 % more progress (protocol P4)."""
+first. The paper's rule (least probability of leaving the ODD) chose, in a development
+replicate of the paper drift, a design with twice the failures of another admissible one
+(docs/campaigns.md, "After P"); with it and the 128-episode twin, SAVE had 23 %, 27 % and 22 %
+fewer failures than the baseline in campaigns P2, R2 and R3 (each p < 0.01), at 13-17 % less
+progress. ``efficient`` (the most efficient design within 25 % of the least risk) had the same
+failures and 8 % more progress on one development seed; it is an option until its campaign
+(protocol P4) has run."""
 
 DEPLOY_WORLD_SHIFT: float | None = None
 """A deployment's world watch (:attr:`RuntimeConfig.world_shift`): off. Piloted at 0.5 with a
