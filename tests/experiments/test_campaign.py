@@ -51,7 +51,8 @@ def test_spec_round_trip_and_bad_fields(tiny_spec: CampaignSpec) -> None:
         CampaignSpec.from_dict({**tiny_spec.to_dict(), "colour": 1})
     with pytest.raises(ExperimentError, match="ships per replicate must be >= 1"):
         dataclasses.replace(tiny_spec, ships=0)
-    with pytest.raises(ExperimentError, match="rank must be one of escape, risk, efficient, got 'least'"):
+    wrong_rank = "rank must be one of escape, risk, efficient, got 'least'"
+    with pytest.raises(ExperimentError, match=wrong_rank):
         dataclasses.replace(tiny_spec, rank="least")
     old = {k: v for k, v in tiny_spec.to_dict().items() if k != "rank"}  # before --rank
     assert CampaignSpec.from_dict(old).rank is None
