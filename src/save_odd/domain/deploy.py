@@ -98,7 +98,7 @@ DEPLOY_RANK: SelectionRank = "risk"
 first. The paper's rule (least probability of leaving the ODD) chose, in a development
 replicate of the paper drift, a design with twice the failures of another admissible one
 (docs/campaigns.md, "After P"); with it and the 128-episode twin, SAVE had 23 %, 27 % and 22 %
-fewer failures than the baseline in campaigns P2, R2 and R3 (each p < 0.01), at 13-17 % less
+fewer failures than the baseline in campaigns P2, R2 and R3 (each p < 0.01), at 11-17 % less
 progress. ``efficient`` (the most efficient design within 25 % of the least risk) had the same
 failures and 8 % more progress on one development seed; it is an option until its campaign
 (protocol P4) has run."""
