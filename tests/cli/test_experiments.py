@@ -72,6 +72,22 @@ def test_rq2_table_and_sweep(
     assert [p["strength"] for p in data["points"]] == [1.0, 2.0]
 
 
+def test_sweep_takes_the_campaign_options_of_rq2(
+    designs: str, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    argv = ["sweep", "--strengths", "1", "--at", "0", "--replicates", "1"]
+    loop = ["--arms", "baseline,cautious", "--rank", "efficient", "--half-life", "30"]
+    assert run_app([*argv, *loop, *small(designs, tmp_path)]) == 0
+    assert "sweep of speedup" in capsys.readouterr().out
+    data = json.loads((tmp_path / "sweep.json").read_text())
+    assert data["spec"]["arms"] == ["baseline", "cautious"]
+    assert (data["spec"]["rank"], data["spec"]["half_life_s"]) == ("efficient", 30.0)
+    (point,) = data["points"]
+    assert set(point["arms"]) == {"baseline", "cautious"} and point["p_value"] is None
+    assert run_app([*argv, "--rank", "fast", *small(designs, tmp_path / "x")]) == 2
+    assert "--rank" in capsys.readouterr().err
+
+
 def test_seeds_is_the_deprecated_spelling_of_ships(
     designs: str, tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from collections.abc import Callable
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Annotated, Any, get_args
 
@@ -179,57 +181,50 @@ def _interval(value: float, ci: list[float] | None) -> str:
     return f"{value:.4g}" if ci is None else f"{value:.4g} [{ci[0]:.4g}, {ci[1]:.4g}]"
 
 
-def _check_campaign_options(
-    ships: int,
-    seed: int,
-    steps: int | None,
-    forgetting: float | None,
-    half_life: float | None,
-    selection: str | None,
-    rank: str | None,
-    twin_episodes: int | None = None,
-) -> None:
+def _check_campaign_options(o: _CampaignOptions) -> None:
     """One line and exit 2 for the first campaign option out of its range."""
     from save_odd.domain.defaults import MAX_STEPS
     from save_odd.io.numbers import SEED, check_option
     from save_odd.runtime import SelectionMethod, SelectionRank
     from save_odd.runtime.config import MAX_TWIN_EPISODES
 
-    check_option(ships, "--ships", ge=1, integer=True)
-    SEED.check(seed, "--seed")
-    if steps is not None:
-        check_option(steps, "--steps", ge=1, le=MAX_STEPS, integer=True)
-    if forgetting is not None:
-        check_option(forgetting, "--forgetting", gt=0, le=1)
-    if half_life is not None:
-        check_option(half_life, "--half-life", ge=0)
-    if selection is not None:
-        choice(selection, get_args(SelectionMethod), "--selection")
-    if rank is not None:
-        choice(rank, get_args(SelectionRank), "--rank")
-    if twin_episodes is not None:
-        check_option(twin_episodes, "--twin-episodes", ge=1, le=MAX_TWIN_EPISODES, integer=True)
+    check_option(o.ships, "--ships", ge=1, integer=True)
+    SEED.check(o.seed, "--seed")
+    if o.steps is not None:
+        check_option(o.steps, "--steps", ge=1, le=MAX_STEPS, integer=True)
+    if o.forgetting is not None:
+        check_option(o.forgetting, "--forgetting", gt=0, le=1)
+    if o.half_life is not None:
+        check_option(o.half_life, "--half-life", ge=0)
+    if o.selection is not None:
+        choice(o.selection, get_args(SelectionMethod), "--selection")
+    if o.rank is not None:
+        choice(o.rank, get_args(SelectionRank), "--rank")
+    if o.twin_episodes is not None:
+        check_option(o.twin_episodes, "--twin-episodes", ge=1, le=MAX_TWIN_EPISODES, integer=True)
+
+
+@dataclass(frozen=True)
+class _CampaignOptions:
+    """The options ``experiment rq2`` and ``sweep`` share, as given (None: the default)."""
+
+    ships: int
+    seed: int
+    steps: int | None
+    mitigation: list[str] | None
+    perturb: list[str] | None
+    prop: list[str] | None
+    forgetting: float | None
+    max_sinks: int | None
+    arms: str | None
+    selection: str | None
+    half_life: float | None
+    rank: str | None
+    twin_episodes: int | None
 
 
 def _campaign_spec(
-    deployment: Path,
-    designs: str,
-    out: Path,
-    *,
-    ships: int,
-    seed: int,
-    steps: int | None,
-    mitigation: list[str] | None,
-    perturb: list[str] | None,
-    prop: list[str] | None,
-    forgetting: float | None,
-    max_sinks: int | None,
-    quiet: bool,
-    arms: str | None = None,
-    selection: str | None = None,
-    half_life: float | None = None,
-    rank: str | None = None,
-    twin_episodes: int | None = None,
+    deployment: Path, designs: str, out: Path, o: _CampaignOptions, quiet: bool
 ) -> Any:
     """The campaign of ``experiment rq2`` and ``sweep`` (auto designs made once in ``out``)."""
     from save_odd.domain.defaults import DESIGNS_FOLDER, REPORT_FILE
@@ -243,21 +238,21 @@ def _campaign_spec(
     from save_odd.domain.registry import read_domain_scenario
     from save_odd.experiments.campaign import ARMS, CampaignSpec
 
-    _check_campaign_options(
-        ships, seed, steps, forgetting, half_life, selection, rank, twin_episodes
-    )
-    chosen = tuple(a.strip() for a in (arms or ",".join(ARMS)).split(",") if a.strip())
+    _check_campaign_options(o)
+    chosen = tuple(a.strip() for a in (o.arms or ",".join(ARMS)).split(",") if a.strip())
     bad = [a for a in chosen if a not in ARMS]
     if bad or not chosen:
-        fail(f"--arms must be a comma-separated subset of {','.join(ARMS)}; got {arms!r}")
+        fail(f"--arms must be a comma-separated subset of {','.join(ARMS)}; got {o.arms!r}")
     dom, sc = read_domain_scenario(deployment)
     mitigations = [dom.default_mitigation]
-    for m in mitigation or []:
+    for m in o.mitigation or []:
         check_mitigation(dom, m, option="--mitigation")
         if m not in mitigations:
             mitigations.append(m)
-    specs = [dom.parse_perturbation(p).spec() for p in perturb or []]
-    config = deploy_config(dom, sc, properties=prop, forgetting=forgetting, max_sinks=max_sinks)
+    specs = [dom.parse_perturbation(p).spec() for p in o.perturb or []]
+    config = deploy_config(
+        dom, sc, properties=o.prop, forgetting=o.forgetting, max_sinks=o.max_sinks
+    )
     if designs == "auto":
         folder = out / DESIGNS_FOLDER
         if not (folder / REPORT_FILE).is_file():
@@ -273,20 +268,52 @@ def _campaign_spec(
     return CampaignSpec(
         scenario=str(deployment.resolve()),
         designs=str(folder.resolve()),
-        ships=ships,
-        seed=seed,
-        steps=steps,
+        ships=o.ships,
+        seed=o.seed,
+        steps=o.steps,
         perturbations=tuple(specs),
         mitigations=tuple(mitigations),
-        properties=tuple(prop or ()),
-        forgetting=forgetting,
-        max_sinks=max_sinks,
+        properties=tuple(o.prop or ()),
+        forgetting=o.forgetting,
+        max_sinks=o.max_sinks,
         arms=tuple(a for a in ARMS if a in chosen),
-        selection=selection,
-        half_life_s=half_life,
-        rank=rank,
-        twin_episodes=twin_episodes,
+        selection=o.selection,
+        half_life_s=o.half_life,
+        rank=o.rank,
+        twin_episodes=o.twin_episodes,
     )
+
+
+def _run_campaign(
+    deployment: Path,
+    designs: str,
+    out: Path,
+    options: _CampaignOptions,
+    *,
+    total: int,
+    workers: int | None,
+    scheduler: str | None,
+    json_out: bool,
+    run: Callable[[Any, Any, Callable[[int, int], None]], Any],
+) -> Any:
+    """Lock ``out``, make the campaign's spec there, and ``run(spec, executor, progress)``.
+
+    The lock is taken before auto designs are made in the folder, so a second campaign on
+    it refuses; the progress bar counts ``total`` replicates.
+    """
+    from save_odd.experiments.campaign import folder_lock
+    from save_odd.experiments.executor import default_workers
+
+    executor = executor_from(workers, scheduler, default=default_workers())
+    with folder_lock(out):
+        spec = _campaign_spec(deployment, designs, out, options, quiet=json_out)
+        with progress_bar(json_out) as progress:
+            task = progress.add_task(f"replicates ({executor.describe()})", total=total)
+            return run(
+                spec,
+                executor,
+                lambda done, total: progress.update(task, completed=done, total=total),
+            )
 
 
 ArmsOpt = Annotated[
@@ -390,43 +417,37 @@ def rq2_command(
     SAVE arm run on the same seeds, so the difference is paired by replicate. A rerun with the
     same --out skips the replicates already written.
     """
-    from save_odd.experiments.campaign import folder_lock
-    from save_odd.experiments.executor import default_workers
     from save_odd.experiments.rq2 import run_rq2
     from save_odd.io.numbers import check_option
 
-    ships = ships_from(ships, seeds, 20)
     check_option(replicates, "--replicates", ge=1, integer=True)
-    executor = executor_from(workers, scheduler, default=default_workers())
-    with folder_lock(out):  # before auto designs are made in it: a second campaign refuses
-        spec = _campaign_spec(
-            deployment,
-            designs,
-            out,
-            ships=ships,
-            seed=seed,
-            steps=steps,
-            mitigation=mitigation,
-            perturb=perturb,
-            prop=prop,
-            forgetting=forgetting,
-            max_sinks=max_sinks,
-            quiet=json_out,
-            arms=arms,
-            selection=selection,
-            half_life=half_life,
-            rank=rank,
-            twin_episodes=twin_episodes,
-        )
-        with progress_bar(json_out) as progress:
-            task = progress.add_task(f"replicates ({executor.describe()})", total=replicates)
-            summary = run_rq2(
-                spec,
-                out,
-                replicates,
-                executor=executor,
-                progress=lambda done, total: progress.update(task, completed=done, total=total),
-            )
+    summary = _run_campaign(
+        deployment,
+        designs,
+        out,
+        _CampaignOptions(
+            ships_from(ships, seeds, 20),
+            seed,
+            steps,
+            mitigation,
+            perturb,
+            prop,
+            forgetting,
+            max_sinks,
+            arms,
+            selection,
+            half_life,
+            rank,
+            twin_episodes,
+        ),
+        total=replicates,
+        workers=workers,
+        scheduler=scheduler,
+        json_out=json_out,
+        run=lambda spec, executor, progress: run_rq2(
+            spec, out, replicates, executor=executor, progress=progress
+        ),
+    )
     if json_out:
         print_json(summary)
         return
@@ -510,14 +531,17 @@ def sweep_command(
         "runs/sweep"
     ),
     json_out: JsonOpt = False,
+    arms: ArmsOpt = None,
+    selection: SelectionOpt = None,
+    half_life: HalfLifeOpt = None,
+    rank: RankOpt = None,
+    twin_episodes: TwinEpisodesOpt = None,
 ) -> None:
     """The RQ2 campaign at each strength of one perturbation: failure rate against drift.
 
     The scenario's own perturbation of that name is replaced by the swept one; the others
     stay. Writes sweep.json and sweep.png (baseline and SAVE with 95 % bands).
     """
-    from save_odd.experiments.campaign import folder_lock
-    from save_odd.experiments.executor import default_workers
     from save_odd.experiments.sweep import check_sweep_start, run_sweep
     from save_odd.io.numbers import check_option
 
@@ -526,36 +550,40 @@ def sweep_command(
     check_option(at, "--at", ge=0)
     grid = _strength_grid(strengths)
     check_sweep_start(deployment, at, steps)  # before any design is made or replicate run
-    executor = executor_from(workers, scheduler, default=default_workers())
-    with folder_lock(out):  # the sweep's root: its auto designs and every strength's folder
-        spec = _campaign_spec(
-            deployment,
-            designs,
+    data = _run_campaign(
+        deployment,
+        designs,
+        out,
+        _CampaignOptions(
+            ships,
+            seed,
+            steps,
+            mitigation,
+            perturb,
+            prop,
+            forgetting,
+            max_sinks,
+            arms,
+            selection,
+            half_life,
+            rank,
+            twin_episodes,
+        ),
+        total=replicates * len(grid),
+        workers=workers,
+        scheduler=scheduler,
+        json_out=json_out,
+        run=lambda spec, executor, progress: run_sweep(
+            spec,
             out,
-            ships=ships,
-            seed=seed,
-            steps=steps,
-            mitigation=mitigation,
-            perturb=perturb,
-            prop=prop,
-            forgetting=forgetting,
-            max_sinks=max_sinks,
-            quiet=json_out,
-        )
-        with progress_bar(json_out) as progress:
-            task = progress.add_task(
-                f"replicates ({executor.describe()})", total=replicates * len(grid)
-            )
-            data = run_sweep(
-                spec,
-                out,
-                name=perturbation,
-                strengths=grid,
-                at_s=at,
-                replicates=replicates,
-                executor=executor,
-                progress=lambda done, total: progress.update(task, completed=done, total=total),
-            )
+            name=perturbation,
+            strengths=grid,
+            at_s=at,
+            replicates=replicates,
+            executor=executor,
+            progress=progress,
+        ),
+    )
     if json_out:
         print_json(data)
         return
@@ -574,11 +602,11 @@ def _print_sweep(
     for col in ("factor", *arms, "SAVE - baseline", "p"):
         tab.add_column(col, overflow="fold")
     for pt in data["points"]:
-        p = pt["p_value"]
+        p, d = pt["p_value"], pt["difference"]  # values null without baseline or SAVE
         tab.add_row(
             f"{pt['strength']:g}",
             *(_interval(pt["arms"][a]["rate"], pt["arms"][a]["ci95"]) for a in arms),
-            _interval(pt["difference"]["value"], pt["difference"]["ci95"]),
+            "-" if d["value"] is None else _interval(d["value"], d["ci95"]),
             "-" if p is None else f"{p:.3g}",
         )
     console.print(tab)
