@@ -21,6 +21,7 @@ from save_odd.domain.defaults import MAX_STEPS
 from save_odd.domain.protocol import Perturbation
 from save_odd.errors import ScenarioError
 from save_odd.io.numbers import SEED, Limits
+from save_odd.io.perturbation import PerturbationRecord, perturbation_problem
 from save_odd.io.yaml_lines import (
     LocatedYaml,
     describe_validation_error,
@@ -75,29 +76,28 @@ class SpecModel(BaseModel):
 class PerturbationSpecBase(SpecModel):
     """A perturbation as written in a scenario file (``name``, ``factor``, ``at_s``).
 
-    A domain's subclass narrows ``name`` to its kinds, sets :attr:`problem` to its rule (the
-    one ``--perturb`` uses too) and makes its runtime object in :meth:`to_perturbation`.
+    A domain's subclass narrows ``name`` to its kinds and sets :attr:`runtime` to its
+    runtime record, whose rule (the one ``--perturb`` uses too) checks the file's entry.
     """
+
+    runtime: ClassVar[type[PerturbationRecord]] = PerturbationRecord
+    """The domain's runtime perturbation (its ``FACTORS`` are the rule)."""
 
     name: str
     factor: float
     at_s: float = 0.0
 
-    @staticmethod
-    def problem(name: str, factor: float, at_s: float) -> str | None:
-        """What is wrong with the perturbation, or None (a domain sets its own rule)."""
-        return None
-
     @model_validator(mode="after")
     def _rules(self) -> Self:
-        problem = type(self).problem(self.name, self.factor, self.at_s)
+        rule = type(self).runtime.FACTORS
+        problem = perturbation_problem(self.name, self.factor, self.at_s, rule)
         if problem is not None:
             raise ValueError(problem)
         return self
 
     def to_perturbation(self) -> Perturbation:
         """The domain's runtime perturbation."""
-        raise NotImplementedError
+        return type(self).runtime(name=self.name, factor=self.factor, at_s=self.at_s)
 
 
 class ScenarioBase(SpecModel):

@@ -14,9 +14,9 @@ from save_odd.domain.scenario import SpecModel as _Model
 from save_odd.driving.perturbations import (
     DrivingPerturbation,
     PerturbationKind,
-    perturbation_problem,
 )
 from save_odd.io.numbers import Limits
+from save_odd.io.perturbation import PerturbationRecord
 
 __all__ = [
     "MAX_STEPS",
@@ -82,14 +82,7 @@ class PerturbationSpec(PerturbationSpecBase):
 
     name: PerturbationKind
 
-    @staticmethod
-    def problem(name: str, factor: float, at_s: float) -> str | None:
-        """The driving rule (``perturbation_problem``, also that of ``--perturb``)."""
-        return perturbation_problem(name, factor, at_s)
-
-    def to_perturbation(self) -> DrivingPerturbation:
-        """The runtime perturbation."""
-        return DrivingPerturbation(name=self.name, factor=self.factor, at_s=self.at_s)
+    runtime: ClassVar[type[PerturbationRecord]] = DrivingPerturbation
 
 
 class DrivingScenario(ScenarioBase):

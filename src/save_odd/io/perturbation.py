@@ -4,11 +4,13 @@ from __future__ import annotations
 
 import re
 from collections.abc import Mapping
+from dataclasses import dataclass
+from typing import ClassVar
 
 from save_odd.errors import ScenarioError
 from save_odd.io.numbers import Limits
 
-__all__ = ["perturbation_problem", "read_perturbation_text"]
+__all__ = ["PerturbationRecord", "perturbation_problem", "read_perturbation_text"]
 
 _SPEC = re.compile(r"^\s*([a-z]+)\s*:\s*([0-9.eE+-]+)\s*@\s*([0-9.eE+-]+)\s*s?\s*$")
 _TIME = Limits(ge=0)
@@ -64,3 +66,28 @@ def read_perturbation_text(
     if problem is not None:
         raise ScenarioError(f"perturbation {text!r}: {problem}")
     return name, f, t
+
+
+@dataclass(frozen=True)
+class PerturbationRecord:
+    """One perturbation: what changes, by how much, and from which simulated time.
+
+    A domain subclasses it (a frozen dataclass that narrows ``name`` to its kinds) and sets
+    :attr:`FACTORS` to its rule, which every instance is checked against when it is made.
+    """
+
+    FACTORS: ClassVar[Mapping[str, Limits]] = {}
+    """Every known name's rule for its factor (the domain's)."""
+
+    name: str
+    factor: float
+    at_s: float = 0.0
+
+    def __post_init__(self) -> None:
+        problem = perturbation_problem(self.name, self.factor, self.at_s, self.FACTORS)
+        if problem is not None:
+            raise ScenarioError(f"perturbation {problem}")
+
+    def spec(self) -> str:
+        """The ``name:factor@time`` form the domain's ``parse_perturbation`` reads back."""
+        return f"{self.name}:{self.factor:g}@{self.at_s:g}"

@@ -4,12 +4,11 @@ from __future__ import annotations
 
 from collections.abc import Mapping
 from dataclasses import dataclass
-from typing import Literal, cast
+from typing import ClassVar, Literal, cast
 
-from save_odd.errors import ScenarioError
 from save_odd.io.numbers import Limits
+from save_odd.io.perturbation import PerturbationRecord, read_perturbation_text
 from save_odd.io.perturbation import perturbation_problem as shared_problem
-from save_odd.io.perturbation import read_perturbation_text
 
 __all__ = [
     "DEFAULT_PERTURBATIONS",
@@ -82,7 +81,7 @@ def perturbation_problem(name: str, factor: float, at_s: float) -> str | None:
 
 
 @dataclass(frozen=True)
-class Perturbation:
+class Perturbation(PerturbationRecord):
     """One perturbation: what changes, by how much, and from which simulated time.
 
     Attributes:
@@ -93,17 +92,8 @@ class Perturbation:
     """
 
     name: PerturbationKind
-    factor: float
-    at_s: float
 
-    def __post_init__(self) -> None:
-        problem = perturbation_problem(self.name, self.factor, self.at_s)
-        if problem is not None:
-            raise ScenarioError(f"perturbation {problem}")
-
-    def spec(self) -> str:
-        """The ``name:factor@time`` form that :func:`parse_perturbation` reads back."""
-        return f"{self.name}:{self.factor:g}@{self.at_s:g}"
+    FACTORS: ClassVar[Mapping[str, Limits]] = _FACTOR
 
 
 def parse_perturbation(text: str) -> Perturbation:

@@ -18,10 +18,10 @@ from save_odd.domain.scenario import (
 )
 from save_odd.domain.scenario import SpecModel as _Model
 from save_odd.io.numbers import Limits
+from save_odd.io.perturbation import PerturbationRecord
 from save_odd.maritime.perturbations import (
     Perturbation,
     PerturbationKind,
-    perturbation_problem,
 )
 
 __all__ = [
@@ -109,14 +109,7 @@ class PerturbationSpec(PerturbationSpecBase):
 
     name: PerturbationKind
 
-    @staticmethod
-    def problem(name: str, factor: float, at_s: float) -> str | None:
-        """The maritime rule (``perturbation_problem``, also that of ``--perturb``)."""
-        return perturbation_problem(name, factor, at_s)
-
-    def to_perturbation(self) -> Perturbation:
-        """The runtime :class:`~save_odd.maritime.perturbations.Perturbation`."""
-        return Perturbation(name=self.name, factor=self.factor, at_s=self.at_s)
+    runtime: ClassVar[type[PerturbationRecord]] = Perturbation
 
 
 class Scenario(ScenarioBase):
@@ -146,7 +139,7 @@ class Scenario(ScenarioBase):
 
     def perturbation_list(self) -> list[Perturbation]:  # type: ignore[override]
         """The perturbations of the file, as runtime objects."""
-        return [p.to_perturbation() for p in self.perturbations]
+        return [Perturbation(p.name, p.factor, p.at_s) for p in self.perturbations]
 
 
 def load_scenario_string(text: str, *, source: str = "<string>") -> Scenario:
