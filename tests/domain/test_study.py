@@ -14,7 +14,7 @@ from save_odd.domain.study import (
     output_folder,
     write_report,
 )
-from save_odd.errors import ScenarioError
+from save_odd.errors import OutputError
 
 
 def _outcome(index: int, params: dict[str, float | bool]) -> DesignOutcome:
@@ -62,5 +62,5 @@ def test_format_param(value: float | bool, text: str) -> None:
 def test_design_seed_and_folder(tmp_path: Path) -> None:
     assert [design_seed(4, i) for i in range(3)] == [1004, 2004, 3004]
     (tmp_path / "file").write_text("")
-    with pytest.raises(ScenarioError, match="cannot create output folder"):
+    with pytest.raises(OutputError, match="cannot create output folder"):
         output_folder(tmp_path / "file" / "sub")

@@ -32,6 +32,7 @@ from save_odd.domain.protocol import (
     Perturbation,
 )
 from save_odd.errors import ScenarioError
+from save_odd.io.atomic import make_folder
 from save_odd.io.json_input import read_json_file
 from save_odd.odd import ODD
 from save_odd.runtime import (
@@ -657,11 +658,7 @@ def step_observations(
 
 def run_folder(out_dir: str | Path) -> Path:
     """The run folder, created, without the knowledge bases of an earlier run."""
-    out = Path(out_dir)
-    try:
-        out.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise ScenarioError(f"{out}: cannot create run folder ({exc.strerror})") from None
+    out = make_folder(out_dir, what="run folder")
     for stale in ("knowledge.sqlite", "baseline.sqlite"):
         for suffix in ("", "-wal", "-shm"):
             (out / (stale + suffix)).unlink(missing_ok=True)

@@ -17,7 +17,7 @@ from save_odd.domain.defaults import (
     resolve_properties,
 )
 from save_odd.domain.protocol import Design, Domain, DomainScenario, Perturbation
-from save_odd.errors import ScenarioError
+from save_odd.io.atomic import make_folder
 
 if TYPE_CHECKING:
     import pandas as pd
@@ -380,12 +380,7 @@ def run_designs(
 
 def output_folder(out_dir: str | Path) -> Path:
     """The study's output folder, created (one line naming it when that fails)."""
-    out = Path(out_dir)
-    try:
-        out.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise ScenarioError(f"{out}: cannot create output folder ({exc.strerror})") from None
-    return out
+    return make_folder(out_dir, what="output folder")
 
 
 def finish_report(

@@ -13,7 +13,7 @@ from pathlib import Path
 
 from save_odd.errors import OutputError, SaveOddError
 
-__all__ = ["OutputSet", "atomic_outputs"]
+__all__ = ["OutputSet", "atomic_outputs", "make_folder"]
 
 _WRITE_ERRNOS = frozenset({errno.ENOSPC, errno.EDQUOT, errno.EFBIG, errno.EIO, errno.EROFS})
 
@@ -94,10 +94,7 @@ class OutputSet:
             raise OutputError(f"{path}: {path.parent} is not a folder")
         if not parents:
             raise OutputError(f"{path}: folder {path.parent} does not exist")
-        try:
-            parent.mkdir(parents=True, exist_ok=True)
-        except OSError as exc:
-            raise OutputError(f"{path}: cannot create folder ({exc.strerror or exc})") from None
+        make_folder(parent, name=path)
 
     def name_targets(self, text: str) -> str:
         """``text`` with every staging path replaced by its target (for error messages)."""
@@ -213,3 +210,20 @@ def atomic_outputs() -> Iterator[OutputSet]:
     except BaseException:
         outputs.discard()
         raise
+
+
+def make_folder(
+    folder: str | Path, *, what: str = "folder", name: str | Path | None = None
+) -> Path:
+    """``folder`` and its parents, created if missing; one line naming it when that fails.
+
+    Raises:
+        OutputError: ``NAME: cannot create WHAT (reason)``, ``NAME`` the folder unless given.
+    """
+    out = Path(folder)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        shown = out if name is None else name
+        raise OutputError(f"{shown}: cannot create {what} ({exc.strerror or exc})") from None
+    return out
