@@ -31,7 +31,7 @@ __all__ = [
     "EngineName",
     "PropertyLike",
     "check",
-    "grade",
+    "graded",
     "native_state_values",
     "normalise_properties",
     "path_masks",
@@ -324,21 +324,39 @@ def native_state_values(
     return out
 
 
-def grade(
-    values: NDArray[np.float64], properties: Sequence[Property], aggregation: Aggregation
-) -> tuple[NDArray[np.float64], NDArray[np.bool_], NDArray[np.float64]]:
-    """``(degrees, violated, criticality)`` of (situations, properties) values.
+def graded(
+    scg: CheckableModel,
+    values: NDArray[np.float64],
+    properties: Sequence[Property],
+    aggregation: Aggregation,
+) -> dict[str, Any]:
+    """The fields a check result and a robust one share, from (situations, properties) values.
+
+    ``values`` are graded against the properties' bounds (``degrees``, ``violated``,
+    ``criticality``); the situations and their names come from ``scg`` (a grid model's names
+    stay lazy: no N strings).
 
     Example:
-        >>> d, v, c = grade(np.array([[0.3], [0.1]]), normalise_properties('P<0.2 [ X "f" ]'),
-        ...                 "max")
-        >>> v[:, 0].tolist(), np.round(c, 12).tolist()
+        >>> from save_odd.scg.synthetic import random_scg
+        >>> g = graded(random_scg(0, 2), np.array([[0.3], [0.1]]),
+        ...            normalise_properties('P<0.2 [ X "f1" ]'), "max")
+        >>> g["violated"][:, 0].tolist(), np.round(g["criticality"], 12).tolist()
         ([True, False], [0.1, 0.0])
     """
     ops = [p.op for p in properties]
     levels = [p.bound for p in properties]
     degrees, violated = violation_degrees(values, ops, levels)
-    return degrees, violated, aggregate(degrees, aggregation, ops=ops, bounds=levels)
+    names = frozen(getattr(scg, "names", ()) or ())
+    return {
+        "properties": properties,
+        "situations": frozen(scg.situations),
+        "values": values,
+        "violated": violated,
+        "degrees": degrees,
+        "criticality": aggregate(degrees, aggregation, ops=ops, bounds=levels),
+        "aggregation": aggregation,
+        "names": names if len(names) == len(scg.situations) else (),
+    }
 
 
 def check(
@@ -423,18 +441,9 @@ def result_from_values(
     """
     k = len(scg.situations)
     values = np.ascontiguousarray(state_values[:k])
-    degrees, violated, criticality = grade(values, properties, aggregation)
-    names = frozen(getattr(scg, "names", ()) or ())  # a grid model's stay lazy: no N strings
     return CheckResult(
-        properties=properties,
-        situations=frozen(scg.situations),
-        values=values,
-        violated=violated,
-        degrees=degrees,
-        criticality=criticality,
+        **graded(scg, values, properties, aggregation),
         state_values=state_values,
         method=CheckMethod(engine=engine),
         seconds=seconds,
-        aggregation=aggregation,
-        names=names if len(names) == k else (),
     )

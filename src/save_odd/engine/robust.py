@@ -18,7 +18,7 @@ from save_odd.engine.check import (
     CheckResult,
     PropertyLike,
     check,
-    grade,
+    graded,
     native_state_values,
     normalise_properties,
 )
@@ -39,7 +39,6 @@ from save_odd.lazy import issparse, lazy_module
 from save_odd.pctl.ast import BoundOp, Next, Property
 from save_odd.pctl.evaluate import state_mask, until_masks
 from save_odd.scg.intervals import IntervalBound, Simultaneity, SparseBound, bounds_of_matrix
-from save_odd.scg.states import frozen
 
 if TYPE_CHECKING:
     import scipy.sparse as sp
@@ -532,20 +531,11 @@ def _robust_result(
     lower_bounded = np.array([p.op in (">", ">=") for p in props], dtype=bool)
     worst = np.ascontiguousarray(np.where(lower_bounded, low, high))
     best = np.ascontiguousarray(np.where(lower_bounded, high, low))
-    degrees, violated, criticality = grade(worst, props, aggregation)
-    names = frozen(getattr(scg, "names", ()) or ())
     return RobustResult(
-        properties=props,
-        situations=frozen(scg.situations),
-        values=worst,
-        violated=violated,
-        degrees=degrees,
-        criticality=criticality,
+        **graded(scg, worst, props, aggregation),
         state_values=np.where(lower_bounded, state_lower, state_upper),
         method=method,
         seconds=seconds,
-        aggregation=aggregation,
-        names=names if len(names) == k else (),
         lower=np.ascontiguousarray(low),
         upper=np.ascontiguousarray(high),
         best=best,
