@@ -18,6 +18,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from save_odd.engine.budget import step_allowance, steps_refused
+from save_odd.engine.interval_step import FEASIBILITY_TOLERANCE, check_row_sums
 from save_odd.errors import LimitError, ModelError, NotStochasticError, OptionError
 from save_odd.lazy import lazy_module
 from save_odd.scg.intervals import SparseBound
@@ -38,7 +39,6 @@ __all__ = [
 
 Resolution: TypeAlias = Literal["max", "min"]
 
-_FEASIBILITY_TOLERANCE = 1e-9  # as save_odd.engine.interval_step.FEASIBILITY_TOLERANCE
 _VI_TOLERANCE = 1e-10
 _VI_MAX_ITERATIONS = 1_000_000
 _FIXED_POINT_TOLERANCE = 1e-12
@@ -129,15 +129,7 @@ class SparseIntervals:
             i = int(np.flatnonzero((rest_width < 0) & (lower.n_rest > 0))[0])
             raise NotStochasticError(f"lower bound above upper bound in row {i}")
         low_sum, high_sum = lower.row_sums(), upper.row_sums()
-        bad = np.flatnonzero(
-            (low_sum > 1.0 + _FEASIBILITY_TOLERANCE) | (high_sum < 1.0 - _FEASIBILITY_TOLERANCE)
-        )
-        if bad.size:
-            i = int(bad[0])
-            raise NotStochasticError(
-                f"row {i} admits no distribution: lower bounds sum to {low_sum[i]:.6g}, "
-                f"upper bounds to {high_sum[i]:.6g}"
-            )
+        check_row_sums(low_sum, high_sum)
         return cls(
             lower=lower,
             upper=upper,
@@ -384,7 +376,7 @@ def _min_zero(
     inside = zero | transient
     while True:
         forced_out = (bounds.lower @ (~inside).astype(np.float64)) > 0.0
-        room = bounds.upper @ inside.astype(np.float64) >= 1.0 - _FEASIBILITY_TOLERANCE
+        room = bounds.upper @ inside.astype(np.float64) >= 1.0 - FEASIBILITY_TOLERANCE
         keep = zero | (transient & ~forced_out & room)
         if np.array_equal(keep, inside):
             return inside

@@ -15,7 +15,7 @@ from numpy.typing import NDArray
 from save_odd.engine.budget import step_allowance, steps_refused
 from save_odd.engine.graph import backward_reachable, transition_graph
 from save_odd.engine.native import unbounded_until
-from save_odd.errors import LimitError, OptionError
+from save_odd.errors import LimitError, NotStochasticError, OptionError
 
 __all__ = [
     "FEASIBILITY_TOLERANCE",
@@ -23,6 +23,7 @@ __all__ = [
     "Resolution",
     "RobustStepper",
     "TransposedBounds",
+    "check_row_sums",
     "resolve",
     "robust_step",
     "robust_until",
@@ -34,6 +35,25 @@ Resolution: TypeAlias = Literal["max", "min"]
 
 FEASIBILITY_TOLERANCE = 1e-9
 """Rows must satisfy ``sum(lower) <= 1 + tol`` and ``sum(upper) >= 1 - tol``."""
+
+
+def check_row_sums(low_sum: NDArray[np.float64], high_sum: NDArray[np.float64]) -> None:
+    """Refuse interval bounds under which some row admits no distribution.
+
+    Raises:
+        NotStochasticError: The first row whose lower bounds sum above 1 or whose upper
+            bounds sum below 1 (beyond :data:`FEASIBILITY_TOLERANCE`), with both sums.
+    """
+    bad = np.flatnonzero(
+        (low_sum > 1.0 + FEASIBILITY_TOLERANCE) | (high_sum < 1.0 - FEASIBILITY_TOLERANCE)
+    )
+    if bad.size:
+        i = int(bad[0])
+        raise NotStochasticError(
+            f"row {i} admits no distribution: lower bounds sum to {low_sum[i]:.6g}, "
+            f"upper bounds to {high_sum[i]:.6g}"
+        )
+
 
 _VI_TOLERANCE = 1e-10
 _VI_MAX_ITERATIONS = 1_000_000

@@ -28,6 +28,7 @@ from save_odd.engine.interval_step import (
     FEASIBILITY_TOLERANCE,
     Resolution,
     TransposedBounds,
+    check_row_sums,
     resolve,
     robust_step,
     robust_until,
@@ -128,15 +129,7 @@ def interval_matrices(
         i, j = np.argwhere(lo > hi)[0]
         raise NotStochasticError(f"lower bound above upper bound at ({int(i)}, {int(j)})")
     low_sum, high_sum = lo.sum(axis=1), hi.sum(axis=1)
-    bad = np.flatnonzero(
-        (low_sum > 1.0 + FEASIBILITY_TOLERANCE) | (high_sum < 1.0 - FEASIBILITY_TOLERANCE)
-    )
-    if bad.size:
-        i = int(bad[0])
-        raise NotStochasticError(
-            f"row {i} admits no distribution: lower bounds sum to {low_sum[i]:.6g}, "
-            f"upper bounds to {high_sum[i]:.6g}"
-        )
+    check_row_sums(low_sum, high_sum)
     return lo, hi
 
 
