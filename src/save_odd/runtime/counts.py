@@ -15,10 +15,25 @@ if TYPE_CHECKING:
 else:
     sp = lazy_module("scipy.sparse")
 
-__all__ = ["OnlineCounts", "SavedRow"]
+__all__ = ["OnlineCounts", "SavedRow", "counted_row"]
 
 SavedRow: TypeAlias = tuple[int, Any]
 """A row as it was before a transition: its index and what :meth:`OnlineCounts.restore` takes."""
+
+
+def counted_row(
+    cols: npt.NDArray[np.int64], vals: npt.NDArray[np.float64], j: int, forgetting: float
+) -> tuple[npt.NDArray[np.int64], npt.NDArray[np.float64]]:
+    """One sparse row (sorted columns) after a transition to ``j``: times ``forgetting``, +1.
+
+    New arrays; the inputs are left as they were (a restore or a replay may still hold them).
+    """
+    vals = vals * forgetting
+    k = int(np.searchsorted(cols, j))
+    if k < cols.size and cols[k] == j:
+        vals[k] += 1.0
+        return cols, vals
+    return np.insert(cols, k, j), np.insert(vals, k, 1.0)
 
 
 class OnlineCounts:
@@ -65,13 +80,7 @@ class OnlineCounts:
             return (i, saved)
         cols, vals = self._row(i)
         saved_row = (cols, vals) if i in self._rows else None
-        vals = vals * forgetting
-        k = int(np.searchsorted(cols, j))
-        if k < cols.size and cols[k] == j:
-            vals[k] += 1.0
-        else:
-            cols, vals = np.insert(cols, k, j), np.insert(vals, k, 1.0)
-        self._rows[i] = (cols, vals)
+        self._rows[i] = counted_row(cols, vals, j, forgetting)
         self._merged = None
         return (i, saved_row)
 

@@ -18,6 +18,7 @@ import numpy.typing as npt
 from save_odd.errors import KnowledgeError, SaveOddError
 from save_odd.lazy import issparse, lazy_module
 from save_odd.runtime.config import RuntimeConfig
+from save_odd.runtime.counts import counted_row
 from save_odd.runtime.events import MonitorEvent
 from save_odd.scg.model import storage_layout
 
@@ -728,13 +729,7 @@ def _replay_sparse(
         else:
             lo, hi = int(indptr[i]), int(indptr[i + 1])
             cols, vals = indices[lo:hi].astype(np.int64), data[lo:hi].astype(np.float64)
-        vals = vals * lam
-        k = int(np.searchsorted(cols, j))
-        if k < cols.size and cols[k] == j:
-            vals[k] += 1.0
-        else:
-            cols, vals = np.insert(cols, k, j), np.insert(vals, k, 1.0)
-        rows[i] = (cols, vals)
+        rows[i] = counted_row(cols, vals, j, lam)
     n = counts.shape[0]
     touched = np.fromiter(rows, dtype=np.int64, count=len(rows))
     row_of = np.repeat(np.arange(n, dtype=np.int64), np.diff(indptr))
