@@ -100,8 +100,6 @@ def ais(
 ) -> None:
     """Turn AIS position reports into traces of ODD situations and close-quarters failures."""
     from save_odd.io.atomic import atomic_outputs
-    from save_odd.maritime.ais.pipeline import ais_to_traces, read_many
-    from save_odd.maritime.ais.situations import SituationConfig
     from save_odd.odd import ODD
 
     _check_pipeline_options(fmt, step, range_nm, max_gap)
@@ -116,14 +114,7 @@ def ais(
         steps_to = None if steps_out is None else outputs.file(steps_out, parents=True)
         with progress_bar(json_out) as progress:
             task = progress.add_task(f"reading {len(inputs)} file(s)", total=len(inputs))
-            raw = read_many(inputs, chosen, progress=lambda p: progress.advance(task))
-            progress.update(task, description=f"{len(raw.frame):,} reports -> traces")
-            result = ais_to_traces(
-                raw,
-                step_s=step,
-                max_gap_s=max_gap,
-                config=SituationConfig(perception_range_m=range_nm * NM),
-            )
+            _, result = _ais_traces(inputs, chosen, (step, max_gap, range_nm), progress, task)
         write_table(result.traces, traces_to)
         if steps_to is not None:
             write_table(result.steps, steps_to)
@@ -295,8 +286,6 @@ def calibrate(
         scenario_yaml,
     )
     from save_odd.maritime.ais.occupancy import occupancy
-    from save_odd.maritime.ais.pipeline import ais_to_traces
-    from save_odd.maritime.ais.situations import SituationConfig
     from save_odd.maritime.scenario import read_scenario
     from save_odd.odd import ODD
 
@@ -307,14 +296,9 @@ def calibrate(
     base = default_base() if scenario_file is None else read_scenario(scenario_file)
     with progress_bar(json_out) as progress:
         task = progress.add_task(f"reading {len(inputs)} file(s)", total=len(inputs))
-        raw = _reports_in(inputs, None if fmt == "auto" else fmt, box, area, progress, task)
-        progress.update(task, description=f"{len(raw.frame):,} reports -> traces")
-        result = ais_to_traces(
-            raw,
-            step_s=step,
-            max_gap_s=max_gap,
-            config=SituationConfig(perception_range_m=range_nm * NM),
-        )
+        chosen = None if fmt == "auto" else fmt
+        sampling = (step, max_gap, range_nm)
+        raw, result = _ais_traces(inputs, chosen, sampling, progress, task, box=box, area=area)
         fit, held = split_by_vessel(result.traces, holdout, seed=seed)
         if not len(fit):
             raise AisError(f"{inputs[0]}: no moving own ship in the reports to calibrate from")
@@ -371,26 +355,35 @@ def _check_pipeline_options(fmt: str, step: float, range_nm: float, max_gap: flo
     check_option(max_gap, "--max-gap", gt=0)
 
 
-def _reports_in(
+def _ais_traces(
     inputs: list[Path],
     fmt: Any,
-    box: tuple[float, float, float, float] | None,
-    area: str | None,
+    sampling: tuple[float, float, float],
     progress: Any,
     task: Any,
-) -> Any:
-    """The AIS reports of ``inputs``, only those inside ``box`` when one is given."""
-    from save_odd.maritime.ais.pipeline import read_many
+    *,
+    box: tuple[float, float, float, float] | None = None,
+    area: str | None = None,
+) -> tuple[Any, Any]:
+    """``(reports, traces)`` of ``inputs`` (only reports inside ``box`` when one is given).
+
+    ``sampling`` is ``(step_s, max_gap_s, range_nm)``; the progress task advances per file.
+    """
+    from save_odd.maritime.ais.pipeline import ais_to_traces, read_many
     from save_odd.maritime.ais.readers import RawReports
+    from save_odd.maritime.ais.situations import SituationConfig
 
     raw = read_many(inputs, fmt, progress=lambda p: progress.advance(task))
-    if box is None:
-        return raw
-    f = raw.frame
-    inside = f["lat"].between(box[0], box[1]) & f["lon"].between(box[2], box[3])
-    if not inside.any():
-        raise AisError(f"--area {area}: none of the {len(f):,} AIS reports lies inside it")
-    return RawReports(f.loc[inside].reset_index(drop=True), raw.undecodable, raw.skipped)
+    if box is not None:
+        f = raw.frame
+        inside = f["lat"].between(box[0], box[1]) & f["lon"].between(box[2], box[3])
+        if not inside.any():
+            raise AisError(f"--area {area}: none of the {len(f):,} AIS reports lies inside it")
+        raw = RawReports(f.loc[inside].reset_index(drop=True), raw.undecodable, raw.skipped)
+    progress.update(task, description=f"{len(raw.frame):,} reports -> traces")
+    step, max_gap, range_nm = sampling
+    config = SituationConfig(perception_range_m=range_nm * NM)
+    return raw, ais_to_traces(raw, step_s=step, max_gap_s=max_gap, config=config)
 
 
 def _calibration_header(raw: Any, inputs: list[Path], cal: Any) -> str:
