@@ -212,23 +212,9 @@ def read_marinecadastre(path: str | Path, data: bytes | None = None) -> RawRepor
     cols = [*sorted(_MARINECADASTRE), *(c for c in ("Heading", "VesselType") if c in fields)]
     df = _read_csv(p, data, cols, text=["BaseDateTime"])
     time = pd.to_datetime(df["BaseDateTime"], format="ISO8601", errors="coerce", utc=True)
-    nan = np.full(len(df), np.nan)
-    return RawReports(
-        _frame(
-            {
-                "mmsi": _mmsi(df["MMSI"]),
-                "time": time,
-                "lat": _num(df["LAT"]),
-                "lon": _num(df["LON"]),
-                "sog": _num(df["SOG"]),
-                "cog": _num(df["COG"]),
-                "heading": _num(df["Heading"]) if "Heading" in df else nan,
-                "ship_type": _num(df["VesselType"]) if "VesselType" in df else nan,
-            },
-            p,
-            np.arange(2, len(df) + 2),
-        )
-    )
+    ship_type = _num(df["VesselType"]) if "VesselType" in df else np.full(len(df), np.nan)
+    columns = {"mmsi": "MMSI", "lat": "LAT", "lon": "LON", "sog": "SOG", "cog": "COG"}
+    return _vendor_reports(df, p, np.arange(2, len(df) + 2), time, ship_type, columns)
 
 
 def read_dma(path: str | Path, data: bytes | None = None) -> RawReports:
@@ -269,20 +255,37 @@ def read_dma(path: str | Path, data: bytes | None = None) -> RawReports:
         if "Ship type" in df
         else np.full(len(df), np.nan)
     )
+    columns = {"mmsi": "MMSI", "lat": "Latitude", "lon": "Longitude", "sog": "SOG", "cog": "COG"}
+    return _vendor_reports(df, p, rows, time, ship_type, columns, skipped=skipped)
+
+
+def _vendor_reports(
+    df: pd.DataFrame,
+    path: Path,
+    rows: Any,
+    time: Any,
+    ship_type: Any,
+    columns: dict[str, str],
+    *,
+    skipped: int = 0,
+) -> RawReports:
+    """The canonical reports of a vendor CSV, one row of ``df`` each.
+
+    ``columns`` maps mmsi, lat, lon, sog and cog to the vendor's column names; ``Heading``,
+    where the file has it, is the heading (else NaN).
+    """
     heading = _num(df["Heading"]) if "Heading" in df else np.full(len(df), np.nan)
+    values = {name: _num(df[columns[name]]) for name in ("lat", "lon", "sog", "cog")}
     return RawReports(
         _frame(
             {
-                "mmsi": _mmsi(df["MMSI"]),
+                "mmsi": _mmsi(df[columns["mmsi"]]),
                 "time": time,
-                "lat": _num(df["Latitude"]),
-                "lon": _num(df["Longitude"]),
-                "sog": _num(df["SOG"]),
-                "cog": _num(df["COG"]),
+                **values,
                 "heading": heading,
                 "ship_type": ship_type,
             },
-            p,
+            path,
             rows,
         ),
         skipped=skipped,
