@@ -17,6 +17,7 @@ else:
     sp = lazy_module("scipy.sparse")
 
 __all__ = [
+    "check_csr_pointers",
     "check_keys",
     "csr_from_parts",
     "float_array",
@@ -124,6 +125,30 @@ def float_array(
     return out
 
 
+def check_csr_pointers(
+    indptr: npt.NDArray[Any], entries: int, data_size: int, where: str, error: type[SaveOddError]
+) -> None:
+    """Refuse a CSR ``indptr`` that is not the row pointer of ``entries`` entries.
+
+    It must start at 0, never decrease and end at ``entries`` (the size of ``indices``,
+    which must equal ``data_size``); the error is one line naming the field.
+    """
+    if indptr[0] != 0:
+        raise error(f"{where}.indptr[0]: must be 0, got {int(indptr[0])}")
+    drops = np.flatnonzero(np.diff(indptr) < 0)
+    if drops.size:
+        i = int(drops[0]) + 1
+        raise error(f"{where}.indptr[{i}]: {int(indptr[i])} is less than the entry before it")
+    if entries != data_size:
+        raise error(f"{where}: indices has {entries} entries but data has {data_size}")
+    if int(indptr[-1]) != entries:
+        last = indptr.size - 1
+        raise error(
+            f"{where}.indptr[{last}]: must equal the number of entries {entries}, "
+            f"got {int(indptr[-1])}"
+        )
+
+
 def csr_from_parts(
     value: Any,
     n: int,
@@ -146,19 +171,7 @@ def csr_from_parts(
         raise error(f"{where}.data: expected a flat list of numbers")
     if indptr.size != n + 1:
         raise error(f"{where}.indptr: has {indptr.size} entries, expected {n + 1} (states + 1)")
-    if indptr[0] != 0:
-        raise error(f"{where}.indptr[0]: must be 0, got {int(indptr[0])}")
-    drops = np.flatnonzero(np.diff(indptr) < 0)
-    if drops.size:
-        i = int(drops[0]) + 1
-        raise error(f"{where}.indptr[{i}]: {int(indptr[i])} is less than the entry before it")
-    if indices.size != data.size:
-        raise error(f"{where}: indices has {indices.size} entries but data has {data.size}")
-    if int(indptr[-1]) != indices.size:
-        raise error(
-            f"{where}.indptr[{n}]: must equal the number of entries {indices.size}, "
-            f"got {int(indptr[-1])}"
-        )
+    check_csr_pointers(indptr, indices.size, data.size, where, error)
     out_of_range = np.flatnonzero((indices < 0) | (indices >= n))
     if out_of_range.size:
         k = int(out_of_range[0])

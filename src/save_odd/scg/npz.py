@@ -18,7 +18,7 @@ import numpy.typing as npt
 
 from save_odd.errors import SaveOddError, ScgFormatError
 from save_odd.io.bounded import DATA_LIMIT, regular_file
-from save_odd.io.fields import check_keys, name_list
+from save_odd.io.fields import check_csr_pointers, check_keys, name_list
 from save_odd.lazy import issparse, lazy_module
 from save_odd.odd import ODD
 from save_odd.scg.header import (
@@ -187,19 +187,7 @@ def checked_csr(
     small = indptr.dtype == np.int32 and indices.dtype == np.int32  # as written: no copies
     index = np.dtype(np.int32) if small else np.dtype(np.int64)
     ptr: npt.NDArray[np.signedinteger[Any]] = np.asarray(indptr, dtype=index)
-    if ptr[0] != 0:
-        raise error(f"{where}.indptr[0]: must be 0, got {int(ptr[0])}")
-    drops = np.flatnonzero(np.diff(ptr) < 0)
-    if drops.size:
-        i = int(drops[0]) + 1
-        raise error(f"{where}.indptr[{i}]: {int(ptr[i])} is less than the entry before it")
-    if indices.size != data.size:
-        raise error(f"{where}: indices has {indices.size} entries but data has {data.size}")
-    if int(ptr[-1]) != indices.size:
-        raise error(
-            f"{where}.indptr[{rows}]: must equal the number of entries {indices.size}, "
-            f"got {int(ptr[-1])}"
-        )
+    check_csr_pointers(ptr, indices.size, data.size, where, error)
     cols_i: npt.NDArray[np.signedinteger[Any]] = np.asarray(indices, dtype=index)
     out_of_range = np.flatnonzero((cols_i < 0) | (cols_i >= cols))
     if out_of_range.size:
