@@ -200,15 +200,11 @@ def print_explanation(explanation: Explanation, transitions: int) -> None:
 def explain_command(
     scg_file: Annotated[Path, typer.Argument(help="SCG: our JSON or the authors' CSV.")],
     situation: Annotated[str, typer.Option("--situation", help="The situation to explain.")],
-    prop: Annotated[
-        list[str] | None, typer.Option("-p", "--property", help="The PCTL property.")
-    ] = None,
+    prop: PropOpt = None,
     props_file: Annotated[
         Path | None, typer.Option("--props", help="Properties file (one property).")
     ] = None,
-    bounds_file: Annotated[
-        Path | None, typer.Option("--bounds", help="Bounds file, one '<0.99' per line.")
-    ] = None,
+    bounds_file: BoundsFileOpt = None,
     paths: Annotated[int, typer.Option(help="Most probable paths listed.")] = 5,
     transitions: Annotated[int, typer.Option(help="Helpful transitions listed.")] = 10,
     json_out: Annotated[bool, typer.Option("--json", help="Machine-readable output.")] = False,

@@ -17,6 +17,9 @@ from save_odd.cli.app import (
     styled,
 )
 from save_odd.cli.common import (
+    BoundsFileOpt,
+    PropOpt,
+    PropsFileOpt,
     gather_properties,
     print_ranking,
 )
@@ -55,15 +58,9 @@ def _print_result(result: CheckResult, scg_file: Path, top: int) -> None:
 
 def check_command(
     scg_file: Annotated[Path, typer.Argument(help="SCG: our JSON or the authors' CSV.")],
-    prop: Annotated[
-        list[str] | None, typer.Option("-p", "--property", help="A PCTL property (repeatable).")
-    ] = None,
-    props_file: Annotated[
-        Path | None, typer.Option("--props", help="Properties file, one per line.")
-    ] = None,
-    bounds_file: Annotated[
-        Path | None, typer.Option("--bounds", help="Bounds file, one '<0.99' per line.")
-    ] = None,
+    prop: PropOpt = None,
+    props_file: PropsFileOpt = None,
+    bounds_file: BoundsFileOpt = None,
     engine: Annotated[str, typer.Option(help="native or storm (--robust: native).")] = "native",
     aggregation: Annotated[str, typer.Option(help="max, sum or normalised.")] = "max",
     top: Annotated[int, typer.Option(help="Critical situations listed.")] = 20,
@@ -114,15 +111,11 @@ def export_command(
     props_out: Annotated[
         Path | None, typer.Option("--props", help="Write the properties here.")
     ] = None,
-    prop: Annotated[
-        list[str] | None, typer.Option("-p", "--property", help="A PCTL property (repeatable).")
-    ] = None,
+    prop: PropOpt = None,
     props_file: Annotated[
         Path | None, typer.Option("--properties", help="Properties to export, one per line.")
     ] = None,
-    bounds_file: Annotated[
-        Path | None, typer.Option("--bounds", help="Bounds file, one '<0.99' per line.")
-    ] = None,
+    bounds_file: BoundsFileOpt = None,
     initial: Annotated[
         str | None,
         typer.Option(help="One initial situation id for PRISM (default: every situation)."),

@@ -66,14 +66,18 @@ SeedsAliasOpt = Annotated[
 """The old spelling of :data:`ShipsOpt`, kept for one release (see :func:`ships_from`)."""
 
 
-PropOpt = Annotated[list[str] | None, typer.Option("-p", "--property", help="A PCTL property.")]
+PropOpt = Annotated[
+    list[str] | None, typer.Option("-p", "--property", help="A PCTL property (repeatable).")
+]
 
 
-PropsFileOpt = Annotated[Path | None, typer.Option("--props", help="Properties file.")]
+PropsFileOpt = Annotated[
+    Path | None, typer.Option("--props", help="Properties file, one per line.")
+]
 
 
 BoundsFileOpt = Annotated[
-    Path | None, typer.Option("--bounds", help="Bounds file (<0.99 per line).")
+    Path | None, typer.Option("--bounds", help="Bounds file, one '<0.99' per line.")
 ]
 
 

@@ -11,6 +11,7 @@ from typing import TYPE_CHECKING, Annotated
 import typer
 
 from save_odd.cli.app import console
+from save_odd.cli.common import PropOpt, PropsFileOpt
 
 if TYPE_CHECKING:
     from collections.abc import Sequence
@@ -179,12 +180,8 @@ def _verified_case(
 def assure_command(
     scg_file: Annotated[Path, typer.Argument(help="SCG: our JSON/NPZ or the authors' CSV.")],
     out: Annotated[Path, typer.Option("-o", "--out", help="The GSN case (gsn2x YAML).")],
-    prop: Annotated[
-        list[str] | None, typer.Option("-p", "--property", help="A PCTL requirement (repeatable).")
-    ] = None,
-    props_file: Annotated[
-        Path | None, typer.Option("--props", help="Properties file, one per line.")
-    ] = None,
+    prop: PropOpt = None,
+    props_file: PropsFileOpt = None,
     robust: Annotated[
         bool, typer.Option("--robust", help="Argue on the worst case over the data's intervals.")
     ] = False,
