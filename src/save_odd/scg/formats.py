@@ -24,8 +24,8 @@ from save_odd.scg.estimators import Matrix
 from save_odd.scg.header import (
     FORMAT_NAME,
     FORMAT_VERSION,
-    HEADER_FIELDS,
     assemble,
+    check_count_sums,
     check_format,
     header_fields,
     parse_odd,
@@ -229,13 +229,7 @@ def _counts(value: Any, n: int, states: tuple[str, ...], source: str) -> Any:
     m = _explicit_from_json(
         _matrix_form(value, "counts", source), n, f"{source}, counts", nonnegative=True
     )
-    with np.errstate(over="ignore"):
-        sums = np.asarray(m.sum(axis=1)).ravel()
-    bad = np.flatnonzero(~np.isfinite(sums))
-    if bad.size:
-        raise ScgFormatError(
-            f"{source}, counts: the counts out of {states[int(bad[0])]!r} overflow when summed"
-        )
+    check_count_sums(m, states, source)
     if storage_layout(m) == "dense":
         return np.asarray(m if isinstance(m, np.ndarray) else m.toarray(), dtype=np.float64)
     return sp.csr_array(m, dtype=np.float64)
@@ -244,13 +238,6 @@ def _counts(value: Any, n: int, states: tuple[str, ...], source: str) -> Any:
 def scg_from_dict(data: Any, *, source: str = "<dict>") -> AugmentedSCG:
     """Inverse of :func:`scg_to_dict`; every field is checked before use, naming it on error."""
     check_format(data, source)
-    check_keys(
-        data,
-        source,
-        ScgFormatError,
-        required=("format", "version", "situations", "failures", "matrix"),
-        optional=(*HEADER_FIELDS, "counts", "prior"),
-    )
     situations = name_list(data["situations"], f"{source}, situations", ScgFormatError)
     failures = name_list(data["failures"], f"{source}, failures", ScgFormatError)
     if not situations:

@@ -7,6 +7,8 @@ import math
 from collections.abc import Mapping, Sequence
 from typing import Any
 
+import numpy as np
+
 from save_odd.errors import NotStochasticError, OddSpecError, SaveOddError, ScgFormatError
 from save_odd.io.fields import check_keys, int_value, name_list
 from save_odd.odd import ODD
@@ -18,6 +20,7 @@ __all__ = [
     "FORMAT_VERSION",
     "HEADER_FIELDS",
     "assemble",
+    "check_count_sums",
     "check_format",
     "header_fields",
     "parse_odd",
@@ -77,13 +80,35 @@ def header_fields(scg: AugmentedSCG) -> dict[str, Any]:
 
 
 def check_format(data: Any, source: str) -> None:
-    """The ``format`` and ``version`` fields must name this format and version."""
+    """The header of a model file: this format and version, the required keys, no other.
+
+    Raises:
+        ScgFormatError: One line naming ``source`` and the field.
+    """
     if not isinstance(data, dict) or data.get("format") != FORMAT_NAME:
         raise ScgFormatError(f"{source}: not a {FORMAT_NAME} file (missing 'format' field)")
     if data.get("version") != FORMAT_VERSION:
         raise ScgFormatError(
             f"{source}: version {data.get('version')!r} is not supported "
             f"(this is version {FORMAT_VERSION})"
+        )
+    check_keys(
+        data,
+        source,
+        ScgFormatError,
+        required=("format", "version", "situations", "failures", "matrix"),
+        optional=(*HEADER_FIELDS, "counts", "prior"),
+    )
+
+
+def check_count_sums(counts: Any, states: Sequence[str], source: str) -> None:
+    """Refuse counts whose row sums overflow (the estimator divides by them)."""
+    with np.errstate(over="ignore"):
+        sums = np.asarray(counts.sum(axis=1)).ravel()
+    bad = np.flatnonzero(~np.isfinite(sums))
+    if bad.size:
+        raise ScgFormatError(
+            f"{source}, counts: the counts out of {states[int(bad[0])]!r} overflow when summed"
         )
 
 

@@ -18,14 +18,14 @@ import numpy.typing as npt
 
 from save_odd.errors import SaveOddError, ScgFormatError
 from save_odd.io.bounded import DATA_LIMIT, regular_file
-from save_odd.io.fields import check_csr_pointers, check_keys, name_list
+from save_odd.io.fields import check_csr_pointers, name_list
 from save_odd.lazy import issparse, lazy_module
 from save_odd.odd import ODD
 from save_odd.scg.header import (
     FORMAT_NAME,
     FORMAT_VERSION,
-    HEADER_FIELDS,
     assemble,
+    check_count_sums,
     check_format,
     header_fields,
     parse_odd,
@@ -361,13 +361,6 @@ def read_npz_scg(path: str | Path) -> AugmentedSCG:
     with read_npz(p) as f:
         data = f.header
         check_format(data, source)
-        check_keys(
-            data,
-            source,
-            ScgFormatError,
-            required=("format", "version", "situations", "failures", "matrix"),
-            optional=(*HEADER_FIELDS, "counts", "prior"),
-        )
         odd = parse_odd(data.get("odd"), source)
         situations, names = _states(data, odd, source)
         failures = name_list(data["failures"], f"{source}, failures", ScgFormatError)
@@ -377,13 +370,7 @@ def read_npz_scg(path: str | Path) -> AugmentedSCG:
         counts = _read_matrix(f, "counts", data.get("counts"), (n, n), source)
         prior = _read_matrix(f, "prior", data.get("prior"), (len(situations), n), source)
     if counts is not None:
-        with np.errstate(over="ignore"):
-            sums = np.asarray(counts.sum(axis=1)).ravel()
-        bad = np.flatnonzero(~np.isfinite(sums))
-        if bad.size:
-            raise ScgFormatError(
-                f"{source}, counts: the counts out of {states[int(bad[0])]!r} overflow when summed"
-            )
+        check_count_sums(counts, states, source)
         if storage_layout(counts) == "dense" and issparse(counts):
             counts = np.asarray(counts.toarray(), dtype=np.float64)
     return assemble(
