@@ -15,6 +15,7 @@ from save_odd.driving.controller import DrivingDesign, parse_design, sample_desi
 from save_odd.driving.fleet import DEFAULT_MITIGATION, MITIGATIONS, DrivingFleet
 from save_odd.driving.observe import OBSERVATIONS
 from save_odd.driving.perturbations import DEFAULT_PERTURBATIONS, parse_perturbation
+from save_odd.driving.portfolio import DRIVER_PORTFOLIO, STRESS_PERTURBATIONS
 from save_odd.driving.scenario import DrivingScenario, read_scenario
 from save_odd.driving.scene import ACTIONS
 from save_odd.driving.simulator import FAILURE_NAMES, MAX_EPISODES, DrivingSim
@@ -66,6 +67,8 @@ class DrivingDomain(SimulatedDomain):
     default_properties: tuple[str, ...] = DEFAULT_PROPERTIES
     default_lookahead_s: float = DRIVING_LOOKAHEAD_S
     default_selection: str = DRIVING_SELECTION
+    portfolio: tuple[str, ...] = DRIVER_PORTFOLIO
+    stress_worlds: tuple[tuple[str, ...], ...] = STRESS_PERTURBATIONS
     trace_batch = 64
     max_episodes = MAX_EPISODES
     fleet_class = DrivingFleet
