@@ -290,7 +290,8 @@ def _run_campaign(
     out: Path,
     options: _CampaignOptions,
     *,
-    total: int,
+    replicates: int,
+    per_replicate: int = 1,
     workers: int | None,
     scheduler: str | None,
     json_out: bool,
@@ -299,11 +300,14 @@ def _run_campaign(
     """Lock ``out``, make the campaign's spec there, and ``run(spec, executor, progress)``.
 
     The lock is taken before auto designs are made in the folder, so a second campaign on
-    it refuses; the progress bar counts ``total`` replicates.
+    it refuses; the progress bar counts ``replicates x per_replicate`` (a sweep's strengths).
     """
     from save_odd.experiments.campaign import folder_lock
     from save_odd.experiments.executor import default_workers
+    from save_odd.io.numbers import check_option
 
+    check_option(replicates, "--replicates", ge=1, integer=True)
+    total = replicates * per_replicate
     executor = executor_from(workers, scheduler, default=default_workers())
     with folder_lock(out):
         spec = _campaign_spec(deployment, designs, out, options, quiet=json_out)
@@ -418,9 +422,7 @@ def rq2_command(
     same --out skips the replicates already written.
     """
     from save_odd.experiments.rq2 import run_rq2
-    from save_odd.io.numbers import check_option
 
-    check_option(replicates, "--replicates", ge=1, integer=True)
     summary = _run_campaign(
         deployment,
         designs,
@@ -440,7 +442,7 @@ def rq2_command(
             rank,
             twin_episodes,
         ),
-        total=replicates,
+        replicates=replicates,
         workers=workers,
         scheduler=scheduler,
         json_out=json_out,
@@ -494,14 +496,22 @@ def print_rq2(summary: dict[str, Any]) -> None:
         )
 
 
-def _strength_grid(strengths: str) -> list[float]:
-    """The factors of ``--strengths`` (one line and exit 2 when they are not numbers)."""
+def _sweep_grid(strengths: str, at: float, deployment: Path, steps: int | None) -> list[float]:
+    """The factors of ``--strengths``, checked with ``--at`` before any design or replicate.
+
+    One line and exit 2 when they are not numbers, or the sweep would start past the horizon.
+    """
+    from save_odd.experiments.sweep import check_sweep_start
+    from save_odd.io.numbers import check_option
+
+    check_option(at, "--at", ge=0)
     try:
         grid = [float(x) for x in strengths.split(",") if x.strip()]
     except ValueError:
         fail(f"--strengths must be comma-separated numbers, got {strengths!r}")
     if not grid:
         fail("--strengths: give at least one factor")
+    check_sweep_start(deployment, at, steps)
     return grid
 
 
@@ -542,20 +552,15 @@ def sweep_command(
     The scenario's own perturbation of that name is replaced by the swept one; the others
     stay. Writes sweep.json and sweep.png (baseline and SAVE with 95 % bands).
     """
-    from save_odd.experiments.sweep import check_sweep_start, run_sweep
-    from save_odd.io.numbers import check_option
+    from save_odd.experiments.sweep import run_sweep
 
-    ships = ships_from(ships, seeds, 20)
-    check_option(replicates, "--replicates", ge=1, integer=True)
-    check_option(at, "--at", ge=0)
-    grid = _strength_grid(strengths)
-    check_sweep_start(deployment, at, steps)  # before any design is made or replicate run
+    grid = _sweep_grid(strengths, at, deployment, steps)
     data = _run_campaign(
         deployment,
         designs,
         out,
         _CampaignOptions(
-            ships,
+            ships_from(ships, seeds, 20),
             seed,
             steps,
             mitigation,
@@ -569,7 +574,8 @@ def sweep_command(
             rank,
             twin_episodes,
         ),
-        total=replicates * len(grid),
+        replicates=replicates,
+        per_replicate=len(grid),
         workers=workers,
         scheduler=scheduler,
         json_out=json_out,
@@ -587,7 +593,7 @@ def sweep_command(
     if json_out:
         print_json(data)
         return
-    _print_sweep(data, perturbation, at, replicates, ships, out)
+    _print_sweep(data, perturbation, at, replicates, int(data["spec"]["ships"]), out)
 
 
 def _print_sweep(
