@@ -353,18 +353,7 @@ class MapeLoop:
         try:
             events = self.monitor.read(obs, st.clock.get(obs.stream))  # Monitor, per stream
         except ObservationError as exc:
-            log.warning("observation rejected: %s", exc)
-            self.knowledge.reject(seq=obs.seq, t=obs.t, stream=obs.stream, reason=str(exc))
-            return Decision(
-                obs.seq,
-                obs.t,
-                obs.stream,
-                "reject",
-                controller=st.controller,
-                blocked=st.blocked,
-                reason=str(exc),
-                latency_s=time.perf_counter() - start,
-            )
+            return self._rejected(obs, st, str(exc), start)
         counted = count_transitions(events, st.prev)  # Analyse: the model
         online = self._online
         key = self._key(st.controller)
@@ -425,6 +414,21 @@ class MapeLoop:
         for listen in self.step_listeners:
             listen(events)
         return replace(outcome.decision, latency_s=time.perf_counter() - start)
+
+    def _rejected(self, obs: Observation, st: LoopState, reason: str, start: float) -> Decision:
+        """Log and store an observation the Monitor refused; the answer says why."""
+        log.warning("observation rejected: %s", reason)
+        self.knowledge.reject(seq=obs.seq, t=obs.t, stream=obs.stream, reason=reason)
+        return Decision(
+            obs.seq,
+            obs.t,
+            obs.stream,
+            "reject",
+            controller=st.controller,
+            blocked=st.blocked,
+            reason=reason,
+            latency_s=time.perf_counter() - start,
+        )
 
     def _check_now(self, obs: Observation, key: str, st: LoopState) -> CheckPoint:
         """Check the model of the controller in force now (and refresh the world watch)."""
