@@ -108,13 +108,12 @@ def ais(
         _check_table_name(steps_out, "--steps-out")
     odd = ODD.from_yaml(odd_file)
     _check_odd(odd)
-    chosen: Any = None if fmt == "auto" else fmt
     with atomic_outputs() as outputs:
         traces_to = outputs.file(output, parents=True)
         steps_to = None if steps_out is None else outputs.file(steps_out, parents=True)
         with progress_bar(json_out) as progress:
             task = progress.add_task(f"reading {len(inputs)} file(s)", total=len(inputs))
-            _, result = _ais_traces(inputs, chosen, (step, max_gap, range_nm), progress, task)
+            _, result = _ais_traces(inputs, fmt, (step, max_gap, range_nm), progress, task)
         write_table(result.traces, traces_to)
         if steps_to is not None:
             write_table(result.steps, steps_to)
@@ -290,15 +289,15 @@ def calibrate(
     from save_odd.odd import ODD
 
     _check_calibrate_options(fmt, step, range_nm, max_gap, holdout, output)
-    box = None if area is None else parse_area(area)
+    if area is not None:
+        parse_area(area)  # one line now, before any file is read
     odd = ODD.from_yaml(odd_file)
     _check_odd(odd)
     base = default_base() if scenario_file is None else read_scenario(scenario_file)
     with progress_bar(json_out) as progress:
         task = progress.add_task(f"reading {len(inputs)} file(s)", total=len(inputs))
-        chosen = None if fmt == "auto" else fmt
         sampling = (step, max_gap, range_nm)
-        raw, result = _ais_traces(inputs, chosen, sampling, progress, task, box=box, area=area)
+        raw, result = _ais_traces(inputs, fmt, sampling, progress, task, area=area)
         fit, held = split_by_vessel(result.traces, holdout, seed=seed)
         if not len(fit):
             raise AisError(f"{inputs[0]}: no moving own ship in the reports to calibrate from")
@@ -362,19 +361,21 @@ def _ais_traces(
     progress: Any,
     task: Any,
     *,
-    box: tuple[float, float, float, float] | None = None,
     area: str | None = None,
 ) -> tuple[Any, Any]:
-    """``(reports, traces)`` of ``inputs`` (only reports inside ``box`` when one is given).
+    """``(reports, traces)`` of ``inputs`` (only reports inside ``--area`` when one is given).
 
-    ``sampling`` is ``(step_s, max_gap_s, range_nm)``; the progress task advances per file.
+    ``fmt`` is ``--format`` (``auto``: by content); ``sampling`` is ``(step_s, max_gap_s,
+    range_nm)``; the progress task advances per file.
     """
     from save_odd.maritime.ais.pipeline import ais_to_traces, read_many
     from save_odd.maritime.ais.readers import RawReports
     from save_odd.maritime.ais.situations import SituationConfig
 
-    raw = read_many(inputs, fmt, progress=lambda p: progress.advance(task))
-    if box is not None:
+    chosen = None if fmt == "auto" else fmt
+    raw = read_many(inputs, chosen, progress=lambda p: progress.advance(task))
+    if area is not None:
+        box = parse_area(area)
         f = raw.frame
         inside = f["lat"].between(box[0], box[1]) & f["lon"].between(box[2], box[3])
         if not inside.any():
