@@ -29,6 +29,7 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 import numpy.typing as npt
@@ -412,6 +413,20 @@ def _has_next(traces: pd.DataFrame) -> npt.NDArray[np.bool_]:
     return out
 
 
+def _onsets_per_hour(
+    track: npt.NDArray[Any],
+    enc: npt.NDArray[np.bool_],
+    cluster: npt.NDArray[np.int64],
+    w: npt.NDArray[np.int64],
+    hours: npt.NDArray[np.float64],
+) -> Interval:
+    """Encounter onsets (a row in an encounter whose track's row before was not) per hour."""
+    onset = enc.copy()
+    onset[1:] &= ~(enc[:-1] & (track[1:] == track[:-1]))
+    counts = np.bincount(cluster, weights=onset.astype(float), minlength=hours.size)
+    return _ratio(counts, hours, w)
+
+
 def estimate(
     traces: pd.DataFrame,
     steps: pd.DataFrame,
@@ -470,13 +485,7 @@ def estimate(
         return _ratio(np.bincount(cluster, weights=mask.astype(float), minlength=len(own)), ones, w)
 
     enc = traces["encounters"].to_numpy(dtype=float) > 0
-    track = traces["track"].to_numpy()
-    onset = enc.copy()
-    onset[1:] &= ~(enc[:-1] & (track[1:] == track[:-1]))
-    hours = ones * step_s / 3600.0
-    per_hour = _ratio(
-        np.bincount(cluster, weights=onset.astype(float), minlength=len(own)), hours, w
-    )
+    per_hour = _onsets_per_hour(traces["track"].to_numpy(), enc, cluster, w, ones * step_s / 3600)
     ttc_edges, _ = _ttc_edges(odd)
     ttc_short = None
     if len(ttc_edges):
