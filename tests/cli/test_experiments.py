@@ -88,6 +88,26 @@ def test_sweep_takes_the_campaign_options_of_rq2(
     assert "--rank" in capsys.readouterr().err
 
 
+def test_a_campaign_binds_the_defaults_it_ran_under(
+    designs: str, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """Options left out are recorded as the defaults they stood for, so a folder made under
+    other defaults (here: an older campaign.json with them unset) refuses to resume."""
+    from save_odd.domain.deploy import DEPLOY_HALF_LIFE_S, DEPLOY_RANK, deploy_selection
+
+    argv = ["experiment", "rq2", "--replicates", "1", "--arms", "baseline,save", "--json"]
+    assert run_app([*argv, *small(designs, tmp_path / "a")]) == 0
+    spec = json.loads(capsys.readouterr().out)["spec"]
+    assert spec["selection"] == deploy_selection(MARITIME) == "twin"
+    assert (spec["rank"], spec["half_life_s"]) == (DEPLOY_RANK, DEPLOY_HALF_LIFE_S)
+    assert spec["twin_episodes"] == 128
+    old = tmp_path / "a" / "campaign.json"
+    unset = {**json.loads(old.read_text()), "selection": None, "rank": None}
+    old.write_text(json.dumps(unset))
+    assert run_app([*argv, *small(designs, tmp_path / "a")]) == 2
+    assert "holds another campaign" in _one_line(capsys.readouterr().err)
+
+
 def test_seeds_is_the_deprecated_spelling_of_ships(
     designs: str, tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:

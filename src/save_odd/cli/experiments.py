@@ -236,7 +236,7 @@ def _campaign_spec(
         load_portfolio,
     )
     from save_odd.domain.registry import read_domain_scenario
-    from save_odd.experiments.campaign import ARMS, CampaignSpec
+    from save_odd.experiments.campaign import ARMS, CampaignSpec, bound_defaults
 
     _check_campaign_options(o)
     chosen = tuple(a.strip() for a in (o.arms or ",".join(ARMS)).split(",") if a.strip())
@@ -265,7 +265,7 @@ def _campaign_spec(
     else:
         folder = Path(designs)
     load_portfolio(dom, folder)  # one line now if the folder is not a design folder
-    return CampaignSpec(
+    spec = CampaignSpec(
         scenario=str(deployment.resolve()),
         designs=str(folder.resolve()),
         ships=o.ships,
@@ -282,6 +282,7 @@ def _campaign_spec(
         rank=o.rank,
         twin_episodes=o.twin_episodes,
     )
+    return bound_defaults(spec, dom)  # today's defaults bound into the campaign id
 
 
 def _run_campaign(

@@ -27,6 +27,7 @@ __all__ = [
     "CampaignSpec",
     "ReplicateTask",
     "arm_names",
+    "bound_defaults",
     "campaign_id",
     "folder_lock",
     "load_replicates",
@@ -284,18 +285,36 @@ def run_replicate(task: ReplicateTask) -> dict[str, Any]:
     }
 
 
+def bound_defaults(spec: CampaignSpec, domain: Any) -> CampaignSpec:
+    """``spec`` with the loop options it leaves None set to today's deployment defaults.
+
+    Selection (the domain's), rank, evidence half-life and twin episodes: bound so, they are
+    in :func:`campaign_id`, in ``campaign.json`` and in every replicate, and a folder made
+    under one default is never resumed under another (the campaign refuses in one line).
+    """
+    from save_odd.domain.deploy import DEPLOY_HALF_LIFE_S, DEPLOY_RANK, deploy_selection
+    from save_odd.runtime.config import RuntimeConfig
+
+    episodes = RuntimeConfig.model_fields["twin_episodes"].default
+    return replace(
+        spec,
+        selection=deploy_selection(domain, spec.selection),
+        rank=spec.rank or DEPLOY_RANK,
+        half_life_s=DEPLOY_HALF_LIFE_S if spec.half_life_s is None else spec.half_life_s,
+        twin_episodes=episodes if spec.twin_episodes is None else spec.twin_episodes,
+    )
+
+
 def _spec_config(spec: CampaignSpec, domain: Any, scenario: Any) -> Any:
     """The SAVE arm's runtime configuration: ``spec``'s options over the deployment's defaults.
 
-    :func:`~save_odd.domain.deploy.deploy_config` with what ``spec`` leaves None defaulted.
+    :func:`~save_odd.domain.deploy.deploy_config` with what ``spec`` leaves None defaulted
+    (:func:`bound_defaults`).
     """
-    from save_odd.domain.deploy import (
-        DEPLOY_HALF_LIFE_S,
-        DEPLOY_RANK,
-        deploy_config,
-    )
+    from save_odd.domain.deploy import deploy_config
 
-    half_life = DEPLOY_HALF_LIFE_S if spec.half_life_s is None else spec.half_life_s
+    bound = bound_defaults(spec, domain)
+    half_life = float(bound.half_life_s or 0.0)
     return deploy_config(
         domain,
         scenario,
@@ -303,9 +322,9 @@ def _spec_config(spec: CampaignSpec, domain: Any, scenario: Any) -> Any:
         forgetting=spec.forgetting,
         max_sinks=spec.max_sinks,
         half_life_s=half_life if half_life > 0 else None,
-        selection=spec.selection,  # type: ignore[arg-type]
-        rank=spec.rank or DEPLOY_RANK,  # type: ignore[arg-type]
-        twin_episodes=spec.twin_episodes,
+        selection=bound.selection,  # type: ignore[arg-type]
+        rank=bound.rank,  # type: ignore[arg-type]
+        twin_episodes=bound.twin_episodes,
     )
 
 
