@@ -288,16 +288,13 @@ def calibrate(
     from save_odd.maritime.scenario import read_scenario
     from save_odd.odd import ODD
 
-    _check_calibrate_options(fmt, step, range_nm, max_gap, holdout, output)
-    if area is not None:
-        parse_area(area)  # one line now, before any file is read
+    _check_calibrate_options(fmt, step, range_nm, max_gap, holdout, output, area)
     odd = ODD.from_yaml(odd_file)
     _check_odd(odd)
     base = default_base() if scenario_file is None else read_scenario(scenario_file)
     with progress_bar(json_out) as progress:
         task = progress.add_task(f"reading {len(inputs)} file(s)", total=len(inputs))
-        sampling = (step, max_gap, range_nm)
-        raw, result = _ais_traces(inputs, fmt, sampling, progress, task, area=area)
+        raw, result = _ais_traces(inputs, fmt, (step, max_gap, range_nm), progress, task, area=area)
         fit, held = split_by_vessel(result.traces, holdout, seed=seed)
         if not len(fit):
             raise AisError(f"{inputs[0]}: no moving own ship in the reports to calibrate from")
@@ -329,15 +326,23 @@ def calibrate(
 
 
 def _check_calibrate_options(
-    fmt: str, step: float, range_nm: float, max_gap: float, holdout: float, output: Path
+    fmt: str,
+    step: float,
+    range_nm: float,
+    max_gap: float,
+    holdout: float,
+    output: Path,
+    area: str | None,
 ) -> None:
-    """One line for the first of ``calibrate``'s options that is out of range."""
+    """One line for the first of ``calibrate``'s options out of range, before any file is read."""
     from save_odd.io.numbers import check_option
 
     _check_pipeline_options(fmt, step, range_nm, max_gap)
     check_option(holdout, "--holdout", ge=0, lt=1)
     if output.suffix.lower() not in (".yaml", ".yml"):
         fail(f"--output {output}: the scenario must end in .yaml or .yml")
+    if area is not None:
+        parse_area(area)
 
 
 def _check_pipeline_options(fmt: str, step: float, range_nm: float, max_gap: float) -> None:
