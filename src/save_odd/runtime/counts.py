@@ -26,7 +26,7 @@ def counted_row(
 ) -> tuple[npt.NDArray[np.int64], npt.NDArray[np.float64]]:
     """One sparse row (sorted columns) after a transition to ``j``: times ``forgetting``, +1.
 
-    New arrays; the inputs are left as they were (a restore or a replay may still hold them).
+    The inputs are not changed (a restore or a replay may still hold them).
     """
     vals = vals * forgetting
     k = int(np.searchsorted(cols, j))
