@@ -6,7 +6,6 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Annotated, Any, get_args
 
 import typer
-from rich.table import Table
 
 from save_odd.cli.app import (
     console,
@@ -14,6 +13,7 @@ from save_odd.cli.app import (
     fail,
     print_json,
     styled,
+    table,
 )
 from save_odd.cli.common import progress_bar
 from save_odd.errors import AisError
@@ -179,18 +179,18 @@ def ais_report(
     from save_odd.scg import AugmentedSCG, load_any
 
     odd = ODD.from_yaml(odd_file)
-    table = _read_table(traces)
+    frame = _read_table(traces)
     missing = [
         c
         for c in ("episode", "step", *OBSERVED, "failure", "track", "lat", "lon")
-        if c not in table.columns
+        if c not in frame.columns
     ]
     if missing:
         raise AisError(f"{traces}: not AIS traces, missing columns {missing}")
     grid = _read_table(steps) if steps is not None else None
-    scg = load_any(scg_file) if scg_file is not None else AugmentedSCG.from_traces(odd, table)
+    scg = load_any(scg_file) if scg_file is not None else AugmentedSCG.from_traces(odd, frame)
     with atomic_outputs() as outputs:
-        files = write_report(table, grid, odd, outputs.folder(out_dir), scg=scg, properties=(prop,))
+        files = write_report(frame, grid, odd, outputs.folder(out_dir), scg=scg, properties=(prop,))
         written = [outputs.name_targets(str(f)) for f in files.files]
     crit = files.criticality
     ranking = (
@@ -215,9 +215,8 @@ def ais_report(
     if crit is not None and crit.message:
         err_console.print(styled("critical situations not drawn:", "yellow"), crit.message)
     elif ranking:
-        t = Table(title=f"most critical situations: {prop}")
-        for col in ("situation", "name", "value", "criticality"):
-            t.add_column(col)
+        columns = ("situation", "name", "value", "criticality")
+        t = table(f"most critical situations: {prop}", columns)
         for r in ranking[:5]:
             t.add_row(
                 str(r["situation"]), str(r["name"]), f"{r['value']:.4f}", f"{r['criticality']:.4f}"

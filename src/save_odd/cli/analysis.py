@@ -14,6 +14,7 @@ from save_odd.cli.app import (
     console,
     print_json,
     styled,
+    table,
 )
 from save_odd.cli.common import (
     BoundsFileOpt,
@@ -76,18 +77,18 @@ def synthesise_command(
     if json_out:
         print_json(result.to_dict())
     else:
-        table = Table(title=f"synthesis on {scg_file.name} (max sinks {max_sinks})")
-        for col in ("round", "sinks so far", "violations", "worst criticality", "sunk next"):
-            table.add_column(col)
+        title = f"synthesis on {scg_file.name} (max sinks {max_sinks})"
+        columns = ("round", "sinks so far", "violations", "worst criticality", "sunk next")
+        tab = table(title, columns)
         for k, it in enumerate(result.iterations):
-            table.add_row(
+            tab.add_row(
                 str(k),
                 ", ".join(it.sinks) or "-",
                 str(it.violations),
                 f"{it.worst:.6g}",
                 it.chosen or "-",
             )
-        console.print(table)
+        console.print(tab)
         verdict = styled("success", "green") if result.success else styled("failure", "red")
         extra = " (vacuous: every situation is a sink)" if result.vacuous else ""
         unchanged = "" if result.changed else " (nothing to change)"
@@ -132,19 +133,19 @@ def select_command(
     if json_out:
         print_json(result.to_dict())
     else:
-        table = Table(title=f"candidates from {current}: {result.escape_property}")
-        for col in ("candidate", "admissible", "violations", "escape", "worst criticality"):
-            table.add_column(col)
+        title = f"candidates from {current}: {result.escape_property}"
+        columns = ("candidate", "admissible", "violations", "escape", "worst criticality")
+        tab = table(title, columns)
         for c in result.candidates:
             mark = styled(" <- chosen", "bold green") if c.name == result.choice else ""
-            table.add_row(
+            tab.add_row(
                 Text.assemble(c.name, mark),
                 "yes" if c.admissible else styled("no", "red"),
                 str(c.violations),
                 f"{c.escape:.6g}",
                 f"{c.worst_criticality:.6g}",
             )
-        console.print(table)
+        console.print(tab)
         if result.choice is None:
             console.print(styled("no candidate satisfies every property", "red"))
         elif len(result.tied) > 1:

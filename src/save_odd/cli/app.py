@@ -5,13 +5,17 @@ from __future__ import annotations
 import json
 import os
 import sys
-from typing import Any, NoReturn
+from collections.abc import Iterable
+from typing import TYPE_CHECKING, Any, NoReturn
 
 import typer
 from rich.console import Console
 from rich.text import Text
 
 from save_odd.errors import OptionError, SaveOddError
+
+if TYPE_CHECKING:
+    from rich.table import Table
 
 __all__ = [
     "Terminated",
@@ -24,6 +28,7 @@ __all__ = [
     "print_json",
     "run_app",
     "styled",
+    "table",
 ]
 
 app = typer.Typer(
@@ -45,6 +50,19 @@ err_console = Console(stderr=True, markup=False, emoji=False, highlight=False)
 def styled(text: object, style: str) -> Text:
     """``text`` as a rich ``Text`` in ``style`` (e.g. ``"red"``): styling that parses nothing."""
     return Text(str(text), style=style)
+
+
+def table(title: str | None, columns: Iterable[str], **options: Any) -> Table:
+    """A rich table titled ``title`` with these columns, each added with ``options``.
+
+    E.g. ``overflow="fold"``; the caller adds the rows.
+    """
+    from rich.table import Table
+
+    out = Table(title=title)
+    for col in columns:
+        out.add_column(col, **options)
+    return out
 
 
 def no_progress(json_out: bool) -> bool:

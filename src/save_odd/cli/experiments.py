@@ -18,6 +18,7 @@ from save_odd.cli.app import (
     fail,
     print_json,
     styled,
+    table,
 )
 from save_odd.cli.common import (
     ForgettingOpt,
@@ -140,7 +141,7 @@ def rq1_command(
 
         pre_models, texts = design_models(designs)
         props = normalise_properties(texts)
-    table = run_rq1(
+    rq1 = run_rq1(
         pre_models=pre_models,
         properties=props,
         variants=variants,
@@ -151,15 +152,16 @@ def rq1_command(
         extra_raises=extra_raises,
         executor=executor,
     )
-    data = table.to_dict()
+    data = rq1.to_dict()
     save_experiment(out, "rq1", data, png_bytes(rq1_figure(data["rows"])) if out else None)
     if json_out:
         print_json(data)
         return
-    tab = Table(title=f"RQ1: {variants} variants, seed {seed}, at most {max_sinks} sinks")
-    for col in ("ID", "violated", "worst criticality", "success", "avoided", "vacuous", "baseline"):
-        tab.add_column(col)
-    for r in table.rows:
+    tab = table(
+        f"RQ1: {variants} variants, seed {seed}, at most {max_sinks} sinks",
+        ("ID", "violated", "worst criticality", "success", "avoided", "vacuous", "baseline"),
+    )
+    for r in rq1.rows:
         tab.add_row(
             str(r.id),
             ",".join(r.violated),
@@ -704,9 +706,10 @@ def reproduce_authors_command(
         print_json(cmp.to_dict())
         return
     v = cmp.variant20
-    tab = Table(title="RQ1 variant 20 (their published deployment model)")
-    for col in ("", "worst error", "sinks (no limit)", "success"):
-        tab.add_column(col)
+    tab = table(
+        "RQ1 variant 20 (their published deployment model)",
+        ("", "worst error", "sinks (no limit)", "success"),
+    )
     t = v["theirs"]
     tab.add_row(
         "authors (PRISM, Turn module)", repr(t["worst"]), ", ".join(t["sinks"]), str(t["success"])
@@ -727,9 +730,8 @@ def reproduce_authors_command(
         f"{v['ours_max_4_sinks']['success']} (as published)"
     )
     g = cmp.coverage_grid
-    tab = Table(title="coverageGrid.csv: P=?[F<50 s=f1] (<0.99), P=?[F<50 s=f2] (<0.95)")
-    for col in ("situation", "f1", "f2"):
-        tab.add_column(col)
+    title = "coverageGrid.csv: P=?[F<50 s=f1] (<0.99), P=?[F<50 s=f2] (<0.95)"
+    tab = table(title, ("situation", "f1", "f2"))
     for s, vals in zip(g["situations"], g["values"], strict=True):
         tab.add_row(s, f"{vals[0]:.6f}", f"{vals[1]:.6f}")
     console.print(tab)

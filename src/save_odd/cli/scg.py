@@ -14,6 +14,7 @@ from save_odd.cli.app import (
     console,
     print_json,
     styled,
+    table,
 )
 from save_odd.cli.common import progress_bar
 
@@ -198,17 +199,15 @@ def show(
     warning = prior_dominated_warning(scg)
     if warning:
         console.print(warning, markup=False, highlight=False, soft_wrap=True)
-    table = Table()
-    for col in ("id", "name", "observed", "main transitions"):
-        table.add_column(col)
+    tab = table(None, ("id", "name", "observed", "main transitions"))
     for r in rows:
         obs: str | Text = "-" if r["observed"] is None else f"{r['observed']:,.0f}"
         if r["observed"] is not None and r["observed"] < THIN_ROW:
             obs = styled(f"{obs} (thin)", "yellow")
         trans = ", ".join(f"{t['to']} {t['p']:.3f}" for t in r["top"])
         flags = styled(" (sink)", "red") if r["sink"] else ""
-        table.add_row(Text.assemble(r["id"], flags), r["name"], obs, trans)
-    console.print(table)
+        tab.add_row(Text.assemble(r["id"], flags), r["name"], obs, trans)
+    console.print(tab)
 
 
 def register(app: typer.Typer) -> None:
