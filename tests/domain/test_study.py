@@ -2,14 +2,18 @@
 
 from __future__ import annotations
 
+from dataclasses import replace
 from pathlib import Path
 
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from save_odd.domain.defaults import design_seed
 from save_odd.domain.study import (
     DesignOutcome,
     DesignReport,
+    design_time_choice,
     format_param,
     output_folder,
     write_report,
@@ -64,3 +68,35 @@ def test_design_seed_and_folder(tmp_path: Path) -> None:
     (tmp_path / "file").write_text("")
     with pytest.raises(OutputError, match="cannot create output folder"):
         output_folder(tmp_path / "file" / "sub")
+
+
+_VERDICTS = st.lists(
+    st.tuples(st.booleans(), st.integers(0, 4), st.none() | st.floats(0, 100)), max_size=6
+)
+
+
+@settings(deadline=None, max_examples=80)
+@given(_VERDICTS)
+def test_the_design_time_choice_is_the_most_efficient_safe_else_the_least_violating(
+    rows: list[tuple[bool, int, float | None]],
+) -> None:
+    outcomes = [
+        replace(
+            _outcome(i, {}),
+            safe=safe,
+            violated=() if safe else tuple(f"s{k}" for k in range(max(n, 1))),
+            efficiency=eff,
+        )
+        for i, (safe, n, eff) in enumerate(rows)
+    ]
+    chosen = design_time_choice(outcomes)
+    if not outcomes:
+        assert chosen is None
+        return
+    assert chosen is not None
+    pick = outcomes[chosen]
+    pool = [o for o in outcomes if o.safe] or outcomes
+    assert pick in pool  # never an unsafe design while a safe one exists
+    assert len(pick.violated) == min(len(o.violated) for o in pool)
+    tied = [o for o in pool if len(o.violated) == len(pick.violated)]
+    assert (pick.efficiency or 0.0) == max((o.efficiency or 0.0) for o in tied)

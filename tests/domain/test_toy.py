@@ -89,13 +89,15 @@ def test_stress_worlds_add_traces_and_a_portfolio_replaces_the_sample(
     data = json.loads((tmp_path / "auto" / "report.json").read_text())
     assert [d["controller"] for d in data["designs"]] == labels
     chosen = data["design_time"]
+    assert portfolio.initial == f"design_{chosen:02d}"
     safe = [d for d in data["designs"] if d["safe"]]
-    if chosen is None:
-        assert not safe
-    else:
-        assert portfolio.initial == f"design_{chosen:02d}"
+    if safe:
         best = max((d["efficiency"] or 0.0) for d in safe)
+        assert data["designs"][chosen]["safe"]
         assert (data["designs"][chosen]["efficiency"] or 0.0) == best
+    else:  # nothing passes: the design violating in the fewest situations
+        fewest = min(len(d["violated"]) for d in data["designs"])
+        assert len(data["designs"][chosen]["violated"]) == fewest
 
 
 def test_deployment_on_the_toy_adapts(toy: Any, tmp_path: Path) -> None:

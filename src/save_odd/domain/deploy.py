@@ -214,7 +214,8 @@ def auto_designs(
     given, or a domain without one: that many sampled, by default
     :data:`~save_odd.domain.defaults.AUTO_DESIGNS`), each also simulated in the domain's held-out
     :func:`~save_odd.domain.defaults.stress_worlds`; the design-time controller is the most
-    efficient safe design (:func:`~save_odd.domain.study.design_time_choice`).
+    efficient safe design, else the least-violating one
+    (:func:`~save_odd.domain.study.design_time_choice`).
     ``properties`` default to the scenario's own (``properties:`` in its YAML), else the
     domain's (:func:`~save_odd.domain.defaults.resolve_properties`).
 

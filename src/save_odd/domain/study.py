@@ -139,20 +139,27 @@ def design_time_choice(outcomes: Sequence[DesignOutcome]) -> int | None:
     """The index of the design-time controller: the most efficient safe design.
 
     Efficiency is progress to goal per episode-hour in the scenario's own world; ties (and a
-    domain without progress) fall to the lower index. None when no design is safe.
+    domain without progress) fall to the lower index. When no design is safe, the one that
+    violates the requirements in the fewest situations (then the most efficient, then the
+    lower index): what an engineer would field when nothing passes, rather than whichever
+    design happens to be first. None only without outcomes.
 
     Examples:
-        >>> def o(i, safe, eff):
-        ...     return DesignOutcome(i, "", {}, safe, (), (), {}, (), {}, 1, 1, 0, "", eff)
-        >>> design_time_choice([o(0, True, 5.0), o(1, False, 9.0), o(2, True, 7.0)])
+        >>> def o(i, safe, eff, violated=()):
+        ...     return DesignOutcome(i, "", {}, safe, (), (), {}, violated, {}, 1, 1, 0, "", eff)
+        >>> design_time_choice([o(0, True, 5.0), o(1, False, 9.0, ("a",)), o(2, True, 7.0)])
         2
-        >>> design_time_choice([o(0, False, 1.0)]) is None
+        >>> design_time_choice([o(0, False, 9.0, ("a", "b")), o(1, False, 1.0, ("a",))])
+        1
+        >>> design_time_choice([]) is None
         True
     """
     safe = [o for o in outcomes if o.safe]
-    if not safe:
+    if safe:
+        return min(safe, key=lambda o: (-(o.efficiency or 0.0), o.index)).index
+    if not outcomes:
         return None
-    return min(safe, key=lambda o: (-(o.efficiency or 0.0), o.index)).index
+    return min(outcomes, key=lambda o: (len(o.violated), -(o.efficiency or 0.0), o.index)).index
 
 
 def evaluate_design(
