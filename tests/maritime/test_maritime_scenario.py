@@ -195,3 +195,32 @@ def test_cli_and_file_perturbations_share_one_rule(
     with pytest.raises(ScenarioError) as direct:
         Perturbation(name, factor, at_s)  # type: ignore[arg-type]
     assert str(direct.value).endswith(problem)
+
+
+def test_regimes_read_and_default_to_the_counts() -> None:
+    sc = load_scenario_string(
+        MINIMAL + "regimes:\n  - {share: 0.75, counts: {A: 0.5, B: 1}}\n  - {share: 0.25}\n"
+    )
+    assert sc.regime_counts() == ((0.75, 0.25), ((0.5, 1.0), (2.0, 3.0)))
+    assert load_scenario_string(MINIMAL).regime_counts() == ((1.0,), ((2.0, 3.0),))
+
+
+@pytest.mark.parametrize(
+    ("regimes", "message"),
+    [
+        ("[{share: 0.5}, {share: 0.4}]", "the shares must sum to 1, got 0.9"),
+        ("[{share: 1, counts: {B: 4}}]", "regimes[0].counts.B: 4 vessels, more than vessels.B"),
+        (
+            "[{share: 1, counts: {B: -1}}]",
+            "regimes[0].counts.B: must be a finite number in [0, 64]",
+        ),
+        ("[{share: 0}, {share: 1}]", "regimes[0].share: must be a finite number in (0, 1]"),
+        ("[{share: 1, counts: {C: 1}}]", "regimes[0].counts.C"),
+        ("[{share: 1, crowd: 2}]", "Extra"),
+    ],
+)
+def test_bad_regimes_are_one_line(regimes: str, message: str) -> None:
+    with pytest.raises(ScenarioError) as err:
+        load_scenario_string(MINIMAL + f"regimes: {regimes}\n", source="s.yaml")
+    text = str(err.value)
+    assert "s.yaml" in text and message in text and "\n" not in text

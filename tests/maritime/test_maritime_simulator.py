@@ -244,3 +244,28 @@ def test_episode_counts_and_lengths_past_their_limits_are_refused(
         MaritimeSim(short_scenario, design, n_episodes=MAX_EPISODES)
     with pytest.raises(LimitError, match=r"traces of 1000 episodes x 120 steps needs 9\.2 MiB"):
         simulate_traces(short_scenario, design, episodes=1000, seed=0)
+
+
+def test_regimes_make_counts_in_range_overdispersed(short_scenario: Scenario) -> None:
+    """A crowded regime in 30 % of episodes: episodes differ in their counts, as AIS rows do."""
+    data = short_scenario.model_dump()
+    data["vessels"]["B"]["count"] = 40
+    data["regimes"] = [{"share": 0.7, "counts": {"B": 0.5}}, {"share": 0.3}]
+    sim = MaritimeSim(Scenario.model_validate(data), W, n_episodes=400, seed=5)
+    n_b = sim.active[:, sim.table.is_b].sum(axis=1)
+    crowded = n_b == 40
+    assert 0.25 < crowded.mean() < 0.35 and set(n_b[~crowded].tolist()) <= {0, 1}
+    seen = np.mean([sim.step().count_b for _ in range(5)], axis=0)
+    assert seen[crowded].mean() > 10 * max(seen[~crowded].mean(), 0.01)
+    assert seen.var() > seen.mean()  # a Poisson count would have variance = mean
+
+
+def test_a_scenario_without_regimes_draws_nothing_for_them(short_scenario: Scenario) -> None:
+    from save_odd.maritime.fleet import build_slots, draw_regimes
+
+    table = build_slots(short_scenario, 4, 4)
+    rng = np.random.default_rng(9)
+    before = rng.bit_generator.state
+    active = draw_regimes(table, short_scenario, 7, rng)
+    assert rng.bit_generator.state == before  # old scenarios' runs are unchanged
+    assert (active == table.base_count).all()

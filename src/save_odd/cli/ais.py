@@ -267,6 +267,14 @@ def calibrate(
     holdout: Annotated[
         float, typer.Option(help="Share of own-ship vessels held out of the fit (0: none).")
     ] = 0.0,
+    regimes: Annotated[
+        int,
+        typer.Option(
+            min=1,
+            max=2,
+            help="Traffic regimes: 2 a calm and a crowded sea (default), 1 one homogeneous sea.",
+        ),
+    ] = 2,
     step: StepOpt = 60.0,
     fmt: FormatOpt = "auto",
     range_nm: RangeOpt = 2.0,
@@ -305,6 +313,7 @@ def calibrate(
             range_m=result.config.perception_range_m,
             step_s=result.step_s,
             seed=seed,
+            regimes=regimes,
         )
         odd_ref = os.path.relpath(odd_file.resolve(), output.resolve().parent)
         scenario = calibrated_scenario(base, cal, odd=odd_ref)
@@ -399,6 +408,11 @@ def _calibration_header(raw: Any, inputs: list[Path], cal: Any) -> str:
         f"{cal.own_vessels:,} vessels.\nFitted Poisson means in range "
         f"{cal.range_m:g} m: A {cal.types['A'].intensity.value:.3f}, "
         f"B {cal.types['B'].intensity.value:.3f}."
+        + "".join(
+            f"\nRegime {k + 1}: share {r.share.value:.3f}, Poisson means in range "
+            f"A {r.intensity['A'].value:.3f}, B {r.intensity['B'].value:.3f}."
+            for k, r in enumerate(cal.regimes or ())
+        )
     )
 
 
@@ -442,6 +456,7 @@ def _print_calibration(
             "world_m": scenario.world_m,
             "perception_m": scenario.mass.perception_m,
             "counts": {k: v.count for k, v in scenario.vessels.items()},
+            "regimes": [r.model_dump(mode="json") for r in scenario.regimes],
             "max_speed_ms": {k: list(v.max_speed_ms) for k, v in scenario.vessels.items()},
         },
         "estimates": cal.as_dict(),
@@ -461,6 +476,23 @@ def _print_calibration(
             f"({t.density_per_km2.value:.4f}/km²), fitted Poisson mean {t.intensity.value:.3f} "
             f"[{t.intensity.low:.3f}, {t.intensity.high:.3f}], {speed} -> "
             f"{scenario.vessels[name].count} vessels"
+        )
+    for k, r in enumerate(cal.regimes or ()):
+        means = ", ".join(
+            f"{t} {i.value:.3f} [{i.low:.3f}, {i.high:.3f}]" for t, i in r.intensity.items()
+        )
+        console.print(
+            f"regime {k + 1}: share {r.share.value:.3f} [{r.share.low:.3f}, {r.share.high:.3f}]"
+            f", Poisson means in range {means}"
+        )
+    for g in scenario.regimes:
+        counts = ", ".join(f"{t} {n:g}" for t, n in g.counts.items())
+        console.print(f"-> {g.share:.1%} of episodes with vessels {counts}")
+    fits = cal.as_dict()["density_fit_tv"]
+    if fits["regimes"] is not None:
+        console.print(
+            f"density bins' TV: {fits['homogeneous']:.3f} for one sea, "
+            f"{fits['regimes']:.3f} for two regimes"
         )
     console.print(
         f"world {scenario.world_m:,.0f} m, perception {scenario.mass.perception_m:,.0f} m "

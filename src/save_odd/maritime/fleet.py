@@ -16,6 +16,7 @@ __all__ = [
     "SlotTable",
     "VesselDraw",
     "build_slots",
+    "draw_regimes",
     "draw_vessels",
 ]
 
@@ -154,3 +155,43 @@ def draw_vessels(table: SlotTable, slots: NDArray[np.intp], rng: np.random.Gener
         rate=table.rate_lo[slots] + table.rate_span[slots] * u[3],
         perception=table.perception_lo[slots] + table.perception_span[slots] * u[4],
     )
+
+
+def draw_regimes(
+    table: SlotTable, scenario: Scenario, k: int, rng: np.random.Generator
+) -> NDArray[np.bool_]:
+    """Active slots ``(k, slots)`` of ``k`` new scenes, each in a regime drawn by its share.
+
+    A type's first ``floor(count)`` slots sail, and one more with probability the count's
+    fractional part (:class:`~save_odd.maritime.scenario.RegimeSpec`); the MASS always.
+    Draws nothing from ``rng`` for a scenario without regimes (its streams stay as they were).
+
+    >>> from save_odd.maritime.scenario import load_scenario_string
+    >>> sc = load_scenario_string('''
+    ... vessels:
+    ...   A: {count: 2, length_m: [100, 200], max_speed_ms: [4, 6],
+    ...       turn_rate_dps: [1, 2], perception_m: [2000, 3000]}
+    ...   B: {count: 3, length_m: [10, 20], max_speed_ms: [6, 10],
+    ...       turn_rate_dps: [3, 6], perception_m: [1000, 1500]}
+    ... regimes: [{share: 0.5, counts: {B: 0.5}}, {share: 0.5}]
+    ... ''')
+    >>> table = build_slots(sc, 2, 3)
+    >>> active = draw_regimes(table, sc, 4000, np.random.default_rng(0))
+    >>> n_a, n_b = (active[:, table.kind == t].sum(axis=1) for t in (TYPE_A, TYPE_B))
+    >>> bool(active[:, 0].all()), sorted(set(n_a.tolist())), sorted(set(n_b.tolist()))
+    (True, [2], [0, 1, 3])
+    >>> abs(float(n_b.mean()) - (0.5 * 0.5 + 0.5 * 3)) < 0.1
+    True
+    """
+    if not scenario.regimes:
+        return np.broadcast_to(table.base_count, (k, table.kind.size)).copy()
+    shares, counts = scenario.regime_counts()
+    regime = rng.choice(len(shares), size=k, p=np.asarray(shares) / sum(shares))
+    active = np.zeros((k, table.kind.size), dtype=bool)
+    active[:, table.kind == TYPE_MASS] = True
+    for t, kind in enumerate((TYPE_A, TYPE_B)):
+        cols = np.flatnonzero(table.kind == kind)
+        mean = np.asarray([c[t] for c in counts])[regime]
+        n = np.floor(mean) + (rng.random(k) < mean - np.floor(mean))
+        active[:, cols] = np.arange(cols.size)[None, :] < n[:, None]
+    return active

@@ -28,6 +28,7 @@ __all__ = [
     "MAX_STEPS",
     "MassSpec",
     "PerturbationSpec",
+    "RegimeSpec",
     "Scenario",
     "ThresholdSpec",
     "VesselTypeSpec",
@@ -72,6 +73,22 @@ class VesselTypeSpec(_Model):
         if v[1] > 1:
             raise ValueError(f"cruise_fraction must lie in (0, 1], got {list(v)}")
         return v
+
+
+class RegimeSpec(_Model):
+    """One traffic regime: the share of episodes in it and how many vessels of each type sail.
+
+    Real traffic is overdispersed (an empty sea most of the time, a crowded harbour now and
+    then); a sea with one fixed count per type cannot be both. Each episode draws a regime by
+    ``share``; a type's active vessels are its ``counts`` entry (at most the type's ``count``,
+    which sets the slots; a type not named sails its ``count``), a fractional part being one
+    more vessel with that probability, so a regime's mean is what the file says.
+    """
+
+    share: Fraction
+    counts: dict[Literal["A", "B"], Annotated[float, AfterValidator(Limits(ge=0, le=64))]] = Field(
+        default_factory=dict
+    )
 
 
 class MassSpec(_Model):
@@ -130,12 +147,43 @@ class Scenario(ScenarioBase):
     vessels: dict[Literal["A", "B"], VesselTypeSpec]
     thresholds: ThresholdSpec = ThresholdSpec()
     perturbations: tuple[PerturbationSpec, ...] = ()
+    regimes: tuple[RegimeSpec, ...] = ()
+    """Traffic regimes episodes are drawn from (none: every episode sails each type's count)."""
 
     @model_validator(mode="after")
     def _types(self) -> Scenario:
         if set(self.vessels) != {"A", "B"}:
             raise ValueError("vessels must define both types A and B")
         return self
+
+    @model_validator(mode="after")
+    def _regimes(self) -> Scenario:
+        if not self.regimes:
+            return self
+        total = sum(r.share for r in self.regimes)
+        if abs(total - 1.0) > 1e-6:
+            raise ValueError(f"regimes: the shares must sum to 1, got {total:.6g}")
+        for k, regime in enumerate(self.regimes):
+            for name, n in regime.counts.items():
+                if n > self.vessels[name].count:
+                    raise ValueError(
+                        f"regimes[{k}].counts.{name}: {n:g} vessels, more than vessels.{name}"
+                        f".count ({self.vessels[name].count}), which sets the slots"
+                    )
+        return self
+
+    def regime_counts(self) -> tuple[tuple[float, ...], tuple[tuple[float, float], ...]]:
+        """``(shares, (count A, count B) per regime)``; one regime of the counts when none."""
+        own = (float(self.vessels["A"].count), float(self.vessels["B"].count))
+        if not self.regimes:
+            return (1.0,), (own,)
+        return (
+            tuple(float(r.share) for r in self.regimes),
+            tuple(
+                (float(r.counts.get("A", own[0])), float(r.counts.get("B", own[1])))
+                for r in self.regimes
+            ),
+        )
 
     def perturbation_list(self) -> list[Perturbation]:  # type: ignore[override]
         """The perturbations of the file, as runtime objects."""

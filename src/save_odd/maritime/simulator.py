@@ -14,7 +14,7 @@ from save_odd.engine.budget import require_memory
 from save_odd.errors import ScenarioError
 from save_odd.maritime.controller import ControllerDesign
 from save_odd.maritime.evasion import EvasionParams, EvasionState, plan_evasion
-from save_odd.maritime.fleet import SlotTable, build_slots, draw_vessels
+from save_odd.maritime.fleet import SlotTable, build_slots, draw_regimes, draw_vessels
 from save_odd.maritime.geometry import (
     FAIL_F1,
     FAIL_F2,
@@ -355,7 +355,7 @@ class MaritimeSim:
         self.cruise[idx], self.perception[idx] = d.cruise, d.perception
         self.s[idx] = d.cruise
         self.slow[idx], self.hold[idx] = 1.0, 0.0
-        self.active[idx] = self.table.base_count
+        self.active[idx] = draw_regimes(self.table, self.scenario, k, rng)
         self.cruise[idx, 0], self.vmax[idx, 0] = mass.cruise_speed_ms, mass.max_speed_ms
         self.crashing[idx] = False
         self._ev_course[idx], self._ev_since[idx], self._ev_clear[idx] = np.nan, 0.0, 0.0

@@ -83,6 +83,21 @@ def _synthetic(seed: int = 1) -> tuple[pd.DataFrame, pd.DataFrame]:
 @pytest.fixture(scope="module")
 def calibration(odd: ODD) -> Calibration:
     traces, steps = _synthetic()
+    return estimate(traces, steps, odd, range_m=RANGE_M, step_s=60.0, seed=3, regimes=1)
+
+
+CALM, CROWD, CALM_SHARE = (0.04, 0.2), (0.6, 5.4), 0.8
+
+
+@pytest.fixture(scope="module")
+def mixed(odd: ODD) -> Calibration:
+    """Own ships in a calm sea (80 %) or a crowded one (20 %): the AIS sample's shape."""
+    traces, steps = _synthetic(seed=2)
+    rng = np.random.default_rng(4)
+    crowded = np.repeat(rng.random(200) >= CALM_SHARE, 40)
+    for k, col in enumerate(("count_a", "count_b")):
+        m = np.where(crowded, CROWD[k], CALM[k])
+        traces[col] = rng.poisson(m)
     return estimate(traces, steps, odd, range_m=RANGE_M, step_s=60.0, seed=3)
 
 
@@ -147,3 +162,61 @@ def test_wilson_by_hand() -> None:
     w = wilson(0, 10)
     assert w.value == 0.0 and w.low == 0.0 and w.high == pytest.approx(0.2775, abs=1e-3)
     assert math.isnan(wilson(0, 0).value)
+
+
+def test_regimes_are_fitted_with_intervals_and_beat_one_sea(mixed: Calibration) -> None:
+    assert mixed.regimes is not None and len(mixed.regimes) == 2
+    calm, crowd = mixed.regimes
+    assert calm.share.low <= CALM_SHARE <= calm.share.high
+    assert calm.share.value + crowd.share.value == pytest.approx(1.0)
+    for k, name in enumerate(("A", "B")):
+        assert crowd.intensity[name].low <= CROWD[k] <= crowd.intensity[name].high
+        assert calm.intensity[name].low <= CALM[k] <= calm.intensity[name].high
+    assert mixed.regimes_tv is not None and mixed.homogeneous_tv is not None
+    assert mixed.regimes_tv < 0.03 < mixed.homogeneous_tv
+    data = mixed.as_dict()
+    assert data["density_fit_tv"] == {
+        "homogeneous": mixed.homogeneous_tv,
+        "regimes": mixed.regimes_tv,
+    }
+    assert len(data["regimes"]) == 2  # type: ignore[arg-type]
+
+
+def test_one_sea_fits_no_regimes(calibration: Calibration, odd: ODD) -> None:
+    assert calibration.regimes is None and calibration.regimes_tv is None
+    assert calibration.homogeneous_tv is not None and calibration.homogeneous_tv < 0.05
+    traces, steps = _synthetic()
+    with pytest.raises(AisError, match="--regimes must be 1 or 2"):
+        estimate(traces, steps, odd, range_m=RANGE_M, step_s=60.0, regimes=3)
+
+
+def test_calibrated_scenario_carries_the_regimes(mixed: Calibration) -> None:
+    sc = calibrated_scenario(default_base(), mixed, odd="odd.yaml")
+    assert mixed.regimes is not None
+    disc = math.pi * RANGE_M**2
+    crowd_b = mixed.regimes[1].intensity["B"].value
+    assert crowd_b * sc.world_m**2 / disc == pytest.approx(COUNT_TARGET, rel=1e-3)
+    shares, counts = sc.regime_counts()
+    assert sum(shares) == pytest.approx(1.0, abs=1e-9)
+    assert shares[0] == pytest.approx(mixed.regimes[0].share.value, abs=1e-4)
+    for r, regime in enumerate(mixed.regimes):
+        for k, name in enumerate(("A", "B")):
+            want = regime.intensity[name].value * sc.world_m**2 / disc
+            assert counts[r][k] == pytest.approx(want, abs=0.006)
+    for k, name in enumerate(("A", "B")):
+        assert sc.vessels[name].count == math.ceil(max(c[k] for c in counts))
+    again = load_scenario_string(scenario_yaml(sc))
+    assert again == sc.model_copy(update={"source": again.source})
+
+
+def test_a_regime_with_no_share_is_left_out(mixed: Calibration) -> None:
+    from dataclasses import replace
+
+    from save_odd.maritime.ais.calibrate import Interval
+
+    assert mixed.regimes is not None
+    calm = replace(mixed.regimes[0], share=Interval(1.0, 0.9, 1.0))
+    crowd = replace(mixed.regimes[1], share=Interval(0.0, 0.0, 0.1))
+    sc = calibrated_scenario(default_base(), replace(mixed, regimes=(calm, crowd)), odd="o.yaml")
+    assert [g.share for g in sc.regimes] == [1.0]
+    assert sc.vessels["B"].count == math.ceil(sc.regimes[0].counts["B"])

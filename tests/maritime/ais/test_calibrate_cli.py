@@ -36,11 +36,15 @@ def test_calibrate_writes_a_scenario_simulate_runs(
     sc = read_scenario(out)
     assert sc.odd_path().resolve() == odd_file.resolve()
     assert summary["scenario"]["counts"] == {k: v.count for k, v in sc.vessels.items()}
+    assert len(sc.regimes) == 2 == len(summary["scenario"]["regimes"])  # the default
+    assert summary["estimates"]["density_fit_tv"]["regimes"] is not None
     traces = tmp_path / "t.parquet"
     assert run_app(["simulate", str(out), "--episodes", "1", "-o", str(traces), "--json"]) == 0
     capsys.readouterr()
     assert run_app([*args, "--holdout", "0.5", "--area", "39,41,-71,-69"]) == 0
     assert "TV calibrated_vs_ais" in capsys.readouterr().out
+    assert run_app([*args, "--regimes", "1"]) == 0
+    assert "regime 1" not in capsys.readouterr().out and read_scenario(out).regimes == ()
 
 
 @pytest.mark.parametrize(
@@ -53,6 +57,7 @@ def test_calibrate_writes_a_scenario_simulate_runs(
         ("odd", "bad-odd.yaml"),
         ("output", "must end in .yaml"),
         ("holdout", "--holdout"),
+        ("regimes", "--regimes"),
     ],
 )
 def test_calibrate_bad_input_is_one_line(
@@ -79,6 +84,8 @@ def test_calibrate_bad_input_is_one_line(
         odd.write_text("name: [unclosed\n", encoding="utf-8")
     elif case == "output":
         out = tmp_path / "c.txt"
+    elif case == "regimes":
+        extra = ["--regimes", "3"]
     else:
         extra = ["--holdout", "1.5"]
     rc = run_app(["calibrate", str(src), "--odd", str(odd), "-o", str(out), *extra])

@@ -11,6 +11,9 @@ What is estimated (:func:`estimate`), per vessel type A and B:
   Poisson; the real counts are not (empty sea most of the time, crowded harbours now and
   then), and the mean alone would put the simulator in the crowd. The fit matches what the
   ODD sees instead;
+* the **regimes** the scenario uses by default: two such seas, calm and crowded, each episode
+  in one of them, fitted to the same bins (:mod:`~save_odd.maritime.ais.regimes`): the share
+  of each and its two means, which hold an empty sea and a crowd at once;
 * **speeds** of underway vessels (median speed of each vessel at 1 kn or more): mean,
   10th / 50th / 90th percentiles;
 * the **type mix** (share of A among the vessels of known class A or B);
@@ -36,6 +39,7 @@ import numpy.typing as npt
 import pandas as pd
 
 from save_odd.errors import AisError
+from save_odd.maritime.ais.regimes import RegimeFit, fit_regimes, poisson_bins
 from save_odd.maritime.ais.vessel_types import CLASS_A, CLASS_B, vessel_class
 from save_odd.odd import ODD
 
@@ -43,11 +47,13 @@ __all__ = [
     "ALTERATION_DEG",
     "ALTERATION_S",
     "LEVEL",
+    "REGIME_RESAMPLES",
     "RESAMPLES",
     "UNDERWAY_KN",
     "Calibration",
     "GiveWay",
     "Interval",
+    "RegimeEstimate",
     "TypeEstimate",
     "estimate",
     "fit_intensities",
@@ -58,6 +64,8 @@ __all__ = [
 LEVEL = 0.95
 """Coverage of every interval."""
 RESAMPLES = 400
+REGIME_RESAMPLES = 100
+"""Bootstrap resamples of the regimes' fit (a five-parameter search each: about 0.15 s)."""
 """Bootstrap resamples."""
 UNDERWAY_KN = 1.0
 """A vessel whose median speed is below this is moored or anchored: no speed sample."""
@@ -124,6 +132,26 @@ class TypeEstimate:
 
 
 @dataclass(frozen=True)
+class RegimeEstimate:
+    """One traffic regime fitted to the AIS counts (the scenario's ``regimes`` entry).
+
+    Attributes:
+        share: Share of own-ship rows (of episodes, in the simulator) in the regime.
+        intensity: Poisson mean in range per type (``"A"``, ``"B"``).
+    """
+
+    share: Interval
+    intensity: Mapping[str, Interval]
+
+    def as_dict(self) -> dict[str, object]:
+        """Plain data for JSON."""
+        return {
+            "share": self.share.as_dict(),
+            "intensity": {k: v.as_dict() for k, v in self.intensity.items()},
+        }
+
+
+@dataclass(frozen=True)
 class GiveWay:
     """How often a give-way own ship alters course soon after (None: no such row).
 
@@ -162,6 +190,9 @@ class Calibration:
         encounters_per_hour: Encounter onsets per own-ship hour.
         ttc_short_share: Share of rows whose TTC is below the ODD's first TTC edge.
         give_way: Course alterations of give-way own ships.
+        regimes: The calm and the crowded regime (None: not fitted, one homogeneous sea),
+            with the total variation of their fit on the density bins (``regimes_tv``) beside
+            the homogeneous fit's (``homogeneous_tv``).
     """
 
     range_m: float
@@ -173,6 +204,9 @@ class Calibration:
     encounters_per_hour: Interval
     ttc_short_share: Interval | None
     give_way: GiveWay
+    regimes: tuple[RegimeEstimate, ...] | None = None
+    regimes_tv: float | None = None
+    homogeneous_tv: float | None = None
 
     def as_dict(self) -> dict[str, object]:
         """Plain data for JSON."""
@@ -188,6 +222,8 @@ class Calibration:
             if self.ttc_short_share is None
             else self.ttc_short_share.as_dict(),
             "give_way": self.give_way.as_dict(),
+            "regimes": None if self.regimes is None else [r.as_dict() for r in self.regimes],
+            "density_fit_tv": {"homogeneous": self.homogeneous_tv, "regimes": self.regimes_tv},
             "level": LEVEL,
         }
 
@@ -208,18 +244,6 @@ def wilson(k: int, n: int, level: float = LEVEL) -> Interval:
     centre = (p + z * z / (2 * n)) / (1 + z * z / n)
     half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / (1 + z * z / n)
     return Interval(p, max(0.0, centre - half), min(1.0, centre + half))
-
-
-def _bin_probabilities(m: npt.ArrayLike, edges: FloatArray, top: float) -> FloatArray:
-    """P(count in each bin), (len(m), bins), of Poisson(``m``) counts given ``count <= top``."""
-    from scipy.stats import poisson
-
-    last = np.floor(top) if math.isfinite(top) else np.inf
-    upper = np.ceil(np.append(edges, last + 1.0)) - 1.0  # largest count of each bin
-    cdf = poisson.cdf(upper[None, :], np.atleast_1d(np.asarray(m, dtype=float))[:, None])
-    p = np.diff(np.concatenate([np.zeros((len(cdf), 1)), cdf], axis=1), axis=1)
-    out: FloatArray = p / cdf[:, -1:]
-    return out
 
 
 def fit_intensities(
@@ -268,14 +292,14 @@ def _fit_grid(
     targets: FloatArray, ea: FloatArray, eb: FloatArray, tops: tuple[float, float]
 ) -> tuple[FloatArray, FloatArray]:
     """Best means for each of ``targets`` (k, bins A, bins B), by total variation."""
-    pa, pb = _bin_probabilities(_GRID, ea, tops[0]), _bin_probabilities(_GRID, eb, tops[1])
+    pa, pb = poisson_bins(_GRID, ea, tops[0]), poisson_bins(_GRID, eb, tops[1])
     out_a, out_b = np.empty(len(targets)), np.empty(len(targets))
     last = len(_GRID) - 1
     for k, t in enumerate(targets):
         i, j = _best(pa, pb, t)
         fa = np.linspace(_GRID[max(i - 1, 0)], _GRID[min(i + 1, last)], _FINE)
         fb = np.linspace(_GRID[max(j - 1, 0)], _GRID[min(j + 1, last)], _FINE)
-        u, v = _best(_bin_probabilities(fa, ea, tops[0]), _bin_probabilities(fb, eb, tops[1]), t)
+        u, v = _best(poisson_bins(fa, ea, tops[0]), poisson_bins(fb, eb, tops[1]), t)
         out_a[k], out_b[k] = fa[u], fb[v]
     return out_a, out_b
 
@@ -323,14 +347,18 @@ def _speeds(steps: pd.DataFrame) -> pd.DataFrame:
     return per
 
 
-def _intensities(
+def _density_tables(
     traces: pd.DataFrame,
     in_odd: npt.NDArray[np.bool_],
     cluster: npt.NDArray[np.int64],
     w: npt.NDArray[np.int64],
     odd: ODD,
-) -> tuple[Interval, Interval]:
-    """The fitted Poisson means of A and B in range, bootstrapped over own-ship vessels."""
+) -> tuple[FloatArray, tuple[FloatArray, FloatArray], tuple[float, float]]:
+    """The in-ODD rows' joint density bins: ``(tables, edges, tops)``.
+
+    ``tables[0]`` is the data's share of rows per (bin of A, bin of B), ``tables[1:]`` each
+    bootstrap resample's (over own-ship vessels); ``edges`` and ``tops`` are the ODD's.
+    """
     (ea, ta), (eb, tb) = _count_bins(odd, "count_a"), _count_bins(odd, "count_b")
     ca = traces["count_a"].to_numpy(dtype=float)[in_odd]
     cb = traces["count_b"].to_numpy(dtype=float)[in_odd]
@@ -344,8 +372,39 @@ def _intensities(
     sums = tables.sum(axis=(1, 2), keepdims=True)
     if sums[0, 0, 0] <= 0:
         raise AisError("no own-ship row inside the ODD: nothing to fit the densities to")
-    fa, fb = _fit_grid(tables / np.maximum(sums, 1.0), ea, eb, (ta, tb))
-    return _percentile(fa[1:], float(fa[0])), _percentile(fb[1:], float(fb[0]))
+    return tables / np.maximum(sums, 1.0), (ea, eb), (ta, tb)
+
+
+def _intensities(
+    tables: FloatArray, edges: tuple[FloatArray, FloatArray], tops: tuple[float, float]
+) -> tuple[Interval, Interval, float]:
+    """The fitted Poisson means of A and B in range, and the total variation of that fit."""
+    fa, fb = _fit_grid(tables, edges[0], edges[1], tops)
+    pa, pb = poisson_bins(fa[:1], edges[0], tops[0]), poisson_bins(fb[:1], edges[1], tops[1])
+    tv = 0.5 * float(np.abs(np.outer(pa[0], pb[0]) - tables[0]).sum())
+    return _percentile(fa[1:], float(fa[0])), _percentile(fb[1:], float(fb[0])), tv
+
+
+def _regimes(
+    tables: FloatArray, edges: tuple[FloatArray, FloatArray], tops: tuple[float, float]
+) -> tuple[tuple[RegimeEstimate, ...], float]:
+    """The calm and the crowded regime with intervals, and the total variation of their fit.
+
+    The resamples (the first :data:`REGIME_RESAMPLES`) start from the data's fit.
+    """
+    point = fit_regimes(tables[0], edges, tops)
+    boots: list[RegimeFit] = [
+        fit_regimes(t, edges, tops, start=point) for t in tables[1 : 1 + REGIME_RESAMPLES]
+    ]
+    out = []
+    for r in range(2):
+        share = np.array([b.shares[r] for b in boots])
+        means = {
+            name: _percentile(np.array([b.means[r][k] for b in boots]), point.means[r][k])
+            for k, name in enumerate(("A", "B"))
+        }
+        out.append(RegimeEstimate(_percentile(share, point.shares[r]), means))
+    return tuple(out), point.tv
 
 
 def _type_estimate(
@@ -435,6 +494,7 @@ def estimate(
     range_m: float,
     step_s: float,
     seed: int | None = 0,
+    regimes: int = 2,
 ) -> Calibration:
     """Estimate densities, speeds, type mix, encounter and give-way rates from AIS traces.
 
@@ -446,10 +506,15 @@ def estimate(
         range_m: The perception range the counts were taken in (for densities).
         step_s: The resampling step of the traces.
         seed: Seed of the bootstrap.
+        regimes: 2 (default): also fit the calm and the crowded regime; 1: one homogeneous
+            sea only (the intensities).
 
     Raises:
-        AisError: No own-ship row, or the ODD does not bin the counts.
+        AisError: No own-ship row, the ODD does not bin the counts, or ``regimes`` is not 1
+            or 2.
     """
+    if regimes not in (1, 2):
+        raise AisError(f"--regimes must be 1 or 2, got {regimes!r}")
     if not len(traces):
         raise AisError("no own-ship rows: the AIS reports give no moving vessel to observe from")
     traces = traces.reset_index(drop=True)
@@ -464,7 +529,10 @@ def estimate(
     in_odd = np.asarray(idx >= 0)
     area_km2 = math.pi * (range_m / 1000.0) ** 2
     speeds = _speeds(steps)
-    fitted = dict(zip(("A", "B"), _intensities(traces, in_odd, cluster, w, odd), strict=True))
+    tables, edges, tops = _density_tables(traces, in_odd, cluster, w, odd)
+    fit_a, fit_b, homogeneous_tv = _intensities(tables, edges, tops)
+    fitted = {"A": fit_a, "B": fit_b}
+    fitted_regimes, regimes_tv = _regimes(tables, edges, tops) if regimes == 2 else (None, None)
     types = {
         name: _type_estimate(
             cls,
@@ -501,6 +569,9 @@ def estimate(
         encounters_per_hour=per_hour,
         ttc_short_share=ttc_short,
         give_way=give_way,
+        regimes=fitted_regimes,
+        regimes_tv=regimes_tv,
+        homogeneous_tv=homogeneous_tv,
     )
 
 

@@ -9,6 +9,11 @@ The fields the traffic depends on, and what sets them:
   range on average. The world is sized so that the denser type has :data:`COUNT_TARGET`
   vessels (rounding then changes a density by under 2 %), and each count is its fitted
   intensity times ``world_m^2 / (pi r^2)``;
+* ``regimes`` (when the calibration fitted them, the default): the calm and the crowded sea,
+  each episode in one by its share; the world is sized so that the densest type of the
+  crowded regime has :data:`COUNT_TARGET` vessels, each regime's counts are its intensities
+  times ``world_m^2 / (pi r^2)`` (fractions: one more vessel with that probability), and each
+  type's ``count`` (its slots) is the larger of its regimes' counts, rounded up;
 * ``vessels.{A,B}.max_speed_ms``: each vessel cruises at ``max_speed * cruise_fraction``, both
   drawn uniformly; the range is the 10-90 % range of the type's underway speeds divided by the
   middle of the base's ``cruise_fraction``.
@@ -85,6 +90,30 @@ def _count(intensity: float, world_m: float, disc_m2: float) -> int:
     return min(MAX_COUNT, round(intensity * world_m**2 / disc_m2))
 
 
+def _mean_count(intensity: float, world_m: float, disc_m2: float) -> float:
+    """Vessels in the world for a mean ``intensity`` in range (two decimals, at most 64)."""
+    if not math.isfinite(intensity) or intensity <= 0:
+        return 0.0
+    return min(float(MAX_COUNT), round(intensity * world_m**2 / disc_m2, 2))
+
+
+def _regime_seas(calibration: Calibration) -> tuple[list[float], list[dict[str, float]]]:
+    """The regimes' shares (four decimals, summing to 1) and their means.
+
+    A share that rounds to 0 leaves its regime out (a fit on little data can put every row in
+    one sea).
+    """
+    kept = [
+        (round(g.share.value, 4), {k: v.value for k, v in g.intensity.items()})
+        for g in calibration.regimes or ()
+        if round(g.share.value, 4) > 0 and math.isfinite(g.share.value)
+    ]
+    shares = [w for w, _ in kept]
+    if shares:
+        shares[-1] = round(1.0 - sum(shares[:-1]), 4)
+    return shares, [sea for _, sea in kept]
+
+
 def calibrated_scenario(base: Scenario, calibration: Calibration, *, odd: str) -> Scenario:
     """``base`` with its traffic set from ``calibration`` (see the module's docstring).
 
@@ -99,14 +128,21 @@ def calibrated_scenario(base: Scenario, calibration: Calibration, *, odd: str) -
     r = calibration.range_m
     disc = math.pi * r * r
     m = {k: t.intensity.value for k, t in calibration.types.items()}
-    m_max = max((v for v in m.values() if math.isfinite(v)), default=0.0)
+    shares, seas = _regime_seas(calibration)
+    m_max = max((v for sea in seas or [m] for v in sea.values() if math.isfinite(v)), default=0.0)
     world = base.world_m
     if m_max > 0:
         world = min(MAX_WORLD_M, max(3.0 * r, math.sqrt(COUNT_TARGET * disc / m_max)))
+    world = round(world, 1)
+    regime_counts = [{k: _mean_count(v, world, disc) for k, v in sea.items()} for sea in seas]
+    regimes = [{"share": w, "counts": c} for w, c in zip(shares, regime_counts, strict=True)]
     vessels = {}
     for name, spec in base.vessels.items():
         est = calibration.types.get(name)
-        update: dict[str, object] = {"count": _count(m.get(name, 0.0), world, disc)}
+        slots = _count(m.get(name, 0.0), world, disc)
+        if regimes:
+            slots = math.ceil(max(c.get(name, 0.0) for c in regime_counts))
+        update: dict[str, object] = {"count": slots}
         if est is not None and est.speed_quantiles_kn is not None:
             f_mid = 0.5 * (spec.cruise_fraction[0] + spec.cruise_fraction[1])
             lo = max(0.1, est.speed_quantiles_kn[0] * KNOT_MS / f_mid)
@@ -117,10 +153,11 @@ def calibrated_scenario(base: Scenario, calibration: Calibration, *, odd: str) -
     data.update(
         name=f"{base.name}-calibrated",
         odd=odd,
-        world_m=round(world, 1),
+        world_m=world,
         vessels=vessels,
         mass={**data["mass"], "perception_m": round(r, 1)},
         perturbations=[],
+        regimes=regimes,
     )
     return Scenario.from_text(
         yaml.safe_dump(_plain(data), sort_keys=False), source="<calibrated scenario>"
