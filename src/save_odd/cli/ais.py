@@ -275,13 +275,21 @@ def calibrate(
             help="Traffic regimes: 2 a calm and a crowded sea (default), 1 one homogeneous sea.",
         ),
     ] = 2,
+    figure: Annotated[
+        Path | None,
+        typer.Option(help="Also plot occupancy and verdicts per situation, AIS beside simulator."),
+    ] = None,
     step: StepOpt = 60.0,
     fmt: FormatOpt = "auto",
     range_nm: RangeOpt = 2.0,
     max_gap: MaxGapOpt = 600.0,
     json_out: JsonOpt = False,
 ) -> None:
-    """Fit the maritime scenario's traffic to real AIS and compare situation occupancies."""
+    """Fit the maritime scenario's traffic to real AIS and compare situation occupancies.
+
+    With the scenario's properties, also the verdicts per situation of an SCG learnt from the
+    AIS traces beside one learnt from the calibrated simulator, on the AIS clock.
+    """
     import os
 
     from save_odd.io.atomic import atomic_outputs
@@ -292,10 +300,13 @@ def calibrate(
         scenario_yaml,
     )
     from save_odd.maritime.ais.occupancy import occupancy
+    from save_odd.maritime.ais.verdicts import compare_verdicts, plot_verdicts
     from save_odd.maritime.scenario import read_scenario
     from save_odd.odd import ODD
 
     _check_calibrate_options(fmt, step, range_nm, max_gap, holdout, output, area)
+    if figure is not None and figure.suffix.lower() != ".png":
+        fail(f"--figure {figure}: the plot must end in .png")
     odd = ODD.from_yaml(odd_file)
     _check_odd(odd)
     base = default_base() if scenario_file is None else read_scenario(scenario_file)
@@ -318,19 +329,33 @@ def calibrate(
         odd_ref = os.path.relpath(odd_file.resolve(), output.resolve().parent)
         scenario = calibrated_scenario(base, cal, odd=odd_ref)
         progress.update(task, description=f"simulating {episodes} episodes twice")
+        simulated = _simulated(scenario, episodes, seed)
         occ = {
             "ais": occupancy(fit, odd),
-            "base": _simulated_occupancy(base, odd, episodes, seed),
-            "calibrated": _simulated_occupancy(scenario, odd, episodes, seed),
+            "base": occupancy(_simulated(base, episodes, seed), odd),
+            "calibrated": occupancy(simulated, odd),
         }
         if len(held):
             occ["ais_held_out"] = occupancy(held, odd)
+        verdicts = None
+        if scenario.properties:
+            progress.update(task, description="checking both SCGs per situation")
+            verdicts = compare_verdicts(
+                odd,
+                fit,
+                simulated,
+                scenario.properties,
+                ais_step_s=result.step_s,
+                sim_step_s=scenario.time_step_s,
+            )
     with atomic_outputs() as outputs:
         outputs.file(output, parents=True).write_text(
             scenario_yaml(scenario, header=_calibration_header(raw, inputs, cal)),
             encoding="utf-8",
         )
-    _print_calibration(cal, scenario, occ, output, episodes, seed, holdout, json_out)
+        if figure is not None and verdicts is not None:
+            plot_verdicts(verdicts, outputs.file(figure, parents=True))
+    _print_calibration(cal, scenario, occ, verdicts, output, (episodes, seed, holdout), json_out)
 
 
 def _check_calibrate_options(
@@ -416,32 +441,33 @@ def _calibration_header(raw: Any, inputs: list[Path], cal: Any) -> str:
     )
 
 
-def _simulated_occupancy(scenario: Any, odd: ODD, episodes: int, seed: int) -> Any:
-    """The occupancy of ``episodes`` simulated episodes of ``scenario`` (no perturbation)."""
-    from save_odd.maritime.ais.occupancy import occupancy
+def _simulated(scenario: Any, episodes: int, seed: int) -> Any:
+    """Traces of ``episodes`` simulated episodes of ``scenario`` (no perturbation, 1,1,1)."""
     from save_odd.maritime.controller import ControllerDesign
     from save_odd.maritime.traces import simulate_traces
 
-    frame = simulate_traces(
+    return simulate_traces(
         scenario.without_perturbations(),
         ControllerDesign(1.0, 1.0, 1.0),
         episodes=episodes,
         seed=seed,
     )
-    return occupancy(frame, odd)
 
 
 def _print_calibration(
     cal: Any,
     scenario: Any,
     occ: dict[str, Any],
+    verdicts: Any,
     output: Path,
-    episodes: int,
-    seed: int,
-    holdout: float,
+    run: tuple[int, int, float],
     json_out: bool,
 ) -> None:
-    """The summary of ``calibrate``: JSON, or the estimates and the TV distances."""
+    """The summary of ``calibrate``: JSON, or the estimates, the TV distances and verdicts.
+
+    ``run`` is ``(episodes, seed, holdout)``.
+    """
+    episodes, seed, holdout = run
     from save_odd.maritime.ais.occupancy import occupancy_distance
 
     tv = {
@@ -465,6 +491,7 @@ def _print_calibration(
         "holdout": holdout,
         "occupancy": {k: v.as_dict() for k, v in occ.items()},
         "tv": tv,
+        "verdicts": None if verdicts is None else verdicts.as_dict(),
     }
     if json_out:
         print_json(summary)
@@ -502,6 +529,23 @@ def _print_calibration(
         inside = "n/a" if d["in_odd"] is None else f"{d['in_odd']:.3f}"
         every = "n/a" if d["with_out_of_odd"] is None else f"{d['with_out_of_odd']:.3f}"
         console.print(f"TV {key}: {inside} in the ODD, {every} with out-of-ODD rows")
+    if verdicts is not None:
+        agree, total = verdicts.agreement
+        console.print(
+            f"verdicts per situation on {verdicts.step_s:g} s steps "
+            f"({'; '.join(verdicts.properties)}): {agree} of {total} agree where both sides "
+            "have rows"
+        )
+        for s in verdicts.situations:
+            for prop, (a, b), (va, vb) in zip(
+                verdicts.properties, s.values, s.violated, strict=True
+            ):
+                if va != vb:
+                    seen = "" if s.rows[1] else " (no simulated row)"
+                    console.print(
+                        f"  {s.situation} {prop}: AIS {a:.3f}{' violated' if va else ''}, "
+                        f"simulator {b:.3f}{' violated' if vb else ''}{seen}"
+                    )
 
 
 def register(app: typer.Typer) -> None:

@@ -43,8 +43,15 @@ def test_calibrate_writes_a_scenario_simulate_runs(
     capsys.readouterr()
     assert run_app([*args, "--holdout", "0.5", "--area", "39,41,-71,-69"]) == 0
     assert "TV calibrated_vs_ais" in capsys.readouterr().out
-    assert run_app([*args, "--regimes", "1"]) == 0
-    assert "regime 1" not in capsys.readouterr().out and read_scenario(out).regimes == ()
+    example = Path(__file__).resolve().parents[3] / "examples" / "maritime" / "scenario.yaml"
+    png = tmp_path / "pics" / "verdicts.png"
+    more = ["--regimes", "1", "--scenario", str(example), "--figure", str(png), "--json"]
+    assert run_app([*args, *more]) == 0
+    summary = json.loads(capsys.readouterr().out)
+    assert summary["estimates"]["regimes"] is None and read_scenario(out).regimes == ()
+    verdicts = summary["verdicts"]  # the example's properties, on the AIS clock of 60 s
+    assert verdicts["properties"] == ['P<=0.15 [ F<=2 "f1" ]', 'P<=0.1 [ F<=2 "f2" ]']
+    assert len(verdicts["situations"]) == 17 and png.read_bytes()[:4] == b"\x89PNG"
 
 
 @pytest.mark.parametrize(
@@ -58,6 +65,7 @@ def test_calibrate_writes_a_scenario_simulate_runs(
         ("output", "must end in .yaml"),
         ("holdout", "--holdout"),
         ("regimes", "--regimes"),
+        ("figure", "--figure"),
     ],
 )
 def test_calibrate_bad_input_is_one_line(
@@ -86,6 +94,8 @@ def test_calibrate_bad_input_is_one_line(
         out = tmp_path / "c.txt"
     elif case == "regimes":
         extra = ["--regimes", "3"]
+    elif case == "figure":
+        extra = ["--figure", str(tmp_path / "v.jpg")]
     else:
         extra = ["--holdout", "1.5"]
     rc = run_app(["calibrate", str(src), "--odd", str(odd), "-o", str(out), *extra])
