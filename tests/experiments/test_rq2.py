@@ -91,3 +91,17 @@ def test_in_force_sums_ship_steps_and_failures_per_controller() -> None:
     assert (d1["ship_steps"], d1["failures"]) == (4 * 1497, 3)
     assert d1["per_1000_ship_steps"] == pytest.approx(1000 * 3 / (4 * 1497))
     assert "in_force" not in s["arms"]["baseline"]  # not recorded there: left out
+
+
+def test_a_campaign_names_its_domain_s_agent() -> None:
+    from pathlib import Path
+
+    from save_odd.experiments.rq2 import campaign_agent
+
+    examples = Path(__file__).resolve().parents[2] / "examples"
+    sea = CampaignSpec(scenario=str(examples / "maritime" / "scenario.yaml"), designs="d", ships=1)
+    road = CampaignSpec(
+        scenario=str(examples / "driving" / "deployment.yaml"), designs="d", ships=1
+    )
+    assert (campaign_agent(sea), campaign_agent(road)) == ("ship", "vehicle")
+    assert summarise_replicates(SPEC, REPS)["agent"] == "ship"  # the default

@@ -83,3 +83,16 @@ def test_an_old_run_folder_without_a_campaign_says_so(tmp_path: Path) -> None:
     assert "experiment rq2 --replicates R" in first
     assert "<details><summary>configuration</summary>" in text
     assert "forgetting" not in first  # the configuration is not dumped at the top
+
+
+def test_a_road_campaign_counts_vehicles_not_ships(tmp_path: Path) -> None:
+    summary = summarise_replicates(SPEC, reps([3, 4, 3, 5], [1, 1, 0, 1]), agent="vehicle")
+    assert summary["agent"] == "vehicle" and "per vehicle-episode" in summary["unit"]
+    text = rq2_answer(summary)
+    assert "keep the vehicle safer" in text and "2 vehicles each" in text
+    assert "8 vehicle-episodes per arm" in text and "ship" not in text
+    write_rq2(tmp_path, summary)
+    html = build_report(tmp_path).read_text()
+    lead = html[html.index("<section") :]
+    lead = lead[: lead.index("</section>")]
+    assert "vehicle-episode" in lead and "ship-episode" not in lead

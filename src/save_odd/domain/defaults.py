@@ -35,6 +35,7 @@ __all__ = [
     "MAX_STEPS",
     "PAPER_PROPERTIES",
     "REPORT_FILE",
+    "agent_noun",
     "batch_seed",
     "check_mitigation",
     "check_steps",
@@ -146,6 +147,17 @@ def portfolio(domain: object) -> tuple[str, ...]:
     study samples :data:`AUTO_DESIGNS` designs.
     """
     return tuple(str(d) for d in getattr(domain, "portfolio", ()))
+
+
+def agent_noun(domain: object) -> str:
+    """What one system of the domain is called in reports: its ``agent`` (``ship``), else ``agent``.
+
+    Campaign reports count ship-episodes at sea and vehicle-episodes on the road.
+
+    >>> agent_noun(object())
+    'agent'
+    """
+    return str(getattr(domain, "agent", "agent"))
 
 
 def stress_worlds(domain: object) -> tuple[tuple[str, ...], ...]:

@@ -209,7 +209,9 @@ class Domain(Protocol):
     ``portfolio`` (the design labels ``--designs auto`` studies, spanning the design space;
     else sampled designs) and
     ``stress_worlds`` (held-out perturbation worlds the study also simulates every design in:
-    :func:`~save_odd.domain.defaults.portfolio`, :func:`~save_odd.domain.defaults.stress_worlds`).
+    :func:`~save_odd.domain.defaults.portfolio`, :func:`~save_odd.domain.defaults.stress_worlds`)
+    and ``agent`` (what one system is called in reports, ``ship`` or ``vehicle``:
+    :func:`~save_odd.domain.defaults.agent_noun`).
     """
 
     name: str

@@ -69,6 +69,7 @@ class DrivingDomain(SimulatedDomain):
     default_selection: str = DRIVING_SELECTION
     portfolio: tuple[str, ...] = DRIVER_PORTFOLIO
     stress_worlds: tuple[tuple[str, ...], ...] = STRESS_PERTURBATIONS
+    agent: str = "vehicle"
     trace_batch = 64
     max_episodes = MAX_EPISODES
     fleet_class = DrivingFleet

@@ -13,7 +13,7 @@ from save_odd.experiments.campaign import CampaignSpec, run_campaigns
 from save_odd.experiments.executor import Executor
 from save_odd.experiments.stats import mean_interval, paired_test
 
-__all__ = ["RQ2_FILE", "run_rq2", "summarise_replicates", "write_rq2"]
+__all__ = ["RQ2_FILE", "campaign_agent", "run_rq2", "summarise_replicates", "write_rq2"]
 
 RQ2_FILE = "rq2.json"
 """The campaign summary in the run folder (the report leads with it)."""
@@ -114,9 +114,13 @@ def _rates(reps: Sequence[Mapping[str, Any]], arm: str) -> list[float]:
     return [(int(r["arms"][arm]["f1"]) + int(r["arms"][arm]["f2"])) / int(r["ships"]) for r in reps]
 
 
-def summarise_replicates(spec: CampaignSpec, reps: Sequence[Mapping[str, Any]]) -> dict[str, Any]:
+def summarise_replicates(
+    spec: CampaignSpec, reps: Sequence[Mapping[str, Any]], *, agent: str = "ship"
+) -> dict[str, Any]:
     """The RQ2 summary of a campaign's replicates (sorted by index first: order-independent).
 
+    ``agent`` names one system in the text (``ship``, ``vehicle``: the domain's
+    :func:`~save_odd.domain.defaults.agent_noun`); the keys keep ``ships`` whatever it is.
     Rates are failures (f1 + f2 events) per ship-episode; intervals are 95 % Student-t
     intervals over replicates (the replicate is the independent unit, its ships share one
     knowledge base); ``difference`` is SAVE minus baseline paired by replicate (same seeds),
@@ -156,7 +160,8 @@ def summarise_replicates(spec: CampaignSpec, reps: Sequence[Mapping[str, Any]]) 
         "scenario": spec.scenario,
         "perturbations": list(reps[0].get("perturbations", [])),
         "mitigations": list(spec.mitigations),
-        "unit": "rate = failures (f1 + f2 events) per ship-episode; intervals over replicates",
+        "agent": agent,
+        "unit": f"rate = failures (f1 + f2 events) per {agent}-episode; intervals over replicates",
         "test": "paired t-test over replicates (scipy.stats.ttest_rel), two-sided",
         "arms": {arm: _arm_stats(reps, arm) for arm in arms},
         "initial_controller": reps[0].get("initial_controller"),
@@ -170,6 +175,14 @@ def summarise_replicates(spec: CampaignSpec, reps: Sequence[Mapping[str, Any]]) 
         "differences": differences,
         "spec": spec.to_dict(),
     }
+
+
+def campaign_agent(spec: CampaignSpec) -> str:
+    """What one system of the campaign's domain is called (read from its scenario file)."""
+    from save_odd.domain.defaults import agent_noun
+    from save_odd.domain.registry import read_domain_scenario
+
+    return agent_noun(read_domain_scenario(spec.scenario)[0])
 
 
 def write_rq2(out: Path, summary: Mapping[str, Any], name: str = RQ2_FILE) -> Path:
@@ -200,6 +213,6 @@ def run_rq2(
         The summary (:func:`summarise_replicates`).
     """
     (reps,) = run_campaigns([(spec, out)], replicates, executor=executor, progress=progress)
-    summary = summarise_replicates(spec, reps)
+    summary = summarise_replicates(spec, reps, agent=campaign_agent(spec))
     write_rq2(out, summary)
     return summary

@@ -11,7 +11,7 @@ from typing import Any
 from save_odd.errors import ExperimentError
 from save_odd.experiments.campaign import CampaignSpec, run_campaigns
 from save_odd.experiments.executor import Executor
-from save_odd.experiments.rq2 import summarise_replicates
+from save_odd.experiments.rq2 import campaign_agent, summarise_replicates
 
 __all__ = ["SWEEP_FILE", "check_sweep_start", "point_folder", "run_sweep", "sweep_specs"]
 
@@ -110,8 +110,9 @@ def run_sweep(
         list(zip(specs, folders, strict=True)), replicates, executor=executor, progress=progress
     )
     points = []
+    agent = campaign_agent(base)
     for s, spec, reps in zip(strengths, specs, results, strict=True):
-        summary = summarise_replicates(spec, reps)
+        summary = summarise_replicates(spec, reps, agent=agent)
         summary.pop("spec")
         points.append({"strength": float(s), **summary})
     data = {

@@ -131,6 +131,7 @@ class MaritimeDomain(SimulatedDomain):
     default_lookahead_s: float = MARITIME_LOOKAHEAD_S
     portfolio: tuple[str, ...] = SEAMAN_PORTFOLIO
     stress_worlds: tuple[tuple[str, ...], ...] = STRESS_PERTURBATIONS
+    agent: str = "ship"
     trace_batch = 256
     max_episodes = MAX_EPISODES
     fleet_class = FleetSystem

@@ -35,12 +35,13 @@ def _ci(value: float, ci: list[float] | None) -> str:
 def rq2_answer(summary: Mapping[str, Any]) -> str:
     """One paragraph: both arms' failure rates with intervals, the difference and its p-value."""
     arms = summary["arms"]
+    who = str(summary.get("agent", "ship"))  # summaries before the domain named it: ships
     if "baseline" not in arms or "save" not in arms:
         return (
             f"The campaign ran the arms {', '.join(arms)} only: without both the baseline and "
             "SAVE there is no paired difference. "
             + "; ".join(f"{arm} {_ci(a['rate'], a['ci95'])}" for arm, a in arms.items())
-            + " failures (f1 + f2) per ship-episode."
+            + f" failures (f1 + f2) per {who}-episode."
         )
     b, s = arms["baseline"], arms["save"]
     d = summary["difference"]
@@ -78,7 +79,7 @@ def rq2_answer(summary: Mapping[str, Any]) -> str:
     eff = {a: arms[a].get("efficiency") for a in ("baseline", "cautious", "save") if a in arms}
     if all(v is not None for v in eff.values()) and eff:
         extra += (
-            " Efficiency (progress to goal per ship-hour): "
+            f" Efficiency (progress to goal per {who}-hour): "
             + ", ".join(f"{a} {v:.4g}" for a, v in eff.items())
             + "."
         )
@@ -92,10 +93,10 @@ def rq2_answer(summary: Mapping[str, Any]) -> str:
             + f", with {s.get('failures_after_adaptation')} failures after its first adaptation."
         )
     return (
-        f"Does SAVE keep the ship safer? Over {summary['replicates']} independent replicates of "
-        f"{summary['ships']} ships each ({b['episodes']} ship-episodes per arm, campaign seed "
-        f"{summary['seed']}, perturbations {', '.join(summary['perturbations']) or 'none'}), "
-        f"the baseline had {_ci(b['rate'], b['ci95'])} failures (f1 + f2) per ship-episode "
+        f"Does SAVE keep the {who} safer? Over {summary['replicates']} independent replicates "
+        f"of {summary['ships']} {who}s each ({b['episodes']} {who}-episodes per arm, campaign "
+        f"seed {summary['seed']}, perturbations {', '.join(summary['perturbations']) or 'none'}"
+        f"), the baseline had {_ci(b['rate'], b['ci95'])} failures (f1 + f2) per {who}-episode "
         f"({b['failures']} in all) and SAVE {_ci(s['rate'], s['ci95'])} ({s['failures']} in "
         f"all); the paired difference SAVE minus baseline is {_ci(d['value'], ci)}"
         + (f"; p = {p:.3g} (paired t-test over replicates)" if p is not None else "")
@@ -110,6 +111,7 @@ def rq2_section(path: Path, data: Any) -> Section:
     """The report's lead: the answer in one paragraph and one figure; tables and config below."""
     png = path.with_suffix(".png")
     figure = read_png(png) if png.exists() else png_bytes(rq2_figure(data))
+    who = str(data.get("agent", "ship"))
     rows = tuple(
         (
             arm,
@@ -127,24 +129,24 @@ def rq2_section(path: Path, data: Any) -> Section:
         for arm, a in data["arms"].items()
     )
     table = Table(
-        "per arm: failures per ship-episode and per ship-hour, 95 % t intervals over replicates",
+        f"per arm: failures per {who}-episode and per {who}-hour, 95 % t intervals over replicates",
         (
             "arm",
             "replicates",
-            "ship-episodes",
+            f"{who}-episodes",
             "f1",
             "f2",
             "failures",
-            "per ship-episode",
+            f"per {who}-episode",
             "95 % CI",
-            "per ship-hour",
+            f"per {who}-hour",
             "95 % CI",
-            "efficiency (progress per ship-hour)",
+            f"efficiency (progress per {who}-hour)",
         ),
         rows,
     )
     diffs = Table(
-        "paired differences (arm minus baseline, per ship-episode)",
+        f"paired differences (arm minus baseline, per {who}-episode)",
         ("arm", "difference", "95 % CI", "paired t-test p", "Wilcoxon p"),
         tuple(
             (arm, d["value"], d["ci95"], d["p_value"], d.get("wilcoxon_p"))
@@ -152,10 +154,14 @@ def rq2_section(path: Path, data: Any) -> Section:
         ),
     )
     return Section(
-        f"Answer: does SAVE keep the ship safer? ({path.parent.name})",
+        f"Answer: does SAVE keep the {who} safer? ({path.parent.name})",
         rq2_answer(data),
         (),
-        (Figure("failures per ship-episode with 95 % intervals; right: SAVE - baseline", figure),),
+        (
+            Figure(
+                f"failures per {who}-episode with 95 % intervals; right: SAVE - baseline", figure
+            ),
+        ),
         details=(table, diffs, config_table(data.get("spec", {}), "campaign configuration")),
         details_title="tables and configuration",
     )
@@ -167,8 +173,9 @@ def sweep_section(path: Path, data: Any) -> Section:
     figure = read_png(png) if png.exists() else png_bytes(sweep_figure(data))
     points = data["points"]
     arms = list(points[0]["arms"]) if points else []
+    who = str(points[0].get("agent", "ship")) if points else "ship"
     table = Table(
-        "per strength: failures per ship-episode (95 % CI) and the paired difference",
+        f"per strength: failures per {who}-episode (95 % CI) and the paired difference",
         ("factor", *arms, "SAVE - baseline", "p"),
         tuple(
             (
@@ -190,7 +197,7 @@ def sweep_section(path: Path, data: Any) -> Section:
         f"Failure rate against drift ({path.parent.name})",
         text,
         (),
-        (Figure("failures per ship-episode against perturbation strength", figure),),
+        (Figure(f"failures per {who}-episode against perturbation strength", figure),),
         details=(table, config_table(data.get("spec", {}), "sweep configuration")),
         details_title="table and configuration",
     )

@@ -301,6 +301,7 @@ _RQ2_FIELDS = record(
         "difference": optional(_DIFFERENCE),
         "p_value": optional(probability),
         "differences": mapping(_DIFFERENCE),
+        "agent": text,  # what one system is called: ship, vehicle
     },
 )
 

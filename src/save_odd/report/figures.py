@@ -232,6 +232,7 @@ def rq2_figure(summary: Mapping[str, Any]) -> Figure:
     ship-steps under each controller, with its failures and their rate per 1,000 ship-steps.
     """
     arms = list(summary["arms"])
+    who = str(summary.get("agent", "ship"))
     record = summary["arms"].get("save", {}).get("in_force")
     ratios = [max(2, len(arms)), 1.3, *([2.4] if record else [])]
     fig, axes = plt.subplots(
@@ -255,10 +256,10 @@ def rq2_figure(summary: Mapping[str, Any]) -> Figure:
     ax.set_xticks(range(len(arms)), arms)
     ax.set_xlim(-0.6, len(arms) - 0.4)
     ax.set_ylim(bottom=0)
-    ax.set_ylabel("failures (f1 + f2) per ship-episode")
+    ax.set_ylabel(f"failures (f1 + f2) per {who}-episode")
     ax.grid(True, axis="y", alpha=0.3)
     ax.set_title(
-        f"{summary['replicates']} replicates x {summary['ships']} ships, 95 % t intervals",
+        f"{summary['replicates']} replicates x {summary['ships']} {who}s, 95 % t intervals",
         fontsize=9,
     )
     d = summary["difference"]
@@ -272,13 +273,13 @@ def rq2_figure(summary: Mapping[str, Any]) -> Figure:
     bx.set_title("paired difference" + ("" if p is None else f", p = {p:.3g}"), fontsize=9)
     bx.grid(True, axis="y", alpha=0.3)
     if record:
-        _in_force_panel(axes[2], record)
+        _in_force_panel(axes[2], record, who)
     fig.tight_layout()
     return fig
 
 
-def _in_force_panel(cx: Any, record: Mapping[str, Mapping[str, Any]]) -> None:
-    """Bars: each controller's share of SAVE's ship-steps; labels: failures, rate per 1,000."""
+def _in_force_panel(cx: Any, record: Mapping[str, Mapping[str, Any]], who: str) -> None:
+    """Bars: each controller's share of SAVE's ``who``-steps; labels: failures, rate per 1,000."""
     names = sorted(record, key=lambda n: -int(record[n]["ship_steps"]))
     total = sum(int(record[n]["ship_steps"]) for n in names) or 1
     shares = [int(record[n]["ship_steps"]) / total for n in names]
@@ -290,7 +291,7 @@ def _in_force_panel(cx: Any, record: Mapping[str, Mapping[str, Any]]) -> None:
     cx.set_yticks(range(len(names)), [str(n) for n in names], fontsize=7)
     cx.invert_yaxis()
     cx.set_xlim(0, 1.35)
-    cx.set_xlabel("share of SAVE's ship-steps", fontsize=8)
+    cx.set_xlabel(f"share of SAVE's {who}-steps", fontsize=8)
     cx.set_title("SAVE: controller in force, failures", fontsize=9)
 
 
@@ -300,6 +301,7 @@ def sweep_figure(data: Mapping[str, Any]) -> Figure:
     xs = [float(p["strength"]) for p in points]
     fig, ax = plt.subplots(figsize=(6.0, 3.6))
     arms = list(points[0]["arms"]) if points else []
+    who = str(points[0].get("agent", "ship")) if points else "ship"
     for k, arm in enumerate(arms):
         ys = [float(p["arms"][arm]["rate"]) for p in points]
         color = _ARM_COLOURS.get(arm, f"C{k + 2}")
@@ -310,14 +312,14 @@ def sweep_figure(data: Mapping[str, Any]) -> Figure:
                 xs, [c[0] for c in cis], [c[1] for c in cis], color=color, alpha=0.2, lw=0
             )
     ax.set_xlabel(f"{data['perturbation']} factor (from t = {data['at_s']:g} s)")
-    ax.set_ylabel("failures (f1 + f2) per ship-episode")
+    ax.set_ylabel(f"failures (f1 + f2) per {who}-episode")
     ax.set_ylim(bottom=0)
     ax.grid(True, alpha=0.3)
     ax.legend(fontsize=8)
     reps = points[0]["replicates"] if points else 0
     ships = points[0]["ships"] if points else 0
     ax.set_title(
-        f"failure rate against drift ({reps} replicates x {ships} ships per point, 95 % bands)",
+        f"failure rate against drift ({reps} replicates x {ships} {who}s per point, 95 % bands)",
         fontsize=9,
     )
     return fig
