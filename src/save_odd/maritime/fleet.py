@@ -166,15 +166,11 @@ def draw_regimes(
     fractional part (:class:`~save_odd.maritime.scenario.RegimeSpec`); the MASS always.
     Draws nothing from ``rng`` for a scenario without regimes (its streams stay as they were).
 
-    >>> from save_odd.maritime.scenario import load_scenario_string
-    >>> sc = load_scenario_string('''
-    ... vessels:
-    ...   A: {count: 2, length_m: [100, 200], max_speed_ms: [4, 6],
-    ...       turn_rate_dps: [1, 2], perception_m: [2000, 3000]}
-    ...   B: {count: 3, length_m: [10, 20], max_speed_ms: [6, 10],
-    ...       turn_rate_dps: [3, 6], perception_m: [1000, 1500]}
-    ... regimes: [{share: 0.5, counts: {B: 0.5}}, {share: 0.5}]
-    ... ''')
+    >>> kind = {"length_m": [10, 20], "max_speed_ms": [6, 10], "turn_rate_dps": [3, 6],
+    ...         "perception_m": [1000, 1500]}
+    >>> calm_or_not = [{"share": 0.5, "counts": {"B": 0.5}}, {"share": 0.5}]
+    >>> vessels = {"A": {"count": 2, **kind}, "B": {"count": 3, **kind}}
+    >>> sc = Scenario.model_validate({"vessels": vessels, "regimes": calm_or_not})
     >>> table = build_slots(sc, 2, 3)
     >>> active = draw_regimes(table, sc, 4000, np.random.default_rng(0))
     >>> n_a, n_b = (active[:, table.kind == t].sum(axis=1) for t in (TYPE_A, TYPE_B))
