@@ -1,5 +1,6 @@
 from __future__ import annotations
 
+import json
 import shutil
 import subprocess
 import sys
@@ -73,7 +74,8 @@ def test_auto_reuses_the_designs_beside_the_knowledge_base(designs, tmp_path):
     (tmp_path / "designs" / "marker").write_text("kept")
     setup = build_setup(SCENARIO, "auto", tmp_path / "k.sqlite")
     assert (tmp_path / "designs" / "marker").read_text() == "kept"
-    assert setup.controller == "design_00"
+    chosen = json.loads((tmp_path / "designs" / "report.json").read_text())["design_time"]
+    assert setup.controller == f"design_{chosen:02d}"  # the study's design-time controller
 
 
 def test_the_check_cadence_is_the_scenarios_step_unless_given(designs, tmp_path):

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import os
 import random
 import sqlite3
@@ -37,7 +38,8 @@ def test_serve_answers_with_the_token_and_refuses_without(serve, designs, tmp_pa
     assert httpx.get(f"{server.url}/healthz", timeout=5).status_code == 200
     assert httpx.get(f"{server.url}/v1/state", timeout=5).status_code == 401
     with SaveClient(server.url, token=TOKEN) as client:
-        assert client.state()["controller"] == "design_00"
+        chosen = json.loads((designs / "report.json").read_text())["design_time"]
+        assert client.state()["controller"] == f"design_{chosen:02d}"
         got = client.observe(maritime_stream(10))
         assert [d.seq for d in got] == list(range(1, 11))
     with pytest.raises(ServiceError, match="401"), SaveClient(server.url) as client:
