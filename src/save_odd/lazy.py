@@ -8,7 +8,7 @@ from collections.abc import Callable, Mapping, MutableMapping
 from types import ModuleType
 from typing import Any
 
-__all__ = ["issparse", "lazy_exports", "lazy_module"]
+__all__ = ["issparse", "lazy_exports", "lazy_module", "pyplot"]
 
 
 def lazy_exports(
@@ -70,3 +70,16 @@ def issparse(value: object) -> bool:
     """
     module = sys.modules.get("scipy.sparse")
     return module is not None and bool(module.issparse(value))
+
+
+def pyplot() -> Any:
+    """``matplotlib.pyplot`` on the Agg backend, imported on first use (figures go to files).
+
+    Modules that draw only on demand call this rather than import matplotlib at load time.
+    """
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt

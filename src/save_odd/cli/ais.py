@@ -515,11 +515,10 @@ def _print_calibration(
     for g in scenario.regimes:
         counts = ", ".join(f"{t} {n:g}" for t, n in g.counts.items())
         console.print(f"-> {g.share:.1%} of episodes with vessels {counts}")
-    fits = cal.as_dict()["density_fit_tv"]
-    if fits["regimes"] is not None:
+    if cal.regimes_tv is not None:
         console.print(
-            f"density bins' TV: {fits['homogeneous']:.3f} for one sea, "
-            f"{fits['regimes']:.3f} for two regimes"
+            f"density bins' TV: {cal.homogeneous_tv:.3f} for one sea, "
+            f"{cal.regimes_tv:.3f} for two regimes"
         )
     console.print(
         f"world {scenario.world_m:,.0f} m, perception {scenario.mass.perception_m:,.0f} m "

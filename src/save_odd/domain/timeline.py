@@ -9,6 +9,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from save_odd.lazy import pyplot
 from save_odd.runtime import Decision
 
 __all__ = ["build_timeline", "plot_timeline"]
@@ -134,11 +135,7 @@ def _seed_rows(
 
 def plot_timeline(timeline: Mapping[str, Any], path: str | Path) -> Path:
     """Draw cumulative failures of both arms with detection, adaptation and recovery marks."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
+    plt = pyplot()
     out = Path(path)
     dt = float(timeline["dt_s"])
     t = np.arange(int(timeline["steps"])) * dt

@@ -8,7 +8,7 @@ from pathlib import Path
 from typing import Any
 
 from save_odd.report.checks import read_png
-from save_odd.report.figures import png_bytes, rq2_figure, sweep_figure
+from save_odd.report.figures import agent_of, png_bytes, rq2_figure, sweep_figure
 from save_odd.report.html import Figure, Section, Table
 
 __all__ = ["config_table", "rq2_answer", "rq2_section", "single_run_lead", "sweep_section"]
@@ -35,7 +35,7 @@ def _ci(value: float, ci: list[float] | None) -> str:
 def rq2_answer(summary: Mapping[str, Any]) -> str:
     """One paragraph: both arms' failure rates with intervals, the difference and its p-value."""
     arms = summary["arms"]
-    who = str(summary.get("agent", "ship"))  # summaries before the domain named it: ships
+    who = agent_of(summary)
     if "baseline" not in arms or "save" not in arms:
         return (
             f"The campaign ran the arms {', '.join(arms)} only: without both the baseline and "
@@ -111,7 +111,7 @@ def rq2_section(path: Path, data: Any) -> Section:
     """The report's lead: the answer in one paragraph and one figure; tables and config below."""
     png = path.with_suffix(".png")
     figure = read_png(png) if png.exists() else png_bytes(rq2_figure(data))
-    who = str(data.get("agent", "ship"))
+    who = agent_of(data)
     rows = tuple(
         (
             arm,
@@ -173,7 +173,7 @@ def sweep_section(path: Path, data: Any) -> Section:
     figure = read_png(png) if png.exists() else png_bytes(sweep_figure(data))
     points = data["points"]
     arms = list(points[0]["arms"]) if points else []
-    who = str(points[0].get("agent", "ship")) if points else "ship"
+    who = agent_of(points[0] if points else {})
     table = Table(
         f"per strength: failures per {who}-episode (95 % CI) and the paired difference",
         ("factor", *arms, "SAVE - baseline", "p"),

@@ -20,6 +20,7 @@ from save_odd.engine import CheckResult
 from save_odd.scg import AugmentedSCG
 
 __all__ = [
+    "agent_of",
     "criticality_heatmap",
     "png_bytes",
     "rq1_figure",
@@ -30,6 +31,17 @@ __all__ = [
 ]
 
 _ARM_COLOURS = {"baseline": "tab:red", "cautious": "tab:green", "save": "tab:blue"}
+
+
+def agent_of(summary: Mapping[str, Any]) -> str:
+    """What a campaign summary calls one system: its ``agent``, else ``ship``.
+
+    Summaries made before they named it were all maritime.
+
+    >>> agent_of({"agent": "vehicle"}), agent_of({})
+    ('vehicle', 'ship')
+    """
+    return str(summary.get("agent", "ship"))
 
 
 def png_bytes(fig: Figure, *, dpi: int = 110) -> bytes:
@@ -232,7 +244,7 @@ def rq2_figure(summary: Mapping[str, Any]) -> Figure:
     ship-steps under each controller, with its failures and their rate per 1,000 ship-steps.
     """
     arms = list(summary["arms"])
-    who = str(summary.get("agent", "ship"))
+    who = agent_of(summary)
     record = summary["arms"].get("save", {}).get("in_force")
     ratios = [max(2, len(arms)), 1.3, *([2.4] if record else [])]
     fig, axes = plt.subplots(
@@ -301,7 +313,7 @@ def sweep_figure(data: Mapping[str, Any]) -> Figure:
     xs = [float(p["strength"]) for p in points]
     fig, ax = plt.subplots(figsize=(6.0, 3.6))
     arms = list(points[0]["arms"]) if points else []
-    who = str(points[0].get("agent", "ship")) if points else "ship"
+    who = agent_of(points[0] if points else {})
     for k, arm in enumerate(arms):
         ys = [float(p["arms"][arm]["rate"]) for p in points]
         color = _ARM_COLOURS.get(arm, f"C{k + 2}")

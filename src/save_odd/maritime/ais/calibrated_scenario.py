@@ -84,17 +84,20 @@ def default_base() -> Scenario:
     return Scenario.model_validate({"name": "ais", "vessels": _DEFAULT_TYPES})
 
 
-def _count(intensity: float, world_m: float, disc_m2: float) -> int:
+def _in_world(intensity: float, world_m: float, disc_m2: float) -> float:
+    """Vessels in the world for a mean ``intensity`` in range (0 for none or not finite)."""
     if not math.isfinite(intensity) or intensity <= 0:
-        return 0
-    return min(MAX_COUNT, round(intensity * world_m**2 / disc_m2))
+        return 0.0
+    return intensity * world_m**2 / disc_m2
+
+
+def _count(intensity: float, world_m: float, disc_m2: float) -> int:
+    return min(MAX_COUNT, round(_in_world(intensity, world_m, disc_m2)))
 
 
 def _mean_count(intensity: float, world_m: float, disc_m2: float) -> float:
-    """Vessels in the world for a mean ``intensity`` in range (two decimals, at most 64)."""
-    if not math.isfinite(intensity) or intensity <= 0:
-        return 0.0
-    return min(float(MAX_COUNT), round(intensity * world_m**2 / disc_m2, 2))
+    """:func:`_in_world` to two decimals, at most 64 (a regime's count may be fractional)."""
+    return min(float(MAX_COUNT), round(_in_world(intensity, world_m, disc_m2), 2))
 
 
 def _regime_seas(calibration: Calibration) -> tuple[list[float], list[dict[str, float]]]:

@@ -12,6 +12,7 @@ import pandas as pd
 from numpy.typing import NDArray
 
 from save_odd.domain.defaults import AIS_PROPERTIES
+from save_odd.lazy import pyplot
 from save_odd.odd import ODD
 
 if TYPE_CHECKING:
@@ -61,22 +62,13 @@ class ReportFiles:
     criticality: Criticality | None
 
 
-def _pyplot() -> Any:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    return plt
-
-
 def plot_track_map(steps: pd.DataFrame | None, traces: pd.DataFrame, path: Path) -> Path:
     """All resampled tracks on plain lon/lat axes; own ships coloured, failures marked.
 
     Without ``steps`` (every vessel's resampled positions) only the own ships of the traces
     are drawn.
     """
-    plt = _pyplot()
+    plt = pyplot()
     from matplotlib.collections import LineCollection
 
     fig, ax = plt.subplots(figsize=(11, 6.5))
@@ -138,7 +130,7 @@ def situation_counts(traces: pd.DataFrame, odd: ODD) -> pd.DataFrame:
 
 def plot_situation_distribution(traces: pd.DataFrame, odd: ODD, path: Path) -> Path:
     """How often each situation was seen, and where the failures happened."""
-    plt = _pyplot()
+    plt = pyplot()
     table = situation_counts(traces, odd)
     fig, ax = plt.subplots(figsize=(11, 5))
     x = np.arange(len(table))
@@ -196,7 +188,7 @@ def check_criticality(scg: AugmentedSCG, prop: str = DEFAULT_PROPERTIES[0]) -> C
 
 def plot_criticality(criticality: Criticality, path: Path, top: int = 17) -> Path:
     """Bar chart of the checked property per situation, most critical first."""
-    plt = _pyplot()
+    plt = pyplot()
     fig, ax = plt.subplots(figsize=(10, 5))
     if criticality.ranking:
         rank = criticality.ranking[:top]
@@ -229,7 +221,7 @@ def plot_row_support(scg: AugmentedSCG, path: Path, confidence: float = 0.95) ->
     Rows resting on fewer than :data:`THIN_ROW` transitions are drawn in orange; the lower
     panel shows the point estimate and the ``confidence`` interval of ``s -> failure``.
     """
-    plt = _pyplot()
+    plt = pyplot()
     totals = scg.row_totals()
     lo, hi = scg.intervals(confidence)
     n = scg.n_situations

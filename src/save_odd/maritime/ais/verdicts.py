@@ -18,6 +18,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from save_odd.lazy import pyplot
 from save_odd.odd import ODD
 from save_odd.pctl import Property, parse_property
 
@@ -152,9 +153,10 @@ def compare_verdicts(
     results = [check(scg, props) for scg in sides]
     occ = [occupancy(t, odd) for t in (ais, sim)]
     inside = [max(sum(o.rows), 1) for o in occ]
+    where = [{sid: i for i, sid in enumerate(r.situations)} for r in results]
     rows = []
     for k, s in enumerate(odd.situations):
-        idx = [list(r.situations).index(s.id) for r in results]
+        idx = [w[s.id] for w in where]
         values = np.array([r.values[i] for r, i in zip(results, idx, strict=True)])
         bad = np.array([r.violated[i] for r, i in zip(results, idx, strict=True)], dtype=bool)
         rows.append(
@@ -171,11 +173,7 @@ def compare_verdicts(
 
 def plot_verdicts(comparison: VerdictComparison, path: Path) -> None:
     """Occupancy and each property's value per situation, AIS beside the simulator (PNG)."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
+    plt = pyplot()
     sits = comparison.situations
     x = np.arange(len(sits))
     n = 1 + len(comparison.properties)
