@@ -297,8 +297,11 @@ def _pool(
                 if progress is not None:
                     progress(done, len(tasks))
     except BaseException:  # a task's error, Ctrl-C or SIGTERM: stop the workers, now
-        pool.shutdown(wait=False, cancel_futures=True)
         _stop(set(multiprocessing.active_children()) - before)
+        # with its workers gone the pool's manager thread ends at once; joining it here keeps
+        # it from racing the interpreter's exit hook on a closed pipe (CPython 3.11 prints
+        # "Exception ignored ... Bad file descriptor" when that race is lost)
+        pool.shutdown(wait=True, cancel_futures=True)
         raise
     pool.shutdown()
     return results
