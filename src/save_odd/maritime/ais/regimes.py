@@ -21,8 +21,12 @@ __all__ = ["RegimeFit", "fit_regimes", "mixture_bins", "poisson_bins"]
 
 FloatArray = npt.NDArray[np.float64]
 
-_STARTS = tuple(itertools.product((0.05,), (0.1, 0.5), (0.3, 2.0), (2.0, 8.0), (0.8,)))
+_STARTS = tuple(itertools.product((0.05,), (0.1, 0.5), (0.3, 2.0), (2.0, 8.0), (0.5, 0.8, 0.95)))
 """Starting points (means A, B of the calm and the crowded regime, calm share) of the search."""
+_SIMPLEX = {"maxiter": 2000, "xatol": 1e-5, "fatol": 1e-8}
+"""Nelder-Mead's limits per search."""
+_RESTARTS = 8
+"""At most this many fresh searches from the best point, while each still improves it."""
 
 
 def poisson_bins(
@@ -168,12 +172,15 @@ def fit_regimes(
         s = min(max(s, 1e-6), 1 - 1e-6)
         x0 = np.log(np.maximum([a0, b0, a1, b1], 1e-6))
         x0 = np.append(x0, math.log(s / (1 - s)))
-        res = minimize(
-            tv, x0, method="Nelder-Mead", options={"maxiter": 2000, "xatol": 1e-5, "fatol": 1e-8}
-        )
+        res = minimize(tv, x0, method="Nelder-Mead", options=_SIMPLEX)
         if best is None or res.fun < best[0]:
             best = (float(res.fun), np.asarray(res.x, dtype=float))
     assert best is not None
+    for _ in range(_RESTARTS):  # a simplex shrunk onto a kink of |.| stalls; a fresh one moves on
+        res = minimize(tv, best[1], method="Nelder-Mead", options=_SIMPLEX)
+        if not res.fun < best[0] - 1e-12:
+            break
+        best = (float(res.fun), np.asarray(res.x, dtype=float))
     w, m = _unpack(best[1])
     order = np.argsort(m.sum(axis=1), kind="stable")
     w, m = w[order], m[order]
