@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from collections.abc import Callable
+from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Annotated, Any, get_args
 
@@ -42,6 +44,26 @@ RangeOpt = Annotated[float, typer.Option(help="Perception range, nautical miles.
 MaxGapOpt = Annotated[float, typer.Option(help="Silence (s) that splits a track.")]
 JsonOpt = Annotated[bool, typer.Option("--json", help="Machine-readable summary.")]
 """The AIS commands' shared options (``ais``, ``ais-report``, ``calibrate``), declared once."""
+
+BaseScenarioOpt = Annotated[
+    Path | None,
+    typer.Option(
+        "--scenario", help="Base scenario (MASS, behaviour, properties kept); default built in."
+    ),
+]
+RegimesOpt = Annotated[
+    int,
+    typer.Option(
+        min=1,
+        max=2,
+        help="Traffic regimes: 2 a calm and a crowded sea (default), 1 one homogeneous sea.",
+    ),
+]
+VerdictFigureOpt = Annotated[
+    Path | None,
+    typer.Option(help="Also plot occupancy and verdicts per situation, AIS beside simulator."),
+]
+"""``calibrate``'s options that need more than a line."""
 
 NM = 1852.0
 
@@ -250,12 +272,7 @@ def calibrate(
     ],
     odd_file: OddOpt,
     output: Annotated[Path, typer.Option("-o", "--output", help="Calibrated scenario (YAML).")],
-    scenario_file: Annotated[
-        Path | None,
-        typer.Option(
-            "--scenario", help="Base scenario (MASS, behaviour, properties kept); default built in."
-        ),
-    ] = None,
+    scenario_file: BaseScenarioOpt = None,
     area: Annotated[
         str | None,
         typer.Option(help="Only reports inside LAT_MIN,LAT_MAX,LON_MIN,LON_MAX (degrees)."),
@@ -267,18 +284,8 @@ def calibrate(
     holdout: Annotated[
         float, typer.Option(help="Share of own-ship vessels held out of the fit (0: none).")
     ] = 0.0,
-    regimes: Annotated[
-        int,
-        typer.Option(
-            min=1,
-            max=2,
-            help="Traffic regimes: 2 a calm and a crowded sea (default), 1 one homogeneous sea.",
-        ),
-    ] = 2,
-    figure: Annotated[
-        Path | None,
-        typer.Option(help="Also plot occupancy and verdicts per situation, AIS beside simulator."),
-    ] = None,
+    regimes: RegimesOpt = 2,
+    figure: VerdictFigureOpt = None,
     step: StepOpt = 60.0,
     fmt: FormatOpt = "auto",
     range_nm: RangeOpt = 2.0,
@@ -293,20 +300,13 @@ def calibrate(
     import os
 
     from save_odd.io.atomic import atomic_outputs
-    from save_odd.maritime.ais.calibrate import estimate, split_by_vessel
-    from save_odd.maritime.ais.calibrated_scenario import (
-        calibrated_scenario,
-        default_base,
-        scenario_yaml,
-    )
-    from save_odd.maritime.ais.occupancy import occupancy
-    from save_odd.maritime.ais.verdicts import compare_verdicts, plot_verdicts
+    from save_odd.maritime.ais.calibrate import split_by_vessel
+    from save_odd.maritime.ais.calibrated_scenario import default_base, scenario_yaml
+    from save_odd.maritime.ais.verdicts import plot_verdicts
     from save_odd.maritime.scenario import read_scenario
     from save_odd.odd import ODD
 
-    _check_calibrate_options(fmt, step, range_nm, max_gap, holdout, output, area)
-    if figure is not None and figure.suffix.lower() != ".png":
-        fail(f"--figure {figure}: the plot must end in .png")
+    _check_calibrate_options(fmt, step, range_nm, max_gap, holdout, (output, figure), area)
     odd = ODD.from_yaml(odd_file)
     _check_odd(odd)
     base = default_base() if scenario_file is None else read_scenario(scenario_file)
@@ -316,46 +316,90 @@ def calibrate(
         fit, held = split_by_vessel(result.traces, holdout, seed=seed)
         if not len(fit):
             raise AisError(f"{inputs[0]}: no moving own ship in the reports to calibrate from")
-        progress.update(task, description="estimating")
-        cal = estimate(
-            fit,
-            result.steps,
+        run = _fit_and_compare(
+            (fit, held, result),
             odd,
-            range_m=result.config.perception_range_m,
-            step_s=result.step_s,
-            seed=seed,
-            regimes=regimes,
+            base,
+            os.path.relpath(odd_file.resolve(), output.resolve().parent),
+            (episodes, seed, regimes),
+            lambda text: progress.update(task, description=text),
         )
-        odd_ref = os.path.relpath(odd_file.resolve(), output.resolve().parent)
-        scenario = calibrated_scenario(base, cal, odd=odd_ref)
-        progress.update(task, description=f"simulating {episodes} episodes twice")
-        simulated = _simulated(scenario, episodes, seed)
-        occ = {
-            "ais": occupancy(fit, odd),
-            "base": occupancy(_simulated(base, episodes, seed), odd),
-            "calibrated": occupancy(simulated, odd),
-        }
-        if len(held):
-            occ["ais_held_out"] = occupancy(held, odd)
-        verdicts = None
-        if scenario.properties:
-            progress.update(task, description="checking both SCGs per situation")
-            verdicts = compare_verdicts(
-                odd,
-                fit,
-                simulated,
-                scenario.properties,
-                ais_step_s=result.step_s,
-                sim_step_s=scenario.time_step_s,
-            )
+    header = _calibration_header(raw, inputs, run.cal)
     with atomic_outputs() as outputs:
         outputs.file(output, parents=True).write_text(
-            scenario_yaml(scenario, header=_calibration_header(raw, inputs, cal)),
-            encoding="utf-8",
+            scenario_yaml(run.scenario, header=header), encoding="utf-8"
         )
-        if figure is not None and verdicts is not None:
-            plot_verdicts(verdicts, outputs.file(figure, parents=True))
-    _print_calibration(cal, scenario, occ, verdicts, output, (episodes, seed, holdout), json_out)
+        if figure is not None and run.verdicts is not None:
+            plot_verdicts(run.verdicts, outputs.file(figure, parents=True))
+    summary = _calibration_summary(run, output, (episodes, seed, holdout))
+    if json_out:
+        print_json(summary)
+    else:
+        _print_calibration(run, summary["tv"], output)
+
+
+@dataclass(frozen=True)
+class _Calibration:
+    """What ``calibrate`` found: the estimates, the scenario, occupancies and verdicts."""
+
+    cal: Any
+    scenario: Any
+    occ: dict[str, Any]
+    verdicts: Any
+
+
+def _fit_and_compare(
+    traces: tuple[Any, Any, Any],
+    odd: ODD,
+    base: Any,
+    odd_ref: str,
+    run: tuple[int, int, int],
+    say: Callable[[str], None],
+) -> _Calibration:
+    """Estimate the traffic from the fitted traces, build the scenario, compare it with AIS.
+
+    ``traces`` is ``(fit, held_out, pipeline result)``; ``run`` is ``(episodes, seed,
+    regimes)``; ``say`` names each stage for the progress bar.
+    """
+    from save_odd.maritime.ais.calibrate import estimate
+    from save_odd.maritime.ais.calibrated_scenario import calibrated_scenario
+    from save_odd.maritime.ais.occupancy import occupancy
+    from save_odd.maritime.ais.verdicts import compare_verdicts
+
+    fit, held, result = traces
+    episodes, seed, regimes = run
+    say("estimating")
+    cal = estimate(
+        fit,
+        result.steps,
+        odd,
+        range_m=result.config.perception_range_m,
+        step_s=result.step_s,
+        seed=seed,
+        regimes=regimes,
+    )
+    scenario = calibrated_scenario(base, cal, odd=odd_ref)
+    say(f"simulating {episodes} episodes twice")
+    simulated = _simulated(scenario, episodes, seed)
+    occ = {
+        "ais": occupancy(fit, odd),
+        "base": occupancy(_simulated(base, episodes, seed), odd),
+        "calibrated": occupancy(simulated, odd),
+    }
+    if len(held):
+        occ["ais_held_out"] = occupancy(held, odd)
+    verdicts = None
+    if scenario.properties:
+        say("checking both SCGs per situation")
+        verdicts = compare_verdicts(
+            odd,
+            fit,
+            simulated,
+            scenario.properties,
+            ais_step_s=result.step_s,
+            sim_step_s=scenario.time_step_s,
+        )
+    return _Calibration(cal, scenario, occ, verdicts)
 
 
 def _check_calibrate_options(
@@ -364,18 +408,24 @@ def _check_calibrate_options(
     range_nm: float,
     max_gap: float,
     holdout: float,
-    output: Path,
+    outputs: tuple[Path, Path | None],
     area: str | None,
 ) -> None:
-    """One line for the first of ``calibrate``'s options out of range, before any file is read."""
+    """One line for the first of ``calibrate``'s options out of range, before any file is read.
+
+    ``outputs`` is ``(--output, --figure)``.
+    """
     from save_odd.io.numbers import check_option
 
     _check_pipeline_options(fmt, step, range_nm, max_gap)
     check_option(holdout, "--holdout", ge=0, lt=1)
+    output, figure = outputs
     if output.suffix.lower() not in (".yaml", ".yml"):
         fail(f"--output {output}: the scenario must end in .yaml or .yml")
     if area is not None:
         parse_area(area)
+    if figure is not None and figure.suffix.lower() != ".png":
+        fail(f"--figure {figure}: the plot must end in .png")
 
 
 def _check_pipeline_options(fmt: str, step: float, range_nm: float, max_gap: float) -> None:
@@ -454,29 +504,15 @@ def _simulated(scenario: Any, episodes: int, seed: int) -> Any:
     )
 
 
-def _print_calibration(
-    cal: Any,
-    scenario: Any,
-    occ: dict[str, Any],
-    verdicts: Any,
-    output: Path,
-    run: tuple[int, int, float],
-    json_out: bool,
-) -> None:
-    """The summary of ``calibrate``: JSON, or the estimates, the TV distances and verdicts.
-
-    ``run`` is ``(episodes, seed, holdout)``.
-    """
-    episodes, seed, holdout = run
+def _calibration_summary(
+    run: _Calibration, output: Path, settings: tuple[int, int, float]
+) -> dict[str, Any]:
+    """``calibrate``'s JSON summary; ``settings`` is ``(episodes, seed, holdout)``."""
     from save_odd.maritime.ais.occupancy import occupancy_distance
 
-    tv = {
-        f"{sim}_vs_{data}": occupancy_distance(occ[data], occ[sim]).as_dict()
-        for sim in ("base", "calibrated")
-        for data in ("ais", "ais_held_out")
-        if data in occ
-    }
-    summary = {
+    episodes, seed, holdout = settings
+    occ, scenario = run.occ, run.scenario
+    return {
         "output": str(output),
         "scenario": {
             "world_m": scenario.world_m,
@@ -485,17 +521,39 @@ def _print_calibration(
             "regimes": [r.model_dump(mode="json") for r in scenario.regimes],
             "max_speed_ms": {k: list(v.max_speed_ms) for k, v in scenario.vessels.items()},
         },
-        "estimates": cal.as_dict(),
+        "estimates": run.cal.as_dict(),
         "episodes": episodes,
         "seed": seed,
         "holdout": holdout,
         "occupancy": {k: v.as_dict() for k, v in occ.items()},
-        "tv": tv,
-        "verdicts": None if verdicts is None else verdicts.as_dict(),
+        "tv": {
+            f"{sim}_vs_{data}": occupancy_distance(occ[data], occ[sim]).as_dict()
+            for sim in ("base", "calibrated")
+            for data in ("ais", "ais_held_out")
+            if data in occ
+        },
+        "verdicts": None if run.verdicts is None else run.verdicts.as_dict(),
     }
-    if json_out:
-        print_json(summary)
-        return
+
+
+def _print_calibration(run: _Calibration, tv: dict[str, Any], output: Path) -> None:
+    """``calibrate``'s summary for a person: estimates, scenario, TV distances, verdicts."""
+    _print_estimates(run.cal, run.scenario)
+    scenario = run.scenario
+    console.print(
+        f"world {scenario.world_m:,.0f} m, perception {scenario.mass.perception_m:,.0f} m "
+        f"-> {output}"
+    )
+    for key, d in tv.items():
+        inside = "n/a" if d["in_odd"] is None else f"{d['in_odd']:.3f}"
+        every = "n/a" if d["with_out_of_odd"] is None else f"{d['with_out_of_odd']:.3f}"
+        console.print(f"TV {key}: {inside} in the ODD, {every} with out-of-ODD rows")
+    if run.verdicts is not None:
+        _print_verdicts(run.verdicts)
+
+
+def _print_estimates(cal: Any, scenario: Any) -> None:
+    """The fitted traffic per vessel type and regime, and the counts the scenario took."""
     for name, t in cal.types.items():
         speed = "no underway vessel" if t.speed_kn is None else f"speed {t.speed_kn.value:.1f} kn"
         console.print(
@@ -520,31 +578,24 @@ def _print_calibration(
             f"density bins' TV: {cal.homogeneous_tv:.3f} for one sea, "
             f"{cal.regimes_tv:.3f} for two regimes"
         )
+
+
+def _print_verdicts(verdicts: Any) -> None:
+    """How many situations' verdicts agree, AIS beside simulator, and each that does not."""
+    agree, total = verdicts.agreement
     console.print(
-        f"world {scenario.world_m:,.0f} m, perception {scenario.mass.perception_m:,.0f} m "
-        f"-> {output}"
+        f"verdicts per situation on {verdicts.step_s:g} s steps "
+        f"({'; '.join(verdicts.properties)}): {agree} of {total} agree where both sides "
+        "have rows"
     )
-    for key, d in tv.items():
-        inside = "n/a" if d["in_odd"] is None else f"{d['in_odd']:.3f}"
-        every = "n/a" if d["with_out_of_odd"] is None else f"{d['with_out_of_odd']:.3f}"
-        console.print(f"TV {key}: {inside} in the ODD, {every} with out-of-ODD rows")
-    if verdicts is not None:
-        agree, total = verdicts.agreement
-        console.print(
-            f"verdicts per situation on {verdicts.step_s:g} s steps "
-            f"({'; '.join(verdicts.properties)}): {agree} of {total} agree where both sides "
-            "have rows"
-        )
-        for s in verdicts.situations:
-            for prop, (a, b), (va, vb) in zip(
-                verdicts.properties, s.values, s.violated, strict=True
-            ):
-                if va != vb:
-                    seen = "" if s.rows[1] else " (no simulated row)"
-                    console.print(
-                        f"  {s.situation} {prop}: AIS {a:.3f}{' violated' if va else ''}, "
-                        f"simulator {b:.3f}{' violated' if vb else ''}{seen}"
-                    )
+    for s in verdicts.situations:
+        for prop, (a, b), (va, vb) in zip(verdicts.properties, s.values, s.violated, strict=True):
+            if va != vb:
+                seen = "" if s.rows[1] else " (no simulated row)"
+                console.print(
+                    f"  {s.situation} {prop}: AIS {a:.3f}{' violated' if va else ''}, "
+                    f"simulator {b:.3f}{' violated' if vb else ''}{seen}"
+                )
 
 
 def register(app: typer.Typer) -> None:

@@ -547,31 +547,60 @@ def estimate(
         for name, cls, col in (("A", CLASS_A, "count_a"), ("B", CLASS_B, "count_b"))
     }
     n_a, n_b = int((speeds["cls"] == CLASS_A).sum()), int((speeds["cls"] == CLASS_B).sum())
-    ones = np.bincount(cluster, minlength=len(own)).astype(float)
-
-    def share(mask: npt.NDArray[np.bool_]) -> Interval:
-        return _ratio(np.bincount(cluster, weights=mask.astype(float), minlength=len(own)), ones, w)
-
-    enc = traces["encounters"].to_numpy(dtype=float) > 0
-    per_hour = _onsets_per_hour(traces["track"].to_numpy(), enc, cluster, w, ones * step_s / 3600)
-    ttc_edges, _ = _ttc_edges(odd)
-    ttc_short = None
-    if len(ttc_edges):
-        ttc_short = share(traces["ttc_s"].to_numpy(dtype=float) < ttc_edges[0])
-    give_way = _give_way(traces, enc, step_s, cluster, w)
+    rates = _encounter_rates(traces, odd, (cluster, w, len(own)), step_s)
     return Calibration(
         range_m=float(range_m),
         rows=len(traces),
         own_vessels=len(own),
         types=types,
         share_a=wilson(n_a, n_a + n_b),
-        encounter_share=share(enc),
-        encounters_per_hour=per_hour,
-        ttc_short_share=ttc_short,
-        give_way=give_way,
+        encounter_share=rates.share,
+        encounters_per_hour=rates.per_hour,
+        ttc_short_share=rates.ttc_short,
+        give_way=rates.give_way,
         regimes=fitted_regimes,
         regimes_tv=regimes_tv,
         homogeneous_tv=homogeneous_tv,
+    )
+
+
+@dataclass(frozen=True)
+class _Rates:
+    """The encounter side of a :class:`Calibration`, bootstrapped over own-ship vessels."""
+
+    share: Interval
+    per_hour: Interval
+    ttc_short: Interval | None
+    give_way: GiveWay
+
+
+def _encounter_rates(
+    traces: pd.DataFrame,
+    odd: ODD,
+    clusters: tuple[npt.NDArray[np.int64], npt.NDArray[np.int64], int],
+    step_s: float,
+) -> _Rates:
+    """Share of rows in an encounter, onsets per hour, short-TTC share and give-way response.
+
+    ``clusters`` is ``(vessel of each row, bootstrap draws, number of vessels)``.
+    """
+    cluster, w, vessels = clusters
+    ones = np.bincount(cluster, minlength=vessels).astype(float)
+
+    def share(mask: npt.NDArray[np.bool_]) -> Interval:
+        return _ratio(np.bincount(cluster, weights=mask.astype(float), minlength=vessels), ones, w)
+
+    enc = traces["encounters"].to_numpy(dtype=float) > 0
+    ttc_edges, _ = _ttc_edges(odd)
+    return _Rates(
+        share=share(enc),
+        per_hour=_onsets_per_hour(
+            traces["track"].to_numpy(), enc, cluster, w, ones * step_s / 3600
+        ),
+        ttc_short=(
+            share(traces["ttc_s"].to_numpy(dtype=float) < ttc_edges[0]) if len(ttc_edges) else None
+        ),
+        give_way=_give_way(traces, enc, step_s, cluster, w),
     )
 
 
