@@ -139,7 +139,8 @@ def fit_regimes(
     ``table[i, j]`` counts in-ODD rows with count A in bin ``i`` and count B in bin ``j`` (as
     for :func:`~save_odd.maritime.ais.calibrate.fit_intensities`). A Nelder-Mead search in log
     means and logit share from a small grid of starts, or from ``start`` alone (a bootstrap
-    resample starts from the full data's fit). The calmer regime (less traffic) comes first.
+    resample starts from the full data's fit), then restarted from its best point while that
+    still improves it (a simplex stalls on the kinks of a TV). The calmer regime comes first.
 
     >>> e = (np.array([1.0, 4.0]), np.array([1.0, 4.0]))
     >>> t = 10_000 * mixture_bins([0.8, 0.2], [[0.05, 0.2], [0.5, 6.0]], e, (10.0, 10.0))
