@@ -17,7 +17,7 @@ def test_quick_demo_on_driving_writes_the_report(
     out = tmp_path / "demo"
     assert run_app(["demo", "--domain", "driving", "--quick", "--out", str(out)]) == 0
     printed = capsys.readouterr().out
-    assert "(4 ships): baseline f1" in printed
+    assert "(4 vehicles): baseline f1" in printed  # the domain's own noun
     html = (out / "report.html").read_text(encoding="utf-8")
     assert "Pre-deployment analysis" in html and "f1" in html
     assert (out / "designs" / "report.json").is_file()

@@ -44,7 +44,7 @@ def test_case_study_end_to_end_small(tmp_path: Path, monkeypatch: pytest.MonkeyP
     heads = html.index("<h2>Deployment"), html.index("<h2>Pre-deployment"), html.index("<h2>RQ1")
     assert heads == tuple(sorted(heads))  # deployment first, then design, then the RQs
     assert stages[-1] == "done" and any(s.startswith("designs") for s in stages)
-    assert study.summary()["designs"] == 2
+    assert study.summary()["designs"] == 2 and study.summary()["agent"] == "ship"
 
 
 def test_case_study_without_stormpy_says_what_it_skipped(

@@ -827,7 +827,7 @@ def _print_case_study(study: Any, ships: int, json_out: bool) -> None:
     b, v = s["baseline"], s["save"]
     console.print(
         styled("deployment", "bold"),
-        f" ({ships} ships): baseline f1 {b['f1']} f2 {b['f2']}; "
+        f" ({ships} {s['agent']}s): baseline f1 {b['f1']} f2 {b['f2']}; "
         f"SAVE f1 {v['f1']} f2 {v['f2']}, {v['adaptations']} adaptations",
         sep="",
     )

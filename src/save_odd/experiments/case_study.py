@@ -10,7 +10,13 @@ from pathlib import Path
 from typing import Any
 
 from save_odd.domain import Design, Domain, DomainScenario
-from save_odd.domain.defaults import DESIGNS_FOLDER, REPORT_FILE, design_name, resolve_properties
+from save_odd.domain.defaults import (
+    DESIGNS_FOLDER,
+    REPORT_FILE,
+    agent_noun,
+    design_name,
+    resolve_properties,
+)
 from save_odd.domain.deploy import DeployResult, load_portfolio, run_deploy
 from save_odd.domain.study import DesignReport, run_designs
 from save_odd.engine import normalise_properties
@@ -40,6 +46,8 @@ class CaseStudy:
     seconds: dict[str, float]
     skipped: tuple[str, ...] = ()
     """Parts left out, each with how to get it (e.g. Storm's timings without stormpy)."""
+    agent: str = "agent"
+    """What one deployed system is called (the domain's ``agent``: ship, vehicle)."""
 
     def summary(self) -> dict[str, Any]:
         """The figures the command prints."""
@@ -53,6 +61,7 @@ class CaseStudy:
             "save": {k: m["save"].get(k) for k in ("f1", "f2", "violations", "adaptations")},
             "seconds": self.seconds,
             "skipped": list(self.skipped),
+            "agent": self.agent,
         }
 
 
@@ -142,7 +151,13 @@ def run_case_study(
     seconds["report"] = time.perf_counter() - t0
     tick("done", 3, 3)
     return CaseStudy(
-        out=out, report=path, designs=report, deploy=deploy, seconds=seconds, skipped=skipped
+        out=out,
+        report=path,
+        designs=report,
+        deploy=deploy,
+        seconds=seconds,
+        skipped=skipped,
+        agent=agent_noun(domain),
     )
 
 
