@@ -139,8 +139,9 @@ def fit_regimes(
     ``table[i, j]`` counts in-ODD rows with count A in bin ``i`` and count B in bin ``j`` (as
     for :func:`~save_odd.maritime.ais.calibrate.fit_intensities`). A Nelder-Mead search in log
     means and logit share from a small grid of starts, or from ``start`` alone (a bootstrap
-    resample starts from the full data's fit), then restarted from its best point while that
-    still improves it (a simplex stalls on the kinks of a TV). The calmer regime comes first.
+    resample starts from the full data's fit), beside a least-squares fit from each grid start,
+    then restarted from the best point while that still improves it (a simplex stalls on the
+    kinks of a TV). The calmer regime comes first.
 
     >>> e = (np.array([1.0, 4.0]), np.array([1.0, 4.0]))
     >>> t = 10_000 * mixture_bins([0.8, 0.2], [[0.05, 0.2], [0.5, 6.0]], e, (10.0, 10.0))
@@ -148,7 +149,7 @@ def fit_regimes(
     >>> f.tv < 0.01, round(f.shares[0], 1), round(f.means[1][1])
     (True, 0.8, 6)
     """
-    from scipy.optimize import minimize
+    from scipy.optimize import least_squares, minimize
 
     n = np.asarray(table, dtype=float)
     if n.sum() <= 0:
@@ -160,9 +161,13 @@ def fit_regimes(
 
     bins = (_Bins(ea, tops[0]), _Bins(eb, tops[1]))
 
-    def tv(x: FloatArray) -> float:
+    def residuals(x: FloatArray) -> FloatArray:
         w, m = _unpack(x)
-        return 0.5 * float(np.abs(_mixture(bins, w, m) - target).sum())
+        out: FloatArray = (_mixture(bins, w, m) - target).ravel()
+        return out
+
+    def tv(x: FloatArray) -> float:
+        return 0.5 * float(np.abs(residuals(x)).sum())
 
     if start is not None:
         starts = [(*start.means[0], *start.means[1], start.shares[0])]
@@ -173,9 +178,13 @@ def fit_regimes(
         s = min(max(s, 1e-6), 1 - 1e-6)
         x0 = np.log(np.maximum([a0, b0, a1, b1], 1e-6))
         x0 = np.append(x0, math.log(s / (1 - s)))
-        res = minimize(tv, x0, method="Nelder-Mead", options=_SIMPLEX)
-        if best is None or res.fun < best[0]:
-            best = (float(res.fun), np.asarray(res.x, dtype=float))
+        found = [np.asarray(minimize(tv, x0, method="Nelder-Mead", options=_SIMPLEX).x)]
+        if start is None:  # least squares is smooth: it walks valleys where |.| traps a simplex
+            found.append(np.asarray(least_squares(residuals, x0).x))
+        for x in found:
+            value = tv(x)
+            if best is None or value < best[0]:
+                best = (value, np.asarray(x, dtype=float))
     assert best is not None
     for _ in range(_RESTARTS):  # a simplex shrunk onto a kink of |.| stalls; a fresh one moves on
         res = minimize(tv, best[1], method="Nelder-Mead", options=_SIMPLEX)
