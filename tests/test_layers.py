@@ -225,23 +225,9 @@ def test_the_cycle_finder_itself() -> None:
     assert cycles(graph) == [frozenset("abc")]
 
 
-KNOWN_CYCLES: set[frozenset[str]] = {
-    # owner `seam` (issue 24): the compatibility wrappers of maritime/domain.py and designs.py
-    # that call back into deploy.py; the lead removes this entry once seam's branch is merged.
-    frozenset(
-        {"save_odd.maritime.deploy", "save_odd.maritime.designs", "save_odd.maritime.domain"}
-    ),
-}
-"""Cycles of files known when this check came, each owned by the engineer named above it."""
-
-
 def test_no_cycle_of_files_inside_a_package() -> None:
-    """No module imports, at any depth (function-level imports too), one that imports it back.
-
-    A cycle of exactly the set in :data:`KNOWN_CYCLES` is tolerated; any other fails,
-    including a known one that a new import has made larger.
-    """
-    found = [sorted(c) for c in cycles(import_graph()) if c not in KNOWN_CYCLES]
+    """No module imports, at any depth (function-level imports too), one that imports it back."""
+    found = [sorted(c) for c in cycles(import_graph())]
     assert found == [], "\n".join(" <-> ".join(c) for c in found)
 
 
