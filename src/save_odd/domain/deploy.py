@@ -28,7 +28,6 @@ from save_odd.domain.protocol import (
     Domain,
     DomainScenario,
     FleetStep,
-    ManagedFleet,
     Perturbation,
 )
 from save_odd.errors import ScenarioError
@@ -491,7 +490,31 @@ def run_arm(
     ``max_sinks`` 0), so it runs the design-time controller alone.
     """
     seeds, steps, mitigation = setup.seeds, setup.steps, setup.mitigation
-    fleet, loop, twin = _open_arm(domain, scenario, portfolio, odd, setup, adapt, knowledge)
+    # the arm's fleet, its loop (the SAVE arm's manages the fleet) and its twin (or None)
+    fleet = domain.fleet(
+        scenario,
+        portfolio.designs,
+        portfolio.initial,
+        episodes=seeds,
+        seed=setup.seed,
+        perturbations=setup.perturbations,
+        mitigation=mitigation,
+        odd=odd,
+        lookahead_s=setup.lookahead_s,
+    )
+    cfg = setup.config if adapt else setup.config.model_copy(update={"max_sinks": 0})
+    twin = _twin(domain, scenario, portfolio, odd, cfg, setup.seed) if adapt else None
+    loop = MapeLoop.open(
+        knowledge,
+        model=portfolio.scgs[portfolio.initial],
+        managed=fleet if adapt else RecordingSystem(),
+        config=cfg,
+        odd=odd,
+        candidates=portfolio.scgs if adapt else None,
+        controller=portfolio.initial,
+        twin=twin,
+        efficiency=portfolio.efficiency,
+    )
     names = domain.failure_names
     fail = np.zeros((steps, seeds), dtype=np.int8)
     lat = np.zeros(steps * seeds)
@@ -560,44 +583,6 @@ def controller_record(in_force: Sequence[str], failures: NDArray[np.int8]) -> di
         row["steps"] += 1
         row["failures"] += int((failures[t] > 0).sum())
     return {k: out[k] for k in sorted(out)}
-
-
-def _open_arm(
-    domain: Domain,
-    scenario: DomainScenario,
-    portfolio: Portfolio,
-    odd: ODD,
-    setup: ArmSetup,
-    adapt: bool,
-    knowledge: Path,
-) -> tuple[ManagedFleet, MapeLoop, Any]:
-    """An arm's fleet, its loop (the SAVE arm's manages the fleet) and its twin (or None)."""
-    fleet = domain.fleet(
-        scenario,
-        portfolio.designs,
-        portfolio.initial,
-        episodes=setup.seeds,
-        seed=setup.seed,
-        perturbations=setup.perturbations,
-        mitigation=setup.mitigation,
-        odd=odd,
-        lookahead_s=setup.lookahead_s,
-    )
-    config = setup.config
-    cfg = config if adapt else config.model_copy(update={"max_sinks": 0})
-    twin = _twin(domain, scenario, portfolio, odd, cfg, setup.seed) if adapt else None
-    loop = MapeLoop.open(
-        knowledge,
-        model=portfolio.scgs[portfolio.initial],
-        managed=fleet if adapt else RecordingSystem(),
-        config=cfg,
-        odd=odd,
-        candidates=portfolio.scgs if adapt else None,
-        controller=portfolio.initial,
-        twin=twin,
-        efficiency=portfolio.efficiency,
-    )
-    return fleet, loop, twin
 
 
 def _twin(

@@ -1,77 +1,93 @@
-"""An optional base for a domain: the trace table and the managed fleet from its simulator.
+"""An optional base for a domain: its simulator, trace table and managed fleet, written once.
 
-A domain that subclasses :class:`SimulatedDomain` writes its vocabulary, its readers and
-``simulator``; :meth:`~SimulatedDomain.simulate_traces` is then the generic recorder
-(:func:`~save_odd.domain.traces.record_traces`) and :meth:`~SimulatedDomain.fleet` its
+A domain that subclasses :class:`SimulatedDomain` writes its vocabulary and its readers, and
+names its own simulator class (:attr:`~SimulatedDomain.simulation`) with the scenario class it
+simulates; :meth:`~SimulatedDomain.simulator` is then that class on the arguments narrowed to
+the domain (seen through :attr:`~SimulatedDomain.simulator_view` where the domain's own
+simulator is not the interface's), :meth:`~SimulatedDomain.simulate_traces` the generic
+recorder (:func:`~save_odd.domain.traces.record_traces`) and :meth:`~SimulatedDomain.fleet` its
 :attr:`~SimulatedDomain.fleet_class` (a :class:`~save_odd.domain.fleet.ManagedSimulatorFleet`
-with the domain's prediction) over :meth:`~SimulatedDomain.fleet_simulator`. Either may be
-overridden by a faster path; the :class:`~save_odd.domain.protocol.Domain` protocol itself
-asks for neither base.
+with the domain's prediction) over :meth:`~SimulatedDomain.fleet_simulator`. A domain may
+write ``simulator`` itself instead of naming a class, and override either of the others with a
+faster path; the :class:`~save_odd.domain.protocol.Domain` protocol itself asks for no base.
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Mapping, Sequence
 from typing import TYPE_CHECKING, Any, ClassVar
 
 from save_odd.domain.defaults import MAX_EPISODES
 from save_odd.domain.fleet import ManagedSimulatorFleet
 from save_odd.domain.protocol import Design, DomainScenario, Perturbation
-from save_odd.domain.traces import record_traces
+from save_odd.domain.traces import TRACE_BATCH, record_traces
 from save_odd.errors import ScenarioError
 
 if TYPE_CHECKING:
-    import pandas as pd
-
     from save_odd.odd import ODD
 
 __all__ = ["SimulatedDomain"]
 
 
 class SimulatedDomain:
-    """The generic ``simulate_traces`` and ``fleet`` of a domain with a simulator.
+    """The generic ``simulator``, ``simulate_traces`` and ``fleet`` of a domain with a simulator.
 
     Attributes:
+        name: The domain's name (its scenario file's ``domain:``; for messages).
         trace_batch: Episodes one simulator steps together while recording traces.
         max_episodes: The most episodes one trace table simulates.
         fleet_class: The domain's managed fleet.
+        simulation: The domain's own simulator class, called ``(scenario, design, episodes,
+            seed, perturbations=...)`` with the arguments narrowed to the domain (None: the
+            domain writes :meth:`simulator` itself).
+        simulator_view: The class that wraps an instance of :attr:`simulation` as the
+            interface's :class:`~save_odd.domain.protocol.Simulator` (None: it is one already).
+        scenario_class: The scenarios :attr:`simulation` takes (:meth:`own_scenario`).
     """
 
-    trace_batch: ClassVar[int] = 256
+    name: str
+    trace_batch: ClassVar[int] = TRACE_BATCH
     max_episodes: ClassVar[int] = MAX_EPISODES
     fleet_class: ClassVar[type[ManagedSimulatorFleet]] = ManagedSimulatorFleet
+    simulation: ClassVar[type[Any] | None] = None
+    simulator_view: ClassVar[type[Any] | None] = None
+    scenario_class: ClassVar[type[Any]] = object
 
-    simulator: Callable[..., Any]
-    """The domain's vectorised simulator (:meth:`~save_odd.domain.protocol.Domain.simulator`)."""
+    def own_scenario(self, scenario: DomainScenario) -> Any:
+        """``scenario`` as one of the domain's (one line when it belongs to another domain)."""
+        if not isinstance(scenario, self.scenario_class):
+            raise ScenarioError(f"scenario {scenario.name!r} is not a {self.name} scenario")
+        return scenario
 
-    def simulate_traces(
+    def own_design(self, design: Design) -> Any:
+        """``design`` as :attr:`simulation` takes it (as given, unless the domain narrows it)."""
+        return design
+
+    def own_perturbations(self, perturbations: Sequence[Perturbation] | None) -> Any:
+        """``perturbations`` as :attr:`simulation` takes them (as given, unless narrowed)."""
+        return perturbations
+
+    def simulator(
         self,
         scenario: DomainScenario,
         design: Design,
-        *,
         episodes: int,
         seed: int,
         perturbations: Sequence[Perturbation] | None = None,
-        progress: Callable[[int], None] | None = None,
-        batch: int | None = None,
-        steps: int | None = None,
-    ) -> pd.DataFrame:
-        """The trace table (:func:`~save_odd.domain.traces.record_traces` on :meth:`simulator`).
+    ) -> Any:
+        """A vectorised simulator of ``episodes`` episodes (None: the scenario's perturbations).
 
-        ``batch`` defaults to :attr:`trace_batch`, ``steps`` to the scenario's horizon.
+        The domain's :attr:`simulation` (:meth:`fleet_simulator`), through its
+        :attr:`simulator_view` if it has one.
         """
-        return record_traces(
-            self,  # type: ignore[arg-type]  # a Domain once the subclass has its vocabulary
-            scenario,
-            design,
-            episodes=episodes,
-            seed=seed,
-            perturbations=perturbations,
-            progress=progress,
-            batch=self.trace_batch if batch is None else batch,
-            steps=steps,
-            max_episodes=self.max_episodes,
-        )
+        if self.simulation is None:
+            raise NotImplementedError(f"domain {self.name!r} names no simulation class")
+        sim = self.fleet_simulator(scenario, design, episodes, seed, perturbations)
+        return sim if self.simulator_view is None else self.simulator_view(sim)
+
+    simulate_traces = record_traces
+    """The trace table: :func:`~save_odd.domain.traces.record_traces` on this domain, in batches
+    of :attr:`trace_batch` and at most :attr:`max_episodes` episodes."""
 
     def fleet_simulator(
         self,
@@ -81,8 +97,20 @@ class SimulatedDomain:
         seed: int,
         perturbations: Sequence[Perturbation] | None,
     ) -> Any:
-        """The simulator a fleet steps (:meth:`simulator`, unless the fleet wants more)."""
-        return self.simulator(scenario, design, episodes, seed, perturbations)
+        """The simulator a fleet steps: the domain's :attr:`simulation` (else :meth:`simulator`).
+
+        The arguments are narrowed to the domain by :meth:`own_scenario`, :meth:`own_design` and
+        :meth:`own_perturbations`.
+        """
+        if self.simulation is None:
+            return self.simulator(scenario, design, episodes, seed, perturbations)
+        return self.simulation(
+            self.own_scenario(scenario),
+            self.own_design(design),
+            episodes,
+            seed,
+            perturbations=self.own_perturbations(perturbations),
+        )
 
     def fleet(
         self,

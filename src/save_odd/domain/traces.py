@@ -25,6 +25,7 @@ if TYPE_CHECKING:
 __all__ = [
     "HOURS_ATTR",
     "PROGRESS_ATTR",
+    "TRACE_BATCH",
     "check_episodes",
     "record_traces",
     "trace_frame",
@@ -37,6 +38,9 @@ simulator's ``progress_m``; absent when the simulator does not report progress).
 
 HOURS_ATTR = "episode_hours"
 """``DataFrame.attrs`` key of the simulated episode-hours behind :data:`PROGRESS_ATTR`."""
+
+TRACE_BATCH = 256
+"""Episodes one simulator steps together while recording traces, unless the domain says."""
 
 
 def trace_row_bytes(observations: Sequence[str]) -> int:
@@ -133,9 +137,9 @@ def record_traces(
     seed: int,
     perturbations: Sequence[Perturbation] | None = None,
     progress: Callable[[int], None] | None = None,
-    batch: int = 256,
+    batch: int | None = None,
     steps: int | None = None,
-    max_episodes: int = MAX_EPISODES,
+    max_episodes: int | None = None,
 ) -> pd.DataFrame:
     """Simulate ``episodes`` episodes on ``domain.simulator`` and return their trace table.
 
@@ -151,9 +155,11 @@ def record_traces(
         seed: Seed of the first batch.
         perturbations: Perturbations (None: the scenario's own).
         progress: Called with the number of episode-steps simulated so far.
-        batch: Episodes simulated together.
+        batch: Episodes simulated together (None: the domain's ``trace_batch`` if it has one,
+            else :data:`TRACE_BATCH`).
         steps: Steps per episode (None: the scenario's horizon).
-        max_episodes: The most episodes the domain allows.
+        max_episodes: The most episodes the domain allows (None: its ``max_episodes`` if it
+            has one, else :data:`~save_odd.domain.defaults.MAX_EPISODES`).
 
     Returns:
         The trace table (``episode``, ``step``, the domain's observations, ``failure``); where
@@ -167,6 +173,8 @@ def record_traces(
     """
     import pandas as pd
 
+    if max_episodes is None:
+        max_episodes = int(getattr(domain, "max_episodes", MAX_EPISODES))
     check_episodes(episodes, max_episodes)
     length = check_steps(scenario, scenario.steps if steps is None else int(steps))
     row = trace_row_bytes(domain.observations)
@@ -174,7 +182,7 @@ def record_traces(
     frames: list[pd.DataFrame] = []
     next_id = 0
     progress_m: float | None = 0.0
-    size = max(1, int(batch))
+    size = max(1, int(getattr(domain, "trace_batch", TRACE_BATCH) if batch is None else batch))
     for b, first in enumerate(range(0, episodes, size)):
         n = min(size, episodes - first)
         sim = domain.simulator(scenario, design, n, batch_seed(seed, b), perturbations)

@@ -14,12 +14,13 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable, Iterable, Mapping, Sequence
-from typing import Any, Protocol, runtime_checkable
+from typing import Any, Protocol, TypeVar, runtime_checkable
 
 import numpy as np
 from numpy.typing import NDArray
 
 from save_odd.domain.protocol import Design, Domain, DomainScenario, FleetStep, Perturbation
+from save_odd.io.perturbation import PerturbationRecord
 from save_odd.odd import ODD
 from save_odd.scg import AugmentedSCG
 from save_odd.scg.model import Counts
@@ -31,9 +32,13 @@ __all__ = [
     "WorldMeans",
     "WorldModel",
     "finite_value",
+    "regime_perturbations",
     "twin_counts",
     "world_means",
 ]
+
+T = TypeVar("T")
+R = TypeVar("R", bound=PerturbationRecord)
 
 _MAX_WORLDS = 4096
 """Rounded worlds whose perturbations a twin keeps (then it forgets them all)."""
@@ -102,6 +107,49 @@ class ReferenceCache:
                 self._means.clear()
             found = self._means[key] = dict(simulate())
         return dict(found)
+
+    def reference(
+        self,
+        scenario: Any,
+        perturbations: tuple[R, ...],
+        run: Callable[[Any, tuple[R, ...]], Mapping[str, float]],
+    ) -> dict[str, float]:
+        """The means of ``run(scenario without its own perturbations, perturbations)``.
+
+        Kept per (the scenario as JSON, each perturbation's name and factor): a domain's
+        ``reference_world`` is this on its reference run (``scenario`` a pydantic scenario).
+        """
+        base = scenario.without_perturbations()
+        key = (base.model_dump_json(), *((p.name, p.factor) for p in perturbations))
+        return self.get(key, lambda: run(base, perturbations))
+
+
+def regime_perturbations(
+    make: Callable[[Any, float, float], T],
+    names: tuple[str, str, str],
+    speed: float | None,
+    count: int,
+    share: float,
+    *,
+    max_count: float,
+    tolerance: float,
+) -> tuple[T, ...]:
+    """A twin's perturbations from t = 0: ``make(name, factor, 0.0)`` in the order of ``names``.
+
+    Every domain's twin turns the same three knobs: a speed factor (the domain's own rule
+    decides it; None: none), extra agents in range (at least one, at most ``max_count``) and
+    the share of agents that break the rules (above ``tolerance``, at most 1).
+
+    >>> regime_perturbations(lambda *a: a, ("fast", "more", "rude"), 1.234, 40, 0.05,
+    ...                      max_count=30, tolerance=0.1)
+    (('fast', 1.23, 0.0), ('more', 30.0, 0.0))
+    """
+    factors = (
+        None if speed is None else round(speed, 2),
+        float(min(count, max_count)) if count >= 1 else None,
+        round(min(share, 1.0), 2) if share > tolerance else None,
+    )
+    return tuple(make(n, f, 0.0) for n, f in zip(names, factors, strict=True) if f is not None)
 
 
 @runtime_checkable

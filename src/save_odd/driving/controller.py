@@ -11,38 +11,28 @@ from save_odd.errors import ScenarioError
 
 __all__ = ["DESIGN_RANGES", "PARAMETERS", "DrivingDesign", "parse_design", "sample_designs"]
 
-PARAMETERS: tuple[str, ...] = (
-    "time_gap_s",
-    "decel_ms2",
-    "accel_ms2",
-    "speed_ms",
-    "politeness",
-    "lane_change_gain_ms2",
-)
+_RANGES: dict[str, tuple[tuple[float, float], tuple[float, float]]] = {
+    # parameter: (its design range, the range it must lie in to be driven at all)
+    "time_gap_s": ((0.3, 2.0), (0.1, 10.0)),
+    "decel_ms2": ((2.0, 6.0), (0.5, 10.0)),
+    "accel_ms2": ((1.0, 2.0), (0.1, 6.0)),
+    "speed_ms": ((22.0, 30.0), (1.0, 60.0)),
+    "politeness": ((0.0, 1.0), (0.0, 1.0)),
+    "lane_change_gain_ms2": ((0.05, 0.6), (0.0, 5.0)),
+}
+"""Every design parameter, in the order its label writes them, with its two ranges."""
+
+PARAMETERS: tuple[str, ...] = tuple(_RANGES)
 """The design's parameters, in the order its label writes them."""
 
-DESIGN_RANGES: dict[str, tuple[float, float]] = {
-    "time_gap_s": (0.3, 2.0),
-    "decel_ms2": (2.0, 6.0),
-    "accel_ms2": (1.0, 2.0),
-    "speed_ms": (22.0, 30.0),
-    "politeness": (0.0, 1.0),
-    "lane_change_gain_ms2": (0.05, 0.6),
-}
+DESIGN_RANGES: dict[str, tuple[float, float]] = {name: r[0] for name, r in _RANGES.items()}
 """What :func:`sample_designs` draws each parameter from, uniformly (the design space): IDM's
 desired time gap around highway-env's 1.5 s, a deceleration limit around its 5 m/s² (from a
 comfort-first controller to hard braking; at most the acceleration's range), a maximum
 acceleration, a desired speed up to the road's 30 m/s limit, and MOBIL's politeness
 and lane-change threshold around its 0 and 0.2 m/s²."""
 
-_VALID: dict[str, tuple[float, float]] = {
-    "time_gap_s": (0.1, 10.0),
-    "decel_ms2": (0.5, 10.0),
-    "accel_ms2": (0.1, 6.0),
-    "speed_ms": (1.0, 60.0),
-    "politeness": (0.0, 1.0),
-    "lane_change_gain_ms2": (0.0, 5.0),
-}
+_VALID: dict[str, tuple[float, float]] = {name: r[1] for name, r in _RANGES.items()}
 """The ranges a design parameter must lie in to be driven at all."""
 
 

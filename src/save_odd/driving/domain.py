@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from collections.abc import Mapping, Sequence
+from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -19,19 +19,12 @@ from save_odd.driving.portfolio import DRIVER_PORTFOLIO, STRESS_PERTURBATIONS
 from save_odd.driving.scenario import DrivingScenario, read_scenario
 from save_odd.driving.scene import ACTIONS
 from save_odd.driving.simulator import FAILURE_NAMES, MAX_EPISODES, DrivingSim
-from save_odd.errors import ScenarioError
 
 __all__ = ["DEFAULT_PROPERTIES", "DRIVING", "DrivingDomain"]
 
 DEFAULT_PROPERTIES: tuple[str, ...] = DRIVING_PROPERTIES
 """The requirements of a driving design study whose scenario names none
 (:data:`~save_odd.domain.defaults.DRIVING_PROPERTIES`)."""
-
-
-def _scenario(scenario: DomainScenario) -> DrivingScenario:
-    if not isinstance(scenario, DrivingScenario):
-        raise ScenarioError(f"scenario {scenario.name!r} is not a driving scenario")
-    return scenario
 
 
 @dataclass
@@ -73,6 +66,8 @@ class DrivingDomain(SimulatedDomain):
     trace_batch = 64
     max_episodes = MAX_EPISODES
     fleet_class = DrivingFleet
+    simulation = DrivingSim
+    scenario_class = DrivingScenario
 
     def read_scenario(self, path: Path) -> DrivingScenario:
         """The driving scenario file (one line naming file, line and field when wrong)."""
@@ -86,20 +81,7 @@ class DrivingDomain(SimulatedDomain):
         """``n`` designs drawn uniformly from the design space."""
         return list(sample_designs(n, rng))
 
-    def parse_perturbation(self, text: str) -> Perturbation:
-        """A perturbation from ``NAME:FACTOR@TIME``."""
-        return parse_perturbation(text)
-
-    def simulator(
-        self,
-        scenario: DomainScenario,
-        design: Design,
-        episodes: int,
-        seed: int,
-        perturbations: Sequence[Perturbation] | None = None,
-    ) -> DrivingSim:
-        """A batched simulator of ``episodes`` highway-env episodes."""
-        return DrivingSim(_scenario(scenario), design, episodes, seed, perturbations=perturbations)
+    parse_perturbation = staticmethod(parse_perturbation)
 
     def world_perturbations(
         self, scenario: DomainScenario, world: Mapping[str, float]
@@ -111,7 +93,7 @@ class DrivingDomain(SimulatedDomain):
         """
         from save_odd.driving.twin import world_perturbations
 
-        return world_perturbations(_scenario(scenario), world)
+        return world_perturbations(self.own_scenario(scenario), world)
 
 
 DRIVING: Domain = DrivingDomain()

@@ -21,7 +21,7 @@ from __future__ import annotations
 
 from collections.abc import Mapping
 
-from save_odd.domain.twin import ReferenceCache, finite_value, world_means
+from save_odd.domain.twin import ReferenceCache, finite_value, regime_perturbations, world_means
 from save_odd.driving.controller import DrivingDesign
 from save_odd.driving.perturbations import MAX_EXTRA_VEHICLES, DrivingPerturbation
 from save_odd.driving.scenario import DrivingScenario
@@ -50,47 +50,38 @@ in range count as extra traffic only beyond twice this share of the reference.""
 MAX_SPEED_FACTOR = 1.5
 """The largest ``faster`` factor (the perturbation's own limit)."""
 _REFERENCES = ReferenceCache(limit=64)
-"""Reference means per (scenario as JSON, speed factor, traffic, aggressive share), this
-process."""
+"""Reference means per (scenario as JSON, perturbations), this process."""
 
 
 def _perturbations(
     speed: float, traffic: int, aggressive: float
 ) -> tuple[DrivingPerturbation, ...]:
-    out: list[DrivingPerturbation] = []
-    if speed > 1.0 + TOLERANCE:
-        out.append(DrivingPerturbation("faster", round(min(speed, MAX_SPEED_FACTOR), 2), 0.0))
-    if traffic >= 1:
-        out.append(DrivingPerturbation("traffic", float(min(traffic, MAX_EXTRA_VEHICLES)), 0.0))
-    if aggressive > TOLERANCE:
-        out.append(DrivingPerturbation("aggressive", round(min(aggressive, 1.0), 2), 0.0))
-    return tuple(out)
+    return regime_perturbations(
+        DrivingPerturbation,
+        ("faster", "traffic", "aggressive"),
+        min(speed, MAX_SPEED_FACTOR) if speed > 1.0 + TOLERANCE else None,
+        traffic,
+        aggressive,
+        max_count=MAX_EXTRA_VEHICLES,
+        tolerance=TOLERANCE,
+    )
 
 
 def reference_world(
     scenario: DrivingScenario, *, speed: float = 1.0, traffic: int = 0, aggressive: float = 0.0
 ) -> dict[str, float]:
-    """The means of the world quantities in the scenario's simulator (cached per process).
+    """The world means of the reference run with these perturbations from t = 0.
 
     Args:
-        scenario: The scenario (its own perturbations are left out).
-        speed: A ``faster`` factor from t = 0 (at most 1 + :data:`TOLERANCE`: none).
-        traffic: A ``traffic`` factor from t = 0 (0: none).
-        aggressive: An ``aggressive`` share from t = 0 (at most :data:`TOLERANCE`: none).
+        scenario: The scenario (:meth:`~save_odd.domain.twin.ReferenceCache.reference`).
+        speed: A ``faster`` factor (at most 1 + :data:`TOLERANCE`: none).
+        traffic: A ``traffic`` factor (0: none).
+        aggressive: An ``aggressive`` share (at most :data:`TOLERANCE`: none).
 
     Returns:
         Quantity -> mean over episodes and steps (NaN where never measured).
     """
-    base = scenario.without_perturbations()
-    perts = _perturbations(speed, traffic, aggressive)
-    by = {p.name: p.factor for p in perts}
-    key = (
-        base.model_dump_json(),
-        by.get("faster", 1.0),
-        int(by.get("traffic", 0)),
-        by.get("aggressive", 0.0),
-    )
-    return _REFERENCES.get(key, lambda: _run_means(base, perts))
+    return _REFERENCES.reference(scenario, _perturbations(speed, traffic, aggressive), _run_means)
 
 
 def _run_means(

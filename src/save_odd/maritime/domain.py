@@ -13,19 +13,16 @@ from save_odd.domain.defaults import MARITIME_LOOKAHEAD_S, PAPER_PROPERTIES
 from save_odd.domain.protocol import Design, DomainScenario, FleetStep, Perturbation
 from save_odd.domain.simulated import SimulatedDomain
 from save_odd.errors import ScenarioError
-from save_odd.maritime.controller import ControllerDesign
+from save_odd.maritime.controller import ControllerDesign, parse_controller, sample_designs
 from save_odd.maritime.deploy import DEFAULT_MITIGATION, DEPLOY_MITIGATIONS, FleetSystem
 from save_odd.maritime.geometry import FAILURE_NAMES
 from save_odd.maritime.manoeuvres import MANOEUVRES
-from save_odd.maritime.perturbations import DEFAULT_PERTURBATIONS
+from save_odd.maritime.perturbations import DEFAULT_PERTURBATIONS, parse_perturbation
 from save_odd.maritime.perturbations import Perturbation as MaritimePerturbation
 from save_odd.maritime.portfolio import SEAMAN_PORTFOLIO, STRESS_PERTURBATIONS
-from save_odd.maritime.scenario import Scenario
-from save_odd.maritime.simulator import MAX_EPISODES
+from save_odd.maritime.scenario import Scenario, read_scenario
+from save_odd.maritime.simulator import MAX_EPISODES, MaritimeSim
 from save_odd.maritime.steps import MaritimeStep, fleet_step
-
-if TYPE_CHECKING:
-    from save_odd.maritime.simulator import MaritimeSim
 
 __all__ = [
     "MARITIME",
@@ -47,9 +44,8 @@ keep out (1) or not (0) (the drift-aware example ``odd-drift.yaml``)."""
 
 def as_scenario(scenario: DomainScenario) -> Scenario:
     """``scenario`` as a maritime one (one line when it belongs to another domain)."""
-    if not isinstance(scenario, Scenario):
-        raise ScenarioError(f"scenario {scenario.name!r} is not a maritime scenario")
-    return scenario
+    own: Scenario = MARITIME.own_scenario(scenario)
+    return own
 
 
 def as_controller(design: Design) -> ControllerDesign:
@@ -135,6 +131,9 @@ class MaritimeDomain(SimulatedDomain):
     trace_batch = 256
     max_episodes = MAX_EPISODES
     fleet_class = FleetSystem
+    simulation = MaritimeSim
+    simulator_view = MaritimeSimulator
+    scenario_class = Scenario
 
     def __reduce__(self) -> str:
         """Pickled by name: the one :data:`MARITIME` of the process that loads it."""
@@ -142,59 +141,27 @@ class MaritimeDomain(SimulatedDomain):
 
     def read_scenario(self, path: Path) -> DomainScenario:
         """The maritime scenario file (one line naming the file, line and field when wrong)."""
-        from save_odd.maritime.scenario import read_scenario
-
         return read_scenario(path)
 
     def parse_design(self, text: str) -> Design:
         """A controller from ``WA,WB,WG`` or ``WA,WB,WG,crash``."""
-        from save_odd.maritime.controller import parse_controller
-
         return parse_controller(text)
 
     def sample_designs(self, n: int, rng: np.random.Generator) -> list[Design]:
         """``n`` controllers, weights uniform in [0, 3], without crash stop (the paper's)."""
-        from save_odd.maritime.controller import sample_designs
-
         return list(sample_designs(n, rng=rng, crash_stop=False))
 
-    def parse_perturbation(self, text: str) -> Perturbation:
-        """A perturbation from ``NAME:FACTOR@TIME``."""
-        from save_odd.maritime.perturbations import parse_perturbation
+    parse_perturbation = staticmethod(parse_perturbation)
 
-        return parse_perturbation(text)
+    def own_design(self, design: Design) -> ControllerDesign:
+        """``design`` as a MASS controller (:func:`as_controller`)."""
+        return as_controller(design)
 
-    def fleet_simulator(
-        self,
-        scenario: DomainScenario,
-        design: Design,
-        episodes: int,
-        seed: int,
-        perturbations: Sequence[Perturbation] | None = None,
-    ) -> MaritimeSim:
-        """The maritime simulator itself: what :meth:`simulator` wraps and the fleet steps."""
-        from save_odd.maritime.simulator import MaritimeSim
-
-        return MaritimeSim(
-            as_scenario(scenario),
-            as_controller(design),
-            episodes,
-            seed,
-            perturbations=as_perturbations(perturbations),
-        )
-
-    def simulator(
-        self,
-        scenario: DomainScenario,
-        design: Design,
-        episodes: int,
-        seed: int,
-        perturbations: Sequence[Perturbation] | None = None,
-    ) -> MaritimeSimulator:
-        """A vectorised simulator of ``episodes`` episodes (None: the scenario's perturbations)."""
-        return MaritimeSimulator(
-            self.fleet_simulator(scenario, design, episodes, seed, perturbations)
-        )
+    def own_perturbations(
+        self, perturbations: Sequence[Perturbation] | None
+    ) -> list[MaritimePerturbation] | None:
+        """The maritime perturbations among ``perturbations`` (:func:`as_perturbations`)."""
+        return as_perturbations(perturbations)
 
     def world_perturbations(
         self, scenario: DomainScenario, world: Mapping[str, float]

@@ -26,7 +26,7 @@ from collections.abc import Mapping
 
 import numpy as np
 
-from save_odd.domain.twin import ReferenceCache, finite_value, world_means
+from save_odd.domain.twin import ReferenceCache, finite_value, regime_perturbations, world_means
 from save_odd.maritime.controller import ControllerDesign
 from save_odd.maritime.perturbations import MAX_CROWD, MAX_FACTOR, Perturbation
 from save_odd.maritime.scenario import Scenario
@@ -56,7 +56,7 @@ ITERATIONS = 1
 _REFERENCE_DESIGN = ControllerDesign(1.0, 1.0, 1.0)
 """The controller of the reference runs (the domain's default design)."""
 _REFERENCES = ReferenceCache(limit=256)
-"""Reference means per (scenario as JSON, speed factor, crowd, reckless share), this process."""
+"""Reference means per (scenario as JSON, perturbations), this process."""
 
 
 def _run_means(scenario: Scenario, perturbations: tuple[Perturbation, ...]) -> dict[str, float]:
@@ -71,39 +71,33 @@ def _run_means(scenario: Scenario, perturbations: tuple[Perturbation, ...]) -> d
 
 
 def _perturbations(speed: float, crowd: int, reckless: float) -> tuple[Perturbation, ...]:
-    out: list[Perturbation] = []
-    if abs(speed - 1.0) > TOLERANCE:
-        out.append(Perturbation("speedup", round(min(max(speed, 0.01), MAX_FACTOR), 2), 0.0))
-    if crowd >= 1:
-        out.append(Perturbation("crowd", float(min(crowd, MAX_CROWD)), 0.0))
-    if reckless > TOLERANCE:
-        out.append(Perturbation("reckless", round(min(reckless, 1.0), 2), 0.0))
-    return tuple(out)
+    speedup = min(max(speed, 0.01), MAX_FACTOR) if abs(speed - 1.0) > TOLERANCE else None
+    return regime_perturbations(
+        Perturbation,
+        ("speedup", "crowd", "reckless"),
+        speedup,
+        crowd,
+        reckless,
+        max_count=MAX_CROWD,
+        tolerance=TOLERANCE,
+    )
 
 
 def reference_world(
     scenario: Scenario, *, speed: float = 1.0, crowd: int = 0, reckless: float = 0.0
 ) -> dict[str, float]:
-    """The means of the world quantities in the scenario's simulator (cached per process).
+    """The means of the world quantities in the scenario's simulator, with these from t = 0.
 
     Args:
-        scenario: The scenario (its own perturbations are left out).
-        speed: A ``speedup`` factor from t = 0 (within :data:`TOLERANCE` of 1: none).
-        crowd: A ``crowd`` factor from t = 0 (0: none).
-        reckless: A ``reckless`` share from t = 0 (at most :data:`TOLERANCE`: none).
+        scenario: The scenario (:meth:`~save_odd.domain.twin.ReferenceCache.reference`).
+        speed: A ``speedup`` factor (within :data:`TOLERANCE` of 1: none).
+        crowd: A ``crowd`` factor (0: none).
+        reckless: A ``reckless`` share (at most :data:`TOLERANCE`: none).
 
     Returns:
         Quantity -> mean over episodes and steps (NaN where never measured).
     """
-    base = scenario.without_perturbations()
-    perts = _perturbations(speed, crowd, reckless)
-    key = (base.model_dump_json(), *(_key(perts)))
-    return _REFERENCES.get(key, lambda: _run_means(base, perts))
-
-
-def _key(perts: tuple[Perturbation, ...]) -> tuple[float, int, float]:
-    by = {p.name: p.factor for p in perts}
-    return (by.get("speedup", 1.0), int(by.get("crowd", 0)), by.get("reckless", 0.0))
+    return _REFERENCES.reference(scenario, _perturbations(speed, crowd, reckless), _run_means)
 
 
 def _speed_ratio(world: Mapping[str, float], ref: Mapping[str, float]) -> float | None:
