@@ -17,7 +17,7 @@ from save_odd.cli.app import (
     styled,
     table,
 )
-from save_odd.cli.common import progress_bar
+from save_odd.cli.common import JsonSummaryOpt, progress_bar
 from save_odd.errors import AisError
 
 if TYPE_CHECKING:
@@ -42,7 +42,6 @@ StepOpt = Annotated[float, typer.Option(help="Resampling step, seconds.")]
 FormatOpt = Annotated[str, typer.Option("--format", help="auto, marinecadastre, dma or nmea.")]
 RangeOpt = Annotated[float, typer.Option(help="Perception range, nautical miles.")]
 MaxGapOpt = Annotated[float, typer.Option(help="Silence (s) that splits a track.")]
-JsonOpt = Annotated[bool, typer.Option("--json", help="Machine-readable summary.")]
 """The AIS commands' shared options (``ais``, ``ais-report``, ``calibrate``), declared once."""
 
 BaseScenarioOpt = Annotated[
@@ -118,7 +117,7 @@ def ais(
         Path | None,
         typer.Option(help="Also write every vessel's resampled positions (for the track map)."),
     ] = None,
-    json_out: JsonOpt = False,
+    json_out: JsonSummaryOpt = False,
 ) -> None:
     """Turn AIS position reports into traces of ODD situations and close-quarters failures."""
     from save_odd.io.atomic import atomic_outputs
@@ -192,7 +191,7 @@ def ais_report(
     prop: Annotated[
         str, typer.Option("--property", help="Property checked per situation.")
     ] = 'P<=0.1 [ F<=10 ("f1" | "f2") ]',
-    json_out: JsonOpt = False,
+    json_out: JsonSummaryOpt = False,
 ) -> None:
     """Figures: track map, situation distribution, critical situations, row support."""
     from save_odd.io.atomic import atomic_outputs
@@ -290,7 +289,7 @@ def calibrate(
     fmt: FormatOpt = "auto",
     range_nm: RangeOpt = 2.0,
     max_gap: MaxGapOpt = 600.0,
-    json_out: JsonOpt = False,
+    json_out: JsonSummaryOpt = False,
 ) -> None:
     """Fit the maritime scenario's traffic to real AIS and compare situation occupancies.
 

@@ -208,7 +208,7 @@ def explain_command(
     bounds_file: BoundsFileOpt = None,
     paths: Annotated[int, typer.Option(help="Most probable paths listed.")] = 5,
     transitions: Annotated[int, typer.Option(help="Helpful transitions listed.")] = 10,
-    json_out: Annotated[bool, typer.Option("--json", help="Machine-readable output.")] = False,
+    json_out: JsonOpt = False,
 ) -> None:
     """Explain a situation's value: most probable paths to the target and sensitivities."""
     from save_odd.analysis.explain import explain

@@ -21,6 +21,7 @@ __all__ = [
     "Terminated",
     "app",
     "choice",
+    "command_group",
     "console",
     "err_console",
     "fail",
@@ -31,13 +32,23 @@ __all__ = [
     "table",
 ]
 
-app = typer.Typer(
-    name="save-odd",
-    help="SAVE: situation-aware verification and control synthesis for ODD-resilient systems.",
-    no_args_is_help=True,
+
+def command_group(name: str | None, help: str, **settings: Any) -> typer.Typer:
+    """A Typer group of commands as every group of ``save-odd`` is made (``settings`` added).
+
+    Called bare, a group prints its help; help text prints as written, since it is no rich
+    markup ("save-odd[distributed]" is a package extra, not a style).
+    """
+    return typer.Typer(
+        name=name, help=help, no_args_is_help=True, rich_markup_mode=None, **settings
+    )
+
+
+app = command_group(
+    "save-odd",
+    "SAVE: situation-aware verification and control synthesis for ODD-resilient systems.",
     add_completion=False,
     pretty_exceptions_enable=False,
-    rich_markup_mode=None,  # help text prints as written: "save-odd[distributed]" is no markup
 )
 console = Console(markup=False, emoji=False, highlight=False)
 """Standard output. Strings print as they are (no markup, emoji codes or highlighting), so

@@ -18,6 +18,7 @@ from save_odd.cli.app import (
 )
 from save_odd.cli.common import (
     BoundsFileOpt,
+    JsonOpt,
     PropOpt,
     PropsFileOpt,
     gather_properties,
@@ -68,7 +69,7 @@ def check_command(
         bool, typer.Option("--robust", help="Worst case over the data's intervals.")
     ] = False,
     confidence: Annotated[float, typer.Option(help="Confidence of --robust.")] = 0.95,
-    json_out: Annotated[bool, typer.Option("--json", help="Machine-readable output.")] = False,
+    json_out: JsonOpt = False,
 ) -> None:
     """Check properties for every situation; exit 1 if any is violated."""
     from save_odd.engine.check import EngineName, check

@@ -2,10 +2,13 @@
 
 from __future__ import annotations
 
+import dataclasses
+import functools
+import inspect
 import json
 from collections.abc import Callable
 from pathlib import Path
-from typing import TYPE_CHECKING, Annotated
+from typing import TYPE_CHECKING, Annotated, Any, get_type_hints
 
 import typer
 from rich.progress import (
@@ -32,6 +35,7 @@ __all__ = [
     "EngineOpt",
     "ForgettingOpt",
     "JsonOpt",
+    "JsonSummaryOpt",
     "LoopPropOpt",
     "MaxSinksOpt",
     "OutOpt",
@@ -47,10 +51,13 @@ __all__ = [
     "progress_bar",
     "save_experiment",
     "ships_from",
+    "with_options",
 ]
 
 
 JsonOpt = Annotated[bool, typer.Option("--json", help="Machine-readable output.")]
+JsonSummaryOpt = Annotated[bool, typer.Option("--json", help="Machine-readable summary.")]
+"""``--json`` of a command whose JSON is a summary of what it wrote (traces, tracks, events)."""
 ShipsOpt = Annotated[
     int | None,
     typer.Option(
@@ -257,3 +264,63 @@ def progress_bar(json_out: bool) -> Progress:
         transient=True,
         disable=no_progress(json_out),
     )
+
+
+def with_options(
+    options: type[Any], **defaults: object
+) -> Callable[[Callable[..., None]], Callable[..., None]]:
+    """A decorator giving a command the annotated fields of the dataclass ``options`` too.
+
+    Typer reads a command's options from its signature, so commands sharing a long list of
+    options would each spell it out: instead the list is declared once, as the fields of
+    ``options`` (each annotated like a parameter, with its default). The decorated body takes
+    an ``options`` instance first and its own parameters after it; the command typer sees
+    has those own parameters first, then the fields, ``defaults`` overriding a field's default.
+
+    Raises:
+        TypeError: A key of ``defaults`` is no field of ``options``.
+    """
+    fields = _fields_as_parameters(options)
+    unknown = set(defaults) - {p.name for p in fields}
+    if unknown:
+        raise TypeError(f"{options.__name__} has no field {', '.join(sorted(unknown))}")
+    shared = [p.replace(default=defaults[p.name]) if p.name in defaults else p for p in fields]
+
+    def decorate(body: Callable[..., None]) -> Callable[..., None]:
+        own_hints = get_type_hints(body, include_extras=True)
+        own = [
+            p.replace(annotation=own_hints[p.name])
+            for p in list(inspect.signature(body).parameters.values())[1:]
+        ]
+
+        @functools.wraps(body)
+        def command(**kwargs: Any) -> None:
+            body(options(**{p.name: kwargs.pop(p.name) for p in shared}), **kwargs)
+
+        params = [*own, *shared]
+        signature = inspect.Signature(params, return_annotation=None)
+        command.__signature__ = signature  # type: ignore[attr-defined]
+        command.__annotations__ = {p.name: p.annotation for p in params} | {"return": None}
+        return command
+
+    return decorate
+
+
+_RESOLVED: dict[type[Any], tuple[inspect.Parameter, ...]] = {}
+
+
+def _fields_as_parameters(options: type[Any]) -> tuple[inspect.Parameter, ...]:
+    """The fields of the dataclass ``options`` as keyword-only parameters, annotations resolved.
+
+    Kept in ``_RESOLVED``: resolving the annotations is most of the cost, paid when
+    ``save-odd`` starts, so every command sharing ``options`` shares one resolution.
+    """
+    if options not in _RESOLVED:
+        hints = get_type_hints(options, include_extras=True)
+        _RESOLVED[options] = tuple(
+            inspect.Parameter(
+                f.name, inspect.Parameter.KEYWORD_ONLY, default=f.default, annotation=hints[f.name]
+            )
+            for f in dataclasses.fields(options)
+        )
+    return _RESOLVED[options]

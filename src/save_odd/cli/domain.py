@@ -18,6 +18,7 @@ from save_odd.cli.app import (
 from save_odd.cli.common import (
     CheckEveryOpt,
     ForgettingOpt,
+    JsonSummaryOpt,
     LoopPropOpt,
     MaxSinksOpt,
     SchedulerOpt,
@@ -105,7 +106,7 @@ def simulate(
     gif: Annotated[
         Path | None, typer.Option("--gif", help="Animate episode 0 (GIF; maritime-only).")
     ] = None,
-    json_out: Annotated[bool, typer.Option("--json", help="Machine-readable summary.")] = False,
+    json_out: JsonSummaryOpt = False,
 ) -> None:
     """Simulate the scenario's domain and write traces for ``save-odd learn``."""
     from save_odd.io.atomic import atomic_outputs

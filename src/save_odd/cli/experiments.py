@@ -2,10 +2,8 @@
 
 from __future__ import annotations
 
-from collections.abc import Callable
-from dataclasses import dataclass
 from pathlib import Path
-from typing import Annotated, Any, get_args
+from typing import Annotated, Any
 
 import typer
 from rich.table import Table
@@ -13,6 +11,7 @@ from rich.text import Text
 
 from save_odd.cli.app import (
     choice,
+    command_group,
     console,
     err_console,
     fail,
@@ -20,11 +19,9 @@ from save_odd.cli.app import (
     styled,
     table,
 )
+from save_odd.cli.campaign import CampaignOptions, run_campaign
 from save_odd.cli.common import (
-    ForgettingOpt,
     JsonOpt,
-    LoopPropOpt,
-    MaxSinksOpt,
     OutOpt,
     SchedulerOpt,
     SeedsAliasOpt,
@@ -34,6 +31,7 @@ from save_odd.cli.common import (
     progress_bar,
     save_experiment,
     ships_from,
+    with_options,
 )
 
 __all__ = [
@@ -183,241 +181,8 @@ def _interval(value: float, ci: list[float] | None) -> str:
     return f"{value:.4g}" if ci is None else f"{value:.4g} [{ci[0]:.4g}, {ci[1]:.4g}]"
 
 
-def _check_campaign_options(o: _CampaignOptions) -> None:
-    """One line and exit 2 for the first campaign option out of its range."""
-    from save_odd.domain.defaults import MAX_STEPS
-    from save_odd.io.numbers import SEED, check_option
-    from save_odd.runtime import SelectionMethod, SelectionRank
-    from save_odd.runtime.config import MAX_TWIN_EPISODES
-
-    check_option(o.ships, "--ships", ge=1, integer=True)
-    SEED.check(o.seed, "--seed")
-    if o.steps is not None:
-        check_option(o.steps, "--steps", ge=1, le=MAX_STEPS, integer=True)
-    if o.forgetting is not None:
-        check_option(o.forgetting, "--forgetting", gt=0, le=1)
-    if o.half_life is not None:
-        check_option(o.half_life, "--half-life", ge=0)
-    if o.selection is not None:
-        choice(o.selection, get_args(SelectionMethod), "--selection")
-    if o.rank is not None:
-        choice(o.rank, get_args(SelectionRank), "--rank")
-    if o.twin_episodes is not None:
-        check_option(o.twin_episodes, "--twin-episodes", ge=1, le=MAX_TWIN_EPISODES, integer=True)
-
-
-@dataclass(frozen=True)
-class _CampaignOptions:
-    """The options ``experiment rq2`` and ``sweep`` share, as given (None: the default)."""
-
-    ships: int
-    seed: int
-    steps: int | None
-    mitigation: list[str] | None
-    perturb: list[str] | None
-    prop: list[str] | None
-    forgetting: float | None
-    max_sinks: int | None
-    arms: str | None
-    selection: str | None
-    half_life: float | None
-    rank: str | None
-    twin_episodes: int | None
-
-
-def _campaign_spec(
-    deployment: Path, designs: str, out: Path, o: _CampaignOptions, quiet: bool
-) -> Any:
-    """The campaign of ``experiment rq2`` and ``sweep`` (auto designs made once in ``out``)."""
-    from save_odd.domain.defaults import DESIGNS_FOLDER, REPORT_FILE
-    from save_odd.domain.deploy import (
-        auto_designs,
-        auto_summary,
-        check_mitigation,
-        deploy_config,
-        load_portfolio,
-    )
-    from save_odd.domain.registry import read_domain_scenario
-    from save_odd.experiments.campaign import ARMS, CampaignSpec, bound_defaults
-
-    _check_campaign_options(o)
-    chosen = tuple(a.strip() for a in (o.arms or ",".join(ARMS)).split(",") if a.strip())
-    bad = [a for a in chosen if a not in ARMS]
-    if bad or not chosen:
-        fail(f"--arms must be a comma-separated subset of {','.join(ARMS)}; got {o.arms!r}")
-    dom, sc = read_domain_scenario(deployment)
-    mitigations = [dom.default_mitigation]
-    for m in o.mitigation or []:
-        check_mitigation(dom, m, option="--mitigation")
-        if m not in mitigations:
-            mitigations.append(m)
-    specs = [dom.parse_perturbation(p).spec() for p in o.perturb or []]
-    config = deploy_config(
-        dom, sc, properties=o.prop, forgetting=o.forgetting, max_sinks=o.max_sinks
-    )
-    if designs == "auto":
-        folder = out / DESIGNS_FOLDER
-        if not (folder / REPORT_FILE).is_file():
-            if quiet:
-                auto_designs(dom, sc, folder, properties=config.properties)
-            else:
-                status = f"designing {dom.name} controllers (auto: {auto_summary(dom)})"
-                with err_console.status(status):
-                    auto_designs(dom, sc, folder, properties=config.properties)
-    else:
-        folder = Path(designs)
-    load_portfolio(dom, folder)  # one line now if the folder is not a design folder
-    spec = CampaignSpec(
-        scenario=str(deployment.resolve()),
-        designs=str(folder.resolve()),
-        ships=o.ships,
-        seed=o.seed,
-        steps=o.steps,
-        perturbations=tuple(specs),
-        mitigations=tuple(mitigations),
-        properties=tuple(o.prop or ()),
-        forgetting=o.forgetting,
-        max_sinks=o.max_sinks,
-        arms=tuple(a for a in ARMS if a in chosen),
-        selection=o.selection,
-        half_life_s=o.half_life,
-        rank=o.rank,
-        twin_episodes=o.twin_episodes,
-    )
-    return bound_defaults(spec, dom)  # today's defaults bound into the campaign id
-
-
-def _run_campaign(
-    deployment: Path,
-    designs: str,
-    out: Path,
-    options: _CampaignOptions,
-    *,
-    replicates: int,
-    per_replicate: int = 1,
-    workers: int | None,
-    scheduler: str | None,
-    json_out: bool,
-    run: Callable[[Any, Any, Callable[[int, int], None]], Any],
-) -> Any:
-    """Lock ``out``, make the campaign's spec there, and ``run(spec, executor, progress)``.
-
-    The lock is taken before auto designs are made in the folder, so a second campaign on
-    it refuses; the progress bar counts ``replicates x per_replicate`` (a sweep's strengths).
-    """
-    from save_odd.experiments.campaign import folder_lock
-    from save_odd.experiments.executor import default_workers
-    from save_odd.io.numbers import check_option
-
-    check_option(replicates, "--replicates", ge=1, integer=True)
-    total = replicates * per_replicate
-    executor = executor_from(workers, scheduler, default=default_workers())
-    with folder_lock(out):
-        spec = _campaign_spec(deployment, designs, out, options, quiet=json_out)
-        with progress_bar(json_out) as progress:
-            task = progress.add_task(f"replicates ({executor.describe()})", total=total)
-            return run(
-                spec,
-                executor,
-                lambda done, total: progress.update(task, completed=done, total=total),
-            )
-
-
-ArmsOpt = Annotated[
-    str | None,
-    typer.Option(
-        "--arms",
-        help="Arms to run, comma-separated among baseline,cautious,save (default: all three; "
-        "cautious = the most cautious safe design of the portfolio, never adapted).",
-    ),
-]
-SelectionOpt = Annotated[
-    str | None,
-    typer.Option(
-        "--selection",
-        help="How SAVE judges candidate controllers: point, robust (worst case over each "
-        "one's own data) or twin (each simulated in the world seen); default the domain's "
-        "(twin at sea, robust on the road).",
-    ),
-]
-RankOpt = Annotated[
-    str | None,
-    typer.Option(
-        "--rank",
-        help="How SAVE ranks admissible candidates: risk (least failure probability where "
-        "each one goes, then least escape; default), efficient (as risk, but a switch goes to "
-        "the most efficient design within 25 % of the least risk) or escape (the paper's "
-        "rule).",
-    ),
-]
-TwinEpisodesOpt = Annotated[
-    int | None,
-    typer.Option(
-        "--twin-episodes",
-        help="Episodes the twin simulates per candidate controller and world seen (default "
-        "128; more tell the designs apart at weaker drifts, at more time).",
-    ),
-]
-HalfLifeOpt = Annotated[
-    float | None,
-    typer.Option(
-        "--half-life",
-        help="Half-life of SAVE's online evidence in seconds (0: forget per transition with "
-        "--forgetting; default 120).",
-    ),
-]
-
-DeploymentOpt = Annotated[Path, typer.Option(help="Deployment scenario.")]
-DesignsOpt = Annotated[str, typer.Option(help="`save-odd design` folder or `auto`.")]
-ReplicatesOpt = Annotated[
-    int,
-    typer.Option(
-        "--replicates",
-        help="Independent deployments (each its own fleet and knowledge base; the statistics "
-        "are over these).",
-    ),
-]
-CampaignSeedOpt = Annotated[
-    int, typer.Option("--seed", help="Campaign seed (replicate seeds via numpy SeedSequence).")
-]
-StepsOpt = Annotated[int | None, typer.Option("--steps", help="Steps (default: the horizon).")]
-MitigationOpt = Annotated[
-    list[str] | None,
-    typer.Option(
-        "--mitigation",
-        help="Another SAVE arm with this mitigation (repeatable; SAVE itself uses the "
-        "domain's default, maritime slow-down).",
-    ),
-]
-PerturbOpt = Annotated[
-    list[str] | None,
-    typer.Option("--perturb", help="Perturbation NAME:FACTOR@TIME added to the scenario's."),
-]
-
-
-def rq2_command(
-    deployment: DeploymentOpt = Path("examples/maritime/deployment.yaml"),
-    designs: DesignsOpt = "auto",
-    replicates: ReplicatesOpt = 10,
-    ships: ShipsOpt = None,
-    seeds: SeedsAliasOpt = None,
-    seed: CampaignSeedOpt = 0,
-    steps: StepsOpt = None,
-    mitigation: MitigationOpt = None,
-    perturb: PerturbOpt = None,
-    prop: LoopPropOpt = None,
-    forgetting: ForgettingOpt = None,
-    max_sinks: MaxSinksOpt = None,
-    workers: WorkersOpt = None,
-    scheduler: SchedulerOpt = None,
-    out: Annotated[Path, typer.Option(help="Run folder (a rerun resumes it).")] = Path("runs/rq2"),
-    json_out: JsonOpt = False,
-    arms: ArmsOpt = None,
-    selection: SelectionOpt = None,
-    half_life: HalfLifeOpt = None,
-    rank: RankOpt = None,
-    twin_episodes: TwinEpisodesOpt = None,
-) -> None:
+@with_options(CampaignOptions, out=Path("runs/rq2"))
+def rq2_command(campaign: CampaignOptions) -> None:
     """RQ2: baseline vs SAVE failure rates over independent replicates, with 95 % intervals.
 
     Every replicate is one deployment of --ships ships on its own seed; the baseline and each
@@ -426,34 +191,14 @@ def rq2_command(
     """
     from save_odd.experiments.rq2 import run_rq2
 
-    summary = _run_campaign(
-        deployment,
-        designs,
-        out,
-        _CampaignOptions(
-            ships=ships_from(ships, seeds, 20),
-            seed=seed,
-            steps=steps,
-            mitigation=mitigation,
-            perturb=perturb,
-            prop=prop,
-            forgetting=forgetting,
-            max_sinks=max_sinks,
-            arms=arms,
-            selection=selection,
-            half_life=half_life,
-            rank=rank,
-            twin_episodes=twin_episodes,
-        ),
-        replicates=replicates,
-        workers=workers,
-        scheduler=scheduler,
-        json_out=json_out,
+    out, replicates = campaign.out, campaign.replicates
+    summary = run_campaign(
+        campaign,
         run=lambda spec, executor, progress: run_rq2(
             spec, out, replicates, executor=executor, progress=progress
         ),
     )
-    if json_out:
+    if campaign.json_out:
         print_json(summary)
         return
     print_rq2(summary)
@@ -518,7 +263,9 @@ def _sweep_grid(strengths: str, at: float, deployment: Path, steps: int | None) 
     return grid
 
 
+@with_options(CampaignOptions, out=Path("runs/sweep"))
 def sweep_command(
+    campaign: CampaignOptions,
     perturbation: Annotated[
         str, typer.Option("--perturbation", help="What is swept: speedup, crowd, reckless...")
     ] = "speedup",
@@ -526,29 +273,6 @@ def sweep_command(
         str, typer.Option("--strengths", help="Comma-separated factors, e.g. 1,1.5,2,2.5,3.")
     ] = "1,1.5,2,2.5,3",
     at: Annotated[float, typer.Option("--at", help="Simulated time it starts, seconds.")] = 150.0,
-    deployment: DeploymentOpt = Path("examples/maritime/deployment.yaml"),
-    designs: DesignsOpt = "auto",
-    replicates: ReplicatesOpt = 10,
-    ships: ShipsOpt = None,
-    seeds: SeedsAliasOpt = None,
-    seed: CampaignSeedOpt = 0,
-    steps: StepsOpt = None,
-    mitigation: MitigationOpt = None,
-    perturb: PerturbOpt = None,
-    prop: LoopPropOpt = None,
-    forgetting: ForgettingOpt = None,
-    max_sinks: MaxSinksOpt = None,
-    workers: WorkersOpt = None,
-    scheduler: SchedulerOpt = None,
-    out: Annotated[Path, typer.Option(help="Run folder (a rerun resumes it).")] = Path(
-        "runs/sweep"
-    ),
-    json_out: JsonOpt = False,
-    arms: ArmsOpt = None,
-    selection: SelectionOpt = None,
-    half_life: HalfLifeOpt = None,
-    rank: RankOpt = None,
-    twin_episodes: TwinEpisodesOpt = None,
 ) -> None:
     """The RQ2 campaign at each strength of one perturbation: failure rate against drift.
 
@@ -557,31 +281,11 @@ def sweep_command(
     """
     from save_odd.experiments.sweep import run_sweep
 
-    grid = _sweep_grid(strengths, at, deployment, steps)
-    data = _run_campaign(
-        deployment,
-        designs,
-        out,
-        _CampaignOptions(
-            ships=ships_from(ships, seeds, 20),
-            seed=seed,
-            steps=steps,
-            mitigation=mitigation,
-            perturb=perturb,
-            prop=prop,
-            forgetting=forgetting,
-            max_sinks=max_sinks,
-            arms=arms,
-            selection=selection,
-            half_life=half_life,
-            rank=rank,
-            twin_episodes=twin_episodes,
-        ),
-        replicates=replicates,
+    out, replicates = campaign.out, campaign.replicates
+    grid = _sweep_grid(strengths, at, campaign.deployment, campaign.steps)
+    data = run_campaign(
+        campaign,
         per_replicate=len(grid),
-        workers=workers,
-        scheduler=scheduler,
-        json_out=json_out,
         run=lambda spec, executor, progress: run_sweep(
             spec,
             out,
@@ -593,7 +297,7 @@ def sweep_command(
             progress=progress,
         ),
     )
-    if json_out:
+    if campaign.json_out:
         print_json(data)
         return
     _print_sweep(data, perturbation, at, replicates, int(data["spec"]["ships"]), out)
@@ -840,11 +544,7 @@ def _print_case_study(study: Any, ships: int, json_out: bool) -> None:
 
 def register(app: typer.Typer) -> None:
     """Add this module's commands to ``app``."""
-    experiment = typer.Typer(
-        help="The paper's research questions, seeded and saved.",
-        no_args_is_help=True,
-        rich_markup_mode=None,
-    )
+    experiment = command_group(None, "The paper's research questions, seeded and saved.")
     experiment.command("rq1")(rq1_command)
     experiment.command("rq2")(rq2_command)
     experiment.command("rq3")(rq3_command)

@@ -10,7 +10,7 @@ from typing import TYPE_CHECKING, Annotated
 
 import typer
 
-from save_odd.cli.app import console
+from save_odd.cli.app import command_group, console
 from save_odd.cli.common import PropOpt, PropsFileOpt
 
 if TYPE_CHECKING:
@@ -29,12 +29,7 @@ __all__ = [
     "register",
 ]
 
-odd_app = typer.Typer(
-    name="odd",
-    help="ODD files: convert between SAVE's YAML and ASAM OpenODD 1.0.",
-    no_args_is_help=True,
-    rich_markup_mode=None,
-)
+odd_app = command_group("odd", "ODD files: convert between SAVE's YAML and ASAM OpenODD 1.0.")
 
 
 def export_models(

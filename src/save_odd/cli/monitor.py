@@ -11,6 +11,7 @@ from typing import IO, TYPE_CHECKING, Annotated, Any
 import typer
 
 from save_odd.cli.app import console, err_console, fail, print_json
+from save_odd.cli.common import JsonSummaryOpt
 from save_odd.io.numbers import check_option
 
 if TYPE_CHECKING:
@@ -81,7 +82,7 @@ def monitor(
     ] = None,
     retries: Annotated[int, typer.Option(help="TCP reconnections in a row before giving up.")] = 5,
     timeout: _TimeoutOpt = 60.0,
-    json_out: Annotated[bool, typer.Option("--json", help="Machine-readable summary.")] = False,
+    json_out: JsonSummaryOpt = False,
 ) -> None:
     """Classify the own ship's situation live from an AIS stream and feed the MAPE-K loop."""
     from save_odd.maritime.ais.live import LiveConfig, LiveTracker, track_lines
@@ -233,7 +234,7 @@ def ais_replay(
         float | None,
         typer.Option(help="Give up when no client connects for this long, seconds."),
     ] = None,
-    json_out: Annotated[bool, typer.Option("--json", help="Machine-readable summary.")] = False,
+    json_out: JsonSummaryOpt = False,
 ) -> None:
     """Replay a recorded AIS file as NMEA over TCP on loopback, paced by its timestamps."""
     from save_odd.maritime.ais.replay import ReplayServer, replay_lines

@@ -16,7 +16,7 @@ from save_odd.cli.app import (
     styled,
     table,
 )
-from save_odd.cli.common import progress_bar
+from save_odd.cli.common import JsonOpt, JsonSummaryOpt, progress_bar
 
 __all__ = ["THIN_ROW", "learn", "register", "show", "situations"]
 
@@ -27,7 +27,7 @@ THIN_ROW = 30
 
 def situations(
     odd_file: Annotated[Path, typer.Argument(help="ODD specification (YAML).")],
-    json_out: Annotated[bool, typer.Option("--json", help="Machine-readable output.")] = False,
+    json_out: JsonOpt = False,
 ) -> None:
     """List the Situation Coverage Grid of an ODD."""
     from save_odd.odd import ODD
@@ -82,7 +82,7 @@ def learn(
         float | None, typer.Option("--prior-weight", help="Weight c of the prior SCG.")
     ] = None,
     prior_support: _PriorSupportOpt = "all",
-    json_out: Annotated[bool, typer.Option("--json", help="Machine-readable summary.")] = False,
+    json_out: JsonSummaryOpt = False,
 ) -> None:
     """Learn an augmented SCG from traces."""
     from save_odd.io.atomic import atomic_outputs
@@ -161,7 +161,7 @@ def _print_learned(scg: Any, counted: Any, output: Path, json_out: bool) -> None
 
 def show(
     scg_file: Annotated[Path, typer.Argument(help="SCG: our JSON or the authors' CSV.")],
-    json_out: Annotated[bool, typer.Option("--json", help="Machine-readable output.")] = False,
+    json_out: JsonOpt = False,
     top: Annotated[int, typer.Option(help="Transitions shown per row.")] = 4,
 ) -> None:
     """Show an SCG: its states, main transitions, and rows resting on little data."""

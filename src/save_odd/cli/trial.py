@@ -8,6 +8,7 @@ from typing import Annotated
 import typer
 
 from save_odd.cli.app import console, fail, print_json
+from save_odd.cli.common import JsonOpt
 
 __all__ = ["register", "trial_command"]
 
@@ -42,7 +43,7 @@ def trial_command(
             "COLREGs breach by the MASS as a failure); default: f1, f2.",
         ),
     ] = None,
-    json_out: Annotated[bool, typer.Option("--json", help="Machine-readable output.")] = False,
+    json_out: JsonOpt = False,
     out: Annotated[
         Path | None,
         typer.Option("--out", help="Folder for situation_output JSON, track PNGs and the table."),

@@ -4,7 +4,8 @@ from __future__ import annotations
 
 import json
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -100,55 +101,32 @@ def run_case_study(
         if progress is not None:
             progress(stage, done, total)
 
-    seconds: dict[str, float] = {}
-    (domain, pre), (dep_domain, dep) = _scenario(scenario_path), _scenario(deployment_path)
-    if dep_domain.name != domain.name:
-        raise ScenarioError(
-            f"{deployment_path}: of the {dep_domain.name} domain, but {scenario_path} is of "
-            f"the {domain.name} domain"
-        )
+    domain, pre, dep = _scenarios(scenario_path, deployment_path)
     props = list(resolve_properties(domain, pre))
     out.mkdir(parents=True, exist_ok=True)
 
-    t0 = time.perf_counter()
-    steps = pre.steps * episodes
-    report = run_designs(
-        domain,
-        pre,
-        n_designs=designs,
-        seed=seed,
-        episodes=episodes,
-        out_dir=out / DESIGNS_FOLDER,
-        properties=props,
-        progress=lambda i, done: tick(
-            f"designs: {i + 1}/{designs}", i * steps + done, designs * steps
-        ),
-    )
-    seconds["designs"] = time.perf_counter() - t0
-
-    t0 = time.perf_counter()
-    portfolio = load_portfolio(domain, out / DESIGNS_FOLDER)
-    deploy = run_deploy(
-        domain,
-        dep,
-        portfolio,
-        out / "deploy",
-        seeds=seeds,
-        steps=deploy_steps,
-        progress=lambda arm, done, total: tick(f"deploy: {arm}", done, total),
-    )
-    if domain.name == "maritime":
-        _trajectories(dep, portfolio.designs[portfolio.initial], seed, out / "deploy")
-    seconds["deploy"] = time.perf_counter() - t0
-
-    t0 = time.perf_counter()
-    skipped = _experiments(domain, out, props, seed, rq3_max, tick)
-    seconds["experiments"] = time.perf_counter() - t0
-
-    t0 = time.perf_counter()
-    tick("report", 2, 3)
-    path = build_report(out, title=f"SAVE-ODD: {domain.name} case study", properties=props)
-    seconds["report"] = time.perf_counter() - t0
+    seconds: dict[str, float] = {}
+    with _timed(seconds, "designs"):
+        steps = pre.steps * episodes
+        report = run_designs(
+            domain,
+            pre,
+            n_designs=designs,
+            seed=seed,
+            episodes=episodes,
+            out_dir=out / DESIGNS_FOLDER,
+            properties=props,
+            progress=lambda i, done: tick(
+                f"designs: {i + 1}/{designs}", i * steps + done, designs * steps
+            ),
+        )
+    with _timed(seconds, "deploy"):
+        deploy = _deploy(domain, dep, out, seeds=seeds, steps=deploy_steps, seed=seed, tick=tick)
+    with _timed(seconds, "experiments"):
+        skipped = _experiments(domain, out, props, seed, rq3_max, tick)
+    with _timed(seconds, "report"):
+        tick("report", 2, 3)
+        path = build_report(out, title=f"SAVE-ODD: {domain.name} case study", properties=props)
     tick("done", 3, 3)
     return CaseStudy(
         out=out,
@@ -159,6 +137,57 @@ def run_case_study(
         skipped=skipped,
         agent=agent_noun(domain),
     )
+
+
+@contextmanager
+def _timed(seconds: dict[str, float], stage: str) -> Iterator[None]:
+    """Record the wall time of the ``with`` body as ``seconds[stage]``."""
+    t0 = time.perf_counter()
+    yield
+    seconds[stage] = time.perf_counter() - t0
+
+
+def _scenarios(
+    scenario_path: Path, deployment_path: Path
+) -> tuple[Domain, DomainScenario, DomainScenario]:
+    """The domain, its pre-deployment and its deployment scenario (both of that one domain).
+
+    Raises:
+        ScenarioError: A file is missing or unreadable, or the two are of different domains.
+    """
+    (domain, pre), (dep_domain, dep) = _scenario(scenario_path), _scenario(deployment_path)
+    if dep_domain.name != domain.name:
+        raise ScenarioError(
+            f"{deployment_path}: of the {dep_domain.name} domain, but {scenario_path} is of "
+            f"the {domain.name} domain"
+        )
+    return domain, pre, dep
+
+
+def _deploy(
+    domain: Domain,
+    dep: DomainScenario,
+    out: Path,
+    *,
+    seeds: int,
+    steps: int | None,
+    seed: int,
+    tick: Stage,
+) -> DeployResult:
+    """Deploy the designs under ``out`` (baseline and SAVE); at sea also draw trajectories."""
+    portfolio = load_portfolio(domain, out / DESIGNS_FOLDER)
+    deploy = run_deploy(
+        domain,
+        dep,
+        portfolio,
+        out / "deploy",
+        seeds=seeds,
+        steps=steps,
+        progress=lambda arm, done, total: tick(f"deploy: {arm}", done, total),
+    )
+    if domain.name == "maritime":
+        _trajectories(dep, portfolio.designs[portfolio.initial], seed, out / "deploy")
+    return deploy
 
 
 def _experiments(

@@ -15,7 +15,7 @@ import numbers
 import socket
 from collections.abc import Mapping, Sequence
 from types import TracebackType
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, Generic, TypeVar
 
 from save_odd.errors import ServiceError
 from save_odd.runtime.decision import Decision
@@ -124,7 +124,35 @@ def _headers(token: str | None) -> dict[str, str]:
     return {"Authorization": f"Bearer {token}"}
 
 
-class SaveClient:
+_TransportT = TypeVar("_TransportT")
+_HttpT = TypeVar("_HttpT")
+
+
+class _ServiceClient(Generic[_TransportT, _HttpT]):
+    """What both clients hold: the service's root URL and one httpx connection pool to it.
+
+    The arguments are :class:`SaveClient`'s; ``transport`` is of the client's kind,
+    synchronous or async.
+    """
+
+    def __init__(
+        self,
+        base_url: str,
+        *,
+        token: str | None = None,
+        timeout: float = 10.0,
+        transport: _TransportT | None = None,
+    ) -> None:
+        self.base_url = base_url.rstrip("/")
+        settings = {"base_url": self.base_url, "headers": _headers(token), "timeout": timeout}
+        self._http: _HttpT = self._pool(settings, transport)
+
+    def _pool(self, settings: dict[str, Any], transport: _TransportT | None) -> _HttpT:
+        """The httpx client of this kind with ``settings`` (no ``transport``: TCP_NODELAY)."""
+        raise NotImplementedError
+
+
+class SaveClient(_ServiceClient["httpx.BaseTransport", "httpx.Client"]):
     """Talk to a SAVE service: send observations, read decisions, state and model.
 
     Args:
@@ -137,22 +165,13 @@ class SaveClient:
         ServiceError: From every call, when the service cannot be reached or refuses.
     """
 
-    def __init__(
-        self,
-        base_url: str,
-        *,
-        token: str | None = None,
-        timeout: float = 10.0,
-        transport: httpx.BaseTransport | None = None,
-    ) -> None:
+    def _pool(
+        self, settings: dict[str, Any], transport: httpx.BaseTransport | None
+    ) -> httpx.Client:
         import httpx
 
-        self.base_url = base_url.rstrip("/")
-        self._http = httpx.Client(
-            base_url=self.base_url,
-            headers=_headers(token),
-            timeout=timeout,
-            transport=transport or httpx.HTTPTransport(socket_options=NODELAY),
+        return httpx.Client(
+            **settings, transport=transport or httpx.HTTPTransport(socket_options=NODELAY)
         )
 
     def _call(self, method: str, path: str, **kwargs: Any) -> Any:
@@ -209,7 +228,7 @@ class SaveClient:
         self.close()
 
 
-class AsyncSaveClient:
+class AsyncSaveClient(_ServiceClient["httpx.AsyncBaseTransport", "httpx.AsyncClient"]):
     """:class:`SaveClient` for asyncio: the same calls, awaited.
 
     Args:
@@ -219,22 +238,13 @@ class AsyncSaveClient:
         transport: An httpx async transport (tests: ``httpx.ASGITransport``).
     """
 
-    def __init__(
-        self,
-        base_url: str,
-        *,
-        token: str | None = None,
-        timeout: float = 10.0,
-        transport: httpx.AsyncBaseTransport | None = None,
-    ) -> None:
+    def _pool(
+        self, settings: dict[str, Any], transport: httpx.AsyncBaseTransport | None
+    ) -> httpx.AsyncClient:
         import httpx
 
-        self.base_url = base_url.rstrip("/")
-        self._http = httpx.AsyncClient(
-            base_url=self.base_url,
-            headers=_headers(token),
-            timeout=timeout,
-            transport=transport or httpx.AsyncHTTPTransport(socket_options=NODELAY),
+        return httpx.AsyncClient(
+            **settings, transport=transport or httpx.AsyncHTTPTransport(socket_options=NODELAY)
         )
 
     async def _call(self, method: str, path: str, **kwargs: Any) -> Any:

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from collections.abc import Mapping
-from dataclasses import dataclass, field
+from dataclasses import asdict, dataclass, field
 from typing import Any, Literal, TypeAlias
 
 __all__ = ["EventKind", "MonitorEvent", "Observation"]
@@ -59,12 +59,5 @@ class MonitorEvent:
     reason: str | None = None
 
     def to_dict(self) -> dict[str, Any]:
-        """Plain JSON-ready data."""
-        return {
-            "seq": self.seq,
-            "t": self.t,
-            "stream": self.stream,
-            "kind": self.kind,
-            "state": self.state,
-            "reason": self.reason,
-        }
+        """Plain JSON-ready data: every field by its name (all are plain values already)."""
+        return asdict(self)

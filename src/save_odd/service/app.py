@@ -6,7 +6,7 @@ import asyncio
 import json
 import logging
 import sqlite3
-from collections.abc import AsyncIterator
+from collections.abc import AsyncIterator, Callable
 from contextlib import asynccontextmanager
 from dataclasses import dataclass
 from typing import Annotated, Any
@@ -14,7 +14,7 @@ from typing import Annotated, Any
 from fastapi import FastAPI, Query, Request, WebSocket, WebSocketDisconnect
 from fastapi.exceptions import RequestValidationError
 from fastapi.responses import JSONResponse, Response
-from pydantic import TypeAdapter, ValidationError
+from pydantic import BaseModel, TypeAdapter, ValidationError
 from starlette.concurrency import run_in_threadpool
 from starlette.requests import ClientDisconnect
 
@@ -296,27 +296,22 @@ def _add_reads(app: FastAPI, host: LoopHost, metrics: Metrics) -> None:
         """Liveness (no token needed)."""
         return {"status": "ok"}
 
-    @app.get(
-        f"{API_PREFIX}/state",
-        operation_id="state",
-        tags=["loop"],
-        response_model=StateOut,
-        responses=_REFUSED,
+    snapshots: tuple[tuple[str, type[BaseModel], Callable[[], Any], str], ...] = (
+        (
+            "state",
+            StateOut,
+            host.state,
+            "Controller, blocked situations, violated properties, last seq of each stream.",
+        ),
+        (
+            "criticality",
+            CriticalityOut,
+            host.criticality,
+            "Every situation's values and criticality on the current model.",
+        ),
     )
-    def state() -> Response:
-        """Controller, blocked situations, violated properties, last seq of each stream."""
-        return _as_json(host.state())
-
-    @app.get(
-        f"{API_PREFIX}/criticality",
-        operation_id="criticality",
-        tags=["loop"],
-        response_model=CriticalityOut,
-        responses=_REFUSED,
-    )
-    def criticality() -> Response:
-        """Every situation's values and criticality on the current model."""
-        return _as_json(host.criticality())
+    for name, schema, read, about in snapshots:
+        _add_snapshot(app, name, schema, read, about)
 
     @app.get(
         f"{API_PREFIX}/decisions",
@@ -342,6 +337,29 @@ def _add_reads(app: FastAPI, host: LoopHost, metrics: Metrics) -> None:
     def prometheus() -> Response:
         """Prometheus text: observations, decisions by kind, latency and check-time histograms."""
         return Response(metrics.text(), media_type="text/plain; version=0.0.4; charset=utf-8")
+
+
+def _add_snapshot(
+    app: FastAPI, name: str, model: type[BaseModel], read: Callable[[], Any], about: str
+) -> None:
+    """``GET /v1/NAME``: the loop's ``read()`` now, as ``model`` says, described by ``about``.
+
+    The endpoint is named ``name`` (its operation id, and its summary title-cased) as a
+    function ``def name()`` with the docstring ``about`` would be.
+    """
+
+    def endpoint() -> Response:
+        return _as_json(read())
+
+    endpoint.__name__ = endpoint.__qualname__ = name
+    endpoint.__doc__ = about
+    app.get(
+        f"{API_PREFIX}/{name}",
+        operation_id=name,
+        tags=["loop"],
+        response_model=model,
+        responses=_REFUSED,
+    )(endpoint)
 
 
 def _add_stream(app: FastAPI, store: _Store, lim: Limits) -> None:
