@@ -172,12 +172,34 @@ def csr_products(
         csr = sp.csr_array(matrix)
         spread = weights = np.zeros(0)
         rank_one = False
-    start = np.ascontiguousarray(start, dtype=np.float64)
-    reset = np.ascontiguousarray(reset, dtype=np.bool_)
+    problem = _Products(
+        csr=csr,
+        spread=spread,
+        weights=weights,
+        rank_one=rank_one,
+        start=np.ascontiguousarray(start, dtype=np.float64),
+        reset=np.ascontiguousarray(reset, dtype=np.bool_),
+        steps=steps,
+        record=record,
+    )
     kernel = _compiled() if numba else None
     if kernel is None:
-        return _scipy_products(csr, spread, weights, rank_one, start, reset, steps, record)
-    return _split_products(kernel, csr, spread, weights, rank_one, start, reset, steps, record)
+        return _scipy_products(problem)
+    return _split_products(kernel, problem)
+
+
+@dataclass(frozen=True)
+class _Products:
+    """One call of :func:`csr_products`: ``S`` (plus ``u v^T`` when ``rank_one``) and columns."""
+
+    csr: sp.csr_array
+    spread: NDArray[np.float64]
+    weights: NDArray[np.float64]
+    rank_one: bool
+    start: NDArray[np.float64]
+    reset: NDArray[np.bool_]
+    steps: int
+    record: NDArray[np.float64] | None
 
 
 ROW_SPLIT_WORK = 200_000
@@ -221,17 +243,7 @@ class _Parts:
     done: list[int]
 
 
-def _split_products(
-    kernel: Any,
-    csr: sp.csr_array,
-    spread: NDArray[np.float64],
-    weights: NDArray[np.float64],
-    rank_one: bool,
-    start: NDArray[np.float64],
-    reset: NDArray[np.bool_],
-    steps: int,
-    record: NDArray[np.float64] | None,
-) -> NDArray[np.float64]:
+def _split_products(kernel: Any, problem: _Products) -> NDArray[np.float64]:
     """The steps of :func:`csr_products` on numba: each part of the rows on its own thread.
 
     The threads meet at a barrier after every step: a futex wait, which a busy core wakes
@@ -240,6 +252,7 @@ def _split_products(
     Every thread reads the parts' counts and rank-one sums after the barrier, from the slot
     of that step's parity, so a thread already in the next step writes the other slot.
     """
+    csr, start, reset, steps = problem.csr, problem.start, problem.reset, problem.steps
     m = start.shape[1]
     parts = row_parts(csr.indptr, m)
     rows, cols = (np.asarray(v, dtype=np.int64) for v in np.nonzero(reset))  # sorted by row
@@ -250,18 +263,18 @@ def _split_products(
         indptr=_unsigned(csr.indptr),
         indices=_unsigned(csr.indices),
         data=csr.data,
-        spread=np.ascontiguousarray(spread, dtype=np.float64),
-        weights=np.ascontiguousarray(weights, dtype=np.float64),
-        rank_one=rank_one,
+        spread=np.ascontiguousarray(problem.spread, dtype=np.float64),
+        weights=np.ascontiguousarray(problem.weights, dtype=np.float64),
+        rank_one=problem.rank_one,
         start=start,
         steps=steps,
-        record=record,
+        record=problem.record,
         bufs=(np.array(start), np.empty_like(start)),
         parts=parts,
         held=[(rows[i:j], cols[i:j]) for i, j in pairwise(cuts)],
         counts=np.zeros((2, len(parts)), dtype=np.int64),
         sums=np.zeros((2, len(parts), m)),
-        first_dots=weights @ start if rank_one else np.zeros(m),
+        first_dots=problem.weights @ start if problem.rank_one else np.zeros(m),
         barrier=threading.Barrier(threads) if threads > 1 else None,
         done=[steps],
     )
@@ -346,24 +359,16 @@ def _unsigned(index: NDArray[Any]) -> NDArray[Any]:
     return index.view(np.uint32 if index.dtype.itemsize == 4 else np.uint64)
 
 
-def _scipy_products(
-    csr: sp.csr_array,
-    spread: NDArray[np.float64],
-    weights: NDArray[np.float64],
-    rank_one: bool,
-    start: NDArray[np.float64],
-    reset: NDArray[np.bool_],
-    steps: int,
-    record: NDArray[np.float64] | None,
-) -> NDArray[np.float64]:
+def _scipy_products(problem: _Products) -> NDArray[np.float64]:
     """The numba kernel's loop on scipy: ``S @ X`` plus ``outer(u, v @ X)`` per step."""
-    where = np.flatnonzero(reset)
-    values = start.ravel()[where]
-    x = np.array(start)
-    for i in range(steps):
-        y = np.asarray(csr @ x, dtype=np.float64)
-        if rank_one:
-            y += np.outer(spread, weights @ x)
+    record = problem.record
+    where = np.flatnonzero(problem.reset)
+    values = problem.start.ravel()[where]
+    x = np.array(problem.start)
+    for i in range(problem.steps):
+        y = np.asarray(problem.csr @ x, dtype=np.float64)
+        if problem.rank_one:
+            y += np.outer(problem.spread, problem.weights @ x)
         y.ravel()[where] = values
         if record is not None:
             record[i + 1] = y
@@ -401,92 +406,145 @@ def _step(
     of these rows (``held_rows``/``held_cols``) go back to their start value, uncounted.
     ``sums`` receives these rows' part of the next ``v . x`` (``dots`` is this one's).
     Returns the number of entries that moved.
+
+    The helpers take the rows' arrays and the columns' buffers as two tuples, ``rows`` and
+    ``columns``, unpacked in the same order.
     """
+    rows = (indptr, indices, data, spread, weights, rank_one, first, last)
+    columns = (x, y, dots, sums)
     m = x.shape[1]
     count = 0
     j = 0
     while j < m:
         if m - j >= 4:
-            d0, d1, d2, d3 = dots[j], dots[j + 1], dots[j + 2], dots[j + 3]
-            s0 = s1 = s2 = s3 = 0.0
-            for i in range(first, last):
-                a0 = a1 = a2 = a3 = 0.0
-                for p in range(indptr[i], indptr[i + 1]):
-                    col = indices[p]
-                    v = data[p]
-                    a0 += v * x[col, j]
-                    a1 += v * x[col, j + 1]
-                    a2 += v * x[col, j + 2]
-                    a3 += v * x[col, j + 3]
-                if rank_one:
-                    u = spread[i]
-                    a0 += u * d0
-                    a1 += u * d1
-                    a2 += u * d2
-                    a3 += u * d3
-                    w = weights[i]
-                    s0 += w * a0
-                    s1 += w * a1
-                    s2 += w * a2
-                    s3 += w * a3
-                count += (a0 != x[i, j]) + (a1 != x[i, j + 1])
-                count += (a2 != x[i, j + 2]) + (a3 != x[i, j + 3])
-                y[i, j] = a0
-                y[i, j + 1] = a1
-                y[i, j + 2] = a2
-                y[i, j + 3] = a3
-            sums[j], sums[j + 1], sums[j + 2], sums[j + 3] = s0, s1, s2, s3
+            count += _four_columns(rows, columns, j)
             j += 4
         elif m - j >= 2:
-            d0, d1 = dots[j], dots[j + 1]
-            s0 = s1 = 0.0
-            for i in range(first, last):
-                a0 = a1 = 0.0
-                for p in range(indptr[i], indptr[i + 1]):
-                    col = indices[p]
-                    v = data[p]
-                    a0 += v * x[col, j]
-                    a1 += v * x[col, j + 1]
-                if rank_one:
-                    u = spread[i]
-                    a0 += u * d0
-                    a1 += u * d1
-                    w = weights[i]
-                    s0 += w * a0
-                    s1 += w * a1
-                count += (a0 != x[i, j]) + (a1 != x[i, j + 1])
-                y[i, j] = a0
-                y[i, j + 1] = a1
-            sums[j], sums[j + 1] = s0, s1
+            count += _two_columns(rows, columns, j)
             j += 2
         else:
-            d0 = dots[j]
-            s0 = 0.0
-            for i in range(first, last):
-                a0 = 0.0
-                for p in range(indptr[i], indptr[i + 1]):
-                    a0 += data[p] * x[indices[p], j]
-                if rank_one:
-                    a0 += spread[i] * d0
-                    s0 += weights[i] * a0
-                count += a0 != x[i, j]
-                y[i, j] = a0
-            sums[j] = s0
+            count += _one_column(rows, columns, j)
             j += 1
+    return count - _held_moves(rows, columns, (start, held_rows, held_cols))
+
+
+def _four_columns(rows: Any, columns: Any, j: int) -> int:  # pragma: no cover - numba
+    """Columns ``j`` to ``j + 3`` of :func:`_step`; returns how many of their entries moved."""
+    indptr, indices, data, spread, weights, rank_one, first, last = rows
+    x, y, dots, sums = columns
+    count = 0
+    d0, d1, d2, d3 = dots[j], dots[j + 1], dots[j + 2], dots[j + 3]
+    s0 = s1 = s2 = s3 = 0.0
+    for i in range(first, last):
+        a0 = a1 = a2 = a3 = 0.0
+        for p in range(indptr[i], indptr[i + 1]):
+            col = indices[p]
+            v = data[p]
+            a0 += v * x[col, j]
+            a1 += v * x[col, j + 1]
+            a2 += v * x[col, j + 2]
+            a3 += v * x[col, j + 3]
+        if rank_one:
+            u = spread[i]
+            a0 += u * d0
+            a1 += u * d1
+            a2 += u * d2
+            a3 += u * d3
+            w = weights[i]
+            s0 += w * a0
+            s1 += w * a1
+            s2 += w * a2
+            s3 += w * a3
+        count += (a0 != x[i, j]) + (a1 != x[i, j + 1])
+        count += (a2 != x[i, j + 2]) + (a3 != x[i, j + 3])
+        y[i, j] = a0
+        y[i, j + 1] = a1
+        y[i, j + 2] = a2
+        y[i, j + 3] = a3
+    sums[j], sums[j + 1], sums[j + 2], sums[j + 3] = s0, s1, s2, s3
+    return count
+
+
+def _two_columns(rows: Any, columns: Any, j: int) -> int:  # pragma: no cover - numba
+    """Columns ``j`` and ``j + 1`` of :func:`_step`, as :func:`_four_columns` does four."""
+    indptr, indices, data, spread, weights, rank_one, first, last = rows
+    x, y, dots, sums = columns
+    count = 0
+    d0, d1 = dots[j], dots[j + 1]
+    s0 = s1 = 0.0
+    for i in range(first, last):
+        a0 = a1 = 0.0
+        for p in range(indptr[i], indptr[i + 1]):
+            col = indices[p]
+            v = data[p]
+            a0 += v * x[col, j]
+            a1 += v * x[col, j + 1]
+        if rank_one:
+            u = spread[i]
+            a0 += u * d0
+            a1 += u * d1
+            w = weights[i]
+            s0 += w * a0
+            s1 += w * a1
+        count += (a0 != x[i, j]) + (a1 != x[i, j + 1])
+        y[i, j] = a0
+        y[i, j + 1] = a1
+    sums[j], sums[j + 1] = s0, s1
+    return count
+
+
+def _one_column(rows: Any, columns: Any, j: int) -> int:  # pragma: no cover - numba
+    """Column ``j`` of :func:`_step`, as :func:`_four_columns` does four."""
+    indptr, indices, data, spread, weights, rank_one, first, last = rows
+    x, y, dots, sums = columns
+    count = 0
+    d0 = dots[j]
+    s0 = 0.0
+    for i in range(first, last):
+        a0 = 0.0
+        for p in range(indptr[i], indptr[i + 1]):
+            a0 += data[p] * x[indices[p], j]
+        if rank_one:
+            a0 += spread[i] * d0
+            s0 += weights[i] * a0
+        count += a0 != x[i, j]
+        y[i, j] = a0
+    sums[j] = s0
+    return count
+
+
+def _held_moves(rows: Any, columns: Any, held: Any) -> int:  # pragma: no cover - numba
+    """The held entries back to their start value; returns how many the row loop counted.
+
+    ``held`` is ``(start, held_rows, held_cols)``. ``x`` holds the start value there, so an
+    entry counted as moved did not move; ``sums`` loses what the row loop added for it.
+    """
+    weights, rank_one = rows[4], rows[5]
+    x, y, _, sums = columns
+    start, held_rows, held_cols = held
+    moved = 0
     for h in range(held_rows.size):
         i = held_rows[h]
         j = held_cols[h]
         value = y[i, j]
-        count -= value != x[i, j]  # x holds the start value there: not a move
+        moved += value != x[i, j]
         if rank_one:
             sums[j] += weights[i] * (start[i, j] - value)
         y[i, j] = start[i, j]
-    return count
+    return moved
+
+
+_STEP_HELPERS = (_four_columns, _two_columns, _one_column, _held_moves)
+"""What :func:`_step` calls: made callable from compiled code before it compiles.
+
+Plain calls, not numba's IR inlining: the calls cost nothing measurable, and numba 0.68
+inlining them (``inline="always"``) got the rank-one sums wrong.
+"""
 
 
 @cache
 def _compiled() -> Any:
-    """The numba-compiled :func:`_step` (cached on disk), or None without numba.
+    """The numba-compiled :func:`_step` and its helpers (cached on disk), or None without numba.
 
     Serial and ``nogil``: :func:`csr_products` runs it on Python threads, so no numba
     threading layer is involved and a forked child can call it.
@@ -494,4 +552,8 @@ def _compiled() -> Any:
     numba = dispatch.load_numba()
     if numba is None:
         return None
+    from numba.extending import register_jitable
+
+    for helper in _STEP_HELPERS:
+        register_jitable(helper)
     return numba.njit(cache=True, fastmath=False, nogil=True)(_step)

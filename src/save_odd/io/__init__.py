@@ -37,17 +37,23 @@ __all__ = [
 ]
 
 _LAZY = {
-    "MAX_JSON_DEPTH": "save_odd.io.json_input",
-    "load_json": "save_odd.io.json_input",
-    "read_json_file": "save_odd.io.json_input",
-    "decode_text": "save_odd.io.text",
-    "read_text": "save_odd.io.text",
-    "MAX_YAML_ALIASES": "save_odd.io.yaml_lines",
-    "MAX_YAML_DEPTH": "save_odd.io.yaml_lines",
-    "MAX_YAML_NODES": "save_odd.io.yaml_lines",
-    "LocatedYaml": "save_odd.io.yaml_lines",
-    "load_located_yaml": "save_odd.io.yaml_lines",
-    "read_located_yaml": "save_odd.io.yaml_lines",
+    name: f"save_odd.io.{module}"
+    for module, names in (
+        ("json_input", ("MAX_JSON_DEPTH", "load_json", "read_json_file")),
+        ("text", ("decode_text", "read_text")),
+        (
+            "yaml_lines",
+            (
+                "MAX_YAML_ALIASES",
+                "MAX_YAML_DEPTH",
+                "MAX_YAML_NODES",
+                "LocatedYaml",
+                "load_located_yaml",
+                "read_located_yaml",
+            ),
+        ),
+    )
+    for name in names
 }
 """Public name -> the module that defines it."""
 

@@ -22,6 +22,17 @@ def _fmt(x: float) -> str:
     return str(int(x)) if x.is_integer() and abs(x) < 1e15 else f"{x:g}"
 
 
+def _end(
+    open_mark: str, open_bound: float | None, closed_mark: str, closed_bound: float | None
+) -> tuple[str, float] | None:
+    """One end of an interval: its bracket and bound, the strict bound first, None if neither."""
+    if open_bound is not None:
+        return open_mark, open_bound
+    if closed_bound is not None:
+        return closed_mark, closed_bound
+    return None
+
+
 @dataclass(frozen=True)
 class Limits:
     """What a number must be: finite, optionally whole, and within bounds.
@@ -58,20 +69,8 @@ class Limits:
         if self.words is not None:
             return self.words
         kind = "a whole number" if self.integer else "a finite number"
-        low = (
-            ("(", self.gt)
-            if self.gt is not None
-            else ("[", self.ge)
-            if self.ge is not None
-            else None
-        )
-        high = (
-            (")", self.lt)
-            if self.lt is not None
-            else ("]", self.le)
-            if self.le is not None
-            else None
-        )
+        low = _end("(", self.gt, "[", self.ge)
+        high = _end(")", self.lt, "]", self.le)
         if low is not None and high is not None:
             return f"{kind} in {low[0]}{_fmt(low[1])}, {_fmt(high[1])}{high[0]}"
         if low is not None:

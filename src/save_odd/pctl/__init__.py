@@ -1,56 +1,16 @@
-"""PCTL properties: syntax tree, parser (PRISM/Storm syntax) and state-formula evaluation."""
+"""PCTL properties: syntax tree, parser (PRISM/Storm syntax) and state-formula evaluation.
+
+The package's names are those of its three modules: each module's ``__all__`` is the list.
+"""
 
 from __future__ import annotations
 
-from save_odd.pctl.ast import (
-    And,
-    BoolConst,
-    BoundOp,
-    Eventually,
-    Globally,
-    Label,
-    Next,
-    Not,
-    Or,
-    PathFormula,
-    Property,
-    StateFormula,
-    Until,
-    format_state,
-    labels_in,
-)
-from save_odd.pctl.evaluate import LabelledModel, state_mask
-from save_odd.pctl.parser import (
-    apply_bounds,
-    parse_bound,
-    parse_bounds,
-    parse_properties,
-    parse_property,
-    parse_state_formula,
-)
+from save_odd.pctl import ast, evaluate, parser
+from save_odd.pctl.ast import *  # noqa: F403 - re-exported: ast.__all__ below
+from save_odd.pctl.evaluate import *  # noqa: F403 - re-exported: evaluate.__all__ below
+from save_odd.pctl.parser import *  # noqa: F403 - re-exported: parser.__all__ below
 
-__all__ = [
-    "And",
-    "BoolConst",
-    "BoundOp",
-    "Eventually",
-    "Globally",
-    "Label",
-    "LabelledModel",
-    "Next",
-    "Not",
-    "Or",
-    "PathFormula",
-    "Property",
-    "StateFormula",
-    "Until",
-    "apply_bounds",
-    "format_state",
-    "labels_in",
-    "parse_bound",
-    "parse_bounds",
-    "parse_properties",
-    "parse_property",
-    "parse_state_formula",
-    "state_mask",
-]
+__all__: list[str] = []
+__all__ += ast.__all__
+__all__ += evaluate.__all__
+__all__ += parser.__all__

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Generic, TypeVar, overload
 
 import numpy as np
 from numpy.typing import NDArray
@@ -20,6 +20,8 @@ else:
     sp = lazy_module("scipy.sparse")
 
 __all__ = ["RankOneModel", "counted_scg", "random_scg", "rank_one_scg"]
+
+_T = TypeVar("_T")
 
 
 def random_scg(
@@ -181,6 +183,25 @@ def counted_scg(seed: int, n: int, estimator: str = "bayes", scale: int = 40) ->
     )
 
 
+class _FromBase(Generic[_T]):
+    """A read-only attribute of a :class:`RankOneModel` that is its base's of the same name."""
+
+    def __set_name__(self, owner: type, name: str) -> None:
+        self.name = name
+
+    @overload
+    def __get__(self, model: None, owner: type) -> _FromBase[_T]: ...
+
+    @overload
+    def __get__(self, model: RankOneModel, owner: type | None = None) -> _T: ...
+
+    def __get__(self, model: RankOneModel | None, owner: type | None = None) -> _T | _FromBase[_T]:
+        if model is None:  # on the class: the descriptor itself
+            return self
+        value: _T = getattr(model.base, self.name)
+        return value
+
+
 @dataclass(frozen=True, eq=False)
 class RankOneModel:
     """A model over a :class:`~save_odd.scg.lowrank.SparsePlusRankOne` matrix, for tests.
@@ -198,45 +219,22 @@ class RankOneModel:
     base: AugmentedSCG
     matrix: SparsePlusRankOne
 
-    @property
-    def situations(self) -> Sequence[str]:
-        """Situation ids."""
-        return self.base.situations
-
-    @property
-    def failures(self) -> tuple[str, ...]:
-        """Failure names."""
-        return self.base.failures
-
-    @property
-    def states(self) -> Sequence[str]:
-        """Situations then failures."""
-        return self.base.states
-
-    @property
-    def n_states(self) -> int:
-        """Number of states."""
-        return self.base.n_states
-
-    @property
-    def n_situations(self) -> int:
-        """Number of situations."""
-        return self.base.n_situations
-
-    @property
-    def names(self) -> Sequence[str]:
-        """Situation names."""
-        return self.base.names
-
-    @property
-    def sinks(self) -> tuple[str, ...]:
-        """Situations sunk."""
-        return self.base.sinks
-
-    @property
-    def labels(self) -> Mapping[str, NDArray[np.bool_]]:
-        """Every label's mask."""
-        return self.base.labels
+    situations = _FromBase[Sequence[str]]()
+    """Situation ids."""
+    failures = _FromBase[tuple[str, ...]]()
+    """Failure names."""
+    states = _FromBase[Sequence[str]]()
+    """Situations then failures."""
+    n_states = _FromBase[int]()
+    """Number of states."""
+    n_situations = _FromBase[int]()
+    """Number of situations."""
+    names = _FromBase[Sequence[str]]()
+    """Situation names."""
+    sinks = _FromBase[tuple[str, ...]]()
+    """Situations sunk."""
+    labels = _FromBase[Mapping[str, NDArray[np.bool_]]]()
+    """Every label's mask."""
 
     def label(self, name: str) -> NDArray[np.bool_]:
         """One label's mask."""
