@@ -23,6 +23,7 @@ PYDANTIC_WRAPPERS = ("AfterValidator", "BeforeValidator", "PlainValidator", "Wra
 """Annotations whose function argument must raise ValueError, as above."""
 
 ALLOWED: dict[tuple[str, str], str] = {
+    ("cli/common.py", "with_options"): "a programming error at import: like a bad keyword",
     ("io/numbers.py", "Limits.__call__"): "a pydantic AfterValidator: must raise ValueError",
     ("maritime/scenario.py", "_check_range"): "called only by the scenario's field validators",
     ("maritime/ais/nmea.py", "unix_seconds"): "a float()-like conversion; the reader reports it",
