@@ -4,11 +4,10 @@ from __future__ import annotations
 
 from collections.abc import Mapping
 from dataclasses import dataclass
-from typing import ClassVar, Literal, cast
+from typing import ClassVar, Literal
 
 from save_odd.io.numbers import Limits
-from save_odd.io.perturbation import PerturbationRecord, read_perturbation_text
-from save_odd.io.perturbation import perturbation_problem as shared_problem
+from save_odd.io.perturbation import PerturbationRecord
 
 __all__ = [
     "DEFAULT_PERTURBATIONS",
@@ -66,23 +65,22 @@ def perturbation_problem(name: str, factor: float, at_s: float) -> str | None:
         >>> perturbation_problem("traffic", 4, 10) is None
         True
     """
-    return shared_problem(name, factor, at_s, _FACTOR)
+    return DrivingPerturbation.problem(name, factor, at_s)
 
 
 @dataclass(frozen=True)
 class DrivingPerturbation(PerturbationRecord):
-    """One perturbation: what changes, by how much, and from which simulated time.
+    """A driving perturbation (:class:`~save_odd.io.perturbation.PerturbationRecord`).
 
-    Attributes:
-        name: One of ``traffic``, ``faster``, ``aggressive``, ``noise``
-            (:data:`PERTURBATION_HELP`).
-        factor: Vehicles added, speed factor, fraction of aggressive drivers or noise level.
-        at_s: Simulated time from which it applies, seconds.
+    ``name`` is one of ``traffic``, ``faster``, ``aggressive``, ``noise``
+    (:data:`PERTURBATION_HELP`); ``factor`` the vehicles added, the speed factor, the fraction
+    of aggressive drivers or the noise level.
     """
 
     name: PerturbationKind
 
     FACTORS: ClassVar[Mapping[str, Limits]] = _FACTOR
+    EXAMPLE: ClassVar[str] = "faster:1.3@20"
 
 
 def parse_perturbation(text: str) -> DrivingPerturbation:
@@ -97,5 +95,4 @@ def parse_perturbation(text: str) -> DrivingPerturbation:
         >>> parse_perturbation("traffic:6@0").spec()
         'traffic:6@0'
     """
-    name, f, t = read_perturbation_text(text, _FACTOR, "faster:1.3@20")
-    return DrivingPerturbation(name=cast(PerturbationKind, name), factor=f, at_s=t)
+    return DrivingPerturbation.parse(text)

@@ -5,7 +5,7 @@ from __future__ import annotations
 import re
 from collections.abc import Mapping
 from dataclasses import dataclass
-from typing import ClassVar
+from typing import ClassVar, Self
 
 from save_odd.errors import ScenarioError
 from save_odd.io.numbers import Limits
@@ -73,11 +73,20 @@ class PerturbationRecord:
     """One perturbation: what changes, by how much, and from which simulated time.
 
     A domain subclasses it (a frozen dataclass that narrows ``name`` to its kinds) and sets
-    :attr:`FACTORS` to its rule, which every instance is checked against when it is made.
+    :attr:`FACTORS` to its rule, which every instance is checked against when it is made, and
+    :attr:`EXAMPLE`; its ``perturbation_problem`` and ``parse_perturbation`` are then
+    :meth:`problem` and :meth:`parse`.
+
+    Attributes:
+        name: The perturbation's kind, one of the domain's.
+        factor: By how much it changes the world (each kind's own meaning).
+        at_s: Simulated time from which it applies, seconds.
     """
 
     FACTORS: ClassVar[Mapping[str, Limits]] = {}
     """Every known name's rule for its factor (the domain's)."""
+    EXAMPLE: ClassVar[str] = ""
+    """A valid text of the domain's, shown when a text is not of the form."""
 
     name: str
     factor: float
@@ -87,6 +96,21 @@ class PerturbationRecord:
         problem = perturbation_problem(self.name, self.factor, self.at_s, self.FACTORS)
         if problem is not None:
             raise ScenarioError(f"perturbation {problem}")
+
+    @classmethod
+    def problem(cls, name: str, factor: float, at_s: float) -> str | None:
+        """What is wrong with a perturbation of this domain, or None (:attr:`FACTORS`'s rule)."""
+        return perturbation_problem(name, factor, at_s, cls.FACTORS)
+
+    @classmethod
+    def parse(cls, text: str) -> Self:
+        """This domain's perturbation from ``name:factor@time`` (:func:`read_perturbation_text`).
+
+        Raises:
+            ScenarioError: The text is not of that form or breaks a perturbation's rule.
+        """
+        name, factor, at_s = read_perturbation_text(text, cls.FACTORS, cls.EXAMPLE)
+        return cls(name=name, factor=factor, at_s=at_s)
 
     def spec(self) -> str:
         """The ``name:factor@time`` form the domain's ``parse_perturbation`` reads back."""

@@ -18,7 +18,7 @@ from save_odd.domain.fleet import NO_MITIGATION, ManagedSimulatorFleet
 from save_odd.domain.protocol import Design
 from save_odd.errors import ScenarioError
 from save_odd.maritime.controller import ControllerDesign
-from save_odd.maritime.geometry import mass_view, odd_columns
+from save_odd.maritime.geometry import odd_columns
 from save_odd.maritime.manoeuvres import CONTROLLER, MANOEUVRES
 from save_odd.maritime.mitigation import CANDIDATES, Hysteresis, PolicyState, choose, predict
 from save_odd.maritime.simulator import MITIGATIONS, MaritimeSim, Mitigation
@@ -194,20 +194,5 @@ class FleetSystem(ManagedSimulatorFleet):
 
 def predicted_situations(sim: MaritimeSim, odd: ODD, lookahead_s: float) -> NDArray[np.int64]:
     """Each episode's situation index ``lookahead_s`` ahead on straight courses (-1: outside)."""
-    dx, dy = np.sin(sim.h) * sim.s * lookahead_s, np.cos(sim.h) * sim.s * lookahead_s
-    moving = sim.active
-    view = mass_view(
-        np.where(moving, sim.x + dx, sim.x),
-        np.where(moving, sim.y + dy, sim.y),
-        sim.h,
-        sim.s,
-        sim.length,
-        sim.active,
-        is_a=sim.table.is_a,
-        goal=sim.goal,
-        weights=np.zeros((sim.n_episodes, 3)),
-        mass=sim.scenario.mass,
-        thresholds=sim.scenario.thresholds,
-        step=sim.t,
-    )
-    return odd.classify_columns(odd_columns(view.obs, sim.giveway_ok)).index
+    obs = sim.observe(sim.ships.ahead(lookahead_s))
+    return odd.classify_columns(odd_columns(obs, sim.giveway_ok)).index

@@ -35,6 +35,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from save_odd.maritime.colregs import ROLE_GIVE_WAY, encounter_codes
+from save_odd.maritime.geometry import ShipStates
 
 __all__ = [
     "ALTERATIONS_DEG",
@@ -141,17 +142,8 @@ class _Scene:
     horizon: FloatArray
 
     @classmethod
-    def of(
-        cls,
-        x: FloatArray,
-        y: FloatArray,
-        h: FloatArray,
-        s: FloatArray,
-        length: FloatArray,
-        active: BoolArray,
-        perception_m: float,
-        params: EvasionParams,
-    ) -> _Scene:
+    def of(cls, ships: ShipStates, perception_m: float, params: EvasionParams) -> _Scene:
+        x, y, h, s, length, active = ships
         on = params.cpa_margin_m > 0
         dx, dy = x[:, 1:] - x[:, :1], y[:, 1:] - y[:, :1]
         dist = np.hypot(dx, dy)
@@ -241,6 +233,9 @@ def plan_evasion(
 ) -> EvasionCommand:
     """Plan each episode's evasive action for this step (slot 0 is the MASS).
 
+    ``x`` to ``active`` are the fields of a :class:`~save_odd.maritime.geometry.ShipStates`
+    (``plan_evasion(*ships, ...)``).
+
     Args:
         x: East positions, (episodes, slots), metres.
         y: North positions.
@@ -259,7 +254,7 @@ def plan_evasion(
         The command, and the state for the next step.
     """
     n = x.shape[0]
-    scene = _Scene.of(x, y, h, s, length, active, perception_m, params)
+    scene = _Scene.of(ShipStates(x, y, h, s, length, active), perception_m, params)
     conflicts = scene.conflicts
     own_s = s[:, 0]
     now_bad, _ = conflicts(h[:, 0], own_s)

@@ -20,6 +20,7 @@ __all__ = [
     "FAIL_NONE",
     "MassView",
     "PairIndex",
+    "ShipStates",
     "StepResult",
     "colregs_actions",
     "mass_encounters",
@@ -91,13 +92,42 @@ class MassView:
     speed: FloatArray
 
 
+class ShipStates(NamedTuple):
+    """Every ship of every episode at one instant: arrays (episodes, slots), slot 0 the MASS.
+
+    The state the simulator's geometry reads; one bundle, so that every function of it takes
+    the same six arrays in the same order (a tuple: ``*ships`` passes them one by one).
+
+    Attributes:
+        x: East positions, metres.
+        y: North positions, metres.
+        h: Headings, radians clockwise from north.
+        s: Speeds, m/s.
+        length: Lengths, metres.
+        active: Slots in the scene.
+    """
+
+    x: FloatArray
+    y: FloatArray
+    h: FloatArray
+    s: FloatArray
+    length: FloatArray
+    active: BoolArray
+
+    def ahead(self, seconds: float) -> ShipStates:
+        """The ships ``seconds`` on, the active ones moved along straight courses at their speeds.
+
+        What a prediction on present courses sees (inactive slots stay where they are parked).
+        """
+        dx, dy = np.sin(self.h) * self.s * seconds, np.cos(self.h) * self.s * seconds
+        moving = self.active
+        return self._replace(
+            x=np.where(moving, self.x + dx, self.x), y=np.where(moving, self.y + dy, self.y)
+        )
+
+
 def mass_view(
-    x: FloatArray,
-    y: FloatArray,
-    h: FloatArray,
-    s: FloatArray,
-    length: FloatArray,
-    active: BoolArray,
+    ships: ShipStates,
     *,
     is_a: BoolArray,
     goal: FloatArray,
@@ -109,19 +139,13 @@ def mass_view(
 ) -> MassView:
     """Observe from slot 0 (the MASS) and compute its potential-field command.
 
-    Arrays are (episodes, slots); headings in radians clockwise from north. TTC is the first
-    time the hulls plus ``collision_margin_m`` would touch on straight courses
+    TTC is the first time the hulls plus ``collision_margin_m`` would touch on straight courses
     (:func:`~save_odd.maritime.cpa.time_to_collision`). The field repels from where each
     perceived vessel will be at ``min(TCPA, lookahead)``, with strength
     ``w * ((reach - gap) / reach)²``, and attracts to the goal with strength ``w_goal``.
 
     Args:
-        x: East positions, metres.
-        y: North positions, metres.
-        h: Headings.
-        s: Speeds, m/s.
-        length: Lengths, metres.
-        active: Slots in the scene.
+        ships: The ships' state.
         is_a: Per slot, whether it is type A (else B; slot 0 ignored).
         goal: Goal of each episode's MASS, (episodes, 2).
         weights: ``(w_a, w_b, w_goal)`` per episode, (episodes, 3).
@@ -133,6 +157,7 @@ def mass_view(
     Returns:
         The observation and the command.
     """
+    x, y, h, s, length, active = ships
     hx, hy = np.sin(h), np.cos(h)
     vx, vy = s * hx, s * hy
     dx, dy = x[:, 1:] - x[:, :1], y[:, 1:] - y[:, :1]
@@ -296,12 +321,7 @@ def _closing_pairs(
 
 
 def colregs_actions(
-    x: FloatArray,
-    y: FloatArray,
-    h: FloatArray,
-    s: FloatArray,
-    length: FloatArray,
-    active: BoolArray,
+    ships: ShipStates,
     perception: FloatArray,
     table: SlotTable,
     *,
@@ -316,19 +336,15 @@ def colregs_actions(
     (slot 0) is a ship the others see, but has no duties here: its controller steers it.
 
     Args:
-        x: East positions, (episodes, slots), metres.
-        y: North positions, metres.
-        h: Headings, radians clockwise from north.
-        s: Speeds, m/s.
-        length: Lengths, metres.
-        active: Slots in the scene.
-        perception: Perception range of each vessel, metres.
+        ships: The ships' state.
+        perception: Perception range of each vessel, (episodes, slots), metres.
         table: The slot table (per-type COLREGs parameters).
         pairs: Precomputed pair indices for this shape (computed when None).
 
     Returns:
-        ``(give_way, emergency)`` boolean arrays shaped like ``x``.
+        ``(give_way, emergency)`` boolean arrays shaped like ``ships.x``.
     """
+    x, y, h, s, length, active = ships
     e, m = x.shape
     hx, hy = np.sin(h), np.cos(h)
     vx, vy = s * hx, s * hy
@@ -374,27 +390,18 @@ def colregs_actions(
     return give_way, emergency
 
 
-def mass_encounters(
-    x: FloatArray,
-    y: FloatArray,
-    h: FloatArray,
-    s: FloatArray,
-    active: BoolArray,
-    perception_m: float,
-) -> NDArray[np.int8]:
+def mass_encounters(ships: ShipStates, perception_m: float) -> NDArray[np.int8]:
     """COLREGs encounter kind of each vessel as the MASS sees it (slot 0 itself: 0, none).
 
     Args:
-        x: East positions, (episodes, slots), metres.
-        y: North positions, metres.
-        h: Headings, radians clockwise from north.
-        s: Speeds, m/s.
-        active: Slots in the scene.
+        ships: The ships' state (lengths are not read).
         perception_m: The MASS's perception range; farther vessels are ``none``.
 
     Returns:
-        Encounter codes (:data:`~save_odd.maritime.colregs.KIND_NAMES`), shaped like ``x``.
+        Encounter codes (:data:`~save_odd.maritime.colregs.KIND_NAMES`), shaped like
+        ``ships.x``.
     """
+    x, y, h, s, active = ships.x, ships.y, ships.h, ships.s, ships.active
     hx, hy = np.sin(h), np.cos(h)
     dx, dy = x - x[:, :1], y - y[:, :1]
     dvx, dvy = s * hx - s[:, :1] * hx[:, :1], s * hy - s[:, :1] * hy[:, :1]

@@ -4,11 +4,10 @@ from __future__ import annotations
 
 from collections.abc import Mapping
 from dataclasses import dataclass
-from typing import ClassVar, Literal, cast
+from typing import ClassVar, Literal
 
 from save_odd.io.numbers import Limits
-from save_odd.io.perturbation import PerturbationRecord, read_perturbation_text
-from save_odd.io.perturbation import perturbation_problem as shared_problem
+from save_odd.io.perturbation import PerturbationRecord
 
 __all__ = [
     "DEFAULT_PERTURBATIONS",
@@ -77,23 +76,22 @@ def perturbation_problem(name: str, factor: float, at_s: float) -> str | None:
         >>> perturbation_problem("speedup", 1.5, 300) is None
         True
     """
-    return shared_problem(name, factor, at_s, _FACTOR)
+    return Perturbation.problem(name, factor, at_s)
 
 
 @dataclass(frozen=True)
 class Perturbation(PerturbationRecord):
-    """One perturbation: what changes, by how much, and from which simulated time.
+    """A maritime perturbation (:class:`~save_odd.io.perturbation.PerturbationRecord`).
 
-    Attributes:
-        name: One of ``speedup``, ``decelerate``, ``crowd``, ``oversize``, ``reckless``.
-        factor: Speed or size multiplier (``speedup``, ``decelerate``, ``oversize``), number of
-            vessels per type (``crowd``) or fraction of vessels ignoring COLREGs (``reckless``).
-        at_s: Simulated time from which it applies, seconds.
+    ``name`` is one of ``speedup``, ``decelerate``, ``crowd``, ``oversize``, ``reckless``;
+    ``factor`` a speed or size multiplier (``speedup``, ``decelerate``, ``oversize``), a number
+    of vessels per type (``crowd``) or the fraction of vessels ignoring COLREGs (``reckless``).
     """
 
     name: PerturbationKind
 
     FACTORS: ClassVar[Mapping[str, Limits]] = _FACTOR
+    EXAMPLE: ClassVar[str] = "speedup:1.5@300"
 
 
 def parse_perturbation(text: str) -> Perturbation:
@@ -114,5 +112,4 @@ def parse_perturbation(text: str) -> Perturbation:
         >>> parse_perturbation("crowd:14@0").spec()
         'crowd:14@0'
     """
-    name, f, t = read_perturbation_text(text, _FACTOR, "speedup:1.5@300")
-    return Perturbation(name=cast(PerturbationKind, name), factor=f, at_s=t)
+    return Perturbation.parse(text)

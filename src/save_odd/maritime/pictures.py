@@ -58,13 +58,24 @@ def _broken(x: NDArray[np.float64], y: NDArray[np.float64]) -> tuple[NDArray[Any
     return xs, ys
 
 
-def _figure(size: tuple[float, float]) -> Any:
+def _episode_axes(
+    recording: Recording, episode: int, size: tuple[float, float]
+) -> tuple[Any, Any, NDArray[np.float64], NDArray[np.float64], NDArray[np.bool_]]:
+    """A figure with one axes for an episode, and its ``x``, ``y``, ``active`` (step, slot)."""
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
 
     fig = Figure(figsize=size, dpi=100)
     FigureCanvasAgg(fig)
-    return fig
+    x, y = recording.x[:, episode], recording.y[:, episode]
+    return fig, fig.add_subplot(1, 1, 1), x, y, recording.active[:, episode]
+
+
+def _new_file(path: str | Path) -> Path:
+    """``path``, its folder made if need be."""
+    out = Path(path)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    return out
 
 
 def plot_trajectories(
@@ -89,10 +100,7 @@ def plot_trajectories(
     Returns:
         The path written.
     """
-    fig = _figure((7.5, 7.0))
-    ax = fig.add_subplot(1, 1, 1)
-    x, y = recording.x[:, episode], recording.y[:, episode]
-    act = recording.active[:, episode]
+    fig, ax, x, y, act = _episode_axes(recording, episode, (7.5, 7.0))
     for j in range(1, x.shape[1]):
         if not act[:, j].any():
             continue
@@ -121,8 +129,7 @@ def plot_trajectories(
     ax.set_ylabel("north (m)")
     ax.set_title(title or f"episode {recording.episodes[episode]}")
     ax.legend(loc="upper right", fontsize=7)
-    out = Path(path)
-    out.parent.mkdir(parents=True, exist_ok=True)
+    out = _new_file(path)
     fig.savefig(out, format="png")
     return out
 
@@ -152,10 +159,7 @@ def animate_episode(
     from matplotlib.animation import FuncAnimation, PillowWriter
     from matplotlib.patches import Circle
 
-    fig = _figure((6.0, 6.0))
-    ax = fig.add_subplot(1, 1, 1)
-    x, y = recording.x[:, episode], recording.y[:, episode]
-    act = recording.active[:, episode]
+    fig, ax, x, y, act = _episode_axes(recording, episode, (6.0, 6.0))
     length = recording.length[:, episode]
     fail = recording.failure[:, episode]
     shown = np.where(act, x, np.nan)
@@ -186,7 +190,6 @@ def animate_episode(
         return dots, circle, label
 
     anim = FuncAnimation(fig, draw, frames=len(frames), blit=False)
-    out = Path(path)
-    out.parent.mkdir(parents=True, exist_ok=True)
+    out = _new_file(path)
     anim.save(str(out), writer=PillowWriter(fps=fps))
     return out

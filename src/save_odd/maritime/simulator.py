@@ -22,6 +22,7 @@ from save_odd.maritime.geometry import (
     FAILURE_NAMES,
     MassView,
     PairIndex,
+    ShipStates,
     StepResult,
     colregs_actions,
     mass_encounters,
@@ -476,18 +477,23 @@ class MaritimeSim:
         out[:, 0] = self.scenario.mass.length_m
         return out
 
-    def observe(self) -> StepResult:
-        """The MASS's observation of the current state (counts, TTC, separation, failure)."""
-        return self._mass_view().obs
+    @property
+    def ships(self) -> ShipStates:
+        """The ships' current state: the simulator's own arrays (not copies), :attr:`length`'s."""
+        return ShipStates(self.x, self.y, self.h, self.s, self.length, self.active)
 
-    def _mass_view(self) -> MassView:
+    def observe(self, ships: ShipStates | None = None) -> StepResult:
+        """The MASS's observation (counts, TTC, separation, failure) of the current state.
+
+        Args:
+            ships: Another state to observe, a prediction (e.g. ``sim.ships.ahead(60.0)``), at
+                this step; None: the current one.
+        """
+        return self._mass_view(ships).obs
+
+    def _mass_view(self, ships: ShipStates | None = None) -> MassView:
         return mass_view(
-            self.x,
-            self.y,
-            self.h,
-            self.s,
-            self.length,
-            self.active,
+            self.ships if ships is None else ships,
             is_a=self.table.is_a,
             goal=self.goal,
             weights=self._w,
@@ -517,27 +523,15 @@ class MaritimeSim:
             The observation of the state the step started from (with its failure, if any).
         """
         self.apply_perturbations()
-        view = self._mass_view()
+        ships = self.ships
+        view = self._mass_view(ships)
         obs = view.obs
-        length = self.length
-        give_way, emergency = colregs_actions(
-            self.x,
-            self.y,
-            self.h,
-            self.s,
-            length,
-            self.active,
-            self.perception,
-            self.table,
-            pairs=self._pairs,
-        )
+        give_way, emergency = colregs_actions(ships, self.perception, self.table, pairs=self._pairs)
         if not self._frozen:  # what the MASS measures of its world (a twin's prediction: nothing)
             obs = replace(obs, world=self._world(give_way, emergency))
             self.giveway_ok = giveway_ok(obs.world, self.n_episodes)
         if self.want_encounters:
-            self.last_encounter = mass_encounters(
-                self.x, self.y, self.h, self.s, self.active, self.scenario.mass.perception_m
-            )
+            self.last_encounter = mass_encounters(ships, self.scenario.mass.perception_m)
         if action not in MITIGATIONS:
             raise ScenarioError(f"unknown mitigation {action!r} (known: {', '.join(MITIGATIONS)})")
         if manoeuvre is None:
@@ -546,7 +540,7 @@ class MaritimeSim:
                 told = np.broadcast_to(np.asarray(mitigate, dtype=bool), told.shape)
             manoeuvre = np.where(told, manoeuvre_codes([action])[0], CONTROLLER)
         before = self._goal_distance()
-        self._act(view, give_way, emergency, manoeuvre)
+        self._act(ships, view, give_way, emergency, manoeuvre)
         self.t += 1
         if self._frozen:  # a twin for prediction draws nothing
             return obs
@@ -568,11 +562,17 @@ class MaritimeSim:
         return out
 
     def _evade(
-        self, code: NDArray[np.int8], h_des: FloatArray, v_des: FloatArray, crash: BoolArray
+        self,
+        ships: ShipStates,
+        code: NDArray[np.int8],
+        h_des: FloatArray,
+        v_des: FloatArray,
+        crash: BoolArray,
     ) -> BoolArray:
         """The COLREGs evasion where a design has it or the MASS is told ``evasive``.
 
-        Changes the MASS's column of ``h_des`` / ``v_des`` in place; returns the crash stop.
+        ``ships`` is the state the step observed. Changes the MASS's column of ``h_des`` /
+        ``v_des`` in place; returns the crash stop.
         """
         on = (self._cpa > 0) | (code == EVASIVE)
         if not on.any():
@@ -588,12 +588,7 @@ class MaritimeSim:
         )
         state = EvasionState(self._ev_course, self._ev_since, self._ev_clear)
         cmd = plan_evasion(
-            self.x,
-            self.y,
-            self.h,
-            self.s,
-            self.length,
-            self.active,
+            *ships,
             heading_cmd=h_des[:, 0].copy(),
             perception_m=mass.perception_m,
             max_decel_ms2=mass.max_decel_ms2,
@@ -636,7 +631,12 @@ class MaritimeSim:
         )
 
     def _act(
-        self, view: MassView, give_way: BoolArray, emergency: BoolArray, manoeuvre: ArrayLike
+        self,
+        ships: ShipStates,
+        view: MassView,
+        give_way: BoolArray,
+        emergency: BoolArray,
+        manoeuvre: ArrayLike,
     ) -> None:
         tab, dt, mass = self.table, self.dt, self.scenario.mass
         # crewed vessels: COLREGs give-way / stand-on behaviour
@@ -654,7 +654,7 @@ class MaritimeSim:
         vmax[:, 0] = mass.max_speed_ms
         crash = self._crash_enabled & (view.obs.ttc_s < self.scenario.thresholds.crash_stop_ttc_s)
         code = np.broadcast_to(np.asarray(manoeuvre, dtype=np.int8), crash.shape)
-        crash = self._evade(code, h_des, v_des, crash)
+        crash = self._evade(ships, code, h_des, v_des, crash)
         h_des[:, 0], v_des[:, 0], crash = apply_manoeuvres(
             code,
             h_des[:, 0],

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from dataclasses import asdict, dataclass
+from typing import Generic, TypeVar
 
 import numpy as np
 import numpy.typing as npt
@@ -18,6 +19,8 @@ __all__ = [
     "STATIONARY_KN",
     "CleanReports",
     "CleaningReport",
+    "StageCounts",
+    "StageOutput",
     "clean_reports",
     "haversine_m",
     "implied_speed_kn",
@@ -35,7 +38,32 @@ EARTH_RADIUS_M = 6_371_008.8
 
 
 @dataclass(frozen=True)
-class CleaningReport:
+class StageCounts:
+    """What a stage of the AIS pipeline counted (a frozen dataclass of integers, one a field)."""
+
+    def as_dict(self) -> dict[str, int]:
+        """Plain data for JSON."""
+        return asdict(self)
+
+
+CountsT = TypeVar("CountsT", bound=StageCounts)
+
+
+@dataclass(frozen=True)
+class StageOutput(Generic[CountsT]):
+    """What a stage of the AIS pipeline hands on: its reports, and the counts of what it did.
+
+    Attributes:
+        frame: The reports (one row each).
+        report: The stage's counts.
+    """
+
+    frame: pd.DataFrame
+    report: CountsT
+
+
+@dataclass(frozen=True)
+class CleaningReport(StageCounts):
     """How many reports each cleaning rule dropped, in the order the rules apply.
 
     Attributes:
@@ -72,17 +100,10 @@ class CleaningReport:
         """Reports read but not kept."""
         return self.read - self.kept
 
-    def as_dict(self) -> dict[str, int]:
-        """Plain data for JSON."""
-        return asdict(self)
-
 
 @dataclass(frozen=True)
-class CleanReports:
+class CleanReports(StageOutput[CleaningReport]):
     """Cleaned reports, sorted by MMSI then time, and the report of what was dropped."""
-
-    frame: pd.DataFrame
-    report: CleaningReport
 
 
 def haversine_m(

@@ -6,6 +6,8 @@ import numpy as np
 import numpy.typing as npt
 import pandas as pd
 
+from save_odd.maritime.ais.situations import OBSERVATION_COLUMNS
+
 __all__ = ["TRACE_COLUMNS", "failure_continues", "to_traces"]
 
 TRACE_COLUMNS: tuple[str, ...] = (
@@ -26,17 +28,13 @@ TRACE_COLUMNS: tuple[str, ...] = (
     "dcpa_m",
     "tcpa_s",
     "urgent_mmsi",
-    "nearest_mmsi",
-    "range_m",
-    "encounter",
-    "role",
-    "encounters",
-    "failure",
+    *OBSERVATION_COLUMNS[OBSERVATION_COLUMNS.index("nearest_mmsi") :],
 )
 """Trace columns: ``episode``, ``step``, the ODD's observations ``count_a``, ``count_b``,
 ``ttc_s``; extras (own MMSI, track, UTC time as ISO 8601 text, position, speed, course, class,
-unknown-type vessels in range, DCPA/TCPA of the most urgent target, nearest target and its
-COLREGs encounter, number of encounters); ``failure`` last."""
+unknown-type vessels in range, DCPA/TCPA of the most urgent target, then the observation's own
+last columns as they are: nearest target and its COLREGs encounter, number of encounters, and
+``failure`` last)."""
 
 
 def failure_continues(

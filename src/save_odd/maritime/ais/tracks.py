@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import math
-from dataclasses import asdict, dataclass
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -11,7 +11,12 @@ import numpy.typing as npt
 import pandas as pd
 
 from save_odd.errors import AisError
-from save_odd.maritime.ais.clean import DEFAULT_MAX_SPEED_KN, implied_speed_kn
+from save_odd.maritime.ais.clean import (
+    DEFAULT_MAX_SPEED_KN,
+    StageCounts,
+    StageOutput,
+    implied_speed_kn,
+)
 
 __all__ = [
     "DEFAULT_MAX_GAP_S",
@@ -40,7 +45,7 @@ Memory grows with them: the 2022-01-03 MarineCadastre sample makes 1.1 million a
 
 
 @dataclass(frozen=True)
-class TrackReport:
+class TrackReport(StageCounts):
     """How the cleaned reports became tracks and resampled steps.
 
     Attributes:
@@ -59,17 +64,10 @@ class TrackReport:
     steps: int = 0
     tracks_without_step: int = 0
 
-    def as_dict(self) -> dict[str, int]:
-        """Plain data for JSON."""
-        return asdict(self)
-
 
 @dataclass(frozen=True)
-class Tracks:
+class Tracks(StageOutput[TrackReport]):
     """Reports labelled with a ``track`` id (0..n-1, ordered by MMSI then time)."""
-
-    frame: pd.DataFrame
-    report: TrackReport
 
 
 def split_tracks(

@@ -18,7 +18,7 @@ from numpy.typing import NDArray
 
 from save_odd.maritime.controller import ControllerDesign
 from save_odd.maritime.encounters.case import EncounterCase, ShipPlan
-from save_odd.maritime.geometry import MassView, mass_view
+from save_odd.maritime.geometry import MassView, ShipStates, mass_view
 from save_odd.maritime.judge import EncounterTracks
 from save_odd.maritime.scenario import MassSpec, ThresholdSpec
 
@@ -30,20 +30,17 @@ _TWO_PI = 2.0 * math.pi
 FloatArray = NDArray[np.float64]
 
 
-@dataclass(frozen=True)
-class CaseRun:
+@dataclass(frozen=True, kw_only=True)
+class CaseRun(EncounterTracks):
     """The tracks and failures of one run; arrays over time steps (T) and ships (own first).
+
+    The tracks are :class:`~save_odd.maritime.judge.EncounterTracks`' fields (``names``: own
+    ship's ``own``, then the targets'); a run is made with keywords only.
 
     Attributes:
         case: The case run.
         design: The MASS's controller.
         dt: Time step, seconds.
-        t: Times, (T,).
-        x: East positions, (T, ships).
-        y: North positions, (T, ships).
-        heading: Headings, radians clockwise from north, (T, ships).
-        speed: Speeds, m/s, (T, ships).
-        length: Lengths, metres, (ships,).
         ttc_s: The MASS's smallest time to collision, (T,).
         gap_m: Smallest hull-to-hull separation, (T,).
         failure: 0 none, 1 f1, 2 f2 per step, (T,).
@@ -54,12 +51,6 @@ class CaseRun:
     case: EncounterCase
     design: ControllerDesign
     dt: float
-    t: FloatArray
-    x: FloatArray
-    y: FloatArray
-    heading: FloatArray
-    speed: FloatArray
-    length: FloatArray
     ttc_s: FloatArray
     gap_m: FloatArray
     failure: NDArray[np.int8]
@@ -73,9 +64,10 @@ class CaseRun:
         return d
 
     def tracks(self) -> EncounterTracks:
-        """The run as tracks for a COLREGs judge (own ship first)."""
-        names = ("own", *(t.name for t in self.case.targets))
-        return EncounterTracks(self.t, self.x, self.y, self.heading, self.speed, self.length, names)
+        """The run as tracks alone, for a COLREGs judge (own ship first)."""
+        return EncounterTracks(
+            self.t, self.x, self.y, self.heading, self.speed, self.length, self.names, self.valid
+        )
 
     @property
     def separation_m(self) -> FloatArray:
@@ -221,7 +213,7 @@ def run_case(
         rec[k] = np.stack([xs[0], ys[0], hs[0], ss[0]])
         goal = np.array([_next_waypoint(own_points, ox, oy, spec.goal_tolerance_m)])
         view = mass_view(
-            xs, ys, hs, ss, length[None, :], active,
+            ShipStates(xs, ys, hs, ss, length[None, :], active),
             is_a=is_a, goal=goal, weights=weights, mass=spec, thresholds=th, step=k,
         )  # fmt: skip
         ttc[k], gap[k], fail[k] = view.obs.ttc_s[0], view.obs.min_gap_m[0], view.obs.failure[0]
@@ -245,6 +237,7 @@ def run_case(
         heading=rec[:, 2].copy(),
         speed=rec[:, 3].copy(),
         length=length,
+        names=("own", *(t.name for t in case.targets)),
         ttc_s=ttc[:n],
         gap_m=gap[:n],
         failure=fail[:n],
