@@ -6,9 +6,9 @@ import importlib
 import sys
 from collections.abc import Callable, Mapping, MutableMapping
 from types import ModuleType
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
-__all__ = ["issparse", "lazy_exports", "lazy_module", "pyplot"]
+__all__ = ["issparse", "lazy_exports", "lazy_module", "pyplot", "scipy_sparse"]
 
 
 def lazy_exports(
@@ -53,14 +53,22 @@ class _LazyModule(ModuleType):
 def lazy_module(name: str) -> ModuleType:
     """``name`` as a module object that imports it only when an attribute is first read.
 
-    ``scipy.sparse`` costs about 0.1 s to import and a small dense model never needs it;
-    modules bind ``sp = lazy_module("scipy.sparse")`` (and import it for type checking).
+    ``scipy.sparse`` costs about 0.1 s to import and a small dense model never needs it:
+    :data:`scipy_sparse` is it, bound once here for every module.
 
     >>> lazy_module("math").sqrt(9.0)
     3.0
     """
     loaded = sys.modules.get(name)
     return loaded if loaded is not None else _LazyModule(name)
+
+
+if TYPE_CHECKING:
+    import scipy.sparse as scipy_sparse
+else:
+    scipy_sparse = lazy_module("scipy.sparse")
+"""``scipy.sparse``, imported when first used: modules ``from save_odd.lazy import
+scipy_sparse as sp`` (the type checker sees the module itself)."""
 
 
 def issparse(value: object) -> bool:

@@ -5,7 +5,7 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field, replace
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -18,15 +18,10 @@ from save_odd.engine.robust import (
     robust_state_values,
 )
 from save_odd.errors import OptionError
-from save_odd.lazy import lazy_module
+from save_odd.lazy import scipy_sparse as sp
 from save_odd.pctl.ast import Property
 from save_odd.scg import AugmentedSCG
 from save_odd.scg.intervals import Simultaneity
-
-if TYPE_CHECKING:
-    import scipy.sparse as sp
-else:
-    sp = lazy_module("scipy.sparse")
 
 __all__ = ["DEFAULT_LIMIT", "DataNeeded", "data_needed", "first_guess"]
 

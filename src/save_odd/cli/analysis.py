@@ -77,18 +77,19 @@ def synthesise_command(
     if json_out:
         print_json(result.to_dict())
     else:
-        title = f"synthesis on {scg_file.name} (max sinks {max_sinks})"
-        columns = ("round", "sinks so far", "violations", "worst criticality", "sunk next")
-        tab = table(title, columns)
-        for k, it in enumerate(result.iterations):
-            tab.add_row(
+        rounds = (
+            (
                 str(k),
                 ", ".join(it.sinks) or "-",
                 str(it.violations),
                 f"{it.worst:.6g}",
                 it.chosen or "-",
             )
-        console.print(tab)
+            for k, it in enumerate(result.iterations)
+        )
+        columns = ("round", "sinks so far", "violations", "worst criticality", "sunk next")
+        title = f"synthesis on {scg_file.name} (max sinks {max_sinks})"
+        console.print(table(title, columns, rows=rounds))
         verdict = styled("success", "green") if result.success else styled("failure", "red")
         extra = " (vacuous: every situation is a sink)" if result.vacuous else ""
         unchanged = "" if result.changed else " (nothing to change)"
@@ -133,19 +134,20 @@ def select_command(
     if json_out:
         print_json(result.to_dict())
     else:
-        title = f"candidates from {current}: {result.escape_property}"
-        columns = ("candidate", "admissible", "violations", "escape", "worst criticality")
-        tab = table(title, columns)
-        for c in result.candidates:
-            mark = styled(" <- chosen", "bold green") if c.name == result.choice else ""
-            tab.add_row(
-                Text.assemble(c.name, mark),
+        chosen = styled(" <- chosen", "bold green")
+        rows = (
+            (
+                Text.assemble(c.name, chosen if c.name == result.choice else ""),
                 "yes" if c.admissible else styled("no", "red"),
                 str(c.violations),
                 f"{c.escape:.6g}",
                 f"{c.worst_criticality:.6g}",
             )
-        console.print(tab)
+            for c in result.candidates
+        )
+        columns = ("candidate", "admissible", "violations", "escape", "worst criticality")
+        title = f"candidates from {current}: {result.escape_property}"
+        console.print(table(title, columns, rows=rows))
         if result.choice is None:
             console.print(styled("no candidate satisfies every property", "red"))
         elif len(result.tied) > 1:

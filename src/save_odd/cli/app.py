@@ -63,16 +63,21 @@ def styled(text: object, style: str) -> Text:
     return Text(str(text), style=style)
 
 
-def table(title: str | None, columns: Iterable[str], **options: Any) -> Table:
+def table(
+    title: str | None, columns: Iterable[str], *, rows: Iterable[Iterable[Any]] = (), **options: Any
+) -> Table:
     """A rich table titled ``title`` with these columns, each added with ``options``.
 
-    E.g. ``overflow="fold"``; the caller adds the rows.
+    E.g. ``overflow="fold"``. ``rows`` (each cell a string or rich renderable) are added in
+    order; the caller may add more.
     """
     from rich.table import Table
 
     out = Table(title=title)
     for col in columns:
         out.add_column(col, **options)
+    for row in rows:
+        out.add_row(*row)
     return out
 
 

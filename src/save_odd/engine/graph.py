@@ -2,18 +2,11 @@
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING
-
 import numpy as np
 from numpy.typing import NDArray
 
-from save_odd.lazy import lazy_module
+from save_odd.lazy import scipy_sparse as sp
 from save_odd.scg.lowrank import SparsePlusRankOne
-
-if TYPE_CHECKING:
-    import scipy.sparse as sp
-else:
-    sp = lazy_module("scipy.sparse")
 
 __all__ = ["backward_reachable", "prob0", "prob01", "prob1", "transition_graph"]
 

@@ -12,7 +12,7 @@ whose values sum by prefix sums. A step costs O(nnz + N log N), never N^2.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Literal, TypeAlias
+from typing import Literal, TypeAlias
 
 import numpy as np
 from numpy.typing import NDArray
@@ -20,13 +20,8 @@ from numpy.typing import NDArray
 from save_odd.engine.budget import step_allowance, steps_refused
 from save_odd.engine.interval_step import FEASIBILITY_TOLERANCE, check_row_sums
 from save_odd.errors import LimitError, ModelError, NotStochasticError, OptionError
-from save_odd.lazy import lazy_module
+from save_odd.lazy import scipy_sparse as sp
 from save_odd.scg.intervals import SparseBound
-
-if TYPE_CHECKING:
-    import scipy.sparse as sp
-else:
-    sp = lazy_module("scipy.sparse")
 
 __all__ = [
     "ExtremalPlan",
@@ -433,19 +428,9 @@ def sparse_robust_until(
     evaluation is tried after 16, 32, 64, ... sweeps and ends the iteration once it is a fixed
     point (the greedy policy usually settles long before the values converge).
 
-    Args:
-        bounds: The intervals.
-        left: (n,) φ1 states.
-        right: (n,) φ2 states.
-        steps: The horizon k, or None for unbounded.
-        how: ``"max"`` or ``"min"``.
-
-    Returns:
-        (n,) probabilities.
-
-    Raises:
-        OptionError: A negative step bound.
-        LimitError: ``steps`` is past the work limit and no fixed point comes within it.
+    Arguments, result and errors as that function's, with ``bounds`` (the intervals, a
+    :class:`SparseIntervals`) for its ``lower`` and ``upper``; a negative step bound is an
+    OptionError.
     """
     left = np.asarray(left, dtype=bool)
     right = np.asarray(right, dtype=bool)

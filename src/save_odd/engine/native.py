@@ -5,7 +5,7 @@ from __future__ import annotations
 import os
 import weakref
 from collections import OrderedDict
-from typing import TYPE_CHECKING, Any, TypeAlias
+from typing import Any, TypeAlias
 
 import numpy as np
 from numpy.typing import NDArray
@@ -14,14 +14,10 @@ from save_odd.engine import budget, dispatch, kernels
 from save_odd.engine.budget import require_memory, step_allowance, steps_refused
 from save_odd.engine.graph import prob01, transition_graph
 from save_odd.errors import OptionError
-from save_odd.lazy import issparse, lazy_module
+from save_odd.lazy import issparse
+from save_odd.lazy import scipy_sparse as sp
 from save_odd.scg.lowrank import SparsePlusRankOne
 from save_odd.scg.storage import storage_layout
-
-if TYPE_CHECKING:
-    import scipy.sparse as sp
-else:
-    sp = lazy_module("scipy.sparse")
 
 __all__ = [
     "Matrix",

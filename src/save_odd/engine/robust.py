@@ -7,7 +7,7 @@ import weakref
 from collections import OrderedDict
 from collections.abc import Sequence
 from dataclasses import dataclass, field, replace
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -36,15 +36,10 @@ from save_odd.engine.interval_step import (
 )
 from save_odd.engine.method import DEFAULT_CONFIDENCE, DEFAULT_METHOD, CheckMethod
 from save_odd.errors import ModelError, NotStochasticError, OptionError
-from save_odd.lazy import issparse, lazy_module
+from save_odd.lazy import issparse
 from save_odd.pctl.ast import BoundOp, Next, Property
 from save_odd.pctl.evaluate import state_mask, until_masks
 from save_odd.scg.intervals import IntervalBound, Simultaneity, SparseBound, bounds_of_matrix
-
-if TYPE_CHECKING:
-    import scipy.sparse as sp
-else:
-    sp = lazy_module("scipy.sparse")
 
 __all__ = [
     "FEASIBILITY_TOLERANCE",

@@ -5,7 +5,7 @@ from __future__ import annotations
 import importlib
 from collections.abc import Iterator, Mapping, Sequence
 from fractions import Fraction
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -14,7 +14,7 @@ from save_odd.engine import budget
 from save_odd.engine.budget import step_allowance
 from save_odd.engine.explicit import explicit_matrix, require_explicit
 from save_odd.errors import DependencyNotInstalled, LimitError
-from save_odd.lazy import lazy_module
+from save_odd.lazy import scipy_sparse as sp
 from save_odd.pctl.ast import (
     And,
     Label,
@@ -29,11 +29,6 @@ from save_odd.pctl.ast import (
     write_state,
 )
 from save_odd.pctl.evaluate import LabelledModel, state_mask, until_form
-
-if TYPE_CHECKING:
-    import scipy.sparse as sp
-else:
-    sp = lazy_module("scipy.sparse")
 
 __all__ = [
     "STORM_MAX_OPERATORS",

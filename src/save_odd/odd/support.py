@@ -7,15 +7,11 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from save_odd.io.memory import require_memory
-from save_odd.lazy import lazy_module
+from save_odd.lazy import scipy_sparse as sp
 
 if TYPE_CHECKING:
     from save_odd.odd.spec import AttributeSpec, OddSpec
 
-if TYPE_CHECKING:
-    import scipy.sparse as sp
-else:
-    sp = lazy_module("scipy.sparse")
 
 __all__ = ["attribute_moves", "possible_transitions", "valid_grid"]
 

@@ -18,6 +18,7 @@ from types import TracebackType
 from typing import TYPE_CHECKING, Any, Generic, TypeVar
 
 from save_odd.errors import ServiceError
+from save_odd.io.closing import Closing
 from save_odd.runtime.decision import Decision
 from save_odd.runtime.events import Observation
 
@@ -152,7 +153,7 @@ class _ServiceClient(Generic[_TransportT, _HttpT]):
         raise NotImplementedError
 
 
-class SaveClient(_ServiceClient["httpx.BaseTransport", "httpx.Client"]):
+class SaveClient(_ServiceClient["httpx.BaseTransport", "httpx.Client"], Closing):
     """Talk to a SAVE service: send observations, read decisions, state and model.
 
     Args:
@@ -215,17 +216,6 @@ class SaveClient(_ServiceClient["httpx.BaseTransport", "httpx.Client"]):
     def close(self) -> None:
         """Close the connection pool."""
         self._http.close()
-
-    def __enter__(self) -> SaveClient:
-        return self
-
-    def __exit__(
-        self,
-        exc_type: type[BaseException] | None,
-        exc: BaseException | None,
-        tb: TracebackType | None,
-    ) -> None:
-        self.close()
 
 
 class AsyncSaveClient(_ServiceClient["httpx.AsyncBaseTransport", "httpx.AsyncClient"]):

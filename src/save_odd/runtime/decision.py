@@ -6,6 +6,8 @@ from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any, Literal, TypeAlias
 
+from save_odd.runtime.events import ObservationRecord
+
 __all__ = ["Decision", "DecisionKind"]
 
 DecisionKind: TypeAlias = Literal[
@@ -14,7 +16,7 @@ DecisionKind: TypeAlias = Literal[
 
 
 @dataclass(frozen=True)
-class Decision:
+class Decision(ObservationRecord[DecisionKind]):
     """What one loop iteration decided, with the verified values behind it.
 
     Attributes:
@@ -43,10 +45,6 @@ class Decision:
         replayed: Read back from the knowledge base instead of computed (not stored).
     """
 
-    seq: int
-    t: float
-    stream: int
-    kind: DecisionKind
     situation: str | None = None
     controller: str | None = None
     blocked: tuple[str, ...] = ()

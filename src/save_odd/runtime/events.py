@@ -4,11 +4,12 @@ from __future__ import annotations
 
 from collections.abc import Mapping
 from dataclasses import asdict, dataclass, field
-from typing import Any, Literal, TypeAlias
+from typing import Any, Generic, Literal, TypeAlias, TypeVar
 
-__all__ = ["EventKind", "MonitorEvent", "Observation"]
+__all__ = ["EventKind", "MonitorEvent", "Observation", "ObservationRecord"]
 
 EventKind: TypeAlias = Literal["situation", "failure", "out_of_odd", "rejected"]
+_Kind = TypeVar("_Kind", bound=str)
 
 
 @dataclass(frozen=True)
@@ -39,7 +40,27 @@ class Observation:
 
 
 @dataclass(frozen=True)
-class MonitorEvent:
+class ObservationRecord(Generic[_Kind]):
+    """What the loop made of one observation, keyed by the observation's number, time and stream.
+
+    The first fields of both such records: the Monitor's :class:`MonitorEvent` and the loop's
+    :class:`~save_odd.runtime.decision.Decision`.
+
+    Attributes:
+        seq: The observation's sequence number.
+        t: The observation's timestamp.
+        stream: The observation's stream.
+        kind: What was made of it (each record has its own kinds).
+    """
+
+    seq: int
+    t: float
+    stream: int
+    kind: _Kind
+
+
+@dataclass(frozen=True)
+class MonitorEvent(ObservationRecord[EventKind]):
     """What the Monitor made of an observation.
 
     Attributes:
@@ -51,10 +72,6 @@ class MonitorEvent:
         reason: Why it is out of the ODD or rejected (None otherwise).
     """
 
-    seq: int
-    t: float
-    stream: int
-    kind: EventKind
     state: str | None = None
     reason: str | None = None
 

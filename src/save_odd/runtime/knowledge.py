@@ -10,22 +10,19 @@ from collections.abc import Callable, Iterator, Sequence
 from contextlib import contextmanager
 from dataclasses import dataclass, field, replace
 from pathlib import Path
-from typing import TYPE_CHECKING, Any, TypeAlias
+from typing import Any, TypeAlias
 
 import numpy as np
 import numpy.typing as npt
 
 from save_odd.errors import KnowledgeError, SaveOddError
-from save_odd.lazy import issparse, lazy_module
+from save_odd.io.closing import Closing
+from save_odd.lazy import issparse
+from save_odd.lazy import scipy_sparse as sp
 from save_odd.runtime.config import RuntimeConfig
 from save_odd.runtime.counts import counted_row
 from save_odd.runtime.events import MonitorEvent
 from save_odd.scg.model import storage_layout
-
-if TYPE_CHECKING:
-    import scipy.sparse as sp
-else:
-    sp = lazy_module("scipy.sparse")
 
 __all__ = [
     "FORMAT",
@@ -136,7 +133,7 @@ class LoopState:
         }
 
 
-class Knowledge:
+class Knowledge(Closing):
     """The knowledge base of one run: counts (snapshot plus log), controller, sinks, events.
 
     Each observation is stored in one transaction (:meth:`commit`): its events, its counted
@@ -195,53 +192,30 @@ class Knowledge:
         p.parent.mkdir(parents=True, exist_ok=True)
         lock = WriterLock(p)
         try:
-            return cls._open_locked(
-                p,
-                lock,
-                config=config,
-                states=tuple(states),
-                n_situations=n_situations,
-                base_counts=base_counts,
-                controller=controller,
-            )
-        except BaseException:
+            states_t = tuple(states)
+            try:
+                conn = sqlite3.connect(p, isolation_level=None, check_same_thread=False)
+                conn.execute("PRAGMA journal_mode=WAL")
+                conn.execute(f"PRAGMA synchronous={config.synchronous}")
+                conn.executescript(_SCHEMA)
+            except sqlite3.DatabaseError as exc:
+                raise KnowledgeError(f"{p}: not a usable knowledge base ({exc})") from None
+            meta = dict(conn.execute("SELECT key, value FROM meta").fetchall())
+            if not meta:
+                state = _create(conn, config, states_t, n_situations, base_counts, controller)
+                return cls(conn, p, config, states_t, n_situations, state, lock)
+            state = _stored_state(conn, p, meta, config, states_t)
+            try:
+                found = consistency(conn, state)
+            except sqlite3.DatabaseError as exc:
+                found = [f"unreadable ({exc})"]
+            if found:
+                conn.close()
+                raise KnowledgeError(f"{p}: inconsistent knowledge base: {'; '.join(found)}")
+            return cls(conn, p, config, states_t, n_situations, state, lock)
+        except BaseException:  # no base opened: nobody holds the lock
             lock.release()
             raise
-
-    @classmethod
-    def _open_locked(
-        cls,
-        p: Path,
-        lock: WriterLock,
-        *,
-        config: RuntimeConfig,
-        states: tuple[str, ...],
-        n_situations: int,
-        base_counts: npt.ArrayLike | sp.sparray,
-        controller: str | None,
-    ) -> Knowledge:
-        """:meth:`open` once this process holds the writer lock."""
-        states_t = states
-        try:
-            conn = sqlite3.connect(p, isolation_level=None, check_same_thread=False)
-            conn.execute("PRAGMA journal_mode=WAL")
-            conn.execute(f"PRAGMA synchronous={config.synchronous}")
-            conn.executescript(_SCHEMA)
-        except sqlite3.DatabaseError as exc:
-            raise KnowledgeError(f"{p}: not a usable knowledge base ({exc})") from None
-        meta = dict(conn.execute("SELECT key, value FROM meta").fetchall())
-        if not meta:
-            state = _create(conn, config, states_t, n_situations, base_counts, controller)
-            return cls(conn, p, config, states_t, n_situations, state, lock)
-        state = _stored_state(conn, p, meta, config, states_t)
-        try:
-            found = consistency(conn, state)
-        except sqlite3.DatabaseError as exc:
-            found = [f"unreadable ({exc})"]
-        if found:
-            conn.close()
-            raise KnowledgeError(f"{p}: inconsistent knowledge base: {'; '.join(found)}")
-        return cls(conn, p, config, states_t, n_situations, state, lock)
 
     def close(self) -> None:
         """Checkpoint the WAL and close the connection (again: nothing happens)."""
@@ -262,12 +236,6 @@ class Knowledge:
             f"{self.path}: {st.transitions} transitions, last seq {st.last_seq}, "
             f"{len(st.blocked)} blocked, consistent"
         )
-
-    def __enter__(self) -> Knowledge:
-        return self
-
-    def __exit__(self, *exc: object) -> None:
-        self.close()
 
     # -- the counts ---------------------------------------------------------------------------
     def counts(self) -> Counts:

@@ -7,13 +7,14 @@ import time
 from collections.abc import Callable, Collection, Iterable, Mapping, Sequence
 from dataclasses import replace
 from pathlib import Path
-from typing import TYPE_CHECKING, TypeAlias
+from typing import TypeAlias
 
 import numpy as np
 import numpy.typing as npt
 
 from save_odd.errors import KnowledgeError, ObservationError, OptionError
-from save_odd.lazy import lazy_module
+from save_odd.io.closing import Closing
+from save_odd.lazy import scipy_sparse as sp
 from save_odd.odd import ODD
 from save_odd.runtime.analyse import (
     Analyser,
@@ -44,17 +45,12 @@ from save_odd.runtime.watch import WorldChange, WorldWatch
 from save_odd.scg import AugmentedSCG
 from save_odd.scg.model import Counts, count_storage
 
-if TYPE_CHECKING:
-    import scipy.sparse as sp
-else:
-    sp = lazy_module("scipy.sparse")
-
 __all__ = ["Decision", "DecisionKind", "MapeLoop"]
 
 log = logging.getLogger("save_odd.runtime")
 
 
-class MapeLoop:
+class MapeLoop(Closing):
     """A step-driven, deterministic MAPE-K loop around an augmented SCG.
 
     Each :meth:`step` takes one observation through four stages, each a unit of its own:
@@ -320,12 +316,6 @@ class MapeLoop:
     def close(self) -> None:
         """Close the knowledge base."""
         self.knowledge.close()
-
-    def __enter__(self) -> MapeLoop:
-        return self
-
-    def __exit__(self, *exc: object) -> None:
-        self.close()
 
     # -- state --------------------------------------------------------------------------------
     @property

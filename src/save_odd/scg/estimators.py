@@ -10,17 +10,14 @@ import numpy as np
 import numpy.typing as npt
 
 from save_odd.errors import ModelError, NotStochasticError, OptionError
-from save_odd.lazy import issparse, lazy_module
+from save_odd.lazy import issparse
+from save_odd.lazy import scipy_sparse as sp
 from save_odd.scg.lowrank import SparsePlusRankOne
 from save_odd.scg.storage import DENSE_STATES, Matrix, storage_layout
 
 if TYPE_CHECKING:
     from save_odd.odd import ODD
 
-if TYPE_CHECKING:
-    import scipy.sparse as sp
-else:
-    sp = lazy_module("scipy.sparse")
 
 __all__ = [
     "Estimate",

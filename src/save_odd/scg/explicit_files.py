@@ -13,22 +13,16 @@ from __future__ import annotations
 import re
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
 
 import numpy as np
 import numpy.typing as npt
 
 from save_odd.errors import LimitError, SaveOddError, ScgFormatError
 from save_odd.io.memory import require_memory
-from save_odd.lazy import lazy_module
+from save_odd.lazy import scipy_sparse as sp
 from save_odd.scg.labels import LabelMasks, identifiers_of, label_identifiers
 from save_odd.scg.lowrank import SparsePlusRankOne
 from save_odd.scg.model import AugmentedSCG
-
-if TYPE_CHECKING:
-    import scipy.sparse as sp
-else:
-    sp = lazy_module("scipy.sparse")
 
 __all__ = [
     "ID_LABELS",

@@ -9,7 +9,7 @@ import json
 import math
 import re
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import numpy as np
 import numpy.typing as npt
@@ -19,13 +19,14 @@ from save_odd.io.bounded import DATA_LIMIT, open_regular
 from save_odd.io.fields import check_keys, csr_from_parts, float_array, int_array, name_list
 from save_odd.io.json_input import read_json_file
 from save_odd.io.text import read_text
-from save_odd.lazy import issparse, lazy_module
+from save_odd.lazy import issparse
+from save_odd.lazy import scipy_sparse as sp
 from save_odd.scg.estimators import Matrix
 from save_odd.scg.header import (
+    FORMAT_FIELDS,
     FORMAT_NAME,
     FORMAT_VERSION,
     assemble,
-    check_count_sums,
     check_format,
     header_fields,
     parse_odd,
@@ -34,11 +35,6 @@ from save_odd.scg.lowrank import SparsePlusRankOne
 from save_odd.scg.model import AugmentedSCG, register_io
 from save_odd.scg.npz import checked_csr, read_npz_scg, write_npz_scg
 from save_odd.scg.storage import storage_layout
-
-if TYPE_CHECKING:
-    import scipy.sparse as sp
-else:
-    sp = lazy_module("scipy.sparse")
 
 __all__ = [
     "FORMAT_NAME",
@@ -172,8 +168,7 @@ def scg_to_dict(scg: AugmentedSCG) -> dict[str, Any]:
     """Plain-data form of an SCG (what :func:`write_json` writes); sparse counts stay sparse."""
     fields = header_fields(scg)
     return {
-        "format": FORMAT_NAME,
-        "version": FORMAT_VERSION,
+        **FORMAT_FIELDS,
         "situations": list(scg.situations),
         "names": list(fields.pop("names")),
         "failures": list(scg.failures),
@@ -222,17 +217,13 @@ def read_scg(path: str | Path) -> AugmentedSCG:
     return read_json(path)
 
 
-def _counts(value: Any, n: int, states: tuple[str, ...], source: str) -> Any:
-    """Counts as stored by the model's rule: dense, or CSR when sparse (never densified)."""
+def _counts(value: Any, n: int, source: str) -> Any:
+    """Counts in the file's storage (never densified): the model stores them by its rule."""
     if value is None:
         return None
-    m = _explicit_from_json(
+    return _explicit_from_json(
         _matrix_form(value, "counts", source), n, f"{source}, counts", nonnegative=True
     )
-    check_count_sums(m, states, source)
-    if storage_layout(m) == "dense":
-        return np.asarray(m if isinstance(m, np.ndarray) else m.toarray(), dtype=np.float64)
-    return sp.csr_array(m, dtype=np.float64)
 
 
 def scg_from_dict(data: Any, *, source: str = "<dict>") -> AugmentedSCG:
@@ -242,15 +233,14 @@ def scg_from_dict(data: Any, *, source: str = "<dict>") -> AugmentedSCG:
     failures = name_list(data["failures"], f"{source}, failures", ScgFormatError)
     if not situations:
         raise ScgFormatError(f"{source}, situations: the model needs at least one situation")
-    states = situations + failures
-    n = len(states)
+    n = len(situations) + len(failures)
     matrix = _matrix_from_json(data["matrix"], n, "matrix", source)
     return assemble(
         data,
         situations=situations,
         failures=failures,
         matrix=matrix,
-        counts=_counts(data.get("counts"), n, states, source),
+        counts=_counts(data.get("counts"), n, source),
         prior=_prior_from_json(data.get("prior"), (len(situations), n), source),
         odd=parse_odd(data.get("odd"), source),
         source=source,

@@ -5,6 +5,7 @@ from __future__ import annotations
 import dataclasses
 import math
 from collections.abc import Mapping, Sequence
+from types import MappingProxyType
 from typing import Any
 
 import numpy as np
@@ -14,8 +15,10 @@ from save_odd.io.fields import check_keys, int_value, name_list
 from save_odd.odd import ODD
 from save_odd.scg.estimators import EstimatorConfig, Matrix, validate_stochastic
 from save_odd.scg.model import AugmentedSCG
+from save_odd.scg.states import chained
 
 __all__ = [
+    "FORMAT_FIELDS",
     "FORMAT_NAME",
     "FORMAT_VERSION",
     "HEADER_FIELDS",
@@ -28,6 +31,10 @@ __all__ = [
 
 FORMAT_NAME = "save-odd/augmented-scg"
 FORMAT_VERSION = 1
+FORMAT_FIELDS: Mapping[str, Any] = MappingProxyType(
+    {"format": FORMAT_NAME, "version": FORMAT_VERSION}
+)
+"""The first two fields of every file this version writes (JSON and ``.npz`` header alike)."""
 
 HEADER_FIELDS = (
     "names",
@@ -194,9 +201,13 @@ def assemble(
 ) -> AugmentedSCG:
     """The model from its decoded states and matrices plus the header fields in ``data``.
 
-    Every field is checked before use and named on error; the rows must be stochastic.
-    ``names``, when given, replaces ``data["names"]`` (already known to be valid).
+    Every field is checked before use and named on error; the rows must be stochastic and
+    the counts' row sums finite (:func:`check_count_sums`). The model stores the counts as
+    its rule says, whatever storage the file used. ``names``, when given, replaces
+    ``data["names"]`` (already known to be valid).
     """
+    if counts is not None:
+        check_count_sums(counts, chained(situations, failures), source)
     extra: dict[str, Any] = {}
     dominated = name_list(
         data.get("prior_dominated") or [], f"{source}, prior_dominated", ScgFormatError

@@ -9,20 +9,16 @@ the uniform Dirichlet prior ``Beta(alpha, n_i + alpha (N - 1))``): never ``N^2``
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Any, Literal, TypeAlias, overload
+from typing import Any, Literal, TypeAlias, overload
 
 import numpy as np
 import numpy.typing as npt
 
 from save_odd.errors import ModelError, OptionError
-from save_odd.lazy import issparse, lazy_module
+from save_odd.lazy import issparse
+from save_odd.lazy import scipy_sparse as sp
 from save_odd.scg.estimators import EstimatorConfig, pseudo_counts
 from save_odd.scg.lowrank import SparsePlusRankOne
-
-if TYPE_CHECKING:
-    import scipy.sparse as sp
-else:
-    sp = lazy_module("scipy.sparse")
 
 __all__ = [
     "IntervalBound",

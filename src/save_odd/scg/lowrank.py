@@ -9,18 +9,13 @@ rank-one term, and every product the engine needs costs ``nnz(C) + N``.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import numpy as np
 import numpy.typing as npt
 
 from save_odd.errors import ModelError
-from save_odd.lazy import lazy_module
-
-if TYPE_CHECKING:
-    import scipy.sparse as sp
-else:
-    sp = lazy_module("scipy.sparse")
+from save_odd.lazy import scipy_sparse as sp
 
 __all__ = ["SparsePlusRankOne"]
 

@@ -19,7 +19,8 @@ from save_odd.errors import (
     UnknownStateError,
 )
 from save_odd.io.memory import require_memory
-from save_odd.lazy import issparse, lazy_module
+from save_odd.lazy import issparse
+from save_odd.lazy import scipy_sparse as sp
 from save_odd.odd import ODD
 from save_odd.scg.estimators import (
     STOCHASTIC_TOLERANCE,
@@ -69,11 +70,6 @@ from save_odd.scg.storage import (
 if TYPE_CHECKING:
     import pandas as pd
 
-
-if TYPE_CHECKING:
-    import scipy.sparse as sp
-else:
-    sp = lazy_module("scipy.sparse")
 
 __all__ = [
     "DENSE_DENSITY",

@@ -11,34 +11,23 @@ import json
 import zipfile
 from collections.abc import Mapping, Sequence
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import numpy as np
 import numpy.typing as npt
 
 from save_odd.errors import SaveOddError, ScgFormatError
 from save_odd.io.bounded import DATA_LIMIT, regular_file
+from save_odd.io.closing import Closing
 from save_odd.io.fields import check_csr_pointers, name_list
-from save_odd.lazy import issparse, lazy_module
+from save_odd.lazy import issparse
+from save_odd.lazy import scipy_sparse as sp
 from save_odd.odd import ODD
-from save_odd.scg.header import (
-    FORMAT_NAME,
-    FORMAT_VERSION,
-    assemble,
-    check_count_sums,
-    check_format,
-    header_fields,
-    parse_odd,
-)
+from save_odd.scg.header import FORMAT_FIELDS, assemble, check_format, header_fields, parse_odd
 from save_odd.scg.lowrank import SparsePlusRankOne
 from save_odd.scg.model import AugmentedSCG
 from save_odd.scg.states import GridStates, chained, on_grid
 from save_odd.scg.storage import storage_layout
-
-if TYPE_CHECKING:
-    import scipy.sparse as sp
-else:
-    sp = lazy_module("scipy.sparse")
 
 __all__ = [
     "FROM_ODD",
@@ -73,7 +62,7 @@ def write_npz(path: str | Path, header: Mapping[str, Any], arrays: Mapping[str, 
         np.savez(fh, **payload)
 
 
-class NpzArrays:
+class NpzArrays(Closing):
     """The arrays of an open ``.npz``: each read on first use, by name, with a one-line error.
 
     Use as a context manager; :attr:`header` is the parsed JSON header.
@@ -118,12 +107,6 @@ class NpzArrays:
     def close(self) -> None:
         """Close the archive."""
         self._file.close()
-
-    def __enter__(self) -> NpzArrays:
-        return self
-
-    def __exit__(self, *exc: object) -> None:
-        self.close()
 
     def array(self, name: str, *, kind: str, ndim: int) -> npt.NDArray[Any]:
         """The array ``name``, of a dtype kind in ``kind`` (``"iu"``, ``"f"``...) and ``ndim``."""
@@ -279,8 +262,7 @@ def write_npz_scg(scg: AugmentedSCG, path: str | Path) -> None:
         kinds[what], parts = _matrix_arrays(matrix, what)
         arrays.update(parts)
     header = {
-        "format": FORMAT_NAME,
-        "version": FORMAT_VERSION,
+        **FORMAT_FIELDS,
         "situations": situations,
         "failures": list(scg.failures),
         **fields,
@@ -369,10 +351,6 @@ def read_npz_scg(path: str | Path) -> AugmentedSCG:
         matrix = _read_matrix(f, "matrix", data["matrix"], (n, n), source)
         counts = _read_matrix(f, "counts", data.get("counts"), (n, n), source)
         prior = _read_matrix(f, "prior", data.get("prior"), (len(situations), n), source)
-    if counts is not None:
-        check_count_sums(counts, states, source)
-        if storage_layout(counts) == "dense" and issparse(counts):
-            counts = np.asarray(counts.toarray(), dtype=np.float64)
     return assemble(
         data,
         situations=situations,

@@ -3,19 +3,15 @@
 from __future__ import annotations
 
 from collections.abc import Sequence
-from typing import TYPE_CHECKING, Any, Literal, TypeAlias
+from typing import Any, Literal, TypeAlias
 
 import numpy as np
 import numpy.typing as npt
 
 from save_odd.errors import ModelError
-from save_odd.lazy import issparse, lazy_module
+from save_odd.lazy import issparse
+from save_odd.lazy import scipy_sparse as sp
 from save_odd.scg.lowrank import SparsePlusRankOne
-
-if TYPE_CHECKING:
-    import scipy.sparse as sp
-else:
-    sp = lazy_module("scipy.sparse")
 
 __all__ = [
     "DENSE_DENSITY",

@@ -4,20 +4,15 @@ from __future__ import annotations
 
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Generic, TypeVar, overload
+from typing import Generic, TypeVar, overload
 
 import numpy as np
 from numpy.typing import NDArray
 
 from save_odd.errors import OptionError
-from save_odd.lazy import lazy_module
+from save_odd.lazy import scipy_sparse as sp
 from save_odd.scg.lowrank import SparsePlusRankOne
 from save_odd.scg.model import AugmentedSCG
-
-if TYPE_CHECKING:
-    import scipy.sparse as sp
-else:
-    sp = lazy_module("scipy.sparse")
 
 __all__ = ["RankOneModel", "counted_scg", "random_scg", "rank_one_scg"]
 

@@ -13,7 +13,7 @@ import numpy.typing as npt
 from save_odd.errors import TraceError
 from save_odd.io.bounded import DATA_LIMIT, gunzip, read_bytes, regular_file
 from save_odd.io.text import decode_text
-from save_odd.lazy import lazy_module
+from save_odd.lazy import scipy_sparse as sp
 from save_odd.odd import ODD
 from save_odd.scg.estimators import EstimatorName, PriorSupport, UnseenPolicy
 from save_odd.scg.model import AugmentedSCG, register_io
@@ -23,10 +23,6 @@ from save_odd.scg.storage import CountMode, storage_layout
 if TYPE_CHECKING:  # pandas costs 0.2 s to import: each function that reads a table loads it
     import pandas as pd
 
-if TYPE_CHECKING:
-    import scipy.sparse as sp
-else:
-    sp = lazy_module("scipy.sparse")
 
 __all__ = [
     "BATCH_ROWS",
