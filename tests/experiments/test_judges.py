@@ -9,7 +9,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from save_odd.experiments.judges import JudgeRow, agreement, trimmed, wilson_interval
+from save_odd.experiments.judges import JudgeRow, agreement, one_target, trimmed, wilson_interval
 from save_odd.maritime.judge import EncounterTracks
 
 
@@ -44,3 +44,21 @@ def test_trimmed_keeps_until_after_the_closest_approach() -> None:
     tr = EncounterTracks(t, x, y, h, np.full_like(x, 5.0), np.array([30.0, 30.0]), ("o", "t"))
     cut = trimmed(tr, 300.0)
     assert cut.t[-1] == pytest.approx(800.0)
+
+
+def test_one_target_keeps_own_ship_and_each_target_alone() -> None:
+    rng = np.random.default_rng(3)
+    t = np.arange(5.0)
+    x, y, h, s = (rng.random((5, 4)) for _ in range(4))
+    valid = rng.random((5, 4)) < 0.7
+    tr = EncounterTracks(t, x, y, h, s, np.array([30.0, 40.0, 50.0, 60.0]), ("o", "a", "b", "c"),
+                         valid)  # fmt: skip
+    parts = one_target(tr)
+    assert [p.names for p in parts] == [("o", "a"), ("o", "b"), ("o", "c")]
+    for j, part in enumerate(parts, start=1):
+        for got, full in ((part.x, x), (part.y, y), (part.heading, h), (part.speed, s)):
+            assert np.array_equal(got, full[:, [0, j]])
+        assert part.valid is not None and np.array_equal(part.valid, valid[:, [0, j]])
+        assert part.length.tolist() == [30.0, 10.0 * (j + 3)]
+    assert one_target(EncounterTracks(t, x[:, :1], y[:, :1], h[:, :1], s[:, :1],
+                                      np.array([30.0]), ("o",))) == []  # fmt: skip

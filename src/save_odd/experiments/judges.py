@@ -7,7 +7,10 @@ The unit compared is an encounter: own ship and one target in one case (a trial 
 pair of real AIS vessels). Each judge says which of rules 13, 14, 15, 17 own ship broke
 towards that target; they *agree* on the encounter when both find a breach or both find none,
 and agree *on the rule* when the sets are equal. Run it as
-``python -m save_odd.experiments.judges OUT.json [FILES...] [--ais FILE] [--scenario YAML]``.
+``python -m save_odd.experiments.judges OUT.json [FILES...] [--ais FILE] [--scenario YAML]
+[--one-target]``; ``--one-target`` judges each trial case of two or more targets on own ship
+and one target at a time (:func:`one_target`), the others left out of the tracks but not of
+the run, so a verdict that changes says a judge mixes targets.
 """
 
 from __future__ import annotations
@@ -22,7 +25,15 @@ import numpy as np
 
 from save_odd.maritime.judge import EncounterTracks, judge_tracks
 
-__all__ = ["JudgeRow", "agreement", "compare_judges", "main", "trimmed", "wilson_interval"]
+__all__ = [
+    "JudgeRow",
+    "agreement",
+    "compare_judges",
+    "main",
+    "one_target",
+    "trimmed",
+    "wilson_interval",
+]
 
 BEFORE_RISK_S = 60.0
 """Tracks are judged from this long before the first target could be a risk (an onset needs
@@ -89,6 +100,34 @@ def trimmed(tracks: EncounterTracks, after_s: float = AFTER_CLOSEST_S) -> Encoun
                            tracks.speed[keep], tracks.length, tracks.names, valid)  # fmt: skip
 
 
+def one_target(tracks: EncounterTracks) -> list[EncounterTracks]:
+    """Own ship with each target alone: one set of tracks per target, in the targets' order.
+
+    >>> t = np.arange(3.0)
+    >>> xy = np.zeros((3, 3))
+    >>> tr = EncounterTracks(t, xy, xy, xy, xy, np.array([30.0, 50.0, 70.0]), ("o", "a", "b"))
+    >>> [(one.names, one.length.tolist()) for one in one_target(tr)]
+    [(('o', 'a'), [30.0, 50.0]), (('o', 'b'), [30.0, 70.0])]
+    """
+    out = []
+    for j in range(1, len(tracks.names)):
+        cols = [0, j]
+        valid = None if tracks.valid is None else tracks.valid[:, cols]
+        out.append(
+            EncounterTracks(
+                tracks.t,
+                tracks.x[:, cols],
+                tracks.y[:, cols],
+                tracks.heading[:, cols],
+                tracks.speed[:, cols],
+                tracks.length[cols],
+                (tracks.names[0], tracks.names[j]),
+                valid,
+            )
+        )
+    return out
+
+
 def compare_judges(
     items: Sequence[tuple[str, EncounterTracks]],
     *,
@@ -152,6 +191,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     if "--ais" in rest:
         i = rest.index("--ais")
         ais, rest = rest[i + 1], rest[:i] + rest[i + 2 :]
+    alone = "--one-target" in rest
+    rest = [a for a in rest if a != "--one-target"]
     if "--scenario" in rest:
         i = rest.index("--scenario")
         scenario, rest = rest[i + 1], rest[:i] + rest[i + 2 :]
@@ -169,7 +210,11 @@ def main(argv: Sequence[str] | None = None) -> int:
                 mass=None if sc is None else sc.mass,
                 thresholds=None if sc is None else sc.thresholds,
             )
-            items.append((case.name, trimmed(run.tracks())))
+            tracks = run.tracks()
+            if not alone:
+                items.append((case.name, trimmed(tracks)))
+            elif len(tracks.names) > 2:
+                items += [(case.name, trimmed(one)) for one in one_target(tracks)]
     n_trial = len(items)
     if ais is not None:
         from save_odd.maritime.ais.pipeline import resampled_steps
