@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -13,14 +13,16 @@ from save_odd.domain.defaults import MARITIME_LOOKAHEAD_S, PAPER_PROPERTIES
 from save_odd.domain.protocol import Design, DomainScenario, FleetStep, Perturbation
 from save_odd.domain.simulated import SimulatedDomain
 from save_odd.errors import ScenarioError
+from save_odd.io.yaml_lines import read_located_yaml
 from save_odd.maritime.controller import ControllerDesign, parse_controller, sample_designs
 from save_odd.maritime.deploy import DEFAULT_MITIGATION, DEPLOY_MITIGATIONS, FleetSystem
+from save_odd.maritime.encounters.study import EncounterScenario, EncounterSimulator
 from save_odd.maritime.geometry import FAILURE_NAMES
 from save_odd.maritime.manoeuvres import MANOEUVRES
 from save_odd.maritime.perturbations import DEFAULT_PERTURBATIONS, parse_perturbation
 from save_odd.maritime.perturbations import Perturbation as MaritimePerturbation
 from save_odd.maritime.portfolio import SEAMAN_PORTFOLIO, STRESS_PERTURBATIONS
-from save_odd.maritime.scenario import Scenario, read_scenario
+from save_odd.maritime.scenario import Scenario
 from save_odd.maritime.simulator import MAX_EPISODES, MaritimeSim
 from save_odd.maritime.steps import MaritimeStep, fleet_step
 
@@ -140,8 +142,47 @@ class MaritimeDomain(SimulatedDomain):
         return "MARITIME"
 
     def read_scenario(self, path: Path) -> DomainScenario:
-        """The maritime scenario file (one line naming the file, line and field when wrong)."""
-        return read_scenario(path)
+        """The maritime scenario file (one line naming the file, line and field when wrong).
+
+        A file with ``encounters:`` is an encounter set
+        (:class:`~save_odd.maritime.encounters.study.EncounterScenario`), any other one random
+        traffic (:class:`~save_odd.maritime.scenario.Scenario`).
+        """
+        located = read_located_yaml(path, what="scenario file", error=ScenarioError)
+        if isinstance(located.data, dict) and "encounters" in located.data:
+            return EncounterScenario.from_located(located)
+        return Scenario.from_located(located)
+
+    def simulator(
+        self,
+        scenario: DomainScenario,
+        design: Design,
+        episodes: int,
+        seed: int,
+        perturbations: Sequence[Perturbation] | None = None,
+    ) -> Any:
+        """A vectorised simulator: the encounter set's, or random traffic's (the base's)."""
+        if isinstance(scenario, EncounterScenario):
+            return EncounterSimulator(
+                scenario, as_controller(design), episodes, seed, perturbations
+            )
+        return super().simulator(scenario, design, episodes, seed, perturbations)
+
+    def fleet_simulator(
+        self,
+        scenario: DomainScenario,
+        design: Design,
+        episodes: int,
+        seed: int,
+        perturbations: Sequence[Perturbation] | None,
+    ) -> Any:
+        """Random traffic's simulator for a fleet (an encounter set cannot be deployed)."""
+        if isinstance(scenario, EncounterScenario):
+            raise ScenarioError(
+                f"scenario {scenario.name!r} is an encounter set: its targets are scripted, so "
+                "it runs in design, simulate and trial, not in a deployment"
+            )
+        return super().fleet_simulator(scenario, design, episodes, seed, perturbations)
 
     def parse_design(self, text: str) -> Design:
         """A controller from ``WA,WB,WG`` or ``WA,WB,WG,crash``."""

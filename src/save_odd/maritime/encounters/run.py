@@ -12,13 +12,14 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
 from save_odd.maritime.controller import ControllerDesign
 from save_odd.maritime.encounters.case import EncounterCase, ShipPlan
-from save_odd.maritime.geometry import MassView, ShipStates, mass_view
+from save_odd.maritime.geometry import MassView, ShipStates, mass_view, odd_columns
 from save_odd.maritime.judge import EncounterTracks
 from save_odd.maritime.scenario import MassSpec, ThresholdSpec
 
@@ -43,6 +44,9 @@ class CaseRun(EncounterTracks):
         dt: Time step, seconds.
         ttc_s: The MASS's smallest time to collision, (T,).
         gap_m: Smallest hull-to-hull separation, (T,).
+        observed: The MASS's observation each step, as an ODD classifies it (the columns of
+            :func:`~save_odd.maritime.geometry.odd_columns`, each (T,); ``giveway_ok`` 1: the
+            scripted targets have no duty the MASS could see broken).
         failure: 0 none, 1 f1, 2 f2 per step, (T,).
         time_to_goal_s: When the MASS reached its goal (None: not within the horizon).
         thresholds: The failure thresholds used.
@@ -53,6 +57,7 @@ class CaseRun(EncounterTracks):
     dt: float
     ttc_s: FloatArray
     gap_m: FloatArray
+    observed: dict[str, NDArray[Any]]
     failure: NDArray[np.int8]
     time_to_goal_s: float | None
     thresholds: ThresholdSpec
@@ -203,6 +208,7 @@ def run_case(
     rec = np.zeros((steps + 1, 4, n_ships))
     ttc, gap = np.full(steps + 1, np.inf), np.full(steps + 1, np.inf)
     fail = np.zeros(steps + 1, dtype=np.int8)
+    seen: list[dict[str, NDArray[Any]]] = []
     reached: float | None = None
     n = 0
     for k in range(steps + 1):
@@ -217,6 +223,7 @@ def run_case(
             is_a=is_a, goal=goal, weights=weights, mass=spec, thresholds=th, step=k,
         )  # fmt: skip
         ttc[k], gap[k], fail[k] = view.obs.ttc_s[0], view.obs.min_gap_m[0], view.obs.failure[0]
+        seen.append(odd_columns(view.obs, np.ones(1)))
         n = k + 1
         if math.hypot(own_points[-1][0] - ox, own_points[-1][1] - oy) < spec.goal_tolerance_m:
             reached = k * dt
@@ -240,6 +247,7 @@ def run_case(
         names=("own", *(t.name for t in case.targets)),
         ttc_s=ttc[:n],
         gap_m=gap[:n],
+        observed={name: np.concatenate([row[name] for row in seen]) for name in seen[0]},
         failure=fail[:n],
         time_to_goal_s=reached,
         thresholds=th,
