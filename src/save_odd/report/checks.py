@@ -231,6 +231,27 @@ _RQ1 = record(
     },
     {"summary": mapping(count), "seed": optional(count), "max_sinks": optional(count)},
 )
+_TRIAL = record(
+    {
+        "cases": items(
+            record(
+                {
+                    "design": text,
+                    "name": text,
+                    "targets": count,
+                    "min_separation_m": finite,
+                    "cpa_m": nonneg,
+                    "f1": flag,
+                    "f2": flag,
+                    "collision": flag,
+                    "time_to_goal_s": optional(nonneg),
+                    "colregs": record({"violations": items(record({"rule": text}))}),
+                }
+            ),
+            nonempty=True,
+        )
+    }
+)
 _RQ3 = record(
     {
         "rows": items(
@@ -343,6 +364,7 @@ RUN_FILE_SCHEMAS: dict[str, tuple[str, Check]] = {
     "rq1.json": ("RQ1 results", _RQ1),
     "rq1-simulator.json": ("RQ1 results", _RQ1),
     "rq3.json": ("RQ3 timings", _RQ3),
+    "trial.json": ("sea trial results", _TRIAL),
     "report.json": ("design report", _DESIGNS),
     "rq2.json": ("RQ2 campaign summary", _RQ2),
     "sweep.json": ("sweep summary", _SWEEP),

@@ -26,6 +26,7 @@ from save_odd.report.figures import (
     scg_graph,
 )
 from save_odd.report.html import Figure, Section, Table, write_html
+from save_odd.report.trial import trial_section
 from save_odd.scg import AugmentedSCG, load_any
 
 __all__ = ["DEFAULT_PROPERTIES", "build_report", "collect_sections"]
@@ -365,6 +366,7 @@ def collect_sections(
         "rq1.json": (4, _rq1),
         "rq1-simulator.json": (5, _rq1),
         "rq3.json": (6, _rq3),
+        "trial.json": (1, trial_section),
     }
     ranked: list[tuple[int, int, Section]] = []
     scgs = 0
