@@ -28,6 +28,7 @@ from save_odd.domain.protocol import (
     Domain,
     DomainScenario,
     FleetStep,
+    ManagedFleet,
     Perturbation,
 )
 from save_odd.errors import ScenarioError
@@ -504,17 +505,7 @@ def run_arm(
     )
     cfg = setup.config if adapt else setup.config.model_copy(update={"max_sinks": 0})
     twin = _twin(domain, scenario, portfolio, odd, cfg, setup.seed) if adapt else None
-    loop = MapeLoop.open(
-        knowledge,
-        model=portfolio.scgs[portfolio.initial],
-        managed=fleet if adapt else RecordingSystem(),
-        config=cfg,
-        odd=odd,
-        candidates=portfolio.scgs if adapt else None,
-        controller=portfolio.initial,
-        twin=twin,
-        efficiency=portfolio.efficiency,
-    )
+    loop = _arm_loop(knowledge, portfolio, fleet if adapt else None, cfg, odd, twin)
     names = domain.failure_names
     fail = np.zeros((steps, seeds), dtype=np.int8)
     lat = np.zeros(steps * seeds)
@@ -522,9 +513,7 @@ def run_arm(
     violated = 0
     first_violation: float | None = None
     dt = float(scenario.time_step_s)
-    observed = {a.name for a in odd.attributes} | {
-        a.bins.observe for a in odd.attributes if a.bins is not None
-    }  # the ODD is told only what it classifies (a domain may observe more)
+    observed = _classified(odd)  # the ODD is told only what it classifies
     in_force: list[str] = []  # the controller driving every step (the loop's, before the step)
     try:
         for t in range(steps):
@@ -548,10 +537,7 @@ def run_arm(
     finally:
         loop.close()
     stats = {**fleet.statistics(), **({"sinks": sinks} if adapt else {})}
-    if twin is not None:
-        stats["twin_simulations"] = twin.simulated
-    if loop.watch is not None:
-        stats["world_judgements"] = loop.watch.judgements
+    stats |= _loop_statistics(loop, twin)
     stats["in_force"] = controller_record(in_force, fail)
     return ArmResult(
         fail,
@@ -566,6 +552,48 @@ def run_arm(
         statistics={k: v for k, v in stats.items() if k not in _BASE_KEYS},
         dt=dt,
     )
+
+
+def _arm_loop(
+    knowledge: Path,
+    portfolio: Portfolio,
+    fleet: ManagedFleet | None,
+    config: RuntimeConfig,
+    odd: ODD,
+    twin: Any,
+) -> MapeLoop:
+    """An arm's loop: managing ``fleet`` with the portfolio's candidates (None: watching)."""
+    return MapeLoop.open(
+        knowledge,
+        model=portfolio.scgs[portfolio.initial],
+        managed=fleet if fleet is not None else RecordingSystem(),
+        config=config,
+        odd=odd,
+        candidates=portfolio.scgs if fleet is not None else None,
+        controller=portfolio.initial,
+        twin=twin,
+        efficiency=portfolio.efficiency,
+    )
+
+
+def _classified(odd: ODD) -> set[str]:
+    """The quantities ``odd`` classifies: its attributes and what their bins observe.
+
+    A domain may observe more; a deployment tells the ODD only these.
+    """
+    return {a.name for a in odd.attributes} | {
+        a.bins.observe for a in odd.attributes if a.bins is not None
+    }
+
+
+def _loop_statistics(loop: MapeLoop, twin: Any) -> dict[str, Any]:
+    """What the twin simulated and the world watch judged, where the arm had them."""
+    out: dict[str, Any] = {}
+    if twin is not None:
+        out["twin_simulations"] = twin.simulated
+    if loop.watch is not None:
+        out["world_judgements"] = loop.watch.judgements
+    return out
 
 
 def controller_record(in_force: Sequence[str], failures: NDArray[np.int8]) -> dict[str, Any]:

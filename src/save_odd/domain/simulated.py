@@ -52,12 +52,21 @@ class SimulatedDomain:
     simulation: ClassVar[type[Any] | None] = None
     simulator_view: ClassVar[type[Any] | None] = None
     scenario_class: ClassVar[type[Any]] = object
+    replays: ClassVar[tuple[tuple[type[Any], type[Any]], ...]] = ()
+    """(scenario class, simulator class) pairs for scenarios the domain replays from scripted
+    cases (an encounter set) instead of simulating: such a simulator is the interface's
+    ``Simulator`` itself, called ``(scenario, design, episodes, seed, perturbations)`` with the
+    design narrowed (:meth:`own_design`), and no deployment runs on it."""
 
     def own_scenario(self, scenario: DomainScenario) -> Any:
         """``scenario`` as one of the domain's (one line when it belongs to another domain)."""
         if not isinstance(scenario, self.scenario_class):
             raise ScenarioError(f"scenario {scenario.name!r} is not a {self.name} scenario")
         return scenario
+
+    def _replay(self, scenario: DomainScenario) -> type[Any] | None:
+        """The simulator class :attr:`replays` names for ``scenario`` (None: it is simulated)."""
+        return next((sim for kind, sim in self.replays if isinstance(scenario, kind)), None)
 
     def own_design(self, design: Design) -> Any:
         """``design`` as :attr:`simulation` takes it (as given, unless the domain narrows it)."""
@@ -78,8 +87,11 @@ class SimulatedDomain:
         """A vectorised simulator of ``episodes`` episodes (None: the scenario's perturbations).
 
         The domain's :attr:`simulation` (:meth:`fleet_simulator`), through its
-        :attr:`simulator_view` if it has one.
+        :attr:`simulator_view` if it has one; for a scenario :attr:`replays` names, its player.
         """
+        player = self._replay(scenario)
+        if player is not None:
+            return player(scenario, self.own_design(design), episodes, seed, perturbations)
         if self.simulation is None:
             raise NotImplementedError(f"domain {self.name!r} names no simulation class")
         sim = self.fleet_simulator(scenario, design, episodes, seed, perturbations)
@@ -102,6 +114,11 @@ class SimulatedDomain:
         The arguments are narrowed to the domain by :meth:`own_scenario`, :meth:`own_design` and
         :meth:`own_perturbations`.
         """
+        if self._replay(scenario) is not None:
+            raise ScenarioError(
+                f"scenario {scenario.name!r} replays scripted cases: it runs in design, "
+                "simulate and trial, not in a deployment"
+            )
         if self.simulation is None:
             return self.simulator(scenario, design, episodes, seed, perturbations)
         return self.simulation(

@@ -128,6 +128,20 @@ def _record(
     return columns, failure
 
 
+def _recorded_batch(
+    sim: Any, observations: Sequence[str], steps: int, tick: Callable[[int], None]
+) -> tuple[dict[str, NDArray[Any]], NDArray[np.int8], float | None]:
+    """:func:`_record` of one batch, its summed ``progress_m`` (None: none), ``sim`` closed."""
+    try:
+        columns, failure = _record(sim, observations, steps, tick)
+        done = getattr(sim, "progress_m", None)
+        return columns, failure, None if done is None else float(np.sum(done))
+    finally:
+        close = getattr(sim, "close", None)
+        if callable(close):
+            close()
+
+
 def record_traces(
     domain: Domain,
     scenario: DomainScenario,
@@ -191,16 +205,8 @@ def record_traces(
             if progress is not None:
                 progress(base + done * n)
 
-        try:
-            columns, failure = _record(sim, domain.observations, length, tick)
-            done = getattr(sim, "progress_m", None)
-            progress_m = (
-                None if done is None or progress_m is None else progress_m + float(np.sum(done))
-            )
-        finally:
-            close = getattr(sim, "close", None)
-            if callable(close):
-                close()
+        columns, failure, done = _recorded_batch(sim, domain.observations, length, tick)
+        progress_m = None if done is None or progress_m is None else progress_m + done
         frame = trace_frame(columns, failure, domain.failure_names, first_episode=next_id)
         next_id = int(frame["episode"].iloc[-1]) + 1
         frames.append(frame)

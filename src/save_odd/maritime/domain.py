@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
 
 import numpy as np
 from numpy.typing import NDArray
@@ -136,6 +136,7 @@ class MaritimeDomain(SimulatedDomain):
     simulation = MaritimeSim
     simulator_view = MaritimeSimulator
     scenario_class = Scenario
+    replays = ((EncounterScenario, EncounterSimulator),)
 
     def __reduce__(self) -> str:
         """Pickled by name: the one :data:`MARITIME` of the process that loads it."""
@@ -152,37 +153,6 @@ class MaritimeDomain(SimulatedDomain):
         if isinstance(located.data, dict) and "encounters" in located.data:
             return EncounterScenario.from_located(located)
         return Scenario.from_located(located)
-
-    def simulator(
-        self,
-        scenario: DomainScenario,
-        design: Design,
-        episodes: int,
-        seed: int,
-        perturbations: Sequence[Perturbation] | None = None,
-    ) -> Any:
-        """A vectorised simulator: the encounter set's, or random traffic's (the base's)."""
-        if isinstance(scenario, EncounterScenario):
-            return EncounterSimulator(
-                scenario, as_controller(design), episodes, seed, perturbations
-            )
-        return super().simulator(scenario, design, episodes, seed, perturbations)
-
-    def fleet_simulator(
-        self,
-        scenario: DomainScenario,
-        design: Design,
-        episodes: int,
-        seed: int,
-        perturbations: Sequence[Perturbation] | None,
-    ) -> Any:
-        """Random traffic's simulator for a fleet (an encounter set cannot be deployed)."""
-        if isinstance(scenario, EncounterScenario):
-            raise ScenarioError(
-                f"scenario {scenario.name!r} is an encounter set: its targets are scripted, so "
-                "it runs in design, simulate and trial, not in a deployment"
-            )
-        return super().fleet_simulator(scenario, design, episodes, seed, perturbations)
 
     def parse_design(self, text: str) -> Design:
         """A controller from ``WA,WB,WG`` or ``WA,WB,WG,crash``."""

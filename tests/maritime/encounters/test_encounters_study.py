@@ -105,7 +105,7 @@ def test_an_encounter_set_takes_no_perturbation_and_no_deployment(tmp_path: Path
     sc = _scenario(tmp_path, "encounters: [imazu01.yaml]\n")
     with pytest.raises(ScenarioError, match="no perturbations"):
         MARITIME.simulator(sc, DESIGN, 1, 0, [parse_perturbation("speedup:2@10")])
-    with pytest.raises(ScenarioError, match="encounter set") as info:
+    with pytest.raises(ScenarioError, match="replays scripted cases") as info:
         odd = ODD.from_yaml(sc.odd_path())
         MARITIME.fleet(sc, {"d": DESIGN}, "d", episodes=1, seed=0, perturbations=(),
                        mitigation="slow-down", odd=odd, lookahead_s=10)  # fmt: skip

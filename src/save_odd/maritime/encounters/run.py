@@ -19,7 +19,7 @@ from numpy.typing import NDArray
 
 from save_odd.maritime.controller import ControllerDesign
 from save_odd.maritime.encounters.case import EncounterCase, ShipPlan
-from save_odd.maritime.geometry import MassView, ShipStates, mass_view, odd_columns
+from save_odd.maritime.geometry import MassView, ShipStates, StepResult, mass_view, odd_columns
 from save_odd.maritime.judge import EncounterTracks
 from save_odd.maritime.scenario import MassSpec, ThresholdSpec
 
@@ -206,11 +206,8 @@ def run_case(
     ox, oy = case.own.x, case.own.y
     oh, os_ = math.radians(case.own.course_deg), case.own.speed_ms
     rec = np.zeros((steps + 1, 4, n_ships))
-    ttc, gap = np.full(steps + 1, np.inf), np.full(steps + 1, np.inf)
-    fail = np.zeros(steps + 1, dtype=np.int8)
-    seen: list[dict[str, NDArray[Any]]] = []
+    seen: list[StepResult] = []  # what the MASS observed, step by step
     reached: float | None = None
-    n = 0
     for k in range(steps + 1):
         xs = np.array([[ox, *(r.x for r in routes)]])
         ys = np.array([[oy, *(r.y for r in routes)]])
@@ -222,33 +219,45 @@ def run_case(
             ShipStates(xs, ys, hs, ss, length[None, :], active),
             is_a=is_a, goal=goal, weights=weights, mass=spec, thresholds=th, step=k,
         )  # fmt: skip
-        ttc[k], gap[k], fail[k] = view.obs.ttc_s[0], view.obs.min_gap_m[0], view.obs.failure[0]
-        seen.append(odd_columns(view.obs, np.ones(1)))
-        n = k + 1
+        seen.append(view.obs)
         if math.hypot(own_points[-1][0] - ox, own_points[-1][1] - oy) < spec.goal_tolerance_m:
             reached = k * dt
         if reached is not None or k == steps:
             break
-        wanted = _own_order(view, design, float(ttc[k]), oh, spec, th, dt)
+        wanted = _own_order(view, design, float(view.obs.ttc_s[0]), oh, spec, th, dt)
         ox, oy, oh, os_ = _own_step((ox, oy, oh, os_), *wanted, spec, dt)
         for r in routes:
             r.step(dt)
-    rec = rec[:n]
+    return _case_run(case, design, dt, rec[: len(seen)], length, seen, reached, th)
+
+
+def _case_run(
+    case: EncounterCase,
+    design: ControllerDesign,
+    dt: float,
+    rec: FloatArray,
+    length: FloatArray,
+    seen: list[StepResult],
+    reached: float | None,
+    th: ThresholdSpec,
+) -> CaseRun:
+    """The run from its recorded states ``rec`` (T, 4, ships) and observations ``seen``."""
+    columns = [odd_columns(obs, np.ones(1)) for obs in seen]
     return CaseRun(
         case=case,
         design=design,
         dt=dt,
-        t=np.arange(n, dtype=np.float64) * dt,
+        t=np.arange(len(seen), dtype=np.float64) * dt,
         x=rec[:, 0].copy(),
         y=rec[:, 1].copy(),
         heading=rec[:, 2].copy(),
         speed=rec[:, 3].copy(),
         length=length,
         names=("own", *(t.name for t in case.targets)),
-        ttc_s=ttc[:n],
-        gap_m=gap[:n],
-        observed={name: np.concatenate([row[name] for row in seen]) for name in seen[0]},
-        failure=fail[:n],
+        ttc_s=np.array([obs.ttc_s[0] for obs in seen], dtype=np.float64),
+        gap_m=np.array([obs.min_gap_m[0] for obs in seen], dtype=np.float64),
+        observed={name: np.concatenate([c[name] for c in columns]) for name in columns[0]},
+        failure=np.array([obs.failure[0] for obs in seen], dtype=np.int8),
         time_to_goal_s=reached,
         thresholds=th,
     )
