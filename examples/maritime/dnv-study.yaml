@@ -6,7 +6,7 @@ domain: maritime
 name: dnv-study
 odd: odd.yaml                 # the paper's ODD (relative to this file)
 time_step_s: 1.0
-horizon_s: 2700                # the cases' own horizon (1.5 x own ship's route time)
+horizon_s: 2700               # the cases' own horizon (1.5 x own ship's route time)
 encounters:
   - encounters/dnv_baseline_*.json  # relative to this file
 mass:                         # scenario.yaml's MASS, as `save-odd trial --scenario` uses it

@@ -7,7 +7,7 @@ domain: maritime
 name: imazu-study
 odd: odd.yaml                 # the paper's ODD (relative to this file)
 time_step_s: 1.0
-horizon_s: 2000               # the cases' own t_end: one case per episode
+horizon_s: 2000               # the cases' own t_end (a case that ends sooner hands on to the next)
 encounters:
   - encounters/imazu*.yaml    # relative to this file
 mass:                         # scenario.yaml's MASS, as `save-odd trial --scenario` uses it
