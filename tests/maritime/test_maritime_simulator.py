@@ -261,7 +261,7 @@ def test_regimes_make_counts_in_range_overdispersed(short_scenario: Scenario) ->
 
 
 def test_a_scenario_without_regimes_draws_nothing_for_them(short_scenario: Scenario) -> None:
-    from save_odd.maritime.fleet import build_slots, draw_regimes
+    from save_odd.maritime.slots import build_slots, draw_regimes
 
     table = build_slots(short_scenario, 4, 4)
     rng = np.random.default_rng(9)

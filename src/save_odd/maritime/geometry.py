@@ -10,8 +10,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 from save_odd.maritime.colregs import ROLE_GIVE_WAY, ROLE_STAND_ON, encounter_codes
-from save_odd.maritime.fleet import SlotTable
 from save_odd.maritime.scenario import MassSpec, ThresholdSpec
+from save_odd.maritime.slots import SlotTable
 
 __all__ = [
     "FAILURE_NAMES",

@@ -11,10 +11,10 @@ from numpy.typing import NDArray
 
 from save_odd.maritime.colregs import KIND_CROSSING, KIND_HEAD_ON, KIND_OVERTAKING
 from save_odd.maritime.controller import ControllerDesign
-from save_odd.maritime.fleet import TYPE_A, TYPE_B
 from save_odd.maritime.perturbations import Perturbation
 from save_odd.maritime.scenario import Scenario
 from save_odd.maritime.simulator import MaritimeSim, Recording
+from save_odd.maritime.slots import TYPE_A, TYPE_B
 
 __all__ = ["animate_episode", "plot_trajectories", "record_episode"]
 

@@ -14,7 +14,6 @@ from save_odd.engine.budget import require_memory
 from save_odd.errors import ScenarioError
 from save_odd.maritime.controller import ControllerDesign
 from save_odd.maritime.evasion import EvasionParams, EvasionState, plan_evasion
-from save_odd.maritime.fleet import SlotTable, build_slots, draw_regimes, draw_vessels
 from save_odd.maritime.geometry import (
     FAIL_F1,
     FAIL_F2,
@@ -40,6 +39,7 @@ from save_odd.maritime.manoeuvres import (
 from save_odd.maritime.perturbations import Perturbation
 from save_odd.maritime.results import Recording, SimResult
 from save_odd.maritime.scenario import Scenario
+from save_odd.maritime.slots import SlotTable, build_slots, draw_regimes, draw_vessels
 from save_odd.maritime.world import giveway_ok, world_quantities
 
 __all__ = [
