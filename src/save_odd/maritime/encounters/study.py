@@ -15,7 +15,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from pathlib import Path
-from typing import Any, ClassVar, Literal, Self
+from typing import ClassVar, Literal, Self
 
 import numpy as np
 from numpy.typing import NDArray
@@ -27,7 +27,7 @@ from save_odd.errors import ScenarioError
 from save_odd.maritime.controller import ControllerDesign
 from save_odd.maritime.encounters.case import EncounterCase
 from save_odd.maritime.encounters.files import encounter_files
-from save_odd.maritime.encounters.run import CaseRun, run_case
+from save_odd.maritime.encounters.run import run_case
 from save_odd.maritime.scenario import MassSpec, PerturbationSpec, ThresholdSpec
 
 __all__ = ["MAX_CASES", "EncounterScenario", "EncounterSimulator"]
@@ -82,8 +82,10 @@ class EncounterScenario(ScenarioBase):
             if not _PATTERN.intersection(entry):
                 out.append(p if p.is_absolute() else base / p)
                 continue
-            root = Path(p.anchor) if p.is_absolute() else base
-            found = sorted(root.glob(str(p.relative_to(p.anchor)) if p.is_absolute() else entry))
+            root, pattern = (
+                (Path(p.anchor), str(p.relative_to(p.anchor))) if p.is_absolute() else (base, entry)
+            )
+            found = sorted(root.glob(pattern))
             if not found:
                 raise ScenarioError(f"{self.source}: encounters: {entry!r} matches no file")
             out.extend(found)
@@ -140,25 +142,33 @@ class EncounterSimulator:
         """Seconds per step (the scenario's time step)."""
         return float(self.scenario.time_step_s)
 
-    @property
-    def runs(self) -> tuple[CaseRun, ...]:
-        """The current controller's run of every case."""
-        return self._runs
-
     def set_controller(self, design: Design) -> None:
-        """Run every case with ``design`` (a maritime controller) from the next step on."""
+        """Run every case with ``design`` (a maritime controller); each episode restarts its case.
+
+        The runs are kept end to end (one array per observation, ``_start``/``_end`` per case),
+        so a step is an index per episode.
+        """
         if not isinstance(design, ControllerDesign):
             raise ScenarioError(f"design {design.label!r} is not a maritime controller")
         sc = self.scenario
-        self._runs = tuple(
+        runs = [
             run_case(case, design, mass=sc.mass, thresholds=sc.thresholds, dt=self.dt)
             for case in self._cases
-        )
+        ]
+        lengths = np.array([len(r.t) for r in runs], dtype=np.int64)
+        self._end = np.cumsum(lengths)
+        self._start = self._end - lengths
+        self._observed = {
+            name: np.concatenate([r.observed[name] for r in runs]) for name in runs[0].observed
+        }
+        self._failure = np.concatenate([r.failure for r in runs])
+        if hasattr(self, "_case"):
+            self._at = self._start[self._case]
 
     def reset(self, *, seed: int | None = None) -> FleetStep:
         """Episode ``e`` back at the start of case ``e mod N`` (the seed changes nothing)."""
-        self._case = np.arange(self._n) % len(self._runs)
-        self._k = np.zeros(self._n, dtype=np.int64)
+        self._case = np.arange(self._n) % len(self._cases)
+        self._at = self._start[self._case]
         self._step = 0
         return self._observe()
 
@@ -168,21 +178,13 @@ class EncounterSimulator:
         ``action`` is ignored: the runs are fixed once the controller is (no mitigation acts).
         """
         obs = self._observe()
-        for e in range(self._n):
-            run = self._runs[self._case[e]]
-            k = int(self._k[e]) + 1
-            if obs.failure[e] or k >= len(run.t):  # a failure or the case's end: the next case
-                self._case[e], k = (self._case[e] + 1) % len(self._runs), 0
-            self._k[e] = k
+        self._at = self._at + 1
+        done = (obs.failure != 0) | (self._at >= self._end[self._case])  # the next case
+        self._case[done] = (self._case[done] + 1) % len(self._cases)
+        self._at[done] = self._start[self._case[done]]
         self._step += 1
         return obs
 
     def _observe(self) -> FleetStep:
-        runs = [self._runs[c] for c in self._case]
-        names = runs[0].observed.keys()
-        values: dict[str, NDArray[Any]] = {
-            name: np.array([r.observed[name][k] for r, k in zip(runs, self._k, strict=True)])
-            for name in names
-        }
-        failure = np.array([r.failure[k] for r, k in zip(runs, self._k, strict=True)], np.int8)
-        return FleetStep(step=self._step, values=values, failure=failure)
+        values = {name: column[self._at] for name, column in self._observed.items()}
+        return FleetStep(step=self._step, values=values, failure=self._failure[self._at])
