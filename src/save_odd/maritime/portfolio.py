@@ -20,14 +20,16 @@ SEAMAN_PORTFOLIO: tuple[str, ...] = (
     "1,1,1,speed=0.8,cpa=300,early=120",
     "3,3,0.1,cpa=500,early=300,bold=45",
     "3,3,0.1,crash,speed=0.6,cpa=500,early=300,bold=45",
+    "1.911,0.8094,0.1229,crash",
 )
 """A portfolio spanning the seaman's design space (labels of
 :class:`~save_odd.maritime.controller.ControllerDesign`), from efficient to cautious: the
-campaigns' design-time controller, a goal-seeker, the default, the most repulsive weights with
-and without crash stop, slower and further-looking designs, evasive designs (COLREGs evasion
-with passing distances 300-500 m, early and bold alterations) and a slow, evasive, crash-stop
-one: the maritime domain's ``portfolio``, the designs ``--designs auto`` studies (see
-docs/maritime.md)."""
+campaigns' earlier design-time controller, a goal-seeker, the default, the most repulsive
+weights with and without crash stop, slower and further-looking designs, evasive designs
+(COLREGs evasion with passing distances 300-500 m, early and bold alterations), a slow,
+evasive, crash-stop one, and the earlier design-time weights with crash stop (last, so that the
+others keep their ``design_NN`` numbers): the maritime domain's ``portfolio``, the designs
+``--designs auto`` studies (see docs/maritime.md)."""
 
 STRESS_PERTURBATIONS: tuple[tuple[str, ...], ...] = (
     ("speedup:1.5@0",),
