@@ -24,12 +24,13 @@ import numpy as np
 
 from save_odd.runtime import MapeLoop, Observation, RecordingSystem, RuntimeConfig
 from save_odd.scg import AugmentedSCG
+from save_odd.scg.storage import Layout
 
 OUT = Path(__file__).resolve().parent / "results" / "runtime.json"
 TARGET_P99_MS = {"without": 10.0, "with": 100.0}  # at 200 situations
 
 
-def model(n: int, seed: int, fail: float) -> AugmentedSCG:
+def model(n: int, seed: int, fail: float, layout: Layout | None = None) -> AugmentedSCG:
     rng = np.random.default_rng(seed)
     k = n + 2
     c = np.zeros((k, k))
@@ -39,7 +40,9 @@ def model(n: int, seed: int, fail: float) -> AugmentedSCG:
         c[i, i] += 200
         c[i, n:] = rng.random(2) < fail
     ids = [f"s{i + 1}" for i in range(n)]
-    return AugmentedSCG.from_counts(c, situations=ids, failures=["f1", "f2"], alpha=0.1)
+    return AugmentedSCG.from_counts(
+        c, situations=ids, failures=["f1", "f2"], alpha=0.1, layout=layout
+    )
 
 
 def without_synthesis(n: int, iters: int, tmp: Path) -> list[float]:

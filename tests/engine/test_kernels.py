@@ -231,16 +231,21 @@ def test_backend_choice(monkeypatch: pytest.MonkeyPatch) -> None:
     monkeypatch.delenv(dispatch.KERNEL_VARIABLE, raising=False)
     rng = np.random.default_rng(6)
     small = random_csr(rng, 100, 3, 0)
-    assert dispatch.strategy(small, 2, 50) == "stacked"  # native's own loop, no numba import
-    assert (
-        dispatch.strategy(rank_one(rng, small, 1.0), 2, 50) == "rank-one"
-    )  # native, rank-one term
+    low_rank = rank_one(rng, small, 1.0)
+    with pytest.MonkeyPatch.context() as patch:
+        patch.delitem(sys.modules, "numba", raising=False)  # a process that has not loaded it
+        assert dispatch.strategy(small, 2, 50) == "stacked"  # native's own loop, no import
+        assert dispatch.strategy(low_rank, 2, 50) == "rank-one"  # native, rank-one term
+    dispatch.load_numba()
+    assert dispatch.strategy(small, 2, 50) == "fused"  # small steps: one compiled call
+    assert dispatch.strategy(low_rank, 2, 50) == "fused"
     assert dispatch.strategy(np.eye(4), 1, 50) == "columns"
     assert dispatch.strategy(np.eye(4), 2, 50) == "columns"  # one gemv per column
     assert dispatch.strategy(np.eye(4), 5, 50) == "gemm"  # one matrix product per step
-    big = sp.csr_array((np.ones(10), (np.arange(10), np.arange(10))), shape=(10, 10))
-    per_step = (big.nnz + 10) * 2
-    dispatch.load_numba()
+    big = sp.csr_array(sp.eye_array(20_000, format="csr"))
+    per_step = (big.nnz + big.shape[0]) * 2
+    assert per_step > dispatch.ONE_CALL_STEP_WORK
+    assert dispatch.fused(big, 2, 1) is False  # bigger steps: from NUMBA_WORK on
     assert not dispatch.fused(big, 2, dispatch.NUMBA_WORK // per_step - 1)
     assert dispatch.fused(big, 2, dispatch.NUMBA_WORK // per_step)  # numba loaded already
     with pytest.MonkeyPatch.context() as patch:

@@ -131,6 +131,42 @@ def test_the_loop_starts_from_the_certified_model(odd):
     assert not np.allclose(np.asarray(forced(design.counts).matrix), np.asarray(design.matrix))
 
 
+def test_a_large_loop_model_is_kept_sparse_plus_rank_one_and_certified(monkeypatch):
+    """From RANK_ONE_STATES states the loop's models are the design-time model to rounding."""
+    import scipy.sparse as sp
+
+    from save_odd.engine import check
+    from save_odd.runtime import evidence
+    from save_odd.scg.storage import RANK_ONE_STATES
+
+    assert evidence.online_layout(RANK_ONE_STATES) == "sparse"  # numba is a test dependency
+    assert evidence.online_layout(RANK_ONE_STATES - 1) is None
+    n = 150
+    rng = np.random.default_rng(2)
+    counts = np.zeros((n + 1, n + 1))
+    for i in range(n):
+        counts[i, rng.choice(n, 5, replace=False)] = rng.integers(1, 30, 5)
+        counts[i, n] = rng.integers(0, 2)
+    ids = [f"s{i}" for i in range(n)]
+    design = AugmentedSCG.from_counts(counts, situations=ids, failures=["f1"], alpha=0.1)
+    build = runtime_estimator(design, RuntimeConfig(properties=PROPS))
+    online = build(design.counts)
+    assert design.storage == "dense" and online.storage == "csr+rank-one"
+    x = rng.random((n + 1, 2))
+    np.testing.assert_allclose(online.matrix @ x, design.matrix @ x, rtol=0, atol=1e-15)
+    props = ['P<=0.2 [ F<=50 "f1" ]']
+    np.testing.assert_allclose(
+        check(online, props).values, check(design, props).values, rtol=0, atol=1e-13
+    )
+    moved = online.observe_many([("s1", "s2", 0.995), ("s7", "f1", 0.995)])
+    assert moved.storage == "csr+rank-one" and isinstance(moved.matrix.sparse, sp.csr_array)
+    monkeypatch.setattr(evidence, "load_numba", lambda: None)  # without numba: the rule's
+    assert evidence.online_layout(RANK_ONE_STATES) is None
+    assert runtime_estimator(design, RuntimeConfig(properties=PROPS))(design.counts).storage == (
+        "dense"
+    )
+
+
 def test_estimator_and_alpha_go_together():
     with pytest.raises(ValueError, match="both estimator and alpha"):
         RuntimeConfig(estimator="mle")

@@ -346,6 +346,7 @@ def _storage_cases() -> list[tuple[str, dict[str, object]]]:
         ("csr", {"prior": "csr"}),
         ("dense", {"n": 60, "prior_support": "observed"}),
         ("dense", {"n": 60, "prior": "dense"}),
+        ("csr+rank-one", {"n": 120, "layout": "sparse"}),  # the runtime's form below 256
     ]
 
 
@@ -367,6 +368,25 @@ def _model(
         assert p.storage == {"rank-one": "csr+rank-one", "csr": "csr", "dense": "dense"}[prior]
         base.update(prior=p, prior_weight=3.0)
     return AugmentedSCG.from_counts(counts, **base, **kw)  # type: ignore[arg-type]
+
+
+def test_a_small_model_asked_sparse_is_the_dense_model_to_rounding() -> None:
+    """``layout="sparse"`` keeps the rank-one form from RANK_ONE_STATES states (failures count)."""
+    from save_odd.engine import check
+    from save_odd.scg.storage import RANK_ONE_STATES
+
+    for n, kept in ((RANK_ONE_STATES - 3, False), (RANK_ONE_STATES - 2, True), (200, True)):
+        counts = _sparse_counts(n, 2, 6, seed=3)
+        dense = _model(n=n, counts=counts)
+        asked = _model(n=n, counts=counts, layout="sparse")
+        assert dense.storage == "dense"
+        assert asked.storage == ("csr+rank-one" if kept else "dense")
+        X = np.random.default_rng(1).random((dense.n_states, 3))
+        np.testing.assert_allclose(asked.matrix @ X, dense.matrix @ X, rtol=0, atol=1e-15)
+        props = ['P<=0.5 [ F<=40 "f1" ]', 'P<=0.5 [ F<=40 "f2" ]']
+        a, b = check(asked, props), check(dense, props)
+        np.testing.assert_allclose(a.values, b.values, rtol=0, atol=1e-13)
+        assert np.array_equal(a.violated, b.violated)
 
 
 @pytest.mark.parametrize(("storage", "kwargs"), _storage_cases())
@@ -398,7 +418,7 @@ def test_observe_on_every_storage_equals_re_estimating(
     assert current.unseen == expected.unseen
     assert current.prior_dominated == expected.prior_dominated
     assert sp.csr_array(scg.counts).toarray()[3, 1] != counts[3, 1]  # the original is unchanged
-    assert "s4" in scg.unseen and "s4" not in current.unseen and n in (60, 512)
+    assert "s4" in scg.unseen and "s4" not in current.unseen and n in (60, 120, 512)
 
 
 def _same_model(a: AugmentedSCG, b: AugmentedSCG) -> None:

@@ -7,7 +7,9 @@ The only module that decides. :func:`save_odd.engine.native.held_products` asks
   every column in one pass over the rows per step. Importing numba costs more than it saves
   on small loops, so it runs from :data:`NUMBA_WORK` multiply-adds where numba is loaded, and
   from :data:`NUMBA_START_WORK` where it would have to be imported first (or once the loops
-  this process ran on scipy add up to that: :func:`ran_on_scipy`).
+  this process ran on scipy add up to that: :func:`ran_on_scipy`). Where numba is loaded, a
+  loop of small steps (:data:`ONE_CALL_STEP_WORK`) runs fused too: all its steps are one
+  compiled call, without the per-step cost that scipy's products have.
 * ``stacked`` / ``rank-one``: scipy's single-vector product on the block-diagonal stack of the
   columns (plus ``u (v . x)`` per column for the rank-one form), split over
   :func:`sparse_threads` threads.
@@ -45,6 +47,7 @@ __all__ = [
     "KERNEL_VARIABLE",
     "NUMBA_START_WORK",
     "NUMBA_WORK",
+    "ONE_CALL_STEP_WORK",
     "THREADS_VARIABLE",
     "THREAD_NNZ",
     "Strategy",
@@ -78,6 +81,10 @@ NUMBA_START_WORK = 2 * 10**9
 first (that import costs about what the fused kernel saves on one check of a million
 states; ``benchmarks/kernels.py`` and ``benchmarks/scale.py`` measure both)."""
 
+ONE_CALL_STEP_WORK = 20_000
+"""Multiply-adds of one step (non-zeros + rows, times columns) up to which a loop runs fused
+wherever numba is loaded, whatever its length: such a loop is one compiled call (no row
+split), 1.5-14 times scipy's per-step products at 30-2,000 states (``benchmarks/kernels.py``)."""
 BLOCK_BYTES = 4 * 2**20
 """Bytes of dense matrix rows per block in the one-pass dense loops (``blocks`` and ``gemm``):
 large enough that each BLAS thread gets many rows, small enough to stay in cache while every
@@ -169,9 +176,10 @@ def fused(matrix: Any, m: int, steps: int) -> bool:
     """Whether a loop of ``steps`` products on ``m`` columns runs on the numba kernel.
 
     Never for a dense matrix, with ``SAVE_ODD_KERNEL=scipy`` or without numba; for a CSR or
-    rank-one matrix from :data:`NUMBA_WORK` multiply-adds where numba is loaded, and from
-    :data:`NUMBA_START_WORK` (or NUMBA_WORK once such loops ran NUMBA_START_WORK on scipy:
-    :func:`ran_on_scipy`) where it would be imported first.
+    rank-one matrix from :data:`NUMBA_WORK` multiply-adds (or steps of at most
+    :data:`ONE_CALL_STEP_WORK`) where numba is loaded, and from :data:`NUMBA_START_WORK` (or
+    NUMBA_WORK once such loops ran NUMBA_START_WORK on scipy: :func:`ran_on_scipy`) where it
+    would be imported first.
     """
     if isinstance(matrix, np.ndarray):
         return False
@@ -179,7 +187,7 @@ def fused(matrix: Any, m: int, steps: int) -> bool:
         return False
     work = _work(matrix, m, steps)
     if "numba" in sys.modules:
-        due = work >= NUMBA_WORK
+        due = work >= NUMBA_WORK or _work(matrix, m, 1) <= ONE_CALL_STEP_WORK
     else:  # one big loop, or enough loops of NUMBA_WORK on scipy, pay for loading it
         due = work >= NUMBA_START_WORK or (
             work >= NUMBA_WORK and _SCIPY_WORK[0] >= NUMBA_START_WORK

@@ -273,7 +273,28 @@ def _split_products(kernel: Any, problem: _Products) -> NDArray[np.float64]:
         barrier=threading.Barrier(threads) if threads > 1 else None,
         done=[steps],
     )
-    if shared.barrier is None:
+    if len(parts) == 1:  # one part: every step in one compiled call
+        rows, cols = shared.held[0]
+        record = shared.record if shared.record is not None else np.empty((0, *start.shape))
+        shared.done[0] = _compiled_loop()(
+            shared.indptr,
+            shared.indices,
+            shared.data,
+            shared.spread,
+            shared.weights,
+            shared.rank_one,
+            shared.bufs[0],
+            shared.bufs[1],
+            start,
+            rows,
+            cols,
+            np.array(shared.first_dots),
+            np.zeros(start.shape[1]),
+            steps,
+            record,
+            shared.record is not None,
+        )
+    elif shared.barrier is None:
         _run_parts(shared, list(range(len(parts))))
     else:
         other = thread_pool(os.getpid()).submit(_guarded_parts, shared, [1])
@@ -529,6 +550,64 @@ def _held_moves(rows: Any, columns: Any, held: Any) -> int:  # pragma: no cover 
     return moved
 
 
+def _all_steps(
+    indptr: Any,
+    indices: Any,
+    data: Any,
+    spread: Any,
+    weights: Any,
+    rank_one: bool,
+    first: Any,
+    second: Any,
+    start: Any,
+    held_rows: Any,
+    held_cols: Any,
+    dots: Any,
+    sums: Any,
+    steps: int,
+    record: Any,
+    recording: bool,
+) -> int:  # pragma: no cover - compiled by numba (the tests run it through csr_products)
+    """Every step of a one-part loop (:func:`_run_parts` with no split) in one compiled call.
+
+    The Python loop's per-step call and slot bookkeeping cost more than a step of a model of a
+    few thousand non-zeros; here each step is the same :func:`_step` on all rows, so the bits
+    are the same. ``first`` holds ``x_0``; after ``k`` steps ``x_k`` is in ``first`` for even
+    ``k``, ``second`` for odd. Returns the steps done (fewer at an exact fixed point).
+    """
+    n = first.shape[0]
+    x, y = first, second
+    for step in range(steps):
+        moved = _step(
+            indptr,
+            indices,
+            data,
+            spread,
+            weights,
+            rank_one,
+            x,
+            y,
+            start,
+            held_rows,
+            held_cols,
+            dots,
+            sums,
+            0,
+            n,
+        )
+        if recording:
+            record[step + 1] = y
+        if rank_one:
+            dots[:] = sums
+        if moved == 0:  # an exact fixed point: every later iterate is the same
+            if recording:
+                for k in range(step + 2, steps + 1):
+                    record[k] = y
+            return step + 1
+        x, y = y, x
+    return steps
+
+
 _STEP_HELPERS = (_four_columns, _two_columns, _one_column, _held_moves)
 """What :func:`_step` calls: made callable from compiled code before it compiles.
 
@@ -552,3 +631,15 @@ def _compiled() -> Any:
     for helper in _STEP_HELPERS:
         register_jitable(helper)
     return numba.njit(cache=True, fastmath=False, nogil=True)(_step)
+
+
+@cache
+def _compiled_loop() -> Any:
+    """The numba-compiled :func:`_all_steps` (cached on disk); needs :func:`_compiled` first."""
+    numba = dispatch.load_numba()
+    if numba is None or _compiled() is None:
+        return None
+    from numba.extending import register_jitable
+
+    register_jitable(_step)
+    return numba.njit(cache=True, fastmath=False, nogil=True)(_all_steps)

@@ -12,6 +12,7 @@ import math
 from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass
 
+from save_odd.engine.dispatch import load_numba
 from save_odd.errors import OptionError
 from save_odd.runtime.config import PRECURSOR, RuntimeConfig
 from save_odd.runtime.counts import OnlineCounts, SavedRow
@@ -19,12 +20,14 @@ from save_odd.runtime.knowledge import Transition
 from save_odd.scg import AugmentedSCG
 from save_odd.scg.estimators import PriorSupport
 from save_odd.scg.model import Counts
+from save_odd.scg.storage import RANK_ONE_STATES, Layout
 
 __all__ = [
     "Evidence",
     "EvidenceUndo",
     "OnlineModel",
     "SavedCount",
+    "online_layout",
     "row_factor",
     "runtime_estimator",
 ]
@@ -37,6 +40,20 @@ transitions costs about a rebuild from the counts, 4 about a fifth of one.
 """
 
 
+def online_layout(n_states: int) -> Layout | None:
+    """How the loop stores the models it checks again and again: None for the layout rule.
+
+    Sparse (plus rank one, the Bayes estimate's form) from
+    :data:`~save_odd.scg.storage.RANK_ONE_STATES` states where numba is installed, which this
+    loads: the engine then runs each check as one compiled call
+    (:data:`~save_odd.engine.dispatch.ONE_CALL_STEP_WORK`), cheaper than the dense products
+    the rule would store them for. Values agree with the dense model's to rounding.
+    """
+    if n_states >= RANK_ONE_STATES and load_numba() is not None:
+        return "sparse"
+    return None
+
+
 def runtime_estimator(
     model: AugmentedSCG, config: RuntimeConfig
 ) -> Callable[[Counts], AugmentedSCG]:
@@ -44,7 +61,8 @@ def runtime_estimator(
 
     With ``config.estimator`` None (the default) the estimator, ``alpha``, unseen policy and
     prior support are the design-time model's, so the counts it was certified with give the
-    certified model back at t = 0 (no adaptation before any data). ``config.precursor``
+    certified model back at t = 0 (no adaptation before any data), stored as
+    :func:`online_layout` says. ``config.precursor``
     adds the :data:`PRECURSOR` label.
 
     Raises:
@@ -76,6 +94,8 @@ def runtime_estimator(
             members.update(s for s, m in zip(model.states, mask, strict=True) if m)
         labels[PRECURSOR] = frozenset(members)
 
+    layout = online_layout(model.n_states)
+
     def build(counts: Counts) -> AugmentedSCG:
         return AugmentedSCG.from_counts(
             counts,
@@ -88,6 +108,7 @@ def runtime_estimator(
             labels=labels,
             odd=model.odd,
             prior_support=support,
+            layout=layout,
         )
 
     return build

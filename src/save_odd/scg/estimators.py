@@ -418,11 +418,14 @@ def estimate_row(
         if uniform_u is not None:
             return np.zeros(0, dtype=np.int64), np.zeros(0), uniform_u, True
         return np.arange(n_states, dtype=np.int64), np.full(n_states, 1.0 / n_states), 0.0, True
-    all_cols = np.concatenate([cols, pseudo_cols])
-    all_vals = np.concatenate([vals, pseudo_vals])
-    out_cols, inverse = np.unique(all_cols, return_inverse=True)
-    post = np.zeros(out_cols.size)
-    np.add.at(post, inverse, all_vals)
+    if pseudo_cols.size:
+        all_cols = np.concatenate([cols, pseudo_cols])
+        all_vals = np.concatenate([vals, pseudo_vals])
+        out_cols, inverse = np.unique(all_cols, return_inverse=True)
+        post = np.zeros(out_cols.size)
+        np.add.at(post, inverse, all_vals)
+    else:  # the symmetric prior's rows: the counts' own sorted columns, the same sums
+        out_cols, post = cols, np.array(vals, dtype=np.float64)
     keep = post != 0
     out_cols, post = out_cols[keep], post[keep]
     total = float(post.sum()) + spread * float(weights.sum())

@@ -61,7 +61,7 @@ from save_odd.scg.storage import (
     count_storage,
     make_absorbing,
     replace_count_row,
-    replace_csr_row,
+    replace_csr_rows,
     row_entries,
     storage_layout,
     top_transitions,
@@ -270,14 +270,18 @@ class AugmentedSCG:
         odd: ODD | None = None,
         out_of_odd_rows: int = 0,
         prior_support: PriorSupport = "all",
+        layout: Layout | None = None,
     ) -> AugmentedSCG:
         """Estimate the model from a (states x states) count matrix, dense or any scipy.sparse.
 
         Counts and matrix are stored as :func:`storage_layout` says; sparse counts are never
-        made dense on the way unless the model is stored dense. ``prior_support`` is where the
-        symmetric prior puts ``alpha``: ``all`` states (the default, ``(c_ij + alpha) / (n_i +
-        alpha |S|)``), the ``possible`` successors of the ODD (``odd`` is needed) plus the
-        failures, or the ``observed`` successors plus the failures.
+        made dense on the way unless the model is stored dense. ``layout="sparse"`` asks for
+        the sparse estimate (sparse plus rank one for the symmetric prior) at any size, which
+        is then kept from :data:`~save_odd.scg.storage.RANK_ONE_STATES` states on.
+        ``prior_support`` is where the symmetric prior puts ``alpha``: ``all`` states (the
+        default, ``(c_ij + alpha) / (n_i + alpha |S|)``), the ``possible`` successors of the
+        ODD (``odd`` is needed) plus the failures, or the ``observed`` successors plus the
+        failures.
         """
         situations = on_grid(situations, None if odd is None else odd.grid, "id")
         n_sit = len(situations)
@@ -303,7 +307,7 @@ class AugmentedSCG:
         elif prior_support == "observed":
             scg_support = observed_support(c, n_sit, n_states)
         pseudo = make_pseudo_counts(n_sit, n_states, config, prior=prior_m, support=scg_support)
-        est = estimate_matrix(c, n_sit, config, pseudo=pseudo, state_names=states)
+        est = estimate_matrix(c, n_sit, config, pseudo=pseudo, state_names=states, layout=layout)
         out = cls(
             situations=situations,
             failures=tuple(failures),
@@ -671,12 +675,9 @@ class AugmentedSCG:
             dense = np.array(source)
             dense[index] = estimated
             return dense, [bool(u) for u in unseen_rows]
-        unseen_list = []
-        matrix: Matrix = source
-        for row in rows:
-            i = row.i
-            r_cols, r_vals, u_i, unseen = estimate_row(
-                i,
+        estimates = [
+            estimate_row(
+                row.i,
                 row.cols,
                 row.vals,
                 self.n_states,
@@ -686,20 +687,20 @@ class AugmentedSCG:
                 row.spread,
                 row.weights,
             )
-            if isinstance(matrix, SparsePlusRankOne):
-                sparse = replace_csr_row(matrix.sparse, i, r_cols, r_vals)
-                spread = np.array(matrix.spread)
-                spread[i] = u_i
-                matrix = SparsePlusRankOne(sparse, spread, matrix.weights)
-            elif u_i > 0.0:  # a uniform unseen row on a CSR model: a rank-one part of its own
-                sparse = replace_csr_row(matrix, i, r_cols, r_vals)
-                spread = np.zeros(self.n_states)
-                spread[i] = u_i
-                matrix = SparsePlusRankOne(sparse, spread, row.weights)
-            else:
-                matrix = replace_csr_row(matrix, i, r_cols, r_vals)
-            unseen_list.append(unseen)
-        return matrix, unseen_list
+            for row in rows
+        ]
+        replaced = [(row.i, est[0], est[1]) for row, est in zip(rows, estimates, strict=True)]
+        unseen_list = [est[3] for est in estimates]
+        if isinstance(source, SparsePlusRankOne):
+            base, spread, weights = source.sparse, np.array(source.spread), source.weights
+        elif any(est[2] > 0.0 for est in estimates):  # a uniform unseen row on a CSR model
+            base, spread, weights = source, np.zeros(self.n_states), rows[0].weights
+        else:
+            return replace_csr_rows(source, replaced), unseen_list
+        sparse = replace_csr_rows(base, replaced)
+        for row, est in zip(rows, estimates, strict=True):
+            spread[row.i] = est[2]
+        return SparsePlusRankOne(sparse, spread, weights), unseen_list
 
     def _toggled(self, names: tuple[str, ...], i: int, member: bool) -> tuple[str, ...]:
         """``names`` (situations in model order) with situation ``i`` in or out: O(len(names))."""

@@ -16,6 +16,7 @@ from save_odd.scg.lowrank import SparsePlusRankOne
 __all__ = [
     "DENSE_DENSITY",
     "DENSE_STATES",
+    "RANK_ONE_STATES",
     "CountMode",
     "Counts",
     "Layout",
@@ -27,6 +28,7 @@ __all__ = [
     "make_absorbing",
     "replace_count_row",
     "replace_csr_row",
+    "replace_csr_rows",
     "row_entries",
     "storage_layout",
     "top_transitions",
@@ -44,6 +46,13 @@ DENSE_STATES = 256
 """Models with at most this many states are always dense."""
 DENSE_DENSITY = 0.2
 """Larger models at or above this fraction of non-zeros are dense, those below it CSR."""
+RANK_ONE_STATES = 96
+"""A sparse-plus-rank-one matrix (the Bayes estimate's own form) of at least this many states
+stays so when its explicit part is sparse: its products cost non-zeros plus states, against
+states squared. The estimator makes that form below :data:`DENSE_STATES` only when asked
+(``layout="sparse"``), as the runtime does for the models it checks again and again; there the
+compiled loop (:data:`save_odd.engine.dispatch.ONE_CALL_STEP_WORK`) checks a 202-state model
+in about 0.4 of the dense check's time (``benchmarks/service.py``)."""
 Counts: TypeAlias = "npt.NDArray[np.float64] | sp.csr_array"
 """Observed transition counts: dense or CSR, as :func:`storage_layout` says."""
 
@@ -57,7 +66,8 @@ def storage_layout(matrix: Any) -> Layout:
     matrix do not count.
 
     A :class:`~save_odd.scg.lowrank.SparsePlusRankOne` is judged by its explicit part (its
-    rank-one part costs two vectors, whatever its fill).
+    rank-one part costs two vectors, whatever its fill), and is dense only below
+    :data:`RANK_ONE_STATES` states.
 
     Args:
         matrix: A square matrix (ndarray, nested sequence, any scipy.sparse array, or
@@ -70,10 +80,11 @@ def storage_layout(matrix: Any) -> Layout:
         >>> storage_layout(np.eye(300)), storage_layout(np.ones((300, 300)))
         ('sparse', 'dense')
     """
+    small = DENSE_STATES
     if isinstance(matrix, SparsePlusRankOne):
-        matrix = matrix.sparse
+        matrix, small = matrix.sparse, RANK_ONE_STATES - 1
     n = int(matrix.shape[0] if issparse(matrix) else np.shape(matrix)[0])
-    if n <= DENSE_STATES:
+    if n <= small:
         return "dense"
     nnz = int(matrix.count_nonzero()) if issparse(matrix) else int(np.count_nonzero(matrix))
     return "dense" if nnz >= DENSE_DENSITY * n * n else "sparse"
@@ -165,12 +176,36 @@ def replace_csr_row(
     csr: sp.csr_array, i: int, cols: npt.NDArray[np.int64], vals: npt.NDArray[np.float64]
 ) -> sp.csr_array:
     """A copy of ``csr`` whose row ``i`` is ``cols, vals`` (sorted): one pass over the arrays."""
-    lo, hi = int(csr.indptr[i]), int(csr.indptr[i + 1])
-    indices = np.concatenate([csr.indices[:lo], cols.astype(csr.indices.dtype), csr.indices[hi:]])
-    data = np.concatenate([csr.data[:lo], vals.astype(np.float64), csr.data[hi:]])
-    indptr = np.array(csr.indptr, dtype=np.int64)
-    indptr[i + 1 :] += cols.size - (hi - lo)
-    return sp.csr_array((data, indices, indptr), shape=csr.shape)
+    return replace_csr_rows(csr, [(i, cols, vals)])
+
+
+def replace_csr_rows(
+    csr: sp.csr_array,
+    rows: Sequence[tuple[int, npt.NDArray[np.int64], npt.NDArray[np.float64]]],
+) -> sp.csr_array:
+    """A copy of ``csr`` with each ``(i, cols, vals)`` as row ``i``, in one pass over the arrays.
+
+    The rows are distinct, their columns sorted; however many change, the arrays are copied once.
+
+    >>> m = replace_csr_rows(sp.csr_array(np.eye(3)), [(2, np.array([0]), np.array([5.0]))])
+    >>> m.toarray().tolist()
+    [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [5.0, 0.0, 0.0]]
+    """
+    lengths = np.diff(csr.indptr).astype(np.int64)
+    indices: list[npt.NDArray[Any]] = []
+    data: list[npt.NDArray[np.float64]] = []
+    done = 0
+    for i, cols, vals in sorted(rows, key=lambda row: row[0]):
+        lo, hi = int(csr.indptr[i]), int(csr.indptr[i + 1])
+        indices += [csr.indices[done:lo], cols.astype(csr.indices.dtype)]
+        data += [csr.data[done:lo], vals.astype(np.float64)]
+        lengths[i] = cols.size
+        done = hi
+    indices.append(csr.indices[done:])
+    data.append(csr.data[done:])
+    indptr = np.zeros(lengths.size + 1, dtype=np.int64)
+    np.cumsum(lengths, out=indptr[1:])
+    return sp.csr_array((np.concatenate(data), np.concatenate(indices), indptr), shape=csr.shape)
 
 
 def replace_count_row(
