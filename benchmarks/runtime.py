@@ -40,9 +40,8 @@ def model(n: int, seed: int, fail: float, layout: Layout | None = None) -> Augme
         c[i, i] += 200
         c[i, n:] = rng.random(2) < fail
     ids = [f"s{i + 1}" for i in range(n)]
-    return AugmentedSCG.from_counts(
-        c, situations=ids, failures=["f1", "f2"], alpha=0.1, layout=layout
-    )
+    asked = {} if layout is None else {"layout": layout}  # older checkouts (--compare-src)
+    return AugmentedSCG.from_counts(c, situations=ids, failures=["f1", "f2"], alpha=0.1, **asked)
 
 
 def without_synthesis(n: int, iters: int, tmp: Path) -> list[float]:

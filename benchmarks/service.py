@@ -15,14 +15,16 @@ decision log equal an uninterrupted run's.
 
     python benchmarks/service.py            # the full run (several minutes)
     python benchmarks/service.py --quick    # smaller samples, 3 kills on 2,000 observations
-    python benchmarks/service.py --compare-src OLD/src [--rounds 3] [--in-process]
+    python benchmarks/service.py --compare-src OLD/src [--rounds 3] [--in-process | --restart]
 
 ``--compare-src`` serves the 200-situation model with the cadence from another checkout's
 ``src`` and from this one, alternately in the same run (HTTP one by one and in batches; the
 client is this checkout's), and writes ``service-compare.json``: a before/after that machine
 load affects alike. With ``--in-process`` it runs the loop itself instead (batches of 100, no
 HTTP, each checkout's package in a child process) and writes
-``service-compare-in-process.json``.
+``service-compare-in-process.json``. With ``--restart`` it times opening the loop again on a
+knowledge base of 2,000 and 8,000 observations (200 situations, the cadence), each checkout
+alternately in a child process: ``service-compare-restart.json``.
 """
 
 from __future__ import annotations
@@ -423,6 +425,45 @@ def in_process_child(count: int, folder: Path) -> None:
     print(json.dumps(in_process(200, CADENCE_S, count, folder / "run", BATCH)))
 
 
+def reopen(count: int, folder: Path) -> dict[str, Any]:
+    """Seconds to open the loop again on a knowledge base of ``count`` observations (cadence)."""
+    db = folder / "restart.sqlite"
+    obs = walk(200, count)
+    host = LoopHost(setup(200, db, CADENCE_S))
+    for i in range(0, count, BATCH):
+        host.observe(obs[i : i + BATCH])
+    host.close()
+    t = time.perf_counter()
+    LoopHost(setup(200, db, CADENCE_S)).close()
+    return {"mode": "restart", "n": count, "reopen_s": round(time.perf_counter() - t, 3)}
+
+
+def compare_restart(other: Path, rounds: int, counts: tuple[int, ...] = (2000, 8000)) -> int:
+    """Reopening after ``counts`` observations on ``other``'s code and this one's, alternately."""
+    sources = {"this": ROOT / "src", "other": other.resolve()}
+    rows: list[dict[str, Any]] = []
+    for k in range(rounds):
+        for name, src in sources.items() if k % 2 == 0 else reversed(sources.items()):
+            for count in counts:
+                with tempfile.TemporaryDirectory() as d:
+                    env = {**os.environ, "PYTHONPATH": str(src)}
+                    cmd = [sys.executable, __file__, "--restart-child", str(count), d]
+                    out = subprocess.run(cmd, env=env, capture_output=True, text=True, check=True)
+                    r: dict[str, Any] = json.loads(out.stdout.strip().splitlines()[-1])
+                rows.append(
+                    r | {"src": name, "round": k, "load_1min": round(os.getloadavg()[0], 2)}
+                )
+                print(f"round {k} {name:5s} restart after {count:6d}: {r['reopen_s']:.3f} s")
+    out_file = OUT.with_name("service-compare-restart.json")
+    result = {
+        "benchmark": "service-compare-restart",
+        "sources": {k: str(v) for k, v in sources.items()},
+    }
+    result |= {"cpus": os.cpu_count(), "rows": rows}
+    out_file.write_text(json.dumps(result, indent=2) + "\n", encoding="utf-8")
+    return 0
+
+
 def compare_in_process(other: Path, rounds: int, count: int = 4000) -> int:
     """The loop in process (no HTTP) on ``other``'s code and this checkout's, alternately."""
     sources = {"this": ROOT / "src", "other": other.resolve()}
@@ -450,11 +491,16 @@ def main() -> int:
     if sys.argv[1:2] == ["--in-process-child"]:
         in_process_child(int(sys.argv[2]), Path(sys.argv[3]))
         return 0
+    if sys.argv[1:2] == ["--restart-child"]:
+        print(json.dumps(reopen(int(sys.argv[2]), Path(sys.argv[3]))))
+        return 0
     if "--compare-src" in sys.argv:
         at = sys.argv.index("--compare-src")
         rounds = int(sys.argv[sys.argv.index("--rounds") + 1]) if "--rounds" in sys.argv else 3
         if "--in-process" in sys.argv:
             return compare_in_process(Path(sys.argv[at + 1]), rounds)
+        if "--restart" in sys.argv:
+            return compare_restart(Path(sys.argv[at + 1]), rounds)
         return compare(Path(sys.argv[at + 1]), rounds)
     quick = "--quick" in sys.argv
     started = time.perf_counter()

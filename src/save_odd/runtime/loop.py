@@ -267,7 +267,7 @@ class MapeLoop(Closing):
                 events.setdefault(e.seq, []).append(e)
         ledger = SinkLedger()
         undo: list[EvidenceUndo] = []
-        then: AugmentedSCG | None = None
+        then: tuple[Callable[[Counts], AugmentedSCG], OnlineCounts] | None = None
         for seq in sorted(events):
             evs = events[seq]
             xs = moves.get(seq, [])
@@ -285,7 +285,7 @@ class MapeLoop(Closing):
             ):
                 at, stale, forced = (seq, first.t, blocked, controller), False, False
                 held = self.evidence.model(self._key(controller))
-                then = held.build(held.counts.copy().matrix())
+                then = (held.build, held.counts.copy())  # the model is built once, below
             d = adapted.get(seq)
             if d is not None:
                 blocked, controller = tuple(d["blocked"]), d.get("controller")
@@ -308,9 +308,11 @@ class MapeLoop(Closing):
         if at is None or then is None:
             return
         seq, t, sinks, _ = at
-        checked = then.with_sinks(sinks) if sinks else then
+        build, counted = then
+        last = build(counted.matrix())
+        checked = last.with_sinks(sinks) if sinks else last
         self.checked = CheckPoint(
-            seq, t, self.analyser.check(checked), self.analyser.check(then) if sinks else None
+            seq, t, self.analyser.check(checked), self.analyser.check(last) if sinks else None
         )
 
     def close(self) -> None:
