@@ -41,11 +41,15 @@ class SparsePlusRankOne:
     __array_ufunc__ = None  # ``ndarray @ op`` defers to :meth:`__rmatmul__`
 
     def __post_init__(self) -> None:
-        csr = sp.csr_array(self.sparse, dtype=np.float64)
+        csr = self.sparse
+        if not (isinstance(csr, sp.csr_array) and csr.dtype == np.float64):
+            csr = sp.csr_array(csr, dtype=np.float64)
         if csr.ndim != 2 or csr.shape[0] != csr.shape[1]:
             raise ModelError(f"the sparse part must be square, got shape {csr.shape}")
-        csr.eliminate_zeros()
-        csr.sort_indices()
+        if not (csr.data.all() and csr.has_sorted_indices):  # stored zeros, or unsorted
+            csr = sp.csr_array(csr, copy=True)  # the caller's arrays stay as they are
+            csr.eliminate_zeros()
+            csr.sort_indices()
         n = csr.shape[0]
         spread = np.array(self.spread, dtype=np.float64).reshape(-1)
         weights = np.array(self.weights, dtype=np.float64).reshape(-1)

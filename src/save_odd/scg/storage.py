@@ -225,6 +225,7 @@ def row_entries(
 ) -> list[tuple[npt.NDArray[np.int64], npt.NDArray[np.float64]]]:
     """Columns and values of the non-zero entries of each row."""
     if isinstance(matrix, SparsePlusRankOne):
+        explicit = iter(row_entries(matrix.sparse, [i for i in rows if matrix.spread[i] <= 0.0]))
         out = []
         for i in rows:
             if matrix.spread[i] > 0.0:  # only in a malformed model: read the whole row
@@ -232,7 +233,7 @@ def row_entries(
                 cols = np.flatnonzero(full)
                 out.append((cols.astype(np.int64), full[cols]))
             else:
-                out.extend(row_entries(matrix.sparse, [i]))
+                out.append(next(explicit))
         return out
     if isinstance(matrix, np.ndarray):
         out = []
@@ -240,7 +241,7 @@ def row_entries(
             cols = np.flatnonzero(matrix[i])
             out.append((cols, matrix[i, cols]))
         return out
-    csr = sp.csr_array(matrix)
+    csr = matrix if isinstance(matrix, sp.csr_array) else sp.csr_array(matrix)
     out = []
     for i in rows:
         lo, hi = int(csr.indptr[i]), int(csr.indptr[i + 1])
