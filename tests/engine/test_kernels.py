@@ -349,3 +349,13 @@ def test_the_kernel_runs_in_a_forked_child_after_the_parent() -> None:
     child.join(timeout=60)
     assert child.exitcode == 0
     np.testing.assert_array_equal(got, expected)
+
+
+def test_warm_loads_the_compiled_loop_and_leaves_results_alone() -> None:
+    pytest.importorskip("numba")
+    rng = np.random.default_rng(8)
+    op = rank_one(rng, random_csr(rng, 40, 3, 1), 0.5)
+    start, reset = (rng.random((40, 2)) < 0.2).astype(np.float64), np.zeros((40, 2), dtype=bool)
+    assert kernels.warm() is True and kernels.warm() is True  # loaded once, then a no-op
+    got = kernels.backend_products(op, start, reset, 7, backend="numba")
+    np.testing.assert_allclose(got, reference(op, start, reset, 7)[0], rtol=0, atol=1e-12)

@@ -42,6 +42,7 @@ __all__ = [
     "dense_products",
     "row_parts",
     "thread_pool",
+    "warm",
 ]
 
 Backend = Literal["numba", "scipy", "dense"]
@@ -90,6 +91,21 @@ def backend_products(
     if backend == "dense":
         return dense_products(np.asarray(matrix), start, reset, steps, record)
     return csr_products(matrix, start, reset, steps, record, numba=backend == "numba")
+
+
+def warm() -> bool:
+    """Load the compiled kernels now, not in a first check: False without numba.
+
+    The first call of a kernel loads its machine code from numba's on-disk cache (0.33-0.44 s
+    in a fresh process on the 2-core machine, after numba's own 0.27-0.41 s import); a
+    long-running loop pays it when it starts, so its first answer is not the slow one (one
+    product of a 2-state sparse-plus-rank-one matrix).
+    """
+    if _compiled_loop() is None:
+        return False
+    tiny = SparsePlusRankOne(sp.csr_array(np.eye(2)), np.zeros(2), np.ones(2))
+    csr_products(tiny, np.ones((2, 1)), np.zeros((2, 1), dtype=np.bool_), 1)
+    return True
 
 
 def dense_products(

@@ -13,6 +13,7 @@ from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass
 
 from save_odd.engine.dispatch import load_numba
+from save_odd.engine.kernels import warm
 from save_odd.errors import OptionError
 from save_odd.runtime.config import PRECURSOR, RuntimeConfig
 from save_odd.runtime.counts import OnlineCounts, SavedRow
@@ -45,11 +46,12 @@ def online_layout(n_states: int) -> Layout | None:
 
     Sparse (plus rank one, the Bayes estimate's form) from
     :data:`~save_odd.scg.storage.RANK_ONE_STATES` states where numba is installed, which this
-    loads: the engine then runs each check as one compiled call
-    (:data:`~save_odd.engine.dispatch.ONE_CALL_STEP_WORK`), cheaper than the dense products
-    the rule would store them for. Values agree with the dense model's to rounding.
+    loads, with the compiled kernels (:func:`~save_odd.engine.kernels.warm`): the engine then
+    runs each check as one compiled call (:data:`~save_odd.engine.dispatch.ONE_CALL_STEP_WORK`),
+    cheaper than the dense products the rule would store them for. Values agree with the dense
+    model's to rounding.
     """
-    if n_states >= RANK_ONE_STATES and load_numba() is not None:
+    if n_states >= RANK_ONE_STATES and load_numba() is not None and warm():
         return "sparse"
     return None
 
