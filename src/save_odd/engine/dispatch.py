@@ -84,7 +84,8 @@ states; ``benchmarks/kernels.py`` and ``benchmarks/scale.py`` measure both)."""
 ONE_CALL_STEP_WORK = 20_000
 """Multiply-adds of one step (non-zeros + rows, times columns) up to which a loop runs fused
 wherever numba is loaded, whatever its length: such a loop is one compiled call (no row
-split), 1.5-14 times scipy's per-step products at 30-2,000 states (``benchmarks/kernels.py``)."""
+split), 3.8-12 times as fast as scipy's per-step products at 30-200 states and 0.8-3.1 times
+at 2,000 (``benchmarks/small_loops.py``)."""
 BLOCK_BYTES = 4 * 2**20
 """Bytes of dense matrix rows per block in the one-pass dense loops (``blocks`` and ``gemm``):
 large enough that each BLAS thread gets many rows, small enough to stay in cache while every

@@ -64,8 +64,7 @@ def runtime_estimator(
     With ``config.estimator`` None (the default) the estimator, ``alpha``, unseen policy and
     prior support are the design-time model's, so the counts it was certified with give the
     certified model back at t = 0 (no adaptation before any data), stored as
-    :func:`online_layout` says. ``config.precursor``
-    adds the :data:`PRECURSOR` label.
+    :func:`online_layout` says. ``config.precursor`` adds the :data:`PRECURSOR` label.
 
     Raises:
         OptionError: A precursor is neither a situation nor a label of the model.
