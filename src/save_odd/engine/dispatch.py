@@ -81,11 +81,12 @@ NUMBA_START_WORK = 2 * 10**9
 first (that import costs about what the fused kernel saves on one check of a million
 states; ``benchmarks/kernels.py`` and ``benchmarks/scale.py`` measure both)."""
 
-ONE_CALL_STEP_WORK = 20_000
+ONE_CALL_STEP_WORK = 8_000
 """Multiply-adds of one step (non-zeros + rows, times columns) up to which a loop runs fused
 wherever numba is loaded, whatever its length: such a loop is one compiled call (no row
-split), 3.8-12 times as fast as scipy's per-step products at 30-200 states and 0.8-3.1 times
-at 2,000 (``benchmarks/small_loops.py``)."""
+split), 3.8-12 times as fast as scipy's per-step products at 30-200 states, 1-2 columns
+(``benchmarks/small_loops.py``); at 2,000 states and one column (16,000 a step) scipy was
+faster (0.8), at two (32,000) slower (2.2-3.1), so the bound sits below both."""
 BLOCK_BYTES = 4 * 2**20
 """Bytes of dense matrix rows per block in the one-pass dense loops (``blocks`` and ``gemm``):
 large enough that each BLAS thread gets many rows, small enough to stay in cache while every
