@@ -359,3 +359,21 @@ def test_warm_loads_the_compiled_loop_and_leaves_results_alone() -> None:
     assert kernels.warm() is True and kernels.warm() is True  # loaded once, then a no-op
     got = kernels.backend_products(op, start, reset, 7, backend="numba")
     np.testing.assert_allclose(got, reference(op, start, reset, 7)[0], rtol=0, atol=1e-12)
+
+
+@settings(deadline=None, max_examples=60)
+@given(problem=problems())
+def test_a_loop_cut_into_calls_is_the_loop_in_one(problem: dict[str, Any]) -> None:
+    """One step a compiled call (CALL_WORK 1) gives the same bits and record as one call."""
+    pytest.importorskip("numba")
+    matrix, start, reset, steps = (problem[k] for k in ("matrix", "start", "reset", "steps"))
+    outs = []
+    for call_work in (10**12, 1):
+        record = np.full((steps + 1, *start.shape), np.nan)
+        with pytest.MonkeyPatch.context() as patch:
+            patch.setattr(kernels, "CALL_WORK", call_work)
+            patch.setattr(kernels, "ROW_SPLIT_WORK", 10**12)  # one part of the rows
+            got = kernels.backend_products(matrix, start, reset, steps, record, backend="numba")
+        outs.append((got, record))
+    np.testing.assert_array_equal(outs[0][0], outs[1][0])
+    np.testing.assert_array_equal(outs[0][1], outs[1][1])

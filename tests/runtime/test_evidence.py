@@ -160,6 +160,14 @@ def test_a_large_loop_model_is_kept_sparse_plus_rank_one_and_certified(monkeypat
     )
     moved = online.observe_many([("s1", "s2", 0.995), ("s7", "f1", 0.995)])
     assert moved.storage == "csr+rank-one" and isinstance(moved.matrix.sparse, sp.csr_array)
+    for kwargs in ({"estimator": "mle"}, {"prior_support": "observed"}):  # no rank-one part
+        other = AugmentedSCG.from_counts(counts, situations=ids, failures=["f1"], **kwargs)
+        again = runtime_estimator(other, RuntimeConfig(properties=PROPS))(other.counts)
+        assert again.storage == other.storage == "dense"
+        assert np.array_equal(again.matrix, other.matrix)  # the certified bits
+    monkeypatch.setenv("SAVE_ODD_KERNEL", "scipy")  # numba turned off: the rule's storage
+    assert evidence.online_layout(RANK_ONE_STATES) is None
+    monkeypatch.delenv("SAVE_ODD_KERNEL")
     monkeypatch.setattr(evidence, "load_numba", lambda: None)  # without numba: the rule's
     assert evidence.online_layout(RANK_ONE_STATES) is None
     assert runtime_estimator(design, RuntimeConfig(properties=PROPS))(design.counts).storage == (

@@ -55,6 +55,7 @@ __all__ = [
     "fused",
     "limit_worker_threads",
     "load_numba",
+    "numba_allowed",
     "ran_on_scipy",
     "reads_per_column",
     "row_blocks",
@@ -86,7 +87,8 @@ ONE_CALL_STEP_WORK = 8_000
 wherever numba is loaded, whatever its length: such a loop is one compiled call (no row
 split), 3.8-12 times as fast as scipy's per-step products at 30-200 states, 1-2 columns
 (``benchmarks/small_loops.py``); at 2,000 states and one column (16,000 a step) scipy was
-faster (0.8), at two (32,000) slower (2.2-3.1), so the bound sits below both."""
+faster on a CSR matrix (0.8) though not on its rank-one form (1.45), at two columns (32,000)
+slower (2.2-3.1), so the bound sits below all of them."""
 BLOCK_BYTES = 4 * 2**20
 """Bytes of dense matrix rows per block in the one-pass dense loops (``blocks`` and ``gemm``):
 large enough that each BLAS thread gets many rows, small enough to stay in cache while every
@@ -174,6 +176,11 @@ def _work(matrix: Any, m: int, steps: int) -> int:
     return (nnz + int(matrix.shape[0])) * m * max(steps, 1)
 
 
+def numba_allowed() -> bool:
+    """False where ``SAVE_ODD_KERNEL=scipy`` keeps every loop off the numba kernel."""
+    return os.environ.get(KERNEL_VARIABLE, "").strip().lower() != "scipy"
+
+
 def fused(matrix: Any, m: int, steps: int) -> bool:
     """Whether a loop of ``steps`` products on ``m`` columns runs on the numba kernel.
 
@@ -185,7 +192,7 @@ def fused(matrix: Any, m: int, steps: int) -> bool:
     """
     if isinstance(matrix, np.ndarray):
         return False
-    if os.environ.get(KERNEL_VARIABLE, "").strip().lower() == "scipy":
+    if not numba_allowed():
         return False
     work = _work(matrix, m, steps)
     if "numba" in sys.modules:

@@ -35,6 +35,7 @@ from save_odd.lazy import scipy_sparse as sp
 from save_odd.scg.lowrank import SparsePlusRankOne
 
 __all__ = [
+    "CALL_WORK",
     "ROW_SPLIT_WORK",
     "Backend",
     "backend_products",
@@ -99,12 +100,16 @@ def warm() -> bool:
     The first call of a kernel loads its machine code from numba's on-disk cache (0.33-0.44 s
     in a fresh process on the 2-core machine, after numba's own 0.27-0.41 s import); a
     long-running loop pays it when it starts, so its first answer is not the slow one (one
-    product of a 2-state sparse-plus-rank-one matrix).
+    product of a 2-state sparse-plus-rank-one matrix without a record, one with a strided
+    record: the two signatures a loop's checks and synthesis call).
     """
     if _compiled_loop() is None:
         return False
     tiny = SparsePlusRankOne(sp.csr_array(np.eye(2)), np.zeros(2), np.ones(2))
-    csr_products(tiny, np.ones((2, 1)), np.zeros((2, 1), dtype=np.bool_), 1)
+    start, reset = np.ones((2, 1)), np.zeros((2, 1), dtype=np.bool_)
+    csr_products(tiny, start, reset, 1)
+    iterates = np.empty((1, 2, 2))  # a record through a transpose, as the sink synthesis keeps
+    csr_products(tiny, start, reset, 1, iterates.transpose(1, 2, 0))
     return True
 
 
@@ -289,27 +294,8 @@ def _split_products(kernel: Any, problem: _Products) -> NDArray[np.float64]:
         barrier=threading.Barrier(threads) if threads > 1 else None,
         done=[steps],
     )
-    if len(parts) == 1:  # one part: every step in one compiled call
-        rows, cols = shared.held[0]
-        record = shared.record if shared.record is not None else np.empty((0, *start.shape))
-        shared.done[0] = _compiled_loop()(
-            shared.indptr,
-            shared.indices,
-            shared.data,
-            shared.spread,
-            shared.weights,
-            shared.rank_one,
-            shared.bufs[0],
-            shared.bufs[1],
-            start,
-            rows,
-            cols,
-            np.array(shared.first_dots),
-            np.zeros(start.shape[1]),
-            steps,
-            record,
-            shared.record is not None,
-        )
+    if len(parts) == 1:  # one part: the steps in compiled calls of CALL_WORK each
+        shared.done[0] = _one_part(shared, (int(csr.nnz) + csr.shape[0]) * m)
     elif shared.barrier is None:
         _run_parts(shared, list(range(len(parts))))
     else:
@@ -323,6 +309,57 @@ def _split_products(kernel: Any, problem: _Products) -> NDArray[np.float64]:
         if failed is not None:
             raise failed
     return np.array(shared.bufs[shared.done[0] % 2])
+
+
+CALL_WORK = 10**8
+"""Multiply-adds one compiled call of a one-part loop runs at most (about a tenth of a second):
+a longer loop is cut into such calls, between which Python sees Ctrl-C and signals."""
+
+
+def _one_part(shared: _Parts, step_work: int) -> int:
+    """The steps of an unsplit loop, :data:`CALL_WORK` at a time: returns the steps done.
+
+    Each call continues where the last one stopped (its latest iterate first, the rank-one
+    dot products carried over), so the result and the record are those of one call.
+    """
+    loop = _compiled_loop()
+    rows, cols = shared.held[0]
+    x, y = shared.bufs
+    dots, sums = np.array(shared.first_dots), np.zeros(shared.start.shape[1])
+    per_call = max(1, CALL_WORK // max(1, step_work))
+    empty = np.empty((0, *shared.start.shape))
+    done = 0
+    while done < shared.steps:
+        k = min(per_call, shared.steps - done)
+        record = shared.record[done : done + k + 1] if shared.record is not None else empty
+        ran = int(
+            loop(
+                shared.indptr,
+                shared.indices,
+                shared.data,
+                shared.spread,
+                shared.weights,
+                shared.rank_one,
+                x,
+                y,
+                shared.start,
+                rows,
+                cols,
+                dots,
+                sums,
+                k,
+                record,
+                shared.record is not None,
+            )
+        )
+        if ran % 2:
+            x, y = y, x  # ``x`` holds the latest iterate again
+        done += ran
+        if ran < k:  # an exact fixed point: every later iterate is the same
+            if shared.record is not None:
+                shared.record[done + 1 :] = x
+            break
+    return done
 
 
 def _run_parts(shared: _Parts, mine: list[int]) -> None:

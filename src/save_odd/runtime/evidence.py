@@ -12,7 +12,7 @@ import math
 from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass
 
-from save_odd.engine.dispatch import load_numba
+from save_odd.engine.dispatch import load_numba, numba_allowed
 from save_odd.engine.kernels import warm
 from save_odd.errors import OptionError
 from save_odd.runtime.config import PRECURSOR, RuntimeConfig
@@ -41,19 +41,22 @@ transitions costs about a rebuild from the counts, 4 about a fifth of one.
 """
 
 
-def online_layout(n_states: int) -> Layout | None:
+def online_layout(n_states: int, rank_one: bool = True) -> Layout | None:
     """How the loop stores the models it checks again and again: None for the layout rule.
 
-    Sparse (plus rank one, the Bayes estimate's form) from
-    :data:`~save_odd.scg.storage.RANK_ONE_STATES` states where numba is installed, which this
-    loads, with the compiled kernels (:func:`~save_odd.engine.kernels.warm`): the engine then
-    runs each check as one compiled call (:data:`~save_odd.engine.dispatch.ONE_CALL_STEP_WORK`),
-    cheaper than the dense products the rule would store them for. Values agree with the dense
-    model's to rounding.
+    Sparse plus rank one (the symmetric Bayes estimate's form, ``rank_one``) from
+    :data:`~save_odd.scg.storage.RANK_ONE_STATES` states where numba is installed and not
+    turned off (``SAVE_ODD_KERNEL=scipy``), which this loads, with the compiled kernels
+    (:func:`~save_odd.engine.kernels.warm`): the engine then runs each check as one compiled
+    call (:data:`~save_odd.engine.dispatch.ONE_CALL_STEP_WORK`), cheaper than the dense
+    products the rule would store them for. Values agree with the dense model's to rounding.
+    Other estimates (no rank-one part) keep the rule's storage, and its bits.
     """
-    if n_states >= RANK_ONE_STATES and load_numba() is not None and warm():
-        return "sparse"
-    return None
+    if not (rank_one and n_states >= RANK_ONE_STATES and numba_allowed()):
+        return None
+    if load_numba() is None or not warm():
+        return None
+    return "sparse"
 
 
 def runtime_estimator(
@@ -95,7 +98,9 @@ def runtime_estimator(
             members.update(s for s, m in zip(model.states, mask, strict=True) if m)
         labels[PRECURSOR] = frozenset(members)
 
-    layout = online_layout(model.n_states)
+    layout = online_layout(
+        model.n_states, rank_one=name == "bayes" and support == "all" and alpha > 0
+    )
 
     def build(counts: Counts) -> AugmentedSCG:
         return AugmentedSCG.from_counts(

@@ -397,7 +397,8 @@ def estimate_row(
 
     Args:
         i: The row's state index (its self-loop when unseen).
-        cols: Columns of the row's counts.
+        cols: Columns of the row's counts, sorted and distinct (as
+            :func:`~save_odd.scg.storage.count_row` gives them).
         vals: The counts.
         n_states: States.
         config: The estimator.

@@ -185,12 +185,15 @@ def replace_csr_rows(
 ) -> sp.csr_array:
     """A copy of ``csr`` with each ``(i, cols, vals)`` as row ``i``, in one pass over the arrays.
 
-    The rows are distinct, their columns sorted; however many change, the arrays are copied once.
+    The rows are distinct (else :class:`ModelError`), their columns sorted; however many change,
+    the arrays are copied once.
 
     >>> m = replace_csr_rows(sp.csr_array(np.eye(3)), [(2, np.array([0]), np.array([5.0]))])
     >>> m.toarray().tolist()
     [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [5.0, 0.0, 0.0]]
     """
+    if len({row[0] for row in rows}) != len(rows):
+        raise ModelError("rows to replace must be distinct")
     lengths = np.diff(csr.indptr).astype(np.int64)
     indices: list[npt.NDArray[Any]] = []
     data: list[npt.NDArray[np.float64]] = []
