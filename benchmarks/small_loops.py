@@ -9,7 +9,10 @@ Two parts, side by side in one run (medians of ``--repeats``):
   dispatch runs it on numba wherever numba is loaded;
 * check: ``check`` of the service benchmark's two properties on its synthetic SCG (benchmarks/
   runtime.py's ``model``) at 100-250 situations, stored dense (the layout rule) and sparse plus
-  rank one (``layout="sparse"``, what the runtime keeps from ``RANK_ONE_STATES`` states).
+  rank one (``layout="sparse"``, what the runtime keeps from ``RANK_ONE_STATES`` states);
+* observe: ``observe_many`` of 4 transitions (what the service applies between two checks at
+  its cadence) on the same two forms, then the check of the model it gives: the model work of
+  one check cycle, the two forms timed alternately.
 
     python benchmarks/small_loops.py [--repeats 200]
 
@@ -125,6 +128,44 @@ def check_rows(repeats: int) -> list[dict[str, Any]]:
     return rows
 
 
+def observe_rows(repeats: int) -> list[dict[str, Any]]:
+    """The observe part: ``observe_many`` of 4 transitions, and it with the check, per form."""
+    rows = []
+    for n in (100, 200):
+        forms = {"dense": model(n, 0, 0.3), "rank-one": model(n, 0, 0.3, layout="sparse")}
+        rng = np.random.default_rng(2)
+        batches = [
+            [(f"s{a + 1}", f"s{b + 1}", 0.995) for a, b in rng.integers(0, n, (4, 2))]
+            for _ in range(64)
+        ]
+        times: dict[str, dict[str, list[float]]] = {f: {"observe": [], "cycle": []} for f in forms}
+        for r in range(repeats + 2):
+            batch = batches[r % len(batches)]
+            for form, scg in forms.items():  # alternately, so both meet the same machine
+                t = time.perf_counter()
+                moved = scg.observe_many(batch)
+                t_observe = time.perf_counter()
+                check(moved, PROPS)
+                t_cycle = time.perf_counter()
+                if r >= 2:  # two warm-up rounds
+                    times[form]["observe"].append(t_observe - t)
+                    times[form]["cycle"].append(t_cycle - t)
+        med = {f: {k: float(np.median(v) * 1e6) for k, v in ts.items()} for f, ts in times.items()}
+        rows.append(
+            {
+                "situations": n,
+                "observe_dense_us": round(med["dense"]["observe"], 1),
+                "observe_rank_one_us": round(med["rank-one"]["observe"], 1),
+                "cycle_dense_us": round(med["dense"]["cycle"], 1),
+                "cycle_rank_one_us": round(med["rank-one"]["cycle"], 1),
+                "cycle_dense_over_rank_one": round(
+                    med["dense"]["cycle"] / med["rank-one"]["cycle"], 2
+                ),
+            }
+        )
+    return rows
+
+
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeats", type=int, default=200)
@@ -137,6 +178,7 @@ def main() -> int:
         "steps": STEPS,
         "products": product_rows(args.repeats),
         "checks": check_rows(args.repeats),
+        "observe": observe_rows(args.repeats),
     }
     args.output.parent.mkdir(parents=True, exist_ok=True)
     args.output.write_text(json.dumps(result, indent=2) + "\n", encoding="utf-8")
@@ -153,6 +195,15 @@ def main() -> int:
         print(
             f"| {r['situations']} | {r['dense_us']} | {r['rank_one_us']} "
             f"| {r['dense_over_rank_one']} | {r['max_value_difference']:.1e} |"
+        )
+    print(
+        "| situations | observe_many dense µs | rank-one µs | with check dense µs | rank-one µs |"
+    )
+    print("|---|---|---|---|---|")
+    for r in result["observe"]:
+        print(
+            f"| {r['situations']} | {r['observe_dense_us']} | {r['observe_rank_one_us']} "
+            f"| {r['cycle_dense_us']} | {r['cycle_rank_one_us']} |"
         )
     return 0
 

@@ -86,9 +86,10 @@ ONE_CALL_STEP_WORK = 8_000
 """Multiply-adds of one step (non-zeros + rows, times columns) up to which a loop runs fused
 wherever numba is loaded, whatever its length: such a loop is one compiled call (no row
 split), 3.8-12 times as fast as scipy's per-step products at 30-200 states, 1-2 columns
-(``benchmarks/small_loops.py``); at 2,000 states and one column (16,000 a step) scipy was
-faster on a CSR matrix (0.8) though not on its rank-one form (1.45), at two columns (32,000)
-slower (2.2-3.1), so the bound sits below all of them."""
+(``benchmarks/small_loops.py``); at 2,000 states and one column (16,000 a step) the two were
+close on a CSR matrix (scipy at 0.8 of the compiled call's speed in one run, 1.3 in another)
+and on its rank-one form (1.45-1.7), at two columns (32,000) scipy was slower (2.2-3.6), so the
+bound sits below all of them."""
 BLOCK_BYTES = 4 * 2**20
 """Bytes of dense matrix rows per block in the one-pass dense loops (``blocks`` and ``gemm``):
 large enough that each BLAS thread gets many rows, small enough to stay in cache while every

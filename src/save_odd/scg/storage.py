@@ -52,7 +52,8 @@ stays so when its explicit part is sparse: its products cost non-zeros plus stat
 states squared. The estimator makes that form below :data:`DENSE_STATES` only when asked
 (``layout="sparse"``), as the runtime does for the models it checks again and again; there the
 compiled loop (:data:`save_odd.engine.dispatch.ONE_CALL_STEP_WORK`) checks a 202-state model
-in 0.35-0.5 of the dense check's time (``benchmarks/small_loops.py``)."""
+2.5 times as fast as the dense one, 1.7-3.1 times at 100-250 situations
+(``benchmarks/results/small-loops.json``)."""
 Counts: TypeAlias = "npt.NDArray[np.float64] | sp.csr_array"
 """Observed transition counts: dense or CSR, as :func:`storage_layout` says."""
 
