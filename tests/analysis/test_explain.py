@@ -8,8 +8,9 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from save_odd.analysis.explain import MAX_EXPANSIONS, best_paths, explain, sensitivity
+from save_odd.analysis.explain import MAX_EXPANSIONS, explain, sensitivity_factors
 from save_odd.analysis.gradient import ranking_key
+from save_odd.analysis.paths import search_paths
 from save_odd.engine import check
 from save_odd.engine.graph import prob01, transition_graph
 from save_odd.engine.native import bounded_until
@@ -46,6 +47,13 @@ def finite_differences(value_of, P: np.ndarray, h: float = 1e-6) -> np.ndarray: 
     return out
 
 
+def dense_sensitivity(
+    P: np.ndarray, left: np.ndarray, right: np.ndarray, steps: int | None, s: int
+) -> tuple[float, np.ndarray]:
+    value, gradient = sensitivity_factors(P, left, right, steps, s)
+    return value, gradient.toarray()
+
+
 @SETTINGS
 @given(st.integers(0, 2**31), st.integers(1, 5), st.integers(0, 6), st.booleans())
 def test_bounded_gradient_matches_finite_differences(
@@ -56,7 +64,7 @@ def test_bounded_gradient_matches_finite_differences(
     left = scg.label("ttc=short") | scg.label("s1") if until else np.ones(scg.n_states, bool)
     right = scg.label("f1")
     s = int(seed % n)
-    value, grad = sensitivity(P, left, right, k, s)
+    value, grad = dense_sensitivity(P, left, right, k, s)
     assert value == pytest.approx(bounded_reference(P, left, right, k, s), abs=1e-12)
     fd = finite_differences(lambda M: bounded_reference(M, left, right, k, s), P)
     np.testing.assert_allclose(grad, fd, atol=1e-6)
@@ -72,7 +80,7 @@ def test_unbounded_gradient_matches_finite_differences(seed: int, n: int) -> Non
     zero, one = prob01(transition_graph(P), left, right)
     maybe = ~zero & ~one
     s = int(seed % n)
-    value, grad = sensitivity(P, left, right, None, s)
+    value, grad = dense_sensitivity(P, left, right, None, s)
     assert value == pytest.approx(unbounded_reference(P, maybe, one, s), abs=1e-10)
     fd = finite_differences(lambda M: unbounded_reference(M, maybe, one, s), P)
     # central differences err relative to the gradient: near-absorbing rows give gradients of
@@ -98,12 +106,12 @@ def all_paths(P: np.ndarray, right: np.ndarray, k: int, s: int) -> list[float]:
 
 @SETTINGS
 @given(st.integers(0, 2**31), st.integers(1, 4), st.integers(0, 4), st.integers(1, 8))
-def test_best_paths_are_the_most_probable(seed: int, n: int, k: int, count: int) -> None:
+def test_searched_paths_are_the_most_probable(seed: int, n: int, k: int, count: int) -> None:
     scg = random_scg(seed, n, self_loops=seed % 2)
     P = np.array(scg.dense_matrix())
     right = scg.label("failure")
     s = int(seed % n)
-    found = best_paths(P, np.ones(scg.n_states, bool), right, k, s, count)
+    found = search_paths(P, np.ones(scg.n_states, bool), right, k, s, count).paths
     expected = all_paths(P, right, k, s)
     np.testing.assert_allclose([p for _, p in found], expected[:count], atol=1e-14)
     for path, prob in found:
@@ -249,7 +257,7 @@ def test_bounded_gradient_equals_the_stored_one(k: int, seed: int, loops: int) -
     left = ~scg.label("ttc=short") if seed == 3 else np.ones(scg.n_states, bool)
     right = scg.label("f1")
     s = int(np.flatnonzero(left & ~right)[0])
-    value, grad = sensitivity(P, left, right, k, s)
+    value, grad = dense_sensitivity(P, left, right, k, s)
     assert value == bounded_reference(P, left, right, k, s)
     np.testing.assert_allclose(grad, stored_gradient(P, left, right, k, s), rtol=1e-12, atol=1e-12)
 
@@ -324,7 +332,7 @@ def test_explain_path_search_is_bounded_on_a_slow_mixing_model() -> None:
     data = explain(slow, 'P<0.2 [ F "f1" ]', "s1").to_dict()
     assert data["paths_complete"] is False and data["path_expansions"] == MAX_EXPANSIONS
     # Within two steps the one path there is is found, and the search is complete.
-    cheap = best_paths(slow.dense_matrix(), np.ones(4, bool), slow.label("f1"), 2, 0, 3)
+    cheap = search_paths(slow.dense_matrix(), np.ones(4, bool), slow.label("f1"), 2, 0, 3).paths
     assert [path for path, _ in cheap] == [(0, 1, 2)]
     done = explain(chain(), 'P<0.2 [ F "f1" ]', "s1", paths=2)
     assert done.paths_complete and done.expansions > 0
@@ -478,10 +486,10 @@ def test_explain_on_a_csr_model_uses_its_entries(prop: str) -> None:
     P = csr.toarray()  # the references below run on the dense ndarray
     if "X" not in prop:
         left, right, steps, _ = until_masks(e.property, scg)
-        value, grad = sensitivity(P, left, right, steps, s)
+        value, grad = dense_sensitivity(P, left, right, steps, s)
         assert value == pytest.approx(e.value, abs=1e-12)
         np.testing.assert_allclose(e.sensitivity, grad, rtol=1e-10, atol=1e-12)
-        found = best_paths(P, left, right, steps, s, 3)
+        found = search_paths(P, left, right, steps, s, 3).paths
         assert [p.states for p in e.paths] == [tuple(scg.states[i] for i in q) for q, _ in found]
     expected = dense_helpful(P, e.sensitivity, 8)
     assert [(scg.index(t.source), scg.index(t.target)) for t in e.helpful(8)] == [

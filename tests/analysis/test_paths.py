@@ -8,7 +8,7 @@ import scipy.sparse as sp
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from save_odd.analysis.paths import best_paths, search_paths
+from save_odd.analysis.paths import search_paths
 from save_odd.scg.synthetic import rank_one_scg
 
 SETTINGS = settings(max_examples=15, deadline=None, suppress_health_check=[HealthCheck.too_slow])
@@ -43,7 +43,7 @@ def test_every_storage_finds_the_most_probable_paths(seed: int, n: int, k: int, 
     expected = all_paths(P, right, k, s)[:count]
     found = {}
     for name, matrix in (("dense", P), ("csr", sp.csr_array(P)), ("rank-one", model.matrix)):
-        found[name] = best_paths(matrix, np.ones(P.shape[0], bool), right, k, s, count)
+        found[name] = search_paths(matrix, np.ones(P.shape[0], bool), right, k, s, count).paths
         np.testing.assert_allclose(
             [p for _, p in found[name]], [p for p, _ in expected], rtol=1e-12
         )
@@ -81,6 +81,7 @@ def test_ties_come_in_path_order_and_the_budget_is_reported() -> None:
 def test_next_paths_have_exactly_one_step() -> None:
     P = np.array([[0.5, 0.5, 0.0], [0.0, 0.5, 0.5], [0.0, 0.0, 1.0]])
     right = np.array([True, False, True])
-    found = best_paths(P, np.ones(3, bool), right, 1, 0, 5, exact_steps=True)
-    assert found == [((0, 0), 0.5)]
-    assert best_paths(P, np.ones(3, bool), right, 1, 2, 5, exact_steps=True) == [((2, 2), 1.0)]
+    found = search_paths(P, np.ones(3, bool), right, 1, 0, 5, exact_steps=True)
+    assert found.paths == (((0, 0), 0.5),)
+    from_end = search_paths(P, np.ones(3, bool), right, 1, 2, 5, exact_steps=True)
+    assert from_end.paths == (((2, 2), 1.0),)

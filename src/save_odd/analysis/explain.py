@@ -11,7 +11,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from save_odd.analysis.gradient import BLOCK_ENTRIES, LowRankGradient, top_transitions
-from save_odd.analysis.paths import MAX_EXPANSIONS, PathSearch, best_paths, search_paths
+from save_odd.analysis.paths import MAX_EXPANSIONS, PathSearch, search_paths
 from save_odd.engine.budget import format_bytes, require_memory, step_allowance, steps_refused
 from save_odd.engine.check import PropertyLike, normalise_properties
 from save_odd.engine.graph import prob01, transition_graph
@@ -31,9 +31,7 @@ __all__ = [
     "LowRankGradient",
     "PathShare",
     "Transition",
-    "best_paths",
     "explain",
-    "sensitivity",
     "sensitivity_factors",
 ]
 
@@ -175,27 +173,6 @@ class Explanation:
         }
 
 
-def sensitivity(
-    matrix: Matrix,
-    left: NDArray[np.bool_],
-    right: NDArray[np.bool_],
-    steps: int | None,
-    source: int,
-) -> tuple[float, NDArray[np.float64]]:
-    """``P(left U<=k right)`` from ``source`` and its dense (n, n) gradient in every ``P[i, j]``.
-
-    :func:`sensitivity_factors` with the factors multiplied out (memory checked first).
-
-    Example:
-        >>> P = np.array([[0.5, 0.3, 0.2], [0, 1, 0], [0, 0, 1]])
-        >>> v, g = sensitivity(P, np.ones(3, bool), np.array([False, False, True]), 2, 0)
-        >>> round(v, 12), g[0].round(12).tolist()
-        (0.3, [0.2, 0.0, 1.5])
-    """
-    value, gradient = sensitivity_factors(matrix, left, right, steps, source)
-    return value, gradient.toarray()
-
-
 def sensitivity_factors(
     matrix: Matrix,
     left: NDArray[np.bool_],
@@ -223,7 +200,14 @@ def sensitivity_factors(
         source: The initial state.
 
     Returns:
-        ``(value, gradient)``.
+        ``(value, gradient)``; ``gradient.toarray()`` is the dense (n, n) gradient (its
+        memory checked first).
+
+    Example:
+        >>> P = np.array([[0.5, 0.3, 0.2], [0, 1, 0], [0, 0, 1]])
+        >>> v, g = sensitivity_factors(P, np.ones(3, bool), np.array([False, False, True]), 2, 0)
+        >>> round(v, 12), g.toarray()[0].round(12).tolist()
+        (0.3, [0.2, 0.0, 1.5])
     """
     n = matrix.shape[0]
     left = np.asarray(left, dtype=bool)
@@ -407,7 +391,7 @@ def explain(
         property: One property (text or parsed).
         situation: The situation (id or name).
         paths: How many paths to list.
-        max_expansions: Budget of the path search (see :func:`best_paths`).
+        max_expansions: Budget of the path search (see :func:`search_paths`).
 
     Returns:
         The :class:`Explanation`.

@@ -15,7 +15,7 @@ from save_odd.engine.graph import backward_reachable, transition_graph
 from save_odd.lazy import issparse
 from save_odd.scg.lowrank import SparsePlusRankOne
 
-__all__ = ["MAX_EXPANSIONS", "SUCCESSOR_CACHE", "PathSearch", "best_paths", "search_paths"]
+__all__ = ["MAX_EXPANSIONS", "SUCCESSOR_CACHE", "PathSearch", "search_paths"]
 
 MAX_EXPANSIONS = 200_000
 """Prefixes the best-first path search extends at most (it stops early beyond this).
@@ -248,6 +248,12 @@ def search_paths(
 
     Returns:
         The :class:`PathSearch`.
+
+    Example:
+        >>> P = np.array([[0.5, 0.3, 0.2], [0, 1, 0], [0, 0, 1]])
+        >>> found = search_paths(P, np.ones(3, bool), np.array([False, False, True]), None, 0, 2)
+        >>> [(path, round(p, 12)) for path, p in found.paths]
+        [((0, 2), 0.2), ((0, 0, 2), 0.1)]
     """
     if count <= 0:
         return PathSearch((), 0, True)
@@ -287,38 +293,3 @@ def search_paths(
             heapq.heappush(heap, (costs[-1], _Prefix(tree, first[0])))
     complete = len(found) >= count or not heap
     return PathSearch(tuple(found), expansions, complete)
-
-
-def best_paths(
-    matrix: Any,
-    left: NDArray[np.bool_],
-    right: NDArray[np.bool_],
-    steps: int | None,
-    source: int,
-    count: int = 5,
-    *,
-    exact_steps: bool = False,
-    max_expansions: int = MAX_EXPANSIONS,
-) -> list[tuple[tuple[int, ...], float]]:
-    """The paths of :func:`search_paths` alone.
-
-    Returns:
-        ``(path, probability)`` pairs, most probable first (ties by path order).
-
-    Example:
-        >>> P = np.array([[0.5, 0.3, 0.2], [0, 1, 0], [0, 0, 1]])
-        >>> found = best_paths(P, np.ones(3, bool), np.array([False, False, True]), None, 0, 2)
-        >>> [(path, round(p, 12)) for path, p in found]
-        [((0, 2), 0.2), ((0, 0, 2), 0.1)]
-    """
-    search = search_paths(
-        matrix,
-        left,
-        right,
-        steps,
-        source,
-        count,
-        exact_steps=exact_steps,
-        max_expansions=max_expansions,
-    )
-    return list(search.paths)

@@ -38,6 +38,13 @@ __all__ = [
 RESERVED_LABELS = frozenset({"true", "false", "out_of_odd", "sink", "failure", "situation"})
 
 
+def _words(value: Any) -> Any:
+    """A list's YAML numbers, nested lists' too, as the words they spell: value ``1`` is ``"1"``."""
+    if isinstance(value, list | tuple):
+        return tuple(_words(v) for v in value)
+    return str(value) if isinstance(value, int | float) else value
+
+
 class _Strict(BaseModel):
     model_config = ConfigDict(extra="forbid", frozen=True)
 
@@ -72,30 +79,16 @@ class AttributeSpec(_Strict):
     ordered: StrictBool | None = None
     transitions: tuple[tuple[str, str], ...] | None = None
 
-    @field_validator("values", mode="before")
+    @field_validator("values", "transitions", mode="before")
     @classmethod
-    def _as_words(cls, values: Any) -> Any:
-        if isinstance(values, list | tuple):
-            return tuple(str(v) if isinstance(v, int | float) else v for v in values)
-        return values
+    def _as_words(cls, value: Any) -> Any:
+        return _words(value)
 
     @field_validator("ordered", mode="before")
     @classmethod
     def _boolean(cls, value: Any) -> Any:
         if value is not None and not isinstance(value, bool):
             raise ValueError(f"must be true or false, got {value!r}")
-        return value
-
-    @field_validator("transitions", mode="before")
-    @classmethod
-    def _pairs_as_words(cls, value: Any) -> Any:
-        if isinstance(value, list | tuple):
-            return tuple(
-                tuple(str(v) if isinstance(v, int | float) else v for v in pair)
-                if isinstance(pair, list | tuple)
-                else pair
-                for pair in value
-            )
         return value
 
     @model_validator(mode="after")
