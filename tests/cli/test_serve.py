@@ -95,3 +95,22 @@ def test_a_bad_check_every_is_one_line(command, value, capsys):
     err = capsys.readouterr().err
     assert "--check-every" in err and "Traceback" not in err
     assert len(err.strip().splitlines()) == 1
+
+
+@pytest.mark.parametrize(
+    "argv",
+    [
+        ["serve", str(SCENARIO)],
+        ["deploy", str(SCENARIO)],
+        ["experiment", "rq2", "--deployment", str(SCENARIO)],
+        ["sweep", "--deployment", str(SCENARIO)],
+    ],
+)
+def test_every_save_loop_checks_forgetting_alike(argv, tmp_path, capsys):
+    """``--forgetting`` outside (0, 1] is the same one line in each command with a SAVE loop."""
+    argv = [*argv, "--forgetting", "0"]
+    if argv[0] in ("experiment", "sweep"):
+        argv += ["--out", str(tmp_path / "run")]
+    assert run_app(argv) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("error: --forgetting must be") and len(err.splitlines()) == 1

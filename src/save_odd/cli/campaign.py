@@ -14,12 +14,14 @@ from save_odd.cli.common import (
     ForgettingOpt,
     JsonOpt,
     LoopPropOpt,
+    LoopSettings,
     MaxSinksOpt,
     SchedulerOpt,
     SeedsAliasOpt,
     ShipsOpt,
     WorkersOpt,
     executor_from,
+    loop_settings,
     progress_bar,
     ships_from,
 )
@@ -131,8 +133,8 @@ class CampaignOptions:
     twin_episodes: TwinEpisodesOpt = None
 
 
-def _check_campaign_options(o: CampaignOptions, ships: int) -> None:
-    """One line and exit 2 for the first campaign option out of its range."""
+def _check_campaign_options(o: CampaignOptions, ships: int) -> LoopSettings:
+    """One line and exit 2 for the first campaign option out of range; else the loop settings."""
     from save_odd.domain.defaults import MAX_STEPS
     from save_odd.io.numbers import SEED, check_option
     from save_odd.runtime import SelectionMethod, SelectionRank
@@ -142,8 +144,7 @@ def _check_campaign_options(o: CampaignOptions, ships: int) -> None:
     SEED.check(o.seed, "--seed")
     if o.steps is not None:
         check_option(o.steps, "--steps", ge=1, le=MAX_STEPS, integer=True)
-    if o.forgetting is not None:
-        check_option(o.forgetting, "--forgetting", gt=0, le=1)
+    loop = loop_settings(o.prop, o.forgetting, o.max_sinks)
     if o.half_life is not None:
         check_option(o.half_life, "--half-life", ge=0)
     if o.selection is not None:
@@ -152,6 +153,7 @@ def _check_campaign_options(o: CampaignOptions, ships: int) -> None:
         choice(o.rank, get_args(SelectionRank), "--rank")
     if o.twin_episodes is not None:
         check_option(o.twin_episodes, "--twin-episodes", ge=1, le=MAX_TWIN_EPISODES, integer=True)
+    return loop
 
 
 def _campaign_spec(o: CampaignOptions, ships: int) -> Any:
@@ -167,7 +169,7 @@ def _campaign_spec(o: CampaignOptions, ships: int) -> Any:
     from save_odd.domain.registry import read_domain_scenario
     from save_odd.experiments.campaign import ARMS, CampaignSpec, bound_defaults
 
-    _check_campaign_options(o, ships)
+    loop = _check_campaign_options(o, ships)
     chosen = tuple(a.strip() for a in (o.arms or ",".join(ARMS)).split(",") if a.strip())
     bad = [a for a in chosen if a not in ARMS]
     if bad or not chosen:
@@ -179,9 +181,7 @@ def _campaign_spec(o: CampaignOptions, ships: int) -> Any:
         if m not in mitigations:
             mitigations.append(m)
     specs = [dom.parse_perturbation(p).spec() for p in o.perturb or []]
-    config = deploy_config(
-        dom, sc, properties=o.prop, forgetting=o.forgetting, max_sinks=o.max_sinks
-    )
+    config = deploy_config(dom, sc, **loop)
     if o.designs == "auto":
         folder = o.out / DESIGNS_FOLDER
         if not (folder / REPORT_FILE).is_file():

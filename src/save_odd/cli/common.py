@@ -6,9 +6,9 @@ import dataclasses
 import functools
 import inspect
 import json
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from pathlib import Path
-from typing import TYPE_CHECKING, Annotated, Any, get_type_hints
+from typing import TYPE_CHECKING, Annotated, Any, TypedDict, get_type_hints
 
 import typer
 from rich.progress import (
@@ -36,7 +36,9 @@ __all__ = [
     "ForgettingOpt",
     "JsonOpt",
     "JsonSummaryOpt",
+    "LoopDesignsOpt",
     "LoopPropOpt",
+    "LoopSettings",
     "MaxSinksOpt",
     "OutOpt",
     "PropOpt",
@@ -47,6 +49,7 @@ __all__ = [
     "WorkersOpt",
     "executor_from",
     "gather_properties",
+    "loop_settings",
     "print_ranking",
     "progress_bar",
     "save_experiment",
@@ -99,6 +102,12 @@ LoopPropOpt = Annotated[
     ),
 ]
 """The requirements of a SAVE loop (``deploy``, ``serve``)."""
+
+LoopDesignsOpt = Annotated[
+    str,
+    typer.Option("--designs", help="`save-odd design` folder, or `auto` to make a small one."),
+]
+"""The designs a SAVE loop switches between (``deploy``, ``serve``)."""
 
 ForgettingOpt = Annotated[
     float | None, typer.Option("--forgetting", help="Forgetting factor in (0, 1].")
@@ -158,6 +167,45 @@ def ships_from(ships: int | None, seeds: int | None, default: int) -> int:
             raise OptionError(f"--ships {ships} and --seeds {seeds} disagree: give --ships only")
         return seeds
     return default if ships is None else ships
+
+
+class LoopSettings(TypedDict, total=False):
+    """The SAVE-loop options as :func:`~save_odd.domain.deploy.deploy_config` takes them.
+
+    ``deploy``, ``serve`` and the campaigns pass these on as they are; one left out or None
+    is the default there.
+    """
+
+    properties: Sequence[str] | None
+    """PCTL properties (default: the scenario's, else the domain's; maritime: the authors')."""
+    forgetting: float | None
+    """Forgetting factor in (0, 1] (default: the runtime's)."""
+    max_sinks: int | None
+    """Most situations blocked (default: the runtime's)."""
+    check_every: float | None
+    """Seconds of observation time between model checks (default: the scenario's time step)."""
+
+
+def loop_settings(
+    prop: list[str] | None,
+    forgetting: float | None,
+    max_sinks: int | None,
+    check_every: float | None = None,
+) -> LoopSettings:
+    """The SAVE-loop options as :class:`LoopSettings`, once the ones with a range are checked.
+
+    Raises:
+        SaveOddError: ``--forgetting`` outside (0, 1], or ``--check-every`` below 0.
+    """
+    from save_odd.io.numbers import check_option
+
+    if forgetting is not None:
+        check_option(forgetting, "--forgetting", gt=0, le=1)
+    if check_every is not None:
+        check_option(check_every, "--check-every", ge=0)
+    return LoopSettings(
+        properties=prop, forgetting=forgetting, max_sinks=max_sinks, check_every=check_every
+    )
 
 
 def executor_from(workers: int | None, scheduler: str | None, *, default: int) -> Executor:

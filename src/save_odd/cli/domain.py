@@ -19,6 +19,7 @@ from save_odd.cli.common import (
     CheckEveryOpt,
     ForgettingOpt,
     JsonSummaryOpt,
+    LoopDesignsOpt,
     LoopPropOpt,
     MaxSinksOpt,
     SchedulerOpt,
@@ -26,6 +27,7 @@ from save_odd.cli.common import (
     ShipsOpt,
     WorkersOpt,
     executor_from,
+    loop_settings,
     progress_bar,
     ships_from,
 )
@@ -385,10 +387,7 @@ def deploy(
     scenario_file: Annotated[
         Path, typer.Argument(help="Deployment scenario (YAML; its domain: names the case study).")
     ],
-    designs: Annotated[
-        str,
-        typer.Option("--designs", help="`save-odd design` folder, or `auto` to make a small one."),
-    ] = "auto",
+    designs: LoopDesignsOpt = "auto",
     ships: ShipsOpt = None,
     seeds: SeedsAliasOpt = None,
     perturb: _DeployPerturbOpt = None,
@@ -420,24 +419,14 @@ def deploy(
     check_option(ships, "--ships", ge=1, integer=True)
     if seed is not None:
         SEED.check(seed, "--seed")
-    if forgetting is not None:
-        check_option(forgetting, "--forgetting", gt=0, le=1)
     if steps is not None:
         check_option(steps, "--steps", ge=1, le=MAX_STEPS, integer=True)
-    if check_every is not None:
-        check_option(check_every, "--check-every", ge=0)
+    loop = loop_settings(prop, forgetting, max_sinks, check_every)
     dom, sc = read_scenario_file(scenario_file)
     chosen_mitigation = check_mitigation(
         dom, mitigation or dom.default_mitigation, option="--mitigation"
     )
-    config = deploy_config(
-        dom,
-        sc,
-        properties=prop,
-        forgetting=forgetting,
-        max_sinks=max_sinks,
-        check_every=check_every,
-    )
+    config = deploy_config(dom, sc, **loop)
     portfolio = _portfolio(dom, sc, designs, out, config.properties)
     perts = deploy_perturbations(dom, sc, perturb or [])
     n = sc.steps if steps is None else steps

@@ -4,12 +4,20 @@ from __future__ import annotations
 
 import socket
 from pathlib import Path
-from typing import TYPE_CHECKING, Annotated
+from typing import TYPE_CHECKING, Annotated, Unpack
 
 import typer
 
 from save_odd.cli.app import err_console
-from save_odd.cli.common import CheckEveryOpt, ForgettingOpt, LoopPropOpt, MaxSinksOpt
+from save_odd.cli.common import (
+    CheckEveryOpt,
+    ForgettingOpt,
+    LoopDesignsOpt,
+    LoopPropOpt,
+    LoopSettings,
+    MaxSinksOpt,
+    loop_settings,
+)
 
 if TYPE_CHECKING:
     from save_odd.service import ServiceSetup
@@ -18,14 +26,7 @@ __all__ = ["build_setup", "register", "serve"]
 
 
 def build_setup(
-    scenario_file: Path,
-    designs: str,
-    knowledge: Path,
-    *,
-    properties: list[str] | None = None,
-    forgetting: float | None = None,
-    max_sinks: int | None = None,
-    check_every: float | None = None,
+    scenario_file: Path, designs: str, knowledge: Path, **loop: Unpack[LoopSettings]
 ) -> ServiceSetup:
     """What ``deploy`` gives its SAVE arm, for a service: scenario, designs and configuration.
 
@@ -34,11 +35,8 @@ def build_setup(
         designs: A ``save-odd design`` folder, or ``auto`` (a small study in
             ``KNOWLEDGE_DIR/designs``, reused when it is there).
         knowledge: The knowledge base.
-        properties: PCTL properties (default: the scenario's, else the authors').
-        forgetting: Forgetting factor (default: the runtime's).
-        max_sinks: Most situations blocked (default: the runtime's).
-        check_every: Seconds of observation time between model checks (default: the
-            scenario's time step).
+        **loop: The SAVE loop's settings (:class:`~save_odd.cli.common.LoopSettings`:
+            ``properties``, ``forgetting``, ``max_sinks``, ``check_every``), as ``deploy``'s.
 
     Returns:
         The setup :func:`~save_odd.service.create_app` opens.
@@ -50,14 +48,7 @@ def build_setup(
     from save_odd.service import ServiceSetup
 
     dom, sc = read_domain_scenario(scenario_file)
-    config = deploy_config(
-        dom,
-        sc,
-        properties=properties,
-        forgetting=forgetting,
-        max_sinks=max_sinks,
-        check_every=check_every,
-    )
+    config = deploy_config(dom, sc, **loop)
     if designs == "auto":
         folder = knowledge.parent / DESIGNS_FOLDER
         if (folder / REPORT_FILE).is_file():
@@ -93,10 +84,6 @@ def _listen(host: str, port: int) -> socket.socket:
     return sock
 
 
-ServeDesignsOpt = Annotated[
-    str,
-    typer.Option("--designs", help="`save-odd design` folder, or `auto` to make a small one."),
-]
 KnowledgeOpt = Annotated[
     Path, typer.Option("--knowledge", help="Knowledge base (SQLite; resumed when it exists).")
 ]
@@ -125,7 +112,7 @@ RequestTimeoutOpt = Annotated[
 
 def serve(
     scenario_file: Annotated[Path, typer.Argument(help="Deployment scenario (YAML).")],
-    designs: ServeDesignsOpt = "auto",
+    designs: LoopDesignsOpt = "auto",
     knowledge: KnowledgeOpt = Path("runs/serve/knowledge.sqlite"),
     host: HostOpt = "127.0.0.1",
     port: PortOpt = 8700,
@@ -149,10 +136,7 @@ def serve(
     check_option(max_body, "--max-body-bytes", ge=1024, le=1 << 30, integer=True)
     check_option(max_connections, "--max-connections", ge=1, le=100_000, integer=True)
     check_option(request_timeout, "--request-timeout", gt=0, le=3600)
-    if forgetting is not None:
-        check_option(forgetting, "--forgetting", gt=0, le=1)
-    if check_every is not None:
-        check_option(check_every, "--check-every", ge=0)
+    loop = loop_settings(prop, forgetting, max_sinks, check_every)
     limits = Limits(
         max_body_bytes=max_body,
         max_batch=max_batch,
@@ -162,15 +146,7 @@ def serve(
     )
     token = load_token(token_file)
     check_bind(host, token)
-    setup = build_setup(
-        scenario_file,
-        designs,
-        knowledge,
-        properties=prop,
-        forgetting=forgetting,
-        max_sinks=max_sinks,
-        check_every=check_every,
-    )
+    setup = build_setup(scenario_file, designs, knowledge, **loop)
     check_descriptors(limits)
     sock = _listen(host, port)
     application = create_app(setup, token=token, limits=limits)
