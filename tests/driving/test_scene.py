@@ -75,7 +75,7 @@ def test_recycle_keeps_traffic_around_the_ego(
     far = [v for v in road.vehicles if v is not ego][:2]
     far[0].position[0] = ego.position[0] - 1000.0
     far[1].position[0] = ego.position[0] + 5000.0
-    moved = sc.recycle(road, ego, small, np.random.default_rng(1))
+    moved = sc.recycle(road, ego, sc.TrafficStyle(small, np.random.default_rng(1)))
     assert moved == 2
     r = small.thresholds.perception_m
     for v in far:
@@ -87,7 +87,8 @@ def test_recycle_keeps_traffic_around_the_ego(
 def test_add_vehicles_in_range(world: tuple[object, object], small: DrivingScenario) -> None:
     road, ego = world
     before = len(road.vehicles)
-    added = sc.add_vehicles(road, ego, 5, small, np.random.default_rng(2), aggressive=1.0)
+    style = sc.TrafficStyle(small, np.random.default_rng(2), aggressive=1.0)
+    added = sc.add_vehicles(road, ego, 5, style)
     assert added > 0 and len(road.vehicles) == before + added
     new = road.vehicles[before:]
     assert all(abs(v.position[0] - ego.position[0]) <= small.thresholds.perception_m for v in new)

@@ -8,26 +8,8 @@ timeline) and the registry (:mod:`save_odd.domain.registry`) are written against
 
 from __future__ import annotations
 
-from save_odd.domain.protocol import (
-    Design,
-    Domain,
-    DomainScenario,
-    FleetStep,
-    ManagedFleet,
-    Perturbation,
-    Simulator,
-)
+from save_odd.domain.protocol import *  # noqa: F403 (the interface, as its __all__ names it)
+from save_odd.domain.protocol import __all__ as _INTERFACE
 from save_odd.domain.registry import get_domain, read_domain_scenario, scenario_domain
 
-__all__ = [
-    "Design",
-    "Domain",
-    "DomainScenario",
-    "FleetStep",
-    "ManagedFleet",
-    "Perturbation",
-    "Simulator",
-    "get_domain",
-    "read_domain_scenario",
-    "scenario_domain",
-]
+__all__ = [*_INTERFACE, "get_domain", "read_domain_scenario", "scenario_domain"]

@@ -294,7 +294,8 @@ class Domain(Protocol):
         """Perturbations, all from t = 0, that set the scenario's simulator to ``world``.
 
         ``world`` holds the world's summary statistics: the means of FleetStep.world's
-        quantities over what the Monitor saw, NaNs ignored; a quantity missing: no change for
-        it.
+        quantities over what the Monitor saw, NaNs ignored; a quantity missing or NaN: no
+        change for it. The scenario's own perturbations are not used; none comes back when
+        the world looks like the scenario's own.
         """
         ...

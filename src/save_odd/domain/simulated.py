@@ -15,7 +15,7 @@ faster path; the :class:`~save_odd.domain.protocol.Domain` protocol itself asks 
 from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
-from typing import TYPE_CHECKING, Any, ClassVar
+from typing import TYPE_CHECKING, Any, ClassVar, Generic, TypeVar
 
 from save_odd.domain.defaults import MAX_EPISODES
 from save_odd.domain.fleet import ManagedSimulatorFleet
@@ -26,7 +26,35 @@ from save_odd.errors import ScenarioError
 if TYPE_CHECKING:
     from save_odd.odd import ODD
 
-__all__ = ["SimulatedDomain"]
+__all__ = ["EpisodeBatch", "SimulatedDomain"]
+
+S = TypeVar("S", bound=DomainScenario)
+
+
+class EpisodeBatch(Generic[S]):
+    """What a domain's simulator says of itself: ``n_episodes`` episodes of ``scenario``.
+
+    The :class:`~save_odd.domain.protocol.Simulator` protocol's size and step, for a simulator
+    of one scenario: its episodes, and the scenario's time step as its own.
+
+    Args:
+        scenario: The scenario simulated.
+        n_episodes: Episodes stepped together.
+    """
+
+    def __init__(self, scenario: S, n_episodes: int) -> None:
+        self.scenario = scenario
+        self._n = int(n_episodes)
+
+    @property
+    def n_episodes(self) -> int:
+        """Episodes stepped together."""
+        return self._n
+
+    @property
+    def dt(self) -> float:
+        """Seconds per step (the scenario's time step)."""
+        return float(self.scenario.time_step_s)
 
 
 class SimulatedDomain:

@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable, Iterable, Mapping, Sequence
-from typing import Any, Protocol, TypeVar, runtime_checkable
+from typing import Any, Generic, Protocol, TypeVar, runtime_checkable
 
 import numpy as np
 from numpy.typing import NDArray
@@ -28,6 +28,7 @@ from save_odd.scg.model import Counts
 __all__ = [
     "WORLD_DIGITS",
     "ReferenceCache",
+    "RegimeReferences",
     "Twin",
     "WorldMeans",
     "WorldModel",
@@ -116,8 +117,9 @@ class ReferenceCache:
     ) -> dict[str, float]:
         """The means of ``run(scenario without its own perturbations, perturbations)``.
 
-        Kept per (the scenario as JSON, each perturbation's name and factor): a domain's
-        ``reference_world`` is this on its reference run (``scenario`` a pydantic scenario).
+        Kept per (the scenario as JSON, each perturbation's name and factor):
+        :meth:`RegimeReferences.world` is this on a domain's reference run (``scenario`` a
+        pydantic scenario).
         """
         base = scenario.without_perturbations()
         key = (base.model_dump_json(), *((p.name, p.factor) for p in perturbations))
@@ -150,6 +152,63 @@ def regime_perturbations(
         round(min(share, 1.0), 2) if share > tolerance else None,
     )
     return tuple(make(n, f, 0.0) for n, f in zip(names, factors, strict=True) if f is not None)
+
+
+class RegimeReferences(Generic[R]):
+    """A domain twin's three knobs as perturbations, and the reference runs under them.
+
+    Every domain's twin estimates a speed factor, extra agents in range and a rule-breaking
+    share against runs of its own simulator under known values of them: this holds what the
+    domain decides (its perturbations' names, its speed rule, its reference run) once, so a
+    twin asks only for :meth:`perturbations` and :meth:`world`.
+
+    Args:
+        make: The domain's perturbation class; the most extra agents is its count
+            perturbation's own upper limit (``FACTORS``).
+        names: The names of its speed, count and share perturbations, in that order.
+        speed_factor: The domain's rule from an estimated speed ratio to a factor (None: none).
+        run: One reference run: ``run(scenario without perturbations, perturbations)`` -> the
+            world means.
+        tolerance: A share at most this is no perturbation (:func:`regime_perturbations`).
+        limit: Reference runs kept (:class:`ReferenceCache`).
+    """
+
+    def __init__(
+        self,
+        make: type[R],
+        names: tuple[str, str, str],
+        speed_factor: Callable[[float], float | None],
+        run: Callable[[Any, tuple[R, ...]], Mapping[str, float]],
+        *,
+        tolerance: float,
+        limit: int = 256,
+    ) -> None:
+        self.make, self.names, self.speed_factor, self.run = make, names, speed_factor, run
+        most = make.FACTORS[names[1]].le
+        self.max_count = math.inf if most is None else most
+        self.tolerance = tolerance
+        self.cache = ReferenceCache(limit=limit)
+
+    def perturbations(self, speed: float, count: int, share: float) -> tuple[R, ...]:
+        """The perturbations from t = 0 that set these knobs (:func:`regime_perturbations`)."""
+        return regime_perturbations(
+            self.make,
+            self.names,
+            self.speed_factor(speed),
+            count,
+            share,
+            max_count=self.max_count,
+            tolerance=self.tolerance,
+        )
+
+    def world(
+        self, scenario: Any, *, speed: float = 1.0, count: int = 0, share: float = 0.0
+    ) -> dict[str, float]:
+        """The world means of the reference run with these knobs from t = 0 (NaN: never seen).
+
+        Simulated once per process and key (:meth:`ReferenceCache.reference`).
+        """
+        return self.cache.reference(scenario, self.perturbations(speed, count, share), self.run)
 
 
 @runtime_checkable

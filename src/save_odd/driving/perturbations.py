@@ -56,18 +56,6 @@ _FACTOR: Mapping[str, Limits] = {  # every PerturbationKind, in its order
 }
 
 
-def perturbation_problem(name: str, factor: float, at_s: float) -> str | None:
-    """What is wrong with a perturbation, or None (one rule for files and the command line).
-
-    Examples:
-        >>> perturbation_problem("faster", 3, 0)
-        'faster: factor must be > 1 (and at most 1.5), got 3'
-        >>> perturbation_problem("traffic", 4, 10) is None
-        True
-    """
-    return DrivingPerturbation.problem(name, factor, at_s)
-
-
 @dataclass(frozen=True)
 class DrivingPerturbation(PerturbationRecord):
     """A driving perturbation (:class:`~save_odd.io.perturbation.PerturbationRecord`).
@@ -75,6 +63,14 @@ class DrivingPerturbation(PerturbationRecord):
     ``name`` is one of ``traffic``, ``faster``, ``aggressive``, ``noise``
     (:data:`PERTURBATION_HELP`); ``factor`` the vehicles added, the speed factor, the fraction
     of aggressive drivers or the noise level.
+
+    Examples:
+        >>> parse_perturbation("faster:1.3@20")
+        DrivingPerturbation(name='faster', factor=1.3, at_s=20.0)
+        >>> parse_perturbation("traffic:6@0").spec()
+        'traffic:6@0'
+        >>> perturbation_problem("faster", 3, 0)
+        'faster: factor must be > 1 (and at most 1.5), got 3'
     """
 
     name: PerturbationKind
@@ -83,16 +79,8 @@ class DrivingPerturbation(PerturbationRecord):
     EXAMPLE: ClassVar[str] = "faster:1.3@20"
 
 
-def parse_perturbation(text: str) -> DrivingPerturbation:
-    """Parse ``name:factor@time``, e.g. ``faster:1.3@20``.
-
-    Raises:
-        ScenarioError: The text is not of that form or breaks a perturbation's rule.
-
-    Examples:
-        >>> parse_perturbation("faster:1.3@20")
-        DrivingPerturbation(name='faster', factor=1.3, at_s=20.0)
-        >>> parse_perturbation("traffic:6@0").spec()
-        'traffic:6@0'
-    """
-    return DrivingPerturbation.parse(text)
+parse_perturbation = DrivingPerturbation.parse
+"""``name:factor@time`` as a driving perturbation, e.g. ``faster:1.3@20`` (ScenarioError: not
+of that form, or against a perturbation's rule)."""
+perturbation_problem = DrivingPerturbation.problem
+"""What is wrong with a driving perturbation, or None (one rule for files and the command line)."""

@@ -8,6 +8,7 @@ this module. highway-env objects are untyped (``Any``).
 from __future__ import annotations
 
 import importlib
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -21,6 +22,7 @@ __all__ = [
     "ACTIONS",
     "AGGRESSIVE",
     "INSTALL_HINT",
+    "TrafficStyle",
     "add_vehicles",
     "drive",
     "make_env",
@@ -200,29 +202,43 @@ def _place(road: Any, ego: Any, vehicle: Any, lane: int, x: float, min_gap_m: fl
     return True
 
 
-def add_vehicles(
-    road: Any,
-    ego: Any,
-    n: int,
-    scenario: DrivingScenario,
-    rng: np.random.Generator,
-    *,
-    speed_factor: float = 1.0,
-    aggressive: float = 0.0,
-) -> int:
+@dataclass(frozen=True)
+class TrafficStyle:
+    """How an episode's perturbations style what :func:`add_vehicles` and :func:`recycle` place.
+
+    Attributes:
+        scenario: The scenario (its traffic's IDM/MOBIL parameters, lanes, perception range).
+        rng: The episode's random stream.
+        speed_factor: The ``faster`` factor on a vehicle's drawn desired speed.
+        aggressive: The chance that a vehicle drives aggressively (:data:`AGGRESSIVE`).
+    """
+
+    scenario: DrivingScenario
+    rng: np.random.Generator
+    speed_factor: float = 1.0
+    aggressive: float = 0.0
+
+    def style(self, vehicle: Any) -> None:
+        """:func:`style_vehicle` with the speed factor, aggressive by the share's chance."""
+        aggressive = bool(self.rng.random() < self.aggressive)
+        style_vehicle(
+            vehicle, self.scenario, self.rng, speed_factor=self.speed_factor, aggressive=aggressive
+        )
+
+
+def add_vehicles(road: Any, ego: Any, n: int, traffic: TrafficStyle) -> int:
     """Put up to ``n`` more vehicles within the ego's perception range; returns how many.
 
     Each takes a random lane and position (20 tries), at least 12 m from any vehicle in its
     lane, and not within 30 m ahead of the ego in the ego's lane.
     """
     _, idm = require_highway_env()
+    scenario, rng = traffic.scenario, traffic.rng
     r = scenario.thresholds.perception_m
     added = 0
     for _ in range(n):
         v = idm(road, np.array(ego.position, dtype=np.float64), 0.0, float(ego.speed))
-        style_vehicle(
-            v, scenario, rng, speed_factor=speed_factor, aggressive=bool(rng.random() < aggressive)
-        )
+        traffic.style(v)
         for _try in range(20):
             lane = int(rng.integers(scenario.lanes))
             dx = float(rng.uniform(-r, r))
@@ -235,15 +251,7 @@ def add_vehicles(
     return added
 
 
-def recycle(
-    road: Any,
-    ego: Any,
-    scenario: DrivingScenario,
-    rng: np.random.Generator,
-    *,
-    speed_factor: float = 1.0,
-    aggressive: float = 0.0,
-) -> int:
+def recycle(road: Any, ego: Any, traffic: TrafficStyle) -> int:
     """Move vehicles that fell far behind the ego to ahead of it, and far-ahead ones behind.
 
     The traffic around the ego keeps its density over long episodes (highway-env spawns it
@@ -251,6 +259,7 @@ def recycle(
     ``max(6 r, 400 m)`` (``r`` the perception range). A moved vehicle is styled afresh.
     Returns how many moved.
     """
+    scenario, rng = traffic.scenario, traffic.rng
     r = scenario.thresholds.perception_m
     behind, ahead = max(2 * r, 100.0), max(6 * r, 400.0)
     ex = float(ego.position[0])
@@ -266,13 +275,7 @@ def recycle(
             if _place(
                 road, ego, v, int(rng.integers(scenario.lanes)), ex + rng.uniform(lo, hi), 15
             ):
-                style_vehicle(
-                    v,
-                    scenario,
-                    rng,
-                    speed_factor=speed_factor,
-                    aggressive=bool(rng.random() < aggressive),
-                )
+                traffic.style(v)
                 moved += 1
                 break
     return moved

@@ -11,6 +11,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from save_odd.domain.protocol import Design, FleetStep, Perturbation
+from save_odd.domain.simulated import EpisodeBatch
 from save_odd.driving import scene as sc
 from save_odd.driving.controller import DrivingDesign, parse_design
 from save_odd.driving.observe import OBSERVATIONS, Observation, SceneState, observe_scene
@@ -65,7 +66,7 @@ class _Episode:
     noise: float = 0.0
 
 
-class DrivingSim:
+class DrivingSim(EpisodeBatch[DrivingScenario]):
     """``n_episodes`` highway-env ``highway-v0`` scenes, each with an IDM/MOBIL ego.
 
     The ego is highway-env's own ``IDMVehicle`` put in place of the env's controlled vehicle,
@@ -95,28 +96,17 @@ class DrivingSim:
     ) -> None:
         if not 1 <= n_episodes <= MAX_EPISODES:
             raise ScenarioError(f"n_episodes must be 1 to {MAX_EPISODES}, got {n_episodes}")
-        self.scenario = scenario
+        super().__init__(scenario, n_episodes)
         self.design = as_driving_design(design)
         self.perturbations = as_driving_perturbations(
             scenario.perturbation_list() if perturbations is None else perturbations
         )
-        self._n = n_episodes
         self._seed = seed
         self._envs = [sc.make_env(scenario) for _ in range(n_episodes)]
         self._episodes: list[_Episode] = []
         self.t = 0
         self.scenes = 0
         self.reset(seed=seed)
-
-    @property
-    def n_episodes(self) -> int:
-        """Episodes stepped together."""
-        return self._n
-
-    @property
-    def dt(self) -> float:
-        """Seconds per step (the policy period)."""
-        return float(self.scenario.time_step_s)
 
     def set_controller(self, design: Design) -> None:
         """Every episode's controller from the next step on."""
@@ -150,6 +140,10 @@ class DrivingSim:
         ep.speed_factor, ep.aggressive, ep.noise = 1.0, 0.0, 0.0
         self.scenes += 1
 
+    def _traffic(self, ep: _Episode) -> sc.TrafficStyle:
+        """How the vehicles episode ``ep`` adds or moves are styled now (its perturbations)."""
+        return sc.TrafficStyle(self.scenario, ep.rng, ep.speed_factor, ep.aggressive)
+
     def apply_perturbations(self) -> None:
         """Start in every episode the perturbations due now (as the next step would)."""
         for ep in self._episodes:
@@ -175,15 +169,7 @@ class DrivingSim:
                         for name, value in sc.AGGRESSIVE.items():
                             setattr(v, name, value)
             elif p.name == "traffic":
-                sc.add_vehicles(
-                    road,
-                    ep.ego,
-                    round(p.factor),
-                    self.scenario,
-                    ep.rng,
-                    speed_factor=ep.speed_factor,
-                    aggressive=ep.aggressive,
-                )
+                sc.add_vehicles(road, ep.ego, round(p.factor), self._traffic(ep))
             else:  # noise
                 ep.noise = max(ep.noise, p.factor)
 
@@ -275,14 +261,7 @@ class DrivingSim:
                     break
             self.progress_m[e] += float(ep.ego.position[0]) - start_x
             sc.recentre(road, ep.ego)
-            sc.recycle(
-                road,
-                ep.ego,
-                self.scenario,
-                ep.rng,
-                speed_factor=ep.speed_factor,
-                aggressive=ep.aggressive,
-            )
+            sc.recycle(road, ep.ego, self._traffic(ep))
         self.t += 1
         return obs
 

@@ -21,9 +21,9 @@ from __future__ import annotations
 
 from collections.abc import Mapping
 
-from save_odd.domain.twin import ReferenceCache, finite_value, regime_perturbations, world_means
+from save_odd.domain.twin import RegimeReferences, finite_value, world_means
 from save_odd.driving.controller import DrivingDesign
-from save_odd.driving.perturbations import MAX_EXTRA_VEHICLES, DrivingPerturbation
+from save_odd.driving.perturbations import DrivingPerturbation
 from save_odd.driving.scenario import DrivingScenario
 from save_odd.driving.simulator import DrivingSim
 from save_odd.driving.world import WORLD_QUANTITIES
@@ -34,7 +34,6 @@ __all__ = [
     "REFERENCE_STEPS",
     "TOLERANCE",
     "TRAFFIC_PROBE",
-    "reference_world",
     "world_perturbations",
 ]
 
@@ -49,42 +48,14 @@ TOLERANCE = 0.05
 in range count as extra traffic only beyond twice this share of the reference."""
 MAX_SPEED_FACTOR = 1.5
 """The largest ``faster`` factor (the perturbation's own limit)."""
-_REFERENCES = ReferenceCache(limit=64)
-"""Reference means per (scenario as JSON, perturbations), this process."""
 
 
-def _perturbations(
-    speed: float, traffic: int, aggressive: float
-) -> tuple[DrivingPerturbation, ...]:
-    return regime_perturbations(
-        DrivingPerturbation,
-        ("faster", "traffic", "aggressive"),
-        min(speed, MAX_SPEED_FACTOR) if speed > 1.0 + TOLERANCE else None,
-        traffic,
-        aggressive,
-        max_count=MAX_EXTRA_VEHICLES,
-        tolerance=TOLERANCE,
-    )
+def _faster(speed: float) -> float | None:
+    """The ``faster`` factor of a speed ratio: at most :data:`MAX_SPEED_FACTOR`, none near 1."""
+    return min(speed, MAX_SPEED_FACTOR) if speed > 1.0 + TOLERANCE else None
 
 
-def reference_world(
-    scenario: DrivingScenario, *, speed: float = 1.0, traffic: int = 0, aggressive: float = 0.0
-) -> dict[str, float]:
-    """The world means of the reference run with these perturbations from t = 0.
-
-    Args:
-        scenario: The scenario (:meth:`~save_odd.domain.twin.ReferenceCache.reference`).
-        speed: A ``faster`` factor (at most 1 + :data:`TOLERANCE`: none).
-        traffic: A ``traffic`` factor (0: none).
-        aggressive: An ``aggressive`` share (at most :data:`TOLERANCE`: none).
-
-    Returns:
-        Quantity -> mean over episodes and steps (NaN where never measured).
-    """
-    return _REFERENCES.reference(scenario, _perturbations(speed, traffic, aggressive), _run_means)
-
-
-def _run_means(
+def _run(
     scenario: DrivingScenario, perturbations: tuple[DrivingPerturbation, ...]
 ) -> dict[str, float]:
     """One reference run's world means (its simulator closed after it)."""
@@ -98,24 +69,26 @@ def _run_means(
         sim.close()
 
 
+_REFERENCES = RegimeReferences(
+    DrivingPerturbation, ("faster", "traffic", "aggressive"), _faster, _run, tolerance=TOLERANCE
+)
+"""The twin's knobs: speed (``faster``), count (``traffic``), share (``aggressive``); its
+reference means per (scenario as JSON, perturbations), this process."""
+
+
 def world_perturbations(
     scenario: DrivingScenario, world: Mapping[str, float]
 ) -> tuple[DrivingPerturbation, ...]:
     """``faster``, ``traffic`` and ``aggressive`` from t = 0 that reproduce ``world``.
 
-    Args:
-        scenario: The deployment scenario (the twin simulates it without its perturbations).
-        world: Means of :data:`~save_odd.driving.world.WORLD_QUANTITIES` (missing or NaN: no
-            change for that quantity).
-
-    Returns:
-        The perturbations, in the order faster, traffic, aggressive (none when the world looks
-        like the reference).
+    The domain's :meth:`~save_odd.domain.protocol.Domain.world_perturbations` (``world``: means
+    of :data:`~save_odd.driving.world.WORLD_QUANTITIES`), in that order, against reference runs
+    of the scenario without its perturbations.
     """
     share = finite_value(world, "aggressive_share")
     aggressive = 0.0 if share is None else min(max(share, 0.0), 1.0)
     speed, traffic = 1.0, 0
-    ref = reference_world(scenario, aggressive=aggressive)
+    ref = _REFERENCES.world(scenario, share=aggressive)
     obs_speed, ref_speed = (
         finite_value(world, "traffic_speed_ms"),
         finite_value(ref, "traffic_speed_ms"),
@@ -124,9 +97,9 @@ def world_perturbations(
         speed = min(max(obs_speed / ref_speed, 1.0), MAX_SPEED_FACTOR)
     seen = finite_value(world, "vehicles_in_range")
     if seen is not None:
-        ref = reference_world(scenario, speed=speed, aggressive=aggressive)
-        more = reference_world(scenario, speed=speed, traffic=TRAFFIC_PROBE, aggressive=aggressive)
+        ref = _REFERENCES.world(scenario, speed=speed, share=aggressive)
+        more = _REFERENCES.world(scenario, speed=speed, count=TRAFFIC_PROBE, share=aggressive)
         n, n_more = finite_value(ref, "vehicles_in_range"), finite_value(more, "vehicles_in_range")
         if n is not None and n_more is not None and n_more > n and seen > n * (1 + 2 * TOLERANCE):
             traffic = max(0, round((seen - n) * TRAFFIC_PROBE / (n_more - n)))
-    return _perturbations(speed, traffic, aggressive)
+    return _REFERENCES.perturbations(speed, traffic, aggressive)

@@ -25,6 +25,15 @@ scenario's ``lookahead_s``), ``cpa`` passing distance of the COLREGs evasion in 
 the hulls (0: no evasion, the paper's controller), ``early`` how far ahead (TCPA, s) a closing
 vessel counts as a threat, ``bold`` the smallest alteration to starboard (degrees)."""
 
+_FIELDS: dict[str, str] = {
+    "speed": "speed_factor",
+    "look": "lookahead_s",
+    "cpa": "cpa_margin_m",
+    "early": "early_s",
+    "bold": "bold_deg",
+}
+"""Each seaman's parameter's key (in labels) -> the design's field that holds it."""
+
 _LIMITS: dict[str, tuple[float, float]] = {
     "speed": (0.1, 1.2),
     "look": (0.0, 1800.0),
@@ -75,13 +84,8 @@ class ControllerDesign:
                 )
 
     def _seaman(self) -> dict[str, float]:
-        return {
-            "speed": self.speed_factor,
-            "look": self.lookahead_s,
-            "cpa": self.cpa_margin_m,
-            "early": self.early_s,
-            "bold": self.bold_deg,
-        }
+        """The seaman's parameters by their label keys (:data:`SEAMAN_DEFAULTS`' order)."""
+        return {key: getattr(self, name) for key, name in _FIELDS.items()}
 
     @property
     def label(self) -> str:
@@ -113,16 +117,9 @@ class ControllerDesign:
             "w_goal": self.w_goal,
             "crash_stop": self.crash_stop,
         }
-        names = {
-            "speed": "speed_factor",
-            "look": "lookahead_s",
-            "cpa": "cpa_margin_m",
-            "early": "early_s",
-            "bold": "bold_deg",
-        }
         for key, value in self._seaman().items():
             if value != SEAMAN_DEFAULTS[key]:
-                out[names[key]] = value
+                out[_FIELDS[key]] = value
         return out
 
     def weights(self) -> tuple[float, float, float]:
@@ -176,18 +173,8 @@ def parse_controller(text: str) -> ControllerDesign:
         wa, wb, wg = (float(p) for p in parts[:3])
     except ValueError:
         raise ScenarioError(f"controller {text!r}: weights must be numbers") from None
-    d = SEAMAN_DEFAULTS
-    return ControllerDesign(
-        w_a=wa,
-        w_b=wb,
-        w_goal=wg,
-        crash_stop=crash,
-        speed_factor=extra.get("speed", d["speed"]),
-        lookahead_s=extra.get("look", d["look"]),
-        cpa_margin_m=extra.get("cpa", d["cpa"]),
-        early_s=extra.get("early", d["early"]),
-        bold_deg=extra.get("bold", d["bold"]),
-    )
+    seaman = {name: extra.get(key, SEAMAN_DEFAULTS[key]) for key, name in _FIELDS.items()}
+    return ControllerDesign(w_a=wa, w_b=wb, w_goal=wg, crash_stop=crash, **seaman)
 
 
 def sample_designs(

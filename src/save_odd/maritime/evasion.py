@@ -32,10 +32,9 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from numpy.typing import NDArray
 
 from save_odd.maritime.colregs import ROLE_GIVE_WAY, encounter_codes
-from save_odd.maritime.geometry import ShipStates
+from save_odd.maritime.geometry import BoolArray, FloatArray, ShipStates
 
 __all__ = [
     "ALTERATIONS_DEG",
@@ -45,9 +44,6 @@ __all__ = [
     "EvasionState",
     "plan_evasion",
 ]
-
-FloatArray = NDArray[np.float64]
-BoolArray = NDArray[np.bool_]
 
 ALTERATIONS_DEG: tuple[float, ...] = (30.0, 45.0, 60.0, 90.0)
 """The starboard alterations tried, smallest first (each large enough to be readily seen)."""

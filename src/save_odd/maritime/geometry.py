@@ -18,6 +18,8 @@ __all__ = [
     "FAIL_F1",
     "FAIL_F2",
     "FAIL_NONE",
+    "BoolArray",
+    "FloatArray",
     "MassView",
     "PairIndex",
     "ShipStates",
@@ -33,7 +35,9 @@ FAILURE_NAMES: tuple[str, ...] = ("", "f1", "f2")
 """``FAILURE_NAMES[code]``: the trace label of a failure code."""
 
 FloatArray = NDArray[np.float64]
+"""One float per episode, slot or pair (the simulator's state arrays)."""
 BoolArray = NDArray[np.bool_]
+"""One flag per episode, slot or pair."""
 _KNOTS_PER_MS = 3600.0 / 1852.0
 _PAIR_CHUNK = 131_072  # ship pairs per block: bounds the pairwise temporaries (float32)
 

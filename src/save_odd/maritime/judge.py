@@ -26,7 +26,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass, field
+from dataclasses import asdict, dataclass, field
 
 import numpy as np
 from numpy.typing import NDArray
@@ -136,14 +136,8 @@ class Violation:
     detail: str
 
     def to_dict(self) -> dict[str, object]:
-        """JSON form."""
-        return {
-            "rule": self.rule,
-            "target": self.target,
-            "time_s": round(self.time_s, 1),
-            "encounter": self.encounter,
-            "detail": self.detail,
-        }
+        """JSON form: the fields, the time to a tenth of a second."""
+        return {**asdict(self), "time_s": round(self.time_s, 1)}
 
 
 @dataclass(frozen=True)

@@ -59,26 +59,6 @@ _FACTOR: Mapping[str, Limits] = {  # every PerturbationKind, in its order
 }
 
 
-def perturbation_problem(name: str, factor: float, at_s: float) -> str | None:
-    """What is wrong with a perturbation, or None: one rule for ``--perturb`` and scenario files.
-
-    Args:
-        name: The perturbation's name.
-        factor: Its factor.
-        at_s: Its start time, seconds.
-
-    Returns:
-        E.g. ``crowd: factor must be a vessel count, a whole number 1 to 64, got 1000000000``.
-
-    Example:
-        >>> perturbation_problem("speedup", float("inf"), 0)
-        'speedup: factor must be > 0 (and at most 100), got inf'
-        >>> perturbation_problem("speedup", 1.5, 300) is None
-        True
-    """
-    return Perturbation.problem(name, factor, at_s)
-
-
 @dataclass(frozen=True)
 class Perturbation(PerturbationRecord):
     """A maritime perturbation (:class:`~save_odd.io.perturbation.PerturbationRecord`).
@@ -86,6 +66,15 @@ class Perturbation(PerturbationRecord):
     ``name`` is one of ``speedup``, ``decelerate``, ``crowd``, ``oversize``, ``reckless``;
     ``factor`` a speed or size multiplier (``speedup``, ``decelerate``, ``oversize``), a number
     of vessels per type (``crowd``) or the fraction of vessels ignoring COLREGs (``reckless``).
+    The text's time is seconds of simulated time (an ``s`` suffix is allowed).
+
+    Examples:
+        >>> parse_perturbation("speedup:1.5@300")
+        Perturbation(name='speedup', factor=1.5, at_s=300.0)
+        >>> parse_perturbation("crowd:14@0").spec()
+        'crowd:14@0'
+        >>> perturbation_problem("speedup", float("inf"), 0)
+        'speedup: factor must be > 0 (and at most 100), got inf'
     """
 
     name: PerturbationKind
@@ -94,22 +83,9 @@ class Perturbation(PerturbationRecord):
     EXAMPLE: ClassVar[str] = "speedup:1.5@300"
 
 
-def parse_perturbation(text: str) -> Perturbation:
-    """Parse ``name:factor@time``, e.g. ``speedup:1.5@300``.
-
-    Args:
-        text: The specification; time in seconds of simulated time (an ``s`` suffix is allowed).
-
-    Returns:
-        The perturbation.
-
-    Raises:
-        ScenarioError: The text is not of that form or names an unknown perturbation.
-
-    Examples:
-        >>> parse_perturbation("speedup:1.5@300")
-        Perturbation(name='speedup', factor=1.5, at_s=300.0)
-        >>> parse_perturbation("crowd:14@0").spec()
-        'crowd:14@0'
-    """
-    return Perturbation.parse(text)
+parse_perturbation = Perturbation.parse
+"""``name:factor@time`` as a maritime perturbation, e.g. ``speedup:1.5@300`` (ScenarioError:
+not of that form, or an unknown or out-of-range perturbation)."""
+perturbation_problem = Perturbation.problem
+"""What is wrong with a maritime perturbation, or None: one rule for ``--perturb`` and scenario
+files (e.g. ``crowd: factor must be a vessel count, a whole number 1 to 64, got 100``)."""

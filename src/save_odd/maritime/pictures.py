@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -71,10 +71,11 @@ def _episode_axes(
     return fig, fig.add_subplot(1, 1, 1), x, y, recording.active[:, episode]
 
 
-def _new_file(path: str | Path) -> Path:
-    """``path``, its folder made if need be."""
+def _save(path: str | Path, write: Callable[[Path], object]) -> Path:
+    """``write(path)``, its folder made first if need be; returns the path written."""
     out = Path(path)
     out.parent.mkdir(parents=True, exist_ok=True)
+    write(out)
     return out
 
 
@@ -129,9 +130,7 @@ def plot_trajectories(
     ax.set_ylabel("north (m)")
     ax.set_title(title or f"episode {recording.episodes[episode]}")
     ax.legend(loc="upper right", fontsize=7)
-    out = _new_file(path)
-    fig.savefig(out, format="png")
-    return out
+    return _save(path, lambda out: fig.savefig(out, format="png"))
 
 
 def animate_episode(
@@ -190,6 +189,4 @@ def animate_episode(
         return dots, circle, label
 
     anim = FuncAnimation(fig, draw, frames=len(frames), blit=False)
-    out = _new_file(path)
-    anim.save(str(out), writer=PillowWriter(fps=fps))
-    return out
+    return _save(path, lambda out: anim.save(str(out), writer=PillowWriter(fps=fps)))

@@ -19,6 +19,8 @@ from save_odd.maritime.geometry import (
     FAIL_F2,
     FAIL_NONE,
     FAILURE_NAMES,
+    BoolArray,
+    FloatArray,
     MassView,
     PairIndex,
     ShipStates,
@@ -56,8 +58,6 @@ __all__ = [
     "StepResult",
 ]
 
-FloatArray = NDArray[np.float64]
-BoolArray = NDArray[np.bool_]
 _FAR = 1.0e7  # where inactive slots are parked (metres); they are masked out anyway
 _TWO_PI = 2.0 * np.pi
 

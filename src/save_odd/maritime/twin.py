@@ -26,9 +26,9 @@ from collections.abc import Mapping
 
 import numpy as np
 
-from save_odd.domain.twin import ReferenceCache, finite_value, regime_perturbations, world_means
+from save_odd.domain.twin import RegimeReferences, finite_value, world_means
 from save_odd.maritime.controller import ControllerDesign
-from save_odd.maritime.perturbations import MAX_CROWD, MAX_FACTOR, Perturbation
+from save_odd.maritime.perturbations import MAX_FACTOR, Perturbation
 from save_odd.maritime.scenario import Scenario
 from save_odd.maritime.simulator import MaritimeSim
 from save_odd.maritime.world import WORLD_QUANTITIES
@@ -38,7 +38,6 @@ __all__ = [
     "ITERATIONS",
     "REFERENCE_EPISODES",
     "TOLERANCE",
-    "reference_world",
     "world_perturbations",
 ]
 
@@ -55,11 +54,9 @@ ITERATIONS = 1
 """Corrections of speed and crowd against the reference (each up to three reference runs)."""
 _REFERENCE_DESIGN = ControllerDesign(1.0, 1.0, 1.0)
 """The controller of the reference runs (the domain's default design)."""
-_REFERENCES = ReferenceCache(limit=256)
-"""Reference means per (scenario as JSON, perturbations), this process."""
 
 
-def _run_means(scenario: Scenario, perturbations: tuple[Perturbation, ...]) -> dict[str, float]:
+def _run(scenario: Scenario, perturbations: tuple[Perturbation, ...]) -> dict[str, float]:
     sim = MaritimeSim(
         scenario,
         _REFERENCE_DESIGN,
@@ -70,34 +67,16 @@ def _run_means(scenario: Scenario, perturbations: tuple[Perturbation, ...]) -> d
     return world_means((sim.step().world for _ in range(scenario.steps)), WORLD_QUANTITIES)
 
 
-def _perturbations(speed: float, crowd: int, reckless: float) -> tuple[Perturbation, ...]:
-    speedup = min(max(speed, 0.01), MAX_FACTOR) if abs(speed - 1.0) > TOLERANCE else None
-    return regime_perturbations(
-        Perturbation,
-        ("speedup", "crowd", "reckless"),
-        speedup,
-        crowd,
-        reckless,
-        max_count=MAX_CROWD,
-        tolerance=TOLERANCE,
-    )
+def _speedup(speed: float) -> float | None:
+    """The ``speedup`` factor of a speed ratio: within (0, :data:`MAX_FACTOR`], none near 1."""
+    return min(max(speed, 0.01), MAX_FACTOR) if abs(speed - 1.0) > TOLERANCE else None
 
 
-def reference_world(
-    scenario: Scenario, *, speed: float = 1.0, crowd: int = 0, reckless: float = 0.0
-) -> dict[str, float]:
-    """The means of the world quantities in the scenario's simulator, with these from t = 0.
-
-    Args:
-        scenario: The scenario (:meth:`~save_odd.domain.twin.ReferenceCache.reference`).
-        speed: A ``speedup`` factor (within :data:`TOLERANCE` of 1: none).
-        crowd: A ``crowd`` factor (0: none).
-        reckless: A ``reckless`` share (at most :data:`TOLERANCE`: none).
-
-    Returns:
-        Quantity -> mean over episodes and steps (NaN where never measured).
-    """
-    return _REFERENCES.reference(scenario, _perturbations(speed, crowd, reckless), _run_means)
+_REFERENCES = RegimeReferences(
+    Perturbation, ("speedup", "crowd", "reckless"), _speedup, _run, tolerance=TOLERANCE
+)
+"""The twin's knobs: speed (``speedup``), count (``crowd``), share (``reckless``); its reference
+means per (scenario as JSON, perturbations), this process."""
 
 
 def _speed_ratio(world: Mapping[str, float], ref: Mapping[str, float]) -> float | None:
@@ -126,35 +105,29 @@ def world_perturbations(scenario: Scenario, world: Mapping[str, float]) -> tuple
     one, at most four reference runs of :data:`REFERENCE_EPISODES` episodes over the horizon,
     each cached).
 
-    Args:
-        scenario: The deployment scenario (the twin simulates it without its perturbations).
-        world: Means of :data:`~save_odd.maritime.world.WORLD_QUANTITIES` (missing or NaN: no
-            change for that quantity).
-
-    Returns:
-        The perturbations, in the order speedup, crowd, reckless (none when the world looks
-        like the reference).
+    The domain's :meth:`~save_odd.domain.protocol.Domain.world_perturbations` (``world``: means
+    of :data:`~save_odd.maritime.world.WORLD_QUANTITIES`), in the order speedup, crowd, reckless.
     """
     complied = finite_value(world, "giveway_complied")
     reckless = 0.0 if complied is None else min(max(1.0 - complied, 0.0), 1.0)
     seen = finite_value(world, "targets_in_range")
     speed, crowd = 1.0, 0
-    ref = reference_world(scenario, reckless=reckless)
+    ref = _REFERENCES.world(scenario, share=reckless)
     ratio = _speed_ratio(world, ref)
     if ratio is not None:
         speed = ratio
     for _ in range(ITERATIONS):
-        ref = reference_world(scenario, speed=speed, crowd=crowd, reckless=reckless)
+        ref = _REFERENCES.world(scenario, speed=speed, count=crowd, share=reckless)
         if seen is not None:
             n = finite_value(ref, "targets_in_range")
-            more = reference_world(
-                scenario, speed=speed, crowd=crowd + CROWD_PROBE, reckless=reckless
+            more = _REFERENCES.world(
+                scenario, speed=speed, count=crowd + CROWD_PROBE, share=reckless
             )
             n_more = finite_value(more, "targets_in_range")
             if n is not None and n_more is not None and n_more > n and seen > n * (1 + TOLERANCE):
                 crowd = max(0, round(crowd + (seen - n) * CROWD_PROBE / (n_more - n)))
-                ref = reference_world(scenario, speed=speed, crowd=crowd, reckless=reckless)
+                ref = _REFERENCES.world(scenario, speed=speed, count=crowd, share=reckless)
         ratio = _speed_ratio(world, ref)
         if ratio is not None:
             speed *= ratio
-    return _perturbations(speed, crowd, reckless)
+    return _REFERENCES.perturbations(speed, crowd, reckless)

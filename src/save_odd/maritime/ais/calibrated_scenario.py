@@ -49,39 +49,31 @@ MAX_WORLD_M = 1e6
 """The largest world a scenario may have."""
 
 
-_DEFAULT_TYPES = {
-    "A": {
-        "count": 8,
-        "length_m": [120, 300],
-        "max_speed_ms": [4.0, 7.0],
-        "turn_rate_dps": [0.5, 1.5],
-        "perception_m": [2000, 3000],
-        "accel_ms2": 0.05,
-        "give_way_turn_deg": 20,
-        "give_way_slowdown": 0.6,
-        "risk_dcpa_m": 400,
-        "risk_tcpa_s": 400,
-    },
-    "B": {
-        "count": 10,
-        "length_m": [8, 30],
-        "max_speed_ms": [6.0, 12.0],
-        "cruise_fraction": [0.5, 0.9],
-        "turn_rate_dps": [3.0, 8.0],
-        "perception_m": [800, 1500],
-        "accel_ms2": 0.3,
-        "give_way_turn_deg": 35,
-        "risk_dcpa_m": 200,
-        "risk_tcpa_s": 200,
-        "emergency_tcpa_s": 30,
-    },
+_DEFAULT_TYPES: dict[str, tuple[object, object]] = {
+    "count": (8, 10),
+    "length_m": ([120, 300], [8, 30]),
+    "max_speed_ms": ([4.0, 7.0], [6.0, 12.0]),
+    "cruise_fraction": ([0.6, 0.9], [0.5, 0.9]),
+    "turn_rate_dps": ([0.5, 1.5], [3.0, 8.0]),
+    "perception_m": ([2000, 3000], [800, 1500]),
+    "accel_ms2": (0.05, 0.3),
+    "give_way_turn_deg": (20, 35),
+    "give_way_slowdown": (0.6, 1.0),
+    "risk_dcpa_m": (400, 200),
+    "risk_tcpa_s": (400, 200),
+    "emergency_tcpa_s": (60, 30),
 }
-"""The vessel types of ``examples/maritime/scenario.yaml`` (large, slow A; small, fast B)."""
+"""The vessel types of ``examples/maritime/scenario.yaml``, parameter: (type A, type B)
+(large, slow A; small, fast B)."""
 
 
 def default_base() -> Scenario:
     """The base when none is given: the example scenario's vessel types, defaults elsewhere."""
-    return Scenario.model_validate({"name": "ais", "vessels": _DEFAULT_TYPES})
+    vessels = {
+        name: {key: pair[k] for key, pair in _DEFAULT_TYPES.items()}
+        for k, name in enumerate(("A", "B"))
+    }
+    return Scenario.model_validate({"name": "ais", "vessels": vessels})
 
 
 def _in_world(intensity: float, world_m: float, disc_m2: float) -> float:

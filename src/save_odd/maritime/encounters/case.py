@@ -13,6 +13,9 @@ from dataclasses import dataclass, field
 from save_odd.errors import ScenarioError
 
 __all__ = [
+    "DEFAULT_LENGTH_M",
+    "MAX_EXTENT_M",
+    "MAX_LENGTH_M",
     "MAX_SPEED_MS",
     "MAX_TARGETS",
     "MAX_WAYPOINTS",
@@ -29,6 +32,10 @@ MAX_WAYPOINTS = 1000
 """Most waypoints one ship's route may hold."""
 MAX_EXTENT_M = 200_000.0
 """Farthest a waypoint may lie from own ship's start (about 108 nautical miles)."""
+DEFAULT_LENGTH_M = 30.0
+"""A ship's length when the file gives none (the MASS's own length)."""
+MAX_LENGTH_M = 500.0
+"""Longest ship a foreign file may give (a ship is at least 1 m)."""
 
 
 @dataclass(frozen=True)
@@ -54,7 +61,7 @@ class ShipPlan:
     course_deg: float
     waypoints: tuple[tuple[float, float], ...] = ()
     leg_speeds_ms: tuple[float, ...] = ()
-    length_m: float = 30.0
+    length_m: float = DEFAULT_LENGTH_M
     mmsi: int | None = None
 
     def __post_init__(self) -> None:

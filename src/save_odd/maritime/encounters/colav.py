@@ -32,8 +32,6 @@ COLAV_FORMAT = "colav-simulator"
 """The ``format`` of a case read from colav-simulator YAML."""
 MAX_HORIZON_S = 100_000.0
 """Longest case a file may ask for (the simulator's step bound at one-second steps)."""
-DEFAULT_LENGTH_M = 30.0
-"""A ship's length when the file gives none (the MASS's own length)."""
 
 
 def is_colav(data: Any) -> bool:
@@ -86,9 +84,7 @@ def _ship(r: FieldReader, raw: Any, i: int, north0: float, east0: float) -> Ship
         course_deg=course,
         waypoints=tuple(points),
         leg_speeds_ms=tuple(speeds),
-        length_m=DEFAULT_LENGTH_M
-        if length is None
-        else r.number(length, (*path, "length"), low=1.0, high=500.0),
+        length_m=r.length(length, (*path, "length")),
         mmsi=None if mmsi is None else r.whole(mmsi, (*path, "mmsi")),
     )
 

@@ -38,8 +38,6 @@ SCHEMA_VERSION = "0.2.0"
 """The ``maritime-schema`` version whose ``situation_output`` form is written."""
 MAX_KNOTS = MAX_SPEED_MS / KNOT_MS
 """Fastest speed over ground accepted, knots."""
-DEFAULT_LENGTH_M = 30.0
-"""A ship's length when the file gives none."""
 HORIZON_MARGIN = 1.5
 """A DNV case runs for this many times own ship's planned route duration."""
 
@@ -144,9 +142,7 @@ def _ship(
         course_deg=cog,
         waypoints=tuple(points),
         leg_speeds_ms=legs,
-        length_m=DEFAULT_LENGTH_M
-        if length is None
-        else r.number(length, lpath, low=1.0, high=500.0),
+        length_m=r.length(length, lpath),
         mmsi=None if mmsi is None else r.whole(mmsi, (*sp, "mmsi"), high=999_999_999),
     )
     return plan, here

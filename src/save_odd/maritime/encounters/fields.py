@@ -9,6 +9,7 @@ from typing import Any
 
 from save_odd.errors import ScenarioError
 from save_odd.io.yaml_lines import format_loc
+from save_odd.maritime.encounters.case import DEFAULT_LENGTH_M, MAX_LENGTH_M
 
 __all__ = ["FieldReader"]
 
@@ -75,3 +76,11 @@ class FieldReader:
         if isinstance(value, bool) or not isinstance(value, int) or not low <= value <= high:
             raise self.fail(path, f"expected a whole number in [{low}, {high}], got {value!r}")
         return int(value)
+
+    def length(self, value: Any, path: Path) -> float:
+        """A ship's length overall, 1 m to :data:`MAX_LENGTH_M` (None: :data:`DEFAULT_LENGTH_M`)."""
+        return (
+            DEFAULT_LENGTH_M
+            if value is None
+            else self.number(value, path, low=1.0, high=MAX_LENGTH_M)
+        )

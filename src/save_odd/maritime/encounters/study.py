@@ -23,6 +23,7 @@ from pydantic import model_validator
 
 from save_odd.domain.protocol import Design, FleetStep, Perturbation
 from save_odd.domain.scenario import Positive, ScenarioBase
+from save_odd.domain.simulated import EpisodeBatch
 from save_odd.errors import ScenarioError
 from save_odd.maritime.controller import ControllerDesign
 from save_odd.maritime.encounters.case import EncounterCase
@@ -106,7 +107,7 @@ class EncounterScenario(ScenarioBase):
         return cases
 
 
-class EncounterSimulator:
+class EncounterSimulator(EpisodeBatch[EncounterScenario]):
     """The domain interface's vectorised simulator over an encounter set (module docstring).
 
     Every case is run once per design (:func:`~save_odd.maritime.encounters.run.run_case`)
@@ -126,21 +127,10 @@ class EncounterSimulator:
                 f"scenario {scenario.name!r}: an encounter set takes no perturbations, got "
                 f"{', '.join(p.spec() for p in perturbations)}"
             )
-        self.scenario = scenario
+        super().__init__(scenario, episodes)
         self._cases = scenario.cases()
-        self._n = int(episodes)
         self.set_controller(design)
         self.reset(seed=seed)
-
-    @property
-    def n_episodes(self) -> int:
-        """Episodes stepped together."""
-        return self._n
-
-    @property
-    def dt(self) -> float:
-        """Seconds per step (the scenario's time step)."""
-        return float(self.scenario.time_step_s)
 
     def set_controller(self, design: Design) -> None:
         """Run every case with ``design`` (a maritime controller); each episode restarts its case.
