@@ -7,6 +7,7 @@ import pandas as pd
 import pytest
 
 from save_odd.cli.app import run_app
+from save_odd.maritime.domain import MARITIME
 from save_odd.odd import ODD
 from save_odd.scg import AugmentedSCG
 
@@ -76,3 +77,19 @@ def test_design_report(
               "-o", str(tmp_path / "strict"), "--property", 'P<0.0001 [ F<=50 "f1" ]']  # fmt: skip
     assert run_app(strict) == 0
     assert "safe designs: none" in capsys.readouterr().out
+
+
+def test_design_with_stress_worlds(
+    quick_scenario: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """``--stress``: each design is also studied in the domain's held-out worlds, as recorded."""
+    argv = ["design", str(quick_scenario), "--controllers", "1", "--seed", "0",
+            "--episodes", "4", "--json"]  # fmt: skip
+    reports = []
+    for extra in ([], ["--stress"]):
+        assert run_app([*argv, "-o", str(tmp_path / f"d{len(extra)}"), *extra]) == 0
+        reports.append(json.loads(capsys.readouterr().out)["designs"][0])
+    plain, stressed = reports
+    assert plain["stress_worlds"] == [] and plain["controller"] == stressed["controller"]
+    assert stressed["stress_worlds"] == [list(w) for w in MARITIME.stress_worlds]
+    assert stressed["rows"] > plain["rows"] and stressed["episodes"] >= 4 * 4

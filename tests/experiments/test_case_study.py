@@ -7,6 +7,7 @@ from pathlib import Path
 import pytest
 
 from save_odd.experiments.case_study import run_case_study
+from save_odd.maritime.domain import MARITIME
 
 ROOT = Path(__file__).resolve().parents[2]
 
@@ -45,6 +46,10 @@ def test_case_study_end_to_end_small(tmp_path: Path, monkeypatch: pytest.MonkeyP
     assert heads == tuple(sorted(heads))  # deployment first, then design, then the RQs
     assert stages[-1] == "done" and any(s.startswith("designs") for s in stages)
     assert study.summary()["designs"] == 2 and study.summary()["agent"] == "ship"
+    report = json.loads((out / "designs/report.json").read_text())
+    worlds = [list(w) for w in MARITIME.stress_worlds]  # studied in the held-out worlds too
+    assert worlds and all(d["stress_worlds"] == worlds for d in report["designs"])
+    assert all(d["episodes"] >= 4 * (1 + len(worlds)) for d in report["designs"])
 
 
 def test_case_study_without_stormpy_says_what_it_skipped(
@@ -54,8 +59,16 @@ def test_case_study_without_stormpy_says_what_it_skipped(
     monkeypatch.chdir(ROOT)
     monkeypatch.setitem(sys.modules, "stormpy", None)  # import stormpy -> ImportError
     study = run_case_study(
-        out=tmp_path / "demo", designs=2, episodes=4, seeds=2, rq3_max=10, deploy_steps=200
+        out=tmp_path / "demo",
+        designs=2,
+        episodes=4,
+        seeds=2,
+        rq3_max=10,
+        deploy_steps=200,
+        stress=False,
     )
+    report = json.loads((tmp_path / "demo" / "designs/report.json").read_text())
+    assert all(d["stress_worlds"] == [] for d in report["designs"])  # the scenario's world only
     assert len(study.skipped) == 1
     assert "Storm" in study.skipped[0] and "pip install 'save-odd[storm]'" in study.skipped[0]
     rq3 = json.loads((tmp_path / "demo" / "rq3.json").read_text())

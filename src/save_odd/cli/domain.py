@@ -270,6 +270,14 @@ def design(
         int, typer.Option("--episodes", min=1, help="Simulated episodes per design.")
     ] = 128,
     crash_stop: _CrashStopOpt = "off",
+    stress: Annotated[
+        bool,
+        typer.Option(
+            "--stress",
+            help="Also simulate each design, --episodes more, in each of the domain's held-out "
+            "stress worlds (as --designs auto and the demo do).",
+        ),
+    ] = False,
     prop: _DesignPropOpt = None,
     workers: WorkersOpt = None,
     scheduler: SchedulerOpt = None,
@@ -280,6 +288,7 @@ def design(
     The designs are independent: --workers N (default 1) evaluates them in N local processes
     and --scheduler on a Dask cluster, with the same report.
     """
+    from save_odd.domain.defaults import stress_worlds
     from save_odd.domain.study import run_designs
     from save_odd.io.atomic import atomic_outputs
     from save_odd.io.numbers import SEED
@@ -319,6 +328,7 @@ def design(
                 task, completed=i * per + done, description=f"design {i + 1}/{controllers}"
             ),
             run_tasks=runner,
+            stress=stress_worlds(dom) if stress else (),
         )
     _print_designs(dom, report, output, json_out)
 

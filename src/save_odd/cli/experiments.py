@@ -470,6 +470,14 @@ def demo_command(
             "(maritime, driving, or a registered domain).",
         ),
     ] = "maritime",
+    stress: Annotated[
+        bool,
+        typer.Option(
+            "--stress/--no-stress",
+            help="Study each design also in the domain's held-out stress worlds "
+            "(--episodes more in each).",
+        ),
+    ] = True,
     json_out: Annotated[bool, typer.Option("--json")] = False,
 ) -> None:
     """Run a case study (by default the maritime one) end to end and write a report.
@@ -508,6 +516,7 @@ def demo_command(
             seeds=ships,
             seed=seed,
             rq3_max=rq3_max,
+            stress=stress,
             progress=tick,
         )
     _print_case_study(study, ships, json_out)

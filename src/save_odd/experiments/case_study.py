@@ -17,6 +17,7 @@ from save_odd.domain.defaults import (
     agent_noun,
     design_name,
     resolve_properties,
+    stress_worlds,
 )
 from save_odd.domain.deploy import DeployResult, load_portfolio, run_deploy
 from save_odd.domain.study import DesignReport, run_designs
@@ -88,13 +89,17 @@ def run_case_study(
     seed: int = 0,
     rq3_max: int = 500,
     deploy_steps: int | None = None,
+    stress: bool = True,
     progress: Stage | None = None,
 ) -> CaseStudy:
     """Run the case study end to end, seeded, writing everything under ``out``.
 
     Designs -> pre-deployment analysis -> deployment with an out-of-ODD perturbation ->
     adaptation -> experiments (RQ1 on random and on simulator-learned SCGs, RQ3) -> report.
-    The requirements are the scenario's own (``properties:``), else the paper's.
+    The requirements are the scenario's own (``properties:``), else the paper's. With
+    ``stress`` each sampled design is also simulated, ``episodes`` more, in each of the domain's
+    held-out stress worlds (as ``--designs auto`` does), so that the rows of dense, fast
+    traffic the deployment's drift visits have design-time data.
     """
 
     def tick(stage: str, done: int, total: int) -> None:
@@ -116,6 +121,7 @@ def run_case_study(
             episodes=episodes,
             out_dir=out / DESIGNS_FOLDER,
             properties=props,
+            stress=stress_worlds(domain) if stress else (),
             progress=lambda i, done: tick(
                 f"designs: {i + 1}/{designs}", i * steps + done, designs * steps
             ),
