@@ -53,8 +53,9 @@ clean:
 # The driving case study (docs/driving.md), alone from a fresh clone: highway-env and Storm
 # installed, then the main job on the driving domain (8 designs x 32 episodes, each also in the
 # domain's 3 held-out stress worlds, a 20-ship deployment under examples/driving/deployment.yaml's
-# out-of-ODD drift, RQ1, RQ3, the report). Its design study alone took 14 min 53 s here beside a
-# test run (Protocol V4's, the same study); `make demo-driving DEMO_ARGS=--quick` 1 min 45 s, also beside one.
+# out-of-ODD drift, RQ1, RQ3, the report). Its design study alone took 14 min 53 s here beside
+# a test run (Protocol V4's, the same study); `make demo-driving DEMO_ARGS=--quick` 1 min 45 s,
+# also beside one.
 .PHONY: demo-driving
 $(VENV)/.installed-driving: pyproject.toml | $(BIN)/python
 	$(BIN)/pip install -q -e '.[driving,storm]'
