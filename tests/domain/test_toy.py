@@ -82,6 +82,19 @@ def test_stress_worlds_add_traces_and_a_portfolio_replaces_the_sample(
         stress=[("push:0.9@0",), ("push:0.1@0",)],
     )
     assert stressed.outcomes[0].rows == 3 * plain.outcomes[0].rows
+    told: list[tuple[int, int]] = []  # progress counts on through the stress worlds
+    run_designs(
+        toy,
+        scenario,
+        n_designs=1,
+        seed=0,
+        episodes=4,
+        out_dir=tmp_path / "c",
+        stress=[("push:0.9@0",), ("push:0.1@0",)],
+        progress=lambda i, done: told.append((i, done)),
+    )
+    done = [d for _, d in told]
+    assert done == sorted(done) and done[-1] == 3 * 4 * scenario.steps
     assert stressed.outcomes[0].stress_worlds == (("push:0.9@0",), ("push:0.1@0",))
     labels = [d.label for d in toy.sample_designs(3, __import__("numpy").random.default_rng(5))]
     monkeypatch.setattr(type(toy), "portfolio", tuple(labels), raising=False)

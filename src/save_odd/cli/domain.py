@@ -303,7 +303,8 @@ def design(
     if not sc.odd_path().exists():
         raise ScenarioError(f"{scenario_file}: odd file {sc.odd_path()} does not exist")
     chosen = _crash_stop_designs(modes[crash_stop], controllers, seed)
-    per = episodes * sc.steps
+    worlds = stress_worlds(dom) if stress else ()
+    per = episodes * sc.steps * (1 + len(worlds))  # a design's episode-steps, its worlds too
     with atomic_outputs() as outputs, progress_bar(json_out) as progress:
         runner = None
         if not executor.in_process:
@@ -328,7 +329,7 @@ def design(
                 task, completed=i * per + done, description=f"design {i + 1}/{controllers}"
             ),
             run_tasks=runner,
-            stress=stress_worlds(dom) if stress else (),
+            stress=worlds,
         )
     _print_designs(dom, report, output, json_out)
 

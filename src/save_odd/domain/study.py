@@ -214,7 +214,9 @@ def evaluate_design(
     done = traces.attrs.get(PROGRESS_ATTR)
     efficiency = float(done) / hours if done is not None and hours > 0 else None
     worlds = tuple(tuple(str(t) for t in world) for world in stress)
-    traces = _with_stress(domain, scenario, design, traces, worlds, episodes=episodes, seed=seed)
+    traces = _with_stress(
+        domain, scenario, design, traces, worlds, episodes=episodes, seed=seed, progress=progress
+    )
     scg = AugmentedSCG.from_traces(odd, traces)
     name = design_scg_file(index)
     scg.save(out_dir / name)
@@ -253,8 +255,13 @@ def _with_stress(
     *,
     episodes: int,
     seed: int,
+    progress: Callable[[int], None] | None = None,
 ) -> pd.DataFrame:
-    """``traces`` and ``episodes`` more of ``design`` in each stress world (numbered on)."""
+    """``traces`` and ``episodes`` more of ``design`` in each stress world (numbered on).
+
+    ``progress`` goes on counting from the scenario world's ``episodes x steps``: a design's
+    whole study is ``(1 + len(worlds))`` times that.
+    """
     import pandas as pd
 
     from save_odd.domain.defaults import stream_seed
@@ -267,10 +274,21 @@ def _with_stress(
             episodes=episodes,
             seed=stream_seed(seed, k),
             perturbations=[domain.parse_perturbation(t) for t in world],
+            progress=_counted_on(progress, k * episodes * scenario.steps),
         )
         part["episode"] += int(parts[-1]["episode"].max()) + 1
         parts.append(part)
     return pd.concat(parts, ignore_index=True) if len(parts) > 1 else traces
+
+
+def _counted_on(
+    progress: Callable[[int], None] | None, offset: int
+) -> Callable[[int], None] | None:
+    """``progress`` called with ``offset`` more than it is told (None stays None)."""
+    if progress is None:
+        return None
+    told = progress
+    return lambda done: told(offset + done)
 
 
 @dataclass(frozen=True)

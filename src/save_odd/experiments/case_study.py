@@ -111,8 +111,9 @@ def run_case_study(
     out.mkdir(parents=True, exist_ok=True)
 
     seconds: dict[str, float] = {}
+    worlds = stress_worlds(domain) if stress else ()
     with _timed(seconds, "designs"):
-        steps = pre.steps * episodes
+        steps = pre.steps * episodes * (1 + len(worlds))  # a design's, its stress worlds too
         report = run_designs(
             domain,
             pre,
@@ -121,7 +122,7 @@ def run_case_study(
             episodes=episodes,
             out_dir=out / DESIGNS_FOLDER,
             properties=props,
-            stress=stress_worlds(domain) if stress else (),
+            stress=worlds,
             progress=lambda i, done: tick(
                 f"designs: {i + 1}/{designs}", i * steps + done, designs * steps
             ),
