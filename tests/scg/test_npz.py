@@ -352,6 +352,20 @@ def test_truncated_or_corrupt_files_are_one_line(cut: float, flip: int) -> None:
             raise AssertionError(f"raw zip error escaped: {exc}") from None
 
 
+def test_an_array_header_numpy_cannot_tokenize_is_one_line(tmp_path: Path) -> None:
+    """A flipped byte that leaves an array header unparsable (numpy's tokenizer raises
+    ``TokenError``, no ``ValueError``; found by the fuzz case above in CI) is one line."""
+    path = tmp_path / "m.npz"
+    sparse_model().save(path)
+    data = path.read_bytes()
+    start = data.rindex(b"'shape': (")  # the last array: large, its header parsed before its CRC
+    end = data.index(b"}", start)
+    path.write_bytes(data[:end] + b"|" + data[end + 1 :])
+    with pytest.raises(SaveOddError) as info:
+        AugmentedSCG.load(path)
+    assert "\n" not in str(info.value) and str(info.value).startswith(str(path))
+
+
 def test_checked_csr_sorts_rows_and_names_a_repeated_column() -> None:
     from save_odd.scg.npz import checked_csr
 

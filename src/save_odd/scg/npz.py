@@ -8,7 +8,10 @@ and checked by name, and every failure is one line naming the file and the field
 from __future__ import annotations
 
 import json
+import lzma
+import tokenize
 import zipfile
+import zlib
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
@@ -44,8 +47,24 @@ __all__ = [
 HEADER = "header"
 """Name of the array that holds the UTF-8 JSON header."""
 
-_READ_ERRORS = (OSError, ValueError, EOFError, zipfile.BadZipFile, KeyError, TypeError)
-"""What numpy raises on a truncated, corrupt or hostile ``.npz`` (pickles are refused)."""
+_READ_ERRORS = (
+    OSError,
+    ValueError,
+    EOFError,
+    zipfile.BadZipFile,
+    KeyError,
+    TypeError,
+    SyntaxError,
+    tokenize.TokenError,
+    RecursionError,
+    NotImplementedError,
+    RuntimeError,
+    zlib.error,
+    lzma.LZMAError,
+)
+"""What numpy and zipfile raise on a truncated, corrupt or hostile ``.npz`` (pickles are
+refused): an array header numpy cannot parse ends in the tokenizer's or the parser's errors, a
+damaged compression field in zipfile's (unsupported or encrypted) or the decompressor's."""
 
 
 def write_npz(path: str | Path, header: Mapping[str, Any], arrays: Mapping[str, Any]) -> None:
