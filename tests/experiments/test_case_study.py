@@ -10,19 +10,15 @@ from save_odd.experiments.case_study import run_case_study
 from save_odd.maritime.domain import MARITIME
 
 ROOT = Path(__file__).resolve().parents[2]
+SMALL = {"designs": 2, "episodes": 4, "seeds": 2, "rq3_max": 10, "deploy_steps": 200}
+"""Every stage on little data."""
 
 
 def test_case_study_end_to_end_small(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     monkeypatch.chdir(ROOT)
     stages: list[str] = []
     study = run_case_study(
-        out=tmp_path / "demo",
-        designs=2,
-        episodes=4,
-        seeds=2,
-        rq3_max=10,
-        deploy_steps=200,
-        progress=lambda s, d, t: stages.append(s),
+        out=tmp_path / "demo", **SMALL, progress=lambda s, d, t: stages.append(s)
     )
     out = tmp_path / "demo"
     for name in (
@@ -58,15 +54,7 @@ def test_case_study_without_stormpy_says_what_it_skipped(
     """A plain ``pip install`` (no [storm] extra): the demo runs, and names what it left out."""
     monkeypatch.chdir(ROOT)
     monkeypatch.setitem(sys.modules, "stormpy", None)  # import stormpy -> ImportError
-    study = run_case_study(
-        out=tmp_path / "demo",
-        designs=2,
-        episodes=4,
-        seeds=2,
-        rq3_max=10,
-        deploy_steps=200,
-        stress=False,
-    )
+    study = run_case_study(out=tmp_path / "demo", **SMALL, stress=False)
     report = json.loads((tmp_path / "demo" / "designs/report.json").read_text())
     assert all(d["stress_worlds"] == [] for d in report["designs"])  # the scenario's world only
     assert len(study.skipped) == 1

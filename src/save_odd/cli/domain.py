@@ -289,7 +289,7 @@ def design(
     and --scheduler on a Dask cluster, with the same report.
     """
     from save_odd.domain.defaults import stress_worlds
-    from save_odd.domain.study import run_designs
+    from save_odd.domain.study import design_steps, run_designs
     from save_odd.io.atomic import atomic_outputs
     from save_odd.io.numbers import SEED
 
@@ -304,7 +304,7 @@ def design(
         raise ScenarioError(f"{scenario_file}: odd file {sc.odd_path()} does not exist")
     chosen = _crash_stop_designs(modes[crash_stop], controllers, seed)
     worlds = stress_worlds(dom) if stress else ()
-    per = episodes * sc.steps * (1 + len(worlds))  # a design's episode-steps, its worlds too
+    per = design_steps(sc, episodes, worlds)
     with atomic_outputs() as outputs, progress_bar(json_out) as progress:
         runner = None
         if not executor.in_process:

@@ -27,6 +27,7 @@ __all__ = [
     "DesignReport",
     "DesignTask",
     "TaskRunner",
+    "design_steps",
     "design_time_choice",
     "evaluate_design",
     "evaluate_task",
@@ -279,6 +280,16 @@ def _with_stress(
         part["episode"] += int(parts[-1]["episode"].max()) + 1
         parts.append(part)
     return pd.concat(parts, ignore_index=True) if len(parts) > 1 else traces
+
+
+def design_steps(
+    scenario: DomainScenario, episodes: int, stress: Sequence[Sequence[str]] = ()
+) -> int:
+    """Episode-steps one design's study simulates (what its ``progress`` counts up to).
+
+    ``episodes`` in the scenario's world, and as many in each ``stress`` world.
+    """
+    return episodes * scenario.steps * (1 + len(stress))
 
 
 def _counted_on(

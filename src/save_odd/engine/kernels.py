@@ -94,8 +94,9 @@ def backend_products(
     return csr_products(matrix, start, reset, steps, record, numba=backend == "numba")
 
 
+@cache
 def warm() -> bool:
-    """Load the compiled kernels now, not in a first check: False without numba.
+    """Load the compiled kernels now, not in a first check: False without numba (once a process).
 
     The first call of a kernel loads its machine code from numba's on-disk cache (0.33-0.44 s
     in a fresh process on the 2-core machine, after numba's own 0.27-0.41 s import); a

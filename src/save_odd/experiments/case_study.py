@@ -20,7 +20,7 @@ from save_odd.domain.defaults import (
     stress_worlds,
 )
 from save_odd.domain.deploy import DeployResult, load_portfolio, run_deploy
-from save_odd.domain.study import DesignReport, run_designs
+from save_odd.domain.study import DesignReport, design_steps, run_designs
 from save_odd.engine import normalise_properties
 from save_odd.engine.storm import storm_missing
 from save_odd.errors import ScenarioError
@@ -113,7 +113,7 @@ def run_case_study(
     seconds: dict[str, float] = {}
     worlds = stress_worlds(domain) if stress else ()
     with _timed(seconds, "designs"):
-        steps = pre.steps * episodes * (1 + len(worlds))  # a design's, its stress worlds too
+        steps = design_steps(pre, episodes, worlds)
         report = run_designs(
             domain,
             pre,
