@@ -228,11 +228,10 @@ def search_paths(
     Best-first search on ``-log p`` (a path ends at its first ``right`` state; it passes
     only through states that can still reach ``right``). Extending a prefix never raises its
     probability, so the paths come out in order of decreasing probability (ties by path
-    order). Each prefix taken off the heap puts back at most two: its most probable
-    extension and its next sibling (the parent's next successor), so the heap and the prefix
-    tree grow with the prefixes taken, never with the states' out-degrees, and every prefix
-    is a state and a link to its parent. The search stops after ``max_expansions``
-    extensions and says so (:attr:`PathSearch.complete`).
+    order). Each prefix taken off the heap puts back at most two (its most probable extension
+    and its next sibling), so heap and prefix tree grow with the prefixes taken, never with
+    out-degrees. The search stops after ``max_expansions`` extensions and says so
+    (:attr:`PathSearch.complete`).
 
     Args:
         matrix: (n, n) transition matrix: dense, CSR or

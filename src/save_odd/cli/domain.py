@@ -35,7 +35,11 @@ from save_odd.errors import ScenarioError
 from save_odd.maritime.perturbations import DEFAULT_PERTURBATIONS
 
 if TYPE_CHECKING:
+    from rich.progress import Progress, TaskID
+
     from save_odd.domain import Design, Domain, DomainScenario, Perturbation
+    from save_odd.domain.study import TaskRunner
+    from save_odd.experiments.executor import Executor
 
 __all__ = ["deploy", "design", "maritime_only", "read_scenario_file", "register", "simulate"]
 
@@ -306,16 +310,7 @@ def design(
     worlds = stress_worlds(dom) if stress else ()
     per = design_steps(sc, episodes, worlds)
     with atomic_outputs() as outputs, progress_bar(json_out) as progress:
-        runner = None
-        if not executor.in_process:
-            from save_odd.experiments.designs import executor_runner
-
-            task = progress.add_task(f"designs ({executor.describe()})", total=controllers)
-            runner = executor_runner(
-                executor, lambda done, total: progress.update(task, completed=done)
-            )
-        else:
-            task = progress.add_task("designs", total=controllers * per)
+        task, runner = _study_progress(executor, progress, controllers, per)
         report = run_designs(
             dom,
             sc,
@@ -332,6 +327,23 @@ def design(
             stress=worlds,
         )
     _print_designs(dom, report, output, json_out)
+
+
+def _study_progress(
+    executor: Executor, progress: Progress, controllers: int, per: int
+) -> tuple[TaskID, TaskRunner | None]:
+    """The study's progress task and, off this process, the executor's task runner.
+
+    In process the bar counts episode-steps (``per`` a design); on workers, finished designs.
+    """
+    if executor.in_process:
+        return progress.add_task("designs", total=controllers * per), None
+    from save_odd.experiments.designs import executor_runner
+
+    task = progress.add_task(f"designs ({executor.describe()})", total=controllers)
+    return task, executor_runner(
+        executor, lambda done, total: progress.update(task, completed=done)
+    )
 
 
 def _crash_stop_designs(mode: bool | None, controllers: int, seed: int) -> list[Design] | None:

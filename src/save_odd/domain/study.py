@@ -198,7 +198,6 @@ def evaluate_design(
         stress: Held-out stress worlds (perturbation texts per world).
     """
     from save_odd.domain.traces import HOURS_ATTR, PROGRESS_ATTR
-    from save_odd.engine import check
     from save_odd.odd import ODD
     from save_odd.scg import AugmentedSCG
 
@@ -221,23 +220,13 @@ def evaluate_design(
     scg = AugmentedSCG.from_traces(odd, traces)
     name = design_scg_file(index)
     scg.save(out_dir / name)
-    result = check(scg, list(properties))
-    values = np.asarray(result.values, dtype=np.float64)
-    sids = list(result.situations)
-    risk_order = np.lexsort((np.arange(len(sids)), -values.sum(axis=1)))
     fail = traces["failure"].value_counts()
-    failures = {str(f): int(fail.get(f, 0)) for f in odd.failures}
-    violated = np.asarray(result.violated, dtype=bool)
     return DesignOutcome(
         index=index,
         label=design.label,
         params=dict(design.params()),
-        safe=not bool(violated.any()),
-        ranking=tuple(result.ranking()),
-        by_risk=tuple(sids[i] for i in risk_order),
-        values={sid: [round(float(v), 6) for v in values[k]] for k, sid in enumerate(sids)},
-        violated=tuple(sids[k] for k in np.flatnonzero(violated.any(axis=1))),
-        failures=failures,
+        **_verdict(scg, properties),
+        failures={str(f): int(fail.get(f, 0)) for f in odd.failures},
         episodes=int(traces["episode"].nunique()),
         rows=len(traces),
         out_of_odd_rows=int(scg.out_of_odd_rows),
@@ -245,6 +234,28 @@ def evaluate_design(
         efficiency=efficiency,
         stress_worlds=worlds,
     )
+
+
+def _verdict(scg: Any, properties: Sequence[str]) -> dict[str, Any]:
+    """The check of ``scg``'s situations as :class:`DesignOutcome` fields.
+
+    ``safe``, the engine's ``ranking``, ``by_risk`` (decreasing summed value), the rounded
+    ``values`` and the ``violated`` situations.
+    """
+    from save_odd.engine import check
+
+    result = check(scg, list(properties))
+    values = np.asarray(result.values, dtype=np.float64)
+    sids = list(result.situations)
+    risk_order = np.lexsort((np.arange(len(sids)), -values.sum(axis=1)))
+    violated = np.asarray(result.violated, dtype=bool)
+    return {
+        "safe": not bool(violated.any()),
+        "ranking": tuple(result.ranking()),
+        "by_risk": tuple(sids[i] for i in risk_order),
+        "values": {sid: [round(float(v), 6) for v in values[k]] for k, sid in enumerate(sids)},
+        "violated": tuple(sids[k] for k in np.flatnonzero(violated.any(axis=1))),
+    }
 
 
 def _with_stress(
