@@ -21,15 +21,19 @@ SEAMAN_PORTFOLIO: tuple[str, ...] = (
     "3,3,0.1,cpa=500,early=300,bold=45",
     "3,3,0.1,crash,speed=0.6,cpa=500,early=300,bold=45",
     "1.911,0.8094,0.1229,crash",
+    "3,3,0.1229,crash",
+    "2.5,1.5,0.2,crash",
+    "3,3,0.5,crash",
 )
 """A portfolio spanning the seaman's design space (labels of
 :class:`~save_odd.maritime.controller.ControllerDesign`), from efficient to cautious: the
 campaigns' earlier design-time controller, a goal-seeker, the default, the most repulsive
 weights with and without crash stop, slower and further-looking designs, evasive designs
 (COLREGs evasion with passing distances 300-500 m, early and bold alterations), a slow,
-evasive, crash-stop one, and the earlier design-time weights with crash stop (last, so that the
-others keep their ``design_NN`` numbers): the maritime domain's ``portfolio``, the designs
-``--designs auto`` studies (see docs/maritime.md)."""
+evasive, crash-stop one, the earlier design-time weights with crash stop, and three crash-stop
+weight triples a screen in the stress worlds put on its front (``benchmarks/portfolio_screen.py``,
+docs/campaigns.md Protocol R6; appended, so that the others keep their ``design_NN`` numbers):
+the maritime domain's ``portfolio``, the designs ``--designs auto`` studies (docs/maritime.md)."""
 
 STRESS_PERTURBATIONS: tuple[tuple[str, ...], ...] = (
     ("speedup:1.5@0",),
