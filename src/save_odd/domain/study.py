@@ -6,7 +6,7 @@ import json
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, TypedDict
 
 import numpy as np
 
@@ -236,7 +236,17 @@ def evaluate_design(
     )
 
 
-def _verdict(scg: Any, properties: Sequence[str]) -> dict[str, Any]:
+class _Verdict(TypedDict):
+    """The :class:`DesignOutcome` fields a check of the design's SCG decides."""
+
+    safe: bool
+    ranking: tuple[str, ...]
+    by_risk: tuple[str, ...]
+    values: dict[str, list[float]]
+    violated: tuple[str, ...]
+
+
+def _verdict(scg: Any, properties: Sequence[str]) -> _Verdict:
     """The check of ``scg``'s situations as :class:`DesignOutcome` fields.
 
     ``safe``, the engine's ``ranking``, ``by_risk`` (decreasing summed value), the rounded
@@ -249,13 +259,13 @@ def _verdict(scg: Any, properties: Sequence[str]) -> dict[str, Any]:
     sids = list(result.situations)
     risk_order = np.lexsort((np.arange(len(sids)), -values.sum(axis=1)))
     violated = np.asarray(result.violated, dtype=bool)
-    return {
-        "safe": not bool(violated.any()),
-        "ranking": tuple(result.ranking()),
-        "by_risk": tuple(sids[i] for i in risk_order),
-        "values": {sid: [round(float(v), 6) for v in values[k]] for k, sid in enumerate(sids)},
-        "violated": tuple(sids[k] for k in np.flatnonzero(violated.any(axis=1))),
-    }
+    return _Verdict(
+        safe=not bool(violated.any()),
+        ranking=tuple(result.ranking()),
+        by_risk=tuple(sids[i] for i in risk_order),
+        values={sid: [round(float(v), 6) for v in values[k]] for k, sid in enumerate(sids)},
+        violated=tuple(sids[k] for k in np.flatnonzero(violated.any(axis=1))),
+    )
 
 
 def _with_stress(
