@@ -9,6 +9,11 @@ and the peak memory (max RSS, from ``os.wait4``) per command. Prints a table and
 
 With ``--compare-src`` every command also runs against that source tree (``PYTHONPATH``), in the
 same rounds, so the before/after ratio comes from one run.
+
+Python caches compiled modules (``__pycache__``) as it does for any user, in a temporary
+``PYTHONPYCACHEPREFIX`` written by the warm-up run, even where the environment sets
+``PYTHONDONTWRITEBYTECODE`` (this sandbox does: every start then compiles the package's ~40
+modules again, about 0.15-0.25 s); ``--no-bytecode-cache`` measures that condition instead.
 """
 
 from __future__ import annotations
@@ -31,6 +36,27 @@ from rich.table import Table
 ROOT = Path(__file__).resolve().parents[1]
 TARGETS = {"save-odd --help": 0.3, "save-odd check (17 situations)": 0.5}
 """The newcomer issue's targets, in seconds on this machine."""
+
+
+def child_env(
+    base: dict[str, str], pycache: Path | None, pythonpath: Path | None = None
+) -> dict[str, str]:
+    """The environment of a measured process: a bytecode cache in ``pycache`` (None: none)."""
+    env = {
+        k: v for k, v in base.items() if k not in ("PYTHONDONTWRITEBYTECODE", "PYTHONPYCACHEPREFIX")
+    }
+    if pycache is None:
+        env["PYTHONDONTWRITEBYTECODE"] = "1"
+    else:
+        env["PYTHONPYCACHEPREFIX"] = str(pycache)
+    if pythonpath is not None:
+        env["PYTHONPATH"] = str(pythonpath)
+    return env
+
+
+def sub(folder: Path | None, name: str) -> Path | None:
+    """``folder / name``, or None without a folder."""
+    return None if folder is None else folder / name
 
 
 def run_once(argv: list[str], env: dict[str, str] | None = None) -> tuple[float, float]:
@@ -58,16 +84,23 @@ def main() -> None:
     parser.add_argument("--repeats", type=int, default=15)
     parser.add_argument("--out", type=Path, default=ROOT / "benchmarks/results/startup.json")
     parser.add_argument("--compare-src", type=Path, help="another checkout's src/ (before)")
+    parser.add_argument(
+        "--no-bytecode-cache",
+        action="store_true",
+        help="compile every module at every start (PYTHONDONTWRITEBYTECODE=1)",
+    )
     args = parser.parse_args()
-    variants: dict[str, dict[str, str] | None] = {"": None}
-    if args.compare_src is not None:
-        variants = {
-            "now: ": {**os.environ, "PYTHONPATH": str(ROOT / "src")},
-            "before: ": {**os.environ, "PYTHONPATH": str(args.compare_src.resolve())},
-        }
 
     exe = shutil.which("save-odd", path=str(Path(sys.executable).parent)) or "save-odd"
     with tempfile.TemporaryDirectory() as tmp:
+        pycache = None if args.no_bytecode_cache else Path(tmp) / "pycache"
+        base = dict(os.environ)
+        variants: dict[str, dict[str, str]] = {"": child_env(base, pycache)}
+        if args.compare_src is not None:  # one cache a tree: their modules share paths
+            variants = {
+                "now: ": child_env(base, sub(pycache, "now"), ROOT / "src"),
+                "before: ": child_env(base, sub(pycache, "before"), args.compare_src.resolve()),
+            }
         scg_path = Path(tmp) / "scg17.json"
         # made in a child, so this process stays small: a forked child's peak RSS counts the
         # parent's pages until it execs
@@ -102,7 +135,7 @@ def main() -> None:
             for prefix, env in variants.items()
         }
         samples: dict[str, list[tuple[float, float]]] = {k: [] for k, _ in runs}
-        for (_, argv), env in runs.items():  # warm the page cache once
+        for (_, argv), env in runs.items():  # warm the page cache (and write the bytecode) once
             run_once(list(argv), env)
         for _ in range(args.repeats):
             for (name, argv), env in runs.items():
@@ -121,7 +154,10 @@ def main() -> None:
                 "target_s": TARGETS.get(name.removeprefix("now: ")),
             }
         )
-    table = Table(title=f"start-up, median of {args.repeats} fresh processes (interleaved)")
+    cache = "no bytecode cache" if args.no_bytecode_cache else "bytecode cached"
+    table = Table(
+        title=f"start-up, median of {args.repeats} fresh processes (interleaved, {cache})"
+    )
     for col in ("command", "median s", "min s", "max s", "peak RSS MB", "target s"):
         table.add_column(col, justify="right" if col != "command" else "left")
     for r in rows:
@@ -140,6 +176,7 @@ def main() -> None:
             {
                 "machine": {"python": platform.python_version(), "cpus": os.cpu_count()},
                 "repeats": args.repeats,
+                "bytecode_cache": not args.no_bytecode_cache,
                 "compare_src": None if args.compare_src is None else str(args.compare_src),
                 "compare_commit": None if args.compare_src is None else commit_of(args.compare_src),
                 "rows": rows,
