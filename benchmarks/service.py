@@ -16,6 +16,7 @@ decision log equal an uninterrupted run's.
     python benchmarks/service.py            # the full run (several minutes)
     python benchmarks/service.py --quick    # smaller samples, 3 kills on 2,000 observations
     python benchmarks/service.py --compare-src OLD/src [--rounds 3] [--in-process | --restart]
+    python benchmarks/service.py --compare-src OLD/src --restart --counts 8000,32000
 
 ``--compare-src`` serves the 200-situation model with the cadence from another checkout's
 ``src`` and from this one, alternately in the same run (HTTP one by one and in batches; the
@@ -500,7 +501,10 @@ def main() -> int:
         if "--in-process" in sys.argv:
             return compare_in_process(Path(sys.argv[at + 1]), rounds)
         if "--restart" in sys.argv:
-            return compare_restart(Path(sys.argv[at + 1]), rounds)
+            counts = (2000, 8000)
+            if "--counts" in sys.argv:  # e.g. --counts 8000,32000
+                counts = tuple(int(c) for c in sys.argv[sys.argv.index("--counts") + 1].split(","))
+            return compare_restart(Path(sys.argv[at + 1]), rounds, counts)
         return compare(Path(sys.argv[at + 1]), rounds)
     quick = "--quick" in sys.argv
     started = time.perf_counter()

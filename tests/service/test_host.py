@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 from support import PROPS, toy_setup, toy_stream
 
+import save_odd.runtime.loop as loop_module
 from save_odd.engine import check
 from save_odd.runtime import MapeLoop, RecordingSystem
 from save_odd.service import LatestSystem, LoopHost
@@ -137,8 +138,13 @@ def test_check_times_are_reported(toy):
     [((1,), None), ((7,), 3), ((50, 1, 13), 1), ((200,), None), ((3, 97), 1)],
     ids=["one by one", "batches of 7, restart", "mixed, restart", "one batch", "uneven, restart"],
 )
-def test_cadenced_decisions_do_not_depend_on_batches_or_restarts(tmp_path, sizes, restart_after):
+@pytest.mark.parametrize("resume_every", [None, 5], ids=["default points", "a point every 5"])
+def test_cadenced_decisions_do_not_depend_on_batches_or_restarts(
+    tmp_path, sizes, restart_after, resume_every, monkeypatch
+):
     """check_every > 0: the same stream gives the same decisions however it is delivered."""
+    if resume_every is not None:  # restarts start from resume points (runtime/loop.py)
+        monkeypatch.setattr(loop_module, "RESUME_EVERY", resume_every)
     base = toy_setup(tmp_path / "ref.sqlite")
     config = base.config.model_copy(update={"check_every": 2.0})
     ref = replace(base, config=config)

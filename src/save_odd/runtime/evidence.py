@@ -11,6 +11,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass
+from typing import Any
 
 from save_odd.engine.dispatch import load_numba, numba_allowed
 from save_odd.engine.kernels import warm
@@ -184,6 +185,29 @@ class OnlineModel:
         """The SCG of ``counts``."""
         return self._build(counts)
 
+    def state(self) -> dict[str, Any]:
+        """What :meth:`restore` needs besides the counts, as plain JSON data."""
+        return {
+            "transitions": self.transitions,
+            "row_t": [[i, t] for i, t in sorted(self._row_t.items())],
+        }
+
+    def restore(self, counts: Counts, state: Mapping[str, Any]) -> None:
+        """Hold ``counts`` and the :meth:`state` of another model (a restart's resume point).
+
+        The SCG is estimated again from the counts when next asked for (the same bits as the
+        transitions counted one by one).
+
+        Raises:
+            KeyError, TypeError, ValueError: ``state`` is not such a description.
+        """
+        row_t = {int(i): float(t) for i, t in state["row_t"]}
+        transitions = int(state["transitions"])
+        self.counts = OnlineCounts(counts)
+        self.transitions, self._row_t = transitions, row_t
+        self._pending.clear()
+        self._scg = None
+
     @property
     def scg(self) -> AugmentedSCG:
         """The SCG of the counts now."""
@@ -267,6 +291,14 @@ class Evidence:
             found = OnlineModel(start, counts, self.forgetting, self.half_life_s, self._build)
             self._models[key] = found
         return found
+
+    def started(self) -> tuple[str, ...]:
+        """The controllers whose online model has been made (in the order they were)."""
+        return tuple(self._models)
+
+    def reset(self) -> None:
+        """Forget every online model: each starts again from its design-time counts."""
+        self._models.clear()
 
     def scg(self, key: str) -> AugmentedSCG:
         """Controller ``key``'s online SCG: its design-time model until it has been in force."""

@@ -30,6 +30,7 @@ __all__ = [
     "Knowledge",
     "LoopState",
     "Receipt",
+    "ResumePoint",
     "Transition",
     "WriterLock",
     "consistency",
@@ -59,7 +60,28 @@ CREATE TABLE IF NOT EXISTS received (
 CREATE TABLE IF NOT EXISTS decisions (
     seq INTEGER PRIMARY KEY, t REAL NOT NULL, stream INTEGER NOT NULL, kind TEXT NOT NULL,
     controller TEXT, blocked TEXT NOT NULL, payload TEXT NOT NULL);
+CREATE TABLE IF NOT EXISTS resume (seq INTEGER PRIMARY KEY, payload TEXT NOT NULL);
+CREATE TABLE IF NOT EXISTS resume_counts (name TEXT PRIMARY KEY, counts BLOB NOT NULL);
 """
+
+
+@dataclass(frozen=True)
+class ResumePoint:
+    """What the loop holds besides the knowledge base, as it was after observation ``seq``.
+
+    A restart starts from it and replays only the observations after ``seq``, so it costs
+    the same whatever the log's length (:meth:`MapeLoop.open <save_odd.runtime.loop.MapeLoop>`
+    decides what ``payload`` and ``counts`` hold; the knowledge base only keeps them).
+
+    Attributes:
+        seq: The last observation it includes.
+        payload: Plain JSON data.
+        counts: Named count matrices (dense or CSR).
+    """
+
+    seq: int
+    payload: dict[str, Any]
+    counts: dict[str, Counts] = field(repr=False)
 
 
 @dataclass(frozen=True)
@@ -260,6 +282,57 @@ class Knowledge(Closing):
             return counts
         return _replay_sparse(counts, pairs, lam)
 
+    def first_counts(self) -> Counts:
+        """The counts the knowledge base started from (its first snapshot, the design time)."""
+        (blob,) = self._conn.execute("SELECT counts FROM snapshots WHERE seq = 0").fetchone()
+        return _from_blob(blob, len(self.states), f"{self.path}: snapshot 0")
+
+    # -- the loop's resume point ------------------------------------------------------------------
+    def save_resume(self, point: ResumePoint) -> None:
+        """Keep ``point`` instead of any earlier one (in the open batch's transaction, if any).
+
+        Raises:
+            KnowledgeError: ``point`` is not of the last observation stored.
+        """
+        if point.seq != self.state.last_seq:
+            raise KnowledgeError(
+                f"{self.path}: a resume point must be of the last observation "
+                f"({self.state.last_seq}), not of {point.seq}"
+            )
+        conn = self._conn
+        with self._transaction():
+            conn.execute("DELETE FROM resume")
+            conn.execute("DELETE FROM resume_counts")
+            conn.execute(
+                "INSERT INTO resume VALUES (?, ?)",
+                (point.seq, json.dumps(point.payload, allow_nan=False)),
+            )
+            conn.executemany(
+                "INSERT INTO resume_counts VALUES (?, ?)",
+                [(name, _to_blob(c)) for name, c in point.counts.items()],
+            )
+
+    def resume_point(self) -> tuple[ResumePoint | None, str | None]:
+        """The stored resume point, or None and why it cannot be used (None: none stored)."""
+        conn = self._conn
+        row = conn.execute("SELECT seq, payload FROM resume ORDER BY seq DESC LIMIT 1").fetchone()
+        if row is None:
+            return None, None
+        seq = int(row[0])
+        if seq > self.state.last_seq:
+            return None, f"resume point at seq {seq} is past the last observation"
+        try:
+            payload = json.loads(row[1])
+            if not isinstance(payload, dict):
+                return None, f"resume point at seq {seq} is not a JSON object"
+            counts = {
+                str(name): _from_blob(blob, len(self.states), f"resume counts {name!r}")
+                for name, blob in conn.execute("SELECT name, counts FROM resume_counts")
+            }
+        except (ValueError, RecursionError, KnowledgeError, TypeError) as exc:
+            return None, f"resume point at seq {seq} unreadable ({exc})"
+        return ResumePoint(seq, payload, counts), None
+
     # -- writing ------------------------------------------------------------------------------
     def commit(
         self,
@@ -439,25 +512,29 @@ class Knowledge(Closing):
         ).fetchone()
         return None if row is None else str(row[0])
 
-    def decisions(self) -> list[dict[str, Any]]:
-        """Every logged decision, in sequence order."""
-        rows = self._conn.execute("SELECT payload FROM decisions ORDER BY seq")
+    def decisions(self, after: int = 0) -> list[dict[str, Any]]:
+        """Every logged decision after sequence number ``after``, in sequence order."""
+        rows = self._conn.execute(
+            "SELECT payload FROM decisions WHERE seq > ? ORDER BY seq", (after,)
+        )
         return [dict(json.loads(r[0])) for r in rows]
 
-    def events(self) -> list[MonitorEvent]:
-        """Every Monitor event, in sequence order."""
+    def events(self, after: int = 0) -> list[MonitorEvent]:
+        """Every Monitor event after sequence number ``after``, in sequence order."""
         rows = self._conn.execute(
-            "SELECT seq, t, stream, kind, state, reason FROM events ORDER BY seq, k"
+            "SELECT seq, t, stream, kind, state, reason FROM events WHERE seq > ? ORDER BY seq, k",
+            (after,),
         )
         return [
             MonitorEvent(int(s), float("nan") if t is None else float(t), int(st), k, state, r)
             for s, t, st, k, state, r in rows
         ]
 
-    def transitions(self) -> list[Transition]:
-        """Every counted transition, in order."""
+    def transitions(self, after: int = 0) -> list[Transition]:
+        """Every counted transition after sequence number ``after``, in order."""
         rows = self._conn.execute(
-            "SELECT seq, t, stream, src, dst FROM transitions ORDER BY seq, k"
+            "SELECT seq, t, stream, src, dst FROM transitions WHERE seq > ? ORDER BY seq, k",
+            (after,),
         )
         return [Transition(int(s), float(t), int(st), a, b) for s, t, st, a, b in rows]
 

@@ -5,9 +5,9 @@ from __future__ import annotations
 import logging
 import time
 from collections.abc import Callable, Collection, Iterable, Mapping, Sequence
-from dataclasses import replace
+from dataclasses import dataclass, replace
 from pathlib import Path
-from typing import TypeAlias
+from typing import Any, TypeAlias
 
 import numpy as np
 import numpy.typing as npt
@@ -36,7 +36,7 @@ from save_odd.runtime.evidence import (
     runtime_estimator,
 )
 from save_odd.runtime.execute import Outcome, execute
-from save_odd.runtime.knowledge import Knowledge, LoopState, Transition
+from save_odd.runtime.knowledge import Knowledge, LoopState, ResumePoint, Transition
 from save_odd.runtime.managed import ManagedSystem
 from save_odd.runtime.monitor import Monitor
 from save_odd.runtime.plan import CandidateSource, Plan, Planner
@@ -45,7 +45,16 @@ from save_odd.runtime.watch import WorldChange, WorldWatch
 from save_odd.scg import AugmentedSCG
 from save_odd.scg.model import Counts, count_storage
 
-__all__ = ["Decision", "DecisionKind", "MapeLoop"]
+__all__ = ["RESUME_EVERY", "RESUME_FORMAT", "Decision", "DecisionKind", "MapeLoop"]
+
+RESUME_EVERY = 10_000
+"""Observations between two resume points (each written at the first check after that many):
+a restart replays at most about this many, whatever the log's length."""
+RESUME_FORMAT = "save-odd-resume/1"
+"""Version tag of a resume point's payload (another: the whole log is replayed)."""
+_THEN = "checked"
+"""The resume point's name for the counts the last check was made on (a controller's own
+counts are named ``model:NAME``)."""
 
 log = logging.getLogger("save_odd.runtime")
 
@@ -132,6 +141,7 @@ class MapeLoop(Closing):
         )
         self._stale = False  # the model changed since the last check
         self._forced = False  # ...by a failure or an adaptation: the next check is due at once
+        self._resume_seq = 0  # the last observation of the stored resume point
 
     @property
     def scg(self) -> AugmentedSCG:
@@ -249,71 +259,120 @@ class MapeLoop(Closing):
         transitions and events, with the controller and blocked situations in force at each
         observation (the stored decisions). With a cadence (``check_every > 0``) the last check
         of the stored run is found by walking the observations (the cadence is a function of
-        them) and made again on the evidence as it was then (a restart between checks).
+        them) and made again on the evidence as it was then (a restart between checks). The
+        walk starts at the stored resume point (:meth:`_save_resume`: at most about
+        :data:`RESUME_EVERY` observations back), else at the first observation; a point that
+        cannot be used is logged and the whole log replayed.
         """
         kb = self.knowledge
-        failures = set(self.monitor.failures)
-        moves: dict[int, list[Transition]] = {}
-        for x in kb.transitions():
-            moves.setdefault(x.seq, []).append(x)
-        adapted = {int(d["seq"]): d for d in kb.decisions() if d["kind"] == "adapt"}
-        at: tuple[int, float, tuple[str, ...], str | None] | None = None
-        blocked: tuple[str, ...] = ()
-        controller: str | None = self.planner.initial_controller  # as the base was made
-        stale = forced = False
-        events: dict[int, list[MonitorEvent]] = {}
-        for e in kb.events():
-            if e.kind != "rejected":
-                events.setdefault(e.seq, []).append(e)
-        ledger = SinkLedger()
-        undo: list[EvidenceUndo] = []
-        then: tuple[Callable[[Counts], AugmentedSCG], OnlineCounts] | None = None
-        for seq in sorted(events):
-            evs = events[seq]
-            xs = moves.get(seq, [])
-            undo.append(self.evidence.count(self._key(controller), xs))
-            ledger.observe(evs, blocked)
-            stale = stale or bool(xs)
-            forced = forced or any(x.dst in failures for x in xs)
-            first = evs[0]
-            if (
-                self.config.check_every > 0.0
-                and first.kind == "situation"
-                and self.cadence.due(
-                    first.t, None if at is None else at[1], stale=stale, forced=forced
-                )
-            ):
-                at, stale, forced = (seq, first.t, blocked, controller), False, False
-                held = self.evidence.model(self._key(controller))
-                then = (held.build, held.counts.copy())  # the model is built once, below
-            d = adapted.get(seq)
-            if d is not None:
-                blocked, controller = tuple(d["blocked"]), d.get("controller")
-                lifted = (d.get("synthesis") or {}).get("escalation")
-                if lifted:
-                    ledger.unkeepable.update(lifted)
-                stale, forced = True, True
-        self.sinks = ledger
-        counts = OnlineCounts(base)
-        index = {s: i for i, s in enumerate(kb.states)}
-        for seq in sorted(moves):
-            for x in moves[seq]:
-                counts.count(index[x.src], index[x.dst], self.config.forgetting)
-        if not counts.equals(kb.counts()):
+        if not OnlineCounts(base).equals(kb.first_counts()):
             raise KnowledgeError(
                 f"{kb.path}: the design-time counts differ from those the knowledge base "
                 "started from (resume it with the model it was made with)"
             )
-        self._stale, self._forced = stale, forced
-        if at is None or then is None:
+        replay = _Replay(controller=self.planner.initial_controller)  # as the base was made
+        point, why = kb.resume_point()
+        if point is not None:
+            why = self._restored(point, replay)
+            if why is not None:
+                replay = _Replay(controller=self.planner.initial_controller)
+                self.evidence.reset()
+                self.sinks = SinkLedger()
+        if why is not None:
+            log.warning("%s: %s; replaying the whole log", kb.path, why)
+        after = replay.after
+        failures = set(self.monitor.failures)
+        moves: dict[int, list[Transition]] = {}
+        for x in kb.transitions(after):
+            moves.setdefault(x.seq, []).append(x)
+        adapted = {int(d["seq"]): d for d in kb.decisions(after) if d["kind"] == "adapt"}
+        events: dict[int, list[MonitorEvent]] = {}
+        for e in kb.events(after):
+            if e.kind != "rejected":
+                events.setdefault(e.seq, []).append(e)
+        ledger = self.sinks
+        for seq in sorted(events):
+            evs = events[seq]
+            xs = moves.get(seq, [])
+            self.evidence.count(self._key(replay.controller), xs)
+            ledger.observe(evs, replay.blocked)
+            replay.stale = replay.stale or bool(xs)
+            replay.forced = replay.forced or any(x.dst in failures for x in xs)
+            first = evs[0]
+            if (
+                self.config.check_every > 0.0
+                and first.kind == "situation"
+                and self.cadence.due(first.t, replay.at_t, stale=replay.stale, forced=replay.forced)
+            ):
+                key = self._key(replay.controller)
+                replay.check_at(seq, first.t, key, self.evidence.model(key).counts.copy())
+            d = adapted.get(seq)
+            if d is not None:
+                replay.blocked, replay.controller = tuple(d["blocked"]), d.get("controller")
+                lifted = (d.get("synthesis") or {}).get("escalation")
+                if lifted:
+                    ledger.unkeepable.update(lifted)
+                replay.stale, replay.forced = True, True
+        self.sinks = ledger
+        self._stale, self._forced = replay.stale, replay.forced
+        self._resume_seq = replay.after
+        if self.config.check_every <= 0.0 or replay.at is None or replay.then is None:
             return
-        seq, t, sinks, _ = at
-        build, counted = then
-        last = build(counted.matrix())
+        seq, t, sinks, key = replay.at
+        last = self.evidence.model(key).build(replay.then.matrix())
         checked = last.with_sinks(sinks) if sinks else last
         self.checked = CheckPoint(
             seq, t, self.analyser.check(checked), self.analyser.check(last) if sinks else None
         )
+
+    def _restored(self, point: ResumePoint, replay: _Replay) -> str | None:
+        """Take the evidence, ledger and replay state from ``point``; None, or why not."""
+        data = point.payload
+        try:
+            if data.get("format") != RESUME_FORMAT:
+                return f"resume point at seq {point.seq} is of another format"
+            models = dict(data["models"])
+            known = set(self.evidence.bases)
+            names = {f"model:{k}" for k in known} | {_THEN}
+            if not set(models) <= known or not set(point.counts) <= names:
+                return f"resume point at seq {point.seq} names controllers this loop lacks"
+            if _THEN not in point.counts:
+                return f"resume point at seq {point.seq} lacks the counts of its check"
+            if any(c.shape != (len(self.knowledge.states),) * 2 for c in point.counts.values()):
+                return f"resume point at seq {point.seq} has counts of another shape"
+            for key, state in models.items():
+                self.evidence.model(key).restore(point.counts[f"model:{key}"], state)
+            self.sinks = SinkLedger.from_state(data["ledger"])
+            replay.restore(point.seq, data["replay"], point.counts.get(_THEN))
+        except (KeyError, TypeError, ValueError) as exc:
+            return f"resume point at seq {point.seq} is damaged ({exc!r})"
+        return None
+
+    def _save_resume(self, st: LoopState, key: str) -> None:
+        """Store the resume point of the observation just stored (and checked).
+
+        Its check was made on ``key``'s evidence in state ``st``: the check's counts are
+        ``key``'s counts now.
+        """
+        checked = self.checked
+        assert checked is not None
+        models = {k: self.evidence.model(k) for k in self.evidence.started()}
+        counts: dict[str, Counts] = {f"model:{k}": m.counts.matrix() for k, m in models.items()}
+        counts[_THEN] = self.evidence.model(key).counts.matrix()
+        payload = {
+            "format": RESUME_FORMAT,
+            "models": {k: m.state() for k, m in models.items()},
+            "ledger": self.sinks.state(),
+            "replay": {
+                "controller": self.knowledge.state.controller,
+                "blocked": list(self.knowledge.state.blocked),
+                "stale": self._stale,
+                "forced": self._forced,
+                "at": [checked.seq, checked.t, list(st.blocked), key],
+            },
+        }
+        self.knowledge.save_resume(ResumePoint(checked.seq, payload, counts))
+        self._resume_seq = checked.seq
 
     def close(self) -> None:
         """Close the knowledge base."""
@@ -402,7 +461,10 @@ class MapeLoop(Closing):
             raise
         counted_rows.append((undo, evidence_undo))
         self.sinks = ledger
+        new_check = checked is not self.checked
         self.checked, self._stale, self._forced = checked, stale, forced
+        if new_check and obs.seq - self._resume_seq >= RESUME_EVERY:
+            self._save_resume(st, key)
         for listen in self.step_listeners:
             listen(events)
         return replace(outcome.decision, latency_s=time.perf_counter() - start)
@@ -522,6 +584,7 @@ class MapeLoop(Closing):
         st = self.knowledge.state
         controller, blocked = st.controller, st.blocked
         checked, stale, forced = self.checked, self._stale, self._forced
+        resume_seq = self._resume_seq
         ledger = self.sinks.copy()
         counted_rows: list[_Undo] = []
         out: list[Decision] = []
@@ -534,6 +597,7 @@ class MapeLoop(Closing):
                 self._online.undo(rows)
                 self.evidence.undo(evidence_rows)
             self.checked, self._stale, self._forced = checked, stale, forced
+            self._resume_seq = resume_seq
             self.sinks = ledger
             if any(d.kind == "adapt" and not d.replayed for d in out):
                 self.managed.apply(controller, blocked)
@@ -599,3 +663,45 @@ _Undo: TypeAlias = tuple[list[SavedCount], EvidenceUndo]
 def _no_counts(model: AugmentedSCG) -> Counts:
     """All-zero counts for a model built from probabilities, stored as its size calls for."""
     return count_storage(sp.csr_array((model.n_states, model.n_states), dtype=np.float64))
+
+
+@dataclass
+class _Replay:
+    """Where the replay of a stored run stands (:meth:`MapeLoop._resume`).
+
+    ``after``: the last observation already included (a resume point's; 0: none); ``at``:
+    the last check found, as ``(seq, t, blocked, evidence key)``, and ``then`` its counts.
+    """
+
+    controller: str | None
+    blocked: tuple[str, ...] = ()
+    stale: bool = False
+    forced: bool = False
+    after: int = 0
+    at: tuple[int, float, tuple[str, ...], str] | None = None
+    then: OnlineCounts | None = None
+
+    @property
+    def at_t(self) -> float | None:
+        """The time of the last check found (None: none)."""
+        return None if self.at is None else self.at[1]
+
+    def check_at(self, seq: int, t: float, key: str, counts: OnlineCounts) -> None:
+        """A check was due at observation ``seq``, on ``key``'s evidence ``counts``."""
+        self.at, self.then = (seq, t, self.blocked, key), counts
+        self.stale = self.forced = False
+
+    def restore(self, seq: int, data: Mapping[str, Any], then: Counts | None) -> None:
+        """Stand where a resume point of observation ``seq`` stood.
+
+        Raises:
+            KeyError, TypeError, ValueError: ``data`` is not a resume point's replay state.
+        """
+        controller = data["controller"]
+        at = data["at"]
+        self.after = seq
+        self.controller = None if controller is None else str(controller)
+        self.blocked = tuple(str(x) for x in data["blocked"])
+        self.stale, self.forced = bool(data["stale"]), bool(data["forced"])
+        self.at = (int(at[0]), float(at[1]), tuple(str(x) for x in at[2]), str(at[3]))
+        self.then = None if then is None else OnlineCounts(then)

@@ -15,8 +15,9 @@ system cannot keep only hides failures).
 
 from __future__ import annotations
 
-from collections.abc import Collection, Iterable
+from collections.abc import Collection, Iterable, Mapping
 from dataclasses import dataclass, field
+from typing import Any
 
 from save_odd.runtime.events import MonitorEvent
 
@@ -80,6 +81,30 @@ class SinkLedger:
                 failed_from.append(current)
                 self._last[e.stream] = (e.t, None)  # the episode ends
         return tuple(failed_from)
+
+    def state(self) -> dict[str, Any]:
+        """Everything it holds, as plain JSON data (a restart's resume point)."""
+        return {
+            **self.to_dict(),
+            "last": [[stream, t, sit] for stream, (t, sit) in sorted(self._last.items())],
+        }
+
+    @classmethod
+    def from_state(cls, data: Mapping[str, Any]) -> SinkLedger:
+        """The ledger :meth:`state` describes.
+
+        Raises:
+            KeyError, TypeError, ValueError: ``data`` is not such a description.
+        """
+        last = {int(a): (float(t), None if sit is None else str(sit)) for a, t, sit in data["last"]}
+        return cls(
+            float(data["blocked_s"]),
+            int(data["blocked_visits"]),
+            int(data["blocked_failures"]),
+            {str(k): int(v) for k, v in dict(data["not_kept"]).items()},
+            {str(x) for x in data["unkeepable"]},
+            last,
+        )
 
     def to_dict(self) -> dict[str, object]:
         """Plain data for reports."""
