@@ -116,6 +116,11 @@ def test_resume_points_keep_the_replay_short(tmp_path, model, other, config, eve
         "UPDATE resume_counts SET name = 'model:nobody' WHERE name = 'model:a'",
         "UPDATE resume SET seq = 100000",
         "DELETE FROM resume_counts WHERE name = 'checked'",
+        "UPDATE resume SET payload = "
+        'replace(payload, \'"blocked_s": \', \'"blocked_s": NaN, "x": \')',
+        "UPDATE resume SET payload = replace(payload, '\"at\": [', '\"at\": [1, 2, ')",
+        "UPDATE resume SET payload = replace(payload, '\"row_t\": [[', '\"row_t\": [[4, NaN], [')",
+        "UPDATE resume SET payload = replace(payload, '\"row_t\": [[', '\"row_t\": [[99, 1.0], [')",
     ],
 )
 def test_a_damaged_resume_point_is_said_and_the_whole_log_replayed(

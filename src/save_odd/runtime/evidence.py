@@ -203,6 +203,10 @@ class OnlineModel:
         """
         row_t = {int(i): float(t) for i, t in state["row_t"]}
         transitions = int(state["transitions"])
+        if transitions < 0 or not all(math.isfinite(t) for t in row_t.values()):
+            raise ValueError("negative transitions or a non-finite clock")
+        if not all(0 <= i < len(self._index) for i in row_t):
+            raise ValueError("a clock of a row the model does not have")
         self.counts = OnlineCounts(counts)
         self.transitions, self._row_t = transitions, row_t
         self._pending.clear()

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import logging
+import math
 import time
 from collections.abc import Callable, Collection, Iterable, Mapping, Sequence
 from dataclasses import dataclass, replace
@@ -340,6 +341,8 @@ class MapeLoop(Closing):
                 return f"resume point at seq {point.seq} lacks the counts of its check"
             if any(c.shape != (len(self.knowledge.states),) * 2 for c in point.counts.values()):
                 return f"resume point at seq {point.seq} has counts of another shape"
+            if not all(_valid_counts(c) for c in point.counts.values()):
+                return f"resume point at seq {point.seq} has negative or non-finite counts"
             for key, state in models.items():
                 self.evidence.model(key).restore(point.counts[f"model:{key}"], state)
             self.sinks = SinkLedger.from_state(data["ledger"])
@@ -665,6 +668,12 @@ def _no_counts(model: AugmentedSCG) -> Counts:
     return count_storage(sp.csr_array((model.n_states, model.n_states), dtype=np.float64))
 
 
+def _valid_counts(counts: Counts) -> bool:
+    """Whether every count is finite and at least 0."""
+    values = counts if isinstance(counts, np.ndarray) else counts.data
+    return bool(np.isfinite(values).all() and (values >= 0).all())
+
+
 @dataclass
 class _Replay:
     """Where the replay of a stored run stands (:meth:`MapeLoop._resume`).
@@ -699,9 +708,12 @@ class _Replay:
         """
         controller = data["controller"]
         at = data["at"]
+        t = float(at[1])
+        if not math.isfinite(t) or int(at[0]) != seq:
+            raise ValueError(f"a check at seq {at[0]}, t {t} for a point at seq {seq}")
         self.after = seq
         self.controller = None if controller is None else str(controller)
         self.blocked = tuple(str(x) for x in data["blocked"])
         self.stale, self.forced = bool(data["stale"]), bool(data["forced"])
-        self.at = (int(at[0]), float(at[1]), tuple(str(x) for x in at[2]), str(at[3]))
+        self.at = (seq, t, tuple(str(x) for x in at[2]), str(at[3]))
         self.then = None if then is None else OnlineCounts(then)

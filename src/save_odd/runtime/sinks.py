@@ -15,6 +15,7 @@ system cannot keep only hides failures).
 
 from __future__ import annotations
 
+import math
 from collections.abc import Collection, Iterable, Mapping
 from dataclasses import dataclass, field
 from typing import Any
@@ -97,6 +98,9 @@ class SinkLedger:
             KeyError, TypeError, ValueError: ``data`` is not such a description.
         """
         last = {int(a): (float(t), None if sit is None else str(sit)) for a, t, sit in data["last"]}
+        numbers = [float(data["blocked_s"]), *(t for t, _ in last.values())]
+        if not all(math.isfinite(x) for x in numbers):
+            raise ValueError("a non-finite time")
         return cls(
             float(data["blocked_s"]),
             int(data["blocked_visits"]),
