@@ -197,3 +197,20 @@ def test_a_resume_point_at_an_adaptation_keeps_the_check_due(
         assert held(loop) == held(ref)
         loop.close()
     ref.close()
+
+
+def test_a_base_without_its_first_snapshot_is_one_line(tmp_path, model, other, config):
+    from save_odd.errors import KnowledgeError
+
+    cfg = config.model_copy(update={"check_every": 3.0})
+    loop = open_loop(tmp_path / "k.sqlite", model, other, cfg)
+    loop.run(stream(n=40))
+    loop.close()
+    conn = sqlite3.connect(tmp_path / "k.sqlite")
+    conn.execute("DELETE FROM snapshots WHERE seq = 0")
+    conn.commit()
+    conn.close()
+    with pytest.raises(KnowledgeError) as info:
+        open_loop(tmp_path / "k.sqlite", model, other, cfg)
+    assert "no snapshot of the counts it started from" in str(info.value)
+    assert len(str(info.value).splitlines()) == 1

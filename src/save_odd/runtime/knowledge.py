@@ -284,8 +284,10 @@ class Knowledge(Closing):
 
     def first_counts(self) -> Counts:
         """The counts the knowledge base started from (its first snapshot, the design time)."""
-        (blob,) = self._conn.execute("SELECT counts FROM snapshots WHERE seq = 0").fetchone()
-        return _from_blob(blob, len(self.states), f"{self.path}: snapshot 0")
+        row = self._conn.execute("SELECT counts FROM snapshots WHERE seq = 0").fetchone()
+        if row is None:
+            raise KnowledgeError(f"{self.path}: no snapshot of the counts it started from")
+        return _from_blob(row[0], len(self.states), f"{self.path}: snapshot 0")
 
     # -- the loop's resume point ------------------------------------------------------------------
     def save_resume(self, point: ResumePoint) -> None:
@@ -315,21 +317,31 @@ class Knowledge(Closing):
     def resume_point(self) -> tuple[ResumePoint | None, str | None]:
         """The stored resume point, or None and why it cannot be used (None: none stored)."""
         conn = self._conn
-        row = conn.execute("SELECT seq, payload FROM resume ORDER BY seq DESC LIMIT 1").fetchone()
-        if row is None:
+        try:
+            row = conn.execute("SELECT seq, payload FROM resume ORDER BY seq DESC LIMIT 1")
+            found = row.fetchone()
+        except sqlite3.DatabaseError as exc:
+            return None, f"resume point unreadable ({exc})"
+        if found is None:
             return None, None
-        seq = int(row[0])
+        seq = int(found[0])
         if seq > self.state.last_seq:
             return None, f"resume point at seq {seq} is past the last observation"
         try:
-            payload = json.loads(row[1])
+            payload = json.loads(found[1])
             if not isinstance(payload, dict):
                 return None, f"resume point at seq {seq} is not a JSON object"
             counts = {
                 str(name): _from_blob(blob, len(self.states), f"resume counts {name!r}")
                 for name, blob in conn.execute("SELECT name, counts FROM resume_counts")
             }
-        except (ValueError, RecursionError, KnowledgeError, TypeError) as exc:
+        except (
+            ValueError,
+            RecursionError,
+            KnowledgeError,
+            TypeError,
+            sqlite3.DatabaseError,
+        ) as exc:
             return None, f"resume point at seq {seq} unreadable ({exc})"
         return ResumePoint(seq, payload, counts), None
 
