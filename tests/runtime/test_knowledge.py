@@ -303,6 +303,33 @@ def test_decisions_in_sequence_order(tmp_path, config):
         assert kb.decision(2) is None and kb.decision(3) == decision(3)
 
 
+def test_decisions_after_a_seq_and_at_most_a_limit(tmp_path, config):
+    with open_kb(tmp_path / "k.sqlite", config) as kb:
+        for seq in range(1, 11):
+            store(kb, seq, decision=decision(seq) if seq % 2 else None)
+        assert [d["seq"] for d in kb.decisions(4)] == [5, 7, 9]
+        assert [d["seq"] for d in kb.decisions(4, limit=2)] == [5, 7]
+        assert kb.decisions(9) == []
+        assert kb.decisions(10**40) == [] and kb.events(10**40) == [] == kb.transitions(10**40)
+        assert len(kb.decisions(0, limit=10**40)) == 5
+
+
+def test_client_seqs_of_many_loop_seqs(tmp_path, config):
+    """Read in chunks by index: more loop seqs than one statement may name."""
+    from save_odd.runtime.knowledge import Receipt
+
+    n = 1_234
+    with open_kb(tmp_path / "k.sqlite", config) as kb:
+        kb.stage_receipts([Receipt(k % 3, 10 * k, k, "") for k in range(1, n + 1)])
+        with kb.batch():
+            for seq in range(1, n + 1):
+                store(kb, seq)
+        wanted = list(range(n + 50, 0, -1))  # some never received
+        got = kb.client_seqs(wanted)
+        assert got == {k: 10 * k for k in range(1, n + 1)}
+        assert kb.client_seqs([]) == {} and kb.client_seqs([7, 7]) == {7: 70}
+
+
 def test_export_jsonl_interleaves_events_and_decisions(tmp_path, config):
     with open_kb(tmp_path / "k.sqlite", config) as kb:
         store(kb, 1, decision=decision(1))

@@ -60,6 +60,7 @@ CREATE TABLE IF NOT EXISTS received (
 CREATE TABLE IF NOT EXISTS decisions (
     seq INTEGER PRIMARY KEY, t REAL NOT NULL, stream INTEGER NOT NULL, kind TEXT NOT NULL,
     controller TEXT, blocked TEXT NOT NULL, payload TEXT NOT NULL);
+CREATE INDEX IF NOT EXISTS received_by_loop_seq ON received (loop_seq);
 CREATE TABLE IF NOT EXISTS resume (seq INTEGER PRIMARY KEY, payload TEXT NOT NULL);
 CREATE TABLE IF NOT EXISTS resume_counts (name TEXT PRIMARY KEY, counts BLOB NOT NULL);
 """
@@ -484,10 +485,22 @@ class Knowledge(Closing):
         rows = conn.execute("SELECT stream, MAX(seq) FROM received GROUP BY stream")
         return {int(a): int(b) for a, b in rows}
 
-    def client_seqs(self) -> dict[int, int]:
-        """The client's sequence number of each loop sequence number received."""
-        rows = self._conn.execute("SELECT loop_seq, seq FROM received")
-        return {int(a): int(b) for a, b in rows}
+    def client_seqs(self, loop_seqs: Sequence[int]) -> dict[int, int]:
+        """The client's sequence number of each of ``loop_seqs`` received (others: absent).
+
+        Read by index, a few hundred at a time: the cost is that of ``loop_seqs``, not of the log.
+        """
+        out: dict[int, int] = {}
+        wanted = sorted({int(s) for s in loop_seqs})
+        for at in range(0, len(wanted), 500):
+            chunk = wanted[at : at + 500]
+            rows = self._conn.execute(
+                "SELECT loop_seq, seq FROM received WHERE loop_seq IN "
+                f"({', '.join('?' * len(chunk))})",
+                chunk,
+            )
+            out.update((int(a), int(b)) for a, b in rows)
+        return out
 
     @contextmanager
     def _transaction(self) -> Iterator[None]:
@@ -524,10 +537,11 @@ class Knowledge(Closing):
         ).fetchone()
         return None if row is None else str(row[0])
 
-    def decisions(self, after: int = 0) -> list[dict[str, Any]]:
-        """Every logged decision after sequence number ``after``, in sequence order."""
+    def decisions(self, after: int = 0, limit: int | None = None) -> list[dict[str, Any]]:
+        """The logged decisions after sequence number ``after`` (at most ``limit``), in order."""
         rows = self._conn.execute(
-            "SELECT payload FROM decisions WHERE seq > ? ORDER BY seq", (after,)
+            "SELECT payload FROM decisions WHERE seq > ? ORDER BY seq LIMIT ?",
+            (_sql_int(after), -1 if limit is None else _sql_int(limit)),
         )
         return [dict(json.loads(r[0])) for r in rows]
 
@@ -535,7 +549,7 @@ class Knowledge(Closing):
         """Every Monitor event after sequence number ``after``, in sequence order."""
         rows = self._conn.execute(
             "SELECT seq, t, stream, kind, state, reason FROM events WHERE seq > ? ORDER BY seq, k",
-            (after,),
+            (_sql_int(after),),
         )
         return [
             MonitorEvent(int(s), float("nan") if t is None else float(t), int(st), k, state, r)
@@ -546,7 +560,7 @@ class Knowledge(Closing):
         """Every counted transition after sequence number ``after``, in order."""
         rows = self._conn.execute(
             "SELECT seq, t, stream, src, dst FROM transitions WHERE seq > ? ORDER BY seq, k",
-            (after,),
+            (_sql_int(after),),
         )
         return [Transition(int(s), float(t), int(st), a, b) for s, t, st, a, b in rows]
 
@@ -727,6 +741,15 @@ _SPARSE = b"SOCSR\x01\x00\x00"
 """Tag of a sparse snapshot: then nnz, indptr, indices (int64) and data (float64), little-endian.
 
 A dense snapshot is the ``n * n`` float64 values and nothing else (the original layout)."""
+
+
+def _sql_int(n: int) -> int:
+    """``n`` within SQLite's integers (a sequence number past them: past every stored one).
+
+    >>> _sql_int(10**40) == 2**63 - 1, _sql_int(-(10**40)) == -(2**63), _sql_int(7)
+    (True, True, 7)
+    """
+    return max(-(2**63), min(int(n), 2**63 - 1))
 
 
 def _to_blob(counts: Counts) -> bytes:

@@ -249,9 +249,8 @@ class LoopHost:
         """
         with self._lock:
             kb = self.loop.knowledge
-            rows = [d for d in kb.decisions() if int(d["seq"]) > since]
-            rows = rows if limit is None else rows[:limit]
-            client = kb.client_seqs()
+            rows = kb.decisions(since, limit)
+            client = kb.client_seqs([int(d["seq"]) for d in rows])
         return [
             {**d, "seq": client.get(int(d["seq"]), int(d["seq"])), "loop_seq": int(d["seq"])}
             for d in rows
