@@ -15,7 +15,7 @@ from typing import Any
 
 from save_odd.engine.dispatch import load_numba, numba_allowed
 from save_odd.engine.kernels import warm
-from save_odd.errors import OptionError
+from save_odd.errors import KnowledgeError, OptionError
 from save_odd.runtime.config import PRECURSOR, RuntimeConfig
 from save_odd.runtime.counts import OnlineCounts, SavedRow
 from save_odd.runtime.knowledge import Transition
@@ -199,14 +199,14 @@ class OnlineModel:
         transitions counted one by one).
 
         Raises:
-            KeyError, TypeError, ValueError: ``state`` is not such a description.
+            KnowledgeError, KeyError, TypeError, ValueError: ``state`` is not such a description.
         """
         row_t = {int(i): float(t) for i, t in state["row_t"]}
         transitions = int(state["transitions"])
         if transitions < 0 or not all(math.isfinite(t) for t in row_t.values()):
-            raise ValueError("negative transitions or a non-finite clock")
+            raise KnowledgeError("negative transitions or a non-finite clock")
         if not all(0 <= i < len(self._index) for i in row_t):
-            raise ValueError("a clock of a row the model does not have")
+            raise KnowledgeError("a clock of a row the model does not have")
         self.counts = OnlineCounts(counts)
         self.transitions, self._row_t = transitions, row_t
         self._pending.clear()

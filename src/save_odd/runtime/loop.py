@@ -347,7 +347,7 @@ class MapeLoop(Closing):
                 self.evidence.model(key).restore(point.counts[f"model:{key}"], state)
             self.sinks = SinkLedger.from_state(data["ledger"])
             replay.restore(point.seq, data["replay"], point.counts.get(_THEN))
-        except (KeyError, TypeError, ValueError) as exc:
+        except (KnowledgeError, KeyError, TypeError, ValueError) as exc:
             return f"resume point at seq {point.seq} is damaged ({exc!r})"
         return None
 
@@ -704,13 +704,14 @@ class _Replay:
         """Stand where a resume point of observation ``seq`` stood.
 
         Raises:
-            KeyError, TypeError, ValueError: ``data`` is not a resume point's replay state.
+            KnowledgeError, KeyError, TypeError, ValueError: ``data`` is not a resume point's
+                replay state.
         """
         controller = data["controller"]
         at = data["at"]
         t = float(at[1])
         if not math.isfinite(t) or int(at[0]) != seq:
-            raise ValueError(f"a check at seq {at[0]}, t {t} for a point at seq {seq}")
+            raise KnowledgeError(f"a check at seq {at[0]}, t {t} for a point at seq {seq}")
         self.after = seq
         self.controller = None if controller is None else str(controller)
         self.blocked = tuple(str(x) for x in data["blocked"])

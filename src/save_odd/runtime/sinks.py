@@ -20,6 +20,7 @@ from collections.abc import Collection, Iterable, Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
+from save_odd.errors import KnowledgeError
 from save_odd.runtime.events import MonitorEvent
 
 __all__ = ["SinkLedger"]
@@ -95,12 +96,12 @@ class SinkLedger:
         """The ledger :meth:`state` describes.
 
         Raises:
-            KeyError, TypeError, ValueError: ``data`` is not such a description.
+            KnowledgeError, KeyError, TypeError, ValueError: ``data`` is not such a description.
         """
         last = {int(a): (float(t), None if sit is None else str(sit)) for a, t, sit in data["last"]}
         numbers = [float(data["blocked_s"]), *(t for t, _ in last.values())]
         if not all(math.isfinite(x) for x in numbers):
-            raise ValueError("a non-finite time")
+            raise KnowledgeError("a non-finite time")
         return cls(
             float(data["blocked_s"]),
             int(data["blocked_visits"]),
