@@ -115,7 +115,12 @@ def test_resume_points_keep_the_replay_short(tmp_path, model, other, config, eve
         "UPDATE resume_counts SET counts = x'00ff'",
         "UPDATE resume_counts SET name = 'model:nobody' WHERE name = 'model:a'",
         "UPDATE resume SET seq = 100000",
-        "DELETE FROM resume_counts WHERE name = 'checked'",
+        "DELETE FROM resume_counts",
+        # the last stored count (dense or CSR: the values come last) made NaN, then -1
+        "UPDATE resume_counts SET counts = "
+        "CAST(substr(counts, 1, length(counts) - 8) || x'000000000000F87F' AS BLOB)",
+        "UPDATE resume_counts SET counts = "
+        "CAST(substr(counts, 1, length(counts) - 8) || x'000000000000F0BF' AS BLOB)",
         "UPDATE resume SET payload = "
         'replace(payload, \'"blocked_s": \', \'"blocked_s": NaN, "x": \')',
         "UPDATE resume SET payload = replace(payload, '\"at\": [', '\"at\": [1, 2, ')",

@@ -13,7 +13,7 @@ from typing import Any, TypeAlias
 import numpy as np
 import numpy.typing as npt
 
-from save_odd.errors import KnowledgeError, ObservationError, OptionError
+from save_odd.errors import KnowledgeError, ModelError, ObservationError, OptionError
 from save_odd.io.closing import Closing
 from save_odd.lazy import scipy_sparse as sp
 from save_odd.odd import ODD
@@ -45,6 +45,7 @@ from save_odd.runtime.sinks import SinkLedger
 from save_odd.runtime.watch import WorldChange, WorldWatch
 from save_odd.scg import AugmentedSCG
 from save_odd.scg.model import Counts, count_storage
+from save_odd.scg.storage import checked_counts
 
 __all__ = ["RESUME_EVERY", "RESUME_FORMAT", "Decision", "DecisionKind", "MapeLoop"]
 
@@ -53,9 +54,6 @@ RESUME_EVERY = 10_000
 a restart replays at most about this many, whatever the log's length."""
 RESUME_FORMAT = "save-odd-resume/1"
 """Version tag of a resume point's payload (another: the whole log is replayed)."""
-_THEN = "checked"
-"""The resume point's name for the counts the last check was made on (a controller's own
-counts are named ``model:NAME``)."""
 
 log = logging.getLogger("save_odd.runtime")
 
@@ -334,20 +332,16 @@ class MapeLoop(Closing):
                 return f"resume point at seq {point.seq} is of another format"
             models = dict(data["models"])
             known = set(self.evidence.bases)
-            names = {f"model:{k}" for k in known} | {_THEN}
-            if not set(models) <= known or not set(point.counts) <= names:
+            if not set(models) <= known or not set(point.counts) <= {f"model:{k}" for k in known}:
                 return f"resume point at seq {point.seq} names controllers this loop lacks"
-            if _THEN not in point.counts:
-                return f"resume point at seq {point.seq} lacks the counts of its check"
-            if any(c.shape != (len(self.knowledge.states),) * 2 for c in point.counts.values()):
-                return f"resume point at seq {point.seq} has counts of another shape"
-            if not all(_valid_counts(c) for c in point.counts.values()):
-                return f"resume point at seq {point.seq} has negative or non-finite counts"
+            states = self.knowledge.states
+            for counts in point.counts.values():
+                checked_counts(counts, len(states), states)  # shape, finite, non-negative
             for key, state in models.items():
                 self.evidence.model(key).restore(point.counts[f"model:{key}"], state)
             self.sinks = SinkLedger.from_state(data["ledger"])
-            replay.restore(point.seq, data["replay"], point.counts.get(_THEN))
-        except (KnowledgeError, KeyError, TypeError, ValueError) as exc:
+            replay.restore(point.seq, data["replay"], point.counts)
+        except (KnowledgeError, ModelError, KeyError, TypeError, ValueError) as exc:
             return f"resume point at seq {point.seq} is damaged ({exc!r})"
         return None
 
@@ -355,13 +349,12 @@ class MapeLoop(Closing):
         """Store the resume point of the observation just stored (and checked).
 
         Its check was made on ``key``'s evidence in state ``st``: the check's counts are
-        ``key``'s counts now.
+        ``key``'s counts now, stored with the others (a controller's as ``model:NAME``).
         """
         checked = self.checked
         assert checked is not None
         models = {k: self.evidence.model(k) for k in self.evidence.started()}
         counts: dict[str, Counts] = {f"model:{k}": m.counts.matrix() for k, m in models.items()}
-        counts[_THEN] = self.evidence.model(key).counts.matrix()
         payload = {
             "format": RESUME_FORMAT,
             "models": {k: m.state() for k, m in models.items()},
@@ -668,12 +661,6 @@ def _no_counts(model: AugmentedSCG) -> Counts:
     return count_storage(sp.csr_array((model.n_states, model.n_states), dtype=np.float64))
 
 
-def _valid_counts(counts: Counts) -> bool:
-    """Whether every count is finite and at least 0."""
-    values = counts if isinstance(counts, np.ndarray) else counts.data
-    return bool(np.isfinite(values).all() and (values >= 0).all())
-
-
 @dataclass
 class _Replay:
     """Where the replay of a stored run stands (:meth:`MapeLoop._resume`).
@@ -700,8 +687,8 @@ class _Replay:
         self.at, self.then = (seq, t, self.blocked, key), counts
         self.stale = self.forced = False
 
-    def restore(self, seq: int, data: Mapping[str, Any], then: Counts | None) -> None:
-        """Stand where a resume point of observation ``seq`` stood.
+    def restore(self, seq: int, data: Mapping[str, Any], counts: Mapping[str, Counts]) -> None:
+        """Stand where a resume point of observation ``seq`` stood (``counts``: its counts).
 
         Raises:
             KnowledgeError, KeyError, TypeError, ValueError: ``data`` is not a resume point's
@@ -717,4 +704,4 @@ class _Replay:
         self.blocked = tuple(str(x) for x in data["blocked"])
         self.stale, self.forced = bool(data["stale"]), bool(data["forced"])
         self.at = (seq, t, tuple(str(x) for x in at[2]), str(at[3]))
-        self.then = None if then is None else OnlineCounts(then)
+        self.then = OnlineCounts(counts[f"model:{self.at[3]}"])  # checked on them
